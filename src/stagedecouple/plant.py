@@ -147,7 +147,7 @@ class StateSpaceModel:
         n = self.A.shape[0]
         pencil = s[:, None, None] * np.eye(n) - self.A
         x = np.linalg.solve(pencil, np.broadcast_to(self.B, (s.size, *self.B.shape)))
-        return np.moveaxis(self.C @ x + self.D, 0, -1)
+        return np.moveaxis(np.asarray(self.C @ x + self.D, dtype=complex), 0, -1)
 
 
 def plant_state_space(params: StageParameters) -> StateSpaceModel:
@@ -237,9 +237,9 @@ def closed_form(params: StageParameters, L_fx: float) -> ClosedForm:
     m1, m2, c1, k1 = p.M_x1, p.M_x2, p.C_x1, p.K_x1
     j, cy, lg, lm = p.J_y, p.C_y, p.L_g2, p.L_m
     k_net = p.pitch_stiffness  # K_y − M_x2 g L_g2
-    l = L_fx
-    g11 = [j + l * lm * m1 - (l - lg) * (lg - lm) * m2, cy + l * lm * c1, k_net + l * lm * k1]
-    g21 = [l * m1 + (l - lg) * m2, l * c1, l * k1]
+    h = L_fx
+    g11 = [j + h * lm * m1 - (h - lg) * (lg - lm) * m2, cy + h * lm * c1, k_net + h * lm * k1]
+    g21 = [h * m1 + (h - lg) * m2, h * c1, h * k1]
     g12 = [lm * m1 + (lm - lg) * m2, lm * c1, lm * k1]
     g22 = [m1 + m2, c1, k1]
     den = [
@@ -249,7 +249,7 @@ def closed_form(params: StageParameters, L_fx: float) -> ClosedForm:
         cy * k1 + c1 * k_net,
         k1 * k_net,
     ]
-    return ClosedForm(float(l), *(np.array(c, dtype=float) for c in (g11, g12, g21, g22, den)))
+    return ClosedForm(float(h), *(np.array(c, dtype=float) for c in (g11, g12, g21, g22, den)))
 
 
 def break_frequency_hz(params: StageParameters) -> float:

@@ -1,0 +1,283 @@
+"""Thrust distribution (eqs. 1–2) and the drives built on it (Fig. 7).
+
+Two x voice coil motors at heights ``L_fx1`` and ``L_fx2`` share the total
+x-force ``f_x`` with the ratio ``a``:
+
+    f_x1 = a f_x,    f_x2 = (1 − a) f_x,    L_fx = a L_fx1 + (1 − a) L_fx2,
+
+which places a *virtual* actuation point at ``L_fx`` (eq. 2). A drive is a
+rule for ``a``, possibly frequency dependent:
+
+* :class:`FixedHeight` — a constant virtual height; ``"cor"`` (L_fx = 0,
+  Fig. 7a) and ``"cog"`` (L_fx = L_g2, Fig. 7b) are its named cases;
+* :class:`Hybrid` — the paper's CoR/CoG hybrid,
+  ``a(s) = a_r + (a_g − a_r) f_h(s)`` with a complementary high-pass f_h,
+  realized either as Fig. 7(c) (four high-pass filters) or Fig. 7(d) (one).
+
+Each drive gives its ratio a(s) for frequency responses and a state-space
+realization of the force split ``f_x* → (f_x1*, f_x2*)`` for closed loops.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy import signal
+
+from stagedecouple.errors import InputError
+from stagedecouple.filters import ComplementaryFilter
+from stagedecouple.parameters import StageParameters
+from stagedecouple.plant import ComplexArray, StateSpaceModel, break_frequency_hz
+
+Height = float | Literal["cor", "cog"]
+"""A virtual actuation height in metres above the CoR, or the name of one of the two points."""
+
+SPLIT_INPUTS = ("f_x",)
+SPLIT_OUTPUTS = ("f_x1", "f_x2")
+
+
+def ratio_for_height(params: StageParameters, height: float) -> float:
+    """The ratio ``a`` that puts the virtual actuation point at ``height`` (eq. 2).
+
+    Examples
+    --------
+    >>> p = StageParameters()
+    >>> round(ratio_for_height(p, 0.0), 4), round(ratio_for_height(p, p.L_g2), 4)
+    (0.7879, 0.2727)
+    """
+    return (height - params.L_fx2) / (params.L_fx1 - params.L_fx2)
+
+
+def height_for_ratio(params: StageParameters, ratio: float) -> float:
+    """The virtual actuation height ``a L_fx1 + (1 − a) L_fx2`` in metres (eq. 2).
+
+    Examples
+    --------
+    >>> height_for_ratio(StageParameters(), 1.0)
+    0.021
+    """
+    return ratio * params.L_fx1 + (1.0 - ratio) * params.L_fx2
+
+
+def resolve_height(params: StageParameters, height: Height) -> float:
+    """A height in metres: numbers pass through, ``"cor"`` is 0 and ``"cog"`` is ``L_g2``.
+
+    Examples
+    --------
+    >>> resolve_height(StageParameters(), "cog")
+    -0.051
+    """
+    if height == "cor":
+        return 0.0
+    if height == "cog":
+        return params.L_g2
+    if isinstance(height, str) or not math.isfinite(height):
+        raise InputError(f"virtual height must be 'cor', 'cog' or a finite number, got {height!r}")
+    return float(height)
+
+
+def _height_label(height: Height) -> str:
+    if height == "cor":
+        return "CoR"
+    if height == "cog":
+        return "CoG"
+    return f"{height:g} m"
+
+
+class Drive(ABC):
+    """A thrust-distribution rule: the ratio a(s) and its force-split realization."""
+
+    @property
+    @abstractmethod
+    def label(self) -> str:
+        """A short name for legends and tables."""
+
+    @abstractmethod
+    def ratio(self, params: StageParameters, s: ArrayLike) -> ComplexArray:
+        """a(s) at the complex frequencies ``s`` (rad/s)."""
+
+    @abstractmethod
+    def constant_ratios(self, params: StageParameters) -> tuple[float, ...]:
+        """The constant ratios blended: one for a fixed height, a_r and a_g for a hybrid."""
+
+    @abstractmethod
+    def split(self, params: StageParameters) -> StateSpaceModel:
+        """The force split as a state-space system, input f_x*, outputs (f_x1*, f_x2*)."""
+
+    def virtual_height(self, params: StageParameters, s: ArrayLike) -> ComplexArray:
+        """L_fx(s) = L_fx2 + a(s) (L_fx1 − L_fx2), in metres."""
+        return params.L_fx2 + self.ratio(params, s) * (params.L_fx1 - params.L_fx2)
+
+    def split_notes(self, params: StageParameters) -> list[str]:
+        """Plain-language notes on a split whose motors push against each other.
+
+        A ratio outside [0, 1] is allowed (it reaches heights outside the two
+        motors) but costs force: one motor pushes while the other pulls.
+
+        Examples
+        --------
+        >>> FixedHeight(0.05).split_notes(StageParameters())
+        ['a = 1.293 (L_fx = 0.05 m) is outside [0, 1]: the two motors push against each other']
+        """
+        notes = []
+        for a in self.constant_ratios(params):
+            if not 0.0 <= a <= 1.0:
+                h = height_for_ratio(params, a)
+                notes.append(
+                    f"a = {a:.4g} (L_fx = {h:.4g} m) is outside [0, 1]: "
+                    f"the two motors push against each other"
+                )
+        return notes
+
+
+def _static_split(a: float) -> StateSpaceModel:
+    return StateSpaceModel(
+        np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((2, 0)), np.array([[a], [1.0 - a]]),
+        SPLIT_INPUTS, SPLIT_OUTPUTS, (),
+    )
+
+
+@dataclass(frozen=True)
+class FixedHeight(Drive):
+    """A constant virtual actuation height: ``"cor"`` (Fig. 7a), ``"cog"`` (Fig. 7b) or metres.
+
+    Examples
+    --------
+    >>> p = StageParameters()
+    >>> d = FixedHeight("cor")
+    >>> d.label, round(float(d.ratio(p, 1j).real), 4)
+    ('CoR', 0.7879)
+    """
+
+    height: Height
+
+    @property
+    def label(self) -> str:
+        if isinstance(self.height, str):
+            return _height_label(self.height)
+        return f"L_fx = {self.height:g} m"
+
+    def ratio(self, params: StageParameters, s: ArrayLike) -> ComplexArray:
+        a = ratio_for_height(params, resolve_height(params, self.height))
+        return np.full(np.shape(s), a, dtype=complex)
+
+    def constant_ratios(self, params: StageParameters) -> tuple[float, ...]:
+        return (ratio_for_height(params, resolve_height(params, self.height)),)
+
+    def split(self, params: StageParameters) -> StateSpaceModel:
+        return _static_split(self.constant_ratios(params)[0])
+
+
+@dataclass(frozen=True)
+class Hybrid(Drive):
+    """The CoR/CoG hybrid drive: height ``low`` below the cutoff, ``high`` above it.
+
+    ``a(s) = a_r + (a_g − a_r) f_h(s)``, with f_h the high-pass of a
+    complementary pair of order ``filter_order`` at ``cutoff_hz``. A cutoff of
+    ``None`` means the break frequency of g21 of the stage it drives
+    (:func:`stagedecouple.plant.break_frequency_hz`). ``form`` chooses the block
+    diagram: ``"d"`` (Fig. 7d, one high-pass filter) or ``"c"`` (Fig. 7c, four);
+    both give the same motor forces.
+
+    Examples
+    --------
+    >>> p = StageParameters()
+    >>> d = Hybrid()                       # CoR at low, CoG at high frequency
+    >>> round(d.cutoff(p), 2)
+    13.44
+    >>> a = d.ratio(p, [1e-3j, 1e9j])      # → a_r at DC, → a_g at high frequency
+    >>> np.round(a.real, 4)
+    array([0.7879, 0.2727])
+    """
+
+    low: Height = "cor"
+    high: Height = "cog"
+    cutoff_hz: float | None = None
+    form: Literal["c", "d"] = "d"
+    filter_order: int = 1
+
+    def __post_init__(self) -> None:
+        if self.form not in ("c", "d"):
+            raise InputError(f"hybrid form must be 'c' or 'd' (Fig. 7), got {self.form!r}")
+        if self.cutoff_hz is not None:
+            ComplementaryFilter(self.cutoff_hz, self.filter_order)  # validates both
+
+    @property
+    def label(self) -> str:
+        cut = "" if self.cutoff_hz is None else f", {self.cutoff_hz:g} Hz"
+        return f"hybrid ({_height_label(self.low)}, {_height_label(self.high)}{cut})"
+
+    def cutoff(self, params: StageParameters) -> float:
+        """The cutoff in Hz: the given one, or the break frequency of g21."""
+        return break_frequency_hz(params) if self.cutoff_hz is None else self.cutoff_hz
+
+    def complementary_filter(self, params: StageParameters) -> ComplementaryFilter:
+        """The complementary pair at this drive's cutoff."""
+        return ComplementaryFilter(self.cutoff(params), self.filter_order)
+
+    def constant_ratios(self, params: StageParameters) -> tuple[float, ...]:
+        return (
+            ratio_for_height(params, resolve_height(params, self.low)),
+            ratio_for_height(params, resolve_height(params, self.high)),
+        )
+
+    def ratio(self, params: StageParameters, s: ArrayLike) -> ComplexArray:
+        a_r, a_g = self.constant_ratios(params)
+        return a_r + (a_g - a_r) * self.complementary_filter(params).highpass(s)
+
+    def split(self, params: StageParameters) -> StateSpaceModel:
+        a_r, a_g = self.constant_ratios(params)
+        hp_num, hp_den = self.complementary_filter(params).highpass_polynomials()
+        hp = signal.StateSpace(*signal.tf2ss(hp_num, hp_den))
+        if self.form == "d":
+            # f_x1 = a_r f + (a_g − a_r) f_h f,  f_x2 = f − f_x1
+            k = a_g - a_r
+            c = np.vstack([k * hp.C, -k * hp.C])
+            d = np.array([[a_r + k * hp.D[0, 0]], [1.0 - a_r - k * hp.D[0, 0]]])
+            states = tuple(f"f_h{i}" for i in range(hp.A.shape[0]))
+            return StateSpaceModel(hp.A, hp.B, c, d, SPLIT_INPUTS, SPLIT_OUTPUTS, states)
+        # Fig. 7(c): each motor blends its CoR share through 1 − f_h and its CoG share
+        # through f_h, with one high-pass filter on each of the four shares:
+        # f_x1 = a_r f − f_h(a_r f) + f_h(a_g f),  f_x2 likewise with 1 − a_r, 1 − a_g.
+        gains = np.array([a_r, a_g, 1.0 - a_r, 1.0 - a_g])
+        signs = np.array([[-1.0, 1.0, 0.0, 0.0], [0.0, 0.0, -1.0, 1.0]])
+        n = hp.A.shape[0]
+        a_blk = np.kron(np.eye(4), hp.A)
+        b_blk = np.kron(gains[:, None], hp.B)
+        c_blk = np.kron(signs, hp.C)
+        d_blk = np.array([[a_r], [1.0 - a_r]]) + signs @ (gains[:, None] * hp.D[0, 0])
+        states = tuple(f"f_h{j}_{i}" for j in range(1, 5) for i in range(n))
+        return StateSpaceModel(a_blk, b_blk, c_blk, d_blk, SPLIT_INPUTS, SPLIT_OUTPUTS, states)
+
+
+def named_drive(
+    name: str | None = None,
+    lfx: float | None = None,
+    cutoff_hz: float | None = None,
+    form: Literal["c", "d"] = "d",
+    filter_order: int = 1,
+) -> Drive:
+    """The drive a user names: ``"cor"``, ``"cog"``, ``"hybrid"``, or a height ``lfx`` in metres.
+
+    Examples
+    --------
+    >>> named_drive("hybrid", cutoff_hz=16.0).label
+    'hybrid (CoR, CoG, 16 Hz)'
+    >>> named_drive(lfx=-0.033).label
+    'L_fx = -0.033 m'
+    """
+    if (name is None) == (lfx is None):
+        raise InputError("give exactly one of --drive (cor, cog, hybrid) and --lfx METRES")
+    if lfx is not None:
+        return FixedHeight(resolve_height(StageParameters(), lfx))
+    key = name.lower() if name else ""
+    if key in ("cor", "cog"):
+        return FixedHeight("cor" if key == "cor" else "cog")
+    if key == "hybrid":
+        return Hybrid(cutoff_hz=cutoff_hz, form=form, filter_order=filter_order)
+    raise InputError(f"unknown drive {name!r}; choose cor, cog or hybrid (or give --lfx)")

@@ -1,0 +1,85 @@
+"""Complementary filter pairs: a low-pass L(s) and a high-pass H(s) with L + H = 1.
+
+The paper's hybrid drive uses the first-order pair
+
+    H(s) = s / (s + ω_c),    L(s) = ω_c / (s + ω_c),    ω_c = 2π f_c.
+
+The order-n pairs split the binomial expansion of (s + ω_c)^n: the terms of
+s^k with k < m go to the low-pass, the rest to the high-pass, with m = ⌈n/2⌉.
+The low-pass then falls as s^-(n-m+1) above ω_c and the high-pass rises as
+s^m below it; the two still sum to exactly one.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from stagedecouple.errors import InputError
+
+MAX_ORDER = 4
+
+
+@dataclass(frozen=True)
+class ComplementaryFilter:
+    """A complementary pair of order ``order`` with cutoff ``cutoff_hz``.
+
+    Examples
+    --------
+    >>> f = ComplementaryFilter(cutoff_hz=16.0)
+    >>> f.highpass_polynomials()[0]
+    array([1., 0.])
+    >>> complex(f.highpass(1e6) + f.lowpass(1e6))
+    (1+0j)
+    """
+
+    cutoff_hz: float
+    order: int = 1
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.cutoff_hz) and self.cutoff_hz > 0.0):
+            raise InputError(f"cutoff must be a positive frequency in Hz, got {self.cutoff_hz!r}")
+        if isinstance(self.order, bool) or not isinstance(self.order, int):
+            raise InputError(f"filter order must be an integer, got {self.order!r}")
+        if not 1 <= self.order <= MAX_ORDER:
+            raise InputError(f"filter order must be 1 to {MAX_ORDER}, got {self.order}")
+
+    @property
+    def split_power(self) -> int:
+        """m: the lowest power of s that belongs to the high-pass numerator."""
+        return (self.order + 1) // 2
+
+    def denominator(self) -> NDArray[np.float64]:
+        """(s + ω_c)^n as coefficients, highest power first."""
+        w = 2.0 * np.pi * self.cutoff_hz
+        return np.array([math.comb(self.order, k) * w ** (self.order - k)
+                         for k in range(self.order, -1, -1)])
+
+    def highpass_polynomials(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(numerator, denominator) of H(s), highest power first."""
+        den = self.denominator()
+        num = den.copy()
+        num[self.order - self.split_power + 1:] = 0.0  # drop s^k for k < m
+        return num, den
+
+    def lowpass_polynomials(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(numerator, denominator) of L(s) = 1 − H(s), highest power first."""
+        den = self.denominator()
+        num = den.copy()
+        num[: self.order - self.split_power + 1] = 0.0  # keep s^k for k < m
+        return np.trim_zeros(num, "f"), den
+
+    def highpass(self, s: ArrayLike) -> NDArray[np.complex128]:
+        """H(s) at the complex frequencies ``s`` (rad/s)."""
+        num, den = self.highpass_polynomials()
+        s_arr = np.asarray(s, dtype=complex)
+        return np.asarray(np.polyval(num, s_arr) / np.polyval(den, s_arr), dtype=complex)
+
+    def lowpass(self, s: ArrayLike) -> NDArray[np.complex128]:
+        """L(s) at the complex frequencies ``s`` (rad/s)."""
+        num, den = self.lowpass_polynomials()
+        s_arr = np.asarray(s, dtype=complex)
+        return np.asarray(np.polyval(num, s_arr) / np.polyval(den, s_arr), dtype=complex)
