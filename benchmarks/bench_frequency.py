@@ -1,0 +1,216 @@
+"""Benchmark: batched frequency responses against python-control, design by design.
+
+Evaluates N drive settings (fixed virtual heights from -0.078 to 0.021 m, plus
+CoR/CoG hybrids with cutoffs from 1 to 100 Hz) at F log-spaced frequencies
+(0.1 Hz to 10 kHz by default) twice:
+
+* fast: one call of :func:`stagedecouple.frequency.frequency_response` for all
+  designs (best of ``--repeat`` runs);
+* baseline: python-control, one design at a time, building the system from
+  the parameters and evaluating it with ``sys(s)`` at the same frequencies:
+  for a fixed height the 2×2 ``control.TransferFunction`` of
+  ``plant.closed_form(params, L_fx).to_control()``; for a hybrid the
+  interconnection ``plant ∘ (split ⊕ 1)`` of the plant state space (inputs
+  f_x1, f_x2, τ_y) with the drive's force-split state space (f_x → f_x1, f_x2)
+  and a pass-through of τ_y, built with ``control.append`` and
+  ``control.series``.
+
+It checks that both agree (maximum relative difference over all designs,
+entries and frequencies) and prints both times and their ratio. If the
+baseline over all designs would take longer than ``--budget`` seconds (judged
+from a few designs of each kind), a random sample of designs of each kind is
+timed instead and the total extrapolated; the output says so.
+
+Run by hand, not in CI::
+
+    python benchmarks/bench_frequency.py                 # 1000 designs × 10000 frequencies
+    python benchmarks/bench_frequency.py --designs 100 --frequencies 1000
+
+Memory: the fast path holds the whole ``[N, 2, 2, F]`` complex result
+(640 MB for the defaults) plus temporaries; ``--chunk`` evaluates the designs
+in blocks instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import control
+import numpy as np
+
+from stagedecouple.drives import Drive, FixedHeight, Hybrid, resolve_height
+from stagedecouple.frequency import frequency_response
+from stagedecouple.parameters import StageParameters
+from stagedecouple.plant import closed_form, plant_state_space
+
+
+def make_drives(n_designs: int, hybrid_fraction: float) -> list[Drive]:
+    """Fixed heights over [-0.078, 0.021] m, then hybrids (CoR, CoG) with cutoffs 1-100 Hz."""
+    n_hybrid = round(n_designs * hybrid_fraction)
+    n_fixed = n_designs - n_hybrid
+    drives: list[Drive] = [FixedHeight(float(h)) for h in np.linspace(-0.078, 0.021, n_fixed)]
+    drives += [Hybrid(low="cor", high="cog", cutoff_hz=float(fc))
+               for fc in np.logspace(0.0, 2.0, n_hybrid)]
+    return drives
+
+
+def fast_response(
+    params: StageParameters, drives: Sequence[Drive], f: np.ndarray, chunk: int
+) -> np.ndarray:
+    """All designs at once (or in blocks of ``chunk``), ``[N, 2, 2, F]``."""
+    if chunk <= 0 or chunk >= len(drives):
+        return frequency_response(params, drives, f).response
+    out = np.empty((len(drives), 2, 2, f.size), dtype=complex)
+    for start in range(0, len(drives), chunk):
+        block = drives[start:start + chunk]
+        out[start:start + len(block)] = frequency_response(params, block, f).response
+    return out
+
+
+def control_system(params: StageParameters, drive: Drive) -> Any:
+    """The python-control system from (f_x, τ_y) to (x_m, θ_y) for one drive."""
+    if isinstance(drive, FixedHeight):
+        return closed_form(params, resolve_height(params, drive.height)).to_control()
+    plant = plant_state_space(params).to_control()
+    split = drive.split(params).to_control()
+    passthrough = control.ss([], [], [], [[1.0]])
+    return control.series(control.append(split, passthrough), plant)
+
+
+def baseline_one(params: StageParameters, drive: Drive, s: np.ndarray) -> np.ndarray:
+    """Build the python-control system and evaluate it at ``s``: ``[2, 2, F]``."""
+    return np.asarray(control_system(params, drive)(s), dtype=complex)
+
+
+def timed(fn: Callable[[], Any]) -> tuple[float, Any]:
+    t0 = time.perf_counter()
+    result = fn()
+    return time.perf_counter() - t0, result
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--designs", type=int, default=1000, help="number of drive settings")
+    parser.add_argument("--frequencies", type=int, default=10_000, help="number of frequencies")
+    parser.add_argument("--fmin", type=float, default=0.1, help="lowest frequency, Hz")
+    parser.add_argument("--fmax", type=float, default=10_000.0, help="highest frequency, Hz")
+    parser.add_argument("--hybrid-fraction", type=float, default=0.2,
+                        help="share of the designs that are hybrids (default 0.2)")
+    parser.add_argument("--repeat", type=int, default=5, help="runs of the fast path (best)")
+    parser.add_argument("--budget", type=float, default=60.0,
+                        help="seconds allowed for the baseline before sampling designs")
+    parser.add_argument("--seed", type=int, default=0, help="seed for the design sample")
+    parser.add_argument("--chunk", type=int, default=0,
+                        help="designs per fast call (0: all in one call)")
+    args = parser.parse_args(argv)
+
+    params = StageParameters()
+    f = np.logspace(np.log10(args.fmin), np.log10(args.fmax), args.frequencies)
+    s = 2j * np.pi * f
+    drives = make_drives(args.designs, args.hybrid_fraction)
+    kinds = {
+        "fixed": [i for i, d in enumerate(drives) if isinstance(d, FixedHeight)],
+        "hybrid": [i for i, d in enumerate(drives) if isinstance(d, Hybrid)],
+    }
+    print(f"python {platform.python_version()}, numpy {np.__version__}, "
+          f"python-control {control.__version__}")
+    print(f"{len(drives)} designs ({len(kinds['fixed'])} fixed heights, "
+          f"{len(kinds['hybrid'])} hybrids) x {f.size} frequencies "
+          f"({args.fmin:g} Hz to {args.fmax:g} Hz)")
+
+    # --- fast: one batched call ------------------------------------------------------------
+    fast_times = []
+    fast: np.ndarray | None = None
+    for _ in range(max(1, args.repeat)):
+        fast = None  # free the previous result before the next run
+        dt, fast = timed(lambda: fast_response(params, drives, f, args.chunk))
+        fast_times.append(dt)
+    assert fast is not None
+    t_fast = min(fast_times)
+    print(f"stagedecouple.frequency_response: best {t_fast:.3f} s of {len(fast_times)} runs "
+          f"(all runs: {', '.join(f'{t:.3f}' for t in fast_times)} s)")
+
+    # --- baseline: python-control, one design at a time ------------------------------------
+    rng = np.random.default_rng(args.seed)
+    per_design: dict[str, list[float]] = {"fixed": [], "hybrid": []}
+    evaluated: dict[int, np.ndarray] = {}
+
+    def run(index: int, kind: str) -> None:
+        dt, g = timed(lambda: baseline_one(params, drives[index], s))
+        per_design[kind].append(dt)
+        evaluated[index] = g
+
+    probe = 3
+    for kind, indices in kinds.items():
+        for index in indices[:probe]:
+            run(index, kind)
+    estimate = sum(
+        float(np.mean(per_design[k])) * len(kinds[k]) for k in kinds if per_design[k]
+    )
+    sampled = estimate > args.budget
+    if not sampled:
+        for kind, indices in kinds.items():
+            for index in indices[probe:]:
+                run(index, kind)
+    else:
+        # spend about the budget, split between the kinds by their estimated share
+        for kind, indices in kinds.items():
+            rest = indices[probe:]
+            if not rest or not per_design[kind]:
+                continue
+            mean = float(np.mean(per_design[kind]))
+            share = mean * len(indices) / estimate
+            n = int(np.clip(args.budget * share / mean - probe, 5, len(rest)))
+            for index in rng.choice(rest, size=n, replace=False):
+                run(int(index), kind)
+
+    t_base = 0.0
+    for kind, indices in kinds.items():
+        times = per_design[kind]
+        if not times:
+            continue
+        mean = float(np.mean(times))
+        total = mean * len(indices)
+        t_base += total
+        note = (f"measured on all {len(times)}" if len(times) == len(indices)
+                else f"EXTRAPOLATED from a random sample of {len(times)} of {len(indices)}")
+        print(f"python-control, {kind:6s}: {mean * 1e3:8.2f} ms per design, "
+              f"{total:8.2f} s for {len(indices)} designs ({note})")
+    label = "extrapolated" if sampled else "measured"
+    print(f"python-control total ({label}): {t_base:.2f} s")
+
+    # --- agreement ---------------------------------------------------------------------------
+    for kind, indices in kinds.items():
+        idx = [i for i in indices if i in evaluated]
+        if not idx:
+            continue
+        ref = np.stack([evaluated[i] for i in idx])
+        diff = np.abs(fast[idx] - ref) / np.abs(ref)
+        print(f"max relative difference, {kind:6s} ({len(idx)} designs x 4 entries x "
+              f"{f.size} frequencies): {float(np.max(diff)):.3e}")
+
+    print(f"ratio python-control / stagedecouple: {t_base / t_fast:.0f}x"
+          + (" (baseline extrapolated)" if sampled else ""))
+
+    # --- the same ratio for each kind alone (the hybrids dominate the baseline) -------------
+    del fast
+    for kind, indices in kinds.items():
+        if not indices or not per_design[kind]:
+            continue
+        subset = [drives[i] for i in indices]
+
+        def run_subset(sub: list[Drive] = subset) -> np.ndarray:
+            return fast_response(params, sub, f, args.chunk)
+
+        best = min(timed(run_subset)[0] for _ in range(max(1, args.repeat)))
+        base = float(np.mean(per_design[kind])) * len(indices)
+        print(f"  {kind:6s} only: stagedecouple {best:.3f} s, python-control {base:.2f} s, "
+              f"ratio {base / best:.0f}x")
+
+
+if __name__ == "__main__":
+    main()
