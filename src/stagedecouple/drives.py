@@ -81,12 +81,19 @@ def resolve_height(params: StageParameters, height: Height) -> float:
     return float(height)
 
 
+def _check_height(name: str, height: Height) -> None:
+    if height in ("cor", "cog"):
+        return
+    if isinstance(height, bool) or not isinstance(height, int | float) or not math.isfinite(height):
+        raise InputError(f"{name} must be 'cor', 'cog' or a finite height in m, got {height!r}")
+
+
 def _height_label(height: Height) -> str:
     if height == "cor":
         return "CoR"
     if height == "cog":
         return "CoG"
-    return f"{height:g} m"
+    return f"{height + 0.0:g} m"  # + 0.0 turns -0.0 into 0.0
 
 
 class Drive(ABC):
@@ -156,11 +163,14 @@ class FixedHeight(Drive):
 
     height: Height
 
+    def __post_init__(self) -> None:
+        _check_height("height", self.height)
+
     @property
     def label(self) -> str:
         if isinstance(self.height, str):
             return _height_label(self.height)
-        return f"L_fx = {self.height:g} m"
+        return f"L_fx = {_height_label(self.height)}"
 
     def ratio(self, params: StageParameters, s: ArrayLike) -> ComplexArray:
         a = ratio_for_height(params, resolve_height(params, self.height))
@@ -204,8 +214,10 @@ class Hybrid(Drive):
     def __post_init__(self) -> None:
         if self.form not in ("c", "d"):
             raise InputError(f"hybrid form must be 'c' or 'd' (Fig. 7), got {self.form!r}")
-        if self.cutoff_hz is not None:
-            ComplementaryFilter(self.cutoff_hz, self.filter_order)  # validates both
+        # a placeholder cutoff checks the order now, not at the first use
+        ComplementaryFilter(1.0 if self.cutoff_hz is None else self.cutoff_hz, self.filter_order)
+        _check_height("low", self.low)
+        _check_height("high", self.high)
 
     @property
     def label(self) -> str:

@@ -18,10 +18,10 @@ rounding or logarithms) and the unwrapped phase in degrees.
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
 import re
-import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,6 +35,7 @@ from numpy.typing import ArrayLike
 
 from stagedecouple.drives import Drive, FixedHeight, Hybrid
 from stagedecouple.errors import InputError
+from stagedecouple.files import write_atomic, write_text_atomic
 from stagedecouple.frequency import UNITS, FrequencyResponse, as_frequencies, frequency_response
 from stagedecouple.parameters import StageParameters
 from stagedecouple.plant import FloatArray, break_frequency_hz
@@ -153,18 +154,11 @@ class FigureData:
         1.0,0.5
         10.0,0.25
         """
-        target = Path(path)
-        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
-                writer = csv.writer(handle, lineterminator="\n")
-                writer.writerow(self.columns)
-                writer.writerows([repr(v) for v in row] for row in self.values.tolist())
-            os.replace(tmp, target)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return target
+        buffer = io.StringIO()
+        writer = csv.writer(buffer, lineterminator="\n")
+        writer.writerow(self.columns)
+        writer.writerows([repr(v) for v in row] for row in self.values.tolist())
+        return write_text_atomic(path, buffer.getvalue())
 
 
 def column_slug(label: str) -> str:
@@ -507,13 +501,7 @@ def save_figure(
         raise InputError(f"figure name must be a plain file name without a folder, got {name!r}")
     folder = Path(out_dir)
     folder.mkdir(parents=True, exist_ok=True)
-    png = folder / f"{name}.png"
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{png.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            fig.savefig(handle, format="png", dpi=DPI)
-        os.replace(tmp, png)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    png = write_atomic(
+        folder / f"{name}.png", lambda handle: fig.savefig(handle, format="png", dpi=DPI)
+    )
     return [png, data.to_csv(folder / f"{name}.csv")]

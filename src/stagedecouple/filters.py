@@ -40,7 +40,12 @@ class ComplementaryFilter:
     order: int = 1
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.cutoff_hz) and self.cutoff_hz > 0.0):
+        cutoff = self.cutoff_hz
+        if (
+            isinstance(cutoff, bool)
+            or not isinstance(cutoff, int | float)
+            or not (math.isfinite(cutoff) and cutoff > 0.0)
+        ):
             raise InputError(f"cutoff must be a positive frequency in Hz, got {self.cutoff_hz!r}")
         if isinstance(self.order, bool) or not isinstance(self.order, int):
             raise InputError(f"filter order must be an integer, got {self.order!r}")

@@ -46,7 +46,7 @@ def as_frequencies(frequency_hz: ArrayLike, name: str = "frequency") -> FloatArr
     if f.ndim != 1 or f.size == 0:
         raise InputError(f"{name} must be a non-empty list of frequencies in Hz")
     if not np.all(np.isfinite(f)) or np.any(f <= 0.0):
-        bad = f[~(np.isfinite(f) & (f > 0.0))][0]
+        bad = float(f[~(np.isfinite(f) & (f > 0.0))][0])
         raise InputError(f"{name} must be positive and finite (Hz), got {bad!r}")
     return f
 

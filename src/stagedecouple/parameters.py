@@ -17,7 +17,6 @@ import dataclasses
 import difflib
 import math
 import os
-import tempfile
 import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -26,6 +25,7 @@ from typing import Any
 import tomli_w
 
 from stagedecouple.errors import InputError
+from stagedecouple.files import write_text_atomic
 
 STANDARD_GRAVITY = 9.80665
 """m/s², the default ``g``."""
@@ -273,13 +273,4 @@ def save_stage(params: StageParameters, path: str | os.PathLike[str]) -> None:
     ...     f.read_text().splitlines()[0]
     '[stage]'
     """
-    target = Path(path)
-    text = tomli_w.dumps({"stage": params.to_dict()})
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(text)
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_text_atomic(path, tomli_w.dumps({"stage": params.to_dict()}))

@@ -143,7 +143,7 @@ class StateSpaceModel:
         >>> plant_state_space(StageParameters()).response([1.0, 10.0]).shape
         (2, 3, 2)
         """
-        s = 2j * np.pi * np.asarray(frequency_hz, dtype=float)
+        s = 2j * np.pi * np.atleast_1d(np.asarray(frequency_hz, dtype=float))
         n = self.A.shape[0]
         pencil = s[:, None, None] * np.eye(n) - self.A
         x = np.linalg.solve(pencil, np.broadcast_to(self.B, (s.size, *self.B.shape)))
