@@ -160,6 +160,96 @@ def bode(
         typer.echo(str(path))
 
 
+@app.command()
+def step(
+    stage: StageOption = None,
+    drive: DriveOption = None,
+    lfx: LfxOption = None,
+    cutoff: CutoffOption = None,
+    form: FormOption = "d",
+    step_um: Annotated[float, typer.Option("--step-um", help="Step in x*, µm.")] = 100.0,
+    pole_hz: Annotated[
+        float, typer.Option("--pole-hz", help="Closed-loop poles of c1, c2, Hz.")
+    ] = 20.0,
+    sample_rate: Annotated[
+        float, typer.Option("--sample-rate", metavar="HZ", help="Sampled loop rate, Hz.")
+    ] = 10e3,
+    continuous: Annotated[
+        bool, typer.Option("--continuous", help="Simulate the continuous-time loop instead.")
+    ] = False,
+    duration: Annotated[float, typer.Option("--duration", metavar="S", help="Length, s.")] = 0.4,
+    as_json: JsonOption = False,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", metavar="DIR", help="Write step.png and step.csv (signals) here."),
+    ] = None,
+) -> None:
+    """The step test of Fig. 9/10: a step in x*, θ_y* = 0, through the closed loop."""
+    from stagedecouple.figures import save_figure
+    from stagedecouple.figures_step import step_figure
+    from stagedecouple.loop import closed_loop
+    from stagedecouple.timeresp import step_response
+
+    p = _stage(stage)
+    d = _drive(drive, lfx, cutoff, form)
+    _notes(p, d)
+    if not (np.isfinite(pole_hz) and pole_hz > 0):
+        raise InputError(f"--pole-hz must be a positive frequency, got {pole_hz!r}")
+    if out is not None and out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder")
+    loop = closed_loop(p, d, pole_hz=pole_hz, sample_rate_hz=None if continuous else sample_rate)
+    stability = loop.stability()
+    if not stability.stable or stability.badly_damped:
+        typer.echo(f"warning: the closed loop is {stability.describe()}", err=True)
+    r = step_response(loop, step_m=step_um * 1e-6, duration_s=duration, output_rate_hz=sample_rate)
+    if out is not None:
+        fig, data = step_figure(r)
+        for path in save_figure(fig, data, out, "step"):
+            typer.echo(f"wrote {path}", err=True)
+    data_out: dict[str, Any] = {
+        "drive": d.label,
+        "sampled": loop.sampled,
+        "sample_rate_hz": None if continuous else sample_rate,
+        "loop": stability.describe(),
+        **r.metrics.to_dict(),
+    }
+    if as_json:
+        _print_json(data_out)
+    else:
+        for key, value in data_out.items():
+            if isinstance(value, dict):
+                value = ", ".join(f"{k} {v:.4g}" for k, v in value.items())
+            elif isinstance(value, float):
+                value = f"{value:.4g}"
+            typer.echo(f"{key:<24} {value}")
+    if not stability.stable:
+        raise typer.Exit(1)
+
+
+@app.command()
+def reproduce(
+    out: Annotated[Path, typer.Option("--out", metavar="DIR", help="Results folder.")],
+    stage: StageOption = None,
+    force: Annotated[
+        bool, typer.Option("--force", help="Replace the contents of a non-empty folder.")
+    ] = False,
+) -> None:
+    """Every figure and table of the paper, and report.html, into one folder."""
+    import time
+
+    from stagedecouple.report import reproduce as run_reproduce
+
+    p = _stage(stage)
+    start = time.perf_counter()
+
+    def progress(i: int, total: int, what: str) -> None:
+        typer.echo(f"[{i}/{total}] {what}  ({time.perf_counter() - start:.1f} s)", err=True)
+
+    result = run_reproduce(p, out, force=force, progress=progress)
+    typer.echo(f"wrote {len(result.files)} files into {result.folder}", err=True)
+    typer.echo(result.table2.to_markdown(), nl=False)
+
+
 def _is_number(token: str) -> bool:
     try:
         float(token)
