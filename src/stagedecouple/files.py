@@ -2,7 +2,9 @@
 
 Every file the toolkit writes goes to a temporary file in the target's folder
 and is renamed into place (:func:`os.replace` is atomic on one file system);
-a results folder is built beside its target and moved in whole.
+a results folder is built beside its target and moved in whole. Temporary
+files are created private (mode 0600); what is moved into place is made
+readable like any ordinary file (0644, folders 0755).
 """
 
 from __future__ import annotations
@@ -16,6 +18,9 @@ from pathlib import Path
 from typing import IO
 
 from stagedecouple.errors import InputError
+
+FILE_MODE = 0o644
+FOLDER_MODE = 0o755
 
 
 def write_atomic(path: str | os.PathLike[str], write: Callable[[IO[bytes]], object]) -> Path:
@@ -34,6 +39,7 @@ def write_atomic(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
     try:
         with os.fdopen(fd, "wb") as handle:
             write(handle)
+        os.chmod(tmp, FILE_MODE)
         os.replace(tmp, target)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -92,6 +98,7 @@ def building_folder(path: str | os.PathLike[str]) -> Iterator[Path]:
     staging = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.partial-"))
     try:
         yield staging
+        os.chmod(staging, FOLDER_MODE)
         if target.exists():
             old = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.old-"))
             os.replace(target, old / "previous")
