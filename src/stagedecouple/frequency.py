@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from stagedecouple.drives import Drive
+from stagedecouple.drives import Drive, FixedHeight
 from stagedecouple.errors import InputError
 from stagedecouple.parameters import StageParameters
 from stagedecouple.plant import (
@@ -89,7 +89,9 @@ def response_for_heights(
         raise InputError(f"heights must be shaped [N] or [N, {f.size}], got {np.shape(heights)}")
     comp = compliance(params, f)
     out = np.empty((h.shape[0], 2, 2, f.size), dtype=complex)
-    out[:, :, 0, :] = comp[None, :, 0, :] + h[:, None, :] * comp[None, :, 1, :]
+    # column 0: E A⁻¹ (1, L_fx)ᵀ, written in place (no [N, 2, F] temporaries)
+    np.multiply(h[:, None, :], comp[None, :, 1, :], out=out[:, :, 0, :])
+    out[:, :, 0, :] += comp[None, :, 0, :]
     out[:, :, 1, :] = comp[None, :, 1, :]
     return out
 
@@ -157,6 +159,10 @@ def frequency_response(
     """
     f = as_frequencies(frequency_hz)
     s = 2j * np.pi * f
-    heights = np.array([d.virtual_height(params, s) for d in drives]).reshape(len(drives), f.size)
+    if all(isinstance(d, FixedHeight) for d in drives):
+        # constant heights stay [N, 1]: no [N, F] array of equal numbers
+        heights = np.array([d.virtual_height(params, s[:1]) for d in drives]).reshape(-1, 1)
+    else:
+        heights = np.array([d.virtual_height(params, s) for d in drives]).reshape(-1, f.size)
     return FrequencyResponse(f, response_for_heights(params, heights, f),
                              tuple(d.label for d in drives))
