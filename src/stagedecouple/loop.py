@@ -37,6 +37,9 @@ from stagedecouple.parameters import StageParameters
 from stagedecouple.plant import FloatArray, StateSpaceModel, plant_state_space
 
 LOOP_INPUTS = ("x_ref", "theta_ref")
+DISTURBED_INPUTS = ("x_ref", "theta_ref", "d_fx", "d_tau", "n_x", "n_theta")
+"""All inputs of :attr:`ClosedLoop.disturbed`: references, excitations added to f_x* and τ_y*
+(N, N·m), and sensor noise on x_m and θ_y (m, rad)."""
 LOOP_OUTPUTS = ("x_m", "theta_y", "f_x1", "f_x2", "tau_y", "e_x", "e_theta")
 
 BADLY_DAMPED = 0.05
@@ -67,42 +70,60 @@ class LinearSystem:
 def _controller_block(
     c1: RationalController, c2: RationalController, split: StateSpaceModel
 ) -> LinearSystem:
-    """``K: (e_x, e_θ) → (f_x1, f_x2, τ_y)``: c1 then the split, beside c2."""
+    """``K: (e_x, e_θ, d_fx, d_τ) → (f_x1, f_x2, τ_y)``: c1 then the split, beside c2.
+
+    ``d_fx`` and ``d_τ`` are excitations added to the controller outputs
+    ``f_x*`` and ``τ_y*`` (where an FRF measurement injects its signal).
+    """
     a1, b1, cc1, d1 = signal.tf2ss(c1.numerator, c1.denominator)
     a2, b2, cc2, d2 = signal.tf2ss(c2.numerator, c2.denominator)
     n1, n2, ns = a1.shape[0], a2.shape[0], split.A.shape[0]
+    # f_x* = c1 e_x + d_fx drives the split; τ_y = c2 e_θ + d_τ
     a = np.zeros((n1 + ns + n2,) * 2)
     a[:n1, :n1] = a1
-    a[n1:n1 + ns, :n1] = split.B @ cc1  # the split is driven by f_x* = c1 e_x
+    a[n1:n1 + ns, :n1] = split.B @ cc1
     a[n1:n1 + ns, n1:n1 + ns] = split.A
     a[n1 + ns:, n1 + ns:] = a2
-    b = np.zeros((a.shape[0], 2))
+    b = np.zeros((a.shape[0], 4))
     b[:n1, 0] = b1[:, 0]
     b[n1:n1 + ns, 0] = split.B[:, 0] * d1[0, 0]
+    b[n1:n1 + ns, 2] = split.B[:, 0]
     b[n1 + ns:, 1] = b2[:, 0]
     c = np.zeros((3, a.shape[0]))
     c[:2, :n1] = split.D @ cc1
     c[:2, n1:n1 + ns] = split.C
     c[2, n1 + ns:] = cc2[0]
-    d = np.array([[split.D[0, 0] * d1[0, 0], 0.0],
-                  [split.D[1, 0] * d1[0, 0], 0.0],
-                  [0.0, d2[0, 0]]])
+    d = np.zeros((3, 4))
+    d[:2, 0] = split.D[:, 0] * d1[0, 0]
+    d[:2, 2] = split.D[:, 0]
+    d[2, 1] = d2[0, 0]
+    d[2, 3] = 1.0
     return LinearSystem(a, b, c, d)
 
 
 def _close(plant: LinearSystem, k: LinearSystem) -> LinearSystem:
-    """The loop of plant and ``K`` under ``e = r − y`` (plant strictly proper)."""
+    """The loop of plant and ``K`` with ``e = r − (y + n)`` (plant strictly proper).
+
+    Inputs ``(r, d, n)``: references, excitations at the controller outputs,
+    sensor noise. Outputs ``(y, u, e)``.
+    """
     ap, bp, cp = plant.A, plant.B, plant.C
-    ak, bk, ck, dk = k.A, k.B, k.C, k.D
-    a = np.block([[ap - bp @ dk @ cp, bp @ ck], [-bk @ cp, ak]])
-    b = np.vstack([bp @ dk, bk])
+    ak, ck = k.A, k.C
+    bke, bkd = k.B[:, :2], k.B[:, 2:]
+    dke, dkd = k.D[:, :2], k.D[:, 2:]
     nk = ak.shape[0]
+    a = np.block([[ap - bp @ dke @ cp, bp @ ck], [-bke @ cp, ak]])
+    b = np.block([[bp @ dke, bp @ dkd, -bp @ dke], [bke, bkd, -bke]])
     c = np.vstack([
         np.hstack([cp, np.zeros((2, nk))]),          # y = (x_m, θ_y)
-        np.hstack([-dk @ cp, ck]),                   # u = (f_x1, f_x2, τ_y)
-        np.hstack([-cp, np.zeros((2, nk))]),         # e = r − y
+        np.hstack([-dke @ cp, ck]),                  # u = (f_x1, f_x2, τ_y)
+        np.hstack([-cp, np.zeros((2, nk))]),         # e = r − y − n
     ])
-    d = np.vstack([np.zeros((2, 2)), dk, np.eye(2)])
+    d = np.vstack([
+        np.zeros((2, 6)),
+        np.hstack([dke, dkd, -dke]),
+        np.hstack([np.eye(2), np.zeros((2, 2)), -np.eye(2)]),
+    ])
     return LinearSystem(a, b, c, d, plant.dt)
 
 
@@ -145,14 +166,22 @@ class Stability:
 class ClosedLoop:
     """Fig. 9 as one system, inputs (x*, θ_y*), outputs :data:`LOOP_OUTPUTS`.
 
-    Build it with :func:`closed_loop`.
+    Build it with :func:`closed_loop`. :attr:`disturbed` is the same loop with
+    excitation and sensor-noise inputs as well, for FRF measurements.
     """
 
     params: StageParameters
     drive: Drive
     c1: RationalController
     c2: RationalController
-    system: LinearSystem
+    disturbed: LinearSystem
+    """The loop with every input of :data:`DISTURBED_INPUTS`."""
+
+    @property
+    def system(self) -> LinearSystem:
+        """The loop from the references (x*, θ_y*) alone to :data:`LOOP_OUTPUTS`."""
+        s = self.disturbed
+        return LinearSystem(s.A, s.B[:, :2], s.C, s.D[:, :2], s.dt)
 
     @property
     def sampled(self) -> bool:
