@@ -218,6 +218,16 @@ class Controller:
         object.__setattr__(self, "L", _read_only(den / lead))
 
     @property
+    def numerator(self) -> FloatArray:
+        """``P``, the numerator (the name the closed loop reads)."""
+        return self.P
+
+    @property
+    def denominator(self) -> FloatArray:
+        """``L``, the denominator (the name the closed loop reads)."""
+        return self.L
+
+    @property
     def has_integrator(self) -> bool:
         """True when ``L(0) = 0`` exactly (a pole at s = 0)."""
         return bool(self.L[-1] == 0.0)

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy import signal
 
 from stagedecouple.design import design_axis_controllers
@@ -66,6 +66,34 @@ class LinearSystem:
     D: FloatArray
     dt: float | None = None
 
+    def frequency_response(self, frequency_hz: ArrayLike) -> NDArray[np.complex128]:
+        """``C (λI − A)⁻¹ B + D`` at λ = j2πf (or z = e^{j2πf dt}), ``[output, input, frequency]``.
+
+        Examples
+        --------
+        >>> LinearSystem(np.array([[-1.0]]), np.eye(1), np.eye(1), np.zeros((1, 1))
+        ...              ).frequency_response([0.0])[0, 0]
+        array([1.+0.j])
+        """
+        f = np.atleast_1d(np.asarray(frequency_hz, dtype=float))
+        s = 2j * np.pi * f
+        lam = s if self.dt is None else np.exp(s * self.dt)
+        n = self.A.shape[0]
+        pencil = lam[:, None, None] * np.eye(n) - self.A
+        x = np.linalg.solve(pencil, np.broadcast_to(self.B, (f.size, *self.B.shape)))
+        return np.moveaxis(np.asarray(self.C @ x + self.D, dtype=complex), 0, -1)
+
+
+def _realize(controller: RationalController) -> tuple[FloatArray, ...]:
+    """A minimal state-space realization; a pure gain has no state."""
+    num = np.trim_zeros(np.asarray(controller.numerator, dtype=float), "f")
+    den = np.trim_zeros(np.asarray(controller.denominator, dtype=float), "f")
+    if den.size == 1:  # scipy's tf2ss would add a dummy state at s = 0
+        gain = np.array([[num[-1] / den[0] if num.size else 0.0]])
+        return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), gain
+    a, b, c, d = signal.tf2ss(num, den)
+    return a, b, c, d
+
 
 def _controller_block(
     c1: RationalController, c2: RationalController, split: StateSpaceModel
@@ -75,8 +103,8 @@ def _controller_block(
     ``d_fx`` and ``d_τ`` are excitations added to the controller outputs
     ``f_x*`` and ``τ_y*`` (where an FRF measurement injects its signal).
     """
-    a1, b1, cc1, d1 = signal.tf2ss(c1.numerator, c1.denominator)
-    a2, b2, cc2, d2 = signal.tf2ss(c2.numerator, c2.denominator)
+    a1, b1, cc1, d1 = _realize(c1)
+    a2, b2, cc2, d2 = _realize(c2)
     n1, n2, ns = a1.shape[0], a2.shape[0], split.A.shape[0]
     # f_x* = c1 e_x + d_fx drives the split; τ_y = c2 e_θ + d_τ
     a = np.zeros((n1 + ns + n2,) * 2)
@@ -127,7 +155,8 @@ def _close(plant: LinearSystem, k: LinearSystem) -> LinearSystem:
     return LinearSystem(a, b, c, d, plant.dt)
 
 
-def _discretize(system: LinearSystem, dt: float, method: str) -> LinearSystem:
+def discretize(system: LinearSystem, dt: float, method: str) -> LinearSystem:
+    """The system sampled every ``dt`` s by ``method`` ("zoh", or "bilinear" for Tustin)."""
     if system.A.shape[0] == 0:
         return LinearSystem(system.A, system.B, system.C, system.D, dt)
     ad, bd, cd, dd, _ = signal.cont2discrete((system.A, system.B, system.C, system.D), dt, method)
@@ -267,6 +296,6 @@ def closed_loop(
         if not (np.isfinite(sample_rate_hz) and sample_rate_hz > 0):
             raise InputError(f"sample rate must be a positive frequency (Hz), got {sample_rate_hz}")
         dt = 1.0 / sample_rate_hz
-        plant = _discretize(plant, dt, "zoh")
-        k = _discretize(k, dt, "bilinear")
+        plant = discretize(plant, dt, "zoh")
+        k = discretize(k, dt, "bilinear")
     return ClosedLoop(params, drive, c1, c2, _close(plant, k))

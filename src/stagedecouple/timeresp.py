@@ -153,7 +153,8 @@ def step_metrics(
         stable=True,
         peak_theta_error_urad=float(np.max(np.abs(signals["e_theta"])) * 1e6),
         x_final_um=float(x[-1] * 1e6),
-        x_overshoot_percent=float(max(0.0, (np.max(x) - step_m) / step_m * 100.0)),
+        # in the direction of the step, so a negative step overshoots like a positive one
+        x_overshoot_percent=float(max(0.0, (np.max(x / step_m) - 1.0) * 100.0)),
         settling_time_s=settling,
         peak_force_n={k: float(np.max(np.abs(signals[k]))) for k in ("f_x1", "f_x2")},
         peak_torque_nm=float(np.max(np.abs(signals["tau_y"]))),
