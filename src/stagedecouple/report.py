@@ -9,24 +9,43 @@ nothing half-written; a folder that holds something already is refused unless
 from __future__ import annotations
 
 import base64
+import csv
+import dataclasses
 import html
+import io
+import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 from matplotlib.figure import Figure
 
-from stagedecouple.drives import ratio_for_height
+from stagedecouple.analysis import (
+    InteractionRow,
+    LoopAnalysis,
+    Margins,
+    interaction_table,
+    loop_analysis,
+)
+from stagedecouple.drives import Drive, Hybrid, ratio_for_height
 from stagedecouple.figures import FigureData, figure6, figure8_model, save_figure
+from stagedecouple.figures_loop import interaction_figure, sensitivity_figure
 from stagedecouple.figures_step import figure10
 from stagedecouple.files import building_folder, check_output_folder, write_text_atomic
-from stagedecouple.paper import PAPER_CUTOFF_HZ, Table2, table2
+from stagedecouple.paper import PAPER_CUTOFF_HZ, Table2, paper_drives, table2
 from stagedecouple.parameters import StageParameters, save_stage
 from stagedecouple.plant import break_frequency_hz
 
 Progress = Callable[[int, int, str], None]
 """``progress(step, total, what)``, called before each step of the work."""
+
+LOOP_FREQUENCIES_HZ = (0.1, 1000.0, 801)
+"""(lowest, highest, points) of the log grid of the loop analysis, Hz."""
+
+LOOP_BAND_HZ = (1.0, 1000.0)
+"""The band over which the loop-margins table takes the worst interaction, Hz."""
 
 _UNITS = {
     "M_x1": "kg", "C_x1": "N/(m/s)", "K_x1": "N/m", "M_x2": "kg", "J_y": "kg·m²",
@@ -113,6 +132,212 @@ def _table2_html(t: Table2) -> str:
     )
 
 
+# --------------------------------------------------------------------------- loop analysis
+
+
+@dataclass(frozen=True)
+class _LoopRow:
+    """One row of ``loop_margins.csv``: a drive's margins of both loops and its interaction."""
+
+    drive: str
+    x: Margins
+    theta: Margins
+    interaction: InteractionRow
+
+
+_MARGIN_FIELDS = (
+    ("phase_margin_deg", "phase margin [deg]"),
+    ("gain_crossover_hz", "gain crossover [Hz]"),
+    ("gain_margin", "gain margin"),
+    ("modulus_margin", "modulus margin"),
+    ("peak_sensitivity", "peak |S|"),
+)
+
+
+def _loop_drives() -> list[Drive]:
+    """The drives of Table II: four fixed heights, the hybrid at the break frequency and at
+    the paper's 16 Hz."""
+    return [*paper_drives(None), paper_drives(PAPER_CUTOFF_HZ)[-1]]
+
+
+def _loop_analyses(params: StageParameters) -> tuple[LoopAnalysis, ...]:
+    lo, hi, n = LOOP_FREQUENCIES_HZ
+    f = np.logspace(math.log10(lo), math.log10(hi), int(n))
+    f_break = break_frequency_hz(params)
+    out = []
+    for drive in _loop_drives():
+        a = loop_analysis(params, drive, f)
+        if isinstance(drive, Hybrid) and drive.cutoff_hz is None:
+            a = dataclasses.replace(a, label=f"{a.label} at {f_break:.2f} Hz")
+        out.append(a)
+    return tuple(out)
+
+
+def _loop_rows(params: StageParameters, analyses: Sequence[LoopAnalysis]) -> list[_LoopRow]:
+    f = analyses[0].frequency_hz
+    lo, hi = LOOP_BAND_HZ
+    band = f[(f >= lo * (1.0 - 1e-12)) & (f <= hi * (1.0 + 1e-12))]
+    interaction = interaction_table(params, _loop_drives(), band)
+    return [_LoopRow(a.label, a.x.margins, a.theta.margins, row)
+            for a, row in zip(analyses, interaction, strict=True)]
+
+
+def _number(x: float, digits: int = 4) -> str:
+    if math.isinf(x):
+        return "inf" if x > 0 else "-inf"
+    if math.isnan(x):
+        return ""
+    return f"{x:.{digits}g}"
+
+
+_LOOP_COLUMNS = (
+    ["drive"]
+    + [f"{loop}_{name}" for loop in ("x", "theta_y") for name, _ in _MARGIN_FIELDS]
+    + ["max_column1_dominance_rad_per_m", "column1_dominance_hz",
+       "max_rga11_deviation", "rga11_deviation_hz"]
+)
+
+
+def _loop_cells(row: _LoopRow, digits: int) -> list[str]:
+    cells = [row.drive]
+    for m in (row.x, row.theta):
+        cells += [_number(float(getattr(m, name)), digits) for name, _ in _MARGIN_FIELDS]
+    i = row.interaction
+    cells += [_number(v, digits) for v in (i.max_column1_dominance, i.column1_dominance_hz,
+                                           i.max_rga_deviation, i.rga_deviation_hz)]
+    return cells
+
+
+def _loop_csv(rows: Sequence[_LoopRow]) -> str:
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(_LOOP_COLUMNS)
+    writer.writerows(_loop_cells(r, 8) for r in rows)
+    return buffer.getvalue()
+
+
+def _loop_headers() -> list[str]:
+    lo, hi = LOOP_BAND_HZ
+    band = f"{lo:g}–{hi:g} Hz"
+    return (
+        ["drive"]
+        + [f"{loop}: {text}" for loop in ("x", "θ_y") for _, text in _MARGIN_FIELDS]
+        + [f"max δ₁ [rad/m], {band}", "at [Hz]", f"max |λ11 − 1|, {band}", "at [Hz]"]
+    )
+
+
+def _loop_markdown(rows: Sequence[_LoopRow]) -> str:
+    headers = [h.replace("|", "\\|") for h in _loop_headers()]
+    lines = ["| " + " | ".join(headers) + " |",
+             "|---|" + "---:|" * (len(headers) - 1)]
+    lines += ["| " + " | ".join(_loop_cells(r, 3)) + " |" for r in rows]
+    note = ("\nMargins from each loop's state space (the other loop open); gain margin as a "
+            "ratio, modulus margin = min \\|1 + L\\| = 1/peak \\|S\\|; "
+            "δ₁ = \\|g21\\|/\\|g11\\| (the Gershgorin column-1 ratio, < 1 means dominant) "
+            "and \\|λ11 − 1\\| over the band.\n")
+    return "\n".join(lines) + "\n" + note
+
+
+def _loop_table_html(rows: Sequence[_LoopRow]) -> str:
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in _loop_headers())
+    body = "".join(
+        "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in _loop_cells(r, 3)) + "</tr>"
+        for r in rows
+    )
+    return f'<div style="overflow-x: auto"><table><tr>{head}</tr>{body}</table></div>'
+
+
+def _intervals(f: np.ndarray, above: np.ndarray) -> str:
+    """The frequency ranges where ``above`` holds, as text ("14.6–19.1 Hz, ...")."""
+    parts = []
+    i = 0
+    n = len(f)
+    while i < n:
+        if above[i]:
+            j = i
+            while j + 1 < n and above[j + 1]:
+                j += 1
+            parts.append(f"{f[i]:.3g}–{f[j]:.3g} Hz")
+            i = j + 1
+        else:
+            i += 1
+    return ", ".join(parts)
+
+
+def _loop_discussion(analyses: Sequence[LoopAnalysis], rows: Sequence[_LoopRow]) -> str:
+    lo, hi = LOOP_BAND_HZ
+    band = f"{lo:g}–{hi:g} Hz"
+    dom = [r.interaction.max_column1_dominance for r in rows]
+    best, worst = int(np.argmin(dom)), int(np.argmax(dom))
+    f = analyses[0].frequency_hz
+    in_band = (f >= lo * (1.0 - 1e-12)) & (f <= hi * (1.0 + 1e-12))
+    dominant = [r.drive for r, d in zip(rows, dom, strict=True) if d < 1.0]
+    if not dominant:
+        where = _intervals(f[in_band], analyses[best].column_dominance[0][in_band] > 1.0)
+        verdict = (f"No drive keeps δ₁ below 1 over the whole {band} band; even for that "
+                   f"best drive it exceeds 1 over {where}.")
+    elif len(dominant) == len(rows):
+        verdict = f"Every drive keeps δ₁ below 1 over the whole {band} band."
+    else:
+        verdict = ("Only " + ", ".join(html.escape(d) for d in dominant)
+                   + f" keep{'s' if len(dominant) == 1 else ''} δ₁ below 1 over the whole "
+                   f"{band} band.")
+    rga = [r.interaction.max_rga_deviation for r in rows]
+    low, high = int(np.argmin(rga)), int(np.argmax(rga))
+    sentences = [
+        f"The most diagonally dominant drive is {html.escape(rows[best].drive)}: its column-1 "
+        f"ratio δ₁ = |g21|/|g11| peaks at {dom[best]:.2f} rad/m "
+        f"({rows[best].interaction.column1_dominance_hz:.3g} Hz), against "
+        f"{dom[worst]:.1f} rad/m for {html.escape(rows[worst].drive)}. The peak of "
+        f"|λ11 − 1| ranges from {rga[low]:.3f} ({html.escape(rows[low].drive)}) to "
+        f"{rga[high]:.3f} ({html.escape(rows[high].drive)}).",
+        verdict,
+    ]
+    pm_x = [r.x.phase_margin_deg for r in rows]
+    mm_x = [r.x.modulus_margin for r in rows]
+    margins = (f"The x-loop phase margins lie between {min(pm_x):.1f}° and {max(pm_x):.1f}° "
+               f"and its modulus margins between {min(mm_x):.2f} and {max(mm_x):.2f}")
+    theta = {(_number(r.theta.phase_margin_deg, 3), _number(r.theta.modulus_margin, 3))
+             for r in rows}
+    if len(theta) == 1:
+        pm_t, mm_t = next(iter(theta))
+        margins += (f"; the θ_y loop is the same for every drive (PM {pm_t}°, "
+                    f"MM {mm_t}), since the split of f_x does not enter g22")
+    else:
+        pms = [r.theta.phase_margin_deg for r in rows]
+        mms = [r.theta.modulus_margin for r in rows]
+        margins += (f"; those of the θ_y loop between {min(pms):.1f}° and {max(pms):.1f}° "
+                    f"and between {min(mms):.2f} and {max(mms):.2f}")
+    gm = [g for r in rows for g in (r.x.gain_margin, r.theta.gain_margin)]
+    if all(math.isinf(g) for g in gm):
+        margins += "; no loop gain crosses the negative real axis (infinite gain margins)."
+    else:
+        margins += f"; the smallest gain margin is {min(gm):.3g}."
+    sentences.append(margins)
+    return (
+        "<p>" + " ".join(sentences) + "</p>\n"
+        '<p class="small">δ₁ is in rad/m, so its threshold 1 belongs to the SI scaling of '
+        "the outputs (m, rad); the relative gain λ11 does not depend on units. Each loop is "
+        "analysed with the other open, as the controllers were designed.</p>"
+    )
+
+
+def _loop_section(
+    folder: Path, analyses: Sequence[LoopAnalysis], rows: Sequence[_LoopRow]
+) -> str:
+    lo, hi, n = LOOP_FREQUENCIES_HZ
+    return f"""
+<h2>Loop analysis</h2>
+<p>The two SISO loops of Fig. 9, L_x = g11 c1 and L_θ = g22 c2, for the drives of Table II,
+on {int(n)} log-spaced frequencies from {lo:g} to {hi:g} Hz: sensitivity |S| and complementary
+sensitivity |T| with the margins, and the interaction between the loops.</p>
+{_img(folder / "loop_sensitivity.png")}
+{_img(folder / "loop_interaction.png")}
+{_loop_table_html(rows)}
+{_loop_discussion(analyses, rows)}
+"""
+
+
 _STYLE = """
 body { font-family: system-ui, sans-serif; max-width: 60rem; margin: 2rem auto; padding: 0 1rem;
        color: #222; line-height: 1.45; }
@@ -178,7 +403,12 @@ def reproduce(
 
     Files: ``fig6.png``, ``fig8.png``, ``fig10.png`` (each with its CSV),
     ``table2.csv`` (``drive, simulated_urad, experiment_urad``), ``table2.md``,
-    ``stage.toml`` (the parameters used) and ``report.html``.
+    the loop analysis of the Table II drives (:func:`stagedecouple.analysis.loop_analysis`
+    on :data:`LOOP_FREQUENCIES_HZ`): ``loop_sensitivity.png``, ``loop_interaction.png``
+    (each with its CSV), ``loop_margins.csv`` and ``loop_margins.md`` (per drive both loops'
+    phase margin, gain crossover, gain margin, modulus margin and peak |S|, and the worst
+    column-1 dominance and |λ11 − 1| over :data:`LOOP_BAND_HZ`), ``stage.toml`` (the
+    parameters used) and ``report.html``.
 
     Raises
     ------
@@ -196,6 +426,8 @@ def reproduce(
     target = check_output_folder(out_dir, force)
     steps: list[tuple[str, Callable[[Path], None]]] = []
     state: dict[str, Table2] = {}
+    loops: dict[str, tuple[LoopAnalysis, ...]] = {}
+    loop_rows: list[_LoopRow] = []
 
     def save(folder: Path, name: str, pair: tuple[Figure, FigureData]) -> None:
         save_figure(pair[0], pair[1], folder, name)
@@ -206,12 +438,27 @@ def reproduce(
         write_text_atomic(folder / "table2.csv", t.to_csv())
         write_text_atomic(folder / "table2.md", t.to_markdown())
 
+    def run_loop_analysis(folder: Path) -> None:
+        del folder
+        loops["analyses"] = _loop_analyses(params)
+
+    def run_loop_margins(folder: Path) -> None:
+        loop_rows[:] = _loop_rows(params, loops["analyses"])
+        write_text_atomic(folder / "loop_margins.csv", _loop_csv(loop_rows))
+        write_text_atomic(folder / "loop_margins.md", _loop_markdown(loop_rows))
+
     steps += [
         ("Fig. 6 (g21 over the actuation height)", lambda f: save(f, "fig6", figure6(params))),
         ("Fig. 8 (model, all g_ij)", lambda f: save(f, "fig8", figure8_model(params))),
         ("Table II (step tests)", run_table2),
         ("Fig. 10 (θ_y of the step tests)",
          lambda f: save(f, "fig10", figure10(state["t"].responses))),
+        ("loop analysis (margins, S, T, interaction)", run_loop_analysis),
+        ("loop sensitivity figure (|S|, |T|)",
+         lambda f: save(f, "loop_sensitivity", sensitivity_figure(loops["analyses"]))),
+        ("loop interaction figure (RGA, dominance)",
+         lambda f: save(f, "loop_interaction", interaction_figure(loops["analyses"]))),
+        ("loop margins table", run_loop_margins),
         ("stage parameters", lambda f: save_stage(params, f / "stage.toml")),
     ]
     total = len(steps) + 1
@@ -220,6 +467,7 @@ def reproduce(
             progress(i, total, what)
             run(folder)
         progress(total, total, "report.html")
-        write_text_atomic(folder / "report.html", _html(params, state["t"], folder, []))
+        sections = [_loop_section(folder, loops["analyses"], loop_rows)]
+        write_text_atomic(folder / "report.html", _html(params, state["t"], folder, sections))
         files = tuple(sorted(p.name for p in folder.iterdir()))
     return ReproduceResult(target, files, state["t"])
