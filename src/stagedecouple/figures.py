@@ -197,7 +197,8 @@ def phase_column(entry: str, slug: str) -> str:
     return f"{entry}_{slug}_phase_deg"
 
 
-def _unique_slugs(labels: Iterable[str]) -> list[str]:
+def unique_slugs(labels: Iterable[str]) -> list[str]:
+    """:func:`column_slug` of each label, made unique with a numeric suffix."""
     seen: dict[str, int] = {}
     out = []
     for label in labels:
@@ -207,12 +208,13 @@ def _unique_slugs(labels: Iterable[str]) -> list[str]:
     return out
 
 
-def _unwrapped_phase_deg(g: np.ndarray) -> FloatArray:
+def unwrapped_phase_deg(g: np.ndarray) -> FloatArray:
     """Phase in degrees, unwrapped along frequency, starting in (−180°, 180°]."""
     return np.asarray(np.degrees(np.unwrap(np.angle(g), axis=-1)), dtype=float)
 
 
-def _decibels(g: np.ndarray) -> FloatArray:
+def decibels(g: np.ndarray) -> FloatArray:
+    """20 log10 |g| (−inf where g = 0)."""
     with np.errstate(divide="ignore"):
         return np.asarray(20.0 * np.log10(np.abs(g)), dtype=float)
 
@@ -227,7 +229,8 @@ def _panel_title(entry: str, lettered: bool) -> str:
     return f"({_PANEL_LETTER[entry]}) {name}" if lettered else name
 
 
-def _style_frequency_axis(ax: Axes) -> None:
+def style_frequency_axis(ax: Axes) -> None:
+    """A log frequency axis in Hz with minor ticks and a light grid."""
     ax.set_xscale("log")
     ax.xaxis.set_minor_locator(LogLocator(base=10.0, subs=tuple(np.arange(2, 10)), numticks=100))
     ax.xaxis.set_minor_formatter(NullFormatter())
@@ -305,7 +308,7 @@ def bode_figure(
             raise InputError(f"unknown transfer function {name!r}; choose g11, g12, g21 or g22")
     f = response.frequency_hz
     labels = response.labels
-    slugs = _unique_slugs(labels)
+    slugs = unique_slugs(labels)
     styles = _line_styles(labels)
 
     n_cols = 1 if len(entries) == 1 else 2
@@ -322,10 +325,10 @@ def bode_figure(
         ax_mag = fig.add_subplot(grid[2 * row, col])
         ax_ph = fig.add_subplot(grid[2 * row + 1, col], sharex=ax_mag)
         g = response.entry(name)
-        phase = _unwrapped_phase_deg(g)
+        phase = unwrapped_phase_deg(g)
         for i, label in enumerate(labels):
             color, style, width = styles[i]
-            (line,) = ax_mag.plot(f, _decibels(g[i]), label=label, color=color,
+            (line,) = ax_mag.plot(f, decibels(g[i]), label=label, color=color,
                                   linestyle=style, linewidth=width)
             ax_ph.plot(f, phase[i], label=label, color=color, linestyle=style, linewidth=width)
             if k == 0:
@@ -338,7 +341,7 @@ def bode_figure(
         ax_ph.set_ylabel("Phase [deg]")
         ax_ph.set_xlabel("Frequency [Hz]")
         for ax in (ax_mag, ax_ph):
-            _style_frequency_axis(ax)
+            style_frequency_axis(ax)
         ax_mag.tick_params(labelbottom=False)
         ax_mag.set_xlim(float(f[0]), float(f[-1]))
         finite = phase[np.isfinite(phase)]

@@ -24,9 +24,9 @@ from stagedecouple.analysis import LoopAnalysis, Margins, SisoLoop
 from stagedecouple.errors import InputError
 from stagedecouple.figures import (
     FigureData,
-    _decibels,
-    _style_frequency_axis,
-    _unique_slugs,
+    decibels,
+    style_frequency_axis,
+    unique_slugs,
 )
 from stagedecouple.plant import FloatArray
 
@@ -149,7 +149,7 @@ def sensitivity_figure(analyses: Sequence[LoopAnalysis]) -> tuple[Figure, Figure
     """
     f = _check(analyses, "sensitivity")
     labels = [a.label for a in analyses]
-    slugs = _unique_slugs(labels)
+    slugs = unique_slugs(labels)
     styles = _styles(labels)
     fig = Figure(figsize=(12.0, 7.6), layout="constrained")
     axes = fig.subplots(2, 2, sharex=True, sharey="row")
@@ -167,8 +167,8 @@ def sensitivity_figure(analyses: Sequence[LoopAnalysis]) -> tuple[Figure, Figure
                 style = {"color": "0.15", "linestyle": "-", "linewidth": 1.5}
                 who = ("all drives" if len(group) == len(loops)
                        else " = ".join(labels[i] for i in group)) + " (identical)"
-            s_db = _decibels(first.sensitivity)
-            t_db = _decibels(first.complementary_sensitivity)
+            s_db = decibels(first.sensitivity)
+            t_db = decibels(first.complementary_sensitivity)
             (line,) = ax_s.plot(f, s_db, label=f"{who}: {_margin_text(first.margins)}",
                                 **style)
             ax_t.plot(f, t_db, label=who, **style)
@@ -186,7 +186,7 @@ def sensitivity_figure(analyses: Sequence[LoopAnalysis]) -> tuple[Figure, Figure
         ax_t.set_ylabel(r"$|T| = |L/(1+L)|$ [dB]")
         ax_t.set_xlabel("Frequency [Hz]")
         for ax in (ax_s, ax_t):
-            _style_frequency_axis(ax)
+            style_frequency_axis(ax)
             ax.axhline(0.0, color="0.35", linewidth=0.9, zorder=1)
             ax.set_xlim(float(f[0]), float(f[-1]))
     bottom = max(_DB_FLOOR, 10.0 * math.floor(lowest / 10.0))
@@ -241,7 +241,7 @@ def interaction_figure(analyses: Sequence[LoopAnalysis]) -> tuple[Figure, Figure
     """
     f = _check(analyses, "interaction")
     labels = [a.label for a in analyses]
-    slugs = _unique_slugs(labels)
+    slugs = unique_slugs(labels)
     styles = _styles(labels)
     fig = Figure(figsize=(8.0, 7.4), layout="constrained")
     ax_rga, ax_dom = fig.subplots(2, 1, sharex=True)
@@ -264,7 +264,7 @@ def interaction_figure(analyses: Sequence[LoopAnalysis]) -> tuple[Figure, Figure
     ax_dom.set_ylabel(r"$\delta_1$ [rad/m]")
     ax_dom.set_xlabel("Frequency [Hz]")
     for ax in (ax_rga, ax_dom):
-        _style_frequency_axis(ax)
+        style_frequency_axis(ax)
         _style_log_y(ax)
         ax.set_xlim(float(f[0]), float(f[-1]))
     ax_rga.tick_params(labelbottom=False)
