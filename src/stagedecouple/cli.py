@@ -26,7 +26,6 @@ from stagedecouple.plant import break_frequency_hz
 app = typer.Typer(
     name="stagedecouple",
     help="CoR/CoG hybrid-driven decoupling of x and pitch for high-precision scan stages.",
-    no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
     rich_markup_mode=None,
@@ -79,7 +78,7 @@ def _print_json(data: Any) -> None:
     typer.echo(json.dumps(data, indent=2))
 
 
-@app.command()
+@app.command(short_help="The stage parameters and derived values (a_cor, a_cog, break frequency).")
 def params(stage: StageOption = None, as_json: JsonOption = False) -> None:
     """The stage parameters (SI units) and derived values: a_cor, a_cog, break frequency."""
     p = _stage(stage)
@@ -87,7 +86,11 @@ def params(stage: StageOption = None, as_json: JsonOption = False) -> None:
     data["pitch_stiffness"] = p.pitch_stiffness
     data["a_cor"] = ratio_for_height(p, 0.0)
     data["a_cog"] = ratio_for_height(p, p.L_g2)
-    data["break_frequency_hz"] = break_frequency_hz(p)
+    try:
+        data["break_frequency_hz"] = break_frequency_hz(p)
+    except InputError as err:  # the stage is valid, it just has no break frequency
+        data["break_frequency_hz"] = None
+        typer.echo(f"note: {err}", err=True)
     if as_json:
         _print_json(data)
         return
@@ -100,10 +103,11 @@ def params(stage: StageOption = None, as_json: JsonOption = False) -> None:
         "break_frequency_hz": "Hz  (|g21| of CoR drive = |g21| of CoG drive)",
     }
     for key, value in data.items():
-        typer.echo(f"{key:<20} {value:>12.6g} {units[key]}")
+        shown = "–" if value is None else f"{value:.6g}"
+        typer.echo(f"{key:<20} {shown:>12} {units[key]}")
 
 
-@app.command()
+@app.command(short_help="The 2×2 frequency response under one drive.")
 def frf(
     freq: Annotated[
         list[float],
@@ -137,7 +141,7 @@ def frf(
         typer.echo(f"{f:>12.6g}{cells}")
 
 
-@app.command()
+@app.command(short_help="Figures 6 and 8 of the paper from the model, as PNG and CSV.")
 def bode(
     out: Annotated[Path, typer.Option("--out", metavar="DIR", help="Folder for PNGs and CSVs.")],
     stage: StageOption = None,
@@ -160,7 +164,7 @@ def bode(
         typer.echo(str(path))
 
 
-@app.command()
+@app.command(short_help="The step test of Figures 9 and 10 through the closed loop.")
 def step(
     stage: StageOption = None,
     drive: DriveOption = None,
@@ -226,7 +230,7 @@ def step(
         raise typer.Exit(1)
 
 
-@app.command()
+@app.command(short_help="Every figure and table of the paper, and report.html.")
 def reproduce(
     out: Annotated[Path, typer.Option("--out", metavar="DIR", help="Results folder.")],
     stage: StageOption = None,
@@ -282,7 +286,7 @@ def _expand_list_option(argv: Sequence[str], option: str) -> list[str]:
 
 def main(argv: Sequence[str] | None = None) -> None:
     """Run the command line; bad input ends in one line on stderr and exit code 2."""
-    args = list(sys.argv[1:] if argv is None else argv)
+    args = list(sys.argv[1:] if argv is None else argv) or ["--help"]
     command = typer.main.get_command(app)
     try:
         code = command.main(
@@ -296,6 +300,9 @@ def main(argv: Sequence[str] | None = None) -> None:
         _fail("interrupted", 130)
     except TyperException as err:  # click's usage errors: unknown option, bad or missing value
         _fail(" ".join(err.format_message().split()), 2)
+    except OSError as err:  # a folder or file that cannot be made or read
+        where = f"{err.filename}: " if err.filename else ""
+        _fail(f"{where}{err.strerror or err}", 2)
     except np.linalg.LinAlgError as err:
         _fail(f"numerical failure: {err}", 1)
     if isinstance(code, int) and code != 0:

@@ -265,6 +265,7 @@ def bode_figure(
     response: FrequencyResponse,
     entries: Sequence[str] = ENTRIES,
     title: str | None = None,
+    unwrap: bool = True,
 ) -> tuple[Figure, FigureData]:
     """Bode plots of some entries of a batched frequency response, one line per design.
 
@@ -283,6 +284,9 @@ def bode_figure(
         Which transfer functions: any of ``"g11"``, ``"g12"``, ``"g21"``, ``"g22"``.
     title : str, optional
         The figure title.
+    unwrap : bool
+        Unwrap the phase along frequency (models); ``False`` keeps it in
+        (−180°, 180°], which reads better for noisy measurements.
 
     Returns
     -------
@@ -325,12 +329,16 @@ def bode_figure(
         ax_mag = fig.add_subplot(grid[2 * row, col])
         ax_ph = fig.add_subplot(grid[2 * row + 1, col], sharex=ax_mag)
         g = response.entry(name)
-        phase = unwrapped_phase_deg(g)
+        phase = unwrapped_phase_deg(g) if unwrap else np.degrees(np.angle(g))
         for i, label in enumerate(labels):
             color, style, width = styles[i]
             (line,) = ax_mag.plot(f, decibels(g[i]), label=label, color=color,
                                   linestyle=style, linewidth=width)
-            ax_ph.plot(f, phase[i], label=label, color=color, linestyle=style, linewidth=width)
+            if unwrap:
+                ax_ph.plot(f, phase[i], label=label, color=color, linestyle=style, linewidth=width)
+            else:  # dots: a wrapped phase jumps by 360°, a line would draw the jumps
+                ax_ph.plot(f, phase[i], label=label, color=color, linestyle="none",
+                           marker=".", markersize=1.5)
             if k == 0:
                 handles.append(line)
             columns[magnitude_column(name, slugs[i])] = np.abs(g[i])
@@ -508,3 +516,45 @@ def save_figure(
         folder / f"{name}.png", lambda handle: fig.savefig(handle, format="png", dpi=DPI)
     )
     return [png, data.to_csv(folder / f"{name}.csv")]
+
+
+def figure8_measured(
+    measured: FrequencyResponse, model: FrequencyResponse, title: str | None = None
+) -> tuple[Figure, FigureData]:
+    """Fig. 8 as measured: the virtual experiment's FRFs with the model drawn over them.
+
+    ``measured`` and ``model`` hold the same designs at the same frequencies
+    (the excited lines); the model is drawn as thin black dotted lines. Phases
+    are wrapped to (−180°, 180°]: a noisy measurement has no meaningful unwrap.
+
+    Examples
+    --------
+    >>> from stagedecouple.drives import FixedHeight
+    >>> f = np.logspace(0, 2, 20)
+    >>> r = frequency_response(StageParameters(), [FixedHeight("cor")], f)
+    >>> fig, data = figure8_measured(r, r)
+    >>> len(fig.axes), data.columns[-1]
+    (8, 'model_g22_CoR_phase_deg')
+    """
+    if measured.labels != model.labels or not np.array_equal(
+        measured.frequency_hz, model.frequency_hz
+    ):
+        raise InputError("measured and model responses must hold the same designs and frequencies")
+    fig, data = bode_figure(
+        measured,
+        title=title or "Fig. 8, measured in the virtual experiment (colour) with the model (black)",
+        unwrap=False,
+    )
+    columns = dict(zip(data.columns, data.values.T, strict=True))
+    f = model.frequency_hz
+    slugs = unique_slugs(model.labels)
+    for k, name in enumerate(("g11", "g12", "g21", "g22")):
+        ax_mag, ax_ph = fig.axes[2 * k], fig.axes[2 * k + 1]
+        g_model = model.entry(name)
+        for i in range(len(model.labels)):
+            phase = np.degrees(np.angle(g_model[i]))
+            ax_mag.plot(f, decibels(g_model[i]), color="k", linestyle=":", linewidth=0.9)
+            ax_ph.plot(f, phase, color="k", linestyle="none", marker=".", markersize=0.8)
+            columns[f"model_{magnitude_column(name, slugs[i])}"] = np.abs(g_model[i])
+            columns[f"model_{phase_column(name, slugs[i])}"] = phase
+    return fig, FigureData.from_columns(columns)

@@ -1,0 +1,481 @@
+"""Tests of ``reproduce`` (stagedecouple.report): the results folder, end to end.
+
+One real run of ``stagedecouple reproduce --out DIR`` (a module-scoped
+fixture; it takes a few seconds) is inspected file by file. Refusing and
+replacing an existing folder goes through the command line too; interrupted
+runs call :func:`stagedecouple.report.reproduce` directly with one of its steps
+made to fail. The browser test opens report.html in headless Chromium.
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import html
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+
+from stagedecouple import cli, report
+from stagedecouple.figures import FigureData
+from stagedecouple.parameters import StageParameters, load_stage, save_stage
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+STAGE = StageParameters(M_x2=6.0)
+"""Table I with a heavier fine stage, so that stage.toml shows the stage really used."""
+EXPECTED_FILES = {
+    "fig6.png",
+    "fig6.csv",
+    "fig8.png",
+    "fig8.csv",
+    "fig10.png",
+    "fig10.csv",
+    "table2.csv",
+    "table2.md",
+    "stage.toml",
+    "report.html",
+}
+EXPERIMENT = ["177", "195", "195", "199", "", "161"]
+
+
+@dataclass(frozen=True)
+class Run:
+    folder: Path
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+def snapshot(folder: Path) -> dict[str, tuple[bytes, int]]:
+    """Every file below ``folder``: its bytes and its mtime (ns)."""
+    return {
+        str(p.relative_to(folder)): (p.read_bytes(), p.stat().st_mtime_ns)
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
+
+
+def leftovers(parent: Path) -> list[str]:
+    """Hidden build folders (``.NAME.partial-*``, ``.NAME.old-*``) or temporary files."""
+    return sorted(
+        p.name
+        for p in parent.iterdir()
+        if ".partial-" in p.name or ".old-" in p.name or p.name.endswith(".tmp")
+    )
+
+
+def call(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
+    try:
+        cli.main(list(argv))
+    except SystemExit as exc:
+        code = 0 if exc.code is None else exc.code
+    else:
+        code = 0
+    out, err = capsys.readouterr()
+    assert isinstance(code, int)
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory: pytest.TempPathFactory) -> Run:
+    """``stagedecouple reproduce --stage STAGE --out DIR``, run once as a real program."""
+    base = tmp_path_factory.mktemp("reproduce")
+    stage_file = base / "input-stage.toml"
+    save_stage(STAGE, stage_file)
+    folder = base / "results"
+    env = dict(os.environ)
+    env.setdefault("MPLBACKEND", "Agg")
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "stagedecouple",
+            "reproduce",
+            "--stage",
+            str(stage_file),
+            "--out",
+            str(folder),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+        check=False,
+    )
+    return Run(folder, r.returncode, r.stdout, r.stderr)
+
+
+def table2_rows(folder: Path) -> tuple[list[str], list[dict[str, str]]]:
+    with (folder / "table2.csv").open(newline="", encoding="utf-8") as handle:
+        reader = csv.DictReader(handle)
+        rows = list(reader)
+        return list(reader.fieldnames or []), rows
+
+
+# --------------------------------------------------------------------------- the run
+
+
+def test_the_run_succeeds_and_writes_every_file(results: Run) -> None:
+    assert results.returncode == 0, results.stderr
+    assert "Traceback" not in results.stderr
+    assert {p.name for p in results.folder.iterdir()} >= EXPECTED_FILES
+    for name in EXPECTED_FILES:
+        assert (results.folder / name).stat().st_size > 0, name
+    for name in ("fig6.png", "fig8.png", "fig10.png"):
+        assert (results.folder / name).read_bytes().startswith(PNG_MAGIC), name
+    assert leftovers(results.folder.parent) == []
+    assert leftovers(results.folder) == []
+
+
+def test_progress_lines_on_stderr(results: Run) -> None:
+    lines = results.stderr.splitlines()
+    progress = [m for m in (re.match(r"\[(\d+)/(\d+)\] (.+)", line) for line in lines) if m]
+    assert len(progress) >= 5, results.stderr
+    steps = [int(m.group(1)) for m in progress]
+    totals = {int(m.group(2)) for m in progress}
+    assert steps == list(range(1, len(progress) + 1))
+    assert totals == {len(progress)}
+    assert "report.html" in progress[-1].group(3)
+    assert any("Table II" in m.group(3) for m in progress)
+    n_files = len(list(results.folder.iterdir()))
+    assert lines[-1] == f"wrote {n_files} files into {results.folder}"
+
+
+def test_stdout_is_the_markdown_table(results: Run) -> None:
+    assert results.stdout == (results.folder / "table2.md").read_text(encoding="utf-8")
+
+
+def test_table2_csv(results: Run) -> None:
+    header_line = (results.folder / "table2.csv").read_text(encoding="utf-8").splitlines()[0]
+    assert header_line == "drive,simulated_urad,experiment_urad"
+    header, rows = table2_rows(results.folder)
+    assert header == ["drive", "simulated_urad", "experiment_urad"]
+    assert len(rows) == 6
+    assert [r["experiment_urad"] for r in rows] == EXPERIMENT
+    assert [r["drive"] for r in rows[:4]] == [
+        "L_fx = 0 m",
+        "L_fx = -0.015 m",
+        "L_fx = -0.033 m",
+        "L_fx = -0.051 m",
+    ]
+    assert rows[4]["drive"].startswith("hybrid") and "Hz" in rows[4]["drive"]
+    assert rows[5]["drive"].startswith("hybrid") and "16 Hz" in rows[5]["drive"]
+    simulated = [float(r["simulated_urad"]) for r in rows]
+    assert all(0.0 < v < 1000.0 for v in simulated)
+
+
+def test_the_hybrid_beats_every_fixed_height(results: Run) -> None:
+    _, rows = table2_rows(results.folder)
+    fixed = [float(r["simulated_urad"]) for r in rows if not r["drive"].startswith("hybrid")]
+    hybrid = [float(r["simulated_urad"]) for r in rows if r["drive"].startswith("hybrid")]
+    assert len(fixed) == 4 and len(hybrid) == 2
+    assert max(hybrid) < min(fixed)
+
+
+def test_table2_md_matches_the_csv(results: Run) -> None:
+    _, rows = table2_rows(results.folder)
+    lines = (results.folder / "table2.md").read_text(encoding="utf-8").splitlines()
+    assert lines[0].startswith("| drive |")
+    body = [[c.strip() for c in line.strip("|").split("|")] for line in lines[2:]]
+    assert len(body) == 6
+    for row, cells in zip(rows, body, strict=True):
+        assert cells[0] == row["drive"]
+        assert float(cells[1]) == pytest.approx(float(row["simulated_urad"]), abs=0.051)
+        assert cells[2] == (row["experiment_urad"] or "–")
+
+
+def test_stage_toml_is_the_stage_used(results: Run) -> None:
+    assert load_stage(results.folder / "stage.toml") == STAGE
+    assert STAGE != StageParameters()
+
+
+def test_report_html_is_self_contained(results: Run) -> None:
+    text = (results.folder / "report.html").read_text(encoding="utf-8")
+    assert text.startswith("<!DOCTYPE html>")
+    assert text.rstrip().endswith("</html>")
+    images = re.findall(r'<img src="data:image/png;base64,([A-Za-z0-9+/=]+)"', text)
+    assert len(images) == text.count("<img") >= 3
+    embedded = [base64.b64decode(data) for data in images]
+    pngs = {p.name: p.read_bytes() for p in results.folder.glob("*.png")}
+    assert all(data in pngs.values() for data in embedded)  # each image is a figure file
+    for name in ("fig6.png", "fig8.png", "fig10.png"):
+        assert pngs[name] in embedded, name
+    links = re.findall(r'(?:src|href)="([^"]*)"', text)
+    assert all(link.startswith("data:") for link in links), links
+    visible = " ".join(html.unescape(re.sub(r"<[^>]+>", " ", text)).split())
+    md = (results.folder / "table2.md").read_text(encoding="utf-8").splitlines()[2:]
+    assert len(md) == 6
+    for line in md:
+        drive, simulated, measured = (c.strip() for c in line.strip("|").split("|"))
+        assert f" {drive} {simulated} {measured} " in visible, line
+    assert f"{STAGE.M_x2:.6g}" in text  # the stage used, not Table I
+
+
+# --------------------------------------------------------------------------- existing folders
+
+
+def test_second_run_without_force_is_refused(
+    results: Run, capsys: pytest.CaptureFixture[str]
+) -> None:
+    before = snapshot(results.folder)
+    code, out, err = call(capsys, "reproduce", "--out", str(results.folder))
+    assert code == 2
+    assert out == ""
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith("stagedecouple: error: ")
+    assert "--force" in err and "not empty" in err
+    assert snapshot(results.folder) == before  # bytes and mtimes
+    assert leftovers(results.folder.parent) == []
+
+
+def test_force_replaces_the_results(
+    results: Run, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    folder = tmp_path / "results"
+    shutil.copytree(results.folder, folder)
+    (folder / "table2.csv").write_text("stale\n", encoding="utf-8")
+    (folder / "unrelated.txt").write_text("old run\n", encoding="utf-8")
+    for p in folder.iterdir():
+        os.utime(p, ns=(10**18, 10**18))  # 2001
+    code, out, err = call(capsys, "reproduce", "--out", str(folder), "--force")
+    assert code == 0, err
+    # the folder is replaced whole: the stray file of the old run is gone
+    assert {p.name for p in folder.iterdir()} == {p.name for p in results.folder.iterdir()}
+    _, rows = table2_rows(folder)
+    assert len(rows) == 6
+    assert all(p.stat().st_mtime_ns > 10**18 for p in folder.iterdir())
+    assert load_stage(folder / "stage.toml") == StageParameters()  # no --stage this time
+    assert out == (folder / "table2.md").read_text(encoding="utf-8")
+    assert leftovers(tmp_path) == []
+
+
+def test_an_empty_existing_folder_is_used(tmp_path: Path, fast_figures: list[Path]) -> None:
+    folder = tmp_path / "empty"
+    folder.mkdir()
+    r = report.reproduce(STAGE, folder)
+    assert set(r.files) >= EXPECTED_FILES
+    assert set(r.files) == {p.name for p in folder.iterdir()}
+    assert r.folder == folder
+    assert leftovers(tmp_path) == []
+
+
+# --------------------------------------------------------------------------- interrupted runs
+
+
+@pytest.fixture
+def fast_figures(monkeypatch: pytest.MonkeyPatch) -> list[Path]:
+    """Replace the slow frequency-domain figures by a tiny one; returns the folders written to."""
+    folders: list[Path] = []
+
+    def tiny(*args: object, **kwargs: object) -> tuple[Figure, FigureData]:
+        fig = Figure(figsize=(1, 1))
+        fig.add_subplot().plot([0, 1], [0, 1])
+        return fig, FigureData.from_columns({"frequency_hz": np.array([1.0, 2.0])})
+
+    real_save = report.save_figure
+
+    def recording_save(fig: Figure, data: FigureData, out_dir: object, name: str) -> list[Path]:
+        folders.append(Path(str(out_dir)))
+        return real_save(fig, data, out_dir, name)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(report, "figure6", tiny)
+    monkeypatch.setattr(report, "figure8_model", tiny)
+    monkeypatch.setattr(report, "save_figure", recording_save)
+    return folders
+
+
+def _raise(error: BaseException) -> object:
+    def fail(*args: object, **kwargs: object) -> None:
+        raise error
+
+    return fail
+
+
+@pytest.mark.parametrize(
+    "error",
+    [KeyboardInterrupt(), RuntimeError("disk on fire")],
+    ids=["KeyboardInterrupt", "RuntimeError"],
+)
+def test_interrupted_run_leaves_no_folder(
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    fast_figures: list[Path],
+    error: BaseException,
+) -> None:
+    monkeypatch.setattr(report, "table2", _raise(error))  # the third step
+    target = tmp_path / "results"
+    with pytest.raises(type(error)):
+        report.reproduce(STAGE, target)
+    assert fast_figures, "the figures before the failing step were written"
+    assert all(not f.exists() for f in fast_figures)  # the staging folder is gone
+    assert not target.exists()
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_interrupted_forced_run_keeps_the_previous_results(
+    results: Run, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, fast_figures: list[Path]
+) -> None:
+    folder = tmp_path / "results"
+    shutil.copytree(results.folder, folder)
+    before = snapshot(folder)
+    monkeypatch.setattr(report, "_html", _raise(KeyboardInterrupt()))  # the last step
+    with pytest.raises(KeyboardInterrupt):
+        report.reproduce(StageParameters(), folder, force=True)
+    assert fast_figures and all(not f.exists() for f in fast_figures)
+    assert snapshot(folder) == before
+    assert [p.name for p in tmp_path.iterdir()] == ["results"]
+
+
+def test_interrupt_through_the_cli(
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    fast_figures: list[Path],
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    monkeypatch.setattr(report, "save_stage", _raise(KeyboardInterrupt()))  # the last but one
+    target = tmp_path / "results"
+    code, out, err = call(capsys, "reproduce", "--out", str(target))
+    assert code == 130
+    assert "Traceback" not in err
+    assert "] stage parameters" in err.splitlines()[-1]
+    assert out == ""
+    assert not target.exists()
+    assert list(tmp_path.iterdir()) == []
+
+
+# --------------------------------------------------------------------------- browser
+
+BROWSERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
+
+HEAD_SCRIPT = """<script>
+window.__sdErrors = [];
+window.addEventListener("error", function (e) {
+  var t = e.target;
+  if (t && t !== window && t.tagName) {
+    window.__sdErrors.push("failed to load <" + t.tagName.toLowerCase() + ">");
+  } else {
+    window.__sdErrors.push(String(e.message || e));
+  }
+}, true);
+</script>"""
+
+CHECK_SCRIPT = """<script>
+window.addEventListener("load", function () {
+  var imgs = Array.prototype.slice.call(document.images);
+  var shown = imgs.filter(function (i) {
+    return i.complete && i.naturalWidth > 0 && i.naturalHeight > 0
+      && i.getBoundingClientRect().width > 0;
+  });
+  var pre = document.createElement("pre");
+  pre.id = "sd-check";
+  pre.textContent = JSON.stringify({
+    title: document.title, images: imgs.length, shown: shown.length,
+    widths: imgs.map(function (i) { return i.naturalWidth; }),
+    tables: document.querySelectorAll("table").length, errors: window.__sdErrors
+  });
+  document.body.appendChild(pre);
+});
+</script>"""
+
+
+def _browser() -> str:
+    for name in BROWSERS:
+        path = shutil.which(name)
+        if path:
+            return path
+    pytest.skip(f"no headless browser on PATH (looked for {', '.join(BROWSERS)})")
+
+
+def _chromium(binary: str, profile: Path, *args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [
+            binary,
+            "--headless=new",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-dev-shm-usage",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--disable-extensions",
+            f"--user-data-dir={profile}",
+            "--virtual-time-budget=5000",
+            *args,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+
+
+def _check_page(binary: str, page: Path, tmp_path: Path) -> dict:
+    text = page.read_text(encoding="utf-8")
+    assert text.count("<head>") == 1 and text.count("</body>") == 1
+    text = text.replace("<head>", "<head>" + HEAD_SCRIPT)
+    text = text.replace("</body>", CHECK_SCRIPT + "</body>")
+    checked = tmp_path / f"check-{page.stem}.html"
+    checked.write_text(text, encoding="utf-8")
+    r = _chromium(binary, tmp_path / f"profile-{page.stem}", "--dump-dom", checked.as_uri())
+    assert r.returncode == 0, r.stderr[-2000:]
+    found = re.search(r'<pre id="sd-check">(.*?)</pre>', r.stdout, re.S)
+    assert found, f"the check did not run; DOM starts {r.stdout[:300]!r}"
+    result: dict = json.loads(html.unescape(found.group(1)))
+    return result
+
+
+@pytest.mark.browser
+def test_report_in_a_browser(results: Run, tmp_path: Path) -> None:
+    binary = _browser()
+    assert results.returncode == 0, results.stderr
+    page = results.folder / "report.html"
+
+    n_images = page.read_text(encoding="utf-8").count("<img")
+    assert n_images >= 3
+
+    result = _check_page(binary, page, tmp_path)
+    assert result["errors"] == []
+    assert result["title"] == "stagedecouple report"
+    assert result["images"] == n_images
+    assert result["shown"] == n_images, result
+    assert all(w > 100 for w in result["widths"]), result
+    assert result["tables"] >= 2
+
+    # the check itself sees a broken image
+    broken = tmp_path / "broken.html"
+    prefix = "data:image/png;base64,"
+    broken.write_text(
+        page.read_text(encoding="utf-8").replace(prefix, prefix + "AAAA", 1), encoding="utf-8"
+    )
+    bad = _check_page(binary, broken, tmp_path)
+    assert bad["images"] == n_images and bad["shown"] == n_images - 1, bad
+
+    shot = tmp_path / "report.png"
+    r = _chromium(
+        binary,
+        tmp_path / "profile-shot",
+        "--window-size=1280,2000",
+        "--hide-scrollbars",
+        f"--screenshot={shot}",
+        page.as_uri(),
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    data = shot.read_bytes()
+    assert data.startswith(PNG_MAGIC)
+    assert len(data) > 50_000  # a blank page is a few kB
+    from matplotlib.image import imread
+
+    pixels = imread(shot)
+    assert pixels.shape[:2] == (2000, 1280)
+    assert float(np.std(pixels[..., :3])) > 0.05  # text, tables and plots, not one colour
