@@ -1,4 +1,4 @@
-"""The paper's step test (Sec. V-B): its drives, its measured Table II, and our simulation of it.
+"""The paper's experiments: Fig. 8 measured, and the step test of Table II, in simulation.
 
 Table II of the paper gives the peak θ_y error of the 100 µm x step
 (Fig. 9, Fig. 10) measured on the real stage for four fixed heights and the
@@ -15,7 +15,11 @@ import io
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from stagedecouple.drives import Drive, FixedHeight, Hybrid
+from stagedecouple.experiment import MeasurementSettings, measure_frf, sampled_model_frf
+from stagedecouple.frequency import FrequencyResponse
 from stagedecouple.loop import closed_loop
 from stagedecouple.parameters import StageParameters
 from stagedecouple.plant import break_frequency_hz
@@ -127,3 +131,31 @@ def table2(
         for label, r, m in zip(labels, responses, measured, strict=True)
     )
     return Table2(rows, tuple(responses), f_break)
+
+
+def measure_figure8(
+    params: StageParameters, settings: MeasurementSettings | None = None
+) -> tuple[FrequencyResponse, FrequencyResponse]:
+    """Fig. 8 as the paper made it: FRFs measured for the four heights and the 16 Hz hybrid.
+
+    Each drive is measured in the virtual experiment
+    (:func:`stagedecouple.experiment.measure_frf`, default noise and seed);
+    the second result is the model of the same sampled measurement at the
+    same lines (:func:`stagedecouple.experiment.sampled_model_frf`).
+
+    Examples
+    --------
+    >>> from stagedecouple.experiment import MeasurementSettings
+    >>> quick = MeasurementSettings(f_max_hz=50.0, resolution_hz=5.0, periods=1)
+    >>> measured, model = measure_figure8(StageParameters(), quick)
+    >>> measured.response.shape
+    (5, 2, 2, 10)
+    """
+    cfg = settings or MeasurementSettings()
+    drives = paper_drives(PAPER_CUTOFF_HZ)
+    frfs = [measure_frf(params, d, cfg) for d in drives]
+    f = frfs[0].frequency_hz
+    labels = tuple(d.label for d in drives)
+    measured = FrequencyResponse(f, np.stack([m.response for m in frfs]), labels)
+    model = np.stack([sampled_model_frf(params, d, f, cfg.sample_rate_hz) for d in drives])
+    return measured, FrequencyResponse(f, model, labels)

@@ -30,11 +30,17 @@ from stagedecouple.analysis import (
     loop_analysis,
 )
 from stagedecouple.drives import Drive, Hybrid, ratio_for_height
-from stagedecouple.figures import FigureData, figure6, figure8_model, save_figure
+from stagedecouple.figures import (
+    FigureData,
+    figure6,
+    figure8_measured,
+    figure8_model,
+    save_figure,
+)
 from stagedecouple.figures_loop import interaction_figure, sensitivity_figure
 from stagedecouple.figures_step import figure10
 from stagedecouple.files import building_folder, check_output_folder, write_text_atomic
-from stagedecouple.paper import PAPER_CUTOFF_HZ, Table2, paper_drives, table2
+from stagedecouple.paper import PAPER_CUTOFF_HZ, Table2, measure_figure8, paper_drives, table2
 from stagedecouple.parameters import StageParameters, save_stage
 from stagedecouple.plant import break_frequency_hz
 
@@ -351,7 +357,9 @@ h1 { font-size: 1.6rem; } h2 { margin-top: 2.2rem; border-bottom: 1px solid #ddd
 
 
 def _html(params: StageParameters, t: Table2, folder: Path, sections: list[str]) -> str:
-    figs = {name: _img(folder / f"{name}.png") for name in ("fig6", "fig8", "fig10")}
+    figs = {
+        name: _img(folder / f"{name}.png") for name in ("fig6", "fig8", "fig8_measured", "fig10")
+    }
     body = f"""
 <h1>stagedecouple: CoR/CoG hybrid drive, reproduced in simulation</h1>
 <p class="small">Ohnishi, Fujimoto, Sakata, Suzuki, Saiki, "Decoupling Control by the Center of
@@ -366,6 +374,14 @@ stage parameters shown, none from the paper except the column marked "measured".
 <p>Fixed heights 0, −0.015, −0.033, −0.051 m and the hybrid (0, −0.051) at the model's break
 frequency of g21 ({t.break_frequency_hz:.2f} Hz; the paper used {PAPER_CUTOFF_HZ:g} Hz).</p>
 {figs["fig8"]}
+<h2>Fig. 8 measured: the virtual experiment</h2>
+<p>Each drive measured in closed loop (Fig. 9 loops, sampled at 10 kHz), a random-phase multisine
+of 1–1000 Hz at 1 Hz resolution added to f_x* and then to τ_y*, 4 periods averaged after one
+discarded, sensor noise 1 nm RMS on x_m and 0.1 µrad RMS on θ_y; the plant FRF from the
+indirect estimator G = Y U⁻¹. The hybrid is at the paper's 16 Hz. Black: the model of the same
+sampled measurement. Where the coupling g21 falls below the noise floor (about −150 dB re
+1 rad/N here) the measurement shows the floor, as a real one would.</p>
+{figs["fig8_measured"]}
 <h2>Fig. 10 and Table II: the 100 µm step test</h2>
 {figs["fig10"]}
 {_table2_html(t)}
@@ -450,6 +466,8 @@ def reproduce(
     steps += [
         ("Fig. 6 (g21 over the actuation height)", lambda f: save(f, "fig6", figure6(params))),
         ("Fig. 8 (model, all g_ij)", lambda f: save(f, "fig8", figure8_model(params))),
+        ("Fig. 8 measured (virtual experiment, five drives)",
+         lambda f: save(f, "fig8_measured", figure8_measured(*measure_figure8(params)))),
         ("Table II (step tests)", run_table2),
         ("Fig. 10 (θ_y of the step tests)",
          lambda f: save(f, "fig10", figure10(state["t"].responses))),
