@@ -254,6 +254,57 @@ def reproduce(
     typer.echo(result.table2.to_markdown(), nl=False)
 
 
+@app.command(short_help="Measure the plant FRF in the virtual closed-loop experiment.")
+def measure(
+    out: Annotated[Path, typer.Option("--out", metavar="FILE.csv", help="FRF file to write.")],
+    stage: StageOption = None,
+    drive: DriveOption = None,
+    lfx: LfxOption = None,
+    cutoff: CutoffOption = None,
+    form: FormOption = "d",
+    noise_x_nm: Annotated[
+        float, typer.Option("--noise-x-nm", help="Sensor noise on x_m, nm RMS.")
+    ] = 1.0,
+    noise_theta_urad: Annotated[
+        float, typer.Option("--noise-theta-urad", help="Sensor noise on θ_y, µrad RMS.")
+    ] = 0.1,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of phases and noise.")] = 0,
+    periods: Annotated[int, typer.Option("--periods", help="Periods averaged.")] = 4,
+    f_min: Annotated[float, typer.Option("--f-min", metavar="HZ", help="Band start, Hz.")] = 1.0,
+    f_max: Annotated[float, typer.Option("--f-max", metavar="HZ", help="Band end, Hz.")] = 1000.0,
+    resolution: Annotated[
+        float, typer.Option("--resolution", metavar="HZ", help="Line spacing, Hz.")
+    ] = 1.0,
+    log_lines: Annotated[
+        bool, typer.Option("--log-lines", help="Quasi-logarithmic line spacing.")
+    ] = False,
+    pole_hz: Annotated[
+        float, typer.Option("--pole-hz", help="Closed-loop poles of c1, c2, Hz.")
+    ] = 20.0,
+) -> None:
+    """Measure the 2×2 plant FRF in closed loop (multisine, sensor noise) into a CSV file."""
+    from stagedecouple.experiment import MeasurementSettings, measure_frf
+    from stagedecouple.frf import write_frf
+
+    p = _stage(stage)
+    d = _drive(drive, lfx, cutoff, form)
+    _notes(p, d)
+    if out.is_dir():
+        raise InputError(f"--out {out}: is a folder; give a file name such as frf.csv")
+    settings = MeasurementSettings(
+        f_min_hz=f_min, f_max_hz=f_max, resolution_hz=resolution,
+        spacing="log" if log_lines else "linear", periods=periods,
+        noise_x_m=noise_x_nm * 1e-9, noise_theta_rad=noise_theta_urad * 1e-6, seed=seed,
+    )
+    frf_data = measure_frf(p, d, settings, pole_hz=pole_hz)
+    write_frf(frf_data, out)
+    coherence = frf_data.coherence
+    worst = "" if coherence is None else (
+        f"; lowest coherence g11 {coherence[0, 0].min():.3f}, g22 {coherence[1, 1].min():.3f}"
+    )
+    typer.echo(f"wrote {out}: {frf_data.frequency_hz.size} lines, drive {d.label}{worst}", err=True)
+
+
 def _is_number(token: str) -> bool:
     try:
         float(token)
