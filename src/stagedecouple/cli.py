@@ -38,7 +38,9 @@ StageOption = Annotated[
 JsonOption = Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")]
 DriveOption = Annotated[
     str | None,
-    typer.Option("--drive", metavar="cor|cog|hybrid", help="Thrust distribution; or give --lfx."),
+    typer.Option(
+        "--drive", metavar="cor|cog|hybrid|exact", help="Thrust distribution; or give --lfx."
+    ),
 ]
 LfxOption = Annotated[
     float | None,
@@ -51,6 +53,10 @@ CutoffOption = Annotated[
         help="Hybrid cutoff in Hz; default the break frequency of g21 of the stage model.",
     ),
 ]
+FilterOrderOption = Annotated[
+    int,
+    typer.Option("--filter-order", metavar="N", help="Hybrid complementary filter order, 1-4."),
+]
 FormOption = Annotated[
     str, typer.Option("--form", metavar="c|d", help="Hybrid block diagram: Fig. 7(c) or 7(d).")
 ]
@@ -60,13 +66,17 @@ def _stage(path: Path | None) -> StageParameters:
     return StageParameters() if path is None else load_stage(path)
 
 
-def _drive(name: str | None, lfx: float | None, cutoff: float | None, form: str) -> Drive:
+def _drive(
+    name: str | None, lfx: float | None, cutoff: float | None, form: str, filter_order: int = 1
+) -> Drive:
     if cutoff is not None and (name or "").lower() != "hybrid":
         raise InputError("--cutoff applies to --drive hybrid only")
+    if filter_order != 1 and (name or "").lower() != "hybrid":
+        raise InputError("--filter-order applies to --drive hybrid only")
     if form not in ("c", "d"):
         raise InputError(f"--form must be 'c' or 'd' (Fig. 7), got {form!r}")
     hybrid_form: Literal["c", "d"] = "c" if form == "c" else "d"
-    return named_drive(name, lfx, cutoff_hz=cutoff, form=hybrid_form)
+    return named_drive(name, lfx, cutoff_hz=cutoff, form=hybrid_form, filter_order=filter_order)
 
 
 def _notes(params: StageParameters, drive: Drive) -> None:
@@ -118,11 +128,12 @@ def frf(
     lfx: LfxOption = None,
     cutoff: CutoffOption = None,
     form: FormOption = "d",
+    filter_order: FilterOrderOption = 1,
     as_json: JsonOption = False,
 ) -> None:
     """The 2×2 frequency response (x_m, θ_y) / (f_x, τ_y) under one drive."""
     p = _stage(stage)
-    d = _drive(drive, lfx, cutoff, form)
+    d = _drive(drive, lfx, cutoff, form, filter_order)
     _notes(p, d)
     r = frequency_response(p, [d], freq)
     data = r.to_dict()
@@ -171,6 +182,7 @@ def step(
     lfx: LfxOption = None,
     cutoff: CutoffOption = None,
     form: FormOption = "d",
+    filter_order: FilterOrderOption = 1,
     step_um: Annotated[float, typer.Option("--step-um", help="Step in x*, µm.")] = 100.0,
     pole_hz: Annotated[
         float, typer.Option("--pole-hz", help="Closed-loop poles of c1, c2, Hz.")
@@ -195,7 +207,7 @@ def step(
     from stagedecouple.timeresp import step_response
 
     p = _stage(stage)
-    d = _drive(drive, lfx, cutoff, form)
+    d = _drive(drive, lfx, cutoff, form, filter_order)
     _notes(p, d)
     if not (np.isfinite(pole_hz) and pole_hz > 0):
         raise InputError(f"--pole-hz must be a positive frequency, got {pole_hz!r}")
@@ -262,6 +274,7 @@ def measure(
     lfx: LfxOption = None,
     cutoff: CutoffOption = None,
     form: FormOption = "d",
+    filter_order: FilterOrderOption = 1,
     noise_x_nm: Annotated[
         float, typer.Option("--noise-x-nm", help="Sensor noise on x_m, nm RMS.")
     ] = 1.0,
@@ -287,7 +300,7 @@ def measure(
     from stagedecouple.frf import write_frf
 
     p = _stage(stage)
-    d = _drive(drive, lfx, cutoff, form)
+    d = _drive(drive, lfx, cutoff, form, filter_order)
     _notes(p, d)
     if out.is_dir():
         raise InputError(f"--out {out}: is a folder; give a file name such as frf.csv")

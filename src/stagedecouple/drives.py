@@ -116,6 +116,16 @@ class Drive(ABC):
     def split(self, params: StageParameters) -> StateSpaceModel:
         """The force split as a state-space system, input f_x*, outputs (f_x1*, f_x2*)."""
 
+    @abstractmethod
+    def resolved(self, params: StageParameters) -> Drive:
+        """The same drive with everything it takes from a stage taken from ``params``.
+
+        ``"cog"`` becomes that stage's L_g2, a default cutoff its break
+        frequency, the exact drive's model that stage: the result no longer
+        follows the stage it drives. This is how a drive tuned on a *model* is
+        applied to a different *true* stage.
+        """
+
     def virtual_height(self, params: StageParameters, s: ArrayLike) -> ComplexArray:
         """L_fx(s) = L_fx2 + a(s) (L_fx1 − L_fx2), in metres."""
         return params.L_fx2 + self.ratio(params, s) * (params.L_fx1 - params.L_fx2)
@@ -182,6 +192,9 @@ class FixedHeight(Drive):
     def split(self, params: StageParameters) -> StateSpaceModel:
         return _static_split(self.constant_ratios(params)[0])
 
+    def resolved(self, params: StageParameters) -> FixedHeight:
+        return FixedHeight(resolve_height(params, self.height))
+
 
 @dataclass(frozen=True)
 class Hybrid(Drive):
@@ -222,7 +235,8 @@ class Hybrid(Drive):
     @property
     def label(self) -> str:
         cut = "" if self.cutoff_hz is None else f", {self.cutoff_hz:g} Hz"
-        return f"hybrid ({_height_label(self.low)}, {_height_label(self.high)}{cut})"
+        order = "" if self.filter_order == 1 else f", order {self.filter_order}"
+        return f"hybrid ({_height_label(self.low)}, {_height_label(self.high)}{cut}{order})"
 
     def cutoff(self, params: StageParameters) -> float:
         """The cutoff in Hz: the given one, or the break frequency of g21."""
@@ -266,6 +280,76 @@ class Hybrid(Drive):
         states = tuple(f"f_h{j}_{i}" for j in range(1, 5) for i in range(n))
         return StateSpaceModel(a_blk, b_blk, c_blk, d_blk, SPLIT_INPUTS, SPLIT_OUTPUTS, states)
 
+    def resolved(self, params: StageParameters) -> Hybrid:
+        return Hybrid(
+            low=resolve_height(params, self.low), high=resolve_height(params, self.high),
+            cutoff_hz=self.cutoff(params), form=self.form, filter_order=self.filter_order,
+        )
+
+
+EXACT_LABEL = "exact"
+
+
+@dataclass(frozen=True)
+class ExactDecoupling(Drive):
+    """The exact dynamic decoupling drive: g21 ≡ 0 for the stage model it is built on.
+
+    The numerator of eq. (4) is linear in the virtual height,
+    ``L_fx (M_t s² + C_x1 s + K_x1) − M_x2 L_g2 s²`` with ``M_t = M_x1 + M_x2``,
+    so it vanishes at every frequency when the height follows
+
+        L_fx(s) = M_x2 L_g2 s² / (M_t s² + C_x1 s + K_x1),
+
+    which is 0 (the CoR) at DC and ``M_x2 L_g2 / M_t`` at high frequency —
+    slightly *below* the CoG's height magnitude, since the air bearing's mass
+    moves with the stage. It is proper, and stable because its poles are those
+    of the damped x suspension. The ratio ``a(s) = (L_fx(s) − L_fx2)/(L_fx1 −
+    L_fx2)`` is realized like any drive. ``model`` is the stage the filter is
+    computed from; ``None`` means the stage it drives (perfect knowledge).
+
+    Examples
+    --------
+    >>> p = StageParameters()
+    >>> h = ExactDecoupling().virtual_height(p, np.array([1e-3j, 1e6j]))
+    >>> np.round(h.real, 5)
+    array([ 0.     , -0.05027])
+    """
+
+    model: StageParameters | None = None
+
+    @property
+    def label(self) -> str:
+        return EXACT_LABEL if self.model is None else f"{EXACT_LABEL} (on a model)"
+
+    def _height_polynomials(self, params: StageParameters) -> tuple[ComplexArray, ComplexArray]:
+        m = self.model or params
+        num = np.array([m.M_x2 * m.L_g2, 0.0, 0.0])
+        den = np.array([m.total_mass, m.C_x1, m.K_x1])
+        return num, den
+
+    def ratio(self, params: StageParameters, s: ArrayLike) -> ComplexArray:
+        num, den = self._height_polynomials(params)
+        s_arr = np.asarray(s, dtype=complex)
+        height = np.polyval(num, s_arr) / np.polyval(den, s_arr)
+        return np.asarray((height - params.L_fx2) / (params.L_fx1 - params.L_fx2), dtype=complex)
+
+    def constant_ratios(self, params: StageParameters) -> tuple[float, ...]:
+        m = self.model or params
+        return (ratio_for_height(params, 0.0),
+                ratio_for_height(params, m.M_x2 * m.L_g2 / m.total_mass))
+
+    def split(self, params: StageParameters) -> StateSpaceModel:
+        num, den = self._height_polynomials(params)
+        h = signal.StateSpace(*signal.tf2ss(num.real, den.real))
+        span = params.L_fx1 - params.L_fx2
+        a0 = (h.D[0, 0] - params.L_fx2) / span  # feedthrough of a(s)
+        c = np.vstack([h.C / span, -h.C / span])
+        d = np.array([[a0], [1.0 - a0]])
+        return StateSpaceModel(h.A, h.B, c, d, SPLIT_INPUTS, SPLIT_OUTPUTS, ("L_fx0", "L_fx1"))
+
+    def resolved(self, params: StageParameters) -> ExactDecoupling:
+        return ExactDecoupling(self.model or params)
+
 
 def named_drive(
     name: str | None = None,
@@ -284,7 +368,7 @@ def named_drive(
     'L_fx = -0.033 m'
     """
     if (name is None) == (lfx is None):
-        raise InputError("give exactly one of --drive (cor, cog, hybrid) and --lfx METRES")
+        raise InputError("give exactly one of --drive (cor, cog, hybrid, exact) and --lfx METRES")
     if lfx is not None:
         return FixedHeight(resolve_height(StageParameters(), lfx))
     key = name.lower() if name else ""
@@ -292,4 +376,6 @@ def named_drive(
         return FixedHeight("cor" if key == "cor" else "cog")
     if key == "hybrid":
         return Hybrid(cutoff_hz=cutoff_hz, form=form, filter_order=filter_order)
-    raise InputError(f"unknown drive {name!r}; choose cor, cog or hybrid (or give --lfx)")
+    if key == EXACT_LABEL:
+        return ExactDecoupling()
+    raise InputError(f"unknown drive {name!r}; choose cor, cog, hybrid or exact (or give --lfx)")
