@@ -77,6 +77,74 @@ def recursion_response(
     return states[:, :n, :n_samples]
 
 
+def output_response(
+    phi: NDArray[np.float64],
+    gamma: NDArray[np.float64],
+    c: NDArray[np.float64],
+    delta: NDArray[np.float64],
+    n_samples: int,
+    block: int = 64,
+) -> NDArray[np.float64]:
+    """Outputs ``y[k] = C x[k] + δ`` of ``x[k+1] = Φ x[k] + γ``, ``x[0] = 0``, for N systems.
+
+    The same numbers as ``C @ recursion_response(Φ, γ, K) + δ``, computed in
+    blocks of ``L = block`` samples: with ``Φ̃ = [[Φ, γ], [0, 1]]`` and
+    ``C̃ = [C, δ]``, the outputs of block b are ``[C̃ Φ̃^0; …; C̃ Φ̃^(L−1)] z_b``
+    with the block starts ``z_b = Φ̃^(L b) e``. One batched product then gives
+    every sample, and no state history is kept: a few times faster than the
+    state recursion when there are fewer outputs than states.
+
+    Parameters
+    ----------
+    phi : ndarray, shape (N, n, n)
+    gamma : ndarray, shape (N, n)
+    c : ndarray, shape (N, p, n)
+    delta : ndarray, shape (N, p)
+    n_samples : int
+    block : int
+        Samples a block.
+
+    Returns
+    -------
+    ndarray, shape (N, p, K)
+
+    Examples
+    --------
+    >>> y = output_response(np.array([[[0.5]]]), np.array([[1.0]]), np.array([[[2.0]]]),
+    ...                     np.array([[0.0]]), 4, block=2)
+    >>> y[0, 0]
+    array([0. , 2. , 3. , 3.5])
+    """
+    n_sys, n = gamma.shape
+    m = n + 1
+    aug = np.zeros((n_sys, m, m))
+    aug[:, :n, :n] = phi
+    aug[:, :n, n] = gamma
+    aug[:, n, n] = 1.0
+    c_aug = np.concatenate([c, delta[:, :, None]], axis=2)
+    powers = np.broadcast_to(np.eye(m), (n_sys, 1, m, m)).copy()  # Φ̃^0 … Φ̃^(L−1)
+    square = aug.copy()
+    while powers.shape[1] < block:
+        powers = np.concatenate([powers, square[:, None] @ powers], axis=1)
+        square = square @ square
+    powers = powers[:, :block]
+    n_out = c.shape[1]
+    # rows[n, :, i·p + r] = (C̃ Φ̃^i)[r, :]ᵀ, so a product with the block starts is contiguous
+    rows = np.ascontiguousarray(
+        np.swapaxes(c_aug[:, None] @ powers, 2, 3).transpose(0, 2, 1, 3)
+    ).reshape(n_sys, m, block * n_out)
+    n_blocks = -(-n_samples // block)
+    starts = np.zeros((n_sys, 1, m))  # z_bᵀ, one row a block
+    starts[:, 0, n] = 1.0
+    square_t = np.swapaxes(powers[:, -1] @ aug, 1, 2)  # (Φ̃^L)ᵀ
+    while starts.shape[1] < n_blocks:
+        starts = np.concatenate([starts, starts @ square_t], axis=1)
+        square_t = square_t @ square_t
+    y = starts[:, :n_blocks] @ rows  # [N, B, L·p]
+    y = y.reshape(n_sys, n_blocks, block, n_out).transpose(0, 3, 1, 2)
+    return np.ascontiguousarray(y.reshape(n_sys, n_out, n_blocks * block)[:, :, :n_samples])
+
+
 @dataclass(frozen=True)
 class StepMetrics:
     """The numbers of the step test (Table II and more), SI units in the names."""
@@ -222,10 +290,9 @@ def step_responses(
         ok = np.array([st.stable for st in stability])
         phi[~ok] = 0.0
         gamma[~ok] = 0.0
-        states = recursion_response(phi, gamma, n_samples)
         c = np.stack([loops[i].system.C for i in members])
         d = np.stack([loops[i].system.D @ reference for i in members])
-        outputs = c @ states + d[:, :, None]
+        outputs = output_response(phi, gamma, c, d, n_samples)
         outputs[~ok] = np.nan
         time_s: FloatArray = np.arange(n_samples, dtype=np.float64) * dt
         for j, i in enumerate(members):
