@@ -64,9 +64,11 @@ def test_step_signals_equal_the_one_at_a_time_path(kind: str, rate: float | None
         assert np.array_equal(t, r.time_s)
         for name in LOOP_OUTPUTS:
             ref = r.signals[name]
-            # the exact drive's θ_y is numerically zero: compare it on the scale of x_m
-            exact_theta = kind == "exact" and "theta" in name
-            scale = np.max(np.abs(r.signals["x_m"] if exact_theta else ref))
+            # the exact drive's θ_y and τ_y are numerically zero: compare them on the scale
+            # of x_m and of the motor forces
+            near_zero = kind == "exact" and name in ("theta_y", "e_theta", "tau_y")
+            companion = "f_x1" if name == "tau_y" else "x_m"
+            scale = np.max(np.abs(r.signals[companion] if near_zero else ref))
             assert np.max(np.abs(batched[name][j] - ref)) <= 1e-9 * scale, name
 
 
