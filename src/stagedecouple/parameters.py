@@ -164,6 +164,25 @@ def parameter_names() -> tuple[str, ...]:
     return tuple(f.name for f in fields(StageParameters))
 
 
+def combine_payload(
+    M_x2: Any, L_g2: Any, J_y: Any, mass: Any, height: Any, inertia: Any = 0.0
+) -> tuple[Any, Any, Any]:
+    """The fine stage and a rigid payload as one body: mass, CoG height, inertia about the CoG.
+
+    Plain arithmetic, so it takes floats or numpy arrays alike (sweeps use
+    arrays); :func:`with_payload` checks its inputs and calls it.
+
+    Examples
+    --------
+    >>> [round(v, 4) for v in combine_payload(5.3, -0.051, 0.1, 1.0, 0.02)]
+    [6.3, -0.0397, 0.1042]
+    """
+    m_total = M_x2 + mass
+    cog = (M_x2 * L_g2 + mass * height) / m_total
+    j = J_y + M_x2 * (L_g2 - cog) ** 2 + inertia + mass * (height - cog) ** 2
+    return m_total, cog, j
+
+
 def with_payload(
     params: StageParameters, mass: float, height: float, inertia: float = 0.0
 ) -> StageParameters:
@@ -188,14 +207,7 @@ def with_payload(
         raise InputError(f"payload height must be a finite number, got {height!r}")
     if not math.isfinite(inertia) or inertia < 0.0:
         raise InputError(f"payload inertia must be finite and non-negative, got {inertia!r}")
-    m_total = params.M_x2 + mass
-    cog = (params.M_x2 * params.L_g2 + mass * height) / m_total
-    j = (
-        params.J_y
-        + params.M_x2 * (params.L_g2 - cog) ** 2
-        + inertia
-        + mass * (height - cog) ** 2
-    )
+    m_total, cog, j = combine_payload(params.M_x2, params.L_g2, params.J_y, mass, height, inertia)
     return params.replace(M_x2=m_total, L_g2=cog, J_y=j)
 
 

@@ -278,8 +278,24 @@ def break_frequency_hz(params: StageParameters) -> float:
             f"M_x2 = {p.M_x2!r} kg must exceed M_x1 = {p.M_x1!r} kg for g21 to have a "
             f"break frequency (the CoG drive would never win at high frequency)"
         )
-    qa = p.M_x2**2 - p.M_x1**2
-    qb = 2.0 * p.K_x1 * p.M_x1 - p.C_x1**2
-    qc = -(p.K_x1**2)
-    w = (-qb + np.sqrt(qb**2 - 4.0 * qa * qc)) / (2.0 * qa)
-    return float(np.sqrt(w) / (2.0 * np.pi))
+    return float(break_frequency_of(p.M_x1, p.M_x2, p.C_x1, p.K_x1))
+
+
+def break_frequency_of(M_x1: ArrayLike, M_x2: ArrayLike, C_x1: ArrayLike, K_x1: ArrayLike
+                       ) -> NDArray[np.float64]:
+    """The break frequency of g21 in Hz, element-wise over arrays (no checks).
+
+    The positive root of ``(M_x2² − M_x1²) w² + (2 K_x1 M_x1 − C_x1²) w − K_x1² = 0``,
+    ``f = √w / 2π``; see :func:`break_frequency_hz`.
+
+    Examples
+    --------
+    >>> np.round(break_frequency_of([0.077, 0.077], [5.3, 6.3], [430.0, 430.0], [1.1e4, 1.1e4]), 3)
+    array([13.437, 11.48 ])
+    """
+    m1, m2 = np.asarray(M_x1, dtype=float), np.asarray(M_x2, dtype=float)
+    c1, k1 = np.asarray(C_x1, dtype=float), np.asarray(K_x1, dtype=float)
+    qa = m2**2 - m1**2
+    qb = 2.0 * k1 * m1 - c1**2
+    w = (-qb + np.sqrt(qb**2 + 4.0 * qa * k1**2)) / (2.0 * qa)
+    return np.asarray(np.sqrt(w) / (2.0 * np.pi), dtype=float)
