@@ -318,6 +318,127 @@ def measure(
     typer.echo(f"wrote {out}: {frf_data.frequency_hz.size} lines, drive {d.label}{worst}", err=True)
 
 
+@app.command(short_help="Evaluate a grid of designs, locally or on a dask cluster.")
+def sweep(
+    out: Annotated[Path, typer.Option("--out", metavar="FILE", help="Table to write.")],
+    vary: Annotated[
+        list[str],
+        typer.Option("--vary", metavar="NAME=START:STOP:COUNT",
+                     help="A swept axis (repeat for more): a stage parameter, cutoff, lfx, "
+                          "low, high, payload_kg or pole_hz; add :log for log spacing."),
+    ],
+    stage: StageOption = None,
+    drive: DriveOption = None,
+    lfx: LfxOption = None,
+    filter_order: FilterOrderOption = 1,
+    metric: Annotated[
+        list[str] | None,
+        typer.Option("--metric", metavar="NAME [NAME ...]",
+                     help="Metrics: peak_theta_error_urad (default), x_final_um, "
+                          "x_overshoot_percent, settling_time_s, peak_force_n, "
+                          "peak_g21_rad_per_n."),
+    ] = None,
+    payload_height: Annotated[
+        float, typer.Option("--payload-height", metavar="M", help="Payload CoG above CoR, m.")
+    ] = 0.0,
+    pole_hz: Annotated[
+        float, typer.Option("--pole-hz", help="Closed-loop poles of c1, c2, Hz.")
+    ] = 20.0,
+    sample_rate: Annotated[
+        float, typer.Option("--sample-rate", metavar="HZ", help="Sampled loop rate, Hz.")
+    ] = 10e3,
+    continuous: Annotated[
+        bool, typer.Option("--continuous", help="Continuous-time loops instead.")
+    ] = False,
+    duration: Annotated[float, typer.Option("--duration", metavar="S", help="Step length, s.")
+                        ] = 0.4,
+    chunk: Annotated[int, typer.Option("--chunk", help="Designs a chunk.")] = 500,
+    jobs: Annotated[int, typer.Option("--jobs", help="Local worker processes.")] = 1,
+    scheduler: Annotated[
+        str | None,
+        typer.Option("--scheduler", metavar="ADDRESS", help="dask.distributed scheduler."),
+    ] = None,
+    csv_out: Annotated[bool, typer.Option("--csv", help="Write CSV instead of Parquet.")] = False,
+    resume: Annotated[bool, typer.Option("--resume", help="Continue an interrupted sweep.")
+                      ] = False,
+    force: Annotated[bool, typer.Option("--force", help="Replace an existing table.")] = False,
+    plot: Annotated[
+        str | None,
+        typer.Option("--plot", metavar="METRIC", help="Also plot it: <out>_<METRIC>.png."),
+    ] = None,
+    plot_axes: Annotated[
+        str | None, typer.Option("--plot-axes", metavar="A,B", help="Axes of the plot.")
+    ] = None,
+    as_json: JsonOption = False,
+) -> None:
+    """Evaluate every design of a grid; chunks are written as they finish and can resume."""
+    import time
+
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        Progress,
+        TaskID,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    from stagedecouple.figures import save_figure
+    from stagedecouple.sweep import DriveName, SweepSpec, parse_axis, read_table, run_sweep
+
+    axes = tuple(parse_axis(v) for v in vary)
+    names = {a.name for a in axes}
+    if drive is not None and lfx is not None:
+        raise InputError("give at most one of --drive and --lfx")
+    name = "fixed" if lfx is not None or (drive is None and "lfx" in names) else (
+        (drive or "hybrid").lower())
+    kinds: dict[str, DriveName] = {"cor": "cor", "cog": "cog", "hybrid": "hybrid",
+                                   "exact": "exact", "fixed": "fixed"}
+    if name not in kinds:
+        raise InputError(f"unknown drive {drive!r}; choose cor, cog, hybrid or exact")
+    kind = kinds[name]
+    if filter_order != 1 and kind != "hybrid":
+        raise InputError("--filter-order applies to --drive hybrid only")
+    spec = SweepSpec(
+        axes, tuple(metric or ("peak_theta_error_urad",)), _stage(stage), kind,
+        base_lfx=lfx or 0.0, filter_order=filter_order, pole_hz=pole_hz,
+        payload_height_m=payload_height, sample_rate_hz=None if continuous else sample_rate,
+        duration_s=duration, chunk_size=chunk,
+    )
+    if plot is not None and plot not in spec.metrics:
+        raise InputError(f"--plot {plot}: not one of the metrics of this sweep")
+    start = time.perf_counter()
+    bar = Progress(TextColumn("sweep"), BarColumn(), TextColumn("{task.completed}/{task.total}"
+                   " chunks"), TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
+                   console=Console(stderr=True))
+    task: list[TaskID] = []
+
+    def progress(done: int, total: int) -> None:  # the bar starts once the checks have passed
+        if not task:
+            bar.start()
+            task.append(bar.add_task("sweep", total=total))
+        bar.update(task[0], completed=done, total=total)
+
+    try:
+        result = run_sweep(spec, out, fmt="csv" if csv_out else "parquet", jobs=jobs,
+                           scheduler=scheduler, resume=resume, force=force, progress=progress)
+    finally:
+        if task:
+            bar.stop()
+    typer.echo(f"wrote {result.designs} designs to {out} in {time.perf_counter() - start:.1f} s "
+               f"({result.chunks_reused} chunks found done)", err=True)
+    if plot is not None:
+        from stagedecouple.figures_sweep import sweep_figure
+
+        fig, data = sweep_figure(read_table(out), axes, plot,
+                                 plot_axes.split(",") if plot_axes else None)
+        for path in save_figure(fig, data, out.parent, f"{out.stem}_{plot}"):
+            typer.echo(f"wrote {path}", err=True)
+    if as_json:
+        _print_json(result.to_dict())
+
+
 def _is_number(token: str) -> bool:
     try:
         float(token)
@@ -326,15 +447,19 @@ def _is_number(token: str) -> bool:
     return True
 
 
-def _expand_list_option(argv: Sequence[str], option: str) -> list[str]:
+def _expand_list_option(argv: Sequence[str], option: str, words: bool = False) -> list[str]:
     """``--freq 1 10 100`` → ``--freq 1 --freq 10 --freq 100`` (click takes one value a flag).
 
-    A flag with no number after it is left as it is, for click to report.
+    Numbers follow ``--freq``; with ``words`` any token not starting with ``-``
+    follows (metric names). A flag with no value after it is left for click to report.
     """
+    def takes(token: str) -> bool:
+        return not token.startswith("-") if words else _is_number(token)
+
     out: list[str] = []
     taking = pending = False
     for token in argv:
-        if taking and _is_number(token):
+        if taking and takes(token):
             out += [option, token]
             pending = False
             continue
@@ -354,7 +479,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     command = typer.main.get_command(app)
     try:
         code = command.main(
-            args=_expand_list_option(args, "--freq"),
+            args=_expand_list_option(_expand_list_option(args, "--freq"), "--metric", words=True),
             prog_name="stagedecouple",
             standalone_mode=False,
         )
