@@ -269,7 +269,9 @@ def test_batch_of_mixed_loops_keeps_order_and_values(table1: StageParameters) ->
         alone = step_response(lp)
         got, want = r.metrics.to_dict(), alone.metrics.to_dict()
         forces_got, forces_want = got.pop("peak_force_n"), want.pop("peak_force_n")
-        assert got == pytest.approx(want, rel=1e-12)
+        assert {k for k, v in got.items() if v is None} == {k for k, v in want.items() if v is None}
+        numbers = {k: v for k, v in want.items() if v is not None}
+        assert {k: got[k] for k in numbers} == pytest.approx(numbers, rel=1e-12)
         assert (forces_got is None) == (forces_want is None)
         if forces_got is not None:
             assert forces_got == pytest.approx(forces_want, rel=1e-12)
