@@ -439,6 +439,107 @@ def sweep(
         _print_json(result.to_dict())
 
 
+# --- identify and tune commands (issue 4) ---------------------------------------
+
+
+# --- robust and optimize commands (issue 5) -------------------------------------
+
+
+# --- scan command (issue 5) ------------------------------------------------------
+
+
+@app.command(short_help="The scan test: a jerk-limited scan with feedforward; MA and MSD.")
+def scan(
+    stage: StageOption = None,
+    drive: DriveOption = None,
+    lfx: LfxOption = None,
+    cutoff: CutoffOption = None,
+    form: FormOption = "d",
+    filter_order: FilterOrderOption = 1,
+    all_drives: Annotated[
+        bool, typer.Option("--all-drives", help="Run CoR, CoG, hybrid and exact side by side.")
+    ] = False,
+    distance_mm: Annotated[
+        float, typer.Option("--distance-mm", help="Length of the move, mm.")
+    ] = 2.0,
+    velocity_mm_s: Annotated[
+        float, typer.Option("--velocity-mm-s", help="Scan velocity, mm/s.")
+    ] = 20.0,
+    acceleration: Annotated[
+        float, typer.Option("--acceleration", metavar="M/S2", help="Acceleration bound, m/s².")
+    ] = 2.0,
+    jerk: Annotated[
+        float, typer.Option("--jerk", metavar="M/S3", help="Jerk bound, m/s³.")
+    ] = 400.0,
+    window_ms: Annotated[
+        float, typer.Option("--window-ms", help="Exposure window for MA and MSD, ms.")
+    ] = 10.0,
+    feedforward: Annotated[
+        str, typer.Option("--feedforward", metavar="model|mass|none",
+                          help="Feedforward at f_x*: nominal x model inverse, mass, or none.")
+    ] = "model",
+    pole_hz: Annotated[
+        float, typer.Option("--pole-hz", help="Closed-loop poles of c1, c2, Hz.")
+    ] = 20.0,
+    sample_rate: Annotated[
+        float, typer.Option("--sample-rate", metavar="HZ", help="Sampled loop rate, Hz.")
+    ] = 10e3,
+    as_json: JsonOption = False,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", metavar="DIR",
+                     help="Write scan.png/.csv, scan_metrics.png/.csv and the signals here."),
+    ] = None,
+) -> None:
+    """The scan test: MA/MSD of the x and θ_y errors over the exposure window while scanning.
+
+    With ``--all-drives`` the JSON is a list, one object a drive; otherwise one object.
+    """
+    from stagedecouple.drives import ExactDecoupling, FixedHeight, Hybrid
+    from stagedecouple.figures import FigureData, save_figure, unique_slugs
+    from stagedecouple.figures_scan import scan_figure, scan_metrics_figure
+    from stagedecouple.scan import FEEDFORWARD_MODES, ScanProfile, scan_tests
+
+    p = _stage(stage)
+    if all_drives:
+        if drive is not None or lfx is not None or cutoff is not None or filter_order != 1:
+            raise InputError("--all-drives runs its own drives; leave out --drive, --lfx, "
+                             "--cutoff and --filter-order")
+        drives: list[Drive] = [FixedHeight("cor"), FixedHeight("cog"), Hybrid(), ExactDecoupling()]
+    else:
+        drives = [_drive(drive, lfx, cutoff, form, filter_order)]
+        _notes(p, drives[0])
+    if feedforward not in FEEDFORWARD_MODES:
+        raise InputError(f"--feedforward must be one of {', '.join(FEEDFORWARD_MODES)}, "
+                         f"got {feedforward!r}")
+    if out is not None and out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder")
+    profile = ScanProfile(distance_m=distance_mm * 1e-3, velocity_m_s=velocity_mm_s * 1e-3,
+                          acceleration_m_s2=acceleration, jerk_m_s3=jerk)
+    mode: Any = feedforward
+    results = scan_tests(p, drives, profile, sample_rate_hz=sample_rate, feedforward=mode,
+                         exposure_window_s=window_ms * 1e-3, pole_hz=pole_hz)
+    if out is not None:
+        for name, figure in (("scan", scan_figure), ("scan_metrics", scan_metrics_figure)):
+            fig, data = figure(results)
+            for path in save_figure(fig, data, out, name):
+                typer.echo(f"wrote {path}", err=True)
+        for r, slug in zip(results, unique_slugs([r.label for r in results]), strict=True):
+            names, rows = r.to_rows()
+            path = FigureData(tuple(names), rows).to_csv(out / f"scan_signals_{slug}.csv")
+            typer.echo(f"wrote {path}", err=True)
+    dicts = [r.to_dict() for r in results]
+    if as_json:
+        _print_json(dicts if all_drives else dicts[0])
+        return
+    keys = ("ma_x_nm", "msd_x_nm", "ma_theta_urad", "msd_theta_urad",
+            "peak_accel_x_error_nm", "peak_accel_theta_error_urad")
+    width = max(len(d["drive"]) for d in dicts) + 2
+    typer.echo(f"{'drive':<{width}}" + "".join(f"{k:>{len(k) + 2}}" for k in keys))
+    for d in dicts:
+        typer.echo(f"{d['drive']:<{width}}" + "".join(f"{d[k]:>{len(k) + 2}.4g}" for k in keys))
+
+
 def _is_number(token: str) -> bool:
     try:
         float(token)
