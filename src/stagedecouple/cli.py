@@ -441,8 +441,334 @@ def sweep(
 
 # --- identify and tune commands (issue 4) ---------------------------------------
 
+IDENTIFIED_KEYS = ("M_x1", "C_x1", "K_x1", "M_x2", "J_y", "C_y", "K_y", "L_m", "L_g2")
+"""The nine Table I parameters that ``identify`` reports (fitted or known)."""
+_IDENTIFIED_UNITS = {
+    "M_x1": "kg", "C_x1": "N/(m/s)", "K_x1": "N/m", "M_x2": "kg", "J_y": "kg·m²",
+    "C_y": "N·m/(rad/s)", "K_y": "N·m/rad", "L_m": "m", "L_g2": "m",
+}
+FrfFileOption = Annotated[
+    Path,
+    typer.Option("--frf", metavar="FILE.csv", help="Measured FRF file (CSV, as measure writes)."),
+]
+MeasuredLfxOption = Annotated[
+    float | None,
+    typer.Option(
+        "--lfx", metavar="METRES",
+        help="Virtual height of f_x while measuring, m; default the FRF file's '# L_fx =' line.",
+    ),
+]
+
+
+def _check_measured_lfx(frf_file: Path, file_lfx: float | None, lfx: float | None) -> None:
+    """The virtual height of a measurement must come from --lfx or the FRF file."""
+    if lfx is not None and not np.isfinite(lfx):
+        raise InputError(f"--lfx must be a finite height in m, got {lfx!r}")
+    if lfx is None and file_lfx is None:
+        raise InputError(
+            f"{frf_file}: no '# L_fx = <metres>' line; give the virtual height at which f_x "
+            f"was applied while measuring with --lfx METRES"
+        )
+
+
+def _fit_progress(evaluations: int, cost: float) -> None:
+    typer.echo(f"fit: {evaluations} evaluations, cost {cost:.4g}", err=True)
+
+
+def _report_fit(converged: bool, evaluations: int, residual: float, message: str) -> None:
+    if converged:
+        typer.echo(f"fit: converged after {evaluations} evaluations, residual {residual:.3g}",
+                   err=True)
+    else:
+        typer.echo(f"warning: the fit did not converge after {evaluations} evaluations: "
+                   f"{message}", err=True)
+
+
+@app.command(name="identify", short_help="Fit the stage parameters to a measured FRF file.")
+def identify_command(
+    frf_file: FrfFileOption,
+    stage: StageOption = None,
+    lfx: MeasuredLfxOption = None,
+    fit: Annotated[
+        str | None,
+        typer.Option("--fit", metavar="NAMES",
+                     help="Parameters to fit, comma separated; default "
+                          "M_x1,C_x1,K_x1,J_y,C_y,K_y,L_m,L_g2 (M_x2, g, L_fx1, L_fx2 known)."),
+    ] = None,
+    as_json: JsonOption = False,
+) -> None:
+    """Fit the stage parameters to a measured FRF (exit 1 if the fit does not converge).
+
+    The stage file gives the known values (M_x2, g, L_fx1, L_fx2) and the start of the fit.
+    """
+    from stagedecouple.frf import read_frf
+    from stagedecouple.identify import identify
+
+    known = _stage(stage)
+    measured = read_frf(frf_file)
+    _check_measured_lfx(frf_file, measured.L_fx, lfx)
+    result = identify(measured, known, fit=fit, L_fx=lfx, progress=_fit_progress)
+    _report_fit(result.converged, result.evaluations, result.residual, result.message)
+    p = result.parameters
+    data = result.to_dict()
+    data["parameters"] = {name: getattr(p, name) for name in IDENTIFIED_KEYS}
+    if as_json:
+        _print_json(data)
+    else:
+        typer.echo(f"# {frf_file} at L_fx = {result.L_fx:g} m; fitted {', '.join(result.fitted)}")
+        typer.echo(f"{'parameter':<10} {'value':>12} {'std. error':>11} {'relative':>10}  unit")
+        for name in IDENTIFIED_KEYS:
+            value = getattr(p, name)
+            se = result.standard_errors.get(name)
+            if se is None:
+                se_text, rel_text = "known", ""
+            elif not np.isfinite(se):
+                se_text, rel_text = "–", "–"
+            else:
+                se_text = f"{se:.3g}"
+                rel_text = f"{100.0 * se / abs(value):.3g} %" if value != 0.0 else "–"
+            typer.echo(f"{name:<10} {value:>12.6g} {se_text:>11} {rel_text:>10}  "
+                       f"{_IDENTIFIED_UNITS[name]}")
+        brk = result.break_frequency_hz
+        typer.echo(f"{'residual':<18} {result.residual:.4g}  (RMS weighted log error)")
+        typer.echo(f"{'break_frequency_hz':<18} {'–' if brk is None else f'{brk:.6g}'}")
+        typer.echo(f"{'converged':<18} {'yes' if result.converged else 'no'}")
+    if not result.converged:
+        raise typer.Exit(1)
+
+
+@app.command(name="tune", short_help="Identify the stage from a measured FRF, tune the hybrid.")
+def tune_command(
+    frf_file: FrfFileOption,
+    stage: StageOption = None,
+    lfx: MeasuredLfxOption = None,
+    as_json: JsonOption = False,
+) -> None:
+    """Identify the stage from a measured FRF and tune the hybrid drive (exit 1 if no fit).
+
+    Prints a_cor, a_cog, the cutoff (break frequency of g21) and the fitted CoG height.
+    """
+    from stagedecouple.frf import read_frf
+    from stagedecouple.identify import identify, tune
+
+    known = _stage(stage)
+    measured = read_frf(frf_file)
+    _check_measured_lfx(frf_file, measured.L_fx, lfx)
+    result = identify(measured, known, L_fx=lfx, progress=_fit_progress)
+    _report_fit(result.converged, result.evaluations, result.residual, result.message)
+    try:
+        tuning = tune(result)
+    except InputError as err:
+        if result.converged:
+            raise
+        typer.echo(f"stagedecouple: cannot tune the unconverged fit: {err}", err=True)
+        raise typer.Exit(1) from None
+    data: dict[str, Any] = {**tuning.to_dict(), "converged": result.converged}
+    if as_json:
+        _print_json(data)
+    else:
+        notes = {
+            "a_cor": "    (thrust ratio for L_fx = 0, CoR drive)",
+            "a_cog": "    (thrust ratio for L_fx = L_g2, CoG drive)",
+            "cutoff_hz": "Hz  (break frequency of g21 of the fitted stage)",
+            "L_g2": "m   (fitted CoG height)",
+        }
+        for key, note in notes.items():
+            typer.echo(f"{key:<10} {data[key]:>12.6g} {note}")
+        typer.echo(f"{'drive':<10} {tuning.drive().label}")
+        typer.echo(f"{'converged':<10} {'yes' if result.converged else 'no'}")
+    if not result.converged:
+        raise typer.Exit(1)
+
 
 # --- robust and optimize commands (issue 5) -------------------------------------
+
+ToleranceOption = Annotated[
+    float,
+    typer.Option("--tolerance", metavar="REL",
+                 help="Relative tolerance on every stage parameter (0.1 = ±10 %)."),
+]
+TolOption = Annotated[
+    list[str] | None,
+    typer.Option("--tol", metavar="NAME=REL",
+                 help="Tolerance of one parameter, overriding --tolerance (repeat; 0 = known)."),
+]
+PayloadShiftOption = Annotated[
+    float,
+    typer.Option("--payload-shift", metavar="REL",
+                 help="A payload that moves the CoG by ± this fraction of L_g2 (0: none)."),
+]
+SamplesOption = Annotated[
+    int, typer.Option("--samples", metavar="N", help="Monte Carlo draws.")
+]
+SeedOption = Annotated[int, typer.Option("--seed", help="Seed of the Monte Carlo draws.")]
+
+
+def _uncertainty(
+    p: StageParameters, tolerance: float, tol: list[str] | None, payload_shift: float
+) -> Any:
+    """The uncertainty set of --tolerance, --tol NAME=REL and --payload-shift."""
+    from stagedecouple.parameters import parameter_names
+    from stagedecouple.robust import PayloadRange, UncertaintySet
+
+    if not (np.isfinite(tolerance) and 0.0 <= tolerance < 1.0):
+        raise InputError(f"--tolerance must be in [0, 1), got {tolerance!r}")
+    relative = dict.fromkeys(parameter_names(), tolerance)
+    for item in tol or []:
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise InputError(f"--tol {item!r}: give NAME=REL, e.g. --tol L_g2=0.2")
+        try:
+            rel = float(value)
+        except ValueError:
+            raise InputError(f"--tol {item!r}: the tolerance of {name} must be a number") from None
+        if name not in relative:
+            UncertaintySet({name: rel})  # raises, naming the parameter (and a close match)
+        relative[name] = rel
+    if not (np.isfinite(payload_shift) and 0.0 <= payload_shift < 1.0):
+        raise InputError(f"--payload-shift must be in [0, 1), got {payload_shift!r}")
+    payload = PayloadRange.cog_shift(p, payload_shift) if payload_shift > 0.0 else None
+    return UncertaintySet({k: v for k, v in relative.items() if v != 0.0}, payload)
+
+
+def _check_samples(samples: int) -> None:
+    if samples < 1:
+        raise InputError(f"--samples must be at least 1, got {samples}")
+
+
+def _elapsed_echo() -> Any:
+    import time
+
+    start = time.perf_counter()
+
+    def say(message: str) -> None:
+        typer.echo(f"[{time.perf_counter() - start:6.1f} s] {message}", err=True)
+
+    return say
+
+
+def _shown(value: Any) -> str:
+    if value is None:
+        return "unstable"
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
+@app.command(name="robust", short_help="Monte Carlo and worst case of one drive, model error.")
+def robust_command(
+    stage: StageOption = None,
+    drive: DriveOption = None,
+    lfx: LfxOption = None,
+    cutoff: CutoffOption = None,
+    filter_order: FilterOrderOption = 1,
+    tolerance: ToleranceOption = 0.1,
+    tol: TolOption = None,
+    payload_shift: PayloadShiftOption = 0.2,
+    samples: SamplesOption = 200,
+    seed: SeedOption = 0,
+    as_json: JsonOption = False,
+) -> None:
+    """One drive tuned on the stage model, tested on uncertain true stages (step test).
+
+    Default uncertainty: ±10 % on every parameter and a payload moving the CoG by ±20 %.
+    Reports the nominal peak θ_y error, Monte Carlo statistics and the worst case found
+    (corners plus a local search); exit 1 if a stage of the set makes the loop unstable.
+    """
+    from stagedecouple.robust import evaluate_drive
+
+    p = _stage(stage)
+    d = _drive(drive, lfx, cutoff, "d", filter_order)
+    _notes(p, d)
+    _check_samples(samples)
+    u = _uncertainty(p, tolerance, tol, payload_shift)
+    say = _elapsed_echo()
+    say(f"robust: {d.label} on {samples} stages of {u.dimension} uncertain coordinates")
+    r = evaluate_drive(d, p, u, n_samples=samples, seed=seed)
+    say(f"robust: worst case after {r.worst.n_evaluations} more step tests")
+    data: dict[str, Any] = {"drive": r.label, "uncertainty": u.to_dict(),
+                            "n_samples": samples, "seed": seed, **r.to_dict()}
+    data.pop("label")
+    if as_json:
+        _print_json(data)
+    else:
+        mc = data["monte_carlo"]["peak_theta_error_urad"]
+        rows = {
+            "drive": r.label,
+            "nominal_peak_theta_urad": data["nominal_peak_theta_error_urad"],
+            "nominal_peak_force_n": ", ".join(
+                f"{k} {v:.4g}" for k, v in data["nominal_peak_force_n"].items()),
+            "mc_mean_peak_theta_urad": mc["mean"],
+            "mc_p95_peak_theta_urad": mc["p95"],
+            "mc_max_peak_theta_urad": mc["max"],
+            "mc_fraction_unstable": r.fraction_unstable,
+            "worst_case_peak_theta_urad": data["worst_case"]["peak_theta_error_urad"],
+            "worst_case_found_by": r.worst.source,
+            "nominal_peak_g21_rad_per_n": r.nominal_g21_peak,
+            "mc_max_peak_g21_rad_per_n": r.g21.max,
+        }
+        for key, value in rows.items():
+            typer.echo(f"{key:<28} {_shown(value)}")
+        worst = ", ".join(f"{k} {v:+.2f}" for k, v in r.worst.point.items() if v != 0.0)
+        typer.echo(f"{'worst_case_point':<28} {worst or 'nominal'}")
+    if not r.worst.stable:
+        raise typer.Exit(1)
+
+
+@app.command(name="optimize", short_help="Robust hybrid design, compared with the other drives.")
+def optimize_command(
+    stage: StageOption = None,
+    tolerance: ToleranceOption = 0.1,
+    tol: TolOption = None,
+    payload_shift: PayloadShiftOption = 0.2,
+    force_limit: Annotated[
+        float, typer.Option("--force-limit", metavar="N",
+                            help="Peak force of each x motor in the nominal step test, N.")
+    ] = 50.0,
+    samples: SamplesOption = 200,
+    seed: SeedOption = 0,
+    as_json: JsonOption = False,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", metavar="DIR",
+                     help="Write comparison.csv, comparison.md, robustness.png/.csv here."),
+    ] = None,
+) -> None:
+    """Design the hybrid (cutoff, filter order, heights) for the worst case, and compare.
+
+    The table: CoR, CoG, the paper's hybrid (cutoff at the break frequency, heights 0 and
+    L_g2), the robust hybrid and the exact drive; nominal, Monte Carlo and worst case.
+    """
+    from stagedecouple.figures import save_figure
+    from stagedecouple.figures_robust import comparison_figure
+    from stagedecouple.files import write_text_atomic
+    from stagedecouple.robust_design import compare_drives
+
+    p = _stage(stage)
+    _check_samples(samples)
+    if not (np.isfinite(force_limit) and force_limit > 0.0):
+        raise InputError(f"--force-limit must be a positive force in N, got {force_limit!r}")
+    if out is not None and out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder")
+    u = _uncertainty(p, tolerance, tol, payload_shift)
+    say = _elapsed_echo()
+    comparison = compare_drives(p, u, n_samples=samples, seed=seed, force_limit_n=force_limit,
+                                progress=say)
+    written: list[Path] = []
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        written.append(write_text_atomic(out / "comparison.csv", comparison.to_csv()))
+        written.append(write_text_atomic(out / "comparison.md", comparison.to_markdown()))
+        fig, fig_data = comparison_figure(comparison)
+        written += save_figure(fig, fig_data, out, "robustness")
+        for path in written:
+            typer.echo(f"wrote {path}", err=True)
+    say("optimize: done")
+    if as_json:
+        data = comparison.to_dict()
+        data["files"] = [str(path) for path in written]
+        _print_json(data)
+    else:
+        typer.echo(comparison.to_markdown(), nl=False)
 
 
 # --- scan command (issue 5) ------------------------------------------------------
