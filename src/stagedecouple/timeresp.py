@@ -92,7 +92,8 @@ def output_response(
     ``C̃ = [C, δ]``, the outputs of block b are ``[C̃ Φ̃^0; …; C̃ Φ̃^(L−1)] z_b``
     with the block starts ``z_b = Φ̃^(L b) e``. One batched product then gives
     every sample, and no state history is kept: a few times faster than the
-    state recursion when there are fewer outputs than states.
+    state recursion when there are fewer outputs than states. Only the rows
+    ``C̃ Φ̃^i`` are formed (by doubling), never the powers ``Φ̃^i`` themselves.
 
     Parameters
     ----------
@@ -107,6 +108,8 @@ def output_response(
     Returns
     -------
     ndarray, shape (N, p, K)
+        A transposed view of the time-major result (no copy is made);
+        ``np.ascontiguousarray`` it where a contiguous array is needed.
 
     Examples
     --------
@@ -121,28 +124,24 @@ def output_response(
     aug[:, :n, :n] = phi
     aug[:, :n, n] = gamma
     aug[:, n, n] = 1.0
-    c_aug = np.concatenate([c, delta[:, :, None]], axis=2)
-    powers = np.broadcast_to(np.eye(m), (n_sys, 1, m, m)).copy()  # Φ̃^0 … Φ̃^(L−1)
-    square = aug.copy()
-    while powers.shape[1] < block:
-        powers = np.concatenate([powers, square[:, None] @ powers], axis=1)
-        square = square @ square
-    powers = powers[:, :block]
     n_out = c.shape[1]
-    # rows[n, :, i·p + r] = (C̃ Φ̃^i)[r, :]ᵀ, so a product with the block starts is contiguous
-    rows = np.ascontiguousarray(
-        np.swapaxes(c_aug[:, None] @ powers, 2, 3).transpose(0, 2, 1, 3)
-    ).reshape(n_sys, m, block * n_out)
+    # rows[:, i·p + r] = (C̃ Φ̃^i)[r] for i < L, doubling: [C̃ Φ̃^0..2^j−1] then times Φ̃^(2^j)
+    rows = np.concatenate([c, delta[:, :, None]], axis=2)
+    square = aug
+    while rows.shape[1] < block * n_out:
+        rows = np.concatenate([rows, rows @ square], axis=1)
+        square = square @ square
+    rows_t = np.ascontiguousarray(np.swapaxes(rows[:, :block * n_out], 1, 2))  # (N, m, L·p)
     n_blocks = -(-n_samples // block)
-    starts = np.zeros((n_sys, 1, m))  # z_bᵀ, one row a block
+    starts = np.zeros((n_sys, 1, m))  # z_bᵀ, one row a block, doubling as for the rows
     starts[:, 0, n] = 1.0
-    square_t = np.swapaxes(powers[:, -1] @ aug, 1, 2)  # (Φ̃^L)ᵀ
+    square_t = np.swapaxes(np.linalg.matrix_power(aug, block), 1, 2)  # (Φ̃^L)ᵀ
     while starts.shape[1] < n_blocks:
         starts = np.concatenate([starts, starts @ square_t], axis=1)
         square_t = square_t @ square_t
-    y = starts[:, :n_blocks] @ rows  # [N, B, L·p]
-    y = y.reshape(n_sys, n_blocks, block, n_out).transpose(0, 3, 1, 2)
-    return np.ascontiguousarray(y.reshape(n_sys, n_out, n_blocks * block)[:, :, :n_samples])
+    y = starts[:, :n_blocks] @ rows_t  # [N, B, L·p], time-ordered rows of p outputs
+    out: NDArray[np.float64] = y.reshape(n_sys, n_blocks * block, n_out)[:, :n_samples]
+    return out.transpose(0, 2, 1)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,201 @@
+"""Benchmark: batched sweeps (issue 6) against python-control, workers, and a 1M-design sweep.
+
+Three parts, in one run:
+
+1. **Engine vs python-control, one core.** ``--designs`` (10,000) hybrid
+   designs of Table I, a grid of cutoff (2–100 Hz, log) × high-frequency height
+   (L_fx2..L_fx1), each the sampled 10 kHz loop of Fig. 9 with its own
+   controllers, run through the sweep engine (:func:`stagedecouple.sweep.run_chunk`,
+   every chunk in this process, BLAS held to one thread) for the 100 µm step
+   test of 0.4 s (4,001 samples) and its metrics. Beside it the baseline:
+   ``control.forced_response`` of ``closed_loop(...).to_control()`` on the
+   same grid, for a random ``--sample`` of the same designs, extrapolated to all
+   of them (**stated as extrapolated**; the conversion to python-control is
+   timed apart and not charged). Both give the peak θ_y error; their largest
+   relative difference over the sample is printed.
+2. **1 vs 2 workers**: :func:`stagedecouple.sweep.run_sweep` of the same sweep
+   with ``jobs=1`` and ``jobs=2`` (joblib processes, started once beforehand
+   and timed apart), wall time and speed-up.
+3. **1,000,000 designs** (``--million``, default on; ``--no-million`` skips it):
+   ``stagedecouple sweep`` as a separate process with ``--jobs 2``, a 1000 ×
+   1000 grid of cutoff × height, Parquet. The resident memory of the whole
+   process tree (the command and its workers, summed) is sampled every 0.1 s
+   with psutil; its peak and the wall time are printed.
+
+Run by hand, not in CI::
+
+    python benchmarks/bench_sweep.py
+    python benchmarks/bench_sweep.py --designs 2000 --sample 10 --no-million
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # "one core" means one BLAS thread too
+
+import argparse  # noqa: E402
+import platform  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import control  # noqa: E402
+import numpy as np  # noqa: E402
+import psutil  # noqa: E402
+
+from stagedecouple.drives import Hybrid  # noqa: E402
+from stagedecouple.loop import closed_loop  # noqa: E402
+from stagedecouple.parameters import StageParameters  # noqa: E402
+from stagedecouple.sweep import SweepSpec, parse_axis, run_chunk, run_sweep  # noqa: E402
+
+STEP_M = 100e-6
+RATE_HZ = 10e3
+DURATION_S = 0.4
+
+
+def grid_spec(params: StageParameters, n_cutoffs: int, n_heights: int,
+              chunk: int = 500) -> SweepSpec:
+    """Hybrids (CoR low, height h high), cutoff 2–100 Hz (log) × h from L_fx2 to L_fx1."""
+    axes = (parse_axis(f"cutoff=2:100:{n_cutoffs}:log"),
+            parse_axis(f"high={params.L_fx2}:{params.L_fx1}:{n_heights}"))
+    return SweepSpec(axes, metrics=("peak_theta_error_urad", "settling_time_s", "peak_force_n"),
+                     stage=params, chunk_size=chunk)
+
+
+def engine_all(spec: SweepSpec) -> tuple[float, dict[str, np.ndarray]]:
+    t0 = time.perf_counter()
+    parts = [run_chunk(spec, c) for c in range(spec.n_chunks)]
+    elapsed = time.perf_counter() - t0
+    return elapsed, {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def baseline(params: StageParameters, rows: dict[str, np.ndarray],
+             picks: np.ndarray) -> tuple[float, float, np.ndarray]:
+    """python-control on the picked designs: (forced_response time, conversion time, peaks)."""
+    n = round(DURATION_S * RATE_HZ) + 1
+    t = np.arange(n) / RATE_HZ
+    t_sim = t_convert = 0.0
+    peaks = np.empty(picks.size)
+    for k, i in enumerate(picks):
+        drive = Hybrid(low=0.0, high=float(rows["high"][i]), cutoff_hz=float(rows["cutoff"][i]))
+        loop = closed_loop(params, drive, sample_rate_hz=RATE_HZ)
+        t0 = time.perf_counter()
+        system = loop.to_control()
+        t1 = time.perf_counter()
+        u = np.zeros((system.ninputs, n))
+        u[0] = STEP_M  # x* steps, θ* = 0
+        response = control.forced_response(system, t, u)
+        t2 = time.perf_counter()
+        t_convert += t1 - t0
+        t_sim += t2 - t1
+        theta = np.asarray(response.outputs)[list(system.output_labels).index("e_theta")]
+        peaks[k] = np.max(np.abs(theta)) * 1e6
+    return t_sim, t_convert, peaks
+
+
+def tree_rss(process: psutil.Process) -> int:
+    """Resident bytes of a process and all its descendants."""
+    total = 0
+    for p in [process, *process.children(recursive=True)]:
+        try:
+            total += p.memory_info().rss
+        except psutil.NoSuchProcess:
+            pass
+    return total
+
+
+def million(params: StageParameters, folder: Path, jobs: int) -> tuple[float, int, int]:
+    """The 1000 × 1000 sweep as a separate process: (wall time, peak tree RSS, rows)."""
+    out = folder / "million.parquet"
+    command = [sys.executable, "-m", "stagedecouple", "sweep", "--out", str(out),
+               "--vary", "cutoff=2:100:1000:log",
+               "--vary", f"high={params.L_fx2}:{params.L_fx1}:1000",
+               "--jobs", str(jobs), "--chunk", "500"]
+    t0 = time.perf_counter()
+    child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                             text=True)
+    watched = psutil.Process(child.pid)
+    peak = 0
+    while child.poll() is None:
+        try:
+            peak = max(peak, tree_rss(watched))
+        except psutil.NoSuchProcess:
+            break
+        time.sleep(0.1)
+    elapsed = time.perf_counter() - t0
+    _, err = child.communicate()
+    if child.returncode != 0:
+        raise SystemExit(f"the 1M sweep failed ({child.returncode}): {err.strip()[-500:]}")
+    import pyarrow.parquet as pq
+
+    n_rows = pq.ParquetFile(out).metadata.num_rows
+    return elapsed, peak, n_rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--designs", type=int, default=10_000, help="designs of part 1 and 2")
+    parser.add_argument("--sample", type=int, default=30, help="designs run by python-control")
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--repeat", type=int, default=2, help="engine runs; the best is kept")
+    parser.add_argument("--million", action=argparse.BooleanOptionalAction, default=True)
+    args = parser.parse_args()
+
+    params = StageParameters()
+    if args.designs < 100 or args.designs % 100:
+        parser.error("--designs must be a multiple of 100 (cutoffs x 100 heights)")
+    spec = grid_spec(params, args.designs // 100, 100)
+    print(f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+          f"python {platform.python_version()}, numpy {np.__version__}, "
+          f"control {control.__version__}")
+    print(f"step test: {STEP_M * 1e6:.0f} µm, {DURATION_S} s at {RATE_HZ / 1e3:.0f} kHz "
+          f"({round(DURATION_S * RATE_HZ) + 1} samples), sampled loops of Fig. 9\n")
+
+    run_chunk(grid_spec(params, 2, 2), 0)  # warm up imports and caches
+    t_engine, rows = min((engine_all(spec) for _ in range(args.repeat)), key=lambda r: r[0])
+    n = spec.size
+    print(f"[1] engine, one core: {n} designs in {t_engine:.2f} s (best of {args.repeat}) "
+          f"({t_engine / n * 1e6:.0f} µs a design, build + simulate + metrics)")
+
+    rng = np.random.default_rng(args.seed)
+    picks = rng.choice(n, size=min(args.sample, n), replace=False)
+    t_sim, t_convert, peaks = baseline(params, rows, picks)
+    per = t_sim / picks.size
+    extrapolated = per * n
+    mismatch = np.max(np.abs(peaks - rows["peak_theta_error_urad"][picks])
+                      / np.abs(peaks))
+    print(f"    control.forced_response: {picks.size} of the designs in {t_sim:.2f} s "
+          f"({per * 1e3:.1f} ms a design; to_control() {t_convert / picks.size * 1e3:.1f} ms "
+          f"a design, not charged)")
+    print(f"    EXTRAPOLATED to {n} designs: {extrapolated:.0f} s "
+          f"= {extrapolated / 60:.1f} min")
+    print(f"    ratio (python-control / engine, per design): {extrapolated / t_engine:.0f}x")
+    print(f"    peak θ_y error, engine vs python-control: largest relative difference "
+          f"{mismatch:.1e}\n")
+
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        times = {}
+        t0 = time.perf_counter()
+        run_sweep(grid_spec(params, 2, 2, chunk=1), folder / "warm.parquet", jobs=2)
+        print(f"[2] starting 2 joblib workers (once, not charged): "
+              f"{time.perf_counter() - t0:.2f} s")
+        for jobs in (1, 2):
+            t0 = time.perf_counter()
+            run_sweep(spec, folder / f"jobs{jobs}.parquet", jobs=jobs)
+            times[jobs] = time.perf_counter() - t0
+        print(f"    run_sweep of the {n} designs: 1 worker {times[1]:.2f} s, "
+              f"2 workers {times[2]:.2f} s, speed-up {times[1] / times[2]:.2f}x\n")
+        if args.million:
+            elapsed, peak, n_rows = million(params, folder, jobs=2)
+            print(f"[3] 1,000,000 designs (stagedecouple sweep --jobs 2, chunks of 500): "
+                  f"{n_rows} rows in {elapsed:.0f} s ({elapsed / n_rows * 1e6:.0f} µs a design "
+                  f"wall), peak memory of the process tree {peak / 2**20:.0f} MiB")
+
+
+if __name__ == "__main__":
+    main()
