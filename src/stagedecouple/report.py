@@ -9,10 +9,8 @@ nothing half-written; a folder that holds something already is refused unless
 from __future__ import annotations
 
 import base64
-import csv
 import dataclasses
 import html
-import io
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -43,6 +41,7 @@ from stagedecouple.files import building_folder, check_output_folder, write_text
 from stagedecouple.paper import PAPER_CUTOFF_HZ, Table2, measure_figure8, paper_drives, table2
 from stagedecouple.parameters import StageParameters, save_stage
 from stagedecouple.plant import break_frequency_hz
+from stagedecouple.tables import Cell, Table
 
 Progress = Callable[[int, int, str], None]
 """``progress(step, total, what)``, called before each step of the work."""
@@ -196,7 +195,7 @@ def _number(x: float, digits: int = 4) -> str:
     return f"{x:.{digits}g}"
 
 
-_LOOP_COLUMNS = (
+_LOOP_COLUMNS = tuple(
     ["drive"]
     + [f"{loop}_{name}" for loop in ("x", "theta_y") for name, _ in _MARGIN_FIELDS]
     + ["max_column1_dominance_rad_per_m", "column1_dominance_hz",
@@ -204,22 +203,16 @@ _LOOP_COLUMNS = (
 )
 
 
-def _loop_cells(row: _LoopRow, digits: int) -> list[str]:
-    cells = [row.drive]
-    for m in (row.x, row.theta):
-        cells += [_number(float(getattr(m, name)), digits) for name, _ in _MARGIN_FIELDS]
-    i = row.interaction
-    cells += [_number(v, digits) for v in (i.max_column1_dominance, i.column1_dominance_hz,
-                                           i.max_rga_deviation, i.rga_deviation_hz)]
-    return cells
+def _loop_table(rows: Sequence[_LoopRow]) -> Table:
+    def cells(row: _LoopRow) -> list[Cell]:
+        out: list[Cell] = [row.drive]
+        for m in (row.x, row.theta):
+            out += [float(getattr(m, name)) for name, _ in _MARGIN_FIELDS]
+        i = row.interaction
+        return [*out, i.max_column1_dominance, i.column1_dominance_hz,
+                i.max_rga_deviation, i.rga_deviation_hz]
 
-
-def _loop_csv(rows: Sequence[_LoopRow]) -> str:
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(_LOOP_COLUMNS)
-    writer.writerows(_loop_cells(r, 8) for r in rows)
-    return buffer.getvalue()
+    return Table(_LOOP_COLUMNS, tuple(_loop_headers()), tuple(tuple(cells(r)) for r in rows))
 
 
 def _loop_headers() -> list[str]:
@@ -233,24 +226,11 @@ def _loop_headers() -> list[str]:
 
 
 def _loop_markdown(rows: Sequence[_LoopRow]) -> str:
-    headers = [h.replace("|", "\\|") for h in _loop_headers()]
-    lines = ["| " + " | ".join(headers) + " |",
-             "|---|" + "---:|" * (len(headers) - 1)]
-    lines += ["| " + " | ".join(_loop_cells(r, 3)) + " |" for r in rows]
     note = ("\nMargins from each loop's state space (the other loop open); gain margin as a "
             "ratio, modulus margin = min \\|1 + L\\| = 1/peak \\|S\\|; "
             "δ₁ = \\|g21\\|/\\|g11\\| (the Gershgorin column-1 ratio, < 1 means dominant) "
             "and \\|λ11 − 1\\| over the band.\n")
-    return "\n".join(lines) + "\n" + note
-
-
-def _loop_table_html(rows: Sequence[_LoopRow]) -> str:
-    head = "".join(f"<th>{html.escape(h)}</th>" for h in _loop_headers())
-    body = "".join(
-        "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in _loop_cells(r, 3)) + "</tr>"
-        for r in rows
-    )
-    return f'<div style="overflow-x: auto"><table><tr>{head}</tr>{body}</table></div>'
+    return _loop_table(rows).to_markdown(digits=3) + note
 
 
 def _intervals(f: np.ndarray, above: np.ndarray) -> str:
@@ -339,7 +319,7 @@ on {int(n)} log-spaced frequencies from {lo:g} to {hi:g} Hz: sensitivity |S| and
 sensitivity |T| with the margins, and the interaction between the loops.</p>
 {_img(folder / "loop_sensitivity.png")}
 {_img(folder / "loop_interaction.png")}
-{_loop_table_html(rows)}
+{_loop_table(rows).to_html(digits=3)}
 {_loop_discussion(analyses, rows)}
 """
 
@@ -460,7 +440,7 @@ def reproduce(
 
     def run_loop_margins(folder: Path) -> None:
         loop_rows[:] = _loop_rows(params, loops["analyses"])
-        write_text_atomic(folder / "loop_margins.csv", _loop_csv(loop_rows))
+        write_text_atomic(folder / "loop_margins.csv", _loop_table(loop_rows).to_csv())
         write_text_atomic(folder / "loop_margins.md", _loop_markdown(loop_rows))
 
     steps += [
