@@ -586,7 +586,7 @@ def tune_command(
 ToleranceOption = Annotated[
     float,
     typer.Option("--tolerance", metavar="REL",
-                 help="Relative tolerance on every stage parameter (0.1 = ±10 %)."),
+                 help="Relative tolerance on every stage parameter, not g (0.1 = ±10 %)."),
 ]
 TolOption = Annotated[
     list[str] | None,
@@ -608,12 +608,11 @@ def _uncertainty(
     p: StageParameters, tolerance: float, tol: list[str] | None, payload_shift: float
 ) -> Any:
     """The uncertainty set of --tolerance, --tol NAME=REL and --payload-shift."""
-    from stagedecouple.parameters import parameter_names
     from stagedecouple.robust import PayloadRange, UncertaintySet
 
     if not (np.isfinite(tolerance) and 0.0 <= tolerance < 1.0):
         raise InputError(f"--tolerance must be in [0, 1), got {tolerance!r}")
-    relative = dict.fromkeys(parameter_names(), tolerance)
+    relative = dict(UncertaintySet.uniform(tolerance).relative)  # the stage's, not g
     for item in tol or []:
         name, sep, value = item.partition("=")
         name = name.strip()
@@ -674,7 +673,7 @@ def robust_command(
     Reports the nominal peak θ_y error, Monte Carlo statistics and the worst case found
     (corners plus a local search); exit 1 if a stage of the set makes the loop unstable.
     """
-    from stagedecouple.robust import evaluate_drive
+    from stagedecouple.robust import evaluate_drive, implemented
 
     p = _stage(stage)
     d = _drive(drive, lfx, cutoff, "d", filter_order)
@@ -682,7 +681,8 @@ def robust_command(
     _check_samples(samples)
     u = _uncertainty(p, tolerance, tol, payload_shift)
     say = _elapsed_echo()
-    say(f"robust: {d.label} on {samples} stages of {u.dimension} uncertain coordinates")
+    say(f"robust: {implemented(d, p).label} on {samples} stages, {u.dimension} uncertain "
+        f"coordinates")
     r = evaluate_drive(d, p, u, n_samples=samples, seed=seed)
     say(f"robust: worst case after {r.worst.n_evaluations} more step tests")
     data: dict[str, Any] = {"drive": r.label, "uncertainty": u.to_dict(),

@@ -1,0 +1,136 @@
+"""Tests of the ``robust`` and ``optimize`` commands (stagedecouple.cli, issue 5).
+
+In-process through :func:`stagedecouple.cli.main`, as tests/test_cli.py does; the
+numbers printed are checked against the library functions behind them.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from stagedecouple import cli
+from stagedecouple.drives import Hybrid
+from stagedecouple.parameters import StageParameters
+from stagedecouple.robust import UncertaintySet, default_uncertainty, evaluate_drive
+from stagedecouple.robust_design import DRIVE_NAMES
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
+    """``main(argv)`` in-process: (exit code, stdout, stderr)."""
+    try:
+        cli.main(list(argv))
+    except SystemExit as exc:
+        code = exc.code
+    else:
+        code = 0
+    out, err = capsys.readouterr()
+    code = 0 if code is None else code
+    assert isinstance(code, int)
+    return code, out, err
+
+
+def assert_one_line_error(code: int, out: str, err: str, *words: str) -> None:
+    assert code == 2, (code, out, err)
+    assert out == ""
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("stagedecouple: error: "), lines[0]
+    for word in words:
+        assert word in lines[0], (word, lines[0])
+
+
+def test_robust_json_matches_the_library(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = run(capsys, "robust", "--drive", "hybrid", "--samples", "6", "--seed", "2",
+                         "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    assert {"drive", "uncertainty", "n_samples", "seed", "nominal_peak_theta_error_urad",
+            "nominal_peak_force_n", "nominal_g21_peak_rad_per_n", "monte_carlo",
+            "worst_case"} <= set(data)
+    assert set(data["monte_carlo"]["peak_theta_error_urad"]) == {"mean", "p95", "max", "n"}
+    assert {"peak_theta_error_urad", "point", "params", "source"} <= set(data["worst_case"])
+    p = StageParameters()
+    assert len(data["uncertainty"]["relative"]) == 11 and data["uncertainty"]["payload"]
+    want = evaluate_drive(Hybrid(), p, default_uncertainty(p), n_samples=6, seed=2)
+    assert data["worst_case"]["peak_theta_error_urad"] == pytest.approx(
+        want.worst.peak_theta_error_urad, rel=1e-9)
+    assert data["monte_carlo"]["peak_theta_error_urad"]["max"] == pytest.approx(want.theta.max)
+    assert "robust:" in err  # progress on stderr
+
+
+def test_robust_tol_overrides_and_text_output(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = run(capsys, "robust", "--lfx", "-0.03", "--tolerance", "0",
+                         "--tol", "L_g2=0.1", "--payload-shift", "0", "--samples", "4", "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    assert data["uncertainty"] == {"relative": {"L_g2": 0.1}, "payload": None}
+    p = StageParameters()
+    from stagedecouple.drives import FixedHeight
+
+    want = evaluate_drive(FixedHeight(-0.03), p, UncertaintySet({"L_g2": 0.1}), n_samples=4)
+    assert data["worst_case"]["peak_theta_error_urad"] == pytest.approx(
+        want.worst.peak_theta_error_urad, rel=1e-9)
+    code, out, err = run(capsys, "robust", "--drive", "cor", "--samples", "4")
+    assert code == 0, err
+    assert "worst_case_peak_theta_urad" in out
+
+
+def test_optimize_json_and_files(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    code, out, err = run(capsys, "optimize", "--tolerance", "0.05", "--samples", "4",
+                         "--json", "--out", str(tmp_path))
+    assert code == 0, err
+    data = json.loads(out)
+    assert {"stage", "uncertainty", "monte_carlo", "force_limit_n", "drives",
+            "robust_design", "files"} <= set(data)
+    assert [d["name"] for d in data["drives"]] == list(DRIVE_NAMES)
+    rows = {d["name"]: d for d in data["drives"]}
+    robust = rows["hybrid (robust)"]["worst_case"]["peak_theta_error_urad"]
+    paper = rows["hybrid (paper rule)"]["worst_case"]["peak_theta_error_urad"]
+    assert robust <= paper
+    design = data["robust_design"]
+    assert {"drive", "worst_case", "paper_rule_worst_case", "force_limit_n"} <= set(design)
+    assert 1 <= design["drive"]["filter_order"] <= 4
+    assert max(design["nominal_peak_force_n"].values()) <= 50.0
+    names = {Path(f).name for f in data["files"]}
+    assert names == {"comparison.csv", "comparison.md", "robustness.png", "robustness.csv"}
+    assert (tmp_path / "robustness.png").read_bytes().startswith(PNG_MAGIC)
+    assert (tmp_path / "comparison.md").read_text().count("| hybrid (robust) |") == 1
+    assert "robust design" in err
+
+
+@pytest.mark.parametrize(
+    ("argv", "words"),
+    [
+        (("robust", "--drive", "hybrid", "--tolerance", "1.5"), ("--tolerance",)),
+        (("robust", "--drive", "hybrid", "--tol", "M_x9=0.1"), ("M_x9",)),
+        (("robust", "--drive", "hybrid", "--tol", "J_y=-0.2"), ("J_y",)),
+        (("robust", "--drive", "hybrid", "--tol", "J_y"), ("--tol", "NAME=REL")),
+        (("robust", "--drive", "hybrid", "--tol", "J_y=big"), ("J_y",)),
+        (("robust", "--drive", "hybrid", "--payload-shift", "1.2"), ("--payload-shift",)),
+        (("robust", "--drive", "hybrid", "--samples", "0"), ("--samples",)),
+        (("robust", "--drive", "cor", "--filter-order", "2"), ("--filter-order",)),
+        (("robust",), ("--drive",)),
+        (("robust", "--drive", "middle"), ("middle",)),
+        (("optimize", "--force-limit", "-3"), ("--force-limit",)),
+        (("optimize", "--tolerance", "nan"), ("--tolerance",)),
+        (("optimize", "--samples", "x"), ("--samples",)),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(
+    capsys: pytest.CaptureFixture[str], argv: tuple[str, ...], words: tuple[str, ...]
+) -> None:
+    code, out, err = run(capsys, *argv)
+    assert_one_line_error(code, out, err, *words)
+
+
+def test_optimize_out_must_be_a_folder(capsys: pytest.CaptureFixture[str], tmp_path: Path
+                                       ) -> None:
+    f = tmp_path / "file.txt"
+    f.write_text("x")
+    code, out, err = run(capsys, "optimize", "--samples", "2", "--out", str(f))
+    assert_one_line_error(code, out, err, "--out")
