@@ -28,6 +28,8 @@ from matplotlib.figure import Figure
 from stagedecouple import cli, report
 from stagedecouple.figures import FigureData
 from stagedecouple.parameters import StageParameters, load_stage, save_stage
+from stagedecouple.robust import UncertaintySet
+from stagedecouple.robust_design import DesignSettings, DriveComparison, compare_drives
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 STAGE = StageParameters(M_x2=6.0)
@@ -41,6 +43,15 @@ EXPECTED_FILES = {
     "fig10.csv",
     "table2.csv",
     "table2.md",
+    "beyond_decoupling.png",
+    "beyond_costs.csv",
+    "beyond_costs.md",
+    "scan.png",
+    "scan_metrics.png",
+    "scan_table.csv",
+    "robustness.png",
+    "robust_comparison.csv",
+    "robust_comparison.md",
     "stage.toml",
     "report.html",
 }
@@ -287,6 +298,11 @@ def fast_figures(monkeypatch: pytest.MonkeyPatch) -> list[Path]:
         folders.append(Path(str(out_dir)))
         return real_save(fig, data, out_dir, name)  # type: ignore[arg-type]
 
+    def small_comparison(params: StageParameters) -> DriveComparison:
+        cfg = DesignSettings(orders=(1,), cutoff_factors=(1.0,), refine_starts=0)
+        return compare_drives(params, UncertaintySet({"L_g2": 0.1}), n_samples=4, settings=cfg)
+
+    monkeypatch.setattr(report, "robust_comparison", small_comparison)
     monkeypatch.setattr(report, "figure6", tiny)
     monkeypatch.setattr(report, "figure8_model", tiny)
     monkeypatch.setattr(report, "save_figure", recording_save)

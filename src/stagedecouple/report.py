@@ -36,11 +36,23 @@ from stagedecouple.figures import (
     save_figure,
 )
 from stagedecouple.figures_loop import interaction_figure, sensitivity_figure
+from stagedecouple.figures_robust import comparison_figure
+from stagedecouple.figures_scan import scan_figure, scan_metrics_figure
 from stagedecouple.figures_step import figure10
 from stagedecouple.files import building_folder, check_output_folder, write_text_atomic
 from stagedecouple.paper import PAPER_CUTOFF_HZ, Table2, measure_figure8, paper_drives, table2
 from stagedecouple.parameters import StageParameters, save_stage
 from stagedecouple.plant import break_frequency_hz
+from stagedecouple.report_beyond import (
+    beyond_section,
+    cost_table,
+    decoupling_figure,
+    decoupling_study,
+    robust_comparison,
+    scan_results,
+    scan_table,
+)
+from stagedecouple.robust_design import DriveComparison
 from stagedecouple.tables import Cell, Table
 
 Progress = Callable[[int, int, str], None]
@@ -403,8 +415,10 @@ def reproduce(
     on :data:`LOOP_FREQUENCIES_HZ`): ``loop_sensitivity.png``, ``loop_interaction.png``
     (each with its CSV), ``loop_margins.csv`` and ``loop_margins.md`` (per drive both loops'
     phase margin, gain crossover, gain margin, modulus margin and peak |S|, and the worst
-    column-1 dominance and |λ11 − 1| over :data:`LOOP_BAND_HZ`), ``stage.toml`` (the
-    parameters used) and ``report.html``.
+    column-1 dominance and |λ11 − 1| over :data:`LOOP_BAND_HZ`); beyond the paper
+    (:mod:`stagedecouple.report_beyond`): ``beyond_decoupling.png``, ``beyond_costs.csv/.md``,
+    ``scan.png``, ``scan_metrics.png``, ``scan_table.csv/.md``, ``robustness.png``,
+    ``robust_comparison.csv/.md``; ``stage.toml`` (the parameters used) and ``report.html``.
 
     Raises
     ------
@@ -424,6 +438,8 @@ def reproduce(
     state: dict[str, Table2] = {}
     loops: dict[str, tuple[LoopAnalysis, ...]] = {}
     loop_rows: list[_LoopRow] = []
+    beyond: dict[str, Table] = {}
+    comparison: dict[str, DriveComparison] = {}
 
     def save(folder: Path, name: str, pair: tuple[Figure, FigureData]) -> None:
         save_figure(pair[0], pair[1], folder, name)
@@ -443,6 +459,27 @@ def reproduce(
         write_text_atomic(folder / "loop_margins.csv", _loop_table(loop_rows).to_csv())
         write_text_atomic(folder / "loop_margins.md", _loop_markdown(loop_rows))
 
+    def run_costs(folder: Path) -> None:
+        study = decoupling_study(params)
+        save(folder, "beyond_decoupling", decoupling_figure(study))
+        beyond["costs"] = t = cost_table(study)
+        write_text_atomic(folder / "beyond_costs.csv", t.to_csv())
+        write_text_atomic(folder / "beyond_costs.md", t.to_markdown())
+
+    def run_scan(folder: Path) -> None:
+        results = scan_results(params)
+        save(folder, "scan", scan_figure(results))
+        save(folder, "scan_metrics", scan_metrics_figure(results))
+        beyond["scan"] = t = scan_table(results)
+        write_text_atomic(folder / "scan_table.csv", t.to_csv())
+        write_text_atomic(folder / "scan_table.md", t.to_markdown())
+
+    def run_robust(folder: Path) -> None:
+        comparison["c"] = c = robust_comparison(params)
+        save(folder, "robustness", comparison_figure(c))
+        write_text_atomic(folder / "robust_comparison.csv", c.to_csv())
+        write_text_atomic(folder / "robust_comparison.md", c.to_markdown())
+
     steps += [
         ("Fig. 6 (g21 over the actuation height)", lambda f: save(f, "fig6", figure6(params))),
         ("Fig. 8 (model, all g_ij)", lambda f: save(f, "fig8", figure8_model(params))),
@@ -457,6 +494,9 @@ def reproduce(
         ("loop interaction figure (RGA, dominance)",
          lambda f: save(f, "loop_interaction", interaction_figure(loops["analyses"]))),
         ("loop margins table", run_loop_margins),
+        ("beyond: exact drive and filter orders 1-4 (g21, step tests)", run_costs),
+        ("beyond: scan test (CoR, CoG, hybrid, exact)", run_scan),
+        ("beyond: robust design and comparison (Monte Carlo, worst case)", run_robust),
         ("stage parameters", lambda f: save_stage(params, f / "stage.toml")),
     ]
     total = len(steps) + 1
@@ -465,7 +505,11 @@ def reproduce(
             progress(i, total, what)
             run(folder)
         progress(total, total, "report.html")
-        sections = [_loop_section(folder, loops["analyses"], loop_rows)]
+        sections = [
+            _loop_section(folder, loops["analyses"], loop_rows),
+            beyond_section(lambda name: _img(folder / f"{name}.png"), beyond["costs"],
+                           beyond["scan"], comparison["c"]),
+        ]
         write_text_atomic(folder / "report.html", _html(params, state["t"], folder, sections))
         files = tuple(sorted(p.name for p in folder.iterdir()))
     return ReproduceResult(target, files, state["t"])
