@@ -39,7 +39,8 @@ STEP_KEYS = {
     "peak_force_n",
     "stable",
 }
-COMMANDS = ("params", "frf", "bode", "step", "reproduce")
+COMMANDS = ("params", "frf", "bode", "step", "reproduce", "measure", "identify", "tune", "scan",
+            "robust", "optimize", "sweep")
 
 
 def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
