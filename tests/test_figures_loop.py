@@ -279,7 +279,7 @@ def test_report_has_loop_section(reproduced: tuple[ReproduceResult, list[str]]) 
     text = (result.folder / "report.html").read_text()
     assert "<h2>Loop analysis</h2>" in text
     assert 'alt="loop_sensitivity"' in text and 'alt="loop_interaction"' in text
-    section = text[text.index("<h2>Loop analysis</h2>"):text.index("<h2>Assumptions</h2>")]
+    section = text[text.index("<h2>Loop analysis</h2>"):text.index("<h2>Beyond the paper</h2>")]
     assert section.count("<tr>") == 1 + 6
     rows = read_margins(result.folder)
     best = min(rows, key=lambda r: float(r["max_column1_dominance_rad_per_m"]))

@@ -231,6 +231,24 @@ def test_report_html_is_self_contained(results: Run) -> None:
     assert f"{STAGE.M_x2:.6g}" in text  # the stage used, not Table I
 
 
+def test_report_goes_beyond_the_paper(results: Run) -> None:
+    """The section embeds its figures and states the comparison's numbers as written to CSV."""
+    text = (results.folder / "report.html").read_text(encoding="utf-8")
+    section = text[text.index("<h2>Beyond the paper</h2>"):text.index("<h2>Assumptions</h2>")]
+    for name in ("beyond_decoupling", "scan", "scan_metrics", "robustness"):
+        assert f'alt="{name}"' in section, name
+    with (results.folder / "robust_comparison.csv").open(newline="", encoding="utf-8") as f:
+        rows = {r["drive"]: r for r in csv.DictReader(f)}
+    assert list(rows) == ["CoR", "CoG", "hybrid (paper rule)", "hybrid (robust)", "exact"]
+    robust, rule = (float(rows[k]["worst_case_peak_theta_urad"])
+                    for k in ("hybrid (robust)", "hybrid (paper rule)"))
+    assert robust <= rule
+    assert f"hybrid (robust) {robust:.1f}" in html.unescape(section)
+    with (results.folder / "beyond_costs.csv").open(newline="", encoding="utf-8") as f:
+        costs = {r["drive"]: r for r in csv.DictReader(f)}
+    assert float(costs["exact"]["peak_theta_error_urad"]) < 0.1
+
+
 # --------------------------------------------------------------------------- existing folders
 
 
