@@ -24,6 +24,7 @@ from stagedecouple.frf import FRF, write_frf
 from stagedecouple.identify import DEFAULT_FIT
 from stagedecouple.parameters import StageParameters, save_stage
 from stagedecouple.plant import break_frequency_hz
+from test_cli import assert_one_line_error
 
 TRUE = SECOND_STAGE
 HEIGHT = -0.033
@@ -48,18 +49,6 @@ def run(*argv: str) -> tuple[int, str, str]:
     assert isinstance(code, int), code
     assert "Traceback" not in err.getvalue()
     return code, out.getvalue(), err.getvalue()
-
-
-def assert_one_line_error(result: tuple[int, str, str], *words: str) -> None:
-    """Exit 2, nothing on stdout, one line on stderr naming the problem."""
-    code, out, err = result
-    assert code == 2, result
-    assert out == ""
-    lines = err.splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("stagedecouple: error: "), lines[0]
-    for word in words:
-        assert word in lines[0], (word, lines[0])
 
 
 @pytest.fixture(scope="module")
@@ -188,24 +177,24 @@ def test_a_bad_frf_file_names_the_file_and_line(
     path = edited(files, f"{case.replace(' ', '_')}.csv", old, new)
     for command in ("identify", "tune"):
         result = run(command, "--frf", str(path), "--stage", str(files["known"]))
-        assert_one_line_error(result, str(path), *words)
+        assert_one_line_error(*result, str(path), *words)
 
 
 def test_a_missing_frf_file(files: dict[str, Path]) -> None:
     path = files["folder"] / "absent.csv"
-    assert_one_line_error(run("identify", "--frf", str(path)), str(path), "not found")
+    assert_one_line_error(*run("identify", "--frf", str(path)), str(path), "not found")
 
 
 def test_a_file_without_l_fx_needs_the_option(files: dict[str, Path]) -> None:
     path = edited(files, "no_lfx.csv", f"# L_fx = {HEIGHT!r}\n", "")
     for command in ("identify", "tune"):
         result = run(command, "--frf", str(path), "--stage", str(files["known"]))
-        assert_one_line_error(result, str(path), "L_fx", "--lfx")
+        assert_one_line_error(*result, str(path), "L_fx", "--lfx")
 
 
 def test_a_non_finite_lfx_option(files: dict[str, Path]) -> None:
     result = run("identify", "--frf", str(files["measured"]), "--lfx", "nan")
-    assert_one_line_error(result, "--lfx", "nan")
+    assert_one_line_error(*result, "--lfx", "nan")
 
 
 @pytest.mark.parametrize(
@@ -222,7 +211,7 @@ def test_a_fit_set_the_data_cannot_determine_is_refused(
 ) -> None:
     result = run("identify", "--frf", str(files["measured"]), "--stage", str(files["known"]),
                  "--fit", fit)
-    assert_one_line_error(result, *words)
+    assert_one_line_error(*result, *words)
 
 
 # --------------------------------------------------------------------------- non-convergence

@@ -11,37 +11,11 @@ from pathlib import Path
 
 import pytest
 
-from stagedecouple import cli
 from stagedecouple.drives import Hybrid
 from stagedecouple.parameters import StageParameters
 from stagedecouple.robust import UncertaintySet, default_uncertainty, evaluate_drive
 from stagedecouple.robust_design import DRIVE_NAMES
-
-PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-
-
-def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
-    """``main(argv)`` in-process: (exit code, stdout, stderr)."""
-    try:
-        cli.main(list(argv))
-    except SystemExit as exc:
-        code = exc.code
-    else:
-        code = 0
-    out, err = capsys.readouterr()
-    code = 0 if code is None else code
-    assert isinstance(code, int)
-    return code, out, err
-
-
-def assert_one_line_error(code: int, out: str, err: str, *words: str) -> None:
-    assert code == 2, (code, out, err)
-    assert out == ""
-    lines = err.splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("stagedecouple: error: "), lines[0]
-    for word in words:
-        assert word in lines[0], (word, lines[0])
+from test_cli import PNG_MAGIC, assert_one_line_error, run
 
 
 def test_robust_json_matches_the_library(capsys: pytest.CaptureFixture[str]) -> None:

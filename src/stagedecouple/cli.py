@@ -60,6 +60,12 @@ FilterOrderOption = Annotated[
 FormOption = Annotated[
     str, typer.Option("--form", metavar="c|d", help="Hybrid block diagram: Fig. 7(c) or 7(d).")
 ]
+PoleHzOption = Annotated[
+    float, typer.Option("--pole-hz", help="Closed-loop poles of c1, c2, Hz.")
+]
+SampleRateOption = Annotated[
+    float, typer.Option("--sample-rate", metavar="HZ", help="Sampled loop rate, Hz.")
+]
 
 
 def _stage(path: Path | None) -> StageParameters:
@@ -184,12 +190,8 @@ def step(
     form: FormOption = "d",
     filter_order: FilterOrderOption = 1,
     step_um: Annotated[float, typer.Option("--step-um", help="Step in x*, µm.")] = 100.0,
-    pole_hz: Annotated[
-        float, typer.Option("--pole-hz", help="Closed-loop poles of c1, c2, Hz.")
-    ] = 20.0,
-    sample_rate: Annotated[
-        float, typer.Option("--sample-rate", metavar="HZ", help="Sampled loop rate, Hz.")
-    ] = 10e3,
+    pole_hz: PoleHzOption = 20.0,
+    sample_rate: SampleRateOption = 10e3,
     continuous: Annotated[
         bool, typer.Option("--continuous", help="Simulate the continuous-time loop instead.")
     ] = False,
@@ -291,9 +293,7 @@ def measure(
     log_lines: Annotated[
         bool, typer.Option("--log-lines", help="Quasi-logarithmic line spacing.")
     ] = False,
-    pole_hz: Annotated[
-        float, typer.Option("--pole-hz", help="Closed-loop poles of c1, c2, Hz.")
-    ] = 20.0,
+    pole_hz: PoleHzOption = 20.0,
 ) -> None:
     """Measure the 2×2 plant FRF in closed loop (multisine, sensor noise) into a CSV file."""
     from stagedecouple.experiment import MeasurementSettings, measure_frf
@@ -341,12 +341,8 @@ def sweep(
     payload_height: Annotated[
         float, typer.Option("--payload-height", metavar="M", help="Payload CoG above CoR, m.")
     ] = 0.0,
-    pole_hz: Annotated[
-        float, typer.Option("--pole-hz", help="Closed-loop poles of c1, c2, Hz.")
-    ] = 20.0,
-    sample_rate: Annotated[
-        float, typer.Option("--sample-rate", metavar="HZ", help="Sampled loop rate, Hz.")
-    ] = 10e3,
+    pole_hz: PoleHzOption = 20.0,
+    sample_rate: SampleRateOption = 10e3,
     continuous: Annotated[
         bool, typer.Option("--continuous", help="Continuous-time loops instead.")
     ] = False,
@@ -804,12 +800,8 @@ def scan(
         str, typer.Option("--feedforward", metavar="model|mass|none",
                           help="Feedforward at f_x*: nominal x model inverse, mass, or none.")
     ] = "model",
-    pole_hz: Annotated[
-        float, typer.Option("--pole-hz", help="Closed-loop poles of c1, c2, Hz.")
-    ] = 20.0,
-    sample_rate: Annotated[
-        float, typer.Option("--sample-rate", metavar="HZ", help="Sampled loop rate, Hz.")
-    ] = 10e3,
+    pole_hz: PoleHzOption = 20.0,
+    sample_rate: SampleRateOption = 10e3,
     as_json: JsonOption = False,
     out: Annotated[
         Path | None,
