@@ -108,3 +108,34 @@ def test_optimize_out_must_be_a_folder(capsys: pytest.CaptureFixture[str], tmp_p
     f.write_text("x")
     code, out, err = run(capsys, "optimize", "--samples", "2", "--out", str(f))
     assert_one_line_error(code, out, err, "--out")
+
+
+def test_optimize_out_below_a_file_fails_before_the_design(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    f = tmp_path / "file.txt"
+    f.write_text("x")
+    code, out, err = run(capsys, "optimize", "--samples", "2", "--out", str(f / "sub"))
+    assert_one_line_error(code, out, err, "Not a directory")  # no progress lines before it
+
+
+def test_nothing_uncertain_is_the_nominal_stage(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = run(capsys, "robust", "--drive", "cor", "--tolerance", "0",
+                         "--payload-shift", "0", "--samples", "3", "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    assert data["uncertainty"] == {"relative": {}, "payload": None}
+    nominal = data["nominal_peak_theta_error_urad"]
+    assert data["worst_case"]["peak_theta_error_urad"] == pytest.approx(nominal, rel=1e-12)
+
+
+def test_json_of_an_unstable_loop_is_strict_json(capsys: pytest.CaptureFixture[str]) -> None:
+    """An unstable nominal loop has no peak force: null, never NaN or Infinity."""
+    code, out, err = run(capsys, "robust", "--lfx", "-1", "--samples", "3", "--json")
+    assert code == 1, err  # an unstable nominal loop is a failed test, said by the exit code
+
+    def refuse(token: str) -> None:
+        raise AssertionError(f"{token} is not JSON")
+
+    data = json.loads(out, parse_constant=refuse)
+    assert data["nominal_peak_force_n"] == {"f_x1": None, "f_x2": None}

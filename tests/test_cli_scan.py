@@ -60,9 +60,12 @@ def test_out_writes_figures_and_signals(capsys: pytest.CaptureFixture[str],
     [
         (["--drive", "cor", "--feedforward", "acc"], ["--feedforward", "model"]),
         (["--drive", "cor", "--distance-mm", "0.1"], ["too short"]),
-        (["--drive", "cor", "--velocity-mm-s", "-1"], ["velocity"]),
+        (["--drive", "cor", "--velocity-mm-s", "-1"], ["--velocity-mm-s"]),
+        (["--drive", "cor", "--window-ms", "0"], ["--window-ms"]),
+        (["--drive", "cor", "--jerk", "nan"], ["--jerk"]),
         (["--drive", "cor", "--window-ms", "500"], ["window"]),
         (["--all-drives", "--drive", "cor"], ["--all-drives"]),
+        (["--all-drives", "--form", "c"], ["--form"]),
         (["--drive", "cor", "--cutoff", "10"], ["--cutoff"]),
     ],
 )

@@ -342,9 +342,10 @@ def test_exact_drive_pitch_error_is_far_below_the_cor_drive(
         assert exact.peak_accel_theta_error_urad < 0.01 * cor.peak_accel_theta_error_urad
 
 
-def test_x_error_moving_average_is_tiny_with_feedforward(
+def test_x_error_moving_average_is_tiny_with_feedforward_and_no_pitch(
     table1_results: dict[tuple[str, str], ScanResult],
 ) -> None:
+    """The exact drive removes the Abbe term, so what is left is the x loop and its feedforward."""
     with_ff = table1_results[("exact", "model")].metrics
     without = table1_results[("exact", "none")].metrics
     assert with_ff.ma_x_nm < 5.0

@@ -8,6 +8,7 @@ stderr and exit code 2, never a traceback.
 from __future__ import annotations
 
 import json
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -746,12 +747,13 @@ def optimize_command(
     if out is not None and out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: exists and is not a folder")
     u = _uncertainty(p, tolerance, tol, payload_shift)
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)  # fail now, not after the design
     say = _elapsed_echo()
     comparison = compare_drives(p, u, n_samples=samples, seed=seed, force_limit_n=force_limit,
                                 progress=say)
     written: list[Path] = []
     if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
         written.append(write_text_atomic(out / "comparison.csv", comparison.to_csv()))
         written.append(write_text_atomic(out / "comparison.md", comparison.to_markdown()))
         fig, fig_data = comparison_figure(comparison)
@@ -820,9 +822,10 @@ def scan(
 
     p = _stage(stage)
     if all_drives:
-        if drive is not None or lfx is not None or cutoff is not None or filter_order != 1:
+        if (drive is not None or lfx is not None or cutoff is not None or filter_order != 1
+                or form != "d"):
             raise InputError("--all-drives runs its own drives; leave out --drive, --lfx, "
-                             "--cutoff and --filter-order")
+                             "--cutoff, --filter-order and --form")
         drives: list[Drive] = [FixedHeight("cor"), FixedHeight("cog"), Hybrid(), ExactDecoupling()]
     else:
         drives = [_drive(drive, lfx, cutoff, form, filter_order)]
@@ -832,6 +835,14 @@ def scan(
                          f"got {feedforward!r}")
     if out is not None and out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: exists and is not a folder")
+    for flag, value in (("--distance-mm", distance_mm), ("--velocity-mm-s", velocity_mm_s),
+                        ("--acceleration", acceleration), ("--jerk", jerk),
+                        ("--window-ms", window_ms), ("--sample-rate", sample_rate),
+                        ("--pole-hz", pole_hz)):
+        if not (math.isfinite(value) and value > 0.0):
+            raise InputError(f"{flag} must be positive and finite, got {value!r}")
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
     profile = ScanProfile(distance_m=distance_mm * 1e-3, velocity_m_s=velocity_mm_s * 1e-3,
                           acceleration_m_s2=acceleration, jerk_m_s3=jerk)
     mode: Any = feedforward

@@ -157,7 +157,13 @@ def decoupling_figure(study: DecouplingStudy) -> tuple[Figure, FigureData]:
 
 
 def scan_results(params: StageParameters) -> list[ScanResult]:
-    """The default scan test for CoR, CoG, the hybrid (order 1) and the exact drive."""
+    """The default scan test for CoR, CoG, the hybrid (order 1) and the exact drive.
+
+    Examples
+    --------
+    >>> [r.label for r in scan_results(StageParameters())]
+    ['CoR', 'CoG', 'hybrid (CoR, CoG)', 'exact']
+    """
     return scan_tests(params, [FixedHeight("cor"), FixedHeight("cog"), Hybrid(),
                                ExactDecoupling()])
 
@@ -188,7 +194,19 @@ def robust_comparison(
     n_samples: int = REPORT_SAMPLES,
     progress: Callable[[str], None] | None = None,
 ) -> DriveComparison:
-    """:func:`~stagedecouple.robust_design.compare_drives` on the issue's uncertainty set."""
+    """:func:`~stagedecouple.robust_design.compare_drives` on the issue's uncertainty set.
+
+    ``uncertainty`` defaults to :func:`~stagedecouple.robust.default_uncertainty`
+    (±10 % on every stage parameter, a payload moving the CoG by ±20 %); the
+    Monte Carlo sample has ``n_samples`` stages, seed 0.
+
+    Examples
+    --------
+    >>> c = robust_comparison(StageParameters(), UncertaintySet({"L_g2": 0.05}), n_samples=4)
+    >>> c.names[2], c.row("hybrid (robust)").worst.peak_theta_error_urad <= \\
+    ...     c.row("hybrid (paper rule)").worst.peak_theta_error_urad
+    ('hybrid (paper rule)', True)
+    """
     return compare_drives(params, uncertainty or default_uncertainty(params), n_samples=n_samples,
                           seed=0, settings=DesignSettings(), progress=progress)
 
@@ -212,27 +230,52 @@ def _costs_finding(costs: Table) -> str:
     hybrids = {k: v for k, v in peaks.items() if k.startswith("hybrid")}
     best = min(hybrids, key=lambda k: hybrids[k])
     listing = ", ".join(f"{k.split()[-1]}: {v:.1f}" for k, v in hybrids.items())
-    return (f"Peak θ_y error of the hybrid by filter order [µrad] — {listing}; the best is "
-            f"{html.escape(best)}. A higher order is not a better drive here, for two "
-            f"reasons visible above: near the crossover the higher-order pairs overshoot (the "
-            f"largest of |L| and |H| is {_filter_overshoot()}), so the virtual height leaves "
-            f"the segment between CoR and CoG just where g21 peaks; and the binomial split "
-            f"lets the high-pass rise only as s^m below the cutoff, m = "
-            f"{', '.join(str(ComplementaryFilter(1.0, n).split_power) for n in range(1, 5))}, "
-            f"so order 2 leaks the CoG drive into low frequencies as order 1 does. The exact "
-            f"drive costs no extra force on the model (peak f_x1 "
-            f"{_peak(costs, 'exact', 'peak_f_x1_n'):.2f} N against "
-            f"{_peak(costs, 'hybrid, order 1', 'peak_f_x1_n'):.2f} N for the hybrid).")
+    text = f"Peak θ_y error of the hybrid by filter order [µrad] — {listing}; the best is "
+    if best == "hybrid, order 1":
+        text += ("order 1, the paper's. A higher order is not a better drive here. Two facts "
+                 "bear on it: ")
+    else:
+        text += f"{html.escape(best)}. Two facts bear on the higher orders: "
+    text += (f"near the crossover the higher-order pairs overshoot (the largest of |L| and |H| "
+             f"is {_filter_overshoot()}), so the virtual height leaves the segment between CoR "
+             f"and CoG just where g21 peaks; and the binomial split lets the high-pass rise "
+             f"only as s^m below the cutoff, m = "
+             f"{', '.join(str(ComplementaryFilter(1.0, n).split_power) for n in range(1, 5))}.")
+    exact, hybrid = (max(_peak(costs, k, "peak_f_x1_n"), _peak(costs, k, "peak_f_x2_n"))
+                     for k in ("exact", "hybrid, order 1"))
+    text += (f" The exact drive's largest motor force is {exact:.2f} N, against {hybrid:.2f} N "
+             f"for the order-1 hybrid.")
+    return text
 
 
 def _robust_finding(c: DriveComparison) -> str:
     worst = {n: r.worst.peak_theta_error_urad for n, r in zip(c.names, c.rows, strict=True)}
     nominal = {n: r.nominal_peak_urad for n, r in zip(c.names, c.rows, strict=True)}
-    return ("Worst case found [µrad]: " + ", ".join(f"{html.escape(n)} {v:.1f}"
-                                                  for n, v in worst.items())
-            + f". The exact drive, {nominal['exact']:.3g} µrad on the nominal model, is no "
-              f"safer than a hybrid once the model is wrong: its zero is placed on the nominal "
-              f"M_x2 L_g2, and a shifted CoG moves the true one.")
+    text = "Worst case found [µrad]: " + ", ".join(
+        f"{html.escape(n)} {v:.1f}" for n, v in worst.items()) + ". "
+    exact, robust = worst["exact"], worst["hybrid (robust)"]
+    if exact >= 0.9 * robust:
+        text += (f"The exact drive, {nominal['exact']:.3g} µrad on the nominal model, is no "
+                 f"safer than the robust hybrid once the model is wrong ({exact:.1f} against "
+                 f"{robust:.1f} µrad): its zero is placed on the nominal M_x2 L_g2, and a "
+                 f"shifted CoG moves the true one.")
+    else:
+        text += (f"The exact drive keeps a clear margin under model error ({exact:.1f} against "
+                 f"{robust:.1f} µrad for the robust hybrid).")
+    return text
+
+
+def _design_sentence(c: DriveComparison) -> str:
+    d = c.design
+    text = (f"The robust hybrid ({html.escape(d.drive.label)}, filter order "
+            f"{d.drive.filter_order}) minimizes the worst-case peak θ_y error of the step test "
+            f"within a motor force limit of {c.force_limit_n:g} N. ")
+    if d.paper_rule_feasible:
+        text += ("The paper's rule is one of its finalists, scored by the same worst-case "
+                 "search, so by that search the robust design is never worse.")
+    else:
+        text += "The paper's rule exceeds the force limit and was no candidate."
+    return text
 
 
 def beyond_section(
@@ -241,8 +284,17 @@ def beyond_section(
     scan: Table,
     comparison: DriveComparison,
 ) -> str:
-    """The report's HTML section; ``images(name)`` embeds ``name.png``."""
-    design = comparison.design
+    """The report's HTML section; ``images(name)`` embeds ``name.png``.
+
+    Examples
+    --------
+    >>> p = StageParameters()
+    >>> c = robust_comparison(p, UncertaintySet({"J_y": 0.05}), n_samples=2)
+    >>> text = beyond_section(lambda name: f"[{name}]", cost_table(decoupling_study(p)),
+    ...                       scan_table(scan_results(p)), c)
+    >>> text.count("<table>"), "[robustness]" in text
+    (2, True)
+    """
     return f"""
 <h2>Beyond the paper</h2>
 <h3>Exact decoupling and higher-order complementary filters</h3>
@@ -265,11 +317,8 @@ exposure window inside the constant-velocity part (shaded).</p>
 <p>Every drive and both controllers are designed on the nominal model; the true stage is drawn
 from the uncertainty set: {html.escape(_describe(comparison.uncertainty))}.
 {comparison.n_samples} Monte Carlo stages (seed {comparison.seed}) and a worst-case search
-(corners, then a local search; a lower bound on the true worst case). The robust hybrid
-({html.escape(design.drive.label)}, filter order {design.drive.filter_order}) minimizes the
-worst-case peak θ_y error of the step test within a motor force limit of
-{comparison.force_limit_n:g} N; the paper's rule is one of its candidates, so it is never
-worse.</p>
+(corners, then a local search; a lower bound on the true worst case).
+{_design_sentence(comparison)}</p>
 {images("robustness")}
 <pre>{html.escape(comparison.to_markdown())}</pre>
 <p>{_robust_finding(comparison)}</p>

@@ -817,8 +817,8 @@ class DriveRobustness:
         out: dict[str, Any] = {
             "label": self.label,
             "nominal_peak_theta_error_urad": _json_float(self.nominal_peak_urad),
-            "nominal_peak_force_n": {"f_x1": self.nominal_force_n[0],
-                                     "f_x2": self.nominal_force_n[1]},
+            "nominal_peak_force_n": {"f_x1": _json_float(self.nominal_force_n[0]),
+                                     "f_x2": _json_float(self.nominal_force_n[1])},
             "nominal_g21_peak_rad_per_n": self.nominal_g21_peak,
             "monte_carlo": {
                 "peak_theta_error_urad": self.theta.to_dict(),
@@ -1058,10 +1058,11 @@ def worst_case(
     search = _Search(implemented(drive, nominal), nominal, uncertainty, tester)
     k = uncertainty.dimension
     if known is not None:
-        pts = np.asarray(known[0], dtype=float).reshape(-1, k)
         vals = np.asarray(known[1], dtype=float).reshape(-1)
-        if pts.shape[0] != vals.size:
+        pts = np.asarray(known[0], dtype=float)
+        if pts.size != vals.size * k:
             raise InputError("known points and values differ in number")
+        pts = pts.reshape(vals.size, k)  # (n, 0) when nothing is uncertain
         search.offer(pts, vals, "monte carlo")
     else:
         pts, vals = np.zeros((0, k)), np.zeros(0)
