@@ -37,8 +37,6 @@ and exact drives side by side, nominal, Monte Carlo and worst case.
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -68,6 +66,7 @@ from stagedecouple.robust import (
     screening_points,
     worst_case,
 )
+from stagedecouple.tables import Cell, Table, table_of
 
 Progress = Callable[[str], None]
 """A callback that receives one line of progress (the CLI prints it on stderr)."""
@@ -574,40 +573,44 @@ class DriveComparison:
 
         An unstable value (inf) is written as an empty cell.
         """
-        buffer = io.StringIO()
-        writer = csv.writer(buffer, lineterminator="\n")
-        writer.writerow(["drive", "label", *self._COLUMNS, "fraction_unstable",
-                         "worst_case_source", "within_force_limit"])
+        columns = ("drive", "label", *self._COLUMNS, "fraction_unstable",
+                   "worst_case_source", "within_force_limit")
+        rows = []
         for name, r in zip(self.names, self.rows, strict=True):
-            cells = ["" if not math.isfinite(v) else repr(float(v)) for v in self._cells(r)]
+            cells = [float(v) if math.isfinite(v) else None for v in self._cells(r)]
             within = max(r.nominal_force_n) <= self.force_limit_n
-            writer.writerow([name, r.label, *cells, repr(r.fraction_unstable), r.worst.source,
-                             str(within).lower()])
-        return buffer.getvalue()
+            rows.append((name, r.label, *cells, float(r.fraction_unstable), r.worst.source,
+                         str(within).lower()))
+        return Table(columns, columns, tuple(rows)).to_csv()
 
     def to_markdown(self) -> str:
         """The comparison table in Markdown (µrad, N), with the robust design below it."""
         def num(v: float, digits: int = 1) -> str:
             return "unstable" if not math.isfinite(v) else f"{v:.{digits}f}"
 
+        rows: list[list[Cell]] = []
+        for name, r in zip(self.names, self.rows, strict=True):
+            digits = 3 if r.nominal_peak_urad < 0.1 else 1
+            rows.append([
+                name, num(r.nominal_peak_urad, digits), num(r.theta.mean), num(r.theta.p95),
+                num(r.theta.max), num(r.worst.peak_theta_error_urad),
+                f"{r.nominal_force_n[0]:.1f} / {r.nominal_force_n[1]:.1f}",
+                f"{1e6 * r.nominal_g21_peak:.3g} / {1e6 * r.g21.max:.3g}",
+            ])
+        table = table_of(
+            [("drive", "drive"), ("nominal", "nominal"), ("mc_mean", "MC mean"),
+             ("mc_p95", "MC p95"), ("mc_max", "MC max"), ("worst", "worst case"),
+             ("force", "peak f_x1 / f_x2 [N]"),
+             ("g21", "peak |g21| nominal / MC max [µrad/N]")],
+            rows,
+        )
         lines = [
             f"Peak θ_y error of the {1e6 * EvaluationSettings().step_m:g} µm step test [µrad]; "
             f"Monte Carlo over {self.n_samples} stages (seed {self.seed}); force limit "
             f"{self.force_limit_n:g} N.",
             "",
-            "| drive | nominal | MC mean | MC p95 | MC max | worst case | peak f_x1 / f_x2 [N] "
-            "| peak \\|g21\\| nominal / MC max [µrad/N] |",
-            "|---|---:|---:|---:|---:|---:|---:|---:|",
+            table.to_markdown().rstrip("\n"),
         ]
-        for name, r in zip(self.names, self.rows, strict=True):
-            digits = 3 if r.nominal_peak_urad < 0.1 else 1
-            lines.append(
-                f"| {name} | {num(r.nominal_peak_urad, digits)} | {num(r.theta.mean)} | "
-                f"{num(r.theta.p95)} | {num(r.theta.max)} | "
-                f"{num(r.worst.peak_theta_error_urad)} | "
-                f"{r.nominal_force_n[0]:.1f} / {r.nominal_force_n[1]:.1f} | "
-                f"{1e6 * r.nominal_g21_peak:.3g} / {1e6 * r.g21.max:.3g} |"
-            )
         d = self.design.drive
         low, high = (1e3 * resolve_height(self.nominal, h) for h in (d.low, d.high))
         lines += [
