@@ -36,10 +36,11 @@ split ``f_x* → (f_x1*, f_x2*)`` is computed entirely on the nominal model,
 motor heights included. If the true motor heights differ, the virtual height
 the split produces on the true stage differs too, as it would on the machine.
 
-The step test is simulated here in batches (:class:`StepTester`): the loops
-are closed as stacked arrays and run through the block recursion of
-:func:`stagedecouple.timeresp.output_response` (about 0.1 ms per loop); the
-tests check it against ``closed_loop`` and ``step_responses``.
+The step test is simulated here in batches (:class:`StepTester`): the true
+stages' sampled plants and the one nominal controller are closed as stacked
+arrays by the sweep engine (:func:`stagedecouple.engine.close_batch`,
+:func:`stagedecouple.engine.step_signals`, about 0.1 ms per loop); the tests
+check it against ``closed_loop`` and ``step_responses``.
 """
 
 from __future__ import annotations
@@ -53,16 +54,16 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import linalg, optimize
+from scipy import optimize
 
+from stagedecouple import engine
 from stagedecouple.design import design_axis_controllers
 from stagedecouple.drives import Drive
 from stagedecouple.errors import InputError
 from stagedecouple.frequency import frequency_response
 from stagedecouple.loop import LinearSystem, RationalController, _controller_block, discretize
 from stagedecouple.parameters import StageParameters, parameter_names, with_payload
-from stagedecouple.plant import ComplexArray, FloatArray, StateSpaceModel, plant_state_space
-from stagedecouple.timeresp import output_response
+from stagedecouple.plant import ComplexArray, FloatArray, StateSpaceModel
 
 BoolArray = NDArray[np.bool_]
 
@@ -476,29 +477,11 @@ class StepPeaks:
         return np.where(self.stable, self.theta_urad, np.inf)
 
 
-@dataclass
-class _Plants:
-    """Sampled (zero-order hold) plants of N true stages, stacked."""
-
-    A: FloatArray  # (N, 4, 4)
-    B: FloatArray  # (N, 4, 3)
-    C: FloatArray  # (N, 2, 4)
-
-    @property
-    def size(self) -> int:
-        return int(self.A.shape[0])
-
-
-def _sampled_plants(stages: Sequence[StageParameters], dt: float) -> _Plants:
-    """Zero-order-hold plants of many stages at once (one batched matrix exponential)."""
-    n = len(stages)
-    models = [plant_state_space(p) for p in stages]
-    aug = np.zeros((n, 7, 7))
-    aug[:, :4, :4] = np.stack([m.A for m in models])
-    aug[:, :4, 4:] = np.stack([m.B for m in models])
-    e = linalg.expm(aug * dt) if n else aug
-    return _Plants(e[:, :4, :4].copy(), e[:, :4, 4:].copy(), np.stack([m.C for m in models])
-                   if n else np.zeros((0, 2, 4)))
+def _sampled_plants(stages: Sequence[StageParameters], dt: float) -> engine.Batch:
+    """Zero-order-hold plants of many stages at once (:func:`stagedecouple.engine.zoh`)."""
+    arrays = {k: np.array([getattr(p, k) for p in stages], dtype=float)
+              for k in parameter_names()}
+    return engine.zoh(engine.plant_batch(arrays), dt)
 
 
 class StepTester:
@@ -529,7 +512,7 @@ class StepTester:
         self._plant_cache: dict[StageParameters, tuple[FloatArray, FloatArray, FloatArray]] = {}
         self.n_loops = 0
 
-    def plants(self, stages: Sequence[StageParameters]) -> _Plants:
+    def plants(self, stages: Sequence[StageParameters]) -> engine.Batch:
         """The sampled plants of ``stages`` (cached per stage)."""
         missing = [p for p in dict.fromkeys(stages) if p not in self._plant_cache]
         if missing:
@@ -537,9 +520,11 @@ class StepTester:
             for i, p in enumerate(missing):
                 self._plant_cache[p] = (new.A[i], new.B[i], new.C[i])
         if not stages:
-            return _Plants(np.zeros((0, 4, 4)), np.zeros((0, 4, 3)), np.zeros((0, 2, 4)))
-        a, b, c = zip(*(self._plant_cache[p] for p in stages), strict=True)
-        return _Plants(np.stack(a), np.stack(b), np.stack(c))
+            return engine.Batch(np.zeros((0, 4, 4)), np.zeros((0, 4, 3)), np.zeros((0, 2, 4)),
+                                np.zeros((0, 2, 3)), self.dt)
+        a, b, c = (np.stack(m) for m in zip(*(self._plant_cache[p] for p in stages),
+                                             strict=True))
+        return engine.Batch(a, b, c, np.zeros((len(stages), 2, 3)), self.dt)
 
     def controller(self, drive: Drive) -> LinearSystem:
         """``K: (e_x, e_θ) → (f_x1, f_x2, τ_y)`` of the drive on the nominal model, by Tustin."""
@@ -550,7 +535,7 @@ class StepTester:
     def run(
         self,
         drive: Drive,
-        stages: Sequence[StageParameters] | _Plants,
+        stages: Sequence[StageParameters] | engine.Batch,
         forces: bool = False,
     ) -> StepPeaks:
         """The step test of ``drive`` (implemented on the nominal model) on each true stage.
@@ -558,15 +543,15 @@ class StepTester:
         ``forces=False`` skips the motor forces (they are NaN): the worst-case
         search needs only the θ_y error, and it is three times cheaper.
         """
-        plants = stages if isinstance(stages, _Plants) else self.plants(stages)
+        plants = stages if isinstance(stages, engine.Batch) else self.plants(stages)
         k = self.controller(drive)
-        n = plants.size
+        n = plants.A.shape[0]
         stable = np.zeros(n, dtype=bool)
         theta = np.full(n, np.nan)
         force = np.full((n, 2), np.nan)
         for start in range(0, n, _CHUNK):
             sl = slice(start, min(n, start + _CHUNK))
-            part = _Plants(plants.A[sl], plants.B[sl], plants.C[sl])
+            part = engine.Batch(plants.A[sl], plants.B[sl], plants.C[sl], plants.D[sl], self.dt)
             stable[sl], theta[sl], f = _step_peaks(part, k, self.settings, forces)
             if forces:
                 force[sl] = f
@@ -575,46 +560,27 @@ class StepTester:
 
 
 def _step_peaks(
-    plants: _Plants, k: LinearSystem, settings: EvaluationSettings, forces: bool
+    plants: engine.Batch, k: LinearSystem, settings: EvaluationSettings, forces: bool
 ) -> tuple[BoolArray, FloatArray, FloatArray]:
-    """Close the loop of each plant with ``K`` and run the step test (θ_y* = 0)."""
-    n = plants.size
-    ap, bp, cp = plants.A, plants.B, plants.C
-    ak, bke, ck, dke = k.A, k.B[:, :2], k.C, k.D[:, :2]
-    n_k = ak.shape[0]
-    size = 4 + n_k
-    r = np.array([settings.step_m, 0.0])
-    bd = bp @ dke  # (N, 4, 2)
-    a = np.empty((n, size, size))
-    a[:, :4, :4] = ap - bd @ cp
-    a[:, :4, 4:] = bp @ ck
-    a[:, 4:, :4] = -(bke @ cp)
-    a[:, 4:, 4:] = ak
-    gamma = np.empty((n, size))
-    gamma[:, :4] = bd @ r
-    gamma[:, 4:] = bke @ r
-    # outputs: e_θ = −θ_y (θ_y* = 0), f_x1, f_x2 = −D_k C_p x_p + C_k x_k + D_k r
-    n_out = 3 if forces else 1
-    c = np.zeros((n, n_out, size))
-    c[:, 0, :4] = -cp[:, 1, :]
-    d = np.zeros(n_out)
-    if forces:
-        c[:, 1:, :4] = -(dke[:2] @ cp)
-        c[:, 1:, 4:] = ck[:2]
-        d[1:] = dke[:2] @ r
-    poles = np.linalg.eigvals(a)
-    stable = np.all(np.abs(poles) < 1.0, axis=-1)
-    theta = np.full(n, np.nan)
-    force = np.full((n, 2), np.nan)
-    if np.any(stable):
-        m = int(np.count_nonzero(stable))
-        y = output_response(a[stable], gamma[stable], c[stable],
-                            np.broadcast_to(d, (m, n_out)).copy(), settings.n_samples)
-        peaks = np.abs(y).max(axis=-1)
-        theta[stable] = peaks[:, 0] * 1e6
-        if forces:
-            force[stable] = peaks[:, 1:]
-    return stable, theta, force
+    """Close the loop of each plant with the one controller ``K`` and run the step test.
+
+    The loops are :func:`stagedecouple.engine.close_batch` of the stacked plants
+    and ``K`` (its error inputs only) broadcast over them; the recursion is
+    :func:`stagedecouple.engine.step_signals` (θ_y* = 0, x* steps).
+    """
+    n = plants.A.shape[0]
+    a, b, c, d = (np.broadcast_to(m, (n, *m.shape)) for m in (k.A, k.B[:, :2], k.C, k.D[:, :2]))
+    k_batch = engine.Batch(a, b, c, d, k.dt)
+    loops = engine.close_batch(plants, k_batch)
+    names = ("e_theta", "f_x1", "f_x2") if forces else ("e_theta",)
+    _, y, ok = engine.step_signals(loops, settings.step_m, settings.duration_s,
+                                   settings.sample_rate_hz, names)
+    with np.errstate(invalid="ignore"):
+        peaks = {name: np.max(np.abs(y[name]), axis=1) for name in names}
+    theta = peaks["e_theta"] * 1e6
+    force = (np.stack([peaks["f_x1"], peaks["f_x2"]], axis=1) if forces
+             else np.full((n, 2), np.nan))
+    return ok, theta, force
 
 
 # --------------------------------------------------------------------------- samples
