@@ -16,6 +16,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -53,7 +54,7 @@ from stagedecouple.report_beyond import (
     scan_table,
 )
 from stagedecouple.robust_design import DriveComparison
-from stagedecouple.tables import Cell, Table
+from stagedecouple.tables import Cell, Table, format_cell
 
 Progress = Callable[[int, int, str], None]
 """``progress(step, total, what)``, called before each step of the work."""
@@ -199,14 +200,6 @@ def _loop_rows(params: StageParameters, analyses: Sequence[LoopAnalysis]) -> lis
             for a, row in zip(analyses, interaction, strict=True)]
 
 
-def _number(x: float, digits: int = 4) -> str:
-    if math.isinf(x):
-        return "inf" if x > 0 else "-inf"
-    if math.isnan(x):
-        return ""
-    return f"{x:.{digits}g}"
-
-
 _LOOP_COLUMNS = tuple(
     ["drive"]
     + [f"{loop}_{name}" for loop in ("x", "theta_y") for name, _ in _MARGIN_FIELDS]
@@ -295,7 +288,7 @@ def _loop_discussion(analyses: Sequence[LoopAnalysis], rows: Sequence[_LoopRow])
     mm_x = [r.x.modulus_margin for r in rows]
     margins = (f"The x-loop phase margins lie between {min(pm_x):.1f}° and {max(pm_x):.1f}° "
                f"and its modulus margins between {min(mm_x):.2f} and {max(mm_x):.2f}")
-    theta = {(_number(r.theta.phase_margin_deg, 3), _number(r.theta.modulus_margin, 3))
+    theta = {(format_cell(r.theta.phase_margin_deg, 3), format_cell(r.theta.modulus_margin, 3))
              for r in rows}
     if len(theta) == 1:
         pm_t, mm_t = next(iter(theta))
@@ -401,6 +394,17 @@ hold, no computation delay.</li>
     )
 
 
+class _Tabular(Protocol):
+    def to_csv(self) -> str: ...
+    def to_markdown(self) -> str: ...
+
+
+def _write_table(folder: Path, name: str, table: _Tabular) -> None:
+    """``name.csv`` and ``name.md`` of one table, each written atomically."""
+    write_text_atomic(folder / f"{name}.csv", table.to_csv())
+    write_text_atomic(folder / f"{name}.md", table.to_markdown())
+
+
 def reproduce(
     params: StageParameters,
     out_dir: str | Path,
@@ -447,8 +451,7 @@ def reproduce(
     def run_table2(folder: Path) -> None:
         t = table2(params)
         state["t"] = t
-        write_text_atomic(folder / "table2.csv", t.to_csv())
-        write_text_atomic(folder / "table2.md", t.to_markdown())
+        _write_table(folder, "table2", t)
 
     def run_loop_analysis(folder: Path) -> None:
         del folder
@@ -463,22 +466,19 @@ def reproduce(
         study = decoupling_study(params)
         save(folder, "beyond_decoupling", decoupling_figure(study))
         beyond["costs"] = t = cost_table(study)
-        write_text_atomic(folder / "beyond_costs.csv", t.to_csv())
-        write_text_atomic(folder / "beyond_costs.md", t.to_markdown())
+        _write_table(folder, "beyond_costs", t)
 
     def run_scan(folder: Path) -> None:
         results = scan_results(params)
         save(folder, "scan", scan_figure(results))
         save(folder, "scan_metrics", scan_metrics_figure(results))
         beyond["scan"] = t = scan_table(results)
-        write_text_atomic(folder / "scan_table.csv", t.to_csv())
-        write_text_atomic(folder / "scan_table.md", t.to_markdown())
+        _write_table(folder, "scan_table", t)
 
     def run_robust(folder: Path) -> None:
         comparison["c"] = c = robust_comparison(params)
         save(folder, "robustness", comparison_figure(c))
-        write_text_atomic(folder / "robust_comparison.csv", c.to_csv())
-        write_text_atomic(folder / "robust_comparison.md", c.to_markdown())
+        _write_table(folder, "robust_comparison", c)
 
     steps += [
         ("Fig. 6 (g21 over the actuation height)", lambda f: save(f, "fig6", figure6(params))),
