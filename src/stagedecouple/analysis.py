@@ -54,6 +54,7 @@ from stagedecouple.frequency import as_frequencies, frequency_response
 from stagedecouple.loop import RationalController
 from stagedecouple.parameters import StageParameters
 from stagedecouple.plant import ComplexArray, FloatArray, StateSpaceModel, plant_state_space
+from stagedecouple.tables import json_float
 
 __all__ = [
     "InteractionRow",
@@ -76,11 +77,6 @@ must show a sign change of Im L (else it is a rounding artefact and is dropped).
 
 
 # --------------------------------------------------------------------------- helpers
-
-
-def _json_float(x: float) -> float | None:
-    """``x``, or ``None`` when it is not finite (JSON has no inf or NaN)."""
-    return float(x) if math.isfinite(x) else None
 
 
 def _complex_json(z: ComplexArray) -> dict[str, list[float]]:
@@ -194,18 +190,18 @@ class Margins:
         ('system', 0.75, True)
         """
         return {
-            "gain_margin": _json_float(self.gain_margin),
-            "gain_margin_db": _json_float(self.gain_margin_db),
-            "phase_crossover_hz": _json_float(self.phase_crossover_hz),
-            "phase_margin_deg": _json_float(self.phase_margin_deg),
-            "gain_crossover_hz": _json_float(self.gain_crossover_hz),
-            "modulus_margin": _json_float(self.modulus_margin),
-            "modulus_margin_hz": _json_float(self.modulus_margin_hz),
-            "peak_sensitivity": _json_float(self.peak_sensitivity),
-            "gain_margins": [_json_float(x) for x in self.gain_margins],
-            "phase_crossovers_hz": [_json_float(x) for x in self.phase_crossovers_hz],
-            "phase_margins_deg": [_json_float(x) for x in self.phase_margins_deg],
-            "gain_crossovers_hz": [_json_float(x) for x in self.gain_crossovers_hz],
+            "gain_margin": json_float(self.gain_margin),
+            "gain_margin_db": json_float(self.gain_margin_db),
+            "phase_crossover_hz": json_float(self.phase_crossover_hz),
+            "phase_margin_deg": json_float(self.phase_margin_deg),
+            "gain_crossover_hz": json_float(self.gain_crossover_hz),
+            "modulus_margin": json_float(self.modulus_margin),
+            "modulus_margin_hz": json_float(self.modulus_margin_hz),
+            "peak_sensitivity": json_float(self.peak_sensitivity),
+            "gain_margins": [json_float(x) for x in self.gain_margins],
+            "phase_crossovers_hz": [json_float(x) for x in self.phase_crossovers_hz],
+            "phase_margins_deg": [json_float(x) for x in self.phase_margins_deg],
+            "gain_crossovers_hz": [json_float(x) for x in self.gain_crossovers_hz],
             "method": self.method,
         }
 
@@ -641,8 +637,8 @@ class SisoLoop:
             "sensitivity": _complex_json(self.sensitivity),
             "complementary_sensitivity": _complex_json(self.complementary_sensitivity),
             "margins": self.margins.to_dict(),
-            "peak_sensitivity": _json_float(self.peak_sensitivity),
-            "peak_sensitivity_hz": _json_float(self.peak_sensitivity_hz),
+            "peak_sensitivity": json_float(self.peak_sensitivity),
+            "peak_sensitivity_hz": json_float(self.peak_sensitivity_hz),
         }
 
 
@@ -851,11 +847,11 @@ class InteractionRow:
         return {
             "label": self.label,
             "band_hz": list(self.band_hz),
-            "max_column1_dominance": _json_float(self.max_column1_dominance),
-            "column1_dominance_hz": _json_float(self.column1_dominance_hz),
-            "max_rga_deviation": _json_float(self.max_rga_deviation),
-            "rga_deviation_hz": _json_float(self.rga_deviation_hz),
-            "max_column2_dominance": _json_float(self.max_column2_dominance),
+            "max_column1_dominance": json_float(self.max_column1_dominance),
+            "column1_dominance_hz": json_float(self.column1_dominance_hz),
+            "max_rga_deviation": json_float(self.max_rga_deviation),
+            "rga_deviation_hz": json_float(self.rga_deviation_hz),
+            "max_column2_dominance": json_float(self.max_column2_dominance),
         }
 
 

@@ -64,6 +64,7 @@ from stagedecouple.frequency import frequency_response
 from stagedecouple.loop import LinearSystem, RationalController, _controller_block, discretize
 from stagedecouple.parameters import StageParameters, parameter_names, with_payload
 from stagedecouple.plant import ComplexArray, FloatArray, StateSpaceModel
+from stagedecouple.tables import json_float
 
 BoolArray = NDArray[np.bool_]
 
@@ -650,10 +651,6 @@ def draw_stages(
 # --------------------------------------------------------------------------- results
 
 
-def _json_float(x: float | None) -> float | None:
-    return None if x is None or not math.isfinite(x) else float(x)
-
-
 @dataclass(frozen=True)
 class Statistics:
     """Mean, 95th percentile and maximum of a sampled quantity.
@@ -691,8 +688,8 @@ class Statistics:
 
     def to_dict(self) -> dict[str, float | int | None]:
         """JSON form (None for inf or NaN)."""
-        return {"mean": _json_float(self.mean), "p95": _json_float(self.p95),
-                "max": _json_float(self.max), "n": self.n}
+        return {"mean": json_float(self.mean), "p95": json_float(self.p95),
+                "max": json_float(self.max), "n": self.n}
 
 
 @dataclass(frozen=True)
@@ -728,7 +725,7 @@ class WorstCase:
     def to_dict(self) -> dict[str, Any]:
         """JSON form (``peak_theta_error_urad`` None when unstable)."""
         return {
-            "peak_theta_error_urad": _json_float(self.peak_theta_error_urad),
+            "peak_theta_error_urad": json_float(self.peak_theta_error_urad),
             "stable": self.stable,
             "point": dict(self.point),
             "params": self.params.to_dict(),
@@ -782,9 +779,9 @@ class DriveRobustness:
         """JSON form; ``samples=True`` adds the Monte Carlo values."""
         out: dict[str, Any] = {
             "label": self.label,
-            "nominal_peak_theta_error_urad": _json_float(self.nominal_peak_urad),
-            "nominal_peak_force_n": {"f_x1": _json_float(self.nominal_force_n[0]),
-                                     "f_x2": _json_float(self.nominal_force_n[1])},
+            "nominal_peak_theta_error_urad": json_float(self.nominal_peak_urad),
+            "nominal_peak_force_n": {"f_x1": json_float(self.nominal_force_n[0]),
+                                     "f_x2": json_float(self.nominal_force_n[1])},
             "nominal_g21_peak_rad_per_n": self.nominal_g21_peak,
             "monte_carlo": {
                 "peak_theta_error_urad": self.theta.to_dict(),
@@ -796,7 +793,7 @@ class DriveRobustness:
         }
         if samples:
             out["monte_carlo"]["theta_samples_urad"] = [
-                _json_float(float(v)) for v in self.theta_samples_urad]
+                json_float(float(v)) for v in self.theta_samples_urad]
             out["monte_carlo"]["g21_samples_rad_per_n"] = self.g21_samples.tolist()
         return out
 

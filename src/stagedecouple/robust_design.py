@@ -58,7 +58,6 @@ from stagedecouple.robust import (
     UncertaintySet,
     WorstCase,
     WorstCaseSettings,
-    _json_float,
     _stages_at,
     draw_stages,
     evaluate_drive,
@@ -66,7 +65,7 @@ from stagedecouple.robust import (
     screening_points,
     worst_case,
 )
-from stagedecouple.tables import Cell, Table, table_of
+from stagedecouple.tables import Cell, Table, json_float, table_of
 
 Progress = Callable[[str], None]
 """A callback that receives one line of progress (the CLI prints it on stderr)."""
@@ -208,8 +207,8 @@ class Candidate:
         return {
             "filter_order": self.filter_order, "cutoff_hz": self.cutoff_hz,
             "low_m": self.low_m, "high_m": self.high_m,
-            "scenario_worst_urad": _json_float(self.scenario_worst_urad),
-            "peak_force_n": _json_float(self.peak_force_n), "feasible": self.feasible,
+            "scenario_worst_urad": json_float(self.scenario_worst_urad),
+            "peak_force_n": json_float(self.peak_force_n), "feasible": self.feasible,
             "stage": self.stage, "round": self.round,
         }
 
@@ -271,10 +270,10 @@ class RobustDesign:
             "chosen": self.chosen,
             "worst_case": self.worst.to_dict(),
             "paper_rule_worst_case": self.paper_rule_worst.to_dict(),
-            "improvement_urad": _json_float(self.improvement_urad),
-            "nominal_peak_theta_error_urad": _json_float(self.nominal_peak_urad),
-            "nominal_peak_force_n": {"f_x1": _json_float(self.nominal_force_n[0]),
-                                     "f_x2": _json_float(self.nominal_force_n[1])},
+            "improvement_urad": json_float(self.improvement_urad),
+            "nominal_peak_theta_error_urad": json_float(self.nominal_peak_urad),
+            "nominal_peak_force_n": {"f_x1": json_float(self.nominal_force_n[0]),
+                                     "f_x2": json_float(self.nominal_force_n[1])},
             "force_limit_n": self.force_limit_n,
             "paper_rule_feasible": self.paper_rule_feasible,
             "n_candidates": len(self.candidates),

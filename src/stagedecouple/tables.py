@@ -1,7 +1,8 @@
-"""A small table of numbers with text headers, rendered as CSV, Markdown and HTML.
+"""Numbers for people and files: a small table as CSV, Markdown and HTML, and JSON floats.
 
 Used by the report for the tables it writes beside its figures; the CSV
 keeps full precision (``repr``), the Markdown and HTML a few significant digits.
+:func:`json_float` is how every ``to_dict`` turns inf and NaN into null.
 """
 
 from __future__ import annotations
@@ -14,6 +15,17 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 Cell = str | float | None
+
+
+def json_float(x: float | None) -> float | None:
+    """``x`` as a float, or None when it is None, inf or NaN (JSON has neither).
+
+    Examples
+    --------
+    >>> json_float(2), json_float(float("inf")), json_float(None)
+    (2.0, None, None)
+    """
+    return None if x is None or not math.isfinite(x) else float(x)
 
 
 def format_cell(value: Cell, digits: int) -> str:
