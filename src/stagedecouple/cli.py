@@ -10,9 +10,9 @@ from __future__ import annotations
 import json
 import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
 import typer
@@ -23,6 +23,10 @@ from stagedecouple.errors import InputError
 from stagedecouple.frequency import frequency_response
 from stagedecouple.parameters import StageParameters, load_stage
 from stagedecouple.plant import break_frequency_hz
+
+if TYPE_CHECKING:  # imported lazily by the commands that use them
+    from stagedecouple.identify import Identification
+    from stagedecouple.robust import UncertaintySet
 
 app = typer.Typer(
     name="stagedecouple",
@@ -84,6 +88,11 @@ def _drive(
         raise InputError(f"--form must be 'c' or 'd' (Fig. 7), got {form!r}")
     hybrid_form: Literal["c", "d"] = "c" if form == "c" else "d"
     return named_drive(name, lfx, cutoff_hz=cutoff, form=hybrid_form, filter_order=filter_order)
+
+
+def _check_out_folder(out: Path | None) -> None:
+    if out is not None and out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder")
 
 
 def _notes(params: StageParameters, drive: Drive) -> None:
@@ -214,8 +223,7 @@ def step(
     _notes(p, d)
     if not (np.isfinite(pole_hz) and pole_hz > 0):
         raise InputError(f"--pole-hz must be a positive frequency, got {pole_hz!r}")
-    if out is not None and out.exists() and not out.is_dir():
-        raise InputError(f"--out {out}: exists and is not a folder")
+    _check_out_folder(out)
     loop = closed_loop(p, d, pole_hz=pole_hz, sample_rate_hz=None if continuous else sample_rate)
     stability = loop.stability()
     if not stability.stable or stability.badly_damped:
@@ -472,13 +480,24 @@ def _fit_progress(evaluations: int, cost: float) -> None:
     typer.echo(f"fit: {evaluations} evaluations, cost {cost:.4g}", err=True)
 
 
-def _report_fit(converged: bool, evaluations: int, residual: float, message: str) -> None:
-    if converged:
-        typer.echo(f"fit: converged after {evaluations} evaluations, residual {residual:.3g}",
-                   err=True)
+def _identify_frf(
+    frf_file: Path, stage: Path | None, lfx: float | None, fit: str | None = None
+) -> Identification:
+    """Read the FRF file, fit the stage with progress on stderr, and say how the fit ended."""
+    from stagedecouple.frf import read_frf
+    from stagedecouple.identify import identify
+
+    known = _stage(stage)
+    measured = read_frf(frf_file)
+    _check_measured_lfx(frf_file, measured.L_fx, lfx)
+    result = identify(measured, known, fit=fit, L_fx=lfx, progress=_fit_progress)
+    if result.converged:
+        typer.echo(f"fit: converged after {result.evaluations} evaluations, residual "
+                   f"{result.residual:.3g}", err=True)
     else:
-        typer.echo(f"warning: the fit did not converge after {evaluations} evaluations: "
-                   f"{message}", err=True)
+        typer.echo(f"warning: the fit did not converge after {result.evaluations} "
+                   f"evaluations: {result.message}", err=True)
+    return result
 
 
 @app.command(name="identify", short_help="Fit the stage parameters to a measured FRF file.")
@@ -498,14 +517,7 @@ def identify_command(
 
     The stage file gives the known values (M_x2, g, L_fx1, L_fx2) and the start of the fit.
     """
-    from stagedecouple.frf import read_frf
-    from stagedecouple.identify import identify
-
-    known = _stage(stage)
-    measured = read_frf(frf_file)
-    _check_measured_lfx(frf_file, measured.L_fx, lfx)
-    result = identify(measured, known, fit=fit, L_fx=lfx, progress=_fit_progress)
-    _report_fit(result.converged, result.evaluations, result.residual, result.message)
+    result = _identify_frf(frf_file, stage, lfx, fit)
     p = result.parameters
     data = result.to_dict()
     data["parameters"] = {name: getattr(p, name) for name in IDENTIFIED_KEYS}
@@ -545,14 +557,9 @@ def tune_command(
 
     Prints a_cor, a_cog, the cutoff (break frequency of g21) and the fitted CoG height.
     """
-    from stagedecouple.frf import read_frf
-    from stagedecouple.identify import identify, tune
+    from stagedecouple.identify import tune
 
-    known = _stage(stage)
-    measured = read_frf(frf_file)
-    _check_measured_lfx(frf_file, measured.L_fx, lfx)
-    result = identify(measured, known, L_fx=lfx, progress=_fit_progress)
-    _report_fit(result.converged, result.evaluations, result.residual, result.message)
+    result = _identify_frf(frf_file, stage, lfx)
     try:
         tuning = tune(result)
     except InputError as err:
@@ -603,7 +610,7 @@ SeedOption = Annotated[int, typer.Option("--seed", help="Seed of the Monte Carlo
 
 def _uncertainty(
     p: StageParameters, tolerance: float, tol: list[str] | None, payload_shift: float
-) -> Any:
+) -> UncertaintySet:
     """The uncertainty set of --tolerance, --tol NAME=REL and --payload-shift."""
     from stagedecouple.robust import PayloadRange, UncertaintySet
 
@@ -633,7 +640,7 @@ def _check_samples(samples: int) -> None:
         raise InputError(f"--samples must be at least 1, got {samples}")
 
 
-def _elapsed_echo() -> Any:
+def _elapsed_echo() -> Callable[[str], None]:
     import time
 
     start = time.perf_counter()
@@ -744,8 +751,7 @@ def optimize_command(
     _check_samples(samples)
     if not (np.isfinite(force_limit) and force_limit > 0.0):
         raise InputError(f"--force-limit must be a positive force in N, got {force_limit!r}")
-    if out is not None and out.exists() and not out.is_dir():
-        raise InputError(f"--out {out}: exists and is not a folder")
+    _check_out_folder(out)
     u = _uncertainty(p, tolerance, tol, payload_shift)
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)  # fail now, not after the design
@@ -815,10 +821,9 @@ def scan(
 
     With ``--all-drives`` the JSON is a list, one object a drive; otherwise one object.
     """
-    from stagedecouple.drives import ExactDecoupling, FixedHeight, Hybrid
     from stagedecouple.figures import FigureData, save_figure, unique_slugs
     from stagedecouple.figures_scan import scan_figure, scan_metrics_figure
-    from stagedecouple.scan import FEEDFORWARD_MODES, ScanProfile, scan_tests
+    from stagedecouple.scan import COMPARED_DRIVES, FEEDFORWARD_MODES, ScanProfile, scan_tests
 
     p = _stage(stage)
     if all_drives:
@@ -826,15 +831,14 @@ def scan(
                 or form != "d"):
             raise InputError("--all-drives runs its own drives; leave out --drive, --lfx, "
                              "--cutoff, --filter-order and --form")
-        drives: list[Drive] = [FixedHeight("cor"), FixedHeight("cog"), Hybrid(), ExactDecoupling()]
+        drives: list[Drive] = list(COMPARED_DRIVES)
     else:
         drives = [_drive(drive, lfx, cutoff, form, filter_order)]
         _notes(p, drives[0])
     if feedforward not in FEEDFORWARD_MODES:
         raise InputError(f"--feedforward must be one of {', '.join(FEEDFORWARD_MODES)}, "
                          f"got {feedforward!r}")
-    if out is not None and out.exists() and not out.is_dir():
-        raise InputError(f"--out {out}: exists and is not a folder")
+    _check_out_folder(out)
     for flag, value in (("--distance-mm", distance_mm), ("--velocity-mm-s", velocity_mm_s),
                         ("--acceleration", acceleration), ("--jerk", jerk),
                         ("--window-ms", window_ms), ("--sample-rate", sample_rate),

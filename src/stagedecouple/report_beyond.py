@@ -35,7 +35,7 @@ from stagedecouple.parameters import StageParameters
 from stagedecouple.plant import ComplexArray, FloatArray
 from stagedecouple.robust import UncertaintySet, default_uncertainty
 from stagedecouple.robust_design import DesignSettings, DriveComparison, compare_drives
-from stagedecouple.scan import ScanResult, scan_tests
+from stagedecouple.scan import COMPARED_DRIVES, ScanResult, scan_tests
 from stagedecouple.tables import Table, table_of
 from stagedecouple.timeresp import StepResponse, step_responses
 
@@ -164,8 +164,7 @@ def scan_results(params: StageParameters) -> list[ScanResult]:
     >>> [r.label for r in scan_results(StageParameters())]
     ['CoR', 'CoG', 'hybrid (CoR, CoG)', 'exact']
     """
-    return scan_tests(params, [FixedHeight("cor"), FixedHeight("cog"), Hybrid(),
-                               ExactDecoupling()])
+    return scan_tests(params, COMPARED_DRIVES)
 
 
 def scan_table(results: Sequence[ScanResult]) -> Table:

@@ -73,7 +73,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from stagedecouple.design import nominal_axis_models
-from stagedecouple.drives import Drive
+from stagedecouple.drives import Drive, ExactDecoupling, FixedHeight, Hybrid
 from stagedecouple.errors import InputError
 from stagedecouple.experiment import simulate
 from stagedecouple.loop import DISTURBED_INPUTS, LOOP_OUTPUTS, RationalController, closed_loop
@@ -84,6 +84,10 @@ Feedforward = Literal["model", "mass", "none"]
 """The feedforward force added at ``d_fx``: the nominal x model's inverse, the mass alone, none."""
 
 FEEDFORWARD_MODES: tuple[Feedforward, ...] = ("model", "mass", "none")
+
+COMPARED_DRIVES: tuple[Drive, ...] = (FixedHeight("cor"), FixedHeight("cog"), Hybrid(),
+                                      ExactDecoupling())
+"""What a scan comparison runs (`scan --all-drives`, the report): CoR, CoG, hybrid, exact."""
 
 DEFAULT_EXPOSURE_WINDOW_S = 0.010
 """10 ms: 0.2 mm of the default scan at 20 mm/s, about an eighth of its constant-velocity part."""
