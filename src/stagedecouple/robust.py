@@ -1075,6 +1075,7 @@ def evaluate_drive(
     settings: EvaluationSettings | None = None,
     worst: WorstCaseSettings | None = None,
     tester: StepTester | None = None,
+    found_worst: WorstCase | None = None,
 ) -> DriveRobustness:
     """Test a drive tuned on the nominal model on the uncertainty set.
 
@@ -1083,7 +1084,9 @@ def evaluate_drive(
     :attr:`EvaluationSettings.sample_rate_hz`. Reported: the nominal step test,
     the Monte Carlo statistics (``sample``, or ``n_samples`` draws with
     ``seed``), and the worst case of :func:`worst_case` started from the Monte
-    Carlo sample.
+    Carlo sample; ``found_worst`` is that worst case when a caller has already
+    searched it for this drive, sample and ``worst`` (the search is then not
+    run again).
 
     Examples
     --------
@@ -1104,8 +1107,8 @@ def evaluate_drive(
     g21_nominal = float(_g21_peaks(impl, [nominal], band)[0])
     g21 = _g21_peaks(impl, sample.stages, band)
     values = mc.objective
-    wc = worst_case(impl, nominal, uncertainty, known=(sample.points, values),
-                    settings=worst, tester=tester)
+    wc = found_worst or worst_case(impl, nominal, uncertainty, known=(sample.points, values),
+                                   settings=worst, tester=tester)
     return DriveRobustness(
         label=impl.label,
         drive=impl,

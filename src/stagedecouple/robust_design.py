@@ -684,10 +684,12 @@ def compare_drives(
     sample = draw_stages(nominal, uncertainty, n_samples, seed)
     design = robust_design(nominal, uncertainty, sample=sample, force_limit_n=force_limit_n,
                            settings=settings, worst=worst, tester=tester, progress=say)
+    searched = {"hybrid (paper rule)": design.paper_rule_worst, "hybrid (robust)": design.worst}
     rows: list[DriveRobustness] = []
     for name, drive in zip(DRIVE_NAMES, comparison_drives(nominal, design.drive), strict=True):
         say(f"compare: {name}")
         rows.append(evaluate_drive(drive, nominal, uncertainty, sample=sample,
-                                   settings=tester.settings, worst=worst, tester=tester))
+                                   settings=tester.settings, worst=worst, tester=tester,
+                                   found_worst=searched.get(name)))
     return DriveComparison(DRIVE_NAMES, tuple(rows), design, nominal, uncertainty,
                            len(sample), sample.n_rejected, seed, design.force_limit_n)
