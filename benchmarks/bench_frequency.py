@@ -4,7 +4,7 @@ Evaluates N drive settings (fixed virtual heights from -0.078 to 0.021 m, plus
 CoR/CoG hybrids with cutoffs from 1 to 100 Hz) at F log-spaced frequencies
 (0.1 Hz to 10 kHz by default) twice:
 
-* fast: one call of :func:`stagedecouple.frequency.frequency_response` for all
+* fast: one call of :func:`stagedecouple.loop.frequency.frequency_response` for all
   designs (best of ``--repeat`` runs);
 * baseline: python-control, one design at a time, building the system from
   the parameters and evaluating it with ``sys(s)`` at the same frequencies:
@@ -42,10 +42,10 @@ from typing import Any
 import control
 import numpy as np
 
-from stagedecouple.drives import Drive, FixedHeight, Hybrid, resolve_height
-from stagedecouple.frequency import frequency_response
-from stagedecouple.parameters import StageParameters
-from stagedecouple.plant import closed_form, plant_state_space
+from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid, resolve_height
+from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.model.parameters import StageParameters
+from stagedecouple.model.plant import closed_form, plant_state_space
 
 
 def make_drives(n_designs: int, hybrid_fraction: float) -> list[Drive]:

@@ -6,9 +6,9 @@ log-spaced cutoffs from 2 to 100 Hz times ``--heights`` high-frequency virtual
 heights ``h`` from L_fx2 to L_fx1 (40 × 25 = 1,000 loops by default), all with
 the default pole-assignment controllers (every pole at 20 Hz). Then it times
 
-* building the loops (:func:`stagedecouple.loop.closed_loop`), separately;
+* building the loops (:func:`stagedecouple.loop.closed.closed_loop`), separately;
 * the engine: the 100 µm step test of Sec. V-B for 0.4 s on a 10 kHz grid for
-  all loops in one call of :func:`stagedecouple.timeresp.step_responses`
+  all loops in one call of :func:`stagedecouple.loop.timeresp.step_responses`
   (best of ``--repeat`` runs);
 * the baseline: ``control.forced_response`` of ``loop.to_control()`` on the same
   time grid with the same input, one loop at a time (the ``to_control()``
@@ -44,10 +44,10 @@ from typing import Any
 import control
 import numpy as np
 
-from stagedecouple.drives import Hybrid
-from stagedecouple.loop import ClosedLoop, closed_loop
-from stagedecouple.parameters import StageParameters
-from stagedecouple.timeresp import StepResponse, step_responses
+from stagedecouple.drive.drives import Hybrid
+from stagedecouple.loop.closed import ClosedLoop, closed_loop
+from stagedecouple.loop.timeresp import StepResponse, step_responses
+from stagedecouple.model.parameters import StageParameters
 
 STEP_M = 100e-6
 

@@ -5,7 +5,7 @@ Three parts, in one run:
 1. **Engine vs python-control, one core.** ``--designs`` (10,000) hybrid
    designs of Table I, a grid of cutoff (2–100 Hz, log) × high-frequency height
    (L_fx2..L_fx1), each the sampled 10 kHz loop of Fig. 9 with its own
-   controllers, run through the sweep engine (:func:`stagedecouple.sweep.run_chunk`,
+   controllers, run through the sweep engine (:func:`stagedecouple.studies.sweep.run_chunk`,
    every chunk in this process, BLAS held to one thread) for the 100 µm step
    test of 0.4 s (4,001 samples) and its metrics. Beside it the baseline:
    ``control.forced_response`` of ``closed_loop(...).to_control()`` on the
@@ -13,7 +13,7 @@ Three parts, in one run:
    of them (**stated as extrapolated**; the conversion to python-control is
    timed apart and not charged). Both give the peak θ_y error; their largest
    relative difference over the sample is printed.
-2. **1 vs 2 workers**: :func:`stagedecouple.sweep.run_sweep` of the same sweep
+2. **1 vs 2 workers**: :func:`stagedecouple.studies.sweep.run_sweep` of the same sweep
    with ``jobs=1`` and ``jobs=2`` (joblib processes, started once beforehand
    and timed apart), wall time and speed-up.
 3. **1,000,000 designs** (``--million``, default on; ``--no-million`` skips it):
@@ -47,10 +47,10 @@ import control  # noqa: E402
 import numpy as np  # noqa: E402
 import psutil  # noqa: E402
 
-from stagedecouple.drives import Hybrid  # noqa: E402
-from stagedecouple.loop import closed_loop  # noqa: E402
-from stagedecouple.parameters import StageParameters  # noqa: E402
-from stagedecouple.sweep import SweepSpec, parse_axis, run_chunk, run_sweep  # noqa: E402
+from stagedecouple.drive.drives import Hybrid  # noqa: E402
+from stagedecouple.loop.closed import closed_loop  # noqa: E402
+from stagedecouple.model.parameters import StageParameters  # noqa: E402
+from stagedecouple.studies.sweep import SweepSpec, parse_axis, run_chunk, run_sweep  # noqa: E402
 
 STEP_M = 100e-6
 RATE_HZ = 10e3

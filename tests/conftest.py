@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stagedecouple.parameters import StageParameters
+from stagedecouple.model.parameters import StageParameters
 
 SECOND_STAGE = StageParameters(
     M_x1=0.2,

@@ -1,4 +1,4 @@
-"""Tests of the loop analysis of Fig. 9 (stagedecouple.analysis): loops, margins, interaction."""
+"""Tests of the loop analysis of Fig. 9 (loop.analysis): loops, margins, interaction."""
 
 from __future__ import annotations
 
@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from stagedecouple.analysis import (
+from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid
+from stagedecouple.errors import InputError
+from stagedecouple.loop.analysis import (
     LoopAnalysis,
     Margins,
     column_dominance,
@@ -22,12 +24,10 @@ from stagedecouple.analysis import (
     relative_gain_array,
     row_dominance,
 )
-from stagedecouple.design import design_axis_controllers
-from stagedecouple.drives import Drive, FixedHeight, Hybrid
-from stagedecouple.errors import InputError
-from stagedecouple.frequency import frequency_response
-from stagedecouple.parameters import StageParameters
-from stagedecouple.plant import closed_form
+from stagedecouple.loop.design import design_axis_controllers
+from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.model.parameters import StageParameters
+from stagedecouple.model.plant import closed_form
 
 DRIVES: dict[str, Drive] = {
     "cor": FixedHeight("cor"),

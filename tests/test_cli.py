@@ -1,6 +1,6 @@
-"""Tests of the ``stagedecouple`` command line (stagedecouple.cli).
+"""Tests of the ``stagedecouple`` command line (stagedecouple.cli.app).
 
-Most tests call :func:`stagedecouple.cli.main` in-process and read its output
+Most tests call :func:`stagedecouple.cli.app.main` in-process and read its output
 with ``capsys``; a few run the real program (``python -m stagedecouple`` and
 the installed console script) to prove that no traceback reaches the user.
 The numbers printed are checked against the library functions behind them.
@@ -21,13 +21,13 @@ import numpy as np
 import pytest
 
 from conftest import SECOND_STAGE
-from stagedecouple import cli
-from stagedecouple.drives import named_drive, ratio_for_height
-from stagedecouple.frequency import frequency_response
-from stagedecouple.loop import closed_loop
-from stagedecouple.parameters import StageParameters, parameter_names, save_stage
-from stagedecouple.plant import break_frequency_hz
-from stagedecouple.timeresp import step_response
+from stagedecouple.cli import app as cli
+from stagedecouple.drive.drives import named_drive, ratio_for_height
+from stagedecouple.loop.closed import closed_loop
+from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.timeresp import step_response
+from stagedecouple.model.parameters import StageParameters, parameter_names, save_stage
+from stagedecouple.model.plant import break_frequency_hz
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 GIJ = ("g11", "g12", "g21", "g22")

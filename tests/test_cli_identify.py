@@ -17,13 +17,13 @@ from pathlib import Path
 import pytest
 
 from conftest import SECOND_STAGE
-from stagedecouple import cli
-from stagedecouple.drives import FixedHeight, ratio_for_height
-from stagedecouple.experiment import MeasurementSettings, measure_frf, noiseless
-from stagedecouple.frf import FRF, write_frf
-from stagedecouple.identify import DEFAULT_FIT
-from stagedecouple.parameters import StageParameters, save_stage
-from stagedecouple.plant import break_frequency_hz
+from stagedecouple.cli import app as cli
+from stagedecouple.drive.drives import FixedHeight, ratio_for_height
+from stagedecouple.experiment.frf import FRF, write_frf
+from stagedecouple.experiment.identify import DEFAULT_FIT
+from stagedecouple.experiment.measurement import MeasurementSettings, measure_frf, noiseless
+from stagedecouple.model.parameters import StageParameters, save_stage
+from stagedecouple.model.plant import break_frequency_hz
 from test_cli import assert_one_line_error
 
 TRUE = SECOND_STAGE

@@ -1,6 +1,6 @@
-"""Tests of the ``robust`` and ``optimize`` commands (stagedecouple.cli, issue 5).
+"""Tests of the ``robust`` and ``optimize`` commands (stagedecouple.cli.app, issue 5).
 
-In-process through :func:`stagedecouple.cli.main`, as tests/test_cli.py does; the
+In-process through :func:`stagedecouple.cli.app.main`, as tests/test_cli.py does; the
 numbers printed are checked against the library functions behind them.
 """
 
@@ -11,10 +11,10 @@ from pathlib import Path
 
 import pytest
 
-from stagedecouple.drives import Hybrid
-from stagedecouple.parameters import StageParameters
-from stagedecouple.robust import UncertaintySet, default_uncertainty, evaluate_drive
-from stagedecouple.robust_design import DRIVE_NAMES
+from stagedecouple.drive.drives import Hybrid
+from stagedecouple.model.parameters import StageParameters
+from stagedecouple.studies.robust import UncertaintySet, default_uncertainty, evaluate_drive
+from stagedecouple.studies.robust_design import DRIVE_NAMES
 from test_cli import PNG_MAGIC, assert_one_line_error, run
 
 
@@ -44,7 +44,7 @@ def test_robust_tol_overrides_and_text_output(capsys: pytest.CaptureFixture[str]
     data = json.loads(out)
     assert data["uncertainty"] == {"relative": {"L_g2": 0.1}, "payload": None}
     p = StageParameters()
-    from stagedecouple.drives import FixedHeight
+    from stagedecouple.drive.drives import FixedHeight
 
     want = evaluate_drive(FixedHeight(-0.03), p, UncertaintySet({"L_g2": 0.1}), n_samples=4)
     assert data["worst_case"]["peak_theta_error_urad"] == pytest.approx(

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from conftest import SECOND_STAGE
-from stagedecouple.drives import ExactDecoupling, FixedHeight, Hybrid
-from stagedecouple.parameters import save_stage
-from stagedecouple.scan import ScanProfile, scan_test
+from stagedecouple.drive.drives import ExactDecoupling, FixedHeight, Hybrid
+from stagedecouple.model.parameters import save_stage
+from stagedecouple.studies.scan import ScanProfile, scan_test
 from test_cli import PNG_MAGIC, assert_one_line_error, run, run_json
 
 

@@ -9,8 +9,8 @@ import pytest
 import sympy
 from sympy.physics.mechanics import dynamicsymbols
 
-from stagedecouple import plant
-from stagedecouple.derivation import (
+from stagedecouple.model import plant
+from stagedecouple.model.derivation import (
     L_FX,
     S,
     SymbolicModel,
@@ -18,7 +18,7 @@ from stagedecouple.derivation import (
     derive_transfer_functions,
     numeric_matrices,
 )
-from stagedecouple.parameters import StageParameters, parameter_names
+from stagedecouple.model.parameters import StageParameters, parameter_names
 
 SECOND_STAGE = StageParameters(
     M_x1=0.2, C_x1=300, K_x1=8000, M_x2=12.0, J_y=0.3, C_y=3.0, K_y=2500,

@@ -1,4 +1,4 @@
-"""Tests of pole assignment (stagedecouple.design): poles land where placed, on real plants."""
+"""Tests of pole assignment (stagedecouple.loop.design): poles land where placed, on real plants."""
 
 from __future__ import annotations
 
@@ -12,7 +12,8 @@ import pytest
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import linear_sum_assignment
 
-from stagedecouple.design import (
+from stagedecouple.errors import InputError
+from stagedecouple.loop.design import (
     Controller,
     PIDController,
     SecondOrderAxis,
@@ -23,9 +24,8 @@ from stagedecouple.design import (
     solve_diophantine,
     target_from_roots,
 )
-from stagedecouple.errors import InputError
-from stagedecouple.parameters import StageParameters
-from stagedecouple.plant import closed_form, mass_matrix, plant_state_space
+from stagedecouple.model.parameters import StageParameters
+from stagedecouple.model.plant import closed_form, mass_matrix, plant_state_space
 
 W20 = 2.0 * math.pi * 20.0  # rad/s, the paper's closed-loop poles
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from stagedecouple.drives import (
+from stagedecouple.drive.drives import (
     Drive,
     FixedHeight,
     Hybrid,
@@ -16,10 +16,10 @@ from stagedecouple.drives import (
     ratio_for_height,
     resolve_height,
 )
+from stagedecouple.drive.filters import MAX_ORDER
 from stagedecouple.errors import InputError
-from stagedecouple.filters import MAX_ORDER
-from stagedecouple.parameters import StageParameters
-from stagedecouple.plant import break_frequency_hz
+from stagedecouple.model.parameters import StageParameters
+from stagedecouple.model.plant import break_frequency_hz
 
 ORDERS = list(range(1, MAX_ORDER + 1))
 

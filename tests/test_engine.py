@@ -5,9 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stagedecouple.design import design_axis_controllers
-from stagedecouple.drives import Drive, ExactDecoupling, FixedHeight, Hybrid
-from stagedecouple.engine import (
+from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybrid
+from stagedecouple.loop.batch import (
     closed_loops,
     designs_from,
     evaluate,
@@ -15,10 +14,11 @@ from stagedecouple.engine import (
     pid_polynomials,
     step_signals,
 )
-from stagedecouple.frequency import frequency_response
-from stagedecouple.loop import LOOP_OUTPUTS, closed_loop
-from stagedecouple.parameters import StageParameters
-from stagedecouple.timeresp import step_responses
+from stagedecouple.loop.closed import LOOP_OUTPUTS, closed_loop
+from stagedecouple.loop.design import design_axis_controllers
+from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.timeresp import step_responses
+from stagedecouple.model.parameters import StageParameters
 
 RNG_SEED = 7
 

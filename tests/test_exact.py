@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from conftest import SECOND_STAGE
-from stagedecouple.drives import ExactDecoupling, FixedHeight, Hybrid, named_drive
-from stagedecouple.frequency import frequency_response
-from stagedecouple.loop import LinearSystem, closed_loop
-from stagedecouple.parameters import StageParameters, with_payload
-from stagedecouple.timeresp import step_response
+from stagedecouple.drive.drives import ExactDecoupling, FixedHeight, Hybrid, named_drive
+from stagedecouple.loop.closed import LinearSystem, closed_loop
+from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.timeresp import step_response
+from stagedecouple.model.parameters import StageParameters, with_payload
 
 STAGES = [StageParameters(), SECOND_STAGE]
 FREQ = np.logspace(-2, 4, 400)

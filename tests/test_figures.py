@@ -1,4 +1,4 @@
-"""Tests of stagedecouple.figures: layout, the CSV behind each figure, and the physics it shows."""
+"""Tests of figures.frequency: layout, the CSV behind each figure, and the physics it shows."""
 
 from __future__ import annotations
 
@@ -12,9 +12,9 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from stagedecouple.drives import FixedHeight, Hybrid
+from stagedecouple.drive.drives import FixedHeight, Hybrid
 from stagedecouple.errors import InputError
-from stagedecouple.figures import (
+from stagedecouple.figures.frequency import (
     FIGURE6_HEIGHTS,
     FigureData,
     bode_figure,
@@ -25,9 +25,9 @@ from stagedecouple.figures import (
     phase_column,
     save_figure,
 )
-from stagedecouple.frequency import frequency_response
-from stagedecouple.parameters import StageParameters
-from stagedecouple.plant import break_frequency_hz
+from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.model.parameters import StageParameters
+from stagedecouple.model.plant import break_frequency_hz
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 FIG6_LABELS = [

@@ -1,4 +1,4 @@
-"""Tests of stagedecouple.figures_loop and of the loop-analysis part of ``reproduce``."""
+"""Tests of stagedecouple.figures.loop and of the loop-analysis part of ``reproduce``."""
 
 from __future__ import annotations
 
@@ -12,14 +12,14 @@ import pytest
 from matplotlib.axes import Axes
 from matplotlib.lines import Line2D
 
-from stagedecouple.analysis import LoopAnalysis, loop_analysis
-from stagedecouple.drives import FixedHeight, Hybrid
+from stagedecouple.drive.drives import FixedHeight, Hybrid
 from stagedecouple.errors import InputError
-from stagedecouple.figures import column_slug, save_figure
-from stagedecouple.figures_loop import interaction_figure, sensitivity_figure
-from stagedecouple.parameters import StageParameters
-from stagedecouple.plant import break_frequency_hz
-from stagedecouple.report import ReproduceResult, reproduce
+from stagedecouple.figures.frequency import column_slug, save_figure
+from stagedecouple.figures.loop import interaction_figure, sensitivity_figure
+from stagedecouple.loop.analysis import LoopAnalysis, loop_analysis
+from stagedecouple.model.parameters import StageParameters
+from stagedecouple.model.plant import break_frequency_hz
+from stagedecouple.report.reproduce import ReproduceResult, reproduce
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 LOOP_FILES = {

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from conftest import loglog_slope
+from stagedecouple.drive.filters import MAX_ORDER, ComplementaryFilter
 from stagedecouple.errors import InputError
-from stagedecouple.filters import MAX_ORDER, ComplementaryFilter
 
 ORDERS = list(range(1, MAX_ORDER + 1))
 

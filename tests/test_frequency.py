@@ -9,17 +9,17 @@ import numpy as np
 import pytest
 
 from conftest import loglog_slope, max_rel_err
-from stagedecouple.drives import Drive, FixedHeight, Hybrid
+from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid
 from stagedecouple.errors import InputError
-from stagedecouple.frequency import (
+from stagedecouple.loop.frequency import (
     UNITS,
     as_frequencies,
     compliance,
     frequency_response,
     response_for_heights,
 )
-from stagedecouple.parameters import StageParameters
-from stagedecouple.plant import closed_form, plant_state_space
+from stagedecouple.model.parameters import StageParameters
+from stagedecouple.model.plant import closed_form, plant_state_space
 
 
 def _fixed_heights(params: StageParameters) -> list[float]:

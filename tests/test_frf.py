@@ -10,10 +10,9 @@ import control
 import numpy as np
 import pytest
 
-from stagedecouple.drives import FixedHeight
+from stagedecouple.drive.drives import FixedHeight
 from stagedecouple.errors import InputError
-from stagedecouple.frequency import frequency_response
-from stagedecouple.frf import (
+from stagedecouple.experiment.frf import (
     COHERENCE_COLUMNS,
     FRF,
     INPUTS,
@@ -22,8 +21,9 @@ from stagedecouple.frf import (
     read_frf,
     write_frf,
 )
-from stagedecouple.parameters import StageParameters
-from stagedecouple.plant import plant_state_space
+from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.model.parameters import StageParameters
+from stagedecouple.model.plant import plant_state_space
 
 HEADER = "frequency_hz," + ",".join(RESPONSE_COLUMNS)
 ROW = "1.0,1,2,3,4,5,6,7,8"

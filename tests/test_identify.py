@@ -1,7 +1,7 @@
 """Identification of the stage from a measured FRF, and the self-tuned hybrid drive.
 
 The measurements are the virtual closed-loop experiment of
-:func:`stagedecouple.experiment.measure_frf`; each test says which physical
+:func:`stagedecouple.experiment.measurement.measure_frf`; each test says which physical
 claim it checks.
 """
 
@@ -16,17 +16,10 @@ import numpy as np
 import pytest
 
 from conftest import SECOND_STAGE
-from stagedecouple.drives import FixedHeight, Hybrid
+from stagedecouple.drive.drives import FixedHeight, Hybrid
 from stagedecouple.errors import InputError
-from stagedecouple.experiment import (
-    MeasurementSettings,
-    measure_frf,
-    noiseless,
-    sampled_model_frf,
-)
-from stagedecouple.frequency import frequency_response
-from stagedecouple.frf import FRF
-from stagedecouple.identify import (
+from stagedecouple.experiment.frf import FRF
+from stagedecouple.experiment.identify import (
     DEFAULT_FIT,
     PENALTY,
     Identification,
@@ -35,10 +28,17 @@ from stagedecouple.identify import (
     identify,
     tune,
 )
-from stagedecouple.loop import closed_loop
-from stagedecouple.parameters import StageParameters, with_payload
-from stagedecouple.plant import break_frequency_hz, mass_matrix
-from stagedecouple.timeresp import step_response
+from stagedecouple.experiment.measurement import (
+    MeasurementSettings,
+    measure_frf,
+    noiseless,
+    sampled_model_frf,
+)
+from stagedecouple.loop.closed import closed_loop
+from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.timeresp import step_response
+from stagedecouple.model.parameters import StageParameters, with_payload
+from stagedecouple.model.plant import break_frequency_hz, mass_matrix
 
 TABLE1 = StageParameters()
 STAGE_A = StageParameters(

@@ -1,6 +1,6 @@
 """The closed loop of Fig. 9: structure, poles where they were placed, stability.
 
-The loop built by :func:`stagedecouple.loop.closed_loop` is checked against an
+The loop built by :func:`stagedecouple.loop.closed.closed_loop` is checked against an
 independent build with python-control (``control.interconnect`` of the plant,
 the two controllers, the force split and the summing junctions ``e = r − y``),
 continuous and sampled; against the pole-assignment target on a stage whose
@@ -16,17 +16,17 @@ import control
 import numpy as np
 import pytest
 
-from stagedecouple.design import (
+from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid
+from stagedecouple.errors import InputError
+from stagedecouple.loop.closed import LOOP_INPUTS, LOOP_OUTPUTS, ClosedLoop, closed_loop
+from stagedecouple.loop.design import (
     PIDController,
     design_axis_controllers,
     design_pid,
     nominal_axis_models,
 )
-from stagedecouple.drives import Drive, FixedHeight, Hybrid
-from stagedecouple.errors import InputError
-from stagedecouple.loop import LOOP_INPUTS, LOOP_OUTPUTS, ClosedLoop, closed_loop
-from stagedecouple.parameters import StageParameters
-from stagedecouple.plant import plant_state_space
+from stagedecouple.model.parameters import StageParameters
+from stagedecouple.model.plant import plant_state_space
 
 POLE_HZ = 20.0
 """Sec. V-B: every designed closed-loop pole at 20 Hz."""
@@ -438,7 +438,7 @@ def test_proportional_controllers_add_no_spurious_poles(table1: StageParameters)
 
 
 def test_loop_accepts_a_pole_assignment_controller(table1: StageParameters) -> None:
-    from stagedecouple.design import closed_loop_polynomial, solve_diophantine
+    from stagedecouple.loop.design import closed_loop_polynomial, solve_diophantine
 
     x_axis, pitch_axis = nominal_axis_models(table1)
     acl = closed_loop_polynomial(POLE_HZ, order=4)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from stagedecouple.errors import InputError
-from stagedecouple.parameters import (
+from stagedecouple.model.parameters import (
     STANDARD_GRAVITY,
     StageParameters,
     load_stage,

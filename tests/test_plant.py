@@ -8,11 +8,11 @@ import pytest
 from scipy import optimize
 
 from conftest import SECOND_STAGE, loglog_slope, max_rel_err
-from stagedecouple.drives import FixedHeight, ratio_for_height
+from stagedecouple.drive.drives import FixedHeight, ratio_for_height
 from stagedecouple.errors import InputError
-from stagedecouple.frequency import frequency_response
-from stagedecouple.parameters import StageParameters, with_payload
-from stagedecouple.plant import (
+from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.model.parameters import StageParameters, with_payload
+from stagedecouple.model.plant import (
     PLANT_INPUTS,
     PLANT_OUTPUTS,
     PLANT_STATES,

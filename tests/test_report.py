@@ -1,9 +1,9 @@
-"""Tests of ``reproduce`` (stagedecouple.report): the results folder, end to end.
+"""Tests of ``reproduce`` (stagedecouple.report.reproduce): the results folder, end to end.
 
 One real run of ``stagedecouple reproduce --out DIR`` (a module-scoped
 fixture; it takes a few seconds) is inspected file by file. Refusing and
 replacing an existing folder goes through the command line too; interrupted
-runs call :func:`stagedecouple.report.reproduce` directly with one of its steps
+runs call :func:`stagedecouple.report.reproduce.reproduce` directly with one of its steps
 made to fail. The browser test opens report.html in headless Chromium.
 """
 
@@ -25,11 +25,12 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from stagedecouple import cli, report
-from stagedecouple.figures import FigureData
-from stagedecouple.parameters import StageParameters, load_stage, save_stage
-from stagedecouple.robust import UncertaintySet
-from stagedecouple.robust_design import DesignSettings, DriveComparison, compare_drives
+from stagedecouple.cli import app as cli
+from stagedecouple.figures.frequency import FigureData
+from stagedecouple.model.parameters import StageParameters, load_stage, save_stage
+from stagedecouple.report import reproduce as report
+from stagedecouple.studies.robust import UncertaintySet
+from stagedecouple.studies.robust_design import DesignSettings, DriveComparison, compare_drives
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 STAGE = StageParameters(M_x2=6.0)

@@ -1,4 +1,4 @@
-"""Tests of stagedecouple.report_beyond: the "beyond the paper" tables say what the physics says."""
+"""Tests of stagedecouple.report.beyond: the "beyond the paper" tables say what the physics says."""
 
 from __future__ import annotations
 
@@ -8,10 +8,11 @@ import io
 import numpy as np
 import pytest
 
-from stagedecouple.drives import ExactDecoupling, FixedHeight, Hybrid
-from stagedecouple.loop import closed_loop
-from stagedecouple.parameters import StageParameters
-from stagedecouple.report_beyond import (
+from stagedecouple.drive.drives import ExactDecoupling, FixedHeight, Hybrid
+from stagedecouple.loop.closed import closed_loop
+from stagedecouple.loop.timeresp import step_response
+from stagedecouple.model.parameters import StageParameters
+from stagedecouple.report.beyond import (
     _describe,
     cost_drives,
     cost_table,
@@ -19,9 +20,8 @@ from stagedecouple.report_beyond import (
     decoupling_study,
     scan_table,
 )
-from stagedecouple.robust import default_uncertainty
-from stagedecouple.scan import scan_tests
-from stagedecouple.timeresp import step_response
+from stagedecouple.studies.robust import default_uncertainty
+from stagedecouple.studies.scan import scan_tests
 
 FIXTURES = ["table1", "second_stage"]
 

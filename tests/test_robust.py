@@ -1,4 +1,4 @@
-"""Tests of stagedecouple.robust and stagedecouple.robust_design (and figures_robust).
+"""Tests of studies.robust and studies.robust_design (and figures.robust).
 
 The batched step test is checked against the one-at-a-time path
 (loop.closed_loop + timeresp.step_responses) on true stages that differ from
@@ -14,14 +14,15 @@ import math
 import numpy as np
 import pytest
 
-from stagedecouple.design import design_axis_controllers
-from stagedecouple.drives import Drive, ExactDecoupling, FixedHeight, Hybrid
+from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybrid
 from stagedecouple.errors import InputError
-from stagedecouple.figures_robust import comparison_figure, robustness_figure
-from stagedecouple.frequency import frequency_response
-from stagedecouple.loop import closed_loop
-from stagedecouple.parameters import StageParameters, parameter_names
-from stagedecouple.robust import (
+from stagedecouple.figures.robust import comparison_figure, robustness_figure
+from stagedecouple.loop.closed import closed_loop
+from stagedecouple.loop.design import design_axis_controllers
+from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.timeresp import step_responses
+from stagedecouple.model.parameters import StageParameters, parameter_names
+from stagedecouple.studies.robust import (
     EvaluationSettings,
     PayloadRange,
     Statistics,
@@ -34,14 +35,13 @@ from stagedecouple.robust import (
     implemented,
     worst_case,
 )
-from stagedecouple.robust_design import (
+from stagedecouple.studies.robust_design import (
     DRIVE_NAMES,
     DesignSettings,
     compare_drives,
     paper_rule,
     robust_design,
 )
-from stagedecouple.timeresp import step_responses
 
 SMALL_WORST = WorstCaseSettings(corner_parameters=3, starts=1, maxiter=4)
 SMALL_DESIGN = DesignSettings(orders=(1, 2), cutoff_factors=(0.5, 1.0, 2.0), refine_starts=1,

@@ -19,14 +19,14 @@ from matplotlib.figure import Figure
 from numpy.lib.stride_tricks import sliding_window_view
 from scipy.integrate import cumulative_trapezoid
 
-from stagedecouple.design import PIDController, design_axis_controllers
-from stagedecouple.drives import Drive, ExactDecoupling, FixedHeight, Hybrid, ratio_for_height
+from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybrid, ratio_for_height
 from stagedecouple.errors import InputError
-from stagedecouple.figures import FigureData
-from stagedecouple.figures_scan import scan_figure, scan_metrics_figure
-from stagedecouple.loop import LOOP_OUTPUTS
-from stagedecouple.parameters import StageParameters
-from stagedecouple.scan import (
+from stagedecouple.figures.frequency import FigureData
+from stagedecouple.figures.scan import scan_figure, scan_metrics_figure
+from stagedecouple.loop.closed import LOOP_OUTPUTS
+from stagedecouple.loop.design import PIDController, design_axis_controllers
+from stagedecouple.model.parameters import StageParameters
+from stagedecouple.studies.scan import (
     ScanProfile,
     ScanResult,
     feedforward_force,

@@ -12,11 +12,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from stagedecouple.cli import main
-from stagedecouple.drives import Hybrid
-from stagedecouple.engine import designs_from, evaluate
-from stagedecouple.parameters import StageParameters, with_payload
-from stagedecouple.sweep import (
+from stagedecouple.cli.app import main
+from stagedecouple.drive.drives import Hybrid
+from stagedecouple.loop.batch import designs_from, evaluate
+from stagedecouple.model.parameters import StageParameters, with_payload
+from stagedecouple.studies.sweep import (
     SweepSpec,
     parse_axis,
     parts_folder,

@@ -1,4 +1,4 @@
-"""Tests of stagedecouple.tables: the three renderings say the same numbers."""
+"""Tests of stagedecouple.io.tables: the three renderings say the same numbers."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import math
 
 import pytest
 
-from stagedecouple.tables import Table, format_cell, table_of
+from stagedecouple.io.tables import Table, format_cell, table_of
 
 
 def _table() -> Table:

@@ -1,6 +1,6 @@
 """The step test of Fig. 9/10 and Table II: the batched recursion, the signals, the metrics.
 
-A 100 µm step in x* with θ_y* = 0. The engine (:mod:`stagedecouple.timeresp`) is checked
+A 100 µm step in x* with θ_y* = 0. The engine (:mod:`stagedecouple.loop.timeresp`) is checked
 against a plain Python recursion, python-control's ``forced_response`` and scipy's
 ``lsim``/``dlsim``; the physics against what the loop must do (reach the step, keep the
 split summing to the controller output, the hybrid drive beating every fixed height).
@@ -13,18 +13,18 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from stagedecouple.design import PIDController, design_axis_controllers
-from stagedecouple.drives import Drive, FixedHeight, Hybrid
+from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid
 from stagedecouple.errors import InputError
-from stagedecouple.loop import LOOP_OUTPUTS, ClosedLoop, closed_loop
-from stagedecouple.parameters import StageParameters
-from stagedecouple.timeresp import (
+from stagedecouple.loop.closed import LOOP_OUTPUTS, ClosedLoop, closed_loop
+from stagedecouple.loop.design import PIDController, design_axis_controllers
+from stagedecouple.loop.timeresp import (
     SETTLING_BAND,
     recursion_response,
     step_metrics,
     step_response,
     step_responses,
 )
+from stagedecouple.model.parameters import StageParameters
 
 STEP = 100e-6
 """Sec. V-B: a 100 µm step in x*."""

@@ -6,7 +6,7 @@ SI units inside; frequencies in Hz at every interface.
 """
 
 from stagedecouple.errors import InputError
-from stagedecouple.parameters import StageParameters, load_stage, save_stage, with_payload
+from stagedecouple.model.parameters import StageParameters, load_stage, save_stage, with_payload
 
 __all__ = ["InputError", "StageParameters", "load_stage", "save_stage", "with_payload"]
 __version__ = "0.1.0"

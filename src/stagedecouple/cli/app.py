@@ -1,0 +1,942 @@
+"""The ``stagedecouple`` command line: parse, call the library, print.
+
+Every command takes ``--stage FILE`` (a TOML stage file; Table I when absent)
+and prints JSON with ``--json``. Bad input of any kind ends in one line on
+stderr and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any, Literal
+
+import numpy as np
+import typer
+from typer.exceptions import TyperException
+
+from stagedecouple.drive.drives import Drive, named_drive, ratio_for_height
+from stagedecouple.errors import InputError
+from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.model.parameters import StageParameters, load_stage
+from stagedecouple.model.plant import break_frequency_hz
+
+if TYPE_CHECKING:  # imported lazily by the commands that use them
+    from stagedecouple.experiment.identify import Identification
+    from stagedecouple.studies.robust import UncertaintySet
+
+app = typer.Typer(
+    name="stagedecouple",
+    help="CoR/CoG hybrid-driven decoupling of x and pitch for high-precision scan stages.",
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+)
+
+StageOption = Annotated[
+    Path | None,
+    typer.Option("--stage", metavar="FILE", help="Stage file (TOML, [stage]); default Table I."),
+]
+JsonOption = Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")]
+DriveOption = Annotated[
+    str | None,
+    typer.Option(
+        "--drive", metavar="cor|cog|hybrid|exact", help="Thrust distribution; or give --lfx."
+    ),
+]
+LfxOption = Annotated[
+    float | None,
+    typer.Option("--lfx", metavar="METRES", help="Fixed virtual actuation height above CoR, m."),
+]
+CutoffOption = Annotated[
+    float | None,
+    typer.Option(
+        "--cutoff", metavar="HZ",
+        help="Hybrid cutoff in Hz; default the break frequency of g21 of the stage model.",
+    ),
+]
+FilterOrderOption = Annotated[
+    int,
+    typer.Option("--filter-order", metavar="N", help="Hybrid complementary filter order, 1-4."),
+]
+FormOption = Annotated[
+    str, typer.Option("--form", metavar="c|d", help="Hybrid block diagram: Fig. 7(c) or 7(d).")
+]
+PoleHzOption = Annotated[
+    float, typer.Option("--pole-hz", help="Closed-loop poles of c1, c2, Hz.")
+]
+SampleRateOption = Annotated[
+    float, typer.Option("--sample-rate", metavar="HZ", help="Sampled loop rate, Hz.")
+]
+
+
+def _stage(path: Path | None) -> StageParameters:
+    return StageParameters() if path is None else load_stage(path)
+
+
+def _drive(
+    name: str | None, lfx: float | None, cutoff: float | None, form: str, filter_order: int = 1
+) -> Drive:
+    if cutoff is not None and (name or "").lower() != "hybrid":
+        raise InputError("--cutoff applies to --drive hybrid only")
+    if filter_order != 1 and (name or "").lower() != "hybrid":
+        raise InputError("--filter-order applies to --drive hybrid only")
+    if form not in ("c", "d"):
+        raise InputError(f"--form must be 'c' or 'd' (Fig. 7), got {form!r}")
+    hybrid_form: Literal["c", "d"] = "c" if form == "c" else "d"
+    return named_drive(name, lfx, cutoff_hz=cutoff, form=hybrid_form, filter_order=filter_order)
+
+
+def _check_out_folder(out: Path | None) -> None:
+    if out is not None and out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder")
+
+
+def _notes(params: StageParameters, drive: Drive) -> None:
+    for note in drive.split_notes(params):
+        typer.echo(f"note: {note}", err=True)
+
+
+def _print_json(data: Any) -> None:
+    typer.echo(json.dumps(data, indent=2))
+
+
+@app.command(short_help="The stage parameters and derived values (a_cor, a_cog, break frequency).")
+def params(stage: StageOption = None, as_json: JsonOption = False) -> None:
+    """The stage parameters (SI units) and derived values: a_cor, a_cog, break frequency."""
+    p = _stage(stage)
+    data: dict[str, Any] = dict(p.to_dict())
+    data["pitch_stiffness"] = p.pitch_stiffness
+    data["a_cor"] = ratio_for_height(p, 0.0)
+    data["a_cog"] = ratio_for_height(p, p.L_g2)
+    try:
+        data["break_frequency_hz"] = break_frequency_hz(p)
+    except InputError as err:  # the stage is valid, it just has no break frequency
+        data["break_frequency_hz"] = None
+        typer.echo(f"note: {err}", err=True)
+    if as_json:
+        _print_json(data)
+        return
+    units = {
+        "M_x1": "kg", "C_x1": "N/(m/s)", "K_x1": "N/m", "M_x2": "kg", "J_y": "kg·m²",
+        "C_y": "N·m/(rad/s)", "K_y": "N·m/rad", "L_m": "m", "L_g2": "m", "L_fx1": "m",
+        "L_fx2": "m", "g": "m/s²", "pitch_stiffness": "N·m/rad  (K_y − M_x2 g L_g2)",
+        "a_cor": "    (ratio for L_fx = 0, CoR drive)",
+        "a_cog": "    (ratio for L_fx = L_g2, CoG drive)",
+        "break_frequency_hz": "Hz  (|g21| of CoR drive = |g21| of CoG drive)",
+    }
+    for key, value in data.items():
+        shown = "–" if value is None else f"{value:.6g}"
+        typer.echo(f"{key:<20} {shown:>12} {units[key]}")
+
+
+@app.command(short_help="The 2×2 frequency response under one drive.")
+def frf(
+    freq: Annotated[
+        list[float],
+        typer.Option("--freq", metavar="HZ [HZ ...]", help="Frequencies in Hz."),
+    ],
+    stage: StageOption = None,
+    drive: DriveOption = None,
+    lfx: LfxOption = None,
+    cutoff: CutoffOption = None,
+    form: FormOption = "d",
+    filter_order: FilterOrderOption = 1,
+    as_json: JsonOption = False,
+) -> None:
+    """The 2×2 frequency response (x_m, θ_y) / (f_x, τ_y) under one drive."""
+    p = _stage(stage)
+    d = _drive(drive, lfx, cutoff, form, filter_order)
+    _notes(p, d)
+    r = frequency_response(p, [d], freq)
+    data = r.to_dict()
+    if as_json:
+        data.pop("label")
+        _print_json(data)
+        return
+    typer.echo(f"# {r.labels[0]}; magnitudes in m/N, rad/N, m/(N·m), rad/(N·m); phases in deg")
+    names = ("g11", "g12", "g21", "g22")
+    header = "".join(f"{n + ' mag':>12}{n + ' deg':>10}" for n in names)
+    typer.echo(f"{'frequency_hz':>12}{header}")
+    for k, f in enumerate(r.frequency_hz):
+        cells = "".join(
+            f"{data[n]['magnitude'][k]:>12.4e}{data[n]['phase_deg'][k]:>10.2f}" for n in names
+        )
+        typer.echo(f"{f:>12.6g}{cells}")
+
+
+@app.command(short_help="Figures 6 and 8 of the paper from the model, as PNG and CSV.")
+def bode(
+    out: Annotated[Path, typer.Option("--out", metavar="DIR", help="Folder for PNGs and CSVs.")],
+    stage: StageOption = None,
+    cutoff: CutoffOption = None,
+) -> None:
+    """Fig. 6 (g21 over L_fx) and the model's Fig. 8 (all g_ij), as PNG with CSV beside."""
+    from stagedecouple.figures.frequency import figure6, figure8_model, save_figure
+
+    p = _stage(stage)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder")
+    written: list[Path] = []
+    for name, (fig, data) in (
+        ("fig6", figure6(p)),
+        ("fig8", figure8_model(p, cutoff_hz=cutoff)),
+    ):
+        written += save_figure(fig, data, out, name)
+        typer.echo(f"wrote {name}.png and {name}.csv", err=True)
+    for path in written:
+        typer.echo(str(path))
+
+
+@app.command(short_help="The step test of Figures 9 and 10 through the closed loop.")
+def step(
+    stage: StageOption = None,
+    drive: DriveOption = None,
+    lfx: LfxOption = None,
+    cutoff: CutoffOption = None,
+    form: FormOption = "d",
+    filter_order: FilterOrderOption = 1,
+    step_um: Annotated[float, typer.Option("--step-um", help="Step in x*, µm.")] = 100.0,
+    pole_hz: PoleHzOption = 20.0,
+    sample_rate: SampleRateOption = 10e3,
+    continuous: Annotated[
+        bool, typer.Option("--continuous", help="Simulate the continuous-time loop instead.")
+    ] = False,
+    duration: Annotated[float, typer.Option("--duration", metavar="S", help="Length, s.")] = 0.4,
+    as_json: JsonOption = False,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", metavar="DIR", help="Write step.png and step.csv (signals) here."),
+    ] = None,
+) -> None:
+    """The step test of Fig. 9/10: a step in x*, θ_y* = 0, through the closed loop."""
+    from stagedecouple.figures.frequency import save_figure
+    from stagedecouple.figures.step import step_figure
+    from stagedecouple.loop.closed import closed_loop
+    from stagedecouple.loop.timeresp import step_response
+
+    p = _stage(stage)
+    d = _drive(drive, lfx, cutoff, form, filter_order)
+    _notes(p, d)
+    if not (np.isfinite(pole_hz) and pole_hz > 0):
+        raise InputError(f"--pole-hz must be a positive frequency, got {pole_hz!r}")
+    _check_out_folder(out)
+    loop = closed_loop(p, d, pole_hz=pole_hz, sample_rate_hz=None if continuous else sample_rate)
+    stability = loop.stability()
+    if not stability.stable or stability.badly_damped:
+        typer.echo(f"warning: the closed loop is {stability.describe()}", err=True)
+    r = step_response(loop, step_m=step_um * 1e-6, duration_s=duration, output_rate_hz=sample_rate)
+    if out is not None:
+        fig, data = step_figure(r)
+        for path in save_figure(fig, data, out, "step"):
+            typer.echo(f"wrote {path}", err=True)
+    data_out: dict[str, Any] = {
+        "drive": d.label,
+        "sampled": loop.sampled,
+        "sample_rate_hz": None if continuous else sample_rate,
+        "loop": stability.describe(),
+        **r.metrics.to_dict(),
+    }
+    if as_json:
+        _print_json(data_out)
+    else:
+        for key, value in data_out.items():
+            if isinstance(value, dict):
+                value = ", ".join(f"{k} {v:.4g}" for k, v in value.items())
+            elif isinstance(value, float):
+                value = f"{value:.4g}"
+            typer.echo(f"{key:<24} {value}")
+    if not stability.stable:
+        raise typer.Exit(1)
+
+
+@app.command(short_help="Every figure and table of the paper, and report.html.")
+def reproduce(
+    out: Annotated[Path, typer.Option("--out", metavar="DIR", help="Results folder.")],
+    stage: StageOption = None,
+    force: Annotated[
+        bool, typer.Option("--force", help="Replace the contents of a non-empty folder.")
+    ] = False,
+) -> None:
+    """Every figure and table of the paper, and report.html, into one folder."""
+    import time
+
+    from stagedecouple.report.reproduce import reproduce as run_reproduce
+
+    p = _stage(stage)
+    start = time.perf_counter()
+
+    def progress(i: int, total: int, what: str) -> None:
+        typer.echo(f"[{i}/{total}] {what}  ({time.perf_counter() - start:.1f} s)", err=True)
+
+    result = run_reproduce(p, out, force=force, progress=progress)
+    typer.echo(f"wrote {len(result.files)} files into {result.folder}", err=True)
+    typer.echo(result.table2.to_markdown(), nl=False)
+
+
+@app.command(short_help="Measure the plant FRF in the virtual closed-loop experiment.")
+def measure(
+    out: Annotated[Path, typer.Option("--out", metavar="FILE.csv", help="FRF file to write.")],
+    stage: StageOption = None,
+    drive: DriveOption = None,
+    lfx: LfxOption = None,
+    cutoff: CutoffOption = None,
+    form: FormOption = "d",
+    filter_order: FilterOrderOption = 1,
+    noise_x_nm: Annotated[
+        float, typer.Option("--noise-x-nm", help="Sensor noise on x_m, nm RMS.")
+    ] = 1.0,
+    noise_theta_urad: Annotated[
+        float, typer.Option("--noise-theta-urad", help="Sensor noise on θ_y, µrad RMS.")
+    ] = 0.1,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of phases and noise.")] = 0,
+    periods: Annotated[int, typer.Option("--periods", help="Periods averaged.")] = 4,
+    f_min: Annotated[float, typer.Option("--f-min", metavar="HZ", help="Band start, Hz.")] = 1.0,
+    f_max: Annotated[float, typer.Option("--f-max", metavar="HZ", help="Band end, Hz.")] = 1000.0,
+    resolution: Annotated[
+        float, typer.Option("--resolution", metavar="HZ", help="Line spacing, Hz.")
+    ] = 1.0,
+    log_lines: Annotated[
+        bool, typer.Option("--log-lines", help="Quasi-logarithmic line spacing.")
+    ] = False,
+    pole_hz: PoleHzOption = 20.0,
+) -> None:
+    """Measure the 2×2 plant FRF in closed loop (multisine, sensor noise) into a CSV file."""
+    from stagedecouple.experiment.frf import write_frf
+    from stagedecouple.experiment.measurement import MeasurementSettings, measure_frf
+
+    p = _stage(stage)
+    d = _drive(drive, lfx, cutoff, form, filter_order)
+    _notes(p, d)
+    if out.is_dir():
+        raise InputError(f"--out {out}: is a folder; give a file name such as frf.csv")
+    settings = MeasurementSettings(
+        f_min_hz=f_min, f_max_hz=f_max, resolution_hz=resolution,
+        spacing="log" if log_lines else "linear", periods=periods,
+        noise_x_m=noise_x_nm * 1e-9, noise_theta_rad=noise_theta_urad * 1e-6, seed=seed,
+    )
+    frf_data = measure_frf(p, d, settings, pole_hz=pole_hz)
+    write_frf(frf_data, out)
+    coherence = frf_data.coherence
+    worst = "" if coherence is None else (
+        f"; lowest coherence g11 {coherence[0, 0].min():.3f}, g22 {coherence[1, 1].min():.3f}"
+    )
+    typer.echo(f"wrote {out}: {frf_data.frequency_hz.size} lines, drive {d.label}{worst}", err=True)
+
+
+@app.command(short_help="Evaluate a grid of designs, locally or on a dask cluster.")
+def sweep(
+    out: Annotated[Path, typer.Option("--out", metavar="FILE", help="Table to write.")],
+    vary: Annotated[
+        list[str],
+        typer.Option("--vary", metavar="NAME=START:STOP:COUNT",
+                     help="A swept axis (repeat for more): a stage parameter, cutoff, lfx, "
+                          "low, high, payload_kg or pole_hz; add :log for log spacing."),
+    ],
+    stage: StageOption = None,
+    drive: DriveOption = None,
+    lfx: LfxOption = None,
+    filter_order: FilterOrderOption = 1,
+    metric: Annotated[
+        list[str] | None,
+        typer.Option("--metric", metavar="NAME [NAME ...]",
+                     help="Metrics: peak_theta_error_urad (default), x_final_um, "
+                          "x_overshoot_percent, settling_time_s, peak_force_n, "
+                          "peak_g21_rad_per_n."),
+    ] = None,
+    payload_height: Annotated[
+        float, typer.Option("--payload-height", metavar="M", help="Payload CoG above CoR, m.")
+    ] = 0.0,
+    pole_hz: PoleHzOption = 20.0,
+    sample_rate: SampleRateOption = 10e3,
+    continuous: Annotated[
+        bool, typer.Option("--continuous", help="Continuous-time loops instead.")
+    ] = False,
+    duration: Annotated[float, typer.Option("--duration", metavar="S", help="Step length, s.")
+                        ] = 0.4,
+    chunk: Annotated[int, typer.Option("--chunk", help="Designs a chunk.")] = 500,
+    jobs: Annotated[int, typer.Option("--jobs", help="Local worker processes.")] = 1,
+    scheduler: Annotated[
+        str | None,
+        typer.Option("--scheduler", metavar="ADDRESS", help="dask.distributed scheduler."),
+    ] = None,
+    csv_out: Annotated[bool, typer.Option("--csv", help="Write CSV instead of Parquet.")] = False,
+    resume: Annotated[bool, typer.Option("--resume", help="Continue an interrupted sweep.")
+                      ] = False,
+    force: Annotated[bool, typer.Option("--force", help="Replace an existing table.")] = False,
+    plot: Annotated[
+        str | None,
+        typer.Option("--plot", metavar="METRIC", help="Also plot it: <out>_<METRIC>.png."),
+    ] = None,
+    plot_axes: Annotated[
+        str | None, typer.Option("--plot-axes", metavar="A,B", help="Axes of the plot.")
+    ] = None,
+    as_json: JsonOption = False,
+) -> None:
+    """Evaluate every design of a grid; chunks are written as they finish and can resume."""
+    import time
+
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        Progress,
+        TaskID,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    from stagedecouple.figures.frequency import save_figure
+    from stagedecouple.studies.sweep import DriveName, SweepSpec, parse_axis, read_table, run_sweep
+
+    axes = tuple(parse_axis(v) for v in vary)
+    names = {a.name for a in axes}
+    if drive is not None and lfx is not None:
+        raise InputError("give at most one of --drive and --lfx")
+    name = "fixed" if lfx is not None or (drive is None and "lfx" in names) else (
+        (drive or "hybrid").lower())
+    kinds: dict[str, DriveName] = {"cor": "cor", "cog": "cog", "hybrid": "hybrid",
+                                   "exact": "exact", "fixed": "fixed"}
+    if name not in kinds:
+        raise InputError(f"unknown drive {drive!r}; choose cor, cog, hybrid or exact")
+    kind = kinds[name]
+    if filter_order != 1 and kind != "hybrid":
+        raise InputError("--filter-order applies to --drive hybrid only")
+    spec = SweepSpec(
+        axes, tuple(metric or ("peak_theta_error_urad",)), _stage(stage), kind,
+        base_lfx=lfx or 0.0, filter_order=filter_order, pole_hz=pole_hz,
+        payload_height_m=payload_height, sample_rate_hz=None if continuous else sample_rate,
+        duration_s=duration, chunk_size=chunk,
+    )
+    if plot is not None and plot not in spec.metrics:
+        raise InputError(f"--plot {plot}: not one of the metrics of this sweep")
+    start = time.perf_counter()
+    bar = Progress(TextColumn("sweep"), BarColumn(), TextColumn("{task.completed}/{task.total}"
+                   " chunks"), TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
+                   console=Console(stderr=True))
+    task: list[TaskID] = []
+
+    def progress(done: int, total: int) -> None:  # the bar starts once the checks have passed
+        if not task:
+            bar.start()
+            task.append(bar.add_task("sweep", total=total))
+        bar.update(task[0], completed=done, total=total)
+
+    try:
+        result = run_sweep(spec, out, fmt="csv" if csv_out else "parquet", jobs=jobs,
+                           scheduler=scheduler, resume=resume, force=force, progress=progress)
+    finally:
+        if task:
+            bar.stop()
+    typer.echo(f"wrote {result.designs} designs to {out} in {time.perf_counter() - start:.1f} s "
+               f"({result.chunks_reused} chunks found done)", err=True)
+    if plot is not None:
+        from stagedecouple.figures.sweep import sweep_figure
+
+        fig, data = sweep_figure(read_table(out), axes, plot,
+                                 plot_axes.split(",") if plot_axes else None)
+        for path in save_figure(fig, data, out.parent, f"{out.stem}_{plot}"):
+            typer.echo(f"wrote {path}", err=True)
+    if as_json:
+        _print_json(result.to_dict())
+
+
+# --- identify and tune commands (issue 4) ---------------------------------------
+
+IDENTIFIED_KEYS = ("M_x1", "C_x1", "K_x1", "M_x2", "J_y", "C_y", "K_y", "L_m", "L_g2")
+"""The nine Table I parameters that ``identify`` reports (fitted or known)."""
+_IDENTIFIED_UNITS = {
+    "M_x1": "kg", "C_x1": "N/(m/s)", "K_x1": "N/m", "M_x2": "kg", "J_y": "kg·m²",
+    "C_y": "N·m/(rad/s)", "K_y": "N·m/rad", "L_m": "m", "L_g2": "m",
+}
+FrfFileOption = Annotated[
+    Path,
+    typer.Option("--frf", metavar="FILE.csv", help="Measured FRF file (CSV, as measure writes)."),
+]
+MeasuredLfxOption = Annotated[
+    float | None,
+    typer.Option(
+        "--lfx", metavar="METRES",
+        help="Virtual height of f_x while measuring, m; default the FRF file's '# L_fx =' line.",
+    ),
+]
+
+
+def _check_measured_lfx(frf_file: Path, file_lfx: float | None, lfx: float | None) -> None:
+    """The virtual height of a measurement must come from --lfx or the FRF file."""
+    if lfx is not None and not np.isfinite(lfx):
+        raise InputError(f"--lfx must be a finite height in m, got {lfx!r}")
+    if lfx is None and file_lfx is None:
+        raise InputError(
+            f"{frf_file}: no '# L_fx = <metres>' line; give the virtual height at which f_x "
+            f"was applied while measuring with --lfx METRES"
+        )
+
+
+def _fit_progress(evaluations: int, cost: float) -> None:
+    typer.echo(f"fit: {evaluations} evaluations, cost {cost:.4g}", err=True)
+
+
+def _identify_frf(
+    frf_file: Path, stage: Path | None, lfx: float | None, fit: str | None = None
+) -> Identification:
+    """Read the FRF file, fit the stage with progress on stderr, and say how the fit ended."""
+    from stagedecouple.experiment.frf import read_frf
+    from stagedecouple.experiment.identify import identify
+
+    known = _stage(stage)
+    measured = read_frf(frf_file)
+    _check_measured_lfx(frf_file, measured.L_fx, lfx)
+    result = identify(measured, known, fit=fit, L_fx=lfx, progress=_fit_progress)
+    if result.converged:
+        typer.echo(f"fit: converged after {result.evaluations} evaluations, residual "
+                   f"{result.residual:.3g}", err=True)
+    else:
+        typer.echo(f"warning: the fit did not converge after {result.evaluations} "
+                   f"evaluations: {result.message}", err=True)
+    return result
+
+
+@app.command(name="identify", short_help="Fit the stage parameters to a measured FRF file.")
+def identify_command(
+    frf_file: FrfFileOption,
+    stage: StageOption = None,
+    lfx: MeasuredLfxOption = None,
+    fit: Annotated[
+        str | None,
+        typer.Option("--fit", metavar="NAMES",
+                     help="Parameters to fit, comma separated; default "
+                          "M_x1,C_x1,K_x1,J_y,C_y,K_y,L_m,L_g2 (M_x2, g, L_fx1, L_fx2 known)."),
+    ] = None,
+    as_json: JsonOption = False,
+) -> None:
+    """Fit the stage parameters to a measured FRF (exit 1 if the fit does not converge).
+
+    The stage file gives the known values (M_x2, g, L_fx1, L_fx2) and the start of the fit.
+    """
+    result = _identify_frf(frf_file, stage, lfx, fit)
+    p = result.parameters
+    data = result.to_dict()
+    data["parameters"] = {name: getattr(p, name) for name in IDENTIFIED_KEYS}
+    if as_json:
+        _print_json(data)
+    else:
+        typer.echo(f"# {frf_file} at L_fx = {result.L_fx:g} m; fitted {', '.join(result.fitted)}")
+        typer.echo(f"{'parameter':<10} {'value':>12} {'std. error':>11} {'relative':>10}  unit")
+        for name in IDENTIFIED_KEYS:
+            value = getattr(p, name)
+            se = result.standard_errors.get(name)
+            if se is None:
+                se_text, rel_text = "known", ""
+            elif not np.isfinite(se):
+                se_text, rel_text = "–", "–"
+            else:
+                se_text = f"{se:.3g}"
+                rel_text = f"{100.0 * se / abs(value):.3g} %" if value != 0.0 else "–"
+            typer.echo(f"{name:<10} {value:>12.6g} {se_text:>11} {rel_text:>10}  "
+                       f"{_IDENTIFIED_UNITS[name]}")
+        brk = result.break_frequency_hz
+        typer.echo(f"{'residual':<18} {result.residual:.4g}  (RMS weighted log error)")
+        typer.echo(f"{'break_frequency_hz':<18} {'–' if brk is None else f'{brk:.6g}'}")
+        typer.echo(f"{'converged':<18} {'yes' if result.converged else 'no'}")
+    if not result.converged:
+        raise typer.Exit(1)
+
+
+@app.command(name="tune", short_help="Identify the stage from a measured FRF, tune the hybrid.")
+def tune_command(
+    frf_file: FrfFileOption,
+    stage: StageOption = None,
+    lfx: MeasuredLfxOption = None,
+    as_json: JsonOption = False,
+) -> None:
+    """Identify the stage from a measured FRF and tune the hybrid drive (exit 1 if no fit).
+
+    Prints a_cor, a_cog, the cutoff (break frequency of g21) and the fitted CoG height.
+    """
+    from stagedecouple.experiment.identify import tune
+
+    result = _identify_frf(frf_file, stage, lfx)
+    try:
+        tuning = tune(result)
+    except InputError as err:
+        if result.converged:
+            raise
+        typer.echo(f"stagedecouple: cannot tune the unconverged fit: {err}", err=True)
+        raise typer.Exit(1) from None
+    data: dict[str, Any] = {**tuning.to_dict(), "converged": result.converged}
+    if as_json:
+        _print_json(data)
+    else:
+        notes = {
+            "a_cor": "    (thrust ratio for L_fx = 0, CoR drive)",
+            "a_cog": "    (thrust ratio for L_fx = L_g2, CoG drive)",
+            "cutoff_hz": "Hz  (break frequency of g21 of the fitted stage)",
+            "L_g2": "m   (fitted CoG height)",
+        }
+        for key, note in notes.items():
+            typer.echo(f"{key:<10} {data[key]:>12.6g} {note}")
+        typer.echo(f"{'drive':<10} {tuning.drive().label}")
+        typer.echo(f"{'converged':<10} {'yes' if result.converged else 'no'}")
+    if not result.converged:
+        raise typer.Exit(1)
+
+
+# --- robust and optimize commands (issue 5) -------------------------------------
+
+ToleranceOption = Annotated[
+    float,
+    typer.Option("--tolerance", metavar="REL",
+                 help="Relative tolerance on every stage parameter, not g (0.1 = ±10 %)."),
+]
+TolOption = Annotated[
+    list[str] | None,
+    typer.Option("--tol", metavar="NAME=REL",
+                 help="Tolerance of one parameter, overriding --tolerance (repeat; 0 = known)."),
+]
+PayloadShiftOption = Annotated[
+    float,
+    typer.Option("--payload-shift", metavar="REL",
+                 help="A payload that moves the CoG by ± this fraction of L_g2 (0: none)."),
+]
+SamplesOption = Annotated[
+    int, typer.Option("--samples", metavar="N", help="Monte Carlo draws.")
+]
+SeedOption = Annotated[int, typer.Option("--seed", help="Seed of the Monte Carlo draws.")]
+
+
+def _uncertainty(
+    p: StageParameters, tolerance: float, tol: list[str] | None, payload_shift: float
+) -> UncertaintySet:
+    """The uncertainty set of --tolerance, --tol NAME=REL and --payload-shift."""
+    from stagedecouple.studies.robust import PayloadRange, UncertaintySet
+
+    if not (np.isfinite(tolerance) and 0.0 <= tolerance < 1.0):
+        raise InputError(f"--tolerance must be in [0, 1), got {tolerance!r}")
+    relative = dict(UncertaintySet.uniform(tolerance).relative)  # the stage's, not g
+    for item in tol or []:
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise InputError(f"--tol {item!r}: give NAME=REL, e.g. --tol L_g2=0.2")
+        try:
+            rel = float(value)
+        except ValueError:
+            raise InputError(f"--tol {item!r}: the tolerance of {name} must be a number") from None
+        if name not in relative:
+            UncertaintySet({name: rel})  # raises, naming the parameter (and a close match)
+        relative[name] = rel
+    if not (np.isfinite(payload_shift) and 0.0 <= payload_shift < 1.0):
+        raise InputError(f"--payload-shift must be in [0, 1), got {payload_shift!r}")
+    payload = PayloadRange.cog_shift(p, payload_shift) if payload_shift > 0.0 else None
+    return UncertaintySet({k: v for k, v in relative.items() if v != 0.0}, payload)
+
+
+def _check_samples(samples: int) -> None:
+    if samples < 1:
+        raise InputError(f"--samples must be at least 1, got {samples}")
+
+
+def _elapsed_echo() -> Callable[[str], None]:
+    import time
+
+    start = time.perf_counter()
+
+    def say(message: str) -> None:
+        typer.echo(f"[{time.perf_counter() - start:6.1f} s] {message}", err=True)
+
+    return say
+
+
+def _shown(value: Any) -> str:
+    if value is None:
+        return "unstable"
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
+@app.command(name="robust", short_help="Monte Carlo and worst case of one drive, model error.")
+def robust_command(
+    stage: StageOption = None,
+    drive: DriveOption = None,
+    lfx: LfxOption = None,
+    cutoff: CutoffOption = None,
+    filter_order: FilterOrderOption = 1,
+    tolerance: ToleranceOption = 0.1,
+    tol: TolOption = None,
+    payload_shift: PayloadShiftOption = 0.2,
+    samples: SamplesOption = 200,
+    seed: SeedOption = 0,
+    as_json: JsonOption = False,
+) -> None:
+    """One drive tuned on the stage model, tested on uncertain true stages (step test).
+
+    Default uncertainty: ±10 % on every parameter and a payload moving the CoG by ±20 %.
+    Reports the nominal peak θ_y error, Monte Carlo statistics and the worst case found
+    (corners plus a local search); exit 1 if a stage of the set makes the loop unstable.
+    """
+    from stagedecouple.studies.robust import evaluate_drive, implemented
+
+    p = _stage(stage)
+    d = _drive(drive, lfx, cutoff, "d", filter_order)
+    _notes(p, d)
+    _check_samples(samples)
+    u = _uncertainty(p, tolerance, tol, payload_shift)
+    say = _elapsed_echo()
+    say(f"robust: {implemented(d, p).label} on {samples} stages, {u.dimension} uncertain "
+        f"coordinates")
+    r = evaluate_drive(d, p, u, n_samples=samples, seed=seed)
+    say(f"robust: worst case after {r.worst.n_evaluations} more step tests")
+    data: dict[str, Any] = {"drive": r.label, "uncertainty": u.to_dict(),
+                            "n_samples": samples, "seed": seed, **r.to_dict()}
+    data.pop("label")
+    if as_json:
+        _print_json(data)
+    else:
+        mc = data["monte_carlo"]["peak_theta_error_urad"]
+        rows = {
+            "drive": r.label,
+            "nominal_peak_theta_urad": data["nominal_peak_theta_error_urad"],
+            "nominal_peak_force_n": ", ".join(
+                f"{k} {v:.4g}" for k, v in data["nominal_peak_force_n"].items()),
+            "mc_mean_peak_theta_urad": mc["mean"],
+            "mc_p95_peak_theta_urad": mc["p95"],
+            "mc_max_peak_theta_urad": mc["max"],
+            "mc_fraction_unstable": r.fraction_unstable,
+            "worst_case_peak_theta_urad": data["worst_case"]["peak_theta_error_urad"],
+            "worst_case_found_by": r.worst.source,
+            "nominal_peak_g21_rad_per_n": r.nominal_g21_peak,
+            "mc_max_peak_g21_rad_per_n": r.g21.max,
+        }
+        for key, value in rows.items():
+            typer.echo(f"{key:<28} {_shown(value)}")
+        worst = ", ".join(f"{k} {v:+.2f}" for k, v in r.worst.point.items() if v != 0.0)
+        typer.echo(f"{'worst_case_point':<28} {worst or 'nominal'}")
+    if not r.worst.stable:
+        raise typer.Exit(1)
+
+
+@app.command(name="optimize", short_help="Robust hybrid design, compared with the other drives.")
+def optimize_command(
+    stage: StageOption = None,
+    tolerance: ToleranceOption = 0.1,
+    tol: TolOption = None,
+    payload_shift: PayloadShiftOption = 0.2,
+    force_limit: Annotated[
+        float, typer.Option("--force-limit", metavar="N",
+                            help="Peak force of each x motor in the nominal step test, N.")
+    ] = 50.0,
+    samples: SamplesOption = 200,
+    seed: SeedOption = 0,
+    as_json: JsonOption = False,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", metavar="DIR",
+                     help="Write comparison.csv, comparison.md, robustness.png/.csv here."),
+    ] = None,
+) -> None:
+    """Design the hybrid (cutoff, filter order, heights) for the worst case, and compare.
+
+    The table: CoR, CoG, the paper's hybrid (cutoff at the break frequency, heights 0 and
+    L_g2), the robust hybrid and the exact drive; nominal, Monte Carlo and worst case.
+    """
+    from stagedecouple.figures.frequency import save_figure
+    from stagedecouple.figures.robust import comparison_figure
+    from stagedecouple.io.atomic import write_text_atomic
+    from stagedecouple.studies.robust_design import compare_drives
+
+    p = _stage(stage)
+    _check_samples(samples)
+    if not (np.isfinite(force_limit) and force_limit > 0.0):
+        raise InputError(f"--force-limit must be a positive force in N, got {force_limit!r}")
+    _check_out_folder(out)
+    u = _uncertainty(p, tolerance, tol, payload_shift)
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)  # fail now, not after the design
+    say = _elapsed_echo()
+    comparison = compare_drives(p, u, n_samples=samples, seed=seed, force_limit_n=force_limit,
+                                progress=say)
+    written: list[Path] = []
+    if out is not None:
+        written.append(write_text_atomic(out / "comparison.csv", comparison.to_csv()))
+        written.append(write_text_atomic(out / "comparison.md", comparison.to_markdown()))
+        fig, fig_data = comparison_figure(comparison)
+        written += save_figure(fig, fig_data, out, "robustness")
+        for path in written:
+            typer.echo(f"wrote {path}", err=True)
+    say("optimize: done")
+    if as_json:
+        data = comparison.to_dict()
+        data["files"] = [str(path) for path in written]
+        _print_json(data)
+    else:
+        typer.echo(comparison.to_markdown(), nl=False)
+
+
+# --- scan command (issue 5) ------------------------------------------------------
+
+
+@app.command(short_help="The scan test: a jerk-limited scan with feedforward; MA and MSD.")
+def scan(
+    stage: StageOption = None,
+    drive: DriveOption = None,
+    lfx: LfxOption = None,
+    cutoff: CutoffOption = None,
+    form: FormOption = "d",
+    filter_order: FilterOrderOption = 1,
+    all_drives: Annotated[
+        bool, typer.Option("--all-drives", help="Run CoR, CoG, hybrid and exact side by side.")
+    ] = False,
+    distance_mm: Annotated[
+        float, typer.Option("--distance-mm", help="Length of the move, mm.")
+    ] = 2.0,
+    velocity_mm_s: Annotated[
+        float, typer.Option("--velocity-mm-s", help="Scan velocity, mm/s.")
+    ] = 20.0,
+    acceleration: Annotated[
+        float, typer.Option("--acceleration", metavar="M/S2", help="Acceleration bound, m/s².")
+    ] = 2.0,
+    jerk: Annotated[
+        float, typer.Option("--jerk", metavar="M/S3", help="Jerk bound, m/s³.")
+    ] = 400.0,
+    window_ms: Annotated[
+        float, typer.Option("--window-ms", help="Exposure window for MA and MSD, ms.")
+    ] = 10.0,
+    feedforward: Annotated[
+        str, typer.Option("--feedforward", metavar="model|mass|none",
+                          help="Feedforward at f_x*: nominal x model inverse, mass, or none.")
+    ] = "model",
+    pole_hz: PoleHzOption = 20.0,
+    sample_rate: SampleRateOption = 10e3,
+    as_json: JsonOption = False,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", metavar="DIR",
+                     help="Write scan.png/.csv, scan_metrics.png/.csv and the signals here."),
+    ] = None,
+) -> None:
+    """The scan test: MA/MSD of the x and θ_y errors over the exposure window while scanning.
+
+    With ``--all-drives`` the JSON is a list, one object a drive; otherwise one object.
+    """
+    from stagedecouple.figures.frequency import FigureData, save_figure, unique_slugs
+    from stagedecouple.figures.scan import scan_figure, scan_metrics_figure
+    from stagedecouple.studies.scan import (
+        COMPARED_DRIVES,
+        FEEDFORWARD_MODES,
+        ScanProfile,
+        scan_tests,
+    )
+
+    p = _stage(stage)
+    if all_drives:
+        if (drive is not None or lfx is not None or cutoff is not None or filter_order != 1
+                or form != "d"):
+            raise InputError("--all-drives runs its own drives; leave out --drive, --lfx, "
+                             "--cutoff, --filter-order and --form")
+        drives: list[Drive] = list(COMPARED_DRIVES)
+    else:
+        drives = [_drive(drive, lfx, cutoff, form, filter_order)]
+        _notes(p, drives[0])
+    if feedforward not in FEEDFORWARD_MODES:
+        raise InputError(f"--feedforward must be one of {', '.join(FEEDFORWARD_MODES)}, "
+                         f"got {feedforward!r}")
+    _check_out_folder(out)
+    for flag, value in (("--distance-mm", distance_mm), ("--velocity-mm-s", velocity_mm_s),
+                        ("--acceleration", acceleration), ("--jerk", jerk),
+                        ("--window-ms", window_ms), ("--sample-rate", sample_rate),
+                        ("--pole-hz", pole_hz)):
+        if not (math.isfinite(value) and value > 0.0):
+            raise InputError(f"{flag} must be positive and finite, got {value!r}")
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+    profile = ScanProfile(distance_m=distance_mm * 1e-3, velocity_m_s=velocity_mm_s * 1e-3,
+                          acceleration_m_s2=acceleration, jerk_m_s3=jerk)
+    mode: Any = feedforward
+    results = scan_tests(p, drives, profile, sample_rate_hz=sample_rate, feedforward=mode,
+                         exposure_window_s=window_ms * 1e-3, pole_hz=pole_hz)
+    if out is not None:
+        for name, figure in (("scan", scan_figure), ("scan_metrics", scan_metrics_figure)):
+            fig, data = figure(results)
+            for path in save_figure(fig, data, out, name):
+                typer.echo(f"wrote {path}", err=True)
+        for r, slug in zip(results, unique_slugs([r.label for r in results]), strict=True):
+            names, rows = r.to_rows()
+            path = FigureData(tuple(names), rows).to_csv(out / f"scan_signals_{slug}.csv")
+            typer.echo(f"wrote {path}", err=True)
+    dicts = [r.to_dict() for r in results]
+    if as_json:
+        _print_json(dicts if all_drives else dicts[0])
+        return
+    keys = ("ma_x_nm", "msd_x_nm", "ma_theta_urad", "msd_theta_urad",
+            "peak_accel_x_error_nm", "peak_accel_theta_error_urad")
+    width = max(len(d["drive"]) for d in dicts) + 2
+    typer.echo(f"{'drive':<{width}}" + "".join(f"{k:>{len(k) + 2}}" for k in keys))
+    for d in dicts:
+        typer.echo(f"{d['drive']:<{width}}" + "".join(f"{d[k]:>{len(k) + 2}.4g}" for k in keys))
+
+
+def _is_number(token: str) -> bool:
+    try:
+        float(token)
+    except ValueError:
+        return False
+    return True
+
+
+def _expand_list_option(argv: Sequence[str], option: str, words: bool = False) -> list[str]:
+    """``--freq 1 10 100`` → ``--freq 1 --freq 10 --freq 100`` (click takes one value a flag).
+
+    Numbers follow ``--freq``; with ``words`` any token not starting with ``-``
+    follows (metric names). A flag with no value after it is left for click to report.
+    """
+    def takes(token: str) -> bool:
+        return not token.startswith("-") if words else _is_number(token)
+
+    out: list[str] = []
+    taking = pending = False
+    for token in argv:
+        if taking and takes(token):
+            out += [option, token]
+            pending = False
+            continue
+        if pending:
+            out.append(option)
+        taking = pending = token == option
+        if not taking:
+            out.append(token)
+    if pending:
+        out.append(option)
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Run the command line; bad input ends in one line on stderr and exit code 2."""
+    args = list(sys.argv[1:] if argv is None else argv) or ["--help"]
+    command = typer.main.get_command(app)
+    try:
+        code = command.main(
+            args=_expand_list_option(_expand_list_option(args, "--freq"), "--metric", words=True),
+            prog_name="stagedecouple",
+            standalone_mode=False,
+        )
+    except InputError as err:
+        _fail(str(err), 2)
+    except typer.Abort:
+        _fail("interrupted", 130)
+    except TyperException as err:  # click's usage errors: unknown option, bad or missing value
+        _fail(" ".join(err.format_message().split()), 2)
+    except OSError as err:  # a folder or file that cannot be made or read
+        where = f"{err.filename}: " if err.filename else ""
+        _fail(f"{where}{err.strerror or err}", 2)
+    except np.linalg.LinAlgError as err:
+        _fail(f"numerical failure: {err}", 1)
+    if isinstance(code, int) and code != 0:
+        raise SystemExit(code)
+
+
+def _fail(message: str, code: int) -> None:
+    typer.echo(f"stagedecouple: error: {message}", err=True)
+    raise SystemExit(code)

@@ -1,0 +1,1 @@
+"""Thrust distribution: complementary filters and drives."""

@@ -1,0 +1,381 @@
+"""Thrust distribution (eqs. 1–2) and the drives built on it (Fig. 7).
+
+Two x voice coil motors at heights ``L_fx1`` and ``L_fx2`` share the total
+x-force ``f_x`` with the ratio ``a``:
+
+    f_x1 = a f_x,    f_x2 = (1 − a) f_x,    L_fx = a L_fx1 + (1 − a) L_fx2,
+
+which places a *virtual* actuation point at ``L_fx`` (eq. 2). A drive is a
+rule for ``a``, possibly frequency dependent:
+
+* :class:`FixedHeight` — a constant virtual height; ``"cor"`` (L_fx = 0,
+  Fig. 7a) and ``"cog"`` (L_fx = L_g2, Fig. 7b) are its named cases;
+* :class:`Hybrid` — the paper's CoR/CoG hybrid,
+  ``a(s) = a_r + (a_g − a_r) f_h(s)`` with a complementary high-pass f_h,
+  realized either as Fig. 7(c) (four high-pass filters) or Fig. 7(d) (one).
+
+Each drive gives its ratio a(s) for frequency responses and a state-space
+realization of the force split ``f_x* → (f_x1*, f_x2*)`` for closed loops.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy import signal
+
+from stagedecouple.drive.filters import ComplementaryFilter
+from stagedecouple.errors import InputError
+from stagedecouple.model.parameters import StageParameters
+from stagedecouple.model.plant import ComplexArray, StateSpaceModel, break_frequency_hz
+
+Height = float | Literal["cor", "cog"]
+"""A virtual actuation height in metres above the CoR, or the name of one of the two points."""
+
+SPLIT_INPUTS = ("f_x",)
+SPLIT_OUTPUTS = ("f_x1", "f_x2")
+
+
+def ratio_for_height(params: StageParameters, height: float) -> float:
+    """The ratio ``a`` that puts the virtual actuation point at ``height`` (eq. 2).
+
+    Examples
+    --------
+    >>> p = StageParameters()
+    >>> round(ratio_for_height(p, 0.0), 4), round(ratio_for_height(p, p.L_g2), 4)
+    (0.7879, 0.2727)
+    """
+    return (height - params.L_fx2) / (params.L_fx1 - params.L_fx2)
+
+
+def height_for_ratio(params: StageParameters, ratio: float) -> float:
+    """The virtual actuation height ``a L_fx1 + (1 − a) L_fx2`` in metres (eq. 2).
+
+    Examples
+    --------
+    >>> height_for_ratio(StageParameters(), 1.0)
+    0.021
+    """
+    return ratio * params.L_fx1 + (1.0 - ratio) * params.L_fx2
+
+
+def resolve_height(params: StageParameters, height: Height) -> float:
+    """A height in metres: numbers pass through, ``"cor"`` is 0 and ``"cog"`` is ``L_g2``.
+
+    Examples
+    --------
+    >>> resolve_height(StageParameters(), "cog")
+    -0.051
+    """
+    if height == "cor":
+        return 0.0
+    if height == "cog":
+        return params.L_g2
+    if isinstance(height, str) or not math.isfinite(height):
+        raise InputError(f"virtual height must be 'cor', 'cog' or a finite number, got {height!r}")
+    return float(height)
+
+
+def _check_height(name: str, height: Height) -> None:
+    if height in ("cor", "cog"):
+        return
+    if isinstance(height, bool) or not isinstance(height, int | float) or not math.isfinite(height):
+        raise InputError(f"{name} must be 'cor', 'cog' or a finite height in m, got {height!r}")
+
+
+def _height_label(height: Height) -> str:
+    if height == "cor":
+        return "CoR"
+    if height == "cog":
+        return "CoG"
+    return f"{height + 0.0:g} m"  # + 0.0 turns -0.0 into 0.0
+
+
+class Drive(ABC):
+    """A thrust-distribution rule: the ratio a(s) and its force-split realization."""
+
+    @property
+    @abstractmethod
+    def label(self) -> str:
+        """A short name for legends and tables."""
+
+    @abstractmethod
+    def ratio(self, params: StageParameters, s: ArrayLike) -> ComplexArray:
+        """a(s) at the complex frequencies ``s`` (rad/s)."""
+
+    @abstractmethod
+    def constant_ratios(self, params: StageParameters) -> tuple[float, ...]:
+        """The constant ratios blended: one for a fixed height, a_r and a_g for a hybrid."""
+
+    @abstractmethod
+    def split(self, params: StageParameters) -> StateSpaceModel:
+        """The force split as a state-space system, input f_x*, outputs (f_x1*, f_x2*)."""
+
+    @abstractmethod
+    def resolved(self, params: StageParameters) -> Drive:
+        """The same drive with everything it takes from a stage taken from ``params``.
+
+        ``"cog"`` becomes that stage's L_g2, a default cutoff its break
+        frequency, the exact drive's model that stage: the result no longer
+        follows the stage it drives. This is how a drive tuned on a *model* is
+        applied to a different *true* stage.
+        """
+
+    def virtual_height(self, params: StageParameters, s: ArrayLike) -> ComplexArray:
+        """L_fx(s) = L_fx2 + a(s) (L_fx1 − L_fx2), in metres."""
+        return params.L_fx2 + self.ratio(params, s) * (params.L_fx1 - params.L_fx2)
+
+    def split_notes(self, params: StageParameters) -> list[str]:
+        """Plain-language notes on a split whose motors push against each other.
+
+        A ratio outside [0, 1] is allowed (it reaches heights outside the two
+        motors) but costs force: one motor pushes while the other pulls.
+
+        Examples
+        --------
+        >>> FixedHeight(0.05).split_notes(StageParameters())
+        ['a = 1.293 (L_fx = 0.05 m) is outside [0, 1]: the two motors push against each other']
+        """
+        notes = []
+        for a in self.constant_ratios(params):
+            if not 0.0 <= a <= 1.0:
+                h = height_for_ratio(params, a)
+                notes.append(
+                    f"a = {a:.4g} (L_fx = {h:.4g} m) is outside [0, 1]: "
+                    f"the two motors push against each other"
+                )
+        return notes
+
+
+def _static_split(a: float) -> StateSpaceModel:
+    return StateSpaceModel(
+        np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((2, 0)), np.array([[a], [1.0 - a]]),
+        SPLIT_INPUTS, SPLIT_OUTPUTS, (),
+    )
+
+
+@dataclass(frozen=True)
+class FixedHeight(Drive):
+    """A constant virtual actuation height: ``"cor"`` (Fig. 7a), ``"cog"`` (Fig. 7b) or metres.
+
+    Examples
+    --------
+    >>> p = StageParameters()
+    >>> d = FixedHeight("cor")
+    >>> d.label, round(float(d.ratio(p, 1j).real), 4)
+    ('CoR', 0.7879)
+    """
+
+    height: Height
+
+    def __post_init__(self) -> None:
+        _check_height("height", self.height)
+
+    @property
+    def label(self) -> str:
+        if isinstance(self.height, str):
+            return _height_label(self.height)
+        return f"L_fx = {_height_label(self.height)}"
+
+    def ratio(self, params: StageParameters, s: ArrayLike) -> ComplexArray:
+        a = ratio_for_height(params, resolve_height(params, self.height))
+        return np.full(np.shape(s), a, dtype=complex)
+
+    def constant_ratios(self, params: StageParameters) -> tuple[float, ...]:
+        return (ratio_for_height(params, resolve_height(params, self.height)),)
+
+    def split(self, params: StageParameters) -> StateSpaceModel:
+        return _static_split(self.constant_ratios(params)[0])
+
+    def resolved(self, params: StageParameters) -> FixedHeight:
+        return FixedHeight(resolve_height(params, self.height))
+
+
+@dataclass(frozen=True)
+class Hybrid(Drive):
+    """The CoR/CoG hybrid drive: height ``low`` below the cutoff, ``high`` above it.
+
+    ``a(s) = a_r + (a_g − a_r) f_h(s)``, with f_h the high-pass of a
+    complementary pair of order ``filter_order`` at ``cutoff_hz``. A cutoff of
+    ``None`` means the break frequency of g21 of the stage it drives
+    (:func:`stagedecouple.model.plant.break_frequency_hz`). ``form`` chooses the block
+    diagram: ``"d"`` (Fig. 7d, one high-pass filter) or ``"c"`` (Fig. 7c, four);
+    both give the same motor forces.
+
+    Examples
+    --------
+    >>> p = StageParameters()
+    >>> d = Hybrid()                       # CoR at low, CoG at high frequency
+    >>> round(d.cutoff(p), 2)
+    13.44
+    >>> a = d.ratio(p, [1e-3j, 1e9j])      # → a_r at DC, → a_g at high frequency
+    >>> np.round(a.real, 4)
+    array([0.7879, 0.2727])
+    """
+
+    low: Height = "cor"
+    high: Height = "cog"
+    cutoff_hz: float | None = None
+    form: Literal["c", "d"] = "d"
+    filter_order: int = 1
+
+    def __post_init__(self) -> None:
+        if self.form not in ("c", "d"):
+            raise InputError(f"hybrid form must be 'c' or 'd' (Fig. 7), got {self.form!r}")
+        # a placeholder cutoff checks the order now, not at the first use
+        ComplementaryFilter(1.0 if self.cutoff_hz is None else self.cutoff_hz, self.filter_order)
+        _check_height("low", self.low)
+        _check_height("high", self.high)
+
+    @property
+    def label(self) -> str:
+        cut = "" if self.cutoff_hz is None else f", {self.cutoff_hz:g} Hz"
+        order = "" if self.filter_order == 1 else f", order {self.filter_order}"
+        return f"hybrid ({_height_label(self.low)}, {_height_label(self.high)}{cut}{order})"
+
+    def cutoff(self, params: StageParameters) -> float:
+        """The cutoff in Hz: the given one, or the break frequency of g21."""
+        return break_frequency_hz(params) if self.cutoff_hz is None else self.cutoff_hz
+
+    def complementary_filter(self, params: StageParameters) -> ComplementaryFilter:
+        """The complementary pair at this drive's cutoff."""
+        return ComplementaryFilter(self.cutoff(params), self.filter_order)
+
+    def constant_ratios(self, params: StageParameters) -> tuple[float, ...]:
+        return (
+            ratio_for_height(params, resolve_height(params, self.low)),
+            ratio_for_height(params, resolve_height(params, self.high)),
+        )
+
+    def ratio(self, params: StageParameters, s: ArrayLike) -> ComplexArray:
+        a_r, a_g = self.constant_ratios(params)
+        return a_r + (a_g - a_r) * self.complementary_filter(params).highpass(s)
+
+    def split(self, params: StageParameters) -> StateSpaceModel:
+        a_r, a_g = self.constant_ratios(params)
+        hp_num, hp_den = self.complementary_filter(params).highpass_polynomials()
+        hp = signal.StateSpace(*signal.tf2ss(hp_num, hp_den))
+        if self.form == "d":
+            # f_x1 = a_r f + (a_g − a_r) f_h f,  f_x2 = f − f_x1
+            k = a_g - a_r
+            c = np.vstack([k * hp.C, -k * hp.C])
+            d = np.array([[a_r + k * hp.D[0, 0]], [1.0 - a_r - k * hp.D[0, 0]]])
+            states = tuple(f"f_h{i}" for i in range(hp.A.shape[0]))
+            return StateSpaceModel(hp.A, hp.B, c, d, SPLIT_INPUTS, SPLIT_OUTPUTS, states)
+        # Fig. 7(c): each motor blends its CoR share through 1 − f_h and its CoG share
+        # through f_h, with one high-pass filter on each of the four shares:
+        # f_x1 = a_r f − f_h(a_r f) + f_h(a_g f),  f_x2 likewise with 1 − a_r, 1 − a_g.
+        gains = np.array([a_r, a_g, 1.0 - a_r, 1.0 - a_g])
+        signs = np.array([[-1.0, 1.0, 0.0, 0.0], [0.0, 0.0, -1.0, 1.0]])
+        n = hp.A.shape[0]
+        a_blk = np.kron(np.eye(4), hp.A)
+        b_blk = np.kron(gains[:, None], hp.B)
+        c_blk = np.kron(signs, hp.C)
+        d_blk = np.array([[a_r], [1.0 - a_r]]) + signs @ (gains[:, None] * hp.D[0, 0])
+        states = tuple(f"f_h{j}_{i}" for j in range(1, 5) for i in range(n))
+        return StateSpaceModel(a_blk, b_blk, c_blk, d_blk, SPLIT_INPUTS, SPLIT_OUTPUTS, states)
+
+    def resolved(self, params: StageParameters) -> Hybrid:
+        return Hybrid(
+            low=resolve_height(params, self.low), high=resolve_height(params, self.high),
+            cutoff_hz=self.cutoff(params), form=self.form, filter_order=self.filter_order,
+        )
+
+
+EXACT_LABEL = "exact"
+
+
+@dataclass(frozen=True)
+class ExactDecoupling(Drive):
+    """The exact dynamic decoupling drive: g21 ≡ 0 for the stage model it is built on.
+
+    The numerator of eq. (4) is linear in the virtual height,
+    ``L_fx (M_t s² + C_x1 s + K_x1) − M_x2 L_g2 s²`` with ``M_t = M_x1 + M_x2``,
+    so it vanishes at every frequency when the height follows
+
+        L_fx(s) = M_x2 L_g2 s² / (M_t s² + C_x1 s + K_x1),
+
+    which is 0 (the CoR) at DC and ``M_x2 L_g2 / M_t`` at high frequency —
+    slightly *below* the CoG's height magnitude, since the air bearing's mass
+    moves with the stage. It is proper, and stable because its poles are those
+    of the damped x suspension. The ratio ``a(s) = (L_fx(s) − L_fx2)/(L_fx1 −
+    L_fx2)`` is realized like any drive. ``model`` is the stage the filter is
+    computed from; ``None`` means the stage it drives (perfect knowledge).
+
+    Examples
+    --------
+    >>> p = StageParameters()
+    >>> h = ExactDecoupling().virtual_height(p, np.array([1e-3j, 1e6j]))
+    >>> np.round(h.real, 5)
+    array([ 0.     , -0.05027])
+    """
+
+    model: StageParameters | None = None
+
+    @property
+    def label(self) -> str:
+        return EXACT_LABEL if self.model is None else f"{EXACT_LABEL} (on a model)"
+
+    def _height_polynomials(self, params: StageParameters) -> tuple[ComplexArray, ComplexArray]:
+        m = self.model or params
+        num = np.array([m.M_x2 * m.L_g2, 0.0, 0.0])
+        den = np.array([m.total_mass, m.C_x1, m.K_x1])
+        return num, den
+
+    def ratio(self, params: StageParameters, s: ArrayLike) -> ComplexArray:
+        num, den = self._height_polynomials(params)
+        s_arr = np.asarray(s, dtype=complex)
+        height = np.polyval(num, s_arr) / np.polyval(den, s_arr)
+        return np.asarray((height - params.L_fx2) / (params.L_fx1 - params.L_fx2), dtype=complex)
+
+    def constant_ratios(self, params: StageParameters) -> tuple[float, ...]:
+        m = self.model or params
+        return (ratio_for_height(params, 0.0),
+                ratio_for_height(params, m.M_x2 * m.L_g2 / m.total_mass))
+
+    def split(self, params: StageParameters) -> StateSpaceModel:
+        num, den = self._height_polynomials(params)
+        h = signal.StateSpace(*signal.tf2ss(num.real, den.real))
+        span = params.L_fx1 - params.L_fx2
+        a0 = (h.D[0, 0] - params.L_fx2) / span  # feedthrough of a(s)
+        c = np.vstack([h.C / span, -h.C / span])
+        d = np.array([[a0], [1.0 - a0]])
+        return StateSpaceModel(h.A, h.B, c, d, SPLIT_INPUTS, SPLIT_OUTPUTS, ("L_fx0", "L_fx1"))
+
+    def resolved(self, params: StageParameters) -> ExactDecoupling:
+        return ExactDecoupling(self.model or params)
+
+
+def named_drive(
+    name: str | None = None,
+    lfx: float | None = None,
+    cutoff_hz: float | None = None,
+    form: Literal["c", "d"] = "d",
+    filter_order: int = 1,
+) -> Drive:
+    """The drive a user names: ``"cor"``, ``"cog"``, ``"hybrid"``, or a height ``lfx`` in metres.
+
+    Examples
+    --------
+    >>> named_drive("hybrid", cutoff_hz=16.0).label
+    'hybrid (CoR, CoG, 16 Hz)'
+    >>> named_drive(lfx=-0.033).label
+    'L_fx = -0.033 m'
+    """
+    if (name is None) == (lfx is None):
+        raise InputError("give exactly one of --drive (cor, cog, hybrid, exact) and --lfx METRES")
+    if lfx is not None:
+        return FixedHeight(resolve_height(StageParameters(), lfx))
+    key = name.lower() if name else ""
+    if key in ("cor", "cog"):
+        return FixedHeight("cor" if key == "cor" else "cog")
+    if key == "hybrid":
+        return Hybrid(cutoff_hz=cutoff_hz, form=form, filter_order=filter_order)
+    if key == EXACT_LABEL:
+        return ExactDecoupling()
+    raise InputError(f"unknown drive {name!r}; choose cor, cog, hybrid or exact (or give --lfx)")

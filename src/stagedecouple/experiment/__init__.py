@@ -1,0 +1,1 @@
+"""The FRF experiment: excitation, measurement, FRF type, identification."""

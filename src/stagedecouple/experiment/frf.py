@@ -1,0 +1,720 @@
+"""A measured (or simulated) 2×2 frequency response of the stage, and its CSV file.
+
+:class:`FRF` is the door for a user's own measurement: the response of the
+outputs (x_m in m, θ_y in rad) to the inputs (f_x in N, τ_y in N·m) at a list
+of frequencies in Hz, laid out ``[output, input, frequency]``, so that
+``g11`` is in m/N, ``g12`` in m/(N·m), ``g21`` in rad/N and ``g22`` in
+rad/(N·m). It may carry the coherence of each entry, the virtual height
+``L_fx`` at which the x-force was applied while measuring, and the sample rate
+of the controller that measured it (then the plant seen includes the
+zero-order hold).
+
+The file is plain CSV, one row per frequency::
+
+    # L_fx = -0.033
+    # sample_rate_hz = 10000.0
+    # any other comment line is kept
+    frequency_hz,g11_re,g11_im,g12_re,g12_im,g21_re,g21_im,g22_re,g22_im,coh_11,...
+    1.0,-4.1e-05,-2.3e-07,...
+
+Comment lines (``#``) come before the header. ``# key = value`` lines with
+the keys ``L_fx`` (metres) and ``sample_rate_hz`` (Hz) set those fields; every
+other comment is kept, in order, in :attr:`FRF.comments`. The header names
+the columns, in any order: ``frequency_hz`` and the real and imaginary parts
+of g11…g22 are required, the four coherence columns ``coh_11``…``coh_22``
+optional (all or none). Unknown columns are refused, so a typo does not pass
+silently. :func:`write_frf` writes every number with :func:`repr`, so
+:func:`read_frf` gives back the same floats, bit for bit.
+
+Every problem with a file is an :class:`~stagedecouple.errors.InputError`
+naming the file and the 1-based line (comment lines counted), e.g.
+``frf.csv:7: column g21_im: 'abc' is not a number``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import os
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from stagedecouple.errors import InputError
+from stagedecouple.io.atomic import write_text_atomic
+from stagedecouple.model.plant import ComplexArray, FloatArray
+
+OUTPUTS = ("x_m", "theta_y")
+"""Output names, in the order of the first axis of :attr:`FRF.response`."""
+INPUTS = ("f_x", "tau_y")
+"""Input names, in the order of the second axis of :attr:`FRF.response`."""
+# The same names as stagedecouple.loop.frequency (not imported from there: reading a
+# file should not import the drives and scipy).
+ENTRIES = ("g11", "g12", "g21", "g22")
+UNITS = {"g11": "m/N", "g12": "m/(N·m)", "g21": "rad/N", "g22": "rad/(N·m)"}
+
+FREQUENCY_COLUMN = "frequency_hz"
+RESPONSE_COLUMNS = tuple(f"{g}_{part}" for g in ENTRIES for part in ("re", "im"))
+COHERENCE_COLUMNS = ("coh_11", "coh_12", "coh_21", "coh_22")
+METADATA_KEYS = ("L_fx", "sample_rate_hz")
+"""The ``# key = value`` comment lines that set fields of :class:`FRF`."""
+
+_METADATA_LINE = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)\s*=\s*(.*)")
+
+
+def _metadata(text: str) -> tuple[str, str] | None:
+    """``(key, value)`` if a comment's text is ``key = value``, else None."""
+    match = _METADATA_LINE.fullmatch(text)
+    return (match.group(1), match.group(2).strip()) if match else None
+
+
+def _near_metadata_key(key: str) -> str | None:
+    """The metadata key that ``key`` misspells (case, ``-`` or spaces), if any."""
+    squash = key.lower().replace("_", "").replace("-", "")
+    for known in METADATA_KEYS:
+        if key != known and squash == known.lower().replace("_", ""):
+            return known
+    return None
+
+
+def _as_float_field(name: str, value: float | None, positive: bool) -> float | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+        raise InputError(f"{name} must be a number or None, got {value!r}")
+    number = float(value)
+    if not math.isfinite(number):
+        raise InputError(f"{name} must be finite, got {number!r}")
+    if positive and number <= 0.0:
+        raise InputError(f"{name} must be positive, got {number!r}")
+    return number
+
+
+def _read_only(array: Any, dtype: type, name: str) -> Any:
+    try:
+        out: np.ndarray[Any, Any] = np.array(array, dtype=dtype, copy=True)
+    except (TypeError, ValueError) as err:
+        raise InputError(f"{name} must be an array of {dtype.__name__} numbers ({err})") from None
+    out.flags.writeable = False
+    return out
+
+
+@dataclass(frozen=True, eq=False, init=False)
+class FRF:
+    """A 2×2 frequency response of the stage at a list of frequencies.
+
+    Parameters
+    ----------
+    frequency_hz : array_like, shape (F,)
+        Frequencies in Hz: positive, finite, strictly increasing.
+    response : array_like, shape (2, 2, F)
+        Complex ``[output, input, frequency]``; outputs (x_m [m], θ_y [rad]),
+        inputs (f_x [N], τ_y [N·m]).
+    coherence : array_like, shape (2, 2, F), optional
+        Coherence of each entry, real, in [0, 1].
+    L_fx : float, optional
+        The virtual height (m above the CoR) at which f_x was applied while
+        measuring.
+    sample_rate_hz : float, optional
+        The sample rate of the controller that measured the data; the plant
+        seen then includes the zero-order hold. No frequency may lie above
+        its Nyquist frequency.
+    comments : tuple of str
+        Other metadata, one line each (written as ``#`` lines of the file).
+
+    The arrays are stored as read-only NumPy copies (``float`` and
+    ``complex``), the comments as a tuple. Two FRFs are equal (``==``) when
+    every number and every field is.
+
+    Raises
+    ------
+    InputError
+        A field of the wrong shape or with a bad value; the message names it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> f = np.array([1.0, 10.0, 100.0])
+    >>> g = np.ones((2, 2, 3), dtype=complex)
+    >>> frf = FRF(f, g, L_fx=-0.033, comments=("simulated",))
+    >>> frf.entry("g21").shape, frf.L_fx
+    ((3,), -0.033)
+    >>> FRF([2.0, 1.0], g[:, :, :2])
+    Traceback (most recent call last):
+    ...
+    stagedecouple.errors.InputError: frequency_hz must be strictly increasing: 1.0 Hz follows 2.0 Hz
+    """
+
+    frequency_hz: FloatArray
+    response: ComplexArray
+    coherence: FloatArray | None = None
+    L_fx: float | None = None
+    sample_rate_hz: float | None = None
+    comments: tuple[str, ...] = ()
+
+    def __init__(
+        self,
+        frequency_hz: ArrayLike,
+        response: ArrayLike,
+        coherence: ArrayLike | None = None,
+        L_fx: float | None = None,
+        sample_rate_hz: float | None = None,
+        comments: Sequence[str] = (),
+    ) -> None:
+        f = _read_only(frequency_hz, float, "frequency_hz")
+        if f.ndim != 1 or f.size == 0:
+            raise InputError(f"frequency_hz must be a non-empty 1-D array, got shape {f.shape}")
+        bad = ~(np.isfinite(f) & (f > 0.0))
+        if np.any(bad):
+            raise InputError(f"frequency_hz must be positive and finite, got {float(f[bad][0])!r}")
+        steps = np.diff(f) <= 0.0
+        if np.any(steps):
+            i = int(np.argmax(steps))
+            raise InputError(
+                f"frequency_hz must be strictly increasing: {float(f[i + 1])!r} Hz follows "
+                f"{float(f[i])!r} Hz"
+            )
+        g = _read_only(response, complex, "response")
+        if g.shape != (2, 2, f.size):
+            raise InputError(
+                f"response must be shaped [output, input, frequency] = (2, 2, {f.size}), "
+                f"got {g.shape}"
+            )
+        if not np.all(np.isfinite(g)):
+            raise InputError("response must be finite (no NaN or inf)")
+        coh = None
+        if coherence is not None:
+            coh = _read_only(coherence, float, "coherence")
+            if coh.shape != (2, 2, f.size):
+                raise InputError(f"coherence must be shaped (2, 2, {f.size}), got {coh.shape}")
+            outside = ~((coh >= 0.0) & (coh <= 1.0))  # NaN is outside too
+            if np.any(outside):
+                raise InputError(f"coherence must lie in [0, 1], got {float(coh[outside][0])!r}")
+        l_fx = _as_float_field("L_fx", L_fx, positive=False)
+        rate = _as_float_field("sample_rate_hz", sample_rate_hz, positive=True)
+        if rate is not None and f[-1] > rate / 2.0:
+            raise InputError(
+                f"sample_rate_hz = {rate!r} puts the Nyquist frequency at {rate / 2.0!r} Hz, "
+                f"below the highest frequency_hz {float(f[-1])!r} Hz"
+            )
+        object.__setattr__(self, "frequency_hz", f)
+        object.__setattr__(self, "response", g)
+        object.__setattr__(self, "coherence", coh)
+        object.__setattr__(self, "L_fx", l_fx)
+        object.__setattr__(self, "sample_rate_hz", rate)
+        object.__setattr__(self, "comments", _check_comments(comments))
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, FRF):
+            return NotImplemented
+        same_coherence = (self.coherence is None and other.coherence is None) or (
+            self.coherence is not None
+            and other.coherence is not None
+            and np.array_equal(self.coherence, other.coherence)
+        )
+        return (
+            np.array_equal(self.frequency_hz, other.frequency_hz)
+            and np.array_equal(self.response, other.response)
+            and same_coherence
+            and self.L_fx == other.L_fx
+            and self.sample_rate_hz == other.sample_rate_hz
+            and self.comments == other.comments
+        )
+
+    __hash__ = None  # type: ignore[assignment]  # holds arrays
+
+    @property
+    def omega(self) -> FloatArray:
+        """The frequencies in rad/s, ``2π f``."""
+        return np.asarray(2.0 * np.pi * self.frequency_hz, dtype=float)
+
+    def entry(self, name: str) -> ComplexArray:
+        """One transfer function, ``"g11"``, ``"g12"``, ``"g21"`` or ``"g22"``, shape ``(F,)``.
+
+        ``gij`` is output i (x_m, θ_y) over input j (f_x, τ_y); see :data:`UNITS`.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> g = np.arange(4).reshape(2, 2, 1) + 0j
+        >>> FRF([1.0], g).entry("g12")
+        array([1.+0.j])
+        """
+        if name not in ENTRIES:
+            raise InputError(f"unknown transfer function {name!r}; choose g11, g12, g21 or g22")
+        out: ComplexArray = self.response[int(name[1]) - 1, int(name[2]) - 1, :]
+        return out
+
+    def select(self, mask: ArrayLike) -> FRF:
+        """The FRF at the frequencies where ``mask`` (boolean, shape ``(F,)``) is true.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> frf = FRF([1.0, 2.0, 3.0], np.ones((2, 2, 3)))
+        >>> frf.select(frf.frequency_hz != 2.0).frequency_hz
+        array([1., 3.])
+        """
+        keep = np.asarray(mask)
+        if keep.dtype != bool or keep.shape != self.frequency_hz.shape:
+            raise InputError(
+                f"mask must be a boolean array of shape {self.frequency_hz.shape}, "
+                f"got {keep.dtype} of shape {keep.shape}"
+            )
+        if not np.any(keep):
+            raise InputError("mask selects no frequency")
+        return FRF(
+            self.frequency_hz[keep],
+            self.response[:, :, keep],
+            None if self.coherence is None else self.coherence[:, :, keep],
+            self.L_fx,
+            self.sample_rate_hz,
+            self.comments,
+        )
+
+    def band(self, f_min_hz: float, f_max_hz: float) -> FRF:
+        """The FRF at the frequencies ``f_min_hz <= f <= f_max_hz`` (Hz).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> frf = FRF([1.0, 10.0, 100.0, 1000.0], np.ones((2, 2, 4)))
+        >>> frf.band(5.0, 100.0).frequency_hz
+        array([ 10., 100.])
+        """
+        if not f_min_hz <= f_max_hz:
+            raise InputError(
+                f"band: f_min_hz = {f_min_hz!r} must not exceed f_max_hz = {f_max_hz!r}"
+            )
+        keep = (self.frequency_hz >= f_min_hz) & (self.frequency_hz <= f_max_hz)
+        if not np.any(keep):
+            raise InputError(
+                f"band {f_min_hz!r}–{f_max_hz!r} Hz holds no frequency of the FRF "
+                f"({float(self.frequency_hz[0])!r}–{float(self.frequency_hz[-1])!r} Hz)"
+            )
+        return self.select(keep)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form: frequencies, magnitudes (SI) and phases (degrees), metadata.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> sorted(FRF([1.0], np.ones((2, 2, 1))).to_dict())  # doctest: +NORMALIZE_WHITESPACE
+        ['L_fx', 'coherence', 'comments', 'frequency_hz', 'g11', 'g12', 'g21', 'g22',
+         'sample_rate_hz']
+        """
+        out: dict[str, Any] = {"frequency_hz": self.frequency_hz.tolist()}
+        for name in ENTRIES:
+            g = self.entry(name)
+            out[name] = {
+                "magnitude": np.abs(g).tolist(),
+                "phase_deg": np.degrees(np.angle(g)).tolist(),
+            }
+        out["coherence"] = (
+            None
+            if self.coherence is None
+            else {
+                name: self.coherence[int(name[1]) - 1, int(name[2]) - 1].tolist()
+                for name in ENTRIES
+            }
+        )
+        out["L_fx"] = self.L_fx
+        out["sample_rate_hz"] = self.sample_rate_hz
+        out["comments"] = list(self.comments)
+        return out
+
+    def to_control(self, *, discrete: bool = False) -> Any:
+        """The data as a :class:`control.FrequencyResponseData` (2 outputs, 2 inputs).
+
+        ``omega`` is ``2π f`` in rad/s; the response keeps the layout
+        ``[output, input, frequency]``; signals are named ``x_m``, ``theta_y``
+        and ``f_x``, ``tau_y``.
+
+        Parameters
+        ----------
+        discrete : bool
+            If True, give the FRD the timebase ``dt = 1 / sample_rate_hz``
+            (which must be set). By default the FRD is continuous time: the
+            numbers are the same, and python-control 0.10 cannot evaluate a
+            discrete-time FRD with ``frequency_response`` (it asks the FRD for
+            its value at ``z = exp(jωT)``, which an FRD refuses); ``sys.eval``
+            works either way.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> frf = FRF([1.0, 10.0], np.ones((2, 2, 2)))
+        >>> sys = frf.to_control()
+        >>> sys.noutputs, sys.ninputs, sys.input_labels
+        (2, 2, ['f_x', 'tau_y'])
+        >>> bool(np.array_equal(sys.omega, 2 * np.pi * frf.frequency_hz))
+        True
+        """
+        import control
+
+        if discrete and self.sample_rate_hz is None:
+            raise InputError("to_control(discrete=True) needs sample_rate_hz")
+        dt = 1.0 / self.sample_rate_hz if discrete and self.sample_rate_hz is not None else 0
+        return control.frd(
+            self.response, self.omega, dt=dt, inputs=list(INPUTS), outputs=list(OUTPUTS)
+        )
+
+    @classmethod
+    def from_control(
+        cls,
+        frd: Any,
+        L_fx: float | None = None,
+        sample_rate_hz: float | None = None,
+        comments: Sequence[str] = (),
+    ) -> FRF:
+        """An FRF from a 2×2 :class:`control.FrequencyResponseData`.
+
+        Frequencies are ``omega / 2π``, sorted (python-control keeps the order
+        it was given). Each is chosen, where a float allows, so that ``2π f``
+        gives ``omega`` back bit for bit, so that ``to_control()`` evaluates at
+        the same points. A discrete-time FRD (``dt > 0``) sets
+        ``sample_rate_hz = 1 / dt`` unless given; a given one must agree.
+
+        Examples
+        --------
+        >>> import control, numpy as np
+        >>> sys = control.frd(np.ones((2, 2, 2)), [2.0, 20.0])
+        >>> FRF.from_control(sys).frequency_hz
+        array([0.31830989, 3.18309886])
+        """
+        import control
+
+        if not isinstance(frd, control.FrequencyResponseData):
+            raise TypeError(f"from_control needs a control.FrequencyResponseData, got {type(frd)}")
+        data = np.asarray(frd.frdata)
+        if data.shape[:2] != (2, 2):
+            raise InputError(
+                f"from_control needs a system with 2 outputs and 2 inputs, "
+                f"got {data.shape[0]} outputs and {data.shape[1]} inputs"
+            )
+        omega = np.asarray(frd.omega, dtype=float)
+        order = np.argsort(omega, kind="stable")
+        dt = frd.dt
+        if isinstance(dt, int | float) and not isinstance(dt, bool) and dt > 0:
+            rate = 1.0 / float(dt)
+            if sample_rate_hz is None:
+                sample_rate_hz = rate
+            elif not math.isclose(sample_rate_hz, rate, rel_tol=1e-9):
+                raise InputError(
+                    f"sample_rate_hz = {sample_rate_hz!r} disagrees with the FRD's "
+                    f"dt = {dt!r} s ({rate!r} Hz)"
+                )
+        return cls(
+            _hz_from_rad_s(omega[order]),
+            data[:, :, order],
+            L_fx=L_fx,
+            sample_rate_hz=sample_rate_hz,
+            comments=tuple(comments),
+        )
+
+
+def _hz_from_rad_s(omega: FloatArray) -> FloatArray:
+    """``omega / 2π``, nudged by one ulp where that makes ``2π f == omega`` exactly."""
+    two_pi = 2.0 * np.pi
+    f = omega / two_pi
+    for direction in (np.inf, -np.inf):
+        off = two_pi * f != omega
+        nudged = np.nextafter(f, direction)
+        fix = off & (two_pi * nudged == omega)
+        f = np.where(fix, nudged, f)
+    return np.asarray(f, dtype=float)
+
+
+def _check_comments(comments: Sequence[str]) -> tuple[str, ...]:
+    if isinstance(comments, str) or not isinstance(comments, Sequence):
+        raise InputError(f"comments must be a tuple of strings, got {comments!r}")
+    out = []
+    for i, text in enumerate(comments):
+        if not isinstance(text, str):
+            raise InputError(f"comments[{i}] must be a string, got {text!r}")
+        if "\n" in text or "\r" in text:
+            raise InputError(f"comments[{i}] must be one line, got {text!r}")
+        text = text.strip()
+        meta = _metadata(text)
+        if meta is not None and (meta[0] in METADATA_KEYS or _near_metadata_key(meta[0])):
+            raise InputError(
+                f"comments[{i}] {text!r} would be read back as metadata; "
+                f"use the fields L_fx and sample_rate_hz"
+            )
+        out.append(text)
+    return tuple(out)
+
+
+# --------------------------------------------------------------------------- files
+
+
+def write_frf(frf: FRF, path: str | os.PathLike[str]) -> Path:
+    """Write an FRF as CSV, atomically (a temporary file, then a rename).
+
+    Metadata first (``# L_fx = …``, ``# sample_rate_hz = …`` when set, then
+    the comments), then the header and one row per frequency. Numbers are
+    written with :func:`repr`, so :func:`read_frf` gives back the same floats.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib, numpy as np
+    >>> frf = FRF([1.0, 10.0], np.full((2, 2, 2), 1e-5 - 2e-6j), L_fx=-0.033,
+    ...           comments=("bench 2",))
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     path = write_frf(frf, pathlib.Path(d) / "frf.csv")
+    ...     print(path.read_text())
+    ...     read_frf(path) == frf
+    # L_fx = -0.033
+    # bench 2
+    frequency_hz,g11_re,g11_im,g12_re,g12_im,g21_re,g21_im,g22_re,g22_im
+    1.0,1e-05,-2e-06,1e-05,-2e-06,1e-05,-2e-06,1e-05,-2e-06
+    10.0,1e-05,-2e-06,1e-05,-2e-06,1e-05,-2e-06,1e-05,-2e-06
+    <BLANKLINE>
+    True
+    """
+    lines = []
+    if frf.L_fx is not None:
+        lines.append(f"# L_fx = {frf.L_fx!r}")
+    if frf.sample_rate_hz is not None:
+        lines.append(f"# sample_rate_hz = {frf.sample_rate_hz!r}")
+    lines.extend(f"# {text}" if text else "#" for text in frf.comments)
+    columns = [FREQUENCY_COLUMN, *RESPONSE_COLUMNS]
+    if frf.coherence is not None:
+        columns.extend(COHERENCE_COLUMNS)
+    lines.append(",".join(columns))
+    g = frf.response
+    for k, f in enumerate(frf.frequency_hz.tolist()):
+        cells = [repr(f)]
+        for i in range(2):
+            for j in range(2):
+                z = complex(g[i, j, k])
+                cells.extend((repr(z.real), repr(z.imag)))
+        if frf.coherence is not None:
+            cells.extend(repr(float(frf.coherence[i, j, k])) for i in range(2) for j in range(2))
+        lines.append(",".join(cells))
+    return write_text_atomic(path, "\n".join(lines) + "\n")
+
+
+def _parse_number(where: str, line: int, column: str, cell: str) -> float:
+    try:
+        value = float(cell)
+    except ValueError:
+        what = "an empty cell" if cell == "" else f"{cell!r}"
+        raise InputError(f"{where}:{line}: column {column}: {what} is not a number") from None
+    if not math.isfinite(value):
+        raise InputError(f"{where}:{line}: column {column}: {cell!r} is not a finite number")
+    return value
+
+
+def _parse_header(where: str, line: int, text: str) -> tuple[list[str], bool]:
+    names = [name.strip() for name in text.split(",")]
+    try:
+        float(names[0])
+    except ValueError:
+        pass
+    else:
+        raise InputError(
+            f"{where}:{line}: a data row where the header was expected; the first line after "
+            f"the comments must name the columns: {FREQUENCY_COLUMN},{','.join(RESPONSE_COLUMNS)}"
+        )
+    if "" in names:
+        raise InputError(
+            f"{where}:{line}: empty column name in the header (column {names.index('') + 1}; "
+            f"a stray comma?)"
+        )
+    seen: set[str] = set()
+    for name in names:
+        if name in seen:
+            raise InputError(f"{where}:{line}: column {name!r} appears twice in the header")
+        seen.add(name)
+    known = (FREQUENCY_COLUMN, *RESPONSE_COLUMNS, *COHERENCE_COLUMNS)
+    unknown = [name for name in names if name not in known]
+    if unknown:
+        hints = []
+        for name in unknown:
+            close = difflib.get_close_matches(name, known, n=1)
+            hints.append(f"{name!r} (did you mean {close[0]!r}?)" if close else repr(name))
+        raise InputError(
+            f"{where}:{line}: unknown column{'s' if len(unknown) > 1 else ''} "
+            f"{', '.join(hints)}; the columns are {FREQUENCY_COLUMN}, "
+            f"{', '.join(RESPONSE_COLUMNS)} and optionally {', '.join(COHERENCE_COLUMNS)}"
+        )
+    missing = [name for name in (FREQUENCY_COLUMN, *RESPONSE_COLUMNS) if name not in seen]
+    if missing:
+        raise InputError(
+            f"{where}:{line}: missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)}"
+        )
+    coh = [name for name in COHERENCE_COLUMNS if name in seen]
+    if coh and len(coh) != len(COHERENCE_COLUMNS):
+        absent = [name for name in COHERENCE_COLUMNS if name not in seen]
+        raise InputError(
+            f"{where}:{line}: coherence columns are all four or none; have {', '.join(coh)}, "
+            f"missing {', '.join(absent)}"
+        )
+    return names, bool(coh)
+
+
+def _parse_metadata(where: str, line: int, key: str, value: str) -> float:
+    try:
+        number = float(value)
+    except ValueError:
+        number = math.nan
+    if not math.isfinite(number) or (key == "sample_rate_hz" and number <= 0.0):
+        need = "a positive number (Hz)" if key == "sample_rate_hz" else "a finite number (m)"
+        raise InputError(f"{where}:{line}: {key} must be {need}, got {value!r}")
+    return number
+
+
+def read_frf(path: str | os.PathLike[str]) -> FRF:
+    """Read an FRF from a CSV file (the format of the module docstring).
+
+    Raises
+    ------
+    InputError
+        Missing or unreadable file, no header or no data rows, a missing,
+        unknown or repeated column, only some coherence columns, a row with
+        the wrong number of cells, a cell that is not a finite number,
+        frequencies not positive or not strictly increasing, coherence outside
+        [0, 1], a malformed or repeated ``L_fx`` / ``sample_rate_hz`` line,
+        or a misspelt one (``# l_fx = …``). The message names the file and
+        the 1-based line, and the column where there is one.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> text = ("# L_fx = 0.0\\n"
+    ...         "frequency_hz,g11_re,g11_im,g12_re,g12_im,g21_re,g21_im,g22_re,g22_im\\n"
+    ...         "10.0,-2.5e-4,-1e-6,0,0,1e-3,0,0,0\\n")
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     path = pathlib.Path(d) / "frf.csv"
+    ...     _ = path.write_text(text)
+    ...     frf = read_frf(path)
+    ...     _ = path.write_text(text.replace("1e-3", "abc"))
+    ...     try:
+    ...         read_frf(path)
+    ...     except InputError as err:
+    ...         print(str(err).replace(str(path), "frf.csv"))
+    frf.csv:3: column g21_re: 'abc' is not a number
+    >>> frf.entry("g11"), frf.L_fx
+    (array([-0.00025-1.e-06j]), 0.0)
+    """
+    where = os.fspath(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise InputError(f"{where}: FRF file not found") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise InputError(f"{where}: cannot read FRF file ({err})") from None
+
+    metadata: dict[str, float] = {}
+    metadata_line: dict[str, int] = {}
+    comments: list[str] = []
+    columns: list[str] | None = None
+    header_line = 0
+    rows: list[tuple[int, list[float]]] = []
+    for number, raw in enumerate(text.splitlines(), start=1):
+        content = raw.strip()
+        if not content:
+            continue
+        if content.startswith("#"):
+            if columns is not None:
+                raise InputError(
+                    f"{where}:{number}: comment lines must come before the header "
+                    f"(line {header_line})"
+                )
+            comment = content[1:].strip()
+            meta = _metadata(comment)
+            if meta is not None and meta[0] in METADATA_KEYS:
+                key, value = meta
+                if key in metadata:
+                    raise InputError(
+                        f"{where}:{number}: {key} is given twice (first on line "
+                        f"{metadata_line[key]})"
+                    )
+                metadata[key] = _parse_metadata(where, number, key, value)
+                metadata_line[key] = number
+            elif meta is not None and (near := _near_metadata_key(meta[0])):
+                raise InputError(
+                    f"{where}:{number}: metadata key {meta[0]!r} is not understood; "
+                    f"did you mean {near!r}?"
+                )
+            else:
+                comments.append(comment)
+            continue
+        if columns is None:
+            columns, _ = _parse_header(where, number, content)
+            header_line = number
+            continue
+        cells = [cell.strip() for cell in content.split(",")]
+        if len(cells) != len(columns):
+            raise InputError(
+                f"{where}:{number}: {len(cells)} cells, but the header (line {header_line}) "
+                f"has {len(columns)} columns"
+            )
+        pairs = zip(columns, cells, strict=True)
+        rows.append((number, [_parse_number(where, number, c, cell) for c, cell in pairs]))
+
+    if columns is None:
+        raise InputError(
+            f"{where}: no header line; expected {FREQUENCY_COLUMN},{','.join(RESPONSE_COLUMNS)}"
+            if not comments and not metadata
+            else f"{where}: no header line after the comments"
+        )
+    if not rows:
+        raise InputError(f"{where}:{header_line}: no data rows after the header")
+
+    values = np.array([row for _, row in rows])  # [F, column]
+    col = {name: values[:, k] for k, name in enumerate(columns)}
+    f = col[FREQUENCY_COLUMN]
+    for k, (number, _) in enumerate(rows):
+        if f[k] <= 0.0:
+            raise InputError(
+                f"{where}:{number}: column {FREQUENCY_COLUMN}: {float(f[k])!r} is not positive"
+            )
+        if k > 0 and f[k] <= f[k - 1]:
+            raise InputError(
+                f"{where}:{number}: column {FREQUENCY_COLUMN}: {float(f[k])!r} Hz does not "
+                f"exceed {float(f[k - 1])!r} Hz on line {rows[k - 1][0]}; frequencies must be "
+                f"strictly increasing"
+            )
+    rate = metadata.get("sample_rate_hz")
+    if rate is not None and f[-1] > rate / 2.0:
+        k = int(np.argmax(f > rate / 2.0))
+        raise InputError(
+            f"{where}:{rows[k][0]}: column {FREQUENCY_COLUMN}: {float(f[k])!r} Hz is above the "
+            f"Nyquist frequency {rate / 2.0!r} Hz of sample_rate_hz = {rate!r} (line "
+            f"{metadata_line['sample_rate_hz']})"
+        )
+    response = np.empty((2, 2, f.size), dtype=complex)
+    for i in range(2):
+        for j in range(2):
+            response[i, j].real = col[f"g{i + 1}{j + 1}_re"]
+            response[i, j].imag = col[f"g{i + 1}{j + 1}_im"]
+    coherence = None
+    if COHERENCE_COLUMNS[0] in col:
+        coherence = np.stack([col[name] for name in COHERENCE_COLUMNS]).reshape(2, 2, f.size)
+        outside = (coherence < 0.0) | (coherence > 1.0)  # [2, 2, F]
+        if np.any(outside):
+            k = int(np.argmax(outside.any(axis=(0, 1))))
+            m = int(np.argmax(outside[:, :, k].ravel()))
+            raise InputError(
+                f"{where}:{rows[k][0]}: column {COHERENCE_COLUMNS[m]}: "
+                f"{float(coherence.reshape(4, -1)[m, k])!r} is outside [0, 1]"
+            )
+    try:
+        return FRF(
+            f,
+            response,
+            coherence,
+            L_fx=metadata.get("L_fx"),
+            sample_rate_hz=metadata.get("sample_rate_hz"),
+            comments=tuple(comments),
+        )
+    except InputError as err:  # every check above should have caught it first
+        raise InputError(f"{where}: {err}") from None

@@ -1,0 +1,251 @@
+"""The virtual FRF experiment: the stabilized stage measured in closed loop.
+
+A real stage cannot be run open loop, so its plant FRF is measured with the
+loops of Fig. 9 closed. One multisine at a time is added to the controller
+output f_x* (experiment 1) and to τ_y* (experiment 2); the sampled loop runs
+with sensor noise on x_m and θ_y; after transient periods are discarded, the
+spectra at the excited lines are averaged over periods.
+
+Estimator (the *indirect* method through the excitation): in experiment j,
+let ``Y_j`` be the averaged spectrum of the measured outputs (x_m, θ_y) and
+``U_j`` that of the plant inputs (f_x, τ_y) = (f_x1 + f_x2, τ_y) at a line.
+Both are linear in the excitation, and the noise is uncorrelated with it, so
+
+    G = [Y_1 Y_2] [U_1 U_2]⁻¹
+
+is unbiased with feedback (a plain H1 from u to y is not: u carries noise fed
+back by the controllers). Coherence of output i in experiment j,
+``|mean_p Y_p|² / mean_p |Y_p|²`` over periods p, is reported as coh_ij.
+
+What is measured is the *sampled* plant, zero-order hold and all (and the
+drive's split as the controller implements it, Tustin); without noise the
+estimate equals :func:`sampled_model_frf` at the excited lines.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from stagedecouple.drive.drives import Drive, FixedHeight, resolve_height
+from stagedecouple.errors import InputError
+from stagedecouple.experiment.excitation import Multisine
+from stagedecouple.experiment.frf import FRF
+from stagedecouple.loop.closed import (
+    DISTURBED_INPUTS,
+    LOOP_OUTPUTS,
+    LinearSystem,
+    RationalController,
+    closed_loop,
+    discretize,
+)
+from stagedecouple.model.parameters import StageParameters
+from stagedecouple.model.plant import ComplexArray, FloatArray, plant_state_space
+
+
+@dataclass(frozen=True)
+class MeasurementSettings:
+    """How the virtual experiment is run.
+
+    Parameters
+    ----------
+    f_min_hz, f_max_hz, resolution_hz : float
+        Excited band and line spacing, Hz (default 1–1000 Hz at 1 Hz).
+    sample_rate_hz : float
+        Sample rate of the controller and the measurement, Hz.
+    force_rms, torque_rms : float
+        RMS of the excitation added to f_x* (N) and to τ_y* (N·m).
+    spacing, phases : str
+        Multisine line spacing ("linear", "log") and phases ("random", "schroeder").
+    periods : int
+        Periods averaged.
+    transient_periods : int
+        Periods discarded first (the loop's transient).
+    noise_x_m, noise_theta_rad : float
+        RMS white sensor noise on x_m (m) and θ_y (rad); defaults 1 nm, 0.1 µrad.
+    seed : int
+        Seed of phases and noise: the same settings give the same data.
+
+    Examples
+    --------
+    >>> MeasurementSettings(periods=2).multisine("tau_y").rms
+    1.0
+    """
+
+    f_min_hz: float = 1.0
+    f_max_hz: float = 1000.0
+    resolution_hz: float = 1.0
+    sample_rate_hz: float = 10e3
+    force_rms: float = 1.0
+    torque_rms: float = 1.0
+    spacing: Literal["linear", "log"] = "linear"
+    phases: Literal["random", "schroeder"] = "random"
+    periods: int = 4
+    transient_periods: int = 1
+    noise_x_m: float = 1e-9
+    noise_theta_rad: float = 0.1e-6
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("periods", "transient_periods"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise InputError(f"{name} must be a whole number >= 0, got {value!r}")
+        if self.periods < 1:
+            raise InputError(f"periods must be at least 1, got {self.periods}")
+        for name in ("noise_x_m", "noise_theta_rad"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise InputError(f"{name} must be finite and not negative, got {value!r}")
+        self.multisine("f_x")  # validates band, resolution and amplitudes
+
+    def multisine(self, channel: Literal["f_x", "tau_y"]) -> Multisine:
+        """The excitation of one channel (its own phases, the same lines)."""
+        return Multisine(
+            f_min_hz=self.f_min_hz, f_max_hz=self.f_max_hz, resolution_hz=self.resolution_hz,
+            sample_rate_hz=self.sample_rate_hz,
+            rms=self.force_rms if channel == "f_x" else self.torque_rms,
+            phases=self.phases, spacing=self.spacing,
+            seed=2 * self.seed + (0 if channel == "f_x" else 1),
+        )
+
+
+def simulate(system: LinearSystem, inputs: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Outputs of a discrete system from rest for ``inputs`` shaped ``[input, sample]``.
+
+    Examples
+    --------
+    >>> s = LinearSystem(np.array([[0.5]]), np.eye(1), np.eye(1), np.zeros((1, 1)), dt=1.0)
+    >>> simulate(s, np.ones((1, 4)))
+    array([[0.  , 1.  , 1.5 , 1.75]])
+    """
+    if system.dt is None:
+        raise InputError("simulate needs a sampled (discrete-time) system")
+    a, bu = system.A, system.B @ inputs
+    states = np.empty((a.shape[0], inputs.shape[1]))
+    x = np.zeros(a.shape[0])
+    for k in range(inputs.shape[1]):
+        states[:, k] = x
+        x = a @ x + bu[:, k]
+    return np.asarray(system.C @ states + system.D @ inputs, dtype=float)
+
+
+def sampled_model_frf(
+    params: StageParameters, drive: Drive, frequency_hz: ArrayLike, sample_rate_hz: float
+) -> ComplexArray:
+    """The plant a sampled controller sees: ZOH plant after the drive's Tustin split.
+
+    ``[output, input, frequency]`` with inputs (f_x*, τ_y*), outputs (x_m, θ_y).
+
+    Examples
+    --------
+    >>> sampled_model_frf(StageParameters(), FixedHeight("cor"), [1.0, 10.0], 10e3).shape
+    (2, 2, 2)
+    """
+    dt = 1.0 / sample_rate_hz
+    model = plant_state_space(params)
+    plant = discretize(LinearSystem(model.A, model.B, model.C, model.D), dt, "zoh")
+    sp = drive.split(params)
+    split = discretize(LinearSystem(sp.A, sp.B, sp.C, sp.D), dt, "bilinear")
+    p = plant.frequency_response(frequency_hz)  # [2, 3, F]
+    s = split.frequency_response(frequency_hz)  # [2, 1, F]
+    g = np.empty((2, 2, p.shape[-1]), dtype=complex)
+    g[:, 0] = p[:, 0] * s[0, 0] + p[:, 1] * s[1, 0]
+    g[:, 1] = p[:, 2]
+    return g
+
+
+def _line_spectra(x: FloatArray, n: int, lines: NDArray[np.int64]) -> ComplexArray:
+    """``[channel, period, line]`` DFT of each whole period of ``x [channel, sample]``."""
+    periods = x.shape[1] // n
+    return np.fft.rfft(x.reshape(x.shape[0], periods, n), axis=-1)[:, :, lines]
+
+
+def measure_frf(
+    params: StageParameters,
+    drive: Drive,
+    settings: MeasurementSettings | None = None,
+    controllers: tuple[RationalController, RationalController] | None = None,
+    pole_hz: float = 20.0,
+) -> FRF:
+    """Measure the 2×2 plant FRF of a stage under a drive, in closed loop, with noise.
+
+    Returns an :class:`~stagedecouple.experiment.frf.FRF` at the excited lines, with
+    coherence, the virtual height used (for a fixed-height drive) and the
+    sample rate.
+
+    Examples
+    --------
+    >>> frf = measure_frf(StageParameters(), FixedHeight(-0.033),
+    ...                   MeasurementSettings(f_max_hz=100.0, resolution_hz=2.0, periods=2))
+    >>> frf.response.shape, frf.L_fx
+    ((2, 2, 50), -0.033)
+    """
+    cfg = settings or MeasurementSettings()
+    loop = closed_loop(params, drive, controllers, pole_hz=pole_hz,
+                       sample_rate_hz=cfg.sample_rate_hz)
+    stability = loop.stability()
+    if not stability.stable:
+        raise InputError(f"cannot measure: the closed loop is {stability.describe()}")
+    system = loop.disturbed
+    ms = {ch: cfg.multisine(ch) for ch in ("f_x", "tau_y")}
+    n, lines = ms["f_x"].samples_per_period, ms["f_x"].lines
+    total = cfg.periods + cfg.transient_periods
+    rng = np.random.default_rng(cfg.seed)
+    outputs = LOOP_OUTPUTS
+    y_spec = np.empty((2, 2, cfg.periods, lines.size), dtype=complex)  # [out, exp, p, line]
+    u_spec = np.empty((2, 2, lines.size), dtype=complex)  # [in, exp, line]
+    for j, channel in enumerate(("f_x", "tau_y")):
+        inputs = np.zeros((len(DISTURBED_INPUTS), total * n))
+        inputs[DISTURBED_INPUTS.index("d_fx" if j == 0 else "d_tau")] = ms[channel].signal(total)
+        inputs[DISTURBED_INPUTS.index("n_x")] = rng.normal(0.0, 1.0, total * n) * cfg.noise_x_m
+        inputs[DISTURBED_INPUTS.index("n_theta")] = (
+            rng.normal(0.0, 1.0, total * n) * cfg.noise_theta_rad
+        )
+        out = simulate(system, inputs)[:, cfg.transient_periods * n:]
+        noise = inputs[[DISTURBED_INPUTS.index("n_x"), DISTURBED_INPUTS.index("n_theta")],
+                       cfg.transient_periods * n:]
+        measured = out[[outputs.index("x_m"), outputs.index("theta_y")]] + noise
+        plant_in = np.vstack([
+            out[outputs.index("f_x1")] + out[outputs.index("f_x2")],
+            out[outputs.index("tau_y")],
+        ])
+        y_spec[:, j] = _line_spectra(measured, n, lines)
+        u_spec[:, j] = _line_spectra(plant_in, n, lines).mean(axis=1)
+    y_mean = y_spec.mean(axis=2)  # [out, exp, line]
+    power = np.mean(np.abs(y_spec) ** 2, axis=2)
+    coherence = np.where(power > 0, np.abs(y_mean) ** 2 / np.where(power > 0, power, 1.0), 0.0)
+    # G = [Y_1 Y_2] [U_1 U_2]⁻¹ at every line
+    y_lines = np.moveaxis(y_mean, -1, 0)  # [line, out, exp]
+    u_lines = np.moveaxis(u_spec, -1, 0)  # [line, in, exp]
+    g = np.moveaxis(y_lines @ np.linalg.inv(u_lines), 0, -1)
+    height = resolve_height(params, drive.height) if isinstance(drive, FixedHeight) else None
+    comments = (
+        f"measured with drive {drive.label}, poles at {pole_hz:g} Hz",
+        f"multisine {cfg.f_min_hz:g}-{cfg.f_max_hz:g} Hz every {cfg.resolution_hz:g} Hz, "
+        f"{cfg.periods} periods averaged after {cfg.transient_periods} discarded, seed {cfg.seed}",
+        f"sensor noise {cfg.noise_x_m:g} m RMS on x_m, {cfg.noise_theta_rad:g} rad RMS on theta_y",
+    )
+    return FRF(
+        frequency_hz=ms["f_x"].frequencies_hz,
+        response=g,
+        coherence=np.clip(coherence, 0.0, 1.0),
+        L_fx=height,
+        sample_rate_hz=cfg.sample_rate_hz,
+        comments=comments,
+    )
+
+
+def noiseless(settings: MeasurementSettings) -> MeasurementSettings:
+    """The same settings without sensor noise.
+
+    Examples
+    --------
+    >>> noiseless(MeasurementSettings()).noise_x_m
+    0.0
+    """
+    return replace(settings, noise_x_m=0.0, noise_theta_rad=0.0)

@@ -1,0 +1,1 @@
+"""Figures: each module takes results and returns matplotlib Figures."""

@@ -1,0 +1,565 @@
+"""Matplotlib figures of the paper, and the data behind them as CSV.
+
+Every function here takes results (or the parameters to compute them) and
+returns a :class:`matplotlib.figure.Figure` together with a
+:class:`FigureData`, the numbers drawn, as named columns. Figures are built
+as plain ``Figure`` objects, never through :mod:`matplotlib.pyplot`, so no
+global state is touched: they are safe in tests, threads and servers, and
+nothing is ever shown on screen. PNG output goes through matplotlib's Agg
+renderer.
+
+Bode plots follow the paper: frequency in Hz on a log axis, magnitude in dB
+(``20 log10 |g|`` relative to one SI unit of the transfer function, e.g.
+"dB re 1 rad/N") and phase in degrees, unwrapped along frequency. The CSV
+files keep the *linear* magnitude in SI units (so nothing is lost to
+rounding or logarithms) and the unwrapped phase in degrees.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import re
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.ticker import LogLocator, MultipleLocator, NullFormatter
+from numpy.typing import ArrayLike
+
+from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid
+from stagedecouple.errors import InputError
+from stagedecouple.io.atomic import write_atomic, write_text_atomic
+from stagedecouple.loop.frequency import (
+    UNITS,
+    FrequencyResponse,
+    as_frequencies,
+    frequency_response,
+)
+from stagedecouple.model.parameters import StageParameters
+from stagedecouple.model.plant import FloatArray, break_frequency_hz
+
+FIGURE6_HEIGHTS = (0.021, 0.0, -0.033, -0.051, -0.078)
+"""The virtual actuation heights L_fx of Fig. 6, in metres."""
+
+FIGURE8_HEIGHTS = (0.0, -0.015, -0.033, -0.051)
+"""The fixed virtual actuation heights L_fx of Fig. 8, in metres."""
+
+FIGURE8_HYBRID = (0.0, -0.051)
+"""The (low, high) heights of the hybrid drive of Fig. 8, in metres."""
+
+DPI = 150
+"""Resolution of the PNG files written by :func:`save_figure`."""
+
+ENTRIES = ("g11", "g12", "g21", "g22")
+
+_SIGNALS = {
+    "g11": (r"x_m", r"f_x"),
+    "g12": (r"x_m", r"\tau_y"),
+    "g21": (r"\theta_y", r"f_x"),
+    "g22": (r"\theta_y", r"\tau_y"),
+}
+_CSV_UNITS = {
+    "g11": "m_per_N",
+    "g12": "m_per_Nm",
+    "g21": "rad_per_N",
+    "g22": "rad_per_Nm",
+}
+_PANEL_LETTER = {"g11": "a", "g12": "b", "g21": "c", "g22": "d"}  # as in Fig. 8
+_DEFAULT_FREQUENCIES = (1.0, 1000.0, 1000)  # Hz, Hz, points
+
+
+@dataclass(frozen=True)
+class FigureData:
+    """The numbers behind a figure, as named columns of equal length.
+
+    Column names carry their units (``frequency_hz``,
+    ``g21_L_fx_0_m_mag_rad_per_N``, ``g21_L_fx_0_m_phase_deg``, ...), so a
+    CSV file written by :meth:`to_csv` needs no separate legend.
+
+    Attributes
+    ----------
+    columns : tuple of str
+        The column names, unique, without commas or quotes.
+    values : ndarray, shape (rows, len(columns))
+        The data, read-only.
+
+    Examples
+    --------
+    >>> d = FigureData.from_columns({"frequency_hz": [1.0, 10.0], "x_m": [0.5, 0.25]})
+    >>> d.columns, d.column("x_m")
+    (('frequency_hz', 'x_m'), array([0.5 , 0.25]))
+    """
+
+    columns: tuple[str, ...]
+    values: FloatArray
+
+    def __post_init__(self) -> None:
+        values = np.array(self.values, dtype=float)  # a private copy
+        if values.ndim != 2 or values.shape[1] != len(self.columns):
+            raise InputError(
+                f"figure data must be shaped (rows, {len(self.columns)}), got {values.shape}"
+            )
+        if len(set(self.columns)) != len(self.columns):
+            dup = next(c for c in self.columns if self.columns.count(c) > 1)
+            raise InputError(f"figure data column {dup!r} appears twice")
+        for name in self.columns:
+            if not name or re.search(r"[,\"'\s]", name):
+                raise InputError(f"figure data column {name!r} must be a non-empty CSV-safe name")
+        values.setflags(write=False)
+        object.__setattr__(self, "values", values)
+
+    @classmethod
+    def from_columns(cls, columns: Mapping[str, ArrayLike]) -> FigureData:
+        """Build from ``{name: 1-D array}``, in the mapping's order."""
+        names = tuple(columns)
+        arrays = [np.asarray(columns[n], dtype=float).reshape(-1) for n in names]
+        lengths = {a.size for a in arrays}
+        if len(lengths) > 1:
+            raise InputError(f"figure data columns differ in length: {sorted(lengths)}")
+        data = np.column_stack(arrays) if arrays else np.zeros((0, 0))
+        return cls(names, data)
+
+    @property
+    def n_rows(self) -> int:
+        """The number of rows (usually frequencies)."""
+        return int(self.values.shape[0])
+
+    def column(self, name: str) -> FloatArray:
+        """One column by name, read-only."""
+        try:
+            index = self.columns.index(name)
+        except ValueError:
+            raise InputError(f"no figure data column {name!r}") from None
+        return self.values[:, index]
+
+    def to_dict(self) -> dict[str, list[float]]:
+        """The columns as ``{name: list of floats}`` (for JSON)."""
+        return {name: self.values[:, i].tolist() for i, name in enumerate(self.columns)}
+
+    def to_csv(self, path: str | os.PathLike[str]) -> Path:
+        """Write a CSV file atomically (a temporary file, then a rename); return its path.
+
+        One header row of column names, then one row per sample; numbers are
+        written with the shortest representation that reads back exactly.
+
+        Examples
+        --------
+        >>> import tempfile, pathlib
+        >>> d = FigureData.from_columns({"frequency_hz": [1.0, 10.0], "x_m": [0.5, 0.25]})
+        >>> with tempfile.TemporaryDirectory() as tmp:
+        ...     print(d.to_csv(pathlib.Path(tmp) / "d.csv").read_text(), end="")
+        frequency_hz,x_m
+        1.0,0.5
+        10.0,0.25
+        """
+        buffer = io.StringIO()
+        writer = csv.writer(buffer, lineterminator="\n")
+        writer.writerow(self.columns)
+        writer.writerows([repr(v) for v in row] for row in self.values.tolist())
+        return write_text_atomic(path, buffer.getvalue())
+
+
+def column_slug(label: str) -> str:
+    """A design label made safe for a CSV column name.
+
+    Examples
+    --------
+    >>> column_slug("L_fx = -0.033 m")
+    'L_fx_-0.033_m'
+    >>> column_slug("hybrid (0 m, -0.051 m, 16 Hz)")
+    'hybrid_0_m_-0.051_m_16_Hz'
+    """
+    slug = re.sub(r"[^A-Za-z0-9.+\-]+", "_", label).strip("_")
+    return slug or "design"
+
+
+def magnitude_column(entry: str, slug: str) -> str:
+    """The CSV column of the linear magnitude of ``entry`` for the design ``slug``.
+
+    Examples
+    --------
+    >>> magnitude_column("g21", "L_fx_0_m")
+    'g21_L_fx_0_m_mag_rad_per_N'
+    """
+    return f"{entry}_{slug}_mag_{_CSV_UNITS[entry]}"
+
+
+def phase_column(entry: str, slug: str) -> str:
+    """The CSV column of the unwrapped phase of ``entry`` for the design ``slug``.
+
+    Examples
+    --------
+    >>> phase_column("g21", "L_fx_0_m")
+    'g21_L_fx_0_m_phase_deg'
+    """
+    return f"{entry}_{slug}_phase_deg"
+
+
+def unique_slugs(labels: Iterable[str]) -> list[str]:
+    """:func:`column_slug` of each label, made unique with a numeric suffix."""
+    seen: dict[str, int] = {}
+    out = []
+    for label in labels:
+        slug = column_slug(label)
+        seen[slug] = seen.get(slug, 0) + 1
+        out.append(slug if seen[slug] == 1 else f"{slug}_{seen[slug]}")
+    return out
+
+
+def unwrapped_phase_deg(g: np.ndarray) -> FloatArray:
+    """Phase in degrees, unwrapped along frequency, starting in (−180°, 180°]."""
+    return np.asarray(np.degrees(np.unwrap(np.angle(g), axis=-1)), dtype=float)
+
+
+def decibels(g: np.ndarray) -> FloatArray:
+    """20 log10 |g| (−inf where g = 0)."""
+    with np.errstate(divide="ignore"):
+        return np.asarray(20.0 * np.log10(np.abs(g)), dtype=float)
+
+
+def _magnitude_label(entry: str) -> str:
+    return f"Magnitude [dB re 1 {UNITS[entry]}]"
+
+
+def _panel_title(entry: str, lettered: bool) -> str:
+    out, inp = _SIGNALS[entry]
+    name = f"$g_{{{entry[1:]}}} = {out}/{inp}$"
+    return f"({_PANEL_LETTER[entry]}) {name}" if lettered else name
+
+
+def style_frequency_axis(ax: Axes) -> None:
+    """A log frequency axis in Hz with minor ticks and a light grid."""
+    ax.set_xscale("log")
+    ax.xaxis.set_minor_locator(LogLocator(base=10.0, subs=tuple(np.arange(2, 10)), numticks=100))
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.grid(True, which="major", linewidth=0.8, alpha=0.6)
+    ax.grid(True, which="minor", linewidth=0.4, alpha=0.3)
+
+
+def _phase_step(span_deg: float) -> float:
+    for step in (45.0, 90.0, 180.0, 360.0):
+        if span_deg / step <= 6.0:
+            return step
+    return 90.0 * math.ceil(span_deg / 540.0)
+
+
+def _line_styles(labels: Sequence[str]) -> list[tuple[str, str, float]]:
+    """(colour, line style, width) per design: the colour cycle for fixed heights,
+    black dashes for hybrids."""
+    palette = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple",
+               "tab:brown", "tab:pink", "tab:gray", "tab:olive", "tab:cyan"]
+    styles: list[tuple[str, str, float]] = []
+    k = 0
+    for label in labels:
+        if label.startswith("hybrid"):
+            styles.append(("black", "--", 1.8))
+        else:
+            styles.append((palette[k % len(palette)], "-", 1.3))
+            k += 1
+    return styles
+
+
+def bode_figure(
+    response: FrequencyResponse,
+    entries: Sequence[str] = ENTRIES,
+    title: str | None = None,
+    unwrap: bool = True,
+) -> tuple[Figure, FigureData]:
+    """Bode plots of some entries of a batched frequency response, one line per design.
+
+    Each entry gets a magnitude panel (dB re 1 SI unit over Hz, log axis) with
+    a phase panel (degrees, unwrapped) below it, sharing the frequency axis.
+    One entry is drawn in one column; several are arranged two per row, in
+    the given order (the default order ``g11, g12, g21, g22`` lays them out
+    as the 2×2 matrix, like Fig. 8 (a)–(d)). ``fig.axes`` holds, for each
+    entry in turn, its magnitude axes and then its phase axes.
+
+    Parameters
+    ----------
+    response : FrequencyResponse
+        The responses to draw (:func:`stagedecouple.loop.frequency.frequency_response`).
+    entries : sequence of str
+        Which transfer functions: any of ``"g11"``, ``"g12"``, ``"g21"``, ``"g22"``.
+    title : str, optional
+        The figure title.
+    unwrap : bool
+        Unwrap the phase along frequency (models); ``False`` keeps it in
+        (−180°, 180°], which reads better for noisy measurements.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    data : FigureData
+        ``frequency_hz``, then for each entry and design the linear magnitude
+        (SI units) and the unwrapped phase (degrees).
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.drives import FixedHeight
+    >>> r = frequency_response(StageParameters(), [FixedHeight("cor"), FixedHeight("cog")],
+    ...                        np.logspace(0, 3, 50))
+    >>> fig, data = bode_figure(r, ["g21", "g22"], "CoR vs CoG")
+    >>> len(fig.axes), data.columns[:3]
+    (4, ('frequency_hz', 'g21_CoR_mag_rad_per_N', 'g21_CoR_phase_deg'))
+    """
+    entries = tuple(entries)
+    if not entries:
+        raise InputError("give at least one transfer function to plot (g11, g12, g21, g22)")
+    for name in entries:
+        if name not in UNITS:
+            raise InputError(f"unknown transfer function {name!r}; choose g11, g12, g21 or g22")
+    f = response.frequency_hz
+    labels = response.labels
+    slugs = unique_slugs(labels)
+    styles = _line_styles(labels)
+
+    n_cols = 1 if len(entries) == 1 else 2
+    n_rows = math.ceil(len(entries) / n_cols)
+    width = 7.0 if n_cols == 1 else 12.0
+    fig = Figure(figsize=(width, 4.6 * n_rows + 0.6), layout="constrained")
+    grid = fig.add_gridspec(2 * n_rows, n_cols, height_ratios=[3.0, 2.0] * n_rows)
+
+    columns: dict[str, FloatArray] = {"frequency_hz": f}
+    handles: list[Line2D] = []
+    lettered = len(entries) > 1
+    for k, name in enumerate(entries):
+        row, col = divmod(k, n_cols)
+        ax_mag = fig.add_subplot(grid[2 * row, col])
+        ax_ph = fig.add_subplot(grid[2 * row + 1, col], sharex=ax_mag)
+        g = response.entry(name)
+        phase = unwrapped_phase_deg(g) if unwrap else np.degrees(np.angle(g))
+        for i, label in enumerate(labels):
+            color, style, width = styles[i]
+            (line,) = ax_mag.plot(f, decibels(g[i]), label=label, color=color,
+                                  linestyle=style, linewidth=width)
+            if unwrap:
+                ax_ph.plot(f, phase[i], label=label, color=color, linestyle=style, linewidth=width)
+            else:  # dots: a wrapped phase jumps by 360°, a line would draw the jumps
+                ax_ph.plot(f, phase[i], label=label, color=color, linestyle="none",
+                           marker=".", markersize=1.5)
+            if k == 0:
+                handles.append(line)
+            columns[magnitude_column(name, slugs[i])] = np.abs(g[i])
+            columns[phase_column(name, slugs[i])] = phase[i]
+
+        ax_mag.set_title(_panel_title(name, lettered))
+        ax_mag.set_ylabel(_magnitude_label(name))
+        ax_ph.set_ylabel("Phase [deg]")
+        ax_ph.set_xlabel("Frequency [Hz]")
+        for ax in (ax_mag, ax_ph):
+            style_frequency_axis(ax)
+        ax_mag.tick_params(labelbottom=False)
+        ax_mag.set_xlim(float(f[0]), float(f[-1]))
+        finite = phase[np.isfinite(phase)]
+        if finite.size:
+            ax_ph.yaxis.set_major_locator(
+                MultipleLocator(_phase_step(float(finite.max() - finite.min())))
+            )
+
+    if len(entries) == 1:
+        fig.axes[0].legend(handles=handles, loc="best", fontsize="small", framealpha=0.9)
+    else:
+        fig.legend(handles=handles, loc="outside lower center",
+                   ncols=min(len(handles), 5), fontsize="small")
+    if title:
+        fig.suptitle(title)
+    return fig, FigureData.from_columns(columns)
+
+
+def _frequencies(frequency_hz: ArrayLike | None) -> FloatArray:
+    if frequency_hz is None:
+        lo, hi, n = _DEFAULT_FREQUENCIES
+        return np.logspace(math.log10(lo), math.log10(hi), int(n))
+    return as_frequencies(frequency_hz)
+
+
+def figure6(
+    params: StageParameters, frequency_hz: ArrayLike | None = None
+) -> tuple[Figure, FigureData]:
+    """Fig. 6 of the paper: g21 = θ_y/f_x of the model for five actuation heights.
+
+    L_fx = 0.021, 0, −0.033, −0.051 and −0.078 m: the CoR drive (0) has the
+    least coupling at low frequency and the CoG drive (L_g2 = −0.051 m for
+    Table I) the least at high frequency, the trade-off the hybrid removes.
+    The break frequency of g21 is marked with a dotted vertical line.
+
+    Parameters
+    ----------
+    params : StageParameters
+        The stage (Table I by default).
+    frequency_hz : array_like, optional
+        Frequencies in Hz; 1000 points log-spaced over 1–1000 Hz by default.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+        A magnitude and a phase panel.
+    data : FigureData
+        See :func:`bode_figure`.
+
+    Examples
+    --------
+    >>> fig, data = figure6(StageParameters())
+    >>> len(fig.axes), data.n_rows
+    (2, 1000)
+    >>> [t.get_text() for t in fig.axes[0].get_legend().get_texts()][:2]
+    ['L_fx = 0.021 m', 'L_fx = 0 m']
+    """
+    f = _frequencies(frequency_hz)
+    drives: list[Drive] = [FixedHeight(h) for h in FIGURE6_HEIGHTS]
+    response = frequency_response(params, drives, f)
+    fig, data = bode_figure(
+        response, ["g21"],
+        f"Fig. 6 (model): $g_{{21}}$ for five actuation heights, $L_{{g2}}$ = {params.L_g2:g} m",
+    )
+    _mark_break_frequency(fig, params, f)
+    return fig, data
+
+
+def _mark_break_frequency(fig: Figure, params: StageParameters, f: FloatArray) -> None:
+    try:
+        fb = break_frequency_hz(params)
+    except InputError:
+        return
+    if not f[0] <= fb <= f[-1]:
+        return
+    for ax in fig.axes:
+        ax.axvline(fb, color="0.35", linestyle=":", linewidth=1.0, zorder=1)
+    ax = fig.axes[0]
+    ax.annotate(f"break {fb:.3g} Hz", xy=(fb, 0.02), xycoords=("data", "axes fraction"),
+                xytext=(4, 0), textcoords="offset points", fontsize="small", color="0.3")
+
+
+def figure8_model(
+    params: StageParameters,
+    cutoff_hz: float | None = None,
+    frequency_hz: ArrayLike | None = None,
+) -> tuple[Figure, FigureData]:
+    """The model counterpart of Fig. 8: all four g_ij for four heights and the hybrid.
+
+    L_fx = 0, −0.015, −0.033 and −0.051 m, and the hybrid drive with the CoR
+    (0 m) below the cutoff and −0.051 m above it
+    (``Hybrid(low=0.0, high=-0.051, cutoff_hz=cutoff)``). Only g21 and g11
+    depend on the drive: g12 and g22 are the τ_y column, which no split of
+    f_x touches, so their lines lie on top of each other; g11 changes by
+    less than 1 dB except near the pitch resonance (about 13–23 Hz, up to
+    4 dB, where its anti-resonance moves with L_fx). Only g21 changes
+    markedly, as the paper measured.
+
+    Parameters
+    ----------
+    params : StageParameters
+        The stage (Table I by default).
+    cutoff_hz : float, optional
+        The cutoff of the complementary filter, Hz; by default the break
+        frequency of g21 (:func:`stagedecouple.model.plant.break_frequency_hz`).
+        The paper's experiment used 16 Hz. The cutoff used is in the title.
+    frequency_hz : array_like, optional
+        Frequencies in Hz; 1000 points log-spaced over 1–1000 Hz by default.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+        Panels (a) g11, (b) g12, (c) g21, (d) g22, each a magnitude and a phase.
+    data : FigureData
+        See :func:`bode_figure`.
+
+    Examples
+    --------
+    >>> fig, data = figure8_model(StageParameters(), cutoff_hz=16.0)
+    >>> len(fig.axes), len(fig.legends[0].get_texts())
+    (8, 5)
+    >>> fig.legends[0].get_texts()[-1].get_text()
+    'hybrid (0 m, -0.051 m, 16 Hz)'
+    """
+    f = _frequencies(frequency_hz)
+    cutoff = break_frequency_hz(params) if cutoff_hz is None else float(cutoff_hz)
+    low, high = FIGURE8_HYBRID
+    drives: list[Drive] = [FixedHeight(h) for h in FIGURE8_HEIGHTS]
+    drives.append(Hybrid(low=low, high=high, cutoff_hz=cutoff))
+    response = frequency_response(params, drives, f)
+    source = "break frequency of $g_{21}$" if cutoff_hz is None else "given"
+    title = (f"Fig. 8 (model): hybrid cutoff $f_c$ = {cutoff:.4g} Hz ({source}), "
+             f"$L_{{g2}}$ = {params.L_g2:g} m")
+    return bode_figure(response, ENTRIES, title)
+
+
+def save_figure(
+    fig: Figure, data: FigureData, out_dir: str | os.PathLike[str], name: str
+) -> list[Path]:
+    """Write ``name.png`` (150 dpi) and ``name.csv`` into ``out_dir``, each atomically.
+
+    ``out_dir`` is created if needed. Each file is written to a temporary
+    file in ``out_dir`` and renamed into place, so a reader never sees half a
+    file.
+
+    Returns
+    -------
+    list of Path
+        ``[out_dir/name.png, out_dir/name.csv]``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> fig, data = figure6(StageParameters(), frequency_hz=[1.0, 10.0, 100.0])
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     [p.name for p in save_figure(fig, data, tmp, "fig6")]
+    ['fig6.png', 'fig6.csv']
+    """
+    if not name or name in (".", "..") or re.search(r"[/\\\x00]", name):
+        raise InputError(f"figure name must be a plain file name without a folder, got {name!r}")
+    folder = Path(out_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    png = write_atomic(
+        folder / f"{name}.png", lambda handle: fig.savefig(handle, format="png", dpi=DPI)
+    )
+    return [png, data.to_csv(folder / f"{name}.csv")]
+
+
+def figure8_measured(
+    measured: FrequencyResponse, model: FrequencyResponse, title: str | None = None
+) -> tuple[Figure, FigureData]:
+    """Fig. 8 as measured: the virtual experiment's FRFs with the model drawn over them.
+
+    ``measured`` and ``model`` hold the same designs at the same frequencies
+    (the excited lines); the model is drawn as thin black dotted lines. Phases
+    are wrapped to (−180°, 180°]: a noisy measurement has no meaningful unwrap.
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.drives import FixedHeight
+    >>> f = np.logspace(0, 2, 20)
+    >>> r = frequency_response(StageParameters(), [FixedHeight("cor")], f)
+    >>> fig, data = figure8_measured(r, r)
+    >>> len(fig.axes), data.columns[-1]
+    (8, 'model_g22_CoR_phase_deg')
+    """
+    if measured.labels != model.labels or not np.array_equal(
+        measured.frequency_hz, model.frequency_hz
+    ):
+        raise InputError("measured and model responses must hold the same designs and frequencies")
+    fig, data = bode_figure(
+        measured,
+        title=title or "Fig. 8, measured in the virtual experiment (colour) with the model (black)",
+        unwrap=False,
+    )
+    columns = dict(zip(data.columns, data.values.T, strict=True))
+    f = model.frequency_hz
+    slugs = unique_slugs(model.labels)
+    for k, name in enumerate(("g11", "g12", "g21", "g22")):
+        ax_mag, ax_ph = fig.axes[2 * k], fig.axes[2 * k + 1]
+        g_model = model.entry(name)
+        for i in range(len(model.labels)):
+            phase = np.degrees(np.angle(g_model[i]))
+            ax_mag.plot(f, decibels(g_model[i]), color="k", linestyle=":", linewidth=0.9)
+            ax_ph.plot(f, phase, color="k", linestyle="none", marker=".", markersize=0.8)
+            columns[f"model_{magnitude_column(name, slugs[i])}"] = np.abs(g_model[i])
+            columns[f"model_{phase_column(name, slugs[i])}"] = phase
+    return fig, FigureData.from_columns(columns)

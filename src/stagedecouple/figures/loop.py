@@ -1,0 +1,273 @@
+"""Loop-analysis figures: sensitivities of the two SISO loops, and the x/θ_y interaction.
+
+Like :mod:`stagedecouple.figures.frequency`, each function takes results (here
+:class:`~stagedecouple.loop.analysis.LoopAnalysis` objects from
+:func:`stagedecouple.loop.analysis.loop_analysis`) and returns a matplotlib
+:class:`~matplotlib.figure.Figure` with the :class:`~stagedecouple.figures.frequency.FigureData`
+behind it; nothing here computes a response. Magnitudes are in dB in the plots
+(except the log-log interaction plot, which is linear on a log axis) and linear in
+the CSV; frequencies are in Hz.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.ticker import LogLocator, NullFormatter
+
+from stagedecouple.errors import InputError
+from stagedecouple.figures.frequency import (
+    FigureData,
+    decibels,
+    style_frequency_axis,
+    unique_slugs,
+)
+from stagedecouple.loop.analysis import LoopAnalysis, Margins, SisoLoop
+from stagedecouple.model.plant import FloatArray
+
+__all__ = ["interaction_figure", "sensitivity_figure"]
+
+_LOOP_TITLES = {"x": r"$x$ loop, $L_x = g_{11} c_1$", "theta_y": r"$\theta_y$ loop, "
+                r"$L_\theta = g_{22} c_2$"}
+_HYBRID_DASHES = ("--", "-.", (0, (5, 1.5, 1, 1.5, 1, 1.5)), ":")
+_PALETTE = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple",
+            "tab:brown", "tab:pink", "tab:gray", "tab:olive", "tab:cyan")
+_DB_FLOOR = -60.0
+"""Lowest magnitude shown on the |S|, |T| panels, dB (the interesting part is near 0 dB)."""
+
+
+def _styles(labels: Sequence[str]) -> list[dict[str, object]]:
+    """Line keywords per drive: coloured solid lines for fixed heights, black with a
+    different dash pattern for each hybrid (so two hybrids stay distinguishable)."""
+    out: list[dict[str, object]] = []
+    fixed = hybrid = 0
+    for label in labels:
+        if label.startswith("hybrid"):
+            out.append({"color": "black" if hybrid < 2 else "0.4",
+                        "linestyle": _HYBRID_DASHES[hybrid % len(_HYBRID_DASHES)],
+                        "linewidth": 1.8})
+            hybrid += 1
+        else:
+            out.append({"color": _PALETTE[fixed % len(_PALETTE)], "linestyle": "-",
+                        "linewidth": 1.3})
+            fixed += 1
+    return out
+
+
+def _check(analyses: Sequence[LoopAnalysis], what: str) -> FloatArray:
+    """The common frequency grid of the analyses (they must share one, for the CSV)."""
+    if len(analyses) == 0:
+        raise InputError(f"the {what} figure needs at least one loop analysis")
+    f = analyses[0].frequency_hz
+    for a in analyses[1:]:
+        if a.frequency_hz.shape != f.shape or not np.array_equal(a.frequency_hz, f):
+            raise InputError(
+                f"the {what} figure needs every analysis on the same frequency grid; "
+                f"{a.label!r} differs from {analyses[0].label!r}"
+            )
+    return f
+
+
+def _margin_text(m: Margins) -> str:
+    pm = "PM ∞" if math.isinf(m.phase_margin_deg) else f"PM {m.phase_margin_deg:.1f}°"
+    return f"{pm}, MM {m.modulus_margin:.2f} (|S|max {20 * math.log10(m.peak_sensitivity):.1f} dB)"
+
+
+def _coinciding(loops: Sequence[SisoLoop]) -> list[list[int]]:
+    """Indices of the loops grouped by equal loop gain (to within 1e-9 relative) and equal
+    margins as printed: the θ_y loop, for one, is the same for every drive (no split of
+    ``f_x`` enters ``g22``)."""
+    groups: list[list[int]] = []
+    for i, loop in enumerate(loops):
+        for group in groups:
+            ref = loops[group[0]]
+            if (_margin_text(ref.margins) == _margin_text(loop.margins)
+                    and np.allclose(ref.loop_gain, loop.loop_gain, rtol=1e-9, atol=0.0)):
+                group.append(i)
+                break
+        else:
+            groups.append([i])
+    return groups
+
+
+def _style_log_y(ax: Axes) -> None:
+    ax.set_yscale("log")
+    ax.yaxis.set_minor_locator(LogLocator(base=10.0, subs=tuple(np.arange(2, 10)), numticks=100))
+    ax.yaxis.set_minor_formatter(NullFormatter())
+
+
+def sensitivity_figure(analyses: Sequence[LoopAnalysis]) -> tuple[Figure, FigureData]:
+    r"""|S| and |T| of the x and θ_y loops of Fig. 9, one line style per drive.
+
+    A 2×2 grid: columns the x loop (``L_x = g11 c1``) and the θ_y loop
+    (``L_θ = g22 c2``), rows the sensitivity ``|S| = |1/(1 + L)|`` and the complementary
+    sensitivity ``|T| = |L/(1 + L)|``, in dB over Hz (log axis), each loop with the other
+    open. ``fig.axes`` is ``[|S_x|, |S_θ|, |T_x|, |T_θ|]``. Each |S| panel has a legend
+    giving, per drive, that loop's phase margin (PM), modulus margin
+    (MM ``= min |1 + L| = 1/‖S‖∞``) and the peak ``|S|`` in dB (all from the loop's state
+    space, :attr:`LoopAnalysis.x` ``.margins``); the peak of ``|S|`` on the grid is marked
+    with a dot. Drives whose loop is the same (the θ_y loop is the same for every drive,
+    since no split of ``f_x`` touches ``g22``) are drawn as one dark grey line with one
+    legend entry, "all drives (identical)". The panels show −60 dB and above.
+
+    Parameters
+    ----------
+    analyses : sequence of LoopAnalysis
+        One per drive, all on the same frequency grid.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    data : FigureData
+        ``frequency_hz``, then per drive (slug of its label) ``S_x_<slug>_mag``,
+        ``T_x_<slug>_mag``, ``S_theta_y_<slug>_mag``, ``T_theta_y_<slug>_mag``: linear,
+        dimensionless magnitudes.
+
+    Raises
+    ------
+    InputError
+        No analyses, or analyses on different grids.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from stagedecouple.loop.analysis import loop_analysis
+    >>> from stagedecouple.drive.drives import FixedHeight, Hybrid
+    >>> from stagedecouple.model.parameters import StageParameters
+    >>> f = np.logspace(-1, 3, 81)
+    >>> a = [loop_analysis(StageParameters(), d, f) for d in (FixedHeight("cor"), Hybrid())]
+    >>> fig, data = sensitivity_figure(a)
+    >>> len(fig.axes), data.columns[:3]
+    (4, ('frequency_hz', 'S_x_CoR_mag', 'T_x_CoR_mag'))
+    >>> fig.axes[0].get_legend().get_texts()[0].get_text()
+    'CoR: PM 54.3°, MM 0.80 (|S|max 2.0 dB)'
+    """
+    f = _check(analyses, "sensitivity")
+    labels = [a.label for a in analyses]
+    slugs = unique_slugs(labels)
+    styles = _styles(labels)
+    fig = Figure(figsize=(12.0, 7.6), layout="constrained")
+    axes = fig.subplots(2, 2, sharex=True, sharey="row")
+    columns: dict[str, FloatArray] = {"frequency_hz": f}
+    lowest = 0.0
+    for k, name in enumerate(("x", "theta_y")):
+        ax_s, ax_t = axes[0, k], axes[1, k]
+        handles: list[Line2D] = []
+        loops = [a.loops[k] for a in analyses]
+        for group in _coinciding(loops):
+            first = loops[group[0]]
+            if len(group) == 1:
+                style, who = styles[group[0]], labels[group[0]]
+            else:
+                style = {"color": "0.15", "linestyle": "-", "linewidth": 1.5}
+                who = ("all drives" if len(group) == len(loops)
+                       else " = ".join(labels[i] for i in group)) + " (identical)"
+            s_db = decibels(first.sensitivity)
+            t_db = decibels(first.complementary_sensitivity)
+            (line,) = ax_s.plot(f, s_db, label=f"{who}: {_margin_text(first.margins)}",
+                                **style)
+            ax_t.plot(f, t_db, label=who, **style)
+            i = int(np.argmax(s_db))
+            ax_s.plot(f[i], s_db[i], "o", color=line.get_color(), markersize=4)
+            handles.append(line)
+            lowest = min(lowest, float(np.nanmin(s_db)), float(np.nanmin(t_db)))
+        for loop, slug in zip(loops, slugs, strict=True):
+            columns[f"S_{name}_{slug}_mag"] = np.abs(loop.sensitivity)
+            columns[f"T_{name}_{slug}_mag"] = np.abs(loop.complementary_sensitivity)
+        ax_s.set_title(_LOOP_TITLES[name])
+        ax_s.legend(handles=handles, loc="lower right", fontsize="x-small", framealpha=0.9,
+                    title="drive: margins of this loop", title_fontsize="x-small")
+        ax_s.set_ylabel(r"$|S| = |1/(1+L)|$ [dB]")
+        ax_t.set_ylabel(r"$|T| = |L/(1+L)|$ [dB]")
+        ax_t.set_xlabel("Frequency [Hz]")
+        for ax in (ax_s, ax_t):
+            style_frequency_axis(ax)
+            ax.axhline(0.0, color="0.35", linewidth=0.9, zorder=1)
+            ax.set_xlim(float(f[0]), float(f[-1]))
+    bottom = max(_DB_FLOOR, 10.0 * math.floor(lowest / 10.0))
+    for row in range(2):
+        axes[row, 0].set_ylim(bottom=bottom, top=10.0)
+    fig.suptitle("Sensitivity and complementary sensitivity of the Fig. 9 loops "
+                 "(each loop with the other open)")
+    return fig, FigureData.from_columns(columns)
+
+
+def interaction_figure(analyses: Sequence[LoopAnalysis]) -> tuple[Figure, FigureData]:
+    r"""The x/θ_y interaction over frequency: RGA deviation and column-1 dominance, log-log.
+
+    Top panel: ``|λ11 − 1|`` (``= |λ12|``), the deviation of the relative gain of the x
+    loop from 1 (0 for a decoupled plant; independent of units and of the diagonal
+    controller). Bottom panel: the Gershgorin column-1 dominance ratio
+    ``δ1 = |g21|/|g11|`` of ``Q = G diag(c1, c2)`` (controller independent), in rad/m,
+    with a line at ``δ1 = 1``: below it the x column is diagonally dominant (its
+    Gershgorin disc excludes the origin) in the SI scaling of the outputs (m, rad). One
+    line style per drive, one legend (top panel); ``fig.axes`` is ``[rga, dominance]``.
+
+    Parameters
+    ----------
+    analyses : sequence of LoopAnalysis
+        One per drive, all on the same frequency grid.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    data : FigureData
+        ``frequency_hz``, then per drive ``rga11_minus_1_<slug>_abs`` (dimensionless) and
+        ``delta1_<slug>_rad_per_m``.
+
+    Raises
+    ------
+    InputError
+        No analyses, or analyses on different grids.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from stagedecouple.loop.analysis import loop_analysis
+    >>> from stagedecouple.drive.drives import FixedHeight
+    >>> from stagedecouple.model.parameters import StageParameters
+    >>> f = np.logspace(0, 3, 61)
+    >>> a = [loop_analysis(StageParameters(), FixedHeight(h), f) for h in (0.0, -0.051)]
+    >>> fig, data = interaction_figure(a)
+    >>> len(fig.axes), data.columns[1:3]
+    (2, ('rga11_minus_1_L_fx_0_m_abs', 'delta1_L_fx_0_m_rad_per_m'))
+    >>> [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    ['L_fx = 0 m', 'L_fx = -0.051 m']
+    """
+    f = _check(analyses, "interaction")
+    labels = [a.label for a in analyses]
+    slugs = unique_slugs(labels)
+    styles = _styles(labels)
+    fig = Figure(figsize=(8.0, 7.4), layout="constrained")
+    ax_rga, ax_dom = fig.subplots(2, 1, sharex=True)
+    columns: dict[str, FloatArray] = {"frequency_hz": f}
+    for a, slug, style in zip(analyses, slugs, styles, strict=True):
+        deviation = np.abs(a.rga_11 - 1.0)
+        delta1 = np.asarray(a.column_dominance[0], dtype=float)
+        ax_rga.plot(f, deviation, label=a.label, **style)
+        ax_dom.plot(f, delta1, label=a.label, **style)
+        columns[f"rga11_minus_1_{slug}_abs"] = deviation
+        columns[f"delta1_{slug}_rad_per_m"] = delta1
+    ax_dom.axhline(1.0, color="tab:red", linewidth=1.1, linestyle=":", zorder=1)
+    ax_dom.annotate(r"$\delta_1 = 1$: above, column 1 not dominant", xy=(0.01, 1.0),
+                    xycoords=("axes fraction", "data"), xytext=(0, 3),
+                    textcoords="offset points", fontsize="small", color="tab:red")
+    ax_rga.set_title(r"Relative gain: $|\lambda_{11} - 1| = |\lambda_{12}|$, "
+                     r"$\lambda_{11} = g_{11}g_{22}/(g_{11}g_{22} - g_{12}g_{21})$")
+    ax_rga.set_ylabel(r"$|\lambda_{11} - 1|$ [–]")
+    ax_dom.set_title(r"Gershgorin column-1 dominance $\delta_1 = |g_{21}|/|g_{11}|$")
+    ax_dom.set_ylabel(r"$\delta_1$ [rad/m]")
+    ax_dom.set_xlabel("Frequency [Hz]")
+    for ax in (ax_rga, ax_dom):
+        style_frequency_axis(ax)
+        _style_log_y(ax)
+        ax.set_xlim(float(f[0]), float(f[-1]))
+    ax_rga.tick_params(labelbottom=False)
+    ax_rga.legend(loc="best", fontsize="small", framealpha=0.9)
+    fig.suptitle(r"Interaction between the $x$ and $\theta_y$ loops")
+    return fig, FigureData.from_columns(columns)

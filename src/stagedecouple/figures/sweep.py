@@ -1,0 +1,90 @@
+"""Sweep figures: a metric over one axis (lines) or two (a heat map).
+
+Axes beyond the plotted ones are reduced by their worst case (the maximum of
+the metric), which the title says; invalid and unstable designs are blank.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from stagedecouple.errors import InputError
+from stagedecouple.figures.frequency import FigureData
+from stagedecouple.studies.sweep import Axis, Rows
+
+_UNIT_LABELS = {
+    "cutoff": "cutoff [Hz]", "lfx": "L_fx [m]", "low": "low height [m]",
+    "high": "high height [m]", "payload_kg": "payload [kg]", "pole_hz": "closed-loop poles [Hz]",
+}
+
+
+def _label(name: str) -> str:
+    return _UNIT_LABELS.get(name, name)
+
+
+def sweep_figure(
+    rows: Rows, axes: Sequence[Axis], metric: str, plot_axes: Sequence[str] | None = None
+) -> tuple[Figure, FigureData]:
+    """``metric`` over one or two of the sweep's axes (the rest: their worst case).
+
+    Examples
+    --------
+    >>> from stagedecouple.studies.sweep import SweepSpec, parse_axis, run_chunk
+    >>> spec = SweepSpec((parse_axis("cutoff=5:40:4"), parse_axis("pole_hz=15:25:3")))
+    >>> fig, data = sweep_figure(run_chunk(spec, 0), spec.axes, "peak_theta_error_urad")
+    >>> data.columns[:2]
+    ('cutoff', 'pole_hz')
+    """
+    if metric not in rows:
+        raise InputError(f"--plot {metric}: not a column of the sweep table "
+                         f"({', '.join(sorted(rows))})")
+    names = [a.name for a in axes]
+    chosen = list(plot_axes) if plot_axes else names[:2]
+    if not 1 <= len(chosen) <= 2 or any(c not in names for c in chosen):
+        raise InputError(f"--plot-axes must name one or two of the swept axes ({', '.join(names)})")
+    shape = tuple(a.count for a in axes)
+    if rows["design"].size != int(np.prod(shape)):
+        raise InputError("the sweep table does not hold the whole grid")
+    value = np.full(shape, np.nan)
+    ok = (rows["valid"] > 0) & (rows["stable"] > 0)
+    value.reshape(-1)[rows["design"]] = np.where(ok, rows[metric], np.nan)
+    keep = [names.index(c) for c in chosen]
+    others = tuple(i for i in range(len(axes)) if i not in keep)
+    with np.errstate(all="ignore"):
+        reduced = np.nanmax(value, axis=others) if others else value
+    if keep != sorted(keep):
+        reduced = reduced.T
+    title = f"{metric} over {' and '.join(chosen)}"
+    if others:
+        title += f" (worst case over {', '.join(names[i] for i in others)})"
+    fig = Figure(figsize=(7.5, 5.0), layout="constrained")
+    ax = fig.add_subplot()
+    x = axes[keep[0]].values
+    columns: dict[str, np.ndarray] = {}
+    if len(keep) == 1:
+        ax.plot(x, reduced, marker=".")
+        ax.set_xlabel(_label(chosen[0]))
+        ax.set_ylabel(metric)
+        ax.grid(True, alpha=0.4)
+        columns = {chosen[0]: x, metric: reduced}
+    else:
+        y = axes[keep[1]].values
+        mesh = ax.pcolormesh(x, y, reduced.T, shading="nearest", cmap="viridis")
+        fig.colorbar(mesh, ax=ax, label=metric)
+        ax.set_xlabel(_label(chosen[0]))
+        ax.set_ylabel(_label(chosen[1]))
+        gx, gy = np.meshgrid(x, y, indexing="ij")
+        columns = {chosen[0]: gx.ravel(), chosen[1]: gy.ravel(), metric: reduced.ravel()}
+        if np.isfinite(reduced).any():
+            i, j = np.unravel_index(np.nanargmin(reduced), reduced.shape)
+            ax.plot(x[i], y[j], marker="*", color="w", markersize=12, markeredgecolor="k",
+                    label=f"best {reduced[i, j]:.4g}")
+            ax.legend(loc="best", fontsize="small")
+    for name, axis in zip(chosen, keep, strict=True):
+        if axes[axis].log:
+            (ax.set_xscale if name == chosen[0] else ax.set_yscale)("log")
+    ax.set_title(title, fontsize="medium")
+    return fig, FigureData.from_columns(columns)

@@ -1,0 +1,168 @@
+"""Batched frequency responses of the stage under any number of drives.
+
+The plant is evaluated once per frequency through the adjugate of the 2×2
+dynamic stiffness ``A(s) = M s² + C s + K``; a drive then only chooses the
+input direction ``(1, L_fx(s))`` of the x-force, so N drives × F frequencies
+cost a few complex multiplications per point. Data are laid out
+``[design, output, input, frequency]`` with outputs (x_m, θ_y) and inputs
+(f_x, τ_y), in SI units (m/N, rad/N, m/(N·m), rad/(N·m)); frequencies are in Hz.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from stagedecouple.drive.drives import Drive, FixedHeight
+from stagedecouple.errors import InputError
+from stagedecouple.model.parameters import StageParameters
+from stagedecouple.model.plant import (
+    ComplexArray,
+    FloatArray,
+    damping_matrix,
+    mass_matrix,
+    output_matrix,
+    stiffness_matrix,
+)
+
+INPUTS = ("f_x", "tau_y")
+OUTPUTS = ("x_m", "theta_y")
+UNITS = {"g11": "m/N", "g21": "rad/N", "g12": "m/(N·m)", "g22": "rad/(N·m)"}
+
+
+def as_frequencies(frequency_hz: ArrayLike, name: str = "frequency") -> FloatArray:
+    """A 1-D array of positive, finite frequencies in Hz, or an :class:`InputError`.
+
+    Examples
+    --------
+    >>> as_frequencies([1, 10])
+    array([ 1., 10.])
+    """
+    f = np.atleast_1d(np.asarray(frequency_hz, dtype=float))
+    if f.ndim != 1 or f.size == 0:
+        raise InputError(f"{name} must be a non-empty list of frequencies in Hz")
+    if not np.all(np.isfinite(f)) or np.any(f <= 0.0):
+        bad = float(f[~(np.isfinite(f) & (f > 0.0))][0])
+        raise InputError(f"{name} must be positive and finite (Hz), got {bad!r}")
+    return f
+
+
+def compliance(params: StageParameters, frequency_hz: ArrayLike) -> ComplexArray:
+    """``E A(s)⁻¹``: generalized force (on x_g1, θ_y) to outputs (x_m, θ_y), ``[2, 2, F]``.
+
+    Examples
+    --------
+    >>> compliance(StageParameters(), [1.0]).shape
+    (2, 2, 1)
+    """
+    s = 2j * np.pi * as_frequencies(frequency_hz)
+    m, c, k = mass_matrix(params), damping_matrix(params), stiffness_matrix(params)
+    a = m[:, :, None] * s**2 + c[:, :, None] * s + k[:, :, None]  # [2, 2, F]
+    det = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
+    inv = np.array([[a[1, 1], -a[0, 1]], [-a[1, 0], a[0, 0]]]) / det
+    return np.asarray(np.einsum("ij,jkf->ikf", output_matrix(params), inv), dtype=complex)
+
+
+def response_for_heights(
+    params: StageParameters, heights: ArrayLike, frequency_hz: ArrayLike
+) -> ComplexArray:
+    """G(j2πf) for virtual heights L_fx (m), constant ``[N]`` or frequency dependent ``[N, F]``.
+
+    Returns ``[N, 2, 2, F]``: column 0 is the response to f_x applied at
+    L_fx, column 1 to τ_y.
+
+    Examples
+    --------
+    >>> g = response_for_heights(StageParameters(), [0.0, -0.051], [1.0, 100.0])
+    >>> g.shape
+    (2, 2, 2, 2)
+    """
+    f = as_frequencies(frequency_hz)
+    h = np.asarray(heights)
+    if h.ndim == 1:
+        h = h[:, None]
+    if h.ndim != 2 or h.shape[1] not in (1, f.size):
+        raise InputError(f"heights must be shaped [N] or [N, {f.size}], got {np.shape(heights)}")
+    comp = compliance(params, f)
+    out = np.empty((h.shape[0], 2, 2, f.size), dtype=complex)
+    # column 0: E A⁻¹ (1, L_fx)ᵀ, written in place (no [N, 2, F] temporaries)
+    np.multiply(h[:, None, :], comp[None, :, 1, :], out=out[:, :, 0, :])
+    out[:, :, 0, :] += comp[None, :, 0, :]
+    out[:, :, 1, :] = comp[None, :, 1, :]
+    return out
+
+
+@dataclass(frozen=True)
+class FrequencyResponse:
+    """The 2×2 response of the stage under several drives.
+
+    Attributes
+    ----------
+    frequency_hz : ndarray, shape (F,)
+    response : ndarray, shape (N, 2, 2, F)
+        ``[design, output, input, frequency]``; outputs (x_m, θ_y), inputs (f_x, τ_y).
+    labels : tuple of str
+        One label per design (drive).
+    """
+
+    frequency_hz: FloatArray
+    response: ComplexArray
+    labels: tuple[str, ...]
+
+    def entry(self, name: str) -> ComplexArray:
+        """One transfer function, ``"g11"``, ``"g12"``, ``"g21"`` or ``"g22"``, as ``[N, F]``."""
+        if name not in UNITS:
+            raise InputError(f"unknown transfer function {name!r}; choose g11, g12, g21 or g22")
+        return self.response[:, int(name[1]) - 1, int(name[2]) - 1, :]
+
+    def to_dict(self, design: int = 0) -> dict[str, Any]:
+        """The JSON form of one design: magnitudes (SI) and phases (degrees) of g11…g22.
+
+        Examples
+        --------
+        >>> from stagedecouple.drive.drives import FixedHeight
+        >>> r = frequency_response(StageParameters(), [FixedHeight("cor")], [10.0])
+        >>> sorted(r.to_dict())
+        ['frequency_hz', 'g11', 'g12', 'g21', 'g22', 'label']
+        """
+        out: dict[str, Any] = {
+            "label": self.labels[design],
+            "frequency_hz": self.frequency_hz.tolist(),
+        }
+        for name in ("g11", "g12", "g21", "g22"):
+            g = self.entry(name)[design]
+            out[name] = {
+                "magnitude": np.abs(g).tolist(),
+                "phase_deg": np.degrees(np.angle(g)).tolist(),
+            }
+        return out
+
+
+def frequency_response(
+    params: StageParameters, drives: Sequence[Drive], frequency_hz: ArrayLike
+) -> FrequencyResponse:
+    """The 2×2 frequency response of the stage under each drive, in one batched call.
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.drives import FixedHeight, Hybrid
+    >>> p = StageParameters()
+    >>> r = frequency_response(p, [FixedHeight("cor"), Hybrid()], [1.0, 1000.0])
+    >>> r.response.shape
+    (2, 2, 2, 2)
+    >>> r.labels
+    ('CoR', 'hybrid (CoR, CoG)')
+    """
+    f = as_frequencies(frequency_hz)
+    s = 2j * np.pi * f
+    if all(isinstance(d, FixedHeight) for d in drives):
+        # constant heights stay [N, 1]: no [N, F] array of equal numbers
+        heights = np.array([d.virtual_height(params, s[:1]) for d in drives]).reshape(-1, 1)
+    else:
+        heights = np.array([d.virtual_height(params, s) for d in drives]).reshape(-1, f.size)
+    return FrequencyResponse(f, response_for_heights(params, heights, f),
+                             tuple(d.label for d in drives))

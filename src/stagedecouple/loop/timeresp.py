@@ -1,0 +1,321 @@
+"""Step responses of the closed loop and their metrics (the step test of Fig. 10).
+
+A step in ``x*`` (100 µm in the paper) with ``θ_y* = 0``. The reference is
+constant after t = 0, so the loop's response at the sample instants obeys an
+exact recursion ``x[k+1] = Φ x[k] + γ``, ``y[k] = C x[k] + δ``:
+
+* a **sampled** loop (:func:`stagedecouple.loop.closed.closed_loop` with a sample
+  rate) already is that recursion, ``Φ = A``, ``γ = B r``;
+* a **continuous** loop is sampled exactly (zero-order hold of the constant
+  reference, :func:`scipy.linalg.expm` of the augmented matrix) on the output
+  grid.
+
+The recursion is evaluated for many loops at once by doubling: with the
+augmented ``Φ̃ = [[Φ, γ], [0, 1]]``, the states at samples ``[0, 2^j)`` give
+those at ``[2^j, 2^(j+1))`` in one batched matrix product, and ``Φ̃`` is
+squared, so N loops × K samples cost ``log2 K`` stacked products instead of a
+Python loop over samples.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import linalg
+
+from stagedecouple.errors import InputError
+from stagedecouple.loop.closed import LOOP_OUTPUTS, ClosedLoop
+from stagedecouple.model.plant import FloatArray
+
+SETTLING_BAND = 0.02
+"""Settling is within ±2 % of the step."""
+
+
+def _check_positive(name: str, value: float) -> float:
+    if not (math.isfinite(value) and value > 0.0):
+        raise InputError(f"{name} must be positive and finite, got {value!r}")
+    return float(value)
+
+
+def recursion_response(
+    phi: NDArray[np.float64], gamma: NDArray[np.float64], n_samples: int
+) -> NDArray[np.float64]:
+    """States ``x[0..K)`` of ``x[k+1] = Φ x[k] + γ``, ``x[0] = 0``, for N systems at once.
+
+    Parameters
+    ----------
+    phi : ndarray, shape (N, n, n)
+    gamma : ndarray, shape (N, n)
+    n_samples : int
+        K, the number of samples returned (k = 0 … K − 1).
+
+    Returns
+    -------
+    ndarray, shape (N, n, K)
+
+    Examples
+    --------
+    >>> x = recursion_response(np.array([[[0.5]]]), np.array([[1.0]]), 4)
+    >>> x[0, 0]
+    array([0.  , 1.  , 1.5 , 1.75])
+    """
+    n_sys, n = gamma.shape
+    aug = np.zeros((n_sys, n + 1, n + 1))
+    aug[:, :n, :n] = phi
+    aug[:, :n, n] = gamma
+    aug[:, n, n] = 1.0
+    states = np.zeros((n_sys, n + 1, 1))
+    states[:, n, 0] = 1.0
+    while states.shape[-1] < n_samples:
+        states = np.concatenate([states, aug @ states], axis=-1)
+        aug = aug @ aug
+    return states[:, :n, :n_samples]
+
+
+def output_response(
+    phi: NDArray[np.float64],
+    gamma: NDArray[np.float64],
+    c: NDArray[np.float64],
+    delta: NDArray[np.float64],
+    n_samples: int,
+    block: int = 64,
+) -> NDArray[np.float64]:
+    """Outputs ``y[k] = C x[k] + δ`` of ``x[k+1] = Φ x[k] + γ``, ``x[0] = 0``, for N systems.
+
+    The same numbers as ``C @ recursion_response(Φ, γ, K) + δ``, computed in
+    blocks of ``L = block`` samples: with ``Φ̃ = [[Φ, γ], [0, 1]]`` and
+    ``C̃ = [C, δ]``, the outputs of block b are ``[C̃ Φ̃^0; …; C̃ Φ̃^(L−1)] z_b``
+    with the block starts ``z_b = Φ̃^(L b) e``. One batched product then gives
+    every sample, and no state history is kept: a few times faster than the
+    state recursion when there are fewer outputs than states. Only the rows
+    ``C̃ Φ̃^i`` are formed (by doubling), never the powers ``Φ̃^i`` themselves.
+
+    Parameters
+    ----------
+    phi : ndarray, shape (N, n, n)
+    gamma : ndarray, shape (N, n)
+    c : ndarray, shape (N, p, n)
+    delta : ndarray, shape (N, p)
+    n_samples : int
+    block : int
+        Samples a block.
+
+    Returns
+    -------
+    ndarray, shape (N, p, K)
+        A transposed view of the time-major result (no copy is made);
+        ``np.ascontiguousarray`` it where a contiguous array is needed.
+
+    Examples
+    --------
+    >>> y = output_response(np.array([[[0.5]]]), np.array([[1.0]]), np.array([[[2.0]]]),
+    ...                     np.array([[0.0]]), 4, block=2)
+    >>> y[0, 0]
+    array([0. , 2. , 3. , 3.5])
+    """
+    n_sys, n = gamma.shape
+    m = n + 1
+    aug = np.zeros((n_sys, m, m))
+    aug[:, :n, :n] = phi
+    aug[:, :n, n] = gamma
+    aug[:, n, n] = 1.0
+    n_out = c.shape[1]
+    # rows[:, i·p + r] = (C̃ Φ̃^i)[r] for i < L, doubling: [C̃ Φ̃^0..2^j−1] then times Φ̃^(2^j)
+    rows = np.concatenate([c, delta[:, :, None]], axis=2)
+    square = aug
+    while rows.shape[1] < block * n_out:
+        rows = np.concatenate([rows, rows @ square], axis=1)
+        square = square @ square
+    rows_t = np.ascontiguousarray(np.swapaxes(rows[:, :block * n_out], 1, 2))  # (N, m, L·p)
+    n_blocks = -(-n_samples // block)
+    starts = np.zeros((n_sys, 1, m))  # z_bᵀ, one row a block, doubling as for the rows
+    starts[:, 0, n] = 1.0
+    square_t = np.swapaxes(np.linalg.matrix_power(aug, block), 1, 2)  # (Φ̃^L)ᵀ
+    while starts.shape[1] < n_blocks:
+        starts = np.concatenate([starts, starts @ square_t], axis=1)
+        square_t = square_t @ square_t
+    y = starts[:, :n_blocks] @ rows_t  # [N, B, L·p], time-ordered rows of p outputs
+    out: NDArray[np.float64] = y.reshape(n_sys, n_blocks * block, n_out)[:, :n_samples]
+    return out.transpose(0, 2, 1)
+
+
+@dataclass(frozen=True)
+class StepMetrics:
+    """The numbers of the step test (Table II and more), SI units in the names."""
+
+    stable: bool
+    peak_theta_error_urad: float | None
+    x_final_um: float | None
+    x_overshoot_percent: float | None
+    settling_time_s: float | None
+    peak_force_n: dict[str, float] | None
+    peak_torque_nm: float | None
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dictionary (``None`` where the loop is unstable or never settles)."""
+        return {
+            "stable": self.stable,
+            "peak_theta_error_urad": self.peak_theta_error_urad,
+            "x_final_um": self.x_final_um,
+            "x_overshoot_percent": self.x_overshoot_percent,
+            "settling_time_s": self.settling_time_s,
+            "peak_force_n": self.peak_force_n,
+            "peak_torque_nm": self.peak_torque_nm,
+        }
+
+
+@dataclass(frozen=True)
+class StepResponse:
+    """Signals of one step test at the sample instants ``time_s``.
+
+    ``signals`` maps each of :data:`stagedecouple.loop.closed.LOOP_OUTPUTS` (x_m, θ_y,
+    f_x1, f_x2, τ_y, e_x, e_θ; SI units) to its samples.
+    """
+
+    label: str
+    step_m: float
+    time_s: FloatArray
+    signals: dict[str, FloatArray]
+    metrics: StepMetrics
+
+    def to_rows(self) -> tuple[list[str], FloatArray]:
+        """Column names (with units) and the samples, for CSV."""
+        units = {"x_m": "m", "theta_y": "rad", "f_x1": "N", "f_x2": "N", "tau_y": "N_m",
+                 "e_x": "m", "e_theta": "rad"}
+        names = ["time_s"] + [f"{k}_{units[k]}" for k in LOOP_OUTPUTS]
+        data = np.column_stack([self.time_s] + [self.signals[k] for k in LOOP_OUTPUTS])
+        return names, data
+
+
+def step_metrics(
+    time_s: FloatArray, signals: dict[str, FloatArray], step_m: float, stable: bool
+) -> StepMetrics:
+    """The metrics of one step test from its signals.
+
+    Examples
+    --------
+    >>> t = np.linspace(0.0, 1.0, 101)
+    >>> x = 1e-4 * (1 - np.exp(-t / 0.05))
+    >>> sig = {"x_m": x, "e_theta": 2e-6 * np.sin(t), "f_x1": x, "f_x2": -x, "tau_y": x}
+    >>> m = step_metrics(t, sig, 1e-4, True)
+    >>> round(m.settling_time_s, 2), m.x_overshoot_percent
+    (0.2, 0.0)
+    """
+    if not stable:
+        return StepMetrics(False, None, None, None, None, None, None)
+    x = signals["x_m"]
+    outside = np.flatnonzero(np.abs(x - step_m) > SETTLING_BAND * abs(step_m))
+    if outside.size == 0:
+        settling: float | None = float(time_s[0])
+    elif outside[-1] == x.size - 1:
+        settling = None
+    else:
+        settling = float(time_s[outside[-1] + 1])
+    return StepMetrics(
+        stable=True,
+        peak_theta_error_urad=float(np.max(np.abs(signals["e_theta"])) * 1e6),
+        x_final_um=float(x[-1] * 1e6),
+        # in the direction of the step, so a negative step overshoots like a positive one
+        x_overshoot_percent=float(max(0.0, (np.max(x / step_m) - 1.0) * 100.0)),
+        settling_time_s=settling,
+        peak_force_n={k: float(np.max(np.abs(signals[k]))) for k in ("f_x1", "f_x2")},
+        peak_torque_nm=float(np.max(np.abs(signals["tau_y"]))),
+    )
+
+
+def _recursion(loop: ClosedLoop, reference: FloatArray, dt: float) -> tuple[FloatArray, ...]:
+    s = loop.system
+    if s.dt is not None:
+        return s.A, s.B @ reference
+    n = s.A.shape[0]
+    aug = np.zeros((n + 1, n + 1))
+    aug[:n, :n] = s.A
+    aug[:n, n] = s.B @ reference
+    e = linalg.expm(aug * dt)
+    return e[:n, :n], e[:n, n]
+
+
+def step_responses(
+    loops: Sequence[ClosedLoop],
+    step_m: float = 100e-6,
+    duration_s: float = 0.4,
+    output_rate_hz: float = 10e3,
+) -> list[StepResponse]:
+    """The step test for many closed loops at once (batched where their sizes agree).
+
+    Parameters
+    ----------
+    loops : sequence of ClosedLoop
+    step_m : float
+        Step in x*, m (θ_y* stays 0).
+    duration_s : float
+        Length of the response, s.
+    output_rate_hz : float
+        Sample rate of the returned signals for continuous loops, Hz; a sampled
+        loop is returned at its own rate.
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.drives import FixedHeight, Hybrid
+    >>> from stagedecouple.loop.closed import closed_loop
+    >>> from stagedecouple.model.parameters import StageParameters
+    >>> p = StageParameters()
+    >>> loops = [closed_loop(p, d) for d in (FixedHeight("cor"), Hybrid())]
+    >>> [round(r.metrics.x_final_um, 3) for r in step_responses(loops)]
+    [100.0, 100.0]
+    """
+    if not math.isfinite(step_m) or step_m == 0.0:
+        raise InputError(f"step must be a finite, non-zero distance, got {step_m!r}")
+    _check_positive("duration", duration_s)
+    _check_positive("output rate", output_rate_hz)
+    reference = np.array([step_m, 0.0])
+    results: list[StepResponse | None] = [None] * len(loops)
+    groups: dict[tuple[int, float | None], list[int]] = {}
+    for i, loop in enumerate(loops):
+        groups.setdefault((loop.system.A.shape[0], loop.system.dt), []).append(i)
+    for (_, loop_dt), members in groups.items():
+        dt = loop_dt if loop_dt is not None else 1.0 / output_rate_hz
+        n_samples = round(duration_s / dt) + 1
+        stability = [loops[i].stability() for i in members]
+        pairs = [_recursion(loops[i], reference, dt) for i in members]
+        phi = np.stack([p[0] for p in pairs])
+        gamma = np.stack([p[1] for p in pairs])
+        # an unstable loop would overflow; its metrics are None and it is not simulated
+        ok = np.array([st.stable for st in stability])
+        phi[~ok] = 0.0
+        gamma[~ok] = 0.0
+        c = np.stack([loops[i].system.C for i in members])
+        d = np.stack([loops[i].system.D @ reference for i in members])
+        outputs = output_response(phi, gamma, c, d, n_samples)
+        outputs[~ok] = np.nan
+        time_s: FloatArray = np.arange(n_samples, dtype=np.float64) * dt
+        for j, i in enumerate(members):
+            signals = {name: outputs[j, k] for k, name in enumerate(LOOP_OUTPUTS)}
+            metrics = step_metrics(time_s, signals, step_m, stability[j].stable)
+            results[i] = StepResponse(loops[i].drive.label, step_m, time_s, signals, metrics)
+    return [r for r in results if r is not None]
+
+
+def step_response(
+    loop: ClosedLoop,
+    step_m: float = 100e-6,
+    duration_s: float = 0.4,
+    output_rate_hz: float = 10e3,
+) -> StepResponse:
+    """The step test of one closed loop; see :func:`step_responses`.
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.drives import FixedHeight
+    >>> from stagedecouple.loop.closed import closed_loop
+    >>> from stagedecouple.model.parameters import StageParameters
+    >>> r = step_response(closed_loop(StageParameters(), FixedHeight("cor")))
+    >>> r.metrics.stable, round(r.metrics.x_final_um, 2)
+    (True, 100.0)
+    """
+    return step_responses([loop], step_m, duration_s, output_rate_hz)[0]

@@ -1,0 +1,288 @@
+"""Stage parameters (Table I of the paper), payloads, and stage files in TOML.
+
+All values are SI: kg, N/(m/s), N/m, kg·m², N·m/(rad/s), N·m/rad, m, m/s².
+Heights are measured upward from the center of rotation (CoR) set by the air
+gyro, with the signs of Fig. 5: the paper's CoG sits *below* the CoR, so
+``L_g2 = -0.051``.
+
+The paper does not state the heights of the two x voice coil motors. We take
+``L_fx1 = +0.021 m`` and ``L_fx2 = -0.078 m``: the two ends of the Fig. 6 sweep,
+so that every virtual height of the paper is reachable with a ratio ``a`` in
+[0, 1].
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import os
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import tomli_w
+
+from stagedecouple.errors import InputError
+from stagedecouple.io.atomic import write_text_atomic
+
+STANDARD_GRAVITY = 9.80665
+"""m/s², the default ``g``."""
+
+_POSITIVE = ("M_x1", "K_x1", "M_x2", "J_y", "K_y")
+_NON_NEGATIVE = ("C_x1", "C_y")
+
+
+@dataclass(frozen=True)
+class StageParameters:
+    """The x / θ_y model of the fine stage (Fig. 5, Table I), in SI units.
+
+    Parameters
+    ----------
+    M_x1 : float
+        Mass of the planar air bearing and the air gyro, kg.
+    C_x1 : float
+        Viscous damping of the x_g1 motion, N/(m/s).
+    K_x1 : float
+        Stiffness of the x_g1 motion, N/m.
+    M_x2 : float
+        Mass of the fine stage, kg.
+    J_y : float
+        Pitch moment of inertia of the fine stage about its own CoG, kg·m².
+    C_y : float
+        Viscous damping of the θ_y motion, N·m/(rad/s).
+    K_y : float
+        Stiffness of the θ_y motion, N·m/rad (before the gravity term).
+    L_m : float
+        Height of the x measurement point above the CoR, m.
+    L_g2 : float
+        Height of the fine stage's CoG above the CoR, m.
+    L_fx1, L_fx2 : float
+        Heights of the two x voice coil motors above the CoR, m (not given in
+        the paper; see the module docstring).
+    g : float
+        Gravitational acceleration, m/s².
+
+    Raises
+    ------
+    InputError
+        A value that is not finite, a mass, inertia or stiffness that is not
+        positive, a negative damping, two motors at one height, or a pitch that
+        is statically unstable (``K_y - M_x2 g L_g2 <= 0``).
+
+    Examples
+    --------
+    >>> p = StageParameters()
+    >>> p.M_x2, p.L_g2
+    (5.3, -0.051)
+    >>> round(p.pitch_stiffness, 2)
+    1202.65
+    >>> StageParameters(M_x2=-1.0)
+    Traceback (most recent call last):
+    ...
+    stagedecouple.errors.InputError: M_x2 must be positive, got -1.0
+    """
+
+    M_x1: float = 0.077
+    C_x1: float = 430.0
+    K_x1: float = 11000.0
+    M_x2: float = 5.3
+    J_y: float = 0.10
+    C_y: float = 1.6
+    K_y: float = 1200.0
+    L_m: float = -0.028
+    L_g2: float = -0.051
+    L_fx1: float = 0.021
+    L_fx2: float = -0.078
+    g: float = STANDARD_GRAVITY
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise InputError(f"{f.name} must be a number, got {value!r}")
+            if not math.isfinite(value):
+                raise InputError(f"{f.name} must be a finite number, got {value!r}")
+            object.__setattr__(self, f.name, float(value))
+        for name in _POSITIVE:
+            if getattr(self, name) <= 0.0:
+                raise InputError(f"{name} must be positive, got {getattr(self, name)!r}")
+        for name in _NON_NEGATIVE:
+            if getattr(self, name) < 0.0:
+                raise InputError(f"{name} must not be negative, got {getattr(self, name)!r}")
+        if self.g < 0.0:
+            raise InputError(f"g must not be negative, got {self.g!r}")
+        if self.L_fx1 == self.L_fx2:
+            raise InputError(
+                f"L_fx1 and L_fx2 must differ (two motors at one height cannot move the "
+                f"virtual actuation point), both are {self.L_fx1!r}"
+            )
+        if self.pitch_stiffness <= 0.0:
+            raise InputError(
+                f"the pitch is statically unstable: K_y - M_x2*g*L_g2 = "
+                f"{self.pitch_stiffness:.6g} N·m/rad <= 0 (the CoG, L_g2 = {self.L_g2!r} m, "
+                f"is too high above the CoR for K_y = {self.K_y!r} N·m/rad)"
+            )
+
+    @property
+    def pitch_stiffness(self) -> float:
+        """Net pitch stiffness ``K_y - M_x2 g L_g2`` in N·m/rad, gravity included."""
+        return self.K_y - self.M_x2 * self.g * self.L_g2
+
+    @property
+    def total_mass(self) -> float:
+        """Mass moved in x, ``M_x1 + M_x2``, kg."""
+        return self.M_x1 + self.M_x2
+
+    def replace(self, **changes: float) -> StageParameters:
+        """A copy with some values changed (validated again).
+
+        Examples
+        --------
+        >>> StageParameters().replace(L_g2=-0.04).L_g2
+        -0.04
+        """
+        unknown = sorted(set(changes) - set(parameter_names()))
+        if unknown:
+            raise InputError(f"unknown stage parameter {unknown[0]!r}")
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, float]:
+        """The parameters as a plain ``{name: value}`` dictionary (for JSON and TOML)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def parameter_names() -> tuple[str, ...]:
+    """The stage file keys, in Table I order.
+
+    Examples
+    --------
+    >>> parameter_names()[:3]
+    ('M_x1', 'C_x1', 'K_x1')
+    """
+    return tuple(f.name for f in fields(StageParameters))
+
+
+def combine_payload(
+    M_x2: Any, L_g2: Any, J_y: Any, mass: Any, height: Any, inertia: Any = 0.0
+) -> tuple[Any, Any, Any]:
+    """The fine stage and a rigid payload as one body: mass, CoG height, inertia about the CoG.
+
+    Plain arithmetic, so it takes floats or numpy arrays alike (sweeps use
+    arrays); :func:`with_payload` checks its inputs and calls it.
+
+    Examples
+    --------
+    >>> [round(v, 4) for v in combine_payload(5.3, -0.051, 0.1, 1.0, 0.02)]
+    [6.3, -0.0397, 0.1042]
+    """
+    m_total = M_x2 + mass
+    cog = (M_x2 * L_g2 + mass * height) / m_total
+    j = J_y + M_x2 * (L_g2 - cog) ** 2 + inertia + mass * (height - cog) ** 2
+    return m_total, cog, j
+
+
+def with_payload(
+    params: StageParameters, mass: float, height: float, inertia: float = 0.0
+) -> StageParameters:
+    """The stage carrying a payload: new ``M_x2``, ``L_g2`` and ``J_y``.
+
+    The payload (mass ``mass`` kg with its CoG ``height`` m above the CoR and
+    its own pitch inertia ``inertia`` kg·m² about that CoG) is rigidly added to
+    the fine stage. The combined CoG is the mass-weighted mean height, and the
+    inertia about it follows from the parallel-axis theorem:
+    ``J' = J_y + M_x2 (L_g2 - L')² + inertia + mass (height - L')²``.
+    This is the paper's "CoG shifts with load mass variation".
+
+    Examples
+    --------
+    >>> p = with_payload(StageParameters(), mass=1.0, height=0.02)
+    >>> round(p.M_x2, 3), round(p.L_g2, 4)
+    (6.3, -0.0397)
+    """
+    if not math.isfinite(mass) or mass < 0.0:
+        raise InputError(f"payload mass must be a finite, non-negative number, got {mass!r}")
+    if not math.isfinite(height):
+        raise InputError(f"payload height must be a finite number, got {height!r}")
+    if not math.isfinite(inertia) or inertia < 0.0:
+        raise InputError(f"payload inertia must be finite and non-negative, got {inertia!r}")
+    m_total, cog, j = combine_payload(params.M_x2, params.L_g2, params.J_y, mass, height, inertia)
+    return params.replace(M_x2=m_total, L_g2=cog, J_y=j)
+
+
+def _parse_stage_table(data: dict[str, Any], where: str) -> StageParameters:
+    if set(data) != {"stage"}:
+        extra = sorted(set(data) - {"stage"})
+        if extra:
+            raise InputError(f"{where}: unknown table or key {extra[0]!r}; only [stage] is allowed")
+        raise InputError(f"{where}: missing table [stage]")
+    table = data["stage"]
+    if not isinstance(table, dict):
+        raise InputError(f"{where}: 'stage' must be a table [stage]")
+    names = parameter_names()
+    for key in table:
+        if key not in names:
+            hint = difflib.get_close_matches(key, names, n=1)
+            also = f" (did you mean {hint[0]!r}?)" if hint else ""
+            raise InputError(f"{where}: [stage] unknown key {key!r}{also}")
+    for name in names:
+        if name not in table and name != "g":
+            raise InputError(f"{where}: [stage] missing key {name!r}")
+    for key, value in table.items():
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise InputError(f"{where}: [stage] {key} must be a number, got {value!r}")
+    try:
+        return StageParameters(**{k: float(v) for k, v in table.items()})
+    except InputError as err:
+        raise InputError(f"{where}: [stage] {err}") from None
+
+
+def load_stage(path: str | os.PathLike[str]) -> StageParameters:
+    """Read a stage file: one TOML table ``[stage]`` with the Table I keys.
+
+    Every key of :class:`StageParameters` is required except ``g``; unknown
+    keys are refused, so a typo does not pass silently.
+
+    Raises
+    ------
+    InputError
+        Missing file, malformed TOML, missing or unknown key, bad value; the
+        message names the file and the key.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     f = pathlib.Path(d) / "stage.toml"
+    ...     save_stage(StageParameters(M_x2=6.0), f)
+    ...     load_stage(f).M_x2
+    6.0
+    """
+    where = os.fspath(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"{where}: stage file not found") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise InputError(f"{where}: cannot read stage file ({err})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise InputError(f"{where}: malformed TOML: {err}") from None
+    return _parse_stage_table(data, where)
+
+
+def save_stage(params: StageParameters, path: str | os.PathLike[str]) -> None:
+    """Write a stage file atomically (a temporary file, then a rename).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     f = pathlib.Path(d) / "stage.toml"
+    ...     save_stage(StageParameters(), f)
+    ...     f.read_text().splitlines()[0]
+    '[stage]'
+    """
+    write_text_atomic(path, tomli_w.dumps({"stage": params.to_dict()}))

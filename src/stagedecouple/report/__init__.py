@@ -1,0 +1,1 @@
+"""reproduce: every figure and table of the paper, and report.html."""

@@ -1,0 +1,1 @@
+"""Studies built on the loop: the paper's experiments, scan, robustness, sweeps."""

@@ -1,0 +1,1130 @@
+"""Robustness of the drives to model error: uncertainty sets, Monte Carlo, worst case.
+
+A drive is tuned on a *model* of the stage (the nominal parameters) but runs
+on the *true* stage, which differs: every parameter is only known to a
+tolerance, and a payload moves the CoG. This module
+
+1. describes the set of possible true stages, :class:`UncertaintySet`: a box of
+   relative tolerances on the stage parameters, plus a payload range
+   (:class:`PayloadRange`) that moves the CoG through
+   :func:`stagedecouple.model.parameters.with_payload`;
+2. evaluates a drive on that set (:func:`evaluate_drive`): the drive and the
+   controllers are designed on the nominal model, the plant of the sampled
+   10 kHz loop is the true stage, and the peak θ_y error of the step test, the
+   stability and the peak |g21| in a band are taken over a Monte Carlo sample
+   and in a worst-case search (:func:`worst_case`).
+
+:mod:`stagedecouple.studies.robust_design` builds on it: a hybrid drive designed for
+the worst case, and the comparison with the paper's drives.
+
+Coordinates
+-----------
+A true stage is a point ``z`` of the box ``[-1, 1]^k``: coordinate ``i`` of an
+uncertain parameter scales it as ``p = p₀ (1 + tol_i z_i)``; the last
+coordinate, when there is a payload, is the payload coordinate ``u`` of
+:class:`PayloadRange`. Parameters are perturbed first, then the payload is
+added. A point whose stage :class:`~stagedecouple.model.parameters.StageParameters`
+rejects (say a statically unstable pitch, or two motors at one height) is not
+a possible stage: it is **skipped and counted** (``n_rejected``), never clipped.
+
+What the controller knows
+-------------------------
+The loop under test is :func:`stagedecouple.loop.closed.closed_loop` of the true stage
+with the nominal controllers (``design_axis_controllers(nominal)``) and the
+drive as the controller implements it, :class:`ImplementedDrive`: the thrust
+split ``f_x* → (f_x1*, f_x2*)`` is computed entirely on the nominal model,
+motor heights included. If the true motor heights differ, the virtual height
+the split produces on the true stage differs too, as it would on the machine.
+
+The step test is simulated here in batches (:class:`StepTester`): the true
+stages' sampled plants and the one nominal controller are closed as stacked
+arrays by the sweep engine (:func:`stagedecouple.loop.batch.close_batch`,
+:func:`stagedecouple.loop.batch.step_signals`, about 0.1 ms per loop); the tests
+check it against ``closed_loop`` and ``step_responses``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import types
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy import optimize
+
+from stagedecouple.drive.drives import Drive
+from stagedecouple.errors import InputError
+from stagedecouple.io.tables import json_float
+from stagedecouple.loop import batch as engine
+from stagedecouple.loop.closed import (
+    LinearSystem,
+    RationalController,
+    _controller_block,
+    discretize,
+)
+from stagedecouple.loop.design import design_axis_controllers
+from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.model.parameters import StageParameters, parameter_names, with_payload
+from stagedecouple.model.plant import ComplexArray, FloatArray, StateSpaceModel
+
+BoolArray = NDArray[np.bool_]
+
+PAYLOAD = "payload"
+"""The name of the payload coordinate in :attr:`UncertaintySet.coordinates`."""
+
+DEFAULT_PAYLOAD_OFFSET_M = 0.1
+"""Default distance of the two payloads of :meth:`PayloadRange.cog_shift` from the CoG, m."""
+
+DEFAULT_FORCE_LIMIT_N = 50.0
+"""Default limit on the peak force of each x motor in the nominal step test, N."""
+
+_CHUNK = 256  # loops per batch of the step recursion
+
+
+# --------------------------------------------------------------------------- drives
+
+
+@dataclass(frozen=True)
+class ImplementedDrive(Drive):
+    """A drive as the controller implements it: its force split computed on ``model``.
+
+    Whatever stage it is asked about, the ratio a(s) and the split come from
+    ``model`` (the nominal model), as in a real controller that knows only the
+    model. The virtual height on a true stage then follows from that stage's
+    motor heights (:meth:`~stagedecouple.drive.drives.Drive.virtual_height`).
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.drives import FixedHeight
+    >>> nominal = StageParameters()
+    >>> d = ImplementedDrive(FixedHeight("cog"), nominal)
+    >>> true = nominal.replace(L_g2=-0.06)
+    >>> round(float(d.virtual_height(true, np.array([1j])).real[0]), 4)   # not -0.06
+    -0.051
+    """
+
+    drive: Drive
+    model: StageParameters
+
+    @property
+    def label(self) -> str:
+        return self.drive.label
+
+    def ratio(self, params: StageParameters, s: ArrayLike) -> ComplexArray:
+        return self.drive.ratio(self.model, s)
+
+    def constant_ratios(self, params: StageParameters) -> tuple[float, ...]:
+        return self.drive.constant_ratios(self.model)
+
+    def split(self, params: StageParameters) -> StateSpaceModel:
+        return self.drive.split(self.model)
+
+    def resolved(self, params: StageParameters) -> ImplementedDrive:
+        return self
+
+
+def implemented(drive: Drive, nominal: StageParameters) -> ImplementedDrive:
+    """``drive`` resolved on the nominal model and implemented from it.
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.drives import Hybrid
+    >>> implemented(Hybrid(), StageParameters()).label
+    'hybrid (0 m, -0.051 m, 13.437 Hz)'
+    """
+    if isinstance(drive, ImplementedDrive):
+        return drive
+    return ImplementedDrive(drive.resolved(nominal), nominal)
+
+
+# --------------------------------------------------------------------------- uncertainty
+
+
+def _finite(name: str, value: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise InputError(f"{name} must be a finite number, got {value!r}")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class PayloadRange:
+    """A payload that moves the CoG up or down, through one coordinate ``u`` in [-1, 1].
+
+    A payload can only pull the CoG toward its own height, so moving the CoG
+    both ways takes two payload positions: ``u > 0`` adds a point mass
+    ``u · mass_up_kg`` at ``height_up_m`` (above the CoG: the CoG rises), ``u < 0``
+    adds ``|u| · mass_down_kg`` at ``height_down_m`` (below the CoG: it sinks),
+    and ``u = 0`` is the bare stage. Heights are metres above the CoR.
+
+    Examples
+    --------
+    >>> p = StageParameters()
+    >>> r = PayloadRange.cog_shift(p, 0.2)            # ±20 % of L_g2
+    >>> round(r.mass_up_kg, 4), r.height_up_m, r.height_down_m
+    (0.602, 0.049, -0.151)
+    >>> [round(r.apply(p, u).L_g2, 4) for u in (-1.0, 0.0, 1.0)]
+    [-0.0612, -0.051, -0.0408]
+    """
+
+    mass_up_kg: float
+    height_up_m: float
+    mass_down_kg: float
+    height_down_m: float
+
+    def __post_init__(self) -> None:
+        for name in ("mass_up_kg", "height_up_m", "mass_down_kg", "height_down_m"):
+            object.__setattr__(self, name, _finite(name, getattr(self, name)))
+        if self.mass_up_kg < 0.0 or self.mass_down_kg < 0.0:
+            raise InputError(
+                f"payload masses must not be negative, got {self.mass_up_kg!r} and "
+                f"{self.mass_down_kg!r} kg"
+            )
+
+    @classmethod
+    def cog_shift(
+        cls,
+        params: StageParameters,
+        fraction: float = 0.2,
+        height_up_m: float | None = None,
+        height_down_m: float | None = None,
+    ) -> PayloadRange:
+        """The payload range that moves ``L_g2`` by ``±fraction · |L_g2|`` on ``params``.
+
+        Parameters
+        ----------
+        params : StageParameters
+            The (nominal) stage the shift is computed on.
+        fraction : float
+            Relative CoG shift, e.g. 0.2 for ±20 %.
+        height_up_m, height_down_m : float, optional
+            Heights of the payload that raises the CoG and of the one that lowers
+            it, m above the CoR; by default :data:`DEFAULT_PAYLOAD_OFFSET_M` above
+            and below the CoG. Each must lie beyond the CoG it is to reach.
+
+        Notes
+        -----
+        A mass ``m`` at height ``h`` moves the CoG by ``m (h − L_g2) / (M_x2 + m)``,
+        so a shift ``δ`` takes ``m = δ M_x2 / (h − L_g2 − δ)``.
+        """
+        frac = _finite("CoG shift fraction", fraction)
+        if not 0.0 <= frac < 1.0:
+            raise InputError(f"CoG shift fraction must be in [0, 1), got {fraction!r}")
+        lg = params.L_g2
+        if lg == 0.0 and frac > 0.0:
+            raise InputError("L_g2 = 0: a relative CoG shift of a CoG at the CoR is zero")
+        delta = frac * abs(lg)
+        up = lg + DEFAULT_PAYLOAD_OFFSET_M if height_up_m is None else height_up_m
+        down = lg - DEFAULT_PAYLOAD_OFFSET_M if height_down_m is None else height_down_m
+        up = _finite("height_up_m", up)
+        down = _finite("height_down_m", down)
+        if up - lg <= delta:
+            raise InputError(
+                f"a payload at {up!r} m cannot raise the CoG from {lg!r} m by {delta:.4g} m "
+                f"(it must sit above {lg + delta:.4g} m)"
+            )
+        if lg - down <= delta:
+            raise InputError(
+                f"a payload at {down!r} m cannot lower the CoG from {lg!r} m by {delta:.4g} m "
+                f"(it must sit below {lg - delta:.4g} m)"
+            )
+        m_up = delta * params.M_x2 / (up - lg - delta)
+        m_down = delta * params.M_x2 / (lg - down - delta)
+        return cls(m_up, up, m_down, down)
+
+    def apply(self, params: StageParameters, u: float) -> StageParameters:
+        """The stage carrying the payload of coordinate ``u`` in [-1, 1]."""
+        if not -1.0 <= u <= 1.0:
+            raise InputError(f"payload coordinate must be in [-1, 1], got {u!r}")
+        if u > 0.0:
+            return with_payload(params, u * self.mass_up_kg, self.height_up_m)
+        if u < 0.0:
+            return with_payload(params, -u * self.mass_down_kg, self.height_down_m)
+        return params
+
+    def to_dict(self) -> dict[str, float]:
+        """JSON form."""
+        return {
+            "mass_up_kg": self.mass_up_kg, "height_up_m": self.height_up_m,
+            "mass_down_kg": self.mass_down_kg, "height_down_m": self.height_down_m,
+        }
+
+
+@dataclass(frozen=True)
+class UncertaintySet:
+    """The possible true stages: relative tolerances on parameters, and a payload range.
+
+    Parameters
+    ----------
+    relative : mapping of str to float
+        Parameter name (:func:`~stagedecouple.model.parameters.parameter_names`, ``g`` and
+        the motor heights included) to its relative tolerance ``tol`` in [0, 1):
+        the true value is ``p₀ (1 + tol z)`` with ``z`` in [-1, 1]. A parameter
+        whose nominal value is 0 stays 0.
+    payload : PayloadRange, optional
+        A payload that moves the CoG; its coordinate is the last one.
+
+    Raises
+    ------
+    InputError
+        An unknown parameter name or a tolerance outside [0, 1).
+
+    Examples
+    --------
+    >>> u = UncertaintySet({"M_x2": 0.1, "L_g2": 0.05})
+    >>> u.coordinates
+    ('M_x2', 'L_g2')
+    >>> u.stage(StageParameters(), [1.0, -1.0]).M_x2
+    5.83
+    >>> try:
+    ...     UncertaintySet({"M_x3": 0.1})
+    ... except InputError as err:
+    ...     print(err)
+    unknown stage parameter 'M_x3' in the uncertainty set (did you mean 'M_x2'?)
+    """
+
+    relative: Mapping[str, float] = field(default_factory=dict)
+    payload: PayloadRange | None = None
+
+    def __post_init__(self) -> None:
+        names = parameter_names()
+        checked: dict[str, float] = {}
+        for key, tol in dict(self.relative).items():
+            if key not in names:
+                hint = difflib.get_close_matches(str(key), names, n=1)
+                also = f" (did you mean {hint[0]!r}?)" if hint else ""
+                raise InputError(f"unknown stage parameter {key!r} in the uncertainty set{also}")
+            value = _finite(f"tolerance of {key}", tol)
+            if not 0.0 <= value < 1.0:
+                raise InputError(f"tolerance of {key} must be in [0, 1), got {tol!r}")
+            checked[key] = value
+        ordered = {n: checked[n] for n in names if n in checked}
+        object.__setattr__(self, "relative", types.MappingProxyType(ordered))
+        if self.payload is not None and not isinstance(self.payload, PayloadRange):
+            raise InputError(f"payload must be a PayloadRange, got {self.payload!r}")
+
+    @classmethod
+    def uniform(
+        cls,
+        tolerance: float,
+        names: Iterable[str] | None = None,
+        payload: PayloadRange | None = None,
+    ) -> UncertaintySet:
+        """The same relative tolerance on every parameter in ``names`` (default: the stage's).
+
+        The default is every stage parameter, the motor heights included (11
+        coordinates), but not ``g``: the local gravity is known to 1e-4, and a
+        ±10 % g would only stand in for a pitch stiffness error already covered
+        by ``K_y``. Pass ``names`` to choose (``"g"`` is accepted).
+
+        Examples
+        --------
+        >>> len(UncertaintySet.uniform(0.1).coordinates)
+        11
+        >>> UncertaintySet.uniform(0.1, names=["J_y"]).relative["J_y"]
+        0.1
+        """
+        chosen = tuple(n for n in parameter_names() if n != "g") if names is None else tuple(names)
+        return cls({n: tolerance for n in chosen}, payload)
+
+    @property
+    def coordinates(self) -> tuple[str, ...]:
+        """The names of the box coordinates: the uncertain parameters, then ``"payload"``."""
+        extra = (PAYLOAD,) if self.payload is not None else ()
+        return (*self.relative, *extra)
+
+    @property
+    def dimension(self) -> int:
+        """k, the number of coordinates."""
+        return len(self.coordinates)
+
+    def stage(self, nominal: StageParameters, z: ArrayLike) -> StageParameters:
+        """The true stage at the point ``z`` of the box [-1, 1]^k.
+
+        Raises
+        ------
+        InputError
+            ``z`` of the wrong length or outside the box, or a stage that
+            :class:`~stagedecouple.model.parameters.StageParameters` rejects.
+        """
+        point = np.asarray(z, dtype=float).reshape(-1)
+        if point.size != self.dimension:
+            raise InputError(
+                f"a point of this set has {self.dimension} coordinates, got {point.size}"
+            )
+        if not np.all(np.abs(point) <= 1.0 + 1e-12):
+            raise InputError("uncertainty coordinates must be in [-1, 1]")
+        point = np.clip(point, -1.0, 1.0)
+        values = nominal.to_dict()
+        changes = {
+            name: values[name] * (1.0 + tol * float(zi))
+            for (name, tol), zi in zip(self.relative.items(), point, strict=False)
+        }
+        true = nominal.replace(**changes) if changes else nominal
+        if self.payload is not None:
+            true = self.payload.apply(true, float(point[-1]))
+        return true
+
+    def sample(self, rng: np.random.Generator, n: int) -> FloatArray:
+        """``n`` points drawn uniformly from the box, shape ``(n, k)``."""
+        return rng.uniform(-1.0, 1.0, size=(n, self.dimension))
+
+    def describe(self, z: ArrayLike) -> dict[str, float]:
+        """``{coordinate: value}`` for a point of the box."""
+        point = np.asarray(z, dtype=float).reshape(-1)
+        return {name: float(v) for name, v in zip(self.coordinates, point, strict=True)}
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form."""
+        return {
+            "relative": dict(self.relative),
+            "payload": None if self.payload is None else self.payload.to_dict(),
+        }
+
+
+def default_uncertainty(
+    nominal: StageParameters, tolerance: float = 0.1, cog_shift: float = 0.2
+) -> UncertaintySet:
+    """±``tolerance`` on every parameter and a payload moving the CoG by ±``cog_shift``.
+
+    The setting of issue 5: ±10 % on all eleven stage parameters (the motor
+    heights included, ``g`` not: see :meth:`UncertaintySet.uniform`) and a
+    payload that moves ``L_g2`` by ±20 %.
+
+    Examples
+    --------
+    >>> u = default_uncertainty(StageParameters())
+    >>> u.dimension, u.coordinates[-1]
+    (12, 'payload')
+    """
+    return UncertaintySet.uniform(tolerance, payload=PayloadRange.cog_shift(nominal, cog_shift))
+
+
+# --------------------------------------------------------------------------- the step test
+
+
+@dataclass(frozen=True)
+class EvaluationSettings:
+    """How a drive is tested on a true stage.
+
+    Attributes
+    ----------
+    sample_rate_hz : float
+        Sample rate of the loop, Hz (the sampled implementation of Fig. 9).
+    step_m : float
+        Step in x*, m.
+    duration_s : float
+        Length of the step test, s.
+    pole_hz : float
+        Closed-loop poles of the controllers designed on the nominal model, Hz.
+    band_hz : (float, float)
+        Band over which the peak |g21| is taken, Hz.
+    band_points : int
+        Log-spaced frequencies in that band.
+    """
+
+    sample_rate_hz: float = 10e3
+    step_m: float = 100e-6
+    duration_s: float = 0.4
+    pole_hz: float = 20.0
+    band_hz: tuple[float, float] = (1.0, 1000.0)
+    band_points: int = 200
+
+    def __post_init__(self) -> None:
+        for name in ("sample_rate_hz", "duration_s", "pole_hz"):
+            value = _finite(name, getattr(self, name))
+            if value <= 0.0:
+                raise InputError(f"{name} must be positive, got {value!r}")
+        if _finite("step_m", self.step_m) == 0.0:
+            raise InputError("step_m must not be zero")
+        lo, hi = self.band_hz
+        if not (0.0 < _finite("band low", lo) < _finite("band high", hi)):
+            raise InputError(
+                f"band_hz must be (low, high) with 0 < low < high, got {self.band_hz!r}"
+            )
+        if isinstance(self.band_points, bool) or not isinstance(self.band_points, int) \
+                or self.band_points < 2:
+            raise InputError(f"band_points must be an integer >= 2, got {self.band_points!r}")
+
+    @property
+    def n_samples(self) -> int:
+        """Samples of the step test, t = 0 … duration."""
+        return round(self.duration_s * self.sample_rate_hz) + 1
+
+    def band(self) -> FloatArray:
+        """The frequencies of the |g21| band, Hz."""
+        return np.logspace(math.log10(self.band_hz[0]), math.log10(self.band_hz[1]),
+                           self.band_points)
+
+
+@dataclass(frozen=True)
+class StepPeaks:
+    """The step test of one drive on N true stages (arrays of length N; NaN where unstable).
+
+    Attributes
+    ----------
+    stable : ndarray of bool
+    theta_urad : ndarray
+        Peak |θ_y error|, µrad.
+    force_n : ndarray, shape (N, 2)
+        Peak |f_x1| and |f_x2|, N.
+    """
+
+    stable: BoolArray
+    theta_urad: FloatArray
+    force_n: FloatArray
+
+    @property
+    def objective(self) -> FloatArray:
+        """The peak θ_y error with an unstable loop as +inf."""
+        return np.where(self.stable, self.theta_urad, np.inf)
+
+
+def _sampled_plants(stages: Sequence[StageParameters], dt: float) -> engine.Batch:
+    """Zero-order-hold plants of many stages at once (:func:`stagedecouple.loop.batch.zoh`)."""
+    arrays = {k: np.array([getattr(p, k) for p in stages], dtype=float)
+              for k in parameter_names()}
+    return engine.zoh(engine.plant_batch(arrays), dt)
+
+
+class StepTester:
+    """The sampled step test of drives on true stages, batched; designed on ``nominal``.
+
+    The controllers are designed once on the nominal model; the sampled plants
+    of the true stages are computed once per stage and kept, so testing many
+    drives on the same stages (the robust design) costs only the loop algebra
+    and the recursion.
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.drives import Hybrid
+    >>> nominal = StageParameters()
+    >>> tester = StepTester(nominal)
+    >>> peaks = tester.run(Hybrid(), [nominal, nominal.replace(L_g2=-0.06)])
+    >>> peaks.stable.tolist(), np.round(peaks.theta_urad, 1).tolist()
+    ([True, True], [15.1, 32.1])
+    """
+
+    def __init__(self, nominal: StageParameters, settings: EvaluationSettings | None = None,
+                 controllers: tuple[RationalController, RationalController] | None = None
+                 ) -> None:
+        self.nominal = nominal
+        self.settings = settings or EvaluationSettings()
+        self.controllers = controllers or design_axis_controllers(nominal, self.settings.pole_hz)
+        self.dt = 1.0 / self.settings.sample_rate_hz
+        self._plant_cache: dict[StageParameters, tuple[FloatArray, FloatArray, FloatArray]] = {}
+        self.n_loops = 0
+
+    def plants(self, stages: Sequence[StageParameters]) -> engine.Batch:
+        """The sampled plants of ``stages`` (cached per stage)."""
+        missing = [p for p in dict.fromkeys(stages) if p not in self._plant_cache]
+        if missing:
+            new = _sampled_plants(missing, self.dt)
+            for i, p in enumerate(missing):
+                self._plant_cache[p] = (new.A[i], new.B[i], new.C[i])
+        if not stages:
+            return engine.Batch(np.zeros((0, 4, 4)), np.zeros((0, 4, 3)), np.zeros((0, 2, 4)),
+                                np.zeros((0, 2, 3)), self.dt)
+        a, b, c = (np.stack(m) for m in zip(*(self._plant_cache[p] for p in stages),
+                                             strict=True))
+        return engine.Batch(a, b, c, np.zeros((len(stages), 2, 3)), self.dt)
+
+    def controller(self, drive: Drive) -> LinearSystem:
+        """``K: (e_x, e_θ) → (f_x1, f_x2, τ_y)`` of the drive on the nominal model, by Tustin."""
+        c1, c2 = self.controllers
+        split = implemented(drive, self.nominal).split(self.nominal)
+        return discretize(_controller_block(c1, c2, split), self.dt, "bilinear")
+
+    def run(
+        self,
+        drive: Drive,
+        stages: Sequence[StageParameters] | engine.Batch,
+        forces: bool = False,
+    ) -> StepPeaks:
+        """The step test of ``drive`` (implemented on the nominal model) on each true stage.
+
+        ``forces=False`` skips the motor forces (they are NaN): the worst-case
+        search needs only the θ_y error, and it is three times cheaper.
+        """
+        plants = stages if isinstance(stages, engine.Batch) else self.plants(stages)
+        k = self.controller(drive)
+        n = plants.A.shape[0]
+        stable = np.zeros(n, dtype=bool)
+        theta = np.full(n, np.nan)
+        force = np.full((n, 2), np.nan)
+        for start in range(0, n, _CHUNK):
+            sl = slice(start, min(n, start + _CHUNK))
+            part = engine.Batch(plants.A[sl], plants.B[sl], plants.C[sl], plants.D[sl], self.dt)
+            stable[sl], theta[sl], f = _step_peaks(part, k, self.settings, forces)
+            if forces:
+                force[sl] = f
+        self.n_loops += n
+        return StepPeaks(stable, theta, force)
+
+
+def _step_peaks(
+    plants: engine.Batch, k: LinearSystem, settings: EvaluationSettings, forces: bool
+) -> tuple[BoolArray, FloatArray, FloatArray]:
+    """Close the loop of each plant with the one controller ``K`` and run the step test.
+
+    The loops are :func:`stagedecouple.loop.batch.close_batch` of the stacked plants
+    and ``K`` (its error inputs only) broadcast over them; the recursion is
+    :func:`stagedecouple.loop.batch.step_signals` (θ_y* = 0, x* steps).
+    """
+    n = plants.A.shape[0]
+    a, b, c, d = (np.broadcast_to(m, (n, *m.shape)) for m in (k.A, k.B[:, :2], k.C, k.D[:, :2]))
+    k_batch = engine.Batch(a, b, c, d, k.dt)
+    loops = engine.close_batch(plants, k_batch)
+    names = ("e_theta", "f_x1", "f_x2") if forces else ("e_theta",)
+    _, y, ok = engine.step_signals(loops, settings.step_m, settings.duration_s,
+                                   settings.sample_rate_hz, names)
+    with np.errstate(invalid="ignore"):
+        peaks = {name: np.max(np.abs(y[name]), axis=1) for name in names}
+    theta = peaks["e_theta"] * 1e6
+    force = (np.stack([peaks["f_x1"], peaks["f_x2"]], axis=1) if forces
+             else np.full((n, 2), np.nan))
+    return ok, theta, force
+
+
+# --------------------------------------------------------------------------- samples
+
+
+@dataclass(frozen=True)
+class StageSample:
+    """True stages drawn from an uncertainty set (the accepted ones only).
+
+    Attributes
+    ----------
+    points : ndarray, shape (n, k)
+        Their coordinates in the box.
+    stages : tuple of StageParameters
+    n_rejected : int
+        Draws skipped because :class:`~stagedecouple.model.parameters.StageParameters`
+        rejected the stage (not replaced by new draws).
+    seed : int or None
+    """
+
+    points: FloatArray
+    stages: tuple[StageParameters, ...]
+    n_rejected: int
+    seed: int | None
+
+    def __len__(self) -> int:
+        return len(self.stages)
+
+
+def _stages_at(
+    nominal: StageParameters, uncertainty: UncertaintySet, points: FloatArray
+) -> tuple[list[StageParameters | None], int]:
+    stages: list[StageParameters | None] = []
+    rejected = 0
+    for z in points:
+        try:
+            stages.append(uncertainty.stage(nominal, z))
+        except InputError:
+            stages.append(None)
+            rejected += 1
+    return stages, rejected
+
+
+def draw_stages(
+    nominal: StageParameters, uncertainty: UncertaintySet, n: int, seed: int | None = 0
+) -> StageSample:
+    """``n`` draws, uniform in the box, from a seeded :func:`numpy.random.default_rng`.
+
+    Draws whose stage is rejected are skipped and counted; the same seed gives
+    the same sample (common random numbers for every drive).
+
+    Examples
+    --------
+    >>> p = StageParameters()
+    >>> s = draw_stages(p, default_uncertainty(p), 5, seed=1)
+    >>> len(s), s.n_rejected, s.points.shape
+    (5, 0, (5, 12))
+    """
+    if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+        raise InputError(f"number of samples must be a non-negative integer, got {n!r}")
+    points = uncertainty.sample(np.random.default_rng(seed), n)
+    stages, rejected = _stages_at(nominal, uncertainty, points)
+    keep = [i for i, s in enumerate(stages) if s is not None]
+    return StageSample(points[keep], tuple(s for s in stages if s is not None), rejected, seed)
+
+
+# --------------------------------------------------------------------------- results
+
+
+@dataclass(frozen=True)
+class Statistics:
+    """Mean, 95th percentile and maximum of a sampled quantity.
+
+    ``mean`` is over the stable samples; ``p95`` and ``max`` count an unstable
+    sample as +inf (so ``p95`` is inf when more than 5 % are unstable).
+    """
+
+    mean: float
+    p95: float
+    max: float
+    n: int
+
+    @classmethod
+    def of(cls, values: ArrayLike) -> Statistics:
+        """From samples, +inf for an unstable one.
+
+        Examples
+        --------
+        >>> Statistics.of([1.0, 2.0, 3.0]).max
+        3.0
+        """
+        v = np.asarray(values, dtype=float).reshape(-1)
+        if v.size == 0:
+            return cls(math.nan, math.nan, math.nan, 0)
+        finite = v[np.isfinite(v)]
+        mean = float(finite.mean()) if finite.size else math.inf
+        srt = np.sort(v)
+        # the 95th percentile by linear interpolation, valid with +inf entries
+        pos = 0.95 * (v.size - 1)
+        lo, hi = math.floor(pos), math.ceil(pos)
+        p95 = float(srt[lo]) if lo == hi or srt[hi] == srt[lo] else float(
+            srt[lo] + (pos - lo) * (srt[hi] - srt[lo]))
+        return cls(mean, p95, float(srt[-1]), int(v.size))
+
+    def to_dict(self) -> dict[str, float | int | None]:
+        """JSON form (None for inf or NaN)."""
+        return {"mean": json_float(self.mean), "p95": json_float(self.p95),
+                "max": json_float(self.max), "n": self.n}
+
+
+@dataclass(frozen=True)
+class WorstCase:
+    """The worst true stage found for one drive: the largest peak θ_y error.
+
+    Attributes
+    ----------
+    peak_theta_error_urad : float
+        µrad; +inf when a stage of the set makes the loop unstable.
+    point : dict of str to float
+        The coordinates in the box where it occurs.
+    params : StageParameters
+        The true stage there.
+    source : str
+        Which stage of the search found it: ``"nominal"``, ``"one-at-a-time"``,
+        ``"corner"``, ``"monte carlo"`` or ``"local search"``.
+    n_evaluations : int
+        Step tests run by the search (the Monte Carlo sample not included).
+    """
+
+    peak_theta_error_urad: float
+    point: dict[str, float]
+    params: StageParameters
+    source: str
+    n_evaluations: int
+
+    @property
+    def stable(self) -> bool:
+        """False when the worst case is an unstable loop."""
+        return math.isfinite(self.peak_theta_error_urad)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form (``peak_theta_error_urad`` None when unstable)."""
+        return {
+            "peak_theta_error_urad": json_float(self.peak_theta_error_urad),
+            "stable": self.stable,
+            "point": dict(self.point),
+            "params": self.params.to_dict(),
+            "source": self.source,
+            "n_evaluations": self.n_evaluations,
+        }
+
+
+@dataclass(frozen=True)
+class DriveRobustness:
+    """One drive tuned on the nominal model, tested on the uncertainty set.
+
+    Attributes
+    ----------
+    label : str
+    drive : Drive
+        The drive as implemented (:class:`ImplementedDrive` on the nominal model).
+    nominal_peak_urad : float
+        Peak θ_y error on the nominal stage, µrad (inf when unstable).
+    nominal_force_n : (float, float)
+        Peak |f_x1|, |f_x2| of the nominal step test, N.
+    nominal_g21_peak : float
+        Peak |g21| over the band on the nominal stage, rad/N.
+    theta_samples_urad : ndarray
+        Peak θ_y error of each Monte Carlo stage, µrad (inf when unstable).
+    g21_samples : ndarray
+        Peak |g21| over the band of each Monte Carlo stage, rad/N.
+    theta : Statistics
+    g21 : Statistics
+    fraction_unstable : float
+        Of the Monte Carlo stages.
+    n_rejected : int
+        Monte Carlo draws rejected as stages (skipped).
+    worst : WorstCase
+    """
+
+    label: str
+    drive: Drive
+    nominal_peak_urad: float
+    nominal_force_n: tuple[float, float]
+    nominal_g21_peak: float
+    theta_samples_urad: FloatArray
+    g21_samples: FloatArray
+    theta: Statistics
+    g21: Statistics
+    fraction_unstable: float
+    n_rejected: int
+    worst: WorstCase
+
+    def to_dict(self, samples: bool = False) -> dict[str, Any]:
+        """JSON form; ``samples=True`` adds the Monte Carlo values."""
+        out: dict[str, Any] = {
+            "label": self.label,
+            "nominal_peak_theta_error_urad": json_float(self.nominal_peak_urad),
+            "nominal_peak_force_n": {"f_x1": json_float(self.nominal_force_n[0]),
+                                     "f_x2": json_float(self.nominal_force_n[1])},
+            "nominal_g21_peak_rad_per_n": self.nominal_g21_peak,
+            "monte_carlo": {
+                "peak_theta_error_urad": self.theta.to_dict(),
+                "g21_peak_rad_per_n": self.g21.to_dict(),
+                "fraction_unstable": self.fraction_unstable,
+                "n_rejected": self.n_rejected,
+            },
+            "worst_case": self.worst.to_dict(),
+        }
+        if samples:
+            out["monte_carlo"]["theta_samples_urad"] = [
+                json_float(float(v)) for v in self.theta_samples_urad]
+            out["monte_carlo"]["g21_samples_rad_per_n"] = self.g21_samples.tolist()
+        return out
+
+
+# --------------------------------------------------------------------------- worst case
+
+
+@dataclass(frozen=True)
+class WorstCaseSettings:
+    """The budget of the worst-case search (see :func:`worst_case`).
+
+    Attributes
+    ----------
+    corner_parameters : int
+        m: the corners of the m most influential coordinates are tried (2^m).
+    starts : int
+        Local searches, from the worst points found so far.
+    maxiter : int
+        Iterations of each local search (L-BFGS-B).
+    fd_step : float
+        Finite-difference step of the gradient, in box coordinates.
+    """
+
+    corner_parameters: int = 6
+    starts: int = 3
+    maxiter: int = 15
+    fd_step: float = 1e-3
+
+    def __post_init__(self) -> None:
+        for name in ("corner_parameters", "starts", "maxiter"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise InputError(f"{name} must be a non-negative integer, got {value!r}")
+        if self.corner_parameters > 16:
+            raise InputError(f"corner_parameters must be at most 16 (2^m corners), "
+                             f"got {self.corner_parameters}")
+        if not 0.0 < _finite("fd_step", self.fd_step) < 0.5:
+            raise InputError(f"fd_step must be in (0, 0.5), got {self.fd_step!r}")
+
+
+class _Unstable(Exception):
+    """Raised inside the local search when an unstable stage has been found."""
+
+
+class _Search:
+    """Evaluates points of the box for one drive and remembers the worst one."""
+
+    def __init__(self, drive: Drive, nominal: StageParameters, uncertainty: UncertaintySet,
+                 tester: StepTester) -> None:
+        self.drive = drive
+        self.nominal = nominal
+        self.uncertainty = uncertainty
+        self.tester = tester
+        self.best_value = -math.inf
+        self.best_point: FloatArray = np.zeros(uncertainty.dimension)
+        self.best_source = "nominal"
+        self.n_evaluations = 0
+
+    def offer(self, points: FloatArray, values: FloatArray, source: str) -> None:
+        if values.size == 0:
+            return
+        i = int(np.argmax(values))
+        if values[i] > self.best_value:
+            self.best_value = float(values[i])
+            self.best_point = np.array(points[i], dtype=float)
+            self.best_source = source
+
+    def evaluate(self, points: FloatArray, source: str) -> FloatArray:
+        """Peak θ_y error at each point (inf unstable, −inf rejected)."""
+        pts = np.clip(np.atleast_2d(np.asarray(points, dtype=float)), -1.0, 1.0)
+        stages, _ = _stages_at(self.nominal, self.uncertainty, pts)
+        values = np.full(len(stages), -math.inf)
+        ok = [i for i, s in enumerate(stages) if s is not None]
+        if ok:
+            peaks = self.tester.run(self.drive, [s for s in stages if s is not None])
+            values[ok] = peaks.objective
+            self.n_evaluations += len(ok)
+        self.offer(pts, values, source)
+        return values
+
+    def result(self) -> WorstCase:
+        params = self.uncertainty.stage(self.nominal, self.best_point)
+        return WorstCase(self.best_value, self.uncertainty.describe(self.best_point), params,
+                         self.best_source, self.n_evaluations)
+
+
+def _local_search(search: _Search, start: FloatArray, settings: WorstCaseSettings) -> None:
+    """Maximize the peak error from ``start`` with L-BFGS-B in the box, batched gradients."""
+    k = start.size
+    h = settings.fd_step
+
+    def fun(z: FloatArray) -> tuple[float, FloatArray]:
+        z = np.clip(z, -1.0, 1.0)
+        # forward differences, backward where the step would leave the box
+        steps = np.where(z + h <= 1.0, h, -h)
+        points = np.vstack([z, z + np.diag(steps)])
+        values = search.evaluate(points, "local search")
+        if np.any(np.isposinf(values)):
+            raise _Unstable
+        if not np.isfinite(values[0]):
+            return 0.0, np.zeros(k)
+        grad = np.where(np.isfinite(values[1:]), (values[1:] - values[0]) / steps, 0.0)
+        return -float(values[0]), -grad
+
+    optimize.minimize(fun, start, jac=True, method="L-BFGS-B", bounds=[(-1.0, 1.0)] * k,
+                      options={"maxiter": settings.maxiter})
+
+
+def _screen(search: _Search, corner_parameters: int) -> tuple[FloatArray, FloatArray]:
+    """Steps 1 and 2 of :func:`worst_case`: the nominal point, one at a time, corners.
+
+    Returns the points (nominal first) and their values; stops early, with
+    what it has, at an unstable point.
+    """
+    k = search.uncertainty.dimension
+    zero = np.zeros((1, k))
+    v0 = search.evaluate(zero, "nominal")
+    if search.best_value == math.inf or k == 0:
+        return zero, v0
+    oat = np.vstack([-np.eye(k), np.eye(k)])
+    v = search.evaluate(oat, "one-at-a-time")
+    if search.best_value == math.inf:
+        return np.vstack([zero, oat]), np.concatenate([v0, v])
+    minus, plus = v[:k], v[k:]
+    influence = np.maximum(minus, plus) - v0[0]
+    side = np.where(plus >= minus, 1.0, -1.0) * (influence > 0)
+    m = min(corner_parameters, k)
+    top = np.argsort(-influence, kind="stable")[:m]
+    signs = (np.array(np.meshgrid(*([[-1.0, 1.0]] * m), indexing="ij")).reshape(m, -1).T
+             if m else np.zeros((1, 0)))
+    corners = np.tile(side, (signs.shape[0], 1))
+    corners[:, top] = signs
+    vc = search.evaluate(corners, "corner")
+    return np.vstack([zero, oat, corners]), np.concatenate([v0, v, vc])
+
+
+def screening_points(
+    drive: Drive,
+    nominal: StageParameters,
+    uncertainty: UncertaintySet,
+    corner_parameters: int = 6,
+    tester: StepTester | None = None,
+) -> FloatArray:
+    """The points :func:`worst_case` screens for ``drive`` before its local search.
+
+    The nominal point, each coordinate alone at −1 and +1, and the 2^m
+    corners of the m = ``corner_parameters`` coordinates most influential for
+    this drive (fewer when a point is unstable). A fixed batch of stages on
+    which many designs can be compared cheaply (:mod:`stagedecouple.studies.robust_design`).
+
+    Returns
+    -------
+    ndarray, shape (n, k)
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.drives import Hybrid
+    >>> p = StageParameters()
+    >>> screening_points(Hybrid(), p, UncertaintySet.uniform(0.1), corner_parameters=3).shape
+    (31, 11)
+    """
+    WorstCaseSettings(corner_parameters=corner_parameters)  # checks it
+    search = _Search(implemented(drive, nominal), nominal, uncertainty,
+                     tester or StepTester(nominal))
+    return _screen(search, corner_parameters)[0]
+
+
+def worst_case(
+    drive: Drive,
+    nominal: StageParameters,
+    uncertainty: UncertaintySet,
+    known: tuple[ArrayLike, ArrayLike] | None = None,
+    settings: WorstCaseSettings | None = None,
+    tester: StepTester | None = None,
+) -> WorstCase:
+    """The worst peak θ_y error found over the box: corners plus a local search.
+
+    The scheme (deterministic; every step tests many stages in one batch):
+
+    1. **one at a time**: the nominal stage and each coordinate alone at −1
+       and +1 (2k + 1 step tests); a coordinate's *influence* is how much its
+       worse end raises the error, its *worse side* that end (or 0 when neither
+       end raises it);
+    2. **corners**: all 2^m sign patterns of the m most influential coordinates
+       (:attr:`WorstCaseSettings.corner_parameters`), every other coordinate at
+       its worse side (so the coordinate-wise worst corner is among them);
+    3. **local search**: L-BFGS-B ascent inside the box (finite-difference
+       gradients, one batch per gradient) from the ``starts`` worst points seen
+       so far — the corners and the points in ``known``, typically the Monte
+       Carlo sample with its values.
+
+    The result is the largest error seen anywhere, the ``known`` values included,
+    so it is never below a Monte Carlo sample. An unstable loop anywhere makes
+    the worst case +inf and ends the search.
+
+    Limits: this is a search, not a proof. It returns a **lower bound** on the
+    true worst case, which may lie at a corner of less influential coordinates,
+    or at an interior point that no start leads to. With k ≤ m it does try every
+    corner of the box.
+
+    Parameters
+    ----------
+    drive : Drive
+        Resolved on and implemented from ``nominal`` (:func:`implemented`).
+    nominal : StageParameters
+    uncertainty : UncertaintySet
+    known : (points, values), optional
+        Points of the box already tested (shape (n, k)) and their peak errors
+        (µrad, inf unstable).
+    settings : WorstCaseSettings, optional
+    tester : StepTester, optional
+        Reuse one across calls to share the controllers and cached plants.
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.drives import FixedHeight
+    >>> p = StageParameters()
+    >>> u = UncertaintySet({"L_g2": 0.1})
+    >>> wc = worst_case(FixedHeight("cor"), p, u)
+    >>> wc.point, round(wc.params.L_g2, 4), wc.source
+    ({'L_g2': 1.0}, -0.0561, 'one-at-a-time')
+    """
+    cfg = settings or WorstCaseSettings()
+    tester = tester or StepTester(nominal)
+    search = _Search(implemented(drive, nominal), nominal, uncertainty, tester)
+    k = uncertainty.dimension
+    if known is not None:
+        vals = np.asarray(known[1], dtype=float).reshape(-1)
+        pts = np.asarray(known[0], dtype=float)
+        if pts.size != vals.size * k:
+            raise InputError("known points and values differ in number")
+        pts = pts.reshape(vals.size, k)  # (n, 0) when nothing is uncertain
+        search.offer(pts, vals, "monte carlo")
+    else:
+        pts, vals = np.zeros((0, k)), np.zeros(0)
+    try:
+        screened, screened_values = _screen(search, cfg.corner_parameters)
+        if search.best_value == math.inf or k == 0:
+            return search.result()
+        # the starts: the worst points seen so far, the nominal stage left out
+        all_pts = np.vstack([pts, screened[1:]])
+        all_vals = np.concatenate([vals, screened_values[1:]])
+        order = np.argsort(-np.where(np.isfinite(all_vals), all_vals, -math.inf), kind="stable")
+        starts: list[FloatArray] = []
+        for i in order:
+            if len(starts) >= cfg.starts:
+                break
+            if not np.isfinite(all_vals[i]):
+                continue
+            if any(np.allclose(all_pts[i], s) for s in starts):
+                continue
+            starts.append(all_pts[i])
+        for s in starts:
+            _local_search(search, s, cfg)
+    except _Unstable:
+        pass
+    return search.result()
+
+
+# --------------------------------------------------------------------------- evaluation
+
+
+def _g21_peaks(
+    drive: Drive, stages: Sequence[StageParameters], band: FloatArray
+) -> FloatArray:
+    out = np.empty(len(stages))
+    for i, p in enumerate(stages):
+        out[i] = float(np.max(np.abs(frequency_response(p, [drive], band).entry("g21"))))
+    return out
+
+
+def evaluate_drive(
+    drive: Drive,
+    nominal: StageParameters,
+    uncertainty: UncertaintySet,
+    sample: StageSample | None = None,
+    n_samples: int = 200,
+    seed: int | None = 0,
+    settings: EvaluationSettings | None = None,
+    worst: WorstCaseSettings | None = None,
+    tester: StepTester | None = None,
+    found_worst: WorstCase | None = None,
+) -> DriveRobustness:
+    """Test a drive tuned on the nominal model on the uncertainty set.
+
+    The drive is resolved on ``nominal`` and implemented from it; the
+    controllers are designed on ``nominal``; the loop is sampled at
+    :attr:`EvaluationSettings.sample_rate_hz`. Reported: the nominal step test,
+    the Monte Carlo statistics (``sample``, or ``n_samples`` draws with
+    ``seed``), and the worst case of :func:`worst_case` started from the Monte
+    Carlo sample; ``found_worst`` is that worst case when a caller has already
+    searched it for this drive, sample and ``worst`` (the search is then not
+    run again).
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.drives import Hybrid
+    >>> p = StageParameters()
+    >>> r = evaluate_drive(Hybrid(), p, UncertaintySet({"L_g2": 0.1}), n_samples=8)
+    >>> round(r.nominal_peak_urad, 1), r.worst.peak_theta_error_urad >= r.theta.max
+    (15.1, True)
+    """
+    cfg = settings or EvaluationSettings()
+    tester = tester or StepTester(nominal, cfg)
+    if sample is None:
+        sample = draw_stages(nominal, uncertainty, n_samples, seed)
+    impl = implemented(drive, nominal)
+    nom = tester.run(impl, [nominal], forces=True)
+    mc = tester.run(impl, sample.stages)
+    band = cfg.band()
+    g21_nominal = float(_g21_peaks(impl, [nominal], band)[0])
+    g21 = _g21_peaks(impl, sample.stages, band)
+    values = mc.objective
+    wc = found_worst or worst_case(impl, nominal, uncertainty, known=(sample.points, values),
+                                   settings=worst, tester=tester)
+    return DriveRobustness(
+        label=impl.label,
+        drive=impl,
+        nominal_peak_urad=float(nom.objective[0]),
+        nominal_force_n=(float(nom.force_n[0, 0]), float(nom.force_n[0, 1])),
+        nominal_g21_peak=g21_nominal,
+        theta_samples_urad=values,
+        g21_samples=g21,
+        theta=Statistics.of(values),
+        g21=Statistics.of(g21),
+        fraction_unstable=float(np.mean(~mc.stable)) if len(sample) else 0.0,
+        n_rejected=sample.n_rejected,
+        worst=wc,
+    )

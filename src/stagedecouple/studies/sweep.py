@@ -1,0 +1,473 @@
+"""Sweeps: many designs evaluated in chunks, locally or on a cluster, resumable.
+
+A sweep is a grid: axes ``NAME=START:STOP:COUNT`` (any stage parameter, or
+``cutoff`` [Hz], ``lfx``/``low``/``high`` [m], ``payload_kg``, ``pole_hz``),
+their Cartesian product in C order (the last axis varies fastest), and a list
+of metrics. Design ``i`` of the grid is always the same design, so the table
+is the same whatever the chunking and the backend.
+
+The grid is cut into chunks of ``chunk_size`` designs. Each chunk is built
+and simulated by the batched engine (:mod:`stagedecouple.loop.batch`) in one pure
+function call, :func:`run_chunk`, which is what the backends distribute:
+serially, over local processes (joblib), or over a ``dask.distributed``
+cluster. Every finished chunk is written at once as a Parquet part beside the
+result (``<out>.parts/``) together with the sweep's specification; an
+interrupted sweep resumes from the parts it finds and recomputes nothing.
+At the end the parts are streamed into one table (Parquet, or CSV), so
+memory stays bounded by a chunk whatever the number of designs.
+
+A design whose stage is not physical (say a CoG so high that the pitch is
+statically unstable) is a row with ``valid`` false; one whose loop is
+unstable is a row with ``stable`` false. Neither stops the sweep.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from stagedecouple.errors import InputError
+from stagedecouple.io.atomic import write_atomic
+from stagedecouple.loop import batch as engine
+from stagedecouple.model.parameters import StageParameters, combine_payload, parameter_names
+from stagedecouple.model.plant import break_frequency_of
+
+Array = NDArray[np.float64]
+
+DESIGN_AXES = ("cutoff", "lfx", "low", "high", "payload_kg", "pole_hz")
+"""Axes that are not stage parameters: hybrid cutoff [Hz], fixed height [m], hybrid low and
+high heights [m], payload mass [kg] (at ``payload_height_m``), controller poles [Hz]."""
+
+DriveName = Literal["cor", "cog", "hybrid", "exact", "fixed"]
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One swept variable: ``count`` values from ``start`` to ``stop`` (linear or log)."""
+
+    name: str
+    start: float
+    stop: float
+    count: int
+    log: bool = False
+
+    def __post_init__(self) -> None:
+        if self.name not in (*parameter_names(), *DESIGN_AXES):
+            raise InputError(
+                f"--vary {self.name}: unknown axis; choose a stage parameter "
+                f"({', '.join(parameter_names())}) or one of {', '.join(DESIGN_AXES)}"
+            )
+        if not (math.isfinite(self.start) and math.isfinite(self.stop)):
+            raise InputError(f"--vary {self.name}: start and stop must be finite numbers")
+        if isinstance(self.count, bool) or not isinstance(self.count, int) or self.count < 1:
+            raise InputError(f"--vary {self.name}: COUNT must be a whole number >= 1")
+        if self.log and (self.start <= 0 or self.stop <= 0):
+            raise InputError(f"--vary {self.name}: a log axis needs positive start and stop")
+
+    @property
+    def values(self) -> Array:
+        """The axis values."""
+        if self.log:
+            return np.geomspace(self.start, self.stop, self.count)
+        return np.linspace(self.start, self.stop, self.count)
+
+
+def parse_axis(text: str) -> Axis:
+    """``NAME=START:STOP:COUNT`` (append ``:log`` for log spacing) as an :class:`Axis`.
+
+    Examples
+    --------
+    >>> parse_axis("cutoff=2:100:50")
+    Axis(name='cutoff', start=2.0, stop=100.0, count=50, log=False)
+    >>> parse_axis("payload_kg=0:2:5").values
+    array([0. , 0.5, 1. , 1.5, 2. ])
+    """
+    name, sep, rest = text.partition("=")
+    parts = rest.split(":")
+    if not sep or len(parts) not in (3, 4) or (len(parts) == 4 and parts[3] != "log"):
+        raise InputError(f"--vary {text!r}: expected NAME=START:STOP:COUNT (or ...:COUNT:log)")
+    try:
+        start, stop = float(parts[0]), float(parts[1])
+        count = int(parts[2])
+    except ValueError:
+        raise InputError(f"--vary {text!r}: START and STOP must be numbers, COUNT a whole "
+                         f"number") from None
+    return Axis(name.strip(), start, stop, count, log=len(parts) == 4)
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """Everything that defines a sweep's table (so a resumed sweep can check it is the same).
+
+    ``drive`` is the base drive: ``cor``, ``cog``, ``fixed`` (height from the
+    ``lfx`` axis or ``base_lfx``), ``hybrid`` (low height 0 or the ``low``
+    axis; high height the design's CoG or the ``high`` axis; cutoff the
+    design's break frequency of g21 or the ``cutoff`` axis) or ``exact``.
+    Controllers are designed on each design's own stage.
+    """
+
+    axes: tuple[Axis, ...]
+    metrics: tuple[str, ...] = ("peak_theta_error_urad",)
+    stage: StageParameters = field(default_factory=StageParameters)
+    drive: DriveName = "hybrid"
+    base_lfx: float = 0.0
+    filter_order: int = 1
+    pole_hz: float = 20.0
+    payload_height_m: float = 0.0
+    sample_rate_hz: float | None = 10e3
+    step_m: float = 100e-6
+    duration_s: float = 0.4
+    band_hz: tuple[float, float] = (1.0, 1000.0)
+    chunk_size: int = 500
+
+    def __post_init__(self) -> None:
+        if not self.axes:
+            raise InputError("a sweep needs at least one --vary axis")
+        names = [a.name for a in self.axes]
+        if len(set(names)) != len(names):
+            raise InputError(f"--vary {names[0]}: an axis is given twice")
+        unknown = sorted(set(self.metrics) - set(engine.METRICS))
+        if unknown:
+            raise InputError(f"unknown metric {unknown[0]!r}; choose from "
+                             f"{', '.join(engine.METRICS)}")
+        kind = self.kind
+        allowed = {"fixed": {"lfx"}, "hybrid": {"cutoff", "low", "high"}, "exact": set()}[kind]
+        for name in set(names) & {"cutoff", "lfx", "low", "high"}:
+            if name not in allowed:
+                raise InputError(f"--vary {name}: does not apply to the {self.drive} drive")
+        if self.chunk_size < 1:
+            raise InputError("chunk size must be at least 1")
+
+    @property
+    def kind(self) -> engine.DriveKind:
+        """The engine's drive kind."""
+        if self.drive in ("cor", "cog", "fixed"):
+            return "fixed"
+        return "hybrid" if self.drive == "hybrid" else "exact"
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """The grid's shape, one entry an axis."""
+        return tuple(a.count for a in self.axes)
+
+    @property
+    def size(self) -> int:
+        """The number of designs."""
+        return math.prod(self.shape)
+
+    @property
+    def n_chunks(self) -> int:
+        """The number of chunks."""
+        return -(-self.size // self.chunk_size)
+
+    def to_json(self) -> str:
+        """The spec as JSON (stored beside the parts, compared on resume)."""
+        data = asdict(self)
+        data["stage"] = self.stage.to_dict()
+        return json.dumps(data, sort_keys=True)
+
+
+def _stage_of(
+    spec: SweepSpec, index: NDArray[np.int64]
+) -> tuple[dict[str, Array], dict[str, Array]]:
+    """Every axis' value for the designs ``index``, and the stage arrays they give."""
+    grid = np.unravel_index(index, spec.shape)
+    values = {a.name: a.values[g] for a, g in zip(spec.axes, grid, strict=True)}
+    stage = {k: np.full(index.size, v) for k, v in spec.stage.to_dict().items()}
+    for k in parameter_names():
+        if k in values:
+            stage[k] = values[k]
+    if "payload_kg" in values:
+        stage["M_x2"], stage["L_g2"], stage["J_y"] = combine_payload(
+            stage["M_x2"], stage["L_g2"], stage["J_y"], values["payload_kg"],
+            spec.payload_height_m,
+        )
+    return values, stage
+
+
+def _valid(stage: dict[str, Array], values: dict[str, Array]) -> Array:
+    """Designs whose stage :class:`StageParameters` would accept (and positive axes)."""
+    ok = np.ones(stage["M_x1"].size, dtype=bool)
+    for v in stage.values():
+        ok &= np.isfinite(v)
+    for k in ("M_x1", "K_x1", "M_x2", "J_y", "K_y"):
+        ok &= stage[k] > 0
+    for k in ("C_x1", "C_y", "g"):
+        ok &= stage[k] >= 0
+    ok &= stage["L_fx1"] != stage["L_fx2"]
+    ok &= stage["K_y"] - stage["M_x2"] * stage["g"] * stage["L_g2"] > 0
+    ok &= stage["M_x2"] > stage["M_x1"]  # the break frequency exists
+    for k in ("cutoff", "pole_hz"):
+        if k in values:
+            ok &= values[k] > 0
+    if "payload_kg" in values:
+        ok &= values["payload_kg"] >= 0
+    return ok.astype(float)
+
+
+Rows = dict[str, NDArray[Any]]
+"""A block of table rows: column name → array (``design`` is int64, the rest float64)."""
+
+
+def run_chunk(spec: SweepSpec, chunk: int) -> Rows:
+    """The table rows of chunk ``chunk``: design index, axis values, validity and metrics.
+
+    Pure: the same spec and chunk give the same rows on any machine or worker.
+
+    Examples
+    --------
+    >>> spec = SweepSpec((parse_axis("cutoff=5:50:4"),), chunk_size=2)
+    >>> rows = run_chunk(spec, 1)
+    >>> rows["design"].tolist(), rows["cutoff"].tolist()
+    ([2, 3], [35.0, 50.0])
+    """
+    if not 0 <= chunk < spec.n_chunks:
+        raise InputError(f"chunk {chunk} is outside 0..{spec.n_chunks - 1}")
+    index = np.arange(chunk * spec.chunk_size, min((chunk + 1) * spec.chunk_size, spec.size))
+    values, stage_all = _stage_of(spec, index)
+    valid = _valid(stage_all, values)
+    rows: Rows = {"design": index.astype(np.int64)}
+    rows.update(values)
+    rows["valid"] = valid
+    for name in ("stable", *spec.metrics):
+        rows[name] = np.full(index.size, np.nan)
+    good = np.flatnonzero(valid > 0)
+    if good.size == 0:
+        return rows
+    stage = {k: v[good] for k, v in stage_all.items()}
+    n = good.size
+    pick = {k: v[good] for k, v in values.items()}
+    if spec.kind == "fixed":
+        if "lfx" in pick:
+            low = pick["lfx"]
+        elif spec.drive == "cog":
+            low = stage["L_g2"]
+        elif spec.drive == "cor":
+            low = np.zeros(n)
+        else:
+            low = np.full(n, spec.base_lfx)
+        high, cutoff = np.zeros(n), np.ones(n)
+    elif spec.kind == "hybrid":
+        low = pick.get("low", np.zeros(n))
+        high = pick.get("high", stage["L_g2"])
+        cutoff = pick.get("cutoff", break_frequency_of(stage["M_x1"], stage["M_x2"],
+                                                       stage["C_x1"], stage["K_x1"]))
+    else:
+        low, high, cutoff = np.zeros(n), np.zeros(n), np.ones(n)
+    designs = engine.Designs(stage, spec.kind, low, high, cutoff,
+                             pick.get("pole_hz", np.full(n, spec.pole_hz)), spec.filter_order)
+    metrics = engine.evaluate(designs, spec.metrics, spec.step_m, spec.duration_s,
+                              spec.sample_rate_hz, spec.band_hz)
+    for name, value in metrics.items():
+        rows[name][good] = value
+    return rows
+
+
+
+
+# ----------------------------------------------------------------------------- storage
+
+
+def parts_folder(out: Path) -> Path:
+    """Where the finished chunks of a sweep writing ``out`` are kept until it completes."""
+    return out.with_name(out.name + ".parts")
+
+
+def _part_path(folder: Path, chunk: int) -> Path:
+    return folder / f"chunk-{chunk:07d}.parquet"
+
+
+def _to_arrow(rows: Rows) -> Any:
+    import pyarrow as pa
+
+    return pa.table({k: pa.array(v) for k, v in rows.items()})
+
+
+def _write_part(folder: Path, chunk: int, rows: Rows) -> None:
+    import pyarrow.parquet as pq
+
+    table = _to_arrow(rows)
+    write_atomic(_part_path(folder, chunk), lambda handle: pq.write_table(table, handle))
+
+
+def _assemble(spec: SweepSpec, folder: Path, out: Path, fmt: Literal["parquet", "csv"]) -> None:
+    """Stream the parts, in design order, into one file (atomically); memory: one chunk."""
+    import pyarrow.csv as pcsv
+    import pyarrow.parquet as pq
+
+    first = pq.read_table(_part_path(folder, 0))
+
+    def write(handle: Any) -> None:
+        writer: Any
+        if fmt == "parquet":
+            writer = pq.ParquetWriter(handle, first.schema)
+        else:
+            writer = pcsv.CSVWriter(handle, first.schema)
+        with writer:
+            for chunk in range(spec.n_chunks):
+                writer.write_table(pq.read_table(_part_path(folder, chunk)))
+
+    write_atomic(out, write)
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """What a sweep did: the table written, how many designs, computed now or found done."""
+
+    path: Path
+    designs: int
+    chunks_computed: int
+    chunks_reused: int
+    seconds: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form."""
+        return {"path": str(self.path), "designs": self.designs,
+                "chunks_computed": self.chunks_computed, "chunks_reused": self.chunks_reused,
+                "seconds": self.seconds}
+
+
+Progress = Callable[[int, int], None]
+"""``progress(chunks_done, chunks_total)``, called as chunks finish."""
+
+
+def _no_progress(done: int, total: int) -> None:
+    del done, total
+
+
+def _results(
+    spec: SweepSpec, pending: Sequence[int], jobs: int, scheduler: str | None
+) -> Iterator[tuple[int, Rows]]:
+    """(chunk, rows) as they finish, from the chosen backend."""
+    if scheduler is not None:
+        try:
+            from distributed import Client, as_completed
+        except ImportError:
+            raise InputError("--scheduler needs dask.distributed: pip install "
+                             "'stagedecouple[cluster]'") from None
+        try:
+            client = Client(scheduler, timeout="10s")  # type: ignore[no-untyped-call]
+        except (OSError, TimeoutError) as err:
+            raise InputError(f"--scheduler {scheduler}: cannot connect ({err})") from None
+        with client:
+            futures = {client.submit(run_chunk, spec, c, pure=False): c for c in pending}
+            for future in as_completed(futures):  # type: ignore[no-untyped-call]
+                yield futures[future], future.result()
+        return
+    if jobs == 1 or len(pending) <= 1:
+        for c in pending:
+            yield c, run_chunk(spec, c)
+        return
+    from joblib import Parallel, delayed
+
+    def task(c: int) -> tuple[int, Rows]:
+        return c, run_chunk(spec, c)
+
+    parallel = Parallel(n_jobs=jobs, return_as="generator_unordered")
+    yield from parallel(delayed(task)(c) for c in pending)
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out: str | os.PathLike[str],
+    fmt: Literal["parquet", "csv"] = "parquet",
+    jobs: int = 1,
+    scheduler: str | None = None,
+    resume: bool = False,
+    force: bool = False,
+    progress: Progress = _no_progress,
+) -> SweepResult:
+    """Run a sweep into ``out`` (Parquet or CSV), chunk by chunk, resumable.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+    out : path
+        The table to write; finished chunks go to ``<out>.parts/`` meanwhile.
+    fmt : {"parquet", "csv"}
+    jobs : int
+        Local worker processes (joblib) when no scheduler is given.
+    scheduler : str, optional
+        Address of a ``dask.distributed`` scheduler; the chunks run there.
+    resume : bool
+        Continue an interrupted sweep from its parts (the spec must be the same).
+    force : bool
+        Replace an existing table, or discard the parts of another sweep.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> spec = SweepSpec((parse_axis("cutoff=5:50:3"),))
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     r = run_sweep(spec, pathlib.Path(d) / "s.parquet")
+    ...     r.designs, r.chunks_computed
+    (3, 1)
+    """
+    target = Path(out)
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise InputError(f"--jobs must be a whole number >= 1, got {jobs!r}")
+    if fmt not in ("parquet", "csv"):
+        raise InputError(f"format must be parquet or csv, got {fmt!r}")
+    if target.is_dir():
+        raise InputError(f"--out {target}: is a folder; give a file name")
+    if target.exists() and not force:
+        raise InputError(f"--out {target}: exists; use --force to replace it")
+    folder = parts_folder(target)
+    spec_file = folder / "spec.json"
+    if folder.exists():
+        same = spec_file.exists() and spec_file.read_text(encoding="utf-8") == spec.to_json()
+        if resume and not same:
+            raise InputError(f"--resume: {folder} holds the parts of a different sweep; "
+                             f"run it with its own options, or use --force to start anew")
+        if not resume and not force:
+            raise InputError(f"{folder} holds an interrupted sweep; add --resume to continue "
+                             f"it or --force to start anew")
+        if not resume:
+            shutil.rmtree(folder)
+    if not folder.exists():
+        folder.mkdir(parents=True)
+        write_atomic(spec_file, lambda handle: handle.write(spec.to_json().encode("utf-8")))
+    start = time.perf_counter()
+    done = [c for c in range(spec.n_chunks) if _part_path(folder, c).exists()]
+    pending = [c for c in range(spec.n_chunks) if not _part_path(folder, c).exists()]
+    progress(len(done), spec.n_chunks)
+    finished = len(done)
+    for chunk, rows in _results(spec, pending, jobs, scheduler):
+        _write_part(folder, chunk, rows)
+        finished += 1
+        progress(finished, spec.n_chunks)
+    _assemble(spec, folder, target, fmt)
+    shutil.rmtree(folder)
+    return SweepResult(target, spec.size, len(pending), len(done), time.perf_counter() - start)
+
+
+def read_table(path: str | os.PathLike[str]) -> Rows:
+    """A sweep table (Parquet or CSV) as ``{column: array}``.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     f = pathlib.Path(d) / "s.csv"
+    ...     _ = run_sweep(SweepSpec((parse_axis("lfx=-0.05:0:2"),), drive="fixed"), f, fmt="csv")
+    ...     sorted(read_table(f))
+    ['design', 'lfx', 'peak_theta_error_urad', 'stable', 'valid']
+    """
+    import pyarrow.csv as pcsv
+    import pyarrow.parquet as pq
+
+    where = Path(path)
+    if not where.exists():
+        raise InputError(f"{where}: no such sweep table")
+    table = pcsv.read_csv(where) if where.suffix == ".csv" else pq.read_table(where)
+    return {name: table.column(name).to_numpy() for name in table.column_names}
