@@ -62,7 +62,8 @@ def grid_spec(params: StageParameters, n_cutoffs: int, n_heights: int,
     """Hybrids (CoR low, height h high), cutoff 2–100 Hz (log) × h from L_fx2 to L_fx1."""
     axes = (parse_axis(f"cutoff=2:100:{n_cutoffs}:log"),
             parse_axis(f"high={params.L_fx2}:{params.L_fx1}:{n_heights}"))
-    return SweepSpec(axes, metrics=("peak_theta_error_urad", "settling_time_s", "peak_force_n"),
+    metrics = ("peak_theta_error_urad", "settling_time_s", "peak_motor_force_n")
+    return SweepSpec(axes, metrics=metrics,
                      stage=params, chunk_size=chunk)
 
 

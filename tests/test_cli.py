@@ -506,7 +506,7 @@ BAD_INPUT: dict[str, tuple[Case, tuple[str, ...]]] = {
     "--form x": (_argv("frf", "--drive", "hybrid", "--form", "x", "--freq", "1"), ("--form",)),
     "--form x, step": (_argv("step", "--drive", "hybrid", "--form", "x"), ("--form",)),
     "--pole-hz 0": (_argv("step", "--drive", "cor", "--pole-hz", "0"), ("--pole-hz",)),
-    "--sample-rate 0": (_argv("step", "--drive", "cor", "--sample-rate", "0"), ("sample rate",)),
+    "--sample-rate 0": (_argv("step", "--drive", "cor", "--sample-rate", "0"), ("--sample-rate",)),
     "--duration -1": (_argv("step", "--drive", "cor", "--duration", "-1"), ("duration",)),
     "--step-um nan": (_argv("step", "--drive", "cor", "--step-um", "nan"), ("step",)),
     "--step-um abc": (_argv("step", "--drive", "cor", "--step-um", "abc"), ("--step-um",)),

@@ -12,6 +12,7 @@ import pytest
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import linear_sum_assignment
 
+from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.loop.design import (
     Controller,
@@ -32,8 +33,7 @@ W20 = 2.0 * math.pi * 20.0  # rad/s, the paper's closed-loop poles
 # ----------------------------------------------------------------------------- plants
 
 
-Array = NDArray[np.float64]
-Plant = tuple[Array, Array]  # (A, B) of B/A
+Plant = tuple[FloatArray, FloatArray]  # (A, B) of B/A
 
 
 def rigid_body(m: float = 2.0) -> Plant:
@@ -73,7 +73,7 @@ def distinct_roots(count: int, scale: float = W20) -> NDArray[np.complex128]:
     return np.array(chosen, dtype=np.complex128) * np.complex128(scale)
 
 
-def characteristic(a: Array, b: Array, c: Controller) -> Array:
+def characteristic(a: FloatArray, b: FloatArray, c: Controller) -> FloatArray:
     """A L + B P, computed independently of the solver."""
     return np.asarray(np.polyadd(np.polymul(a, c.L), np.polymul(b, c.P)), dtype=np.float64)
 

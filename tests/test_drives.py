@@ -112,7 +112,7 @@ def test_fixed_heights_place_the_virtual_point(stage: StageParameters) -> None:
 def test_split_sums_to_total_force_in_frequency(stage: StageParameters, drive: Drive) -> None:
     split = drive.split(stage)
     assert split.inputs == ("f_x",) and split.outputs == ("f_x1", "f_x2")
-    g = split.response(np.logspace(-3, 5, 300))  # [2, 1, F]
+    g = split.frequency_response(np.logspace(-3, 5, 300))  # [2, 1, F]
     np.testing.assert_allclose(g[0, 0] + g[1, 0], 1.0, rtol=0, atol=1e-12)
 
 
@@ -142,7 +142,7 @@ def test_split_sums_with_python_control(
 def test_split_response_is_the_ratio(stage: StageParameters, drive: Drive) -> None:
     f = np.logspace(-3, 5, 200)
     a = drive.ratio(stage, 2j * np.pi * f)
-    g = drive.split(stage).response(f)
+    g = drive.split(stage).frequency_response(f)
     np.testing.assert_allclose(g[0, 0], a, rtol=1e-11, atol=1e-13)
     np.testing.assert_allclose(g[1, 0], 1.0 - a, rtol=1e-11, atol=1e-13)
 
@@ -162,8 +162,8 @@ def test_hybrid_forms_c_and_d_agree_in_time(
 @pytest.mark.parametrize("order", ORDERS)
 def test_hybrid_forms_c_and_d_agree_in_frequency(stage: StageParameters, order: int) -> None:
     f = np.logspace(-3, 5, 300)
-    g_c = Hybrid(form="c", filter_order=order).split(stage).response(f)
-    g_d = Hybrid(form="d", filter_order=order).split(stage).response(f)
+    g_c = Hybrid(form="c", filter_order=order).split(stage).frequency_response(f)
+    g_d = Hybrid(form="d", filter_order=order).split(stage).frequency_response(f)
     np.testing.assert_allclose(g_c, g_d, rtol=1e-9, atol=1e-13)
 
 

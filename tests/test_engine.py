@@ -77,7 +77,7 @@ def test_metrics_equal_the_one_at_a_time_metrics(kind: str) -> None:
     stages = random_stages(5, seed=11)
     drives = random_drives(kind, 5, seed=11)
     got = evaluate(designs_from(stages, drives, 25.0), ["peak_theta_error_urad", "x_final_um",
-                   "x_overshoot_percent", "settling_time_s", "peak_force_n"])
+                   "x_overshoot_percent", "settling_time_s", "peak_motor_force_n"])
     loops = [closed_loop(p, d, pole_hz=25.0, sample_rate_hz=10e3)
              for p, d in zip(stages, drives, strict=True)]
     for j, r in enumerate(step_responses(loops)):
@@ -87,7 +87,7 @@ def test_metrics_equal_the_one_at_a_time_metrics(kind: str) -> None:
         assert got["x_final_um"][j] == pytest.approx(m.x_final_um, rel=1e-9)
         assert got["x_overshoot_percent"][j] == pytest.approx(m.x_overshoot_percent, rel=1e-7)
         assert got["settling_time_s"][j] == m.settling_time_s
-        assert got["peak_force_n"][j] == pytest.approx(max(m.peak_force_n.values()), rel=1e-9)
+        assert got["peak_motor_force_n"][j] == pytest.approx(max(m.peak_force_n.values()), rel=1e-9)
 
 
 def test_pid_closed_form_equals_pole_assignment() -> None:

@@ -7,9 +7,10 @@ import pytest
 
 from conftest import SECOND_STAGE
 from stagedecouple.drive.drives import ExactDecoupling, FixedHeight, Hybrid, named_drive
-from stagedecouple.loop.closed import LinearSystem, closed_loop
+from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.frequency import frequency_response
 from stagedecouple.loop.timeresp import step_response
+from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters, with_payload
 
 STAGES = [StageParameters(), SECOND_STAGE]
@@ -44,7 +45,7 @@ def test_height_limits_and_split(stage: StageParameters) -> None:
     assert h[1].real == pytest.approx(stage.M_x2 * stage.L_g2 / stage.total_mass, rel=1e-9)
     split = d.split(stage)
     assert np.all(np.linalg.eigvals(split.A).real < 0)  # a stable filter
-    fr = LinearSystem(split.A, split.B, split.C, split.D).frequency_response(FREQ)
+    fr = StateSpace(split.A, split.B, split.C, split.D).frequency_response(FREQ)
     assert np.allclose(fr[0, 0] + fr[1, 0], 1.0, atol=1e-12)  # the split sums to the force
     assert np.allclose(fr[0, 0], d.ratio(stage, 2j * np.pi * FREQ), rtol=1e-10)
 

@@ -65,7 +65,7 @@ def test_compliance_is_the_state_space_per_generalized_force(
 ) -> None:
     """E A(s)⁻¹ against the state space, with the generalized forces (1, L) and (0, 1)."""
     comp = compliance(stage, freqs)
-    g = plant_state_space(stage).response(freqs)  # inputs (f_x1, f_x2, τ_y)
+    g = plant_state_space(stage).frequency_response(freqs)  # inputs (f_x1, f_x2, τ_y)
     # a force at height L_fx1 is the generalized force (1, L_fx1)
     assert max_rel_err(comp[:, 0] + stage.L_fx1 * comp[:, 1], g[:, 0]) < 1e-9
     assert max_rel_err(comp[:, 0] + stage.L_fx2 * comp[:, 1], g[:, 1]) < 1e-9
@@ -102,8 +102,8 @@ def test_hybrid_equals_state_space_with_the_split(
 ) -> None:
     """Plant (f_x1, f_x2) × split (a(s), 1 − a(s)): an independent path to g21 of the hybrid."""
     drive = Hybrid(cutoff_hz=16.0)
-    split = drive.split(stage).response(freqs)[:, 0]  # [2, F]
-    g = plant_state_space(stage).response(freqs)
+    split = drive.split(stage).frequency_response(freqs)[:, 0]  # [2, F]
+    g = plant_state_space(stage).frequency_response(freqs)
     want = g[:, 0] * split[0] + g[:, 1] * split[1]
     r = frequency_response(stage, [drive], freqs)
     assert max_rel_err(r.response[0, :, 0], want) < 1e-9

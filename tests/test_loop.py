@@ -204,7 +204,7 @@ def test_fixed_height_split_keeps_its_ratio_in_the_loop(
 
 def test_sampled_rate_is_validated(table1: StageParameters) -> None:
     for bad in (0.0, -10e3, float("nan"), float("inf")):
-        with pytest.raises(InputError, match="sample rate"):
+        with pytest.raises(InputError, match="sample_rate_hz"):
             closed_loop(table1, FixedHeight("cor"), sample_rate_hz=bad)
 
 

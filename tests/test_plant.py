@@ -32,7 +32,7 @@ def _height(params: StageParameters, h: str | float) -> float:
 
 def _split_response(params: StageParameters, height: float, f: np.ndarray) -> np.ndarray:
     """State-space G with f_x split by eq. (1) for the height: inputs (f_x, τ_y)."""
-    g = plant_state_space(params).response(f)  # [2, 3, F], inputs (f_x1, f_x2, τ_y)
+    g = plant_state_space(params).frequency_response(f)  # [2, 3, F], inputs (f_x1, f_x2, τ_y)
     a = ratio_for_height(params, height)
     return np.stack([a * g[:, 0] + (1.0 - a) * g[:, 1], g[:, 2]], axis=1)
 
@@ -105,16 +105,17 @@ def test_state_space_response_layout(table1: StageParameters) -> None:
     assert model.A.shape == (4, 4) and model.B.shape == (4, 3)
     assert model.C.shape == (2, 4) and model.D.shape == (2, 3)
     assert not model.D.any()  # a force produces no instantaneous displacement
-    g = model.response([1.0, 10.0, 100.0])
+    g = model.frequency_response([1.0, 10.0, 100.0])
     assert g.shape == (2, 3, 3)
-    single = model.response([10.0])
+    single = model.frequency_response([10.0])
     np.testing.assert_allclose(single[..., 0], g[..., 1], rtol=1e-14)
 
 
 def test_state_space_response_accepts_a_scalar_frequency(table1: StageParameters) -> None:
     model = plant_state_space(table1)
-    got = model.response(10.0)
-    np.testing.assert_allclose(np.squeeze(got), model.response([10.0])[..., 0], rtol=1e-14)
+    got = model.frequency_response(10.0)
+    np.testing.assert_allclose(np.squeeze(got), model.frequency_response([10.0])[..., 0],
+                               rtol=1e-14)
 
 
 # --------------------------------------------------------------------------- physics limits

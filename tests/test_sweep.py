@@ -27,7 +27,7 @@ from stagedecouple.studies.sweep import (
 
 SPEC = SweepSpec(
     (parse_axis("cutoff=4:60:6"), parse_axis("payload_kg=0:1.5:4")),
-    metrics=("peak_theta_error_urad", "peak_force_n", "peak_g21_rad_per_n"),
+    metrics=("peak_theta_error_urad", "peak_motor_force_n", "peak_g21_rad_per_n"),
     payload_height_m=0.03, chunk_size=5, duration_s=0.2,
 )
 
@@ -169,9 +169,9 @@ def test_bad_sweeps_are_one_line_and_exit_2(
 def test_cli_plot_and_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "p.parquet"
     main(["sweep", "--vary", "cutoff=5:40:4", "--vary", "high=-0.06:-0.04:3", "--out", str(out),
-          "--metric", "peak_theta_error_urad", "peak_force_n", "--plot", "peak_force_n",
+          "--metric", "peak_theta_error_urad", "peak_motor_force_n", "--plot", "peak_motor_force_n",
           "--json"])
-    assert (tmp_path / "p_peak_force_n.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (tmp_path / "p_peak_motor_force_n.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert '"designs": 12' in capsys.readouterr().out
-    assert sorted(read_table(out)) == ["cutoff", "design", "high", "peak_force_n",
+    assert sorted(read_table(out)) == ["cutoff", "design", "high", "peak_motor_force_n",
                                        "peak_theta_error_urad", "stable", "valid"]

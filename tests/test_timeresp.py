@@ -19,8 +19,8 @@ from stagedecouple.loop.closed import LOOP_OUTPUTS, ClosedLoop, closed_loop
 from stagedecouple.loop.design import PIDController, design_axis_controllers
 from stagedecouple.loop.timeresp import (
     SETTLING_BAND,
+    StepMetrics,
     recursion_response,
-    step_metrics,
     step_response,
     step_responses,
 )
@@ -320,7 +320,7 @@ def test_step_metrics_of_a_hand_made_overshoot() -> None:
     good at t = 0.1 + 0.28/3 = 0.19333 s, so the settling time is the next sample, 0.194 s."""
     t = np.linspace(0.0, 1.0, 1001)
     x = STEP * np.interp(t, [0.0, 0.1, 0.2, 1.0], [0.0, 1.3, 1.0, 1.0])
-    m = step_metrics(t, _hand_made(x), STEP, True)
+    m = StepMetrics.of(t, _hand_made(x), STEP, True)
     assert m.x_overshoot_percent == pytest.approx(30.0, rel=1e-9)
     assert m.settling_time_s == pytest.approx(0.194, abs=1e-12)
     assert m.x_final_um == pytest.approx(100.0, rel=1e-12)
@@ -333,7 +333,7 @@ def test_step_metrics_of_a_first_order_rise() -> None:
     """x = step (1 − e^{−t/τ}): no overshoot, settled at τ ln 50 (within one sample)."""
     tau, dt = 0.05, 1e-4
     t = np.arange(0.0, 1.0 + dt / 2, dt)
-    m = step_metrics(t, _hand_made(STEP * (1 - np.exp(-t / tau))), STEP, True)
+    m = StepMetrics.of(t, _hand_made(STEP * (1 - np.exp(-t / tau))), STEP, True)
     assert m.x_overshoot_percent == 0.0
     assert m.settling_time_s is not None
     assert 0.0 <= m.settling_time_s - tau * np.log(1.0 / SETTLING_BAND) <= dt
@@ -342,14 +342,14 @@ def test_step_metrics_of_a_first_order_rise() -> None:
 def test_step_metrics_edge_cases() -> None:
     t = np.linspace(0.0, 1.0, 101)
     # never settles: ends outside the band
-    m = step_metrics(t, _hand_made(STEP * np.linspace(0.0, 0.9, 101)), STEP, True)
+    m = StepMetrics.of(t, _hand_made(STEP * np.linspace(0.0, 0.9, 101)), STEP, True)
     assert m.settling_time_s is None
     # inside the band from the start
-    m = step_metrics(t, _hand_made(np.full(101, STEP * 1.01)), STEP, True)
+    m = StepMetrics.of(t, _hand_made(np.full(101, STEP * 1.01)), STEP, True)
     assert m.settling_time_s == 0.0
     assert m.x_overshoot_percent == pytest.approx(1.0, rel=1e-9)
     # unstable: nothing to measure
-    m = step_metrics(t, _hand_made(np.full(101, STEP)), STEP, False)
+    m = StepMetrics.of(t, _hand_made(np.full(101, STEP)), STEP, False)
     assert not m.stable
     assert all(v is None for k, v in m.to_dict().items() if k != "stable")
 
@@ -379,8 +379,8 @@ def test_unstable_loop_has_no_metrics(stage: StageParameters) -> None:
         ({"duration_s": -0.4}, "duration"),
         ({"duration_s": 0.0}, "duration"),
         ({"duration_s": float("nan")}, "duration"),
-        ({"output_rate_hz": 0.0}, "output rate"),
-        ({"output_rate_hz": -10e3}, "output rate"),
+        ({"output_rate_hz": 0.0}, "output_rate_hz"),
+        ({"output_rate_hz": -10e3}, "output_rate_hz"),
     ],
 )
 def test_bad_input_is_refused(table1: StageParameters, kwargs: dict[str, float],

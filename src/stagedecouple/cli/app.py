@@ -18,7 +18,9 @@ import numpy as np
 import typer
 from typer.exceptions import TyperException
 
+from stagedecouple import _checks
 from stagedecouple.drive.drives import Drive, named_drive, ratio_for_height
+from stagedecouple.drive.filters import MAX_ORDER
 from stagedecouple.errors import InputError
 from stagedecouple.loop.frequency import frequency_response
 from stagedecouple.model.parameters import StageParameters, load_stage
@@ -36,6 +38,19 @@ app = typer.Typer(
     rich_markup_mode=None,
 )
 
+def _checked(option: str, check: Callable[[str, Any], Any]) -> Callable[[Any], Any]:
+    """A typer callback running one of :mod:`stagedecouple._checks` on an option's value."""
+
+    def callback(value: Any) -> Any:
+        return value if value is None else check(option, value)
+
+    return callback
+
+
+def _order(option: str, value: Any) -> int:
+    return _checks.integer(option, value, low=1, high=MAX_ORDER)
+
+
 StageOption = Annotated[
     Path | None,
     typer.Option("--stage", metavar="FILE", help="Stage file (TOML, [stage]); default Table I."),
@@ -49,27 +64,32 @@ DriveOption = Annotated[
 ]
 LfxOption = Annotated[
     float | None,
-    typer.Option("--lfx", metavar="METRES", help="Fixed virtual actuation height above CoR, m."),
+    typer.Option("--lfx", metavar="METRES", help="Fixed virtual actuation height above CoR, m.",
+                 callback=_checked("--lfx", _checks.finite)),
 ]
 CutoffOption = Annotated[
     float | None,
     typer.Option(
         "--cutoff", metavar="HZ",
         help="Hybrid cutoff in Hz; default the break frequency of g21 of the stage model.",
+        callback=_checked("--cutoff", _checks.positive),
     ),
 ]
 FilterOrderOption = Annotated[
     int,
-    typer.Option("--filter-order", metavar="N", help="Hybrid complementary filter order, 1-4."),
+    typer.Option("--filter-order", metavar="N", help="Hybrid complementary filter order, 1-4.",
+                 callback=_checked("--filter-order", _order)),
 ]
 FormOption = Annotated[
     str, typer.Option("--form", metavar="c|d", help="Hybrid block diagram: Fig. 7(c) or 7(d).")
 ]
 PoleHzOption = Annotated[
-    float, typer.Option("--pole-hz", help="Closed-loop poles of c1, c2, Hz.")
+    float, typer.Option("--pole-hz", metavar="HZ", help="Closed-loop poles of c1, c2, Hz.",
+                        callback=_checked("--pole-hz", _checks.positive))
 ]
 SampleRateOption = Annotated[
-    float, typer.Option("--sample-rate", metavar="HZ", help="Sampled loop rate, Hz.")
+    float, typer.Option("--sample-rate", metavar="HZ", help="Sampled loop rate, Hz.",
+                        callback=_checked("--sample-rate", _checks.positive))
 ]
 
 
@@ -344,7 +364,8 @@ def sweep(
         list[str] | None,
         typer.Option("--metric", metavar="NAME [NAME ...]",
                      help="Metrics: peak_theta_error_urad (default), x_final_um, "
-                          "x_overshoot_percent, settling_time_s, peak_force_n, "
+                          "x_overshoot_percent, settling_time_s, peak_f_x1_n, peak_f_x2_n, "
+                          "peak_motor_force_n (the larger of the two), peak_torque_nm, "
                           "peak_g21_rad_per_n."),
     ] = None,
     payload_height: Annotated[

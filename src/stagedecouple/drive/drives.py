@@ -27,18 +27,32 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy import signal
 
+from stagedecouple._typing import ComplexArray
+from stagedecouple.drive import split as kernel
 from stagedecouple.drive.filters import ComplementaryFilter
+from stagedecouple.drive.split import SPLIT_INPUTS, SPLIT_OUTPUTS
 from stagedecouple.errors import InputError
+from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters
-from stagedecouple.model.plant import ComplexArray, StateSpaceModel, break_frequency_hz
+from stagedecouple.model.plant import break_frequency_hz
 
 Height = float | Literal["cor", "cog"]
 """A virtual actuation height in metres above the CoR, or the name of one of the two points."""
 
-SPLIT_INPUTS = ("f_x",)
-SPLIT_OUTPUTS = ("f_x1", "f_x2")
+__all__ = [
+    "SPLIT_INPUTS",
+    "SPLIT_OUTPUTS",
+    "Drive",
+    "ExactDecoupling",
+    "FixedHeight",
+    "Height",
+    "Hybrid",
+    "height_for_ratio",
+    "named_drive",
+    "ratio_for_height",
+    "resolve_height",
+]
 
 
 def ratio_for_height(params: StageParameters, height: float) -> float:
@@ -50,7 +64,7 @@ def ratio_for_height(params: StageParameters, height: float) -> float:
     >>> round(ratio_for_height(p, 0.0), 4), round(ratio_for_height(p, p.L_g2), 4)
     (0.7879, 0.2727)
     """
-    return (height - params.L_fx2) / (params.L_fx1 - params.L_fx2)
+    return float(kernel.ratio_for_height(height, params.L_fx1, params.L_fx2))
 
 
 def height_for_ratio(params: StageParameters, ratio: float) -> float:
@@ -61,7 +75,7 @@ def height_for_ratio(params: StageParameters, ratio: float) -> float:
     >>> height_for_ratio(StageParameters(), 1.0)
     0.021
     """
-    return ratio * params.L_fx1 + (1.0 - ratio) * params.L_fx2
+    return float(kernel.height_for_ratio(ratio, params.L_fx1, params.L_fx2))
 
 
 def resolve_height(params: StageParameters, height: Height) -> float:
@@ -104,16 +118,17 @@ class Drive(ABC):
     def label(self) -> str:
         """A short name for legends and tables."""
 
-    @abstractmethod
     def ratio(self, params: StageParameters, s: ArrayLike) -> ComplexArray:
-        """a(s) at the complex frequencies ``s`` (rad/s)."""
+        """a(s) at the complex frequencies ``s`` (rad/s): the f_x1 share of :meth:`split`."""
+        a = self.split(params).evaluate(s)[0, 0]
+        return np.asarray(a.reshape(np.shape(s)), dtype=complex)
 
     @abstractmethod
     def constant_ratios(self, params: StageParameters) -> tuple[float, ...]:
         """The constant ratios blended: one for a fixed height, a_r and a_g for a hybrid."""
 
     @abstractmethod
-    def split(self, params: StageParameters) -> StateSpaceModel:
+    def split(self, params: StageParameters) -> StateSpace:
         """The force split as a state-space system, input f_x*, outputs (f_x1*, f_x2*)."""
 
     @abstractmethod
@@ -152,13 +167,6 @@ class Drive(ABC):
         return notes
 
 
-def _static_split(a: float) -> StateSpaceModel:
-    return StateSpaceModel(
-        np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((2, 0)), np.array([[a], [1.0 - a]]),
-        SPLIT_INPUTS, SPLIT_OUTPUTS, (),
-    )
-
-
 @dataclass(frozen=True)
 class FixedHeight(Drive):
     """A constant virtual actuation height: ``"cor"`` (Fig. 7a), ``"cog"`` (Fig. 7b) or metres.
@@ -182,15 +190,11 @@ class FixedHeight(Drive):
             return _height_label(self.height)
         return f"L_fx = {_height_label(self.height)}"
 
-    def ratio(self, params: StageParameters, s: ArrayLike) -> ComplexArray:
-        a = ratio_for_height(params, resolve_height(params, self.height))
-        return np.full(np.shape(s), a, dtype=complex)
-
     def constant_ratios(self, params: StageParameters) -> tuple[float, ...]:
         return (ratio_for_height(params, resolve_height(params, self.height)),)
 
-    def split(self, params: StageParameters) -> StateSpaceModel:
-        return _static_split(self.constant_ratios(params)[0])
+    def split(self, params: StageParameters) -> StateSpace:
+        return kernel.static_split(self.constant_ratios(params)[0])
 
     def resolved(self, params: StageParameters) -> FixedHeight:
         return FixedHeight(resolve_height(params, self.height))
@@ -252,33 +256,9 @@ class Hybrid(Drive):
             ratio_for_height(params, resolve_height(params, self.high)),
         )
 
-    def ratio(self, params: StageParameters, s: ArrayLike) -> ComplexArray:
+    def split(self, params: StageParameters) -> StateSpace:
         a_r, a_g = self.constant_ratios(params)
-        return a_r + (a_g - a_r) * self.complementary_filter(params).highpass(s)
-
-    def split(self, params: StageParameters) -> StateSpaceModel:
-        a_r, a_g = self.constant_ratios(params)
-        hp_num, hp_den = self.complementary_filter(params).highpass_polynomials()
-        hp = signal.StateSpace(*signal.tf2ss(hp_num, hp_den))
-        if self.form == "d":
-            # f_x1 = a_r f + (a_g − a_r) f_h f,  f_x2 = f − f_x1
-            k = a_g - a_r
-            c = np.vstack([k * hp.C, -k * hp.C])
-            d = np.array([[a_r + k * hp.D[0, 0]], [1.0 - a_r - k * hp.D[0, 0]]])
-            states = tuple(f"f_h{i}" for i in range(hp.A.shape[0]))
-            return StateSpaceModel(hp.A, hp.B, c, d, SPLIT_INPUTS, SPLIT_OUTPUTS, states)
-        # Fig. 7(c): each motor blends its CoR share through 1 − f_h and its CoG share
-        # through f_h, with one high-pass filter on each of the four shares:
-        # f_x1 = a_r f − f_h(a_r f) + f_h(a_g f),  f_x2 likewise with 1 − a_r, 1 − a_g.
-        gains = np.array([a_r, a_g, 1.0 - a_r, 1.0 - a_g])
-        signs = np.array([[-1.0, 1.0, 0.0, 0.0], [0.0, 0.0, -1.0, 1.0]])
-        n = hp.A.shape[0]
-        a_blk = np.kron(np.eye(4), hp.A)
-        b_blk = np.kron(gains[:, None], hp.B)
-        c_blk = np.kron(signs, hp.C)
-        d_blk = np.array([[a_r], [1.0 - a_r]]) + signs @ (gains[:, None] * hp.D[0, 0])
-        states = tuple(f"f_h{j}_{i}" for j in range(1, 5) for i in range(n))
-        return StateSpaceModel(a_blk, b_blk, c_blk, d_blk, SPLIT_INPUTS, SPLIT_OUTPUTS, states)
+        return kernel.hybrid_split(a_r, a_g, self.cutoff(params), self.filter_order, self.form)
 
     def resolved(self, params: StageParameters) -> Hybrid:
         return Hybrid(
@@ -321,31 +301,14 @@ class ExactDecoupling(Drive):
     def label(self) -> str:
         return EXACT_LABEL if self.model is None else f"{EXACT_LABEL} (on a model)"
 
-    def _height_polynomials(self, params: StageParameters) -> tuple[ComplexArray, ComplexArray]:
-        m = self.model or params
-        num = np.array([m.M_x2 * m.L_g2, 0.0, 0.0])
-        den = np.array([m.total_mass, m.C_x1, m.K_x1])
-        return num, den
-
-    def ratio(self, params: StageParameters, s: ArrayLike) -> ComplexArray:
-        num, den = self._height_polynomials(params)
-        s_arr = np.asarray(s, dtype=complex)
-        height = np.polyval(num, s_arr) / np.polyval(den, s_arr)
-        return np.asarray((height - params.L_fx2) / (params.L_fx1 - params.L_fx2), dtype=complex)
-
     def constant_ratios(self, params: StageParameters) -> tuple[float, ...]:
         m = self.model or params
         return (ratio_for_height(params, 0.0),
                 ratio_for_height(params, m.M_x2 * m.L_g2 / m.total_mass))
 
-    def split(self, params: StageParameters) -> StateSpaceModel:
-        num, den = self._height_polynomials(params)
-        h = signal.StateSpace(*signal.tf2ss(num.real, den.real))
-        span = params.L_fx1 - params.L_fx2
-        a0 = (h.D[0, 0] - params.L_fx2) / span  # feedthrough of a(s)
-        c = np.vstack([h.C / span, -h.C / span])
-        d = np.array([[a0], [1.0 - a0]])
-        return StateSpaceModel(h.A, h.B, c, d, SPLIT_INPUTS, SPLIT_OUTPUTS, ("L_fx0", "L_fx1"))
+    def split(self, params: StageParameters) -> StateSpace:
+        model = (self.model or params).to_dict()
+        return kernel.exact_split(model, params.L_fx1, params.L_fx2)
 
     def resolved(self, params: StageParameters) -> ExactDecoupling:
         return ExactDecoupling(self.model or params)

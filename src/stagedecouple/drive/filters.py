@@ -18,9 +18,48 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
 
 MAX_ORDER = 4
+
+
+def split_power(order: int) -> int:
+    """m = ⌈n/2⌉: the lowest power of s in the high-pass numerator of an order-n pair.
+
+    Examples
+    --------
+    >>> [split_power(n) for n in range(1, 5)]
+    [1, 1, 2, 2]
+    """
+    return (order + 1) // 2
+
+
+def complementary_denominator(cutoff_hz: ArrayLike, order: int) -> FloatArray:
+    """(s + ω_c)^n, ω_c = 2π f_c, highest power first, for one cutoff or an array ``[...]``.
+
+    Examples
+    --------
+    >>> complementary_denominator(1 / (2 * np.pi), 2)
+    array([1., 2., 1.])
+    >>> complementary_denominator([1.0, 2.0], 1).shape
+    (2, 2)
+    """
+    w = 2.0 * np.pi * np.asarray(cutoff_hz, dtype=float)
+    return np.stack([math.comb(order, k) * w ** (order - k) for k in range(order, -1, -1)], -1)
+
+
+def highpass_numerator(denominator: ArrayLike, order: int) -> FloatArray:
+    """The high-pass numerator: the terms s^k, k ≥ m = ⌈n/2⌉, of the denominator ``[..., n+1]``.
+
+    Examples
+    --------
+    >>> highpass_numerator(complementary_denominator(1 / (2 * np.pi), 2), 2)
+    array([1., 2., 0.])
+    """
+    num = np.array(denominator, dtype=float)
+    num[..., order - split_power(order) + 1:] = 0.0  # drop s^k for k < m
+    return num
 
 
 @dataclass(frozen=True)
@@ -55,27 +94,21 @@ class ComplementaryFilter:
     @property
     def split_power(self) -> int:
         """m: the lowest power of s that belongs to the high-pass numerator."""
-        return (self.order + 1) // 2
+        return split_power(self.order)
 
-    def denominator(self) -> NDArray[np.float64]:
+    def denominator(self) -> FloatArray:
         """(s + ω_c)^n as coefficients, highest power first."""
-        w = 2.0 * np.pi * self.cutoff_hz
-        return np.array([math.comb(self.order, k) * w ** (self.order - k)
-                         for k in range(self.order, -1, -1)])
+        return complementary_denominator(self.cutoff_hz, self.order)
 
-    def highpass_polynomials(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def highpass_polynomials(self) -> tuple[FloatArray, FloatArray]:
         """(numerator, denominator) of H(s), highest power first."""
         den = self.denominator()
-        num = den.copy()
-        num[self.order - self.split_power + 1:] = 0.0  # drop s^k for k < m
-        return num, den
+        return highpass_numerator(den, self.order), den
 
-    def lowpass_polynomials(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def lowpass_polynomials(self) -> tuple[FloatArray, FloatArray]:
         """(numerator, denominator) of L(s) = 1 − H(s), highest power first."""
         den = self.denominator()
-        num = den.copy()
-        num[: self.order - self.split_power + 1] = 0.0  # keep s^k for k < m
-        return np.trim_zeros(num, "f"), den
+        return np.trim_zeros(den - highpass_numerator(den, self.order), "f"), den
 
     def highpass(self, s: ArrayLike) -> NDArray[np.complex128]:
         """H(s) at the complex frequencies ``s`` (rad/s)."""

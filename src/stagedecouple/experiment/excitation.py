@@ -22,10 +22,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import signal as sps
 
+from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
 
 IntArray = NDArray[np.int64]
-FloatArray = NDArray[np.float64]
 
 
 def _positive(name: str, value: float) -> None:

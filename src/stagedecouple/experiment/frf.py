@@ -45,9 +45,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.io.atomic import write_text_atomic
-from stagedecouple.model.plant import ComplexArray, FloatArray
 
 OUTPUTS = ("x_m", "theta_y")
 """Output names, in the order of the first axis of :attr:`FRF.response`."""

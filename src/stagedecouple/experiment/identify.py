@@ -112,13 +112,14 @@ from numpy.typing import NDArray
 from scipy.ndimage import uniform_filter1d
 from scipy.optimize import least_squares
 
+from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.drive.drives import FixedHeight, Hybrid, ratio_for_height
 from stagedecouple.errors import InputError
 from stagedecouple.experiment.frf import FRF
 from stagedecouple.experiment.measurement import sampled_model_frf
 from stagedecouple.loop.frequency import response_for_heights
 from stagedecouple.model.parameters import StageParameters, parameter_names
-from stagedecouple.model.plant import ComplexArray, FloatArray, break_frequency_hz
+from stagedecouple.model.plant import break_frequency_hz
 
 DEFAULT_FIT = ("M_x1", "C_x1", "K_x1", "J_y", "C_y", "K_y", "L_m", "L_g2")
 """The parameters fitted by default; ``M_x2``, ``g``, ``L_fx1`` and ``L_fx2`` are known."""

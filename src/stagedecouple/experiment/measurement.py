@@ -31,6 +31,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.drive.drives import Drive, FixedHeight, resolve_height
 from stagedecouple.errors import InputError
 from stagedecouple.experiment.excitation import Multisine
@@ -38,13 +39,12 @@ from stagedecouple.experiment.frf import FRF
 from stagedecouple.loop.closed import (
     DISTURBED_INPUTS,
     LOOP_OUTPUTS,
-    LinearSystem,
     RationalController,
     closed_loop,
-    discretize,
 )
+from stagedecouple.model.lti import StateSpace, tustin, zoh
 from stagedecouple.model.parameters import StageParameters
-from stagedecouple.model.plant import ComplexArray, FloatArray, plant_state_space
+from stagedecouple.model.plant import plant_state_space
 
 
 @dataclass(frozen=True)
@@ -114,12 +114,12 @@ class MeasurementSettings:
         )
 
 
-def simulate(system: LinearSystem, inputs: NDArray[np.float64]) -> NDArray[np.float64]:
+def simulate(system: StateSpace, inputs: NDArray[np.float64]) -> NDArray[np.float64]:
     """Outputs of a discrete system from rest for ``inputs`` shaped ``[input, sample]``.
 
     Examples
     --------
-    >>> s = LinearSystem(np.array([[0.5]]), np.eye(1), np.eye(1), np.zeros((1, 1)), dt=1.0)
+    >>> s = StateSpace(np.array([[0.5]]), np.eye(1), np.eye(1), np.zeros((1, 1)), dt=1.0)
     >>> simulate(s, np.ones((1, 4)))
     array([[0.  , 1.  , 1.5 , 1.75]])
     """
@@ -147,10 +147,8 @@ def sampled_model_frf(
     (2, 2, 2)
     """
     dt = 1.0 / sample_rate_hz
-    model = plant_state_space(params)
-    plant = discretize(LinearSystem(model.A, model.B, model.C, model.D), dt, "zoh")
-    sp = drive.split(params)
-    split = discretize(LinearSystem(sp.A, sp.B, sp.C, sp.D), dt, "bilinear")
+    plant = zoh(plant_state_space(params), dt)
+    split = tustin(drive.split(params), dt)
     p = plant.frequency_response(frequency_hz)  # [2, 3, F]
     s = split.frequency_response(frequency_hz)  # [2, 1, F]
     g = np.empty((2, 2, p.shape[-1]), dtype=complex)
@@ -186,7 +184,7 @@ def measure_frf(
     ((2, 2, 50), -0.033)
     """
     cfg = settings or MeasurementSettings()
-    loop = closed_loop(params, drive, controllers, pole_hz=pole_hz,
+    loop = closed_loop(params, drive, controllers=controllers, pole_hz=pole_hz,
                        sample_rate_hz=cfg.sample_rate_hz)
     stability = loop.stability()
     if not stability.stable:

@@ -33,6 +33,7 @@ from matplotlib.lines import Line2D
 from matplotlib.ticker import LogLocator, MultipleLocator, NullFormatter
 from numpy.typing import ArrayLike
 
+from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid
 from stagedecouple.errors import InputError
 from stagedecouple.io.atomic import write_atomic, write_text_atomic
@@ -43,7 +44,7 @@ from stagedecouple.loop.frequency import (
     frequency_response,
 )
 from stagedecouple.model.parameters import StageParameters
-from stagedecouple.model.plant import FloatArray, break_frequency_hz
+from stagedecouple.model.plant import break_frequency_hz
 
 FIGURE6_HEIGHTS = (0.021, 0.0, -0.033, -0.051, -0.078)
 """The virtual actuation heights L_fx of Fig. 6, in metres."""

@@ -20,15 +20,10 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import LogLocator, NullFormatter
 
+from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
-from stagedecouple.figures.frequency import (
-    FigureData,
-    decibels,
-    style_frequency_axis,
-    unique_slugs,
-)
+from stagedecouple.figures.frequency import FigureData, decibels, style_frequency_axis, unique_slugs
 from stagedecouple.loop.analysis import LoopAnalysis, Margins, SisoLoop
-from stagedecouple.model.plant import FloatArray
 
 __all__ = ["interaction_figure", "sensitivity_figure"]
 

@@ -16,9 +16,9 @@ from collections.abc import Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
+from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.figures.frequency import FigureData, unique_slugs
-from stagedecouple.model.plant import FloatArray
 from stagedecouple.studies.robust import DriveRobustness
 from stagedecouple.studies.robust_design import DriveComparison
 

@@ -15,9 +15,9 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.figures.frequency import FigureData, unique_slugs
-from stagedecouple.model.plant import FloatArray
 from stagedecouple.studies.scan import ScanResult
 
 

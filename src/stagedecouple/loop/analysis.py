@@ -47,14 +47,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.drive.drives import Drive
 from stagedecouple.errors import InputError
 from stagedecouple.io.tables import json_float
 from stagedecouple.loop.closed import RationalController
 from stagedecouple.loop.design import design_axis_controllers
 from stagedecouple.loop.frequency import as_frequencies, frequency_response
+from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters
-from stagedecouple.model.plant import ComplexArray, FloatArray, StateSpaceModel, plant_state_space
+from stagedecouple.model.plant import plant_state_space
 
 __all__ = [
     "InteractionRow",
@@ -276,12 +278,12 @@ def margins_from_system(system: Any) -> Margins:
     if not ss.isctime():
         raise InputError("margins_from_system handles continuous-time loops only")
     a, b, c, d = (np.asarray(m, dtype=float) for m in (ss.A, ss.B, ss.C, ss.D))
-    exact = StateSpaceModel(a, b, c, d, ("u",), ("y",), tuple(f"x{i}" for i in range(a.shape[0])))
+    exact = StateSpace(a, b, c, d)
 
     def loop_at(w: FloatArray) -> ComplexArray:
         if w.size == 0:
             return np.zeros(0, dtype=complex)
-        return np.asarray(exact.response(w / (2.0 * np.pi))[0, 0], dtype=complex)
+        return np.asarray(exact.evaluate(1j * w)[0, 0], dtype=complex)
 
     mags = np.abs(np.linalg.eigvals(a)) if a.size else np.zeros(0)
     mags = mags[mags > 1e-12 * max(1.0, float(mags.max(initial=0.0)))]

@@ -27,14 +27,15 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
-from scipy import signal
+from numpy.typing import NDArray
 
+from stagedecouple._checks import positive
+from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import Drive
-from stagedecouple.errors import InputError
-from stagedecouple.loop.design import design_axis_controllers
+from stagedecouple.loop.design import NominalModel, design_axis_controllers
+from stagedecouple.model.lti import StateSpace, is_stable, realize, tustin, zoh
 from stagedecouple.model.parameters import StageParameters
-from stagedecouple.model.plant import FloatArray, StateSpaceModel, plant_state_space
+from stagedecouple.model.plant import PLANT_INPUTS, plant_state_space
 
 LOOP_INPUTS = ("x_ref", "theta_ref")
 DISTURBED_INPUTS = ("x_ref", "theta_ref", "d_fx", "d_tau", "n_x", "n_theta")
@@ -56,111 +57,160 @@ class RationalController(Protocol):
     def denominator(self) -> NDArray[np.float64]: ...
 
 
-@dataclass(frozen=True)
-class LinearSystem:
-    """Matrices ``(A, B, C, D)`` of a linear system; ``dt`` is ``None`` in continuous time."""
+def controller_system(controller: RationalController) -> StateSpace:
+    """A SISO controller in controllable canonical form (a pure gain has no state).
 
-    A: FloatArray
-    B: FloatArray
-    C: FloatArray
-    D: FloatArray
-    dt: float | None = None
-
-    def frequency_response(self, frequency_hz: ArrayLike) -> NDArray[np.complex128]:
-        """``C (λI − A)⁻¹ B + D`` at λ = j2πf (or z = e^{j2πf dt}), ``[output, input, frequency]``.
-
-        Examples
-        --------
-        >>> LinearSystem(np.array([[-1.0]]), np.eye(1), np.eye(1), np.zeros((1, 1))
-        ...              ).frequency_response([0.0])[0, 0]
-        array([1.+0.j])
-        """
-        f = np.atleast_1d(np.asarray(frequency_hz, dtype=float))
-        s = 2j * np.pi * f
-        lam = s if self.dt is None else np.exp(s * self.dt)
-        n = self.A.shape[0]
-        pencil = lam[:, None, None] * np.eye(n) - self.A
-        x = np.linalg.solve(pencil, np.broadcast_to(self.B, (f.size, *self.B.shape)))
-        return np.moveaxis(np.asarray(self.C @ x + self.D, dtype=complex), 0, -1)
-
-
-def _realize(controller: RationalController) -> tuple[FloatArray, ...]:
-    """A minimal state-space realization; a pure gain has no state."""
+    Examples
+    --------
+    >>> from stagedecouple.loop.design import PIDController
+    >>> controller_system(PIDController(b2=6.0, b1=4.0, b0=1.0, a1=4.0)).n_states
+    2
+    """
     num = np.trim_zeros(np.asarray(controller.numerator, dtype=float), "f")
     den = np.trim_zeros(np.asarray(controller.denominator, dtype=float), "f")
-    if den.size == 1:  # scipy's tf2ss would add a dummy state at s = 0
-        gain = np.array([[num[-1] / den[0] if num.size else 0.0]])
-        return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), gain
-    a, b, c, d = signal.tf2ss(num, den)
-    return a, b, c, d
+    return realize(num if num.size else np.zeros(1), den)
 
 
-def _controller_block(
-    c1: RationalController, c2: RationalController, split: StateSpaceModel
-) -> LinearSystem:
+def _stacked(*systems: StateSpace) -> list[StateSpace]:
+    """The systems broadcast to one batch shape (a single controller over many plants)."""
+    batch = np.broadcast_shapes(*(s.batch_shape for s in systems))
+
+    def grow(s: StateSpace) -> StateSpace:
+        a, b, c, d = (np.broadcast_to(m, (*batch, *m.shape[-2:])) for m in (s.A, s.B, s.C, s.D))
+        return StateSpace(a, b, c, d, s.dt, s.inputs, s.outputs, s.states)
+
+    return [grow(s) for s in systems]
+
+
+def controller_block(c1: StateSpace, c2: StateSpace, split: StateSpace) -> StateSpace:
     """``K: (e_x, e_θ, d_fx, d_τ) → (f_x1, f_x2, τ_y)``: c1 then the split, beside c2.
 
     ``d_fx`` and ``d_τ`` are excitations added to the controller outputs
-    ``f_x*`` and ``τ_y*`` (where an FRF measurement injects its signal).
+    ``f_x*`` and ``τ_y*`` (where an FRF measurement injects its signal). Any
+    batch shapes that broadcast; the state is ``(c1, split, c2)``.
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.split import static_split
+    >>> k = controller_block(realize([2.0], [1.0]), realize([3.0], [1.0]), static_split(0.25))
+    >>> k.D
+    array([[0.5 , 0.  , 0.25, 0.  ],
+           [1.5 , 0.  , 0.75, 0.  ],
+           [0.  , 3.  , 0.  , 1.  ]])
     """
-    a1, b1, cc1, d1 = _realize(c1)
-    a2, b2, cc2, d2 = _realize(c2)
-    n1, n2, ns = a1.shape[0], a2.shape[0], split.A.shape[0]
-    # f_x* = c1 e_x + d_fx drives the split; τ_y = c2 e_θ + d_τ
-    a = np.zeros((n1 + ns + n2,) * 2)
-    a[:n1, :n1] = a1
-    a[n1:n1 + ns, :n1] = split.B @ cc1
-    a[n1:n1 + ns, n1:n1 + ns] = split.A
-    a[n1 + ns:, n1 + ns:] = a2
-    b = np.zeros((a.shape[0], 4))
-    b[:n1, 0] = b1[:, 0]
-    b[n1:n1 + ns, 0] = split.B[:, 0] * d1[0, 0]
-    b[n1:n1 + ns, 2] = split.B[:, 0]
-    b[n1 + ns:, 1] = b2[:, 0]
-    c = np.zeros((3, a.shape[0]))
-    c[:2, :n1] = split.D @ cc1
-    c[:2, n1:n1 + ns] = split.C
-    c[2, n1 + ns:] = cc2[0]
-    d = np.zeros((3, 4))
-    d[:2, 0] = split.D[:, 0] * d1[0, 0]
-    d[:2, 2] = split.D[:, 0]
-    d[2, 1] = d2[0, 0]
-    d[2, 3] = 1.0
-    return LinearSystem(a, b, c, d)
+    c1, c2, split = _stacked(c1, c2, split)
+    batch = c1.batch_shape
+    n1, ns, n2 = c1.n_states, split.n_states, c2.n_states
+    i1, i_s, i2 = slice(0, n1), slice(n1, n1 + ns), slice(n1 + ns, n1 + ns + n2)
+    size = n1 + ns + n2
+    d1 = c1.D[..., 0, 0]
+    a = np.zeros((*batch, size, size))
+    a[..., i1, i1] = c1.A
+    a[..., i_s, i1] = split.B @ c1.C
+    a[..., i_s, i_s] = split.A
+    a[..., i2, i2] = c2.A
+    b = np.zeros((*batch, size, 4))
+    b[..., i1, 0] = c1.B[..., 0]
+    b[..., i_s, 0] = split.B[..., 0] * d1[..., None]
+    b[..., i_s, 2] = split.B[..., 0]
+    b[..., i2, 1] = c2.B[..., 0]
+    c = np.zeros((*batch, 3, size))
+    c[..., :2, i1] = split.D @ c1.C
+    c[..., :2, i_s] = split.C
+    c[..., 2, i2] = c2.C[..., 0, :]
+    d = np.zeros((*batch, 3, 4))
+    d[..., :2, 0] = split.D[..., 0] * d1[..., None]
+    d[..., :2, 2] = split.D[..., 0]
+    d[..., 2, 1] = c2.D[..., 0, 0]
+    d[..., 2, 3] = 1.0
+    return StateSpace(a, b, c, d, c1.dt, ("e_x", "e_theta", "d_fx", "d_tau"), PLANT_INPUTS)
 
 
-def _close(plant: LinearSystem, k: LinearSystem) -> LinearSystem:
-    """The loop of plant and ``K`` with ``e = r − (y + n)`` (plant strictly proper).
+def close_loop(plant: StateSpace, k: StateSpace) -> StateSpace:
+    """The loop of the plant and ``K`` with ``e = r − (y + n)`` (plant strictly proper).
 
-    Inputs ``(r, d, n)``: references, excitations at the controller outputs,
-    sensor noise. Outputs ``(y, u, e)``.
+    Inputs :data:`DISTURBED_INPUTS` ``(r, d, n)``: references, excitations at
+    the controller outputs, sensor noise. Outputs :data:`LOOP_OUTPUTS`
+    ``(y, u, e)``. Both may be stacks (their batch shapes broadcast); both
+    continuous, or both sampled at one ``dt``:
+
+        ẋ_p = (A_p − B_p D_k C_p) x_p + B_p C_k x_k + B_p D_k r …
+        ẋ_k = −B_k C_p x_p + A_k x_k + B_k r …
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.split import static_split
+    >>> from stagedecouple.model.parameters import StageParameters
+    >>> from stagedecouple.model.plant import plant_state_space
+    >>> k = controller_block(realize([2e4, 1e4], [1.0, 0.0]), realize([1e2], [1.0]),
+    ...                      static_split(0.5))
+    >>> close_loop(plant_state_space(StageParameters()), k).B.shape
+    (5, 6)
     """
+    plant, k = _stacked(plant, k)
     ap, bp, cp = plant.A, plant.B, plant.C
     ak, ck = k.A, k.C
-    bke, bkd = k.B[:, :2], k.B[:, 2:]
-    dke, dkd = k.D[:, :2], k.D[:, 2:]
-    nk = ak.shape[0]
-    a = np.block([[ap - bp @ dke @ cp, bp @ ck], [-bke @ cp, ak]])
-    b = np.block([[bp @ dke, bp @ dkd, -bp @ dke], [bke, bkd, -bke]])
-    c = np.vstack([
-        np.hstack([cp, np.zeros((2, nk))]),          # y = (x_m, θ_y)
-        np.hstack([-dke @ cp, ck]),                  # u = (f_x1, f_x2, τ_y)
-        np.hstack([-cp, np.zeros((2, nk))]),         # e = r − y − n
-    ])
-    d = np.vstack([
-        np.zeros((2, 6)),
-        np.hstack([dke, dkd, -dke]),
-        np.hstack([np.eye(2), np.zeros((2, 2)), -np.eye(2)]),
-    ])
-    return LinearSystem(a, b, c, d, plant.dt)
+    bke, bkd = k.B[..., :2], k.B[..., 2:]
+    dke, dkd = k.D[..., :2], k.D[..., 2:]
+    batch, n_p, nk = plant.batch_shape, plant.n_states, k.n_states
+    a = np.zeros((*batch, n_p + nk, n_p + nk))
+    a[..., :n_p, :n_p] = ap - bp @ dke @ cp
+    a[..., :n_p, n_p:] = bp @ ck
+    a[..., n_p:, :n_p] = -bke @ cp
+    a[..., n_p:, n_p:] = ak
+    b = np.concatenate([
+        np.concatenate([bp @ dke, bp @ dkd, -bp @ dke], axis=-1),
+        np.concatenate([bke, bkd, -bke], axis=-1),
+    ], axis=-2)
+    c = np.zeros((*batch, 7, n_p + nk))
+    c[..., :2, :n_p] = cp                    # y = (x_m, θ_y)
+    c[..., 2:5, :n_p] = -dke @ cp            # u = (f_x1, f_x2, τ_y)
+    c[..., 2:5, n_p:] = ck
+    c[..., 5:, :n_p] = -cp                   # e = r − y − n
+    d = np.zeros((*batch, 7, 6))
+    d[..., 2:5, :2] = dke
+    d[..., 2:5, 2:4] = dkd
+    d[..., 2:5, 4:] = -dke
+    d[..., 5:, :2] = np.eye(2)
+    d[..., 5:, 4:] = -np.eye(2)
+    return StateSpace(a, b, c, d, plant.dt, DISTURBED_INPUTS, LOOP_OUTPUTS)
 
 
-def discretize(system: LinearSystem, dt: float, method: str) -> LinearSystem:
-    """The system sampled every ``dt`` s by ``method`` ("zoh", or "bilinear" for Tustin)."""
-    if system.A.shape[0] == 0:
-        return LinearSystem(system.A, system.B, system.C, system.D, dt)
-    ad, bd, cd, dd, _ = signal.cont2discrete((system.A, system.B, system.C, system.D), dt, method)
-    return LinearSystem(ad, bd, cd, dd, dt)
+def assemble_loop(
+    plant: StateSpace, c1: StateSpace, c2: StateSpace, split: StateSpace,
+    sample_rate_hz: float | None,
+) -> StateSpace:
+    """Fig. 9 from its parts, continuous or sampled (K by Tustin, the plant by ZOH).
+
+    Tustin is a bilinear map, so discretizing c1, c2 and the split together or
+    one by one gives the same; no computation delay is modelled.
+
+    Parameters
+    ----------
+    plant : StateSpace
+        The continuous plant, inputs (f_x1, f_x2, τ_y), outputs (x_m, θ_y).
+    c1, c2 : StateSpace
+        The continuous x and θ_y controllers.
+    split : StateSpace
+        The continuous force split f_x* → (f_x1*, f_x2*).
+    sample_rate_hz : float or None
+        The sample rate of the implementation, Hz; ``None`` for the continuous loop.
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.split import static_split
+    >>> from stagedecouple.model.parameters import StageParameters
+    >>> from stagedecouple.model.plant import plant_state_space
+    >>> loop = assemble_loop(plant_state_space(StageParameters()), realize([2e4, 1e4], [1.0, 0.0]),
+    ...                      realize([1e2], [1.0]), static_split(0.5), 10e3)
+    >>> loop.dt
+    0.0001
+    """
+    k = controller_block(c1, c2, split)
+    if sample_rate_hz is not None:
+        dt = 1.0 / positive("sample_rate_hz", sample_rate_hz)
+        plant, k = zoh(plant, dt), tustin(k, dt)
+    return close_loop(plant, k)
 
 
 @dataclass(frozen=True)
@@ -203,14 +253,15 @@ class ClosedLoop:
     drive: Drive
     c1: RationalController
     c2: RationalController
-    disturbed: LinearSystem
+    disturbed: StateSpace
     """The loop with every input of :data:`DISTURBED_INPUTS`."""
+    nominal_model: NominalModel = "suspended"
+    """The axis models the default controllers were designed on."""
 
     @property
-    def system(self) -> LinearSystem:
+    def system(self) -> StateSpace:
         """The loop from the references (x*, θ_y*) alone to :data:`LOOP_OUTPUTS`."""
-        s = self.disturbed
-        return LinearSystem(s.A, s.B[:, :2], s.C, s.D[:, :2], s.dt)
+        return self.disturbed.columns(slice(0, 2))
 
     @property
     def sampled(self) -> bool:
@@ -227,13 +278,13 @@ class ClosedLoop:
         >>> loop.stability().stable
         True
         """
-        poles = np.linalg.eigvals(self.system.A).astype(complex)
-        dt = self.system.dt
+        system = self.system
+        poles = system.poles()
+        dt = system.dt
         s = poles if dt is None else np.log(poles + 0j) / dt
         mag = np.abs(s)
         damping = np.where(mag > 0, -s.real / np.where(mag > 0, mag, 1.0), 1.0)
-        stable = bool(np.all(poles.real < 0) if dt is None else np.all(np.abs(poles) < 1))
-        return Stability(poles, damping, stable, float(damping.min(initial=1.0)))
+        return Stability(poles, damping, bool(is_stable(system)), float(damping.min(initial=1.0)))
 
     def to_control(self) -> Any:
         """The loop as a :class:`control.StateSpace` with named signals (dt for a sampled loop).
@@ -245,30 +296,29 @@ class ClosedLoop:
         >>> sys.ninputs, sys.noutputs
         (2, 7)
         """
-        import control
-
-        s = self.system
-        args: list[Any] = [s.A, s.B, s.C, s.D]
-        if s.dt is not None:
-            args.append(s.dt)
-        return control.ss(*args, inputs=list(LOOP_INPUTS), outputs=list(LOOP_OUTPUTS))
+        return self.system.to_control(name="closed_loop")
 
 
 def closed_loop(
     params: StageParameters,
     drive: Drive,
+    *,
     controllers: tuple[RationalController, RationalController] | None = None,
     pole_hz: float = 20.0,
     sample_rate_hz: float | None = None,
+    nominal_model: NominalModel = "suspended",
 ) -> ClosedLoop:
     """The closed loop of Fig. 9 for a stage and a drive.
+
+    The batch of one of :func:`assemble_loop`, the function the batched face
+    (:mod:`stagedecouple.loop.batch`) calls for many designs.
 
     Parameters
     ----------
     params : StageParameters
         The stage (the true plant of the loop).
     drive : Drive
-        The thrust distribution (fixed height, CoR, CoG, hybrid in either form).
+        The thrust distribution (fixed height, CoR, CoG, hybrid in either form, exact).
     controllers : (c1, c2), optional
         The x and θ_y controllers; by default designed by pole assignment on
         the nominal axis models with every pole at ``pole_hz``
@@ -278,6 +328,8 @@ def closed_loop(
     sample_rate_hz : float, optional
         ``None`` for the continuous loop; otherwise the sampled implementation
         (controllers and filter by Tustin, plant by zero-order hold).
+    nominal_model : {"suspended", "rigid"}
+        The axis models the default controllers are designed on.
 
     Examples
     --------
@@ -287,15 +339,8 @@ def closed_loop(
     (True, True)
     """
     if controllers is None:
-        controllers = design_axis_controllers(params, pole_hz)
+        controllers = design_axis_controllers(params, pole_hz, nominal_model=nominal_model)
     c1, c2 = controllers
-    plant_model = plant_state_space(params)
-    plant = LinearSystem(plant_model.A, plant_model.B, plant_model.C, plant_model.D)
-    k = _controller_block(c1, c2, drive.split(params))
-    if sample_rate_hz is not None:
-        if not (np.isfinite(sample_rate_hz) and sample_rate_hz > 0):
-            raise InputError(f"sample rate must be a positive frequency (Hz), got {sample_rate_hz}")
-        dt = 1.0 / sample_rate_hz
-        plant = discretize(plant, dt, "zoh")
-        k = discretize(k, dt, "bilinear")
-    return ClosedLoop(params, drive, c1, c2, _close(plant, k))
+    system = assemble_loop(plant_state_space(params), controller_system(c1),
+                           controller_system(c2), drive.split(params), sample_rate_hz)
+    return ClosedLoop(params, drive, c1, c2, system, nominal_model)

@@ -32,26 +32,34 @@ from __future__ import annotations
 
 import math
 import operator
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from stagedecouple._checks import positive
+from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.model.parameters import StageParameters
 
-FloatArray = NDArray[np.float64]
-ComplexArray = NDArray[np.complex128]
+NominalModel = Literal["suspended", "rigid"]
+"""The axis models the SISO controllers are designed on (see :func:`nominal_axis_coefficients`)."""
+NOMINAL_MODELS: tuple[NominalModel, ...] = ("suspended", "rigid")
 
 __all__ = [
+    "NOMINAL_MODELS",
     "Controller",
+    "NominalModel",
     "PIDController",
     "SecondOrderAxis",
     "closed_loop_polynomial",
     "design_axis_controllers",
     "design_pid",
+    "nominal_axis_coefficients",
     "nominal_axis_models",
+    "pid_polynomials",
     "solve_diophantine",
     "target_from_roots",
 ]
@@ -842,19 +850,61 @@ def design_pid(
     PIDController(b2=6.0, b1=4.0, b0=1.0, a1=4.0)
     """
     if roots is None:
-        acl = closed_loop_polynomial(pole_hz, order=4)
-    else:
-        acl = target_from_roots(roots)
-        if _degree(acl) != 4:
-            raise InputError(f"roots must be 4 closed-loop poles, got {_degree(acl)}")
+        pole_hz = positive("pole_hz", pole_hz)
+        num, den = pid_polynomials(axis.inertia, axis.damping, axis.stiffness, pole_hz)
+        b2, b1, b0 = (float(v) / axis.gain for v in num)
+        return PIDController(b2=b2, b1=b1, b0=b0, a1=float(den[1]))
+    acl = target_from_roots(roots)
+    if _degree(acl) != 4:
+        raise InputError(f"roots must be 4 closed-loop poles, got {_degree(acl)}")
     controller = solve_diophantine(axis.denominator, axis.numerator, acl, integrator=True)
     return PIDController.from_controller(controller)
+
+
+def pid_polynomials(
+    m: ArrayLike, c: ArrayLike, k: ArrayLike, pole_hz: ArrayLike
+) -> tuple[FloatArray, FloatArray]:
+    """Numerators ``[b2, b1, b0]`` and denominators ``[1, a1, 0]`` placing 4 poles at −2π f.
+
+    The closed form of the Diophantine equation for ``1/(m s² + c s + k)`` and
+    ``(b2 s² + b1 s + b0)/(s (s + a1))`` with target ``m (s + ω)⁴``:
+    ``a1 = 4ω − c/m``, ``b2 = 6 m ω² − k − c a1``, ``b1 = 4 m ω³ − k a1``, ``b0 = m ω⁴``.
+    Element-wise over arrays (one design or a sweep); :func:`design_pid` is the
+    batch of one, and the tests check it against :func:`solve_diophantine`.
+
+    Parameters
+    ----------
+    m, c, k : array_like
+        Inertia, damping and stiffness of the axis model.
+    pole_hz : array_like
+        Frequency of the four closed-loop poles, Hz.
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        Coefficients, highest power first, shapes ``(..., 3)``.
+
+    Examples
+    --------
+    >>> num, den = pid_polynomials(1.0, 0.0, 0.0, 1 / (2 * np.pi))
+    >>> num, den
+    (array([6., 4., 1.]), array([1., 4., 0.]))
+    """
+    m_a, c_a, k_a = (np.asarray(v, dtype=float) for v in (m, c, k))
+    w = 2.0 * np.pi * np.asarray(pole_hz, dtype=float)
+    a1 = 4.0 * w - c_a / m_a
+    num = np.stack(np.broadcast_arrays(6.0 * m_a * w**2 - k_a - c_a * a1,
+                                       4.0 * m_a * w**3 - k_a * a1, m_a * w**4), -1)
+    den = np.stack([np.ones_like(a1), a1, np.zeros_like(a1)], -1)
+    return num, den
 
 
 # --------------------------------------------------------------------------- the stage axes
 
 
-def nominal_axis_models(params: StageParameters) -> tuple[SecondOrderAxis, SecondOrderAxis]:
+def nominal_axis_models(
+    params: StageParameters, nominal_model: NominalModel = "suspended"
+) -> tuple[SecondOrderAxis, SecondOrderAxis]:
     r"""The nominal second-order models of the x and θ_y axes, coupling left out.
 
     **x axis**, ``x_m/f_x ≈ 1/((M_x1 + M_x2) s² + C_x1 s + K_x1)``. The whole moving mass
@@ -898,6 +948,9 @@ def nominal_axis_models(params: StageParameters) -> tuple[SecondOrderAxis, Secon
     ----------
     params : StageParameters
         The stage.
+    nominal_model : {"suspended", "rigid"}
+        ``"rigid"`` designs on free rigid bodies instead,
+        ``1/((M_x1 + M_x2) s²)`` and ``1/(J_y s²)`` (see :func:`nominal_axis_coefficients`).
 
     Returns
     -------
@@ -912,17 +965,54 @@ def nominal_axis_models(params: StageParameters) -> tuple[SecondOrderAxis, Secon
     >>> round(pitch_axis.inertia, 6), round(pitch_axis.stiffness, 2)
     (0.100197, 1202.65)
     """
-    p = params
-    reduced_mass = p.M_x1 * p.M_x2 / p.total_mass
-    x_axis = SecondOrderAxis(p.total_mass, p.C_x1, p.K_x1, name="x")
-    pitch_axis = SecondOrderAxis(
-        p.J_y + reduced_mass * p.L_g2**2, p.C_y, p.pitch_stiffness, name="theta_y"
-    )
+    (x_m, x_c, x_k), (t_m, t_c, t_k) = nominal_axis_coefficients(params.to_dict(), nominal_model)
+    x_axis = SecondOrderAxis(float(x_m), float(x_c), float(x_k), name="x")
+    pitch_axis = SecondOrderAxis(float(t_m), float(t_c), float(t_k), name="theta_y")
     return x_axis, pitch_axis
 
 
+AxisCoefficients = tuple[FloatArray, FloatArray, FloatArray]
+
+
+def nominal_axis_coefficients(
+    stage: Mapping[str, ArrayLike], nominal_model: NominalModel = "suspended"
+) -> tuple[AxisCoefficients, AxisCoefficients]:
+    """``(inertia, damping, stiffness)`` of the x and θ_y axis models, element-wise over arrays.
+
+    ``"suspended"`` (the default, see :func:`nominal_axis_models`):
+    ``(M_x1 + M_x2, C_x1, K_x1)`` and ``(J_hf, C_y, K_y − M_x2 g L_g2)``;
+    ``"rigid"``: free rigid bodies, ``(M_x1 + M_x2, 0, 0)`` and ``(J_y, 0, 0)``.
+
+    Parameters
+    ----------
+    stage : mapping
+        Table I names to numbers or arrays of one shape.
+    nominal_model : {"suspended", "rigid"}
+        Which model the SISO controllers are designed on.
+
+    Examples
+    --------
+    >>> from stagedecouple.model.parameters import StageParameters
+    >>> x, pitch = nominal_axis_coefficients(StageParameters().to_dict(), "rigid")
+    >>> [float(v) for v in x], [float(v) for v in pitch]
+    ([5.377, 0.0, 0.0], [0.1, 0.0, 0.0])
+    """
+    if nominal_model not in NOMINAL_MODELS:
+        raise InputError(f"nominal model must be one of {', '.join(NOMINAL_MODELS)}, "
+                         f"got {nominal_model!r}")
+    v = {k: np.asarray(stage[k], dtype=float)
+         for k in ("M_x1", "M_x2", "C_x1", "K_x1", "J_y", "C_y", "K_y", "L_g2", "g")}
+    total = v["M_x1"] + v["M_x2"]
+    if nominal_model == "rigid":
+        zero = np.zeros_like(total)
+        return (total, zero, zero), (v["J_y"] + zero, zero, zero)
+    j_hf = v["J_y"] + v["M_x1"] * v["M_x2"] / total * v["L_g2"] ** 2
+    k_pitch = v["K_y"] - v["M_x2"] * v["g"] * v["L_g2"]
+    return (total, v["C_x1"], v["K_x1"]), (j_hf, v["C_y"], k_pitch)
+
+
 def design_axis_controllers(
-    params: StageParameters, pole_hz: float = 20.0
+    params: StageParameters, pole_hz: float = 20.0, *, nominal_model: NominalModel = "suspended"
 ) -> tuple[PIDController, PIDController]:
     """The SISO controllers ``c1`` (x) and ``c2`` (θ_y) of Fig. 9 by pole assignment.
 
@@ -937,6 +1027,8 @@ def design_axis_controllers(
         The stage.
     pole_hz : float
         Closed-loop pole frequency, Hz.
+    nominal_model : {"suspended", "rigid"}
+        The axis models designed on (:func:`nominal_axis_models`).
 
     Returns
     -------
@@ -952,5 +1044,5 @@ def design_axis_controllers(
     >>> round(c2.kp, 1), round(c2.ki), round(c2.kd, 3), round(c2.tau * 1e3, 3)
     (326.0, 51339, 14.765, 2.055)
     """
-    x_axis, pitch_axis = nominal_axis_models(params)
+    x_axis, pitch_axis = nominal_axis_models(params, nominal_model)
     return design_pid(x_axis, pole_hz), design_pid(pitch_axis, pole_hz)

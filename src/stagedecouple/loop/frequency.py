@@ -17,17 +17,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.drive.drives import Drive, FixedHeight
 from stagedecouple.errors import InputError
 from stagedecouple.model.parameters import StageParameters
-from stagedecouple.model.plant import (
-    ComplexArray,
-    FloatArray,
-    damping_matrix,
-    mass_matrix,
-    output_matrix,
-    stiffness_matrix,
-)
+from stagedecouple.model.plant import damping_matrix, mass_matrix, output_matrix, stiffness_matrix
 
 INPUTS = ("f_x", "tau_y")
 OUTPUTS = ("x_m", "theta_y")

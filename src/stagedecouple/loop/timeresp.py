@@ -20,7 +20,7 @@ Python loop over samples.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,18 +28,17 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import linalg
 
+from stagedecouple._checks import finite, memory, positive
+from stagedecouple._typing import BoolArray, FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.loop.closed import LOOP_OUTPUTS, ClosedLoop
-from stagedecouple.model.plant import FloatArray
+from stagedecouple.model.lti import StateSpace, is_stable
 
 SETTLING_BAND = 0.02
 """Settling is within ±2 % of the step."""
 
-
-def _check_positive(name: str, value: float) -> float:
-    if not (math.isfinite(value) and value > 0.0):
-        raise InputError(f"{name} must be positive and finite, got {value!r}")
-    return float(value)
+MAX_DURATION_S = 1e4
+"""The longest step test accepted, s (the memory check bounds it further)."""
 
 
 def recursion_response(
@@ -156,6 +155,40 @@ class StepMetrics:
     peak_force_n: dict[str, float] | None
     peak_torque_nm: float | None
 
+    @classmethod
+    def of(
+        cls, time_s: FloatArray, signals: Mapping[str, FloatArray], step_m: float, stable: bool
+    ) -> StepMetrics:
+        """The metrics of one step test: the batch of one of :func:`step_metrics`.
+
+        Parameters
+        ----------
+        time_s : ndarray, shape (K,)
+            The sample instants.
+        signals : mapping
+            ``[K]`` arrays of at least :data:`STEP_SIGNALS`.
+        step_m : float
+            The step in x*, m.
+        stable : bool
+            Whether the loop is stable (if not, every metric is None).
+
+        Examples
+        --------
+        >>> t = np.linspace(0.0, 1.0, 101)
+        >>> x = 1e-4 * (1 - np.exp(-t / 0.05))
+        >>> sig = {"x_m": x, "e_theta": 2e-6 * np.sin(t), "f_x1": x, "f_x2": -x, "tau_y": x}
+        >>> m = StepMetrics.of(t, sig, 1e-4, True)
+        >>> round(m.settling_time_s, 2), m.x_overshoot_percent
+        (0.2, 0.0)
+        """
+        batch = {k: np.asarray(v)[None] for k, v in signals.items()}
+        return _metrics_of(step_metrics(time_s, batch, np.array([stable]), step_m), 0)
+
+    @property
+    def peak_motor_force_n(self) -> float | None:
+        """The larger of the two x motors' peak forces, N (the sweep metric of that name)."""
+        return None if self.peak_force_n is None else max(self.peak_force_n.values())
+
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dictionary (``None`` where the loop is unstable or never settles)."""
         return {
@@ -192,52 +225,154 @@ class StepResponse:
         return names, data
 
 
+STEP_METRICS = (
+    "stable",
+    "peak_theta_error_urad",
+    "x_final_um",
+    "x_overshoot_percent",
+    "settling_time_s",
+    "peak_f_x1_n",
+    "peak_f_x2_n",
+    "peak_motor_force_n",
+    "peak_torque_nm",
+)
+"""The metrics of :func:`step_metrics` (``peak_motor_force_n``: the larger motor's peak)."""
+
+STEP_SIGNALS = ("x_m", "f_x1", "f_x2", "tau_y", "e_theta")
+"""The loop outputs the metrics are computed from."""
+
+
+def step_signals(
+    loops: StateSpace,
+    step_m: float,
+    duration_s: float,
+    output_rate_hz: float = 10e3,
+    outputs: Sequence[str] = LOOP_OUTPUTS,
+) -> tuple[FloatArray, dict[str, FloatArray], BoolArray]:
+    """Time, the named outputs ``{name: [N, K]}`` of the step test, and which loops are stable.
+
+    ``loops`` is a stack ``[N, …]`` of loops of Fig. 9 (inputs x*, θ_y* first,
+    outputs :data:`LOOP_OUTPUTS`); a sampled loop is its own recursion, a
+    continuous one is sampled exactly on the output grid. Unstable loops are
+    not simulated; their signals are NaN.
+
+    Parameters
+    ----------
+    loops : StateSpace
+        The loops, batch shape ``(N,)``.
+    step_m : float
+        The step in x*, m (θ_y* = 0).
+    duration_s : float
+        Length of the response, s.
+    output_rate_hz : float
+        The output rate of continuous loops, Hz (a sampled loop keeps its own).
+    outputs : sequence of str
+        Which of :data:`LOOP_OUTPUTS` to return.
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.drives import FixedHeight
+    >>> from stagedecouple.loop.closed import closed_loop
+    >>> from stagedecouple.model.parameters import StageParameters
+    >>> loop = closed_loop(StageParameters(), FixedHeight("cor"), sample_rate_hz=10e3)
+    >>> t, y, ok = step_signals(loop.system[None], 100e-6, 0.4, outputs=["x_m"])
+    >>> t.size, y["x_m"].shape, ok
+    (4001, (1, 4001), array([ True]))
+    """
+    rows = [LOOP_OUTPUTS.index(name) for name in outputs]
+    reference = np.array([step_m, 0.0])
+    dt = loops.dt if loops.dt is not None else 1.0 / output_rate_hz
+    n_samples = round(duration_s / dt) + 1
+    ok = is_stable(loops)
+    b = loops.B[..., :2] @ reference
+    if loops.dt is not None:
+        phi, gamma = loops.A.copy(), b
+    else:
+        n = loops.n_states
+        aug = np.zeros((loops.A.shape[0], n + 1, n + 1))
+        aug[:, :n, :n] = loops.A * dt
+        aug[:, :n, n] = b * dt
+        e = linalg.expm(aug)
+        phi, gamma = e[:, :n, :n], e[:, :n, n]
+    # an unstable loop would overflow; it is not simulated
+    phi[~ok] = 0.0
+    gamma[~ok] = 0.0
+    y = output_response(phi, gamma, loops.C[:, rows], (loops.D[..., :2] @ reference)[:, rows],
+                        n_samples)
+    y[~ok] = np.nan
+    time_s = np.arange(n_samples, dtype=np.float64) * dt
+    return time_s, {name: y[:, i] for i, name in enumerate(outputs)}, ok
+
+
 def step_metrics(
-    time_s: FloatArray, signals: dict[str, FloatArray], step_m: float, stable: bool
-) -> StepMetrics:
-    """The metrics of one step test from its signals.
+    time_s: FloatArray, signals: Mapping[str, FloatArray], stable: BoolArray, step_m: float
+) -> dict[str, FloatArray]:
+    """The metrics of Table II and more for N step tests at once, one array ``[N]`` each.
+
+    Parameters
+    ----------
+    time_s : ndarray, shape (K,)
+        The sample instants.
+    signals : mapping
+        ``[N, K]`` arrays of at least :data:`STEP_SIGNALS`.
+    stable : ndarray of bool, shape (N,)
+        Which loops are stable; the others get NaN.
+    step_m : float
+        The step in x*, m.
+
+    Returns
+    -------
+    dict
+        :data:`STEP_METRICS` to arrays; ``settling_time_s`` (into ±2 %) is NaN
+        where the response never settles; ``stable`` is 1.0 or 0.0.
 
     Examples
     --------
     >>> t = np.linspace(0.0, 1.0, 101)
     >>> x = 1e-4 * (1 - np.exp(-t / 0.05))
     >>> sig = {"x_m": x, "e_theta": 2e-6 * np.sin(t), "f_x1": x, "f_x2": -x, "tau_y": x}
-    >>> m = step_metrics(t, sig, 1e-4, True)
-    >>> round(m.settling_time_s, 2), m.x_overshoot_percent
+    >>> m = step_metrics(t, {k: v[None] for k, v in sig.items()}, np.array([True]), 1e-4)
+    >>> round(float(m["settling_time_s"][0]), 2), float(m["x_overshoot_percent"][0])
     (0.2, 0.0)
     """
-    if not stable:
-        return StepMetrics(False, None, None, None, None, None, None)
     x = signals["x_m"]
-    outside = np.flatnonzero(np.abs(x - step_m) > SETTLING_BAND * abs(step_m))
-    if outside.size == 0:
-        settling: float | None = float(time_s[0])
-    elif outside[-1] == x.size - 1:
-        settling = None
-    else:
-        settling = float(time_s[outside[-1] + 1])
+    ratio = x / step_m
+    outside = np.abs(ratio - 1.0) > SETTLING_BAND
+    last = outside.shape[1] - 1 - np.argmax(outside[:, ::-1], axis=1)  # last sample outside
+    settled = np.where(outside.any(axis=1), time_s[np.minimum(last + 1, time_s.size - 1)],
+                       time_s[0])
+    settled = np.where(outside[:, -1] | ~stable, np.nan, settled)
+    with np.errstate(invalid="ignore"):
+        f1, f2 = (np.max(np.abs(signals[k]), axis=1) for k in ("f_x1", "f_x2"))
+        return {
+            "stable": stable.astype(float),
+            "peak_theta_error_urad": np.max(np.abs(signals["e_theta"]), axis=1) * 1e6,
+            "x_final_um": x[:, -1] * 1e6,
+            # in the direction of the step, so a negative step overshoots like a positive one
+            "x_overshoot_percent": np.maximum(0.0, (np.max(ratio, axis=1) - 1.0) * 100.0),
+            "settling_time_s": settled,
+            "peak_f_x1_n": f1,
+            "peak_f_x2_n": f2,
+            "peak_motor_force_n": np.maximum(f1, f2),
+            "peak_torque_nm": np.max(np.abs(signals["tau_y"]), axis=1),
+        }
+
+
+def _metrics_of(metrics: Mapping[str, FloatArray], i: int) -> StepMetrics:
+    """The :class:`StepMetrics` of design ``i`` of :func:`step_metrics`."""
+    if not metrics["stable"][i]:
+        return StepMetrics(False, None, None, None, None, None, None)
+    settling = float(metrics["settling_time_s"][i])
     return StepMetrics(
         stable=True,
-        peak_theta_error_urad=float(np.max(np.abs(signals["e_theta"])) * 1e6),
-        x_final_um=float(x[-1] * 1e6),
-        # in the direction of the step, so a negative step overshoots like a positive one
-        x_overshoot_percent=float(max(0.0, (np.max(x / step_m) - 1.0) * 100.0)),
-        settling_time_s=settling,
-        peak_force_n={k: float(np.max(np.abs(signals[k]))) for k in ("f_x1", "f_x2")},
-        peak_torque_nm=float(np.max(np.abs(signals["tau_y"]))),
+        peak_theta_error_urad=float(metrics["peak_theta_error_urad"][i]),
+        x_final_um=float(metrics["x_final_um"][i]),
+        x_overshoot_percent=float(metrics["x_overshoot_percent"][i]),
+        settling_time_s=None if math.isnan(settling) else settling,
+        peak_force_n={"f_x1": float(metrics["peak_f_x1_n"][i]),
+                      "f_x2": float(metrics["peak_f_x2_n"][i])},
+        peak_torque_nm=float(metrics["peak_torque_nm"][i]),
     )
-
-
-def _recursion(loop: ClosedLoop, reference: FloatArray, dt: float) -> tuple[FloatArray, ...]:
-    s = loop.system
-    if s.dt is not None:
-        return s.A, s.B @ reference
-    n = s.A.shape[0]
-    aug = np.zeros((n + 1, n + 1))
-    aug[:n, :n] = s.A
-    aug[:n, n] = s.B @ reference
-    e = linalg.expm(aug * dt)
-    return e[:n, :n], e[:n, n]
 
 
 def step_responses(
@@ -251,6 +386,7 @@ def step_responses(
     Parameters
     ----------
     loops : sequence of ClosedLoop
+        The loops.
     step_m : float
         Step in x*, m (θ_y* stays 0).
     duration_s : float
@@ -269,35 +405,28 @@ def step_responses(
     >>> [round(r.metrics.x_final_um, 3) for r in step_responses(loops)]
     [100.0, 100.0]
     """
-    if not math.isfinite(step_m) or step_m == 0.0:
-        raise InputError(f"step must be a finite, non-zero distance, got {step_m!r}")
-    _check_positive("duration", duration_s)
-    _check_positive("output rate", output_rate_hz)
-    reference = np.array([step_m, 0.0])
+    step_m = finite("step_m", step_m)
+    if step_m == 0.0:
+        raise InputError("step_m must be a non-zero distance in m, got 0.0")
+    duration_s = positive("duration_s", duration_s, largest=MAX_DURATION_S)
+    output_rate_hz = positive("output_rate_hz", output_rate_hz)
     results: list[StepResponse | None] = [None] * len(loops)
     groups: dict[tuple[int, float | None], list[int]] = {}
     for i, loop in enumerate(loops):
-        groups.setdefault((loop.system.A.shape[0], loop.system.dt), []).append(i)
+        groups.setdefault((loop.system.n_states, loop.system.dt), []).append(i)
     for (_, loop_dt), members in groups.items():
         dt = loop_dt if loop_dt is not None else 1.0 / output_rate_hz
-        n_samples = round(duration_s / dt) + 1
-        stability = [loops[i].stability() for i in members]
-        pairs = [_recursion(loops[i], reference, dt) for i in members]
-        phi = np.stack([p[0] for p in pairs])
-        gamma = np.stack([p[1] for p in pairs])
-        # an unstable loop would overflow; its metrics are None and it is not simulated
-        ok = np.array([st.stable for st in stability])
-        phi[~ok] = 0.0
-        gamma[~ok] = 0.0
-        c = np.stack([loops[i].system.C for i in members])
-        d = np.stack([loops[i].system.D @ reference for i in members])
-        outputs = output_response(phi, gamma, c, d, n_samples)
-        outputs[~ok] = np.nan
-        time_s: FloatArray = np.arange(n_samples, dtype=np.float64) * dt
+        memory(f"a step test of duration_s = {duration_s:g} at {1 / dt:g} Hz",
+               8.0 * len(members) * (len(LOOP_OUTPUTS) + 2) * (duration_s / dt + 65))
+        stack = [loops[i].system for i in members]
+        a, b, c, d = (np.stack([getattr(s, m) for s in stack]) for m in "ABCD")
+        system = StateSpace(a, b, c, d, loop_dt)
+        time_s, signals, ok = step_signals(system, step_m, duration_s, output_rate_hz)
+        metrics = step_metrics(time_s, signals, ok, step_m)
         for j, i in enumerate(members):
-            signals = {name: outputs[j, k] for k, name in enumerate(LOOP_OUTPUTS)}
-            metrics = step_metrics(time_s, signals, step_m, stability[j].stable)
-            results[i] = StepResponse(loops[i].drive.label, step_m, time_s, signals, metrics)
+            one = {k: v[j] for k, v in signals.items()}
+            results[i] = StepResponse(loops[i].drive.label, step_m, time_s, one,
+                                      _metrics_of(metrics, j))
     return [r for r in results if r is not None]
 
 

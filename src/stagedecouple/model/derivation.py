@@ -50,7 +50,6 @@ from typing import Any, cast
 
 import numpy as np
 import sympy
-from numpy.typing import NDArray
 from sympy.physics.mechanics import (
     LagrangesMethod,
     Lagrangian,
@@ -62,9 +61,8 @@ from sympy.physics.mechanics import (
     inertia,
 )
 
+from stagedecouple._typing import FloatArray
 from stagedecouple.model.parameters import StageParameters, parameter_names
-
-FloatArray = NDArray[np.float64]
 
 S = sympy.Symbol("s")
 """The Laplace variable of :func:`derive_transfer_functions`."""

@@ -25,21 +25,67 @@ derives the same matrices symbolically, and the tests check one against the othe
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.errors import InputError
-from stagedecouple.model.parameters import StageParameters
+from stagedecouple.model.lti import StateSpace
+from stagedecouple.model.parameters import StageParameters, parameter_names
 
-FloatArray = NDArray[np.float64]
-ComplexArray = NDArray[np.complex128]
+_NAMES = parameter_names()
 
 PLANT_INPUTS = ("f_x1", "f_x2", "tau_y")
 PLANT_OUTPUTS = ("x_m", "theta_y")
 PLANT_STATES = ("x_g1", "theta_y", "v_g1", "omega_y")
+
+
+class StageMatrices(NamedTuple):
+    """M, C, K (``[..., 2, 2]``), the input matrix B (``[..., 2, 3]``) and the output map E."""
+
+    M: FloatArray
+    C: FloatArray
+    K: FloatArray
+    B: FloatArray
+    E: FloatArray
+
+
+def stage_matrices(stage: Mapping[str, ArrayLike]) -> StageMatrices:
+    """The matrices of the module docstring for one stage or a stack (arrays per parameter).
+
+    ``stage`` maps every Table I name to a number or to arrays of one shape
+    (:meth:`StageParameters.to_dict`, or the columns of a sweep); the matrices
+    carry that shape as leading batch axes.
+
+    Examples
+    --------
+    >>> m = stage_matrices(StageParameters().to_dict())
+    >>> m.M.round(5)
+    array([[ 5.377  , -0.2703 ],
+           [-0.2703 ,  0.11379]])
+    >>> stage_matrices({**StageParameters().to_dict(), "M_x2": np.array([5.3, 6.3])}).M.shape
+    (2, 2, 2)
+    """
+    v = {k: np.asarray(stage[k], dtype=float) for k in _NAMES}
+    shape = np.broadcast_shapes(*(a.shape for a in v.values()))
+    one, zero = np.ones(shape), np.zeros(shape)
+    m2, lg = v["M_x2"], v["L_g2"]
+
+    def mat(rows: list[list[FloatArray]]) -> FloatArray:
+        return np.stack([np.stack([one * e for e in row], -1) for row in rows], -2)
+
+    coupling = m2 * lg
+    return StageMatrices(
+        M=mat([[v["M_x1"] + m2, coupling], [coupling, v["J_y"] + m2 * lg**2]]),
+        C=mat([[v["C_x1"], zero], [zero, v["C_y"]]]),
+        K=mat([[v["K_x1"], zero], [zero, v["K_y"] - m2 * v["g"] * lg]]),
+        B=mat([[one, one, zero], [v["L_fx1"], v["L_fx2"], one]]),
+        E=mat([[one, v["L_m"]], [zero, one]]),
+    )
 
 
 def mass_matrix(params: StageParameters) -> FloatArray:
@@ -51,9 +97,7 @@ def mass_matrix(params: StageParameters) -> FloatArray:
     array([[ 5.377  , -0.2703 ],
            [-0.2703 ,  0.11379]])
     """
-    p = params
-    coupling = p.M_x2 * p.L_g2
-    return np.array([[p.total_mass, coupling], [coupling, p.J_y + p.M_x2 * p.L_g2**2]])
+    return stage_matrices(params.to_dict()).M
 
 
 def damping_matrix(params: StageParameters) -> FloatArray:
@@ -65,7 +109,7 @@ def damping_matrix(params: StageParameters) -> FloatArray:
     array([[430. ,   0. ],
            [  0. ,   1.6]])
     """
-    return np.diag([params.C_x1, params.C_y])
+    return stage_matrices(params.to_dict()).C
 
 
 def stiffness_matrix(params: StageParameters) -> FloatArray:
@@ -77,7 +121,7 @@ def stiffness_matrix(params: StageParameters) -> FloatArray:
     array([[11000.  ,     0.  ],
            [    0.  ,  1202.65]])
     """
-    return np.diag([params.K_x1, params.pitch_stiffness])
+    return stage_matrices(params.to_dict()).K
 
 
 def input_matrix(params: StageParameters) -> FloatArray:
@@ -89,7 +133,7 @@ def input_matrix(params: StageParameters) -> FloatArray:
     array([[ 1.   ,  1.   ,  0.   ],
            [ 0.021, -0.078,  1.   ]])
     """
-    return np.array([[1.0, 1.0, 0.0], [params.L_fx1, params.L_fx2, 1.0]])
+    return stage_matrices(params.to_dict()).B
 
 
 def output_matrix(params: StageParameters) -> FloatArray:
@@ -101,59 +145,37 @@ def output_matrix(params: StageParameters) -> FloatArray:
     array([[ 1.   , -0.028],
            [ 0.   ,  1.   ]])
     """
-    return np.array([[1.0, params.L_m], [0.0, 1.0]])
+    return stage_matrices(params.to_dict()).E
 
 
-@dataclass(frozen=True)
-class StateSpaceModel:
-    """A continuous-time state-space model ``ẋ = A x + B u, y = C x + D u``.
+def plant_system(stage: Mapping[str, ArrayLike]) -> StateSpace:
+    """The plant, inputs (f_x1, f_x2, τ_y), outputs (x_m, θ_y), for one stage or a stack.
 
-    ``inputs``, ``outputs`` and ``states`` name the signals, in SI units.
+    States are (x_g1, θ_y, ẋ_g1, θ̇_y): ``A = [[0, I], [−M⁻¹K, −M⁻¹C]]``,
+    ``B = [0; M⁻¹ B_q]``, ``C = [E, 0]``.
+
+    Examples
+    --------
+    >>> plant_system({**StageParameters().to_dict(), "L_g2": np.array([-0.05, -0.04])}).A.shape
+    (2, 4, 4)
     """
-
-    A: FloatArray
-    B: FloatArray
-    C: FloatArray
-    D: FloatArray
-    inputs: tuple[str, ...]
-    outputs: tuple[str, ...]
-    states: tuple[str, ...]
-
-    def to_control(self) -> Any:
-        """The same system as a :class:`control.StateSpace` with named signals.
-
-        Examples
-        --------
-        >>> sys = plant_state_space(StageParameters()).to_control()
-        >>> sys.ninputs, sys.noutputs
-        (3, 2)
-        """
-        import control
-
-        return control.ss(
-            self.A, self.B, self.C, self.D,
-            inputs=list(self.inputs), outputs=list(self.outputs), states=list(self.states),
-        )
-
-    def response(self, frequency_hz: ArrayLike) -> ComplexArray:
-        """``C (jωI − A)⁻¹ B + D`` laid out ``[output, input, frequency]``.
-
-        Examples
-        --------
-        >>> plant_state_space(StageParameters()).response([1.0, 10.0]).shape
-        (2, 3, 2)
-        """
-        s = 2j * np.pi * np.atleast_1d(np.asarray(frequency_hz, dtype=float))
-        n = self.A.shape[0]
-        pencil = s[:, None, None] * np.eye(n) - self.A
-        x = np.linalg.solve(pencil, np.broadcast_to(self.B, (s.size, *self.B.shape)))
-        return np.moveaxis(np.asarray(self.C @ x + self.D, dtype=complex), 0, -1)
+    mats = stage_matrices(stage)
+    batch = mats.M.shape[:-2]
+    m_inv = np.linalg.inv(mats.M)
+    a = np.zeros((*batch, 4, 4))
+    a[..., :2, 2:] = np.eye(2)
+    a[..., 2:, :2] = -m_inv @ mats.K
+    a[..., 2:, 2:] = -m_inv @ mats.C
+    b = np.zeros((*batch, 4, 3))
+    b[..., 2:, :] = m_inv @ mats.B
+    c = np.zeros((*batch, 2, 4))
+    c[..., :, :2] = mats.E
+    return StateSpace(a, b, c, np.zeros((*batch, 2, 3)), None,
+                      PLANT_INPUTS, PLANT_OUTPUTS, PLANT_STATES)
 
 
-def plant_state_space(params: StageParameters) -> StateSpaceModel:
-    """The plant with inputs (f_x1, f_x2, τ_y) and outputs (x_m, θ_y).
-
-    States are (x_g1, θ_y, ẋ_g1, θ̇_y).
+def plant_state_space(params: StageParameters) -> StateSpace:
+    """The plant of one stage; see :func:`plant_system`.
 
     Examples
     --------
@@ -161,16 +183,30 @@ def plant_state_space(params: StageParameters) -> StateSpaceModel:
     >>> model.A.shape, model.B.shape, model.C.shape
     ((4, 4), (4, 3), (2, 4))
     """
-    m_inv = np.linalg.inv(mass_matrix(params))
-    a = np.block(
-        [
-            [np.zeros((2, 2)), np.eye(2)],
-            [-m_inv @ stiffness_matrix(params), -m_inv @ damping_matrix(params)],
-        ]
-    )
-    b = np.vstack([np.zeros((2, 3)), m_inv @ input_matrix(params)])
-    c = np.hstack([output_matrix(params), np.zeros((2, 2))])
-    return StateSpaceModel(a, b, c, np.zeros((2, 3)), PLANT_INPUTS, PLANT_OUTPUTS, PLANT_STATES)
+    return plant_system(params.to_dict())
+
+
+def compliance(stage: Mapping[str, ArrayLike], s: ArrayLike) -> ComplexArray:
+    """``E (M s² + C s + K)⁻¹``: generalized forces to (x_m, θ_y), ``[..., 2, 2, F]``.
+
+    ``s`` are complex frequencies in rad/s; the 2×2 inverse is the adjugate
+    over the determinant, so N stages × F frequencies cost a few products each.
+
+    Examples
+    --------
+    >>> g = compliance(StageParameters().to_dict(), [1e-9j])      # DC: E K⁻¹
+    >>> round(float(g[1, 1, 0].real) * 1202.65, 4)
+    1.0
+    """
+    mats = stage_matrices(stage)
+    s_arr = np.atleast_1d(np.asarray(s, dtype=complex))
+    a = (mats.M[..., None] * s_arr**2 + mats.C[..., None] * s_arr
+         + mats.K[..., None])  # [..., 2, 2, F]
+    det = a[..., 0, 0, :] * a[..., 1, 1, :] - a[..., 0, 1, :] * a[..., 1, 0, :]
+    adjugate = np.stack([np.stack([a[..., 1, 1, :], -a[..., 0, 1, :]], -2),
+                         np.stack([-a[..., 1, 0, :], a[..., 0, 0, :]], -2)], -3)
+    inv = adjugate / det[..., None, None, :]
+    return np.asarray(np.einsum("...ij,...jkf->...ikf", mats.E, inv), dtype=complex)
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from matplotlib.figure import Figure
 
+from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybrid
 from stagedecouple.drive.filters import ComplementaryFilter
 from stagedecouple.figures.frequency import FigureData, decibels, style_frequency_axis, unique_slugs
@@ -34,7 +35,6 @@ from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.frequency import frequency_response
 from stagedecouple.loop.timeresp import StepResponse, step_responses
 from stagedecouple.model.parameters import StageParameters
-from stagedecouple.model.plant import ComplexArray, FloatArray
 from stagedecouple.studies.robust import UncertaintySet, default_uncertainty
 from stagedecouple.studies.robust_design import DesignSettings, DriveComparison, compare_drives
 from stagedecouple.studies.scan import COMPARED_DRIVES, ScanResult, scan_tests

@@ -53,25 +53,25 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from scipy import optimize
 
+from stagedecouple._typing import BoolArray, FloatArray
 from stagedecouple.drive.drives import Drive
 from stagedecouple.errors import InputError
 from stagedecouple.io.tables import json_float
-from stagedecouple.loop import batch as engine
 from stagedecouple.loop.closed import (
-    LinearSystem,
     RationalController,
-    _controller_block,
-    discretize,
+    close_loop,
+    controller_block,
+    controller_system,
 )
 from stagedecouple.loop.design import design_axis_controllers
 from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.timeresp import step_signals
+from stagedecouple.model.lti import StateSpace, tustin, zoh
 from stagedecouple.model.parameters import StageParameters, parameter_names, with_payload
-from stagedecouple.model.plant import ComplexArray, FloatArray, StateSpaceModel
-
-BoolArray = NDArray[np.bool_]
+from stagedecouple.model.plant import plant_system
 
 PAYLOAD = "payload"
 """The name of the payload coordinate in :attr:`UncertaintySet.coordinates`."""
@@ -114,13 +114,10 @@ class ImplementedDrive(Drive):
     def label(self) -> str:
         return self.drive.label
 
-    def ratio(self, params: StageParameters, s: ArrayLike) -> ComplexArray:
-        return self.drive.ratio(self.model, s)
-
     def constant_ratios(self, params: StageParameters) -> tuple[float, ...]:
         return self.drive.constant_ratios(self.model)
 
-    def split(self, params: StageParameters) -> StateSpaceModel:
+    def split(self, params: StageParameters) -> StateSpace:
         return self.drive.split(self.model)
 
     def resolved(self, params: StageParameters) -> ImplementedDrive:
@@ -483,11 +480,11 @@ class StepPeaks:
         return np.where(self.stable, self.theta_urad, np.inf)
 
 
-def _sampled_plants(stages: Sequence[StageParameters], dt: float) -> engine.Batch:
-    """Zero-order-hold plants of many stages at once (:func:`stagedecouple.loop.batch.zoh`)."""
+def _sampled_plants(stages: Sequence[StageParameters], dt: float) -> StateSpace:
+    """Zero-order-hold plants of many stages at once."""
     arrays = {k: np.array([getattr(p, k) for p in stages], dtype=float)
               for k in parameter_names()}
-    return engine.zoh(engine.plant_batch(arrays), dt)
+    return zoh(plant_system(arrays), dt)
 
 
 class StepTester:
@@ -518,7 +515,7 @@ class StepTester:
         self._plant_cache: dict[StageParameters, tuple[FloatArray, FloatArray, FloatArray]] = {}
         self.n_loops = 0
 
-    def plants(self, stages: Sequence[StageParameters]) -> engine.Batch:
+    def plants(self, stages: Sequence[StageParameters]) -> StateSpace:
         """The sampled plants of ``stages`` (cached per stage)."""
         missing = [p for p in dict.fromkeys(stages) if p not in self._plant_cache]
         if missing:
@@ -526,22 +523,23 @@ class StepTester:
             for i, p in enumerate(missing):
                 self._plant_cache[p] = (new.A[i], new.B[i], new.C[i])
         if not stages:
-            return engine.Batch(np.zeros((0, 4, 4)), np.zeros((0, 4, 3)), np.zeros((0, 2, 4)),
-                                np.zeros((0, 2, 3)), self.dt)
+            return StateSpace(np.zeros((0, 4, 4)), np.zeros((0, 4, 3)), np.zeros((0, 2, 4)),
+                              np.zeros((0, 2, 3)), self.dt)
         a, b, c = (np.stack(m) for m in zip(*(self._plant_cache[p] for p in stages),
                                              strict=True))
-        return engine.Batch(a, b, c, np.zeros((len(stages), 2, 3)), self.dt)
+        return StateSpace(a, b, c, np.zeros((len(stages), 2, 3)), self.dt)
 
-    def controller(self, drive: Drive) -> LinearSystem:
-        """``K: (e_x, e_θ) → (f_x1, f_x2, τ_y)`` of the drive on the nominal model, by Tustin."""
+    def controller(self, drive: Drive) -> StateSpace:
+        """``K: (e_x, e_θ, …) → (f_x1, f_x2, τ_y)`` of the drive on the nominal model, by Tustin."""
         c1, c2 = self.controllers
         split = implemented(drive, self.nominal).split(self.nominal)
-        return discretize(_controller_block(c1, c2, split), self.dt, "bilinear")
+        return tustin(controller_block(controller_system(c1), controller_system(c2), split),
+                      self.dt)
 
     def run(
         self,
         drive: Drive,
-        stages: Sequence[StageParameters] | engine.Batch,
+        stages: Sequence[StageParameters] | StateSpace,
         forces: bool = False,
     ) -> StepPeaks:
         """The step test of ``drive`` (implemented on the nominal model) on each true stage.
@@ -549,7 +547,7 @@ class StepTester:
         ``forces=False`` skips the motor forces (they are NaN): the worst-case
         search needs only the θ_y error, and it is three times cheaper.
         """
-        plants = stages if isinstance(stages, engine.Batch) else self.plants(stages)
+        plants = stages if isinstance(stages, StateSpace) else self.plants(stages)
         k = self.controller(drive)
         n = plants.A.shape[0]
         stable = np.zeros(n, dtype=bool)
@@ -557,8 +555,7 @@ class StepTester:
         force = np.full((n, 2), np.nan)
         for start in range(0, n, _CHUNK):
             sl = slice(start, min(n, start + _CHUNK))
-            part = engine.Batch(plants.A[sl], plants.B[sl], plants.C[sl], plants.D[sl], self.dt)
-            stable[sl], theta[sl], f = _step_peaks(part, k, self.settings, forces)
+            stable[sl], theta[sl], f = _step_peaks(plants[sl], k, self.settings, forces)
             if forces:
                 force[sl] = f
         self.n_loops += n
@@ -566,21 +563,19 @@ class StepTester:
 
 
 def _step_peaks(
-    plants: engine.Batch, k: LinearSystem, settings: EvaluationSettings, forces: bool
+    plants: StateSpace, k: StateSpace, settings: EvaluationSettings, forces: bool
 ) -> tuple[BoolArray, FloatArray, FloatArray]:
     """Close the loop of each plant with the one controller ``K`` and run the step test.
 
-    The loops are :func:`stagedecouple.loop.batch.close_batch` of the stacked plants
-    and ``K`` (its error inputs only) broadcast over them; the recursion is
-    :func:`stagedecouple.loop.batch.step_signals` (θ_y* = 0, x* steps).
+    The loops are :func:`~stagedecouple.loop.closed.close_loop` of the stacked
+    plants and ``K`` broadcast over them; the recursion is
+    :func:`~stagedecouple.loop.timeresp.step_signals` (θ_y* = 0, x* steps).
     """
     n = plants.A.shape[0]
-    a, b, c, d = (np.broadcast_to(m, (n, *m.shape)) for m in (k.A, k.B[:, :2], k.C, k.D[:, :2]))
-    k_batch = engine.Batch(a, b, c, d, k.dt)
-    loops = engine.close_batch(plants, k_batch)
+    loops = close_loop(plants, k)
     names = ("e_theta", "f_x1", "f_x2") if forces else ("e_theta",)
-    _, y, ok = engine.step_signals(loops, settings.step_m, settings.duration_s,
-                                   settings.sample_rate_hz, names)
+    _, y, ok = step_signals(loops, settings.step_m, settings.duration_s,
+                            settings.sample_rate_hz, names)
     with np.errstate(invalid="ignore"):
         peaks = {name: np.max(np.abs(y[name]), axis=1) for name in names}
     theta = peaks["e_theta"] * 1e6

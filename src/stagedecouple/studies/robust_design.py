@@ -45,11 +45,11 @@ from typing import Any
 import numpy as np
 from scipy import optimize
 
+from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybrid, resolve_height
 from stagedecouple.errors import InputError
 from stagedecouple.io.tables import Cell, Table, json_float, table_of
 from stagedecouple.model.parameters import StageParameters
-from stagedecouple.model.plant import FloatArray
 from stagedecouple.studies.robust import (
     DEFAULT_FORCE_LIMIT_N,
     DriveRobustness,

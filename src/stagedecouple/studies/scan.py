@@ -72,6 +72,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybrid
 from stagedecouple.errors import InputError
 from stagedecouple.experiment.measurement import simulate
@@ -83,7 +84,6 @@ from stagedecouple.loop.closed import (
 )
 from stagedecouple.loop.design import nominal_axis_models
 from stagedecouple.model.parameters import StageParameters
-from stagedecouple.model.plant import FloatArray
 
 Feedforward = Literal["model", "mass", "none"]
 """The feedforward force added at ``d_fx``: the nominal x model's inverse, the mass alone, none."""
@@ -667,7 +667,7 @@ def scan_test(
     mode = _feedforward_mode(feedforward)
     setpoint = prof.sample(sample_rate_hz)
     w = _window_samples(exposure_window_s, setpoint)
-    loop = closed_loop(params, drive, controllers, pole_hz=pole_hz,
+    loop = closed_loop(params, drive, controllers=controllers, pole_hz=pole_hz,
                        sample_rate_hz=sample_rate_hz)
     stability = loop.stability()
     if not stability.stable:

@@ -36,13 +36,12 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.io.atomic import write_atomic
 from stagedecouple.loop import batch as engine
 from stagedecouple.model.parameters import StageParameters, combine_payload, parameter_names
 from stagedecouple.model.plant import break_frequency_of
-
-Array = NDArray[np.float64]
 
 DESIGN_AXES = ("cutoff", "lfx", "low", "high", "payload_kg", "pole_hz")
 """Axes that are not stage parameters: hybrid cutoff [Hz], fixed height [m], hybrid low and
@@ -75,7 +74,7 @@ class Axis:
             raise InputError(f"--vary {self.name}: a log axis needs positive start and stop")
 
     @property
-    def values(self) -> Array:
+    def values(self) -> FloatArray:
         """The axis values."""
         if self.log:
             return np.geomspace(self.start, self.stop, self.count)
@@ -179,7 +178,7 @@ class SweepSpec:
 
 def _stage_of(
     spec: SweepSpec, index: NDArray[np.int64]
-) -> tuple[dict[str, Array], dict[str, Array]]:
+) -> tuple[dict[str, FloatArray], dict[str, FloatArray]]:
     """Every axis' value for the designs ``index``, and the stage arrays they give."""
     grid = np.unravel_index(index, spec.shape)
     values = {a.name: a.values[g] for a, g in zip(spec.axes, grid, strict=True)}
@@ -195,7 +194,7 @@ def _stage_of(
     return values, stage
 
 
-def _valid(stage: dict[str, Array], values: dict[str, Array]) -> Array:
+def _valid(stage: dict[str, FloatArray], values: dict[str, FloatArray]) -> FloatArray:
     """Designs whose stage :class:`StageParameters` would accept (and positive axes)."""
     ok = np.ones(stage["M_x1"].size, dtype=bool)
     for v in stage.values():
@@ -266,8 +265,9 @@ def run_chunk(spec: SweepSpec, chunk: int) -> Rows:
         low, high, cutoff = np.zeros(n), np.zeros(n), np.ones(n)
     designs = engine.Designs(stage, spec.kind, low, high, cutoff,
                              pick.get("pole_hz", np.full(n, spec.pole_hz)), spec.filter_order)
-    metrics = engine.evaluate(designs, spec.metrics, spec.step_m, spec.duration_s,
-                              spec.sample_rate_hz, spec.band_hz)
+    metrics = engine.evaluate(designs, spec.metrics, step_m=spec.step_m,
+                              duration_s=spec.duration_s, sample_rate_hz=spec.sample_rate_hz,
+                              band_hz=spec.band_hz)
     for name, value in metrics.items():
         rows[name][good] = value
     return rows
