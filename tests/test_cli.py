@@ -23,6 +23,7 @@ import pytest
 from conftest import SECOND_STAGE
 from stagedecouple.cli import app as cli
 from stagedecouple.drive.drives import named_drive, ratio_for_height
+from stagedecouple.io.manifest import MANIFEST_NAME
 from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.frequency import frequency_response
 from stagedecouple.loop.timeresp import step_response
@@ -295,7 +296,7 @@ def test_bode_writes_figures_and_csvs(capsys: pytest.CaptureFixture[str], tmp_pa
     code, out, err = run(capsys, "bode", "--out", str(out_dir), "--cutoff", "16")
     assert code == 0, err
     names = ("fig6.png", "fig6.csv", "fig8.png", "fig8.csv")
-    assert sorted(p.name for p in out_dir.iterdir()) == sorted(names)
+    assert sorted(p.name for p in out_dir.iterdir()) == sorted([*names, MANIFEST_NAME])
     for name in names:
         data = (out_dir / name).read_bytes()
         if name.endswith(".png"):
@@ -374,7 +375,7 @@ def test_step_out_writes_png_and_csv(capsys: pytest.CaptureFixture[str], tmp_pat
     out_dir = tmp_path / "step"
     code, _, err = run(capsys, "step", "--drive", "hybrid", "--out", str(out_dir))
     assert code == 0, err
-    assert sorted(p.name for p in out_dir.iterdir()) == ["step.csv", "step.png"]
+    assert sorted(p.name for p in out_dir.iterdir()) == [MANIFEST_NAME, "step.csv", "step.png"]
     assert (out_dir / "step.png").read_bytes().startswith(PNG_MAGIC)
     lines = (out_dir / "step.csv").read_text(encoding="utf-8").splitlines()
     header = lines[0].split(",")

@@ -10,6 +10,7 @@ import pytest
 
 from conftest import SECOND_STAGE
 from stagedecouple.drive.drives import ExactDecoupling, FixedHeight, Hybrid
+from stagedecouple.io.manifest import MANIFEST_NAME
 from stagedecouple.model.parameters import save_stage
 from stagedecouple.studies.scan import ScanProfile, scan_test
 from test_cli import PNG_MAGIC, assert_one_line_error, run, run_json
@@ -44,7 +45,7 @@ def test_out_writes_figures_and_signals(capsys: pytest.CaptureFixture[str],
     code, out, err = run(capsys, "scan", "--drive", "cor", "--out", str(tmp_path / "o"))
     assert code == 0, err
     names = sorted(p.name for p in (tmp_path / "o").iterdir())
-    assert names == ["scan.csv", "scan.png", "scan_metrics.csv", "scan_metrics.png",
+    assert names == [MANIFEST_NAME, "scan.csv", "scan.png", "scan_metrics.csv", "scan_metrics.png",
                      "scan_signals_CoR.csv"]
     assert (tmp_path / "o" / "scan.png").read_bytes()[:8] == PNG_MAGIC
     with open(tmp_path / "o" / "scan_signals_CoR.csv") as f:

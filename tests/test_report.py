@@ -27,6 +27,7 @@ from matplotlib.figure import Figure
 
 from stagedecouple.cli import app as cli
 from stagedecouple.figures.frequency import FigureData
+from stagedecouple.io.manifest import Manifest, read_manifest, write_manifest
 from stagedecouple.model.parameters import StageParameters, load_stage, save_stage
 from stagedecouple.report import reproduce as report
 from stagedecouple.studies.robust import UncertaintySet
@@ -274,6 +275,9 @@ def test_force_replaces_the_results(
     shutil.copytree(results.folder, folder)
     (folder / "table2.csv").write_text("stale\n", encoding="utf-8")
     (folder / "unrelated.txt").write_text("old run\n", encoding="utf-8")
+    manifest = read_manifest(folder)  # a file an earlier run wrote, listed in its manifest
+    assert manifest is not None
+    write_manifest(folder, Manifest(files=(*manifest.files, "unrelated.txt")))
     for p in folder.iterdir():
         os.utime(p, ns=(10**18, 10**18))  # 2001
     code, out, err = call(capsys, "reproduce", "--out", str(folder), "--force")
@@ -381,7 +385,8 @@ def test_interrupt_through_the_cli(
     code, out, err = call(capsys, "reproduce", "--out", str(target))
     assert code == 130
     assert "Traceback" not in err
-    assert "] stage parameters" in err.splitlines()[-1]
+    assert "] stage parameters" in err.splitlines()[-2]
+    assert err.splitlines()[-1] == "stagedecouple: error: interrupted"
     assert out == ""
     assert not target.exists()
     assert list(tmp_path.iterdir()) == []

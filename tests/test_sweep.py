@@ -14,9 +14,11 @@ import pytest
 
 from stagedecouple.cli.app import main
 from stagedecouple.drive.drives import Hybrid
+from stagedecouple.io.manifest import write_manifest
 from stagedecouple.loop.batch import designs_from, evaluate
 from stagedecouple.model.parameters import StageParameters, with_payload
 from stagedecouple.studies.sweep import (
+    PARTS_MANIFEST,
     SweepSpec,
     parse_axis,
     parts_folder,
@@ -114,6 +116,7 @@ def test_an_existing_sweep_is_not_overwritten_or_mixed(tmp_path: Path) -> None:
         run_sweep(spec, out)
     parts = parts_folder(tmp_path / "t.parquet")
     parts.mkdir()
+    write_manifest(parts, PARTS_MANIFEST)  # the parts of another sweep of this toolkit
     (parts / "spec.json").write_text("{}")
     with pytest.raises(ValueError, match="different sweep"):
         run_sweep(spec, tmp_path / "t.parquet", resume=True)

@@ -1,5 +1,24 @@
-"""The command line (typer)."""
+"""The command line (typer).
 
-from stagedecouple.cli.app import main
+:func:`main` imports the command line (numpy, typer, ...) only when called, so
+that Ctrl-C while it loads ends like Ctrl-C at any later moment: the one line
+``interrupted`` on stderr and exit code 130, no traceback.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Run the ``stagedecouple`` command line (see :func:`stagedecouple.cli.app.main`)."""
+    try:
+        from stagedecouple.cli.app import main as run
+    except KeyboardInterrupt:
+        sys.stderr.write("stagedecouple: error: interrupted\n")
+        raise SystemExit(130) from None
+    run(argv)
+
 
 __all__ = ["main"]

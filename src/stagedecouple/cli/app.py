@@ -20,8 +20,10 @@ from typer.exceptions import TyperException
 
 from stagedecouple.drive.drives import Drive, named_drive, ratio_for_height
 from stagedecouple.errors import InputError
+from stagedecouple.io.atomic import building_folder, check_output_file, check_output_folder
+from stagedecouple.io.inputs import check_input_file
 from stagedecouple.loop.frequency import frequency_response
-from stagedecouple.model.parameters import StageParameters, load_stage
+from stagedecouple.model.parameters import STAGE_FILE_LIMIT, StageParameters, load_stage
 from stagedecouple.model.plant import break_frequency_hz
 
 if TYPE_CHECKING:  # imported lazily by the commands that use them
@@ -73,7 +75,14 @@ SampleRateOption = Annotated[
 ]
 
 
+ForceOption = Annotated[
+    bool, typer.Option("--force", help="Replace what --out names (only what this tool wrote).")
+]
+
+
 def _stage(path: Path | None) -> StageParameters:
+    if path is not None:  # a FIFO would block, a device never end: refused before opening
+        check_input_file(path, STAGE_FILE_LIMIT, "stage file", "--stage")
     return StageParameters() if path is None else load_stage(path)
 
 
@@ -90,9 +99,16 @@ def _drive(
     return named_drive(name, lfx, cutoff_hz=cutoff, form=hybrid_form, filter_order=filter_order)
 
 
-def _check_out_folder(out: Path | None) -> None:
-    if out is not None and out.exists() and not out.is_dir():
-        raise InputError(f"--out {out}: exists and is not a folder")
+def _check_out_folder(out: Path | None, force: bool) -> None:
+    if out is not None:
+        check_output_folder(out, force)
+
+
+def _save_into(out: Path, force: bool, save: Callable[[Path], list[Path]]) -> list[Path]:
+    """Build the folder ``out`` whole through ``save(folder)``; the paths as they now are."""
+    with building_folder(out, force) as folder:
+        written = save(folder)
+    return [out / path.relative_to(folder) for path in written]
 
 
 def _notes(params: StageParameters, drive: Drive) -> None:
@@ -173,19 +189,17 @@ def bode(
     out: Annotated[Path, typer.Option("--out", metavar="DIR", help="Folder for PNGs and CSVs.")],
     stage: StageOption = None,
     cutoff: CutoffOption = None,
+    force: ForceOption = False,
 ) -> None:
     """Fig. 6 (g21 over L_fx) and the model's Fig. 8 (all g_ij), as PNG with CSV beside."""
     from stagedecouple.figures.frequency import figure6, figure8_model, save_figure
 
     p = _stage(stage)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out}: exists and is not a folder")
-    written: list[Path] = []
-    for name, (fig, data) in (
-        ("fig6", figure6(p)),
-        ("fig8", figure8_model(p, cutoff_hz=cutoff)),
-    ):
-        written += save_figure(fig, data, out, name)
+    _check_out_folder(out, force)
+    figures = (("fig6", figure6(p)), ("fig8", figure8_model(p, cutoff_hz=cutoff)))
+    written = _save_into(out, force, lambda folder: [
+        path for name, (fig, data) in figures for path in save_figure(fig, data, folder, name)])
+    for name, _ in figures:
         typer.echo(f"wrote {name}.png and {name}.csv", err=True)
     for path in written:
         typer.echo(str(path))
@@ -211,6 +225,7 @@ def step(
         Path | None,
         typer.Option("--out", metavar="DIR", help="Write step.png and step.csv (signals) here."),
     ] = None,
+    force: ForceOption = False,
 ) -> None:
     """The step test of Fig. 9/10: a step in x*, θ_y* = 0, through the closed loop."""
     from stagedecouple.figures.frequency import save_figure
@@ -223,7 +238,7 @@ def step(
     _notes(p, d)
     if not (np.isfinite(pole_hz) and pole_hz > 0):
         raise InputError(f"--pole-hz must be a positive frequency, got {pole_hz!r}")
-    _check_out_folder(out)
+    _check_out_folder(out, force)
     loop = closed_loop(p, d, pole_hz=pole_hz, sample_rate_hz=None if continuous else sample_rate)
     stability = loop.stability()
     if not stability.stable or stability.badly_damped:
@@ -231,7 +246,7 @@ def step(
     r = step_response(loop, step_m=step_um * 1e-6, duration_s=duration, output_rate_hz=sample_rate)
     if out is not None:
         fig, data = step_figure(r)
-        for path in save_figure(fig, data, out, "step"):
+        for path in _save_into(out, force, lambda folder: save_figure(fig, data, folder, "step")):
             typer.echo(f"wrote {path}", err=True)
     data_out: dict[str, Any] = {
         "drive": d.label,
@@ -257,9 +272,7 @@ def step(
 def reproduce(
     out: Annotated[Path, typer.Option("--out", metavar="DIR", help="Results folder.")],
     stage: StageOption = None,
-    force: Annotated[
-        bool, typer.Option("--force", help="Replace the contents of a non-empty folder.")
-    ] = False,
+    force: ForceOption = False,
 ) -> None:
     """Every figure and table of the paper, and report.html, into one folder."""
     import time
@@ -303,16 +316,20 @@ def measure(
         bool, typer.Option("--log-lines", help="Quasi-logarithmic line spacing.")
     ] = False,
     pole_hz: PoleHzOption = 20.0,
+    force: ForceOption = False,
 ) -> None:
-    """Measure the 2×2 plant FRF in closed loop (multisine, sensor noise) into a CSV file."""
+    """Measure the 2×2 plant FRF in closed loop (multisine, sensor noise) into a CSV file.
+
+    An existing file is replaced only with ``--force``; a device or FIFO (``/dev/null``,
+    a named pipe) is written into, like ``> FILE`` in a shell.
+    """
     from stagedecouple.experiment.frf import write_frf
     from stagedecouple.experiment.measurement import MeasurementSettings, measure_frf
 
     p = _stage(stage)
     d = _drive(drive, lfx, cutoff, form, filter_order)
     _notes(p, d)
-    if out.is_dir():
-        raise InputError(f"--out {out}: is a folder; give a file name such as frf.csv")
+    check_output_file(out, force)
     settings = MeasurementSettings(
         f_min_hz=f_min, f_max_hz=f_max, resolution_hz=resolution,
         spacing="log" if log_lines else "linear", periods=periods,
@@ -366,7 +383,8 @@ def sweep(
     csv_out: Annotated[bool, typer.Option("--csv", help="Write CSV instead of Parquet.")] = False,
     resume: Annotated[bool, typer.Option("--resume", help="Continue an interrupted sweep.")
                       ] = False,
-    force: Annotated[bool, typer.Option("--force", help="Replace an existing table.")] = False,
+    force: Annotated[bool, typer.Option("--force", help="Replace an existing table (and plot)."
+                                        )] = False,
     plot: Annotated[
         str | None,
         typer.Option("--plot", metavar="METRIC", help="Also plot it: <out>_<METRIC>.png."),
@@ -413,6 +431,8 @@ def sweep(
     )
     if plot is not None and plot not in spec.metrics:
         raise InputError(f"--plot {plot}: not one of the metrics of this sweep")
+    for suffix in (".png", ".csv") if plot is not None else ():
+        check_output_file(out.parent / f"{out.stem}_{plot}{suffix}", force, "--plot")
     start = time.perf_counter()
     bar = Progress(TextColumn("sweep"), BarColumn(), TextColumn("{task.completed}/{task.total}"
                    " chunks"), TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
@@ -484,10 +504,11 @@ def _identify_frf(
     frf_file: Path, stage: Path | None, lfx: float | None, fit: str | None = None
 ) -> Identification:
     """Read the FRF file, fit the stage with progress on stderr, and say how the fit ended."""
-    from stagedecouple.experiment.frf import read_frf
+    from stagedecouple.experiment.frf import FRF_FILE_LIMIT, read_frf
     from stagedecouple.experiment.identify import identify
 
     known = _stage(stage)
+    check_input_file(frf_file, FRF_FILE_LIMIT, "FRF file", "--frf")
     measured = read_frf(frf_file)
     _check_measured_lfx(frf_file, measured.L_fx, lfx)
     result = identify(measured, known, fit=fit, L_fx=lfx, progress=_fit_progress)
@@ -736,6 +757,7 @@ def optimize_command(
         typer.Option("--out", metavar="DIR",
                      help="Write comparison.csv, comparison.md, robustness.png/.csv here."),
     ] = None,
+    force: ForceOption = False,
 ) -> None:
     """Design the hybrid (cutoff, filter order, heights) for the worst case, and compare.
 
@@ -751,19 +773,21 @@ def optimize_command(
     _check_samples(samples)
     if not (np.isfinite(force_limit) and force_limit > 0.0):
         raise InputError(f"--force-limit must be a positive force in N, got {force_limit!r}")
-    _check_out_folder(out)
+    _check_out_folder(out, force)
     u = _uncertainty(p, tolerance, tol, payload_shift)
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)  # fail now, not after the design
     say = _elapsed_echo()
     comparison = compare_drives(p, u, n_samples=samples, seed=seed, force_limit_n=force_limit,
                                 progress=say)
     written: list[Path] = []
     if out is not None:
-        written.append(write_text_atomic(out / "comparison.csv", comparison.to_csv()))
-        written.append(write_text_atomic(out / "comparison.md", comparison.to_markdown()))
         fig, fig_data = comparison_figure(comparison)
-        written += save_figure(fig, fig_data, out, "robustness")
+
+        def save(folder: Path) -> list[Path]:
+            return [write_text_atomic(folder / "comparison.csv", comparison.to_csv()),
+                    write_text_atomic(folder / "comparison.md", comparison.to_markdown()),
+                    *save_figure(fig, fig_data, folder, "robustness")]
+
+        written = _save_into(out, force, save)
         for path in written:
             typer.echo(f"wrote {path}", err=True)
     say("optimize: done")
@@ -816,6 +840,7 @@ def scan(
         typer.Option("--out", metavar="DIR",
                      help="Write scan.png/.csv, scan_metrics.png/.csv and the signals here."),
     ] = None,
+    force: ForceOption = False,
 ) -> None:
     """The scan test: MA/MSD of the x and θ_y errors over the exposure window while scanning.
 
@@ -843,28 +868,31 @@ def scan(
     if feedforward not in FEEDFORWARD_MODES:
         raise InputError(f"--feedforward must be one of {', '.join(FEEDFORWARD_MODES)}, "
                          f"got {feedforward!r}")
-    _check_out_folder(out)
+    _check_out_folder(out, force)
     for flag, value in (("--distance-mm", distance_mm), ("--velocity-mm-s", velocity_mm_s),
                         ("--acceleration", acceleration), ("--jerk", jerk),
                         ("--window-ms", window_ms), ("--sample-rate", sample_rate),
                         ("--pole-hz", pole_hz)):
         if not (math.isfinite(value) and value > 0.0):
             raise InputError(f"{flag} must be positive and finite, got {value!r}")
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
     profile = ScanProfile(distance_m=distance_mm * 1e-3, velocity_m_s=velocity_mm_s * 1e-3,
                           acceleration_m_s2=acceleration, jerk_m_s3=jerk)
     mode: Any = feedforward
     results = scan_tests(p, drives, profile, sample_rate_hz=sample_rate, feedforward=mode,
                          exposure_window_s=window_ms * 1e-3, pole_hz=pole_hz)
     if out is not None:
-        for name, figure in (("scan", scan_figure), ("scan_metrics", scan_metrics_figure)):
-            fig, data = figure(results)
-            for path in save_figure(fig, data, out, name):
-                typer.echo(f"wrote {path}", err=True)
-        for r, slug in zip(results, unique_slugs([r.label for r in results]), strict=True):
-            names, rows = r.to_rows()
-            path = FigureData(tuple(names), rows).to_csv(out / f"scan_signals_{slug}.csv")
+        def save(folder: Path) -> list[Path]:
+            written: list[Path] = []
+            for name, figure in (("scan", scan_figure), ("scan_metrics", scan_metrics_figure)):
+                fig, data = figure(results)
+                written += save_figure(fig, data, folder, name)
+            for r, slug in zip(results, unique_slugs([r.label for r in results]), strict=True):
+                names, rows = r.to_rows()
+                written.append(FigureData(tuple(names), rows).to_csv(
+                    folder / f"scan_signals_{slug}.csv"))
+            return written
+
+        for path in _save_into(out, force, save):
             typer.echo(f"wrote {path}", err=True)
     dicts = [r.to_dict() for r in results]
     if as_json:
@@ -913,7 +941,18 @@ def _expand_list_option(argv: Sequence[str], option: str, words: bool = False) -
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    """Run the command line; bad input ends in one line on stderr and exit code 2."""
+    """Run the command line; bad input ends in one line on stderr and exit code 2.
+
+    Ctrl-C at any moment ends in the one line ``interrupted`` and exit code 130
+    (typer turns a KeyboardInterrupt inside a command into exit code 130 silently).
+    """
+    try:
+        _main(argv)
+    except KeyboardInterrupt:
+        _fail("interrupted", 130)
+
+
+def _main(argv: Sequence[str] | None) -> None:
     args = list(sys.argv[1:] if argv is None else argv) or ["--help"]
     command = typer.main.get_command(app)
     try:
@@ -933,6 +972,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         _fail(f"{where}{err.strerror or err}", 2)
     except np.linalg.LinAlgError as err:
         _fail(f"numerical failure: {err}", 1)
+    if code == 130:  # typer's answer to a KeyboardInterrupt in the command
+        _fail("interrupted", 130)
     if isinstance(code, int) and code != 0:
         raise SystemExit(code)
 

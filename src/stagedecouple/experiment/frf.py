@@ -47,6 +47,7 @@ from numpy.typing import ArrayLike
 
 from stagedecouple.errors import InputError
 from stagedecouple.io.atomic import write_text_atomic
+from stagedecouple.io.inputs import MIB, read_regular_file
 from stagedecouple.model.plant import ComplexArray, FloatArray
 
 OUTPUTS = ("x_m", "theta_y")
@@ -571,6 +572,10 @@ def _parse_metadata(where: str, line: int, key: str, value: str) -> float:
     return number
 
 
+FRF_FILE_LIMIT = 200 * MIB
+"""The largest FRF file :func:`read_frf` reads, bytes (200 MiB: millions of lines)."""
+
+
 def read_frf(path: str | os.PathLike[str]) -> FRF:
     """Read an FRF from a CSV file (the format of the module docstring).
 
@@ -606,7 +611,7 @@ def read_frf(path: str | os.PathLike[str]) -> FRF:
     """
     where = os.fspath(path)
     try:
-        text = Path(path).read_text(encoding="utf-8-sig")
+        text = read_regular_file(path, FRF_FILE_LIMIT, "FRF file").decode("utf-8-sig")
     except FileNotFoundError:
         raise InputError(f"{where}: FRF file not found") from None
     except (OSError, UnicodeDecodeError) as err:

@@ -19,16 +19,19 @@ import math
 import os
 import tomllib
 from dataclasses import dataclass, fields
-from pathlib import Path
 from typing import Any
 
 import tomli_w
 
 from stagedecouple.errors import InputError
 from stagedecouple.io.atomic import write_text_atomic
+from stagedecouple.io.inputs import MIB, read_regular_file
 
 STANDARD_GRAVITY = 9.80665
 """m/s², the default ``g``."""
+
+STAGE_FILE_LIMIT = MIB
+"""The largest stage file :func:`load_stage` reads, bytes (1 MiB; one is about 300 bytes)."""
 
 _POSITIVE = ("M_x1", "K_x1", "M_x2", "J_y", "K_y")
 _NON_NEGATIVE = ("C_x1", "C_y")
@@ -232,6 +235,10 @@ def _parse_stage_table(data: dict[str, Any], where: str) -> StageParameters:
     for key, value in table.items():
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise InputError(f"{where}: [stage] {key} must be a number, got {value!r}")
+        try:
+            float(value)
+        except OverflowError:
+            raise InputError(f"{where}: [stage] {key} is too large a number") from None
     try:
         return StageParameters(**{k: float(v) for k, v in table.items()})
     except InputError as err:
@@ -261,7 +268,7 @@ def load_stage(path: str | os.PathLike[str]) -> StageParameters:
     """
     where = os.fspath(path)
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        text = read_regular_file(path, STAGE_FILE_LIMIT, "stage file").decode("utf-8")
     except FileNotFoundError:
         raise InputError(f"{where}: stage file not found") from None
     except (OSError, UnicodeDecodeError) as err:
@@ -270,6 +277,11 @@ def load_stage(path: str | os.PathLike[str]) -> StageParameters:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise InputError(f"{where}: malformed TOML: {err}") from None
+    except RecursionError:
+        raise InputError(f"{where}: malformed TOML: nested too deeply") from None
+    except ValueError as err:  # an integer of more digits than Python converts
+        raise InputError(f"{where}: malformed TOML: a number is too long "
+                         f"({str(err).split(':')[0]})") from None
     return _parse_stage_table(data, where)
 
 

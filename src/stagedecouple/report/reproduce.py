@@ -3,7 +3,8 @@
 The folder is built beside its target and moved into place whole
 (:func:`stagedecouple.io.atomic.building_folder`), so an interrupted run leaves
 nothing half-written; a folder that holds something already is refused unless
-``force``. The report embeds its figures, so the one HTML file can be mailed.
+``force``, and even then unless its manifest lists everything in it (the toolkit
+wrote it). The report embeds its figures, so the one HTML file can be mailed.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from stagedecouple.figures.robust import comparison_figure
 from stagedecouple.figures.scan import scan_figure, scan_metrics_figure
 from stagedecouple.figures.step import figure10
 from stagedecouple.io.atomic import building_folder, check_output_folder, write_text_atomic
+from stagedecouple.io.manifest import MANIFEST_NAME
 from stagedecouple.io.tables import Cell, Table, format_cell
 from stagedecouple.loop.analysis import (
     InteractionRow,
@@ -433,7 +435,8 @@ def reproduce(
     Raises
     ------
     InputError
-        ``out_dir`` is a file, or a non-empty folder and ``force`` is False.
+        ``out_dir`` is a file, or a non-empty folder and ``force`` is False, or a
+        folder holding a file its manifest does not list (with or without ``force``).
 
     Examples
     --------
@@ -443,7 +446,7 @@ def reproduce(
     ...     "report.html" in r.files
     True
     """
-    target = check_output_folder(out_dir, force)
+    target = check_output_folder(out_dir, force)  # refused now, not after the work
     steps: list[tuple[str, Callable[[Path], None]]] = []
     state: dict[str, Table2] = {}
     loops: dict[str, tuple[LoopAnalysis, ...]] = {}
@@ -506,7 +509,7 @@ def reproduce(
         ("stage parameters", lambda f: save_stage(params, f / "stage.toml")),
     ]
     total = len(steps) + 1
-    with building_folder(target) as folder:
+    with building_folder(target, force) as folder:
         for i, (what, run) in enumerate(steps, start=1):
             progress(i, total, what)
             run(folder)
@@ -517,5 +520,5 @@ def reproduce(
                            beyond["scan"], comparison["c"]),
         ]
         write_text_atomic(folder / "report.html", _html(params, state["t"], folder, sections))
-        files = tuple(sorted(p.name for p in folder.iterdir()))
+        files = tuple(sorted([*(p.name for p in folder.iterdir()), MANIFEST_NAME]))
     return ReproduceResult(target, files, state["t"])

@@ -13,6 +13,11 @@ serially, over local processes (joblib), or over a ``dask.distributed``
 cluster. Every finished chunk is written at once as a Parquet part beside the
 result (``<out>.parts/``) together with the sweep's specification; an
 interrupted sweep resumes from the parts it finds and recomputes nothing.
+The parts folder has a manifest (:mod:`stagedecouple.io.manifest`), so
+``--force`` never deletes a folder of that name the toolkit did not write, and
+a lock file with the pid of the running sweep (:mod:`stagedecouple.io.lock`),
+so a second sweep on the same ``--out`` is refused while the first runs and a
+lock left by a dead process is taken over.
 At the end the parts are streamed into one table (Parquet, or CSV), so
 memory stays bounded by a chunk whatever the number of designs.
 
@@ -27,6 +32,7 @@ import json
 import math
 import os
 import shutil
+import tempfile
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
@@ -37,7 +43,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from stagedecouple.errors import InputError
-from stagedecouple.io.atomic import write_atomic
+from stagedecouple.io.atomic import check_output_file, write_atomic
+from stagedecouple.io.lock import LockHeld, release, try_lock
+from stagedecouple.io.manifest import Manifest, first_foreign, write_manifest
 from stagedecouple.loop import batch as engine
 from stagedecouple.model.parameters import StageParameters, combine_payload, parameter_names
 from stagedecouple.model.plant import break_frequency_of
@@ -402,7 +410,16 @@ def run_sweep(
     resume : bool
         Continue an interrupted sweep from its parts (the spec must be the same).
     force : bool
-        Replace an existing table, or discard the parts of another sweep.
+        Replace an existing table (a regular file), or discard the parts of another
+        sweep (only when the parts folder holds nothing but what a sweep writes).
+
+    Raises
+    ------
+    InputError
+        Bad options; ``out`` exists (without ``force``) or is a folder; its parts
+        folder holds a file no sweep wrote, is being written by a running sweep
+        (its lock names the pid; a lock of a dead process is taken over), or holds
+        an interrupted or different sweep (see ``resume`` and ``force``).
 
     Examples
     --------
@@ -418,37 +435,124 @@ def run_sweep(
         raise InputError(f"--jobs must be a whole number >= 1, got {jobs!r}")
     if fmt not in ("parquet", "csv"):
         raise InputError(f"format must be parquet or csv, got {fmt!r}")
-    if target.is_dir():
-        raise InputError(f"--out {target}: is a folder; give a file name")
-    if target.exists() and not force:
-        raise InputError(f"--out {target}: exists; use --force to replace it")
+    check_output_file(target, force)
     folder = parts_folder(target)
-    spec_file = folder / "spec.json"
-    if folder.exists():
-        same = spec_file.exists() and spec_file.read_text(encoding="utf-8") == spec.to_json()
-        if resume and not same:
-            raise InputError(f"--resume: {folder} holds the parts of a different sweep; "
-                             f"run it with its own options, or use --force to start anew")
-        if not resume and not force:
-            raise InputError(f"{folder} holds an interrupted sweep; add --resume to continue "
-                             f"it or --force to start anew")
-        if not resume:
-            shutil.rmtree(folder)
-    if not folder.exists():
-        folder.mkdir(parents=True)
-        write_atomic(spec_file, lambda handle: handle.write(spec.to_json().encode("utf-8")))
-    start = time.perf_counter()
-    done = [c for c in range(spec.n_chunks) if _part_path(folder, c).exists()]
-    pending = [c for c in range(spec.n_chunks) if not _part_path(folder, c).exists()]
-    progress(len(done), spec.n_chunks)
-    finished = len(done)
-    for chunk, rows in _results(spec, pending, jobs, scheduler):
-        _write_part(folder, chunk, rows)
-        finished += 1
-        progress(finished, spec.n_chunks)
-    _assemble(spec, folder, target, fmt)
-    shutil.rmtree(folder)
+    lock = _take_parts(folder, spec, target, resume, force)
+    try:
+        start = time.perf_counter()
+        done = [c for c in range(spec.n_chunks) if _part_path(folder, c).exists()]
+        pending = [c for c in range(spec.n_chunks) if not _part_path(folder, c).exists()]
+        progress(len(done), spec.n_chunks)
+        finished = len(done)
+        for chunk, rows in _results(spec, pending, jobs, scheduler):
+            _write_part(folder, chunk, rows)
+            finished += 1
+            progress(finished, spec.n_chunks)
+        _assemble(spec, folder, target, fmt)
+        # moved aside while still locked, so a sweep waiting for it finds no folder to take
+        done_folder = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}.done-"))
+        os.replace(folder, done_folder / "parts")
+        shutil.rmtree(done_folder, ignore_errors=True)
+    finally:
+        release(folder / LOCK_NAME, lock)
     return SweepResult(target, spec.size, len(pending), len(done), time.perf_counter() - start)
+
+
+LOCK_NAME = ".lock"
+"""The lock file of a parts folder: the pid of the sweep writing it."""
+
+SPEC_NAME = "spec.json"
+
+PARTS_MANIFEST = Manifest(files=(SPEC_NAME, LOCK_NAME), patterns=("chunk-???????.parquet",))
+"""What a sweep writes into its parts folder; ``--force`` removes nothing else."""
+
+
+def _write_spec(folder: Path, spec: SweepSpec) -> None:
+    write_manifest(folder, PARTS_MANIFEST)
+    write_atomic(folder / SPEC_NAME, lambda handle: handle.write(spec.to_json().encode("utf-8")))
+
+
+def _create_parts(folder: Path, spec: SweepSpec) -> int | None:
+    """Create the parts folder whole (lock, spec, manifest) in one rename; ``None`` if beaten."""
+    staging = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}.partial-"))
+    lock: int | None = None
+    try:
+        lock = try_lock(staging / LOCK_NAME)
+        assert lock is not None  # a new file in a new folder
+        _write_spec(staging, spec)
+        os.chmod(staging, 0o755)
+        os.rename(staging, folder)
+    except OSError:
+        if lock is not None:
+            release(staging / LOCK_NAME, lock)
+        shutil.rmtree(staging, ignore_errors=True)
+        if folder.exists():
+            return None  # another sweep created it first
+        raise
+    except BaseException:
+        if lock is not None:
+            release(staging / LOCK_NAME, lock)
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return lock
+
+
+def _take_parts(folder: Path, spec: SweepSpec, target: Path, resume: bool, force: bool) -> int:
+    """Lock the parts folder of ``target`` for this sweep (creating it); the lock's descriptor.
+
+    Refused: a folder the toolkit did not write (whatever ``force``), one a
+    running sweep holds, one of a different sweep with ``resume``, one of an
+    interrupted sweep without ``resume`` or ``force``. With ``force`` the
+    parts of an earlier sweep are discarded.
+    """
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    for _ in range(200):
+        if not os.path.lexists(folder):
+            created = _create_parts(folder, spec)
+            if created is not None:
+                return created
+            continue
+        if folder.is_symlink() or not folder.is_dir():
+            raise InputError(f"{folder}: exists and is not the parts folder of a sweep; move it "
+                             f"away or choose another --out")
+        try:
+            foreign = first_foreign(folder)
+        except FileNotFoundError:
+            continue  # moved away by the sweep that just finished
+        if foreign is not None:
+            raise InputError(f"{folder}: holds {foreign}, which stagedecouple did not write; "
+                             f"move it away or choose another --out")
+        try:
+            lock = try_lock(folder / LOCK_NAME)
+        except FileNotFoundError:
+            continue
+        except LockHeld as held:
+            who = "another process" if held.pid is None else f"pid {held.pid}"
+            raise InputError(f"--out {target}: another sweep ({who}) is writing it now; wait "
+                             f"for it to finish or choose another --out") from None
+        if lock is None:
+            time.sleep(0.01)
+            continue
+        try:
+            check_output_file(target, force)  # a sweep that just finished wrote it
+            spec_file = folder / SPEC_NAME
+            same = spec_file.is_file() and spec_file.read_text(encoding="utf-8") == spec.to_json()
+            if resume and not same:
+                raise InputError(f"--resume: {folder} holds the parts of a different sweep; "
+                                 f"run it with its own options, or use --force to start anew")
+            if not resume and not force:
+                raise InputError(f"{folder} holds an interrupted sweep; add --resume to "
+                                 f"continue it or --force to start anew")
+            if not resume:  # --force: the earlier sweep's parts go, the lock stays
+                for entry in sorted(os.listdir(folder)):
+                    if entry != LOCK_NAME:
+                        (folder / entry).unlink()
+                _write_spec(folder, spec)
+        except BaseException:
+            release(folder / LOCK_NAME, lock, remove=False)
+            raise
+        return lock
+    raise InputError(f"--out {target}: its parts folder {folder} keeps changing; try again")
 
 
 def read_table(path: str | os.PathLike[str]) -> Rows:

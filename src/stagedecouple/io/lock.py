@@ -1,0 +1,106 @@
+"""A lock file with the pid of its holder, so two runs never write the same output.
+
+The lock is a file holding the pid of the process that holds it, locked with
+:func:`fcntl.flock` while the process runs. The operating system drops the
+``flock`` when the process ends however it ends (even ``kill -9``), so a lock
+file left by a dead process is stale and simply taken over; the pid is there
+to name the holder in the message. Where ``flock`` is not available the pid
+alone decides (a lock whose pid is not running is stale).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from pathlib import Path
+
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - Windows
+    fcntl = None  # type: ignore[assignment]
+
+
+class LockHeld(Exception):
+    """The lock is held by a running process, ``pid`` (``None`` if its file names none)."""
+
+    def __init__(self, path: Path, pid: int | None) -> None:
+        super().__init__(f"{path} is held by pid {pid}")
+        self.path = path
+        self.pid = pid
+
+
+def _pid_in(fd: int) -> int | None:
+    os.lseek(fd, 0, os.SEEK_SET)
+    text = os.read(fd, 64).decode("ascii", "replace").strip()
+    return int(text) if text.isdigit() else None
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def try_lock(path: str | os.PathLike[str], create: bool = True) -> int | None:
+    """Take the lock file ``path`` for this process; its open descriptor, kept until released.
+
+    Returns ``None`` if ``path`` went away meanwhile (or is missing and not
+    ``create``); raises :class:`LockHeld` if a running process holds it. A
+    stale lock (its holder dead) is taken over and gets this process's pid.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     fd = try_lock(pathlib.Path(d) / ".lock")
+    ...     try:
+    ...         try_lock(pathlib.Path(d) / ".lock")
+    ...     except LockHeld as held:
+    ...         print(held.pid == os.getpid())
+    ...     release(pathlib.Path(d) / ".lock", fd, remove=True)
+    True
+    """
+    where = Path(path)
+    flags = os.O_RDWR | (os.O_CREAT if create else 0)
+    try:
+        fd = os.open(where, flags, 0o644)
+    except FileNotFoundError:
+        return None
+    try:
+        if fcntl is not None:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise LockHeld(where, _pid_in(fd)) from None
+        else:  # pragma: no cover - Windows
+            pid = _pid_in(fd)
+            if pid is not None and pid != os.getpid() and _alive(pid):
+                raise LockHeld(where, pid)
+        try:
+            same = os.fstat(fd).st_ino == os.stat(where).st_ino
+        except FileNotFoundError:
+            same = False
+        if not same:  # removed by its holder as it finished: not ours to take
+            os.close(fd)
+            return None
+        os.ftruncate(fd, 0)
+        os.lseek(fd, 0, os.SEEK_SET)
+        os.write(fd, f"{os.getpid()}\n".encode("ascii"))
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.close(fd)
+        raise
+    return fd
+
+
+def release(path: str | os.PathLike[str], fd: int, remove: bool = False) -> None:
+    """Release a lock taken by :func:`try_lock`; with ``remove`` delete its file first."""
+    try:
+        if remove:
+            Path(path).unlink(missing_ok=True)
+    finally:
+        os.close(fd)
