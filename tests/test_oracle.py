@@ -21,9 +21,10 @@ The only things taken from the library are its public results and the controller
 is). Stages are random but valid: every parameter of Table I scaled by ×0.5 … ×2 (heights
 by ±50 %), derandomized so that CI sees the same examples on every run.
 
-One disagreement was found and is kept as a strict xfail (see "the disagreement" below): the
-sampled loop with a dynamic split (hybrid, exact drive) misses the oracle by more than 1e-9 on
-some stages, because the library discretizes the whole controller block by one Tustin map.
+One disagreement was found (see ``DISAGREEMENTS`` below): the sampled loop with a dynamic
+split missed the oracle by more than 1e-9 on some stages, because the library discretized the
+whole controller block by one Tustin map. It now discretizes part by part, and the two stages
+are checked against a 40-digit reference.
 """
 
 from __future__ import annotations
@@ -108,13 +109,13 @@ fixed_drives = st.builds(FixedHeight, heights)
 
 
 @st.composite
-def hybrid_drives(draw: st.DrawFn, order: int | None = None) -> Hybrid:
+def hybrid_drives(draw: st.DrawFn, order: int | None = None, form: str | None = None) -> Hybrid:
     """A hybrid of any order and form, with a given cutoff or the break frequency."""
     return Hybrid(
         low=draw(st.one_of(st.just("cor"), reals(-0.02, 0.02))),
         high=draw(st.one_of(st.just("cog"), reals(-0.09, -0.02))),
         cutoff_hz=draw(st.one_of(st.none(), reals(2.0, 80.0))),
-        form=draw(st.sampled_from(["c", "d"])),
+        form=draw(st.sampled_from(["c", "d"])) if form is None else form,
         filter_order=draw(st.integers(1, 4)) if order is None else order,
     )
 
@@ -572,8 +573,8 @@ def check_metrics(got: dict[str, float], want: OracleStep, rtol: float,
     The exact drive's θ_y error and τ_y cancel to nothing in exact arithmetic (continuous
     loop) or to a ZOH residue a million times below the coupling it cancels (sampled loop);
     they are compared on the scale of that coupling, the CoR drive's θ_y error and torque.
-    Its sampled final x is left out: it is one of the disagreements, see
-    :func:`test_sampled_loop_matches_oracle_to_1e9_on_the_disagreeing_stages`.
+    Its sampled final x is checked against a 40-digit reference in
+    :func:`test_sampled_loop_matches_a_40_digit_reference_on_hard_stages`.
     """
     assert got["peak_f_x1"] == pytest.approx(want.peak_f_x1, rel=rtol)
     assert got["peak_f_x2"] == pytest.approx(want.peak_f_x2, rel=rtol)
@@ -655,15 +656,15 @@ def test_sampled_step_matches_oracle_many(p: StageParameters, drive: Drive, pole
 @st.composite
 def design_batches(draw: st.DrawFn, max_size: int) -> tuple[list[StageParameters], list[Drive],
                                                             list[float]]:
-    """1 … max_size random designs of one drive kind (hybrids of one filter order)."""
+    """1 … max_size random designs of one drive kind (hybrids of one filter order and form)."""
     n = draw(st.integers(1, max_size))
     kind = draw(st.sampled_from(["fixed", "hybrid", "exact"]))
     ps = [draw(stages()) for _ in range(n)]
     if kind == "fixed":
         ds: list[Drive] = [draw(fixed_drives) for _ in range(n)]
     elif kind == "hybrid":
-        order = draw(st.integers(1, 4))
-        ds = [draw(hybrid_drives(order)) for _ in range(n)]
+        order, form = draw(st.integers(1, 4)), draw(st.sampled_from(["c", "d"]))
+        ds = [draw(hybrid_drives(order, form)) for _ in range(n)]
     else:
         ds = [ExactDecoupling()] * n
     return ps, ds, [draw(pole_frequencies) for _ in range(n)]
@@ -748,26 +749,18 @@ DISAGREEMENTS = {
         {"peak_theta_error_urad": 0.0004824932277361354, "x_final_um": 99.99999999679326},
     ),
 }
-"""Stages of the random ranges on which the library misses the oracle by more than 1e-9, with
-the sampled step by a 40-digit mpmath simulation of the same loop (ZOH by ``mp.expm``, Tustin
-by an mp inverse, 4001 samples): what both try to compute."""
-
-DISAGREEMENT = (
-    "sampled loop: one Tustin map of the badly scaled joint block c1 → split, c2 loses ~1e-11 "
-    "in its small entries. hybrid-final-x (hybrid CoR/-0.0856 m, 2.67 Hz, order 2, 16.4 Hz "
-    "poles): final x 100.00673222425 µm vs the oracle's 100.00673150948 (40-digit reference "
-    "100.00673150948), relative 7.1e-9. exact-theta (exact drive, 15 Hz poles): peak θ_y "
-    "error 0.00048249332033 µrad vs the oracle's 0.00048249322600 (reference "
-    "0.00048249322774), relative 1.9e-7, and final x 99.9999996934 µm vs 99.9999999968, 3.0e-9"
-)
+"""Stages of the random ranges on which the library once missed the oracle by more than 1e-9
+(7.1e-9 on the hybrid's final x, 1.9e-7 on the exact drive's peak θ_y error: one Tustin map of
+the badly scaled joint block c1 → split, c2), with the sampled step by a 40-digit mpmath
+simulation of the same loop (ZOH by ``mp.expm``, Tustin by an mp inverse, 4001 samples): what
+both try to compute. Tustin part by part (:func:`~stagedecouple.loop.closed.sampled_parts`)
+fixed it; the library is now nearer the reference than python-control's own loop."""
 
 
-@pytest.mark.xfail(strict=True, reason=DISAGREEMENT)
 @pytest.mark.parametrize("path", ["closed_loop", "batch"])
 @pytest.mark.parametrize("case", sorted(DISAGREEMENTS))
-def test_sampled_loop_matches_oracle_to_1e9_on_the_disagreeing_stages(case: str, path: str
-                                                                       ) -> None:
-    """The sampled step at 1e-9 on the two stages found: it does not hold (see above)."""
+def test_sampled_loop_matches_a_40_digit_reference_on_hard_stages(case: str, path: str) -> None:
+    """The sampled step to 1e-9 of the 40-digit reference on the two hard stages found."""
     p, drive, pole_hz, reference = DISAGREEMENTS[case]
     want = oracle_step(p, drive, pole_hz, 1.0 / SAMPLE_RATE_HZ)
     for key, ref in reference.items():  # the oracle is right, to the conditioning of each
@@ -778,5 +771,5 @@ def test_sampled_loop_matches_oracle_to_1e9_on_the_disagreeing_stages(case: str,
     else:
         out = evaluate(designs_from([p], [drive], pole_hz), tuple(reference))
         got = {k: float(out[k][0]) for k in reference}
-    assert got["peak_theta_error_urad"] == pytest.approx(want.peak_theta_error_urad, rel=1e-9)
-    assert got["x_final_um"] == pytest.approx(want.x_final_um, rel=1e-9)
+    for key, ref in reference.items():
+        assert got[key] == pytest.approx(ref, rel=1e-9)

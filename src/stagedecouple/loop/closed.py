@@ -176,14 +176,47 @@ def close_loop(plant: StateSpace, k: StateSpace) -> StateSpace:
     return StateSpace(a, b, c, d, plant.dt, DISTURBED_INPUTS, LOOP_OUTPUTS)
 
 
+def sampled_parts(
+    c1: StateSpace, c2: StateSpace, split: StateSpace, sample_rate_hz: float | None
+) -> StateSpace:
+    """The block ``K`` of :func:`controller_block`, continuous or as the target runs it.
+
+    Sampled, each part (c1, c2, the split) is discretized by Tustin on its own
+    and then joined: the bilinear map commutes with the interconnection, so the
+    transfer functions are those of the joint block discretized at once, but the
+    parts are far better scaled (a PID's 1e9 beside a filter's 1 would cost the
+    joint map about 1e-11 in its small entries).
+
+    Parameters
+    ----------
+    c1, c2 : StateSpace
+        The continuous x and θ_y controllers.
+    split : StateSpace
+        The continuous force split f_x* → (f_x1*, f_x2*).
+    sample_rate_hz : float or None
+        The sample rate, Hz; ``None`` for the continuous block.
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.split import static_split
+    >>> k = sampled_parts(realize([2e4, 1e4], [1.0, 0.0]), realize([1e2], [1.0]),
+    ...                   static_split(0.5), 10e3)
+    >>> k.dt, k.D.shape
+    (0.0001, (3, 4))
+    """
+    if sample_rate_hz is None:
+        return controller_block(c1, c2, split)
+    dt = 1.0 / positive("sample_rate_hz", sample_rate_hz)
+    return controller_block(tustin(c1, dt), tustin(c2, dt), tustin(split, dt))
+
+
 def assemble_loop(
     plant: StateSpace, c1: StateSpace, c2: StateSpace, split: StateSpace,
     sample_rate_hz: float | None,
 ) -> StateSpace:
     """Fig. 9 from its parts, continuous or sampled (K by Tustin, the plant by ZOH).
 
-    Tustin is a bilinear map, so discretizing c1, c2 and the split together or
-    one by one gives the same; no computation delay is modelled.
+    No computation delay is modelled.
 
     Parameters
     ----------
@@ -206,10 +239,9 @@ def assemble_loop(
     >>> loop.dt
     0.0001
     """
-    k = controller_block(c1, c2, split)
-    if sample_rate_hz is not None:
-        dt = 1.0 / positive("sample_rate_hz", sample_rate_hz)
-        plant, k = zoh(plant, dt), tustin(k, dt)
+    k = sampled_parts(c1, c2, split, sample_rate_hz)
+    if k.dt is not None:
+        plant = zoh(plant, k.dt)
     return close_loop(plant, k)
 
 

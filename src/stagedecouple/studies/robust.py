@@ -63,13 +63,13 @@ from stagedecouple.io.tables import json_float
 from stagedecouple.loop.closed import (
     RationalController,
     close_loop,
-    controller_block,
     controller_system,
+    sampled_parts,
 )
 from stagedecouple.loop.design import design_axis_controllers
 from stagedecouple.loop.frequency import frequency_response
 from stagedecouple.loop.timeresp import step_signals
-from stagedecouple.model.lti import StateSpace, tustin, zoh
+from stagedecouple.model.lti import StateSpace, zoh
 from stagedecouple.model.parameters import StageParameters, parameter_names, with_payload
 from stagedecouple.model.plant import plant_system
 
@@ -533,8 +533,8 @@ class StepTester:
         """``K: (e_x, e_θ, …) → (f_x1, f_x2, τ_y)`` of the drive on the nominal model, by Tustin."""
         c1, c2 = self.controllers
         split = implemented(drive, self.nominal).split(self.nominal)
-        return tustin(controller_block(controller_system(c1), controller_system(c2), split),
-                      self.dt)
+        return sampled_parts(controller_system(c1), controller_system(c2), split,
+                             self.settings.sample_rate_hz)
 
     def run(
         self,
