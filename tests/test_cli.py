@@ -22,7 +22,7 @@ import pytest
 
 from conftest import SECOND_STAGE
 from stagedecouple.cli import app as cli
-from stagedecouple.drive.drives import named_drive, ratio_for_height
+from stagedecouple.drive.drives import parse_drive, ratio_for_height
 from stagedecouple.io.manifest import MANIFEST_NAME
 from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.frequency import frequency_response
@@ -99,7 +99,7 @@ def stage_toml(path: Path, **edits: object) -> Path:
 
 
 def frf_expected(params: StageParameters, freqs: list[float], **drive: object) -> dict:
-    data = frequency_response(params, [named_drive(**drive)], freqs).to_dict()  # type: ignore[arg-type]
+    data = frequency_response(params, [parse_drive(**drive)], freqs).to_dict()  # type: ignore[arg-type]
     data.pop("label")
     return data
 
@@ -321,7 +321,7 @@ def test_step_json_equals_the_library(capsys: pytest.CaptureFixture[str]) -> Non
     assert data["sampled"] is True
     assert data["sample_rate_hz"] == 10e3
     p = StageParameters()
-    loop = closed_loop(p, named_drive("hybrid"), pole_hz=20.0, sample_rate_hz=10e3)
+    loop = closed_loop(p, parse_drive("hybrid"), pole_hz=20.0, sample_rate_hz=10e3)
     want = step_response(loop, step_m=100e-6, duration_s=0.4, output_rate_hz=10e3)
     for key, value in want.metrics.to_dict().items():
         assert data[key] == pytest.approx(value, rel=1e-9), key
@@ -341,7 +341,7 @@ def test_step_continuous_and_sampled_differ_a_little(capsys: pytest.CaptureFixtu
         continuous["peak_theta_error_urad"], rel=0.05
     )
     p = StageParameters()
-    loop = closed_loop(p, named_drive("cor"), pole_hz=20.0, sample_rate_hz=None)
+    loop = closed_loop(p, parse_drive("cor"), pole_hz=20.0, sample_rate_hz=None)
     want = step_response(loop, step_m=100e-6, duration_s=0.4, output_rate_hz=10e3)
     assert continuous["peak_theta_error_urad"] == pytest.approx(
         want.metrics.peak_theta_error_urad, rel=1e-9

@@ -9,10 +9,12 @@ from scipy import signal
 
 from stagedecouple.drive.drives import (
     Drive,
+    ExactDecoupling,
     FixedHeight,
     Hybrid,
+    drive_from_dict,
     height_for_ratio,
-    named_drive,
+    parse_drive,
     ratio_for_height,
     resolve_height,
 )
@@ -269,9 +271,9 @@ def test_hybrid_bad_order_without_cutoff_is_refused_at_construction() -> None:
 def test_labels() -> None:
     assert FixedHeight("cor").label == "CoR"
     assert FixedHeight("cog").label == "CoG"
-    assert FixedHeight(-0.033).label == "L_fx = -0.033 m"
+    assert FixedHeight(-0.033).label == "L_fx = -33.0 mm"
     assert Hybrid().label == "hybrid (CoR, CoG)"
-    assert Hybrid(cutoff_hz=16.0).label == "hybrid (CoR, CoG, 16 Hz)"
+    assert Hybrid(cutoff_hz=16.0).label == "hybrid (CoR, CoG, 16.00 Hz)"
 
 
 # --------------------------------------------------------------------------- split notes
@@ -314,13 +316,13 @@ def test_split_notes_follow_the_motor_heights(second_stage: StageParameters) -> 
 # --------------------------------------------------------------------------- named drives
 
 
-def test_named_drive() -> None:
-    assert named_drive("cor") == FixedHeight("cor")
-    assert named_drive("COG") == FixedHeight("cog")
-    assert named_drive(lfx=-0.033) == FixedHeight(-0.033)
-    hyb = named_drive("hybrid", cutoff_hz=16.0, form="c", filter_order=2)
+def test_parse_drive() -> None:
+    assert parse_drive("cor") == FixedHeight("cor")
+    assert parse_drive("COG") == FixedHeight("cog")
+    assert parse_drive(lfx=-0.033) == FixedHeight(-0.033)
+    hyb = parse_drive("hybrid", cutoff_hz=16.0, form="c", filter_order=2)
     assert hyb == Hybrid(cutoff_hz=16.0, form="c", filter_order=2)
-    assert named_drive("Hybrid") == Hybrid()
+    assert parse_drive("Hybrid") == Hybrid()
 
 
 @pytest.mark.parametrize(
@@ -330,11 +332,59 @@ def test_named_drive() -> None:
         ({"name": "cor", "lfx": 0.0}, "exactly one of"),
         ({"name": "cop"}, "unknown drive 'cop'"),
         ({"name": ""}, "unknown drive ''"),
-        ({"lfx": float("nan")}, "virtual height"),
+        ({"lfx": float("nan")}, "lfx must be a finite number"),
+        ({"name": "cor", "cutoff_hz": 16.0}, "cutoff_hz applies to a hybrid drive only"),
+        ({"name": "exact", "low": 0.01}, "low applies to a hybrid drive only"),
+        ({"name": "hybrid", "filter_order": 5}, "filter_order must be an integer from 1 to 4"),
         ({"name": "hybrid", "form": "x"}, "form must be"),
         ({"name": "hybrid", "cutoff_hz": -1.0}, "cutoff"),
     ],
 )
-def test_named_drive_errors(kwargs: dict[str, object], fragment: str) -> None:
+def test_parse_drive_errors(kwargs: dict[str, object], fragment: str) -> None:
     with pytest.raises(InputError, match=fragment):
-        named_drive(**kwargs)  # type: ignore[arg-type]
+        parse_drive(**kwargs)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    "drive",
+    [FixedHeight("cor"), FixedHeight("cog"), FixedHeight(-0.033), ExactDecoupling(),
+     Hybrid(), Hybrid(low=0.01, high=-0.06, cutoff_hz=8.67, form="c", filter_order=3)],
+)
+def test_the_one_drive_form_round_trips(drive: Drive) -> None:
+    """to_dict → JSON → drive_from_dict gives the same drive, for every kind."""
+    import json
+
+    data = json.loads(json.dumps(drive.to_dict()))
+    assert data["kind"] == drive.kind.value
+    assert drive_from_dict(data) == drive
+
+
+def test_a_resolved_hybrid_prints_the_issue_form() -> None:
+    d = Hybrid().resolved(StageParameters())
+    got = d.to_dict()
+    assert got["kind"] == "hybrid" and got["order"] == 1 and got["form"] == "d"
+    assert got["low_m"] == 0.0 and got["high_m"] == -0.051
+    assert got["cutoff_hz"] == pytest.approx(13.437, abs=1e-3)
+
+
+@pytest.mark.parametrize(
+    ("data", "fragment"),
+    [
+        ({"kind": "wobble"}, "kind must be one of fixed, hybrid, exact"),
+        ({"kind": "fixed"}, "missing key 'lfx_m'"),
+        ({"kind": "exact", "lfx_m": 0.0}, "unknown key 'lfx_m' for a exact drive"),
+        ({"kind": "hybrid", "order": 9}, "order must be an integer from 1 to 4"),
+        ({"kind": "hybrid", "cutoff_hz": -3.0}, "cutoff_hz must be a positive"),
+        ({"kind": "hybrid", "low_m": "top"}, "low_m must be a number"),
+    ],
+)
+def test_drive_form_errors_name_the_file_and_key(data: dict[str, object], fragment: str) -> None:
+    with pytest.raises(InputError, match=fragment):
+        drive_from_dict(data, "s.toml: [drive]")
+
+
+def test_labels_round_heights_to_tenths_of_mm_and_cutoffs_to_hundredths_of_hz() -> None:
+    d = Hybrid(low=0.0190872, high=-0.049668, cutoff_hz=8.66604)
+    assert d.label == "hybrid (19.1 mm, -49.7 mm, 8.67 Hz)"
+    assert FixedHeight(-0.0).label == "L_fx = 0.0 mm"
+    assert Hybrid(form="c", filter_order=2).label == "hybrid (CoR, CoG, order 2, Fig. 7(c))"

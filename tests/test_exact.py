@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from conftest import SECOND_STAGE
-from stagedecouple.drive.drives import ExactDecoupling, FixedHeight, Hybrid, named_drive
+from stagedecouple.drive.drives import ExactDecoupling, FixedHeight, Hybrid, parse_drive
 from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.frequency import frequency_response
 from stagedecouple.loop.timeresp import step_response
@@ -73,5 +73,5 @@ def test_its_force_peaks_are_those_of_a_hybrid() -> None:
 
 
 def test_named() -> None:
-    assert isinstance(named_drive("exact"), ExactDecoupling)
+    assert isinstance(parse_drive("exact"), ExactDecoupling)
     assert ExactDecoupling().resolved(SECOND_STAGE).model == SECOND_STAGE

@@ -31,13 +31,13 @@ from stagedecouple.model.plant import break_frequency_hz
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 FIG6_LABELS = [
-    "L_fx = 0.021 m",
-    "L_fx = 0 m",
-    "L_fx = -0.033 m",
-    "L_fx = -0.051 m",
-    "L_fx = -0.078 m",
+    "L_fx = 21.0 mm",
+    "L_fx = 0.0 mm",
+    "L_fx = -33.0 mm",
+    "L_fx = -51.0 mm",
+    "L_fx = -78.0 mm",
 ]
-FIG8_FIXED = ["L_fx = 0 m", "L_fx = -0.015 m", "L_fx = -0.033 m", "L_fx = -0.051 m"]
+FIG8_FIXED = ["L_fx = 0.0 mm", "L_fx = -15.0 mm", "L_fx = -33.0 mm", "L_fx = -51.0 mm"]
 
 
 @pytest.fixture(scope="module")
@@ -100,7 +100,7 @@ def test_figure8_model_layout(params: StageParameters, freqs: np.ndarray) -> Non
         assert len(data_lines(ax)) == 5
     texts = legend_texts(fig)
     assert texts[:4] == FIG8_FIXED
-    assert texts[4] == "hybrid (0 m, -0.051 m, 16 Hz)"
+    assert texts[4] == "hybrid (0.0 mm, -51.0 mm, 16.00 Hz)"
     assert "16 Hz" in fig.get_suptitle()
     titles = [ax.get_title() for ax in fig.axes[::2]]
     assert [t[:3] for t in titles] == ["(a)", "(b)", "(c)", "(d)"]
@@ -116,7 +116,7 @@ def test_figure8_default_cutoff_is_the_break_frequency(
     fig, _ = figure8_model(params, frequency_hz=freqs)
     fb = break_frequency_hz(params)
     assert f"{fb:.4g} Hz" in fig.get_suptitle()
-    assert legend_texts(fig)[-1] == f"hybrid (0 m, -0.051 m, {fb:g} Hz)"
+    assert legend_texts(fig)[-1] == f"hybrid (0.0 mm, -51.0 mm, {fb:.2f} Hz)"
 
 
 def test_bode_figure_generic(params: StageParameters, freqs: np.ndarray) -> None:
@@ -164,7 +164,7 @@ def test_figure6_csv_matches_frequency_response(
     for slug in slugs:
         expected += [magnitude_column("g21", slug), phase_column("g21", slug)]
     assert header == expected
-    assert header[1] == "g21_L_fx_0.021_m_mag_rad_per_N"
+    assert header[1] == "g21_L_fx_21.0_mm_mag_rad_per_N"
     assert rows.shape == (freqs.size, len(expected))
     assert np.array_equal(rows[:, 0], freqs)  # written to round-trip exactly
 
@@ -184,8 +184,8 @@ def test_figure6_shows_the_cor_cog_trade_off(params: StageParameters) -> None:
     """The paper's trade-off: CoR (L_fx = 0) wins at low frequency, CoG (L_g2) above the break."""
     _, data = figure6(params)
     f = data.column("frequency_hz")
-    cor = data.column(magnitude_column("g21", column_slug("L_fx = 0 m")))
-    cog = data.column(magnitude_column("g21", column_slug("L_fx = -0.051 m")))
+    cor = data.column(magnitude_column("g21", column_slug("L_fx = 0.0 mm")))
+    cog = data.column(magnitude_column("g21", column_slug("L_fx = -51.0 mm")))
     assert cor[0] < cog[0]  # 1 Hz
     assert cor[-1] > cog[-1]  # 1 kHz
     fb = break_frequency_hz(params)
@@ -203,9 +203,9 @@ def test_figure8_hybrid_beats_both_fixed_drives_over_a_wide_band(
 ) -> None:
     _, data = figure8_model(params, cutoff_hz=16.0)
     f = data.column("frequency_hz")
-    hyb = data.column(magnitude_column("g21", column_slug("hybrid (0 m, -0.051 m, 16 Hz)")))
-    cor = data.column(magnitude_column("g21", column_slug("L_fx = 0 m")))
-    cog = data.column(magnitude_column("g21", column_slug("L_fx = -0.051 m")))
+    hyb = data.column(magnitude_column("g21", column_slug("hybrid (0.0 mm, -51.0 mm, 16.00 Hz)")))
+    cor = data.column(magnitude_column("g21", column_slug("L_fx = 0.0 mm")))
+    cog = data.column(magnitude_column("g21", column_slug("L_fx = -51.0 mm")))
     band = (f > 5.0) & (f < 1000.0)
     assert np.all(hyb[band] < np.minimum(cor[band], cog[band]))
     # the drive leaves the τ_y column alone: g12 and g22 are the same for every design

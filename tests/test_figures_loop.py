@@ -232,8 +232,8 @@ def test_loop_margins_csv(
     labels = [r["drive"] for r in rows]
     f_break = break_frequency_hz(params)
     assert labels == [
-        "L_fx = 0 m", "L_fx = -0.015 m", "L_fx = -0.033 m", "L_fx = -0.051 m",
-        f"hybrid (0 m, -0.051 m) at {f_break:.2f} Hz", "hybrid (0 m, -0.051 m, 16 Hz)",
+        "L_fx = 0.0 mm", "L_fx = -15.0 mm", "L_fx = -33.0 mm", "L_fx = -51.0 mm",
+        f"hybrid (0.0 mm, -51.0 mm) at {f_break:.2f} Hz", "hybrid (0.0 mm, -51.0 mm, 16.00 Hz)",
     ]
     assert labels == [r.drive for r in result.table2.rows]  # the rows of Table II
     for row in rows:

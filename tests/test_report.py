@@ -175,13 +175,13 @@ def test_table2_csv(results: Run) -> None:
     assert len(rows) == 6
     assert [r["experiment_urad"] for r in rows] == EXPERIMENT
     assert [r["drive"] for r in rows[:4]] == [
-        "L_fx = 0 m",
-        "L_fx = -0.015 m",
-        "L_fx = -0.033 m",
-        "L_fx = -0.051 m",
+        "L_fx = 0.0 mm",
+        "L_fx = -15.0 mm",
+        "L_fx = -33.0 mm",
+        "L_fx = -51.0 mm",
     ]
     assert rows[4]["drive"].startswith("hybrid") and "Hz" in rows[4]["drive"]
-    assert rows[5]["drive"].startswith("hybrid") and "16 Hz" in rows[5]["drive"]
+    assert rows[5]["drive"].startswith("hybrid") and "16.00 Hz" in rows[5]["drive"]
     simulated = [float(r["simulated_urad"]) for r in rows]
     assert all(0.0 < v < 1000.0 for v in simulated)
 

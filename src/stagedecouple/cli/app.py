@@ -12,19 +12,21 @@ import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
 import typer
 from typer.exceptions import TyperException
 
 from stagedecouple import _checks
-from stagedecouple.drive.drives import Drive, named_drive, ratio_for_height
+from stagedecouple.drive.drives import Drive, Height, parse_drive, ratio_for_height
 from stagedecouple.drive.filters import MAX_ORDER
 from stagedecouple.errors import InputError
 from stagedecouple.io.atomic import building_folder, check_output_file, check_output_folder
 from stagedecouple.io.inputs import check_input_file
+from stagedecouple.loop.design import NominalModel
 from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.timeresp import MAX_DURATION_S
 from stagedecouple.model.parameters import STAGE_FILE_LIMIT, StageParameters, load_stage
 from stagedecouple.model.plant import break_frequency_hz
 
@@ -53,6 +55,42 @@ def _order(option: str, value: Any) -> int:
     return _checks.integer(option, value, low=1, high=MAX_ORDER)
 
 
+def _chunk_count(option: str, value: Any) -> int:
+    return _checks.count(option, value, high=100_000)
+
+
+def _job_count(option: str, value: Any) -> int:
+    return _checks.count(option, value, high=1024)
+
+
+def _duration(option: str, value: Any) -> float:
+    return _checks.positive(option, value, largest=MAX_DURATION_S)
+
+
+def _height(option: str, value: str | None) -> Height | None:
+    """A height option: metres, or ``cor`` / ``cog``."""
+    if value is None:
+        return None
+    if value.lower() == "cor":
+        return "cor"
+    if value.lower() == "cog":
+        return "cog"
+    try:
+        number = float(value)
+    except ValueError:
+        raise InputError(f"{option} must be a height in m, cor or cog, got {value!r}") from None
+    return _checks.finite(option, number)
+
+
+CLI_DRIVE_OPTIONS = {"name": "--drive", "lfx": "--lfx", "low": "--low", "high": "--high",
+                     "cutoff_hz": "--cutoff", "filter_order": "--filter-order", "form": "--form"}
+"""The option of each :func:`~stagedecouple.drive.drives.parse_drive` parameter, for messages."""
+
+
+DurationOption = Annotated[
+    float, typer.Option("--duration", metavar="SECONDS", help="Length of the step test, s.",
+                        callback=_checked("--duration", _duration))
+]
 StageOption = Annotated[
     Path | None,
     typer.Option("--stage", metavar="FILE", help="Stage file (TOML, [stage]); default Table I."),
@@ -78,12 +116,30 @@ CutoffOption = Annotated[
     ),
 ]
 FilterOrderOption = Annotated[
-    int,
+    int | None,
     typer.Option("--filter-order", metavar="N", help="Hybrid complementary filter order, 1-4.",
                  callback=_checked("--filter-order", _order)),
 ]
 FormOption = Annotated[
-    str, typer.Option("--form", metavar="c|d", help="Hybrid block diagram: Fig. 7(c) or 7(d).")
+    str | None,
+    typer.Option("--form", metavar="c|d", help="Hybrid: Fig. 7(c), or 7(d) (default)."),
+]
+LowOption = Annotated[
+    str | None,
+    typer.Option("--low", metavar="METRES|cor|cog",
+                 help="Hybrid height below the cutoff, m above the CoR; default the CoR."),
+]
+HighOption = Annotated[
+    str | None,
+    typer.Option("--high", metavar="METRES|cor|cog",
+                 help="Hybrid height above the cutoff, m above the CoR; default the CoG."),
+]
+NominalModelOption = Annotated[
+    NominalModel,
+    typer.Option("--nominal-model", metavar="suspended|rigid",
+                 help="Axis models c1, c2 are designed on: suspended (default; "
+                      "(M_x1+M_x2)s²+C_x1 s+K_x1 and J_hf s²+C_y s+K_y−M_x2 g L_g2) or rigid "
+                      "((M_x1+M_x2)s² and J_y s²)."),
 ]
 PoleHzOption = Annotated[
     float, typer.Option("--pole-hz", metavar="HZ", help="Closed-loop poles of c1, c2, Hz.",
@@ -107,16 +163,12 @@ def _stage(path: Path | None) -> StageParameters:
 
 
 def _drive(
-    name: str | None, lfx: float | None, cutoff: float | None, form: str, filter_order: int = 1
+    name: str | None, lfx: float | None, cutoff: float | None = None, form: str | None = None,
+    filter_order: int | None = None, low: str | None = None, high: str | None = None,
 ) -> Drive:
-    if cutoff is not None and (name or "").lower() != "hybrid":
-        raise InputError("--cutoff applies to --drive hybrid only")
-    if filter_order != 1 and (name or "").lower() != "hybrid":
-        raise InputError("--filter-order applies to --drive hybrid only")
-    if form not in ("c", "d"):
-        raise InputError(f"--form must be 'c' or 'd' (Fig. 7), got {form!r}")
-    hybrid_form: Literal["c", "d"] = "c" if form == "c" else "d"
-    return named_drive(name, lfx, cutoff_hz=cutoff, form=hybrid_form, filter_order=filter_order)
+    return parse_drive(name, lfx=lfx, low=_height("--low", low), high=_height("--high", high),
+                       cutoff_hz=cutoff, filter_order=filter_order, form=form,
+                       options=CLI_DRIVE_OPTIONS)
 
 
 def _check_out_folder(out: Path | None, force: bool) -> None:
@@ -179,13 +231,15 @@ def frf(
     drive: DriveOption = None,
     lfx: LfxOption = None,
     cutoff: CutoffOption = None,
-    form: FormOption = "d",
-    filter_order: FilterOrderOption = 1,
+    low: LowOption = None,
+    high: HighOption = None,
+    form: FormOption = None,
+    filter_order: FilterOrderOption = None,
     as_json: JsonOption = False,
 ) -> None:
     """The 2×2 frequency response (x_m, θ_y) / (f_x, τ_y) under one drive."""
     p = _stage(stage)
-    d = _drive(drive, lfx, cutoff, form, filter_order)
+    d = _drive(drive, lfx, cutoff, form, filter_order, low, high)
     _notes(p, d)
     r = frequency_response(p, [d], freq)
     data = r.to_dict()
@@ -209,6 +263,8 @@ def bode(
     out: Annotated[Path, typer.Option("--out", metavar="DIR", help="Folder for PNGs and CSVs.")],
     stage: StageOption = None,
     cutoff: CutoffOption = None,
+    low: LowOption = None,
+    high: HighOption = None,
     force: ForceOption = False,
 ) -> None:
     """Fig. 6 (g21 over L_fx) and the model's Fig. 8 (all g_ij), as PNG with CSV beside."""
@@ -231,15 +287,17 @@ def step(
     drive: DriveOption = None,
     lfx: LfxOption = None,
     cutoff: CutoffOption = None,
-    form: FormOption = "d",
-    filter_order: FilterOrderOption = 1,
+    low: LowOption = None,
+    high: HighOption = None,
+    form: FormOption = None,
+    filter_order: FilterOrderOption = None,
     step_um: Annotated[float, typer.Option("--step-um", help="Step in x*, µm.")] = 100.0,
     pole_hz: PoleHzOption = 20.0,
     sample_rate: SampleRateOption = 10e3,
     continuous: Annotated[
         bool, typer.Option("--continuous", help="Simulate the continuous-time loop instead.")
     ] = False,
-    duration: Annotated[float, typer.Option("--duration", metavar="S", help="Length, s.")] = 0.4,
+    duration: DurationOption = 0.4,
     as_json: JsonOption = False,
     out: Annotated[
         Path | None,
@@ -254,7 +312,7 @@ def step(
     from stagedecouple.loop.timeresp import step_response
 
     p = _stage(stage)
-    d = _drive(drive, lfx, cutoff, form, filter_order)
+    d = _drive(drive, lfx, cutoff, form, filter_order, low, high)
     _notes(p, d)
     if not (np.isfinite(pole_hz) and pole_hz > 0):
         raise InputError(f"--pole-hz must be a positive frequency, got {pole_hz!r}")
@@ -317,8 +375,10 @@ def measure(
     drive: DriveOption = None,
     lfx: LfxOption = None,
     cutoff: CutoffOption = None,
-    form: FormOption = "d",
-    filter_order: FilterOrderOption = 1,
+    low: LowOption = None,
+    high: HighOption = None,
+    form: FormOption = None,
+    filter_order: FilterOrderOption = None,
     noise_x_nm: Annotated[
         float, typer.Option("--noise-x-nm", help="Sensor noise on x_m, nm RMS.")
     ] = 1.0,
@@ -347,7 +407,7 @@ def measure(
     from stagedecouple.experiment.measurement import MeasurementSettings, measure_frf
 
     p = _stage(stage)
-    d = _drive(drive, lfx, cutoff, form, filter_order)
+    d = _drive(drive, lfx, cutoff, form, filter_order, low, high)
     _notes(p, d)
     check_output_file(out, force)
     settings = MeasurementSettings(
@@ -376,7 +436,12 @@ def sweep(
     stage: StageOption = None,
     drive: DriveOption = None,
     lfx: LfxOption = None,
-    filter_order: FilterOrderOption = 1,
+    cutoff: CutoffOption = None,
+    low: LowOption = None,
+    high: HighOption = None,
+    form: FormOption = None,
+    filter_order: FilterOrderOption = None,
+    nominal_model: NominalModelOption = "suspended",
     metric: Annotated[
         list[str] | None,
         typer.Option("--metric", metavar="NAME [NAME ...]",
@@ -386,17 +451,19 @@ def sweep(
                           "peak_g21_rad_per_n."),
     ] = None,
     payload_height: Annotated[
-        float, typer.Option("--payload-height", metavar="M", help="Payload CoG above CoR, m.")
+        float, typer.Option("--payload-height", metavar="METRES", help="Payload CoG above CoR, m.",
+                            callback=_checked("--payload-height", _checks.finite))
     ] = 0.0,
     pole_hz: PoleHzOption = 20.0,
     sample_rate: SampleRateOption = 10e3,
     continuous: Annotated[
         bool, typer.Option("--continuous", help="Continuous-time loops instead.")
     ] = False,
-    duration: Annotated[float, typer.Option("--duration", metavar="S", help="Step length, s.")
-                        ] = 0.4,
-    chunk: Annotated[int, typer.Option("--chunk", help="Designs a chunk.")] = 500,
-    jobs: Annotated[int, typer.Option("--jobs", help="Local worker processes.")] = 1,
+    duration: DurationOption = 0.4,
+    chunk: Annotated[int, typer.Option("--chunk", help="Designs a chunk.",
+                                       callback=_checked("--chunk", _chunk_count))] = 500,
+    jobs: Annotated[int, typer.Option("--jobs", help="Local worker processes.",
+                                      callback=_checked("--jobs", _job_count))] = 1,
     scheduler: Annotated[
         str | None,
         typer.Option("--scheduler", metavar="ADDRESS", help="dask.distributed scheduler."),
@@ -429,26 +496,18 @@ def sweep(
     )
 
     from stagedecouple.figures.frequency import save_figure
-    from stagedecouple.studies.sweep import DriveName, SweepSpec, parse_axis, read_table, run_sweep
+    from stagedecouple.studies.sweep import SweepSpec, parse_axis, read_table, run_sweep
 
     axes = tuple(parse_axis(v) for v in vary)
     names = {a.name for a in axes}
-    if drive is not None and lfx is not None:
-        raise InputError("give at most one of --drive and --lfx")
-    name = "fixed" if lfx is not None or (drive is None and "lfx" in names) else (
-        (drive or "hybrid").lower())
-    kinds: dict[str, DriveName] = {"cor": "cor", "cog": "cog", "hybrid": "hybrid",
-                                   "exact": "exact", "fixed": "fixed"}
-    if name not in kinds:
-        raise InputError(f"unknown drive {drive!r}; choose cor, cog, hybrid or exact")
-    kind = kinds[name]
-    if filter_order != 1 and kind != "hybrid":
-        raise InputError("--filter-order applies to --drive hybrid only")
+    if drive is None and lfx is None:  # an lfx axis sweeps fixed heights, else the hybrid
+        lfx, drive = (0.0, None) if "lfx" in names else (None, "hybrid")
+    base = _drive(drive, lfx, cutoff, form, filter_order, low, high)
     spec = SweepSpec(
-        axes, tuple(metric or ("peak_theta_error_urad",)), _stage(stage), kind,
-        base_lfx=lfx or 0.0, filter_order=filter_order, pole_hz=pole_hz,
-        payload_height_m=payload_height, sample_rate_hz=None if continuous else sample_rate,
-        duration_s=duration, chunk_size=chunk,
+        axes, tuple(metric or ("peak_theta_error_urad",)), _stage(stage), base,
+        pole_hz=pole_hz, nominal_model=nominal_model, payload_height_m=payload_height,
+        sample_rate_hz=None if continuous else sample_rate, duration_s=duration,
+        chunk_size=chunk,
     )
     if plot is not None and plot not in spec.metrics:
         raise InputError(f"--plot {plot}: not one of the metrics of this sweep")
@@ -705,7 +764,9 @@ def robust_command(
     drive: DriveOption = None,
     lfx: LfxOption = None,
     cutoff: CutoffOption = None,
-    filter_order: FilterOrderOption = 1,
+    low: LowOption = None,
+    high: HighOption = None,
+    filter_order: FilterOrderOption = None,
     tolerance: ToleranceOption = 0.1,
     tol: TolOption = None,
     payload_shift: PayloadShiftOption = 0.2,
@@ -722,7 +783,7 @@ def robust_command(
     from stagedecouple.studies.robust import evaluate_drive, implemented
 
     p = _stage(stage)
-    d = _drive(drive, lfx, cutoff, "d", filter_order)
+    d = _drive(drive, lfx, cutoff, None, filter_order, low, high)
     _notes(p, d)
     _check_samples(samples)
     u = _uncertainty(p, tolerance, tol, payload_shift)
@@ -829,8 +890,10 @@ def scan(
     drive: DriveOption = None,
     lfx: LfxOption = None,
     cutoff: CutoffOption = None,
-    form: FormOption = "d",
-    filter_order: FilterOrderOption = 1,
+    low: LowOption = None,
+    high: HighOption = None,
+    form: FormOption = None,
+    filter_order: FilterOrderOption = None,
     all_drives: Annotated[
         bool, typer.Option("--all-drives", help="Run CoR, CoG, hybrid and exact side by side.")
     ] = False,
@@ -878,13 +941,12 @@ def scan(
 
     p = _stage(stage)
     if all_drives:
-        if (drive is not None or lfx is not None or cutoff is not None or filter_order != 1
-                or form != "d"):
+        if any(v is not None for v in (drive, lfx, cutoff, filter_order, form, low, high)):
             raise InputError("--all-drives runs its own drives; leave out --drive, --lfx, "
                              "--cutoff, --filter-order and --form")
         drives: list[Drive] = list(COMPARED_DRIVES)
     else:
-        drives = [_drive(drive, lfx, cutoff, form, filter_order)]
+        drives = [_drive(drive, lfx, cutoff, form, filter_order, low, high)]
         _notes(p, drives[0])
     if feedforward not in FEEDFORWARD_MODES:
         raise InputError(f"--feedforward must be one of {', '.join(FEEDFORWARD_MODES)}, "

@@ -22,15 +22,18 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Literal
+from enum import StrEnum
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from stagedecouple._checks import finite, integer, positive
 from stagedecouple._typing import ComplexArray
 from stagedecouple.drive import split as kernel
-from stagedecouple.drive.filters import ComplementaryFilter
+from stagedecouple.drive.filters import MAX_ORDER, ComplementaryFilter
 from stagedecouple.drive.split import SPLIT_INPUTS, SPLIT_OUTPUTS
 from stagedecouple.errors import InputError
 from stagedecouple.model.lti import StateSpace
@@ -41,15 +44,20 @@ Height = float | Literal["cor", "cog"]
 """A virtual actuation height in metres above the CoR, or the name of one of the two points."""
 
 __all__ = [
+    "DRIVE_NAMES",
     "SPLIT_INPUTS",
     "SPLIT_OUTPUTS",
     "Drive",
+    "DriveKind",
     "ExactDecoupling",
     "FixedHeight",
     "Height",
     "Hybrid",
+    "drive_from_dict",
+    "format_cutoff",
+    "format_height",
     "height_for_ratio",
-    "named_drive",
+    "parse_drive",
     "ratio_for_height",
     "resolve_height",
 ]
@@ -102,21 +110,61 @@ def _check_height(name: str, height: Height) -> None:
         raise InputError(f"{name} must be 'cor', 'cog' or a finite height in m, got {height!r}")
 
 
-def _height_label(height: Height) -> str:
+class DriveKind(StrEnum):
+    """The three families of drive; CoR and CoG are fixed heights by name."""
+
+    FIXED = "fixed"
+    HYBRID = "hybrid"
+    EXACT = "exact"
+
+
+def format_height(height: Height) -> str:
+    """A height for a label: ``CoR``, ``CoG``, or millimetres to 0.1 mm.
+
+    Examples
+    --------
+    >>> format_height("cog"), format_height(-0.0330004), format_height(-0.0)
+    ('CoG', '-33.0 mm', '0.0 mm')
+    """
     if height == "cor":
         return "CoR"
     if height == "cog":
         return "CoG"
-    return f"{height + 0.0:g} m"  # + 0.0 turns -0.0 into 0.0
+    return f"{round(float(height) * 1e3, 1) + 0.0:.1f} mm"  # + 0.0 turns -0.0 into 0.0
+
+
+def format_cutoff(cutoff_hz: float) -> str:
+    """A cutoff for a label, in Hz to 0.01 Hz.
+
+    Examples
+    --------
+    >>> format_cutoff(13.4372)
+    '13.44 Hz'
+    """
+    return f"{cutoff_hz:.2f} Hz"
+
+
+def _height_value(height: Height) -> float | str:
+    return height if isinstance(height, str) else float(height)
 
 
 class Drive(ABC):
     """A thrust-distribution rule: the ratio a(s) and its force-split realization."""
 
+    kind: ClassVar[DriveKind]
+
     @property
     @abstractmethod
     def label(self) -> str:
-        """A short name for legends and tables."""
+        """A short name for legends and tables (heights in mm to 0.1, cutoffs in Hz to 0.01)."""
+
+    @abstractmethod
+    def to_dict(self) -> dict[str, Any]:
+        """The one JSON (and TOML ``[drive]``) form; :func:`drive_from_dict` reads it back.
+
+        Heights are metres or the names ``"cor"``/``"cog"``, a cutoff of
+        ``None`` is the break frequency; :meth:`resolved` first gives numbers.
+        """
 
     def ratio(self, params: StageParameters, s: ArrayLike) -> ComplexArray:
         """a(s) at the complex frequencies ``s`` (rad/s): the f_x1 share of :meth:`split`."""
@@ -180,6 +228,7 @@ class FixedHeight(Drive):
     """
 
     height: Height
+    kind: ClassVar[DriveKind] = DriveKind.FIXED
 
     def __post_init__(self) -> None:
         _check_height("height", self.height)
@@ -187,8 +236,11 @@ class FixedHeight(Drive):
     @property
     def label(self) -> str:
         if isinstance(self.height, str):
-            return _height_label(self.height)
-        return f"L_fx = {_height_label(self.height)}"
+            return format_height(self.height)
+        return f"L_fx = {format_height(self.height)}"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind.value, "lfx_m": _height_value(self.height)}
 
     def constant_ratios(self, params: StageParameters) -> tuple[float, ...]:
         return (ratio_for_height(params, resolve_height(params, self.height)),)
@@ -236,11 +288,19 @@ class Hybrid(Drive):
         _check_height("low", self.low)
         _check_height("high", self.high)
 
+    kind: ClassVar[DriveKind] = DriveKind.HYBRID
+
     @property
     def label(self) -> str:
-        cut = "" if self.cutoff_hz is None else f", {self.cutoff_hz:g} Hz"
+        cut = "" if self.cutoff_hz is None else f", {format_cutoff(self.cutoff_hz)}"
         order = "" if self.filter_order == 1 else f", order {self.filter_order}"
-        return f"hybrid ({_height_label(self.low)}, {_height_label(self.high)}{cut}{order})"
+        form = "" if self.form == "d" else ", Fig. 7(c)"
+        return f"hybrid ({format_height(self.low)}, {format_height(self.high)}{cut}{order}{form})"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind.value, "low_m": _height_value(self.low),
+                "high_m": _height_value(self.high), "cutoff_hz": self.cutoff_hz,
+                "order": self.filter_order, "form": self.form}
 
     def cutoff(self, params: StageParameters) -> float:
         """The cutoff in Hz: the given one, or the break frequency of g21."""
@@ -297,9 +357,14 @@ class ExactDecoupling(Drive):
 
     model: StageParameters | None = None
 
+    kind: ClassVar[DriveKind] = DriveKind.EXACT
+
     @property
     def label(self) -> str:
         return EXACT_LABEL if self.model is None else f"{EXACT_LABEL} (on a model)"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind.value}
 
     def constant_ratios(self, params: StageParameters) -> tuple[float, ...]:
         m = self.model or params
@@ -314,31 +379,136 @@ class ExactDecoupling(Drive):
         return ExactDecoupling(self.model or params)
 
 
-def named_drive(
+DRIVE_NAMES = ("cor", "cog", "hybrid", "exact")
+"""What ``--drive`` takes (or a fixed height with ``--lfx``)."""
+
+_KEYS = {DriveKind.FIXED: {"kind", "lfx_m"},
+         DriveKind.HYBRID: {"kind", "low_m", "high_m", "cutoff_hz", "order", "form"},
+         DriveKind.EXACT: {"kind"}}
+
+
+def parse_drive(
     name: str | None = None,
+    *,
     lfx: float | None = None,
+    low: Height | None = None,
+    high: Height | None = None,
     cutoff_hz: float | None = None,
-    form: Literal["c", "d"] = "d",
-    filter_order: int = 1,
+    filter_order: int | None = None,
+    form: str | None = None,
+    options: Mapping[str, str] | None = None,
 ) -> Drive:
-    """The drive a user names: ``"cor"``, ``"cog"``, ``"hybrid"``, or a height ``lfx`` in metres.
+    """The drive a user names: ``"cor"``, ``"cog"``, ``"hybrid"``, ``"exact"``, or a height ``lfx``.
+
+    The one parser of every command and of sweeps. A hybrid takes ``low``
+    (default the CoR), ``high`` (default the CoG), ``cutoff_hz`` (default the
+    break frequency of g21), ``filter_order`` (1) and ``form`` (``"d"``); the
+    others refuse them, naming the option as the user typed it.
+
+    Parameters
+    ----------
+    name : str, optional
+        ``cor``, ``cog``, ``hybrid`` or ``exact`` (any case).
+    lfx : float, optional
+        A fixed virtual height in m, instead of ``name``.
+    low, high : float or {"cor", "cog"}, optional
+        The hybrid's low- and high-frequency heights, m.
+    cutoff_hz : float, optional
+        The hybrid's cutoff, Hz.
+    filter_order : int, optional
+        The order of the complementary pair, 1 to 4.
+    form : {"d", "c"}, optional
+        The block diagram of Fig. 7.
+    options : mapping, optional
+        The option names to use in messages, e.g. ``{"lfx": "--lfx"}``; by
+        default the parameter names.
 
     Examples
     --------
-    >>> named_drive("hybrid", cutoff_hz=16.0).label
-    'hybrid (CoR, CoG, 16 Hz)'
-    >>> named_drive(lfx=-0.033).label
-    'L_fx = -0.033 m'
+    >>> parse_drive("hybrid", cutoff_hz=16.0).label
+    'hybrid (CoR, CoG, 16.00 Hz)'
+    >>> parse_drive(lfx=-0.033).to_dict()
+    {'kind': 'fixed', 'lfx_m': -0.033}
+    >>> parse_drive("cor", cutoff_hz=16.0)
+    Traceback (most recent call last):
+    ...
+    stagedecouple.errors.InputError: cutoff_hz applies to a hybrid drive only
     """
+    names = {"name": "drive", "lfx": "lfx", "low": "low", "high": "high",
+             "cutoff_hz": "cutoff_hz", "filter_order": "filter_order", "form": "form",
+             **(options or {})}
     if (name is None) == (lfx is None):
-        raise InputError("give exactly one of --drive (cor, cog, hybrid, exact) and --lfx METRES")
-    if lfx is not None:
-        return FixedHeight(resolve_height(StageParameters(), lfx))
-    key = name.lower() if name else ""
+        raise InputError(f"give exactly one of {names['name']} ({', '.join(DRIVE_NAMES)}) "
+                         f"and {names['lfx']}")
+    key = "fixed" if lfx is not None else str(name).lower()
+    if key not in (*DRIVE_NAMES, "fixed"):
+        raise InputError(f"{names['name']}: unknown drive {name!r}; choose "
+                         f"{', '.join(DRIVE_NAMES)} (or give {names['lfx']})")
+    hybrid_only = {"low": low, "high": high, "cutoff_hz": cutoff_hz,
+                   "filter_order": filter_order, "form": form}
+    if key != "hybrid":
+        for option, value in hybrid_only.items():
+            if value is not None:
+                raise InputError(f"{names[option]} applies to a hybrid drive only")
+    if key == "fixed":
+        return FixedHeight(finite(names["lfx"], lfx))
     if key in ("cor", "cog"):
         return FixedHeight("cor" if key == "cor" else "cog")
-    if key == "hybrid":
-        return Hybrid(cutoff_hz=cutoff_hz, form=form, filter_order=filter_order)
-    if key == EXACT_LABEL:
+    if key == "exact":
         return ExactDecoupling()
-    raise InputError(f"unknown drive {name!r}; choose cor, cog, hybrid or exact (or give --lfx)")
+    if form is not None and form not in ("c", "d"):
+        raise InputError(f"{names['form']} must be 'c' or 'd' (Fig. 7), got {form!r}")
+    checked = {h: v if v in (None, "cor", "cog") else finite(names[h], v)
+               for h, v in (("low", low), ("high", high))}
+    return Hybrid(
+        low="cor" if checked["low"] is None else checked["low"],
+        high="cog" if checked["high"] is None else checked["high"],
+        cutoff_hz=None if cutoff_hz is None else positive(names["cutoff_hz"], cutoff_hz),
+        form="c" if form == "c" else "d",
+        filter_order=1 if filter_order is None else integer(
+            names["filter_order"], filter_order, low=1, high=MAX_ORDER),
+    )
+
+
+def drive_from_dict(data: Mapping[str, Any], where: str = "drive") -> Drive:
+    """The drive of its one JSON/TOML form (:meth:`Drive.to_dict`); errors name ``where`` and key.
+
+    Parameters
+    ----------
+    data : mapping
+        ``{"kind": "fixed", "lfx_m": …}``, ``{"kind": "hybrid", "low_m": …,
+        "high_m": …, "cutoff_hz": …, "order": …, "form": …}`` (all but ``kind``
+        optional) or ``{"kind": "exact"}``.
+    where : str
+        The file and table, for messages (e.g. ``"tuned.toml: [drive]"``).
+
+    Examples
+    --------
+    >>> d = drive_from_dict({"kind": "hybrid", "low_m": 0.0, "high_m": -0.051, "cutoff_hz": 13.44})
+    >>> d.label
+    'hybrid (0.0 mm, -51.0 mm, 13.44 Hz)'
+    >>> drive_from_dict(d.to_dict()) == d
+    True
+    """
+    try:
+        kind = DriveKind(str(data.get("kind")))
+    except ValueError:
+        raise InputError(f"{where}: kind must be one of fixed, hybrid, exact, "
+                         f"got {data.get('kind')!r}") from None
+    unknown = sorted(set(data) - _KEYS[kind])
+    if unknown:
+        raise InputError(f"{where}: unknown key {unknown[0]!r} for a {kind.value} drive")
+    try:
+        if kind is DriveKind.FIXED:
+            if "lfx_m" not in data:
+                raise InputError("missing key 'lfx_m'")
+            h = data["lfx_m"]
+            return FixedHeight(h if h in ("cor", "cog") else finite("lfx_m", h))
+        if kind is DriveKind.EXACT:
+            return ExactDecoupling()
+        return parse_drive("hybrid", low=data.get("low_m"), high=data.get("high_m"),
+                           cutoff_hz=data.get("cutoff_hz"), filter_order=data.get("order"),
+                           form=data.get("form"),
+                           options={"low": "low_m", "high": "high_m", "filter_order": "order"})
+    except InputError as err:
+        raise InputError(f"{where}: {err}") from None

@@ -580,7 +580,7 @@ class Tuning:
         Examples
         --------
         >>> Tuning(0.79, 0.27, 13.4, -0.051).drive().label
-        'hybrid (0 m, -0.051 m, 13.4 Hz)'
+        'hybrid (0.0 mm, -51.0 mm, 13.40 Hz)'
         """
         return Hybrid(low=0.0, high=float(self.L_g2), cutoff_hz=float(self.cutoff_hz))
 

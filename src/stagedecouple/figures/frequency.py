@@ -81,7 +81,7 @@ class FigureData:
     """The numbers behind a figure, as named columns of equal length.
 
     Column names carry their units (``frequency_hz``,
-    ``g21_L_fx_0_m_mag_rad_per_N``, ``g21_L_fx_0_m_phase_deg``, ...), so a
+    ``g21_L_fx_0.0_mm_mag_rad_per_N``, ``g21_L_fx_0.0_mm_phase_deg``, ...), so a
     CSV file written by :meth:`to_csv` needs no separate legend.
 
     Attributes
@@ -172,10 +172,10 @@ def column_slug(label: str) -> str:
 
     Examples
     --------
-    >>> column_slug("L_fx = -0.033 m")
-    'L_fx_-0.033_m'
-    >>> column_slug("hybrid (0 m, -0.051 m, 16 Hz)")
-    'hybrid_0_m_-0.051_m_16_Hz'
+    >>> column_slug("L_fx = -33.0 mm")
+    'L_fx_-33.0_mm'
+    >>> column_slug("hybrid (0.0 mm, -51.0 mm, 16.00 Hz)")
+    'hybrid_0.0_mm_-51.0_mm_16.00_Hz'
     """
     slug = re.sub(r"[^A-Za-z0-9.+\-]+", "_", label).strip("_")
     return slug or "design"
@@ -411,7 +411,7 @@ def figure6(
     >>> len(fig.axes), data.n_rows
     (2, 1000)
     >>> [t.get_text() for t in fig.axes[0].get_legend().get_texts()][:2]
-    ['L_fx = 0.021 m', 'L_fx = 0 m']
+    ['L_fx = 21.0 mm', 'L_fx = 0.0 mm']
     """
     f = _frequencies(frequency_hz)
     drives: list[Drive] = [FixedHeight(h) for h in FIGURE6_HEIGHTS]
@@ -478,7 +478,7 @@ def figure8_model(
     >>> len(fig.axes), len(fig.legends[0].get_texts())
     (8, 5)
     >>> fig.legends[0].get_texts()[-1].get_text()
-    'hybrid (0 m, -0.051 m, 16 Hz)'
+    'hybrid (0.0 mm, -51.0 mm, 16.00 Hz)'
     """
     f = _frequencies(frequency_hz)
     cutoff = break_frequency_hz(params) if cutoff_hz is None else float(cutoff_hz)

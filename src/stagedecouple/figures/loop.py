@@ -230,9 +230,9 @@ def interaction_figure(analyses: Sequence[LoopAnalysis]) -> tuple[Figure, Figure
     >>> a = [loop_analysis(StageParameters(), FixedHeight(h), f) for h in (0.0, -0.051)]
     >>> fig, data = interaction_figure(a)
     >>> len(fig.axes), data.columns[1:3]
-    (2, ('rga11_minus_1_L_fx_0_m_abs', 'delta1_L_fx_0_m_rad_per_m'))
+    (2, ('rga11_minus_1_L_fx_0.0_mm_abs', 'delta1_L_fx_0.0_mm_rad_per_m'))
     >>> [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
-    ['L_fx = 0 m', 'L_fx = -0.051 m']
+    ['L_fx = 0.0 mm', 'L_fx = -51.0 mm']
     """
     f = _check(analyses, "interaction")
     labels = [a.label for a in analyses]

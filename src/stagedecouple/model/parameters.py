@@ -18,11 +18,14 @@ import difflib
 import math
 import os
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
+import numpy as np
 import tomli_w
 
+from stagedecouple._typing import BoolArray
 from stagedecouple.errors import InputError
 from stagedecouple.io.atomic import write_text_atomic
 from stagedecouple.io.inputs import MIB, read_regular_file
@@ -108,25 +111,9 @@ class StageParameters:
             if not math.isfinite(value):
                 raise InputError(f"{f.name} must be a finite number, got {value!r}")
             object.__setattr__(self, f.name, float(value))
-        for name in _POSITIVE:
-            if getattr(self, name) <= 0.0:
-                raise InputError(f"{name} must be positive, got {getattr(self, name)!r}")
-        for name in _NON_NEGATIVE:
-            if getattr(self, name) < 0.0:
-                raise InputError(f"{name} must not be negative, got {getattr(self, name)!r}")
-        if self.g < 0.0:
-            raise InputError(f"g must not be negative, got {self.g!r}")
-        if self.L_fx1 == self.L_fx2:
-            raise InputError(
-                f"L_fx1 and L_fx2 must differ (two motors at one height cannot move the "
-                f"virtual actuation point), both are {self.L_fx1!r}"
-            )
-        if self.pitch_stiffness <= 0.0:
-            raise InputError(
-                f"the pitch is statically unstable: K_y - M_x2*g*L_g2 = "
-                f"{self.pitch_stiffness:.6g} N·m/rad <= 0 (the CoG, L_g2 = {self.L_g2!r} m, "
-                f"is too high above the CoR for K_y = {self.K_y!r} N·m/rad)"
-            )
+        for message, ok in stage_rules(self.to_dict()):
+            if not ok:
+                raise InputError(message)
 
     @property
     def pitch_stiffness(self) -> float:
@@ -154,6 +141,72 @@ class StageParameters:
     def to_dict(self) -> dict[str, float]:
         """The parameters as a plain ``{name: value}`` dictionary (for JSON and TOML)."""
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def stage_rules(stage: Mapping[str, Any]) -> list[tuple[str, Any]]:
+    """Every rule a stage must obey, as (message, holds) — the one statement of validity.
+
+    ``holds`` is a bool for numbers and a mask for arrays (a sweep's designs):
+    :class:`StageParameters` raises the first message whose rule fails,
+    :func:`stage_valid` ANDs the masks. The rules: masses, inertia and
+    stiffnesses positive, dampings and ``g`` not negative, two motors at two
+    heights, and a statically stable pitch, ``K_y − M_x2 g L_g2 > 0``.
+
+    Parameters
+    ----------
+    stage : mapping
+        Every Table I name to a number or an array (one shape).
+
+    Examples
+    --------
+    >>> [m for m, ok in stage_rules({**StageParameters().to_dict(), "C_y": -1.0}) if not ok]
+    ['C_y must not be negative, got -1.0']
+    """
+    v = stage
+    rules: list[tuple[str, Any]] = []
+    for name in _POSITIVE:
+        rules.append((f"{name} must be positive, got {_shown(v[name])}", v[name] > 0.0))
+    for name in (*_NON_NEGATIVE, "g"):
+        rules.append((f"{name} must not be negative, got {_shown(v[name])}", v[name] >= 0.0))
+    rules.append((
+        f"L_fx1 and L_fx2 must differ (two motors at one height cannot move the virtual "
+        f"actuation point), both are {_shown(v['L_fx1'])}", v["L_fx1"] != v["L_fx2"]))
+    with np.errstate(invalid="ignore", over="ignore"):
+        pitch = v["K_y"] - v["M_x2"] * v["g"] * v["L_g2"]
+    rules.append((
+        f"the pitch is statically unstable: K_y - M_x2*g*L_g2 = {_shown(pitch, '.6g')} N·m/rad "
+        f"<= 0 (the CoG, L_g2 = {_shown(v['L_g2'])} m, is too high above the CoR for "
+        f"K_y = {_shown(v['K_y'])} N·m/rad)", pitch > 0.0))
+    return rules
+
+
+def _shown(value: Any, spec: str = "!r") -> str:
+    if np.ndim(value):
+        return "(array)"
+    return format(float(value), spec[1:]) if spec != "!r" else repr(float(value))
+
+
+def stage_valid(stage: Mapping[str, Any]) -> BoolArray:
+    """Which designs of a stack are valid stages: finite values and every :func:`stage_rules`.
+
+    Parameters
+    ----------
+    stage : mapping
+        Every Table I name to an array (one shape).
+
+    Examples
+    --------
+    >>> s = {k: np.array([v, v]) for k, v in StageParameters().to_dict().items()}
+    >>> s["M_x2"] = np.array([5.3, -1.0])
+    >>> stage_valid(s)
+    array([ True, False])
+    """
+    ok = np.ones(np.shape(stage["M_x1"]), dtype=bool)
+    for name in parameter_names():
+        ok &= np.isfinite(stage[name])
+    for _, holds in stage_rules(stage):
+        ok &= holds
+    return np.asarray(ok, dtype=bool)
 
 
 def parameter_names() -> tuple[str, ...]:

@@ -43,7 +43,7 @@ def paper_drives(cutoff_hz: float | None = None) -> list[Drive]:
     Examples
     --------
     >>> [d.label for d in paper_drives(16.0)][::4]
-    ['L_fx = 0 m', 'hybrid (0 m, -0.051 m, 16 Hz)']
+    ['L_fx = 0.0 mm', 'hybrid (0.0 mm, -51.0 mm, 16.00 Hz)']
     """
     drives: list[Drive] = [FixedHeight(h) for h in PAPER_HEIGHTS_M]
     drives.append(Hybrid(low=PAPER_HEIGHTS_M[0], high=PAPER_HEIGHTS_M[-1], cutoff_hz=cutoff_hz))
@@ -115,7 +115,7 @@ def table2(
     --------
     >>> t = table2(StageParameters())
     >>> [r.drive for r in t.rows][-2:]
-    ['hybrid (0 m, -0.051 m) at 13.44 Hz', 'hybrid (0 m, -0.051 m, 16 Hz)']
+    ['hybrid (0.0 mm, -51.0 mm) at 13.44 Hz', 'hybrid (0.0 mm, -51.0 mm, 16.00 Hz)']
     """
     f_break = break_frequency_hz(params)
     drives = [*paper_drives(None), paper_drives(PAPER_CUTOFF_HZ)[-1]]

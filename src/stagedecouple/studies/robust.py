@@ -57,7 +57,7 @@ from numpy.typing import ArrayLike
 from scipy import optimize
 
 from stagedecouple._typing import BoolArray, FloatArray
-from stagedecouple.drive.drives import Drive
+from stagedecouple.drive.drives import Drive, DriveKind
 from stagedecouple.errors import InputError
 from stagedecouple.io.tables import json_float
 from stagedecouple.loop.closed import (
@@ -114,6 +114,13 @@ class ImplementedDrive(Drive):
     def label(self) -> str:
         return self.drive.label
 
+    @property
+    def kind(self) -> DriveKind:  # type: ignore[override]
+        return self.drive.kind
+
+    def to_dict(self) -> dict[str, Any]:
+        return self.drive.resolved(self.model).to_dict()
+
     def constant_ratios(self, params: StageParameters) -> tuple[float, ...]:
         return self.drive.constant_ratios(self.model)
 
@@ -131,7 +138,7 @@ def implemented(drive: Drive, nominal: StageParameters) -> ImplementedDrive:
     --------
     >>> from stagedecouple.drive.drives import Hybrid
     >>> implemented(Hybrid(), StageParameters()).label
-    'hybrid (0 m, -0.051 m, 13.437 Hz)'
+    'hybrid (0.0 mm, -51.0 mm, 13.44 Hz)'
     """
     if isinstance(drive, ImplementedDrive):
         return drive

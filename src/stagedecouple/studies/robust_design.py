@@ -102,7 +102,7 @@ def paper_rule(nominal: StageParameters) -> Hybrid:
     Examples
     --------
     >>> paper_rule(StageParameters()).label
-    'hybrid (0 m, -0.051 m, 13.437 Hz)'
+    'hybrid (0.0 mm, -51.0 mm, 13.44 Hz)'
     """
     return Hybrid().resolved(nominal)
 
@@ -629,7 +629,7 @@ def comparison_drives(nominal: StageParameters, robust: Hybrid) -> tuple[Drive, 
     --------
     >>> p = StageParameters()
     >>> [d.label for d in comparison_drives(p, paper_rule(p))][:2]
-    ['L_fx = 0 m', 'L_fx = -0.051 m']
+    ['L_fx = 0.0 mm', 'L_fx = -51.0 mm']
     """
     return tuple(d.resolved(nominal) for d in (
         FixedHeight("cor"), FixedHeight("cog"), paper_rule(nominal), robust, ExactDecoupling()))

@@ -43,19 +43,25 @@ import numpy as np
 from numpy.typing import NDArray
 
 from stagedecouple._typing import FloatArray
+from stagedecouple.drive.drives import Drive, DriveKind, FixedHeight, Height, Hybrid
 from stagedecouple.errors import InputError
 from stagedecouple.io.atomic import check_output_file, write_atomic
 from stagedecouple.io.lock import LockHeld, release, try_lock
 from stagedecouple.io.manifest import Manifest, first_foreign, write_manifest
 from stagedecouple.loop import batch as engine
-from stagedecouple.model.parameters import StageParameters, combine_payload, parameter_names
+from stagedecouple.loop.design import NominalModel
+from stagedecouple.model.parameters import (
+    StageParameters,
+    combine_payload,
+    parameter_names,
+    stage_valid,
+)
 from stagedecouple.model.plant import break_frequency_of
 
 DESIGN_AXES = ("cutoff", "lfx", "low", "high", "payload_kg", "pole_hz")
 """Axes that are not stage parameters: hybrid cutoff [Hz], fixed height [m], hybrid low and
 high heights [m], payload mass [kg] (at ``payload_height_m``), controller poles [Hz]."""
 
-DriveName = Literal["cor", "cog", "hybrid", "exact", "fixed"]
 
 
 @dataclass(frozen=True)
@@ -116,20 +122,20 @@ def parse_axis(text: str) -> Axis:
 class SweepSpec:
     """Everything that defines a sweep's table (so a resumed sweep can check it is the same).
 
-    ``drive`` is the base drive: ``cor``, ``cog``, ``fixed`` (height from the
-    ``lfx`` axis or ``base_lfx``), ``hybrid`` (low height 0 or the ``low``
-    axis; high height the design's CoG or the ``high`` axis; cutoff the
-    design's break frequency of g21 or the ``cutoff`` axis) or ``exact``.
-    Controllers are designed on each design's own stage.
+    ``drive`` is the base drive (:func:`~stagedecouple.drive.drives.parse_drive`):
+    a fixed height (the ``lfx`` axis replaces it), a hybrid (the ``low``,
+    ``high`` and ``cutoff`` axes replace its heights and cutoff; ``"cor"``,
+    ``"cog"`` and a default cutoff are each design's own CoR, CoG and break
+    frequency of g21) or the exact drive. Controllers are designed on each
+    design's own stage, on ``nominal_model``.
     """
 
     axes: tuple[Axis, ...]
     metrics: tuple[str, ...] = ("peak_theta_error_urad",)
     stage: StageParameters = field(default_factory=StageParameters)
-    drive: DriveName = "hybrid"
-    base_lfx: float = 0.0
-    filter_order: int = 1
+    drive: Drive = field(default_factory=Hybrid)
     pole_hz: float = 20.0
+    nominal_model: NominalModel = "suspended"
     payload_height_m: float = 0.0
     sample_rate_hz: float | None = 10e3
     step_m: float = 100e-6
@@ -147,20 +153,14 @@ class SweepSpec:
         if unknown:
             raise InputError(f"unknown metric {unknown[0]!r}; choose from "
                              f"{', '.join(engine.METRICS)}")
-        kind = self.kind
-        allowed = {"fixed": {"lfx"}, "hybrid": {"cutoff", "low", "high"}, "exact": set()}[kind]
-        for name in set(names) & {"cutoff", "lfx", "low", "high"}:
+        allowed = {DriveKind.FIXED: {"lfx"}, DriveKind.HYBRID: {"cutoff", "low", "high"},
+                   DriveKind.EXACT: set()}[self.drive.kind]
+        for name in sorted(set(names) & {"cutoff", "lfx", "low", "high"}):
             if name not in allowed:
-                raise InputError(f"--vary {name}: does not apply to the {self.drive} drive")
+                raise InputError(f"--vary {name}: does not apply to the drive "
+                                 f"{self.drive.label}")
         if self.chunk_size < 1:
             raise InputError("chunk size must be at least 1")
-
-    @property
-    def kind(self) -> engine.DriveKind:
-        """The engine's drive kind."""
-        if self.drive in ("cor", "cog", "fixed"):
-            return "fixed"
-        return "hybrid" if self.drive == "hybrid" else "exact"
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -181,6 +181,7 @@ class SweepSpec:
         """The spec as JSON (stored beside the parts, compared on resume)."""
         data = asdict(self)
         data["stage"] = self.stage.to_dict()
+        data["drive"] = self.drive.to_dict()
         return json.dumps(data, sort_keys=True)
 
 
@@ -204,15 +205,7 @@ def _stage_of(
 
 def _valid(stage: dict[str, FloatArray], values: dict[str, FloatArray]) -> FloatArray:
     """Designs whose stage :class:`StageParameters` would accept (and positive axes)."""
-    ok = np.ones(stage["M_x1"].size, dtype=bool)
-    for v in stage.values():
-        ok &= np.isfinite(v)
-    for k in ("M_x1", "K_x1", "M_x2", "J_y", "K_y"):
-        ok &= stage[k] > 0
-    for k in ("C_x1", "C_y", "g"):
-        ok &= stage[k] >= 0
-    ok &= stage["L_fx1"] != stage["L_fx2"]
-    ok &= stage["K_y"] - stage["M_x2"] * stage["g"] * stage["L_g2"] > 0
+    ok = stage_valid(stage)
     ok &= stage["M_x2"] > stage["M_x1"]  # the break frequency exists
     for k in ("cutoff", "pole_hz"):
         if k in values:
@@ -220,6 +213,14 @@ def _valid(stage: dict[str, FloatArray], values: dict[str, FloatArray]) -> Float
     if "payload_kg" in values:
         ok &= values["payload_kg"] >= 0
     return ok.astype(float)
+
+
+def _heights(height: Height, stage: dict[str, FloatArray]) -> FloatArray:
+    """A base height for every design: metres, or each design's CoR (0) or CoG (L_g2)."""
+    if height == "cog":
+        return np.array(stage["L_g2"], dtype=np.float64)
+    value = 0.0 if height == "cor" else float(height)
+    return np.full(stage["L_g2"].size, value, dtype=np.float64)
 
 
 Rows = dict[str, NDArray[Any]]
@@ -254,25 +255,23 @@ def run_chunk(spec: SweepSpec, chunk: int) -> Rows:
     stage = {k: v[good] for k, v in stage_all.items()}
     n = good.size
     pick = {k: v[good] for k, v in values.items()}
-    if spec.kind == "fixed":
-        if "lfx" in pick:
-            low = pick["lfx"]
-        elif spec.drive == "cog":
-            low = stage["L_g2"]
-        elif spec.drive == "cor":
-            low = np.zeros(n)
-        else:
-            low = np.full(n, spec.base_lfx)
-        high, cutoff = np.zeros(n), np.ones(n)
-    elif spec.kind == "hybrid":
-        low = pick.get("low", np.zeros(n))
-        high = pick.get("high", stage["L_g2"])
-        cutoff = pick.get("cutoff", break_frequency_of(stage["M_x1"], stage["M_x2"],
-                                                       stage["C_x1"], stage["K_x1"]))
+    drive = spec.drive
+    pole = pick.get("pole_hz", np.full(n, spec.pole_hz))
+    if isinstance(drive, FixedHeight):
+        low = pick["lfx"] if "lfx" in pick else _heights(drive.height, stage)
+        designs = engine.Designs(stage, "fixed", low, np.zeros(n), np.ones(n), pole,
+                                 nominal_model=spec.nominal_model)
+    elif isinstance(drive, Hybrid):
+        default_cutoff = (break_frequency_of(stage["M_x1"], stage["M_x2"], stage["C_x1"],
+                                             stage["K_x1"]) if drive.cutoff_hz is None
+                          else np.full(n, drive.cutoff_hz))
+        designs = engine.Designs(
+            stage, "hybrid", pick.get("low", _heights(drive.low, stage)),
+            pick.get("high", _heights(drive.high, stage)), pick.get("cutoff", default_cutoff),
+            pole, drive.filter_order, drive.form, spec.nominal_model)
     else:
-        low, high, cutoff = np.zeros(n), np.zeros(n), np.ones(n)
-    designs = engine.Designs(stage, spec.kind, low, high, cutoff,
-                             pick.get("pole_hz", np.full(n, spec.pole_hz)), spec.filter_order)
+        designs = engine.Designs(stage, "exact", np.zeros(n), np.zeros(n), np.ones(n), pole,
+                                 nominal_model=spec.nominal_model)
     metrics = engine.evaluate(designs, spec.metrics, step_m=spec.step_m,
                               duration_s=spec.duration_s, sample_rate_hz=spec.sample_rate_hz,
                               band_hz=spec.band_hz)
@@ -563,7 +562,8 @@ def read_table(path: str | os.PathLike[str]) -> Rows:
     >>> import tempfile, pathlib
     >>> with tempfile.TemporaryDirectory() as d:
     ...     f = pathlib.Path(d) / "s.csv"
-    ...     _ = run_sweep(SweepSpec((parse_axis("lfx=-0.05:0:2"),), drive="fixed"), f, fmt="csv")
+    ...     spec = SweepSpec((parse_axis("lfx=-0.05:0:2"),), drive=FixedHeight(0.0))
+    ...     _ = run_sweep(spec, f, fmt="csv")
     ...     sorted(read_table(f))
     ['design', 'lfx', 'peak_theta_error_urad', 'stable', 'valid']
     """
