@@ -145,6 +145,11 @@ class Multisine:
     def signal(self, periods: int) -> FloatArray:
         """``periods`` periods back to back.
 
+        Parameters
+        ----------
+        periods : int
+            Number of periods, at least 1.
+
         Examples
         --------
         >>> Multisine(sample_rate_hz=100.0, f_max_hz=10.0).signal(3).shape
@@ -162,6 +167,18 @@ class SweptSine:
     Not periodic: FRFs from a sweep are estimated from cross spectra
     (:func:`stagedecouple.experiment.measurement.measure_frf` takes multisines; a sweep is
     offered for users who drive their own stage with it).
+
+    Parameters
+    ----------
+    f_start_hz, f_stop_hz : float
+        Start and stop frequencies of the sweep, Hz (``f_stop_hz`` below the
+        Nyquist frequency).
+    duration_s : float
+        Length of the sweep, s.
+    sample_rate_hz : float
+        Sample rate, Hz (default 10 kHz).
+    amplitude : float
+        Peak amplitude in the signal's unit (N for a force, N·m for a torque).
 
     Examples
     --------

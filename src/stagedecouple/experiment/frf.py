@@ -109,6 +109,10 @@ def _read_only(array: Any, dtype: type, name: str) -> Any:
 class FRF:
     """A 2×2 frequency response of the stage at a list of frequencies.
 
+    The arrays are stored as read-only NumPy copies (``float`` and
+    ``complex``), the comments as a tuple. Two FRFs are equal (``==``) when
+    every number and every field is.
+
     Parameters
     ----------
     frequency_hz : array_like, shape (F,)
@@ -127,10 +131,6 @@ class FRF:
         its Nyquist frequency.
     comments : tuple of str
         Other metadata, one line each (written as ``#`` lines of the file).
-
-    The arrays are stored as read-only NumPy copies (``float`` and
-    ``complex``), the comments as a tuple. Two FRFs are equal (``==``) when
-    every number and every field is.
 
     Raises
     ------
@@ -239,6 +239,11 @@ class FRF:
 
         ``gij`` is output i (x_m, θ_y) over input j (f_x, τ_y); see :data:`UNITS`.
 
+        Parameters
+        ----------
+        name : str
+            ``"g11"``, ``"g12"``, ``"g21"`` or ``"g22"``.
+
         Examples
         --------
         >>> import numpy as np
@@ -253,6 +258,11 @@ class FRF:
 
     def select(self, mask: ArrayLike) -> FRF:
         """The FRF at the frequencies where ``mask`` (boolean, shape ``(F,)``) is true.
+
+        Parameters
+        ----------
+        mask : array_like of bool
+            Which frequencies to keep, shape ``(F,)``.
 
         Examples
         --------
@@ -280,6 +290,11 @@ class FRF:
 
     def band(self, f_min_hz: float, f_max_hz: float) -> FRF:
         """The FRF at the frequencies ``f_min_hz <= f <= f_max_hz`` (Hz).
+
+        Parameters
+        ----------
+        f_min_hz, f_max_hz : float
+            The band to keep, Hz, both ends included.
 
         Examples
         --------
@@ -382,6 +397,19 @@ class FRF:
         the same points. A discrete-time FRD (``dt > 0``) sets
         ``sample_rate_hz = 1 / dt`` unless given; a given one must agree.
 
+        Parameters
+        ----------
+        frd : control.FrequencyResponseData
+            A 2×2 FRD, inputs (f_x [N], τ_y [N·m]), outputs (x_m [m], θ_y [rad]),
+            frequencies ``omega`` in rad/s.
+        L_fx : float, optional
+            The virtual height at which f_x was applied, m above the CoR.
+        sample_rate_hz : float, optional
+            Sample rate of the measuring controller, Hz; by default ``1 / dt`` of a
+            discrete-time FRD, else none.
+        comments : sequence of str, optional
+            Other metadata, one line each.
+
         Examples
         --------
         >>> import control, numpy as np
@@ -461,6 +489,13 @@ def write_frf(frf: FRF, path: str | os.PathLike[str]) -> Path:
     Metadata first (``# L_fx = …``, ``# sample_rate_hz = …`` when set, then
     the comments), then the header and one row per frequency. Numbers are
     written with :func:`repr`, so :func:`read_frf` gives back the same floats.
+
+    Parameters
+    ----------
+    frf : FRF
+        The FRF to write.
+    path : str or os.PathLike
+        The CSV file to write; an existing file is replaced.
 
     Examples
     --------
@@ -578,6 +613,11 @@ FRF_FILE_LIMIT = 200 * MIB
 
 def read_frf(path: str | os.PathLike[str]) -> FRF:
     """Read an FRF from a CSV file (the format of the module docstring).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The CSV file to read.
 
     Raises
     ------

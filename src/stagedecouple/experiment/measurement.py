@@ -104,7 +104,14 @@ class MeasurementSettings:
         self.multisine("f_x")  # validates band, resolution and amplitudes
 
     def multisine(self, channel: Literal["f_x", "tau_y"]) -> Multisine:
-        """The excitation of one channel (its own phases, the same lines)."""
+        """The excitation of one channel (its own phases, the same lines).
+
+        Parameters
+        ----------
+        channel : {"f_x", "tau_y"}
+            The excited channel: the force f_x (RMS ``force_rms``, N) or the torque
+            τ_y (RMS ``torque_rms``, N·m).
+        """
         return Multisine(
             f_min_hz=self.f_min_hz, f_max_hz=self.f_max_hz, resolution_hz=self.resolution_hz,
             sample_rate_hz=self.sample_rate_hz,
@@ -116,6 +123,13 @@ class MeasurementSettings:
 
 def simulate(system: StateSpace, inputs: NDArray[np.float64]) -> NDArray[np.float64]:
     """Outputs of a discrete system from rest for ``inputs`` shaped ``[input, sample]``.
+
+    Parameters
+    ----------
+    system : StateSpace
+        A discrete-time system (``dt`` set).
+    inputs : ndarray
+        Input samples, ``[input, sample]``, in the inputs' SI units.
 
     Examples
     --------
@@ -140,6 +154,17 @@ def sampled_model_frf(
     """The plant a sampled controller sees: ZOH plant after the drive's Tustin split.
 
     ``[output, input, frequency]`` with inputs (f_x*, τ_y*), outputs (x_m, θ_y).
+
+    Parameters
+    ----------
+    params : StageParameters
+        The stage, SI units.
+    drive : Drive
+        The thrust distribution between the two x motors.
+    frequency_hz : array_like
+        Frequencies, Hz (below the Nyquist frequency).
+    sample_rate_hz : float
+        Sample rate of the controller, Hz.
 
     Examples
     --------
@@ -175,6 +200,20 @@ def measure_frf(
     Returns an :class:`~stagedecouple.experiment.frf.FRF` at the excited lines, with
     coherence, the virtual height used (for a fixed-height drive) and the
     sample rate.
+
+    Parameters
+    ----------
+    params : StageParameters
+        The simulated stage, SI units.
+    drive : Drive
+        The thrust distribution between the two x motors.
+    settings : MeasurementSettings, optional
+        Excitation, averaging, noise and sample rate; the defaults by default.
+    controllers : (c1, c2), optional
+        The x and θ_y controllers closing the loop; by default designed by
+        pole assignment with every pole at ``pole_hz``.
+    pole_hz : float, optional
+        Closed-loop pole frequency of the default controllers, Hz (default 20).
 
     Examples
     --------
@@ -240,6 +279,11 @@ def measure_frf(
 
 def noiseless(settings: MeasurementSettings) -> MeasurementSettings:
     """The same settings without sensor noise.
+
+    Parameters
+    ----------
+    settings : MeasurementSettings
+        The settings to copy.
 
     Examples
     --------

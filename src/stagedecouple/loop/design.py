@@ -243,6 +243,11 @@ class Controller:
     def response(self, frequency_hz: ArrayLike) -> ComplexArray:
         """``C(j 2π f)`` at the frequencies ``f`` in Hz (infinite at 0 Hz with an integrator).
 
+        Parameters
+        ----------
+        frequency_hz : array_like
+            Frequencies, Hz.
+
         Examples
         --------
         >>> Controller(P=[1.0], L=[1.0, 1.0]).response([0.0]).round(6)
@@ -619,6 +624,14 @@ class PIDController:
     def from_polynomial(cls, P: ArrayLike, L: ArrayLike) -> PIDController:
         """From ``P(s)/L(s)`` with ``L = c (s² + a1 s)`` and ``deg P <= 2``.
 
+        Parameters
+        ----------
+        P : array_like
+            Numerator coefficients of ``C(s)``, highest power of s (rad/s) first,
+            degree at most 2.
+        L : array_like
+            Denominator coefficients ``c (s² + a1 s)``, highest power first.
+
         Examples
         --------
         >>> PIDController.from_polynomial([12.0, 8.0, 2.0], [2.0, 8.0, 0.0])
@@ -637,6 +650,12 @@ class PIDController:
     def from_controller(cls, controller: Controller) -> PIDController:
         """From a :class:`Controller` of the form ``P/(s (s + a1))``.
 
+        Parameters
+        ----------
+        controller : Controller
+            A controller whose denominator is ``c s (s + a1)`` and whose numerator has
+            degree at most 2.
+
         Examples
         --------
         >>> PIDController.from_controller(Controller(P=[6.0, 4.0, 1.0], L=[1.0, 4.0, 0.0]))
@@ -648,6 +667,17 @@ class PIDController:
     def from_parallel(cls, kp: float, ki: float, kd: float, tau: float) -> PIDController:
         """From the parallel gains: ``a1 = 1/τ``, ``b2 = kp + kd/τ``, ``b1 = kp/τ + ki``,
         ``b0 = ki/τ``.
+
+        Parameters
+        ----------
+        kp : float
+            Proportional gain, in the unit of the loop (N/m for x, N·m/rad for θ_y).
+        ki : float
+            Integral gain, that unit per second.
+        kd : float
+            Derivative gain, that unit times seconds.
+        tau : float
+            Time constant of the derivative filter, s (positive).
 
         Examples
         --------
@@ -707,6 +737,11 @@ class PIDController:
 
     def response(self, frequency_hz: ArrayLike) -> ComplexArray:
         """``C(j 2π f)`` from the polynomial form, f in Hz.
+
+        Parameters
+        ----------
+        frequency_hz : array_like
+            Frequencies, Hz.
 
         Examples
         --------
@@ -802,7 +837,13 @@ class SecondOrderAxis:
         return math.sqrt(self.stiffness / self.inertia) / (2.0 * math.pi)
 
     def response(self, frequency_hz: ArrayLike) -> ComplexArray:
-        """``B/A`` at ``s = j 2π f``, f in Hz."""
+        """``B/A`` at ``s = j 2π f``, f in Hz.
+
+        Parameters
+        ----------
+        frequency_hz : array_like
+            Frequencies, Hz.
+        """
         s = 2j * np.pi * np.asarray(frequency_hz, dtype=float)
         return np.asarray(self.gain / np.polyval(self.denominator, s), dtype=complex)
 

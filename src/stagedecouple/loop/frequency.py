@@ -31,6 +31,13 @@ UNITS = {"g11": "m/N", "g21": "rad/N", "g12": "m/(N·m)", "g22": "rad/(N·m)"}
 def as_frequencies(frequency_hz: ArrayLike, name: str = "frequency") -> FloatArray:
     """A 1-D array of positive, finite frequencies in Hz, or an :class:`InputError`.
 
+    Parameters
+    ----------
+    frequency_hz : array_like
+        The frequencies to check, Hz.
+    name : str, optional
+        The parameter name the error message uses (default ``"frequency"``).
+
     Examples
     --------
     >>> as_frequencies([1, 10])
@@ -47,6 +54,13 @@ def as_frequencies(frequency_hz: ArrayLike, name: str = "frequency") -> FloatArr
 
 def compliance(params: StageParameters, frequency_hz: ArrayLike) -> ComplexArray:
     """``E A(s)⁻¹``: generalized force (on x_g1, θ_y) to outputs (x_m, θ_y), ``[2, 2, F]``.
+
+    Parameters
+    ----------
+    params : StageParameters
+        The stage, SI units.
+    frequency_hz : array_like
+        Frequencies, Hz, shape ``(F,)``.
 
     Examples
     --------
@@ -68,6 +82,16 @@ def response_for_heights(
 
     Returns ``[N, 2, 2, F]``: column 0 is the response to f_x applied at
     L_fx, column 1 to τ_y.
+
+    Parameters
+    ----------
+    params : StageParameters
+        The stage, SI units.
+    heights : array_like
+        Virtual actuation heights L_fx above the CoR, m: ``[N]`` constant, or
+        ``[N, F]`` one per frequency.
+    frequency_hz : array_like
+        Frequencies, Hz, shape ``(F,)``.
 
     Examples
     --------
@@ -108,13 +132,25 @@ class FrequencyResponse:
     labels: tuple[str, ...]
 
     def entry(self, name: str) -> ComplexArray:
-        """One transfer function, ``"g11"``, ``"g12"``, ``"g21"`` or ``"g22"``, as ``[N, F]``."""
+        """One transfer function, ``"g11"``, ``"g12"``, ``"g21"`` or ``"g22"``, as ``[N, F]``.
+
+        Parameters
+        ----------
+        name : str
+            ``"g11"`` (x_m/f_x), ``"g12"`` (x_m/τ_y), ``"g21"`` (θ_y/f_x) or
+            ``"g22"`` (θ_y/τ_y).
+        """
         if name not in UNITS:
             raise InputError(f"unknown transfer function {name!r}; choose g11, g12, g21 or g22")
         return self.response[:, int(name[1]) - 1, int(name[2]) - 1, :]
 
     def to_dict(self, design: int = 0) -> dict[str, Any]:
         """The JSON form of one design: magnitudes (SI) and phases (degrees) of g11…g22.
+
+        Parameters
+        ----------
+        design : int, optional
+            Index of the drive in :attr:`labels` (default 0, the first).
 
         Examples
         --------
@@ -140,6 +176,15 @@ def frequency_response(
     params: StageParameters, drives: Sequence[Drive], frequency_hz: ArrayLike
 ) -> FrequencyResponse:
     """The 2×2 frequency response of the stage under each drive, in one batched call.
+
+    Parameters
+    ----------
+    params : StageParameters
+        The stage, SI units.
+    drives : sequence of Drive
+        The drives (thrust distributions) to compare, one design each.
+    frequency_hz : array_like
+        Frequencies, Hz, positive.
 
     Examples
     --------

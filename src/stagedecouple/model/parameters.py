@@ -141,6 +141,12 @@ class StageParameters:
     def replace(self, **changes: float) -> StageParameters:
         """A copy with some values changed (validated again).
 
+        Parameters
+        ----------
+        **changes : float
+            New values by field name (Table I names, SI units, as in the class
+            docstring); the others are kept.
+
         Examples
         --------
         >>> StageParameters().replace(L_g2=-0.04).L_g2
@@ -175,6 +181,22 @@ def combine_payload(
     Plain arithmetic, so it takes floats or numpy arrays alike (sweeps use
     arrays); :func:`with_payload` checks its inputs and calls it.
 
+    Parameters
+    ----------
+    M_x2 : float or ndarray
+        Mass of the fine stage, kg.
+    L_g2 : float or ndarray
+        Height of the fine stage's CoG above the CoR, m.
+    J_y : float or ndarray
+        Pitch moment of inertia of the fine stage about its CoG, kg·m².
+    mass : float or ndarray
+        Payload mass, kg.
+    height : float or ndarray
+        Height of the payload's CoG above the CoR, m.
+    inertia : float or ndarray, optional
+        Pitch moment of inertia of the payload about its own CoG, kg·m²
+        (default 0: a point mass).
+
     Examples
     --------
     >>> [round(v, 4) for v in combine_payload(5.3, -0.051, 0.1, 1.0, 0.02)]
@@ -197,6 +219,18 @@ def with_payload(
     inertia about it follows from the parallel-axis theorem:
     ``J' = J_y + M_x2 (L_g2 - L')² + inertia + mass (height - L')²``.
     This is the paper's "CoG shifts with load mass variation".
+
+    Parameters
+    ----------
+    params : StageParameters
+        The stage without the payload.
+    mass : float
+        Payload mass, kg (positive).
+    height : float
+        Height of the payload's CoG above the CoR, m.
+    inertia : float, optional
+        Pitch moment of inertia of the payload about its own CoG, kg·m²
+        (default 0: a point mass).
 
     Examples
     --------
@@ -251,6 +285,11 @@ def load_stage(path: str | os.PathLike[str]) -> StageParameters:
     Every key of :class:`StageParameters` is required except ``g``; unknown
     keys are refused, so a typo does not pass silently.
 
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The stage file to read (TOML, at most :data:`STAGE_FILE_LIMIT` bytes).
+
     Raises
     ------
     InputError
@@ -287,6 +326,13 @@ def load_stage(path: str | os.PathLike[str]) -> StageParameters:
 
 def save_stage(params: StageParameters, path: str | os.PathLike[str]) -> None:
     """Write a stage file atomically (a temporary file, then a rename).
+
+    Parameters
+    ----------
+    params : StageParameters
+        The stage to write, SI units.
+    path : str or os.PathLike
+        The stage file to write (TOML); an existing file is replaced.
 
     Examples
     --------

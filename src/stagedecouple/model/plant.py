@@ -61,6 +61,12 @@ def stage_matrices(stage: Mapping[str, ArrayLike]) -> StageMatrices:
     (:meth:`StageParameters.to_dict`, or the columns of a sweep); the matrices
     carry that shape as leading batch axes.
 
+    Parameters
+    ----------
+    stage : mapping of str to array_like
+        Every Table I name to its value in SI units, a number or an array
+        (all arrays of one shape, the batch shape).
+
     Examples
     --------
     >>> m = stage_matrices(StageParameters().to_dict())
@@ -91,6 +97,11 @@ def stage_matrices(stage: Mapping[str, ArrayLike]) -> StageMatrices:
 def mass_matrix(params: StageParameters) -> FloatArray:
     """The 2×2 mass matrix M of the coordinates (x_g1, θ_y).
 
+    Parameters
+    ----------
+    params : StageParameters
+        The stage, SI units.
+
     Examples
     --------
     >>> mass_matrix(StageParameters()).round(5)
@@ -102,6 +113,11 @@ def mass_matrix(params: StageParameters) -> FloatArray:
 
 def damping_matrix(params: StageParameters) -> FloatArray:
     """The 2×2 damping matrix C = diag(C_x1, C_y).
+
+    Parameters
+    ----------
+    params : StageParameters
+        The stage, SI units.
 
     Examples
     --------
@@ -115,6 +131,11 @@ def damping_matrix(params: StageParameters) -> FloatArray:
 def stiffness_matrix(params: StageParameters) -> FloatArray:
     """The 2×2 stiffness matrix K = diag(K_x1, K_y − M_x2 g L_g2), gravity included.
 
+    Parameters
+    ----------
+    params : StageParameters
+        The stage, SI units.
+
     Examples
     --------
     >>> stiffness_matrix(StageParameters()).round(2)
@@ -127,6 +148,11 @@ def stiffness_matrix(params: StageParameters) -> FloatArray:
 def input_matrix(params: StageParameters) -> FloatArray:
     """The 2×3 generalized forces of the inputs (f_x1, f_x2, τ_y).
 
+    Parameters
+    ----------
+    params : StageParameters
+        The stage, SI units.
+
     Examples
     --------
     >>> input_matrix(StageParameters())
@@ -138,6 +164,11 @@ def input_matrix(params: StageParameters) -> FloatArray:
 
 def output_matrix(params: StageParameters) -> FloatArray:
     """The 2×2 map from (x_g1, θ_y) to the measured outputs (x_m, θ_y).
+
+    Parameters
+    ----------
+    params : StageParameters
+        The stage, SI units.
 
     Examples
     --------
@@ -153,6 +184,12 @@ def plant_system(stage: Mapping[str, ArrayLike]) -> StateSpace:
 
     States are (x_g1, θ_y, ẋ_g1, θ̇_y): ``A = [[0, I], [−M⁻¹K, −M⁻¹C]]``,
     ``B = [0; M⁻¹ B_q]``, ``C = [E, 0]``.
+
+    Parameters
+    ----------
+    stage : mapping of str to array_like
+        Every Table I name to its value in SI units, a number or an array
+        (all arrays of one shape, the batch shape).
 
     Examples
     --------
@@ -177,6 +214,11 @@ def plant_system(stage: Mapping[str, ArrayLike]) -> StateSpace:
 def plant_state_space(params: StageParameters) -> StateSpace:
     """The plant of one stage; see :func:`plant_system`.
 
+    Parameters
+    ----------
+    params : StageParameters
+        The stage, SI units.
+
     Examples
     --------
     >>> model = plant_state_space(StageParameters())
@@ -191,6 +233,14 @@ def compliance(stage: Mapping[str, ArrayLike], s: ArrayLike) -> ComplexArray:
 
     ``s`` are complex frequencies in rad/s; the 2×2 inverse is the adjugate
     over the determinant, so N stages × F frequencies cost a few products each.
+
+    Parameters
+    ----------
+    stage : mapping of str to array_like
+        Every Table I name to its value in SI units, a number or an array
+        (all arrays of one shape, the batch shape ``...``).
+    s : array_like
+        Complex frequencies, rad/s, shape ``(F,)``.
 
     Examples
     --------
@@ -216,6 +266,16 @@ class ClosedForm:
     Polynomials are coefficient arrays, highest power of s first (the
     :func:`numpy.polyval` convention). ``g11 = x_m/f_x``, ``g21 = θ_y/f_x``,
     ``g12 = x_m/τ_y``, ``g22 = θ_y/τ_y``, all over the common ``den`` = D(s).
+
+    Parameters
+    ----------
+    L_fx : float
+        Virtual actuation height of f_x above the CoR, m.
+    g11, g12, g21, g22 : ndarray
+        Numerator coefficients of x_m/f_x (m/N), x_m/τ_y (m/(N·m)), θ_y/f_x
+        (rad/N) and θ_y/τ_y (rad/(N·m)), highest power of s (rad/s) first.
+    den : ndarray
+        Coefficients of the common denominator D(s), highest power first.
     """
 
     L_fx: float
@@ -231,6 +291,11 @@ class ClosedForm:
 
     def response(self, frequency_hz: ArrayLike) -> ComplexArray:
         """G(j2πf) laid out ``[output, input, frequency]``, inputs (f_x, τ_y).
+
+        Parameters
+        ----------
+        frequency_hz : array_like
+            Frequencies, Hz.
 
         Examples
         --------
@@ -262,6 +327,13 @@ def closed_form(params: StageParameters, L_fx: float) -> ClosedForm:
 
     The seed text has two typos, corrected here: eq. (4) is θ_y/f_x and eq. (5)
     is x_m/τ_y, both over D(s).
+
+    Parameters
+    ----------
+    params : StageParameters
+        The stage, SI units.
+    L_fx : float
+        Virtual actuation height of f_x above the CoR, m.
 
     Examples
     --------
@@ -301,6 +373,11 @@ def break_frequency_hz(params: StageParameters) -> float:
     exists when the fine stage outweighs the air bearing (M_x2 > M_x1) and the
     CoG is not at the CoR.
 
+    Parameters
+    ----------
+    params : StageParameters
+        The stage, SI units.
+
     Examples
     --------
     >>> round(break_frequency_hz(StageParameters()), 3)
@@ -323,6 +400,17 @@ def break_frequency_of(M_x1: ArrayLike, M_x2: ArrayLike, C_x1: ArrayLike, K_x1: 
 
     The positive root of ``(M_x2² − M_x1²) w² + (2 K_x1 M_x1 − C_x1²) w − K_x1² = 0``,
     ``f = √w / 2π``; see :func:`break_frequency_hz`.
+
+    Parameters
+    ----------
+    M_x1 : array_like
+        Mass of the planar air bearing and the air gyro, kg.
+    M_x2 : array_like
+        Mass of the fine stage, kg.
+    C_x1 : array_like
+        Viscous damping of the x_g1 motion, N/(m/s).
+    K_x1 : array_like
+        Stiffness of the x_g1 motion, N/m.
 
     Examples
     --------
