@@ -118,7 +118,14 @@ class FigureData:
 
     @classmethod
     def from_columns(cls, columns: Mapping[str, ArrayLike]) -> FigureData:
-        """Build from ``{name: 1-D array}``, in the mapping's order."""
+        """Build from ``{name: 1-D array}``, in the mapping's order.
+
+        Parameters
+        ----------
+        columns : mapping of str to array_like
+            Column name to its values (all of one length), in SI units or the unit
+            the name says (``_hz``, ``_deg``…).
+        """
         names = tuple(columns)
         arrays = [np.asarray(columns[n], dtype=float).reshape(-1) for n in names]
         lengths = {a.size for a in arrays}
@@ -133,7 +140,13 @@ class FigureData:
         return int(self.values.shape[0])
 
     def column(self, name: str) -> FloatArray:
-        """One column by name, read-only."""
+        """One column by name, read-only.
+
+        Parameters
+        ----------
+        name : str
+            The column's name.
+        """
         try:
             index = self.columns.index(name)
         except ValueError:
@@ -149,6 +162,11 @@ class FigureData:
 
         One header row of column names, then one row per sample; numbers are
         written with the shortest representation that reads back exactly.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The CSV file to write; an existing file is replaced.
 
         Examples
         --------
@@ -170,6 +188,11 @@ class FigureData:
 def column_slug(label: str) -> str:
     """A design label made safe for a CSV column name.
 
+    Parameters
+    ----------
+    label : str
+        A design label such as ``"L_fx = -0.033 m"``.
+
     Examples
     --------
     >>> column_slug("L_fx = -0.033 m")
@@ -184,6 +207,14 @@ def column_slug(label: str) -> str:
 def magnitude_column(entry: str, slug: str) -> str:
     """The CSV column of the linear magnitude of ``entry`` for the design ``slug``.
 
+    Parameters
+    ----------
+    entry : str
+        ``"g11"``, ``"g12"``, ``"g21"`` or ``"g22"``; the column's unit is that
+        entry's SI unit.
+    slug : str
+        The design's :func:`column_slug`.
+
     Examples
     --------
     >>> magnitude_column("g21", "L_fx_0_m")
@@ -195,6 +226,13 @@ def magnitude_column(entry: str, slug: str) -> str:
 def phase_column(entry: str, slug: str) -> str:
     """The CSV column of the unwrapped phase of ``entry`` for the design ``slug``.
 
+    Parameters
+    ----------
+    entry : str
+        ``"g11"``, ``"g12"``, ``"g21"`` or ``"g22"``.
+    slug : str
+        The design's :func:`column_slug`.
+
     Examples
     --------
     >>> phase_column("g21", "L_fx_0_m")
@@ -204,7 +242,18 @@ def phase_column(entry: str, slug: str) -> str:
 
 
 def unique_slugs(labels: Iterable[str]) -> list[str]:
-    """:func:`column_slug` of each label, made unique with a numeric suffix."""
+    """:func:`column_slug` of each label, made unique with a numeric suffix.
+
+    Parameters
+    ----------
+    labels : iterable of str
+        Design labels, in order.
+
+    Examples
+    --------
+    >>> unique_slugs(["CoR", "CoR", "L_fx = 0 m"])
+    ['CoR', 'CoR_2', 'L_fx_0_m']
+    """
     seen: dict[str, int] = {}
     out = []
     for label in labels:
@@ -215,12 +264,34 @@ def unique_slugs(labels: Iterable[str]) -> list[str]:
 
 
 def unwrapped_phase_deg(g: np.ndarray) -> FloatArray:
-    """Phase in degrees, unwrapped along frequency, starting in (−180°, 180°]."""
+    """Phase in degrees, unwrapped along frequency, starting in (−180°, 180°].
+
+    Parameters
+    ----------
+    g : ndarray
+        Complex response, frequency along the last axis.
+
+    Examples
+    --------
+    >>> unwrapped_phase_deg(np.array([1j, -1, -1j, 1]))
+    array([ 90., 180., 270., 360.])
+    """
     return np.asarray(np.degrees(np.unwrap(np.angle(g), axis=-1)), dtype=float)
 
 
 def decibels(g: np.ndarray) -> FloatArray:
-    """20 log10 |g| (−inf where g = 0)."""
+    """20 log10 |g| (−inf where g = 0).
+
+    Parameters
+    ----------
+    g : ndarray
+        Complex or real response, in its SI unit (the dB are re 1 of it).
+
+    Examples
+    --------
+    >>> decibels(np.array([1.0, 10.0, 0.0]))
+    array([  0.,  20., -inf])
+    """
     with np.errstate(divide="ignore"):
         return np.asarray(20.0 * np.log10(np.abs(g)), dtype=float)
 
@@ -236,7 +307,20 @@ def _panel_title(entry: str, lettered: bool) -> str:
 
 
 def style_frequency_axis(ax: Axes) -> None:
-    """A log frequency axis in Hz with minor ticks and a light grid."""
+    """A log frequency axis in Hz with minor ticks and a light grid.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes whose x axis is frequency in Hz.
+
+    Examples
+    --------
+    >>> ax = Figure().subplots()
+    >>> style_frequency_axis(ax)
+    >>> ax.get_xscale()
+    'log'
+    """
     ax.set_xscale("log")
     ax.xaxis.set_minor_locator(LogLocator(base=10.0, subs=tuple(np.arange(2, 10)), numticks=100))
     ax.xaxis.set_minor_formatter(NullFormatter())
@@ -501,6 +585,17 @@ def save_figure(
     file in ``out_dir`` and renamed into place, so a reader never sees half a
     file.
 
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure, saved as PNG.
+    data : FigureData
+        Its data, saved as CSV.
+    out_dir : str or os.PathLike
+        The folder to write into (created if missing).
+    name : str
+        The file name without extension.
+
     Returns
     -------
     list of Path
@@ -532,6 +627,15 @@ def figure8_measured(
     ``measured`` and ``model`` hold the same designs at the same frequencies
     (the excited lines); the model is drawn as thin black dotted lines. Phases
     are wrapped to (−180°, 180°]: a noisy measurement has no meaningful unwrap.
+
+    Parameters
+    ----------
+    measured : FrequencyResponse
+        The measured FRFs, one design a drive.
+    model : FrequencyResponse
+        The model's responses, same designs and frequencies (Hz).
+    title : str, optional
+        The figure title; a default naming Fig. 8 if not given.
 
     Examples
     --------

@@ -130,6 +130,11 @@ def robustness_figure(
 def comparison_figure(comparison: DriveComparison) -> tuple[Figure, FigureData]:
     """:func:`robustness_figure` of the five drives of a comparison.
 
+    Parameters
+    ----------
+    comparison : DriveComparison
+        The result of :func:`stagedecouple.studies.robust_design.compare_drives`.
+
     Examples
     --------
     >>> from stagedecouple.model.parameters import StageParameters

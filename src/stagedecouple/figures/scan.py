@@ -178,6 +178,13 @@ def scan_metrics_figure(
     The value axes are logarithmic when the bars span more than two decades
     (the exact drive's pitch error is a million times below the CoR drive's).
 
+    Parameters
+    ----------
+    results : sequence of ScanResult
+        The scan tests to compare, one bar each.
+    title : str, optional
+        The figure title; a default if not given.
+
     Returns
     -------
     fig : matplotlib.figure.Figure

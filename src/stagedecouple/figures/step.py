@@ -23,6 +23,13 @@ def figure10(
 ) -> tuple[Figure, FigureData]:
     """Fig. 10: θ_y(t) of the x step test, one line per drive.
 
+    Parameters
+    ----------
+    responses : sequence of StepResponse
+        The x step tests, one line per drive.
+    title : str, optional
+        The axes title; by default one naming the step size (µm).
+
     Examples
     --------
     >>> from stagedecouple.studies.paper import table2
@@ -54,6 +61,11 @@ def figure10(
 
 def step_figure(response: StepResponse) -> tuple[Figure, FigureData]:
     """One step test: x_m, θ_y, the two motor forces and the torque over time.
+
+    Parameters
+    ----------
+    response : StepResponse
+        One step test (SI signals over time in s).
 
     Examples
     --------

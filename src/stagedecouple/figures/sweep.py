@@ -30,6 +30,17 @@ def sweep_figure(
 ) -> tuple[Figure, FigureData]:
     """``metric`` over one or two of the sweep's axes (the rest: their worst case).
 
+    Parameters
+    ----------
+    rows : dict of str to ndarray
+        The sweep table's columns (:data:`stagedecouple.studies.sweep.Rows`).
+    axes : sequence of Axis
+        The swept axes, in the table's grid order.
+    metric : str
+        The column to draw (its unit is in its name, e.g. ``_urad``).
+    plot_axes : sequence of str, optional
+        One or two axis names to draw over; by default the first two axes.
+
     Examples
     --------
     >>> from stagedecouple.studies.sweep import SweepSpec, parse_axis, run_chunk

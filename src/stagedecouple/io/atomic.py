@@ -51,6 +51,11 @@ def _kind(mode: int) -> str:
 def is_stream(path: str | os.PathLike[str]) -> bool:
     """Whether ``path`` is a character device or a FIFO: written by streaming, not renaming.
 
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The path to look at (links are followed).
+
     Examples
     --------
     >>> import os
@@ -71,6 +76,13 @@ def write_atomic(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
     ``path`` is opened and written (streamed), not renamed over; a folder or
     any other kind of file there raises :class:`InputError`. A symbolic link
     to a regular file is followed.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to write.
+    write : callable
+        Called once with the binary file handle to write into.
 
     Examples
     --------
@@ -110,6 +122,13 @@ def write_atomic(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
 def write_text_atomic(path: str | os.PathLike[str], text: str) -> Path:
     """Write UTF-8 text atomically; see :func:`write_atomic`.
 
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to write.
+    text : str
+        Its contents, written as UTF-8.
+
     Examples
     --------
     >>> import tempfile, pathlib
@@ -127,6 +146,15 @@ def check_output_file(path: str | os.PathLike[str], force: bool, option: str = "
     A missing file is fine, so is a character device or FIFO (written by
     streaming, :func:`write_atomic`); a regular file needs ``force``; a
     folder, block device or socket is refused.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The output file a command is about to write.
+    force : bool
+        Whether an existing regular file may be replaced.
+    option : str, optional
+        The command-line option the message names (default ``"--out"``).
 
     Examples
     --------
@@ -169,6 +197,15 @@ def check_output_folder(path: str | os.PathLike[str], force: bool, option: str =
     even then is refused if anything in it is not listed in its manifest
     (:func:`stagedecouple.io.manifest.first_foreign`): the message names the
     first such file. The root folder is always refused.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The results folder a command is about to write.
+    force : bool
+        Whether a non-empty folder the toolkit wrote may be replaced.
+    option : str, optional
+        The command-line option the message names (default ``"--out"``).
 
     Examples
     --------
@@ -252,6 +289,15 @@ def building_folder(
     is written into it and an existing ``path`` is replaced whole; on any
     error or interrupt the partial build is removed and ``path`` is left as it
     was. The current folder is never renamed: its entries are swapped instead.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The results folder to build.
+    force : bool, optional
+        Whether a non-empty folder the toolkit wrote may be replaced (default no).
+    option : str, optional
+        The command-line option the messages name (default ``"--out"``).
 
     Examples
     --------

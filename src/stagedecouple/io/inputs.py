@@ -46,6 +46,17 @@ def check_input_file(
     Only :func:`os.stat` is called; a missing file passes (the reader reports
     it). The message starts with ``option path`` (or just the path).
 
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The input to check.
+    limit : int
+        The largest size accepted, bytes.
+    what : str, optional
+        What the file is, for the message (default ``"file"``).
+    option : str, optional
+        The command-line option the message starts with; none by default.
+
     Examples
     --------
     >>> import os
@@ -72,6 +83,17 @@ def read_regular_file(
 
     Raises :class:`FileNotFoundError` for a missing file (the caller words it)
     and :class:`InputError` for a FIFO, device, folder or too large a file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to read.
+    limit : int
+        The largest size accepted, bytes.
+    what : str, optional
+        What the file is, for the message (default ``"file"``).
+    option : str, optional
+        The command-line option the message starts with; none by default.
 
     Examples
     --------

@@ -52,6 +52,13 @@ def try_lock(path: str | os.PathLike[str], create: bool = True) -> int | None:
     ``create``); raises :class:`LockHeld` if a running process holds it. A
     stale lock (its holder dead) is taken over and gets this process's pid.
 
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The lock file.
+    create : bool, optional
+        Whether to create a missing lock file (default yes).
+
     Examples
     --------
     >>> import tempfile, pathlib
@@ -98,7 +105,26 @@ def try_lock(path: str | os.PathLike[str], create: bool = True) -> int | None:
 
 
 def release(path: str | os.PathLike[str], fd: int, remove: bool = False) -> None:
-    """Release a lock taken by :func:`try_lock`; with ``remove`` delete its file first."""
+    """Release a lock taken by :func:`try_lock`; with ``remove`` delete its file first.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The lock file.
+    fd : int
+        The descriptor :func:`try_lock` returned; it is closed.
+    remove : bool, optional
+        Whether to delete the lock file (default no).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     lock = pathlib.Path(d) / ".lock"
+    ...     release(lock, try_lock(lock), remove=True)
+    ...     lock.exists()
+    False
+    """
     try:
         if remove:
             Path(path).unlink(missing_ok=True)

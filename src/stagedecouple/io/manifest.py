@@ -54,6 +54,18 @@ def tool_version() -> str:
 class Manifest:
     """What the toolkit wrote into a folder.
 
+    Parameters
+    ----------
+    files : tuple of str
+        The regular files written, ``/`` separated paths relative to the folder.
+    folders : tuple of str
+        The folders written, likewise.
+    patterns : tuple of str
+        :mod:`fnmatch` patterns of further files that are the toolkit's (chunks
+        written later, for instance).
+    version : str
+        The toolkit version that wrote the folder (:func:`tool_version`).
+
     Examples
     --------
     >>> m = Manifest(files=("a.csv",), patterns=("chunk-*.parquet",))
@@ -67,7 +79,13 @@ class Manifest:
     version: str = field(default_factory=tool_version)
 
     def owns_file(self, relative: str) -> bool:
-        """Whether the regular file ``relative`` (``/`` separated) is the tool's."""
+        """Whether the regular file ``relative`` (``/`` separated) is the tool's.
+
+        Parameters
+        ----------
+        relative : str
+            A path relative to the folder, ``/`` separated.
+        """
         if relative == MANIFEST_NAME or relative in self.files:
             return True
         if any(fnmatch.fnmatchcase(relative, p) for p in self.patterns):
@@ -96,6 +114,11 @@ def read_manifest(folder: str | os.PathLike[str]) -> Manifest | None:
 
     Only a regular file of at most 64 MiB is read.
 
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The folder whose manifest to read.
+
     Examples
     --------
     >>> import tempfile
@@ -123,6 +146,13 @@ def read_manifest(folder: str | os.PathLike[str]) -> Manifest | None:
 def manifest_of(folder: str | os.PathLike[str], patterns: Iterable[str] = ()) -> Manifest:
     """A manifest listing every file and folder now below ``folder`` (not following links).
 
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The folder to list.
+    patterns : iterable of str, optional
+        :mod:`fnmatch` patterns to record (:attr:`Manifest.patterns`).
+
     Examples
     --------
     >>> import tempfile, pathlib
@@ -145,6 +175,13 @@ def manifest_of(folder: str | os.PathLike[str], patterns: Iterable[str] = ()) ->
 def write_manifest(folder: str | os.PathLike[str], manifest: Manifest) -> Path:
     """Write ``manifest`` into ``folder`` (atomically); returns its path.
 
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The folder to write the manifest into.
+    manifest : Manifest
+        What to record.
+
     Examples
     --------
     >>> import tempfile
@@ -165,6 +202,11 @@ def first_foreign(folder: str | os.PathLike[str]) -> str | None:
     first entry is foreign. Symbolic links and anything but regular files and
     folders are always foreign. The walk stops at the first foreign entry, so
     asking about ``/`` is quick.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The folder to walk.
 
     Examples
     --------

@@ -20,6 +20,11 @@ Cell = str | float | None
 def json_float(x: float | None) -> float | None:
     """``x`` as a float, or None when it is None, inf or NaN (JSON has neither).
 
+    Parameters
+    ----------
+    x : float or None
+        The number.
+
     Examples
     --------
     >>> json_float(2), json_float(float("inf")), json_float(None)
@@ -30,6 +35,13 @@ def json_float(x: float | None) -> float | None:
 
 def format_cell(value: Cell, digits: int) -> str:
     """A cell as text: strings as they are, ``None``/NaN empty, numbers to ``digits`` digits.
+
+    Parameters
+    ----------
+    value : str, float or None
+        The cell.
+    digits : int
+        Significant digits of a number; 0 for full precision (:func:`repr`).
 
     Examples
     --------
@@ -51,6 +63,15 @@ def format_cell(value: Cell, digits: int) -> str:
 @dataclass(frozen=True)
 class Table:
     """Rows of cells under two kinds of header: ``columns`` (CSV) and ``headers`` (people).
+
+    Parameters
+    ----------
+    columns : tuple of str
+        Machine names of the columns, with their unit (``peak_urad``), for CSV.
+    headers : tuple of str
+        The same for people (``peak [µrad]``), one per column.
+    rows : tuple of tuple
+        The cells (str, float or None), one per column.
 
     Examples
     --------
@@ -87,7 +108,13 @@ class Table:
         return [[format_cell(c, digits) for c in row] for row in self.rows]
 
     def to_markdown(self, digits: int = 4) -> str:
-        """A Markdown table, the first column left-aligned and the others right-aligned."""
+        """A Markdown table, the first column left-aligned and the others right-aligned.
+
+        Parameters
+        ----------
+        digits : int, optional
+            Significant digits of the numbers (default 4).
+        """
         def escape(text: str) -> str:
             return text.replace("|", "\\|")
 
@@ -98,7 +125,13 @@ class Table:
         return "\n".join(lines) + "\n"
 
     def to_html(self, digits: int = 4) -> str:
-        """An HTML ``<table>`` in a horizontally scrolling ``<div>``."""
+        """An HTML ``<table>`` in a horizontally scrolling ``<div>``.
+
+        Parameters
+        ----------
+        digits : int, optional
+            Significant digits of the numbers (default 4).
+        """
         head = "".join(f"<th>{html.escape(h)}</th>" for h in self.headers)
         body = "".join(
             "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>"
@@ -109,6 +142,13 @@ class Table:
 
 def table_of(columns: Sequence[tuple[str, str]], rows: Sequence[Sequence[Cell]]) -> Table:
     """A :class:`Table` from ``(column, header)`` pairs and rows.
+
+    Parameters
+    ----------
+    columns : sequence of (str, str)
+        ``(column, header)`` pairs: the CSV name and the people's header.
+    rows : sequence of sequence
+        The cells (str, float or None), one per column.
 
     Examples
     --------

@@ -65,7 +65,19 @@ def _drive_name(drive: Drive) -> str:
 
 @dataclass(frozen=True)
 class DecouplingStudy:
-    """g21 and the step test of :func:`cost_drives` on one stage (model = true stage)."""
+    """g21 and the step test of :func:`cost_drives` on one stage (model = true stage).
+
+    Parameters
+    ----------
+    drives : tuple of Drive
+        The drives of :func:`cost_drives`.
+    frequency_hz : ndarray
+        Frequencies of ``g21``, Hz, shape ``(F,)``.
+    g21 : ndarray
+        θ_y/f_x of each drive, rad/N, complex, shape ``(drive, F)``.
+    responses : tuple of StepResponse
+        The step test of each drive on the sampled loop.
+    """
 
     drives: tuple[Drive, ...]
     frequency_hz: FloatArray
@@ -75,6 +87,11 @@ class DecouplingStudy:
 
 def decoupling_study(params: StageParameters) -> DecouplingStudy:
     """g21 from 0.1 Hz to 10 kHz and the 100 µm step test of the 10 kHz sampled loop.
+
+    Parameters
+    ----------
+    params : StageParameters
+        The stage, both model and true plant, SI units.
 
     Examples
     --------
@@ -92,6 +109,11 @@ def decoupling_study(params: StageParameters) -> DecouplingStudy:
 
 def cost_table(study: DecouplingStudy) -> Table:
     """Step test and peak |g21| over :data:`G21_BAND_HZ` of each drive of the study.
+
+    Parameters
+    ----------
+    study : DecouplingStudy
+        The study of :func:`decoupling_study`.
 
     Examples
     --------
@@ -124,6 +146,11 @@ def decoupling_figure(study: DecouplingStudy) -> tuple[Figure, FigureData]:
 
     The exact drive's |g21| is round-off (about 1e-15 of the CoR drive's) and is
     left off the magnitude axis, with a note; its θ_y error is drawn.
+
+    Parameters
+    ----------
+    study : DecouplingStudy
+        The study of :func:`decoupling_study`.
 
     Examples
     --------
@@ -159,6 +186,11 @@ def decoupling_figure(study: DecouplingStudy) -> tuple[Figure, FigureData]:
 def scan_results(params: StageParameters) -> list[ScanResult]:
     """The default scan test for CoR, CoG, the hybrid (order 1) and the exact drive.
 
+    Parameters
+    ----------
+    params : StageParameters
+        The stage, SI units.
+
     Examples
     --------
     >>> [r.label for r in scan_results(StageParameters())]
@@ -169,6 +201,11 @@ def scan_results(params: StageParameters) -> list[ScanResult]:
 
 def scan_table(results: Sequence[ScanResult]) -> Table:
     """MA/MSD of e_x and e_θ while scanning, and the peaks during acceleration.
+
+    Parameters
+    ----------
+    results : sequence of ScanResult
+        The scan tests, one row each.
 
     Examples
     --------
@@ -198,6 +235,17 @@ def robust_comparison(
     ``uncertainty`` defaults to :func:`~stagedecouple.studies.robust.default_uncertainty`
     (±10 % on every stage parameter, a payload moving the CoG by ±20 %); the
     Monte Carlo sample has ``n_samples`` stages, seed 0.
+
+    Parameters
+    ----------
+    params : StageParameters
+        The nominal stage, SI units.
+    uncertainty : UncertaintySet, optional
+        The true stages to test on; the issue's default set by default.
+    n_samples : int, optional
+        Number of Monte Carlo stages (default 64).
+    progress : callable, optional
+        Called with one line of progress text at each step; silent by default.
 
     Examples
     --------
@@ -284,6 +332,17 @@ def beyond_section(
     comparison: DriveComparison,
 ) -> str:
     """The report's HTML section; ``images(name)`` embeds ``name.png``.
+
+    Parameters
+    ----------
+    images : callable
+        ``images(name)`` gives the HTML that embeds ``name.png``.
+    costs : Table
+        The table of :func:`cost_table`.
+    scan : Table
+        The table of :func:`scan_table`.
+    comparison : DriveComparison
+        The result of :func:`robust_comparison`.
 
     Examples
     --------

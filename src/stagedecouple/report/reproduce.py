@@ -82,7 +82,17 @@ _UNITS = {
 
 @dataclass(frozen=True)
 class ReproduceResult:
-    """What ``reproduce`` wrote: the folder, its files, and the simulated Table II."""
+    """What ``reproduce`` wrote: the folder, its files, and the simulated Table II.
+
+    Parameters
+    ----------
+    folder : pathlib.Path
+        The results folder written.
+    files : tuple of str
+        The files written into it, relative to it.
+    table2 : Table2
+        The simulated Table II.
+    """
 
     folder: Path
     files: tuple[str, ...]
@@ -431,6 +441,18 @@ def reproduce(
     (:mod:`stagedecouple.report.beyond`): ``beyond_decoupling.png``, ``beyond_costs.csv/.md``,
     ``scan.png``, ``scan_metrics.png``, ``scan_table.csv/.md``, ``robustness.png``,
     ``robust_comparison.csv/.md``; ``stage.toml`` (the parameters used) and ``report.html``.
+
+    Parameters
+    ----------
+    params : StageParameters
+        The stage, SI units.
+    out_dir : str or pathlib.Path
+        The results folder (created; replaced whole only with ``force``).
+    force : bool, optional
+        Whether a non-empty folder the toolkit wrote may be replaced (default no).
+    progress : callable, optional
+        ``progress(step, total, what)``, called before each step; silent by
+        default.
 
     Raises
     ------

@@ -40,6 +40,12 @@ def paper_drives(cutoff_hz: float | None = None) -> list[Drive]:
 
     ``cutoff_hz=None`` puts the hybrid at the stage's break frequency of g21.
 
+    Parameters
+    ----------
+    cutoff_hz : float, optional
+        Cutoff frequency of the hybrid's complementary filter, Hz; by default the
+        stage's break frequency of g21.
+
     Examples
     --------
     >>> [d.label for d in paper_drives(16.0)][::4]
@@ -52,7 +58,17 @@ def paper_drives(cutoff_hz: float | None = None) -> list[Drive]:
 
 @dataclass(frozen=True)
 class Table2Row:
-    """One row of the simulated Table II (µrad; ``experiment_urad`` None where not measured)."""
+    """One row of the simulated Table II (µrad; ``experiment_urad`` None where not measured).
+
+    Parameters
+    ----------
+    drive : str
+        The drive's label.
+    simulated_urad : float or None
+        Simulated peak |θ_y error| of the step test, µrad (None if unstable).
+    experiment_urad : float or None
+        The paper's measured value, µrad (None where not measured).
+    """
 
     drive: str
     simulated_urad: float | None
@@ -61,7 +77,17 @@ class Table2Row:
 
 @dataclass(frozen=True)
 class Table2:
-    """The simulated Table II beside the paper's measurements, and the responses behind it."""
+    """The simulated Table II beside the paper's measurements, and the responses behind it.
+
+    Parameters
+    ----------
+    rows : tuple of Table2Row
+        One row per drive.
+    responses : tuple of StepResponse
+        The step responses behind the rows, in their order.
+    break_frequency_hz : float
+        The model's break frequency of g21 used for the hybrid, Hz.
+    """
 
     rows: tuple[Table2Row, ...]
     responses: tuple[StepResponse, ...]
@@ -111,6 +137,19 @@ def table2(
     frequency of g21, and the hybrid at the paper's 16 Hz (the measured 161 µrad
     belongs to that row).
 
+    Parameters
+    ----------
+    params : StageParameters
+        The stage, SI units.
+    sample_rate_hz : float or None, optional
+        Controller sample rate, Hz (default 10 kHz); None for the continuous loop.
+    step_m : float, optional
+        Size of the x reference step, m (default 100 µm).
+    duration_s : float, optional
+        Simulated time, s (default 0.4).
+    pole_hz : float, optional
+        Closed-loop pole frequency of the controllers, Hz (default 20).
+
     Examples
     --------
     >>> t = table2(StageParameters())
@@ -142,6 +181,14 @@ def measure_figure8(
     (:func:`stagedecouple.experiment.measurement.measure_frf`, default noise and seed);
     the second result is the model of the same sampled measurement at the
     same lines (:func:`stagedecouple.experiment.measurement.sampled_model_frf`).
+
+    Parameters
+    ----------
+    params : StageParameters
+        The stage, SI units.
+    settings : MeasurementSettings, optional
+        Excitation, noise and sample rate of the virtual experiment; the defaults
+        by default.
 
     Examples
     --------

@@ -97,6 +97,13 @@ class ImplementedDrive(Drive):
     model. The virtual height on a true stage then follows from that stage's
     motor heights (:meth:`~stagedecouple.drive.drives.Drive.virtual_height`).
 
+    Parameters
+    ----------
+    drive : Drive
+        The drive as tuned.
+    model : StageParameters
+        The nominal model the controller computes the split on, SI units.
+
     Examples
     --------
     >>> from stagedecouple.drive.drives import FixedHeight
@@ -115,17 +122,45 @@ class ImplementedDrive(Drive):
         return self.drive.label
 
     def constant_ratios(self, params: StageParameters) -> tuple[float, ...]:
+        """The drive's constant ratios on ``model``, whatever stage is asked about.
+
+        Parameters
+        ----------
+        params : StageParameters
+            The stage asked about (ignored: the ratios come from ``model``).
+        """
         return self.drive.constant_ratios(self.model)
 
     def split(self, params: StageParameters) -> StateSpace:
+        """The drive's force split on ``model``, input f_x*, outputs (f_x1*, f_x2*).
+
+        Parameters
+        ----------
+        params : StageParameters
+            The stage asked about (ignored: the split comes from ``model``).
+        """
         return self.drive.split(self.model)
 
     def resolved(self, params: StageParameters) -> ImplementedDrive:
+        """This drive itself: it is already resolved, on ``model``.
+
+        Parameters
+        ----------
+        params : StageParameters
+            The stage asked about (ignored).
+        """
         return self
 
 
 def implemented(drive: Drive, nominal: StageParameters) -> ImplementedDrive:
     """``drive`` resolved on the nominal model and implemented from it.
+
+    Parameters
+    ----------
+    drive : Drive
+        The drive as tuned.
+    nominal : StageParameters
+        The nominal model, SI units.
 
     Examples
     --------
@@ -156,6 +191,17 @@ class PayloadRange:
     ``u · mass_up_kg`` at ``height_up_m`` (above the CoG: the CoG rises), ``u < 0``
     adds ``|u| · mass_down_kg`` at ``height_down_m`` (below the CoG: it sinks),
     and ``u = 0`` is the bare stage. Heights are metres above the CoR.
+
+    Parameters
+    ----------
+    mass_up_kg : float
+        Payload mass at ``u = 1``, kg, placed at ``height_up_m``.
+    height_up_m : float
+        Its CoG height above the CoR, m (above the stage's CoG).
+    mass_down_kg : float
+        Payload mass at ``u = -1``, kg, placed at ``height_down_m``.
+    height_down_m : float
+        Its CoG height above the CoR, m (below the stage's CoG).
 
     Examples
     --------
@@ -233,7 +279,15 @@ class PayloadRange:
         return cls(m_up, up, m_down, down)
 
     def apply(self, params: StageParameters, u: float) -> StageParameters:
-        """The stage carrying the payload of coordinate ``u`` in [-1, 1]."""
+        """The stage carrying the payload of coordinate ``u`` in [-1, 1].
+
+        Parameters
+        ----------
+        params : StageParameters
+            The bare stage, SI units.
+        u : float
+            The payload coordinate, in [-1, 1].
+        """
         if not -1.0 <= u <= 1.0:
             raise InputError(f"payload coordinate must be in [-1, 1], got {u!r}")
         if u > 0.0:
@@ -317,6 +371,15 @@ class UncertaintySet:
         ±10 % g would only stand in for a pitch stiffness error already covered
         by ``K_y``. Pass ``names`` to choose (``"g"`` is accepted).
 
+        Parameters
+        ----------
+        tolerance : float
+            Relative tolerance, in [0, 1) (0.1 for ±10 %).
+        names : iterable of str, optional
+            The stage parameters it applies to; every one but ``g`` by default.
+        payload : PayloadRange, optional
+            A payload moving the CoG as one more coordinate; none by default.
+
         Examples
         --------
         >>> len(UncertaintySet.uniform(0.1).coordinates)
@@ -340,6 +403,13 @@ class UncertaintySet:
 
     def stage(self, nominal: StageParameters, z: ArrayLike) -> StageParameters:
         """The true stage at the point ``z`` of the box [-1, 1]^k.
+
+        Parameters
+        ----------
+        nominal : StageParameters
+            The nominal stage, SI units.
+        z : array_like
+            The point, one value in [-1, 1] per coordinate.
 
         Raises
         ------
@@ -366,11 +436,25 @@ class UncertaintySet:
         return true
 
     def sample(self, rng: np.random.Generator, n: int) -> FloatArray:
-        """``n`` points drawn uniformly from the box, shape ``(n, k)``."""
+        """``n`` points drawn uniformly from the box, shape ``(n, k)``.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            The random generator.
+        n : int
+            Number of points.
+        """
         return rng.uniform(-1.0, 1.0, size=(n, self.dimension))
 
     def describe(self, z: ArrayLike) -> dict[str, float]:
-        """``{coordinate: value}`` for a point of the box."""
+        """``{coordinate: value}`` for a point of the box.
+
+        Parameters
+        ----------
+        z : array_like
+            The point, one value in [-1, 1] per coordinate.
+        """
         point = np.asarray(z, dtype=float).reshape(-1)
         return {name: float(v) for name, v in zip(self.coordinates, point, strict=True)}
 
@@ -390,6 +474,15 @@ def default_uncertainty(
     The setting of issue 5: ±10 % on all eleven stage parameters (the motor
     heights included, ``g`` not: see :meth:`UncertaintySet.uniform`) and a
     payload that moves ``L_g2`` by ±20 %.
+
+    Parameters
+    ----------
+    nominal : StageParameters
+        The nominal stage, SI units (its L_g2 sizes the payload).
+    tolerance : float, optional
+        Relative tolerance on every parameter (default 0.1, ±10 %).
+    cog_shift : float, optional
+        Relative shift of L_g2 at the payload's ends (default 0.2, ±20 %).
 
     Examples
     --------
@@ -516,7 +609,13 @@ class StepTester:
         self.n_loops = 0
 
     def plants(self, stages: Sequence[StageParameters]) -> StateSpace:
-        """The sampled plants of ``stages`` (cached per stage)."""
+        """The sampled plants of ``stages`` (cached per stage).
+
+        Parameters
+        ----------
+        stages : sequence of StageParameters
+            The true stages, SI units.
+        """
         missing = [p for p in dict.fromkeys(stages) if p not in self._plant_cache]
         if missing:
             new = _sampled_plants(missing, self.dt)
@@ -530,7 +629,13 @@ class StepTester:
         return StateSpace(a, b, c, np.zeros((len(stages), 2, 3)), self.dt)
 
     def controller(self, drive: Drive) -> StateSpace:
-        """``K: (e_x, e_θ, …) → (f_x1, f_x2, τ_y)`` of the drive on the nominal model, by Tustin."""
+        """``K: (e_x, e_θ, …) → (f_x1, f_x2, τ_y)`` of the drive on the nominal model, by Tustin.
+
+        Parameters
+        ----------
+        drive : Drive
+            The drive, resolved on and implemented from the nominal model.
+        """
         c1, c2 = self.controllers
         split = implemented(drive, self.nominal).split(self.nominal)
         return sampled_parts(controller_system(c1), controller_system(c2), split,
@@ -546,6 +651,15 @@ class StepTester:
 
         ``forces=False`` skips the motor forces (they are NaN): the worst-case
         search needs only the θ_y error, and it is three times cheaper.
+
+        Parameters
+        ----------
+        drive : Drive
+            The drive, resolved on and implemented from the nominal model.
+        stages : sequence of StageParameters or StateSpace
+            The true stages, or their sampled plants from :meth:`plants`.
+        forces : bool, optional
+            Whether to compute the motor forces too (default no).
         """
         plants = stages if isinstance(stages, StateSpace) else self.plants(stages)
         k = self.controller(drive)
@@ -633,6 +747,17 @@ def draw_stages(
     Draws whose stage is rejected are skipped and counted; the same seed gives
     the same sample (common random numbers for every drive).
 
+    Parameters
+    ----------
+    nominal : StageParameters
+        The nominal stage, SI units.
+    uncertainty : UncertaintySet
+        The box to draw from.
+    n : int
+        Number of draws.
+    seed : int or None, optional
+        Seed of the generator (default 0; None for a fresh one).
+
     Examples
     --------
     >>> p = StageParameters()
@@ -657,6 +782,17 @@ class Statistics:
 
     ``mean`` is over the stable samples; ``p95`` and ``max`` count an unstable
     sample as +inf (so ``p95`` is inf when more than 5 % are unstable).
+
+    Parameters
+    ----------
+    mean : float
+        Mean over the stable samples, in the quantity's unit.
+    p95 : float
+        95th percentile, unstable samples counted as +inf.
+    max : float
+        Maximum, +inf if any sample is unstable.
+    n : int
+        Number of samples.
     """
 
     mean: float
@@ -667,6 +803,11 @@ class Statistics:
     @classmethod
     def of(cls, values: ArrayLike) -> Statistics:
         """From samples, +inf for an unstable one.
+
+        Parameters
+        ----------
+        values : array_like
+            The sampled values, +inf for an unstable sample.
 
         Examples
         --------
@@ -776,7 +917,13 @@ class DriveRobustness:
     worst: WorstCase
 
     def to_dict(self, samples: bool = False) -> dict[str, Any]:
-        """JSON form; ``samples=True`` adds the Monte Carlo values."""
+        """JSON form; ``samples=True`` adds the Monte Carlo values.
+
+        Parameters
+        ----------
+        samples : bool, optional
+            Whether to include the Monte Carlo values (default no).
+        """
         out: dict[str, Any] = {
             "label": self.label,
             "nominal_peak_theta_error_urad": json_float(self.nominal_peak_urad),
@@ -944,6 +1091,20 @@ def screening_points(
     this drive (fewer when a point is unstable). A fixed batch of stages on
     which many designs can be compared cheaply (:mod:`stagedecouple.studies.robust_design`).
 
+    Parameters
+    ----------
+    drive : Drive
+        The drive, resolved on and implemented from ``nominal``.
+    nominal : StageParameters
+        The nominal stage, SI units.
+    uncertainty : UncertaintySet
+        The box of true stages.
+    corner_parameters : int, optional
+        m, the number of most influential coordinates whose corners are taken
+        (default 6).
+    tester : StepTester, optional
+        Reuse one across calls to share the controllers and cached plants.
+
     Returns
     -------
     ndarray, shape (n, k)
@@ -1087,6 +1248,30 @@ def evaluate_drive(
     Carlo sample; ``found_worst`` is that worst case when a caller has already
     searched it for this drive, sample and ``worst`` (the search is then not
     run again).
+
+    Parameters
+    ----------
+    drive : Drive
+        The drive as tuned.
+    nominal : StageParameters
+        The nominal model, SI units.
+    uncertainty : UncertaintySet
+        The box of true stages.
+    sample : StageSample, optional
+        The Monte Carlo stages; by default ``n_samples`` drawn with ``seed``.
+    n_samples : int, optional
+        Number of Monte Carlo stages when ``sample`` is not given (default 200).
+    seed : int or None, optional
+        Seed of those draws (default 0).
+    settings : EvaluationSettings, optional
+        Sample rate, step and controller poles of the test; the defaults by
+        default.
+    worst : WorstCaseSettings, optional
+        The budget of the worst-case search; the defaults by default.
+    tester : StepTester, optional
+        Reuse one across calls to share the controllers and cached plants.
+    found_worst : WorstCase, optional
+        The worst case already searched for this drive, sample and ``worst``.
 
     Examples
     --------

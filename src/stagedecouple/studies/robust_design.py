@@ -99,6 +99,11 @@ def _positive(name: str, value: float) -> float:
 def paper_rule(nominal: StageParameters) -> Hybrid:
     """The paper's hybrid, resolved on the nominal model: CoR, CoG, break frequency, order 1.
 
+    Parameters
+    ----------
+    nominal : StageParameters
+        The nominal model, SI units.
+
     Examples
     --------
     >>> paper_rule(StageParameters()).label
@@ -261,7 +266,13 @@ class RobustDesign:
         return self.paper_rule_worst.peak_theta_error_urad - self.worst.peak_theta_error_urad
 
     def to_dict(self, candidates: bool = False) -> dict[str, Any]:
-        """JSON form; ``candidates=True`` adds every scored design."""
+        """JSON form; ``candidates=True`` adds every scored design.
+
+        Parameters
+        ----------
+        candidates : bool, optional
+            Whether to include every scored design (default no).
+        """
         d = self.drive
         out: dict[str, Any] = {
             "drive": {"label": d.label, "filter_order": d.filter_order,
@@ -538,14 +549,26 @@ class DriveComparison:
     force_limit_n: float
 
     def row(self, name: str) -> DriveRobustness:
-        """The row of one drive by its name in :data:`DRIVE_NAMES`."""
+        """The row of one drive by its name in :data:`DRIVE_NAMES`.
+
+        Parameters
+        ----------
+        name : str
+            A name of :data:`DRIVE_NAMES`.
+        """
         if name not in self.names:
             raise InputError(f"no drive {name!r} in the comparison; choose one of "
                              f"{', '.join(self.names)}")
         return self.rows[self.names.index(name)]
 
     def to_dict(self, samples: bool = False) -> dict[str, Any]:
-        """JSON form; ``samples=True`` adds the Monte Carlo values of each drive."""
+        """JSON form; ``samples=True`` adds the Monte Carlo values of each drive.
+
+        Parameters
+        ----------
+        samples : bool, optional
+            Whether to include each drive's Monte Carlo values (default no).
+        """
         return {
             "stage": self.nominal.to_dict(),
             "uncertainty": self.uncertainty.to_dict(),
@@ -624,6 +647,13 @@ class DriveComparison:
 
 def comparison_drives(nominal: StageParameters, robust: Hybrid) -> tuple[Drive, ...]:
     """The drives of :data:`DRIVE_NAMES`, resolved on the nominal model.
+
+    Parameters
+    ----------
+    nominal : StageParameters
+        The nominal model, SI units.
+    robust : Hybrid
+        The robust hybrid design.
 
     Examples
     --------

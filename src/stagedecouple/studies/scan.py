@@ -156,6 +156,13 @@ class Setpoint:
 class ScanProfile:
     """A jerk-limited scan move: accelerate, scan at constant velocity, decelerate, rest.
 
+    The defaults (2 mm at 20 mm/s, 2 m/s², 400 m/s³) give 15 ms of acceleration
+    (5 ms jerk, 5 ms constant acceleration, 5 ms jerk) over 0.15 mm, 85 ms of
+    scan over 1.7 mm and a 115 ms move. For Table I the inertial force is
+    ``5.377 kg × 2 m/s² = 10.8 N`` and the suspension's ``K_x1 D = 22 N`` at the
+    end: the motors stay within about 25 N, and the 20 Hz loop has time to
+    settle inside the scan.
+
     Parameters
     ----------
     distance_m : float
@@ -168,13 +175,6 @@ class ScanProfile:
         Jerk bound, m/s³.
     settle_s : float
         Time simulated at rest after the move, s.
-
-    The defaults (2 mm at 20 mm/s, 2 m/s², 400 m/s³) give 15 ms of acceleration
-    (5 ms jerk, 5 ms constant acceleration, 5 ms jerk) over 0.15 mm, 85 ms of
-    scan over 1.7 mm and a 115 ms move. For Table I the inertial force is
-    ``5.377 kg × 2 m/s² = 10.8 N`` and the suspension's ``K_x1 D = 22 N`` at the
-    end: the motors stay within about 25 N, and the 20 Hz loop has time to
-    settle inside the scan.
 
     Raises
     ------
@@ -290,6 +290,11 @@ class ScanProfile:
         The second half mirrors the first, ``x(T − t) = D − x(t)``,
         ``v(T − t) = v(t)``, ``a(T − t) = −a(t)``, ``j(T − t) = j(t)``.
 
+        Parameters
+        ----------
+        t : array_like
+            Times, s.
+
         Examples
         --------
         >>> p = ScanProfile()
@@ -318,6 +323,11 @@ class ScanProfile:
 
     def sample(self, sample_rate_hz: float) -> Setpoint:
         """The setpoint at ``t_k = k / f_s``, from 0 until ``settle_s`` after the move.
+
+        Parameters
+        ----------
+        sample_rate_hz : float
+            Sample rate f_s, Hz.
 
         Examples
         --------
@@ -455,6 +465,23 @@ class ScanMetrics:
     exposure windows lying wholly in the constant-velocity part;
     ``peak_accel_*`` the largest ``|e|`` during the two acceleration phases,
     ``peak_scan_*`` during the constant-velocity part; forces over the whole run.
+
+    Parameters
+    ----------
+    ma_x_nm, msd_x_nm : float
+        Largest |MA| and MSD of e_x over the exposure windows, nm.
+    ma_theta_urad, msd_theta_urad : float
+        Largest |MA| and MSD of e_θ over the exposure windows, µrad.
+    peak_accel_x_error_nm, peak_accel_theta_error_urad : float
+        Largest |e_x| (nm) and |e_θ| (µrad) while accelerating.
+    peak_scan_x_error_nm, peak_scan_theta_error_urad : float
+        Largest |e_x| (nm) and |e_θ| (µrad) at constant velocity.
+    peak_force_n : dict of str to float
+        Largest |force| of each x motor (``"f_x1"``, ``"f_x2"``), N.
+    peak_torque_nm : float
+        Largest |τ_y|, N·m.
+    peak_feedforward_n : float
+        Largest |feedforward force|, N.
     """
 
     ma_x_nm: float
@@ -571,6 +598,17 @@ def feedforward_force(
     ``"model"`` (or ``True``): ``M_t a + C_x1 v + K_x1 x``, the inverse of the
     nominal x model (:func:`stagedecouple.loop.design.nominal_axis_models`);
     ``"mass"``: ``M_t a`` with ``M_t = M_x1 + M_x2``; ``"none"`` (or ``False``): 0.
+
+    Parameters
+    ----------
+    params : StageParameters
+        The stage model the gains come from, SI units.
+    profile : ScanProfile
+        The move.
+    t : array_like
+        Times, s.
+    feedforward : bool or {"model", "mass", "none"}, optional
+        The feedforward mode (default ``True``, ``"model"``).
 
     Examples
     --------
@@ -727,6 +765,28 @@ def scan_tests(
     feedforward_params: StageParameters | None = None,
 ) -> list[ScanResult]:
     """:func:`scan_test` for several drives with the same move and settings.
+
+    Parameters
+    ----------
+    params : StageParameters
+        The stage (the true plant), SI units.
+    drives : sequence of Drive
+        The thrust distributions, one test each.
+    profile : ScanProfile, optional
+        The move; :class:`ScanProfile` ``()`` by default.
+    sample_rate_hz : float, optional
+        Controller rate, Hz (default 10 kHz).
+    feedforward : bool or {"model", "mass", "none"}, optional
+        ``True`` (default) means ``"model"``, ``False`` ``"none"``.
+    exposure_window_s : float, optional
+        Length of the sliding exposure window, s (default 10 ms).
+    controllers : (c1, c2), optional
+        As for :func:`stagedecouple.loop.closed.closed_loop`; pole assignment at
+        ``pole_hz`` by default.
+    pole_hz : float, optional
+        Closed-loop pole frequency of the default controllers, Hz (default 20).
+    feedforward_params : StageParameters, optional
+        The stage model the feedforward gains are taken from; ``params`` by default.
 
     Examples
     --------
