@@ -73,7 +73,6 @@ PENDING: frozenset[str] = frozenset({
     "stagedecouple.drive.drives.Hybrid.resolved",
     "stagedecouple.drive.drives.Hybrid.split",
     "stagedecouple.drive.drives.height_for_ratio",
-    "stagedecouple.drive.drives.named_drive",
     "stagedecouple.drive.drives.ratio_for_height",
     "stagedecouple.drive.drives.resolve_height",
     # drive.filters

@@ -121,6 +121,11 @@ class DriveKind(StrEnum):
 def format_height(height: Height) -> str:
     """A height for a label: ``CoR``, ``CoG``, or millimetres to 0.1 mm.
 
+    Parameters
+    ----------
+    height : float or {"cor", "cog"}
+        A height above the CoR in m, or the name of a point.
+
     Examples
     --------
     >>> format_height("cog"), format_height(-0.0330004), format_height(-0.0)
@@ -135,6 +140,11 @@ def format_height(height: Height) -> str:
 
 def format_cutoff(cutoff_hz: float) -> str:
     """A cutoff for a label, in Hz to 0.01 Hz.
+
+    Parameters
+    ----------
+    cutoff_hz : float
+        The cutoff, Hz.
 
     Examples
     --------
