@@ -365,7 +365,9 @@ def test_step_table(capsys: pytest.CaptureFixture[str]) -> None:
     code, out, err = run(capsys, "step", "--drive", "cog")
     assert code == 0, err
     table = {line.split()[0]: line.split(maxsplit=1)[1] for line in out.splitlines()}
-    assert table["drive"] == "CoG"
+    assert table["drive_label"] == "CoG"
+    assert table["drive"] == "kind fixed, lfx_m -0.051"
+    assert table["nominal_model"] == "suspended"
     assert table["stable"] == "True"
     assert "f_x1" in table["peak_force_n"] and "f_x2" in table["peak_force_n"]
     assert float(table["x_final_um"]) == pytest.approx(100.0, rel=1e-3)

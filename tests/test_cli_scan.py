@@ -23,7 +23,9 @@ def test_json_is_the_library_result(capsys: pytest.CaptureFixture[str], tmp_path
                        "--velocity-mm-s", "10", "--window-ms", "5", "--feedforward", "mass")
     want = scan_test(SECOND_STAGE, Hybrid(), ScanProfile(velocity_m_s=10e-3),
                      feedforward="mass", exposure_window_s=5e-3).to_dict()
-    assert data["drive"] == want["drive"] and data["feedforward"] == "mass"
+    assert data["drive_label"] == want["drive"] and data["feedforward"] == "mass"
+    assert data["drive"] == Hybrid().resolved(SECOND_STAGE).to_dict()
+    assert data["nominal_model"] == "suspended"
     assert data["profile"] == pytest.approx(want["profile"], rel=1e-12)
     for key in ("ma_x_nm", "msd_x_nm", "ma_theta_urad", "msd_theta_urad",
                 "peak_accel_theta_error_urad"):
@@ -33,9 +35,10 @@ def test_json_is_the_library_result(capsys: pytest.CaptureFixture[str], tmp_path
 def test_all_drives_rank_as_the_physics_says(capsys: pytest.CaptureFixture[str]) -> None:
     """Exact ≪ hybrid < CoR, CoG in pitch MA while scanning (Table I)."""
     data, _ = run_json(capsys, "scan", "--all-drives")
-    assert [d["drive"] for d in data] == [d.label for d in (
+    assert [d["drive_label"] for d in data] == [d.label for d in (
         FixedHeight("cor"), FixedHeight("cog"), Hybrid(), ExactDecoupling())]
-    ma = {d["drive"]: d["ma_theta_urad"] for d in data}
+    assert [d["drive"]["kind"] for d in data] == ["fixed", "fixed", "hybrid", "exact"]
+    ma = {d["drive_label"]: d["ma_theta_urad"] for d in data}
     cor, cog, hybrid, exact = ma.values()
     assert exact < 1e-3 * hybrid and hybrid < min(cor, cog)
 

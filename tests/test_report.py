@@ -45,6 +45,8 @@ EXPECTED_FILES = {
     "fig10.csv",
     "table2.csv",
     "table2.md",
+    "table2_rigid.csv",
+    "table2_rigid.md",
     "beyond_decoupling.png",
     "beyond_costs.csv",
     "beyond_costs.md",
@@ -226,10 +228,12 @@ def test_report_html_is_self_contained(results: Run) -> None:
     assert all(link.startswith("data:") for link in links), links
     visible = " ".join(html.unescape(re.sub(r"<[^>]+>", " ", text)).split())
     md = (results.folder / "table2.md").read_text(encoding="utf-8").splitlines()[2:]
-    assert len(md) == 6
-    for line in md:
+    rigid = (results.folder / "table2_rigid.md").read_text(encoding="utf-8").splitlines()[2:]
+    assert len(md) == len(rigid) == 6
+    for line, line_rigid in zip(md, rigid, strict=True):
         drive, simulated, measured = (c.strip() for c in line.strip("|").split("|"))
-        assert f" {drive} {simulated} {measured} " in visible, line
+        simulated_rigid = line_rigid.strip("|").split("|")[1].strip()
+        assert f" {drive} {simulated} {simulated_rigid} {measured} " in visible, line
     assert f"{STAGE.M_x2:.6g}" in text  # the stage used, not Table I
 
 

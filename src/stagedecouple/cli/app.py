@@ -63,6 +63,14 @@ def _job_count(option: str, value: Any) -> int:
     return _checks.count(option, value, high=1024)
 
 
+def _seed(option: str, value: Any) -> int:
+    return _checks.integer(option, value, low=0, high=2**63 - 1)
+
+
+def _period_count(option: str, value: Any) -> int:
+    return _checks.count(option, value, high=10_000)
+
+
 def _duration(option: str, value: Any) -> float:
     return _checks.positive(option, value, largest=MAX_DURATION_S)
 
@@ -87,6 +95,10 @@ CLI_DRIVE_OPTIONS = {"name": "--drive", "lfx": "--lfx", "low": "--low", "high": 
 """The option of each :func:`~stagedecouple.drive.drives.parse_drive` parameter, for messages."""
 
 
+SeedOption = Annotated[
+    int, typer.Option("--seed", metavar="N", help="Seed of the random draws, a whole number >= 0.",
+                      callback=_checked("--seed", _seed))
+]
 DurationOption = Annotated[
     float, typer.Option("--duration", metavar="SECONDS", help="Length of the step test, s.",
                         callback=_checked("--duration", _duration))
@@ -186,6 +198,15 @@ def _save_into(out: Path, force: bool, save: Callable[[Path], list[Path]]) -> li
 def _notes(params: StageParameters, drive: Drive) -> None:
     for note in drive.split_notes(params):
         typer.echo(f"note: {note}", err=True)
+
+
+def _text(value: Any) -> str:
+    """A value of a JSON result as text: numbers to 4 digits, dicts as ``key value, …``."""
+    if value is None:
+        return "–"
+    if isinstance(value, dict):
+        return ", ".join(f"{k} {_text(v)}" for k, v in value.items())
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
 def _print_json(data: Any) -> None:
@@ -298,6 +319,7 @@ def step(
         bool, typer.Option("--continuous", help="Simulate the continuous-time loop instead.")
     ] = False,
     duration: DurationOption = 0.4,
+    nominal_model: NominalModelOption = "suspended",
     as_json: JsonOption = False,
     out: Annotated[
         Path | None,
@@ -314,10 +336,9 @@ def step(
     p = _stage(stage)
     d = _drive(drive, lfx, cutoff, form, filter_order, low, high)
     _notes(p, d)
-    if not (np.isfinite(pole_hz) and pole_hz > 0):
-        raise InputError(f"--pole-hz must be a positive frequency, got {pole_hz!r}")
     _check_out_folder(out, force)
-    loop = closed_loop(p, d, pole_hz=pole_hz, sample_rate_hz=None if continuous else sample_rate)
+    loop = closed_loop(p, d, pole_hz=pole_hz, sample_rate_hz=None if continuous else sample_rate,
+                       nominal_model=nominal_model)
     stability = loop.stability()
     if not stability.stable or stability.badly_damped:
         typer.echo(f"warning: the closed loop is {stability.describe()}", err=True)
@@ -327,7 +348,10 @@ def step(
         for path in _save_into(out, force, lambda folder: save_figure(fig, data, folder, "step")):
             typer.echo(f"wrote {path}", err=True)
     data_out: dict[str, Any] = {
-        "drive": d.label,
+        "drive": d.resolved(p).to_dict(),
+        "drive_label": d.label,
+        "nominal_model": nominal_model,
+        "pole_hz": pole_hz,
         "sampled": loop.sampled,
         "sample_rate_hz": None if continuous else sample_rate,
         "loop": stability.describe(),
@@ -337,11 +361,7 @@ def step(
         _print_json(data_out)
     else:
         for key, value in data_out.items():
-            if isinstance(value, dict):
-                value = ", ".join(f"{k} {v:.4g}" for k, v in value.items())
-            elif isinstance(value, float):
-                value = f"{value:.4g}"
-            typer.echo(f"{key:<24} {value}")
+            typer.echo(f"{key:<24} {_text(value)}")
     if not stability.stable:
         raise typer.Exit(1)
 
@@ -379,14 +399,18 @@ def measure(
     high: HighOption = None,
     form: FormOption = None,
     filter_order: FilterOrderOption = None,
+    nominal_model: NominalModelOption = "suspended",
     noise_x_nm: Annotated[
-        float, typer.Option("--noise-x-nm", help="Sensor noise on x_m, nm RMS.")
+        float, typer.Option("--noise-x-nm", help="Sensor noise on x_m, nm RMS.",
+                            callback=_checked("--noise-x-nm", _checks.non_negative))
     ] = 1.0,
     noise_theta_urad: Annotated[
-        float, typer.Option("--noise-theta-urad", help="Sensor noise on θ_y, µrad RMS.")
+        float, typer.Option("--noise-theta-urad", help="Sensor noise on θ_y, µrad RMS.",
+                            callback=_checked("--noise-theta-urad", _checks.non_negative))
     ] = 0.1,
-    seed: Annotated[int, typer.Option("--seed", help="Seed of phases and noise.")] = 0,
-    periods: Annotated[int, typer.Option("--periods", help="Periods averaged.")] = 4,
+    seed: SeedOption = 0,
+    periods: Annotated[int, typer.Option("--periods", help="Periods averaged.",
+                                         callback=_checked("--periods", _period_count))] = 4,
     f_min: Annotated[float, typer.Option("--f-min", metavar="HZ", help="Band start, Hz.")] = 1.0,
     f_max: Annotated[float, typer.Option("--f-max", metavar="HZ", help="Band end, Hz.")] = 1000.0,
     resolution: Annotated[
@@ -415,7 +439,7 @@ def measure(
         spacing="log" if log_lines else "linear", periods=periods,
         noise_x_m=noise_x_nm * 1e-9, noise_theta_rad=noise_theta_urad * 1e-6, seed=seed,
     )
-    frf_data = measure_frf(p, d, settings, pole_hz=pole_hz)
+    frf_data = measure_frf(p, d, settings, pole_hz=pole_hz, nominal_model=nominal_model)
     write_frf(frf_data, out)
     coherence = frf_data.coherence
     worst = "" if coherence is None else (
@@ -706,7 +730,6 @@ PayloadShiftOption = Annotated[
 SamplesOption = Annotated[
     int, typer.Option("--samples", metavar="N", help="Monte Carlo draws.")
 ]
-SeedOption = Annotated[int, typer.Option("--seed", help="Seed of the Monte Carlo draws.")]
 
 
 def _uncertainty(
@@ -766,7 +789,11 @@ def robust_command(
     cutoff: CutoffOption = None,
     low: LowOption = None,
     high: HighOption = None,
+    form: FormOption = None,
     filter_order: FilterOrderOption = None,
+    pole_hz: PoleHzOption = 20.0,
+    sample_rate: SampleRateOption = 10e3,
+    nominal_model: NominalModelOption = "suspended",
     tolerance: ToleranceOption = 0.1,
     tol: TolOption = None,
     payload_shift: PayloadShiftOption = 0.2,
@@ -780,20 +807,24 @@ def robust_command(
     Reports the nominal peak θ_y error, Monte Carlo statistics and the worst case found
     (corners plus a local search); exit 1 if a stage of the set makes the loop unstable.
     """
-    from stagedecouple.studies.robust import evaluate_drive, implemented
+    from stagedecouple.studies.robust import EvaluationSettings, evaluate_drive, implemented
 
     p = _stage(stage)
-    d = _drive(drive, lfx, cutoff, None, filter_order, low, high)
+    d = _drive(drive, lfx, cutoff, form, filter_order, low, high)
+    evaluation = EvaluationSettings(sample_rate_hz=sample_rate, pole_hz=pole_hz,
+                                    nominal_model=nominal_model)
     _notes(p, d)
     _check_samples(samples)
     u = _uncertainty(p, tolerance, tol, payload_shift)
     say = _elapsed_echo()
     say(f"robust: {implemented(d, p).label} on {samples} stages, {u.dimension} uncertain "
         f"coordinates")
-    r = evaluate_drive(d, p, u, n_samples=samples, seed=seed)
+    r = evaluate_drive(d, p, u, n_samples=samples, seed=seed, settings=evaluation)
     say(f"robust: worst case after {r.worst.n_evaluations} more step tests")
-    data: dict[str, Any] = {"drive": r.label, "uncertainty": u.to_dict(),
-                            "n_samples": samples, "seed": seed, **r.to_dict()}
+    data: dict[str, Any] = {"drive": d.resolved(p).to_dict(), "drive_label": r.label,
+                            "nominal_model": nominal_model, "pole_hz": pole_hz,
+                            "uncertainty": u.to_dict(), "n_samples": samples, "seed": seed,
+                            **r.to_dict()}
     data.pop("label")
     if as_json:
         _print_json(data)
@@ -828,9 +859,13 @@ def optimize_command(
     tol: TolOption = None,
     payload_shift: PayloadShiftOption = 0.2,
     force_limit: Annotated[
-        float, typer.Option("--force-limit", metavar="N",
-                            help="Peak force of each x motor in the nominal step test, N.")
+        float, typer.Option("--force-limit", metavar="NEWTONS",
+                            help="Peak force of each x motor in the nominal step test, N.",
+                            callback=_checked("--force-limit", _checks.positive))
     ] = 50.0,
+    pole_hz: PoleHzOption = 20.0,
+    sample_rate: SampleRateOption = 10e3,
+    nominal_model: NominalModelOption = "suspended",
     samples: SamplesOption = 200,
     seed: SeedOption = 0,
     as_json: JsonOption = False,
@@ -849,17 +884,18 @@ def optimize_command(
     from stagedecouple.figures.frequency import save_figure
     from stagedecouple.figures.robust import comparison_figure
     from stagedecouple.io.atomic import write_text_atomic
+    from stagedecouple.studies.robust import EvaluationSettings
     from stagedecouple.studies.robust_design import compare_drives
 
     p = _stage(stage)
     _check_samples(samples)
-    if not (np.isfinite(force_limit) and force_limit > 0.0):
-        raise InputError(f"--force-limit must be a positive force in N, got {force_limit!r}")
+    evaluation = EvaluationSettings(sample_rate_hz=sample_rate, pole_hz=pole_hz,
+                                    nominal_model=nominal_model)
     _check_out_folder(out, force)
     u = _uncertainty(p, tolerance, tol, payload_shift)
     say = _elapsed_echo()
     comparison = compare_drives(p, u, n_samples=samples, seed=seed, force_limit_n=force_limit,
-                                progress=say)
+                                evaluation=evaluation, progress=say)
     written: list[Path] = []
     if out is not None:
         fig, fig_data = comparison_figure(comparison)
@@ -874,7 +910,7 @@ def optimize_command(
             typer.echo(f"wrote {path}", err=True)
     say("optimize: done")
     if as_json:
-        data = comparison.to_dict()
+        data = {"nominal_model": nominal_model, "pole_hz": pole_hz, **comparison.to_dict()}
         data["files"] = [str(path) for path in written]
         _print_json(data)
     else:
@@ -918,6 +954,7 @@ def scan(
     ] = "model",
     pole_hz: PoleHzOption = 20.0,
     sample_rate: SampleRateOption = 10e3,
+    nominal_model: NominalModelOption = "suspended",
     as_json: JsonOption = False,
     out: Annotated[
         Path | None,
@@ -962,7 +999,8 @@ def scan(
                           acceleration_m_s2=acceleration, jerk_m_s3=jerk)
     mode: Any = feedforward
     results = scan_tests(p, drives, profile, sample_rate_hz=sample_rate, feedforward=mode,
-                         exposure_window_s=window_ms * 1e-3, pole_hz=pole_hz)
+                         exposure_window_s=window_ms * 1e-3, pole_hz=pole_hz,
+                         nominal_model=nominal_model)
     if out is not None:
         def save(folder: Path) -> list[Path]:
             written: list[Path] = []
@@ -979,6 +1017,10 @@ def scan(
             typer.echo(f"wrote {path}", err=True)
     dicts = [r.to_dict() for r in results]
     if as_json:
+        for d, drv in zip(dicts, drives, strict=True):
+            d["drive_label"] = d.pop("drive")
+            d["drive"] = drv.resolved(p).to_dict()
+            d["nominal_model"] = nominal_model
         _print_json(dicts if all_drives else dicts[0])
         return
     keys = ("ma_x_nm", "msd_x_nm", "ma_theta_urad", "msd_theta_urad",

@@ -42,6 +42,7 @@ from stagedecouple.loop.closed import (
     RationalController,
     closed_loop,
 )
+from stagedecouple.loop.design import NominalModel
 from stagedecouple.model.lti import StateSpace, tustin, zoh
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import plant_state_space
@@ -194,6 +195,8 @@ def measure_frf(
     settings: MeasurementSettings | None = None,
     controllers: tuple[RationalController, RationalController] | None = None,
     pole_hz: float = 20.0,
+    *,
+    nominal_model: NominalModel = "suspended",
 ) -> FRF:
     """Measure the 2×2 plant FRF of a stage under a drive, in closed loop, with noise.
 
@@ -214,6 +217,8 @@ def measure_frf(
         pole assignment with every pole at ``pole_hz``.
     pole_hz : float, optional
         Closed-loop pole frequency of the default controllers, Hz (default 20).
+    nominal_model : {"suspended", "rigid"}
+        The axis models the default controllers are designed on.
 
     Examples
     --------
@@ -224,7 +229,7 @@ def measure_frf(
     """
     cfg = settings or MeasurementSettings()
     loop = closed_loop(params, drive, controllers=controllers, pole_hz=pole_hz,
-                       sample_rate_hz=cfg.sample_rate_hz)
+                       sample_rate_hz=cfg.sample_rate_hz, nominal_model=nominal_model)
     stability = loop.stability()
     if not stability.stable:
         raise InputError(f"cannot measure: the closed loop is {stability.describe()}")

@@ -153,19 +153,45 @@ def _parameter_table(params: StageParameters) -> str:
     return f"<table><tr><th>parameter</th><th>value</th><th>unit</th></tr>{rows}{derived}</table>"
 
 
-def _table2_html(t: Table2) -> str:
+def _table2_html(t: Table2, rigid: Table2) -> str:
+    def cell(value: float | None) -> str:
+        return "unstable" if value is None else f"{value:.1f}"
+
     rows = "".join(
-        "<tr><td>{}</td><td>{}</td><td>{}</td></tr>".format(
-            html.escape(r.drive),
-            "unstable" if r.simulated_urad is None else f"{r.simulated_urad:.1f}",
+        "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>".format(
+            html.escape(r.drive), cell(r.simulated_urad), cell(g.simulated_urad),
             "–" if r.experiment_urad is None else f"{r.experiment_urad:.0f}",
         )
-        for r in t.rows
+        for r, g in zip(t.rows, rigid.rows, strict=True)
     )
     return (
-        "<table><tr><th>drive</th><th>simulated peak θ_y error [µrad]</th>"
-        f"<th>measured, Table II [µrad]</th></tr>{rows}</table>"
+        "<table><tr><th>drive</th><th>simulated, suspended axis models [µrad]</th>"
+        "<th>simulated, rigid axis models [µrad]</th>"
+        f"<th>measured, Table II [µrad]</th></tr>{rows}</table>" + _spread(t, rigid)
     )
+
+
+def _spread(t: Table2, rigid: Table2) -> str:
+    """One sentence on how much the nominal model of c1, c2 moves the simulated Table II."""
+    pairs = [(r.drive, r.simulated_urad, g.simulated_urad)
+             for r, g in zip(t.rows, rigid.rows, strict=True)
+             if r.simulated_urad is not None and g.simulated_urad is not None]
+    if not pairs:
+        return ""
+    name, a, b = max(pairs, key=lambda p: abs(p[1] - p[2]))
+    lower = sum(g < r for _, r, g in pairs)
+    return (
+        f"<p>The paper says only that c1, c2 are designed by pole assignment at 20 Hz "
+        f"without the coupling. Designing them on rigid-body models instead of the suspended "
+        f"ones moves the simulated peaks by up to {abs(a - b):.1f} µrad ({name}: {a:.1f} "
+        f"against {b:.1f}); the rigid design gives the smaller error for {lower} of "
+        f"{len(pairs)} drives. Either way the ranking of the drives is "
+        f"{'the same' if _ranking(t) == _ranking(rigid) else 'different'}.</p>"
+    )
+
+
+def _ranking(t: Table2) -> list[str]:
+    return [r.drive for r in sorted(t.rows, key=lambda r: r.simulated_urad or math.inf)]
 
 
 # --------------------------------------------------------------------------- loop analysis
@@ -359,7 +385,8 @@ h1 { font-size: 1.6rem; } h2 { margin-top: 2.2rem; border-bottom: 1px solid #ddd
 """
 
 
-def _html(params: StageParameters, t: Table2, folder: Path, sections: list[str]) -> str:
+def _html(params: StageParameters, t: Table2, rigid: Table2, folder: Path,
+          sections: list[str]) -> str:
     figs = {
         name: _img(folder / f"{name}.png") for name in ("fig6", "fig8", "fig8_measured", "fig10")
     }
@@ -387,7 +414,7 @@ sampled measurement. Where the coupling g21 falls below the noise floor (about �
 {figs["fig8_measured"]}
 <h2>Fig. 10 and Table II: the 100 µm step test</h2>
 {figs["fig10"]}
-{_table2_html(t)}
+{_table2_html(t, rigid)}
 {_discussion(t)}
 {"".join(sections)}
 <h2>Assumptions</h2>
@@ -433,6 +460,7 @@ def reproduce(
 
     Files: ``fig6.png``, ``fig8.png``, ``fig10.png`` (each with its CSV),
     ``table2.csv`` (``drive, simulated_urad, experiment_urad``), ``table2.md``,
+    ``table2_rigid.csv`` and ``.md`` (controllers designed on rigid-body axis models),
     the loop analysis of the Table II drives (:func:`stagedecouple.loop.analysis.loop_analysis`
     on :data:`LOOP_FREQUENCIES_HZ`): ``loop_sensitivity.png``, ``loop_interaction.png``
     (each with its CSV), ``loop_margins.csv`` and ``loop_margins.md`` (per drive both loops'
@@ -483,6 +511,8 @@ def reproduce(
         t = table2(params)
         state["t"] = t
         _write_table(folder, "table2", t)
+        state["rigid"] = rigid = table2(params, nominal_model="rigid")
+        _write_table(folder, "table2_rigid", rigid)
 
     def run_loop_analysis(folder: Path) -> None:
         del folder
@@ -541,6 +571,7 @@ def reproduce(
             beyond_section(lambda name: _img(folder / f"{name}.png"), beyond["costs"],
                            beyond["scan"], comparison["c"]),
         ]
-        write_text_atomic(folder / "report.html", _html(params, state["t"], folder, sections))
+        page = _html(params, state["t"], state["rigid"], folder, sections)
+        write_text_atomic(folder / "report.html", page)
         files = tuple(sorted([*(p.name for p in folder.iterdir()), MANIFEST_NAME]))
     return ReproduceResult(target, files, state["t"])

@@ -20,6 +20,7 @@ import numpy as np
 from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid
 from stagedecouple.experiment.measurement import MeasurementSettings, measure_frf, sampled_model_frf
 from stagedecouple.loop.closed import closed_loop
+from stagedecouple.loop.design import NominalModel
 from stagedecouple.loop.frequency import FrequencyResponse
 from stagedecouple.loop.timeresp import StepResponse, step_responses
 from stagedecouple.model.parameters import StageParameters
@@ -87,16 +88,20 @@ class Table2:
         The step responses behind the rows, in their order.
     break_frequency_hz : float
         The model's break frequency of g21 used for the hybrid, Hz.
+    nominal_model : {"suspended", "rigid"}
+        The axis models the controllers were designed on.
     """
 
     rows: tuple[Table2Row, ...]
     responses: tuple[StepResponse, ...]
     break_frequency_hz: float
+    nominal_model: NominalModel = "suspended"
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form: the rows and the break frequency used."""
         return {
             "break_frequency_hz": self.break_frequency_hz,
+            "nominal_model": self.nominal_model,
             "rows": [vars(r) for r in self.rows],
         }
 
@@ -130,6 +135,8 @@ def table2(
     step_m: float = 100e-6,
     duration_s: float = 0.4,
     pole_hz: float = 20.0,
+    *,
+    nominal_model: NominalModel = "suspended",
 ) -> Table2:
     """Simulate the step test of Table II for the paper's drives.
 
@@ -149,6 +156,9 @@ def table2(
         Simulated time, s (default 0.4).
     pole_hz : float, optional
         Closed-loop pole frequency of the controllers, Hz (default 20).
+    nominal_model : {"suspended", "rigid"}
+        The axis models the controllers are designed on
+        (:func:`~stagedecouple.loop.design.nominal_axis_coefficients`).
 
     Examples
     --------
@@ -158,8 +168,8 @@ def table2(
     """
     f_break = break_frequency_hz(params)
     drives = [*paper_drives(None), paper_drives(PAPER_CUTOFF_HZ)[-1]]
-    loops = [closed_loop(params, d, pole_hz=pole_hz, sample_rate_hz=sample_rate_hz)
-             for d in drives]
+    loops = [closed_loop(params, d, pole_hz=pole_hz, sample_rate_hz=sample_rate_hz,
+                         nominal_model=nominal_model) for d in drives]
     responses = step_responses(loops, step_m=step_m, duration_s=duration_s)
     measured: list[float | None] = [PAPER_TABLE2_URAD[h] for h in PAPER_HEIGHTS_M]
     measured += [None, PAPER_TABLE2_URAD["hybrid"]]
@@ -169,7 +179,7 @@ def table2(
         Table2Row(label, r.metrics.peak_theta_error_urad, m)
         for label, r, m in zip(labels, responses, measured, strict=True)
     )
-    return Table2(rows, tuple(responses), f_break)
+    return Table2(rows, tuple(responses), f_break, nominal_model)
 
 
 def measure_figure8(

@@ -56,6 +56,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy import optimize
 
+from stagedecouple._checks import positive
 from stagedecouple._typing import BoolArray, FloatArray
 from stagedecouple.drive.drives import Drive, DriveKind
 from stagedecouple.errors import InputError
@@ -66,9 +67,9 @@ from stagedecouple.loop.closed import (
     controller_system,
     sampled_parts,
 )
-from stagedecouple.loop.design import design_axis_controllers
+from stagedecouple.loop.design import NOMINAL_MODELS, NominalModel, design_axis_controllers
 from stagedecouple.loop.frequency import frequency_response
-from stagedecouple.loop.timeresp import step_signals
+from stagedecouple.loop.timeresp import MAX_DURATION_S, step_signals
 from stagedecouple.model.lti import StateSpace, zoh
 from stagedecouple.model.parameters import StageParameters, parameter_names, with_payload
 from stagedecouple.model.plant import plant_system
@@ -521,6 +522,8 @@ class EvaluationSettings:
         Band over which the peak |g21| is taken, Hz.
     band_points : int
         Log-spaced frequencies in that band.
+    nominal_model : {"suspended", "rigid"}
+        The axis models the controllers are designed on.
     """
 
     sample_rate_hz: float = 10e3
@@ -529,12 +532,15 @@ class EvaluationSettings:
     pole_hz: float = 20.0
     band_hz: tuple[float, float] = (1.0, 1000.0)
     band_points: int = 200
+    nominal_model: NominalModel = "suspended"
 
     def __post_init__(self) -> None:
-        for name in ("sample_rate_hz", "duration_s", "pole_hz"):
-            value = _finite(name, getattr(self, name))
-            if value <= 0.0:
-                raise InputError(f"{name} must be positive, got {value!r}")
+        positive("sample_rate_hz", self.sample_rate_hz)
+        positive("duration_s", self.duration_s, largest=MAX_DURATION_S)
+        positive("pole_hz", self.pole_hz)
+        if self.nominal_model not in NOMINAL_MODELS:
+            raise InputError(f"nominal_model must be one of {', '.join(NOMINAL_MODELS)}, "
+                             f"got {self.nominal_model!r}")
         if _finite("step_m", self.step_m) == 0.0:
             raise InputError("step_m must not be zero")
         lo, hi = self.band_hz
@@ -610,7 +616,8 @@ class StepTester:
                  ) -> None:
         self.nominal = nominal
         self.settings = settings or EvaluationSettings()
-        self.controllers = controllers or design_axis_controllers(nominal, self.settings.pole_hz)
+        self.controllers = controllers or design_axis_controllers(
+            nominal, self.settings.pole_hz, nominal_model=self.settings.nominal_model)
         self.dt = 1.0 / self.settings.sample_rate_hz
         self._plant_cache: dict[StageParameters, tuple[FloatArray, FloatArray, FloatArray]] = {}
         self.n_loops = 0

@@ -82,7 +82,7 @@ from stagedecouple.loop.closed import (
     RationalController,
     closed_loop,
 )
-from stagedecouple.loop.design import nominal_axis_models
+from stagedecouple.loop.design import NominalModel, nominal_axis_models
 from stagedecouple.model.parameters import StageParameters
 
 Feedforward = Literal["model", "mass", "none"]
@@ -658,6 +658,8 @@ def scan_test(
     controllers: tuple[RationalController, RationalController] | None = None,
     pole_hz: float = 20.0,
     feedforward_params: StageParameters | None = None,
+    *,
+    nominal_model: NominalModel = "suspended",
 ) -> ScanResult:
     """Run the scan test: the sampled loop of Fig. 9 follows a scan with feedforward.
 
@@ -686,6 +688,8 @@ def scan_test(
         Closed-loop pole frequency of the default controllers, Hz.
     feedforward_params : StageParameters, optional
         The stage model the feedforward gains are taken from; ``params`` by default.
+    nominal_model : {"suspended", "rigid"}
+        The axis models the default controllers are designed on.
 
     Raises
     ------
@@ -706,7 +710,7 @@ def scan_test(
     setpoint = prof.sample(sample_rate_hz)
     w = _window_samples(exposure_window_s, setpoint)
     loop = closed_loop(params, drive, controllers=controllers, pole_hz=pole_hz,
-                       sample_rate_hz=sample_rate_hz)
+                       sample_rate_hz=sample_rate_hz, nominal_model=nominal_model)
     stability = loop.stability()
     if not stability.stable:
         raise InputError(f"cannot run the scan test: the closed loop is {stability.describe()}")
@@ -763,6 +767,8 @@ def scan_tests(
     controllers: tuple[RationalController, RationalController] | None = None,
     pole_hz: float = 20.0,
     feedforward_params: StageParameters | None = None,
+    *,
+    nominal_model: NominalModel = "suspended",
 ) -> list[ScanResult]:
     """:func:`scan_test` for several drives with the same move and settings.
 
@@ -787,6 +793,8 @@ def scan_tests(
         Closed-loop pole frequency of the default controllers, Hz (default 20).
     feedforward_params : StageParameters, optional
         The stage model the feedforward gains are taken from; ``params`` by default.
+    nominal_model : {"suspended", "rigid"}
+        The axis models the default controllers are designed on.
 
     Examples
     --------
@@ -799,6 +807,6 @@ def scan_tests(
         raise InputError("give at least one drive for the scan test")
     return [
         scan_test(params, d, profile, sample_rate_hz, feedforward, exposure_window_s,
-                  controllers, pole_hz, feedforward_params)
+                  controllers, pole_hz, feedforward_params, nominal_model=nominal_model)
         for d in drives
     ]
