@@ -48,57 +48,14 @@ from numpydoc.docscrape import NumpyDocString
 import stagedecouple
 
 # Being rewritten; document when it lands. Each entry is `module.qualname` of an
-# offender in drive/*, loop/batch.py, loop/timeresp.py, loop/closed.py,
-# model/lti.py or studies/sweep.py. Skipped while it fails; fails once it passes.
+# offender in loop/batch.py, loop/timeresp.py, model/lti.py or studies/sweep.py.
+# Skipped while it fails; fails once it passes.
 PENDING: frozenset[str] = frozenset({
-    # drive.drives
-    "stagedecouple.drive.drives.Drive.constant_ratios",
-    "stagedecouple.drive.drives.Drive.ratio",
-    "stagedecouple.drive.drives.Drive.resolved",
-    "stagedecouple.drive.drives.Drive.split",
-    "stagedecouple.drive.drives.Drive.split_notes",
-    "stagedecouple.drive.drives.Drive.virtual_height",
-    "stagedecouple.drive.drives.ExactDecoupling",
-    "stagedecouple.drive.drives.ExactDecoupling.constant_ratios",
-    "stagedecouple.drive.drives.ExactDecoupling.resolved",
-    "stagedecouple.drive.drives.ExactDecoupling.split",
-    "stagedecouple.drive.drives.FixedHeight",
-    "stagedecouple.drive.drives.FixedHeight.constant_ratios",
-    "stagedecouple.drive.drives.FixedHeight.resolved",
-    "stagedecouple.drive.drives.FixedHeight.split",
-    "stagedecouple.drive.drives.Hybrid",
-    "stagedecouple.drive.drives.Hybrid.complementary_filter",
-    "stagedecouple.drive.drives.Hybrid.constant_ratios",
-    "stagedecouple.drive.drives.Hybrid.cutoff",
-    "stagedecouple.drive.drives.Hybrid.resolved",
-    "stagedecouple.drive.drives.Hybrid.split",
-    "stagedecouple.drive.drives.height_for_ratio",
-    "stagedecouple.drive.drives.ratio_for_height",
-    "stagedecouple.drive.drives.resolve_height",
-    # drive.filters
-    "stagedecouple.drive.filters.ComplementaryFilter",
-    "stagedecouple.drive.filters.ComplementaryFilter.highpass",
-    "stagedecouple.drive.filters.ComplementaryFilter.lowpass",
-    "stagedecouple.drive.filters.complementary_denominator",
-    "stagedecouple.drive.filters.highpass_numerator",
-    "stagedecouple.drive.filters.split_power",
-    # drive.split
-    "stagedecouple.drive.split.exact_height_polynomials",
-    "stagedecouple.drive.split.exact_split",
-    "stagedecouple.drive.split.height_for_ratio",
-    "stagedecouple.drive.split.ratio_for_height",
-    "stagedecouple.drive.split.static_split",
     # loop.batch
     "stagedecouple.loop.batch.Designs",
     "stagedecouple.loop.batch.Designs.select",
     "stagedecouple.loop.batch.closed_loops",
     "stagedecouple.loop.batch.peak_g21",
-    # loop.closed
-    "stagedecouple.loop.closed.ClosedLoop",
-    "stagedecouple.loop.closed.Stability",
-    "stagedecouple.loop.closed.close_loop",
-    "stagedecouple.loop.closed.controller_block",
-    "stagedecouple.loop.closed.controller_system",
     # loop.timeresp
     "stagedecouple.loop.timeresp.StepMetrics",
     "stagedecouple.loop.timeresp.StepResponse",

@@ -66,6 +66,13 @@ __all__ = [
 def ratio_for_height(params: StageParameters, height: float) -> float:
     """The ratio ``a`` that puts the virtual actuation point at ``height`` (eq. 2).
 
+    Parameters
+    ----------
+    params : StageParameters
+        The stage whose motor heights L_fx1, L_fx2 (m) are used.
+    height : float
+        The virtual actuation height above the CoR, m.
+
     Examples
     --------
     >>> p = StageParameters()
@@ -78,6 +85,13 @@ def ratio_for_height(params: StageParameters, height: float) -> float:
 def height_for_ratio(params: StageParameters, ratio: float) -> float:
     """The virtual actuation height ``a L_fx1 + (1 − a) L_fx2`` in metres (eq. 2).
 
+    Parameters
+    ----------
+    params : StageParameters
+        The stage whose motor heights L_fx1, L_fx2 (m) are used.
+    ratio : float
+        The f_x1 share ``a`` of the total x-force, dimensionless.
+
     Examples
     --------
     >>> height_for_ratio(StageParameters(), 1.0)
@@ -88,6 +102,13 @@ def height_for_ratio(params: StageParameters, ratio: float) -> float:
 
 def resolve_height(params: StageParameters, height: Height) -> float:
     """A height in metres: numbers pass through, ``"cor"`` is 0 and ``"cog"`` is ``L_g2``.
+
+    Parameters
+    ----------
+    params : StageParameters
+        The stage whose CoG height L_g2 (m) ``"cog"`` stands for.
+    height : float or {"cor", "cog"}
+        A height above the CoR in m, or the name of a point.
 
     Examples
     --------
@@ -177,17 +198,37 @@ class Drive(ABC):
         """
 
     def ratio(self, params: StageParameters, s: ArrayLike) -> ComplexArray:
-        """a(s) at the complex frequencies ``s`` (rad/s): the f_x1 share of :meth:`split`."""
+        """a(s) at the complex frequencies ``s`` (rad/s): the f_x1 share of :meth:`split`.
+
+        Parameters
+        ----------
+        params : StageParameters
+            The stage the drive acts on.
+        s : array_like
+            Complex frequencies, rad/s.
+        """
         a = self.split(params).evaluate(s)[0, 0]
         return np.asarray(a.reshape(np.shape(s)), dtype=complex)
 
     @abstractmethod
     def constant_ratios(self, params: StageParameters) -> tuple[float, ...]:
-        """The constant ratios blended: one for a fixed height, a_r and a_g for a hybrid."""
+        """The constant ratios blended: one for a fixed height, a_r and a_g for a hybrid.
+
+        Parameters
+        ----------
+        params : StageParameters
+            The stage the drive acts on.
+        """
 
     @abstractmethod
     def split(self, params: StageParameters) -> StateSpace:
-        """The force split as a state-space system, input f_x*, outputs (f_x1*, f_x2*)."""
+        """The force split as a state-space system, input f_x*, outputs (f_x1*, f_x2*).
+
+        Parameters
+        ----------
+        params : StageParameters
+            The stage the drive acts on.
+        """
 
     @abstractmethod
     def resolved(self, params: StageParameters) -> Drive:
@@ -197,10 +238,23 @@ class Drive(ABC):
         frequency, the exact drive's model that stage: the result no longer
         follows the stage it drives. This is how a drive tuned on a *model* is
         applied to a different *true* stage.
+
+        Parameters
+        ----------
+        params : StageParameters
+            The stage the drive's defaults (L_g2 in m, break frequency in Hz) are taken from.
         """
 
     def virtual_height(self, params: StageParameters, s: ArrayLike) -> ComplexArray:
-        """L_fx(s) = L_fx2 + a(s) (L_fx1 − L_fx2), in metres."""
+        """L_fx(s) = L_fx2 + a(s) (L_fx1 − L_fx2), in metres.
+
+        Parameters
+        ----------
+        params : StageParameters
+            The stage the drive acts on.
+        s : array_like
+            Complex frequencies, rad/s.
+        """
         return params.L_fx2 + self.ratio(params, s) * (params.L_fx1 - params.L_fx2)
 
     def split_notes(self, params: StageParameters) -> list[str]:
@@ -208,6 +262,11 @@ class Drive(ABC):
 
         A ratio outside [0, 1] is allowed (it reaches heights outside the two
         motors) but costs force: one motor pushes while the other pulls.
+
+        Parameters
+        ----------
+        params : StageParameters
+            The stage the drive acts on.
 
         Examples
         --------
@@ -228,6 +287,11 @@ class Drive(ABC):
 @dataclass(frozen=True)
 class FixedHeight(Drive):
     """A constant virtual actuation height: ``"cor"`` (Fig. 7a), ``"cog"`` (Fig. 7b) or metres.
+
+    Parameters
+    ----------
+    height : float or {"cor", "cog"}
+        The virtual actuation height above the CoR in m, or the name of a point.
 
     Examples
     --------
@@ -273,6 +337,19 @@ class Hybrid(Drive):
     diagram: ``"d"`` (Fig. 7d, one high-pass filter) or ``"c"`` (Fig. 7c, four);
     both give the same motor forces.
 
+    Parameters
+    ----------
+    low : float or {"cor", "cog"}
+        The virtual height below the cutoff, m above the CoR, or a point's name.
+    high : float or {"cor", "cog"}
+        The virtual height above the cutoff, m above the CoR, or a point's name.
+    cutoff_hz : float or None
+        The cutoff of the complementary pair, Hz; ``None`` for the break frequency of g21.
+    form : {"d", "c"}
+        The block diagram: Fig. 7(d) (one high-pass filter) or Fig. 7(c) (four).
+    filter_order : int
+        The order of the complementary pair, 1 to 4 (1 is the paper's).
+
     Examples
     --------
     >>> p = StageParameters()
@@ -313,11 +390,23 @@ class Hybrid(Drive):
                 "order": self.filter_order, "form": self.form}
 
     def cutoff(self, params: StageParameters) -> float:
-        """The cutoff in Hz: the given one, or the break frequency of g21."""
+        """The cutoff in Hz: the given one, or the break frequency of g21.
+
+        Parameters
+        ----------
+        params : StageParameters
+            The stage whose break frequency of g21 (Hz) a default cutoff is.
+        """
         return break_frequency_hz(params) if self.cutoff_hz is None else self.cutoff_hz
 
     def complementary_filter(self, params: StageParameters) -> ComplementaryFilter:
-        """The complementary pair at this drive's cutoff."""
+        """The complementary pair at this drive's cutoff.
+
+        Parameters
+        ----------
+        params : StageParameters
+            The stage whose break frequency of g21 (Hz) a default cutoff is.
+        """
         return ComplementaryFilter(self.cutoff(params), self.filter_order)
 
     def constant_ratios(self, params: StageParameters) -> tuple[float, ...]:
@@ -356,6 +445,11 @@ class ExactDecoupling(Drive):
     of the damped x suspension. The ratio ``a(s) = (L_fx(s) − L_fx2)/(L_fx1 −
     L_fx2)`` is realized like any drive. ``model`` is the stage the filter is
     computed from; ``None`` means the stage it drives (perfect knowledge).
+
+    Parameters
+    ----------
+    model : StageParameters or None
+        The stage model (SI: kg, m, N·s/m, N/m) the filter uses; ``None``: the stage driven.
 
     Examples
     --------

@@ -27,6 +27,11 @@ MAX_ORDER = 4
 def split_power(order: int) -> int:
     """m = ⌈n/2⌉: the lowest power of s in the high-pass numerator of an order-n pair.
 
+    Parameters
+    ----------
+    order : int
+        The order n of the complementary pair, 1 to 4.
+
     Examples
     --------
     >>> [split_power(n) for n in range(1, 5)]
@@ -37,6 +42,13 @@ def split_power(order: int) -> int:
 
 def complementary_denominator(cutoff_hz: ArrayLike, order: int) -> FloatArray:
     """(s + ω_c)^n, ω_c = 2π f_c, highest power first, for one cutoff or an array ``[...]``.
+
+    Parameters
+    ----------
+    cutoff_hz : array_like
+        The cutoff f_c of the pair, Hz; one value or an array of any shape.
+    order : int
+        The order n of the complementary pair, 1 to 4.
 
     Examples
     --------
@@ -52,6 +64,13 @@ def complementary_denominator(cutoff_hz: ArrayLike, order: int) -> FloatArray:
 def highpass_numerator(denominator: ArrayLike, order: int) -> FloatArray:
     """The high-pass numerator: the terms s^k, k ≥ m = ⌈n/2⌉, of the denominator ``[..., n+1]``.
 
+    Parameters
+    ----------
+    denominator : array_like
+        Coefficients of (s + ω_c)^n (ω_c in rad/s), highest power first, shape ``[..., n+1]``.
+    order : int
+        The order n of the complementary pair, 1 to 4.
+
     Examples
     --------
     >>> highpass_numerator(complementary_denominator(1 / (2 * np.pi), 2), 2)
@@ -65,6 +84,13 @@ def highpass_numerator(denominator: ArrayLike, order: int) -> FloatArray:
 @dataclass(frozen=True)
 class ComplementaryFilter:
     """A complementary pair of order ``order`` with cutoff ``cutoff_hz``.
+
+    Parameters
+    ----------
+    cutoff_hz : float
+        The cutoff f_c of the pair, Hz (positive).
+    order : int
+        The order n of the pair, 1 to 4 (1 is the paper's).
 
     Examples
     --------
@@ -111,13 +137,25 @@ class ComplementaryFilter:
         return np.trim_zeros(den - highpass_numerator(den, self.order), "f"), den
 
     def highpass(self, s: ArrayLike) -> NDArray[np.complex128]:
-        """H(s) at the complex frequencies ``s`` (rad/s)."""
+        """H(s) at the complex frequencies ``s`` (rad/s).
+
+        Parameters
+        ----------
+        s : array_like
+            Complex frequencies, rad/s.
+        """
         num, den = self.highpass_polynomials()
         s_arr = np.asarray(s, dtype=complex)
         return np.asarray(np.polyval(num, s_arr) / np.polyval(den, s_arr), dtype=complex)
 
     def lowpass(self, s: ArrayLike) -> NDArray[np.complex128]:
-        """L(s) at the complex frequencies ``s`` (rad/s)."""
+        """L(s) at the complex frequencies ``s`` (rad/s).
+
+        Parameters
+        ----------
+        s : array_like
+            Complex frequencies, rad/s.
+        """
         num, den = self.lowpass_polynomials()
         s_arr = np.asarray(s, dtype=complex)
         return np.asarray(np.polyval(num, s_arr) / np.polyval(den, s_arr), dtype=complex)

@@ -48,6 +48,15 @@ Form = Literal["c", "d"]
 def ratio_for_height(height: ArrayLike, L_fx1: ArrayLike, L_fx2: ArrayLike) -> FloatArray:
     """The ratio ``a = (L_fx − L_fx2) / (L_fx1 − L_fx2)`` that puts the virtual point at a height.
 
+    Parameters
+    ----------
+    height : array_like
+        The virtual actuation height above the CoR, m.
+    L_fx1 : array_like
+        The height of motor 1 above the CoR, m.
+    L_fx2 : array_like
+        The height of motor 2 above the CoR, m.
+
     Examples
     --------
     >>> round(float(ratio_for_height(0.0, 0.021, -0.078)), 4)
@@ -59,6 +68,15 @@ def ratio_for_height(height: ArrayLike, L_fx1: ArrayLike, L_fx2: ArrayLike) -> F
 
 def height_for_ratio(ratio: ArrayLike, L_fx1: ArrayLike, L_fx2: ArrayLike) -> FloatArray:
     """The virtual actuation height ``a L_fx1 + (1 − a) L_fx2`` in metres (eq. 2).
+
+    Parameters
+    ----------
+    ratio : array_like
+        The f_x1 share ``a`` of the total x-force, dimensionless.
+    L_fx1 : array_like
+        The height of motor 1 above the CoR, m.
+    L_fx2 : array_like
+        The height of motor 2 above the CoR, m.
 
     Examples
     --------
@@ -77,6 +95,11 @@ def _two_motors(c: FloatArray, top: FloatArray) -> tuple[FloatArray, FloatArray]
 
 def static_split(a: ArrayLike) -> StateSpace:
     """A constant ratio: ``f_x1 = a f_x``, ``f_x2 = (1 − a) f_x`` (no state).
+
+    Parameters
+    ----------
+    a : array_like
+        The f_x1 share of the total x-force, dimensionless; any batch shape.
 
     Examples
     --------
@@ -157,6 +180,11 @@ def exact_height_polynomials(model: Mapping[str, ArrayLike]) -> tuple[FloatArray
     The numerator of eq. (4) is ``L_fx (M_t s² + C_x1 s + K_x1) − M_x2 L_g2 s²``
     (``M_t = M_x1 + M_x2``); this height makes it vanish at every frequency.
 
+    Parameters
+    ----------
+    model : mapping
+        The stage's ``M_x1``, ``M_x2`` (kg), ``L_g2`` (m), ``C_x1`` (N·s/m), ``K_x1`` (N/m).
+
     Examples
     --------
     >>> from stagedecouple.model.parameters import StageParameters
@@ -177,6 +205,15 @@ def exact_split(model: Mapping[str, ArrayLike], L_fx1: ArrayLike, L_fx2: ArrayLi
     ``a(s) = (L_fx(s) − L_fx2) / (L_fx1 − L_fx2)`` with L_fx(s) of
     :func:`exact_height_polynomials`: 0 (the CoR) at DC, ``M_x2 L_g2 / M_t`` at
     high frequency; its poles are those of the damped x suspension.
+
+    Parameters
+    ----------
+    model : mapping
+        The model's ``M_x1``, ``M_x2`` (kg), ``L_g2`` (m), ``C_x1`` (N·s/m), ``K_x1`` (N/m).
+    L_fx1 : array_like
+        The height of motor 1 above the CoR, m.
+    L_fx2 : array_like
+        The height of motor 2 above the CoR, m.
 
     Examples
     --------

@@ -60,6 +60,11 @@ class RationalController(Protocol):
 def controller_system(controller: RationalController) -> StateSpace:
     """A SISO controller in controllable canonical form (a pure gain has no state).
 
+    Parameters
+    ----------
+    controller : RationalController
+        A controller with numerator and denominator polynomials in s (rad/s), highest first.
+
     Examples
     --------
     >>> from stagedecouple.loop.design import PIDController
@@ -88,6 +93,15 @@ def controller_block(c1: StateSpace, c2: StateSpace, split: StateSpace) -> State
     ``d_fx`` and ``d_τ`` are excitations added to the controller outputs
     ``f_x*`` and ``τ_y*`` (where an FRF measurement injects its signal). Any
     batch shapes that broadcast; the state is ``(c1, split, c2)``.
+
+    Parameters
+    ----------
+    c1 : StateSpace
+        The x controller, e_x (m) → f_x* (N).
+    c2 : StateSpace
+        The θ_y controller, e_θ (rad) → τ_y* (N·m).
+    split : StateSpace
+        The force split f_x* (N) → (f_x1*, f_x2*) (N).
 
     Examples
     --------
@@ -136,6 +150,13 @@ def close_loop(plant: StateSpace, k: StateSpace) -> StateSpace:
 
         ẋ_p = (A_p − B_p D_k C_p) x_p + B_p C_k x_k + B_p D_k r …
         ẋ_k = −B_k C_p x_p + A_k x_k + B_k r …
+
+    Parameters
+    ----------
+    plant : StateSpace
+        The strictly proper plant, (f_x1, f_x2, τ_y) in N, N·m → (x_m, θ_y) in m, rad.
+    k : StateSpace
+        The block of :func:`controller_block`; continuous, or sampled at the plant's dt, s.
 
     Examples
     --------
@@ -252,6 +273,17 @@ class Stability:
     ``poles`` are in the s-plane (rad/s) for a continuous loop and in the
     z-plane for a sampled one; ``damping`` is the damping ratio of each pole
     (for a sampled loop, of its s-plane equivalent ``ln(z)/dt``).
+
+    Parameters
+    ----------
+    poles : ndarray of complex
+        The closed-loop poles: s-plane in rad/s, or z-plane (dimensionless) if sampled.
+    damping : ndarray of float
+        The damping ratio of each pole, dimensionless.
+    stable : bool
+        True when every pole is in the stability region.
+    min_damping : float
+        The smallest damping ratio, dimensionless (1 when there are no poles).
     """
 
     poles: NDArray[np.complex128]
@@ -279,6 +311,21 @@ class ClosedLoop:
 
     Build it with :func:`closed_loop`. :attr:`disturbed` is the same loop with
     excitation and sensor-noise inputs as well, for FRF measurements.
+
+    Parameters
+    ----------
+    params : StageParameters
+        The stage (the true plant of the loop).
+    drive : Drive
+        The thrust distribution the loop uses.
+    c1 : RationalController
+        The x controller, e_x (m) → f_x* (N).
+    c2 : RationalController
+        The θ_y controller, e_θ (rad) → τ_y* (N·m).
+    disturbed : StateSpace
+        The loop with every input of :data:`DISTURBED_INPUTS` (continuous, or sampled at dt in s).
+    nominal_model : {"suspended", "rigid"}
+        The axis models the default controllers were designed on.
     """
 
     params: StageParameters
