@@ -265,3 +265,12 @@ if __name__ == "__main__":
         print(("FAIL " if name in offenders else "ok   ") + name, offenders.get(name, ""))
     print(f"{len(_checked())} checked, {len(offenders)} offenders, {len(PENDING)} pending",
           file=sys.stderr)
+
+
+def test_the_namespace_lists_each_name_once_from_its_home() -> None:
+    """``stagedecouple.__all__`` is the curated namespace: every name resolves, from its home."""
+    import importlib
+
+    assert stagedecouple.__all__ == sorted(stagedecouple._HOME)
+    for name, home in stagedecouple._HOME.items():
+        assert getattr(stagedecouple, name) is getattr(importlib.import_module(home), name)

@@ -14,12 +14,11 @@ from stagedecouple.errors import InputError
 from stagedecouple.loop.frequency import (
     UNITS,
     as_frequencies,
-    compliance,
     frequency_response,
     response_for_heights,
 )
 from stagedecouple.model.parameters import StageParameters
-from stagedecouple.model.plant import closed_form, plant_state_space
+from stagedecouple.model.plant import closed_form, compliance, plant_state_space
 
 
 def _fixed_heights(params: StageParameters) -> list[float]:
@@ -64,7 +63,7 @@ def test_compliance_is_the_state_space_per_generalized_force(
     stage: StageParameters, freqs: np.ndarray
 ) -> None:
     """E A(s)⁻¹ against the state space, with the generalized forces (1, L) and (0, 1)."""
-    comp = compliance(stage, freqs)
+    comp = compliance(stage.to_dict(), 2j * np.pi * freqs)
     g = plant_state_space(stage).frequency_response(freqs)  # inputs (f_x1, f_x2, τ_y)
     # a force at height L_fx1 is the generalized force (1, L_fx1)
     assert max_rel_err(comp[:, 0] + stage.L_fx1 * comp[:, 1], g[:, 0]) < 1e-9
@@ -219,8 +218,6 @@ def test_bad_frequencies_raise(table1: StageParameters, bad: object) -> None:
         frequency_response(table1, [FixedHeight("cor")], bad)  # type: ignore[arg-type]
     with pytest.raises(InputError, match="frequency"):
         response_for_heights(table1, [0.0], bad)  # type: ignore[arg-type]
-    with pytest.raises(InputError, match="frequency"):
-        compliance(table1, bad)  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize("bad", [[], [[1.0, 2.0]]], ids=["empty", "2d"])

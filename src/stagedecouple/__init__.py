@@ -1,38 +1,118 @@
 """stagedecouple: CoR/CoG hybrid-driven decoupling for high-precision scan stages.
 
 The x / θ_y model of Ohnishi, Fujimoto et al. (Fig. 5, Table I, eqs. 1–7), the
-thrust distribution between two x voice coil motors, and the drives built on it.
-SI units inside; frequencies in Hz at every interface.
+thrust distribution between two x voice coil motors, the drives built on it, the
+closed loop of Fig. 9 and the studies around it. SI units inside; frequencies in
+Hz at every interface.
 
-The names below are imported on first use, so that importing the package (as
-the command line does first) loads nothing heavy and Ctrl-C while the command
-line starts can end in one line rather than a traceback.
+The curated namespace below is the everyday API; every name comes from the module
+that defines it (listed in :data:`_HOME`). The names are imported on first use,
+so importing the package (as the command line does first) loads nothing heavy
+and Ctrl-C while the command line starts can end in one line, not a traceback.
+
+>>> import stagedecouple as sd
+>>> loop = sd.closed_loop(sd.StageParameters(), sd.Hybrid(), sample_rate_hz=10e3)
+>>> round(sd.step_response(loop).metrics.peak_theta_error_urad, 1)
+15.1
 """
 
 from __future__ import annotations
 
+import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
+    from stagedecouple.drive.drives import (
+        Drive,
+        DriveKind,
+        ExactDecoupling,
+        FixedHeight,
+        Hybrid,
+        drive_from_dict,
+        parse_drive,
+    )
     from stagedecouple.errors import InputError
+    from stagedecouple.loop.batch import Designs, designs_from, evaluate
+    from stagedecouple.loop.closed import ClosedLoop, closed_loop
+    from stagedecouple.loop.design import design_axis_controllers
+    from stagedecouple.loop.frequency import FrequencyResponse, frequency_response
+    from stagedecouple.loop.timeresp import StepResponse, step_response, step_responses
+    from stagedecouple.model.lti import StateSpace
     from stagedecouple.model.parameters import (
         StageParameters,
         load_stage,
         save_stage,
         with_payload,
     )
+    from stagedecouple.model.plant import break_frequency_hz, plant_state_space
 
-__all__ = ["InputError", "StageParameters", "load_stage", "save_stage", "with_payload"]
+_HOME = {
+    "InputError": "stagedecouple.errors",
+    "StageParameters": "stagedecouple.model.parameters",
+    "load_stage": "stagedecouple.model.parameters",
+    "save_stage": "stagedecouple.model.parameters",
+    "with_payload": "stagedecouple.model.parameters",
+    "StateSpace": "stagedecouple.model.lti",
+    "plant_state_space": "stagedecouple.model.plant",
+    "break_frequency_hz": "stagedecouple.model.plant",
+    "Drive": "stagedecouple.drive.drives",
+    "DriveKind": "stagedecouple.drive.drives",
+    "FixedHeight": "stagedecouple.drive.drives",
+    "Hybrid": "stagedecouple.drive.drives",
+    "ExactDecoupling": "stagedecouple.drive.drives",
+    "parse_drive": "stagedecouple.drive.drives",
+    "drive_from_dict": "stagedecouple.drive.drives",
+    "design_axis_controllers": "stagedecouple.loop.design",
+    "ClosedLoop": "stagedecouple.loop.closed",
+    "closed_loop": "stagedecouple.loop.closed",
+    "StepResponse": "stagedecouple.loop.timeresp",
+    "step_response": "stagedecouple.loop.timeresp",
+    "step_responses": "stagedecouple.loop.timeresp",
+    "FrequencyResponse": "stagedecouple.loop.frequency",
+    "frequency_response": "stagedecouple.loop.frequency",
+    "Designs": "stagedecouple.loop.batch",
+    "designs_from": "stagedecouple.loop.batch",
+    "evaluate": "stagedecouple.loop.batch",
+}
+"""Where each name of the namespace is defined."""
+
+__all__ = [
+    "ClosedLoop",
+    "Designs",
+    "Drive",
+    "DriveKind",
+    "ExactDecoupling",
+    "FixedHeight",
+    "FrequencyResponse",
+    "Hybrid",
+    "InputError",
+    "StageParameters",
+    "StateSpace",
+    "StepResponse",
+    "break_frequency_hz",
+    "closed_loop",
+    "design_axis_controllers",
+    "designs_from",
+    "drive_from_dict",
+    "evaluate",
+    "frequency_response",
+    "load_stage",
+    "parse_drive",
+    "plant_state_space",
+    "save_stage",
+    "step_response",
+    "step_responses",
+    "with_payload",
+]
 __version__ = "0.1.0"
 
 
 def __getattr__(name: str) -> Any:
-    if name == "InputError":
-        from stagedecouple.errors import InputError
+    home = _HOME.get(name)
+    if home is None:
+        raise AttributeError(f"module 'stagedecouple' has no attribute {name!r}")
+    return getattr(importlib.import_module(home), name)
 
-        return InputError
-    if name in __all__:
-        from stagedecouple.model import parameters
 
-        return getattr(parameters, name)
-    raise AttributeError(f"module 'stagedecouple' has no attribute {name!r}")
+def __dir__() -> list[str]:
+    return sorted([*globals(), *__all__])

@@ -21,7 +21,7 @@ from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.drive.drives import Drive, FixedHeight
 from stagedecouple.errors import InputError
 from stagedecouple.model.parameters import StageParameters
-from stagedecouple.model.plant import damping_matrix, mass_matrix, output_matrix, stiffness_matrix
+from stagedecouple.model.plant import compliance
 
 INPUTS = ("f_x", "tau_y")
 OUTPUTS = ("x_m", "theta_y")
@@ -50,29 +50,6 @@ def as_frequencies(frequency_hz: ArrayLike, name: str = "frequency") -> FloatArr
         bad = float(f[~(np.isfinite(f) & (f > 0.0))][0])
         raise InputError(f"{name} must be positive and finite (Hz), got {bad!r}")
     return f
-
-
-def compliance(params: StageParameters, frequency_hz: ArrayLike) -> ComplexArray:
-    """``E A(s)⁻¹``: generalized force (on x_g1, θ_y) to outputs (x_m, θ_y), ``[2, 2, F]``.
-
-    Parameters
-    ----------
-    params : StageParameters
-        The stage, SI units.
-    frequency_hz : array_like
-        Frequencies, Hz, shape ``(F,)``.
-
-    Examples
-    --------
-    >>> compliance(StageParameters(), [1.0]).shape
-    (2, 2, 1)
-    """
-    s = 2j * np.pi * as_frequencies(frequency_hz)
-    m, c, k = mass_matrix(params), damping_matrix(params), stiffness_matrix(params)
-    a = m[:, :, None] * s**2 + c[:, :, None] * s + k[:, :, None]  # [2, 2, F]
-    det = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
-    inv = np.array([[a[1, 1], -a[0, 1]], [-a[1, 0], a[0, 0]]]) / det
-    return np.asarray(np.einsum("ij,jkf->ikf", output_matrix(params), inv), dtype=complex)
 
 
 def response_for_heights(
@@ -105,7 +82,7 @@ def response_for_heights(
         h = h[:, None]
     if h.ndim != 2 or h.shape[1] not in (1, f.size):
         raise InputError(f"heights must be shaped [N] or [N, {f.size}], got {np.shape(heights)}")
-    comp = compliance(params, f)
+    comp = compliance(params.to_dict(), 2j * np.pi * f)
     out = np.empty((h.shape[0], 2, 2, f.size), dtype=complex)
     # column 0: E A⁻¹ (1, L_fx)ᵀ, written in place (no [N, 2, F] temporaries)
     np.multiply(h[:, None, :], comp[None, :, 1, :], out=out[:, :, 0, :])
