@@ -278,7 +278,8 @@ def test_stage_must_be_a_table(tmp_path: Path) -> None:
 def test_keys_outside_the_stage_table_are_refused(tmp_path: Path) -> None:
     body = _stage_text(StageParameters()).removeprefix("[stage]\n")
     path = _write(tmp_path, body)  # the keys, but no [stage] header
-    with pytest.raises(InputError, match=r"unknown table or key '\w+'; only \[stage\]") as info:
+    allowed = r"unknown table or key '\w+'; allowed: \[stage\], \[drive\], \[loop\]"
+    with pytest.raises(InputError, match=allowed) as info:
         load_stage(path)
     assert str(info.value).startswith(str(path))
 

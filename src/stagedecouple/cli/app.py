@@ -25,6 +25,7 @@ from stagedecouple.errors import InputError
 from stagedecouple.io.atomic import building_folder, check_output_file, check_output_folder
 from stagedecouple.io.inputs import check_input_file
 from stagedecouple.loop.design import NominalModel
+from stagedecouple.loop.design_file import Design, LoopSettings, load_design, save_design
 from stagedecouple.loop.frequency import frequency_response
 from stagedecouple.loop.timeresp import MAX_DURATION_S
 from stagedecouple.model.parameters import STAGE_FILE_LIMIT, StageParameters, load_stage
@@ -32,15 +33,36 @@ from stagedecouple.model.plant import break_frequency_hz
 
 if TYPE_CHECKING:  # imported lazily by the commands that use them
     from stagedecouple.experiment.identify import Identification
+    from stagedecouple.loop.closed import ClosedLoop
     from stagedecouple.studies.robust import UncertaintySet
 
 app = typer.Typer(
     name="stagedecouple",
-    help="CoR/CoG hybrid-driven decoupling of x and pitch for high-precision scan stages.",
-    add_completion=False,
+    help="CoR/CoG hybrid-driven decoupling of x and pitch for high-precision scan stages.\n\n"
+         "Units: SI inside (m, N, kg, rad, s); frequencies in Hz; option names say any other "
+         "unit (--step-um, --window-ms, --noise-x-nm). A stage file may carry the design "
+         "([drive], [loop]); options override it. Exit 2: bad input; exit 1: an unstable "
+         "loop or a fit that did not converge.",
+    add_completion=True,
     pretty_exceptions_enable=False,
     rich_markup_mode=None,
 )
+
+
+def _version(value: bool) -> None:
+    if value:
+        from stagedecouple import __version__
+
+        typer.echo(f"stagedecouple {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[bool, typer.Option("--version", help="Print the version and exit.",
+                                          callback=_version, is_eager=True)] = False,
+) -> None:
+    """CoR/CoG hybrid-driven decoupling of x and pitch for high-precision scan stages."""
 
 def _checked(option: str, check: Callable[[str, Any], Any]) -> Callable[[Any], Any]:
     """A typer callback running one of :mod:`stagedecouple._checks` on an option's value."""
@@ -65,6 +87,13 @@ def _job_count(option: str, value: Any) -> int:
 
 def _seed(option: str, value: Any) -> int:
     return _checks.integer(option, value, low=0, high=2**63 - 1)
+
+
+def _step_um(option: str, value: Any) -> float:
+    x = _checks.finite(option, value, largest=1e6)
+    if x == 0.0:
+        raise InputError(f"{option} must not be zero")
+    return x
 
 
 def _period_count(option: str, value: Any) -> int:
@@ -147,18 +176,23 @@ HighOption = Annotated[
                  help="Hybrid height above the cutoff, m above the CoR; default the CoG."),
 ]
 NominalModelOption = Annotated[
-    NominalModel,
+    NominalModel | None,
     typer.Option("--nominal-model", metavar="suspended|rigid",
                  help="Axis models c1, c2 are designed on: suspended (default; "
                       "(M_x1+M_x2)s²+C_x1 s+K_x1 and J_hf s²+C_y s+K_y−M_x2 g L_g2) or rigid "
                       "((M_x1+M_x2)s² and J_y s²)."),
 ]
+PlantOption = Annotated[
+    Path | None,
+    typer.Option("--plant", metavar="FILE",
+                 help="Simulate this stage; controllers and drive stay designed on --stage."),
+]
 PoleHzOption = Annotated[
-    float, typer.Option("--pole-hz", metavar="HZ", help="Closed-loop poles of c1, c2, Hz.",
+    float | None, typer.Option("--pole-hz", metavar="HZ", help="Closed-loop poles of c1, c2, Hz.",
                         callback=_checked("--pole-hz", _checks.positive))
 ]
 SampleRateOption = Annotated[
-    float, typer.Option("--sample-rate", metavar="HZ", help="Sampled loop rate, Hz.",
+    float | None, typer.Option("--sample-rate", metavar="HZ", help="Sampled loop rate, Hz.",
                         callback=_checked("--sample-rate", _checks.positive))
 ]
 
@@ -168,10 +202,49 @@ ForceOption = Annotated[
 ]
 
 
-def _stage(path: Path | None) -> StageParameters:
+def _stage(path: Path | None, option: str = "--stage") -> StageParameters:
     if path is not None:  # a FIFO would block, a device never end: refused before opening
-        check_input_file(path, STAGE_FILE_LIMIT, "stage file", "--stage")
+        check_input_file(path, STAGE_FILE_LIMIT, "stage file", option)
     return StageParameters() if path is None else load_stage(path)
+
+
+def _design(path: Path | None) -> Design:
+    """The stage file with its ``[drive]`` and ``[loop]`` (Table I and nothing else by default)."""
+    if path is None:
+        return Design(StageParameters())
+    check_input_file(path, STAGE_FILE_LIMIT, "stage file", "--stage")
+    return load_design(path)
+
+
+def _design_drive(
+    design: Design, name: str | None, lfx: float | None, cutoff: float | None,
+    form: str | None, filter_order: int | None, low: str | None, high: str | None,
+) -> Drive:
+    """The drive the options name, or the design file's ``[drive]`` when they name none."""
+    if name is None and lfx is None and design.drive is not None:
+        options = (("--cutoff", cutoff), ("--form", form), ("--low", low), ("--high", high),
+                   ("--filter-order", filter_order))
+        given = [option for option, value in options if value is not None]
+        if given:
+            raise InputError(f"{given[0]} needs --drive hybrid (the stage file's [drive] is "
+                             f"used as it is when no drive is given)")
+        return design.drive
+    if name is None and lfx is None:
+        raise InputError("give --drive (cor, cog, hybrid, exact) or --lfx, or a stage file "
+                         "with a [drive] table")
+    return _drive(name, lfx, cutoff, form, filter_order, low, high)
+
+
+def _loop_settings(design: Design, pole_hz: float | None, sample_rate: float | None,
+                   continuous: bool, nominal_model: NominalModel | None) -> LoopSettings:
+    """The loop the options give, the stage file's ``[loop]`` filling what they leave out."""
+    base = design.loop or LoopSettings()
+    if continuous and sample_rate is not None:
+        raise InputError("give --sample-rate or --continuous, not both")
+    rate = None if continuous else (sample_rate if sample_rate is not None
+                                    else base.sample_rate_hz)
+    return LoopSettings(base.pole_hz if pole_hz is None else pole_hz, rate,
+                        nominal_model or base.nominal_model)
 
 
 def _drive(
@@ -193,6 +266,26 @@ def _save_into(out: Path, force: bool, save: Callable[[Path], list[Path]]) -> li
     with building_folder(out, force) as folder:
         written = save(folder)
     return [out / path.relative_to(folder) for path in written]
+
+
+def _closed_loop(params: StageParameters, drive: Drive, settings: LoopSettings,
+                 plant: Path | None) -> ClosedLoop:
+    """The loop designed on ``params``; with ``--plant``, run on that stage instead."""
+    from stagedecouple.loop.closed import closed_loop
+    from stagedecouple.loop.design import design_axis_controllers
+
+    if plant is None:
+        return closed_loop(params, drive, pole_hz=settings.pole_hz,
+                           sample_rate_hz=settings.sample_rate_hz,
+                           nominal_model=settings.nominal_model)
+    from stagedecouple.studies.robust import implemented
+
+    true = _stage(plant, "--plant")
+    controllers = design_axis_controllers(params, settings.pole_hz,
+                                          nominal_model=settings.nominal_model)
+    return closed_loop(true, implemented(drive, params), controllers=controllers,
+                       sample_rate_hz=settings.sample_rate_hz,
+                       nominal_model=settings.nominal_model)
 
 
 def _notes(params: StageParameters, drive: Drive) -> None:
@@ -312,14 +405,16 @@ def step(
     high: HighOption = None,
     form: FormOption = None,
     filter_order: FilterOrderOption = None,
-    step_um: Annotated[float, typer.Option("--step-um", help="Step in x*, µm.")] = 100.0,
-    pole_hz: PoleHzOption = 20.0,
-    sample_rate: SampleRateOption = 10e3,
+    step_um: Annotated[float, typer.Option("--step-um", help="Step in x*, µm.",
+                                           callback=_checked("--step-um", _step_um))] = 100.0,
+    pole_hz: PoleHzOption = None,
+    sample_rate: SampleRateOption = None,
     continuous: Annotated[
         bool, typer.Option("--continuous", help="Simulate the continuous-time loop instead.")
     ] = False,
     duration: DurationOption = 0.4,
-    nominal_model: NominalModelOption = "suspended",
+    nominal_model: NominalModelOption = None,
+    plant: PlantOption = None,
     as_json: JsonOption = False,
     out: Annotated[
         Path | None,
@@ -330,19 +425,20 @@ def step(
     """The step test of Fig. 9/10: a step in x*, θ_y* = 0, through the closed loop."""
     from stagedecouple.figures.frequency import save_figure
     from stagedecouple.figures.step import step_figure
-    from stagedecouple.loop.closed import closed_loop
     from stagedecouple.loop.timeresp import step_response
 
-    p = _stage(stage)
-    d = _drive(drive, lfx, cutoff, form, filter_order, low, high)
+    design = _design(stage)
+    p = design.stage
+    d = _design_drive(design, drive, lfx, cutoff, form, filter_order, low, high)
+    settings = _loop_settings(design, pole_hz, sample_rate, continuous, nominal_model)
     _notes(p, d)
     _check_out_folder(out, force)
-    loop = closed_loop(p, d, pole_hz=pole_hz, sample_rate_hz=None if continuous else sample_rate,
-                       nominal_model=nominal_model)
+    loop = _closed_loop(p, d, settings, plant)
     stability = loop.stability()
     if not stability.stable or stability.badly_damped:
         typer.echo(f"warning: the closed loop is {stability.describe()}", err=True)
-    r = step_response(loop, step_m=step_um * 1e-6, duration_s=duration, output_rate_hz=sample_rate)
+    r = step_response(loop, step_m=step_um * 1e-6, duration_s=duration,
+                      output_rate_hz=settings.sample_rate_hz or 10e3)
     if out is not None:
         fig, data = step_figure(r)
         for path in _save_into(out, force, lambda folder: save_figure(fig, data, folder, "step")):
@@ -350,10 +446,11 @@ def step(
     data_out: dict[str, Any] = {
         "drive": d.resolved(p).to_dict(),
         "drive_label": d.label,
-        "nominal_model": nominal_model,
-        "pole_hz": pole_hz,
+        "nominal_model": settings.nominal_model,
+        "pole_hz": settings.pole_hz,
+        "plant": None if plant is None else str(plant),
         "sampled": loop.sampled,
-        "sample_rate_hz": None if continuous else sample_rate,
+        "sample_rate_hz": settings.sample_rate_hz,
         "loop": stability.describe(),
         **r.metrics.to_dict(),
     }
@@ -399,7 +496,7 @@ def measure(
     high: HighOption = None,
     form: FormOption = None,
     filter_order: FilterOrderOption = None,
-    nominal_model: NominalModelOption = "suspended",
+    nominal_model: NominalModelOption = None,
     noise_x_nm: Annotated[
         float, typer.Option("--noise-x-nm", help="Sensor noise on x_m, nm RMS.",
                             callback=_checked("--noise-x-nm", _checks.non_negative))
@@ -419,7 +516,7 @@ def measure(
     log_lines: Annotated[
         bool, typer.Option("--log-lines", help="Quasi-logarithmic line spacing.")
     ] = False,
-    pole_hz: PoleHzOption = 20.0,
+    pole_hz: PoleHzOption = None,
     force: ForceOption = False,
 ) -> None:
     """Measure the 2×2 plant FRF in closed loop (multisine, sensor noise) into a CSV file.
@@ -430,8 +527,10 @@ def measure(
     from stagedecouple.experiment.frf import write_frf
     from stagedecouple.experiment.measurement import MeasurementSettings, measure_frf
 
-    p = _stage(stage)
-    d = _drive(drive, lfx, cutoff, form, filter_order, low, high)
+    design = _design(stage)
+    p = design.stage
+    d = _design_drive(design, drive, lfx, cutoff, form, filter_order, low, high)
+    loop = _loop_settings(design, pole_hz, None, False, nominal_model)
     _notes(p, d)
     check_output_file(out, force)
     settings = MeasurementSettings(
@@ -439,7 +538,8 @@ def measure(
         spacing="log" if log_lines else "linear", periods=periods,
         noise_x_m=noise_x_nm * 1e-9, noise_theta_rad=noise_theta_urad * 1e-6, seed=seed,
     )
-    frf_data = measure_frf(p, d, settings, pole_hz=pole_hz, nominal_model=nominal_model)
+    frf_data = measure_frf(p, d, settings, pole_hz=loop.pole_hz,
+                           nominal_model=loop.nominal_model)
     write_frf(frf_data, out)
     coherence = frf_data.coherence
     worst = "" if coherence is None else (
@@ -465,7 +565,7 @@ def sweep(
     high: HighOption = None,
     form: FormOption = None,
     filter_order: FilterOrderOption = None,
-    nominal_model: NominalModelOption = "suspended",
+    nominal_model: NominalModelOption = None,
     metric: Annotated[
         list[str] | None,
         typer.Option("--metric", metavar="NAME [NAME ...]",
@@ -478,8 +578,8 @@ def sweep(
         float, typer.Option("--payload-height", metavar="METRES", help="Payload CoG above CoR, m.",
                             callback=_checked("--payload-height", _checks.finite))
     ] = 0.0,
-    pole_hz: PoleHzOption = 20.0,
-    sample_rate: SampleRateOption = 10e3,
+    pole_hz: PoleHzOption = None,
+    sample_rate: SampleRateOption = None,
     continuous: Annotated[
         bool, typer.Option("--continuous", help="Continuous-time loops instead.")
     ] = False,
@@ -524,14 +624,17 @@ def sweep(
 
     axes = tuple(parse_axis(v) for v in vary)
     names = {a.name for a in axes}
-    if drive is None and lfx is None:  # an lfx axis sweeps fixed heights, else the hybrid
-        lfx, drive = (0.0, None) if "lfx" in names else (None, "hybrid")
-    base = _drive(drive, lfx, cutoff, form, filter_order, low, high)
+    if drive is None and lfx is None and "lfx" in names:  # an lfx axis sweeps fixed heights
+        lfx = 0.0
+    design = _design(stage)
+    if drive is None and lfx is None and design.drive is None:
+        drive = "hybrid"  # the sweep's default base drive
+    base = _design_drive(design, drive, lfx, cutoff, form, filter_order, low, high)
+    loop = _loop_settings(design, pole_hz, sample_rate, continuous, nominal_model)
     spec = SweepSpec(
-        axes, tuple(metric or ("peak_theta_error_urad",)), _stage(stage), base,
-        pole_hz=pole_hz, nominal_model=nominal_model, payload_height_m=payload_height,
-        sample_rate_hz=None if continuous else sample_rate, duration_s=duration,
-        chunk_size=chunk,
+        axes, tuple(metric or ("peak_theta_error_urad",)), design.stage, base,
+        pole_hz=loop.pole_hz, nominal_model=loop.nominal_model, payload_height_m=payload_height,
+        sample_rate_hz=loop.sample_rate_hz, duration_s=duration, chunk_size=chunk,
     )
     if plot is not None and plot not in spec.metrics:
         raise InputError(f"--plot {plot}: not one of the metrics of this sweep")
@@ -637,12 +740,25 @@ def identify_command(
                           "M_x1,C_x1,K_x1,J_y,C_y,K_y,L_m,L_g2 (M_x2, g, L_fx1, L_fx2 known)."),
     ] = None,
     as_json: JsonOption = False,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", metavar="FILE.toml",
+                     help="Write the fitted stage as a complete stage file."),
+    ] = None,
+    force: ForceOption = False,
 ) -> None:
     """Fit the stage parameters to a measured FRF (exit 1 if the fit does not converge).
 
     The stage file gives the known values (M_x2, g, L_fx1, L_fx2) and the start of the fit.
+    With --out, the fitted stage is written (motor heights and g included), also when the
+    fit did not converge (the exit code says so).
     """
+    if out is not None:
+        check_output_file(out, force)
     result = _identify_frf(frf_file, stage, lfx, fit)
+    if out is not None:
+        save_design(out, result.parameters)
+        typer.echo(f"wrote {out}", err=True)
     p = result.parameters
     data = result.to_dict()
     data["parameters"] = {name: getattr(p, name) for name in IDENTIFIED_KEYS}
@@ -677,6 +793,13 @@ def tune_command(
     stage: StageOption = None,
     lfx: MeasuredLfxOption = None,
     as_json: JsonOption = False,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", metavar="FILE.toml",
+                     help="Write the fitted stage with the tuned hybrid as [drive] and [loop]; "
+                          "then `step --stage FILE` runs it."),
+    ] = None,
+    force: ForceOption = False,
 ) -> None:
     """Identify the stage from a measured FRF and tune the hybrid drive (exit 1 if no fit).
 
@@ -684,6 +807,8 @@ def tune_command(
     """
     from stagedecouple.experiment.identify import tune
 
+    if out is not None:
+        check_output_file(out, force)
     result = _identify_frf(frf_file, stage, lfx)
     try:
         tuning = tune(result)
@@ -692,7 +817,12 @@ def tune_command(
             raise
         typer.echo(f"stagedecouple: cannot tune the unconverged fit: {err}", err=True)
         raise typer.Exit(1) from None
-    data: dict[str, Any] = {**tuning.to_dict(), "converged": result.converged}
+    tuned = tuning.drive().resolved(result.parameters)
+    data: dict[str, Any] = {**tuning.to_dict(), "drive": tuned.to_dict(),
+                            "converged": result.converged}
+    if out is not None and result.converged:
+        save_design(out, result.parameters, tuned, LoopSettings())
+        typer.echo(f"wrote {out}", err=True)
     if as_json:
         _print_json(data)
     else:
@@ -704,7 +834,7 @@ def tune_command(
         }
         for key, note in notes.items():
             typer.echo(f"{key:<10} {data[key]:>12.6g} {note}")
-        typer.echo(f"{'drive':<10} {tuning.drive().label}")
+        typer.echo(f"{'drive':<10} {tuned.label}")
         typer.echo(f"{'converged':<10} {'yes' if result.converged else 'no'}")
     if not result.converged:
         raise typer.Exit(1)
@@ -759,6 +889,17 @@ def _uncertainty(
     return UncertaintySet({k: v for k, v in relative.items() if v != 0.0}, payload)
 
 
+def _evaluation(loop: LoopSettings) -> Any:
+    """The robustness study's settings for a sampled loop (it has no continuous form)."""
+    from stagedecouple.studies.robust import EvaluationSettings
+
+    if loop.sample_rate_hz is None:
+        raise InputError("the robustness study runs the sampled loop; the stage file's [loop] "
+                         "says continuous = true (give --sample-rate)")
+    return EvaluationSettings(sample_rate_hz=loop.sample_rate_hz, pole_hz=loop.pole_hz,
+                              nominal_model=loop.nominal_model)
+
+
 def _check_samples(samples: int) -> None:
     if samples < 1:
         raise InputError(f"--samples must be at least 1, got {samples}")
@@ -791,9 +932,9 @@ def robust_command(
     high: HighOption = None,
     form: FormOption = None,
     filter_order: FilterOrderOption = None,
-    pole_hz: PoleHzOption = 20.0,
-    sample_rate: SampleRateOption = 10e3,
-    nominal_model: NominalModelOption = "suspended",
+    pole_hz: PoleHzOption = None,
+    sample_rate: SampleRateOption = None,
+    nominal_model: NominalModelOption = None,
     tolerance: ToleranceOption = 0.1,
     tol: TolOption = None,
     payload_shift: PayloadShiftOption = 0.2,
@@ -807,12 +948,13 @@ def robust_command(
     Reports the nominal peak θ_y error, Monte Carlo statistics and the worst case found
     (corners plus a local search); exit 1 if a stage of the set makes the loop unstable.
     """
-    from stagedecouple.studies.robust import EvaluationSettings, evaluate_drive, implemented
+    from stagedecouple.studies.robust import evaluate_drive, implemented
 
-    p = _stage(stage)
-    d = _drive(drive, lfx, cutoff, form, filter_order, low, high)
-    evaluation = EvaluationSettings(sample_rate_hz=sample_rate, pole_hz=pole_hz,
-                                    nominal_model=nominal_model)
+    design = _design(stage)
+    p = design.stage
+    d = _design_drive(design, drive, lfx, cutoff, form, filter_order, low, high)
+    loop = _loop_settings(design, pole_hz, sample_rate, False, nominal_model)
+    evaluation = _evaluation(loop)
     _notes(p, d)
     _check_samples(samples)
     u = _uncertainty(p, tolerance, tol, payload_shift)
@@ -822,7 +964,7 @@ def robust_command(
     r = evaluate_drive(d, p, u, n_samples=samples, seed=seed, settings=evaluation)
     say(f"robust: worst case after {r.worst.n_evaluations} more step tests")
     data: dict[str, Any] = {"drive": d.resolved(p).to_dict(), "drive_label": r.label,
-                            "nominal_model": nominal_model, "pole_hz": pole_hz,
+                            "nominal_model": loop.nominal_model, "pole_hz": loop.pole_hz,
                             "uncertainty": u.to_dict(), "n_samples": samples, "seed": seed,
                             **r.to_dict()}
     data.pop("label")
@@ -863,9 +1005,9 @@ def optimize_command(
                             help="Peak force of each x motor in the nominal step test, N.",
                             callback=_checked("--force-limit", _checks.positive))
     ] = 50.0,
-    pole_hz: PoleHzOption = 20.0,
-    sample_rate: SampleRateOption = 10e3,
-    nominal_model: NominalModelOption = "suspended",
+    pole_hz: PoleHzOption = None,
+    sample_rate: SampleRateOption = None,
+    nominal_model: NominalModelOption = None,
     samples: SamplesOption = 200,
     seed: SeedOption = 0,
     as_json: JsonOption = False,
@@ -884,13 +1026,13 @@ def optimize_command(
     from stagedecouple.figures.frequency import save_figure
     from stagedecouple.figures.robust import comparison_figure
     from stagedecouple.io.atomic import write_text_atomic
-    from stagedecouple.studies.robust import EvaluationSettings
     from stagedecouple.studies.robust_design import compare_drives
 
-    p = _stage(stage)
+    design = _design(stage)
+    p = design.stage
     _check_samples(samples)
-    evaluation = EvaluationSettings(sample_rate_hz=sample_rate, pole_hz=pole_hz,
-                                    nominal_model=nominal_model)
+    loop = _loop_settings(design, pole_hz, sample_rate, False, nominal_model)
+    evaluation = _evaluation(loop)
     _check_out_folder(out, force)
     u = _uncertainty(p, tolerance, tol, payload_shift)
     say = _elapsed_echo()
@@ -910,7 +1052,8 @@ def optimize_command(
             typer.echo(f"wrote {path}", err=True)
     say("optimize: done")
     if as_json:
-        data = {"nominal_model": nominal_model, "pole_hz": pole_hz, **comparison.to_dict()}
+        data = {"nominal_model": loop.nominal_model, "pole_hz": loop.pole_hz,
+                **comparison.to_dict()}
         data["files"] = [str(path) for path in written]
         _print_json(data)
     else:
@@ -952,9 +1095,9 @@ def scan(
         str, typer.Option("--feedforward", metavar="model|mass|none",
                           help="Feedforward at f_x*: nominal x model inverse, mass, or none.")
     ] = "model",
-    pole_hz: PoleHzOption = 20.0,
-    sample_rate: SampleRateOption = 10e3,
-    nominal_model: NominalModelOption = "suspended",
+    pole_hz: PoleHzOption = None,
+    sample_rate: SampleRateOption = None,
+    nominal_model: NominalModelOption = None,
     as_json: JsonOption = False,
     out: Annotated[
         Path | None,
@@ -976,14 +1119,17 @@ def scan(
         scan_tests,
     )
 
-    p = _stage(stage)
+    design = _design(stage)
+    p = design.stage
+    loop = _loop_settings(design, pole_hz, sample_rate, False, nominal_model)
+    rate = loop.sample_rate_hz or 10e3
     if all_drives:
         if any(v is not None for v in (drive, lfx, cutoff, filter_order, form, low, high)):
             raise InputError("--all-drives runs its own drives; leave out --drive, --lfx, "
-                             "--cutoff, --filter-order and --form")
+                             "--cutoff, --low, --high, --filter-order and --form")
         drives: list[Drive] = list(COMPARED_DRIVES)
     else:
-        drives = [_drive(drive, lfx, cutoff, form, filter_order, low, high)]
+        drives = [_design_drive(design, drive, lfx, cutoff, form, filter_order, low, high)]
         _notes(p, drives[0])
     if feedforward not in FEEDFORWARD_MODES:
         raise InputError(f"--feedforward must be one of {', '.join(FEEDFORWARD_MODES)}, "
@@ -991,16 +1137,15 @@ def scan(
     _check_out_folder(out, force)
     for flag, value in (("--distance-mm", distance_mm), ("--velocity-mm-s", velocity_mm_s),
                         ("--acceleration", acceleration), ("--jerk", jerk),
-                        ("--window-ms", window_ms), ("--sample-rate", sample_rate),
-                        ("--pole-hz", pole_hz)):
+                        ("--window-ms", window_ms)):
         if not (math.isfinite(value) and value > 0.0):
             raise InputError(f"{flag} must be positive and finite, got {value!r}")
     profile = ScanProfile(distance_m=distance_mm * 1e-3, velocity_m_s=velocity_mm_s * 1e-3,
                           acceleration_m_s2=acceleration, jerk_m_s3=jerk)
     mode: Any = feedforward
-    results = scan_tests(p, drives, profile, sample_rate_hz=sample_rate, feedforward=mode,
-                         exposure_window_s=window_ms * 1e-3, pole_hz=pole_hz,
-                         nominal_model=nominal_model)
+    results = scan_tests(p, drives, profile, sample_rate_hz=rate, feedforward=mode,
+                         exposure_window_s=window_ms * 1e-3, pole_hz=loop.pole_hz,
+                         nominal_model=loop.nominal_model)
     if out is not None:
         def save(folder: Path) -> list[Path]:
             written: list[Path] = []
@@ -1020,7 +1165,7 @@ def scan(
         for d, drv in zip(dicts, drives, strict=True):
             d["drive_label"] = d.pop("drive")
             d["drive"] = drv.resolved(p).to_dict()
-            d["nominal_model"] = nominal_model
+            d["nominal_model"] = loop.nominal_model
         _print_json(dicts if all_drives else dicts[0])
         return
     keys = ("ma_x_nm", "msd_x_nm", "ma_theta_urad", "msd_theta_urad",

@@ -301,11 +301,17 @@ def with_payload(
     return params.replace(M_x2=m_total, L_g2=cog, J_y=j)
 
 
-def _parse_stage_table(data: dict[str, Any], where: str) -> StageParameters:
-    if set(data) != {"stage"}:
-        extra = sorted(set(data) - {"stage"})
-        if extra:
-            raise InputError(f"{where}: unknown table or key {extra[0]!r}; only [stage] is allowed")
+DESIGN_TABLES = ("drive", "loop")
+"""The tables a stage file may carry besides ``[stage]`` (:mod:`stagedecouple.loop.design_file`)."""
+
+
+def _parse_stage_table(data: dict[str, Any], where: str,
+                       extra: tuple[str, ...] = DESIGN_TABLES) -> StageParameters:
+    unknown = sorted(set(data) - {"stage", *extra})
+    if unknown:
+        allowed = ", ".join(f"[{name}]" for name in ("stage", *extra))
+        raise InputError(f"{where}: unknown table or key {unknown[0]!r}; allowed: {allowed}")
+    if "stage" not in data:
         raise InputError(f"{where}: missing table [stage]")
     table = data["stage"]
     if not isinstance(table, dict):
@@ -336,7 +342,9 @@ def load_stage(path: str | os.PathLike[str]) -> StageParameters:
     """Read a stage file: one TOML table ``[stage]`` with the Table I keys.
 
     Every key of :class:`StageParameters` is required except ``g``; unknown
-    keys are refused, so a typo does not pass silently.
+    keys are refused, so a typo does not pass silently. A design file's
+    ``[drive]`` and ``[loop]`` tables may stand beside it (read by
+    :func:`stagedecouple.loop.design_file.load_design`).
 
     Parameters
     ----------
@@ -358,6 +366,30 @@ def load_stage(path: str | os.PathLike[str]) -> StageParameters:
     ...     load_stage(f).M_x2
     6.0
     """
+    return read_stage_tables(path)[0]
+
+
+def read_stage_tables(
+    path: str | os.PathLike[str], extra: tuple[str, ...] = DESIGN_TABLES
+) -> tuple[StageParameters, dict[str, Any]]:
+    """The stage of a stage file, and its other tables (only those named in ``extra``).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The stage file to read (TOML, at most :data:`STAGE_FILE_LIMIT` bytes).
+    extra : tuple of str
+        The tables allowed besides ``[stage]``.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     f = pathlib.Path(d) / "stage.toml"
+    ...     save_stage(StageParameters(), f)
+    ...     read_stage_tables(f)[1]
+    {}
+    """
     where = os.fspath(path)
     try:
         text = read_regular_file(path, STAGE_FILE_LIMIT, "stage file").decode("utf-8")
@@ -374,7 +406,8 @@ def load_stage(path: str | os.PathLike[str]) -> StageParameters:
     except ValueError as err:  # an integer of more digits than Python converts
         raise InputError(f"{where}: malformed TOML: a number is too long "
                          f"({str(err).split(':')[0]})") from None
-    return _parse_stage_table(data, where)
+    stage = _parse_stage_table(data, where, extra)
+    return stage, {k: v for k, v in data.items() if k != "stage"}
 
 
 def save_stage(params: StageParameters, path: str | os.PathLike[str]) -> None:

@@ -1,0 +1,184 @@
+"""Design files: a stage file that also carries the drive and the loop it was tuned for.
+
+A design file is a stage file (``[stage]``, :func:`~stagedecouple.model.parameters.load_stage`)
+with two optional tables, so what ``tune`` writes, ``step`` runs::
+
+    [stage]
+    M_x1 = 0.077
+    ...
+    [drive]                  # the one form of a drive (Drive.to_dict)
+    kind = "hybrid"
+    low_m = 0.0
+    high_m = -0.051
+    cutoff_hz = 13.44
+    order = 1
+    form = "d"
+    [loop]
+    pole_hz = 20.0
+    sample_rate_hz = 10000.0 # or: continuous = true
+    nominal_model = "suspended"
+
+Every key is checked where it enters, and an error names the file, the table and the key.
+Options on the command line override the file.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from typing import Any
+
+import tomli_w
+
+from stagedecouple._checks import positive
+from stagedecouple.drive.drives import Drive, drive_from_dict
+from stagedecouple.errors import InputError
+from stagedecouple.io.atomic import write_text_atomic
+from stagedecouple.loop.design import NOMINAL_MODELS, NominalModel
+from stagedecouple.model.parameters import StageParameters, read_stage_tables
+
+__all__ = ["Design", "LoopSettings", "load_design", "save_design"]
+
+_LOOP_KEYS = ("pole_hz", "sample_rate_hz", "continuous", "nominal_model")
+
+
+@dataclass(frozen=True)
+class LoopSettings:
+    """How the loop of Fig. 9 is closed: the controllers' poles, sampled or not, their model.
+
+    Parameters
+    ----------
+    pole_hz : float
+        The four closed-loop poles of each axis, Hz.
+    sample_rate_hz : float or None
+        The sampled implementation's rate, Hz; ``None`` for the continuous loop.
+    nominal_model : {"suspended", "rigid"}
+        The axis models c1 and c2 are designed on.
+    """
+
+    pole_hz: float = 20.0
+    sample_rate_hz: float | None = 10e3
+    nominal_model: NominalModel = "suspended"
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``[loop]`` table (``continuous = true`` for a continuous loop)."""
+        out: dict[str, Any] = {"pole_hz": self.pole_hz, "nominal_model": self.nominal_model}
+        if self.sample_rate_hz is None:
+            out["continuous"] = True
+        else:
+            out["sample_rate_hz"] = self.sample_rate_hz
+        return out
+
+
+@dataclass(frozen=True)
+class Design:
+    """A stage, and the drive and loop settings a design file gives for it (or None).
+
+    Parameters
+    ----------
+    stage : StageParameters
+        The stage model.
+    drive : Drive or None
+        The ``[drive]`` table, if the file has one.
+    loop : LoopSettings or None
+        The ``[loop]`` table, if the file has one.
+    """
+
+    stage: StageParameters
+    drive: Drive | None = None
+    loop: LoopSettings | None = None
+
+
+def _loop(table: Any, where: str) -> LoopSettings:
+    if not isinstance(table, dict):
+        raise InputError(f"{where}: 'loop' must be a table [loop]")
+    unknown = sorted(set(table) - set(_LOOP_KEYS))
+    if unknown:
+        raise InputError(f"{where}: [loop] unknown key {unknown[0]!r}; "
+                         f"choose from {', '.join(_LOOP_KEYS)}")
+    continuous = table.get("continuous", False)
+    if not isinstance(continuous, bool):
+        raise InputError(f"{where}: [loop] continuous must be true or false, got {continuous!r}")
+    if continuous and "sample_rate_hz" in table:
+        raise InputError(f"{where}: [loop] give sample_rate_hz or continuous = true, not both")
+    model = table.get("nominal_model", "suspended")
+    if model not in NOMINAL_MODELS:
+        raise InputError(f"{where}: [loop] nominal_model must be one of "
+                         f"{', '.join(NOMINAL_MODELS)}, got {model!r}")
+    try:
+        pole = positive("pole_hz", table.get("pole_hz", 20.0))
+        rate = None if continuous else positive("sample_rate_hz",
+                                                table.get("sample_rate_hz", 10e3))
+    except InputError as err:
+        raise InputError(f"{where}: [loop] {err}") from None
+    return LoopSettings(pole, rate, "rigid" if model == "rigid" else "suspended")
+
+
+def load_design(path: str | os.PathLike[str]) -> Design:
+    """Read a design file: ``[stage]``, and ``[drive]`` and ``[loop]`` where present.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The TOML file.
+
+    Raises
+    ------
+    InputError
+        As :func:`~stagedecouple.model.parameters.load_stage`, and for a bad
+        ``[drive]`` or ``[loop]`` key; the message names the file and key.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from stagedecouple.drive.drives import Hybrid
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     f = pathlib.Path(d) / "tuned.toml"
+    ...     _ = save_design(f, StageParameters(), Hybrid(cutoff_hz=12.0), LoopSettings())
+    ...     load_design(f).drive
+    Hybrid(low='cor', high='cog', cutoff_hz=12.0, form='d', filter_order=1)
+    """
+    where = os.fspath(path)
+    stage, tables = read_stage_tables(path, extra=("drive", "loop"))
+    drive = None
+    if "drive" in tables:
+        if not isinstance(tables["drive"], dict):
+            raise InputError(f"{where}: 'drive' must be a table [drive]")
+        drive = drive_from_dict(tables["drive"], f"{where}: [drive]")
+    loop = _loop(tables["loop"], where) if "loop" in tables else None
+    return Design(stage, drive, loop)
+
+
+def save_design(
+    path: str | os.PathLike[str],
+    stage: StageParameters,
+    drive: Drive | None = None,
+    loop: LoopSettings | None = None,
+) -> os.PathLike[str]:
+    """Write a design file atomically: the stage, and the drive and loop if given.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to write.
+    stage : StageParameters
+        The stage.
+    drive : Drive, optional
+        The drive, written in its one form (resolve it first to write numbers).
+    loop : LoopSettings, optional
+        The loop settings.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     f = save_design(pathlib.Path(d) / "s.toml", StageParameters())
+    ...     f.read_text().splitlines()[0]
+    '[stage]'
+    """
+    data: dict[str, Any] = {"stage": stage.to_dict()}
+    if drive is not None:
+        data["drive"] = {k: v for k, v in drive.to_dict().items() if v is not None}
+    if loop is not None:
+        data["loop"] = loop.to_dict()
+    return write_text_atomic(path, tomli_w.dumps(data))
