@@ -10,9 +10,12 @@ designs cost little more than one:
    (:func:`~stagedecouple.loop.design.pid_polynomials` on
    :func:`~stagedecouple.loop.design.nominal_axis_coefficients`);
 3. the force split of the drive (:mod:`stagedecouple.drive.split`);
-4. the loop :func:`~stagedecouple.loop.closed.assemble_loop`, sampled or continuous;
-5. the step test :func:`~stagedecouple.loop.timeresp.step_signals` and its
-   :func:`~stagedecouple.loop.timeresp.step_metrics`, and the peak of |g21|.
+4. the loop of :func:`~stagedecouple.loop.closed.assemble_loop`, sampled or continuous
+   (the parts that do not vary across the designs built and discretized once);
+5. the step test's metrics, :func:`~stagedecouple.loop.timeresp.step_test_metrics`
+   (the numbers of :func:`~stagedecouple.loop.timeresp.step_metrics` of
+   :func:`~stagedecouple.loop.timeresp.step_signals`, without keeping the
+   signals), and the peak of |g21|.
 
 Sweeps, the robustness study and the explorer call this face.
 """
@@ -26,6 +29,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from stagedecouple._checks import positive
 from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybrid
 from stagedecouple.drive.split import (
@@ -36,10 +40,12 @@ from stagedecouple.drive.split import (
     static_split,
 )
 from stagedecouple.errors import InputError
-from stagedecouple.loop.closed import assemble_loop
+from stagedecouple.loop.closed import close_loop, controller_block
 from stagedecouple.loop.design import NominalModel, nominal_axis_coefficients, pid_polynomials
-from stagedecouple.loop.timeresp import STEP_METRICS, step_metrics, step_signals
-from stagedecouple.model.lti import StateSpace, is_stable, realize
+from stagedecouple.loop.timeresp import STEP_METRICS, step_test_metrics
+from stagedecouple.loop.timeresp import step_metrics as step_metrics  # the reference path
+from stagedecouple.loop.timeresp import step_signals as step_signals
+from stagedecouple.model.lti import StateSpace, is_stable, realize, tustin, zoh
 from stagedecouple.model.parameters import StageParameters, parameter_names
 from stagedecouple.model.plant import compliance, plant_system
 
@@ -189,14 +195,44 @@ def controllers_of(designs: Designs) -> tuple[StateSpace, StateSpace]:
 def closed_loops(designs: Designs, sample_rate_hz: float | None = 10e3) -> StateSpace:
     """The closed loops of all designs, sampled at ``sample_rate_hz`` or continuous (None).
 
+    The same loops as :func:`~stagedecouple.loop.closed.assemble_loop` of every
+    design's parts, but what does not vary across the designs is built once: the
+    plant (and its ZOH) for each distinct stage, the controllers (and their
+    Tustin maps) for each distinct stage and pole. A sweep over the cutoff or
+    the heights builds and samples one plant and one pair of controllers. Each
+    part is a function of its own design's numbers only, so the loops are
+    bit for bit those built design by design.
+
     Examples
     --------
     >>> d = designs_from([StageParameters()], [FixedHeight("cor")], 20.0)
     >>> closed_loops(d).A.shape
     (1, 8, 8)
     """
-    c1, c2 = controllers_of(designs)
-    return assemble_loop(plant_system(designs.stage), c1, c2, split_of(designs), sample_rate_hz)
+    names = parameter_names()
+    stage_key = np.column_stack([np.asarray(designs.stage[k], dtype=float) for k in names])
+    plant_first, plant_of = _distinct_rows(stage_key)
+    control_first, control_of = _distinct_rows(np.column_stack([stage_key, designs.pole_hz]))
+    plant = plant_system({k: np.asarray(designs.stage[k])[plant_first] for k in names})
+    c1, c2 = controllers_of(designs.select(control_first))
+    split = split_of(designs)
+    if sample_rate_hz is None:
+        k = controller_block(c1[control_of], c2[control_of], split)
+        return close_loop(plant[plant_of], k)
+    dt = 1.0 / positive("sample_rate_hz", sample_rate_hz)
+    k = controller_block(tustin(c1, dt)[control_of], tustin(c2, dt)[control_of],
+                         tustin(split, dt))
+    return close_loop(zoh(plant, dt)[plant_of], k)
+
+
+def _distinct_rows(key: FloatArray) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Indices of the distinct rows of ``key`` (bit for bit) and each row's place among them."""
+    if key.shape[0] <= 1:
+        index = np.arange(key.shape[0])
+        return index, index
+    raw = np.ascontiguousarray(key).view(np.dtype((np.void, key.dtype.itemsize * key.shape[1])))
+    _, first, inverse = np.unique(raw.ravel(), return_index=True, return_inverse=True)
+    return first.astype(np.int64), inverse.reshape(-1).astype(np.int64)
 
 
 def peak_g21(designs: Designs, band_hz: tuple[float, float] = (1.0, 1000.0),
@@ -259,9 +295,7 @@ def evaluate(
     out: dict[str, Array] = {}
     loops = closed_loops(designs, sample_rate_hz)
     if set(metrics) - {"peak_g21_rad_per_n", "stable"}:
-        t, signals, ok = step_signals(loops, step_m, duration_s,
-                                      outputs=("x_m", "f_x1", "f_x2", "tau_y", "e_theta"))
-        all_metrics = step_metrics(t, signals, ok, step_m)
+        all_metrics = step_test_metrics(loops, step_m, duration_s)
         out["stable"] = all_metrics["stable"]
         for key in metrics:
             if key in all_metrics:

@@ -20,6 +20,7 @@ Python loop over samples.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -280,6 +281,19 @@ def step_signals(
     (4001, (1, 4001), array([ True]))
     """
     rows = [LOOP_OUTPUTS.index(name) for name in outputs]
+    phi, gamma, c, delta, n_samples, dt, ok = _step_recursion(loops, step_m, duration_s,
+                                                               output_rate_hz, rows)
+    y = output_response(phi, gamma, c, delta, n_samples)
+    y[~ok] = np.nan
+    time_s = np.arange(n_samples, dtype=np.float64) * dt
+    return time_s, {name: y[:, i] for i, name in enumerate(outputs)}, ok
+
+
+def _step_recursion(
+    loops: StateSpace, step_m: float, duration_s: float, output_rate_hz: float,
+    rows: Sequence[int],
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, int, float, BoolArray]:
+    """``Φ, γ, C, δ`` of the step test's recursion (unstable loops zeroed), K, dt, stable."""
     reference = np.array([step_m, 0.0])
     dt = loops.dt if loops.dt is not None else 1.0 / output_rate_hz
     n_samples = round(duration_s / dt) + 1
@@ -297,11 +311,8 @@ def step_signals(
     # an unstable loop would overflow; it is not simulated
     phi[~ok] = 0.0
     gamma[~ok] = 0.0
-    y = output_response(phi, gamma, loops.C[:, rows], (loops.D[..., :2] @ reference)[:, rows],
-                        n_samples)
-    y[~ok] = np.nan
-    time_s = np.arange(n_samples, dtype=np.float64) * dt
-    return time_s, {name: y[:, i] for i, name in enumerate(outputs)}, ok
+    return (phi, gamma, loops.C[:, rows], (loops.D[..., :2] @ reference)[:, rows], n_samples,
+            dt, ok)
 
 
 def step_metrics(
@@ -356,6 +367,146 @@ def step_metrics(
             "peak_motor_force_n": np.maximum(f1, f2),
             "peak_torque_nm": np.max(np.abs(signals["tau_y"]), axis=1),
         }
+
+
+FUSED_BLOCK = 64
+"""Samples a block in :func:`fused_step_metrics` (fewer, longer rows for the reductions)."""
+
+
+def _cache_bytes() -> int:
+    """Half the L2 cache of this machine (1 MiB if it cannot be read): the working set."""
+    try:
+        size = int(os.sysconf("SC_LEVEL2_CACHE_SIZE"))
+    except (AttributeError, ValueError, OSError):
+        size = 0
+    return max(size, 2 << 20) // 2
+
+
+def _settle_test(x: FloatArray, step_m: float) -> BoolArray:
+    """Outside ±2 % of the step, the very expression of :func:`step_metrics`."""
+    out: BoolArray = np.abs(x / step_m - 1.0) > SETTLING_BAND
+    return out
+
+
+def fused_step_metrics(
+    phi: FloatArray, gamma: FloatArray, c: FloatArray, delta: FloatArray, n_samples: int,
+    dt: float, stable: BoolArray, step_m: float, block: int = FUSED_BLOCK,
+    designs_at_once: int | None = None,
+) -> dict[str, FloatArray]:
+    """:func:`step_metrics` of the outputs of :func:`output_response`, without keeping them.
+
+    ``c`` and ``delta`` are the rows of :data:`STEP_SIGNALS` (x_m, f_x1, f_x2, τ_y, e_θ).
+    The block product of :func:`output_response` is formed a few designs at a
+    time (``designs_at_once``, by default as many as fit half the L2 cache), so
+    that its samples never leave the cache, and reduced at once: the maxima and
+    minima of each block are all the metrics need. ``max |y|`` is
+    ``max(max y, −min y)``; the overshoot is ``max x / step`` (division by a
+    number of one sign is monotone in floating point, so these are the same
+    numbers as the reference's); and since ``|x/step − 1| > 0.02`` is, sample by
+    sample, a monotone test on x in each direction, a block holds a sample
+    outside the band exactly when its maximum or its minimum is outside: only
+    the last such block is tested sample by sample for the settling time.
+    The same numbers as ``step_metrics(*step_signals(...))``, the samples to
+    the last bits of the products (``tests/test_speed_kernel.py``).
+    """
+    n_sys, n = gamma.shape
+    m = n + 1
+    p = c.shape[1]
+    n_blocks = -(-n_samples // block)
+    tail = n_samples - (n_blocks - 1) * block  # samples of the last block that exist
+    if designs_at_once is None:
+        per_design = 8 * (block * p * (n_blocks + m) + n_blocks * m + 4 * m * m)
+        designs_at_once = max(1, _cache_bytes() // per_design)
+    sub = max(1, min(designs_at_once, n_sys))
+    high = np.empty((n_sys, p, n_blocks))  # the extremes of every block of every output
+    low = np.empty((n_sys, p, n_blocks))
+    x_final = np.empty(n_sys)
+    last = np.zeros(n_sys, dtype=np.int64)
+    any_out = np.zeros(n_sys, dtype=bool)
+    for s0 in range(0, n_sys, sub):
+        s1 = min(s0 + sub, n_sys)
+        k = s1 - s0
+        aug = np.zeros((k, m, m))
+        aug[:, :n, :n] = phi[s0:s1]
+        aug[:, :n, n] = gamma[s0:s1]
+        aug[:, n, n] = 1.0
+        # rows[:, i·p + r] = (C̃ Φ̃^i)[r] for i < L, by doubling, in place
+        rows = np.empty((k, block * p, m))
+        rows[:, :p, :n] = c[s0:s1]
+        rows[:, :p, n] = delta[s0:s1]
+        square = aug
+        have = p
+        while have < block * p:
+            step = min(have, block * p - have)
+            np.matmul(rows[:, :step], square, out=rows[:, have:have + step])
+            have += step
+            square = square @ square  # Φ̃^(2^j): Φ̃^L at the end if L is a power of two
+        # the block starts z_b = Φ̃^(L b) e, by doubling
+        starts = np.empty((k, n_blocks, m))
+        starts[:, 0] = 0.0
+        starts[:, 0, n] = 1.0
+        if block & (block - 1):
+            square = np.linalg.matrix_power(aug, block)
+        square_t = np.swapaxes(square, 1, 2)
+        have = 1
+        while have < n_blocks:
+            step = min(have, n_blocks - have)
+            np.matmul(starts[:, :step], square_t, out=starts[:, have:have + step])
+            have += step
+            if have < n_blocks:
+                square_t = square_t @ square_t
+        y = (rows @ np.swapaxes(starts, 1, 2)).reshape(k, block, p, n_blocks)  # [i, r, b]
+        y[:, tail:, :, -1] = y[:, tail - 1:tail, :, -1]  # pad with the last sample
+        np.max(y, axis=1, out=high[s0:s1])
+        np.min(y, axis=1, out=low[s0:s1])
+        x_final[s0:s1] = y[:, tail - 1, 0, -1]
+        outside = (_settle_test(high[s0:s1, 0], step_m)
+                   | _settle_test(low[s0:s1, 0], step_m))  # [k, B]: blocks with a sample out
+        any_out[s0:s1] = outside.any(axis=1)
+        last_block = n_blocks - 1 - np.argmax(outside[:, ::-1], axis=1)
+        samples = _settle_test(y[np.arange(k), :, 0, last_block], step_m)  # [k, L]
+        last[s0:s1] = last_block * block + block - 1 - np.argmax(samples[:, ::-1], axis=1)
+    time_s = np.arange(n_samples, dtype=np.float64) * dt
+    peak = np.maximum(high.max(axis=2), -low.min(axis=2))
+    settled = np.where(any_out, time_s[np.minimum(last + 1, n_samples - 1)], time_s[0])
+    settled = np.where(_settle_test(x_final, step_m) | ~stable, np.nan, settled)
+    x_top = (high[:, 0].max(axis=1) if step_m > 0 else low[:, 0].min(axis=1)) / step_m
+    out = {
+        "stable": stable.astype(float),
+        "peak_theta_error_urad": peak[:, 4] * 1e6,
+        "x_final_um": x_final * 1e6,
+        "x_overshoot_percent": np.maximum(0.0, (x_top - 1.0) * 100.0),
+        "settling_time_s": settled,
+        "peak_f_x1_n": peak[:, 1],
+        "peak_f_x2_n": peak[:, 2],
+        "peak_motor_force_n": np.maximum(peak[:, 1], peak[:, 2]),
+        "peak_torque_nm": peak[:, 3],
+    }
+    for key, value in out.items():
+        if key != "stable":
+            value[~stable] = np.nan
+    return out
+
+
+def step_test_metrics(
+    loops: StateSpace, step_m: float, duration_s: float, output_rate_hz: float = 10e3,
+) -> dict[str, FloatArray]:
+    """``step_metrics(*step_signals(loops, …))`` without the signals: :func:`fused_step_metrics`.
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.drives import FixedHeight
+    >>> from stagedecouple.loop.closed import closed_loop
+    >>> from stagedecouple.model.parameters import StageParameters
+    >>> loop = closed_loop(StageParameters(), FixedHeight("cor"), sample_rate_hz=10e3)
+    >>> m = step_test_metrics(loop.system[None], 100e-6, 0.4)
+    >>> round(float(m["x_final_um"][0]), 3)
+    100.0
+    """
+    rows = [LOOP_OUTPUTS.index(name) for name in STEP_SIGNALS]
+    phi, gamma, c, delta, n_samples, dt, ok = _step_recursion(loops, step_m, duration_s,
+                                                               output_rate_hz, rows)
+    return fused_step_metrics(phi, gamma, c, delta, n_samples, dt, ok, step_m)
 
 
 def _metrics_of(metrics: Mapping[str, FloatArray], i: int) -> StepMetrics:

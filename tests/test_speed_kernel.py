@@ -1,0 +1,115 @@
+"""The fast paths equal the reference paths: fused step metrics, loops built once per part."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stagedecouple.drive.drives import Hybrid
+from stagedecouple.loop.batch import (
+    closed_loops,
+    controllers_of,
+    designs_from,
+    evaluate,
+    split_of,
+)
+from stagedecouple.loop.closed import LOOP_OUTPUTS, assemble_loop
+from stagedecouple.loop.timeresp import (
+    STEP_METRICS,
+    STEP_SIGNALS,
+    _step_recursion,
+    fused_step_metrics,
+    step_metrics,
+    step_signals,
+    step_test_metrics,
+)
+from stagedecouple.model.parameters import StageParameters
+from stagedecouple.model.plant import plant_system
+from test_engine import random_drives, random_stages
+
+TOLERANCE = 1e-12
+
+
+def assert_same_metrics(got: dict[str, np.ndarray], ref: dict[str, np.ndarray],
+                        near_zero: tuple[str, ...] = ()) -> None:
+    """Settling times and stability exactly; the rest to 1e-12 relative."""
+    assert set(got) == set(ref) == set(STEP_METRICS)
+    assert np.array_equal(got["stable"], ref["stable"])
+    assert np.array_equal(got["settling_time_s"], ref["settling_time_s"], equal_nan=True)
+    for key in STEP_METRICS:
+        a, b = got[key], ref[key]
+        assert np.array_equal(np.isnan(a), np.isnan(b)), key
+        finite = ~np.isnan(b)
+        if key == "x_overshoot_percent":  # a difference: relative to the peak ratio (100 + o)
+            scale = 100.0 + np.abs(b[finite])
+        elif key in near_zero:  # numerically zero signals: on the scale of the motor forces
+            scale = np.full(finite.sum(), np.max(ref["peak_motor_force_n"][finite]) * 1e6)
+        else:
+            scale = np.abs(b[finite])
+        assert np.all(np.abs(a[finite] - b[finite]) <= TOLERANCE * scale), key
+
+
+def reference_metrics(loops, step_m: float, duration_s: float) -> dict[str, np.ndarray]:
+    t, signals, ok = step_signals(loops, step_m, duration_s, outputs=STEP_SIGNALS)
+    return step_metrics(t, signals, ok, step_m)
+
+
+@pytest.mark.parametrize("kind", ["fixed", "hybrid1", "hybrid3", "exact"])
+@pytest.mark.parametrize("rate", [10e3, None], ids=["sampled", "continuous"])
+@pytest.mark.parametrize("step_m", [100e-6, -30e-6])
+def test_fused_metrics_equal_the_metrics_of_the_signals(kind: str, rate: float | None,
+                                                        step_m: float) -> None:
+    designs = designs_from(random_stages(40, seed=3), random_drives(kind, 40, seed=3),
+                           np.linspace(8.0, 60.0, 40))
+    loops = closed_loops(designs, rate)
+    near = ("peak_theta_error_urad", "peak_torque_nm") if kind == "exact" else ()
+    assert_same_metrics(step_test_metrics(loops, step_m, 0.3), reference_metrics(loops, step_m,
+                                                                                 0.3), near)
+
+
+def test_fused_metrics_with_unstable_and_unsettled_designs() -> None:
+    """Heights far above the CoG: some loops unstable, some never settle within 0.05 s."""
+    n = 200
+    rng = np.random.default_rng(1)
+    drives = [Hybrid(cutoff_hz=float(c), high=float(h))
+              for c, h in zip(rng.uniform(2.0, 300.0, n), rng.uniform(-0.1, 0.2, n), strict=True)]
+    stages = [StageParameters(K_x1=float(k)) for k in rng.uniform(1e4, 1e6, n)]
+    designs = designs_from(stages, drives, rng.uniform(5.0, 80.0, n))
+    loops = closed_loops(designs, 10e3)
+    ref = reference_metrics(loops, 100e-6, 0.05)
+    assert 0 < ref["stable"].sum() < n
+    assert np.isnan(ref["settling_time_s"][ref["stable"] > 0]).any()
+    assert_same_metrics(step_test_metrics(loops, 100e-6, 0.05), ref)
+
+
+@pytest.mark.parametrize("block", [1, 7, 64, 500])
+@pytest.mark.parametrize("at_once", [1, 3, None])
+def test_fused_metrics_whatever_the_blocking(block: int, at_once: int | None) -> None:
+    designs = designs_from(random_stages(9, seed=8), random_drives("hybrid2", 9, seed=8), 20.0)
+    loops = closed_loops(designs, 10e3)
+    rows = [LOOP_OUTPUTS.index(name) for name in STEP_SIGNALS]
+    phi, gamma, c, delta, k, dt, ok = _step_recursion(loops, 100e-6, 0.2, 10e3, rows)
+    got = fused_step_metrics(phi, gamma, c, delta, k, dt, ok, 100e-6, block, at_once)
+    assert_same_metrics(got, reference_metrics(loops, 100e-6, 0.2))
+
+
+@pytest.mark.parametrize("kind", ["fixed", "hybrid1", "exact"])
+@pytest.mark.parametrize("rate", [10e3, 2e3, None])
+def test_loops_built_once_per_part_are_the_loops_built_per_design(kind: str,
+                                                                  rate: float | None) -> None:
+    """Repeated stages and poles (a sweep over the drive): the same loops, bit for bit."""
+    stages = random_stages(3, seed=2) * 5
+    poles = np.tile([15.0, 15.0, 30.0], 5)
+    designs = designs_from(stages, random_drives(kind, 15, seed=2), poles)
+    c1, c2 = controllers_of(designs)
+    ref = assemble_loop(plant_system(designs.stage), c1, c2, split_of(designs), rate)
+    got = closed_loops(designs, rate)
+    assert got.dt == ref.dt and got.inputs == ref.inputs and got.outputs == ref.outputs
+    for name in "ABCD":
+        assert np.array_equal(getattr(got, name), getattr(ref, name)), name
+
+
+def test_evaluate_is_the_reference_path() -> None:
+    designs = designs_from(random_stages(12, seed=4), random_drives("hybrid1", 12, seed=4), 20.0)
+    got = evaluate(designs, STEP_METRICS[1:])
+    assert_same_metrics(got, reference_metrics(closed_loops(designs), 100e-6, 0.4))
