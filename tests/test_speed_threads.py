@@ -1,0 +1,43 @@
+"""One BLAS thread per process by default (the CLI entry), overridable."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from stagedecouple._threads import requested_threads
+
+PROBE = (
+    "import json, numpy\n"
+    "from stagedecouple._threads import limit_blas_threads\n"
+    "from threadpoolctl import threadpool_info\n"
+    "limit_blas_threads()\n"
+    "print(json.dumps([p['num_threads'] for p in threadpool_info() if p['user_api'] == 'blas']))\n"
+)
+
+
+def blas_threads(env: dict[str, str]) -> list[int]:
+    clean = {k: v for k, v in os.environ.items()
+             if not k.endswith("_NUM_THREADS") and k != "STAGEDECOUPLE_THREADS"}
+    out = subprocess.run([sys.executable, "-c", PROBE], env={**clean, **env},
+                         capture_output=True, text=True, check=True).stdout
+    return list(json.loads(out))
+
+
+def test_one_blas_thread_by_default() -> None:
+    threads = blas_threads({})
+    assert threads and set(threads) == {1}
+
+
+def test_the_variable_overrides_it() -> None:
+    assert set(blas_threads({"STAGEDECOUPLE_THREADS": "2"})) == {2}
+
+
+@pytest.mark.parametrize("text", ["two", "-1", "1.5"])
+def test_a_bad_value_is_refused(text: str) -> None:
+    with pytest.raises(ValueError, match="STAGEDECOUPLE_THREADS"):
+        requested_threads({"STAGEDECOUPLE_THREADS": text})
