@@ -1,190 +1,256 @@
-"""Benchmark: the batched step test against python-control's forced_response.
+"""Benchmark: the batched sampled step test, medians against medians, with competent baselines.
 
-Builds a sweep of closed loops of Fig. 9 for the stage of Table I: CoR/CoG-style
-hybrid drives ``Hybrid(low="cor", high=h, cutoff_hz=fc)`` with ``--cutoffs``
-log-spaced cutoffs from 2 to 100 Hz times ``--heights`` high-frequency virtual
-heights ``h`` from L_fx2 to L_fx1 (40 × 25 = 1,000 loops by default), all with
-the default pole-assignment controllers (every pole at 20 Hz). Then it times
+One process, one BLAS thread ("one core"), wall-clock and CPU time of each
+thing measured ``--repeat`` times; **medians** are compared with **medians**.
 
-* building the loops (:func:`stagedecouple.loop.closed.closed_loop`), separately;
-* the engine: the 100 µm step test of Sec. V-B for 0.4 s on a 10 kHz grid for
-  all loops in one call of :func:`stagedecouple.loop.timeresp.step_responses`
-  (best of ``--repeat`` runs);
-* the baseline: ``control.forced_response`` of ``loop.to_control()`` on the same
-  time grid with the same input, one loop at a time (the ``to_control()``
-  conversion is timed apart and not included). If all loops would take longer
-  than ``--budget`` seconds (judged from a few), a random sample of
-  ``--sample`` loops is timed and the total is extrapolated to all of them; the
-  output says so;
+* The machine: its measured matmul rate (a 2000×2000 product, GFLOP/s) and the
+  floor of a step test, the minimum arithmetic of 4,001 samples × 4 outputs ×
+  a 10-term dot product a design (2 flops a term), at that rate.
+* The engine on ``--designs`` (10,000) hybrid designs of Table I, a grid of
+  cutoff (2–100 Hz, log) × high-frequency height (L_fx2..L_fx1), the sampled
+  10 kHz loop of Fig. 9 with the 100 µm step test of 0.4 s:
+  :func:`stagedecouple.loop.batch.evaluate` end to end, and its **marginal
+  cost** a design (the difference between N and N/2 designs, so that fixed
+  costs drop out), beside the kernel's parts (building the loops, the fused
+  step metrics) and the reference path it replaced (``step_signals`` keeping
+  every sample, then ``step_metrics``).
+* Baselines, design by design on a random ``--sample`` of the same loops, each
+  the outputs of the step test and then the same metrics
+  (:func:`stagedecouple.loop.timeresp.step_metrics`):
 
-checks that both agree (the largest difference of θ_y relative to its peak,
-over the loops the baseline ran) and prints the times and their ratio. The same
-is repeated for the sampled loops (controllers by Tustin, plant by ZOH at
-``--rate`` Hz), which the engine runs as their own recursion.
+  - ``control.forced_response`` of the sampled loop (``to_control()`` timed
+    apart, not charged);
+  - ``scipy.signal.dlsim`` of ``(A, B, C, D, dt)``;
+  - a numpy modal closed form, what a competent numpy user writes:
+    ``x[k] = V diag((1 − λ^k)/(1 − λ)) V⁻¹ γ``, evaluated for all k at once.
+
+  Each baseline's peak θ_y error is checked against the engine's.
+* The peak memory (tracemalloc: what numpy allocated) of a 10,000-design sweep
+  through :func:`stagedecouple.studies.sweep.run_chunk`, and the process's peak RSS.
 
 Run by hand, not in CI::
 
-    python benchmarks/bench_step.py                       # 40 cutoffs x 25 heights
-    python benchmarks/bench_step.py --cutoffs 10 --heights 10 --sample 20
-
-Memory: the engine holds the states of all loops of one size at once,
-about N × n × K × 8 bytes (1,000 × 9 × 4,001 × 8 ≈ 0.3 GB) plus the outputs;
-``--chunk`` simulates the loops in blocks instead.
+    python benchmarks/bench_step.py
+    python benchmarks/bench_step.py --designs 2000 --sample 10 --repeat 3
 """
 
 from __future__ import annotations
 
-import argparse
 import os
-import platform
-import time
-from collections.abc import Callable, Sequence
-from typing import Any
 
-import control
-import numpy as np
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # "one core" means one BLAS thread too
 
-from stagedecouple.drive.drives import Hybrid
-from stagedecouple.loop.closed import ClosedLoop, closed_loop
-from stagedecouple.loop.timeresp import StepResponse, step_responses
-from stagedecouple.model.parameters import StageParameters
+import argparse  # noqa: E402
+import platform  # noqa: E402
+import resource  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+import tracemalloc  # noqa: E402
+from collections.abc import Callable, Sequence  # noqa: E402
+from typing import Any  # noqa: E402
+
+import control  # noqa: E402
+import numpy as np  # noqa: E402
+import scipy  # noqa: E402
+from scipy import signal  # noqa: E402
+
+from stagedecouple.loop import batch as engine  # noqa: E402
+from stagedecouple.loop.closed import LOOP_OUTPUTS  # noqa: E402
+from stagedecouple.loop.timeresp import (  # noqa: E402
+    STEP_SIGNALS,
+    step_metrics,
+    step_signals,
+    step_test_metrics,
+)
+from stagedecouple.model.lti import StateSpace  # noqa: E402
+from stagedecouple.model.parameters import StageParameters, parameter_names  # noqa: E402
+from stagedecouple.studies.sweep import SweepSpec, parse_axis, run_chunk  # noqa: E402
 
 STEP_M = 100e-6
+RATE_HZ = 10e3
+DURATION_S = 0.4
+N_SAMPLES = round(DURATION_S * RATE_HZ) + 1
+FLOOR_FLOP = N_SAMPLES * 4 * 10 * 2  # samples × outputs × terms × (multiply + add)
 
 
-def timed(fn: Callable[[], Any]) -> tuple[float, Any]:
-    t0 = time.perf_counter()
-    result = fn()
-    return time.perf_counter() - t0, result
+def measure(fn: Callable[[], Any], repeat: int) -> tuple[float, float, Any]:
+    """Median wall-clock and CPU seconds of ``repeat`` runs, and the last result."""
+    wall, cpu = [], []
+    result = None
+    for _ in range(max(1, repeat)):
+        result = None
+        w0, c0 = time.perf_counter(), time.process_time()
+        result = fn()
+        cpu.append(time.process_time() - c0)
+        wall.append(time.perf_counter() - w0)
+    return statistics.median(wall), statistics.median(cpu), result
 
 
-def make_drives(params: StageParameters, n_cutoffs: int, n_heights: int) -> list[Hybrid]:
-    """Hybrids (CoR below the cutoff, h above it): cutoffs 2-100 Hz x heights L_fx2..L_fx1."""
-    cutoffs = np.logspace(np.log10(2.0), np.log10(100.0), n_cutoffs)
-    heights = np.linspace(params.L_fx2, params.L_fx1, n_heights)
-    return [Hybrid(low="cor", high=float(h), cutoff_hz=float(fc))
-            for fc in cutoffs for h in heights]
+def matmul_gflops(repeat: int) -> float:
+    a = np.random.default_rng(0).standard_normal((2000, 2000))
+    wall, _, _ = measure(lambda: a @ a, repeat)
+    return 2 * 2000**3 / wall / 1e9
 
 
-def engine(loops: Sequence[ClosedLoop], duration: float, rate: float,
-           chunk: int) -> list[StepResponse]:
-    if chunk <= 0 or chunk >= len(loops):
-        return step_responses(loops, STEP_M, duration, rate)
-    out: list[StepResponse] = []
-    for start in range(0, len(loops), chunk):
-        out += step_responses(loops[start:start + chunk], STEP_M, duration, rate)
-    return out
+def grid_designs(n: int) -> engine.Designs:
+    """About n hybrid designs: cutoff 2–100 Hz (log) × high height L_fx2..L_fx1."""
+    p = StageParameters()
+    n_cut = max(1, round(np.sqrt(n)))
+    n_h = max(1, n // n_cut)
+    cut, high = np.meshgrid(np.geomspace(2.0, 100.0, n_cut),
+                            np.linspace(p.L_fx2, p.L_fx1, n_h), indexing="ij")
+    size = cut.size
+    stage = {k: np.full(size, getattr(p, k)) for k in parameter_names()}
+    return engine.Designs(stage, "hybrid", np.zeros(size), high.ravel(), cut.ravel(),
+                          np.full(size, 20.0))
 
 
-def run_case(name: str, loops: list[ClosedLoop], t_build: float,
-             args: argparse.Namespace, rng: np.random.Generator) -> None:
-    n = len(loops)
-    print(f"\n=== {name}: {n} loops ({loops[0].system.A.shape[0]} states each)")
-    print(f"build (closed_loop x {n}):             {t_build:8.3f} s "
-          f"({t_build / n * 1e3:.3f} ms per loop)")
+def reference_metrics(loops: StateSpace) -> dict[str, np.ndarray]:
+    t, y, ok = step_signals(loops, STEP_M, DURATION_S, outputs=STEP_SIGNALS)
+    return step_metrics(t, y, ok, STEP_M)
 
-    # --- engine --------------------------------------------------------------------------
-    times = []
-    results: list[StepResponse] = []
-    for _ in range(max(1, args.repeat)):
-        results = []  # free the previous run
-        dt, results = timed(lambda: engine(loops, args.duration, args.rate, args.chunk))
-        times.append(dt)
-    t_engine = min(times)
-    n_stable = sum(r.metrics.stable for r in results)
-    n_samples = results[0].time_s.size
-    print(f"timeresp.step_responses (batched):    {t_engine:8.3f} s, best of {len(times)} "
-          f"(all: {', '.join(f'{t:.3f}' for t in times)} s); {n_samples} samples, "
-          f"{n_stable}/{n} stable")
-    best = min((r for r in results if r.metrics.stable),
-               key=lambda r: r.metrics.peak_theta_error_urad or np.inf)
-    print(f"  smallest peak theta_y error: {best.metrics.peak_theta_error_urad:.2f} urad "
-          f"({best.label})")
-    if args.no_baseline:
-        return
 
-    # --- baseline: python-control, one loop at a time ---------------------------------------
-    stable = [i for i, r in enumerate(results) if r.metrics.stable]
-    t_conv, systems = timed(lambda: {i: loops[i].to_control() for i in stable})
-    print(f"loop.to_control() x {len(stable)} (not in the baseline time): {t_conv:8.3f} s")
-    t_grid = results[0].time_s
-    u = np.vstack([np.full(t_grid.size, STEP_M), np.zeros(t_grid.size)])
-    per_loop: list[float] = []
-    diffs: list[float] = []
+def outputs_to_metrics(t: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
+    """Metrics of one design's ``[7, K]`` loop outputs (the toolkit's metric function)."""
+    sig = {k: y[LOOP_OUTPUTS.index(k)][None] for k in STEP_SIGNALS}
+    return step_metrics(t, sig, np.array([True]), STEP_M)
 
-    def run(i: int) -> None:
-        dt, resp = timed(lambda: control.forced_response(systems[i], T=t_grid, U=u))
-        per_loop.append(dt)
-        ref = np.asarray(resp.outputs)[1]  # theta_y
-        got = results[i].signals["theta_y"]
-        diffs.append(float(np.max(np.abs(got - ref)) / np.max(np.abs(ref))))
 
-    probe = min(3, len(stable))
-    order = [int(i) for i in rng.permutation(stable)]
-    for i in order[:probe]:
-        run(i)
-    estimate = float(np.mean(per_loop)) * len(stable)
-    sampled = estimate > args.budget
-    rest = order[probe:]
-    if sampled:
-        rest = rest[:max(0, args.sample - probe)]
-    for i in rest:
-        run(i)
-    mean = float(np.mean(per_loop))
-    t_base = mean * n
-    if sampled:
-        note = (f"EXTRAPOLATED to {n} loops from a random sample of {len(per_loop)} "
-                f"(all of them would take about {estimate:.0f} s > budget {args.budget:g} s)")
-    else:
-        note = f"measured on all {len(per_loop)} stable loops" + (
-            f", scaled to {n}" if len(per_loop) != n else "")
-    print(f"control.forced_response:              {t_base:8.3f} s "
-          f"({mean * 1e3:.2f} ms per loop; {note})")
-    print(f"agreement on theta_y ({len(diffs)} loops, {t_grid.size} samples): "
-          f"max |diff| / peak = {max(diffs):.3e}")
-    print(f"ratio forced_response / step_responses: {t_base / t_engine:.0f}x"
-          + (" (baseline extrapolated)" if sampled else ""))
-    print(f"ratio incl. build, (build + forced_response) / (build + step_responses): "
-          f"{(t_build + t_base) / (t_build + t_engine):.1f}x")
+def modal_closed_form(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray,
+                      n_samples: int) -> np.ndarray:
+    """A numpy user's step response of x[k+1] = A x + B r: eigen-decomposition, all k at once."""
+    r = np.array([STEP_M, 0.0])
+    gamma = b[:, :2] @ r
+    lam, v = np.linalg.eig(a)
+    w = np.linalg.solve(v, gamma) / (1.0 - lam)
+    k = np.arange(n_samples)
+    modes = 1.0 - lam[:, None] ** k[None, :]  # [n, K]
+    y = ((c @ v) * w[None, :]) @ modes
+    return np.asarray(y.real + (d[:, :2] @ r)[:, None])
 
 
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--cutoffs", type=int, default=40, help="number of hybrid cutoffs")
-    parser.add_argument("--heights", type=int, default=25, help="number of high heights")
-    parser.add_argument("--duration", type=float, default=0.4, help="step test length, s")
-    parser.add_argument("--rate", type=float, default=10e3,
-                        help="output grid of the continuous loops and sample rate of the "
-                        "sampled ones, Hz")
-    parser.add_argument("--repeat", type=int, default=5, help="engine runs (best is kept)")
-    parser.add_argument("--budget", type=float, default=60.0,
-                        help="seconds allowed for the baseline before sampling loops")
-    parser.add_argument("--sample", type=int, default=50,
-                        help="loops timed by the baseline when over budget")
-    parser.add_argument("--seed", type=int, default=0, help="seed for the sample")
-    parser.add_argument("--chunk", type=int, default=0,
-                        help="loops per step_responses call (0: all in one call)")
-    parser.add_argument("--no-baseline", action="store_true", help="time the engine only")
-    parser.add_argument("--no-sampled", action="store_true", help="skip the sampled loops")
+    parser.add_argument("--designs", type=int, default=10_000)
+    parser.add_argument("--repeat", type=int, default=5, help="runs of each measurement")
+    parser.add_argument("--sample", type=int, default=20, help="designs run by each baseline")
+    parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
+    from threadpoolctl import threadpool_info
 
-    params = StageParameters()
-    drives = make_drives(params, args.cutoffs, args.heights)
-    print(f"python {platform.python_version()}, numpy {np.__version__}, "
-          f"python-control {control.__version__}; {os.cpu_count()} CPUs, load average "
-          f"{', '.join(f'{x:.2f}' for x in os.getloadavg())} (wall-clock times below)")
-    print(f"Table I stage; {len(drives)} hybrid drives ({args.cutoffs} cutoffs 2-100 Hz x "
-          f"{args.heights} high heights {params.L_fx2:g}..{params.L_fx1:g} m); "
-          f"{STEP_M * 1e6:g} um step, {args.duration:g} s at {args.rate:g} Hz")
+    blas = [(i["internal_api"], i["num_threads"]) for i in threadpool_info()
+            if i["user_api"] == "blas"]
+    print(f"python {platform.python_version()}, numpy {np.__version__}, scipy "
+          f"{scipy.__version__}, python-control {control.__version__}; {os.cpu_count()} CPUs; "
+          f"BLAS {blas}; load average at start "
+          f"{', '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(f"medians of {args.repeat} runs (wall-clock; CPU time of this process in brackets)")
+
+    gflops = matmul_gflops(args.repeat)
+    floor_us = FLOOR_FLOP / (gflops * 1e9) * 1e6
+    print(f"\nmachine: matmul {gflops:.1f} GFLOP/s on one thread; floor of a step test "
+          f"{FLOOR_FLOP / 1e3:.0f} kflop = {floor_us:.2f} us a design")
+
+    designs = grid_designs(args.designs)
+    n = designs.n
+    half = designs.select(slice(0, n // 2))
+    metrics = ("peak_theta_error_urad", "x_final_um", "x_overshoot_percent", "settling_time_s",
+               "peak_motor_force_n", "peak_torque_nm")
+    print(f"\n=== engine: {n} sampled hybrid loops, {N_SAMPLES} samples, one process")
+    chunk = 500
+    chunks = [designs.select(slice(i, min(i + chunk, n))) for i in range(0, n, chunk)]
+
+    def run_all() -> dict[str, np.ndarray]:
+        parts = [engine.evaluate(c, metrics) for c in chunks]
+        return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+    w_all, c_all, got = measure(run_all, args.repeat)
+    half_chunks = [half.select(slice(i, min(i + chunk, half.n))) for i in range(0, half.n, chunk)]
+    w_half, c_half, _ = measure(lambda: [engine.evaluate(c, metrics) for c in half_chunks],
+                                args.repeat)
+    marginal_w = (w_all - w_half) / (n - half.n) * 1e6
+    marginal_c = (c_all - c_half) / (n - half.n) * 1e6
+    print(f"evaluate, chunks of {chunk}:   {w_all:8.3f} s [{c_all:.3f}] = "
+          f"{w_all / n * 1e6:6.1f} us a design [{c_all / n * 1e6:.1f}]")
+    print(f"  marginal cost a design:  {marginal_w:6.1f} us [{marginal_c:.1f}] "
+          f"(N = {n} vs {half.n}); {marginal_w / floor_us:.1f}x the floor")
+    loops_of = [engine.closed_loops(c) for c in chunks]
+    w_build, c_build, _ = measure(lambda: [engine.closed_loops(c) for c in chunks], args.repeat)
+    w_fused, c_fused, _ = measure(
+        lambda: [step_test_metrics(lp, STEP_M, DURATION_S) for lp in loops_of], args.repeat)
+    w_ref, c_ref, ref_parts = measure(lambda: [reference_metrics(lp) for lp in loops_of],
+                                      max(1, args.repeat // 2))
+    print(f"  closed_loops:            {w_build / n * 1e6:6.1f} us a design "
+          f"[{c_build / n * 1e6:.1f}]")
+    print(f"  step_test_metrics:       {w_fused / n * 1e6:6.1f} us a design "
+          f"[{c_fused / n * 1e6:.1f}] (fused)")
+    print(f"  step_signals+step_metrics:{w_ref / n * 1e6:6.1f} us a design "
+          f"[{c_ref / n * 1e6:.1f}] (the reference path, every sample kept)")
+    ref = {k: np.concatenate([p[k] for p in ref_parts]) for k in ref_parts[0]}
+    rel = max(float(np.nanmax(np.abs(got[k] - ref[k]) / np.maximum(np.abs(ref[k]), 1e-300)))
+              for k in ("peak_theta_error_urad", "peak_motor_force_n", "peak_torque_nm",
+                        "x_final_um"))
+    same_settling = np.array_equal(got["settling_time_s"], ref["settling_time_s"],
+                                   equal_nan=True)
+    print(f"  fused vs reference: max relative difference {rel:.1e}; settling times "
+          f"{'identical' if same_settling else 'DIFFER'}")
+
+    # --- baselines, design by design -------------------------------------------------------
     rng = np.random.default_rng(args.seed)
+    stable = np.flatnonzero(got["stable"] > 0)
+    pick = rng.choice(stable, size=min(args.sample, stable.size), replace=False)
+    loops = engine.closed_loops(designs.select(pick))
+    a, b, c, d = loops.A, loops.B, loops.C, loops.D
+    t = np.arange(N_SAMPLES) / RATE_HZ
+    u = np.zeros((N_SAMPLES, b.shape[-1]))
+    u[:, 0] = STEP_M
+    print(f"\n=== baselines, one design at a time, {pick.size} random stable designs")
+    t_conv, _, systems = measure(
+        lambda: [loops[i].to_control() for i in range(pick.size)], 1)
+    print(f"(to_control x {pick.size}: {t_conv / pick.size * 1e3:.2f} ms a design, not charged)")
 
-    t_build, loops = timed(lambda: [closed_loop(params, d) for d in drives])
-    run_case("continuous loops", loops, t_build, args, rng)
-    if not args.no_sampled:
-        del loops
-        t_build, loops = timed(
-            lambda: [closed_loop(params, d, sample_rate_hz=args.rate) for d in drives])
-        run_case(f"sampled loops ({args.rate:g} Hz)", loops, t_build, args, rng)
+    def per_design(fn: Callable[[int], np.ndarray]) -> tuple[float, float, list[float]]:
+        walls, cpus, peaks = [], [], []
+        for i in range(pick.size):
+            w, cpu, y = measure(lambda i=i: outputs_to_metrics(t, fn(i)), args.repeat)
+            walls.append(w)
+            cpus.append(cpu)
+            peaks.append(float(y["peak_theta_error_urad"][0]))
+        return statistics.median(walls), statistics.median(cpus), peaks
+
+    mine = got["peak_theta_error_urad"][pick]
+    cases = {
+        "control.forced_response": lambda i: np.asarray(
+            control.forced_response(systems[i], T=t, U=u.T).outputs),
+        "scipy.signal.dlsim": lambda i: signal.dlsim((a[i], b[i], c[i], d[i], 1 / RATE_HZ), u,
+                                                     t)[1].T,
+        "numpy modal closed form": lambda i: modal_closed_form(a[i], b[i], c[i], d[i],
+                                                               N_SAMPLES),
+    }
+    engine_us = marginal_w
+    for name, fn in cases.items():
+        w, cpu, peaks = per_design(fn)
+        diff = float(np.max(np.abs(np.array(peaks) - mine) / mine))
+        print(f"{name:26s} {w * 1e6:9.0f} us a design [{cpu * 1e6:.0f}]; "
+              f"engine's marginal cost is {w * 1e6 / engine_us:6.0f}x less; "
+              f"peak theta error agrees to {diff:.1e}")
+
+    # --- peak memory of a sweep ------------------------------------------------------------
+    spec = SweepSpec((parse_axis("cutoff=2:100:100"), parse_axis("high=-0.078:0.021:100")),
+                     metrics=metrics)
+    tracemalloc.start()
+    w_sweep = time.perf_counter()
+    for chunk_i in range(spec.n_chunks):
+        run_chunk(spec, chunk_i)
+    w_sweep = time.perf_counter() - w_sweep
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"\nsweep of {spec.size} designs (run_chunk x {spec.n_chunks}, chunks of "
+          f"{spec.chunk_size}): {w_sweep:.2f} s under tracemalloc; peak traced memory "
+          f"{peak / 2**20:.0f} MiB; peak RSS of this process {rss:.0f} MiB")
+    print(f"load average at end {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
 if __name__ == "__main__":

@@ -428,7 +428,6 @@ def sweep(
         TimeRemainingColumn,
     )
 
-    from stagedecouple.figures.frequency import save_figure
     from stagedecouple.studies.sweep import DriveName, SweepSpec, parse_axis, read_table, run_sweep
 
     axes = tuple(parse_axis(v) for v in vary)
@@ -475,6 +474,7 @@ def sweep(
     typer.echo(f"wrote {result.designs} designs to {out} in {time.perf_counter() - start:.1f} s "
                f"({result.chunks_reused} chunks found done)", err=True)
     if plot is not None:
+        from stagedecouple.figures.frequency import save_figure  # matplotlib only for --plot
         from stagedecouple.figures.sweep import sweep_figure
 
         fig, data = sweep_figure(read_table(out), axes, plot,

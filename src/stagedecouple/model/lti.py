@@ -27,7 +27,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import linalg
 
 from stagedecouple._typing import ComplexArray, FloatArray
 
@@ -209,6 +208,8 @@ def zoh(system: StateSpace, dt: float) -> StateSpace:
     >>> s.A, s.B, s.dt                      # an integrator: x[k+1] = x[k] + 0.5 u[k]
     (array([[1.]]), array([[0.5]]), 0.5)
     """
+    from scipy import linalg  # here, not at import: the command line starts without scipy
+
     n, m = system.B.shape[-2:]
     batch = system.batch_shape
     aug = np.zeros((*batch, n + m, n + m))
@@ -228,6 +229,8 @@ def tustin(system: StateSpace, dt: float) -> StateSpace:
     >>> s.A, s.B, s.D                        # the trapezoidal integrator
     (array([[1.]]), array([[0.5]]), array([[0.25]]))
     """
+    from scipy import linalg
+
     n = system.n_states
     eye = np.eye(n)
     ima = eye - 0.5 * dt * system.A
