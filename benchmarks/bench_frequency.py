@@ -5,7 +5,7 @@ CoR/CoG hybrids with cutoffs from 1 to 100 Hz) at F log-spaced frequencies
 (0.1 Hz to 10 kHz by default) twice:
 
 * fast: one call of :func:`stagedecouple.loop.frequency.frequency_response` for all
-  designs (best of ``--repeat`` runs);
+  designs (the **median** of ``--repeat`` runs);
 * baseline: python-control, one design at a time, building the system from
   the parameters and evaluating it with ``sys(s)`` at the same frequencies:
   for a fixed height the 2×2 ``control.TransferFunction`` of
@@ -13,7 +13,11 @@ CoR/CoG hybrids with cutoffs from 1 to 100 Hz) at F log-spaced frequencies
   interconnection ``plant ∘ (split ⊕ 1)`` of the plant state space (inputs
   f_x1, f_x2, τ_y) with the drive's force-split state space (f_x → f_x1, f_x2)
   and a pass-through of τ_y, built with ``control.append`` and
-  ``control.series``.
+  ``control.series`` (per-design times: medians);
+* the competent baseline beside it: the same system converted once with
+  ``control.ss2tf`` and the transfer function evaluated at the frequencies,
+  what a python-control user who cares about speed writes (for a fixed height
+  the closed form already is a transfer function: the same path).
 
 It checks that both agree (maximum relative difference over all designs,
 entries and frequencies) and prints both times and their ratio. If the
@@ -34,7 +38,9 @@ in blocks instead.
 from __future__ import annotations
 
 import argparse
+import os
 import platform
+import statistics
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -86,6 +92,14 @@ def baseline_one(params: StageParameters, drive: Drive, s: np.ndarray) -> np.nda
     return np.asarray(control_system(params, drive)(s), dtype=complex)
 
 
+def baseline_tf(params: StageParameters, drive: Drive, s: np.ndarray) -> np.ndarray:
+    """The competent path: ``control.ss2tf`` of the system once, then the TF at ``s``."""
+    system = control_system(params, drive)
+    if not isinstance(system, control.TransferFunction):
+        system = control.ss2tf(system)
+    return np.asarray(system(s), dtype=complex)
+
+
 def timed(fn: Callable[[], Any]) -> tuple[float, Any]:
     t0 = time.perf_counter()
     result = fn()
@@ -100,7 +114,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--fmax", type=float, default=10_000.0, help="highest frequency, Hz")
     parser.add_argument("--hybrid-fraction", type=float, default=0.2,
                         help="share of the designs that are hybrids (default 0.2)")
-    parser.add_argument("--repeat", type=int, default=5, help="runs of the fast path (best)")
+    parser.add_argument("--repeat", type=int, default=5, help="runs of the fast path (median)")
     parser.add_argument("--budget", type=float, default=60.0,
                         help="seconds allowed for the baseline before sampling designs")
     parser.add_argument("--seed", type=int, default=0, help="seed for the design sample")
@@ -117,7 +131,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         "hybrid": [i for i, d in enumerate(drives) if isinstance(d, Hybrid)],
     }
     print(f"python {platform.python_version()}, numpy {np.__version__}, "
-          f"python-control {control.__version__}")
+          f"python-control {control.__version__}; load average "
+          f"{', '.join(f'{x:.2f}' for x in os.getloadavg())}; medians throughout")
     print(f"{len(drives)} designs ({len(kinds['fixed'])} fixed heights, "
           f"{len(kinds['hybrid'])} hybrids) x {f.size} frequencies "
           f"({args.fmin:g} Hz to {args.fmax:g} Hz)")
@@ -130,19 +145,24 @@ def main(argv: Sequence[str] | None = None) -> None:
         dt, fast = timed(lambda: fast_response(params, drives, f, args.chunk))
         fast_times.append(dt)
     assert fast is not None
-    t_fast = min(fast_times)
-    print(f"stagedecouple.frequency_response: best {t_fast:.3f} s of {len(fast_times)} runs "
+    t_fast = statistics.median(fast_times)
+    print(f"stagedecouple.frequency_response: median {t_fast:.3f} s of {len(fast_times)} runs "
           f"(all runs: {', '.join(f'{t:.3f}' for t in fast_times)} s)")
 
     # --- baseline: python-control, one design at a time ------------------------------------
     rng = np.random.default_rng(args.seed)
     per_design: dict[str, list[float]] = {"fixed": [], "hybrid": []}
+    per_design_tf: dict[str, list[float]] = {"fixed": [], "hybrid": []}
     evaluated: dict[int, np.ndarray] = {}
+    evaluated_tf: dict[int, np.ndarray] = {}
 
     def run(index: int, kind: str) -> None:
         dt, g = timed(lambda: baseline_one(params, drives[index], s))
         per_design[kind].append(dt)
         evaluated[index] = g
+        dt, g = timed(lambda: baseline_tf(params, drives[index], s))
+        per_design_tf[kind].append(dt)
+        evaluated_tf[index] = g
 
     probe = 3
     for kind, indices in kinds.items():
@@ -173,13 +193,15 @@ def main(argv: Sequence[str] | None = None) -> None:
         times = per_design[kind]
         if not times:
             continue
-        mean = float(np.mean(times))
+        mean = statistics.median(times)
         total = mean * len(indices)
         t_base += total
         note = (f"measured on all {len(times)}" if len(times) == len(indices)
                 else f"EXTRAPOLATED from a random sample of {len(times)} of {len(indices)}")
-        print(f"python-control, {kind:6s}: {mean * 1e3:8.2f} ms per design, "
+        print(f"python-control, {kind:6s}: {mean * 1e3:8.2f} ms per design (median), "
               f"{total:8.2f} s for {len(indices)} designs ({note})")
+        tf = statistics.median(per_design_tf[kind])
+        print(f"  competent ss2tf + TF evaluation: {tf * 1e3:8.2f} ms per design (median)")
     label = "extrapolated" if sampled else "measured"
     print(f"python-control total ({label}): {t_base:.2f} s")
 
@@ -190,8 +212,11 @@ def main(argv: Sequence[str] | None = None) -> None:
             continue
         ref = np.stack([evaluated[i] for i in idx])
         diff = np.abs(fast[idx] - ref) / np.abs(ref)
+        ref_tf = np.stack([evaluated_tf[i] for i in idx])
+        diff_tf = np.abs(fast[idx] - ref_tf) / np.abs(ref_tf)
         print(f"max relative difference, {kind:6s} ({len(idx)} designs x 4 entries x "
-              f"{f.size} frequencies): {float(np.max(diff)):.3e}")
+              f"{f.size} frequencies): {float(np.max(diff)):.3e} (state space), "
+              f"{float(np.max(diff_tf)):.3e} (ss2tf)")
 
     print(f"ratio python-control / stagedecouple: {t_base / t_fast:.0f}x"
           + (" (baseline extrapolated)" if sampled else ""))
@@ -206,10 +231,12 @@ def main(argv: Sequence[str] | None = None) -> None:
         def run_subset(sub: list[Drive] = subset) -> np.ndarray:
             return fast_response(params, sub, f, args.chunk)
 
-        best = min(timed(run_subset)[0] for _ in range(max(1, args.repeat)))
-        base = float(np.mean(per_design[kind])) * len(indices)
-        print(f"  {kind:6s} only: stagedecouple {best:.3f} s, python-control {base:.2f} s, "
-              f"ratio {base / best:.0f}x")
+        best = statistics.median(timed(run_subset)[0] for _ in range(max(1, args.repeat)))
+        base = statistics.median(per_design[kind]) * len(indices)
+        base_tf = statistics.median(per_design_tf[kind]) * len(indices)
+        print(f"  {kind:6s} only: stagedecouple {best:.3f} s (median), python-control "
+              f"{base:.2f} s (ratio {base / best:.0f}x), ss2tf + TF {base_tf:.2f} s "
+              f"(ratio {base_tf / best:.1f}x)")
 
 
 if __name__ == "__main__":

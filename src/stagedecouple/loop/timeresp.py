@@ -23,6 +23,7 @@ import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -374,12 +375,18 @@ FUSED_BLOCK = 64
 
 
 def _cache_bytes() -> int:
-    """Half the L2 cache of this machine (1 MiB if it cannot be read): the working set."""
+    """The L2 cache of one core (2 MiB if it cannot be read): the kernel's working set."""
+    size = 0
     try:
         size = int(os.sysconf("SC_LEVEL2_CACHE_SIZE"))
     except (AttributeError, ValueError, OSError):
-        size = 0
-    return max(size, 2 << 20) // 2
+        try:  # Linux without glibc's names (and some VMs): sysfs
+            text = Path("/sys/devices/system/cpu/cpu0/cache/index2/size").read_text().strip()
+            scale = {"K": 1 << 10, "M": 1 << 20}.get(text[-1:].upper(), 1)
+            size = int(text.rstrip("KkMm")) * scale
+        except (OSError, ValueError):
+            size = 0
+    return size if size >= 256 << 10 else 2 << 20
 
 
 def _settle_test(x: FloatArray, step_m: float) -> BoolArray:
@@ -397,7 +404,7 @@ def fused_step_metrics(
 
     ``c`` and ``delta`` are the rows of :data:`STEP_SIGNALS` (x_m, f_x1, f_x2, τ_y, e_θ).
     The block product of :func:`output_response` is formed a few designs at a
-    time (``designs_at_once``, by default as many as fit half the L2 cache), so
+    time (``designs_at_once``, by default as many as fit one core's L2 cache), so
     that its samples never leave the cache, and reduced at once: the maxima and
     minima of each block are all the metrics need. ``max |y|`` is
     ``max(max y, −min y)``; the overshoot is ``max x / step`` (division by a
