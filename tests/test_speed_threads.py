@@ -12,24 +12,28 @@ import pytest
 from stagedecouple._threads import requested_threads
 
 PROBE = (
-    "import json, numpy\n"
+    "import json\n"
+    "{first}\n"
     "from stagedecouple._threads import limit_blas_threads\n"
-    "from threadpoolctl import threadpool_info\n"
     "limit_blas_threads()\n"
+    "import numpy\n"
+    "from threadpoolctl import threadpool_info\n"
     "print(json.dumps([p['num_threads'] for p in threadpool_info() if p['user_api'] == 'blas']))\n"
 )
 
 
-def blas_threads(env: dict[str, str]) -> list[int]:
+def blas_threads(env: dict[str, str], numpy_first: bool = True) -> list[int]:
     clean = {k: v for k, v in os.environ.items()
              if not k.endswith("_NUM_THREADS") and k != "STAGEDECOUPLE_THREADS"}
-    out = subprocess.run([sys.executable, "-c", PROBE], env={**clean, **env},
+    code = PROBE.format(first="import numpy" if numpy_first else "")
+    out = subprocess.run([sys.executable, "-c", code], env={**clean, **env},
                          capture_output=True, text=True, check=True).stdout
     return list(json.loads(out))
 
 
-def test_one_blas_thread_by_default() -> None:
-    threads = blas_threads({})
+@pytest.mark.parametrize("numpy_first", [True, False], ids=["loaded", "not-yet-loaded"])
+def test_one_blas_thread_by_default(numpy_first: bool) -> None:
+    threads = blas_threads({}, numpy_first)
     assert threads and set(threads) == {1}
 
 

@@ -14,6 +14,7 @@ choice is the user's and is kept.
 from __future__ import annotations
 
 import os
+import sys
 from typing import Any
 
 ENV = "STAGEDECOUPLE_THREADS"
@@ -64,7 +65,10 @@ def limit_blas_threads() -> int | None:
         return threads
     for name in BLAS_VARIABLES:
         os.environ[name] = str(threads)
-    from threadpoolctl import threadpool_limits
+    if "numpy" in sys.modules or "scipy" in sys.modules:  # a BLAS may be loaded already
+        from threadpoolctl import threadpool_limits
 
-    _limits.append(threadpool_limits(limits=threads, user_api="blas"))
+        _limits.append(threadpool_limits(limits=threads, user_api="blas"))
+    else:  # it will read the variables when it loads; nothing more to import at start-up
+        _limits.append(None)
     return threads
