@@ -430,6 +430,7 @@ def fused_step_metrics(
     x_final = np.empty(n_sys)
     last = np.zeros(n_sys, dtype=np.int64)
     any_out = np.zeros(n_sys, dtype=bool)
+    buffer = np.empty((sub, block * p, n_blocks))  # the samples of a few designs, reused
     for s0 in range(0, n_sys, sub):
         s1 = min(s0 + sub, n_sys)
         k = s1 - s0
@@ -454,7 +455,8 @@ def fused_step_metrics(
         starts[:, 0, n] = 1.0
         if block & (block - 1):
             square = np.linalg.matrix_power(aug, block)
-        square_t = np.swapaxes(square, 1, 2)
+        # C order: numpy hands a transposed view in a stack to a slow loop, not to BLAS
+        square_t = np.ascontiguousarray(np.swapaxes(square, 1, 2))
         have = 1
         while have < n_blocks:
             step = min(have, n_blocks - have)
@@ -462,7 +464,9 @@ def fused_step_metrics(
             have += step
             if have < n_blocks:
                 square_t = square_t @ square_t
-        y = (rows @ np.swapaxes(starts, 1, 2)).reshape(k, block, p, n_blocks)  # [i, r, b]
+        product = np.matmul(rows, np.ascontiguousarray(np.swapaxes(starts, 1, 2)),
+                            out=buffer[:k])
+        y = product.reshape(k, block, p, n_blocks)  # [i, r, b]
         y[:, tail:, :, -1] = y[:, tail - 1:tail, :, -1]  # pad with the last sample
         np.max(y, axis=1, out=high[s0:s1])
         np.min(y, axis=1, out=low[s0:s1])
