@@ -15,6 +15,13 @@ augmented ``Φ̃ = [[Φ, γ], [0, 1]]``, the states at samples ``[0, 2^j)`` give
 those at ``[2^j, 2^(j+1))`` in one batched matrix product, and ``Φ̃`` is
 squared, so N loops × K samples cost ``log2 K`` stacked products instead of a
 Python loop over samples.
+
+Sweeps need only the metrics of the step test, not its samples:
+:func:`step_test_metrics` (:func:`fused_step_metrics`) forms the block product
+a few designs at a time, inside one core's L2 cache, and keeps only each
+block's maxima and minima; it gives the numbers of :func:`step_metrics` of
+:func:`step_signals` (settling times exactly, the rest to the last bits of the
+products) at a third of the cost and a small fraction of the memory.
 """
 
 from __future__ import annotations
