@@ -60,6 +60,8 @@ PENDING: frozenset[str] = frozenset({
     "stagedecouple.loop.timeresp.StepMetrics",
     "stagedecouple.loop.timeresp.StepResponse",
     "stagedecouple.loop.timeresp.step_response",
+    "stagedecouple.loop.timeresp.fused_step_metrics",
+    "stagedecouple.loop.timeresp.step_test_metrics",
     # model.lti
     "stagedecouple.model.lti.StateSpace.columns",
     "stagedecouple.model.lti.StateSpace.evaluate",
