@@ -128,12 +128,15 @@ def test_identify_table(files: dict[str, Path]) -> None:
     assert float(rows["break_frequency_hz"][0]) > 0.0
 
 
-def test_lfx_option_overrides_the_file(
+def test_lfx_option_overrides_the_file_only_when_forced(
     files: dict[str, Path], identified: tuple[int, str, str]
 ) -> None:
     mislabelled = edited(files, "mislabelled.csv", f"# L_fx = {HEIGHT!r}", "# L_fx = 0.0")
     code, out, err = run("identify", "--frf", str(mislabelled), "--stage", str(files["known"]),
                          "--lfx", str(HEIGHT), "--json")
+    assert_one_line_error(code, out, err, "--lfx", "contradicts", "--force-lfx")
+    code, out, err = run("identify", "--frf", str(mislabelled), "--stage", str(files["known"]),
+                         "--lfx", str(HEIGHT), "--force-lfx", "--json")
     assert code == 0, err
     assert json.loads(out) == json.loads(identified[1])  # the same data at the same height
     _, believed, _ = run("identify", "--frf", str(mislabelled), "--stage", str(files["known"]),

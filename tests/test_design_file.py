@@ -116,3 +116,16 @@ def test_version(capsys: pytest.CaptureFixture[str]) -> None:
 
     code, out, _ = run(capsys, "--version")
     assert code == 0 and out.strip() == f"stagedecouple {__version__}"
+
+
+@pytest.mark.parametrize(("argv", "words"), [
+    (("step", "--drive", "hybrid", "--cutoff", "1_0"), ("--cutoff 1_0", "without underscores")),
+    (("scan", "--drive", "cor", "--acceleration", "5e-324"), ("acceleration", "not a usable")),
+    (("step", "--drive", "cor", "--lfx", "0.01"), ("exactly one of --drive",)),
+    (("step", "--drive", "cor", "--duration", "1e5"), ("--duration must be at most",)),
+    (("step", "--drive", "cor", "--sample-rate", "1e4", "--continuous"), ("not both",)),
+])
+def test_more_bad_values_are_one_line(argv: tuple[str, ...], words: tuple[str, ...],
+                                      capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = run(capsys, *argv)
+    assert_one_line_error(code, out, err, *words)

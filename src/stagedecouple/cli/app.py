@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -683,6 +684,9 @@ FrfFileOption = Annotated[
     Path,
     typer.Option("--frf", metavar="FILE.csv", help="Measured FRF file (CSV, as measure writes)."),
 ]
+ForceLfxOption = Annotated[
+    bool, typer.Option("--force-lfx", help="Let --lfx replace the FRF file's own # L_fx.")
+]
 MeasuredLfxOption = Annotated[
     float | None,
     typer.Option(
@@ -692,10 +696,15 @@ MeasuredLfxOption = Annotated[
 ]
 
 
-def _check_measured_lfx(frf_file: Path, file_lfx: float | None, lfx: float | None) -> None:
-    """The virtual height of a measurement must come from --lfx or the FRF file."""
+def _check_measured_lfx(frf_file: Path, file_lfx: float | None, lfx: float | None,
+                        force_lfx: bool = False) -> None:
+    """The virtual height of a measurement must come from --lfx or the FRF file, not both."""
     if lfx is not None and not np.isfinite(lfx):
         raise InputError(f"--lfx must be a finite height in m, got {lfx!r}")
+    if lfx is not None and file_lfx is not None and lfx != file_lfx and not force_lfx:
+        raise InputError(
+            f"--lfx {lfx!r} contradicts {frf_file}'s '# L_fx = {file_lfx!r}' (the height it was "
+            f"measured at); leave out --lfx, or add --force-lfx if the file is wrong")
     if lfx is None and file_lfx is None:
         raise InputError(
             f"{frf_file}: no '# L_fx = <metres>' line; give the virtual height at which f_x "
@@ -708,7 +717,8 @@ def _fit_progress(evaluations: int, cost: float) -> None:
 
 
 def _identify_frf(
-    frf_file: Path, stage: Path | None, lfx: float | None, fit: str | None = None
+    frf_file: Path, stage: Path | None, lfx: float | None, fit: str | None = None,
+    force_lfx: bool = False,
 ) -> Identification:
     """Read the FRF file, fit the stage with progress on stderr, and say how the fit ended."""
     from stagedecouple.experiment.frf import FRF_FILE_LIMIT, read_frf
@@ -717,7 +727,7 @@ def _identify_frf(
     known = _stage(stage)
     check_input_file(frf_file, FRF_FILE_LIMIT, "FRF file", "--frf")
     measured = read_frf(frf_file)
-    _check_measured_lfx(frf_file, measured.L_fx, lfx)
+    _check_measured_lfx(frf_file, measured.L_fx, lfx, force_lfx)
     result = identify(measured, known, fit=fit, L_fx=lfx, progress=_fit_progress)
     if result.converged:
         typer.echo(f"fit: converged after {result.evaluations} evaluations, residual "
@@ -733,6 +743,7 @@ def identify_command(
     frf_file: FrfFileOption,
     stage: StageOption = None,
     lfx: MeasuredLfxOption = None,
+    force_lfx: ForceLfxOption = False,
     fit: Annotated[
         str | None,
         typer.Option("--fit", metavar="NAMES",
@@ -755,7 +766,7 @@ def identify_command(
     """
     if out is not None:
         check_output_file(out, force)
-    result = _identify_frf(frf_file, stage, lfx, fit)
+    result = _identify_frf(frf_file, stage, lfx, fit, force_lfx)
     if out is not None:
         save_design(out, result.parameters)
         typer.echo(f"wrote {out}", err=True)
@@ -792,6 +803,7 @@ def tune_command(
     frf_file: FrfFileOption,
     stage: StageOption = None,
     lfx: MeasuredLfxOption = None,
+    force_lfx: ForceLfxOption = False,
     as_json: JsonOption = False,
     out: Annotated[
         Path | None,
@@ -809,7 +821,7 @@ def tune_command(
 
     if out is not None:
         check_output_file(out, force)
-    result = _identify_frf(frf_file, stage, lfx)
+    result = _identify_frf(frf_file, stage, lfx, force_lfx=force_lfx)
     try:
         tuning = tune(result)
     except InputError as err:
@@ -1226,6 +1238,7 @@ def _main(argv: Sequence[str] | None) -> None:
     args = list(sys.argv[1:] if argv is None else argv) or ["--help"]
     command = typer.main.get_command(app)
     try:
+        _refuse_underscored_numbers(args)
         code = command.main(
             args=_expand_list_option(_expand_list_option(args, "--freq"), "--metric", words=True),
             prog_name="stagedecouple",
@@ -1246,6 +1259,16 @@ def _main(argv: Sequence[str] | None) -> None:
         _fail("interrupted", 130)
     if isinstance(code, int) and code != 0:
         raise SystemExit(code)
+
+
+_UNDERSCORED_NUMBER = re.compile(r"[+-]?[0-9_]*\.?[0-9_]+([eE][+-]?[0-9_]+)?")
+
+
+def _refuse_underscored_numbers(args: Sequence[str]) -> None:
+    """``--cutoff 1_0`` is 10 to Python's float(); to a person it is a typo: refused."""
+    for option, token in zip(["", *args], args, strict=False):
+        if "_" in token and _UNDERSCORED_NUMBER.fullmatch(token):
+            raise InputError(f"{option} {token}: write the number without underscores")
 
 
 def _fail(message: str, code: int) -> None:

@@ -85,6 +85,9 @@ from stagedecouple.loop.closed import (
 from stagedecouple.loop.design import NominalModel, nominal_axis_models
 from stagedecouple.model.parameters import StageParameters
 
+MAX_PHASE_S = 1e3
+"""The longest acceleration phase a scan profile may have, s."""
+
 Feedforward = Literal["model", "mass", "none"]
 """The feedforward force added at ``d_fx``: the nominal x model's inverse, the mass alone, none."""
 
@@ -208,6 +211,15 @@ class ScanProfile:
         ):
             raise InputError(f"settle_s must be finite and not negative, got {settle!r}")
         object.__setattr__(self, "settle_s", float(settle))
+        try:
+            times = (self.jerk_time_s, self.acceleration_time_s)
+        except (ZeroDivisionError, OverflowError):  # a bound so small its inverse overflows
+            times = (math.inf, math.inf)
+        if not all(math.isfinite(t) and 0.0 < t <= MAX_PHASE_S for t in times):
+            raise InputError(
+                f"the acceleration phase of this profile is not a usable time (acceleration "
+                f"{self.acceleration_m_s2!r} m/s², jerk {self.jerk_m_s3!r} m/s³ give "
+                f"{times[1]!r} s; at most {MAX_PHASE_S:g} s): raise the acceleration or jerk bound")
         ramp = self.velocity_m_s * self.acceleration_time_s
         if self.distance_m <= ramp:
             raise InputError(
