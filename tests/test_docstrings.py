@@ -47,40 +47,10 @@ from numpydoc.docscrape import NumpyDocString
 
 import stagedecouple
 
-# Being rewritten; document when it lands. Each entry is `module.qualname` of an
-# offender in loop/batch.py, loop/timeresp.py, model/lti.py or studies/sweep.py.
-# Skipped while it fails; fails once it passes.
-PENDING: frozenset[str] = frozenset({
-    # loop.batch
-    "stagedecouple.loop.batch.Designs",
-    "stagedecouple.loop.batch.Designs.select",
-    "stagedecouple.loop.batch.closed_loops",
-    "stagedecouple.loop.batch.peak_g21",
-    # loop.timeresp
-    "stagedecouple.loop.timeresp.StepMetrics",
-    "stagedecouple.loop.timeresp.StepResponse",
-    "stagedecouple.loop.timeresp.step_response",
-    "stagedecouple.loop.timeresp.fused_step_metrics",
-    "stagedecouple.loop.timeresp.step_test_metrics",
-    # model.lti
-    "stagedecouple.model.lti.StateSpace.columns",
-    "stagedecouple.model.lti.StateSpace.evaluate",
-    "stagedecouple.model.lti.StateSpace.frequency_response",
-    "stagedecouple.model.lti.StateSpace.to_control",
-    "stagedecouple.model.lti.StateSpace.with_signals",
-    "stagedecouple.model.lti.is_stable",
-    "stagedecouple.model.lti.tustin",
-    "stagedecouple.model.lti.zoh",
-    # studies.sweep
-    "stagedecouple.studies.sweep.Axis",
-    "stagedecouple.studies.sweep.SweepResult",
-    "stagedecouple.studies.sweep.SweepSpec",
-    "stagedecouple.studies.sweep.parse_axis",
-    "stagedecouple.studies.sweep.parts_folder",
-    "stagedecouple.studies.sweep.read_table",
-    "stagedecouple.studies.sweep.run_chunk",
-    "stagedecouple.studies.sweep.run_sweep",
-})
+# Offenders waiting to be documented, as `module.qualname`; empty now that loop/batch.py,
+# loop/timeresp.py, model/lti.py and studies/sweep.py are documented. Kept as a mechanism:
+# an entry is skipped while it fails and fails once it passes, so the set can only shrink.
+PENDING: frozenset[str] = frozenset()
 
 _SKIP_PACKAGES = ("stagedecouple.cli",)
 

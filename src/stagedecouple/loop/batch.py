@@ -62,12 +62,30 @@ METRICS = (*STEP_METRICS, "peak_g21_rad_per_n")
 class Designs:
     """N closed-loop designs of one drive kind, as arrays of length N.
 
-    ``stage`` holds every :class:`~stagedecouple.model.parameters.StageParameters`
-    field; ``low`` is the fixed height (or the hybrid's low height), ``high``
-    the hybrid's high height, both in metres and already resolved (no
-    "cog"); ``cutoff_hz`` the hybrid's cutoff; ``pole_hz`` the closed-loop
-    pole frequency of the controllers, which are designed on each design's own
-    stage. The exact drive is built on each design's own stage.
+    The controllers are designed on each design's own stage, and the exact
+    drive is built on it.
+
+    Parameters
+    ----------
+    stage : mapping of str to ndarray
+        Every :class:`~stagedecouple.model.parameters.StageParameters` field, shape (N,),
+        in its SI unit (kg, m, N/m, ...).
+    kind : {"fixed", "hybrid", "exact"}
+        The drive kind of every design (no unit).
+    low : ndarray, shape (N,)
+        The fixed height, or the hybrid's low height, above the CoR, m (resolved: no "cog").
+    high : ndarray, shape (N,)
+        The hybrid's high height above the CoR, m (resolved; unused by the other kinds).
+    cutoff_hz : ndarray, shape (N,)
+        The hybrid's cutoff frequency, Hz (unused by the other kinds).
+    pole_hz : ndarray, shape (N,)
+        The closed-loop pole frequency of the controllers, Hz.
+    filter_order : int
+        The order of the hybrid's complementary filters (dimensionless).
+    form : {"c", "d"}
+        The hybrid's realization, Fig. 7(c) or Fig. 7(d) (no unit).
+    nominal_model : {"suspended", "rigid"}
+        The axis models the controllers are designed on (no unit).
     """
 
     stage: Mapping[str, Array]
@@ -97,7 +115,13 @@ class Designs:
         return int(self.pole_hz.shape[0])
 
     def select(self, index: slice | NDArray[np.int64]) -> Designs:
-        """A subset of the designs (a chunk)."""
+        """A subset of the designs (a chunk).
+
+        Parameters
+        ----------
+        index : slice or ndarray of int
+            Which designs to keep (dimensionless positions along the design axis).
+        """
         return Designs(
             {k: v[index] for k, v in self.stage.items()}, self.kind, self.low[index],
             self.high[index], self.cutoff_hz[index], self.pole_hz[index], self.filter_order,
@@ -203,6 +227,13 @@ def closed_loops(designs: Designs, sample_rate_hz: float | None = 10e3) -> State
     part is a function of its own design's numbers only, so the loops are
     bit for bit those built design by design.
 
+    Parameters
+    ----------
+    designs : Designs
+        The N designs (stages in SI units, heights in m, frequencies in Hz).
+    sample_rate_hz : float or None
+        The controller's sample rate, Hz, or ``None`` for the continuous loops.
+
     Examples
     --------
     >>> d = designs_from([StageParameters()], [FixedHeight("cor")], 20.0)
@@ -241,6 +272,15 @@ def peak_g21(designs: Designs, band_hz: tuple[float, float] = (1.0, 1000.0),
 
     g21 is ``θ_y/f_x* = [E A(s)⁻¹]_{θ,x} + L_fx(s) [E A(s)⁻¹]_{θ,θ}`` with the
     virtual height ``L_fx(s) = L_fx1 a(s) + L_fx2 (1 − a(s))`` of the split.
+
+    Parameters
+    ----------
+    designs : Designs
+        The N designs (stages in SI units, heights in m, frequencies in Hz).
+    band_hz : (float, float)
+        The lowest and highest frequency of the grid, Hz.
+    points : int
+        The number of grid frequencies (dimensionless), log spaced.
 
     Examples
     --------

@@ -153,7 +153,25 @@ def output_response(
 
 @dataclass(frozen=True)
 class StepMetrics:
-    """The numbers of the step test (Table II and more), SI units in the names."""
+    """The numbers of the step test (Table II and more), SI units in the names.
+
+    Parameters
+    ----------
+    stable : bool
+        Whether the loop is stable; if not, every other field is None.
+    peak_theta_error_urad : float or None
+        The peak pitch error |e_θ|, µrad (1e-6 rad).
+    x_final_um : float or None
+        x at the end of the test, µm (1e-6 m).
+    x_overshoot_percent : float or None
+        The overshoot of x beyond the step, percent of the step.
+    settling_time_s : float or None
+        Time to settle into ±2 % of the step, s; None where x never settles.
+    peak_force_n : dict of str to float, or None
+        The peak forces |f_x1| and |f_x2| of the two x motors (keys ``"f_x1"``, ``"f_x2"``), N.
+    peak_torque_nm : float or None
+        The peak pitch torque |τ_y|, N·m.
+    """
 
     stable: bool
     peak_theta_error_urad: float | None
@@ -214,8 +232,19 @@ class StepMetrics:
 class StepResponse:
     """Signals of one step test at the sample instants ``time_s``.
 
-    ``signals`` maps each of :data:`stagedecouple.loop.closed.LOOP_OUTPUTS` (x_m, θ_y,
-    f_x1, f_x2, τ_y, e_x, e_θ; SI units) to its samples.
+    Parameters
+    ----------
+    label : str
+        The label of the loop's drive (no unit).
+    step_m : float
+        The step in x*, m.
+    time_s : ndarray, shape (K,)
+        The sample instants, s.
+    signals : dict of str to ndarray
+        Each of :data:`stagedecouple.loop.closed.LOOP_OUTPUTS` (x_m, θ_y, f_x1, f_x2, τ_y,
+        e_x, e_θ) to its samples, shape (K,), in SI units (m, rad, N, N, N·m, m, rad).
+    metrics : StepMetrics
+        The metrics of the test (units in their names).
     """
 
     label: str
@@ -423,6 +452,42 @@ def fused_step_metrics(
     the last such block is tested sample by sample for the settling time.
     The same numbers as ``step_metrics(*step_signals(...))``, the samples to
     the last bits of the products (``tests/test_speed_kernel.py``).
+
+    Parameters
+    ----------
+    phi : ndarray, shape (N, n, n)
+        The recursion's state matrices Φ, one per loop (dimensionless, per sample).
+    gamma : ndarray, shape (N, n)
+        The recursion's constant term ``γ`` (what the step adds each sample), states' units.
+    c : ndarray, shape (N, 5, n)
+        The output rows of :data:`STEP_SIGNALS`, states to outputs (m, N, N, N·m, rad).
+    delta : ndarray, shape (N, 5)
+        The outputs' constant feedthrough ``δ`` of the step, in m, N, N, N·m, rad.
+    n_samples : int
+        K, the number of samples of the test (k = 0 … K − 1).
+    dt : float
+        The sample time, s.
+    stable : ndarray of bool, shape (N,)
+        Which loops are stable; the others get NaN.
+    step_m : float
+        The step in x*, m.
+    block : int
+        Samples a block (dimensionless).
+    designs_at_once : int, optional
+        Loops a sub-batch; ``None``: as many as fit one core's L2 cache.
+
+    Returns
+    -------
+    dict
+        :data:`STEP_METRICS` to arrays of shape (N,), as :func:`step_metrics`.
+
+    Examples
+    --------
+    >>> phi, gamma = np.array([[[0.5]]]), np.array([[0.5e-4]])  # x[k+1] = x[k]/2 + 50 µm
+    >>> c, delta = np.ones((1, 5, 1)), np.zeros((1, 5))          # every output is x
+    >>> m = fused_step_metrics(phi, gamma, c, delta, 8, 1e-3, np.array([True]), 1e-4, block=4)
+    >>> round(float(m["settling_time_s"][0]), 6), round(float(m["x_final_um"][0]), 5)
+    (0.006, 99.21875)
     """
     n_sys, n = gamma.shape
     m = n + 1
@@ -511,6 +576,18 @@ def step_test_metrics(
     loops: StateSpace, step_m: float, duration_s: float, output_rate_hz: float = 10e3,
 ) -> dict[str, FloatArray]:
     """``step_metrics(*step_signals(loops, …))`` without the signals: :func:`fused_step_metrics`.
+
+    Parameters
+    ----------
+    loops : StateSpace
+        The loops of Fig. 9 (inputs x*, θ_y* first, outputs :data:`LOOP_OUTPUTS`),
+        batch shape ``(N,)``, sampled (``dt`` in s) or continuous.
+    step_m : float
+        The step in x*, m (θ_y* = 0).
+    duration_s : float
+        Length of the step test, s.
+    output_rate_hz : float
+        The sample rate of continuous loops, Hz (a sampled loop keeps its own).
 
     Examples
     --------
@@ -607,6 +684,18 @@ def step_response(
     output_rate_hz: float = 10e3,
 ) -> StepResponse:
     """The step test of one closed loop; see :func:`step_responses`.
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+        The loop.
+    step_m : float
+        Step in x*, m (θ_y* stays 0).
+    duration_s : float
+        Length of the response, s.
+    output_rate_hz : float
+        Sample rate of the returned signals for a continuous loop, Hz; a sampled
+        loop is returned at its own rate.
 
     Examples
     --------

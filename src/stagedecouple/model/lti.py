@@ -82,11 +82,27 @@ class StateSpace:
 
     def with_signals(self, inputs: tuple[str, ...], outputs: tuple[str, ...],
                      states: tuple[str, ...] = ()) -> StateSpace:
-        """The same matrices with signal names."""
+        """The same matrices with signal names.
+
+        Parameters
+        ----------
+        inputs : tuple of str
+            Names of the inputs, one a column of ``B`` and ``D`` (SI units in the names).
+        outputs : tuple of str
+            Names of the outputs, one a row of ``C`` and ``D`` (SI units in the names).
+        states : tuple of str, optional
+            Names of the states (SI units in the names); empty leaves them unnamed.
+        """
         return StateSpace(self.A, self.B, self.C, self.D, self.dt, inputs, outputs, states)
 
     def columns(self, inputs: slice) -> StateSpace:
-        """The system seen from some of its inputs (``B`` and ``D`` columns)."""
+        """The system seen from some of its inputs (``B`` and ``D`` columns).
+
+        Parameters
+        ----------
+        inputs : slice
+            Which inputs to keep (dimensionless indices); their names follow.
+        """
         names = self.inputs[inputs] if self.inputs else ()
         return StateSpace(self.A, self.B[..., inputs], self.C, self.D[..., inputs], self.dt,
                           names, self.outputs, self.states)
@@ -97,6 +113,11 @@ class StateSpace:
 
     def evaluate(self, points: ArrayLike) -> ComplexArray:
         """``C (λI − A)⁻¹ B + D`` at complex points λ (s in rad/s, or z), ``[..., out, in, K]``.
+
+        Parameters
+        ----------
+        points : array_like of complex, shape (K,)
+            The points λ: s in rad/s in continuous time, z (dimensionless) when sampled.
 
         Examples
         --------
@@ -120,6 +141,11 @@ class StateSpace:
     def frequency_response(self, frequency_hz: ArrayLike) -> ComplexArray:
         """The response at f in Hz (λ = j2πf, or z = e^{j2πf dt}), ``[..., out, in, freq]``.
 
+        Parameters
+        ----------
+        frequency_hz : array_like of float, shape (K,)
+            The frequencies f, Hz.
+
         Examples
         --------
         >>> s = StateSpace(np.array([[-1.0]]), np.eye(1), np.eye(1), np.zeros((1, 1)), dt=0.1)
@@ -131,6 +157,11 @@ class StateSpace:
 
     def to_control(self, name: str | None = None) -> Any:
         """A single system as a :class:`control.StateSpace` with its signal names.
+
+        Parameters
+        ----------
+        name : str, optional
+            The python-control system name (no unit); ``None`` lets python-control choose.
 
         Examples
         --------
@@ -202,6 +233,13 @@ def realize(num: ArrayLike, den: ArrayLike) -> StateSpace:
 def zoh(system: StateSpace, dt: float) -> StateSpace:
     """Zero-order-hold sampling of every system of the stack.
 
+    Parameters
+    ----------
+    system : StateSpace
+        The continuous-time systems (time in s), any batch shape.
+    dt : float
+        The sample time, s.
+
     Examples
     --------
     >>> s = zoh(StateSpace(np.zeros((1, 1)), np.eye(1), np.eye(1), np.zeros((1, 1))), 0.5)
@@ -222,6 +260,13 @@ def zoh(system: StateSpace, dt: float) -> StateSpace:
 
 def tustin(system: StateSpace, dt: float) -> StateSpace:
     """Tustin (bilinear) sampling of every system of the stack.
+
+    Parameters
+    ----------
+    system : StateSpace
+        The continuous-time systems (time in s), any batch shape.
+    dt : float
+        The sample time, s.
 
     Examples
     --------
@@ -248,6 +293,11 @@ def tustin(system: StateSpace, dt: float) -> StateSpace:
 
 def is_stable(system: StateSpace) -> NDArray[np.bool_]:
     """Which systems are stable: poles in the open left half-plane, or inside the unit circle.
+
+    Parameters
+    ----------
+    system : StateSpace
+        The systems, continuous (poles in rad/s) or sampled (``dt`` in s), any batch shape.
 
     Examples
     --------

@@ -66,7 +66,22 @@ high heights [m], payload mass [kg] (at ``payload_height_m``), controller poles 
 
 @dataclass(frozen=True)
 class Axis:
-    """One swept variable: ``count`` values from ``start`` to ``stop`` (linear or log)."""
+    """One swept variable: ``count`` values from ``start`` to ``stop`` (linear or log).
+
+    Parameters
+    ----------
+    name : str
+        A stage parameter or one of :data:`DESIGN_AXES` (no unit).
+    start : float
+        The first value, in the axis' unit (the stage parameter's SI unit; Hz for
+        ``cutoff`` and ``pole_hz``, m for ``lfx``, ``low``, ``high``, kg for ``payload_kg``).
+    stop : float
+        The last value, in the axis' unit.
+    count : int
+        The number of values (dimensionless), at least 1.
+    log : bool
+        Log spacing (``start`` and ``stop`` positive) instead of linear.
+    """
 
     name: str
     start: float
@@ -98,6 +113,11 @@ class Axis:
 def parse_axis(text: str) -> Axis:
     """``NAME=START:STOP:COUNT`` (append ``:log`` for log spacing) as an :class:`Axis`.
 
+    Parameters
+    ----------
+    text : str
+        The ``--vary`` option's value; START and STOP in the axis' unit (see :class:`Axis`).
+
     Examples
     --------
     >>> parse_axis("cutoff=2:100:50")
@@ -128,6 +148,33 @@ class SweepSpec:
     ``"cog"`` and a default cutoff are each design's own CoR, CoG and break
     frequency of g21) or the exact drive. Controllers are designed on each
     design's own stage, on ``nominal_model``.
+
+    Parameters
+    ----------
+    axes : tuple of Axis
+        The grid's axes, at least one, each name once (the last varies fastest).
+    metrics : tuple of str
+        Names from :data:`stagedecouple.loop.batch.METRICS` (units in the names).
+    stage : StageParameters
+        The base stage (SI units); stage-parameter axes replace its fields.
+    drive : Drive
+        The base drive (heights in m, cutoff in Hz), as above.
+    pole_hz : float
+        The controllers' closed-loop pole frequency, Hz (unless a ``pole_hz`` axis).
+    nominal_model : {"suspended", "rigid"}
+        The axis models the controllers are designed on (no unit).
+    payload_height_m : float
+        Height above the CoR of the ``payload_kg`` axis' payload, m.
+    sample_rate_hz : float or None
+        The sampled loop's rate, Hz, or ``None`` for the continuous loop.
+    step_m : float
+        The step in x* of the step test, m.
+    duration_s : float
+        Length of the step test, s.
+    band_hz : (float, float)
+        The band of ``peak_g21_rad_per_n``, Hz.
+    chunk_size : int
+        Designs a chunk (dimensionless), at least 1.
     """
 
     axes: tuple[Axis, ...]
@@ -232,6 +279,13 @@ def run_chunk(spec: SweepSpec, chunk: int) -> Rows:
 
     Pure: the same spec and chunk give the same rows on any machine or worker.
 
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep (units as there).
+    chunk : int
+        The chunk's index (dimensionless), ``0 <= chunk < spec.n_chunks``.
+
     Examples
     --------
     >>> spec = SweepSpec((parse_axis("cutoff=5:50:4"),), chunk_size=2)
@@ -286,7 +340,18 @@ def run_chunk(spec: SweepSpec, chunk: int) -> Rows:
 
 
 def parts_folder(out: Path) -> Path:
-    """Where the finished chunks of a sweep writing ``out`` are kept until it completes."""
+    """Where the finished chunks of a sweep writing ``out`` are kept until it completes.
+
+    Parameters
+    ----------
+    out : Path
+        The sweep's table (a file path, no unit).
+
+    Examples
+    --------
+    >>> parts_folder(Path("runs") / "s.parquet").as_posix()
+    'runs/s.parquet.parts'
+    """
     return out.with_name(out.name + ".parts")
 
 
@@ -329,7 +394,21 @@ def _assemble(spec: SweepSpec, folder: Path, out: Path, fmt: Literal["parquet", 
 
 @dataclass(frozen=True)
 class SweepResult:
-    """What a sweep did: the table written, how many designs, computed now or found done."""
+    """What a sweep did: the table written, how many designs, computed now or found done.
+
+    Parameters
+    ----------
+    path : Path
+        The table written (a file path, no unit).
+    designs : int
+        The number of designs (rows), dimensionless.
+    chunks_computed : int
+        Chunks computed by this run (dimensionless).
+    chunks_reused : int
+        Chunks found done in the parts folder and not recomputed (dimensionless).
+    seconds : float
+        Wall-clock time of the run, s.
+    """
 
     path: Path
     designs: int
@@ -399,9 +478,11 @@ def run_sweep(
     Parameters
     ----------
     spec : SweepSpec
+        The sweep (units as there).
     out : path
         The table to write; finished chunks go to ``<out>.parts/`` meanwhile.
     fmt : {"parquet", "csv"}
+        The table's format (no unit).
     jobs : int
         Local worker processes (joblib) when no scheduler is given.
     scheduler : str, optional
@@ -411,6 +492,9 @@ def run_sweep(
     force : bool
         Replace an existing table (a regular file), or discard the parts of another
         sweep (only when the parts folder holds nothing but what a sweep writes).
+    progress : callable
+        ``progress(chunks_done, chunks_total)`` (dimensionless counts), called at the
+        start and as each chunk finishes; by default nothing.
 
     Raises
     ------
@@ -556,6 +640,11 @@ def _take_parts(folder: Path, spec: SweepSpec, target: Path, resume: bool, force
 
 def read_table(path: str | os.PathLike[str]) -> Rows:
     """A sweep table (Parquet or CSV) as ``{column: array}``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The table's file (``.csv`` is read as CSV, anything else as Parquet).
 
     Examples
     --------
