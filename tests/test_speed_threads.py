@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from stagedecouple._threads import requested_threads
+from stagedecouple._threads import BLAS_VARIABLES, ENV, requested_threads
 
 PROBE = (
     "import json\n"
@@ -23,8 +23,8 @@ PROBE = (
 
 
 def blas_threads(env: dict[str, str], numpy_first: bool = True) -> list[int]:
-    clean = {k: v for k, v in os.environ.items()
-             if not k.endswith("_NUM_THREADS") and k != "STAGEDECOUPLE_THREADS"}
+    # in-process CLI tests of this worker may have set them (limit_blas_threads does)
+    clean = {k: v for k, v in os.environ.items() if k not in (*BLAS_VARIABLES, ENV)}
     code = PROBE.format(first="import numpy" if numpy_first else "")
     out = subprocess.run([sys.executable, "-c", code], env={**clean, **env},
                          capture_output=True, text=True, check=True).stdout
