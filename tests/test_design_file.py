@@ -129,3 +129,28 @@ def test_more_bad_values_are_one_line(argv: tuple[str, ...], words: tuple[str, .
                                       capsys: pytest.CaptureFixture[str]) -> None:
     code, out, err = run(capsys, *argv)
     assert_one_line_error(code, out, err, *words)
+
+
+def test_plant_on_scan_and_measure(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """scan and measure run the design of --stage on the --plant stage, as step does."""
+    from stagedecouple.experiment.frf import read_frf
+    from stagedecouple.experiment.measurement import MeasurementSettings, measure_frf
+    from stagedecouple.studies.scan import ScanProfile, scan_test
+
+    model, true = StageParameters(), with_payload(StageParameters(), 1.0, 0.05)
+    plant = tmp_path / "plant.toml"
+    save_stage(true, plant)
+    controllers = design_axis_controllers(model)
+    code, out, _ = run(capsys, "scan", "--drive", "hybrid", "--plant", str(plant), "--json")
+    assert code == 0
+    want = scan_test(true, implemented(Hybrid(), model), ScanProfile(), controllers=controllers,
+                     feedforward_params=model)
+    assert json.loads(out)["ma_theta_urad"] == pytest.approx(want.to_dict()["ma_theta_urad"],
+                                                             rel=1e-12)
+    frf = tmp_path / "frf.csv"
+    code, _, _ = run(capsys, "measure", "--drive", "cog", "--plant", str(plant), "--f-max", "100",
+                     "--resolution", "5", "--periods", "2", "--out", str(frf))
+    assert code == 0
+    settings = MeasurementSettings(f_max_hz=100.0, resolution_hz=5.0, periods=2)
+    direct = measure_frf(true, implemented(FixedHeight("cog"), model), settings, controllers)
+    assert read_frf(frf).response == pytest.approx(direct.response, rel=1e-9)

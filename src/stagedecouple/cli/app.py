@@ -269,22 +269,28 @@ def _save_into(out: Path, force: bool, save: Callable[[Path], list[Path]]) -> li
     return [out / path.relative_to(folder) for path in written]
 
 
+def _on_plant(
+    params: StageParameters, drive: Drive, settings: LoopSettings, plant: Path | None
+) -> tuple[StageParameters, Drive, Any]:
+    """What runs: (true stage, drive, controllers). With ``--plant``, the drive and the
+    controllers are designed on ``params`` and run on that stage; else all is ``params``."""
+    if plant is None:
+        return params, drive, None
+    from stagedecouple.loop.design import design_axis_controllers
+    from stagedecouple.studies.robust import implemented
+
+    controllers = design_axis_controllers(params, settings.pole_hz,
+                                          nominal_model=settings.nominal_model)
+    return _stage(plant, "--plant"), implemented(drive, params), controllers
+
+
 def _closed_loop(params: StageParameters, drive: Drive, settings: LoopSettings,
                  plant: Path | None) -> ClosedLoop:
     """The loop designed on ``params``; with ``--plant``, run on that stage instead."""
     from stagedecouple.loop.closed import closed_loop
-    from stagedecouple.loop.design import design_axis_controllers
 
-    if plant is None:
-        return closed_loop(params, drive, pole_hz=settings.pole_hz,
-                           sample_rate_hz=settings.sample_rate_hz,
-                           nominal_model=settings.nominal_model)
-    from stagedecouple.studies.robust import implemented
-
-    true = _stage(plant, "--plant")
-    controllers = design_axis_controllers(params, settings.pole_hz,
-                                          nominal_model=settings.nominal_model)
-    return closed_loop(true, implemented(drive, params), controllers=controllers,
+    true, drive_run, controllers = _on_plant(params, drive, settings, plant)
+    return closed_loop(true, drive_run, controllers=controllers, pole_hz=settings.pole_hz,
                        sample_rate_hz=settings.sample_rate_hz,
                        nominal_model=settings.nominal_model)
 
@@ -518,6 +524,7 @@ def measure(
         bool, typer.Option("--log-lines", help="Quasi-logarithmic line spacing.")
     ] = False,
     pole_hz: PoleHzOption = None,
+    plant: PlantOption = None,
     force: ForceOption = False,
 ) -> None:
     """Measure the 2×2 plant FRF in closed loop (multisine, sensor noise) into a CSV file.
@@ -539,7 +546,8 @@ def measure(
         spacing="log" if log_lines else "linear", periods=periods,
         noise_x_m=noise_x_nm * 1e-9, noise_theta_rad=noise_theta_urad * 1e-6, seed=seed,
     )
-    frf_data = measure_frf(p, d, settings, pole_hz=loop.pole_hz,
+    true, drive_run, controllers = _on_plant(p, d, loop, plant)
+    frf_data = measure_frf(true, drive_run, settings, controllers, pole_hz=loop.pole_hz,
                            nominal_model=loop.nominal_model)
     write_frf(frf_data, out)
     coherence = frf_data.coherence
@@ -1110,6 +1118,7 @@ def scan(
     pole_hz: PoleHzOption = None,
     sample_rate: SampleRateOption = None,
     nominal_model: NominalModelOption = None,
+    plant: PlantOption = None,
     as_json: JsonOption = False,
     out: Annotated[
         Path | None,
@@ -1155,9 +1164,14 @@ def scan(
     profile = ScanProfile(distance_m=distance_mm * 1e-3, velocity_m_s=velocity_mm_s * 1e-3,
                           acceleration_m_s2=acceleration, jerk_m_s3=jerk)
     mode: Any = feedforward
-    results = scan_tests(p, drives, profile, sample_rate_hz=rate, feedforward=mode,
-                         exposure_window_s=window_ms * 1e-3, pole_hz=loop.pole_hz,
-                         nominal_model=loop.nominal_model)
+    runs = [_on_plant(p, d, loop, plant) for d in drives]
+    results = [
+        scan_tests(true, [drive_run], profile, sample_rate_hz=rate, feedforward=mode,
+                   exposure_window_s=window_ms * 1e-3, controllers=controllers,
+                   pole_hz=loop.pole_hz, feedforward_params=p,
+                   nominal_model=loop.nominal_model)[0]
+        for true, drive_run, controllers in runs
+    ]
     if out is not None:
         def save(folder: Path) -> list[Path]:
             written: list[Path] = []
