@@ -74,7 +74,7 @@ def finite(name: str, value: Any, *, largest: float = _LARGEST) -> float:
     return x
 
 
-def positive(name: str, value: Any, *, largest: float = _LARGEST) -> float:
+def positive(name: str, value: Any, *, largest: float = _LARGEST, smallest: float = 0.0) -> float:
     """A positive, finite number.
 
     Parameters
@@ -85,6 +85,8 @@ def positive(name: str, value: Any, *, largest: float = _LARGEST) -> float:
         The value.
     largest : float
         The largest value accepted.
+    smallest : float
+        The smallest value accepted (0: any positive number).
 
     Examples
     --------
@@ -96,6 +98,8 @@ def positive(name: str, value: Any, *, largest: float = _LARGEST) -> float:
         raise InputError(f"{name} must be a positive, finite number, got {value!r}")
     if x > largest:
         raise InputError(f"{name} must be at most {largest:g}, got {value!r}")
+    if x < smallest:
+        raise InputError(f"{name} must be at least {smallest:g}, got {value!r}")
     return x
 
 

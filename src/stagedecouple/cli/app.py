@@ -90,6 +90,12 @@ def _seed(option: str, value: Any) -> int:
     return _checks.integer(option, value, low=0, high=2**63 - 1)
 
 
+def _sample_rate(option: str, value: Any) -> float:
+    from stagedecouple.loop.closed import sample_rate
+
+    return sample_rate(value, option)
+
+
 def _step_um(option: str, value: Any) -> float:
     x = _checks.finite(option, value, largest=1e6)
     if x == 0.0:
@@ -194,7 +200,7 @@ PoleHzOption = Annotated[
 ]
 SampleRateOption = Annotated[
     float | None, typer.Option("--sample-rate", metavar="HZ", help="Sampled loop rate, Hz.",
-                        callback=_checked("--sample-rate", _checks.positive))
+                        callback=_checked("--sample-rate", _sample_rate))
 ]
 
 

@@ -197,6 +197,28 @@ def close_loop(plant: StateSpace, k: StateSpace) -> StateSpace:
     return StateSpace(a, b, c, d, plant.dt, DISTURBED_INPUTS, LOOP_OUTPUTS)
 
 
+SAMPLE_RATES_HZ = (1.0, 1e8)
+"""The sample rates a loop may run at, Hz (below, ZOH matrices of a second overflow)."""
+
+
+def sample_rate(value: float, name: str = "sample_rate_hz") -> float:
+    """A sample rate in :data:`SAMPLE_RATES_HZ`, or an :class:`InputError` naming ``name``.
+
+    Parameters
+    ----------
+    value : float
+        The sample rate, Hz.
+    name : str
+        What the user calls it (``"--sample-rate"`` on the command line).
+
+    Examples
+    --------
+    >>> sample_rate(10e3)
+    10000.0
+    """
+    return positive(name, value, smallest=SAMPLE_RATES_HZ[0], largest=SAMPLE_RATES_HZ[1])
+
+
 def sampled_parts(
     c1: StateSpace, c2: StateSpace, split: StateSpace, sample_rate_hz: float | None
 ) -> StateSpace:
@@ -227,7 +249,7 @@ def sampled_parts(
     """
     if sample_rate_hz is None:
         return controller_block(c1, c2, split)
-    dt = 1.0 / positive("sample_rate_hz", sample_rate_hz)
+    dt = 1.0 / sample_rate(sample_rate_hz)
     return controller_block(tustin(c1, dt), tustin(c2, dt), tustin(split, dt))
 
 
