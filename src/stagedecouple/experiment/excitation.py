@@ -22,17 +22,11 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import signal as sps
 
+from stagedecouple._checks import positive
 from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
 
 IntArray = NDArray[np.int64]
-
-
-def _positive(name: str, value: float) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise InputError(f"{name} must be a number, got {value!r}")
-    if not (math.isfinite(value) and value > 0.0):
-        raise InputError(f"{name} must be positive and finite, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -78,7 +72,7 @@ class Multisine:
 
     def __post_init__(self) -> None:
         for name in ("f_min_hz", "f_max_hz", "resolution_hz", "sample_rate_hz", "rms"):
-            _positive(name, getattr(self, name))
+            positive(name, getattr(self, name))
         if self.f_min_hz >= self.f_max_hz:
             raise InputError(
                 f"f_min_hz ({self.f_min_hz}) must be below f_max_hz ({self.f_max_hz})"
@@ -195,7 +189,7 @@ class SweptSine:
 
     def __post_init__(self) -> None:
         for name in ("f_start_hz", "f_stop_hz", "duration_s", "sample_rate_hz", "amplitude"):
-            _positive(name, getattr(self, name))
+            positive(name, getattr(self, name))
         if self.f_start_hz >= self.f_stop_hz:
             raise InputError("f_start_hz must be below f_stop_hz")
         if self.f_stop_hz >= self.sample_rate_hz / 2:

@@ -56,7 +56,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy import optimize
 
-from stagedecouple._checks import positive
+from stagedecouple._checks import finite, positive
 from stagedecouple._typing import BoolArray, FloatArray
 from stagedecouple.drive.drives import Drive, DriveKind
 from stagedecouple.errors import InputError
@@ -184,12 +184,6 @@ def implemented(drive: Drive, nominal: StageParameters) -> ImplementedDrive:
 # --------------------------------------------------------------------------- uncertainty
 
 
-def _finite(name: str, value: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise InputError(f"{name} must be a finite number, got {value!r}")
-    return float(value)
-
-
 @dataclass(frozen=True)
 class PayloadRange:
     """A payload that moves the CoG up or down, through one coordinate ``u`` in [-1, 1].
@@ -228,7 +222,7 @@ class PayloadRange:
 
     def __post_init__(self) -> None:
         for name in ("mass_up_kg", "height_up_m", "mass_down_kg", "height_down_m"):
-            object.__setattr__(self, name, _finite(name, getattr(self, name)))
+            object.__setattr__(self, name, finite(name, getattr(self, name)))
         if self.mass_up_kg < 0.0 or self.mass_down_kg < 0.0:
             raise InputError(
                 f"payload masses must not be negative, got {self.mass_up_kg!r} and "
@@ -261,7 +255,7 @@ class PayloadRange:
         A mass ``m`` at height ``h`` moves the CoG by ``m (h − L_g2) / (M_x2 + m)``,
         so a shift ``δ`` takes ``m = δ M_x2 / (h − L_g2 − δ)``.
         """
-        frac = _finite("CoG shift fraction", fraction)
+        frac = finite("CoG shift fraction", fraction)
         if not 0.0 <= frac < 1.0:
             raise InputError(f"CoG shift fraction must be in [0, 1), got {fraction!r}")
         lg = params.L_g2
@@ -270,8 +264,8 @@ class PayloadRange:
         delta = frac * abs(lg)
         up = lg + DEFAULT_PAYLOAD_OFFSET_M if height_up_m is None else height_up_m
         down = lg - DEFAULT_PAYLOAD_OFFSET_M if height_down_m is None else height_down_m
-        up = _finite("height_up_m", up)
-        down = _finite("height_down_m", down)
+        up = finite("height_up_m", up)
+        down = finite("height_down_m", down)
         if up - lg <= delta:
             raise InputError(
                 f"a payload at {up!r} m cannot raise the CoG from {lg!r} m by {delta:.4g} m "
@@ -356,7 +350,7 @@ class UncertaintySet:
                 hint = difflib.get_close_matches(str(key), names, n=1)
                 also = f" (did you mean {hint[0]!r}?)" if hint else ""
                 raise InputError(f"unknown stage parameter {key!r} in the uncertainty set{also}")
-            value = _finite(f"tolerance of {key}", tol)
+            value = finite(f"tolerance of {key}", tol)
             if not 0.0 <= value < 1.0:
                 raise InputError(f"tolerance of {key} must be in [0, 1), got {tol!r}")
             checked[key] = value
@@ -541,10 +535,10 @@ class EvaluationSettings:
         if self.nominal_model not in NOMINAL_MODELS:
             raise InputError(f"nominal_model must be one of {', '.join(NOMINAL_MODELS)}, "
                              f"got {self.nominal_model!r}")
-        if _finite("step_m", self.step_m) == 0.0:
+        if finite("step_m", self.step_m) == 0.0:
             raise InputError("step_m must not be zero")
         lo, hi = self.band_hz
-        if not (0.0 < _finite("band low", lo) < _finite("band high", hi)):
+        if not (0.0 < finite("band low", lo) < finite("band high", hi)):
             raise InputError(
                 f"band_hz must be (low, high) with 0 < low < high, got {self.band_hz!r}"
             )
@@ -991,7 +985,7 @@ class WorstCaseSettings:
         if self.corner_parameters > 16:
             raise InputError(f"corner_parameters must be at most 16 (2^m corners), "
                              f"got {self.corner_parameters}")
-        if not 0.0 < _finite("fd_step", self.fd_step) < 0.5:
+        if not 0.0 < finite("fd_step", self.fd_step) < 0.5:
             raise InputError(f"fd_step must be in (0, 0.5), got {self.fd_step!r}")
 
 

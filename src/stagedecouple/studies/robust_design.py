@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 from scipy import optimize
 
+from stagedecouple._checks import positive
 from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybrid, resolve_height
 from stagedecouple.errors import InputError
@@ -87,13 +88,6 @@ def _count(name: str, value: int, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise InputError(f"{name} must be an integer >= {minimum}, got {value!r}")
     return value
-
-
-def _positive(name: str, value: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not (
-            math.isfinite(value) and value > 0.0):
-        raise InputError(f"{name} must be a positive number, got {value!r}")
-    return float(value)
 
 
 def paper_rule(nominal: StageParameters) -> Hybrid:
@@ -151,11 +145,11 @@ class DesignSettings:
         if not orders or any(isinstance(n, bool) or n not in (1, 2, 3, 4) for n in orders):
             raise InputError(f"filter orders must be among 1, 2, 3, 4, got {self.orders!r}")
         object.__setattr__(self, "orders", orders)
-        factors = tuple(_positive("cutoff factor", f) for f in self.cutoff_factors)
+        factors = tuple(positive("cutoff factor", f) for f in self.cutoff_factors)
         if not factors:
             raise InputError("cutoff_factors must not be empty")
         object.__setattr__(self, "cutoff_factors", factors)
-        lo, hi = (_positive("cutoff range", v) for v in self.cutoff_range)
+        lo, hi = (positive("cutoff range", v) for v in self.cutoff_range)
         if not lo < hi:
             raise InputError(f"cutoff_range must be (low, high), low < high, got "
                              f"{self.cutoff_range!r}")
@@ -430,7 +424,7 @@ def robust_design(
     True
     """
     cfg = settings or DesignSettings()
-    limit = _positive("force limit", force_limit_n)
+    limit = positive("force limit", force_limit_n)
     tester = tester or StepTester(nominal, evaluation)
     say = progress or _quiet
     if sample is None:

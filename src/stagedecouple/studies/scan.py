@@ -72,6 +72,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from stagedecouple._checks import positive
 from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybrid
 from stagedecouple.errors import InputError
@@ -102,14 +103,6 @@ DEFAULT_EXPOSURE_WINDOW_S = 0.010
 
 _SIGNAL_UNITS = {"x_m": "m", "theta_y": "rad", "f_x1": "N", "f_x2": "N", "tau_y": "N_m",
                  "e_x": "m", "e_theta": "rad", "f_ff": "N"}
-
-
-def _positive(name: str, value: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating):
-        raise InputError(f"{name} must be a number, got {value!r}")
-    if not (math.isfinite(value) and value > 0.0):
-        raise InputError(f"{name} must be positive and finite, got {value!r}")
-    return float(value)
 
 
 # --------------------------------------------------------------------------- the setpoint
@@ -204,7 +197,7 @@ class ScanProfile:
 
     def __post_init__(self) -> None:
         for name in ("distance_m", "velocity_m_s", "acceleration_m_s2", "jerk_m_s3"):
-            object.__setattr__(self, name, _positive(name, getattr(self, name)))
+            object.__setattr__(self, name, positive(name, getattr(self, name)))
         settle = self.settle_s
         if isinstance(settle, bool) or not isinstance(settle, int | float | np.floating) or not (
             math.isfinite(settle) and settle >= 0.0
@@ -347,7 +340,7 @@ class ScanProfile:
         >>> sp.t.size, float(sp.x[-1]), float(sp.v[sp.scan_mask].min())
         (2151, 0.002, 0.02)
         """
-        fs = _positive("sample rate (Hz)", sample_rate_hz)
+        fs = positive("sample rate (Hz)", sample_rate_hz)
         end = self.move_time_s + self.settle_s
         n = math.ceil(end * fs - 1e-9) + 1
         t = np.arange(n, dtype=float) / fs
@@ -643,7 +636,7 @@ def feedforward_force(
 
 
 def _window_samples(exposure_window_s: float, setpoint: Setpoint) -> int:
-    window = _positive("exposure_window_s", exposure_window_s)
+    window = positive("exposure_window_s", exposure_window_s)
     fs = setpoint.sample_rate_hz
     w = round(window * fs)
     if w < 2:
