@@ -24,14 +24,13 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 from stagedecouple._checks import positive
 from stagedecouple._typing import FloatArray
-from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybrid
+from stagedecouple.drive.drives import Drive, DriveKind, ExactDecoupling, FixedHeight, Hybrid
 from stagedecouple.drive.split import (
     Form,
     exact_split,
@@ -51,8 +50,6 @@ from stagedecouple.model.plant import compliance, plant_system
 
 __all__ = ["METRICS", "Designs", "closed_loops", "designs_from", "evaluate", "peak_g21"]
 
-Array = FloatArray
-DriveKind = Literal["fixed", "hybrid", "exact"]
 
 METRICS = (*STEP_METRICS, "peak_g21_rad_per_n")
 """The metrics :func:`evaluate` can compute."""
@@ -70,8 +67,8 @@ class Designs:
     stage : mapping of str to ndarray
         Every :class:`~stagedecouple.model.parameters.StageParameters` field, shape (N,),
         in its SI unit (kg, m, N/m, ...).
-    kind : {"fixed", "hybrid", "exact"}
-        The drive kind of every design (no unit).
+    kind : DriveKind
+        The drive kind of every design (``"fixed"``, ``"hybrid"`` or ``"exact"`` are taken too).
     low : ndarray, shape (N,)
         The fixed height, or the hybrid's low height, above the CoR, m (resolved: no "cog").
     high : ndarray, shape (N,)
@@ -88,12 +85,12 @@ class Designs:
         The axis models the controllers are designed on (no unit).
     """
 
-    stage: Mapping[str, Array]
+    stage: Mapping[str, FloatArray]
     kind: DriveKind
-    low: Array
-    high: Array
-    cutoff_hz: Array
-    pole_hz: Array
+    low: FloatArray
+    high: FloatArray
+    cutoff_hz: FloatArray
+    pole_hz: FloatArray
     filter_order: int = 1
     form: Form = "d"
     nominal_model: NominalModel = "suspended"
@@ -102,8 +99,10 @@ class Designs:
         missing = sorted(set(parameter_names()) - set(self.stage))
         if missing:
             raise InputError(f"designs: missing stage parameter {missing[0]!r}")
-        if self.kind not in ("fixed", "hybrid", "exact"):
-            raise InputError(f"designs: unknown drive kind {self.kind!r}")
+        try:
+            object.__setattr__(self, "kind", DriveKind(str(self.kind)))
+        except ValueError:
+            raise InputError(f"designs: unknown drive kind {self.kind!r}") from None
         sizes = {np.shape(v) for v in (*self.stage.values(), self.low, self.high,
                                       self.cutoff_hz, self.pole_hz)}
         if len(sizes) != 1 or len(next(iter(sizes))) != 1:
@@ -152,7 +151,7 @@ def designs_from(
     Examples
     --------
     >>> d = designs_from([StageParameters()] * 2, [Hybrid(), Hybrid(cutoff_hz=16.0)], 20.0)
-    >>> d.kind, d.n, np.round(d.cutoff_hz, 2)
+    >>> d.kind.value, d.n, np.round(d.cutoff_hz, 2)
     ('hybrid', 2, array([13.44, 16.  ]))
     """
     if len(stages) != len(drives):
@@ -167,7 +166,7 @@ def designs_from(
     first = resolved[0]
     if isinstance(first, FixedHeight):
         low = np.array([float(d.height) for d in resolved if isinstance(d, FixedHeight)])
-        return Designs(stage, "fixed", low, zeros, zeros + 1.0, poles,
+        return Designs(stage, DriveKind.FIXED, low, zeros, zeros + 1.0, poles,
                        nominal_model=nominal_model)
     if isinstance(first, Hybrid):
         hybrids = [d for d in resolved if isinstance(d, Hybrid)]
@@ -176,7 +175,7 @@ def designs_from(
             raise InputError("designs_from: all hybrids must have one filter order and form")
         order, form = shapes.pop()
         return Designs(
-            stage, "hybrid", np.array([float(d.low) for d in hybrids]),
+            stage, DriveKind.HYBRID, np.array([float(d.low) for d in hybrids]),
             np.array([float(d.high) for d in hybrids]),
             np.array([d.cutoff(p) for d, p in zip(hybrids, stages, strict=True)]), poles,
             order, form, nominal_model,
@@ -186,7 +185,7 @@ def designs_from(
             if isinstance(d, ExactDecoupling) and d.model != p:
                 raise InputError("designs_from: the engine builds the exact drive on each "
                                  "design's own stage")
-        return Designs(stage, "exact", zeros, zeros, zeros + 1.0, poles,
+        return Designs(stage, DriveKind.EXACT, zeros, zeros, zeros + 1.0, poles,
                        nominal_model=nominal_model)
     raise InputError(f"designs_from: unsupported drive {first!r}")
 
@@ -200,9 +199,9 @@ def split_of(designs: Designs) -> StateSpace:
     3
     """
     s = designs.stage
-    if designs.kind == "fixed":
+    if designs.kind is DriveKind.FIXED:
         return static_split(ratio_for_height(designs.low, s["L_fx1"], s["L_fx2"]))
-    if designs.kind == "hybrid":
+    if designs.kind is DriveKind.HYBRID:
         return hybrid_split(ratio_for_height(designs.low, s["L_fx1"], s["L_fx2"]),
                             ratio_for_height(designs.high, s["L_fx1"], s["L_fx2"]),
                             designs.cutoff_hz, designs.filter_order, designs.form)
@@ -267,7 +266,7 @@ def _distinct_rows(key: FloatArray) -> tuple[NDArray[np.int64], NDArray[np.int64
 
 
 def peak_g21(designs: Designs, band_hz: tuple[float, float] = (1.0, 1000.0),
-             points: int = 200) -> Array:
+             points: int = 200) -> FloatArray:
     """max |g21(j2πf)| over a log grid of the band, rad/N, for every design (continuous model).
 
     g21 is ``θ_y/f_x* = [E A(s)⁻¹]_{θ,x} + L_fx(s) [E A(s)⁻¹]_{θ,θ}`` with the
@@ -305,7 +304,7 @@ def evaluate(
     duration_s: float = 0.4,
     sample_rate_hz: float | None = 10e3,
     band_hz: tuple[float, float] = (1.0, 1000.0),
-) -> dict[str, Array]:
+) -> dict[str, FloatArray]:
     """The requested metrics of every design, as arrays of length N (``stable`` always).
 
     Parameters
@@ -332,7 +331,7 @@ def evaluate(
     unknown = sorted(set(metrics) - set(METRICS))
     if unknown:
         raise InputError(f"unknown metric {unknown[0]!r}; choose from {', '.join(METRICS)}")
-    out: dict[str, Array] = {}
+    out: dict[str, FloatArray] = {}
     loops = closed_loops(designs, sample_rate_hz)
     if set(metrics) - {"peak_g21_rad_per_n", "stable"}:
         all_metrics = step_test_metrics(loops, step_m, duration_s)

@@ -313,19 +313,19 @@ def run_chunk(spec: SweepSpec, chunk: int) -> Rows:
     pole = pick.get("pole_hz", np.full(n, spec.pole_hz))
     if isinstance(drive, FixedHeight):
         low = pick["lfx"] if "lfx" in pick else _heights(drive.height, stage)
-        designs = engine.Designs(stage, "fixed", low, np.zeros(n), np.ones(n), pole,
+        designs = engine.Designs(stage, DriveKind.FIXED, low, np.zeros(n), np.ones(n), pole,
                                  nominal_model=spec.nominal_model)
     elif isinstance(drive, Hybrid):
         default_cutoff = (break_frequency_of(stage["M_x1"], stage["M_x2"], stage["C_x1"],
                                              stage["K_x1"]) if drive.cutoff_hz is None
                           else np.full(n, drive.cutoff_hz))
         designs = engine.Designs(
-            stage, "hybrid", pick.get("low", _heights(drive.low, stage)),
+            stage, DriveKind.HYBRID, pick.get("low", _heights(drive.low, stage)),
             pick.get("high", _heights(drive.high, stage)), pick.get("cutoff", default_cutoff),
             pole, drive.filter_order, drive.form, spec.nominal_model)
     else:
-        designs = engine.Designs(stage, "exact", np.zeros(n), np.zeros(n), np.ones(n), pole,
-                                 nominal_model=spec.nominal_model)
+        designs = engine.Designs(stage, DriveKind.EXACT, np.zeros(n), np.zeros(n), np.ones(n),
+                                 pole, nominal_model=spec.nominal_model)
     metrics = engine.evaluate(designs, spec.metrics, step_m=spec.step_m,
                               duration_s=spec.duration_s, sample_rate_hz=spec.sample_rate_hz,
                               band_hz=spec.band_hz)
