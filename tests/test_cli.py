@@ -22,6 +22,7 @@ import pytest
 
 from conftest import SECOND_STAGE
 from stagedecouple.cli import app as cli
+from stagedecouple.cli import model as cli_model
 from stagedecouple.drive.drives import parse_drive, ratio_for_height
 from stagedecouple.io.manifest import MANIFEST_NAME
 from stagedecouple.loop.closed import closed_loop
@@ -550,7 +551,7 @@ def test_numerical_failure_is_one_line(
     def fail(*args: object, **kwargs: object) -> None:
         raise np.linalg.LinAlgError("Singular matrix")
 
-    monkeypatch.setattr(cli, "frequency_response", fail)
+    monkeypatch.setattr(cli_model, "frequency_response", fail)
     code, out, err = run(capsys, "frf", "--drive", "cor", "--freq", "1")
     assert code == 1
     assert out == ""
@@ -563,7 +564,7 @@ def test_ctrl_c_exits_130_without_traceback(
     def interrupt(*args: object, **kwargs: object) -> None:
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "frequency_response", interrupt)
+    monkeypatch.setattr(cli_model, "frequency_response", interrupt)
     code, out, err = run(capsys, "frf", "--drive", "cor", "--freq", "1")
     assert code == 130
     assert out == ""

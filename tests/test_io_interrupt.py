@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 import stagedecouple.cli
-from stagedecouple.cli import app as cli
+from stagedecouple.cli import common as cli_common
 from stagedecouple.io.atomic import write_atomic
 from test_cli import run
 
@@ -37,7 +37,7 @@ def _interrupt(*args: object, **kwargs: object) -> None:
 
 def test_ctrl_c_in_a_command(capsys: pytest.CaptureFixture[str], tmp_path: Path,
                              monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(cli, "load_stage", _interrupt)
+    monkeypatch.setattr(cli_common, "load_stage", _interrupt)
     code, out, err = run(capsys, "params", "--stage", str(tmp_path / "s.toml"))
     assert_interrupted(code, out, err)
 

@@ -1,0 +1,312 @@
+"""The pieces every command shares: the typer app, option types and their checks,
+and the steps from a stage file to a drive, a loop and an output folder.
+
+Every command takes ``--stage FILE`` (a TOML stage file; Table I when absent)
+and prints JSON with ``--json``. Bad input of any kind ends in one line on
+stderr and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any
+
+import typer
+
+from stagedecouple import _checks
+from stagedecouple.drive.drives import Drive, Height, parse_drive
+from stagedecouple.drive.filters import MAX_ORDER
+from stagedecouple.errors import InputError
+from stagedecouple.io.atomic import building_folder, check_output_folder
+from stagedecouple.io.inputs import check_input_file
+from stagedecouple.loop.design import NominalModel
+from stagedecouple.loop.design_file import Design, LoopSettings, load_design
+from stagedecouple.loop.timeresp import MAX_DURATION_S
+from stagedecouple.model.parameters import STAGE_FILE_LIMIT, StageParameters, load_stage
+
+if TYPE_CHECKING:  # imported lazily by the commands that use them
+    from stagedecouple.loop.closed import ClosedLoop
+
+app = typer.Typer(
+    name="stagedecouple",
+    help="CoR/CoG hybrid-driven decoupling of x and pitch for high-precision scan stages.\n\n"
+         "Units: SI inside (m, N, kg, rad, s); frequencies in Hz; option names say any other "
+         "unit (--step-um, --window-ms, --noise-x-nm). A stage file may carry the design "
+         "([drive], [loop]); options override it. Exit 2: bad input; exit 1: an unstable "
+         "loop or a fit that did not converge.",
+    add_completion=True,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        from stagedecouple import __version__
+
+        typer.echo(f"stagedecouple {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[bool, typer.Option("--version", help="Print the version and exit.",
+                                          callback=_version, is_eager=True)] = False,
+) -> None:
+    """CoR/CoG hybrid-driven decoupling of x and pitch for high-precision scan stages."""
+
+def _checked(option: str, check: Callable[[str, Any], Any]) -> Callable[[Any], Any]:
+    """A typer callback running one of :mod:`stagedecouple._checks` on an option's value."""
+
+    def callback(value: Any) -> Any:
+        return value if value is None else check(option, value)
+
+    return callback
+
+
+def _order(option: str, value: Any) -> int:
+    return _checks.integer(option, value, low=1, high=MAX_ORDER)
+
+
+def _chunk_count(option: str, value: Any) -> int:
+    return _checks.count(option, value, high=100_000)
+
+
+def _job_count(option: str, value: Any) -> int:
+    return _checks.count(option, value, high=1024)
+
+
+def _seed(option: str, value: Any) -> int:
+    return _checks.integer(option, value, low=0, high=2**63 - 1)
+
+
+def _sample_rate(option: str, value: Any) -> float:
+    from stagedecouple.loop.closed import sample_rate
+
+    return sample_rate(value, option)
+
+
+def _step_um(option: str, value: Any) -> float:
+    x = _checks.finite(option, value, largest=1e6)
+    if x == 0.0:
+        raise InputError(f"{option} must not be zero")
+    return x
+
+
+def _period_count(option: str, value: Any) -> int:
+    return _checks.count(option, value, high=10_000)
+
+
+def _duration(option: str, value: Any) -> float:
+    return _checks.positive(option, value, largest=MAX_DURATION_S)
+
+
+def _height(option: str, value: str | None) -> Height | None:
+    """A height option: metres, or ``cor`` / ``cog``."""
+    if value is None:
+        return None
+    if value.lower() == "cor":
+        return "cor"
+    if value.lower() == "cog":
+        return "cog"
+    try:
+        number = float(value)
+    except ValueError:
+        raise InputError(f"{option} must be a height in m, cor or cog, got {value!r}") from None
+    return _checks.finite(option, number)
+
+
+CLI_DRIVE_OPTIONS = {"name": "--drive", "lfx": "--lfx", "low": "--low", "high": "--high",
+                     "cutoff_hz": "--cutoff", "filter_order": "--filter-order", "form": "--form"}
+"""The option of each :func:`~stagedecouple.drive.drives.parse_drive` parameter, for messages."""
+
+
+SeedOption = Annotated[
+    int, typer.Option("--seed", metavar="N", help="Seed of the random draws, a whole number >= 0.",
+                      callback=_checked("--seed", _seed))
+]
+DurationOption = Annotated[
+    float, typer.Option("--duration", metavar="SECONDS", help="Length of the step test, s.",
+                        callback=_checked("--duration", _duration))
+]
+StageOption = Annotated[
+    Path | None,
+    typer.Option("--stage", metavar="FILE", help="Stage file (TOML, [stage]); default Table I."),
+]
+JsonOption = Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")]
+DriveOption = Annotated[
+    str | None,
+    typer.Option(
+        "--drive", metavar="cor|cog|hybrid|exact", help="Thrust distribution; or give --lfx."
+    ),
+]
+LfxOption = Annotated[
+    float | None,
+    typer.Option("--lfx", metavar="METRES", help="Fixed virtual actuation height above CoR, m.",
+                 callback=_checked("--lfx", _checks.finite)),
+]
+CutoffOption = Annotated[
+    float | None,
+    typer.Option(
+        "--cutoff", metavar="HZ",
+        help="Hybrid cutoff in Hz; default the break frequency of g21 of the stage model.",
+        callback=_checked("--cutoff", _checks.positive),
+    ),
+]
+FilterOrderOption = Annotated[
+    int | None,
+    typer.Option("--filter-order", metavar="N", help="Hybrid complementary filter order, 1-4.",
+                 callback=_checked("--filter-order", _order)),
+]
+FormOption = Annotated[
+    str | None,
+    typer.Option("--form", metavar="c|d", help="Hybrid: Fig. 7(c), or 7(d) (default)."),
+]
+LowOption = Annotated[
+    str | None,
+    typer.Option("--low", metavar="METRES|cor|cog",
+                 help="Hybrid height below the cutoff, m above the CoR; default the CoR."),
+]
+HighOption = Annotated[
+    str | None,
+    typer.Option("--high", metavar="METRES|cor|cog",
+                 help="Hybrid height above the cutoff, m above the CoR; default the CoG."),
+]
+NominalModelOption = Annotated[
+    NominalModel | None,
+    typer.Option("--nominal-model", metavar="suspended|rigid",
+                 help="Axis models c1, c2 are designed on: suspended (default; "
+                      "(M_x1+M_x2)s²+C_x1 s+K_x1 and J_hf s²+C_y s+K_y−M_x2 g L_g2) or rigid "
+                      "((M_x1+M_x2)s² and J_y s²)."),
+]
+PlantOption = Annotated[
+    Path | None,
+    typer.Option("--plant", metavar="FILE",
+                 help="Simulate this stage; controllers and drive stay designed on --stage."),
+]
+PoleHzOption = Annotated[
+    float | None, typer.Option("--pole-hz", metavar="HZ", help="Closed-loop poles of c1, c2, Hz.",
+                        callback=_checked("--pole-hz", _checks.positive))
+]
+SampleRateOption = Annotated[
+    float | None, typer.Option("--sample-rate", metavar="HZ", help="Sampled loop rate, Hz.",
+                        callback=_checked("--sample-rate", _sample_rate))
+]
+
+
+ForceOption = Annotated[
+    bool, typer.Option("--force", help="Replace what --out names (only what this tool wrote).")
+]
+
+
+def _stage(path: Path | None, option: str = "--stage") -> StageParameters:
+    if path is not None:  # a FIFO would block, a device never end: refused before opening
+        check_input_file(path, STAGE_FILE_LIMIT, "stage file", option)
+    return StageParameters() if path is None else load_stage(path)
+
+
+def _design(path: Path | None) -> Design:
+    """The stage file with its ``[drive]`` and ``[loop]`` (Table I and nothing else by default)."""
+    if path is None:
+        return Design(StageParameters())
+    check_input_file(path, STAGE_FILE_LIMIT, "stage file", "--stage")
+    return load_design(path)
+
+
+def _design_drive(
+    design: Design, name: str | None, lfx: float | None, cutoff: float | None,
+    form: str | None, filter_order: int | None, low: str | None, high: str | None,
+) -> Drive:
+    """The drive the options name, or the design file's ``[drive]`` when they name none."""
+    if name is None and lfx is None and design.drive is not None:
+        options = (("--cutoff", cutoff), ("--form", form), ("--low", low), ("--high", high),
+                   ("--filter-order", filter_order))
+        given = [option for option, value in options if value is not None]
+        if given:
+            raise InputError(f"{given[0]} needs --drive hybrid (the stage file's [drive] is "
+                             f"used as it is when no drive is given)")
+        return design.drive
+    if name is None and lfx is None:
+        raise InputError("give --drive (cor, cog, hybrid, exact) or --lfx, or a stage file "
+                         "with a [drive] table")
+    return _drive(name, lfx, cutoff, form, filter_order, low, high)
+
+
+def _loop_settings(design: Design, pole_hz: float | None, sample_rate: float | None,
+                   continuous: bool, nominal_model: NominalModel | None) -> LoopSettings:
+    """The loop the options give, the stage file's ``[loop]`` filling what they leave out."""
+    base = design.loop or LoopSettings()
+    if continuous and sample_rate is not None:
+        raise InputError("give --sample-rate or --continuous, not both")
+    rate = None if continuous else (sample_rate if sample_rate is not None
+                                    else base.sample_rate_hz)
+    return LoopSettings(base.pole_hz if pole_hz is None else pole_hz, rate,
+                        nominal_model or base.nominal_model)
+
+
+def _drive(
+    name: str | None, lfx: float | None, cutoff: float | None = None, form: str | None = None,
+    filter_order: int | None = None, low: str | None = None, high: str | None = None,
+) -> Drive:
+    return parse_drive(name, lfx=lfx, low=_height("--low", low), high=_height("--high", high),
+                       cutoff_hz=cutoff, filter_order=filter_order, form=form,
+                       options=CLI_DRIVE_OPTIONS)
+
+
+def _check_out_folder(out: Path | None, force: bool) -> None:
+    if out is not None:
+        check_output_folder(out, force)
+
+
+def _save_into(out: Path, force: bool, save: Callable[[Path], list[Path]]) -> list[Path]:
+    """Build the folder ``out`` whole through ``save(folder)``; the paths as they now are."""
+    with building_folder(out, force) as folder:
+        written = save(folder)
+    return [out / path.relative_to(folder) for path in written]
+
+
+def _on_plant(
+    params: StageParameters, drive: Drive, settings: LoopSettings, plant: Path | None
+) -> tuple[StageParameters, Drive, Any]:
+    """What runs: (true stage, drive, controllers). With ``--plant``, the drive and the
+    controllers are designed on ``params`` and run on that stage; else all is ``params``."""
+    if plant is None:
+        return params, drive, None
+    from stagedecouple.loop.design import design_axis_controllers
+    from stagedecouple.studies.robust import implemented
+
+    controllers = design_axis_controllers(params, settings.pole_hz,
+                                          nominal_model=settings.nominal_model)
+    return _stage(plant, "--plant"), implemented(drive, params), controllers
+
+
+def _closed_loop(params: StageParameters, drive: Drive, settings: LoopSettings,
+                 plant: Path | None) -> ClosedLoop:
+    """The loop designed on ``params``; with ``--plant``, run on that stage instead."""
+    from stagedecouple.loop.closed import closed_loop
+
+    true, drive_run, controllers = _on_plant(params, drive, settings, plant)
+    return closed_loop(true, drive_run, controllers=controllers, pole_hz=settings.pole_hz,
+                       sample_rate_hz=settings.sample_rate_hz,
+                       nominal_model=settings.nominal_model)
+
+
+def _notes(params: StageParameters, drive: Drive) -> None:
+    for note in drive.split_notes(params):
+        typer.echo(f"note: {note}", err=True)
+
+
+def _text(value: Any) -> str:
+    """A value of a JSON result as text: numbers to 4 digits, dicts as ``key value, …``."""
+    if value is None:
+        return "–"
+    if isinstance(value, dict):
+        return ", ".join(f"{k} {_text(v)}" for k, v in value.items())
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
+def _print_json(data: Any) -> None:
+    typer.echo(json.dumps(data, indent=2))
+

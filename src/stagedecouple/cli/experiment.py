@@ -1,0 +1,292 @@
+"""The virtual experiment and what follows it: ``measure``, ``identify``, ``tune``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any
+
+import numpy as np
+import typer
+
+from stagedecouple import _checks
+from stagedecouple.errors import InputError
+from stagedecouple.io.atomic import check_output_file
+from stagedecouple.io.inputs import check_input_file
+from stagedecouple.loop.design_file import LoopSettings, save_design
+
+if TYPE_CHECKING:  # imported lazily by the commands that use them
+    from stagedecouple.experiment.identify import Identification
+
+from stagedecouple.cli.common import (
+    CutoffOption,
+    DriveOption,
+    FilterOrderOption,
+    ForceOption,
+    FormOption,
+    HighOption,
+    JsonOption,
+    LfxOption,
+    LowOption,
+    NominalModelOption,
+    PlantOption,
+    PoleHzOption,
+    SeedOption,
+    StageOption,
+    _checked,
+    _design,
+    _design_drive,
+    _loop_settings,
+    _notes,
+    _on_plant,
+    _period_count,
+    _print_json,
+    _stage,
+    app,
+)
+
+
+@app.command(short_help="Measure the plant FRF in the virtual closed-loop experiment.")
+def measure(
+    out: Annotated[Path, typer.Option("--out", metavar="FILE.csv", help="FRF file to write.")],
+    stage: StageOption = None,
+    drive: DriveOption = None,
+    lfx: LfxOption = None,
+    cutoff: CutoffOption = None,
+    low: LowOption = None,
+    high: HighOption = None,
+    form: FormOption = None,
+    filter_order: FilterOrderOption = None,
+    nominal_model: NominalModelOption = None,
+    noise_x_nm: Annotated[
+        float, typer.Option("--noise-x-nm", help="Sensor noise on x_m, nm RMS.",
+                            callback=_checked("--noise-x-nm", _checks.non_negative))
+    ] = 1.0,
+    noise_theta_urad: Annotated[
+        float, typer.Option("--noise-theta-urad", help="Sensor noise on θ_y, µrad RMS.",
+                            callback=_checked("--noise-theta-urad", _checks.non_negative))
+    ] = 0.1,
+    seed: SeedOption = 0,
+    periods: Annotated[int, typer.Option("--periods", help="Periods averaged.",
+                                         callback=_checked("--periods", _period_count))] = 4,
+    f_min: Annotated[float, typer.Option("--f-min", metavar="HZ", help="Band start, Hz.")] = 1.0,
+    f_max: Annotated[float, typer.Option("--f-max", metavar="HZ", help="Band end, Hz.")] = 1000.0,
+    resolution: Annotated[
+        float, typer.Option("--resolution", metavar="HZ", help="Line spacing, Hz.")
+    ] = 1.0,
+    log_lines: Annotated[
+        bool, typer.Option("--log-lines", help="Quasi-logarithmic line spacing.")
+    ] = False,
+    pole_hz: PoleHzOption = None,
+    plant: PlantOption = None,
+    force: ForceOption = False,
+) -> None:
+    """Measure the 2×2 plant FRF in closed loop (multisine, sensor noise) into a CSV file.
+
+    An existing file is replaced only with ``--force``; a device or FIFO (``/dev/null``,
+    a named pipe) is written into, like ``> FILE`` in a shell.
+    """
+    from stagedecouple.experiment.frf import write_frf
+    from stagedecouple.experiment.measurement import MeasurementSettings, measure_frf
+
+    design = _design(stage)
+    p = design.stage
+    d = _design_drive(design, drive, lfx, cutoff, form, filter_order, low, high)
+    loop = _loop_settings(design, pole_hz, None, False, nominal_model)
+    _notes(p, d)
+    check_output_file(out, force)
+    settings = MeasurementSettings(
+        f_min_hz=f_min, f_max_hz=f_max, resolution_hz=resolution,
+        spacing="log" if log_lines else "linear", periods=periods,
+        noise_x_m=noise_x_nm * 1e-9, noise_theta_rad=noise_theta_urad * 1e-6, seed=seed,
+    )
+    true, drive_run, controllers = _on_plant(p, d, loop, plant)
+    frf_data = measure_frf(true, drive_run, settings, controllers, pole_hz=loop.pole_hz,
+                           nominal_model=loop.nominal_model)
+    write_frf(frf_data, out)
+    coherence = frf_data.coherence
+    worst = "" if coherence is None else (
+        f"; lowest coherence g11 {coherence[0, 0].min():.3f}, g22 {coherence[1, 1].min():.3f}"
+    )
+    typer.echo(f"wrote {out}: {frf_data.frequency_hz.size} lines, drive {d.label}{worst}", err=True)
+
+
+
+
+IDENTIFIED_KEYS = ("M_x1", "C_x1", "K_x1", "M_x2", "J_y", "C_y", "K_y", "L_m", "L_g2")
+"""The nine Table I parameters that ``identify`` reports (fitted or known)."""
+_IDENTIFIED_UNITS = {
+    "M_x1": "kg", "C_x1": "N/(m/s)", "K_x1": "N/m", "M_x2": "kg", "J_y": "kg·m²",
+    "C_y": "N·m/(rad/s)", "K_y": "N·m/rad", "L_m": "m", "L_g2": "m",
+}
+FrfFileOption = Annotated[
+    Path,
+    typer.Option("--frf", metavar="FILE.csv", help="Measured FRF file (CSV, as measure writes)."),
+]
+ForceLfxOption = Annotated[
+    bool, typer.Option("--force-lfx", help="Let --lfx replace the FRF file's own # L_fx.")
+]
+MeasuredLfxOption = Annotated[
+    float | None,
+    typer.Option(
+        "--lfx", metavar="METRES",
+        help="Virtual height of f_x while measuring, m; default the FRF file's '# L_fx =' line.",
+    ),
+]
+
+
+def _check_measured_lfx(frf_file: Path, file_lfx: float | None, lfx: float | None,
+                        force_lfx: bool = False) -> None:
+    """The virtual height of a measurement must come from --lfx or the FRF file, not both."""
+    if lfx is not None and not np.isfinite(lfx):
+        raise InputError(f"--lfx must be a finite height in m, got {lfx!r}")
+    if lfx is not None and file_lfx is not None and lfx != file_lfx and not force_lfx:
+        raise InputError(
+            f"--lfx {lfx!r} contradicts {frf_file}'s '# L_fx = {file_lfx!r}' (the height it was "
+            f"measured at); leave out --lfx, or add --force-lfx if the file is wrong")
+    if lfx is None and file_lfx is None:
+        raise InputError(
+            f"{frf_file}: no '# L_fx = <metres>' line; give the virtual height at which f_x "
+            f"was applied while measuring with --lfx METRES"
+        )
+
+
+def _fit_progress(evaluations: int, cost: float) -> None:
+    typer.echo(f"fit: {evaluations} evaluations, cost {cost:.4g}", err=True)
+
+
+def _identify_frf(
+    frf_file: Path, stage: Path | None, lfx: float | None, fit: str | None = None,
+    force_lfx: bool = False,
+) -> Identification:
+    """Read the FRF file, fit the stage with progress on stderr, and say how the fit ended."""
+    from stagedecouple.experiment.frf import FRF_FILE_LIMIT, read_frf
+    from stagedecouple.experiment.identify import identify
+
+    known = _stage(stage)
+    check_input_file(frf_file, FRF_FILE_LIMIT, "FRF file", "--frf")
+    measured = read_frf(frf_file)
+    _check_measured_lfx(frf_file, measured.L_fx, lfx, force_lfx)
+    result = identify(measured, known, fit=fit, L_fx=lfx, progress=_fit_progress)
+    if result.converged:
+        typer.echo(f"fit: converged after {result.evaluations} evaluations, residual "
+                   f"{result.residual:.3g}", err=True)
+    else:
+        typer.echo(f"warning: the fit did not converge after {result.evaluations} "
+                   f"evaluations: {result.message}", err=True)
+    return result
+
+
+@app.command(name="identify", short_help="Fit the stage parameters to a measured FRF file.")
+def identify_command(
+    frf_file: FrfFileOption,
+    stage: StageOption = None,
+    lfx: MeasuredLfxOption = None,
+    force_lfx: ForceLfxOption = False,
+    fit: Annotated[
+        str | None,
+        typer.Option("--fit", metavar="NAMES",
+                     help="Parameters to fit, comma separated; default "
+                          "M_x1,C_x1,K_x1,J_y,C_y,K_y,L_m,L_g2 (M_x2, g, L_fx1, L_fx2 known)."),
+    ] = None,
+    as_json: JsonOption = False,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", metavar="FILE.toml",
+                     help="Write the fitted stage as a complete stage file."),
+    ] = None,
+    force: ForceOption = False,
+) -> None:
+    """Fit the stage parameters to a measured FRF (exit 1 if the fit does not converge).
+
+    The stage file gives the known values (M_x2, g, L_fx1, L_fx2) and the start of the fit.
+    With --out, the fitted stage is written (motor heights and g included), also when the
+    fit did not converge (the exit code says so).
+    """
+    if out is not None:
+        check_output_file(out, force)
+    result = _identify_frf(frf_file, stage, lfx, fit, force_lfx)
+    if out is not None:
+        save_design(out, result.parameters)
+        typer.echo(f"wrote {out}", err=True)
+    p = result.parameters
+    data = result.to_dict()
+    data["parameters"] = {name: getattr(p, name) for name in IDENTIFIED_KEYS}
+    if as_json:
+        _print_json(data)
+    else:
+        typer.echo(f"# {frf_file} at L_fx = {result.L_fx:g} m; fitted {', '.join(result.fitted)}")
+        typer.echo(f"{'parameter':<10} {'value':>12} {'std. error':>11} {'relative':>10}  unit")
+        for name in IDENTIFIED_KEYS:
+            value = getattr(p, name)
+            se = result.standard_errors.get(name)
+            if se is None:
+                se_text, rel_text = "known", ""
+            elif not np.isfinite(se):
+                se_text, rel_text = "–", "–"
+            else:
+                se_text = f"{se:.3g}"
+                rel_text = f"{100.0 * se / abs(value):.3g} %" if value != 0.0 else "–"
+            typer.echo(f"{name:<10} {value:>12.6g} {se_text:>11} {rel_text:>10}  "
+                       f"{_IDENTIFIED_UNITS[name]}")
+        brk = result.break_frequency_hz
+        typer.echo(f"{'residual':<18} {result.residual:.4g}  (RMS weighted log error)")
+        typer.echo(f"{'break_frequency_hz':<18} {'–' if brk is None else f'{brk:.6g}'}")
+        typer.echo(f"{'converged':<18} {'yes' if result.converged else 'no'}")
+    if not result.converged:
+        raise typer.Exit(1)
+
+
+@app.command(name="tune", short_help="Identify the stage from a measured FRF, tune the hybrid.")
+def tune_command(
+    frf_file: FrfFileOption,
+    stage: StageOption = None,
+    lfx: MeasuredLfxOption = None,
+    force_lfx: ForceLfxOption = False,
+    as_json: JsonOption = False,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", metavar="FILE.toml",
+                     help="Write the fitted stage with the tuned hybrid as [drive] and [loop]; "
+                          "then `step --stage FILE` runs it."),
+    ] = None,
+    force: ForceOption = False,
+) -> None:
+    """Identify the stage from a measured FRF and tune the hybrid drive (exit 1 if no fit).
+
+    Prints a_cor, a_cog, the cutoff (break frequency of g21) and the fitted CoG height.
+    """
+    from stagedecouple.experiment.identify import tune
+
+    if out is not None:
+        check_output_file(out, force)
+    result = _identify_frf(frf_file, stage, lfx, force_lfx=force_lfx)
+    try:
+        tuning = tune(result)
+    except InputError as err:
+        if result.converged:
+            raise
+        typer.echo(f"stagedecouple: cannot tune the unconverged fit: {err}", err=True)
+        raise typer.Exit(1) from None
+    tuned = tuning.drive().resolved(result.parameters)
+    data: dict[str, Any] = {**tuning.to_dict(), "drive": tuned.to_dict(),
+                            "converged": result.converged}
+    if out is not None and result.converged:
+        save_design(out, result.parameters, tuned, LoopSettings())
+        typer.echo(f"wrote {out}", err=True)
+    if as_json:
+        _print_json(data)
+    else:
+        notes = {
+            "a_cor": "    (thrust ratio for L_fx = 0, CoR drive)",
+            "a_cog": "    (thrust ratio for L_fx = L_g2, CoG drive)",
+            "cutoff_hz": "Hz  (break frequency of g21 of the fitted stage)",
+            "L_g2": "m   (fitted CoG height)",
+        }
+        for key, note in notes.items():
+            typer.echo(f"{key:<10} {data[key]:>12.6g} {note}")
+        typer.echo(f"{'drive':<10} {tuned.label}")
+        typer.echo(f"{'converged':<10} {'yes' if result.converged else 'no'}")
+    if not result.converged:
+        raise typer.Exit(1)
+
+

@@ -1,0 +1,231 @@
+"""The commands that close the loop of Fig. 9: ``step`` and ``scan``."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from stagedecouple.cli.common import (
+    CutoffOption,
+    DriveOption,
+    DurationOption,
+    FilterOrderOption,
+    ForceOption,
+    FormOption,
+    HighOption,
+    JsonOption,
+    LfxOption,
+    LowOption,
+    NominalModelOption,
+    PlantOption,
+    PoleHzOption,
+    SampleRateOption,
+    StageOption,
+    _check_out_folder,
+    _checked,
+    _closed_loop,
+    _design,
+    _design_drive,
+    _loop_settings,
+    _notes,
+    _on_plant,
+    _print_json,
+    _save_into,
+    _step_um,
+    _text,
+    app,
+)
+from stagedecouple.drive.drives import Drive
+from stagedecouple.errors import InputError
+
+
+@app.command(short_help="The step test of Figures 9 and 10 through the closed loop.")
+def step(
+    stage: StageOption = None,
+    drive: DriveOption = None,
+    lfx: LfxOption = None,
+    cutoff: CutoffOption = None,
+    low: LowOption = None,
+    high: HighOption = None,
+    form: FormOption = None,
+    filter_order: FilterOrderOption = None,
+    step_um: Annotated[float, typer.Option("--step-um", help="Step in x*, µm.",
+                                           callback=_checked("--step-um", _step_um))] = 100.0,
+    pole_hz: PoleHzOption = None,
+    sample_rate: SampleRateOption = None,
+    continuous: Annotated[
+        bool, typer.Option("--continuous", help="Simulate the continuous-time loop instead.")
+    ] = False,
+    duration: DurationOption = 0.4,
+    nominal_model: NominalModelOption = None,
+    plant: PlantOption = None,
+    as_json: JsonOption = False,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", metavar="DIR", help="Write step.png and step.csv (signals) here."),
+    ] = None,
+    force: ForceOption = False,
+) -> None:
+    """The step test of Fig. 9/10: a step in x*, θ_y* = 0, through the closed loop."""
+    from stagedecouple.figures.frequency import save_figure
+    from stagedecouple.figures.step import step_figure
+    from stagedecouple.loop.timeresp import step_response
+
+    design = _design(stage)
+    p = design.stage
+    d = _design_drive(design, drive, lfx, cutoff, form, filter_order, low, high)
+    settings = _loop_settings(design, pole_hz, sample_rate, continuous, nominal_model)
+    _notes(p, d)
+    _check_out_folder(out, force)
+    loop = _closed_loop(p, d, settings, plant)
+    stability = loop.stability()
+    if not stability.stable or stability.badly_damped:
+        typer.echo(f"warning: the closed loop is {stability.describe()}", err=True)
+    r = step_response(loop, step_m=step_um * 1e-6, duration_s=duration,
+                      output_rate_hz=settings.sample_rate_hz or 10e3)
+    if out is not None:
+        fig, data = step_figure(r)
+        for path in _save_into(out, force, lambda folder: save_figure(fig, data, folder, "step")):
+            typer.echo(f"wrote {path}", err=True)
+    data_out: dict[str, Any] = {
+        "drive": d.resolved(p).to_dict(),
+        "drive_label": d.label,
+        "nominal_model": settings.nominal_model,
+        "pole_hz": settings.pole_hz,
+        "plant": None if plant is None else str(plant),
+        "sampled": loop.sampled,
+        "sample_rate_hz": settings.sample_rate_hz,
+        "loop": stability.describe(),
+        **r.metrics.to_dict(),
+    }
+    if as_json:
+        _print_json(data_out)
+    else:
+        for key, value in data_out.items():
+            typer.echo(f"{key:<24} {_text(value)}")
+    if not stability.stable:
+        raise typer.Exit(1)
+
+
+
+
+@app.command(short_help="The scan test: a jerk-limited scan with feedforward; MA and MSD.")
+def scan(
+    stage: StageOption = None,
+    drive: DriveOption = None,
+    lfx: LfxOption = None,
+    cutoff: CutoffOption = None,
+    low: LowOption = None,
+    high: HighOption = None,
+    form: FormOption = None,
+    filter_order: FilterOrderOption = None,
+    all_drives: Annotated[
+        bool, typer.Option("--all-drives", help="Run CoR, CoG, hybrid and exact side by side.")
+    ] = False,
+    distance_mm: Annotated[
+        float, typer.Option("--distance-mm", help="Length of the move, mm.")
+    ] = 2.0,
+    velocity_mm_s: Annotated[
+        float, typer.Option("--velocity-mm-s", help="Scan velocity, mm/s.")
+    ] = 20.0,
+    acceleration: Annotated[
+        float, typer.Option("--acceleration", metavar="M/S2", help="Acceleration bound, m/s².")
+    ] = 2.0,
+    jerk: Annotated[
+        float, typer.Option("--jerk", metavar="M/S3", help="Jerk bound, m/s³.")
+    ] = 400.0,
+    window_ms: Annotated[
+        float, typer.Option("--window-ms", help="Exposure window for MA and MSD, ms.")
+    ] = 10.0,
+    feedforward: Annotated[
+        str, typer.Option("--feedforward", metavar="model|mass|none",
+                          help="Feedforward at f_x*: nominal x model inverse, mass, or none.")
+    ] = "model",
+    pole_hz: PoleHzOption = None,
+    sample_rate: SampleRateOption = None,
+    nominal_model: NominalModelOption = None,
+    plant: PlantOption = None,
+    as_json: JsonOption = False,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", metavar="DIR",
+                     help="Write scan.png/.csv, scan_metrics.png/.csv and the signals here."),
+    ] = None,
+    force: ForceOption = False,
+) -> None:
+    """The scan test: MA/MSD of the x and θ_y errors over the exposure window while scanning.
+
+    With ``--all-drives`` the JSON is a list, one object a drive; otherwise one object.
+    """
+    from stagedecouple.figures.frequency import FigureData, save_figure, unique_slugs
+    from stagedecouple.figures.scan import scan_figure, scan_metrics_figure
+    from stagedecouple.studies.scan import (
+        COMPARED_DRIVES,
+        FEEDFORWARD_MODES,
+        ScanProfile,
+        scan_tests,
+    )
+
+    design = _design(stage)
+    p = design.stage
+    loop = _loop_settings(design, pole_hz, sample_rate, False, nominal_model)
+    rate = loop.sample_rate_hz or 10e3
+    if all_drives:
+        if any(v is not None for v in (drive, lfx, cutoff, filter_order, form, low, high)):
+            raise InputError("--all-drives runs its own drives; leave out --drive, --lfx, "
+                             "--cutoff, --low, --high, --filter-order and --form")
+        drives: list[Drive] = list(COMPARED_DRIVES)
+    else:
+        drives = [_design_drive(design, drive, lfx, cutoff, form, filter_order, low, high)]
+        _notes(p, drives[0])
+    if feedforward not in FEEDFORWARD_MODES:
+        raise InputError(f"--feedforward must be one of {', '.join(FEEDFORWARD_MODES)}, "
+                         f"got {feedforward!r}")
+    _check_out_folder(out, force)
+    for flag, value in (("--distance-mm", distance_mm), ("--velocity-mm-s", velocity_mm_s),
+                        ("--acceleration", acceleration), ("--jerk", jerk),
+                        ("--window-ms", window_ms)):
+        if not (math.isfinite(value) and value > 0.0):
+            raise InputError(f"{flag} must be positive and finite, got {value!r}")
+    profile = ScanProfile(distance_m=distance_mm * 1e-3, velocity_m_s=velocity_mm_s * 1e-3,
+                          acceleration_m_s2=acceleration, jerk_m_s3=jerk)
+    mode: Any = feedforward
+    runs = [_on_plant(p, d, loop, plant) for d in drives]
+    results = [
+        scan_tests(true, [drive_run], profile, sample_rate_hz=rate, feedforward=mode,
+                   exposure_window_s=window_ms * 1e-3, controllers=controllers,
+                   pole_hz=loop.pole_hz, feedforward_params=p,
+                   nominal_model=loop.nominal_model)[0]
+        for true, drive_run, controllers in runs
+    ]
+    if out is not None:
+        def save(folder: Path) -> list[Path]:
+            written: list[Path] = []
+            for name, figure in (("scan", scan_figure), ("scan_metrics", scan_metrics_figure)):
+                fig, data = figure(results)
+                written += save_figure(fig, data, folder, name)
+            for r, slug in zip(results, unique_slugs([r.label for r in results]), strict=True):
+                names, rows = r.to_rows()
+                written.append(FigureData(tuple(names), rows).to_csv(
+                    folder / f"scan_signals_{slug}.csv"))
+            return written
+
+        for path in _save_into(out, force, save):
+            typer.echo(f"wrote {path}", err=True)
+    dicts = [r.to_dict() for r in results]
+    if as_json:
+        for d, drv in zip(dicts, drives, strict=True):
+            d["drive_label"] = d.pop("drive")
+            d["drive"] = drv.resolved(p).to_dict()
+            d["nominal_model"] = loop.nominal_model
+        _print_json(dicts if all_drives else dicts[0])
+        return
+    keys = ("ma_x_nm", "msd_x_nm", "ma_theta_urad", "msd_theta_urad",
+            "peak_accel_x_error_nm", "peak_accel_theta_error_urad")
+    width = max(len(d["drive"]) for d in dicts) + 2
+    typer.echo(f"{'drive':<{width}}" + "".join(f"{k:>{len(k) + 2}}" for k in keys))
+    for d in dicts:
+        typer.echo(f"{d['drive']:<{width}}" + "".join(f"{d[k]:>{len(k) + 2}.4g}" for k in keys))

@@ -1,0 +1,398 @@
+"""Many designs at once: ``sweep``, ``robust``, ``optimize``."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any
+
+import numpy as np
+import typer
+
+from stagedecouple import _checks
+from stagedecouple.errors import InputError
+from stagedecouple.io.atomic import check_output_file
+from stagedecouple.loop.design_file import LoopSettings
+from stagedecouple.model.parameters import StageParameters
+
+if TYPE_CHECKING:  # imported lazily by the commands that use them
+    from stagedecouple.studies.robust import UncertaintySet
+
+from stagedecouple.cli.common import (
+    CutoffOption,
+    DriveOption,
+    DurationOption,
+    FilterOrderOption,
+    ForceOption,
+    FormOption,
+    HighOption,
+    JsonOption,
+    LfxOption,
+    LowOption,
+    NominalModelOption,
+    PoleHzOption,
+    SampleRateOption,
+    SeedOption,
+    StageOption,
+    _check_out_folder,
+    _checked,
+    _chunk_count,
+    _design,
+    _design_drive,
+    _job_count,
+    _loop_settings,
+    _notes,
+    _print_json,
+    _save_into,
+    app,
+)
+
+
+@app.command(short_help="Evaluate a grid of designs, locally or on a dask cluster.")
+def sweep(
+    out: Annotated[Path, typer.Option("--out", metavar="FILE", help="Table to write.")],
+    vary: Annotated[
+        list[str],
+        typer.Option("--vary", metavar="NAME=START:STOP:COUNT",
+                     help="A swept axis (repeat for more): a stage parameter, cutoff, lfx, "
+                          "low, high, payload_kg or pole_hz; add :log for log spacing."),
+    ],
+    stage: StageOption = None,
+    drive: DriveOption = None,
+    lfx: LfxOption = None,
+    cutoff: CutoffOption = None,
+    low: LowOption = None,
+    high: HighOption = None,
+    form: FormOption = None,
+    filter_order: FilterOrderOption = None,
+    nominal_model: NominalModelOption = None,
+    metric: Annotated[
+        list[str] | None,
+        typer.Option("--metric", metavar="NAME [NAME ...]",
+                     help="Metrics: peak_theta_error_urad (default), x_final_um, "
+                          "x_overshoot_percent, settling_time_s, peak_f_x1_n, peak_f_x2_n, "
+                          "peak_motor_force_n (the larger of the two), peak_torque_nm, "
+                          "peak_g21_rad_per_n."),
+    ] = None,
+    payload_height: Annotated[
+        float, typer.Option("--payload-height", metavar="METRES", help="Payload CoG above CoR, m.",
+                            callback=_checked("--payload-height", _checks.finite))
+    ] = 0.0,
+    pole_hz: PoleHzOption = None,
+    sample_rate: SampleRateOption = None,
+    continuous: Annotated[
+        bool, typer.Option("--continuous", help="Continuous-time loops instead.")
+    ] = False,
+    duration: DurationOption = 0.4,
+    chunk: Annotated[int, typer.Option("--chunk", help="Designs a chunk.",
+                                       callback=_checked("--chunk", _chunk_count))] = 500,
+    jobs: Annotated[int, typer.Option("--jobs", help="Local worker processes.",
+                                      callback=_checked("--jobs", _job_count))] = 1,
+    scheduler: Annotated[
+        str | None,
+        typer.Option("--scheduler", metavar="ADDRESS", help="dask.distributed scheduler."),
+    ] = None,
+    csv_out: Annotated[bool, typer.Option("--csv", help="Write CSV instead of Parquet.")] = False,
+    resume: Annotated[bool, typer.Option("--resume", help="Continue an interrupted sweep.")
+                      ] = False,
+    force: Annotated[bool, typer.Option("--force", help="Replace an existing table (and plot)."
+                                        )] = False,
+    plot: Annotated[
+        str | None,
+        typer.Option("--plot", metavar="METRIC", help="Also plot it: <out>_<METRIC>.png."),
+    ] = None,
+    plot_axes: Annotated[
+        str | None, typer.Option("--plot-axes", metavar="A,B", help="Axes of the plot.")
+    ] = None,
+    as_json: JsonOption = False,
+) -> None:
+    """Evaluate every design of a grid; chunks are written as they finish and can resume."""
+    import time
+
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        Progress,
+        TaskID,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    from stagedecouple.studies.sweep import SweepSpec, parse_axis, read_table, run_sweep
+
+    axes = tuple(parse_axis(v) for v in vary)
+    names = {a.name for a in axes}
+    if drive is None and lfx is None and "lfx" in names:  # an lfx axis sweeps fixed heights
+        lfx = 0.0
+    design = _design(stage)
+    if drive is None and lfx is None and design.drive is None:
+        drive = "hybrid"  # the sweep's default base drive
+    base = _design_drive(design, drive, lfx, cutoff, form, filter_order, low, high)
+    loop = _loop_settings(design, pole_hz, sample_rate, continuous, nominal_model)
+    spec = SweepSpec(
+        axes, tuple(metric or ("peak_theta_error_urad",)), design.stage, base,
+        pole_hz=loop.pole_hz, nominal_model=loop.nominal_model, payload_height_m=payload_height,
+        sample_rate_hz=loop.sample_rate_hz, duration_s=duration, chunk_size=chunk,
+    )
+    if plot is not None and plot not in spec.metrics:
+        raise InputError(f"--plot {plot}: not one of the metrics of this sweep")
+    for suffix in (".png", ".csv") if plot is not None else ():
+        check_output_file(out.parent / f"{out.stem}_{plot}{suffix}", force, "--plot")
+    start = time.perf_counter()
+    bar = Progress(TextColumn("sweep"), BarColumn(), TextColumn("{task.completed}/{task.total}"
+                   " chunks"), TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
+                   console=Console(stderr=True))
+    task: list[TaskID] = []
+
+    def progress(done: int, total: int) -> None:  # the bar starts once the checks have passed
+        if not task:
+            bar.start()
+            task.append(bar.add_task("sweep", total=total))
+        bar.update(task[0], completed=done, total=total)
+
+    try:
+        result = run_sweep(spec, out, fmt="csv" if csv_out else "parquet", jobs=jobs,
+                           scheduler=scheduler, resume=resume, force=force, progress=progress)
+    finally:
+        if task:
+            bar.stop()
+    typer.echo(f"wrote {result.designs} designs to {out} in {time.perf_counter() - start:.1f} s "
+               f"({result.chunks_reused} chunks found done)", err=True)
+    if plot is not None:
+        from stagedecouple.figures.frequency import save_figure  # matplotlib only for --plot
+        from stagedecouple.figures.sweep import sweep_figure
+
+        fig, data = sweep_figure(read_table(out), axes, plot,
+                                 plot_axes.split(",") if plot_axes else None)
+        for path in save_figure(fig, data, out.parent, f"{out.stem}_{plot}"):
+            typer.echo(f"wrote {path}", err=True)
+    if as_json:
+        _print_json(result.to_dict())
+
+
+# --- identify and tune commands (issue 4) ---------------------------------------
+
+
+
+ToleranceOption = Annotated[
+    float,
+    typer.Option("--tolerance", metavar="REL",
+                 help="Relative tolerance on every stage parameter, not g (0.1 = ±10 %)."),
+]
+TolOption = Annotated[
+    list[str] | None,
+    typer.Option("--tol", metavar="NAME=REL",
+                 help="Tolerance of one parameter, overriding --tolerance (repeat; 0 = known)."),
+]
+PayloadShiftOption = Annotated[
+    float,
+    typer.Option("--payload-shift", metavar="REL",
+                 help="A payload that moves the CoG by ± this fraction of L_g2 (0: none)."),
+]
+SamplesOption = Annotated[
+    int, typer.Option("--samples", metavar="N", help="Monte Carlo draws.")
+]
+
+
+def _uncertainty(
+    p: StageParameters, tolerance: float, tol: list[str] | None, payload_shift: float
+) -> UncertaintySet:
+    """The uncertainty set of --tolerance, --tol NAME=REL and --payload-shift."""
+    from stagedecouple.studies.robust import PayloadRange, UncertaintySet
+
+    if not (np.isfinite(tolerance) and 0.0 <= tolerance < 1.0):
+        raise InputError(f"--tolerance must be in [0, 1), got {tolerance!r}")
+    relative = dict(UncertaintySet.uniform(tolerance).relative)  # the stage's, not g
+    for item in tol or []:
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise InputError(f"--tol {item!r}: give NAME=REL, e.g. --tol L_g2=0.2")
+        try:
+            rel = float(value)
+        except ValueError:
+            raise InputError(f"--tol {item!r}: the tolerance of {name} must be a number") from None
+        if name not in relative:
+            UncertaintySet({name: rel})  # raises, naming the parameter (and a close match)
+        relative[name] = rel
+    if not (np.isfinite(payload_shift) and 0.0 <= payload_shift < 1.0):
+        raise InputError(f"--payload-shift must be in [0, 1), got {payload_shift!r}")
+    payload = PayloadRange.cog_shift(p, payload_shift) if payload_shift > 0.0 else None
+    return UncertaintySet({k: v for k, v in relative.items() if v != 0.0}, payload)
+
+
+def _evaluation(loop: LoopSettings) -> Any:
+    """The robustness study's settings for a sampled loop (it has no continuous form)."""
+    from stagedecouple.studies.robust import EvaluationSettings
+
+    if loop.sample_rate_hz is None:
+        raise InputError("the robustness study runs the sampled loop; the stage file's [loop] "
+                         "says continuous = true (give --sample-rate)")
+    return EvaluationSettings(sample_rate_hz=loop.sample_rate_hz, pole_hz=loop.pole_hz,
+                              nominal_model=loop.nominal_model)
+
+
+def _check_samples(samples: int) -> None:
+    if samples < 1:
+        raise InputError(f"--samples must be at least 1, got {samples}")
+
+
+def _elapsed_echo() -> Callable[[str], None]:
+    import time
+
+    start = time.perf_counter()
+
+    def say(message: str) -> None:
+        typer.echo(f"[{time.perf_counter() - start:6.1f} s] {message}", err=True)
+
+    return say
+
+
+def _shown(value: Any) -> str:
+    if value is None:
+        return "unstable"
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
+@app.command(name="robust", short_help="Monte Carlo and worst case of one drive, model error.")
+def robust_command(
+    stage: StageOption = None,
+    drive: DriveOption = None,
+    lfx: LfxOption = None,
+    cutoff: CutoffOption = None,
+    low: LowOption = None,
+    high: HighOption = None,
+    form: FormOption = None,
+    filter_order: FilterOrderOption = None,
+    pole_hz: PoleHzOption = None,
+    sample_rate: SampleRateOption = None,
+    nominal_model: NominalModelOption = None,
+    tolerance: ToleranceOption = 0.1,
+    tol: TolOption = None,
+    payload_shift: PayloadShiftOption = 0.2,
+    samples: SamplesOption = 200,
+    seed: SeedOption = 0,
+    as_json: JsonOption = False,
+) -> None:
+    """One drive tuned on the stage model, tested on uncertain true stages (step test).
+
+    Default uncertainty: ±10 % on every parameter and a payload moving the CoG by ±20 %.
+    Reports the nominal peak θ_y error, Monte Carlo statistics and the worst case found
+    (corners plus a local search); exit 1 if a stage of the set makes the loop unstable.
+    """
+    from stagedecouple.studies.robust import evaluate_drive, implemented
+
+    design = _design(stage)
+    p = design.stage
+    d = _design_drive(design, drive, lfx, cutoff, form, filter_order, low, high)
+    loop = _loop_settings(design, pole_hz, sample_rate, False, nominal_model)
+    evaluation = _evaluation(loop)
+    _notes(p, d)
+    _check_samples(samples)
+    u = _uncertainty(p, tolerance, tol, payload_shift)
+    say = _elapsed_echo()
+    say(f"robust: {implemented(d, p).label} on {samples} stages, {u.dimension} uncertain "
+        f"coordinates")
+    r = evaluate_drive(d, p, u, n_samples=samples, seed=seed, settings=evaluation)
+    say(f"robust: worst case after {r.worst.n_evaluations} more step tests")
+    data: dict[str, Any] = {"drive": d.resolved(p).to_dict(), "drive_label": r.label,
+                            "nominal_model": loop.nominal_model, "pole_hz": loop.pole_hz,
+                            "uncertainty": u.to_dict(), "n_samples": samples, "seed": seed,
+                            **r.to_dict()}
+    data.pop("label")
+    if as_json:
+        _print_json(data)
+    else:
+        mc = data["monte_carlo"]["peak_theta_error_urad"]
+        rows = {
+            "drive": r.label,
+            "nominal_peak_theta_urad": data["nominal_peak_theta_error_urad"],
+            "nominal_peak_force_n": ", ".join(
+                f"{k} {v:.4g}" for k, v in data["nominal_peak_force_n"].items()),
+            "mc_mean_peak_theta_urad": mc["mean"],
+            "mc_p95_peak_theta_urad": mc["p95"],
+            "mc_max_peak_theta_urad": mc["max"],
+            "mc_fraction_unstable": r.fraction_unstable,
+            "worst_case_peak_theta_urad": data["worst_case"]["peak_theta_error_urad"],
+            "worst_case_found_by": r.worst.source,
+            "nominal_peak_g21_rad_per_n": r.nominal_g21_peak,
+            "mc_max_peak_g21_rad_per_n": r.g21.max,
+        }
+        for key, value in rows.items():
+            typer.echo(f"{key:<28} {_shown(value)}")
+        worst = ", ".join(f"{k} {v:+.2f}" for k, v in r.worst.point.items() if v != 0.0)
+        typer.echo(f"{'worst_case_point':<28} {worst or 'nominal'}")
+    if not r.worst.stable:
+        raise typer.Exit(1)
+
+
+@app.command(name="optimize", short_help="Robust hybrid design, compared with the other drives.")
+def optimize_command(
+    stage: StageOption = None,
+    tolerance: ToleranceOption = 0.1,
+    tol: TolOption = None,
+    payload_shift: PayloadShiftOption = 0.2,
+    force_limit: Annotated[
+        float, typer.Option("--force-limit", metavar="NEWTONS",
+                            help="Peak force of each x motor in the nominal step test, N.",
+                            callback=_checked("--force-limit", _checks.positive))
+    ] = 50.0,
+    pole_hz: PoleHzOption = None,
+    sample_rate: SampleRateOption = None,
+    nominal_model: NominalModelOption = None,
+    samples: SamplesOption = 200,
+    seed: SeedOption = 0,
+    as_json: JsonOption = False,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", metavar="DIR",
+                     help="Write comparison.csv, comparison.md, robustness.png/.csv here."),
+    ] = None,
+    force: ForceOption = False,
+) -> None:
+    """Design the hybrid (cutoff, filter order, heights) for the worst case, and compare.
+
+    The table: CoR, CoG, the paper's hybrid (cutoff at the break frequency, heights 0 and
+    L_g2), the robust hybrid and the exact drive; nominal, Monte Carlo and worst case.
+    """
+    from stagedecouple.figures.frequency import save_figure
+    from stagedecouple.figures.robust import comparison_figure
+    from stagedecouple.io.atomic import write_text_atomic
+    from stagedecouple.studies.robust_design import compare_drives
+
+    design = _design(stage)
+    p = design.stage
+    _check_samples(samples)
+    loop = _loop_settings(design, pole_hz, sample_rate, False, nominal_model)
+    evaluation = _evaluation(loop)
+    _check_out_folder(out, force)
+    u = _uncertainty(p, tolerance, tol, payload_shift)
+    say = _elapsed_echo()
+    comparison = compare_drives(p, u, n_samples=samples, seed=seed, force_limit_n=force_limit,
+                                evaluation=evaluation, progress=say)
+    written: list[Path] = []
+    if out is not None:
+        fig, fig_data = comparison_figure(comparison)
+
+        def save(folder: Path) -> list[Path]:
+            return [write_text_atomic(folder / "comparison.csv", comparison.to_csv()),
+                    write_text_atomic(folder / "comparison.md", comparison.to_markdown()),
+                    *save_figure(fig, fig_data, folder, "robustness")]
+
+        written = _save_into(out, force, save)
+        for path in written:
+            typer.echo(f"wrote {path}", err=True)
+    say("optimize: done")
+    if as_json:
+        data = {"nominal_model": loop.nominal_model, "pole_hz": loop.pole_hz,
+                **comparison.to_dict()}
+        data["files"] = [str(path) for path in written]
+        _print_json(data)
+    else:
+        typer.echo(comparison.to_markdown(), nl=False)
+
+
+# --- scan command (issue 5) ------------------------------------------------------
+
+
