@@ -51,7 +51,7 @@ from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.drive.drives import Drive
 from stagedecouple.errors import InputError
 from stagedecouple.io.tables import json_float
-from stagedecouple.loop.closed import RationalController
+from stagedecouple.loop.closed import ControllerLike, RationalController, controller_system
 from stagedecouple.loop.design import design_axis_controllers
 from stagedecouple.loop.frequency import as_frequencies, frequency_response
 from stagedecouple.model.lti import StateSpace
@@ -85,19 +85,18 @@ def _complex_json(z: ComplexArray) -> dict[str, list[float]]:
     return {"magnitude": np.abs(z).tolist(), "phase_deg": np.degrees(np.angle(z)).tolist()}
 
 
-def _controller_response(c: RationalController, frequency_hz: FloatArray) -> ComplexArray:
-    s = 2j * np.pi * frequency_hz
-    num = np.polyval(np.asarray(c.numerator, dtype=float), s)
-    den = np.polyval(np.asarray(c.denominator, dtype=float), s)
-    return np.asarray(num / den, dtype=complex)
+def _controller_response(c: ControllerLike, frequency_hz: FloatArray) -> ComplexArray:
+    numerator, denominator = getattr(c, "numerator", None), getattr(c, "denominator", None)
+    if isinstance(numerator, np.ndarray | list | tuple) and denominator is not None:
+        s = 2j * np.pi * frequency_hz
+        num = np.polyval(np.asarray(numerator, dtype=float), s)
+        den = np.polyval(np.asarray(denominator, dtype=float), s)
+        return np.asarray(num / den, dtype=complex)
+    return np.asarray(controller_system(c).frequency_response(frequency_hz)[0, 0], dtype=complex)
 
 
-def _controller_system(c: RationalController) -> Any:
-    import control
-
-    num = np.asarray(c.numerator, dtype=float).tolist()
-    den = np.asarray(c.denominator, dtype=float).tolist()
-    return control.ss(control.tf(num, den))
+def _controller_system(c: ControllerLike) -> Any:
+    return controller_system(c).to_control()
 
 
 def _as_2x2(response: ArrayLike, name: str) -> ComplexArray:
@@ -572,7 +571,9 @@ def loop_systems(
     drive : Drive
         The thrust distribution.
     controllers : (c1, c2), optional
-        Objects with ``numerator`` and ``denominator`` polynomials; by default
+        Continuous controllers in any :data:`~stagedecouple.loop.closed.ControllerLike`
+        form (polynomials, :class:`control.TransferFunction`, :class:`control.StateSpace`);
+        by default
         :func:`stagedecouple.loop.design.design_axis_controllers` ``(params, pole_hz)``.
     pole_hz : float
         Closed-loop pole frequency of the default design, Hz.
@@ -763,8 +764,9 @@ def loop_analysis(
     frequency_hz : array_like
         Positive frequencies, Hz.
     controllers : (c1, c2), optional
-        Objects with ``numerator``/``denominator`` polynomials (e.g.
-        :class:`stagedecouple.loop.design.PIDController`); by default
+        Continuous controllers in any :data:`~stagedecouple.loop.closed.ControllerLike`
+        form (e.g. :class:`stagedecouple.loop.design.PIDController`, :func:`control.tf`);
+        by default
         :func:`stagedecouple.loop.design.design_axis_controllers` ``(params, pole_hz)``.
     pole_hz : float
         Closed-loop pole frequency of the default design, Hz.

@@ -23,8 +23,9 @@ discrete matrices (no computation delay is modelled).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Protocol, TypeAlias
 
 import numpy as np
 from numpy.typing import NDArray
@@ -32,8 +33,16 @@ from numpy.typing import NDArray
 from stagedecouple._checks import positive
 from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import Drive
+from stagedecouple.errors import InputError
 from stagedecouple.loop.design import NominalModel, design_axis_controllers
-from stagedecouple.model.lti import StateSpace, is_stable, realize, tustin, zoh
+from stagedecouple.model.lti import (  # realize: for the examples
+    StateSpace,
+    as_state_space,
+    is_stable,
+    realize,  # noqa: F401
+    tustin,
+    zoh,
+)
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import PLANT_INPUTS, plant_state_space
 
@@ -57,13 +66,31 @@ class RationalController(Protocol):
     def denominator(self) -> NDArray[np.float64]: ...
 
 
-def controller_system(controller: RationalController) -> StateSpace:
-    """A SISO controller in controllable canonical form (a pure gain has no state).
+ControllerLike: TypeAlias = RationalController | StateSpace
+"""A SISO controller in any accepted form: an object with ``numerator`` and ``denominator``
+polynomials in s (:class:`~stagedecouple.loop.design.PIDController`, ``Controller``), a
+:class:`~stagedecouple.model.lti.StateSpace`, or a :class:`control.TransferFunction` /
+:class:`control.StateSpace`, continuous or sampled at the loop's rate
+(:func:`~stagedecouple.model.lti.as_state_space` converts them all)."""
+
+
+def controller_system(controller: ControllerLike, name: str = "controller",
+                      dt: float | None = None) -> StateSpace:
+    """A SISO controller as a :class:`StateSpace` (polynomials in controllable canonical form).
+
+    The boundary where controllers enter: :func:`~stagedecouple.model.lti.as_state_space`
+    with one input and one output. A pure gain has no state.
 
     Parameters
     ----------
-    controller : RationalController
-        A controller with numerator and denominator polynomials in s (rad/s), highest first.
+    controller : ControllerLike
+        Numerator and denominator polynomials in s (rad/s), highest first; or a
+        :class:`control.TransferFunction` / :class:`control.StateSpace`; or a ``StateSpace``.
+    name : str, optional
+        What the error message calls it.
+    dt : float, optional
+        The loop's sample time, s: a sampled controller must run at it. ``None``
+        (default) for a continuous loop, where a sampled controller is refused.
 
     Examples
     --------
@@ -71,9 +98,39 @@ def controller_system(controller: RationalController) -> StateSpace:
     >>> controller_system(PIDController(b2=6.0, b1=4.0, b0=1.0, a1=4.0)).n_states
     2
     """
-    num = np.trim_zeros(np.asarray(controller.numerator, dtype=float), "f")
-    den = np.trim_zeros(np.asarray(controller.denominator, dtype=float), "f")
-    return realize(num if num.size else np.zeros(1), den)
+    return as_state_space(controller, name, dt=dt, shape=(1, 1))
+
+
+def controller_pair(
+    controllers: Sequence[ControllerLike], sample_rate_hz: float | None = None
+) -> tuple[StateSpace, StateSpace]:
+    """``(c1, c2)`` as state spaces for a loop at ``sample_rate_hz`` (``None``: continuous).
+
+    Each may be continuous (discretized with the loop) or sampled at exactly the
+    loop's rate (used as it is); the error names ``controllers[0]`` or ``[1]``.
+
+    Parameters
+    ----------
+    controllers : (c1, c2)
+        The x and θ_y controllers, any :data:`ControllerLike` form.
+    sample_rate_hz : float, optional
+        The loop's sample rate, Hz; ``None`` for the continuous loop.
+
+    Examples
+    --------
+    >>> import control
+    >>> c1, c2 = controller_pair((control.tf([2.0, 1.0], [1.0, 0.0]),
+    ...                           control.c2d(control.tf([3.0], [1.0, 1.0]), 1e-4)), 10e3)
+    >>> c1.dt, c2.dt
+    (None, 0.0001)
+    """
+    if isinstance(controllers, str | bytes) or not isinstance(controllers, Sequence):
+        raise InputError(f"controllers must be a pair (c1, c2), got {type(controllers).__name__}")
+    if len(controllers) != 2:
+        raise InputError(f"controllers must be a pair (c1, c2), got {len(controllers)}")
+    dt = None if sample_rate_hz is None else 1.0 / sample_rate(sample_rate_hz)
+    return (controller_system(controllers[0], "controllers[0] (c1, x)", dt),
+            controller_system(controllers[1], "controllers[1] (c2, θ_y)", dt))
 
 
 def _stacked(*systems: StateSpace) -> list[StateSpace]:
@@ -224,16 +281,17 @@ def sampled_parts(
 ) -> StateSpace:
     """The block ``K`` of :func:`controller_block`, continuous or as the target runs it.
 
-    Sampled, each part (c1, c2, the split) is discretized by Tustin on its own
-    and then joined: the bilinear map commutes with the interconnection, so the
-    transfer functions are those of the joint block discretized at once, but the
-    parts are far better scaled (a PID's 1e9 beside a filter's 1 would cost the
+    Sampled, each continuous part (c1, c2, the split) is discretized by Tustin on
+    its own and then joined (a part given sampled, at this rate, is used as it
+    is): the bilinear map commutes with the interconnection, so the transfer
+    functions are those of the joint block discretized at once, but the parts are
+    far better scaled (a PID's 1e9 beside a filter's 1 would cost the
     joint map about 1e-11 in its small entries).
 
     Parameters
     ----------
     c1, c2 : StateSpace
-        The continuous x and θ_y controllers.
+        The x and θ_y controllers, continuous or sampled at ``1 / sample_rate_hz``.
     split : StateSpace
         The continuous force split f_x* → (f_x1*, f_x2*).
     sample_rate_hz : float or None
@@ -250,7 +308,11 @@ def sampled_parts(
     if sample_rate_hz is None:
         return controller_block(c1, c2, split)
     dt = 1.0 / sample_rate(sample_rate_hz)
-    return controller_block(tustin(c1, dt), tustin(c2, dt), tustin(split, dt))
+
+    def sampled(part: StateSpace, name: str) -> StateSpace:
+        return tustin(part, dt) if part.dt is None else as_state_space(part, name, dt=dt)
+
+    return controller_block(sampled(c1, "c1"), sampled(c2, "c2"), sampled(split, "split"))
 
 
 def assemble_loop(
@@ -340,10 +402,10 @@ class ClosedLoop:
         The stage (the true plant of the loop).
     drive : Drive
         The thrust distribution the loop uses.
-    c1 : RationalController
-        The x controller, e_x (m) → f_x* (N).
-    c2 : RationalController
-        The θ_y controller, e_θ (rad) → τ_y* (N·m).
+    c1 : ControllerLike
+        The x controller, e_x (m) → f_x* (N), as it was given.
+    c2 : ControllerLike
+        The θ_y controller, e_θ (rad) → τ_y* (N·m), as it was given.
     disturbed : StateSpace
         The loop with every input of :data:`DISTURBED_INPUTS` (continuous, or sampled at dt in s).
     nominal_model : {"suspended", "rigid"}
@@ -352,8 +414,8 @@ class ClosedLoop:
 
     params: StageParameters
     drive: Drive
-    c1: RationalController
-    c2: RationalController
+    c1: ControllerLike
+    c2: ControllerLike
     disturbed: StateSpace
     """The loop with every input of :data:`DISTURBED_INPUTS`."""
     nominal_model: NominalModel = "suspended"
@@ -387,24 +449,35 @@ class ClosedLoop:
         damping = np.where(mag > 0, -s.real / np.where(mag > 0, mag, 1.0), 1.0)
         return Stability(poles, damping, bool(is_stable(system)), float(damping.min(initial=1.0)))
 
-    def to_control(self) -> Any:
+    def to_control(self, disturbed: bool = False, name: str = "closed_loop") -> Any:
         """The loop as a :class:`control.StateSpace` with named signals (dt for a sampled loop).
+
+        Inputs ``x_ref``, ``theta_ref`` (and with ``disturbed`` also ``d_fx``, ``d_tau``,
+        ``n_x``, ``n_theta``), outputs :data:`LOOP_OUTPUTS` (``x_m``, ``theta_y``, ``f_x1``,
+        ``f_x2``, ``tau_y``, ``e_x``, ``e_theta``): signals for :func:`control.interconnect`.
+
+        Parameters
+        ----------
+        disturbed : bool, optional
+            Also the excitation and sensor-noise inputs (:data:`DISTURBED_INPUTS`).
+        name : str, optional
+            The python-control system name.
 
         Examples
         --------
         >>> from stagedecouple.drive.drives import Hybrid
         >>> sys = closed_loop(StageParameters(), Hybrid()).to_control()
-        >>> sys.ninputs, sys.noutputs
-        (2, 7)
+        >>> sys.name, sys.ninputs, sys.noutputs, sys.input_labels
+        ('closed_loop', 2, 7, ['x_ref', 'theta_ref'])
         """
-        return self.system.to_control(name="closed_loop")
+        return (self.disturbed if disturbed else self.system).to_control(name=name)
 
 
 def closed_loop(
     params: StageParameters,
     drive: Drive,
     *,
-    controllers: tuple[RationalController, RationalController] | None = None,
+    controllers: tuple[ControllerLike, ControllerLike] | None = None,
     pole_hz: float = 20.0,
     sample_rate_hz: float | None = None,
     nominal_model: NominalModel = "suspended",
@@ -421,8 +494,11 @@ def closed_loop(
     drive : Drive
         The thrust distribution (fixed height, CoR, CoG, hybrid in either form, exact).
     controllers : (c1, c2), optional
-        The x and θ_y controllers; by default designed by pole assignment on
-        the nominal axis models with every pole at ``pole_hz``
+        The x and θ_y controllers, each in any :data:`ControllerLike` form (our
+        polynomial controllers, :class:`control.TransferFunction`,
+        :class:`control.StateSpace`; continuous, or sampled at ``sample_rate_hz``);
+        by default designed by pole assignment on the nominal axis models with
+        every pole at ``pole_hz``
         (:func:`stagedecouple.loop.design.design_axis_controllers`).
     pole_hz : float
         Closed-loop pole frequency of the default design, Hz.
@@ -441,7 +517,7 @@ def closed_loop(
     """
     if controllers is None:
         controllers = design_axis_controllers(params, pole_hz, nominal_model=nominal_model)
-    c1, c2 = controllers
-    system = assemble_loop(plant_state_space(params), controller_system(c1),
-                           controller_system(c2), drive.split(params), sample_rate_hz)
-    return ClosedLoop(params, drive, c1, c2, system, nominal_model)
+    k1, k2 = controller_pair(controllers, sample_rate_hz)
+    system = assemble_loop(plant_state_space(params), k1, k2, drive.split(params),
+                           sample_rate_hz)
+    return ClosedLoop(params, drive, controllers[0], controllers[1], system, nominal_model)

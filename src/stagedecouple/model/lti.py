@@ -16,21 +16,29 @@ The functions are the ones every loop of the toolkit is built from:
 * :func:`tustin` — the bilinear map, as :func:`scipy.signal.cont2discrete`
   with ``"bilinear"``: ``A_d = (I − A dt/2)⁻¹ (I + A dt/2)``,
   ``B_d = (I − A dt/2)⁻¹ B dt``, ``C_d = C (I − A dt/2)⁻¹``, ``D_d = D + C B_d / 2``;
-* :func:`is_stable` and :meth:`StateSpace.poles`.
+* :func:`is_stable` and :meth:`StateSpace.poles`;
+* :func:`as_state_space` — the one way in from outside: a
+  :class:`control.StateSpace` or :class:`control.TransferFunction`
+  (continuous or sampled), an object with ``numerator``/``denominator``
+  polynomials, or a ``StateSpace``, checked for its shape and sample time.
+  :meth:`StateSpace.to_control` is the way out.
 """
 
 from __future__ import annotations
 
+import math
+import re
 import warnings
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from stagedecouple._typing import ComplexArray, FloatArray
+from stagedecouple.errors import InputError
 
-__all__ = ["StateSpace", "is_stable", "realize", "tustin", "zoh"]
+__all__ = ["StateSpace", "as_state_space", "is_stable", "realize", "tustin", "zoh"]
 
 
 @dataclass(frozen=True)
@@ -158,6 +166,9 @@ class StateSpace:
     def to_control(self, name: str | None = None) -> Any:
         """A single system as a :class:`control.StateSpace` with its signal names.
 
+        Unnamed signals get python-control's ``u[i]``, ``y[i]``, ``x[i]``; a sampled
+        system keeps its ``dt``. :func:`as_state_space` is the way back.
+
         Parameters
         ----------
         name : str, optional
@@ -167,13 +178,17 @@ class StateSpace:
         --------
         >>> s = StateSpace(np.array([[-1.0]]), np.eye(1), np.eye(1), np.zeros((1, 1)),
         ...                inputs=("u",), outputs=("y",), states=("x",))
-        >>> s.to_control().input_labels
-        ['u']
+        >>> sys = s.to_control("lag")
+        >>> sys.name, sys.input_labels, sys.dt
+        ('lag', ['u'], 0)
         """
         import control
 
         if self.batch_shape:
-            raise ValueError("to_control takes one system; index the stack first")
+            raise InputError(
+                f"to_control takes one system, got a stack of shape {self.batch_shape}; "
+                f"index the stack first"
+            )
         kwargs: dict[str, Any] = {}
         for key, names in (("inputs", self.inputs), ("outputs", self.outputs),
                            ("states", self.states)):
@@ -185,6 +200,29 @@ class StateSpace:
         if self.dt is not None:
             args.append(self.dt)
         return control.ss(*args, **kwargs)
+
+    @classmethod
+    def from_control(cls, system: Any, name: str = "system") -> StateSpace:
+        """A :class:`control.StateSpace` or :class:`control.TransferFunction` as a ``StateSpace``.
+
+        :func:`as_state_space` with any timebase (a python-control ``dt=True``,
+        sampled at an unknown rate, is refused: give the rate).
+
+        Parameters
+        ----------
+        system : control.StateSpace or control.TransferFunction
+            The system, continuous (``dt = 0``) or sampled (``dt`` in s).
+        name : str, optional
+            What the error message calls it.
+
+        Examples
+        --------
+        >>> import control
+        >>> s = StateSpace.from_control(control.tf([1.0], [1.0, 2.0], 0.1))
+        >>> s.A, s.dt
+        (array([[-2.]]), 0.1)
+        """
+        return as_state_space(system, name)
 
 
 def realize(num: ArrayLike, den: ArrayLike) -> StateSpace:
@@ -311,3 +349,210 @@ def is_stable(system: StateSpace) -> NDArray[np.bool_]:
     poles = system.poles()
     inside = poles.real < 0.0 if system.dt is None else np.abs(poles) < 1.0
     return np.asarray(np.all(inside, axis=-1), dtype=bool)
+
+
+_GENERIC_LABEL = re.compile(r"[uyx]\[(\d+)\]")
+
+
+def _labels(labels: list[str], letter: str) -> tuple[str, ...]:
+    """python-control's labels, or ``()`` when they are its defaults ``u[0]``, ``u[1]``, …."""
+    generic = all(
+        (m := _GENERIC_LABEL.fullmatch(label)) is not None and label[0] == letter
+        and int(m.group(1)) == i
+        for i, label in enumerate(labels)
+    )
+    return () if generic else tuple(labels)
+
+
+def _transfer_matrix(num: list[list[Any]], den: list[list[Any]], name: str) -> StateSpace:
+    """A p×m transfer matrix realized entry by entry (exact; minimal for SISO).
+
+    Each entry is :func:`realize`'s controllable canonical form; the entries
+    are stacked block-diagonally, so a SISO system is realized exactly as
+    :func:`realize` (and a controller given as :func:`control.tf` gives the
+    very matrices of one given as polynomials). No Slycot needed.
+    """
+    p, m = len(num), len(num[0])
+    parts: list[list[StateSpace]] = []
+    for i in range(p):
+        row = []
+        for j in range(m):
+            n_ij = np.trim_zeros(np.asarray(num[i][j], dtype=float), "f")
+            d_ij = np.trim_zeros(np.asarray(den[i][j], dtype=float), "f")
+            if d_ij.size == 0:
+                raise InputError(f"{name}: entry ({i}, {j}) has a zero denominator")
+            if n_ij.size > d_ij.size:
+                raise InputError(
+                    f"{name}: entry ({i}, {j}) is improper (numerator degree {n_ij.size - 1} > "
+                    f"denominator degree {d_ij.size - 1}); a state-space system must be proper"
+                )
+            row.append(realize(n_ij if n_ij.size else np.zeros(1), d_ij))
+        parts.append(row)
+    n = sum(part.n_states for row in parts for part in row)
+    a, b, c, d = np.zeros((n, n)), np.zeros((n, m)), np.zeros((p, n)), np.zeros((p, m))
+    k = 0
+    for i, row in enumerate(parts):
+        for j, part in enumerate(row):
+            block = slice(k, k + part.n_states)
+            a[block, block] = part.A
+            b[block, j] = part.B[:, 0]
+            c[i, block] = part.C[0]
+            d[i, j] = part.D[0, 0]
+            k += part.n_states
+    return StateSpace(a, b, c, d)
+
+
+def _timebase(system_dt: Any, dt: float | Literal["any"] | None, name: str) -> float | None:
+    """Our ``dt`` of a system whose python-control timebase is ``system_dt``.
+
+    ``0`` or ``None`` (python-control's unspecified timebase) is continuous; ``True`` is
+    sampled at the context's rate; a positive number is sampled at that time.
+    """
+    if system_dt is None or (not isinstance(system_dt, bool) and system_dt == 0):
+        return None
+    context = "any sample time" if dt == "any" else (
+        "a continuous-time system" if dt is None else f"dt = {dt!r} s")
+    if system_dt is True:
+        if dt is None or dt == "any":
+            raise InputError(
+                f"{name} is sampled at an unspecified rate (dt=True); give its sample time "
+                f"(here {context} is expected)"
+            )
+        return dt
+    sample = float(system_dt)
+    if not (math.isfinite(sample) and sample > 0.0):
+        raise InputError(f"{name} has the sample time dt = {system_dt!r}; it must be positive")
+    if dt is None:
+        raise InputError(
+            f"{name} is sampled (dt = {sample!r} s) but {context} is expected here; "
+            f"give the continuous-time system (the loop discretizes it)"
+        )
+    if dt != "any" and not math.isclose(sample, dt, rel_tol=1e-9):
+        raise InputError(
+            f"{name} is sampled at dt = {sample!r} s ({1.0 / sample:.6g} Hz) but the loop runs "
+            f"at dt = {dt!r} s ({1.0 / dt:.6g} Hz)"
+        )
+    return sample if dt == "any" else dt
+
+
+def as_state_space(
+    system: Any,
+    name: str,
+    *,
+    dt: float | Literal["any"] | None = "any",
+    shape: tuple[int, int] | None = None,
+) -> StateSpace:
+    """One system from whatever form it was given in, checked: the way in from outside.
+
+    Accepted forms:
+
+    * :class:`control.StateSpace` — its matrices, ``dt`` and signal names;
+    * :class:`control.TransferFunction` — realized entry by entry in
+      controllable canonical form (:func:`realize`; a SISO system exactly as
+      the toolkit realizes its own controllers, so a :func:`control.tf` PID
+      gives the loop of the same PID given as polynomials bit for bit);
+    * an object with ``numerator`` and ``denominator`` polynomials in s
+      (highest power first), such as :class:`~stagedecouple.loop.design.PIDController`
+      — continuous time;
+    * a :class:`StateSpace` (returned as it is, after the checks).
+
+    python-control's timebases map to ours: ``dt = 0`` (or ``None``, unspecified)
+    is continuous, a positive ``dt`` is sampled at that time, ``dt = True``
+    (sampled, rate unspecified) takes the context's ``dt``.
+
+    Parameters
+    ----------
+    system : control.StateSpace, control.TransferFunction, RationalController or StateSpace
+        The system.
+    name : str
+        What the user calls it (``"c1"``, ``"controllers[0]"``): every error message names it.
+    dt : float, None or "any", optional
+        The sample time of where the system goes, s. ``None``: a continuous-time
+        context, a sampled system is refused. A number: a continuous system is
+        accepted (the caller discretizes it), a sampled one only at this ``dt``
+        (to a relative 1e-9). ``"any"`` (default): any timebase.
+    shape : (int, int), optional
+        The required ``(outputs, inputs)``, e.g. ``(1, 1)`` for a SISO controller.
+
+    Returns
+    -------
+    StateSpace
+        One system (no batch axes unless ``system`` was a batched ``StateSpace``).
+
+    Raises
+    ------
+    InputError
+        An object of another type, a non-finite or improper system, the wrong
+        number of inputs or outputs, or a sampled system at another sample time.
+
+    Examples
+    --------
+    >>> import control
+    >>> pid = control.tf([6.0, 4.0, 1.0], [1.0, 4.0, 0.0])
+    >>> c = as_state_space(pid, "c1", dt=1e-4, shape=(1, 1))
+    >>> c.n_states, c.dt          # continuous: the sampled loop discretizes it
+    (2, None)
+    >>> as_state_space(control.c2d(pid, 1e-3), "c1", dt=1e-4)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    stagedecouple.errors.InputError: c1 is sampled at dt = 0.001 s (1000 Hz) but the loop ...
+    """
+    result = _converted(system, name, dt)
+    if not all(np.all(np.isfinite(m)) for m in (result.A, result.B, result.C, result.D)):
+        raise InputError(f"{name} has non-finite coefficients (NaN or inf)")
+    if shape is not None and tuple(result.D.shape[-2:]) != tuple(shape):
+        p, m = result.D.shape[-2:]
+        raise InputError(
+            f"{name} must have {shape[0]} output(s) and {shape[1]} input(s), "
+            f"got {p} output(s) and {m} input(s)"
+        )
+    return result
+
+
+def _converted(system: Any, name: str, dt: float | Literal["any"] | None) -> StateSpace:
+    if isinstance(system, StateSpace):
+        sample = _timebase(0 if system.dt is None else system.dt, dt, name)
+        if sample == system.dt:
+            return system
+        return StateSpace(system.A, system.B, system.C, system.D, sample,
+                          system.inputs, system.outputs, system.states)
+    module = type(system).__module__ or ""
+    if module == "control" or module.startswith("control."):
+        import control
+
+        if isinstance(system, control.StateSpace):
+            sample = _timebase(system.dt, dt, name)
+            a, b, c, d = (np.array(m, dtype=float) for m in (system.A, system.B, system.C,
+                                                             system.D))
+            return StateSpace(a, b, c, d, sample, _labels(system.input_labels, "u"),
+                              _labels(system.output_labels, "y"),
+                              _labels(system.state_labels, "x"))
+        if isinstance(system, control.TransferFunction):
+            sample = _timebase(system.dt, dt, name)
+            if any(np.iscomplexobj(np.asarray(x))
+                   for row in [*system.num, *system.den] for x in row):
+                raise InputError(f"{name} has complex coefficients; a real system is needed")
+            r = _transfer_matrix(system.num, system.den, name)
+            return StateSpace(r.A, r.B, r.C, r.D, sample, _labels(system.input_labels, "u"),
+                              _labels(system.output_labels, "y"))
+        raise InputError(
+            f"{name} is a {type(system).__name__}; give a control.StateSpace or "
+            f"control.TransferFunction (a linear system with a realization)"
+        )
+    numerator = getattr(system, "numerator", None)
+    denominator = getattr(system, "denominator", None)
+    if numerator is not None and denominator is not None and not callable(numerator):
+        _timebase(0, dt, name)
+        try:
+            num = np.asarray(numerator, dtype=float)
+            den = np.asarray(denominator, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(f"{name}: numerator and denominator must be real polynomials "
+                             f"(coefficient lists, highest power first)") from None
+        if num.ndim != 1 or den.ndim != 1:
+            raise InputError(f"{name}: numerator and denominator must be 1-D coefficient lists")
+        return _transfer_matrix([[num]], [[den]], name)
+    raise InputError(
+        f"{name} must be a control.TransferFunction, control.StateSpace, a controller with "
+        f"numerator and denominator polynomials, or a StateSpace; got {type(system).__name__}"
+    )
