@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -159,3 +160,28 @@ class ComplementaryFilter:
         num, den = self.lowpass_polynomials()
         s_arr = np.asarray(s, dtype=complex)
         return np.asarray(np.polyval(num, s_arr) / np.polyval(den, s_arr), dtype=complex)
+
+    def to_control(self, name: str = "complementary_filter") -> Any:
+        """The pair as one :class:`control.TransferFunction`, input ``u``, outputs L u and H u.
+
+        Outputs ``lowpass`` and ``highpass`` (``sys[0, 0]`` is L(s), ``sys[1, 0]`` is H(s)),
+        both over (s + ω_c)^n, continuous time.
+
+        Parameters
+        ----------
+        name : str, optional
+            The python-control system name.
+
+        Examples
+        --------
+        >>> sys = ComplementaryFilter(cutoff_hz=16.0).to_control()
+        >>> sys.name, sys.input_labels, sys.output_labels
+        ('complementary_filter', ['u'], ['lowpass', 'highpass'])
+        >>> complex(sys(1j)[0, 0] + sys(1j)[1, 0])       # L + H = 1
+        (1+0j)
+        """
+        import control
+
+        (lo, den), (hi, _) = self.lowpass_polynomials(), self.highpass_polynomials()
+        return control.tf([[lo.tolist()], [hi.tolist()]], [[den.tolist()], [den.tolist()]],
+                          inputs=["u"], outputs=["lowpass", "highpass"], name=name)

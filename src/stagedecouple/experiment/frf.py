@@ -345,15 +345,17 @@ class FRF:
         out["comments"] = list(self.comments)
         return out
 
-    def to_control(self, *, discrete: bool = False) -> Any:
+    def to_control(self, *, discrete: bool = False, name: str = "frf") -> Any:
         """The data as a :class:`control.FrequencyResponseData` (2 outputs, 2 inputs).
 
         ``omega`` is ``2π f`` in rad/s; the response keeps the layout
         ``[output, input, frequency]``; signals are named ``x_m``, ``theta_y``
-        and ``f_x``, ``tau_y``.
+        and ``f_x``, ``tau_y``. :meth:`from_control` is the way back.
 
         Parameters
         ----------
+        name : str, optional
+            The python-control system name (default ``"frf"``).
         discrete : bool
             If True, give the FRD the timebase ``dt = 1 / sample_rate_hz``
             (which must be set). By default the FRD is continuous time: the
@@ -378,7 +380,8 @@ class FRF:
             raise InputError("to_control(discrete=True) needs sample_rate_hz")
         dt = 1.0 / self.sample_rate_hz if discrete and self.sample_rate_hz is not None else 0
         return control.frd(
-            self.response, self.omega, dt=dt, inputs=list(INPUTS), outputs=list(OUTPUTS)
+            self.response, self.omega, dt=dt, inputs=list(INPUTS), outputs=list(OUTPUTS),
+            name=name,
         )
 
     @classmethod
@@ -392,9 +395,11 @@ class FRF:
         """An FRF from a 2×2 :class:`control.FrequencyResponseData`.
 
         Frequencies are ``omega / 2π``, sorted (python-control keeps the order
-        it was given). Each is chosen, where a float allows, so that ``2π f``
-        gives ``omega`` back bit for bit, so that ``to_control()`` evaluates at
-        the same points. A discrete-time FRD (``dt > 0``) sets
+        it was given); inputs and outputs named ``f_x``, ``tau_y``, ``x_m``,
+        ``theta_y`` (as :meth:`to_control` names them) are taken by name, in
+        any order, other names by position. Each frequency is chosen, where a
+        float allows, so that ``2π f`` gives ``omega`` back bit for bit (then
+        ``to_control()`` evaluates at the same points). A discrete-time FRD (``dt > 0``) sets
         ``sample_rate_hz = 1 / dt`` unless given; a given one must agree.
 
         Parameters
@@ -420,13 +425,24 @@ class FRF:
         import control
 
         if not isinstance(frd, control.FrequencyResponseData):
-            raise TypeError(f"from_control needs a control.FrequencyResponseData, got {type(frd)}")
+            raise TypeError(
+                f"from_control needs a control.FrequencyResponseData, got "
+                f"{type(frd).__name__} (control.frd(system, omega) makes one)"
+            )
         data = np.asarray(frd.frdata)
         if data.shape[:2] != (2, 2):
             raise InputError(
                 f"from_control needs a system with 2 outputs and 2 inputs, "
                 f"got {data.shape[0]} outputs and {data.shape[1]} inputs"
             )
+        def order_of(labels: list[str], ours: tuple[str, ...]) -> list[int]:
+            # signals named as ours, in any order, are taken by name; others by position
+            if sorted(labels) == sorted(ours):
+                return [labels.index(name) for name in ours]
+            return list(range(len(ours)))
+
+        data = data[np.ix_(order_of(list(frd.output_labels), OUTPUTS),
+                           order_of(list(frd.input_labels), INPUTS))]
         omega = np.asarray(frd.omega, dtype=float)
         order = np.argsort(omega, kind="stable")
         dt = frd.dt

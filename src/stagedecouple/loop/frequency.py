@@ -149,6 +149,37 @@ class FrequencyResponse:
         return out
 
 
+    def to_control(self, design: int = 0, name: str | None = None) -> Any:
+        """One design as a :class:`control.FrequencyResponseData` (2 outputs, 2 inputs).
+
+        ``omega = 2π f`` in rad/s, the response ``[output, input, frequency]``,
+        inputs ``f_x``, ``tau_y`` and outputs ``x_m``, ``theta_y``;
+        :meth:`stagedecouple.experiment.frf.FRF.from_control` reads it back.
+
+        Parameters
+        ----------
+        design : int, optional
+            Index of the drive in :attr:`labels` (default 0, the first).
+        name : str, optional
+            The python-control system name; the drive's label by default.
+
+        Examples
+        --------
+        >>> from stagedecouple.drive.drives import FixedHeight
+        >>> r = frequency_response(StageParameters(), [FixedHeight("cor")], [1.0, 10.0])
+        >>> sys = r.to_control()
+        >>> sys.name, sys.input_labels, sys.output_labels
+        ('CoR', ['f_x', 'tau_y'], ['x_m', 'theta_y'])
+        """
+        import control
+
+        if not -len(self.labels) <= design < len(self.labels):
+            raise InputError(f"design {design} is not one of the {len(self.labels)} designs")
+        return control.frd(self.response[design], 2.0 * np.pi * self.frequency_hz,
+                           inputs=list(INPUTS), outputs=list(OUTPUTS),
+                           name=self.labels[design] if name is None else name)
+
+
 def frequency_response(
     params: StageParameters, drives: Sequence[Drive], frequency_hz: ArrayLike
 ) -> FrequencyResponse:
