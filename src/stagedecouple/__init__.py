@@ -14,6 +14,20 @@ and Ctrl-C while the command line starts can end in one line, not a traceback.
 >>> loop = sd.closed_loop(sd.StageParameters(), sd.Hybrid(), sample_rate_hz=10e3)
 >>> round(sd.step_response(loop).metrics.peak_theta_error_urad, 1)
 15.1
+
+python-control both ways: every system-like object has ``to_control()`` (named
+signals), and controllers may be given as python-control systems, continuous or
+sampled at the loop's rate (:func:`as_state_space` converts them):
+
+>>> import control
+>>> c1, c2 = sd.design_axis_controllers(sd.StageParameters())
+>>> pid = control.tf(c1.numerator, c1.denominator)
+>>> same = sd.closed_loop(sd.StageParameters(), sd.Hybrid(), controllers=(pid, c2),
+...                       sample_rate_hz=10e3)
+>>> round(sd.step_response(same).metrics.peak_theta_error_urad, 1)
+15.1
+>>> same.to_control().output_labels[:5]
+['x_m', 'theta_y', 'f_x1', 'f_x2', 'tau_y']
 """
 
 from __future__ import annotations
@@ -31,13 +45,15 @@ if TYPE_CHECKING:
         drive_from_dict,
         parse_drive,
     )
+    from stagedecouple.drive.filters import ComplementaryFilter
     from stagedecouple.errors import InputError
+    from stagedecouple.experiment.frf import FRF, read_frf, write_frf
     from stagedecouple.loop.batch import Designs, designs_from, evaluate
     from stagedecouple.loop.closed import ClosedLoop, closed_loop
-    from stagedecouple.loop.design import design_axis_controllers
+    from stagedecouple.loop.design import Controller, PIDController, design_axis_controllers
     from stagedecouple.loop.frequency import FrequencyResponse, frequency_response
     from stagedecouple.loop.timeresp import StepResponse, step_response, step_responses
-    from stagedecouple.model.lti import StateSpace
+    from stagedecouple.model.lti import StateSpace, as_state_space
     from stagedecouple.model.parameters import (
         StageParameters,
         load_stage,
@@ -53,6 +69,7 @@ _HOME = {
     "save_stage": "stagedecouple.model.parameters",
     "with_payload": "stagedecouple.model.parameters",
     "StateSpace": "stagedecouple.model.lti",
+    "as_state_space": "stagedecouple.model.lti",
     "plant_state_space": "stagedecouple.model.plant",
     "break_frequency_hz": "stagedecouple.model.plant",
     "Drive": "stagedecouple.drive.drives",
@@ -62,6 +79,9 @@ _HOME = {
     "ExactDecoupling": "stagedecouple.drive.drives",
     "parse_drive": "stagedecouple.drive.drives",
     "drive_from_dict": "stagedecouple.drive.drives",
+    "ComplementaryFilter": "stagedecouple.drive.filters",
+    "Controller": "stagedecouple.loop.design",
+    "PIDController": "stagedecouple.loop.design",
     "design_axis_controllers": "stagedecouple.loop.design",
     "ClosedLoop": "stagedecouple.loop.closed",
     "closed_loop": "stagedecouple.loop.closed",
@@ -73,22 +93,30 @@ _HOME = {
     "Designs": "stagedecouple.loop.batch",
     "designs_from": "stagedecouple.loop.batch",
     "evaluate": "stagedecouple.loop.batch",
+    "FRF": "stagedecouple.experiment.frf",
+    "read_frf": "stagedecouple.experiment.frf",
+    "write_frf": "stagedecouple.experiment.frf",
 }
 """Where each name of the namespace is defined."""
 
-__all__ = [
+__all__ = [  # noqa: RUF022 (plain sorted(), the order tests/test_docstrings.py checks)
     "ClosedLoop",
+    "ComplementaryFilter",
+    "Controller",
     "Designs",
     "Drive",
     "DriveKind",
     "ExactDecoupling",
+    "FRF",
     "FixedHeight",
     "FrequencyResponse",
     "Hybrid",
     "InputError",
+    "PIDController",
     "StageParameters",
     "StateSpace",
     "StepResponse",
+    "as_state_space",
     "break_frequency_hz",
     "closed_loop",
     "design_axis_controllers",
@@ -99,10 +127,12 @@ __all__ = [
     "load_stage",
     "parse_drive",
     "plant_state_space",
+    "read_frf",
     "save_stage",
     "step_response",
     "step_responses",
     "with_payload",
+    "write_frf",
 ]
 __version__ = "0.1.0"
 
