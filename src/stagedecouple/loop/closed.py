@@ -47,10 +47,13 @@ from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import PLANT_INPUTS, plant_state_space
 
 LOOP_INPUTS = ("x_ref", "theta_ref")
+"""The inputs of :attr:`ClosedLoop.system`: the references x* (m) and θ_y* (rad)."""
 DISTURBED_INPUTS = ("x_ref", "theta_ref", "d_fx", "d_tau", "n_x", "n_theta")
 """All inputs of :attr:`ClosedLoop.disturbed`: references, excitations added to f_x* and τ_y*
 (N, N·m), and sensor noise on x_m and θ_y (m, rad)."""
 LOOP_OUTPUTS = ("x_m", "theta_y", "f_x1", "f_x2", "tau_y", "e_x", "e_theta")
+"""The outputs of every loop: y = (x_m, θ_y) in m, rad; u = (f_x1, f_x2, τ_y) in N, N, N·m;
+e = (e_x, e_θ) in m, rad."""
 
 BADLY_DAMPED = 0.05
 """A closed-loop pole with damping ratio below this is reported as badly damped."""

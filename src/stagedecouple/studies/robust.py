@@ -38,8 +38,8 @@ the split produces on the true stage differs too, as it would on the machine.
 
 The step test is simulated here in batches (:class:`StepTester`): the true
 stages' sampled plants and the one nominal controller are closed as stacked
-arrays by the sweep engine (:func:`stagedecouple.loop.batch.close_batch`,
-:func:`stagedecouple.loop.batch.step_signals`, about 0.1 ms per loop); the tests
+arrays by the kernel's loop algebra (:func:`stagedecouple.loop.closed.close_loop`,
+:func:`stagedecouple.loop.timeresp.step_signals`, about 0.1 ms per loop); the tests
 check it against ``closed_loop`` and ``step_responses``.
 """
 
