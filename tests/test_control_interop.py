@@ -255,3 +255,23 @@ def test_to_control_refuses_a_stack(stage: StageParameters) -> None:
     batch = StateSpace(stack.A[None], stack.B[None], stack.C[None], stack.D[None])
     with pytest.raises(InputError, match="one system"):
         batch.to_control()
+
+
+def test_scan_and_robust_step_take_control_controllers(stage: StageParameters) -> None:
+    """The studies that take controllers take python-control's, sampled ones included."""
+    from stagedecouple.studies.robust import StepTester
+    from stagedecouple.studies.scan import scan_test
+
+    c1, c2 = design_axis_controllers(stage)
+    sampled = (control.c2d(c1.to_control(), 1.0 / FS, "tustin"), control.ss(c2.to_control()))
+    ours = scan_test(stage, Hybrid()).metrics
+    theirs = scan_test(stage, Hybrid(), controllers=sampled).metrics
+    assert theirs.peak_accel_theta_error_urad == pytest.approx(
+        ours.peak_accel_theta_error_urad, rel=1e-8)
+    other = StageParameters().replace(L_g2=-0.06)
+    want = StepTester(stage).run(Hybrid(), [stage, other])
+    got = StepTester(stage, controllers=sampled).run(Hybrid(), [stage, other])
+    np.testing.assert_allclose(got.theta_urad, want.theta_urad, rtol=1e-8)
+    with pytest.raises(InputError, match=r"c1.*dt = 0\.001 s"):
+        StepTester(stage, controllers=(control.c2d(c1.to_control(), 1e-3), c2)).run(
+            Hybrid(), [stage])

@@ -92,11 +92,12 @@ def _controller_response(c: ControllerLike, frequency_hz: FloatArray) -> Complex
         num = np.polyval(np.asarray(numerator, dtype=float), s)
         den = np.polyval(np.asarray(denominator, dtype=float), s)
         return np.asarray(num / den, dtype=complex)
-    return np.asarray(controller_system(c).frequency_response(frequency_hz)[0, 0], dtype=complex)
+    system = controller_system(c, "controller", dt=None)  # the analysis is continuous
+    return np.asarray(system.frequency_response(frequency_hz)[0, 0], dtype=complex)
 
 
 def _controller_system(c: ControllerLike) -> Any:
-    return controller_system(c).to_control()
+    return controller_system(c, "controller", dt=None).to_control()
 
 
 def _as_2x2(response: ArrayLike, name: str) -> ComplexArray:

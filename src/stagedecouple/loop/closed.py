@@ -25,7 +25,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol, TypeAlias
+from typing import Any, Literal, Protocol, TypeAlias
 
 import numpy as np
 from numpy.typing import NDArray
@@ -78,7 +78,7 @@ polynomials in s (:class:`~stagedecouple.loop.design.PIDController`, ``Controlle
 
 
 def controller_system(controller: ControllerLike, name: str = "controller",
-                      dt: float | None = None) -> StateSpace:
+                      dt: float | Literal["any"] | None = "any") -> StateSpace:
     """A SISO controller as a :class:`StateSpace` (polynomials in controllable canonical form).
 
     The boundary where controllers enter: :func:`~stagedecouple.model.lti.as_state_space`
@@ -91,9 +91,10 @@ def controller_system(controller: ControllerLike, name: str = "controller",
         :class:`control.TransferFunction` / :class:`control.StateSpace`; or a ``StateSpace``.
     name : str, optional
         What the error message calls it.
-    dt : float, optional
-        The loop's sample time, s: a sampled controller must run at it. ``None``
-        (default) for a continuous loop, where a sampled controller is refused.
+    dt : float, None or "any", optional
+        The loop's sample time, s: a sampled controller must run at it; ``None`` for a
+        continuous loop, where a sampled controller is refused; ``"any"`` (default)
+        leaves the check to :func:`sampled_parts`.
 
     Examples
     --------
