@@ -1,0 +1,411 @@
+"""The explorer's Bokeh document: controls on the left, what they do on the right.
+
+One :class:`Explorer` a browser session. Every control change calls
+:func:`~stagedecouple.explore.compute.explore` on the server (the package's own
+kernel) and replaces the data of the plots in one update; the browser only
+draws. Shown: the four g_ij (magnitude and phase, wrapped to ±180°; the drive
+beside CoR and CoG in grey), the step test of Fig. 9/10 (x_m and θ_y), the two
+motor forces and the pitch torque, and the step metrics as ``stagedecouple
+step`` prints them (4 significant digits).
+
+Test hooks: every control and readout has a Bokeh ``name`` (``drive``, ``lfx``,
+``low``, ``high``, ``at_break``, ``cutoff``, ``order``, ``form``,
+``payload_mass``, ``payload_height``, ``pole_hz``, ``stage``; ``peak_theta``,
+``metrics``, ``status``), so BokehJS's documented
+``Bokeh.documents[0].get_model_by_name(name)`` finds it in the page.
+"""
+
+from __future__ import annotations
+
+import html
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from bokeh.document import Document
+from bokeh.layouts import column, gridplot, row
+from bokeh.models import ColumnDataSource, Range1d
+from bokeh.models.annotations import Span
+from bokeh.models.widgets import Checkbox, Div, RadioButtonGroup, Select, Slider, TextInput
+from bokeh.plotting import figure
+
+from stagedecouple._typing import ComplexArray, FloatArray
+from stagedecouple.errors import InputError
+from stagedecouple.explore.compute import (
+    DRIVE_KINDS,
+    FREQUENCY_HZ,
+    STEP_DURATION_S,
+    STEP_M,
+    Exploration,
+    controls_of,
+    drive_of,
+    explore,
+    shown,
+)
+from stagedecouple.io.inputs import check_input_file
+from stagedecouple.loop.design_file import Design, LoopSettings, load_design
+from stagedecouple.loop.frequency import UNITS
+from stagedecouple.model.parameters import STAGE_FILE_LIMIT, StageParameters
+
+__all__ = ["Explorer", "load_stage_file", "make_document"]
+
+KIND_LABELS: dict[str, str] = {"cor": "CoR (fixed at the CoR)", "cog": "CoG (fixed at the CoG)",
+               "fixed": "fixed height L_fx", "hybrid": "hybrid CoR/CoG (Fig. 7)",
+               "exact": "exact decoupling"}
+_KIND_OPTIONS: list[str | tuple[Any, str]] = [(k, KIND_LABELS[k]) for k in DRIVE_KINDS]
+FORMS = ("d", "c")
+TOOLS = "pan,wheel_zoom,box_zoom,reset,save"
+GREY = ("#9a9a9a", "#5f5f5f")  # CoR, CoG reference lines
+REFERENCE_LABELS = {"cor": "CoR", "cog": "CoG"}
+
+
+def load_stage_file(text: str) -> Design:
+    """The design file a path names (empty: Table I), read as ``--stage`` reads it.
+
+    Parameters
+    ----------
+    text : str
+        A path to a TOML stage file on this machine, or empty for Table I.
+
+    Examples
+    --------
+    >>> load_stage_file("").stage == StageParameters()
+    True
+    """
+    path = text.strip()
+    if not path:
+        return Design(StageParameters())
+    check_input_file(Path(path).expanduser(), STAGE_FILE_LIMIT, "stage file", "stage file")
+    return load_design(Path(path).expanduser())
+
+
+def _wrapped_phase(g: ComplexArray) -> FloatArray:
+    """Phase in degrees wrapped to ±180°, NaN where it wraps (no vertical line drawn)."""
+    phase: FloatArray = np.degrees(np.angle(g))
+    jump = np.zeros(phase.shape, dtype=bool)
+    jump[1:] = np.abs(np.diff(phase)) > 180.0
+    phase[jump] = np.nan
+    return phase
+
+
+def _time_window(e: Exploration) -> float:
+    """The span of the time plots, s: the action (2.5 settling times), in steps of 50 ms."""
+    settle = e.step.metrics.settling_time_s
+    if settle is None:
+        return STEP_DURATION_S
+    return float(min(STEP_DURATION_S, max(0.1, np.ceil(2.5 * settle / 0.05) * 0.05)))
+
+
+class Explorer:
+    """The controls, plots and readouts of one session, and the update between them.
+
+    Parameters
+    ----------
+    stage_path : str
+        The stage file to start from (its ``[drive]`` and ``[loop]`` too); empty: Table I.
+
+    Examples
+    --------
+    >>> e = Explorer()
+    >>> e.widget("drive").value, e.widget("peak_theta").text
+    ('hybrid', 'peak |θ_y error| <b>15.07</b> µrad')
+    """
+
+    def __init__(self, stage_path: str = "") -> None:
+        self._quiet = False
+        self.design = load_stage_file(stage_path)
+        self.last_compute_ms = float("nan")
+        self._widgets: dict[str, Any] = {}
+        self._build_controls(stage_path)
+        self._build_plots()
+        self._apply_design(self.design)
+        self.refresh()
+        self.layout = row(
+            column(*self._controls, width=330),
+            column(self._readouts, self._bode, self._time, sizing_mode="inherit"),
+        )
+
+    # ------------------------------------------------------------------ widgets
+
+    def widget(self, name: str) -> Any:
+        """The control or readout of that ``name`` (the test hooks' names).
+
+        Parameters
+        ----------
+        name : str
+            The Bokeh model's ``name``, e.g. ``"cutoff"`` or ``"peak_theta"``.
+        """
+        return self._widgets[name]
+
+    def _add(self, model: Any) -> Any:
+        self._widgets[model.name] = model
+        return model
+
+    def _build_controls(self, stage_path: str) -> None:
+        add = self._add
+        self._controls = [
+            Div(text="<h2 style='margin:0'>stagedecouple explore</h2>"),
+            add(TextInput(name="stage", title="Stage file (TOML path; empty: Table I)",
+                          value=stage_path)),
+            add(Select(name="drive", title="Drive", value="hybrid",
+                       options=_KIND_OPTIONS)),
+            add(TextInput(name="lfx", title="Fixed height L_fx (mm above the CoR, cor, cog)",
+                          value="0")),
+            add(TextInput(name="low", title="Hybrid height below the cutoff (mm, cor, cog)",
+                          value="cor")),
+            add(TextInput(name="high", title="Hybrid height above the cutoff (mm, cor, cog)",
+                          value="cog")),
+            add(Checkbox(name="at_break", label="cutoff at the break frequency of g21",
+                         active=True)),
+            add(Slider(name="cutoff", title="Hybrid cutoff (Hz)", start=0.5, end=100.0,
+                       step=0.01, value=13.44, format="0[.]00")),
+            Div(text="Complementary filter order"),
+            add(RadioButtonGroup(name="order", labels=["1", "2", "3", "4"], active=0)),
+            Div(text="Hybrid block diagram"),
+            add(RadioButtonGroup(name="form", labels=["Fig. 7(d)", "Fig. 7(c)"], active=0)),
+            add(Slider(name="payload_mass", title="Payload mass (kg)", start=0.0, end=10.0,
+                       step=0.01, value=0.0)),
+            add(Slider(name="payload_height", title="Payload CoG height (mm above the CoR)",
+                       start=-150.0, end=150.0, step=0.5, value=0.0)),
+            add(Slider(name="pole_hz", title="Closed-loop poles of c1, c2 (Hz)", start=1.0,
+                       end=100.0, step=0.1, value=20.0)),
+        ]
+        for name in ("drive", "lfx", "low", "high", "payload_mass", "payload_height", "pole_hz"):
+            self.widget(name).on_change("value", self._changed)
+        for name in ("order", "form", "at_break"):
+            self.widget(name).on_change("active", self._changed)
+        self.widget("cutoff").on_change("value", self._cutoff_moved)
+        self.widget("stage").on_change("value", self._stage_changed)
+
+    def _build_plots(self) -> None:
+        add = self._add
+        self._freq = ColumnDataSource(data={"f": FREQUENCY_HZ})
+        self._step = ColumnDataSource(data={"t": np.zeros(1)})
+        self._peak = ColumnDataSource(data={"t": [], "theta_urad": []})
+        self._cutoff_line = Span(location=13.44, dimension="height", line_dash="dotted",
+                                 line_color="#d62728", line_width=1)
+        f_range = Range1d(start=float(FREQUENCY_HZ[0]), end=float(FREQUENCY_HZ[-1]))
+        cells: list[list[Any]] = [[], [], [], []]
+        for i, name in enumerate(("g11", "g12", "g21", "g22")):
+            mag = figure(title=f"|{name}| [{UNITS[name]}]", x_axis_type="log",
+                         y_axis_type="log", x_range=f_range, width=360, height=190,
+                         tools=TOOLS)
+            phase = figure(title=f"∠{name} [°]", x_axis_type="log", x_range=f_range,
+                           y_range=Range1d(start=-185, end=185), width=360, height=130, tools=TOOLS)
+            phase.yaxis.ticker = [-180, -90, 0, 90, 180]
+            phase.xaxis.axis_label = "Frequency [Hz]"
+            drawn: dict[str, Any] = {"legend_label": "this drive"} if name == "g11" else {}
+            if name in ("g11", "g21"):  # the drive chooses the f_x column only
+                for ref, colour in zip(("cor", "cog"), GREY, strict=True):
+                    ref_legend: dict[str, Any] = (
+                        {"legend_label": REFERENCE_LABELS[ref]} if name == "g11" else {})
+                    mag.line("f", f"{name}_mag_{ref}", source=self._freq, color=colour,
+                             line_dash="dashed", **ref_legend)
+                    phase.line("f", f"{name}_phase_{ref}", source=self._freq, color=colour,
+                               line_dash="dashed")
+                mag.add_layout(self._cutoff_line)
+            mag.line("f", f"{name}_mag", source=self._freq, color="#1f77b4", line_width=2,
+                     **drawn)
+            phase.line("f", f"{name}_phase", source=self._freq, color="#1f77b4", line_width=2)
+            if name == "g11":
+                mag.legend.location = "bottom_left"
+                mag.legend.label_text_font_size = "8pt"
+            cells[2 * (i // 2)].append(mag)
+            cells[2 * (i // 2) + 1].append(phase)
+        self._bode = gridplot(cells, toolbar_location="right")
+
+        self._t_range = Range1d(start=0.0, end=STEP_DURATION_S)
+        x = figure(title="x_m [µm] (step of 100 µm in x*)", width=720, height=190,
+                   x_range=self._t_range, tools=TOOLS)
+        x.line("t", "x_ref_um", source=self._step, color="#9a9a9a", line_dash="dotted")
+        x.line("t", "x_um", source=self._step, color="#1f77b4", line_width=2)
+        theta = figure(title="θ_y [µrad] (Fig. 10)", width=720, height=190,
+                       x_range=self._t_range, tools=TOOLS)
+        theta.line("t", "theta_urad", source=self._step, color="#d62728", line_width=2)
+        theta.scatter("t", "theta_urad", source=self._peak, color="#d62728", size=8,
+                      fill_color="white", line_width=2)  # where |θ_y error| peaks
+        forces = figure(title="Motor forces f_x1, f_x2 [N] and pitch torque τ_y [N·m]",
+                        width=720, height=220, x_range=self._t_range, tools=TOOLS)
+        for key, colour, label in (("f_x1", "#1f77b4", "f_x1 [N]"),
+                                   ("f_x2", "#ff7f0e", "f_x2 [N]"),
+                                   ("tau_y", "#2ca02c", "τ_y [N·m]")):
+            forces.line("t", key, source=self._step, color=colour, line_width=1.5,
+                        legend_label=label)
+        forces.legend.location = "top_right"
+        forces.xaxis.axis_label = "Time [s]"
+        self._time = column(x, theta, forces)
+
+        self._readouts = column(
+            add(Div(name="peak_theta", text="", styles={"font-size": "18px"})),
+            add(Div(name="metrics", text="", width=720)),
+            add(Div(name="status", text="", width=720)),
+        )
+
+    # ------------------------------------------------------------------ state
+
+    def _apply_design(self, design: Design) -> None:
+        """Set the controls to a stage file's ``[drive]`` and ``[loop]`` (no update)."""
+        self._quiet = True
+        try:
+            if design.drive is not None:
+                c = controls_of(design.drive)
+                self.widget("drive").value = c["kind"]
+                for key in ("lfx", "low", "high"):
+                    if key in c:
+                        self.widget(key).value = c[key]
+                if c["kind"] == "hybrid":
+                    self.widget("at_break").active = c["cutoff_hz"] is None
+                    if c["cutoff_hz"] is not None:
+                        self._set_cutoff(float(c["cutoff_hz"]))
+                    self.widget("order").active = int(c["filter_order"]) - 1
+                    self.widget("form").active = FORMS.index(c["form"])
+            if design.loop is not None:
+                self.widget("pole_hz").value = design.loop.pole_hz
+        finally:
+            self._quiet = False
+
+    def _set_cutoff(self, value: float) -> None:
+        slider = self.widget("cutoff")
+        slider.start = min(slider.start, value)
+        slider.end = max(slider.end, value)
+        slider.value = value
+
+    def _changed(self, attr: str, old: Any, new: Any) -> None:
+        if not self._quiet:
+            self.refresh()
+
+    def _cutoff_moved(self, attr: str, old: Any, new: Any) -> None:
+        if self._quiet:
+            return
+        self._quiet = True  # moving the cutoff by hand leaves the break frequency
+        self.widget("at_break").active = False
+        self._quiet = False
+        self.refresh()
+
+    def _stage_changed(self, attr: str, old: Any, new: str) -> None:
+        try:
+            self.design = load_stage_file(new)
+        except (InputError, OSError) as err:
+            self._status(error=str(err))
+            return
+        self._apply_design(self.design)
+        self.refresh()
+
+    def loop_settings(self) -> LoopSettings:
+        """The loop: the pole control, the stage file's sample rate and nominal model."""
+        base = self.design.loop or LoopSettings()
+        return LoopSettings(float(self.widget("pole_hz").value), base.sample_rate_hz,
+                            base.nominal_model)
+
+    def compute(self) -> Exploration:
+        """The exploration of the controls as they are (raises InputError on bad input)."""
+        w = self.widget
+        kind = str(w("drive").value)
+        drive = drive_of(
+            kind, lfx=str(w("lfx").value), low=str(w("low").value), high=str(w("high").value),
+            cutoff_hz=None if w("at_break").active else float(w("cutoff").value),
+            filter_order=int(w("order").active) + 1, form=FORMS[int(w("form").active)])
+        return explore(self.design.stage, drive,
+                       payload_mass_kg=float(w("payload_mass").value),
+                       payload_height_m=float(w("payload_height").value) / 1e3,
+                       loop=self.loop_settings())
+
+    def refresh(self) -> None:
+        """Recompute with the controls as they are and show the result (or the error)."""
+        kind = str(self.widget("drive").value)
+        self.widget("lfx").disabled = kind != "fixed"
+        for name in ("low", "high", "at_break", "order", "form"):
+            self.widget(name).disabled = kind != "hybrid"
+        self.widget("cutoff").disabled = kind != "hybrid" or bool(self.widget("at_break").active)
+        start = time.perf_counter()
+        try:
+            e = self.compute()
+        except (InputError, np.linalg.LinAlgError) as err:
+            self._status(error=str(err))
+            return
+        self.last_compute_ms = (time.perf_counter() - start) * 1e3
+        self._show(e)
+
+    def _show(self, e: Exploration) -> None:
+        fr = e.frequency
+        freq: dict[str, Any] = {"f": fr.frequency_hz}
+        for name in ("g11", "g12", "g21", "g22"):
+            g = fr.entry(name)
+            for j, suffix in enumerate(("", "_cor", "_cog")):
+                freq[f"{name}_mag{suffix}"] = np.abs(g[j])
+                freq[f"{name}_phase{suffix}"] = _wrapped_phase(g[j])
+        self._freq.data = freq
+        s = e.step.signals
+        self._step.data = {
+            "t": e.step.time_s,
+            "x_ref_um": np.full(e.step.time_s.shape, STEP_M * 1e6),
+            "x_um": s["x_m"] * 1e6,
+            "theta_urad": s["theta_y"] * 1e6,
+            "f_x1": s["f_x1"], "f_x2": s["f_x2"], "tau_y": s["tau_y"],
+        }
+        ok = bool(np.all(np.isfinite(s["e_theta"])))
+        k = int(np.argmax(np.abs(s["e_theta"]))) if ok else 0
+        self._peak.data = {"t": e.step.time_s[k:k + 1] if ok else [],
+                           "theta_urad": s["theta_y"][k:k + 1] * 1e6 if ok else []}
+        cutoff = e.cutoff_hz
+        self._cutoff_line.visible = cutoff is not None
+        if cutoff is not None:
+            self._cutoff_line.location = cutoff
+            if self.widget("at_break").active:
+                self._quiet = True
+                self._set_cutoff(round(cutoff, 2))
+                self._quiet = False
+        self._t_range.end = _time_window(e)
+        m = e.step.metrics
+        peak = "unstable" if m.peak_theta_error_urad is None else shown(m.peak_theta_error_urad)
+        self.widget("peak_theta").text = f"peak |θ_y error| <b>{peak}</b> µrad"
+        forces = m.peak_force_n or {}
+        rows = [
+            ("drive", html.escape(e.resolved.label)),
+            ("loop", html.escape(e.stability.describe())),
+            ("loop sampled at", "continuous" if e.loop.sample_rate_hz is None
+             else f"{e.loop.sample_rate_hz / 1e3:g} kHz"),
+            ("break frequency of g21", f"{shown(e.break_frequency_hz)} Hz"),
+            ("stage M_x2, L_g2, J_y", f"{shown(e.stage.M_x2)} kg, "
+             f"{shown(e.stage.L_g2 * 1e3)} mm, {shown(e.stage.J_y)} kg·m²"),
+            ("x overshoot", f"{shown(m.x_overshoot_percent)} %"),
+            ("settling time (±2 %)", f"{shown(m.settling_time_s)} s"),
+            ("peak f_x1, f_x2", f"{shown(forces.get('f_x1'))} N, {shown(forces.get('f_x2'))} N"),
+            ("peak τ_y", f"{shown(m.peak_torque_nm)} N·m"),
+        ]
+        self.widget("metrics").text = (
+            "<table style='border-collapse:collapse;font-size:13px'>"
+            + "".join(f"<tr><td style='padding:0 12px 0 0;color:#555'>{k}</td><td>{v}</td></tr>"
+                      for k, v in rows)
+            + "</table>")
+        self._status(notes=e.notes)
+
+    def _status(self, error: str | None = None, notes: tuple[str, ...] = ()) -> None:
+        parts = [f"<span style='color:#b00020'>{html.escape(error)}</span>"] if error else []
+        parts += [f"<span style='color:#8a6d00'>note: {html.escape(n)}</span>" for n in notes]
+        parts.append(f"<span style='color:#777'>computed in {self.last_compute_ms:.1f} ms "
+                     f"(stagedecouple kernel)</span>")
+        self.widget("status").text = "<br>".join(parts)
+
+
+def make_document(doc: Document, stage_path: str = "") -> None:
+    """Fill a Bokeh document with an explorer (the server calls it once a browser session).
+
+    Parameters
+    ----------
+    doc : bokeh.document.Document
+        The session's document.
+    stage_path : str
+        The stage file to start from; empty: Table I.
+
+    Examples
+    --------
+    >>> doc = Document()
+    >>> make_document(doc)
+    >>> doc.get_model_by_name("drive").value
+    'hybrid'
+    """
+    explorer = Explorer(stage_path)
+    doc.title = "stagedecouple explore"
+    doc.add_root(explorer.layout)

@@ -1,0 +1,78 @@
+"""Serving the explorer: a Bokeh server on the loopback interface only.
+
+The socket is bound to 127.0.0.1 before the server is made, so ``port = 0``
+takes any free port and the websocket origins allowed are exactly this
+address and ``localhost`` at that port (a page of another site cannot drive
+the explorer). No browser is opened unless asked.
+"""
+
+from __future__ import annotations
+
+import webbrowser
+from collections.abc import Callable
+from functools import partial
+
+from bokeh.application import Application
+from bokeh.application.handlers.function import FunctionHandler
+from bokeh.server.server import BaseServer
+from bokeh.server.tornado import BokehTornado
+from bokeh.server.util import bind_sockets
+from tornado.httpserver import HTTPServer
+from tornado.ioloop import IOLoop
+
+from stagedecouple.explore.app import make_document
+
+__all__ = ["HOST", "serve"]
+
+HOST = "127.0.0.1"
+"""The one address the explorer listens on (loopback)."""
+
+
+def serve(
+    stage_path: str = "",
+    port: int = 5006,
+    *,
+    open_browser: bool = False,
+    ready: Callable[[str], None] | None = None,
+) -> None:
+    """Serve the explorer at ``http://127.0.0.1:PORT/`` until interrupted (Ctrl-C).
+
+    Parameters
+    ----------
+    stage_path : str
+        The stage file every session starts from; empty: Table I.
+    port : int
+        The TCP port, 0 for any free one.
+    open_browser : bool
+        Open the page in the system's browser once serving.
+    ready : callable, optional
+        Called with the page's address once the server listens.
+
+    Examples
+    --------
+    >>> serve("tuned.toml", port=0, ready=print)  # doctest: +SKIP
+    http://127.0.0.1:40917/
+    """
+    sockets, actual = bind_sockets(HOST, port)
+    url = f"http://{HOST}:{actual}/"
+    application = Application(FunctionHandler(partial(make_document, stage_path=stage_path)))
+    tornado_app = BokehTornado(
+        {"/": application},
+        extra_websocket_origins=[f"{HOST}:{actual}", f"localhost:{actual}"],
+        absolute_url=url.rstrip("/"),
+    )
+    http = HTTPServer(tornado_app)
+    http.add_sockets(sockets)
+    loop = IOLoop.current()
+    server = BaseServer(loop, tornado_app, http)
+    server.start()
+    if ready is not None:
+        ready(url)
+    if open_browser:
+        loop.add_callback(webbrowser.open, url)
+    try:
+        loop.start()
+    finally:
+        server.stop()
+        for s in sockets:
+            s.close()
