@@ -24,11 +24,13 @@ from typing import Any
 
 import numpy as np
 from bokeh.document import Document
-from bokeh.layouts import column, gridplot, row
+from bokeh.layouts import column, gridplot
 from bokeh.models import ColumnDataSource, Range1d
 from bokeh.models.annotations import Span
 from bokeh.models.widgets import Checkbox, Div, RadioButtonGroup, Select, Slider, TextInput
 from bokeh.plotting import figure
+from jinja2 import Template
+from numpy.typing import NDArray
 
 from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.errors import InputError
@@ -60,6 +62,23 @@ GREY = ("#9a9a9a", "#5f5f5f")  # CoR, CoG reference lines
 REFERENCE_LABELS = {"cor": "CoR", "cog": "CoG"}
 
 
+PAGE = Template("""{% extends base %}
+{% block contents %}
+<div style="display: flex; gap: 18px; align-items: flex-start; padding: 8px">
+  <div style="flex: 0 0 330px">{{ embed(roots.controls) }}</div>
+  <div>
+    {{ embed(roots.peak_theta) }}
+    {{ embed(roots.metrics) }}
+    {{ embed(roots.status) }}
+    {{ embed(roots.plots) }}
+  </div>
+</div>
+{% endblock %}
+""")
+"""The page: the controls on the left; the readouts, then the plots, on the right (Bokeh's
+own page template extended, each root embedded by name)."""
+
+
 def load_stage_file(text: str) -> Design:
     """The design file a path names (empty: Table I), read as ``--stage`` reads it.
 
@@ -78,6 +97,16 @@ def load_stage_file(text: str) -> Design:
         return Design(StageParameters())
     check_input_file(Path(path).expanduser(), STAGE_FILE_LIMIT, "stage file", "stage file")
     return load_design(Path(path).expanduser())
+
+
+DISPLAY_SAMPLES = 2001
+"""At most this many samples of a step signal are sent to the page (every 2nd of the
+4001 of a 0.4 s test at 10 kHz); the readouts come from every sample."""
+
+
+def _shown_array(values: FloatArray) -> NDArray[np.float32]:
+    """Plot data in single precision: half the bytes on the wire, far below a pixel."""
+    return np.asarray(values, dtype=np.float32)
 
 
 def _wrapped_phase(g: ComplexArray) -> FloatArray:
@@ -121,9 +150,11 @@ class Explorer:
         self._build_plots()
         self._apply_design(self.design)
         self.refresh()
-        self.layout = row(
-            column(*self._controls, width=330),
-            column(self._readouts, self._bode, self._time, sizing_mode="inherit"),
+        # separate roots: a readout's new text re-lays out its own small root, not the plots
+        self.roots = (
+            column(*self._controls, width=330, name="controls"),
+            self.widget("peak_theta"), self.widget("metrics"), self.widget("status"),
+            column(self._bode, self._time, name="plots"),
         )
 
     # ------------------------------------------------------------------ widgets
@@ -180,7 +211,9 @@ class Explorer:
 
     def _build_plots(self) -> None:
         add = self._add
-        self._freq = ColumnDataSource(data={"f": FREQUENCY_HZ})
+        self._freq = ColumnDataSource(data={"f": _shown_array(FREQUENCY_HZ)})
+        self._refs = ColumnDataSource(data={"f": _shown_array(FREQUENCY_HZ)})
+        self._refs_of: StageParameters | None = None
         self._step = ColumnDataSource(data={"t": np.zeros(1)})
         self._peak = ColumnDataSource(data={"t": [], "theta_urad": []})
         self._cutoff_line = Span(location=13.44, dimension="height", line_dash="dotted",
@@ -200,9 +233,9 @@ class Explorer:
                 for ref, colour in zip(("cor", "cog"), GREY, strict=True):
                     ref_legend: dict[str, Any] = (
                         {"legend_label": REFERENCE_LABELS[ref]} if name == "g11" else {})
-                    mag.line("f", f"{name}_mag_{ref}", source=self._freq, color=colour,
+                    mag.line("f", f"{name}_mag_{ref}", source=self._refs, color=colour,
                              line_dash="dashed", **ref_legend)
-                    phase.line("f", f"{name}_phase_{ref}", source=self._freq, color=colour,
+                    phase.line("f", f"{name}_phase_{ref}", source=self._refs, color=colour,
                                line_dash="dashed")
                 mag.add_layout(self._cutoff_line)
             mag.line("f", f"{name}_mag", source=self._freq, color="#1f77b4", line_width=2,
@@ -218,7 +251,8 @@ class Explorer:
         self._t_range = Range1d(start=0.0, end=STEP_DURATION_S)
         x = figure(title="x_m [µm] (step of 100 µm in x*)", width=720, height=190,
                    x_range=self._t_range, tools=TOOLS)
-        x.line("t", "x_ref_um", source=self._step, color="#9a9a9a", line_dash="dotted")
+        x.add_layout(Span(location=STEP_M * 1e6, dimension="width", line_color="#9a9a9a",
+                          line_dash="dotted"))
         x.line("t", "x_um", source=self._step, color="#1f77b4", line_width=2)
         theta = figure(title="θ_y [µrad] (Fig. 10)", width=720, height=190,
                        x_range=self._t_range, tools=TOOLS)
@@ -236,11 +270,9 @@ class Explorer:
         forces.xaxis.axis_label = "Time [s]"
         self._time = column(x, theta, forces)
 
-        self._readouts = column(
-            add(Div(name="peak_theta", text="", styles={"font-size": "18px"})),
-            add(Div(name="metrics", text="", width=720)),
-            add(Div(name="status", text="", width=720)),
-        )
+        add(Div(name="peak_theta", text="", width=720, styles={"font-size": "18px"}))
+        add(Div(name="metrics", text="", width=720))
+        add(Div(name="status", text="", width=720))
 
     # ------------------------------------------------------------------ state
 
@@ -329,20 +361,29 @@ class Explorer:
 
     def _show(self, e: Exploration) -> None:
         fr = e.frequency
-        freq: dict[str, Any] = {"f": fr.frequency_hz}
+        f = _shown_array(fr.frequency_hz)
+        freq: dict[str, Any] = {"f": f}
         for name in ("g11", "g12", "g21", "g22"):
             g = fr.entry(name)
-            for j, suffix in enumerate(("", "_cor", "_cog")):
-                freq[f"{name}_mag{suffix}"] = np.abs(g[j])
-                freq[f"{name}_phase{suffix}"] = _wrapped_phase(g[j])
+            freq[f"{name}_mag"] = _shown_array(np.abs(g[0]))
+            freq[f"{name}_phase"] = _shown_array(_wrapped_phase(g[0]))
         self._freq.data = freq
+        if e.stage != self._refs_of:  # CoR and CoG change with the stage only
+            refs: dict[str, Any] = {"f": f}
+            for name in ("g11", "g21"):
+                g = fr.entry(name)
+                for j, ref in ((1, "cor"), (2, "cog")):
+                    refs[f"{name}_mag_{ref}"] = _shown_array(np.abs(g[j]))
+                    refs[f"{name}_phase_{ref}"] = _shown_array(_wrapped_phase(g[j]))
+            self._refs.data = refs
+            self._refs_of = e.stage
         s = e.step.signals
+        every = max(1, -(-e.step.time_s.size // DISPLAY_SAMPLES))
         self._step.data = {
-            "t": e.step.time_s,
-            "x_ref_um": np.full(e.step.time_s.shape, STEP_M * 1e6),
-            "x_um": s["x_m"] * 1e6,
-            "theta_urad": s["theta_y"] * 1e6,
-            "f_x1": s["f_x1"], "f_x2": s["f_x2"], "tau_y": s["tau_y"],
+            "t": _shown_array(e.step.time_s[::every]),
+            "x_um": _shown_array(s["x_m"][::every] * 1e6),
+            "theta_urad": _shown_array(s["theta_y"][::every] * 1e6),
+            **{k: _shown_array(s[k][::every]) for k in ("f_x1", "f_x2", "tau_y")},
         }
         ok = bool(np.all(np.isfinite(s["e_theta"])))
         k = int(np.argmax(np.abs(s["e_theta"]))) if ok else 0
@@ -408,4 +449,6 @@ def make_document(doc: Document, stage_path: str = "") -> None:
     """
     explorer = Explorer(stage_path)
     doc.title = "stagedecouple explore"
-    doc.add_root(explorer.layout)
+    for root in explorer.roots:
+        doc.add_root(root)
+    doc.template = PAGE

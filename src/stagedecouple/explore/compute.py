@@ -64,8 +64,9 @@ FREQUENCY_HZ: FloatArray = np.geomspace(1.0, 1000.0, 400)
 """The Bode plots' frequencies, Hz (the span of the paper's Fig. 6 and Fig. 8)."""
 FREQUENCY_HZ.setflags(write=False)
 
-STEP_M = 100e-6
-"""The step in x*, m: ``stagedecouple step``'s default ``--step-um 100``."""
+STEP_M = 100.0 * 1e-6
+"""The step in x*, m: ``stagedecouple step``'s default ``--step-um 100``, converted as it
+converts it (``100.0 * 1e-6`` is one ulp below ``100e-6``: the same floats, not nearly)."""
 
 STEP_DURATION_S = 0.4
 """The step test's length, s: ``stagedecouple step``'s default ``--duration``."""
