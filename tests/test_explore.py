@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import os
 import re
 import shutil
 import signal
@@ -277,6 +278,20 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Served]:
             served.process.wait()
 
 
+def test_a_port_in_use_is_one_line(tmp_path: Path) -> None:
+    import socket
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        r = subprocess.run([sys.executable, "-m", "stagedecouple", "explore", "--port", str(port)],
+                           capture_output=True, text=True, timeout=120, check=False)
+    assert r.returncode == 2 and r.stdout == "", r
+    assert r.stderr.splitlines() == [f"stagedecouple: error: --port {port}: Address already "
+                                     f"in use"], r.stderr
+
+
 def test_the_server_answers_on_localhost_only(server: Served) -> None:
     import psutil
 
@@ -360,20 +375,30 @@ window.__sd = (() => {
     }
     return false;
   };
-  // do something, then wait until the shown peak changes: the round trip in ms
+  // do something, then wait for the page's own round trip (control → answer drawn)
+  // and for the shown peak to change; both are returned
   const change = async action => {
     const before = shownPeak();
+    const trips = (window.__sdRoundTrips || []).length;
     const t0 = performance.now();
     if (action() === false) return {text: before, ms: null, error: "no such control"};
     while (performance.now() - t0 < 30000) {
       const now = shownPeak();
-      if (now !== null && now !== before) return {text: now, ms: performance.now() - t0};
+      const done = (window.__sdRoundTrips || []).length > trips;
+      if (done && now !== null && now !== before) {
+        return {text: now, ms: window.__sdRoundTrips[window.__sdRoundTrips.length - 1],
+                polled_ms: performance.now() - t0};
+      }
       await sleep(1);
     }
     return {text: shownPeak(), ms: null, error: "the page did not change"};
   };
   const status = () => model("status").text;
-  return {ready, model, choose, change, status};
+  const roundTripShown = () => {
+    const el = document.getElementById("sd-round-trip");
+    return el ? el.textContent : null;
+  };
+  return {ready, model, choose, change, status, roundTripShown};
 })();
 """
 
@@ -435,6 +460,18 @@ class DevTools:
                 assert "error" not in message, message
                 return message["result"]
 
+    async def navigate(self, url: str) -> None:
+        """Open ``url`` and wait until its document has loaded (not the blank one before)."""
+        await self.call("Page.navigate", url=url)
+        deadline = time.monotonic() + 120.0
+        while time.monotonic() < deadline:
+            result = await self.call("Runtime.evaluate", returnByValue=True,
+                                     expression="[location.href, document.readyState]")
+            if result["result"].get("value") == [url, "complete"]:
+                return
+            await asyncio.sleep(0.05)
+        pytest.fail(f"Chromium did not load {url}")
+
     async def js(self, expression: str) -> Any:
         result = await self.call("Runtime.evaluate", expression=expression, awaitPromise=True,
                                  returnByValue=True)
@@ -471,7 +508,7 @@ def test_the_page_shows_the_peak_of_step_json(
         browser = DevTools(binary, tmp_path / "profile")
         try:
             await browser.open()
-            await browser.call("Page.navigate", url=server.url)
+            await browser.navigate(server.url)
             first = await browser.js(
                 "(async () => { for (let i = 0; i < 1200 && typeof Bokeh === 'undefined'; i++)"
                 " await new Promise(r => setTimeout(r, 50));"
@@ -484,8 +521,9 @@ def test_the_page_shows_the_peak_of_step_json(
                 for c in cutoffs]
             at_break = await browser.js("window.__sd.model('at_break').active")
             status = await browser.js("window.__sd.status()")
+            readout = await browser.js("window.__sd.roundTripShown()")
             return {"first": first, "cor": to_cor, "back": back, "moved": moved,
-                    "at_break": at_break, "status": status}
+                    "at_break": at_break, "status": status, "readout": readout}
         finally:
             browser.close()
 
@@ -498,9 +536,16 @@ def test_the_page_shows_the_peak_of_step_json(
         assert peak_number(m["text"]) == want[c], (c, m)
     assert seen["at_break"] is False  # the server unticked "at the break frequency"
     assert "computed in" in seen["status"] and "color:#b00020" not in seen["status"]
+    changes = [seen["cor"], seen["back"], *seen["moved"]]
+    assert all(c["ms"] is not None and 0.0 < c["ms"] <= c["polled_ms"] + 50.0 for c in changes)
+    last = re.fullmatch(r"last change: (\d+) ms from the control to the page drawn again "
+                        r"\(round trip\)", seen["readout"] or "")
+    assert last and int(last.group(1)) == round(changes[-1]["ms"]), seen["readout"]
 
-    trips = [seen["cor"]["ms"], seen["back"]["ms"], *(m["ms"] for m in seen["moved"])]
+    trips = [c["ms"] for c in changes]
     record_property("round_trip_ms", trips)
+    load = os.getloadavg()[0]
     with capsys.disabled():
-        print(f"\nexplore round trip per change (ms): {', '.join(f'{t:.0f}' for t in trips)}; "
-              f"server: {seen['status']}")
+        print(f"\nexplore round trip per change, control to page drawn (ms): "
+              f"{', '.join(f'{t:.0f}' for t in trips)} (load average {load:.1f}); server: "
+              f"{re.sub('<[^>]+>', '', seen['status'])}")

@@ -12,7 +12,9 @@ Test hooks: every control and readout has a Bokeh ``name`` (``drive``, ``lfx``,
 ``low``, ``high``, ``at_break``, ``cutoff``, ``order``, ``form``,
 ``payload_mass``, ``payload_height``, ``pole_hz``, ``stage``; ``peak_theta``,
 ``metrics``, ``status``), so BokehJS's documented
-``Bokeh.documents[0].get_model_by_name(name)`` finds it in the page.
+``Bokeh.documents[0].get_model_by_name(name)`` finds it in the page. The page measures
+itself: from a control's change to the frame drawn after the server's answer, shown under
+the status and kept in ``window.__sdRoundTrips`` (ms).
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from typing import Any
 import numpy as np
 from bokeh.document import Document
 from bokeh.layouts import column, gridplot
-from bokeh.models import ColumnDataSource, Range1d
+from bokeh.models import ColumnDataSource, CustomJS, Range1d
 from bokeh.models.annotations import Span
 from bokeh.models.widgets import Checkbox, Div, RadioButtonGroup, Select, Slider, TextInput
 from bokeh.plotting import figure
@@ -70,6 +72,7 @@ PAGE = Template("""{% extends base %}
     {{ embed(roots.peak_theta) }}
     {{ embed(roots.metrics) }}
     {{ embed(roots.status) }}
+    <div id="sd-round-trip" style="font: 12px sans-serif; color: #777; min-height: 15px"></div>
     {{ embed(roots.plots) }}
   </div>
 </div>
@@ -77,6 +80,28 @@ PAGE = Template("""{% extends base %}
 """)
 """The page: the controls on the left; the readouts, then the plots, on the right (Bokeh's
 own page template extended, each root embedded by name)."""
+
+
+SENT_JS = """
+if (window.__sdSent == null) window.__sdSent = performance.now();
+"""
+"""In the page: a control changed (the first change since the last answer starts the clock;
+the server's own echoes of controls, which come with its answer, do not)."""
+
+SHOWN_JS = """
+const sent = window.__sdSent;
+window.__sdSent = null;
+if (sent == null) return;
+requestAnimationFrame(() => {  // after this frame's plots are painted
+  const ms = performance.now() - sent;
+  (window.__sdRoundTrips = window.__sdRoundTrips || []).push(ms);
+  const el = document.getElementById("sd-round-trip");
+  if (el) el.textContent = "last change: " + ms.toFixed(0) + " ms from the control to the "
+                           + "page drawn again (round trip)";
+});
+"""
+"""In the page: the server's answer arrived (the status text always changes); the round trip
+to the next painted frame is shown under the status and kept in ``window.__sdRoundTrips``."""
 
 
 def load_stage_file(text: str) -> Design:
@@ -143,6 +168,7 @@ class Explorer:
 
     def __init__(self, stage_path: str = "") -> None:
         self._quiet = False
+        self.updates = 0
         self.design = load_stage_file(stage_path)
         self.last_compute_ms = float("nan")
         self._widgets: dict[str, Any] = {}
@@ -208,11 +234,17 @@ class Explorer:
             self.widget(name).on_change("active", self._changed)
         self.widget("cutoff").on_change("value", self._cutoff_moved)
         self.widget("stage").on_change("value", self._stage_changed)
+        sent = CustomJS(code=SENT_JS)  # one a document: a model belongs to one
+        for name in ("drive", "lfx", "low", "high", "cutoff", "payload_mass", "payload_height",
+                     "pole_hz", "stage"):
+            self.widget(name).js_on_change("value", sent)
+        for name in ("order", "form", "at_break"):
+            self.widget(name).js_on_change("active", sent)
 
     def _build_plots(self) -> None:
         add = self._add
         self._freq = ColumnDataSource(data={"f": _shown_array(FREQUENCY_HZ)})
-        self._refs = ColumnDataSource(data={"f": _shown_array(FREQUENCY_HZ)})
+        self._refs = ColumnDataSource(data={"f": _shown_array(FREQUENCY_HZ)})  # the stage's
         self._refs_of: StageParameters | None = None
         self._step = ColumnDataSource(data={"t": np.zeros(1)})
         self._peak = ColumnDataSource(data={"t": [], "theta_urad": []})
@@ -238,9 +270,10 @@ class Explorer:
                     phase.line("f", f"{name}_phase_{ref}", source=self._refs, color=colour,
                                line_dash="dashed")
                 mag.add_layout(self._cutoff_line)
-            mag.line("f", f"{name}_mag", source=self._freq, color="#1f77b4", line_width=2,
-                     **drawn)
-            phase.line("f", f"{name}_phase", source=self._freq, color="#1f77b4", line_width=2)
+            # g12, g22 (the τ_y column) depend on the stage only: their plots repaint with it
+            source = self._freq if name in ("g11", "g21") else self._refs
+            mag.line("f", f"{name}_mag", source=source, color="#1f77b4", line_width=2, **drawn)
+            phase.line("f", f"{name}_phase", source=source, color="#1f77b4", line_width=2)
             if name == "g11":
                 mag.legend.location = "bottom_left"
                 mag.legend.label_text_font_size = "8pt"
@@ -272,7 +305,8 @@ class Explorer:
 
         add(Div(name="peak_theta", text="", width=720, styles={"font-size": "18px"}))
         add(Div(name="metrics", text="", width=720))
-        add(Div(name="status", text="", width=720))
+        add(Div(name="status", text="", width=720)).js_on_change("text",
+                                                                 CustomJS(code=SHOWN_JS))
 
     # ------------------------------------------------------------------ state
 
@@ -363,18 +397,20 @@ class Explorer:
         fr = e.frequency
         f = _shown_array(fr.frequency_hz)
         freq: dict[str, Any] = {"f": f}
-        for name in ("g11", "g12", "g21", "g22"):
+        for name in ("g11", "g21"):
             g = fr.entry(name)
             freq[f"{name}_mag"] = _shown_array(np.abs(g[0]))
             freq[f"{name}_phase"] = _shown_array(_wrapped_phase(g[0]))
         self._freq.data = freq
-        if e.stage != self._refs_of:  # CoR and CoG change with the stage only
+        if e.stage != self._refs_of:  # CoR, CoG, g12 and g22 change with the stage only
             refs: dict[str, Any] = {"f": f}
-            for name in ("g11", "g21"):
+            for name, designs in (("g11", ((1, "_cor"), (2, "_cog"))),
+                                  ("g21", ((1, "_cor"), (2, "_cog"))),
+                                  ("g12", ((0, ""),)), ("g22", ((0, ""),))):
                 g = fr.entry(name)
-                for j, ref in ((1, "cor"), (2, "cog")):
-                    refs[f"{name}_mag_{ref}"] = _shown_array(np.abs(g[j]))
-                    refs[f"{name}_phase_{ref}"] = _shown_array(_wrapped_phase(g[j]))
+                for j, suffix in designs:
+                    refs[f"{name}_mag{suffix}"] = _shown_array(np.abs(g[j]))
+                    refs[f"{name}_phase{suffix}"] = _shown_array(_wrapped_phase(g[j]))
             self._refs.data = refs
             self._refs_of = e.stage
         s = e.step.signals
@@ -425,8 +461,9 @@ class Explorer:
     def _status(self, error: str | None = None, notes: tuple[str, ...] = ()) -> None:
         parts = [f"<span style='color:#b00020'>{html.escape(error)}</span>"] if error else []
         parts += [f"<span style='color:#8a6d00'>note: {html.escape(n)}</span>" for n in notes]
-        parts.append(f"<span style='color:#777'>computed in {self.last_compute_ms:.1f} ms "
-                     f"(stagedecouple kernel)</span>")
+        self.updates += 1  # the text always changes, so the page sees every answer
+        parts.append(f"<span style='color:#777'>update {self.updates}: computed in "
+                     f"{self.last_compute_ms:.1f} ms (stagedecouple kernel)</span>")
         self.widget("status").text = "<br>".join(parts)
 
 
