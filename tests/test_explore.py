@@ -45,11 +45,11 @@ from stagedecouple.model.parameters import StageParameters, with_payload
 
 
 def step_json(capsys: pytest.CaptureFixture[str], *argv: str) -> dict[str, Any]:
-    """``stagedecouple step ARGV --json`` in-process."""
+    """``stagedecouple step ARGV --json`` in-process (exit 1, an unstable loop, is an answer)."""
     try:
         cli.main(["step", *argv, "--json"])
     except SystemExit as exc:
-        assert exc.code in (0, None), capsys.readouterr().err
+        assert exc.code in (0, 1, None), capsys.readouterr().err
     out = capsys.readouterr().out
     data: dict[str, Any] = json.loads(out)
     return data
@@ -113,6 +113,15 @@ def test_compute_shows_the_drive_beside_cor_and_cog(table1: StageParameters) -> 
     assert (g[0] == g[1]).all()
     assert (g[:, :, 1] == g[0, :, 1]).all()
     assert not (g[1, 1, 0] == g[2, 1, 0]).all()
+
+
+def test_an_unstable_loop_is_said_and_has_no_numbers(capsys: pytest.CaptureFixture[str]) -> None:
+    e = Explorer()
+    e.widget("pole_hz").value = 1.0
+    want = step_json(capsys, "--drive", "hybrid", "--pole-hz", "1")
+    assert want["stable"] is False and want["peak_theta_error_urad"] is None
+    assert peak_number(e.widget("peak_theta").text) == "unstable"
+    assert "UNSTABLE" in e.widget("metrics").text
 
 
 def test_drive_controls_go_both_ways() -> None:

@@ -435,8 +435,10 @@ class Explorer:
                 self._quiet = False
         self._t_range.end = _time_window(e)
         m = e.step.metrics
-        peak = "unstable" if m.peak_theta_error_urad is None else shown(m.peak_theta_error_urad)
-        self.widget("peak_theta").text = f"peak |θ_y error| <b>{peak}</b> µrad"
+        self.widget("peak_theta").text = (
+            "peak |θ_y error| <b>unstable</b> (the closed loop is unstable)"
+            if m.peak_theta_error_urad is None
+            else f"peak |θ_y error| <b>{shown(m.peak_theta_error_urad)}</b> µrad")
         forces = m.peak_force_n or {}
         rows = [
             ("drive", html.escape(e.resolved.label)),
