@@ -88,6 +88,12 @@ def _sample_rate(option: str, value: Any) -> float:
     return sample_rate(value, option)
 
 
+def _delay_samples(option: str, value: Any) -> int:
+    from stagedecouple.loop.closed import delay_samples
+
+    return delay_samples(value, option)
+
+
 def _step_um(option: str, value: Any) -> float:
     x = _checks.finite(option, value, largest=1e6)
     if x == 0.0:
@@ -194,6 +200,13 @@ SampleRateOption = Annotated[
     float | None, typer.Option("--sample-rate", metavar="HZ", help="Sampled loop rate, Hz.",
                         callback=_checked("--sample-rate", _sample_rate))
 ]
+DelaySamplesOption = Annotated[
+    int | None, typer.Option("--delay-samples", metavar="N",
+                             help="Computation delay of the sampled loop, samples (z^-N between "
+                                  "controller and plant; 1 is typical); default the stage "
+                                  "file's [loop] delay_samples, else 0.",
+                             callback=_checked("--delay-samples", _delay_samples))
+]
 
 
 ForceOption = Annotated[
@@ -235,15 +248,28 @@ def _design_drive(
 
 
 def _loop_settings(design: Design, pole_hz: float | None, sample_rate: float | None,
-                   continuous: bool, nominal_model: NominalModel | None) -> LoopSettings:
-    """The loop the options give, the stage file's ``[loop]`` filling what they leave out."""
+                   continuous: bool, nominal_model: NominalModel | None,
+                   delay_samples: int | None = None) -> LoopSettings:
+    """The loop the options give, the stage file's ``[loop]`` filling what they leave out.
+
+    A continuous loop has no computation delay: ``--delay-samples`` with
+    ``--continuous`` is refused, a stage file's ``delay_samples`` is dropped.
+    """
     base = design.loop or LoopSettings()
     if continuous and sample_rate is not None:
         raise InputError("give --sample-rate or --continuous, not both")
+    if continuous and delay_samples:
+        raise InputError("--delay-samples needs the sampled loop; leave out --continuous")
     rate = None if continuous else (sample_rate if sample_rate is not None
                                     else base.sample_rate_hz)
+    delay = base.delay_samples if delay_samples is None else delay_samples
+    if rate is None and delay:
+        if delay_samples:
+            raise InputError("--delay-samples needs the sampled loop; the stage file's [loop] "
+                             "has continuous = true (give --sample-rate)")
+        delay = 0
     return LoopSettings(base.pole_hz if pole_hz is None else pole_hz, rate,
-                        nominal_model or base.nominal_model)
+                        nominal_model or base.nominal_model, delay)
 
 
 def _drive(
@@ -290,7 +316,8 @@ def _closed_loop(params: StageParameters, drive: Drive, settings: LoopSettings,
     true, drive_run, controllers = _on_plant(params, drive, settings, plant)
     return closed_loop(true, drive_run, controllers=controllers, pole_hz=settings.pole_hz,
                        sample_rate_hz=settings.sample_rate_hz,
-                       nominal_model=settings.nominal_model)
+                       nominal_model=settings.nominal_model,
+                       delay_samples=settings.delay_samples)
 
 
 def _notes(params: StageParameters, drive: Drive) -> None:

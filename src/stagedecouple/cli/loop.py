@@ -10,6 +10,7 @@ import typer
 
 from stagedecouple.cli.common import (
     CutoffOption,
+    DelaySamplesOption,
     DriveOption,
     DurationOption,
     FilterOrderOption,
@@ -62,6 +63,7 @@ def step(
     duration: DurationOption = 0.4,
     nominal_model: NominalModelOption = None,
     plant: PlantOption = None,
+    delay_samples: DelaySamplesOption = None,
     as_json: JsonOption = False,
     out: Annotated[
         Path | None,
@@ -72,12 +74,14 @@ def step(
     """The step test of Fig. 9/10: a step in x*, θ_y* = 0, through the closed loop."""
     from stagedecouple.figures.frequency import save_figure
     from stagedecouple.figures.step import step_figure
+    from stagedecouple.loop.analysis import loop_margins
     from stagedecouple.loop.timeresp import step_response
 
     design = _design(stage)
     p = design.stage
     d = _design_drive(design, drive, lfx, cutoff, form, filter_order, low, high)
-    settings = _loop_settings(design, pole_hz, sample_rate, continuous, nominal_model)
+    settings = _loop_settings(design, pole_hz, sample_rate, continuous, nominal_model,
+                              delay_samples)
     _notes(p, d)
     _check_out_folder(out, force)
     loop = _closed_loop(p, d, settings, plant)
@@ -100,16 +104,28 @@ def step(
         "sample_rate_hz": settings.sample_rate_hz,
         "loop": stability.describe(),
         **r.metrics.to_dict(),
+        **loop_margins(loop),
     }
     if as_json:
         _print_json(data_out)
     else:
         for key, value in data_out.items():
-            typer.echo(f"{key:<24} {_text(value)}")
+            if key.startswith("margins"):
+                for axis, m in (value or {}).items():
+                    typer.echo(f"{key + ' ' + axis:<24} {_margins_text(m)}")
+            else:
+                typer.echo(f"{key:<24} {_text(value)}")
     if not stability.stable:
         raise typer.Exit(1)
 
 
+
+
+def _margins_text(m: dict[str, Any]) -> str:
+    """One line of margins: phase margin at the gain crossover, gain margin, modulus margin."""
+    gm = m["gain_margin_db"]
+    return (f"PM {_text(m['phase_margin_deg'])}° at {_text(m['gain_crossover_hz'])} Hz, "
+            f"GM {'inf' if gm is None else _text(gm)} dB, MM {_text(m['modulus_margin'])}")
 
 
 @app.command(short_help="The scan test: a jerk-limited scan with feedforward; MA and MSD.")

@@ -30,6 +30,12 @@ Contents
 :func:`margins_from_system`, :func:`margins_from_response`
     Gain, phase and modulus margins, from a system (polynomial method of
     :func:`control.stability_margins`) or from a sampled frequency response (interpolation).
+:func:`sampled_loop_systems`, :func:`margins_from_sampled`, :func:`sampled_margins`
+    The loop gains of the *sampled* loop as the target runs it (Tustin controller and
+    split, ZOH plant, the computation delay ``z^-N``) and their margins up to Nyquist.
+:func:`loop_margins`
+    Of a :class:`~stagedecouple.loop.closed.ClosedLoop`: the continuous margins and,
+    for a sampled loop, the sampled ones beside them (what ``step --json`` prints).
 :func:`relative_gain_array`, :func:`column_dominance`, :func:`row_dominance`
     Interaction measures of a 2×2 frequency response.
 :func:`interaction_table`
@@ -51,10 +57,16 @@ from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.drive.drives import Drive
 from stagedecouple.errors import InputError
 from stagedecouple.io.tables import json_float
-from stagedecouple.loop.closed import RationalController
-from stagedecouple.loop.design import design_axis_controllers
+from stagedecouple.loop.closed import (
+    ClosedLoop,
+    RationalController,
+    controller_system,
+    sample_rate,
+    sampled_parts,
+)
+from stagedecouple.loop.design import NominalModel, design_axis_controllers
 from stagedecouple.loop.frequency import as_frequencies, frequency_response
-from stagedecouple.model.lti import StateSpace
+from stagedecouple.model.lti import StateSpace, zoh
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import plant_state_space
 
@@ -66,11 +78,15 @@ __all__ = [
     "column_dominance",
     "interaction_table",
     "loop_analysis",
+    "loop_margins",
     "loop_systems",
     "margins_from_response",
+    "margins_from_sampled",
     "margins_from_system",
     "relative_gain_array",
     "row_dominance",
+    "sampled_loop_systems",
+    "sampled_margins",
 ]
 
 _CROSSING_BRACKET = 1e-4
@@ -155,7 +171,8 @@ class Margins:
     phase_margins_deg, gain_crossovers_hz : tuple of float
         All gain crossovers, ascending, and their phase margins.
     method : str
-        ``"system"`` (:func:`margins_from_system`) or ``"grid"`` (:func:`margins_from_response`).
+        ``"system"`` (:func:`margins_from_system`), ``"grid"`` (:func:`margins_from_response`)
+        or ``"sampled"`` (:func:`margins_from_sampled`).
     """
 
     gain_margin: float
@@ -379,6 +396,258 @@ def margins_from_response(frequency_hz: ArrayLike, loop_gain: ArrayLike) -> Marg
     distance = np.abs(1.0 + loop)
     k = int(np.argmin(distance))
     return _assemble(gm, w180_hz, pm, wc_hz, float(distance[k]), float(f[k]), "grid")
+
+
+_SAMPLED_GRID_POINTS = 4000
+"""Log-spaced frequencies per decade-span grid of :func:`margins_from_sampled`."""
+
+_SAMPLED_GRID_DECADES = 7
+"""The grid of :func:`margins_from_sampled` spans this many decades below Nyquist."""
+
+
+def margins_from_sampled(system: StateSpace) -> Margins:
+    r"""Margins of a sampled SISO loop gain ``L(z)``, on the unit circle up to Nyquist.
+
+    ``L(e^{jωT})`` is evaluated exactly (:meth:`StateSpace.evaluate`) on a
+    log grid of :data:`_SAMPLED_GRID_POINTS` frequencies from ``10⁻⁷ f_N`` to the
+    Nyquist frequency ``f_N = 1/(2T)``; every crossing the grid brackets is then
+    located by Brent's method on the exact response (``log|L| = 0`` for a gain
+    crossover, ``Im L = 0`` with ``Re L < 0`` for a phase crossover), so the
+    frequencies and margins do not depend on the grid. ``L(−1)`` is real: if it
+    is negative, Nyquist itself is a phase crossover. The modulus margin
+    ``min |1 + L|`` is refined by a bounded scalar minimization around the grid's
+    minimum. Conventions as :func:`margins_from_system`.
+
+    Parameters
+    ----------
+    system : StateSpace
+        The loop gain, SISO, sampled (``dt`` in s).
+
+    Returns
+    -------
+    Margins
+        With ``method = "sampled"``; frequencies in Hz.
+
+    Examples
+    --------
+    A pure delay ``z^-1`` times the gain 0.5 never reaches 1; ``0.5 z^-1`` crosses
+    −1/2 at Nyquist (gain margin 2):
+
+    >>> half = StateSpace(np.zeros((1, 1)), np.ones((1, 1)), 0.5 * np.ones((1, 1)),
+    ...                   np.zeros((1, 1)), dt=1e-3)
+    >>> m = margins_from_sampled(half)
+    >>> round(m.gain_margin, 9), m.phase_crossover_hz, m.phase_margin_deg
+    (2.0, 500.0, inf)
+    """
+    from scipy import optimize
+
+    if system.dt is None:
+        raise InputError("margins_from_sampled needs a sampled loop gain (dt)")
+    if system.batch_shape or system.D.shape[-2:] != (1, 1):
+        raise InputError("margins need one SISO loop gain")
+    dt = float(system.dt)
+    nyquist = 0.5 / dt
+
+    def loop_at(f: FloatArray) -> ComplexArray:
+        if f.size == 0:
+            return np.zeros(0, dtype=complex)
+        return np.asarray(system.evaluate(np.exp(2j * np.pi * f * dt))[0, 0], dtype=complex)
+
+    def one(f: float) -> complex:
+        return complex(loop_at(np.array([f]))[0])
+
+    f = nyquist * np.logspace(-_SAMPLED_GRID_DECADES, 0.0, _SAMPLED_GRID_POINTS)
+    f[-1] = nyquist
+    loop = loop_at(f)
+    with np.errstate(divide="ignore"):
+        logmag = np.log(np.abs(loop))
+    gain_brackets = np.flatnonzero(np.sign(logmag[:-1]) * np.sign(logmag[1:]) < 0.0)
+    wc_hz = np.array([optimize.brentq(lambda x: math.log(abs(one(x))), f[i], f[i + 1],
+                                      xtol=1e-14 * f[i], rtol=1e-15)
+                      for i in gain_brackets])
+    pm = _phase_margin(loop_at(wc_hz))
+
+    negative = (loop.real[:-1] < 0.0) & (loop.real[1:] < 0.0)
+    phase_brackets = np.flatnonzero(negative & (np.sign(loop.imag[:-1])
+                                                * np.sign(loop.imag[1:]) < 0.0))
+    w180 = [optimize.brentq(lambda x: one(x).imag, f[i], f[i + 1], xtol=1e-14 * f[i],
+                            rtol=1e-15) for i in phase_brackets]
+    if loop[-1].real < 0.0:
+        w180.append(nyquist)
+    w180_hz = np.array(w180, dtype=float)
+    with np.errstate(divide="ignore"):
+        gm = 1.0 / np.abs(loop_at(w180_hz))
+
+    distance = np.abs(1.0 + loop)
+    k = int(np.argmin(distance))
+    lo, hi = f[max(k - 1, 0)], f[min(k + 1, f.size - 1)]
+    best = optimize.minimize_scalar(lambda x: abs(1.0 + one(x)), bounds=(lo, hi),
+                                    method="bounded", options={"xatol": 1e-12 * hi})
+    sm, sm_hz = (float(best.fun), float(best.x)) if best.fun < distance[k] else (
+        float(distance[k]), float(f[k]))
+    return _assemble(gm, w180_hz, pm, wc_hz, sm, sm_hz, "sampled")
+
+
+def _series(plant: StateSpace, k: StateSpace) -> StateSpace:
+    """``plant · k`` of two sampled systems (plant strictly proper): ``y = P K e``."""
+    n_p, nk = plant.n_states, k.n_states
+    a = np.zeros((n_p + nk, n_p + nk))
+    a[:n_p, :n_p] = plant.A
+    a[:n_p, n_p:] = plant.B @ k.C
+    a[n_p:, n_p:] = k.A
+    b = np.concatenate([plant.B @ k.D, k.B], axis=0)
+    c = np.concatenate([plant.C, np.zeros((plant.C.shape[0], nk))], axis=1)
+    return StateSpace(a, b, c, np.zeros((plant.C.shape[0], k.B.shape[1])), plant.dt)
+
+
+def sampled_loop_systems(
+    params: StageParameters,
+    drive: Drive,
+    sample_rate_hz: float,
+    controllers: tuple[RationalController, RationalController] | None = None,
+    pole_hz: float = 20.0,
+    *,
+    nominal_model: NominalModel = "suspended",
+    delay_samples: int = 0,
+) -> tuple[StateSpace, StateSpace]:
+    r"""The loop gains of the sampled loop, ``L_x(z)`` and ``L_θ(z)``, as the target runs them.
+
+    The kernel's parts, as :func:`stagedecouple.loop.closed.assemble_loop` joins them:
+    the controller block ``K`` of :func:`~stagedecouple.loop.closed.sampled_parts`
+    (c1, c2 and the split by Tustin, part by part, then ``z^-N``), the plant by
+    zero-order hold; ``L_x = [P_zoh K]_{x_m ← e_x}`` (the split, both motors, each
+    loop with the other open) and ``L_θ = [P_zoh K]_{θ_y ← e_θ}``.
+
+    Parameters
+    ----------
+    params : StageParameters
+        The stage (the true plant).
+    drive : Drive
+        The thrust distribution.
+    sample_rate_hz : float
+        The sample rate, Hz.
+    controllers : (c1, c2), optional
+        By default designed on ``params`` at ``pole_hz`` on the ``nominal_model``.
+    pole_hz : float
+        Closed-loop pole frequency of the default design, Hz.
+    nominal_model : {"suspended", "rigid"}
+        The axis models of the default design.
+    delay_samples : int
+        The computation delay, samples.
+
+    Returns
+    -------
+    (StateSpace, StateSpace)
+        ``L_x`` and ``L_θ``, SISO, sampled.
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.drives import Hybrid
+    >>> lx, lt = sampled_loop_systems(StageParameters(), Hybrid(), 10e3, delay_samples=1)
+    >>> lx.n_states, lt.n_states, lx.dt     # plant 4 + PIDs 2 + 2 + filter 1 + delay 3
+    (12, 12, 0.0001)
+    """
+    if controllers is None:
+        controllers = design_axis_controllers(params, pole_hz, nominal_model=nominal_model)
+    c1, c2 = _controllers(params, controllers, pole_hz)  # checks the pair
+    k = sampled_parts(controller_system(c1), controller_system(c2), drive.split(params),
+                      sample_rate(sample_rate_hz), delay_samples)
+    open_loop = _series(zoh(plant_state_space(params), float(k.dt or 0.0)), k)
+    return _row_col(open_loop, 0, 0), _row_col(open_loop, 1, 1)
+
+
+def _row_col(system: StateSpace, row: int, col: int) -> StateSpace:
+    return StateSpace(system.A, system.B[:, col:col + 1], system.C[row:row + 1],
+                      system.D[row:row + 1, col:col + 1], system.dt)
+
+
+def sampled_margins(
+    params: StageParameters,
+    drive: Drive,
+    sample_rate_hz: float,
+    controllers: tuple[RationalController, RationalController] | None = None,
+    pole_hz: float = 20.0,
+    *,
+    nominal_model: NominalModel = "suspended",
+    delay_samples: int = 0,
+) -> tuple[Margins, Margins]:
+    r"""Margins of the sampled loops ``L_x(z)``, ``L_θ(z)`` (:func:`sampled_loop_systems`).
+
+    A delay of ``N`` samples leaves ``|L|`` and so the gain crossover ``f_c`` as
+    they are and lowers the phase margin by ``360 f_c N / f_s`` degrees.
+
+    Parameters
+    ----------
+    params : StageParameters
+        The stage (the true plant).
+    drive : Drive
+        The thrust distribution.
+    sample_rate_hz : float
+        The sample rate, Hz.
+    controllers : (c1, c2), optional
+        By default designed on ``params`` at ``pole_hz`` on the ``nominal_model``.
+    pole_hz : float
+        Closed-loop pole frequency of the default design, Hz.
+    nominal_model : {"suspended", "rigid"}
+        The axis models of the default design.
+    delay_samples : int
+        The computation delay, samples.
+
+    Returns
+    -------
+    (Margins, Margins)
+        Of the x loop and of the θ_y loop (:func:`margins_from_sampled`).
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.drives import Hybrid
+    >>> x0, _ = sampled_margins(StageParameters(), Hybrid(), 10e3)
+    >>> x1, _ = sampled_margins(StageParameters(), Hybrid(), 10e3, delay_samples=1)
+    >>> round(x0.phase_margin_deg - x1.phase_margin_deg, 6) == round(
+    ...     360 * x0.gain_crossover_hz / 10e3, 6)
+    True
+    """
+    lx, lt = sampled_loop_systems(params, drive, sample_rate_hz, controllers, pole_hz,
+                                  nominal_model=nominal_model, delay_samples=delay_samples)
+    return margins_from_sampled(lx), margins_from_sampled(lt)
+
+
+def loop_margins(loop: ClosedLoop) -> dict[str, Any]:
+    """The margins of a closed loop's two SISO loops, continuous and (if sampled) sampled.
+
+    ``"margins"``: of the continuous loop gains (:func:`loop_systems`,
+    :func:`margins_from_system`); ``"margins_sampled"``: of the loop as the target
+    runs it, with its computation delay (:func:`sampled_margins`), or ``None`` for a
+    continuous loop. Each is ``{"x": …, "theta_y": …}`` of :meth:`Margins.to_dict`.
+    The true stage, the drive and the controllers are the loop's own.
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+        The loop (``params`` the true stage, ``c1``, ``c2`` its controllers).
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.drives import Hybrid
+    >>> from stagedecouple.loop.closed import closed_loop
+    >>> m = loop_margins(closed_loop(StageParameters(), Hybrid(), sample_rate_hz=10e3))
+    >>> round(m["margins"]["x"]["phase_margin_deg"], 1), m["delay_samples"]
+    (57.2, 0)
+    """
+    controllers = (loop.c1, loop.c2)
+    lx, lt = loop_systems(loop.params, loop.drive, controllers)
+    out: dict[str, Any] = {
+        "margins": {"x": margins_from_system(lx).to_dict(),
+                    "theta_y": margins_from_system(lt).to_dict()},
+        "margins_sampled": None,
+        "delay_samples": loop.delay_samples,
+    }
+    dt = loop.system.dt
+    if dt is not None:
+        mx, mt = sampled_margins(loop.params, loop.drive, 1.0 / dt, controllers,
+                                 delay_samples=loop.delay_samples)
+        out["margins_sampled"] = {"x": mx.to_dict(), "theta_y": mt.to_dict()}
+    return out
 
 
 # --------------------------------------------------------------------------- interaction

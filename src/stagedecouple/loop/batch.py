@@ -39,7 +39,7 @@ from stagedecouple.drive.split import (
     static_split,
 )
 from stagedecouple.errors import InputError
-from stagedecouple.loop.closed import close_loop, controller_block
+from stagedecouple.loop.closed import close_loop, controller_block, delayed
 from stagedecouple.loop.design import NominalModel, nominal_axis_coefficients, pid_polynomials
 from stagedecouple.loop.timeresp import STEP_METRICS, step_test_metrics
 from stagedecouple.loop.timeresp import step_metrics as step_metrics  # the reference path
@@ -215,7 +215,8 @@ def controllers_of(designs: Designs) -> tuple[StateSpace, StateSpace]:
             realize(*pid_polynomials(*pitch_axis, designs.pole_hz)))
 
 
-def closed_loops(designs: Designs, sample_rate_hz: float | None = 10e3) -> StateSpace:
+def closed_loops(designs: Designs, sample_rate_hz: float | None = 10e3,
+                 delay_samples: int = 0) -> StateSpace:
     """The closed loops of all designs, sampled at ``sample_rate_hz`` or continuous (None).
 
     The same loops as :func:`~stagedecouple.loop.closed.assemble_loop` of every
@@ -232,6 +233,9 @@ def closed_loops(designs: Designs, sample_rate_hz: float | None = 10e3) -> State
         The N designs (stages in SI units, heights in m, frequencies in Hz).
     sample_rate_hz : float or None
         The controller's sample rate, Hz, or ``None`` for the continuous loops.
+    delay_samples : int
+        The computation delay of the sampled loops, samples
+        (:func:`~stagedecouple.loop.closed.delayed`).
 
     Examples
     --------
@@ -247,12 +251,12 @@ def closed_loops(designs: Designs, sample_rate_hz: float | None = 10e3) -> State
     c1, c2 = controllers_of(designs.select(control_first))
     split = split_of(designs)
     if sample_rate_hz is None:
-        k = controller_block(c1[control_of], c2[control_of], split)
+        k = delayed(controller_block(c1[control_of], c2[control_of], split), delay_samples)
         return close_loop(plant[plant_of], k)
     dt = 1.0 / positive("sample_rate_hz", sample_rate_hz)
     k = controller_block(tustin(c1, dt)[control_of], tustin(c2, dt)[control_of],
                          tustin(split, dt))
-    return close_loop(zoh(plant, dt)[plant_of], k)
+    return close_loop(zoh(plant, dt)[plant_of], delayed(k, delay_samples))
 
 
 def _distinct_rows(key: FloatArray) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
@@ -304,6 +308,7 @@ def evaluate(
     duration_s: float = 0.4,
     sample_rate_hz: float | None = 10e3,
     band_hz: tuple[float, float] = (1.0, 1000.0),
+    delay_samples: int = 0,
 ) -> dict[str, FloatArray]:
     """The requested metrics of every design, as arrays of length N (``stable`` always).
 
@@ -321,6 +326,8 @@ def evaluate(
         The sampled loop's rate, Hz, or ``None`` for the continuous loop.
     band_hz : (float, float)
         The band of ``peak_g21_rad_per_n``, Hz.
+    delay_samples : int
+        The computation delay of the sampled loops, samples.
 
     Examples
     --------
@@ -332,7 +339,7 @@ def evaluate(
     if unknown:
         raise InputError(f"unknown metric {unknown[0]!r}; choose from {', '.join(METRICS)}")
     out: dict[str, FloatArray] = {}
-    loops = closed_loops(designs, sample_rate_hz)
+    loops = closed_loops(designs, sample_rate_hz, delay_samples)
     if set(metrics) - {"peak_g21_rad_per_n", "stable"}:
         all_metrics = step_test_metrics(loops, step_m, duration_s)
         out["stable"] = all_metrics["stable"]

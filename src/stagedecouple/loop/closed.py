@@ -18,7 +18,9 @@ with outputs ``(x_m, θ_y, f_x1, f_x2, τ_y, e_x, e_θ)``. The *sampled* loop is
 what a real stage runs: ``K`` discretized by Tustin (a bilinear map, so
 discretizing c1, c2 and the filter one by one gives the same), the plant by a
 zero-order hold, at ``sample_rate_hz``; the same formulas then hold for the
-discrete matrices (no computation delay is modelled).
+discrete matrices. A computation delay of ``N`` samples (from reading the
+sensors to writing the actuators; one sample on most targets) is ``z^-N`` on
+every channel between ``K`` and the plant (:func:`delayed`); none unless asked.
 """
 
 from __future__ import annotations
@@ -29,9 +31,10 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from stagedecouple._checks import positive
+from stagedecouple._checks import integer, positive
 from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import Drive
+from stagedecouple.errors import InputError
 from stagedecouple.loop.design import NominalModel, design_axis_controllers
 from stagedecouple.model.lti import StateSpace, is_stable, realize, tustin, zoh
 from stagedecouple.model.parameters import StageParameters
@@ -219,8 +222,81 @@ def sample_rate(value: float, name: str = "sample_rate_hz") -> float:
     return positive(name, value, smallest=SAMPLE_RATES_HZ[0], largest=SAMPLE_RATES_HZ[1])
 
 
+MAX_DELAY_SAMPLES = 1000
+"""The longest computation delay accepted, samples."""
+
+
+def delay_samples(value: int, name: str = "delay_samples") -> int:
+    """A computation delay in whole samples, 0 to :data:`MAX_DELAY_SAMPLES`, or an InputError.
+
+    Parameters
+    ----------
+    value : int
+        The delay, samples (dimensionless).
+    name : str
+        What the user calls it (``"--delay-samples"`` on the command line).
+
+    Examples
+    --------
+    >>> delay_samples(1)
+    1
+    """
+    return integer(name, value, low=0, high=MAX_DELAY_SAMPLES)
+
+
+def delayed(k: StateSpace, samples: int) -> StateSpace:
+    """The sampled block ``k`` followed by ``z^-N`` on every output (a computation delay).
+
+    The delay is a shift register of ``N`` samples on each output: with the
+    output ``v = C_k x_k + D_k e`` of ``k`` and registers ``w_1 … w_N``,
+
+        x_k[n+1] = A_k x_k + B_k e,   w_1[n+1] = C_k x_k + D_k e,
+        w_i[n+1] = w_(i−1)[n],        u[n] = w_N[n],
+
+    so ``u[n] = v[n − N]``; ``N = 0`` returns ``k`` itself (the same object, the
+    same numbers). Any batch shape.
+
+    Parameters
+    ----------
+    k : StateSpace
+        A sampled system (``dt`` in s), e.g. the block of :func:`sampled_parts`.
+    samples : int
+        N, the delay in samples (dimensionless).
+
+    Examples
+    --------
+    >>> k = delayed(realize([2.0], [1.0]), 0)
+    >>> kd = delayed(tustin(realize([2.0], [1.0]), 1e-4), 2)
+    >>> kd.n_states, kd.D, np.abs(kd.evaluate([1j])).round(6)[0, 0]   # |z^-2 · 2| at z = j
+    (2, array([[0.]]), array([2.]))
+    """
+    n = delay_samples(samples, "delay samples")
+    if n == 0:
+        return k
+    if k.dt is None:
+        raise InputError("a computation delay needs a sampled loop (give a sample rate)")
+    batch, nk = k.batch_shape, k.n_states
+    p, m = k.D.shape[-2:]
+    size = nk + n * p
+    a = np.zeros((*batch, size, size))
+    a[..., :nk, :nk] = k.A
+    a[..., nk:nk + p, :nk] = k.C
+    for i in range(1, n):
+        a[..., nk + i * p:nk + (i + 1) * p, nk + (i - 1) * p:nk + i * p] = np.eye(p)
+    b = np.zeros((*batch, size, m))
+    b[..., :nk, :] = k.B
+    b[..., nk:nk + p, :] = k.D
+    c = np.zeros((*batch, p, size))
+    c[..., :, size - p:] = np.eye(p)
+    names = k.outputs or tuple(str(i) for i in range(p))
+    states = (k.states + tuple(f"{out}_delay{j + 1}" for j in range(n) for out in names)
+              if k.states else ())
+    return StateSpace(a, b, c, np.zeros((*batch, p, m)), k.dt, k.inputs, k.outputs, states)
+
+
 def sampled_parts(
-    c1: StateSpace, c2: StateSpace, split: StateSpace, sample_rate_hz: float | None
+    c1: StateSpace, c2: StateSpace, split: StateSpace, sample_rate_hz: float | None,
+    delay: int = 0,
 ) -> StateSpace:
     """The block ``K`` of :func:`controller_block`, continuous or as the target runs it.
 
@@ -238,6 +314,9 @@ def sampled_parts(
         The continuous force split f_x* → (f_x1*, f_x2*).
     sample_rate_hz : float or None
         The sample rate, Hz; ``None`` for the continuous block.
+    delay : int
+        The computation delay, samples: ``z^-delay`` on every output (:func:`delayed`);
+        only for a sampled block.
 
     Examples
     --------
@@ -248,18 +327,21 @@ def sampled_parts(
     (0.0001, (3, 4))
     """
     if sample_rate_hz is None:
+        if delay_samples(delay, "delay samples"):
+            raise InputError("a computation delay needs a sampled loop (give a sample rate)")
         return controller_block(c1, c2, split)
     dt = 1.0 / sample_rate(sample_rate_hz)
-    return controller_block(tustin(c1, dt), tustin(c2, dt), tustin(split, dt))
+    return delayed(controller_block(tustin(c1, dt), tustin(c2, dt), tustin(split, dt)), delay)
 
 
 def assemble_loop(
     plant: StateSpace, c1: StateSpace, c2: StateSpace, split: StateSpace,
-    sample_rate_hz: float | None,
+    sample_rate_hz: float | None, delay: int = 0,
 ) -> StateSpace:
     """Fig. 9 from its parts, continuous or sampled (K by Tustin, the plant by ZOH).
 
-    No computation delay is modelled.
+    A sampled loop may have a computation delay of ``delay`` samples between
+    ``K`` and the plant (:func:`delayed`).
 
     Parameters
     ----------
@@ -271,6 +353,8 @@ def assemble_loop(
         The continuous force split f_x* → (f_x1*, f_x2*).
     sample_rate_hz : float or None
         The sample rate of the implementation, Hz; ``None`` for the continuous loop.
+    delay : int
+        The computation delay of the sampled loop, samples.
 
     Examples
     --------
@@ -282,7 +366,7 @@ def assemble_loop(
     >>> loop.dt
     0.0001
     """
-    k = sampled_parts(c1, c2, split, sample_rate_hz)
+    k = sampled_parts(c1, c2, split, sample_rate_hz, delay)
     if k.dt is not None:
         plant = zoh(plant, k.dt)
     return close_loop(plant, k)
@@ -348,6 +432,8 @@ class ClosedLoop:
         The loop with every input of :data:`DISTURBED_INPUTS` (continuous, or sampled at dt in s).
     nominal_model : {"suspended", "rigid"}
         The axis models the default controllers were designed on.
+    delay_samples : int
+        The computation delay of a sampled loop between K and the plant, samples.
     """
 
     params: StageParameters
@@ -358,6 +444,8 @@ class ClosedLoop:
     """The loop with every input of :data:`DISTURBED_INPUTS`."""
     nominal_model: NominalModel = "suspended"
     """The axis models the default controllers were designed on."""
+    delay_samples: int = 0
+    """The computation delay of a sampled loop, samples."""
 
     @property
     def system(self) -> StateSpace:
@@ -408,6 +496,7 @@ def closed_loop(
     pole_hz: float = 20.0,
     sample_rate_hz: float | None = None,
     nominal_model: NominalModel = "suspended",
+    delay_samples: int = 0,
 ) -> ClosedLoop:
     """The closed loop of Fig. 9 for a stage and a drive.
 
@@ -431,6 +520,9 @@ def closed_loop(
         (controllers and filter by Tustin, plant by zero-order hold).
     nominal_model : {"suspended", "rigid"}
         The axis models the default controllers are designed on.
+    delay_samples : int
+        The computation delay of the sampled loop (``z^-N`` between the controller
+        block and the plant), samples; 0 by default.
 
     Examples
     --------
@@ -443,5 +535,6 @@ def closed_loop(
         controllers = design_axis_controllers(params, pole_hz, nominal_model=nominal_model)
     c1, c2 = controllers
     system = assemble_loop(plant_state_space(params), controller_system(c1),
-                           controller_system(c2), drive.split(params), sample_rate_hz)
-    return ClosedLoop(params, drive, c1, c2, system, nominal_model)
+                           controller_system(c2), drive.split(params), sample_rate_hz,
+                           delay_samples)
+    return ClosedLoop(params, drive, c1, c2, system, nominal_model, delay_samples)

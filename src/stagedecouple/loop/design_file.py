@@ -17,6 +17,7 @@ with two optional tables, so what ``tune`` writes, ``step`` runs::
     pole_hz = 20.0
     sample_rate_hz = 10000.0 # or: continuous = true
     nominal_model = "suspended"
+    delay_samples = 1        # computation delay of the sampled loop; 0 when absent
 
 Every key is checked where it enters, and an error names the file, the table and the key.
 Options on the command line override the file.
@@ -34,12 +35,13 @@ from stagedecouple._checks import positive
 from stagedecouple.drive.drives import Drive, drive_from_dict
 from stagedecouple.errors import InputError
 from stagedecouple.io.atomic import write_text_atomic
+from stagedecouple.loop.closed import delay_samples, sample_rate
 from stagedecouple.loop.design import NOMINAL_MODELS, NominalModel
 from stagedecouple.model.parameters import StageParameters, read_stage_tables
 
 __all__ = ["Design", "LoopSettings", "load_design", "save_design"]
 
-_LOOP_KEYS = ("pole_hz", "sample_rate_hz", "continuous", "nominal_model")
+_LOOP_KEYS = ("pole_hz", "sample_rate_hz", "continuous", "nominal_model", "delay_samples")
 
 
 @dataclass(frozen=True)
@@ -54,19 +56,32 @@ class LoopSettings:
         The sampled implementation's rate, Hz; ``None`` for the continuous loop.
     nominal_model : {"suspended", "rigid"}
         The axis models c1 and c2 are designed on.
+    delay_samples : int
+        The computation delay of the sampled loop, samples (0 for a continuous loop).
     """
 
     pole_hz: float = 20.0
     sample_rate_hz: float | None = 10e3
     nominal_model: NominalModel = "suspended"
+    delay_samples: int = 0
 
     def to_dict(self) -> dict[str, Any]:
-        """The ``[loop]`` table (``continuous = true`` for a continuous loop)."""
+        """The ``[loop]`` table (``continuous = true`` for a continuous loop).
+
+        ``delay_samples`` is written only when it is not 0.
+
+        Examples
+        --------
+        >>> LoopSettings(delay_samples=1).to_dict()["delay_samples"]
+        1
+        """
         out: dict[str, Any] = {"pole_hz": self.pole_hz, "nominal_model": self.nominal_model}
         if self.sample_rate_hz is None:
             out["continuous"] = True
         else:
             out["sample_rate_hz"] = self.sample_rate_hz
+        if self.delay_samples:
+            out["delay_samples"] = self.delay_samples
         return out
 
 
@@ -107,11 +122,14 @@ def _loop(table: Any, where: str) -> LoopSettings:
                          f"{', '.join(NOMINAL_MODELS)}, got {model!r}")
     try:
         pole = positive("pole_hz", table.get("pole_hz", 20.0))
-        rate = None if continuous else positive("sample_rate_hz",
-                                                table.get("sample_rate_hz", 10e3))
+        rate = None if continuous else sample_rate(table.get("sample_rate_hz", 10e3))
+        delay = delay_samples(table.get("delay_samples", 0))
     except InputError as err:
         raise InputError(f"{where}: [loop] {err}") from None
-    return LoopSettings(pole, rate, "rigid" if model == "rigid" else "suspended")
+    if continuous and delay:
+        raise InputError(f"{where}: [loop] delay_samples needs a sampled loop, not "
+                         f"continuous = true")
+    return LoopSettings(pole, rate, "rigid" if model == "rigid" else "suspended", delay)
 
 
 def load_design(path: str | os.PathLike[str]) -> Design:
