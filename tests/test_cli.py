@@ -42,6 +42,7 @@ STEP_KEYS = {
     "stable",
 }
 COMMANDS = ("params", "frf", "bode", "step", "reproduce", "measure", "identify", "tune", "scan",
+            "export",
             "robust", "optimize", "sweep")
 
 

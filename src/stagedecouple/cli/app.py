@@ -15,7 +15,14 @@ import numpy as np
 import typer
 from typer.exceptions import TyperException
 
-from stagedecouple.cli import experiment, loop, model, report, studies  # noqa: F401  (register)
+from stagedecouple.cli import (  # noqa: F401  (register)
+    experiment,
+    export,
+    loop,
+    model,
+    report,
+    studies,
+)
 from stagedecouple.cli.common import app
 from stagedecouple.errors import InputError
 

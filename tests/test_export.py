@@ -1,0 +1,182 @@
+"""Tests of ``stagedecouple export``: the sampled controller as sections and as C99 code.
+
+The generated C is compiled with the system compiler, loaded with ctypes and
+closed around the project's ZOH plant (the plant the simulation samples); its
+100 µm step must give the peak θ_y error and the motor forces of
+``stagedecouple step --json`` to 1e-9 relative in double and 1e-4 in float.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from stagedecouple.cli import app as cli
+from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybrid
+from stagedecouple.errors import InputError
+from stagedecouple.export.controller import sampled_controller
+from stagedecouple.export.sos import split_sections, tustin_sections
+from stagedecouple.loop.closed import controller_system
+from stagedecouple.loop.design import design_axis_controllers
+from stagedecouple.loop.design_file import LoopSettings, save_design
+from stagedecouple.model.lti import tustin, zoh
+from stagedecouple.model.parameters import StageParameters
+from stagedecouple.model.plant import plant_state_space
+
+CC = shutil.which("cc")
+needs_cc = pytest.mark.skipif(CC is None, reason="no system C compiler (cc) on this machine")
+
+DRIVES: dict[str, Drive] = {
+    "hybrid": Hybrid(),
+    "fixed": FixedHeight(-0.02),
+    "exact": ExactDecoupling(),
+}
+
+
+def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
+    try:
+        cli.main(list(argv))
+    except SystemExit as exc:
+        code = int(exc.code or 0)
+    else:
+        code = 0
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def _compile(folder: Path, real: str) -> ctypes.CDLL:
+    assert CC is not None
+    lib = folder / f"controller_{real}.so"
+    subprocess.run([CC, "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2",
+                    "-shared", "-fPIC", f"-DSD_REAL={real}", "-o", str(lib),
+                    str(folder / "stagedecouple_controller.c")], check=True,
+                   capture_output=True)
+    dll = ctypes.CDLL(str(lib))
+    dll.sd_controller_state_size.restype = ctypes.c_size_t
+    dll.sd_controller_reset.argtypes = [ctypes.c_void_p]
+    dll.sd_controller_step.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_double),
+                                       ctypes.POINTER(ctypes.c_double)]
+    return dll
+
+
+def _c_step(dll: ctypes.CDLL, params: StageParameters, rate: float, delay: int,
+            step_m: float = 100e-6, duration_s: float = 0.4) -> dict[str, float]:
+    """The step test with the compiled controller, the ZOH plant and a delay of ``delay``."""
+    plant = zoh(plant_state_space(params), 1.0 / rate)
+    state = ctypes.create_string_buffer(dll.sd_controller_state_size())
+    dll.sd_controller_reset(state)
+    inp, out = (ctypes.c_double * 4)(), (ctypes.c_double * 3)()
+    x = np.zeros(plant.n_states)
+    queue = [np.zeros(3)] * delay
+    n = round(duration_s * rate) + 1
+    theta, forces = np.empty(n), np.empty((n, 3))
+    for k in range(n):
+        y = plant.C @ x
+        inp[:] = [step_m, 0.0, float(y[0]), float(y[1])]
+        dll.sd_controller_step(state, inp, out)
+        queue.append(np.array(out[:]))
+        u = queue.pop(0)
+        theta[k], forces[k] = y[1], u
+        x = plant.A @ x + plant.B @ u
+    peak = np.max(np.abs(forces), axis=0)
+    return {"theta": float(np.max(np.abs(theta))) * 1e6, "f_x1": float(peak[0]),
+            "f_x2": float(peak[1]), "tau_y": float(peak[2])}
+
+
+def _relative(c: dict[str, float], ref: dict[str, float]) -> float:
+    return max(abs(c[k] / ref[k] - 1.0) for k in ref)
+
+
+@needs_cc
+@pytest.mark.parametrize(("name", "delay"),
+                         [("hybrid", 0), ("fixed", 0), ("exact", 0), ("hybrid", 1)])
+def test_compiled_controller_steps_like_the_simulation(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], name: str, delay: int
+) -> None:
+    p = StageParameters()
+    design = tmp_path / "tuned.toml"
+    save_design(design, p, DRIVES[name].resolved(p), LoopSettings(delay_samples=delay))
+    code, _, err = run(capsys, "export", "--stage", str(design), "--out", str(tmp_path / "c"))
+    assert code == 0, err
+    code, out, err = run(capsys, "step", "--stage", str(design), "--json")
+    assert code == 0, err
+    step = json.loads(out)
+    assert step["sampled"] and step["margins_sampled"] is not None
+    ref = {"theta": step["peak_theta_error_urad"], **step["peak_force_n"],
+           "tau_y": step["peak_torque_nm"]}
+    doc = json.loads((tmp_path / "c" / "controller.json").read_text())
+    assert doc["delay_samples"] == delay and doc["sample_rate_hz"] == 10e3
+    for real, tol in (("double", 1e-9), ("float", 1e-4)):
+        c = _c_step(_compile(tmp_path / "c", real), p, doc["sample_rate_hz"], delay)
+        assert _relative(c, ref) < tol, (real, c, ref)
+
+
+def test_sections_are_the_simulations_tustin_parts() -> None:
+    """Both forms of the sections equal the state-space Tustin maps the loop uses."""
+    p, rate = StageParameters(), 10e3
+    f = np.geomspace(0.1, 4999.0, 60)
+    c1, c2 = design_axis_controllers(p)
+    for drive in (*DRIVES.values(), Hybrid(filter_order=3), Hybrid(form="c")):
+        ctrl = sampled_controller(p, drive, LoopSettings())
+        pairs = ((ctrl.c1, controller_system(c1)), (ctrl.c2, controller_system(c2)))
+        split = tustin(drive.split(p), 1.0 / rate).frequency_response(f)[0, 0]
+        for sections, system in pairs:
+            ref = tustin(system, 1.0 / rate).frequency_response(f)[0, 0]
+            for form in ("sos", "delta"):
+                assert np.allclose(sections.response(f, rate, form), ref, rtol=1e-9, atol=0)
+        for form in ("sos", "delta"):
+            assert np.allclose(ctrl.split.response(f, rate, form), split, rtol=1e-9, atol=0)
+
+
+def test_integrators_stay_exact_and_sections_stay_second_order() -> None:
+    ctrl = sampled_controller(StageParameters(), Hybrid(filter_order=4), LoopSettings())
+    assert 2 <= ctrl.split.n_sections <= 4   # four poles: pairs or singles, never more
+    integrator = [row for row in ctrl.c1.sos if row[4] == -1.0 and row[5] == 0.0]
+    assert len(integrator) == 1               # 1 − z⁻¹ exactly
+    assert [row for row in ctrl.c1.delta if row[5] == 0.0 and row[4] == 1.0]
+    s = tustin_sections([-1.0 + 2.0j, -1.0 - 2.0j], [-3.0 + 1.0j, -3.0 - 1.0j, 0.0], 5.0, 100.0)
+    assert s.n_sections == 2
+
+
+def test_export_refusals(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code, _, err = run(capsys, "export", "--drive", "hybrid", "--delay-samples", "-1",
+                       "--out", str(tmp_path / "x"))
+    assert code == 2 and "--delay-samples" in err and err.count("\n") == 1
+    with pytest.raises(InputError, match="sampled loop"):
+        sampled_controller(StageParameters(), Hybrid(), LoopSettings(sample_rate_hz=None))
+    code, _, err = run(capsys, "export", "--drive", "cor", "--out", str(tmp_path / "y"))
+    assert code == 0
+    code, _, err = run(capsys, "export", "--drive", "cor", "--out", str(tmp_path / "y"))
+    assert code == 2 and "--force" in err
+    from stagedecouple.model.lti import StateSpace
+
+    bad = StateSpace(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((2, 0)), np.ones((2, 1)))
+    with pytest.raises(InputError, match="f_x2"):
+        split_sections(bad, 10e3)
+
+
+def test_controller_json_is_self_describing(tmp_path: Path,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, _ = run(capsys, "export", "--drive", "hybrid", "--form", "c", "--out",
+                       str(tmp_path / "c"), "--json")
+    assert code == 0
+    summary = json.loads(out)
+    assert summary["drive"]["form"] == "d"    # exported in the one-filter form of Fig. 7(d)
+    doc = json.loads((tmp_path / "c" / "controller.json").read_text())
+    assert [i["name"] for i in doc["inputs"]] == ["x_ref", "theta_ref", "x_m", "theta_y"]
+    assert [o["unit"] for o in doc["outputs"]] == ["N", "N", "N m"]
+    assert doc["stage"] == StageParameters().to_dict()
+    for f in doc["filters"]:
+        assert all(len(row) == 6 and row[3] == 1.0 for row in f["sections"])
+        assert len(f["delta_sections"]) == len(f["sections"])
+    header = (tmp_path / "c" / "stagedecouple_controller.h").read_text()
+    assert "#define SD_SAMPLE_RATE_HZ 10000.0" in header
+    source = (tmp_path / "c" / "stagedecouple_controller.c").read_text()
+    assert "malloc" not in source and "static SD_REAL sd_" in source  # the one helper
+    assert "static SD_REAL " not in source.replace("static SD_REAL sd_cascade", "")
