@@ -19,6 +19,7 @@ if TYPE_CHECKING:  # imported lazily by the commands that use them
 
 from stagedecouple.cli.common import (
     CutoffOption,
+    DelaySamplesOption,
     DriveOption,
     FilterOrderOption,
     ForceOption,
@@ -78,6 +79,7 @@ def measure(
     ] = False,
     pole_hz: PoleHzOption = None,
     plant: PlantOption = None,
+    delay_samples: DelaySamplesOption = None,
     force: ForceOption = False,
 ) -> None:
     """Measure the 2×2 plant FRF in closed loop (multisine, sensor noise) into a CSV file.
@@ -91,7 +93,7 @@ def measure(
     design = _design(stage)
     p = design.stage
     d = _design_drive(design, drive, lfx, cutoff, form, filter_order, low, high)
-    loop = _loop_settings(design, pole_hz, None, False, nominal_model)
+    loop = _loop_settings(design, pole_hz, None, False, nominal_model, delay_samples)
     _notes(p, d)
     check_output_file(out, force)
     settings = MeasurementSettings(
@@ -101,7 +103,7 @@ def measure(
     )
     true, drive_run, controllers = _on_plant(p, d, loop, plant)
     frf_data = measure_frf(true, drive_run, settings, controllers, pole_hz=loop.pole_hz,
-                           nominal_model=loop.nominal_model)
+                           nominal_model=loop.nominal_model, delay_samples=loop.delay_samples)
     write_frf(frf_data, out)
     coherence = frf_data.coherence
     worst = "" if coherence is None else (
@@ -249,6 +251,7 @@ def tune_command(
                      help="Write the fitted stage with the tuned hybrid as [drive] and [loop]; "
                           "then `step --stage FILE` runs it."),
     ] = None,
+    delay_samples: DelaySamplesOption = None,
     force: ForceOption = False,
 ) -> None:
     """Identify the stage from a measured FRF and tune the hybrid drive (exit 1 if no fit).
@@ -271,7 +274,7 @@ def tune_command(
     data: dict[str, Any] = {**tuning.to_dict(), "drive": tuned.to_dict(),
                             "converged": result.converged}
     if out is not None and result.converged:
-        save_design(out, result.parameters, tuned, LoopSettings())
+        save_design(out, result.parameters, tuned, LoopSettings(delay_samples=delay_samples or 0))
         typer.echo(f"wrote {out}", err=True)
     if as_json:
         _print_json(data)

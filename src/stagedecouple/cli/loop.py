@@ -164,6 +164,7 @@ def scan(
     sample_rate: SampleRateOption = None,
     nominal_model: NominalModelOption = None,
     plant: PlantOption = None,
+    delay_samples: DelaySamplesOption = None,
     as_json: JsonOption = False,
     out: Annotated[
         Path | None,
@@ -187,7 +188,7 @@ def scan(
 
     design = _design(stage)
     p = design.stage
-    loop = _loop_settings(design, pole_hz, sample_rate, False, nominal_model)
+    loop = _loop_settings(design, pole_hz, sample_rate, False, nominal_model, delay_samples)
     rate = loop.sample_rate_hz or 10e3
     if all_drives:
         if any(v is not None for v in (drive, lfx, cutoff, filter_order, form, low, high)):
@@ -214,7 +215,7 @@ def scan(
         scan_tests(true, [drive_run], profile, sample_rate_hz=rate, feedforward=mode,
                    exposure_window_s=window_ms * 1e-3, controllers=controllers,
                    pole_hz=loop.pole_hz, feedforward_params=p,
-                   nominal_model=loop.nominal_model)[0]
+                   nominal_model=loop.nominal_model, delay_samples=loop.delay_samples)[0]
         for true, drive_run, controllers in runs
     ]
     if out is not None:

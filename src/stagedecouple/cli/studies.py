@@ -20,6 +20,7 @@ if TYPE_CHECKING:  # imported lazily by the commands that use them
 
 from stagedecouple.cli.common import (
     CutoffOption,
+    DelaySamplesOption,
     DriveOption,
     DurationOption,
     FilterOrderOption,
@@ -66,6 +67,7 @@ def sweep(
     form: FormOption = None,
     filter_order: FilterOrderOption = None,
     nominal_model: NominalModelOption = None,
+    delay_samples: DelaySamplesOption = None,
     metric: Annotated[
         list[str] | None,
         typer.Option("--metric", metavar="NAME [NAME ...]",
@@ -129,11 +131,13 @@ def sweep(
     if drive is None and lfx is None and design.drive is None:
         drive = "hybrid"  # the sweep's default base drive
     base = _design_drive(design, drive, lfx, cutoff, form, filter_order, low, high)
-    loop = _loop_settings(design, pole_hz, sample_rate, continuous, nominal_model)
+    loop = _loop_settings(design, pole_hz, sample_rate, continuous, nominal_model,
+                          delay_samples)
     spec = SweepSpec(
         axes, tuple(metric or ("peak_theta_error_urad",)), design.stage, base,
         pole_hz=loop.pole_hz, nominal_model=loop.nominal_model, payload_height_m=payload_height,
         sample_rate_hz=loop.sample_rate_hz, duration_s=duration, chunk_size=chunk,
+        delay_samples=loop.delay_samples,
     )
     if plot is not None and plot not in spec.metrics:
         raise InputError(f"--plot {plot}: not one of the metrics of this sweep")
@@ -230,7 +234,7 @@ def _evaluation(loop: LoopSettings) -> Any:
         raise InputError("the robustness study runs the sampled loop; the stage file's [loop] "
                          "says continuous = true (give --sample-rate)")
     return EvaluationSettings(sample_rate_hz=loop.sample_rate_hz, pole_hz=loop.pole_hz,
-                              nominal_model=loop.nominal_model)
+                              nominal_model=loop.nominal_model, delay_samples=loop.delay_samples)
 
 
 def _check_samples(samples: int) -> None:
@@ -268,6 +272,7 @@ def robust_command(
     pole_hz: PoleHzOption = None,
     sample_rate: SampleRateOption = None,
     nominal_model: NominalModelOption = None,
+    delay_samples: DelaySamplesOption = None,
     tolerance: ToleranceOption = 0.1,
     tol: TolOption = None,
     payload_shift: PayloadShiftOption = 0.2,
@@ -286,7 +291,7 @@ def robust_command(
     design = _design(stage)
     p = design.stage
     d = _design_drive(design, drive, lfx, cutoff, form, filter_order, low, high)
-    loop = _loop_settings(design, pole_hz, sample_rate, False, nominal_model)
+    loop = _loop_settings(design, pole_hz, sample_rate, False, nominal_model, delay_samples)
     evaluation = _evaluation(loop)
     _notes(p, d)
     _check_samples(samples)
@@ -341,6 +346,7 @@ def optimize_command(
     pole_hz: PoleHzOption = None,
     sample_rate: SampleRateOption = None,
     nominal_model: NominalModelOption = None,
+    delay_samples: DelaySamplesOption = None,
     samples: SamplesOption = 200,
     seed: SeedOption = 0,
     as_json: JsonOption = False,
@@ -364,7 +370,7 @@ def optimize_command(
     design = _design(stage)
     p = design.stage
     _check_samples(samples)
-    loop = _loop_settings(design, pole_hz, sample_rate, False, nominal_model)
+    loop = _loop_settings(design, pole_hz, sample_rate, False, nominal_model, delay_samples)
     evaluation = _evaluation(loop)
     _check_out_folder(out, force)
     u = _uncertainty(p, tolerance, tol, payload_shift)

@@ -197,6 +197,7 @@ def measure_frf(
     pole_hz: float = 20.0,
     *,
     nominal_model: NominalModel = "suspended",
+    delay_samples: int = 0,
 ) -> FRF:
     """Measure the 2×2 plant FRF of a stage under a drive, in closed loop, with noise.
 
@@ -219,6 +220,9 @@ def measure_frf(
         Closed-loop pole frequency of the default controllers, Hz (default 20).
     nominal_model : {"suspended", "rigid"}
         The axis models the default controllers are designed on.
+    delay_samples : int
+        The computation delay between controller and plant, samples (the plant FRF
+        estimated from the plant inputs does not contain it).
 
     Examples
     --------
@@ -229,7 +233,8 @@ def measure_frf(
     """
     cfg = settings or MeasurementSettings()
     loop = closed_loop(params, drive, controllers=controllers, pole_hz=pole_hz,
-                       sample_rate_hz=cfg.sample_rate_hz, nominal_model=nominal_model)
+                       sample_rate_hz=cfg.sample_rate_hz, nominal_model=nominal_model,
+                       delay_samples=delay_samples)
     stability = loop.stability()
     if not stability.stable:
         raise InputError(f"cannot measure: the closed loop is {stability.describe()}")

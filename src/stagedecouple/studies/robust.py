@@ -65,6 +65,7 @@ from stagedecouple.loop.closed import (
     RationalController,
     close_loop,
     controller_system,
+    delay_samples,
     sampled_parts,
 )
 from stagedecouple.loop.design import NOMINAL_MODELS, NominalModel, design_axis_controllers
@@ -518,6 +519,8 @@ class EvaluationSettings:
         Log-spaced frequencies in that band.
     nominal_model : {"suspended", "rigid"}
         The axis models the controllers are designed on.
+    delay_samples : int
+        The computation delay between controller and plant, samples.
     """
 
     sample_rate_hz: float = 10e3
@@ -527,9 +530,11 @@ class EvaluationSettings:
     band_hz: tuple[float, float] = (1.0, 1000.0)
     band_points: int = 200
     nominal_model: NominalModel = "suspended"
+    delay_samples: int = 0
 
     def __post_init__(self) -> None:
         positive("sample_rate_hz", self.sample_rate_hz)
+        delay_samples(self.delay_samples)
         positive("duration_s", self.duration_s, largest=MAX_DURATION_S)
         positive("pole_hz", self.pole_hz)
         if self.nominal_model not in NOMINAL_MODELS:
@@ -647,7 +652,7 @@ class StepTester:
         c1, c2 = self.controllers
         split = implemented(drive, self.nominal).split(self.nominal)
         return sampled_parts(controller_system(c1), controller_system(c2), split,
-                             self.settings.sample_rate_hz)
+                             self.settings.sample_rate_hz, self.settings.delay_samples)
 
     def run(
         self,

@@ -665,6 +665,7 @@ def scan_test(
     feedforward_params: StageParameters | None = None,
     *,
     nominal_model: NominalModel = "suspended",
+    delay_samples: int = 0,
 ) -> ScanResult:
     """Run the scan test: the sampled loop of Fig. 9 follows a scan with feedforward.
 
@@ -695,6 +696,9 @@ def scan_test(
         The stage model the feedforward gains are taken from; ``params`` by default.
     nominal_model : {"suspended", "rigid"}
         The axis models the default controllers are designed on.
+    delay_samples : int
+        The computation delay between controller and plant, samples (the feedforward,
+        computed by the target too, is delayed with the controller's output).
 
     Raises
     ------
@@ -715,7 +719,8 @@ def scan_test(
     setpoint = prof.sample(sample_rate_hz)
     w = _window_samples(exposure_window_s, setpoint)
     loop = closed_loop(params, drive, controllers=controllers, pole_hz=pole_hz,
-                       sample_rate_hz=sample_rate_hz, nominal_model=nominal_model)
+                       sample_rate_hz=sample_rate_hz, nominal_model=nominal_model,
+                       delay_samples=delay_samples)
     stability = loop.stability()
     if not stability.stable:
         raise InputError(f"cannot run the scan test: the closed loop is {stability.describe()}")
@@ -774,6 +779,7 @@ def scan_tests(
     feedforward_params: StageParameters | None = None,
     *,
     nominal_model: NominalModel = "suspended",
+    delay_samples: int = 0,
 ) -> list[ScanResult]:
     """:func:`scan_test` for several drives with the same move and settings.
 
@@ -800,6 +806,9 @@ def scan_tests(
         The stage model the feedforward gains are taken from; ``params`` by default.
     nominal_model : {"suspended", "rigid"}
         The axis models the default controllers are designed on.
+    delay_samples : int
+        The computation delay between controller and plant, samples (the feedforward,
+        computed by the target too, is delayed with the controller's output).
 
     Examples
     --------
@@ -812,6 +821,7 @@ def scan_tests(
         raise InputError("give at least one drive for the scan test")
     return [
         scan_test(params, d, profile, sample_rate_hz, feedforward, exposure_window_s,
-                  controllers, pole_hz, feedforward_params, nominal_model=nominal_model)
+                  controllers, pole_hz, feedforward_params, nominal_model=nominal_model,
+                  delay_samples=delay_samples)
         for d in drives
     ]

@@ -175,6 +175,8 @@ class SweepSpec:
         The band of ``peak_g21_rad_per_n``, Hz.
     chunk_size : int
         Designs a chunk (dimensionless), at least 1.
+    delay_samples : int
+        The computation delay of the sampled loops, samples.
     """
 
     axes: tuple[Axis, ...]
@@ -189,6 +191,7 @@ class SweepSpec:
     duration_s: float = 0.4
     band_hz: tuple[float, float] = (1.0, 1000.0)
     chunk_size: int = 500
+    delay_samples: int = 0
 
     def __post_init__(self) -> None:
         if not self.axes:
@@ -229,6 +232,8 @@ class SweepSpec:
         data = asdict(self)
         data["stage"] = self.stage.to_dict()
         data["drive"] = self.drive.to_dict()
+        if not self.delay_samples:  # the spec of a sweep from before the delay existed
+            del data["delay_samples"]
         return json.dumps(data, sort_keys=True)
 
 
@@ -328,7 +333,7 @@ def run_chunk(spec: SweepSpec, chunk: int) -> Rows:
                                  pole, nominal_model=spec.nominal_model)
     metrics = engine.evaluate(designs, spec.metrics, step_m=spec.step_m,
                               duration_s=spec.duration_s, sample_rate_hz=spec.sample_rate_hz,
-                              band_hz=spec.band_hz)
+                              band_hz=spec.band_hz, delay_samples=spec.delay_samples)
     for name, value in metrics.items():
         rows[name][good] = value
     return rows
