@@ -183,3 +183,24 @@ def test_design_file_delay(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
                  .replace("sample_rate_hz = 10000.0\n", ""))
     with pytest.raises(InputError, match="continuous"):
         load_design(f)
+
+
+@pytest.mark.parametrize("drive", [Hybrid(), ExactDecoupling(), FixedHeight("cog")])
+def test_state_space_margins_equal_python_control(drive: Drive) -> None:
+    """The control-free margins of step --json against the polynomial method of control."""
+    from conftest import SECOND_STAGE
+    from stagedecouple.loop.analysis import loop_systems, margins_from_system
+
+    for p in (StageParameters(), SECOND_STAGE):
+        loop = closed_loop(p, drive)
+        ours = loop_margins(loop)["margins"]
+        theirs = loop_systems(p, drive, (loop.c1, loop.c2))
+        for axis, system in zip(("x", "theta_y"), theirs, strict=True):
+            ref = margins_from_system(system)
+            m = ours[axis]
+            assert m["method"] == "state_space"
+            assert m["phase_margins_deg"] == pytest.approx(list(ref.phase_margins_deg), abs=1e-9)
+            assert m["gain_crossovers_hz"] == pytest.approx(list(ref.gain_crossovers_hz),
+                                                            rel=1e-10)
+            assert m["modulus_margin"] == pytest.approx(ref.modulus_margin, rel=1e-10)
+            assert (m["gain_margin"] is None) == np.isinf(ref.gain_margin)

@@ -82,6 +82,7 @@ __all__ = [
     "loop_systems",
     "margins_from_response",
     "margins_from_sampled",
+    "margins_from_state_space",
     "margins_from_system",
     "relative_gain_array",
     "row_dominance",
@@ -171,8 +172,9 @@ class Margins:
     phase_margins_deg, gain_crossovers_hz : tuple of float
         All gain crossovers, ascending, and their phase margins.
     method : str
-        ``"system"`` (:func:`margins_from_system`), ``"grid"`` (:func:`margins_from_response`)
-        or ``"sampled"`` (:func:`margins_from_sampled`).
+        ``"system"`` (:func:`margins_from_system`), ``"grid"`` (:func:`margins_from_response`),
+        ``"sampled"`` (:func:`margins_from_sampled`) or ``"state_space"``
+        (:func:`margins_from_state_space`).
     """
 
     gain_margin: float
@@ -399,7 +401,8 @@ def margins_from_response(frequency_hz: ArrayLike, loop_gain: ArrayLike) -> Marg
 
 
 _SAMPLED_GRID_POINTS = 4000
-"""Log-spaced frequencies per decade-span grid of :func:`margins_from_sampled`."""
+"""Log-spaced frequencies of the grid of :func:`margins_from_sampled` (and the continuous
+:func:`margins_from_state_space`); it only brackets the crossings, which are then refined."""
 
 _SAMPLED_GRID_DECADES = 7
 """The grid of :func:`margins_from_sampled` spans this many decades below Nyquist."""
@@ -411,12 +414,12 @@ def margins_from_sampled(system: StateSpace) -> Margins:
     ``L(e^{jωT})`` is evaluated exactly (:meth:`StateSpace.evaluate`) on a
     log grid of :data:`_SAMPLED_GRID_POINTS` frequencies from ``10⁻⁷ f_N`` to the
     Nyquist frequency ``f_N = 1/(2T)``; every crossing the grid brackets is then
-    located by Brent's method on the exact response (``log|L| = 0`` for a gain
+    located by bisection (to the last bit) on the exact response (``log|L| = 0`` for a gain
     crossover, ``Im L = 0`` with ``Re L < 0`` for a phase crossover), so the
     frequencies and margins do not depend on the grid. ``L(−1)`` is real: if it
     is negative, Nyquist itself is a phase crossover. The modulus margin
-    ``min |1 + L|`` is refined by a bounded scalar minimization around the grid's
-    minimum. Conventions as :func:`margins_from_system`.
+    ``min |1 + L|`` is refined by golden-section search around the grid's minimum.
+    Conventions as :func:`margins_from_system`.
 
     Parameters
     ----------
@@ -439,8 +442,6 @@ def margins_from_sampled(system: StateSpace) -> Margins:
     >>> round(m.gain_margin, 9), m.phase_crossover_hz, m.phase_margin_deg
     (2.0, 500.0, inf)
     """
-    from scipy import optimize
-
     if system.dt is None:
         raise InputError("margins_from_sampled needs a sampled loop gain (dt)")
     if system.batch_shape or system.D.shape[-2:] != (1, 1):
@@ -453,39 +454,142 @@ def margins_from_sampled(system: StateSpace) -> Margins:
             return np.zeros(0, dtype=complex)
         return np.asarray(system.evaluate(np.exp(2j * np.pi * f * dt))[0, 0], dtype=complex)
 
-    def one(f: float) -> complex:
-        return complex(loop_at(np.array([f]))[0])
-
     f = nyquist * np.logspace(-_SAMPLED_GRID_DECADES, 0.0, _SAMPLED_GRID_POINTS)
     f[-1] = nyquist
+    return _searched_margins(loop_at, f, True, math.inf, "sampled")
+
+
+def _searched_margins(
+    loop_at: Any, f: FloatArray, nyquist_end: bool, at_infinity: float, method: str
+) -> Margins:
+    """Margins of ``loop_at(f)`` (Hz) from a grid: every bracketed crossing refined by
+    bisection on the exact response; with ``nyquist_end`` the last point is Nyquist, where a
+    sampled ``L`` is real; ``at_infinity`` is ``|1 + L(∞)|`` of a continuous loop."""
     loop = loop_at(f)
     with np.errstate(divide="ignore"):
         logmag = np.log(np.abs(loop))
     gain_brackets = np.flatnonzero(np.sign(logmag[:-1]) * np.sign(logmag[1:]) < 0.0)
-    wc_hz = np.array([optimize.brentq(lambda x: math.log(abs(one(x))), f[i], f[i + 1],
-                                      xtol=1e-14 * f[i], rtol=1e-15)
-                      for i in gain_brackets])
+    wc_hz = _bisect(lambda x: np.log(np.abs(loop_at(x))), f[gain_brackets],
+                    f[gain_brackets + 1])
     pm = _phase_margin(loop_at(wc_hz))
 
     negative = (loop.real[:-1] < 0.0) & (loop.real[1:] < 0.0)
     phase_brackets = np.flatnonzero(negative & (np.sign(loop.imag[:-1])
                                                 * np.sign(loop.imag[1:]) < 0.0))
-    w180 = [optimize.brentq(lambda x: one(x).imag, f[i], f[i + 1], xtol=1e-14 * f[i],
-                            rtol=1e-15) for i in phase_brackets]
-    if loop[-1].real < 0.0:
-        w180.append(nyquist)
-    w180_hz = np.array(w180, dtype=float)
+    at_nyquist = nyquist_end and loop[-1].real < 0.0
+    if at_nyquist:  # L(−1) is real: Nyquist itself is the crossing, not a bracket before it
+        phase_brackets = phase_brackets[phase_brackets + 1 < f.size - 1]
+    w180_hz = _bisect(lambda x: loop_at(x).imag, f[phase_brackets], f[phase_brackets + 1])
+    if at_nyquist:
+        w180_hz = np.append(w180_hz, f[-1])
     with np.errstate(divide="ignore"):
         gm = 1.0 / np.abs(loop_at(w180_hz))
 
     distance = np.abs(1.0 + loop)
     k = int(np.argmin(distance))
     lo, hi = f[max(k - 1, 0)], f[min(k + 1, f.size - 1)]
-    best = optimize.minimize_scalar(lambda x: abs(1.0 + one(x)), bounds=(lo, hi),
-                                    method="bounded", options={"xatol": 1e-12 * hi})
-    sm, sm_hz = (float(best.fun), float(best.x)) if best.fun < distance[k] else (
-        float(distance[k]), float(f[k]))
-    return _assemble(gm, w180_hz, pm, wc_hz, sm, sm_hz, "sampled")
+    sm_hz = _golden_minimum(lambda x: np.abs(1.0 + loop_at(x)), float(lo), float(hi))
+    sm = float(np.abs(1.0 + loop_at(np.array([sm_hz])))[0])
+    if sm > distance[k]:
+        sm, sm_hz = float(distance[k]), float(f[k])
+    if at_infinity < sm:
+        sm, sm_hz = at_infinity, math.inf
+    return _assemble(gm, w180_hz, pm, wc_hz, sm, sm_hz, method)
+
+
+def _bisect(g: Any, lo: FloatArray, hi: FloatArray, steps: int = 100) -> FloatArray:
+    """Roots of ``g`` in the brackets ``[lo, hi]`` (a sign change in each), all at once.
+
+    The Illinois variant of regula falsi in ``log f`` (superlinear, and the root stays
+    bracketed), one vectorized call of ``g`` a step, until every bracket is a few
+    ulps wide or its ``g`` is zero.
+    """
+    a, b = np.log(np.asarray(lo, dtype=float)), np.log(np.asarray(hi, dtype=float))
+    if a.size == 0:
+        return np.zeros(0)
+    ga, gb = g(np.exp(a)), g(np.exp(b))
+    side = np.zeros(a.shape, dtype=int)
+    x = 0.5 * (a + b)
+    for _ in range(steps):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = np.where(gb != ga, (a * gb - b * ga) / (gb - ga), 0.5 * (a + b))
+        x = np.where((x > np.minimum(a, b)) & (x < np.maximum(a, b)), x, 0.5 * (a + b))
+        gx = g(np.exp(x))
+        left = np.sign(gx) == np.sign(ga)            # the root is in [x, b]
+        a, ga, b, gb = (np.where(left, x, a), np.where(left, gx, ga),
+                        np.where(left, b, x), np.where(left, gb, gx))
+        # Illinois: halve the value at an end that stays twice in a row
+        ga = np.where(~left & (side == -1), 0.5 * ga, ga)
+        gb = np.where(left & (side == 1), 0.5 * gb, gb)
+        side = np.where(left, 1, -1)
+        if np.all((np.abs(b - a) <= 4e-16 * np.maximum(np.abs(a), 1.0)) | (gx == 0.0)):
+            break
+    return np.asarray(np.exp(x), dtype=float)
+
+
+def _golden_minimum(g: Any, lo: float, hi: float, steps: int = 30) -> float:
+    """The minimum of a unimodal ``g`` on ``[lo, hi]`` by golden-section search in ``log f``
+    (30 steps shrink a grid cell 1e6 times: the value, flat at its minimum, to ~1e-12)."""
+    a, b = math.log(lo), math.log(hi)
+    r = (math.sqrt(5.0) - 1.0) / 2.0
+    c, d = b - r * (b - a), a + r * (b - a)
+    gc, gd = (float(v) for v in g(np.exp(np.array([c, d]))))
+    for _ in range(steps):
+        if gc < gd:
+            b, d, gd = d, c, gc
+            c = b - r * (b - a)
+            gc = float(g(np.exp(np.array([c])))[0])
+        else:
+            a, c, gc = c, d, gd
+            d = a + r * (b - a)
+            gd = float(g(np.exp(np.array([d])))[0])
+    return math.exp(0.5 * (a + b))
+
+
+def margins_from_state_space(system: StateSpace) -> Margins:
+    r"""Margins of a continuous SISO loop gain given as a :class:`StateSpace`, without control.
+
+    The method of :func:`margins_from_sampled` on ``L(j2πf)``: a log grid of
+    :data:`_SAMPLED_GRID_POINTS` frequencies spanning three decades beyond the
+    smallest and the largest non-zero pole magnitude, each bracketed crossing
+    refined by bisection on the exact response (the grid decides only which
+    crossings exist). The same numbers as :func:`margins_from_system` (checked in
+    the tests) without importing :mod:`control`, so ``step`` starts fast.
+
+    Parameters
+    ----------
+    system : StateSpace
+        The loop gain, SISO, continuous (``dt`` None).
+
+    Returns
+    -------
+    Margins
+        With ``method = "state_space"``; frequencies in Hz.
+
+    Examples
+    --------
+    ``L = 8/(s (s + 1)(s + 2))`` crosses −180° at ``ω = √2`` where ``|L| = 4/3``:
+
+    >>> from stagedecouple.model.lti import realize
+    >>> m = margins_from_state_space(realize([8.0], [1.0, 3.0, 2.0, 0.0]))
+    >>> round(m.gain_margin, 9), round(m.phase_crossover_hz * 2 * np.pi, 9)
+    (0.75, 1.414213562)
+    """
+    if system.dt is not None:
+        raise InputError("margins_from_state_space handles continuous-time loops only")
+    if system.batch_shape or system.D.shape[-2:] != (1, 1):
+        raise InputError("margins need one SISO loop gain")
+    mags = np.abs(system.poles()) / (2.0 * np.pi)
+    mags = mags[mags > 1e-12 * max(1.0, float(mags.max(initial=0.0)))]
+    lo, hi = (float(mags.min()), float(mags.max())) if mags.size else (1.0, 1.0)
+    f = np.geomspace(lo * 1e-3, hi * 1e3, _SAMPLED_GRID_POINTS)
+
+    def loop_at(x: FloatArray) -> ComplexArray:
+        if x.size == 0:
+            return np.zeros(0, dtype=complex)
+        return np.asarray(system.evaluate(2j * np.pi * x)[0, 0], dtype=complex)
+
+    return _searched_margins(loop_at, f, False, abs(1.0 + float(system.D[0, 0])), "state_space")
 
 
 def _series(plant: StateSpace, k: StateSpace) -> StateSpace:
@@ -549,10 +653,20 @@ def sampled_loop_systems(
     """
     if controllers is None:
         controllers = design_axis_controllers(params, pole_hz, nominal_model=nominal_model)
-    c1, c2 = _controllers(params, controllers, pole_hz)  # checks the pair
+    return _loop_gains(params, drive, controllers, sample_rate(sample_rate_hz), delay_samples)
+
+
+def _loop_gains(
+    params: StageParameters, drive: Drive,
+    controllers: tuple[RationalController, RationalController],
+    sample_rate_hz: float | None, delay_samples: int,
+) -> tuple[StateSpace, StateSpace]:
+    """``L_x``, ``L_θ`` from the kernel's parts, sampled (ZOH plant) or continuous (None)."""
+    c1, c2 = _controllers(params, controllers, 20.0)  # checks the pair
     k = sampled_parts(controller_system(c1), controller_system(c2), drive.split(params),
-                      sample_rate(sample_rate_hz), delay_samples)
-    open_loop = _series(zoh(plant_state_space(params), float(k.dt or 0.0)), k)
+                      sample_rate_hz, delay_samples)
+    plant = plant_state_space(params)
+    open_loop = _series(plant if k.dt is None else zoh(plant, k.dt), k)
     return _row_col(open_loop, 0, 0), _row_col(open_loop, 1, 1)
 
 
@@ -615,11 +729,13 @@ def sampled_margins(
 def loop_margins(loop: ClosedLoop) -> dict[str, Any]:
     """The margins of a closed loop's two SISO loops, continuous and (if sampled) sampled.
 
-    ``"margins"``: of the continuous loop gains (:func:`loop_systems`,
-    :func:`margins_from_system`); ``"margins_sampled"``: of the loop as the target
-    runs it, with its computation delay (:func:`sampled_margins`), or ``None`` for a
-    continuous loop. Each is ``{"x": …, "theta_y": …}`` of :meth:`Margins.to_dict`.
-    The true stage, the drive and the controllers are the loop's own.
+    ``"margins"``: of the continuous loop gains (the kernel's parts,
+    :func:`margins_from_state_space`: the numbers of :func:`loop_systems` and
+    :func:`margins_from_system`, without importing :mod:`control`);
+    ``"margins_sampled"``: of the loop as the target runs it, with its computation delay
+    (:func:`sampled_margins`), or ``None`` for a continuous loop. Each is
+    ``{"x": …, "theta_y": …}`` of :meth:`Margins.to_dict`. The true stage, the drive and
+    the controllers are the loop's own.
 
     Parameters
     ----------
@@ -635,10 +751,10 @@ def loop_margins(loop: ClosedLoop) -> dict[str, Any]:
     (57.2, 0)
     """
     controllers = (loop.c1, loop.c2)
-    lx, lt = loop_systems(loop.params, loop.drive, controllers)
+    lx, lt = _loop_gains(loop.params, loop.drive, controllers, None, 0)
     out: dict[str, Any] = {
-        "margins": {"x": margins_from_system(lx).to_dict(),
-                    "theta_y": margins_from_system(lt).to_dict()},
+        "margins": {"x": margins_from_state_space(lx).to_dict(),
+                    "theta_y": margins_from_state_space(lt).to_dict()},
         "margins_sampled": None,
         "delay_samples": loop.delay_samples,
     }
