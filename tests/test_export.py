@@ -93,6 +93,16 @@ def _relative(c: dict[str, float], ref: dict[str, float]) -> float:
     return max(abs(c[k] / ref[k] - 1.0) for k in ref)
 
 
+FLOAT_FLOOR = {"theta": 2e-6, "tau_y": 5e-9}
+"""What single precision resolves of the pitch loop's peaks, µrad and N·m: a motor force of
+9 N is rounded to 5e-7 N, whose torque on the 0.1 m between the motors moves θ_y by
+~3e-13 rad within a millisecond, and c2 (7e3 N·m/rad at high frequency) turns that into
+~2e-9 N·m. The exact drive's peak θ_y error (1.4e-3 µrad, what is left of the
+cancellation) and torque (6e-6 N·m) lie there: 1e-4 of them is below the floor (measured
+2e-4 to 4e-4 relative, with and without FMA contraction). The motor forces, and every
+number of the other drives, are held to 1e-4 relative with no floor."""
+
+
 @needs_cc
 @pytest.mark.parametrize(("name", "delay"),
                          [("hybrid", 0), ("fixed", 0), ("exact", 0), ("hybrid", 1)])
@@ -114,7 +124,11 @@ def test_compiled_controller_steps_like_the_simulation(
     assert doc["delay_samples"] == delay and doc["sample_rate_hz"] == 10e3
     for real, tol in (("double", 1e-9), ("float", 1e-4)):
         c = _c_step(_compile(tmp_path / "c", real), p, doc["sample_rate_hz"], delay)
-        assert _relative(c, ref) < tol, (real, c, ref)
+        for key in ("f_x1", "f_x2"):
+            assert abs(c[key] / ref[key] - 1.0) < tol, (real, key, c, ref)
+        for key in ("theta", "tau_y"):
+            floor = FLOAT_FLOOR[key] if real == "float" and name == "exact" else 0.0
+            assert abs(c[key] - ref[key]) < tol * ref[key] + floor, (real, key, c, ref)
 
 
 def test_sections_are_the_simulations_tustin_parts() -> None:

@@ -30,7 +30,8 @@ from the same poles and zeros:
   Measured on the 100 µm step of Table I in ``float`` (relative to the double
   simulation): the hybrid's peak θ_y error and torque are off by 7e-5 and 1.5e-4
   with ``z⁻¹`` sections, by 6e-8 and 7e-7 with ``ρ`` sections; the exact drive's
-  loop goes unstable with ``z⁻¹`` sections and is within 2.1e-5 with ``ρ``.
+  loop goes unstable with ``z⁻¹`` sections, with ``ρ`` its motor forces agree to 1e-7
+  (its peak θ_y error, 1.4 nrad, is at single precision's floor).
 
 How the sections are formed keeps the numbers accurate:
 
