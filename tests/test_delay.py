@@ -204,3 +204,16 @@ def test_state_space_margins_equal_python_control(drive: Drive) -> None:
                                                             rel=1e-10)
             assert m["modulus_margin"] == pytest.approx(ref.modulus_margin, rel=1e-10)
             assert (m["gain_margin"] is None) == np.isinf(ref.gain_margin)
+
+
+def test_measured_plant_does_not_contain_the_delay() -> None:
+    """G = Y U⁻¹ from the plant inputs: the controller's delay changes the loop, not G
+    (noise-free, the transient left to decay: with one transient period the two loops'
+    leftovers differ by 1e-6)."""
+    from stagedecouple.experiment.measurement import MeasurementSettings, measure_frf
+
+    cfg = MeasurementSettings(f_max_hz=200.0, resolution_hz=4.0, periods=2, noise_x_m=0.0,
+                              noise_theta_rad=0.0, transient_periods=3)
+    g0 = measure_frf(StageParameters(), FixedHeight(-0.033), cfg)
+    g2 = measure_frf(StageParameters(), FixedHeight(-0.033), cfg, delay_samples=2)
+    assert np.allclose(g2.response, g0.response, rtol=1e-11, atol=0)

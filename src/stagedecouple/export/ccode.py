@@ -20,8 +20,8 @@ at high sample rates; the accumulators are Kahan-compensated, so a state close t
 integrator does not drift by its own roundings (in ``float``, the largest deviation of
 θ_y from the double simulation over a 2 s step falls from 1.1e-10 rad to 6e-12 rad for
 the exact drive, from 1.3e-10 to 3e-12 rad for the hybrid). Do not build with
-``-ffast-math``, which may remove the compensation. Coefficients are printed with 17 significant digits, so a
-double build has exactly the numbers of ``controller.json``.
+``-ffast-math``, which may remove the compensation. Coefficients are printed with 17
+significant digits, so a double build has exactly the numbers of ``controller.json``.
 """
 
 from __future__ import annotations
