@@ -90,4 +90,5 @@ def export_command(
         _print_json(summary)
     else:
         typer.echo(f"{controller.drive.label} at {controller.sample_rate_hz:g} Hz: "
-                   + ", ".join(f"{f.name} {f.n_sections} sections" for f in controller.filters))
+                   + ", ".join(f"{f.name} {f.n_sections} section{'s' * (f.n_sections != 1)}"
+                               for f in controller.filters))
