@@ -85,7 +85,9 @@ def test_compute_gives_the_numbers_of_step_json(
     want = step_json(capsys, *argv)
     got = explore(StageParameters(), drive, loop=LoopSettings(**loop))
     data = json.loads(json.dumps(got.to_dict()))
-    assert data == {k: v for k, v in want.items() if k != "plant"}
+    shown_keys = {k: v for k, v in want.items()  # the explorer shows no margins
+                  if k not in ("plant", "margins", "margins_sampled", "delay_samples")}
+    assert data == shown_keys
     assert shown(got.step.metrics.peak_theta_error_urad) == shown(want["peak_theta_error_urad"])
 
 
@@ -96,8 +98,9 @@ def test_compute_with_a_payload_is_step_on_the_stage_carrying_it(
     path = save_design(tmp_path / "loaded.toml", loaded)
     want = step_json(capsys, "--stage", str(path), "--drive", "hybrid")
     got = explore(StageParameters(), Hybrid(), payload_mass_kg=1.5, payload_height_m=0.02)
-    assert json.loads(json.dumps(got.to_dict())) == {k: v for k, v in want.items()
-                                                     if k != "plant"}
+    assert json.loads(json.dumps(got.to_dict())) == {
+        k: v for k, v in want.items()
+        if k not in ("plant", "margins", "margins_sampled", "delay_samples")}
     # the payload moved the CoG and the break frequency, so the design changed
     plain = explore(StageParameters(), Hybrid())
     assert got.stage.L_g2 > plain.stage.L_g2

@@ -60,7 +60,6 @@ from stagedecouple.io.tables import json_float
 from stagedecouple.loop.closed import (
     ClosedLoop,
     ControllerLike,
-    RationalController,
     controller_system,
     sample_rate,
     sampled_parts,
@@ -609,7 +608,7 @@ def sampled_loop_systems(
     params: StageParameters,
     drive: Drive,
     sample_rate_hz: float,
-    controllers: tuple[RationalController, RationalController] | None = None,
+    controllers: tuple[ControllerLike, ControllerLike] | None = None,
     pole_hz: float = 20.0,
     *,
     nominal_model: NominalModel = "suspended",
@@ -659,7 +658,7 @@ def sampled_loop_systems(
 
 def _loop_gains(
     params: StageParameters, drive: Drive,
-    controllers: tuple[RationalController, RationalController],
+    controllers: tuple[ControllerLike, ControllerLike],
     sample_rate_hz: float | None, delay_samples: int,
 ) -> tuple[StateSpace, StateSpace]:
     """``L_x``, ``L_θ`` from the kernel's parts, sampled (ZOH plant) or continuous (None)."""
@@ -680,7 +679,7 @@ def sampled_margins(
     params: StageParameters,
     drive: Drive,
     sample_rate_hz: float,
-    controllers: tuple[RationalController, RationalController] | None = None,
+    controllers: tuple[ControllerLike, ControllerLike] | None = None,
     pole_hz: float = 20.0,
     *,
     nominal_model: NominalModel = "suspended",
@@ -926,9 +925,9 @@ def row_dominance(response: ArrayLike, controllers: ArrayLike | None = None) -> 
 
 def _controllers(
     params: StageParameters,
-    controllers: tuple[RationalController, RationalController] | None,
+    controllers: tuple[ControllerLike, ControllerLike] | None,
     pole_hz: float,
-) -> tuple[RationalController, RationalController]:
+) -> tuple[ControllerLike, ControllerLike]:
     if controllers is None:
         return design_axis_controllers(params, pole_hz)
     if len(controllers) != 2:
@@ -939,7 +938,7 @@ def _controllers(
 def loop_systems(
     params: StageParameters,
     drive: Drive,
-    controllers: tuple[RationalController, RationalController] | None = None,
+    controllers: tuple[ControllerLike, ControllerLike] | None = None,
     pole_hz: float = 20.0,
 ) -> tuple[Any, Any]:
     r"""The loop gains ``L_x = g11 c1`` and ``L_θ = g22 c2`` as :mod:`control` state spaces.
@@ -1120,7 +1119,7 @@ def loop_analysis(
     params: StageParameters,
     drive: Drive,
     frequency_hz: ArrayLike,
-    controllers: tuple[RationalController, RationalController] | None = None,
+    controllers: tuple[ControllerLike, ControllerLike] | None = None,
     pole_hz: float = 20.0,
 ) -> LoopAnalysis:
     r"""Loop gains, sensitivities, margins and interaction measures of Fig. 9 for a drive.
