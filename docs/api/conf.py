@@ -1,6 +1,6 @@
 """Sphinx configuration of the stagedecouple API reference (built from the docstrings).
 
-Build (offline, warnings are errors, about half a minute)::
+Build (offline, warnings are errors; about 13 s of CPU)::
 
     python -m sphinx -W --keep-going -q -b html docs/api build/docs/api
 
@@ -106,6 +106,32 @@ def _skip_generic_alias(app: Any, what: str, name: str, obj: Any, skip: bool,
 warnings.filterwarnings("ignore", message="Unknown section", category=UserWarning)
 
 
+def _one_numpydoc_template() -> None:
+    """numpydoc compiles its Jinja template anew for every docstring (1,500 here, a fifth
+    of the build); its ``get_doc_object`` is replaceable (numpydoc's own ``setup`` takes
+    one), so give it the same one compiled once."""
+    import numpydoc.numpydoc as extension
+    from numpydoc import docscrape_sphinx as sphinx_doc
+
+    cache: dict[str, Any] = {}
+
+    def get_doc_object(obj: Any, what: str | None = None, doc: str | None = None,
+                       config: dict[str, Any] | None = None, builder: Any = None) -> Any:
+        config = {} if config is None else config
+        if "template" not in cache:
+            folder = [os.path.join(os.path.dirname(sphinx_doc.__file__), "templates")]
+            loader = sphinx_doc.FileSystemLoader(folder)
+            cache["template"] = sphinx_doc.SandboxedEnvironment(loader=loader).get_template(
+                "numpydoc_docstring.rst")
+        config["template"] = cache["template"]
+        return sphinx_doc.get_doc_object_orig(
+            obj, what=what, doc=doc, config=config, class_doc=sphinx_doc.SphinxClassDoc,
+            func_doc=sphinx_doc.SphinxFunctionDoc, obj_doc=sphinx_doc.SphinxObjDoc)
+
+    extension.get_doc_object = get_doc_object
+
+
 def setup(app: Any) -> None:
+    _one_numpydoc_template()
     app.connect("source-read", _fill_namespace)
     app.connect("autodoc-skip-member", _skip_generic_alias)
