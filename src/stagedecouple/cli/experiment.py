@@ -16,6 +16,8 @@ from stagedecouple.loop.design_file import LoopSettings, save_design
 
 if TYPE_CHECKING:  # imported lazily by the commands that use them
     from stagedecouple.experiment.identify import Identification
+    from stagedecouple.experiment.measurement import MeasurementSettings
+    from stagedecouple.loop.design_file import Design
 
 from stagedecouple.cli.common import (
     CutoffOption,
@@ -30,6 +32,7 @@ from stagedecouple.cli.common import (
     NominalModelOption,
     PlantOption,
     PoleHzOption,
+    SampleRateOption,
     SeedOption,
     StageOption,
     _checked,
@@ -45,9 +48,78 @@ from stagedecouple.cli.common import (
 )
 
 
+def _band(option: str, value: Any) -> float:
+    return _checks.positive(option, value, largest=1e9)
+
+
+PeriodsOption = Annotated[
+    int, typer.Option("--periods", help="Periods averaged (one transient period is played first).",
+                      callback=_checked("--periods", _period_count))
+]
+FMinOption = Annotated[float, typer.Option("--f-min", metavar="HZ", help="Band start, Hz.",
+                                           callback=_checked("--f-min", _band))]
+FMaxOption = Annotated[float, typer.Option("--f-max", metavar="HZ", help="Band end, Hz.",
+                                           callback=_checked("--f-max", _band))]
+ResolutionOption = Annotated[
+    float, typer.Option("--resolution", metavar="HZ", help="Line spacing, Hz (1 / period).",
+                        callback=_checked("--resolution", _band))
+]
+LogLinesOption = Annotated[
+    bool, typer.Option("--log-lines", help="Quasi-logarithmic line spacing.")
+]
+ForceRmsOption = Annotated[
+    float, typer.Option("--force-rms", metavar="NEWTONS", help="RMS of the multisine on f_x*, N.",
+                        callback=_checked("--force-rms", _checks.positive))
+]
+TorqueRmsOption = Annotated[
+    float, typer.Option("--torque-rms", metavar="NM",
+                        help="RMS of the multisine on τ_y*, N·m.",
+                        callback=_checked("--torque-rms", _checks.positive))
+]
+_SETTING_OPTIONS = {"f_min_hz": "--f-min", "f_max_hz": "--f-max", "resolution_hz": "--resolution",
+                    "sample_rate_hz": "--sample-rate"}
+
+
+def _measurement_settings(
+    design: Design, sample_rate: float | None, f_min: float, f_max: float, resolution: float,
+    log_lines: bool, periods: int, seed: int, force_rms: float, torque_rms: float,
+    noise_x_m: float = 0.0, noise_theta_rad: float = 0.0,
+) -> MeasurementSettings:
+    """The experiment the options describe, at the stage file's ``[loop]`` rate unless given.
+
+    ``measure`` and ``excitation`` build it alike, so the signals are the same.
+    """
+    from stagedecouple.experiment.measurement import MeasurementSettings
+
+    rate = sample_rate
+    if rate is None and design.loop is not None and design.loop.sample_rate_hz is not None:
+        rate = design.loop.sample_rate_hz
+    try:
+        return MeasurementSettings(
+            f_min_hz=f_min, f_max_hz=f_max, resolution_hz=resolution,
+            sample_rate_hz=10e3 if rate is None else rate,
+            force_rms=force_rms, torque_rms=torque_rms,
+            spacing="log" if log_lines else "linear", periods=periods,
+            noise_x_m=noise_x_m, noise_theta_rad=noise_theta_rad, seed=seed,
+        )
+    except InputError as err:
+        message = str(err)
+        for name, option in _SETTING_OPTIONS.items():
+            message = message.replace(name, option)
+        raise InputError(message) from None
+
+
 @app.command(short_help="Measure the plant FRF in the virtual closed-loop experiment.")
 def measure(
-    out: Annotated[Path, typer.Option("--out", metavar="FILE.csv", help="FRF file to write.")],
+    out: Annotated[
+        Path | None, typer.Option("--out", metavar="FILE.csv", help="FRF file to write.")
+    ] = None,
+    log_out: Annotated[
+        Path | None,
+        typer.Option("--log-out", metavar="FILE.csv|FILE.mat",
+                     help="Also write the raw records of both experiments, in the log format "
+                          "`estimate --log` reads (what a real target records)."),
+    ] = None,
     stage: StageOption = None,
     drive: DriveOption = None,
     lfx: LfxOption = None,
@@ -66,50 +138,65 @@ def measure(
                             callback=_checked("--noise-theta-urad", _checks.non_negative))
     ] = 0.1,
     seed: SeedOption = 0,
-    periods: Annotated[int, typer.Option("--periods", help="Periods averaged.",
-                                         callback=_checked("--periods", _period_count))] = 4,
-    f_min: Annotated[float, typer.Option("--f-min", metavar="HZ", help="Band start, Hz.")] = 1.0,
-    f_max: Annotated[float, typer.Option("--f-max", metavar="HZ", help="Band end, Hz.")] = 1000.0,
-    resolution: Annotated[
-        float, typer.Option("--resolution", metavar="HZ", help="Line spacing, Hz.")
-    ] = 1.0,
-    log_lines: Annotated[
-        bool, typer.Option("--log-lines", help="Quasi-logarithmic line spacing.")
-    ] = False,
+    periods: PeriodsOption = 4,
+    f_min: FMinOption = 1.0,
+    f_max: FMaxOption = 1000.0,
+    resolution: ResolutionOption = 1.0,
+    log_lines: LogLinesOption = False,
+    force_rms: ForceRmsOption = 1.0,
+    torque_rms: TorqueRmsOption = 1.0,
+    sample_rate: SampleRateOption = None,
     pole_hz: PoleHzOption = None,
     plant: PlantOption = None,
     force: ForceOption = False,
 ) -> None:
     """Measure the 2×2 plant FRF in closed loop (multisine, sensor noise) into a CSV file.
 
-    An existing file is replaced only with ``--force``; a device or FIFO (``/dev/null``,
-    a named pipe) is written into, like ``> FILE`` in a shell.
+    With --log-out, the raw records of both experiments (excitation, plant inputs,
+    measured outputs, transient period included) are written too, in the format of
+    `estimate --log`. An existing file is replaced only with --force; a device or FIFO
+    (/dev/null, a named pipe) is written into, like > FILE in a shell.
+
+    Example:
+
+      stagedecouple measure --lfx -0.033 --out frf.csv --log-out log.csv
     """
     from stagedecouple.experiment.frf import write_frf
-    from stagedecouple.experiment.measurement import MeasurementSettings, measure_frf
+    from stagedecouple.experiment.logs import write_log
+    from stagedecouple.experiment.measurement import frf_of_run, run_experiment
 
+    if out is None and log_out is None:
+        raise InputError("give --out FILE.csv (the FRF), --log-out FILE (the records), or both")
     design = _design(stage)
     p = design.stage
     d = _design_drive(design, drive, lfx, cutoff, form, filter_order, low, high)
     loop = _loop_settings(design, pole_hz, None, False, nominal_model)
+    settings = _measurement_settings(design, sample_rate, f_min, f_max, resolution, log_lines,
+                                     periods, seed, force_rms, torque_rms,
+                                     noise_x_nm * 1e-9, noise_theta_urad * 1e-6)
     _notes(p, d)
-    check_output_file(out, force)
-    settings = MeasurementSettings(
-        f_min_hz=f_min, f_max_hz=f_max, resolution_hz=resolution,
-        spacing="log" if log_lines else "linear", periods=periods,
-        noise_x_m=noise_x_nm * 1e-9, noise_theta_rad=noise_theta_urad * 1e-6, seed=seed,
-    )
+    for path, option in ((out, "--out"), (log_out, "--log-out")):
+        if path is not None:
+            check_output_file(path, force, option)
+    if out is not None and log_out is not None and out.resolve() == log_out.resolve():
+        raise InputError(f"--out and --log-out name the same file {out}")
     true, drive_run, controllers = _on_plant(p, d, loop, plant)
-    frf_data = measure_frf(true, drive_run, settings, controllers, pole_hz=loop.pole_hz,
-                           nominal_model=loop.nominal_model)
-    write_frf(frf_data, out)
-    coherence = frf_data.coherence
-    worst = "" if coherence is None else (
-        f"; lowest coherence g11 {coherence[0, 0].min():.3f}, g22 {coherence[1, 1].min():.3f}"
-    )
-    typer.echo(f"wrote {out}: {frf_data.frequency_hz.size} lines, drive {d.label}{worst}", err=True)
-
-
+    log = run_experiment(true, drive_run, settings, controllers, pole_hz=loop.pole_hz,
+                         nominal_model=loop.nominal_model)
+    frf_data = frf_of_run(log, drive_run, settings, loop.pole_hz)
+    if log_out is not None:
+        write_log(log, log_out)
+        typer.echo(f"wrote {log_out}: 2 experiments of {log.periods(1)} periods of "
+                   f"{log.period_samples} samples at {settings.sample_rate_hz:g} Hz", err=True)
+    if out is not None:
+        write_frf(frf_data, out)
+        coherence = frf_data.coherence
+        worst = "" if coherence is None else (
+            f"; lowest coherence g11 {coherence[0, 0].min():.3f}, "
+            f"g22 {coherence[1, 1].min():.3f}"
+        )
+        typer.echo(f"wrote {out}: {frf_data.frequency_hz.size} lines, drive {d.label}{worst}",
+                   err=True)
 
 
 IDENTIFIED_KEYS = ("M_x1", "C_x1", "K_x1", "M_x2", "J_y", "C_y", "K_y", "L_m", "L_g2")
@@ -134,18 +221,19 @@ MeasuredLfxOption = Annotated[
 ]
 
 
-def _check_measured_lfx(frf_file: Path, file_lfx: float | None, lfx: float | None,
-                        force_lfx: bool = False) -> None:
-    """The virtual height of a measurement must come from --lfx or the FRF file, not both."""
+def _check_measured_lfx(path: Path, file_lfx: float | None, lfx: float | None,
+                        force_lfx: bool = False, required: bool = True) -> None:
+    """The virtual height of a measurement: --lfx or the file's ``# L_fx``; a contradiction
+    between them is refused unless --force-lfx (every command reading FRF files or logs)."""
     if lfx is not None and not np.isfinite(lfx):
         raise InputError(f"--lfx must be a finite height in m, got {lfx!r}")
     if lfx is not None and file_lfx is not None and lfx != file_lfx and not force_lfx:
         raise InputError(
-            f"--lfx {lfx!r} contradicts {frf_file}'s '# L_fx = {file_lfx!r}' (the height it was "
+            f"--lfx {lfx!r} contradicts {path}'s '# L_fx = {file_lfx!r}' (the height it was "
             f"measured at); leave out --lfx, or add --force-lfx if the file is wrong")
-    if lfx is None and file_lfx is None:
+    if required and lfx is None and file_lfx is None:
         raise InputError(
-            f"{frf_file}: no '# L_fx = <metres>' line; give the virtual height at which f_x "
+            f"{path}: no '# L_fx = <metres>' line; give the virtual height at which f_x "
             f"was applied while measuring with --lfx METRES"
         )
 

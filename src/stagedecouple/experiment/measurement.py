@@ -34,8 +34,10 @@ from numpy.typing import ArrayLike, NDArray
 from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.drive.drives import Drive, FixedHeight, resolve_height
 from stagedecouple.errors import InputError
+from stagedecouple.experiment.estimate import estimate_frf
 from stagedecouple.experiment.excitation import Multisine
 from stagedecouple.experiment.frf import FRF
+from stagedecouple.experiment.logs import ExperimentLog
 from stagedecouple.loop.closed import (
     DISTURBED_INPUTS,
     LOOP_OUTPUTS,
@@ -121,6 +123,29 @@ class MeasurementSettings:
             seed=2 * self.seed + (0 if channel == "f_x" else 1),
         )
 
+    @property
+    def total_periods(self) -> int:
+        """Periods each experiment plays: the transient ones, then the averaged ones."""
+        return self.transient_periods + self.periods
+
+    def excitations(self) -> tuple[tuple[FloatArray, FloatArray], tuple[FloatArray, FloatArray]]:
+        """``(r_fx, r_tau)`` of experiment 1 and of experiment 2, sample by sample.
+
+        Experiment 1 plays the f_x multisine on f_x* (``r_tau`` zero), experiment 2
+        the τ_y multisine on τ_y* (``r_fx`` zero), each :attr:`total_periods` periods
+        long: the signals :func:`run_experiment` adds, and ``stagedecouple excitation``
+        writes for a real target.
+
+        Examples
+        --------
+        >>> (r1, t1), (r2, t2) = MeasurementSettings(periods=2).excitations()
+        >>> r1.shape, float(abs(t1).max()), float(abs(r2).max())
+        ((30000,), 0.0, 0.0)
+        """
+        f_x = self.multisine("f_x").signal(self.total_periods)
+        tau = self.multisine("tau_y").signal(self.total_periods)
+        return (f_x, np.zeros_like(f_x)), (np.zeros_like(tau), tau)
+
 
 def simulate(system: StateSpace, inputs: NDArray[np.float64]) -> NDArray[np.float64]:
     """Outputs of a discrete system from rest for ``inputs`` shaped ``[input, sample]``.
@@ -183,10 +208,117 @@ def sampled_model_frf(
     return g
 
 
-def _line_spectra(x: FloatArray, n: int, lines: NDArray[np.int64]) -> ComplexArray:
-    """``[channel, period, line]`` DFT of each whole period of ``x [channel, sample]``."""
-    periods = x.shape[1] // n
-    return np.fft.rfft(x.reshape(x.shape[0], periods, n), axis=-1)[:, :, lines]
+def run_experiment(
+    params: StageParameters,
+    drive: Drive,
+    settings: MeasurementSettings | None = None,
+    controllers: tuple[RationalController, RationalController] | None = None,
+    pole_hz: float = 20.0,
+    *,
+    nominal_model: NominalModel = "suspended",
+) -> ExperimentLog:
+    """Run the virtual experiment: the raw records of both experiments, transient included.
+
+    The records are what a real target logs (:mod:`stagedecouple.experiment.logs`):
+    the excitations (:meth:`MeasurementSettings.excitations`), the plant inputs
+    f_x1, f_x2, τ_y and the measured outputs x_m, θ_y with their sensor noise.
+
+    Parameters
+    ----------
+    params : StageParameters
+        The simulated stage, SI units.
+    drive : Drive
+        The thrust distribution between the two x motors.
+    settings : MeasurementSettings, optional
+        Excitation, averaging, noise and sample rate; the defaults by default.
+    controllers : (c1, c2), optional
+        The x and θ_y controllers closing the loop; by default designed by
+        pole assignment with every pole at ``pole_hz``.
+    pole_hz : float, optional
+        Closed-loop pole frequency of the default controllers, Hz (default 20).
+    nominal_model : {"suspended", "rigid"}
+        The axis models the default controllers are designed on.
+
+    Examples
+    --------
+    >>> log = run_experiment(StageParameters(), FixedHeight("cor"),
+    ...                      MeasurementSettings(f_max_hz=100.0, resolution_hz=2.0, periods=2))
+    >>> log.periods(1), log.period_samples, log.L_fx
+    (3, 5000, 0.0)
+    """
+    cfg = settings or MeasurementSettings()
+    loop = closed_loop(params, drive, controllers=controllers, pole_hz=pole_hz,
+                       sample_rate_hz=cfg.sample_rate_hz, nominal_model=nominal_model)
+    stability = loop.stability()
+    if not stability.stable:
+        raise InputError(f"cannot measure: the closed loop is {stability.describe()}")
+    system = loop.disturbed
+    n = cfg.multisine("f_x").samples_per_period
+    samples = cfg.total_periods * n
+    rng = np.random.default_rng(cfg.seed)
+    outputs = LOOP_OUTPUTS
+    records = []
+    for r_fx, r_tau in cfg.excitations():
+        inputs = np.zeros((len(DISTURBED_INPUTS), samples))
+        inputs[DISTURBED_INPUTS.index("d_fx")] = r_fx
+        inputs[DISTURBED_INPUTS.index("d_tau")] = r_tau
+        inputs[DISTURBED_INPUTS.index("n_x")] = rng.normal(0.0, 1.0, samples) * cfg.noise_x_m
+        inputs[DISTURBED_INPUTS.index("n_theta")] = (
+            rng.normal(0.0, 1.0, samples) * cfg.noise_theta_rad
+        )
+        out = simulate(system, inputs)
+        records.append(np.vstack([
+            r_fx, r_tau,
+            out[outputs.index("f_x1")], out[outputs.index("f_x2")], out[outputs.index("tau_y")],
+            out[outputs.index("x_m")] + inputs[DISTURBED_INPUTS.index("n_x")],
+            out[outputs.index("theta_y")] + inputs[DISTURBED_INPUTS.index("n_theta")],
+        ]))
+    height = resolve_height(params, drive.height) if isinstance(drive, FixedHeight) else None
+    comments = (
+        f"virtual experiment: drive {drive.label}, poles at {pole_hz:g} Hz, seed {cfg.seed}",
+        f"sensor noise {cfg.noise_x_m:g} m RMS on x_m, {cfg.noise_theta_rad:g} rad RMS on "
+        f"theta_y; the first {cfg.transient_periods} period(s) of each experiment are transient",
+    )
+    return ExperimentLog(cfg.sample_rate_hz, n, (records[0], records[1]), L_fx=height,
+                         comments=comments, source="virtual experiment")
+
+
+def frf_of_run(
+    log: ExperimentLog, drive: Drive, settings: MeasurementSettings | None = None,
+    pole_hz: float = 20.0,
+) -> FRF:
+    """The FRF :func:`measure_frf` returns, from the records of :func:`run_experiment`.
+
+    The indirect estimator (:func:`stagedecouple.experiment.estimate.estimate_frf`) at
+    the multisine's lines, after the transient periods.
+
+    Parameters
+    ----------
+    log : ExperimentLog
+        The records of :func:`run_experiment`.
+    drive : Drive
+        The drive it ran with (for the comments).
+    settings : MeasurementSettings, optional
+        The settings it ran with; the defaults by default.
+    pole_hz : float, optional
+        The pole frequency of its controllers, Hz (for the comments).
+
+    Examples
+    --------
+    >>> cfg = MeasurementSettings(f_max_hz=100.0, resolution_hz=2.0, periods=2)
+    >>> log = run_experiment(StageParameters(), FixedHeight("cor"), cfg)
+    >>> frf_of_run(log, FixedHeight("cor"), cfg).frequency_hz[:3]
+    array([2., 4., 6.])
+    """
+    cfg = settings or MeasurementSettings()
+    comments = (
+        f"measured with drive {drive.label}, poles at {pole_hz:g} Hz",
+        f"multisine {cfg.f_min_hz:g}-{cfg.f_max_hz:g} Hz every {cfg.resolution_hz:g} Hz, "
+        f"{cfg.periods} periods averaged after {cfg.transient_periods} discarded, seed {cfg.seed}",
+        f"sensor noise {cfg.noise_x_m:g} m RMS on x_m, {cfg.noise_theta_rad:g} rad RMS on theta_y",
+    )
+    return estimate_frf(log, cfg.transient_periods, lines=cfg.multisine("f_x").lines,
+                        comments=comments)
 
 
 def measure_frf(
@@ -202,7 +334,7 @@ def measure_frf(
 
     Returns an :class:`~stagedecouple.experiment.frf.FRF` at the excited lines, with
     coherence, the virtual height used (for a fixed-height drive) and the
-    sample rate.
+    sample rate: :func:`run_experiment`, then :func:`frf_of_run`.
 
     Parameters
     ----------
@@ -228,58 +360,8 @@ def measure_frf(
     ((2, 2, 50), -0.033)
     """
     cfg = settings or MeasurementSettings()
-    loop = closed_loop(params, drive, controllers=controllers, pole_hz=pole_hz,
-                       sample_rate_hz=cfg.sample_rate_hz, nominal_model=nominal_model)
-    stability = loop.stability()
-    if not stability.stable:
-        raise InputError(f"cannot measure: the closed loop is {stability.describe()}")
-    system = loop.disturbed
-    ms = {ch: cfg.multisine(ch) for ch in ("f_x", "tau_y")}
-    n, lines = ms["f_x"].samples_per_period, ms["f_x"].lines
-    total = cfg.periods + cfg.transient_periods
-    rng = np.random.default_rng(cfg.seed)
-    outputs = LOOP_OUTPUTS
-    y_spec = np.empty((2, 2, cfg.periods, lines.size), dtype=complex)  # [out, exp, p, line]
-    u_spec = np.empty((2, 2, lines.size), dtype=complex)  # [in, exp, line]
-    for j, channel in enumerate(("f_x", "tau_y")):
-        inputs = np.zeros((len(DISTURBED_INPUTS), total * n))
-        inputs[DISTURBED_INPUTS.index("d_fx" if j == 0 else "d_tau")] = ms[channel].signal(total)
-        inputs[DISTURBED_INPUTS.index("n_x")] = rng.normal(0.0, 1.0, total * n) * cfg.noise_x_m
-        inputs[DISTURBED_INPUTS.index("n_theta")] = (
-            rng.normal(0.0, 1.0, total * n) * cfg.noise_theta_rad
-        )
-        out = simulate(system, inputs)[:, cfg.transient_periods * n:]
-        noise = inputs[[DISTURBED_INPUTS.index("n_x"), DISTURBED_INPUTS.index("n_theta")],
-                       cfg.transient_periods * n:]
-        measured = out[[outputs.index("x_m"), outputs.index("theta_y")]] + noise
-        plant_in = np.vstack([
-            out[outputs.index("f_x1")] + out[outputs.index("f_x2")],
-            out[outputs.index("tau_y")],
-        ])
-        y_spec[:, j] = _line_spectra(measured, n, lines)
-        u_spec[:, j] = _line_spectra(plant_in, n, lines).mean(axis=1)
-    y_mean = y_spec.mean(axis=2)  # [out, exp, line]
-    power = np.mean(np.abs(y_spec) ** 2, axis=2)
-    coherence = np.where(power > 0, np.abs(y_mean) ** 2 / np.where(power > 0, power, 1.0), 0.0)
-    # G = [Y_1 Y_2] [U_1 U_2]⁻¹ at every line
-    y_lines = np.moveaxis(y_mean, -1, 0)  # [line, out, exp]
-    u_lines = np.moveaxis(u_spec, -1, 0)  # [line, in, exp]
-    g = np.moveaxis(y_lines @ np.linalg.inv(u_lines), 0, -1)
-    height = resolve_height(params, drive.height) if isinstance(drive, FixedHeight) else None
-    comments = (
-        f"measured with drive {drive.label}, poles at {pole_hz:g} Hz",
-        f"multisine {cfg.f_min_hz:g}-{cfg.f_max_hz:g} Hz every {cfg.resolution_hz:g} Hz, "
-        f"{cfg.periods} periods averaged after {cfg.transient_periods} discarded, seed {cfg.seed}",
-        f"sensor noise {cfg.noise_x_m:g} m RMS on x_m, {cfg.noise_theta_rad:g} rad RMS on theta_y",
-    )
-    return FRF(
-        frequency_hz=ms["f_x"].frequencies_hz,
-        response=g,
-        coherence=np.clip(coherence, 0.0, 1.0),
-        L_fx=height,
-        sample_rate_hz=cfg.sample_rate_hz,
-        comments=comments,
-    )
+    log = run_experiment(params, drive, cfg, controllers, pole_hz, nominal_model=nominal_model)
+    return frf_of_run(log, drive, cfg, pole_hz)
 
 
 def noiseless(settings: MeasurementSettings) -> MeasurementSettings:
