@@ -207,7 +207,9 @@ _IDENTIFIED_UNITS = {
 }
 FrfFileOption = Annotated[
     Path,
-    typer.Option("--frf", metavar="FILE.csv", help="Measured FRF file (CSV, as measure writes)."),
+    typer.Option("--frf", metavar="FILE.csv|FILE.mat",
+                 help="Measured FRF file: CSV (re/im or mag/phase columns, any subset of "
+                      "g11..g22) or MATLAB."),
 ]
 ForceLfxOption = Annotated[
     bool, typer.Option("--force-lfx", help="Let --lfx replace the FRF file's own # L_fx.")
@@ -255,6 +257,8 @@ def _identify_frf(
     measured = read_frf(frf_file)
     _check_measured_lfx(frf_file, measured.L_fx, lfx, force_lfx)
     result = identify(measured, known, fit=fit, L_fx=lfx, progress=_fit_progress)
+    if result.note:
+        typer.echo(f"note: {result.note}", err=True)
     if result.converged:
         typer.echo(f"fit: converged after {result.evaluations} evaluations, residual "
                    f"{result.residual:.3g}", err=True)
@@ -308,7 +312,7 @@ def identify_command(
             value = getattr(p, name)
             se = result.standard_errors.get(name)
             if se is None:
-                se_text, rel_text = "known", ""
+                se_text, rel_text = ("held" if name in result.held else "known"), ""
             elif not np.isfinite(se):
                 se_text, rel_text = "–", "–"
             else:

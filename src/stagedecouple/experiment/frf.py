@@ -20,10 +20,14 @@ The file is plain CSV, one row per frequency::
 Comment lines (``#``) come before the header. ``# key = value`` lines with
 the keys ``L_fx`` (metres) and ``sample_rate_hz`` (Hz) set those fields; every
 other comment is kept, in order, in :attr:`FRF.comments`. The header names
-the columns, in any order: ``frequency_hz`` and the real and imaginary parts
-of g11…g22 are required, the four coherence columns ``coh_11``…``coh_22``
-optional (all or none). Unknown columns are refused, so a typo does not pass
-silently. :func:`write_frf` writes every number with :func:`repr`, so
+the columns, in any order: ``frequency_hz`` and, for each entry measured, its
+real and imaginary parts (``g21_re,g21_im``) or, as analyzers write them, its
+magnitude in dB or linear and its phase in degrees (``g21_mag_db,g21_phase_deg``
+or ``g21_mag,g21_phase_deg``); the coherence columns ``coh_11``…``coh_22`` are
+optional (for every entry given, or none). A file may give a subset of the four
+entries (:attr:`FRF.entries`; the others are NaN). Unknown columns are refused,
+so a typo does not pass silently. A MATLAB file (``.mat``) holds the same data
+as variables (:func:`read_frf`). :func:`write_frf` writes every number with :func:`repr`, so
 :func:`read_frf` gives back the same floats, bit for bit.
 
 Every problem with a file is an :class:`~stagedecouple.errors.InputError`
@@ -131,6 +135,9 @@ class FRF:
         its Nyquist frequency.
     comments : tuple of str
         Other metadata, one line each (written as ``#`` lines of the file).
+    entries : tuple of str, optional
+        The transfer functions measured, a subset of :data:`ENTRIES` (default all
+        four); the others hold NaN in ``response`` and ``coherence``.
 
     Raises
     ------
@@ -145,6 +152,8 @@ class FRF:
     >>> frf = FRF(f, g, L_fx=-0.033, comments=("simulated",))
     >>> frf.entry("g21").shape, frf.L_fx
     ((3,), -0.033)
+    >>> FRF(f, g, entries=("g21", "g22")).response[0, 0]
+    array([nan+nanj, nan+nanj, nan+nanj])
     >>> FRF([2.0, 1.0], g[:, :, :2])
     Traceback (most recent call last):
     ...
@@ -157,6 +166,7 @@ class FRF:
     L_fx: float | None = None
     sample_rate_hz: float | None = None
     comments: tuple[str, ...] = ()
+    entries: tuple[str, ...] = ENTRIES
 
     def __init__(
         self,
@@ -166,7 +176,10 @@ class FRF:
         L_fx: float | None = None,
         sample_rate_hz: float | None = None,
         comments: Sequence[str] = (),
+        entries: Sequence[str] | None = None,
     ) -> None:
+        present = _check_entries(entries)
+        absent = _absent_mask(present)
         f = _read_only(frequency_hz, float, "frequency_hz")
         if f.ndim != 1 or f.size == 0:
             raise InputError(f"frequency_hz must be a non-empty 1-D array, got shape {f.shape}")
@@ -186,14 +199,20 @@ class FRF:
                 f"response must be shaped [output, input, frequency] = (2, 2, {f.size}), "
                 f"got {g.shape}"
             )
-        if not np.all(np.isfinite(g)):
+        if not np.all(np.isfinite(g[~absent])):
             raise InputError("response must be finite (no NaN or inf)")
+        if np.any(absent):
+            g = np.where(absent[:, :, None], complex(np.nan, np.nan), g)
+            g.flags.writeable = False
         coh = None
         if coherence is not None:
             coh = _read_only(coherence, float, "coherence")
             if coh.shape != (2, 2, f.size):
                 raise InputError(f"coherence must be shaped (2, 2, {f.size}), got {coh.shape}")
-            outside = ~((coh >= 0.0) & (coh <= 1.0))  # NaN is outside too
+            outside = ~((coh >= 0.0) & (coh <= 1.0)) & ~absent[:, :, None]  # NaN is outside
+            if np.any(absent):
+                coh = np.where(absent[:, :, None], np.nan, coh)
+                coh.flags.writeable = False
             if np.any(outside):
                 raise InputError(f"coherence must lie in [0, 1], got {float(coh[outside][0])!r}")
         l_fx = _as_float_field("L_fx", L_fx, positive=False)
@@ -209,6 +228,7 @@ class FRF:
         object.__setattr__(self, "L_fx", l_fx)
         object.__setattr__(self, "sample_rate_hz", rate)
         object.__setattr__(self, "comments", _check_comments(comments))
+        object.__setattr__(self, "entries", present)
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, FRF):
@@ -216,11 +236,12 @@ class FRF:
         same_coherence = (self.coherence is None and other.coherence is None) or (
             self.coherence is not None
             and other.coherence is not None
-            and np.array_equal(self.coherence, other.coherence)
+            and np.array_equal(self.coherence, other.coherence, equal_nan=True)
         )
         return (
-            np.array_equal(self.frequency_hz, other.frequency_hz)
-            and np.array_equal(self.response, other.response)
+            self.entries == other.entries
+            and np.array_equal(self.frequency_hz, other.frequency_hz)
+            and np.array_equal(self.response, other.response, equal_nan=True)
             and same_coherence
             and self.L_fx == other.L_fx
             and self.sample_rate_hz == other.sample_rate_hz
@@ -253,6 +274,8 @@ class FRF:
         """
         if name not in ENTRIES:
             raise InputError(f"unknown transfer function {name!r}; choose g11, g12, g21 or g22")
+        if name not in self.entries:
+            raise InputError(f"the FRF has no {name}: it holds {', '.join(self.entries)}")
         out: ComplexArray = self.response[int(name[1]) - 1, int(name[2]) - 1, :]
         return out
 
@@ -286,6 +309,7 @@ class FRF:
             self.L_fx,
             self.sample_rate_hz,
             self.comments,
+            self.entries,
         )
 
     def band(self, f_min_hz: float, f_max_hz: float) -> FRF:
@@ -327,6 +351,9 @@ class FRF:
         """
         out: dict[str, Any] = {"frequency_hz": self.frequency_hz.tolist()}
         for name in ENTRIES:
+            if name not in self.entries:
+                out[name] = None
+                continue
             g = self.entry(name)
             out[name] = {
                 "magnitude": np.abs(g).tolist(),
@@ -337,7 +364,7 @@ class FRF:
             if self.coherence is None
             else {
                 name: self.coherence[int(name[1]) - 1, int(name[2]) - 1].tolist()
-                for name in ENTRIES
+                for name in self.entries
             }
         )
         out["L_fx"] = self.L_fx
@@ -376,6 +403,9 @@ class FRF:
 
         if discrete and self.sample_rate_hz is None:
             raise InputError("to_control(discrete=True) needs sample_rate_hz")
+        if self.entries != ENTRIES:
+            raise InputError(f"to_control needs all four entries; the FRF holds only "
+                             f"{', '.join(self.entries)}")
         dt = 1.0 / self.sample_rate_hz if discrete and self.sample_rate_hz is not None else 0
         return control.frd(
             self.response, self.omega, dt=dt, inputs=list(INPUTS), outputs=list(OUTPUTS)
@@ -480,22 +510,47 @@ def _check_comments(comments: Sequence[str]) -> tuple[str, ...]:
     return tuple(out)
 
 
+def _check_entries(entries: Sequence[str] | None) -> tuple[str, ...]:
+    if entries is None:
+        return ENTRIES
+    if isinstance(entries, str) or not isinstance(entries, Sequence):
+        raise InputError(f"entries must be a tuple of names (g11, g12, g21, g22), got {entries!r}")
+    unknown = [name for name in entries if name not in ENTRIES]
+    if unknown:
+        raise InputError(f"entries: unknown transfer function {unknown[0]!r}; choose from "
+                         f"g11, g12, g21, g22")
+    present = tuple(name for name in ENTRIES if name in entries)
+    if not present:
+        raise InputError("entries must name at least one of g11, g12, g21, g22")
+    return present
+
+
+def _absent_mask(present: tuple[str, ...]) -> Any:
+    """``[output, input]``: True where an entry is not measured."""
+    mask = np.ones((2, 2), dtype=bool)
+    for name in present:
+        mask[int(name[1]) - 1, int(name[2]) - 1] = False
+    return mask
+
+
 # --------------------------------------------------------------------------- files
 
 
 def write_frf(frf: FRF, path: str | os.PathLike[str]) -> Path:
-    """Write an FRF as CSV, atomically (a temporary file, then a rename).
+    """Write an FRF atomically (a temporary file, then a rename): CSV, or MATLAB for ``.mat``.
 
-    Metadata first (``# L_fx = …``, ``# sample_rate_hz = …`` when set, then
-    the comments), then the header and one row per frequency. Numbers are
-    written with :func:`repr`, so :func:`read_frf` gives back the same floats.
+    CSV: metadata first (``# L_fx = …``, ``# sample_rate_hz = …`` when set, then
+    the comments), then the header and one row per frequency, the measured entries
+    as ``_re``/``_im`` columns. Numbers are written with :func:`repr`, so
+    :func:`read_frf` gives back the same floats. MATLAB (format 5): ``frequency_hz``,
+    one complex vector per entry (``g11`` …), ``coh_11`` … and the scalars.
 
     Parameters
     ----------
     frf : FRF
         The FRF to write.
     path : str or os.PathLike
-        The CSV file to write; an existing file is replaced.
+        The file to write; an existing file is replaced.
 
     Examples
     --------
@@ -514,25 +569,39 @@ def write_frf(frf: FRF, path: str | os.PathLike[str]) -> Path:
     <BLANKLINE>
     True
     """
+    if Path(path).suffix.lower() == ".mat":
+        from stagedecouple.experiment.logs import write_mat
+
+        variables: dict[str, Any] = {FREQUENCY_COLUMN: frf.frequency_hz}
+        for name in frf.entries:
+            variables[name] = frf.entry(name)
+            if frf.coherence is not None:
+                variables[f"coh_{name[1:]}"] = frf.coherence[int(name[1]) - 1, int(name[2]) - 1]
+        if frf.L_fx is not None:
+            variables["L_fx"] = frf.L_fx
+        if frf.sample_rate_hz is not None:
+            variables["sample_rate_hz"] = frf.sample_rate_hz
+        return write_mat(path, variables)
     lines = []
     if frf.L_fx is not None:
         lines.append(f"# L_fx = {frf.L_fx!r}")
     if frf.sample_rate_hz is not None:
         lines.append(f"# sample_rate_hz = {frf.sample_rate_hz!r}")
     lines.extend(f"# {text}" if text else "#" for text in frf.comments)
-    columns = [FREQUENCY_COLUMN, *RESPONSE_COLUMNS]
+    index = [(int(name[1]) - 1, int(name[2]) - 1) for name in frf.entries]
+    columns = [FREQUENCY_COLUMN, *(f"{name}_{part}" for name in frf.entries
+                                   for part in ("re", "im"))]
     if frf.coherence is not None:
-        columns.extend(COHERENCE_COLUMNS)
+        columns.extend(f"coh_{name[1:]}" for name in frf.entries)
     lines.append(",".join(columns))
     g = frf.response
     for k, f in enumerate(frf.frequency_hz.tolist()):
         cells = [repr(f)]
-        for i in range(2):
-            for j in range(2):
-                z = complex(g[i, j, k])
-                cells.extend((repr(z.real), repr(z.imag)))
+        for i, j in index:
+            z = complex(g[i, j, k])
+            cells.extend((repr(z.real), repr(z.imag)))
         if frf.coherence is not None:
-            cells.extend(repr(float(frf.coherence[i, j, k])) for i in range(2) for j in range(2))
+            cells.extend(repr(float(frf.coherence[i, j, k])) for i, j in index)
         lines.append(",".join(cells))
     return write_text_atomic(path, "\n".join(lines) + "\n")
 
@@ -548,7 +617,64 @@ def _parse_number(where: str, line: int, column: str, cell: str) -> float:
     return value
 
 
-def _parse_header(where: str, line: int, text: str) -> tuple[list[str], bool]:
+ENTRY_FORMS = ("re", "mag_db", "mag")
+"""How a file may give an entry gij: ``gij_re``, ``gij_im``; ``gij_mag_db``,
+``gij_phase_deg``; or ``gij_mag``, ``gij_phase_deg`` (linear magnitude)."""
+ENTRY_COLUMNS = tuple(f"{g}_{part}" for g in ENTRIES
+                      for part in ("re", "im", "mag_db", "mag", "phase_deg"))
+_PARTNER = {"re": "im", "mag_db": "phase_deg", "mag": "phase_deg"}
+
+
+def _layout(where: str, names: Sequence[str], complex_names: Sequence[str] = ()
+            ) -> dict[str, str]:
+    """Entry → the form it is given in (``re``, ``mag_db``, ``mag``, ``complex``).
+
+    ``complex_names`` are the entries a MATLAB file holds as complex vectors.
+    """
+    have = set(names)
+    layout: dict[str, str] = {}
+    missing: list[str] = []
+    for g in ENTRIES:
+        forms = [form for form in ENTRY_FORMS if f"{g}_{form}" in have]
+        if g in complex_names:
+            forms.append("complex")
+        if len(forms) > 1:
+            given = ", ".join(f"{g}_{form}" if form != "complex" else g for form in forms)
+            raise InputError(f"{where}: {g} is given twice ({given}); give it once, as "
+                             f"{g}_re,{g}_im or {g}_mag_db,{g}_phase_deg")
+        if forms:
+            form = forms[0]
+            if form != "complex" and f"{g}_{_PARTNER[form]}" not in have:
+                missing.append(f"{g}_{_PARTNER[form]}")
+            layout[g] = form
+        elif f"{g}_im" in have:
+            missing.append(f"{g}_re")
+        elif f"{g}_phase_deg" in have:
+            missing.append(f"{g}_mag_db (or {g}_mag)")
+    if FREQUENCY_COLUMN not in have:
+        missing.insert(0, FREQUENCY_COLUMN)
+    if missing:
+        raise InputError(
+            f"{where}: missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)}")
+    if not layout:
+        raise InputError(
+            f"{where}: no transfer function; give at least one of g11, g12, g21, g22 as "
+            f"gij_re,gij_im or gij_mag_db,gij_phase_deg (or gij_mag,gij_phase_deg)")
+    coh = [name for name in COHERENCE_COLUMNS if name in have]
+    stray = [name for name in coh if f"g{name[4:]}" not in layout]
+    if stray:
+        raise InputError(f"{where}: column {stray[0]} is the coherence of g{stray[0][4:]}, "
+                         f"which the file does not give")
+    wanted = [f"coh_{g[1:]}" for g in layout]
+    if coh and len(coh) != len(wanted):
+        absent = [name for name in wanted if name not in have]
+        raise InputError(
+            f"{where}: coherence columns are given for every entry or none; have "
+            f"{', '.join(coh)}, missing {', '.join(absent)}")
+    return layout
+
+
+def _parse_header(where: str, line: int, text: str) -> tuple[list[str], dict[str, str]]:
     names = [name.strip() for name in text.split(",")]
     try:
         float(names[0])
@@ -569,7 +695,7 @@ def _parse_header(where: str, line: int, text: str) -> tuple[list[str], bool]:
         if name in seen:
             raise InputError(f"{where}:{line}: column {name!r} appears twice in the header")
         seen.add(name)
-    known = (FREQUENCY_COLUMN, *RESPONSE_COLUMNS, *COHERENCE_COLUMNS)
+    known = (FREQUENCY_COLUMN, *ENTRY_COLUMNS, *COHERENCE_COLUMNS)
     unknown = [name for name in names if name not in known]
     if unknown:
         hints = []
@@ -578,22 +704,11 @@ def _parse_header(where: str, line: int, text: str) -> tuple[list[str], bool]:
             hints.append(f"{name!r} (did you mean {close[0]!r}?)" if close else repr(name))
         raise InputError(
             f"{where}:{line}: unknown column{'s' if len(unknown) > 1 else ''} "
-            f"{', '.join(hints)}; the columns are {FREQUENCY_COLUMN}, "
-            f"{', '.join(RESPONSE_COLUMNS)} and optionally {', '.join(COHERENCE_COLUMNS)}"
+            f"{', '.join(hints)}; the columns are {FREQUENCY_COLUMN}, each measured gij as "
+            f"gij_re,gij_im or gij_mag_db,gij_phase_deg (or gij_mag,gij_phase_deg), and "
+            f"optionally coh_ij"
         )
-    missing = [name for name in (FREQUENCY_COLUMN, *RESPONSE_COLUMNS) if name not in seen]
-    if missing:
-        raise InputError(
-            f"{where}:{line}: missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)}"
-        )
-    coh = [name for name in COHERENCE_COLUMNS if name in seen]
-    if coh and len(coh) != len(COHERENCE_COLUMNS):
-        absent = [name for name in COHERENCE_COLUMNS if name not in seen]
-        raise InputError(
-            f"{where}:{line}: coherence columns are all four or none; have {', '.join(coh)}, "
-            f"missing {', '.join(absent)}"
-        )
-    return names, bool(coh)
+    return names, _layout(f"{where}:{line}", names)
 
 
 def _parse_metadata(where: str, line: int, key: str, value: str) -> float:
@@ -612,23 +727,31 @@ FRF_FILE_LIMIT = 200 * MIB
 
 
 def read_frf(path: str | os.PathLike[str]) -> FRF:
-    """Read an FRF from a CSV file (the format of the module docstring).
+    """Read an FRF from a CSV file (the format of the module docstring) or a MATLAB file.
+
+    A file named ``.mat`` (or starting as a MATLAB 5 file) is read with
+    :func:`scipy.io.loadmat`: a vector ``frequency_hz``; each measured entry as a
+    complex vector ``gij``, or ``gij_re``/``gij_im``, or ``gij_mag_db``
+    (``gij_mag``)/``gij_phase_deg``; optionally ``coh_ij``; scalars ``L_fx`` and
+    ``sample_rate_hz``. Other variables are ignored, but one whose name starts like
+    an entry's and is none of these is refused (a typo).
 
     Parameters
     ----------
     path : str or os.PathLike
-        The CSV file to read.
+        The file to read.
 
     Raises
     ------
     InputError
         Missing or unreadable file, no header or no data rows, a missing,
-        unknown or repeated column, only some coherence columns, a row with
-        the wrong number of cells, a cell that is not a finite number,
-        frequencies not positive or not strictly increasing, coherence outside
-        [0, 1], a malformed or repeated ``L_fx`` / ``sample_rate_hz`` line,
-        or a misspelt one (``# l_fx = …``). The message names the file and
-        the 1-based line, and the column where there is one.
+        unknown or repeated column, an entry given half or twice, coherence
+        columns for only some entries, a row with the wrong number of cells, a
+        cell that is not a finite number, a negative magnitude, frequencies not
+        positive or not strictly increasing, coherence outside [0, 1], a
+        malformed or repeated ``L_fx`` / ``sample_rate_hz`` line, or a misspelt
+        one (``# l_fx = …``). The message names the file and the 1-based line
+        (a MATLAB file: the variable and element), and the column where there is one.
 
     Examples
     --------
@@ -645,13 +768,20 @@ def read_frf(path: str | os.PathLike[str]) -> FRF:
     ...         read_frf(path)
     ...     except InputError as err:
     ...         print(str(err).replace(str(path), "frf.csv"))
+    ...     _ = path.write_text("frequency_hz,g21_mag_db,g21_phase_deg\\n10.0,-60,180\\n")
+    ...     analyzer = read_frf(path)
     frf.csv:3: column g21_re: 'abc' is not a number
     >>> frf.entry("g11"), frf.L_fx
     (array([-0.00025-1.e-06j]), 0.0)
+    >>> analyzer.entries, analyzer.entry("g21").round(12)
+    (('g21',), array([-0.001+0.j]))
     """
     where = os.fspath(path)
     try:
-        text = read_regular_file(path, FRF_FILE_LIMIT, "FRF file").decode("utf-8-sig")
+        data = read_regular_file(path, FRF_FILE_LIMIT, "FRF file")
+        if Path(where).suffix.lower() == ".mat" or data.startswith(b"MATLAB 5.0"):
+            return _read_frf_mat(where, data)
+        text = data.decode("utf-8-sig")
     except FileNotFoundError:
         raise InputError(f"{where}: FRF file not found") from None
     except (OSError, UnicodeDecodeError) as err:
@@ -661,6 +791,7 @@ def read_frf(path: str | os.PathLike[str]) -> FRF:
     metadata_line: dict[str, int] = {}
     comments: list[str] = []
     columns: list[str] | None = None
+    layout: dict[str, str] = {}
     header_line = 0
     rows: list[tuple[int, list[float]]] = []
     for number, raw in enumerate(text.splitlines(), start=1):
@@ -693,7 +824,7 @@ def read_frf(path: str | os.PathLike[str]) -> FRF:
                 comments.append(comment)
             continue
         if columns is None:
-            columns, _ = _parse_header(where, number, content)
+            columns, layout = _parse_header(where, number, content)
             header_line = number
             continue
         cells = [cell.strip() for cell in content.split(",")]
@@ -716,42 +847,74 @@ def read_frf(path: str | os.PathLike[str]) -> FRF:
 
     values = np.array([row for _, row in rows])  # [F, column]
     col = {name: values[:, k] for k, name in enumerate(columns)}
+    rate_line = metadata_line.get("sample_rate_hz")
+    return _frf_from_columns(
+        where, col, layout, metadata, comments,
+        lambda k: f"{where}:{rows[k][0]}", lambda k: f"line {rows[k][0]}",
+        "" if rate_line is None else f" (line {rate_line})")
+
+
+def _frf_from_columns(
+    where: str, col: dict[str, Any], layout: dict[str, str], metadata: dict[str, float],
+    comments: Sequence[str], row: Any, row_name: Any, rate_where: str,
+) -> FRF:
+    """The checked FRF from named columns; ``row(k)`` starts a message about row k."""
     f = col[FREQUENCY_COLUMN]
-    for k, (number, _) in enumerate(rows):
+    for k in range(f.size):
         if f[k] <= 0.0:
             raise InputError(
-                f"{where}:{number}: column {FREQUENCY_COLUMN}: {float(f[k])!r} is not positive"
+                f"{row(k)}: column {FREQUENCY_COLUMN}: {float(f[k])!r} is not positive"
             )
         if k > 0 and f[k] <= f[k - 1]:
             raise InputError(
-                f"{where}:{number}: column {FREQUENCY_COLUMN}: {float(f[k])!r} Hz does not "
-                f"exceed {float(f[k - 1])!r} Hz on line {rows[k - 1][0]}; frequencies must be "
+                f"{row(k)}: column {FREQUENCY_COLUMN}: {float(f[k])!r} Hz does not "
+                f"exceed {float(f[k - 1])!r} Hz on {row_name(k - 1)}; frequencies must be "
                 f"strictly increasing"
             )
     rate = metadata.get("sample_rate_hz")
     if rate is not None and f[-1] > rate / 2.0:
         k = int(np.argmax(f > rate / 2.0))
         raise InputError(
-            f"{where}:{rows[k][0]}: column {FREQUENCY_COLUMN}: {float(f[k])!r} Hz is above the "
-            f"Nyquist frequency {rate / 2.0!r} Hz of sample_rate_hz = {rate!r} (line "
-            f"{metadata_line['sample_rate_hz']})"
+            f"{row(k)}: column {FREQUENCY_COLUMN}: {float(f[k])!r} Hz is above the "
+            f"Nyquist frequency {rate / 2.0!r} Hz of sample_rate_hz = {rate!r}{rate_where}"
         )
-    response = np.empty((2, 2, f.size), dtype=complex)
-    for i in range(2):
-        for j in range(2):
-            response[i, j].real = col[f"g{i + 1}{j + 1}_re"]
-            response[i, j].imag = col[f"g{i + 1}{j + 1}_im"]
+    response = np.full((2, 2, f.size), complex(np.nan, np.nan))
+    for g, form in layout.items():
+        i, j = int(g[1]) - 1, int(g[2]) - 1
+        if form == "complex":
+            response[i, j] = col[g]
+        elif form == "re":
+            response[i, j].real = col[f"{g}_re"]
+            response[i, j].imag = col[f"{g}_im"]
+        else:
+            level = col[f"{g}_{form}"]
+            if form == "mag":
+                negative = level < 0.0
+                if np.any(negative):
+                    k = int(np.argmax(negative))
+                    raise InputError(f"{row(k)}: column {g}_mag: {float(level[k])!r} is a "
+                                     f"negative magnitude")
+                magnitude = level
+            else:
+                with np.errstate(over="ignore"):
+                    magnitude = 10.0 ** (level / 20.0)
+                big = ~np.isfinite(magnitude)
+                if np.any(big):
+                    k = int(np.argmax(big))
+                    raise InputError(f"{row(k)}: column {g}_mag_db: {float(level[k])!r} dB "
+                                     f"is too large")
+            response[i, j] = magnitude * np.exp(1j * np.radians(col[f"{g}_phase_deg"]))
     coherence = None
-    if COHERENCE_COLUMNS[0] in col:
-        coherence = np.stack([col[name] for name in COHERENCE_COLUMNS]).reshape(2, 2, f.size)
-        outside = (coherence < 0.0) | (coherence > 1.0)  # [2, 2, F]
-        if np.any(outside):
-            k = int(np.argmax(outside.any(axis=(0, 1))))
-            m = int(np.argmax(outside[:, :, k].ravel()))
-            raise InputError(
-                f"{where}:{rows[k][0]}: column {COHERENCE_COLUMNS[m]}: "
-                f"{float(coherence.reshape(4, -1)[m, k])!r} is outside [0, 1]"
-            )
+    if layout and f"coh_{next(iter(layout))[1:]}" in col:
+        coherence = np.full((2, 2, f.size), np.nan)
+        for g in layout:
+            name = f"coh_{g[1:]}"
+            c = col[name]
+            outside = (c < 0.0) | (c > 1.0)
+            if np.any(outside):
+                k = int(np.argmax(outside))
+                raise InputError(f"{row(k)}: column {name}: {float(c[k])!r} is outside [0, 1]")
+            coherence[int(g[1]) - 1, int(g[2]) - 1] = c
     try:
         return FRF(
             f,
@@ -760,6 +923,47 @@ def read_frf(path: str | os.PathLike[str]) -> FRF:
             L_fx=metadata.get("L_fx"),
             sample_rate_hz=metadata.get("sample_rate_hz"),
             comments=tuple(comments),
+            entries=tuple(layout),
         )
     except InputError as err:  # every check above should have caught it first
         raise InputError(f"{where}: {err}") from None
+
+
+def _read_frf_mat(where: str, data: bytes) -> FRF:
+    from stagedecouple.experiment.logs import mat_scalar, mat_vector, read_mat_variables
+
+    variables = read_mat_variables(where, data)
+    known = {FREQUENCY_COLUMN, *ENTRIES, *ENTRY_COLUMNS, *COHERENCE_COLUMNS, *METADATA_KEYS}
+    for name in variables:
+        if name not in known and (name[:3] in ENTRIES or name.startswith("coh")):
+            close = difflib.get_close_matches(name, sorted(known), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise InputError(f"{where}: variable {name!r} is not understood{hint}")
+    complex_names = [g for g in ENTRIES if g in variables]
+    layout = _layout(where, [n for n in variables if n not in ENTRIES], complex_names)
+    metadata = {key: mat_scalar(where, key, variables[key]) for key in METADATA_KEYS
+                if key in variables}
+    for key, value in metadata.items():
+        if not math.isfinite(value) or (key == "sample_rate_hz" and value <= 0.0):
+            raise InputError(f"{where}: variable {key} must be "
+                             f"{'a positive number (Hz)' if key == 'sample_rate_hz' else 'finite'}"
+                             f", got {value!r}")
+    col: dict[str, Any] = {}
+    for name in (FREQUENCY_COLUMN, *ENTRY_COLUMNS, *ENTRIES, *COHERENCE_COLUMNS):
+        if name in variables:
+            col[name] = mat_vector(where, name, variables[name], real=name not in ENTRIES)
+    size = col[FREQUENCY_COLUMN].size
+    for name, x in col.items():
+        if x.size != size:
+            raise InputError(f"{where}: variable {name} has {x.size} elements, "
+                             f"{FREQUENCY_COLUMN} {size}; one value a frequency")
+        bad = ~np.isfinite(x)
+        if np.any(bad):
+            k = int(np.argmax(bad))
+            raise InputError(f"{where}: variable {name}, element {k + 1}: {x[k]!r} is not a "
+                             f"finite number")
+    if size == 0:
+        raise InputError(f"{where}: variable {FREQUENCY_COLUMN} is empty")
+    return _frf_from_columns(where, col, layout, metadata, (),
+                             lambda k: f"{where}: element {k + 1}",
+                             lambda k: f"element {k + 1}", "")

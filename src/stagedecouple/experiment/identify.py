@@ -36,6 +36,15 @@ three entries of the symmetric M, the two of C, the two of K and ``L_m``.
 The default fitted set is the eight ``M_x1, C_x1, K_x1, J_y, C_y, K_y, L_m,
 L_g2``; ``M_x2``, ``g``, ``L_fx1``, ``L_fx2`` are inputs.
 
+* **Some entries only.** An analyzer may give only some of g11…g22. With
+  ``H = A(s)⁻¹`` (entries h11, h12, h22), ``g22 = h22``, ``g21 = h12 + L_fx h22``,
+  ``g12 = h12 + L_m h22`` and ``g11 = h11 + L_m h12 + L_fx g12``. θ_y alone (g21,
+  g22) does not depend on ``L_m``; g22 alone leaves besides one scale of the x
+  axis; g21 alone fixes the seven others; g11 or g12 alone leave one combination
+  each; any other two entries fix all eight. :func:`determinable` finds this
+  numerically for any fit set (the rank of the Jacobian), and :func:`identify`
+  fits what is determined and holds the rest at the known values.
+
 The fit
 -------
 Nonlinear least squares (:func:`scipy.optimize.least_squares`, trust-region
@@ -115,7 +124,7 @@ from scipy.optimize import least_squares
 from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.drive.drives import FixedHeight, Hybrid, ratio_for_height
 from stagedecouple.errors import InputError
-from stagedecouple.experiment.frf import FRF
+from stagedecouple.experiment.frf import ENTRIES, FRF
 from stagedecouple.experiment.measurement import sampled_model_frf
 from stagedecouple.loop.frequency import response_for_heights
 from stagedecouple.model.parameters import StageParameters, parameter_names
@@ -290,6 +299,12 @@ class Identification:
         Model evaluations, the Jacobian's included.
     L_fx : float
         The virtual height (m) at which the FRF was taken to be measured.
+    held : tuple of str
+        Names asked for that the FRF's entries cannot determine, held at the
+        known stage's values (:func:`determinable`); empty for a full 2×2 FRF.
+    note : str
+        One line saying what the entries measured cannot determine (empty for a
+        full 2×2 FRF).
     """
 
     parameters: StageParameters
@@ -301,6 +316,8 @@ class Identification:
     message: str
     evaluations: int
     L_fx: float
+    held: tuple[str, ...] = ()
+    note: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dictionary (a standard error that is not finite becomes None).
@@ -310,10 +327,12 @@ class Identification:
         >>> ident = Identification(StageParameters(), ("L_g2",), {"L_g2": 1e-4}, 0.01,
         ...                        13.4, True, "ok", 12, 0.0)
         >>> sorted(ident.to_dict())  # doctest: +NORMALIZE_WHITESPACE
-        ['L_fx', 'break_frequency_hz', 'converged', 'evaluations', 'fitted', 'message',
-         'parameters', 'residual', 'standard_errors']
+        ['L_fx', 'break_frequency_hz', 'converged', 'evaluations', 'fitted', 'held', 'message',
+         'note', 'parameters', 'residual', 'standard_errors']
         """
         return {
+            "held": list(self.held),
+            "note": self.note,
             "parameters": self.parameters.to_dict(),
             "fitted": list(self.fitted),
             "standard_errors": {
@@ -421,6 +440,151 @@ def _standard_errors(
     return out
 
 
+IDENTIFIABILITY_TOLERANCE = 1e-6
+"""A fitted direction is undetermined when the smallest singular value of the column-scaled
+Jacobian (continuous model, central differences) is below this share of the largest: an
+exact null sits below 1e-8, the weakest determined direction of a single entry near 2e-4."""
+KEEP_ORDER = ("L_g2", "J_y", "K_y", "C_y", "K_x1", "C_x1", "L_m", "M_x1", "M_x2")
+"""The order in which a subset of the FRF keeps parameters fitted: what tuning needs first."""
+
+
+@dataclass(frozen=True)
+class Determinable:
+    """What the entries of an FRF determine of a fit set (:func:`determinable`).
+
+    Attributes
+    ----------
+    entries : tuple of str
+        The entries measured.
+    fitted : tuple of str
+        The names that can be fitted together, in the order asked.
+    unused : tuple of str
+        Names the entries do not depend on at all.
+    entangled : tuple of str
+        Names the entries depend on only in combination with the fitted ones
+        (one undetermined combination each).
+    """
+
+    entries: tuple[str, ...]
+    fitted: tuple[str, ...]
+    unused: tuple[str, ...]
+    entangled: tuple[str, ...]
+
+    @property
+    def held(self) -> tuple[str, ...]:
+        """Every name that is not fitted."""
+        return self.unused + self.entangled
+
+    def describe(self, known: StageParameters) -> str:
+        """One line: what the entries cannot determine and what is held.
+
+        Parameters
+        ----------
+        known : StageParameters
+            The stage whose values the held names keep.
+
+        Examples
+        --------
+        >>> Determinable(("g21", "g22"), ("J_y",), ("L_m",), ()).describe(StageParameters())
+        'the FRF holds only g21, g22: they do not depend on L_m (held at L_m = -0.028)'
+        """
+        only = f"the FRF holds only {', '.join(self.entries)}"
+        they, does = ("they", "do") if len(self.entries) > 1 else ("it", "does")
+        if not self.held:
+            return f"{only}: {they} determine{'' if they == 'they' else 's'} every fitted parameter"
+        parts = []
+        if self.unused:
+            parts.append(f"{does} not depend on {', '.join(self.unused)}")
+        if self.entangled:
+            parts.append(f"cannot separate {', '.join(self.entangled)} from the other "
+                         f"fitted parameters")
+        values = ", ".join(f"{name} = {getattr(known, name):.6g}" for name in self.held)
+        return f"{only}: {they} {'; and '.join(parts)} (held at {values})"
+
+
+def determinable(
+    frf: FRF,
+    known: StageParameters,
+    fit: Sequence[str] | None = None,
+    L_fx: float | None = None,
+    start: StageParameters | None = None,
+) -> Determinable:
+    """Which of a fit set the measured entries of an FRF determine.
+
+    The Jacobian of the log model (the continuous plant at the FRF's frequencies
+    and at ``L_fx``; the zero-order hold changes nothing of what is identifiable)
+    with respect to the fitted coordinates, at the start, by central differences.
+    Names are kept greedily in :data:`KEEP_ORDER` (then as given) while the
+    column-scaled Jacobian of the kept ones keeps full rank
+    (:data:`IDENTIFIABILITY_TOLERANCE`); a name whose column is zero is *unused*,
+    one that would close a null combination is *entangled*. For the stage of
+    :mod:`stagedecouple.model.plant`: g21 and g22 (θ_y only) do not depend on L_m;
+    g22 alone leaves one more combination; g12 alone and g11 alone one each; any
+    two entries other than (g21, g22) determine the default eight.
+
+    Parameters
+    ----------
+    frf : FRF
+        The measurement; only its entries, frequencies and L_fx are used.
+    known : StageParameters
+        The stage with the known values, and the start unless ``start`` is given.
+    fit : sequence of str, optional
+        The names asked for; default :data:`DEFAULT_FIT`.
+    L_fx : float, optional
+        The virtual height of the measurement, m; default ``frf.L_fx``.
+    start : StageParameters, optional
+        Where to evaluate the Jacobian; default ``known``.
+
+    Examples
+    --------
+    >>> f = np.geomspace(1.0, 1000.0, 60)
+    >>> g = response_for_heights(StageParameters(), [0.0], f)[0]
+    >>> d = determinable(FRF(f, g, entries=("g21", "g22"), L_fx=0.0), StageParameters())
+    >>> d.unused, d.entangled, len(d.fitted)
+    (('L_m',), (), 7)
+    """
+    names = _refuse_fit_set(fit)
+    height = L_fx if L_fx is not None else frf.L_fx
+    if height is None:
+        raise InputError("determinable needs L_fx (the virtual height of the measurement)")
+    continuous = FRF(frf.frequency_hz, np.ones((2, 2, frf.frequency_hz.size)),
+                     entries=frf.entries, L_fx=float(height))
+    problem = _Problem(continuous, known, names, float(height), None)
+    x0 = _start_vector(names, start if start is not None else known)
+    step = 1e-5
+    columns = []
+    for k in range(len(names)):
+        e = np.zeros(len(names))
+        e[k] = step
+        plus, minus = problem.log_error(x0 + e), problem.log_error(x0 - e)
+        if plus is None or minus is None:
+            raise InputError("the start of the fit is too close to an invalid stage to judge "
+                             "what the FRF's entries determine")
+        d = ((plus - minus) / (2.0 * step))[problem.usable]
+        columns.append(np.concatenate([d.real, d.imag]))
+    jac = np.array(columns).T
+    norms = np.linalg.norm(jac, axis=0)
+    order = sorted(range(len(names)), key=lambda k: (
+        KEEP_ORDER.index(names[k]) if names[k] in KEEP_ORDER else len(KEEP_ORDER), k))
+    kept: list[int] = []
+    unused: list[str] = []
+    entangled: list[str] = []
+    for k in order:
+        if norms[k] <= 1e-12 * float(norms.max()):
+            unused.append(names[k])
+            continue
+        trial = [*kept, k]
+        scaled = jac[:, trial] / norms[trial]
+        singular = np.linalg.svd(scaled, compute_uv=False)
+        if singular[-1] < IDENTIFIABILITY_TOLERANCE * singular[0]:
+            entangled.append(names[k])
+        else:
+            kept.append(k)
+    fitted = tuple(names[k] for k in sorted(kept))
+    in_order = tuple(n for n in names if n in unused), tuple(n for n in names if n in entangled)
+    return Determinable(frf.entries, fitted, *in_order)
+
+
 def identify(
     frf: FRF,
     known: StageParameters,
@@ -443,7 +607,9 @@ def identify(
         inputs (f_x, τ_y), measured with f_x at one fixed virtual height. With
         :attr:`FRF.sample_rate_hz` set, the model includes the zero-order hold
         (:func:`stagedecouple.experiment.measurement.sampled_model_frf`); otherwise it is
-        the continuous plant.
+        the continuous plant. An FRF of some entries only (:attr:`FRF.entries`) fits
+        what they determine (:func:`determinable`) and holds the rest at ``known``'s
+        values, saying so in :attr:`Identification.note`.
     known : StageParameters
         The values that are not fitted (``M_x2``, ``g``, ``L_fx1``, ``L_fx2``
         by default), and the start of the fitted ones unless ``start`` is given.
@@ -506,6 +672,15 @@ def identify(
     if isinstance(height, bool) or not math.isfinite(height):
         raise InputError(f"L_fx must be a finite height in m, got {height!r}")
     height = float(height)
+    held: tuple[str, ...] = ()
+    note = ""
+    if frf.entries != ENTRIES:
+        analysis = determinable(frf, known, names, height, start)
+        if not analysis.fitted:
+            raise InputError(f"the FRF holds only {', '.join(frf.entries)}, which determines "
+                             f"none of {', '.join(names)}")
+        names, held = analysis.fitted, analysis.held
+        note = analysis.describe(known)
     x0 = _start_vector(names, start if start is not None else known)
     bounds = _bounds(names, x0)
     problem = _Problem(frf, known, names, height, progress)
@@ -550,6 +725,8 @@ def identify(
         message=message,
         evaluations=problem.evaluations,
         L_fx=height,
+        held=held,
+        note=note,
     )
 
 
