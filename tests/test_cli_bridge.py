@@ -52,6 +52,14 @@ def test_estimate_reproduces_measure(measured: dict[str, Path], log: str) -> Non
     assert got.L_fx == want.L_fx == -0.033 and got.sample_rate_hz == 10e3
 
 
+def test_estimate_writes_a_mat_frf(measured: dict[str, Path], tmp_path: Path) -> None:
+    code, _, err = run("estimate", "--log", str(measured["log"]), "--out",
+                       str(tmp_path / "frf.mat"))
+    assert code == 0, err
+    assert read_frf(tmp_path / "frf.mat").response.tobytes() == read_frf(
+        measured["frf"]).response.tobytes()
+
+
 def test_the_log_has_the_documented_format(measured: dict[str, Path]) -> None:
     lines = measured["log"].read_text().splitlines()
     assert lines[:3] == ["# sample_rate_hz = 10000.0", "# period_samples = 2000",

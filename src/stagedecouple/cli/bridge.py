@@ -92,7 +92,7 @@ def excitation(
         _print_json(summary)
     else:
         for path in written:
-            typer.echo(f"wrote {path}")
+            typer.echo(f"wrote {path}", err=True)
         typer.echo(f"2 experiments of {settings.total_periods} periods of "
                    f"{first.samples_per_period} samples at {settings.sample_rate_hz:g} Hz, "
                    f"{first.lines.size} lines {summary['f_min_hz']:g}-{summary['f_max_hz']:g} Hz; "
