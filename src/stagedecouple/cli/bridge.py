@@ -24,10 +24,8 @@ from stagedecouple.cli.common import (
 from stagedecouple.cli.experiment import (
     FMaxOption,
     FMinOption,
-    ForceLfxOption,
     ForceRmsOption,
     LogLinesOption,
-    MeasuredLfxOption,
     PeriodsOption,
     ResolutionOption,
     TorqueRmsOption,
@@ -114,8 +112,15 @@ def estimate(
                           help="Periods of each experiment discarded first (the transient).",
                           callback=_checked("--skip-periods", _skip_count))
     ] = 1,
-    lfx: MeasuredLfxOption = None,
-    force_lfx: ForceLfxOption = False,
+    lfx: Annotated[
+        float | None,
+        typer.Option("--lfx", metavar="METRES",
+                     help="Virtual height of f_x while measuring, m, for a log without "
+                          "'# L_fx ='."),
+    ] = None,
+    force_lfx: Annotated[
+        bool, typer.Option("--force-lfx", help="Let --lfx replace the log's own # L_fx.")
+    ] = False,
     as_json: JsonOption = False,
     force: ForceOption = False,
 ) -> None:

@@ -53,7 +53,8 @@ def _band(option: str, value: Any) -> float:
 
 
 PeriodsOption = Annotated[
-    int, typer.Option("--periods", help="Periods averaged (one transient period is played first).",
+    int, typer.Option("--periods", metavar="N",
+                      help="Periods averaged (one transient period is played first).",
                       callback=_checked("--periods", _period_count))
 ]
 FMinOption = Annotated[float, typer.Option("--f-min", metavar="HZ", help="Band start, Hz.",

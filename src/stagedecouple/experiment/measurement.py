@@ -216,6 +216,8 @@ def run_experiment(
     pole_hz: float = 20.0,
     *,
     nominal_model: NominalModel = "suspended",
+    excitations: tuple[tuple[FloatArray, FloatArray], tuple[FloatArray, FloatArray]]
+    | None = None,
 ) -> ExperimentLog:
     """Run the virtual experiment: the raw records of both experiments, transient included.
 
@@ -238,6 +240,10 @@ def run_experiment(
         Closed-loop pole frequency of the default controllers, Hz (default 20).
     nominal_model : {"suspended", "rigid"}
         The axis models the default controllers are designed on.
+    excitations : ((r_fx, r_tau), (r_fx, r_tau)), optional
+        Other signals for experiments 1 and 2 (N, N·m), of one length, e.g. a
+        swept sine; the log then holds each as one period. By default
+        :meth:`MeasurementSettings.excitations`.
 
     Examples
     --------
@@ -253,12 +259,19 @@ def run_experiment(
     if not stability.stable:
         raise InputError(f"cannot measure: the closed loop is {stability.describe()}")
     system = loop.disturbed
-    n = cfg.multisine("f_x").samples_per_period
-    samples = cfg.total_periods * n
+    if excitations is None:
+        signals = cfg.excitations()
+        n = cfg.multisine("f_x").samples_per_period
+        samples = cfg.total_periods * n
+    else:
+        signals = excitations
+        samples = n = int(np.asarray(signals[0][0]).size)
+        if any(np.asarray(r).shape != (n,) for pair in signals for r in pair):
+            raise InputError("excitations must be four 1-D signals of one length")
     rng = np.random.default_rng(cfg.seed)
     outputs = LOOP_OUTPUTS
     records = []
-    for r_fx, r_tau in cfg.excitations():
+    for r_fx, r_tau in signals:
         inputs = np.zeros((len(DISTURBED_INPUTS), samples))
         inputs[DISTURBED_INPUTS.index("d_fx")] = r_fx
         inputs[DISTURBED_INPUTS.index("d_tau")] = r_tau
