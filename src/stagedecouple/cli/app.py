@@ -16,6 +16,7 @@ import typer
 from typer.exceptions import TyperException
 
 from stagedecouple.cli import (  # noqa: F401  (register)
+    bridge,
     experiment,
     explore,
     export,
