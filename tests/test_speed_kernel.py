@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from stagedecouple.drive.drives import Hybrid
+from stagedecouple.errors import InputError
 from stagedecouple.loop.batch import (
     closed_loops,
     controllers_of,
@@ -18,8 +19,10 @@ from stagedecouple.loop.timeresp import (
     STEP_METRICS,
     STEP_SIGNALS,
     _step_recursion,
+    compiled_kernel,
     fused_step_metrics,
     step_metrics,
+    step_peaks,
     step_signals,
     step_test_metrics,
 )
@@ -89,8 +92,10 @@ def test_fused_metrics_whatever_the_blocking(block: int, at_once: int | None) ->
     loops = closed_loops(designs, 10e3)
     rows = [LOOP_OUTPUTS.index(name) for name in STEP_SIGNALS]
     phi, gamma, c, delta, k, dt, ok = _step_recursion(loops, 100e-6, 0.2, 10e3, rows)
-    got = fused_step_metrics(phi, gamma, c, delta, k, dt, ok, 100e-6, block, at_once)
-    assert_same_metrics(got, reference_metrics(loops, 100e-6, 0.2))
+    for kernel in ("numpy", "auto"):
+        got = fused_step_metrics(phi, gamma, c, delta, k, dt, ok, 100e-6, block, at_once,
+                                 kernel=kernel)
+        assert_same_metrics(got, reference_metrics(loops, 100e-6, 0.2))
 
 
 @pytest.mark.parametrize("kind", ["fixed", "hybrid1", "exact"])
@@ -113,3 +118,54 @@ def test_evaluate_is_the_reference_path() -> None:
     designs = designs_from(random_stages(12, seed=4), random_drives("hybrid1", 12, seed=4), 20.0)
     got = evaluate(designs, STEP_METRICS[1:])
     assert_same_metrics(got, reference_metrics(closed_loops(designs), 100e-6, 0.4))
+
+
+compiled = pytest.mark.skipif(compiled_kernel() is None, reason="the C kernel is not built")
+
+
+@compiled
+@pytest.mark.parametrize("kind", ["fixed", "hybrid1", "hybrid3", "exact"])
+@pytest.mark.parametrize("rate", [10e3, 2e3, None], ids=["10k", "2k", "continuous"])
+def test_compiled_and_numpy_kernels_agree(kind: str, rate: float | None) -> None:
+    designs = designs_from(random_stages(30, seed=5), random_drives(kind, 30, seed=5),
+                           np.linspace(8.0, 60.0, 30))
+    loops = closed_loops(designs, rate)
+    near = ("peak_theta_error_urad", "peak_torque_nm") if kind == "exact" else ()
+    assert_same_metrics(step_test_metrics(loops, 100e-6, 0.3, kernel="c"),
+                        step_test_metrics(loops, 100e-6, 0.3, kernel="numpy"), near)
+
+
+@compiled
+@pytest.mark.parametrize("duration_s", [1e-4, 6.3e-3, 6.4e-3, 0.05])
+def test_compiled_kernel_on_unstable_unsettled_and_short_tests(duration_s: float) -> None:
+    """Unstable loops (proven by eigenvalues), never settling, one block or a partial one."""
+    n = 120
+    rng = np.random.default_rng(7)
+    drives = [Hybrid(cutoff_hz=float(c), high=float(h))
+              for c, h in zip(rng.uniform(2.0, 300.0, n), rng.uniform(-0.1, 0.2, n), strict=True)]
+    stages = [StageParameters(K_x1=float(k)) for k in rng.uniform(1e4, 1e6, n)]
+    loops = closed_loops(designs_from(stages, drives, rng.uniform(5.0, 80.0, n)), 10e3)
+    ref = reference_metrics(loops, -50e-6, duration_s)
+    assert 0 < ref["stable"].sum() < n
+    assert_same_metrics(step_test_metrics(loops, -50e-6, duration_s, kernel="c"), ref)
+
+
+@compiled
+def test_step_peaks_are_the_peaks_of_the_signals() -> None:
+    designs = designs_from(random_stages(20, seed=6), random_drives("hybrid2", 20, seed=6), 20.0)
+    loops = closed_loops(designs, 10e3)
+    names = ("e_theta", "f_x1", "f_x2")
+    _, y, ok = step_signals(loops, 100e-6, 0.2, outputs=names)
+    for kernel in ("c", "numpy"):
+        peaks, got_ok = step_peaks(loops, 100e-6, 0.2, outputs=names, kernel=kernel)
+        assert np.array_equal(got_ok, ok)
+        for name in names:
+            ref = np.max(np.abs(y[name]), axis=1)
+            assert np.allclose(peaks[name], ref, rtol=TOLERANCE, atol=0.0), (kernel, name)
+
+
+def test_unknown_kernel_is_refused() -> None:
+    loops = closed_loops(designs_from(random_stages(1, seed=1), random_drives("fixed", 1, seed=1),
+                                      20.0), 10e3)
+    with pytest.raises(InputError, match="kernel"):
+        step_test_metrics(loops, 100e-6, 0.01, kernel="fortran")  # type: ignore[arg-type]

@@ -31,7 +31,7 @@ import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -327,16 +327,21 @@ def step_signals(
 
 def _step_recursion(
     loops: StateSpace, step_m: float, duration_s: float, output_rate_hz: float,
-    rows: Sequence[int],
+    rows: Sequence[int], stability: bool = True,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, int, float, BoolArray]:
-    """``Φ, γ, C, δ`` of the step test's recursion (unstable loops zeroed), K, dt, stable."""
+    """``Φ, γ, C, δ`` of the step test's recursion, K, dt, stable.
+
+    With ``stability`` the loops are tested (eigenvalues) and the unstable ones
+    zeroed, so that numpy never overflows; without it every loop is kept and
+    ``stable`` is all True (the compiled kernel proves stability itself).
+    """
     reference = np.array([step_m, 0.0])
     dt = loops.dt if loops.dt is not None else 1.0 / output_rate_hz
     n_samples = round(duration_s / dt) + 1
-    ok = is_stable(loops)
+    ok = is_stable(loops) if stability else np.ones(loops.batch_shape, dtype=bool)
     b = loops.B[..., :2] @ reference
     if loops.dt is not None:
-        phi, gamma = loops.A.copy(), b
+        phi, gamma = (loops.A.copy() if stability else loops.A), b
     else:
         n = loops.n_states
         aug = np.zeros((loops.A.shape[0], n + 1, n + 1))
@@ -346,9 +351,9 @@ def _step_recursion(
 
         e = linalg.expm(aug)
         phi, gamma = e[:, :n, :n], e[:, :n, n]
-    # an unstable loop would overflow; it is not simulated
-    phi[~ok] = 0.0
-    gamma[~ok] = 0.0
+    if stability:  # an unstable loop would overflow; it is not simulated
+        phi[~ok] = 0.0
+        gamma[~ok] = 0.0
     return (phi, gamma, loops.C[:, rows], (loops.D[..., :2] @ reference)[:, rows], n_samples,
             dt, ok)
 
@@ -432,63 +437,72 @@ def _settle_test(x: FloatArray, step_m: float) -> BoolArray:
     return out
 
 
-def fused_step_metrics(
-    phi: FloatArray, gamma: FloatArray, c: FloatArray, delta: FloatArray, n_samples: int,
-    dt: float, stable: BoolArray, step_m: float, block: int = FUSED_BLOCK,
-    designs_at_once: int | None = None,
-) -> dict[str, FloatArray]:
-    """:func:`step_metrics` of the outputs of :func:`output_response`, without keeping them.
+Kernel = Literal["auto", "c", "numpy"]
+"""Which implementation of the fused step test runs: ``"c"`` the compiled kernel
+(``stagedecouple.loop._stepkernel``, built at install), ``"numpy"`` the pure-numpy one,
+``"auto"`` the compiled one where it is built and the loop fits it (at most 39 states,
+8 outputs, a power-of-two block), else numpy. Both give the same numbers (the same
+products in the same order; ``tests/test_speed_kernel.py`` checks them against each other
+and against :func:`step_metrics`)."""
 
-    ``c`` and ``delta`` are the rows of :data:`STEP_SIGNALS` (x_m, f_x1, f_x2, τ_y, e_θ).
-    The block product of :func:`output_response` is formed a few designs at a
-    time (``designs_at_once``, by default as many as fit one core's L2 cache), so
-    that its samples never leave the cache, and reduced at once: the maxima and
-    minima of each block are all the metrics need. ``max |y|`` is
-    ``max(max y, −min y)``; the overshoot is ``max x / step`` (division by a
-    number of one sign is monotone in floating point, so these are the same
-    numbers as the reference's); and since ``|x/step − 1| > 0.02`` is, sample by
-    sample, a monotone test on x in each direction, a block holds a sample
-    outside the band exactly when its maximum or its minimum is outside: only
-    the last such block is tested sample by sample for the settling time.
-    The same numbers as ``step_metrics(*step_signals(...))``, the samples to
-    the last bits of the products (``tests/test_speed_kernel.py``).
 
-    Parameters
-    ----------
-    phi : ndarray, shape (N, n, n)
-        The recursion's state matrices Φ, one per loop (dimensionless, per sample).
-    gamma : ndarray, shape (N, n)
-        The recursion's constant term ``γ`` (what the step adds each sample), states' units.
-    c : ndarray, shape (N, 5, n)
-        The output rows of :data:`STEP_SIGNALS`, states to outputs (m, N, N, N·m, rad).
-    delta : ndarray, shape (N, 5)
-        The outputs' constant feedthrough ``δ`` of the step, in m, N, N, N·m, rad.
-    n_samples : int
-        K, the number of samples of the test (k = 0 … K − 1).
-    dt : float
-        The sample time, s.
-    stable : ndarray of bool, shape (N,)
-        Which loops are stable; the others get NaN.
-    step_m : float
-        The step in x*, m.
-    block : int
-        Samples a block (dimensionless).
-    designs_at_once : int, optional
-        Loops a sub-batch; ``None``: as many as fit one core's L2 cache.
-
-    Returns
-    -------
-    dict
-        :data:`STEP_METRICS` to arrays of shape (N,), as :func:`step_metrics`.
+def compiled_kernel() -> Any | None:
+    """The compiled step-test kernel module, or None where it was not built.
 
     Examples
     --------
-    >>> phi, gamma = np.array([[[0.5]]]), np.array([[0.5e-4]])  # x[k+1] = x[k]/2 + 50 µm
-    >>> c, delta = np.ones((1, 5, 1)), np.zeros((1, 5))          # every output is x
-    >>> m = fused_step_metrics(phi, gamma, c, delta, 8, 1e-3, np.array([True]), 1e-4, block=4)
-    >>> round(float(m["settling_time_s"][0]), 6), round(float(m["x_final_um"][0]), 5)
-    (0.006, 99.21875)
+    >>> compiled_kernel() is None or hasattr(compiled_kernel(), "step_extremes")
+    True
     """
+    import importlib
+
+    try:
+        return importlib.import_module("stagedecouple.loop._stepkernel")
+    except ImportError:
+        return None
+
+
+def _use_compiled(kernel: Kernel, n: int, p: int, block: int) -> Any | None:
+    """The compiled module if ``kernel`` asks for it and the loop fits it, else None."""
+    if kernel not in ("auto", "c", "numpy"):
+        raise InputError(f"kernel must be 'auto', 'c' or 'numpy', got {kernel!r}")
+    if kernel == "numpy":
+        return None
+    module = compiled_kernel()
+    fits = n + 1 <= 40 and p <= 8 and block >= 1 and block & (block - 1) == 0 and block <= 4096
+    if kernel == "c" and (module is None or not fits):
+        raise InputError("kernel 'c': " + ("the compiled kernel is not built (pip install "
+                                            "-e . builds it)" if module is None else
+                                            "the loop does not fit it (n <= 39, 8 outputs, "
+                                            "a power-of-two block)"))
+    return module if fits else None
+
+
+def _extremes_compiled(
+    module: Any, phi: FloatArray, gamma: FloatArray, c: FloatArray, delta: FloatArray,
+    n_samples: int, step_m: float, block: int,
+) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int64], BoolArray]:
+    """Extremes of every output, x at the end, last sample outside the band, certified stable."""
+    n_sys, n = gamma.shape
+    p = c.shape[1]
+    hi, lo = np.empty((n_sys, p)), np.empty((n_sys, p))
+    x_final = np.empty(n_sys)
+    last = np.empty(n_sys, dtype=np.int64)
+    certain = np.empty(n_sys, dtype=np.uint8)
+    f64 = np.float64
+    module.step_extremes(
+        np.ascontiguousarray(phi, dtype=f64), np.ascontiguousarray(gamma, dtype=f64),
+        np.ascontiguousarray(c, dtype=f64), np.ascontiguousarray(delta, dtype=f64),
+        n_sys, n, p, n_samples, block, float(step_m), SETTLING_BAND, hi, lo, x_final, last,
+        certain)
+    return hi, lo, x_final, last, certain.astype(bool)
+
+
+def _extremes_numpy(
+    phi: FloatArray, gamma: FloatArray, c: FloatArray, delta: FloatArray, n_samples: int,
+    step_m: float, block: int, designs_at_once: int | None,
+) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int64]]:
+    """What :func:`_extremes_compiled` computes (but stability), in numpy: block products."""
     n_sys, n = gamma.shape
     m = n + 1
     p = c.shape[1]
@@ -498,11 +512,10 @@ def fused_step_metrics(
         per_design = 8 * (block * p * (n_blocks + m) + n_blocks * m + 4 * m * m)
         designs_at_once = max(1, _cache_bytes() // per_design)
     sub = max(1, min(designs_at_once, n_sys))
-    high = np.empty((n_sys, p, n_blocks))  # the extremes of every block of every output
-    low = np.empty((n_sys, p, n_blocks))
+    high = np.empty((n_sys, p))
+    low = np.empty((n_sys, p))
     x_final = np.empty(n_sys)
-    last = np.zeros(n_sys, dtype=np.int64)
-    any_out = np.zeros(n_sys, dtype=bool)
+    last = np.full(n_sys, -1, dtype=np.int64)
     buffer = np.empty((sub, block * p, n_blocks))  # the samples of a few designs, reused
     for s0 in range(0, n_sys, sub):
         s1 = min(s0 + sub, n_sys)
@@ -541,41 +554,128 @@ def fused_step_metrics(
                             out=buffer[:k])
         y = product.reshape(k, block, p, n_blocks)  # [i, r, b]
         y[:, tail:, :, -1] = y[:, tail - 1:tail, :, -1]  # pad with the last sample
-        np.max(y, axis=1, out=high[s0:s1])
-        np.min(y, axis=1, out=low[s0:s1])
+        block_high = np.max(y, axis=1)  # [k, p, B]
+        block_low = np.min(y, axis=1)
+        high[s0:s1] = block_high.max(axis=2)
+        low[s0:s1] = block_low.min(axis=2)
         x_final[s0:s1] = y[:, tail - 1, 0, -1]
-        outside = (_settle_test(high[s0:s1, 0], step_m)
-                   | _settle_test(low[s0:s1, 0], step_m))  # [k, B]: blocks with a sample out
-        any_out[s0:s1] = outside.any(axis=1)
+        outside = (_settle_test(block_high[:, 0], step_m)
+                   | _settle_test(block_low[:, 0], step_m))  # [k, B]: blocks with a sample out
         last_block = n_blocks - 1 - np.argmax(outside[:, ::-1], axis=1)
         samples = _settle_test(y[np.arange(k), :, 0, last_block], step_m)  # [k, L]
-        last[s0:s1] = last_block * block + block - 1 - np.argmax(samples[:, ::-1], axis=1)
+        found = last_block * block + block - 1 - np.argmax(samples[:, ::-1], axis=1)
+        last[s0:s1] = np.where(outside.any(axis=1), np.minimum(found, n_samples - 1), -1)
+    return high, low, x_final, last
+
+
+def _assemble_metrics(
+    high: FloatArray, low: FloatArray, x_final: FloatArray, last: NDArray[np.int64],
+    stable: BoolArray, n_samples: int, dt: float, step_m: float,
+) -> dict[str, FloatArray]:
+    """:data:`STEP_METRICS` from the extremes (rows of :data:`STEP_SIGNALS`) of each loop."""
     time_s = np.arange(n_samples, dtype=np.float64) * dt
-    peak = np.maximum(high.max(axis=2), -low.min(axis=2))
-    settled = np.where(any_out, time_s[np.minimum(last + 1, n_samples - 1)], time_s[0])
-    settled = np.where(_settle_test(x_final, step_m) | ~stable, np.nan, settled)
-    x_top = (high[:, 0].max(axis=1) if step_m > 0 else low[:, 0].min(axis=1)) / step_m
-    out = {
-        "stable": stable.astype(float),
-        "peak_theta_error_urad": peak[:, 4] * 1e6,
-        "x_final_um": x_final * 1e6,
-        "x_overshoot_percent": np.maximum(0.0, (x_top - 1.0) * 100.0),
-        "settling_time_s": settled,
-        "peak_f_x1_n": peak[:, 1],
-        "peak_f_x2_n": peak[:, 2],
-        "peak_motor_force_n": np.maximum(peak[:, 1], peak[:, 2]),
-        "peak_torque_nm": peak[:, 3],
-    }
+    with np.errstate(invalid="ignore", over="ignore"):
+        peak = np.maximum(high, -low)
+        settled = np.where(last >= 0, time_s[np.minimum(last + 1, n_samples - 1)], time_s[0])
+        settled = np.where(_settle_test(x_final, step_m) | ~stable, np.nan, settled)
+        x_top = (high[:, 0] if step_m > 0 else low[:, 0]) / step_m
+        out = {
+            "stable": stable.astype(float),
+            "peak_theta_error_urad": peak[:, 4] * 1e6,
+            "x_final_um": x_final * 1e6,
+            "x_overshoot_percent": np.maximum(0.0, (x_top - 1.0) * 100.0),
+            "settling_time_s": settled,
+            "peak_f_x1_n": peak[:, 1].copy(),
+            "peak_f_x2_n": peak[:, 2].copy(),
+            "peak_motor_force_n": np.maximum(peak[:, 1], peak[:, 2]),
+            "peak_torque_nm": peak[:, 3].copy(),
+        }
     for key, value in out.items():
         if key != "stable":
             value[~stable] = np.nan
     return out
 
 
+def fused_step_metrics(
+    phi: FloatArray, gamma: FloatArray, c: FloatArray, delta: FloatArray, n_samples: int,
+    dt: float, stable: BoolArray, step_m: float, block: int = FUSED_BLOCK,
+    designs_at_once: int | None = None, kernel: Kernel = "auto",
+) -> dict[str, FloatArray]:
+    """:func:`step_metrics` of the outputs of :func:`output_response`, without keeping them.
+
+    ``c`` and ``delta`` are the rows of :data:`STEP_SIGNALS` (x_m, f_x1, f_x2, τ_y, e_θ).
+    The block product of :func:`output_response` is reduced as it is formed: the
+    maxima and minima of each block are all the metrics need. The compiled
+    kernel forms it in registers, design by design; the numpy kernel a few
+    designs at a time (``designs_at_once``, by default as many as fit one core's
+    L2 cache), so that its samples never leave the cache. ``max |y|`` is
+    ``max(max y, −min y)``; the overshoot is ``max x / step`` (division by a
+    number of one sign is monotone in floating point, so these are the same
+    numbers as the reference's); and since ``|x/step − 1| > 0.02`` is, sample by
+    sample, a monotone test on x in each direction, a block holds a sample
+    outside the band exactly when its maximum or its minimum is outside: only
+    the last such block is tested sample by sample for the settling time.
+    The same numbers as ``step_metrics(*step_signals(...))``, the samples to
+    the last bits of the products (``tests/test_speed_kernel.py``).
+
+    Parameters
+    ----------
+    phi : ndarray, shape (N, n, n)
+        The recursion's state matrices Φ, one per loop (dimensionless, per sample).
+    gamma : ndarray, shape (N, n)
+        The recursion's constant term ``γ`` (what the step adds each sample), states' units.
+    c : ndarray, shape (N, 5, n)
+        The output rows of :data:`STEP_SIGNALS`, states to outputs (m, N, N, N·m, rad).
+    delta : ndarray, shape (N, 5)
+        The outputs' constant feedthrough ``δ`` of the step, in m, N, N, N·m, rad.
+    n_samples : int
+        K, the number of samples of the test (k = 0 … K − 1).
+    dt : float
+        The sample time, s.
+    stable : ndarray of bool, shape (N,)
+        Which loops are stable; the others get NaN.
+    step_m : float
+        The step in x*, m.
+    block : int
+        Samples a block (dimensionless).
+    designs_at_once : int, optional
+        Loops a sub-batch of the numpy kernel; ``None``: as many as fit one core's L2 cache.
+    kernel : {"auto", "c", "numpy"}
+        The implementation (:data:`Kernel`).
+
+    Returns
+    -------
+    dict
+        :data:`STEP_METRICS` to arrays of shape (N,), as :func:`step_metrics`.
+
+    Examples
+    --------
+    >>> phi, gamma = np.array([[[0.5]]]), np.array([[0.5e-4]])  # x[k+1] = x[k]/2 + 50 µm
+    >>> c, delta = np.ones((1, 5, 1)), np.zeros((1, 5))          # every output is x
+    >>> m = fused_step_metrics(phi, gamma, c, delta, 8, 1e-3, np.array([True]), 1e-4, block=4)
+    >>> round(float(m["settling_time_s"][0]), 6), round(float(m["x_final_um"][0]), 5)
+    (0.006, 99.21875)
+    """
+    stable = np.asarray(stable, dtype=bool).copy()
+    module = _use_compiled(kernel, gamma.shape[1], c.shape[1], block)
+    if module is not None:
+        high, low, x_final, last, _ = _extremes_compiled(module, phi, gamma, c, delta,
+                                                         n_samples, step_m, block)
+    else:
+        high, low, x_final, last = _extremes_numpy(phi, gamma, c, delta, n_samples, step_m,
+                                                   block, designs_at_once)
+    return _assemble_metrics(high, low, x_final, last, stable, n_samples, dt, step_m)
+
+
 def step_test_metrics(
     loops: StateSpace, step_m: float, duration_s: float, output_rate_hz: float = 10e3,
+    kernel: Kernel = "auto",
 ) -> dict[str, FloatArray]:
     """``step_metrics(*step_signals(loops, …))`` without the signals: :func:`fused_step_metrics`.
+
+    With the compiled kernel, the loops it proves stable (``‖Φ^M‖ < 1/2`` for a
+    power M it forms anyway) need no eigenvalues; the others are decided by
+    :func:`~stagedecouple.model.lti.is_stable`, as on the numpy path.
 
     Parameters
     ----------
@@ -588,6 +688,8 @@ def step_test_metrics(
         Length of the step test, s.
     output_rate_hz : float
         The sample rate of continuous loops, Hz (a sampled loop keeps its own).
+    kernel : {"auto", "c", "numpy"}
+        The implementation (:data:`Kernel`).
 
     Examples
     --------
@@ -600,9 +702,72 @@ def step_test_metrics(
     100.0
     """
     rows = [LOOP_OUTPUTS.index(name) for name in STEP_SIGNALS]
-    phi, gamma, c, delta, n_samples, dt, ok = _step_recursion(loops, step_m, duration_s,
-                                                               output_rate_hz, rows)
-    return fused_step_metrics(phi, gamma, c, delta, n_samples, dt, ok, step_m)
+    module = _use_compiled(kernel, loops.n_states, len(rows), FUSED_BLOCK)
+    if module is None:
+        phi, gamma, c, delta, n_samples, dt, ok = _step_recursion(loops, step_m, duration_s,
+                                                                   output_rate_hz, rows)
+        return fused_step_metrics(phi, gamma, c, delta, n_samples, dt, ok, step_m,
+                                  kernel="numpy")
+    phi, gamma, c, delta, n_samples, dt, _ = _step_recursion(loops, step_m, duration_s,
+                                                              output_rate_hz, rows,
+                                                              stability=False)
+    high, low, x_final, last, ok = _extremes_compiled(module, phi, gamma, c, delta, n_samples,
+                                                      step_m, FUSED_BLOCK)
+    if not ok.all():  # not proven stable: decided by the eigenvalues
+        ok[~ok] = is_stable(loops[~ok])
+    return _assemble_metrics(high, low, x_final, last, ok, n_samples, dt, step_m)
+
+
+def step_peaks(
+    loops: StateSpace, step_m: float, duration_s: float, output_rate_hz: float = 10e3,
+    outputs: Sequence[str] = ("e_theta",), kernel: Kernel = "auto",
+) -> tuple[dict[str, FloatArray], BoolArray]:
+    """``max |y|`` of the named outputs over the step test, ``{name: [N]}``, and stability.
+
+    The numbers of ``np.max(np.abs(step_signals(loops, …)[1][name]), axis=1)``
+    without the signals (NaN for unstable loops).
+
+    Parameters
+    ----------
+    loops : StateSpace
+        The loops of Fig. 9, batch shape ``(N,)``, sampled (``dt`` in s) or continuous.
+    step_m : float
+        The step in x*, m (θ_y* = 0).
+    duration_s : float
+        Length of the step test, s.
+    output_rate_hz : float
+        The sample rate of continuous loops, Hz (a sampled loop keeps its own).
+    outputs : sequence of str
+        Which of :data:`LOOP_OUTPUTS` (at most 8), in their SI units (m, rad, N, N·m).
+    kernel : {"auto", "c", "numpy"}
+        The implementation (:data:`Kernel`).
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.drives import Hybrid
+    >>> from stagedecouple.loop.closed import closed_loop
+    >>> from stagedecouple.model.parameters import StageParameters
+    >>> loop = closed_loop(StageParameters(), Hybrid(), sample_rate_hz=10e3)
+    >>> peaks, ok = step_peaks(loop.system[None], 100e-6, 0.4)
+    >>> round(float(peaks["e_theta"][0]) * 1e6, 1), ok
+    (15.1, array([ True]))
+    """
+    rows = [LOOP_OUTPUTS.index(name) for name in outputs]
+    module = _use_compiled(kernel, loops.n_states, len(rows), FUSED_BLOCK)
+    if module is None:
+        _, y, ok = step_signals(loops, step_m, duration_s, output_rate_hz, outputs)
+        with np.errstate(invalid="ignore"):
+            return {name: np.max(np.abs(y[name]), axis=1) for name in outputs}, ok
+    phi, gamma, c, delta, n_samples, _, _ = _step_recursion(loops, step_m, duration_s,
+                                                             output_rate_hz, rows,
+                                                             stability=False)
+    high, low, _, _, ok = _extremes_compiled(module, phi, gamma, c, delta, n_samples, step_m,
+                                             FUSED_BLOCK)
+    if not ok.all():
+        ok[~ok] = is_stable(loops[~ok])
+    peak = np.maximum(high, -low)
+    peak[~ok] = np.nan
+    return {name: peak[:, i] for i, name in enumerate(outputs)}, ok
 
 
 def _metrics_of(metrics: Mapping[str, FloatArray], i: int) -> StepMetrics:

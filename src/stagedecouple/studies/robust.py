@@ -38,9 +38,9 @@ the split produces on the true stage differs too, as it would on the machine.
 
 The step test is simulated here in batches (:class:`StepTester`): the true
 stages' sampled plants and the one nominal controller are closed as stacked
-arrays by the sweep engine (:func:`stagedecouple.loop.batch.close_batch`,
-:func:`stagedecouple.loop.batch.step_signals`, about 0.1 ms per loop); the tests
-check it against ``closed_loop`` and ``step_responses``.
+arrays (:func:`stagedecouple.loop.closed.close_loop`), and their peaks come from
+:func:`stagedecouple.loop.timeresp.step_peaks` (the compiled step-test kernel, about
+20 µs a loop); the tests check it against ``closed_loop`` and ``step_responses``.
 """
 
 from __future__ import annotations
@@ -69,7 +69,7 @@ from stagedecouple.loop.closed import (
 )
 from stagedecouple.loop.design import NOMINAL_MODELS, NominalModel, design_axis_controllers
 from stagedecouple.loop.frequency import frequency_response
-from stagedecouple.loop.timeresp import MAX_DURATION_S, step_signals
+from stagedecouple.loop.timeresp import MAX_DURATION_S, step_peaks
 from stagedecouple.model.lti import StateSpace, zoh
 from stagedecouple.model.parameters import StageParameters, parameter_names, with_payload
 from stagedecouple.model.plant import plant_system
@@ -691,15 +691,13 @@ def _step_peaks(
 
     The loops are :func:`~stagedecouple.loop.closed.close_loop` of the stacked
     plants and ``K`` broadcast over them; the recursion is
-    :func:`~stagedecouple.loop.timeresp.step_signals` (θ_y* = 0, x* steps).
+    :func:`~stagedecouple.loop.timeresp.step_peaks` (θ_y* = 0, x* steps; the signals not kept).
     """
     n = plants.A.shape[0]
     loops = close_loop(plants, k)
     names = ("e_theta", "f_x1", "f_x2") if forces else ("e_theta",)
-    _, y, ok = step_signals(loops, settings.step_m, settings.duration_s,
-                            settings.sample_rate_hz, names)
-    with np.errstate(invalid="ignore"):
-        peaks = {name: np.max(np.abs(y[name]), axis=1) for name in names}
+    peaks, ok = step_peaks(loops, settings.step_m, settings.duration_s,
+                           settings.sample_rate_hz, names)
     theta = peaks["e_theta"] * 1e6
     force = (np.stack([peaks["f_x1"], peaks["f_x2"]], axis=1) if forces
              else np.full((n, 2), np.nan))
