@@ -91,9 +91,11 @@ def test_hybrid_equals_closed_form_at_the_virtual_height(
     want = _linear_in_height(stage, heights, freqs)
     assert max_rel_err(r.entry("g11")[0], want[0]) < 1e-9
     assert max_rel_err(r.entry("g21")[0], want[1]) < 1e-9
-    # the same through the explicit [N, F] heights interface
+    # the same through the explicit [N, F] heights interface (the heights from the split's
+    # state space; frequency_response evaluates the filter polynomials, at least as accurate:
+    # tests/test_speed_frequency.py)
     g = response_for_heights(stage, heights[None, :], freqs)
-    np.testing.assert_allclose(g[0], r.response[0], rtol=1e-14)
+    np.testing.assert_allclose(g[0], r.response[0], rtol=1e-11)
 
 
 def test_hybrid_equals_state_space_with_the_split(

@@ -160,6 +160,10 @@ INLINE void product_extremes(const double *rows, const double *zt, int m, int ld
     for (int b0 = 0; b0 < bp; b0 += 2 * VW) {
         if (p == 5)  /* the step test's outputs */
             tile_extremes(rows, zt, m, ld, 5, L, bp, b0, hi, lo);
+        else if (p == 1)  /* the pitch error alone (the worst-case search) */
+            tile_extremes(rows, zt, m, ld, 1, L, bp, b0, hi, lo);
+        else if (p == 3)  /* and the motor forces */
+            tile_extremes(rows, zt, m, ld, 3, L, bp, b0, hi, lo);
         else
             tile_extremes(rows, zt, m, ld, p, L, bp, b0, hi, lo);
     }

@@ -18,7 +18,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from stagedecouple._typing import ComplexArray, FloatArray
-from stagedecouple.drive.drives import Drive, FixedHeight
+from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid, resolve_height
+from stagedecouple.drive.filters import complementary_denominator, highpass_numerator
 from stagedecouple.errors import InputError
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import compliance
@@ -82,12 +83,95 @@ def response_for_heights(
         h = h[:, None]
     if h.ndim != 2 or h.shape[1] not in (1, f.size):
         raise InputError(f"heights must be shaped [N] or [N, {f.size}], got {np.shape(heights)}")
-    comp = compliance(params.to_dict(), 2j * np.pi * f)
+    comp = np.ascontiguousarray(compliance(params.to_dict(), 2j * np.pi * f))  # [2, 2, F]
     out = np.empty((h.shape[0], 2, 2, f.size), dtype=complex)
-    # column 0: E A⁻¹ (1, L_fx)ᵀ, written in place (no [N, 2, F] temporaries)
-    np.multiply(h[:, None, :], comp[None, :, 1, :], out=out[:, :, 0, :])
-    out[:, :, 0, :] += comp[None, :, 0, :]
-    out[:, :, 1, :] = comp[None, :, 1, :]
+    # column 0: E A⁻¹ (1, L_fx)ᵀ, column 1: E A⁻¹ (0, 1)ᵀ, written in place, a few designs
+    # at a time so that the product is still in the cache when the sum reads it
+    step = max(1, (1 << 20) // (64 * f.size))
+    real = np.isrealobj(h) and h.shape[1] == 1
+    comp_f = comp.view(np.float64)
+    for i in range(0, h.shape[0], step):
+        o, hh = out[i:i + step], h[i:i + step]
+        if real:  # a real height scales real and imaginary parts alike: contiguous float rows
+            o_f = o.view(np.float64)
+            np.multiply(hh[:, :, None], comp_f[None, :, 1, :], out=o_f[:, :, 0, :])
+            np.add(o_f[:, :, 0, :], comp_f[None, :, 0, :], out=o_f[:, :, 0, :])
+        else:
+            np.multiply(hh[:, None, :], comp[None, :, 1, :], out=o[:, :, 0, :])
+            np.add(o[:, :, 0, :], comp[None, :, 0, :], out=o[:, :, 0, :])
+        o[:, :, 1, :] = comp[None, :, 1, :]
+    return out
+
+
+def virtual_heights(
+    params: StageParameters, drives: Sequence[Drive], s: ComplexArray
+) -> FloatArray | ComplexArray:
+    """L_fx(s) of every drive, m: ``[N, 1]`` (real) if all are fixed heights, else ``[N, F]``.
+
+    The numbers of ``Drive.virtual_height``, but hybrids are evaluated together
+    from their filter polynomials, ``L_fx2 + (L_fx1 − L_fx2) (a_r + (a_g − a_r)
+    f_h(s))`` with ``f_h = num/den`` by Horner's rule (the expanded ``(s + ω_c)^n``
+    is well conditioned on the imaginary axis: at most 2^(n/2)), not by a
+    state-space solve per drive and frequency; Fig. 7(c) and 7(d) are the same
+    a(s). Fixed heights are their resolved heights. Other drives (the exact
+    drive) use their own ``virtual_height``.
+
+    Parameters
+    ----------
+    params : StageParameters
+        The stage, SI units.
+    drives : sequence of Drive
+        The drives, one design each.
+    s : ndarray of complex, shape (F,)
+        Complex frequencies, rad/s.
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.drives import FixedHeight, Hybrid
+    >>> p = StageParameters()
+    >>> s = 2j * np.pi * np.array([1e-3, 1e6])
+    >>> h = virtual_heights(p, [FixedHeight("cor"), Hybrid()], s)
+    >>> np.round(h.real * 1e3, 2) + 0.0   # the hybrid: the CoR at DC, the CoG at high frequency
+    array([[  0.,   0.],
+           [  0., -51.]])
+    """
+    if all(isinstance(d, FixedHeight) for d in drives):
+        return np.array([[resolve_height(params, d.height)] for d in drives if
+                         isinstance(d, FixedHeight)], dtype=float).reshape(-1, 1)
+    out = np.empty((len(drives), s.size), dtype=complex)
+    span = params.L_fx1 - params.L_fx2
+    hybrids: dict[int, list[int]] = {}
+    for i, d in enumerate(drives):
+        if isinstance(d, FixedHeight):
+            out[i] = resolve_height(params, d.height)
+        elif isinstance(d, Hybrid):
+            hybrids.setdefault(d.filter_order, []).append(i)
+        else:
+            out[i] = d.virtual_height(params, s)
+    break_hz = None
+    for order, members in hybrids.items():
+        ratios = np.empty((len(members), 2))
+        cutoffs = np.empty(len(members))
+        for j, i in enumerate(members):
+            d = drives[i]
+            assert isinstance(d, Hybrid)
+            ratios[j] = d.constant_ratios(params)
+            if d.cutoff_hz is None:
+                break_hz = d.cutoff(params) if break_hz is None else break_hz
+                cutoffs[j] = break_hz
+            else:
+                cutoffs[j] = d.cutoff_hz
+        den = complementary_denominator(cutoffs, order)  # [n, order + 1]
+        num = highpass_numerator(den, order)
+        top = np.broadcast_to(num[:, :1], (len(members), s.size)).astype(complex)
+        bottom = np.broadcast_to(den[:, :1], (len(members), s.size)).astype(complex)
+        for k in range(1, order + 1):  # Horner, all hybrids of this order at once
+            top *= s
+            top += num[:, k:k + 1]
+            bottom *= s
+            bottom += den[:, k:k + 1]
+        a_r, a_g = ratios[:, :1], ratios[:, 1:]
+        out[members] = params.L_fx2 + (a_r + (a_g - a_r) * (top / bottom)) * span
     return out
 
 
@@ -174,11 +258,6 @@ def frequency_response(
     ('CoR', 'hybrid (CoR, CoG)')
     """
     f = as_frequencies(frequency_hz)
-    s = 2j * np.pi * f
-    if all(isinstance(d, FixedHeight) for d in drives):
-        # constant heights stay [N, 1]: no [N, F] array of equal numbers
-        heights = np.array([d.virtual_height(params, s[:1]) for d in drives]).reshape(-1, 1)
-    else:
-        heights = np.array([d.virtual_height(params, s) for d in drives]).reshape(-1, f.size)
+    heights = virtual_heights(params, drives, np.asarray(2j * np.pi * f, dtype=complex))
     return FrequencyResponse(f, response_for_heights(params, heights, f),
                              tuple(d.label for d in drives))

@@ -64,13 +64,13 @@ from stagedecouple.io.tables import json_float
 from stagedecouple.loop.closed import (
     RationalController,
     close_loop,
+    controller_block,
     controller_system,
-    sampled_parts,
 )
 from stagedecouple.loop.design import NOMINAL_MODELS, NominalModel, design_axis_controllers
 from stagedecouple.loop.frequency import frequency_response
 from stagedecouple.loop.timeresp import MAX_DURATION_S, step_peaks
-from stagedecouple.model.lti import StateSpace, zoh
+from stagedecouple.model.lti import StateSpace, tustin, zoh
 from stagedecouple.model.parameters import StageParameters, parameter_names, with_payload
 from stagedecouple.model.plant import plant_system
 
@@ -613,6 +613,9 @@ class StepTester:
         self.controllers = controllers or design_axis_controllers(
             nominal, self.settings.pole_hz, nominal_model=self.settings.nominal_model)
         self.dt = 1.0 / self.settings.sample_rate_hz
+        # c1 and c2 by Tustin once: sampled_parts would map them again for every drive
+        c1, c2 = (tustin(controller_system(c), self.dt) for c in self.controllers)
+        self._sampled_controllers = (c1, c2)
         self._plant_cache: dict[StageParameters, tuple[FloatArray, FloatArray, FloatArray]] = {}
         self.n_loops = 0
 
@@ -644,10 +647,9 @@ class StepTester:
         drive : Drive
             The drive, resolved on and implemented from the nominal model.
         """
-        c1, c2 = self.controllers
+        # sampled_parts(c1, c2, split, rate) with c1, c2 mapped once: the same numbers
         split = implemented(drive, self.nominal).split(self.nominal)
-        return sampled_parts(controller_system(c1), controller_system(c2), split,
-                             self.settings.sample_rate_hz)
+        return controller_block(*self._sampled_controllers, tustin(split, self.dt))
 
     def run(
         self,
