@@ -12,8 +12,9 @@ thing measured ``--repeat`` times; **medians** are compared with **medians**.
   :func:`stagedecouple.loop.batch.evaluate` end to end, and its **marginal
   cost** a design (the difference between N and N/2 designs, so that fixed
   costs drop out), beside the kernel's parts (building the loops, the fused
-  step metrics) and the reference path it replaced (``step_signals`` keeping
-  every sample, then ``step_metrics``).
+  step metrics with the compiled kernel and with the pure-numpy one, which is
+  what the engine ran before the compiled kernel) and the reference path
+  (``step_signals`` keeping every sample, then ``step_metrics``).
 * Baselines, design by design on a random ``--sample`` of the same loops, each
   the outputs of the step test and then the same metrics
   (:func:`stagedecouple.loop.timeresp.step_metrics`):
@@ -28,10 +29,11 @@ thing measured ``--repeat`` times; **medians** are compared with **medians**.
 * The peak memory (tracemalloc: what numpy allocated) of a 10,000-design sweep
   through :func:`stagedecouple.studies.sweep.run_chunk`, and the process's peak RSS.
 
-Run by hand, not in CI::
+Run by hand, not in CI (about 40 s; ``--quick`` about 15 s)::
 
     python benchmarks/bench_step.py
-    python benchmarks/bench_step.py --designs 2000 --sample 10 --repeat 3
+    python benchmarks/bench_step.py --quick
+    python benchmarks/bench_step.py --profile     # and where a 10,000-design sweep spends it
 """
 
 from __future__ import annotations
@@ -48,6 +50,7 @@ import statistics  # noqa: E402
 import time  # noqa: E402
 import tracemalloc  # noqa: E402
 from collections.abc import Callable, Sequence  # noqa: E402
+from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
 import control  # noqa: E402
@@ -59,6 +62,7 @@ from stagedecouple.loop import batch as engine  # noqa: E402
 from stagedecouple.loop.closed import LOOP_OUTPUTS  # noqa: E402
 from stagedecouple.loop.timeresp import (  # noqa: E402
     STEP_SIGNALS,
+    compiled_kernel,
     step_metrics,
     step_signals,
     step_test_metrics,
@@ -136,7 +140,13 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--repeat", type=int, default=5, help="runs of each measurement")
     parser.add_argument("--sample", type=int, default=20, help="designs run by each baseline")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--quick", action="store_true",
+                        help="4,000 designs, 3 runs, 5 baseline designs")
+    parser.add_argument("--profile", action="store_true",
+                        help="also profile a 10,000-design sweep (cProfile, by function)")
     args = parser.parse_args(argv)
+    if args.quick:
+        args.designs, args.repeat, args.sample = 4000, 3, 5
     from threadpoolctl import threadpool_info
 
     blas = [(i["internal_api"], i["num_threads"]) for i in threadpool_info()
@@ -178,13 +188,22 @@ def main(argv: Sequence[str] | None = None) -> None:
     loops_of = [engine.closed_loops(c) for c in chunks]
     w_build, c_build, _ = measure(lambda: [engine.closed_loops(c) for c in chunks], args.repeat)
     w_fused, c_fused, _ = measure(
-        lambda: [step_test_metrics(lp, STEP_M, DURATION_S) for lp in loops_of], args.repeat)
+        lambda: [step_test_metrics(lp, STEP_M, DURATION_S, kernel="auto") for lp in loops_of],
+        args.repeat)
+    w_np, c_np, np_parts = measure(
+        lambda: [step_test_metrics(lp, STEP_M, DURATION_S, kernel="numpy") for lp in loops_of],
+        args.repeat)
     w_ref, c_ref, ref_parts = measure(lambda: [reference_metrics(lp) for lp in loops_of],
                                       max(1, args.repeat // 2))
     print(f"  closed_loops:            {w_build / n * 1e6:6.1f} us a design "
           f"[{c_build / n * 1e6:.1f}]")
+    compiled = compiled_kernel() is not None
     print(f"  step_test_metrics:       {w_fused / n * 1e6:6.1f} us a design "
-          f"[{c_fused / n * 1e6:.1f}] (fused)")
+          f"[{c_fused / n * 1e6:.1f}] (fused, "
+          f"{'compiled kernel' if compiled else 'NOT BUILT: numpy kernel'})")
+    print(f"  step_test_metrics numpy: {w_np / n * 1e6:6.1f} us a design "
+          f"[{c_np / n * 1e6:.1f}] (the pure-numpy kernel, the engine before the C kernel; "
+          f"{w_np / w_fused:.1f}x the compiled)")
     print(f"  step_signals+step_metrics:{w_ref / n * 1e6:6.1f} us a design "
           f"[{c_ref / n * 1e6:.1f}] (the reference path, every sample kept)")
     ref = {k: np.concatenate([p[k] for p in ref_parts]) for k in ref_parts[0]}
@@ -195,6 +214,12 @@ def main(argv: Sequence[str] | None = None) -> None:
                                    equal_nan=True)
     print(f"  fused vs reference: max relative difference {rel:.1e}; settling times "
           f"{'identical' if same_settling else 'DIFFER'}")
+    np_all = {k: np.concatenate([p[k] for p in np_parts]) for k in np_parts[0]}
+    rel_np = max(float(np.nanmax(np.abs(got[k] - np_all[k])
+                                 / np.maximum(np.abs(np_all[k]), 1e-300)))
+                 for k in ("peak_theta_error_urad", "peak_motor_force_n", "x_final_um"))
+    print(f"  compiled vs numpy kernel: max relative difference {rel_np:.1e}; load "
+          f"{os.getloadavg()[0]:.2f}")
 
     # --- baselines, design by design -------------------------------------------------------
     rng = np.random.default_rng(args.seed)
@@ -250,7 +275,28 @@ def main(argv: Sequence[str] | None = None) -> None:
     print(f"\nsweep of {spec.size} designs (run_chunk x {spec.n_chunks}, chunks of "
           f"{spec.chunk_size}): {w_sweep:.2f} s under tracemalloc; peak traced memory "
           f"{peak / 2**20:.0f} MiB; peak RSS of this process {rss:.0f} MiB")
+    if args.profile:
+        profile_sweep(spec)
     print(f"load average at end {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
+
+
+def profile_sweep(spec: SweepSpec) -> None:
+    """Where a sweep's time goes: cProfile's own time by function, the top ten."""
+    import cProfile
+    import pstats
+
+    profiler = cProfile.Profile()
+    profiler.enable()
+    for chunk_i in range(spec.n_chunks):
+        run_chunk(spec, chunk_i)
+    profiler.disable()
+    stats = pstats.Stats(profiler)
+    total = sum(v[2] for v in stats.stats.values())  # type: ignore[attr-defined]
+    rows = sorted(stats.stats.items(), key=lambda kv: -kv[1][2])  # type: ignore[attr-defined]
+    print(f"\nprofile of the {spec.size}-design sweep (own time, {total:.2f} s in all):")
+    for (file, line, name), (_, calls, own, _, _) in rows[:10]:
+        where = f"{Path(file).name}:{line}" if line else "built-in"
+        print(f"  {own / total * 100:5.1f} %  {own:6.3f} s  {calls:6d} calls  {name} ({where})")
 
 
 if __name__ == "__main__":
