@@ -25,14 +25,17 @@ baseline over all designs would take longer than ``--budget`` seconds (judged
 from a few designs of each kind), a random sample of designs of each kind is
 timed instead and the total extrapolated; the output says so.
 
-Run by hand, not in CI::
+Run by hand, not in CI (about 30 s; ``--quick`` about 10 s)::
 
-    python benchmarks/bench_frequency.py                 # 1000 designs × 10000 frequencies
-    python benchmarks/bench_frequency.py --designs 100 --frequencies 1000
+    python benchmarks/bench_frequency.py                 # 500 designs × 1000 frequencies
+    python benchmarks/bench_frequency.py --quick         # 100 designs
+    python benchmarks/bench_frequency.py --frequencies 10000   # memory-bound, see below
 
 Memory: the fast path holds the whole ``[N, 2, 2, F]`` complex result
-(640 MB for the defaults) plus temporaries; ``--chunk`` evaluates the designs
-in blocks instead.
+(8 MB for the defaults, 80 MB at 10,000 frequencies) plus temporaries;
+``--chunk`` evaluates the designs in blocks instead. At 10,000 frequencies a
+design's result is 640 kB and the fast path is bound by writing it (and by the
+kernel zeroing fresh pages for it): about 20 ns a frequency a design.
 """
 
 from __future__ import annotations
@@ -106,21 +109,31 @@ def timed(fn: Callable[[], Any]) -> tuple[float, Any]:
     return time.perf_counter() - t0, result
 
 
+def timed_cpu(fn: Callable[[], Any]) -> float:
+    """CPU seconds of this process (page faults included; waiting for other sessions not)."""
+    t0 = time.process_time()
+    fn()
+    return time.process_time() - t0
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--designs", type=int, default=1000, help="number of drive settings")
-    parser.add_argument("--frequencies", type=int, default=10_000, help="number of frequencies")
+    parser.add_argument("--designs", type=int, default=500, help="number of drive settings")
+    parser.add_argument("--frequencies", type=int, default=1000, help="number of frequencies")
     parser.add_argument("--fmin", type=float, default=0.1, help="lowest frequency, Hz")
     parser.add_argument("--fmax", type=float, default=10_000.0, help="highest frequency, Hz")
     parser.add_argument("--hybrid-fraction", type=float, default=0.2,
                         help="share of the designs that are hybrids (default 0.2)")
     parser.add_argument("--repeat", type=int, default=5, help="runs of the fast path (median)")
-    parser.add_argument("--budget", type=float, default=60.0,
+    parser.add_argument("--quick", action="store_true", help="100 designs, 3 runs, budget 5 s")
+    parser.add_argument("--budget", type=float, default=15.0,
                         help="seconds allowed for the baseline before sampling designs")
     parser.add_argument("--seed", type=int, default=0, help="seed for the design sample")
     parser.add_argument("--chunk", type=int, default=0,
                         help="designs per fast call (0: all in one call)")
     args = parser.parse_args(argv)
+    if args.quick:
+        args.designs, args.repeat, args.budget = 100, 3, 5.0
 
     params = StageParameters()
     f = np.logspace(np.log10(args.fmin), np.log10(args.fmax), args.frequencies)
@@ -156,11 +169,15 @@ def main(argv: Sequence[str] | None = None) -> None:
     evaluated: dict[int, np.ndarray] = {}
     evaluated_tf: dict[int, np.ndarray] = {}
 
+    cpu_tf: dict[str, list[float]] = {"fixed": [], "hybrid": []}
+
     def run(index: int, kind: str) -> None:
         dt, g = timed(lambda: baseline_one(params, drives[index], s))
         per_design[kind].append(dt)
         evaluated[index] = g
+        c0 = time.process_time()
         dt, g = timed(lambda: baseline_tf(params, drives[index], s))
+        cpu_tf[kind].append(time.process_time() - c0)
         per_design_tf[kind].append(dt)
         evaluated_tf[index] = g
 
@@ -232,11 +249,17 @@ def main(argv: Sequence[str] | None = None) -> None:
             return fast_response(params, sub, f, args.chunk)
 
         best = statistics.median(timed(run_subset)[0] for _ in range(max(1, args.repeat)))
+        best_cpu = statistics.median(timed_cpu(run_subset) for _ in range(max(1, args.repeat)))
         base = statistics.median(per_design[kind]) * len(indices)
         base_tf = statistics.median(per_design_tf[kind]) * len(indices)
-        print(f"  {kind:6s} only: stagedecouple {best:.3f} s (median), python-control "
-              f"{base:.2f} s (ratio {base / best:.0f}x), ss2tf + TF {base_tf:.2f} s "
-              f"(ratio {base_tf / best:.1f}x)")
+        base_tf_cpu = statistics.median(cpu_tf[kind]) * len(indices)
+        print(f"  {kind:6s} only: stagedecouple {best:.4f} s (median; "
+              f"{best / len(indices) * 1e6:.1f} us a design), python-control state space "
+              f"{base:.2f} s (ratio {base / best:.0f}x), competent ss2tf + TF {base_tf:.3f} s "
+              f"(ratio {base_tf / best:.1f}x; goal 10x); load {os.getloadavg()[0]:.2f}")
+        print(f"          CPU time: stagedecouple {best_cpu / len(indices) * 1e6:.1f} us a design,"
+              f" ss2tf + TF {base_tf_cpu / len(indices) * 1e6:.1f} us a design "
+              f"(ratio {base_tf_cpu / best_cpu:.1f}x)")
 
 
 if __name__ == "__main__":
