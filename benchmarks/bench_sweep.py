@@ -13,19 +13,22 @@ Three parts, in one run:
    of them (**stated as extrapolated**; the conversion to python-control is
    timed apart and not charged). Both give the peak θ_y error; their largest
    relative difference over the sample is printed.
-2. **1 vs 2 workers**: :func:`stagedecouple.studies.sweep.run_sweep` of the same sweep
-   with ``jobs=1`` and ``jobs=2`` (joblib processes, started once beforehand
-   and timed apart), wall time and speed-up.
+2. **1 vs 2 workers, joblib vs dask**: :func:`stagedecouple.studies.sweep.run_sweep`
+   of the same sweep with ``jobs=1`` and ``jobs=2`` (joblib processes, started
+   once beforehand and timed apart), and on a ``dask.distributed.LocalCluster``
+   of 2 single-threaded worker processes (its start-up timed apart), wall time and
+   speed-up (medians of ``--repeat`` runs).
 3. **1,000,000 designs** (``--million``, default on; ``--no-million`` skips it):
    ``stagedecouple sweep`` as a separate process with ``--jobs 2``, a 1000 ×
    1000 grid of cutoff × height, Parquet. The resident memory of the whole
    process tree (the command and its workers, summed) is sampled every 0.1 s
    with psutil; its peak and the wall time are printed.
 
-Run by hand, not in CI::
+Run by hand, not in CI (about 1 min with the million; ``--quick``: 2,000 designs,
+no million, about 15 s)::
 
     python benchmarks/bench_sweep.py
-    python benchmarks/bench_sweep.py --designs 2000 --sample 10 --no-million
+    python benchmarks/bench_sweep.py --quick
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import platform  # noqa: E402
+import statistics  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
@@ -137,14 +141,51 @@ def million(params: StageParameters, folder: Path, jobs: int) -> tuple[float, in
     return elapsed, peak, n_rows
 
 
+def dask_sweep(spec: SweepSpec, folder: Path, repeat: int, joblib_2: float) -> None:
+    """The same sweep on a LocalCluster of 2 worker processes, start-up timed apart."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        print("    dask.distributed not installed: skipped (pip install 'stagedecouple[cluster]')")
+        return
+    import logging
+
+    logging.getLogger("distributed").setLevel(logging.ERROR)
+    t0 = time.perf_counter()
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                           dashboard_address=None)
+    client = Client(cluster)
+    client.run(lambda: None)  # the workers are up and answer
+    start_up = time.perf_counter() - t0
+    try:
+        run_sweep(grid_spec(StageParameters(), 2, 2, chunk=1), folder / "dask-warm.parquet",
+                  scheduler=cluster.scheduler_address)  # imports in the workers
+        walls = []
+        for r in range(repeat):
+            t0 = time.perf_counter()
+            run_sweep(spec, folder / f"dask-{r}.parquet", scheduler=cluster.scheduler_address)
+            walls.append(time.perf_counter() - t0)
+    finally:
+        client.close()
+        cluster.close()
+    wall = statistics.median(walls)
+    print(f"    dask LocalCluster, 2 worker processes: start-up {start_up:.2f} s (not charged), "
+          f"sweep {wall:.2f} s (median), {wall / joblib_2:.2f}x joblib's 2 workers")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--designs", type=int, default=10_000, help="designs of part 1 and 2")
     parser.add_argument("--sample", type=int, default=30, help="designs run by python-control")
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--repeat", type=int, default=2, help="engine runs; the best is kept")
+    parser.add_argument("--repeat", type=int, default=3, help="runs of each; medians")
     parser.add_argument("--million", action=argparse.BooleanOptionalAction, default=True)
+    parser.add_argument("--dask", action=argparse.BooleanOptionalAction, default=True,
+                        help="also run the sweep on a dask LocalCluster")
+    parser.add_argument("--quick", action="store_true", help="2,000 designs, no million")
     args = parser.parse_args()
+    if args.quick:
+        args.designs, args.sample, args.million = 2000, 5, False
 
     params = StageParameters()
     if args.designs < 100 or args.designs % 100:
@@ -157,10 +198,12 @@ def main() -> None:
           f"({round(DURATION_S * RATE_HZ) + 1} samples), sampled loops of Fig. 9\n")
 
     run_chunk(grid_spec(params, 2, 2), 0)  # warm up imports and caches
-    t_engine, rows = min((engine_all(spec) for _ in range(args.repeat)), key=lambda r: r[0])
+    runs = [engine_all(spec) for _ in range(args.repeat)]
+    t_engine, rows = statistics.median(r[0] for r in runs), runs[-1][1]
     n = spec.size
-    print(f"[1] engine, one core: {n} designs in {t_engine:.2f} s (best of {args.repeat}) "
-          f"({t_engine / n * 1e6:.0f} µs a design, build + simulate + metrics)")
+    print(f"[1] engine, one core: {n} designs in {t_engine:.2f} s (median of {args.repeat}) "
+          f"({t_engine / n * 1e6:.0f} µs a design, build + simulate + metrics); load "
+          f"{os.getloadavg()[0]:.2f}")
 
     rng = np.random.default_rng(args.seed)
     picks = rng.choice(n, size=min(args.sample, n), replace=False)
@@ -186,11 +229,18 @@ def main() -> None:
         print(f"[2] starting 2 joblib workers (once, not charged): "
               f"{time.perf_counter() - t0:.2f} s")
         for jobs in (1, 2):
-            t0 = time.perf_counter()
-            run_sweep(spec, folder / f"jobs{jobs}.parquet", jobs=jobs)
-            times[jobs] = time.perf_counter() - t0
-        print(f"    run_sweep of the {n} designs: 1 worker {times[1]:.2f} s, "
-              f"2 workers {times[2]:.2f} s, speed-up {times[1] / times[2]:.2f}x\n")
+            walls = []
+            for r in range(args.repeat):
+                t0 = time.perf_counter()
+                run_sweep(spec, folder / f"jobs{jobs}-{r}.parquet", jobs=jobs)
+                walls.append(time.perf_counter() - t0)
+            times[jobs] = statistics.median(walls)
+        print(f"    run_sweep of the {n} designs (joblib, medians): 1 worker {times[1]:.2f} s, "
+              f"2 workers {times[2]:.2f} s, speed-up {times[1] / times[2]:.2f}x; load "
+              f"{os.getloadavg()[0]:.2f}")
+        if args.dask:
+            dask_sweep(spec, folder, args.repeat, times[2])
+        print()
         if args.million:
             elapsed, peak, n_rows = million(params, folder, jobs=2)
             print(f"[3] 1,000,000 designs (stagedecouple sweep --jobs 2, chunks of 500): "

@@ -26,6 +26,9 @@
 #define MAX_P 8      /* outputs */
 #define VW 8         /* doubles a vector */
 #define MAX_MP 40    /* MAX_M rounded up to VW */
+#ifndef NV
+#define NV 2         /* vectors of blocks a tile of the product */
+#endif
 
 typedef double vec __attribute__((vector_size(VW * sizeof(double))));
 typedef long long ivec __attribute__((vector_size(VW * sizeof(double))));
@@ -117,47 +120,47 @@ struct work {
     double *zt;     /* m x bp: the starts of the full blocks, transposed, padded */
 };
 
-/* hi, lo (p x bp): the extremes of each block of each output; blocks in tiles of 2 vectors,
+/* hi, lo (p x bp): the extremes of each block of each output; blocks in tiles of NV vectors,
    the P outputs of a sample at once (P a constant where it is inlined) */
 INLINE void tile_extremes(const double *rows, const double *zt, int m, int ld, const int P,
                           int L, int bp, int b0, double *hi, double *lo)
 {
-    vec h0[MAX_P], h1[MAX_P], l0[MAX_P], l1[MAX_P];
-    for (int r = 0; r < P; r++) {
-        h0[r] = h1[r] = splat(-INFINITY);
-        l0[r] = l1[r] = splat(INFINITY);
-    }
+    vec h[MAX_P][NV], l[MAX_P][NV];
+    for (int r = 0; r < P; r++)
+        for (int q = 0; q < NV; q++) {
+            h[r][q] = splat(-INFINITY);
+            l[r][q] = splat(INFINITY);
+        }
     for (int i = 0; i < L; i++) {
         const double *row = rows + (size_t)i * P;
-        vec a0[MAX_P], a1[MAX_P];
-        for (int r = 0; r < P; r++) a0[r] = a1[r] = splat(0.0);
+        vec a[MAX_P][NV];
+        for (int r = 0; r < P; r++)
+            for (int q = 0; q < NV; q++) a[r][q] = splat(0.0);
         for (int j = 0; j < m; j++) {
-            const vec z0 = load(zt + (size_t)j * bp + b0), z1 = load(zt + (size_t)j * bp + b0 + VW);
+            vec z[NV];
+            for (int q = 0; q < NV; q++) z[q] = load(zt + (size_t)j * bp + b0 + q * VW);
             for (int r = 0; r < P; r++) {
                 const double v = row[(size_t)j * ld + r];
-                a0[r] += v * z0;
-                a1[r] += v * z1;
+                for (int q = 0; q < NV; q++) a[r][q] += v * z[q];
             }
         }
-        for (int r = 0; r < P; r++) {
-            h0[r] = vmax(a0[r], h0[r]);
-            h1[r] = vmax(a1[r], h1[r]);
-            l0[r] = vmin(a0[r], l0[r]);
-            l1[r] = vmin(a1[r], l1[r]);
+        for (int r = 0; r < P; r++)
+            for (int q = 0; q < NV; q++) {
+                h[r][q] = vmax(a[r][q], h[r][q]);
+                l[r][q] = vmin(a[r][q], l[r][q]);
+            }
+    }
+    for (int r = 0; r < P; r++)
+        for (int q = 0; q < NV; q++) {
+            store(hi + (size_t)r * bp + b0 + q * VW, h[r][q]);
+            store(lo + (size_t)r * bp + b0 + q * VW, l[r][q]);
         }
-    }
-    for (int r = 0; r < P; r++) {
-        store(hi + (size_t)r * bp + b0, h0[r]);
-        store(hi + (size_t)r * bp + b0 + VW, h1[r]);
-        store(lo + (size_t)r * bp + b0, l0[r]);
-        store(lo + (size_t)r * bp + b0 + VW, l1[r]);
-    }
 }
 
 INLINE void product_extremes(const double *rows, const double *zt, int m, int ld, int p, int L,
                              int bp, double *hi, double *lo)
 {
-    for (int b0 = 0; b0 < bp; b0 += 2 * VW) {
+    for (int b0 = 0; b0 < bp; b0 += NV * VW) {
         if (p == 5)  /* the step test's outputs */
             tile_extremes(rows, zt, m, ld, 5, L, bp, b0, hi, lo);
         else if (p == 1)  /* the pitch error alone (the worst-case search) */
@@ -199,7 +202,7 @@ static void one_loop(const double *phi, const double *gamma, const double *c,
     const long long B = (K + L - 1) / L;
     const int tail = (int)(K - (B - 1) * L);
     const int nfull = (int)(B - 1);
-    const int bp = nfull > 0 ? ((nfull + 2 * VW - 1) / (2 * VW)) * 2 * VW : 0;
+    const int bp = nfull > 0 ? ((nfull + NV * VW - 1) / (NV * VW)) * NV * VW : 0;
     double *sq = w->square, *sqt = w->sqt;
     memset(sq, 0, sizeof(double) * m * mp);
     for (int r = 0; r < n; r++) {
@@ -329,7 +332,7 @@ static PyObject *step_extremes(PyObject *self, PyObject *args)
     {
         const int m = (int)n + 1, mp = ((m + VW - 1) / VW) * VW;
         const long long B = (K + L - 1) / L;
-        const long long bp = ((B - 1 + 2 * VW - 1) / (2 * VW)) * 2 * VW;
+        const long long bp = ((B - 1 + NV * VW - 1) / (NV * VW)) * NV * VW;
         struct work w;
         double *rows = malloc(sizeof(double) * (size_t)(((L * p + VW - 1) / VW) * VW * m));
         double *starts = malloc(sizeof(double) * (size_t)(B * mp));
