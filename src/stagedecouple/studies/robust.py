@@ -38,9 +38,9 @@ the split produces on the true stage differs too, as it would on the machine.
 
 The step test is simulated here in batches (:class:`StepTester`): the true
 stages' sampled plants and the one nominal controller are closed as stacked
-arrays by the kernel's loop algebra (:func:`stagedecouple.loop.closed.close_loop`,
-:func:`stagedecouple.loop.timeresp.step_signals`, about 0.1 ms per loop); the tests
-check it against ``closed_loop`` and ``step_responses``.
+arrays (:func:`stagedecouple.loop.closed.close_loop`), and their peaks come from
+:func:`stagedecouple.loop.timeresp.step_peaks` (the compiled step-test kernel, about
+20 µs a loop); the tests check it against ``closed_loop`` and ``step_responses``.
 """
 
 from __future__ import annotations
@@ -64,14 +64,15 @@ from stagedecouple.io.tables import json_float
 from stagedecouple.loop.closed import (
     RationalController,
     close_loop,
+    controller_block,
     controller_system,
     delay_samples,
-    sampled_parts,
+    delayed,
 )
 from stagedecouple.loop.design import NOMINAL_MODELS, NominalModel, design_axis_controllers
 from stagedecouple.loop.frequency import frequency_response
-from stagedecouple.loop.timeresp import MAX_DURATION_S, step_signals
-from stagedecouple.model.lti import StateSpace, zoh
+from stagedecouple.loop.timeresp import MAX_DURATION_S, step_peaks
+from stagedecouple.model.lti import StateSpace, tustin, zoh
 from stagedecouple.model.parameters import StageParameters, parameter_names, with_payload
 from stagedecouple.model.plant import plant_system
 
@@ -618,8 +619,17 @@ class StepTester:
         self.controllers = controllers or design_axis_controllers(
             nominal, self.settings.pole_hz, nominal_model=self.settings.nominal_model)
         self.dt = 1.0 / self.settings.sample_rate_hz
+        # c1 and c2 mapped once (as sampled_parts does: Tustin, unless already sampled at
+        # the loop's rate); sampled_parts would map them again for every drive
+        self._sampled_controllers = (self._sampled(self.controllers[0], "c1"),
+                                     self._sampled(self.controllers[1], "c2"))
         self._plant_cache: dict[StageParameters, tuple[FloatArray, FloatArray, FloatArray]] = {}
         self.n_loops = 0
+
+    def _sampled(self, controller: RationalController, name: str) -> StateSpace:
+        part = controller_system(controller, name)
+        return tustin(part, self.dt) if part.dt is None else controller_system(part, name,
+                                                                              dt=self.dt)
 
     def plants(self, stages: Sequence[StageParameters]) -> StateSpace:
         """The sampled plants of ``stages`` (cached per stage).
@@ -649,10 +659,10 @@ class StepTester:
         drive : Drive
             The drive, resolved on and implemented from the nominal model.
         """
-        c1, c2 = self.controllers
+        # sampled_parts(c1, c2, split, rate) with c1, c2 mapped once: the same numbers
         split = implemented(drive, self.nominal).split(self.nominal)
-        return sampled_parts(controller_system(c1), controller_system(c2), split,
-                             self.settings.sample_rate_hz, self.settings.delay_samples)
+        return delayed(controller_block(*self._sampled_controllers, tustin(split, self.dt)),
+                       self.settings.delay_samples)
 
     def run(
         self,
@@ -696,15 +706,13 @@ def _step_peaks(
 
     The loops are :func:`~stagedecouple.loop.closed.close_loop` of the stacked
     plants and ``K`` broadcast over them; the recursion is
-    :func:`~stagedecouple.loop.timeresp.step_signals` (θ_y* = 0, x* steps).
+    :func:`~stagedecouple.loop.timeresp.step_peaks` (θ_y* = 0, x* steps; the signals not kept).
     """
     n = plants.A.shape[0]
     loops = close_loop(plants, k)
     names = ("e_theta", "f_x1", "f_x2") if forces else ("e_theta",)
-    _, y, ok = step_signals(loops, settings.step_m, settings.duration_s,
-                            settings.sample_rate_hz, names)
-    with np.errstate(invalid="ignore"):
-        peaks = {name: np.max(np.abs(y[name]), axis=1) for name in names}
+    peaks, ok = step_peaks(loops, settings.step_m, settings.duration_s,
+                           settings.sample_rate_hz, names)
     theta = peaks["e_theta"] * 1e6
     force = (np.stack([peaks["f_x1"], peaks["f_x2"]], axis=1) if forces
              else np.full((n, 2), np.nan))
