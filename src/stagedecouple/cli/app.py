@@ -15,7 +15,7 @@ import numpy as np
 import typer
 from typer.exceptions import TyperException
 
-from stagedecouple.cli import experiment, loop, model, report, studies  # noqa: F401  (register)
+from stagedecouple.cli import adapt, experiment, loop, model, report, studies  # noqa: F401  (register)
 from stagedecouple.cli.common import app
 from stagedecouple.errors import InputError
 

@@ -1,0 +1,139 @@
+"""The command of the adaptive hybrid: ``adapt``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from stagedecouple import _checks
+from stagedecouple.cli.common import (
+    ForceOption,
+    JsonOption,
+    PlantOption,
+    SeedOption,
+    StageOption,
+    _check_out_folder,
+    _checked,
+    _print_json,
+    _save_into,
+    _stage,
+    _text,
+    app,
+)
+from stagedecouple.errors import InputError
+
+
+def _moves(option: str, value: Any) -> int:
+    return _checks.count(option, value, low=1, high=10_000)
+
+
+def _noise(option: str, value: Any) -> float:
+    return _checks.non_negative(option, value)
+
+
+@app.command(name="adapt", short_help="Online CoG estimation and the adaptive hybrid.")
+def adapt_command(
+    stage: StageOption = None,
+    plant: PlantOption = None,
+    moves: Annotated[int, typer.Option("--moves", metavar="N", help="Number of moves.",
+                                       callback=_checked("--moves", _moves))] = 20,
+    payload_at: Annotated[
+        list[str] | None,
+        typer.Option("--payload-at", metavar="MOVE:KG:HEIGHT_M",
+                     help="Add a payload of KG kg with its CoG HEIGHT_M m above the CoR before "
+                          "move MOVE (0-based); repeatable."),
+    ] = None,
+    noise_scale: Annotated[
+        float, typer.Option("--noise-scale", metavar="FACTOR",
+                            help="Factor on the sensor noise (1 nm on x_m, 0.1 µrad on θ_y).",
+                            callback=_checked("--noise-scale", _noise))] = 1.0,
+    no_retune: Annotated[bool, typer.Option(
+        "--no-retune", help="Leave out re-tuning from a fresh FRF measurement (the slow part).")
+    ] = False,
+    seed: SeedOption = 0,
+    as_json: JsonOption = False,
+    out: Annotated[Path | None, typer.Option("--out", metavar="DIR",
+                                             help="Write the figures (PNG + CSV) here.")] = None,
+    force: ForceOption = False,
+) -> None:
+    """Repeated moves (step test, scan test) while the payload changes; the drive adapts.
+
+    The controller and every drive are designed on --stage; the moves run on --plant
+    (default: --stage) with the payloads of --payload-at added before the moves named.
+    Compared: the paper's hybrid on the model, the exact drive on the model, re-tuning
+    from a fresh FRF measurement after every payload change, and the adaptive hybrid,
+    which estimates the CoG from each move and updates its heights and cutoff; beside
+    them the hybrid tuned on the true stage. Prints the peak θ_y error of every move.
+
+    Example:
+
+      stagedecouple adapt --plant true.toml --moves 20 --payload-at 10:1.0:0.05 --out adapt
+    """
+    from stagedecouple.studies.adaptive import (
+        ScenarioSettings,
+        parse_payload_change,
+        run_scenario,
+    )
+
+    nominal = _stage(stage)
+    true = _stage(plant, "--plant") if plant is not None else nominal
+    changes = tuple(parse_payload_change(text) for text in (payload_at or []))
+    for change in changes:
+        if change.move >= moves:
+            raise InputError(f"--payload-at {change.move}:{change.mass_kg:g}:"
+                             f"{change.height_m:g}: MOVE must be below --moves {moves}")
+    _check_out_folder(out, force)
+    settings = ScenarioSettings(moves=moves, payloads=changes, noise_scale=noise_scale, seed=seed)
+    try:
+        for m in range(moves):
+            settings.stage_at(true, m)
+    except InputError as err:
+        raise InputError(f"--payload-at: {err}") from None
+    run = run_scenario(nominal, true, settings, retune=not no_retune)
+    data = {**run.to_dict(), "nominal_model": "suspended"}
+    if out is not None:
+        from stagedecouple.figures.adaptive import estimate_figure, peaks_figure
+        from stagedecouple.figures.frequency import save_figure
+
+        def save(folder: Path) -> list[Path]:
+            written: list[Path] = []
+            for name, make in (("adaptive_peaks", peaks_figure), ("adaptive_estimate",
+                                                                  estimate_figure)):
+                fig, fig_data = make(run)
+                written += save_figure(fig, fig_data, folder, name)
+            return written
+
+        paths = _save_into(out, force, save)
+        if not as_json:
+            for path in paths:
+                typer.echo(f"wrote {path}", err=True)
+    if as_json:
+        _print_json(_strict(data))
+        return
+    names = list(run.peak_theta_error_urad)
+    typer.echo("move  kind  true_L_g2_mm  L_g2_estimate_mm  " + "  ".join(names)
+               + "   (peak θ_y error, µrad)")
+    for m in range(moves):
+        cells = "  ".join(f"{run.peak_theta_error_urad[n][m]:>{len(n)}.4g}" for n in names)
+        typer.echo(f"{m:>4}  {settings.kind(m):<4}  {run.true_L_g2_m[m] * 1e3:>12.3f}  "
+                   f"{run.L_g2_estimate_m[m] * 1e3:>16.3f}  {cells}")
+    typer.echo(f"converged_after_moves {_text(run.converged_after_moves)} "
+               f"({_text(run.converged_after_s)} s of motion)")
+    typer.echo(f"drive {run.final_drive.label}")
+    if not no_retune:
+        typer.echo(f"re-tuning spent {run.retune_seconds:.4g} s of FRF experiments")
+
+
+def _strict(value: Any) -> Any:
+    """Non-finite numbers as null, for strict JSON."""
+    import math
+
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _strict(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_strict(v) for v in value]
+    return value

@@ -1,0 +1,789 @@
+r"""Online estimation of the coupling the drive must cancel: the CoG from the motion itself.
+
+What a real controller has: the force commands (f_x1*, f_x2*, τ_y*, applied
+through the zero-order hold) and the two sensors (x_m, θ_y); no acceleration
+sensor. The regression is the model's own equations (:mod:`stagedecouple.model.plant`),
+written in the measured coordinates, ``x_g1 = x_m − L_m θ_y``:
+
+**pitch** (row 2 of ``M q̈ + C q̇ + K q = B u``)
+
+    τ_y = μ ẍ_m + J' θ̈ + C_y θ̇ + K_net θ − L_fx2 f_x − Δ f_x1,
+
+with ``μ = M_x2 L_g2``, ``J' = J_y + M_x2 L_g2² − μ L_m``, ``K_net = K_y − M_x2 g L_g2``,
+``f_x = f_x1 + f_x2`` and ``Δ = L_fx1 − L_fx2`` (``L_fx1 f_x1 + L_fx2 f_x2 = L_fx2 f_x + Δ f_x1``);
+
+**x** (row 1)
+
+    f_x = M_t ẍ_m + (μ − M_t L_m) θ̈ + C_x1 ẋ_m − C_x1 L_m θ̇ + K_x1 x_m − K_x1 L_m θ,
+
+with ``M_t = M_x1 + M_x2``. Both are linear in their six coefficients
+(:data:`PITCH_COEFFICIENTS`, :data:`X_COEFFICIENTS`), and exact in continuous time.
+
+What is estimated, and why
+--------------------------
+The drive needs, in the *ratio* the controller commands, the CoR (``a_r``) and
+the CoG (``a_g``) of the true stage: ``a_r = −L_fx2/Δ`` and
+``a_g = (L_g2 − L_fx2)/Δ``. The pitch equation gives μ and the two motor heights
+(through ``L_fx2`` and ``Δ``: the two motors' forces are independent regressors
+because the hybrid's split is frequency dependent; under a *fixed* split
+``f_x1 = a f_x`` they are collinear and only ``L_fx2 + a Δ`` is seen). The x
+equation gives ``M_t``, ``C_x1``, ``K_x1``. As in :mod:`stagedecouple.experiment.identify`,
+the stage's mass and its CoG height are seen only through ``μ = M_x2 L_g2``
+(and the mass matrix through ``M_t``, ``μ`` and ``J_y + M_x2 L_g2²``): the split of
+``M_t`` into ``M_x1`` and ``M_x2`` is not identifiable, so one mass must be given.
+We take the small one, ``M_x1`` (the air bearing, 1.4 % of ``M_t``), from the
+model: ``M_x2 = M_t − M_x1`` and ``L_g2 = μ / M_x2``; a 10 % error in ``M_x1``
+costs 0.15 % in ``L_g2``. (Giving ``M_x2`` instead, weighed on a scale, would
+carry the scale's error into ``L_g2`` one for one.) The cutoff follows from
+``M_x1``, ``M_x2``, ``C_x1``, ``K_x1`` (:func:`stagedecouple.model.plant.break_frequency_of`).
+
+Band limits
+-----------
+ẍ_m and θ̈ are not measured: every signal passes through one state-variable
+filter ``F(s) = λⁿ/(s + λ)ⁿ`` (order ``n = 4`` ≥ 2 + 2, so ``s² F`` is proper and
+rolls off), and the equations hold for the filtered signals. ``F`` is the band
+limit: above ``λ`` (30 Hz by default, just above the loop's 20 Hz poles) the
+sensor noise is cut at 80 dB/decade, and the sampled data is only used where it
+is an accurate image of the continuous signals. The commands are held
+(zero-order hold), so they are filtered exactly (ZOH discretization of F); the
+sensor signals are continuous, and are filtered by the first-order-hold
+discretization (linear between samples), whose error is ``O((ω T)²)``: the
+noiseless bias of the estimates at 10 kHz (tests/test_cog_estimator.py states it).
+
+Recursion
+---------
+Least squares with exponential forgetting, in information form: every window
+(one move) adds ``Σ_k λ_s^(K−1−k) φ_k φ_kᵀ`` to the information, whose old part
+is multiplied by ``λ_s^K``; this is exactly the sample-by-sample RLS with
+forgetting factor ``λ_s`` (:func:`rls_step` is that recursion, and the tests
+compare them), evaluated a window at a time. The prior (the nominal model,
+weight ``prior_weight``) is never forgotten, so the information stays positive
+definite and the estimate bounded; a window whose filtered force command is
+below ``min_excitation`` of the nominal scale (a stage at rest: noise only) is
+not used at all.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy import linalg, signal
+
+from stagedecouple._checks import integer, positive
+from stagedecouple._typing import FloatArray
+from stagedecouple.errors import InputError
+from stagedecouple.model.parameters import StageParameters
+from stagedecouple.model.plant import break_frequency_of
+
+__all__ = [
+    "PITCH_COEFFICIENTS",
+    "X_COEFFICIENTS",
+    "CoGEstimate",
+    "CoGEstimator",
+    "EstimatorSettings",
+    "RLSState",
+    "Regression",
+    "estimated_stage",
+    "filter_bank",
+    "regressors",
+    "rls_init",
+    "rls_step",
+    "rls_update",
+    "true_coefficients",
+]
+
+PITCH_COEFFICIENTS = ("mu", "J_prime", "C_y", "K_net", "L_fx2", "Delta")
+"""The pitch equation's unknowns: M_x2 L_g2, J_y + M_x2 L_g2² − μ L_m, C_y, K_y − M_x2 g L_g2,
+L_fx2, L_fx1 − L_fx2."""
+
+X_COEFFICIENTS = ("M_t", "b_theta", "C_x1", "c_theta", "K_x1", "k_theta")
+"""The x equation's unknowns: M_x1 + M_x2, μ − M_t L_m, C_x1, −C_x1 L_m, K_x1, −K_x1 L_m."""
+
+Hold = Literal["zoh", "foh"]
+
+
+def true_coefficients(params: StageParameters) -> tuple[FloatArray, FloatArray]:
+    """The coefficients of the pitch and x regressions of a stage (what noiseless data gives).
+
+    Parameters
+    ----------
+    params : StageParameters
+        The stage, SI units.
+
+    Examples
+    --------
+    >>> pitch, x = true_coefficients(StageParameters())
+    >>> round(float(pitch[0]), 4), round(float(x[0]), 3)      # M_x2 L_g2, M_t
+    (-0.2703, 5.377)
+    """
+    p = params
+    mu = p.M_x2 * p.L_g2
+    mt = p.total_mass
+    pitch = np.array([mu, p.J_y + p.M_x2 * p.L_g2**2 - mu * p.L_m, p.C_y, p.pitch_stiffness,
+                      p.L_fx2, p.L_fx1 - p.L_fx2])
+    x = np.array([mt, mu - mt * p.L_m, p.C_x1, -p.C_x1 * p.L_m, p.K_x1, -p.K_x1 * p.L_m])
+    return pitch, x
+
+
+@dataclass(frozen=True)
+class EstimatorSettings:
+    """The band limit and the recursion of the estimator.
+
+    Parameters
+    ----------
+    filter_hz : float
+        λ/2π of the state-variable filter ``F(s) = λⁿ/(s + λ)ⁿ``, Hz.
+    filter_order : int
+        n, at least 3 (``s² F`` must be strictly proper).
+    forgetting : float
+        The weight, in (0, 1], that one move's worth of data keeps after the next
+        move: the per-sample factor is ``forgetting ** (1 / samples of a move)``.
+    move_samples : int
+        The samples of one move for the per-sample forgetting factor.
+    prior_weight : float
+        Weight of the nominal model, in samples of normalized data (never forgotten).
+    min_excitation : float
+        A window is used only if the RMS of its filtered f_x exceeds this fraction
+        of ``force_scale_n``.
+    force_scale_n, torque_scale_nm : float
+        The scales the two equations are divided by (a nominal step move's RMS), N and N·m.
+    change_threshold : float
+        A window whose a-priori equation error (RMS, relative to its left side's RMS,
+        either equation) exceeds this is taken as a change of the stage (a payload).
+    change_discount : float
+        The factor on the old data's weight after a detected change.
+    """
+
+    filter_hz: float = 30.0
+    filter_order: int = 4
+    forgetting: float = 0.5
+    move_samples: int = 4001
+    prior_weight: float = 1e-6
+    min_excitation: float = 0.01
+    force_scale_n: float = 2.0
+    torque_scale_nm: float = 0.01
+    change_threshold: float = 0.05
+    change_discount: float = 0.01
+
+    def __post_init__(self) -> None:
+        positive("filter_hz", self.filter_hz)
+        integer("filter_order", self.filter_order, low=3, high=8)
+        if not 0.0 < self.forgetting <= 1.0:
+            raise InputError(f"forgetting must be in (0, 1], got {self.forgetting!r}")
+        integer("move_samples", self.move_samples, low=1, high=10**9)
+        positive("prior_weight", self.prior_weight)
+        if not 0.0 <= self.min_excitation < 1.0:
+            raise InputError(f"min_excitation must be in [0, 1), got {self.min_excitation!r}")
+        positive("force_scale_n", self.force_scale_n)
+        positive("torque_scale_nm", self.torque_scale_nm)
+
+    @property
+    def sample_forgetting(self) -> float:
+        """λ_s, the forgetting factor of one sample."""
+        return float(self.forgetting ** (1.0 / self.move_samples))
+
+
+def _filter_matrices(settings: EstimatorSettings, dt: float, hold: Hold
+                     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Φ, the input terms g0 and g1 and the output rows C of the sampled filter bank.
+
+    ``F`` is a chain of n first-order lags ``λ/(s + λ)`` (states ``z_1 … z_n``,
+    ``z_n = F u``), so every state has the signal's size and the recursion is
+    well conditioned (a companion form or a transfer function of n coinciding poles
+    near 1 is not); ``s F u = λ (z_{n−1} − z_n)`` and
+    ``s² F u = λ² (z_{n−2} − 2 z_{n−1} + z_n)``. The hold decides the sampling:
+    ``z[k+1] = Φ z[k] + g0 u[k] + g1 (u[k+1] − u[k])`` with ``g1 = 0`` for a
+    zero-order hold (exact for a held command) and the first-order hold's
+    ``g1`` (u linear between samples) for a sensor signal.
+    """
+    n = settings.filter_order
+    lam = 2.0 * math.pi * settings.filter_hz
+    a = -lam * np.eye(n) + lam * np.eye(n, k=-1)
+    b = np.zeros(n)
+    b[0] = lam
+    aug = np.zeros((n + 2, n + 2))
+    aug[:n, :n] = a * dt
+    aug[:n, n] = b * dt
+    aug[n, n + 1] = 1.0
+    e = linalg.expm(aug)
+    phi, g0, g1 = e[:n, :n], e[:n, n], e[:n, n + 1]
+    if hold == "zoh":
+        g1 = np.zeros(n)
+    c = np.zeros((3, n))
+    c[0, n - 1] = 1.0
+    c[1, n - 2:] = lam * np.array([1.0, -1.0])
+    c[2, n - 3:] = lam**2 * np.array([1.0, -2.0, 1.0])
+    return phi, g0, g1, c
+
+
+def _state_numerators(settings: EstimatorSettings, dt: float, hold: Hold
+                      ) -> tuple[float, list[FloatArray]]:
+    """The pole ``p = e^(−λT)`` and the FIR numerators ``N_j`` of ``u → z_j = N_j / (1 − p z⁻¹)^j``.
+
+    State j of the chain depends on the first j states only, so its sampled
+    transfer function has the j-fold pole p; ``N_j`` (length j + 1) is its impulse
+    response times ``(1 − p z⁻¹)^j``, the impulse response taken from the exact
+    recursion of :func:`_filter_matrices`.
+    """
+    n = settings.filter_order
+    phi, g0, g1, _ = _filter_matrices(settings, dt, hold)
+    p = math.exp(-2.0 * math.pi * settings.filter_hz * dt)
+    u = np.zeros(n + 2)
+    u[0] = 1.0
+    z = g1.copy()  # z[0]: the hold's ramp from rest (u[−1] = 0) to u[0]
+    h = [z]
+    for k in range(n + 1):
+        z = phi @ z + g0 * u[k] + g1 * (u[k + 1] - u[k])
+        h.append(z)
+    impulse = np.array(h)  # [k, state]
+    nums = []
+    for j in range(1, n + 1):
+        den = np.poly(np.full(j, p))
+        nums.append(np.convolve(impulse[:, j - 1], den)[:j + 1])
+    return p, nums
+
+
+def filter_bank(x: ArrayLike, dt: float, settings: EstimatorSettings, hold: Hold) -> FloatArray:
+    """``(F x, s F x, s² F x)`` of sampled signals, ``[..., 3, K]``; filters start at rest.
+
+    ``hold="zoh"`` for a held command (exact), ``"foh"`` for a sampled sensor
+    signal (linear between samples); see :func:`_filter_matrices`. Each state
+    is computed as its FIR numerator followed by j first-order sections
+    ``1/(1 − p z⁻¹)`` (:func:`scipy.signal.lfilter`): exact, fast, and well
+    conditioned where one transfer function of n coinciding poles near 1 is not.
+
+    Parameters
+    ----------
+    x : array_like, shape (..., K)
+        The samples, any unit.
+    dt : float
+        The sample time, s.
+    settings : EstimatorSettings
+        The filter (``filter_hz``, ``filter_order``).
+    hold : {"zoh", "foh"}
+        What the signal does between samples.
+
+    Examples
+    --------
+    >>> cfg = EstimatorSettings()
+    >>> y = filter_bank(np.ones(20001), 1e-4, cfg, "zoh")       # a unit step, 2 s
+    >>> np.round(y[:, -1], 6) + 0.0                             # F → 1, sF, s²F → 0
+    array([1., 0., 0.])
+    """
+    data = np.asarray(x, dtype=float)
+    n = settings.filter_order
+    lam = 2.0 * math.pi * settings.filter_hz
+    p, nums = _state_numerators(settings, dt, hold)
+    states = {}
+    for j in (n - 2, n - 1, n):
+        y = signal.lfilter(nums[j - 1], [1.0], data, axis=-1)
+        for _ in range(j):
+            y = signal.lfilter([1.0], [1.0, -p], y, axis=-1)
+        states[j] = y
+    out = np.stack([states[n], lam * (states[n - 1] - states[n]),
+                    lam**2 * (states[n - 2] - 2.0 * states[n - 1] + states[n])], axis=-2)
+    return np.asarray(out, dtype=float)
+
+
+@dataclass(frozen=True)
+class Regression:
+    """The two regressions of one window: ``y ≈ φ c`` (rows are samples).
+
+    Parameters
+    ----------
+    pitch_phi : ndarray, shape (..., K, 6)
+        Regressors of the pitch equation (coefficients :data:`PITCH_COEFFICIENTS`).
+    pitch_y : ndarray, shape (..., K)
+        Its left side, the filtered τ_y, N·m.
+    x_phi : ndarray, shape (..., K, 6)
+        Regressors of the x equation (coefficients :data:`X_COEFFICIENTS`).
+    x_y : ndarray, shape (..., K)
+        Its left side, the filtered f_x, N.
+    """
+
+    pitch_phi: FloatArray
+    pitch_y: FloatArray
+    x_phi: FloatArray
+    x_y: FloatArray
+
+
+def regressors(x_m: ArrayLike, theta: ArrayLike, f_x1: ArrayLike, f_x2: ArrayLike,
+               tau: ArrayLike, dt: float, settings: EstimatorSettings) -> Regression:
+    """The filtered regressions of the module docstring from the signals a controller has.
+
+    Parameters
+    ----------
+    x_m, theta : array_like, shape (..., K)
+        The measured x (m) and θ_y (rad), deviations from the rest before the window.
+    f_x1, f_x2, tau : array_like, shape (..., K)
+        The commands, N, N, N·m (held by the zero-order hold).
+    dt : float
+        The sample time, s.
+    settings : EstimatorSettings
+        The band limit.
+
+    Examples
+    --------
+    >>> k = np.arange(4001) * 1e-4
+    >>> r = regressors(*(np.sin(40 * k) * s for s in (1e-4, 1e-5, 1.0, 1.0, 0.1)), 1e-4,
+    ...                EstimatorSettings())
+    >>> r.pitch_phi.shape, r.x_y.shape
+    ((4001, 6), (4001,))
+    """
+    sensors = filter_bank(np.stack(np.broadcast_arrays(x_m, theta)), dt, settings, "foh")
+    commands = filter_bank(np.stack(np.broadcast_arrays(f_x1, f_x2, tau)), dt, settings, "zoh")
+    sx, st = sensors[0], sensors[1]
+    f1, f2, ft = commands[0, ..., 0, :], commands[1, ..., 0, :], commands[2, ..., 0, :]
+    fx = f1 + f2
+    pitch_phi = np.stack([sx[..., 2, :], st[..., 2, :], st[..., 1, :], st[..., 0, :], -fx, -f1],
+                         axis=-1)
+    x_phi = np.stack([sx[..., 2, :], st[..., 2, :], sx[..., 1, :], st[..., 1, :], sx[..., 0, :],
+                      st[..., 0, :]], axis=-1)
+    return Regression(pitch_phi, ft, x_phi, fx)
+
+
+@dataclass(frozen=True)
+class RLSState:
+    """Least squares with forgetting in information form, for a stack of estimators.
+
+    Coefficients are normalized, ``c = θ / θ₀`` (1 at the prior ``θ₀``), and the
+    equation is divided by a fixed scale, so the information is dimensionless.
+
+    Parameters
+    ----------
+    prior : ndarray, shape (p,)
+        θ₀, the nominal coefficients (the normalization; never zero).
+    scale : float
+        The scale the equation is divided by (its left side's unit).
+    information : ndarray, shape (..., p, p)
+        ``R = Σ w φ̃ φ̃ᵀ`` plus the prior's ``prior_weight · I``.
+    moment : ndarray, shape (..., p)
+        ``Σ w φ̃ y`` plus the prior's ``prior_weight · 1``.
+    residual : ndarray, shape (...)
+        ``Σ w y²`` (with the prior's ``prior_weight · p``), for the residual variance.
+    weight : ndarray, shape (...)
+        ``Σ w``, the effective number of samples (the prior's ``prior_weight`` included).
+    prior_weight : float
+        The prior's weight, in samples of normalized data (never forgotten).
+    """
+
+    prior: FloatArray
+    scale: float
+    information: FloatArray
+    moment: FloatArray
+    residual: FloatArray
+    weight: FloatArray
+    prior_weight: float = 1.0
+
+    @property
+    def coefficients(self) -> FloatArray:
+        """θ̂ = θ₀ ⊙ R⁻¹ r, ``[..., p]``."""
+        c = np.linalg.solve(self.information, self.moment[..., None])[..., 0]
+        return np.asarray(c * self.prior, dtype=float)
+
+    def covariance(self) -> FloatArray:
+        """The covariance of θ̂, σ² R⁻¹ scaled to θ's units, ``[..., p, p]``.
+
+        σ² is the weighted residual variance of the normalized equation.
+        """
+        inv = np.linalg.inv(self.information)
+        c = np.linalg.solve(self.information, self.moment[..., None])[..., 0]
+        sse = self.residual - np.einsum("...i,...i->...", c, self.moment)
+        dof = np.maximum(self.weight - self.prior.size, 1.0)
+        var = np.maximum(sse, 0.0) / dof
+        out = var[..., None, None] * inv * np.outer(self.prior, self.prior)
+        return np.asarray(out, dtype=float)
+
+
+def rls_init(prior: ArrayLike, scale: float, prior_weight: float = 1.0,
+             batch: tuple[int, ...] = ()) -> RLSState:
+    """An estimator that knows only the prior θ₀, with weight ``prior_weight``.
+
+    Parameters
+    ----------
+    prior : array_like, shape (p,)
+        θ₀, the nominal coefficients (non-zero: they normalize).
+    scale : float
+        The scale the equation is divided by.
+    prior_weight : float
+        The prior's weight, in samples of normalized data.
+    batch : tuple of int
+        The shape of a stack of estimators.
+
+    Examples
+    --------
+    >>> s = rls_init([2.0, -1.0], 1.0)
+    >>> s.coefficients
+    array([ 2., -1.])
+    """
+    theta0 = np.asarray(prior, dtype=float)
+    if np.any(theta0 == 0.0) or not np.all(np.isfinite(theta0)):
+        raise InputError("the prior coefficients must be finite and non-zero (they normalize)")
+    p = theta0.size
+    eye = np.broadcast_to(np.eye(p) * prior_weight, (*batch, p, p)).copy()
+    return RLSState(theta0, float(scale), eye, np.full((*batch, p), float(prior_weight)),
+                    np.full(batch, prior_weight * p), np.full(batch, float(prior_weight)),
+                    float(prior_weight))
+
+
+def rls_update(state: RLSState, phi: ArrayLike, y: ArrayLike, forgetting: float,
+               use: ArrayLike | None = None, discount: ArrayLike = 1.0) -> RLSState:
+    """A window of K samples added with per-sample forgetting ``λ``: the RLS recursion at once.
+
+    ``R ← λ^K (R − R₀) + R₀ + Σ_k λ^(K−1−k) φ̃_k φ̃_kᵀ`` (the prior ``R₀`` is not
+    forgotten), and likewise for the moment: the same numbers as K steps of
+    :func:`rls_step`. Estimators where ``use`` is False are left as they are.
+
+    Parameters
+    ----------
+    state : RLSState
+        The estimators, batch shape ``(...)``.
+    phi : array_like, shape (..., K, p)
+        The regressors, in θ's units.
+    y : array_like, shape (..., K)
+        The left side.
+    forgetting : float
+        λ, per sample, in (0, 1].
+    use : array_like of bool, shape (...), optional
+        Which estimators take the window (default all).
+    discount : array_like, shape (...), optional
+        A further factor on the old data's weight (a detected change: see
+        :meth:`CoGEstimator.update`); 1 by default.
+
+    Examples
+    --------
+    >>> s = rls_init([1.0], 1.0, prior_weight=1e-9)
+    >>> t = np.linspace(0.0, 1.0, 50)
+    >>> s = rls_update(s, (3.0 * t)[:, None] / 3.0, 2.0 * t, 0.99)   # y = 2 φ
+    >>> round(float(s.coefficients[0]), 6)
+    2.0
+    """
+    phi_n = np.asarray(phi, dtype=float) * state.prior / state.scale
+    y_n = np.asarray(y, dtype=float) / state.scale
+    k = y_n.shape[-1]
+    w = forgetting ** np.arange(k - 1, -1, -1, dtype=float)
+    decay = forgetting**k * np.asarray(discount, dtype=float)
+    p = state.prior.size
+    w0 = state.prior_weight
+    eye = np.eye(p)
+    info = (decay[..., None, None] * (state.information - w0 * eye) + w0 * eye
+            + np.einsum("...ki,...k,...kj->...ij", phi_n, w, phi_n))
+    moment = (decay[..., None] * (state.moment - w0) + w0
+              + np.einsum("...ki,...k,...k->...i", phi_n, w, y_n))
+    residual = (decay * (state.residual - w0 * p) + w0 * p
+                + np.einsum("...k,...k,...k->...", y_n, w, y_n))
+    weight = decay * (state.weight - w0) + w0 + w.sum()
+    if use is not None:
+        keep = ~np.asarray(use, dtype=bool)
+        info = np.where(keep[..., None, None], state.information, info)
+        moment = np.where(keep[..., None], state.moment, moment)
+        residual = np.where(keep, state.residual, residual)
+        weight = np.where(keep, state.weight, weight)
+    return replace(state, information=info, moment=moment, residual=residual, weight=weight)
+
+
+def rls_step(theta: ArrayLike, p_matrix: ArrayLike, phi: ArrayLike, y: float,
+             forgetting: float) -> tuple[FloatArray, FloatArray]:
+    """One sample of recursive least squares with forgetting (the textbook form).
+
+    ``k = P φ / (λ + φᵀ P φ)``, ``θ ← θ + k (y − φᵀ θ)``, ``P ← (P − k φᵀ P) / λ``.
+    Without a prior that is never forgotten, ``P`` grows without bound when
+    φ = 0 (a stage at rest); :func:`rls_update` keeps the prior.
+
+    Parameters
+    ----------
+    theta : array_like, shape (p,)
+        The estimate.
+    p_matrix : array_like, shape (p, p)
+        Its covariance (up to the noise variance), P = R⁻¹.
+    phi : array_like, shape (p,)
+        The regressor of the sample.
+    y : float
+        The left side of the sample.
+    forgetting : float
+        λ in (0, 1].
+
+    Examples
+    --------
+    >>> th, p = np.zeros(1), np.eye(1) * 1e9
+    >>> for _ in range(3):
+    ...     th, p = rls_step(th, p, [1.0], 2.0, 1.0)
+    >>> round(float(th[0]), 6)
+    2.0
+    """
+    th = np.asarray(theta, dtype=float)
+    pm = np.asarray(p_matrix, dtype=float)
+    ph = np.asarray(phi, dtype=float)
+    pphi = pm @ ph
+    gain = pphi / (forgetting + ph @ pphi)
+    th = th + gain * (y - ph @ th)
+    pm = (pm - np.outer(gain, pphi)) / forgetting
+    return th, pm
+
+
+@dataclass(frozen=True)
+class CoGEstimate:
+    """What the estimator says about the true stage (arrays of the batch shape).
+
+    Parameters
+    ----------
+    L_g2 : ndarray
+        The CoG height, ``μ / (M_t − M_x1)`` with M_x1 from the model, m.
+    M_x2 : ndarray
+        ``M_t − M_x1``, kg.
+    L_fx1, L_fx2 : ndarray
+        The motor heights, m.
+    ratio_cor, ratio_cog : ndarray
+        The ratios that put the virtual point at the CoR and at the CoG on the true
+        motors, ``−L_fx2/Δ`` and ``(L_g2 − L_fx2)/Δ``.
+    cutoff_hz : ndarray
+        The break frequency of g21 of the estimated stage, Hz (NaN where it has none).
+    std_L_g2, std_ratio_cor, std_ratio_cog : ndarray
+        Their standard errors (delta method on the two regressions' covariances), m
+        and dimensionless.
+    """
+
+    L_g2: FloatArray
+    M_x2: FloatArray
+    L_fx1: FloatArray
+    L_fx2: FloatArray
+    ratio_cor: FloatArray
+    ratio_cog: FloatArray
+    cutoff_hz: FloatArray
+    std_L_g2: FloatArray
+    std_ratio_cor: FloatArray
+    std_ratio_cog: FloatArray
+
+
+def _derived(pitch: FloatArray, x: FloatArray, m_x1: float) -> FloatArray:
+    """(L_g2, M_x2, L_fx1, L_fx2, a_r, a_g) from the coefficients, ``[..., 6]``."""
+    mu, l2, delta = pitch[..., 0], pitch[..., 4], pitch[..., 5]
+    m2 = x[..., 0] - m_x1
+    lg = mu / m2
+    return np.stack([lg, m2, l2 + delta, l2, -l2 / delta, (lg - l2) / delta], axis=-1)
+
+
+@dataclass(frozen=True)
+class CoGEstimator:
+    """The two regressions of the module docstring, estimated recursively (a stack of them).
+
+    Build one with :meth:`start`; :meth:`update` takes a window of signals and
+    returns the updated estimator (values, not state: the object is frozen).
+
+    Parameters
+    ----------
+    settings : EstimatorSettings
+        Band limit and recursion.
+    M_x1 : float
+        The air bearing's mass from the model, kg (the one mass that is given).
+    pitch : RLSState
+        The pitch regression (:data:`PITCH_COEFFICIENTS`).
+    x : RLSState
+        The x regression (:data:`X_COEFFICIENTS`).
+    windows : ndarray of int
+        The windows each estimator has used so far.
+    changes : ndarray of int
+        The changes of the stage each estimator has detected.
+
+    Examples
+    --------
+    >>> est = CoGEstimator.start(StageParameters())
+    >>> round(float(est.estimate().L_g2), 4)          # the prior: the nominal CoG
+    -0.051
+    """
+
+    settings: EstimatorSettings
+    M_x1: float
+    pitch: RLSState
+    x: RLSState
+    windows: FloatArray = field(default_factory=lambda: np.zeros(()))
+    changes: FloatArray = field(default_factory=lambda: np.zeros(()))
+
+    @classmethod
+    def start(cls, nominal: StageParameters, settings: EstimatorSettings | None = None,
+              batch: tuple[int, ...] = ()) -> CoGEstimator:
+        """An estimator whose prior is the nominal model.
+
+        Parameters
+        ----------
+        nominal : StageParameters
+            The model the controller has, SI units.
+        settings : EstimatorSettings, optional
+            Band limit and recursion; the defaults by default.
+        batch : tuple of int
+            The shape of a stack of estimators (one per true stage).
+
+        Examples
+        --------
+        >>> CoGEstimator.start(StageParameters(), batch=(3,)).estimate().L_g2.shape
+        (3,)
+        """
+        cfg = settings or EstimatorSettings()
+        pitch0, x0 = true_coefficients(nominal)
+        return cls(cfg, nominal.M_x1,
+                   rls_init(pitch0, cfg.torque_scale_nm, cfg.prior_weight, batch),
+                   rls_init(x0, cfg.force_scale_n, cfg.prior_weight, batch),
+                   np.zeros(batch), np.zeros(batch))
+
+    def excitation(self, f_x: ArrayLike, dt: float) -> FloatArray:
+        """The RMS of the filtered force command over the force scale, per estimator.
+
+        Parameters
+        ----------
+        f_x : array_like, shape (..., K)
+            The total x-force command, N.
+        dt : float
+            The sample time, s.
+
+        Examples
+        --------
+        >>> est = CoGEstimator.start(StageParameters())
+        >>> float(est.excitation(np.zeros(100), 1e-4))
+        0.0
+        """
+        ff = filter_bank(f_x, dt, self.settings, "zoh")[..., 0, :]
+        return np.asarray(np.sqrt(np.mean(ff**2, axis=-1)) / self.settings.force_scale_n,
+                          dtype=float)
+
+    def update(self, x_m: ArrayLike, theta: ArrayLike, f_x1: ArrayLike, f_x2: ArrayLike,
+               tau: ArrayLike, dt: float) -> CoGEstimator:
+        """The estimator after one window (a move) of measured signals and commands.
+
+        A window whose excitation (:meth:`excitation`) is below
+        ``settings.min_excitation`` leaves an estimator as it is.
+
+        Parameters
+        ----------
+        x_m, theta : array_like, shape (..., K)
+            The measured x (m) and θ_y (rad), deviations from the rest before the window.
+        f_x1, f_x2, tau : array_like, shape (..., K)
+            The commands, N, N, N·m.
+        dt : float
+            The sample time, s.
+
+        Examples
+        --------
+        >>> est = CoGEstimator.start(StageParameters())
+        >>> z = np.zeros(4001)
+        >>> float(est.update(z, z, z, z, z, 1e-4).windows)  # at rest: nothing is learnt
+        0.0
+        """
+        cfg = self.settings
+        reg = regressors(x_m, theta, f_x1, f_x2, tau, dt, cfg)
+        rms = np.sqrt(np.mean(reg.x_y**2, axis=-1)) / cfg.force_scale_n
+        use = rms >= cfg.min_excitation
+        change = np.zeros(np.shape(use), dtype=bool)
+        if np.any(self.windows > 0):
+            change = ((self.prior_error(reg.pitch_phi, reg.pitch_y, self.pitch)
+                       > cfg.change_threshold)
+                      | (self.prior_error(reg.x_phi, reg.x_y, self.x) > cfg.change_threshold))
+            change &= self.windows > 0
+        discount = np.where(change, cfg.change_discount, 1.0)
+        lam = cfg.sample_forgetting
+        return replace(self,
+                       pitch=rls_update(self.pitch, reg.pitch_phi, reg.pitch_y, lam, use,
+                                        discount),
+                       x=rls_update(self.x, reg.x_phi, reg.x_y, lam, use, discount),
+                       windows=self.windows + use, changes=self.changes + (change & use))
+
+    @staticmethod
+    def prior_error(phi: FloatArray, y: FloatArray, state: RLSState) -> FloatArray:
+        """The a-priori equation error of a window: RMS(y − φ θ̂) / RMS(y), per estimator.
+
+        Parameters
+        ----------
+        phi : ndarray, shape (..., K, p)
+            The window's regressors.
+        y : ndarray, shape (..., K)
+            Its left side.
+        state : RLSState
+            The estimate before the window.
+        """
+        pred = np.einsum("...kp,...p->...k", phi, state.coefficients)
+        num = np.sqrt(np.mean((y - pred) ** 2, axis=-1))
+        den = np.sqrt(np.mean(y**2, axis=-1))
+        return np.asarray(np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0), dtype=float)
+
+    def estimate(self) -> CoGEstimate:
+        """The estimate and its standard errors.
+
+        Examples
+        --------
+        >>> e = CoGEstimator.start(StageParameters()).estimate()
+        >>> round(float(e.ratio_cor), 4), round(float(e.ratio_cog), 4)
+        (0.7879, 0.2727)
+        """
+        pitch, x = self.pitch.coefficients, self.x.coefficients
+        d = _derived(pitch, x, self.M_x1)
+        cov_p, cov_x = self.pitch.covariance(), self.x.covariance()
+        # delta method, by central differences in each coefficient
+        grads_p = np.zeros((*d.shape, pitch.shape[-1]))
+        grads_x = np.zeros((*d.shape, x.shape[-1]))
+        for i in range(pitch.shape[-1]):
+            h = 1e-6 * np.maximum(np.abs(pitch[..., i]), 1e-12)
+            up, dn = pitch.copy(), pitch.copy()
+            up[..., i] += h
+            dn[..., i] -= h
+            grads_p[..., i] = (_derived(up, x, self.M_x1) - _derived(dn, x, self.M_x1)) \
+                / (2 * h[..., None])
+        for i in range(x.shape[-1]):
+            h = 1e-6 * np.maximum(np.abs(x[..., i]), 1e-12)
+            up, dn = x.copy(), x.copy()
+            up[..., i] += h
+            dn[..., i] -= h
+            grads_x[..., i] = (_derived(pitch, up, self.M_x1) - _derived(pitch, dn, self.M_x1)) \
+                / (2 * h[..., None])
+        var = (np.einsum("...ai,...ij,...aj->...a", grads_p, cov_p, grads_p)
+               + np.einsum("...ai,...ij,...aj->...a", grads_x, cov_x, grads_x))
+        std = np.sqrt(np.maximum(var, 0.0))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cutoff = break_frequency_of(self.M_x1, d[..., 1], x[..., 2], x[..., 4])
+        return CoGEstimate(L_g2=d[..., 0], M_x2=d[..., 1], L_fx1=d[..., 2], L_fx2=d[..., 3],
+                           ratio_cor=d[..., 4], ratio_cog=d[..., 5],
+                           cutoff_hz=np.asarray(cutoff, dtype=float),
+                           std_L_g2=std[..., 0], std_ratio_cor=std[..., 4],
+                           std_ratio_cog=std[..., 5])
+
+
+def estimated_stage(pitch: ArrayLike, x: ArrayLike, nominal: StageParameters
+                    ) -> StageParameters | None:
+    """The whole stage the two regressions describe (None if it is not a valid stage).
+
+    With ``M_x1`` and ``g`` from the model: ``M_x2 = M_t − M_x1``, ``L_g2 = μ/M_x2``,
+    ``L_m = (μ − b_θ)/M_t``, ``J_y = J' + μ L_m − M_x2 L_g2²``,
+    ``K_y = K_net + M_x2 g L_g2``, and C_x1, K_x1, C_y, L_fx1 = L_fx2 + Δ, L_fx2 as
+    estimated: what a controller can simulate to tune its drive.
+
+    Parameters
+    ----------
+    pitch : array_like, shape (6,)
+        The pitch coefficients (:data:`PITCH_COEFFICIENTS`).
+    x : array_like, shape (6,)
+        The x coefficients (:data:`X_COEFFICIENTS`).
+    nominal : StageParameters
+        The model (its M_x1 and g are used).
+
+    Examples
+    --------
+    >>> p = StageParameters(L_g2=-0.06, L_fx1=0.025)
+    >>> s = estimated_stage(*true_coefficients(p), StageParameters())
+    >>> round(s.L_g2, 6), round(s.L_fx1, 6), round(s.J_y, 6)
+    (-0.06, 0.025, 0.1)
+    """
+    mu, j_prime, c_y, k_net, l2, delta = (float(v) for v in np.asarray(pitch, dtype=float))
+    mt, b_theta, c_x1, _, k_x1, _ = (float(v) for v in np.asarray(x, dtype=float))
+    m1 = nominal.M_x1
+    m2 = mt - m1
+    try:
+        lg = mu / m2
+        lm = (mu - b_theta) / mt
+        return StageParameters(
+            M_x1=m1, C_x1=c_x1, K_x1=k_x1, M_x2=m2, J_y=j_prime + mu * lm - m2 * lg**2,
+            C_y=max(c_y, 0.0), K_y=k_net + m2 * nominal.g * lg, L_m=lm, L_g2=lg,
+            L_fx1=l2 + delta, L_fx2=l2, g=nominal.g)
+    except (InputError, ZeroDivisionError):
+        return None

@@ -1,0 +1,109 @@
+"""The adaptive hybrid and its scenario (studies/adaptive.py, issue 14).
+
+The update law projects onto the physical bounds and freezes; the scenario
+tracks a payload change; over extreme stages of the uncertainty set, with 10×
+the default noise, the adaptation never destabilizes the loop.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stagedecouple.drive.drives import Hybrid
+from stagedecouple.errors import InputError
+from stagedecouple.experiment.measurement import simulate
+from stagedecouple.loop.closed import closed_loop
+from stagedecouple.model.parameters import StageParameters
+from stagedecouple.model.plant import break_frequency_hz
+from stagedecouple.studies.adaptive import (
+    AdaptationSettings,
+    AdaptiveTester,
+    PayloadChange,
+    ScenarioSettings,
+    adapted_drive,
+    parse_payload_change,
+    run_scenario,
+    simulate_batch,
+)
+from stagedecouple.studies.robust import default_uncertainty
+
+NOMINAL = StageParameters()
+
+
+def test_update_is_projected_onto_the_motors_and_the_cutoff_range() -> None:
+    start = Hybrid().resolved(NOMINAL)
+    law = AdaptationSettings(gain=1.0)
+    d, moved = adapted_drive(start, (1.7, -0.4, 500.0), 1e-4, NOMINAL, law)
+    assert moved
+    assert d.constant_ratios(NOMINAL) == pytest.approx((1.0, 0.0))  # between the motors
+    assert d.low == pytest.approx(NOMINAL.L_fx1) and d.high == pytest.approx(NOMINAL.L_fx2)
+    assert d.cutoff(NOMINAL) == pytest.approx(2.0 * break_frequency_hz(NOMINAL))
+    half, _ = adapted_drive(start, (0.7879, 0.2, 13.44), 1e-4, NOMINAL,
+                            AdaptationSettings(gain=0.5))
+    a_g = half.constant_ratios(NOMINAL)[1]
+    assert a_g == pytest.approx(0.5 * (0.2 + start.constant_ratios(NOMINAL)[1]))
+
+
+@pytest.mark.parametrize(("std", "force", "target"), [
+    (0.5, 0.0, (0.8, 0.2, 13.0)),           # not excited enough
+    (1e-4, 80.0, (0.8, 0.2, 13.0)),         # the last move exceeded the force limit
+    (1e-4, 0.0, (0.8, float("nan"), 13.0)),  # no estimate
+])
+def test_update_freezes(std: float, force: float, target: tuple[float, float, float]) -> None:
+    start = Hybrid().resolved(NOMINAL)
+    d, moved = adapted_drive(start, target, std, NOMINAL, None, force)
+    assert not moved and d == start
+
+
+@pytest.mark.parametrize("text", ["10:1.0", "a:1:0.0", "3:-1:0.0", "3:1:5", "-1:1:0"])
+def test_payload_option_is_checked(text: str) -> None:
+    with pytest.raises(InputError, match="--payload-at"):
+        parse_payload_change(text)
+
+
+def test_batch_simulation_is_the_sampled_loop() -> None:
+    loop = closed_loop(NOMINAL, Hybrid(), sample_rate_hz=10e3).disturbed
+    w = np.random.default_rng(0).normal(size=(6, 300))
+    one = simulate(loop, w)
+    many = simulate_batch(loop[None], w[None])
+    np.testing.assert_allclose(many[0], one, rtol=1e-12, atol=1e-18)
+
+
+@pytest.mark.slow
+def test_the_drive_follows_a_payload() -> None:
+    plant = NOMINAL.replace(L_g2=-0.058, L_fx1=0.023)
+    cfg = ScenarioSettings(moves=10, payloads=(PayloadChange(4, 1.0, 0.05),))
+    run = run_scenario(NOMINAL, plant, cfg, retune=False)
+    assert run.converged_after_moves is not None and run.converged_after_moves <= 4
+    last = slice(8, 10)
+    assert run.L_g2_estimate_m[-1] == pytest.approx(run.true_L_g2_m[-1], rel=2e-3)
+    steps = [m for m in range(8, 10) if cfg.kind(m) == "step"]
+    for m in steps:
+        assert run.peak_theta_error_urad["adaptive"][m] <= 1.1 * run.peak_theta_error_urad[
+            "true-optimal"][m]
+        assert run.peak_theta_error_urad["adaptive"][m] < run.peak_theta_error_urad[
+            "paper rule"][m] / 2
+    assert np.all(np.isfinite(run.peak_theta_error_urad["adaptive"][last]))
+    data = run.to_dict()
+    assert len(data["peak_theta_error_urad"]) == 10 and data["drive"]["kind"] == "hybrid"
+
+
+@pytest.mark.slow
+def test_never_destabilizes_on_extreme_stages_with_ten_times_the_noise() -> None:
+    box = default_uncertainty(NOMINAL)
+    rng = np.random.default_rng(5)
+    corners = np.sign(rng.uniform(-1, 1, size=(6, box.dimension)))
+    stages = []
+    for z in corners:
+        try:
+            stages.append(box.stage(NOMINAL, z))
+        except InputError:
+            continue
+    tester = AdaptiveTester(NOMINAL, ScenarioSettings(moves=6, noise_scale=10.0))
+    peaks = tester.run(Hybrid(), stages)
+    assert peaks.stable.all()
+    for d in tester.final_drives:
+        a_r, a_g = d.constant_ratios(NOMINAL)
+        assert 0.0 <= a_r <= 1.0 and 0.0 <= a_g <= 1.0
+    assert np.all(peaks.theta_urad < 40.0)

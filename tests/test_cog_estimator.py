@@ -1,0 +1,147 @@
+"""The online CoG estimator (studies/cog_estimator.py, issue 14): exactness, noise, rest.
+
+Stated here, measured by these tests:
+
+* the regression is exact in continuous time: noiseless, sampled at 100 kHz, one
+  100 µm step gives L_g2 to 1e-6 relative (4e-8 measured); at the loop's 10 kHz
+  the sensor signals' sampling (first-order hold, O((ωT)²)) leaves a bias of
+  1.0e-5 relative (0.6 µm), and it falls by about 5× per doubling of the rate;
+* with the virtual experiment's sensor noise (1 nm, 0.1 µrad), after 4 moves,
+  over 8 noise draws: bias below 1e-3 relative and standard deviation below 1e-3
+  relative (measured about 2e-4 and 4e-4);
+* at rest (noise only) nothing is learnt, the estimate stays where it was.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stagedecouple.drive.drives import Hybrid
+from stagedecouple.experiment.measurement import simulate
+from stagedecouple.loop.closed import LOOP_OUTPUTS, closed_loop
+from stagedecouple.loop.design import design_axis_controllers
+from stagedecouple.model.parameters import StageParameters
+from stagedecouple.studies.adaptive import ScenarioSettings, _measured, _run_move, move_inputs
+from stagedecouple.studies.cog_estimator import (
+    CoGEstimator,
+    EstimatorSettings,
+    estimated_stage,
+    filter_bank,
+    rls_init,
+    rls_step,
+    rls_update,
+    true_coefficients,
+)
+from stagedecouple.studies.robust import implemented
+
+NOMINAL = StageParameters()
+TRUE = NOMINAL.replace(L_fx1=0.023, M_x2=5.6, L_g2=-0.058)
+
+
+def _step_signals(rate: float, noise: tuple[float, float] = (0.0, 0.0), seed: int = 0,
+                  sign: float = 1.0) -> dict[str, np.ndarray]:
+    loop = closed_loop(TRUE, implemented(Hybrid(), NOMINAL),
+                       controllers=design_axis_controllers(NOMINAL, 20.0), sample_rate_hz=rate)
+    n = round(0.4 * rate) + 1
+    w = np.zeros((6, n))
+    w[0] = sign * 100e-6
+    rng = np.random.default_rng(seed)
+    w[4] = rng.normal(0.0, noise[0], n)
+    w[5] = rng.normal(0.0, noise[1], n)
+    s = dict(zip(LOOP_OUTPUTS, simulate(loop.disturbed, w), strict=True))
+    s["x_meas"], s["theta_meas"] = s["x_m"] + w[4], s["theta_y"] + w[5]
+    return s
+
+
+def _estimate(rate: float) -> CoGEstimator:
+    s = _step_signals(rate)
+    est = CoGEstimator.start(NOMINAL, EstimatorSettings(move_samples=round(0.4 * rate) + 1))
+    return est.update(s["x_meas"], s["theta_meas"], s["f_x1"], s["f_x2"], s["tau_y"], 1 / rate)
+
+
+@pytest.mark.slow
+def test_noiseless_at_100_khz_the_true_cog_to_1e_6() -> None:
+    e = _estimate(100e3).estimate()
+    assert float(e.L_g2) == pytest.approx(TRUE.L_g2, rel=1e-6)
+    assert float(e.L_fx1) == pytest.approx(TRUE.L_fx1, rel=1e-5)
+    assert float(e.L_fx2) == pytest.approx(TRUE.L_fx2, rel=1e-5)
+
+
+def test_noiseless_bias_at_10_khz_is_the_sampling_and_falls_with_the_rate() -> None:
+    bias = [abs(float(_estimate(r).estimate().L_g2) / TRUE.L_g2 - 1.0) for r in (10e3, 20e3)]
+    assert 2e-6 < bias[0] < 3e-5
+    assert bias[1] < bias[0] / 3.0          # O(T²): 1.0e-5 → 2.1e-6
+
+
+def test_the_regression_coefficients_are_the_stage_and_the_stage_comes_back() -> None:
+    est = _estimate(100e3)
+    pitch, x = true_coefficients(TRUE)
+    np.testing.assert_allclose(est.pitch.coefficients, pitch, rtol=2e-5)
+    np.testing.assert_allclose(est.x.coefficients[[0, 2, 4]], x[[0, 2, 4]], rtol=1e-5)
+    back = estimated_stage(pitch, x, NOMINAL)
+    assert back is not None
+    for name, value in TRUE.to_dict().items():
+        assert getattr(back, name) == pytest.approx(value, rel=1e-12, abs=1e-15), name
+
+
+def test_window_update_is_the_sample_by_sample_rls() -> None:
+    rng = np.random.default_rng(3)
+    phi = rng.normal(size=(200, 3))
+    y = phi @ np.array([1.5, -2.0, 0.5]) + 0.1 * rng.normal(size=200)
+    lam = 0.97
+    state = rls_update(rls_init([1.0, 1.0, 1.0], 1.0, 1e-8), phi, y, lam)
+    theta, p = np.ones(3), np.eye(3) / 1e-8
+    for k in range(200):
+        theta, p = rls_step(theta, p, phi[k], float(y[k]), lam)
+    np.testing.assert_allclose(state.coefficients, theta, rtol=1e-6)
+
+
+def test_filter_bank_is_exact_for_a_held_signal_and_its_derivatives() -> None:
+    cfg = EstimatorSettings(filter_hz=30.0)
+    dt = 1e-4
+    t = np.arange(20001) * dt
+    ramp = filter_bank(t, dt, cfg, "foh")   # a ramp is linear between samples: FOH exact
+    # F(s) t → t − n/λ after the transient; s F → 1; s² F → 0
+    lam = 2 * np.pi * 30.0
+    assert ramp[0, -1] == pytest.approx(t[-1] - 4 / lam, rel=1e-9)
+    assert ramp[1, -1] == pytest.approx(1.0, rel=1e-9)
+    assert abs(ramp[2, -1]) < 1e-9
+
+
+@pytest.mark.slow
+def test_noise_bias_and_variance_over_draws() -> None:
+    cfg = ScenarioSettings(moves=4, pattern=("step",))
+    ctrl = design_axis_controllers(NOMINAL, 20.0)
+    from stagedecouple.studies.adaptive import _controllers, _plants
+
+    n = 8
+    k = _controllers(implemented(Hybrid(), NOMINAL).split(NOMINAL), ctrl, 10e3)
+    k = type(k)(*(np.repeat(m[None], n, 0) for m in (k.A, k.B, k.C, k.D)), dt=k.dt)
+    plants = _plants([TRUE] * n, cfg.dt)
+    est = CoGEstimator.start(NOMINAL, batch=(n,))
+    rng = np.random.default_rng(7)
+    for m in range(cfg.moves):
+        w = move_inputs(cfg, NOMINAL, m, rng, n)
+        r = _run_move(plants, k, w)
+        est = est.update(*_measured(r.signals, w), cfg.dt)
+    rel = est.estimate().L_g2 / TRUE.L_g2 - 1.0
+    assert abs(rel.mean()) < 1e-3
+    assert rel.std() < 1e-3
+    assert np.all(est.changes == 0)                 # no change detected on a fixed stage
+
+
+def test_at_rest_nothing_is_learnt_and_the_estimate_stays_bounded() -> None:
+    s = _step_signals(10e3, noise=(1e-9, 1e-7))
+    est = CoGEstimator.start(NOMINAL)
+    est = est.update(s["x_meas"], s["theta_meas"], s["f_x1"], s["f_x2"], s["tau_y"], 1e-4)
+    before = est.estimate()
+    rng = np.random.default_rng(1)
+    for _ in range(10):  # at rest: the noise of the sensors, 10× the default, fed back
+        n = 4001
+        est = est.update(rng.normal(0, 1e-8, n), rng.normal(0, 1e-6, n),
+                         rng.normal(0, 1e-4, n), rng.normal(0, 1e-4, n),
+                         rng.normal(0, 1e-5, n), 1e-4)
+    after = est.estimate()
+    assert float(est.windows) == 1.0
+    assert float(after.L_g2) == float(before.L_g2)
