@@ -8,13 +8,28 @@ CSV: rad, m, N, s); :mod:`matplotlib.pyplot` is never used.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
 import numpy as np
 from matplotlib.figure import Figure
 
+from stagedecouple.drive.drives import Drive
 from stagedecouple.figures.frequency import FigureData, column_slug
-from stagedecouple.studies.adaptive import AdaptiveRun
+from stagedecouple.io.tables import Table
+from stagedecouple.model.parameters import StageParameters
+from stagedecouple.studies.adaptive import (
+    AdaptiveRun,
+    PayloadChange,
+    ScenarioSettings,
+    StrategyRow,
+    evaluate_over_uncertainty,
+    run_scenario,
+)
 
-__all__ = ["estimate_figure", "peaks_figure"]
+__all__ = ["DEMO_PAYLOAD", "DEMO_PLANT", "AdaptiveSection", "adaptive_section",
+           "comparison_figure", "estimate_figure", "peaks_figure"]
 
 
 def _payload_marks(ax: object, run: AdaptiveRun) -> None:
@@ -120,3 +135,164 @@ def estimate_figure(run: AdaptiveRun) -> tuple[Figure, FigureData]:
         "L_g2_std_m": run.L_g2_std_m, "frozen": run.frozen.astype(float),
         "high_m": [d["high_m"] for d in after], "cutoff_hz": [d["cutoff_hz"] for d in after]})
     return fig, data
+
+
+def comparison_figure(rows: Sequence[StrategyRow]) -> tuple[Figure, FigureData]:
+    """Bars of the nominal, Monte Carlo mean, p95 and worst-case peak θ_y error of each strategy.
+
+    The data: one row a strategy (``index``) with ``nominal_rad``, ``mean_rad``,
+    ``p95_rad`` and ``worst_rad`` (inf where unstable).
+
+    Parameters
+    ----------
+    rows : sequence of StrategyRow
+        The table of :func:`stagedecouple.studies.adaptive.evaluate_over_uncertainty`.
+
+    Examples
+    --------
+    >>> from stagedecouple.studies.adaptive import StrategyRow
+    >>> rows = [StrategyRow("CoR", 111.5, 113.7, 134.9, 174.2, True, 0, 50),
+    ...         StrategyRow("adaptive", 6.1, 6.9, 8.8, 14.2, True, 20, 50)]
+    >>> fig, data = comparison_figure(rows)
+    >>> data.column("worst_rad").tolist()
+    [0.0001742, 1.42e-05]
+    """
+    fig = Figure(figsize=(8.0, 4.5), layout="constrained")
+    ax = fig.subplots()
+    x = np.arange(len(rows))
+    keys = (("nominal_urad", "nominal"), ("mean_urad", "MC mean"), ("p95_urad", "MC p95"),
+            ("worst_urad", "worst case"))
+    width = 0.2
+    for i, (key, label) in enumerate(keys):
+        ax.bar(x + (i - 1.5) * width, [getattr(r, key) for r in rows], width, label=label)
+    if rows and rows[0].name == "CoR":
+        goal = 0.2 * rows[0].nominal_urad
+        ax.axhline(goal, color="k", ls=":", lw=1.0, label="goal: 0.2 × CoR nominal")
+    ax.set_xticks(x, [r.name for r in rows], rotation=20)
+    ax.set_yscale("log")
+    ax.set_ylabel("peak θ_y error of the step test, µrad")
+    ax.set_title("Strategies on the uncertainty set (±10 % every parameter, ±20 % CoG)")
+    ax.legend(fontsize=8)
+    ax.grid(True, axis="y", alpha=0.3)
+    data = FigureData.from_columns({
+        "index": x.astype(float), **{f"{k.removesuffix('_urad')}_rad":
+                                     [getattr(r, k) * 1e-6 for r in rows] for k, _ in keys}})
+    return fig, data
+
+
+@dataclass(frozen=True)
+class AdaptiveSection:
+    """What a report section on the adaptive hybrid needs: the run, the table, the figures.
+
+    Parameters
+    ----------
+    run : AdaptiveRun
+        The scenario on the demonstration plant.
+    rows : tuple of StrategyRow
+        The strategies on the uncertainty set (the goals' table).
+    table : Table
+        ``rows`` as a table (CSV, Markdown, HTML).
+    figures : tuple of (str, Figure, FigureData)
+        Name (a file name without extension), figure and data of each figure.
+    goals : dict of str to float
+        The goals' measured ratios: ``worst_over_cor_nominal`` (goal ≤ 0.2),
+        ``worst_over_true_tuned`` and ``worst_over_true_optimal`` (goal ≤ 1.5), and
+        ``moves`` (goal ≤ 20).
+    """
+
+    run: AdaptiveRun
+    rows: tuple[StrategyRow, ...]
+    table: Table
+    figures: tuple[tuple[str, Figure, FigureData], ...]
+    goals: dict[str, float]
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form (the run, the table's rows, the goals; not the figures)."""
+        return {"run": self.run.to_dict(), "rows": [r.to_dict() for r in self.rows],
+                "goals": dict(self.goals)}
+
+
+DEMO_PLANT = {"L_g2": -0.058, "L_fx1": 0.023, "M_x2": 5.6}
+"""The demonstration's true stage: Table I with these values (a CoG 7 mm lower, a motor
+2 mm higher, 6 % more mass than the model)."""
+
+DEMO_PAYLOAD = PayloadChange(10, 1.0, 0.05)
+"""1 kg at 50 mm above the CoR, before move 10 of 20."""
+
+
+def adaptive_section(
+    nominal: StageParameters | None = None,
+    plant: StageParameters | None = None,
+    scenario: ScenarioSettings | None = None,
+    n_samples: int = 50,
+    seed: int = 0,
+    robust_drive: Drive | None = None,
+    retune_samples: int = 8,
+    worst_search: bool = True,
+    retune: bool = True,
+) -> AdaptiveSection:
+    """The report section on the adaptive hybrid: scenario, comparison table, three figures.
+
+    The scenario (:func:`~stagedecouple.studies.adaptive.run_scenario`) runs on
+    ``plant`` (default: Table I changed by :data:`DEMO_PLANT`, with
+    :data:`DEMO_PAYLOAD`); the table is
+    :func:`~stagedecouple.studies.adaptive.evaluate_over_uncertainty` (with the
+    defaults about 4 minutes on this project's machine, most of it the
+    worst-case searches). Figures: ``adaptive_peaks``, ``adaptive_estimate``,
+    ``adaptive_comparison``.
+
+    Parameters
+    ----------
+    nominal : StageParameters, optional
+        The model (default Table I).
+    plant : StageParameters, optional
+        The true stage of the scenario.
+    scenario : ScenarioSettings, optional
+        Its moves, noise and payloads (default 20 moves, the demo payload).
+    n_samples : int
+        Monte Carlo stages of the table.
+    seed : int
+        Their seed.
+    robust_drive : Drive, optional
+        The robust hybrid (``optimize``) to include.
+    retune_samples : int
+        Stages re-tuned by a fresh FRF measurement for the table.
+    worst_search : bool
+        Whether to run the worst-case searches.
+    retune : bool
+        Whether the scenario runs the re-tuning strategy (an FRF experiment and a fit
+        after every payload change).
+
+    Examples
+    --------
+    >>> from stagedecouple.studies.adaptive import ScenarioSettings
+    >>> s = adaptive_section(scenario=ScenarioSettings(moves=2), n_samples=2, retune_samples=0,
+    ...                      worst_search=False, retune=False)
+    >>> [name for name, _, _ in s.figures]
+    ['adaptive_peaks', 'adaptive_estimate', 'adaptive_comparison']
+    """
+    nom = nominal or StageParameters()
+    true = plant or nom.replace(**DEMO_PLANT)
+    cfg = scenario or ScenarioSettings(payloads=(DEMO_PAYLOAD,))
+    run = run_scenario(nom, true, cfg, robust_drive=robust_drive, retune=retune)
+    table_cfg = replace(cfg, payloads=())
+    rows = tuple(evaluate_over_uncertainty(nom, n_samples, seed, table_cfg, robust_drive,
+                                           retune_samples, worst_search))
+    table = Table(
+        ("strategy", "nominal_urad", "mc_mean_urad", "mc_p95_urad", "worst_urad",
+         "worst_searched", "moves_to_converge", "n_samples"),
+        ("strategy", "nominal [µrad]", "MC mean [µrad]", "MC p95 [µrad]", "worst case [µrad]",
+         "worst searched", "moves", "MC stages"),
+        tuple((r.name, r.nominal_urad, r.mean_urad, r.p95_urad, r.worst_urad,
+               "yes" if r.searched else "no (MC max)", r.moves_to_converge, float(r.n_samples))
+              for r in rows))
+    by = {r.name: r for r in rows}
+    goals: dict[str, float] = {"moves": float(cfg.moves)}
+    if "adaptive" in by:
+        worst = by["adaptive"].worst_urad
+        goals["worst_over_cor_nominal"] = worst / by["CoR"].nominal_urad
+        goals["worst_over_true_tuned"] = worst / by["true-tuned"].worst_urad
+        goals["worst_over_true_optimal"] = worst / by["true-optimal"].worst_urad
+    figures = [("adaptive_peaks", *peaks_figure(run)), ("adaptive_estimate", *estimate_figure(run)),
+               ("adaptive_comparison", *comparison_figure(rows))]
+    return AdaptiveSection(run, rows, table, tuple(figures), goals)
