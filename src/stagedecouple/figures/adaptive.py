@@ -37,11 +37,16 @@ def _payload_marks(ax: object, run: AdaptiveRun) -> None:
         ax.axvline(change.move + 1, color="0.5", ls=":", lw=1.0)  # type: ignore[attr-defined]
 
 
-def peaks_figure(run: AdaptiveRun) -> tuple[Figure, FigureData]:
-    """Peak |e_θ| of every move for each strategy (top) and the peak motor force (bottom).
+_STYLES = {"adaptive": ("C3", "-", 2.2), "true-tuned": ("k", "--", 1.2),
+           "true-optimal": ("k", ":", 1.5)}
 
-    Moves are numbered from 1; dotted lines mark the payload changes. The
-    data: ``move``, ``start_s``, ``kind`` (0 step, 1 scan) and per strategy
+
+def peaks_figure(run: AdaptiveRun) -> tuple[Figure, FigureData]:
+    """Peak |e_θ| of every step move (top) and scan move (middle), peak motor force (bottom).
+
+    One line a strategy over the moves of each kind (moves numbered from 1 over
+    the whole run); dotted vertical lines mark the payload changes. The data:
+    ``move``, ``start_s``, ``kind`` (0 step, 1 scan) and per strategy
     ``peak_theta_error_<name>_rad`` and ``peak_motor_force_<name>_n``.
 
     Parameters
@@ -56,34 +61,36 @@ def peaks_figure(run: AdaptiveRun) -> tuple[Figure, FigureData]:
     >>> p = StageParameters()
     >>> fig, data = peaks_figure(run_scenario(p, p, ScenarioSettings(moves=2), retune=False))
     >>> data.n_rows, len(fig.axes)
-    (2, 2)
+    (2, 3)
     """
     moves = np.arange(1, run.settings.moves + 1)
-    fig = Figure(figsize=(8.0, 6.0), layout="constrained")
-    ax1, ax2 = fig.subplots(2, 1, sharex=True)
-    cols: dict[str, object] = {
-        "move": moves, "start_s": run.move_time_s,
-        "kind": [0.0 if run.settings.kind(m) == "step" else 1.0 for m in range(moves.size)]}
+    kinds = np.array([run.settings.kind(m) for m in range(moves.size)])
+    fig = Figure(figsize=(8.0, 8.0), layout="constrained")
+    ax_step, ax_scan, ax_force = fig.subplots(3, 1, sharex=True)
+    cols: dict[str, object] = {"move": moves, "start_s": run.move_time_s,
+                               "kind": (kinds == "scan").astype(float)}
     for name, values in run.peak_theta_error_urad.items():
-        style = {"adaptive": ("C3", "-", 2.0), "true-tuned": ("k", "--", 1.2)}.get(
-            name, (None, "-", 1.0))
-        ax1.plot(moves, values, marker="o", ms=3, color=style[0], ls=style[1], lw=style[2],
-                 label=name)
-        ax2.plot(moves, run.peak_force_n[name], marker="o", ms=3, color=style[0], ls=style[1],
-                 lw=style[2], label=name)
+        color, ls, lw = _STYLES.get(name, (None, "-", 1.0))
+        for ax, kind in ((ax_step, "step"), (ax_scan, "scan")):
+            pick = kinds == kind
+            ax.plot(moves[pick], values[pick], marker="o", ms=3, color=color, ls=ls, lw=lw,
+                    label=name)
+        ax_force.plot(moves, run.peak_force_n[name], marker="o", ms=3, color=color, ls=ls,
+                      lw=lw, label=name)
         slug = column_slug(name)
         cols[f"peak_theta_error_{slug}_rad"] = values * 1e-6
         cols[f"peak_motor_force_{slug}_n"] = run.peak_force_n[name]
-    for ax in (ax1, ax2):
+    for ax in (ax_step, ax_scan, ax_force):
         _payload_marks(ax, run)
         ax.grid(True, alpha=0.3)
-    ax1.set_ylabel("peak |e_θ| of the move, µrad")
-    ax1.set_yscale("log")
-    kinds = " / ".join(run.settings.pattern)
-    ax1.set_title(f"Repeated moves ({kinds}), payload changes dotted")
-    ax1.legend(fontsize=8, ncol=3)
-    ax2.set_ylabel("peak motor force, N")
-    ax2.set_xlabel("move")
+    ax_step.set_ylabel("step move:\npeak |e_θ|, µrad")
+    ax_scan.set_ylabel("scan move:\npeak |e_θ|, µrad")
+    ax_step.set_yscale("log")
+    ax_scan.set_yscale("log")
+    ax_step.set_title("Repeated moves; payload changes dotted")
+    ax_step.legend(fontsize=8, ncol=3)
+    ax_force.set_ylabel("peak motor force, N")
+    ax_force.set_xlabel("move")
     return fig, FigureData.from_columns(cols)  # type: ignore[arg-type]
 
 
