@@ -6,9 +6,11 @@ Stated here, measured by these tests:
   100 µm step gives L_g2 to 1e-6 relative (4e-8 measured); at the loop's 10 kHz
   the sensor signals' sampling (first-order hold, O((ωT)²)) leaves a bias of
   1.0e-5 relative (0.6 µm), and it falls by about 5× per doubling of the rate;
-* with the virtual experiment's sensor noise (1 nm, 0.1 µrad), after 4 moves,
-  over 8 noise draws: bias below 1e-3 relative and standard deviation below 1e-3
-  relative (measured about 2e-4 and 4e-4);
+* with the virtual experiment's sensor noise (1 nm, 0.1 µrad), after 4 step moves,
+  over 8 noise draws: bias and standard deviation below 1e-3 relative (measured over
+  16 draws: bias −4e-5, standard deviation 2.6e-4; with 10× the noise −8e-4 and 2.6e-3;
+  the delta-method standard error the estimator reports is about 6× smaller, because
+  the filtered equation error is not white);
 * at rest (noise only) nothing is learnt, the estimate stays where it was.
 """
 
