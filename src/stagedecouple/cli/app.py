@@ -16,6 +16,7 @@ import typer
 from typer.exceptions import TyperException
 
 from stagedecouple.cli import (  # noqa: F401  (register)
+    adapt,
     bridge,
     experiment,
     explore,

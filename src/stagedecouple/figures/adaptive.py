@@ -1,0 +1,305 @@
+"""Figures of the adaptive hybrid: peak errors per move, the estimate against the truth.
+
+Each function takes an :class:`~stagedecouple.studies.adaptive.AdaptiveRun` and
+returns a matplotlib :class:`~matplotlib.figure.Figure` with the
+:class:`~stagedecouple.figures.frequency.FigureData` behind it (SI units in the
+CSV: rad, m, N, s); :mod:`matplotlib.pyplot` is never used.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from stagedecouple.drive.drives import Drive
+from stagedecouple.figures.frequency import FigureData, column_slug
+from stagedecouple.io.tables import Table
+from stagedecouple.model.parameters import StageParameters
+from stagedecouple.studies.adaptive import (
+    AdaptiveRun,
+    PayloadChange,
+    ScenarioSettings,
+    StrategyRow,
+    evaluate_over_uncertainty,
+    run_scenario,
+)
+
+__all__ = ["DEMO_PAYLOAD", "DEMO_PLANT", "AdaptiveSection", "adaptive_section",
+           "comparison_figure", "estimate_figure", "peaks_figure"]
+
+
+def _payload_marks(ax: object, run: AdaptiveRun) -> None:
+    for change in run.settings.payloads:
+        ax.axvline(change.move + 1, color="0.5", ls=":", lw=1.0)  # type: ignore[attr-defined]
+
+
+_STYLES = {"adaptive": ("C3", "-", 2.2), "true-tuned": ("k", "--", 1.2),
+           "true-optimal": ("k", ":", 1.5)}
+
+
+def peaks_figure(run: AdaptiveRun) -> tuple[Figure, FigureData]:
+    """Peak |e_θ| of every step move (top) and scan move (middle), peak motor force (bottom).
+
+    One line a strategy over the moves of each kind (moves numbered from 1 over
+    the whole run); dotted vertical lines mark the payload changes. The data:
+    ``move``, ``start_s``, ``kind`` (0 step, 1 scan) and per strategy
+    ``peak_theta_error_<name>_rad`` and ``peak_motor_force_<name>_n``.
+
+    Parameters
+    ----------
+    run : AdaptiveRun
+        The scenario's results.
+
+    Examples
+    --------
+    >>> from stagedecouple.model.parameters import StageParameters
+    >>> from stagedecouple.studies.adaptive import ScenarioSettings, run_scenario
+    >>> p = StageParameters()
+    >>> fig, data = peaks_figure(run_scenario(p, p, ScenarioSettings(moves=2), retune=False))
+    >>> data.n_rows, len(fig.axes)
+    (2, 3)
+    """
+    moves = np.arange(1, run.settings.moves + 1)
+    kinds = np.array([run.settings.kind(m) for m in range(moves.size)])
+    fig = Figure(figsize=(8.0, 8.0), layout="constrained")
+    ax_step, ax_scan, ax_force = fig.subplots(3, 1, sharex=True)
+    cols: dict[str, object] = {"move": moves, "start_s": run.move_time_s,
+                               "kind": (kinds == "scan").astype(float)}
+    for name, values in run.peak_theta_error_urad.items():
+        color, ls, lw = _STYLES.get(name, (None, "-", 1.0))
+        for ax, kind in ((ax_step, "step"), (ax_scan, "scan")):
+            pick = kinds == kind
+            ax.plot(moves[pick], values[pick], marker="o", ms=3, color=color, ls=ls, lw=lw,
+                    label=name)
+        ax_force.plot(moves, run.peak_force_n[name], marker="o", ms=3, color=color, ls=ls,
+                      lw=lw, label=name)
+        slug = column_slug(name)
+        cols[f"peak_theta_error_{slug}_rad"] = values * 1e-6
+        cols[f"peak_motor_force_{slug}_n"] = run.peak_force_n[name]
+    for ax in (ax_step, ax_scan, ax_force):
+        _payload_marks(ax, run)
+        ax.grid(True, alpha=0.3)
+    ax_step.set_ylabel("step move:\npeak |e_θ|, µrad")
+    ax_scan.set_ylabel("scan move:\npeak |e_θ|, µrad")
+    ax_step.set_yscale("log")
+    ax_scan.set_yscale("log")
+    ax_step.set_title("Repeated moves; payload changes dotted")
+    ax_step.legend(fontsize=8, ncol=3)
+    ax_force.set_ylabel("peak motor force, N")
+    ax_force.set_xlabel("move")
+    return fig, FigureData.from_columns(cols)  # type: ignore[arg-type]
+
+
+def estimate_figure(run: AdaptiveRun) -> tuple[Figure, FigureData]:
+    """The estimated L_g2 (±2 standard errors) against the true one, over time.
+
+    The estimate after each move is drawn at the move's end; frozen updates are
+    open circles. The data: ``time_s`` (end of each move), ``true_L_g2_m``,
+    ``L_g2_estimate_m``, ``L_g2_std_m``, ``frozen``, ``high_m`` and ``cutoff_hz``
+    (the adaptive hybrid after the move).
+
+    Parameters
+    ----------
+    run : AdaptiveRun
+        The scenario's results.
+
+    Examples
+    --------
+    >>> from stagedecouple.model.parameters import StageParameters
+    >>> from stagedecouple.studies.adaptive import ScenarioSettings, run_scenario
+    >>> p = StageParameters()
+    >>> fig, data = estimate_figure(run_scenario(p, p, ScenarioSettings(moves=2), retune=False))
+    >>> data.columns[:3]
+    ('time_s', 'true_L_g2_m', 'L_g2_estimate_m')
+    """
+    n = run.settings.moves
+    ends = np.append(run.move_time_s[1:], run.move_time_s[-1] + (
+        run.move_time_s[-1] - run.move_time_s[-2] if n > 1 else 0.4))
+    after = [*run.drives[1:], run.final_drive.to_dict()]
+    fig = Figure(figsize=(8.0, 4.5), layout="constrained")
+    ax = fig.subplots()
+    est, std = run.L_g2_estimate_m * 1e3, run.L_g2_std_m * 1e3
+    ax.step(np.append(0.0, ends), np.append(run.true_L_g2_m, run.true_L_g2_m[-1]) * 1e3,
+            where="post", color="k", lw=1.2, label="true L_g2")
+    ax.fill_between(ends, est - 2 * std, est + 2 * std, color="C3", alpha=0.2, lw=0)
+    ax.plot(ends, est, color="C3", lw=1.0)
+    live = ~run.frozen
+    ax.plot(ends[live], est[live], "o", color="C3", ms=4, label="estimate (update made)")
+    ax.plot(ends[~live], est[~live], "o", mfc="none", color="C3", ms=4, label="estimate (frozen)")
+    ax.plot(ends, [d["high_m"] * 1e3 for d in after], "s", color="C0", ms=3,
+            label="adaptive hybrid's high height (controller's coordinates)")
+    ax.set_xlabel("time, s")
+    ax.set_ylabel("height above the CoR, mm")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("Online CoG estimate against the truth")
+    data = FigureData.from_columns({
+        "time_s": ends, "true_L_g2_m": run.true_L_g2_m, "L_g2_estimate_m": run.L_g2_estimate_m,
+        "L_g2_std_m": run.L_g2_std_m, "frozen": run.frozen.astype(float),
+        "high_m": [d["high_m"] for d in after], "cutoff_hz": [d["cutoff_hz"] for d in after]})
+    return fig, data
+
+
+def comparison_figure(rows: Sequence[StrategyRow]) -> tuple[Figure, FigureData]:
+    """Bars of the nominal, Monte Carlo mean, p95 and worst-case peak θ_y error of each strategy.
+
+    The data: one row a strategy (``index``) with ``nominal_rad``, ``mean_rad``,
+    ``p95_rad`` and ``worst_rad`` (inf where unstable).
+
+    Parameters
+    ----------
+    rows : sequence of StrategyRow
+        The table of :func:`stagedecouple.studies.adaptive.evaluate_over_uncertainty`.
+
+    Examples
+    --------
+    >>> from stagedecouple.studies.adaptive import StrategyRow
+    >>> rows = [StrategyRow("CoR", 111.5, 113.7, 134.9, 174.2, True, 0, 50),
+    ...         StrategyRow("adaptive", 6.1, 6.9, 8.8, 14.2, True, 20, 50)]
+    >>> fig, data = comparison_figure(rows)
+    >>> data.column("worst_rad").tolist()
+    [0.0001742, 1.42e-05]
+    """
+    fig = Figure(figsize=(8.0, 4.5), layout="constrained")
+    ax = fig.subplots()
+    x = np.arange(len(rows))
+    keys = (("nominal_urad", "nominal"), ("mean_urad", "MC mean"), ("p95_urad", "MC p95"),
+            ("worst_urad", "worst case"))
+    width = 0.2
+    for i, (key, label) in enumerate(keys):
+        ax.bar(x + (i - 1.5) * width, [getattr(r, key) for r in rows], width, label=label)
+    if rows and rows[0].name == "CoR":
+        goal = 0.2 * rows[0].nominal_urad
+        ax.axhline(goal, color="k", ls=":", lw=1.0, label="goal: 0.2 × CoR nominal")
+    ax.set_xticks(x, [r.name for r in rows], rotation=20)
+    ax.set_yscale("log")
+    ax.set_ylabel("peak θ_y error of the step test, µrad")
+    ax.set_title("Strategies on the uncertainty set (±10 % every parameter, ±20 % CoG)")
+    ax.legend(fontsize=8)
+    ax.grid(True, axis="y", alpha=0.3)
+    data = FigureData.from_columns({
+        "index": x.astype(float), **{f"{k.removesuffix('_urad')}_rad":
+                                     [getattr(r, k) * 1e-6 for r in rows] for k, _ in keys}})
+    return fig, data
+
+
+@dataclass(frozen=True)
+class AdaptiveSection:
+    """What a report section on the adaptive hybrid needs: the run, the table, the figures.
+
+    Parameters
+    ----------
+    run : AdaptiveRun
+        The scenario on the demonstration plant.
+    rows : tuple of StrategyRow
+        The strategies on the uncertainty set (the goals' table).
+    table : Table
+        ``rows`` as a table (CSV, Markdown, HTML).
+    figures : tuple of (str, Figure, FigureData)
+        Name (a file name without extension), figure and data of each figure.
+    goals : dict of str to float
+        The goals' measured ratios: ``worst_over_cor_nominal`` (goal ≤ 0.2),
+        ``worst_over_true_tuned`` and ``worst_over_true_optimal`` (goal ≤ 1.5), and
+        ``moves`` (goal ≤ 20).
+    """
+
+    run: AdaptiveRun
+    rows: tuple[StrategyRow, ...]
+    table: Table
+    figures: tuple[tuple[str, Figure, FigureData], ...]
+    goals: dict[str, float]
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form (the run, the table's rows, the goals; not the figures)."""
+        return {"run": self.run.to_dict(), "rows": [r.to_dict() for r in self.rows],
+                "goals": dict(self.goals)}
+
+
+DEMO_PLANT = {"L_g2": -0.058, "L_fx1": 0.023, "M_x2": 5.6}
+"""The demonstration's true stage: Table I with these values (a CoG 7 mm lower, a motor
+2 mm higher, 6 % more mass than the model)."""
+
+DEMO_PAYLOAD = PayloadChange(10, 1.0, 0.05)
+"""1 kg at 50 mm above the CoR, before move 10 of 20."""
+
+
+def adaptive_section(
+    nominal: StageParameters | None = None,
+    plant: StageParameters | None = None,
+    scenario: ScenarioSettings | None = None,
+    n_samples: int = 50,
+    seed: int = 0,
+    robust_drive: Drive | None = None,
+    retune_samples: int = 8,
+    worst_search: bool = True,
+    retune: bool = True,
+) -> AdaptiveSection:
+    """The report section on the adaptive hybrid: scenario, comparison table, three figures.
+
+    The scenario (:func:`~stagedecouple.studies.adaptive.run_scenario`) runs on
+    ``plant`` (default: Table I changed by :data:`DEMO_PLANT`, with
+    :data:`DEMO_PAYLOAD`); the table is
+    :func:`~stagedecouple.studies.adaptive.evaluate_over_uncertainty` (with the
+    defaults about 4 minutes on this project's machine, most of it the
+    worst-case searches). Figures: ``adaptive_peaks``, ``adaptive_estimate``,
+    ``adaptive_comparison``.
+
+    Parameters
+    ----------
+    nominal : StageParameters, optional
+        The model (default Table I).
+    plant : StageParameters, optional
+        The true stage of the scenario.
+    scenario : ScenarioSettings, optional
+        Its moves, noise and payloads (default 20 moves, the demo payload).
+    n_samples : int
+        Monte Carlo stages of the table.
+    seed : int
+        Their seed.
+    robust_drive : Drive, optional
+        The robust hybrid (``optimize``) to include.
+    retune_samples : int
+        Stages re-tuned by a fresh FRF measurement for the table.
+    worst_search : bool
+        Whether to run the worst-case searches.
+    retune : bool
+        Whether the scenario runs the re-tuning strategy (an FRF experiment and a fit
+        after every payload change).
+
+    Examples
+    --------
+    >>> from stagedecouple.studies.adaptive import ScenarioSettings
+    >>> s = adaptive_section(scenario=ScenarioSettings(moves=2), n_samples=2, retune_samples=0,
+    ...                      worst_search=False, retune=False)
+    >>> [name for name, _, _ in s.figures]
+    ['adaptive_peaks', 'adaptive_estimate', 'adaptive_comparison']
+    """
+    nom = nominal or StageParameters()
+    true = plant or nom.replace(**DEMO_PLANT)
+    cfg = scenario or ScenarioSettings(payloads=(DEMO_PAYLOAD,))
+    run = run_scenario(nom, true, cfg, robust_drive=robust_drive, retune=retune)
+    table_cfg = replace(cfg, payloads=())
+    rows = tuple(evaluate_over_uncertainty(nom, n_samples, seed, table_cfg, robust_drive,
+                                           retune_samples, worst_search))
+    table = Table(
+        ("strategy", "nominal_urad", "mc_mean_urad", "mc_p95_urad", "worst_urad",
+         "worst_searched", "moves_to_converge", "n_samples"),
+        ("strategy", "nominal [µrad]", "MC mean [µrad]", "MC p95 [µrad]", "worst case [µrad]",
+         "worst searched", "moves", "MC stages"),
+        tuple((r.name, r.nominal_urad, r.mean_urad, r.p95_urad, r.worst_urad,
+               "yes" if r.searched else "no (MC max)", r.moves_to_converge, float(r.n_samples))
+              for r in rows))
+    by = {r.name: r for r in rows}
+    goals: dict[str, float] = {"moves": float(cfg.moves)}
+    if "adaptive" in by:
+        worst = by["adaptive"].worst_urad
+        goals["worst_over_cor_nominal"] = worst / by["CoR"].nominal_urad
+        goals["worst_over_true_tuned"] = worst / by["true-tuned"].worst_urad
+        goals["worst_over_true_optimal"] = worst / by["true-optimal"].worst_urad
+    figures = [("adaptive_peaks", *peaks_figure(run)), ("adaptive_estimate", *estimate_figure(run)),
+               ("adaptive_comparison", *comparison_figure(rows))]
+    return AdaptiveSection(run, rows, table, tuple(figures), goals)
