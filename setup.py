@@ -3,7 +3,8 @@
 ``stagedecouple.loop._stepkernel`` is the fused step-test kernel
 (src/stagedecouple/loop/_stepkernel.c: C99 and the CPython buffer protocol, no
 numpy headers). ``pip install -e .`` and ``pip install .`` build it with the
-machine's C compiler; without it the pure-numpy kernel gives the same numbers.
+machine's C compiler; where it cannot be built (no compiler, no Python headers) the
+install goes on (``optional=True``) and the pure-numpy kernel gives the same numbers.
 """
 
 from setuptools import Extension, setup
@@ -14,6 +15,7 @@ setup(
             "stagedecouple.loop._stepkernel",
             sources=["src/stagedecouple/loop/_stepkernel.c"],
             extra_compile_args=["-O3", "-Wno-psabi"],
+            optional=True,
         )
     ]
 )
