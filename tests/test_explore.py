@@ -309,8 +309,9 @@ def test_the_server_answers_on_localhost_only(server: Served) -> None:
         body = page.read().decode("utf-8")
     assert "<title>stagedecouple explore</title>" in body
     assert "/static/js/bokeh" in body  # BokehJS from this server, not from a CDN
-    listening = [c for c in psutil.Process(server.process.pid).net_connections(kind="inet")
-                 if c.status == psutil.CONN_LISTEN]
+    process = psutil.Process(server.process.pid)
+    connections = getattr(process, "net_connections", None) or process.connections  # psutil < 6
+    listening = [c for c in connections(kind="inet") if c.status == psutil.CONN_LISTEN]
     assert listening, "no listening socket"
     assert {(c.laddr.ip, c.laddr.port) for c in listening} == {("127.0.0.1", server.port)}
 
