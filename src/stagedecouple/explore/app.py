@@ -72,7 +72,8 @@ PAGE = Template("""{% extends base %}
     {{ embed(roots.peak_theta) }}
     {{ embed(roots.metrics) }}
     {{ embed(roots.status) }}
-    <div id="sd-round-trip" style="font: 12px sans-serif; color: #777; min-height: 15px"></div>
+    <div id="sd-round-trip" style="font: 12px sans-serif; color: #777; min-height: 15px;
+                                 margin: 0 5px 4px"></div>
     {{ embed(roots.plots) }}
   </div>
 </div>
@@ -144,11 +145,12 @@ def _wrapped_phase(g: ComplexArray) -> FloatArray:
 
 
 def _time_window(e: Exploration) -> float:
-    """The span of the time plots, s: the action (2.5 settling times), in steps of 50 ms."""
+    """The span of the time plots, s: the action (3.5 settling times of x, at least 0.15 s;
+    θ_y settles later than x), in steps of 50 ms; the whole test is a pan or zoom away."""
     settle = e.step.metrics.settling_time_s
     if settle is None:
         return STEP_DURATION_S
-    return float(min(STEP_DURATION_S, max(0.1, np.ceil(2.5 * settle / 0.05) * 0.05)))
+    return float(min(STEP_DURATION_S, max(0.15, np.ceil(3.5 * settle / 0.05) * 0.05)))
 
 
 class Explorer:
