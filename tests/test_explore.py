@@ -201,6 +201,10 @@ def test_the_document_takes_a_stage_file_with_its_design(
     want = step_json(capsys, "--stage", str(path))
     assert peak_number(e.widget("peak_theta").text) == shown(want["peak_theta_error_urad"])
     assert Explorer(str(path)).widget("peak_theta").text == e.widget("peak_theta").text
+    path.unlink()  # gone since the server started: the page says so and shows Table I
+    gone = Explorer(str(path))
+    assert "tuned.toml" in gone.widget("status").text and "Table I" in gone.widget("status").text
+    assert gone.widget("peak_theta").text == Explorer().widget("peak_theta").text
 
 
 # --------------------------------------------------------------------------- command line

@@ -171,13 +171,19 @@ class Explorer:
     def __init__(self, stage_path: str = "") -> None:
         self._quiet = False
         self.updates = 0
-        self.design = load_stage_file(stage_path)
+        try:  # checked when the server started, but a file can change (or go) since
+            self.design = load_stage_file(stage_path)
+            error = None
+        except (InputError, OSError) as err:
+            self.design, error = Design(StageParameters()), f"{err} (showing Table I)"
         self.last_compute_ms = float("nan")
         self._widgets: dict[str, Any] = {}
         self._build_controls(stage_path)
         self._build_plots()
         self._apply_design(self.design)
         self.refresh()
+        if error is not None:
+            self._status(error=error)
         # separate roots: a readout's new text re-lays out its own small root, not the plots
         self.roots = (
             column(*self._controls, width=330, name="controls"),
