@@ -334,6 +334,13 @@ def test_the_server_refuses_websockets_from_other_sites(server: Served) -> None:
         return 101
 
     assert asyncio.run(connect("http://example.org")) == 403
+    said = "stagedecouple explore: refused a websocket from http://example.org"
+    deadline = time.monotonic() + 30.0
+    while said not in server.log.read_text("utf-8") and time.monotonic() < deadline:
+        time.sleep(0.05)
+    log = server.log.read_text("utf-8")
+    assert said in log, log
+    assert "allow-websocket-origin" not in log and "GET /ws" not in log, log  # one line, ours
 
 
 def test_ctrl_c_stops_the_server_with_one_line(tmp_path: Path) -> None:
