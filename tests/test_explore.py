@@ -260,11 +260,12 @@ class Served:
     log: Path
 
 
-def _start_server(log: Path, *argv: str) -> Served:
+def _start_server(log: Path, *argv: str, env: dict[str, str] | None = None) -> Served:
     with log.open("wb") as sink:
         process = subprocess.Popen(
             [sys.executable, "-m", "stagedecouple", "explore", "--port", "0", *argv],
-            stdin=subprocess.DEVNULL, stdout=sink, stderr=sink)
+            stdin=subprocess.DEVNULL, stdout=sink, stderr=sink,
+            env=None if env is None else {**os.environ, **env})
     deadline = time.monotonic() + 120.0
     while time.monotonic() < deadline:
         found = re.search(r"serving (http://127\.0\.0\.1:(\d+)/)", log.read_text("utf-8"))
@@ -343,12 +344,21 @@ def test_the_server_refuses_websockets_from_other_sites(server: Served) -> None:
     assert "allow-websocket-origin" not in log and "GET /ws" not in log, log  # one line, ours
 
 
-def test_ctrl_c_stops_the_server_with_one_line(tmp_path: Path) -> None:
-    served = _start_server(tmp_path / "server.log")
+def test_open_asks_for_a_browser_and_ctrl_c_stops_with_one_line(
+    server: Served, tmp_path: Path
+) -> None:
+    # BROWSER names the program webbrowser runs; `false` is a browser that fails
+    served = _start_server(tmp_path / "server.log", "--open", env={"BROWSER": "false"})
+    said = f"stagedecouple explore: found no browser to open; open {served.url}"
+    deadline = time.monotonic() + 60.0
+    while said not in served.log.read_text("utf-8") and time.monotonic() < deadline:
+        time.sleep(0.05)
     served.process.send_signal(signal.SIGINT)
     assert served.process.wait(timeout=60) == 130
     lines = served.log.read_text("utf-8").splitlines()
+    assert said in lines, lines
     assert lines[-1] == "stagedecouple: error: interrupted", lines
+    assert "browser" not in server.log.read_text("utf-8")  # without --open, none is asked for
 
 
 # --------------------------------------------------------------------------- browser

@@ -49,6 +49,11 @@ class _OneLine(logging.Handler):
         sys.stderr.write(f"stagedecouple explore: {' '.join(text.split())}\n")
 
 
+def _open(url: str) -> None:
+    if not webbrowser.open(url):
+        sys.stderr.write(f"stagedecouple explore: found no browser to open; open {url}\n")
+
+
 @contextmanager
 def _server_logs() -> Iterator[None]:
     """Route the web stack's warnings and errors through :class:`_OneLine` while serving."""
@@ -116,7 +121,7 @@ def _serve(stage_path: str, port: int, open_browser: bool,
     if ready is not None:
         ready(url)
     if open_browser:
-        loop.add_callback(webbrowser.open, url)
+        loop.add_callback(_open, url)
     try:
         loop.start()
     finally:
