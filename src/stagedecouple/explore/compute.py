@@ -302,7 +302,7 @@ def explore(
     """
     settings = loop or LoopSettings()
     mass = non_negative("payload mass (kg)", payload_mass_kg)
-    height = finite("payload height (mm)", payload_height_m)
+    height = finite("payload height (m)", payload_height_m)
     # no payload: the stage itself (with_payload's arithmetic may move L_g2 by an ulp)
     p = with_payload(stage, mass, height) if mass > 0.0 else stage
     try:
