@@ -204,6 +204,10 @@ def test_the_document_takes_a_stage_file_with_its_design(
     want = step_json(capsys, "--stage", str(path))
     assert peak_number(e.widget("peak_theta").text) == shown(want["peak_theta_error_urad"])
     assert Explorer(str(path)).widget("peak_theta").text == e.widget("peak_theta").text
+    path.unlink()  # gone since the server started: the page says so and shows Table I
+    gone = Explorer(str(path))
+    assert "tuned.toml" in gone.widget("status").text and "Table I" in gone.widget("status").text
+    assert gone.widget("peak_theta").text == Explorer().widget("peak_theta").text
 
 
 # --------------------------------------------------------------------------- command line
@@ -259,11 +263,12 @@ class Served:
     log: Path
 
 
-def _start_server(log: Path, *argv: str) -> Served:
+def _start_server(log: Path, *argv: str, env: dict[str, str] | None = None) -> Served:
     with log.open("wb") as sink:
         process = subprocess.Popen(
             [sys.executable, "-m", "stagedecouple", "explore", "--port", "0", *argv],
-            stdin=subprocess.DEVNULL, stdout=sink, stderr=sink)
+            stdin=subprocess.DEVNULL, stdout=sink, stderr=sink,
+            env=None if env is None else {**os.environ, **env})
     deadline = time.monotonic() + 120.0
     while time.monotonic() < deadline:
         found = re.search(r"serving (http://127\.0\.0\.1:(\d+)/)", log.read_text("utf-8"))
@@ -312,8 +317,9 @@ def test_the_server_answers_on_localhost_only(server: Served) -> None:
         body = page.read().decode("utf-8")
     assert "<title>stagedecouple explore</title>" in body
     assert "/static/js/bokeh" in body  # BokehJS from this server, not from a CDN
-    listening = [c for c in psutil.Process(server.process.pid).net_connections(kind="inet")
-                 if c.status == psutil.CONN_LISTEN]
+    process = psutil.Process(server.process.pid)
+    connections = getattr(process, "net_connections", None) or process.connections  # psutil < 6
+    listening = [c for c in connections(kind="inet") if c.status == psutil.CONN_LISTEN]
     assert listening, "no listening socket"
     assert {(c.laddr.ip, c.laddr.port) for c in listening} == {("127.0.0.1", server.port)}
 
@@ -332,14 +338,30 @@ def test_the_server_refuses_websockets_from_other_sites(server: Served) -> None:
         return 101
 
     assert asyncio.run(connect("http://example.org")) == 403
+    said = "stagedecouple explore: refused a websocket from http://example.org"
+    deadline = time.monotonic() + 30.0
+    while said not in server.log.read_text("utf-8") and time.monotonic() < deadline:
+        time.sleep(0.05)
+    log = server.log.read_text("utf-8")
+    assert said in log, log
+    assert "allow-websocket-origin" not in log and "GET /ws" not in log, log  # one line, ours
 
 
-def test_ctrl_c_stops_the_server_with_one_line(tmp_path: Path) -> None:
-    served = _start_server(tmp_path / "server.log")
+def test_open_asks_for_a_browser_and_ctrl_c_stops_with_one_line(
+    server: Served, tmp_path: Path
+) -> None:
+    # BROWSER names the program webbrowser runs; `false` is a browser that fails
+    served = _start_server(tmp_path / "server.log", "--open", env={"BROWSER": "false"})
+    said = f"stagedecouple explore: found no browser to open; open {served.url}"
+    deadline = time.monotonic() + 60.0
+    while said not in served.log.read_text("utf-8") and time.monotonic() < deadline:
+        time.sleep(0.05)
     served.process.send_signal(signal.SIGINT)
     assert served.process.wait(timeout=60) == 130
     lines = served.log.read_text("utf-8").splitlines()
+    assert said in lines, lines
     assert lines[-1] == "stagedecouple: error: interrupted", lines
+    assert "browser" not in server.log.read_text("utf-8")  # without --open, none is asked for
 
 
 # --------------------------------------------------------------------------- browser
