@@ -12,7 +12,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from stagedecouple.drive.drives import FixedHeight, Hybrid
+from stagedecouple.drive.drives import DriveKind, FixedHeight, Hybrid
 from stagedecouple.errors import InputError
 from stagedecouple.figures.frequency import (
     FIGURE6_HEIGHTS,
@@ -20,12 +20,14 @@ from stagedecouple.figures.frequency import (
     bode_figure,
     column_slug,
     figure6,
+    figure8_measured,
     figure8_model,
     magnitude_column,
     phase_column,
     save_figure,
 )
-from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.figures.style import legend_label
+from stagedecouple.loop.frequency import FrequencyResponse, frequency_response
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import break_frequency_hz
 
@@ -37,6 +39,7 @@ FIG6_LABELS = [
     "L_fx = -51.0 mm",
     "L_fx = -78.0 mm",
 ]
+"""The drive labels (Drive.label); legends show them in mathtext (legend_label)."""
 FIG8_FIXED = ["L_fx = 0.0 mm", "L_fx = -15.0 mm", "L_fx = -33.0 mm", "L_fx = -51.0 mm"]
 
 
@@ -81,7 +84,8 @@ def test_figure6_layout(params: StageParameters) -> None:
     assert len(fig.axes) == 2
     mag, phase = fig.axes
     assert len(data_lines(mag)) == 5
-    assert legend_texts(fig) == FIG6_LABELS
+    assert legend_texts(fig) == [legend_label(t) for t in FIG6_LABELS]
+    assert legend_texts(fig)[2] == "$L_{fx}$ = −33.0 mm"
     assert mag.get_xscale() == "log" and phase.get_xscale() == "log"
     assert "dB" in mag.get_ylabel() and "rad/N" in mag.get_ylabel()
     assert "deg" in phase.get_ylabel()
@@ -99,8 +103,8 @@ def test_figure8_model_layout(params: StageParameters, freqs: np.ndarray) -> Non
     for ax in fig.axes:
         assert len(data_lines(ax)) == 5
     texts = legend_texts(fig)
-    assert texts[:4] == FIG8_FIXED
-    assert texts[4] == "hybrid (0.0 mm, -51.0 mm, 16.00 Hz)"
+    assert texts[:4] == [legend_label(t) for t in FIG8_FIXED]
+    assert texts[4] == "hybrid (0.0 mm, −51.0 mm, 16.00 Hz)"
     assert "16 Hz" in fig.get_suptitle()
     titles = [ax.get_title() for ax in fig.axes[::2]]
     assert [t[:3] for t in titles] == ["(a)", "(b)", "(c)", "(d)"]
@@ -116,7 +120,7 @@ def test_figure8_default_cutoff_is_the_break_frequency(
     fig, _ = figure8_model(params, frequency_hz=freqs)
     fb = break_frequency_hz(params)
     assert f"{fb:.4g} Hz" in fig.get_suptitle()
-    assert legend_texts(fig)[-1] == f"hybrid (0.0 mm, -51.0 mm, {fb:.2f} Hz)"
+    assert legend_texts(fig)[-1] == f"hybrid (0.0 mm, −51.0 mm, {fb:.2f} Hz)"
 
 
 def test_bode_figure_generic(params: StageParameters, freqs: np.ndarray) -> None:
@@ -125,7 +129,7 @@ def test_bode_figure_generic(params: StageParameters, freqs: np.ndarray) -> None
     fig, data = bode_figure(response, ["g22", "g11", "g21"], title="three")
     assert len(fig.axes) == 6
     assert fig.get_suptitle() == "three"
-    assert legend_texts(fig) == list(response.labels)
+    assert legend_texts(fig) == [legend_label(t) for t in response.labels]
     assert "g_{22}" in fig.axes[0].get_title() and "g_{21}" in fig.axes[4].get_title()
     assert data.columns[1] == "g22_CoR_mag_rad_per_Nm"
     assert data.columns[2] == "g22_CoR_phase_deg"
@@ -174,10 +178,10 @@ def test_figure6_csv_matches_frequency_response(
         mag = rows[:, header.index(magnitude_column("g21", slug))]
         phase = rows[:, header.index(phase_column("g21", slug))]
         np.testing.assert_allclose(mag, np.abs(g21[i]), rtol=1e-14)
-        # unwrapped phase: continuous, and equal to the angle modulo 360°
-        assert np.max(np.abs(np.diff(phase))) < 90.0
-        wrapped = np.angle(np.exp(1j * np.radians(phase)))
-        np.testing.assert_allclose(np.exp(1j * wrapped), g21[i] / np.abs(g21[i]), atol=1e-9)
+        # wrapped phase, in (−180°, 180°], equal to the angle of g21
+        assert np.all(phase > -180.0) and np.all(phase <= 180.0)
+        np.testing.assert_allclose(np.exp(1j * np.radians(phase)), g21[i] / np.abs(g21[i]),
+                                   atol=1e-9)
 
 
 def test_figure6_shows_the_cor_cog_trade_off(params: StageParameters) -> None:
@@ -296,3 +300,57 @@ def test_figures_are_thread_safe(params: StageParameters, tmp_path: Path) -> Non
     assert not errors
     for k in range(4):
         assert (tmp_path / f"fig{k}.png").read_bytes()[:8] == PNG_MAGIC
+
+
+# --- one set of conventions -----------------------------------------------------------------
+
+
+def test_every_bode_phase_is_wrapped_into_one_range(params: StageParameters) -> None:
+    """The hybrid's g21 unwraps to about −720°; every figure shows it in (−180°, 180°]."""
+    fig, data = figure8_model(params, cutoff_hz=16.0)
+    phases = [c for c in data.columns if c.endswith("_phase_deg")]
+    assert len(phases) == 20
+    for name in phases:
+        p = data.column(name)
+        assert p.min() > -180.0 and p.max() <= 180.0, name
+    hybrid = data.column(phase_column("g21", column_slug("hybrid (0.0 mm, -51.0 mm, 16.00 Hz)")))
+    assert np.degrees(np.unwrap(np.radians(hybrid))).min() < -400.0  # it does wrap
+    for ax in fig.axes[1::2]:
+        lo, hi = ax.get_ylim()
+        assert -200.0 < lo < -180.0 and 180.0 < hi < 200.0
+        for line in data_lines(ax):
+            y = np.asarray(line.get_ydata(), dtype=float)
+            assert np.nanmax(np.abs(np.diff(y))) < 180.0  # no vertical strokes at the wraps
+
+
+def test_styles_follow_the_drive_kind_not_the_label(
+    params: StageParameters, freqs: np.ndarray
+) -> None:
+    response = frequency_response(params, [FixedHeight("cor"), Hybrid()], freqs)
+    # a fixed height whose label starts with "hybrid" is still a fixed height
+    renamed = FrequencyResponse(response.frequency_hz, response.response,
+                                ("hybrid-looking name", "other"), response.kinds)
+    assert response.kinds == (DriveKind.FIXED, DriveKind.HYBRID)
+    fig, _ = bode_figure(renamed, ["g21"])
+    fixed, hybrid = data_lines(fig.axes[0])
+    assert fixed.get_linestyle() == "-" and fixed.get_color() != "black"
+    assert hybrid.get_linestyle() == "--" and hybrid.get_color() == "black"
+
+
+def test_measured_and_model_differ_in_colour_and_marker(params: StageParameters) -> None:
+    f = np.logspace(0, 2, 40)
+    r = frequency_response(params, [FixedHeight("cor"), Hybrid(cutoff_hz=16.0)], f)
+    coherence = np.full(r.response.shape, 0.9)
+    fig, data = figure8_measured(r, r, coherence=coherence)
+    assert len(fig.axes) == 12  # magnitude, phase and coherence of each entry
+    mag = fig.axes[0]
+    measured = [ln for ln in mag.get_lines() if ln.get_marker() not in (None, "None", "")]
+    model = [ln for ln in mag.get_lines() if ln.get_linestyle() == ":"]
+    assert len(measured) == 2 and len(model) == 2
+    assert {ln.get_color() for ln in measured}.isdisjoint({ln.get_color() for ln in model})
+    assert all(m.get_zorder() > n.get_zorder() for m in measured for n in model)  # on top
+    texts = legend_texts(fig)
+    assert texts[-1] == "model of the measurement" and texts[0].endswith("(measured)")
+    coh_ax = fig.axes[2]
+    assert coh_ax.get_ylim()[0] < 0.0 < 1.0 < coh_ax.get_ylim()[1]
+    np.testing.assert_array_equal(data.column("g11_CoR_coherence"), 0.9)

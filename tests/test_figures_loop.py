@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import io
 import math
 from pathlib import Path
 
@@ -15,11 +16,18 @@ from matplotlib.lines import Line2D
 from stagedecouple.drive.drives import FixedHeight, Hybrid
 from stagedecouple.errors import InputError
 from stagedecouple.figures.frequency import column_slug, save_figure
-from stagedecouple.figures.loop import interaction_figure, sensitivity_figure
+from stagedecouple.figures.loop import interaction_figure, scaled_dominance, sensitivity_figure
+from stagedecouple.figures.style import legend_label
 from stagedecouple.loop.analysis import LoopAnalysis, loop_analysis
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import break_frequency_hz
-from stagedecouple.report.reproduce import ReproduceResult, reproduce
+from stagedecouple.report.loop import (
+    SAMPLE_RATE_HZ,
+    loop_section,
+    sampled_loop_gains,
+    sampled_margins,
+)
+from stagedecouple.report.sections import SectionOutput
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 LOOP_FILES = {
@@ -73,7 +81,7 @@ def test_sensitivity_layout(analyses: list[LoopAnalysis]) -> None:
     assert len(labels) == len(analyses) == len(data_lines(s_x)) == len(data_lines(t_x))
     for label, a in zip(labels, analyses, strict=True):
         m = a.x.margins
-        assert label.startswith(a.label)
+        assert label.startswith(legend_label(a.label))
         assert f"PM {m.phase_margin_deg:.1f}°" in label
         assert f"MM {m.modulus_margin:.2f}" in label
         assert f"{20 * math.log10(m.peak_sensitivity):.1f} dB" in label
@@ -134,18 +142,19 @@ def test_interaction_layout(analyses: list[LoopAnalysis]) -> None:
     for ax in fig.axes:
         assert ax.get_xscale() == "log" and ax.get_yscale() == "log"
     assert r"\lambda_{11}" in ax_rga.get_ylabel()
-    assert r"\delta_1" in ax_dom.get_ylabel() and "rad/m" in ax_dom.get_ylabel()
+    # a unit-free measure: √(δ1 δ2), not δ1 in rad/m
+    assert r"\sqrt{\delta_1\delta_2}" in ax_dom.get_ylabel() and "rad/m" not in ax_dom.get_ylabel()
     assert ax_dom.get_xlabel() == "Frequency [Hz]"
-    assert legend_labels(ax_rga) == [a.label for a in analyses]
+    assert legend_labels(ax_rga) == [legend_label(a.label) for a in analyses]
     assert len(data_lines(ax_rga)) == len(data_lines(ax_dom)) == len(analyses)
-    # the dominance threshold δ1 = 1 is drawn as a horizontal line
+    # the threshold √(δ1 δ2) = 1 is drawn as a horizontal line
     flat = [ln for ln in ax_dom.get_lines() if np.allclose(np.asarray(ln.get_ydata()), 1.0)]
     assert len(flat) == 1
 
 
 def test_interaction_csv_equals_analysis(analyses: list[LoopAnalysis]) -> None:
     _, data = interaction_figure(analyses)
-    assert len(data.columns) == 1 + 2 * len(analyses)
+    assert len(data.columns) == 1 + 3 * len(analyses)
     for a in analyses:
         slug = column_slug(a.label)
         g = a.plant
@@ -156,14 +165,28 @@ def test_interaction_csv_equals_analysis(analyses: list[LoopAnalysis]) -> None:
                                    np.abs(lam11 - 1.0), rtol=1e-6, atol=1e-12)
         np.testing.assert_allclose(data.column(f"delta1_{slug}_rad_per_m"),
                                    np.abs(g[1, 0]) / np.abs(g[0, 0]), rtol=1e-12)
+        scaled = np.sqrt(np.abs(g[1, 0] * g[0, 1]) / np.abs(g[0, 0] * g[1, 1]))
+        np.testing.assert_allclose(data.column(f"scaled_dominance_{slug}"), scaled, rtol=1e-12)
+
+
+def test_scaled_dominance_does_not_depend_on_units(analyses: list[LoopAnalysis]) -> None:
+    """x in mm and θ_y in µrad make δ1 10³ larger; √(δ1 δ2) stays what it was."""
+    a = analyses[0]
+    scale = np.array([[1e3], [1e6]])[:, :, None]  # outputs in mm and µrad
+    d = a.column_dominance
+    g = a.plant * scale
+    delta1 = np.abs(g[1, 0]) / np.abs(g[0, 0])
+    delta2 = np.abs(g[0, 1]) / np.abs(g[1, 1])
+    np.testing.assert_allclose(delta1, 1e3 * d[0], rtol=1e-12)
+    np.testing.assert_allclose(np.sqrt(delta1 * delta2), scaled_dominance(a), rtol=1e-12)
 
 
 def test_interaction_hybrid_below_fixed_heights(analyses: list[LoopAnalysis]) -> None:
     """The point of the paper, as the figure shows it: the hybrid couples least."""
     _, data = interaction_figure(analyses)
-    cor, low, hybrid, _ = (data.column(f"delta1_{column_slug(a.label)}_rad_per_m").max()
+    cor, low, hybrid, _ = (data.column(f"scaled_dominance_{column_slug(a.label)}").max()
                            for a in analyses)
-    assert hybrid < min(cor, low) / 3
+    assert hybrid < min(cor, low) / 2  # √(δ1 δ2): δ2 is the same for every drive
 
 
 # --------------------------------------------------------------------------- errors, files
@@ -195,92 +218,88 @@ def test_save_writes_png_and_csv(analyses: list[LoopAnalysis], tmp_path: Path) -
         assert header.startswith("frequency_hz,")
 
 
-# --------------------------------------------------------------------------- reproduce
+# --------------------------------------------------------------------------- the report
 
 
 @pytest.fixture(scope="module")
-def reproduced(
-    tmp_path_factory: pytest.TempPathFactory,
-) -> tuple[ReproduceResult, list[str]]:
-    steps: list[str] = []
-    out = tmp_path_factory.mktemp("reproduce") / "results"
-    result = reproduce(StageParameters(), out, progress=lambda i, n, what: steps.append(what))
-    return result, steps
+def section(params: StageParameters) -> SectionOutput:
+    return loop_section(params)
 
 
-def read_margins(folder: Path) -> list[dict[str, str]]:
-    with (folder / "loop_margins.csv").open(newline="") as handle:
-        return list(csv.DictReader(handle))
+def margins_rows(out: SectionOutput) -> list[dict[str, str]]:
+    text = next(f.data for f in out.files if f.name == "loop_margins.csv").decode()
+    return list(csv.DictReader(io.StringIO(text)))
 
 
-def test_reproduce_writes_loop_files(reproduced: tuple[ReproduceResult, list[str]]) -> None:
-    result, steps = reproduced
-    assert LOOP_FILES <= set(result.files)
-    for name in LOOP_FILES:
-        assert (result.folder / name).stat().st_size > 0
-    assert (result.folder / "loop_sensitivity.png").read_bytes()[:8] == PNG_MAGIC
-    assert any(s.startswith("loop analysis") for s in steps)
-    assert any("sensitivity" in s for s in steps) and any("interaction" in s for s in steps)
-    assert steps[-1] == "report.html"
+def test_loop_section_files(section: SectionOutput) -> None:
+    names = {f.name for f in section.all_files()}
+    assert LOOP_FILES <= names
+    assert all(f.png[:8] == PNG_MAGIC for f in section.figures)
 
 
-def test_loop_margins_csv(
-    reproduced: tuple[ReproduceResult, list[str]], params: StageParameters
+def test_loop_margins_are_those_of_the_sampled_loop(
+    section: SectionOutput, params: StageParameters
 ) -> None:
-    result, _ = reproduced
-    rows = read_margins(result.folder)
-    labels = [r["drive"] for r in rows]
+    rows = margins_rows(section)
     f_break = break_frequency_hz(params)
-    assert labels == [
+    assert [r["drive"] for r in rows] == [
         "L_fx = 0.0 mm", "L_fx = -15.0 mm", "L_fx = -33.0 mm", "L_fx = -51.0 mm",
         f"hybrid (0.0 mm, -51.0 mm) at {f_break:.2f} Hz", "hybrid (0.0 mm, -51.0 mm, 16.00 Hz)",
     ]
-    assert labels == [r.drive for r in result.table2.rows]  # the rows of Table II
+    cor = rows[0]
+    a = loop_analysis(params, FixedHeight(0.0), np.logspace(0, 3, 601))
     for row in rows:
         for loop in ("x", "theta_y"):
-            pm = float(row[f"{loop}_phase_margin_deg"])
-            mm = float(row[f"{loop}_modulus_margin"])
-            assert 0 < pm < 180 and 0 < mm <= 1
-            assert float(row[f"{loop}_peak_sensitivity"]) == pytest.approx(1 / mm, rel=1e-6)
-            assert float(row[f"{loop}_gain_crossover_hz"]) > 0
-            gm = row[f"{loop}_gain_margin"]
-            assert gm == "inf" or float(gm) > 0
-        assert float(row["max_column1_dominance_rad_per_m"]) > 0
-        assert 1.0 <= float(row["column1_dominance_hz"]) <= 1000.0
-        assert float(row["max_rga11_deviation"]) >= 0
+            assert 0 < float(row[f"{loop}_phase_margin_deg"]) < 180
+            assert 0 < float(row[f"{loop}_modulus_margin"]) <= 1
+            # the hold's delay gives a phase crossover below Nyquist: a finite gain margin
+            assert 20.0 < float(row[f"{loop}_gain_margin_db"]) < 80.0
+            assert 100.0 < float(row[f"{loop}_phase_crossover_hz"]) < 5000.0
+    # the sampled loop loses about ω_c T/2 of phase (the hold's half-sample delay)
+    fc = float(cor["x_gain_crossover_hz"])
+    lag = 360.0 * fc * 0.5 / SAMPLE_RATE_HZ
+    assert float(cor["x_phase_margin_deg"]) == pytest.approx(
+        a.x.margins.phase_margin_deg - lag, abs=0.1)
 
 
-def test_loop_margins_match_the_analysis(
-    reproduced: tuple[ReproduceResult, list[str]], params: StageParameters
-) -> None:
-    result, _ = reproduced
-    cor = read_margins(result.folder)[0]
-    a = loop_analysis(params, FixedHeight(0.0), np.logspace(0, 3, 601))
-    assert float(cor["x_phase_margin_deg"]) == pytest.approx(a.x.margins.phase_margin_deg,
-                                                             rel=1e-6)
-    assert float(cor["theta_y_modulus_margin"]) == pytest.approx(
-        a.theta.margins.modulus_margin, rel=1e-6)
-    assert float(cor["max_rga11_deviation"]) == pytest.approx(
-        float(np.abs(a.rga_11 - 1).max()), rel=1e-2)
+def test_sampled_margins_tend_to_the_continuous_ones(params: StageParameters) -> None:
+    drive = Hybrid()
+    a = loop_analysis(params, drive, np.logspace(0, 3, 301))
+    x, theta = sampled_margins(params, drive, 1e6)
+    assert x.phase_margin_deg == pytest.approx(a.x.margins.phase_margin_deg, abs=0.05)
+    assert theta.modulus_margin == pytest.approx(a.theta.margins.modulus_margin, abs=1e-3)
+    x10, _ = sampled_margins(params, drive, 10e3)
+    assert x10.gain_margin_db < x.gain_margin_db  # faster sampling, more gain margin
 
 
-def test_loop_margins_md(reproduced: tuple[ReproduceResult, list[str]]) -> None:
-    result, _ = reproduced
-    lines = (result.folder / "loop_margins.md").read_text().splitlines()
-    table = [ln for ln in lines if ln.startswith("|")]
-    assert len(table) == 2 + 6
-    # escaped pipes keep the number of cells per row equal
-    cells = {len(ln.replace("\\|", "").split("|")) for ln in table}
-    assert len(cells) == 1
+def test_sampled_loop_gain_against_python_control(params: StageParameters) -> None:
+    """The oracle: python-control's ZOH of the plant, Tustin of c1 and the split, in series."""
+    import control
+
+    from stagedecouple.loop.closed import controller_system
+    from stagedecouple.loop.design import design_axis_controllers
+    from stagedecouple.model.plant import plant_state_space
+
+    dt, drive = 1e-4, FixedHeight(-0.033)
+    f = np.array([1.0, 20.0, 300.0, 2000.0])
+    lx, lt = sampled_loop_gains(params, drive, f, 1.0 / dt)
+    p = plant_state_space(params)
+    plant = control.c2d(control.ss(p.A, p.B, p.C, p.D), dt, "zoh")
+    sp = drive.split(params)
+    split = control.c2d(control.ss(sp.A, sp.B, sp.C, sp.D), dt, "tustin")
+    c1, c2 = (controller_system(c) for c in design_axis_controllers(params))
+    k1 = control.c2d(control.ss(c1.A, c1.B, c1.C, c1.D), dt, "tustin")
+    k2 = control.c2d(control.ss(c2.A, c2.B, c2.C, c2.D), dt, "tustin")
+    z = np.exp(2j * np.pi * f * dt)
+    ref_x = [complex((plant[0, 0:2] * split * k1)(zi)) for zi in z]
+    ref_t = [complex((plant[1, 2] * k2)(zi)) for zi in z]
+    np.testing.assert_allclose(lx, ref_x, rtol=1e-8)
+    np.testing.assert_allclose(lt, ref_t, rtol=1e-8)
 
 
-def test_report_has_loop_section(reproduced: tuple[ReproduceResult, list[str]]) -> None:
-    result, _ = reproduced
-    text = (result.folder / "report.html").read_text()
-    assert "<h2>Loop analysis</h2>" in text
-    assert 'alt="loop_sensitivity"' in text and 'alt="loop_interaction"' in text
-    section = text[text.index("<h2>Loop analysis</h2>"):text.index("<h2>Beyond the paper</h2>")]
-    assert section.count("<tr>") == 1 + 6
-    rows = read_margins(result.folder)
-    best = min(rows, key=lambda r: float(r["max_column1_dominance_rad_per_m"]))
-    assert f"most diagonally dominant drive is {best['drive']}" in section
+def test_loop_findings_are_computed(section: SectionOutput) -> None:
+    rows = margins_rows(section)
+    best = min(rows, key=lambda r: float(r["max_scaled_dominance"]))
+    text = " ".join(section.context["findings"])
+    assert f"least interacting drive is {best['drive']}" in text
+    assert f"{min(float(r['x_phase_margin_deg']) for r in rows):.1f}°" in text

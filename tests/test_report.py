@@ -1,10 +1,12 @@
 """Tests of ``reproduce`` (stagedecouple.report.reproduce): the results folder, end to end.
 
 One real run of ``stagedecouple reproduce --out DIR`` (a module-scoped
-fixture; it takes a few seconds) is inspected file by file. Refusing and
-replacing an existing folder goes through the command line too; interrupted
-runs call :func:`stagedecouple.report.reproduce.reproduce` directly with one of its steps
-made to fail. The browser test opens report.html in headless Chromium.
+fixture, two worker processes; it takes several seconds) is inspected file by
+file. Refusing and replacing an existing folder goes through the command line
+too; interrupted runs call :func:`stagedecouple.report.reproduce.reproduce`
+directly on a few quick sections, one of them made to fail. The browser test
+opens report.html in headless Chromium at 1400 px: no horizontal scroll, no
+``<pre>`` tables, every image loads and every link resolves.
 """
 
 from __future__ import annotations
@@ -27,11 +29,11 @@ from matplotlib.figure import Figure
 
 from stagedecouple.cli import app as cli
 from stagedecouple.figures.frequency import FigureData
-from stagedecouple.io.manifest import Manifest, read_manifest, write_manifest
+from stagedecouple.io.manifest import Manifest, read_manifest, tool_version, write_manifest
 from stagedecouple.model.parameters import StageParameters, load_stage, save_stage
 from stagedecouple.report import reproduce as report
-from stagedecouple.studies.robust import UncertaintySet
-from stagedecouple.studies.robust_design import DesignSettings, DriveComparison, compare_drives
+from stagedecouple.report.paper import assumptions_section, table2_section
+from stagedecouple.report.sections import Section, SectionOutput, figure_file
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 STAGE = StageParameters(M_x2=6.0)
@@ -41,8 +43,14 @@ EXPECTED_FILES = {
     "fig6.csv",
     "fig8.png",
     "fig8.csv",
+    "fig8_measured.png",
+    "fig8_measured.csv",
     "fig10.png",
     "fig10.csv",
+    "loop_sensitivity.png",
+    "loop_interaction.png",
+    "loop_margins.csv",
+    "loop_margins.md",
     "table2.csv",
     "table2.md",
     "table2_rigid.csv",
@@ -129,11 +137,15 @@ def results(tmp_path_factory: pytest.TempPathFactory) -> Run:
     return Run(folder, r.returncode, r.stdout, r.stderr)
 
 
-def table2_rows(folder: Path) -> tuple[list[str], list[dict[str, str]]]:
-    with (folder / "table2.csv").open(newline="", encoding="utf-8") as handle:
+def table2_rows_of(path: Path) -> tuple[list[str], list[dict[str, str]]]:
+    with path.open(newline="", encoding="utf-8") as handle:
         reader = csv.DictReader(handle)
         rows = list(reader)
         return list(reader.fieldnames or []), rows
+
+
+def table2_rows(folder: Path) -> tuple[list[str], list[dict[str, str]]]:
+    return table2_rows_of(folder / "table2.csv")
 
 
 # --------------------------------------------------------------------------- the run
@@ -213,34 +225,92 @@ def test_stage_toml_is_the_stage_used(results: Run) -> None:
     assert STAGE != StageParameters()
 
 
-def test_report_html_is_self_contained(results: Run) -> None:
+def html_tables(text: str) -> list[list[list[str]]]:
+    """Every <table> of a page as rows of cell texts (header row first)."""
+    tables = []
+    for body in re.findall(r"<table>(.*?)</table>", text, re.S):
+        rows = []
+        for row in re.findall(r"<tr>(.*?)</tr>", body, re.S):
+            cells = re.findall(r"<t[hd][^>]*>(.*?)</t[hd]>", row, re.S)
+            rows.append([html.unescape(re.sub(r"<[^>]+>", "", c)).strip() for c in cells])
+        tables.append(rows)
+    return tables
+
+
+def test_report_html_is_self_contained_and_links_its_files(results: Run) -> None:
     text = (results.folder / "report.html").read_text(encoding="utf-8")
     assert text.startswith("<!DOCTYPE html>")
     assert text.rstrip().endswith("</html>")
     images = re.findall(r'<img src="data:image/png;base64,([A-Za-z0-9+/=]+)"', text)
-    assert len(images) == text.count("<img") >= 3
+    assert len(images) == text.count("<img") >= 10
     embedded = [base64.b64decode(data) for data in images]
     pngs = {p.name: p.read_bytes() for p in results.folder.glob("*.png")}
-    assert all(data in pngs.values() for data in embedded)  # each image is a figure file
-    for name in ("fig6.png", "fig8.png", "fig10.png"):
-        assert pngs[name] in embedded, name
-    links = re.findall(r'(?:src|href)="([^"]*)"', text)
-    assert all(link.startswith("data:") for link in links), links
+    assert sorted(embedded) == sorted(pngs.values())  # every figure, once
+    hrefs = set(re.findall(r'href="([^"]*)"', text))
+    ids = set(re.findall(r'id="([^"]*)"', text))
+    files = {p.name for p in results.folder.iterdir()}
+    for link in hrefs:
+        if link.startswith("#"):
+            assert link[1:] in ids, link
+        else:
+            assert link in files, link  # relative, beside report.html
+    # a link to every CSV and figure
+    wanted = {n for n in files if n.endswith((".csv", ".png"))}
+    assert wanted <= hrefs
+    assert "<pre" not in text
+
+
+def test_report_states_version_command_and_contents(results: Run) -> None:
+    text = (results.folder / "report.html").read_text(encoding="utf-8")
     visible = " ".join(html.unescape(re.sub(r"<[^>]+>", " ", text)).split())
-    md = (results.folder / "table2.md").read_text(encoding="utf-8").splitlines()[2:]
-    rigid = (results.folder / "table2_rigid.md").read_text(encoding="utf-8").splitlines()[2:]
-    assert len(md) == len(rigid) == 6
-    for line, line_rigid in zip(md, rigid, strict=True):
-        drive, simulated, measured = (c.strip() for c in line.strip("|").split("|"))
-        simulated_rigid = line_rigid.strip("|").split("|")[1].strip()
-        assert f" {drive} {simulated} {simulated_rigid} {measured} " in visible, line
-    assert f"{STAGE.M_x2:.6g}" in text  # the stage used, not Table I
+    assert f"stagedecouple {tool_version()}" in visible
+    assert f"stagedecouple reproduce --out {results.folder} --stage " in visible
+    toc = text[text.index('<nav>'):text.index("</nav>")]
+    for s in report.SECTIONS:
+        assert f'<a href="#{s.key}">' in toc and f'<section id="{s.key}">' in text
+
+
+def test_report_table2_is_the_csv(results: Run) -> None:
+    text = (results.folder / "report.html").read_text(encoding="utf-8")
+    section = text[text.index('<section id="table2">'):]
+    table = html_tables(section)[0]
+    _, rows = table2_rows(results.folder)
+    _, rigid = table2_rows_of(results.folder / "table2_rigid.csv")
+    assert len(table) == 1 + 6
+    for cells, row, row_rigid in zip(table[1:], rows, rigid, strict=True):
+        assert cells[0] == row["drive"]
+        assert float(cells[1]) == pytest.approx(float(row["simulated_urad"]), rel=1e-3)
+        assert float(cells[2]) == pytest.approx(float(row_rigid["simulated_urad"]), rel=1e-3)
+        assert cells[3] == (row["experiment_urad"] or "")
+    assert f"{STAGE.M_x2:g}" in text  # the stage used, not Table I
+
+
+def test_report_tables_are_compact(results: Run) -> None:
+    """The loop table states its constant columns once; no table repeats one value down a column."""
+    text = (results.folder / "report.html").read_text(encoding="utf-8")
+    loop = text[text.index('<section id="loop">'):text.index('<section id="costs">')]
+    assert "Same for every row: θ_y: PM [deg] = " in html.unescape(loop)
+    (table,) = html_tables(loop)
+    assert len(table[0]) <= 13
+    assert all("inf" not in c for row in table for c in row)  # sampled loop: finite GM
+
+
+def test_report_wording_is_computed(results: Run) -> None:
+    text = html.unescape((results.folder / "report.html").read_text(encoding="utf-8"))
+    assert "motor heights L_fx1, L_fx2 are not in the paper" not in text
+    _, rows = table2_rows(results.folder)
+    hybrid = min(float(r["simulated_urad"]) for r in rows if r["drive"].startswith("hybrid"))
+    fixed = min(float(r["simulated_urad"]) for r in rows if r["drive"].startswith("L_fx"))
+    verdict = "the hybrid has the smallest" if hybrid < fixed else "does not have the smallest"
+    assert verdict in text
+    order = [r["drive"] for r in sorted(rows[:4], key=lambda r: float(r["simulated_urad"]))]
+    assert ", ".join(order) in text
 
 
 def test_report_goes_beyond_the_paper(results: Run) -> None:
     """The section embeds its figures and states the comparison's numbers as written to CSV."""
     text = (results.folder / "report.html").read_text(encoding="utf-8")
-    section = text[text.index("<h2>Beyond the paper</h2>"):text.index("<h2>Assumptions</h2>")]
+    section = text[text.index('<section id="costs">'):text.index('<section id="assumptions">')]
     for name in ("beyond_decoupling", "scan", "scan_metrics", "robustness"):
         assert f'alt="{name}"' in section, name
     with (results.folder / "robust_comparison.csv").open(newline="", encoding="utf-8") as f:
@@ -253,6 +323,12 @@ def test_report_goes_beyond_the_paper(results: Run) -> None:
     with (results.folder / "beyond_costs.csv").open(newline="", encoding="utf-8") as f:
         costs = {r["drive"]: r for r in csv.DictReader(f)}
     assert float(costs["exact"]["peak_theta_error_urad"]) < 0.1
+    # the robustness comparison is a real table, |g21| as written, with the README's sample
+    robust_html = section[section.index('<section id="robust">'):]
+    (table,) = html_tables(robust_html)
+    assert [r[0] for r in table[1:]] == list(rows)
+    assert any("|g21|" in h for h in table[0]) and "\\|" not in robust_html
+    assert "200 Monte Carlo stages (seed 0" in " ".join(html.unescape(robust_html).split())
 
 
 # --------------------------------------------------------------------------- existing folders
@@ -284,7 +360,7 @@ def test_force_replaces_the_results(
     write_manifest(folder, Manifest(files=(*manifest.files, "unrelated.txt")))
     for p in folder.iterdir():
         os.utime(p, ns=(10**18, 10**18))  # 2001
-    code, out, err = call(capsys, "reproduce", "--out", str(folder), "--force")
+    code, out, err = call(capsys, "reproduce", "--out", str(folder), "--force", "--jobs", "1")
     assert code == 0, err
     # the folder is replaced whole: the stray file of the old run is gone
     assert {p.name for p in folder.iterdir()} == {p.name for p in results.folder.iterdir()}
@@ -296,11 +372,11 @@ def test_force_replaces_the_results(
     assert leftovers(tmp_path) == []
 
 
-def test_an_empty_existing_folder_is_used(tmp_path: Path, fast_figures: list[Path]) -> None:
+def test_an_empty_existing_folder_is_used(tmp_path: Path) -> None:
     folder = tmp_path / "empty"
     folder.mkdir()
-    r = report.reproduce(STAGE, folder)
-    assert set(r.files) >= EXPECTED_FILES
+    r = report.reproduce(STAGE, folder, sections=_quick_sections())
+    assert {"fig6.png", "table2.csv", "stage.toml", "report.html"} <= set(r.files)
     assert set(r.files) == {p.name for p in folder.iterdir()}
     assert r.folder == folder
     assert leftovers(tmp_path) == []
@@ -309,31 +385,28 @@ def test_an_empty_existing_folder_is_used(tmp_path: Path, fast_figures: list[Pat
 # --------------------------------------------------------------------------- interrupted runs
 
 
-@pytest.fixture
-def fast_figures(monkeypatch: pytest.MonkeyPatch) -> list[Path]:
-    """Replace the slow frequency-domain figures by a tiny one; returns the folders written to."""
-    folders: list[Path] = []
+def _tiny_fig6(params: StageParameters) -> SectionOutput:
+    fig = Figure(figsize=(1, 1))
+    fig.add_subplot().plot([0, 1], [0, 1])
+    return SectionOutput(figures=(figure_file(
+        "fig6", (fig, FigureData.from_columns({"frequency_hz": np.array([1.0, 2.0])}))),))
 
-    def tiny(*args: object, **kwargs: object) -> tuple[Figure, FigureData]:
-        fig = Figure(figsize=(1, 1))
-        fig.add_subplot().plot([0, 1], [0, 1])
-        return fig, FigureData.from_columns({"frequency_hz": np.array([1.0, 2.0])})
 
-    real_save = report.save_figure
+def _quick_sections(failing: BaseException | None = None) -> tuple[Section, ...]:
+    """A tiny figure, Table II (the real one) and the assumptions; ``failing`` is raised by a
+    section that runs after the figure was written."""
+    sections = [Section("fig6", "Fig. 6", _tiny_fig6, "Fig. 6"),
+                Section("table2", "Table II", table2_section, "Table II"),
+                Section("assumptions", "Assumptions", assumptions_section, "assumptions")]
+    if isinstance(failing, RuntimeError):  # a module-level function: it can go to a worker
+        sections.append(Section("stage", "Stage", _disk_on_fire, "stage"))
+    elif failing is not None:
+        sections.append(Section("stage", "Stage", _raise(failing), "stage"))  # type: ignore[arg-type]
+    return tuple(sections)
 
-    def recording_save(fig: Figure, data: FigureData, out_dir: object, name: str) -> list[Path]:
-        folders.append(Path(str(out_dir)))
-        return real_save(fig, data, out_dir, name)  # type: ignore[arg-type]
 
-    def small_comparison(params: StageParameters) -> DriveComparison:
-        cfg = DesignSettings(orders=(1,), cutoff_factors=(1.0,), refine_starts=0)
-        return compare_drives(params, UncertaintySet({"L_g2": 0.1}), n_samples=4, settings=cfg)
-
-    monkeypatch.setattr(report, "robust_comparison", small_comparison)
-    monkeypatch.setattr(report, "figure6", tiny)
-    monkeypatch.setattr(report, "figure8_model", tiny)
-    monkeypatch.setattr(report, "save_figure", recording_save)
-    return folders
+def _disk_on_fire(params: StageParameters) -> SectionOutput:
+    raise RuntimeError("disk on fire")
 
 
 def _raise(error: BaseException) -> object:
@@ -349,47 +422,55 @@ def _raise(error: BaseException) -> object:
     ids=["KeyboardInterrupt", "RuntimeError"],
 )
 def test_interrupted_run_leaves_no_folder(
-    tmp_path: Path,
-    monkeypatch: pytest.MonkeyPatch,
-    fast_figures: list[Path],
-    error: BaseException,
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, error: BaseException
 ) -> None:
-    monkeypatch.setattr(report, "table2", _raise(error))  # the third step
+    written: list[Path] = []
+    real = report.write_atomic
+
+    def recording(path: Path, write: object) -> Path:
+        written.append(Path(path))
+        return real(path, write)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(report, "write_atomic", recording)
     target = tmp_path / "results"
     with pytest.raises(type(error)):
-        report.reproduce(STAGE, target)
-    assert fast_figures, "the figures before the failing step were written"
-    assert all(not f.exists() for f in fast_figures)  # the staging folder is gone
+        report.reproduce(STAGE, target, sections=_quick_sections(error))
+    assert any(p.name == "fig6.png" for p in written), "the figure was written before"
+    assert all(not p.exists() for p in written)  # the staging folder is gone
     assert not target.exists()
     assert list(tmp_path.iterdir()) == []
 
 
 def test_interrupted_forced_run_keeps_the_previous_results(
-    results: Run, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, fast_figures: list[Path]
+    results: Run, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     folder = tmp_path / "results"
     shutil.copytree(results.folder, folder)
     before = snapshot(folder)
-    monkeypatch.setattr(report, "_html", _raise(KeyboardInterrupt()))  # the last step
+    monkeypatch.setattr(report, "render_report", _raise(KeyboardInterrupt()))  # the last step
     with pytest.raises(KeyboardInterrupt):
-        report.reproduce(StageParameters(), folder, force=True)
-    assert fast_figures and all(not f.exists() for f in fast_figures)
+        report.reproduce(StageParameters(), folder, force=True, sections=_quick_sections())
     assert snapshot(folder) == before
     assert [p.name for p in tmp_path.iterdir()] == ["results"]
 
 
+def test_interrupted_worker_run_ends_the_workers(tmp_path: Path) -> None:
+    """A failing section in a worker process: the error reaches the caller, nothing is left."""
+    target = tmp_path / "results"
+    with pytest.raises(RuntimeError, match="disk on fire"):
+        report.reproduce(STAGE, target, jobs=2,
+                         sections=_quick_sections(RuntimeError("disk on fire")))
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_interrupt_through_the_cli(
-    tmp_path: Path,
-    monkeypatch: pytest.MonkeyPatch,
-    fast_figures: list[Path],
-    capsys: pytest.CaptureFixture[str],
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    monkeypatch.setattr(report, "save_stage", _raise(KeyboardInterrupt()))  # the last but one
+    monkeypatch.setattr(report, "_computed", _raise(KeyboardInterrupt()))
     target = tmp_path / "results"
     code, out, err = call(capsys, "reproduce", "--out", str(target))
     assert code == 130
     assert "Traceback" not in err
-    assert "] stage parameters" in err.splitlines()[-2]
     assert err.splitlines()[-1] == "stagedecouple: error: interrupted"
     assert out == ""
     assert not target.exists()
@@ -419,12 +500,23 @@ window.addEventListener("load", function () {
     return i.complete && i.naturalWidth > 0 && i.naturalHeight > 0
       && i.getBoundingClientRect().width > 0;
   });
+  var boxes = Array.prototype.slice.call(document.querySelectorAll("div.table"));
+  var links = Array.prototype.slice.call(document.querySelectorAll("a[href]"));
   var pre = document.createElement("pre");
   pre.id = "sd-check";
   pre.textContent = JSON.stringify({
     title: document.title, images: imgs.length, shown: shown.length,
     widths: imgs.map(function (i) { return i.naturalWidth; }),
-    tables: document.querySelectorAll("table").length, errors: window.__sdErrors
+    tables: document.querySelectorAll("table").length, errors: window.__sdErrors,
+    viewport: window.innerWidth, page_width: document.documentElement.scrollWidth,
+    scrolling_tables: boxes.filter(function (b) { return b.scrollWidth > b.clientWidth + 1; })
+      .length,
+    pre: document.querySelectorAll("pre").length,
+    links: links.map(function (a) { return a.getAttribute("href"); }),
+    anchors: links.filter(function (a) {
+      var h = a.getAttribute("href");
+      return h.charAt(0) === "#" && !document.getElementById(h.slice(1));
+    }).length
   });
   document.body.appendChild(pre);
 });
@@ -471,7 +563,8 @@ def _check_page(binary: str, page: Path, tmp_path: Path) -> dict:
     text = text.replace("</body>", CHECK_SCRIPT + "</body>")
     checked = tmp_path / f"check-{page.stem}.html"
     checked.write_text(text, encoding="utf-8")
-    r = _chromium(binary, tmp_path / f"profile-{page.stem}", "--dump-dom", checked.as_uri())
+    r = _chromium(binary, tmp_path / f"profile-{page.stem}", "--window-size=1400,1000",
+                  "--dump-dom", checked.as_uri())
     assert r.returncode == 0, r.stderr[-2000:]
     found = re.search(r'<pre id="sd-check">(.*?)</pre>', r.stdout, re.S)
     assert found, f"the check did not run; DOM starts {r.stdout[:300]!r}"
@@ -494,7 +587,16 @@ def test_report_in_a_browser(results: Run, tmp_path: Path) -> None:
     assert result["images"] == n_images
     assert result["shown"] == n_images, result
     assert all(w > 100 for w in result["widths"]), result
-    assert result["tables"] >= 2
+    assert result["tables"] == len(html_tables(page.read_text(encoding="utf-8"))) >= 6
+    # no horizontal scroll at 1400 px, neither of the page nor of any table
+    assert result["viewport"] == 1400, result["viewport"]
+    assert result["page_width"] <= 1400, result["page_width"]
+    assert result["scrolling_tables"] == 0
+    assert result["pre"] == 0  # no <pre> tables (the check's own <pre> is added after)
+    # every link resolves: anchors to ids, files beside report.html
+    assert result["anchors"] == 0
+    files = {p.name for p in results.folder.iterdir()}
+    assert all(link.startswith("#") or link in files for link in result["links"]), result
 
     # the check itself sees a broken image
     broken = tmp_path / "broken.html"
@@ -509,7 +611,7 @@ def test_report_in_a_browser(results: Run, tmp_path: Path) -> None:
     r = _chromium(
         binary,
         tmp_path / "profile-shot",
-        "--window-size=1280,2000",
+        "--window-size=1400,2000",
         "--hide-scrollbars",
         f"--screenshot={shot}",
         page.as_uri(),
@@ -521,5 +623,5 @@ def test_report_in_a_browser(results: Run, tmp_path: Path) -> None:
     from matplotlib.image import imread
 
     pixels = imread(shot)
-    assert pixels.shape[:2] == (2000, 1280)
+    assert pixels.shape[:2] == (2000, 1400)
     assert float(np.std(pixels[..., :3])) > 0.05  # text, tables and plots, not one colour

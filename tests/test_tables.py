@@ -36,7 +36,7 @@ def test_markdown_escapes_bars_and_rounds() -> None:
 
 def test_html_escapes_markup() -> None:
     text = _table().to_html()
-    assert "force &lt;N&gt;" in text and "<td>111.5</td>" in text
+    assert "force &lt;N&gt;" in text and ">111.5</td>" in text
     assert text.count("<tr>") == 4
 
 

@@ -10,9 +10,12 @@ renderer.
 
 Bode plots follow the paper: frequency in Hz on a log axis, magnitude in dB
 (``20 log10 |g|`` relative to one SI unit of the transfer function, e.g.
-"dB re 1 rad/N") and phase in degrees, unwrapped along frequency. The CSV
-files keep the *linear* magnitude in SI units (so nothing is lost to
-rounding or logarithms) and the unwrapped phase in degrees.
+"dB re 1 rad/N") and phase in degrees wrapped into (−180°, 180°] on every
+figure, model or measured (:mod:`stagedecouple.figures.style` holds the shared
+conventions: styles by drive kind, mathtext legends). The CSV files keep the
+*linear* magnitude in SI units (so nothing is lost to rounding or logarithms)
+and the wrapped phase in degrees. Measured FRFs get a coherence panel under
+each entry.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
@@ -36,6 +40,14 @@ from numpy.typing import ArrayLike
 from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid
 from stagedecouple.errors import InputError
+from stagedecouple.figures.style import (
+    MODEL_STYLE,
+    drive_styles,
+    legend_label,
+    measured_styles,
+    phase_line,
+    wrapped_phase_deg,
+)
 from stagedecouple.io.atomic import write_atomic, write_text_atomic
 from stagedecouple.loop.frequency import (
     UNITS,
@@ -53,7 +65,8 @@ FIGURE8_HEIGHTS = (0.0, -0.015, -0.033, -0.051)
 """The fixed virtual actuation heights L_fx of Fig. 8, in metres."""
 
 FIGURE8_HYBRID = (0.0, -0.051)
-"""The (low, high) heights of the hybrid drive of Fig. 8, in metres."""
+"""The (low, high) heights of the hybrid drive of Fig. 8 for Table I, in metres; the
+figures use the stage's own CoG (``L_g2``) as the high one."""
 
 DPI = 150
 """Resolution of the PNG files written by :func:`save_figure`."""
@@ -178,11 +191,21 @@ class FigureData:
         1.0,0.5
         10.0,0.25
         """
+        return write_text_atomic(path, self.to_csv_text())
+
+    def to_csv_text(self) -> str:
+        """The CSV of :meth:`to_csv` as a string.
+
+        Examples
+        --------
+        >>> FigureData.from_columns({"x_m": [0.5]}).to_csv_text()
+        'x_m\\n0.5\\n'
+        """
         buffer = io.StringIO()
         writer = csv.writer(buffer, lineterminator="\n")
         writer.writerow(self.columns)
         writer.writerows([repr(v) for v in row] for row in self.values.tolist())
-        return write_text_atomic(path, buffer.getvalue())
+        return buffer.getvalue()
 
 
 def column_slug(label: str) -> str:
@@ -224,7 +247,7 @@ def magnitude_column(entry: str, slug: str) -> str:
 
 
 def phase_column(entry: str, slug: str) -> str:
-    """The CSV column of the unwrapped phase of ``entry`` for the design ``slug``.
+    """The CSV column of the (wrapped) phase of ``entry`` for the design ``slug``.
 
     Parameters
     ----------
@@ -328,43 +351,24 @@ def style_frequency_axis(ax: Axes) -> None:
     ax.grid(True, which="minor", linewidth=0.4, alpha=0.3)
 
 
-def _phase_step(span_deg: float) -> float:
-    for step in (45.0, 90.0, 180.0, 360.0):
-        if span_deg / step <= 6.0:
-            return step
-    return 90.0 * math.ceil(span_deg / 540.0)
-
-
-def _line_styles(labels: Sequence[str]) -> list[tuple[str, str, float]]:
-    """(colour, line style, width) per design: the colour cycle for fixed heights,
-    black dashes for hybrids."""
-    palette = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple",
-               "tab:brown", "tab:pink", "tab:gray", "tab:olive", "tab:cyan"]
-    styles: list[tuple[str, str, float]] = []
-    k = 0
-    for label in labels:
-        if label.startswith("hybrid"):
-            styles.append(("black", "--", 1.8))
-        else:
-            styles.append((palette[k % len(palette)], "-", 1.3))
-            k += 1
-    return styles
-
-
 def bode_figure(
     response: FrequencyResponse,
     entries: Sequence[str] = ENTRIES,
     title: str | None = None,
-    unwrap: bool = True,
+    coherence: ArrayLike | None = None,
+    measured: bool = False,
 ) -> tuple[Figure, FigureData]:
     """Bode plots of some entries of a batched frequency response, one line per design.
 
     Each entry gets a magnitude panel (dB re 1 SI unit over Hz, log axis) with
-    a phase panel (degrees, unwrapped) below it, sharing the frequency axis.
-    One entry is drawn in one column; several are arranged two per row, in
-    the given order (the default order ``g11, g12, g21, g22`` lays them out
-    as the 2×2 matrix, like Fig. 8 (a)–(d)). ``fig.axes`` holds, for each
-    entry in turn, its magnitude axes and then its phase axes.
+    a phase panel below it (degrees, wrapped into (−180°, 180°], ticks every
+    90°), sharing the frequency axis, and with ``coherence`` a third panel, the
+    coherence γ² in [0, 1]. One entry is drawn in one column; several are
+    arranged two per row, in the given order (the default order ``g11, g12,
+    g21, g22`` lays them out as the 2×2 matrix, like Fig. 8 (a)–(d)).
+    ``fig.axes`` holds, for each entry in turn, its magnitude axes, its phase
+    axes and (with coherence) its coherence axes. Lines are styled by the drive
+    kind (:attr:`FrequencyResponse.kinds`), or as measurements with ``measured``.
 
     Parameters
     ----------
@@ -374,16 +378,18 @@ def bode_figure(
         Which transfer functions: any of ``"g11"``, ``"g12"``, ``"g21"``, ``"g22"``.
     title : str, optional
         The figure title.
-    unwrap : bool
-        Unwrap the phase along frequency (models); ``False`` keeps it in
-        (−180°, 180°], which reads better for noisy measurements.
+    coherence : array_like, shape (N, 2, 2, F), optional
+        The coherence of each design's entries, drawn under each entry.
+    measured : bool, optional
+        Draw the lines as measurements (a colour each, open circles) rather than
+        by drive kind.
 
     Returns
     -------
     fig : matplotlib.figure.Figure
     data : FigureData
         ``frequency_hz``, then for each entry and design the linear magnitude
-        (SI units) and the unwrapped phase (degrees).
+        (SI units) and the wrapped phase (degrees), and the coherence if given.
 
     Examples
     --------
@@ -393,6 +399,8 @@ def bode_figure(
     >>> fig, data = bode_figure(r, ["g21", "g22"], "CoR vs CoG")
     >>> len(fig.axes), data.columns[:3]
     (4, ('frequency_hz', 'g21_CoR_mag_rad_per_N', 'g21_CoR_phase_deg'))
+    >>> float(data.values[:, 2].min()) > -180.0 and float(data.values[:, 2].max()) <= 180.0
+    True
     """
     entries = tuple(entries)
     if not entries:
@@ -403,50 +411,67 @@ def bode_figure(
     f = response.frequency_hz
     labels = response.labels
     slugs = unique_slugs(labels)
-    styles = _line_styles(labels)
+    n = len(labels)
+    styles = measured_styles(n) if measured else drive_styles(response.kinds, n)
+    if measured:
+        every = max(1, f.size // 25)
+        for st in styles:
+            st["markevery"] = every
+    coh = None
+    if coherence is not None:
+        coh = np.asarray(coherence, dtype=float)
+        if coh.shape != response.response.shape:
+            raise InputError(f"coherence must be shaped {response.response.shape}, "
+                             f"got {coh.shape}")
 
     n_cols = 1 if len(entries) == 1 else 2
     n_rows = math.ceil(len(entries) / n_cols)
     width = 7.0 if n_cols == 1 else 12.0
-    fig = Figure(figsize=(width, 4.6 * n_rows + 0.6), layout="constrained")
-    grid = fig.add_gridspec(2 * n_rows, n_cols, height_ratios=[3.0, 2.0] * n_rows)
+    panels = 3 if coh is not None else 2
+    ratios = [3.0, 2.0, 1.1][:panels]
+    fig = Figure(figsize=(width, (4.6 + 1.3 * (panels - 2)) * n_rows + 0.6),
+                 layout="constrained")
+    grid = fig.add_gridspec(panels * n_rows, n_cols, height_ratios=ratios * n_rows)
 
     columns: dict[str, FloatArray] = {"frequency_hz": f}
     handles: list[Line2D] = []
     lettered = len(entries) > 1
     for k, name in enumerate(entries):
         row, col = divmod(k, n_cols)
-        ax_mag = fig.add_subplot(grid[2 * row, col])
-        ax_ph = fig.add_subplot(grid[2 * row + 1, col], sharex=ax_mag)
+        ax_mag = fig.add_subplot(grid[panels * row, col])
+        ax_ph = fig.add_subplot(grid[panels * row + 1, col], sharex=ax_mag)
+        axes = [ax_mag, ax_ph]
         g = response.entry(name)
-        phase = unwrapped_phase_deg(g) if unwrap else np.degrees(np.angle(g))
+        phase = wrapped_phase_deg(g)
+        drawn = phase_line(phase)
         for i, label in enumerate(labels):
-            color, style, width = styles[i]
-            (line,) = ax_mag.plot(f, decibels(g[i]), label=label, color=color,
-                                  linestyle=style, linewidth=width)
-            if unwrap:
-                ax_ph.plot(f, phase[i], label=label, color=color, linestyle=style, linewidth=width)
-            else:  # dots: a wrapped phase jumps by 360°, a line would draw the jumps
-                ax_ph.plot(f, phase[i], label=label, color=color, linestyle="none",
-                           marker=".", markersize=1.5)
+            (line,) = ax_mag.plot(f, decibels(g[i]), label=legend_label(label), **styles[i])
+            ax_ph.plot(f, drawn[i], label=legend_label(label), **styles[i])
             if k == 0:
                 handles.append(line)
             columns[magnitude_column(name, slugs[i])] = np.abs(g[i])
             columns[phase_column(name, slugs[i])] = phase[i]
-
+        if coh is not None:
+            ax_coh = fig.add_subplot(grid[panels * row + 2, col], sharex=ax_mag)
+            axes.append(ax_coh)
+            r, c = int(name[1]) - 1, int(name[2]) - 1
+            for i in range(n):
+                ax_coh.plot(f, coh[i, r, c], **{**styles[i], "marker": None, "linewidth": 0.9})
+                columns[f"{name}_{slugs[i]}_coherence"] = coh[i, r, c]
+            ax_coh.set_ylim(-0.05, 1.05)
+            ax_coh.set_yticks([0.0, 0.5, 1.0])
+            ax_coh.set_ylabel(r"$\gamma^2$")
         ax_mag.set_title(_panel_title(name, lettered))
         ax_mag.set_ylabel(_magnitude_label(name))
         ax_ph.set_ylabel("Phase [deg]")
-        ax_ph.set_xlabel("Frequency [Hz]")
-        for ax in (ax_mag, ax_ph):
+        ax_ph.set_ylim(-195.0, 195.0)
+        ax_ph.yaxis.set_major_locator(MultipleLocator(90.0))
+        axes[-1].set_xlabel("Frequency [Hz]")
+        for ax in axes:
             style_frequency_axis(ax)
-        ax_mag.tick_params(labelbottom=False)
+        for ax in axes[:-1]:
+            ax.tick_params(labelbottom=False)
         ax_mag.set_xlim(float(f[0]), float(f[-1]))
-        finite = phase[np.isfinite(phase)]
-        if finite.size:
-            ax_ph.yaxis.set_major_locator(
-                MultipleLocator(_phase_step(float(finite.max() - finite.min())))
-            )
 
     if len(entries) == 1:
         fig.axes[0].legend(handles=handles, loc="best", fontsize="small", framealpha=0.9)
@@ -495,7 +520,7 @@ def figure6(
     >>> len(fig.axes), data.n_rows
     (2, 1000)
     >>> [t.get_text() for t in fig.axes[0].get_legend().get_texts()][:2]
-    ['L_fx = 21.0 mm', 'L_fx = 0.0 mm']
+    ['$L_{fx}$ = 21.0 mm', '$L_{fx}$ = 0.0 mm']
     """
     f = _frequencies(frequency_hz)
     drives: list[Drive] = [FixedHeight(h) for h in FIGURE6_HEIGHTS]
@@ -530,8 +555,8 @@ def figure8_model(
     """The model counterpart of Fig. 8: all four g_ij for four heights and the hybrid.
 
     L_fx = 0, −0.015, −0.033 and −0.051 m, and the hybrid drive with the CoR
-    (0 m) below the cutoff and −0.051 m above it
-    (``Hybrid(low=0.0, high=-0.051, cutoff_hz=cutoff)``). Only g21 and g11
+    (0 m) below the cutoff and the stage's CoG (L_g2, −0.051 m for Table I) above it
+    (``Hybrid(low=0.0, high=params.L_g2, cutoff_hz=cutoff)``). Only g21 and g11
     depend on the drive: g12 and g22 are the τ_y column, which no split of
     f_x touches, so their lines lie on top of each other; g11 changes by
     less than 1 dB except near the pitch resonance (about 13–23 Hz, up to
@@ -562,13 +587,12 @@ def figure8_model(
     >>> len(fig.axes), len(fig.legends[0].get_texts())
     (8, 5)
     >>> fig.legends[0].get_texts()[-1].get_text()
-    'hybrid (0.0 mm, -51.0 mm, 16.00 Hz)'
+    'hybrid (0.0 mm, −51.0 mm, 16.00 Hz)'
     """
     f = _frequencies(frequency_hz)
     cutoff = break_frequency_hz(params) if cutoff_hz is None else float(cutoff_hz)
-    low, high = FIGURE8_HYBRID
     drives: list[Drive] = [FixedHeight(h) for h in FIGURE8_HEIGHTS]
-    drives.append(Hybrid(low=low, high=high, cutoff_hz=cutoff))
+    drives.append(Hybrid(low=FIGURE8_HYBRID[0], high=params.L_g2, cutoff_hz=cutoff))
     response = frequency_response(params, drives, f)
     source = "break frequency of $g_{21}$" if cutoff_hz is None else "given"
     title = (f"Fig. 8 (model): hybrid cutoff $f_c$ = {cutoff:.4g} Hz ({source}), "
@@ -620,13 +644,19 @@ def save_figure(
 
 
 def figure8_measured(
-    measured: FrequencyResponse, model: FrequencyResponse, title: str | None = None
+    measured: FrequencyResponse,
+    model: FrequencyResponse,
+    title: str | None = None,
+    coherence: ArrayLike | None = None,
 ) -> tuple[Figure, FigureData]:
-    """Fig. 8 as measured: the virtual experiment's FRFs with the model drawn over them.
+    """Fig. 8 as measured: the virtual experiment's FRFs with the model drawn under them.
 
     ``measured`` and ``model`` hold the same designs at the same frequencies
-    (the excited lines); the model is drawn as thin black dotted lines. Phases
-    are wrapped to (−180°, 180°]: a noisy measurement has no meaningful unwrap.
+    (the excited lines). Each measured drive is a coloured line with open
+    circles; the model of the same measurement is a thin black dotted line
+    under it (one legend entry, "model"), so the two differ in colour and in
+    print. Phases are wrapped into (−180°, 180°] like every Bode figure; with
+    ``coherence`` each entry gets a coherence panel below its phase.
 
     Parameters
     ----------
@@ -636,15 +666,19 @@ def figure8_measured(
         The model's responses, same designs and frequencies (Hz).
     title : str, optional
         The figure title; a default naming Fig. 8 if not given.
+    coherence : array_like, shape (N, 2, 2, F), optional
+        The measured coherence of each entry.
 
     Examples
     --------
     >>> from stagedecouple.drive.drives import FixedHeight
     >>> f = np.logspace(0, 2, 20)
     >>> r = frequency_response(StageParameters(), [FixedHeight("cor")], f)
-    >>> fig, data = figure8_measured(r, r)
+    >>> fig, data = figure8_measured(r, r, coherence=np.ones((1, 2, 2, 20)))
     >>> len(fig.axes), data.columns[-1]
-    (8, 'model_g22_CoR_phase_deg')
+    (12, 'model_g22_CoR_phase_deg')
+    >>> [t.get_text() for t in fig.legends[0].get_texts()]
+    ['CoR (measured)', 'model of the measurement']
     """
     if measured.labels != model.labels or not np.array_equal(
         measured.frequency_hz, model.frequency_hz
@@ -652,19 +686,32 @@ def figure8_measured(
         raise InputError("measured and model responses must hold the same designs and frequencies")
     fig, data = bode_figure(
         measured,
-        title=title or "Fig. 8, measured in the virtual experiment (colour) with the model (black)",
-        unwrap=False,
+        title=title or "Fig. 8, measured in the virtual experiment (colour, circles) "
+                       "with the model (black dotted)",
+        coherence=coherence,
+        measured=True,
     )
+    panels = 3 if coherence is not None else 2
     columns = dict(zip(data.columns, data.values.T, strict=True))
     f = model.frequency_hz
     slugs = unique_slugs(model.labels)
-    for k, name in enumerate(("g11", "g12", "g21", "g22")):
-        ax_mag, ax_ph = fig.axes[2 * k], fig.axes[2 * k + 1]
+    model_line: Line2D | None = None
+    for k, name in enumerate(ENTRIES):
+        ax_mag, ax_ph = fig.axes[panels * k], fig.axes[panels * k + 1]
         g_model = model.entry(name)
+        phase = wrapped_phase_deg(g_model)
         for i in range(len(model.labels)):
-            phase = np.degrees(np.angle(g_model[i]))
-            ax_mag.plot(f, decibels(g_model[i]), color="k", linestyle=":", linewidth=0.9)
-            ax_ph.plot(f, phase, color="k", linestyle="none", marker=".", markersize=0.8)
+            (model_line,) = ax_mag.plot(f, decibels(g_model[i]), **MODEL_STYLE)
+            ax_ph.plot(f, phase_line(phase[i]), **MODEL_STYLE)
             columns[f"model_{magnitude_column(name, slugs[i])}"] = np.abs(g_model[i])
-            columns[f"model_{phase_column(name, slugs[i])}"] = phase
+            columns[f"model_{phase_column(name, slugs[i])}"] = phase[i]
+    legend = fig.legends[0]
+    handles: list[Artist] = [h for h in legend.legend_handles if h is not None]
+    texts = [f"{t.get_text()} (measured)" for t in legend.get_texts()]
+    legend.remove()
+    if model_line is not None:
+        handles.append(model_line)
+        texts.append("model of the measurement")
+    fig.legend(handles, texts, loc="outside lower center", ncols=min(len(handles), 3),
+               fontsize="small")
     return fig, FigureData.from_columns(columns)

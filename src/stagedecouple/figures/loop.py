@@ -21,37 +21,18 @@ from matplotlib.lines import Line2D
 from matplotlib.ticker import LogLocator, NullFormatter
 
 from stagedecouple._typing import FloatArray
+from stagedecouple.drive.drives import DriveKind
 from stagedecouple.errors import InputError
 from stagedecouple.figures.frequency import FigureData, decibels, style_frequency_axis, unique_slugs
+from stagedecouple.figures.style import drive_styles, legend_label
 from stagedecouple.loop.analysis import LoopAnalysis, Margins, SisoLoop
 
 __all__ = ["interaction_figure", "sensitivity_figure"]
 
 _LOOP_TITLES = {"x": r"$x$ loop, $L_x = g_{11} c_1$", "theta_y": r"$\theta_y$ loop, "
                 r"$L_\theta = g_{22} c_2$"}
-_HYBRID_DASHES = ("--", "-.", (0, (5, 1.5, 1, 1.5, 1, 1.5)), ":")
-_PALETTE = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple",
-            "tab:brown", "tab:pink", "tab:gray", "tab:olive", "tab:cyan")
 _DB_FLOOR = -60.0
 """Lowest magnitude shown on the |S|, |T| panels, dB (the interesting part is near 0 dB)."""
-
-
-def _styles(labels: Sequence[str]) -> list[dict[str, object]]:
-    """Line keywords per drive: coloured solid lines for fixed heights, black with a
-    different dash pattern for each hybrid (so two hybrids stay distinguishable)."""
-    out: list[dict[str, object]] = []
-    fixed = hybrid = 0
-    for label in labels:
-        if label.startswith("hybrid"):
-            out.append({"color": "black" if hybrid < 2 else "0.4",
-                        "linestyle": _HYBRID_DASHES[hybrid % len(_HYBRID_DASHES)],
-                        "linewidth": 1.8})
-            hybrid += 1
-        else:
-            out.append({"color": _PALETTE[fixed % len(_PALETTE)], "linestyle": "-",
-                        "linewidth": 1.3})
-            fixed += 1
-    return out
 
 
 def _check(analyses: Sequence[LoopAnalysis], what: str) -> FloatArray:
@@ -96,7 +77,9 @@ def _style_log_y(ax: Axes) -> None:
     ax.yaxis.set_minor_formatter(NullFormatter())
 
 
-def sensitivity_figure(analyses: Sequence[LoopAnalysis]) -> tuple[Figure, FigureData]:
+def sensitivity_figure(
+    analyses: Sequence[LoopAnalysis], kinds: Sequence[DriveKind] | None = None
+) -> tuple[Figure, FigureData]:
     r"""|S| and |T| of the x and θ_y loops of Fig. 9, one line style per drive.
 
     A 2×2 grid: columns the x loop (``L_x = g11 c1``) and the θ_y loop
@@ -114,6 +97,9 @@ def sensitivity_figure(analyses: Sequence[LoopAnalysis]) -> tuple[Figure, Figure
     ----------
     analyses : sequence of LoopAnalysis
         One per drive, all on the same frequency grid.
+    kinds : sequence of DriveKind, optional
+        The kind of each drive, for the line styles (hybrids black, dashed); all
+        styled as fixed heights if not given.
 
     Returns
     -------
@@ -145,7 +131,7 @@ def sensitivity_figure(analyses: Sequence[LoopAnalysis]) -> tuple[Figure, Figure
     f = _check(analyses, "sensitivity")
     labels = [a.label for a in analyses]
     slugs = unique_slugs(labels)
-    styles = _styles(labels)
+    styles = drive_styles(kinds, len(analyses))
     fig = Figure(figsize=(12.0, 7.6), layout="constrained")
     axes = fig.subplots(2, 2, sharex=True, sharey="row")
     columns: dict[str, FloatArray] = {"frequency_hz": f}
@@ -157,11 +143,11 @@ def sensitivity_figure(analyses: Sequence[LoopAnalysis]) -> tuple[Figure, Figure
         for group in _coinciding(loops):
             first = loops[group[0]]
             if len(group) == 1:
-                style, who = styles[group[0]], labels[group[0]]
+                style, who = styles[group[0]], legend_label(labels[group[0]])
             else:
                 style = {"color": "0.15", "linestyle": "-", "linewidth": 1.5}
                 who = ("all drives" if len(group) == len(loops)
-                       else " = ".join(labels[i] for i in group)) + " (identical)"
+                       else " = ".join(legend_label(labels[i]) for i in group)) + " (identical)"
             s_db = decibels(first.sensitivity)
             t_db = decibels(first.complementary_sensitivity)
             (line,) = ax_s.plot(f, s_db, label=f"{who}: {_margin_text(first.margins)}",
@@ -192,28 +178,36 @@ def sensitivity_figure(analyses: Sequence[LoopAnalysis]) -> tuple[Figure, Figure
     return fig, FigureData.from_columns(columns)
 
 
-def interaction_figure(analyses: Sequence[LoopAnalysis]) -> tuple[Figure, FigureData]:
-    r"""The x/θ_y interaction over frequency: RGA deviation and column-1 dominance, log-log.
+def interaction_figure(
+    analyses: Sequence[LoopAnalysis], kinds: Sequence[DriveKind] | None = None
+) -> tuple[Figure, FigureData]:
+    r"""The x/θ_y interaction over frequency, in two scale-free measures, log-log.
 
     Top panel: ``|λ11 − 1|`` (``= |λ12|``), the deviation of the relative gain of the x
-    loop from 1 (0 for a decoupled plant; independent of units and of the diagonal
-    controller). Bottom panel: the Gershgorin column-1 dominance ratio
-    ``δ1 = |g21|/|g11|`` of ``Q = G diag(c1, c2)`` (controller independent), in rad/m,
-    with a line at ``δ1 = 1``: below it the x column is diagonally dominant (its
-    Gershgorin disc excludes the origin) in the SI scaling of the outputs (m, rad). One
-    line style per drive, one legend (top panel); ``fig.axes`` is ``[rga, dominance]``.
+    loop from 1 (0 for a decoupled plant). Bottom panel: the scaled Gershgorin ratio
+    ``√(δ1 δ2) = √(|g21| |g12| / (|g11| |g22|))``, where ``δ1 = |g21|/|g11|`` (rad/m) and
+    ``δ2 = |g12|/|g22|`` (m/rad) are the column dominance ratios. Each ``δ`` alone
+    depends on the units of x and θ_y (in mm and µrad ``δ1`` is 10³ larger), their
+    product does not; and for a 2×2 plant ``√(δ1 δ2)`` is the dominance ratio of both
+    columns under the best diagonal scaling of the outputs, so the line at 1 means
+    something: below it some choice of units makes the plant diagonally dominant at
+    that frequency (both Gershgorin discs exclude the origin). Both measures are
+    independent of units and of the diagonal controller. One line style per drive
+    (by kind), one legend (top panel); ``fig.axes`` is ``[rga, dominance]``.
 
     Parameters
     ----------
     analyses : sequence of LoopAnalysis
         One per drive, all on the same frequency grid.
+    kinds : sequence of DriveKind, optional
+        The kind of each drive, for the line styles; all fixed heights if not given.
 
     Returns
     -------
     fig : matplotlib.figure.Figure
     data : FigureData
-        ``frequency_hz``, then per drive ``rga11_minus_1_<slug>_abs`` (dimensionless) and
-        ``delta1_<slug>_rad_per_m``.
+        ``frequency_hz``, then per drive ``rga11_minus_1_<slug>_abs``,
+        ``scaled_dominance_<slug>`` (both dimensionless) and ``delta1_<slug>_rad_per_m``.
 
     Raises
     ------
@@ -230,33 +224,36 @@ def interaction_figure(analyses: Sequence[LoopAnalysis]) -> tuple[Figure, Figure
     >>> a = [loop_analysis(StageParameters(), FixedHeight(h), f) for h in (0.0, -0.051)]
     >>> fig, data = interaction_figure(a)
     >>> len(fig.axes), data.columns[1:3]
-    (2, ('rga11_minus_1_L_fx_0.0_mm_abs', 'delta1_L_fx_0.0_mm_rad_per_m'))
+    (2, ('rga11_minus_1_L_fx_0.0_mm_abs', 'scaled_dominance_L_fx_0.0_mm'))
     >>> [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
-    ['L_fx = 0.0 mm', 'L_fx = -51.0 mm']
+    ['$L_{fx}$ = 0.0 mm', '$L_{fx}$ = −51.0 mm']
     """
     f = _check(analyses, "interaction")
     labels = [a.label for a in analyses]
     slugs = unique_slugs(labels)
-    styles = _styles(labels)
+    styles = drive_styles(kinds, len(analyses))
     fig = Figure(figsize=(8.0, 7.4), layout="constrained")
     ax_rga, ax_dom = fig.subplots(2, 1, sharex=True)
     columns: dict[str, FloatArray] = {"frequency_hz": f}
     for a, slug, style in zip(analyses, slugs, styles, strict=True):
         deviation = np.abs(a.rga_11 - 1.0)
-        delta1 = np.asarray(a.column_dominance[0], dtype=float)
-        ax_rga.plot(f, deviation, label=a.label, **style)
-        ax_dom.plot(f, delta1, label=a.label, **style)
+        scaled = scaled_dominance(a)
+        ax_rga.plot(f, deviation, label=legend_label(a.label), **style)
+        ax_dom.plot(f, scaled, label=legend_label(a.label), **style)
         columns[f"rga11_minus_1_{slug}_abs"] = deviation
-        columns[f"delta1_{slug}_rad_per_m"] = delta1
+        columns[f"scaled_dominance_{slug}"] = scaled
+        columns[f"delta1_{slug}_rad_per_m"] = np.asarray(a.column_dominance[0], dtype=float)
     ax_dom.axhline(1.0, color="tab:red", linewidth=1.1, linestyle=":", zorder=1)
-    ax_dom.annotate(r"$\delta_1 = 1$: above, column 1 not dominant", xy=(0.01, 1.0),
+    ax_dom.annotate(r"$\sqrt{\delta_1\delta_2} = 1$: above it no choice of units makes the "
+                    "plant diagonally dominant", xy=(0.01, 1.0),
                     xycoords=("axes fraction", "data"), xytext=(0, 3),
                     textcoords="offset points", fontsize="small", color="tab:red")
     ax_rga.set_title(r"Relative gain: $|\lambda_{11} - 1| = |\lambda_{12}|$, "
                      r"$\lambda_{11} = g_{11}g_{22}/(g_{11}g_{22} - g_{12}g_{21})$")
     ax_rga.set_ylabel(r"$|\lambda_{11} - 1|$ [–]")
-    ax_dom.set_title(r"Gershgorin column-1 dominance $\delta_1 = |g_{21}|/|g_{11}|$")
-    ax_dom.set_ylabel(r"$\delta_1$ [rad/m]")
+    ax_dom.set_title(r"Scaled Gershgorin ratio $\sqrt{\delta_1\delta_2} = "
+                     r"\sqrt{|g_{21}||g_{12}|\,/\,(|g_{11}||g_{22}|)}$ (unit free)")
+    ax_dom.set_ylabel(r"$\sqrt{\delta_1\delta_2}$ [–]")
     ax_dom.set_xlabel("Frequency [Hz]")
     for ax in (ax_rga, ax_dom):
         style_frequency_axis(ax)
@@ -266,3 +263,30 @@ def interaction_figure(analyses: Sequence[LoopAnalysis]) -> tuple[Figure, Figure
     ax_rga.legend(loc="best", fontsize="small", framealpha=0.9)
     fig.suptitle(r"Interaction between the $x$ and $\theta_y$ loops")
     return fig, FigureData.from_columns(columns)
+
+
+def scaled_dominance(analysis: LoopAnalysis) -> FloatArray:
+    r"""``√(δ1 δ2)`` over frequency: the unit-free Gershgorin ratio of the 2×2 plant.
+
+    ``δ1 δ2 = |g21 g12| / |g11 g22|`` does not change when x or θ_y (or f_x, τ_y) are
+    measured in other units, and ``√(δ1 δ2)`` is what both column ratios become under
+    the output scaling that makes them equal (the best diagonal scaling).
+
+    Parameters
+    ----------
+    analysis : LoopAnalysis
+        The loop analysis of one drive.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from stagedecouple.loop.analysis import loop_analysis
+    >>> from stagedecouple.drive.drives import FixedHeight
+    >>> from stagedecouple.model.parameters import StageParameters
+    >>> a = loop_analysis(StageParameters(), FixedHeight("cor"), [1.0, 10.0])
+    >>> d = a.column_dominance
+    >>> bool(np.allclose(scaled_dominance(a) ** 2, d[0] * d[1]))
+    True
+    """
+    d = np.asarray(analysis.column_dominance, dtype=float)
+    return np.asarray(np.sqrt(d[0] * d[1]), dtype=float)

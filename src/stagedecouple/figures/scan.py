@@ -18,6 +18,7 @@ from matplotlib.figure import Figure
 from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.figures.frequency import FigureData, unique_slugs
+from stagedecouple.figures.style import bar_text, legend_label
 from stagedecouple.studies.scan import ScanResult
 
 
@@ -127,7 +128,7 @@ def scan_figure(
             (ax_x, r.signals["e_x"], r.ma_x, r.msd_x, scale_x),
             (ax_t, r.signals["e_theta"], r.ma_theta, r.msd_theta, 1e6),
         ):
-            ax.plot(t, signal * scale, color=color, lw=1.0, label=label)
+            ax.plot(t, signal * scale, color=color, lw=1.0, label=legend_label(label))
             tw = r.window_time_s
             ax.fill_between(tw, (ma - msd) * scale, (ma + msd) * scale, color=color,
                             alpha=0.25, lw=0)
@@ -214,7 +215,8 @@ def scan_metrics_figure(
     for ax, (key, ylabel) in zip(axes, _METRICS, strict=True):
         values = np.array([float(r.metrics.to_dict()[key]) for r in results])
         bars = ax.bar(positions, values, color=colors)
-        ax.bar_label(bars, fmt="%.3g", fontsize="x-small", padding=2)
+        ax.bar_label(bars, labels=[bar_text(v) for v in values], fontsize="x-small",
+                     padding=2)
         positive = values[values > 0]
         if positive.size and positive.max() > 100.0 * positive.min():
             ax.set_yscale("log")

@@ -15,13 +15,19 @@ from matplotlib.figure import Figure
 
 from stagedecouple.errors import InputError
 from stagedecouple.figures.frequency import FigureData, column_slug
+from stagedecouple.figures.style import drive_styles, legend_label
 from stagedecouple.loop.timeresp import StepResponse
 
 
 def figure10(
-    responses: Sequence[StepResponse], title: str | None = None
+    responses: Sequence[StepResponse],
+    title: str | None = None,
+    t_max_s: float | None = 0.12,
 ) -> tuple[Figure, FigureData]:
-    """Fig. 10: θ_y(t) of the x step test, one line per drive.
+    """Fig. 10: θ_y(t) of the x step test, one line per drive (styled by drive kind).
+
+    The time axis ends at ``t_max_s`` (0.12 s, where the action is over) unless
+    ``None`` asks for the whole simulated window; the CSV always holds it all.
 
     Parameters
     ----------
@@ -29,27 +35,33 @@ def figure10(
         The x step tests, one line per drive.
     title : str, optional
         The axes title; by default one naming the step size (µm).
+    t_max_s : float or None, optional
+        The end of the time axis, s (default 0.12); None for the full window.
 
     Examples
     --------
     >>> from stagedecouple.studies.paper import table2
     >>> from stagedecouple.model.parameters import StageParameters
     >>> fig, data = figure10(table2(StageParameters()).responses)
-    >>> len(fig.axes[0].get_legend().get_texts()), data.columns[0]
-    (6, 'time_s')
+    >>> len(fig.axes[0].get_legend().get_texts()), data.columns[0], float(fig.axes[0].get_xlim()[1])
+    (6, 'time_s', 0.12)
     """
     if not responses:
         raise InputError("figure 10 needs at least one step response")
     fig = Figure(figsize=(7.5, 4.5), layout="constrained")
     ax = fig.add_subplot()
     columns: dict[str, np.ndarray] = {"time_s": responses[0].time_s}
-    for r in responses:
-        dashed = r.label.startswith("hybrid")
-        ax.plot(r.time_s, r.signals["theta_y"] * 1e6, label=r.label,
-                ls="--" if dashed else "-", lw=1.8 if dashed else 1.2)
+    styles = drive_styles([r.kind for r in responses], len(responses))
+    for r, style in zip(responses, styles, strict=True):
+        ax.plot(r.time_s, r.signals["theta_y"] * 1e6, label=legend_label(r.label),
+                **style)
         if r.time_s.shape == responses[0].time_s.shape:
             columns[f"theta_y_{column_slug(r.label)}_rad"] = r.signals["theta_y"]
     ax.axhline(0.0, color="0.6", lw=0.8)
+    end = float(max(r.time_s[-1] for r in responses))
+    if t_max_s is not None:
+        end = min(end, float(t_max_s))
+    ax.set_xlim(0.0, end)
     ax.set_xlabel("Time [s]")
     ax.set_ylabel(r"$\theta_y$ [µrad]")
     step_um = responses[0].step_m * 1e6

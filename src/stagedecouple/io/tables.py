@@ -2,7 +2,11 @@
 
 Used by the report for the tables it writes beside its figures; the CSV
 keeps full precision (``repr``), the Markdown and HTML a few significant digits.
-:func:`json_float` is how every ``to_dict`` turns inf and NaN into null.
+:meth:`Table.to_html` is the report's one table renderer: numbers through
+:func:`format_number` (positional notation, ``×10ⁿ`` only outside 10⁻³…10⁶), and
+with ``compact=True`` the columns that hold one value in every row stated once
+above the table instead of repeated. :func:`json_float` is how every ``to_dict``
+turns inf and NaN into null.
 """
 
 from __future__ import annotations
@@ -58,6 +62,54 @@ def format_cell(value: Cell, digits: int) -> str:
     if math.isinf(x):
         return "inf" if x > 0 else "-inf"
     return repr(x) if digits <= 0 else f"{x:.{digits}g}"
+
+
+_SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+def format_number(value: Cell, digits: int = 4) -> str:
+    """A cell for people: ``digits`` significant digits, positional between 10⁻³ and 10⁶.
+
+    Integer parts are never rounded away (``12345`` stays ``12345``); outside
+    10⁻³ ≤ |x| < 10⁶ the number is written ``1.2×10⁻⁷``. Strings are kept, None
+    and NaN are empty, infinities are ``∞`` and ``−∞``.
+
+    Parameters
+    ----------
+    value : str, float or None
+        The cell.
+    digits : int, optional
+        Significant digits (at least 1; default 4).
+
+    Examples
+    --------
+    >>> [format_number(v, 3) for v in (3050.4, 856.2, 0.0123456, 1.2e-7, 0.0)]
+    ['3050', '856', '0.0123', '1.2×10⁻⁷', '0']
+    >>> format_number(float("inf")), format_number(None), format_number("CoR")
+    ('∞', '', 'CoR')
+    """
+    if value is None:
+        return ""
+    if isinstance(value, str):
+        return value
+    x = float(value)
+    if math.isnan(x):
+        return ""
+    if math.isinf(x):
+        return "∞" if x > 0 else "−∞"
+    if x == 0.0:
+        return "0"
+    digits = max(1, int(digits))
+    exponent = math.floor(math.log10(abs(x)))
+    if -3 <= exponent < 6:
+        decimals = max(0, digits - 1 - exponent)
+        text = f"{x:.{decimals}f}"
+        if "." in text:
+            text = text.rstrip("0").rstrip(".")
+        return "0" if float(text) == 0.0 else text
+    mantissa, power = f"{x:.{digits - 1}e}".split("e")
+    mantissa = mantissa.rstrip("0").rstrip(".") if "." in mantissa else mantissa
+    return f"{mantissa}×10{str(int(power)).translate(_SUPERSCRIPT)}"
 
 
 @dataclass(frozen=True)
@@ -124,20 +176,73 @@ class Table:
                   for row in self._text_rows(digits)]
         return "\n".join(lines) + "\n"
 
-    def to_html(self, digits: int = 4) -> str:
-        """An HTML ``<table>`` in a horizontally scrolling ``<div>``.
+    def constant_columns(self, digits: int = 4) -> tuple[int, ...]:
+        """Indices of the columns (not the first) whose cells read the same in every row.
+
+        Only a table of at least two rows has constant columns.
+
+        Parameters
+        ----------
+        digits : int, optional
+            Significant digits the cells are compared at (default 4).
+
+        Examples
+        --------
+        >>> t = table_of([("d", "d"), ("a", "a"), ("b", "b")], [["x", 1.0, 2.0], ["y", 1.0, 3.0]])
+        >>> t.constant_columns()
+        (1,)
+        """
+        if len(self.rows) < 2:
+            return ()
+        return tuple(j for j in range(1, len(self.columns))
+                     if len({format_number(r[j], digits) for r in self.rows}) == 1)
+
+    def to_html(self, digits: int = 4, compact: bool = False, caption: str = "") -> str:
+        """An HTML ``<table>`` (in a ``<div class="table">``), numbers by :func:`format_number`.
+
+        Numbers are right-aligned (class ``num``); the first column (a name) does
+        not wrap. With ``compact``, the columns of :meth:`constant_columns` are
+        stated once in a line above the table ("Same for every row: …") and left out.
 
         Parameters
         ----------
         digits : int, optional
             Significant digits of the numbers (default 4).
+        compact : bool, optional
+            State constant columns once above the table (default no).
+        caption : str, optional
+            A ``<caption>`` (plain text, escaped).
+
+        Examples
+        --------
+        >>> t = table_of([("d", "drive"), ("a", "a [m]"), ("b", "b")],
+        ...              [["x", 1.0, 2.0], ["y", 1.0, 3e-9]])
+        >>> text = t.to_html(compact=True)
+        >>> "Same for every row: a [m] = 1" in text, text.count("<th>"), "3×10⁻⁹" in text
+        (True, 2, True)
         """
-        head = "".join(f"<th>{html.escape(h)}</th>" for h in self.headers)
-        body = "".join(
-            "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>"
-            for row in self._text_rows(digits)
-        )
-        return f'<div style="overflow-x: auto"><table><tr>{head}</tr>{body}</table></div>'
+        constant = set(self.constant_columns(digits)) if compact else set()
+        keep = [j for j in range(len(self.columns)) if j not in constant]
+        parts = ['<div class="table">']
+        if constant:
+            same = "; ".join(f"{html.escape(self.headers[j])} = "
+                             f"{html.escape(format_number(self.rows[0][j], digits))}"
+                             for j in sorted(constant))
+            parts.append(f'<p class="constants">Same for every row: {same}.</p>')
+        parts.append("<table>")
+        if caption:
+            parts.append(f"<caption>{html.escape(caption)}</caption>")
+        parts.append("<thead><tr>" + "".join(f"<th>{html.escape(self.headers[j])}</th>"
+                                             for j in keep) + "</tr></thead><tbody>")
+        for row in self.rows:
+            cells = []
+            for j in keep:
+                value = row[j]
+                cls = "name" if j == 0 else ("num" if not isinstance(value, str) else "text")
+                cells.append(f'<td class="{cls}">{html.escape(format_number(value, digits))}</td>')
+            parts.append("<tr>" + "".join(cells) + "</tr>")
+        parts.append("</tbody></table></div>")
+        return "".join(parts)
 
 
 def table_of(columns: Sequence[tuple[str, str]], rows: Sequence[Sequence[Cell]]) -> Table:

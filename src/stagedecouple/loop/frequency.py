@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from stagedecouple._typing import ComplexArray, FloatArray
-from stagedecouple.drive.drives import Drive, FixedHeight
+from stagedecouple.drive.drives import Drive, DriveKind, FixedHeight
 from stagedecouple.errors import InputError
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import compliance
@@ -102,11 +102,14 @@ class FrequencyResponse:
         ``[design, output, input, frequency]``; outputs (x_m, θ_y), inputs (f_x, τ_y).
     labels : tuple of str
         One label per design (drive).
+    kinds : tuple of DriveKind, optional
+        The kind of each design's drive (figures style by it); None if unknown.
     """
 
     frequency_hz: FloatArray
     response: ComplexArray
     labels: tuple[str, ...]
+    kinds: tuple[DriveKind, ...] | None = None
 
     def entry(self, name: str) -> ComplexArray:
         """One transfer function, ``"g11"``, ``"g12"``, ``"g21"`` or ``"g22"``, as ``[N, F]``.
@@ -181,4 +184,4 @@ def frequency_response(
     else:
         heights = np.array([d.virtual_height(params, s) for d in drives]).reshape(-1, f.size)
     return FrequencyResponse(f, response_for_heights(params, heights, f),
-                             tuple(d.label for d in drives))
+                             tuple(d.label for d in drives), tuple(d.kind for d in drives))

@@ -38,6 +38,7 @@ from numpy.typing import NDArray
 
 from stagedecouple._checks import finite, memory, positive
 from stagedecouple._typing import BoolArray, FloatArray
+from stagedecouple.drive.drives import DriveKind
 from stagedecouple.errors import InputError
 from stagedecouple.loop.closed import LOOP_OUTPUTS, ClosedLoop
 from stagedecouple.model.lti import StateSpace, is_stable
@@ -245,6 +246,8 @@ class StepResponse:
         e_x, e_θ) to its samples, shape (K,), in SI units (m, rad, N, N, N·m, m, rad).
     metrics : StepMetrics
         The metrics of the test (units in their names).
+    kind : DriveKind, optional
+        The kind of the loop's drive (figures style by it); None if unknown.
     """
 
     label: str
@@ -252,6 +255,7 @@ class StepResponse:
     time_s: FloatArray
     signals: dict[str, FloatArray]
     metrics: StepMetrics
+    kind: DriveKind | None = None
 
     def to_rows(self) -> tuple[list[str], FloatArray]:
         """Column names (with units) and the samples, for CSV."""
@@ -673,7 +677,7 @@ def step_responses(
         for j, i in enumerate(members):
             one = {k: v[j] for k, v in signals.items()}
             results[i] = StepResponse(loops[i].drive.label, step_m, time_s, one,
-                                      _metrics_of(metrics, j))
+                                      _metrics_of(metrics, j), loops[i].drive.kind)
     return [r for r in results if r is not None]
 
 

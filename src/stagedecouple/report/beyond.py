@@ -12,14 +12,17 @@ Four pieces, each a figure or a table the report embeds:
 3. **Robustness** (:func:`robust_comparison`): the comparison of
    :func:`stagedecouple.studies.robust_design.compare_drives` on the issue's
    uncertainty set, ±10 % on every parameter and a payload that moves the
-   CoG by ±20 %, with a smaller Monte Carlo sample than the CLI's default so
-   that ``reproduce`` stays within a minute.
-4. :func:`beyond_section`, the HTML of it all.
+   CoG by ±20 %, with the Monte Carlo settings of ``stagedecouple optimize``
+   and the README (200 stages, seed 0), so the same rows say the same numbers;
+   :func:`comparison_table` is its table for the report.
+
+Each has a data function (:func:`costs_section`, :func:`scan_section`,
+:func:`robust_section`) for :class:`~stagedecouple.report.sections.Section`;
+the HTML is in ``templates/sections/``.
 """
 
 from __future__ import annotations
 
-import html
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -27,22 +30,32 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from stagedecouple._typing import ComplexArray, FloatArray
-from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybrid
+from stagedecouple.drive.drives import Drive, DriveKind, ExactDecoupling, FixedHeight, Hybrid
 from stagedecouple.drive.filters import ComplementaryFilter
 from stagedecouple.figures.frequency import FigureData, decibels, style_frequency_axis, unique_slugs
-from stagedecouple.io.tables import Table, table_of
+from stagedecouple.figures.robust import comparison_figure
+from stagedecouple.figures.scan import scan_figure, scan_metrics_figure
+from stagedecouple.figures.style import drive_styles, legend_label
+from stagedecouple.io.tables import Cell, Table, table_of
 from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.frequency import frequency_response
 from stagedecouple.loop.timeresp import StepResponse, step_responses
 from stagedecouple.model.parameters import StageParameters
+from stagedecouple.report.sections import SectionOutput, figure_file, table_files
 from stagedecouple.studies.robust import UncertaintySet, default_uncertainty
 from stagedecouple.studies.robust_design import DesignSettings, DriveComparison, compare_drives
 from stagedecouple.studies.scan import COMPARED_DRIVES, ScanResult, scan_tests
 
 SAMPLE_RATE_HZ = 10e3
+STEP_WINDOW_S = 0.15
+"""The time shown of the step tests in the decoupling figure (the CSV has all 0.4 s), s."""
 G21_BAND_HZ = (1.0, 1000.0)
-REPORT_SAMPLES = 64
-"""Monte Carlo draws of the report's robustness comparison (the CLI's default is 200)."""
+REPORT_SAMPLES = 200
+"""Monte Carlo draws of the report's robustness comparison: the CLI's default and the
+README's, so the report and the README give the same rows."""
+
+REPORT_SEED = 0
+"""The seed of the report's Monte Carlo sample (the CLI's default)."""
 
 
 def cost_drives() -> tuple[Drive, ...]:
@@ -162,22 +175,26 @@ def decoupling_figure(study: DecouplingStudy) -> tuple[Figure, FigureData]:
     ax_g, ax_t = fig.subplots(1, 2)
     names = [_drive_name(d) for d in study.drives]
     columns: dict[str, FloatArray] = {"frequency_hz": study.frequency_hz}
-    for name, slug, g, d in zip(names, unique_slugs(names), study.g21, study.drives,
-                                strict=True):
+    styles = drive_styles([d.kind for d in study.drives], len(study.drives))
+    for name, slug, g, d, style in zip(names, unique_slugs(names), study.g21, study.drives,
+                                       styles, strict=True):
         db = decibels(g)
         columns[f"g21_{slug}_db"] = db
         if not isinstance(d, ExactDecoupling):
-            ax_g.plot(study.frequency_hz, db, label=name)
+            ax_g.plot(study.frequency_hz, db, label=legend_label(name), **style)
     style_frequency_axis(ax_g)
     ax_g.set_xlabel("Frequency [Hz]")
-    ax_g.set_ylabel("|g21| [dB re 1 rad/N]")
-    ax_g.set_title("g21 = θ_y / f_x (exact drive: round-off, off the scale)", fontsize=10)
+    ax_g.set_ylabel(r"$|g_{21}|$ [dB re 1 rad/N]")
+    ax_g.set_title(r"$g_{21} = \theta_y/f_x$ (exact drive: round-off, off the scale)",
+                   fontsize=10)
     ax_g.legend(fontsize=8)
-    for name, r in zip(names, study.responses, strict=True):
-        ax_t.plot(r.time_s * 1e3, r.signals["e_theta"] * 1e6, label=name)
+    for name, r, style in zip(names, study.responses, styles, strict=True):
+        ax_t.plot(r.time_s * 1e3, r.signals["e_theta"] * 1e6, label=legend_label(name), **style)
+    ax_t.set_xlim(0.0, min(STEP_WINDOW_S, float(study.responses[0].time_s[-1])) * 1e3)
     ax_t.set_xlabel("Time [ms]")
-    ax_t.set_ylabel("θ_y error [µrad]")
-    ax_t.set_title("100 µm step in x*, sampled loop at 10 kHz", fontsize=10)
+    ax_t.set_ylabel(r"$\theta_y$ error [µrad]")
+    ax_t.set_title(rf"100 µm step in $x^*$, sampled loop at 10 kHz (first "
+                   rf"{STEP_WINDOW_S * 1e3:g} ms)", fontsize=10)
     ax_t.grid(True, alpha=0.4)
     ax_t.legend(fontsize=8)
     return fig, FigureData.from_columns(columns)
@@ -243,7 +260,7 @@ def robust_comparison(
     uncertainty : UncertaintySet, optional
         The true stages to test on; the issue's default set by default.
     n_samples : int, optional
-        Number of Monte Carlo stages (default 64).
+        Number of Monte Carlo stages (default :data:`REPORT_SAMPLES`, 200).
     progress : callable, optional
         Called with one line of progress text at each step; silent by default.
 
@@ -255,7 +272,7 @@ def robust_comparison(
     ('hybrid (paper rule)', True)
     """
     return compare_drives(params, uncertainty or default_uncertainty(params), n_samples=n_samples,
-                          seed=0, settings=DesignSettings(), progress=progress)
+                          seed=REPORT_SEED, settings=DesignSettings(), progress=progress)
 
 
 def _peak(table: Table, drive: str, column: str) -> float:
@@ -272,9 +289,26 @@ def _filter_overshoot() -> str:
     return ", ".join(f"{p:.2f}" for p in peaks) + " for orders 1 to 4"
 
 
-def _costs_finding(costs: Table) -> str:
-    peaks = {str(r[0]): _peak(costs, str(r[0]), "peak_theta_error_urad") for r in costs.rows}
-    hybrids = {k: v for k, v in peaks.items() if k.startswith("hybrid")}
+def costs_finding(study: DecouplingStudy, costs: Table) -> str:
+    """What the cost table says about filter orders and the exact drive, from its numbers.
+
+    Parameters
+    ----------
+    study : DecouplingStudy
+        The study the table was made of (its drives' kinds pick the hybrids).
+    costs : Table
+        :func:`cost_table` of it.
+
+    Examples
+    --------
+    >>> s = decoupling_study(StageParameters())
+    >>> costs_finding(s, cost_table(s))[:40]
+    'Peak θ_y error of the hybrid by filter o'
+    """
+    names = [_drive_name(d) for d in study.drives]
+    peaks = {n: _peak(costs, n, "peak_theta_error_urad") for n in names}
+    hybrids = {n: peaks[n] for n, d in zip(names, study.drives, strict=True)
+               if d.kind is DriveKind.HYBRID}
     best = min(hybrids, key=lambda k: hybrids[k])
     listing = ", ".join(f"{k.split()[-1]}: {v:.1f}" for k, v in hybrids.items())
     text = f"Peak θ_y error of the hybrid by filter order [µrad] — {listing}; the best is "
@@ -282,7 +316,7 @@ def _costs_finding(costs: Table) -> str:
         text += ("order 1, the paper's. A higher order is not a better drive here. Two facts "
                  "bear on it: ")
     else:
-        text += f"{html.escape(best)}. Two facts bear on the higher orders: "
+        text += f"{best}. Two facts bear on the higher orders: "
     text += (f"near the crossover the higher-order pairs overshoot (the largest of |L| and |H| "
              f"is {_filter_overshoot()}), so the virtual height leaves the segment between CoR "
              f"and CoG just where g21 peaks; and the binomial split lets the high-pass rise "
@@ -295,11 +329,24 @@ def _costs_finding(costs: Table) -> str:
     return text
 
 
-def _robust_finding(c: DriveComparison) -> str:
+def robust_finding(c: DriveComparison) -> str:
+    """The worst cases of the comparison and what they say about the exact drive.
+
+    Parameters
+    ----------
+    c : DriveComparison
+        The result of :func:`robust_comparison`.
+
+    Examples
+    --------
+    >>> c = robust_comparison(StageParameters(), UncertaintySet({"J_y": 0.05}), n_samples=2)
+    >>> robust_finding(c)[:26]
+    'Worst case found [µrad]: C'
+    """
     worst = {n: r.worst.peak_theta_error_urad for n, r in zip(c.names, c.rows, strict=True)}
     nominal = {n: r.nominal_peak_urad for n, r in zip(c.names, c.rows, strict=True)}
     text = "Worst case found [µrad]: " + ", ".join(
-        f"{html.escape(n)} {v:.1f}" for n, v in worst.items()) + ". "
+        f"{n} {v:.1f}" for n, v in worst.items()) + ". "
     exact, robust = worst["exact"], worst["hybrid (robust)"]
     if exact >= 0.9 * robust:
         text += (f"The exact drive, {nominal['exact']:.3g} µrad on the nominal model, is no "
@@ -312,9 +359,22 @@ def _robust_finding(c: DriveComparison) -> str:
     return text
 
 
-def _design_sentence(c: DriveComparison) -> str:
+def design_sentence(c: DriveComparison) -> str:
+    """How the robust hybrid was chosen, in one or two sentences.
+
+    Parameters
+    ----------
+    c : DriveComparison
+        The result of :func:`robust_comparison`.
+
+    Examples
+    --------
+    >>> c = robust_comparison(StageParameters(), UncertaintySet({"J_y": 0.05}), n_samples=2)
+    >>> design_sentence(c)[:17]
+    'The robust hybrid'
+    """
     d = c.design
-    text = (f"The robust hybrid ({html.escape(d.drive.label)}, filter order "
+    text = (f"The robust hybrid ({d.drive.label}, filter order "
             f"{d.drive.filter_order}) minimizes the worst-case peak θ_y error of the step test "
             f"within a motor force limit of {c.force_limit_n:g} N. ")
     if d.paper_rule_feasible:
@@ -325,62 +385,108 @@ def _design_sentence(c: DriveComparison) -> str:
     return text
 
 
-def beyond_section(
-    images: Callable[[str], str],
-    costs: Table,
-    scan: Table,
-    comparison: DriveComparison,
-) -> str:
-    """The report's HTML section; ``images(name)`` embeds ``name.png``.
+def comparison_table(c: DriveComparison) -> Table:
+    """The robustness comparison as a :class:`~stagedecouple.io.tables.Table` (µrad, N, µrad/N).
+
+    The same numbers as :meth:`DriveComparison.to_csv`, with headers for people.
 
     Parameters
     ----------
-    images : callable
-        ``images(name)`` gives the HTML that embeds ``name.png``.
-    costs : Table
-        The table of :func:`cost_table`.
-    scan : Table
-        The table of :func:`scan_table`.
-    comparison : DriveComparison
+    c : DriveComparison
         The result of :func:`robust_comparison`.
 
     Examples
     --------
-    >>> p = StageParameters()
-    >>> c = robust_comparison(p, UncertaintySet({"J_y": 0.05}), n_samples=2)
-    >>> text = beyond_section(lambda name: f"[{name}]", cost_table(decoupling_study(p)),
-    ...                       scan_table(scan_results(p)), c)
-    >>> text.count("<table>"), "[robustness]" in text
-    (2, True)
+    >>> c = robust_comparison(StageParameters(), UncertaintySet({"J_y": 0.05}), n_samples=2)
+    >>> t = comparison_table(c)
+    >>> t.headers[-1], t.rows[0][0]
+    ('MC max peak |g21| [µrad/N]', 'CoR')
     """
-    return f"""
-<h2>Beyond the paper</h2>
-<h3>Exact decoupling and higher-order complementary filters</h3>
-<p>The exact drive makes the virtual height follow
-L_fx(s) = M_x2 L_g2 s² / ((M_x1 + M_x2) s² + C_x1 s + K_x1), the zero of g21 in eq. (4), so
-g21 vanishes at every frequency on the model. The hybrid's complementary pair L + H = 1 can be
-of order 1 to 4 (from the binomial expansion of (s + ω)ⁿ, the cutoff at the break frequency of
-g21). The step test is of the sampled 10 kHz loop, the stage model being the true stage.</p>
-{images("beyond_decoupling")}
-{costs.to_html()}
-<p>{_costs_finding(costs)}</p>
-<h3>The scan test</h3>
-<p>A jerk-limited 2 mm move at 20 mm/s (2 m/s², 400 m/s³) with model feedforward through the
-drive; moving average (MA) and moving standard deviation (MSD) of the errors over a 10 ms
-exposure window inside the constant-velocity part (shaded).</p>
-{images("scan")}
-{images("scan_metrics")}
-{scan.to_html()}
-<h3>Robustness to model error</h3>
-<p>Every drive and both controllers are designed on the nominal model; the true stage is drawn
-from the uncertainty set: {html.escape(_describe(comparison.uncertainty))}.
-{comparison.n_samples} Monte Carlo stages (seed {comparison.seed}) and a worst-case search
-(corners, then a local search; a lower bound on the true worst case).
-{_design_sentence(comparison)}</p>
-{images("robustness")}
-<pre>{html.escape(comparison.to_markdown())}</pre>
-<p>{_robust_finding(comparison)}</p>
-"""
+    rows: list[list[Cell]] = []
+    for name, r in zip(c.names, c.rows, strict=True):
+        rows.append([name, r.label, r.nominal_peak_urad, r.theta.mean, r.theta.p95, r.theta.max,
+                     r.worst.peak_theta_error_urad, r.nominal_force_n[0], r.nominal_force_n[1],
+                     1e6 * r.nominal_g21_peak, 1e6 * r.g21.max])
+    return table_of(
+        [("drive", "drive"), ("label", "design"),
+         ("nominal_peak_theta_urad", "nominal [µrad]"), ("mc_mean_urad", "MC mean [µrad]"),
+         ("mc_p95_urad", "MC p95 [µrad]"), ("mc_max_urad", "MC max [µrad]"),
+         ("worst_case_urad", "worst case [µrad]"), ("peak_f_x1_n", "peak f_x1 [N]"),
+         ("peak_f_x2_n", "peak f_x2 [N]"), ("nominal_peak_g21_urad_per_n",
+                                            "nominal peak |g21| [µrad/N]"),
+         ("mc_max_peak_g21_urad_per_n", "MC max peak |g21| [µrad/N]")],
+        rows,
+    )
+
+
+def costs_section(params: StageParameters) -> SectionOutput:
+    """Exact decoupling and higher-order filters: figure, table and finding.
+
+    Parameters
+    ----------
+    params : StageParameters
+        The stage, SI units.
+
+    Examples
+    --------
+    >>> costs_section  # doctest: +ELLIPSIS
+    <function costs_section at ...>
+    """
+    study = decoupling_study(params)
+    table = cost_table(study)
+    return SectionOutput(
+        {"table": table, "finding": costs_finding(study, table)},
+        figures=(figure_file("beyond_decoupling", decoupling_figure(study)),),
+        files=table_files("beyond_costs", table),
+    )
+
+
+def scan_section(params: StageParameters) -> SectionOutput:
+    """The scan test of CoR, CoG, hybrid and exact: figures and table.
+
+    Parameters
+    ----------
+    params : StageParameters
+        The stage, SI units.
+
+    Examples
+    --------
+    >>> scan_section  # doctest: +ELLIPSIS
+    <function scan_section at ...>
+    """
+    results = scan_results(params)
+    table = scan_table(results)
+    return SectionOutput(
+        {"table": table},
+        figures=(figure_file("scan", scan_figure(results)),
+                 figure_file("scan_metrics", scan_metrics_figure(results))),
+        files=table_files("scan_table", table),
+    )
+
+
+def robust_section(params: StageParameters) -> SectionOutput:
+    """Robustness to model error: the comparison's figure, table and findings.
+
+    Parameters
+    ----------
+    params : StageParameters
+        The nominal stage, SI units.
+
+    Examples
+    --------
+    >>> robust_section  # doctest: +ELLIPSIS
+    <function robust_section at ...>
+    """
+    c = robust_comparison(params)
+    d = c.design.drive
+    return SectionOutput(
+        {"table": comparison_table(c), "uncertainty": _describe(c.uncertainty),
+         "n_samples": c.n_samples, "seed": c.seed, "design": design_sentence(c),
+         "finding": robust_finding(c), "robust_label": d.label,
+         "robust_order": d.filter_order},
+        figures=(figure_file("robustness", comparison_figure(c)),),
+        files=table_files("robust_comparison", c),
+    )
 
 
 def _describe(u: UncertaintySet) -> str:

@@ -6,18 +6,26 @@ hybrid drive (0, −0.051) with a 16 Hz cutoff. :func:`table2` simulates the sam
 test on the model, with the hybrid both at the model's break frequency of
 g21 and at the paper's 16 Hz, and puts the measurements beside it. Nothing is
 tuned to make the two agree.
+
+The hybrid always blends the CoR and *this stage's* CoG (``L_g2``; −0.051 m for
+Table I): the break frequency is where the CoR and the CoG drives of the stage
+give equal |g21|, so a stage with another CoG gets its own pair of heights and
+its own cutoff, never the paper's −0.051 m beside another stage's break
+frequency. The four fixed heights stay the experiment's.
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid
+from stagedecouple._typing import FloatArray
+from stagedecouple.drive.drives import Drive, DriveKind, FixedHeight, Hybrid, format_cutoff
 from stagedecouple.experiment.measurement import MeasurementSettings, measure_frf, sampled_model_frf
 from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.design import NominalModel
@@ -36,24 +44,33 @@ PAPER_TABLE2_URAD = {0.0: 177.0, -0.015: 195.0, -0.033: 195.0, -0.051: 199.0, "h
 """Table II: measured peak θ_y error, µrad (hybrid: (0, −0.051) at 16 Hz)."""
 
 
-def paper_drives(cutoff_hz: float | None = None) -> list[Drive]:
-    """The drives of Fig. 10 / Table II: four fixed heights and the hybrid (0, −0.051).
+def paper_drives(
+    cutoff_hz: float | None = None, params: StageParameters | None = None
+) -> list[Drive]:
+    """The drives of Fig. 10 / Table II: four fixed heights and the CoR/CoG hybrid.
 
     ``cutoff_hz=None`` puts the hybrid at the stage's break frequency of g21.
+    The hybrid's heights are (0, L_g2) of ``params``: (0, −0.051) for Table I,
+    the paper's.
 
     Parameters
     ----------
     cutoff_hz : float, optional
         Cutoff frequency of the hybrid's complementary filter, Hz; by default the
         stage's break frequency of g21.
+    params : StageParameters, optional
+        The stage whose CoG the hybrid uses above the cutoff; Table I by default.
 
     Examples
     --------
     >>> [d.label for d in paper_drives(16.0)][::4]
     ['L_fx = 0.0 mm', 'hybrid (0.0 mm, -51.0 mm, 16.00 Hz)']
+    >>> paper_drives(None, StageParameters(L_g2=-0.06))[-1].label
+    'hybrid (0.0 mm, -60.0 mm)'
     """
+    high = (params or StageParameters()).L_g2
     drives: list[Drive] = [FixedHeight(h) for h in PAPER_HEIGHTS_M]
-    drives.append(Hybrid(low=PAPER_HEIGHTS_M[0], high=PAPER_HEIGHTS_M[-1], cutoff_hz=cutoff_hz))
+    drives.append(Hybrid(low=PAPER_HEIGHTS_M[0], high=high, cutoff_hz=cutoff_hz))
     return drives
 
 
@@ -69,11 +86,14 @@ class Table2Row:
         Simulated peak |θ_y error| of the step test, µrad (None if unstable).
     experiment_urad : float or None
         The paper's measured value, µrad (None where not measured).
+    kind : DriveKind, optional
+        The drive's kind.
     """
 
     drive: str
     simulated_urad: float | None
     experiment_urad: float | None
+    kind: DriveKind | None = None
 
 
 @dataclass(frozen=True)
@@ -102,7 +122,9 @@ class Table2:
         return {
             "break_frequency_hz": self.break_frequency_hz,
             "nominal_model": self.nominal_model,
-            "rows": [vars(r) for r in self.rows],
+            "rows": [{"drive": r.drive, "simulated_urad": r.simulated_urad,
+                      "experiment_urad": r.experiment_urad,
+                      "kind": None if r.kind is None else r.kind.value} for r in self.rows],
         }
 
     def to_csv(self) -> str:
@@ -167,30 +189,52 @@ def table2(
     ['hybrid (0.0 mm, -51.0 mm) at 13.44 Hz', 'hybrid (0.0 mm, -51.0 mm, 16.00 Hz)']
     """
     f_break = break_frequency_hz(params)
-    drives = [*paper_drives(None), paper_drives(PAPER_CUTOFF_HZ)[-1]]
+    drives = [*paper_drives(None, params), paper_drives(PAPER_CUTOFF_HZ, params)[-1]]
     loops = [closed_loop(params, d, pole_hz=pole_hz, sample_rate_hz=sample_rate_hz,
                          nominal_model=nominal_model) for d in drives]
     responses = step_responses(loops, step_m=step_m, duration_s=duration_s)
     measured: list[float | None] = [PAPER_TABLE2_URAD[h] for h in PAPER_HEIGHTS_M]
     measured += [None, PAPER_TABLE2_URAD["hybrid"]]
     labels = [d.label for d in drives]
-    labels[-2] = f"{labels[-2]} at {f_break:.2f} Hz"
+    labels[-2] = f"{labels[-2]} at {format_cutoff(f_break)}"
+    responses = [dataclasses.replace(r, label=label)
+                 for r, label in zip(responses, labels, strict=True)]
     rows = tuple(
-        Table2Row(label, r.metrics.peak_theta_error_urad, m)
-        for label, r, m in zip(labels, responses, measured, strict=True)
+        Table2Row(label, r.metrics.peak_theta_error_urad, m, d.kind)
+        for label, r, m, d in zip(labels, responses, measured, drives, strict=True)
     )
     return Table2(rows, tuple(responses), f_break, nominal_model)
 
 
+@dataclass(frozen=True)
+class Figure8Measurement:
+    """Fig. 8 measured: the FRFs, the model of the same measurement, and the coherence.
+
+    Parameters
+    ----------
+    measured : FrequencyResponse
+        The measured FRFs, one design a drive.
+    model : FrequencyResponse
+        The model of the same sampled measurement at the same lines.
+    coherence : ndarray, shape (N, 2, 2, F)
+        The coherence of each measured entry.
+    """
+
+    measured: FrequencyResponse
+    model: FrequencyResponse
+    coherence: FloatArray
+
+
 def measure_figure8(
     params: StageParameters, settings: MeasurementSettings | None = None
-) -> tuple[FrequencyResponse, FrequencyResponse]:
+) -> Figure8Measurement:
     """Fig. 8 as the paper made it: FRFs measured for the four heights and the 16 Hz hybrid.
 
     Each drive is measured in the virtual experiment
     (:func:`stagedecouple.experiment.measurement.measure_frf`, default noise and seed);
-    the second result is the model of the same sampled measurement at the
-    same lines (:func:`stagedecouple.experiment.measurement.sampled_model_frf`).
+    the model is that of the same sampled measurement at the same lines
+    (:func:`stagedecouple.experiment.measurement.sampled_model_frf`). The hybrid is
+    (0, L_g2) at the paper's 16 Hz.
 
     Parameters
     ----------
@@ -204,15 +248,18 @@ def measure_figure8(
     --------
     >>> from stagedecouple.experiment.measurement import MeasurementSettings
     >>> quick = MeasurementSettings(f_max_hz=50.0, resolution_hz=5.0, periods=1)
-    >>> measured, model = measure_figure8(StageParameters(), quick)
-    >>> measured.response.shape
-    (5, 2, 2, 10)
+    >>> m = measure_figure8(StageParameters(), quick)
+    >>> m.measured.response.shape, m.coherence.shape
+    ((5, 2, 2, 10), (5, 2, 2, 10))
     """
     cfg = settings or MeasurementSettings()
-    drives = paper_drives(PAPER_CUTOFF_HZ)
+    drives = paper_drives(PAPER_CUTOFF_HZ, params)
     frfs = [measure_frf(params, d, cfg) for d in drives]
     f = frfs[0].frequency_hz
     labels = tuple(d.label for d in drives)
-    measured = FrequencyResponse(f, np.stack([m.response for m in frfs]), labels)
+    kinds = tuple(d.kind for d in drives)
+    measured = FrequencyResponse(f, np.stack([m.response for m in frfs]), labels, kinds)
     model = np.stack([sampled_model_frf(params, d, f, cfg.sample_rate_hz) for d in drives])
-    return measured, FrequencyResponse(f, model, labels)
+    coherence = np.stack([np.ones(m.response.shape) if m.coherence is None else m.coherence
+                          for m in frfs])
+    return Figure8Measurement(measured, FrequencyResponse(f, model, labels, kinds), coherence)

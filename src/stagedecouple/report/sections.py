@@ -1,0 +1,188 @@
+"""What a section of the report is: a data function and a template block.
+
+A :class:`Section` names its template (``templates/sections/<key>.html.j2``), its
+heading (the table of contents lists it) and its data function, a plain
+module-level function ``build(params) -> SectionOutput``. The data function
+computes everything the section shows and returns the files it wants written
+(figures as PNG bytes with their CSV, tables as CSV and Markdown) and the
+context its template reads. It writes nothing itself, so sections can run in
+worker processes side by side (:func:`stagedecouple.report.reproduce.reproduce`)
+and the results folder is still written by one process, atomically.
+
+Adding a section is one template file plus one data function, and one entry in
+:data:`stagedecouple.report.reproduce.SECTIONS`.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+from matplotlib.figure import Figure
+
+from stagedecouple.figures.frequency import DPI, FigureData
+from stagedecouple.model.parameters import StageParameters
+
+
+@dataclass(frozen=True)
+class OutputFile:
+    """One file of the results folder, as bytes.
+
+    Parameters
+    ----------
+    name : str
+        The file name (no folder).
+    data : bytes
+        Its contents.
+    """
+
+    name: str
+    data: bytes
+
+
+@dataclass(frozen=True)
+class FigureFile:
+    """A figure of a section: its PNG and CSV files and the caption under it.
+
+    Parameters
+    ----------
+    name : str
+        The file stem: ``name.png`` and ``name.csv``.
+    png : bytes
+        The rendered figure.
+    csv : bytes
+        The numbers drawn (:meth:`FigureData.to_csv` form).
+    caption : str
+        One line under the figure (plain text).
+    """
+
+    name: str
+    png: bytes
+    csv: bytes
+    caption: str = ""
+
+    @property
+    def files(self) -> tuple[OutputFile, OutputFile]:
+        """``name.png`` and ``name.csv``."""
+        return OutputFile(f"{self.name}.png", self.png), OutputFile(f"{self.name}.csv", self.csv)
+
+
+@dataclass(frozen=True)
+class SectionOutput:
+    """What a section's data function returns.
+
+    Parameters
+    ----------
+    context : mapping
+        What the section's template reads (any picklable values).
+    figures : tuple of FigureFile
+        Its figures, in the order shown; the template refers to them by name.
+    files : tuple of OutputFile
+        Its other files (tables' CSV and Markdown, stage files…).
+    """
+
+    context: Mapping[str, Any] = field(default_factory=dict)
+    figures: tuple[FigureFile, ...] = ()
+    files: tuple[OutputFile, ...] = ()
+
+    def all_files(self) -> tuple[OutputFile, ...]:
+        """Every file of the section: each figure's PNG and CSV, then the others."""
+        return tuple(f for fig in self.figures for f in fig.files) + self.files
+
+
+Build = Callable[[StageParameters], SectionOutput]
+
+
+@dataclass(frozen=True)
+class Section:
+    """One section of the report.
+
+    Parameters
+    ----------
+    key : str
+        Its template, ``templates/sections/<key>.html.j2``, and its HTML id.
+    title : str
+        Its heading, listed in the table of contents.
+    build : callable
+        ``build(params) -> SectionOutput``, a module-level function (it may run in
+        another process).
+    progress : str
+        What the progress line says when it is done.
+    """
+
+    key: str
+    title: str
+    build: Build
+    progress: str
+
+
+class Tabular(Protocol):
+    """Anything with a CSV and a Markdown form (:class:`~stagedecouple.io.tables.Table`, …)."""
+
+    def to_csv(self) -> str: ...
+
+    def to_markdown(self) -> str: ...
+
+
+def render_png(fig: Figure) -> bytes:
+    """The figure as PNG bytes at :data:`~stagedecouple.figures.frequency.DPI`.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+
+    Examples
+    --------
+    >>> fig = Figure(figsize=(1, 1))
+    >>> render_png(fig)[:4]
+    b'\\x89PNG'
+    """
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=DPI)
+    return buffer.getvalue()
+
+
+def figure_file(name: str, pair: tuple[Figure, FigureData], caption: str = "") -> FigureFile:
+    """A figure and its data as a :class:`FigureFile` (rendered now).
+
+    Parameters
+    ----------
+    name : str
+        The file stem.
+    pair : (Figure, FigureData)
+        What a figure function returns.
+    caption : str, optional
+        One line under the figure.
+
+    Examples
+    --------
+    >>> fig = Figure(figsize=(1, 1))
+    >>> f = figure_file("a", (fig, FigureData.from_columns({"x": [1.0]})), "A line.")
+    >>> [o.name for o in f.files], f.csv
+    (['a.png', 'a.csv'], b'x\\n1.0\\n')
+    """
+    fig, data = pair
+    return FigureFile(name, render_png(fig), data.to_csv_text().encode("utf-8"), caption)
+
+
+def table_files(name: str, table: Tabular) -> tuple[OutputFile, OutputFile]:
+    """``name.csv`` and ``name.md`` of a table.
+
+    Parameters
+    ----------
+    name : str
+        The file stem.
+    table : Table or any object with ``to_csv`` and ``to_markdown``
+        The table.
+
+    Examples
+    --------
+    >>> from stagedecouple.io.tables import table_of
+    >>> [f.name for f in table_files("t", table_of([("a", "a")], [[1.0]]))]
+    ['t.csv', 't.md']
+    """
+    return (OutputFile(f"{name}.csv", table.to_csv().encode("utf-8")),
+            OutputFile(f"{name}.md", table.to_markdown().encode("utf-8")))
