@@ -30,11 +30,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from matplotlib import rcParams
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
+from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.ticker import LogLocator, MultipleLocator, NullFormatter
+from matplotlib.ticker import MultipleLocator, NullLocator
 from numpy.typing import ArrayLike
 
 from stagedecouple._typing import FloatArray
@@ -329,8 +331,19 @@ def _panel_title(entry: str, lettered: bool) -> str:
     return f"({_PANEL_LETTER[entry]}) {name}" if lettered else name
 
 
+_MINOR_DECADES = 10.0 ** np.arange(-4, 8)
+_MINOR_X = (_MINOR_DECADES[:, None] * np.arange(2, 10)[None, :]).ravel()
+"""Where a log frequency axis gets a minor grid line: 2…9 × 10ⁿ, 10⁻⁴ to 10⁸ Hz."""
+_MINOR_Y = ((10.0 ** np.arange(-20, 12))[:, None] * np.arange(2, 10)[None, :]).ravel()
+
+
 def style_frequency_axis(ax: Axes) -> None:
-    """A log frequency axis in Hz with minor ticks and a light grid.
+    """A log frequency axis in Hz with a light major and minor grid.
+
+    The minor grid (2…9 × 10ⁿ) is one line collection rather than two dozen minor
+    ticks an axes: matplotlib lays out every tick of every axes several times per
+    saved figure, and the minor ticks of the Bode panels were most of the time
+    ``reproduce`` spent rendering.
 
     Parameters
     ----------
@@ -341,14 +354,44 @@ def style_frequency_axis(ax: Axes) -> None:
     --------
     >>> ax = Figure().subplots()
     >>> style_frequency_axis(ax)
-    >>> ax.get_xscale()
-    'log'
+    >>> ax.get_xscale(), len(ax.collections)
+    ('log', 1)
     """
     ax.set_xscale("log")
-    ax.xaxis.set_minor_locator(LogLocator(base=10.0, subs=tuple(np.arange(2, 10)), numticks=100))
-    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.grid(True, which="major", linewidth=0.8, alpha=0.6)
-    ax.grid(True, which="minor", linewidth=0.4, alpha=0.3)
+    minor_log_grid(ax, "x")
+
+
+def minor_log_grid(ax: Axes, axis: str = "x") -> None:
+    """A light minor grid at 2…9 × 10ⁿ on a log axis, as one line collection (no minor ticks).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes.
+    axis : {"x", "y"}
+        Which axis is logarithmic.
+
+    Examples
+    --------
+    >>> ax = Figure().subplots()
+    >>> ax.set_yscale("log")
+    >>> minor_log_grid(ax, "y")
+    >>> len(ax.collections), len(ax.yaxis.get_minorticklocs())
+    (1, 0)
+    """
+    if axis == "x":
+        ax.xaxis.set_minor_locator(NullLocator())
+        segments = [[(v, 0.0), (v, 1.0)] for v in _MINOR_X]
+        transform = ax.get_xaxis_transform()
+    else:
+        ax.yaxis.set_minor_locator(NullLocator())
+        segments = [[(0.0, v), (1.0, v)] for v in _MINOR_Y]
+        transform = ax.get_yaxis_transform()
+    grid = LineCollection(segments, transform=transform, colors=rcParams["grid.color"],
+                          linewidths=0.4, alpha=0.3, zorder=0.9)
+    grid.set_label("_minor grid")
+    ax.add_collection(grid, autolim=False)
 
 
 def bode_figure(

@@ -18,12 +18,17 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.ticker import LogLocator, NullFormatter
 
 from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import DriveKind
 from stagedecouple.errors import InputError
-from stagedecouple.figures.frequency import FigureData, decibels, style_frequency_axis, unique_slugs
+from stagedecouple.figures.frequency import (
+    FigureData,
+    decibels,
+    minor_log_grid,
+    style_frequency_axis,
+    unique_slugs,
+)
 from stagedecouple.figures.style import drive_styles, legend_label
 from stagedecouple.loop.analysis import LoopAnalysis, Margins, SisoLoop
 
@@ -73,8 +78,7 @@ def _coinciding(loops: Sequence[SisoLoop]) -> list[list[int]]:
 
 def _style_log_y(ax: Axes) -> None:
     ax.set_yscale("log")
-    ax.yaxis.set_minor_locator(LogLocator(base=10.0, subs=tuple(np.arange(2, 10)), numticks=100))
-    ax.yaxis.set_minor_formatter(NullFormatter())
+    minor_log_grid(ax, "y")
 
 
 def sensitivity_figure(

@@ -20,6 +20,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from stagedecouple.figures.frequency import DPI, FigureData
@@ -129,6 +130,11 @@ class Tabular(Protocol):
 def render_png(fig: Figure) -> bytes:
     """The figure as PNG bytes at :data:`~stagedecouple.figures.frequency.DPI`.
 
+    The same pixels as ``fig.savefig(..., dpi=DPI)``, drawn once instead of twice:
+    ``savefig`` of a figure with a layout engine draws it once without rendering to
+    lay it out and then again; here the layout is computed at the output resolution
+    and the figure drawn once (the figure keeps that layout, its engine set to none).
+
     Parameters
     ----------
     fig : matplotlib.figure.Figure
@@ -136,12 +142,19 @@ def render_png(fig: Figure) -> bytes:
 
     Examples
     --------
-    >>> fig = Figure(figsize=(1, 1))
-    >>> render_png(fig)[:4]
-    b'\\x89PNG'
+    >>> fig = Figure(figsize=(1, 1), layout="constrained")
+    >>> _ = fig.subplots().plot([0, 1])
+    >>> render_png(fig)[:4], fig.get_constrained_layout()
+    (b'\\x89PNG', False)
     """
+    fig.set_dpi(DPI)
+    canvas = FigureCanvasAgg(fig)
+    engine = fig.get_layout_engine()
+    if engine is not None:
+        engine.execute(fig)
+        fig.set_layout_engine("none")
     buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=DPI)
+    canvas.print_png(buffer)
     return buffer.getvalue()
 
 
