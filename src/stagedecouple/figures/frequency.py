@@ -382,13 +382,15 @@ def minor_log_grid(ax: Axes, axis: str = "x") -> None:
     """
     if axis == "x":
         ax.xaxis.set_minor_locator(NullLocator())
-        segments = [[(v, 0.0), (v, 1.0)] for v in _MINOR_X]
+        ends = np.stack([np.zeros_like(_MINOR_X), np.ones_like(_MINOR_X)], axis=1)
+        segments = np.stack([np.repeat(_MINOR_X[:, None], 2, axis=1), ends], axis=2)
         transform = ax.get_xaxis_transform()
     else:
         ax.yaxis.set_minor_locator(NullLocator())
-        segments = [[(0.0, v), (1.0, v)] for v in _MINOR_Y]
+        ends = np.stack([np.zeros_like(_MINOR_Y), np.ones_like(_MINOR_Y)], axis=1)
+        segments = np.stack([ends, np.repeat(_MINOR_Y[:, None], 2, axis=1)], axis=2)
         transform = ax.get_yaxis_transform()
-    grid = LineCollection(segments, transform=transform, colors=rcParams["grid.color"],
+    grid = LineCollection(list(segments), transform=transform, colors=rcParams["grid.color"],
                           linewidths=0.4, alpha=0.3, zorder=0.9)
     grid.set_label("_minor grid")
     ax.add_collection(grid, autolim=False)

@@ -154,7 +154,7 @@ def render_png(fig: Figure) -> bytes:
         engine.execute(fig)
         fig.set_layout_engine("none")
     buffer = io.BytesIO()
-    canvas.print_png(buffer)
+    canvas.print_png(buffer)  # type: ignore[no-untyped-call]
     return buffer.getvalue()
 
 
