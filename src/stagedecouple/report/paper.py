@@ -57,8 +57,8 @@ def parameter_table(params: StageParameters) -> Table:
     Examples
     --------
     >>> t = parameter_table(StageParameters())
-    >>> t.rows[0], t.rows[-2][:2]
-    (('M_x1', 0.077, 'kg'), ('break frequency of g21', 13.43721...))
+    >>> t.rows[0], t.rows[-2][0], round(float(t.rows[-2][1]), 2)
+    (('M_x1', 0.077, 'kg'), 'break frequency of g21', 13.44)
     """
     rows: list[list[Any]] = [[k, v, UNITS[k]] for k, v in params.to_dict().items()]
     rows += [["a_cor (f_x1 share, CoR drive)", ratio_for_height(params, 0.0), "–"],

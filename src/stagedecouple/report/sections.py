@@ -119,7 +119,7 @@ class Section:
     progress: str
 
 
-class Tabular(Protocol):
+class _Tabular(Protocol):
     """Anything with a CSV and a Markdown form (:class:`~stagedecouple.io.tables.Table`, …)."""
 
     def to_csv(self) -> str: ...
@@ -181,7 +181,7 @@ def figure_file(name: str, pair: tuple[Figure, FigureData], caption: str = "") -
     return FigureFile(name, render_png(fig), data.to_csv_text().encode("utf-8"), caption)
 
 
-def table_files(name: str, table: Tabular) -> tuple[OutputFile, OutputFile]:
+def table_files(name: str, table: _Tabular) -> tuple[OutputFile, OutputFile]:
     """``name.csv`` and ``name.md`` of a table.
 
     Parameters
