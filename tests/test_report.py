@@ -279,9 +279,10 @@ def test_report_table2_is_the_csv(results: Run) -> None:
     assert len(table) == 1 + 6
     for cells, row, row_rigid in zip(table[1:], rows, rigid, strict=True):
         assert cells[0] == row["drive"]
-        assert float(cells[1]) == pytest.approx(float(row["simulated_urad"]), rel=1e-3)
-        assert float(cells[2]) == pytest.approx(float(row_rigid["simulated_urad"]), rel=1e-3)
-        assert cells[3] == (row["experiment_urad"] or "")
+        assert float(cells[1]) == pytest.approx(float(row["simulated_urad"]), abs=0.051)
+        assert float(cells[2]) == pytest.approx(float(row_rigid["simulated_urad"]), abs=0.051)
+        assert (float(cells[3]) if cells[3] else "") == (float(row["experiment_urad"])
+                                                     if row["experiment_urad"] else "")
     assert f"{STAGE.M_x2:g}" in text  # the stage used, not Table I
 
 

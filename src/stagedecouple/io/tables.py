@@ -112,6 +112,32 @@ def format_number(value: Cell, digits: int = 4) -> str:
     return f"{mantissa}×10{str(int(power)).translate(_SUPERSCRIPT)}"
 
 
+def _exponent(value: Cell) -> int | None:
+    """The decimal exponent of a finite non-zero number in positional range, else None."""
+    if value is None or isinstance(value, str):
+        return None
+    x = float(value)
+    if not math.isfinite(x) or x == 0.0:
+        return None
+    e = math.floor(math.log10(abs(x)))
+    return e if -3 <= e < 6 else None
+
+
+def _column_decimals(values: Sequence[Cell], digits: int) -> int | None:
+    """One number of decimals for a column: the fewest its cells need for ``digits``
+    significant digits (so 111.5 and 90.02 read 111.5 and 90.0), None if no number."""
+    exps = [e for e in (_exponent(v) for v in values) if e is not None]
+    return min(max(0, digits - 1 - e) for e in exps) if exps else None
+
+
+def _aligned(value: Cell, digits: int, decimals: int | None) -> str:
+    """A cell with the column's decimals, but never fewer than 2 significant digits."""
+    e = _exponent(value)
+    if e is None or decimals is None or isinstance(value, str) or value is None:
+        return format_number(value, digits)
+    return f"{float(value):.{max(decimals, 1 - e)}f}"
+
+
 @dataclass(frozen=True)
 class Table:
     """Rows of cells under two kinds of header: ``columns`` (CSV) and ``headers`` (people).
@@ -197,12 +223,15 @@ class Table:
         return tuple(j for j in range(1, len(self.columns))
                      if len({format_number(r[j], digits) for r in self.rows}) == 1)
 
-    def to_html(self, digits: int = 4, compact: bool = False, caption: str = "") -> str:
+    def to_html(self, digits: int = 4, compact: bool = False, caption: str = "",
+                align: bool = True) -> str:
         """An HTML ``<table>`` (in a ``<div class="table">``), numbers by :func:`format_number`.
 
-        Numbers are right-aligned (class ``num``); the first column (a name) does
-        not wrap. With ``compact``, the columns of :meth:`constant_columns` are
-        stated once in a line above the table ("Same for every row: …") and left out.
+        Numbers are right-aligned (class ``num``), a column with one number of
+        decimals (the fewest that give its cells ``digits`` significant digits, at
+        least two significant digits a cell); the first column (a name) does not
+        wrap. With ``compact``, the columns of :meth:`constant_columns` are stated
+        once in a line above the table ("Same for every row: …") and left out.
 
         Parameters
         ----------
@@ -212,6 +241,9 @@ class Table:
             State constant columns once above the table (default no).
         caption : str, optional
             A ``<caption>`` (plain text, escaped).
+        align : bool, optional
+            One number of decimals a column (default); False formats each cell on
+            its own (a column of different quantities).
 
         Examples
         --------
@@ -220,6 +252,9 @@ class Table:
         >>> text = t.to_html(compact=True)
         >>> "Same for every row: a [m] = 1" in text, text.count("<th>"), "3×10⁻⁹" in text
         (True, 2, True)
+        >>> t = table_of([("d", "d"), ("v", "v")], [["a", 111.52], ["b", 90.02], ["c", 0.00139]])
+        >>> [c.split(">")[1].split("<")[0] for c in t.to_html().split("<td")[1:]][1::2]
+        ['111.5', '90.0', '0.0014']
         """
         constant = set(self.constant_columns(digits)) if compact else set()
         keep = [j for j in range(len(self.columns)) if j not in constant]
@@ -234,12 +269,15 @@ class Table:
             parts.append(f"<caption>{html.escape(caption)}</caption>")
         parts.append("<thead><tr>" + "".join(f"<th>{html.escape(self.headers[j])}</th>"
                                              for j in keep) + "</tr></thead><tbody>")
+        decimals = {j: _column_decimals([r[j] for r in self.rows], digits) if align else None
+                    for j in keep}
         for row in self.rows:
             cells = []
             for j in keep:
                 value = row[j]
                 cls = "name" if j == 0 else ("num" if not isinstance(value, str) else "text")
-                cells.append(f'<td class="{cls}">{html.escape(format_number(value, digits))}</td>')
+                text = _aligned(value, digits, decimals[j])
+                cells.append(f'<td class="{cls}">{html.escape(text)}</td>')
             parts.append("<tr>" + "".join(cells) + "</tr>")
         parts.append("</tbody></table></div>")
         return "".join(parts)

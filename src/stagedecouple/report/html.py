@@ -74,7 +74,7 @@ def environment() -> jinja2.Environment:
 
 
 def render_table(table: Table, name: str | None = None, digits: int = 4,
-                 compact: bool = True) -> Markup:
+                 compact: bool = True, align: bool = True) -> Markup:
     """A table as HTML through :meth:`Table.to_html`, with links to its CSV and Markdown.
 
     Parameters
@@ -87,6 +87,8 @@ def render_table(table: Table, name: str | None = None, digits: int = 4,
         Significant digits (default 4).
     compact : bool, optional
         State constant columns once above the table (default yes).
+    align : bool, optional
+        One number of decimals a column (default yes).
 
     Examples
     --------
@@ -94,7 +96,7 @@ def render_table(table: Table, name: str | None = None, digits: int = 4,
     >>> str(render_table(table_of([("a", "a")], [[1.0]]), "t"))[:20]
     '<div class="table"><'
     """
-    out = table.to_html(digits=digits, compact=compact)
+    out = table.to_html(digits=digits, compact=compact, align=align)
     if name:
         out += (f'<p class="files">Data: <a href="{escape(name)}.csv">{escape(name)}.csv</a> · '
                 f'<a href="{escape(name)}.md">{escape(name)}.md</a></p>')
@@ -157,8 +159,8 @@ def render_report(page: Page, sections: Sequence[tuple[Section, SectionOutput]])
         return render_figure(figures[name])
 
     def table(t: Table, name: str | None = None, digits: int = 4,
-              compact: bool = True) -> Markup:
-        return render_table(t, name, digits, compact)
+              compact: bool = True, align: bool = True) -> Markup:
+        return render_table(t, name, digits, compact, align)
 
     entries: list[Mapping[str, Any]] = [
         {"key": s.key, "title": s.title, "c": out.context} for s, out in sections
