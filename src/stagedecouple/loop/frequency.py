@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from stagedecouple._typing import ComplexArray, FloatArray
-from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid, resolve_height
+from stagedecouple.drive.drives import Drive, DriveKind, FixedHeight, Hybrid, resolve_height
 from stagedecouple.drive.filters import complementary_denominator, highpass_numerator
 from stagedecouple.errors import InputError
 from stagedecouple.model.parameters import StageParameters
@@ -186,11 +186,14 @@ class FrequencyResponse:
         ``[design, output, input, frequency]``; outputs (x_m, θ_y), inputs (f_x, τ_y).
     labels : tuple of str
         One label per design (drive).
+    kinds : tuple of DriveKind, optional
+        The kind of each design's drive (figures style by it); None if unknown.
     """
 
     frequency_hz: FloatArray
     response: ComplexArray
     labels: tuple[str, ...]
+    kinds: tuple[DriveKind, ...] | None = None
 
     def entry(self, name: str) -> ComplexArray:
         """One transfer function, ``"g11"``, ``"g12"``, ``"g21"`` or ``"g22"``, as ``[N, F]``.
@@ -291,4 +294,4 @@ def frequency_response(
     f = as_frequencies(frequency_hz)
     heights = virtual_heights(params, drives, np.asarray(2j * np.pi * f, dtype=complex))
     return FrequencyResponse(f, response_for_heights(params, heights, f),
-                             tuple(d.label for d in drives))
+                             tuple(d.label for d in drives), tuple(d.kind for d in drives))
