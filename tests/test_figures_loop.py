@@ -18,15 +18,10 @@ from stagedecouple.errors import InputError
 from stagedecouple.figures.frequency import column_slug, save_figure
 from stagedecouple.figures.loop import interaction_figure, scaled_dominance, sensitivity_figure
 from stagedecouple.figures.style import legend_label
-from stagedecouple.loop.analysis import LoopAnalysis, loop_analysis
+from stagedecouple.loop.analysis import LoopAnalysis, loop_analysis, sampled_loop_systems
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import break_frequency_hz
-from stagedecouple.report.loop import (
-    SAMPLE_RATE_HZ,
-    loop_section,
-    sampled_loop_gains,
-    sampled_margins,
-)
+from stagedecouple.report.loop import SAMPLE_RATE_HZ, loop_section
 from stagedecouple.report.sections import SectionOutput
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -262,16 +257,6 @@ def test_loop_margins_are_those_of_the_sampled_loop(
         a.x.margins.phase_margin_deg - lag, abs=0.1)
 
 
-def test_sampled_margins_tend_to_the_continuous_ones(params: StageParameters) -> None:
-    drive = Hybrid()
-    a = loop_analysis(params, drive, np.logspace(0, 3, 301))
-    x, theta = sampled_margins(params, drive, 1e6)
-    assert x.phase_margin_deg == pytest.approx(a.x.margins.phase_margin_deg, abs=0.05)
-    assert theta.modulus_margin == pytest.approx(a.theta.margins.modulus_margin, abs=1e-3)
-    x10, _ = sampled_margins(params, drive, 10e3)
-    assert x10.gain_margin_db < x.gain_margin_db  # faster sampling, more gain margin
-
-
 def test_sampled_loop_gain_against_python_control(params: StageParameters) -> None:
     """The oracle: python-control's ZOH of the plant, Tustin of c1 and the split, in series."""
     import control
@@ -282,7 +267,8 @@ def test_sampled_loop_gain_against_python_control(params: StageParameters) -> No
 
     dt, drive = 1e-4, FixedHeight(-0.033)
     f = np.array([1.0, 20.0, 300.0, 2000.0])
-    lx, lt = sampled_loop_gains(params, drive, f, 1.0 / dt)
+    sx, st = sampled_loop_systems(params, drive, 1.0 / dt)  # the report's margins read these
+    lx, lt = sx.frequency_response(f)[0, 0], st.frequency_response(f)[0, 0]
     p = plant_state_space(params)
     plant = control.c2d(control.ss(p.A, p.B, p.C, p.D), dt, "zoh")
     sp = drive.split(params)

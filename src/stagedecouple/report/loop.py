@@ -2,11 +2,10 @@
 
 The step tests of the report run the loop sampled at 10 kHz (controllers and
 split by Tustin, the plant by zero-order hold), so the margins in its table are
-those of that loop: :func:`sampled_loop_gains` evaluates
-``L_x(z) = [G_zoh(z)]_{x, (f_x1, f_x2)} S_tustin(z) c1_tustin(z)`` and
-``L_θ(z) = [G_zoh(z)]_{θ, τ} c2_tustin(z)`` on ``z = e^{jωT}`` up to just below
-the Nyquist frequency, and :func:`sampled_margins` reads the margins off that
-grid (:func:`stagedecouple.loop.analysis.margins_from_response`). The hold's
+those of that loop, from the kernel's own
+:func:`stagedecouple.loop.analysis.sampled_margins` (the loop gains ``L_x(z)``,
+``L_θ(z)`` of the parts the step test is assembled from, ``step --json``'s
+``margins_sampled``). The hold's
 half-sample delay gives the sampled loops a finite gain margin where the
 continuous ones have none. No computation delay is modelled (the step tests
 have none either).
@@ -25,16 +24,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stagedecouple._typing import ComplexArray, FloatArray
+from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import Drive, Hybrid, format_cutoff
 from stagedecouple.figures.loop import interaction_figure, scaled_dominance, sensitivity_figure
 from stagedecouple.io.tables import Table, table_of
-from stagedecouple.loop.analysis import LoopAnalysis, Margins, loop_analysis, margins_from_response
-from stagedecouple.loop.closed import controller_system
-from stagedecouple.loop.design import design_axis_controllers
-from stagedecouple.model.lti import tustin, zoh
+from stagedecouple.loop.analysis import LoopAnalysis, Margins, loop_analysis, sampled_margins
 from stagedecouple.model.parameters import StageParameters
-from stagedecouple.model.plant import plant_state_space
 from stagedecouple.report.sections import SectionOutput, figure_file, table_files
 from stagedecouple.studies.paper import PAPER_CUTOFF_HZ, paper_drives
 
@@ -46,10 +41,6 @@ LOOP_BAND_HZ = (1.0, 1000.0)
 
 SAMPLE_RATE_HZ = 10e3
 """The sample rate of the loop whose margins the table gives (that of the step tests), Hz."""
-
-MARGIN_POINTS = 6000
-"""Points of the log grid (1 mHz to just below Nyquist) the sampled margins are read on."""
-
 
 def loop_drives(params: StageParameters) -> list[Drive]:
     """The drives of Table II: four fixed heights, the hybrid at the break frequency and at 16 Hz.
@@ -65,79 +56,6 @@ def loop_drives(params: StageParameters) -> list[Drive]:
     'hybrid (0.0 mm, -51.0 mm, 16.00 Hz)'
     """
     return [*paper_drives(None, params), paper_drives(PAPER_CUTOFF_HZ, params)[-1]]
-
-
-def sampled_loop_gains(
-    params: StageParameters,
-    drive: Drive,
-    frequency_hz: FloatArray,
-    sample_rate_hz: float = SAMPLE_RATE_HZ,
-    pole_hz: float = 20.0,
-) -> tuple[ComplexArray, ComplexArray]:
-    r"""``L_x`` and ``L_θ`` of the sampled loop at ``z = e^{j 2π f T}``.
-
-    The plant by zero-order hold, the controllers and the split by Tustin, each part
-    on its own, as :func:`stagedecouple.loop.closed.assemble_loop` samples them.
-
-    Parameters
-    ----------
-    params : StageParameters
-        The stage (model and true plant).
-    drive : Drive
-        The thrust distribution.
-    frequency_hz : ndarray
-        Frequencies below the Nyquist frequency, Hz.
-    sample_rate_hz : float, optional
-        The sample rate, Hz (default 10 kHz).
-    pole_hz : float, optional
-        Closed-loop pole frequency of the controllers, Hz (default 20).
-
-    Examples
-    --------
-    Far below the Nyquist frequency the sampled loop gain is the continuous one:
-
-    >>> from stagedecouple.drive.drives import Hybrid
-    >>> p, f = StageParameters(), np.array([1.0, 10.0])
-    >>> lx, _ = sampled_loop_gains(p, Hybrid(), f, 1e6)
-    >>> a = loop_analysis(p, Hybrid(), f)
-    >>> bool(np.allclose(lx, a.x.loop_gain, rtol=1e-4))
-    True
-    """
-    dt = 1.0 / float(sample_rate_hz)
-    c1, c2 = design_axis_controllers(params, pole_hz)
-    plant = zoh(plant_state_space(params), dt).frequency_response(frequency_hz)  # [2, 3, F]
-    split = tustin(drive.split(params), dt).frequency_response(frequency_hz)  # [2, 1, F]
-    k1 = tustin(controller_system(c1), dt).frequency_response(frequency_hz)[0, 0]
-    k2 = tustin(controller_system(c2), dt).frequency_response(frequency_hz)[0, 0]
-    g11 = plant[0, 0] * split[0, 0] + plant[0, 1] * split[1, 0]
-    return np.asarray(g11 * k1, dtype=complex), np.asarray(plant[1, 2] * k2, dtype=complex)
-
-
-def sampled_margins(
-    params: StageParameters, drive: Drive, sample_rate_hz: float = SAMPLE_RATE_HZ
-) -> tuple[Margins, Margins]:
-    """Margins of the x and θ_y loops as sampled (grid method up to just below Nyquist).
-
-    Parameters
-    ----------
-    params : StageParameters
-        The stage.
-    drive : Drive
-        The thrust distribution.
-    sample_rate_hz : float, optional
-        The sample rate, Hz (default 10 kHz).
-
-    Examples
-    --------
-    >>> from stagedecouple.drive.drives import FixedHeight
-    >>> x, theta = sampled_margins(StageParameters(), FixedHeight("cor"))
-    >>> round(x.phase_margin_deg, 1), math.isfinite(x.gain_margin), x.gain_margin > 10
-    (54.0, True, True)
-    """
-    nyquist = 0.5 * float(sample_rate_hz)
-    f = np.geomspace(1e-3, nyquist * (1.0 - 1e-4), MARGIN_POINTS)
-    lx, lt = sampled_loop_gains(params, drive, f, sample_rate_hz)
-    return margins_from_response(f, lx), margins_from_response(f, lt)
 
 
 @dataclass(frozen=True)
@@ -204,7 +122,7 @@ def loop_rows(
     for drive, a in zip(drives, analyses, strict=True):
         f = a.frequency_hz
         band = (f >= lo * (1.0 - 1e-12)) & (f <= hi * (1.0 + 1e-12))
-        x, theta = sampled_margins(params, drive)
+        x, theta = sampled_margins(params, drive, SAMPLE_RATE_HZ)
         sd, sd_hz = _peak(f[band], scaled_dominance(a)[band])
         rga, rga_hz = _peak(f[band], np.abs(a.rga_11 - 1.0)[band])
         d1 = float(np.max(a.column_dominance[0][band]))
