@@ -64,6 +64,11 @@ EXPECTED_FILES = {
     "robustness.png",
     "robust_comparison.csv",
     "robust_comparison.md",
+    "adaptive_estimate.png",
+    "adaptive_peaks.png",
+    "adaptive_comparison.png",
+    "adaptive_comparison.csv",
+    "adaptive_comparison.md",
     "stage.toml",
     "report.html",
 }
@@ -325,11 +330,28 @@ def test_report_goes_beyond_the_paper(results: Run) -> None:
         costs = {r["drive"]: r for r in csv.DictReader(f)}
     assert float(costs["exact"]["peak_theta_error_urad"]) < 0.1
     # the robustness comparison is a real table, |g21| as written, with the README's sample
-    robust_html = section[section.index('<section id="robust">'):]
+    robust_html = section[section.index('<section id="robust">'):
+                          section.index('<section id="adaptive">')]
     (table,) = html_tables(robust_html)
     assert [r[0] for r in table[1:]] == list(rows)
     assert any("|g21|" in h for h in table[0]) and "\\|" not in robust_html
     assert "200 Monte Carlo stages (seed 0" in " ".join(html.unescape(robust_html).split())
+
+
+def test_report_adaptive_section_states_what_the_csv_holds(results: Run) -> None:
+    """The adaptive hybrid's section: its figures, its table from the CSV, computed goals."""
+    text = html.unescape((results.folder / "report.html").read_text(encoding="utf-8"))
+    section = text[text.index('<section id="adaptive">'):text.index('<section id="assumptions">')]
+    for name in ("adaptive_estimate", "adaptive_peaks", "adaptive_comparison"):
+        assert f'alt="{name}"' in section, name
+    with (results.folder / "adaptive_comparison.csv").open(newline="", encoding="utf-8") as f:
+        rows = {r["strategy"]: r for r in csv.DictReader(f)}
+    assert {"CoR", "paper rule", "exact", "adaptive"} <= set(rows)
+    ratio = float(rows["adaptive"]["worst_urad"]) / float(rows["CoR"]["nominal_urad"])
+    assert ratio < 0.2  # the issue's goal, on the report's Monte Carlo set
+    assert f"{ratio:.2f}× the CoR drive's nominal error" in " ".join(section.split())
+    # the true stage of the scenario is described from its parameters, not written in
+    assert "L_g2 -58 mm (model" in section
 
 
 # --------------------------------------------------------------------------- existing folders

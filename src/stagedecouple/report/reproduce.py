@@ -29,6 +29,7 @@ from typing import IO
 from stagedecouple.io.atomic import building_folder, check_output_folder, write_atomic
 from stagedecouple.io.manifest import MANIFEST_NAME, tool_version
 from stagedecouple.model.parameters import StageParameters, save_stage
+from stagedecouple.report.adaptive import adaptive_report_section
 from stagedecouple.report.beyond import costs_section, robust_section, scan_section
 from stagedecouple.report.html import Page, render_report
 from stagedecouple.report.loop import loop_section
@@ -65,13 +66,15 @@ SECTIONS: tuple[Section, ...] = (
             "beyond: scan test (CoR, CoG, hybrid, exact)"),
     Section("robust", "Beyond the paper: robustness to model error", robust_section,
             "beyond: robust design and comparison (Monte Carlo, worst case)"),
+    Section("adaptive", "Beyond the paper: the CoG moves, the drive follows (adaptive hybrid)",
+            adaptive_report_section, "beyond: adaptive hybrid (online CoG estimate)"),
     Section("assumptions", "Assumptions", assumptions_section, "assumptions"),
 )
 """The report's sections, in the order shown. Adding one: a data function returning a
 :class:`~stagedecouple.report.sections.SectionOutput`, a template
 ``templates/sections/<key>.html.j2``, and an entry here."""
 
-_LONGEST_FIRST = ("robust", "fig8_measured", "loop", "table2", "costs", "fig8", "scan")
+_LONGEST_FIRST = ("robust", "adaptive", "fig8_measured", "loop", "table2", "costs", "fig8", "scan")
 """Sections by decreasing cost, so that two workers finish together."""
 
 
