@@ -77,7 +77,7 @@ def test_sweep_options(option: str, value: str, tmp_path_factory: pytest.TempPat
                        capsys: pytest.CaptureFixture[str]) -> None:
     out_file = tmp_path_factory.mktemp("sweep") / "s.csv"
     code, out, err = run(capsys, "sweep", "--vary", "K_y=1000:1400:2", option, value,
-                         "--duration", "0.05", "--csv", "--out", str(out_file), "--json")
+                         "--duration", "0.05", "--out", str(out_file), "--json")
     _check_outcome(code, out, err, (option, "--duration", "--out"))
 
 

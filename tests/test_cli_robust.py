@@ -71,7 +71,8 @@ def test_optimize_json_and_files(capsys: pytest.CaptureFixture[str], tmp_path: P
     assert 1 <= design["drive"]["filter_order"] <= 4
     assert max(design["nominal_peak_force_n"].values()) <= 50.0
     names = {Path(f).name for f in data["files"]}
-    assert names == {"comparison.csv", "comparison.md", "robustness.png", "robustness.csv"}
+    assert names == {"comparison.csv", "comparison.md", "robustness.png", "robustness.csv",
+                     "robust.toml"}
     assert (tmp_path / "robustness.png").read_bytes().startswith(PNG_MAGIC)
     assert (tmp_path / "comparison.md").read_text().count("| hybrid (robust) |") == 1
     assert "robust design" in err

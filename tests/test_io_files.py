@@ -130,7 +130,7 @@ def test_sweep_plot_is_not_overwritten_without_force(
 ) -> None:
     out = tmp_path / "s.csv"
     (tmp_path / "s_peak_theta_error_urad.png").write_bytes(b"my figure")
-    argv = ("sweep", "--vary", "cutoff=5:20:2", "--duration", "0.05", "--csv", "--out", str(out),
+    argv = ("sweep", "--vary", "cutoff=5:20:2", "--duration", "0.05", "--out", str(out),
             "--plot", "peak_theta_error_urad")
     code, text, err = run(capsys, *argv)
     assert_one_line_error(code, text, err, "--plot", "s_peak_theta_error_urad.png", "--force")

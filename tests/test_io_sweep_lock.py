@@ -31,13 +31,13 @@ SMALL = ("sweep", "--vary", "cutoff=5:20:3", "--duration", "0.05")
 def test_a_users_parts_folder_is_never_deleted(
     capsys: pytest.CaptureFixture[str], tmp_path: Path, extra: tuple[str, ...]
 ) -> None:
-    user = tmp_path / "data.parts"
+    user = tmp_path / "data.csv.parts"
     user.mkdir()
     (user / "measurements.csv").write_text("mine\n")
-    code, out, err = run(capsys, *SMALL, "--out", str(tmp_path / "data"), *extra)
-    assert_one_line_error(code, out, err, "data.parts", "measurements.csv", "did not write")
+    code, out, err = run(capsys, *SMALL, "--out", str(tmp_path / "data.csv"), *extra)
+    assert_one_line_error(code, out, err, "data.csv.parts", "measurements.csv", "did not write")
     assert os.listdir(user) == ["measurements.csv"]
-    assert sorted(os.listdir(tmp_path)) == ["data.parts"]
+    assert sorted(os.listdir(tmp_path)) == ["data.csv.parts"]
 
 
 def test_a_parts_folder_without_manifest_is_foreign(

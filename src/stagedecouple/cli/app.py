@@ -8,8 +8,11 @@ experiment, studies, report); importing them registers them on
 from __future__ import annotations
 
 import re
+import signal
 import sys
+import threading
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import typer
@@ -57,13 +60,30 @@ def _expand_list_option(argv: Sequence[str], option: str, words: bool = False) -
 def main(argv: Sequence[str] | None = None) -> None:
     """Run the command line; bad input ends in one line on stderr and exit code 2.
 
-    Ctrl-C at any moment ends in the one line ``interrupted`` and exit code 130
-    (typer turns a KeyboardInterrupt inside a command into exit code 130 silently).
+    Ctrl-C (or SIGTERM) at any moment ends in the one line ``interrupted`` and exit code
+    130 (typer turns a KeyboardInterrupt inside a command into exit code 130 silently).
     """
+    terminate = _on_sigterm_interrupt()
     try:
         _main(argv)
     except KeyboardInterrupt:
         _fail("interrupted", 130)
+    finally:
+        if terminate is not None:
+            signal.signal(signal.SIGTERM, terminate)
+
+
+def _raise_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def _on_sigterm_interrupt() -> Any:
+    """SIGTERM (``kill PID``) ends a run like Ctrl-C: workers stopped, temporary files
+    removed, ``interrupted``, exit 130 (Python's default would die at once, leaving a
+    sweep's worker processes computing). The previous handler, to restore afterwards."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGTERM, _raise_interrupt)
 
 
 def _main(argv: Sequence[str] | None) -> None:
@@ -71,8 +91,12 @@ def _main(argv: Sequence[str] | None) -> None:
     command = typer.main.get_command(app)
     try:
         _refuse_underscored_numbers(args)
+        expanded = _expand_list_option(_expand_list_option(args, "--freq"), "--metric", words=True)
+        if args[0] == "bode":  # bode compares drives: --drive cor cog hybrid, --lfx 0 -0.02
+            expanded = _expand_list_option(_expand_list_option(expanded, "--drive", words=True),
+                                           "--lfx")
         code = command.main(
-            args=_expand_list_option(_expand_list_option(args, "--freq"), "--metric", words=True),
+            args=expanded,
             prog_name="stagedecouple",
             standalone_mode=False,
         )

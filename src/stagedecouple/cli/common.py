@@ -9,6 +9,7 @@ stderr and exit code 2, never a traceback.
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
@@ -32,10 +33,15 @@ if TYPE_CHECKING:  # imported lazily by the commands that use them
 app = typer.Typer(
     name="stagedecouple",
     help="CoR/CoG hybrid-driven decoupling of x and pitch for high-precision scan stages.\n\n"
-         "Units: SI inside (m, N, kg, rad, s); frequencies in Hz; option names say any other "
-         "unit (--step-um, --window-ms, --noise-x-nm). A stage file may carry the design "
-         "([drive], [loop]); options override it. Exit 2: bad input; exit 1: an unstable "
-         "loop or a fit that did not converge.",
+         "Units: SI (m, N, kg, rad, s) wherever an option does not say otherwise; frequencies "
+         "in Hz; an option in another unit says it in its name (--step-um, --window-ms, "
+         "--noise-x-nm), and every metavar names the unit (METRES, HZ, NEWTONS). A stage "
+         "file may carry the design ([drive], [loop]); options override it. --json prints one "
+         "strict JSON document (null for a non-finite number); --out is a file where a "
+         "command writes one table (the format from its extension) and a folder where it "
+         "writes several. Exit 2: bad input; exit 1: an unstable loop or a fit that did not "
+         "converge; exit 130: interrupted (Ctrl-C, SIGTERM).\n\n"
+         "Example:\n\n\b\n  stagedecouple step --drive hybrid --json",
     add_completion=True,
     pretty_exceptions_enable=False,
     rich_markup_mode=None,
@@ -308,5 +314,53 @@ def _text(value: Any) -> str:
 
 
 def _print_json(data: Any) -> None:
-    typer.echo(json.dumps(data, indent=2))
+    """One strict JSON document: non-finite numbers as ``null`` (never ``NaN``/``Infinity``)."""
+    typer.echo(json.dumps(_strict(data), indent=2, allow_nan=False))
 
+
+def _strict(value: Any) -> Any:
+    """``value`` with every non-finite float replaced by ``None`` (numpy values as Python's)."""
+    if hasattr(value, "tolist"):  # a numpy array or scalar
+        value = value.tolist()
+    if isinstance(value, dict):
+        return {key: _strict(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_strict(item) for item in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+TABLE_SUFFIXES = {".csv": "csv", ".parquet": "parquet"}
+"""The table formats ``--out FILE`` writes, by the file's extension."""
+
+
+def _table_format(out: Path, option: str = "--out",
+                  formats: dict[str, str] | None = None) -> str:
+    """The format of the table file ``out`` from its extension; any other refused, naming
+    the option and the extension, before any work starts. A device or FIFO (``/dev/null``,
+    a named pipe) is a stream of the first of ``formats``."""
+    allowed = TABLE_SUFFIXES if formats is None else formats
+    if out.exists() and not out.is_file():  # a device or FIFO (a stream), or a folder
+        return next(iter(allowed.values()))
+    suffix = out.suffix.lower()
+    if suffix not in allowed:
+        shown = f"extension {out.suffix!r}" if out.suffix else "no extension"
+        raise InputError(f"{option} {out}: {shown}; the file's extension gives its format, "
+                         f"one of {', '.join(allowed)}")
+    return allowed[suffix]
+
+
+
+def _exit_if_unstable(loop: ClosedLoop, what: str) -> None:
+    """An unstable loop is exit 1 (a documented outcome, not bad input), one line saying so."""
+    stability = loop.stability()
+    if not stability.stable:
+        typer.echo(f"stagedecouple: error: cannot {what}: the closed loop is "
+                   f"{stability.describe()}", err=True)
+        raise typer.Exit(1)
+
+
+ContinuousOption = Annotated[
+    bool, typer.Option("--continuous", help="The continuous-time loop instead of the sampled one.")
+]

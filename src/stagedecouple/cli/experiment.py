@@ -9,15 +9,19 @@ import numpy as np
 import typer
 
 from stagedecouple import _checks
+from stagedecouple.drive.drives import parse_drive
 from stagedecouple.errors import InputError
 from stagedecouple.io.atomic import check_output_file
 from stagedecouple.io.inputs import check_input_file
-from stagedecouple.loop.design_file import LoopSettings, save_design
+from stagedecouple.loop.design_file import Design, save_design
+from stagedecouple.model.parameters import StageParameters
 
 if TYPE_CHECKING:  # imported lazily by the commands that use them
     from stagedecouple.experiment.identify import Identification
 
 from stagedecouple.cli.common import (
+    CLI_DRIVE_OPTIONS,
+    ContinuousOption,
     CutoffOption,
     DriveOption,
     FilterOrderOption,
@@ -30,24 +34,30 @@ from stagedecouple.cli.common import (
     NominalModelOption,
     PlantOption,
     PoleHzOption,
+    SampleRateOption,
     SeedOption,
     StageOption,
     _checked,
+    _closed_loop,
     _design,
     _design_drive,
+    _exit_if_unstable,
     _loop_settings,
     _notes,
     _on_plant,
     _period_count,
     _print_json,
     _stage,
+    _table_format,
+    _text,
     app,
 )
 
 
 @app.command(short_help="Measure the plant FRF in the virtual closed-loop experiment.")
 def measure(
-    out: Annotated[Path, typer.Option("--out", metavar="FILE.csv", help="FRF file to write.")],
+    out: Annotated[Path, typer.Option("--out", metavar="FILE.csv",
+                                      help="FRF file to write (CSV; or a device/FIFO).")],
     stage: StageOption = None,
     drive: DriveOption = None,
     lfx: LfxOption = None,
@@ -58,15 +68,17 @@ def measure(
     filter_order: FilterOrderOption = None,
     nominal_model: NominalModelOption = None,
     noise_x_nm: Annotated[
-        float, typer.Option("--noise-x-nm", help="Sensor noise on x_m, nm RMS.",
+        float, typer.Option("--noise-x-nm", metavar="NANOMETRES",
+                            help="Sensor noise on x_m, nm RMS.",
                             callback=_checked("--noise-x-nm", _checks.non_negative))
     ] = 1.0,
     noise_theta_urad: Annotated[
-        float, typer.Option("--noise-theta-urad", help="Sensor noise on θ_y, µrad RMS.",
+        float, typer.Option("--noise-theta-urad", metavar="MICRORADIANS",
+                            help="Sensor noise on θ_y, µrad RMS.",
                             callback=_checked("--noise-theta-urad", _checks.non_negative))
     ] = 0.1,
     seed: SeedOption = 0,
-    periods: Annotated[int, typer.Option("--periods", help="Periods averaged.",
+    periods: Annotated[int, typer.Option("--periods", metavar="N", help="Periods averaged.",
                                          callback=_checked("--periods", _period_count))] = 4,
     f_min: Annotated[float, typer.Option("--f-min", metavar="HZ", help="Band start, Hz.")] = 1.0,
     f_max: Annotated[float, typer.Option("--f-max", metavar="HZ", help="Band end, Hz.")] = 1000.0,
@@ -77,13 +89,22 @@ def measure(
         bool, typer.Option("--log-lines", help="Quasi-logarithmic line spacing.")
     ] = False,
     pole_hz: PoleHzOption = None,
+    sample_rate: SampleRateOption = None,
     plant: PlantOption = None,
+    as_json: JsonOption = False,
     force: ForceOption = False,
 ) -> None:
     """Measure the 2×2 plant FRF in closed loop (multisine, sensor noise) into a CSV file.
 
     An existing file is replaced only with ``--force``; a device or FIFO (``/dev/null``,
-    a named pipe) is written into, like ``> FILE`` in a shell.
+    a named pipe) is written into, like ``> FILE`` in a shell. The experiment runs the
+    sampled loop (--sample-rate, default 10 kHz; there is no --continuous). Exit 1: the
+    closed loop is unstable (nothing is measured).
+
+    Example:
+
+    \b
+      stagedecouple measure --lfx 0 --f-max 300 --resolution 2 --periods 2 --out frf.csv
     """
     from stagedecouple.experiment.frf import write_frf
     from stagedecouple.experiment.measurement import MeasurementSettings, measure_frf
@@ -91,15 +112,20 @@ def measure(
     design = _design(stage)
     p = design.stage
     d = _design_drive(design, drive, lfx, cutoff, form, filter_order, low, high)
-    loop = _loop_settings(design, pole_hz, None, False, nominal_model)
+    loop = _loop_settings(design, pole_hz, sample_rate, False, nominal_model)
+    if loop.sample_rate_hz is None:
+        raise InputError("the experiment runs the sampled loop; the stage file's [loop] says "
+                         "continuous = true (give --sample-rate)")
     _notes(p, d)
+    _table_format(out, formats={".csv": "csv"})
     check_output_file(out, force)
-    settings = MeasurementSettings(
+    settings = MeasurementSettings(sample_rate_hz=loop.sample_rate_hz,
         f_min_hz=f_min, f_max_hz=f_max, resolution_hz=resolution,
         spacing="log" if log_lines else "linear", periods=periods,
         noise_x_m=noise_x_nm * 1e-9, noise_theta_rad=noise_theta_urad * 1e-6, seed=seed,
     )
     true, drive_run, controllers = _on_plant(p, d, loop, plant)
+    _exit_if_unstable(_closed_loop(p, d, loop, plant), "measure")
     frf_data = measure_frf(true, drive_run, settings, controllers, pole_hz=loop.pole_hz,
                            nominal_model=loop.nominal_model)
     write_frf(frf_data, out)
@@ -108,6 +134,19 @@ def measure(
         f"; lowest coherence g11 {coherence[0, 0].min():.3f}, g22 {coherence[1, 1].min():.3f}"
     )
     typer.echo(f"wrote {out}: {frf_data.frequency_hz.size} lines, drive {d.label}{worst}", err=True)
+    data: dict[str, Any] = {
+        "out": str(out), "lines": int(frf_data.frequency_hz.size),
+        "drive": d.resolved(p).to_dict(), "drive_label": d.label,
+        "nominal_model": loop.nominal_model, "pole_hz": loop.pole_hz,
+        "sample_rate_hz": loop.sample_rate_hz, "plant": None if plant is None else str(plant),
+        "lowest_coherence": None if coherence is None else {
+            "g11": float(coherence[0, 0].min()), "g22": float(coherence[1, 1].min())},
+    }
+    if as_json:
+        _print_json(data)
+    else:
+        for key, value in data.items():
+            typer.echo(f"{key:<18} {_text(value)}")
 
 
 
@@ -200,9 +239,15 @@ def identify_command(
 
     The stage file gives the known values (M_x2, g, L_fx1, L_fx2) and the start of the fit.
     With --out, the fitted stage is written (motor heights and g included), also when the
-    fit did not converge (the exit code says so).
+    fit did not converge (the exit code says so). Exit 1: the fit did not converge.
+
+    Example:
+
+    \b
+      stagedecouple identify --frf frf.csv --out fitted.toml
     """
     if out is not None:
+        _table_format(out, formats={".toml": "toml"})
         check_output_file(out, force)
     result = _identify_frf(frf_file, stage, lfx, fit, force_lfx)
     if out is not None:
@@ -242,6 +287,12 @@ def tune_command(
     stage: StageOption = None,
     lfx: MeasuredLfxOption = None,
     force_lfx: ForceLfxOption = False,
+    form: FormOption = None,
+    filter_order: FilterOrderOption = None,
+    pole_hz: PoleHzOption = None,
+    sample_rate: SampleRateOption = None,
+    continuous: ContinuousOption = False,
+    nominal_model: NominalModelOption = None,
     as_json: JsonOption = False,
     out: Annotated[
         Path | None,
@@ -254,11 +305,21 @@ def tune_command(
     """Identify the stage from a measured FRF and tune the hybrid drive (exit 1 if no fit).
 
     Prints a_cor, a_cog, the cutoff (break frequency of g21) and the fitted CoG height.
+    --form and --filter-order shape the tuned hybrid; --pole-hz, --sample-rate (or
+    --continuous) and --nominal-model are the loop written as [loop] with --out.
+
+    Example:
+
+    \b
+      stagedecouple tune --frf frf.csv --out tuned.toml
     """
     from stagedecouple.experiment.identify import tune
 
     if out is not None:
+        _table_format(out, formats={".toml": "toml"})
         check_output_file(out, force)
+    settings = _loop_settings(Design(StageParameters()), pole_hz, sample_rate, continuous,
+                              nominal_model)
     result = _identify_frf(frf_file, stage, lfx, force_lfx=force_lfx)
     try:
         tuning = tune(result)
@@ -267,11 +328,14 @@ def tune_command(
             raise
         typer.echo(f"stagedecouple: cannot tune the unconverged fit: {err}", err=True)
         raise typer.Exit(1) from None
-    tuned = tuning.drive().resolved(result.parameters)
+    tuned = parse_drive("hybrid", low=0.0, high=tuning.L_g2, cutoff_hz=tuning.cutoff_hz,
+                        filter_order=filter_order, form=form,
+                        options=CLI_DRIVE_OPTIONS).resolved(result.parameters)
     data: dict[str, Any] = {**tuning.to_dict(), "drive": tuned.to_dict(),
+                            "drive_label": tuned.label, "loop": settings.to_dict(),
                             "converged": result.converged}
     if out is not None and result.converged:
-        save_design(out, result.parameters, tuned, LoopSettings())
+        save_design(out, result.parameters, tuned, settings)
         typer.echo(f"wrote {out}", err=True)
     if as_json:
         _print_json(data)
@@ -284,7 +348,9 @@ def tune_command(
         }
         for key, note in notes.items():
             typer.echo(f"{key:<10} {data[key]:>12.6g} {note}")
-        typer.echo(f"{'drive':<10} {tuned.label}")
+        typer.echo(f"{'drive':<10} {_text(data['drive'])}")
+        typer.echo(f"{'drive_label':<10} {tuned.label}")
+        typer.echo(f"{'loop':<10} {_text(data['loop'])}")
         typer.echo(f"{'converged':<10} {'yes' if result.converged else 'no'}")
     if not result.converged:
         raise typer.Exit(1)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -29,6 +30,7 @@ from stagedecouple.cli.common import (
     _closed_loop,
     _design,
     _design_drive,
+    _exit_if_unstable,
     _loop_settings,
     _notes,
     _on_plant,
@@ -52,7 +54,8 @@ def step(
     high: HighOption = None,
     form: FormOption = None,
     filter_order: FilterOrderOption = None,
-    step_um: Annotated[float, typer.Option("--step-um", help="Step in x*, µm.",
+    step_um: Annotated[float, typer.Option("--step-um", metavar="MICROMETRES",
+                                           help="Step in x*, µm.",
                                            callback=_checked("--step-um", _step_um))] = 100.0,
     pole_hz: PoleHzOption = None,
     sample_rate: SampleRateOption = None,
@@ -69,7 +72,15 @@ def step(
     ] = None,
     force: ForceOption = False,
 ) -> None:
-    """The step test of Fig. 9/10: a step in x*, θ_y* = 0, through the closed loop."""
+    """The step test of Fig. 9/10: a step in x*, θ_y* = 0, through the closed loop.
+
+    Exit 1: the closed loop is unstable (the metrics are still printed).
+
+    Example:
+
+    \b
+      stagedecouple step --drive hybrid --cutoff 16 --json
+    """
     from stagedecouple.figures.frequency import save_figure
     from stagedecouple.figures.step import step_figure
     from stagedecouple.loop.timeresp import step_response
@@ -126,10 +137,10 @@ def scan(
         bool, typer.Option("--all-drives", help="Run CoR, CoG, hybrid and exact side by side.")
     ] = False,
     distance_mm: Annotated[
-        float, typer.Option("--distance-mm", help="Length of the move, mm.")
+        float, typer.Option("--distance-mm", metavar="MILLIMETRES", help="Length of the move, mm.")
     ] = 2.0,
     velocity_mm_s: Annotated[
-        float, typer.Option("--velocity-mm-s", help="Scan velocity, mm/s.")
+        float, typer.Option("--velocity-mm-s", metavar="MM/S", help="Scan velocity, mm/s.")
     ] = 20.0,
     acceleration: Annotated[
         float, typer.Option("--acceleration", metavar="M/S2", help="Acceleration bound, m/s².")
@@ -138,7 +149,8 @@ def scan(
         float, typer.Option("--jerk", metavar="M/S3", help="Jerk bound, m/s³.")
     ] = 400.0,
     window_ms: Annotated[
-        float, typer.Option("--window-ms", help="Exposure window for MA and MSD, ms.")
+        float, typer.Option("--window-ms", metavar="MILLISECONDS",
+                                    help="Exposure window for MA and MSD, ms.")
     ] = 10.0,
     feedforward: Annotated[
         str, typer.Option("--feedforward", metavar="model|mass|none",
@@ -159,6 +171,13 @@ def scan(
     """The scan test: MA/MSD of the x and θ_y errors over the exposure window while scanning.
 
     With ``--all-drives`` the JSON is a list, one object a drive; otherwise one object.
+    The scan runs the sampled loop (--sample-rate, default 10 kHz; there is no
+    --continuous). Exit 1: a closed loop is unstable (nothing is run).
+
+    Example:
+
+    \b
+      stagedecouple scan --all-drives
     """
     from stagedecouple.figures.frequency import FigureData, save_figure, unique_slugs
     from stagedecouple.figures.scan import scan_figure, scan_metrics_figure
@@ -193,6 +212,9 @@ def scan(
     profile = ScanProfile(distance_m=distance_mm * 1e-3, velocity_m_s=velocity_mm_s * 1e-3,
                           acceleration_m_s2=acceleration, jerk_m_s3=jerk)
     mode: Any = feedforward
+    for each in drives:
+        _exit_if_unstable(_closed_loop(p, each, replace(loop, sample_rate_hz=rate), plant),
+                          f"run the scan test of {each.label}")
     runs = [_on_plant(p, d, loop, plant) for d in drives]
     results = [
         scan_tests(true, [drive_run], profile, sample_rate_hz=rate, feedforward=mode,

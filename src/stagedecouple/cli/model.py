@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
+import numpy as np
 import typer
 
+from stagedecouple import _checks
 from stagedecouple.cli.common import (
     CutoffOption,
     DriveOption,
@@ -19,22 +21,36 @@ from stagedecouple.cli.common import (
     LowOption,
     StageOption,
     _check_out_folder,
+    _checked,
     _drive,
     _notes,
     _print_json,
     _save_into,
     _stage,
+    _table_format,
     app,
 )
 from stagedecouple.drive.drives import ratio_for_height
 from stagedecouple.errors import InputError
+from stagedecouple.io.atomic import check_output_file
 from stagedecouple.loop.frequency import frequency_response
 from stagedecouple.model.plant import break_frequency_hz
+
+if TYPE_CHECKING:  # imported lazily by the commands that use them
+    from matplotlib.figure import Figure
+
+    from stagedecouple.figures.frequency import FigureData
 
 
 @app.command(short_help="The stage parameters and derived values (a_cor, a_cog, break frequency).")
 def params(stage: StageOption = None, as_json: JsonOption = False) -> None:
-    """The stage parameters (SI units) and derived values: a_cor, a_cog, break frequency."""
+    """The stage parameters (SI units) and derived values: a_cor, a_cog, break frequency.
+
+    Example:
+
+    \b
+      stagedecouple params --json
+    """
     p = _stage(stage)
     data: dict[str, Any] = dict(p.to_dict())
     data["pitch_stiffness"] = p.pitch_stiffness
@@ -61,12 +77,75 @@ def params(stage: StageOption = None, as_json: JsonOption = False) -> None:
         typer.echo(f"{key:<20} {shown:>12} {units[key]}")
 
 
-@app.command(short_help="The 2×2 frequency response under one drive.")
+def _refuse_non_finite(values: Any, what: str, options: tuple[tuple[str, Any], ...]) -> None:
+    """A finite input that still gives a non-finite result: refused naming the options given."""
+    if np.all(np.isfinite(values)):
+        return
+    given = [option for option, value in options if value is not None] or ["--stage"]
+    raise InputError(f"{what} is not finite for the values given ({', '.join(given)}); "
+                     f"use values of a physical size")
+
+
+def _frequency_grid(freq: list[float] | None, f_min: float | None, f_max: float | None,
+                    points: int | None, require: bool = False) -> Any:
+    """``--freq`` as given, or ``--points`` log-spaced over ``--f-min`` to ``--f-max``."""
+    if freq is not None:
+        if any(v is not None for v in (f_min, f_max, points)):
+            raise InputError("give --freq or --f-min/--f-max/--points, not both")
+        for value in freq:
+            if not 0.0 < value <= MAX_FREQUENCY_HZ:  # False for nan
+                raise InputError(f"--freq {value!r}: a frequency must be positive and finite, "
+                                 f"at most {MAX_FREQUENCY_HZ:g} Hz")
+        return np.asarray(freq, dtype=float)
+    if require and all(v is None for v in (f_min, f_max, points)):
+        raise InputError("Missing option: give --freq HZ [HZ ...], or --f-min, --f-max and "
+                         "--points")
+    lo = 1.0 if f_min is None else f_min
+    hi = 1000.0 if f_max is None else f_max
+    if hi <= lo:
+        raise InputError(f"--f-max {hi:g} must be above --f-min {lo:g}")
+    return np.geomspace(lo, hi, 1000 if points is None else points)
+
+
+MAX_FREQUENCY_HZ = 1e9
+"""The highest frequency a command takes, Hz (a stage's dynamics end far below it)."""
+
+
+def _frequency(option: str, value: Any) -> float:
+    return _checks.positive(option, value, largest=MAX_FREQUENCY_HZ)
+
+
+def _points(option: str, value: Any) -> int:
+    return _checks.count(option, value, low=2, high=100_000)
+
+
+FMinOption = Annotated[
+    float | None, typer.Option("--f-min", metavar="HZ", help="Lowest frequency, Hz (default 1).",
+                               callback=_checked("--f-min", _frequency))
+]
+FMaxOption = Annotated[
+    float | None, typer.Option("--f-max", metavar="HZ",
+                               help="Highest frequency, Hz (default 1000).",
+                               callback=_checked("--f-max", _frequency))
+]
+PointsOption = Annotated[
+    int | None, typer.Option("--points", metavar="N",
+                             help="Frequencies, log-spaced from --f-min to --f-max (default 1000).",
+                             callback=_checked("--points", _points))
+]
+
+
+def _finite_list(option: str, values: list[float]) -> list[float]:
+    return [_checks.finite(option, v) for v in values]
+
+
+@app.command(short_help="The 2×2 frequency response under one drive; or an FRF file.")
 def frf(
     freq: Annotated[
-        list[float],
-        typer.Option("--freq", metavar="HZ [HZ ...]", help="Frequencies in Hz."),
-    ],
+        list[float] | None,
+        typer.Option("--freq", metavar="HZ [HZ ...]",
+                     help="Frequencies in Hz; or give --f-min, --f-max, --points."),
+    ] = None,
     stage: StageOption = None,
     drive: DriveOption = None,
     lfx: LfxOption = None,
@@ -75,13 +154,48 @@ def frf(
     high: HighOption = None,
     form: FormOption = None,
     filter_order: FilterOrderOption = None,
+    f_min: FMinOption = None,
+    f_max: FMaxOption = None,
+    points: PointsOption = None,
     as_json: JsonOption = False,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", metavar="FILE.csv",
+                     help="Write an FRF file (the CSV that identify and tune read)."),
+    ] = None,
+    force: ForceOption = False,
 ) -> None:
-    """The 2×2 frequency response (x_m, θ_y) / (f_x, τ_y) under one drive."""
+    """The 2×2 frequency response (x_m, θ_y) / (f_x, τ_y) of the model under one drive.
+
+    With --out, an FRF file as measure writes it (with '# L_fx' for a fixed height), of the
+    continuous-time model, no noise.
+
+    Example:
+
+    \b
+      stagedecouple frf --drive cor --freq 1 10 100
+    """
     p = _stage(stage)
     d = _drive(drive, lfx, cutoff, form, filter_order, low, high)
+    f = _frequency_grid(freq, f_min, f_max, points, require=True)
+    if out is not None:
+        _table_format(out, formats={".csv": "csv"})
+        check_output_file(out, force)
     _notes(p, d)
-    r = frequency_response(p, [d], freq)
+    r = frequency_response(p, [d], f)
+    _refuse_non_finite(r.response, "the frequency response", (
+        ("--stage", stage), ("--lfx", lfx), ("--cutoff", cutoff), ("--low", low),
+        ("--high", high), ("--freq", freq), ("--f-min", f_min), ("--f-max", f_max)))
+    if out is not None:
+        from stagedecouple.drive.drives import FixedHeight
+        from stagedecouple.experiment.frf import FRF, write_frf
+
+        resolved = d.resolved(p)
+        height = resolved.height if isinstance(resolved, FixedHeight) else None
+        write_frf(FRF(r.frequency_hz, r.response[0],
+                      L_fx=None if height is None else float(height),
+                      comments=(f"model of stagedecouple frf, drive {d.label}",)), out)
+        typer.echo(f"wrote {out}", err=True)
     data = r.to_dict()
     if as_json:
         data.pop("label")
@@ -91,33 +205,82 @@ def frf(
     names = ("g11", "g12", "g21", "g22")
     header = "".join(f"{n + ' mag':>12}{n + ' deg':>10}" for n in names)
     typer.echo(f"{'frequency_hz':>12}{header}")
-    for k, f in enumerate(r.frequency_hz):
+    for k, fk in enumerate(r.frequency_hz):
         cells = "".join(
             f"{data[n]['magnitude'][k]:>12.4e}{data[n]['phase_deg'][k]:>10.2f}" for n in names
         )
-        typer.echo(f"{f:>12.6g}{cells}")
+        typer.echo(f"{fk:>12.6g}{cells}")
 
 
-@app.command(short_help="Figures 6 and 8 of the paper from the model, as PNG and CSV.")
+@app.command(short_help="Bode plots of drives, or Figures 6 and 8 of the paper, as PNG and CSV.")
 def bode(
     out: Annotated[Path, typer.Option("--out", metavar="DIR", help="Folder for PNGs and CSVs.")],
     stage: StageOption = None,
+    drive: Annotated[
+        list[str] | None,
+        typer.Option("--drive", metavar="cor|cog|hybrid|exact [...]",
+                     help="Drives to compare (repeat, or a list); default Figures 6 and 8."),
+    ] = None,
+    lfx: Annotated[
+        list[float] | None,
+        typer.Option("--lfx", metavar="METRES [...]",
+                     help="Fixed virtual heights to compare too, m above the CoR (repeat).",
+                     callback=_checked("--lfx", _finite_list)),
+    ] = None,
     cutoff: CutoffOption = None,
     low: LowOption = None,
     high: HighOption = None,
+    form: FormOption = None,
+    filter_order: FilterOrderOption = None,
+    f_min: FMinOption = None,
+    f_max: FMaxOption = None,
+    points: PointsOption = None,
+    as_json: JsonOption = False,
     force: ForceOption = False,
 ) -> None:
-    """Fig. 6 (g21 over L_fx) and the model's Fig. 8 (all g_ij), as PNG with CSV beside."""
-    from stagedecouple.figures.frequency import figure6, figure8_model, save_figure
+    """Bode plots of the 2×2 model response under the drives given (bode.png, bode.csv).
+
+    Without --drive or --lfx: Fig. 6 (g21 over L_fx) and the model's Fig. 8 (all g_ij,
+    the hybrid at --cutoff), as PNG with CSV beside. --low, --high, --cutoff, --form and
+    --filter-order set every hybrid among the drives.
+
+    Example:
+
+    \b
+      stagedecouple bode --drive cor cog hybrid --f-min 1 --f-max 300 --points 200 --out bode
+    """
+    from stagedecouple.figures.frequency import bode_figure, figure6, figure8_model, save_figure
 
     p = _stage(stage)
+    f = _frequency_grid(None, f_min, f_max, points)
     _check_out_folder(out, force)
-    figures = (("fig6", figure6(p)), ("fig8", figure8_model(p, cutoff_hz=cutoff)))
+    drives = [_drive(name, None, cutoff, form, filter_order, low, high) for name in drive or []]
+    drives += [_drive(None, height) for height in lfx or []]
+    if drives:
+        hybrid_only = [o for o, v in (("--low", low), ("--high", high), ("--form", form),
+                                      ("--filter-order", filter_order)) if v is not None]
+        if hybrid_only and not any(name.lower() == "hybrid" for name in drive or []):
+            raise InputError(f"{hybrid_only[0]} needs --drive hybrid among the drives")
+        for d in drives:
+            _notes(p, d)
+        response = frequency_response(p, drives, f)
+        _refuse_non_finite(response.response, "the frequency response", (
+            ("--stage", stage), ("--lfx", lfx), ("--cutoff", cutoff), ("--low", low),
+            ("--high", high), ("--f-min", f_min), ("--f-max", f_max)))
+        figures: tuple[tuple[str, tuple[Figure, FigureData]], ...] = (
+            ("bode", bode_figure(response)),)
+    else:
+        figures = (("fig6", figure6(p, f)), ("fig8", figure8_model(p, cutoff_hz=cutoff,
+                                                                   frequency_hz=f)))
     written = _save_into(out, force, lambda folder: [
         path for name, (fig, data) in figures for path in save_figure(fig, data, folder, name)])
     for name, _ in figures:
         typer.echo(f"wrote {name}.png and {name}.csv", err=True)
+    if as_json:
+        _print_json({"files": [str(path) for path in written],
+                     "drives": [d.resolved(p).to_dict() for d in drives],
+                     "frequency_hz": {"min": float(f[0]), "max": float(f[-1]),
+                                      "points": int(f.size)}})
+        return
     for path in written:
         typer.echo(str(path))
-
-

@@ -9,7 +9,9 @@ import typer
 
 from stagedecouple.cli.common import (
     ForceOption,
+    JsonOption,
     StageOption,
+    _print_json,
     _stage,
     app,
 )
@@ -19,9 +21,21 @@ from stagedecouple.cli.common import (
 def reproduce(
     out: Annotated[Path, typer.Option("--out", metavar="DIR", help="Results folder.")],
     stage: StageOption = None,
+    as_json: JsonOption = False,
     force: ForceOption = False,
 ) -> None:
-    """Every figure and table of the paper, and report.html, into one folder."""
+    """Every figure and table of the paper, and report.html, into one folder.
+
+    The loop is the paper's (poles at 20 Hz; the step tests sampled at 10 kHz, the
+    frequency figures of the continuous model), so there are no loop options; Table II
+    is written for both nominal models (suspended and rigid axis models of c1, c2) side
+    by side. Prints Table II (suspended) as Markdown; --json prints the files too.
+
+    Example:
+
+    \b
+      stagedecouple reproduce --out results
+    """
     import time
 
     from stagedecouple.report.reproduce import reproduce as run_reproduce
@@ -34,6 +48,10 @@ def reproduce(
 
     result = run_reproduce(p, out, force=force, progress=progress)
     typer.echo(f"wrote {len(result.files)} files into {result.folder}", err=True)
+    if as_json:
+        _print_json({"folder": str(result.folder), "files": [str(f) for f in result.files],
+                     "table2": result.table2.to_dict()})
+        return
     typer.echo(result.table2.to_markdown(), nl=False)
 
 

@@ -12,7 +12,7 @@ import typer
 from stagedecouple import _checks
 from stagedecouple.errors import InputError
 from stagedecouple.io.atomic import check_output_file
-from stagedecouple.loop.design_file import LoopSettings
+from stagedecouple.loop.design_file import LoopSettings, save_design
 from stagedecouple.model.parameters import StageParameters
 
 if TYPE_CHECKING:  # imported lazily by the commands that use them
@@ -37,20 +37,25 @@ from stagedecouple.cli.common import (
     _check_out_folder,
     _checked,
     _chunk_count,
+    _closed_loop,
     _design,
     _design_drive,
+    _exit_if_unstable,
     _job_count,
     _loop_settings,
     _notes,
     _print_json,
     _save_into,
+    _table_format,
+    _text,
     app,
 )
 
 
 @app.command(short_help="Evaluate a grid of designs, locally or on a dask cluster.")
 def sweep(
-    out: Annotated[Path, typer.Option("--out", metavar="FILE", help="Table to write.")],
+    out: Annotated[Path, typer.Option("--out", metavar="FILE.parquet|FILE.csv",
+                                      help="Table to write; its extension gives the format.")],
     vary: Annotated[
         list[str],
         typer.Option("--vary", metavar="NAME=START:STOP:COUNT",
@@ -84,15 +89,14 @@ def sweep(
         bool, typer.Option("--continuous", help="Continuous-time loops instead.")
     ] = False,
     duration: DurationOption = 0.4,
-    chunk: Annotated[int, typer.Option("--chunk", help="Designs a chunk.",
+    chunk: Annotated[int, typer.Option("--chunk", metavar="N", help="Designs a chunk.",
                                        callback=_checked("--chunk", _chunk_count))] = 500,
-    jobs: Annotated[int, typer.Option("--jobs", help="Local worker processes.",
+    jobs: Annotated[int, typer.Option("--jobs", metavar="N", help="Local worker processes.",
                                       callback=_checked("--jobs", _job_count))] = 1,
     scheduler: Annotated[
         str | None,
         typer.Option("--scheduler", metavar="ADDRESS", help="dask.distributed scheduler."),
     ] = None,
-    csv_out: Annotated[bool, typer.Option("--csv", help="Write CSV instead of Parquet.")] = False,
     resume: Annotated[bool, typer.Option("--resume", help="Continue an interrupted sweep.")
                       ] = False,
     force: Annotated[bool, typer.Option("--force", help="Replace an existing table (and plot)."
@@ -106,7 +110,17 @@ def sweep(
     ] = None,
     as_json: JsonOption = False,
 ) -> None:
-    """Evaluate every design of a grid; chunks are written as they finish and can resume."""
+    """Evaluate every design of a grid; chunks are written as they finish and can resume.
+
+    --out is one table, its format from the extension (.parquet or .csv). Unstable designs
+    are rows with stable = 0, not an exit code. Killing the sweep (Ctrl-C, SIGTERM) ends
+    its worker processes; --resume continues from the chunks done.
+
+    Example:
+
+    \b
+      stagedecouple sweep --vary cutoff=5:30:6 --duration 0.1 --out sweep.csv
+    """
     import time
 
     from rich.console import Console
@@ -121,6 +135,7 @@ def sweep(
 
     from stagedecouple.studies.sweep import SweepSpec, parse_axis, read_table, run_sweep
 
+    fmt: Any = _table_format(out)
     axes = tuple(parse_axis(v) for v in vary)
     names = {a.name for a in axes}
     if drive is None and lfx is None and "lfx" in names:  # an lfx axis sweeps fixed heights
@@ -137,6 +152,11 @@ def sweep(
     )
     if plot is not None and plot not in spec.metrics:
         raise InputError(f"--plot {plot}: not one of the metrics of this sweep")
+    chosen = plot_axes.split(",") if plot_axes else None
+    if chosen is not None and (plot is None or not 1 <= len(chosen) <= 2
+                               or any(c not in names for c in chosen)):
+        raise InputError(f"--plot-axes {plot_axes}: name one or two of the swept axes "
+                         f"({', '.join(a.name for a in axes)}), with --plot METRIC")
     for suffix in (".png", ".csv") if plot is not None else ():
         check_output_file(out.parent / f"{out.stem}_{plot}{suffix}", force, "--plot")
     start = time.perf_counter()
@@ -152,7 +172,7 @@ def sweep(
         bar.update(task[0], completed=done, total=total)
 
     try:
-        result = run_sweep(spec, out, fmt="csv" if csv_out else "parquet", jobs=jobs,
+        result = run_sweep(spec, out, fmt=fmt, jobs=jobs,
                            scheduler=scheduler, resume=resume, force=force, progress=progress)
     finally:
         if task:
@@ -163,12 +183,14 @@ def sweep(
         from stagedecouple.figures.frequency import save_figure  # matplotlib only for --plot
         from stagedecouple.figures.sweep import sweep_figure
 
-        fig, data = sweep_figure(read_table(out), axes, plot,
-                                 plot_axes.split(",") if plot_axes else None)
+        fig, data = sweep_figure(read_table(out), axes, plot, chosen)
         for path in save_figure(fig, data, out.parent, f"{out.stem}_{plot}"):
             typer.echo(f"wrote {path}", err=True)
     if as_json:
         _print_json(result.to_dict())
+    else:
+        for key, value in result.to_dict().items():
+            typer.echo(f"{key:<16} {_text(value)}")
 
 
 # --- identify and tune commands (issue 4) ---------------------------------------
@@ -280,6 +302,12 @@ def robust_command(
     Default uncertainty: ±10 % on every parameter and a payload moving the CoG by ±20 %.
     Reports the nominal peak θ_y error, Monte Carlo statistics and the worst case found
     (corners plus a local search); exit 1 if a stage of the set makes the loop unstable.
+    The study runs the sampled loop (--sample-rate; there is no --continuous).
+
+    Example:
+
+    \b
+      stagedecouple robust --drive hybrid --samples 50
     """
     from stagedecouple.studies.robust import evaluate_drive, implemented
 
@@ -347,7 +375,8 @@ def optimize_command(
     out: Annotated[
         Path | None,
         typer.Option("--out", metavar="DIR",
-                     help="Write comparison.csv, comparison.md, robustness.png/.csv here."),
+                     help="Write comparison.csv, comparison.md, robustness.png/.csv and "
+                          "robust.toml (the stage with the robust hybrid as [drive]) here."),
     ] = None,
     force: ForceOption = False,
 ) -> None:
@@ -355,6 +384,13 @@ def optimize_command(
 
     The table: CoR, CoG, the paper's hybrid (cutoff at the break frequency, heights 0 and
     L_g2), the robust hybrid and the exact drive; nominal, Monte Carlo and worst case.
+    The study runs the sampled loop (--sample-rate; there is no --continuous); the robust
+    hybrid is of Fig. 7(d) form, so there is no --form. Exit 1: the nominal loop is unstable.
+
+    Example:
+
+    \b
+      stagedecouple optimize --samples 50 --out robust
     """
     from stagedecouple.figures.frequency import save_figure
     from stagedecouple.figures.robust import comparison_figure
@@ -368,17 +404,22 @@ def optimize_command(
     evaluation = _evaluation(loop)
     _check_out_folder(out, force)
     u = _uncertainty(p, tolerance, tol, payload_shift)
+    from stagedecouple.drive.drives import Hybrid
+
+    _exit_if_unstable(_closed_loop(p, Hybrid(), loop, None), "design for robustness")
     say = _elapsed_echo()
     comparison = compare_drives(p, u, n_samples=samples, seed=seed, force_limit_n=force_limit,
                                 evaluation=evaluation, progress=say)
     written: list[Path] = []
+    robust_drive = comparison.design.drive.resolved(p)
     if out is not None:
         fig, fig_data = comparison_figure(comparison)
 
         def save(folder: Path) -> list[Path]:
             return [write_text_atomic(folder / "comparison.csv", comparison.to_csv()),
                     write_text_atomic(folder / "comparison.md", comparison.to_markdown()),
-                    *save_figure(fig, fig_data, folder, "robustness")]
+                    *save_figure(fig, fig_data, folder, "robustness"),
+                    Path(save_design(folder / "robust.toml", p, robust_drive, loop))]
 
         written = _save_into(out, force, save)
         for path in written:
@@ -386,7 +427,7 @@ def optimize_command(
     say("optimize: done")
     if as_json:
         data = {"nominal_model": loop.nominal_model, "pole_hz": loop.pole_hz,
-                **comparison.to_dict()}
+                "drive": robust_drive.to_dict(), **comparison.to_dict()}
         data["files"] = [str(path) for path in written]
         _print_json(data)
     else:

@@ -34,6 +34,7 @@ import os
 import shutil
 import tempfile
 import time
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -460,7 +461,13 @@ def _results(
         return c, run_chunk(spec, c)
 
     parallel = Parallel(n_jobs=jobs, return_as="generator_unordered")
-    yield from parallel(delayed(task)(c) for c in pending)
+    results = parallel(delayed(task)(c) for c in pending)
+    try:
+        yield from results
+    finally:  # interrupted or done: joblib ends its workers; its warning that it cancelled
+        with warnings.catch_warnings():  # the chunks still running is what was asked for
+            warnings.simplefilter("ignore")
+            results.close()
 
 
 def run_sweep(
