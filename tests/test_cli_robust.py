@@ -51,7 +51,7 @@ def test_robust_tol_overrides_and_text_output(capsys: pytest.CaptureFixture[str]
         want.worst.peak_theta_error_urad, rel=1e-9)
     code, out, err = run(capsys, "robust", "--drive", "cor", "--samples", "4")
     assert code == 0, err
-    assert "worst_case_peak_theta_urad" in out
+    assert "worst_case.peak_theta_error_urad" in out  # the JSON's key
 
 
 def test_optimize_json_and_files(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:

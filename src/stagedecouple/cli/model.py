@@ -43,15 +43,34 @@ if TYPE_CHECKING:  # imported lazily by the commands that use them
 
 
 @app.command(short_help="The stage parameters and derived values (a_cor, a_cog, break frequency).")
-def params(stage: StageOption = None, as_json: JsonOption = False) -> None:
+def params(
+    stage: StageOption = None,
+    as_json: JsonOption = False,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", metavar="FILE.toml",
+                     help="Write the stage as a stage file (Table I by default), to edit."),
+    ] = None,
+    force: ForceOption = False,
+) -> None:
     """The stage parameters (SI units) and derived values: a_cor, a_cog, break frequency.
+
+    With --out, the stage file of these parameters (every key of [stage]).
 
     Example:
 
     \b
       stagedecouple params --json
     """
+    if out is not None:
+        _table_format(out, formats={".toml": "toml"})
+        check_output_file(out, force)
     p = _stage(stage)
+    if out is not None:
+        from stagedecouple.loop.design_file import save_design
+
+        save_design(out, p)
+        typer.echo(f"wrote {out}", err=True)
     data: dict[str, Any] = dict(p.to_dict())
     data["pitch_stiffness"] = p.pitch_stiffness
     data["a_cor"] = ratio_for_height(p, 0.0)
@@ -254,11 +273,13 @@ def bode(
     p = _stage(stage)
     f = _frequency_grid(None, f_min, f_max, points)
     _check_out_folder(out, force)
-    drives = [_drive(name, None, cutoff, form, filter_order, low, high) for name in drive or []]
+    drives = [_drive(name, None, cutoff, form, filter_order, low, high)
+              if name.lower() == "hybrid" else _drive(name, None) for name in drive or []]
     drives += [_drive(None, height) for height in lfx or []]
     if drives:
         hybrid_only = [o for o, v in (("--low", low), ("--high", high), ("--form", form),
-                                      ("--filter-order", filter_order)) if v is not None]
+                                      ("--filter-order", filter_order), ("--cutoff", cutoff))
+                       if v is not None]
         if hybrid_only and not any(name.lower() == "hybrid" for name in drive or []):
             raise InputError(f"{hybrid_only[0]} needs --drive hybrid among the drives")
         for d in drives:

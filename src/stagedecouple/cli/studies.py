@@ -332,26 +332,26 @@ def robust_command(
     if as_json:
         _print_json(data)
     else:
-        mc = data["monte_carlo"]["peak_theta_error_urad"]
+        # the JSON's own keys (nested ones dotted); no number (an unstable loop) shown so
+        mc, worst_case = data["monte_carlo"], data["worst_case"]
         rows = {
-            "drive": r.label,
-            "nominal_peak_theta_urad": data["nominal_peak_theta_error_urad"],
-            "nominal_peak_force_n": ", ".join(
-                f"{k} {v:.4g}" for k, v in data["nominal_peak_force_n"].items()),
-            "mc_mean_peak_theta_urad": mc["mean"],
-            "mc_p95_peak_theta_urad": mc["p95"],
-            "mc_max_peak_theta_urad": mc["max"],
-            "mc_fraction_unstable": r.fraction_unstable,
-            "worst_case_peak_theta_urad": data["worst_case"]["peak_theta_error_urad"],
-            "worst_case_found_by": r.worst.source,
-            "nominal_peak_g21_rad_per_n": r.nominal_g21_peak,
-            "mc_max_peak_g21_rad_per_n": r.g21.max,
+            "drive_label": r.label,
+            "nominal_peak_theta_error_urad": data["nominal_peak_theta_error_urad"],
+            "nominal_peak_force_n": data["nominal_peak_force_n"],
+            "nominal_g21_peak_rad_per_n": data["nominal_g21_peak_rad_per_n"],
+            "monte_carlo.peak_theta_error_urad": mc["peak_theta_error_urad"],
+            "monte_carlo.g21_peak_rad_per_n": mc["g21_peak_rad_per_n"],
+            "monte_carlo.fraction_unstable": mc["fraction_unstable"],
+            "worst_case.peak_theta_error_urad": worst_case["peak_theta_error_urad"],
+            "worst_case.source": worst_case["source"],
+            "worst_case.point": {k: v for k, v in r.worst.point.items() if v != 0.0} or "nominal",
         }
         for key, value in rows.items():
-            typer.echo(f"{key:<28} {_shown(value)}")
-        worst = ", ".join(f"{k} {v:+.2f}" for k, v in r.worst.point.items() if v != 0.0)
-        typer.echo(f"{'worst_case_point':<28} {worst or 'nominal'}")
+            shown = _text(value).replace("–", "unstable") if value is not None else "unstable"
+            typer.echo(f"{key:<34} {shown}")
     if not r.worst.stable:
+        typer.echo("warning: a stage of the uncertainty set makes the closed loop UNSTABLE "
+                   "(worst_case.stable is false)", err=True)
         raise typer.Exit(1)
 
 
