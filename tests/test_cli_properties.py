@@ -31,8 +31,10 @@ numbers = st.one_of(
 )
 
 
-def _check_outcome(code: int, out: str, err: str, names: tuple[str, ...]) -> None:
-    """Exit 2 and one line naming one of ``names``; or success with finite strict JSON."""
+def _check_outcome(code: int, out: str, err: str, names: tuple[str, ...],
+                   numbers: tuple[str, ...] = ()) -> None:
+    """Exit 2 and one line naming one of ``names``; or success with finite strict JSON
+    whose ``numbers`` (top-level keys) are numbers, not null (a non-finite result)."""
     assert "Traceback" not in err, err
     if code == 2:
         lines = err.strip().splitlines()
@@ -55,6 +57,9 @@ def _check_outcome(code: int, out: str, err: str, names: tuple[str, ...]) -> Non
                 finite(v)
 
     finite(data)
+    if code == 0:
+        for key in numbers:
+            assert isinstance(data[key], (int, float)), (key, data[key])
 
 
 STEP_OPTIONS = ["--pole-hz", "--sample-rate", "--duration", "--step-um", "--cutoff", "--lfx",
@@ -66,7 +71,8 @@ STEP_OPTIONS = ["--pole-hz", "--sample-rate", "--duration", "--step-um", "--cuto
 def test_step_options(option: str, value: str, capsys: pytest.CaptureFixture[str]) -> None:
     drive = [] if option == "--lfx" else ["--drive", "hybrid"]
     code, out, err = run(capsys, "step", *drive, option, value, "--duration", "0.05", "--json")
-    _check_outcome(code, out, err, (option, "--duration"))
+    _check_outcome(code, out, err, (option, "--duration"),
+                   ("peak_theta_error_urad", "x_final_um", "peak_torque_nm"))
 
 
 @SETTINGS
@@ -157,3 +163,97 @@ def test_frf_files(line: int, replacement: str, frf_lines: list[str],
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     code, out, err = run(capsys, "tune", "--frf", str(path), "--json")
     _check_outcome(code, out, err, (str(path), "--frf"))
+
+
+# --- the options and commands of the finished contract (bode, frf, scan, robust, tune, --out)
+
+@settings(SETTINGS, max_examples=15)  # each writes a PNG
+@given(option=st.sampled_from(["--f-min", "--f-max", "--points", "--lfx", "--cutoff"]),
+       value=numbers)
+def test_bode_options(option: str, value: str, tmp_path_factory: pytest.TempPathFactory,
+                      capsys: pytest.CaptureFixture[str]) -> None:
+    out_dir = tmp_path_factory.mktemp("bode") / "b"
+    drive = ["--lfx"] if option == "--lfx" else ["--drive", "hybrid"]
+    argv = [*drive] if option == "--lfx" else [*drive, option]
+    points = [] if option == "--points" else ["--points", "20"]
+    code, out, err = run(capsys, "bode", *argv, value, *points, "--out", str(out_dir), "--json")
+    _check_outcome(code, out, err, (option, "--f-max", "--f-min"))
+    if code == 0:
+        assert (out_dir / "bode.csv").is_file()
+
+
+@SETTINGS
+@given(option=st.sampled_from(["--freq", "--f-min", "--f-max", "--points", "--lfx"]),
+       value=numbers)
+def test_frf_options(option: str, value: str, capsys: pytest.CaptureFixture[str]) -> None:
+    drive = [] if option == "--lfx" else ["--drive", "cor"]
+    grid = [] if option == "--freq" else ["--points", "5"] if option != "--points" else []
+    code, out, err = run(capsys, "frf", *drive, option, value, *grid, "--json")
+    _check_outcome(code, out, err, (option, "--f-max", "--f-min", "--freq", "--lfx"))
+    if code == 0:
+        data = json.loads(out)
+        assert all(isinstance(m, float) for m in data["g21"]["magnitude"])
+
+
+@SETTINGS
+@given(option=st.sampled_from(["--distance-mm", "--velocity-mm-s", "--acceleration", "--jerk",
+                               "--window-ms", "--pole-hz", "--sample-rate"]), value=numbers)
+def test_scan_options(option: str, value: str, capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = run(capsys, "scan", "--drive", "cor", option, value, "--json")
+    _check_outcome(code, out, err, (option,), ("ma_theta_urad", "msd_theta_urad"))
+
+
+ROBUST_SETTINGS = settings(SETTINGS, max_examples=25)
+
+
+@ROBUST_SETTINGS
+@given(option=st.sampled_from(["--tolerance", "--payload-shift", "--samples", "--seed",
+                               "--pole-hz"]), value=numbers)
+def test_robust_options(option: str, value: str, capsys: pytest.CaptureFixture[str]) -> None:
+    samples = [] if option == "--samples" else ["--samples", "3"]
+    code, out, err = run(capsys, "robust", "--drive", "cor", *samples, option, value, "--json")
+    if option == "--samples" and code == 0:
+        assert json.loads(out)["n_samples"] <= 10**6
+    _check_outcome(code, out, err, (option, "--samples"))
+
+
+@ROBUST_SETTINGS
+@given(option=st.sampled_from(["--pole-hz", "--sample-rate", "--filter-order", "--lfx"]),
+       value=numbers)
+def test_tune_options(option: str, value: str, frf_lines: list[str],
+                      tmp_path_factory: pytest.TempPathFactory,
+                      capsys: pytest.CaptureFixture[str]) -> None:
+    folder = tmp_path_factory.mktemp("tune")
+    frf = folder / "frf.csv"
+    frf.write_text("\n".join(frf_lines) + "\n", encoding="utf-8")
+    code, out, err = run(capsys, "tune", "--frf", str(frf), option, value, "--json",
+                         "--out", str(folder / "t.toml"))
+    _check_outcome(code, out, err, (option, str(frf)), ("cutoff_hz", "L_g2"))
+    if code == 0:
+        assert (folder / "t.toml").is_file()
+
+
+@SETTINGS
+@given(name=st.text(st.characters(min_codepoint=33, max_codepoint=126,
+                                  exclude_characters="/\\"), min_size=1, max_size=12),
+       command=st.sampled_from(["sweep", "frf", "measure", "params"]))
+def test_out_file_names(name: str, command: str, tmp_path_factory: pytest.TempPathFactory,
+                        capsys: pytest.CaptureFixture[str]) -> None:
+    """Any file name: its extension gives a format or it is refused naming --out; the file
+    written is in the format its extension says."""
+    folder = tmp_path_factory.mktemp("out")
+    argv = {"sweep": ["--vary", "cutoff=5:20:2", "--duration", "0.05"],
+            "frf": ["--drive", "cor", "--freq", "1", "10"],
+            "measure": ["--lfx", "0", "--f-max", "30", "--resolution", "10", "--periods", "1"],
+            "params": []}[command]
+    code, _, err = run(capsys, command, *argv, "--out", str(folder / name))
+    if code == 2:
+        _check_outcome(code, "{}", err, ("--out",))
+        assert list(folder.iterdir()) == []  # refused before any work
+        return
+    assert code == 0, err
+    suffix = Path(name).suffix.lower()
+    assert suffix in {"sweep": (".csv", ".parquet"), "frf": (".csv",), "measure": (".csv",),
+                      "params": (".toml",)}[command]
+    head = (folder / name).read_bytes()[:4]
+    assert (head == b"PAR1") == (suffix == ".parquet")

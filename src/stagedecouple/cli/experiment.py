@@ -54,6 +54,10 @@ from stagedecouple.cli.common import (
 )
 
 
+def _band_hz(option: str, value: Any) -> float:
+    return _checks.positive(option, value, largest=1e9)
+
+
 @app.command(short_help="Measure the plant FRF in the virtual closed-loop experiment.")
 def measure(
     out: Annotated[Path, typer.Option("--out", metavar="FILE.csv",
@@ -80,10 +84,13 @@ def measure(
     seed: SeedOption = 0,
     periods: Annotated[int, typer.Option("--periods", metavar="N", help="Periods averaged.",
                                          callback=_checked("--periods", _period_count))] = 4,
-    f_min: Annotated[float, typer.Option("--f-min", metavar="HZ", help="Band start, Hz.")] = 1.0,
-    f_max: Annotated[float, typer.Option("--f-max", metavar="HZ", help="Band end, Hz.")] = 1000.0,
+    f_min: Annotated[float, typer.Option("--f-min", metavar="HZ", help="Band start, Hz.",
+                                         callback=_checked("--f-min", _band_hz))] = 1.0,
+    f_max: Annotated[float, typer.Option("--f-max", metavar="HZ", help="Band end, Hz.",
+                                         callback=_checked("--f-max", _band_hz))] = 1000.0,
     resolution: Annotated[
-        float, typer.Option("--resolution", metavar="HZ", help="Line spacing, Hz.")
+        float, typer.Option("--resolution", metavar="HZ", help="Line spacing, Hz.",
+                            callback=_checked("--resolution", _band_hz))
     ] = 1.0,
     log_lines: Annotated[
         bool, typer.Option("--log-lines", help="Quasi-logarithmic line spacing.")
@@ -118,6 +125,12 @@ def measure(
                          "continuous = true (give --sample-rate)")
     _notes(p, d)
     _table_format(out, formats={".csv": "csv"})
+    if not f_max <= 1e5 * resolution:
+        raise InputError(f"--f-max {f_max:g} at --resolution {resolution:g} is "
+                         f"{f_max / resolution:.3g} lines; at most 100000")
+    _checks.memory(f"a measurement of --periods {periods} at --resolution {resolution:g} Hz "
+                   f"and --sample-rate {loop.sample_rate_hz:g} Hz",
+                   8.0 * 16 * (periods + 1) * loop.sample_rate_hz / resolution)
     check_output_file(out, force)
     settings = MeasurementSettings(sample_rate_hz=loop.sample_rate_hz,
         f_min_hz=f_min, f_max_hz=f_max, resolution_hz=resolution,

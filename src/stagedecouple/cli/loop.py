@@ -9,6 +9,7 @@ from typing import Annotated, Any
 
 import typer
 
+from stagedecouple import _checks
 from stagedecouple.cli.common import (
     CutoffOption,
     DriveOption,
@@ -42,6 +43,7 @@ from stagedecouple.cli.common import (
 )
 from stagedecouple.drive.drives import Drive
 from stagedecouple.errors import InputError
+from stagedecouple.loop.timeresp import MAX_DURATION_S
 
 
 @app.command(short_help="The step test of Figures 9 and 10 through the closed loop.")
@@ -209,8 +211,20 @@ def scan(
                         ("--window-ms", window_ms)):
         if not (math.isfinite(value) and value > 0.0):
             raise InputError(f"{flag} must be positive and finite, got {value!r}")
-    profile = ScanProfile(distance_m=distance_mm * 1e-3, velocity_m_s=velocity_mm_s * 1e-3,
-                          acceleration_m_s2=acceleration, jerk_m_s3=jerk)
+    try:
+        profile = ScanProfile(distance_m=distance_mm * 1e-3, velocity_m_s=velocity_mm_s * 1e-3,
+                              acceleration_m_s2=acceleration, jerk_m_s3=jerk)
+    except InputError as err:  # the library names its fields; say which options they are
+        raise InputError(f"--distance-mm {distance_mm:g}, --velocity-mm-s {velocity_mm_s:g}, "
+                         f"--acceleration {acceleration:g}, --jerk {jerk:g}: {err}") from None
+    seconds = profile.move_time_s + profile.settle_s
+    if not seconds <= MAX_DURATION_S:
+        raise InputError(f"--distance-mm {distance_mm:g} at --velocity-mm-s {velocity_mm_s:g} "
+                         f"is a move of {seconds:.4g} s; at most {MAX_DURATION_S:g} s")
+    if not window_ms * 1e-3 <= seconds:
+        raise InputError(f"--window-ms {window_ms:g} is longer than the move ({seconds:.4g} s)")
+    _checks.memory(f"a scan test of {seconds:.4g} s (--distance-mm / --velocity-mm-s) at "
+                   f"{rate:g} Hz", 8.0 * 24 * len(drives) * seconds * rate)
     mode: Any = feedforward
     for each in drives:
         _exit_if_unstable(_closed_loop(p, each, replace(loop, sample_rate_hz=rate), plant),

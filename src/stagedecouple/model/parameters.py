@@ -149,14 +149,18 @@ class StageParameters:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
+_LARGEST = 1e150
+"""The largest magnitude of a stage value (as :mod:`stagedecouple._checks` takes for options)."""
+
+
 def stage_rules(stage: Mapping[str, Any]) -> list[tuple[str, Any]]:
     """Every rule a stage must obey, as (message, holds) — the one statement of validity.
 
     ``holds`` is a bool for numbers and a mask for arrays (a sweep's designs):
     :class:`StageParameters` raises the first message whose rule fails,
-    :func:`stage_valid` ANDs the masks. The rules: masses, inertia and
-    stiffnesses positive, dampings and ``g`` not negative, two motors at two
-    heights, and a statically stable pitch, ``K_y − M_x2 g L_g2 > 0``.
+    :func:`stage_valid` ANDs the masks. The rules: every magnitude at most 1e150,
+    masses, inertia and stiffnesses positive, dampings and ``g`` not negative, two
+    motors at two heights, and a statically stable pitch, ``K_y − M_x2 g L_g2 > 0``.
 
     Parameters
     ----------
@@ -170,6 +174,9 @@ def stage_rules(stage: Mapping[str, Any]) -> list[tuple[str, Any]]:
     """
     v = stage
     rules: list[tuple[str, Any]] = []
+    for name in parameter_names():  # finite but beyond this, products of them overflow
+        rules.append((f"{name} must be at most {_LARGEST:g} in magnitude, got {_shown(v[name])}",
+                      np.abs(v[name]) <= _LARGEST))
     for name in _POSITIVE:
         rules.append((f"{name} must be positive, got {_shown(v[name])}", v[name] > 0.0))
     for name in (*_NON_NEGATIVE, "g"):
