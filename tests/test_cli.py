@@ -553,9 +553,10 @@ def test_numerical_failure_is_one_line(
 
     monkeypatch.setattr(cli_model, "frequency_response", fail)
     code, out, err = run(capsys, "frf", "--drive", "cor", "--freq", "1")
-    assert code == 1
+    assert code == 2  # exit 1 is only for an unstable loop or an unconverged fit
     assert out == ""
-    assert err.splitlines() == ["stagedecouple: error: numerical failure: Singular matrix"]
+    assert err.splitlines() == [
+        "stagedecouple: error: numerical failure: Singular matrix (for the values given)"]
 
 
 def test_ctrl_c_exits_130_without_traceback(

@@ -36,6 +36,7 @@ def _check_outcome(code: int, out: str, err: str, names: tuple[str, ...],
     """Exit 2 and one line naming one of ``names``; or success with finite strict JSON
     whose ``numbers`` (top-level keys) are numbers, not null (a non-finite result)."""
     assert "Traceback" not in err, err
+    assert "Warning" not in err, err  # no Python warning reaches stderr
     if code == 2:
         lines = err.strip().splitlines()
         assert len(lines) == 1, err
@@ -44,6 +45,9 @@ def _check_outcome(code: int, out: str, err: str, names: tuple[str, ...],
         assert any(name in lines[0] for name in (*names, "UNSTABLE")), (names, lines[0])
         return
     assert code in (0, 1), (code, err)
+    if code == 1 and not out:  # nothing run: an unstable loop (exit 1 is documented for it)
+        assert "UNSTABLE" in err or "did not converge" in err, err
+        return
     data = json.loads(out, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
 
     def finite(value: object) -> None:
@@ -89,17 +93,19 @@ def test_sweep_options(option: str, value: str, tmp_path_factory: pytest.TempPat
 
 @SETTINGS
 @given(option=st.sampled_from(["--seed", "--periods", "--noise-x-nm", "--noise-theta-urad",
-                               "--pole-hz"]), value=numbers)
+                               "--pole-hz", "--f-min", "--f-max", "--resolution",
+                               "--sample-rate"]), value=numbers)
 def test_measure_options(option: str, value: str, tmp_path_factory: pytest.TempPathFactory,
                          capsys: pytest.CaptureFixture[str]) -> None:
     out_file = tmp_path_factory.mktemp("measure") / "frf.csv"
-    code, _, err = run(capsys, "measure", "--lfx", "0", option, value, "--f-max", "50",
-                       "--resolution", "5", "--periods", "1" if option != "--periods" else value,
-                       "--out", str(out_file))
+    given = {"--f-max": "50", "--resolution": "5", "--periods": "1", option: value}
+    code, _, err = run(capsys, "measure", "--lfx", "0",
+                       *(word for pair in given.items() for word in pair), "--out", str(out_file))
     if code == 0:
         assert out_file.is_file()
         return
-    _check_outcome(code, "{}", err, (option, "--periods"))
+    _check_outcome(code, "{}", err, (option, "--periods", "--f-max", "--resolution", "--f-min",
+                                     "--sample-rate"))
 
 
 stage_values = st.one_of(st.floats(allow_nan=True, allow_infinity=True),

@@ -109,8 +109,8 @@ def _main(argv: Sequence[str] | None) -> None:
     except OSError as err:  # a folder or file that cannot be made or read
         where = f"{err.filename}: " if err.filename else ""
         _fail(f"{where}{err.strerror or err}", 2)
-    except np.linalg.LinAlgError as err:
-        _fail(f"numerical failure: {err}", 1)
+    except np.linalg.LinAlgError as err:  # only values given make a design singular: bad input
+        _fail(f"numerical failure: {err} (for the values given)", 2)
     if code == 130:  # typer's answer to a KeyboardInterrupt in the command
         _fail("interrupted", 130)
     if isinstance(code, int) and code != 0:

@@ -132,11 +132,15 @@ def measure(
                    f"and --sample-rate {loop.sample_rate_hz:g} Hz",
                    8.0 * 16 * (periods + 1) * loop.sample_rate_hz / resolution)
     check_output_file(out, force)
-    settings = MeasurementSettings(sample_rate_hz=loop.sample_rate_hz,
-        f_min_hz=f_min, f_max_hz=f_max, resolution_hz=resolution,
-        spacing="log" if log_lines else "linear", periods=periods,
-        noise_x_m=noise_x_nm * 1e-9, noise_theta_rad=noise_theta_urad * 1e-6, seed=seed,
-    )
+    try:
+        settings = MeasurementSettings(
+            sample_rate_hz=loop.sample_rate_hz, f_min_hz=f_min, f_max_hz=f_max,
+            resolution_hz=resolution, spacing="log" if log_lines else "linear", periods=periods,
+            noise_x_m=noise_x_nm * 1e-9, noise_theta_rad=noise_theta_urad * 1e-6, seed=seed,
+        )
+    except InputError as err:  # the library names its fields; say which options they are
+        raise InputError(f"--f-min {f_min:g}, --f-max {f_max:g}, --resolution {resolution:g}, "
+                         f"--sample-rate {loop.sample_rate_hz:g}: {err}") from None
     true, drive_run, controllers = _on_plant(p, d, loop, plant)
     _exit_if_unstable(_closed_loop(p, d, loop, plant), "measure")
     frf_data = measure_frf(true, drive_run, settings, controllers, pole_hz=loop.pole_hz,

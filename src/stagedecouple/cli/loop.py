@@ -99,6 +99,14 @@ def step(
         typer.echo(f"warning: the closed loop is {stability.describe()}", err=True)
     r = step_response(loop, step_m=step_um * 1e-6, duration_s=duration,
                       output_rate_hz=settings.sample_rate_hz or 10e3)
+    numbers = [v for v in r.metrics.to_dict().values() if isinstance(v, float)]
+    if stability.stable and not all(math.isfinite(v) for v in numbers):
+        given = [o for o, v in (("--stage", stage), ("--plant", plant), ("--lfx", lfx),
+                                ("--cutoff", cutoff), ("--low", low), ("--high", high),
+                                ("--step-um", step_um), ("--pole-hz", pole_hz),
+                                ("--sample-rate", sample_rate)) if v is not None]
+        raise InputError(f"the step test is not finite for the values given ({', '.join(given)})"
+                         f"; use values of a physical size")
     if out is not None:
         fig, data = step_figure(r)
         for path in _save_into(out, force, lambda folder: save_figure(fig, data, folder, "step")):
