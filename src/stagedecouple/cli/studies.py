@@ -197,10 +197,22 @@ def sweep(
 
 
 
+def _fraction(option: str, value: Any) -> float:
+    x = _checks.non_negative(option, value)
+    if not x < 1.0:
+        raise InputError(f"{option} must be in [0, 1), got {value!r}")
+    return x
+
+
+def _sample_count(option: str, value: Any) -> int:
+    return _checks.count(option, value, high=100_000)
+
+
 ToleranceOption = Annotated[
     float,
     typer.Option("--tolerance", metavar="REL",
-                 help="Relative tolerance on every stage parameter, not g (0.1 = ±10 %)."),
+                 help="Relative tolerance on every stage parameter, not g (0.1 = ±10 %).",
+                 callback=_checked("--tolerance", _fraction)),
 ]
 TolOption = Annotated[
     list[str] | None,
@@ -210,10 +222,12 @@ TolOption = Annotated[
 PayloadShiftOption = Annotated[
     float,
     typer.Option("--payload-shift", metavar="REL",
-                 help="A payload that moves the CoG by ± this fraction of L_g2 (0: none)."),
+                 help="A payload that moves the CoG by ± this fraction of L_g2 (0: none).",
+                 callback=_checked("--payload-shift", _fraction)),
 ]
 SamplesOption = Annotated[
-    int, typer.Option("--samples", metavar="N", help="Monte Carlo draws.")
+    int, typer.Option("--samples", metavar="N", help="Monte Carlo draws, 1 to 100000.",
+                      callback=_checked("--samples", _sample_count))
 ]
 
 
