@@ -462,11 +462,15 @@ def _results(
 
     parallel = Parallel(n_jobs=jobs, return_as="generator_unordered")
     results = parallel(delayed(task)(c) for c in pending)
-    try:
-        yield from results
-    finally:  # interrupted or done: joblib ends its workers; its warning that it cancelled
-        with warnings.catch_warnings():  # the chunks still running is what was asked for
-            warnings.simplefilter("ignore")
+    # interrupted, joblib ends its workers and warns that it cancelled the chunks still
+    # running (wherever the interrupt lands): that is what was asked for, so only that
+    # warning of joblib's is silenced, while the sweep runs
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=r".*(cancelled|not used)",
+                                category=UserWarning, module=r"joblib\..*")
+        try:
+            yield from results
+        finally:
             results.close()
 
 
