@@ -31,9 +31,12 @@ numbers = st.one_of(
 )
 
 
-def _check_outcome(code: int, out: str, err: str, names: tuple[str, ...]) -> None:
-    """Exit 2 and one line naming one of ``names``; or success with finite strict JSON."""
+def _check_outcome(code: int, out: str, err: str, names: tuple[str, ...],
+                   numbers: tuple[str, ...] = ()) -> None:
+    """Exit 2 and one line naming one of ``names``; or success with finite strict JSON
+    whose ``numbers`` (top-level keys) are numbers, not null (a non-finite result)."""
     assert "Traceback" not in err, err
+    assert "Warning" not in err, err  # no Python warning reaches stderr
     if code == 2:
         lines = err.strip().splitlines()
         assert len(lines) == 1, err
@@ -42,6 +45,9 @@ def _check_outcome(code: int, out: str, err: str, names: tuple[str, ...]) -> Non
         assert any(name in lines[0] for name in (*names, "UNSTABLE")), (names, lines[0])
         return
     assert code in (0, 1), (code, err)
+    if code == 1 and not out:  # nothing run: an unstable loop (exit 1 is documented for it)
+        assert "UNSTABLE" in err or "did not converge" in err, err
+        return
     data = json.loads(out, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
 
     def finite(value: object) -> None:
@@ -55,6 +61,9 @@ def _check_outcome(code: int, out: str, err: str, names: tuple[str, ...]) -> Non
                 finite(v)
 
     finite(data)
+    if code == 0:
+        for key in numbers:
+            assert isinstance(data[key], (int, float)), (key, data[key])
 
 
 STEP_OPTIONS = ["--pole-hz", "--sample-rate", "--duration", "--step-um", "--cutoff", "--lfx",
@@ -66,7 +75,8 @@ STEP_OPTIONS = ["--pole-hz", "--sample-rate", "--duration", "--step-um", "--cuto
 def test_step_options(option: str, value: str, capsys: pytest.CaptureFixture[str]) -> None:
     drive = [] if option == "--lfx" else ["--drive", "hybrid"]
     code, out, err = run(capsys, "step", *drive, option, value, "--duration", "0.05", "--json")
-    _check_outcome(code, out, err, (option, "--duration"))
+    _check_outcome(code, out, err, (option, "--duration"),
+                   ("peak_theta_error_urad", "x_final_um", "peak_torque_nm"))
 
 
 @SETTINGS
@@ -77,23 +87,25 @@ def test_sweep_options(option: str, value: str, tmp_path_factory: pytest.TempPat
                        capsys: pytest.CaptureFixture[str]) -> None:
     out_file = tmp_path_factory.mktemp("sweep") / "s.csv"
     code, out, err = run(capsys, "sweep", "--vary", "K_y=1000:1400:2", option, value,
-                         "--duration", "0.05", "--csv", "--out", str(out_file), "--json")
+                         "--duration", "0.05", "--out", str(out_file), "--json")
     _check_outcome(code, out, err, (option, "--duration", "--out"))
 
 
 @SETTINGS
 @given(option=st.sampled_from(["--seed", "--periods", "--noise-x-nm", "--noise-theta-urad",
-                               "--pole-hz"]), value=numbers)
+                               "--pole-hz", "--f-min", "--f-max", "--resolution",
+                               "--sample-rate"]), value=numbers)
 def test_measure_options(option: str, value: str, tmp_path_factory: pytest.TempPathFactory,
                          capsys: pytest.CaptureFixture[str]) -> None:
     out_file = tmp_path_factory.mktemp("measure") / "frf.csv"
-    code, _, err = run(capsys, "measure", "--lfx", "0", option, value, "--f-max", "50",
-                       "--resolution", "5", "--periods", "1" if option != "--periods" else value,
-                       "--out", str(out_file))
+    given = {"--f-max": "50", "--resolution": "5", "--periods": "1", option: value}
+    code, _, err = run(capsys, "measure", "--lfx", "0",
+                       *(word for pair in given.items() for word in pair), "--out", str(out_file))
     if code == 0:
         assert out_file.is_file()
         return
-    _check_outcome(code, "{}", err, (option, "--periods"))
+    _check_outcome(code, "{}", err, (option, "--periods", "--f-max", "--resolution", "--f-min",
+                                     "--sample-rate"))
 
 
 stage_values = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
@@ -157,3 +169,97 @@ def test_frf_files(line: int, replacement: str, frf_lines: list[str],
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     code, out, err = run(capsys, "tune", "--frf", str(path), "--json")
     _check_outcome(code, out, err, (str(path), "--frf"))
+
+
+# --- the options and commands of the finished contract (bode, frf, scan, robust, tune, --out)
+
+@settings(SETTINGS, max_examples=15)  # each writes a PNG
+@given(option=st.sampled_from(["--f-min", "--f-max", "--points", "--lfx", "--cutoff"]),
+       value=numbers)
+def test_bode_options(option: str, value: str, tmp_path_factory: pytest.TempPathFactory,
+                      capsys: pytest.CaptureFixture[str]) -> None:
+    out_dir = tmp_path_factory.mktemp("bode") / "b"
+    drive = ["--lfx"] if option == "--lfx" else ["--drive", "hybrid"]
+    argv = [*drive] if option == "--lfx" else [*drive, option]
+    points = [] if option == "--points" else ["--points", "20"]
+    code, out, err = run(capsys, "bode", *argv, value, *points, "--out", str(out_dir), "--json")
+    _check_outcome(code, out, err, (option, "--f-max", "--f-min"))
+    if code == 0:
+        assert (out_dir / "bode.csv").is_file()
+
+
+@SETTINGS
+@given(option=st.sampled_from(["--freq", "--f-min", "--f-max", "--points", "--lfx"]),
+       value=numbers)
+def test_frf_options(option: str, value: str, capsys: pytest.CaptureFixture[str]) -> None:
+    drive = [] if option == "--lfx" else ["--drive", "cor"]
+    grid = [] if option == "--freq" else ["--points", "5"] if option != "--points" else []
+    code, out, err = run(capsys, "frf", *drive, option, value, *grid, "--json")
+    _check_outcome(code, out, err, (option, "--f-max", "--f-min", "--freq", "--lfx"))
+    if code == 0:
+        data = json.loads(out)
+        assert all(isinstance(m, float) for m in data["g21"]["magnitude"])
+
+
+@SETTINGS
+@given(option=st.sampled_from(["--distance-mm", "--velocity-mm-s", "--acceleration", "--jerk",
+                               "--window-ms", "--pole-hz", "--sample-rate"]), value=numbers)
+def test_scan_options(option: str, value: str, capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = run(capsys, "scan", "--drive", "cor", option, value, "--json")
+    _check_outcome(code, out, err, (option,), ("ma_theta_urad", "msd_theta_urad"))
+
+
+ROBUST_SETTINGS = settings(SETTINGS, max_examples=25)
+
+
+@ROBUST_SETTINGS
+@given(option=st.sampled_from(["--tolerance", "--payload-shift", "--samples", "--seed",
+                               "--pole-hz"]), value=numbers)
+def test_robust_options(option: str, value: str, capsys: pytest.CaptureFixture[str]) -> None:
+    samples = [] if option == "--samples" else ["--samples", "3"]
+    code, out, err = run(capsys, "robust", "--drive", "cor", *samples, option, value, "--json")
+    if option == "--samples" and code == 0:
+        assert json.loads(out)["n_samples"] <= 10**6
+    _check_outcome(code, out, err, (option, "--samples"))
+
+
+@ROBUST_SETTINGS
+@given(option=st.sampled_from(["--pole-hz", "--sample-rate", "--filter-order", "--lfx"]),
+       value=numbers)
+def test_tune_options(option: str, value: str, frf_lines: list[str],
+                      tmp_path_factory: pytest.TempPathFactory,
+                      capsys: pytest.CaptureFixture[str]) -> None:
+    folder = tmp_path_factory.mktemp("tune")
+    frf = folder / "frf.csv"
+    frf.write_text("\n".join(frf_lines) + "\n", encoding="utf-8")
+    code, out, err = run(capsys, "tune", "--frf", str(frf), option, value, "--json",
+                         "--out", str(folder / "t.toml"))
+    _check_outcome(code, out, err, (option, str(frf)), ("cutoff_hz", "L_g2"))
+    if code == 0:
+        assert (folder / "t.toml").is_file()
+
+
+@SETTINGS
+@given(name=st.text(st.characters(min_codepoint=33, max_codepoint=126,
+                                  exclude_characters="/\\"), min_size=1, max_size=12),
+       command=st.sampled_from(["sweep", "frf", "measure", "params"]))
+def test_out_file_names(name: str, command: str, tmp_path_factory: pytest.TempPathFactory,
+                        capsys: pytest.CaptureFixture[str]) -> None:
+    """Any file name: its extension gives a format or it is refused naming --out; the file
+    written is in the format its extension says."""
+    folder = tmp_path_factory.mktemp("out")
+    argv = {"sweep": ["--vary", "cutoff=5:20:2", "--duration", "0.05"],
+            "frf": ["--drive", "cor", "--freq", "1", "10"],
+            "measure": ["--lfx", "0", "--f-max", "30", "--resolution", "10", "--periods", "1"],
+            "params": []}[command]
+    code, _, err = run(capsys, command, *argv, "--out", str(folder / name))
+    if code == 2:
+        _check_outcome(code, "{}", err, ("--out",))
+        assert list(folder.iterdir()) == []  # refused before any work
+        return
+    assert code == 0, err
+    suffix = Path(name).suffix.lower()
+    assert suffix in {"sweep": (".csv", ".parquet"), "frf": (".csv",), "measure": (".csv",),
+                      "params": (".toml",)}[command]
+    head = (folder / name).read_bytes()[:4]
+    assert (head == b"PAR1") == (suffix == ".parquet")

@@ -9,10 +9,12 @@ import numpy as np
 import typer
 
 from stagedecouple import _checks
+from stagedecouple.drive.drives import parse_drive
 from stagedecouple.errors import InputError
 from stagedecouple.io.atomic import check_output_file
 from stagedecouple.io.inputs import check_input_file
-from stagedecouple.loop.design_file import LoopSettings, save_design
+from stagedecouple.loop.design_file import Design, save_design
+from stagedecouple.model.parameters import StageParameters
 
 if TYPE_CHECKING:  # imported lazily by the commands that use them
     from stagedecouple.experiment.identify import Identification
@@ -20,6 +22,8 @@ if TYPE_CHECKING:  # imported lazily by the commands that use them
     from stagedecouple.loop.design_file import Design
 
 from stagedecouple.cli.common import (
+    CLI_DRIVE_OPTIONS,
+    ContinuousOption,
     CutoffOption,
     DelaySamplesOption,
     DriveOption,
@@ -37,14 +41,18 @@ from stagedecouple.cli.common import (
     SeedOption,
     StageOption,
     _checked,
+    _closed_loop,
     _design,
     _design_drive,
+    _exit_if_unstable,
     _loop_settings,
     _notes,
     _on_plant,
     _period_count,
     _print_json,
     _stage,
+    _table_format,
+    _text,
     app,
 )
 
@@ -114,7 +122,8 @@ def _measurement_settings(
 @app.command(short_help="Measure the plant FRF in the virtual closed-loop experiment.")
 def measure(
     out: Annotated[
-        Path | None, typer.Option("--out", metavar="FILE.csv", help="FRF file to write.")
+        Path | None, typer.Option("--out", metavar="FILE.csv",
+                                  help="FRF file to write (CSV; or a device/FIFO).")
     ] = None,
     log_out: Annotated[
         Path | None,
@@ -132,11 +141,13 @@ def measure(
     filter_order: FilterOrderOption = None,
     nominal_model: NominalModelOption = None,
     noise_x_nm: Annotated[
-        float, typer.Option("--noise-x-nm", help="Sensor noise on x_m, nm RMS.",
+        float, typer.Option("--noise-x-nm", metavar="NANOMETRES",
+                            help="Sensor noise on x_m, nm RMS.",
                             callback=_checked("--noise-x-nm", _checks.non_negative))
     ] = 1.0,
     noise_theta_urad: Annotated[
-        float, typer.Option("--noise-theta-urad", help="Sensor noise on θ_y, µrad RMS.",
+        float, typer.Option("--noise-theta-urad", metavar="MICRORADIANS",
+                            help="Sensor noise on θ_y, µrad RMS.",
                             callback=_checked("--noise-theta-urad", _checks.non_negative))
     ] = 0.1,
     seed: SeedOption = 0,
@@ -147,10 +158,11 @@ def measure(
     log_lines: LogLinesOption = False,
     force_rms: ForceRmsOption = 1.0,
     torque_rms: TorqueRmsOption = 1.0,
-    sample_rate: SampleRateOption = None,
     pole_hz: PoleHzOption = None,
+    sample_rate: SampleRateOption = None,
     plant: PlantOption = None,
     delay_samples: DelaySamplesOption = None,
+    as_json: JsonOption = False,
     force: ForceOption = False,
 ) -> None:
     """Measure the 2×2 plant FRF in closed loop (multisine, sensor noise) into a CSV file.
@@ -158,11 +170,14 @@ def measure(
     With --log-out, the raw records of both experiments (excitation, plant inputs,
     measured outputs, transient period included) are written too, in the format of
     `estimate --log`. An existing file is replaced only with --force; a device or FIFO
-    (/dev/null, a named pipe) is written into, like > FILE in a shell.
+    (/dev/null, a named pipe) is written into, like > FILE in a shell. The experiment
+    runs the sampled loop (--sample-rate, default the stage file's [loop], else 10 kHz;
+    there is no --continuous). Exit 1: the closed loop is unstable (nothing is measured).
 
     Example:
 
-      stagedecouple measure --lfx -0.033 --out frf.csv --log-out log.csv
+    \b
+      stagedecouple measure --lfx 0 --f-max 300 --resolution 2 --periods 2 --out frf.csv
     """
     from stagedecouple.experiment.frf import write_frf
     from stagedecouple.experiment.logs import write_log
@@ -173,17 +188,29 @@ def measure(
     design = _design(stage)
     p = design.stage
     d = _design_drive(design, drive, lfx, cutoff, form, filter_order, low, high)
-    loop = _loop_settings(design, pole_hz, None, False, nominal_model, delay_samples)
-    settings = _measurement_settings(design, sample_rate, f_min, f_max, resolution, log_lines,
-                                     periods, seed, force_rms, torque_rms,
-                                     noise_x_nm * 1e-9, noise_theta_urad * 1e-6)
+    loop = _loop_settings(design, pole_hz, sample_rate, False, nominal_model, delay_samples)
+    if loop.sample_rate_hz is None:
+        raise InputError("the experiment runs the sampled loop; the stage file's [loop] says "
+                         "continuous = true (give --sample-rate)")
     _notes(p, d)
+    if out is not None:
+        _table_format(out, formats={".csv": "csv"})
+    if not f_max <= 1e5 * resolution:
+        raise InputError(f"--f-max {f_max:g} at --resolution {resolution:g} is "
+                         f"{f_max / resolution:.3g} lines; at most 100000")
+    _checks.memory(f"a measurement of --periods {periods} at --resolution {resolution:g} Hz "
+                   f"and --sample-rate {loop.sample_rate_hz:g} Hz",
+                   8.0 * 16 * (periods + 1) * loop.sample_rate_hz / resolution)
+    settings = _measurement_settings(design, loop.sample_rate_hz, f_min, f_max, resolution,
+                                     log_lines, periods, seed, force_rms, torque_rms,
+                                     noise_x_nm * 1e-9, noise_theta_urad * 1e-6)
     for path, option in ((out, "--out"), (log_out, "--log-out")):
         if path is not None:
             check_output_file(path, force, option)
     if out is not None and log_out is not None and out.resolve() == log_out.resolve():
         raise InputError(f"--out and --log-out name the same file {out}")
     true, drive_run, controllers = _on_plant(p, d, loop, plant)
+    _exit_if_unstable(_closed_loop(p, d, loop, plant), "measure")
     log = run_experiment(true, drive_run, settings, controllers, pole_hz=loop.pole_hz,
                          nominal_model=loop.nominal_model,
                          delay_samples=loop.delay_samples)
@@ -192,15 +219,33 @@ def measure(
         write_log(log, log_out)
         typer.echo(f"wrote {log_out}: 2 experiments of {log.periods(1)} periods of "
                    f"{log.period_samples} samples at {settings.sample_rate_hz:g} Hz", err=True)
+    coherence = frf_data.coherence
     if out is not None:
         write_frf(frf_data, out)
-        coherence = frf_data.coherence
         worst = "" if coherence is None else (
             f"; lowest coherence g11 {coherence[0, 0].min():.3f}, "
             f"g22 {coherence[1, 1].min():.3f}"
         )
         typer.echo(f"wrote {out}: {frf_data.frequency_hz.size} lines, drive {d.label}{worst}",
                    err=True)
+    data: dict[str, Any] = {
+        "out": None if out is None else str(out),
+        "log_out": None if log_out is None else str(log_out),
+        "lines": int(frf_data.frequency_hz.size),
+        "drive": d.resolved(p).to_dict(), "drive_label": d.label,
+        "nominal_model": loop.nominal_model, "pole_hz": loop.pole_hz,
+        "sample_rate_hz": loop.sample_rate_hz, "delay_samples": loop.delay_samples,
+        "plant": None if plant is None else str(plant),
+        "lowest_coherence": None if coherence is None else {
+            "g11": float(coherence[0, 0].min()), "g22": float(coherence[1, 1].min())},
+    }
+    if as_json:
+        _print_json(data)
+    else:
+        for key, value in data.items():
+            typer.echo(f"{key:<18} {_text(value)}")
+
+
 
 
 IDENTIFIED_KEYS = ("M_x1", "C_x1", "K_x1", "M_x2", "J_y", "C_y", "K_y", "L_m", "L_g2")
@@ -296,9 +341,15 @@ def identify_command(
 
     The stage file gives the known values (M_x2, g, L_fx1, L_fx2) and the start of the fit.
     With --out, the fitted stage is written (motor heights and g included), also when the
-    fit did not converge (the exit code says so).
+    fit did not converge (the exit code says so). Exit 1: the fit did not converge.
+
+    Example:
+
+    \b
+      stagedecouple identify --frf frf.csv --out fitted.toml
     """
     if out is not None:
+        _table_format(out, formats={".toml": "toml"})
         check_output_file(out, force)
     result = _identify_frf(frf_file, stage, lfx, fit, force_lfx)
     if out is not None:
@@ -338,6 +389,12 @@ def tune_command(
     stage: StageOption = None,
     lfx: MeasuredLfxOption = None,
     force_lfx: ForceLfxOption = False,
+    form: FormOption = None,
+    filter_order: FilterOrderOption = None,
+    pole_hz: PoleHzOption = None,
+    sample_rate: SampleRateOption = None,
+    continuous: ContinuousOption = False,
+    nominal_model: NominalModelOption = None,
     as_json: JsonOption = False,
     out: Annotated[
         Path | None,
@@ -351,11 +408,21 @@ def tune_command(
     """Identify the stage from a measured FRF and tune the hybrid drive (exit 1 if no fit).
 
     Prints a_cor, a_cog, the cutoff (break frequency of g21) and the fitted CoG height.
+    --form and --filter-order shape the tuned hybrid; --pole-hz, --sample-rate (or
+    --continuous) and --nominal-model are the loop written as [loop] with --out.
+
+    Example:
+
+    \b
+      stagedecouple tune --frf frf.csv --out tuned.toml
     """
     from stagedecouple.experiment.identify import tune
 
     if out is not None:
+        _table_format(out, formats={".toml": "toml"})
         check_output_file(out, force)
+    settings = _loop_settings(Design(StageParameters()), pole_hz, sample_rate, continuous,
+                              nominal_model, delay_samples)
     result = _identify_frf(frf_file, stage, lfx, force_lfx=force_lfx)
     try:
         tuning = tune(result)
@@ -364,11 +431,14 @@ def tune_command(
             raise
         typer.echo(f"stagedecouple: cannot tune the unconverged fit: {err}", err=True)
         raise typer.Exit(1) from None
-    tuned = tuning.drive().resolved(result.parameters)
+    tuned = parse_drive("hybrid", low=0.0, high=tuning.L_g2, cutoff_hz=tuning.cutoff_hz,
+                        filter_order=filter_order, form=form,
+                        options=CLI_DRIVE_OPTIONS).resolved(result.parameters)
     data: dict[str, Any] = {**tuning.to_dict(), "drive": tuned.to_dict(),
+                            "drive_label": tuned.label, "loop": settings.to_dict(),
                             "converged": result.converged}
     if out is not None and result.converged:
-        save_design(out, result.parameters, tuned, LoopSettings(delay_samples=delay_samples or 0))
+        save_design(out, result.parameters, tuned, settings)
         typer.echo(f"wrote {out}", err=True)
     if as_json:
         _print_json(data)
@@ -381,7 +451,9 @@ def tune_command(
         }
         for key, note in notes.items():
             typer.echo(f"{key:<10} {data[key]:>12.6g} {note}")
-        typer.echo(f"{'drive':<10} {tuned.label}")
+        typer.echo(f"{'drive':<10} {_text(data['drive'])}")
+        typer.echo(f"{'drive_label':<10} {tuned.label}")
+        typer.echo(f"{'loop':<10} {_text(data['loop'])}")
         typer.echo(f"{'converged':<10} {'yes' if result.converged else 'no'}")
     if not result.converged:
         raise typer.Exit(1)

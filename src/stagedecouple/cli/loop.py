@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
+from stagedecouple import _checks
 from stagedecouple.cli.common import (
     CutoffOption,
     DelaySamplesOption,
@@ -30,6 +32,7 @@ from stagedecouple.cli.common import (
     _closed_loop,
     _design,
     _design_drive,
+    _exit_if_unstable,
     _loop_settings,
     _notes,
     _on_plant,
@@ -41,6 +44,7 @@ from stagedecouple.cli.common import (
 )
 from stagedecouple.drive.drives import Drive
 from stagedecouple.errors import InputError
+from stagedecouple.loop.timeresp import MAX_DURATION_S
 
 
 @app.command(short_help="The step test of Figures 9 and 10 through the closed loop.")
@@ -53,7 +57,8 @@ def step(
     high: HighOption = None,
     form: FormOption = None,
     filter_order: FilterOrderOption = None,
-    step_um: Annotated[float, typer.Option("--step-um", help="Step in x*, µm.",
+    step_um: Annotated[float, typer.Option("--step-um", metavar="MICROMETRES",
+                                           help="Step in x*, µm.",
                                            callback=_checked("--step-um", _step_um))] = 100.0,
     pole_hz: PoleHzOption = None,
     sample_rate: SampleRateOption = None,
@@ -71,7 +76,15 @@ def step(
     ] = None,
     force: ForceOption = False,
 ) -> None:
-    """The step test of Fig. 9/10: a step in x*, θ_y* = 0, through the closed loop."""
+    """The step test of Fig. 9/10: a step in x*, θ_y* = 0, through the closed loop.
+
+    Exit 1: the closed loop is unstable (the metrics are still printed).
+
+    Example:
+
+    \b
+      stagedecouple step --drive hybrid --cutoff 16 --json
+    """
     from stagedecouple.figures.frequency import save_figure
     from stagedecouple.figures.step import step_figure
     from stagedecouple.loop.analysis import loop_margins
@@ -90,6 +103,14 @@ def step(
         typer.echo(f"warning: the closed loop is {stability.describe()}", err=True)
     r = step_response(loop, step_m=step_um * 1e-6, duration_s=duration,
                       output_rate_hz=settings.sample_rate_hz or 10e3)
+    numbers = [v for v in r.metrics.to_dict().values() if isinstance(v, float)]
+    if stability.stable and not all(math.isfinite(v) for v in numbers):
+        given = [o for o, v in (("--stage", stage), ("--plant", plant), ("--lfx", lfx),
+                                ("--cutoff", cutoff), ("--low", low), ("--high", high),
+                                ("--step-um", step_um), ("--pole-hz", pole_hz),
+                                ("--sample-rate", sample_rate)) if v is not None]
+        raise InputError(f"the step test is not finite for the values given ({', '.join(given)})"
+                         f"; use values of a physical size")
     if out is not None:
         fig, data = step_figure(r)
         for path in _save_into(out, force, lambda folder: save_figure(fig, data, folder, "step")):
@@ -142,10 +163,10 @@ def scan(
         bool, typer.Option("--all-drives", help="Run CoR, CoG, hybrid and exact side by side.")
     ] = False,
     distance_mm: Annotated[
-        float, typer.Option("--distance-mm", help="Length of the move, mm.")
+        float, typer.Option("--distance-mm", metavar="MILLIMETRES", help="Length of the move, mm.")
     ] = 2.0,
     velocity_mm_s: Annotated[
-        float, typer.Option("--velocity-mm-s", help="Scan velocity, mm/s.")
+        float, typer.Option("--velocity-mm-s", metavar="MM/S", help="Scan velocity, mm/s.")
     ] = 20.0,
     acceleration: Annotated[
         float, typer.Option("--acceleration", metavar="M/S2", help="Acceleration bound, m/s².")
@@ -154,7 +175,8 @@ def scan(
         float, typer.Option("--jerk", metavar="M/S3", help="Jerk bound, m/s³.")
     ] = 400.0,
     window_ms: Annotated[
-        float, typer.Option("--window-ms", help="Exposure window for MA and MSD, ms.")
+        float, typer.Option("--window-ms", metavar="MILLISECONDS",
+                                    help="Exposure window for MA and MSD, ms.")
     ] = 10.0,
     feedforward: Annotated[
         str, typer.Option("--feedforward", metavar="model|mass|none",
@@ -176,6 +198,13 @@ def scan(
     """The scan test: MA/MSD of the x and θ_y errors over the exposure window while scanning.
 
     With ``--all-drives`` the JSON is a list, one object a drive; otherwise one object.
+    The scan runs the sampled loop (--sample-rate, default 10 kHz; there is no
+    --continuous). Exit 1: a closed loop is unstable (nothing is run).
+
+    Example:
+
+    \b
+      stagedecouple scan --all-drives
     """
     from stagedecouple.figures.frequency import FigureData, save_figure, unique_slugs
     from stagedecouple.figures.scan import scan_figure, scan_metrics_figure
@@ -207,9 +236,24 @@ def scan(
                         ("--window-ms", window_ms)):
         if not (math.isfinite(value) and value > 0.0):
             raise InputError(f"{flag} must be positive and finite, got {value!r}")
-    profile = ScanProfile(distance_m=distance_mm * 1e-3, velocity_m_s=velocity_mm_s * 1e-3,
-                          acceleration_m_s2=acceleration, jerk_m_s3=jerk)
+    try:
+        profile = ScanProfile(distance_m=distance_mm * 1e-3, velocity_m_s=velocity_mm_s * 1e-3,
+                              acceleration_m_s2=acceleration, jerk_m_s3=jerk)
+    except InputError as err:  # the library names its fields; say which options they are
+        raise InputError(f"--distance-mm {distance_mm:g}, --velocity-mm-s {velocity_mm_s:g}, "
+                         f"--acceleration {acceleration:g}, --jerk {jerk:g}: {err}") from None
+    seconds = profile.move_time_s + profile.settle_s
+    if not seconds <= MAX_DURATION_S:
+        raise InputError(f"--distance-mm {distance_mm:g} at --velocity-mm-s {velocity_mm_s:g} "
+                         f"is a move of {seconds:.4g} s; at most {MAX_DURATION_S:g} s")
+    if not window_ms * 1e-3 <= seconds:
+        raise InputError(f"--window-ms {window_ms:g} is longer than the move ({seconds:.4g} s)")
+    _checks.memory(f"a scan test of {seconds:.4g} s (--distance-mm / --velocity-mm-s) at "
+                   f"{rate:g} Hz", 8.0 * 24 * len(drives) * seconds * rate)
     mode: Any = feedforward
+    for each in drives:
+        _exit_if_unstable(_closed_loop(p, each, replace(loop, sample_rate_hz=rate), plant),
+                          f"run the scan test of {each.label}")
     runs = [_on_plant(p, d, loop, plant) for d in drives]
     results = [
         scan_tests(true, [drive_run], profile, sample_rate_hz=rate, feedforward=mode,

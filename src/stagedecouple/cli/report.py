@@ -9,9 +9,11 @@ import typer
 
 from stagedecouple.cli.common import (
     ForceOption,
+    JsonOption,
     StageOption,
     _checked,
     _job_count,
+    _print_json,
     _stage,
     app,
 )
@@ -21,6 +23,7 @@ from stagedecouple.cli.common import (
 def reproduce(
     out: Annotated[Path, typer.Option("--out", metavar="DIR", help="Results folder.")],
     stage: StageOption = None,
+    as_json: JsonOption = False,
     force: ForceOption = False,
     jobs: Annotated[int, typer.Option("--jobs", help="Worker processes for the sections.",
                                       callback=_checked("--jobs", _job_count))] = 2,
@@ -29,11 +32,16 @@ def reproduce(
 
     The sections of the report are computed by --jobs worker processes side by side
     (default 2); report.html embeds every figure, links every CSV beside it and
-    states the command that made it.
+    states the command that made it. The loop is the paper's (poles at 20 Hz; the step
+    tests sampled at 10 kHz, the frequency figures of the continuous model), so there
+    are no loop options; Table II is written for both nominal models (suspended and
+    rigid axis models of c1, c2) side by side. Prints Table II (suspended) as
+    Markdown; --json prints the files too.
 
     Example:
 
-      stagedecouple reproduce --out results --stage tuned.toml
+    \b
+      stagedecouple reproduce --out results
     """
     import shlex
     import time
@@ -55,4 +63,8 @@ def reproduce(
     result = run_reproduce(p, out, force=force, progress=progress, command=command,
                            stage_source=source, jobs=jobs)
     typer.echo(f"wrote {len(result.files)} files into {result.folder}", err=True)
+    if as_json:
+        _print_json({"folder": str(result.folder), "files": [str(f) for f in result.files],
+                     "table2": result.table2.to_dict()})
+        return
     typer.echo(result.table2.to_markdown(), nl=False)

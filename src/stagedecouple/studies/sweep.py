@@ -34,6 +34,7 @@ import os
 import shutil
 import tempfile
 import time
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -465,7 +466,17 @@ def _results(
         return c, run_chunk(spec, c)
 
     parallel = Parallel(n_jobs=jobs, return_as="generator_unordered")
-    yield from parallel(delayed(task)(c) for c in pending)
+    results = parallel(delayed(task)(c) for c in pending)
+    # interrupted, joblib ends its workers and warns that it cancelled the chunks still
+    # running (wherever the interrupt lands): that is what was asked for, so only that
+    # warning of joblib's is silenced, while the sweep runs
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=r".*(cancelled|not used)",
+                                category=UserWarning, module=r"joblib\..*")
+        try:
+            yield from results
+        finally:
+            results.close()
 
 
 def run_sweep(
