@@ -282,8 +282,8 @@ def test_killing_a_parallel_sweep_ends_its_workers(signum: int, tmp_path: Path) 
     psutil = pytest.importorskip("psutil")
     out = tmp_path / "s.parquet"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "stagedecouple", "sweep", "--vary", "cutoff=2:80:60",
-         "--vary", "pole_hz=15:25:40", "--chunk", "20", "--duration", "0.3", "--jobs", "2",
+        [sys.executable, "-m", "stagedecouple", "sweep", "--vary", "cutoff=2:80:200",
+         "--vary", "pole_hz=15:25:100", "--chunk", "20", "--duration", "0.3", "--jobs", "2",
          "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     parent = psutil.Process(proc.pid)
     parts = tmp_path / "s.parquet.parts"

@@ -107,8 +107,8 @@ def test_sigint_to_a_running_sweep(tmp_path: Path) -> None:
     out = tmp_path / "s.parquet"
     parts = tmp_path / "s.parquet.parts"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "stagedecouple", "sweep", "--vary", "cutoff=2:80:60",
-         "--vary", "pole_hz=15:25:40", "--chunk", "20", "--duration", "0.3", "--out", str(out)],
+        [sys.executable, "-m", "stagedecouple", "sweep", "--vary", "cutoff=2:80:200",
+         "--vary", "pole_hz=15:25:100", "--chunk", "20", "--duration", "0.3", "--out", str(out)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and len(list(parts.glob("chunk-*.parquet"))) < 2:

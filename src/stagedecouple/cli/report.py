@@ -25,7 +25,8 @@ def reproduce(
     stage: StageOption = None,
     as_json: JsonOption = False,
     force: ForceOption = False,
-    jobs: Annotated[int, typer.Option("--jobs", help="Worker processes for the sections.",
+    jobs: Annotated[int, typer.Option("--jobs", metavar="N",
+                                      help="Worker processes for the sections.",
                                       callback=_checked("--jobs", _job_count))] = 2,
 ) -> None:
     """Every figure and table of the paper, and report.html, into one folder.

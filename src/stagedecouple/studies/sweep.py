@@ -552,6 +552,13 @@ def run_sweep(
         done_folder = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}.done-"))
         os.replace(folder, done_folder / "parts")
         shutil.rmtree(done_folder, ignore_errors=True)
+    except BaseException:
+        # write_atomic removes its temporary file, but an interrupt that lands between
+        # its creation and the cleanup's reach (inside mkstemp) would leave one: the
+        # folder is locked by this sweep, so any part's temporary file in it is ours
+        for stray in folder.glob(".chunk-???????.parquet.*.tmp"):
+            stray.unlink(missing_ok=True)
+        raise
     finally:
         release(folder / LOCK_NAME, lock)
     return SweepResult(target, spec.size, len(pending), len(done), time.perf_counter() - start)
