@@ -42,7 +42,7 @@ STEP_KEYS = {
     "stable",
 }
 COMMANDS = ("params", "frf", "bode", "step", "reproduce", "measure", "identify", "tune", "scan",
-            "export",
+            "export", "excitation", "estimate", "adapt", "explore",
             "robust", "optimize", "sweep")
 
 
@@ -584,7 +584,7 @@ def test_help(capsys: pytest.CaptureFixture[str], command: str) -> None:
     assert out.startswith("Usage: stagedecouple")
     assert "--help" in out
     if command:
-        assert "--stage" in out
+        assert "--stage" in out or command == "estimate"  # estimate reads a log, not a stage
     else:
         for name in COMMANDS:
             assert name in out

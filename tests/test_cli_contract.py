@@ -35,6 +35,8 @@ ROOT = Path(__file__).resolve().parents[1]
 LOOP_COMMANDS = ("step", "scan", "measure", "tune", "robust", "optimize", "sweep")
 """The commands that close a loop: each takes the loop options or says why not."""
 SLOW_EXAMPLES = {"reproduce", "optimize"}
+SERVERS = {"explore"}
+"""Commands that serve until Ctrl-C: their example is not run, and they print no JSON."""
 
 
 def _help(capsys: pytest.CaptureFixture[str], *command: str) -> str:
@@ -75,7 +77,7 @@ def test_help_examples_run_as_printed(tmp_path: Path, capsys: pytest.CaptureFixt
                                       monkeypatch: pytest.MonkeyPatch) -> None:
     """measure writes the frf.csv that the identify and tune examples read."""
     first = ["measure", "identify", "tune"]
-    rest = [c for c in COMMANDS if c not in first and c not in SLOW_EXAMPLES]
+    rest = [c for c in COMMANDS if c not in first and c not in SLOW_EXAMPLES | SERVERS]
     _run_examples(first + rest, tmp_path, capsys, monkeypatch)
     code, _, err = run(capsys, *_examples(_help(capsys))[0])
     assert code == 0, err
@@ -87,7 +89,7 @@ def test_slow_help_examples_run_as_printed(tmp_path: Path, capsys: pytest.Captur
     _run_examples(sorted(SLOW_EXAMPLES), tmp_path, capsys, monkeypatch)
 
 
-@pytest.mark.parametrize("command", COMMANDS)
+@pytest.mark.parametrize("command", [c for c in COMMANDS if c not in SERVERS])
 def test_every_command_takes_json(command: str, capsys: pytest.CaptureFixture[str]) -> None:
     assert "--json" in _help(capsys, command)
 

@@ -69,7 +69,8 @@ def adapt_command(
 
     Example:
 
-      stagedecouple adapt --plant true.toml --moves 20 --payload-at 10:1.0:0.05 --out adapt
+    \b
+      stagedecouple adapt --moves 8 --payload-at 4:1.0:0.05 --no-retune --out adapt
     """
     from stagedecouple.studies.adaptive import (
         ScenarioSettings,

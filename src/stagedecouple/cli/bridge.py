@@ -65,6 +65,7 @@ def excitation(
 
     Example:
 
+    \b
       stagedecouple excitation --out excitation --periods 8
     """
     from stagedecouple.experiment.program import write_excitation
@@ -136,7 +137,8 @@ def estimate(
 
     Example:
 
-      stagedecouple estimate --log log.csv --out frf.csv
+    \b
+      stagedecouple estimate --log log.csv --out estimated.csv
     """
     from stagedecouple.experiment.estimate import estimate_frf
     from stagedecouple.experiment.frf import write_frf

@@ -178,6 +178,7 @@ def measure(
 
     \b
       stagedecouple measure --lfx 0 --f-max 300 --resolution 2 --periods 2 --out frf.csv
+      stagedecouple measure --lfx 0 --f-max 300 --resolution 2 --periods 2 --log-out log.csv
     """
     from stagedecouple.experiment.frf import write_frf
     from stagedecouple.experiment.logs import write_log
