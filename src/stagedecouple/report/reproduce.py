@@ -102,8 +102,11 @@ def _silent(step: int, total: int, what: str) -> None:
 
 
 def _worker_start() -> None:
-    """In a worker: Ctrl-C is the parent's to handle (it ends the workers)."""
+    """In a worker: Ctrl-C is the parent's to handle (it ends the workers), and SIGTERM,
+    with which the parent ends them, ends them quietly (a forked worker would inherit
+    the command line's SIGTERM-to-Ctrl-C handler and print a traceback)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def _run(section: Section, params: StageParameters) -> SectionOutput:
