@@ -2,7 +2,8 @@
 
 Every command of the section's first ``sh`` block is run in a fresh folder, in order;
 then what they wrote is checked: the excitation is what the log's r_fx, r_tau columns
-hold, the estimate is ``measure``'s FRF, the fit found the stage, and the tuned design runs.
+hold, the estimate is ``measure``'s FRF, the fit found the stage, the tuned design runs, and
+the exported controller, compiled with ``cc``, steps as the simulation does.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from stagedecouple.experiment.logs import read_log
 from stagedecouple.experiment.measurement import MeasurementSettings, frf_of_run
 from stagedecouple.model.parameters import StageParameters, load_stage
 from test_cli_identify import run
+from test_export import CC, _c_step, _compile
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 
@@ -36,7 +38,7 @@ def section_commands() -> list[list[str]]:
 
 def test_the_section_names_every_step() -> None:
     steps = [c[1] for c in section_commands()]
-    assert steps == ["excitation", "measure", "estimate", "identify", "tune", "step"]
+    assert steps == ["excitation", "measure", "estimate", "identify", "tune", "step", "export"]
     assert all(c[0] == "stagedecouple" for c in section_commands())
 
 
@@ -60,6 +62,14 @@ def test_on_a_real_stage_runs_as_printed(tmp_path: Path, monkeypatch: pytest.Mon
     assert np.array_equal(estimated.response, measured.response)
     fitted = load_stage(Path("fitted.toml"))
     assert fitted.L_g2 == pytest.approx(StageParameters().L_g2, rel=1e-3)
-    step = json.loads(outputs[-1])
+    step = json.loads(outputs[-2])
     assert step["stable"] and step["drive"]["kind"] == "hybrid"
     assert step["drive"]["high_m"] == pytest.approx(StageParameters().L_g2, rel=1e-3)
+    # the exported controller, compiled, steps as the simulation of the tuned design does
+    if CC is None:
+        pytest.skip("no system C compiler (cc): the exported C is not compiled here")
+    ref = {"theta": step["peak_theta_error_urad"], **step["peak_force_n"],
+           "tau_y": step["peak_torque_nm"]}
+    for real, tol in (("double", 1e-9), ("float", 1e-4)):
+        c = _c_step(_compile(Path("controller"), real), load_stage(Path("tuned.toml")), 10e3, 0)
+        assert all(abs(c[k] / ref[k] - 1.0) < tol for k in ref), (real, c, ref)
