@@ -47,3 +47,18 @@ def test_adapt_bad_options(capsys: pytest.CaptureFixture[str], argv: tuple[str, 
                            words: tuple[str, ...]) -> None:
     code, out, err = run(capsys, "adapt", *argv)
     assert_one_line_error(code, out, err, *words)
+
+
+def test_adapt_runs_the_loop_its_options_give(capsys: pytest.CaptureFixture[str]) -> None:
+    """--pole-hz reaches the scenario: without noise, the first move (the paper's hybrid on
+    the model, a 100 µm step) is the step test of `step --drive hybrid --pole-hz 25`."""
+    code, out, err = run(capsys, "adapt", "--moves", "1", "--no-retune", "--noise-scale", "0",
+                         "--pole-hz", "25", "--json")
+    assert code == 0, err
+    first = json.loads(out)["strategies"]["paper rule"][0]
+    code, out, err = run(capsys, "step", "--drive", "hybrid", "--pole-hz", "25", "--json")
+    assert code == 0, err
+    assert first == pytest.approx(json.loads(out)["peak_theta_error_urad"], rel=1e-9)
+    code, out, err = run(capsys, "adapt", "--moves", "1", "--no-retune", "--noise-scale", "0",
+                         "--json")
+    assert json.loads(out)["strategies"]["paper rule"][0] != pytest.approx(first, rel=1e-3)

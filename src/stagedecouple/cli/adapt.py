@@ -12,10 +12,14 @@ from stagedecouple.cli.common import (
     ForceOption,
     JsonOption,
     PlantOption,
+    PoleHzOption,
+    SampleRateOption,
     SeedOption,
     StageOption,
     _check_out_folder,
     _checked,
+    _design,
+    _loop_settings,
     _print_json,
     _save_into,
     _stage,
@@ -53,6 +57,8 @@ def adapt_command(
         "--no-retune", help="Leave out re-tuning from a fresh FRF measurement (the slow part).")
     ] = False,
     seed: SeedOption = 0,
+    pole_hz: PoleHzOption = None,
+    sample_rate: SampleRateOption = None,
     as_json: JsonOption = False,
     out: Annotated[Path | None, typer.Option("--out", metavar="DIR",
                                              help="Write the figures (PNG + CSV) here.")] = None,
@@ -66,6 +72,10 @@ def adapt_command(
     from a fresh FRF measurement after every payload change, and the adaptive hybrid,
     which estimates the CoG from each move and updates its heights and cutoff; beside
     them the hybrid tuned on the true stage. Prints the peak θ_y error of every move.
+    The loop is sampled (--sample-rate, default the stage file's [loop], else 10 kHz;
+    there is no --continuous) with c1, c2 designed at --pole-hz on the suspended
+    nominal model and no computation delay (there is no --nominal-model or
+    --delay-samples: the estimator's regression assumes that loop).
 
     Example:
 
@@ -86,7 +96,12 @@ def adapt_command(
             raise InputError(f"--payload-at {change.move}:{change.mass_kg:g}:"
                              f"{change.height_m:g}: MOVE must be below --moves {moves}")
     _check_out_folder(out, force)
-    settings = ScenarioSettings(moves=moves, payloads=changes, noise_scale=noise_scale, seed=seed)
+    loop = _loop_settings(_design(stage), pole_hz, sample_rate, False, None)
+    if loop.sample_rate_hz is None:
+        raise InputError("adapt runs the sampled loop; the stage file's [loop] says "
+                         "continuous = true (give --sample-rate)")
+    settings = ScenarioSettings(moves=moves, payloads=changes, noise_scale=noise_scale, seed=seed,
+                                pole_hz=loop.pole_hz, sample_rate_hz=loop.sample_rate_hz)
     try:
         for m in range(moves):
             settings.stage_at(true, m)
@@ -111,7 +126,7 @@ def adapt_command(
             for path in paths:
                 typer.echo(f"wrote {path}", err=True)
     if as_json:
-        _print_json(_strict(data))
+        _print_json(data)
         return
     names = list(run.peak_theta_error_urad)
     typer.echo("move  kind  true_L_g2_mm  L_g2_estimate_mm  " + "  ".join(names)
@@ -126,15 +141,3 @@ def adapt_command(
     if not no_retune:
         typer.echo(f"re-tuning spent {run.retune_seconds:.4g} s of FRF experiments")
 
-
-def _strict(value: Any) -> Any:
-    """Non-finite numbers as null, for strict JSON."""
-    import math
-
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _strict(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_strict(v) for v in value]
-    return value
