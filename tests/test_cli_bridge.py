@@ -111,6 +111,29 @@ def test_excitation_options_are_measure_options(tmp_path: Path) -> None:
     assert head == ["# sample_rate_hz = 5000.0", "# period_samples = 1000"]
 
 
+def test_excitation_and_measure_bound_the_experiment_before_any_array(tmp_path: Path) -> None:
+    """A fine resolution is refused by line count and by memory, one line, before any work
+    (it once reached np.arange of 1e12 lines in excitation: a MemoryError traceback)."""
+    for command in (("excitation", "--out", "e"), ("measure", "--lfx", "0", "--out", "m.csv")):
+        *argv, target = command
+        code, out, err = run(*argv, str(tmp_path / target), "--resolution", "1e-9")
+        assert_one_line_error(code, out, err, "--resolution", "lines")
+        code, out, err = run(*argv, str(tmp_path / target), "--resolution", "0.001",
+                             "--f-max", "5")
+        assert_one_line_error(code, out, err, "--resolution", "memory")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_multisine_period_is_bounded() -> None:
+    from stagedecouple.errors import InputError
+    from stagedecouple.experiment.excitation import MAX_PERIOD_SAMPLES, Multisine
+
+    with pytest.raises(InputError, match="samples a period"):
+        Multisine(f_min_hz=0.5, f_max_hz=1.0, resolution_hz=1e-9)
+    assert Multisine(f_min_hz=0.5, f_max_hz=1.0,
+                     resolution_hz=1e4 / MAX_PERIOD_SAMPLES).lines.size == 501
+
+
 def test_measure_needs_an_output(tmp_path: Path) -> None:
     code, out, err = run("measure", "--lfx", "0", *BAND)
     assert_one_line_error(code, out, err, "--out", "--log-out")

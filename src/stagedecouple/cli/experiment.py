@@ -104,10 +104,16 @@ def _measurement_settings(
     rate = sample_rate
     if rate is None and design.loop is not None and design.loop.sample_rate_hz is not None:
         rate = design.loop.sample_rate_hz
+    rate = 10e3 if rate is None else rate
+    if not f_max <= 1e5 * resolution:
+        raise InputError(f"--f-max {f_max:g} at --resolution {resolution:g} is "
+                         f"{f_max / resolution:.3g} lines; at most 100000")
+    _checks.memory(f"an experiment of --periods {periods} at --resolution {resolution:g} Hz "
+                   f"and --sample-rate {rate:g} Hz", 8.0 * 16 * (periods + 1) * rate / resolution)
     try:
         return MeasurementSettings(
             f_min_hz=f_min, f_max_hz=f_max, resolution_hz=resolution,
-            sample_rate_hz=10e3 if rate is None else rate,
+            sample_rate_hz=rate,
             force_rms=force_rms, torque_rms=torque_rms,
             spacing="log" if log_lines else "linear", periods=periods,
             noise_x_m=noise_x_m, noise_theta_rad=noise_theta_rad, seed=seed,
@@ -196,12 +202,6 @@ def measure(
     _notes(p, d)
     if out is not None:
         _table_format(out, formats={".csv": "csv"})
-    if not f_max <= 1e5 * resolution:
-        raise InputError(f"--f-max {f_max:g} at --resolution {resolution:g} is "
-                         f"{f_max / resolution:.3g} lines; at most 100000")
-    _checks.memory(f"a measurement of --periods {periods} at --resolution {resolution:g} Hz "
-                   f"and --sample-rate {loop.sample_rate_hz:g} Hz",
-                   8.0 * 16 * (periods + 1) * loop.sample_rate_hz / resolution)
     settings = _measurement_settings(design, loop.sample_rate_hz, f_min, f_max, resolution,
                                      log_lines, periods, seed, force_rms, torque_rms,
                                      noise_x_nm * 1e-9, noise_theta_urad * 1e-6)

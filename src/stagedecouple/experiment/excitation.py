@@ -29,6 +29,10 @@ from stagedecouple.errors import InputError
 IntArray = NDArray[np.int64]
 
 
+MAX_PERIOD_SAMPLES = 10**7
+"""The most samples one period of a multisine may have (1000 s at 10 kHz)."""
+
+
 @dataclass(frozen=True)
 class Multisine:
     """A periodic multisine: band, resolution, phases, spacing, RMS amplitude.
@@ -83,6 +87,12 @@ class Multisine:
                 f"({self.sample_rate_hz / 2:g} Hz)"
             )
         n = self.sample_rate_hz / self.resolution_hz
+        if n > MAX_PERIOD_SAMPLES:  # checked before any array of lines or samples is made
+            raise InputError(
+                f"resolution_hz ({self.resolution_hz:g}) at sample_rate_hz "
+                f"({self.sample_rate_hz:g}) gives {n:.3g} samples a period; at most "
+                f"{MAX_PERIOD_SAMPLES:.0e}"
+            )
         if abs(n - round(n)) > 1e-9 * n:
             raise InputError(
                 f"resolution_hz ({self.resolution_hz}) must divide the sample rate "
