@@ -255,13 +255,17 @@ def scan(
         _exit_if_unstable(_closed_loop(p, each, replace(loop, sample_rate_hz=rate), plant),
                           f"run the scan test of {each.label}")
     runs = [_on_plant(p, d, loop, plant) for d in drives]
-    results = [
-        scan_tests(true, [drive_run], profile, sample_rate_hz=rate, feedforward=mode,
-                   exposure_window_s=window_ms * 1e-3, controllers=controllers,
-                   pole_hz=loop.pole_hz, feedforward_params=p,
-                   nominal_model=loop.nominal_model, delay_samples=loop.delay_samples)[0]
-        for true, drive_run, controllers in runs
-    ]
+    try:  # the exposure window is checked against the scan before any simulation
+        results = [
+            scan_tests(true, [drive_run], profile, sample_rate_hz=rate, feedforward=mode,
+                       exposure_window_s=window_ms * 1e-3, controllers=controllers,
+                       pole_hz=loop.pole_hz, feedforward_params=p,
+                       nominal_model=loop.nominal_model, delay_samples=loop.delay_samples)[0]
+            for true, drive_run, controllers in runs
+        ]
+    except InputError as err:  # name the options that set what the library refused
+        raise InputError(f"--window-ms {window_ms:g}, --distance-mm {distance_mm:g}, "
+                         f"--velocity-mm-s {velocity_mm_s:g}: {err}") from None
     if out is not None:
         def save(folder: Path) -> list[Path]:
             written: list[Path] = []
