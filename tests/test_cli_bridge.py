@@ -124,6 +124,15 @@ def test_excitation_and_measure_bound_the_experiment_before_any_array(tmp_path: 
     assert list(tmp_path.iterdir()) == []
 
 
+def test_estimate_and_log_out_take_their_format_from_the_extension(tmp_path: Path) -> None:
+    code, out, err = run("estimate", "--log", str(tmp_path / "log.csv"),
+                         "--out", str(tmp_path / "f.xlsx"))
+    assert_one_line_error(code, out, err, "--out", ".xlsx", ".csv, .mat")
+    code, out, err = run("measure", "--lfx", "0", *BAND, "--log-out", str(tmp_path / "l.xlsx"))
+    assert_one_line_error(code, out, err, "--log-out", ".xlsx", ".csv, .mat")
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_a_multisine_period_is_bounded() -> None:
     from stagedecouple.errors import InputError
     from stagedecouple.experiment.excitation import MAX_PERIOD_SAMPLES, Multisine

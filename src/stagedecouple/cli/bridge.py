@@ -19,6 +19,7 @@ from stagedecouple.cli.common import (
     _design,
     _print_json,
     _save_into,
+    _table_format,
     app,
 )
 from stagedecouple.cli.experiment import (
@@ -106,7 +107,7 @@ def _skip_count(option: str, value: Any) -> int:
 def estimate(
     log: Annotated[Path, typer.Option("--log", metavar="FILE.csv|FILE.mat",
                                       help="The recorded experiments (the log format).")],
-    out: Annotated[Path, typer.Option("--out", metavar="FILE.csv",
+    out: Annotated[Path, typer.Option("--out", metavar="FILE.csv|FILE.mat",
                                       help="FRF file to write (CSV; .mat for MATLAB).")],
     skip_periods: Annotated[
         int, typer.Option("--skip-periods", metavar="N",
@@ -146,6 +147,7 @@ def estimate(
     from stagedecouple.io.inputs import check_input_file
 
     check_input_file(log, LOG_FILE_LIMIT, "log file", "--log")
+    _table_format(out, formats={".csv": "csv", ".mat": "mat"})
     check_output_file(out, force)
     records = read_log(log)
     _check_measured_lfx(log, records.L_fx, lfx, force_lfx, required=False)

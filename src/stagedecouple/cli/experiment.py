@@ -202,6 +202,8 @@ def measure(
     _notes(p, d)
     if out is not None:
         _table_format(out, formats={".csv": "csv"})
+    if log_out is not None:
+        _table_format(log_out, "--log-out", formats={".csv": "csv", ".mat": "mat"})
     settings = _measurement_settings(design, loop.sample_rate_hz, f_min, f_max, resolution,
                                      log_lines, periods, seed, force_rms, torque_rms,
                                      noise_x_nm * 1e-9, noise_theta_urad * 1e-6)
