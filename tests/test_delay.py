@@ -13,7 +13,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from stagedecouple.cli import app as cli
 from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybrid
 from stagedecouple.errors import InputError
 from stagedecouple.loop import batch
@@ -30,19 +29,9 @@ from stagedecouple.loop.timeresp import step_response, step_responses
 from stagedecouple.model.lti import realize, tustin
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.studies.robust import EvaluationSettings, StepTester
+from test_cli import run
 
 RATE = 10e3
-
-
-def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
-    try:
-        cli.main(list(argv))
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    else:
-        code = 0
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_delay_zero_is_the_loop_as_before() -> None:

@@ -17,7 +17,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from stagedecouple.cli import app as cli
 from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybrid
 from stagedecouple.errors import InputError
 from stagedecouple.export.controller import sampled_controller
@@ -28,6 +27,7 @@ from stagedecouple.loop.design_file import LoopSettings, save_design
 from stagedecouple.model.lti import tustin, zoh
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import plant_state_space
+from test_cli import run
 
 CC = shutil.which("cc")
 needs_cc = pytest.mark.skipif(CC is None, reason="no system C compiler (cc) on this machine")
@@ -37,17 +37,6 @@ DRIVES: dict[str, Drive] = {
     "fixed": FixedHeight(-0.02),
     "exact": ExactDecoupling(),
 }
-
-
-def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
-    try:
-        cli.main(list(argv))
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    else:
-        code = 0
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def _compile(folder: Path, real: str) -> ctypes.CDLL:
