@@ -354,6 +354,28 @@ def delayed(k: StateSpace, samples: int) -> StateSpace:
     return StateSpace(a, b, c, np.zeros((*batch, p, m)), k.dt, k.inputs, k.outputs, states)
 
 
+def sampled_part(part: StateSpace, name: str, dt: float) -> StateSpace:
+    """One part of the controller block as the sampled loop runs it: a continuous part by
+    Tustin at ``dt``, a part already sampled used as given (its ``dt`` must be the loop's).
+
+    Parameters
+    ----------
+    part : StateSpace
+        c1, c2 or the split, continuous (``dt`` None) or sampled.
+    name : str
+        Its name, for messages.
+    dt : float
+        The loop's sample time, s.
+
+    Examples
+    --------
+    >>> k = sampled_part(realize([1.0, 2.0], [1.0, 0.0]), "c1", 1e-4)
+    >>> k.dt, sampled_part(k, "c1", 1e-4) is k
+    (0.0001, True)
+    """
+    return tustin(part, dt) if part.dt is None else as_state_space(part, name, dt=dt)
+
+
 def sampled_parts(
     c1: StateSpace, c2: StateSpace, split: StateSpace, sample_rate_hz: float | None,
     delay: int = 0,
@@ -392,12 +414,8 @@ def sampled_parts(
             raise InputError("a computation delay needs a sampled loop (give a sample rate)")
         return controller_block(c1, c2, split)
     dt = 1.0 / sample_rate(sample_rate_hz)
-
-    def sampled(part: StateSpace, name: str) -> StateSpace:
-        return tustin(part, dt) if part.dt is None else as_state_space(part, name, dt=dt)
-
-    return delayed(controller_block(sampled(c1, "c1"), sampled(c2, "c2"),
-                                    sampled(split, "split")), delay)
+    return delayed(controller_block(sampled_part(c1, "c1", dt), sampled_part(c2, "c2", dt),
+                                    sampled_part(split, "split", dt)), delay)
 
 
 def assemble_loop(

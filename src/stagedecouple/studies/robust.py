@@ -68,6 +68,7 @@ from stagedecouple.loop.closed import (
     controller_system,
     delay_samples,
     delayed,
+    sampled_part,
 )
 from stagedecouple.loop.design import NOMINAL_MODELS, NominalModel, design_axis_controllers
 from stagedecouple.loop.frequency import frequency_response
@@ -621,15 +622,11 @@ class StepTester:
         self.dt = 1.0 / self.settings.sample_rate_hz
         # c1 and c2 mapped once (as sampled_parts does: Tustin, unless already sampled at
         # the loop's rate); sampled_parts would map them again for every drive
-        self._sampled_controllers = (self._sampled(self.controllers[0], "c1"),
-                                     self._sampled(self.controllers[1], "c2"))
+        self._sampled_controllers = (
+            sampled_part(controller_system(self.controllers[0], "c1"), "c1", self.dt),
+            sampled_part(controller_system(self.controllers[1], "c2"), "c2", self.dt))
         self._plant_cache: dict[StageParameters, tuple[FloatArray, FloatArray, FloatArray]] = {}
         self.n_loops = 0
-
-    def _sampled(self, controller: RationalController, name: str) -> StateSpace:
-        part = controller_system(controller, name)
-        return tustin(part, self.dt) if part.dt is None else controller_system(part, name,
-                                                                              dt=self.dt)
 
     def plants(self, stages: Sequence[StageParameters]) -> StateSpace:
         """The sampled plants of ``stages`` (cached per stage).
