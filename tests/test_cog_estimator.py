@@ -2,10 +2,15 @@
 
 Stated here, measured by these tests:
 
-* the regression is exact in continuous time: noiseless, sampled at 100 kHz, one
-  100 µm step gives L_g2 to 1e-6 relative (4e-8 measured); at the loop's 10 kHz
-  the sensor signals' sampling (first-order hold, O((ωT)²)) leaves a bias of
-  1.0e-5 relative (0.6 µm), and it falls by about 5× per doubling of the rate;
+* the regression is exact in continuous time, and so is its sampling: noiseless, one
+  100 µm step at the loop's 10 kHz gives L_g2 to 1e-6 relative (1.2e-9 measured, the
+  prior's pull of 1.5 × prior_weight; the motor heights to 7e-11), with the sensors'
+  motion between samples taken from the model learnt so far and refined once from the
+  window's own estimate. Taken linear between samples instead (first-order hold,
+  O((ωT)²)) the sensors leave a bias of 1.2e-5 relative (0.7 µm), which falls by
+  about 4× per doubling of the rate; the correction with the nominal model (10 % off)
+  alone leaves 2.4e-6, and with the true model the filtered sensors are exact to
+  1e-9 of their range (1.3e-5 linear);
 * with the virtual experiment's sensor noise (1 nm, 0.1 µrad), after 4 step moves,
   over 8 noise draws: bias and standard deviation below 1e-3 relative (measured over
   16 draws: bias −4e-5, standard deviation 2.6e-4; with 10× the noise −8e-4 and 2.6e-3;
@@ -23,13 +28,15 @@ from stagedecouple.drive.drives import Hybrid
 from stagedecouple.experiment.measurement import simulate
 from stagedecouple.loop.closed import LOOP_OUTPUTS, closed_loop
 from stagedecouple.loop.design import design_axis_controllers
+from stagedecouple.model.lti import StateSpace, zoh
 from stagedecouple.model.parameters import StageParameters
+from stagedecouple.model.plant import plant_state_space
 from stagedecouple.studies.adaptive import ScenarioSettings, _measured, _run_move, move_inputs
+from stagedecouple.studies.band_filter import BandLimit, filter_bank, intersample_correction
 from stagedecouple.studies.cog_estimator import (
     CoGEstimator,
     EstimatorSettings,
     estimated_stage,
-    filter_bank,
     rls_init,
     rls_step,
     rls_update,
@@ -56,31 +63,100 @@ def _step_signals(rate: float, noise: tuple[float, float] = (0.0, 0.0), seed: in
     return s
 
 
-def _estimate(rate: float) -> CoGEstimator:
+def _estimate(rate: float, **settings: object) -> CoGEstimator:
     s = _step_signals(rate)
-    est = CoGEstimator.start(NOMINAL, EstimatorSettings(move_samples=round(0.4 * rate) + 1))
+    cfg = EstimatorSettings(move_samples=round(0.4 * rate) + 1, **settings)  # type: ignore[arg-type]
+    est = CoGEstimator.start(NOMINAL, cfg)
     return est.update(s["x_meas"], s["theta_meas"], s["f_x1"], s["f_x2"], s["tau_y"], 1 / rate)
 
 
+def _relative(e: object, name: str) -> float:
+    return abs(float(getattr(e, name)) / getattr(TRUE, name) - 1.0)
+
+
+def test_noiseless_at_10_khz_the_true_cog_to_1e_6() -> None:
+    e = _estimate(10e3).estimate()
+    assert _relative(e, "L_g2") < 1e-8          # 1.2e-9: the prior's pull, 1.5 × prior_weight
+    assert _relative(e, "L_fx1") < 1e-9
+    assert _relative(e, "L_fx2") < 1e-9
+
+
+def test_the_prior_pulls_by_its_weight_and_nothing_else_is_left() -> None:
+    bias = [float(_estimate(10e3, prior_weight=w).estimate().L_g2) / TRUE.L_g2 - 1.0
+            for w in (1e-7, 1e-8)]
+    assert bias[0] == pytest.approx(10.0 * bias[1], rel=0.05)   # linear in the weight
+    assert 1e-8 < bias[0] < 1e-6
+
+
+def test_linear_between_samples_leaves_the_sampling_bias_and_it_falls_with_the_rate() -> None:
+    bias = [_relative(_estimate(r, intersample="linear").estimate(), "L_g2")
+            for r in (10e3, 20e3)]
+    assert 3e-6 < bias[0] < 3e-5            # 1.2e-5
+    assert bias[1] < bias[0] / 3.0          # O(T²): → 2.9e-6
+
+
+def test_one_refinement_takes_the_nominal_models_correction_to_the_true_ones() -> None:
+    alone = _relative(_estimate(10e3, refinements=0).estimate(), "L_g2")
+    assert 3e-7 < alone < 5e-6              # the nominal model's correction: 2.4e-6
+    refined = _relative(_estimate(10e3, refinements=1).estimate(), "L_g2")
+    assert refined < alone / 100.0
+
+
+def _open_loop_motion(rate: float, seconds: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Sensors, held commands and the exactly filtered sensors of TRUE moved open loop."""
+    dt = 1.0 / rate
+    k = np.arange(round(seconds * rate) + 1)
+    rng = np.random.default_rng(5)
+    smooth = np.cumsum(rng.normal(size=(3, k.size)), axis=-1) * np.sqrt(dt)
+    u = smooth * np.array([[1.0], [0.8], [0.01]]) * np.sin(np.pi * k / k[-1])
+    plant = plant_state_space(TRUE)
+    band = BandLimit(30.0)
+    a_f, b_f = band.chain()
+    # the plant then one filter on each sensor, sampled with the commands' zero-order hold
+    a = np.block([[plant.A, np.zeros((4, 8))],
+                  [b_f[:, None] * plant.C[0], a_f, np.zeros((4, 4))],
+                  [b_f[:, None] * plant.C[1], np.zeros((4, 4)), a_f]])
+    b = np.vstack([plant.B, np.zeros((8, 3))])
+    outs = np.zeros((8, 12))
+    outs[:2, :4] = plant.C
+    outs[2:5, 4:8] = band.outputs()
+    outs[5:8, 8:12] = band.outputs()
+    series = zoh(StateSpace(a, b, outs, np.zeros((8, 3))), dt)
+    states = np.zeros((k.size, 12))
+    for i in range(k.size - 1):
+        states[i + 1] = series.A @ states[i] + series.B @ u[:, i]
+    y = states @ outs.T
+    return y[:, :2].T, u, y[:, 2:].T.reshape(2, 3, k.size)
+
+
+def test_the_correction_makes_the_sensors_filter_the_continuous_motion() -> None:
+    rate = 10e3
+    sensors, commands, exact = _open_loop_motion(rate, 0.4)
+    band = BandLimit(30.0)
+    linear = filter_bank(sensors, 1 / rate, band, "foh")
+    scale = np.max(np.abs(exact), axis=-1, keepdims=True)
+    err_linear = np.max(np.abs(linear - exact) / scale)
+    true = intersample_correction(plant_state_space(TRUE), sensors, commands, 1 / rate, band)
+    err_true = np.max(np.abs(linear + true - exact) / scale)
+    wrong = intersample_correction(plant_state_space(NOMINAL), sensors, commands, 1 / rate, band)
+    err_wrong = np.max(np.abs(linear + wrong - exact) / scale)
+    assert 3e-6 < err_linear < 1e-3          # the first-order hold's O((ωT)²): 1.3e-5
+    assert err_true < 1e-8                   # the true model: 7e-10 (velocities O(T²))
+    assert err_true < err_wrong < 0.3 * err_linear   # a model 10 % off: 1.0e-6
+
+
 @pytest.mark.slow
-def test_noiseless_at_100_khz_the_true_cog_to_1e_6() -> None:
-    e = _estimate(100e3).estimate()
-    assert float(e.L_g2) == pytest.approx(TRUE.L_g2, rel=1e-6)
-    assert float(e.L_fx1) == pytest.approx(TRUE.L_fx1, rel=1e-5)
-    assert float(e.L_fx2) == pytest.approx(TRUE.L_fx2, rel=1e-5)
-
-
-def test_noiseless_bias_at_10_khz_is_the_sampling_and_falls_with_the_rate() -> None:
-    bias = [abs(float(_estimate(r).estimate().L_g2) / TRUE.L_g2 - 1.0) for r in (10e3, 20e3)]
-    assert 2e-6 < bias[0] < 3e-5
-    assert bias[1] < bias[0] / 3.0          # O(T²): 1.0e-5 → 2.1e-6
+def test_noiseless_at_100_khz_the_linear_sensors_are_enough() -> None:
+    e = _estimate(100e3, intersample="linear").estimate()
+    assert _relative(e, "L_g2") < 1e-6
+    assert _relative(e, "L_fx1") < 1e-5
 
 
 def test_the_regression_coefficients_are_the_stage_and_the_stage_comes_back() -> None:
-    est = _estimate(100e3)
+    est = _estimate(10e3)
     pitch, x = true_coefficients(TRUE)
-    np.testing.assert_allclose(est.pitch.coefficients, pitch, rtol=2e-5)
-    np.testing.assert_allclose(est.x.coefficients[[0, 2, 4]], x[[0, 2, 4]], rtol=1e-5)
+    np.testing.assert_allclose(est.pitch.coefficients, pitch, rtol=1e-6)
+    np.testing.assert_allclose(est.x.coefficients[[0, 2, 4]], x[[0, 2, 4]], rtol=1e-6)
     back = estimated_stage(pitch, x, NOMINAL)
     assert back is not None
     for name, value in TRUE.to_dict().items():
@@ -103,7 +179,7 @@ def test_filter_bank_is_exact_for_a_held_signal_and_its_derivatives() -> None:
     cfg = EstimatorSettings(filter_hz=30.0)
     dt = 1e-4
     t = np.arange(20001) * dt
-    ramp = filter_bank(t, dt, cfg, "foh")   # a ramp is linear between samples: FOH exact
+    ramp = filter_bank(t, dt, cfg.band, "foh")   # a ramp is linear between samples: FOH exact
     # F(s) t → t − n/λ after the transient; s F → 1; s² F → 0
     lam = 2 * np.pi * 30.0
     assert ramp[0, -1] == pytest.approx(t[-1] - 4 / lam, rel=1e-9)

@@ -37,18 +37,20 @@ costs 0.15 % in ``L_g2``. (Giving ``M_x2`` instead, weighed on a scale, would
 carry the scale's error into ``L_g2`` one for one.) The cutoff follows from
 ``M_x1``, ``M_x2``, ``C_x1``, ``K_x1`` (:func:`stagedecouple.model.plant.break_frequency_of`).
 
-Band limits
------------
-ẍ_m and θ̈ are not measured: every signal passes through one state-variable
-filter ``F(s) = λⁿ/(s + λ)ⁿ`` (order ``n = 4`` ≥ 2 + 2, so ``s² F`` is proper and
+Band limits and the motion between samples
+-------------------------------------------
+ẍ_m and θ̈ are not measured: every signal passes one state-variable filter
+``F(s) = λⁿ/(s + λ)ⁿ`` (order ``n = 4`` ≥ 2 + 2, so ``s² F`` is proper and
 rolls off), and the equations hold for the filtered signals. ``F`` is the band
 limit: above ``λ`` (30 Hz by default, just above the loop's 20 Hz poles) the
-sensor noise is cut at 80 dB/decade, and the sampled data is only used where it
-is an accurate image of the continuous signals. The commands are held
-(zero-order hold), so they are filtered exactly (ZOH discretization of F); the
-sensor signals are continuous, and are filtered by the first-order-hold
-discretization (linear between samples), whose error is ``O((ω T)²)``: the
-noiseless bias of the estimates at 10 kHz (tests/test_cog_estimator.py states it).
+sensor noise is cut at 80 dB/decade (:mod:`stagedecouple.studies.band_filter`).
+The commands are held, so they are filtered exactly. The sensors are samples of a
+continuous motion: taken linear between samples they leave a bias of 1e-5
+relative on L_g2 at 10 kHz (``O((ωT)²)``), so the motion between samples is put
+back from the model the estimator has learnt so far
+(:func:`~stagedecouple.studies.band_filter.intersample_correction`), and once
+more from the estimate the corrected window gives (``refinements``): noiseless,
+one 100 µm step at 10 kHz gives the true L_g2 to about 1e-9.
 
 Recursion
 ---------
@@ -65,19 +67,19 @@ not used at all.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy import linalg, signal
 
 from stagedecouple._checks import integer, positive
 from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
-from stagedecouple.model.parameters import StageParameters
-from stagedecouple.model.plant import break_frequency_of
+from stagedecouple.model.lti import StateSpace
+from stagedecouple.model.parameters import StageParameters, parameter_names
+from stagedecouple.model.plant import break_frequency_of, plant_system
+from stagedecouple.studies.band_filter import BandLimit, filter_bank, intersample_correction
 
 __all__ = [
     "PITCH_COEFFICIENTS",
@@ -88,7 +90,6 @@ __all__ = [
     "RLSState",
     "Regression",
     "estimated_stage",
-    "filter_bank",
     "regressors",
     "rls_init",
     "rls_step",
@@ -103,7 +104,8 @@ L_fx2, L_fx1 − L_fx2."""
 X_COEFFICIENTS = ("M_t", "b_theta", "C_x1", "c_theta", "K_x1", "k_theta")
 """The x equation's unknowns: M_x1 + M_x2, μ − M_t L_m, C_x1, −C_x1 L_m, K_x1, −K_x1 L_m."""
 
-Hold = Literal["zoh", "foh"]
+Intersample = Literal["model", "linear"]
+"""How the sensors are taken between samples: the learnt model's motion, or linear."""
 
 
 def true_coefficients(params: StageParameters) -> tuple[FloatArray, FloatArray]:
@@ -146,6 +148,17 @@ class EstimatorSettings:
         The samples of one move for the per-sample forgetting factor.
     prior_weight : float
         Weight of the nominal model, in samples of normalized data (never forgotten).
+        It keeps the information positive definite; it also pulls the estimate
+        towards the nominal model by about ``1.5 · prior_weight`` relative on L_g2
+        after one step move (the least excited direction has about 0.1 sample of
+        information), hence 1e-9.
+    intersample : {"model", "linear"}
+        The sensors between samples: the motion of the model learnt so far
+        (:func:`~stagedecouple.studies.band_filter.intersample_correction`), or
+        linear (the first-order hold alone, a bias of ``O((ωT)²)``).
+    refinements : int
+        How many times a window's correction is recomputed from the estimate the
+        window itself gives (0 to 3; with ``intersample="model"``).
     min_excitation : float
         A window is used only if the RMS of its filtered f_x exceeds this fraction
         of ``force_scale_n``.
@@ -162,7 +175,9 @@ class EstimatorSettings:
     filter_order: int = 4
     forgetting: float = 0.5
     move_samples: int = 4001
-    prior_weight: float = 1e-6
+    prior_weight: float = 1e-9
+    intersample: Intersample = "model"
+    refinements: int = 1
     min_excitation: float = 0.01
     force_scale_n: float = 2.0
     torque_scale_nm: float = 0.01
@@ -176,117 +191,23 @@ class EstimatorSettings:
             raise InputError(f"forgetting must be in (0, 1], got {self.forgetting!r}")
         integer("move_samples", self.move_samples, low=1, high=10**9)
         positive("prior_weight", self.prior_weight)
+        if self.intersample not in ("model", "linear"):
+            raise InputError(f"intersample must be 'model' or 'linear', got {self.intersample!r}")
+        integer("refinements", self.refinements, low=0, high=3)
         if not 0.0 <= self.min_excitation < 1.0:
             raise InputError(f"min_excitation must be in [0, 1), got {self.min_excitation!r}")
         positive("force_scale_n", self.force_scale_n)
         positive("torque_scale_nm", self.torque_scale_nm)
 
     @property
+    def band(self) -> BandLimit:
+        """The state-variable filter."""
+        return BandLimit(self.filter_hz, self.filter_order)
+
+    @property
     def sample_forgetting(self) -> float:
         """λ_s, the forgetting factor of one sample."""
         return float(self.forgetting ** (1.0 / self.move_samples))
-
-
-def _filter_matrices(settings: EstimatorSettings, dt: float, hold: Hold
-                     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Φ, the input terms g0 and g1 and the output rows C of the sampled filter bank.
-
-    ``F`` is a chain of n first-order lags ``λ/(s + λ)`` (states ``z_1 … z_n``,
-    ``z_n = F u``), so every state has the signal's size and the recursion is
-    well conditioned (a companion form or a transfer function of n coinciding poles
-    near 1 is not); ``s F u = λ (z_{n−1} − z_n)`` and
-    ``s² F u = λ² (z_{n−2} − 2 z_{n−1} + z_n)``. The hold decides the sampling:
-    ``z[k+1] = Φ z[k] + g0 u[k] + g1 (u[k+1] − u[k])`` with ``g1 = 0`` for a
-    zero-order hold (exact for a held command) and the first-order hold's
-    ``g1`` (u linear between samples) for a sensor signal.
-    """
-    n = settings.filter_order
-    lam = 2.0 * math.pi * settings.filter_hz
-    a = -lam * np.eye(n) + lam * np.eye(n, k=-1)
-    b = np.zeros(n)
-    b[0] = lam
-    aug = np.zeros((n + 2, n + 2))
-    aug[:n, :n] = a * dt
-    aug[:n, n] = b * dt
-    aug[n, n + 1] = 1.0
-    e = linalg.expm(aug)
-    phi, g0, g1 = e[:n, :n], e[:n, n], e[:n, n + 1]
-    if hold == "zoh":
-        g1 = np.zeros(n)
-    c = np.zeros((3, n))
-    c[0, n - 1] = 1.0
-    c[1, n - 2:] = lam * np.array([1.0, -1.0])
-    c[2, n - 3:] = lam**2 * np.array([1.0, -2.0, 1.0])
-    return phi, g0, g1, c
-
-
-def _state_numerators(settings: EstimatorSettings, dt: float, hold: Hold
-                      ) -> tuple[float, list[FloatArray]]:
-    """The pole ``p = e^(−λT)`` and the FIR numerators ``N_j`` of ``u → z_j = N_j / (1 − p z⁻¹)^j``.
-
-    State j of the chain depends on the first j states only, so its sampled
-    transfer function has the j-fold pole p; ``N_j`` (length j + 1) is its impulse
-    response times ``(1 − p z⁻¹)^j``, the impulse response taken from the exact
-    recursion of :func:`_filter_matrices`.
-    """
-    n = settings.filter_order
-    phi, g0, g1, _ = _filter_matrices(settings, dt, hold)
-    p = math.exp(-2.0 * math.pi * settings.filter_hz * dt)
-    u = np.zeros(n + 2)
-    u[0] = 1.0
-    z = g1.copy()  # z[0]: the hold's ramp from rest (u[−1] = 0) to u[0]
-    h = [z]
-    for k in range(n + 1):
-        z = phi @ z + g0 * u[k] + g1 * (u[k + 1] - u[k])
-        h.append(z)
-    impulse = np.array(h)  # [k, state]
-    nums = []
-    for j in range(1, n + 1):
-        den = np.poly(np.full(j, p))
-        nums.append(np.convolve(impulse[:, j - 1], den)[:j + 1])
-    return p, nums
-
-
-def filter_bank(x: ArrayLike, dt: float, settings: EstimatorSettings, hold: Hold) -> FloatArray:
-    """``(F x, s F x, s² F x)`` of sampled signals, ``[..., 3, K]``; filters start at rest.
-
-    ``hold="zoh"`` for a held command (exact), ``"foh"`` for a sampled sensor
-    signal (linear between samples); see :func:`_filter_matrices`. Each state
-    is computed as its FIR numerator followed by j first-order sections
-    ``1/(1 − p z⁻¹)`` (:func:`scipy.signal.lfilter`): exact, fast, and well
-    conditioned where one transfer function of n coinciding poles near 1 is not.
-
-    Parameters
-    ----------
-    x : array_like, shape (..., K)
-        The samples, any unit.
-    dt : float
-        The sample time, s.
-    settings : EstimatorSettings
-        The filter (``filter_hz``, ``filter_order``).
-    hold : {"zoh", "foh"}
-        What the signal does between samples.
-
-    Examples
-    --------
-    >>> cfg = EstimatorSettings()
-    >>> y = filter_bank(np.ones(20001), 1e-4, cfg, "zoh")       # a unit step, 2 s
-    >>> np.round(y[:, -1], 6) + 0.0                             # F → 1, sF, s²F → 0
-    array([1., 0., 0.])
-    """
-    data = np.asarray(x, dtype=float)
-    n = settings.filter_order
-    lam = 2.0 * math.pi * settings.filter_hz
-    p, nums = _state_numerators(settings, dt, hold)
-    states = {}
-    for j in (n - 2, n - 1, n):
-        y = signal.lfilter(nums[j - 1], [1.0], data, axis=-1)
-        for _ in range(j):
-            y = signal.lfilter([1.0], [1.0, -p], y, axis=-1)
-        states[j] = y
-    out = np.stack([states[n], lam * (states[n - 1] - states[n]),
-                    lam**2 * (states[n - 2] - 2.0 * states[n - 1] + states[n])], axis=-2)
-    return np.asarray(out, dtype=float)
 
 
 @dataclass(frozen=True)
@@ -312,7 +233,8 @@ class Regression:
 
 
 def regressors(x_m: ArrayLike, theta: ArrayLike, f_x1: ArrayLike, f_x2: ArrayLike,
-               tau: ArrayLike, dt: float, settings: EstimatorSettings) -> Regression:
+               tau: ArrayLike, dt: float, settings: EstimatorSettings,
+               model: StateSpace | None = None) -> Regression:
     """The filtered regressions of the module docstring from the signals a controller has.
 
     Parameters
@@ -325,6 +247,10 @@ def regressors(x_m: ArrayLike, theta: ArrayLike, f_x1: ArrayLike, f_x2: ArrayLik
         The sample time, s.
     settings : EstimatorSettings
         The band limit.
+    model : StateSpace, optional
+        The continuous plant (:func:`~stagedecouple.model.plant.plant_system`, batch
+        shape ``(...)``) whose motion between samples corrects the sensors'
+        first-order hold; without it the sensors are taken linear between samples.
 
     Examples
     --------
@@ -334,10 +260,15 @@ def regressors(x_m: ArrayLike, theta: ArrayLike, f_x1: ArrayLike, f_x2: ArrayLik
     >>> r.pitch_phi.shape, r.x_y.shape
     ((4001, 6), (4001,))
     """
-    sensors = filter_bank(np.stack(np.broadcast_arrays(x_m, theta)), dt, settings, "foh")
-    commands = filter_bank(np.stack(np.broadcast_arrays(f_x1, f_x2, tau)), dt, settings, "zoh")
-    sx, st = sensors[0], sensors[1]
-    f1, f2, ft = commands[0, ..., 0, :], commands[1, ..., 0, :], commands[2, ..., 0, :]
+    band = settings.band
+    measured = np.stack(np.broadcast_arrays(x_m, theta), axis=-2)  # [..., 2, K]
+    held = np.stack(np.broadcast_arrays(f_x1, f_x2, tau), axis=-2)  # [..., 3, K]
+    sensors = filter_bank(measured, dt, band, "foh")  # [..., 2, 3, K]
+    if model is not None:
+        sensors = sensors + intersample_correction(model, measured, held, dt, band)
+    commands = filter_bank(held, dt, band, "zoh")  # [..., 3, 3, K]
+    sx, st = sensors[..., 0, :, :], sensors[..., 1, :, :]
+    f1, f2, ft = commands[..., 0, 0, :], commands[..., 1, 0, :], commands[..., 2, 0, :]
     fx = f1 + f2
     pitch_phi = np.stack([sx[..., 2, :], st[..., 2, :], st[..., 1, :], st[..., 0, :], -fx, -f1],
                          axis=-1)
@@ -578,8 +509,9 @@ class CoGEstimator:
     ----------
     settings : EstimatorSettings
         Band limit and recursion.
-    M_x1 : float
-        The air bearing's mass from the model, kg (the one mass that is given).
+    nominal : StageParameters
+        The model the controller has: the prior, the air bearing's mass M_x1 (the
+        one mass that is given) and g.
     pitch : RLSState
         The pitch regression (:data:`PITCH_COEFFICIENTS`).
     x : RLSState
@@ -597,7 +529,7 @@ class CoGEstimator:
     """
 
     settings: EstimatorSettings
-    M_x1: float
+    nominal: StageParameters
     pitch: RLSState
     x: RLSState
     windows: FloatArray = field(default_factory=lambda: np.zeros(()))
@@ -624,7 +556,7 @@ class CoGEstimator:
         """
         cfg = settings or EstimatorSettings()
         pitch0, x0 = true_coefficients(nominal)
-        return cls(cfg, nominal.M_x1,
+        return cls(cfg, nominal,
                    rls_init(pitch0, cfg.torque_scale_nm, cfg.prior_weight, batch),
                    rls_init(x0, cfg.force_scale_n, cfg.prior_weight, batch),
                    np.zeros(batch), np.zeros(batch))
@@ -645,16 +577,43 @@ class CoGEstimator:
         >>> float(est.excitation(np.zeros(100), 1e-4))
         0.0
         """
-        ff = filter_bank(f_x, dt, self.settings, "zoh")[..., 0, :]
+        ff = filter_bank(f_x, dt, self.settings.band, "zoh")[..., 0, :]
         return np.asarray(np.sqrt(np.mean(ff**2, axis=-1)) / self.settings.force_scale_n,
                           dtype=float)
+
+    @property
+    def M_x1(self) -> float:
+        """The air bearing's mass, kg: the model's (not identifiable, see the module docstring)."""
+        return self.nominal.M_x1
+
+    def model(self) -> StateSpace:
+        """The continuous plant of the current estimates, batch shape of the estimators.
+
+        Each estimator's stage is :func:`estimated_stage` of its coefficients, or
+        the nominal model where those are not a valid stage.
+
+        Examples
+        --------
+        >>> CoGEstimator.start(StageParameters(), batch=(2,)).model().A.shape
+        (2, 4, 4)
+        """
+        batch = self.pitch.moment.shape[:-1]
+        pitch = self.pitch.coefficients.reshape(-1, len(PITCH_COEFFICIENTS))
+        x = self.x.coefficients.reshape(-1, len(X_COEFFICIENTS))
+        stages = [estimated_stage(p, q, self.nominal) or self.nominal
+                  for p, q in zip(pitch, x, strict=True)]
+        return plant_system({k: np.array([getattr(st, k) for st in stages]).reshape(batch)
+                             for k in parameter_names()})
 
     def update(self, x_m: ArrayLike, theta: ArrayLike, f_x1: ArrayLike, f_x2: ArrayLike,
                tau: ArrayLike, dt: float) -> CoGEstimator:
         """The estimator after one window (a move) of measured signals and commands.
 
         A window whose excitation (:meth:`excitation`) is below
-        ``settings.min_excitation`` leaves an estimator as it is.
+        ``settings.min_excitation`` leaves an estimator as it is. With
+        ``settings.intersample == "model"`` the sensors between samples follow the
+        model learnt before the window, then (``settings.refinements`` times) the
+        model the window itself gives.
 
         Parameters
         ----------
@@ -673,7 +632,17 @@ class CoGEstimator:
         0.0
         """
         cfg = self.settings
-        reg = regressors(x_m, theta, f_x1, f_x2, tau, dt, cfg)
+        if cfg.intersample == "linear":
+            return self._with(regressors(x_m, theta, f_x1, f_x2, tau, dt, cfg))
+        after = self
+        for _ in range(1 + cfg.refinements):
+            reg = regressors(x_m, theta, f_x1, f_x2, tau, dt, cfg, after.model())
+            after = self._with(reg)
+        return after
+
+    def _with(self, reg: Regression) -> CoGEstimator:
+        """The estimator after the window ``reg``: change detection, then the RLS update."""
+        cfg = self.settings
         rms = np.sqrt(np.mean(reg.x_y**2, axis=-1)) / cfg.force_scale_n
         use = rms >= cfg.min_excitation
         change = np.zeros(np.shape(use), dtype=bool)

@@ -1,0 +1,326 @@
+r"""The estimator's band limit: a state-variable filter of sampled signals, as if continuous.
+
+The regressions of :mod:`stagedecouple.studies.cog_estimator` hold for continuous
+signals, and for any linear filter applied to all of them alike. ẍ_m and θ̈ are
+not measured, so every signal passes one state-variable filter
+
+    F(s) = λⁿ / (s + λ)ⁿ,
+
+and the regressions use ``F u``, ``s F u`` and ``s² F u`` (n ≥ 3, so ``s² F`` is
+strictly proper and rolls off). What the filter sees between samples decides how
+it is sampled:
+
+* a **command** is held by the zero-order hold: filtering it with the ZOH
+  discretization of F is exact (``hold="zoh"``);
+* a **sensor** is a sample of a continuous motion. Taking it linear between
+  samples (``hold="foh"``, the first-order hold) errs by ``O((ωT)²)``: at 10 kHz
+  and a 30 Hz band that is a bias of 1e-5 relative on the CoG height.
+  :func:`intersample_correction` puts the motion between samples back from a
+  model of the plant: on each sample interval the plant's state moves under the
+  held command by its own equations, so the exact filter input over the interval
+  is a linear map of the state at its start and the held command. The sensors give
+  the positions; the velocities are their central differences (``O(T²)``, and
+  they enter the correction only at second order). The correction is the exact
+  filter input minus what the first-order hold assumed; its error is the model's
+  error times the correction, so a model within 10 % takes the bias from 1e-5 to
+  about 1e-6, and the estimate the corrected data gives, used once more, to about
+  1e-10 (tests/test_cog_estimator.py).
+
+The filter is a chain of n first-order lags ``λ/(s + λ)`` (states ``z_1 … z_n``,
+``z_n = F u``), so every state has the signal's size; ``s F u = λ (z_{n−1} − z_n)``
+and ``s² F u = λ² (z_{n−2} − 2 z_{n−1} + z_n)``. It is evaluated as FIR numerators
+and first-order sections (:func:`scipy.signal.lfilter`): a transfer function of n
+coinciding poles near 1 would lose digits.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy import linalg, signal
+
+from stagedecouple._checks import integer, positive
+from stagedecouple._typing import FloatArray
+from stagedecouple.model.lti import StateSpace
+
+__all__ = ["BandLimit", "Hold", "filter_bank", "intersample_correction"]
+
+Hold = Literal["zoh", "foh"]
+"""What a sampled signal does between samples: held (a command) or linear (a sensor)."""
+
+
+@dataclass(frozen=True)
+class BandLimit:
+    """The state-variable filter ``F(s) = λⁿ/(s + λ)ⁿ``.
+
+    Parameters
+    ----------
+    filter_hz : float
+        λ/2π, Hz.
+    order : int
+        n, 3 to 8 (``s² F`` must be strictly proper).
+
+    Examples
+    --------
+    >>> BandLimit(30.0).order
+    4
+    """
+
+    filter_hz: float
+    order: int = 4
+
+    def __post_init__(self) -> None:
+        positive("filter_hz", self.filter_hz)
+        integer("filter_order", self.order, low=3, high=8)
+
+    @property
+    def rate(self) -> float:
+        """λ, rad/s."""
+        return 2.0 * math.pi * self.filter_hz
+
+    def chain(self) -> tuple[FloatArray, FloatArray]:
+        """The continuous chain of lags, ``ż = A z + b u``: ``(A, b)``.
+
+        Examples
+        --------
+        >>> a, b = BandLimit(1.0 / (2.0 * math.pi), 3).chain()
+        >>> a
+        array([[-1.,  0.,  0.],
+               [ 1., -1.,  0.],
+               [ 0.,  1., -1.]])
+        """
+        n, lam = self.order, self.rate
+        b = np.zeros(n)
+        b[0] = lam
+        return -lam * np.eye(n) + lam * np.eye(n, k=-1), b
+
+    def outputs(self) -> FloatArray:
+        """The rows giving ``(F u, s F u, s² F u)`` from the chain's states, ``[3, n]``.
+
+        Examples
+        --------
+        >>> BandLimit(1.0 / (2.0 * math.pi), 3).outputs()
+        array([[ 0.,  0.,  1.],
+               [ 0.,  1., -1.],
+               [ 1., -2.,  1.]])
+        """
+        n, lam = self.order, self.rate
+        c = np.zeros((3, n))
+        c[0, n - 1] = 1.0
+        c[1, n - 2:] = lam * np.array([1.0, -1.0])
+        c[2, n - 3:] = lam**2 * np.array([1.0, -2.0, 1.0])
+        return c
+
+    def sampled(self, dt: float, hold: Hold) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``(Φ, g0, g1)`` of ``z[k+1] = Φ z[k] + g0 u[k] + g1 (u[k+1] − u[k])``.
+
+        ``g1 = 0`` for the zero-order hold; the first-order hold's ``g1`` takes u
+        linear between samples.
+
+        Parameters
+        ----------
+        dt : float
+            The sample time, s.
+        hold : {"zoh", "foh"}
+            What the signal does between samples.
+
+        Examples
+        --------
+        >>> phi, g0, g1 = BandLimit(30.0).sampled(1e-4, "zoh")
+        >>> float(phi[0, 0]) == math.exp(-2 * math.pi * 30.0 * 1e-4), float(g1.max())
+        (True, 0.0)
+        """
+        n = self.order
+        a, b = self.chain()
+        aug = np.zeros((n + 2, n + 2))
+        aug[:n, :n] = a * dt
+        aug[:n, n] = b * dt
+        aug[n, n + 1] = 1.0
+        e = linalg.expm(aug)
+        phi, g0, g1 = e[:n, :n], e[:n, n], e[:n, n + 1]
+        return phi, g0, (np.zeros(n) if hold == "zoh" else g1)
+
+
+def _state_numerators(band: BandLimit, dt: float, hold: Hold) -> tuple[float, list[FloatArray]]:
+    """The pole ``p = e^(−λT)`` and the FIR numerators ``N_j`` of ``u → z_j = N_j / (1 − p z⁻¹)^j``.
+
+    State j of the chain depends on the first j states only, so its sampled
+    transfer function has the j-fold pole p; ``N_j`` (length j + 1) is its impulse
+    response times ``(1 − p z⁻¹)^j``, the impulse response taken from the exact
+    recursion of :meth:`BandLimit.sampled`.
+    """
+    n = band.order
+    phi, g0, g1 = band.sampled(dt, hold)
+    p = math.exp(-band.rate * dt)
+    u = np.zeros(n + 2)
+    u[0] = 1.0
+    z = g1.copy()  # z[0]: the hold's ramp from rest (u[−1] = 0) to u[0]
+    h = [z]
+    for k in range(n + 1):
+        z = phi @ z + g0 * u[k] + g1 * (u[k + 1] - u[k])
+        h.append(z)
+    impulse = np.array(h)  # [k, state]
+    nums = []
+    for j in range(1, n + 1):
+        den = np.poly(np.full(j, p))
+        nums.append(np.convolve(impulse[:, j - 1], den)[:j + 1])
+    return p, nums
+
+
+def _outputs_of_states(band: BandLimit, states: dict[int, FloatArray]) -> FloatArray:
+    """``(F u, s F u, s² F u)``, ``[..., 3, K]``, from the chain's last three states."""
+    n, lam = band.order, band.rate
+    out = np.stack([states[n], lam * (states[n - 1] - states[n]),
+                    lam**2 * (states[n - 2] - 2.0 * states[n - 1] + states[n])], axis=-2)
+    return np.asarray(out, dtype=float)
+
+
+def filter_bank(x: ArrayLike, dt: float, band: BandLimit, hold: Hold) -> FloatArray:
+    """``(F x, s F x, s² F x)`` of sampled signals, ``[..., 3, K]``; filters start at rest.
+
+    ``hold="zoh"`` for a held command (exact), ``"foh"`` for a sampled sensor
+    signal (linear between samples; :func:`intersample_correction` adds what
+    that misses). Each state is its FIR numerator followed by j first-order
+    sections ``1/(1 − p z⁻¹)``.
+
+    Parameters
+    ----------
+    x : array_like, shape (..., K)
+        The samples, any unit.
+    dt : float
+        The sample time, s.
+    band : BandLimit
+        The filter.
+    hold : {"zoh", "foh"}
+        What the signal does between samples.
+
+    Examples
+    --------
+    >>> y = filter_bank(np.ones(20001), 1e-4, BandLimit(30.0), "zoh")  # a unit step, 2 s
+    >>> np.round(y[:, -1], 6) + 0.0                                    # F → 1, sF, s²F → 0
+    array([1., 0., 0.])
+    """
+    data = np.asarray(x, dtype=float)
+    n = band.order
+    p, nums = _state_numerators(band, dt, hold)
+    states = {}
+    for j in (n - 2, n - 1, n):
+        y = signal.lfilter(nums[j - 1], [1.0], data, axis=-1)
+        for _ in range(j):
+            y = signal.lfilter([1.0], [1.0, -p], y, axis=-1)
+        states[j] = y
+    return _outputs_of_states(band, states)
+
+
+def _chain_response(phi: FloatArray, drive: FloatArray) -> dict[int, FloatArray]:
+    """States ``e_1 … e_n`` of ``e[k+1] = Φ e[k] + r[k]`` from rest, for r ``[..., n, K]``.
+
+    Φ of a chain of equal lags is lower triangular with the pole p on its
+    diagonal, so state j is one first-order section driven by r_j and the states
+    before it: n calls of :func:`scipy.signal.lfilter`, vectorized over the batch.
+    """
+    n = phi.shape[0]
+    p = float(phi[0, 0])
+    states: dict[int, FloatArray] = {}
+    for j in range(n):
+        v = drive[..., j, :] + sum((phi[j, i] * states[i + 1] for i in range(j)),
+                                   start=np.zeros(drive.shape[:-2] + drive.shape[-1:]))
+        states[j + 1] = np.asarray(signal.lfilter([0.0, 1.0], [1.0, -p], v, axis=-1),
+                                   dtype=float)
+    return states
+
+
+def intersample_correction(plant: StateSpace, sensors: ArrayLike, commands: ArrayLike,
+                           dt: float, band: BandLimit) -> FloatArray:
+    """What the first-order hold misses of the filtered sensors, from a model of the plant.
+
+    Add it to ``filter_bank(sensors, dt, band, "foh")`` for the filter of the
+    continuous motion. On the interval from sample k the plant's state x moves
+    under the held command u[k]; with ``ẋ = A x + B u``, ``y = C x`` and the
+    filter ``ż = A_f z + b_f y``, one matrix exponential of ``[[A, 0, B],
+    [b_f C, A_f, 0], [0, 0, 0]]`` gives the exact filter input of the interval,
+    ``Γ_x x[k] + Γ_u u[k]``. The first-order hold took ``g0 y[k] + g1 (y[k+1] − y[k])``
+    with ``y[k+1] = C (A_d x[k] + B_d u[k])``; the difference drives the chain of
+    lags from rest. The positions come from the sensors (``y = C x`` on the
+    position states), the velocities are their central differences.
+
+    Parameters
+    ----------
+    plant : StateSpace
+        The continuous plant model, states (positions, velocities) with
+        ``C = [E, 0]``, any batch shape ``(...)``; see
+        :func:`stagedecouple.model.plant.plant_system`.
+    sensors : array_like, shape (..., outputs, K)
+        The sampled sensors (the plant's outputs), deviations from rest before the window.
+    commands : array_like, shape (..., inputs, K)
+        The held commands (the plant's inputs).
+    dt : float
+        The sample time, s.
+    band : BandLimit
+        The filter.
+
+    Returns
+    -------
+    ndarray, shape (..., outputs, 3, K)
+        The correction of ``(F y, s F y, s² F y)`` for every sensor.
+
+    Examples
+    --------
+    A unit mass driven by a held force, its position sampled at 1 kHz: the
+    correction is the part of ``s² F x`` that the straight lines between samples miss.
+
+    >>> from stagedecouple.model.lti import StateSpace
+    >>> mass = StateSpace(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]]),
+    ...                   np.array([[1.0, 0.0]]), np.zeros((1, 1)))
+    >>> u = np.sin(2 * np.pi * 5 * np.arange(2001) * 1e-3)[None]
+    >>> x, v, position = 0.0, 0.0, []
+    >>> for f in u[0]:
+    ...     position.append(x)
+    ...     x, v = x + 1e-3 * v + 0.5e-6 * f, v + 1e-3 * f
+    >>> band = BandLimit(30.0)
+    >>> c = intersample_correction(mass, np.array([position]), u, 1e-3, band)
+    >>> linear = filter_bank(np.array([position]), 1e-3, band, "foh")
+    >>> c.shape, bool(np.max(np.abs(c)) < 1e-2 * np.max(np.abs(linear)))
+    ((1, 3, 2001), True)
+    """
+    y = np.asarray(sensors, dtype=float)
+    u = np.asarray(commands, dtype=float)
+    a, b, c = plant.A, plant.B, plant.C
+    batch = plant.batch_shape
+    n_x, n_u = b.shape[-2:]
+    n_y = c.shape[-2]
+    n_q = n_x // 2
+    n_f = band.order
+    a_f, b_f = band.chain()
+    phi, g0, g1 = band.sampled(dt, "foh")
+    # one exponential for the plant and a filter on every sensor
+    size = n_x + n_y * n_f + n_u
+    aug = np.zeros((*batch, size, size))
+    aug[..., :n_x, :n_x] = a
+    aug[..., :n_x, size - n_u:] = b
+    for i in range(n_y):
+        rows = slice(n_x + i * n_f, n_x + (i + 1) * n_f)
+        aug[..., rows, :n_x] = b_f[:, None] * c[..., i:i + 1, :]
+        aug[..., rows, rows] = a_f
+    e = linalg.expm(aug * dt)
+    a_d, b_d = e[..., :n_x, :n_x], e[..., :n_x, size - n_u:]
+    # the state at every sample: positions from the sensors, velocities by central differences
+    q = np.linalg.solve(c[..., :, :n_q], y)
+    before = np.concatenate([np.zeros((*q.shape[:-1], 1)), q[..., :-1]], axis=-1)
+    after = np.concatenate([q[..., 1:], 2.0 * q[..., -1:] - q[..., -2:-1]], axis=-1)
+    x = np.concatenate([q, (after - before) / (2.0 * dt)], axis=-2)
+    next_y = c @ (a_d - np.eye(n_x))  # y[k+1] − y[k] = C (A_d − I) x[k] + C B_d u[k]
+    next_u = c @ b_d
+    out = []
+    for i in range(n_y):
+        rows = slice(n_x + i * n_f, n_x + (i + 1) * n_f)
+        gain_x = (e[..., rows, :n_x] - g0[:, None] * c[..., i:i + 1, :]
+                  - g1[:, None] * next_y[..., i:i + 1, :])
+        gain_u = e[..., rows, size - n_u:] - g1[:, None] * next_u[..., i:i + 1, :]
+        drive = gain_x @ x + gain_u @ u
+        out.append(_outputs_of_states(band, _chain_response(phi, drive)))
+    return np.stack(out, axis=-3)
