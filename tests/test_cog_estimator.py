@@ -13,8 +13,10 @@ Stated here, measured by these tests:
   1e-9 of their range (1.3e-5 linear);
 * with the virtual experiment's sensor noise (1 nm, 0.1 µrad), after 4 step moves,
   over 8 noise draws: bias and standard deviation below 1e-3 relative (measured over
-  16 draws: bias −4e-5, standard deviation 2.6e-4; with 10× the noise −8e-4 and 2.6e-3;
-  the delta-method standard error the estimator reports is about 6× smaller, because
+  16 draws: bias −3.3e-5, standard deviation 2.7e-4; with 10× the noise −8.3e-4 and
+  2.7e-3, the bias of noise in the filtered regressors; the sensors linear between
+  samples give the same to two digits, so the correction adds no noise; the
+  delta-method standard error the estimator reports is about 6.5× smaller, because
   the filtered equation error is not white);
 * at rest (noise only) nothing is learnt, the estimate stays where it was.
 """
