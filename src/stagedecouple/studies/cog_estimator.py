@@ -260,13 +260,28 @@ def regressors(x_m: ArrayLike, theta: ArrayLike, f_x1: ArrayLike, f_x2: ArrayLik
     >>> r.pitch_phi.shape, r.x_y.shape
     ((4001, 6), (4001,))
     """
-    band = settings.band
-    measured = np.stack(np.broadcast_arrays(x_m, theta), axis=-2)  # [..., 2, K]
-    held = np.stack(np.broadcast_arrays(f_x1, f_x2, tau), axis=-2)  # [..., 3, K]
-    sensors = filter_bank(measured, dt, band, "foh")  # [..., 2, 3, K]
+    measured, held = _stacked(x_m, theta, f_x1, f_x2, tau)
+    sensors, commands = _filtered(measured, held, dt, settings.band)
     if model is not None:
-        sensors = sensors + intersample_correction(model, measured, held, dt, band)
-    commands = filter_bank(held, dt, band, "zoh")  # [..., 3, 3, K]
+        sensors = sensors + intersample_correction(model, measured, held, dt, settings.band)
+    return _regression(sensors, commands)
+
+
+def _stacked(x_m: ArrayLike, theta: ArrayLike, f_x1: ArrayLike, f_x2: ArrayLike,
+             tau: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """The sensors ``[..., 2, K]`` and the commands ``[..., 3, K]``."""
+    return (np.stack(np.broadcast_arrays(x_m, theta), axis=-2).astype(float),
+            np.stack(np.broadcast_arrays(f_x1, f_x2, tau), axis=-2).astype(float))
+
+
+def _filtered(measured: FloatArray, held: FloatArray, dt: float, band: BandLimit
+              ) -> tuple[FloatArray, FloatArray]:
+    """The sensors linear between samples and the held commands, filtered: ``[..., i, 3, K]``."""
+    return filter_bank(measured, dt, band, "foh"), filter_bank(held, dt, band, "zoh")
+
+
+def _regression(sensors: FloatArray, commands: FloatArray) -> Regression:
+    """The two regressions from the filtered sensors and commands."""
     sx, st = sensors[..., 0, :, :], sensors[..., 1, :, :]
     f1, f2, ft = commands[..., 0, 0, :], commands[..., 1, 0, :], commands[..., 2, 0, :]
     fx = f1 + f2
@@ -401,10 +416,10 @@ def rls_update(state: RLSState, phi: ArrayLike, y: ArrayLike, forgetting: float,
     p = state.prior.size
     w0 = state.prior_weight
     eye = np.eye(p)
+    weighted = np.swapaxes(phi_n * w[:, None], -1, -2)  # [..., p, K]: matrix products (BLAS)
     info = (decay[..., None, None] * (state.information - w0 * eye) + w0 * eye
-            + np.einsum("...ki,...k,...kj->...ij", phi_n, w, phi_n))
-    moment = (decay[..., None] * (state.moment - w0) + w0
-              + np.einsum("...ki,...k,...k->...i", phi_n, w, y_n))
+            + weighted @ phi_n)
+    moment = (decay[..., None] * (state.moment - w0) + w0 + (weighted @ y_n[..., None])[..., 0])
     residual = (decay * (state.residual - w0 * p) + w0 * p
                 + np.einsum("...k,...k,...k->...", y_n, w, y_n))
     weight = decay * (state.weight - w0) + w0 + w.sum()
@@ -632,12 +647,14 @@ class CoGEstimator:
         0.0
         """
         cfg = self.settings
+        measured, held = _stacked(x_m, theta, f_x1, f_x2, tau)
+        sensors, commands = _filtered(measured, held, dt, cfg.band)
         if cfg.intersample == "linear":
-            return self._with(regressors(x_m, theta, f_x1, f_x2, tau, dt, cfg))
+            return self._with(_regression(sensors, commands))
         after = self
         for _ in range(1 + cfg.refinements):
-            reg = regressors(x_m, theta, f_x1, f_x2, tau, dt, cfg, after.model())
-            after = self._with(reg)
+            between = intersample_correction(after.model(), measured, held, dt, cfg.band)
+            after = self._with(_regression(sensors + between, commands))
         return after
 
     def _with(self, reg: Regression) -> CoGEstimator:
