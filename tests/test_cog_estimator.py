@@ -15,9 +15,10 @@ Stated here, measured by these tests:
   over 8 noise draws: bias and standard deviation below 1e-3 relative (measured over
   16 draws: bias −3.3e-5, standard deviation 2.7e-4; with 10× the noise −8.3e-4 and
   2.7e-3, the bias of noise in the filtered regressors; the sensors linear between
-  samples give the same to two digits, so the correction adds no noise; the
-  delta-method standard error the estimator reports is about 6.5× smaller, because
-  the filtered equation error is not white);
+  samples give the same to two digits, so the correction adds no noise); the standard
+  error the estimator reports (the sandwich R⁻¹ S R⁻¹ with S the Newey–West sum over
+  the filtered error's correlation length) is 1.4–1.8× below that spread over 24 draws
+  (σ² R⁻¹, which takes the filtered error as white, was 6.5–10× below);
 * at rest (noise only) nothing is learnt, the estimate stays where it was.
 """
 
@@ -39,6 +40,7 @@ from stagedecouple.studies.cog_estimator import (
     CoGEstimator,
     EstimatorSettings,
     estimated_stage,
+    long_run_score,
     rls_init,
     rls_step,
     rls_update,
@@ -165,6 +167,16 @@ def test_the_regression_coefficients_are_the_stage_and_the_stage_comes_back() ->
         assert getattr(back, name) == pytest.approx(value, rel=1e-12, abs=1e-15), name
 
 
+def test_long_run_score_is_the_bartlett_weighted_double_sum() -> None:
+    g = np.random.default_rng(0).normal(size=(50, 3))
+    lags = 7
+    direct = sum((1.0 - abs(a - b) / (lags + 1)) * np.outer(g[a], g[b])
+                 for a in range(50) for b in range(50) if abs(a - b) <= lags)
+    np.testing.assert_allclose(long_run_score(g, lags), direct, atol=1e-12)
+    np.testing.assert_allclose(long_run_score(g, 0), g.T @ g, atol=1e-12)
+    assert np.all(np.linalg.eigvalsh(long_run_score(g, 40)) > -1e-12)   # never negative
+
+
 def test_window_update_is_the_sample_by_sample_rls() -> None:
     rng = np.random.default_rng(3)
     phi = rng.normal(size=(200, 3))
@@ -205,9 +217,12 @@ def test_noise_bias_and_variance_over_draws() -> None:
         w = move_inputs(cfg, NOMINAL, m, rng, n)
         r = _run_move(plants, k, w)
         est = est.update(*_measured(r.signals, w), cfg.dt)
-    rel = est.estimate().L_g2 / TRUE.L_g2 - 1.0
+    e = est.estimate()
+    rel = e.L_g2 / TRUE.L_g2 - 1.0
     assert abs(rel.mean()) < 1e-3
     assert rel.std() < 1e-3
+    reported = np.median(e.std_L_g2) / abs(TRUE.L_g2)
+    assert 0.3 < reported / rel.std(ddof=1) < 1.5    # the sandwich: the error is not white
     assert np.all(est.changes == 0)                 # no change detected on a fixed stage
 
 

@@ -67,6 +67,7 @@ not used at all.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
@@ -90,6 +91,7 @@ __all__ = [
     "RLSState",
     "Regression",
     "estimated_stage",
+    "long_run_score",
     "regressors",
     "rls_init",
     "rls_step",
@@ -103,6 +105,9 @@ L_fx2, L_fx1 − L_fx2."""
 
 X_COEFFICIENTS = ("M_t", "b_theta", "C_x1", "c_theta", "K_x1", "k_theta")
 """The x equation's unknowns: M_x1 + M_x2, μ − M_t L_m, C_x1, −C_x1 L_m, K_x1, −K_x1 L_m."""
+
+ERROR_LAGS = 3.0
+"""The equation error's correlation length, in ``n/λ`` (:meth:`EstimatorSettings.error_lags`)."""
 
 Intersample = Literal["model", "linear"]
 """How the sensors are taken between samples: the learnt model's motion, or linear."""
@@ -168,7 +173,10 @@ class EstimatorSettings:
         A window whose a-priori equation error (RMS, relative to its left side's RMS,
         either equation) exceeds this is taken as a change of the stage (a payload).
     change_discount : float
-        The factor on the old data's weight after a detected change.
+        The factor on the old data's weight after a detected change. 1e-4: with
+        1e-2 the old moves still outweighed the first new step move in its least
+        excited direction (the payload scenario's first estimate after the change
+        was 5 mm off, and 0.13 mm with 1e-4).
     """
 
     filter_hz: float = 30.0
@@ -182,7 +190,7 @@ class EstimatorSettings:
     force_scale_n: float = 2.0
     torque_scale_nm: float = 0.01
     change_threshold: float = 0.05
-    change_discount: float = 0.01
+    change_discount: float = 1e-4
 
     def __post_init__(self) -> None:
         positive("filter_hz", self.filter_hz)
@@ -203,6 +211,25 @@ class EstimatorSettings:
     def band(self) -> BandLimit:
         """The state-variable filter."""
         return BandLimit(self.filter_hz, self.filter_order)
+
+    def error_lags(self, dt: float) -> int:
+        """The equation error's correlation length, samples: ``ERROR_LAGS · n / (λ T)``.
+
+        The error is sensor noise through the band limit, whose impulse response
+        lasts a few ``n/λ``; the standard errors take it into account
+        (:meth:`RLSState.covariance`).
+
+        Parameters
+        ----------
+        dt : float
+            The sample time, s.
+
+        Examples
+        --------
+        >>> EstimatorSettings().error_lags(1e-4)
+        637
+        """
+        return max(1, math.ceil(ERROR_LAGS * self.filter_order / (self.band.rate * dt)))
 
     @property
     def sample_forgetting(self) -> float:
@@ -309,10 +336,10 @@ class RLSState:
         ``R = Σ w φ̃ φ̃ᵀ`` plus the prior's ``prior_weight · I``.
     moment : ndarray, shape (..., p)
         ``Σ w φ̃ y`` plus the prior's ``prior_weight · 1``.
-    residual : ndarray, shape (...)
-        ``Σ w y²`` (with the prior's ``prior_weight · p``), for the residual variance.
-    weight : ndarray, shape (...)
-        ``Σ w``, the effective number of samples (the prior's ``prior_weight`` included).
+    score : ndarray, shape (..., p, p)
+        ``S``, the long-run covariance of the score ``Σ w φ̃ e`` (e the equation
+        error after each window; correlated over ``lags`` samples, see
+        :func:`rls_update`): the estimate's covariance is ``R⁻¹ S R⁻¹``.
     prior_weight : float
         The prior's weight, in samples of normalized data (never forgotten).
     """
@@ -321,8 +348,7 @@ class RLSState:
     scale: float
     information: FloatArray
     moment: FloatArray
-    residual: FloatArray
-    weight: FloatArray
+    score: FloatArray
     prior_weight: float = 1.0
 
     @property
@@ -332,17 +358,57 @@ class RLSState:
         return np.asarray(c * self.prior, dtype=float)
 
     def covariance(self) -> FloatArray:
-        """The covariance of θ̂, σ² R⁻¹ scaled to θ's units, ``[..., p, p]``.
+        """The covariance of θ̂, the sandwich ``R⁻¹ S R⁻¹`` scaled to θ's units, ``[..., p, p]``.
 
-        σ² is the weighted residual variance of the normalized equation.
+        With the equation error correlated (filtered noise), ``σ² R⁻¹`` would be
+        too small by the error's correlation length; the sandwich is not.
         """
         inv = np.linalg.inv(self.information)
-        c = np.linalg.solve(self.information, self.moment[..., None])[..., 0]
-        sse = self.residual - np.einsum("...i,...i->...", c, self.moment)
-        dof = np.maximum(self.weight - self.prior.size, 1.0)
-        var = np.maximum(sse, 0.0) / dof
-        out = var[..., None, None] * inv * np.outer(self.prior, self.prior)
+        out = inv @ self.score @ inv * np.outer(self.prior, self.prior)
         return np.asarray(out, dtype=float)
+
+
+def long_run_score(g: ArrayLike, lags: int) -> FloatArray:
+    """``Σ_k Σ_l κ(k − l) g_k g_lᵀ`` with the Bartlett window ``κ = 1 − |k − l|/(lags + 1)``.
+
+    The Newey–West estimate of the covariance of ``Σ_k g_k`` when the terms are
+    correlated over about ``lags`` samples; positive semidefinite. Evaluated in
+    the frequency domain (the window's transform is the Fejér kernel, ≥ 0), with
+    enough zero padding that no lag wraps around.
+
+    Parameters
+    ----------
+    g : array_like, shape (..., K, p)
+        The terms (for least squares, regressor times residual).
+    lags : int
+        The largest lag with weight, samples (0: the terms are taken independent).
+
+    Examples
+    --------
+    >>> g = np.ones((4, 1))
+    >>> float(long_run_score(g, 0)[0, 0]), float(long_run_score(g, 1)[0, 0])   # 4, 4 + 2·3·½
+    (4.0, 7.0)
+    """
+    terms = np.asarray(g, dtype=float)
+    k = terms.shape[-2]
+    if lags == 0:
+        return np.asarray(np.swapaxes(terms, -1, -2) @ terms, dtype=float)
+    from scipy.fft import next_fast_len, rfft  # here: the command line starts without scipy
+
+    lags = min(lags, k - 1)
+    m = next_fast_len(k + lags, real=True)
+    window = np.zeros(m)
+    window[:lags + 1] = 1.0 - np.arange(lags + 1) / (lags + 1)
+    window[m - lags:] = window[1:lags + 1][::-1]
+    fejer = np.clip(rfft(window).real, 0.0, None)  # ≥ 0 up to rounding
+    spectrum = rfft(terms, n=m, axis=-2)  # [..., m//2 + 1, p]
+    both = np.full(fejer.shape, 2.0)  # bins of the other half of the spectrum
+    both[0] = 1.0
+    if m % 2 == 0:
+        both[-1] = 1.0
+    weighted = spectrum * (fejer * both / m)[:, None]
+    out = np.real(np.swapaxes(weighted.conj(), -1, -2) @ spectrum)
+    return np.asarray(0.5 * (out + np.swapaxes(out, -1, -2)), dtype=float)
 
 
 def rls_init(prior: ArrayLike, scale: float, prior_weight: float = 1.0,
@@ -372,17 +438,20 @@ def rls_init(prior: ArrayLike, scale: float, prior_weight: float = 1.0,
     p = theta0.size
     eye = np.broadcast_to(np.eye(p) * prior_weight, (*batch, p, p)).copy()
     return RLSState(theta0, float(scale), eye, np.full((*batch, p), float(prior_weight)),
-                    np.full(batch, prior_weight * p), np.full(batch, float(prior_weight)),
-                    float(prior_weight))
+                    np.zeros((*batch, p, p)), float(prior_weight))
 
 
 def rls_update(state: RLSState, phi: ArrayLike, y: ArrayLike, forgetting: float,
-               use: ArrayLike | None = None, discount: ArrayLike = 1.0) -> RLSState:
+               use: ArrayLike | None = None, discount: ArrayLike = 1.0,
+               lags: int = 0) -> RLSState:
     """A window of K samples added with per-sample forgetting ``λ``: the RLS recursion at once.
 
     ``R ← λ^K (R − R₀) + R₀ + Σ_k λ^(K−1−k) φ̃_k φ̃_kᵀ`` (the prior ``R₀`` is not
     forgotten), and likewise for the moment: the same numbers as K steps of
     :func:`rls_step`. Estimators where ``use`` is False are left as they are.
+    The score's covariance takes the window's terms ``w φ̃ e`` with the residual
+    e of the updated estimate (:func:`long_run_score`), the old part forgotten
+    with the square of the data's factor.
 
     Parameters
     ----------
@@ -399,6 +468,8 @@ def rls_update(state: RLSState, phi: ArrayLike, y: ArrayLike, forgetting: float,
     discount : array_like, shape (...), optional
         A further factor on the old data's weight (a detected change: see
         :meth:`CoGEstimator.update`); 1 by default.
+    lags : int
+        The equation error's correlation length, samples (0: white).
 
     Examples
     --------
@@ -420,16 +491,16 @@ def rls_update(state: RLSState, phi: ArrayLike, y: ArrayLike, forgetting: float,
     info = (decay[..., None, None] * (state.information - w0 * eye) + w0 * eye
             + weighted @ phi_n)
     moment = (decay[..., None] * (state.moment - w0) + w0 + (weighted @ y_n[..., None])[..., 0])
-    residual = (decay * (state.residual - w0 * p) + w0 * p
-                + np.einsum("...k,...k,...k->...", y_n, w, y_n))
-    weight = decay * (state.weight - w0) + w0 + w.sum()
+    coefficients = np.linalg.solve(info, moment[..., None])  # [..., p, 1]
+    error = y_n - (phi_n @ coefficients)[..., 0]
+    score = (decay[..., None, None] ** 2 * state.score
+             + long_run_score(phi_n * (w * error)[..., None], lags))
     if use is not None:
         keep = ~np.asarray(use, dtype=bool)
         info = np.where(keep[..., None, None], state.information, info)
         moment = np.where(keep[..., None], state.moment, moment)
-        residual = np.where(keep, state.residual, residual)
-        weight = np.where(keep, state.weight, weight)
-    return replace(state, information=info, moment=moment, residual=residual, weight=weight)
+        score = np.where(keep[..., None, None], state.score, score)
+    return replace(state, information=info, moment=moment, score=score)
 
 
 def rls_step(theta: ArrayLike, p_matrix: ArrayLike, phi: ArrayLike, y: float,
@@ -650,16 +721,17 @@ class CoGEstimator:
         measured, held = _stacked(x_m, theta, f_x1, f_x2, tau)
         sensors, commands = _filtered(measured, held, dt, cfg.band)
         if cfg.intersample == "linear":
-            return self._with(_regression(sensors, commands))
+            return self._with(_regression(sensors, commands), dt)
         after = self
         for _ in range(1 + cfg.refinements):
             between = intersample_correction(after.model(), measured, held, dt, cfg.band)
-            after = self._with(_regression(sensors + between, commands))
+            after = self._with(_regression(sensors + between, commands), dt)
         return after
 
-    def _with(self, reg: Regression) -> CoGEstimator:
+    def _with(self, reg: Regression, dt: float) -> CoGEstimator:
         """The estimator after the window ``reg``: change detection, then the RLS update."""
         cfg = self.settings
+        lags = cfg.error_lags(dt)
         rms = np.sqrt(np.mean(reg.x_y**2, axis=-1)) / cfg.force_scale_n
         use = rms >= cfg.min_excitation
         change = np.zeros(np.shape(use), dtype=bool)
@@ -672,8 +744,8 @@ class CoGEstimator:
         lam = cfg.sample_forgetting
         return replace(self,
                        pitch=rls_update(self.pitch, reg.pitch_phi, reg.pitch_y, lam, use,
-                                        discount),
-                       x=rls_update(self.x, reg.x_phi, reg.x_y, lam, use, discount),
+                                        discount, lags),
+                       x=rls_update(self.x, reg.x_phi, reg.x_y, lam, use, discount, lags),
                        windows=self.windows + use, changes=self.changes + (change & use))
 
     @staticmethod
