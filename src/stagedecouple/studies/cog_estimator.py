@@ -372,9 +372,12 @@ def long_run_score(g: ArrayLike, lags: int) -> FloatArray:
     """``Σ_k Σ_l κ(k − l) g_k g_lᵀ`` with the Bartlett window ``κ = 1 − |k − l|/(lags + 1)``.
 
     The Newey–West estimate of the covariance of ``Σ_k g_k`` when the terms are
-    correlated over about ``lags`` samples; positive semidefinite. Evaluated in
-    the frequency domain (the window's transform is the Fejér kernel, ≥ 0), with
-    enough zero padding that no lag wraps around.
+    correlated over about ``lags`` samples. Evaluated as overlapping batch
+    means: every run of ``lags + 1`` consecutive terms (the window sliding over
+    zeros at both ends) is summed, and a pair of terms ``|k − l|`` apart lies in
+    ``lags + 1 − |k − l|`` of those runs, so ``Σ_t B_t B_tᵀ / (lags + 1)`` is the
+    Bartlett sum exactly, positive semidefinite by construction, in one matrix
+    product.
 
     Parameters
     ----------
@@ -390,24 +393,11 @@ def long_run_score(g: ArrayLike, lags: int) -> FloatArray:
     (4.0, 7.0)
     """
     terms = np.asarray(g, dtype=float)
-    k = terms.shape[-2]
-    if lags == 0:
-        return np.asarray(np.swapaxes(terms, -1, -2) @ terms, dtype=float)
-    from scipy.fft import next_fast_len, rfft  # here: the command line starts without scipy
-
-    lags = min(lags, k - 1)
-    m = next_fast_len(k + lags, real=True)
-    window = np.zeros(m)
-    window[:lags + 1] = 1.0 - np.arange(lags + 1) / (lags + 1)
-    window[m - lags:] = window[1:lags + 1][::-1]
-    fejer = np.clip(rfft(window).real, 0.0, None)  # ≥ 0 up to rounding
-    spectrum = rfft(terms, n=m, axis=-2)  # [..., m//2 + 1, p]
-    both = np.full(fejer.shape, 2.0)  # bins of the other half of the spectrum
-    both[0] = 1.0
-    if m % 2 == 0:
-        both[-1] = 1.0
-    weighted = spectrum * (fejer * both / m)[:, None]
-    out = np.real(np.swapaxes(weighted.conj(), -1, -2) @ spectrum)
+    pad = np.zeros((*terms.shape[:-2], lags, terms.shape[-1]))
+    running = np.cumsum(np.concatenate([pad, terms, pad], axis=-2), axis=-2)
+    running = np.concatenate([np.zeros_like(running[..., :1, :]), running], axis=-2)
+    runs = running[..., lags + 1:, :] - running[..., :-(lags + 1), :]  # [..., K + lags, p]
+    out = np.swapaxes(runs, -1, -2) @ runs / (lags + 1)
     return np.asarray(0.5 * (out + np.swapaxes(out, -1, -2)), dtype=float)
 
 
@@ -443,7 +433,7 @@ def rls_init(prior: ArrayLike, scale: float, prior_weight: float = 1.0,
 
 def rls_update(state: RLSState, phi: ArrayLike, y: ArrayLike, forgetting: float,
                use: ArrayLike | None = None, discount: ArrayLike = 1.0,
-               lags: int = 0) -> RLSState:
+               lags: int | None = 0) -> RLSState:
     """A window of K samples added with per-sample forgetting ``λ``: the RLS recursion at once.
 
     ``R ← λ^K (R − R₀) + R₀ + Σ_k λ^(K−1−k) φ̃_k φ̃_kᵀ`` (the prior ``R₀`` is not
@@ -468,8 +458,9 @@ def rls_update(state: RLSState, phi: ArrayLike, y: ArrayLike, forgetting: float,
     discount : array_like, shape (...), optional
         A further factor on the old data's weight (a detected change: see
         :meth:`CoGEstimator.update`); 1 by default.
-    lags : int
-        The equation error's correlation length, samples (0: white).
+    lags : int or None
+        The equation error's correlation length, samples (0: white); None leaves
+        the score as it was (an intermediate estimate whose covariance is not used).
 
     Examples
     --------
@@ -491,10 +482,13 @@ def rls_update(state: RLSState, phi: ArrayLike, y: ArrayLike, forgetting: float,
     info = (decay[..., None, None] * (state.information - w0 * eye) + w0 * eye
             + weighted @ phi_n)
     moment = (decay[..., None] * (state.moment - w0) + w0 + (weighted @ y_n[..., None])[..., 0])
-    coefficients = np.linalg.solve(info, moment[..., None])  # [..., p, 1]
-    error = y_n - (phi_n @ coefficients)[..., 0]
-    score = (decay[..., None, None] ** 2 * state.score
-             + long_run_score(phi_n * (w * error)[..., None], lags))
+    if lags is None:
+        score = state.score
+    else:
+        coefficients = np.linalg.solve(info, moment[..., None])  # [..., p, 1]
+        error = y_n - (phi_n @ coefficients)[..., 0]
+        score = (decay[..., None, None] ** 2 * state.score
+                 + long_run_score(phi_n * (w * error)[..., None], lags))
     if use is not None:
         keep = ~np.asarray(use, dtype=bool)
         info = np.where(keep[..., None, None], state.information, info)
@@ -723,15 +717,18 @@ class CoGEstimator:
         if cfg.intersample == "linear":
             return self._with(_regression(sensors, commands), dt)
         after = self
-        for _ in range(1 + cfg.refinements):
+        for last in [False] * cfg.refinements + [True]:
             between = intersample_correction(after.model(), measured, held, dt, cfg.band)
-            after = self._with(_regression(sensors + between, commands), dt)
+            after = self._with(_regression(sensors + between, commands), dt, score=last)
         return after
 
-    def _with(self, reg: Regression, dt: float) -> CoGEstimator:
-        """The estimator after the window ``reg``: change detection, then the RLS update."""
+    def _with(self, reg: Regression, dt: float, score: bool = True) -> CoGEstimator:
+        """The estimator after the window ``reg``: change detection, then the RLS update.
+
+        ``score=False`` skips the standard errors' part (an intermediate estimate).
+        """
         cfg = self.settings
-        lags = cfg.error_lags(dt)
+        lags = cfg.error_lags(dt) if score else None
         rms = np.sqrt(np.mean(reg.x_y**2, axis=-1)) / cfg.force_scale_n
         use = rms >= cfg.min_excitation
         change = np.zeros(np.shape(use), dtype=bool)
