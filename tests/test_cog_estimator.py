@@ -24,6 +24,8 @@ Stated here, measured by these tests:
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -240,3 +242,14 @@ def test_at_rest_nothing_is_learnt_and_the_estimate_stays_bounded() -> None:
     after = est.estimate()
     assert float(est.windows) == 1.0
     assert float(after.L_g2) == float(before.L_g2)
+
+
+def test_a_wild_estimate_is_not_used_for_the_motion_between_samples() -> None:
+    wild = NOMINAL.replace(J_y=1e-7)            # pitch at 1.7e4 Hz: faster than 10 kHz sampling
+    est = CoGEstimator.start(NOMINAL)
+    pitch, _ = true_coefficients(wild)
+    est = replace(est, pitch=rls_init(pitch, 1.0, 1e-9))
+    assert estimated_stage(est.pitch.coefficients, est.x.coefficients, NOMINAL).J_y == (
+        pytest.approx(1e-7))
+    np.testing.assert_allclose(est.model().A, plant_state_space(wild).A, rtol=1e-6)
+    np.testing.assert_array_equal(est.model(1e-4).A, plant_state_space(NOMINAL).A)

@@ -666,11 +666,19 @@ class CoGEstimator:
         """The air bearing's mass, kg: the model's (not identifiable, see the module docstring)."""
         return self.nominal.M_x1
 
-    def model(self) -> StateSpace:
+    def model(self, dt: float | None = None) -> StateSpace:
         """The continuous plant of the current estimates, batch shape of the estimators.
 
         Each estimator's stage is :func:`estimated_stage` of its coefficients, or
-        the nominal model where those are not a valid stage.
+        the nominal model where those are not a valid stage, or (given ``dt``)
+        where the stage would move faster than the sampling can follow (a pole
+        with ``|s| T > 1``: a wild estimate, e.g. a tiny inertia, whose motion
+        between samples would be no correction at all).
+
+        Parameters
+        ----------
+        dt : float, optional
+            The sample time the model is used at, s.
 
         Examples
         --------
@@ -682,8 +690,11 @@ class CoGEstimator:
         x = self.x.coefficients.reshape(-1, len(X_COEFFICIENTS))
         stages = [estimated_stage(p, q, self.nominal) or self.nominal
                   for p, q in zip(pitch, x, strict=True)]
-        return plant_system({k: np.array([getattr(st, k) for st in stages]).reshape(batch)
-                             for k in parameter_names()})
+        if dt is not None:
+            poles = np.linalg.eigvals(_plant_of(stages, (len(stages),)).A)
+            fast = np.max(np.abs(poles), axis=-1) * dt > 1.0
+            stages = [self.nominal if f else st for st, f in zip(stages, fast, strict=True)]
+        return _plant_of(stages, batch)
 
     def update(self, x_m: ArrayLike, theta: ArrayLike, f_x1: ArrayLike, f_x2: ArrayLike,
                tau: ArrayLike, dt: float) -> CoGEstimator:
@@ -718,7 +729,7 @@ class CoGEstimator:
             return self._with(_regression(sensors, commands), dt)
         after = self
         for last in [False] * cfg.refinements + [True]:
-            between = intersample_correction(after.model(), measured, held, dt, cfg.band)
+            between = intersample_correction(after.model(dt), measured, held, dt, cfg.band)
             after = self._with(_regression(sensors + between, commands), dt, score=last)
         return after
 
@@ -802,6 +813,12 @@ class CoGEstimator:
                            cutoff_hz=np.asarray(cutoff, dtype=float),
                            std_L_g2=std[..., 0], std_ratio_cor=std[..., 4],
                            std_ratio_cog=std[..., 5])
+
+
+def _plant_of(stages: list[StageParameters], batch: tuple[int, ...]) -> StateSpace:
+    """The continuous plants of a list of stages, in the batch shape ``batch``."""
+    return plant_system({k: np.array([getattr(st, k) for st in stages]).reshape(batch)
+                         for k in parameter_names()})
 
 
 def estimated_stage(pitch: ArrayLike, x: ArrayLike, nominal: StageParameters
