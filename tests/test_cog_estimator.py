@@ -10,7 +10,9 @@ Stated here, measured by these tests:
   O((ωT)²)) the sensors leave a bias of 1.2e-5 relative (0.7 µm), which falls by
   about 4× per doubling of the rate; the correction with the nominal model (10 % off)
   alone leaves 2.4e-6, and with the true model the filtered sensors are exact to
-  1e-9 of their range (1.3e-5 linear);
+  1e-9 of their range (1.3e-5 linear); at slower loops (not tested here: 1, 2, 5 kHz)
+  the estimate is 3.4e-6, 2.0e-7, 2.0e-9 from the truth (linear: 1.3e-3, 3.0e-4, 4.7e-5),
+  the velocities' central differences, O((ωT)²), being what is left;
 * with the virtual experiment's sensor noise (1 nm, 0.1 µrad), after 4 step moves,
   over 8 noise draws: bias and standard deviation below 1e-3 relative (measured over
   16 draws: bias −3.3e-5, standard deviation 2.7e-4; with 10× the noise −8.3e-4 and
