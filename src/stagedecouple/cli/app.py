@@ -3,6 +3,9 @@
 The commands live beside this module, one family a module (model, loop,
 experiment, studies, report); importing them registers them on
 :data:`~stagedecouple.cli.common.app`. This module runs it.
+
+Start-up (issue 11): the command modules import at the top only what their
+options need; a command's library imports are inside the command.
 """
 
 from __future__ import annotations
@@ -14,7 +17,6 @@ import threading
 from collections.abc import Sequence
 from typing import Any
 
-import numpy as np
 import typer
 from typer.exceptions import TyperException
 
@@ -119,12 +121,20 @@ def _main(argv: Sequence[str] | None) -> None:
     except OSError as err:  # a folder or file that cannot be made or read
         where = f"{err.filename}: " if err.filename else ""
         _fail(f"{where}{err.strerror or err}", 2)
-    except np.linalg.LinAlgError as err:  # only values given make a design singular: bad input
+    except ValueError as err:  # numpy's LinAlgError: only values given make a design singular
+        if not _is_linalg_error(err):
+            raise
         _fail(f"numerical failure: {err} (for the values given)", 2)
     if code == 130:  # typer's answer to a KeyboardInterrupt in the command
         _fail("interrupted", 130)
     if isinstance(code, int) and code != 0:
         raise SystemExit(code)
+
+
+def _is_linalg_error(err: BaseException) -> bool:
+    """``err`` is numpy's ``LinAlgError`` (there is none before numpy is imported)."""
+    numpy = sys.modules.get("numpy")
+    return numpy is not None and isinstance(err, numpy.linalg.LinAlgError)
 
 
 _UNDERSCORED_NUMBER = re.compile(r"[+-]?[0-9_]*\.?[0-9_]+([eE][+-]?[0-9_]+)?")

@@ -34,7 +34,6 @@ from stagedecouple.cli.experiment import (
     _measurement_settings,
 )
 from stagedecouple.errors import InputError
-from stagedecouple.io.atomic import check_output_file, check_output_folder
 
 
 @app.command(short_help="Write the FRF experiment's excitation for a real-time target.")
@@ -70,6 +69,7 @@ def excitation(
       stagedecouple excitation --out excitation --periods 8
     """
     from stagedecouple.experiment.program import write_excitation
+    from stagedecouple.io.atomic import check_output_folder
 
     design = _design(stage)
     settings = _measurement_settings(design, sample_rate, f_min, f_max, resolution, log_lines,
@@ -144,6 +144,7 @@ def estimate(
     from stagedecouple.experiment.estimate import estimate_frf
     from stagedecouple.experiment.frf import write_frf
     from stagedecouple.experiment.logs import LOG_FILE_LIMIT, read_log
+    from stagedecouple.io.atomic import check_output_file
     from stagedecouple.io.inputs import check_input_file
 
     check_input_file(log, LOG_FILE_LIMIT, "log file", "--log")

@@ -12,23 +12,23 @@ import json
 import math
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import typer
 
 from stagedecouple import _checks
-from stagedecouple.drive.drives import Drive, Height, parse_drive
-from stagedecouple.drive.filters import MAX_ORDER
 from stagedecouple.errors import InputError
-from stagedecouple.io.atomic import building_folder, check_output_folder
-from stagedecouple.io.inputs import check_input_file
-from stagedecouple.loop.design import NominalModel
-from stagedecouple.loop.design_file import Design, LoopSettings, load_design
-from stagedecouple.loop.timeresp import MAX_DURATION_S
-from stagedecouple.model.parameters import STAGE_FILE_LIMIT, StageParameters, load_stage
 
-if TYPE_CHECKING:  # imported lazily by the commands that use them
+if TYPE_CHECKING:  # imported by the functions that use them: the options need none of them
+    from stagedecouple.drive.drives import Drive, Height
     from stagedecouple.loop.closed import ClosedLoop
+    from stagedecouple.loop.design import NominalModel
+    from stagedecouple.loop.design_file import Design, LoopSettings
+    from stagedecouple.model.parameters import StageParameters
+
+NominalModelName = Literal["suspended", "rigid"]
+"""The values of ``--nominal-model``: :data:`stagedecouple.loop.design.NominalModel`, written
+here so that the options do not import the loop design (tests/test_startup.py checks they agree)."""
 
 app = typer.Typer(
     name="stagedecouple",
@@ -73,6 +73,8 @@ def _checked(option: str, check: Callable[[str, Any], Any]) -> Callable[[Any], A
 
 
 def _order(option: str, value: Any) -> int:
+    from stagedecouple.drive.filters import MAX_ORDER
+
     return _checks.integer(option, value, low=1, high=MAX_ORDER)
 
 
@@ -112,6 +114,8 @@ def _period_count(option: str, value: Any) -> int:
 
 
 def _duration(option: str, value: Any) -> float:
+    from stagedecouple.loop.timeresp import MAX_DURATION_S
+
     return _checks.positive(option, value, largest=MAX_DURATION_S)
 
 
@@ -187,7 +191,7 @@ HighOption = Annotated[
                  help="Hybrid height above the cutoff, m above the CoR; default the CoG."),
 ]
 NominalModelOption = Annotated[
-    NominalModel | None,
+    NominalModelName | None,
     typer.Option("--nominal-model", metavar="suspended|rigid",
                  help="Axis models c1, c2 are designed on: suspended (default; "
                       "(M_x1+M_x2)s²+C_x1 s+K_x1 and J_hf s²+C_y s+K_y−M_x2 g L_g2) or rigid "
@@ -221,6 +225,9 @@ ForceOption = Annotated[
 
 
 def _stage(path: Path | None, option: str = "--stage") -> StageParameters:
+    from stagedecouple.io.inputs import check_input_file
+    from stagedecouple.model.parameters import STAGE_FILE_LIMIT, StageParameters, load_stage
+
     if path is not None:  # a FIFO would block, a device never end: refused before opening
         check_input_file(path, STAGE_FILE_LIMIT, "stage file", option)
     return StageParameters() if path is None else load_stage(path)
@@ -228,6 +235,10 @@ def _stage(path: Path | None, option: str = "--stage") -> StageParameters:
 
 def _design(path: Path | None) -> Design:
     """The stage file with its ``[drive]`` and ``[loop]`` (Table I and nothing else by default)."""
+    from stagedecouple.io.inputs import check_input_file
+    from stagedecouple.loop.design_file import Design, load_design
+    from stagedecouple.model.parameters import STAGE_FILE_LIMIT, StageParameters
+
     if path is None:
         return Design(StageParameters())
     check_input_file(path, STAGE_FILE_LIMIT, "stage file", "--stage")
@@ -261,6 +272,8 @@ def _loop_settings(design: Design, pole_hz: float | None, sample_rate: float | N
     A continuous loop has no computation delay: ``--delay-samples`` with
     ``--continuous`` is refused, a stage file's ``delay_samples`` is dropped.
     """
+    from stagedecouple.loop.design_file import LoopSettings
+
     base = design.loop or LoopSettings()
     if continuous and sample_rate is not None:
         raise InputError("give --sample-rate or --continuous, not both")
@@ -282,18 +295,24 @@ def _drive(
     name: str | None, lfx: float | None, cutoff: float | None = None, form: str | None = None,
     filter_order: int | None = None, low: str | None = None, high: str | None = None,
 ) -> Drive:
+    from stagedecouple.drive.drives import parse_drive
+
     return parse_drive(name, lfx=lfx, low=_height("--low", low), high=_height("--high", high),
                        cutoff_hz=cutoff, filter_order=filter_order, form=form,
                        options=CLI_DRIVE_OPTIONS)
 
 
 def _check_out_folder(out: Path | None, force: bool) -> None:
+    from stagedecouple.io.atomic import check_output_folder
+
     if out is not None:
         check_output_folder(out, force)
 
 
 def _save_into(out: Path, force: bool, save: Callable[[Path], list[Path]]) -> list[Path]:
     """Build the folder ``out`` whole through ``save(folder)``; the paths as they now are."""
+    from stagedecouple.io.atomic import building_folder
+
     with building_folder(out, force) as folder:
         written = save(folder)
     return [out / path.relative_to(folder) for path in written]

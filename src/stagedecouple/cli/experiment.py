@@ -5,16 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
-import numpy as np
 import typer
 
 from stagedecouple import _checks
-from stagedecouple.drive.drives import parse_drive
 from stagedecouple.errors import InputError
-from stagedecouple.io.atomic import check_output_file
-from stagedecouple.io.inputs import check_input_file
-from stagedecouple.loop.design_file import Design, save_design
-from stagedecouple.model.parameters import StageParameters
 
 if TYPE_CHECKING:  # imported lazily by the commands that use them
     from stagedecouple.experiment.identify import Identification
@@ -189,6 +183,7 @@ def measure(
     from stagedecouple.experiment.frf import write_frf
     from stagedecouple.experiment.logs import write_log
     from stagedecouple.experiment.measurement import frf_of_run, run_experiment
+    from stagedecouple.io.atomic import check_output_file
 
     if out is None and log_out is None:
         raise InputError("give --out FILE.csv (the FRF), --log-out FILE (the records), or both")
@@ -279,6 +274,8 @@ def _check_measured_lfx(path: Path, file_lfx: float | None, lfx: float | None,
                         force_lfx: bool = False, required: bool = True) -> None:
     """The virtual height of a measurement: --lfx or the file's ``# L_fx``; a contradiction
     between them is refused unless --force-lfx (every command reading FRF files or logs)."""
+    import numpy as np
+
     if lfx is not None and not np.isfinite(lfx):
         raise InputError(f"--lfx must be a finite height in m, got {lfx!r}")
     if lfx is not None and file_lfx is not None and lfx != file_lfx and not force_lfx:
@@ -303,6 +300,7 @@ def _identify_frf(
     """Read the FRF file, fit the stage with progress on stderr, and say how the fit ended."""
     from stagedecouple.experiment.frf import FRF_FILE_LIMIT, read_frf
     from stagedecouple.experiment.identify import identify
+    from stagedecouple.io.inputs import check_input_file
 
     known = _stage(stage)
     check_input_file(frf_file, FRF_FILE_LIMIT, "FRF file", "--frf")
@@ -351,6 +349,11 @@ def identify_command(
     \b
       stagedecouple identify --frf frf.csv --out fitted.toml
     """
+    import numpy as np
+
+    from stagedecouple.io.atomic import check_output_file
+    from stagedecouple.loop.design_file import save_design
+
     if out is not None:
         _table_format(out, formats={".toml": "toml"})
         check_output_file(out, force)
@@ -419,7 +422,11 @@ def tune_command(
     \b
       stagedecouple tune --frf frf.csv --out tuned.toml
     """
+    from stagedecouple.drive.drives import parse_drive
     from stagedecouple.experiment.identify import tune
+    from stagedecouple.io.atomic import check_output_file
+    from stagedecouple.loop.design_file import Design, save_design
+    from stagedecouple.model.parameters import StageParameters
 
     if out is not None:
         _table_format(out, formats={".toml": "toml"})

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
@@ -42,9 +42,10 @@ from stagedecouple.cli.common import (
     _text,
     app,
 )
-from stagedecouple.drive.drives import Drive
 from stagedecouple.errors import InputError
-from stagedecouple.loop.timeresp import MAX_DURATION_S
+
+if TYPE_CHECKING:
+    from stagedecouple.drive.drives import Drive
 
 
 @app.command(short_help="The step test of Figures 9 and 10 through the closed loop.")
@@ -208,6 +209,7 @@ def scan(
     """
     from stagedecouple.figures.frequency import FigureData, save_figure, unique_slugs
     from stagedecouple.figures.scan import scan_figure, scan_metrics_figure
+    from stagedecouple.loop.timeresp import MAX_DURATION_S
     from stagedecouple.studies.scan import (
         COMPARED_DRIVES,
         FEEDFORWARD_MODES,

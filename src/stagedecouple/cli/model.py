@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
-import numpy as np
 import typer
 
 from stagedecouple import _checks
@@ -30,16 +29,21 @@ from stagedecouple.cli.common import (
     _table_format,
     app,
 )
-from stagedecouple.drive.drives import ratio_for_height
 from stagedecouple.errors import InputError
-from stagedecouple.io.atomic import check_output_file
-from stagedecouple.loop.frequency import frequency_response
-from stagedecouple.model.plant import break_frequency_hz
 
 if TYPE_CHECKING:  # imported lazily by the commands that use them
     from matplotlib.figure import Figure
 
     from stagedecouple.figures.frequency import FigureData
+    from stagedecouple.loop.frequency import FrequencyResponse
+
+
+def frequency_response(*args: Any, **kwargs: Any) -> FrequencyResponse:
+    """:func:`stagedecouple.loop.frequency.frequency_response`, imported when ``frf`` or
+    ``bode`` calls it (a name of this module, so that a test can replace it)."""
+    from stagedecouple.loop.frequency import frequency_response as response
+
+    return response(*args, **kwargs)
 
 
 @app.command(short_help="The stage parameters and derived values (a_cor, a_cog, break frequency).")
@@ -62,7 +66,12 @@ def params(
     \b
       stagedecouple params --json
     """
+    from stagedecouple.drive.drives import ratio_for_height
+    from stagedecouple.model.plant import break_frequency_hz
+
     if out is not None:
+        from stagedecouple.io.atomic import check_output_file
+
         _table_format(out, formats={".toml": "toml"})
         check_output_file(out, force)
     p = _stage(stage)
@@ -98,6 +107,8 @@ def params(
 
 def _refuse_non_finite(values: Any, what: str, options: tuple[tuple[str, Any], ...]) -> None:
     """A finite input that still gives a non-finite result: refused naming the options given."""
+    import numpy as np
+
     if np.all(np.isfinite(values)):
         return
     given = [option for option, value in options if value is not None] or ["--stage"]
@@ -108,6 +119,8 @@ def _refuse_non_finite(values: Any, what: str, options: tuple[tuple[str, Any], .
 def _frequency_grid(freq: list[float] | None, f_min: float | None, f_max: float | None,
                     points: int | None, require: bool = False) -> Any:
     """``--freq`` as given, or ``--points`` log-spaced over ``--f-min`` to ``--f-max``."""
+    import numpy as np
+
     if freq is not None:
         if any(v is not None for v in (f_min, f_max, points)):
             raise InputError("give --freq or --f-min/--f-max/--points, not both")
@@ -194,6 +207,8 @@ def frf(
     \b
       stagedecouple frf --drive cor --freq 1 10 100
     """
+    from stagedecouple.io.atomic import check_output_file
+
     p = _stage(stage)
     d = _drive(drive, lfx, cutoff, form, filter_order, low, high)
     f = _frequency_grid(freq, f_min, f_max, points, require=True)

@@ -6,16 +6,14 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
-import numpy as np
 import typer
 
 from stagedecouple import _checks
 from stagedecouple.errors import InputError
-from stagedecouple.io.atomic import check_output_file
-from stagedecouple.loop.design_file import LoopSettings, save_design
-from stagedecouple.model.parameters import StageParameters
 
 if TYPE_CHECKING:  # imported lazily by the commands that use them
+    from stagedecouple.loop.design_file import LoopSettings
+    from stagedecouple.model.parameters import StageParameters
     from stagedecouple.studies.robust import UncertaintySet
 
 from stagedecouple.cli.common import (
@@ -135,6 +133,7 @@ def sweep(
         TimeRemainingColumn,
     )
 
+    from stagedecouple.io.atomic import check_output_file
     from stagedecouple.studies.sweep import SweepSpec, parse_axis, read_table, run_sweep
 
     fmt: Any = _table_format(out)
@@ -239,6 +238,8 @@ def _uncertainty(
     p: StageParameters, tolerance: float, tol: list[str] | None, payload_shift: float
 ) -> UncertaintySet:
     """The uncertainty set of --tolerance, --tol NAME=REL and --payload-shift."""
+    import numpy as np
+
     from stagedecouple.studies.robust import PayloadRange, UncertaintySet
 
     if not (np.isfinite(tolerance) and 0.0 <= tolerance < 1.0):
@@ -415,6 +416,7 @@ def optimize_command(
     from stagedecouple.figures.frequency import save_figure
     from stagedecouple.figures.robust import comparison_figure
     from stagedecouple.io.atomic import write_text_atomic
+    from stagedecouple.loop.design_file import save_design
     from stagedecouple.studies.robust_design import compare_drives
 
     design = _design(stage)

@@ -35,19 +35,21 @@ _TEMPORARY = re.compile(r"^\.(?P<name>.+)\.[A-Za-z0-9_]{8}\.tmp$")
 
 
 def tool_version() -> str:
-    """The installed version of the toolkit (``"unknown"`` when not installed).
+    """The version of the toolkit, :data:`stagedecouple.__version__`.
+
+    The package's own string, not :mod:`importlib.metadata` (which costs its import
+    and a search of the installed distributions); tests/test_startup.py checks that
+    it is the version of pyproject.toml and of the installed distribution.
 
     Examples
     --------
-    >>> tool_version() != ""
+    >>> import stagedecouple
+    >>> tool_version() == stagedecouple.__version__
     True
     """
-    from importlib.metadata import PackageNotFoundError, version
+    from stagedecouple import __version__
 
-    try:
-        return version(TOOL)
-    except PackageNotFoundError:  # pragma: no cover - running from a bare source tree
-        return "unknown"
+    return __version__
 
 
 @dataclass(frozen=True)

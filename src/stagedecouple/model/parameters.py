@@ -23,11 +23,9 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
-import tomli_w
 
 from stagedecouple._typing import BoolArray
 from stagedecouple.errors import InputError
-from stagedecouple.io.atomic import write_text_atomic
 from stagedecouple.io.inputs import MIB, read_regular_file
 
 STANDARD_GRAVITY = 9.80665
@@ -436,4 +434,8 @@ def save_stage(params: StageParameters, path: str | os.PathLike[str]) -> None:
     ...     f.read_text().splitlines()[0]
     '[stage]'
     """
+    import tomli_w
+
+    from stagedecouple.io.atomic import write_text_atomic
+
     write_text_atomic(path, tomli_w.dumps({"stage": params.to_dict()}))
