@@ -5,11 +5,15 @@ experiment, studies, report); importing them registers them on
 :data:`~stagedecouple.cli.common.app`. This module runs it.
 
 Start-up (issue 11): the command modules import at the top only what their
-options need; a command's library imports are inside the command.
+options need, a command's library imports are inside the command, and typer's
+conversions of option values (pydantic) are built only for values given
+(:mod:`stagedecouple.cli._deferred`).
 """
 
 from __future__ import annotations
 
+import copy
+import os
 import re
 import signal
 import sys
@@ -100,7 +104,8 @@ def _on_sigterm_interrupt() -> Any:
 
 def _main(argv: Sequence[str] | None) -> None:
     args = list(sys.argv[1:] if argv is None else argv) or ["--help"]
-    command = typer.main.get_command(app)
+    command = typer.main.get_command(_app_for(args))
+    _defer_coercion(command)
     try:
         _refuse_underscored_numbers(args)
         expanded = _expand_list_option(_expand_list_option(args, "--freq"), "--metric", words=True)
@@ -129,6 +134,44 @@ def _main(argv: Sequence[str] | None) -> None:
         _fail("interrupted", 130)
     if isinstance(code, int) and code != 0:
         raise SystemExit(code)
+
+
+def _app_for(args: Sequence[str]) -> typer.Typer:
+    """The app with only the command ``args`` run, when they start with its name; else all.
+
+    typer builds every command's options from its signature (about 30 ms for all of
+    them) before it parses anything; a run of one command needs its own only, and
+    ``--version`` first none (it prints and exits before a command is looked up). The
+    root's help, its other options, a name that is no command (click's "did you
+    mean") and shell completion (``_STAGEDECOUPLE_COMPLETE``) get every command.
+    A copy: :data:`~stagedecouple.cli.common.app` itself is never changed.
+    """
+    if not args or "_STAGEDECOUPLE_COMPLETE" in os.environ:
+        return app
+    chosen = [info for info in app.registered_commands if _command_name(info) == args[0]]
+    if not chosen and args[0] != "--version":
+        return app
+    single = copy.copy(app)
+    single.registered_commands = chosen
+    return single
+
+
+def _command_name(info: Any) -> str | None:
+    """The name typer gives a registered command (its own, else the function's)."""
+    if info.name is not None:
+        return str(info.name)
+    callback = info.callback
+    return None if callback is None else typer.main.get_command_name(callback.__name__)
+
+
+def _defer_coercion(command: Any) -> None:
+    """typer's conversions built for the values given only (:mod:`stagedecouple.cli._deferred`);
+    with a typer whose internals differ, its own, built up front."""
+    try:
+        from stagedecouple.cli._deferred import defer_coercion
+    except (ImportError, AttributeError):
+        return
+    defer_coercion(command)
 
 
 def _is_linalg_error(err: BaseException) -> bool:
