@@ -34,6 +34,7 @@ import statistics
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 from stagedecouple._threads import BLAS_VARIABLES
 
@@ -48,20 +49,34 @@ NUMPY = 'python -c "import numpy"'
 NUMPY_ONE_THREAD = "  the same, one BLAS thread"
 
 
-def commands() -> dict[str, tuple[list[str], dict[str, str]]]:
-    """The command lines timed and their environments, by label."""
-    cli = _command_line()
+def _source_folder() -> str:
+    """The folder this ``stagedecouple`` is imported from (its ``src``)."""
+    import stagedecouple
+
+    return str(Path(stagedecouple.__file__).resolve().parents[1])
+
+
+def commands(against: str | None = None) -> dict[str, tuple[list[str], dict[str, str]]]:
+    """The command lines timed and their environments, by label (``against``: see above)."""
     default = dict(os.environ)
     one_thread = default | dict.fromkeys(BLAS_VARIABLES, "1")
-    return {
+    todo = {
         NUMPY: ([sys.executable, "-c", "import numpy"], default),
         NUMPY_ONE_THREAD: ([sys.executable, "-c", "import numpy"], one_thread),
         'python -c "import stagedecouple"': ([sys.executable, "-c", "import stagedecouple"],
                                              default),
-        "stagedecouple --help": ([*cli, "--help"], default),
-        "stagedecouple params": ([*cli, "params"], default),
-        "stagedecouple --version": ([*cli, "--version"], default),
     }
+    if against is None:
+        cli = _command_line()
+        for argv in (["--help"], ["params"], ["--version"]):
+            todo[f"stagedecouple {argv[0]}"] = ([*cli, *argv], default)
+        return todo
+    module = [sys.executable, "-m", "stagedecouple"]
+    for name, folder in (("", _source_folder()), (" (against)", against)):
+        env = default | {"PYTHONPATH": folder}
+        for argv in (["--help"], ["params"], ["--version"]):
+            todo[f"stagedecouple {argv[0]}{name}"] = ([*module, *argv], env)
+    return todo
 
 
 def run_once(argv: list[str], env: dict[str, str]) -> tuple[float, float]:
@@ -76,9 +91,10 @@ def run_once(argv: list[str], env: dict[str, str]) -> tuple[float, float]:
     return wall, cpu
 
 
-def measure(runs: int) -> dict[str, tuple[list[float], list[float]]]:
+def measure(runs: int, against: str | None = None
+            ) -> dict[str, tuple[list[float], list[float]]]:
     """``runs`` interleaved runs of every command: ``{label: (walls, cpus)}``."""
-    todo = commands()
+    todo = commands(against)
     labels = list(todo)
     times: dict[str, tuple[list[float], list[float]]] = {label: ([], []) for label in labels}
     for label in labels:  # warm-up: file cache, .pyc files
@@ -100,19 +116,23 @@ def _load() -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=15, help="runs of each command (15)")
+    parser.add_argument("--against", metavar="SRC",
+                        help="also time the package in this source folder (its src)")
     args = parser.parse_args()
+    if args.against is not None:
+        print(f"this: {_source_folder()}; against: {args.against}; python -m stagedecouple")
     print(f"before: {_load()}")
-    times = measure(args.runs)
+    times = measure(args.runs, args.against)
     print(f"after:  {_load()}")
     numpy = statistics.median(times[NUMPY][0])
     numpy_one = statistics.median(times[NUMPY_ONE_THREAD][0])
     print(f"{args.runs} interleaved runs each; ratio = median / median of import numpy, "
           f"default and one BLAS thread (goal for --help and params: <= 3)")
-    print(f"  {'command':<34} {'median':>9} {'min':>9} {'CPU med.':>9} {'ratio':>6} "
+    print(f"  {'command':<36} {'median':>9} {'min':>9} {'CPU med.':>9} {'ratio':>6} "
           f"{'1 thr.':>6}")
     for label, (walls, cpus) in times.items():
         median = statistics.median(walls)
-        print(f"  {label:<34} {median * 1e3:6.0f} ms {min(walls) * 1e3:6.0f} ms "
+        print(f"  {label:<36} {median * 1e3:6.0f} ms {min(walls) * 1e3:6.0f} ms "
               f"{statistics.median(cpus) * 1e3:6.0f} ms {median / numpy:5.2f}x "
               f"{median / numpy_one:5.2f}x")
 
