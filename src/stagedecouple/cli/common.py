@@ -224,9 +224,17 @@ ForceOption = Annotated[
 ]
 
 
+def load_stage(path: Path) -> StageParameters:
+    """:func:`stagedecouple.model.parameters.load_stage`, imported when a stage file is read
+    (a name of this module, so that a test can replace it)."""
+    from stagedecouple.model.parameters import load_stage as load
+
+    return load(path)
+
+
 def _stage(path: Path | None, option: str = "--stage") -> StageParameters:
     from stagedecouple.io.inputs import check_input_file
-    from stagedecouple.model.parameters import STAGE_FILE_LIMIT, StageParameters, load_stage
+    from stagedecouple.model.parameters import STAGE_FILE_LIMIT, StageParameters
 
     if path is not None:  # a FIFO would block, a device never end: refused before opening
         check_input_file(path, STAGE_FILE_LIMIT, "stage file", option)
