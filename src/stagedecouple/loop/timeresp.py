@@ -7,8 +7,8 @@ exact recursion ``x[k+1] = Φ x[k] + γ``, ``y[k] = C x[k] + δ``:
 * a **sampled** loop (:func:`stagedecouple.loop.closed.closed_loop` with a sample
   rate) already is that recursion, ``Φ = A``, ``γ = B r``;
 * a **continuous** loop is sampled exactly (zero-order hold of the constant
-  reference, :func:`scipy.linalg.expm` of the augmented matrix) on the output
-  grid.
+  reference, :func:`stagedecouple.model.expm.expm` of the augmented matrices,
+  the stack at once) on the output grid.
 
 The recursion is evaluated for many loops at once by doubling: with the
 augmented ``Φ̃ = [[Φ, γ], [0, 1]]``, the states at samples ``[0, 2^j)`` give
@@ -41,6 +41,7 @@ from stagedecouple._typing import BoolArray, FloatArray
 from stagedecouple.drive.drives import DriveKind
 from stagedecouple.errors import InputError
 from stagedecouple.loop.closed import LOOP_OUTPUTS, ClosedLoop
+from stagedecouple.model.expm import expm
 from stagedecouple.model.lti import StateSpace, is_stable
 
 SETTLING_BAND = 0.02
@@ -351,9 +352,7 @@ def _step_recursion(
         aug = np.zeros((loops.A.shape[0], n + 1, n + 1))
         aug[:, :n, :n] = loops.A * dt
         aug[:, :n, n] = b * dt
-        from scipy import linalg  # only continuous loops need it (start-up stays light)
-
-        e = linalg.expm(aug)
+        e = expm(aug)
         phi, gamma = e[:, :n, :n], e[:, :n, n]
     if stability:  # an unstable loop would overflow; it is not simulated
         phi[~ok] = 0.0

@@ -12,7 +12,8 @@ The functions are the ones every loop of the toolkit is built from:
 * :func:`realize` — a rational transfer function (biproper or strictly
   proper) in controllable canonical form, the layout of
   :func:`scipy.signal.tf2ss`, for a stack of polynomials;
-* :func:`zoh` — zero-order-hold sampling, ``exp([[A, B], [0, 0]] dt)``;
+* :func:`zoh` — zero-order-hold sampling, ``exp([[A, B], [0, 0]] dt)`` of the
+  whole stack at once (:func:`stagedecouple.model.expm.expm`);
 * :func:`tustin` — the bilinear map, as :func:`scipy.signal.cont2discrete`
   with ``"bilinear"``: ``A_d = (I − A dt/2)⁻¹ (I + A dt/2)``,
   ``B_d = (I − A dt/2)⁻¹ B dt``, ``C_d = C (I − A dt/2)⁻¹``, ``D_d = D + C B_d / 2``;
@@ -37,6 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.errors import InputError
+from stagedecouple.model.expm import expm
 
 __all__ = ["StateSpace", "as_state_space", "is_stable", "realize", "tustin", "zoh"]
 
@@ -284,14 +286,12 @@ def zoh(system: StateSpace, dt: float) -> StateSpace:
     >>> s.A, s.B, s.dt                      # an integrator: x[k+1] = x[k] + 0.5 u[k]
     (array([[1.]]), array([[0.5]]), 0.5)
     """
-    from scipy import linalg  # here, not at import: the command line starts without scipy
-
     n, m = system.B.shape[-2:]
     batch = system.batch_shape
     aug = np.zeros((*batch, n + m, n + m))
     aug[..., :n, :n] = system.A * dt
     aug[..., :n, n:] = system.B * dt
-    e = linalg.expm(aug) if n else aug
+    e = expm(aug) if n else aug  # the whole stack at once (scipy's loops over it)
     return StateSpace(e[..., :n, :n], e[..., :n, n:], system.C, system.D, dt,
                       system.inputs, system.outputs, system.states)
 
