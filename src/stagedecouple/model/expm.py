@@ -94,13 +94,21 @@ def _norm1(x: NDArray[np.inexact]) -> NDArray[np.float64]:
     return np.asarray((ones @ np.abs(x))[..., 0, :].max(axis=-1), dtype=np.float64)
 
 
-def _ell(w: NDArray[np.float64], norm_a: NDArray[np.float64], m: int) -> NDArray[np.float64]:
-    """``ℓ(A, m)`` from ``w = 1ᵀ |A|^(2m+1)`` (its largest entry is ``‖ |A|^(2m+1) ‖₁``)."""
-    alpha = w.max(axis=-1) / norm_a / _ELL_SCALE[m]
-    ell = np.ceil(np.log2(alpha) / (2 * m))
-    # log2(0) = -inf (a nilpotent |A|): no correction; an overflow (inf) is
-    # ignored, as scipy's C code ends up doing
-    return np.where(np.isfinite(ell), np.maximum(ell, 0.0), 0.0)
+_ELL_LOW = np.array([_ELL_SCALE[m] for m in _ORDERS[:4]])[:, None]
+_TWO_M_LOW = np.array([2.0 * m for m in _ORDERS[:4]])[:, None]
+_THETA_LOW = np.array([_THETA[m] for m in _ORDERS[:4]])[:, None]
+
+
+def _ell(w_max: NDArray[np.float64], norm_a: NDArray[np.float64],
+         ell_scale: NDArray[np.float64], two_m: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Whether ``ℓ(A, m) = 0``, from ``‖ |A|^(2m+1) ‖₁`` (``w_max``) and ``‖A‖₁``.
+
+    ``ℓ = max(⌈log₂(α/u) / 2m⌉, 0)``, ``α/u = ‖ |A|^(2m+1) ‖₁ / ‖A‖₁ / (u/|c_{2m+1}|)``;
+    log₂(0) = −inf (a nilpotent |A|) is no correction, and an overflow (inf) is
+    ignored, as scipy's C code ends up doing.
+    """
+    ell = np.ceil(np.log2(w_max / norm_a / ell_scale) / two_m)
+    return np.asarray(~np.isfinite(ell) | (ell <= 0.0))
 
 
 def _spin(w: NDArray[np.float64], p: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -113,8 +121,9 @@ def _structure(a: NDArray[np.inexact], pw: NDArray[np.inexact]
     """Order index (into ``_ORDERS``) and scaling ``s`` of every slice of ``a`` ``(K, n, n)``.
 
     Fills ``pw`` ``(K, 4, n, n)`` with ``A², A⁴, A⁶, A⁸``. The tests and their order
-    are scipy's: ``η₁ = max(d₄, d₆)`` for m = 3, 5, ``η₂ = max(d₆, d₈)`` for 7, 9,
-    then m = 13 with ``s``; ``1ᵀ|A|^k`` by products with ``|A|²`` and ``|A|⁴``.
+    are scipy's: the first m of 3, 5, 7, 9 with ``η < θ_m`` and ``ℓ(A, m) = 0``
+    (``η₁ = max(d₄, d₆)`` for m = 3, 5, ``η₂ = max(d₆, d₈)`` for 7, 9), else 13 with
+    ``s``; ``1ᵀ|A|^k`` by products with ``|A|²`` and ``|A|⁴``.
     """
     k = a.shape[0]
     a2, a4, a6, a8 = (pw[:, i] for i in range(4))
@@ -123,35 +132,37 @@ def _structure(a: NDArray[np.inexact], pw: NDArray[np.inexact]
     np.matmul(a4, a2, out=a6)
     np.matmul(a4, a4, out=a8)
     absa = np.abs(a)
-    w1 = np.asarray((np.ones((1, a.shape[-1])) @ absa)[:, 0, :], dtype=np.float64)
+    w1 = (np.ones((1, a.shape[-1])) @ absa)[:, 0, :]
     norm_a = w1.max(axis=-1)
     p2 = absa @ absa
     p4 = p2 @ p2
-    d = _norm1(pw[:, 1:])                      # ‖A⁴‖, ‖A⁶‖, ‖A⁸‖
-    d4, d6, d8 = d[:, 0] ** 0.25, d[:, 1] ** (1.0 / 6.0), d[:, 2] ** 0.125
-    eta1 = np.maximum(d4, d6)
-    eta2 = np.maximum(d6, d8)
-    w19 = _spin(_spin(w1, p2), p4)             # w7, then w11, w15, w19 in the loop
-    order = np.full(k, 4, dtype=np.intp)
-    undecided = np.ones(k, dtype=bool)
-    for i, (m, eta) in enumerate(((3, eta1), (5, eta1), (7, eta2), (9, eta2))):
-        w19 = w19 if i == 0 else _spin(w19, p4)
-        take = undecided & (eta < _THETA[m]) & (_ell(w19, norm_a, m) == 0)
-        order[take] = i
-        undecided &= ~take
-        if not undecided.any():
-            return order, np.zeros(k)
+    d = _norm1(pw[:, 1:]) ** np.array([0.25, 1.0 / 6.0, 0.125])   # d₄, d₆, d₈
+    eta1 = np.maximum(d[:, 0], d[:, 1])
+    eta2 = np.maximum(d[:, 1], d[:, 2])
+    ws = np.empty((4, k))                       # ‖ |A|^7 ‖₁, ^11, ^15, ^19
+    w = _spin(_spin(w1, p2), p4)
+    for i in range(4):
+        if i:
+            w = _spin(w, p4)
+        ws[i] = w.max(axis=-1)
+    eta = np.stack([eta1, eta1, eta2, eta2])
+    ok = (eta < _THETA_LOW) & _ell(ws, norm_a, _ELL_LOW, _TWO_M_LOW)
+    order = np.where(ok.any(axis=0), ok.argmax(axis=0), 4)
+    undecided = order == 4
+    if not undecided.any():
+        return order, np.zeros(k)
     d10 = _norm1(a6 @ a4) ** 0.1
-    eta4 = np.minimum(eta2, np.maximum(d8, d10))
+    eta4 = np.minimum(eta2, np.maximum(d[:, 2], d10))
     s0 = np.maximum(np.ceil(np.log2(eta4 / _THETA[13])), 0.0)
     # an overflowed power: the classical bound from ‖A‖₁ alone
     fallback = np.maximum(np.ceil(np.log2(norm_a / _THETA[13])), 0.0)
     s0 = np.where(np.isfinite(s0), s0, fallback)
-    scale = 2.0 ** -s0
+    scale = 2.0**-s0
     p4s = p4 * (scale**4)[:, None, None]
-    w27 = _spin(_spin(w19 * (scale**19)[:, None], p4s), p4s)
-    s = np.where(undecided, s0 + _ell(w27, norm_a * scale, 13), 0.0)
-    return order, s
+    w27 = _spin(_spin(w * (scale**19)[:, None], p4s), p4s).max(axis=-1)
+    ell13 = np.ceil(np.log2(w27 / (norm_a * scale) / _ELL_SCALE[13]) / 26.0)
+    ell13 = np.where(np.isfinite(ell13), np.maximum(ell13, 0.0), 0.0)
+    return order, np.where(undecided, s0 + ell13, 0.0)
 
 
 def _exp_sinch(x: NDArray[np.inexact]) -> NDArray[np.inexact]:
