@@ -19,8 +19,6 @@ import math
 import operator
 from typing import Any
 
-import numpy as np
-
 from stagedecouple.errors import InputError
 
 __all__ = [
@@ -41,6 +39,8 @@ _LARGEST = 1e150
 
 
 def _number(name: str, value: Any) -> float:
+    import numpy as np  # here: --help and --version start without numpy
+
     if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
         raise InputError(f"{name} must be a number, got {value!r}")
     try:

@@ -41,10 +41,11 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy import linalg, signal
+from scipy import signal
 
 from stagedecouple._checks import integer, positive
 from stagedecouple._typing import FloatArray
+from stagedecouple.model.expm import expm
 from stagedecouple.model.lti import StateSpace
 
 __all__ = ["BandLimit", "Hold", "filter_bank", "intersample_correction"]
@@ -140,7 +141,7 @@ class BandLimit:
         aug[:n, :n] = a * dt
         aug[:n, n] = b * dt
         aug[n, n + 1] = 1.0
-        e = linalg.expm(aug)
+        e = expm(aug)
         phi, g0, g1 = e[:n, :n], e[:n, n], e[:n, n + 1]
         return phi, g0, (np.zeros(n) if hold == "zoh" else g1)
 
@@ -306,7 +307,7 @@ def intersample_correction(plant: StateSpace, sensors: ArrayLike, commands: Arra
         rows = slice(n_x + i * n_f, n_x + (i + 1) * n_f)
         aug[..., rows, :n_x] = b_f[:, None] * c[..., i:i + 1, :]
         aug[..., rows, rows] = a_f
-    e = linalg.expm(aug * dt)
+    e = expm(aug * dt)  # the stack at once
     a_d, b_d = e[..., :n_x, :n_x], e[..., :n_x, size - n_u:]
     # the state at every sample: positions from the sensors, velocities by central differences
     q = np.linalg.solve(c[..., :, :n_q], y)
