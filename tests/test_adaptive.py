@@ -1,4 +1,5 @@
-"""The adaptive hybrid and its scenario (studies/adaptive.py, issue 14).
+"""The adaptive hybrid and its scenario (studies/adaptation.py, adaptive_scenario.py,
+adaptive_uncertainty.py, batched_moves.py; issue 14).
 
 The update law projects onto the physical bounds and freezes; the scenario
 tracks a payload change; over extreme stages of the uncertainty set, with 10×
@@ -16,16 +17,15 @@ from stagedecouple.experiment.measurement import simulate
 from stagedecouple.loop.closed import closed_loop
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import break_frequency_hz
-from stagedecouple.studies.adaptive import (
-    AdaptationSettings,
-    AdaptiveTester,
+from stagedecouple.studies.adaptation import AdaptationSettings, adapted_drive
+from stagedecouple.studies.adaptive_scenario import (
     PayloadChange,
     ScenarioSettings,
-    adapted_drive,
     parse_payload_change,
     run_scenario,
-    simulate_batch,
 )
+from stagedecouple.studies.adaptive_uncertainty import AdaptiveTester
+from stagedecouple.studies.batched_moves import simulate_batch
 from stagedecouple.studies.robust import default_uncertainty
 
 NOMINAL = StageParameters()

@@ -82,7 +82,7 @@ def adapt_command(
     \b
       stagedecouple adapt --moves 8 --payload-at 4:1.0:0.05 --no-retune --out adapt
     """
-    from stagedecouple.studies.adaptive import (
+    from stagedecouple.studies.adaptive_scenario import (
         ScenarioSettings,
         parse_payload_change,
         run_scenario,

@@ -1,6 +1,6 @@
 """Figures of the adaptive hybrid: peak errors per move, the estimate against the truth.
 
-Each function takes an :class:`~stagedecouple.studies.adaptive.AdaptiveRun` and
+Each function takes an :class:`~stagedecouple.studies.adaptive_scenario.AdaptiveRun` and
 returns a matplotlib :class:`~matplotlib.figure.Figure` with the
 :class:`~stagedecouple.figures.frequency.FigureData` behind it (SI units in the
 CSV: rad, m, N, s); :mod:`matplotlib.pyplot` is never used.
@@ -19,14 +19,13 @@ from stagedecouple.drive.drives import Drive
 from stagedecouple.figures.frequency import FigureData, column_slug
 from stagedecouple.io.tables import Table
 from stagedecouple.model.parameters import StageParameters
-from stagedecouple.studies.adaptive import (
+from stagedecouple.studies.adaptive_scenario import (
     AdaptiveRun,
     PayloadChange,
     ScenarioSettings,
-    StrategyRow,
-    evaluate_over_uncertainty,
     run_scenario,
 )
+from stagedecouple.studies.adaptive_uncertainty import StrategyRow, evaluate_over_uncertainty
 
 __all__ = ["DEMO_PAYLOAD", "DEMO_PLANT", "AdaptiveSection", "adaptive_section",
            "comparison_figure", "estimate_figure", "peaks_figure"]
@@ -57,7 +56,7 @@ def peaks_figure(run: AdaptiveRun) -> tuple[Figure, FigureData]:
     Examples
     --------
     >>> from stagedecouple.model.parameters import StageParameters
-    >>> from stagedecouple.studies.adaptive import ScenarioSettings, run_scenario
+    >>> from stagedecouple.studies.adaptive_scenario import ScenarioSettings, run_scenario
     >>> p = StageParameters()
     >>> fig, data = peaks_figure(run_scenario(p, p, ScenarioSettings(moves=2), retune=False))
     >>> data.n_rows, len(fig.axes)
@@ -110,7 +109,7 @@ def estimate_figure(run: AdaptiveRun) -> tuple[Figure, FigureData]:
     Examples
     --------
     >>> from stagedecouple.model.parameters import StageParameters
-    >>> from stagedecouple.studies.adaptive import ScenarioSettings, run_scenario
+    >>> from stagedecouple.studies.adaptive_scenario import ScenarioSettings, run_scenario
     >>> p = StageParameters()
     >>> fig, data = estimate_figure(run_scenario(p, p, ScenarioSettings(moves=2), retune=False))
     >>> data.columns[:3]
@@ -153,11 +152,11 @@ def comparison_figure(rows: Sequence[StrategyRow]) -> tuple[Figure, FigureData]:
     Parameters
     ----------
     rows : sequence of StrategyRow
-        The table of :func:`stagedecouple.studies.adaptive.evaluate_over_uncertainty`.
+        The table of :func:`stagedecouple.studies.adaptive_uncertainty.evaluate_over_uncertainty`.
 
     Examples
     --------
-    >>> from stagedecouple.studies.adaptive import StrategyRow
+    >>> from stagedecouple.studies.adaptive_uncertainty import StrategyRow
     >>> rows = [StrategyRow("CoR", 111.5, 113.7, 134.9, 174.2, True, 0, 50),
     ...         StrategyRow("adaptive", 6.1, 6.9, 8.8, 14.2, True, 20, 50)]
     >>> fig, data = comparison_figure(rows)
@@ -240,10 +239,10 @@ def adaptive_section(
 ) -> AdaptiveSection:
     """The report section on the adaptive hybrid: scenario, comparison table, three figures.
 
-    The scenario (:func:`~stagedecouple.studies.adaptive.run_scenario`) runs on
+    The scenario (:func:`~stagedecouple.studies.adaptive_scenario.run_scenario`) runs on
     ``plant`` (default: Table I changed by :data:`DEMO_PLANT`, with
     :data:`DEMO_PAYLOAD`); the table is
-    :func:`~stagedecouple.studies.adaptive.evaluate_over_uncertainty` (with the
+    :func:`~stagedecouple.studies.adaptive_uncertainty.evaluate_over_uncertainty` (with the
     defaults about 4 minutes on this project's machine, most of it the
     worst-case searches). Figures: ``adaptive_peaks``, ``adaptive_estimate``,
     ``adaptive_comparison``.
@@ -272,7 +271,7 @@ def adaptive_section(
 
     Examples
     --------
-    >>> from stagedecouple.studies.adaptive import ScenarioSettings
+    >>> from stagedecouple.studies.adaptive_scenario import ScenarioSettings
     >>> s = adaptive_section(scenario=ScenarioSettings(moves=2), n_samples=2, retune_samples=0,
     ...                      worst_search=False, retune=False)
     >>> [name for name, _, _ in s.figures]

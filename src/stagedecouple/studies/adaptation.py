@@ -1,0 +1,370 @@
+"""The update law of the adaptive hybrid: from the estimated stage to the next hybrid.
+
+A stage in production moves all day; :mod:`stagedecouple.studies.cog_estimator`
+estimates from every move the true stage's CoR and CoG ratios (``a_r``, ``a_g``)
+and the break frequency of g21, and this module turns them into the hybrid of
+the drive vocabulary (:class:`~stagedecouple.drive.drives.Hybrid`, so figures and
+``to_dict`` work on it):
+
+* **target** — where the drive goes: the paper's rule on the estimated stage
+  (:func:`rule_target`) or the first-order hybrid whose step test is best on the
+  estimated stage (:func:`optimal_targets`, searched again by
+  :class:`TargetSearch` only when the estimate moves);
+* **update law** (:func:`adapted_drive`), once per move — a rate far below the
+  20 Hz loop bandwidth, so the loop is LTI during a move: each ratio moves a
+  fraction ``gain`` of the way to its target, the cutoff likewise in log;
+* **projection**: the ratios stay in ``ratio_bounds`` (default [0, 1], the
+  virtual point between the two motors, so neither motor pushes against the
+  other and each carries at most the total force), the cutoff within
+  ``cutoff_range`` of the nominal break frequency;
+* **freeze**: no update while the estimate's standard error of ``a_g`` exceeds
+  ``freeze_std`` (not excited enough), or after a move whose peak motor force
+  exceeded ``force_limit_n``.
+
+The scenario that runs the law move after move is
+:mod:`stagedecouple.studies.adaptive_scenario`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from stagedecouple._checks import positive
+from stagedecouple._typing import FloatArray
+from stagedecouple.drive import split as kernel
+from stagedecouple.drive.drives import Hybrid, height_for_ratio
+from stagedecouple.errors import InputError
+from stagedecouple.loop.closed import RationalController, close_loop
+from stagedecouple.model.lti import StateSpace
+from stagedecouple.model.parameters import StageParameters
+from stagedecouple.model.plant import break_frequency_hz
+from stagedecouple.studies.batched_moves import controller_blocks, sampled_plants
+from stagedecouple.studies.cog_estimator import CoGEstimate, CoGEstimator, estimated_stage
+
+__all__ = [
+    "AdaptationSettings",
+    "TargetSearch",
+    "adapted_drive",
+    "optimal_targets",
+    "rule_target",
+]
+
+@dataclass(frozen=True)
+class AdaptationSettings:
+    """The update law of the adaptive hybrid.
+
+    Parameters
+    ----------
+    gain : float
+        The fraction, in (0, 1], of the way to the estimate a ratio moves per move.
+    ratio_bounds : (float, float)
+        The ratios allowed (the projection), default (0, 1): between the motors.
+    cutoff_range : (float, float)
+        The cutoff allowed, as factors of the nominal break frequency.
+    freeze_std : float
+        No update while the standard error of the estimated ``a_g`` exceeds this.
+    force_limit_n : float
+        No update after a move whose peak motor force exceeded this, N.
+    adapt_low : bool
+        Adapt the low-frequency ratio too.
+    adapt_cutoff : bool
+        Adapt the cutoff too.
+    target : {"optimal", "rule"}
+        What the drive moves toward: ``"optimal"``, the first-order hybrid whose
+        step test is best on the *estimated* stage (a pattern search the
+        controller runs on its model, :func:`optimal_targets`), or ``"rule"``, the
+        paper's rule on the estimated stage (CoR and CoG ratios of the true motors,
+        cutoff at the estimated break frequency).
+    reoptimize : float
+        The optimal target is searched again only when the rule target has moved
+        by more than this (in ratio, and in relative cutoff) since the last search.
+    """
+
+    gain: float = 0.7
+    ratio_bounds: tuple[float, float] = (0.0, 1.0)
+    cutoff_range: tuple[float, float] = (0.5, 2.0)
+    freeze_std: float = 0.01
+    force_limit_n: float = 50.0
+    adapt_low: bool = True
+    adapt_cutoff: bool = True
+    target: Literal["optimal", "rule"] = "optimal"
+    reoptimize: float = 0.002
+
+    def __post_init__(self) -> None:
+        if self.target not in ("optimal", "rule"):
+            raise InputError(f"target must be 'optimal' or 'rule', got {self.target!r}")
+        if not 0.0 < self.gain <= 1.0:
+            raise InputError(f"gain must be in (0, 1], got {self.gain!r}")
+        lo, hi = self.ratio_bounds
+        if not lo < hi:
+            raise InputError(f"ratio_bounds must be (low, high) with low < high, got "
+                             f"{self.ratio_bounds!r}")
+        c_lo, c_hi = self.cutoff_range
+        if not 0.0 < c_lo <= 1.0 <= c_hi:
+            raise InputError(f"cutoff_range must be (low, high) with 0 < low <= 1 <= high, "
+                             f"got {self.cutoff_range!r}")
+        positive("freeze_std", self.freeze_std)
+        positive("force_limit_n", self.force_limit_n)
+
+
+def rule_target(estimate: CoGEstimate) -> tuple[float, float, float]:
+    """The paper's rule on the estimated stage: ``(a_r, a_g, cutoff_hz)`` on the true motors.
+
+    Parameters
+    ----------
+    estimate : CoGEstimate
+        One estimator's estimate (scalars).
+
+    Examples
+    --------
+    >>> from stagedecouple.studies.cog_estimator import CoGEstimator
+    >>> [round(v, 4) for v in rule_target(CoGEstimator.start(StageParameters()).estimate())]
+    [0.7879, 0.2727, 13.437]
+    """
+    return (float(estimate.ratio_cor), float(estimate.ratio_cog), float(estimate.cutoff_hz))
+
+
+def adapted_drive(current: Hybrid, target: tuple[float, float, float], std_ratio: float,
+                  nominal: StageParameters, settings: AdaptationSettings | None = None,
+                  last_peak_force_n: float = 0.0) -> tuple[Hybrid, bool]:
+    """The hybrid after one update: a step toward the target, projected; and whether it moved.
+
+    ``current`` is resolved on the nominal model (heights in m as the controller
+    computes them, with the nominal motor heights); the target's ratios are
+    those of the true motors, and the result puts them into the same nominal
+    coordinates, ``height = a L_fx1⁰ + (1 − a) L_fx2⁰``, so the split the controller
+    computes commands exactly those ratios.
+
+    Parameters
+    ----------
+    current : Hybrid
+        The drive now, resolved on ``nominal`` (numeric heights and cutoff).
+    target : (float, float, float)
+        ``(a_r, a_g, cutoff_hz)`` to move toward (:func:`rule_target`, :func:`optimal_targets`).
+    std_ratio : float
+        The standard error of the estimated ``a_g`` (the freeze test).
+    nominal : StageParameters
+        The model the controller has, SI units.
+    settings : AdaptationSettings, optional
+        Gain, bounds, freeze; the defaults by default.
+    last_peak_force_n : float
+        The larger motor's peak force in the last move, N.
+
+    Examples
+    --------
+    >>> p = StageParameters()
+    >>> target = (0.7879, 0.2, 13.0)
+    >>> d, moved = adapted_drive(Hybrid().resolved(p), target, 1e-4, p,
+    ...                          AdaptationSettings(gain=1.0))
+    >>> moved, round(float(d.high), 4)
+    (True, -0.0582)
+    >>> adapted_drive(Hybrid().resolved(p), target, 0.5, p)[1]      # not excited: frozen
+    False
+    """
+    cfg = settings or AdaptationSettings()
+    a_r, a_g = current.constant_ratios(nominal)
+    cut = current.cutoff(nominal)
+    if (not math.isfinite(std_ratio) or std_ratio > cfg.freeze_std
+            or last_peak_force_n > cfg.force_limit_n
+            or not all(math.isfinite(t) for t in target) or target[2] <= 0.0):
+        return current, False
+    lo, hi = cfg.ratio_bounds
+    k = cfg.gain
+    new_r = float(np.clip(a_r + k * (target[0] - a_r), lo, hi)) if cfg.adapt_low else a_r
+    new_g = float(np.clip(a_g + k * (target[1] - a_g), lo, hi))
+    new_cut = cut
+    if cfg.adapt_cutoff:
+        f0 = break_frequency_hz(nominal)
+        log_cut = math.log(cut) + k * (math.log(target[2]) - math.log(cut))
+        new_cut = float(np.clip(math.exp(log_cut), cfg.cutoff_range[0] * f0,
+                                cfg.cutoff_range[1] * f0))
+    drive = Hybrid(low=height_for_ratio(nominal, new_r), high=height_for_ratio(nominal, new_g),
+                   cutoff_hz=new_cut, form=current.form, filter_order=current.filter_order)
+    return drive, True
+
+
+def _step_peaks_of(plants: StateSpace, ratios: FloatArray,
+                   controllers: tuple[RationalController, RationalController],
+                   rate: float, step_m: float, duration_s: float) -> FloatArray:
+    """Peak |e_θ| (µrad, inf unstable) of N (plant, first-order hybrid ``(a_r, a_g, f_c)``)."""
+    from stagedecouple.loop.timeresp import step_signals
+
+    split = kernel.hybrid_split(ratios[:, 0], ratios[:, 1], ratios[:, 2])
+    k = controller_blocks(split, controllers, rate)
+    loops = close_loop(plants, k)
+    _, y, ok = step_signals(loops, step_m, duration_s, rate, ["e_theta"])
+    with np.errstate(invalid="ignore"):
+        peak = np.max(np.abs(y["e_theta"]), axis=1) * 1e6
+    return np.asarray(np.where(ok, peak, np.inf), dtype=float)
+
+
+def optimal_targets(
+    models: Sequence[StageParameters], start: FloatArray,
+    controllers: tuple[RationalController, RationalController], nominal: StageParameters,
+    settings: AdaptationSettings | None = None, sample_rate_hz: float = 10e3,
+    step_m: float = 100e-6, duration_s: float = 0.4, iterations: int = 12,
+) -> tuple[FloatArray, FloatArray]:
+    """The first-order hybrid with the best step test on each model: a batched pattern search.
+
+    Variables ``(a_r, a_g, log f_c)``: each iteration tries ±step along every
+    variable for every model at once (one batched step test), moves to the best
+    trial that improves, else halves that model's steps; the ratios stay in
+    ``ratio_bounds``, the cutoff in ``cutoff_range`` of the nominal break frequency.
+    The controllers are the nominal ones and the split is applied with each
+    model's motor heights, as the real loop would. Local, deterministic,
+    ``1 + 6 × iterations`` step tests a model.
+
+    Parameters
+    ----------
+    models : sequence of StageParameters
+        The stages to tune on (the controller's estimates).
+    start : ndarray, shape (N, 3)
+        ``(a_r, a_g, cutoff_hz)`` to start from, one row a model.
+    controllers : (c1, c2)
+        The loop's controllers.
+    nominal : StageParameters
+        The model whose break frequency bounds the cutoff.
+    settings : AdaptationSettings, optional
+        The bounds.
+    sample_rate_hz : float
+        The loop's rate, Hz.
+    step_m : float
+        The step test's step, m.
+    duration_s : float
+        Its length, s.
+    iterations : int
+        Pattern-search iterations.
+
+    Returns
+    -------
+    targets : ndarray, shape (N, 3)
+        ``(a_r, a_g, cutoff_hz)``.
+    peaks : ndarray, shape (N,)
+        Their peak |e_θ| on the models, µrad.
+
+    Examples
+    --------
+    >>> from stagedecouple.loop.design import design_axis_controllers
+    >>> p = StageParameters()
+    >>> t, peak = optimal_targets([p], np.array([[0.7879, 0.2727, 13.44]]),
+    ...                           design_axis_controllers(p, 20.0), p, iterations=4)
+    >>> bool(peak[0] < 15.0)                       # the paper's rule: 15.1 µrad
+    True
+    """
+    cfg = settings or AdaptationSettings()
+    n = len(models)
+    if n == 0:
+        return np.zeros((0, 3)), np.zeros(0)
+    f0 = break_frequency_hz(nominal)
+    lo = np.array([cfg.ratio_bounds[0], cfg.ratio_bounds[0], math.log(cfg.cutoff_range[0] * f0)])
+    hi = np.array([cfg.ratio_bounds[1], cfg.ratio_bounds[1], math.log(cfg.cutoff_range[1] * f0)])
+    v = np.column_stack([start[:, 0], start[:, 1], np.log(start[:, 2])])
+    v = np.clip(v, lo, hi)
+    steps = np.tile([0.05, 0.05, 0.2], (n, 1))
+    dt = 1.0 / sample_rate_hz
+    plants = sampled_plants(list(models), dt)
+
+    def run(points: FloatArray, repeat: int) -> FloatArray:
+        a, b, c, d = (np.repeat(m, repeat, axis=0) for m in (plants.A, plants.B, plants.C,
+                                                              plants.D))
+        pl = StateSpace(a, b, c, d, dt)
+        ratios = np.column_stack([points[:, 0], points[:, 1], np.exp(points[:, 2])])
+        return _step_peaks_of(pl, ratios, controllers, sample_rate_hz, step_m, duration_s)
+
+    best = run(v, 1)
+    eye = np.eye(3)
+    rows = np.arange(n)
+    for _ in range(iterations):
+        trials = np.concatenate([v[:, None] + sign * eye[None] * steps[:, None]
+                                 for sign in (1.0, -1.0)], axis=1)  # [N, 6, 3]
+        trials = np.clip(trials, lo, hi)
+        values = run(trials.reshape(-1, 3), 6).reshape(n, 6)
+        i = np.argmin(values, axis=1)
+        better = values[rows, i] < best
+        v = np.where(better[:, None], trials[rows, i], v)
+        best = np.where(better, values[rows, i], best)
+        steps = np.where(better[:, None], steps, steps / 2.0)
+    return np.column_stack([v[:, 0], v[:, 1], np.exp(v[:, 2])]), best
+
+
+class TargetSearch:
+    """The target of each of N estimators, the optimal one searched again only when needed.
+
+    With ``law.target == "rule"`` the target is the paper's rule on each
+    estimated stage; with ``"optimal"`` it is :func:`optimal_targets` on the
+    stage the estimate rebuilds (:func:`~stagedecouple.studies.cog_estimator.estimated_stage`),
+    searched again for an estimator only when its rule target has moved by more
+    than ``law.reoptimize`` since the last search (the rule target where none
+    has been found yet).
+
+    Parameters
+    ----------
+    n : int
+        The number of estimators (the batch).
+    nominal : StageParameters
+        The model the controller has.
+    law : AdaptationSettings
+        The target kind and the bounds.
+    controllers : (c1, c2)
+        The loop's controllers.
+    sample_rate_hz : float
+        The loop's rate, Hz.
+    step_m : float
+        The step test's step, m.
+    duration_s : float
+        Its length, s.
+
+    Examples
+    --------
+    >>> p = StageParameters()
+    >>> search = TargetSearch(1, p, AdaptationSettings(target="rule"), (None, None), 10e3,
+    ...                       100e-6, 0.4)
+    >>> [round(v, 4) for v in search(CoGEstimator.start(p))[0]]
+    [0.7879, 0.2727, 13.437]
+    """
+
+    def __init__(self, n: int, nominal: StageParameters, law: AdaptationSettings,
+                 controllers: tuple[RationalController, RationalController],
+                 sample_rate_hz: float, step_m: float, duration_s: float) -> None:
+        self.n, self.nominal, self.law = n, nominal, law
+        self.controllers = controllers
+        self.sample_rate_hz, self.step_m, self.duration_s = sample_rate_hz, step_m, duration_s
+        self.rule_seen = np.full((n, 3), np.nan)
+        self.optimum = np.full((n, 3), np.nan)
+
+    def __call__(self, est: CoGEstimator) -> list[tuple[float, float, float]]:
+        """``(a_r, a_g, cutoff_hz)`` of each estimator's target.
+
+        Parameters
+        ----------
+        est : CoGEstimator
+            The estimators (batch shape ``(n,)`` or a single one when ``n == 1``).
+        """
+        e = est.estimate()
+        rules = np.column_stack([np.reshape(e.ratio_cor, -1), np.reshape(e.ratio_cog, -1),
+                                 np.reshape(e.cutoff_hz, -1)])
+        if self.law.target == "rule":
+            return [(float(r[0]), float(r[1]), float(r[2])) for r in rules]
+        moved = np.abs(rules[:, :2] - self.rule_seen[:, :2]).max(axis=1)
+        moved = np.maximum(moved, np.abs(np.log(rules[:, 2] / self.rule_seen[:, 2])))
+        again = ~(moved <= self.law.reoptimize) & np.all(np.isfinite(rules), axis=1)
+        if again.any():
+            pitch = np.reshape(est.pitch.coefficients, (self.n, -1))
+            xs = np.reshape(est.x.coefficients, (self.n, -1))
+            idx = [i for i in np.flatnonzero(again)]
+            models = [estimated_stage(pitch[i], xs[i], self.nominal) for i in idx]
+            ok = [i for i, m in zip(idx, models, strict=True) if m is not None]
+            found = [m for m in models if m is not None]
+            if ok:
+                t, _ = optimal_targets(found, rules[ok], self.controllers, self.nominal,
+                                       self.law, self.sample_rate_hz, self.step_m,
+                                       self.duration_s)
+                self.optimum[ok] = t
+            self.rule_seen[idx] = rules[idx]
+        out = np.where(np.isfinite(self.optimum), self.optimum, rules)
+        return [(float(r[0]), float(r[1]), float(r[2])) for r in out]

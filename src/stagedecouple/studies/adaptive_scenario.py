@@ -1,0 +1,623 @@
+"""The adaptive hybrid's scenario: repeated moves on a stage whose payload changes.
+
+:func:`run_scenario` runs repeated moves — the 100 µm step test and the scan
+test (:mod:`stagedecouple.studies.scan`), alternately and in alternating
+directions — on a true stage whose payload may change between moves
+(:func:`~stagedecouple.model.parameters.with_payload`, :class:`PayloadChange`),
+with the sensor noise of the virtual experiment (:func:`move_inputs`), for five
+strategies (:data:`STRATEGIES`): the paper's rule on the nominal model, a robust
+hybrid (given), the exact drive on the nominal model, re-tuning from a fresh FRF
+measurement after every payload change (:func:`retuned_drive`,
+:mod:`stagedecouple.experiment.identify`), and the adaptive hybrid
+(:mod:`stagedecouple.studies.adaptation`, fed by
+:mod:`stagedecouple.studies.cog_estimator`); beside them the hybrids tuned on
+the true stage (:func:`true_tuned`, :func:`true_optimal`), the references of the
+goals. All strategies of a move are one batched simulation
+(:mod:`stagedecouple.studies.batched_moves`); the result is an
+:class:`AdaptiveRun`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any, Literal
+
+import numpy as np
+
+from stagedecouple._checks import integer, positive
+from stagedecouple._typing import BoolArray, FloatArray
+from stagedecouple.drive import split as kernel
+from stagedecouple.drive.drives import Drive, ExactDecoupling, Hybrid
+from stagedecouple.errors import InputError
+from stagedecouple.loop.closed import DISTURBED_INPUTS, RationalController
+from stagedecouple.loop.design import design_axis_controllers
+from stagedecouple.model.lti import StateSpace
+from stagedecouple.model.parameters import StageParameters, with_payload
+from stagedecouple.model.plant import break_frequency_hz
+from stagedecouple.studies.adaptation import (
+    AdaptationSettings,
+    TargetSearch,
+    adapted_drive,
+    optimal_targets,
+)
+from stagedecouple.studies.batched_moves import (
+    controller_blocks,
+    measured_signals,
+    run_move,
+    sampled_plants,
+    stack_blocks,
+)
+from stagedecouple.studies.cog_estimator import CoGEstimate, CoGEstimator, EstimatorSettings
+from stagedecouple.studies.robust import ImplementedDrive
+from stagedecouple.studies.scan import ScanProfile, feedforward_force
+
+__all__ = [
+    "STRATEGIES",
+    "AdaptiveRun",
+    "PayloadChange",
+    "ScenarioSettings",
+    "move_inputs",
+    "parse_payload_change",
+    "retuned_drive",
+    "run_scenario",
+    "true_optimal",
+    "true_tuned",
+]
+
+STRATEGIES = ("paper rule", "robust", "exact", "re-tuned", "adaptive")
+"""The five strategies the scenario compares (``robust`` only when a robust drive is given)."""
+
+MoveKind = Literal["step", "scan"]
+
+
+@dataclass(frozen=True)
+class PayloadChange:
+    """A payload put on the stage before move ``move`` (0-based): mass and CoG height.
+
+    Parameters
+    ----------
+    move : int
+        The move before which it is added (0 is before the first).
+    mass_kg : float
+        Its mass, kg.
+    height_m : float
+        Its CoG height above the CoR, m.
+    """
+
+    move: int
+    mass_kg: float
+    height_m: float
+
+    def to_dict(self) -> dict[str, float]:
+        """JSON form."""
+        return {"move": self.move, "mass_kg": self.mass_kg, "height_m": self.height_m}
+
+
+def parse_payload_change(text: str, option: str = "--payload-at") -> PayloadChange:
+    """``MOVE:KG:HEIGHT_M`` → a :class:`PayloadChange`; errors name the option and the text.
+
+    Parameters
+    ----------
+    text : str
+        As typed, e.g. ``"10:1.0:0.05"`` (1 kg at 50 mm above the CoR before move 10).
+    option : str
+        The option's name, for messages.
+
+    Examples
+    --------
+    >>> parse_payload_change("10:1.0:0.05")
+    PayloadChange(move=10, mass_kg=1.0, height_m=0.05)
+    """
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise InputError(f"{option} {text!r}: expected MOVE:KG:HEIGHT_M, e.g. 10:1.0:0.05")
+    try:
+        move = int(parts[0])
+        mass, height = float(parts[1]), float(parts[2])
+    except ValueError:
+        raise InputError(f"{option} {text!r}: MOVE must be a whole number and KG, HEIGHT_M "
+                         f"numbers") from None
+    if move < 0:
+        raise InputError(f"{option} {text!r}: MOVE must be >= 0")
+    if not (math.isfinite(mass) and mass > 0.0):
+        raise InputError(f"{option} {text!r}: KG must be a positive mass")
+    if not math.isfinite(height) or abs(height) > 1.0:
+        raise InputError(f"{option} {text!r}: HEIGHT_M must be a height within ±1 m")
+    return PayloadChange(move, mass, height)
+
+
+@dataclass(frozen=True)
+class ScenarioSettings:
+    """The repeated moves, the noise and the payload changes.
+
+    Parameters
+    ----------
+    moves : int
+        Number of moves.
+    pattern : tuple of {"step", "scan"}
+        The kinds of move, repeated in order (each kind alternates its direction).
+    step_m : float
+        The step test's step, m.
+    step_duration_s : float
+        The length of a step move, s.
+    profile : ScanProfile
+        The scan move.
+    sample_rate_hz : float
+        The loop's rate, Hz.
+    pole_hz : float
+        The nominal controllers' poles, Hz.
+    noise_x_m, noise_theta_rad : float
+        RMS sensor noise (the virtual experiment's defaults), m and rad.
+    noise_scale : float
+        A factor on both noise levels.
+    payloads : tuple of PayloadChange
+        Payloads added before given moves (they add up).
+    seed : int
+        Seed of the noise.
+    """
+
+    moves: int = 20
+    pattern: tuple[MoveKind, ...] = ("step", "scan")
+    step_m: float = 100e-6
+    step_duration_s: float = 0.4
+    profile: ScanProfile = field(default_factory=ScanProfile)
+    sample_rate_hz: float = 10e3
+    pole_hz: float = 20.0
+    noise_x_m: float = 1e-9
+    noise_theta_rad: float = 0.1e-6
+    noise_scale: float = 1.0
+    payloads: tuple[PayloadChange, ...] = ()
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        integer("moves", self.moves, low=1, high=10_000)
+        if not self.pattern or any(k not in ("step", "scan") for k in self.pattern):
+            raise InputError(f"pattern must be a non-empty sequence of 'step' and 'scan', "
+                             f"got {self.pattern!r}")
+        positive("step_duration_s", self.step_duration_s, largest=100.0)
+        positive("sample_rate_hz", self.sample_rate_hz)
+        if self.noise_scale < 0.0 or not math.isfinite(self.noise_scale):
+            raise InputError(f"noise_scale must be finite and >= 0, got {self.noise_scale!r}")
+        for change in self.payloads:
+            if change.move >= self.moves:
+                raise InputError(f"a payload before move {change.move} is after the last move "
+                                 f"({self.moves - 1})")
+
+    def kind(self, move: int) -> MoveKind:
+        """The kind of move ``move``.
+
+        Parameters
+        ----------
+        move : int
+            The move, 0-based.
+        """
+        return self.pattern[move % len(self.pattern)]
+
+    def sign(self, move: int) -> float:
+        """+1 or −1: each kind of move alternates its direction.
+
+        Parameters
+        ----------
+        move : int
+            The move, 0-based.
+        """
+        same = sum(1 for m in range(move) if self.kind(m) == self.kind(move))
+        return 1.0 if same % 2 == 0 else -1.0
+
+    def stage_at(self, plant: StageParameters, move: int) -> StageParameters:
+        """The true stage during move ``move``: ``plant`` with the payloads added so far.
+
+        Parameters
+        ----------
+        plant : StageParameters
+            The true stage before any payload, SI units.
+        move : int
+            The move, 0-based.
+        """
+        stage = plant
+        for change in sorted(self.payloads, key=lambda c: c.move):
+            if change.move <= move:
+                stage = with_payload(stage, change.mass_kg, change.height_m)
+        return stage
+
+    @property
+    def dt(self) -> float:
+        """The sample time, s."""
+        return 1.0 / self.sample_rate_hz
+
+
+def move_inputs(settings: ScenarioSettings, nominal: StageParameters, move: int,
+                rng: np.random.Generator, batch: int = 1) -> FloatArray:
+    """The loop inputs of one move, ``[batch, DISTURBED_INPUTS, K]``: reference, feedforward, noise.
+
+    A step move is the step test (``x* = ±step_m``, no feedforward); a scan move
+    the scan test (the profile, ±, with the nominal model's feedforward at
+    ``d_fx``, half a sample ahead). The noise is white, seeded by ``rng``, one
+    draw per member of the batch.
+
+    Parameters
+    ----------
+    settings : ScenarioSettings
+        The scenario.
+    nominal : StageParameters
+        The model the feedforward is computed on.
+    move : int
+        The move, 0-based.
+    rng : numpy.random.Generator
+        The noise source.
+    batch : int
+        How many independent noise draws.
+
+    Examples
+    --------
+    >>> w = move_inputs(ScenarioSettings(), StageParameters(), 0, np.random.default_rng(0))
+    >>> w.shape
+    (1, 6, 4001)
+    """
+    sign = settings.sign(move)
+    if settings.kind(move) == "step":
+        k = round(settings.step_duration_s * settings.sample_rate_hz) + 1
+        w = np.zeros((batch, len(DISTURBED_INPUTS), k))
+        w[:, DISTURBED_INPUTS.index("x_ref")] = sign * settings.step_m
+    else:
+        sp = settings.profile.sample(settings.sample_rate_hz)
+        k = sp.t.size
+        w = np.zeros((batch, len(DISTURBED_INPUTS), k))
+        w[:, DISTURBED_INPUTS.index("x_ref")] = sign * sp.x
+        w[:, DISTURBED_INPUTS.index("d_fx")] = sign * feedforward_force(
+            nominal, settings.profile, sp.t + 0.5 * settings.dt)
+    scale = settings.noise_scale
+    w[:, DISTURBED_INPUTS.index("n_x")] = rng.normal(0.0, settings.noise_x_m * scale, (batch, k))
+    w[:, DISTURBED_INPUTS.index("n_theta")] = rng.normal(
+        0.0, settings.noise_theta_rad * scale, (batch, k))
+    return w
+
+
+def true_optimal(stages: Sequence[StageParameters],
+                 controllers: tuple[RationalController, RationalController],
+                 nominal: StageParameters, law: AdaptationSettings | None = None,
+                 settings: ScenarioSettings | None = None) -> FloatArray:
+    """``(a_r, a_g, cutoff_hz)`` of the step-optimal hybrid on each true stage (the reference).
+
+    :func:`optimal_targets` started from the paper's rule on each true stage.
+
+    Parameters
+    ----------
+    stages : sequence of StageParameters
+        The true stages.
+    controllers : (c1, c2)
+        The loop's controllers (the nominal ones).
+    nominal : StageParameters
+        The model (bounds the cutoff).
+    law : AdaptationSettings, optional
+        The bounds.
+    settings : ScenarioSettings, optional
+        Rate and step test.
+
+    Examples
+    --------
+    >>> from stagedecouple.loop.design import design_axis_controllers
+    >>> p = StageParameters()
+    >>> true_optimal([p], design_axis_controllers(p, 20.0), p).shape
+    (1, 3)
+    """
+    cfg = settings or ScenarioSettings()
+    start = np.array([[*Hybrid().constant_ratios(s), break_frequency_hz(s)] for s in stages])
+    t, _ = optimal_targets(stages, start, controllers, nominal, law, cfg.sample_rate_hz,
+                           cfg.step_m, cfg.step_duration_s)
+    return t
+
+
+def true_tuned(stage: StageParameters) -> ImplementedDrive:
+    """The hybrid tuned on the true stage (paper rule, true motors, true break frequency).
+
+    The reference of the goals: what a controller that knew the true stage
+    exactly would run (the controllers stay the nominal ones).
+
+    Parameters
+    ----------
+    stage : StageParameters
+        The true stage, SI units.
+
+    Examples
+    --------
+    >>> true_tuned(StageParameters()).label
+    'hybrid (0.0 mm, -51.0 mm, 13.44 Hz)'
+    """
+    return ImplementedDrive(Hybrid().resolved(stage), stage)
+
+
+@dataclass(frozen=True)
+class AdaptiveRun:
+    """The scenario's results, one entry a move.
+
+    Parameters
+    ----------
+    nominal : StageParameters
+        The model the controller has.
+    plant : StageParameters
+        The true stage before payloads.
+    settings : ScenarioSettings
+        The scenario.
+    move_time_s : ndarray, shape (M,)
+        When each move starts, s (moves back to back).
+    true_L_g2_m : ndarray, shape (M,)
+        The true CoG height during each move, m.
+    L_g2_estimate_m : ndarray, shape (M,)
+        The estimate after each move, m.
+    L_g2_std_m : ndarray, shape (M,)
+        Its standard error after each move, m.
+    peak_theta_error_urad : dict of str to ndarray
+        Strategy (:data:`STRATEGIES` present, and ``"true-tuned"``) to the peak
+        |e_θ| of each move, µrad (noise included).
+    peak_force_n : dict of str to ndarray
+        Strategy to the larger motor's peak force of each move, N.
+    drives : tuple of dict
+        The adaptive hybrid during each move, in the one JSON form.
+    frozen : ndarray of bool, shape (M,)
+        Moves after which the adaptive update was frozen.
+    final_drive : Hybrid
+        The adaptive hybrid after the last move.
+    retune_seconds : float
+        The FRF experiment time the re-tuning strategy spent, s.
+    converged_after_moves : int or None
+        Moves after the last payload change until the adaptive hybrid's peak error stays
+        within ``1.1×`` of the true-tuned hybrid's (None if it never does).
+    """
+
+    nominal: StageParameters
+    plant: StageParameters
+    settings: ScenarioSettings
+    move_time_s: FloatArray
+    true_L_g2_m: FloatArray
+    L_g2_estimate_m: FloatArray
+    L_g2_std_m: FloatArray
+    peak_theta_error_urad: dict[str, FloatArray]
+    peak_force_n: dict[str, FloatArray]
+    drives: tuple[dict[str, Any], ...]
+    frozen: BoolArray
+    final_drive: Hybrid
+    retune_seconds: float
+    converged_after_moves: int | None
+
+    @property
+    def converged_after_s(self) -> float | None:
+        """``converged_after_moves`` in seconds of motion, s."""
+        m = self.converged_after_moves
+        if m is None:
+            return None
+        start = _last_change(self.settings)
+        end = start + m
+        times = np.append(self.move_time_s, self._end_s)
+        return float(times[min(end, times.size - 1)] - times[start])
+
+    @property
+    def _end_s(self) -> float:
+        k = self.settings
+        last = k.moves - 1
+        return float(self.move_time_s[-1] + _move_duration(k, last))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form (lists, one entry a move)."""
+        return {
+            "peak_theta_error_urad": self.peak_theta_error_urad["adaptive"].tolist(),
+            "L_g2_estimate_m": self.L_g2_estimate_m.tolist(),
+            "L_g2_std_m": self.L_g2_std_m.tolist(),
+            "true_L_g2_m": self.true_L_g2_m.tolist(),
+            "converged_after_moves": self.converged_after_moves,
+            "converged_after_s": self.converged_after_s,
+            "drive": self.final_drive.to_dict(),
+            "drives": list(self.drives),
+            "frozen": self.frozen.tolist(),
+            "move_time_s": self.move_time_s.tolist(),
+            "strategies": {k: v.tolist() for k, v in self.peak_theta_error_urad.items()},
+            "peak_force_n": {k: v.tolist() for k, v in self.peak_force_n.items()},
+            "retune_experiment_s": self.retune_seconds,
+            "payloads": [c.to_dict() for c in self.settings.payloads],
+        }
+
+
+def _move_duration(settings: ScenarioSettings, move: int) -> float:
+    if settings.kind(move) == "step":
+        return settings.step_duration_s + settings.dt
+    return float(settings.profile.sample(settings.sample_rate_hz).t.size * settings.dt)
+
+
+def _last_change(settings: ScenarioSettings) -> int:
+    return max((c.move for c in settings.payloads), default=0)
+
+
+def _converged(adaptive: FloatArray, reference: FloatArray, start: int,
+               factor: float = 1.1) -> int | None:
+    ok = adaptive[start:] <= factor * reference[start:]
+    if not ok.size or not ok[-1]:
+        return None
+    bad = np.flatnonzero(~ok)
+    return int(bad[-1] + 1) if bad.size else 0
+
+
+def retuned_drive(stage: StageParameters, nominal: StageParameters, known: StageParameters,
+                  controllers: tuple[RationalController, RationalController], seed: int,
+                  noise_scale: float) -> tuple[Drive, float]:
+    """Re-tune from a fresh FRF measurement on the true stage (the tune path), and its time.
+
+    The offline strategy: a multisine FRF measurement (2 Hz resolution to
+    500 Hz, the virtual experiment's noise times ``noise_scale``) of the loop
+    run with a fixed height of −33 mm, :func:`~stagedecouple.experiment.identify.identify`
+    with the masses ``known``, and the paper's rule on the fitted stage
+    (:func:`~stagedecouple.experiment.identify.tune`).
+
+    Parameters
+    ----------
+    stage : StageParameters
+        The true stage, SI units.
+    nominal : StageParameters
+        The model the controller has (the measured loop's drive is implemented on it).
+    known : StageParameters
+        What the fit takes as known (the nominal masses plus the weighed payloads).
+    controllers : (c1, c2)
+        The loop's controllers.
+    seed : int
+        Seed of the measurement noise.
+    noise_scale : float
+        Factor on the sensor noise.
+
+    Returns
+    -------
+    drive : Drive
+        The re-tuned hybrid, implemented from the fitted stage.
+    seconds : float
+        The experiment's length, s of motion.
+
+    Examples
+    --------
+    >>> p = StageParameters()
+    >>> drive, seconds = retuned_drive(p.replace(L_g2=-0.06), p, p, design_axis_controllers(p),
+    ...                                0, 1.0)
+    >>> drive.label, seconds
+    ('hybrid (0.0 mm, -60.0 mm, 13.44 Hz)', 4.0)
+    """
+    from stagedecouple.drive.drives import FixedHeight
+    from stagedecouple.experiment.identify import identify, tune
+    from stagedecouple.experiment.measurement import MeasurementSettings, measure_frf
+
+    cfg = MeasurementSettings(f_max_hz=500.0, resolution_hz=2.0, periods=3, seed=seed,
+                              noise_x_m=1e-9 * noise_scale,
+                              noise_theta_rad=0.1e-6 * noise_scale)
+    height = -0.033
+    frf = measure_frf(stage, ImplementedDrive(FixedHeight(height), nominal), cfg,
+                      controllers=controllers)
+    fitted = identify(frf, known, L_fx=height)
+    drive = tune(fitted).drive()
+    seconds = 2 * (cfg.periods + cfg.transient_periods) / cfg.resolution_hz
+    return ImplementedDrive(drive.resolved(fitted.parameters), fitted.parameters), seconds
+
+
+def run_scenario(
+    nominal: StageParameters,
+    plant: StageParameters,
+    settings: ScenarioSettings | None = None,
+    adaptation: AdaptationSettings | None = None,
+    estimator: EstimatorSettings | None = None,
+    robust_drive: Drive | None = None,
+    retune: bool = True,
+) -> AdaptiveRun:
+    """Repeated moves on the true stage for the five strategies (see the module docstring).
+
+    Every strategy sees the same noise in each move (common random numbers).
+    The adaptive hybrid starts as the paper's rule on the nominal model; the
+    known mass for re-tuning is the nominal ``M_x2`` plus the payloads' masses
+    (weighed), their heights are unknown.
+
+    Parameters
+    ----------
+    nominal : StageParameters
+        The model the controller has, SI units.
+    plant : StageParameters
+        The true stage before any payload.
+    settings : ScenarioSettings, optional
+        Moves, noise, payloads.
+    adaptation : AdaptationSettings, optional
+        The update law.
+    estimator : EstimatorSettings, optional
+        The estimator's band limit and recursion.
+    robust_drive : Drive, optional
+        A robust hybrid (``optimize``) to compare; left out if None.
+    retune : bool
+        Whether to run the re-tuning strategy (an FRF measurement and a fit after
+        every payload change; the slowest part).
+
+    Examples
+    --------
+    >>> p = StageParameters()
+    >>> run = run_scenario(p, p.replace(L_g2=-0.06), ScenarioSettings(moves=4), retune=False)
+    >>> peaks = run.peak_theta_error_urad
+    >>> bool(peaks["adaptive"][-2] < peaks["paper rule"][-2])   # a step move
+    True
+    """
+    cfg = settings or ScenarioSettings()
+    law = adaptation or AdaptationSettings()
+    ctrl = design_axis_controllers(nominal, cfg.pole_hz)
+    rate = cfg.sample_rate_hz
+    rng = np.random.default_rng(cfg.seed)
+    fixed: dict[str, Drive] = {"paper rule": Hybrid().resolved(nominal)}
+    if robust_drive is not None:
+        fixed["robust"] = robust_drive.resolved(nominal)
+    fixed["exact"] = ExactDecoupling(nominal)
+    fixed_k = {name: controller_blocks(ImplementedDrive(d, nominal).split(nominal), ctrl, rate)
+               for name, d in fixed.items()}
+    est = CoGEstimator.start(nominal, replace(estimator or EstimatorSettings()))
+    adaptive = Hybrid().resolved(nominal)
+    names = [*fixed, *(("re-tuned",) if retune else ()), "adaptive", "true-tuned",
+             "true-optimal"]
+    targets = TargetSearch(1, nominal, law, ctrl, cfg.sample_rate_hz, cfg.step_m,
+                           cfg.step_duration_s)
+    peaks = {n: np.zeros(cfg.moves) for n in names}
+    forces = {n: np.zeros(cfg.moves) for n in names}
+    est_lg, est_std, truth = (np.zeros(cfg.moves) for _ in range(3))
+    frozen = np.zeros(cfg.moves, dtype=bool)
+    drives: list[dict[str, Any]] = []
+    times = np.zeros(cfg.moves)
+    retune_s = 0.0
+    retuned_k: StateSpace | None = None
+    stage_before: StageParameters | None = None
+    known = nominal
+    last_force = 0.0
+    t = 0.0
+    for m in range(cfg.moves):
+        stage = cfg.stage_at(plant, m)
+        if stage != stage_before:
+            known = nominal
+            for c in cfg.payloads:
+                if c.move <= m:
+                    known = known.replace(M_x2=known.M_x2 + c.mass_kg)
+            if retune:
+                drive, seconds = retuned_drive(stage, nominal, known, ctrl, cfg.seed + m,
+                                               cfg.noise_scale)
+                retune_s += seconds
+                retuned_k = controller_blocks(drive.split(nominal), ctrl, rate)
+            true_k = controller_blocks(true_tuned(stage).split(nominal), ctrl, rate)
+            best = true_optimal([stage], ctrl, nominal, law, cfg)[0]
+            optimal_k = controller_blocks(kernel.hybrid_split(*best), ctrl, rate)
+            stage_before = stage
+        times[m] = t
+        t += _move_duration(cfg, m)
+        truth[m] = stage.L_g2
+        drives.append(adaptive.to_dict())
+        adaptive_k = controller_blocks(ImplementedDrive(adaptive, nominal).split(nominal),
+                                       ctrl, rate)
+        blocks = [fixed_k[n] for n in fixed]
+        if retune and retuned_k is not None:
+            blocks.append(retuned_k)
+        blocks += [adaptive_k, true_k, optimal_k]
+        k_all = stack_blocks(blocks)
+        plants = sampled_plants([stage] * len(names), cfg.dt)
+        w = np.repeat(move_inputs(cfg, nominal, m, rng), len(names), axis=0)
+        result = run_move(plants, k_all, w)
+        for i, n in enumerate(names):
+            peaks[n][m] = result.peak_theta_urad[i]
+            forces[n][m] = float(np.max(result.peak_force_n[i]))
+        ia = names.index("adaptive")
+        xm, th, f1, f2, tau = (s[ia:ia + 1] for s in measured_signals(result.signals, w))
+        est = est.update(xm, th, f1, f2, tau, cfg.dt)
+        one = _first(est.estimate())
+        est_lg[m], est_std[m] = float(one.L_g2), float(one.std_L_g2)
+        last_force = float(np.max(result.peak_force_n[ia]))
+        target = targets(est)[0]
+        adaptive, moved = adapted_drive(adaptive, target, float(one.std_ratio_cog), nominal, law,
+                                        last_force)
+        frozen[m] = not moved
+    reference = "true-optimal" if law.target == "optimal" else "true-tuned"
+    conv = _converged(peaks["adaptive"], peaks[reference], _last_change(cfg))
+    return AdaptiveRun(nominal, plant, cfg, times, truth, est_lg, est_std, peaks, forces,
+                       tuple(drives), frozen, adaptive, retune_s, conv)
+
+
+def _first(e: CoGEstimate) -> CoGEstimate:
+    """The first estimator's estimate of a stack of one."""
+    return CoGEstimate(**{k: np.asarray(v).reshape(-1)[0]
+                          for k, v in e.__dict__.items()})
+
+
