@@ -23,10 +23,11 @@ from stagedecouple.studies.adaptive_scenario import (
     ScenarioSettings,
     parse_payload_change,
     run_scenario,
+    true_tuned,
 )
 from stagedecouple.studies.adaptive_uncertainty import AdaptiveTester
 from stagedecouple.studies.batched_moves import simulate_batch
-from stagedecouple.studies.robust import default_uncertainty
+from stagedecouple.studies.robust import StepTester, default_uncertainty
 
 NOMINAL = StageParameters()
 
@@ -68,6 +69,26 @@ def test_batch_simulation_is_the_sampled_loop() -> None:
     one = simulate(loop, w)
     many = simulate_batch(loop[None], w[None])
     np.testing.assert_allclose(many[0], one, rtol=1e-12, atol=1e-18)
+
+
+@pytest.mark.parametrize("loop", [{"delay_samples": 1}, {"nominal_model": "rigid"},
+                                  {"pole_hz": 25.0, "sample_rate_hz": 5e3}])
+def test_the_tester_runs_the_scenario_loop(loop: dict[str, object]) -> None:
+    """The uncertainty study's step test is the scenario's loop (rate, poles, model, delay)."""
+    cfg = ScenarioSettings(moves=1, **loop)  # type: ignore[arg-type]
+    stage = NOMINAL.replace(L_g2=-0.06)
+    tested = AdaptiveTester(NOMINAL, cfg, mode="true-tuned").run(Hybrid(), [stage])
+    expected = StepTester(NOMINAL, cfg.step_test).run(true_tuned(stage), [stage])
+    assert tested.theta_urad == pytest.approx(expected.theta_urad, rel=1e-12)
+    default = StepTester(NOMINAL).run(true_tuned(stage), [stage])
+    assert tested.theta_urad != pytest.approx(default.theta_urad, rel=1e-4)
+
+
+@pytest.mark.parametrize(("field", "value"), [("delay_samples", -1), ("delay_samples", 1001),
+                                              ("nominal_model", "stiff"), ("pole_hz", 0.0)])
+def test_scenario_loop_is_checked(field: str, value: object) -> None:
+    with pytest.raises(InputError, match=field):
+        ScenarioSettings(**{field: value})  # type: ignore[arg-type]
 
 
 @pytest.mark.slow

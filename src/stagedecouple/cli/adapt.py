@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
 from stagedecouple import _checks
 from stagedecouple.cli.common import (
+    DelaySamplesOption,
     ForceOption,
     JsonOption,
+    NominalModelOption,
     PlantOption,
     PoleHzOption,
     SampleRateOption,
@@ -18,7 +21,9 @@ from stagedecouple.cli.common import (
     StageOption,
     _check_out_folder,
     _checked,
+    _closed_loop,
     _design,
+    _exit_if_unstable,
     _loop_settings,
     _print_json,
     _save_into,
@@ -27,6 +32,9 @@ from stagedecouple.cli.common import (
     app,
 )
 from stagedecouple.errors import InputError
+
+if TYPE_CHECKING:
+    from stagedecouple.studies.adaptive_scenario import AdaptiveRun
 
 
 def _moves(option: str, value: Any) -> int:
@@ -59,6 +67,8 @@ def adapt_command(
     seed: SeedOption = 0,
     pole_hz: PoleHzOption = None,
     sample_rate: SampleRateOption = None,
+    nominal_model: NominalModelOption = None,
+    delay_samples: DelaySamplesOption = None,
     as_json: JsonOption = False,
     out: Annotated[Path | None, typer.Option("--out", metavar="DIR",
                                              help="Write the figures (PNG + CSV) here.")] = None,
@@ -72,10 +82,14 @@ def adapt_command(
     from a fresh FRF measurement after every payload change, and the adaptive hybrid,
     which estimates the CoG from each move and updates its heights and cutoff; beside
     them the hybrid tuned on the true stage. Prints the peak θ_y error of every move.
-    The loop is sampled (--sample-rate, default the stage file's [loop], else 10 kHz;
-    there is no --continuous) with c1, c2 designed at --pole-hz on the suspended
-    nominal model and no computation delay (there is no --nominal-model or
-    --delay-samples: the estimator's regression assumes that loop).
+    The loop is the sampled loop of every loop command: --sample-rate (default the
+    stage file's [loop], else 10 kHz; there is no --continuous, the estimator runs on
+    the samples), c1 and c2 designed at --pole-hz on --nominal-model, and
+    --delay-samples of computation delay between controller and plant (the estimator
+    is given the commands the plant receives, which the controller knows). Exit 1 if
+    the first move's loop (the paper's hybrid designed on --stage, run on --plant) is
+    unstable (nothing is run), or the adaptive hybrid's loop is unstable in a later
+    move (the results are still printed, its peaks null).
 
     Example:
 
@@ -96,19 +110,27 @@ def adapt_command(
             raise InputError(f"--payload-at {change.move}:{change.mass_kg:g}:"
                              f"{change.height_m:g}: MOVE must be below --moves {moves}")
     _check_out_folder(out, force)
-    loop = _loop_settings(_design(stage), pole_hz, sample_rate, False, None)
+    loop = _loop_settings(_design(stage), pole_hz, sample_rate, False, nominal_model,
+                          delay_samples)
     if loop.sample_rate_hz is None:
         raise InputError("adapt runs the sampled loop; the stage file's [loop] says "
                          "continuous = true (give --sample-rate)")
     settings = ScenarioSettings(moves=moves, payloads=changes, noise_scale=noise_scale, seed=seed,
-                                pole_hz=loop.pole_hz, sample_rate_hz=loop.sample_rate_hz)
+                                pole_hz=loop.pole_hz, sample_rate_hz=loop.sample_rate_hz,
+                                nominal_model=loop.nominal_model,
+                                delay_samples=loop.delay_samples)
     try:
         for m in range(moves):
             settings.stage_at(true, m)
     except InputError as err:
         raise InputError(f"--payload-at: {err}") from None
+    from stagedecouple.drive.drives import Hybrid
+
+    _exit_if_unstable(_closed_loop(nominal, Hybrid(), loop, plant),
+                      "run the adaptive scenario (the paper's hybrid on --stage, the first move)")
     run = run_scenario(nominal, true, settings, retune=not no_retune)
-    data = {**run.to_dict(), "nominal_model": "suspended"}
+    data = {**run.to_dict(), "nominal_model": loop.nominal_model,
+            "delay_samples": loop.delay_samples}
     if out is not None:
         from stagedecouple.figures.adaptive import estimate_figure, peaks_figure
         from stagedecouple.figures.frequency import save_figure
@@ -127,17 +149,32 @@ def adapt_command(
                 typer.echo(f"wrote {path}", err=True)
     if as_json:
         _print_json(data)
-        return
+    else:
+        _print_table(run, not no_retune)
+    unstable = [m for m, v in enumerate(run.peak_theta_error_urad["adaptive"])
+                if not math.isfinite(v)]
+    if unstable:
+        typer.echo(f"stagedecouple: error: the adaptive hybrid's loop is unstable in move"
+                   f"{'s' if len(unstable) > 1 else ''} {', '.join(map(str, unstable))}",
+                   err=True)
+        raise typer.Exit(1)
+
+
+def _cell(value: float, width: int) -> str:
+    return f"{'unstable' if not math.isfinite(value) else f'{value:.4g}':>{width}}"
+
+
+def _print_table(run: AdaptiveRun, retuned: bool) -> None:
+    settings = run.settings
     names = list(run.peak_theta_error_urad)
     typer.echo("move  kind  true_L_g2_mm  L_g2_estimate_mm  " + "  ".join(names)
                + "   (peak θ_y error, µrad)")
-    for m in range(moves):
-        cells = "  ".join(f"{run.peak_theta_error_urad[n][m]:>{len(n)}.4g}" for n in names)
+    for m in range(settings.moves):
+        cells = "  ".join(_cell(run.peak_theta_error_urad[n][m], len(n)) for n in names)
         typer.echo(f"{m:>4}  {settings.kind(m):<4}  {run.true_L_g2_m[m] * 1e3:>12.3f}  "
                    f"{run.L_g2_estimate_m[m] * 1e3:>16.3f}  {cells}")
     typer.echo(f"converged_after_moves {_text(run.converged_after_moves)} "
                f"({_text(run.converged_after_s)} s of motion)")
     typer.echo(f"drive {run.final_drive.label}")
-    if not no_retune:
+    if retuned:
         typer.echo(f"re-tuning spent {run.retune_seconds:.4g} s of FRF experiments")
-

@@ -45,6 +45,7 @@ from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import break_frequency_hz
 from stagedecouple.studies.batched_moves import controller_blocks, sampled_plants
 from stagedecouple.studies.cog_estimator import CoGEstimate, CoGEstimator, estimated_stage
+from stagedecouple.studies.robust import EvaluationSettings
 
 __all__ = [
     "AdaptationSettings",
@@ -190,14 +191,15 @@ def adapted_drive(current: Hybrid, target: tuple[float, float, float], std_ratio
 
 def _step_peaks_of(plants: StateSpace, ratios: FloatArray,
                    controllers: tuple[RationalController, RationalController],
-                   rate: float, step_m: float, duration_s: float) -> FloatArray:
+                   test: EvaluationSettings) -> FloatArray:
     """Peak |e_θ| (µrad, inf unstable) of N (plant, first-order hybrid ``(a_r, a_g, f_c)``)."""
     from stagedecouple.loop.timeresp import step_signals
 
     split = kernel.hybrid_split(ratios[:, 0], ratios[:, 1], ratios[:, 2])
-    k = controller_blocks(split, controllers, rate)
+    rate = test.sample_rate_hz
+    k = controller_blocks(split, controllers, rate, test.delay_samples)
     loops = close_loop(plants, k)
-    _, y, ok = step_signals(loops, step_m, duration_s, rate, ["e_theta"])
+    _, y, ok = step_signals(loops, test.step_m, test.duration_s, rate, ["e_theta"])
     with np.errstate(invalid="ignore"):
         peak = np.max(np.abs(y["e_theta"]), axis=1) * 1e6
     return np.asarray(np.where(ok, peak, np.inf), dtype=float)
@@ -206,8 +208,8 @@ def _step_peaks_of(plants: StateSpace, ratios: FloatArray,
 def optimal_targets(
     models: Sequence[StageParameters], start: FloatArray,
     controllers: tuple[RationalController, RationalController], nominal: StageParameters,
-    settings: AdaptationSettings | None = None, sample_rate_hz: float = 10e3,
-    step_m: float = 100e-6, duration_s: float = 0.4, iterations: int = 12,
+    settings: AdaptationSettings | None = None, test: EvaluationSettings | None = None,
+    iterations: int = 12,
 ) -> tuple[FloatArray, FloatArray]:
     """The first-order hybrid with the best step test on each model: a batched pattern search.
 
@@ -231,12 +233,9 @@ def optimal_targets(
         The model whose break frequency bounds the cutoff.
     settings : AdaptationSettings, optional
         The bounds.
-    sample_rate_hz : float
-        The loop's rate, Hz.
-    step_m : float
-        The step test's step, m.
-    duration_s : float
-        Its length, s.
+    test : EvaluationSettings, optional
+        The sampled loop (rate, computation delay) and the step test (step, length);
+        its ``pole_hz`` and ``nominal_model`` are not used (the controllers are given).
     iterations : int
         Pattern-search iterations.
 
@@ -266,7 +265,8 @@ def optimal_targets(
     v = np.column_stack([start[:, 0], start[:, 1], np.log(start[:, 2])])
     v = np.clip(v, lo, hi)
     steps = np.tile([0.05, 0.05, 0.2], (n, 1))
-    dt = 1.0 / sample_rate_hz
+    loop = test or EvaluationSettings()
+    dt = 1.0 / loop.sample_rate_hz
     plants = sampled_plants(list(models), dt)
 
     def run(points: FloatArray, repeat: int) -> FloatArray:
@@ -274,7 +274,7 @@ def optimal_targets(
                                                               plants.D))
         pl = StateSpace(a, b, c, d, dt)
         ratios = np.column_stack([points[:, 0], points[:, 1], np.exp(points[:, 2])])
-        return _step_peaks_of(pl, ratios, controllers, sample_rate_hz, step_m, duration_s)
+        return _step_peaks_of(pl, ratios, controllers, loop)
 
     best = run(v, 1)
     eye = np.eye(3)
@@ -312,28 +312,23 @@ class TargetSearch:
         The target kind and the bounds.
     controllers : (c1, c2)
         The loop's controllers.
-    sample_rate_hz : float
-        The loop's rate, Hz.
-    step_m : float
-        The step test's step, m.
-    duration_s : float
-        Its length, s.
+    test : EvaluationSettings
+        The sampled loop and the step test the optimal target is searched with.
 
     Examples
     --------
     >>> p = StageParameters()
-    >>> search = TargetSearch(1, p, AdaptationSettings(target="rule"), (None, None), 10e3,
-    ...                       100e-6, 0.4)
+    >>> search = TargetSearch(1, p, AdaptationSettings(target="rule"), (None, None),
+    ...                       EvaluationSettings())
     >>> [round(v, 4) for v in search(CoGEstimator.start(p))[0]]
     [0.7879, 0.2727, 13.437]
     """
 
     def __init__(self, n: int, nominal: StageParameters, law: AdaptationSettings,
                  controllers: tuple[RationalController, RationalController],
-                 sample_rate_hz: float, step_m: float, duration_s: float) -> None:
+                 test: EvaluationSettings) -> None:
         self.n, self.nominal, self.law = n, nominal, law
-        self.controllers = controllers
-        self.sample_rate_hz, self.step_m, self.duration_s = sample_rate_hz, step_m, duration_s
+        self.controllers, self.test = controllers, test
         self.rule_seen = np.full((n, 3), np.nan)
         self.optimum = np.full((n, 3), np.nan)
 
@@ -362,8 +357,7 @@ class TargetSearch:
             found = [m for m in models if m is not None]
             if ok:
                 t, _ = optimal_targets(found, rules[ok], self.controllers, self.nominal,
-                                       self.law, self.sample_rate_hz, self.step_m,
-                                       self.duration_s)
+                                       self.law, self.test)
                 self.optimum[ok] = t
             self.rule_seen[idx] = rules[idx]
         out = np.where(np.isfinite(self.optimum), self.optimum, rules)

@@ -31,8 +31,13 @@ from stagedecouple._typing import BoolArray, FloatArray
 from stagedecouple.drive import split as kernel
 from stagedecouple.drive.drives import Drive, ExactDecoupling, Hybrid
 from stagedecouple.errors import InputError
-from stagedecouple.loop.closed import DISTURBED_INPUTS, RationalController
-from stagedecouple.loop.design import design_axis_controllers
+from stagedecouple.loop.closed import DISTURBED_INPUTS, RationalController, delay_samples
+from stagedecouple.loop.design import (
+    NOMINAL_MODELS,
+    NominalModel,
+    PIDController,
+    design_axis_controllers,
+)
 from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters, with_payload
 from stagedecouple.model.plant import break_frequency_hz
@@ -50,7 +55,7 @@ from stagedecouple.studies.batched_moves import (
     stack_blocks,
 )
 from stagedecouple.studies.cog_estimator import CoGEstimate, CoGEstimator, EstimatorSettings
-from stagedecouple.studies.robust import ImplementedDrive
+from stagedecouple.studies.robust import EvaluationSettings, ImplementedDrive
 from stagedecouple.studies.scan import ScanProfile, feedforward_force
 
 __all__ = [
@@ -148,6 +153,11 @@ class ScenarioSettings:
         The loop's rate, Hz.
     pole_hz : float
         The nominal controllers' poles, Hz.
+    nominal_model : {"suspended", "rigid"}
+        The axis models the controllers are designed on.
+    delay_samples : int
+        The computation delay between controller and plant, samples (the estimator
+        is given the commands the plant receives, which the controller knows).
     noise_x_m, noise_theta_rad : float
         RMS sensor noise (the virtual experiment's defaults), m and rad.
     noise_scale : float
@@ -165,6 +175,8 @@ class ScenarioSettings:
     profile: ScanProfile = field(default_factory=ScanProfile)
     sample_rate_hz: float = 10e3
     pole_hz: float = 20.0
+    nominal_model: NominalModel = "suspended"
+    delay_samples: int = 0
     noise_x_m: float = 1e-9
     noise_theta_rad: float = 0.1e-6
     noise_scale: float = 1.0
@@ -178,6 +190,11 @@ class ScenarioSettings:
                              f"got {self.pattern!r}")
         positive("step_duration_s", self.step_duration_s, largest=100.0)
         positive("sample_rate_hz", self.sample_rate_hz)
+        positive("pole_hz", self.pole_hz)
+        if self.nominal_model not in NOMINAL_MODELS:
+            raise InputError(f"nominal_model must be one of {', '.join(NOMINAL_MODELS)}, "
+                             f"got {self.nominal_model!r}")
+        delay_samples(self.delay_samples)
         if self.noise_scale < 0.0 or not math.isfinite(self.noise_scale):
             raise InputError(f"noise_scale must be finite and >= 0, got {self.noise_scale!r}")
         for change in self.payloads:
@@ -226,6 +243,37 @@ class ScenarioSettings:
     def dt(self) -> float:
         """The sample time, s."""
         return 1.0 / self.sample_rate_hz
+
+    @property
+    def step_test(self) -> EvaluationSettings:
+        """The step test of a step move on this scenario's loop (rate, poles, model, delay)."""
+        return EvaluationSettings(sample_rate_hz=self.sample_rate_hz, step_m=self.step_m,
+                                  duration_s=self.step_duration_s, pole_hz=self.pole_hz,
+                                  nominal_model=self.nominal_model,
+                                  delay_samples=self.delay_samples)
+
+    def controllers(self, nominal: StageParameters) -> tuple[PIDController, PIDController]:
+        """c1, c2 designed on ``nominal`` at ``pole_hz`` on ``nominal_model``.
+
+        Parameters
+        ----------
+        nominal : StageParameters
+            The model the controller has, SI units.
+        """
+        return design_axis_controllers(nominal, self.pole_hz, nominal_model=self.nominal_model)
+
+    def blocks(self, splits: StateSpace,
+               controllers: tuple[RationalController, RationalController]) -> StateSpace:
+        """The sampled controller blocks of ``splits`` on this loop (rate, delay).
+
+        Parameters
+        ----------
+        splits : StateSpace
+            Continuous force splits, any batch shape.
+        controllers : (c1, c2)
+            The loop's controllers.
+        """
+        return controller_blocks(splits, controllers, self.sample_rate_hz, self.delay_samples)
 
 
 def move_inputs(settings: ScenarioSettings, nominal: StageParameters, move: int,
@@ -305,8 +353,7 @@ def true_optimal(stages: Sequence[StageParameters],
     """
     cfg = settings or ScenarioSettings()
     start = np.array([[*Hybrid().constant_ratios(s), break_frequency_hz(s)] for s in stages])
-    t, _ = optimal_targets(stages, start, controllers, nominal, law, cfg.sample_rate_hz,
-                           cfg.step_m, cfg.step_duration_s)
+    t, _ = optimal_targets(stages, start, controllers, nominal, law, cfg.step_test)
     return t
 
 
@@ -351,7 +398,7 @@ class AdaptiveRun:
         Its standard error after each move, m.
     peak_theta_error_urad : dict of str to ndarray
         Strategy (:data:`STRATEGIES` present, and ``"true-tuned"``) to the peak
-        |e_θ| of each move, µrad (noise included).
+        |e_θ| of each move, µrad (noise included; NaN where that loop is unstable).
     peak_force_n : dict of str to ndarray
         Strategy to the larger motor's peak force of each move, N.
     drives : tuple of dict
@@ -440,7 +487,8 @@ def _converged(adaptive: FloatArray, reference: FloatArray, start: int,
 
 def retuned_drive(stage: StageParameters, nominal: StageParameters, known: StageParameters,
                   controllers: tuple[RationalController, RationalController], seed: int,
-                  noise_scale: float) -> tuple[Drive, float]:
+                  noise_scale: float, sample_rate_hz: float = 10e3, delay_samples: int = 0
+                  ) -> tuple[Drive, float]:
     """Re-tune from a fresh FRF measurement on the true stage (the tune path), and its time.
 
     The offline strategy: a multisine FRF measurement (2 Hz resolution to
@@ -463,6 +511,11 @@ def retuned_drive(stage: StageParameters, nominal: StageParameters, known: Stage
         Seed of the measurement noise.
     noise_scale : float
         Factor on the sensor noise.
+    sample_rate_hz : float
+        The loop's rate, Hz.
+    delay_samples : int
+        The loop's computation delay, samples (the plant FRF, estimated from the
+        plant inputs, does not contain it).
 
     Returns
     -------
@@ -485,10 +538,11 @@ def retuned_drive(stage: StageParameters, nominal: StageParameters, known: Stage
 
     cfg = MeasurementSettings(f_max_hz=500.0, resolution_hz=2.0, periods=3, seed=seed,
                               noise_x_m=1e-9 * noise_scale,
-                              noise_theta_rad=0.1e-6 * noise_scale)
+                              noise_theta_rad=0.1e-6 * noise_scale,
+                              sample_rate_hz=sample_rate_hz)
     height = -0.033
     frf = measure_frf(stage, ImplementedDrive(FixedHeight(height), nominal), cfg,
-                      controllers=controllers)
+                      controllers=controllers, delay_samples=delay_samples)
     fitted = identify(frf, known, L_fx=height)
     drive = tune(fitted).drive()
     seconds = 2 * (cfg.periods + cfg.transient_periods) / cfg.resolution_hz
@@ -539,21 +593,19 @@ def run_scenario(
     """
     cfg = settings or ScenarioSettings()
     law = adaptation or AdaptationSettings()
-    ctrl = design_axis_controllers(nominal, cfg.pole_hz)
-    rate = cfg.sample_rate_hz
+    ctrl = cfg.controllers(nominal)
     rng = np.random.default_rng(cfg.seed)
     fixed: dict[str, Drive] = {"paper rule": Hybrid().resolved(nominal)}
     if robust_drive is not None:
         fixed["robust"] = robust_drive.resolved(nominal)
     fixed["exact"] = ExactDecoupling(nominal)
-    fixed_k = {name: controller_blocks(ImplementedDrive(d, nominal).split(nominal), ctrl, rate)
+    fixed_k = {name: cfg.blocks(ImplementedDrive(d, nominal).split(nominal), ctrl)
                for name, d in fixed.items()}
     est = CoGEstimator.start(nominal, replace(estimator or EstimatorSettings()))
     adaptive = Hybrid().resolved(nominal)
     names = [*fixed, *(("re-tuned",) if retune else ()), "adaptive", "true-tuned",
              "true-optimal"]
-    targets = TargetSearch(1, nominal, law, ctrl, cfg.sample_rate_hz, cfg.step_m,
-                           cfg.step_duration_s)
+    targets = TargetSearch(1, nominal, law, ctrl, cfg.step_test)
     peaks = {n: np.zeros(cfg.moves) for n in names}
     forces = {n: np.zeros(cfg.moves) for n in names}
     est_lg, est_std, truth = (np.zeros(cfg.moves) for _ in range(3))
@@ -575,19 +627,19 @@ def run_scenario(
                     known = known.replace(M_x2=known.M_x2 + c.mass_kg)
             if retune:
                 drive, seconds = retuned_drive(stage, nominal, known, ctrl, cfg.seed + m,
-                                               cfg.noise_scale)
+                                               cfg.noise_scale, cfg.sample_rate_hz,
+                                               cfg.delay_samples)
                 retune_s += seconds
-                retuned_k = controller_blocks(drive.split(nominal), ctrl, rate)
-            true_k = controller_blocks(true_tuned(stage).split(nominal), ctrl, rate)
+                retuned_k = cfg.blocks(drive.split(nominal), ctrl)
+            true_k = cfg.blocks(true_tuned(stage).split(nominal), ctrl)
             best = true_optimal([stage], ctrl, nominal, law, cfg)[0]
-            optimal_k = controller_blocks(kernel.hybrid_split(*best), ctrl, rate)
+            optimal_k = cfg.blocks(kernel.hybrid_split(*best), ctrl)
             stage_before = stage
         times[m] = t
         t += _move_duration(cfg, m)
         truth[m] = stage.L_g2
         drives.append(adaptive.to_dict())
-        adaptive_k = controller_blocks(ImplementedDrive(adaptive, nominal).split(nominal),
-                                       ctrl, rate)
+        adaptive_k = cfg.blocks(ImplementedDrive(adaptive, nominal).split(nominal), ctrl)
         blocks = [fixed_k[n] for n in fixed]
         if retune and retuned_k is not None:
             blocks.append(retuned_k)
@@ -600,11 +652,14 @@ def run_scenario(
             peaks[n][m] = result.peak_theta_urad[i]
             forces[n][m] = float(np.max(result.peak_force_n[i]))
         ia = names.index("adaptive")
-        xm, th, f1, f2, tau = (s[ia:ia + 1] for s in measured_signals(result.signals, w))
-        est = est.update(xm, th, f1, f2, tau, cfg.dt)
+        if result.stable[ia]:  # an unstable loop teaches nothing, and freezes the update
+            xm, th, f1, f2, tau = (s[ia:ia + 1] for s in measured_signals(result.signals, w))
+            est = est.update(xm, th, f1, f2, tau, cfg.dt)
+            last_force = float(np.max(result.peak_force_n[ia]))
+        else:
+            last_force = math.inf
         one = _first(est.estimate())
         est_lg[m], est_std[m] = float(one.L_g2), float(one.std_L_g2)
-        last_force = float(np.max(result.peak_force_n[ia]))
         target = targets(est)[0]
         adaptive, moved = adapted_drive(adaptive, target, float(one.std_ratio_cog), nominal, law,
                                         last_force)

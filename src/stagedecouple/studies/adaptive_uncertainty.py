@@ -32,7 +32,6 @@ from stagedecouple.studies.adaptive_scenario import (
     true_tuned,
 )
 from stagedecouple.studies.batched_moves import (
-    controller_blocks,
     hybrid_splits,
     measured_signals,
     run_move,
@@ -83,7 +82,8 @@ class AdaptiveTester(StepTester):
     nominal : StageParameters
         The model the controller has.
     scenario : ScenarioSettings, optional
-        Moves and noise of the adaptation.
+        Moves and noise of the adaptation, and the loop (rate, poles, nominal model,
+        delay) of the adaptation and of the final step test.
     adaptation : AdaptationSettings, optional
         The update law.
     estimator : EstimatorSettings, optional
@@ -105,8 +105,8 @@ class AdaptiveTester(StepTester):
                  adaptation: AdaptationSettings | None = None,
                  estimator: EstimatorSettings | None = None,
                  mode: Literal["adaptive", "true-tuned", "true-optimal"] = "adaptive") -> None:
-        super().__init__(nominal)
         self.scenario = scenario or ScenarioSettings()
+        super().__init__(nominal, self.scenario.step_test)
         self.adaptation = adaptation or AdaptationSettings()
         self.estimator = estimator or EstimatorSettings()
         self.mode = mode
@@ -130,11 +130,9 @@ class AdaptiveTester(StepTester):
         current = [drive] * n
         plants = sampled_plants(list(stages), cfg.dt)
         stable = np.ones(n, dtype=bool)
-        targets = TargetSearch(n, nominal, self.adaptation, self.controllers,
-                               cfg.sample_rate_hz, cfg.step_m, cfg.step_duration_s)
+        targets = TargetSearch(n, nominal, self.adaptation, self.controllers, cfg.step_test)
         for m in range(cfg.moves):
-            k = controller_blocks(hybrid_splits(nominal, current), self.controllers,
-                                  cfg.sample_rate_hz)
+            k = cfg.blocks(hybrid_splits(nominal, current), self.controllers)
             w = move_inputs(cfg, nominal, m, rng, n)
             result = run_move(plants, k, w)
             stable &= result.stable
@@ -281,7 +279,7 @@ def evaluate_over_uncertainty(
     cfg = scenario or ScenarioSettings()
     box = default_uncertainty(nominal)
     sample = draw_stages(nominal, box, n_samples, seed)
-    plain = StepTester(nominal)
+    plain = StepTester(nominal, cfg.step_test)
     rows: list[StrategyRow] = []
     light = WorstCaseSettings(corner_parameters=4, starts=1, maxiter=4)
 
@@ -308,7 +306,8 @@ def evaluate_over_uncertainty(
         stages = [nominal, *sample.stages[:retune_samples]]
         vals = []
         for i, s in enumerate(stages):
-            d, _ = retuned_drive(s, nominal, nominal, ctrl, seed + i, 1.0)
+            d, _ = retuned_drive(s, nominal, nominal, ctrl, seed + i, 1.0, cfg.sample_rate_hz,
+                                 cfg.delay_samples)
             vals.append(plain.run(d, [s]).objective[0])
         st = Statistics.of(np.array(vals[1:]))
         rows.append(StrategyRow("re-tuned", float(vals[0]), st.mean, st.p95, st.max, False, 0,

@@ -28,6 +28,7 @@ from stagedecouple.loop.closed import (
     RationalController,
     close_loop,
     controller_system,
+    delayed,
     sampled_parts,
 )
 from stagedecouple.model.lti import StateSpace, is_stable, zoh
@@ -111,9 +112,13 @@ def sampled_plants(stages: Sequence[StageParameters], dt: float) -> StateSpace:
 
 
 def controller_blocks(splits: StateSpace,
-                      controllers: tuple[RationalController, RationalController], rate: float
-                      ) -> StateSpace:
+                      controllers: tuple[RationalController, RationalController], rate: float,
+                      delay_samples: int = 0) -> StateSpace:
     """The sampled controller blocks (c1, the split, c2) of one split or a batch of splits.
+
+    With a computation delay the block's outputs (the commands the plant
+    receives) are the controller's ``delay_samples`` samples late
+    (:func:`~stagedecouple.loop.closed.delayed`), as in every loop command.
 
     Parameters
     ----------
@@ -123,6 +128,8 @@ def controller_blocks(splits: StateSpace,
         The x and θ_y controllers (the nominal ones).
     rate : float
         The loop's sample rate, Hz.
+    delay_samples : int
+        The computation delay between controller and plant, samples.
 
     Examples
     --------
@@ -132,9 +139,13 @@ def controller_blocks(splits: StateSpace,
     ...                       design_axis_controllers(p), 10e3)
     >>> k.batch_shape, k.outputs
     ((2,), ('f_x1', 'f_x2', 'tau_y'))
+    >>> controller_blocks(hybrid_splits(p, [Hybrid().resolved(p)]), design_axis_controllers(p),
+    ...                   10e3, delay_samples=1).n_states - k.n_states   # one sample, 3 outputs
+    3
     """
     c1, c2 = controllers
-    return sampled_parts(controller_system(c1), controller_system(c2), splits, rate)
+    return delayed(sampled_parts(controller_system(c1), controller_system(c2), splits, rate),
+                   delay_samples)
 
 
 def hybrid_splits(nominal: StageParameters, drives: Sequence[Hybrid]) -> StateSpace:
@@ -260,6 +271,9 @@ def run_move(plants: StateSpace, k_blocks: StateSpace, w: FloatArray) -> MoveRes
 def measured_signals(y: FloatArray, w: FloatArray
                      ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
     """What the estimator sees: x_m, θ_y with sensor noise, and the three commands.
+
+    The commands are those the plant receives: with a computation delay, the
+    controller's own commands ``N`` samples late, which it knows.
 
     Parameters
     ----------
