@@ -34,6 +34,8 @@ from stagedecouple.cli.common import (
 from stagedecouple.errors import InputError
 
 if TYPE_CHECKING:
+    from stagedecouple.drive.drives import Hybrid
+    from stagedecouple.model.parameters import StageParameters
     from stagedecouple.studies.adaptive_scenario import AdaptiveRun
 
 
@@ -64,6 +66,14 @@ def adapt_command(
     no_retune: Annotated[bool, typer.Option(
         "--no-retune", help="Leave out re-tuning from a fresh FRF measurement (the slow part).")
     ] = False,
+    robust: Annotated[Path | None, typer.Option(
+        "--robust", metavar="FILE",
+        help="The robust hybrid: the [drive] of this stage file (optimize --out writes "
+             "robust.toml); default: designed here on --stage as optimize does with its "
+             "defaults (±10 %, ±20 % CoG, 200 stages; about 10 s).")] = None,
+    no_robust: Annotated[bool, typer.Option(
+        "--no-robust", help="Leave out the robust hybrid (its design is the other slow part).")
+    ] = False,
     seed: SeedOption = 0,
     pole_hz: PoleHzOption = None,
     sample_rate: SampleRateOption = None,
@@ -78,10 +88,14 @@ def adapt_command(
 
     The controller and every drive are designed on --stage; the moves run on --plant
     (default: --stage) with the payloads of --payload-at added before the moves named.
-    Compared: the paper's hybrid on the model, the exact drive on the model, re-tuning
+    Compared, the five strategies: the paper's hybrid on the model, the robust hybrid
+    (--robust, or designed as optimize does), the exact drive on the model, re-tuning
     from a fresh FRF measurement after every payload change, and the adaptive hybrid,
     which estimates the CoG from each move and updates its heights and cutoff; beside
-    them the hybrid tuned on the true stage. Prints the peak θ_y error of every move.
+    them, as references, the paper's rule and the step-optimal hybrid tuned on the true
+    stage. Prints the peak θ_y error of every strategy in every move (JSON:
+    peak_theta_error_urad_by_strategy, one list a strategy; peak_theta_error_urad is the
+    adaptive hybrid's).
     The loop is the sampled loop of every loop command: --sample-rate (default the
     stage file's [loop], else 10 kHz; there is no --continuous, the estimator runs on
     the samples), c1 and c2 designed at --pole-hz on --nominal-model, and
@@ -94,7 +108,7 @@ def adapt_command(
     Example:
 
     \b
-      stagedecouple adapt --moves 8 --payload-at 4:1.0:0.05 --no-retune --out adapt
+      stagedecouple adapt --moves 8 --payload-at 4:1.0:0.05 --no-retune --no-robust --out adapt
     """
     from stagedecouple.studies.adaptive_scenario import (
         ScenarioSettings,
@@ -109,6 +123,9 @@ def adapt_command(
         if change.move >= moves:
             raise InputError(f"--payload-at {change.move}:{change.mass_kg:g}:"
                              f"{change.height_m:g}: MOVE must be below --moves {moves}")
+    if robust is not None and no_robust:
+        raise InputError("give --robust FILE or --no-robust, not both")
+    robust_given = _robust_file(robust, nominal) if robust is not None else None
     _check_out_folder(out, force)
     loop = _loop_settings(_design(stage), pole_hz, sample_rate, False, nominal_model,
                           delay_samples)
@@ -128,9 +145,20 @@ def adapt_command(
 
     _exit_if_unstable(_closed_loop(nominal, Hybrid(), loop, plant),
                       "run the adaptive scenario (the paper's hybrid on --stage, the first move)")
-    run = run_scenario(nominal, true, settings, retune=not no_retune)
+    robust_drive = robust_given
+    if robust_drive is None and not no_robust:
+        from stagedecouple.studies.robust import default_uncertainty
+        from stagedecouple.studies.robust_design import robust_design
+
+        robust_drive = robust_design(nominal, default_uncertainty(nominal),
+                                     evaluation=settings.step_test).drive.resolved(nominal)
+    run = run_scenario(nominal, true, settings, robust_drive=robust_drive,
+                       retune=not no_retune)
     data = {**run.to_dict(), "nominal_model": loop.nominal_model,
-            "delay_samples": loop.delay_samples}
+            "delay_samples": loop.delay_samples,
+            "robust_drive": None if robust_drive is None else robust_drive.to_dict(),
+            "robust_from": (None if robust_drive is None else str(robust) if robust is not None
+                            else "designed as optimize does")}
     if out is not None:
         from stagedecouple.figures.adaptive import estimate_figure, peaks_figure
         from stagedecouple.figures.frequency import save_figure
@@ -150,7 +178,7 @@ def adapt_command(
     if as_json:
         _print_json(data)
     else:
-        _print_table(run, not no_retune)
+        _print_table(run, not no_retune, robust_drive)
     unstable = [m for m, v in enumerate(run.peak_theta_error_urad["adaptive"])
                 if not math.isfinite(v)]
     if unstable:
@@ -164,11 +192,30 @@ def _cell(value: float, width: int) -> str:
     return f"{'unstable' if not math.isfinite(value) else f'{value:.4g}':>{width}}"
 
 
-def _print_table(run: AdaptiveRun, retuned: bool) -> None:
+def _robust_file(path: Path, nominal: StageParameters) -> Hybrid:
+    """The robust hybrid of ``--robust FILE``: a hybrid [drive] designed for --stage's model."""
+    from stagedecouple.drive.drives import Hybrid
+    from stagedecouple.io.inputs import check_input_file
+    from stagedecouple.loop.design_file import load_design
+    from stagedecouple.model.parameters import STAGE_FILE_LIMIT
+
+    check_input_file(path, STAGE_FILE_LIMIT, "stage file", "--robust")
+    design = load_design(path)
+    if not isinstance(design.drive, Hybrid):
+        raise InputError(f"--robust {path}: needs a [drive] table with a hybrid "
+                         f"(optimize --out writes robust.toml)")
+    other = [k for k, v in design.stage.to_dict().items() if v != getattr(nominal, k)]
+    if other:
+        raise InputError(f"--robust {path}: designed for another stage than --stage "
+                         f"({', '.join(other)} differ)")
+    return design.drive.resolved(nominal)
+
+
+def _print_table(run: AdaptiveRun, retuned: bool, robust: Hybrid | None) -> None:
     settings = run.settings
     names = list(run.peak_theta_error_urad)
     typer.echo("move  kind  true_L_g2_mm  L_g2_estimate_mm  " + "  ".join(names)
-               + "   (peak θ_y error, µrad)")
+               + "   (peak θ_y error, µrad; true-* are references, tuned on the true stage)")
     for m in range(settings.moves):
         cells = "  ".join(_cell(run.peak_theta_error_urad[n][m], len(n)) for n in names)
         typer.echo(f"{m:>4}  {settings.kind(m):<4}  {run.true_L_g2_m[m] * 1e3:>12.3f}  "
@@ -176,5 +223,7 @@ def _print_table(run: AdaptiveRun, retuned: bool) -> None:
     typer.echo(f"converged_after_moves {_text(run.converged_after_moves)} "
                f"({_text(run.converged_after_s)} s of motion)")
     typer.echo(f"drive {run.final_drive.label}")
+    if robust is not None:
+        typer.echo(f"robust {robust.label}")
     if retuned:
         typer.echo(f"re-tuning spent {run.retune_seconds:.4g} s of FRF experiments")

@@ -59,6 +59,7 @@ from stagedecouple.studies.robust import EvaluationSettings, ImplementedDrive
 from stagedecouple.studies.scan import ScanProfile, feedforward_force
 
 __all__ = [
+    "REFERENCES",
     "STRATEGIES",
     "AdaptiveRun",
     "PayloadChange",
@@ -72,7 +73,12 @@ __all__ = [
 ]
 
 STRATEGIES = ("paper rule", "robust", "exact", "re-tuned", "adaptive")
-"""The five strategies the scenario compares (``robust`` only when a robust drive is given)."""
+"""The five strategies the scenario compares (``robust`` only when a robust drive is given,
+``re-tuned`` only when re-tuning runs)."""
+
+REFERENCES = ("true-tuned", "true-optimal")
+"""The references beside them: the paper's rule and the step-optimal first-order hybrid on
+the true stage (what a controller that knew the true stage would run)."""
 
 MoveKind = Literal["step", "scan"]
 
@@ -397,7 +403,7 @@ class AdaptiveRun:
     L_g2_std_m : ndarray, shape (M,)
         Its standard error after each move, m.
     peak_theta_error_urad : dict of str to ndarray
-        Strategy (:data:`STRATEGIES` present, and ``"true-tuned"``) to the peak
+        Strategy (:data:`STRATEGIES` present, and :data:`REFERENCES`) to the peak
         |e_θ| of each move, µrad (noise included; NaN where that loop is unstable).
     peak_force_n : dict of str to ndarray
         Strategy to the larger motor's peak force of each move, N.
@@ -459,8 +465,13 @@ class AdaptiveRun:
             "drives": list(self.drives),
             "frozen": self.frozen.tolist(),
             "move_time_s": self.move_time_s.tolist(),
-            "strategies": {k: v.tolist() for k, v in self.peak_theta_error_urad.items()},
-            "peak_force_n": {k: v.tolist() for k, v in self.peak_force_n.items()},
+            "move_kind": [self.settings.kind(m) for m in range(self.settings.moves)],
+            "strategies": [k for k in self.peak_theta_error_urad if k in STRATEGIES],
+            "references": [k for k in self.peak_theta_error_urad if k in REFERENCES],
+            "peak_theta_error_urad_by_strategy": {k: v.tolist() for k, v
+                                                  in self.peak_theta_error_urad.items()},
+            "peak_motor_force_n_by_strategy": {k: v.tolist() for k, v
+                                               in self.peak_force_n.items()},
             "retune_experiment_s": self.retune_seconds,
             "payloads": [c.to_dict() for c in self.settings.payloads],
         }
