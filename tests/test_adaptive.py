@@ -12,21 +12,29 @@ import numpy as np
 import pytest
 
 from stagedecouple.drive.drives import Hybrid
+from stagedecouple.drive.split import hybrid_split
 from stagedecouple.errors import InputError
 from stagedecouple.experiment.measurement import simulate
-from stagedecouple.loop.closed import closed_loop
+from stagedecouple.loop.closed import DISTURBED_INPUTS, LOOP_OUTPUTS, close_loop, closed_loop
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import break_frequency_hz
-from stagedecouple.studies.adaptation import AdaptationSettings, adapted_drive
+from stagedecouple.studies.adaptation import AdaptationSettings, adapted_drive, optimal_targets
 from stagedecouple.studies.adaptive_scenario import (
     PayloadChange,
     ScenarioSettings,
+    move_records,
     parse_payload_change,
     run_scenario,
     true_tuned,
 )
 from stagedecouple.studies.adaptive_uncertainty import AdaptiveTester
-from stagedecouple.studies.batched_moves import simulate_batch
+from stagedecouple.studies.batched_moves import (
+    hybrid_splits,
+    peak_responses,
+    run_move,
+    sampled_plants,
+    simulate_batch,
+)
 from stagedecouple.studies.robust import StepTester, default_uncertainty
 
 NOMINAL = StageParameters()
@@ -108,6 +116,77 @@ def test_the_drive_follows_a_payload() -> None:
     assert np.all(np.isfinite(run.peak_theta_error_urad["adaptive"][last]))
     data = run.to_dict()
     assert len(data["peak_theta_error_urad"]) == 10 and data["drive"]["kind"] == "hybrid"
+
+
+def test_peak_responses_are_the_simulated_peaks() -> None:
+    """The FFT convolution of the impulse responses gives the recursion's peaks, with a
+    computation delay, on a scan record (feedforward and reference) and a step."""
+    cfg = ScenarioSettings(delay_samples=2)
+    stages = [NOMINAL.replace(L_g2=-0.04 - 0.005 * i) for i in range(3)]
+    k = cfg.blocks(hybrid_splits(NOMINAL, [Hybrid().resolved(NOMINAL)] * 3),
+                   cfg.controllers(NOMINAL))
+    loops = close_loop(sampled_plants(stages, cfg.dt), k)
+    for w in move_records(cfg, NOMINAL):
+        y = simulate_batch(loops, np.repeat(w[None], 3, axis=0))
+        for name in ("e_theta", "f_x1"):
+            i = LOOP_OUTPUTS.index(name)
+            np.testing.assert_allclose(peak_responses(loops, w, i),
+                                       np.max(np.abs(y[:, i]), axis=1), rtol=1e-10)
+
+
+def test_move_records_are_the_noiseless_moves() -> None:
+    step, scan = move_records(ScenarioSettings(noise_scale=5.0), NOMINAL)
+    i = DISTURBED_INPUTS.index
+    assert np.all(step[i("x_ref")] == 100e-6) and not step[i("d_fx")].any()
+    assert scan[i("x_ref")][-1] == pytest.approx(2e-3) and scan[i("d_fx")].any()
+    for w in (step, scan):
+        assert not w[i("n_x")].any() and not w[i("n_theta")].any()
+
+
+def test_target_on_the_moves_is_never_worse_than_the_start_on_any() -> None:
+    """The search on records refuses any trial worse than the start on one of them; on the
+    step record alone it finds what the step-test search finds."""
+    stage = NOMINAL.replace(L_g2=-0.0416, M_x2=6.6)
+    cfg = ScenarioSettings()
+    ctrl = cfg.controllers(NOMINAL)
+    start = np.array([[*Hybrid().constant_ratios(stage), break_frequency_hz(stage)]])
+    records = move_records(cfg, NOMINAL)
+    both, value = optimal_targets([stage], start, ctrl, NOMINAL, test=cfg.step_test,
+                                  records=records, iterations=6)
+    assert 1.0 < value[0] < 2.0                       # better on the sum, from 2 at the start
+    plants = sampled_plants([stage] * 2, cfg.dt)
+    k = cfg.blocks(hybrid_split(*np.vstack([start, both]).T), ctrl)
+    for w in records:
+        ran = run_move(plants, k, np.repeat(w[None], 2, axis=0)).peak_theta_urad
+        assert ran[1] <= ran[0]                       # no move worse than the paper rule's
+    on_step, _ = optimal_targets([stage], start, ctrl, NOMINAL, test=cfg.step_test,
+                                 records=records[:1], iterations=6)
+    by_test, _ = optimal_targets([stage], start, ctrl, NOMINAL, test=cfg.step_test,
+                                 iterations=6)
+    np.testing.assert_allclose(on_step, by_test, rtol=1e-9)
+
+
+@pytest.mark.slow
+def test_on_the_moves_the_scans_are_no_worse_than_the_paper_rule() -> None:
+    """The known weakness of the step criterion, and its fix: after a payload change the
+    step-optimal target's scan moves were worse than the fixed paper rule's (66 against
+    46 µrad); tuned on the moves the stage runs, they are not, and the steps stay within
+    1.25× of the step optimum's."""
+    from stagedecouple.figures.adaptive import DEMO_PAYLOAD, DEMO_PLANT
+
+    cfg = ScenarioSettings(payloads=(DEMO_PAYLOAD,))
+    plant = NOMINAL.replace(**DEMO_PLANT)
+    runs = {c: run_scenario(NOMINAL, plant, cfg, AdaptationSettings(criterion=c),
+                            retune=False).peak_theta_error_urad for c in ("step", "moves")}
+    settled = range(15, 20)                           # from the sixth move after the payload
+    scans = [m for m in settled if cfg.kind(m) == "scan"]
+    steps = [m for m in settled if cfg.kind(m) == "step"]
+    rule = runs["moves"]["paper rule"]
+    assert all(runs["step"]["adaptive"][m] > 1.3 * rule[m] for m in scans)   # the weakness
+    assert all(runs["moves"]["adaptive"][m] <= 1.01 * rule[m] for m in scans)
+    assert all(runs["moves"]["adaptive"][m] <= 1.25 * runs["step"]["adaptive"][m]
+               for m in steps)
+    assert all(runs["moves"]["adaptive"][m] < rule[m] / 2 for m in steps)
 
 
 @pytest.mark.slow

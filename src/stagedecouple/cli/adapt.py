@@ -92,7 +92,7 @@ def adapt_command(
     (--robust, or designed as optimize does), the exact drive on the model, re-tuning
     from a fresh FRF measurement after every payload change, and the adaptive hybrid,
     which estimates the CoG from each move and updates its heights and cutoff; beside
-    them, as references, the paper's rule and the step-optimal hybrid tuned on the true
+    them, as references, the paper's rule and the optimal hybrid tuned on the true
     stage. Prints the peak θ_y error of every strategy in every move (JSON:
     peak_theta_error_urad_by_strategy, one list a strategy; peak_theta_error_urad is the
     adaptive hybrid's).

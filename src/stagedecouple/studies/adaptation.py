@@ -7,9 +7,10 @@ the drive vocabulary (:class:`~stagedecouple.drive.drives.Hybrid`, so figures an
 ``to_dict`` work on it):
 
 * **target** — where the drive goes: the paper's rule on the estimated stage
-  (:func:`rule_target`) or the first-order hybrid whose step test is best on the
-  estimated stage (:func:`optimal_targets`, searched again by
-  :class:`TargetSearch` only when the estimate moves);
+  (:func:`rule_target`) or the first-order hybrid that is best on the estimated
+  stage over the moves the stage runs — each move's peak error relative to the
+  paper rule's, summed, none worse than the rule's (:func:`optimal_targets`,
+  searched again by :class:`TargetSearch` only when the estimate moves);
 * **update law** (:func:`adapted_drive`), once per move — a rate far below the
   20 Hz loop bandwidth, so the loop is LTI during a move: each ratio moves a
   fraction ``gain`` of the way to its target, the cutoff likewise in log;
@@ -39,11 +40,17 @@ from stagedecouple._typing import FloatArray
 from stagedecouple.drive import split as kernel
 from stagedecouple.drive.drives import Hybrid, height_for_ratio
 from stagedecouple.errors import InputError
-from stagedecouple.loop.closed import RationalController, close_loop
-from stagedecouple.model.lti import StateSpace
+from stagedecouple.loop.closed import (
+    DISTURBED_INPUTS,
+    LOOP_OUTPUTS,
+    RationalController,
+    close_loop,
+)
+from stagedecouple.loop.timeresp import step_peaks
+from stagedecouple.model.lti import StateSpace, is_stable
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import break_frequency_hz
-from stagedecouple.studies.batched_moves import controller_blocks, sampled_plants
+from stagedecouple.studies.batched_moves import controller_blocks, peak_responses, sampled_plants
 from stagedecouple.studies.cog_estimator import CoGEstimate, CoGEstimator, estimated_stage
 from stagedecouple.studies.robust import EvaluationSettings
 
@@ -76,14 +83,26 @@ class AdaptationSettings:
     adapt_cutoff : bool
         Adapt the cutoff too.
     target : {"optimal", "rule"}
-        What the drive moves toward: ``"optimal"``, the first-order hybrid whose
-        step test is best on the *estimated* stage (a pattern search the
+        What the drive moves toward: ``"optimal"``, the first-order hybrid that is
+        best, by ``criterion``, on the *estimated* stage (a pattern search the
         controller runs on its model, :func:`optimal_targets`), or ``"rule"``, the
         paper's rule on the estimated stage (CoR and CoG ratios of the true motors,
         cutoff at the estimated break frequency).
     reoptimize : float
         The optimal target is searched again only when the rule target has moved
         by more than this (in ratio, and in relative cutoff) since the last search.
+    criterion : {"moves", "step"}
+        What "best" is. ``"moves"`` (the default): on the moves the stage runs (a
+        step move and a scan move), the smallest sum of each move's peak |e_θ|
+        relative to the paper rule's on the estimated stage, no move worse than the
+        rule's. ``"step"``: the smallest peak of the step test alone. The step
+        test rewards a low cutoff with the low height moved up; the scan move's
+        error is the feedback's tracking of its 2 mm ramp (the feedforward's
+        part is a tenth), and a lower cutoff costs it: in the demonstration of
+        :mod:`stagedecouple.figures.adaptive` after the payload, the cutoff
+        lowered from the rule's 11.0 Hz to the step optimum's 8.6 Hz alone takes
+        the scan peak from 56 to 70 µrad, and the step optimum's scan moves were
+        worse than the fixed paper rule's (66 against 46 µrad).
     """
 
     gain: float = 0.7
@@ -95,10 +114,13 @@ class AdaptationSettings:
     adapt_cutoff: bool = True
     target: Literal["optimal", "rule"] = "optimal"
     reoptimize: float = 0.002
+    criterion: Literal["moves", "step"] = "moves"
 
     def __post_init__(self) -> None:
         if self.target not in ("optimal", "rule"):
             raise InputError(f"target must be 'optimal' or 'rule', got {self.target!r}")
+        if self.criterion not in ("moves", "step"):
+            raise InputError(f"criterion must be 'moves' or 'step', got {self.criterion!r}")
         if not 0.0 < self.gain <= 1.0:
             raise InputError(f"gain must be in (0, 1], got {self.gain!r}")
         lo, hi = self.ratio_bounds
@@ -205,21 +227,61 @@ def _step_peaks_of(plants: StateSpace, ratios: FloatArray,
     return np.asarray(np.where(ok, peak, np.inf), dtype=float)
 
 
+def _record_peaks_of(plants: StateSpace, ratios: FloatArray,
+                     controllers: tuple[RationalController, RationalController],
+                     test: EvaluationSettings, records: Sequence[FloatArray]) -> FloatArray:
+    """Peak |e_θ| (µrad, inf unstable) of N (plant, hybrid) on each record, ``[N, R]``."""
+    split = kernel.hybrid_split(ratios[:, 0], ratios[:, 1], ratios[:, 2])
+    k = controller_blocks(split, controllers, test.sample_rate_hz, test.delay_samples)
+    loops = close_loop(plants, k)
+    ok = np.asarray(is_stable(loops), dtype=bool).reshape(-1)
+    out = np.full((ratios.shape[0], len(records)), np.inf)
+    if ok.any():
+        stable = loops[ok] if not ok.all() else loops
+        e_theta = LOOP_OUTPUTS.index("e_theta")
+        for r, w in enumerate(records):
+            step = _step_of(w)
+            if step is None:
+                out[ok, r] = peak_responses(stable, w, e_theta) * 1e6
+            else:  # the step test's own (fused) kernel: the same numbers, faster
+                duration = (w.shape[-1] - 1) / test.sample_rate_hz
+                out[ok, r] = step_peaks(stable, step, duration, test.sample_rate_hz)[0][
+                    "e_theta"] * 1e6
+    return out
+
+
+def _step_of(record: FloatArray) -> float | None:
+    """The step of a record that is a step in x* alone (else None)."""
+    x = record[DISTURBED_INPUTS.index("x_ref")]
+    others = np.delete(record, DISTURBED_INPUTS.index("x_ref"), axis=0)
+    if others.any() or not x.size or x[0] == 0.0 or np.any(x != x[0]):
+        return None
+    return float(x[0])
+
+
 def optimal_targets(
     models: Sequence[StageParameters], start: FloatArray,
     controllers: tuple[RationalController, RationalController], nominal: StageParameters,
     settings: AdaptationSettings | None = None, test: EvaluationSettings | None = None,
-    iterations: int = 12,
+    iterations: int = 12, records: Sequence[FloatArray] | None = None,
 ) -> tuple[FloatArray, FloatArray]:
-    """The first-order hybrid with the best step test on each model: a batched pattern search.
+    """The best first-order hybrid on each model, from ``start``: a batched pattern search.
 
     Variables ``(a_r, a_g, log f_c)``: each iteration tries ±step along every
-    variable for every model at once (one batched step test), moves to the best
+    variable for every model at once (one batched simulation), moves to the best
     trial that improves, else halves that model's steps; the ratios stay in
     ``ratio_bounds``, the cutoff in ``cutoff_range`` of the nominal break frequency.
     The controllers are the nominal ones and the split is applied with each
     model's motor heights, as the real loop would. Local, deterministic,
-    ``1 + 6 × iterations`` step tests a model.
+    ``1 + 6 × iterations`` simulations of each record a model.
+
+    What is minimized: without ``records``, the step test's peak |e_θ|; with
+    them (the moves the stage runs), ``Σ_r peak_r / peak_r(start)`` — each
+    move's peak relative to the start's (the paper's rule), so a scan and a
+    step count alike although their peaks differ fourfold — and a trial with any
+    move worse than the start's is refused, so the result is never worse than
+    the start on any recorded move (on the model). A model whose start is
+    unstable keeps its start.
 
     Parameters
     ----------
@@ -238,13 +300,17 @@ def optimal_targets(
         its ``pole_hz`` and ``nominal_model`` are not used (the controllers are given).
     iterations : int
         Pattern-search iterations.
+    records : sequence of ndarray, shape (len(DISTURBED_INPUTS), K), optional
+        Noiseless loop inputs of the moves to tune on (each its own length ``K``);
+        by default the step test of ``test``.
 
     Returns
     -------
     targets : ndarray, shape (N, 3)
         ``(a_r, a_g, cutoff_hz)``.
-    peaks : ndarray, shape (N,)
-        Their peak |e_θ| on the models, µrad.
+    values : ndarray, shape (N,)
+        The minimized value: the step test's peak |e_θ| on each model, µrad, or
+        with ``records`` the sum of the relative peaks (``len(records)`` at the start).
 
     Examples
     --------
@@ -253,6 +319,14 @@ def optimal_targets(
     >>> t, peak = optimal_targets([p], np.array([[0.7879, 0.2727, 13.44]]),
     ...                           design_axis_controllers(p, 20.0), p, iterations=4)
     >>> bool(peak[0] < 15.0)                       # the paper's rule: 15.1 µrad
+    True
+    >>> from stagedecouple.loop.closed import DISTURBED_INPUTS
+    >>> step = np.zeros((len(DISTURBED_INPUTS), 4001))
+    >>> step[DISTURBED_INPUTS.index("x_ref")] = 100e-6
+    >>> t, value = optimal_targets([p], np.array([[0.7879, 0.2727, 13.44]]),
+    ...                            design_axis_controllers(p, 20.0), p, iterations=4,
+    ...                            records=[step])
+    >>> bool(value[0] < 1.0)                       # better than the start on the record
     True
     """
     cfg = settings or AdaptationSettings()
@@ -269,14 +343,29 @@ def optimal_targets(
     dt = 1.0 / loop.sample_rate_hz
     plants = sampled_plants(list(models), dt)
 
+    reference: FloatArray | None = None
+
     def run(points: FloatArray, repeat: int) -> FloatArray:
         a, b, c, d = (np.repeat(m, repeat, axis=0) for m in (plants.A, plants.B, plants.C,
                                                               plants.D))
         pl = StateSpace(a, b, c, d, dt)
         ratios = np.column_stack([points[:, 0], points[:, 1], np.exp(points[:, 2])])
-        return _step_peaks_of(pl, ratios, controllers, loop)
+        if records is None:
+            return _step_peaks_of(pl, ratios, controllers, loop)
+        peaks = _record_peaks_of(pl, ratios, controllers, loop, records)
+        if reference is None:
+            return peaks
+        rel = peaks / np.repeat(reference, repeat, axis=0)  # each move against the start
+        return np.asarray(np.where(np.all(rel <= 1.0, axis=1), rel.sum(axis=1), np.inf),
+                          dtype=float)
 
-    best = run(v, 1)
+    if records is None:
+        best = run(v, 1)
+        searchable = np.ones(n, dtype=bool)
+    else:
+        reference = run(v, 1)
+        searchable = np.all(np.isfinite(reference), axis=1)  # else the start stays
+        best = np.where(searchable, float(len(records)), np.inf)
     eye = np.eye(3)
     rows = np.arange(n)
     for _ in range(iterations):
@@ -285,7 +374,7 @@ def optimal_targets(
         trials = np.clip(trials, lo, hi)
         values = run(trials.reshape(-1, 3), 6).reshape(n, 6)
         i = np.argmin(values, axis=1)
-        better = values[rows, i] < best
+        better = (values[rows, i] < best) & searchable
         v = np.where(better[:, None], trials[rows, i], v)
         best = np.where(better, values[rows, i], best)
         steps = np.where(better[:, None], steps, steps / 2.0)
@@ -326,9 +415,9 @@ class TargetSearch:
 
     def __init__(self, n: int, nominal: StageParameters, law: AdaptationSettings,
                  controllers: tuple[RationalController, RationalController],
-                 test: EvaluationSettings) -> None:
+                 test: EvaluationSettings, records: Sequence[FloatArray] | None = None) -> None:
         self.n, self.nominal, self.law = n, nominal, law
-        self.controllers, self.test = controllers, test
+        self.controllers, self.test, self.records = controllers, test, records
         self.rule_seen = np.full((n, 3), np.nan)
         self.optimum = np.full((n, 3), np.nan)
 
@@ -357,7 +446,7 @@ class TargetSearch:
             found = [m for m in models if m is not None]
             if ok:
                 t, _ = optimal_targets(found, rules[ok], self.controllers, self.nominal,
-                                       self.law, self.test)
+                                       self.law, self.test, records=self.records)
                 self.optimum[ok] = t
             self.rule_seen[idx] = rules[idx]
         out = np.where(np.isfinite(self.optimum), self.optimum, rules)

@@ -65,9 +65,11 @@ __all__ = [
     "PayloadChange",
     "ScenarioSettings",
     "move_inputs",
+    "move_records",
     "parse_payload_change",
     "retuned_drive",
     "run_scenario",
+    "target_search",
     "true_optimal",
     "true_tuned",
 ]
@@ -77,8 +79,8 @@ STRATEGIES = ("paper rule", "robust", "exact", "re-tuned", "adaptive")
 ``re-tuned`` only when re-tuning runs)."""
 
 REFERENCES = ("true-tuned", "true-optimal")
-"""The references beside them: the paper's rule and the step-optimal first-order hybrid on
-the true stage (what a controller that knew the true stage would run)."""
+"""The references beside them: the paper's rule and the optimal first-order hybrid (by the
+law's criterion) on the true stage: what a controller that knew the true stage would run."""
 
 MoveKind = Literal["step", "scan"]
 
@@ -329,13 +331,72 @@ def move_inputs(settings: ScenarioSettings, nominal: StageParameters, move: int,
     return w
 
 
+def move_records(settings: ScenarioSettings, nominal: StageParameters) -> list[FloatArray]:
+    """One noiseless input record ``[DISTURBED_INPUTS, K]`` of each kind of move the stage runs.
+
+    The moves the controller knows it makes (the step and the scan of
+    ``settings.pattern``, in its order, positive direction; a loop is linear, so
+    the direction does not change a peak), on which the optimal target is searched.
+
+    Parameters
+    ----------
+    settings : ScenarioSettings
+        The scenario.
+    nominal : StageParameters
+        The model the scan's feedforward is computed on.
+
+    Examples
+    --------
+    >>> [w.shape for w in move_records(ScenarioSettings(), StageParameters())]
+    [(6, 4001), (6, 2151)]
+    """
+    quiet = replace(settings, noise_scale=0.0)
+    firsts = {k: settings.pattern.index(k) for k in dict.fromkeys(settings.pattern)}
+    return [move_inputs(quiet, nominal, m, np.random.default_rng(0))[0] for m in firsts.values()]
+
+
+def target_search(n: int, nominal: StageParameters, law: AdaptationSettings,
+                  controllers: tuple[RationalController, RationalController],
+                  settings: ScenarioSettings) -> TargetSearch:
+    """The :class:`~stagedecouple.studies.adaptation.TargetSearch` of N estimators on this scenario.
+
+    Its optimal target is searched on the moves the stage runs
+    (:func:`move_records`) when ``law.criterion == "moves"``, on the step test
+    alone when ``"step"``; on the scenario's loop either way.
+
+    Parameters
+    ----------
+    n : int
+        The number of estimators.
+    nominal : StageParameters
+        The model the controller has.
+    law : AdaptationSettings
+        The update law (target and criterion).
+    controllers : (c1, c2)
+        The loop's controllers.
+    settings : ScenarioSettings
+        The scenario (moves, loop).
+
+    Examples
+    --------
+    >>> p = StageParameters()
+    >>> s = target_search(1, p, AdaptationSettings(), (None, None), ScenarioSettings())
+    >>> [w.shape[-1] for w in s.records]
+    [4001, 2151]
+    """
+    records = move_records(settings, nominal) if law.criterion == "moves" else None
+    return TargetSearch(n, nominal, law, controllers, settings.step_test, records)
+
+
 def true_optimal(stages: Sequence[StageParameters],
                  controllers: tuple[RationalController, RationalController],
                  nominal: StageParameters, law: AdaptationSettings | None = None,
                  settings: ScenarioSettings | None = None) -> FloatArray:
-    """``(a_r, a_g, cutoff_hz)`` of the step-optimal hybrid on each true stage (the reference).
+    """``(a_r, a_g, cutoff_hz)`` of the optimal hybrid on each true stage (the reference).
 
-    :func:`optimal_targets` started from the paper's rule on each true stage.
+    :func:`optimal_targets` started from the paper's rule on each true stage, by
+    the law's criterion (on :func:`move_records` for ``"moves"``, the step test for
+    ``"step"``).
 
     Parameters
     ----------
@@ -346,9 +407,9 @@ def true_optimal(stages: Sequence[StageParameters],
     nominal : StageParameters
         The model (bounds the cutoff).
     law : AdaptationSettings, optional
-        The bounds.
+        The bounds and the criterion.
     settings : ScenarioSettings, optional
-        Rate and step test.
+        The moves and the loop.
 
     Examples
     --------
@@ -359,7 +420,9 @@ def true_optimal(stages: Sequence[StageParameters],
     """
     cfg = settings or ScenarioSettings()
     start = np.array([[*Hybrid().constant_ratios(s), break_frequency_hz(s)] for s in stages])
-    t, _ = optimal_targets(stages, start, controllers, nominal, law, cfg.step_test)
+    rec = move_records(cfg, nominal) if (law or AdaptationSettings()).criterion == "moves" \
+        else None
+    t, _ = optimal_targets(stages, start, controllers, nominal, law, cfg.step_test, records=rec)
     return t
 
 
@@ -616,7 +679,7 @@ def run_scenario(
     adaptive = Hybrid().resolved(nominal)
     names = [*fixed, *(("re-tuned",) if retune else ()), "adaptive", "true-tuned",
              "true-optimal"]
-    targets = TargetSearch(1, nominal, law, ctrl, cfg.step_test)
+    targets = target_search(1, nominal, law, ctrl, cfg)
     peaks = {n: np.zeros(cfg.moves) for n in names}
     forces = {n: np.zeros(cfg.moves) for n in names}
     est_lg, est_std, truth = (np.zeros(cfg.moves) for _ in range(3))

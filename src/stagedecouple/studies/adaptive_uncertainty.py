@@ -23,11 +23,12 @@ from stagedecouple.drive.drives import Drive, ExactDecoupling, Hybrid
 from stagedecouple.errors import InputError
 from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters
-from stagedecouple.studies.adaptation import AdaptationSettings, TargetSearch, adapted_drive
+from stagedecouple.studies.adaptation import AdaptationSettings, adapted_drive
 from stagedecouple.studies.adaptive_scenario import (
     ScenarioSettings,
     move_inputs,
     retuned_drive,
+    target_search,
     true_optimal,
     true_tuned,
 )
@@ -90,7 +91,8 @@ class AdaptiveTester(StepTester):
         The estimator.
     mode : {"adaptive", "true-tuned", "true-optimal"}
         What is tested on each stage: the adaptive hybrid after the moves, the
-        paper's rule on the true stage, or the step-optimal hybrid on the true stage.
+        paper's rule on the true stage, or the optimal hybrid (by the law's criterion) on the
+        true stage.
 
     Examples
     --------
@@ -130,7 +132,7 @@ class AdaptiveTester(StepTester):
         current = [drive] * n
         plants = sampled_plants(list(stages), cfg.dt)
         stable = np.ones(n, dtype=bool)
-        targets = TargetSearch(n, nominal, self.adaptation, self.controllers, cfg.step_test)
+        targets = target_search(n, nominal, self.adaptation, self.controllers, cfg)
         for m in range(cfg.moves):
             k = cfg.blocks(hybrid_splits(nominal, current), self.controllers)
             w = move_inputs(cfg, nominal, m, rng, n)
@@ -230,6 +232,7 @@ def evaluate_over_uncertainty(
     robust_drive: Drive | None = None,
     retune_samples: int = 8,
     worst_search: bool = True,
+    adaptation: AdaptationSettings | None = None,
 ) -> list[StrategyRow]:
     """The comparison table of the goals: every strategy on the uncertainty set of ``optimize``.
 
@@ -259,6 +262,8 @@ def evaluate_over_uncertainty(
         Stages re-tuned (0 to leave the row out).
     worst_search : bool
         Whether to run the worst-case search (else the Monte Carlo maximum).
+    adaptation : AdaptationSettings, optional
+        The update law (and the true-optimal reference's criterion).
 
     Examples
     --------
@@ -312,8 +317,9 @@ def evaluate_over_uncertainty(
         st = Statistics.of(np.array(vals[1:]))
         rows.append(StrategyRow("re-tuned", float(vals[0]), st.mean, st.p95, st.max, False, 0,
                                 len(stages) - 1))
-    adaptive = AdaptiveTester(nominal, cfg)
+    adaptive = AdaptiveTester(nominal, cfg, adaptation)
     row("adaptive", adaptive, Hybrid(), float(cfg.moves), light)
     row("true-tuned", AdaptiveTester(nominal, cfg, mode="true-tuned"), Hybrid(), None, light)
-    row("true-optimal", AdaptiveTester(nominal, cfg, mode="true-optimal"), Hybrid(), None, light)
+    row("true-optimal", AdaptiveTester(nominal, cfg, adaptation, mode="true-optimal"), Hybrid(),
+        None, light)
     return rows

@@ -40,6 +40,7 @@ __all__ = [
     "controller_blocks",
     "hybrid_splits",
     "measured_signals",
+    "peak_responses",
     "run_move",
     "sampled_plants",
     "simulate_batch",
@@ -89,6 +90,61 @@ def simulate_batch(loops: StateSpace, inputs: FloatArray) -> FloatArray:
     out = (np.einsum("noi,kni->nok", loops.C, x)
            + np.einsum("noi,nik->nok", loops.D, inputs))
     return np.asarray(out, dtype=float)
+
+
+def peak_responses(loops: StateSpace, record: FloatArray, output: int) -> FloatArray:
+    """Peak |y_output| of N stable sampled loops from rest for one input record, ``[N]``.
+
+    The same numbers as ``max |simulate_batch(loops, record)[:, output]|`` (to
+    rounding), for many loops at once without a sample-by-sample recursion:
+    the impulse responses ``h_k = C A^(k−1) B`` of that output from the inputs
+    the record drives are built by doubling (``[C; C A; …; C A^(2^j − 1)]``
+    times ``A^(2^j)``), and convolved with the record by FFT. The loops must
+    be stable (check with :func:`~stagedecouple.model.lti.is_stable`): an
+    unstable one's powers overflow.
+
+    Parameters
+    ----------
+    loops : StateSpace
+        Sampled loops, batch shape ``(N,)``.
+    record : ndarray, shape (in, K)
+        One input record for all of them.
+    output : int
+        The output's index.
+
+    Examples
+    --------
+    >>> s = StateSpace(np.full((1, 1, 1), 0.5), np.ones((1, 1, 1)), np.ones((1, 1, 1)),
+    ...                np.zeros((1, 1, 1)), dt=1.0)
+    >>> peak_responses(s, np.ones((1, 4)), 0)                # 0, 1, 1.5, 1.75
+    array([1.75])
+    """
+    used = np.flatnonzero(np.any(record != 0.0, axis=1))
+    n_sys, n = loops.A.shape[0], loops.A.shape[-1]
+    k = record.shape[1]
+    if used.size == 0 or k == 0:
+        return np.zeros(n_sys)
+    if k == 1:
+        return np.asarray(np.abs(loops.D[:, output, used] @ record[used, 0]), dtype=float)
+    total = k - 1
+    rows = np.empty((n_sys, total, n))  # rows[:, i] = C A^i, filled by doubling
+    rows[:, :1] = loops.C[:, output:output + 1, :]
+    done, power = 1, loops.A
+    while done < total:
+        more = min(done, total - done)
+        np.matmul(rows[:, :more], power, out=rows[:, done:done + more])
+        done += more
+        if done < total:
+            power = power @ power
+    h = rows @ loops.B[:, :, used]  # [N, K−1, u]: h_(i+1) = C A^i B
+    u = record[used]
+    size = 1 << (2 * k - 1).bit_length()
+    conv = np.fft.irfft(np.fft.rfft(h, size, axis=1)
+                        * np.fft.rfft(u.T, size, axis=0)[None], size, axis=1)  # [N, ·, u]
+    y = np.zeros((n_sys, k))
+    y[:, 1:] = conv[:, :k - 1].sum(axis=-1)  # y_k = Σ_j h_j u_(k−j), j ≥ 1
+    y += np.einsum("nu,uk->nk", loops.D[:, output, used], u)
+    return np.asarray(np.max(np.abs(y), axis=1), dtype=float)
 
 
 def sampled_plants(stages: Sequence[StageParameters], dt: float) -> StateSpace:
