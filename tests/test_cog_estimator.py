@@ -38,8 +38,14 @@ from stagedecouple.loop.design import design_axis_controllers
 from stagedecouple.model.lti import StateSpace, zoh
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import plant_state_space
-from stagedecouple.studies.adaptive import ScenarioSettings, _measured, _run_move, move_inputs
+from stagedecouple.studies.adaptive_scenario import ScenarioSettings, move_inputs
 from stagedecouple.studies.band_filter import BandLimit, filter_bank, intersample_correction
+from stagedecouple.studies.batched_moves import (
+    controller_blocks,
+    measured_signals,
+    run_move,
+    sampled_plants,
+)
 from stagedecouple.studies.cog_estimator import (
     CoGEstimator,
     EstimatorSettings,
@@ -209,18 +215,16 @@ def test_filter_bank_is_exact_for_a_held_signal_and_its_derivatives() -> None:
 def test_noise_bias_and_variance_over_draws() -> None:
     cfg = ScenarioSettings(moves=4, pattern=("step",))
     ctrl = design_axis_controllers(NOMINAL, 20.0)
-    from stagedecouple.studies.adaptive import _controllers, _plants
-
     n = 8
-    k = _controllers(implemented(Hybrid(), NOMINAL).split(NOMINAL), ctrl, 10e3)
+    k = controller_blocks(implemented(Hybrid(), NOMINAL).split(NOMINAL), ctrl, 10e3)
     k = type(k)(*(np.repeat(m[None], n, 0) for m in (k.A, k.B, k.C, k.D)), dt=k.dt)
-    plants = _plants([TRUE] * n, cfg.dt)
+    plants = sampled_plants([TRUE] * n, cfg.dt)
     est = CoGEstimator.start(NOMINAL, batch=(n,))
     rng = np.random.default_rng(7)
     for m in range(cfg.moves):
         w = move_inputs(cfg, NOMINAL, m, rng, n)
-        r = _run_move(plants, k, w)
-        est = est.update(*_measured(r.signals, w), cfg.dt)
+        r = run_move(plants, k, w)
+        est = est.update(*measured_signals(r.signals, w), cfg.dt)
     e = est.estimate()
     rel = e.L_g2 / TRUE.L_g2 - 1.0
     assert abs(rel.mean()) < 1e-3
