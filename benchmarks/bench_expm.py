@@ -32,13 +32,11 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import platform  # noqa: E402
-import statistics  # noqa: E402
-import time  # noqa: E402
-from collections.abc import Callable, Sequence  # noqa: E402
-from typing import Any  # noqa: E402
+from collections.abc import Sequence  # noqa: E402
 
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
+from _timing import matmul_gflops, measure  # noqa: E402
 from scipy import linalg  # noqa: E402
 
 from stagedecouple.model import expm as expm_module  # noqa: E402
@@ -50,25 +48,6 @@ from stagedecouple.model.plant import plant_system  # noqa: E402
 SIZES = (4, 9, 12, 20)
 PRODUCTS = {3: 2, 5: 3, 7: 4, 9: 5, 13: 6}
 """Matrix products of the Padé evaluation of order m (A², …, then U and V), the paper's count."""
-
-
-def measure(fn: Callable[[], Any], repeat: int) -> tuple[float, float, Any]:
-    """Median wall-clock and CPU seconds of ``repeat`` runs, and the last result."""
-    wall, cpu = [], []
-    result = None
-    for _ in range(max(1, repeat)):
-        result = None
-        w0, c0 = time.perf_counter(), time.process_time()
-        result = fn()
-        cpu.append(time.process_time() - c0)
-        wall.append(time.perf_counter() - w0)
-    return statistics.median(wall), statistics.median(cpu), result
-
-
-def matmul_gflops(repeat: int) -> float:
-    a = np.random.default_rng(0).standard_normal((2000, 2000))
-    wall, _, _ = measure(lambda: a @ a, repeat)
-    return 2 * 2000**3 / wall / 1e9
 
 
 def random_stack(rng: np.random.Generator, k: int, n: int) -> np.ndarray:

@@ -51,11 +51,11 @@ import time  # noqa: E402
 import tracemalloc  # noqa: E402
 from collections.abc import Callable, Sequence  # noqa: E402
 from pathlib import Path  # noqa: E402
-from typing import Any  # noqa: E402
 
 import control  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
+from _timing import matmul_gflops, measure  # noqa: E402
 from scipy import signal  # noqa: E402
 
 from stagedecouple.loop import batch as engine  # noqa: E402
@@ -76,25 +76,6 @@ RATE_HZ = 10e3
 DURATION_S = 0.4
 N_SAMPLES = round(DURATION_S * RATE_HZ) + 1
 FLOOR_FLOP = N_SAMPLES * 4 * 10 * 2  # samples × outputs × terms × (multiply + add)
-
-
-def measure(fn: Callable[[], Any], repeat: int) -> tuple[float, float, Any]:
-    """Median wall-clock and CPU seconds of ``repeat`` runs, and the last result."""
-    wall, cpu = [], []
-    result = None
-    for _ in range(max(1, repeat)):
-        result = None
-        w0, c0 = time.perf_counter(), time.process_time()
-        result = fn()
-        cpu.append(time.process_time() - c0)
-        wall.append(time.perf_counter() - w0)
-    return statistics.median(wall), statistics.median(cpu), result
-
-
-def matmul_gflops(repeat: int) -> float:
-    a = np.random.default_rng(0).standard_normal((2000, 2000))
-    wall, _, _ = measure(lambda: a @ a, repeat)
-    return 2 * 2000**3 / wall / 1e9
 
 
 def grid_designs(n: int) -> engine.Designs:
