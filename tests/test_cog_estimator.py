@@ -3,24 +3,26 @@
 Stated here, measured by these tests:
 
 * the regression is exact in continuous time, and so is its sampling: noiseless, one
-  100 µm step at the loop's 10 kHz gives L_g2 to 1e-6 relative (1.2e-9 measured, the
-  prior's pull of 1.5 × prior_weight; the motor heights to 7e-11), with the sensors'
-  motion between samples taken from the model learnt so far and refined once from the
-  window's own estimate. Taken linear between samples instead (first-order hold,
-  O((ωT)²)) the sensors leave a bias of 1.2e-5 relative (0.7 µm), which falls by
-  about 4× per doubling of the rate; the correction with the nominal model (10 % off)
-  alone leaves 2.4e-6, and with the true model the filtered sensors are exact to
-  1e-9 of their range (1.3e-5 linear); at slower loops (not tested here: 1, 2, 5 kHz)
-  the estimate is 3.4e-6, 2.0e-7, 2.0e-9 from the truth (linear: 1.3e-3, 3.0e-4, 4.7e-5),
-  the velocities' central differences, O((ωT)²), being what is left;
+  100 µm step at the loop's 10 kHz gives L_g2 to 1e-6 relative (1.5e-9 measured, the
+  prior's pull of 1.5 × prior_weight; 1.3e-11 with a prior weight of 1e-12), with the
+  sensors' motion between samples taken from the model learnt so far and refined once
+  from the window's own estimate. Taken linear between samples instead (first-order
+  hold, O((ωT)²)) the sensors leave a bias of 1.2e-5 relative (0.7 µm), which falls by
+  about 4× per doubling of the rate; the correction with the nominal model (some entries
+  25 % off) alone leaves 2.4e-6. On an open-loop record whose forces jump at the first
+  sample, the true model's correction makes the filtered sensors exact to 8e-13 of their
+  range (9.9e-6 linear, 1.7e-6 with the nominal model). At slower loops (not tested
+  here: 1, 2, 5 kHz) the estimate is 1.4e-7, 1.5e-8, 3.2e-9 from the truth (linear:
+  1.3e-3, 3.0e-4, 4.7e-5);
 * with the virtual experiment's sensor noise (1 nm, 0.1 µrad), after 4 step moves,
   over 8 noise draws: bias and standard deviation below 1e-3 relative (measured over
   16 draws: bias −3.3e-5, standard deviation 2.7e-4; with 10× the noise −8.3e-4 and
   2.7e-3, the bias of noise in the filtered regressors; the sensors linear between
   samples give the same to two digits, so the correction adds no noise); the standard
   error the estimator reports (the sandwich R⁻¹ S R⁻¹ with S the Newey–West sum over
-  the filtered error's correlation length) is 1.4–1.8× below that spread over 24 draws
-  (σ² R⁻¹, which takes the filtered error as white, was 6.5–10× below);
+  the filtered error's correlation length) is 1.6–1.9× below that spread over 16 and 24
+  draws (σ² R⁻¹, which takes the filtered error as white, was 6.5–10× below): the
+  residual is that of the estimate fitted to the same smooth window;
 * at rest (noise only) nothing is learnt, the estimate stays where it was.
 """
 
@@ -88,9 +90,9 @@ def _relative(e: object, name: str) -> float:
     return abs(float(getattr(e, name)) / getattr(TRUE, name) - 1.0)
 
 
-def test_noiseless_at_10_khz_the_true_cog_to_1e_6() -> None:
+def test_noiseless_at_10_khz_the_true_cog_to_1e_8() -> None:
     e = _estimate(10e3).estimate()
-    assert _relative(e, "L_g2") < 1e-8          # 1.2e-9: the prior's pull, 1.5 × prior_weight
+    assert _relative(e, "L_g2") < 1e-8          # 1.5e-9: the prior's pull, 1.5 × prior_weight
     assert _relative(e, "L_fx1") < 1e-9
     assert _relative(e, "L_fx2") < 1e-9
 
@@ -123,6 +125,7 @@ def _open_loop_motion(rate: float, seconds: float) -> tuple[np.ndarray, np.ndarr
     rng = np.random.default_rng(5)
     smooth = np.cumsum(rng.normal(size=(3, k.size)), axis=-1) * np.sqrt(dt)
     u = smooth * np.array([[1.0], [0.8], [0.01]]) * np.sin(np.pi * k / k[-1])
+    u[:2] += 0.5                # forces that jump at k = 0: the first samples count too
     plant = plant_state_space(TRUE)
     band = BandLimit(30.0)
     a_f, b_f = band.chain()
@@ -154,9 +157,9 @@ def test_the_correction_makes_the_sensors_filter_the_continuous_motion() -> None
     err_true = np.max(np.abs(linear + true - exact) / scale)
     wrong = intersample_correction(plant_state_space(NOMINAL), sensors, commands, 1 / rate, band)
     err_wrong = np.max(np.abs(linear + wrong - exact) / scale)
-    assert 3e-6 < err_linear < 1e-3          # the first-order hold's O((ωT)²): 1.3e-5
-    assert err_true < 1e-8                   # the true model: 7e-10 (velocities O(T²))
-    assert err_true < err_wrong < 0.3 * err_linear   # a model 10 % off: 1.0e-6
+    assert 3e-6 < err_linear < 1e-3          # the first-order hold's O((ωT)²)
+    assert err_true < 1e-11                  # the true model: exact
+    assert err_true < err_wrong < 0.3 * err_linear   # the nominal model: most of it
 
 
 @pytest.mark.slow
@@ -230,7 +233,7 @@ def test_noise_bias_and_variance_over_draws() -> None:
     assert abs(rel.mean()) < 1e-3
     assert rel.std() < 1e-3
     reported = np.median(e.std_L_g2) / abs(TRUE.L_g2)
-    assert 0.3 < reported / rel.std(ddof=1) < 1.5    # the sandwich: the error is not white
+    assert 0.45 < reported / rel.std(ddof=1) < 1.2   # the sandwich: 0.53-0.63 measured
     assert np.all(est.changes == 0)                 # no change detected on a fixed stage
 
 
@@ -259,3 +262,19 @@ def test_a_wild_estimate_is_not_used_for_the_motion_between_samples() -> None:
         pytest.approx(1e-7))
     np.testing.assert_allclose(est.model().A, plant_state_space(wild).A, rtol=1e-6)
     np.testing.assert_array_equal(est.model(1e-4).A, plant_state_space(NOMINAL).A)
+
+
+def test_a_stack_of_estimators_takes_one_record_for_all() -> None:
+    s = _step_signals(10e3)
+    signals = [s[k] for k in ("x_meas", "theta_meas", "f_x1", "f_x2", "tau_y")]
+    one = CoGEstimator.start(NOMINAL).update(*signals, 1e-4).estimate()
+    many = CoGEstimator.start(NOMINAL, batch=(3,)).update(*signals, 1e-4).estimate()
+    np.testing.assert_allclose(many.L_g2, np.full(3, float(one.L_g2)), rtol=1e-12)
+    np.testing.assert_allclose(many.std_L_g2, np.full(3, float(one.std_L_g2)), rtol=1e-9)
+
+
+def test_before_any_move_the_standard_errors_are_infinite() -> None:
+    est = CoGEstimator.start(NOMINAL)
+    assert np.isinf(est.estimate().std_ratio_cog)
+    z = np.zeros(4001)
+    assert np.isinf(est.update(z, z, z, z, z, 1e-4).estimate().std_L_g2)   # at rest: still

@@ -19,12 +19,13 @@ it is sampled:
   model of the plant: on each sample interval the plant's state moves under the
   held command by its own equations, so the exact filter input over the interval
   is a linear map of the state at its start and the held command. The sensors give
-  the positions; the velocities are their central differences (``O(T²)``, and
-  they enter the correction only at second order). The correction is the exact
-  filter input minus what the first-order hold assumed; its error is the model's
-  error times the correction, so a model within 10 % takes the bias from 1e-5 to
-  about 1e-6, and the estimate the corrected data gives, used once more, to about
-  1e-10 (tests/test_cog_estimator.py).
+  the positions; the velocity at a sample is the one that takes the model to the
+  next sample's positions under the held command. The correction is the exact
+  filter input minus what the first-order hold assumed: exact with the true model,
+  and its error is the model's error times the correction. In the estimator the
+  nominal model (some entries 25 % off) takes the noiseless bias on L_g2 at 10 kHz
+  from 1.2e-5 to 2.4e-6, and the estimate the corrected window gives, used once
+  more, to the prior's pull (tests/test_cog_estimator.py).
 
 The filter is a chain of n first-order lags ``λ/(s + λ)`` (states ``z_1 … z_n``,
 ``z_n = F u``), so every state has the signal's size; ``s F u = λ (z_{n−1} − z_n)``
@@ -45,6 +46,7 @@ from scipy import signal
 
 from stagedecouple._checks import integer, positive
 from stagedecouple._typing import FloatArray
+from stagedecouple.errors import InputError
 from stagedecouple.model.expm import expm
 from stagedecouple.model.lti import StateSpace
 
@@ -76,7 +78,7 @@ class BandLimit:
 
     def __post_init__(self) -> None:
         positive("filter_hz", self.filter_hz)
-        integer("filter_order", self.order, low=3, high=8)
+        integer("order", self.order, low=3, high=8)
 
     @property
     def rate(self) -> float:
@@ -135,6 +137,8 @@ class BandLimit:
         >>> float(phi[0, 0]) == math.exp(-2 * math.pi * 30.0 * 1e-4), float(g1.max())
         (True, 0.0)
         """
+        if hold not in ("zoh", "foh"):
+            raise InputError(f"hold must be 'zoh' or 'foh', got {hold!r}")
         n = self.order
         a, b = self.chain()
         aug = np.zeros((n + 2, n + 2))
@@ -174,10 +178,9 @@ def _state_numerators(band: BandLimit, dt: float, hold: Hold) -> tuple[float, li
 
 def _outputs_of_states(band: BandLimit, states: dict[int, FloatArray]) -> FloatArray:
     """``(F u, s F u, s² F u)``, ``[..., 3, K]``, from the chain's last three states."""
-    n, lam = band.order, band.rate
-    out = np.stack([states[n], lam * (states[n - 1] - states[n]),
-                    lam**2 * (states[n - 2] - 2.0 * states[n - 1] + states[n])], axis=-2)
-    return np.asarray(out, dtype=float)
+    n = band.order
+    last = np.stack([states[n - 2], states[n - 1], states[n]], axis=-2)  # [..., 3, K]
+    return np.asarray(band.outputs()[:, n - 3:] @ last, dtype=float)
 
 
 def filter_bank(x: ArrayLike, dt: float, band: BandLimit, hold: Hold) -> FloatArray:
@@ -235,6 +238,30 @@ def _chain_response(phi: FloatArray, drive: FloatArray) -> dict[int, FloatArray]
     return states
 
 
+def _sampled_states(q: FloatArray, u: FloatArray, a_d: FloatArray, b_d: FloatArray
+                    ) -> FloatArray:
+    """The plant's state at every sample, ``[..., 2 n_q, K]``, from its positions ``[..., n_q, K]``.
+
+    The velocity at sample k is the one that takes the sampled model from q[k]
+    to q[k+1] under the held u[k]: ``A_d[q, v] v[k] = q[k+1] − A_d[q, q] q[k] −
+    B_d[q] u[k]`` (exact for the true model; a central difference errs by
+    ``O((ωT)²)``, most where the force changes fast, at a step's first samples).
+    The last sample's velocity is the model's step from the one before (it
+    drives no output of the window).
+    """
+    n_q = q.shape[-2]
+    k = q.shape[-1]
+    if k < 2:
+        return np.concatenate([q, np.zeros_like(q)], axis=-2)
+    rhs = (q[..., 1:] - a_d[..., :n_q, :n_q] @ q[..., :-1]
+           - b_d[..., :n_q, :] @ u[..., :-1])
+    v = np.linalg.solve(a_d[..., :n_q, n_q:], rhs)  # [..., n_q, K − 1]
+    last = (a_d[..., n_q:, :n_q] @ q[..., -2:-1] + a_d[..., n_q:, n_q:] @ v[..., -1:]
+            + b_d[..., n_q:, :] @ u[..., -2:-1])
+    v, q = np.broadcast_arrays(np.concatenate([v, last], axis=-1), q)
+    return np.concatenate([q, v], axis=-2)
+
+
 def intersample_correction(plant: StateSpace, sensors: ArrayLike, commands: ArrayLike,
                            dt: float, band: BandLimit) -> FloatArray:
     """What the first-order hold misses of the filtered sensors, from a model of the plant.
@@ -247,7 +274,8 @@ def intersample_correction(plant: StateSpace, sensors: ArrayLike, commands: Arra
     ``Γ_x x[k] + Γ_u u[k]``. The first-order hold took ``g0 y[k] + g1 (y[k+1] − y[k])``
     with ``y[k+1] = C (A_d x[k] + B_d u[k])``; the difference drives the chain of
     lags from rest. The positions come from the sensors (``y = C x`` on the
-    position states), the velocities are their central differences.
+    position states), the velocities from the model: the one that takes it from
+    q[k] to q[k+1] under u[k].
 
     Parameters
     ----------
@@ -309,11 +337,7 @@ def intersample_correction(plant: StateSpace, sensors: ArrayLike, commands: Arra
         aug[..., rows, rows] = a_f
     e = expm(aug * dt)  # the stack at once
     a_d, b_d = e[..., :n_x, :n_x], e[..., :n_x, size - n_u:]
-    # the state at every sample: positions from the sensors, velocities by central differences
-    q = np.linalg.solve(c[..., :, :n_q], y)
-    before = np.concatenate([np.zeros((*q.shape[:-1], 1)), q[..., :-1]], axis=-1)
-    after = np.concatenate([q[..., 1:], 2.0 * q[..., -1:] - q[..., -2:-1]], axis=-1)
-    x = np.concatenate([q, (after - before) / (2.0 * dt)], axis=-2)
+    x = _sampled_states(np.linalg.solve(c[..., :, :n_q], y), u, a_d, b_d)
     next_y = c @ (a_d - np.eye(n_x))  # y[k+1] − y[k] = C (A_d − I) x[k] + C B_d u[k]
     next_u = c @ b_d
     out = []

@@ -154,9 +154,8 @@ class EstimatorSettings:
     prior_weight : float
         Weight of the nominal model, in samples of normalized data (never forgotten).
         It keeps the information positive definite; it also pulls the estimate
-        towards the nominal model by about ``1.5 · prior_weight`` relative on L_g2
-        after one step move (the least excited direction has about 0.1 sample of
-        information), hence 1e-9.
+        towards the nominal model, by ``1.5 · prior_weight`` relative on L_g2
+        after one step move (measured: the pull is linear in the weight), hence 1e-9.
     intersample : {"model", "linear"}
         The sensors between samples: the motion of the model learnt so far
         (:func:`~stagedecouple.studies.band_filter.intersample_correction`), or
@@ -296,9 +295,10 @@ def regressors(x_m: ArrayLike, theta: ArrayLike, f_x1: ArrayLike, f_x2: ArrayLik
 
 def _stacked(x_m: ArrayLike, theta: ArrayLike, f_x1: ArrayLike, f_x2: ArrayLike,
              tau: ArrayLike) -> tuple[FloatArray, FloatArray]:
-    """The sensors ``[..., 2, K]`` and the commands ``[..., 3, K]``."""
-    return (np.stack(np.broadcast_arrays(x_m, theta), axis=-2).astype(float),
-            np.stack(np.broadcast_arrays(f_x1, f_x2, tau), axis=-2).astype(float))
+    """The sensors ``[..., 2, K]`` and the commands ``[..., 3, K]``, of one batch shape."""
+    signals = np.broadcast_arrays(*(np.asarray(v, dtype=float)
+                                    for v in (x_m, theta, f_x1, f_x2, tau)))
+    return np.stack(signals[:2], axis=-2), np.stack(signals[2:], axis=-2)
 
 
 def _filtered(measured: FloatArray, held: FloatArray, dt: float, band: BandLimit
@@ -308,7 +308,10 @@ def _filtered(measured: FloatArray, held: FloatArray, dt: float, band: BandLimit
 
 
 def _regression(sensors: FloatArray, commands: FloatArray) -> Regression:
-    """The two regressions from the filtered sensors and commands."""
+    """The two regressions from the filtered sensors and commands (their batches broadcast)."""
+    batch = np.broadcast_shapes(sensors.shape[:-3], commands.shape[:-3])
+    sensors = np.broadcast_to(sensors, (*batch, *sensors.shape[-3:]))
+    commands = np.broadcast_to(commands, (*batch, *commands.shape[-3:]))
     sx, st = sensors[..., 0, :, :], sensors[..., 1, :, :]
     f1, f2, ft = commands[..., 0, 0, :], commands[..., 1, 0, :], commands[..., 2, 0, :]
     fx = f1 + f2
@@ -360,8 +363,11 @@ class RLSState:
     def covariance(self) -> FloatArray:
         """The covariance of θ̂, the sandwich ``R⁻¹ S R⁻¹`` scaled to θ's units, ``[..., p, p]``.
 
-        With the equation error correlated (filtered noise), ``σ² R⁻¹`` would be
-        too small by the error's correlation length; the sandwich is not.
+        With the equation error correlated (filtered noise), ``σ² R⁻¹`` is too
+        small by about the error's correlation length (6.5–10× below the spread
+        of the estimates over noise draws); the sandwich is 1.6–1.9× below it
+        (tests/test_cog_estimator.py), because the residual is that of the
+        estimate fitted to the same smooth window.
         """
         inv = np.linalg.inv(self.information)
         out = inv @ self.score @ inv * np.outer(self.prior, self.prior)
@@ -690,11 +696,17 @@ class CoGEstimator:
         x = self.x.coefficients.reshape(-1, len(X_COEFFICIENTS))
         stages = [estimated_stage(p, q, self.nominal) or self.nominal
                   for p, q in zip(pitch, x, strict=True)]
+        plant = _plant_of(stages)
         if dt is not None:
-            poles = np.linalg.eigvals(_plant_of(stages, (len(stages),)).A)
-            fast = np.max(np.abs(poles), axis=-1) * dt > 1.0
-            stages = [self.nominal if f else st for st, f in zip(stages, fast, strict=True)]
-        return _plant_of(stages, batch)
+            fast = np.max(np.abs(np.linalg.eigvals(plant.A)), axis=-1) * dt > 1.0
+            if np.any(fast):
+                plant = _plant_of([self.nominal if f else st
+                                   for st, f in zip(stages, fast, strict=True)])
+        def shaped(m: FloatArray) -> FloatArray:
+            return np.reshape(m, (*batch, *m.shape[1:]))
+
+        return replace(plant, A=shaped(plant.A), B=shaped(plant.B), C=shaped(plant.C),
+                       D=shaped(plant.D))
 
     def update(self, x_m: ArrayLike, theta: ArrayLike, f_x1: ArrayLike, f_x2: ArrayLike,
                tau: ArrayLike, dt: float) -> CoGEstimator:
@@ -775,7 +787,7 @@ class CoGEstimator:
         return np.asarray(np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0), dtype=float)
 
     def estimate(self) -> CoGEstimate:
-        """The estimate and its standard errors.
+        """The estimate and its standard errors (infinite before any window is used).
 
         Examples
         --------
@@ -806,6 +818,8 @@ class CoGEstimator:
         var = (np.einsum("...ai,...ij,...aj->...a", grads_p, cov_p, grads_p)
                + np.einsum("...ai,...ij,...aj->...a", grads_x, cov_x, grads_x))
         std = np.sqrt(np.maximum(var, 0.0))
+        # no data yet: the prior is not a measurement, its error is unknown
+        std = np.where((self.windows > 0)[..., None], std, np.inf)
         with np.errstate(invalid="ignore", divide="ignore"):
             cutoff = break_frequency_of(self.M_x1, d[..., 1], x[..., 2], x[..., 4])
         return CoGEstimate(L_g2=d[..., 0], M_x2=d[..., 1], L_fx1=d[..., 2], L_fx2=d[..., 3],
@@ -815,9 +829,9 @@ class CoGEstimator:
                            std_ratio_cog=std[..., 5])
 
 
-def _plant_of(stages: list[StageParameters], batch: tuple[int, ...]) -> StateSpace:
-    """The continuous plants of a list of stages, in the batch shape ``batch``."""
-    return plant_system({k: np.array([getattr(st, k) for st in stages]).reshape(batch)
+def _plant_of(stages: list[StageParameters]) -> StateSpace:
+    """The continuous plants of a list of stages, batch shape ``(len(stages),)``."""
+    return plant_system({k: np.array([getattr(st, k) for st in stages])
                          for k in parameter_names()})
 
 
