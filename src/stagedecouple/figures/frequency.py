@@ -43,6 +43,7 @@ from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid
 from stagedecouple.errors import InputError
 from stagedecouple.figures.style import (
+    DPI,
     MODEL_STYLE,
     drive_styles,
     legend_label,
@@ -69,9 +70,6 @@ FIGURE8_HEIGHTS = (0.0, -0.015, -0.033, -0.051)
 FIGURE8_HYBRID = (0.0, -0.051)
 """The (low, high) heights of the hybrid drive of Fig. 8 for Table I, in metres; the
 figures use the stage's own CoG (``L_g2``) as the high one."""
-
-DPI = 150
-"""Resolution of the PNG files written by :func:`save_figure`."""
 
 ENTRIES = ("g11", "g12", "g21", "g22")
 

@@ -31,6 +31,10 @@ from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import DriveKind
 from stagedecouple.io.tables import format_number
 
+DPI = 150
+"""Resolution of every PNG figure (:func:`stagedecouple.figures.frequency.save_figure`, the
+report's :func:`~stagedecouple.report.sections.render_png`), dots per inch."""
+
 PALETTE = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple",
            "tab:brown", "tab:pink", "tab:gray", "tab:cyan", "tab:olive")
 """Colours of fixed-height drives (and of measured drives), in order."""

@@ -22,7 +22,7 @@ from typing import Any
 import jinja2
 from markupsafe import Markup, escape
 
-from stagedecouple.figures.frequency import DPI
+from stagedecouple.figures.style import DPI
 from stagedecouple.io.tables import Table, format_number
 from stagedecouple.report.sections import FigureFile, Section, SectionOutput
 

@@ -14,6 +14,7 @@ the hybrid at the model's break frequency as well, labelled with its cutoff.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -26,7 +27,7 @@ from stagedecouple.figures.step import figure10
 from stagedecouple.io.tables import Table, table_of
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import break_frequency_hz
-from stagedecouple.report.sections import SectionOutput, figure_file, table_files
+from stagedecouple.report.sections import PrintedTable, SectionOutput, figure_file, table_files
 from stagedecouple.studies.paper import (
     PAPER_CUTOFF_HZ,
     PAPER_TABLE2_URAD,
@@ -140,8 +141,8 @@ def fig8_measured_section(params: StageParameters) -> SectionOutput:
     """
     m = measure_figure8(params)
     cfg = MeasurementSettings()
-    return SectionOutput(
-        {"settings": cfg, "cutoff_hz": FIG8_CUTOFF_HZ,
+    return SectionOutput(  # the settings as plain values: the parent need not import them
+        {"settings": dataclasses.asdict(cfg), "cutoff_hz": FIG8_CUTOFF_HZ,
          "min_coherence": float(m.coherence.min())},
         figures=(figure_file("fig8_measured",
                              figure8_measured(m.measured, m.model, coherence=m.coherence)),),
@@ -290,7 +291,8 @@ def table2_section(params: StageParameters) -> SectionOutput:
          "nominal_model": nominal_model_finding(t, rigid),
          "hybrid_floor_urad": PAPER_TABLE2_URAD["hybrid"],
          "break_cutoff": format_cutoff(t.break_frequency_hz),
-         "table2": t, "is_table1": params == StageParameters()},
+         "table2": PrintedTable(t.to_markdown(), t.to_dict()),
+         "is_table1": params == StageParameters()},
         figures=(figure_file(
             "fig10", figure10(t.responses),
             "The first 0.12 s of the 0.4 s simulated (fig10.csv holds all of it)."),),

@@ -24,58 +24,63 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from multiprocessing.pool import Pool
 from pathlib import Path
-from typing import IO
+from typing import IO, TYPE_CHECKING
 
 from stagedecouple.io.atomic import building_folder, check_output_folder, write_atomic
 from stagedecouple.io.manifest import MANIFEST_NAME, tool_version
 from stagedecouple.model.parameters import StageParameters, save_stage
-from stagedecouple.report.adaptive import adaptive_report_section
-from stagedecouple.report.beyond import costs_section, robust_section, scan_section
-from stagedecouple.report.html import Page, render_report
-from stagedecouple.report.loop import loop_section
-from stagedecouple.report.paper import (
-    assumptions_section,
-    fig6_section,
-    fig8_measured_section,
-    fig8_section,
-    stage_section,
-    table2_section,
-)
-from stagedecouple.report.sections import Section, SectionOutput
-from stagedecouple.studies.paper import Table2
+from stagedecouple.report.sections import Deferred, PrintedTable, Section, SectionOutput
+
+if TYPE_CHECKING:
+    from stagedecouple.report.html import Page
 
 Progress = Callable[[int, int, str], None]
 """``progress(step, total, what)``, called as each step is done (the last, report.html,
 before it is written)."""
 
+def _in(module: str, name: str) -> Deferred:
+    """The data function ``name`` of ``stagedecouple.report.<module>``, imported when run."""
+    return Deferred(f"stagedecouple.report.{module}", name)
+
+
 SECTIONS: tuple[Section, ...] = (
-    Section("stage", "Stage parameters", stage_section, "stage parameters"),
-    Section("fig6", "Fig. 6: g21 over the actuation height", fig6_section,
+    Section("stage", "Stage parameters", _in("paper", "stage_section"), "stage parameters"),
+    Section("fig6", "Fig. 6: g21 over the actuation height", _in("paper", "fig6_section"),
             "Fig. 6 (g21 over the actuation height)"),
-    Section("fig8", "Fig. 8 (model): all four transfer functions", fig8_section,
-            "Fig. 8 (model, all g_ij)"),
-    Section("fig8_measured", "Fig. 8 measured: the virtual experiment", fig8_measured_section,
+    Section("fig8", "Fig. 8 (model): all four transfer functions",
+            _in("paper", "fig8_section"), "Fig. 8 (model, all g_ij)"),
+    Section("fig8_measured", "Fig. 8 measured: the virtual experiment",
+            _in("paper", "fig8_measured_section"),
             "Fig. 8 measured (virtual experiment, five drives)"),
-    Section("table2", "Fig. 10 and Table II: the 100 µm step test", table2_section,
-            "Table II and Fig. 10 (step tests)"),
+    Section("table2", "Fig. 10 and Table II: the 100 µm step test",
+            _in("paper", "table2_section"), "Table II and Fig. 10 (step tests)"),
     Section("loop", "Loop analysis: margins of the sampled loop, S, T, interaction",
-            loop_section, "loop analysis (sampled margins, S, T, interaction)"),
+            _in("loop", "loop_section"), "loop analysis (sampled margins, S, T, interaction)"),
     Section("costs", "Beyond the paper: exact decoupling and higher-order filters",
-            costs_section, "beyond: exact drive and filter orders 1-4 (g21, step tests)"),
-    Section("scan", "Beyond the paper: the scan test", scan_section,
+            _in("beyond", "costs_section"),
+            "beyond: exact drive and filter orders 1-4 (g21, step tests)"),
+    Section("scan", "Beyond the paper: the scan test", _in("beyond", "scan_section"),
             "beyond: scan test (CoR, CoG, hybrid, exact)"),
-    Section("robust", "Beyond the paper: robustness to model error", robust_section,
+    Section("robust", "Beyond the paper: robustness to model error",
+            _in("beyond", "robust_section"),
             "beyond: robust design and comparison (Monte Carlo, worst case)"),
     Section("adaptive", "Beyond the paper: the CoG moves, the drive follows (adaptive hybrid)",
-            adaptive_report_section, "beyond: adaptive hybrid (online CoG estimate)"),
-    Section("assumptions", "Assumptions", assumptions_section, "assumptions"),
+            _in("adaptive", "adaptive_report_section"),
+            "beyond: adaptive hybrid (online CoG estimate)"),
+    Section("assumptions", "Assumptions", _in("paper", "assumptions_section"), "assumptions"),
 )
 """The report's sections, in the order shown. Adding one: a data function returning a
 :class:`~stagedecouple.report.sections.SectionOutput`, a template
-``templates/sections/<key>.html.j2``, and an entry here."""
+``templates/sections/<key>.html.j2``, and an entry here (and its cost in
+:data:`SECTION_COST_S`)."""
 
-_LONGEST_FIRST = ("robust", "adaptive", "fig8_measured", "loop", "table2", "costs", "fig8", "scan")
-"""Sections by decreasing cost, so that two workers finish together."""
+SECTION_COST_S: dict[str, float] = {
+    "adaptive": 4.0, "robust": 2.1, "fig8_measured": 1.8, "loop": 1.2, "scan": 1.1,
+    "fig8": 0.65, "costs": 0.4, "fig6": 0.27, "table2": 0.25,
+}
+"""CPU seconds of each section on one core (``benchmarks/bench_reproduce.py`` measures
+them; a section not listed counts as free). The workers take the sections longest first
+(LPT), so that two workers finish within about the shortest section of each other."""
 
 
 @dataclass(frozen=True)
@@ -88,13 +93,15 @@ class ReproduceResult:
         The results folder written.
     files : tuple of str
         The files written into it, relative to it.
-    table2 : Table2
-        The simulated Table II.
+    table2 : PrintedTable
+        The simulated Table II (suspended nominal model) as Markdown and JSON, the
+        forms of ``table2.md`` and of ``--json``
+        (:meth:`stagedecouple.studies.paper.Table2.to_markdown`, ``to_dict``).
     """
 
     folder: Path
     files: tuple[str, ...]
-    table2: Table2
+    table2: PrintedTable
 
 
 def _silent(step: int, total: int, what: str) -> None:
@@ -114,8 +121,8 @@ def _run(section: Section, params: StageParameters) -> SectionOutput:
 
 
 def _order(sections: Sequence[Section]) -> list[int]:
-    rank = {key: i for i, key in enumerate(_LONGEST_FIRST)}
-    return sorted(range(len(sections)), key=lambda i: rank.get(sections[i].key, len(rank)))
+    """The sections' indices longest first (:data:`SECTION_COST_S`; ties in report order)."""
+    return sorted(range(len(sections)), key=lambda i: -SECTION_COST_S.get(sections[i].key, 0.0))
 
 
 def _pool(jobs: int) -> Pool:
@@ -224,6 +231,8 @@ def reproduce(
             progress(steps[0], total, sections[i].progress)
 
         _computed(params, sections, max(1, int(jobs)), done)
+        from stagedecouple.report.html import Page  # jinja2: not before the fork
+
         save_stage(params, folder / "stage.toml")
         progress(total, total, "report.html")
         names = sorted([*(p.name for p in folder.iterdir()), "report.html"])
@@ -239,6 +248,13 @@ def reproduce(
         files = tuple(sorted([*(p.name for p in folder.iterdir()), MANIFEST_NAME]))
     t2 = next(outputs[i].context["table2"] for i, s in enumerate(sections) if s.key == "table2")
     return ReproduceResult(target, files, t2)
+
+
+def render_report(page: Page, sections: Sequence[tuple[Section, SectionOutput]]) -> str:
+    """:func:`stagedecouple.report.html.render_report`, jinja2 imported when it is called."""
+    from stagedecouple.report.html import render_report as render
+
+    return render(page, sections)
 
 
 def _writer(data: bytes) -> Callable[[IO[bytes]], object]:

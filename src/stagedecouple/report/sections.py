@@ -18,13 +18,14 @@ from __future__ import annotations
 import io
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
-
-from stagedecouple.figures.frequency import DPI, FigureData
 from stagedecouple.model.parameters import StageParameters
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from stagedecouple.figures.frequency import FigureData
 
 
 @dataclass(frozen=True)
@@ -97,6 +98,39 @@ Build = Callable[[StageParameters], SectionOutput]
 
 
 @dataclass(frozen=True)
+class Deferred:
+    """A data function named by its module and name, imported when it is first called.
+
+    :data:`~stagedecouple.report.reproduce.SECTIONS` names its data functions this way
+    so that importing the report imports none of them (nor matplotlib and scipy behind
+    them): the command starts its worker processes at once and each imports only what
+    its own sections need. It pickles as two strings, so it runs in a spawned worker too.
+
+    Parameters
+    ----------
+    module : str
+        The module, ``"stagedecouple.report.paper"``.
+    name : str
+        The function in it, ``"stage_section"``.
+
+    Examples
+    --------
+    >>> build = Deferred("stagedecouple.report.paper", "stage_section")
+    >>> sorted(build(StageParameters()).context)
+    ['parameters']
+    """
+
+    module: str
+    name: str
+
+    def __call__(self, params: StageParameters) -> SectionOutput:
+        import importlib
+
+        build: Build = getattr(importlib.import_module(self.module), self.name)
+        return build(params)
+
+
+@dataclass(frozen=True)
 class Section:
     """One section of the report.
 
@@ -107,8 +141,8 @@ class Section:
     title : str
         Its heading, listed in the table of contents.
     build : callable
-        ``build(params) -> SectionOutput``, a module-level function (it may run in
-        another process).
+        ``build(params) -> SectionOutput``, a module-level function or a
+        :class:`Deferred` one (it may run in another process).
     progress : str
         What the progress line says when it is done.
     """
@@ -119,6 +153,40 @@ class Section:
     progress: str
 
 
+@dataclass(frozen=True)
+class PrintedTable:
+    """A table as the command line prints it: its Markdown and its JSON form.
+
+    What a worker sends back instead of the object it came from (Table II of the
+    report), so that the process writing the folder need not import the modules
+    that computed it.
+
+    Parameters
+    ----------
+    markdown : str
+        ``to_markdown()`` of the table.
+    data : mapping
+        ``to_dict()`` of the table (JSON types only).
+
+    Examples
+    --------
+    >>> t = PrintedTable("| a |\\n", {"a": 1.0})
+    >>> t.to_markdown(), t.to_dict()
+    ('| a |\\n', {'a': 1.0})
+    """
+
+    markdown: str
+    data: Mapping[str, Any]
+
+    def to_markdown(self) -> str:
+        """The Markdown table."""
+        return self.markdown
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form (a copy)."""
+        return dict(self.data)
+
+
 class _Tabular(Protocol):
     """Anything with a CSV and a Markdown form (:class:`~stagedecouple.io.tables.Table`, …)."""
 
@@ -127,13 +195,22 @@ class _Tabular(Protocol):
     def to_markdown(self) -> str: ...
 
 
+PNG_COMPRESS_LEVEL = 3
+"""zlib level of the report's PNG files: with the alpha channel dropped (see
+:func:`render_png`) level 3 encodes in about 60 % of the time of matplotlib's RGBA at
+level 6 and the files are still a few per cent smaller; the pixels are the same."""
+
+
 def render_png(fig: Figure) -> bytes:
-    """The figure as PNG bytes at :data:`~stagedecouple.figures.frequency.DPI`.
+    """The figure as PNG bytes at :data:`~stagedecouple.figures.style.DPI`.
 
     The same pixels as ``fig.savefig(..., dpi=DPI)``, drawn once instead of twice:
     ``savefig`` of a figure with a layout engine draws it once without rendering to
     lay it out and then again; here the layout is computed at the output resolution
     and the figure drawn once (the figure keeps that layout, its engine set to none).
+    An opaque figure (every alpha 255, as the report's white ones are) is written as
+    RGB rather than RGBA, at :data:`PNG_COMPRESS_LEVEL`: the same colours, a quarter
+    less to compress. The PNG keeps matplotlib's ``Software`` text and the DPI.
 
     Parameters
     ----------
@@ -142,19 +219,41 @@ def render_png(fig: Figure) -> bytes:
 
     Examples
     --------
+    >>> from matplotlib.figure import Figure
     >>> fig = Figure(figsize=(1, 1), layout="constrained")
     >>> _ = fig.subplots().plot([0, 1])
-    >>> render_png(fig)[:4], fig.get_constrained_layout()
+    >>> png = render_png(fig)
+    >>> png[:4], fig.get_constrained_layout()
     (b'\\x89PNG', False)
+    >>> import PIL.Image
+    >>> PIL.Image.open(io.BytesIO(png)).mode
+    'RGB'
     """
+    import matplotlib
+    import numpy as np
+    import PIL.Image
+    import PIL.PngImagePlugin
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from stagedecouple.figures.style import DPI
+
     fig.set_dpi(DPI)
     canvas = FigureCanvasAgg(fig)
     engine = fig.get_layout_engine()
     if engine is not None:
         engine.execute(fig)
         fig.set_layout_engine("none")
+    canvas.draw()  # type: ignore[no-untyped-call]
+    rgba = np.asarray(canvas.buffer_rgba())  # type: ignore[no-untyped-call]
+    opaque = bool(rgba[..., 3].min() == 255)
+    pixels = np.ascontiguousarray(rgba[..., :3]) if opaque else rgba
+    image = PIL.Image.fromarray(pixels, "RGB" if opaque else "RGBA")
+    info = PIL.PngImagePlugin.PngInfo()
+    info.add_text("Software", f"Matplotlib version{matplotlib.__version__}, "
+                              "https://matplotlib.org/")
     buffer = io.BytesIO()
-    canvas.print_png(buffer)  # type: ignore[no-untyped-call]
+    image.save(buffer, format="png", pnginfo=info, dpi=(fig.dpi, fig.dpi),
+               compress_level=PNG_COMPRESS_LEVEL)
     return buffer.getvalue()
 
 
@@ -172,6 +271,8 @@ def figure_file(name: str, pair: tuple[Figure, FigureData], caption: str = "") -
 
     Examples
     --------
+    >>> from matplotlib.figure import Figure
+    >>> from stagedecouple.figures.frequency import FigureData
     >>> fig = Figure(figsize=(1, 1))
     >>> f = figure_file("a", (fig, FigureData.from_columns({"x": [1.0]})), "A line.")
     >>> [o.name for o in f.files], f.csv

@@ -71,11 +71,17 @@ from stagedecouple.loop.closed import (
     sampled_part,
 )
 from stagedecouple.loop.design import NOMINAL_MODELS, NominalModel, design_axis_controllers
-from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.frequency import as_frequencies, frequency_response
 from stagedecouple.loop.timeresp import MAX_DURATION_S, step_peaks
 from stagedecouple.model.lti import StateSpace, tustin, zoh
-from stagedecouple.model.parameters import StageParameters, parameter_names, with_payload
-from stagedecouple.model.plant import plant_system
+from stagedecouple.model.parameters import (
+    StageParameters,
+    combine_payload,
+    parameter_names,
+    stage_valid,
+    with_payload,
+)
+from stagedecouple.model.plant import compliance, plant_system
 
 PAYLOAD = "payload"
 """The name of the payload coordinate in :attr:`UncertaintySet.coordinates`."""
@@ -440,6 +446,56 @@ class UncertaintySet:
             true = self.payload.apply(true, float(point[-1]))
         return true
 
+    def stage_arrays(
+        self, nominal: StageParameters, points: ArrayLike
+    ) -> tuple[dict[str, FloatArray], BoolArray]:
+        """The true stages at many points of the box at once, as arrays, and which are valid.
+
+        The numbers of :meth:`stage` point by point, without a
+        :class:`~stagedecouple.model.parameters.StageParameters` each: the worst-case
+        search tests thousands of points. A point is valid where :meth:`stage` would
+        accept it: the perturbed stage and the stage with its payload both pass
+        :func:`~stagedecouple.model.parameters.stage_valid` (the rules of the class).
+
+        Parameters
+        ----------
+        nominal : StageParameters
+            The nominal stage, SI units.
+        points : array_like, shape (n, k)
+            The points, clipped into [-1, 1].
+
+        Examples
+        --------
+        >>> p = StageParameters()
+        >>> u = default_uncertainty(p)
+        >>> z = u.sample(np.random.default_rng(0), 3)
+        >>> arrays, ok = u.stage_arrays(p, z)
+        >>> bool(ok.all()), float(arrays["L_g2"][1]) == u.stage(p, z[1]).L_g2
+        (True, True)
+        """
+        pts = np.clip(np.atleast_2d(np.asarray(points, dtype=float)), -1.0, 1.0)
+        if pts.ndim != 2 or pts.shape[1] != self.dimension:
+            raise InputError(f"points of this set have {self.dimension} coordinates, "
+                             f"got shape {np.shape(points)}")
+        n = pts.shape[0]
+        arrays = {name: np.full(n, value) for name, value in nominal.to_dict().items()}
+        for j, (name, tol) in enumerate(self.relative.items()):
+            arrays[name] = arrays[name] * (1.0 + tol * pts[:, j])
+        ok = stage_valid(arrays)
+        if self.payload is not None:
+            u = pts[:, -1]
+            pay = self.payload
+            mass = np.where(u > 0.0, u * pay.mass_up_kg, -u * pay.mass_down_kg)
+            height = np.where(u > 0.0, pay.height_up_m, pay.height_down_m)
+            m_total, cog, j_y = combine_payload(arrays["M_x2"], arrays["L_g2"], arrays["J_y"],
+                                                mass, height)
+            carried = u != 0.0  # no payload: the stage as it is (as :meth:`stage`)
+            arrays["M_x2"] = np.where(carried, m_total, arrays["M_x2"])
+            arrays["L_g2"] = np.where(carried, cog, arrays["L_g2"])
+            arrays["J_y"] = np.where(carried, j_y, arrays["J_y"])
+            ok &= stage_valid(arrays)
+        return arrays, ok
+
     def sample(self, rng: np.random.Generator, n: int) -> FloatArray:
         """``n`` points drawn uniformly from the box, shape ``(n, k)``.
 
@@ -591,7 +647,19 @@ def _sampled_plants(stages: Sequence[StageParameters], dt: float) -> StateSpace:
     """Zero-order-hold plants of many stages at once."""
     arrays = {k: np.array([getattr(p, k) for p in stages], dtype=float)
               for k in parameter_names()}
-    return zoh(plant_system(arrays), dt)
+    return _sampled_plants_of(arrays, dt)
+
+
+def _sampled_plants_of(arrays: Mapping[str, FloatArray], dt: float) -> StateSpace:
+    """Zero-order-hold plants of the stages given as arrays (every Table I name)."""
+    plants = zoh(plant_system(arrays), dt)
+    n = plants.A.shape[0]
+    return StateSpace(plants.A, plants.B, plants.C, np.zeros((n, 2, 3)), dt)
+
+
+_CONTROLLERS_KEPT = 256
+"""Controllers a :class:`StepTester` keeps (a few kB each): the drives of a worst-case search
+are met again and again, a design search's mostly once."""
 
 
 class StepTester:
@@ -626,6 +694,7 @@ class StepTester:
             sampled_part(controller_system(self.controllers[0], "c1"), "c1", self.dt),
             sampled_part(controller_system(self.controllers[1], "c2"), "c2", self.dt))
         self._plant_cache: dict[StageParameters, tuple[FloatArray, FloatArray, FloatArray]] = {}
+        self._controller_cache: dict[Drive, StateSpace] = {}
         self.n_loops = 0
 
     def plants(self, stages: Sequence[StageParameters]) -> StateSpace:
@@ -656,6 +725,18 @@ class StepTester:
         drive : Drive
             The drive, resolved on and implemented from the nominal model.
         """
+        try:  # the worst-case search tests one drive many times: its K is built once
+            return self._controller_cache[drive]
+        except KeyError:
+            pass
+        except TypeError:  # a drive that cannot be hashed is built every time
+            return self._controller_of(drive)
+        if len(self._controller_cache) >= _CONTROLLERS_KEPT:  # the oldest goes
+            del self._controller_cache[next(iter(self._controller_cache))]
+        k = self._controller_cache[drive] = self._controller_of(drive)
+        return k
+
+    def _controller_of(self, drive: Drive) -> StateSpace:
         # sampled_parts(c1, c2, split, rate) with c1, c2 mapped once: the same numbers
         split = implemented(drive, self.nominal).split(self.nominal)
         return delayed(controller_block(*self._sampled_controllers, tustin(split, self.dt)),
@@ -1029,13 +1110,15 @@ class _Search:
     def evaluate(self, points: FloatArray, source: str) -> FloatArray:
         """Peak θ_y error at each point (inf unstable, −inf rejected)."""
         pts = np.clip(np.atleast_2d(np.asarray(points, dtype=float)), -1.0, 1.0)
-        stages, _ = _stages_at(self.nominal, self.uncertainty, pts)
-        values = np.full(len(stages), -math.inf)
-        ok = [i for i, s in enumerate(stages) if s is not None]
-        if ok:
-            peaks = self.tester.run(self.drive, [s for s in stages if s is not None])
-            values[ok] = peaks.objective
-            self.n_evaluations += len(ok)
+        # the stages as arrays, straight into their sampled plants: no StageParameters
+        # and no plant cache for points the search meets once
+        arrays, valid = self.uncertainty.stage_arrays(self.nominal, pts)
+        values = np.full(pts.shape[0], -math.inf)
+        ok = np.flatnonzero(valid)
+        if ok.size:
+            plants = _sampled_plants_of({k: v[ok] for k, v in arrays.items()}, self.tester.dt)
+            values[ok] = self.tester.run(self.drive, plants).objective
+            self.n_evaluations += int(ok.size)
         self.offer(pts, values, source)
         return values
 
@@ -1238,9 +1321,30 @@ def worst_case(
 def _g21_peaks(
     drive: Drive, stages: Sequence[StageParameters], band: FloatArray
 ) -> FloatArray:
+    """Peak |g21| over ``band`` of ``drive`` on each stage.
+
+    An :class:`ImplementedDrive` has one ratio a(s) whatever the stage, so every stage
+    is one batched compliance: g21 = L_fx(s) E A⁻¹[1, 1] + E A⁻¹[1, 0] with
+    L_fx = L_fx2 + a (L_fx1 − L_fx2) of each stage, the products of
+    :func:`~stagedecouple.loop.frequency.frequency_response` in the same order;
+    another drive is evaluated stage by stage.
+    """
+    if not isinstance(drive, ImplementedDrive):
+        return np.array([float(np.max(np.abs(frequency_response(p, [drive], band)
+                                             .entry("g21")))) for p in stages])
     out = np.empty(len(stages))
-    for i, p in enumerate(stages):
-        out[i] = float(np.max(np.abs(frequency_response(p, [drive], band).entry("g21"))))
+    f = as_frequencies(band)
+    s = np.asarray(2j * np.pi * f, dtype=complex)
+    ratio = drive.ratio(drive.model, s)
+    for start in range(0, len(stages), _CHUNK):
+        chunk = stages[start:start + _CHUNK]
+        arrays = {k: np.array([getattr(p, k) for p in chunk], dtype=float)
+                  for k in parameter_names()}
+        comp = compliance(arrays, s)  # [n, 2, 2, F]
+        low, high = arrays["L_fx2"][:, None], arrays["L_fx1"][:, None]
+        height = low + ratio[None, :] * (high - low)
+        g21 = height * comp[:, 1, 1, :] + comp[:, 1, 0, :]
+        out[start:start + len(chunk)] = np.max(np.abs(g21), axis=1)
     return out
 
 
