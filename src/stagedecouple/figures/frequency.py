@@ -202,9 +202,13 @@ class FigureData:
         'x_m\\n0.5\\n'
         """
         buffer = io.StringIO()
-        writer = csv.writer(buffer, lineterminator="\n")
-        writer.writerow(self.columns)
-        writer.writerows([repr(v) for v in row] for row in self.values.tolist())
+        csv.writer(buffer, lineterminator="\n").writerow(self.columns)
+        # the values are floats, whose repr never needs quoting: the rows the csv
+        # writer would write, joined directly (a third of the time)
+        rows = self.values.tolist()
+        if rows:
+            buffer.write("\n".join([",".join(map(repr, row)) for row in rows]))
+            buffer.write("\n")
         return buffer.getvalue()
 
 

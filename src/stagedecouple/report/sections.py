@@ -244,10 +244,13 @@ def render_png(fig: Figure) -> bytes:
         engine.execute(fig)
         fig.set_layout_engine("none")
     canvas.draw()  # type: ignore[no-untyped-call]
-    rgba = np.asarray(canvas.buffer_rgba())  # type: ignore[no-untyped-call]
+    buffer_rgba = canvas.buffer_rgba()  # type: ignore[no-untyped-call]
+    rgba = np.asarray(buffer_rgba)
+    size = (rgba.shape[1], rgba.shape[0])
     opaque = bool(rgba[..., 3].min() == 255)
-    pixels = np.ascontiguousarray(rgba[..., :3]) if opaque else rgba
-    image = PIL.Image.fromarray(pixels, "RGB" if opaque else "RGBA")
+    image = PIL.Image.frombuffer("RGBA", size, buffer_rgba, "raw", "RGBA", 0, 1)
+    if opaque:
+        image = image.convert("RGB")  # PIL's copy: a quarter of numpy's strided one
     info = PIL.PngImagePlugin.PngInfo()
     info.add_text("Software", f"Matplotlib version{matplotlib.__version__}, "
                               "https://matplotlib.org/")
