@@ -5,7 +5,8 @@ Three parts, in one run:
 1. **Each section on one core.** For each section of
    :data:`stagedecouple.report.reproduce.SECTIONS`, ``--repeat`` times, a process
    forked from one that has imported only the command line (as the command's
-   workers are) imports the section's module and runs its data function; the
+   workers are) imports the section's module and runs its data function (with the
+   worker's ``gc.freeze`` after the import); the
    median CPU seconds of the import and of the data function are printed, and the
    longest-first (LPT) schedule of the medians on ``--jobs`` workers.
 2. **The critical path of a real run.** :func:`~stagedecouple.report.reproduce.reproduce`
@@ -33,6 +34,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")  # as the command line sets them
 
 import argparse  # noqa: E402
+import gc  # noqa: E402
 import heapq  # noqa: E402
 import importlib  # noqa: E402
 import pickle  # noqa: E402
@@ -49,7 +51,11 @@ from pathlib import Path  # noqa: E402
 import stagedecouple.cli.app  # noqa: E402, F401  (what the command has imported at the fork)
 from stagedecouple.model.parameters import StageParameters  # noqa: E402
 from stagedecouple.report import reproduce as rep  # noqa: E402
-from stagedecouple.report.sections import Build, Deferred, Section, SectionOutput  # noqa: E402
+from stagedecouple.report import sections as _sections  # noqa: E402
+from stagedecouple.report.sections import Build, Section, SectionOutput  # noqa: E402
+
+_DEFERRED: type | tuple[()] = getattr(_sections, "Deferred", ())
+"""Deferred data functions (none before they existed: the benchmark runs on older trees too)."""
 
 
 def _load() -> str:
@@ -63,10 +69,13 @@ def _in_child(section: Section) -> tuple[float, float]:
     pid = os.fork()
     if pid == 0:  # the child
         os.close(read)
+        gc.freeze()  # as the command's worker does (report.reproduce._worker_start, _run)
         t0 = time.process_time()
         build = section.build
-        if isinstance(build, Deferred):
-            build = getattr(importlib.import_module(build.module), build.name)
+        if isinstance(build, _DEFERRED):
+            build = getattr(importlib.import_module(build.module), build.name)  # type: ignore[attr-defined]
+            gc.collect()
+            gc.freeze()
         t1 = time.process_time()
         build(StageParameters())
         t2 = time.process_time()
@@ -128,7 +137,7 @@ def critical_path(jobs: int) -> None:
          "stagedecouple.report.reproduce; print(time.process_time())"],
         capture_output=True, text=True, check=True)
     startup = float(start.stdout)
-    sections = [replace(s, build=_Timed(s.build)) for s in rep.SECTIONS]
+    timed = [replace(s, build=_Timed(s.build)) for s in rep.SECTIONS]
     seen: dict[str, tuple[int, float]] = {}
     done_at: list[float] = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -139,17 +148,17 @@ def critical_path(jobs: int) -> None:
         result_outputs: dict[str, SectionOutput] = {}
         original = rep._computed
 
-        def spy(params: StageParameters, secs: Sequence[Section], n: int,
+        def spy(params: StageParameters, sections: Sequence[Section], jobs: int,
                 done: Callable[[int, SectionOutput], None]) -> None:
             def on_done(i: int, out: SectionOutput) -> None:
-                result_outputs[secs[i].key] = out
+                result_outputs[sections[i].key] = out
                 done(i, out)
-            original(params, secs, n, on_done)
+            original(params, sections, jobs, on_done)
             done_at.append(time.process_time())
 
         rep._computed = spy
         try:
-            rep.reproduce(StageParameters(), Path(tmp) / "out", jobs=jobs, sections=sections)
+            rep.reproduce(StageParameters(), Path(tmp) / "out", jobs=jobs, sections=timed)
         finally:
             rep._computed = original
         wall = time.perf_counter() - t0

@@ -15,6 +15,7 @@ one HTML file can be mailed, and links every CSV and figure beside it.
 
 from __future__ import annotations
 
+import gc
 import multiprocessing
 import os
 import signal
@@ -114,10 +115,21 @@ def _worker_start() -> None:
     the command line's SIGTERM-to-Ctrl-C handler and print a traceback)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    gc.freeze()  # what the worker was forked with is permanent: see _run
 
 
 def _run(section: Section, params: StageParameters) -> SectionOutput:
-    return section.build(params)
+    """In a worker: import the section's modules, then run it with them out of the collector.
+
+    matplotlib and scipy are hundreds of thousands of objects that live as long as the
+    worker; every full collection walked them all again (about 5 % of a run). After the
+    imports a collection clears what earlier sections left, and ``gc.freeze`` moves the
+    rest, the modules, out of the collector's reach (nothing that is garbage is frozen).
+    """
+    build = section.build.resolve() if isinstance(section.build, Deferred) else section.build
+    gc.collect()
+    gc.freeze()
+    return build(params)
 
 
 def _order(sections: Sequence[Section]) -> list[int]:

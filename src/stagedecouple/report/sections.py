@@ -123,11 +123,15 @@ class Deferred:
     module: str
     name: str
 
-    def __call__(self, params: StageParameters) -> SectionOutput:
+    def resolve(self) -> Build:
+        """The function itself (its module imported now)."""
         import importlib
 
         build: Build = getattr(importlib.import_module(self.module), self.name)
-        return build(params)
+        return build
+
+    def __call__(self, params: StageParameters) -> SectionOutput:
+        return self.resolve()(params)
 
 
 @dataclass(frozen=True)
