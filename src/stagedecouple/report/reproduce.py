@@ -76,8 +76,8 @@ SECTIONS: tuple[Section, ...] = (
 :data:`SECTION_COST_S`)."""
 
 SECTION_COST_S: dict[str, float] = {
-    "adaptive": 4.0, "robust": 2.1, "fig8_measured": 1.8, "loop": 1.2, "scan": 1.1,
-    "fig8": 0.65, "costs": 0.4, "fig6": 0.27, "table2": 0.25,
+    "adaptive": 3.7, "fig8_measured": 1.6, "robust": 1.4, "loop": 0.95, "scan": 0.8,
+    "fig8": 0.55, "costs": 0.32, "fig6": 0.24, "table2": 0.2,
 }
 """CPU seconds of each section on one core (``benchmarks/bench_reproduce.py`` measures
 them; a section not listed counts as free). The workers take the sections longest first
