@@ -263,7 +263,27 @@ def reproduce(
 
 
 def render_report(page: Page, sections: Sequence[tuple[Section, SectionOutput]]) -> str:
-    """:func:`stagedecouple.report.html.render_report`, jinja2 imported when it is called."""
+    """:func:`stagedecouple.report.html.render_report`, jinja2 imported when it is called.
+
+    ``reproduce`` calls it after the workers: the parent imports no template engine
+    before it forks them.
+
+    Parameters
+    ----------
+    page : Page
+        What the page states about the run.
+    sections : sequence of (Section, SectionOutput)
+        The sections in the order shown, each with its data.
+
+    Examples
+    --------
+    >>> from stagedecouple.report.html import Page
+    >>> page = Page(version="0", command="stagedecouple reproduce --out r",
+    ...             generated="2026-01-01 00:00:00 UTC", stage="Table I", files=())
+    >>> stage = next(s for s in SECTIONS if s.key == "stage")
+    >>> "<html" in render_report(page, [(stage, stage.build(StageParameters()))])
+    True
+    """
     from stagedecouple.report.html import render_report as render
 
     return render(page, sections)
