@@ -178,3 +178,21 @@ def test_the_cached_controller_is_the_one_built_anew() -> None:
     stages = [P, P.replace(L_g2=-0.06)]
     a, b = tester.run(drive, stages), robust.StepTester(P).run(drive, stages)
     np.testing.assert_array_equal(a.theta_urad, b.theta_urad)
+
+
+class _StagesOnly(robust.StepTester):
+    """A tester of its own kind, as the adaptive one: it must be given the stages."""
+
+    def run(self, drive, stages, forces=False):  # type: ignore[no-untyped-def]
+        assert not isinstance(stages, robust.StateSpace), "a subclass gets the stages"
+        return super().run(drive, stages, forces)
+
+
+def test_worst_case_on_arrays_is_the_search_on_stages() -> None:
+    u = robust.UncertaintySet({"L_g2": 0.1, "K_y": 0.1, "M_x2": 0.1},
+                              robust.PayloadRange.cog_shift(P, 0.2))
+    settings = robust.WorstCaseSettings(corner_parameters=3, starts=1, maxiter=3)
+    plain = robust.worst_case(Hybrid(), P, u, settings=settings, tester=robust.StepTester(P))
+    staged = robust.worst_case(Hybrid(), P, u, settings=settings, tester=_StagesOnly(P))
+    assert plain.peak_theta_error_urad == staged.peak_theta_error_urad
+    assert plain.point == staged.point and plain.n_evaluations == staged.n_evaluations

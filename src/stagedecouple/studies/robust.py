@@ -1110,15 +1110,23 @@ class _Search:
     def evaluate(self, points: FloatArray, source: str) -> FloatArray:
         """Peak θ_y error at each point (inf unstable, −inf rejected)."""
         pts = np.clip(np.atleast_2d(np.asarray(points, dtype=float)), -1.0, 1.0)
-        # the stages as arrays, straight into their sampled plants: no StageParameters
-        # and no plant cache for points the search meets once
-        arrays, valid = self.uncertainty.stage_arrays(self.nominal, pts)
         values = np.full(pts.shape[0], -math.inf)
-        ok = np.flatnonzero(valid)
-        if ok.size:
-            plants = _sampled_plants_of({k: v[ok] for k, v in arrays.items()}, self.tester.dt)
-            values[ok] = self.tester.run(self.drive, plants).objective
-            self.n_evaluations += int(ok.size)
+        if type(self.tester) is StepTester:
+            # the stages as arrays, straight into their sampled plants: no StageParameters
+            # and no plant cache for points the search meets once
+            arrays, valid = self.uncertainty.stage_arrays(self.nominal, pts)
+            ok = np.flatnonzero(valid)
+            if ok.size:
+                plants = _sampled_plants_of({k: v[ok] for k, v in arrays.items()},
+                                            self.tester.dt)
+                values[ok] = self.tester.run(self.drive, plants).objective
+        else:  # a tester of its own kind (the adaptive one) is given the stages
+            stages, _ = _stages_at(self.nominal, self.uncertainty, pts)
+            ok = np.array([i for i, s in enumerate(stages) if s is not None], dtype=int)
+            if ok.size:
+                values[ok] = self.tester.run(self.drive,
+                                             [s for s in stages if s is not None]).objective
+        self.n_evaluations += int(ok.size)
         self.offer(pts, values, source)
         return values
 
