@@ -63,15 +63,25 @@ def _load() -> str:
     return f"load average {one:.2f} {five:.2f} {fifteen:.2f} on {os.cpu_count()} cores"
 
 
-def _in_child(section: Section) -> tuple[float, float]:
-    """(import CPU s, data function CPU s) of one section, in a forked process."""
+_PARTS: type | tuple[()] = getattr(_sections, "Parts", ())
+
+
+def _tasks(section: Section) -> list[tuple[str, Build]]:
+    """A section's tasks as the command runs them: a ``Parts`` section's parts one each."""
+    if isinstance(section.build, _PARTS):
+        return [(f"{section.key}/{j}", part)
+                for j, part in enumerate(section.build.parts)]  # type: ignore[attr-defined]
+    return [(section.key, section.build)]
+
+
+def _in_child(build: Build) -> tuple[float, float]:
+    """(import CPU s, data function CPU s) of one task, in a forked process."""
     read, write = os.pipe()
     pid = os.fork()
     if pid == 0:  # the child
         os.close(read)
         gc.freeze()  # as the command's worker does (report.reproduce._worker_start, _run)
         t0 = time.process_time()
-        build = section.build
         if isinstance(build, _DEFERRED):
             build = getattr(importlib.import_module(build.module), build.name)  # type: ignore[attr-defined]
             gc.collect()
@@ -100,10 +110,11 @@ def _lpt(costs: dict[str, float], workers: int) -> list[tuple[float, list[str]]]
 
 def per_section(repeat: int, jobs: int) -> dict[str, float]:
     print(f"1. each section on one core, median of {repeat} (CPU s; {_load()})")
-    runs: dict[str, list[tuple[float, float]]] = {s.key: [] for s in rep.SECTIONS}
+    tasks = [task for s in rep.SECTIONS for task in _tasks(s)]
+    runs: dict[str, list[tuple[float, float]]] = {key: [] for key, _ in tasks}
     for _ in range(repeat):
-        for s in rep.SECTIONS:
-            runs[s.key].append(_in_child(s))
+        for key, task in tasks:
+            runs[key].append(_in_child(task))
     medians = {}
     print(f"   {'section':15s} {'import':>7s} {'build':>7s}")
     for key, values in runs.items():
@@ -121,13 +132,22 @@ def per_section(repeat: int, jobs: int) -> dict[str, float]:
 class _Timed:
     """A data function that also returns its CPU seconds and its process id."""
 
+    name: str
     build: Build
 
     def __call__(self, params: StageParameters) -> SectionOutput:
         t0 = time.process_time()
         out = self.build(params)
         cpu = time.process_time() - t0
-        return replace(out, context={**out.context, "_bench": (os.getpid(), cpu)})
+        return replace(out, context={**out.context,
+                                     f"_bench:{self.name}": (os.getpid(), cpu)})
+
+
+def _timed(section: Section) -> Section:
+    tasks = [_Timed(key, build) for key, build in _tasks(section)]
+    if isinstance(section.build, _PARTS):
+        return replace(section, build=_PARTS(tuple(tasks)))  # type: ignore[operator]
+    return replace(section, build=tasks[0])
 
 
 def critical_path(jobs: int) -> None:
@@ -137,7 +157,7 @@ def critical_path(jobs: int) -> None:
          "stagedecouple.report.reproduce; print(time.process_time())"],
         capture_output=True, text=True, check=True)
     startup = float(start.stdout)
-    timed = [replace(s, build=_Timed(s.build)) for s in rep.SECTIONS]
+    timed = [_timed(s) for s in rep.SECTIONS]
     seen: dict[str, tuple[int, float]] = {}
     done_at: list[float] = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -164,8 +184,10 @@ def critical_path(jobs: int) -> None:
         wall = time.perf_counter() - t0
         parent_after = time.process_time() - done_at[-1]
         parent_total = time.process_time() - parent0
-    for key, out in result_outputs.items():
-        seen[key] = out.context["_bench"]
+    for out in result_outputs.values():
+        for name, value in out.context.items():
+            if name.startswith("_bench:"):
+                seen[name.removeprefix("_bench:")] = value
     workers: dict[int, list[tuple[str, float]]] = {}
     for key, (pid, cpu) in seen.items():
         workers.setdefault(pid, []).append((key, cpu))

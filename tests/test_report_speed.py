@@ -30,7 +30,15 @@ from stagedecouple.drive.drives import ExactDecoupling, FixedHeight, Hybrid
 from stagedecouple.loop.frequency import frequency_response
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.report import reproduce as report
-from stagedecouple.report.sections import Deferred, PrintedTable, render_png
+from stagedecouple.report.sections import (
+    Deferred,
+    OutputFile,
+    Parts,
+    PrintedTable,
+    SectionOutput,
+    merged,
+    render_png,
+)
 from stagedecouple.studies import robust
 
 P = StageParameters()
@@ -82,13 +90,44 @@ def test_deferred_pickles_as_names_and_runs_the_function() -> None:
 
 
 def test_every_section_is_deferred_and_has_a_cost() -> None:
+    keys = set()
     for s in report.SECTIONS:
-        assert isinstance(s.build, Deferred), s.key
-        assert callable(getattr(__import__(s.build.module, fromlist=["x"]), s.build.name))
-    costly = [s.key for s in report.SECTIONS if report.SECTION_COST_S.get(s.key, 0.0) > 0.05]
-    order = [report.SECTIONS[i].key for i in report._order(report.SECTIONS)]
-    assert order[:len(costly)] == sorted(costly, key=lambda k: -report.SECTION_COST_S[k])
-    assert set(report.SECTION_COST_S) <= {s.key for s in report.SECTIONS}
+        builds = s.build.parts if isinstance(s.build, Parts) else (s.build,)
+        for j, build in enumerate(builds):
+            assert isinstance(build, Deferred), s.key
+            assert callable(build.resolve())
+            keys.add(f"{s.key}/{j}" if isinstance(s.build, Parts) else s.key)
+    assert set(report.SECTION_COST_S) <= keys
+    costs = [report.SECTION_COST_S.get(
+        f"{report.SECTIONS[i].key}/{j}" if isinstance(report.SECTIONS[i].build, Parts)
+        else report.SECTIONS[i].key, 0.0) for i, j, _ in report._tasks(report.SECTIONS)]
+    assert costs == sorted(costs, reverse=True)  # longest first
+    assert len(report._tasks(report.SECTIONS)) == len(report.SECTIONS) + 1  # adaptive: 2 parts
+
+
+def test_parts_merge_in_order_and_refuse_a_shared_key() -> None:
+    a = SectionOutput({"a": 1}, files=(OutputFile("a.csv", b"a"),))
+    b = SectionOutput({"b": 2}, files=(OutputFile("b.csv", b"b"),))
+    both = merged([a, b])
+    assert both.context == {"a": 1, "b": 2}
+    assert [f.name for f in both.all_files()] == ["a.csv", "b.csv"]
+    with pytest.raises(ValueError, match="'a'"):
+        merged([a, a])
+
+
+@pytest.mark.slow
+def test_the_adaptive_parts_are_the_adaptive_section() -> None:
+    from stagedecouple.report.adaptive import adaptive_report_section
+
+    whole = adaptive_report_section(P)
+    section = next(s for s in report.SECTIONS if s.key == "adaptive")
+    assert isinstance(section.build, Parts)
+    parts = section.build(P)
+    assert [f.name for f in parts.all_files()] == [f.name for f in whole.all_files()]
+    assert [f.data for f in parts.files] == [f.data for f in whole.files]
+    assert [f.csv for f in parts.figures] == [f.csv for f in whole.figures]
+    assert {k: v for k, v in parts.context.items() if k != "table"} == {
+        k: v for k, v in whole.context.items() if k != "table"}
 
 
 _PARENT = """

@@ -28,8 +28,9 @@ from stagedecouple.studies.adaptive import (
     run_scenario,
 )
 
-__all__ = ["DEMO_PAYLOAD", "DEMO_PLANT", "AdaptiveSection", "adaptive_section",
-           "comparison_figure", "estimate_figure", "peaks_figure"]
+__all__ = ["DEMO_PAYLOAD", "DEMO_PLANT", "AdaptiveSection", "adaptive_scenario",
+           "adaptive_section", "adaptive_table", "comparison_figure", "estimate_figure",
+           "peaks_figure"]
 
 
 def _payload_marks(ax: object, run: AdaptiveRun) -> None:
@@ -278,10 +279,95 @@ def adaptive_section(
     >>> [name for name, _, _ in s.figures]
     ['adaptive_peaks', 'adaptive_estimate', 'adaptive_comparison']
     """
+    run, scenario_figures = adaptive_scenario(nominal, plant, scenario, robust_drive, retune)
+    rows, table, goals, comparison = adaptive_table(nominal, scenario, n_samples, seed,
+                                                    robust_drive, retune_samples, worst_search)
+    return AdaptiveSection(run, rows, table, (*scenario_figures, comparison), goals)
+
+
+def adaptive_scenario(
+    nominal: StageParameters | None = None,
+    plant: StageParameters | None = None,
+    scenario: ScenarioSettings | None = None,
+    robust_drive: Drive | None = None,
+    retune: bool = True,
+) -> tuple[AdaptiveRun, tuple[tuple[str, Figure, FigureData], ...]]:
+    """The scenario half of :func:`adaptive_section`: the run and its two figures.
+
+    It needs nothing of :func:`adaptive_table`, so the report computes the two halves
+    side by side; the arguments mean what they mean there.
+
+    Parameters
+    ----------
+    nominal : StageParameters, optional
+        The model (default Table I).
+    plant : StageParameters, optional
+        The true stage of the scenario.
+    scenario : ScenarioSettings, optional
+        Its moves, noise and payloads.
+    robust_drive : Drive, optional
+        The robust hybrid to include.
+    retune : bool
+        Whether the scenario runs the re-tuning strategy.
+
+    Examples
+    --------
+    >>> from stagedecouple.studies.adaptive import ScenarioSettings
+    >>> run, figs = adaptive_scenario(scenario=ScenarioSettings(moves=2), retune=False)
+    >>> [name for name, _, _ in figs]
+    ['adaptive_peaks', 'adaptive_estimate']
+    """
     nom = nominal or StageParameters()
     true = plant or nom.replace(**DEMO_PLANT)
     cfg = scenario or ScenarioSettings(payloads=(DEMO_PAYLOAD,))
     run = run_scenario(nom, true, cfg, robust_drive=robust_drive, retune=retune)
+    return run, (("adaptive_peaks", *peaks_figure(run)),
+                 ("adaptive_estimate", *estimate_figure(run)))
+
+
+def adaptive_table(
+    nominal: StageParameters | None = None,
+    scenario: ScenarioSettings | None = None,
+    n_samples: int = 50,
+    seed: int = 0,
+    robust_drive: Drive | None = None,
+    retune_samples: int = 8,
+    worst_search: bool = True,
+) -> tuple[tuple[StrategyRow, ...], Table, dict[str, float],
+           tuple[str, Figure, FigureData]]:
+    """The table half of :func:`adaptive_section`: rows, table, goals, comparison figure.
+
+    The strategies over the uncertainty set with the scenario's moves and noise and
+    no payload; the arguments mean what they mean in :func:`adaptive_section`.
+
+    Parameters
+    ----------
+    nominal : StageParameters, optional
+        The model (default Table I).
+    scenario : ScenarioSettings, optional
+        The adaptation's moves and noise (its payloads are left out).
+    n_samples : int
+        Monte Carlo stages of the table.
+    seed : int
+        Their seed.
+    robust_drive : Drive, optional
+        The robust hybrid to include.
+    retune_samples : int
+        Stages re-tuned by a fresh FRF measurement.
+    worst_search : bool
+        Whether to run the worst-case searches.
+
+    Examples
+    --------
+    >>> from stagedecouple.studies.adaptive import ScenarioSettings
+    >>> rows, table, goals, (name, _, _) = adaptive_table(
+    ...     scenario=ScenarioSettings(moves=2), n_samples=2, retune_samples=0,
+    ...     worst_search=False)
+    >>> name, goals["moves"]
+    ('adaptive_comparison', 2.0)
+    """
+    nom = nominal or StageParameters()
+    cfg = scenario or ScenarioSettings(payloads=(DEMO_PAYLOAD,))
     table_cfg = replace(cfg, payloads=())
     rows = tuple(evaluate_over_uncertainty(nom, n_samples, seed, table_cfg, robust_drive,
                                            retune_samples, worst_search))
@@ -300,6 +386,4 @@ def adaptive_section(
         goals["worst_over_cor_nominal"] = worst / by["CoR"].nominal_urad
         goals["worst_over_true_tuned"] = worst / by["true-tuned"].worst_urad
         goals["worst_over_true_optimal"] = worst / by["true-optimal"].worst_urad
-    figures = [("adaptive_peaks", *peaks_figure(run)), ("adaptive_estimate", *estimate_figure(run)),
-               ("adaptive_comparison", *comparison_figure(rows))]
-    return AdaptiveSection(run, rows, table, tuple(figures), goals)
+    return rows, table, goals, ("adaptive_comparison", *comparison_figure(rows))

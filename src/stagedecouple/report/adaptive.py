@@ -11,9 +11,9 @@ issue 14 run the full set.
 
 from __future__ import annotations
 
-from stagedecouple.figures.adaptive import adaptive_section
+from stagedecouple.figures.adaptive import adaptive_scenario, adaptive_table
 from stagedecouple.model.parameters import StageParameters
-from stagedecouple.report.sections import SectionOutput, figure_file, table_files
+from stagedecouple.report.sections import SectionOutput, figure_file, merged, table_files
 
 ADAPTIVE_SAMPLES = 32
 """Monte Carlo stages of the report's adaptive-hybrid table (seed 0)."""
@@ -21,6 +21,9 @@ ADAPTIVE_SAMPLES = 32
 
 def adaptive_report_section(params: StageParameters) -> SectionOutput:
     """The adaptive hybrid: the scenario's figures, the strategies' table, the goals.
+
+    :func:`adaptive_scenario_part` and :func:`adaptive_table_part` merged
+    (:func:`~stagedecouple.report.sections.merged`); ``reproduce`` runs the two side by side.
 
     Parameters
     ----------
@@ -32,24 +35,58 @@ def adaptive_report_section(params: StageParameters) -> SectionOutput:
     >>> adaptive_report_section  # doctest: +ELLIPSIS
     <function adaptive_report_section at ...>
     """
-    s = adaptive_section(params, n_samples=ADAPTIVE_SAMPLES, retune_samples=0,
-                         worst_search=False, retune=False)
-    run = s.run
+    return merged([adaptive_scenario_part(params), adaptive_table_part(params)])
+
+
+def adaptive_scenario_part(params: StageParameters) -> SectionOutput:
+    """The scenario on the demonstration plant: its two figures and what the text says of it.
+
+    Parameters
+    ----------
+    params : StageParameters
+        The model the controller and every drive are designed on, SI units.
+
+    Examples
+    --------
+    >>> adaptive_scenario_part  # doctest: +ELLIPSIS
+    <function adaptive_scenario_part at ...>
+    """
+    run, figures = adaptive_scenario(params, retune=False)
     moves = run.settings.moves
     converged = run.converged_after_moves
     estimate, truth = float(run.L_g2_estimate_m[-1]), float(run.true_L_g2_m[-1])
     payloads = [f"{c.mass_kg:g} kg at {1e3 * c.height_m:g} mm above the CoR goes on before "
                 f"move {c.move}" for c in run.settings.payloads]
     return SectionOutput(
-        {"table": s.table, "n_samples": ADAPTIVE_SAMPLES, "moves": moves,
-         "plant": _differences(params, run.plant), "payloads": "; ".join(payloads),
-         "converged": converged, "final_label": run.final_drive.label,
-         "estimate_mm": 1e3 * estimate, "truth_mm": 1e3 * truth,
-         "estimate_error": abs(estimate - truth) / abs(truth),
-         "worst_over_cor": s.goals["worst_over_cor_nominal"],
-         "worst_over_optimal": s.goals["worst_over_true_optimal"]},
-        figures=tuple(figure_file(name, (fig, data)) for name, fig, data in s.figures),
-        files=table_files("adaptive_comparison", s.table),
+        {"moves": moves, "plant": _differences(params, run.plant),
+         "payloads": "; ".join(payloads), "converged": converged,
+         "final_label": run.final_drive.label, "estimate_mm": 1e3 * estimate,
+         "truth_mm": 1e3 * truth, "estimate_error": abs(estimate - truth) / abs(truth)},
+        figures=tuple(figure_file(name, (fig, data)) for name, fig, data in figures),
+    )
+
+
+def adaptive_table_part(params: StageParameters) -> SectionOutput:
+    """The strategies' table on :data:`ADAPTIVE_SAMPLES` stages, its figure and the goals.
+
+    Parameters
+    ----------
+    params : StageParameters
+        The model the controller and every drive are designed on, SI units.
+
+    Examples
+    --------
+    >>> adaptive_table_part  # doctest: +ELLIPSIS
+    <function adaptive_table_part at ...>
+    """
+    _, table, goals, (name, fig, data) = adaptive_table(
+        params, n_samples=ADAPTIVE_SAMPLES, retune_samples=0, worst_search=False)
+    return SectionOutput(
+        {"table": table, "n_samples": ADAPTIVE_SAMPLES,
+         "worst_over_cor": goals["worst_over_cor_nominal"],
+         "worst_over_optimal": goals["worst_over_true_optimal"]},
+        figures=(figure_file(name, (fig, data)),),
+        files=table_files("adaptive_comparison", table),
     )
 
 

@@ -30,7 +30,15 @@ from typing import IO, TYPE_CHECKING
 from stagedecouple.io.atomic import building_folder, check_output_folder, write_atomic
 from stagedecouple.io.manifest import MANIFEST_NAME, tool_version
 from stagedecouple.model.parameters import StageParameters, save_stage
-from stagedecouple.report.sections import Deferred, PrintedTable, Section, SectionOutput
+from stagedecouple.report.sections import (
+    Build,
+    Deferred,
+    Parts,
+    PrintedTable,
+    Section,
+    SectionOutput,
+    merged,
+)
 
 if TYPE_CHECKING:
     from stagedecouple.report.html import Page
@@ -66,7 +74,8 @@ SECTIONS: tuple[Section, ...] = (
             _in("beyond", "robust_section"),
             "beyond: robust design and comparison (Monte Carlo, worst case)"),
     Section("adaptive", "Beyond the paper: the CoG moves, the drive follows (adaptive hybrid)",
-            _in("adaptive", "adaptive_report_section"),
+            Parts((_in("adaptive", "adaptive_scenario_part"),
+                   _in("adaptive", "adaptive_table_part"))),
             "beyond: adaptive hybrid (online CoG estimate)"),
     Section("assumptions", "Assumptions", _in("paper", "assumptions_section"), "assumptions"),
 )
@@ -76,12 +85,13 @@ SECTIONS: tuple[Section, ...] = (
 :data:`SECTION_COST_S`)."""
 
 SECTION_COST_S: dict[str, float] = {
-    "adaptive": 3.7, "fig8_measured": 1.6, "robust": 1.4, "loop": 0.95, "scan": 0.8,
-    "fig8": 0.55, "costs": 0.32, "fig6": 0.24, "table2": 0.2,
+    "adaptive/0": 1.0, "adaptive/1": 2.7, "fig8_measured": 1.6, "robust": 1.4, "loop": 0.95,
+    "scan": 0.8, "fig8": 0.55, "costs": 0.32, "fig6": 0.24, "table2": 0.2,
 }
-"""CPU seconds of each section on one core (``benchmarks/bench_reproduce.py`` measures
-them; a section not listed counts as free). The workers take the sections longest first
-(LPT), so that two workers finish within about the shortest section of each other."""
+"""CPU seconds of each section on one core, ``key/j`` for part ``j`` of a :class:`Parts`
+section (``benchmarks/bench_reproduce.py`` measures them; a section not listed counts as
+free). The workers take the tasks longest first (LPT), so that two workers finish within
+about the shortest task of each other."""
 
 
 @dataclass(frozen=True)
@@ -118,7 +128,7 @@ def _worker_start() -> None:
     gc.freeze()  # what the worker was forked with is permanent: see _run
 
 
-def _run(section: Section, params: StageParameters) -> SectionOutput:
+def _run(build: Build, params: StageParameters) -> SectionOutput:
     """In a worker: import the section's modules, then run it with them out of the collector.
 
     matplotlib and scipy are hundreds of thousands of objects that live as long as the
@@ -126,15 +136,36 @@ def _run(section: Section, params: StageParameters) -> SectionOutput:
     imports a collection clears what earlier sections left, and ``gc.freeze`` moves the
     rest, the modules, out of the collector's reach (nothing that is garbage is frozen).
     """
-    build = section.build.resolve() if isinstance(section.build, Deferred) else section.build
+    build = build.resolve() if isinstance(build, Deferred) else build
     gc.collect()
     gc.freeze()
     return build(params)
 
 
+def _cost(section: Section) -> float:
+    """A section's CPU seconds: its own entry, else the sum of its parts' (``key/j``)."""
+    if section.key in SECTION_COST_S or not isinstance(section.build, Parts):
+        return SECTION_COST_S.get(section.key, 0.0)
+    return sum(SECTION_COST_S.get(f"{section.key}/{j}", 0.0)
+               for j in range(len(section.build.parts)))
+
+
 def _order(sections: Sequence[Section]) -> list[int]:
     """The sections' indices longest first (:data:`SECTION_COST_S`; ties in report order)."""
-    return sorted(range(len(sections)), key=lambda i: -SECTION_COST_S.get(sections[i].key, 0.0))
+    return sorted(range(len(sections)), key=lambda i: -_cost(sections[i]))
+
+
+def _tasks(sections: Sequence[Section]) -> list[tuple[int, int, Build]]:
+    """What the workers run, longest first: ``(section, part, build)``, a :class:`Parts`
+    section's parts one task each (part ``j`` costs ``SECTION_COST_S["key/j"]``)."""
+    tasks: list[tuple[float, int, int, Build]] = []
+    for i, section in enumerate(sections):
+        if isinstance(section.build, Parts):
+            tasks += [(SECTION_COST_S.get(f"{section.key}/{j}", 0.0), i, j, part)
+                      for j, part in enumerate(section.build.parts)]
+        else:
+            tasks.append((_cost(section), i, 0, section.build))
+    return [(i, j, build) for _, i, j, build in sorted(tasks, key=lambda t: -t[0])]
 
 
 def _pool(jobs: int) -> Pool:
@@ -156,16 +187,25 @@ def _computed(
         for i in order:
             done(i, sections[i].build(params))
         return
-    pool = _pool(min(jobs, len(sections)))
+    tasks = _tasks(sections)
+    pool = _pool(min(jobs, len(tasks)))
     try:
-        pending = {i: pool.apply_async(_run, (sections[i], params)) for i in order}
+        pending = {(i, j): pool.apply_async(_run, (build, params)) for i, j, build in tasks}
+        parts: dict[int, dict[int, SectionOutput]] = {}
         while pending:
-            ready = [i for i, r in pending.items() if r.ready()]
+            ready = [key for key, r in pending.items() if r.ready()]
             if not ready:
                 next(iter(pending.values())).wait(0.02)
                 continue
-            for i in ready:
-                done(i, pending.pop(i).get())
+            for i, j in ready:
+                out = pending.pop((i, j)).get()
+                build = sections[i].build
+                if not isinstance(build, Parts):
+                    done(i, out)
+                    continue
+                parts.setdefault(i, {})[j] = out
+                if len(parts[i]) == len(build.parts):  # the section whole: merged in order
+                    done(i, merged([parts[i][k] for k in range(len(build.parts))]))
         pool.close()
     finally:
         pool.terminate()

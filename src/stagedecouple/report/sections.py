@@ -16,7 +16,7 @@ Adding a section is one template file plus one data function, and one entry in
 from __future__ import annotations
 
 import io
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -134,6 +134,63 @@ class Deferred:
         return self.resolve()(params)
 
 
+def merged(outputs: Sequence[SectionOutput]) -> SectionOutput:
+    """One section's output from its parts': the contexts joined, figures and files in order.
+
+    Parameters
+    ----------
+    outputs : sequence of SectionOutput
+        The parts' outputs, in the order their figures are shown; their context keys
+        must differ.
+
+    Raises
+    ------
+    ValueError
+        Two parts set one context key.
+
+    Examples
+    --------
+    >>> merged([SectionOutput({"a": 1}), SectionOutput({"b": 2})]).context
+    {'a': 1, 'b': 2}
+    """
+    context: dict[str, Any] = {}
+    for out in outputs:
+        common = set(context) & set(out.context)
+        if common:
+            raise ValueError(f"two parts of a section set {sorted(common)}")
+        context.update(out.context)
+    return SectionOutput(context, tuple(f for o in outputs for f in o.figures),
+                         tuple(f for o in outputs for f in o.files))
+
+
+@dataclass(frozen=True)
+class Parts:
+    """A data function in parts that need nothing of each other, run side by side.
+
+    Called, it runs the parts in turn and returns :func:`merged` of their outputs;
+    :func:`~stagedecouple.report.reproduce.reproduce` with workers runs each part as
+    a task of its own and merges them the same way, so a long section need not hold
+    one worker while the other waits.
+
+    Parameters
+    ----------
+    parts : tuple of callable
+        ``build(params) -> SectionOutput`` each (module-level or :class:`Deferred`).
+
+    Examples
+    --------
+    >>> both = Parts((Deferred("stagedecouple.report.paper", "assumptions_section"),
+    ...               Deferred("stagedecouple.report.paper", "stage_section")))
+    >>> "parameters" in both(StageParameters()).context
+    True
+    """
+
+    parts: tuple[Build, ...]
+
+    def __call__(self, params: StageParameters) -> SectionOutput:
+        return merged([part(params) for part in self.parts])
+
+
 @dataclass(frozen=True)
 class Section:
     """One section of the report.
@@ -145,8 +202,8 @@ class Section:
     title : str
         Its heading, listed in the table of contents.
     build : callable
-        ``build(params) -> SectionOutput``, a module-level function or a
-        :class:`Deferred` one (it may run in another process).
+        ``build(params) -> SectionOutput``, a module-level function, a
+        :class:`Deferred` one or :class:`Parts` of them (it may run in another process).
     progress : str
         What the progress line says when it is done.
     """
