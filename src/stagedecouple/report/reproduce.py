@@ -85,8 +85,8 @@ SECTIONS: tuple[Section, ...] = (
 :data:`SECTION_COST_S`)."""
 
 SECTION_COST_S: dict[str, float] = {
-    "adaptive/0": 1.0, "adaptive/1": 2.7, "fig8_measured": 1.6, "robust": 1.4, "loop": 0.95,
-    "scan": 0.8, "fig8": 0.55, "costs": 0.32, "fig6": 0.24, "table2": 0.2,
+    "adaptive/1": 4.4, "fig8_measured": 1.6, "robust": 1.45, "loop": 0.97, "adaptive/0": 0.85,
+    "scan": 0.83, "fig8": 0.58, "costs": 0.31, "fig6": 0.24, "table2": 0.2,
 }
 """CPU seconds of each section on one core, ``key/j`` for part ``j`` of a :class:`Parts`
 section (``benchmarks/bench_reproduce.py`` measures them; a section not listed counts as
