@@ -312,7 +312,7 @@ def adaptive_scenario(
 
     Examples
     --------
-    >>> from stagedecouple.studies.adaptive import ScenarioSettings
+    >>> from stagedecouple.figures.adaptive import ScenarioSettings  # the studies' settings
     >>> run, figs = adaptive_scenario(scenario=ScenarioSettings(moves=2), retune=False)
     >>> [name for name, _, _ in figs]
     ['adaptive_peaks', 'adaptive_estimate']
@@ -359,7 +359,7 @@ def adaptive_table(
 
     Examples
     --------
-    >>> from stagedecouple.studies.adaptive import ScenarioSettings
+    >>> from stagedecouple.figures.adaptive import ScenarioSettings  # the studies' settings
     >>> rows, table, goals, (name, _, _) = adaptive_table(
     ...     scenario=ScenarioSettings(moves=2), n_samples=2, retune_samples=0,
     ...     worst_search=False)
