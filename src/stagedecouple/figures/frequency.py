@@ -43,6 +43,7 @@ from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid
 from stagedecouple.errors import InputError
 from stagedecouple.figures.style import (
+    DPI,
     MODEL_STYLE,
     drive_styles,
     legend_label,
@@ -69,9 +70,6 @@ FIGURE8_HEIGHTS = (0.0, -0.015, -0.033, -0.051)
 FIGURE8_HYBRID = (0.0, -0.051)
 """The (low, high) heights of the hybrid drive of Fig. 8 for Table I, in metres; the
 figures use the stage's own CoG (``L_g2``) as the high one."""
-
-DPI = 150
-"""Resolution of the PNG files written by :func:`save_figure`."""
 
 ENTRIES = ("g11", "g12", "g21", "g22")
 
@@ -204,9 +202,13 @@ class FigureData:
         'x_m\\n0.5\\n'
         """
         buffer = io.StringIO()
-        writer = csv.writer(buffer, lineterminator="\n")
-        writer.writerow(self.columns)
-        writer.writerows([repr(v) for v in row] for row in self.values.tolist())
+        csv.writer(buffer, lineterminator="\n").writerow(self.columns)
+        # the values are floats, whose repr never needs quoting: the rows the csv
+        # writer would write, joined directly (a third of the time)
+        rows = self.values.tolist()
+        if rows:
+            buffer.write("\n".join([",".join(map(repr, row)) for row in rows]))
+            buffer.write("\n")
         return buffer.getvalue()
 
 

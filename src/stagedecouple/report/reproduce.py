@@ -15,6 +15,7 @@ one HTML file can be mailed, and links every CSV and figure beside it.
 
 from __future__ import annotations
 
+import gc
 import multiprocessing
 import os
 import signal
@@ -24,58 +25,73 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from multiprocessing.pool import Pool
 from pathlib import Path
-from typing import IO
+from typing import IO, TYPE_CHECKING
 
 from stagedecouple.io.atomic import building_folder, check_output_folder, write_atomic
 from stagedecouple.io.manifest import MANIFEST_NAME, tool_version
 from stagedecouple.model.parameters import StageParameters, save_stage
-from stagedecouple.report.adaptive import adaptive_report_section
-from stagedecouple.report.beyond import costs_section, robust_section, scan_section
-from stagedecouple.report.html import Page, render_report
-from stagedecouple.report.loop import loop_section
-from stagedecouple.report.paper import (
-    assumptions_section,
-    fig6_section,
-    fig8_measured_section,
-    fig8_section,
-    stage_section,
-    table2_section,
+from stagedecouple.report.sections import (
+    Build,
+    Deferred,
+    Parts,
+    PrintedTable,
+    Section,
+    SectionOutput,
+    merged,
 )
-from stagedecouple.report.sections import Section, SectionOutput
-from stagedecouple.studies.paper import Table2
+
+if TYPE_CHECKING:
+    from stagedecouple.report.html import Page
 
 Progress = Callable[[int, int, str], None]
 """``progress(step, total, what)``, called as each step is done (the last, report.html,
 before it is written)."""
 
+def _in(module: str, name: str) -> Deferred:
+    """The data function ``name`` of ``stagedecouple.report.<module>``, imported when run."""
+    return Deferred(f"stagedecouple.report.{module}", name)
+
+
 SECTIONS: tuple[Section, ...] = (
-    Section("stage", "Stage parameters", stage_section, "stage parameters"),
-    Section("fig6", "Fig. 6: g21 over the actuation height", fig6_section,
+    Section("stage", "Stage parameters", _in("paper", "stage_section"), "stage parameters"),
+    Section("fig6", "Fig. 6: g21 over the actuation height", _in("paper", "fig6_section"),
             "Fig. 6 (g21 over the actuation height)"),
-    Section("fig8", "Fig. 8 (model): all four transfer functions", fig8_section,
-            "Fig. 8 (model, all g_ij)"),
-    Section("fig8_measured", "Fig. 8 measured: the virtual experiment", fig8_measured_section,
+    Section("fig8", "Fig. 8 (model): all four transfer functions",
+            _in("paper", "fig8_section"), "Fig. 8 (model, all g_ij)"),
+    Section("fig8_measured", "Fig. 8 measured: the virtual experiment",
+            _in("paper", "fig8_measured_section"),
             "Fig. 8 measured (virtual experiment, five drives)"),
-    Section("table2", "Fig. 10 and Table II: the 100 µm step test", table2_section,
-            "Table II and Fig. 10 (step tests)"),
+    Section("table2", "Fig. 10 and Table II: the 100 µm step test",
+            _in("paper", "table2_section"), "Table II and Fig. 10 (step tests)"),
     Section("loop", "Loop analysis: margins of the sampled loop, S, T, interaction",
-            loop_section, "loop analysis (sampled margins, S, T, interaction)"),
+            _in("loop", "loop_section"), "loop analysis (sampled margins, S, T, interaction)"),
     Section("costs", "Beyond the paper: exact decoupling and higher-order filters",
-            costs_section, "beyond: exact drive and filter orders 1-4 (g21, step tests)"),
-    Section("scan", "Beyond the paper: the scan test", scan_section,
+            _in("beyond", "costs_section"),
+            "beyond: exact drive and filter orders 1-4 (g21, step tests)"),
+    Section("scan", "Beyond the paper: the scan test", _in("beyond", "scan_section"),
             "beyond: scan test (CoR, CoG, hybrid, exact)"),
-    Section("robust", "Beyond the paper: robustness to model error", robust_section,
+    Section("robust", "Beyond the paper: robustness to model error",
+            _in("beyond", "robust_section"),
             "beyond: robust design and comparison (Monte Carlo, worst case)"),
     Section("adaptive", "Beyond the paper: the CoG moves, the drive follows (adaptive hybrid)",
-            adaptive_report_section, "beyond: adaptive hybrid (online CoG estimate)"),
-    Section("assumptions", "Assumptions", assumptions_section, "assumptions"),
+            Parts((_in("adaptive", "adaptive_scenario_part"),
+                   _in("adaptive", "adaptive_table_part"))),
+            "beyond: adaptive hybrid (online CoG estimate)"),
+    Section("assumptions", "Assumptions", _in("paper", "assumptions_section"), "assumptions"),
 )
 """The report's sections, in the order shown. Adding one: a data function returning a
 :class:`~stagedecouple.report.sections.SectionOutput`, a template
-``templates/sections/<key>.html.j2``, and an entry here."""
+``templates/sections/<key>.html.j2``, and an entry here (and its cost in
+:data:`SECTION_COST_S`)."""
 
-_LONGEST_FIRST = ("robust", "adaptive", "fig8_measured", "loop", "table2", "costs", "fig8", "scan")
-"""Sections by decreasing cost, so that two workers finish together."""
+SECTION_COST_S: dict[str, float] = {
+    "adaptive/1": 6.0, "fig8_measured": 1.7, "robust": 1.5, "loop": 0.97, "adaptive/0": 0.9,
+    "scan": 0.83, "fig8": 0.58, "costs": 0.31, "fig6": 0.24, "table2": 0.2,
+}
+"""CPU seconds of each section on one core, ``key/j`` for part ``j`` of a :class:`Parts`
+section (``benchmarks/bench_reproduce.py`` measures them; a section not listed counts as
+free). The workers take the tasks longest first (LPT), so that two workers finish within
+about the shortest task of each other."""
 
 
 @dataclass(frozen=True)
@@ -88,13 +104,15 @@ class ReproduceResult:
         The results folder written.
     files : tuple of str
         The files written into it, relative to it.
-    table2 : Table2
-        The simulated Table II.
+    table2 : PrintedTable
+        The simulated Table II (suspended nominal model) as Markdown and JSON, the
+        forms of ``table2.md`` and of ``--json``
+        (:meth:`stagedecouple.studies.paper.Table2.to_markdown`, ``to_dict``).
     """
 
     folder: Path
     files: tuple[str, ...]
-    table2: Table2
+    table2: PrintedTable
 
 
 def _silent(step: int, total: int, what: str) -> None:
@@ -107,15 +125,47 @@ def _worker_start() -> None:
     the command line's SIGTERM-to-Ctrl-C handler and print a traceback)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    gc.freeze()  # what the worker was forked with is permanent: see _run
 
 
-def _run(section: Section, params: StageParameters) -> SectionOutput:
-    return section.build(params)
+def _run(build: Build, params: StageParameters) -> SectionOutput:
+    """In a worker: import the section's modules, then run it with them out of the collector.
+
+    matplotlib and scipy are hundreds of thousands of objects that live as long as the
+    worker; every full collection walked them all again (about 5 % of a run). After the
+    imports a collection clears what earlier sections left, and ``gc.freeze`` moves the
+    rest, the modules, out of the collector's reach (nothing that is garbage is frozen).
+    """
+    build = build.resolve() if isinstance(build, Deferred) else build
+    gc.collect()
+    gc.freeze()
+    return build(params)
+
+
+def _cost(section: Section) -> float:
+    """A section's CPU seconds: its own entry, else the sum of its parts' (``key/j``)."""
+    if section.key in SECTION_COST_S or not isinstance(section.build, Parts):
+        return SECTION_COST_S.get(section.key, 0.0)
+    return sum(SECTION_COST_S.get(f"{section.key}/{j}", 0.0)
+               for j in range(len(section.build.parts)))
 
 
 def _order(sections: Sequence[Section]) -> list[int]:
-    rank = {key: i for i, key in enumerate(_LONGEST_FIRST)}
-    return sorted(range(len(sections)), key=lambda i: rank.get(sections[i].key, len(rank)))
+    """The sections' indices longest first (:data:`SECTION_COST_S`; ties in report order)."""
+    return sorted(range(len(sections)), key=lambda i: -_cost(sections[i]))
+
+
+def _tasks(sections: Sequence[Section]) -> list[tuple[int, int, Build]]:
+    """What the workers run, longest first: ``(section, part, build)``, a :class:`Parts`
+    section's parts one task each (part ``j`` costs ``SECTION_COST_S["key/j"]``)."""
+    tasks: list[tuple[float, int, int, Build]] = []
+    for i, section in enumerate(sections):
+        if isinstance(section.build, Parts):
+            tasks += [(SECTION_COST_S.get(f"{section.key}/{j}", 0.0), i, j, part)
+                      for j, part in enumerate(section.build.parts)]
+        else:
+            tasks.append((_cost(section), i, 0, section.build))
+    return [(i, j, build) for _, i, j, build in sorted(tasks, key=lambda t: -t[0])]
 
 
 def _pool(jobs: int) -> Pool:
@@ -137,16 +187,25 @@ def _computed(
         for i in order:
             done(i, sections[i].build(params))
         return
-    pool = _pool(min(jobs, len(sections)))
+    tasks = _tasks(sections)
+    pool = _pool(min(jobs, len(tasks)))
     try:
-        pending = {i: pool.apply_async(_run, (sections[i], params)) for i in order}
+        pending = {(i, j): pool.apply_async(_run, (build, params)) for i, j, build in tasks}
+        parts: dict[int, dict[int, SectionOutput]] = {}
         while pending:
-            ready = [i for i, r in pending.items() if r.ready()]
+            ready = [key for key, r in pending.items() if r.ready()]
             if not ready:
                 next(iter(pending.values())).wait(0.02)
                 continue
-            for i in ready:
-                done(i, pending.pop(i).get())
+            for i, j in ready:
+                out = pending.pop((i, j)).get()
+                build = sections[i].build
+                if not isinstance(build, Parts):
+                    done(i, out)
+                    continue
+                parts.setdefault(i, {})[j] = out
+                if len(parts[i]) == len(build.parts):  # the section whole: merged in order
+                    done(i, merged([parts[i][k] for k in range(len(build.parts))]))
         pool.close()
     finally:
         pool.terminate()
@@ -224,6 +283,8 @@ def reproduce(
             progress(steps[0], total, sections[i].progress)
 
         _computed(params, sections, max(1, int(jobs)), done)
+        from stagedecouple.report.html import Page  # jinja2: not before the fork
+
         save_stage(params, folder / "stage.toml")
         progress(total, total, "report.html")
         names = sorted([*(p.name for p in folder.iterdir()), "report.html"])
@@ -239,6 +300,33 @@ def reproduce(
         files = tuple(sorted([*(p.name for p in folder.iterdir()), MANIFEST_NAME]))
     t2 = next(outputs[i].context["table2"] for i, s in enumerate(sections) if s.key == "table2")
     return ReproduceResult(target, files, t2)
+
+
+def render_report(page: Page, sections: Sequence[tuple[Section, SectionOutput]]) -> str:
+    """:func:`stagedecouple.report.html.render_report`, jinja2 imported when it is called.
+
+    ``reproduce`` calls it after the workers: the parent imports no template engine
+    before it forks them.
+
+    Parameters
+    ----------
+    page : Page
+        What the page states about the run.
+    sections : sequence of (Section, SectionOutput)
+        The sections in the order shown, each with its data.
+
+    Examples
+    --------
+    >>> from stagedecouple.report.html import Page
+    >>> page = Page(version="0", command="stagedecouple reproduce --out r",
+    ...             generated="2026-01-01 00:00:00 UTC", stage="Table I", files=())
+    >>> stage = next(s for s in SECTIONS if s.key == "stage")
+    >>> "<html" in render_report(page, [(stage, stage.build(StageParameters()))])
+    True
+    """
+    from stagedecouple.report.html import render_report as render
+
+    return render(page, sections)
 
 
 def _writer(data: bytes) -> Callable[[IO[bytes]], object]:

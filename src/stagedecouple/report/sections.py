@@ -16,15 +16,16 @@ Adding a section is one template file plus one data function, and one entry in
 from __future__ import annotations
 
 import io
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
-
-from stagedecouple.figures.frequency import DPI, FigureData
 from stagedecouple.model.parameters import StageParameters
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from stagedecouple.figures.frequency import FigureData
 
 
 @dataclass(frozen=True)
@@ -97,6 +98,100 @@ Build = Callable[[StageParameters], SectionOutput]
 
 
 @dataclass(frozen=True)
+class Deferred:
+    """A data function named by its module and name, imported when it is first called.
+
+    :data:`~stagedecouple.report.reproduce.SECTIONS` names its data functions this way
+    so that importing the report imports none of them (nor matplotlib and scipy behind
+    them): the command starts its worker processes at once and each imports only what
+    its own sections need. It pickles as two strings, so it runs in a spawned worker too.
+
+    Parameters
+    ----------
+    module : str
+        The module, ``"stagedecouple.report.paper"``.
+    name : str
+        The function in it, ``"stage_section"``.
+
+    Examples
+    --------
+    >>> build = Deferred("stagedecouple.report.paper", "stage_section")
+    >>> sorted(build(StageParameters()).context)
+    ['parameters']
+    """
+
+    module: str
+    name: str
+
+    def resolve(self) -> Build:
+        """The function itself (its module imported now)."""
+        import importlib
+
+        build: Build = getattr(importlib.import_module(self.module), self.name)
+        return build
+
+    def __call__(self, params: StageParameters) -> SectionOutput:
+        return self.resolve()(params)
+
+
+def merged(outputs: Sequence[SectionOutput]) -> SectionOutput:
+    """One section's output from its parts': the contexts joined, figures and files in order.
+
+    Parameters
+    ----------
+    outputs : sequence of SectionOutput
+        The parts' outputs, in the order their figures are shown; their context keys
+        must differ.
+
+    Raises
+    ------
+    ValueError
+        Two parts set one context key.
+
+    Examples
+    --------
+    >>> merged([SectionOutput({"a": 1}), SectionOutput({"b": 2})]).context
+    {'a': 1, 'b': 2}
+    """
+    context: dict[str, Any] = {}
+    for out in outputs:
+        common = set(context) & set(out.context)
+        if common:
+            raise ValueError(f"two parts of a section set {sorted(common)}")
+        context.update(out.context)
+    return SectionOutput(context, tuple(f for o in outputs for f in o.figures),
+                         tuple(f for o in outputs for f in o.files))
+
+
+@dataclass(frozen=True)
+class Parts:
+    """A data function in parts that need nothing of each other, run side by side.
+
+    Called, it runs the parts in turn and returns :func:`merged` of their outputs;
+    :func:`~stagedecouple.report.reproduce.reproduce` with workers runs each part as
+    a task of its own and merges them the same way, so a long section need not hold
+    one worker while the other waits.
+
+    Parameters
+    ----------
+    parts : tuple of callable
+        ``build(params) -> SectionOutput`` each (module-level or :class:`Deferred`).
+
+    Examples
+    --------
+    >>> both = Parts((Deferred("stagedecouple.report.paper", "assumptions_section"),
+    ...               Deferred("stagedecouple.report.paper", "stage_section")))
+    >>> "parameters" in both(StageParameters()).context
+    True
+    """
+
+    parts: tuple[Build, ...]
+
+    def __call__(self, params: StageParameters) -> SectionOutput:
+        return merged([part(params) for part in self.parts])
+
+
+@dataclass(frozen=True)
 class Section:
     """One section of the report.
 
@@ -107,8 +202,8 @@ class Section:
     title : str
         Its heading, listed in the table of contents.
     build : callable
-        ``build(params) -> SectionOutput``, a module-level function (it may run in
-        another process).
+        ``build(params) -> SectionOutput``, a module-level function, a
+        :class:`Deferred` one or :class:`Parts` of them (it may run in another process).
     progress : str
         What the progress line says when it is done.
     """
@@ -119,6 +214,40 @@ class Section:
     progress: str
 
 
+@dataclass(frozen=True)
+class PrintedTable:
+    """A table as the command line prints it: its Markdown and its JSON form.
+
+    What a worker sends back instead of the object it came from (Table II of the
+    report), so that the process writing the folder need not import the modules
+    that computed it.
+
+    Parameters
+    ----------
+    markdown : str
+        ``to_markdown()`` of the table.
+    data : mapping
+        ``to_dict()`` of the table (JSON types only).
+
+    Examples
+    --------
+    >>> t = PrintedTable("| a |\\n", {"a": 1.0})
+    >>> t.to_markdown(), t.to_dict()
+    ('| a |\\n', {'a': 1.0})
+    """
+
+    markdown: str
+    data: Mapping[str, Any]
+
+    def to_markdown(self) -> str:
+        """The Markdown table."""
+        return self.markdown
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form (a copy)."""
+        return dict(self.data)
+
+
 class _Tabular(Protocol):
     """Anything with a CSV and a Markdown form (:class:`~stagedecouple.io.tables.Table`, …)."""
 
@@ -127,13 +256,22 @@ class _Tabular(Protocol):
     def to_markdown(self) -> str: ...
 
 
+PNG_COMPRESS_LEVEL = 3
+"""zlib level of the report's PNG files: with the alpha channel dropped (see
+:func:`render_png`) level 3 encodes in about 60 % of the time of matplotlib's RGBA at
+level 6 and the files are still a few per cent smaller; the pixels are the same."""
+
+
 def render_png(fig: Figure) -> bytes:
-    """The figure as PNG bytes at :data:`~stagedecouple.figures.frequency.DPI`.
+    """The figure as PNG bytes at :data:`~stagedecouple.figures.style.DPI`.
 
     The same pixels as ``fig.savefig(..., dpi=DPI)``, drawn once instead of twice:
     ``savefig`` of a figure with a layout engine draws it once without rendering to
     lay it out and then again; here the layout is computed at the output resolution
     and the figure drawn once (the figure keeps that layout, its engine set to none).
+    An opaque figure (every alpha 255, as the report's white ones are) is written as
+    RGB rather than RGBA, at :data:`PNG_COMPRESS_LEVEL`: the same colours, a quarter
+    less to compress. The PNG keeps matplotlib's ``Software`` text and the DPI.
 
     Parameters
     ----------
@@ -142,19 +280,44 @@ def render_png(fig: Figure) -> bytes:
 
     Examples
     --------
+    >>> from matplotlib.figure import Figure
     >>> fig = Figure(figsize=(1, 1), layout="constrained")
     >>> _ = fig.subplots().plot([0, 1])
-    >>> render_png(fig)[:4], fig.get_constrained_layout()
+    >>> png = render_png(fig)
+    >>> png[:4], fig.get_constrained_layout()
     (b'\\x89PNG', False)
+    >>> import PIL.Image
+    >>> PIL.Image.open(io.BytesIO(png)).mode
+    'RGB'
     """
+    import matplotlib
+    import numpy as np
+    import PIL.Image
+    import PIL.PngImagePlugin
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from stagedecouple.figures.style import DPI
+
     fig.set_dpi(DPI)
     canvas = FigureCanvasAgg(fig)
     engine = fig.get_layout_engine()
     if engine is not None:
         engine.execute(fig)
         fig.set_layout_engine("none")
+    canvas.draw()  # type: ignore[no-untyped-call]
+    buffer_rgba = canvas.buffer_rgba()  # type: ignore[no-untyped-call]
+    rgba = np.asarray(buffer_rgba)
+    size = (rgba.shape[1], rgba.shape[0])
+    opaque = bool(rgba[..., 3].min() == 255)
+    image = PIL.Image.frombuffer("RGBA", size, buffer_rgba, "raw", "RGBA", 0, 1)
+    if opaque:
+        image = image.convert("RGB")  # PIL's copy: a quarter of numpy's strided one
+    info = PIL.PngImagePlugin.PngInfo()
+    info.add_text("Software", f"Matplotlib version{matplotlib.__version__}, "
+                              "https://matplotlib.org/")
     buffer = io.BytesIO()
-    canvas.print_png(buffer)  # type: ignore[no-untyped-call]
+    image.save(buffer, format="png", pnginfo=info, dpi=(fig.dpi, fig.dpi),
+               compress_level=PNG_COMPRESS_LEVEL)
     return buffer.getvalue()
 
 
@@ -172,6 +335,8 @@ def figure_file(name: str, pair: tuple[Figure, FigureData], caption: str = "") -
 
     Examples
     --------
+    >>> from matplotlib.figure import Figure
+    >>> from stagedecouple.figures.frequency import FigureData
     >>> fig = Figure(figsize=(1, 1))
     >>> f = figure_file("a", (fig, FigureData.from_columns({"x": [1.0]})), "A line.")
     >>> [o.name for o in f.files], f.csv
