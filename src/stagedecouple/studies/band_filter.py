@@ -29,9 +29,9 @@ it is sampled:
 
 The filter is a chain of n first-order lags ``λ/(s + λ)`` (states ``z_1 … z_n``,
 ``z_n = F u``), so every state has the signal's size; ``s F u = λ (z_{n−1} − z_n)``
-and ``s² F u = λ² (z_{n−2} − 2 z_{n−1} + z_n)``. It is evaluated as FIR numerators
-and first-order sections (:func:`scipy.signal.lfilter`): a transfer function of n
-coinciding poles near 1 would lose digits.
+and ``s² F u = λ² (z_{n−2} − 2 z_{n−1} + z_n)``. It is evaluated state by state,
+each a first-order section (:func:`scipy.signal.lfilter`) driven by the states
+before it: a transfer function of n coinciding poles near 1 would lose digits.
 """
 
 from __future__ import annotations
@@ -150,32 +150,6 @@ class BandLimit:
         return phi, g0, (np.zeros(n) if hold == "zoh" else g1)
 
 
-def _state_numerators(band: BandLimit, dt: float, hold: Hold) -> tuple[float, list[FloatArray]]:
-    """The pole ``p = e^(−λT)`` and the FIR numerators ``N_j`` of ``u → z_j = N_j / (1 − p z⁻¹)^j``.
-
-    State j of the chain depends on the first j states only, so its sampled
-    transfer function has the j-fold pole p; ``N_j`` (length j + 1) is its impulse
-    response times ``(1 − p z⁻¹)^j``, the impulse response taken from the exact
-    recursion of :meth:`BandLimit.sampled`.
-    """
-    n = band.order
-    phi, g0, g1 = band.sampled(dt, hold)
-    p = math.exp(-band.rate * dt)
-    u = np.zeros(n + 2)
-    u[0] = 1.0
-    z = g1.copy()  # z[0]: the hold's ramp from rest (u[−1] = 0) to u[0]
-    h = [z]
-    for k in range(n + 1):
-        z = phi @ z + g0 * u[k] + g1 * (u[k + 1] - u[k])
-        h.append(z)
-    impulse = np.array(h)  # [k, state]
-    nums = []
-    for j in range(1, n + 1):
-        den = np.poly(np.full(j, p))
-        nums.append(np.convolve(impulse[:, j - 1], den)[:j + 1])
-    return p, nums
-
-
 def _outputs_of_states(band: BandLimit, states: dict[int, FloatArray]) -> FloatArray:
     """``(F u, s F u, s² F u)``, ``[..., 3, K]``, from the chain's last three states."""
     n = band.order
@@ -188,8 +162,8 @@ def filter_bank(x: ArrayLike, dt: float, band: BandLimit, hold: Hold) -> FloatAr
 
     ``hold="zoh"`` for a held command (exact), ``"foh"`` for a sampled sensor
     signal (linear between samples; :func:`intersample_correction` adds what
-    that misses). Each state is its FIR numerator followed by j first-order
-    sections ``1/(1 − p z⁻¹)``.
+    that misses). The chain of lags is run state by state, each a first-order
+    section (:func:`_chain_response`).
 
     Parameters
     ----------
@@ -209,14 +183,13 @@ def filter_bank(x: ArrayLike, dt: float, band: BandLimit, hold: Hold) -> FloatAr
     array([1., 0., 0.])
     """
     data = np.asarray(x, dtype=float)
-    n = band.order
-    p, nums = _state_numerators(band, dt, hold)
-    states = {}
-    for j in (n - 2, n - 1, n):
-        y = signal.lfilter(nums[j - 1], [1.0], data, axis=-1)
-        for _ in range(j):
-            y = signal.lfilter([1.0], [1.0, -p], y, axis=-1)
-        states[j] = y
+    phi, g0, g1 = band.sampled(dt, hold)
+    # z[k] = Φ z[k−1] + g0 x[k−1] + g1 (x[k] − x[k−1]), at rest before the record (x[−1] = 0);
+    # the chain's response e[k+1] = Φ e[k] + r[k] to r[k] = that drive is z[k] = e[k+1]
+    before = np.concatenate([np.zeros((*data.shape[:-1], 1)), data[..., :-1]], axis=-1)
+    drive = g0[:, None] * before[..., None, :] + g1[:, None] * (data - before)[..., None, :]
+    drive = np.concatenate([drive, np.zeros((*drive.shape[:-1], 1))], axis=-1)
+    states = {j: z[..., 1:] for j, z in _chain_response(phi, drive).items()}
     return _outputs_of_states(band, states)
 
 

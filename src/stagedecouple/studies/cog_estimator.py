@@ -109,6 +109,10 @@ X_COEFFICIENTS = ("M_t", "b_theta", "C_x1", "c_theta", "K_x1", "k_theta")
 ERROR_LAGS = 3.0
 """The equation error's correlation length, in ``n/λ`` (:meth:`EstimatorSettings.error_lags`)."""
 
+REFINE_BELOW = 1e-3
+"""A window's model this close to the one its correction used (the largest relative change
+of the plant's A and B) changes the correction by about 1e-3 of itself: it is not redone."""
+
 Intersample = Literal["model", "linear"]
 """How the sensors are taken between samples: the learnt model's motion, or linear."""
 
@@ -161,8 +165,10 @@ class EstimatorSettings:
         (:func:`~stagedecouple.studies.band_filter.intersample_correction`), or
         linear (the first-order hold alone, a bias of ``O((ωT)²)``).
     refinements : int
-        How many times a window's correction is recomputed from the estimate the
-        window itself gives (0 to 3; with ``intersample="model"``).
+        How many times, at most, a window's correction is recomputed from the
+        estimate the window itself gives (0 to 3; with ``intersample="model"``);
+        not when that estimate's model is within :data:`REFINE_BELOW` of the one
+        the correction used.
     min_excitation : float
         A window is used only if the RMS of its filtered f_x exceeds this fraction
         of ``force_scale_n``.
@@ -439,7 +445,7 @@ def rls_init(prior: ArrayLike, scale: float, prior_weight: float = 1.0,
 
 def rls_update(state: RLSState, phi: ArrayLike, y: ArrayLike, forgetting: float,
                use: ArrayLike | None = None, discount: ArrayLike = 1.0,
-               lags: int | None = 0) -> RLSState:
+               lags: int = 0) -> RLSState:
     """A window of K samples added with per-sample forgetting ``λ``: the RLS recursion at once.
 
     ``R ← λ^K (R − R₀) + R₀ + Σ_k λ^(K−1−k) φ̃_k φ̃_kᵀ`` (the prior ``R₀`` is not
@@ -464,9 +470,8 @@ def rls_update(state: RLSState, phi: ArrayLike, y: ArrayLike, forgetting: float,
     discount : array_like, shape (...), optional
         A further factor on the old data's weight (a detected change: see
         :meth:`CoGEstimator.update`); 1 by default.
-    lags : int or None
-        The equation error's correlation length, samples (0: white); None leaves
-        the score as it was (an intermediate estimate whose covariance is not used).
+    lags : int
+        The equation error's correlation length, samples (0: white).
 
     Examples
     --------
@@ -488,13 +493,10 @@ def rls_update(state: RLSState, phi: ArrayLike, y: ArrayLike, forgetting: float,
     info = (decay[..., None, None] * (state.information - w0 * eye) + w0 * eye
             + weighted @ phi_n)
     moment = (decay[..., None] * (state.moment - w0) + w0 + (weighted @ y_n[..., None])[..., 0])
-    if lags is None:
-        score = state.score
-    else:
-        coefficients = np.linalg.solve(info, moment[..., None])  # [..., p, 1]
-        error = y_n - (phi_n @ coefficients)[..., 0]
-        score = (decay[..., None, None] ** 2 * state.score
-                 + long_run_score(phi_n * (w * error)[..., None], lags))
+    coefficients = np.linalg.solve(info, moment[..., None])  # [..., p, 1]
+    error = y_n - (phi_n @ coefficients)[..., 0]
+    score = (decay[..., None, None] ** 2 * state.score
+             + long_run_score(phi_n * (w * error)[..., None], lags))
     if use is not None:
         keep = ~np.asarray(use, dtype=bool)
         info = np.where(keep[..., None, None], state.information, info)
@@ -739,19 +741,21 @@ class CoGEstimator:
         sensors, commands = _filtered(measured, held, dt, cfg.band)
         if cfg.intersample == "linear":
             return self._with(_regression(sensors, commands), dt)
+        model = self.model(dt)
         after = self
-        for last in [False] * cfg.refinements + [True]:
-            between = intersample_correction(after.model(dt), measured, held, dt, cfg.band)
-            after = self._with(_regression(sensors + between, commands), dt, score=last)
+        for _ in range(1 + cfg.refinements):
+            between = intersample_correction(model, measured, held, dt, cfg.band)
+            after = self._with(_regression(sensors + between, commands), dt)
+            learnt = after.model(dt)
+            if _model_change(model, learnt) < REFINE_BELOW:
+                break  # the window's own model would give the same correction
+            model = learnt
         return after
 
-    def _with(self, reg: Regression, dt: float, score: bool = True) -> CoGEstimator:
-        """The estimator after the window ``reg``: change detection, then the RLS update.
-
-        ``score=False`` skips the standard errors' part (an intermediate estimate).
-        """
+    def _with(self, reg: Regression, dt: float) -> CoGEstimator:
+        """The estimator after the window ``reg``: change detection, then the RLS update."""
         cfg = self.settings
-        lags = cfg.error_lags(dt) if score else None
+        lags = cfg.error_lags(dt)
         rms = np.sqrt(np.mean(reg.x_y**2, axis=-1)) / cfg.force_scale_n
         use = rms >= cfg.min_excitation
         change = np.zeros(np.shape(use), dtype=bool)
@@ -827,6 +831,15 @@ class CoGEstimator:
                            cutoff_hz=np.asarray(cutoff, dtype=float),
                            std_L_g2=std[..., 0], std_ratio_cor=std[..., 4],
                            std_ratio_cog=std[..., 5])
+
+
+def _model_change(before: StateSpace, after: StateSpace) -> float:
+    """The largest relative change of the plants' A and B over a stack of estimators."""
+    change = 0.0
+    for m0, m1 in ((before.A, after.A), (before.B, after.B)):
+        scale = np.linalg.norm(m0, axis=(-2, -1))
+        change = max(change, float(np.max(np.linalg.norm(m1 - m0, axis=(-2, -1)) / scale)))
+    return change
 
 
 def _plant_of(stages: list[StageParameters]) -> StateSpace:
