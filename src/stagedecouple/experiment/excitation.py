@@ -20,7 +20,6 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import signal as sps
 
 from stagedecouple._checks import positive
 from stagedecouple._typing import FloatArray
@@ -207,6 +206,8 @@ class SweptSine:
 
     def signal(self) -> FloatArray:
         """The sweep, ``duration_s · sample_rate_hz`` samples."""
+        from scipy import signal as sps  # here: scipy.signal costs 0.7 s to import, for chirps only
+
         t = np.arange(round(self.duration_s * self.sample_rate_hz)) / self.sample_rate_hz
         sweep = sps.chirp(t, self.f_start_hz, self.duration_s, self.f_stop_hz,
                           method="logarithmic", phi=-90.0)

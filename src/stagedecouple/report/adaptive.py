@@ -4,7 +4,8 @@ The data come from :func:`stagedecouple.figures.adaptive.adaptive_section`: the
 scenario on the demonstration plant (the model's CoG 7 mm off, a payload put on
 mid-run) and the strategies over the uncertainty set of ``optimize``. To keep
 ``reproduce`` within seconds the report's table takes :data:`ADAPTIVE_SAMPLES`
-Monte Carlo stages and no worst-case search (its "worst" column is the Monte
+Monte Carlo stages adapting over :data:`ADAPTIVE_TABLE_MOVES` moves and no worst-case
+search (its "worst" column is the Monte
 Carlo maximum, and says so); ``stagedecouple adapt`` and the closing figures of
 issue 14 run the full set.
 """
@@ -14,9 +15,15 @@ from __future__ import annotations
 from stagedecouple.figures.adaptive import adaptive_scenario, adaptive_table
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.report.sections import SectionOutput, figure_file, merged, table_files
+from stagedecouple.studies.adaptive_scenario import ScenarioSettings
 
 ADAPTIVE_SAMPLES = 32
 """Monte Carlo stages of the report's adaptive-hybrid table (seed 0)."""
+
+ADAPTIVE_TABLE_MOVES = 10
+"""Moves each stage of the report's table adapts over (the scenario's default is 20; on the
+32 stages the table's numbers after 8, 10 and 20 moves agree to 0.01 µrad, and 10 moves take
+a third less time)."""
 
 
 def adaptive_report_section(params: StageParameters) -> SectionOutput:
@@ -80,9 +87,10 @@ def adaptive_table_part(params: StageParameters) -> SectionOutput:
     <function adaptive_table_part at ...>
     """
     _, table, goals, (name, fig, data) = adaptive_table(
-        params, n_samples=ADAPTIVE_SAMPLES, retune_samples=0, worst_search=False)
+        params, ScenarioSettings(moves=ADAPTIVE_TABLE_MOVES), n_samples=ADAPTIVE_SAMPLES,
+        retune_samples=0, worst_search=False)
     return SectionOutput(
-        {"table": table, "n_samples": ADAPTIVE_SAMPLES,
+        {"table": table, "n_samples": ADAPTIVE_SAMPLES, "table_moves": ADAPTIVE_TABLE_MOVES,
          "worst_over_cor": goals["worst_over_cor_nominal"],
          "worst_over_optimal": goals["worst_over_true_optimal"]},
         figures=(figure_file(name, (fig, data)),),

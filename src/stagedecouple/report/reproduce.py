@@ -85,8 +85,8 @@ SECTIONS: tuple[Section, ...] = (
 :data:`SECTION_COST_S`)."""
 
 SECTION_COST_S: dict[str, float] = {
-    "adaptive/1": 6.0, "fig8_measured": 1.7, "robust": 1.5, "loop": 0.97, "adaptive/0": 0.9,
-    "scan": 0.83, "fig8": 0.58, "costs": 0.31, "fig6": 0.24, "table2": 0.2,
+    "adaptive/1": 3.9, "fig8_measured": 1.6, "robust": 1.4, "loop": 0.96, "adaptive/0": 0.83,
+    "scan": 0.81, "fig8": 0.56, "costs": 0.29, "fig6": 0.24, "table2": 0.21,
 }
 """CPU seconds of each section on one core, ``key/j`` for part ``j`` of a :class:`Parts`
 section (``benchmarks/bench_reproduce.py`` measures them; a section not listed counts as

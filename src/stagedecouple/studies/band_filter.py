@@ -42,7 +42,6 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy import signal
 
 from stagedecouple._checks import integer, positive
 from stagedecouple._typing import FloatArray
@@ -200,6 +199,8 @@ def _chain_response(phi: FloatArray, drive: FloatArray) -> dict[int, FloatArray]
     diagonal, so state j is one first-order section driven by r_j and the states
     before it: n calls of :func:`scipy.signal.lfilter`, vectorized over the batch.
     """
+    from scipy import signal  # here: 0.7 s to import, and only the estimator needs it
+
     n = phi.shape[0]
     p = float(phi[0, 0])
     states: dict[int, FloatArray] = {}
