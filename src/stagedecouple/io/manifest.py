@@ -35,7 +35,7 @@ _TEMPORARY = re.compile(r"^\.(?P<name>.+)\.[A-Za-z0-9_]{8}\.tmp$")
 
 
 def tool_version() -> str:
-    """The version of the toolkit, :data:`stagedecouple.__version__`.
+    """The version of the toolkit, ``stagedecouple.__version__``.
 
     The package's own string, not :mod:`importlib.metadata` (which costs its import
     and a search of the installed distributions); tests/test_startup.py checks that
