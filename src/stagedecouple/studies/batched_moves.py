@@ -136,13 +136,13 @@ def peak_responses(loops: StateSpace, record: FloatArray, output: int) -> FloatA
         done += more
         if done < total:
             power = power @ power
-    h = rows @ loops.B[:, :, used]  # [N, K−1, u]: h_(i+1) = C A^i B
+    h = np.einsum("nki,niu->nuk", rows, loops.B[:, :, used])  # h_(i+1) = C A^i B, [N, u, K−1]
     u = record[used]
     size = 1 << (2 * k - 1).bit_length()
-    conv = np.fft.irfft(np.fft.rfft(h, size, axis=1)
-                        * np.fft.rfft(u.T, size, axis=0)[None], size, axis=1)  # [N, ·, u]
+    # y_k = Σ_j h_j u_(k−j), j ≥ 1: the inputs summed in the frequency domain, one inverse each
+    spectrum = np.einsum("nuf,uf->nf", np.fft.rfft(h, size, axis=-1), np.fft.rfft(u, size, axis=-1))
     y = np.zeros((n_sys, k))
-    y[:, 1:] = conv[:, :k - 1].sum(axis=-1)  # y_k = Σ_j h_j u_(k−j), j ≥ 1
+    y[:, 1:] = np.fft.irfft(spectrum, size, axis=-1)[:, :k - 1]
     y += np.einsum("nu,uk->nk", loops.D[:, output, used], u)
     return np.asarray(np.max(np.abs(y), axis=1), dtype=float)
 
