@@ -45,7 +45,7 @@ from stagedecouple.loop.timeresp import STEP_METRICS, step_test_metrics
 from stagedecouple.loop.timeresp import step_metrics as step_metrics  # the reference path
 from stagedecouple.loop.timeresp import step_signals as step_signals
 from stagedecouple.model.lti import StateSpace, is_stable, realize, tustin, zoh
-from stagedecouple.model.parameters import StageParameters, parameter_names
+from stagedecouple.model.parameters import StageParameters, parameter_names, stacked
 from stagedecouple.model.plant import compliance, plant_system
 
 __all__ = ["METRICS", "Designs", "closed_loops", "designs_from", "evaluate", "peak_g21"]
@@ -161,7 +161,7 @@ def designs_from(
     kinds = {type(d) for d in resolved}
     if len(kinds) != 1:
         raise InputError("designs_from: all drives must be of one kind")
-    stage = {k: np.array([getattr(p, k) for p in stages]) for k in parameter_names()}
+    stage = stacked(stages)
     zeros = np.zeros(len(drives))
     first = resolved[0]
     if isinstance(first, FixedHeight):

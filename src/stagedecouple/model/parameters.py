@@ -18,13 +18,13 @@ import difflib
 import math
 import os
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
 
-from stagedecouple._typing import BoolArray
+from stagedecouple._typing import BoolArray, FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.io.inputs import MIB, read_regular_file
 
@@ -229,6 +229,26 @@ def parameter_names() -> tuple[str, ...]:
     ('M_x1', 'C_x1', 'K_x1')
     """
     return tuple(f.name for f in fields(StageParameters))
+
+
+def stacked(stages: Sequence[StageParameters]) -> dict[str, FloatArray]:
+    """Every Table I value of a list of stages as one array, batch shape ``(len(stages),)``.
+
+    The form the batched face takes (:func:`stagedecouple.model.plant.plant_system`,
+    :func:`stagedecouple.model.plant.compliance`, the designs of a sweep).
+
+    Parameters
+    ----------
+    stages : sequence of StageParameters
+        The stages, SI units.
+
+    Examples
+    --------
+    >>> p = StageParameters()
+    >>> stacked([p, p.replace(L_g2=-0.06)])["L_g2"]
+    array([-0.051, -0.06 ])
+    """
+    return {k: np.array([getattr(p, k) for p in stages], dtype=float) for k in parameter_names()}
 
 
 def combine_payload(

@@ -32,7 +32,7 @@ from stagedecouple.loop.closed import (
     sampled_parts,
 )
 from stagedecouple.model.lti import StateSpace, is_stable, zoh
-from stagedecouple.model.parameters import StageParameters, parameter_names
+from stagedecouple.model.parameters import StageParameters, stacked
 from stagedecouple.model.plant import plant_system
 
 __all__ = [
@@ -163,8 +163,7 @@ def sampled_plants(stages: Sequence[StageParameters], dt: float) -> StateSpace:
     >>> sampled_plants([p, p.replace(L_g2=-0.06)], 1e-4).A.shape
     (2, 4, 4)
     """
-    arrays = {k: np.array([getattr(p, k) for p in stages], dtype=float) for k in parameter_names()}
-    return zoh(plant_system(arrays), dt)
+    return zoh(plant_system(stacked(stages)), dt)
 
 
 def controller_blocks(splits: StateSpace,

@@ -78,7 +78,7 @@ from stagedecouple._checks import integer, positive
 from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.model.lti import StateSpace
-from stagedecouple.model.parameters import StageParameters, parameter_names
+from stagedecouple.model.parameters import StageParameters, stacked
 from stagedecouple.model.plant import break_frequency_of, plant_system
 from stagedecouple.studies.band_filter import BandLimit, filter_bank, intersample_correction
 
@@ -844,8 +844,7 @@ def _model_change(before: StateSpace, after: StateSpace) -> float:
 
 def _plant_of(stages: list[StageParameters]) -> StateSpace:
     """The continuous plants of a list of stages, batch shape ``(len(stages),)``."""
-    return plant_system({k: np.array([getattr(st, k) for st in stages])
-                         for k in parameter_names()})
+    return plant_system(stacked(stages))
 
 
 def estimated_stage(pitch: ArrayLike, x: ArrayLike, nominal: StageParameters

@@ -78,6 +78,7 @@ from stagedecouple.model.parameters import (
     StageParameters,
     combine_payload,
     parameter_names,
+    stacked,
     stage_valid,
     with_payload,
 )
@@ -645,9 +646,7 @@ class StepPeaks:
 
 def _sampled_plants(stages: Sequence[StageParameters], dt: float) -> StateSpace:
     """Zero-order-hold plants of many stages at once."""
-    arrays = {k: np.array([getattr(p, k) for p in stages], dtype=float)
-              for k in parameter_names()}
-    return _sampled_plants_of(arrays, dt)
+    return _sampled_plants_of(stacked(stages), dt)
 
 
 def _sampled_plants_of(arrays: Mapping[str, FloatArray], dt: float) -> StateSpace:
@@ -1346,8 +1345,7 @@ def _g21_peaks(
     ratio = drive.ratio(drive.model, s)
     for start in range(0, len(stages), _CHUNK):
         chunk = stages[start:start + _CHUNK]
-        arrays = {k: np.array([getattr(p, k) for p in chunk], dtype=float)
-                  for k in parameter_names()}
+        arrays = stacked(chunk)
         comp = compliance(arrays, s)  # [n, 2, 2, F]
         low, high = arrays["L_fx2"][:, None], arrays["L_fx1"][:, None]
         height = low + ratio[None, :] * (high - low)
