@@ -574,7 +574,8 @@ def test_the_page_shows_the_peak_of_step_json(
     assert all(c["ms"] is not None and 0.0 < c["ms"] <= c["polled_ms"] + 50.0 for c in changes)
     last = re.fullmatch(r"last change: (\d+) ms from the control to the page drawn again "
                         r"\(round trip\)", seen["readout"] or "")
-    assert last and int(last.group(1)) == round(changes[-1]["ms"]), seen["readout"]
+    # the page writes ms.toFixed(0), which takes a half up (160.5 -> 161) where round() goes to even
+    assert last and abs(int(last.group(1)) - changes[-1]["ms"]) <= 0.5, seen["readout"]
 
     trips = [c["ms"] for c in changes]
     record_property("round_trip_ms", trips)
