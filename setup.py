@@ -1,8 +1,9 @@
 """Build the one compiled kernel (the metadata is in pyproject.toml).
 
 ``stagedecouple.loop._stepkernel`` is the fused step-test kernel
-(src/stagedecouple/loop/_stepkernel.c: C99 and the CPython buffer protocol, no
-numpy headers). ``pip install -e .`` and ``pip install .`` build it with the
+(src/stagedecouple/loop/_stepkernel*.c: C99 and the CPython buffer protocol, no
+numpy headers; one body compiled for AVX-512, AVX2 and the baseline, the widest the
+CPU has chosen at run time). ``pip install -e .`` and ``pip install .`` build it with the
 machine's C compiler; where it cannot be built (no compiler, no Python headers) the
 install goes on (``optional=True``) and the pure-numpy kernel gives the same numbers.
 """
@@ -13,7 +14,10 @@ setup(
     ext_modules=[
         Extension(
             "stagedecouple.loop._stepkernel",
-            sources=["src/stagedecouple/loop/_stepkernel.c"],
+            sources=[f"src/stagedecouple/loop/_stepkernel{unit}.c"
+                     for unit in ("", "_avx2", "_avx512")],  # one unit a vector width
+            depends=["src/stagedecouple/loop/_stepkernel.h",
+                     "src/stagedecouple/loop/_stepkernel_body.h"],
             extra_compile_args=["-O3", "-Wno-psabi"],
             optional=True,
         )

@@ -178,10 +178,11 @@ def main(argv: Sequence[str] | None = None) -> None:
                                       max(1, args.repeat // 2))
     print(f"  closed_loops:            {w_build / n * 1e6:6.1f} us a design "
           f"[{c_build / n * 1e6:.1f}]")
-    compiled = compiled_kernel() is not None
+    module = compiled_kernel()
+    built = (f"compiled kernel, {module.target() if hasattr(module, 'target') else 'one unit'}"
+             if module is not None else "NOT BUILT: numpy kernel")
     print(f"  step_test_metrics:       {w_fused / n * 1e6:6.1f} us a design "
-          f"[{c_fused / n * 1e6:.1f}] (fused, "
-          f"{'compiled kernel' if compiled else 'NOT BUILT: numpy kernel'})")
+          f"[{c_fused / n * 1e6:.1f}] (fused, {built})")
     print(f"  step_test_metrics numpy: {w_np / n * 1e6:6.1f} us a design "
           f"[{c_np / n * 1e6:.1f}] (the pure-numpy kernel, the engine before the C kernel; "
           f"{w_np / w_fused:.1f}x the compiled)")

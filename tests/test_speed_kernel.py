@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import platform
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -18,6 +22,7 @@ from stagedecouple.loop.closed import LOOP_OUTPUTS, assemble_loop
 from stagedecouple.loop.timeresp import (
     STEP_METRICS,
     STEP_SIGNALS,
+    _extremes_compiled,
     _step_recursion,
     compiled_kernel,
     fused_step_metrics,
@@ -148,6 +153,54 @@ def test_compiled_kernel_on_unstable_unsettled_and_short_tests(duration_s: float
     ref = reference_metrics(loops, -50e-6, duration_s)
     assert 0 < ref["stable"].sum() < n
     assert_same_metrics(step_test_metrics(loops, -50e-6, duration_s, kernel="c"), ref)
+
+
+def _cpu_flags() -> set[str]:
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return set()
+    return set(next((line.split(":", 1)[1].split() for line in text.splitlines()
+                     if line.startswith("flags")), []))
+
+
+@compiled
+def test_the_kernel_runs_the_widest_unit_the_cpu_has() -> None:
+    """8-wide vectors on an AVX2 machine ran 17x slower than 4-wide: the width must fit."""
+    module = compiled_kernel()
+    assert module is not None
+    flags = _cpu_flags()
+    v3 = {"avx2", "fma", "bmi1", "bmi2", "f16c", "movbe", "xsave"} <= flags
+    v4 = v3 and {"avx512f", "avx512bw", "avx512cd", "avx512dq", "avx512vl"} <= flags
+    gcc_x86_linux = platform.machine() == "x86_64" and sys.platform == "linux"
+    if not (flags and gcc_x86_linux):
+        assert module.target() == "baseline"
+    else:
+        assert module.target() == ("x86-64-v4" if v4 else "x86-64-v3" if v3 else "baseline")
+
+
+@compiled
+@pytest.mark.parametrize("rate", [10e3, None], ids=["10k", "continuous"])
+def test_every_unit_of_the_compiled_kernel_gives_the_same_numbers(rate: float | None) -> None:
+    module = compiled_kernel()
+    designs = designs_from(random_stages(24, seed=8), random_drives("hybrid2", 24, seed=8),
+                           np.linspace(8.0, 60.0, 24))
+    loops = closed_loops(designs, rate)
+    phi, gamma, c, delta, n_samples, _, _ = _step_recursion(loops, 100e-6, 0.3, 10e3,
+                                                            range(5), stability=False)
+    targets = ["baseline", "x86-64-v3", "x86-64-v4"]
+    runnable = targets[:targets.index(module.target()) + 1]
+    results = [_extremes_compiled(module, phi, gamma, c, delta, n_samples, 100e-6, 64, t)
+               for t in runnable]
+    hi, lo, x_final, last, certain = results[0]
+    scale = np.maximum(np.abs(hi), np.abs(lo))  # an output's extremes, to its peak
+    for target, (hi2, lo2, x2, last2, certain2) in zip(runnable[1:], results[1:], strict=True):
+        assert np.all(np.abs(hi2 - hi) <= 1e-12 * scale), target
+        assert np.all(np.abs(lo2 - lo) <= 1e-12 * scale), target
+        assert np.allclose(x2, x_final, rtol=1e-12, atol=0.0), target
+        assert np.array_equal(last2, last) and np.array_equal(certain2, certain), target
+    with pytest.raises(ValueError, match="target"):
+        _extremes_compiled(module, phi, gamma, c, delta, n_samples, 100e-6, 64, "mmx")
 
 
 @compiled

@@ -483,9 +483,13 @@ def _use_compiled(kernel: Kernel, n: int, p: int, block: int) -> Any | None:
 
 def _extremes_compiled(
     module: Any, phi: FloatArray, gamma: FloatArray, c: FloatArray, delta: FloatArray,
-    n_samples: int, step_m: float, block: int,
+    n_samples: int, step_m: float, block: int, target: str | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int64], BoolArray]:
-    """Extremes of every output, x at the end, last sample outside the band, certified stable."""
+    """Extremes of every output, x at the end, last sample outside the band, certified stable.
+
+    ``target`` runs a narrower unit than the widest this CPU has (``"baseline"``,
+    ``"x86-64-v3"``; the tests compare them); None the widest, ``module.target()``.
+    """
     n_sys, n = gamma.shape
     p = c.shape[1]
     hi, lo = np.empty((n_sys, p)), np.empty((n_sys, p))
@@ -497,7 +501,7 @@ def _extremes_compiled(
         np.ascontiguousarray(phi, dtype=f64), np.ascontiguousarray(gamma, dtype=f64),
         np.ascontiguousarray(c, dtype=f64), np.ascontiguousarray(delta, dtype=f64),
         n_sys, n, p, n_samples, block, float(step_m), SETTLING_BAND, hi, lo, x_final, last,
-        certain)
+        certain, *(() if target is None else (target,)))
     return hi, lo, x_final, last, certain.astype(bool)
 
 

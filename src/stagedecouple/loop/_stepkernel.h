@@ -1,0 +1,46 @@
+/* What the units of the compiled step-test kernel share: sizes, the arguments, the entry points.
+ *
+ * The kernel body (_stepkernel_body.h) is compiled three times: for x86-64-v4 (AVX-512,
+ * _stepkernel_avx512.c), for x86-64-v3 (AVX2 and FMA, _stepkernel_avx2.c) and for the
+ * baseline of the compiler's target (_stepkernel.c, which also chooses among them at run
+ * time). The two x86 units are GCC on x86-64 Linux only; elsewhere they compile to nothing
+ * and the baseline runs.
+ */
+#ifndef STAGEDECOUPLE_STEPKERNEL_H
+#define STAGEDECOUPLE_STEPKERNEL_H
+
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define MAX_M 40     /* states + 1 */
+#define MAX_P 8      /* outputs */
+#define MAX_MP 40    /* MAX_M rounded up to every VW (2, 4, 8) */
+
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define STEPKERNEL_X86 1
+#else
+#define STEPKERNEL_X86 0
+#endif
+
+/* the step test of N loops x[k+1] = phi x[k] + gamma, y[k] = c x[k] + delta over K samples in
+   blocks of L, and where its five results go (p outputs; step and band: the settling test) */
+struct step_args {
+    const double *phi, *gamma, *c, *delta;
+    Py_ssize_t N, n, p, L;
+    long long K;
+    double step, band;
+    double *hi, *lo, *x_final;
+    long long *last;
+    unsigned char *certain;
+};
+
+int stepkernel_run_base(const struct step_args *a);
+#if STEPKERNEL_X86
+int stepkernel_run_avx2(const struct step_args *a);
+int stepkernel_run_avx512(const struct step_args *a);
+#endif
+
+#endif

@@ -1,0 +1,11 @@
+/* The step-test kernel for AVX-512 (x86-64-v4): vectors of 8 doubles. */
+#include "_stepkernel.h"
+
+#if STEPKERNEL_X86
+#pragma GCC target("arch=x86-64-v4")
+#define VW 8
+#define RUN_NAME stepkernel_run_avx512
+#include "_stepkernel_body.h"
+#else
+typedef int stepkernel_avx512_unused; /* not x86-64 GCC: the baseline runs */
+#endif
