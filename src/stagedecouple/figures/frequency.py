@@ -28,6 +28,7 @@ import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib import rcParams
@@ -503,7 +504,8 @@ def bode_figure(
             axes.append(ax_coh)
             r, c = int(name[1]) - 1, int(name[2]) - 1
             for i in range(n):
-                ax_coh.plot(f, coh[i, r, c], **{**styles[i], "marker": None, "linewidth": 0.9})
+                thin: dict[str, Any] = {**styles[i], "marker": None, "linewidth": 0.9}
+                ax_coh.plot(f, coh[i, r, c], **thin)
                 columns[f"{name}_{slugs[i]}_coherence"] = coh[i, r, c]
             ax_coh.set_ylim(-0.05, 1.05)
             ax_coh.set_yticks([0.0, 0.5, 1.0])
