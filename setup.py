@@ -1,4 +1,4 @@
-"""Build the one compiled kernel (the metadata is in pyproject.toml).
+"""Build the two compiled kernels (the metadata is in pyproject.toml).
 
 ``stagedecouple.loop._stepkernel`` is the fused step-test kernel
 (src/stagedecouple/loop/_stepkernel*.c: C99 and the CPython buffer protocol, no
@@ -6,6 +6,10 @@ numpy headers; one body compiled for AVX-512, AVX2 and the baseline, the widest 
 CPU has chosen at run time). ``pip install -e .`` and ``pip install .`` build it with the
 machine's C compiler; where it cannot be built (no compiler, no Python headers) the
 install goes on (``optional=True``) and the pure-numpy kernel gives the same numbers.
+
+``stagedecouple.studies._lag`` is the online estimator's first-order lag
+(``y[k] = p y[k-1] + v[k-1]``, scipy.signal.lfilter's section, without importing
+scipy.signal); numpy computes it by blocks where it is not built.
 """
 
 from setuptools import Extension, setup
@@ -20,6 +24,12 @@ setup(
                      "src/stagedecouple/loop/_stepkernel_body.h"],
             extra_compile_args=["-O3", "-Wno-psabi"],
             optional=True,
-        )
+        ),
+        Extension(  # the estimator's first-order lag, without importing scipy.signal
+            "stagedecouple.studies._lag",
+            sources=["src/stagedecouple/studies/_lag.c"],
+            extra_compile_args=["-O3"],
+            optional=True,
+        ),
     ]
 )

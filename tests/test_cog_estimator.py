@@ -41,7 +41,13 @@ from stagedecouple.model.lti import StateSpace, zoh
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import plant_state_space
 from stagedecouple.studies.adaptive_scenario import ScenarioSettings, move_inputs
-from stagedecouple.studies.band_filter import BandLimit, filter_bank, intersample_correction
+from stagedecouple.studies.band_filter import (
+    BandLimit,
+    _compiled_lag,
+    filter_bank,
+    intersample_correction,
+    lag,
+)
 from stagedecouple.studies.batched_moves import (
     controller_blocks,
     measured_signals,
@@ -212,6 +218,21 @@ def test_filter_bank_is_exact_for_a_held_signal_and_its_derivatives() -> None:
     assert ramp[0, -1] == pytest.approx(t[-1] - 4 / lam, rel=1e-9)
     assert ramp[1, -1] == pytest.approx(1.0, rel=1e-9)
     assert abs(ramp[2, -1]) < 1e-9
+
+
+@pytest.mark.parametrize("p", [0.5, 0.99, 0.99999, -0.3])
+def test_the_lag_is_lfilters_first_order_section(p: float) -> None:
+    """The compiled lag gives lfilter's very numbers; the numpy blocks to a few ulps."""
+    from scipy import signal
+
+    v = np.random.default_rng(3).standard_normal((2, 5, 1001))  # a partial last block
+    want = signal.lfilter([0.0, 1.0], [1.0, -p], v, axis=-1)
+    if _compiled_lag() is not None:
+        assert np.array_equal(lag(v, p), want)
+    scale = np.max(np.abs(want), axis=-1, keepdims=True)
+    assert np.all(np.abs(lag(v, p, compiled=False) - want) <= 1e-13 * scale)
+    assert lag(np.zeros((3, 0)), p).shape == (3, 0)
+    assert np.array_equal(lag(v[..., :1], p, compiled=False), np.zeros((2, 5, 1)))
 
 
 @pytest.mark.slow

@@ -30,15 +30,16 @@ it is sampled:
 The filter is a chain of n first-order lags ``λ/(s + λ)`` (states ``z_1 … z_n``,
 ``z_n = F u``), so every state has the signal's size; ``s F u = λ (z_{n−1} − z_n)``
 and ``s² F u = λ² (z_{n−2} − 2 z_{n−1} + z_n)``. It is evaluated state by state,
-each a first-order section (:func:`scipy.signal.lfilter`) driven by the states
+each a first-order section (:func:`lag`, scipy.signal.lfilter's section) driven by the states
 before it: a transfer function of n coinciding poles near 1 would lose digits.
 """
 
 from __future__ import annotations
 
+import importlib
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -197,19 +198,83 @@ def _chain_response(phi: FloatArray, drive: FloatArray) -> dict[int, FloatArray]
 
     Φ of a chain of equal lags is lower triangular with the pole p on its
     diagonal, so state j is one first-order section driven by r_j and the states
-    before it: n calls of :func:`scipy.signal.lfilter`, vectorized over the batch.
+    before it: n calls of :func:`lag`, vectorized over the batch.
     """
-    from scipy import signal  # here: 0.7 s to import, and only the estimator needs it
-
     n = phi.shape[0]
     p = float(phi[0, 0])
     states: dict[int, FloatArray] = {}
     for j in range(n):
         v = drive[..., j, :] + sum((phi[j, i] * states[i + 1] for i in range(j)),
                                    start=np.zeros(drive.shape[:-2] + drive.shape[-1:]))
-        states[j + 1] = np.asarray(signal.lfilter([0.0, 1.0], [1.0, -p], v, axis=-1),
-                                   dtype=float)
+        states[j + 1] = lag(v, p)
     return states
+
+
+def lag(v: ArrayLike, p: float, compiled: bool = True) -> FloatArray:
+    """``y[k] = p y[k−1] + v[k−1]`` from rest (``y[0] = 0``) along the last axis.
+
+    The first-order section ``scipy.signal.lfilter([0, 1], [1, −p], v)`` computes,
+    without importing scipy.signal (1.3 s of CPU, most of it scipy.stats): by the
+    compiled loop where it was built (the same operations as lfilter, so the same
+    numbers), else in numpy by blocks (:func:`_lag_blocks`, within a few ulps).
+
+    Parameters
+    ----------
+    v : array_like, shape (..., K)
+        The drive.
+    p : float
+        The pole, ``|p| < 1`` for a stable lag.
+    compiled : bool
+        False: the numpy path even where the compiled one is built.
+
+    Examples
+    --------
+    >>> lag([1.0, 0.0, 0.0, 0.0], 0.5)
+    array([0.  , 1.  , 0.5 , 0.25])
+    """
+    data = np.ascontiguousarray(v, dtype=float)
+    module = _compiled_lag() if compiled else None
+    if module is None or data.size == 0:
+        return _lag_blocks(data, p)
+    out = np.empty_like(data)
+    module.lag(data, data.size // data.shape[-1], data.shape[-1], float(p), out)
+    return out
+
+
+def _compiled_lag() -> Any | None:
+    """``stagedecouple.studies._lag``, or None where it was not built."""
+    try:
+        return importlib.import_module("stagedecouple.studies._lag")
+    except ImportError:
+        return None
+
+
+LAG_BLOCK = 32
+"""Samples a block in :func:`_lag_blocks`."""
+
+
+def _lag_blocks(v: FloatArray, p: float) -> FloatArray:
+    """:func:`lag` in numpy: each block from rest by one product with the powers of p,
+    then the blocks' last samples (a lag of pole ``p^b`` over the blocks) carried in."""
+    k = v.shape[-1]
+    if k == 0:
+        return v.copy()
+    b = LAG_BLOCK
+    nb = -(-k // b)
+    u = np.zeros((*v.shape[:-1], nb * b))
+    u[..., 1:k] = v[..., :-1]
+    blocks = u.reshape(*v.shape[:-1], nb, b)
+    local = blocks @ _powers_below(p, b).T
+    ends = local[..., -1] @ _powers_below(p ** b, nb).T
+    start = np.concatenate([np.zeros((*ends.shape[:-1], 1)), ends[..., :-1]], axis=-1)
+    out = local + start[..., None] * p ** np.arange(1.0, b + 1.0)
+    return np.asarray(out.reshape(*v.shape[:-1], nb * b)[..., :k])
+
+
+def _powers_below(p: float, n: int) -> FloatArray:
+    """``T[i, j] = p^(i−j)`` for ``j ≤ i``, else 0 (``n × n``)."""
+    d = np.subtract.outer(np.arange(n), np.arange(n))
+    return np.where(d >= 0, float(p) ** np.maximum(d, 0), 0.0)
 
 
 def _sampled_states(q: FloatArray, u: FloatArray, a_d: FloatArray, b_d: FloatArray
