@@ -160,7 +160,7 @@ def _assert_margins_agree(sys_m: Margins, grid_m: Margins, sm_rtol: float = 1e-5
 def test_margins_from_system_agree_with_the_grid(analysis: LoopAnalysis) -> None:
     for loop in analysis.loops:
         sys_m = loop.margins
-        assert sys_m.method == "system"
+        assert sys_m.method == "state_space"  # margins_from_system's numbers, without control
         grid_m = margins_from_response(analysis.frequency_hz, loop.loop_gain)
         assert grid_m.method == "grid"
         _assert_margins_agree(sys_m, grid_m)

@@ -1130,8 +1130,10 @@ def loop_analysis(
       :func:`stagedecouple.loop.frequency.frequency_response` (``g11`` includes the drive's
       split, frequency dependent for a hybrid);
     * ``S = 1/(1 + L)``, ``T = L/(1 + L)`` (so ``S + T = 1``), and ``max |S|`` on the grid;
-    * gain, phase and modulus margins from the loops' state spaces
-      (:func:`loop_systems`, :func:`margins_from_system`), which do not depend on the grid;
+    * gain, phase and modulus margins from the loops' state spaces (the loops of
+      :func:`loop_systems`, by :func:`margins_from_state_space`: the numbers of
+      :func:`margins_from_system` without importing :mod:`control`), which do not depend
+      on the grid;
     * ``Λ = G ∘ (G⁻¹)ᵀ``, ``λ11 = g11 g22 / (g11 g22 − g12 g21)``;
     * ``δ_j = Σ_{i≠j} |q_ij| / |q_jj|`` and ``ρ_i = Σ_{j≠i} |q_ij| / |q_ii|`` of
       ``Q = G diag(c1, c2)``: column dominance is invariant to the diagonal controller
@@ -1177,9 +1179,9 @@ def loop_analysis(
     c1, c2 = _controllers(params, controllers, pole_hz)
     g = frequency_response(params, [drive], f).response[0]
     c = np.stack([_controller_response(c1, f), _controller_response(c2, f)])
-    lx_sys, lt_sys = loop_systems(params, drive, (c1, c2))
-    x = _siso_loop("x", g[0, 0] * c[0], f, margins_from_system(lx_sys))
-    theta = _siso_loop("theta_y", g[1, 1] * c[1], f, margins_from_system(lt_sys))
+    lx_sys, lt_sys = _loop_gains(params, drive, (c1, c2), None, 0)  # loop_systems' loops
+    x = _siso_loop("x", g[0, 0] * c[0], f, margins_from_state_space(lx_sys))
+    theta = _siso_loop("theta_y", g[1, 1] * c[1], f, margins_from_state_space(lt_sys))
     col = column_dominance(g, c)
     q = g * c[None, :, :]
     with np.errstate(divide="ignore", invalid="ignore"):
