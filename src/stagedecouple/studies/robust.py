@@ -54,7 +54,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy import optimize
 
 from stagedecouple._checks import finite, positive
 from stagedecouple._typing import BoolArray, FloatArray
@@ -1152,6 +1151,8 @@ def _local_search(search: _Search, start: FloatArray, settings: WorstCaseSetting
             return 0.0, np.zeros(k)
         grad = np.where(np.isfinite(values[1:]), (values[1:] - values[0]) / steps, 0.0)
         return -float(values[0]), -grad
+
+    from scipy import optimize  # here: 0.45 s to import, for the worst-case search only
 
     optimize.minimize(fun, start, jac=True, method="L-BFGS-B", bounds=[(-1.0, 1.0)] * k,
                       options={"maxiter": settings.maxiter})

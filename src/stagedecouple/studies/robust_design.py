@@ -43,7 +43,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import optimize
 
 from stagedecouple._checks import positive
 from stagedecouple._typing import FloatArray
@@ -342,6 +341,8 @@ def _refine(scorer: _Scorer, start: Candidate, break_hz: float, cfg: DesignSetti
     simplex = np.vstack([x0] + [x0 + np.where(np.arange(3) == i, steps, 0.0) for i in range(3)])
     upper = np.array([b[1] for b in bounds])
     simplex = np.where(simplex > upper, 2.0 * x0 - simplex, simplex)  # step inward at a bound
+    from scipy import optimize  # here: 0.45 s to import, for the refinement only
+
     optimize.minimize(fun, x0, method="Nelder-Mead", bounds=bounds,
                       options={"maxfev": cfg.refine_evaluations, "initial_simplex": simplex,
                                "xatol": 1e-4, "fatol": 1e-3})
