@@ -16,8 +16,10 @@ from stagedecouple.drive.split import hybrid_split
 from stagedecouple.errors import InputError
 from stagedecouple.experiment.measurement import simulate
 from stagedecouple.loop.closed import DISTURBED_INPUTS, LOOP_OUTPUTS, close_loop, closed_loop
+from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import break_frequency_hz
+from stagedecouple.model.simulation import block_length, simulate_from_rest
 from stagedecouple.studies.adaptation import AdaptationSettings, adapted_drive, optimal_targets
 from stagedecouple.studies.adaptive_scenario import (
     PayloadChange,
@@ -33,7 +35,6 @@ from stagedecouple.studies.batched_moves import (
     peak_responses,
     run_move,
     sampled_plants,
-    simulate_batch,
 )
 from stagedecouple.studies.robust import StepTester, default_uncertainty
 
@@ -71,12 +72,19 @@ def test_payload_option_is_checked(text: str) -> None:
         parse_payload_change(text)
 
 
-def test_batch_simulation_is_the_sampled_loop() -> None:
-    loop = closed_loop(NOMINAL, Hybrid(), sample_rate_hz=10e3).disturbed
-    w = np.random.default_rng(0).normal(size=(6, 300))
-    one = simulate(loop, w)
-    many = simulate_batch(loop[None], w[None])
-    np.testing.assert_allclose(many[0], one, rtol=1e-12, atol=1e-18)
+def test_a_stack_of_loops_simulates_as_each_loop_alone() -> None:
+    """Stacked (short blocks) or alone (long blocks): the same outputs to rounding."""
+    loops = [closed_loop(NOMINAL.replace(L_g2=-0.04 - 0.01 * i), Hybrid(),
+                         sample_rate_hz=10e3).disturbed for i in range(40)]
+    w = np.random.default_rng(0).normal(size=(40, 6, 300))
+    stack = StateSpace(*(np.stack([getattr(lp, m) for lp in loops]) for m in "ABCD"),
+                       dt=1e-4)
+    many = simulate_from_rest(stack, w)
+    assert block_length(40, 7, 6) < block_length(1, 7, 6)
+    for i in (0, 17, 39):
+        one = simulate(loops[i], w[i])
+        peak = np.max(np.abs(one), axis=-1, keepdims=True)
+        assert np.all(np.abs(many[i] - one) <= 1e-13 * peak)
 
 
 @pytest.mark.parametrize("loop", [{"delay_samples": 1}, {"nominal_model": "rigid"},
@@ -127,7 +135,7 @@ def test_peak_responses_are_the_simulated_peaks() -> None:
                    cfg.controllers(NOMINAL))
     loops = close_loop(sampled_plants(stages, cfg.dt), k)
     for w in move_records(cfg, NOMINAL):
-        y = simulate_batch(loops, np.repeat(w[None], 3, axis=0))
+        y = simulate_from_rest(loops, np.repeat(w[None], 3, axis=0))
         for name in ("e_theta", "f_x1"):
             i = LOOP_OUTPUTS.index(name)
             np.testing.assert_allclose(peak_responses(loops, w, i),

@@ -48,6 +48,7 @@ from stagedecouple.loop.design import NominalModel
 from stagedecouple.model.lti import StateSpace, tustin, zoh
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import plant_state_space
+from stagedecouple.model.simulation import simulate_from_rest
 
 
 @dataclass(frozen=True)
@@ -150,6 +151,8 @@ class MeasurementSettings:
 def simulate(system: StateSpace, inputs: NDArray[np.float64]) -> NDArray[np.float64]:
     """Outputs of a discrete system from rest for ``inputs`` shaped ``[input, sample]``.
 
+    By blocks of samples (:func:`stagedecouple.model.simulation.simulate_from_rest`).
+
     Parameters
     ----------
     system : StateSpace
@@ -165,13 +168,7 @@ def simulate(system: StateSpace, inputs: NDArray[np.float64]) -> NDArray[np.floa
     """
     if system.dt is None:
         raise InputError("simulate needs a sampled (discrete-time) system")
-    a, bu = system.A, system.B @ inputs
-    states = np.empty((a.shape[0], inputs.shape[1]))
-    x = np.zeros(a.shape[0])
-    for k in range(inputs.shape[1]):
-        states[:, k] = x
-        x = a @ x + bu[:, k]
-    return np.asarray(system.C @ states + system.D @ inputs, dtype=float)
+    return simulate_from_rest(system, inputs)
 
 
 def sampled_model_frf(

@@ -7,7 +7,8 @@ The machinery the adaptive hybrid's scenario
 plants of N true stages (:func:`sampled_plants`), the controller blocks of N
 splits with the nominal controllers (:func:`controller_blocks`,
 :func:`hybrid_splits`, :func:`stack_blocks`), one move of the N loops from rest
-for N input records (:func:`run_move`, :func:`simulate_batch`), and what a real
+for N input records (:func:`run_move`, by
+:func:`~stagedecouple.model.simulation.simulate_from_rest`), and what a real
 controller measures of it (:func:`measured_signals`: x_m and θ_y with sensor
 noise, and its own commands).
 """
@@ -34,6 +35,7 @@ from stagedecouple.loop.closed import (
 from stagedecouple.model.lti import StateSpace, is_stable, zoh
 from stagedecouple.model.parameters import StageParameters, stacked
 from stagedecouple.model.plant import plant_system
+from stagedecouple.model.simulation import simulate_from_rest
 
 __all__ = [
     "MoveResult",
@@ -43,59 +45,14 @@ __all__ = [
     "peak_responses",
     "run_move",
     "sampled_plants",
-    "simulate_batch",
     "stack_blocks",
 ]
-
-
-def simulate_batch(loops: StateSpace, inputs: FloatArray) -> FloatArray:
-    """Outputs of N sampled loops from rest, ``[N, out, K]``, for inputs ``[N, in, K]``.
-
-    Parameters
-    ----------
-    loops : StateSpace
-        Sampled systems, batch shape ``(N,)``.
-    inputs : ndarray, shape (N, in, K)
-        Their input samples.
-
-    Examples
-    --------
-    >>> s = StateSpace(np.full((1, 1, 1), 0.5), np.ones((1, 1, 1)), np.ones((1, 1, 1)),
-    ...                np.zeros((1, 1, 1)), dt=1.0)
-    >>> simulate_batch(s, np.ones((1, 1, 4)))[0, 0]
-    array([0.  , 1.  , 1.5 , 1.75])
-    """
-    a = loops.A
-    n_sys, k = inputs.shape[0], inputs.shape[2]
-    n = a.shape[-1]
-    bu = np.einsum("nij,njk->kni", loops.B, inputs).reshape(k, n_sys * n)  # [K, N·n]
-    if n_sys * n <= 512:
-        # one block-diagonal matrix: a plain matrix-vector product a sample
-        big = np.zeros((n_sys * n, n_sys * n))
-        for i in range(n_sys):
-            big[i * n:(i + 1) * n, i * n:(i + 1) * n] = a[i]
-        step = big.T.copy()
-        states = np.empty((k, n_sys * n))
-        states[0] = 0.0
-        for i in range(k - 1):
-            np.matmul(states[i], step, out=states[i + 1])
-            states[i + 1] += bu[i]
-        x = states.reshape(k, n_sys, n)
-    else:
-        x = np.empty((k, n_sys, n))
-        x[0] = 0.0
-        at = np.swapaxes(a, 1, 2)
-        for i in range(k - 1):
-            x[i + 1] = np.einsum("ni,nij->nj", x[i], at) + bu[i].reshape(n_sys, n)
-    out = (np.einsum("noi,kni->nok", loops.C, x)
-           + np.einsum("noi,nik->nok", loops.D, inputs))
-    return np.asarray(out, dtype=float)
 
 
 def peak_responses(loops: StateSpace, record: FloatArray, output: int) -> FloatArray:
     """Peak |y_output| of N stable sampled loops from rest for one input record, ``[N]``.
 
-    The same numbers as ``max |simulate_batch(loops, record)[:, output]|`` (to
+    The same numbers as ``max |simulate_from_rest(loops, record)[:, output]|`` (to
     rounding), for many loops at once without a sample-by-sample recursion:
     the impulse responses ``h_k = C A^(k−1) B`` of that output from the inputs
     the record drives are built by doubling (``[C; C A; …; C A^(2^j − 1)]``
@@ -314,9 +271,9 @@ def run_move(plants: StateSpace, k_blocks: StateSpace, w: FloatArray) -> MoveRes
         # an unstable loop is not simulated (it would overflow): report it
         y = np.full((n, len(LOOP_OUTPUTS), w.shape[-1]), np.nan)
         if ok.any():
-            y[ok] = simulate_batch(loops[ok], w[ok])
+            y[ok] = simulate_from_rest(loops[ok], w[ok])
     else:
-        y = simulate_batch(loops, w)
+        y = simulate_from_rest(loops, w)
     e_theta = y[:, LOOP_OUTPUTS.index("e_theta")]
     forces = np.stack([np.max(np.abs(y[:, LOOP_OUTPUTS.index(f)]), axis=-1)
                        for f in ("f_x1", "f_x2")], axis=-1)
