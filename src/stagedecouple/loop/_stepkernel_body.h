@@ -8,8 +8,12 @@
  * The arithmetic does not depend on VW (it pads rows, never reorders a sum).
  */
 #ifndef NV
-#define NV 2         /* vectors of blocks a tile of the product */
+#define NV 2         /* vectors of blocks a tile of the product, for 3 or more outputs */
 #endif
+#ifndef NV1
+#define NV1 4        /* for one output: independent sums enough to fill the FMA pipes */
+#endif
+#define MAX_NV (NV > NV1 ? NV : NV1)
 
 typedef double vec __attribute__((vector_size(VW * sizeof(double))));
 typedef long long ivec __attribute__((vector_size(VW * sizeof(double))));
@@ -36,35 +40,78 @@ INLINE vec pick(ivec mask, vec a, vec b) /* a where mask, else b */
     return (vec)((mask & (ivec)a) | (~mask & (ivec)b));
 }
 
-INLINE vec vmax(vec a, vec b) { return pick(a > b, a, b); }
+/* a > b ? a : b lane by lane: the very semantics of x86's maxpd (b where either is NaN), so
+   GCC makes one instruction of it, where the mask-and-blend of pick() took two */
+INLINE vec vmax(vec a, vec b)
+{
+    vec r;
+    for (int k = 0; k < VW; k++) r[k] = a[k] > b[k] ? a[k] : b[k];
+    return r;
+}
 
-INLINE vec vmin(vec a, vec b) { return pick(a < b, a, b); }
+INLINE vec vmin(vec a, vec b)
+{
+    vec r;
+    for (int k = 0; k < VW; k++) r[k] = a[k] < b[k] ? a[k] : b[k];
+    return r;
+}
 
-/* out[r] = a[r][:m] @ s for r < rows: a rows x mp, s m x mp, out rows x mp (mp % VW == 0) */
+/* out[r] = a[r][:m] @ s for r < rows: a rows x mp, s m x mp, out rows x mp (mp % VW == 0);
+   four rows at a time, each sum in a register (an array of sums indexed by a run-time
+   bound lives on the stack, and every step waits for the store before it) */
 INLINE void rows_times(const double *a, const double *s, double *out, int rows, int m, int mp)
 {
-    for (int r = 0; r < rows; r++) {
-        vec acc[MAX_MP / VW];
-        for (int q = 0; q < mp / VW; q++) acc[q] = splat(0.0);
-        for (int j = 0; j < m; j++) {
-            const double v = a[(size_t)r * mp + j];
-            for (int q = 0; q < mp / VW; q++) acc[q] += v * load(s + (size_t)j * mp + q * VW);
+    for (int q = 0; q < mp; q += VW) {
+        int r = 0;
+        for (; r + 4 <= rows; r += 4) {
+            const double *a0 = a + (size_t)r * mp;
+            vec c0 = splat(0.0), c1 = c0, c2 = c0, c3 = c0;
+            for (int j = 0; j < m; j++) {
+                const vec sj = load(s + (size_t)j * mp + q);
+                c0 += a0[j] * sj;
+                c1 += a0[mp + j] * sj;
+                c2 += a0[2 * mp + j] * sj;
+                c3 += a0[3 * mp + j] * sj;
+            }
+            store(out + (size_t)r * mp + q, c0);
+            store(out + (size_t)(r + 1) * mp + q, c1);
+            store(out + (size_t)(r + 2) * mp + q, c2);
+            store(out + (size_t)(r + 3) * mp + q, c3);
         }
-        for (int q = 0; q < mp / VW; q++) store(out + (size_t)r * mp + q * VW, acc[q]);
+        for (; r < rows; r++) {
+            vec c0 = splat(0.0);
+            for (int j = 0; j < m; j++) c0 += a[(size_t)r * mp + j] * load(s + (size_t)j * mp + q);
+            store(out + (size_t)r * mp + q, c0);
+        }
     }
 }
 
 /* the rows doubling in the transposed layout rt[j][q] (q = i p + r, leading dimension ld):
-   rt[c][have + t] = sum_j sq[j][c] rt[j][t] for t < step (sq: m x mp) */
+   rt[c][have + t] = sum_j sq[j][c] rt[j][t] for t < step (sq: m x mp); four c at a time,
+   each sum in a register (one sum at a time waits on the adder's latency at every j) */
 INLINE void rows_double(double *rt, int ld, int have, int step, const double *sq, int m, int mp)
 {
     int t = 0;
     for (; t + VW <= step; t += VW) {
-        vec r[MAX_M];
-        for (int j = 0; j < m; j++) r[j] = load(rt + (size_t)j * ld + t);
-        for (int c = 0; c < m; c++) {
+        int c = 0;
+        for (; c + 4 <= m; c += 4) {
+            vec a0 = splat(0.0), a1 = a0, a2 = a0, a3 = a0;
+            for (int j = 0; j < m; j++) {
+                const vec r = load(rt + (size_t)j * ld + t);
+                const double *row = sq + (size_t)j * mp + c;
+                a0 += row[0] * r;
+                a1 += row[1] * r;
+                a2 += row[2] * r;
+                a3 += row[3] * r;
+            }
+            store(rt + (size_t)c * ld + have + t, a0);
+            store(rt + (size_t)(c + 1) * ld + have + t, a1);
+            store(rt + (size_t)(c + 2) * ld + have + t, a2);
+            store(rt + (size_t)(c + 3) * ld + have + t, a3);
+        }
+        for (; c < m; c++) {
             vec acc = splat(0.0);
-            for (int j = 0; j < m; j++) acc += sq[(size_t)j * mp + c] * r[j];
+            for (int j = 0; j < m; j++) acc += sq[(size_t)j * mp + c] * load(rt + (size_t)j * ld + t);
             store(rt + (size_t)c * ld + have + t, acc);
         }
     }
@@ -95,55 +142,59 @@ struct work {
     double *zt;     /* m x bp: the starts of the full blocks, transposed, padded */
 };
 
-/* hi, lo (p x bp): the extremes of each block of each output; blocks in tiles of NV vectors,
-   the P outputs of a sample at once (P a constant where it is inlined) */
+/* hi, lo (p x bp): the extremes of each block of each output; blocks in tiles of NT vectors,
+   the P outputs of a sample at once (P and NT constants where it is inlined) */
 INLINE void tile_extremes(const double *rows, const double *zt, int m, int ld, const int P,
-                          int L, int bp, int b0, double *hi, double *lo)
+                          const int NT, int L, int bp, int b0, double *hi, double *lo)
 {
-    vec h[MAX_P][NV], l[MAX_P][NV];
+    vec h[MAX_P][MAX_NV], l[MAX_P][MAX_NV];
     for (int r = 0; r < P; r++)
-        for (int q = 0; q < NV; q++) {
+        for (int q = 0; q < NT; q++) {
             h[r][q] = splat(-INFINITY);
             l[r][q] = splat(INFINITY);
         }
     for (int i = 0; i < L; i++) {
         const double *row = rows + (size_t)i * P;
-        vec a[MAX_P][NV];
+        vec a[MAX_P][MAX_NV];
         for (int r = 0; r < P; r++)
-            for (int q = 0; q < NV; q++) a[r][q] = splat(0.0);
+            for (int q = 0; q < NT; q++) a[r][q] = splat(0.0);
         for (int j = 0; j < m; j++) {
-            vec z[NV];
-            for (int q = 0; q < NV; q++) z[q] = load(zt + (size_t)j * bp + b0 + q * VW);
+            vec z[MAX_NV];
+            for (int q = 0; q < NT; q++) z[q] = load(zt + (size_t)j * bp + b0 + q * VW);
             for (int r = 0; r < P; r++) {
                 const double v = row[(size_t)j * ld + r];
-                for (int q = 0; q < NV; q++) a[r][q] += v * z[q];
+                for (int q = 0; q < NT; q++) a[r][q] += v * z[q];
             }
         }
         for (int r = 0; r < P; r++)
-            for (int q = 0; q < NV; q++) {
+            for (int q = 0; q < NT; q++) {
                 h[r][q] = vmax(a[r][q], h[r][q]);
                 l[r][q] = vmin(a[r][q], l[r][q]);
             }
     }
     for (int r = 0; r < P; r++)
-        for (int q = 0; q < NV; q++) {
+        for (int q = 0; q < NT; q++) {
             store(hi + (size_t)r * bp + b0 + q * VW, h[r][q]);
             store(lo + (size_t)r * bp + b0 + q * VW, l[r][q]);
         }
 }
 
+/* bp is a whole number of the widest tiles (MAX_NV vectors) */
 INLINE void product_extremes(const double *rows, const double *zt, int m, int ld, int p, int L,
                              int bp, double *hi, double *lo)
 {
+    if (p == 1) {  /* the pitch error alone (the worst-case search) */
+        for (int b0 = 0; b0 < bp; b0 += NV1 * VW)
+            tile_extremes(rows, zt, m, ld, 1, NV1, L, bp, b0, hi, lo);
+        return;
+    }
     for (int b0 = 0; b0 < bp; b0 += NV * VW) {
         if (p == 5)  /* the step test's outputs */
-            tile_extremes(rows, zt, m, ld, 5, L, bp, b0, hi, lo);
-        else if (p == 1)  /* the pitch error alone (the worst-case search) */
-            tile_extremes(rows, zt, m, ld, 1, L, bp, b0, hi, lo);
+            tile_extremes(rows, zt, m, ld, 5, NV, L, bp, b0, hi, lo);
         else if (p == 3)  /* and the motor forces */
-            tile_extremes(rows, zt, m, ld, 3, L, bp, b0, hi, lo);
+            tile_extremes(rows, zt, m, ld, 3, NV, L, bp, b0, hi, lo);
         else
-            tile_extremes(rows, zt, m, ld, p, L, bp, b0, hi, lo);
+            tile_extremes(rows, zt, m, ld, p, NV, L, bp, b0, hi, lo);
     }
 }
 
@@ -176,7 +227,7 @@ static void one_loop(const double *phi, const double *gamma, const double *c,
     const long long B = (K + L - 1) / L;
     const int tail = (int)(K - (B - 1) * L);
     const int nfull = (int)(B - 1);
-    const int bp = nfull > 0 ? ((nfull + NV * VW - 1) / (NV * VW)) * NV * VW : 0;
+    const int bp = nfull > 0 ? ((nfull + MAX_NV * VW - 1) / (MAX_NV * VW)) * MAX_NV * VW : 0;
     double *sq = w->square, *sqt = w->sqt;
     memset(sq, 0, sizeof(double) * m * mp);
     for (int r = 0; r < n; r++) {
@@ -276,7 +327,7 @@ int RUN_NAME(const struct step_args *a)
     const int n = (int)a->n, p = (int)a->p, L = (int)a->L;
     const int m = n + 1, mp = ((m + VW - 1) / VW) * VW;
     const long long B = (a->K + L - 1) / L;
-    const long long bp = ((B - 1 + NV * VW - 1) / (NV * VW)) * NV * VW;
+    const long long bp = ((B - 1 + MAX_NV * VW - 1) / (MAX_NV * VW)) * MAX_NV * VW;
     struct work w;
     w.rows = malloc(sizeof(double) * (size_t)(((L * p + VW - 1) / VW) * VW * m));
     w.starts = malloc(sizeof(double) * (size_t)(B * mp));
