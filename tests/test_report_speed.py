@@ -50,6 +50,7 @@ def _figure() -> Figure:
     x = np.linspace(1.0, 1000.0, 2000)
     ax.semilogx(x, np.sin(np.log(x) * 3), label=r"$L_{fx}$ = −15.0 mm")
     ax.set_xlabel("frequency [Hz]")
+    ax.set_title("an axes title")
     ax.legend()
     fig.suptitle("a title")
     return fig

@@ -265,7 +265,8 @@ level 6 and the files are still a few per cent smaller; the pixels are the same.
 def render_png(fig: Figure) -> bytes:
     """The figure as PNG bytes at :data:`~stagedecouple.figures.style.DPI`.
 
-    The same pixels as ``fig.savefig(..., dpi=DPI)``, drawn once instead of twice:
+    The same pixels as ``fig.savefig(..., dpi=DPI)`` (for figures with no ticks on
+    top, whose titles are placed without measuring the axes), drawn once instead of twice:
     ``savefig`` of a figure with a layout engine draws it once without rendering to
     lay it out and then again; here the layout is computed at the output resolution
     and the figure drawn once (the figure keeps that layout, its engine set to none).
@@ -300,6 +301,11 @@ def render_png(fig: Figure) -> bytes:
 
     fig.set_dpi(DPI)
     canvas = FigureCanvasAgg(fig)
+    for ax in fig.axes:
+        # titles at the top of the axes, as rcParams["axes.titley"] = 1.0 puts them: where the
+        # automatic placement puts them too when no axis has ticks on top (the report's), and
+        # it measures every axis in the row at each pass of the layout and the draw (13 %)
+        setattr(ax, "_autotitlepos", False)  # noqa: B010
     engine = fig.get_layout_engine()
     if engine is not None:
         engine.execute(fig)
