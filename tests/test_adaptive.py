@@ -19,7 +19,7 @@ from stagedecouple.loop.closed import DISTURBED_INPUTS, LOOP_OUTPUTS, close_loop
 from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import break_frequency_hz
-from stagedecouple.model.simulation import block_length, simulate_from_rest
+from stagedecouple.model.simulation import simulate_from_rest
 from stagedecouple.studies.adaptation import AdaptationSettings, adapted_drive, optimal_targets
 from stagedecouple.studies.adaptive_scenario import (
     PayloadChange,
@@ -73,14 +73,13 @@ def test_payload_option_is_checked(text: str) -> None:
 
 
 def test_a_stack_of_loops_simulates_as_each_loop_alone() -> None:
-    """Stacked (short blocks) or alone (long blocks): the same outputs to rounding."""
+    """Stacked or alone: the same outputs to rounding."""
     loops = [closed_loop(NOMINAL.replace(L_g2=-0.04 - 0.01 * i), Hybrid(),
                          sample_rate_hz=10e3).disturbed for i in range(40)]
     w = np.random.default_rng(0).normal(size=(40, 6, 300))
     stack = StateSpace(*(np.stack([getattr(lp, m) for lp in loops]) for m in "ABCD"),
                        dt=1e-4)
     many = simulate_from_rest(stack, w)
-    assert block_length(40, 7, 6) < block_length(1, 7, 6)
     for i in (0, 17, 39):
         one = simulate(loops[i], w[i])
         peak = np.max(np.abs(one), axis=-1, keepdims=True)

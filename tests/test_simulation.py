@@ -59,9 +59,17 @@ def test_a_pure_delay_and_a_feedthrough_are_exact() -> None:
     np.testing.assert_array_equal(simulate_from_rest(s, u), want)
 
 
-def test_the_block_balances_the_products_and_the_python_steps() -> None:
-    assert block_length(1, 7, 6) == 64 and block_length(32, 7, 6) == 8
-    assert block_length(10**6, 7, 6) == 4 and block_length(1, 1, 1) == 64
+def test_shorter_blocks_for_more_outputs_and_inputs() -> None:
+    assert block_length(1, 2) == 16 and block_length(7, 6) == 8 and block_length(1, 1) == 16
+
+
+@pytest.mark.parametrize("blocks", [2, 3, 7, 8, 9, 300])
+def test_the_scan_over_blocks_is_the_recursion(blocks: int) -> None:
+    """Any number of blocks, a power of two and one either side (the prefix scan)."""
+    loop = closed_loop(StageParameters(), Hybrid(), sample_rate_hz=10e3).disturbed
+    length = block_length(loop.C.shape[0], loop.B.shape[1])
+    u = np.random.default_rng(blocks).normal(size=(loop.B.shape[1], blocks * length - 3))
+    assert within_peak(simulate_from_rest(loop, u), sample_loop(loop, u))
 
 
 def test_bad_input_is_refused() -> None:

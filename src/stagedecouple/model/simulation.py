@@ -12,7 +12,8 @@ measurement record is tens of thousands). Here the samples go in blocks of ``L``
 a block-Toeplitz product of the Markov parameters ``C A^m B`` with the block's inputs
 (one matrix product for all blocks) plus the free response from the block's start;
 the starts follow from block to block, ``x[k_0 + L] = A^L x[k_0] + Σ_j A^{L-1-j} B
-u[k_0 + j]``, the only loop (``K/L`` steps). The numbers are the sample loop's to
+u[k_0 + j]``, by a prefix scan over the blocks (``log₂(K/L)`` products: no Python loop
+over samples or blocks). The numbers are the sample loop's to
 rounding (the sums are in another order: within about 1e-14 of each output's peak,
 ``tests/test_simulation.py``).
 """
@@ -28,25 +29,20 @@ from stagedecouple.model.lti import StateSpace
 
 __all__ = ["block_length", "simulate_from_rest"]
 
-STEP_COST_FLOPS = 2.4e5
-"""What one step of the loop over blocks costs (about 8 µs of Python), in flops of the
-block products (at about 30 GFLOP/s): the balance that sets the block length."""
+def block_length(outputs: int, inputs: int) -> int:
+    """Samples a block: 16 for at most 8 output–input pairs, else 8.
 
-
-def block_length(n_systems: int, outputs: int, inputs: int) -> int:
-    """Samples a block: a power of two from 4 to 64 near ``√(STEP_COST / (2 N p m))``.
-
-    A block of ``L`` samples costs ``2 L p m`` flops a sample and system in its
-    products and one Python step for every ``L`` samples of all ``N`` systems, so the
-    sum is least near ``L = √(STEP_COST / (2 N p m))``: long blocks for one system
-    (a measurement record), short ones for a stack.
+    A block of ``L`` samples costs ``2 L p m`` flops a sample in its Toeplitz
+    product, and every block a few products of its own (its start, its free
+    response, the scan), so short blocks for many outputs and inputs. Measured on
+    the toolkit's loops (9–13 states, 1 to 10⁴ systems, 2,000–60,000 samples):
+    one output of two inputs ran fastest at 16, seven outputs of six inputs at 8
+    (within 10 % of the best at every size tried).
 
     Parameters
     ----------
-    n_systems : int
-        Systems simulated at once, ``N``.
     outputs, inputs : int
-        Their outputs ``p`` and inputs ``m``.
+        The systems' outputs ``p`` and inputs ``m``.
 
     Returns
     -------
@@ -54,11 +50,10 @@ def block_length(n_systems: int, outputs: int, inputs: int) -> int:
 
     Examples
     --------
-    >>> block_length(1, 7, 6), block_length(32, 7, 6)
-    (64, 8)
+    >>> block_length(1, 2), block_length(7, 6)
+    (16, 8)
     """
-    best = np.sqrt(STEP_COST_FLOPS / (2.0 * n_systems * outputs * inputs))
-    return int(2 ** np.clip(np.round(np.log2(max(best, 1.0))), 2, 6))
+    return 16 if outputs * inputs <= 8 else 8
 
 
 def simulate_from_rest(system: StateSpace, inputs: ArrayLike) -> FloatArray:
@@ -99,35 +94,51 @@ def _blocks(a: FloatArray, b: FloatArray, c: FloatArray, d: FloatArray, u: Float
             n: int, m: int, p: int, k: int) -> FloatArray:
     """:func:`simulate_from_rest` of ``N`` systems, ``[N, p, K]``."""
     n_sys = a.shape[0]
-    length = max(1, min(block_length(n_sys, p, m), k))
+    length = max(1, min(block_length(p, m), k))
     n_blocks = -(-k // length)
     # powers[i] = A^i, i = 0 .. L
     powers = np.empty((length + 1, n_sys, n, n))
     powers[0] = np.eye(n)
     for i in range(length):
         powers[i + 1] = powers[i] @ a
-    free = c[None] @ powers[:length]                     # C A^i, [L, N, p, n]
     kicks = powers[:length] @ b[None]                    # A^i B, [L, N, n, m]
     markov = c[None] @ kicks                             # C A^i B, [L, N, p, m]
-    # the block-Toeplitz map of one block's inputs to its forced outputs, [N, L p, L m]
-    lag = np.subtract.outer(np.arange(length), np.arange(length)) - 1   # i − 1 − j
+    # one block's inputs (input s, sample j) to its forced outputs (sample i, output r):
+    # C A^(i-1-j) B for j < i, D for j = i; [N, m L, L p]
+    lag = np.subtract.outer(np.arange(length), np.arange(length)) - 1   # [i, j]: i − 1 − j
     toeplitz = np.where((lag >= 0)[:, :, None, None, None],
-                        markov[np.maximum(lag, 0)], 0.0)  # [L, L, N, p, m]
+                        markov[np.maximum(lag, 0)], 0.0)  # [i, j, N, p, m]
     toeplitz[np.arange(length), np.arange(length)] = d[None]
-    toeplitz = toeplitz.transpose(2, 0, 3, 1, 4).reshape(n_sys, length * p, length * m)
+    toeplitz = toeplitz.transpose(2, 4, 1, 0, 3).reshape(n_sys, m * length, length * p)
     padded = np.zeros((n_sys, m, n_blocks * length))
     padded[..., :k] = u
-    blocks = padded.reshape(n_sys, m, n_blocks, length).transpose(0, 3, 1, 2).reshape(
-        n_sys, length * m, n_blocks)                     # [N, L m, B]: sample i, input j
-    forced = toeplitz @ blocks                           # [N, L p, B]
-    # the block starts: x_{b+1} = A^L x_b + [A^{L-1} B … B] u_b
-    carry = kicks[::-1].transpose(1, 2, 0, 3).reshape(n_sys, n, length * m) @ blocks
-    jump = powers[length]
-    starts = np.empty((n_blocks, n_sys, n))
-    starts[0] = 0.0
-    for q in range(n_blocks - 1):
-        starts[q + 1] = np.einsum("nij,nj->ni", jump, starts[q]) + carry[:, :, q]
-    free_all = free.transpose(1, 0, 2, 3).reshape(n_sys, length * p, n)
-    y = forced + free_all @ starts.transpose(1, 2, 0)    # [N, L p, B]
-    y = y.reshape(n_sys, length, p, n_blocks).transpose(0, 2, 3, 1)
+    blocks = padded.reshape(n_sys, m, n_blocks, length).transpose(0, 2, 1, 3).reshape(
+        n_sys, n_blocks, m * length)                     # [N, B, m L]
+    y = blocks @ toeplitz                                # the forced outputs, [N, B, L p]
+    if n_blocks > 1:
+        # the block starts: x_{b+1} = A^L x_b + g_b with g_b = Σ_j A^(L-1-j) B u_b[j]
+        gains = kicks[::-1].transpose(1, 3, 0, 2).reshape(n_sys, m * length, n)
+        free = (c[None] @ powers[:length]).transpose(1, 3, 0, 2).reshape(
+            n_sys, n, length * p)                        # C A^i, [N, n, L p]
+        starts = np.zeros((n_sys, n_blocks, n))
+        starts[:, 1:] = _prefix_states(powers[length], (blocks @ gains)[:, :-1])
+        y += starts @ free
+    y = y.reshape(n_sys, n_blocks, length, p).transpose(0, 3, 1, 2)
     return np.ascontiguousarray(y.reshape(n_sys, p, n_blocks * length)[..., :k])
+
+
+def _prefix_states(jump: FloatArray, drive: FloatArray) -> FloatArray:
+    """``z_q = Σ_{r ≤ q} J^(q−r) g_r`` for ``g`` ``[N, Q, n]``: the states after each block.
+
+    A prefix scan (Hillis and Steele) in ``⌈log₂ Q⌉`` products: after the step with
+    offset ``h`` each ``z_q`` holds the last ``2h`` terms, ``z_q += J^h z_(q−h)``, and
+    ``J^h`` is squared.
+    """
+    z = drive.copy()
+    power = jump.swapaxes(-1, -2)                        # (J^h)ᵀ: rows times it
+    h = 1
+    while h < z.shape[1]:
+        z[:, h:] = z[:, h:] + z[:, :-h] @ power
+        power = power @ power
+        h *= 2
+    return z
