@@ -85,8 +85,8 @@ SECTIONS: tuple[Section, ...] = (
 :data:`SECTION_COST_S`)."""
 
 SECTION_COST_S: dict[str, float] = {
-    "adaptive/1": 3.9, "fig8_measured": 1.6, "robust": 1.4, "loop": 0.96, "adaptive/0": 0.83,
-    "scan": 0.81, "fig8": 0.56, "costs": 0.29, "fig6": 0.24, "table2": 0.21,
+    "adaptive/1": 2.9, "robust": 2.9, "loop": 2.3, "fig8_measured": 1.6, "scan": 1.6,
+    "adaptive/0": 1.0, "fig8": 0.91, "costs": 0.60, "fig6": 0.36, "table2": 0.32,
 }
 """CPU seconds of each section on one core, ``key/j`` for part ``j`` of a :class:`Parts`
 section (``benchmarks/bench_reproduce.py`` measures them; a section not listed counts as
