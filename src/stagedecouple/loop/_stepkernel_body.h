@@ -16,7 +16,6 @@
 #define MAX_NV (NV > NV1 ? NV : NV1)
 
 typedef double vec __attribute__((vector_size(VW * sizeof(double))));
-typedef long long ivec __attribute__((vector_size(VW * sizeof(double))));
 
 #define INLINE static inline __attribute__((always_inline))
 
@@ -35,13 +34,8 @@ INLINE vec splat(double x)
     return zero + x;
 }
 
-INLINE vec pick(ivec mask, vec a, vec b) /* a where mask, else b */
-{
-    return (vec)((mask & (ivec)a) | (~mask & (ivec)b));
-}
-
 /* a > b ? a : b lane by lane: the very semantics of x86's maxpd (b where either is NaN), so
-   GCC makes one instruction of it, where the mask-and-blend of pick() took two */
+   GCC makes one instruction of it, where a mask and a blend took two */
 INLINE vec vmax(vec a, vec b)
 {
     vec r;
