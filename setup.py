@@ -28,7 +28,8 @@ setup(
         Extension(  # the estimator's first-order lag, without importing scipy.signal
             "stagedecouple.studies._lag",
             sources=["src/stagedecouple/studies/_lag.c"],
-            extra_compile_args=["-O3"],
+            # x + p y rounded twice, as lfilter rounds it: no fused multiply-add (GCC and clang)
+            extra_compile_args=["-O3", "-ffp-contract=off"],
             optional=True,
         ),
     ]

@@ -50,6 +50,18 @@ def test_a_stack_is_each_system_alone_and_python_control_agrees() -> None:
         assert within_peak(y[i], np.asarray(oracle), 1e-12)
 
 
+def test_two_batch_axes_and_no_samples() -> None:
+    loops = [closed_loop(StageParameters(L_g2=-0.03 - 0.01 * i), Hybrid(),
+                         sample_rate_hz=10e3).disturbed for i in range(6)]
+    stack = StateSpace(*(np.stack([getattr(lp, m) for lp in loops]).reshape(
+        2, 3, *getattr(loops[0], m).shape) for m in "ABCD"), dt=1e-4)
+    u = np.random.default_rng(2).normal(size=(2, 3, loops[0].B.shape[1], 50))
+    y = simulate_from_rest(stack, u)
+    assert y.shape == (2, 3, loops[0].C.shape[0], 50)
+    assert within_peak(y[1, 2], sample_loop(loops[5], u[1, 2]))
+    assert simulate_from_rest(stack, u[..., :0]).shape == (2, 3, loops[0].C.shape[0], 0)
+
+
 def test_a_pure_delay_and_a_feedthrough_are_exact() -> None:
     """x[k+1] = u[k], y = x + 2u: the output is u one sample late plus twice u now."""
     s = StateSpace(np.zeros((1, 1)), np.ones((1, 1)), np.ones((1, 1)), np.full((1, 1), 2.0),

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import platform
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -169,27 +167,34 @@ def test_the_kernel_runs_the_widest_unit_the_cpu_has() -> None:
     """8-wide vectors on an AVX2 machine ran 17x slower than 4-wide: the width must fit."""
     module = compiled_kernel()
     assert module is not None
+    built = module.targets()
+    assert built[0] == "baseline" and set(built) <= {"baseline", "avx2", "avx512"}
     flags = _cpu_flags()
-    v3 = {"avx2", "fma", "bmi1", "bmi2", "f16c", "movbe", "xsave"} <= flags
-    v4 = v3 and {"avx512f", "avx512bw", "avx512cd", "avx512dq", "avx512vl"} <= flags
-    gcc_x86_linux = platform.machine() == "x86_64" and sys.platform == "linux"
-    if not (flags and gcc_x86_linux):
-        assert module.target() == "baseline"
+    runs = {"baseline": True, "avx2": {"avx2", "fma"} <= flags,
+            "avx512": {"avx2", "fma", "avx512f", "avx512dq", "avx512bw", "avx512vl"} <= flags}
+    if not flags:  # no /proc/cpuinfo to read the CPU's features from
+        assert module.target() in built
     else:
-        assert module.target() == ("x86-64-v4" if v4 else "x86-64-v3" if v3 else "baseline")
+        assert module.target() == [t for t in built if runs[t]][-1]
 
 
 @compiled
-@pytest.mark.parametrize("rate", [10e3, None], ids=["10k", "continuous"])
-def test_every_unit_of_the_compiled_kernel_gives_the_same_numbers(rate: float | None) -> None:
+@pytest.mark.parametrize("outputs", [1, 3, 5, 7])
+@pytest.mark.parametrize(("rate", "duration_s"), [(10e3, 0.3), (10e3, 0.0071), (None, 0.05)],
+                         ids=["10k", "10k-few-blocks", "continuous"])
+def test_every_unit_of_the_compiled_kernel_gives_the_same_numbers(
+        outputs: int, rate: float | None, duration_s: float) -> None:
+    """Every unit this CPU runs against the baseline: each tile (one output, three, five, any
+    other count) and a test of a few blocks, one of them partial."""
     module = compiled_kernel()
     designs = designs_from(random_stages(24, seed=8), random_drives("hybrid2", 24, seed=8),
                            np.linspace(8.0, 60.0, 24))
     loops = closed_loops(designs, rate)
-    phi, gamma, c, delta, n_samples, _, _ = _step_recursion(loops, 100e-6, 0.3, 10e3,
-                                                            range(5), stability=False)
-    targets = ["baseline", "x86-64-v3", "x86-64-v4"]
-    runnable = targets[:targets.index(module.target()) + 1]
+    rows = range(outputs)
+    phi, gamma, c, delta, n_samples, _, _ = _step_recursion(loops, 100e-6, duration_s, 10e3,
+                                                            rows, stability=False)
+    built = list(module.targets())
+    runnable = built[:built.index(module.target()) + 1]
     results = [_extremes_compiled(module, phi, gamma, c, delta, n_samples, 100e-6, 64, t)
                for t in runnable]
     hi, lo, x_final, last, certain = results[0]

@@ -26,18 +26,23 @@
 #include "_stepkernel_body.h"
 
 /* the unit named want (NULL: the widest this CPU runs), its name in *name; NULL if this CPU
-   cannot run want */
+   cannot run want. The features are those each unit is compiled for (names GCC has known
+   for years; the ISA levels "x86-64-v3" only from GCC 12). */
 typedef int (*runner)(const struct step_args *);
 static runner chosen(const char *want, const char **name)
 {
 #if STEPKERNEL_X86
     __builtin_cpu_init();
-    if ((!want || !strcmp(want, "x86-64-v4")) && __builtin_cpu_supports("x86-64-v4")) {
-        *name = "x86-64-v4";
+    const int avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    const int avx512 = avx2 && __builtin_cpu_supports("avx512f")
+                       && __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512bw")
+                       && __builtin_cpu_supports("avx512vl");
+    if ((!want || !strcmp(want, "avx512")) && avx512) {
+        *name = "avx512";
         return stepkernel_run_avx512;
     }
-    if ((!want || !strcmp(want, "x86-64-v3")) && __builtin_cpu_supports("x86-64-v3")) {
-        *name = "x86-64-v3";
+    if ((!want || !strcmp(want, "avx2")) && avx2) {
+        *name = "avx2";
         return stepkernel_run_avx2;
     }
 #endif
@@ -69,7 +74,7 @@ static PyObject *step_extremes(PyObject *self, PyObject *args)
     PyObject *result = NULL;
     Py_buffer *all[] = {&phi, &gamma, &c, &delta, &hi, &lo, &xf, &last, &certain};
     if (N < 0 || n < 1 || n + 1 > MAX_M || p < 1 || p > MAX_P || K < 1 || L < 1 || (L & (L - 1))
-        || L > 4096) {
+        || L > 4096 || (K + L - 1) / L > INT_MAX / 64) {
         PyErr_SetString(PyExc_ValueError, "step_extremes: sizes out of range");
         goto done;
     }
@@ -112,14 +117,23 @@ static PyObject *target(PyObject *self, PyObject *args)
     return PyUnicode_FromString(name);
 }
 
+static PyObject *targets(PyObject *self, PyObject *args)
+{
+    (void)self;
+    (void)args;
+    return Py_BuildValue("(" STEPKERNEL_TUPLE_FORMAT ")", STEPKERNEL_UNITS);
+}
+
 static PyMethodDef methods[] = {
     {"step_extremes", step_extremes, METH_VARARGS,
      "step_extremes(phi, gamma, c, delta, N, n, p, K, L, step, band, hi, lo, x_final, last, "
      "certain[, target]): the extremes of the step test of N loops, written into the last five "
      "buffers; target names a narrower unit than target() to run instead."},
     {"target", target, METH_NOARGS,
-     "target(): the instruction set the kernel runs with here: 'x86-64-v4' (AVX-512), "
-     "'x86-64-v3' (AVX2) or 'baseline'."},
+     "target(): the unit the kernel runs with here: 'avx512', 'avx2' or 'baseline'."},
+    {"targets", targets, METH_NOARGS,
+     "targets(): the units this build has, narrowest first (the x86 ones with GCC on "
+     "x86-64 Linux)."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -1,7 +1,7 @@
 /* What the units of the compiled step-test kernel share: sizes, the arguments, the entry points.
  *
- * The kernel body (_stepkernel_body.h) is compiled three times: for x86-64-v4 (AVX-512,
- * _stepkernel_avx512.c), for x86-64-v3 (AVX2 and FMA, _stepkernel_avx2.c) and for the
+ * The kernel body (_stepkernel_body.h) is compiled three times: for AVX-512
+ * (_stepkernel_avx512.c), for AVX2 and FMA (_stepkernel_avx2.c) and for the
  * baseline of the compiler's target (_stepkernel.c, which also chooses among them at run
  * time). The two x86 units are GCC on x86-64 Linux only; elsewhere they compile to nothing
  * and the baseline runs.
@@ -11,6 +11,7 @@
 
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <limits.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -23,6 +24,15 @@
 #define STEPKERNEL_X86 1
 #else
 #define STEPKERNEL_X86 0
+#endif
+
+/* the units this build has: "baseline" always, "avx2" and "avx512" with STEPKERNEL_X86 */
+#if STEPKERNEL_X86
+#define STEPKERNEL_UNITS "baseline", "avx2", "avx512"
+#define STEPKERNEL_TUPLE_FORMAT "sss"
+#else
+#define STEPKERNEL_UNITS "baseline"
+#define STEPKERNEL_TUPLE_FORMAT "s"
 #endif
 
 /* the step test of N loops x[k+1] = phi x[k] + gamma, y[k] = c x[k] + delta over K samples in

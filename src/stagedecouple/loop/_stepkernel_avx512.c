@@ -1,8 +1,8 @@
-/* The step-test kernel for AVX-512 (x86-64-v4): vectors of 8 doubles. */
+/* The step-test kernel for AVX-512 (F, DQ, BW, VL) and FMA: vectors of 8 doubles. */
 #include "_stepkernel.h"
 
 #if STEPKERNEL_X86
-#pragma GCC target("arch=x86-64-v4")
+#pragma GCC target("avx512f,avx512dq,avx512bw,avx512vl,avx2,fma")
 #define VW 8
 #define RUN_NAME stepkernel_run_avx512
 #include "_stepkernel_body.h"

@@ -5,7 +5,9 @@
  * (the name of the entry point it defines). The vectors are GCC's generic vectors; they
  * must be the width of the target's registers: GCC lowers wider ones element by element
  * (8-wide vectors on an AVX2 machine ran 17x slower than 4-wide ones, and slower than numpy).
- * The arithmetic does not depend on VW (it pads rows, never reorders a sum).
+ * The sums are in the same order at every VW (it pads rows, never reorders a sum), but the
+ * AVX units contract multiply-adds into FMAs: they agree with the baseline to rounding
+ * (2.6e-14 relative), not bit for bit.
  */
 #ifndef NV
 #define NV 2         /* vectors of blocks a tile of the product, for 3 or more outputs */

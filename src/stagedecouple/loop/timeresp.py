@@ -488,7 +488,7 @@ def _extremes_compiled(
     """Extremes of every output, x at the end, last sample outside the band, certified stable.
 
     ``target`` runs a narrower unit than the widest this CPU has (``"baseline"``,
-    ``"x86-64-v3"``; the tests compare them); None the widest, ``module.target()``.
+    ``"avx2"``; the tests compare them); None the widest, ``module.target()``.
     """
     n_sys, n = gamma.shape
     p = c.shape[1]

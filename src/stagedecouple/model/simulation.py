@@ -13,9 +13,11 @@ a block-Toeplitz product of the Markov parameters ``C A^m B`` with the block's i
 (one matrix product for all blocks) plus the free response from the block's start;
 the starts follow from block to block, ``x[k_0 + L] = A^L x[k_0] + Σ_j A^{L-1-j} B
 u[k_0 + j]``, by a prefix scan over the blocks (``log₂(K/L)`` products: no Python loop
-over samples or blocks). The numbers are the sample loop's to
-rounding (the sums are in another order: within about 1e-14 of each output's peak,
-``tests/test_simulation.py``).
+over samples or blocks). The numbers are the sample loop's to rounding, the sums in
+another order: within about 1e-14 of each output's peak for the toolkit's loops
+(``tests/test_simulation.py``; 1.2e-14 over 40,000 samples with 5 Hz poles against a
+long-double reference). Strongly non-normal slow modes lose more (a nearly repeated pair
+at ``|z| = 0.99999`` over 20,000 samples: 8e-10, the sample loop 1e-12).
 """
 
 from __future__ import annotations
@@ -70,6 +72,12 @@ def simulate_from_rest(system: StateSpace, inputs: ArrayLike) -> FloatArray:
     -------
     ndarray, shape S + (out, K)
 
+    Notes
+    -----
+    The systems must be stable, as every caller checks first: the block starts use
+    powers ``A^(L 2^j)``, which overflow for an unstable mode even where the inputs do
+    not reach it (the sample loop would stay finite there).
+
     Examples
     --------
     >>> s = StateSpace(np.array([[0.5]]), np.eye(1), np.eye(1), np.zeros((1, 1)), dt=1.0)
@@ -84,6 +92,8 @@ def simulate_from_rest(system: StateSpace, inputs: ArrayLike) -> FloatArray:
     if u.ndim != len(batch) + 2 or u.shape[:-1] != (*batch, m):
         raise InputError(f"inputs must be shaped {(*batch, m, 'K')}, got {u.shape}")
     k = u.shape[-1]
+    if k == 0 or n == 0:  # no samples, or a pure gain
+        return np.asarray(system.D @ u, dtype=float)
     a, b, c, d = (x.reshape(-1, *x.shape[-2:]) for x in
                   (system.A, system.B, system.C, system.D))
     y = _blocks(a, b, c, d, u.reshape(-1, m, k), n, m, p, k)

@@ -9,9 +9,7 @@
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 
-#if defined(__GNUC__)
-#pragma GCC optimize("fp-contract=off") /* x + p y, rounded twice, as lfilter rounds it */
-#endif
+/* built with -ffp-contract=off (setup.py): x + p y rounded twice, as lfilter rounds it */
 
 static void lag_rows(const double *v, double *y, Py_ssize_t rows, Py_ssize_t k, double p)
 {

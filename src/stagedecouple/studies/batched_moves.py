@@ -55,7 +55,8 @@ def peak_responses(loops: StateSpace, record: FloatArray, output: int) -> FloatA
     ``max |simulate_from_rest(loops, record)[:, output]|`` of the loops cut to that
     output and the inputs the record drives (one output row: long blocks, few
     products; 3.5x faster than convolving impulse responses by FFT, as this did
-    before, and nearer the sample loop's numbers).
+    before, and nearer the sample loop's numbers). The loops must be stable (check
+    with :func:`~stagedecouple.model.lti.is_stable`): an unstable one's powers overflow.
 
     Parameters
     ----------
