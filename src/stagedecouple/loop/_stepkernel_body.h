@@ -16,6 +16,9 @@
 #define NV1 4        /* for one output: independent sums enough to fill the FMA pipes */
 #endif
 #define MAX_NV (NV > NV1 ? NV : NV1)
+#if MAX_NV % NV || MAX_NV % NV1
+#error "NV and NV1 must divide the larger of them: the blocks are padded to whole MAX_NV tiles"
+#endif
 
 typedef double vec __attribute__((vector_size(VW * sizeof(double))));
 
