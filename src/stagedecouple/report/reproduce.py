@@ -119,6 +119,12 @@ def _silent(step: int, total: int, what: str) -> None:
     del step, total, what
 
 
+GC_THRESHOLD = 50_000
+"""Allocations between two young-generation collections in a worker (Python's default
+700): a section makes millions of short-lived objects (matplotlib's artists, numpy's
+views) that reference counting frees, and each collection walked the survivors."""
+
+
 def _worker_start() -> None:
     """In a worker: Ctrl-C is the parent's to handle (it ends the workers), and SIGTERM,
     with which the parent ends them, ends them quietly (a forked worker would inherit
@@ -126,6 +132,7 @@ def _worker_start() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     gc.freeze()  # what the worker was forked with is permanent: see _run
+    gc.set_threshold(GC_THRESHOLD, 50, 50)
 
 
 def _run(build: Build, params: StageParameters) -> SectionOutput:
