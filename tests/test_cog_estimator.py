@@ -232,6 +232,10 @@ def test_the_lag_is_lfilters_first_order_section(p: float) -> None:
     scale = np.max(np.abs(want), axis=-1, keepdims=True)
     assert np.all(np.abs(lag(v, p, compiled=False) - want) <= 1e-13 * scale)
     assert lag(np.zeros((3, 0)), p).shape == (3, 0)
+    long = np.random.default_rng(4).standard_normal(200_000)  # blocks of blocks of blocks
+    want_long = signal.lfilter([0.0, 1.0], [1.0, -p], long)
+    assert np.all(np.abs(lag(long, p, compiled=False) - want_long)
+                  <= 1e-13 * np.max(np.abs(want_long)))
     assert np.array_equal(lag(v[..., :1], p, compiled=False), np.zeros((2, 5, 1)))
 
 

@@ -255,7 +255,9 @@ LAG_BLOCK = 32
 
 def _lag_blocks(v: FloatArray, p: float) -> FloatArray:
     """:func:`lag` in numpy: each block from rest by one product with the powers of p,
-    then the blocks' last samples (a lag of pole ``p^b`` over the blocks) carried in."""
+    then the blocks' last samples carried in, ``e_q = Σ_(r ≤ q) (p^b)^(q−r) w_q`` of the
+    blocks' own last samples ``w``: a lag of pole ``p^b`` over the blocks, by blocks in
+    turn (``log_b K`` levels, no matrix larger than ``b × b``)."""
     k = v.shape[-1]
     if k == 0:
         return v.copy()
@@ -264,10 +266,11 @@ def _lag_blocks(v: FloatArray, p: float) -> FloatArray:
     u = np.zeros((*v.shape[:-1], nb * b))
     u[..., 1:k] = v[..., :-1]
     blocks = u.reshape(*v.shape[:-1], nb, b)
-    local = blocks @ _powers_below(p, b).T
-    ends = local[..., -1] @ _powers_below(p ** b, nb).T
-    start = np.concatenate([np.zeros((*ends.shape[:-1], 1)), ends[..., :-1]], axis=-1)
-    out = local + start[..., None] * p ** np.arange(1.0, b + 1.0)
+    out = blocks @ _powers_below(p, b).T
+    if nb > 1:
+        last = np.concatenate([out[..., -1], np.zeros((*v.shape[:-1], 1))], axis=-1)
+        ends = _lag_blocks(last, p ** b)[..., 1:]          # e_0 … e_(B−1)
+        out[..., 1:, :] += ends[..., :-1, None] * p ** np.arange(1.0, b + 1.0)
     return np.asarray(out.reshape(*v.shape[:-1], nb * b)[..., :k])
 
 
