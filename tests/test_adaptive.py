@@ -16,7 +16,6 @@ from stagedecouple.drive.split import hybrid_split
 from stagedecouple.errors import InputError
 from stagedecouple.experiment.measurement import simulate
 from stagedecouple.loop.closed import DISTURBED_INPUTS, LOOP_OUTPUTS, close_loop, closed_loop
-from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import break_frequency_hz
 from stagedecouple.model.simulation import simulate_from_rest
@@ -35,6 +34,7 @@ from stagedecouple.studies.batched_moves import (
     peak_responses,
     run_move,
     sampled_plants,
+    stack_blocks,
 )
 from stagedecouple.studies.robust import StepTester, default_uncertainty
 
@@ -77,8 +77,7 @@ def test_a_stack_of_loops_simulates_as_each_loop_alone() -> None:
     loops = [closed_loop(NOMINAL.replace(L_g2=-0.04 - 0.01 * i), Hybrid(),
                          sample_rate_hz=10e3).disturbed for i in range(40)]
     w = np.random.default_rng(0).normal(size=(40, 6, 300))
-    stack = StateSpace(*(np.stack([getattr(lp, m) for lp in loops]) for m in "ABCD"),
-                       dt=1e-4)
+    stack = stack_blocks(loops)
     many = simulate_from_rest(stack, w)
     for i in (0, 17, 39):
         one = simulate(loops[i], w[i])

@@ -12,6 +12,7 @@ from stagedecouple.loop.closed import closed_loop
 from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.simulation import block_length, simulate_from_rest
+from stagedecouple.studies.batched_moves import stack_blocks
 
 
 def sample_loop(system: StateSpace, u: np.ndarray) -> np.ndarray:
@@ -40,7 +41,7 @@ def test_the_blocks_are_the_sample_loop(samples: int) -> None:
 def test_a_stack_is_each_system_alone_and_python_control_agrees() -> None:
     stages = [StageParameters(K_x1=k) for k in (1e3, 5e4, 2e5)]
     loops = [closed_loop(s, FixedHeight("cog"), sample_rate_hz=5e3).disturbed for s in stages]
-    stack = StateSpace(*(np.stack([getattr(lp, m) for lp in loops]) for m in "ABCD"), dt=2e-4)
+    stack = stack_blocks(loops)
     u = np.random.default_rng(1).normal(size=(3, loops[0].B.shape[1], 700))
     y = simulate_from_rest(stack, u)
     assert y.shape == (3, loops[0].C.shape[0], 700)
@@ -53,8 +54,9 @@ def test_a_stack_is_each_system_alone_and_python_control_agrees() -> None:
 def test_two_batch_axes_and_no_samples() -> None:
     loops = [closed_loop(StageParameters(L_g2=-0.03 - 0.01 * i), Hybrid(),
                          sample_rate_hz=10e3).disturbed for i in range(6)]
-    stack = StateSpace(*(np.stack([getattr(lp, m) for lp in loops]).reshape(
-        2, 3, *getattr(loops[0], m).shape) for m in "ABCD"), dt=1e-4)
+    flat = stack_blocks(loops)
+    stack = StateSpace(*(getattr(flat, m).reshape(2, 3, *getattr(flat, m).shape[1:])
+                         for m in "ABCD"), dt=flat.dt)
     u = np.random.default_rng(2).normal(size=(2, 3, loops[0].B.shape[1], 50))
     y = simulate_from_rest(stack, u)
     assert y.shape == (2, 3, loops[0].C.shape[0], 50)

@@ -166,9 +166,7 @@ def simulate(system: StateSpace, inputs: NDArray[np.float64]) -> NDArray[np.floa
     >>> simulate(s, np.ones((1, 4)))
     array([[0.  , 1.  , 1.5 , 1.75]])
     """
-    if system.dt is None:
-        raise InputError("simulate needs a sampled (discrete-time) system")
-    return simulate_from_rest(system, inputs)
+    return simulate_from_rest(system, inputs)  # which refuses a continuous system
 
 
 def sampled_model_frf(

@@ -81,7 +81,8 @@ def peak_responses(loops: StateSpace, record: FloatArray, output: int) -> FloatA
     row = slice(output, output + 1)
     cut = StateSpace(loops.A, loops.B[:, :, used], loops.C[:, row], loops.D[:, row, used],
                      loops.dt)
-    y = simulate_from_rest(cut, np.broadcast_to(record[used], (n_sys, *record[used].shape)))
+    driven = record[used]
+    y = simulate_from_rest(cut, np.broadcast_to(driven, (n_sys, *driven.shape)))
     return np.asarray(np.max(np.abs(y[:, 0]), axis=-1), dtype=float)
 
 
