@@ -18,7 +18,7 @@ import difflib
 import math
 import os
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -102,16 +102,16 @@ class StageParameters:
     g: float = STANDARD_GRAVITY
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
+        for name in _NAMES:
+            value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float):
-                raise InputError(f"{f.name} must be a number, got {value!r}")
+                raise InputError(f"{name} must be a number, got {value!r}")
             if not math.isfinite(value):
-                raise InputError(f"{f.name} must be a finite number, got {value!r}")
-            object.__setattr__(self, f.name, float(value))
-        for message, ok in stage_rules(self.to_dict()):
-            if not ok:
-                raise InputError(message)
+                raise InputError(f"{name} must be a finite number, got {value!r}")
+            object.__setattr__(self, name, float(value))
+        for holds, message in _rules(self.__dict__):
+            if not holds:
+                raise InputError(message())
 
     @property
     def pitch_stiffness(self) -> float:
@@ -137,14 +137,18 @@ class StageParameters:
         >>> StageParameters().replace(L_g2=-0.04).L_g2
         -0.04
         """
-        unknown = sorted(set(changes) - set(parameter_names()))
+        unknown = sorted(set(changes) - set(_NAMES))
         if unknown:
             raise InputError(f"unknown stage parameter {unknown[0]!r}")
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, float]:
         """The parameters as a plain ``{name: value}`` dictionary (for JSON and TOML)."""
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        return {name: getattr(self, name) for name in _NAMES}
+
+
+_NAMES = tuple(f.name for f in fields(StageParameters))
+"""The Table I names in order (:func:`parameter_names`)."""
 
 
 _LARGEST = 1e150
@@ -170,25 +174,38 @@ def stage_rules(stage: Mapping[str, Any]) -> list[tuple[str, Any]]:
     >>> [m for m, ok in stage_rules({**StageParameters().to_dict(), "C_y": -1.0}) if not ok]
     ['C_y must not be negative, got -1.0']
     """
-    v = stage
-    rules: list[tuple[str, Any]] = []
-    for name in parameter_names():  # finite but beyond this, products of them overflow
-        rules.append((f"{name} must be at most {_LARGEST:g} in magnitude, got {_shown(v[name])}",
-                      np.abs(v[name]) <= _LARGEST))
+    return [(message(), holds) for holds, message in _rules(stage)]
+
+
+def _rules(v: Mapping[str, Any]) -> Iterator[tuple[Any, Callable[[], str]]]:
+    """:func:`stage_rules` in order, each message a function: formatted only where shown.
+
+    A valid stage formats none (a stage is built a few thousand times in ``reproduce``).
+    """
+    for name in _NAMES:  # finite but beyond this, products of them overflow
+        yield abs(v[name]) <= _LARGEST, _message(
+            v, name, f"{{name}} must be at most {_LARGEST:g} in magnitude, got {{value}}")
     for name in _POSITIVE:
-        rules.append((f"{name} must be positive, got {_shown(v[name])}", v[name] > 0.0))
+        yield v[name] > 0.0, _message(v, name, "{name} must be positive, got {value}")
     for name in (*_NON_NEGATIVE, "g"):
-        rules.append((f"{name} must not be negative, got {_shown(v[name])}", v[name] >= 0.0))
-    rules.append((
-        f"L_fx1 and L_fx2 must differ (two motors at one height cannot move the virtual "
-        f"actuation point), both are {_shown(v['L_fx1'])}", v["L_fx1"] != v["L_fx2"]))
+        yield v[name] >= 0.0, _message(v, name, "{name} must not be negative, got {value}")
+    yield v["L_fx1"] != v["L_fx2"], _message(
+        v, "L_fx1", "L_fx1 and L_fx2 must differ (two motors at one height cannot move the "
+        "virtual actuation point), both are {value}")
     with np.errstate(invalid="ignore", over="ignore"):
         pitch = v["K_y"] - v["M_x2"] * v["g"] * v["L_g2"]
-    rules.append((
-        f"the pitch is statically unstable: K_y - M_x2*g*L_g2 = {_shown(pitch, '.6g')} N·m/rad "
-        f"<= 0 (the CoG, L_g2 = {_shown(v['L_g2'])} m, is too high above the CoR for "
-        f"K_y = {_shown(v['K_y'])} N·m/rad)", pitch > 0.0))
-    return rules
+
+    def unstable() -> str:
+        return (f"the pitch is statically unstable: K_y - M_x2*g*L_g2 = {_shown(pitch, '.6g')} "
+                f"N·m/rad <= 0 (the CoG, L_g2 = {_shown(v['L_g2'])} m, is too high above the "
+                f"CoR for K_y = {_shown(v['K_y'])} N·m/rad)")
+
+    yield pitch > 0.0, unstable
+
+
+def _message(v: Mapping[str, Any], name: str, template: str) -> Callable[[], str]:
+    """The message of a rule on ``name``: ``template`` with its ``{name}`` and ``{value}``."""
+    return lambda: template.format(name=name, value=_shown(v[name]))
 
 
 def _shown(value: Any, spec: str = "!r") -> str:
@@ -228,7 +245,7 @@ def parameter_names() -> tuple[str, ...]:
     >>> parameter_names()[:3]
     ('M_x1', 'C_x1', 'K_x1')
     """
-    return tuple(f.name for f in fields(StageParameters))
+    return _NAMES
 
 
 def stacked(stages: Sequence[StageParameters]) -> dict[str, FloatArray]:
