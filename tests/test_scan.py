@@ -493,4 +493,6 @@ def test_scan_metrics_figure(table1_results: dict[tuple[str, str], ScanResult]) 
     assert len(fig.axes) == 4 and data.n_rows == 1
     assert data.column("ma_theta_urad_hybrid_CoR_CoG")[0] == results[2].metrics.ma_theta_urad
     assert fig.axes[2].get_yscale() == "log"  # exact vs CoR: six decades
+    assert len(fig.axes[2].yaxis.get_majorticklocs()) >= 4  # labelled decades
+    assert len(fig.axes[2].yaxis.get_minorticklocs()) == 0  # no unlabelled ticks between
     assert all("[" in ax.get_ylabel() for ax in fig.axes)

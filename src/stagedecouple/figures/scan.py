@@ -14,6 +14,7 @@ from collections.abc import Sequence
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.ticker import NullLocator
 
 from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
@@ -177,7 +178,8 @@ def scan_metrics_figure(
     """Bar charts of the scan metrics (max |MA| and max MSD of e_x and e_θ), one bar a result.
 
     The value axes are logarithmic when the bars span more than two decades
-    (the exact drive's pitch error is a million times below the CoR drive's).
+    (the exact drive's pitch error is a million times below the CoR drive's), with
+    ticks at the decades only (each bar is labelled with its value).
 
     Parameters
     ----------
@@ -220,6 +222,7 @@ def scan_metrics_figure(
         positive = values[values > 0]
         if positive.size and positive.max() > 100.0 * positive.min():
             ax.set_yscale("log")
+            ax.yaxis.set_minor_locator(NullLocator())  # decades: each bar says its value
             ax.set_ylim(positive.min() / 3.0, positive.max() * 4.0)  # room for the labels
         elif positive.size:
             ax.set_ylim(0.0, positive.max() * 1.15)
