@@ -15,7 +15,6 @@ Adding a section is one template file plus one data function, and one entry in
 
 from __future__ import annotations
 
-import io
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
@@ -257,9 +256,8 @@ class _Tabular(Protocol):
 
 
 PNG_COMPRESS_LEVEL = 3
-"""zlib level of the report's PNG files: with the alpha channel dropped (see
-:func:`render_png`) level 3 encodes in about 60 % of the time of matplotlib's RGBA at
-level 6 and the files are still a few per cent smaller; the pixels are the same."""
+"""zlib level of the report's PNG files (:func:`~stagedecouple.report.png.png_bytes`):
+level 6 makes the report's figures 7 % smaller in 2.7 times the time."""
 
 
 def render_png(fig: Figure) -> bytes:
@@ -271,8 +269,9 @@ def render_png(fig: Figure) -> bytes:
     lay it out and then again; here the layout is computed at the output resolution
     and the figure drawn once (the figure keeps that layout, its engine set to none).
     An opaque figure (every alpha 255, as the report's white ones are) is written as
-    RGB rather than RGBA, at :data:`PNG_COMPRESS_LEVEL`: the same colours, a quarter
-    less to compress. The PNG keeps matplotlib's ``Software`` text and the DPI.
+    RGB rather than RGBA: the same colours, a quarter less to compress; every row is
+    filtered the same way (:func:`~stagedecouple.report.png.png_bytes`, a third of
+    Pillow's time). The PNG keeps matplotlib's ``Software`` text and the DPI.
 
     Parameters
     ----------
@@ -287,17 +286,17 @@ def render_png(fig: Figure) -> bytes:
     >>> png = render_png(fig)
     >>> png[:4], fig.get_constrained_layout()
     (b'\\x89PNG', False)
-    >>> import PIL.Image
+    >>> import io, PIL.Image
     >>> PIL.Image.open(io.BytesIO(png)).mode
     'RGB'
     """
     import matplotlib
     import numpy as np
     import PIL.Image
-    import PIL.PngImagePlugin
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     from stagedecouple.figures.style import DPI
+    from stagedecouple.report.png import png_bytes
 
     fig.set_dpi(DPI)
     canvas = FigureCanvasAgg(fig)
@@ -318,13 +317,8 @@ def render_png(fig: Figure) -> bytes:
     image = PIL.Image.frombuffer("RGBA", size, buffer_rgba, "raw", "RGBA", 0, 1)
     if opaque:
         image = image.convert("RGB")  # PIL's copy: a quarter of numpy's strided one
-    info = PIL.PngImagePlugin.PngInfo()
-    info.add_text("Software", f"Matplotlib version{matplotlib.__version__}, "
-                              "https://matplotlib.org/")
-    buffer = io.BytesIO()
-    image.save(buffer, format="png", pnginfo=info, dpi=(fig.dpi, fig.dpi),
-               compress_level=PNG_COMPRESS_LEVEL)
-    return buffer.getvalue()
+    software = f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/"
+    return png_bytes(np.asarray(image), fig.dpi, software, PNG_COMPRESS_LEVEL)
 
 
 def figure_file(name: str, pair: tuple[Figure, FigureData], caption: str = "") -> FigureFile:
