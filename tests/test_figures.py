@@ -17,6 +17,7 @@ from stagedecouple.errors import InputError
 from stagedecouple.figures.frequency import (
     FIGURE6_HEIGHTS,
     FigureData,
+    PlainLogFormatter,
     bode_figure,
     column_slug,
     figure6,
@@ -95,6 +96,15 @@ def test_figure6_layout(params: StageParameters) -> None:
     assert f.size == 1000
     assert f[0] == pytest.approx(1.0) and f[-1] == pytest.approx(1000.0)
     assert np.allclose(np.diff(np.log10(f)), np.log10(f[1] / f[0]))
+
+
+def test_log_frequency_axes_are_labelled_in_plain_text(params: StageParameters) -> None:
+    fig, _ = figure6(params)
+    for ax in fig.axes:
+        labels = ax.xaxis.get_major_formatter().format_ticks([1.0, 10.0, 100.0, 1000.0])
+        assert labels == ["10⁰", "10¹", "10²", "10³"]  # no mathtext to parse
+    minor = PlainLogFormatter(labelOnlyBase=False)  # labels between decades too
+    assert minor(30.0) == "3×10¹" and minor(-0.002) == "−2×10⁻³"
 
 
 def test_figure8_model_layout(params: StageParameters, freqs: np.ndarray) -> None:

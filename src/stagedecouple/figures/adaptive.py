@@ -17,7 +17,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import NullLocator
 
 from stagedecouple.drive.drives import Drive
-from stagedecouple.figures.frequency import FigureData, column_slug
+from stagedecouple.figures.frequency import FigureData, column_slug, log_scale
 from stagedecouple.io.tables import Table
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.studies.adaptive_scenario import (
@@ -86,8 +86,8 @@ def peaks_figure(run: AdaptiveRun) -> tuple[Figure, FigureData]:
         ax.grid(True, alpha=0.3)
     ax_step.set_ylabel("step move:\npeak |e_θ|, µrad")
     ax_scan.set_ylabel("scan move:\npeak |e_θ|, µrad")
-    ax_step.set_yscale("log")
-    ax_scan.set_yscale("log")
+    log_scale(ax_step, "y")
+    log_scale(ax_scan, "y")
     ax_step.set_title("Repeated moves; payload changes dotted")
     ax_step.legend(fontsize=8, ncol=3)
     ax_force.set_ylabel("peak motor force, N")
@@ -177,7 +177,7 @@ def comparison_figure(rows: Sequence[StrategyRow]) -> tuple[Figure, FigureData]:
         goal = 0.2 * rows[0].nominal_urad
         ax.axhline(goal, color="k", ls=":", lw=1.0, label="goal: 0.2 × CoR nominal")
     ax.set_xticks(x, [r.name for r in rows], rotation=20)
-    ax.set_yscale("log")
+    log_scale(ax, "y")
     low, high = ax.get_ylim()
     if high > 100.0 * low:  # three decades or more: their ticks are enough
         ax.yaxis.set_minor_locator(NullLocator())

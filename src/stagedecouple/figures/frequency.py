@@ -37,7 +37,7 @@ from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.ticker import MultipleLocator, NullLocator
+from matplotlib.ticker import LogFormatterSciNotation, MultipleLocator, NullLocator
 from numpy.typing import ArrayLike
 
 from stagedecouple._typing import FloatArray
@@ -340,6 +340,62 @@ _MINOR_X = (_MINOR_DECADES[:, None] * np.arange(2, 10)[None, :]).ravel()
 _MINOR_Y = ((10.0 ** np.arange(-20, 12))[:, None] * np.arange(2, 10)[None, :]).ravel()
 
 
+_SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+_MATHTEXT_LOG = re.compile(r"\$\\mathdefault\{(-?)(?:([^\\{}]+)\\times)?(\d+)\^\{(-?\d+)\}\}\$")
+
+
+class PlainLogFormatter(LogFormatterSciNotation):
+    """matplotlib's log-axis labels in plain text, ``10⁻³``, ``4×10¹``, not mathtext.
+
+    matplotlib writes them as mathtext (``$\\mathdefault{10^{-3}}$``), and parsing a
+    mathtext string costs about 30 ms the first time a process meets it: half of the
+    mathtext ``reproduce`` parsed (0.6 of 1.3 s). The labels are
+    :class:`~matplotlib.ticker.LogFormatterSciNotation`'s (which ticks get one, the
+    coefficient and exponent), written with Unicode superscripts and the minus sign; a
+    label of another form passes unchanged.
+
+    Examples
+    --------
+    >>> f = PlainLogFormatter()
+    >>> f(1e-3), f(1e2), f(-1e4)
+    ('10⁻³', '10²', '−10⁴')
+    >>> PlainLogFormatter(labelOnlyBase=False)(40.0)
+    '4×10¹'
+    """
+
+    def __call__(self, x: float, pos: int | None = None) -> str:
+        label = str(super().__call__(x, pos))
+        match = _MATHTEXT_LOG.fullmatch(label)
+        if match is None:
+            return label
+        sign, coefficient, base, exponent = match.groups()
+        return (("−" if sign else "") + (f"{coefficient}×" if coefficient else "")
+                + base + exponent.translate(_SUPERSCRIPT))
+
+
+def log_scale(ax: Axes, axis: str = "x") -> None:
+    """Make an axis logarithmic, its labels plain text (:class:`PlainLogFormatter`).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes.
+    axis : {"x", "y"}
+        Which axis.
+
+    Examples
+    --------
+    >>> ax = Figure().subplots()
+    >>> log_scale(ax, "y")
+    >>> ax.get_yscale(), ax.yaxis.get_major_formatter()(1e-6)
+    ('log', '10⁻⁶')
+    """
+    (ax.set_xscale if axis == "x" else ax.set_yscale)("log")
+    target = ax.xaxis if axis == "x" else ax.yaxis
+    target.set_major_formatter(PlainLogFormatter())
+    target.set_minor_formatter(PlainLogFormatter(labelOnlyBase=False))  # as LogScale does
+
+
 def style_frequency_axis(ax: Axes) -> None:
     """A log frequency axis in Hz with a light major and minor grid.
 
@@ -360,7 +416,7 @@ def style_frequency_axis(ax: Axes) -> None:
     >>> ax.get_xscale(), len(ax.collections)
     ('log', 1)
     """
-    ax.set_xscale("log")
+    log_scale(ax, "x")
     ax.grid(True, which="major", linewidth=0.8, alpha=0.6)
     minor_log_grid(ax, "x")
 

@@ -25,6 +25,7 @@ from stagedecouple.errors import InputError
 from stagedecouple.figures.frequency import (
     FigureData,
     decibels,
+    log_scale,
     minor_log_grid,
     style_frequency_axis,
     unique_slugs,
@@ -77,7 +78,7 @@ def _coinciding(loops: Sequence[SisoLoop]) -> list[list[int]]:
 
 
 def _style_log_y(ax: Axes) -> None:
-    ax.set_yscale("log")
+    log_scale(ax, "y")
     minor_log_grid(ax, "y")
 
 

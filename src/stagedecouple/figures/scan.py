@@ -18,7 +18,7 @@ from matplotlib.ticker import NullLocator
 
 from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
-from stagedecouple.figures.frequency import FigureData, unique_slugs
+from stagedecouple.figures.frequency import FigureData, log_scale, unique_slugs
 from stagedecouple.figures.style import bar_text, legend_label
 from stagedecouple.studies.scan import ScanResult
 
@@ -221,7 +221,7 @@ def scan_metrics_figure(
                      padding=2)
         positive = values[values > 0]
         if positive.size and positive.max() > 100.0 * positive.min():
-            ax.set_yscale("log")
+            log_scale(ax, "y")
             ax.yaxis.set_minor_locator(NullLocator())  # decades: each bar says its value
             ax.set_ylim(positive.min() / 3.0, positive.max() * 4.0)  # room for the labels
         elif positive.size:

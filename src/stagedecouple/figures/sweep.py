@@ -12,7 +12,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from stagedecouple.errors import InputError
-from stagedecouple.figures.frequency import FigureData
+from stagedecouple.figures.frequency import FigureData, log_scale
 from stagedecouple.studies.sweep import Axis, Rows
 
 _UNIT_LABELS = {
@@ -96,6 +96,6 @@ def sweep_figure(
             ax.legend(loc="best", fontsize="small")
     for name, axis in zip(chosen, keep, strict=True):
         if axes[axis].log:
-            (ax.set_xscale if name == chosen[0] else ax.set_yscale)("log")
+            log_scale(ax, "x" if name == chosen[0] else "y")
     ax.set_title(title, fontsize="medium")
     return fig, FigureData.from_columns(columns)
