@@ -94,6 +94,8 @@ def test_optimize_json_and_files(capsys: pytest.CaptureFixture[str], tmp_path: P
         (("optimize", "--force-limit", "-3"), ("--force-limit",)),
         (("optimize", "--tolerance", "nan"), ("--tolerance",)),
         (("optimize", "--samples", "x"), ("--samples",)),
+        (("optimize", "--jobs", "0"), ("--jobs",)),
+        (("optimize", "--jobs", "10000"), ("--jobs",)),
     ],
 )
 def test_bad_input_exits_2_with_one_line(

@@ -288,3 +288,32 @@ def test_every_stage_parameter_is_uncertain_by_default(table1: StageParameters) 
     assert u.coordinates == (*(n for n in parameter_names() if n != "g"), "payload")
     assert UncertaintySet.uniform(0.1, names=["g"]).relative == {"g": 0.1}  # on request
     assert set(u.relative.values()) == {0.1}
+
+
+_DESIGN_IN_PROCESSES = """
+import json, sys
+from stagedecouple.model.parameters import StageParameters
+from stagedecouple.studies.robust import UncertaintySet, WorstCaseSettings, draw_stages
+from stagedecouple.studies.robust_design import DesignSettings, robust_design
+p = StageParameters()
+u = UncertaintySet({"L_g2": 0.1, "K_y": 0.1})
+settings = DesignSettings(orders=(1, 2), cutoff_factors=(0.5, 1.0, 2.0), refine_starts=3,
+                          refine_evaluations=12, rounds=2, corner_parameters=2)
+worst = WorstCaseSettings(corner_parameters=2, starts=1, maxiter=3)
+print(json.dumps([robust_design(p, u, sample=draw_stages(p, u, 8, seed=0), settings=settings,
+                                worst=worst, jobs=jobs).to_dict(candidates=True)
+                  for jobs in (1, 2, 3)]))
+"""
+
+
+@pytest.mark.slow
+def test_the_design_is_the_same_whatever_the_processes_refining() -> None:
+    import json
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _DESIGN_IN_PROCESSES], capture_output=True,
+                         text=True, check=True, timeout=600)
+    one, two, three = json.loads(out.stdout)
+    assert len(one["candidates"]) > 30 and one["n_step_tests"] > 0
+    assert two == one and three == one  # the candidates in order, the step-test count

@@ -393,6 +393,9 @@ def optimize_command(
     samples: SamplesOption = 200,
     seed: SeedOption = 0,
     as_json: JsonOption = False,
+    jobs: Annotated[int, typer.Option("--jobs", metavar="N",
+                                      help="Processes for the refinements (the same design).",
+                                      callback=_checked("--jobs", _job_count))] = 2,
     out: Annotated[
         Path | None,
         typer.Option("--out", metavar="DIR",
@@ -413,8 +416,6 @@ def optimize_command(
     \b
       stagedecouple optimize --samples 50 --out robust
     """
-    from stagedecouple.figures.frequency import save_figure
-    from stagedecouple.figures.robust import comparison_figure
     from stagedecouple.io.atomic import write_text_atomic
     from stagedecouple.loop.design_file import save_design
     from stagedecouple.studies.robust_design import compare_drives
@@ -431,10 +432,13 @@ def optimize_command(
     _exit_if_unstable(_closed_loop(p, Hybrid(), loop, None), "design for robustness")
     say = _elapsed_echo()
     comparison = compare_drives(p, u, n_samples=samples, seed=seed, force_limit_n=force_limit,
-                                evaluation=evaluation, progress=say)
+                                evaluation=evaluation, progress=say, jobs=jobs)
     written: list[Path] = []
     robust_drive = comparison.design.drive.resolved(p)
     if out is not None:
+        from stagedecouple.figures.frequency import save_figure  # matplotlib: 1 s to import
+        from stagedecouple.figures.robust import comparison_figure
+
         fig, fig_data = comparison_figure(comparison)
 
         def save(folder: Path) -> list[Path]:

@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 
 from stagedecouple._checks import positive
+from stagedecouple._forked import forked_map
 from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybrid, resolve_height
 from stagedecouple.errors import InputError
@@ -349,6 +350,27 @@ def _refine(scorer: _Scorer, start: Candidate, break_hz: float, cfg: DesignSetti
     return best[0]
 
 
+def _refined(scorer: _Scorer, starts: list[Candidate], break_hz: float, cfg: DesignSettings,
+             heights: tuple[float, float], jobs: int) -> list[Candidate]:
+    """:func:`_refine` from each start, the starts shared between ``jobs`` processes.
+
+    What a refinement adds to the scorer (the designs it scored) and to the tester (its
+    step-test count) comes back with it and is added here in the starts' order, as the
+    plain loop would have added it.
+    """
+    scored, loops = len(scorer.scored), scorer.tester.n_loops
+
+    def one(start: Candidate) -> tuple[Candidate, list[Candidate], int]:
+        before, tests = len(scorer.scored), scorer.tester.n_loops
+        best = _refine(scorer, start, break_hz, cfg, heights)
+        return best, scorer.scored[before:], scorer.tester.n_loops - tests
+
+    results = forked_map(one, starts, jobs)
+    scorer.scored[scored:] = [c for _, new, _ in results for c in new]
+    scorer.tester.n_loops = loops + sum(tests for _, _, tests in results)
+    return [best for best, _, _ in results]
+
+
 def _full_worst(drive: Drive, nominal: StageParameters, uncertainty: UncertaintySet,
                 sample: StageSample, worst: WorstCaseSettings | None,
                 tester: StepTester) -> WorstCase:
@@ -371,6 +393,7 @@ def robust_design(
     worst: WorstCaseSettings | None = None,
     tester: StepTester | None = None,
     progress: Progress | None = None,
+    jobs: int = 1,
 ) -> RobustDesign:
     """The hybrid drive with the smallest worst-case peak θ_y error, within a force limit.
 
@@ -403,6 +426,10 @@ def robust_design(
         Reuse one to share the cached plants (its settings win over ``evaluation``).
     progress : callable, optional
         Receives a line of text at each stage.
+    jobs : int
+        Processes for the refinements of a round (this one and forked copies, where it
+        can fork: :func:`~stagedecouple._forked.forked_map`); the same design whatever
+        the number.
 
     Returns
     -------
@@ -460,7 +487,7 @@ def robust_design(
         for r in range(cfg.rounds):
             say(f"robust design: refinement round {r + 1}/{cfg.rounds} from "
                 f"{len(starts)} design(s)")
-            refined = [_refine(scorer, s, break_hz, cfg, span) for s in starts]
+            refined = _refined(scorer, starts, break_hz, cfg, span, jobs)
             best = min(refined, key=lambda c: c.scenario_worst_urad)
             if best.feasible:
                 finalists.append(best)
@@ -670,6 +697,7 @@ def compare_drives(
     evaluation: EvaluationSettings | None = None,
     worst: WorstCaseSettings | None = None,
     progress: Progress | None = None,
+    jobs: int = 1,
 ) -> DriveComparison:
     """CoR, CoG, the paper-rule hybrid, the robust hybrid and the exact drive, on one set.
 
@@ -693,6 +721,8 @@ def compare_drives(
     worst : WorstCaseSettings, optional
     progress : callable, optional
         Receives a line of text at each stage.
+    jobs : int
+        Processes for the robust design's refinements (:func:`robust_design`).
 
     Examples
     --------
@@ -708,7 +738,8 @@ def compare_drives(
     tester = StepTester(nominal, evaluation)
     sample = draw_stages(nominal, uncertainty, n_samples, seed)
     design = robust_design(nominal, uncertainty, sample=sample, force_limit_n=force_limit_n,
-                           settings=settings, worst=worst, tester=tester, progress=say)
+                           settings=settings, worst=worst, tester=tester, progress=say,
+                           jobs=jobs)
     searched = {"hybrid (paper rule)": design.paper_rule_worst, "hybrid (robust)": design.worst}
     rows: list[DriveRobustness] = []
     for name, drive in zip(DRIVE_NAMES, comparison_drives(nominal, design.drive), strict=True):

@@ -1,0 +1,111 @@
+"""A function over a few items, shared between this process and forked copies of it.
+
+For searches that run a few independent pieces of seconds each over state that is
+expensive to send (the robust design's refinements share the scenario plants and the
+step tester): a forked child starts with that state as it is, copy-on-write, and only
+its results come back, pickled through a pipe. Where this process cannot fork safely
+(no ``os.fork``, or other Python threads running, as in a test runner or a server),
+or with one job, the items run here in turn. A child that fails has its items run
+again here, so that an error is raised where the plain loop would raise it; Ctrl-C
+and any error here end the children.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import signal
+import threading
+from collections.abc import Callable, Sequence
+from typing import TypeVar
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+__all__ = ["forked_map"]
+
+
+def forked_map(fn: Callable[[T], R], items: Sequence[T], jobs: int) -> list[R]:
+    """``[fn(item) for item in items]``, the items shared between up to ``jobs`` processes.
+
+    The items are cut into ``jobs`` runs of consecutive items; this process runs the
+    first, a forked child each of the others. ``fn``'s results must pickle; what else
+    ``fn`` changes in a child stays in the child (return it, and apply it here).
+
+    Parameters
+    ----------
+    fn : callable
+        Of one item.
+    items : sequence
+        The items, in order.
+    jobs : int
+        Processes at most, this one included.
+
+    Returns
+    -------
+    list
+        ``fn`` of each item, in the items' order.
+
+    Examples
+    --------
+    >>> forked_map(lambda x: (x, os.getpid()), [1, 2, 3], jobs=1)[2][0]
+    3
+    """
+    jobs = min(jobs, len(items))
+    if jobs <= 1 or not hasattr(os, "fork") or threading.active_count() > 1:
+        return [fn(item) for item in items]
+    size = -(-len(items) // jobs)
+    runs = [items[k:k + size] for k in range(0, len(items), size)]
+    children = [_start(fn, run) for run in runs[1:]]
+    try:
+        results = [fn(item) for item in runs[0]]
+        for (pid, read), run in zip(children, runs[1:], strict=True):
+            results += _collected(pid, read, fn, run)
+    finally:
+        for pid, read in children:
+            _end(pid, read)
+    return results
+
+
+def _start(fn: Callable[[T], R], run: Sequence[T]) -> tuple[int, int]:
+    """Fork a child that runs ``fn`` over ``run`` and writes the pickled results."""
+    read, write = os.pipe()
+    pid = os.fork()
+    if pid:
+        os.close(write)
+        return pid, read
+    os.close(read)  # the child: never returns
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's; it ends us
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    try:
+        data = pickle.dumps((True, [fn(item) for item in run]))
+    except BaseException:  # the parent runs them again, and raises what they raise
+        data = pickle.dumps((False, None))
+    try:
+        with os.fdopen(write, "wb") as pipe:
+            pipe.write(data)
+    finally:
+        os._exit(0)
+
+
+def _collected(pid: int, read: int, fn: Callable[[T], R], run: Sequence[T]) -> list[R]:
+    """A child's results, or ``fn`` over its run here if it failed."""
+    with os.fdopen(os.dup(read), "rb") as pipe:
+        data = pipe.read()
+    try:
+        ok, results = pickle.loads(data)
+    except (EOFError, pickle.UnpicklingError):
+        ok = False
+    if not ok:
+        return [fn(item) for item in run]
+    return list(results)
+
+
+def _end(pid: int, read: int) -> None:
+    """End a child (done or not) and close its pipe."""
+    try:
+        os.kill(pid, signal.SIGTERM)
+    except ProcessLookupError:
+        pass
+    os.waitpid(pid, 0)
+    os.close(read)

@@ -1,0 +1,56 @@
+"""_forked.forked_map: the plain loop's results, from forked children where it may fork.
+
+Run in a fresh interpreter (a test runner has threads of its own, and there the map
+runs every item in this process, as it must).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+_SCRIPT = """
+import json, os, sys, threading, time
+from stagedecouple._forked import forked_map
+
+def square(x):
+    if x == int(sys.argv[2]):
+        raise ValueError(f"item {x}")
+    return x * x, os.getpid()
+
+if sys.argv[1] == "thread":  # another thread running: no fork
+    threading.Thread(target=time.sleep, args=(2,), daemon=True).start()
+try:
+    out = forked_map(square, list(range(7)), jobs=int(sys.argv[3]))
+    print(json.dumps({"values": [v for v, _ in out], "pids": [p for _, p in out],
+                      "me": os.getpid()}))
+except ValueError as e:
+    print(json.dumps({"error": str(e), "me": os.getpid()}))
+"""
+
+
+def _run(*args: str) -> dict:
+    out = subprocess.run([sys.executable, "-c", _SCRIPT, *args], capture_output=True,
+                         text=True, check=True, timeout=60)
+    return json.loads(out.stdout)
+
+
+def test_items_are_shared_between_this_process_and_children_in_order() -> None:
+    r = _run("plain", "-1", "3")
+    assert r["values"] == [x * x for x in range(7)]
+    pids = r["pids"]
+    assert pids[:3] == [r["me"]] * 3  # the first run of items here
+    assert len(set(pids)) == 3 and pids[3] == pids[4] == pids[5] != pids[6]
+
+
+def test_a_failing_child_has_its_items_run_here_and_raises_as_the_loop_would() -> None:
+    r = _run("plain", "5", "2")
+    assert r == {"error": "item 5", "me": r["me"]}
+
+
+def test_with_another_thread_or_one_job_every_item_runs_here() -> None:
+    for args in (("thread", "-1", "3"), ("plain", "-1", "1")):
+        r = _run(*args)
+        assert r["values"] == [x * x for x in range(7)] and set(r["pids"]) == {r["me"]}
+
