@@ -508,14 +508,21 @@ def robust_design(
         )
 
     say(f"robust design: full worst case of {len(finalists)} finalists")
-    results: list[tuple[Candidate, WorstCase]] = []
-    seen: set[tuple[int, float, float, float]] = set()
-    for c in finalists:  # the paper's rule first: on a tie it stays
-        key = (c.filter_order, c.cutoff_hz, c.low_m, c.high_m)
-        if key in seen:
-            continue
-        seen.add(key)
-        results.append((c, _full_worst(c.drive, nominal, uncertainty, sample, worst, tester)))
+    unique: list[Candidate] = []  # the paper's rule first: on a tie it stays
+    for c in finalists:
+        if all((c.filter_order, c.cutoff_hz, c.low_m, c.high_m)
+               != (k.filter_order, k.cutoff_hz, k.low_m, k.high_m) for k in unique):
+            unique.append(c)
+    loops = tester.n_loops
+
+    def full_worst(c: Candidate) -> tuple[WorstCase, int]:
+        before = tester.n_loops
+        found = _full_worst(c.drive, nominal, uncertainty, sample, worst, tester)
+        return found, tester.n_loops - before
+
+    searched = forked_map(full_worst, unique, jobs)
+    tester.n_loops = loops + sum(tests for _, tests in searched)
+    results = [(c, found) for c, (found, _) in zip(unique, searched, strict=True)]
     chosen, chosen_worst = min(results, key=lambda cw: cw[1].peak_theta_error_urad)
     paper_worst = (results[0][1] if paper_c.feasible
                    else _full_worst(paper, nominal, uncertainty, sample, worst, tester))
