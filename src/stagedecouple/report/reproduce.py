@@ -85,8 +85,8 @@ SECTIONS: tuple[Section, ...] = (
 :data:`SECTION_COST_S`)."""
 
 SECTION_COST_S: dict[str, float] = {
-    "adaptive/1": 2.9, "robust": 2.9, "loop": 2.3, "fig8_measured": 1.6, "scan": 1.6,
-    "adaptive/0": 1.0, "fig8": 0.91, "costs": 0.60, "fig6": 0.36, "table2": 0.32,
+    "adaptive/1": 4.1, "robust": 4.0, "fig8_measured": 2.1, "loop": 2.1, "adaptive/0": 1.4,
+    "scan": 1.4, "fig8": 1.2, "costs": 0.66, "fig6": 0.51, "table2": 0.43,
 }
 """CPU seconds of each section on one core, ``key/j`` for part ``j`` of a :class:`Parts`
 section (``benchmarks/bench_reproduce.py`` measures them; a section not listed counts as
