@@ -428,7 +428,7 @@ def robust_design(
         Receives a line of text at each stage.
     jobs : int
         Processes for the refinements of a round (this one and forked copies, where it
-        can fork: :func:`~stagedecouple._forked.forked_map`); the same design whatever
+        can fork: ``stagedecouple._forked.forked_map``); the same design whatever
         the number.
 
     Returns
