@@ -37,6 +37,7 @@ and exact drives side by side, nominal, Monte Carlo and worst case.
 
 from __future__ import annotations
 
+import importlib
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -359,6 +360,8 @@ def _refined(scorer: _Scorer, starts: list[Candidate], break_hz: float, cfg: Des
     plain loop would have added it.
     """
     scored, loops = len(scorer.scored), scorer.tester.n_loops
+    if jobs > 1 and len(starts) > 1:  # _refine's import made once, before the fork, not in each
+        importlib.import_module("scipy.optimize")  # process (0.3-0.5 s of CPU each)
 
     def one(start: Candidate) -> tuple[Candidate, list[Candidate], int]:
         before, tests = len(scorer.scored), scorer.tester.n_loops
