@@ -1,7 +1,7 @@
 """_forked.forked_map: the plain loop's results, from forked children where it may fork.
 
-Run in a fresh interpreter (a test runner has threads of its own, and there the map
-runs every item in this process, as it must).
+Run in a fresh interpreter, whose threads the script controls (pytest-xdist's workers
+have threads of their own, and there the map runs every item in this process, as it must).
 """
 
 from __future__ import annotations
@@ -9,6 +9,8 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+
+import pytest
 
 _SCRIPT = """
 import json, os, sys, threading, time
@@ -21,6 +23,25 @@ def square(x):
 
 if sys.argv[1] == "thread":  # another thread running: no fork
     threading.Thread(target=time.sleep, args=(2,), daemon=True).start()
+if sys.argv[1] == "refused":  # the second fork fails, as at a process limit (EAGAIN)
+    forks, real_fork = [], os.fork
+    def fork():
+        forks.append(1)
+        if len(forks) == 2:
+            raise BlockingIOError(11, "Resource temporarily unavailable")
+        return real_fork()
+    os.fork = fork
+    fds = len(os.listdir("/proc/self/fd"))
+    try:
+        forked_map(lambda x: bytes(200_000), list(range(6)), jobs=3)  # more than a pipe holds
+    except BlockingIOError:
+        try:
+            os.waitpid(-1, os.WNOHANG)
+            left = True
+        except ChildProcessError:  # no child left, not even a zombie
+            left = False
+        print(json.dumps({"left": left, "fds": len(os.listdir("/proc/self/fd")) - fds}))
+    sys.exit(0)
 try:
     out = forked_map(square, list(range(7)), jobs=int(sys.argv[3]))
     print(json.dumps({"values": [v for v, _ in out], "pids": [p for _, p in out],
@@ -47,6 +68,11 @@ def test_items_are_shared_between_this_process_and_children_in_order() -> None:
 def test_a_failing_child_has_its_items_run_here_and_raises_as_the_loop_would() -> None:
     r = _run("plain", "5", "2")
     assert r == {"error": "item 5", "me": r["me"]}
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc/self/fd")
+def test_a_refused_fork_ends_the_children_started_and_closes_their_pipes() -> None:
+    assert _run("refused", "-1", "3") == {"left": False, "fds": 0}
 
 
 def test_with_another_thread_or_one_job_every_item_runs_here() -> None:

@@ -4,10 +4,12 @@ For searches that run a few independent pieces of seconds each over state that i
 expensive to send (the robust design's refinements share the scenario plants and the
 step tester): a forked child starts with that state as it is, copy-on-write, and only
 its results come back, pickled through a pipe. Where this process cannot fork safely
-(no ``os.fork``, or other Python threads running, as in a test runner or a server),
-or with one job, the items run here in turn. A child that fails has its items run
-again here, so that an error is raised where the plain loop would raise it; Ctrl-C
-and any error here end the children.
+(no ``os.fork``; macOS, where a forked child of a process that has used the system's
+frameworks may crash, which is why multiprocessing spawns there; or other Python threads
+running, as in a server or pytest-xdist's workers), or with one job, the items run here
+in turn. A child that fails has its items run again here, so that an error is raised
+where the plain loop would raise it; Ctrl-C and any error here (a fork refused among
+them) end and reap the children started and close their pipes.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from __future__ import annotations
 import os
 import pickle
 import signal
+import sys
 import threading
 from collections.abc import Callable, Sequence
 from typing import TypeVar
@@ -28,9 +31,10 @@ __all__ = ["forked_map"]
 def forked_map(fn: Callable[[T], R], items: Sequence[T], jobs: int) -> list[R]:
     """``[fn(item) for item in items]``, the items shared between up to ``jobs`` processes.
 
-    The items are cut into ``jobs`` runs of consecutive items; this process runs the
-    first, a forked child each of the others. ``fn``'s results must pickle; what else
-    ``fn`` changes in a child stays in the child (return it, and apply it here).
+    The items are cut into at most ``jobs`` runs of consecutive items, of equal length but
+    the last; this process runs the first, a forked child each of the others. ``fn``'s
+    results must pickle; what else ``fn`` changes in a child stays in the child (return
+    it, and apply it here).
 
     Parameters
     ----------
@@ -52,32 +56,44 @@ def forked_map(fn: Callable[[T], R], items: Sequence[T], jobs: int) -> list[R]:
     3
     """
     jobs = min(jobs, len(items))
-    if jobs <= 1 or not hasattr(os, "fork") or threading.active_count() > 1:
+    if (jobs <= 1 or not hasattr(os, "fork") or sys.platform == "darwin"
+            or threading.active_count() > 1):
         return [fn(item) for item in items]
     size = -(-len(items) // jobs)
     runs = [items[k:k + size] for k in range(0, len(items), size)]
-    children = [_start(fn, run) for run in runs[1:]]
+    children: list[tuple[int, int]] = []
     try:
+        for run in runs[1:]:
+            children.append(_start(fn, run, [read for _, read in children]))
         results = [fn(item) for item in runs[0]]
-        for (pid, read), run in zip(children, runs[1:], strict=True):
-            results += _collected(pid, read, fn, run)
+        for (_, read), run in zip(children, runs[1:], strict=True):
+            results += _collected(read, fn, run)
     finally:
         for pid, read in children:
             _end(pid, read)
     return results
 
 
-def _start(fn: Callable[[T], R], run: Sequence[T]) -> tuple[int, int]:
-    """Fork a child that runs ``fn`` over ``run`` and writes the pickled results."""
+def _start(fn: Callable[[T], R], run: Sequence[T], siblings: list[int]) -> tuple[int, int]:
+    """Fork a child that runs ``fn`` over ``run`` and writes the pickled results.
+
+    ``siblings`` are the read ends of the children already started, which the child closes.
+    """
     read, write = os.pipe()
-    pid = os.fork()
+    try:
+        pid = os.fork()
+    except BaseException:
+        os.close(read)
+        os.close(write)
+        raise
     if pid:
         os.close(write)
         return pid, read
-    os.close(read)  # the child: never returns
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's; it ends us
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    try:
+    try:  # the child: never returns
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's; it ends us
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        for fd in (read, *siblings):
+            os.close(fd)
         data = pickle.dumps((True, [fn(item) for item in run]))
     except BaseException:  # the parent runs them again, and raises what they raise
         data = pickle.dumps((False, None))
@@ -88,13 +104,13 @@ def _start(fn: Callable[[T], R], run: Sequence[T]) -> tuple[int, int]:
         os._exit(0)
 
 
-def _collected(pid: int, read: int, fn: Callable[[T], R], run: Sequence[T]) -> list[R]:
-    """A child's results, or ``fn`` over its run here if it failed."""
+def _collected(read: int, fn: Callable[[T], R], run: Sequence[T]) -> list[R]:
+    """A child's results, or ``fn`` over its run here if it failed (or wrote no results)."""
     with os.fdopen(os.dup(read), "rb") as pipe:
         data = pipe.read()
     try:
         ok, results = pickle.loads(data)
-    except (EOFError, pickle.UnpicklingError):
+    except Exception:  # nothing, or a part of it: the child was killed
         ok = False
     if not ok:
         return [fn(item) for item in run]
@@ -102,10 +118,11 @@ def _collected(pid: int, read: int, fn: Callable[[T], R], run: Sequence[T]) -> l
 
 
 def _end(pid: int, read: int) -> None:
-    """End a child (done or not) and close its pipe."""
+    """End a child (done or not), reap it and close its pipe."""
     try:
         os.kill(pid, signal.SIGTERM)
-    except ProcessLookupError:
+        os.waitpid(pid, 0)
+    except (ProcessLookupError, ChildProcessError):  # reaped already (SIGCHLD ignored)
         pass
-    os.waitpid(pid, 0)
-    os.close(read)
+    finally:
+        os.close(read)

@@ -394,7 +394,7 @@ def optimize_command(
     seed: SeedOption = 0,
     as_json: JsonOption = False,
     jobs: Annotated[int, typer.Option("--jobs", metavar="N",
-                                      help="Processes for the refinements (the same design).",
+                                      help="Processes for the design's searches (the same design).",
                                       callback=_checked("--jobs", _job_count))] = 2,
     out: Annotated[
         Path | None,

@@ -430,9 +430,9 @@ def robust_design(
     progress : callable, optional
         Receives a line of text at each stage.
     jobs : int
-        Processes for the refinements of a round (this one and forked copies, where it
-        can fork: ``stagedecouple._forked.forked_map``); the same design whatever
-        the number.
+        Processes for the refinements of a round and for the finalists' full worst cases
+        (this one and forked copies, where it can fork:
+        ``stagedecouple._forked.forked_map``); the same design whatever the number.
 
     Returns
     -------
@@ -732,7 +732,7 @@ def compare_drives(
     progress : callable, optional
         Receives a line of text at each stage.
     jobs : int
-        Processes for the robust design's refinements (:func:`robust_design`).
+        Processes for the robust design's refinements and finalists (:func:`robust_design`).
 
     Examples
     --------
