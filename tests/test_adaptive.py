@@ -214,16 +214,3 @@ def test_never_destabilizes_on_extreme_stages_with_ten_times_the_noise() -> None
         assert 0.0 <= a_r <= 1.0 and 0.0 <= a_g <= 1.0
     assert np.all(peaks.theta_urad < 40.0)
 
-
-@pytest.mark.parametrize(("exact_urad", "minor"), [(1.4e-3, False), (15.0, True)])
-def test_comparison_figure_has_minor_ticks_only_within_few_decades(
-        exact_urad: float, minor: bool) -> None:
-    from stagedecouple.figures.adaptive import comparison_figure
-    from stagedecouple.studies.adaptive_uncertainty import StrategyRow
-
-    rows = [StrategyRow("CoR", 111.5, 113.7, 134.9, 174.2, True, 0, 50),
-            StrategyRow("exact", exact_urad, 16.0, 33.0, 40.0, True, 0, 50)]
-    fig, _ = comparison_figure(rows)
-    ax = fig.axes[0]
-    assert len(ax.yaxis.get_majorticklocs()) >= 2
-    assert (len(ax.yaxis.get_minorticklocs()) > 0) == minor

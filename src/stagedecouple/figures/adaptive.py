@@ -14,7 +14,6 @@ from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
-from matplotlib.ticker import NullLocator
 
 from stagedecouple.drive.drives import Drive
 from stagedecouple.figures.frequency import FigureData, column_slug, log_scale
@@ -178,9 +177,6 @@ def comparison_figure(rows: Sequence[StrategyRow]) -> tuple[Figure, FigureData]:
         ax.axhline(goal, color="k", ls=":", lw=1.0, label="goal: 0.2 × CoR nominal")
     ax.set_xticks(x, [r.name for r in rows], rotation=20)
     log_scale(ax, "y")
-    low, high = ax.get_ylim()
-    if high > 100.0 * low:  # three decades or more: their ticks are enough
-        ax.yaxis.set_minor_locator(NullLocator())
     ax.set_ylabel("peak θ_y error of the step test, µrad")
     ax.set_title("Strategies on the uncertainty set (±10 % every parameter, ±20 % CoG)")
     ax.legend(fontsize=8)
