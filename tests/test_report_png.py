@@ -13,9 +13,24 @@ from stagedecouple.report.png import png_bytes
 
 
 def _decoded(png: bytes) -> PIL.Image.Image:
+    _check_chunks(png)
     image = PIL.Image.open(io.BytesIO(png))
-    image.load()  # decodes every row and checks the chunks' CRCs
+    image.load()  # decodes every row (Pillow does not check every chunk's CRC)
     return image
+
+
+def _check_chunks(png: bytes) -> None:
+    """The signature, then length, type, data and CRC-32 of each chunk, IHDR first, IEND last."""
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    at, kinds = 8, []
+    while at < len(png):
+        length = int.from_bytes(png[at:at + 4], "big")
+        kind, data = png[at + 4:at + 8], png[at + 8:at + 8 + length]
+        crc = int.from_bytes(png[at + 8 + length:at + 12 + length], "big")
+        assert crc == zlib.crc32(kind + data), kind
+        kinds.append(kind)
+        at += 12 + length
+    assert at == len(png) and kinds[0] == b"IHDR" and kinds[-1] == b"IEND"
 
 
 @pytest.mark.parametrize(("channels", "mode"), [(3, "RGB"), (4, "RGBA")])
@@ -52,7 +67,9 @@ def test_every_row_is_filtered_by_the_row_above() -> None:
     np.testing.assert_array_equal(rows[1:, 1:], (flat[1:] - flat[:-1]) % 256)
 
 
-@pytest.mark.parametrize("pixels", [np.zeros((2, 2, 3)), np.zeros((2, 2, 2), dtype=np.uint8)])
+@pytest.mark.parametrize("pixels", [np.zeros((2, 2, 3)), np.zeros((2, 2, 2), dtype=np.uint8),
+                                    np.zeros((0, 2, 3), dtype=np.uint8),
+                                    np.zeros((2, 0, 4), dtype=np.uint8)])
 def test_rejects_what_is_not_8_bit_rgb_or_rgba(pixels: np.ndarray) -> None:
     with pytest.raises(ValueError, match="uint8 RGB or RGBA"):
         png_bytes(pixels, 150.0, "t")

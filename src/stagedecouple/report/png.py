@@ -58,9 +58,9 @@ def png_bytes(pixels: NDArray[np.uint8], dpi: float, software: str, level: int =
     ('RGB', (3, 2), (255, 0, 0), 'stagedecouple')
     """
     height, width, channels = pixels.shape
-    if pixels.dtype != np.uint8 or channels not in _COLOUR_TYPE:
-        raise ValueError(f"png_bytes takes uint8 RGB or RGBA pixels, got {pixels.dtype} "
-                         f"with {channels} channels")
+    if pixels.dtype != np.uint8 or channels not in _COLOUR_TYPE or not height or not width:
+        raise ValueError(f"png_bytes takes uint8 RGB or RGBA pixels, at least 1 x 1, got "
+                         f"{pixels.dtype} {height} x {width} with {channels} channels")
     flat = pixels.reshape(height, width * channels)  # a copy unless C-contiguous
     rows = np.empty((height, 1 + width * channels), dtype=np.uint8)
     rows[:, 0] = _UP  # the first row's "above" is zeros: itself
