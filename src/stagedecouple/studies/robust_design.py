@@ -351,6 +351,11 @@ def _refine(scorer: _Scorer, start: Candidate, break_hz: float, cfg: DesignSetti
     return best[0]
 
 
+def _key(c: Candidate) -> tuple[int, float, float, float]:
+    """What makes two candidates one design: order, cutoff and heights."""
+    return c.filter_order, c.cutoff_hz, c.low_m, c.high_m
+
+
 def _refined(scorer: _Scorer, starts: list[Candidate], break_hz: float, cfg: DesignSettings,
              heights: tuple[float, float], jobs: int) -> list[Candidate]:
     """:func:`_refine` from each start, the starts shared between ``jobs`` processes.
@@ -485,6 +490,7 @@ def robust_design(
         finalists.append(feasible[0])
     candidates: list[Candidate] = []
     best = feasible[0] if feasible else None
+    known: dict[tuple[int, float, float, float], WorstCase] = {}
     if best is not None and cfg.refine_starts > 0:
         starts = feasible[:cfg.refine_starts]
         for r in range(cfg.rounds):
@@ -497,6 +503,7 @@ def robust_design(
             if r + 1 == cfg.rounds:
                 break
             wc = _full_worst(best.drive, nominal, uncertainty, sample, worst, tester)
+            known[_key(best)] = wc  # a finalist if feasible: not searched again
             new = uncertainty.stage(nominal, list(wc.point.values()))
             candidates += scorer.scored
             scorer = _Scorer(tester, nominal, [*scenarios, new], limit, r + 1)
@@ -513,8 +520,7 @@ def robust_design(
     say(f"robust design: full worst case of {len(finalists)} finalists")
     unique: list[Candidate] = []  # the paper's rule first: on a tie it stays
     for c in finalists:
-        if all((c.filter_order, c.cutoff_hz, c.low_m, c.high_m)
-               != (k.filter_order, k.cutoff_hz, k.low_m, k.high_m) for k in unique):
+        if _key(c) not in {_key(k) for k in unique}:
             unique.append(c)
     loops = tester.n_loops
 
@@ -523,9 +529,11 @@ def robust_design(
         found = _full_worst(c.drive, nominal, uncertainty, sample, worst, tester)
         return found, tester.n_loops - before
 
-    searched = forked_map(full_worst, unique, jobs)
+    unknown = [c for c in unique if _key(c) not in known]
+    searched = forked_map(full_worst, unknown, jobs)
     tester.n_loops = loops + sum(tests for _, tests in searched)
-    results = [(c, found) for c, (found, _) in zip(unique, searched, strict=True)]
+    known.update((_key(c), found) for c, (found, _) in zip(unknown, searched, strict=True))
+    results = [(c, known[_key(c)]) for c in unique]
     chosen, chosen_worst = min(results, key=lambda cw: cw[1].peak_theta_error_urad)
     paper_worst = (results[0][1] if paper_c.feasible
                    else _full_worst(paper, nominal, uncertainty, sample, worst, tester))
