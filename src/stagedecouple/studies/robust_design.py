@@ -365,8 +365,10 @@ def _refined(scorer: _Scorer, starts: list[Candidate], break_hz: float, cfg: Des
     plain loop would have added it.
     """
     scored, loops = len(scorer.scored), scorer.tester.n_loops
-    if jobs > 1 and len(starts) > 1:  # _refine's import made once, before the fork, not in each
-        importlib.import_module("scipy.optimize")  # process (0.3-0.5 s of CPU each)
+    if jobs > 1 and len(starts) > 1:
+        # _refine's import, made here once before the fork rather than in every process
+        # (0.3-0.5 s of CPU each)
+        importlib.import_module("scipy.optimize")
 
     def one(start: Candidate) -> tuple[Candidate, list[Candidate], int]:
         before, tests = len(scorer.scored), scorer.tester.n_loops
