@@ -39,9 +39,9 @@ from __future__ import annotations
 
 import importlib
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -77,6 +77,8 @@ DEFAULT_CUTOFF_FACTORS = (0.25, 0.35, 0.5, 0.71, 1.0, 1.41, 2.0, 2.83, 4.0)
 
 DRIVE_NAMES = ("CoR", "CoG", "hybrid (paper rule)", "hybrid (robust)", "exact")
 """The rows of :func:`compare_drives`, in order."""
+
+T = TypeVar("T")
 
 _INFEASIBLE = 1e12  # the score of an unstable or over-limit design inside Nelder–Mead
 
@@ -356,29 +358,36 @@ def _key(c: Candidate) -> tuple[int, float, float, float]:
     return c.filter_order, c.cutoff_hz, c.low_m, c.high_m
 
 
-def _refined(scorer: _Scorer, starts: list[Candidate], break_hz: float, cfg: DesignSettings,
-             heights: tuple[float, float], jobs: int) -> list[Candidate]:
-    """:func:`_refine` from each start, the starts shared between ``jobs`` processes.
+def _shared(scorer: _Scorer, fn: Callable[[T], Candidate], items: Sequence[T],
+            jobs: int) -> list[Candidate]:
+    """``[fn(item) for item in items]`` shared between ``jobs`` processes (``forked_map``).
 
-    What a refinement adds to the scorer (the designs it scored) and to the tester (its
-    step-test count) comes back with it and is added here in the starts' order, as the
+    What ``fn`` adds to the scorer (the designs it scored) and to its tester (the step-test
+    count) comes back with each result and is added here in the items' order, as the
     plain loop would have added it.
     """
     scored, loops = len(scorer.scored), scorer.tester.n_loops
+
+    def one(item: T) -> tuple[Candidate, list[Candidate], int]:
+        before, tests = len(scorer.scored), scorer.tester.n_loops
+        result = fn(item)
+        return result, scorer.scored[before:], scorer.tester.n_loops - tests
+
+    results = forked_map(one, items, jobs)
+    scorer.scored[scored:] = [c for _, new, _ in results for c in new]
+    scorer.tester.n_loops = loops + sum(tests for _, _, tests in results)
+    return [result for result, _, _ in results]
+
+
+def _refined(scorer: _Scorer, starts: list[Candidate], break_hz: float, cfg: DesignSettings,
+             heights: tuple[float, float], jobs: int) -> list[Candidate]:
+    """:func:`_refine` from each start, the starts shared between ``jobs`` processes."""
     if jobs > 1 and len(starts) > 1:
         # _refine's import, made here once before the fork rather than in every process
         # (0.3-0.5 s of CPU each)
         importlib.import_module("scipy.optimize")
-
-    def one(start: Candidate) -> tuple[Candidate, list[Candidate], int]:
-        before, tests = len(scorer.scored), scorer.tester.n_loops
-        best = _refine(scorer, start, break_hz, cfg, heights)
-        return best, scorer.scored[before:], scorer.tester.n_loops - tests
-
-    results = forked_map(one, starts, jobs)
-    scorer.scored[scored:] = [c for _, new, _ in results for c in new]
-    scorer.tester.n_loops = loops + sum(tests for _, _, tests in results)
-    return [best for best, _, _ in results]
+    return _shared(scorer, lambda start: _refine(scorer, start, break_hz, cfg, heights),
+                   starts, jobs)
 
 
 def _full_worst(drive: Drive, nominal: StageParameters, uncertainty: UncertaintySet,
@@ -482,8 +491,9 @@ def robust_design(
         f"{len(cfg.orders) * len(cfg.cutoff_factors) + 1} designs")
 
     paper_c = scorer.score(1, break_hz, low0, high0, "paper rule")
-    grid = [paper_c] + [scorer.score(n, break_hz * f, low0, high0, "grid")
-                        for n in cfg.orders for f in cfg.cutoff_factors]
+    grid = [paper_c, *_shared(
+        scorer, lambda nf: scorer.score(nf[0], break_hz * nf[1], low0, high0, "grid"),
+        [(n, f) for n in cfg.orders for f in cfg.cutoff_factors], jobs)]
     feasible = sorted((c for c in grid if c.feasible), key=lambda c: c.scenario_worst_urad)
     finalists: list[Candidate] = []
     if paper_c.feasible:
