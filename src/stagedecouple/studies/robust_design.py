@@ -446,7 +446,7 @@ def robust_design(
     progress : callable, optional
         Receives a line of text at each stage.
     jobs : int
-        Processes for the refinements of a round and for the finalists' full worst cases
+        Processes for the grid, the refinements of a round and the finalists' full worst cases
         (this one and forked copies, where it can fork:
         ``stagedecouple._forked.forked_map``); the same design whatever the number.
 
@@ -752,7 +752,7 @@ def compare_drives(
     progress : callable, optional
         Receives a line of text at each stage.
     jobs : int
-        Processes for the robust design's refinements and finalists (:func:`robust_design`).
+        Processes for the robust design's searches (:func:`robust_design`).
 
     Examples
     --------
