@@ -294,15 +294,17 @@ _DESIGN_IN_PROCESSES = """
 import json, sys
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.studies.robust import UncertaintySet, WorstCaseSettings, draw_stages
-from stagedecouple.studies.robust_design import DesignSettings, robust_design
+from stagedecouple.studies.robust_design import DesignSettings, compare_drives, robust_design
 p = StageParameters()
 u = UncertaintySet({"L_g2": 0.1, "K_y": 0.1})
 settings = DesignSettings(orders=(1, 2), cutoff_factors=(0.5, 1.0, 2.0), refine_starts=3,
                           refine_evaluations=12, rounds=2, corner_parameters=2)
 worst = WorstCaseSettings(corner_parameters=2, starts=1, maxiter=3)
-print(json.dumps([robust_design(p, u, sample=draw_stages(p, u, 8, seed=0), settings=settings,
-                                worst=worst, jobs=jobs).to_dict(candidates=True)
-                  for jobs in (1, 2, 3)]))
+designs = [robust_design(p, u, sample=draw_stages(p, u, 8, seed=0), settings=settings,
+                         worst=worst, jobs=jobs).to_dict(candidates=True) for jobs in (1, 2, 3)]
+tables = [compare_drives(p, u, n_samples=8, settings=settings, worst=worst,
+                         jobs=jobs).to_dict() for jobs in (1, 2)]
+print(json.dumps({"designs": designs, "tables": tables}))
 """
 
 
@@ -314,6 +316,9 @@ def test_the_design_is_the_same_whatever_the_processes_refining() -> None:
 
     out = subprocess.run([sys.executable, "-c", _DESIGN_IN_PROCESSES], capture_output=True,
                          text=True, check=True, timeout=600)
-    one, two, three = json.loads(out.stdout)
+    result = json.loads(out.stdout)
+    one, two, three = result["designs"]
     assert len(one["candidates"]) > 30 and one["n_step_tests"] > 0
     assert two == one and three == one  # the candidates in order, the step-test count
+    table, table_in_two = result["tables"]
+    assert len(table["drives"]) == 5 and table_in_two == table

@@ -752,7 +752,8 @@ def compare_drives(
     progress : callable, optional
         Receives a line of text at each stage.
     jobs : int
-        Processes for the robust design's searches (:func:`robust_design`).
+        Processes for the robust design's searches (:func:`robust_design`) and for the
+        drives' evaluations; the same table whatever the number.
 
     Examples
     --------
@@ -771,11 +772,15 @@ def compare_drives(
                            settings=settings, worst=worst, tester=tester, progress=say,
                            jobs=jobs)
     searched = {"hybrid (paper rule)": design.paper_rule_worst, "hybrid (robust)": design.worst}
-    rows: list[DriveRobustness] = []
-    for name, drive in zip(DRIVE_NAMES, comparison_drives(nominal, design.drive), strict=True):
-        say(f"compare: {name}")
-        rows.append(evaluate_drive(drive, nominal, uncertainty, sample=sample,
-                                   settings=tester.settings, worst=worst, tester=tester,
-                                   found_worst=searched.get(name)))
+    say(f"compare: {', '.join(DRIVE_NAMES)}")
+
+    def evaluated(named: tuple[str, Drive]) -> DriveRobustness:
+        name, drive = named
+        return evaluate_drive(drive, nominal, uncertainty, sample=sample,
+                              settings=tester.settings, worst=worst, tester=tester,
+                              found_worst=searched.get(name))
+
+    rows = forked_map(evaluated, list(zip(DRIVE_NAMES, comparison_drives(nominal, design.drive),
+                                          strict=True)), jobs)
     return DriveComparison(DRIVE_NAMES, tuple(rows), design, nominal, uncertainty,
                            len(sample), sample.n_rejected, seed, design.force_limit_n)
