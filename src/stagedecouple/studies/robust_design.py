@@ -79,6 +79,7 @@ DRIVE_NAMES = ("CoR", "CoG", "hybrid (paper rule)", "hybrid (robust)", "exact")
 """The rows of :func:`compare_drives`, in order."""
 
 T = TypeVar("T")
+R = TypeVar("R")
 
 _INFEASIBLE = 1e12  # the score of an unstable or over-limit design inside Nelder–Mead
 
@@ -358,8 +359,7 @@ def _key(c: Candidate) -> tuple[int, float, float, float]:
     return c.filter_order, c.cutoff_hz, c.low_m, c.high_m
 
 
-def _shared(scorer: _Scorer, fn: Callable[[T], Candidate], items: Sequence[T],
-            jobs: int) -> list[Candidate]:
+def _shared(scorer: _Scorer, fn: Callable[[T], R], items: Sequence[T], jobs: int) -> list[R]:
     """``[fn(item) for item in items]`` shared between ``jobs`` processes (``forked_map``).
 
     What ``fn`` adds to the scorer (the designs it scored) and to its tester (the step-test
@@ -368,7 +368,7 @@ def _shared(scorer: _Scorer, fn: Callable[[T], Candidate], items: Sequence[T],
     """
     scored, loops = len(scorer.scored), scorer.tester.n_loops
 
-    def one(item: T) -> tuple[Candidate, list[Candidate], int]:
+    def one(item: T) -> tuple[R, list[Candidate], int]:
         before, tests = len(scorer.scored), scorer.tester.n_loops
         result = fn(item)
         return result, scorer.scored[before:], scorer.tester.n_loops - tests
@@ -534,17 +534,10 @@ def robust_design(
     for c in finalists:
         if _key(c) not in {_key(k) for k in unique}:
             unique.append(c)
-    loops = tester.n_loops
-
-    def full_worst(c: Candidate) -> tuple[WorstCase, int]:
-        before = tester.n_loops
-        found = _full_worst(c.drive, nominal, uncertainty, sample, worst, tester)
-        return found, tester.n_loops - before
-
     unknown = [c for c in unique if _key(c) not in known]
-    searched = forked_map(full_worst, unknown, jobs)
-    tester.n_loops = loops + sum(tests for _, tests in searched)
-    known.update((_key(c), found) for c, (found, _) in zip(unknown, searched, strict=True))
+    searched = _shared(scorer, lambda c: _full_worst(c.drive, nominal, uncertainty, sample,
+                                                     worst, tester), unknown, jobs)
+    known.update((_key(c), found) for c, found in zip(unknown, searched, strict=True))
     results = [(c, known[_key(c)]) for c in unique]
     chosen, chosen_worst = min(results, key=lambda cw: cw[1].peak_theta_error_urad)
     paper_worst = (results[0][1] if paper_c.feasible
