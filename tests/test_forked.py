@@ -1,7 +1,7 @@
 """_forked.forked_map: the plain loop's results, from forked children where it may fork.
 
-Run in a fresh interpreter, whose threads the script controls (pytest-xdist's workers
-have threads of their own, and there the map runs every item in this process, as it must).
+Run in a fresh interpreter, whose threads the script controls (a test process may have
+threads of its own, and there the map runs every item in this process, as it must).
 """
 
 from __future__ import annotations

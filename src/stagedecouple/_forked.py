@@ -6,7 +6,7 @@ step tester): a forked child starts with that state as it is, copy-on-write, and
 its results come back, pickled through a pipe. Where this process cannot fork safely
 (no ``os.fork``; macOS, where a forked child of a process that has used the system's
 frameworks may crash, which is why multiprocessing spawns there; or other Python threads
-running, as in a server or pytest-xdist's workers), or with one job, the items run here
+running, as in a server or a threaded test runner), or with one job, the items run here
 in turn. A child that fails has its items run again here, so that an error is raised
 where the plain loop would raise it; Ctrl-C and any error here (a fork refused among
 them) end and reap the children started and close their pipes.
