@@ -195,7 +195,8 @@ def test_every_unit_of_the_compiled_kernel_gives_the_same_numbers(
                                                             rows, stability=False)
     built = list(module.targets())
     runnable = built[:built.index(module.target()) + 1]
-    results = [_extremes_compiled(module, phi, gamma, c, delta, n_samples, 100e-6, 64, t)
+    results = [_extremes_compiled(module, phi, gamma, c, delta, n_samples, 100e-6, 64,
+                                  target=t)
                for t in runnable]
     hi, lo, x_final, last, certain = results[0]
     scale = np.maximum(np.abs(hi), np.abs(lo))  # an output's extremes, to its peak
@@ -205,7 +206,8 @@ def test_every_unit_of_the_compiled_kernel_gives_the_same_numbers(
         assert np.allclose(x2, x_final, rtol=1e-12, atol=0.0), target
         assert np.array_equal(last2, last) and np.array_equal(certain2, certain), target
     with pytest.raises(ValueError, match="target"):
-        _extremes_compiled(module, phi, gamma, c, delta, n_samples, 100e-6, 64, "mmx")
+        _extremes_compiled(module, phi, gamma, c, delta, n_samples, 100e-6, 64,
+                           target="mmx")
 
 
 @compiled

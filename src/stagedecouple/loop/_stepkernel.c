@@ -9,6 +9,12 @@
  * output r is the dot product of row (i, r) with z_b; here that product is reduced to
  * maxima and minima as it is formed, in registers, and never stored.
  *
+ * The early end (need): the samples of every block from b on lie within a bound of the
+ * samples of the last block (the distance of the block starts from the last one, through
+ * the largest row entries); once that bound leaves every peak the metrics take where it
+ * is and x inside the band, the blocks after it are not formed (one_loop's early_end_setup
+ * and can_end). Only for a loop certified stable; its metrics are those of every sample.
+ *
  * Stability: rho(Phi)^M <= ||Phi^M||_inf for every M, so ||Phi^M||_inf < 1/2 for some
  * M = L 2^q (the powers the doubling forms anyway, squared further up to 2^40) proves
  * the loop stable. A loop not proven stable is flagged; the caller decides it by its
@@ -50,7 +56,7 @@ static runner chosen(const char *want, const char **name)
     return !want || !strcmp(want, "baseline") ? stepkernel_run_base : NULL;
 }
 
-static int need(Py_buffer *buf, Py_ssize_t items, Py_ssize_t itemsize, const char *name)
+static int sized(Py_buffer *buf, Py_ssize_t items, Py_ssize_t itemsize, const char *name)
 {
     if (buf->itemsize != itemsize || buf->len != items * itemsize) {
         PyErr_Format(PyExc_ValueError, "step_extremes: %s has %zd bytes, expected %zd", name,
@@ -67,9 +73,10 @@ static PyObject *step_extremes(PyObject *self, PyObject *args)
     Py_ssize_t N, n, p, L;
     long long K;
     double step, band;
-    const char *want = NULL, *name;
-    if (!PyArg_ParseTuple(args, "y*y*y*y*nnnLnddw*w*w*w*w*|s", &phi, &gamma, &c, &delta, &N,
-                          &n, &p, &K, &L, &step, &band, &hi, &lo, &xf, &last, &certain, &want))
+    const char *need = NULL, *want = NULL, *name;
+    if (!PyArg_ParseTuple(args, "y*y*y*y*nnnLnddw*w*w*w*w*|zs", &phi, &gamma, &c, &delta, &N,
+                          &n, &p, &K, &L, &step, &band, &hi, &lo, &xf, &last, &certain, &need,
+                          &want))
         return NULL;
     PyObject *result = NULL;
     Py_buffer *all[] = {&phi, &gamma, &c, &delta, &hi, &lo, &xf, &last, &certain};
@@ -78,12 +85,17 @@ static PyObject *step_extremes(PyObject *self, PyObject *args)
         PyErr_SetString(PyExc_ValueError, "step_extremes: sizes out of range");
         goto done;
     }
-    if (!need(&phi, N * n * n, 8, "phi") || !need(&gamma, N * n, 8, "gamma")
-        || !need(&c, N * p * n, 8, "c") || !need(&delta, N * p, 8, "delta")
-        || !need(&hi, N * p, 8, "hi") || !need(&lo, N * p, 8, "lo")
-        || !need(&xf, N, 8, "x_final") || !need(&last, N, 8, "last")
-        || !need(&certain, N, 1, "certain"))
+    if (!sized(&phi, N * n * n, 8, "phi") || !sized(&gamma, N * n, 8, "gamma")
+        || !sized(&c, N * p * n, 8, "c") || !sized(&delta, N * p, 8, "delta")
+        || !sized(&hi, N * p, 8, "hi") || !sized(&lo, N * p, 8, "lo")
+        || !sized(&xf, N, 8, "x_final") || !sized(&last, N, 8, "last")
+        || !sized(&certain, N, 1, "certain"))
         goto done;
+    if (need && (strlen(need) != (size_t)p || (need[0] != 'a' && need[0] != 'x')
+                 || strspn(need + 1, "a") != (size_t)p - 1)) {
+        PyErr_SetString(PyExc_ValueError, "step_extremes: need is p codes, 'a' or (first) 'x'");
+        goto done;
+    }
     runner run = chosen(want, &name);
     if (!run) {
         PyErr_Format(PyExc_ValueError, "step_extremes: this CPU does not run target %s", want);
@@ -91,7 +103,7 @@ static PyObject *step_extremes(PyObject *self, PyObject *args)
     }
     {
         const struct step_args a = {phi.buf, gamma.buf, c.buf, delta.buf, N, n, p, L, K, step,
-                                    band, hi.buf, lo.buf, xf.buf, last.buf, certain.buf};
+                                    band, need, hi.buf, lo.buf, xf.buf, last.buf, certain.buf};
         int status;
         Py_BEGIN_ALLOW_THREADS
         status = run(&a);
@@ -127,8 +139,11 @@ static PyObject *targets(PyObject *self, PyObject *args)
 static PyMethodDef methods[] = {
     {"step_extremes", step_extremes, METH_VARARGS,
      "step_extremes(phi, gamma, c, delta, N, n, p, K, L, step, band, hi, lo, x_final, last, "
-     "certain[, target]): the extremes of the step test of N loops, written into the last five "
-     "buffers; target names a narrower unit than target() to run instead."},
+     "certain[, need[, target]]): the extremes of the step test of N loops, written into the "
+     "five buffers hi .. certain; need (None: every extreme exactly) lets a certified loop's "
+     "test end where no later sample can change its peaks: p codes, 'a' for the peak of |y|, "
+     "'x' (the first) for how far y passes the step and its settling; target names a narrower "
+     "unit than target() to run instead."},
     {"target", target, METH_NOARGS,
      "target(): the unit the kernel runs with here: 'avx512', 'avx2' or 'baseline'."},
     {"targets", targets, METH_NOARGS,

@@ -42,6 +42,7 @@ struct step_args {
     Py_ssize_t N, n, p, L;
     long long K;
     double step, band;
+    const char *need; /* p codes, or NULL: what may end the test early (step_extremes) */
     double *hi, *lo, *x_final;
     long long *last;
     unsigned char *certain;

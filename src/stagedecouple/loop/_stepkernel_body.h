@@ -57,13 +57,14 @@ INLINE vec vmin(vec a, vec b)
 
 /* out[r] = a[r][:m] @ s for r < rows: a rows x mp, s m x mp, out rows x mp (mp % VW == 0);
    four rows at a time, each sum in a register (an array of sums indexed by a run-time
-   bound lives on the stack, and every step waits for the store before it) */
+   bound lives on the stack, and every step waits for the store before it), the rows left
+   four column vectors at a time (one sum alone waits on the adder's latency at every j) */
 INLINE void rows_times(const double *a, const double *s, double *out, int rows, int m, int mp)
 {
-    for (int q = 0; q < mp; q += VW) {
-        int r = 0;
-        for (; r + 4 <= rows; r += 4) {
-            const double *a0 = a + (size_t)r * mp;
+    int r = 0;
+    for (; r + 4 <= rows; r += 4) {
+        const double *a0 = a + (size_t)r * mp;
+        for (int q = 0; q < mp; q += VW) {
             vec c0 = splat(0.0), c1 = c0, c2 = c0, c3 = c0;
             for (int j = 0; j < m; j++) {
                 const vec sj = load(s + (size_t)j * mp + q);
@@ -77,9 +78,36 @@ INLINE void rows_times(const double *a, const double *s, double *out, int rows, 
             store(out + (size_t)(r + 2) * mp + q, c2);
             store(out + (size_t)(r + 3) * mp + q, c3);
         }
-        for (; r < rows; r++) {
+    }
+    for (; r < rows; r++) {
+        const double *ar = a + (size_t)r * mp;
+        int q = 0;
+        for (; q + 4 * VW <= mp; q += 4 * VW) {
+            vec c0 = splat(0.0), c1 = c0, c2 = c0, c3 = c0;
+            for (int j = 0; j < m; j++) {
+                const double *sj = s + (size_t)j * mp + q;
+                c0 += ar[j] * load(sj);
+                c1 += ar[j] * load(sj + VW);
+                c2 += ar[j] * load(sj + 2 * VW);
+                c3 += ar[j] * load(sj + 3 * VW);
+            }
+            store(out + (size_t)r * mp + q, c0);
+            store(out + (size_t)r * mp + q + VW, c1);
+            store(out + (size_t)r * mp + q + 2 * VW, c2);
+            store(out + (size_t)r * mp + q + 3 * VW, c3);
+        }
+        for (; q + 2 * VW <= mp; q += 2 * VW) {
+            vec c0 = splat(0.0), c1 = c0;
+            for (int j = 0; j < m; j++) {
+                c0 += ar[j] * load(s + (size_t)j * mp + q);
+                c1 += ar[j] * load(s + (size_t)j * mp + q + VW);
+            }
+            store(out + (size_t)r * mp + q, c0);
+            store(out + (size_t)r * mp + q + VW, c1);
+        }
+        for (; q < mp; q += VW) {
             vec c0 = splat(0.0);
-            for (int j = 0; j < m; j++) c0 += a[(size_t)r * mp + j] * load(s + (size_t)j * mp + q);
+            for (int j = 0; j < m; j++) c0 += ar[j] * load(s + (size_t)j * mp + q);
             store(out + (size_t)r * mp + q, c0);
         }
     }
@@ -87,13 +115,14 @@ INLINE void rows_times(const double *a, const double *s, double *out, int rows, 
 
 /* the rows doubling in the transposed layout rt[j][q] (q = i p + r, leading dimension ld):
    rt[c][have + t] = sum_j sq[j][c] rt[j][t] for t < step (sq: m x mp); four c at a time,
-   each sum in a register (one sum at a time waits on the adder's latency at every j) */
+   each sum in a register (one sum at a time waits on the adder's latency at every j), the
+   c left four vectors of t at a time */
 INLINE void rows_double(double *rt, int ld, int have, int step, const double *sq, int m, int mp)
 {
-    int t = 0;
-    for (; t + VW <= step; t += VW) {
-        int c = 0;
-        for (; c + 4 <= m; c += 4) {
+    const int vsteps = step - step % VW;
+    int c = 0;
+    for (; c + 4 <= m; c += 4) {
+        for (int t = 0; t < vsteps; t += VW) {
             vec a0 = splat(0.0), a1 = a0, a2 = a0, a3 = a0;
             for (int j = 0; j < m; j++) {
                 const vec r = load(rt + (size_t)j * ld + t);
@@ -108,14 +137,32 @@ INLINE void rows_double(double *rt, int ld, int have, int step, const double *sq
             store(rt + (size_t)(c + 2) * ld + have + t, a2);
             store(rt + (size_t)(c + 3) * ld + have + t, a3);
         }
-        for (; c < m; c++) {
+    }
+    for (; c < m; c++) {
+        double *out = rt + (size_t)c * ld + have;
+        int t = 0;
+        for (; t + 4 * VW <= vsteps; t += 4 * VW) {
+            vec a0 = splat(0.0), a1 = a0, a2 = a0, a3 = a0;
+            for (int j = 0; j < m; j++) {
+                const double *rj = rt + (size_t)j * ld + t, v = sq[(size_t)j * mp + c];
+                a0 += v * load(rj);
+                a1 += v * load(rj + VW);
+                a2 += v * load(rj + 2 * VW);
+                a3 += v * load(rj + 3 * VW);
+            }
+            store(out + t, a0);
+            store(out + t + VW, a1);
+            store(out + t + 2 * VW, a2);
+            store(out + t + 3 * VW, a3);
+        }
+        for (; t < vsteps; t += VW) {
             vec acc = splat(0.0);
             for (int j = 0; j < m; j++) acc += sq[(size_t)j * mp + c] * load(rt + (size_t)j * ld + t);
-            store(rt + (size_t)c * ld + have + t, acc);
+            store(out + t, acc);
         }
     }
-    for (; t < step; t++)
-        for (int c = 0; c < m; c++) {
+    for (int t = vsteps; t < step; t++)
+        for (c = 0; c < m; c++) {
             double acc = 0.0;
             for (int j = 0; j < m; j++) acc += sq[(size_t)j * mp + c] * rt[(size_t)j * ld + t];
             rt[(size_t)c * ld + have + t] = acc;
@@ -133,12 +180,30 @@ INLINE double inf_norm(const double *s, int n, int mp)
     return best;
 }
 
+/* What the blocks from b0 on can still change, and what they cannot (the early end).
+   With w = z_{B-1}, sample i of block b of output r is rows_i . w + rows_i . (z_b - w): the
+   first term is sample i of the last block extended to L samples (last_block, all formed),
+   and |rows_i . (z_b - w)| <= D_rb = sum_j G_rj |z_bj - w_j| with G_rj = max_i |rows_irj|. So
+   every sample of the blocks from b0 on lies in [min_i c_ir - U, max_i c_ir + U] with
+   U = max_{b >= b0} D_rb, up to the rounding of the products, which the margin 1e-12 (S_r + U)
+   (S_r = sum_j G_rj |w_j|) covers many times over for m <= 40 (the rounding of a dot product
+   of m terms is below m eps of the sum of their magnitudes). early holds the extremes of the
+   last block's samples, S_r, and whether all of these and every D_rb are finite (else the
+   test runs to its end); bound[r][t] holds U for b0 = t width, the start of tile t. */
+struct early {
+    double top[MAX_P], bottom[MAX_P], scale[MAX_P];
+    int finite;
+};
+
 struct work {
     double aug[MAX_M * MAX_MP], square[MAX_M * MAX_MP], tmp[MAX_M * MAX_MP],
         sqt[MAX_M * MAX_MP];
     double *rows;   /* m x ld: the rows C~ Phi~^i, transposed (ld >= L p) */
     double *starts; /* B x mp */
     double *zt;     /* m x bp: the starts of the full blocks, transposed, padded */
+    double *last_block; /* L p: the samples of the last block, extended to L samples */
+    double *bound;  /* p x bp: how far the samples of blocks b.. can be from the last block's */
+    struct early early;
 };
 
 /* hi, lo (p x bp): the extremes of each block of each output; blocks in tiles of NT vectors,
@@ -178,22 +243,22 @@ INLINE void tile_extremes(const double *rows, const double *zt, int m, int ld, c
         }
 }
 
-/* bp is a whole number of the widest tiles (MAX_NV vectors) */
-INLINE void product_extremes(const double *rows, const double *zt, int m, int ld, int p, int L,
-                             int bp, double *hi, double *lo)
+/* the tiles of blocks b0 .. b1-1 (whole tiles of tile_width(p) blocks; bp a whole number of
+   the widest tiles, MAX_NV vectors) */
+INLINE int tile_width(int p) { return (p == 1 ? NV1 : NV) * VW; }
+
+static __attribute__((noinline)) void product_extremes(const double *rows, const double *zt, int m, int ld, int p, int L,
+                             int bp, int b0, int b1, double *hi, double *lo)
 {
-    if (p == 1) {  /* the pitch error alone (the worst-case search) */
-        for (int b0 = 0; b0 < bp; b0 += NV1 * VW)
-            tile_extremes(rows, zt, m, ld, 1, NV1, L, bp, b0, hi, lo);
-        return;
-    }
-    for (int b0 = 0; b0 < bp; b0 += NV * VW) {
-        if (p == 5)  /* the step test's outputs */
-            tile_extremes(rows, zt, m, ld, 5, NV, L, bp, b0, hi, lo);
+    for (int b = b0; b < b1; b += tile_width(p)) {
+        if (p == 1)  /* the pitch error alone (the worst-case search) */
+            tile_extremes(rows, zt, m, ld, 1, NV1, L, bp, b, hi, lo);
+        else if (p == 5)  /* the step test's outputs */
+            tile_extremes(rows, zt, m, ld, 5, NV, L, bp, b, hi, lo);
         else if (p == 3)  /* and the motor forces */
-            tile_extremes(rows, zt, m, ld, 3, NV, L, bp, b0, hi, lo);
+            tile_extremes(rows, zt, m, ld, 3, NV, L, bp, b, hi, lo);
         else
-            tile_extremes(rows, zt, m, ld, p, NV, L, bp, b0, hi, lo);
+            tile_extremes(rows, zt, m, ld, p, NV, L, bp, b, hi, lo);
     }
 }
 
@@ -216,10 +281,136 @@ INLINE void square_in_place(struct work *w, int m, int mp)
     memcpy(w->square, w->tmp, sizeof(double) * m * mp);
 }
 
+
+/* out[q] = sum_j rows[j][q] z[j] for q < count (rounded up to VW; rows has leading dimension
+   ld >= that): the samples of the block that starts at z, time-ordered, in the order of dot */
+INLINE void block_samples(const double *rows, int ld, int count, const double *z, int m,
+                          double *out)
+{
+    for (int q = 0; q < count; q += VW) {
+        vec acc = splat(0.0);
+        for (int j = 0; j < m; j++) acc += load(rows + (size_t)j * ld + q) * z[j];
+        store(out + q, acc);
+    }
+}
+
+/* x inside the band around the step (NaN: no), the negation of outside but for NaN */
+INLINE int inside(double x, double step, double band) { return fabs(x / step - 1.0) <= band; }
+
+INLINE void early_end_setup(const double *rows, int ld, const double *zt, int m, int p, int L,
+                            int nfull, int bp, int width, const double *w,
+                            const double *last_block, double *bound, struct early *e)
+{
+    double g[MAX_P][MAX_M];
+    for (int j = 0; j < m; j++) {
+        const double *row = rows + (size_t)j * ld;
+        for (int r = 0; r < p; r++) g[r][j] = 0.0;
+        if (L % VW == 0) {  /* lane k of vector v of a stretch of p VW columns: output (v VW + k) % p */
+            vec big[MAX_P];
+            for (int v = 0; v < p; v++) big[v] = splat(0.0);
+            for (int q = 0; q < L * p; q += p * VW)
+                for (int v = 0; v < p; v++) {
+                    const vec x = load(row + q + v * VW);
+                    big[v] = vmax(vmax(x, -x), big[v]);
+                }
+            double lanes[MAX_P * VW];
+            for (int v = 0; v < p; v++) store(lanes + v * VW, big[v]);
+            for (int q = 0; q < p * VW; q++) g[q % p][j] = lanes[q] > g[q % p][j] ? lanes[q] : g[q % p][j];
+        } else {
+            for (int q = 0; q < L * p; q++) {
+                const double x = fabs(row[q]);
+                g[q % p][j] = x > g[q % p][j] ? x : g[q % p][j];
+            }
+        }
+    }
+    double sum = 0.0;  /* of everything the bounds are made of: finite or not */
+    for (int r = 0; r < p; r++) {
+        double top = -INFINITY, bottom = INFINITY, scale = 0.0;
+        for (int j = 0; j < m; j++) scale += g[r][j] * fabs(w[j]);
+        for (int i = 0; i < L; i++) {
+            const double v = last_block[(size_t)i * p + r];
+            top = v > top ? v : top;
+            bottom = v < bottom ? v : bottom;
+            sum += fabs(v);
+        }
+        e->top[r] = top;
+        e->bottom[r] = bottom;
+        e->scale[r] = scale;
+        sum += scale;
+    }
+    /* D_rb, block by block (the padding's 0), then its largest over each tile and the tiles
+       after it, in place (tile t reads blocks t width .. and writes element t) */
+    vec total = splat(0.0);
+    for (int b = 0; b < bp; b += VW) {
+        vec d[MAX_M];
+        for (int j = 0; j < m; j++) {
+            const vec v = load(zt + (size_t)j * bp + b) - w[j];
+            d[j] = vmax(v, -v);
+        }
+        for (int r = 0; r < p; r++) {
+            vec acc = splat(0.0);
+            for (int j = 0; j < m; j++) acc += g[r][j] * d[j];
+            store(bound + (size_t)r * bp + b, acc);
+            total += acc;
+        }
+    }
+    for (int k = 0; k < VW; k++) sum += total[k];
+    const int tiles = (nfull + width - 1) / width;
+    for (int r = 0; r < p; r++) {
+        double *u = bound + (size_t)r * bp;
+        for (int b = nfull; b < bp; b++) u[b] = 0.0;
+        for (int t = 0; t < tiles; t++) {
+            double big = 0.0;
+            for (int b = t * width; b < (t + 1) * width; b++) big = u[b] > big ? u[b] : big;
+            u[t] = big;
+        }
+        for (int t = tiles - 2; t >= 0; t--) u[t] = u[t + 1] > u[t] ? u[t + 1] : u[t];
+    }
+    e->finite = sum - sum == 0.0;  /* not inf, not NaN */
+}
+
+/* whether no sample of tile t and the tiles after it can change what need asks for: the peak
+   of |y_r| ('a'), or how far x goes past the step in its direction and whether it leaves
+   the band ('x', output 0); peak[r]: that of the samples formed so far (|step| at least for
+   'x') */
+INLINE int can_end(const struct early *e, const double *bound, int bp, int t, int p,
+                   const char *need, const double *peak, double step, double band)
+{
+    if (!e->finite) return 0;
+    for (int r = 0; r < p; r++) {
+        const double u = bound[(size_t)r * bp + t];
+        const double margin = 1e-12 * (e->scale[r] + u);
+        const double up = e->top[r] + u + margin, down = e->bottom[r] - u - margin;
+        if (need[r] == 'x') {
+            if (!((step > 0 ? up : -down) < peak[r] && inside(up, step, band)
+                  && inside(down, step, band)))
+                return 0;
+        } else if (!(up < peak[r] && -down < peak[r])) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* peak[r] (as in can_end) taken over blocks b0 .. b1-1 of the block extremes hi, lo (p x bp) */
+INLINE void peaks_over(const double *hi, const double *lo, int bp, int b0, int b1, int p,
+                       const char *need, double step, double *peak)
+{
+    for (int r = 0; r < p; r++) {
+        const int upward = need[r] == 'a' || step > 0, downward = need[r] == 'a' || step < 0;
+        for (int b = b0; b < b1; b++) {
+            const double h = hi[(size_t)r * bp + b], l = -lo[(size_t)r * bp + b];
+            if (upward && !(h <= peak[r])) peak[r] = h;
+            if (downward && !(l <= peak[r])) peak[r] = l;
+        }
+    }
+}
+
 /* one loop: its extremes, last sample of x, last sample outside the band, certified stable */
 static void one_loop(const double *phi, const double *gamma, const double *c,
                      const double *delta, int n, int p, long long K, int L, double step,
-                     double band, struct work *w, double *bhi, double *blo, double *hi_out,
+                     double band, const char *need, struct work *w, double *bhi, double *blo,
+                     double *hi_out,
                      double *lo_out, double *x_final, long long *last, unsigned char *certain)
 {
     const int m = n + 1, mp = ((m + VW - 1) / VW) * VW;
@@ -274,38 +465,62 @@ static void one_loop(const double *phi, const double *gamma, const double *c,
     for (int j = 0; j < m; j++)
         for (int b = 0; b < bp; b++)
             zt[(size_t)j * bp + b] = starts[(size_t)(b < nfull ? b : 0) * mp + j];
-    if (bp) product_extremes(rows, zt, m, ld, p, L, bp, bhi, blo);
+    /* the last block, extended to L samples where the end may come early (its samples are
+       the centre of the bounds), and its extremes */
+    const double *zl = starts + (size_t)(B - 1) * mp;
+    const int early = need && step != 0.0 && *certain && nfull > 0;
+    double *lastb = w->last_block;
+    block_samples(rows, ld, (early ? L : tail) * p, zl, m, lastb);
+    double lhi, llo, thi[MAX_P] = {0.0}, tlo[MAX_P] = {0.0};
     for (int r = 0; r < p; r++) {
-        double h = -INFINITY, l = INFINITY;
-        for (int b = 0; b < nfull; b++) {
+        thi[r] = -INFINITY;
+        tlo[r] = INFINITY;
+        for (int i = 0; i < tail; i++) {
+            const double y = lastb[(size_t)i * p + r];
+            if (y > thi[r]) thi[r] = y;
+            if (y < tlo[r]) tlo[r] = y;
+            if (y != y) thi[r] = tlo[r] = NAN;
+        }
+    }
+    lhi = thi[0];
+    llo = tlo[0];
+    *x_final = lastb[(size_t)(tail - 1) * p];
+    /* the full blocks, tile by tile; with need, only until no later sample can matter */
+    int done = nfull;
+    double peak[MAX_P];
+    if (early) {
+        early_end_setup(rows, ld, zt, m, p, L, nfull, bp, tile_width(p), zl, lastb, w->bound,
+                        &w->early);
+        for (int r = 0; r < p; r++) peak[r] = need[r] == 'x' ? fabs(step) : 0.0;
+        peaks_over(thi, tlo, 1, 0, 1, p, need, step, peak);
+    }
+    const int width = tile_width(p);
+    for (int b0 = 0; b0 < nfull; b0 += width) {
+        if (early && can_end(&w->early, w->bound, bp, b0 / width, p, need, peak, step, band)) {
+            done = b0;
+            break;
+        }
+        product_extremes(rows, zt, m, ld, p, L, bp, b0, b0 + width, bhi, blo);
+        if (early)
+            peaks_over(bhi, blo, bp, b0, b0 + width < nfull ? b0 + width : nfull, p, need, step,
+                       peak);
+    }
+    for (int r = 0; r < p; r++) {
+        double h = thi[r], l = tlo[r];
+        for (int b = 0; b < done; b++) {
             double vh = bhi[(size_t)r * bp + b], vl = blo[(size_t)r * bp + b];
             h = vh > h ? vh : h;
             l = vl < l ? vl : l;
             if (vh != vh || vl != vl) h = l = NAN;
         }
+        if (thi[r] != thi[r]) h = l = NAN;
         hi_out[r] = h;
         lo_out[r] = l;
-    }
-    /* the last block, sample by sample */
-    const double *zl = starts + (size_t)(B - 1) * mp;
-    double lhi = -INFINITY, llo = INFINITY;
-    for (int i = 0; i < tail; i++) {
-        for (int r = 0; r < p; r++) {
-            double y = dot(rows + (size_t)i * p + r, ld, zl, m);
-            if (r == 0) {
-                if (y > lhi) lhi = y;
-                if (y < llo) llo = y;
-                if (i == tail - 1) *x_final = y;
-            }
-            if (y > hi_out[r]) hi_out[r] = y;
-            if (y < lo_out[r]) lo_out[r] = y;
-            if (y != y) hi_out[r] = lo_out[r] = NAN;
-        }
     }
     /* the last sample of x outside the band: in the last block whose extremes are outside */
     long long lb = -1;
     if (outside(lhi, step, band) || outside(llo, step, band)) lb = B - 1;
-    for (long long b = nfull - 1; lb < 0 && b >= 0; b--)
+    for (long long b = done - 1; lb < 0 && b >= 0; b--)
         if (outside(bhi[b], step, band) || outside(blo[b], step, band)) lb = b;
     *last = -1;
     if (lb >= 0) {
@@ -328,19 +543,23 @@ int RUN_NAME(const struct step_args *a)
     const long long B = (a->K + L - 1) / L;
     const long long bp = ((B - 1 + MAX_NV * VW - 1) / (MAX_NV * VW)) * MAX_NV * VW;
     struct work w;
-    w.rows = malloc(sizeof(double) * (size_t)(((L * p + VW - 1) / VW) * VW * m));
+    const size_t ld = (size_t)(((L * p + VW - 1) / VW) * VW);
+    w.rows = calloc(ld * (size_t)m, sizeof(double)); /* the padding read, never used */
+    w.last_block = malloc(sizeof(double) * ld);
+    w.bound = malloc(sizeof(double) * (size_t)(bp * p + 1));
     w.starts = malloc(sizeof(double) * (size_t)(B * mp));
     w.zt = malloc(sizeof(double) * (size_t)(bp * m + 1));
     double *bhi = malloc(sizeof(double) * (size_t)(bp * p + 1));
     double *blo = malloc(sizeof(double) * (size_t)(bp * p + 1));
     int status = -1;
-    if (w.rows && w.starts && w.zt && bhi && blo) {
+    if (w.rows && w.starts && w.zt && w.last_block && w.bound && bhi && blo) {
         for (Py_ssize_t d = 0; d < a->N; d++)
             one_loop(a->phi + d * n * n, a->gamma + d * n, a->c + d * p * n, a->delta + d * p,
-                     n, p, a->K, L, a->step, a->band, &w, bhi, blo, a->hi + d * p,
+                     n, p, a->K, L, a->step, a->band, a->need, &w, bhi, blo, a->hi + d * p,
                      a->lo + d * p, a->x_final + d, a->last + d, a->certain + d);
         status = 0;
     }
-    free(w.rows); free(w.starts); free(w.zt); free(bhi); free(blo);
+    free(w.rows); free(w.starts); free(w.zt); free(w.last_block); free(w.bound); free(bhi);
+    free(blo);
     return status;
 }

@@ -21,7 +21,12 @@ Sweeps need only the metrics of the step test, not its samples:
 a few designs at a time, inside one core's L2 cache, and keeps only each
 block's maxima and minima; it gives the numbers of :func:`step_metrics` of
 :func:`step_signals` (settling times exactly, the rest to the last bits of the
-products) at a third of the cost and a small fraction of the memory.
+products) at a third of the cost and a small fraction of the memory. The
+compiled kernel also ends the test of a loop it proves stable as soon as a
+bound on all later samples (their distance from the last block's) shows that
+none can raise a peak or leave the settling band: the same numbers (the 0.4 s
+test of ``benchmarks/bench_step.py``'s grid: 14 µs a design for the kernel,
+against 23 µs forming every sample).
 """
 
 from __future__ import annotations
@@ -418,6 +423,15 @@ def step_metrics(
 FUSED_BLOCK = 64
 """Samples a block in :func:`fused_step_metrics` (fewer, longer rows for the reductions)."""
 
+COMPILED_BLOCK = 32
+"""Samples a block of the compiled kernel in :func:`step_test_metrics` and :func:`step_peaks`:
+its test ends at a tile of blocks, so shorter blocks end it sooner, against more block
+starts to form (32 ran 6 % faster than 64 and 16 % faster than 16 on the 0.4 s test)."""
+
+STEP_NEEDS = "x" + "a" * (len(STEP_SIGNALS) - 1)
+"""What :func:`_assemble_metrics` takes of each of :data:`STEP_SIGNALS` (``need`` of
+:func:`_extremes_compiled`): how far x passes the step and its settling, the peaks of the rest."""
+
 
 def _cache_bytes() -> int:
     """The L2 cache of one core (2 MiB if it cannot be read): the kernel's working set."""
@@ -483,10 +497,17 @@ def _use_compiled(kernel: Kernel, n: int, p: int, block: int) -> Any | None:
 
 def _extremes_compiled(
     module: Any, phi: FloatArray, gamma: FloatArray, c: FloatArray, delta: FloatArray,
-    n_samples: int, step_m: float, block: int, target: str | None = None,
+    n_samples: int, step_m: float, block: int, need: str | None = None,
+    target: str | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int64], BoolArray]:
     """Extremes of every output, x at the end, last sample outside the band, certified stable.
 
+    ``need`` (one code an output) lets the test of a loop proven stable end early,
+    where no later sample can change what the metrics take of it: ``"a"`` the peak
+    ``max(hi, −lo)``; ``"x"`` (output 0 only) the farthest x goes past the step in
+    its direction, and the last sample outside the band. The extremes a code does
+    not need (``lo`` of x for an upward step, ``hi`` and ``lo`` themselves but for
+    the peak) are then those of the samples formed; None forms every sample.
     ``target`` runs a narrower unit than the widest this CPU has (``"baseline"``,
     ``"avx2"``; the tests compare them); None the widest, ``module.target()``.
     """
@@ -501,7 +522,7 @@ def _extremes_compiled(
         np.ascontiguousarray(phi, dtype=f64), np.ascontiguousarray(gamma, dtype=f64),
         np.ascontiguousarray(c, dtype=f64), np.ascontiguousarray(delta, dtype=f64),
         n_sys, n, p, n_samples, block, float(step_m), SETTLING_BAND, hi, lo, x_final, last,
-        certain, *(() if target is None else (target,)))
+        certain, need, *(() if target is None else (target,)))
     return hi, lo, x_final, last, certain.astype(bool)
 
 
@@ -667,7 +688,7 @@ def fused_step_metrics(
     module = _use_compiled(kernel, gamma.shape[1], c.shape[1], block)
     if module is not None:
         high, low, x_final, last, _ = _extremes_compiled(module, phi, gamma, c, delta,
-                                                         n_samples, step_m, block)
+                                                         n_samples, step_m, block, STEP_NEEDS)
     else:
         high, low, x_final, last = _extremes_numpy(phi, gamma, c, delta, n_samples, step_m,
                                                    block, designs_at_once)
@@ -709,7 +730,7 @@ def step_test_metrics(
     100.0
     """
     rows = [LOOP_OUTPUTS.index(name) for name in STEP_SIGNALS]
-    module = _use_compiled(kernel, loops.n_states, len(rows), FUSED_BLOCK)
+    module = _use_compiled(kernel, loops.n_states, len(rows), COMPILED_BLOCK)
     if module is None:
         phi, gamma, c, delta, n_samples, dt, ok = _step_recursion(loops, step_m, duration_s,
                                                                    output_rate_hz, rows)
@@ -719,7 +740,7 @@ def step_test_metrics(
                                                               output_rate_hz, rows,
                                                               stability=False)
     high, low, x_final, last, ok = _extremes_compiled(module, phi, gamma, c, delta, n_samples,
-                                                      step_m, FUSED_BLOCK)
+                                                      step_m, COMPILED_BLOCK, STEP_NEEDS)
     if not ok.all():  # not proven stable: decided by the eigenvalues
         ok[~ok] = is_stable(loops[~ok])
     return _assemble_metrics(high, low, x_final, last, ok, n_samples, dt, step_m)
@@ -760,7 +781,7 @@ def step_peaks(
     (15.1, array([ True]))
     """
     rows = [LOOP_OUTPUTS.index(name) for name in outputs]
-    module = _use_compiled(kernel, loops.n_states, len(rows), FUSED_BLOCK)
+    module = _use_compiled(kernel, loops.n_states, len(rows), COMPILED_BLOCK)
     if module is None:
         _, y, ok = step_signals(loops, step_m, duration_s, output_rate_hz, outputs)
         with np.errstate(invalid="ignore"):
@@ -769,7 +790,7 @@ def step_peaks(
                                                              output_rate_hz, rows,
                                                              stability=False)
     high, low, _, _, ok = _extremes_compiled(module, phi, gamma, c, delta, n_samples, step_m,
-                                             FUSED_BLOCK)
+                                             COMPILED_BLOCK, "a" * len(rows))
     if not ok.all():
         ok[~ok] = is_stable(loops[~ok])
     peak = np.maximum(high, -low)
