@@ -61,7 +61,11 @@ from scipy import signal  # noqa: E402
 from stagedecouple.loop import batch as engine  # noqa: E402
 from stagedecouple.loop.closed import LOOP_OUTPUTS  # noqa: E402
 from stagedecouple.loop.timeresp import (  # noqa: E402
+    COMPILED_BLOCK,
+    STEP_NEEDS,
     STEP_SIGNALS,
+    _extremes_compiled,
+    _step_recursion,
     compiled_kernel,
     step_metrics,
     step_signals,
@@ -183,6 +187,20 @@ def main(argv: Sequence[str] | None = None) -> None:
              if module is not None else "NOT BUILT: numpy kernel")
     print(f"  step_test_metrics:       {w_fused / n * 1e6:6.1f} us a design "
           f"[{c_fused / n * 1e6:.1f}] (fused, {built})")
+    if module is not None:
+        rows = [LOOP_OUTPUTS.index(name) for name in STEP_SIGNALS]
+        recursions = [_step_recursion(lp, STEP_M, DURATION_S, RATE_HZ, rows, stability=False)
+                      for lp in loops_of]
+
+        def kernel_alone(need: str | None) -> list[object]:
+            return [_extremes_compiled(module, phi, gamma, c, d, k, STEP_M, COMPILED_BLOCK, need)
+                    for phi, gamma, c, d, k, _, _ in recursions]
+
+        w_every, _, _ = measure(lambda: kernel_alone(None), args.repeat)
+        w_early, _, _ = measure(lambda: kernel_alone(STEP_NEEDS), args.repeat)
+        print(f"    the kernel alone:      {w_early / n * 1e6:6.1f} us a design; forming every "
+              f"sample {w_every / n * 1e6:.1f} us = {w_every / n * 1e6 / floor_us:.1f}x the "
+              f"floor (the early end skips samples the floor counts)")
     print(f"  step_test_metrics numpy: {w_np / n * 1e6:6.1f} us a design "
           f"[{c_np / n * 1e6:.1f}] (the pure-numpy kernel, the engine before the C kernel; "
           f"{w_np / w_fused:.1f}x the compiled)")
