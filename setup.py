@@ -1,4 +1,4 @@
-"""Build the two compiled kernels (the metadata is in pyproject.toml).
+"""Build the three compiled kernels (the metadata is in pyproject.toml).
 
 ``stagedecouple.loop._stepkernel`` is the fused step-test kernel
 (src/stagedecouple/loop/_stepkernel*.c: C99 and the CPython buffer protocol, no
@@ -10,6 +10,10 @@ install goes on (``optional=True``) and the pure-numpy kernel gives the same num
 ``stagedecouple.studies._lag`` is the online estimator's first-order lag
 (``y[k] = p y[k-1] + v[k-1]``, scipy.signal.lfilter's section, without importing
 scipy.signal); numpy computes it by blocks where it is not built.
+
+``stagedecouple.model._simkernel`` is the loop over the samples of sampled systems from
+rest (src/stagedecouple/model/_simkernel*.c: several systems in the lanes of a vector,
+baseline and AVX2 units); numpy computes it by blocks of samples where it is not built.
 """
 
 from setuptools import Extension, setup
@@ -30,6 +34,13 @@ setup(
             sources=["src/stagedecouple/studies/_lag.c"],
             # x + p y rounded twice, as lfilter rounds it: no fused multiply-add (GCC and clang)
             extra_compile_args=["-O3", "-ffp-contract=off"],
+            optional=True,
+        ),
+        Extension(  # the sample loop of simulation.simulate_from_rest
+            "stagedecouple.model._simkernel",
+            sources=["src/stagedecouple/model/_simkernel.c"],
+            depends=["src/stagedecouple/model/_simkernel_body.h"],
+            extra_compile_args=["-O3", "-Wno-psabi"],
             optional=True,
         ),
     ]

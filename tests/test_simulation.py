@@ -1,4 +1,5 @@
-"""Sampled systems from rest by blocks: the sample loop's numbers, python-control's too."""
+"""Sampled systems from rest, by blocks and by the compiled sample loop: the sample loop's
+numbers, python-control's too."""
 
 from __future__ import annotations
 
@@ -11,7 +12,13 @@ from stagedecouple.errors import InputError
 from stagedecouple.loop.closed import closed_loop
 from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters
-from stagedecouple.model.simulation import block_length, simulate_from_rest
+from stagedecouple.model.simulation import (
+    _blocks,
+    _sample_loop,
+    block_length,
+    compiled_loop,
+    simulate_from_rest,
+)
 from stagedecouple.studies.batched_moves import stack_blocks
 
 
@@ -25,6 +32,22 @@ def sample_loop(system: StateSpace, u: np.ndarray) -> np.ndarray:
     return y
 
 
+def every_path(system: StateSpace, u: np.ndarray) -> dict[str, np.ndarray]:
+    """``simulate_from_rest``, the numpy blocks, and each unit of the compiled loop this CPU
+    runs (shapes as ``simulate_from_rest``'s)."""
+    batch, (n, m, p, k) = system.batch_shape, (system.n_states, u.shape[-2],
+                                               system.C.shape[-2], u.shape[-1])
+    a, b, c, d = (getattr(system, x).reshape(-1, *getattr(system, x).shape[-2:]) for x in "ABCD")
+    flat = u.reshape(-1, m, k)
+    out = {"simulate_from_rest": simulate_from_rest(system, u),
+           "blocks": _blocks(a, b, c, d, flat, n, m, p, k).reshape(*batch, p, k)}
+    module = compiled_loop()
+    if module is not None:
+        for target in ("baseline", module.target()):
+            out[target] = _sample_loop(module, a, b, c, d, flat, target).reshape(*batch, p, k)
+    return out
+
+
 def within_peak(got: np.ndarray, want: np.ndarray, tol: float = 1e-13) -> bool:
     peak = np.max(np.abs(want), axis=-1, keepdims=True)
     return bool(np.all(np.abs(got - want) <= tol * peak))
@@ -35,7 +58,9 @@ def test_the_blocks_are_the_sample_loop(samples: int) -> None:
     """Any length: shorter than a block, a whole number of blocks, one sample over."""
     loop = closed_loop(StageParameters(), Hybrid(), sample_rate_hz=10e3).disturbed
     u = np.random.default_rng(samples).normal(size=(loop.B.shape[1], samples))
-    assert within_peak(simulate_from_rest(loop, u), sample_loop(loop, u))
+    want = sample_loop(loop, u)
+    for path, got in every_path(loop, u).items():
+        assert within_peak(got, want), path
 
 
 def test_a_stack_is_each_system_alone_and_python_control_agrees() -> None:
@@ -70,7 +95,55 @@ def test_a_pure_delay_and_a_feedthrough_are_exact() -> None:
                    dt=1.0)
     u = np.arange(1.0, 101.0)[None]
     want = 2.0 * u + np.concatenate([[[0.0]], u[:, :-1]], axis=1)
-    np.testing.assert_array_equal(simulate_from_rest(s, u), want)
+    for path, got in every_path(s, u).items():
+        np.testing.assert_array_equal(got, want, err_msg=path)
+
+
+compiled = pytest.mark.skipif(compiled_loop() is None, reason="the C sample loop is not built")
+
+
+@compiled
+@pytest.mark.parametrize("systems", [1, 2, 3, 4, 5, 8, 9, 13])
+def test_the_compiled_loop_runs_each_system_as_alone(systems: int) -> None:
+    """Systems in the lanes of one vector, of two (pairs of groups), and a partial group:
+    each the textbook loop of that system alone, to rounding, however many beside it."""
+    rng = np.random.default_rng(systems)
+    n, m, p = 5, 3, 2
+    a = rng.normal(size=(systems, n, n))
+    a *= 0.95 / np.max(np.abs(np.linalg.eigvals(a)), axis=1)[:, None, None]
+    stack = StateSpace(a, rng.normal(size=(systems, n, m)), rng.normal(size=(systems, p, n)),
+                       rng.normal(size=(systems, p, m)), dt=1.0)
+    u = rng.normal(size=(systems, m, 300))
+    for path, got in every_path(stack, u).items():
+        for i in range(systems):
+            assert within_peak(got[i], sample_loop(stack[i], u[i])), (path, i)
+
+
+@compiled
+def test_the_compiled_loop_is_the_sample_loop_where_the_blocks_overflow() -> None:
+    """An unstable mode the inputs never reach: the sample loop stays finite (the blocks'
+    powers A^(L 2^j) overflow, which is why simulate_from_rest asks for stable systems)."""
+    a = np.diag([0.5, 3.0])
+    s = StateSpace(a, np.array([[1.0], [0.0]]), np.array([[1.0, 0.0]]), np.zeros((1, 1)),
+                   dt=1.0)
+    u = np.ones((1, 2000))
+    module = compiled_loop()
+    got = _sample_loop(module, a[None], s.B[None], s.C[None], s.D[None], u[None])[0]
+    np.testing.assert_allclose(got, sample_loop(s, u), rtol=1e-15, atol=0.0)
+    with np.errstate(all="ignore"):
+        assert not np.all(np.isfinite(_blocks(a[None], s.B[None], s.C[None], s.D[None],
+                                              u[None], 2, 1, 1, 2000)))
+
+
+@compiled
+def test_the_compiled_loop_refuses_wrong_buffers_and_units() -> None:
+    module = compiled_loop()
+    a, b, c, d = np.eye(2)[None], np.ones((1, 2, 1)), np.ones((1, 1, 2)), np.zeros((1, 1, 1))
+    u, y = np.ones((1, 1, 10)), np.empty((1, 1, 10))
+    with pytest.raises(ValueError, match="u has"):
+        module.simulate(a, b, c, d, u[..., :5], y, 1, 2, 1, 1, 10)
+    with pytest.raises(ValueError, match="target"):
+        module.simulate(a, b, c, d, u, y, 1, 2, 1, 1, 10, "avx1024")
 
 
 def test_shorter_blocks_for_more_outputs_and_inputs() -> None:
@@ -83,7 +156,9 @@ def test_the_scan_over_blocks_is_the_recursion(blocks: int) -> None:
     loop = closed_loop(StageParameters(), Hybrid(), sample_rate_hz=10e3).disturbed
     length = block_length(loop.C.shape[0], loop.B.shape[1])
     u = np.random.default_rng(blocks).normal(size=(loop.B.shape[1], blocks * length - 3))
-    assert within_peak(simulate_from_rest(loop, u), sample_loop(loop, u))
+    want = sample_loop(loop, u)
+    for path, got in every_path(loop, u).items():
+        assert within_peak(got, want), path
 
 
 def test_bad_input_is_refused() -> None:

@@ -18,9 +18,18 @@ another order: within about 1e-14 of each output's peak for the toolkit's loops
 (``tests/test_simulation.py``; 1.2e-14 over 40,000 samples with 5 Hz poles against a
 long-double reference). Strongly non-normal slow modes lose more (a nearly repeated pair
 at ``|z| = 0.99999`` over 20,000 samples: 8e-10, the sample loop 1e-12).
+
+Where it is built (``pip install`` compiles it), the compiled sample loop
+``stagedecouple.model._simkernel`` runs instead: the loop over the samples itself, in
+C, several systems in the lanes of a vector, so the sample loop's numbers (to the
+rounding of fused multiply-adds) at 2.5–3.3× the speed of the blocks on the toolkit's
+stacks of loops, and theirs on one loop alone (``benchmarks/bench_simulation.py``). The
+blocks stay, the path where it is not built, and the tests hold the two to each other.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -96,8 +105,41 @@ def simulate_from_rest(system: StateSpace, inputs: ArrayLike) -> FloatArray:
         return np.asarray(system.D @ u, dtype=float)
     a, b, c, d = (x.reshape(-1, *x.shape[-2:]) for x in
                   (system.A, system.B, system.C, system.D))
-    y = _blocks(a, b, c, d, u.reshape(-1, m, k), n, m, p, k)
+    module = compiled_loop()
+    if module is None:
+        y = _blocks(a, b, c, d, u.reshape(-1, m, k), n, m, p, k)
+    else:
+        y = _sample_loop(module, a, b, c, d, u.reshape(-1, m, k))
     return y.reshape(*batch, p, k)
+
+
+def compiled_loop() -> Any | None:
+    """The compiled sample loop (``stagedecouple.model._simkernel``), or None if not built.
+
+    Examples
+    --------
+    >>> compiled_loop() is None or hasattr(compiled_loop(), "simulate")
+    True
+    """
+    import importlib
+
+    try:
+        return importlib.import_module("stagedecouple.model._simkernel")
+    except ImportError:
+        return None
+
+
+def _sample_loop(module: Any, a: FloatArray, b: FloatArray, c: FloatArray, d: FloatArray,
+                 u: FloatArray, target: str | None = None) -> FloatArray:
+    """``[N, p, K]`` outputs of the compiled sample loop; ``target`` a narrower unit
+    (``"baseline"``) than the widest this CPU runs (the tests compare them)."""
+    n_sys, n, m = b.shape
+    p, k = c.shape[1], u.shape[-1]
+    y = np.empty((n_sys, p, k))
+    f64 = np.float64
+    module.simulate(*(np.ascontiguousarray(x, dtype=f64) for x in (a, b, c, d, u)), y,
+                    n_sys, n, m, p, k, *(() if target is None else (target,)))
+    return y
 
 
 def _blocks(a: FloatArray, b: FloatArray, c: FloatArray, d: FloatArray, u: FloatArray,
