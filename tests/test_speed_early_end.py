@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stagedecouple.drive.drives import Hybrid
 from stagedecouple.loop.batch import closed_loops, designs_from
 from stagedecouple.loop.closed import LOOP_OUTPUTS
 from stagedecouple.loop.timeresp import (
@@ -16,8 +15,8 @@ from stagedecouple.loop.timeresp import (
     _step_recursion,
     compiled_kernel,
 )
-from stagedecouple.model.parameters import StageParameters
 from test_engine import random_drives, random_stages
+from test_speed_kernel import wild_designs
 
 pytestmark = pytest.mark.skipif(compiled_kernel() is None, reason="the C kernel is not built")
 
@@ -26,12 +25,7 @@ pytestmark = pytest.mark.skipif(compiled_kernel() is None, reason="the C kernel 
 def loops():
     """Loops of every kind: random drives, and heights far above the CoG (some loops
     unstable, some never settling)."""
-    n = 60
-    rng = np.random.default_rng(11)
-    drives = [Hybrid(cutoff_hz=float(c), high=float(h))
-              for c, h in zip(rng.uniform(2.0, 300.0, n), rng.uniform(-0.1, 0.2, n), strict=True)]
-    stages = [StageParameters(K_x1=float(k)) for k in rng.uniform(1e4, 1e6, n)]
-    wild = designs_from(stages, drives, rng.uniform(5.0, 80.0, n))
+    wild = wild_designs(60, seed=11)
     tame = [designs_from(random_stages(20, seed=4), random_drives(kind, 20, seed=4),
                          np.linspace(8.0, 60.0, 20)) for kind in ("fixed", "hybrid2", "exact")]
     return [closed_loops(d, 10e3) for d in (wild, *tame)]
@@ -40,6 +34,18 @@ def loops():
 def metrics_of(extremes, n_samples: int, step_m: float) -> dict[str, np.ndarray]:
     high, low, x_final, last, certain = extremes
     return _assemble_metrics(high, low, x_final, last, certain, n_samples, 1e-4, step_m)
+
+
+def every_and_early(loop, n_samples: int, step_m: float):
+    """The extremes of every sample and of an early end of the 32-sample-block kernel, after
+    checking that their metrics are the same numbers."""
+    module = compiled_kernel()
+    every = _extremes_compiled(module, *loop, n_samples, step_m, 32)
+    early = _extremes_compiled(module, *loop, n_samples, step_m, 32, STEP_NEEDS)
+    ref, got = (metrics_of(e, n_samples, step_m) for e in (every, early))
+    for key in ref:
+        assert np.array_equal(got[key], ref[key], equal_nan=True), key
+    return every, early, got
 
 
 @pytest.mark.parametrize("step_m", [100e-6, -30e-6])
@@ -88,14 +94,8 @@ def test_an_unneeded_extreme_is_that_of_the_samples_formed() -> None:
     that of every sample, the minimum of x (an upward step's overshoot does not need it)
     that of fewer: the test did end early, before the dip."""
     step, b = 100e-6, 0.005 / 0.697
-    phi, gamma, c, delta = modal([0.5, 0.9998, 0.998], [-0.5 * step, b * step, -b * step],
-                                 1.5 * step)
-    module = compiled_kernel()
-    every = _extremes_compiled(module, phi, gamma, c, delta, 4000, step, 32)
-    early = _extremes_compiled(module, phi, gamma, c, delta, 4000, step, 32, STEP_NEEDS)
-    ref, got = (metrics_of(e, 4000, step) for e in (every, early))
-    for key in ref:
-        assert np.array_equal(got[key], ref[key], equal_nan=True), key
+    loop = modal([0.5, 0.9998, 0.998], [-0.5 * step, b * step, -b * step], 1.5 * step)
+    every, early, got = every_and_early(loop, 4000, step)
     assert every[4][0] and got["x_overshoot_percent"][0] == pytest.approx(50.0)
     k = np.arange(4000)
     dip = 1.0 - b * (0.9998 ** k - 0.998 ** k)
@@ -112,14 +112,9 @@ def test_an_unneeded_extreme_is_that_of_the_samples_formed() -> None:
 @pytest.mark.parametrize("step_m", [1.0, -2.0])
 def test_a_late_peak_or_a_late_settling_stops_no_test_early(rates, gains, feedthrough,
                                                             step_m: float) -> None:
-    phi, gamma, c, delta = modal(rates, [g * step_m for g in gains], feedthrough * step_m)
-    module = compiled_kernel()
-    every = _extremes_compiled(module, phi, gamma, c, delta, 4000, step_m, 32)
-    early = _extremes_compiled(module, phi, gamma, c, delta, 4000, step_m, 32, STEP_NEEDS)
-    ref, got = (metrics_of(e, 4000, step_m) for e in (every, early))
-    for key in ref:
-        assert np.array_equal(got[key], ref[key], equal_nan=True), key
-    peaks = _extremes_compiled(module, phi, gamma, c, delta, 4000, step_m, 32, "aaaaa")
+    loop = modal(rates, [g * step_m for g in gains], feedthrough * step_m)
+    every, _, _ = every_and_early(loop, 4000, step_m)
+    peaks = _extremes_compiled(compiled_kernel(), *loop, 4000, step_m, 32, "aaaaa")
     assert np.array_equal(np.maximum(peaks[0], -peaks[1]), np.maximum(every[0], -every[1]))
 
 

@@ -55,6 +55,16 @@ def assert_same_metrics(got: dict[str, np.ndarray], ref: dict[str, np.ndarray],
         assert np.all(np.abs(a[finite] - b[finite]) <= TOLERANCE * scale), key
 
 
+def wild_designs(n: int, seed: int):
+    """Hybrids with heights far above the CoG and stiff or soft stages: some loops unstable,
+    some slow to settle."""
+    rng = np.random.default_rng(seed)
+    drives = [Hybrid(cutoff_hz=float(c), high=float(h))
+              for c, h in zip(rng.uniform(2.0, 300.0, n), rng.uniform(-0.1, 0.2, n), strict=True)]
+    stages = [StageParameters(K_x1=float(k)) for k in rng.uniform(1e4, 1e6, n)]
+    return designs_from(stages, drives, rng.uniform(5.0, 80.0, n))
+
+
 def reference_metrics(loops, step_m: float, duration_s: float) -> dict[str, np.ndarray]:
     t, signals, ok = step_signals(loops, step_m, duration_s, outputs=STEP_SIGNALS)
     return step_metrics(t, signals, ok, step_m)
@@ -76,12 +86,7 @@ def test_fused_metrics_equal_the_metrics_of_the_signals(kind: str, rate: float |
 def test_fused_metrics_with_unstable_and_unsettled_designs() -> None:
     """Heights far above the CoG: some loops unstable, some never settle within 0.05 s."""
     n = 200
-    rng = np.random.default_rng(1)
-    drives = [Hybrid(cutoff_hz=float(c), high=float(h))
-              for c, h in zip(rng.uniform(2.0, 300.0, n), rng.uniform(-0.1, 0.2, n), strict=True)]
-    stages = [StageParameters(K_x1=float(k)) for k in rng.uniform(1e4, 1e6, n)]
-    designs = designs_from(stages, drives, rng.uniform(5.0, 80.0, n))
-    loops = closed_loops(designs, 10e3)
+    loops = closed_loops(wild_designs(n, seed=1), 10e3)
     ref = reference_metrics(loops, 100e-6, 0.05)
     assert 0 < ref["stable"].sum() < n
     assert np.isnan(ref["settling_time_s"][ref["stable"] > 0]).any()
@@ -143,11 +148,7 @@ def test_compiled_and_numpy_kernels_agree(kind: str, rate: float | None) -> None
 def test_compiled_kernel_on_unstable_unsettled_and_short_tests(duration_s: float) -> None:
     """Unstable loops (proven by eigenvalues), never settling, one block or a partial one."""
     n = 120
-    rng = np.random.default_rng(7)
-    drives = [Hybrid(cutoff_hz=float(c), high=float(h))
-              for c, h in zip(rng.uniform(2.0, 300.0, n), rng.uniform(-0.1, 0.2, n), strict=True)]
-    stages = [StageParameters(K_x1=float(k)) for k in rng.uniform(1e4, 1e6, n)]
-    loops = closed_loops(designs_from(stages, drives, rng.uniform(5.0, 80.0, n)), 10e3)
+    loops = closed_loops(wild_designs(n, seed=7), 10e3)
     ref = reference_metrics(loops, -50e-6, duration_s)
     assert 0 < ref["stable"].sum() < n
     assert_same_metrics(step_test_metrics(loops, -50e-6, duration_s, kernel="c"), ref)

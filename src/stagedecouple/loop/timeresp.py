@@ -42,6 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from stagedecouple._checks import finite, memory, positive
+from stagedecouple._compiled import compiled
 from stagedecouple._typing import BoolArray, FloatArray
 from stagedecouple.drive.drives import DriveKind
 from stagedecouple.errors import InputError
@@ -471,12 +472,7 @@ def compiled_kernel() -> Any | None:
     >>> compiled_kernel() is None or hasattr(compiled_kernel(), "step_extremes")
     True
     """
-    import importlib
-
-    try:
-        return importlib.import_module("stagedecouple.loop._stepkernel")
-    except ImportError:
-        return None
+    return compiled("loop._stepkernel")
 
 
 def _use_compiled(kernel: Kernel, n: int, p: int, block: int) -> Any | None:

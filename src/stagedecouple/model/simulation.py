@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from stagedecouple._compiled import compiled
 from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.model.lti import StateSpace
@@ -121,12 +122,7 @@ def compiled_loop() -> Any | None:
     >>> compiled_loop() is None or hasattr(compiled_loop(), "simulate")
     True
     """
-    import importlib
-
-    try:
-        return importlib.import_module("stagedecouple.model._simkernel")
-    except ImportError:
-        return None
+    return compiled("model._simkernel")
 
 
 def _sample_loop(module: Any, a: FloatArray, b: FloatArray, c: FloatArray, d: FloatArray,

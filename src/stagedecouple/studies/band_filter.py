@@ -36,7 +36,6 @@ before it: a transfer function of n coinciding poles near 1 would lose digits.
 
 from __future__ import annotations
 
-import importlib
 import math
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -45,6 +44,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from stagedecouple._checks import integer, positive
+from stagedecouple._compiled import compiled
 from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.model.expm import expm
@@ -243,10 +243,7 @@ def lag(v: ArrayLike, p: float, compiled: bool = True) -> FloatArray:
 
 def _compiled_lag() -> Any | None:
     """``stagedecouple.studies._lag``, or None where it was not built."""
-    try:
-        return importlib.import_module("stagedecouple.studies._lag")
-    except ImportError:
-        return None
+    return compiled("studies._lag")
 
 
 LAG_BLOCK = 32
