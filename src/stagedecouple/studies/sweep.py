@@ -32,6 +32,7 @@ import json
 import math
 import os
 import shutil
+import sys
 import tempfile
 import time
 import warnings
@@ -437,6 +438,23 @@ def _no_progress(done: int, total: int) -> None:
     del done, total
 
 
+TRACKER_WARNINGS = "ignore:resource_tracker:UserWarning"
+"""A ``-W`` filter for the processes loky starts (the workers and its resource tracker):
+interrupted, the sweep ends its workers, and the tracker, which outlives the command and
+shares its stderr, may warn after the command's last line that it cleaned up what they
+left (``resource_tracker: There appear to be 2 leaked …``, or a folder joblib had
+already removed): the cleaning is done, so only those lines are silenced."""
+
+
+def _quiet_resource_tracker() -> None:
+    """Have the processes loky starts from here on take :data:`TRACKER_WARNINGS`: they are
+    started with this interpreter's flags, ``-W`` options from ``sys.warnoptions`` among
+    them (``subprocess._args_from_interpreter_flags``); this process's filters are not
+    changed."""
+    if TRACKER_WARNINGS not in sys.warnoptions:
+        sys.warnoptions.append(TRACKER_WARNINGS)
+
+
 def _results(
     spec: SweepSpec, pending: Sequence[int], jobs: int, scheduler: str | None
 ) -> Iterator[tuple[int, Rows]]:
@@ -465,6 +483,7 @@ def _results(
     def task(c: int) -> tuple[int, Rows]:
         return c, run_chunk(spec, c)
 
+    _quiet_resource_tracker()
     parallel = Parallel(n_jobs=jobs, return_as="generator_unordered")
     results = parallel(delayed(task)(c) for c in pending)
     # interrupted, joblib ends its workers and warns that it cancelled the chunks still
