@@ -87,6 +87,9 @@ def test_two_batch_axes_and_no_samples() -> None:
     assert y.shape == (2, 3, loops[0].C.shape[0], 50)
     assert within_peak(y[1, 2], sample_loop(loops[5], u[1, 2]))
     assert simulate_from_rest(stack, u[..., :0]).shape == (2, 3, loops[0].C.shape[0], 0)
+    empty = StateSpace(*(getattr(flat, m)[:0] for m in "ABCD"), dt=flat.dt)  # no system
+    for path, got in every_path(empty, u[0, :0]).items():
+        assert got.shape == (0, loops[0].C.shape[0], 50), path
 
 
 def test_a_pure_delay_and_a_feedthrough_are_exact() -> None:

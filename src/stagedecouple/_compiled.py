@@ -10,12 +10,12 @@ import importlib
 from types import ModuleType
 
 
-def compiled(name: str) -> ModuleType | None:
+def extension(name: str) -> ModuleType | None:
     """The extension ``stagedecouple.<name>``, or None where it was not built.
 
     Examples
     --------
-    >>> module = compiled("loop._stepkernel")
+    >>> module = extension("loop._stepkernel")
     >>> module is None or hasattr(module, "step_extremes")
     True
     """

@@ -42,7 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from stagedecouple._checks import finite, memory, positive
-from stagedecouple._compiled import compiled
+from stagedecouple._compiled import extension
 from stagedecouple._typing import BoolArray, FloatArray
 from stagedecouple.drive.drives import DriveKind
 from stagedecouple.errors import InputError
@@ -472,7 +472,7 @@ def compiled_kernel() -> Any | None:
     >>> compiled_kernel() is None or hasattr(compiled_kernel(), "step_extremes")
     True
     """
-    return compiled("loop._stepkernel")
+    return extension("loop._stepkernel")
 
 
 def _use_compiled(kernel: Kernel, n: int, p: int, block: int) -> Any | None:

@@ -103,7 +103,7 @@ static PyObject *simulate(PyObject *self, PyObject *args)
                           &p, &K, &want))
         return NULL;
     PyObject *result = NULL;
-    if (N < 1 || n < 0 || m < 0 || p < 0 || K < 0 || n > 4096 || m > 4096 || p > 4096) {
+    if (N < 0 || n < 0 || m < 0 || p < 0 || K < 0 || n > 4096 || m > 4096 || p > 4096) {
         PyErr_SetString(PyExc_ValueError, "simulate: sizes out of range");
     } else if (sized(&a, N * n * n, "a") && sized(&b, N * n * m, "b")
                && sized(&c, N * p * n, "c") && sized(&d, N * p * m, "d")

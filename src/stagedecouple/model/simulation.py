@@ -22,7 +22,7 @@ at ``|z| = 0.99999`` over 20,000 samples: 8e-10, the sample loop 1e-12).
 Where it is built (``pip install`` compiles it), the compiled sample loop
 ``stagedecouple.model._simkernel`` runs instead: the loop over the samples itself, in
 C, several systems in the lanes of a vector, so the sample loop's numbers (to the
-rounding of fused multiply-adds) at 2.5–3.3× the speed of the blocks on the toolkit's
+rounding of fused multiply-adds) at 2.4–3.5× the speed of the blocks on the toolkit's
 stacks of loops, and theirs on one loop alone (``benchmarks/bench_simulation.py``). The
 blocks stay, the path where it is not built, and the tests hold the two to each other.
 """
@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from stagedecouple._compiled import compiled
+from stagedecouple._compiled import extension
 from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.model.lti import StateSpace
@@ -122,7 +122,7 @@ def compiled_loop() -> Any | None:
     >>> compiled_loop() is None or hasattr(compiled_loop(), "simulate")
     True
     """
-    return compiled("model._simkernel")
+    return extension("model._simkernel")
 
 
 def _sample_loop(module: Any, a: FloatArray, b: FloatArray, c: FloatArray, d: FloatArray,

@@ -44,7 +44,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from stagedecouple._checks import integer, positive
-from stagedecouple._compiled import compiled
+from stagedecouple._compiled import extension
 from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.model.expm import expm
@@ -243,7 +243,7 @@ def lag(v: ArrayLike, p: float, compiled: bool = True) -> FloatArray:
 
 def _compiled_lag() -> Any | None:
     """``stagedecouple.studies._lag``, or None where it was not built."""
-    return compiled("studies._lag")
+    return extension("studies._lag")
 
 
 LAG_BLOCK = 32
