@@ -37,7 +37,8 @@ def every_path(system: StateSpace, u: np.ndarray) -> dict[str, np.ndarray]:
     runs (shapes as ``simulate_from_rest``'s)."""
     batch, (n, m, p, k) = system.batch_shape, (system.n_states, u.shape[-2],
                                                system.C.shape[-2], u.shape[-1])
-    a, b, c, d = (getattr(system, x).reshape(-1, *getattr(system, x).shape[-2:]) for x in "ABCD")
+    a, b, c, d = (np.broadcast_to(getattr(system, x), (*batch, *getattr(system, x).shape[-2:]))
+                  .reshape(-1, *getattr(system, x).shape[-2:]) for x in "ABCD")
     flat = u.reshape(-1, m, k)
     out = {"simulate_from_rest": simulate_from_rest(system, u),
            "blocks": _blocks(a, b, c, d, flat, n, m, p, k).reshape(*batch, p, k)}
@@ -120,6 +121,17 @@ def test_the_compiled_loop_runs_each_system_as_alone(systems: int) -> None:
     for path, got in every_path(stack, u).items():
         for i in range(systems):
             assert within_peak(got[i], sample_loop(stack[i], u[i])), (path, i)
+
+
+def test_a_stack_may_share_its_input_and_output_matrices() -> None:
+    """A batched A with one B, C and D: each system as alone, on every path."""
+    a = np.stack([np.eye(2) * 0.5, np.eye(2) * 0.25, np.diag([0.1, 0.9])])
+    stack = StateSpace(a, np.ones((2, 1)), np.ones((1, 2)), np.full((1, 1), 0.5), dt=1.0)
+    u = np.random.default_rng(3).normal(size=(3, 1, 40))
+    for path, got in every_path(stack, u).items():
+        for i in range(3):
+            alone = StateSpace(a[i], stack.B, stack.C, stack.D, dt=1.0)
+            assert within_peak(got[i], sample_loop(alone, u[i])), (path, i)
 
 
 @compiled

@@ -101,6 +101,21 @@ def test_an_unneeded_extreme_is_that_of_the_samples_formed() -> None:
     dip = 1.0 - b * (0.9998 ** k - 0.998 ** k)
     assert every[1][0, 0] == pytest.approx(step * dip.min(), rel=1e-12)
     assert early[1][0, 0] > step * (dip.min() + 0.001)
+    # with no eye on the band ('a' for x too), the last sample outside it is not known
+    peaks = _extremes_compiled(compiled_kernel(), *loop, 4000, step, 32, "aaaaa")
+    assert every[3][0] >= 0 and peaks[3][0] == -2
+
+
+def test_an_output_that_is_zero_throughout_ends_its_test() -> None:
+    """Peak 0 and a bound of 0: a sample equal to the peak cannot raise it."""
+    phi, gamma, c, delta = modal([0.5, 0.999], [1.0, 1.0], 0.0, outputs=2)
+    c[0, 1] = 0.0  # the second output is zero at every sample
+    module = compiled_kernel()
+    every = _extremes_compiled(module, phi, gamma, c, delta, 4000, 1.0, 32)
+    early = _extremes_compiled(module, phi, gamma, c, delta, 4000, 1.0, 32, "aa")
+    zero = _extremes_compiled(module, phi, gamma, c[:, 1:], delta[:, 1:], 4000, 1.0, 32, "a")
+    assert np.array_equal(np.maximum(early[0], -early[1]), np.maximum(every[0], -every[1]))
+    assert zero[0][0, 0] == zero[1][0, 0] == 0.0 and zero[3][0] == -2  # it ended early
 
 
 @pytest.mark.parametrize(("rates", "gains", "feedthrough"), [

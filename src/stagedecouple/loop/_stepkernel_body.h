@@ -372,7 +372,8 @@ INLINE void early_end_setup(const double *rows, int ld, const double *zt, int m,
 /* whether no sample of tile t and the tiles after it can change what need asks for: the peak
    of |y_r| ('a'), or how far x goes past the step in its direction and whether it leaves
    the band ('x', output 0); peak[r]: that of the samples formed so far (|step| at least for
-   'x') */
+   'x'). A sample equal to the peak does not raise it (an output that is zero throughout
+   ends its test too). */
 INLINE int can_end(const struct early *e, const double *bound, int bp, int t, int p,
                    const char *need, const double *peak, double step, double band)
 {
@@ -382,10 +383,10 @@ INLINE int can_end(const struct early *e, const double *bound, int bp, int t, in
         const double margin = 1e-12 * (e->scale[r] + u);
         const double up = e->top[r] + u + margin, down = e->bottom[r] - u - margin;
         if (need[r] == 'x') {
-            if (!((step > 0 ? up : -down) < peak[r] && inside(up, step, band)
+            if (!((step > 0 ? up : -down) <= peak[r] && inside(up, step, band)
                   && inside(down, step, band)))
                 return 0;
-        } else if (!(up < peak[r] && -down < peak[r])) {
+        } else if (!(up <= peak[r] && -down <= peak[r])) {
             return 0;
         }
     }
@@ -523,7 +524,9 @@ static void one_loop(const double *phi, const double *gamma, const double *c,
     for (long long b = done - 1; lb < 0 && b >= 0; b--)
         if (outside(bhi[b], step, band) || outside(blo[b], step, band)) lb = b;
     *last = -1;
-    if (lb >= 0) {
+    if (done < nfull && need[0] != 'x') {
+        *last = -2; /* ended early with no eye on the band: not known */
+    } else if (lb >= 0) {
         int count = lb == B - 1 ? tail : L;
         const double *z = starts + (size_t)lb * mp;
         for (int i = count - 1; i >= 0; i--) {

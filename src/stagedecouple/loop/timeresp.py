@@ -503,7 +503,8 @@ def _extremes_compiled(
     ``max(hi, −lo)``; ``"x"`` (output 0 only) the farthest x goes past the step in
     its direction, and the last sample outside the band. The extremes a code does
     not need (``lo`` of x for an upward step, ``hi`` and ``lo`` themselves but for
-    the peak) are then those of the samples formed; None forms every sample.
+    the peak) are then those of the samples formed, and where output 0 is not ``"x"``
+    the last sample outside the band is not known (−2); None forms every sample.
     ``target`` runs a narrower unit than the widest this CPU has (``"baseline"``,
     ``"avx2"``; the tests compare them); None the widest, ``module.target()``.
     """

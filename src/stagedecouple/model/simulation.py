@@ -104,8 +104,8 @@ def simulate_from_rest(system: StateSpace, inputs: ArrayLike) -> FloatArray:
     k = u.shape[-1]
     if k == 0 or n == 0:  # no samples, or a pure gain
         return np.asarray(system.D @ u, dtype=float)
-    a, b, c, d = (x.reshape(-1, *x.shape[-2:]) for x in
-                  (system.A, system.B, system.C, system.D))
+    a, b, c, d = (np.broadcast_to(x, (*batch, *x.shape[-2:])).reshape(-1, *x.shape[-2:])
+                  for x in (system.A, system.B, system.C, system.D))  # B, C, D may be shared
     module = compiled_loop()
     if module is None:
         y = _blocks(a, b, c, d, u.reshape(-1, m, k), n, m, p, k)
