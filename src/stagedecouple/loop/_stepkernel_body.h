@@ -203,7 +203,6 @@ struct work {
     double *zt;     /* m x bp: the starts of the full blocks, transposed, padded */
     double *last_block; /* L p: the samples of the last block, extended to L samples */
     double *bound;  /* p x bp: how far the samples of blocks b.. can be from the last block's */
-    struct early early;
 };
 
 /* hi, lo (p x bp): the extremes of each block of each output; blocks in tiles of NT vectors,
@@ -247,8 +246,9 @@ INLINE void tile_extremes(const double *rows, const double *zt, int m, int ld, c
    the widest tiles, MAX_NV vectors) */
 INLINE int tile_width(int p) { return (p == 1 ? NV1 : NV) * VW; }
 
-static __attribute__((noinline)) void product_extremes(const double *rows, const double *zt, int m, int ld, int p, int L,
-                             int bp, int b0, int b1, double *hi, double *lo)
+static __attribute__((noinline)) void product_extremes(const double *rows, const double *zt,
+                                                       int m, int ld, int p, int L, int bp,
+                                                       int b0, int b1, double *hi, double *lo)
 {
     for (int b = b0; b < b1; b += tile_width(p)) {
         if (p == 1)  /* the pitch error alone (the worst-case search) */
@@ -472,7 +472,7 @@ static void one_loop(const double *phi, const double *gamma, const double *c,
     const int early = need && step != 0.0 && *certain && nfull > 0;
     double *lastb = w->last_block;
     block_samples(rows, ld, (early ? L : tail) * p, zl, m, lastb);
-    double lhi, llo, thi[MAX_P] = {0.0}, tlo[MAX_P] = {0.0};
+    double thi[MAX_P], tlo[MAX_P];
     for (int r = 0; r < p; r++) {
         thi[r] = -INFINITY;
         tlo[r] = INFINITY;
@@ -483,21 +483,19 @@ static void one_loop(const double *phi, const double *gamma, const double *c,
             if (y != y) thi[r] = tlo[r] = NAN;
         }
     }
-    lhi = thi[0];
-    llo = tlo[0];
     *x_final = lastb[(size_t)(tail - 1) * p];
     /* the full blocks, tile by tile; with need, only until no later sample can matter */
     int done = nfull;
+    const int width = tile_width(p);
     double peak[MAX_P];
+    struct early bounds = {.finite = 0}; /* set where the end may come early */
     if (early) {
-        early_end_setup(rows, ld, zt, m, p, L, nfull, bp, tile_width(p), zl, lastb, w->bound,
-                        &w->early);
+        early_end_setup(rows, ld, zt, m, p, L, nfull, bp, width, zl, lastb, w->bound, &bounds);
         for (int r = 0; r < p; r++) peak[r] = need[r] == 'x' ? fabs(step) : 0.0;
         peaks_over(thi, tlo, 1, 0, 1, p, need, step, peak);
     }
-    const int width = tile_width(p);
     for (int b0 = 0; b0 < nfull; b0 += width) {
-        if (early && can_end(&w->early, w->bound, bp, b0 / width, p, need, peak, step, band)) {
+        if (early && can_end(&bounds, w->bound, bp, b0 / width, p, need, peak, step, band)) {
             done = b0;
             break;
         }
@@ -520,7 +518,7 @@ static void one_loop(const double *phi, const double *gamma, const double *c,
     }
     /* the last sample of x outside the band: in the last block whose extremes are outside */
     long long lb = -1;
-    if (outside(lhi, step, band) || outside(llo, step, band)) lb = B - 1;
+    if (outside(thi[0], step, band) || outside(tlo[0], step, band)) lb = B - 1;
     for (long long b = done - 1; lb < 0 && b >= 0; b--)
         if (outside(bhi[b], step, band) || outside(blo[b], step, band)) lb = b;
     *last = -1;
