@@ -305,7 +305,8 @@ INLINE void early_end_setup(const double *rows, int ld, const double *zt, int m,
     for (int j = 0; j < m; j++) {
         const double *row = rows + (size_t)j * ld;
         for (int r = 0; r < p; r++) g[r][j] = 0.0;
-        if (L % VW == 0) {  /* lane k of vector v of a stretch of p VW columns: output (v VW + k) % p */
+        /* lane k of vector v of a stretch of p VW columns is output (v VW + k) % p */
+        if (L % VW == 0) {
             vec big[MAX_P];
             for (int v = 0; v < p; v++) big[v] = splat(0.0);
             for (int q = 0; q < L * p; q += p * VW)
@@ -315,7 +316,8 @@ INLINE void early_end_setup(const double *rows, int ld, const double *zt, int m,
                 }
             double lanes[MAX_P * VW];
             for (int v = 0; v < p; v++) store(lanes + v * VW, big[v]);
-            for (int q = 0; q < p * VW; q++) g[q % p][j] = lanes[q] > g[q % p][j] ? lanes[q] : g[q % p][j];
+            for (int q = 0; q < p * VW; q++)
+                g[q % p][j] = lanes[q] > g[q % p][j] ? lanes[q] : g[q % p][j];
         } else {
             for (int q = 0; q < L * p; q++) {
                 const double x = fabs(row[q]);

@@ -32,6 +32,7 @@ struct sim_args {
 #define VW 2
 #define SIM_VEC vec2
 #define SIM_ROWS rows_base
+#define SIM_TILE tile_base
 #define SIM_GROUPS groups_base
 #define SIM_NAME simulate_base
 #include "_simkernel_body.h"
@@ -44,6 +45,7 @@ struct sim_args {
 #define VW 4
 #define SIM_VEC vec4
 #define SIM_ROWS rows_avx2
+#define SIM_TILE tile_avx2
 #define SIM_GROUPS groups_avx2
 #define SIM_NAME simulate_avx2
 #include "_simkernel_body.h"

@@ -1,8 +1,8 @@
 /* The sample loop of _simkernel.c, for one vector width.
  *
  * Included twice by _simkernel.c, each time defining VW (doubles a vector: the register
- * width of the unit, 2 for the baseline, 4 for AVX2) and SIM_VEC, SIM_ROWS, SIM_GROUPS and
- * SIM_NAME (the names it defines). Lane l of vector h of every entry is system
+ * width of the unit, 2 for the baseline, 4 for AVX2) and SIM_VEC, SIM_TILE, SIM_ROWS,
+ * SIM_GROUPS and SIM_NAME (the names it defines). Lane l of vector h of every entry is system
  * g + h VW + l: G groups (1 or 2) of VW systems run side by side, the lanes doing VW
  * systems' work and the groups' sums, independent, hiding each other's latency.
  */
@@ -11,41 +11,37 @@ typedef double SIM_VEC __attribute__((vector_size(VW * sizeof(double))));
 
 #define SIM_INLINE static inline __attribute__((always_inline))
 
-/* SIM_ROWS: out[q] = M[q] . v for q < rows (M rows x cols, entry (q, j) of group h at
-   (q cols + j) G + h, v[j G + h], out[q G + h]): four rows of the G groups at a time, each
-   sum in a register (one sum alone waits on the adder's latency at every term); the rows
-   left two, then one, at a time. G a constant where it is inlined. */
+/* SIM_TILE: out[q + r] = M[q + r] . v for r < R, each sum in a register (one sum alone waits
+   on the adder's latency at every term); M rows x cols, entry (q, j) of group h at
+   (q cols + j) G + h, v[j G + h], out[q G + h]. R and G constants where it is inlined. */
+SIM_INLINE void SIM_TILE(const SIM_VEC *M, const SIM_VEC *v, Py_ssize_t stride, Py_ssize_t q,
+                         SIM_VEC *out, const int G, const int R)
+{
+    const SIM_VEC zero = {0.0};
+    SIM_VEC acc[4][2];
+    for (int r = 0; r < R; r++)
+        for (int h = 0; h < G; h++) acc[r][h] = zero;
+    const SIM_VEC *f = M + q * stride;
+    for (Py_ssize_t j = 0; j < stride; j += G)
+        for (int r = 0; r < R; r++)
+            for (int h = 0; h < G; h++) acc[r][h] += f[r * stride + j + h] * v[j + h];
+    for (int r = 0; r < R; r++)
+        for (int h = 0; h < G; h++) out[(q + r) * G + h] = acc[r][h];
+}
+
+/* SIM_ROWS: out[q] = M[q] . v for q < rows: four rows of the G groups at a time, so that
+   four chains of multiply-adds run side by side; the rows left two, then one, at a time */
 SIM_INLINE void SIM_ROWS(const SIM_VEC *M, const SIM_VEC *v, Py_ssize_t cols, Py_ssize_t rows,
                          SIM_VEC *out, const int G)
 {
-    const SIM_VEC zero = {0.0};
     const Py_ssize_t stride = cols * G; /* from a row to the next */
     Py_ssize_t q = 0;
-    for (; q + 4 <= rows; q += 4) {
-        SIM_VEC acc[4][2] = {{zero, zero}, {zero, zero}, {zero, zero}, {zero, zero}};
-        const SIM_VEC *f = M + q * stride;
-        for (Py_ssize_t j = 0; j < stride; j += G)
-            for (int r = 0; r < 4; r++)
-                for (int h = 0; h < G; h++) acc[r][h] += f[r * stride + j + h] * v[j + h];
-        for (int r = 0; r < 4; r++)
-            for (int h = 0; h < G; h++) out[(q + r) * G + h] = acc[r][h];
+    for (; q + 4 <= rows; q += 4) SIM_TILE(M, v, stride, q, out, G, 4);
+    if (q + 2 <= rows) {
+        SIM_TILE(M, v, stride, q, out, G, 2);
+        q += 2;
     }
-    for (; q + 2 <= rows; q += 2) {
-        SIM_VEC acc[2][2] = {{zero, zero}, {zero, zero}};
-        const SIM_VEC *f = M + q * stride;
-        for (Py_ssize_t j = 0; j < stride; j += G)
-            for (int r = 0; r < 2; r++)
-                for (int h = 0; h < G; h++) acc[r][h] += f[r * stride + j + h] * v[j + h];
-        for (int r = 0; r < 2; r++)
-            for (int h = 0; h < G; h++) out[(q + r) * G + h] = acc[r][h];
-    }
-    for (; q < rows; q++) {
-        SIM_VEC acc[2] = {zero, zero};
-        const SIM_VEC *f = M + q * stride;
-        for (Py_ssize_t j = 0; j < stride; j += G)
-            for (int h = 0; h < G; h++) acc[h] += f[j + h] * v[j + h];
-        for (int h = 0; h < G; h++) out[q * G + h] = acc[h];
-    }
+    if (q < rows) SIM_TILE(M, v, stride, q, out, G, 1);
 }
 
 /* SIM_GROUPS: the systems g .. g + G VW - 1 (past N: the last one again, not written). With
@@ -117,5 +113,6 @@ static void SIM_NAME(const struct sim_args *a, SIM_VEC *work)
 
 #undef SIM_VEC
 #undef SIM_ROWS
+#undef SIM_TILE
 #undef SIM_GROUPS
 #undef SIM_INLINE
