@@ -530,10 +530,10 @@ def robust_design(
         )
 
     say(f"robust design: full worst case of {len(finalists)} finalists")
-    unique: list[Candidate] = []  # the paper's rule first: on a tie it stays
-    for c in finalists:
-        if _key(c) not in {_key(k) for k in unique}:
-            unique.append(c)
+    first: dict[tuple[int, float, float, float], Candidate] = {}
+    for c in finalists:  # the paper's rule first: on a tie it stays
+        first.setdefault(_key(c), c)
+    unique = list(first.values())
     unknown = [c for c in unique if _key(c) not in known]
     searched = _shared(scorer, lambda c: _full_worst(c.drive, nominal, uncertainty, sample,
                                                      worst, tester), unknown, jobs)
