@@ -167,20 +167,23 @@ def test_tune_json(files: dict[str, Path]) -> None:
 
 
 @pytest.mark.parametrize(
-    ("case", "old", "new", "words"),
+    ("case", "old", "new", "after_header", "words"),
     [
-        ("unknown column", "g21_im,", "g21_imag,", ("unknown column", "'g21_imag'", ":6:")),
-        ("non-numeric cell", "\n2.0,", "\n2.0,abc", (":8:", "not a number")),
-        ("frequency not increasing", "\n3.0,", "\n1.5,", (":9:", "strictly increasing")),
+        ("unknown column", "g21_im,", "g21_imag,", 0, ("unknown column", "'g21_imag'")),
+        ("non-numeric cell", "\n2.0,", "\n2.0,abc", 2, ("not a number",)),
+        ("frequency not increasing", "\n3.0,", "\n1.5,", 3, ("strictly increasing",)),
     ],
 )
 def test_a_bad_frf_file_names_the_file_and_line(
-    files: dict[str, Path], case: str, old: str, new: str, words: tuple[str, ...]
+    files: dict[str, Path], case: str, old: str, new: str, after_header: int,
+    words: tuple[str, ...]
 ) -> None:
     path = edited(files, f"{case.replace(' ', '_')}.csv", old, new)
+    lines = path.read_text().splitlines()
+    header = next(k for k, line in enumerate(lines, start=1) if not line.startswith("#"))
     for command in ("identify", "tune"):
         result = run(command, "--frf", str(path), "--stage", str(files["known"]))
-        assert_one_line_error(*result, str(path), *words)
+        assert_one_line_error(*result, str(path), *words, f":{header + after_header}:")
 
 
 def test_a_missing_frf_file(files: dict[str, Path]) -> None:

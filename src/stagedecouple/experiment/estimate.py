@@ -27,6 +27,7 @@ indirect method of closed-loop FRF measurement.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -44,6 +45,7 @@ from stagedecouple.experiment.logs import (
 )
 
 IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
 
 LINE_THRESHOLD = 1e-8
 """A bin is excited when its power exceeds this share of the largest bin's (−80 dB)."""
@@ -51,6 +53,16 @@ PERIODIC_TOLERANCE = 1e-3
 """An excitation must repeat every period to this share of its peak."""
 SINGULAR = 1e12
 """Condition number of ``[U_1 U_2]`` above which a line is refused."""
+RATIO_TOLERANCE = 1e-3
+"""How far the share ``f_x1 / (f_x1 + f_x2)`` may vary over the lines of a fixed height."""
+DISTORTION_FACTOR = 4.0
+"""Periodic power at the non-excited lines above this many times its noise share is
+nonlinear distortion (under noise alone the ratio is 1 with a spread of a few per cent over
+hundreds of lines)."""
+DISTORTION_FLOOR = 1e-10
+"""... and above this share of the excited lines' mean power (−100 dB: rounding, leakage)."""
+QUANTIZATION_SNR = 100.0
+"""A line whose power is within this factor (20 dB) of a quantizer's white noise is at risk."""
 
 
 def period_spectra(x: FloatArray, period_samples: int, lines: IntArray) -> ComplexArray:
@@ -72,9 +84,7 @@ def period_spectra(x: FloatArray, period_samples: int, lines: IntArray) -> Compl
     array([[[2.+0.j],
             [2.+0.j]]])
     """
-    periods = x.shape[1] // period_samples
-    spectra = np.fft.rfft(x.reshape(x.shape[0], periods, period_samples), axis=-1)
-    return np.asarray(spectra[:, :, lines], dtype=complex)
+    return np.asarray(all_period_spectra(x, period_samples)[:, :, lines], dtype=complex)
 
 
 def excited_lines(reference: FloatArray, period_samples: int) -> IntArray:
@@ -239,14 +249,18 @@ def estimate_frf(
     lines = np.asarray(lines, dtype=np.int64)
     if lines.size == 0:
         raise InputError(f"{log.source}: the excitation puts power on no frequency line")
-    y_spectra, u_spectra = [], []
+    full_y, full_u, shares = [], [], []
     for j in (1, 2):
         record = log.records[j - 1][:, skip_periods * n:]
         signal = dict(zip(LOG_SIGNALS, record, strict=True))
         measured = np.vstack([signal["x_m"], signal["theta_y"]])
         plant_in = np.vstack([signal["f_x1"] + signal["f_x2"], signal["tau_y"]])
-        y_spectra.append(period_spectra(measured, n, lines))
-        u_spectra.append(period_spectra(plant_in, n, lines))
+        full_y.append(all_period_spectra(measured, n))
+        full_u.append(all_period_spectra(plant_in, n))
+        if j == 1:
+            shares.append(all_period_spectra(signal["f_x1"][None, :], n)[0])
+    y_spectra = [y[:, :, lines] for y in full_y]
+    u_spectra = [u[:, :, lines] for u in full_u]
     u_matrix = np.moveaxis(np.stack([u.mean(axis=1) for u in u_spectra], axis=1), -1, 0)
     with np.errstate(all="ignore"):
         condition = np.linalg.cond(u_matrix)
@@ -258,15 +272,271 @@ def estimate_frf(
             f"inputs of the two experiments are not independent ([U_1 U_2] has condition number "
             f"{float(condition[worst]):.3g}); experiment 1 must excite f_x and experiment 2 tau_y")
     g, coherence = indirect_frf(y_spectra, u_spectra)
+    std = indirect_std(y_spectra, u_spectra, g)
+    ratio, spread = thrust_share(shares[0][:, lines], u_spectra[0][0])
+    notes = [*distortion_warnings(full_y, lines, log.source),
+             *quantization_warnings(log, skip_periods, y_spectra)]
+    if math.isfinite(spread) and spread > RATIO_TOLERANCE:
+        notes.append(f"the share f_x1 / (f_x1 + f_x2) of experiment 1 varies with frequency "
+                     f"(by {spread:.3g} over the lines): a hybrid or exact drive was running, "
+                     f"so this FRF is not at one fixed height and cannot be identified")
     if comments is None:
         used = [log.periods(j) - skip_periods for j in (1, 2)]
         comments = (f"estimated from {log.source}: {used[0]} and {used[1]} periods averaged "
                     f"after {skip_periods} skipped, {lines.size} lines", *log.comments)
+    periods = min(log.periods(j) for j in (1, 2)) - skip_periods
     return FRF(
         frequency_hz=lines * (log.sample_rate_hz / n),
         response=g,
         coherence=coherence,
         L_fx=log.L_fx,
-        sample_rate_hz=log.sample_rate_hz,
+        sample_rate_hz=log.loop_rate,
         comments=tuple(comments),
+        std=std,
+        periods_averaged=periods if std is not None else None,
+        delay_samples=log.delay_samples,
+        thrust_ratio=ratio if math.isfinite(ratio) else None,
+        thrust_ratio_spread=spread if math.isfinite(spread) else None,
+        warnings=tuple(notes),
     )
+
+
+def all_period_spectra(x: FloatArray, period_samples: int) -> ComplexArray:
+    """``[channel, period, bin]``: the DFT of each whole period, every bin.
+
+    Parameters
+    ----------
+    x : ndarray
+        Signals ``[channel, sample]``, a whole number of periods long.
+    period_samples : int
+        Samples a period.
+
+    Examples
+    --------
+    >>> all_period_spectra(np.ones((1, 8)), 4).shape
+    (1, 2, 3)
+    """
+    periods = x.shape[1] // period_samples
+    return np.asarray(np.fft.rfft(x.reshape(x.shape[0], periods, period_samples), axis=-1),
+                      dtype=complex)
+
+
+def indirect_std(
+    y_spectra: Sequence[ComplexArray], u_spectra: Sequence[ComplexArray], g: ComplexArray
+) -> FloatArray | None:
+    r"""The standard deviation of each entry of ``G = [Y_1 Y_2] [U_1 U_2]⁻¹`` from the periods.
+
+    With the residuals of each period ``R_kp = Y_kp − G U_kp`` (experiment k), the error of
+    the estimate is ``N̄ Ū⁻¹`` with ``N̄_k`` the mean residual of experiment k; its variance
+    per entry is ``Σ_k var(N̄_ik) |Ū⁻¹_kj|²``, ``var(N̄_ik) = Σ_p |R_ikp|² / (P_k (P_k − 1))``
+    (Pintelon and Schoukens, sec. 2.5: the sample variance over periods, divided by their
+    number). Noise on the plant inputs is in ``R`` too, so this holds in closed loop. None
+    when an experiment has fewer than two periods.
+
+    Parameters
+    ----------
+    y_spectra, u_spectra : sequence of two ndarrays
+        Per experiment, ``[output, period, line]`` and ``[input, period, line]``.
+    g : ndarray
+        The estimate ``[output, input, line]``.
+
+    Examples
+    --------
+    >>> u = [np.array([[[1.0], [1.0]], [[0.0], [0.0]]]), np.array([[[0.0], [0.0]], [[1.0], [1.0]]])]
+    >>> y = [np.array([[[1.1], [0.9]], [[0.0], [0.0]]]), np.array([[[0.0], [0.0]], [[1.0], [1.0]]])]
+    >>> g, _ = indirect_frf(y, u)
+    >>> indirect_std(y, u, g)[:, :, 0].round(6)
+    array([[0.1, 0. ],
+           [0. , 0. ]])
+    """
+    if min(y.shape[1] for y in y_spectra) < 2:
+        return None
+    u_mean = np.stack([u.mean(axis=1) for u in u_spectra], axis=1)  # [in, exp, line]
+    u_inv = np.linalg.inv(np.moveaxis(u_mean, -1, 0))  # [line, exp, in]
+    var = np.zeros(g.shape)
+    for k, (y, u) in enumerate(zip(y_spectra, u_spectra, strict=True)):
+        periods = y.shape[1]
+        residual = y - np.einsum("iml,mpl->ipl", g, u)  # [out, period, line]
+        noise = np.sum(np.abs(residual) ** 2, axis=1) / (periods * (periods - 1))  # [out, line]
+        var += noise[:, None, :] * np.abs(u_inv[:, k, :].T)[None, :, :] ** 2
+    return np.asarray(np.sqrt(var), dtype=float)
+
+
+def thrust_share(f1: ComplexArray, fx: ComplexArray) -> tuple[float, float]:
+    """The share ``f_x1 / (f_x1 + f_x2)`` of experiment 1, and how far it varies over the lines.
+
+    Per period and line ``F_1 / F_x`` (the DFTs of f_x1 and of f_x1 + f_x2), averaged over
+    the periods; lines carrying less than 1e-3 of the largest force are left out. A fixed
+    height gives one real number at every line; a running hybrid a share that changes with
+    frequency (the spread: the largest distance of a line's share from the median, real and
+    imaginary parts).
+
+    Parameters
+    ----------
+    f1, fx : ndarray
+        ``[period, line]`` DFTs of f_x1 and of f_x1 + f_x2.
+
+    Examples
+    --------
+    >>> fx = np.array([[1.0, 2.0j]])
+    >>> thrust_share(0.25 * fx, fx)
+    (0.25, 0.0)
+    """
+    power = np.abs(fx)
+    strong = power > 1e-3 * float(power.max()) if power.size and power.max() > 0 else power > 0
+    if not np.any(strong):
+        return math.nan, math.nan
+    share = f1[strong] / fx[strong]
+    median = complex(float(np.median(share.real)), float(np.median(share.imag)))
+    spread = float(np.max(np.abs(share - median)))
+    return float(median.real), spread
+
+
+def distortion_warnings(
+    full_y: Sequence[ComplexArray], lines: IntArray, source: str
+) -> list[str]:
+    """Warnings for periodic power at the lines the excitation leaves out: nonlinear distortion.
+
+    A linear loop driven by a periodic excitation answers only at the excited lines; noise
+    answers everywhere but is not periodic. At every non-excited bin from the lowest excited
+    line to three times the highest (below Nyquist), the power of the mean over periods is
+    compared with its noise share (the sample variance over periods, divided by their number):
+    a sum above :data:`DISTORTION_FACTOR` times the noise, and above
+    :data:`DISTORTION_FLOOR` of the excited lines' power, is distortion — clipping, a
+    quantized sensor, friction, backlash (Pintelon and Schoukens, sec. 4.3: detection lines).
+    The same distortion sits on the excited lines, where the spread over periods cannot show
+    it. Nothing is said with fewer than two periods or no free bin.
+
+    Parameters
+    ----------
+    full_y : sequence of two ndarrays
+        Per experiment, ``[output, period, bin]`` of x_m and θ_y, every bin.
+    lines : ndarray of int
+        The excited bins.
+    source : str
+        The log's name, for the message.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> y = rng.standard_normal((2, 4, 64)) + 0j
+    >>> y[:, :, 5] += 100.0
+    >>> distortion_warnings([y, y], np.array([5]), "log")
+    []
+    >>> y[:, :, 10] += 10.0
+    >>> distortion_warnings([y, y], np.array([5]), "log")[0][:40]
+    'log: x_m of experiment 1 (excitation on '
+    """
+    out: list[str] = []
+    names = ("x_m", "theta_y")
+    for j, y in zip((1, 2), full_y, strict=True):
+        periods, bins = y.shape[1], y.shape[2]
+        if periods < 2 or lines.size == 0:
+            continue
+        top = min(bins - 1, 3 * int(lines.max()) + 1)
+        free = np.zeros(bins, dtype=bool)
+        free[int(lines.min()): top] = True
+        free[lines] = False
+        if not np.any(free):
+            continue
+        mean = y.mean(axis=1)  # [out, bin]
+        noise = np.sum(np.abs(y - mean[:, None, :]) ** 2, axis=1) / (periods * (periods - 1))
+        for i, name in enumerate(names):
+            periodic = float(np.sum(np.abs(mean[i, free]) ** 2))
+            share = float(np.sum(noise[i, free]))
+            signal = float(np.mean(np.abs(mean[i, lines]) ** 2))
+            level = periodic / free.sum() / signal if signal > 0 else 0.0
+            if periodic > DISTORTION_FACTOR * share and level > DISTORTION_FLOOR:
+                above = 10 * math.log10(periodic / share) if share > 0 else math.inf
+                out.append(
+                    f"{source}: {name} of {EXPERIMENT_NAMES[j]} holds periodic power at the "
+                    f"{int(free.sum())} non-excited lines, {above:.0f} dB above its noise and "
+                    f"{-10 * math.log10(level):.0f} dB below the excited lines: nonlinear "
+                    f"distortion (a clipping amplifier, a quantized sensor, friction?); the "
+                    f"FRF carries it at the excited lines too")
+    return out
+
+
+def quantization_step(x: FloatArray) -> float | None:
+    """The step of a signal whose every value lies on a grid ``x₀ + k q``, else None.
+
+    Parameters
+    ----------
+    x : ndarray
+        The samples.
+
+    Examples
+    --------
+    >>> quantization_step(np.array([0.0, 3e-9, -2e-9, 1e-9]))
+    1e-09
+    >>> quantization_step(np.array([0.0, 0.3, 0.7])) is None
+    True
+    """
+    levels = np.unique(x)
+    if levels.size < 3:
+        return None
+    steps = np.diff(levels)
+    q = float(steps.min())
+    if q <= 0.0 or not math.isfinite(q):
+        return None
+    k = (levels - levels[0]) / q
+    if float(np.max(np.abs(k - np.round(k)))) > 1e-3:
+        return None
+    return float(f"{q:.6g}")  # the step as a person would state it
+
+
+def quantization_warnings(
+    log: ExperimentLog, skip_periods: int, y_spectra: Sequence[ComplexArray]
+) -> list[str]:
+    """Warnings for sensors quantized coarsely against the response at the excited lines.
+
+    A sensor on a grid of step q adds, when nothing dithers it, an error of about q/√12 a
+    sample that is periodic with the loop (so the spread over periods does not show it). A
+    signal on a grid whose noise over periods is below q, and whose response at some lines is
+    within :data:`QUANTIZATION_SNR` of that error, is named with its step and those lines.
+
+    Parameters
+    ----------
+    log : ExperimentLog
+        The log.
+    skip_periods : int
+        The periods left out at the start.
+    y_spectra : sequence of two ndarrays
+        Per experiment, ``[output, period, line]`` of x_m and θ_y.
+
+    Examples
+    --------
+    >>> t = np.arange(64)
+    >>> y = np.round(1e-3 * np.sin(2 * np.pi * 3 * t / 32) / 1e-9) * 1e-9
+    >>> r = np.vstack([np.sin(t), np.zeros(64), np.sin(t), np.zeros(64), np.zeros(64), y, y])
+    >>> log = ExperimentLog(64.0, 32, (r, r))
+    >>> quantization_warnings(log, 0, [np.fft.rfft(np.vstack([y, y]).reshape(2, 2, 32))] * 2)
+    []
+    """
+    out: list[str] = []
+    n = log.period_samples
+    units = {"x_m": "m", "theta_y": "rad"}
+    for i, name in enumerate(("x_m", "theta_y")):
+        worst = 0
+        step = None
+        for j in (1, 2):
+            x = log.signal(j, name)[skip_periods * n:]
+            q = quantization_step(x)
+            if q is None:
+                break
+            step = q
+            periods = x.size // n
+            if periods >= 2:
+                spread = float(np.sqrt(np.mean(np.var(x.reshape(periods, n), axis=0))))
+                if spread > q:  # noise dithers the quantizer
+                    break
+            noise_power = n * q * q / 12.0
+            line_power = np.abs(y_spectra[j - 1][i].mean(axis=0)) ** 2
+            worst = max(worst, int(np.count_nonzero(line_power < QUANTIZATION_SNR * noise_power)))
+        else:
+            if worst and step is not None:
+                out.append(
+                    f"{log.source}: {name} is quantized in steps of {step:g} {units[name]} "
+                    f"with no noise to dither it, and at {worst} lines its response is within "
+                    f"20 dB of the quantization error: those lines are biased")
+    return out

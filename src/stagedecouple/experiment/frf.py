@@ -18,8 +18,13 @@ The file is plain CSV, one row per frequency::
     1.0,-4.1e-05,-2.3e-07,...
 
 Comment lines (``#``) come before the header. ``# key = value`` lines with
-the keys ``L_fx`` (metres) and ``sample_rate_hz`` (Hz) set those fields; every
-other comment is kept, in order, in :attr:`FRF.comments`. The header names
+the keys ``L_fx`` (metres), ``sample_rate_hz`` (Hz), ``delay_samples`` (the
+target's delay from its logged commands to its sensors, samples of
+``sample_rate_hz``), ``thrust_ratio`` (the share ``f_x1 / (f_x1 + f_x2)`` the
+logged forces showed) and ``periods_averaged`` (behind the standard deviations)
+set those fields; ``# warning: …`` lines are :attr:`FRF.warnings` (what the
+estimator noticed in the log); every other comment is kept, in order, in
+:attr:`FRF.comments`. The header names
 the columns, in any order: ``frequency_hz`` and, for each entry measured, its
 real and imaginary parts (``g21_re,g21_im``) or, as analyzers write them, its
 magnitude in dB or linear and its phase in degrees (``g21_mag_db,g21_phase_deg``
@@ -66,8 +71,12 @@ UNITS = {"g11": "m/N", "g12": "m/(N·m)", "g21": "rad/N", "g22": "rad/(N·m)"}
 FREQUENCY_COLUMN = "frequency_hz"
 RESPONSE_COLUMNS = tuple(f"{g}_{part}" for g in ENTRIES for part in ("re", "im"))
 COHERENCE_COLUMNS = ("coh_11", "coh_12", "coh_21", "coh_22")
-METADATA_KEYS = ("L_fx", "sample_rate_hz")
+STD_COLUMNS = tuple(f"{g}_std" for g in ENTRIES)
+METADATA_KEYS = ("L_fx", "sample_rate_hz", "delay_samples", "thrust_ratio", "thrust_ratio_spread",
+                 "periods_averaged")
 """The ``# key = value`` comment lines that set fields of :class:`FRF`."""
+WARNING_PREFIX = "warning:"
+"""A comment line that starts so is one of :attr:`FRF.warnings`."""
 
 _METADATA_LINE = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)\s*=\s*(.*)")
 
@@ -138,6 +147,22 @@ class FRF:
     entries : tuple of str, optional
         The transfer functions measured, a subset of :data:`ENTRIES` (default all
         four); the others hold NaN in ``response`` and ``coherence``.
+    std : array_like, shape (2, 2, F), optional
+        Standard deviation of each entry's estimate, ``sqrt(E|Ĝ − G|²)``, in the
+        entry's unit (from the spread over the periods of a measurement).
+    periods_averaged : int, optional
+        The periods behind ``std`` (its degrees of freedom: ``periods_averaged − 1``).
+    delay_samples : float, optional
+        The target's delay from its logged commands to its logged sensors, in samples
+        of ``sample_rate_hz`` (which must then be set), when it is known.
+    thrust_ratio : float, optional
+        The share ``f_x1 / (f_x1 + f_x2)`` of the logged forces while measuring (with
+        the stage's motor heights it gives the virtual height, eq. 2).
+    thrust_ratio_spread : float, optional
+        How far that share varied over the lines (0 at a fixed height; a hybrid running
+        makes it depend on frequency).
+    warnings : tuple of str
+        What the estimator noticed (one line each; written as ``# warning: …``).
 
     Raises
     ------
@@ -167,6 +192,12 @@ class FRF:
     sample_rate_hz: float | None = None
     comments: tuple[str, ...] = ()
     entries: tuple[str, ...] = ENTRIES
+    std: FloatArray | None = None
+    periods_averaged: int | None = None
+    delay_samples: float | None = None
+    thrust_ratio: float | None = None
+    thrust_ratio_spread: float | None = None
+    warnings: tuple[str, ...] = ()
 
     def __init__(
         self,
@@ -177,6 +208,13 @@ class FRF:
         sample_rate_hz: float | None = None,
         comments: Sequence[str] = (),
         entries: Sequence[str] | None = None,
+        *,
+        std: ArrayLike | None = None,
+        periods_averaged: int | None = None,
+        delay_samples: float | None = None,
+        thrust_ratio: float | None = None,
+        thrust_ratio_spread: float | None = None,
+        warnings: Sequence[str] = (),
     ) -> None:
         present = _check_entries(entries)
         absent = _absent_mask(present)
@@ -229,23 +267,44 @@ class FRF:
         object.__setattr__(self, "sample_rate_hz", rate)
         object.__setattr__(self, "comments", _check_comments(comments))
         object.__setattr__(self, "entries", present)
+        object.__setattr__(self, "std", _check_std(std, f.size, absent))
+        if periods_averaged is not None and (
+                isinstance(periods_averaged, bool)
+                or not isinstance(periods_averaged, int | np.integer) or periods_averaged < 1):
+            raise InputError(f"periods_averaged must be a whole number >= 1, got "
+                             f"{periods_averaged!r}")
+        object.__setattr__(self, "periods_averaged",
+                           None if periods_averaged is None else int(periods_averaged))
+        delay = _as_float_field("delay_samples", delay_samples, positive=False)
+        if delay is not None and (delay < 0.0 or rate is None):
+            raise InputError(f"delay_samples must be >= 0 and needs sample_rate_hz, got "
+                             f"{delay!r} at sample_rate_hz = {rate!r}")
+        object.__setattr__(self, "delay_samples", delay)
+        object.__setattr__(self, "thrust_ratio",
+                           _as_float_field("thrust_ratio", thrust_ratio, positive=False))
+        spread = _as_float_field("thrust_ratio_spread", thrust_ratio_spread, positive=False)
+        if spread is not None and spread < 0.0:
+            raise InputError(f"thrust_ratio_spread must be >= 0, got {spread!r}")
+        object.__setattr__(self, "thrust_ratio_spread", spread)
+        object.__setattr__(self, "warnings", _check_warnings(warnings))
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, FRF):
             return NotImplemented
-        same_coherence = (self.coherence is None and other.coherence is None) or (
-            self.coherence is not None
-            and other.coherence is not None
-            and np.array_equal(self.coherence, other.coherence, equal_nan=True)
-        )
         return (
             self.entries == other.entries
             and np.array_equal(self.frequency_hz, other.frequency_hz)
             and np.array_equal(self.response, other.response, equal_nan=True)
-            and same_coherence
+            and _same_optional(self.coherence, other.coherence)
             and self.L_fx == other.L_fx
             and self.sample_rate_hz == other.sample_rate_hz
             and self.comments == other.comments
+            and _same_optional(self.std, other.std)
+            and self.periods_averaged == other.periods_averaged
+            and self.delay_samples == other.delay_samples
+            and self.thrust_ratio == other.thrust_ratio
+            and self.thrust_ratio_spread == other.thrust_ratio_spread
+            and self.warnings == other.warnings
         )
 
     __hash__ = None  # type: ignore[assignment]  # holds arrays
@@ -310,6 +369,12 @@ class FRF:
             self.sample_rate_hz,
             self.comments,
             self.entries,
+            std=None if self.std is None else self.std[:, :, keep],
+            periods_averaged=self.periods_averaged,
+            delay_samples=self.delay_samples,
+            thrust_ratio=self.thrust_ratio,
+            thrust_ratio_spread=self.thrust_ratio_spread,
+            warnings=self.warnings,
         )
 
     def band(self, f_min_hz: float, f_max_hz: float) -> FRF:
@@ -346,8 +411,9 @@ class FRF:
         --------
         >>> import numpy as np
         >>> sorted(FRF([1.0], np.ones((2, 2, 1))).to_dict())  # doctest: +NORMALIZE_WHITESPACE
-        ['L_fx', 'coherence', 'comments', 'frequency_hz', 'g11', 'g12', 'g21', 'g22',
-         'sample_rate_hz']
+        ['L_fx', 'coherence', 'comments', 'delay_samples', 'frequency_hz', 'g11', 'g12', 'g21',
+         'g22', 'periods_averaged', 'sample_rate_hz', 'std', 'thrust_ratio', 'thrust_ratio_spread',
+         'warnings']
         """
         out: dict[str, Any] = {"frequency_hz": self.frequency_hz.tolist()}
         for name in ENTRIES:
@@ -367,9 +433,20 @@ class FRF:
                 for name in self.entries
             }
         )
+        out["std"] = (
+            None
+            if self.std is None
+            else {name: self.std[int(name[1]) - 1, int(name[2]) - 1].tolist()
+                  for name in self.entries}
+        )
         out["L_fx"] = self.L_fx
         out["sample_rate_hz"] = self.sample_rate_hz
+        out["delay_samples"] = self.delay_samples
+        out["thrust_ratio"] = self.thrust_ratio
+        out["thrust_ratio_spread"] = self.thrust_ratio_spread
+        out["periods_averaged"] = self.periods_averaged
         out["comments"] = list(self.comments)
+        out["warnings"] = list(self.warnings)
         return out
 
     def to_control(self, *, discrete: bool = False, name: str = "frf") -> Any:
@@ -520,10 +597,47 @@ def _check_comments(comments: Sequence[str]) -> tuple[str, ...]:
         if meta is not None and (meta[0] in METADATA_KEYS or _near_metadata_key(meta[0])):
             raise InputError(
                 f"comments[{i}] {text!r} would be read back as metadata; "
-                f"use the fields L_fx and sample_rate_hz"
+                f"use the fields {', '.join(METADATA_KEYS)}"
             )
+        if text.lower().startswith(WARNING_PREFIX):
+            raise InputError(f"comments[{i}] {text!r} would be read back as a warning; "
+                             f"use the field warnings")
         out.append(text)
     return tuple(out)
+
+
+def _check_warnings(warnings: Sequence[str]) -> tuple[str, ...]:
+    if isinstance(warnings, str) or not isinstance(warnings, Sequence):
+        raise InputError(f"warnings must be a tuple of strings, got {warnings!r}")
+    out = []
+    for i, text in enumerate(warnings):
+        if not isinstance(text, str) or "\n" in text or "\r" in text or not text.strip():
+            raise InputError(f"warnings[{i}] must be one line of text, got {text!r}")
+        out.append(text.strip())
+    return tuple(out)
+
+
+def _check_std(std: ArrayLike | None, size: int, absent: Any) -> FloatArray | None:
+    """The standard deviations, read-only, NaN where an entry is absent; or None."""
+    if std is None:
+        return None
+    sd = _read_only(std, float, "std")
+    if sd.shape != (2, 2, size):
+        raise InputError(f"std must be shaped (2, 2, {size}), got {sd.shape}")
+    bad = ~(np.isfinite(sd) & (sd >= 0.0)) & ~absent[:, :, None]
+    if np.any(bad):
+        raise InputError(f"std must be finite and >= 0, got {float(sd[bad][0])!r}")
+    if np.any(absent):
+        sd = np.where(absent[:, :, None], np.nan, sd)
+        sd.flags.writeable = False
+    out: FloatArray = sd
+    return out
+
+
+def _same_optional(a: FloatArray | None, b: FloatArray | None) -> bool:
+    if a is None or b is None:
+        return a is None and b is None
+    return bool(np.array_equal(a, b, equal_nan=True))
 
 
 def _check_entries(entries: Sequence[str] | None) -> tuple[str, ...]:
@@ -590,25 +704,26 @@ def write_frf(frf: FRF, path: str | os.PathLike[str]) -> Path:
 
         variables: dict[str, Any] = {FREQUENCY_COLUMN: frf.frequency_hz}
         for name in frf.entries:
+            i, j = int(name[1]) - 1, int(name[2]) - 1
             variables[name] = frf.entry(name)
             if frf.coherence is not None:
-                variables[f"coh_{name[1:]}"] = frf.coherence[int(name[1]) - 1, int(name[2]) - 1]
-        if frf.L_fx is not None:
-            variables["L_fx"] = frf.L_fx
-        if frf.sample_rate_hz is not None:
-            variables["sample_rate_hz"] = frf.sample_rate_hz
+                variables[f"coh_{name[1:]}"] = frf.coherence[i, j]
+            if frf.std is not None:
+                variables[f"{name}_std"] = frf.std[i, j]
+        variables.update(_metadata_values(frf))
+        if frf.warnings:
+            variables["warnings"] = np.array(frf.warnings, dtype=object)
         return write_mat(path, variables)
-    lines = []
-    if frf.L_fx is not None:
-        lines.append(f"# L_fx = {frf.L_fx!r}")
-    if frf.sample_rate_hz is not None:
-        lines.append(f"# sample_rate_hz = {frf.sample_rate_hz!r}")
+    lines = [f"# {key} = {value!r}" for key, value in _metadata_values(frf).items()]
+    lines.extend(f"# {WARNING_PREFIX} {text}" for text in frf.warnings)
     lines.extend(f"# {text}" if text else "#" for text in frf.comments)
     index = [(int(name[1]) - 1, int(name[2]) - 1) for name in frf.entries]
     columns = [FREQUENCY_COLUMN, *(f"{name}_{part}" for name in frf.entries
                                    for part in ("re", "im"))]
     if frf.coherence is not None:
         columns.extend(f"coh_{name[1:]}" for name in frf.entries)
+    if frf.std is not None:
+        columns.extend(f"{name}_std" for name in frf.entries)
     lines.append(",".join(columns))
     g = frf.response
     for k, f in enumerate(frf.frequency_hz.tolist()):
@@ -618,8 +733,16 @@ def write_frf(frf: FRF, path: str | os.PathLike[str]) -> Path:
             cells.extend((repr(z.real), repr(z.imag)))
         if frf.coherence is not None:
             cells.extend(repr(float(frf.coherence[i, j, k])) for i, j in index)
+        if frf.std is not None:
+            cells.extend(repr(float(frf.std[i, j, k])) for i, j in index)
         lines.append(",".join(cells))
     return write_text_atomic(path, "\n".join(lines) + "\n")
+
+
+def _metadata_values(frf: FRF) -> dict[str, float | int]:
+    """The metadata fields that are set, in the order of :data:`METADATA_KEYS`."""
+    values = {key: getattr(frf, key) for key in METADATA_KEYS}
+    return {key: value for key, value in values.items() if value is not None}
 
 
 def _parse_number(where: str, line: int, column: str, cell: str) -> float:
@@ -687,6 +810,16 @@ def _layout(where: str, names: Sequence[str], complex_names: Sequence[str] = ()
         raise InputError(
             f"{where}: coherence columns are given for every entry or none; have "
             f"{', '.join(coh)}, missing {', '.join(absent)}")
+    std = [name for name in STD_COLUMNS if name in have]
+    stray = [name for name in std if name[:3] not in layout]
+    if stray:
+        raise InputError(f"{where}: column {stray[0]} is the standard deviation of "
+                         f"{stray[0][:3]}, which the file does not give")
+    if std and len(std) != len(layout):
+        absent = [f"{g}_std" for g in layout if f"{g}_std" not in have]
+        raise InputError(
+            f"{where}: standard deviation columns are given for every entry or none; have "
+            f"{', '.join(std)}, missing {', '.join(absent)}")
     return layout
 
 
@@ -711,7 +844,7 @@ def _parse_header(where: str, line: int, text: str) -> tuple[list[str], dict[str
         if name in seen:
             raise InputError(f"{where}:{line}: column {name!r} appears twice in the header")
         seen.add(name)
-    known = (FREQUENCY_COLUMN, *ENTRY_COLUMNS, *COHERENCE_COLUMNS)
+    known = (FREQUENCY_COLUMN, *ENTRY_COLUMNS, *COHERENCE_COLUMNS, *STD_COLUMNS)
     unknown = [name for name in names if name not in known]
     if unknown:
         hints = []
@@ -722,20 +855,38 @@ def _parse_header(where: str, line: int, text: str) -> tuple[list[str], dict[str
             f"{where}:{line}: unknown column{'s' if len(unknown) > 1 else ''} "
             f"{', '.join(hints)}; the columns are {FREQUENCY_COLUMN}, each measured gij as "
             f"gij_re,gij_im or gij_mag_db,gij_phase_deg (or gij_mag,gij_phase_deg), and "
-            f"optionally coh_ij"
+            f"optionally coh_ij and gij_std"
         )
     return names, _layout(f"{where}:{line}", names)
 
 
-def _parse_metadata(where: str, line: int, key: str, value: str) -> float:
+_METADATA_NEEDS = {"L_fx": "a finite number (m)", "sample_rate_hz": "a positive number (Hz)",
+                   "delay_samples": "a number >= 0 (samples)",
+                   "thrust_ratio": "a finite number (f_x1 / (f_x1 + f_x2))",
+                   "thrust_ratio_spread": "a number >= 0",
+                   "periods_averaged": "a whole number >= 1"}
+
+
+def _metadata_value(where: str, key: str, number: float, text: str) -> float | int:
+    """A metadata value checked for its key; ``where`` starts the message."""
+    good = math.isfinite(number)
+    if key == "sample_rate_hz":
+        good = good and number > 0.0
+    elif key in ("delay_samples", "thrust_ratio_spread"):
+        good = good and number >= 0.0
+    elif key == "periods_averaged":
+        good = good and number >= 1.0 and number == round(number)
+    if not good:
+        raise InputError(f"{where}: {key} must be {_METADATA_NEEDS[key]}, got {text!r}")
+    return int(number) if key == "periods_averaged" else number
+
+
+def _parse_metadata(where: str, line: int, key: str, value: str) -> float | int:
     try:
         number = float(value)
     except ValueError:
         number = math.nan
-    if not math.isfinite(number) or (key == "sample_rate_hz" and number <= 0.0):
-        need = "a positive number (Hz)" if key == "sample_rate_hz" else "a finite number (m)"
-        raise InputError(f"{where}:{line}: {key} must be {need}, got {value!r}")
-    return number
+    return _metadata_value(f"{where}:{line}", key, number, value)
 
 
 FRF_FILE_LIMIT = 200 * MIB
@@ -803,9 +954,10 @@ def read_frf(path: str | os.PathLike[str]) -> FRF:
     except (OSError, UnicodeDecodeError) as err:
         raise InputError(f"{where}: cannot read FRF file ({err})") from None
 
-    metadata: dict[str, float] = {}
+    metadata: dict[str, float | int] = {}
     metadata_line: dict[str, int] = {}
     comments: list[str] = []
+    warnings: list[str] = []
     columns: list[str] | None = None
     layout: dict[str, str] = {}
     header_line = 0
@@ -836,6 +988,8 @@ def read_frf(path: str | os.PathLike[str]) -> FRF:
                     f"{where}:{number}: metadata key {meta[0]!r} is not understood; "
                     f"did you mean {near!r}?"
                 )
+            elif comment.lower().startswith(WARNING_PREFIX):
+                warnings.append(comment[len(WARNING_PREFIX):].strip())
             else:
                 comments.append(comment)
             continue
@@ -867,12 +1021,13 @@ def read_frf(path: str | os.PathLike[str]) -> FRF:
     return _frf_from_columns(
         where, col, layout, metadata, comments,
         lambda k: f"{where}:{rows[k][0]}", lambda k: f"line {rows[k][0]}",
-        "" if rate_line is None else f" (line {rate_line})")
+        "" if rate_line is None else f" (line {rate_line})", warnings)
 
 
 def _frf_from_columns(
-    where: str, col: dict[str, Any], layout: dict[str, str], metadata: dict[str, float],
+    where: str, col: dict[str, Any], layout: dict[str, str], metadata: dict[str, float | int],
     comments: Sequence[str], row: Any, row_name: Any, rate_where: str,
+    warnings: Sequence[str] = (),
 ) -> FRF:
     """The checked FRF from named columns; ``row(k)`` starts a message about row k."""
     f = col[FREQUENCY_COLUMN]
@@ -931,15 +1086,36 @@ def _frf_from_columns(
                 k = int(np.argmax(outside))
                 raise InputError(f"{row(k)}: column {name}: {float(c[k])!r} is outside [0, 1]")
             coherence[int(g[1]) - 1, int(g[2]) - 1] = c
+    std = None
+    if layout and f"{next(iter(layout))}_std" in col:
+        std = np.full((2, 2, f.size), np.nan)
+        for g in layout:
+            c = col[f"{g}_std"]
+            negative = c < 0.0
+            if np.any(negative):
+                k = int(np.argmax(negative))
+                raise InputError(f"{row(k)}: column {g}_std: {float(c[k])!r} is negative")
+            std[int(g[1]) - 1, int(g[2]) - 1] = c
+    rate = metadata.get("sample_rate_hz")
+    if "delay_samples" in metadata and rate is None:
+        raise InputError(f"{where}: delay_samples is given without sample_rate_hz (the delay "
+                         f"counts samples of the loop)")
+    periods = metadata.get("periods_averaged")
     try:
         return FRF(
             f,
             response,
             coherence,
             L_fx=metadata.get("L_fx"),
-            sample_rate_hz=metadata.get("sample_rate_hz"),
+            sample_rate_hz=rate,
             comments=tuple(comments),
             entries=tuple(layout),
+            std=std,
+            periods_averaged=None if periods is None else int(periods),
+            delay_samples=metadata.get("delay_samples"),
+            thrust_ratio=metadata.get("thrust_ratio"),
+            thrust_ratio_spread=metadata.get("thrust_ratio_spread"),
+            warnings=tuple(warnings),
         )
     except InputError as err:  # every check above should have caught it first
         raise InputError(f"{where}: {err}") from None
@@ -949,7 +1125,8 @@ def _read_frf_mat(where: str, data: bytes) -> FRF:
     from stagedecouple.experiment.logs import mat_scalar, mat_vector, read_mat_variables
 
     variables = read_mat_variables(where, data)
-    known = {FREQUENCY_COLUMN, *ENTRIES, *ENTRY_COLUMNS, *COHERENCE_COLUMNS, *METADATA_KEYS}
+    known = {FREQUENCY_COLUMN, *ENTRIES, *ENTRY_COLUMNS, *COHERENCE_COLUMNS, *STD_COLUMNS,
+             *METADATA_KEYS, "warnings"}
     for name in variables:
         if name not in known and (name[:3] in ENTRIES or name.startswith("coh")):
             close = difflib.get_close_matches(name, sorted(known), n=1)
@@ -957,15 +1134,15 @@ def _read_frf_mat(where: str, data: bytes) -> FRF:
             raise InputError(f"{where}: variable {name!r} is not understood{hint}")
     complex_names = [g for g in ENTRIES if g in variables]
     layout = _layout(where, [n for n in variables if n not in ENTRIES], complex_names)
-    metadata = {key: mat_scalar(where, key, variables[key]) for key in METADATA_KEYS
-                if key in variables}
-    for key, value in metadata.items():
-        if not math.isfinite(value) or (key == "sample_rate_hz" and value <= 0.0):
-            raise InputError(f"{where}: variable {key} must be "
-                             f"{'a positive number (Hz)' if key == 'sample_rate_hz' else 'finite'}"
-                             f", got {value!r}")
+    metadata: dict[str, float | int] = {}
+    for key in METADATA_KEYS:
+        if key in variables:
+            value = mat_scalar(where, key, variables[key])
+            metadata[key] = _metadata_value(f"{where}: variable {key}", key, value, repr(value))
+    warnings = _mat_strings(where, "warnings", variables["warnings"]) if (
+        "warnings" in variables) else ()
     col: dict[str, Any] = {}
-    for name in (FREQUENCY_COLUMN, *ENTRY_COLUMNS, *ENTRIES, *COHERENCE_COLUMNS):
+    for name in (FREQUENCY_COLUMN, *ENTRY_COLUMNS, *ENTRIES, *COHERENCE_COLUMNS, *STD_COLUMNS):
         if name in variables:
             col[name] = mat_vector(where, name, variables[name], real=name not in ENTRIES)
     size = col[FREQUENCY_COLUMN].size
@@ -982,4 +1159,20 @@ def _read_frf_mat(where: str, data: bytes) -> FRF:
         raise InputError(f"{where}: variable {FREQUENCY_COLUMN} is empty")
     return _frf_from_columns(where, col, layout, metadata, (),
                              lambda k: f"{where}: element {k + 1}",
-                             lambda k: f"element {k + 1}", "")
+                             lambda k: f"element {k + 1}", "", warnings)
+
+
+def _mat_strings(where: str, name: str, value: Any) -> tuple[str, ...]:
+    """A MATLAB cell array (or char matrix) of lines as a tuple of str."""
+    x = np.asarray(value)
+    if x.dtype.kind in "US":
+        return tuple(str(v).strip() for v in x.ravel() if str(v).strip())
+    if x.dtype == object:
+        out: list[str] = []
+        for v in x.ravel():
+            text = np.asarray(v)
+            if text.dtype.kind not in "US":
+                raise InputError(f"{where}: variable {name} must hold text, one line a cell")
+            out.extend(str(t).strip() for t in text.ravel() if str(t).strip())
+        return tuple(out)
+    raise InputError(f"{where}: variable {name} must hold text, one line a cell")

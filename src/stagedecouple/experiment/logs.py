@@ -19,7 +19,11 @@ each experiment (an offset is accepted, the step must be the sample period);
 ``tau_y`` the plant inputs (N, N, N·m), ``x_m``, ``theta_y`` the measured outputs
 (m, rad). Columns may come in any order; other columns are ignored. Each
 experiment is a whole number of periods of ``period_samples``; ``L_fx`` (the
-virtual height of f_x while measuring, m) is optional. The MATLAB form
+virtual height of f_x while measuring, m) is optional, and so are
+``loop_rate_hz`` (the rate the controller ran at, when the target logged only
+every k-th sample: default ``sample_rate_hz``; the hold and the controllers are
+at the loop's rate) and ``delay_samples`` (the target's known delay from a
+logged command to the logged sensors, in loop samples). The MATLAB form
 (``.mat``, read and written through :mod:`scipy.io`, format 5) has one variable
 a column (a vector) and scalars ``sample_rate_hz``, ``period_samples`` and
 optionally ``L_fx``. Open-loop records are logs too: there ``r_fx`` is ``f_x1 + f_x2``.
@@ -62,7 +66,7 @@ EXCITED = {1: "r_fx", 2: "r_tau"}
 """The excitation of each experiment: experiment 1 on f_x*, experiment 2 on τ_y*."""
 EXPERIMENT_NAMES = {1: "experiment 1 (excitation on f_x*)",
                     2: "experiment 2 (excitation on tau_y*)"}
-LOG_KEYS = ("sample_rate_hz", "period_samples", "L_fx")
+LOG_KEYS = ("sample_rate_hz", "period_samples", "L_fx", "loop_rate_hz", "delay_samples")
 """The ``# key = value`` lines of a log; the first two are required."""
 LOG_FILE_LIMIT = 1024 * MIB
 """The largest log file read, bytes (1 GiB: about five million rows)."""
@@ -103,6 +107,12 @@ class ExperimentLog:
         Other metadata, one line each.
     source : str
         Where the log came from (a file name), for messages.
+    loop_rate_hz : float, optional
+        The controller's rate, Hz, when it is above the log's (a target that logs every
+        k-th sample); default ``sample_rate_hz``.
+    delay_samples : float, optional
+        The target's known delay from a logged command to the logged sensors, in samples
+        of the loop; None where it is not stated.
 
     Examples
     --------
@@ -118,6 +128,13 @@ class ExperimentLog:
     L_fx: float | None = None
     comments: tuple[str, ...] = ()
     source: str = field(default="log")
+    loop_rate_hz: float | None = None
+    delay_samples: float | None = None
+
+    @property
+    def loop_rate(self) -> float:
+        """The controller's rate, Hz: ``loop_rate_hz``, else the log's ``sample_rate_hz``."""
+        return self.sample_rate_hz if self.loop_rate_hz is None else self.loop_rate_hz
 
     def __post_init__(self) -> None:
         rate = self.sample_rate_hz
@@ -133,6 +150,15 @@ class ExperimentLog:
         object.__setattr__(self, "period_samples", int(n))
         if self.L_fx is not None and not math.isfinite(self.L_fx):
             raise InputError(f"{self.source}: L_fx must be a finite height (m), got {self.L_fx!r}")
+        loop = self.loop_rate_hz
+        if loop is not None and not (math.isfinite(loop) and loop >= float(rate) * (1 - 1e-12)):
+            raise InputError(f"{self.source}: loop_rate_hz must be at least the log's "
+                             f"sample_rate_hz = {float(rate):g} Hz (a target logs every k-th "
+                             f"sample, not more), got {loop!r}")
+        delay = self.delay_samples
+        if delay is not None and not (math.isfinite(delay) and delay >= 0.0):
+            raise InputError(f"{self.source}: delay_samples must be a number >= 0 (samples of "
+                             f"the loop), got {delay!r}")
         if len(self.records) != 2:
             raise InputError(f"{self.source}: a log holds two experiments, got "
                              f"{len(self.records)}")
@@ -307,8 +333,9 @@ def _row_texts(log: ExperimentLog, names: Sequence[str]) -> list[str]:
 def _header_lines(log: ExperimentLog) -> list[str]:
     lines = [f"# sample_rate_hz = {log.sample_rate_hz!r}",
              f"# period_samples = {log.period_samples}"]
-    if log.L_fx is not None:
-        lines.append(f"# L_fx = {log.L_fx!r}")
+    for key in ("L_fx", "loop_rate_hz", "delay_samples"):
+        if getattr(log, key) is not None:
+            lines.append(f"# {key} = {getattr(log, key)!r}")
     lines.extend(f"# {text}" if text else "#" for text in log.comments)
     return lines
 
@@ -357,8 +384,9 @@ def log_mat_variables(log: ExperimentLog, names: Sequence[str] = LOG_COLUMNS) ->
     """
     out: dict[str, Any] = {"sample_rate_hz": log.sample_rate_hz,
                            "period_samples": float(log.period_samples)}
-    if log.L_fx is not None:
-        out["L_fx"] = log.L_fx
+    for key in ("L_fx", "loop_rate_hz", "delay_samples"):
+        if getattr(log, key) is not None:
+            out[key] = getattr(log, key)
     for name in names:
         if name == "time_s":
             out[name] = np.concatenate([log.time_s(1), log.time_s(2)])
@@ -435,8 +463,11 @@ def _parse_metadata(where: str, key: str, value: str) -> float:
             raise InputError(f"{where}: period_samples must be a whole number >= 2, "
                              f"got {value!r}")
         return number
-    if not math.isfinite(number) or (key == "sample_rate_hz" and number <= 0.0):
-        need = "a positive number (Hz)" if key == "sample_rate_hz" else "a finite number (m)"
+    rate = key in ("sample_rate_hz", "loop_rate_hz")
+    if not math.isfinite(number) or (rate and number <= 0.0) or (
+            key == "delay_samples" and number < 0.0):
+        need = ("a positive number (Hz)" if rate else "a number >= 0 (samples)"
+                if key == "delay_samples" else "a finite number (m)")
         raise InputError(f"{where}: {key} must be {need}, got {value!r}")
     return number
 
@@ -496,7 +527,9 @@ def _assemble(
         whole_periods(where, j, index.size, n)
         records.append(np.vstack([columns[name][index] for name in LOG_SIGNALS]))
     log = ExperimentLog(rate, n, (records[0], records[1]), L_fx=metadata.get("L_fx"),
-                        comments=tuple(comments), source=where)
+                        comments=tuple(comments), source=where,
+                        loop_rate_hz=metadata.get("loop_rate_hz"),
+                        delay_samples=metadata.get("delay_samples"))
     check_signals(log, spans)
     return log
 
