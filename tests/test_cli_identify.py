@@ -104,7 +104,8 @@ def test_identify_json_recovers_the_measured_stage(identified: tuple[int, str, s
     # progress and the outcome go to stderr
     lines = err.splitlines()
     assert any(line.startswith("fit: ") and "evaluations, cost" in line for line in lines), err
-    assert "converged after" in lines[-1], err
+    assert any("converged after" in line for line in lines), err
+    assert "times what the FRF's noise explains" in lines[-1] and "consistent" in lines[-1], err
 
 
 def test_identify_table(files: dict[str, Path]) -> None:
@@ -139,11 +140,11 @@ def test_lfx_option_overrides_the_file_only_when_forced(
                          "--lfx", str(HEIGHT), "--force-lfx", "--json")
     assert code == 0, err
     assert json.loads(out) == json.loads(identified[1])  # the same data at the same height
-    _, believed, _ = run("identify", "--frf", str(mislabelled), "--stage", str(files["known"]),
+    # believed, the wrong header contradicts the logged forces and the motor heights
+    code, out, err = run("identify", "--frf", str(mislabelled), "--stage", str(files["known"]),
                          "--json")
-    wrong = json.loads(believed)
-    assert wrong["L_fx"] == 0.0
-    assert wrong["residual"] > 10.0 * json.loads(out)["residual"]
+    assert_one_line_error(code, out, err, str(mislabelled), f"L_fx = {1e3 * HEIGHT:.1f} mm",
+                          "told L_fx = 0.0 mm", "motor heights L_fx1 = ", "L_fx2 = ")
 
 
 # --------------------------------------------------------------------------- tune
@@ -224,10 +225,10 @@ def test_a_fit_set_the_data_cannot_determine_is_refused(
 
 
 def test_a_fit_that_does_not_converge_exits_1_with_results(tmp_path: Path) -> None:
-    """Data a million times too compliant push the masses onto the bounds of the search."""
+    """Data 100,000 times too compliant push the masses onto the bounds of the search."""
     settings = noiseless(MeasurementSettings(f_max_hz=200.0, resolution_hz=2.0, periods=1))
     frf = measure_frf(StageParameters(), FixedHeight(0.0), settings)
-    path = write_frf(FRF(frf.frequency_hz, frf.response * 1e6, frf.coherence, L_fx=0.0,
+    path = write_frf(FRF(frf.frequency_hz, frf.response * 1e5, frf.coherence, L_fx=0.0,
                          sample_rate_hz=frf.sample_rate_hz), tmp_path / "scaled.csv")
     code, out, err = run("identify", "--frf", str(path), "--json")
     assert code == 1, err

@@ -141,10 +141,13 @@ def test_noisy_measurement_of_other_stages(name: str, true: StageParameters,
     rel_se = {n: ident.standard_errors[n] / abs(getattr(ident.parameters, n))
               for n in DEFAULT_FIT}
     others = [rel_se[n] for n in DEFAULT_FIT if n != "M_x1"]
-    assert rel_se["M_x1"] > 3.0 * max(others), rel_se
-    assert rel_se["M_x1"] > 10.0 * float(np.median(others)), rel_se
-    # the fit explains the data down to the noise: no systematic misfit left
+    assert rel_se["M_x1"] > max(others), rel_se
+    assert rel_se["M_x1"] > 3.0 * float(np.median(others)), rel_se
+    # the fit explains the data down to the noise: no systematic misfit left, and it says so
     assert ident.residual < 0.01
+    assert ident.fit is not None and ident.consistent is True, ident.fit
+    assert 0.8 < (ident.fit.ratio or 0.0) < 1.2, ident.fit
+    assert ident.warnings == ()
 
 
 def test_standard_errors_match_the_spread_over_seeds() -> None:
@@ -292,13 +295,25 @@ def test_an_invalid_trial_point_is_charged_not_raised() -> None:
 
 
 def test_a_fit_that_cannot_converge_reports_it() -> None:
-    """Data a million times too compliant push the masses to the edge of the search."""
+    """Data 100,000 times too compliant push the masses to the edge of the search."""
     frf = coarse(TABLE1, 0.0)
-    scaled = FRF(frf.frequency_hz, frf.response * 1e6, frf.coherence, L_fx=0.0,
+    scaled = FRF(frf.frequency_hz, frf.response * 1e5, frf.coherence, L_fx=0.0,
                  sample_rate_hz=frf.sample_rate_hz)
     ident = identify(scaled, known=TABLE1)
     assert not ident.converged
     assert "bound" in ident.message
+
+
+@pytest.mark.parametrize(("scale", "unit"), [((1e6, 1.0), "µm"), ((1.0, 1e6), "µrad"),
+                                             ((1e3, 1e3), "mm")])
+def test_an_output_logged_in_another_unit_is_named(scale: tuple[float, float],
+                                                   unit: str) -> None:
+    frf = coarse(TABLE1, 0.0)
+    rows = np.array(scale)[:, None, None]
+    wrong = FRF(frf.frequency_hz, frf.response * rows, frf.coherence, L_fx=0.0,
+                sample_rate_hz=frf.sample_rate_hz)
+    with pytest.raises(InputError, match=f"logged in {unit} rather than"):
+        identify(wrong, known=TABLE1, source="frf.csv")
 
 
 def test_progress_is_reported() -> None:

@@ -27,6 +27,7 @@ from stagedecouple.cli.experiment import (
     FMinOption,
     ForceRmsOption,
     LogLinesOption,
+    MeasuredDelayOption,
     PeriodsOption,
     ResolutionOption,
     TorqueRmsOption,
@@ -123,6 +124,15 @@ def estimate(
     force_lfx: Annotated[
         bool, typer.Option("--force-lfx", help="Let --lfx replace the log's own # L_fx.")
     ] = False,
+    loop_rate: Annotated[
+        float | None,
+        typer.Option("--loop-rate", metavar="HZ",
+                     help="The controller's rate when the target logged only every k-th "
+                          "sample, Hz; default the log's '# loop_rate_hz', else its "
+                          "sample_rate_hz.",
+                     callback=_checked("--loop-rate", _checks.positive)),
+    ] = None,
+    delay_samples: MeasuredDelayOption = None,
     as_json: JsonOption = False,
     force: ForceOption = False,
 ) -> None:
@@ -134,7 +144,11 @@ def estimate(
     r_fx and r_tau; G = [Y1 Y2][U1 U2]^-1 at each, averaged over the periods after
     --skip-periods, with coherence: the estimator of `measure`, valid in closed and open
     loop. --lfx gives the virtual height if the log has none (one that contradicts the
-    log's is refused unless --force-lfx).
+    log's is refused unless --force-lfx). The FRF file gets each entry's standard deviation
+    from the spread over the periods (gij_std), the share f_x1/(f_x1 + f_x2) the forces
+    showed, the loop's rate (the hold identify models) and the target's delay if known;
+    what the log shows of distortion (periodic power at lines the excitation leaves out),
+    coarse quantization or a hybrid left running is a 'warning:' line, kept in the file.
 
     Example:
 
@@ -154,6 +168,16 @@ def estimate(
     _check_measured_lfx(log, records.L_fx, lfx, force_lfx, required=False)
     if lfx is not None:
         records = replace(records, L_fx=lfx)
+    if loop_rate is not None:
+        if records.loop_rate_hz is not None and loop_rate != records.loop_rate_hz:
+            raise InputError(f"--loop-rate {loop_rate:g} contradicts {log}'s '# loop_rate_hz = "
+                             f"{records.loop_rate_hz:g}'; leave one out")
+        records = replace(records, loop_rate_hz=loop_rate)
+    if delay_samples is not None:
+        if records.delay_samples is not None and delay_samples != records.delay_samples:
+            raise InputError(f"--delay-samples {delay_samples:g} contradicts {log}'s "
+                             f"'# delay_samples = {records.delay_samples:g}'; leave one out")
+        records = replace(records, delay_samples=delay_samples)
     least = min(records.periods(1), records.periods(2))
     if skip_periods >= least:
         raise InputError(f"--skip-periods {skip_periods} leaves no period of {log} to average "
@@ -170,9 +194,13 @@ def estimate(
         "f_min_hz": float(frf.frequency_hz[0]),
         "f_max_hz": float(frf.frequency_hz[-1]),
         "periods_averaged": averaged,
+        "log_rate_hz": records.sample_rate_hz,
         "sample_rate_hz": frf.sample_rate_hz,
+        "delay_samples": frf.delay_samples,
         "L_fx": frf.L_fx,
+        "thrust_ratio": frf.thrust_ratio,
         "lowest_coherence": coherence,
+        "warnings": list(frf.warnings),
     }
     if as_json:
         _print_json(summary)
@@ -180,6 +208,8 @@ def estimate(
                f"{frf.frequency_hz[-1]:g} Hz, {averaged[0]} and {averaged[1]} periods "
                f"averaged; lowest coherence g11 "
                f"{coherence['coh_11']:.3f}, g22 {coherence['coh_22']:.3f}", err=True)
+    for text in frf.warnings:
+        typer.echo(f"warning: {text}", err=True)
     if frf.L_fx is None:
         typer.echo("note: the log gives no L_fx; identify and tune will need --lfx METRES",
                    err=True)

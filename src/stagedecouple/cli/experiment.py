@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -11,6 +12,7 @@ from stagedecouple import _checks
 from stagedecouple.errors import InputError
 
 if TYPE_CHECKING:  # imported lazily by the commands that use them
+    from stagedecouple.experiment.frf import FRF
     from stagedecouple.experiment.identify import Identification
     from stagedecouple.experiment.measurement import MeasurementSettings
     from stagedecouple.loop.design_file import Design
@@ -270,6 +272,31 @@ MeasuredLfxOption = Annotated[
 ]
 
 
+def _measured_delay(option: str, value: Any) -> float:
+    return _checks.non_negative(option, value, largest=100.0)
+
+
+MeasuredDelayOption = Annotated[
+    float | None,
+    typer.Option("--delay-samples", metavar="N",
+                 help="The target's delay from its logged commands to its sensors, samples of "
+                      "the loop; default the file's '# delay_samples', else 0 (fit it with "
+                      "--fit ...,delay).",
+                 callback=_checked("--delay-samples", _measured_delay)),
+]
+FitOption = Annotated[
+    str | None,
+    typer.Option("--fit", metavar="NAMES",
+                 help="Parameters to fit, comma separated; default "
+                      "M_x1,C_x1,K_x1,J_y,C_y,K_y,L_m,L_g2 (M_x2, g, L_fx1, L_fx2 known); "
+                      "add 'delay' to fit the target's delay too."),
+]
+AcceptInconsistentOption = Annotated[
+    bool, typer.Option("--accept-inconsistent-fit",
+                       help="Go on (exit 0) with a fit its FRF's noise does not explain.")
+]
+
+
 def _check_measured_lfx(path: Path, file_lfx: float | None, lfx: float | None,
                         force_lfx: bool = False, required: bool = True) -> None:
     """The virtual height of a measurement: --lfx or the file's ``# L_fx``; a contradiction
@@ -295,9 +322,10 @@ def _fit_progress(evaluations: int, cost: float) -> None:
 
 def _identify_frf(
     frf_file: Path, stage: Path | None, lfx: float | None, fit: str | None = None,
-    force_lfx: bool = False,
-) -> Identification:
-    """Read the FRF file, fit the stage with progress on stderr, and say how the fit ended."""
+    force_lfx: bool = False, delay_samples: float | None = None,
+) -> tuple[Identification, FRF]:
+    """Read the FRF file, fit the stage with progress on stderr, and say how the fit ended:
+    converged or not, and whether its FRF's noise explains it (each warning a line)."""
     from stagedecouple.experiment.frf import FRF_FILE_LIMIT, read_frf
     from stagedecouple.experiment.identify import identify
     from stagedecouple.io.inputs import check_input_file
@@ -306,7 +334,8 @@ def _identify_frf(
     check_input_file(frf_file, FRF_FILE_LIMIT, "FRF file", "--frf")
     measured = read_frf(frf_file)
     _check_measured_lfx(frf_file, measured.L_fx, lfx, force_lfx)
-    result = identify(measured, known, fit=fit, L_fx=lfx, progress=_fit_progress)
+    result = identify(measured, known, fit=fit, L_fx=lfx, progress=_fit_progress,
+                      delay_samples=delay_samples, source=str(frf_file))
     if result.note:
         typer.echo(f"note: {result.note}", err=True)
     if result.converged:
@@ -315,7 +344,23 @@ def _identify_frf(
     else:
         typer.echo(f"warning: the fit did not converge after {result.evaluations} "
                    f"evaluations: {result.message}", err=True)
-    return result
+    verdict = result.fit
+    if verdict is not None and verdict.consistent is not None:
+        typer.echo(f"fit: cost {verdict.cost_per_line:.4g} a line, {verdict.ratio:.3g} times "
+                   f"what the FRF's noise explains ({verdict.expected_cost_per_line:.4g}): "
+                   f"{'consistent' if verdict.consistent else 'NOT consistent'}", err=True)
+    for text in result.warnings:
+        typer.echo(f"warning: {text}", err=True)
+    return result, measured
+
+
+def _refuse_inconsistent(result: Identification, accept: bool, what: str) -> None:
+    """Exit 1 for a fit its FRF's noise does not explain, unless the user accepts it."""
+    if result.consistent is False and not accept:
+        typer.echo(f"stagedecouple: error: will not {what} from a fit that its FRF's noise "
+                   f"does not explain (see the warnings above); fix the cause, or add "
+                   f"--accept-inconsistent-fit", err=True)
+        raise typer.Exit(1)
 
 
 @app.command(name="identify", short_help="Fit the stage parameters to a measured FRF file.")
@@ -324,25 +369,33 @@ def identify_command(
     stage: StageOption = None,
     lfx: MeasuredLfxOption = None,
     force_lfx: ForceLfxOption = False,
-    fit: Annotated[
-        str | None,
-        typer.Option("--fit", metavar="NAMES",
-                     help="Parameters to fit, comma separated; default "
-                          "M_x1,C_x1,K_x1,J_y,C_y,K_y,L_m,L_g2 (M_x2, g, L_fx1, L_fx2 known)."),
-    ] = None,
+    fit: FitOption = None,
+    delay_samples: MeasuredDelayOption = None,
+    accept_inconsistent: AcceptInconsistentOption = False,
     as_json: JsonOption = False,
     out: Annotated[
         Path | None,
         typer.Option("--out", metavar="FILE.toml",
                      help="Write the fitted stage as a complete stage file."),
     ] = None,
+    plot: Annotated[
+        Path | None,
+        typer.Option("--plot", metavar="FILE.png",
+                     help="Draw the measured FRF with its ±2σ band beside the fitted model."),
+    ] = None,
     force: ForceOption = False,
 ) -> None:
     """Fit the stage parameters to a measured FRF (exit 1 if the fit does not converge).
 
     The stage file gives the known values (M_x2, g, L_fx1, L_fx2) and the start of the fit.
-    With --out, the fitted stage is written (motor heights and g included), also when the
-    fit did not converge (the exit code says so). Exit 1: the fit did not converge.
+    The fit is weighted by the FRF's standard deviations (gij_std, from the spread over
+    periods) and judged against them: a cost per line well above what that noise explains
+    means the model misses something, and each likely cause is a 'warning:' line (a delay,
+    distortion, a resonance, ...). The logged forces' share must realize '# L_fx' with the
+    stage file's motor heights. With --out, the fitted stage is written (motor heights and g
+    included), also when the fit did not converge or is not consistent (the exit code says
+    so). Exit 1: the fit did not converge, or its FRF's noise does not explain it (unless
+    --accept-inconsistent-fit).
 
     Example:
 
@@ -357,10 +410,18 @@ def identify_command(
     if out is not None:
         _table_format(out, formats={".toml": "toml"})
         check_output_file(out, force)
-    result = _identify_frf(frf_file, stage, lfx, fit, force_lfx)
+    if plot is not None:
+        _table_format(plot, formats={".png": "png"}, option="--plot")
+        check_output_file(plot, force)
+    result, measured = _identify_frf(frf_file, stage, lfx, fit, force_lfx, delay_samples)
     if out is not None:
         save_design(out, result.parameters)
         typer.echo(f"wrote {out}", err=True)
+    if plot is not None:
+        from stagedecouple.figures.fit import fit_figure, save_png
+
+        save_png(fit_figure(measured, result), plot)
+        typer.echo(f"wrote {plot}", err=True)
     p = result.parameters
     data = result.to_dict()
     data["parameters"] = {name: getattr(p, name) for name in IDENTIFIED_KEYS}
@@ -382,11 +443,17 @@ def identify_command(
             typer.echo(f"{name:<10} {value:>12.6g} {se_text:>11} {rel_text:>10}  "
                        f"{_IDENTIFIED_UNITS[name]}")
         brk = result.break_frequency_hz
+        typer.echo(f"{'delay_samples':<18} {result.delay_samples:.4g}"
+                   + (f" ± {result.standard_errors['delay']:.2g} (fitted)"
+                      if "delay" in result.standard_errors else " (known)"))
         typer.echo(f"{'residual':<18} {result.residual:.4g}  (RMS weighted log error)")
         typer.echo(f"{'break_frequency_hz':<18} {'–' if brk is None else f'{brk:.6g}'}")
         typer.echo(f"{'converged':<18} {'yes' if result.converged else 'no'}")
+        consistent = {True: "yes", False: "no", None: "– (no noise floor)"}[result.consistent]
+        typer.echo(f"{'consistent':<18} {consistent}")
     if not result.converged:
         raise typer.Exit(1)
+    _refuse_inconsistent(result, accept_inconsistent, "go on")
 
 
 @app.command(name="tune", short_help="Identify the stage from a measured FRF, tune the hybrid.")
@@ -395,6 +462,8 @@ def tune_command(
     stage: StageOption = None,
     lfx: MeasuredLfxOption = None,
     force_lfx: ForceLfxOption = False,
+    fit: FitOption = None,
+    accept_inconsistent: AcceptInconsistentOption = False,
     form: FormOption = None,
     filter_order: FilterOrderOption = None,
     pole_hz: PoleHzOption = None,
@@ -416,6 +485,10 @@ def tune_command(
     Prints a_cor, a_cog, the cutoff (break frequency of g21) and the fitted CoG height.
     --form and --filter-order shape the tuned hybrid; --pole-hz, --sample-rate (or
     --continuous) and --nominal-model are the loop written as [loop] with --out.
+    --delay-samples is the target's delay: the fit's (between the logged commands and
+    sensors) and the [loop]'s; with --fit ...,delay the fitted delay, rounded, goes to
+    [loop]. A fit its FRF's noise does not explain is not tuned (exit 1, the warnings
+    name the likely cause) unless --accept-inconsistent-fit.
 
     Example:
 
@@ -433,7 +506,12 @@ def tune_command(
         check_output_file(out, force)
     settings = _loop_settings(Design(StageParameters()), pole_hz, sample_rate, continuous,
                               nominal_model, delay_samples)
-    result = _identify_frf(frf_file, stage, lfx, force_lfx=force_lfx)
+    result, measured = _identify_frf(frf_file, stage, lfx, fit, force_lfx, delay_samples)
+    if delay_samples is None and settings.sample_rate_hz is not None and (
+            "delay" in result.fitted or measured.delay_samples is not None):
+        settings = replace(settings, delay_samples=round(result.delay_samples))
+    if result.converged:
+        _refuse_inconsistent(result, accept_inconsistent, "tune")
     try:
         tuning = tune(result)
     except InputError as err:
@@ -446,7 +524,9 @@ def tune_command(
                         options=CLI_DRIVE_OPTIONS).resolved(result.parameters)
     data: dict[str, Any] = {**tuning.to_dict(), "drive": tuned.to_dict(),
                             "drive_label": tuned.label, "loop": settings.to_dict(),
-                            "converged": result.converged}
+                            "converged": result.converged,
+                            "fit": None if result.fit is None else result.fit.to_dict(),
+                            "warnings": list(result.warnings)}
     if out is not None and result.converged:
         save_design(out, result.parameters, tuned, settings)
         typer.echo(f"wrote {out}", err=True)

@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 
 from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.errors import InputError
+from stagedecouple.experiment.fit_checks import RATIO_TOLERANCE
 from stagedecouple.experiment.frf import FRF
 from stagedecouple.experiment.logs import (
     EXCITED,
@@ -53,8 +54,6 @@ PERIODIC_TOLERANCE = 1e-3
 """An excitation must repeat every period to this share of its peak."""
 SINGULAR = 1e12
 """Condition number of ``[U_1 U_2]`` above which a line is refused."""
-RATIO_TOLERANCE = 1e-3
-"""How far the share ``f_x1 / (f_x1 + f_x2)`` may vary over the lines of a fixed height."""
 DISTORTION_FACTOR = 4.0
 """Periodic power at the non-excited lines above this many times its noise share is
 nonlinear distortion (under noise alone the ratio is 1 with a spread of a few per cent over

@@ -124,6 +124,12 @@ from scipy.optimize import least_squares
 from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.drive.drives import FixedHeight, Hybrid, ratio_for_height
 from stagedecouple.errors import InputError
+from stagedecouple.experiment.fit_checks import (
+    check_height,
+    check_units,
+    expected_cost,
+    misfit_band,
+)
 from stagedecouple.experiment.frf import ENTRIES, FRF
 from stagedecouple.experiment.measurement import sampled_model_frf
 from stagedecouple.loop.frequency import response_for_heights
@@ -132,6 +138,10 @@ from stagedecouple.model.plant import break_frequency_hz
 
 DEFAULT_FIT = ("M_x1", "C_x1", "K_x1", "J_y", "C_y", "K_y", "L_m", "L_g2")
 """The parameters fitted by default; ``M_x2``, ``g``, ``L_fx1`` and ``L_fx2`` are known."""
+DELAY = "delay"
+"""The name that fits the target's delay (samples of the FRF's sample rate) with the stage."""
+DELAY_LIMIT = 100.0
+"""A fitted delay stays within [0, 100] samples."""
 
 LOG_PARAMETERS = ("M_x1", "C_x1", "K_x1", "M_x2", "J_y", "C_y", "K_y")
 """Positive quantities, fitted as their natural logarithm."""
@@ -156,6 +166,14 @@ PROGRESS_EVERY = 10
 """``progress`` is called every this many model evaluations."""
 MAX_NFEV = 200
 """Iterations (function evaluations apart from the Jacobian's) allowed per pass."""
+STD_FLOOR = 1e-6
+"""The smallest relative standard deviation a line is given (rounding, a noiseless record)."""
+STD_LINES = 9
+"""Width (in lines) of the running mean of the relative variances that weights the fit."""
+CONSISTENT_FACTOR = 1.5
+"""A fit is consistent when its cost per line is at most this many times the expected."""
+DIAGNOSIS_GAIN = 4.0
+"""A likely cause is named when fitting it lowers the cost by at least this factor."""
 
 ProgressCallback = Callable[[int, float], None]
 
@@ -170,7 +188,7 @@ def _refuse_fit_set(fit: Sequence[str] | str | None) -> tuple[str, ...]:
         names = tuple(fit)
     if not names:
         raise InputError("nothing to fit: the set of fitted parameters is empty")
-    known = parameter_names()
+    known = (*parameter_names(), DELAY)
     seen: set[str] = set()
     for name in names:
         if not isinstance(name, str):
@@ -180,7 +198,8 @@ def _refuse_fit_set(fit: Sequence[str] | str | None) -> tuple[str, ...]:
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise InputError(
                 f"unknown parameter {name!r} in the fit set{hint}; "
-                f"the stage parameters are {', '.join(known)}"
+                f"the stage parameters are {', '.join(known[:-1])}, and {DELAY} (the "
+                f"target's delay, samples)"
             )
         if name in seen:
             raise InputError(f"parameter {name!r} appears twice in the fit set")
@@ -206,17 +225,25 @@ def _refuse_fit_set(fit: Sequence[str] | str | None) -> tuple[str, ...]:
 
 
 def _to_x(name: str, value: float) -> float:
-    """A parameter value in the fitted coordinate (log, or height / 0.01 m)."""
+    """A parameter value in the fitted coordinate (log, height / 0.01 m, delay in samples)."""
+    if name == DELAY:
+        return value
     return math.log(value) if name in LOG_PARAMETERS else value / HEIGHT_UNIT_M
 
 
 def _from_x(name: str, x: float) -> float:
+    if name == DELAY:
+        return x
     return math.exp(x) if name in LOG_PARAMETERS else x * HEIGHT_UNIT_M
 
 
-def _start_vector(names: Sequence[str], start: StageParameters) -> FloatArray:
+def _start_vector(names: Sequence[str], start: StageParameters, delay: float = 0.0
+                  ) -> FloatArray:
     x0 = np.empty(len(names))
     for k, name in enumerate(names):
+        if name == DELAY:
+            x0[k] = min(max(delay, 0.0), DELAY_LIMIT)
+            continue
         value = getattr(start, name)
         if name in LOG_PARAMETERS and value <= 0.0:
             raise InputError(
@@ -232,13 +259,37 @@ def _start_vector(names: Sequence[str], start: StageParameters) -> FloatArray:
     return x0
 
 
-def _bounds(names: Sequence[str], x0: FloatArray) -> tuple[FloatArray, FloatArray]:
+def _bounds(names: Sequence[str], x0: FloatArray, delay_low: float = 0.0
+            ) -> tuple[FloatArray, FloatArray]:
     limit = HEIGHT_LIMIT_M / HEIGHT_UNIT_M
-    lower = np.array([x - LOG_RANGE if n in LOG_PARAMETERS else -limit for n, x in zip(
-        names, x0, strict=True)])
-    upper = np.array([x + LOG_RANGE if n in LOG_PARAMETERS else limit for n, x in zip(
-        names, x0, strict=True)])
+    lower = np.array([x - LOG_RANGE if n in LOG_PARAMETERS else delay_low if n == DELAY
+                      else -limit for n, x in zip(names, x0, strict=True)])
+    upper = np.array([x + LOG_RANGE if n in LOG_PARAMETERS else DELAY_LIMIT if n == DELAY
+                      else limit for n, x in zip(names, x0, strict=True)])
     return lower, upper
+
+
+def _std_variance(frf: FRF) -> FloatArray:
+    """The variance of ``log(G_model / G_meas)`` per entry and line from the FRF's ``std``.
+
+    ``(σ/|G|)²``, floored at :data:`STD_FLOOR`², then a running mean over
+    :data:`STD_LINES` lines (the spread over a few periods is itself noisy; a noise
+    spectrum is smooth).
+    """
+    assert frf.std is not None
+    g = np.abs(np.asarray(frf.response))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        relative = np.where(g > 0.0, (np.asarray(frf.std) / np.where(g > 0.0, g, 1.0)) ** 2,
+                            np.inf)
+    relative = np.where(np.isfinite(relative), np.maximum(relative, STD_FLOOR**2), np.inf)
+    width = min(STD_LINES, relative.shape[-1])
+    finite = np.isfinite(relative)
+    smooth = uniform_filter1d(np.where(finite, relative, 0.0), size=width, axis=-1,
+                              mode="nearest")
+    count = uniform_filter1d(finite.astype(float), size=width, axis=-1, mode="nearest")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = np.where(finite & (count > 0), smooth / np.where(count > 0, count, 1.0), np.inf)
+    return np.asarray(out, dtype=float)
 
 
 def _coherence_variance(frf: FRF) -> FloatArray:
@@ -251,14 +302,16 @@ def _coherence_variance(frf: FRF) -> FloatArray:
     return np.asarray(nsr + COHERENCE_FLOOR**2, dtype=float)
 
 
-def _weights(variance: FloatArray, usable: NDArray[np.bool_]) -> FloatArray:
-    """``1/sqrt(variance)`` scaled to unit mean square over the usable entries."""
+def _weights(variance: FloatArray, usable: NDArray[np.bool_], normalize: bool = True
+             ) -> FloatArray:
+    """``1/sqrt(variance)``, scaled to unit mean square over the usable entries unless the
+    variances are absolute (``normalize=False``: the FRF's own standard deviations)."""
     w = np.where(usable & np.isfinite(variance), 1.0 / np.sqrt(variance), 0.0)
     mean_square = float(np.mean(w**2))
     if mean_square <= 0.0 or not math.isfinite(mean_square):
         raise InputError("the FRF has no usable line (every response is zero or has zero "
                          "coherence)")
-    return np.asarray(w / math.sqrt(mean_square), dtype=float)
+    return np.asarray(w / math.sqrt(mean_square) if normalize else w, dtype=float)
 
 
 def _calibrated_variance(base: FloatArray, log_error: ComplexArray) -> FloatArray:
@@ -271,6 +324,58 @@ def _calibrated_variance(base: FloatArray, log_error: ComplexArray) -> FloatArra
         return base
     # a line whose neighbours fit exactly keeps a sliver of the mean ratio
     return np.asarray(base * np.maximum(local, 1e-12 * scale), dtype=float)
+
+
+@dataclass(frozen=True)
+class FitVerdict:
+    """Whether a fit explains its FRF down to the noise the FRF carries.
+
+    With the FRF's standard deviations σ (``std``, from the spread over periods) every
+    weighted residual ``|G_model − G_meas| / σ`` has, for a right model, an expected square
+    of one: the cost per line (the sum over the entries at one frequency) is then about
+    the number of entries, times ``(m − n)/m`` for the n fitted parameters of m residuals and
+    ``ν/(ν − 2)`` for variances estimated with ν degrees of freedom. A fit well above that
+    is not explained by noise: the model misses something (a delay, a resonance, distortion,
+    a wrong height) and its parameters are biased by it.
+
+    Attributes
+    ----------
+    cost_per_line : float
+        ``Σ e²`` of the weighted residuals over the lines, per line.
+    expected_cost_per_line : float or None
+        What noise alone gives; None where the FRF carries no standard deviation.
+    consistent : bool or None
+        ``cost_per_line <= CONSISTENT_FACTOR · expected``; None without a noise floor.
+    """
+
+    cost_per_line: float
+    expected_cost_per_line: float | None
+    consistent: bool | None
+
+    @property
+    def ratio(self) -> float | None:
+        """The cost per line over the expected one (None without a noise floor).
+
+        Examples
+        --------
+        >>> FitVerdict(8.0, 4.0, False).ratio
+        2.0
+        """
+        if self.expected_cost_per_line is None or self.expected_cost_per_line <= 0.0:
+            return None
+        return self.cost_per_line / self.expected_cost_per_line
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"cost_per_line", "expected_cost_per_line", "consistent"}`` for JSON.
+
+        Examples
+        --------
+        >>> FitVerdict(4.1, 4.0, True).to_dict()["consistent"]
+        True
+        """
+        return {"cost_per_line": self.cost_per_line,
+                "expected_cost_per_line": self.expected_cost_per_line,
+                "consistent": self.consistent}
 
 
 @dataclass(frozen=True)
@@ -305,6 +410,14 @@ class Identification:
     note : str
         One line saying what the entries measured cannot determine (empty for a
         full 2×2 FRF).
+    delay_samples : float
+        The target's delay the model used (fitted when ``"delay"`` is in ``fitted``),
+        samples of the FRF's sample rate; 0 for a continuous FRF.
+    fit : FitVerdict or None
+        The cost per line against what the FRF's noise explains.
+    warnings : tuple of str
+        What the FRF's estimator noticed and what the fit suggests (one line each, naming
+        the likely cause); empty when nothing was noticed.
     """
 
     parameters: StageParameters
@@ -318,6 +431,19 @@ class Identification:
     L_fx: float
     held: tuple[str, ...] = ()
     note: str = ""
+    delay_samples: float = 0.0
+    fit: FitVerdict | None = None
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def consistent(self) -> bool | None:
+        """Whether the fit is explained by the FRF's noise (None: no noise floor to judge by).
+
+        Examples
+        --------
+        >>> Identification(StageParameters(), (), {}, 0.0, None, True, "", 0, 0.0).consistent
+        """
+        return None if self.fit is None else self.fit.consistent
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dictionary (a standard error that is not finite becomes None).
@@ -327,8 +453,9 @@ class Identification:
         >>> ident = Identification(StageParameters(), ("L_g2",), {"L_g2": 1e-4}, 0.01,
         ...                        13.4, True, "ok", 12, 0.0)
         >>> sorted(ident.to_dict())  # doctest: +NORMALIZE_WHITESPACE
-        ['L_fx', 'break_frequency_hz', 'converged', 'evaluations', 'fitted', 'held', 'message',
-         'note', 'parameters', 'residual', 'standard_errors']
+        ['L_fx', 'break_frequency_hz', 'converged', 'delay_samples', 'evaluations', 'fit',
+         'fitted', 'held', 'message', 'note', 'parameters', 'residual', 'standard_errors',
+         'warnings']
         """
         return {
             "held": list(self.held),
@@ -344,6 +471,9 @@ class Identification:
             "message": self.message,
             "evaluations": self.evaluations,
             "L_fx": self.L_fx,
+            "delay_samples": self.delay_samples,
+            "fit": None if self.fit is None else self.fit.to_dict(),
+            "warnings": list(self.warnings),
         }
 
 
@@ -357,9 +487,12 @@ class _Problem:
         names: tuple[str, ...],
         l_fx: float,
         progress: ProgressCallback | None,
+        delay_samples: float = 0.0,
     ) -> None:
+        self.frf = frf
         self.known = known
         self.names = names
+        self.delay_samples = delay_samples
         self.frequency_hz = np.asarray(frf.frequency_hz, dtype=float)
         self.sample_rate_hz = frf.sample_rate_hz
         self.l_fx = l_fx
@@ -373,15 +506,28 @@ class _Problem:
         self.best_cost = math.inf
 
     def parameters(self, x: FloatArray) -> StageParameters:
-        changes = {n: _from_x(n, float(v)) for n, v in zip(self.names, x, strict=True)}
+        changes = {n: _from_x(n, float(v)) for n, v in zip(self.names, x, strict=True)
+                   if n != DELAY}
         return self.known.replace(**changes)
 
-    def model(self, params: StageParameters) -> ComplexArray:
-        """The model FRF ``[output, input, line]`` of a stage at the measured height."""
+    def delay(self, x: FloatArray) -> float:
+        """The delay of a trial point, samples: fitted, or the known one."""
+        return float(x[self.names.index(DELAY)]) if DELAY in self.names else self.delay_samples
+
+    def model(self, params: StageParameters, delay: float = 0.0) -> ComplexArray:
+        """The model FRF ``[output, input, line]`` of a stage at the measured height.
+
+        The zero-order-hold plant at the FRF's sample rate, with ``delay`` samples from
+        the commands to the sensors (``e^{−jω d T}``); the continuous plant without one.
+        """
         if self.sample_rate_hz is None:
             g = response_for_heights(params, [self.l_fx], self.frequency_hz)[0]
             return np.asarray(g, dtype=complex)
-        return sampled_model_frf(params, self.drive, self.frequency_hz, self.sample_rate_hz)
+        held = sampled_model_frf(params, self.drive, self.frequency_hz, self.sample_rate_hz)
+        if delay == 0.0:
+            return held
+        turn = np.exp(-2j * np.pi * self.frequency_hz * delay / self.sample_rate_hz)
+        return np.asarray(held * turn, dtype=complex)
 
     def log_error(self, x: FloatArray) -> ComplexArray | None:
         """``log(G_model / G_meas)`` (zero where unusable), or None for an invalid trial."""
@@ -390,7 +536,7 @@ class _Problem:
         except (InputError, OverflowError):
             return None
         with np.errstate(all="ignore"):
-            g = self.model(params)
+            g = self.model(params, self.delay(x))
             err = np.log(g / self.measured)
         if not np.all(np.isfinite(err[self.usable])):
             return None
@@ -435,6 +581,9 @@ def _standard_errors(
     out = {}
     for name, v in zip(names, var_x, strict=True):
         sx = math.sqrt(float(v))
+        if name == DELAY:
+            out[name] = sx
+            continue
         value = getattr(params, name)
         out[name] = abs(value) * sx if name in LOG_PARAMETERS else HEIGHT_UNIT_M * sx
     return out
@@ -592,6 +741,9 @@ def identify(
     L_fx: float | None = None,
     start: StageParameters | None = None,
     progress: ProgressCallback | None = None,
+    *,
+    delay_samples: float | None = None,
+    source: str | None = None,
 ) -> Identification:
     """Fit the physical stage parameters to a measured 2×2 FRF.
 
@@ -624,6 +776,12 @@ def identify(
         Called as ``progress(evaluations, cost)`` every
         :data:`PROGRESS_EVERY` model evaluations, with the best cost
         ``½ Σ e²`` of the current pass so far.
+    delay_samples : float, optional
+        The target's delay from its logged commands to its sensors, samples of the FRF's
+        sample rate; default the FRF's own ``delay_samples``, else 0. With ``"delay"`` in
+        the fit set it is the start of the fitted delay.
+    source : str, optional
+        The FRF's file name, for messages.
 
     Returns
     -------
@@ -640,7 +798,10 @@ def identify(
         ``L_g2``, ``J_y``), a start value that cannot be fitted (a positive
         quantity that is not, a height beyond ±1 m), start values that with
         the known ones are not a valid stage, or too few lines for the
-        parameters.
+        parameters; logged forces that put the virtual point elsewhere than
+        ``L_fx`` or that show a hybrid running
+        (:func:`~stagedecouple.experiment.fit_checks.check_height`); an output a
+        power of 10³ off the model (a unit, :func:`~stagedecouple.experiment.fit_checks.check_units`).
 
     Examples
     --------
@@ -672,20 +833,31 @@ def identify(
     if isinstance(height, bool) or not math.isfinite(height):
         raise InputError(f"L_fx must be a finite height in m, got {height!r}")
     height = float(height)
+    delay = frf.delay_samples if delay_samples is None else delay_samples
+    delay = 0.0 if delay is None else float(delay)
+    if not (math.isfinite(delay) and delay >= 0.0):
+        raise InputError(f"delay_samples must be a number >= 0 (samples), got {delay!r}")
+    if frf.sample_rate_hz is None and (DELAY in names or delay != 0.0):
+        raise InputError("a delay (delay_samples, or 'delay' in the fit set) needs the FRF's "
+                         "sample_rate_hz: it counts samples of the loop")
+    where = source or "the FRF"
+    check_height(frf, known, height, where)
     held: tuple[str, ...] = ()
     note = ""
     if frf.entries != ENTRIES:
-        analysis = determinable(frf, known, names, height, start)
+        stage_names = tuple(n for n in names if n != DELAY)
+        analysis = determinable(frf, known, stage_names, height, start)
         if not analysis.fitted:
             raise InputError(f"the FRF holds only {', '.join(frf.entries)}, which determines "
                              f"none of {', '.join(names)}")
-        names, held = analysis.fitted, analysis.held
+        names = (*analysis.fitted, *((DELAY,) if DELAY in names else ()))
+        held = analysis.held
         note = analysis.describe(known)
-    x0 = _start_vector(names, start if start is not None else known)
+    x0 = _start_vector(names, start if start is not None else known, delay)
     bounds = _bounds(names, x0)
-    problem = _Problem(frf, known, names, height, progress)
+    problem = _Problem(frf, known, names, height, progress, delay)
     try:
-        problem.parameters(x0)
+        start_stage = problem.parameters(x0)
     except InputError as err:
         raise InputError(f"the start of the fit is not a valid stage: {err}") from None
     m = 2 * int(np.count_nonzero(problem.usable))
@@ -694,15 +866,22 @@ def identify(
             f"the FRF has {m} usable real residuals (2 per entry and line) for "
             f"{len(names)} fitted parameters; it needs more lines"
         )
+    check_units(problem.measured, problem.model(start_stage, problem.delay(x0)),
+                problem.usable, where)
 
-    base = _coherence_variance(frf)
-    problem.weights = _weights(base, problem.usable)
-    sol = problem.solve(x0, bounds)
-    if frf.coherence is not None and sol.status > 0:
-        pass1_error = problem.log_error(sol.x)
-        if pass1_error is not None:
-            problem.weights = _weights(_calibrated_variance(base, pass1_error), problem.usable)
-            sol = problem.solve(sol.x, bounds)
+    if frf.std is not None:
+        problem.weights = _weights(_std_variance(frf), problem.usable, normalize=False)
+        sol = problem.solve(x0, bounds)
+    else:
+        base = _coherence_variance(frf)
+        problem.weights = _weights(base, problem.usable)
+        sol = problem.solve(x0, bounds)
+        if frf.coherence is not None and sol.status > 0:
+            pass1_error = problem.log_error(sol.x)
+            if pass1_error is not None:
+                problem.weights = _weights(_calibrated_variance(base, pass1_error),
+                                           problem.usable)
+                sol = problem.solve(sol.x, bounds)
 
     params = problem.parameters(sol.x)
     residual = np.asarray(sol.fun, dtype=float)
@@ -715,11 +894,20 @@ def identify(
         brk: float | None = break_frequency_hz(params)
     except InputError:
         brk = None
+    verdict, line_cost = _verdict(frf, problem, sol.x, len(names))
+    warnings = [*frf.warnings]
+    if verdict.consistent is False and line_cost is not None:
+        warnings.extend(_diagnose(problem, sol.x, verdict, line_cost))
+    elif verdict.consistent is None:
+        warnings.append("the FRF carries no standard deviations over at least 3 periods "
+                        "(gij_std columns: `stagedecouple estimate` writes them), so the fit "
+                        "cannot be checked against its noise floor")
+    weights_rms = math.sqrt(float(np.mean(problem.weights**2)))
     return Identification(
         parameters=params,
         fitted=names,
         standard_errors=_standard_errors(names, params, np.asarray(sol.jac), residual),
-        residual=float(np.sqrt(np.mean(residual**2))),
+        residual=float(np.sqrt(np.mean(residual**2))) / weights_rms,
         break_frequency_hz=brk,
         converged=converged,
         message=message,
@@ -727,7 +915,110 @@ def identify(
         L_fx=height,
         held=held,
         note=note,
+        delay_samples=problem.delay(sol.x),
+        fit=verdict,
+        warnings=tuple(warnings),
     )
+
+
+def fitted_response(identification: Identification, frf: FRF) -> ComplexArray:
+    """The identified model at the FRF's lines: what the fit compared with the measurement.
+
+    The zero-order-hold plant at the FRF's sample rate (the continuous one without),
+    driven at the identification's height, with its delay.
+
+    Parameters
+    ----------
+    identification : Identification
+        The result of :func:`identify` on ``frf``.
+    frf : FRF
+        The measurement.
+
+    Examples
+    --------
+    >>> from stagedecouple.experiment.measurement import MeasurementSettings, measure_frf, noiseless
+    >>> settings = noiseless(MeasurementSettings(f_max_hz=50.0, resolution_hz=5.0, periods=1))
+    >>> frf = measure_frf(StageParameters(), FixedHeight("cor"), settings)
+    >>> ident = identify(frf, known=StageParameters(), fit=["L_g2"])
+    >>> bool(np.max(np.abs(fitted_response(ident, frf) / frf.response - 1.0)) < 1e-3)
+    True
+    """
+    problem = _Problem(frf, identification.parameters, (), identification.L_fx, None,
+                       identification.delay_samples)
+    return problem.model(identification.parameters, identification.delay_samples)
+
+
+def _line_cost(problem: _Problem, x: FloatArray) -> FloatArray:
+    """``Σ_ij |G_model − G_meas|² / σ²`` of each line, with the FRF's own σ (floored)."""
+    frf = problem.frf
+    assert frf.std is not None
+    g = problem.model(problem.parameters(x), problem.delay(x))
+    sigma = np.maximum(np.asarray(frf.std), STD_FLOOR * np.abs(problem.measured))
+    with np.errstate(all="ignore"):
+        squares = np.abs(g - problem.measured) ** 2 / sigma**2
+    return np.asarray(np.where(problem.usable, squares, 0.0).sum(axis=(0, 1)), dtype=float)
+
+
+def _verdict(frf: FRF, problem: _Problem, x: FloatArray, parameters: int
+             ) -> tuple[FitVerdict, FloatArray | None]:
+    """The fit's cost per line against the noise floor, and the cost of each line.
+
+    The cost is ``|G_model − G_meas|²/σ²`` with each line's own σ (not the log error the
+    fit minimizes: at lines of low signal to noise the log of a noisy number is far from
+    normal, while the linear error of an average over periods is); with σ from P periods
+    each term is F(2, 2(P − 1)) distributed, of mean (P − 1)/(P − 2). Fewer than three
+    periods give no verdict.
+    """
+    periods = frf.periods_averaged
+    if frf.std is None or (periods is not None and periods < 3):
+        return FitVerdict(math.nan, None, None), None
+    line_cost = _line_cost(problem, x)
+    lines = line_cost.size
+    cost = float(line_cost.sum()) / lines
+    expected = expected_cost(int(np.count_nonzero(problem.usable)), parameters, periods) / lines
+    return FitVerdict(cost, expected, bool(cost <= CONSISTENT_FACTOR * expected)), line_cost
+
+
+def _diagnose(problem: _Problem, x: FloatArray, verdict: FitVerdict, line_cost: FloatArray
+              ) -> list[str]:
+    """One line for an inconsistent fit, and the likely causes the residual points to."""
+    ratio = verdict.ratio or math.inf
+    out = [f"the fit's cost per line is {ratio:.3g} times what the FRF's noise explains: "
+           f"the model does not describe this measurement, and its parameters are biased"]
+    rate = problem.sample_rate_hz
+    if rate is not None and DELAY not in problem.names:
+        trial = _Problem(problem.frf, problem.known, (*problem.names, DELAY), problem.l_fx,
+                         None, problem.delay_samples)
+        trial.weights = problem.weights
+        x1 = np.append(x, problem.delay_samples)
+        low, high = _bounds(trial.names, x1, delay_low=-2.0)
+        x1 = np.clip(x1, low, high)
+        sol = trial.solve(x1, (low, high))
+        refit = float(_line_cost(trial, sol.x).sum()) / line_cost.size
+        found = float(sol.x[-1])
+        if refit * DIAGNOSIS_GAIN <= verdict.cost_per_line and abs(
+                found - problem.delay_samples) > 0.05:
+            extra = found - problem.delay_samples
+            fraction = abs(extra - round(extra)) > 0.2
+            cause = ("a hold shorter than the FRF's sample time: the loop ran faster than it "
+                     "logged (give '# loop_rate_hz')" if extra < 0 and fraction else
+                     "the delay given is too large" if extra < 0 else
+                     "a fraction of a sample also comes from a loop faster than its log "
+                     "('# loop_rate_hz')" if fraction else
+                     "an I/O delay of the target")
+            out.append(
+                f"the phase misfit grows with frequency like {abs(extra):.2f} samples "
+                f"({1e6 * abs(extra) / rate:.0f} us) {'more' if extra > 0 else 'less'} delay "
+                f"between the logged commands and the sensors than the model has (fitting it "
+                f"lowers the cost {verdict.cost_per_line / refit:.3g} times): {cause}; give "
+                f"--delay-samples {max(found, 0.0):.3g} or fit it (--fit ...,delay)")
+            return out
+    band = misfit_band(problem.frequency_hz, line_cost,
+                       verdict.expected_cost_per_line or 0.0)
+    if band is not None:
+        out.append(f"{100 * band[2]:.0f} % of the excess misfit sits at {band[0]:g}-{band[1]:g} "
+                   f"Hz: a resonance or another dynamic the 2-DOF model lacks there?")
+    return out
 
 
 @dataclass(frozen=True)
