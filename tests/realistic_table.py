@@ -183,7 +183,7 @@ def table(results: list[dict[str, Any]], reference: float) -> str:
     head = (f"{'log':34} {'identify':22} {'worst rel. error':>22} {'L_g2 err':>10} "
             f"{'peak theta err (urad)':>22}")
     lines = [head, "-" * len(head)]
-    notes = []
+    notes: list[str] = []
     for r in results:
         said = r.get("said", [])
         verdict = ("converged" if r.get("converged") else "NOT converged") if "converged" in r \
@@ -228,8 +228,9 @@ def main(argv: list[str] | None = None) -> int:
             raise SystemExit(f"excitation failed: {first_line(err)}")
         excitation = folder / "excitation" / "excitation.csv"
         records = simulate(clean, read_excitation(excitation))
-        peaks = tuple(max(float(abs(rec[name]).max()) for rec in records)
-                      for name in ("f_x1", "f_x2", "tau_y"))
+        f1, f2, tau = (max(float(abs(rec[name]).max()) for rec in records)
+                       for name in ("f_x1", "f_x2", "tau_y"))
+        peaks = (f1, f2, tau)
         reference = reference_peak(truth_file)
         print(f"excitation: {'2-200 Hz at 2 Hz' if options.quick else 'the default'}; "
               f"identify/tune --stage {start_file.name}; clean peak commands f_x1 "
@@ -240,7 +241,7 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             began = time.perf_counter()
             results.append(run_row(row, folder / f"row{k:02d}", excitation, truth_file,
-                                   start_file, peaks))  # type: ignore[arg-type]
+                                   start_file, peaks))
             print(f"  {row.name}: {time.perf_counter() - began:.1f} s", file=sys.stderr,
                   flush=True)
         print(table(results, reference))

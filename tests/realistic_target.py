@@ -457,7 +457,7 @@ class _Loop:
         dt = 1.0 / t.loop_rate_hz
         a, b, _ = plant_state_space(t.stage, t.flexible)
         self.ad, self.bd = zoh(a, b, dt)
-        self.n = self.ad.shape[0]
+        self.n = int(self.ad.shape[0])
         self.L_m = t.stage["L_m"]
         m, _, _ = stage_matrices(rigid_equivalent(t.stage, t.flexible))
         self.cx = axis_controller(float(m[0, 0]), t.bandwidth_hz, t.loop_rate_hz)
