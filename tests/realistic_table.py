@@ -8,7 +8,8 @@ excitation of ``stagedecouple excitation`` on the unseen stage and writes a log;
 process, ``stagedecouple estimate --log``, ``identify --frf --stage true.toml --json``,
 ``tune --frf --out tuned.toml`` and ``step --stage tuned.toml --plant true.toml --json``. The
 table says what identify said (converged, its note and warnings), the worst relative error of
-the fitted parameters against the truth, the error of L_g2, and the peak θ_y error of the
+the fitted parameters against the truth, the error of L_g2, identify's residual (the
+typical weighted log error of the fit), and the peak θ_y error of the
 tuned design on the true plant next to that of the hybrid tuned on the truth
 (``tune(StageParameters)``'s cutoff, ``step --stage true.toml --drive hybrid``).
 
@@ -113,10 +114,9 @@ def warnings(stderr: str) -> list[str]:
             if line.strip() and not line.startswith(("fit:", "wrote "))]
 
 
-def first_line(text: str, width: int = 96) -> str:
+def first_line(text: str) -> str:
     line = text.strip().splitlines()[0] if text.strip() else ""
-    line = line.removeprefix("stagedecouple: error: ")
-    return line if len(line) <= width else line[: width - 3] + "..."
+    return line.removeprefix("stagedecouple: error: ")
 
 
 def run_row(row: Row, folder: Path, excitation: Path, truth_file: Path, start_file: Path,
@@ -143,6 +143,7 @@ def run_row(row: Row, folder: Path, excitation: Path, truth_file: Path, start_fi
         return result
     said = [w for w in (fit.get("note"), *warnings(err)) if w]
     result["converged"] = bool(fit.get("converged"))
+    result["residual"] = float(fit.get("residual", math.nan))
     result["said"] = said
     errors = {k: (v - truth[k]) / abs(truth[k]) for k, v in fit["parameters"].items()
               if k in fit.get("fitted", FITTED)}
@@ -180,8 +181,8 @@ def reference_peak(truth_file: Path) -> float:
 
 
 def table(results: list[dict[str, Any]], reference: float) -> str:
-    head = (f"{'log':34} {'identify':22} {'worst rel. error':>22} {'L_g2 err':>10} "
-            f"{'peak theta err (urad)':>22}")
+    head = (f"{'log':32} {'identify':14} {'residual':>9} {'worst rel. error':>17} "
+            f"{'L_g2 err':>9} {'peak theta err (urad)':>21}")
     lines = [head, "-" * len(head)]
     notes: list[str] = []
     for r in results:
@@ -191,15 +192,17 @@ def table(results: list[dict[str, Any]], reference: float) -> str:
         if said:
             verdict += f" [{len(notes) + 1}]"
             notes.extend(said)
-        worst = f"{r['worst'][0]} {r['worst'][1]:+.2e}" if "worst" in r else "-"
-        lg = f"{r['L_g2']:+.2e}" if "L_g2" in r and math.isfinite(r["L_g2"]) else "-"
+        worst = f"{r['worst'][0]} {r['worst'][1]:+.1e}" if "worst" in r else "-"
+        lg = f"{r['L_g2']:+.1e}" if "L_g2" in r and math.isfinite(r["L_g2"]) else "-"
+        residual = f"{r['residual']:.1e}" if "residual" in r else "-"
         peak = r.get("peak_urad")
         shown = "-" if peak is None else ("unstable" if not math.isfinite(peak)
                                           else f"{peak:.3f} vs {reference:.3f}")
-        lines.append(f"{r['row'][:34]:34} {verdict:22} {worst:>22} {lg:>10} {shown:>22}")
+        lines.append(f"{r['row'][:32]:32} {verdict:14} {residual:>9} {worst:>17} {lg:>9} "
+                     f"{shown:>21}")
         if "stopped" in r:
             lines.append(f"{'':4}stopped at {r['stopped']}")
-    lines.extend(f"[{k}] {first_line(text, 200)}" for k, text in enumerate(notes, start=1))
+    lines.extend(f"[{k}] {first_line(text)}" for k, text in enumerate(notes, start=1))
     return "\n".join(lines)
 
 
