@@ -10,27 +10,47 @@ import typer
 
 from stagedecouple import _checks
 from stagedecouple.cli.common import (
+    CutoffOption,
+    DelaySamplesOption,
+    DriveOption,
+    FilterOrderOption,
     ForceOption,
+    FormOption,
+    HighOption,
     JsonOption,
+    LfxOption,
+    LowOption,
+    NominalModelOption,
+    PoleHzOption,
     SampleRateOption,
     SeedOption,
     StageOption,
     _checked,
     _design,
+    _design_drive,
+    _loop_settings,
     _print_json,
     _save_into,
     _table_format,
+    _text,
     app,
 )
 from stagedecouple.cli.experiment import (
     FMaxOption,
     FMinOption,
     ForceRmsOption,
+    LinesOption,
     LogLinesOption,
+    MaxForceOption,
+    MaxThetaOption,
+    MaxTorqueOption,
+    MaxXOption,
     PeriodsOption,
+    PhasesOption,
     ResolutionOption,
     TorqueRmsOption,
     _check_measured_lfx,
+    _excitation_summary,
     _measurement_settings,
 )
 from stagedecouple.errors import InputError
@@ -47,9 +67,25 @@ def excitation(
     f_max: FMaxOption = 1000.0,
     resolution: ResolutionOption = 1.0,
     log_lines: LogLinesOption = False,
-    force_rms: ForceRmsOption = 1.0,
-    torque_rms: TorqueRmsOption = 1.0,
+    lines: LinesOption = "all",
+    phases: PhasesOption = "low-crest",
+    force_rms: ForceRmsOption = None,
+    torque_rms: TorqueRmsOption = None,
+    max_force: MaxForceOption = None,
+    max_torque: MaxTorqueOption = None,
+    max_x: MaxXOption = None,
+    max_theta: MaxThetaOption = None,
+    drive: DriveOption = None,
+    lfx: LfxOption = None,
+    cutoff: CutoffOption = None,
+    low: LowOption = None,
+    high: HighOption = None,
+    form: FormOption = None,
+    filter_order: FilterOrderOption = None,
+    pole_hz: PoleHzOption = None,
     sample_rate: SampleRateOption = None,
+    nominal_model: NominalModelOption = None,
+    delay_samples: DelaySamplesOption = None,
     as_json: JsonOption = False,
     force: ForceOption = False,
 ) -> None:
@@ -59,25 +95,37 @@ def excitation(
     transient period and the averaged ones, at the sample rate (--sample-rate, else the
     stage file's [loop], else 10 kHz). The folder gets excitation.csv
     (time_s,experiment,r_fx,r_tau), excitation.mat (the same columns) and
-    excitation.toml (lines, phases, amplitudes, RMS, seeds, periods, sample rate). With
-    the same options, the signals are bit for bit those `measure` adds. The target logs
-    the records `estimate --log` reads.
+    excitation.toml (lines, detection lines, phases, amplitudes, RMS, crest factors,
+    seeds, periods, sample rate; the sizing). --max-force, --max-torque, --max-x and
+    --max-theta size each experiment's RMS to the largest for which the stage file's
+    model, under the drive (--drive, --lfx, or [drive]) and loop the target runs,
+    predicts peaks within them; a --force-rms or --torque-rms given is checked against
+    them instead. With the same options, the signals are bit for bit those `measure`
+    adds. The target logs the records `estimate --log` reads.
 
     Example:
 
     \b
       stagedecouple excitation --out excitation --periods 8
+      stagedecouple excitation --out sized --drive hybrid --max-force 5 --lines odd-odd
     """
     from stagedecouple.experiment.program import write_excitation
     from stagedecouple.io.atomic import check_output_folder
 
     design = _design(stage)
-    settings = _measurement_settings(design, sample_rate, f_min, f_max, resolution, log_lines,
-                                     periods, seed, force_rms, torque_rms)
+    limits = (max_force, max_torque, max_x, max_theta)
+    given = any(value is not None for value in (drive, lfx, cutoff, low, high, form,
+                                                 filter_order))
+    d = (_design_drive(design, drive, lfx, cutoff, form, filter_order, low, high)
+         if given or design.drive is not None else None)
+    loop = _loop_settings(design, pole_hz, sample_rate, False, nominal_model, delay_samples)
+    settings, sizing = _measurement_settings(
+        design, sample_rate, f_min, f_max, resolution, log_lines, periods, seed, force_rms,
+        torque_rms, lines=lines, phases=phases, limits=limits, drive=d, loop=loop)
     check_output_folder(out, force)
-    written = _save_into(out, force, lambda folder: write_excitation(settings, folder))
+    written = _save_into(out, force, lambda folder: write_excitation(settings, folder, sizing))
     first = settings.multisine("f_x")
-    summary = {
+    summary: dict[str, Any] = {
         "out": str(out),
         "files": [str(path) for path in written],
         "sample_rate_hz": settings.sample_rate_hz,
@@ -87,16 +135,22 @@ def excitation(
         "lines": int(first.lines.size),
         "f_min_hz": float(first.frequencies_hz[0]),
         "f_max_hz": float(first.frequencies_hz[-1]),
+        "detection_lines": int(first.detection_lines.size),
+        "drive_label": None if sizing is None or d is None else d.label,
+        **_excitation_summary(settings, sizing),
     }
     if as_json:
         _print_json(summary)
-    else:
-        for path in written:
-            typer.echo(f"wrote {path}", err=True)
-        typer.echo(f"2 experiments of {settings.total_periods} periods of "
-                   f"{first.samples_per_period} samples at {settings.sample_rate_hz:g} Hz, "
-                   f"{first.lines.size} lines {summary['f_min_hz']:g}-{summary['f_max_hz']:g} Hz; "
-                   f"skip {settings.transient_periods} period(s) when estimating", err=True)
+        return
+    for path in written:
+        typer.echo(f"wrote {path}", err=True)
+    typer.echo(f"2 experiments of {settings.total_periods} periods of "
+               f"{first.samples_per_period} samples at {settings.sample_rate_hz:g} Hz, "
+               f"{first.lines.size} lines {summary['f_min_hz']:g}-{summary['f_max_hz']:g} Hz; "
+               f"skip {settings.transient_periods} period(s) when estimating", err=True)
+    for key in ("lines", "detection_lines", "line_set", "phases", "rms", "crest_factor",
+                "limited_by", "drive_label", "predicted_peaks"):
+        typer.echo(f"{key:<16} {_text(summary[key])}")
 
 
 def _skip_count(option: str, value: Any) -> int:

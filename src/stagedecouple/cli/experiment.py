@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import typer
 
@@ -11,9 +11,11 @@ from stagedecouple import _checks
 from stagedecouple.errors import InputError
 
 if TYPE_CHECKING:  # imported lazily by the commands that use them
+    from stagedecouple.drive.drives import Drive
     from stagedecouple.experiment.identify import Identification
     from stagedecouple.experiment.measurement import MeasurementSettings
-    from stagedecouple.loop.design_file import Design
+    from stagedecouple.experiment.program import ExcitationSizing
+    from stagedecouple.loop.design_file import Design, LoopSettings
 
 from stagedecouple.cli.common import (
     CLI_DRIVE_OPTIONS,
@@ -72,26 +74,83 @@ LogLinesOption = Annotated[
     bool, typer.Option("--log-lines", help="Quasi-logarithmic line spacing.")
 ]
 ForceRmsOption = Annotated[
-    float, typer.Option("--force-rms", metavar="NEWTONS", help="RMS of the multisine on f_x*, N.",
-                        callback=_checked("--force-rms", _checks.positive))
+    float | None,
+    typer.Option("--force-rms", metavar="NEWTONS",
+                 help="RMS of the multisine on f_x*, N; default 1, or with --max-* the largest "
+                      "they allow (a given RMS is checked against them).",
+                 callback=_checked("--force-rms", _checks.positive))
 ]
 TorqueRmsOption = Annotated[
-    float, typer.Option("--torque-rms", metavar="NM",
-                        help="RMS of the multisine on τ_y*, N·m.",
-                        callback=_checked("--torque-rms", _checks.positive))
+    float | None,
+    typer.Option("--torque-rms", metavar="NM",
+                 help="RMS of the multisine on τ_y*, N·m; default 1, or with --max-* the "
+                      "largest they allow (a given RMS is checked against them).",
+                 callback=_checked("--torque-rms", _checks.positive))
+]
+MaxForceOption = Annotated[
+    float | None,
+    typer.Option("--max-force", metavar="NEWTONS",
+                 help="Size the excitation: peak |f_x1| and |f_x2| (each x motor) the model "
+                      "may predict in either experiment, N.",
+                 callback=_checked("--max-force", _checks.positive))
+]
+MaxTorqueOption = Annotated[
+    float | None,
+    typer.Option("--max-torque", metavar="NM",
+                 help="Size the excitation: peak |τ_y| the model may predict, N·m.",
+                 callback=_checked("--max-torque", _checks.positive))
+]
+MaxXOption = Annotated[
+    float | None,
+    typer.Option("--max-x", metavar="METRES",
+                 help="Size the excitation: peak |x_m| the model may predict, m.",
+                 callback=_checked("--max-x", _checks.positive))
+]
+MaxThetaOption = Annotated[
+    float | None,
+    typer.Option("--max-theta", metavar="RAD",
+                 help="Size the excitation: peak |θ_y| the model may predict, rad.",
+                 callback=_checked("--max-theta", _checks.positive))
+]
+LineSetName = Literal["all", "odd", "odd-odd"]
+"""The values of ``--lines``: :data:`stagedecouple.experiment.excitation.LineSet`, written here
+so that the options import no numpy (tests/test_excitation_sizing.py checks they agree)."""
+PhasesName = Literal["low-crest", "random", "schroeder"]
+"""The values of ``--phases``: :data:`stagedecouple.experiment.excitation.Phases`."""
+LinesOption = Annotated[
+    LineSetName,
+    typer.Option("--lines", metavar="all|odd|odd-odd",
+                 help="Lines excited: every one; the odd ones (even lines free); or k = 4m+1 "
+                      "(even and 4m+3 lines free, to detect nonlinear distortion)."),
+]
+PhasesOption = Annotated[
+    PhasesName,
+    typer.Option("--phases", metavar="low-crest|random|schroeder",
+                 help="Multisine phases: crest factor minimized (Schroeder's, then clipping "
+                      "iterations), random (--seed), or Schroeder's."),
 ]
 _SETTING_OPTIONS = {"f_min_hz": "--f-min", "f_max_hz": "--f-max", "resolution_hz": "--resolution",
                     "sample_rate_hz": "--sample-rate"}
+_LIMIT_OPTIONS = {"f_x1": ("--max-force", "N"), "f_x2": ("--max-force", "N"),
+                  "tau_y": ("--max-torque", "N m"), "x_m": ("--max-x", "m"),
+                  "theta_y": ("--max-theta", "rad")}
+"""The option limiting each signal, and the signal's unit."""
 
 
 def _measurement_settings(
     design: Design, sample_rate: float | None, f_min: float, f_max: float, resolution: float,
-    log_lines: bool, periods: int, seed: int, force_rms: float, torque_rms: float,
-    noise_x_m: float = 0.0, noise_theta_rad: float = 0.0,
-) -> MeasurementSettings:
+    log_lines: bool, periods: int, seed: int, force_rms: float | None, torque_rms: float | None,
+    noise_x_m: float = 0.0, noise_theta_rad: float = 0.0, *, lines: str = "all",
+    phases: str = "low-crest", limits: tuple[float | None, ...] = (None, None, None, None),
+    drive: Drive | None = None, loop: LoopSettings | None = None,
+) -> tuple[MeasurementSettings, ExcitationSizing | None]:
     """The experiment the options describe, at the stage file's ``[loop]`` rate unless given.
 
-    ``measure`` and ``excitation`` build it alike, so the signals are the same.
+    ``measure`` and ``excitation`` build it alike, so the signals are the same. With
+    ``limits`` (--max-force, --max-torque, --max-x, --max-theta) the RMS of each
+    experiment is sized on the stage file's model under ``drive`` and ``loop``: an RMS
+    not given is the largest the limits allow, a given one must keep them (else one
+    line naming both options). Returns the settings and the sizing (None without limits).
     """
     from stagedecouple.experiment.measurement import MeasurementSettings
 
@@ -105,18 +164,82 @@ def _measurement_settings(
     _checks.memory(f"an experiment of --periods {periods} at --resolution {resolution:g} Hz "
                    f"and --sample-rate {rate:g} Hz", 8.0 * 16 * (periods + 1) * rate / resolution)
     try:
-        return MeasurementSettings(
+        settings = MeasurementSettings(
             f_min_hz=f_min, f_max_hz=f_max, resolution_hz=resolution,
             sample_rate_hz=rate,
-            force_rms=force_rms, torque_rms=torque_rms,
+            force_rms=1.0 if force_rms is None else force_rms,
+            torque_rms=1.0 if torque_rms is None else torque_rms,
             spacing="log" if log_lines else "linear", periods=periods,
             noise_x_m=noise_x_m, noise_theta_rad=noise_theta_rad, seed=seed,
+            line_set=lines, phases=phases,  # type: ignore[arg-type]
         )
     except InputError as err:
         message = str(err)
         for name, option in _SETTING_OPTIONS.items():
             message = message.replace(name, option)
+        message = message.replace("line_set", "--lines")
         raise InputError(message) from None
+    if all(limit is None for limit in limits):
+        return settings, None
+    return _sized(settings, design, force_rms, torque_rms, limits, drive, loop)
+
+
+def _sized(
+    settings: MeasurementSettings, design: Design, force_rms: float | None,
+    torque_rms: float | None, limits: tuple[float | None, ...], drive: Drive | None,
+    loop: LoopSettings | None,
+) -> tuple[MeasurementSettings, ExcitationSizing]:
+    """The settings with each RMS sized (or checked) against the limits on the model's loop."""
+    from dataclasses import replace
+
+    from stagedecouple.experiment.program import ExcitationLimits, size_excitation
+    from stagedecouple.loop.closed import closed_loop
+
+    if drive is None or loop is None:
+        raise InputError("--max-force, --max-torque, --max-x and --max-theta size the "
+                         "excitation on the loop the target runs: give --drive or --lfx (or "
+                         "a stage file with a [drive] table)")
+    bounds = ExcitationLimits(*limits)
+    model = closed_loop(design.stage, drive, pole_hz=loop.pole_hz,
+                        sample_rate_hz=settings.sample_rate_hz,
+                        nominal_model=loop.nominal_model, delay_samples=loop.delay_samples)
+    _exit_if_unstable(model, "size the excitation")
+    sizing = size_excitation(design.stage, drive, settings, bounds, pole_hz=loop.pole_hz,
+                             nominal_model=loop.nominal_model,
+                             delay_samples=loop.delay_samples)
+    chosen = []
+    for j, (given, option, unit) in enumerate(((force_rms, "--force-rms", "N"),
+                                               (torque_rms, "--torque-rms", "N m"))):
+        allowed = sizing.rms[j]
+        if given is not None and given > allowed:
+            name = sizing.limited_by[j]
+            limit_option, limit_unit = _LIMIT_OPTIONS[name]
+            raise InputError(
+                f"{option} {given:g} makes a peak |{name}| of "
+                f"{sizing.peaks(j + 1, given)[name]:.4g} {limit_unit} in the model, above "
+                f"{limit_option} {bounds.by_signal()[name]:g}; at most {allowed:.4g} {unit} "
+                f"RMS (leave out {option} to size it)")
+        chosen.append(allowed if given is None else given)
+    return replace(settings, force_rms=chosen[0], torque_rms=chosen[1]), sizing
+
+
+def _excitation_summary(settings: MeasurementSettings,
+                        sizing: ExcitationSizing | None) -> dict[str, Any]:
+    """The excitation's figures for ``--json`` and the tables: per experiment (``r_fx``,
+    ``r_tau``) the RMS, crest factor, and with a sizing the limiting signal and the peaks the
+    model predicts."""
+    rms = {"r_fx": settings.force_rms, "r_tau": settings.torque_rms}
+    data: dict[str, Any] = {
+        "phases": settings.phases, "line_set": settings.line_set, "rms": rms,
+        "crest_factor": {column: settings.multisine(channel).crest_factor  # type: ignore[arg-type]
+                         for column, channel in (("r_fx", "f_x"), ("r_tau", "tau_y"))},
+        "limited_by": None, "predicted_peaks": None,
+    }
+    if sizing is not None:
+        data["limited_by"] = {"r_fx": sizing.limited_by[0], "r_tau": sizing.limited_by[1]}
+        data["predicted_peaks"] = {column: sizing.peaks(j, rms[column])
+                                   for j, column in ((1, "r_fx"), (2, "r_tau"))}
+    return data
 
 
 @app.command(short_help="Measure the plant FRF in the virtual closed-loop experiment.")
@@ -156,8 +279,14 @@ def measure(
     f_max: FMaxOption = 1000.0,
     resolution: ResolutionOption = 1.0,
     log_lines: LogLinesOption = False,
-    force_rms: ForceRmsOption = 1.0,
-    torque_rms: TorqueRmsOption = 1.0,
+    lines: LinesOption = "all",
+    phases: PhasesOption = "low-crest",
+    force_rms: ForceRmsOption = None,
+    torque_rms: TorqueRmsOption = None,
+    max_force: MaxForceOption = None,
+    max_torque: MaxTorqueOption = None,
+    max_x: MaxXOption = None,
+    max_theta: MaxThetaOption = None,
     pole_hz: PoleHzOption = None,
     sample_rate: SampleRateOption = None,
     plant: PlantOption = None,
@@ -172,13 +301,15 @@ def measure(
     `estimate --log`. An existing file is replaced only with --force; a device or FIFO
     (/dev/null, a named pipe) is written into, like > FILE in a shell. The experiment
     runs the sampled loop (--sample-rate, default the stage file's [loop], else 10 kHz;
-    there is no --continuous). Exit 1: the closed loop is unstable (nothing is measured).
+    there is no --continuous). The excitation is `excitation`'s, bit for bit with the same
+    options: --max-force, --max-torque, --max-x, --max-theta size its RMS on the stage file's
+    model (not on --plant). Exit 1: the closed loop is unstable (nothing is measured).
 
     Example:
 
     \b
       stagedecouple measure --lfx 0 --f-max 300 --resolution 2 --periods 2 --out frf.csv
-      stagedecouple measure --lfx 0 --f-max 300 --resolution 2 --periods 2 --log-out log.csv
+      stagedecouple measure --lfx 0 --max-force 5 --periods 2 --log-out log.csv
     """
     from stagedecouple.experiment.frf import write_frf
     from stagedecouple.experiment.logs import write_log
@@ -199,9 +330,10 @@ def measure(
         _table_format(out, formats={".csv": "csv"})
     if log_out is not None:
         _table_format(log_out, "--log-out", formats={".csv": "csv", ".mat": "mat"})
-    settings = _measurement_settings(design, loop.sample_rate_hz, f_min, f_max, resolution,
-                                     log_lines, periods, seed, force_rms, torque_rms,
-                                     noise_x_nm * 1e-9, noise_theta_urad * 1e-6)
+    settings, sizing = _measurement_settings(
+        design, loop.sample_rate_hz, f_min, f_max, resolution, log_lines, periods, seed,
+        force_rms, torque_rms, noise_x_nm * 1e-9, noise_theta_urad * 1e-6, lines=lines,
+        phases=phases, limits=(max_force, max_torque, max_x, max_theta), drive=d, loop=loop)
     for path, option in ((out, "--out"), (log_out, "--log-out")):
         if path is not None:
             check_output_file(path, force, option)
@@ -236,6 +368,7 @@ def measure(
         "plant": None if plant is None else str(plant),
         "lowest_coherence": None if coherence is None else {
             "g11": float(coherence[0, 0].min()), "g22": float(coherence[1, 1].min())},
+        **_excitation_summary(settings, sizing),
     }
     if as_json:
         _print_json(data)

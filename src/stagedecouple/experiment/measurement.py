@@ -35,7 +35,7 @@ from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.drive.drives import Drive, FixedHeight, resolve_height
 from stagedecouple.errors import InputError
 from stagedecouple.experiment.estimate import estimate_frf
-from stagedecouple.experiment.excitation import Multisine
+from stagedecouple.experiment.excitation import LineSet, Multisine, Phases
 from stagedecouple.experiment.frf import FRF
 from stagedecouple.experiment.logs import ExperimentLog
 from stagedecouple.loop.closed import (
@@ -64,7 +64,8 @@ class MeasurementSettings:
     force_rms, torque_rms : float
         RMS of the excitation added to f_x* (N) and to τ_y* (N·m).
     spacing, phases : str
-        Multisine line spacing ("linear", "log") and phases ("random", "schroeder").
+        Multisine line spacing ("linear", "log") and phases ("low-crest", the crest
+        factor minimized; "random"; "schroeder").
     periods : int
         Periods averaged.
     transient_periods : int
@@ -73,6 +74,8 @@ class MeasurementSettings:
         RMS white sensor noise on x_m (m) and θ_y (rad); defaults 1 nm, 0.1 µrad.
     seed : int
         Seed of phases and noise: the same settings give the same data.
+    line_set : {"all", "odd", "odd-odd"}
+        The lines excited: all (default), odd, or ``4m + 1`` (detection lines free).
 
     Examples
     --------
@@ -87,12 +90,13 @@ class MeasurementSettings:
     force_rms: float = 1.0
     torque_rms: float = 1.0
     spacing: Literal["linear", "log"] = "linear"
-    phases: Literal["random", "schroeder"] = "random"
+    phases: Phases = "low-crest"
     periods: int = 4
     transient_periods: int = 1
     noise_x_m: float = 1e-9
     noise_theta_rad: float = 0.1e-6
     seed: int = 0
+    line_set: LineSet = "all"
 
     def __post_init__(self) -> None:
         for name in ("periods", "transient_periods"):
@@ -121,7 +125,7 @@ class MeasurementSettings:
             sample_rate_hz=self.sample_rate_hz,
             rms=self.force_rms if channel == "f_x" else self.torque_rms,
             phases=self.phases, spacing=self.spacing,
-            seed=2 * self.seed + (0 if channel == "f_x" else 1),
+            seed=2 * self.seed + (0 if channel == "f_x" else 1), line_set=self.line_set,
         )
 
     @property
