@@ -8,6 +8,7 @@ can be wrong is one line naming the file and the line, column or variable.
 from __future__ import annotations
 
 import json
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -256,3 +257,99 @@ def test_skip_periods(measured: dict[str, Path], tmp_path: Path) -> None:
                          "--out", str(tmp_path / "f.csv"), "--json")
     assert code == 0, err
     assert json.loads(out)["periods_averaged"] == [1, 1]
+
+
+# ------------------------------------------------ excitation sized to the stage (issue 21)
+
+SIZED = ("--f-max", "100", "--resolution", "2", "--periods", "2", "--max-force", "5")
+"""5000 samples a period, 50 lines, sized to 5 N a motor."""
+
+
+def csv_signals(path: Path, skip: int) -> np.ndarray:
+    return np.loadtxt(path, delimiter=",", comments="#", skiprows=skip)
+
+
+def test_a_sized_excitation_is_the_one_measure_adds(tmp_path: Path) -> None:
+    code, stdout, err = run("excitation", *SIZED, "--drive", "hybrid", "--lines", "odd-odd",
+                            "--out", str(tmp_path / "exc"), "--json")
+    assert code == 0, err
+    summary = json.loads(stdout)
+    code, out, err = run("measure", *SIZED, "--drive", "hybrid", "--lines", "odd-odd",
+                         "--log-out", str(tmp_path / "log.csv"), "--json")
+    assert code == 0, err
+    measured = json.loads(out)
+    table = csv_signals(tmp_path / "exc" / "excitation.csv", 5)
+    log = csv_signals(tmp_path / "log.csv", 5)
+    assert np.array_equal(table, log[:, :4])  # bit for bit
+    for key in ("rms", "crest_factor", "limited_by", "predicted_peaks", "line_set"):
+        assert summary[key] == measured[key]
+    # the model's peaks at the sized RMS are the limit; the noisy record's are within noise
+    assert max(summary["predicted_peaks"]["r_fx"][m] for m in ("f_x1", "f_x2")) == (
+        pytest.approx(5.0, rel=1e-9))
+    assert np.abs(log[:, 4:6]).max() == pytest.approx(5.0, rel=1e-2)
+    # the crest factor is that of the signal written; RMS as reported
+    for j, column in ((1, "r_fx"), (2, "r_tau")):
+        signal = table[table[:, 1] == j, 2 if j == 1 else 3][:5000]
+        rms = float(np.sqrt(np.mean(signal**2)))
+        assert rms == pytest.approx(summary["rms"][column], rel=1e-12)
+        assert np.abs(signal).max() / rms == pytest.approx(summary["crest_factor"][column],
+                                                           rel=1e-12)
+    spec = tomllib.loads((tmp_path / "exc" / "excitation.toml").read_text())
+    assert spec["excitation"]["line_set"] == "odd-odd"
+    assert spec["sizing"]["limits"] == {"force_n": 5.0}
+    assert spec["sizing"]["experiment_1"]["limited_by"] == summary["limited_by"]["r_fx"]
+    assert spec["experiment_1"]["crest_factor"] == summary["crest_factor"]["r_fx"]
+    assert all(k % 4 == 1 for k in spec["experiment_1"]["lines"])
+    assert all(k % 2 == 0 for k in spec["detection"]["even_lines"])
+    assert all(k % 4 == 3 for k in spec["detection"]["odd_lines"])
+
+
+def test_a_given_rms_is_checked_against_the_limits(tmp_path: Path) -> None:
+    code, stdout, err = run("excitation", *SIZED, "--lfx", "0", "--out", str(tmp_path / "a"),
+                            "--json")
+    assert code == 0, err
+    allowed = json.loads(stdout)["rms"]
+    below = f"{0.5 * allowed['r_fx']:.6g}"
+    code, stdout, err = run("excitation", *SIZED, "--lfx", "0", "--force-rms", below,
+                            "--out", str(tmp_path / "b"), "--json")
+    assert code == 0, err
+    summary = json.loads(stdout)
+    assert summary["rms"] == {"r_fx": float(below), "r_tau": allowed["r_tau"]}
+    above = f"{1.01 * allowed['r_fx']:.6g}"
+    code, out, err = run("excitation", *SIZED, "--lfx", "0", "--force-rms", above,
+                         "--out", str(tmp_path / "c"))
+    assert_one_line_error(code, out, err, f"--force-rms {above}", "--max-force 5",
+                          f"at most {allowed['r_fx']:.4g} N RMS")
+    code, out, err = run("measure", *SIZED, "--lfx", "0", "--force-rms", above,
+                         "--out", str(tmp_path / "c.csv"))
+    assert_one_line_error(code, out, err, f"--force-rms {above}", "--max-force 5")
+    assert not (tmp_path / "c").exists() and not (tmp_path / "c.csv").exists()
+
+
+def test_sizing_needs_a_drive_and_checks_its_options(tmp_path: Path) -> None:
+    code, out, err = run("excitation", *SIZED, "--out", str(tmp_path / "e"))
+    assert_one_line_error(code, out, err, "--max-force", "--drive or --lfx")
+    for option in ("--max-force", "--max-torque", "--max-x", "--max-theta"):
+        code, out, err = run("excitation", "--lfx", "0", option, "-1", "--out",
+                             str(tmp_path / "e"))
+        assert_one_line_error(code, out, err, option)
+    code, out, err = run("excitation", "--lines", "even", "--out", str(tmp_path / "e"))
+    assert code == 2 and "--lines" in err and "Traceback" not in err
+    assert not (tmp_path / "e").exists()
+
+
+def test_without_limits_the_excitation_is_the_default_one(tmp_path: Path) -> None:
+    """1 N and 1 N·m RMS, every line, the crest factor minimized; --phases random is the
+    excitation of before (seeded random phases)."""
+    code, stdout, err = run("excitation", *BAND, "--out", str(tmp_path / "e"), "--json")
+    assert code == 0, err
+    summary = json.loads(stdout)
+    assert summary["rms"] == {"r_fx": 1.0, "r_tau": 1.0} and summary["limited_by"] is None
+    code, stdout, err = run("excitation", *BAND, "--phases", "random", "--out",
+                            str(tmp_path / "r"), "--json")
+    assert code == 0, err
+    random = json.loads(stdout)
+    assert random["crest_factor"]["r_fx"] > summary["crest_factor"]["r_fx"]
+    table = csv_signals(tmp_path / "r" / "excitation.csv", 5)
+    cfg = MeasurementSettings(f_max_hz=50.0, resolution_hz=5.0, periods=2, phases="random")
+    assert np.array_equal(table[table[:, 1] == 1, 2], cfg.excitations()[0][0])
