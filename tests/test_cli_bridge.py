@@ -353,3 +353,12 @@ def test_without_limits_the_excitation_is_the_default_one(tmp_path: Path) -> Non
     table = csv_signals(tmp_path / "r" / "excitation.csv", 5)
     cfg = MeasurementSettings(f_max_hz=50.0, resolution_hz=5.0, periods=2, phases="random")
     assert np.array_equal(table[table[:, 1] == 1, 2], cfg.excitations()[0][0])
+
+
+def test_sizing_on_an_unstable_loop_is_exit_1(tmp_path: Path) -> None:
+    for command, target in (("excitation", "e"), ("measure", "m.csv")):
+        code, _, err = run(command, *SIZED, "--lfx", "2", "--out", str(tmp_path / target))
+        assert code == 1, (code, err)
+        assert "cannot size the excitation: the closed loop is UNSTABLE" in err
+        assert "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []
