@@ -102,7 +102,13 @@ class ExcitationLimits:
                 positive(name, getattr(self, name))
 
     def by_signal(self) -> dict[str, float]:
-        """The limit of each limited signal, by log signal name."""
+        """The limit of each limited signal, by log signal name.
+
+        Examples
+        --------
+        >>> ExcitationLimits(torque_nm=2.0, theta_rad=1e-3).by_signal()
+        {'tau_y': 2.0, 'theta_y': 0.001}
+        """
         out: dict[str, float] = {}
         for name, signals in LIMITED_SIGNALS.items():
             value = getattr(self, name)
@@ -146,6 +152,13 @@ class ExcitationSizing:
             The experiment.
         rms : float
             Its RMS (N for experiment 1, N·m for experiment 2).
+
+        Examples
+        --------
+        >>> sizing = ExcitationSizing((2.0, 3.0), ("f_x2", "tau_y"),
+        ...                           ({"f_x2": 2.5}, {"tau_y": 1.5}))
+        >>> sizing.peaks(2, 3.0)
+        {'tau_y': 4.5}
         """
         return {name: rms * peak for name, peak in self.peaks_per_rms[experiment - 1].items()}
 
@@ -156,6 +169,14 @@ class ExcitationSizing:
         ----------
         settings : MeasurementSettings
             The measurement to size.
+
+        Examples
+        --------
+        >>> sizing = ExcitationSizing((2.0, 3.0), ("f_x2", "tau_y"),
+        ...                           ({"f_x2": 2.5}, {"tau_y": 1.5}))
+        >>> cfg = sizing.sized(MeasurementSettings())
+        >>> cfg.force_rms, cfg.torque_rms
+        (2.0, 3.0)
         """
         return replace(settings, force_rms=self.rms[0], torque_rms=self.rms[1])
 
