@@ -3,7 +3,9 @@
 The generated C is compiled with the system compiler, loaded with ctypes and
 closed around the project's ZOH plant (the plant the simulation samples); its
 100 µm step must give the peak θ_y error and the motor forces of
-``stagedecouple step --json`` to 1e-9 relative in double and 1e-4 in float.
+``stagedecouple step --json`` to 1e-9 relative in double and 1e-4 in float (whose
+interface is float too). :class:`Compiled` and :func:`closed_loop_run` are the
+harness of tests/test_export_safety.py (limits, anti-windup, faults, init, excitation).
 """
 
 from __future__ import annotations
@@ -12,7 +14,9 @@ import ctypes
 import json
 import shutil
 import subprocess
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -39,7 +43,34 @@ DRIVES: dict[str, Drive] = {
 }
 
 
-def _compile(folder: Path, real: str) -> ctypes.CDLL:
+@dataclass
+class Compiled:
+    """The compiled controller: its library and the type of its interface (SD_REAL)."""
+
+    dll: ctypes.CDLL
+    real: Any  # ctypes.c_double or ctypes.c_float
+
+    def new_state(self) -> Any:
+        """A reset state (a buffer of sd_controller_state_size() bytes)."""
+        state = ctypes.create_string_buffer(self.dll.sd_controller_state_size())
+        self.dll.sd_controller_reset(state)
+        return state
+
+    def init(self, state: Any, x_m: float, theta_y: float, f_x1: float, f_x2: float,
+             tau_y: float) -> None:
+        self.dll.sd_controller_init(state, x_m, theta_y, f_x1, f_x2, tau_y)
+
+    def step(self, state: Any, inputs: Any) -> np.ndarray:
+        """One sample: six inputs in, the three outputs (as numpy) out."""
+        inp, out = (self.real * 6)(*[float(v) for v in inputs]), (self.real * 3)()
+        self.dll.sd_controller_step(state, inp, out)
+        return np.array(out[:])
+
+    def fault(self, state: Any) -> int:
+        return int(self.dll.sd_controller_fault(state))
+
+
+def _compile(folder: Path, real: str) -> Compiled:
     assert CC is not None
     lib = folder / f"controller_{real}.so"
     subprocess.run([CC, "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2",
@@ -47,34 +78,60 @@ def _compile(folder: Path, real: str) -> ctypes.CDLL:
                     str(folder / "stagedecouple_controller.c")], check=True,
                    capture_output=True)
     dll = ctypes.CDLL(str(lib))
+    t = ctypes.c_float if real == "float" else ctypes.c_double
     dll.sd_controller_state_size.restype = ctypes.c_size_t
     dll.sd_controller_reset.argtypes = [ctypes.c_void_p]
-    dll.sd_controller_step.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_double),
-                                       ctypes.POINTER(ctypes.c_double)]
-    return dll
+    dll.sd_controller_init.argtypes = [ctypes.c_void_p, t, t, t, t, t]
+    dll.sd_controller_step.argtypes = [ctypes.c_void_p, ctypes.POINTER(t), ctypes.POINTER(t)]
+    dll.sd_controller_fault.argtypes = [ctypes.c_void_p]
+    dll.sd_controller_fault.restype = ctypes.c_uint
+    return Compiled(dll, t)
 
 
-def _c_step(dll: ctypes.CDLL, params: StageParameters, rate: float, delay: int,
-            step_m: float = 100e-6, duration_s: float = 0.4) -> dict[str, float]:
-    """The step test with the compiled controller, the ZOH plant and a delay of ``delay``."""
+@dataclass
+class Run:
+    """A closed-loop run: measured outputs ``y`` (n, 2; m, rad), plant inputs ``u`` (n, 3)."""
+
+    y: np.ndarray
+    u: np.ndarray
+    x: np.ndarray  # the plant's state after the last sample
+
+
+def closed_loop_run(lib: Compiled, params: StageParameters, rate: float, n: int, *,
+                    reference: Any = (0.0, 0.0), delay: int = 0, state: Any = None,
+                    x0: Any = None, sensor: Any = None, excitation: Any = None) -> Run:
+    """``n`` samples of the compiled controller around the ZOH plant.
+
+    ``reference`` (x_ref, θ_ref), constant or (n, 2); ``sensor`` (n, 2) added to what
+    the controller reads (a glitch, a NaN); ``excitation`` (n, 2) r_fx, r_τ; ``state``
+    a controller state to go on with, ``x0`` the plant's state (at rest by default).
+    """
     plant = zoh(plant_state_space(params), 1.0 / rate)
-    state = ctypes.create_string_buffer(dll.sd_controller_state_size())
-    dll.sd_controller_reset(state)
-    inp, out = (ctypes.c_double * 4)(), (ctypes.c_double * 3)()
-    x = np.zeros(plant.n_states)
+    state = lib.new_state() if state is None else state
+    ref = np.broadcast_to(np.asarray(reference, dtype=float), (n, 2))
+    extra = np.zeros((n, 2)) if sensor is None else np.asarray(sensor, dtype=float)
+    r = np.zeros((n, 2)) if excitation is None else np.asarray(excitation, dtype=float)
+    x = np.zeros(plant.n_states) if x0 is None else np.array(x0, dtype=float)
     queue = [np.zeros(3)] * delay
-    n = round(duration_s * rate) + 1
-    theta, forces = np.empty(n), np.empty((n, 3))
+    ys, us = np.empty((n, 2)), np.empty((n, 3))
     for k in range(n):
         y = plant.C @ x
-        inp[:] = [step_m, 0.0, float(y[0]), float(y[1])]
-        dll.sd_controller_step(state, inp, out)
-        queue.append(np.array(out[:]))
+        measured = y + extra[k]
+        queue.append(lib.step(state, (ref[k, 0], ref[k, 1], measured[0], measured[1],
+                                      r[k, 0], r[k, 1])))
         u = queue.pop(0)
-        theta[k], forces[k] = y[1], u
+        ys[k], us[k] = y, u
         x = plant.A @ x + plant.B @ u
-    peak = np.max(np.abs(forces), axis=0)
-    return {"theta": float(np.max(np.abs(theta))) * 1e6, "f_x1": float(peak[0]),
+    return Run(ys, us, x)
+
+
+def _c_step(lib: Compiled, params: StageParameters, rate: float, delay: int,
+            step_m: float = 100e-6, duration_s: float = 0.4) -> dict[str, float]:
+    """The step test with the compiled controller, the ZOH plant and a delay of ``delay``."""
+    run_ = closed_loop_run(lib, params, rate, round(duration_s * rate) + 1,
+                           reference=(step_m, 0.0), delay=delay)
+    peak = np.max(np.abs(run_.u), axis=0)
+    return {"theta": float(np.max(np.abs(run_.y[:, 1]))) * 1e6, "f_x1": float(peak[0]),
             "f_x2": float(peak[1]), "tau_y": float(peak[2])}
 
 
@@ -172,7 +229,9 @@ def test_controller_json_is_self_describing(tmp_path: Path,
     summary = json.loads(out)
     assert summary["drive"]["form"] == "d"    # exported in the one-filter form of Fig. 7(d)
     doc = json.loads((tmp_path / "c" / "controller.json").read_text())
-    assert [i["name"] for i in doc["inputs"]] == ["x_ref", "theta_ref", "x_m", "theta_y"]
+    assert [i["name"] for i in doc["inputs"]] == ["x_ref", "theta_ref", "x_m", "theta_y",
+                                                  "r_fx", "r_tau"]
+    assert doc["format_version"] == 2 and doc["limits"]["force_max_n"] is None
     assert [o["unit"] for o in doc["outputs"]] == ["N", "N", "N m"]
     assert doc["stage"] == StageParameters().to_dict()
     for f in doc["filters"]:
@@ -181,5 +240,8 @@ def test_controller_json_is_self_describing(tmp_path: Path,
     header = (tmp_path / "c" / "stagedecouple_controller.h").read_text()
     assert "#define SD_SAMPLE_RATE_HZ 10000.0" in header
     source = (tmp_path / "c" / "stagedecouple_controller.c").read_text()
-    assert "malloc" not in source and "static SD_REAL sd_" in source  # the one helper
-    assert "static SD_REAL " not in source.replace("static SD_REAL sd_cascade", "")
+    assert "malloc" not in source
+    # no global state: every file-scope static is a const table or a function
+    statics = [line for line in source.splitlines() if line.startswith("static ")]
+    assert statics and all(line.startswith("static const ") or line.endswith(")")
+                           for line in statics), statics

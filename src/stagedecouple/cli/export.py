@@ -7,6 +7,7 @@ from typing import Annotated, Any
 
 import typer
 
+from stagedecouple import _checks
 from stagedecouple.cli.common import (
     CutoffOption,
     DelaySamplesOption,
@@ -23,6 +24,7 @@ from stagedecouple.cli.common import (
     SampleRateOption,
     StageOption,
     _check_out_folder,
+    _checked,
     _design,
     _design_drive,
     _loop_settings,
@@ -31,6 +33,25 @@ from stagedecouple.cli.common import (
     _save_into,
     app,
 )
+
+
+def _limit(option: str, value: Any) -> float:
+    return _checks.positive(option, value, largest=1e30)
+
+
+ForceLimitOption = Annotated[
+    float | None,
+    typer.Option("--force-limit", metavar="N", callback=_checked("--force-limit", _limit),
+                 help="Largest force of each x motor, N: f_x* is scaled before the split so "
+                      "that both stay within it (anti-windup on c1). Overrides the stage "
+                      "file's [limits] force_max_n."),
+]
+TorqueLimitOption = Annotated[
+    float | None,
+    typer.Option("--torque-limit", metavar="NM", callback=_checked("--torque-limit", _limit),
+                 help="Largest torque tau_y, N m (anti-windup on c2). Overrides the stage "
+                      "file's [limits] torque_max_nm."),
+]
 
 
 @app.command(name="export",
@@ -50,6 +71,8 @@ def export_command(
     sample_rate: SampleRateOption = None,
     nominal_model: NominalModelOption = None,
     delay_samples: DelaySamplesOption = None,
+    force_limit: ForceLimitOption = None,
+    torque_limit: TorqueLimitOption = None,
     as_json: JsonOption = False,
     force: ForceOption = False,
 ) -> None:
@@ -61,20 +84,28 @@ def export_command(
     (C99, no allocation, no global state; -DSD_REAL=float for a single-precision build).
     A hybrid is written in the one-filter form of Fig. 7(d). The computation delay
     (--delay-samples, [loop] delay_samples) is recorded, not built in: it is the target's.
+    The code takes six inputs (x_ref, theta_ref, x_m, theta_y and the excitations r_fx,
+    r_tau, added before the split), holds its outputs on a sample that is not finite (a
+    fault flag), starts bumplessly (sd_controller_init), and with --force-limit /
+    --torque-limit (or [limits]) keeps the actuators within them with anti-windup.
 
     Example:
 
-      stagedecouple export --stage tuned.toml --out controller
+      stagedecouple export --stage tuned.toml --out controller --force-limit 40
     """
     from stagedecouple.export.controller import sampled_controller, write_controller
+    from stagedecouple.loop.design_file import Limits
 
     design = _design(stage)
     p = design.stage
     d = _design_drive(design, drive, lfx, cutoff, form, filter_order, low, high)
     settings = _loop_settings(design, pole_hz, sample_rate, False, nominal_model, delay_samples)
+    base = design.limits or Limits()
+    limits = Limits(base.force_max_n if force_limit is None else force_limit,
+                    base.torque_max_nm if torque_limit is None else torque_limit)
     _notes(p, d)
     _check_out_folder(out, force)
-    controller = sampled_controller(p, d, settings)
+    controller = sampled_controller(p, d, settings, limits)
     written = _save_into(out, force, lambda folder: write_controller(folder, controller))
     for path in written:
         typer.echo(f"wrote {path}", err=True)
@@ -85,10 +116,20 @@ def export_command(
         "drive": controller.drive.to_dict(),
         "drive_label": controller.drive.label,
         "sections": {f.name: f.n_sections for f in controller.filters},
+        "limits": {"force_max_n": limits.force_max_n, "torque_max_nm": limits.torque_max_nm},
     }
     if as_json:
         _print_json(summary)
     else:
         typer.echo(f"{controller.drive.label} at {controller.sample_rate_hz:g} Hz: "
                    + ", ".join(f"{f.name} {f.n_sections} section{'s' * (f.n_sections != 1)}"
-                               for f in controller.filters))
+                               for f in controller.filters)
+                   + "; " + _describe_limits(limits))
+
+
+def _describe_limits(limits: Any) -> str:
+    force = ("no force limit" if limits.force_max_n is None
+             else f"motors within {limits.force_max_n:g} N")
+    torque = ("no torque limit" if limits.torque_max_nm is None
+              else f"tau_y within {limits.torque_max_nm:g} N m")
+    return f"{force}, {torque}"

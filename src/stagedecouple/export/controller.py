@@ -8,9 +8,15 @@ second-order sections (:mod:`stagedecouple.export.sos`). The controller runs,
 once a sample,
 
     e_x = x_ref − x_m,  e_θ = θ_ref − θ_y,
-    f_x = c1(e_x),  f_x1 = a(f_x),  f_x2 = f_x − f_x1,  τ_y = c2(e_θ),
+    f_x* = c1(e_x) + r_fx,  f_x1 = a(f_x*),  f_x2 = f_x* − f_x1,  τ_y = c2(e_θ) + r_τ,
 
-which is the block ``K`` of :func:`stagedecouple.loop.closed.sampled_parts`.
+which is the block ``K`` of :func:`stagedecouple.loop.closed.sampled_parts`, with
+the excitations r_fx, r_τ where the virtual experiment adds them (``d_fx``, ``d_tau``:
+before the split). With actuator limits (:class:`~stagedecouple.loop.design_file.Limits`)
+f_x* is scaled by the largest factor in [0, 1] that keeps both motors within the
+force limit (the split then runs on what is applied), τ_y is clipped to the
+torque limit, and each controller is conditioned on what was applied (the
+realizable reference, :data:`ANTI_WINDUP`).
 A hybrid drive is exported in the one-filter form of Fig. 7(d) (a Fig. 7(c)
 design has the same forces). The computation delay of the design's ``[loop]`` is
 recorded, not built in: it is the target's own time from sampling to output.
@@ -21,30 +27,68 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import Drive, Hybrid
 from stagedecouple.errors import InputError
-from stagedecouple.export.sos import Sections, controller_sections, split_sections
+from stagedecouple.export.sos import (
+    Sections,
+    controller_sections,
+    hold_states,
+    split_sections,
+    steady_states,
+)
 from stagedecouple.io.atomic import write_text_atomic
 from stagedecouple.loop.design import design_axis_controllers
-from stagedecouple.loop.design_file import LoopSettings
+from stagedecouple.loop.design_file import Limits, LoopSettings
 from stagedecouple.model.parameters import StageParameters
 
-__all__ = ["CONTROLLER_INPUTS", "CONTROLLER_OUTPUTS", "SampledController", "sampled_controller",
-           "write_controller"]
+__all__ = ["ANTI_WINDUP", "CONTROLLER_INPUTS", "CONTROLLER_OUTPUTS", "FORMAT_VERSION",
+           "SampledController", "sampled_controller", "write_controller"]
 
-CONTROLLER_INPUTS = (("x_ref", "m"), ("theta_ref", "rad"), ("x_m", "m"), ("theta_y", "rad"))
-"""The controller's inputs in order, with their SI units."""
+FORMAT_VERSION = 2
+"""The version of ``controller.json`` (2: six inputs, limits, anti-windup, fault, init)."""
+
+CONTROLLER_INPUTS = (("x_ref", "m"), ("theta_ref", "rad"), ("x_m", "m"), ("theta_y", "rad"),
+                     ("r_fx", "N"), ("r_tau", "N m"))
+"""The controller's inputs in order, with their SI units (r_fx, r_tau: excitations)."""
 
 CONTROLLER_OUTPUTS = (("f_x1", "N"), ("f_x2", "N"), ("tau_y", "N m"))
 """The controller's outputs in order (the plant inputs), with their SI units."""
 
-STRUCTURE = ("e_x = x_ref - x_m", "e_theta = theta_ref - theta_y", "f_x = c1(e_x)",
-             "f_x1 = split(f_x)", "f_x2 = f_x - f_x1", "tau_y = c2(e_theta)")
+STRUCTURE = (
+    "if any input is not finite: hold the last outputs, set the input's fault bit, stop",
+    "e_x = x_ref - x_m", "e_theta = theta_ref - theta_y",
+    "v = c1(e_x) (output only)", "f_x = v + r_fx",
+    "f_x1 = split(f_x) (output only)", "f_x2 = f_x - f_x1",
+    "with force_max_n, if |f_x1| or |f_x2| > force_max_n: f_x = k f_x with the largest k in "
+    "[0, 1] such that |split(k f_x)| and |k f_x - split(k f_x)| <= force_max_n (split(u) = "
+    "gain u + split(0)), f_x1 = split(f_x), f_x2 = f_x - f_x1 (both clipped to the limit), "
+    "e_x = e_x + (f_x - r_fx - v) / gain(c1)",
+    "update c1 with e_x, the split with f_x",
+    "v = c2(e_theta) (output only)", "tau_y = v + r_tau",
+    "with torque_max_nm, if |tau_y| > torque_max_nm: t = tau_y clipped to the limit, "
+    "e_theta = e_theta + (t - tau_y) / gain(c2), tau_y = t",
+    "update c2 with e_theta",
+    "out = (f_x1, f_x2, tau_y), kept as the last outputs",
+)
 """What the controller computes each sample, in order."""
+
+ANTI_WINDUP = (
+    "realizable reference (Hanus' conditioning): when a limit is hit, the controller's input "
+    "is replaced by the one that would have made it write what was applied, "
+    "e' = e + (applied - demanded) / gain (gain: the controller's feedthrough, the product "
+    "of the sections' beta0), and the states are updated with e'; the states are those of "
+    "the linear controller that wrote exactly the applied force. Without a limit hit e' is e: "
+    "the controller is the linear one, operation for operation. The conditioned loop's extra "
+    "poles are the controller's zeros (inside the unit circle: checked at export)."
+)
+"""The anti-windup scheme of the generated code (``controller.json`` ``anti_windup``)."""
 
 
 @dataclass(frozen=True)
@@ -65,6 +109,8 @@ class SampledController:
         e_θ (rad) → τ_y (N·m).
     split : Sections
         f_x (N) → f_x1 (N); ``f_x2 = f_x − f_x1``.
+    limits : Limits
+        The actuator limits the code applies (none by default).
     """
 
     stage: StageParameters
@@ -73,6 +119,45 @@ class SampledController:
     c1: Sections
     c2: Sections
     split: Sections
+    limits: Limits = field(default_factory=Limits)
+
+    def hold(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The states ``(w0, w1)`` per section of c1, the split and c2 at rest, per unit.
+
+        c1 and c2 per newton (newton metre) of the output they hold at zero error
+        (:func:`~stagedecouple.export.sos.hold_states`), the split per newton of
+        f_x (:func:`~stagedecouple.export.sos.steady_states`): what
+        ``sd_controller_init`` sets.
+
+        Examples
+        --------
+        >>> c = sampled_controller(StageParameters(), Hybrid(), LoopSettings())
+        >>> [h.shape for h in c.hold()]
+        [(2, 2), (1, 2), (2, 2)]
+        """
+        return hold_states(self.c1), steady_states(self.split), hold_states(self.c2)
+
+    def split_offset(self) -> tuple[int, float] | None:
+        """Where ``sd_controller_init`` puts f_x1's departure from the split's steady ratio.
+
+        The last section of the split with every pole inside the unit circle, and
+        the factor from an offset of its ``w0`` to the offset of f_x1 (the β0 of
+        the sections after it, inverted); ``None`` for a split without dynamics
+        (a fixed height: the forces take its ratio).
+
+        Examples
+        --------
+        >>> c = sampled_controller(StageParameters(), Hybrid(), LoopSettings())
+        >>> c.split_offset()
+        (0, 1.0)
+        """
+        rows = self.split.delta
+        stable = [i for i, r in enumerate(rows)
+                  if np.all(np.abs(1.0 + np.roots([1.0, r[4], r[5]])) < 1.0 - 1e-12)]
+        if not stable:
+            return None
+        i = stable[-1]
+        return i, float(1.0 / np.prod(rows[i + 1:, 0]))
 
     @property
     def sample_rate_hz(self) -> float:
@@ -97,9 +182,12 @@ class SampledController:
         """
         from stagedecouple import __version__
 
+        limits = self.limits
+        hold_c1, hold_split, hold_c2 = self.hold()
+        offset = self.split_offset()
         return {
             "format": "stagedecouple-controller",
-            "format_version": 1,
+            "format_version": FORMAT_VERSION,
             "tool": f"stagedecouple {__version__}",
             "sample_rate_hz": self.sample_rate_hz,
             "sample_time_s": 1.0 / self.sample_rate_hz,
@@ -109,6 +197,38 @@ class SampledController:
             "outputs": [{"name": n, "unit": u} for n, u in CONTROLLER_OUTPUTS],
             "structure": list(STRUCTURE),
             "filters": [f.to_dict() for f in self.filters],
+            "limits": {
+                "force_max_n": limits.force_max_n,
+                "torque_max_nm": limits.torque_max_nm,
+                "note": "null: no limit. The force limit scales f_x = c1 + r_fx before the "
+                        "split by one factor in [0, 1], so f_x1 + f_x2 is the scaled f_x and "
+                        "the split's states run on what is applied; the torque limit clips "
+                        "tau_y",
+            },
+            "anti_windup": {
+                "scheme": "realizable reference",
+                "description": ANTI_WINDUP,
+                "gain": {f.name: f.gain for f in (self.c1, self.c2)},
+            },
+            "fault": "an input that is not finite (NaN, +-inf) holds the last outputs, enters "
+                     "no state and sets bit i (1 << i) of the fault word for in[i]; a "
+                     "non-finite value given to init sets bit 6 and leaves the states at zero; "
+                     "reset and init clear the word",
+            "init": {
+                "arguments": ["x_m", "theta_y", "f_x1", "f_x2", "tau_y"],
+                "description": "the forces (scaled into the limits as a step would) are held "
+                               "at zero error: c1's states are f_x * hold.c1 (f_x = f_x1 + "
+                               "f_x2), c2's tau_y * hold.c2, the split's f_x * hold.split, "
+                               "the Kahan compensations zero; then w0 of the split's section "
+                               "split_offset.section is raised by split_offset.scale * "
+                               "(f_x1 - split(f_x)) so that the first f_x1 is the one given "
+                               "(it then relaxes to the split's ratio at the split's own "
+                               "rate); the references start at x_m, theta_y",
+                "hold": {"c1": hold_c1.tolist(), "split": hold_split.tolist(),
+                         "c2": hold_c2.tolist()},
+                "split_offset": None if offset is None else
+                {"section": offset[0], "scale": offset[1]},
+            },
             "delay_samples": self.loop.delay_samples,
             "delay_note": "the computation delay (samples from reading the sensors to writing "
                           "the actuators) the loop was analysed with; it is the target's own, "
@@ -120,8 +240,19 @@ class SampledController:
         }
 
 
+def _check_conditioning(sections: Sections, limit: str) -> None:
+    """The realizable reference needs a feedthrough and the controller's zeros stable."""
+    zeros = sections.zeros()
+    largest = float(np.max(np.abs(zeros), initial=0.0))
+    if sections.gain == 0.0 or largest >= 1.0 - 1e-12:
+        raise InputError(f"{limit}: the anti-windup (realizable reference) needs "
+                         f"{sections.name} with a feedthrough and its zeros inside the unit "
+                         f"circle; this design's {sections.name} has a zero at |z| = "
+                         f"{largest:.6g}")
+
+
 def sampled_controller(
-    stage: StageParameters, drive: Drive, loop: LoopSettings
+    stage: StageParameters, drive: Drive, loop: LoopSettings, limits: Limits | None = None,
 ) -> SampledController:
     """The sampled controller of a design: c1, c2 and the split, Tustin part by part.
 
@@ -134,6 +265,14 @@ def sampled_controller(
     loop : LoopSettings
         Poles (Hz), a sample rate (Hz; a continuous loop is refused), nominal model,
         computation delay (samples, recorded only).
+    limits : Limits, optional
+        The actuator limits (none by default).
+
+    Raises
+    ------
+    InputError
+        For a continuous loop; with a limit, for a controller the anti-windup
+        cannot condition (no feedthrough, or a zero outside the unit circle).
 
     Examples
     --------
@@ -150,12 +289,20 @@ def sampled_controller(
         resolved = dataclasses.replace(resolved, form="d")
     c1, c2 = design_axis_controllers(stage, loop.pole_hz, nominal_model=loop.nominal_model)
     rate = loop.sample_rate_hz
-    return SampledController(
+    limits = limits or Limits()
+    out = SampledController(
         stage, resolved, loop,
         controller_sections(c1, rate, "c1", ("e_x", "f_x", "m", "N")),
         controller_sections(c2, rate, "c2", ("e_theta", "tau_y", "rad", "N m")),
         split_sections(resolved.split(stage), rate),
+        limits,
     )
+    if limits.force_max_n is not None:
+        _check_conditioning(out.c1, "the force limit (--force-limit, [limits] force_max_n)")
+    if limits.torque_max_nm is not None:
+        _check_conditioning(out.c2, "the torque limit (--torque-limit, [limits] torque_max_nm)")
+    out.hold()  # refuses a controller without an integrator or a split with one
+    return out
 
 
 def write_controller(folder: str | os.PathLike[str], controller: SampledController) -> list[Path]:

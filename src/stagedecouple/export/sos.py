@@ -52,6 +52,13 @@ How the sections are formed keeps the numbers accurate:
 The force split of every drive is ``f_x1 = a(z) f_x*``, ``f_x2 = f_x* − f_x1``
 (:mod:`stagedecouple.drive.split`), so one filter ``a(z)`` describes it — for a
 hybrid the one-filter form of Fig. 7(d).
+
+For the target's start and its anti-windup the sections also give their
+feedthrough (:attr:`Sections.gain`, the output is ``gain · x`` plus what the states
+give), their zeros in ``z`` (:meth:`Sections.zeros`), and the states of a filter
+at rest: :func:`hold_states` (a controller holding an output with its error at
+zero, the integrator carrying it) and :func:`steady_states` (a filter in steady
+state under a constant input).
 """
 
 from __future__ import annotations
@@ -67,8 +74,8 @@ from stagedecouple.errors import InputError
 from stagedecouple.loop.closed import RationalController, sample_rate
 from stagedecouple.model.lti import StateSpace
 
-__all__ = ["DELTA_FORM", "SOS_FORM", "Sections", "controller_sections", "split_sections",
-           "tustin_sections"]
+__all__ = ["DELTA_FORM", "SOS_FORM", "Sections", "controller_sections", "hold_states",
+           "split_sections", "steady_states", "tustin_sections"]
 
 SOS_FORM = "direct form II transposed"
 """How each section is computed (as :func:`scipy.signal.sosfilt`)."""
@@ -112,6 +119,31 @@ class Sections:
     def n_sections(self) -> int:
         """The number of sections (at least one: a gain is one section)."""
         return int(self.sos.shape[0])
+
+    @property
+    def gain(self) -> float:
+        """The feedthrough ``Π β0``: the output is ``gain · x`` plus what the states give.
+
+        Examples
+        --------
+        >>> tustin_sections([], [0.0], 1.0, 1e3).gain          # T/2 of the trapezoidal rule
+        0.0005
+        """
+        return float(np.prod(self.delta[:, 0]))
+
+    def zeros(self) -> ComplexArray:
+        """The zeros in ``z`` of every section (``z = 1 + ρ`` of its numerator's roots).
+
+        A section's padding (a missing root at ``ρ = −1``) is a zero at ``z = 0``.
+
+        Examples
+        --------
+        >>> s = tustin_sections([-10.0], [0.0], 1.0, 1e3)
+        >>> np.round(np.abs(s.zeros()), 6).tolist()
+        [0.0, 0.99005]
+        """
+        out = [1.0 + np.roots(np.trim_zeros(row[:3], "f")) for row in self.delta]
+        return np.asarray(np.concatenate(out), dtype=complex) if out else np.zeros(0, complex)
 
     def response(self, frequency_hz: ArrayLike, sample_rate_hz: float,
                  form: str = "sos") -> ComplexArray:
@@ -348,3 +380,95 @@ def split_sections(split: StateSpace, sample_rate_hz: float) -> Sections:
     num, den = signal.ss2tf(split.A, split.B, c[:1], d[:1])
     z, p, k = _zpk(num[0], den)
     return tustin_sections(z, p, k, sample_rate_hz, "split", signals)
+
+
+def _rest(row: FloatArray, u: float, y: float) -> tuple[float, float]:
+    """The states ``(w0, w1)`` of a ρ section that reads ``u`` and writes ``y`` and keeps them."""
+    b0, b1, _, _, a1, _ = row
+    return y - b0 * u, a1 * y - b1 * u
+
+
+def _dc(row: FloatArray, name: str) -> float:
+    """A section's steady-state gain (a section of a pure gain has no states to settle)."""
+    b0, b1, b2, _, a1, a2 = (float(v) for v in row)
+    if a2 != 0.0:
+        return b2 / a2
+    if a1 == b1 == b2 == 0.0:
+        return b0
+    raise InputError(f"{name}: a section with a pole at z = 1 has no steady state")
+
+
+def steady_states(sections: Sections) -> FloatArray:
+    """The states of the sections at rest under a constant input, per unit of that input.
+
+    Row ``i`` is ``(w0, w1)`` of section ``i`` (the Kahan compensations are zero):
+    with the states ``u · steady_states(s)`` and the input ``u`` the filter writes
+    its steady-state output and its states stay.
+
+    Parameters
+    ----------
+    sections : Sections
+        A filter without a pole at ``z = 1`` (the force split).
+
+    Examples
+    --------
+    >>> s = tustin_sections([], [-100.0], 100.0, 1e3)       # 100/(s + 100): dc gain 1
+    >>> w = steady_states(s)
+    >>> b0, b1, b2, _, a1, a2 = s.delta[0]
+    >>> y = b0 * 1.0 + w[0, 0]                                # the output at u = 1
+    >>> increments = (b1 - a1 * y + w[0, 1], b2 - a2 * y)   # what each step adds: nothing
+    >>> round(float(y), 12), [abs(float(i)) < 1e-15 for i in increments]
+    (1.0, [True, True])
+    """
+    out = np.zeros((sections.n_sections, 2))
+    u = 1.0
+    for i, row in enumerate(sections.delta):
+        y = _dc(row, sections.name) * u
+        out[i] = _rest(row, u, y)
+        u = y
+    return out
+
+
+def hold_states(sections: Sections) -> FloatArray:
+    """The states of a controller holding its output with its input at zero, per unit output.
+
+    The integrator carries the output: the sections before it are at zero, it
+    writes what the sections after it need for the output. With the states
+    ``y · hold_states(s)`` and the input 0 the controller writes ``y`` and its
+    states stay (Row ``i`` is ``(w0, w1)`` of section ``i``).
+
+    Parameters
+    ----------
+    sections : Sections
+        A controller with one integrator (a section whose denominator has ``α2 = 0``
+        and whose numerator does not cancel it).
+
+    Raises
+    ------
+    InputError
+        Without an integrator (the controller cannot hold a force at zero error).
+
+    Examples
+    --------
+    >>> s = tustin_sections([-10.0], [0.0, -50.0], 5.0, 1e3)
+    >>> w = hold_states(s)
+    >>> y = 0.0
+    >>> for (b0, b1, b2, _, a1, a2), (w0, w1) in zip(s.delta, w):
+    ...     y = b0 * y + w0
+    >>> round(float(y), 12)
+    1.0
+    """
+    rows = sections.delta
+    integrators = [i for i, r in enumerate(rows) if r[5] == 0.0 and r[2] != 0.0]
+    if not integrators:
+        raise InputError(f"{sections.name}: no integrator, so it cannot hold an output at "
+                         f"zero error (the bumpless start needs one)")
+    m = integrators[-1]
+    after = [_dc(r, sections.name) for r in rows[m + 1:]]
+    out = np.zeros((sections.n_sections, 2))
+    y = 1.0 / float(np.prod(after)) if after else 1.0
+    out[m] = _rest(rows[m], 0.0, y)
+    for i, gain in enumerate(after, start=m + 1):
+        out[i] = _rest(rows[i], y, gain * y)
+        y = gain * y
+    return out

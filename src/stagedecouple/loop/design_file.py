@@ -18,6 +18,9 @@ with two optional tables, so what ``tune`` writes, ``step`` runs::
     sample_rate_hz = 10000.0 # or: continuous = true
     nominal_model = "suspended"
     delay_samples = 1        # computation delay of the sampled loop; 0 when absent
+    [limits]                 # the real-time target's actuators (``export``); each optional
+    force_max_n = 40.0       # |f_x1|, |f_x2| of each x motor at most this, N
+    torque_max_nm = 2.0      # |tau_y| at most this, N m
 
 Every key is checked where it enters, and an error names the file, the table and the key.
 Options on the command line override the file.
@@ -39,9 +42,12 @@ from stagedecouple.loop.closed import delay_samples, sample_rate
 from stagedecouple.loop.design import NOMINAL_MODELS, NominalModel
 from stagedecouple.model.parameters import StageParameters, read_stage_tables
 
-__all__ = ["Design", "LoopSettings", "load_design", "save_design"]
+__all__ = ["Design", "Limits", "LoopSettings", "load_design", "save_design"]
 
 _LOOP_KEYS = ("pole_hz", "sample_rate_hz", "continuous", "nominal_model", "delay_samples")
+_LIMIT_KEYS = ("force_max_n", "torque_max_nm")
+_LARGEST_LIMIT = 1e30
+"""A limit above this would not be a number in a single-precision build of the exported code."""
 
 
 @dataclass(frozen=True)
@@ -86,6 +92,40 @@ class LoopSettings:
 
 
 @dataclass(frozen=True)
+class Limits:
+    """The actuator limits of the real-time target: the ``[limits]`` table (``export``).
+
+    Parameters
+    ----------
+    force_max_n : float or None
+        The largest force of each x motor, ``|f_x1|, |f_x2| <= force_max_n``, N;
+        ``None`` for no limit.
+    torque_max_nm : float or None
+        The largest torque of the τ_y actuator, N·m; ``None`` for no limit.
+    """
+
+    force_max_n: float | None = None
+    torque_max_nm: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in _LIMIT_KEYS:
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, positive(name, value, largest=_LARGEST_LIMIT))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``[limits]`` table: the limits that are set.
+
+        Examples
+        --------
+        >>> Limits(force_max_n=40).to_dict()
+        {'force_max_n': 40.0}
+        """
+        return {name: getattr(self, name) for name in _LIMIT_KEYS
+                if getattr(self, name) is not None}
+
+
+@dataclass(frozen=True)
 class Design:
     """A stage, and the drive and loop settings a design file gives for it (or None).
 
@@ -97,11 +137,14 @@ class Design:
         The ``[drive]`` table, if the file has one.
     loop : LoopSettings or None
         The ``[loop]`` table, if the file has one.
+    limits : Limits or None
+        The ``[limits]`` table, if the file has one.
     """
 
     stage: StageParameters
     drive: Drive | None = None
     loop: LoopSettings | None = None
+    limits: Limits | None = None
 
 
 def _loop(table: Any, where: str) -> LoopSettings:
@@ -132,8 +175,21 @@ def _loop(table: Any, where: str) -> LoopSettings:
     return LoopSettings(pole, rate, "rigid" if model == "rigid" else "suspended", delay)
 
 
+def _limits(table: Any, where: str) -> Limits:
+    if not isinstance(table, dict):
+        raise InputError(f"{where}: 'limits' must be a table [limits]")
+    unknown = sorted(set(table) - set(_LIMIT_KEYS))
+    if unknown:
+        raise InputError(f"{where}: [limits] unknown key {unknown[0]!r}; "
+                         f"choose from {', '.join(_LIMIT_KEYS)}")
+    try:
+        return Limits(**table)
+    except InputError as err:
+        raise InputError(f"{where}: [limits] {err}") from None
+
+
 def load_design(path: str | os.PathLike[str]) -> Design:
-    """Read a design file: ``[stage]``, and ``[drive]`` and ``[loop]`` where present.
+    """Read a design file: ``[stage]``, and ``[drive]``, ``[loop]``, ``[limits]`` where present.
 
     Parameters
     ----------
@@ -144,7 +200,7 @@ def load_design(path: str | os.PathLike[str]) -> Design:
     ------
     InputError
         As :func:`~stagedecouple.model.parameters.load_stage`, and for a bad
-        ``[drive]`` or ``[loop]`` key; the message names the file and key.
+        ``[drive]``, ``[loop]`` or ``[limits]`` key; the message names the file and key.
 
     Examples
     --------
@@ -157,14 +213,15 @@ def load_design(path: str | os.PathLike[str]) -> Design:
     Hybrid(low='cor', high='cog', cutoff_hz=12.0, form='d', filter_order=1)
     """
     where = os.fspath(path)
-    stage, tables = read_stage_tables(path, extra=("drive", "loop"))
+    stage, tables = read_stage_tables(path, extra=("drive", "loop", "limits"))
     drive = None
     if "drive" in tables:
         if not isinstance(tables["drive"], dict):
             raise InputError(f"{where}: 'drive' must be a table [drive]")
         drive = drive_from_dict(tables["drive"], f"{where}: [drive]")
     loop = _loop(tables["loop"], where) if "loop" in tables else None
-    return Design(stage, drive, loop)
+    limits = _limits(tables["limits"], where) if "limits" in tables else None
+    return Design(stage, drive, loop, limits)
 
 
 def save_design(
@@ -172,6 +229,7 @@ def save_design(
     stage: StageParameters,
     drive: Drive | None = None,
     loop: LoopSettings | None = None,
+    limits: Limits | None = None,
 ) -> os.PathLike[str]:
     """Write a design file atomically: the stage, and the drive and loop if given.
 
@@ -185,6 +243,8 @@ def save_design(
         The drive, written in its one form (resolve it first to write numbers).
     loop : LoopSettings, optional
         The loop settings.
+    limits : Limits, optional
+        The actuator limits of the target (a ``[limits]`` table when any is set).
 
     Examples
     --------
@@ -199,4 +259,6 @@ def save_design(
         data["drive"] = {k: v for k, v in drive.to_dict().items() if v is not None}
     if loop is not None:
         data["loop"] = loop.to_dict()
+    if limits is not None and limits.to_dict():
+        data["limits"] = limits.to_dict()
     return write_text_atomic(path, tomli_w.dumps(data))
