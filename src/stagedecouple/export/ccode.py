@@ -208,16 +208,16 @@ def _force_limit(controller: SampledController) -> str:
     if controller.limits.force_max_n is None:
         return ""
     n = _macro(controller.split)
-    return f"""    if (sd_outside(f_x1, SD_C(SD_FORCE_MAX_N))
-        || sd_outside(f_x2, SD_C(SD_FORCE_MAX_N))) {{
+    return f"""    if (sd_outside(f_x1, sd_force_max)
+        || sd_outside(f_x2, sd_force_max)) {{
         /* f_x1 = g u + h and f_x2 = (1 - g) u - h at the split's input u = k f_x */
         const SD_REAL h = sd_output(sd_split, s->split, {n}, SD_C(0.0));
         SD_REAL k = SD_C(1.0);
-        sd_bound(&k, SD_SPLIT_GAIN * f_x, h, SD_C(SD_FORCE_MAX_N));
-        sd_bound(&k, (SD_C(1.0) - SD_SPLIT_GAIN) * f_x, -h, SD_C(SD_FORCE_MAX_N));
+        sd_bound(&k, SD_SPLIT_GAIN * f_x, h, sd_force_max);
+        sd_bound(&k, (SD_C(1.0) - SD_SPLIT_GAIN) * f_x, -h, sd_force_max);
         f_x = (k > SD_C(0.0) ? k : SD_C(0.0)) * f_x;
-        f_x1 = sd_clip(sd_output(sd_split, s->split, {n}, f_x), SD_C(SD_FORCE_MAX_N));
-        f_x2 = sd_clip(f_x - f_x1, SD_C(SD_FORCE_MAX_N));
+        f_x1 = sd_clip(sd_output(sd_split, s->split, {n}, f_x), sd_force_max);
+        f_x2 = sd_clip(f_x - f_x1, sd_force_max);
         e_x += ((f_x - in[4]) - v) * SD_C1_INVERSE_GAIN;   /* the realizable error */
     }}
 """
@@ -226,17 +226,36 @@ def _force_limit(controller: SampledController) -> str:
 def _torque_limit(controller: SampledController) -> str:
     if controller.limits.torque_max_nm is None:
         return ""
-    return """    if (sd_outside(tau_y, SD_C(SD_TORQUE_MAX_NM))) {
-        const SD_REAL t = sd_clip(tau_y, SD_C(SD_TORQUE_MAX_NM));
+    return """    if (sd_outside(tau_y, sd_torque_max)) {
+        const SD_REAL t = sd_clip(tau_y, sd_torque_max);
         e_theta += (t - tau_y) * SD_C2_INVERSE_GAIN;        /* the realizable error */
         tau_y = t;
     }
 """
 
 
+def _limit_constants(controller: SampledController) -> str:
+    import numpy as np
+
+    out = ""
+    for name, macro, value in (("sd_force_max", "SD_FORCE_MAX_N", controller.limits.force_max_n),
+                               ("sd_torque_max", "SD_TORQUE_MAX_NM",
+                                controller.limits.torque_max_nm)):
+        if value is None:
+            continue
+        single = np.float32(value)
+        below = single if float(single) <= value else np.nextafter(single, np.float32(0.0))
+        out += (f"static const SD_REAL {name} =\n"
+                f"    SD_C({macro}) > {macro} ? SD_C({_number(float(below))}) : SD_C({macro});\n")
+    if out:
+        out = ("\n/* The limits as SD_REAL, rounded down where SD_REAL cannot hold them "
+               "(float) */\n" + out)
+    return out
+
+
 def _helpers(controller: SampledController) -> str:
     limits = controller.limits
-    out = ""
+    out = _limit_constants(controller)
     if limits.force_max_n is not None or limits.torque_max_nm is not None:
         out += """
 static int sd_outside(SD_REAL x, SD_REAL m)
@@ -276,14 +295,14 @@ def _init_limits(controller: SampledController) -> str:
     if limits.force_max_n is not None:
         out += """    {
         SD_REAL k = SD_C(1.0);
-        sd_bound(&k, f_x1, SD_C(0.0), SD_C(SD_FORCE_MAX_N));
-        sd_bound(&k, f_x2, SD_C(0.0), SD_C(SD_FORCE_MAX_N));
+        sd_bound(&k, f_x1, SD_C(0.0), sd_force_max);
+        sd_bound(&k, f_x2, SD_C(0.0), sd_force_max);
         f_x1 = k * f_x1;
         f_x2 = k * f_x2;
     }
 """
     if limits.torque_max_nm is not None:
-        out += "    tau_y = sd_clip(tau_y, SD_C(SD_TORQUE_MAX_NM));\n"
+        out += "    tau_y = sd_clip(tau_y, sd_torque_max);\n"
     return out
 
 

@@ -1,0 +1,346 @@
+"""The exported controller is safe on a target (issue 21, item 7).
+
+Compiled with ``cc``, loaded with ctypes and closed around the ZOH plant (the harness
+of tests/test_export.py): motor force and torque limits that are never exceeded, with
+anti-windup (a saturated step and a 1 m sensor glitch recover within 1.5x the
+unsaturated settling time), bit-for-bit the linear controller while no limit is hit, a
+non-finite input held with a fault flag, a bumpless init, the excitation inputs added
+before the split as the virtual experiment adds them, and a float build that calls no
+double-precision helper on a Cortex-M4F (with a cross compiler, where one is installed).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybrid
+from stagedecouple.errors import InputError
+from stagedecouple.experiment.measurement import MeasurementSettings, run_experiment
+from stagedecouple.export.controller import sampled_controller, write_controller
+from stagedecouple.loop.design_file import Limits, LoopSettings, load_design, save_design
+from stagedecouple.model.parameters import StageParameters
+from test_cli import run
+from test_export import Compiled, _compile, closed_loop_run, needs_cc
+
+RATE = 10e3
+STEP = 100e-6
+BAND = 0.02 * STEP
+"""The step test's settling band (±2 %, as StepTest's settling time)."""
+
+DRIVES: dict[str, Drive] = {"hybrid": Hybrid(), "fixed": FixedHeight(-0.02),
+                            "exact": ExactDecoupling()}
+
+pytestmark = needs_cc
+
+
+def _build(folder: Path, drive: Drive, limits: Limits, real: str = "double") -> Compiled:
+    folder.mkdir(parents=True, exist_ok=True)
+    write_controller(folder, sampled_controller(StageParameters(), drive, LoopSettings(),
+                                                limits))
+    return _compile(folder, real)
+
+
+def _settling(x: np.ndarray, target: float, start: int = 0) -> float:
+    """Seconds from sample ``start`` until ``x`` stays within the band around ``target``."""
+    outside = np.flatnonzero(np.abs(x[start:] - target) > BAND)
+    return float(outside[-1] + 1) / RATE if outside.size else 0.0
+
+
+@pytest.fixture(scope="module")
+def unsaturated(tmp_path_factory: pytest.TempPathFactory) -> dict[str, float]:
+    """The unsaturated 100 µm step's settling time of each drive, s."""
+    base = tmp_path_factory.mktemp("linear")
+    p = StageParameters()
+    out = {}
+    for name, drive in DRIVES.items():
+        lib = _build(base / name, drive, Limits())
+        out[name] = _settling(closed_loop_run(lib, p, RATE, 4000, reference=(STEP, 0.0)).y[:, 0],
+                              STEP)
+    return out
+
+
+@pytest.mark.parametrize("real", ["double", "float"])
+def test_a_limit_never_hit_leaves_the_controller_bit_for_bit(tmp_path: Path, real: str) -> None:
+    p = StageParameters()
+    free = _build(tmp_path / "free", Hybrid(), Limits(), real)
+    limited = _build(tmp_path / "limited", Hybrid(), Limits(1e3, 1e3), real)
+    a = closed_loop_run(free, p, RATE, 3000, reference=(STEP, 20e-6))
+    b = closed_loop_run(limited, p, RATE, 3000, reference=(STEP, 20e-6))
+    assert np.max(np.abs(a.u[:, :2])) > 20.0              # a real step, far below 1 kN
+    assert np.array_equal(a.u, b.u)
+
+
+@pytest.mark.parametrize("name", list(DRIVES))
+def test_saturated_step_and_glitch_recover_within_the_limits(
+    tmp_path: Path, unsaturated: dict[str, float], name: str
+) -> None:
+    p, limit = StageParameters(), 4.0
+    lib = _build(tmp_path / name, DRIVES[name], Limits(force_max_n=limit))
+    step = closed_loop_run(lib, p, RATE, 4000, reference=(STEP, 0.0))
+    assert np.max(np.abs(step.u[:, :2])) == limit          # saturated (the demand is ~22 N)
+    assert _settling(step.y[:, 0], STEP) <= 1.5 * unsaturated[name]
+    # a 1 m sensor glitch for one sample while holding the step (c1 demands ~ -3e5 N)
+    n, at = 5000, 3000
+    sensor = np.zeros((n, 2))
+    sensor[at, 0] = 1.0
+    glitch = closed_loop_run(lib, p, RATE, n, reference=(STEP, 0.0), sensor=sensor)
+    assert np.max(np.abs(glitch.u[:, :2])) <= limit
+    assert np.min(glitch.u[at, :2]) == pytest.approx(-limit, rel=1e-12)  # felt, and limited
+    assert _settling(glitch.y[:, 0], STEP, at) <= 1.5 * unsaturated[name]
+    # the split survived: the pitch barely notices the x motors' full force
+    assert np.max(np.abs(glitch.y[at:, 1] - glitch.y[at - 1, 1])) < 1e-6
+
+
+def test_torque_limit_with_anti_windup(tmp_path: Path) -> None:
+    p, limit = StageParameters(), 0.05
+    free = _build(tmp_path / "free", Hybrid(), Limits())
+    lib = _build(tmp_path / "t", Hybrid(), Limits(force_max_n=4.0, torque_max_nm=limit))
+    ref, band = 20e-6, 0.02 * 20e-6
+    a = closed_loop_run(free, p, RATE, 3000, reference=(0.0, ref))
+    b = closed_loop_run(lib, p, RATE, 3000, reference=(0.0, ref))
+    assert np.max(np.abs(a.u[:, 2])) > 2 * limit and np.max(np.abs(b.u[:, 2])) == limit
+
+    def settled(theta: np.ndarray) -> float:
+        outside = np.flatnonzero(np.abs(theta - ref) > band)
+        return float(outside[-1] + 1) / RATE
+
+    assert settled(b.y[:, 1]) <= 1.5 * settled(a.y[:, 1])
+    sensor = np.zeros((3000, 2))
+    sensor[1000] = (1.0, 1.0)                               # 1 m and 1 rad, one sample
+    g = closed_loop_run(lib, p, RATE, 3000, reference=(0.0, ref), sensor=sensor)
+    assert np.max(np.abs(g.u[:, 2])) <= limit and np.max(np.abs(g.u[:, :2])) <= 4.0
+    assert np.max(np.abs(g.y[1000:, 1] - ref)) < band
+
+
+@pytest.mark.parametrize("real", ["double", "float"])
+def test_limits_hold_in_every_sample(tmp_path: Path, real: str) -> None:
+    """Steps, reversals, an excitation larger than the limit, glitches: never above it."""
+    p, force, torque = StageParameters(), 3.0, 0.2
+    lib = _build(tmp_path / real, ExactDecoupling(), Limits(force, torque), real)
+    n = 4000
+    t = np.arange(n) / RATE
+    reference = np.column_stack([STEP * np.sign(np.sin(2 * np.pi * 7 * t)), 0.0 * t])
+    excitation = np.column_stack([5.0 * np.sin(2 * np.pi * 31 * t),
+                                  0.3 * np.sin(2 * np.pi * 13 * t)])
+    sensor = np.zeros((n, 2))
+    sensor[::500] = (-1.0, 0.5)
+    r = closed_loop_run(lib, p, RATE, n, reference=reference, sensor=sensor,
+                        excitation=excitation)
+    assert np.max(np.abs(r.u[:, :2])) <= force and np.max(np.abs(r.u[:, 2])) <= torque
+    assert np.mean(np.abs(r.u[:, :2]) == force) > 0.05     # often at the limit
+
+
+def test_a_non_finite_input_holds_the_output_and_raises_the_fault(tmp_path: Path) -> None:
+    p = StageParameters()
+    lib = _build(tmp_path / "h", Hybrid(), Limits(force_max_n=10.0))
+    state = lib.new_state()
+    closed_loop_run(lib, p, RATE, 200, reference=(STEP, 0.0), state=state)
+    good = (STEP, 0.0, 20e-6, 1e-7, 0.0, 0.0)
+    before = lib.step(state, good)
+    copy = ctypes.create_string_buffer(state.raw, len(state.raw))
+    assert lib.fault(state) == 0
+    held = lib.step(state, (STEP, 0.0, float("nan"), 1e-7, 0.0, 0.0))
+    assert np.array_equal(held, before) and lib.fault(state) == 1 << 2
+    held = lib.step(state, (STEP, 0.0, 20e-6, 1e-7, 0.0, float("inf")))
+    assert np.array_equal(held, before) and lib.fault(state) == (1 << 2) | (1 << 5)
+    # nothing entered the state: it goes on exactly as one that never saw them
+    assert np.array_equal(lib.step(state, good), lib.step(copy, good))
+    assert lib.fault(state) != 0 and lib.fault(copy) == 0   # latched until reset or init
+    lib.dll.sd_controller_reset(state)
+    assert lib.fault(state) == 0
+    lib.init(state, float("nan"), 0.0, 1.0, 1.0, 0.0)
+    assert lib.fault(state) == 1 << 6 and np.array_equal(lib.step(state, [0.0] * 6), [0, 0, 0])
+
+
+def test_init_while_holding_is_bumpless(tmp_path: Path) -> None:
+    p = StageParameters()
+    lib = _build(tmp_path / "h", Hybrid(), Limits(force_max_n=10.0, torque_max_nm=1.0))
+    held = closed_loop_run(lib, p, RATE, 5000, reference=(STEP, 0.0))
+    x_m, theta = held.y[-1]
+    assert np.max(np.abs(held.u[-1, :2])) > 0.1             # the suspension needs a force
+    # a reset loses the force: the stage sags
+    reset = closed_loop_run(lib, p, RATE, 3000, reference=(x_m, theta), x0=held.x)
+    assert np.max(np.abs(reset.y[:, 0] - x_m)) > 1e-6
+    # init takes the forces applied now; the references start at the position
+    state = lib.new_state()
+    lib.init(state, x_m, theta, *held.u[-1])
+    after = closed_loop_run(lib, p, RATE, 3000, reference=(x_m, theta), x0=held.x,
+                            state=state)
+    assert np.max(np.abs(after.y[:, 0] - x_m)) < 0.1e-6
+    assert np.allclose(after.u[0], held.u[-1], rtol=1e-9, atol=1e-10)
+
+
+@pytest.mark.parametrize("name", ["hybrid", "exact", "fixed"])
+def test_init_starts_at_the_forces_given(tmp_path: Path, name: str) -> None:
+    """A dynamic split starts at the f_x1 given and relaxes to its ratio; a fixed height's
+    split has no state, so the forces take its ratio; the total and τ_y always hold."""
+    lib = _build(tmp_path / name, DRIVES[name], Limits(force_max_n=5.0, torque_max_nm=1.0))
+    state = lib.new_state()
+    lib.init(state, 0.0, 0.0, 3.0, -1.0, 0.25)
+    first = lib.step(state, [0.0] * 6)
+    assert first[0] + first[1] == pytest.approx(2.0, rel=1e-12)
+    assert first[2] == pytest.approx(0.25, rel=1e-12)
+    if name == "fixed":
+        assert first[0] == pytest.approx(2.0 * 0.585858, rel=1e-5)   # its a
+    else:
+        assert first[0] == pytest.approx(3.0, rel=1e-12)
+    lib.init(state, 0.0, 0.0, 30.0, 10.0, 5.0)              # above the limits: scaled
+    first = lib.step(state, [0.0] * 6)
+    assert np.max(np.abs(first[:2])) <= 5.0 and abs(first[2]) <= 1.0
+
+
+def test_excitation_is_added_before_the_split_as_measure_does(tmp_path: Path) -> None:
+    p, drive = StageParameters(), Hybrid()
+    settings = MeasurementSettings(f_max_hz=200.0, resolution_hz=10.0, periods=1,
+                                   noise_x_m=0.0, noise_theta_rad=0.0)
+    log = run_experiment(p, drive, settings)
+    lib = _build(tmp_path / "e", drive, Limits())
+    for j in (1, 2):
+        r = np.column_stack([log.signal(j, "r_fx"), log.signal(j, "r_tau")])
+        c = closed_loop_run(lib, p, RATE, r.shape[0], excitation=r)
+        for i, name in enumerate(("f_x1", "f_x2", "tau_y")):
+            ref = log.signal(j, name)
+            assert np.max(np.abs(c.u[:, i] - ref)) < 1e-9 * np.max(np.abs(ref)), (j, name)
+        # a drive split after the excitation would differ: the split is dynamic
+        assert np.max(np.abs(c.u[:, 0] + c.u[:, 1] - r[:, 0])) > 1e-3
+
+
+ARM_GCC = shutil.which("arm-none-eabi-gcc")
+ARM_NM = shutil.which("arm-none-eabi-nm")
+
+
+@pytest.mark.skipif(ARM_GCC is None or ARM_NM is None,
+                    reason="no arm-none-eabi-gcc/nm (Debian: apt-get install gcc-arm-none-eabi)")
+def test_float_build_calls_no_double_helper_on_a_cortex_m4f(tmp_path: Path) -> None:
+    assert ARM_GCC is not None and ARM_NM is not None
+    write_controller(tmp_path, sampled_controller(StageParameters(), ExactDecoupling(),
+                                                  LoopSettings(), Limits(40.0, 2.0)))
+    symbols = {}
+    for real in ("float", "double"):
+        obj = tmp_path / f"{real}.o"
+        subprocess.run([ARM_GCC, "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror",
+                        "-mcpu=cortex-m4", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16",
+                        f"-DSD_REAL={real}", "-O2", "-c", "-o", str(obj),
+                        str(tmp_path / "stagedecouple_controller.c")],
+                       check=True, capture_output=True)
+        nm = subprocess.run([ARM_NM, str(obj)], check=True, capture_output=True, text=True)
+        symbols[real] = nm.stdout
+    assert "sd_controller_step" in symbols["float"]
+    assert "__aeabi_d" not in symbols["float"], symbols["float"]
+    assert "__aeabi_d" in symbols["double"]                # what the check would see
+
+
+def test_limits_in_the_design_file_and_on_the_command_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    p = StageParameters()
+    design = tmp_path / "tuned.toml"
+    save_design(design, p, Hybrid().resolved(p), LoopSettings(), Limits(force_max_n=40.0))
+    assert load_design(design).limits == Limits(force_max_n=40.0)
+    assert "[limits]" in design.read_text()
+    code, out, err = run(capsys, "export", "--stage", str(design), "--out", str(tmp_path / "a"),
+                         "--json")
+    assert code == 0, err
+    assert json.loads(out)["limits"] == {"force_max_n": 40.0, "torque_max_nm": None}
+    doc = json.loads((tmp_path / "a" / "controller.json").read_text())
+    assert doc["format_version"] == 2 and doc["limits"]["force_max_n"] == 40.0
+    assert doc["anti_windup"]["scheme"] == "realizable reference"
+    assert [i["unit"] for i in doc["inputs"]] == ["m", "rad", "m", "rad", "N", "N m"]
+    assert "#define SD_FORCE_MAX_N 40.0" in (tmp_path / "a" / "stagedecouple_controller.h"
+                                             ).read_text()
+    code, out, err = run(capsys, "export", "--stage", str(design), "--out", str(tmp_path / "b"),
+                         "--force-limit", "12", "--torque-limit", "0.5", "--json")
+    assert code == 0 and json.loads(out)["limits"] == {"force_max_n": 12.0,
+                                                       "torque_max_nm": 0.5}
+    code, _, err = run(capsys, "export", "--out", str(tmp_path / "c"), "--force-limit", "-1")
+    assert code == 2 and "--force-limit" in err and err.count("\n") == 1
+    design.write_text(design.read_text().replace("force_max_n = 40.0", "force_max_n = 0.0"))
+    code, _, err = run(capsys, "export", "--stage", str(design), "--out", str(tmp_path / "d"))
+    assert code == 2 and "[limits] force_max_n" in err and str(design) in err
+    design.write_text(design.read_text().replace("force_max_n = 0.0", "force_max = 1.0"))
+    with pytest.raises(InputError, match=r"\[limits\] unknown key 'force_max'"):
+        load_design(design)
+
+
+def test_controller_json_is_enough_to_port_by_hand(tmp_path: Path) -> None:
+    """A port from controller.json alone (sections, gains, limits, hold tables) writes what
+    the compiled code writes, saturated, glitched and from an init."""
+    lib = _build(tmp_path / "c", Hybrid(), Limits(force_max_n=3.0, torque_max_nm=0.05))
+    doc = json.loads((tmp_path / "c" / "controller.json").read_text())
+    port = _Port(doc)
+    state = lib.new_state()
+    lib.init(state, 0.0, 0.0, 0.5, 0.2, 0.01)
+    port.init(0.5, 0.2, 0.01)
+    rng = np.random.default_rng(1)
+    for k in range(600):
+        inputs = [STEP, 20e-6, STEP * rng.uniform(0, 1.2), 20e-6 * rng.uniform(0, 1.2),
+                  rng.normal(0, 2.0), rng.normal(0, 0.02)]
+        if k % 97 == 0:
+            inputs[2] = 1.0
+        assert np.allclose(lib.step(state, inputs), port.step(inputs), rtol=1e-9, atol=1e-12)
+
+
+class _Port:
+    """The controller as a user would port it by hand from controller.json (no Kahan sums:
+    the double port agrees with the C code to rounding)."""
+
+    def __init__(self, doc: dict) -> None:
+        self.k = {f["name"]: np.array(f["delta_sections"]) for f in doc["filters"]}
+        self.w = {name: np.zeros((len(k), 2)) for name, k in self.k.items()}
+        self.gain = {name: float(np.prod(k[:, 0])) for name, k in self.k.items()}
+        self.force = doc["limits"]["force_max_n"]
+        self.torque = doc["limits"]["torque_max_nm"]
+        self.init_doc = doc["init"]
+
+    def out(self, name: str, x: float) -> float:
+        for row, w in zip(self.k[name], self.w[name], strict=True):
+            x = row[0] * x + w[0]
+        return x
+
+    def update(self, name: str, x: float) -> None:
+        for row, w in zip(self.k[name], self.w[name], strict=True):
+            y = row[0] * x + w[0]
+            w[0] += row[1] * x - row[4] * y + w[1]
+            w[1] += row[2] * x - row[5] * y
+            x = y
+
+    def init(self, f_x1: float, f_x2: float, tau: float) -> None:
+        f_x = f_x1 + f_x2
+        for name, value in (("c1", f_x), ("split", f_x), ("c2", tau)):
+            self.w[name] = np.array(self.init_doc["hold"][name]) * value
+        offset = self.init_doc["split_offset"]
+        self.w["split"][offset["section"], 0] += offset["scale"] * (f_x1 - self.out("split", f_x))
+
+    def step(self, inputs: list[float]) -> np.ndarray:
+        x_ref, theta_ref, x_m, theta_y, r_fx, r_tau = inputs
+        e_x, e_theta = x_ref - x_m, theta_ref - theta_y
+        v = self.out("c1", e_x)
+        f_x = v + r_fx
+        f_x1 = self.out("split", f_x)
+        if max(abs(f_x1), abs(f_x - f_x1)) > self.force:
+            g, h, m = self.gain["split"], self.out("split", 0.0), self.force
+            k = 1.0
+            for a, b in ((g * f_x, h), ((1 - g) * f_x, -h)):
+                if a != 0:
+                    k = min(k, (np.sign(a) * m - b) / a)
+            f_x = max(k, 0.0) * f_x
+            f_x1 = float(np.clip(self.out("split", f_x), -m, m))
+            e_x += (f_x - r_fx - v) / self.gain["c1"]
+        f_x2 = float(np.clip(f_x - f_x1, -self.force, self.force))
+        self.update("c1", e_x)
+        self.update("split", f_x)
+        v = self.out("c2", e_theta)
+        tau = v + r_tau
+        if abs(tau) > self.torque:
+            t = float(np.clip(tau, -self.torque, self.torque))
+            e_theta += (t - tau) / self.gain["c2"]
+            tau = t
+        self.update("c2", e_theta)
+        return np.array([f_x1, f_x2, tau])
