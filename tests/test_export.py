@@ -175,6 +175,19 @@ def test_compiled_controller_steps_like_the_simulation(
         for key in ("theta", "tau_y"):
             floor = FLOAT_FLOOR[key] if real == "float" and name == "exact" else 0.0
             assert abs(c[key] - ref[key]) < tol * ref[key] + floor, (real, key, c, ref)
+        if delay:
+            continue
+        # the README's figures (its step has no delay): double to 5e-12 (1e-14 but the
+        # exact drive's θ_y error), float motor forces to 1e-7, θ_y error to 2e-7 (hybrid)
+        # and 2e-8 (fixed height)
+        readme = {"double": {"f_x1": 5e-12, "f_x2": 5e-12,
+                             "theta": 1e-14 if name != "exact" else 5e-12},
+                  "float": {"f_x1": 1e-7, "f_x2": 1e-7,
+                            "theta": {"hybrid": 2e-7, "fixed": 2e-8}.get(name, 2e-4)}}[real]
+        for key, bound in readme.items():
+            assert abs(c[key] / ref[key] - 1.0) < bound, (real, key, c, ref)
+        if real == "float" and name == "exact":
+            assert abs(c["theta"] - ref["theta"]) < 3e-7   # µrad: 3e-13 rad
 
 
 def test_sections_are_the_simulations_tustin_parts() -> None:

@@ -61,9 +61,18 @@ def unsaturated(tmp_path_factory: pytest.TempPathFactory) -> dict[str, float]:
     out = {}
     for name, drive in DRIVES.items():
         lib = _build(base / name, drive, Limits())
-        out[name] = _settling(closed_loop_run(lib, p, RATE, 4000, reference=(STEP, 0.0)).y[:, 0],
-                              STEP)
+        step = closed_loop_run(lib, p, RATE, 4000, reference=(STEP, 0.0))
+        out[name] = _settling(step.y[:, 0], STEP)
+        if name == "hybrid":  # the README: the demand a 4 N limit cuts
+            assert round(float(np.max(np.abs(step.u[:, :2]))), 1) == 22.6
     return out
+
+
+def test_the_conditioned_loops_extra_poles_are_the_controllers_zeros() -> None:
+    """The README's figures: c1's and c2's zeros (the realizable reference's poles)."""
+    c = sampled_controller(StageParameters(), Hybrid(), LoopSettings(), Limits(4.0, 0.1))
+    assert round(float(np.max(np.abs(c.c1.zeros()))), 3) == 0.994
+    assert round(float(np.max(np.abs(c.c2.zeros()))), 4) == 0.9986
 
 
 @pytest.mark.parametrize("real", ["double", "float"])
@@ -94,6 +103,7 @@ def test_saturated_step_and_glitch_recover_within_the_limits(
     assert np.max(np.abs(glitch.u[:, :2])) <= limit
     assert np.min(glitch.u[at, :2]) == pytest.approx(-limit, rel=1e-12)  # felt, and limited
     assert _settling(glitch.y[:, 0], STEP, at) <= 1.5 * unsaturated[name]
+    assert np.max(np.abs(glitch.y[at:, 0] - STEP)) < 1e-6   # the README: less than 1 µm
     # the split survived: the pitch barely notices the x motors' full force
     assert np.max(np.abs(glitch.y[at:, 1] - glitch.y[at - 1, 1])) < 1e-6
 

@@ -17,7 +17,7 @@ states, the last outputs and the fault word live in a caller-owned
 the interface (``sd_real``), the coefficients, the states and the arithmetic: a
 float build calls no double-precision helper (every constant is cast to
 ``SD_REAL``; ``isfinite`` is the type-generic macro). In ``float`` the positions
-are rounded where the caller forms them (7 digits: 6 nm at 0.1 m), so on such a
+are rounded where the caller forms them (24 bits, about 7 digits), so on such a
 target give x_ref and x_m from a nearby origin.
 
 Each sample (:data:`~stagedecouple.export.controller.STRUCTURE`): a non-finite
@@ -119,7 +119,7 @@ def c_header(controller: SampledController) -> str:
  * C99, no dynamic allocation, no global state. SD_REAL (double unless defined, e.g.
  * -DSD_REAL=float) is the type of the interface (sd_real), the coefficients, the states
  * and the arithmetic: a float build calls no double-precision code. In float, give the
- * positions from a nearby origin (7 digits: 6 nm at 0.1 m).
+ * positions from a nearby origin (24 bits, about 7 digits).
  */
 #ifndef {_GUARD}
 #define {_GUARD}
