@@ -37,7 +37,6 @@ BAND = 0.02 * STEP
 DRIVES: dict[str, Drive] = {"hybrid": Hybrid(), "fixed": FixedHeight(-0.02),
                             "exact": ExactDecoupling()}
 
-pytestmark = needs_cc
 
 
 def _build(folder: Path, drive: Drive, limits: Limits, real: str = "double") -> Compiled:
@@ -75,6 +74,7 @@ def test_the_conditioned_loops_extra_poles_are_the_controllers_zeros() -> None:
     assert round(float(np.max(np.abs(c.c2.zeros()))), 4) == 0.9986
 
 
+@needs_cc
 @pytest.mark.parametrize("real", ["double", "float"])
 def test_a_limit_never_hit_leaves_the_controller_bit_for_bit(tmp_path: Path, real: str) -> None:
     p = StageParameters()
@@ -86,6 +86,7 @@ def test_a_limit_never_hit_leaves_the_controller_bit_for_bit(tmp_path: Path, rea
     assert np.array_equal(a.u, b.u)
 
 
+@needs_cc
 @pytest.mark.parametrize("name", list(DRIVES))
 def test_saturated_step_and_glitch_recover_within_the_limits(
     tmp_path: Path, unsaturated: dict[str, float], name: str
@@ -108,6 +109,7 @@ def test_saturated_step_and_glitch_recover_within_the_limits(
     assert np.max(np.abs(glitch.y[at:, 1] - glitch.y[at - 1, 1])) < 1e-6
 
 
+@needs_cc
 def test_torque_limit_with_anti_windup(tmp_path: Path) -> None:
     p, limit = StageParameters(), 0.05
     free = _build(tmp_path / "free", Hybrid(), Limits())
@@ -129,6 +131,7 @@ def test_torque_limit_with_anti_windup(tmp_path: Path) -> None:
     assert np.max(np.abs(g.y[1000:, 1] - ref)) < band
 
 
+@needs_cc
 @pytest.mark.parametrize("real", ["double", "float"])
 def test_limits_hold_in_every_sample(tmp_path: Path, real: str) -> None:
     """Steps, reversals, an excitation larger than the limit, glitches: never above it."""
@@ -147,6 +150,7 @@ def test_limits_hold_in_every_sample(tmp_path: Path, real: str) -> None:
     assert np.mean(np.abs(r.u[:, :2]) == force) > 0.05     # often at the limit
 
 
+@needs_cc
 def test_a_non_finite_input_holds_the_output_and_raises_the_fault(tmp_path: Path) -> None:
     p = StageParameters()
     lib = _build(tmp_path / "h", Hybrid(), Limits(force_max_n=10.0))
@@ -169,6 +173,7 @@ def test_a_non_finite_input_holds_the_output_and_raises_the_fault(tmp_path: Path
     assert lib.fault(state) == 1 << 6 and np.array_equal(lib.step(state, [0.0] * 6), [0, 0, 0])
 
 
+@needs_cc
 def test_init_while_holding_is_bumpless(tmp_path: Path) -> None:
     p = StageParameters()
     lib = _build(tmp_path / "h", Hybrid(), Limits(force_max_n=10.0, torque_max_nm=1.0))
@@ -187,6 +192,7 @@ def test_init_while_holding_is_bumpless(tmp_path: Path) -> None:
     assert np.allclose(after.u[0], held.u[-1], rtol=1e-9, atol=1e-10)
 
 
+@needs_cc
 @pytest.mark.parametrize("name", ["hybrid", "exact", "fixed"])
 def test_init_starts_at_the_forces_given(tmp_path: Path, name: str) -> None:
     """A dynamic split starts at the f_x1 given and relaxes to its ratio; a fixed height's
@@ -206,6 +212,7 @@ def test_init_starts_at_the_forces_given(tmp_path: Path, name: str) -> None:
     assert np.max(np.abs(first[:2])) <= 5.0 and abs(first[2]) <= 1.0
 
 
+@needs_cc
 def test_excitation_is_added_before_the_split_as_measure_does(tmp_path: Path) -> None:
     p, drive = StageParameters(), Hybrid()
     settings = MeasurementSettings(f_max_hz=200.0, resolution_hz=10.0, periods=1,
@@ -277,8 +284,16 @@ def test_limits_in_the_design_file_and_on_the_command_line(
     design.write_text(design.read_text().replace("force_max_n = 0.0", "force_max = 1.0"))
     with pytest.raises(InputError, match=r"\[limits\] unknown key 'force_max'"):
         load_design(design)
+    # below ~18 Hz poles c2 has a zero outside the unit circle: its anti-windup is refused
+    code, _, err = run(capsys, "export", "--drive", "hybrid", "--pole-hz", "10",
+                       "--torque-limit", "1", "--out", str(tmp_path / "e"))
+    assert code == 2 and "--torque-limit" in err and err.count("\n") == 1
+    code, _, err = run(capsys, "export", "--drive", "hybrid", "--pole-hz", "10",
+                       "--force-limit", "1", "--out", str(tmp_path / "f"))
+    assert code == 0, err
 
 
+@needs_cc
 def test_controller_json_is_enough_to_port_by_hand(tmp_path: Path) -> None:
     """A port from controller.json alone (sections, gains, limits, hold tables) writes what
     the compiled code writes, saturated, glitched and from an init."""
