@@ -343,7 +343,7 @@ def with_payload(
     return params.replace(M_x2=m_total, L_g2=cog, J_y=j)
 
 
-DESIGN_TABLES = ("drive", "loop")
+DESIGN_TABLES = ("drive", "loop", "limits")
 """The tables a stage file may carry besides ``[stage]`` (:mod:`stagedecouple.loop.design_file`)."""
 
 
