@@ -209,7 +209,7 @@ def table(results: list[dict[str, Any]], reference: float) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true",
-                        help="2-200 Hz at 2 Hz, 2 periods (a few seconds a row)")
+                        help="2-200 Hz at 2 Hz, 4 periods (a few seconds a row)")
     parser.add_argument("--out", type=Path, help="keep the files in this folder")
     parser.add_argument("--start", choices=("true", "known"), default="true",
                         help="the stage file identify and tune get: the truth, or Table I "
@@ -223,7 +223,7 @@ def main(argv: list[str] | None = None) -> int:
         truth_file = true_stage_file(clean, folder / "true.toml")
         start_file = (known_stage_file(clean, folder / "known.toml")
                       if options.start == "known" else truth_file)
-        band = ("--f-max", "200", "--resolution", "2", "--periods", "2") if options.quick \
+        band = ("--f-max", "200", "--resolution", "2", "--periods", "4") if options.quick \
             else ()
         code, _, err = run("excitation", "--out", str(folder / "excitation"), "--stage",
                            str(truth_file), "--force", *band)

@@ -41,7 +41,7 @@ def _limit(option: str, value: Any) -> float:
 
 ForceLimitOption = Annotated[
     float | None,
-    typer.Option("--force-limit", metavar="N", callback=_checked("--force-limit", _limit),
+    typer.Option("--force-limit", metavar="NEWTONS", callback=_checked("--force-limit", _limit),
                  help="Largest force of each x motor, N: f_x* is scaled before the split so "
                       "that both stay within it (anti-windup on c1). Overrides the stage "
                       "file's [limits] force_max_n."),

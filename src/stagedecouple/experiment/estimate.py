@@ -468,31 +468,37 @@ def quantization_step(x: FloatArray) -> float | None:
     --------
     >>> quantization_step(np.array([0.0, 3e-9, -2e-9, 1e-9]))
     1e-09
-    >>> quantization_step(np.array([0.0, 0.3, 0.7])) is None
+    >>> quantization_step(np.array([0.0, 6e-9, -4e-9, 2e-9, 9e-9]))
+    1e-09
+    >>> quantization_step(np.array([0.0, 0.3, 0.7071])) is None
     True
     """
     levels = np.unique(x)
     if levels.size < 3:
         return None
-    steps = np.diff(levels)
-    q = float(steps.min())
-    if q <= 0.0 or not math.isfinite(q):
+    smallest = float(np.diff(levels).min())
+    if smallest <= 0.0 or not math.isfinite(smallest):
         return None
-    k = (levels - levels[0]) / q
-    if float(np.max(np.abs(k - np.round(k)))) > 1e-3:
-        return None
-    return float(f"{q:.6g}")  # the step as a person would state it
+    for divisor in range(1, 11):  # the smallest gap seen may be a few steps
+        q = smallest / divisor
+        k = (levels - levels[0]) / q
+        if float(np.max(np.abs(k - np.round(k)))) < 1e-3:
+            return float(f"{q:.6g}")  # the step as a person would state it
+    return None
 
 
 def quantization_warnings(
     log: ExperimentLog, skip_periods: int, y_spectra: Sequence[ComplexArray]
 ) -> list[str]:
-    """Warnings for sensors quantized coarsely against the response at the excited lines.
+    """Warnings for sensors on a grid that no noise dithers.
 
-    A sensor on a grid of step q adds, when nothing dithers it, an error of about q/√12 a
-    sample that is periodic with the loop (so the spread over periods does not show it). A
-    signal on a grid whose noise over periods is below q, and whose response at some lines is
-    within :data:`QUANTIZATION_SNR` of that error, is named with its step and those lines.
+    A sensor quantized in steps of q adds an error of about q/√12 a sample; with noise of
+    its own above q the error is random and averages out over the periods, but without it
+    the error is a function of the loop's periodic motion, repeats every period (so the
+    spread over periods does not show it) and biases the FRF. A signal on a grid whose
+    period-to-period spread is below q is named with its step and its number of levels,
+    and with the lines whose response is within :data:`QUANTIZATION_SNR` of the
+    quantization error (the per-line power of white noise of variance q²/12).
 
     Parameters
     ----------
@@ -506,36 +512,39 @@ def quantization_warnings(
     Examples
     --------
     >>> t = np.arange(64)
-    >>> y = np.round(1e-3 * np.sin(2 * np.pi * 3 * t / 32) / 1e-9) * 1e-9
+    >>> y = np.round(1e-7 * np.sin(2 * np.pi * 3 * t / 32) / 1e-9) * 1e-9
     >>> r = np.vstack([np.sin(t), np.zeros(64), np.sin(t), np.zeros(64), np.zeros(64), y, y])
     >>> log = ExperimentLog(64.0, 32, (r, r))
-    >>> quantization_warnings(log, 0, [np.fft.rfft(np.vstack([y, y]).reshape(2, 2, 32))] * 2)
-    []
-    """
+    >>> spectra = [np.fft.rfft(np.vstack([y, y]).reshape(2, 2, 32))[:, :, [3]]] * 2
+    >>> quantization_warnings(log, 0, spectra)[0]
+    'log: x_m is quantized in steps of 1e-09 m (201 levels) with no noise to dither it: the quantization error repeats with the excitation and biases the FRF'
+    """  # noqa: E501
     out: list[str] = []
     n = log.period_samples
     units = {"x_m": "m", "theta_y": "rad"}
     for i, name in enumerate(("x_m", "theta_y")):
-        worst = 0
-        step = None
+        steps, levels, at_risk = [], 0, 0
         for j in (1, 2):
             x = log.signal(j, name)[skip_periods * n:]
             q = quantization_step(x)
             if q is None:
                 break
-            step = q
             periods = x.size // n
             if periods >= 2:
                 spread = float(np.sqrt(np.mean(np.var(x.reshape(periods, n), axis=0))))
                 if spread > q:  # noise dithers the quantizer
                     break
+            steps.append(q)
+            levels = max(levels, round((float(x.max()) - float(x.min())) / q) + 1)
             noise_power = n * q * q / 12.0
             line_power = np.abs(y_spectra[j - 1][i].mean(axis=0)) ** 2
-            worst = max(worst, int(np.count_nonzero(line_power < QUANTIZATION_SNR * noise_power)))
+            at_risk = max(at_risk, int(np.count_nonzero(line_power < QUANTIZATION_SNR
+                                                        * noise_power)))
         else:
-            if worst and step is not None:
-                out.append(
-                    f"{log.source}: {name} is quantized in steps of {step:g} {units[name]} "
-                    f"with no noise to dither it, and at {worst} lines its response is within "
-                    f"20 dB of the quantization error: those lines are biased")
+            lines = (f"; at {at_risk} lines its response is within 20 dB of that error"
+                     if at_risk else "")
+            out.append(
+                f"{log.source}: {name} is quantized in steps of {max(steps):g} {units[name]} "
+                f"({levels} levels) with no noise to dither it: the quantization error "
+                f"repeats with the excitation and biases the FRF{lines}")
     return out
