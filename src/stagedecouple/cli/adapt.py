@@ -25,6 +25,7 @@ from stagedecouple.cli.common import (
     _design,
     _exit_if_unstable,
     _loop_settings,
+    _plant_effects,
     _print_json,
     _save_into,
     _stage,
@@ -118,6 +119,7 @@ def adapt_command(
 
     nominal = _stage(stage)
     true = _stage(plant, "--plant") if plant is not None else nominal
+    effects = _plant_effects(plant)
     changes = tuple(parse_payload_change(text) for text in (payload_at or []))
     for change in changes:
         if change.move >= moves:
@@ -153,9 +155,10 @@ def adapt_command(
         robust_drive = robust_design(nominal, default_uncertainty(nominal),
                                      evaluation=settings.step_test).drive.resolved(nominal)
     run = run_scenario(nominal, true, settings, robust_drive=robust_drive,
-                       retune=not no_retune)
+                       retune=not no_retune, effects=effects)
     data = {**run.to_dict(), "nominal_model": loop.nominal_model,
             "delay_samples": loop.delay_samples,
+            "plant_effects": None if effects is None else effects.to_dict(),
             "robust_drive": None if robust_drive is None else robust_drive.to_dict(),
             "robust_from": (None if robust_drive is None else str(robust) if robust is not None
                             else "designed as optimize does")}

@@ -24,6 +24,7 @@ if TYPE_CHECKING:  # imported by the functions that use them: the options need n
     from stagedecouple.loop.closed import ClosedLoop
     from stagedecouple.loop.design import NominalModel
     from stagedecouple.loop.design_file import Design, LoopSettings
+    from stagedecouple.model.effects import PlantEffects
     from stagedecouple.model.parameters import StageParameters
 
 NominalModelName = Literal["suspended", "rigid"]
@@ -200,7 +201,10 @@ NominalModelOption = Annotated[
 PlantOption = Annotated[
     Path | None,
     typer.Option("--plant", metavar="FILE",
-                 help="Simulate this stage; controllers and drive stay designed on --stage."),
+                 help="Simulate this stage; controllers and drive stay designed on --stage. "
+                      "Its [plant] table may add what the model lacks: cable_stiffness_n_per_m, "
+                      "cable_damping_n_s_per_m, cable_height_m, actuator_lag_hz, "
+                      "sensor_delay_samples, motor_gain = [g1, g2]."),
 ]
 PoleHzOption = Annotated[
     float | None, typer.Option("--pole-hz", metavar="HZ", help="Closed-loop poles of c1, c2, Hz.",
@@ -238,7 +242,27 @@ def _stage(path: Path | None, option: str = "--stage") -> StageParameters:
 
     if path is not None:  # a FIFO would block, a device never end: refused before opening
         check_input_file(path, STAGE_FILE_LIMIT, "stage file", option)
+    if path is not None and option == "--plant":
+        return _plant(path)[0]
     return StageParameters() if path is None else load_stage(path)
+
+
+def _plant(path: Path) -> tuple[StageParameters, PlantEffects]:
+    """A ``--plant`` file: its stage and the effects of its ``[plant]`` table."""
+    from stagedecouple.io.inputs import check_input_file
+    from stagedecouple.model.effects import load_plant
+    from stagedecouple.model.parameters import STAGE_FILE_LIMIT
+
+    check_input_file(path, STAGE_FILE_LIMIT, "stage file", "--plant")
+    return load_plant(path)
+
+
+def _plant_effects(path: Path | None) -> PlantEffects | None:
+    """The effects of a ``--plant`` file's ``[plant]`` table (None: none, or no --plant)."""
+    if path is None:
+        return None
+    effects = _plant(path)[1]
+    return None if effects.none else effects
 
 
 def _design(path: Path | None) -> Design:
@@ -347,10 +371,14 @@ def _closed_loop(params: StageParameters, drive: Drive, settings: LoopSettings,
     from stagedecouple.loop.closed import closed_loop
 
     true, drive_run, controllers = _on_plant(params, drive, settings, plant)
+    effects = _plant_effects(plant)
+    if effects is not None and effects.sensor_delay_samples and settings.sample_rate_hz is None:
+        raise InputError(f"--plant {plant}: [plant] sensor_delay_samples needs the sampled "
+                         f"loop; leave out --continuous")
     return closed_loop(true, drive_run, controllers=controllers, pole_hz=settings.pole_hz,
                        sample_rate_hz=settings.sample_rate_hz,
                        nominal_model=settings.nominal_model,
-                       delay_samples=settings.delay_samples)
+                       delay_samples=settings.delay_samples, effects=effects)
 
 
 def _notes(params: StageParameters, drive: Drive) -> None:

@@ -43,6 +43,7 @@ from stagedecouple.cli.common import (
     _notes,
     _on_plant,
     _period_count,
+    _plant_effects,
     _print_json,
     _stage,
     _table_format,
@@ -211,7 +212,7 @@ def measure(
     _exit_if_unstable(_closed_loop(p, d, loop, plant), "measure")
     log = run_experiment(true, drive_run, settings, controllers, pole_hz=loop.pole_hz,
                          nominal_model=loop.nominal_model,
-                         delay_samples=loop.delay_samples)
+                         delay_samples=loop.delay_samples, effects=_plant_effects(plant))
     frf_data = frf_of_run(log, drive_run, settings, loop.pole_hz)
     if log_out is not None:
         write_log(log, log_out)

@@ -36,6 +36,7 @@ from stagedecouple.cli.common import (
     _loop_settings,
     _notes,
     _on_plant,
+    _plant_effects,
     _print_json,
     _save_into,
     _step_um,
@@ -262,7 +263,8 @@ def scan(
             scan_tests(true, [drive_run], profile, sample_rate_hz=rate, feedforward=mode,
                        exposure_window_s=window_ms * 1e-3, controllers=controllers,
                        pole_hz=loop.pole_hz, feedforward_params=p,
-                       nominal_model=loop.nominal_model, delay_samples=loop.delay_samples)[0]
+                       nominal_model=loop.nominal_model, delay_samples=loop.delay_samples,
+                       effects=_plant_effects(plant))[0]
             for true, drive_run, controllers in runs
         ]
     except InputError as err:  # name the options that set what the library refused

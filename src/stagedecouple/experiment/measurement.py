@@ -45,6 +45,7 @@ from stagedecouple.loop.closed import (
     closed_loop,
 )
 from stagedecouple.loop.design import NominalModel
+from stagedecouple.model.effects import PlantEffects
 from stagedecouple.model.lti import StateSpace, tustin, zoh
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import plant_state_space
@@ -214,6 +215,7 @@ def run_experiment(
     excitations: tuple[tuple[FloatArray, FloatArray], tuple[FloatArray, FloatArray]]
     | None = None,
     delay_samples: int = 0,
+    effects: PlantEffects | None = None,
 ) -> ExperimentLog:
     """Run the virtual experiment: the raw records of both experiments, transient included.
 
@@ -242,6 +244,8 @@ def run_experiment(
         :meth:`MeasurementSettings.excitations`.
     delay_samples : int, optional
         The computation delay of the sampled loop, in samples (default 0).
+    effects : PlantEffects, optional
+        The true plant's effects beyond the model (:mod:`stagedecouple.model.effects`).
 
     Examples
     --------
@@ -253,7 +257,7 @@ def run_experiment(
     cfg = settings or MeasurementSettings()
     loop = closed_loop(params, drive, controllers=controllers, pole_hz=pole_hz,
                        sample_rate_hz=cfg.sample_rate_hz, nominal_model=nominal_model,
-                       delay_samples=delay_samples)
+                       delay_samples=delay_samples, effects=effects)
     stability = loop.stability()
     if not stability.stable:
         raise InputError(f"cannot measure: the closed loop is {stability.describe()}")
@@ -342,6 +346,7 @@ def measure_frf(
     *,
     nominal_model: NominalModel = "suspended",
     delay_samples: int = 0,
+    effects: PlantEffects | None = None,
 ) -> FRF:
     """Measure the 2×2 plant FRF of a stage under a drive, in closed loop, with noise.
 
@@ -367,6 +372,8 @@ def measure_frf(
     delay_samples : int
         The computation delay between controller and plant, samples (the plant FRF
         estimated from the plant inputs does not contain it).
+    effects : PlantEffects, optional
+        The true plant's effects beyond the model (:mod:`stagedecouple.model.effects`).
 
     Examples
     --------
@@ -377,7 +384,7 @@ def measure_frf(
     """
     cfg = settings or MeasurementSettings()
     log = run_experiment(params, drive, cfg, controllers, pole_hz, nominal_model=nominal_model,
-                         delay_samples=delay_samples)
+                         delay_samples=delay_samples, effects=effects)
     return frf_of_run(log, drive, cfg, pole_hz)
 
 

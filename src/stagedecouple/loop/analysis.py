@@ -66,6 +66,7 @@ from stagedecouple.loop.closed import (
 )
 from stagedecouple.loop.design import NominalModel, design_axis_controllers
 from stagedecouple.loop.frequency import as_frequencies, frequency_response
+from stagedecouple.model.effects import PlantEffects
 from stagedecouple.model.lti import StateSpace, zoh
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import plant_state_space
@@ -613,6 +614,7 @@ def sampled_loop_systems(
     *,
     nominal_model: NominalModel = "suspended",
     delay_samples: int = 0,
+    effects: PlantEffects | None = None,
 ) -> tuple[StateSpace, StateSpace]:
     r"""The loop gains of the sampled loop, ``L_x(z)`` and ``L_θ(z)``, as the target runs them.
 
@@ -638,6 +640,8 @@ def sampled_loop_systems(
         The axis models of the default design.
     delay_samples : int
         The computation delay, samples.
+    effects : PlantEffects, optional
+        The true plant's effects beyond the model (:mod:`stagedecouple.model.effects`).
 
     Returns
     -------
@@ -653,18 +657,29 @@ def sampled_loop_systems(
     """
     if controllers is None:
         controllers = design_axis_controllers(params, pole_hz, nominal_model=nominal_model)
-    return _loop_gains(params, drive, controllers, sample_rate(sample_rate_hz), delay_samples)
+    return _loop_gains(params, drive, controllers, sample_rate(sample_rate_hz), delay_samples,
+                       effects)
 
 
 def _loop_gains(
     params: StageParameters, drive: Drive,
     controllers: tuple[ControllerLike, ControllerLike],
-    sample_rate_hz: float | None, delay_samples: int,
+    sample_rate_hz: float | None, delay_samples: int, effects: PlantEffects | None = None,
 ) -> tuple[StateSpace, StateSpace]:
-    """``L_x``, ``L_θ`` from the kernel's parts, sampled (ZOH plant) or continuous (None)."""
+    """``L_x``, ``L_θ`` from the kernel's parts, sampled (ZOH plant) or continuous (None).
+
+    With ``effects``, the true plant's (continuous: without its sensor delay, which
+    exists only sampled)."""
     c1, c2 = _controllers(params, controllers, 20.0)  # checks the pair
     k = sampled_parts(controller_system(c1), controller_system(c2), drive.split(params),
                       sample_rate_hz, delay_samples)
+    if effects is not None and not effects.none:
+        from stagedecouple.model.effects import effects_plant, sampled_effects_plant
+
+        stage = params.to_dict()
+        open_loop = _series(effects_plant(stage, effects) if k.dt is None
+                            else sampled_effects_plant(stage, effects, k.dt), k)
+        return _row_col(open_loop, 0, 0), _row_col(open_loop, 1, 1)
     plant = plant_state_space(params)
     open_loop = _series(plant if k.dt is None else zoh(plant, k.dt), k)
     return _row_col(open_loop, 0, 0), _row_col(open_loop, 1, 1)
@@ -684,6 +699,7 @@ def sampled_margins(
     *,
     nominal_model: NominalModel = "suspended",
     delay_samples: int = 0,
+    effects: PlantEffects | None = None,
 ) -> tuple[Margins, Margins]:
     r"""Margins of the sampled loops ``L_x(z)``, ``L_θ(z)`` (:func:`sampled_loop_systems`).
 
@@ -706,6 +722,8 @@ def sampled_margins(
         The axis models of the default design.
     delay_samples : int
         The computation delay, samples.
+    effects : PlantEffects, optional
+        The true plant's effects beyond the model (:mod:`stagedecouple.model.effects`).
 
     Returns
     -------
@@ -722,7 +740,8 @@ def sampled_margins(
     True
     """
     lx, lt = sampled_loop_systems(params, drive, sample_rate_hz, controllers, pole_hz,
-                                  nominal_model=nominal_model, delay_samples=delay_samples)
+                                  nominal_model=nominal_model, delay_samples=delay_samples,
+                                  effects=effects)
     return margins_from_sampled(lx), margins_from_sampled(lt)
 
 
@@ -751,7 +770,7 @@ def loop_margins(loop: ClosedLoop) -> dict[str, Any]:
     (57.2, 0)
     """
     controllers = (loop.c1, loop.c2)
-    lx, lt = _loop_gains(loop.params, loop.drive, controllers, None, 0)
+    lx, lt = _loop_gains(loop.params, loop.drive, controllers, None, 0, loop.effects)
     out: dict[str, Any] = {
         "margins": {"x": margins_from_state_space(lx).to_dict(),
                     "theta_y": margins_from_state_space(lt).to_dict()},
@@ -761,7 +780,7 @@ def loop_margins(loop: ClosedLoop) -> dict[str, Any]:
     dt = loop.system.dt
     if dt is not None:
         mx, mt = sampled_margins(loop.params, loop.drive, 1.0 / dt, controllers,
-                                 delay_samples=loop.delay_samples)
+                                 delay_samples=loop.delay_samples, effects=loop.effects)
         out["margins_sampled"] = {"x": mx.to_dict(), "theta_y": mt.to_dict()}
     return out
 

@@ -37,6 +37,7 @@ from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import Drive
 from stagedecouple.errors import InputError
 from stagedecouple.loop.design import NominalModel, design_axis_controllers
+from stagedecouple.model.effects import PlantEffects
 from stagedecouple.model.lti import (  # realize: for the examples
     StateSpace,
     as_state_space,
@@ -430,7 +431,8 @@ def assemble_loop(
     Parameters
     ----------
     plant : StateSpace
-        The continuous plant, inputs (f_x1, f_x2, τ_y), outputs (x_m, θ_y).
+        The continuous plant, inputs (f_x1, f_x2, τ_y), outputs (x_m, θ_y); for a
+        sampled loop it may be given sampled at the loop's rate (used as it is).
     c1, c2 : StateSpace
         The continuous x and θ_y controllers.
     split : StateSpace
@@ -451,7 +453,7 @@ def assemble_loop(
     0.0001
     """
     k = sampled_parts(c1, c2, split, sample_rate_hz, delay)
-    if k.dt is not None:
+    if k.dt is not None and plant.dt is None:
         plant = zoh(plant, k.dt)
     return close_loop(plant, k)
 
@@ -518,6 +520,9 @@ class ClosedLoop:
         The axis models the default controllers were designed on.
     delay_samples : int
         The computation delay of a sampled loop between K and the plant, samples.
+    effects : PlantEffects or None
+        The true plant's effects beyond the model (cable, motor gains, actuator lag,
+        sensor delay); None for the model's plant.
     """
 
     params: StageParameters
@@ -530,6 +535,8 @@ class ClosedLoop:
     """The axis models the default controllers were designed on."""
     delay_samples: int = 0
     """The computation delay of a sampled loop, samples."""
+    effects: PlantEffects | None = None
+    """The true plant's effects beyond the model (:mod:`stagedecouple.model.effects`)."""
 
     @property
     def system(self) -> StateSpace:
@@ -592,6 +599,7 @@ def closed_loop(
     sample_rate_hz: float | None = None,
     nominal_model: NominalModel = "suspended",
     delay_samples: int = 0,
+    effects: PlantEffects | None = None,
 ) -> ClosedLoop:
     """The closed loop of Fig. 9 for a stage and a drive.
 
@@ -621,6 +629,10 @@ def closed_loop(
     delay_samples : int
         The computation delay of the sampled loop (``z^-N`` between the controller
         block and the plant), samples; 0 by default.
+    effects : PlantEffects, optional
+        What the true plant has beyond the model (:mod:`stagedecouple.model.effects`);
+        the controllers and the drive know nothing of it. A sensor delay needs the
+        sampled loop.
 
     Examples
     --------
@@ -632,7 +644,24 @@ def closed_loop(
     if controllers is None:
         controllers = design_axis_controllers(params, pole_hz, nominal_model=nominal_model)
     k1, k2 = controller_pair(controllers, sample_rate_hz)
-    system = assemble_loop(plant_state_space(params), k1, k2, drive.split(params),
-                           sample_rate_hz, delay_samples)
+    if effects is None or effects.none:
+        plant = plant_state_space(params)
+        effects = None
+    else:
+        plant = _true_plant(params, effects, sample_rate_hz)
+    system = assemble_loop(plant, k1, k2, drive.split(params), sample_rate_hz, delay_samples)
     return ClosedLoop(params, drive, controllers[0], controllers[1], system, nominal_model,
-                      delay_samples)
+                      delay_samples, effects)
+
+
+def _true_plant(params: StageParameters, effects: PlantEffects,
+                sample_rate_hz: float | None) -> StateSpace:
+    """The plant with its effects: continuous, or sampled (ZOH, then the sensor delay)."""
+    from stagedecouple.model.effects import effects_plant, sampled_effects_plant
+
+    if sample_rate_hz is None:
+        if effects.sensor_delay_samples:
+            raise InputError("a sensor delay ([plant] sensor_delay_samples) needs the "
+                             "sampled loop (give a sample rate)")
+        return effects_plant(params.to_dict(), effects)
+    return sampled_effects_plant(params.to_dict(), effects, 1.0 / sample_rate(sample_rate_hz))

@@ -38,6 +38,7 @@ from stagedecouple.loop.design import (
     PIDController,
     design_axis_controllers,
 )
+from stagedecouple.model.effects import PlantEffects
 from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters, with_payload
 from stagedecouple.model.plant import break_frequency_hz
@@ -561,8 +562,8 @@ def _converged(adaptive: FloatArray, reference: FloatArray, start: int,
 
 def retuned_drive(stage: StageParameters, nominal: StageParameters, known: StageParameters,
                   controllers: tuple[RationalController, RationalController], seed: int,
-                  noise_scale: float, sample_rate_hz: float = 10e3, delay_samples: int = 0
-                  ) -> tuple[Drive, float]:
+                  noise_scale: float, sample_rate_hz: float = 10e3, delay_samples: int = 0,
+                  effects: PlantEffects | None = None) -> tuple[Drive, float]:
     """Re-tune from a fresh FRF measurement on the true stage (the tune path), and its time.
 
     The offline strategy: a multisine FRF measurement (2 Hz resolution to
@@ -590,6 +591,8 @@ def retuned_drive(stage: StageParameters, nominal: StageParameters, known: Stage
     delay_samples : int
         The loop's computation delay, samples (the plant FRF, estimated from the
         plant inputs, does not contain it).
+    effects : PlantEffects, optional
+        What the true plant has beyond the model (:mod:`stagedecouple.model.effects`).
 
     Returns
     -------
@@ -616,7 +619,7 @@ def retuned_drive(stage: StageParameters, nominal: StageParameters, known: Stage
                               sample_rate_hz=sample_rate_hz)
     height = -0.033
     frf = measure_frf(stage, ImplementedDrive(FixedHeight(height), nominal), cfg,
-                      controllers=controllers, delay_samples=delay_samples)
+                      controllers=controllers, delay_samples=delay_samples, effects=effects)
     fitted = identify(frf, known, L_fx=height)
     drive = tune(fitted).drive()
     seconds = 2 * (cfg.periods + cfg.transient_periods) / cfg.resolution_hz
@@ -631,6 +634,7 @@ def run_scenario(
     estimator: EstimatorSettings | None = None,
     robust_drive: Drive | None = None,
     retune: bool = True,
+    effects: PlantEffects | None = None,
 ) -> AdaptiveRun:
     """Repeated moves on the true stage for the five strategies (see the module docstring).
 
@@ -656,6 +660,10 @@ def run_scenario(
     retune : bool
         Whether to run the re-tuning strategy (an FRF measurement and a fit after
         every payload change; the slowest part).
+    effects : PlantEffects, optional
+        What the true plant has beyond the model (:mod:`stagedecouple.model.effects`:
+        a cable, an actuator lag, a sensor delay, motor gains), which no strategy knows;
+        the references tuned on the true stage know its ``[stage]`` only.
 
     Examples
     --------
@@ -702,7 +710,7 @@ def run_scenario(
             if retune:
                 drive, seconds = retuned_drive(stage, nominal, known, ctrl, cfg.seed + m,
                                                cfg.noise_scale, cfg.sample_rate_hz,
-                                               cfg.delay_samples)
+                                               cfg.delay_samples, effects)
                 retune_s += seconds
                 retuned_k = cfg.blocks(drive.split(nominal), ctrl)
             true_k = cfg.blocks(true_tuned(stage).split(nominal), ctrl)
@@ -719,7 +727,7 @@ def run_scenario(
             blocks.append(retuned_k)
         blocks += [adaptive_k, true_k, optimal_k]
         k_all = stack_blocks(blocks)
-        plants = sampled_plants([stage] * len(names), cfg.dt)
+        plants = sampled_plants([stage] * len(names), cfg.dt, effects)
         w = np.repeat(move_inputs(cfg, nominal, m, rng), len(names), axis=0)
         result = run_move(plants, k_all, w)
         for i, n in enumerate(names):

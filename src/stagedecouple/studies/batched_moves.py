@@ -32,6 +32,7 @@ from stagedecouple.loop.closed import (
     delayed,
     sampled_parts,
 )
+from stagedecouple.model.effects import PlantEffects, sampled_effects_plant
 from stagedecouple.model.lti import StateSpace, is_stable, zoh
 from stagedecouple.model.parameters import StageParameters, stacked
 from stagedecouple.model.plant import plant_system
@@ -86,7 +87,8 @@ def peak_responses(loops: StateSpace, record: FloatArray, output: int) -> FloatA
     return np.asarray(np.max(np.abs(y[:, 0]), axis=-1), dtype=float)
 
 
-def sampled_plants(stages: Sequence[StageParameters], dt: float) -> StateSpace:
+def sampled_plants(stages: Sequence[StageParameters], dt: float,
+                   effects: PlantEffects | None = None) -> StateSpace:
     """The zero-order-hold plants of N stages, batch shape ``(N,)``.
 
     Parameters
@@ -95,6 +97,9 @@ def sampled_plants(stages: Sequence[StageParameters], dt: float) -> StateSpace:
         The true stages, SI units.
     dt : float
         The sample time, s.
+    effects : PlantEffects, optional
+        What the true plants have beyond the model, the same for all
+        (:func:`~stagedecouple.model.effects.sampled_effects_plant`); None: the model's.
 
     Examples
     --------
@@ -102,6 +107,8 @@ def sampled_plants(stages: Sequence[StageParameters], dt: float) -> StateSpace:
     >>> sampled_plants([p, p.replace(L_g2=-0.06)], 1e-4).A.shape
     (2, 4, 4)
     """
+    if effects is not None and not effects.none:
+        return sampled_effects_plant(stacked(stages), effects, dt)
     return zoh(plant_system(stacked(stages)), dt)
 
 

@@ -84,6 +84,7 @@ from stagedecouple.loop.closed import (
     closed_loop,
 )
 from stagedecouple.loop.design import NominalModel, nominal_axis_models
+from stagedecouple.model.effects import PlantEffects
 from stagedecouple.model.parameters import StageParameters
 
 MAX_PHASE_S = 1e3
@@ -666,6 +667,7 @@ def scan_test(
     *,
     nominal_model: NominalModel = "suspended",
     delay_samples: int = 0,
+    effects: PlantEffects | None = None,
 ) -> ScanResult:
     """Run the scan test: the sampled loop of Fig. 9 follows a scan with feedforward.
 
@@ -699,6 +701,8 @@ def scan_test(
     delay_samples : int
         The computation delay between controller and plant, samples (the feedforward,
         computed by the target too, is delayed with the controller's output).
+    effects : PlantEffects, optional
+        The true plant's effects beyond the model (:mod:`stagedecouple.model.effects`).
 
     Raises
     ------
@@ -720,7 +724,7 @@ def scan_test(
     w = _window_samples(exposure_window_s, setpoint)
     loop = closed_loop(params, drive, controllers=controllers, pole_hz=pole_hz,
                        sample_rate_hz=sample_rate_hz, nominal_model=nominal_model,
-                       delay_samples=delay_samples)
+                       delay_samples=delay_samples, effects=effects)
     stability = loop.stability()
     if not stability.stable:
         raise InputError(f"cannot run the scan test: the closed loop is {stability.describe()}")
@@ -780,6 +784,7 @@ def scan_tests(
     *,
     nominal_model: NominalModel = "suspended",
     delay_samples: int = 0,
+    effects: PlantEffects | None = None,
 ) -> list[ScanResult]:
     """:func:`scan_test` for several drives with the same move and settings.
 
@@ -809,6 +814,8 @@ def scan_tests(
     delay_samples : int
         The computation delay between controller and plant, samples (the feedforward,
         computed by the target too, is delayed with the controller's output).
+    effects : PlantEffects, optional
+        The true plant's effects beyond the model (:mod:`stagedecouple.model.effects`).
 
     Examples
     --------
@@ -822,6 +829,6 @@ def scan_tests(
     return [
         scan_test(params, d, profile, sample_rate_hz, feedforward, exposure_window_s,
                   controllers, pole_hz, feedforward_params, nominal_model=nominal_model,
-                  delay_samples=delay_samples)
+                  delay_samples=delay_samples, effects=effects)
         for d in drives
     ]
