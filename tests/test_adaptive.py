@@ -182,7 +182,8 @@ def test_on_the_moves_the_scans_are_no_worse_than_the_paper_rule() -> None:
 
     cfg = ScenarioSettings(payloads=(DEMO_PAYLOAD,))
     plant = NOMINAL.replace(**DEMO_PLANT)
-    runs = {c: run_scenario(NOMINAL, plant, cfg, AdaptationSettings(criterion=c),
+    runs = {c: run_scenario(NOMINAL, plant, cfg, AdaptationSettings(criterion=c,
+                                                                   supervise=False),
                             retune=False).peak_theta_error_urad for c in ("step", "moves")}
     settled = range(15, 20)                           # from the sixth move after the payload
     scans = [m for m in settled if cfg.kind(m) == "scan"]
@@ -193,6 +194,10 @@ def test_on_the_moves_the_scans_are_no_worse_than_the_paper_rule() -> None:
     assert all(runs["moves"]["adaptive"][m] <= 1.25 * runs["step"]["adaptive"][m]
                for m in steps)
     assert all(runs["moves"]["adaptive"][m] < rule[m] / 2 for m in steps)
+    # the supervisor (issue 21) catches the weakness: it drops a design worse than the rule
+    guarded = run_scenario(NOMINAL, plant, cfg, AdaptationSettings(criterion="step"),
+                           retune=False).peak_theta_error_urad
+    assert all(guarded["adaptive"][m] <= 1.05 * guarded["paper rule"][m] for m in scans)
 
 
 @pytest.mark.slow

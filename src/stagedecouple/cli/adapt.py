@@ -105,6 +105,12 @@ def adapt_command(
     the first move's loop (the paper's hybrid designed on --stage, run on --plant) is
     unstable (nothing is run), or the adaptive hybrid's loop is unstable in a later
     move (the results are still printed, its peaks null).
+    The estimator tests every move against the model (its equation error over the
+    error the sensor noise leaves): where the model does not fit (a cable, an actuator
+    lag, a sensor delay, motor gains: a --plant file's [plant] table) the adaptation
+    is frozen and a warning names the likely cause (JSON: model_valid per move,
+    warnings); a supervisor falls back to the last design that did better when a
+    move's measured peak error is worse than the stale design's (supervisor_fallback).
 
     Example:
 
@@ -182,6 +188,8 @@ def adapt_command(
         _print_json(data)
     else:
         _print_table(run, not no_retune, robust_drive)
+        for line in run.warnings:
+            typer.echo(f"warning: {line}", err=True)
     unstable = [m for m, v in enumerate(run.peak_theta_error_urad["adaptive"])
                 if not math.isfinite(v)]
     if unstable:

@@ -20,7 +20,14 @@ the drive vocabulary (:class:`~stagedecouple.drive.drives.Hybrid`, so figures an
   ``cutoff_range`` of the nominal break frequency;
 * **freeze**: no update while the estimate's standard error of ``a_g`` exceeds
   ``freeze_std`` (not excited enough), or after a move whose peak motor force
-  exceeded ``force_limit_n``.
+  exceeded ``force_limit_n`` (and, in the scenario, from the move the estimator
+  finds the model does not fit the motion on:
+  :meth:`~stagedecouple.studies.cog_estimator.CoGEstimator.model_valid`);
+* **supervisor** (:class:`Supervisor`): the controller measures each move's peak
+  error; a design whose move is worse than the stale design's (the paper's rule on
+  the model, measured on the same kind of move at the start and after every
+  detected change) by more than :data:`SUPERVISOR_TOLERANCE` is dropped for the last
+  design that did better, and its target is not tried again until the stage changes.
 
 The scenario that runs the law move after move is
 :mod:`stagedecouple.studies.adaptive_scenario`.
@@ -30,7 +37,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
@@ -55,12 +62,23 @@ from stagedecouple.studies.cog_estimator import CoGEstimate, CoGEstimator, estim
 from stagedecouple.studies.robust import EvaluationSettings
 
 __all__ = [
+    "SUPERVISOR_TOLERANCE",
     "AdaptationSettings",
+    "Supervisor",
     "TargetSearch",
     "adapted_drive",
+    "design_distance",
     "optimal_targets",
     "rule_target",
 ]
+
+SUPERVISOR_TOLERANCE = 0.02
+"""How much worse than the stale design's a move's measured peak may be before the
+supervisor falls back (2 %: below the 5 % goal, above the spread of a step's noiseless
+peak between nearby designs)."""
+
+CLOSE = 0.02
+"""Two designs (or targets) nearer than this in (a_r, a_g, ln cutoff) are the same one."""
 
 @dataclass(frozen=True)
 class AdaptationSettings:
@@ -70,6 +88,15 @@ class AdaptationSettings:
     ----------
     gain : float
         The fraction, in (0, 1], of the way to the estimate a ratio moves per move.
+    fit_threshold : float
+        The largest equation error, over its noise floor, of a move that fits the model
+        (:meth:`~stagedecouple.studies.cog_estimator.CoGEstimator.model_valid`; above
+        it the scenario freezes the adaptation). Where the model holds it is about 1
+        (below 2 at noise x1 and x100); an unmodelled cable, lag, delay or motor
+        gain takes it above 3 at noise x1 (tests/test_adaptive_validity.py).
+    supervise : bool
+        Whether the scenario's :class:`Supervisor` runs (False: the law alone, as before
+        issue 21).
     ratio_bounds : (float, float)
         The ratios allowed (the projection), default (0, 1): between the motors.
     cutoff_range : (float, float)
@@ -106,6 +133,8 @@ class AdaptationSettings:
     """
 
     gain: float = 0.7
+    fit_threshold: float = 3.0
+    supervise: bool = True
     ratio_bounds: tuple[float, float] = (0.0, 1.0)
     cutoff_range: tuple[float, float] = (0.5, 2.0)
     freeze_std: float = 0.01
@@ -123,6 +152,7 @@ class AdaptationSettings:
             raise InputError(f"criterion must be 'moves' or 'step', got {self.criterion!r}")
         if not 0.0 < self.gain <= 1.0:
             raise InputError(f"gain must be in (0, 1], got {self.gain!r}")
+        positive("fit_threshold", self.fit_threshold)
         lo, hi = self.ratio_bounds
         if not lo < hi:
             raise InputError(f"ratio_bounds must be (low, high) with low < high, got "
@@ -451,3 +481,152 @@ class TargetSearch:
             self.rule_seen[idx] = rules[idx]
         out = np.where(np.isfinite(self.optimum), self.optimum, rules)
         return [(float(r[0]), float(r[1]), float(r[2])) for r in out]
+
+
+def design_distance(a: Hybrid | tuple[float, float, float],
+                    b: Hybrid | tuple[float, float, float], nominal: StageParameters) -> float:
+    """The largest difference of two hybrids (or targets) in (a_r, a_g, ln cutoff).
+
+    Parameters
+    ----------
+    a, b : Hybrid or (a_r, a_g, cutoff_hz)
+        Hybrids resolved on ``nominal``, or targets.
+    nominal : StageParameters
+        The model the ratios are taken on.
+
+    Examples
+    --------
+    >>> p = StageParameters()
+    >>> design_distance(Hybrid().resolved(p), Hybrid().resolved(p), p)
+    0.0
+    """
+    def point(d: Hybrid | tuple[float, float, float]) -> tuple[float, float, float]:
+        if isinstance(d, Hybrid):
+            r, g = d.constant_ratios(nominal)
+            return float(r), float(g), float(d.cutoff(nominal))
+        return float(d[0]), float(d[1]), float(d[2])
+
+    (r1, g1, c1), (r2, g2, c2) = point(a), point(b)
+    if not (c1 > 0.0 and c2 > 0.0):
+        return math.inf
+    return max(abs(r1 - r2), abs(g1 - g2), abs(math.log(c1 / c2)))
+
+
+@dataclass(frozen=True)
+class Supervisor:
+    """Falls back to the last design that did better when a move's measured peak says so.
+
+    It knows what the controller knows: the design each move ran, the kind of move,
+    the peak |e_θ| it measured and whether the estimator saw the stage change. The
+    stale design's peak on each kind of move is the reference (measured by running it
+    at the start and after each detected change, when the stale design runs again); a
+    design worse than that by more than ``tolerance`` is dropped for the most recent
+    design that was not worse on both kinds of move (else the stale design), and its
+    target is not tried again. Values, not state: :meth:`observe` returns the next supervisor.
+
+    Parameters
+    ----------
+    stale : Hybrid
+        The design the adaptive hybrid starts from (resolved on ``nominal``).
+    nominal : StageParameters
+        The model the controller has.
+    kinds : tuple of str
+        The kinds of move the stage runs (a reference is needed for each).
+    tolerance : float
+        The fraction by which a move may be worse than the stale design's.
+    reference : tuple of (str, float)
+        The stale design's measured peak by kind of move, µrad (this epoch).
+    passed : tuple of (Hybrid, frozenset of str)
+        Designs that did not do worse, with the kinds of move they ran, oldest first.
+    rejected : tuple of (float, float, float)
+        Targets whose designs did worse (this epoch).
+
+    Examples
+    --------
+    >>> p = StageParameters()
+    >>> s = Supervisor(Hybrid().resolved(p), p, ("step",))
+    >>> s, back, _ = s.observe(s.stale, "step", 15.0, False)   # the reference
+    >>> s.ready, back is None
+    (True, True)
+    >>> worse = Hybrid(high=-0.07).resolved(p)
+    >>> s, back, note = s.observe(worse, "step", 16.0, False, (0.79, 0.1, 13.0))
+    >>> back == s.stale, s.blocked((0.79, 0.1, 13.0))
+    (True, True)
+    """
+
+    stale: Hybrid
+    nominal: StageParameters
+    kinds: tuple[str, ...]
+    tolerance: float = SUPERVISOR_TOLERANCE
+    reference: tuple[tuple[str, float], ...] = ()
+    passed: tuple[tuple[Hybrid, frozenset[str]], ...] = ()
+    rejected: tuple[tuple[float, float, float], ...] = ()
+
+    @property
+    def ready(self) -> bool:
+        """Whether the stale design's peak is known on every kind of move (else: hold)."""
+        return set(self.kinds) <= {k for k, _ in self.reference}
+
+    def blocked(self, target: tuple[float, float, float]) -> bool:
+        """Whether ``target`` is one whose design did worse (this epoch).
+
+        Parameters
+        ----------
+        target : (a_r, a_g, cutoff_hz)
+            The target the update law moves toward.
+        """
+        return any(design_distance(target, r, self.nominal) < CLOSE for r in self.rejected)
+
+    def fallback(self) -> Hybrid:
+        """The most recent design that did not do worse on every kind of move, else stale."""
+        for design, kinds in reversed(self.passed):
+            if set(self.kinds) <= kinds:
+                return design
+        return self.stale
+
+    def observe(self, design: Hybrid, kind: str, peak_urad: float, changed: bool,
+                target: tuple[float, float, float] | None = None
+                ) -> tuple[Supervisor, Hybrid | None, str | None]:
+        """After a move: the next supervisor, the design to fall back to (None: keep it), a note.
+
+        Parameters
+        ----------
+        design : Hybrid
+            The design the move ran.
+        kind : str
+            Its kind of move.
+        peak_urad : float
+            Its measured peak |e_θ|, µrad (not finite: unstable, the worst).
+        changed : bool
+            Whether the estimator detected a change of the stage in this move.
+        target : (a_r, a_g, cutoff_hz), optional
+            The target ``design`` was moved toward (blocked if it did worse).
+        """
+        is_stale = design_distance(design, self.stale, self.nominal) < 1e-12
+        ref = dict(self.reference)
+        worse = (not is_stale and kind in ref
+                 and not (math.isfinite(peak_urad)
+                          and peak_urad <= (1.0 + self.tolerance) * ref[kind]))
+        blocked = self.rejected + ((tuple(float(t) for t in target),)
+                                   if worse and target else ())
+        if changed:  # the references are of the old stage; the rejected targets stay
+            fresh = replace(self, reference=(), passed=(), rejected=blocked)  # type: ignore[arg-type]
+            note = "the stage changed: the stale design runs until it is measured again"
+            return fresh, (None if is_stale else self.stale), note
+        if is_stale:
+            ref[kind] = peak_urad
+            return replace(self, reference=tuple(ref.items())), None, None
+        if kind not in ref:
+            return self, None, None
+        if worse:
+            after = replace(self, rejected=blocked)  # type: ignore[arg-type]
+            back = after.fallback()
+            note = (f"a {kind} move's peak error {peak_urad:.4g} µrad is worse than the stale "
+                    f"design's {ref[kind]:.4g}: back to {back.label}")
+            return after, back, note
+        passed = list(self.passed)
+        if passed and design_distance(passed[-1][0], design, self.nominal) < CLOSE:
+            passed[-1] = (design, passed[-1][1] | {kind})
+        else:
+            passed.append((design, frozenset({kind})))
+        return replace(self, passed=tuple(passed)), None, None

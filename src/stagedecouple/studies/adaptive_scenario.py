@@ -44,6 +44,7 @@ from stagedecouple.model.parameters import StageParameters, with_payload
 from stagedecouple.model.plant import break_frequency_hz
 from stagedecouple.studies.adaptation import (
     AdaptationSettings,
+    Supervisor,
     TargetSearch,
     adapted_drive,
     optimal_targets,
@@ -65,6 +66,7 @@ __all__ = [
     "AdaptiveRun",
     "PayloadChange",
     "ScenarioSettings",
+    "model_warning",
     "move_inputs",
     "move_records",
     "parse_payload_change",
@@ -482,6 +484,19 @@ class AdaptiveRun:
     converged_after_moves : int or None
         Moves after the last payload change until the adaptive hybrid's peak error stays
         within ``1.1×`` of the true-tuned hybrid's (None if it never does).
+    model_valid : ndarray of bool, shape (M,)
+        Whether the estimator found the model fitting each move's motion
+        (:meth:`~stagedecouple.studies.cog_estimator.CoGEstimator.model_valid`).
+    fit_ratio : ndarray, shape (M, 2)
+        Each move's equation error over its noise floor (pitch, x).
+    fallback : ndarray of bool, shape (M,)
+        Moves after which the supervisor fell back to an earlier design
+        (:class:`~stagedecouple.studies.adaptation.Supervisor`).
+    warnings : tuple of str
+        One line each: what the estimator and the supervisor found (model not valid,
+        its likely cause, a fallback).
+    effects : PlantEffects or None
+        The true plant's effects beyond the model.
     """
 
     nominal: StageParameters
@@ -498,6 +513,11 @@ class AdaptiveRun:
     final_drive: Hybrid
     retune_seconds: float
     converged_after_moves: int | None
+    model_valid: BoolArray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    fit_ratio: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
+    fallback: BoolArray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    warnings: tuple[str, ...] = ()
+    effects: PlantEffects | None = None
 
     @property
     def converged_after_s(self) -> float | None:
@@ -538,6 +558,11 @@ class AdaptiveRun:
                                                in self.peak_force_n.items()},
             "retune_experiment_s": self.retune_seconds,
             "payloads": [c.to_dict() for c in self.settings.payloads],
+            "model_valid": self.model_valid.tolist(),
+            "fit_ratio": self.fit_ratio.tolist(),
+            "supervisor_fallback": self.fallback.tolist(),
+            "warnings": list(self.warnings),
+            "plant_effects": None if self.effects is None else self.effects.to_dict(),
         }
 
 
@@ -688,6 +713,14 @@ def run_scenario(
     names = [*fixed, *(("re-tuned",) if retune else ()), "adaptive", "true-tuned",
              "true-optimal"]
     targets = target_search(1, nominal, law, ctrl, cfg)
+    stale = adaptive
+    supervisor = Supervisor(stale, nominal, tuple(dict.fromkeys(cfg.pattern)))
+    valid = np.ones(cfg.moves, dtype=bool)
+    fit = np.full((cfg.moves, 2), np.nan)
+    fell_back = np.zeros(cfg.moves, dtype=bool)
+    notes: list[str] = []
+    invalid_since: int | None = None
+    aimed: tuple[float, float, float] | None = None   # the target the running design came from
     peaks = {n: np.zeros(cfg.moves) for n in names}
     forces = {n: np.zeros(cfg.moves) for n in names}
     est_lg, est_std, truth = (np.zeros(cfg.moves) for _ in range(3))
@@ -734,6 +767,7 @@ def run_scenario(
             peaks[n][m] = result.peak_theta_urad[i]
             forces[n][m] = float(np.max(result.peak_force_n[i]))
         ia = names.index("adaptive")
+        changes_before = float(np.sum(est.changes))
         if result.stable[ia]:  # an unstable loop teaches nothing, and freezes the update
             xm, th, f1, f2, tau = (s[ia:ia + 1] for s in measured_signals(result.signals, w))
             est = est.update(xm, th, f1, f2, tau, cfg.dt)
@@ -742,14 +776,67 @@ def run_scenario(
             last_force = math.inf
         one = _first(est.estimate())
         est_lg[m], est_std[m] = float(one.L_g2), float(one.std_L_g2)
+        fit[m] = np.reshape(est.fit_ratio, -1)[:2]
+        valid[m] = bool(np.all(est.model_valid(law.fit_threshold)))
+        if not valid[m] and invalid_since is None:
+            invalid_since = m
+            notes.append(f"move {m}: {model_warning(fit[m], law.fit_threshold)}")
+        changed = float(np.sum(est.changes)) > changes_before
+        back, note = None, None
+        if law.supervise:
+            supervisor, back, note = supervisor.observe(adaptive, cfg.kind(m),
+                                                        peaks["adaptive"][m], changed, aimed)
         target = targets(est)[0]
-        adaptive, moved = adapted_drive(adaptive, target, float(one.std_ratio_cog), nominal, law,
-                                        last_force)
+        moved = False
+        if back is not None:
+            adaptive, aimed, fell_back[m] = back, None, True
+            notes.append(f"move {m}: {note}")
+        elif invalid_since is None and (not law.supervise or (supervisor.ready
+                                                              and not supervisor.blocked(target))):
+            adaptive, moved = adapted_drive(adaptive, target, float(one.std_ratio_cog), nominal,
+                                            law, last_force)
+            if moved:
+                aimed = target
         frozen[m] = not moved
     reference = "true-optimal" if law.target == "optimal" else "true-tuned"
     conv = _converged(peaks["adaptive"], peaks[reference], _last_change(cfg))
     return AdaptiveRun(nominal, plant, cfg, times, truth, est_lg, est_std, peaks, forces,
-                       tuple(drives), frozen, adaptive, retune_s, conv)
+                       tuple(drives), frozen, adaptive, retune_s, conv, valid, fit, fell_back,
+                       tuple(notes), effects)
+
+
+def model_warning(fit_ratio: FloatArray, threshold: float) -> str:
+    """One line: the model does not fit the motion, by how much, and the likely cause.
+
+    Which equation does not fit names the cause: the x equation takes a stiffness or
+    a damping at x (its coefficients are free), so a pitch equation alone that does not
+    fit is a force at a height the model lacks (a cable above or below the CoR); the x
+    equation alone, motors that deliver other forces than commanded (their gains); both,
+    a plant that answers the commands late (an actuator lag, a sensor delay).
+
+    Parameters
+    ----------
+    fit_ratio : ndarray, shape (2,)
+        The equation errors over their noise floors (pitch, x).
+    threshold : float
+        The largest ratio of a model that fits.
+
+    Examples
+    --------
+    >>> print(model_warning(np.array([40.0, 0.2]), 3.0).split("likely cause: ")[1])
+    a force on the stage at a height the model lacks (a cable's stiffness?)
+    """
+    pitch, x = (float(v) for v in fit_ratio)
+    bad_p, bad_x = not pitch <= threshold, not x <= threshold
+    if bad_p and not bad_x:
+        cause = "a force on the stage at a height the model lacks (a cable's stiffness?)"
+    elif bad_x and not bad_p:
+        cause = "motors that deliver other forces than commanded (motor gains?)"
+    else:
+        cause = "a plant that answers the commands late (an actuator lag or a sensor delay?)"
+    return (f"the model does not fit the motion (equation error {pitch:.3g}x its noise floor "
+            f"in pitch, {x:.3g}x in x; above {threshold:g} is not the model): the adaptation "
+            f"is frozen; likely cause: {cause}")
 
 
 def _first(e: CoGEstimate) -> CoGEstimate:

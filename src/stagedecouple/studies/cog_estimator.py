@@ -75,7 +75,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from stagedecouple._checks import integer, positive
-from stagedecouple._typing import FloatArray
+from stagedecouple._typing import BoolArray, FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters, stacked
@@ -112,6 +112,15 @@ ERROR_LAGS = 3.0
 REFINE_BELOW = 1e-3
 """A window's model this close to the one its correction used (the largest relative change
 of the plant's A and B) changes the correction by about 1e-3 of itself: it is not redone."""
+
+FIT_FLOOR_RELATIVE = 1e-4
+"""The smallest noise floor of an equation, relative to its left side's RMS: without
+sensor noise the model's own equation error (the motion between samples, the prior's
+pull) is far below it (about 1e-8)."""
+
+_NOISE_IMPULSE_S = 0.1
+"""The length of the band limit's impulse responses the noise floor is formed from, s."""
+
 
 Intersample = Literal["model", "linear"]
 """How the sensors are taken between samples: the learnt model's motion, or linear."""
@@ -177,6 +186,10 @@ class EstimatorSettings:
     change_threshold : float
         A window whose a-priori equation error (RMS, relative to its left side's RMS,
         either equation) exceeds this is taken as a change of the stage (a payload).
+    change_floor : float
+        A change is detected only where that a-priori error is also above this many
+        times the error the window's sensor noise leaves (:meth:`CoGEstimator.noise_floor`):
+        without it, noise 100x the virtual experiment's took every move for a change.
     change_discount : float
         The factor on the old data's weight after a detected change. 1e-4: with
         1e-2 the old moves still outweighed the first new step move in its least
@@ -195,6 +208,7 @@ class EstimatorSettings:
     force_scale_n: float = 2.0
     torque_scale_nm: float = 0.01
     change_threshold: float = 0.05
+    change_floor: float = 2.0
     change_discount: float = 1e-4
 
     def __post_init__(self) -> None:
@@ -211,6 +225,7 @@ class EstimatorSettings:
             raise InputError(f"min_excitation must be in [0, 1), got {self.min_excitation!r}")
         positive("force_scale_n", self.force_scale_n)
         positive("torque_scale_nm", self.torque_scale_nm)
+        positive("change_floor", self.change_floor)
 
     @property
     def band(self) -> BandLimit:
@@ -608,6 +623,10 @@ class CoGEstimator:
         The windows each estimator has used so far.
     changes : ndarray of int
         The changes of the stage each estimator has detected.
+    fit_ratio : ndarray, shape (..., 2)
+        The last window's equation error (pitch, x) after the update, RMS, over the
+        error its sensor noise alone would leave (:meth:`noise_floor`): about 1 where
+        the model holds, NaN before a window is used (:meth:`model_valid`).
 
     Examples
     --------
@@ -622,6 +641,7 @@ class CoGEstimator:
     x: RLSState
     windows: FloatArray = field(default_factory=lambda: np.zeros(()))
     changes: FloatArray = field(default_factory=lambda: np.zeros(()))
+    fit_ratio: FloatArray = field(default_factory=lambda: np.full((2,), np.nan))
 
     @classmethod
     def start(cls, nominal: StageParameters, settings: EstimatorSettings | None = None,
@@ -647,7 +667,7 @@ class CoGEstimator:
         return cls(cfg, nominal,
                    rls_init(pitch0, cfg.torque_scale_nm, cfg.prior_weight, batch),
                    rls_init(x0, cfg.force_scale_n, cfg.prior_weight, batch),
-                   np.zeros(batch), np.zeros(batch))
+                   np.zeros(batch), np.zeros(batch), np.full((*batch, 2), np.nan))
 
     def excitation(self, f_x: ArrayLike, dt: float) -> FloatArray:
         """The RMS of the filtered force command over the force scale, per estimator.
@@ -739,30 +759,131 @@ class CoGEstimator:
         cfg = self.settings
         measured, held = _stacked(x_m, theta, f_x1, f_x2, tau)
         sensors, commands = _filtered(measured, held, dt, cfg.band)
+        floor = self.noise_floor(measured, dt)
         if cfg.intersample == "linear":
-            return self._with(_regression(sensors, commands), dt)
+            reg = _regression(sensors, commands)
+            after = self._with(reg, dt, floor)
+            return after._fitted(reg, measured, dt, after.windows > self.windows)
         model = self.model(dt)
         after = self
         for _ in range(1 + cfg.refinements):
             between = intersample_correction(model, measured, held, dt, cfg.band)
-            after = self._with(_regression(sensors + between, commands), dt)
+            reg = _regression(sensors + between, commands)
+            after = self._with(reg, dt, floor)
             learnt = after.model(dt)
             if _model_change(model, learnt) < REFINE_BELOW:
                 break  # the window's own model would give the same correction
             model = learnt
-        return after
+        return after._fitted(reg, measured, dt, after.windows > self.windows)
 
-    def _with(self, reg: Regression, dt: float) -> CoGEstimator:
-        """The estimator after the window ``reg``: change detection, then the RLS update."""
+    def _fitted(self, reg: Regression, measured: FloatArray, dt: float,
+                used: BoolArray) -> CoGEstimator:
+        """This estimator with ``fit_ratio`` of the window ``reg`` it has just taken."""
+        floor = self.noise_floor(measured, dt)
+        ratio = []
+        for phi, y, state, i in ((reg.pitch_phi, reg.pitch_y, self.pitch, 0),
+                                 (reg.x_phi, reg.x_y, self.x, 1)):
+            pred = np.einsum("...kp,...p->...k", phi, state.coefficients)
+            rms = np.sqrt(np.mean((y - pred) ** 2, axis=-1))
+            size = np.sqrt(np.mean(y**2, axis=-1))
+            scale = np.maximum(floor[..., i], FIT_FLOOR_RELATIVE * size)
+            ratio.append(np.where(scale > 0.0, rms / np.where(scale > 0.0, scale, 1.0), np.nan))
+        fit = np.stack(ratio, axis=-1)
+        new = np.where(np.asarray(used)[..., None], fit, np.nan)
+        old = np.broadcast_to(self.fit_ratio, new.shape)
+        return replace(self, fit_ratio=np.where(np.isnan(new), old, new))
+
+    def noise_floor(self, measured: ArrayLike, dt: float) -> FloatArray:
+        """The equation error (pitch, x) the sensor noise alone leaves, RMS, ``[..., 2]``.
+
+        The noise is estimated from the samples themselves: the fourth difference of a
+        motion the loop's bandwidth limits is far below the noise (``(ωT)⁴``), so its
+        median absolute deviation over ``√70 · 0.6745`` is the noise's RMS, robust to
+        the few samples of a step. Through the sensors' pipeline (the band limit and
+        the motion between samples, both linear in the samples) and the current
+        coefficients, white noise of that RMS on x_m and θ_y leaves in each equation
+        ``σ ‖Σ_j c_j h_j‖`` (h_j the impulse responses of the regressors).
+
+        Parameters
+        ----------
+        measured : array_like, shape (..., 2, K)
+            The sensors x_m (m) and θ_y (rad) of a window.
+        dt : float
+            The sample time, s.
+
+        Examples
+        --------
+        >>> est = CoGEstimator.start(StageParameters())
+        >>> noise = np.random.default_rng(0).normal(0.0, [[1e-9], [1e-7]], (2, 20001))
+        >>> floor = est.noise_floor(noise, 1e-4)
+        >>> bool(floor[0] > 0.0 and floor[1] > 0.0)
+        True
+        """
+        data = np.asarray(measured, dtype=float)
+        d4 = np.diff(data, n=4, axis=-1)
+        sigma = np.median(np.abs(d4 - np.median(d4, axis=-1, keepdims=True)), axis=-1) \
+            / (0.6745 * math.sqrt(70.0))                              # [..., 2]
+        cfg = self.settings
+        n = max(8, round(_NOISE_IMPULSE_S / dt))
+        batch = self.pitch.moment.shape[:-1]
+        model = self.model(dt) if cfg.intersample == "model" else None
+        cp, cx = self.pitch.coefficients, self.x.coefficients
+        total = np.zeros((*np.broadcast_shapes(batch, sigma.shape[:-1]), 2))
+        for j in range(2):  # white noise on x_m, then on θ_y: the sensors' pipeline
+            pulse = np.zeros((2, n))
+            pulse[j, 1] = 1.0
+            h = np.broadcast_to(filter_bank(pulse, dt, cfg.band, "foh"), (*batch, 2, 3, n))
+            if model is not None:
+                h = h + intersample_correction(model, np.broadcast_to(pulse, (*batch, 2, n)),
+                                               np.zeros((*batch, 3, n)), dt, cfg.band)
+            hx, ht = h[..., 0, :, :], h[..., 1, :, :]
+            pitch = (cp[..., 0, None] * hx[..., 2, :] + cp[..., 1, None] * ht[..., 2, :]
+                     + cp[..., 2, None] * ht[..., 1, :] + cp[..., 3, None] * ht[..., 0, :])
+            x = (cx[..., 0, None] * hx[..., 2, :] + cx[..., 1, None] * ht[..., 2, :]
+                 + cx[..., 2, None] * hx[..., 1, :] + cx[..., 3, None] * ht[..., 1, :]
+                 + cx[..., 4, None] * hx[..., 0, :] + cx[..., 5, None] * ht[..., 0, :])
+            energy = np.stack([np.sum(pitch**2, axis=-1), np.sum(x**2, axis=-1)], axis=-1)
+            total = total + energy * sigma[..., j, None] ** 2
+        return np.asarray(np.sqrt(total), dtype=float)
+
+    def model_valid(self, threshold: float = 3.0) -> FloatArray:
+        """Whether the last window fits the model: ``fit_ratio`` at most ``threshold`` in both
+        equations (True before any window: nothing says otherwise).
+
+        Parameters
+        ----------
+        threshold : float
+            The largest ratio of the equation error to its noise floor.
+
+        Examples
+        --------
+        >>> bool(CoGEstimator.start(StageParameters()).model_valid())
+        True
+        """
+        r = self.fit_ratio
+        return np.asarray(np.all(np.isnan(r) | (r <= threshold), axis=-1))
+
+    def _with(self, reg: Regression, dt: float, floor: FloatArray | None = None
+              ) -> CoGEstimator:
+        """The estimator after the window ``reg``: change detection, then the RLS update.
+
+        ``floor`` (``[..., 2]``, :meth:`noise_floor`) keeps the sensor noise from being
+        taken for a change."""
         cfg = self.settings
         lags = cfg.error_lags(dt)
         rms = np.sqrt(np.mean(reg.x_y**2, axis=-1)) / cfg.force_scale_n
         use = rms >= cfg.min_excitation
         change = np.zeros(np.shape(use), dtype=bool)
         if np.any(self.windows > 0):
-            change = ((self.prior_error(reg.pitch_phi, reg.pitch_y, self.pitch)
-                       > cfg.change_threshold)
-                      | (self.prior_error(reg.x_phi, reg.x_y, self.x) > cfg.change_threshold))
+            change = np.zeros(np.shape(use), dtype=bool)
+            for i, (phi, y, state) in enumerate(((reg.pitch_phi, reg.pitch_y, self.pitch),
+                                                 (reg.x_phi, reg.x_y, self.x))):
+                rel = self.prior_error(phi, y, state)
+                seen = rel > cfg.change_threshold
+                if floor is not None:
+                    size = np.sqrt(np.mean(y**2, axis=-1))
+                    seen &= rel * size > cfg.change_floor * floor[..., i]
+                change = change | seen
             change &= self.windows > 0
         discount = np.where(change, cfg.change_discount, 1.0)
         lam = cfg.sample_forgetting
