@@ -25,6 +25,7 @@ from stagedecouple.cli.common import (
     _design,
     _exit_if_unstable,
     _loop_settings,
+    _plant_effects,
     _print_json,
     _save_into,
     _stage,
@@ -104,6 +105,12 @@ def adapt_command(
     the first move's loop (the paper's hybrid designed on --stage, run on --plant) is
     unstable (nothing is run), or the adaptive hybrid's loop is unstable in a later
     move (the results are still printed, its peaks null).
+    The estimator tests every move against the model (its equation error over the
+    error the sensor noise leaves): where the model does not fit (a cable, an actuator
+    lag, a sensor delay, motor gains: a --plant file's [plant] table) the adaptation
+    is frozen and a warning names the likely cause (JSON: model_valid per move,
+    warnings); a supervisor falls back to the last design that did better when a
+    move's measured peak error is worse than the stale design's (supervisor_fallback).
 
     Example:
 
@@ -118,6 +125,7 @@ def adapt_command(
 
     nominal = _stage(stage)
     true = _stage(plant, "--plant") if plant is not None else nominal
+    effects = _plant_effects(plant)
     changes = tuple(parse_payload_change(text) for text in (payload_at or []))
     for change in changes:
         if change.move >= moves:
@@ -153,9 +161,10 @@ def adapt_command(
         robust_drive = robust_design(nominal, default_uncertainty(nominal),
                                      evaluation=settings.step_test).drive.resolved(nominal)
     run = run_scenario(nominal, true, settings, robust_drive=robust_drive,
-                       retune=not no_retune)
+                       retune=not no_retune, effects=effects)
     data = {**run.to_dict(), "nominal_model": loop.nominal_model,
             "delay_samples": loop.delay_samples,
+            "plant_effects": None if effects is None else effects.to_dict(),
             "robust_drive": None if robust_drive is None else robust_drive.to_dict(),
             "robust_from": (None if robust_drive is None else str(robust) if robust is not None
                             else "designed as optimize does")}
@@ -179,6 +188,8 @@ def adapt_command(
         _print_json(data)
     else:
         _print_table(run, not no_retune, robust_drive)
+        for line in run.warnings:
+            typer.echo(f"warning: {line}", err=True)
     unstable = [m for m, v in enumerate(run.peak_theta_error_urad["adaptive"])
                 if not math.isfinite(v)]
     if unstable:
