@@ -70,11 +70,24 @@ CLIP_SHARE = 0.01
 """A signal is clipped when more than this share of its samples sits at its largest (or
 smallest) value in runs of at least :data:`CLIP_RUN` samples."""
 CLIP_RUN = 3
-TIME_TOLERANCE = 0.1
-"""How far ``time_s`` may stray from ``n / sample_rate_hz``, in sample periods."""
+STEP_TOLERANCE = 0.5
+"""How far a step of ``time_s`` may stray from ``1 / sample_rate_hz``, in sample periods, beyond
+its rounding (a lost sample is a step of 2 periods, 1 period off)."""
+RATE_TOLERANCE = 1e-3
+"""How far the mean step of ``time_s`` over a record may stray from ``1 / sample_rate_hz``,
+relative, beyond its rounding."""
+WINDOW_FACTOR = 8.0
+"""Where float32 rounding of ``time_s`` (spacing q) exceeds the step tolerance, time_s is
+averaged over windows of ``WINDOW_FACTOR * (q * sample_rate_hz)**2`` samples before the step
+test: enough that the rounding averages out (measured: under 0.15 periods at 5-20 kHz and 300 s
+to 70000 s since boot), and a lost sample remains a jump of one period."""
 
 _METADATA_LINE = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)\s*=\s*(.*)")
 _MAT_MAGIC = b"MATLAB 5.0"
+_MAT73_MAGIC = b"MATLAB 7.3"
+_HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+MAT73_INSTALL = "pip install 'stagedecouple[mat73]'"
+"""How to get h5py, which reads MATLAB 7.3 (HDF5) files."""
 
 
 def _near_key(key: str) -> str | None:
@@ -441,25 +454,147 @@ def _parse_metadata(where: str, key: str, value: str) -> float:
     return number
 
 
-def _missing_columns(where: str, have: Sequence[str]) -> None:
-    missing = [name for name in LOG_COLUMNS if name not in have]
+def _required_columns(ignore_time: bool) -> tuple[str, ...]:
+    """The columns a log must have: all of :data:`LOG_COLUMNS`, or all but time_s."""
+    return tuple(name for name in LOG_COLUMNS if not (ignore_time and name == "time_s"))
+
+
+def _missing_columns(where: str, have: Sequence[str], required: Sequence[str]) -> None:
+    missing = [name for name in required if name not in have]
     if not missing:
         return
     hints = []
     for name in missing:
         close = difflib.get_close_matches(name, [h for h in have if h not in LOG_COLUMNS], n=1)
         hints.append(f"{name} (is {close[0]!r} it?)" if close else name)
+    without = ("; a log without time_s is read by estimate --ignore-time"
+               if "time_s" in missing else "")
     raise InputError(f"{where}: missing column{'s' if len(missing) > 1 else ''} "
-                     f"{', '.join(hints)}; a log has {', '.join(LOG_COLUMNS)}")
+                     f"{', '.join(hints)}; a log has {', '.join(LOG_COLUMNS)}{without}")
+
+
+@dataclass(frozen=True, eq=False)
+class LogReading:
+    """A log as :func:`load_log` read it: the checked records and what ``trim`` dropped.
+
+    Parameters
+    ----------
+    log : ExperimentLog
+        The records, each a whole number of periods.
+    trimmed : tuple of two int
+        Samples dropped at the start of experiment 1 and of experiment 2 (``trim``).
+
+    Examples
+    --------
+    >>> r = np.vstack([np.ones(4), np.zeros((6, 4))])
+    >>> LogReading(ExperimentLog(100.0, 2, (r, r)), (1, 0)).trimmed
+    (1, 0)
+    """
+
+    log: ExperimentLog
+    trimmed: tuple[int, int] = (0, 0)
+
+
+_IGNORE_TIME_HINT = "estimate --ignore-time reads the log without this check"
+
+
+def check_time(where: str, t: FloatArray, sample_rate_hz: float, experiment: int,
+               row: Callable[[int], str]) -> None:
+    """Refuse a ``time_s`` whose steps disagree with the sample rate, or a lost sample.
+
+    The steps are checked, not the times, so an offset (time since boot) is accepted.
+    ``time_s`` may be rounded to float32 at its magnitude (spacing ``q``, e.g. 0.98 ms
+    at 12345 s): the mean step over the record must be ``1 / sample_rate_hz`` to
+    :data:`RATE_TOLERANCE` (relative) beyond ``q``, every step to :data:`STEP_TOLERANCE`
+    periods beyond ``q``; where ``q`` hides a lost sample in the steps, time_s is
+    averaged over windows (:data:`WINDOW_FACTOR`) first, in which a lost sample still
+    jumps by one period. A record too short to average ``q`` out is refused.
+
+    Parameters
+    ----------
+    where : str
+        The file, for messages.
+    t : ndarray
+        time_s of one experiment, s.
+    sample_rate_hz : float
+        The log's sample rate, Hz.
+    experiment : {1, 2}
+        The experiment, for messages.
+    row : callable
+        ``row(k)`` names sample ``k`` of the experiment in the file (``"log.csv:57"``).
+
+    Examples
+    --------
+    Time since boot in float32 (steps of 0 and 0.98 ms at 10 kHz), then a sample lost:
+
+    >>> t = (12345.678 + np.arange(20000) / 1e4).astype(np.float32).astype(float)
+    >>> check_time("log.csv", t, 1e4, 1, str)
+    >>> check_time("log.csv", np.delete(t, 5000), 1e4, 1, lambda k: f"log.csv:{k + 7}")
+    Traceback (most recent call last):
+    ...
+    stagedecouple.errors.InputError: log.csv:5009: column time_s jumps by 1.02 sample periods about here (time_s averaged over 763 samples either side, for its float32 rounding of 0.000977 s at 12347.7 s): a lost sample? (estimate --ignore-time reads the log without this check)
+    """  # noqa: E501
+    n = t.size
+    if n < 2:
+        return
+    period = 1.0 / sample_rate_hz
+    top = float(np.max(np.abs(t)))
+    # float32's spacing at the largest magnitude bounds any value's float32 rounding (the
+    # values need not be float32 exactly: a float32 printed with 9 digits is not)
+    q = float(np.spacing(np.float32(top))) + 4.0 * float(np.spacing(top))
+    mean_step = (float(t[-1]) - float(t[0])) / (n - 1)
+    if abs(mean_step - period) > RATE_TOLERANCE * period + q / (n - 1):
+        implied = 1.0 / mean_step if mean_step else math.inf
+        raise InputError(
+            f"{row(1)}: column time_s: the sample rate disagrees with time_s: its "
+            f"{n - 1} steps in {EXPERIMENT_NAMES[experiment]} average {mean_step:.6g} s "
+            f"({implied:.6g} Hz), but sample_rate_hz = {sample_rate_hz:g} "
+            f"(lost samples?); {_IGNORE_TIME_HINT}")
+    off = np.abs(np.diff(t) - period)
+    if float(off.max()) <= STEP_TOLERANCE * period:
+        return
+    bad = off > STEP_TOLERANCE * period + q
+    if np.any(bad):
+        k = int(np.argmax(bad)) + 1
+        step = float(t[k] - t[k - 1])
+        what = "lost" if step > period else "repeated"
+        raise InputError(
+            f"{row(k)}: column time_s: {float(t[k]):.9g} s, {step / period:.3g} sample periods "
+            f"after the previous sample ({float(t[k - 1]):.9g} s) at sample_rate_hz = "
+            f"{sample_rate_hz:g}: a {what} sample? ({_IGNORE_TIME_HINT})")
+    width = max(1, math.ceil(WINDOW_FACTOR * (q / period) ** 2))
+    if 2 * width > n:
+        raise InputError(
+            f"{where}: column time_s of {EXPERIMENT_NAMES[experiment]} is too coarse to check "
+            f"against sample_rate_hz = {sample_rate_hz:g}: float32 rounding at {top:g} s is "
+            f"{q:.3g} s ({q / period:.3g} sample periods), and {n} samples are too few to "
+            f"average it out ({2 * width} needed); log time_s in double or from 0, or "
+            f"{_IGNORE_TIME_HINT}")
+    residual = (t - t[0]) - np.arange(n) * period
+    sums = np.concatenate([[0.0], np.cumsum(residual)])
+    means = (sums[width:] - sums[:-width]) / width
+    jump = np.abs(means[width:] - means[:-width])
+    if float(jump.max()) > STEP_TOLERANCE * period:
+        first = int(np.argmax(jump > STEP_TOLERANCE * period))
+        # a lost sample at k makes jump a triangle 2 * width wide, its peak (one period) at
+        # k - width: the peak follows the first crossing within width samples
+        k = first + int(np.argmax(jump[first: first + width + 1])) + width
+        raise InputError(
+            f"{row(k)}: column time_s jumps by {float(jump[k - width]) / period:.3g} sample "
+            f"periods about here (time_s averaged over {width} samples either side, for its "
+            f"float32 rounding of {q:.3g} s at {top:g} s): a lost sample? "
+            f"({_IGNORE_TIME_HINT})")
 
 
 def _assemble(
     where: str, columns: Mapping[str, FloatArray], metadata: Mapping[str, float],
     comments: Sequence[str], row: Callable[[int], str], rows: Callable[[int, int], str],
-) -> ExperimentLog:
+    ignore_time: bool = False, trim: bool = False,
+) -> LogReading:
     """A checked :class:`ExperimentLog` from the columns of a file.
 
     ``row(i)`` names the 0-based row ``i`` (``"log.csv:57"``); ``rows(a, b)`` a span.
+    ``trim`` keeps the last whole periods of each experiment.
     """
     for key in ("sample_rate_hz", "period_samples"):
         if key not in metadata:
@@ -474,40 +609,108 @@ def _assemble(
                          f"(excitation on f_x*) or 2 (excitation on tau_y*)")
     records: list[FloatArray] = []
     spans: dict[int, str] = {}
+    trimmed = [0, 0]
     for j in (1, 2):
         index = np.flatnonzero(experiment == j)
         if index.size == 0:
             raise InputError(f"{where}: no rows of {EXPERIMENT_NAMES[j]}; a log holds both "
                              f"experiments (column experiment 1 and 2)")
+        if not ignore_time:
+            check_time(where, columns["time_s"][index], rate, j,
+                       lambda k, index=index: row(int(index[k])))  # type: ignore[misc]
+        if trim and index.size >= n:
+            trimmed[j - 1] = int(index.size % n)
+            index = index[trimmed[j - 1]:]
+        try:
+            whole_periods(where, j, index.size, n)
+        except InputError as err:
+            hint = ("; --trim needs one whole period" if trim else
+                    "; estimate --trim keeps the last whole periods")
+            raise InputError(f"{err}{hint}") from None
         spans[j] = rows(int(index[0]), int(index[-1]))
-        t = columns["time_s"][index]
-        expected = t[0] + np.arange(index.size) / rate
-        off = np.abs(t - expected) > TIME_TOLERANCE / rate
-        if np.any(off):
-            k = int(np.argmax(off))
-            steps = np.diff(t)
-            implied = (index.size - 1) / (t[-1] - t[0]) if t[-1] != t[0] else math.inf
-            raise InputError(
-                f"{row(int(index[k]))}: column time_s: {float(t[k])!r} s, but sample {k} of "
-                f"experiment {j} at sample_rate_hz = {rate:g} is at {float(expected[k])!r} s: "
-                f"the sample rate disagrees with time_s (its steps of "
-                f"{float(np.median(steps)) if steps.size else 0.0:.6g} s average "
-                f"{implied:.6g} Hz; a lost sample?)")
-        whole_periods(where, j, index.size, n)
         records.append(np.vstack([columns[name][index] for name in LOG_SIGNALS]))
     log = ExperimentLog(rate, n, (records[0], records[1]), L_fx=metadata.get("L_fx"),
                         comments=tuple(comments), source=where)
     check_signals(log, spans)
-    return log
+    return LogReading(log, (trimmed[0], trimmed[1]))
 
 
-def read_log(path: str | os.PathLike[str]) -> ExperimentLog:
+def load_log(path: str | os.PathLike[str], *, ignore_time: bool = False,
+             trim: bool = False) -> LogReading:
+    """Read a log, CSV or MATLAB (``.mat``, format 5 or 7.3), check it, and say what was trimmed.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The log file.
+    ignore_time : bool
+        Do not read ``time_s`` (it may be absent, or not a number): the samples are
+        taken to be ``1 / sample_rate_hz`` apart.
+    trim : bool
+        Keep the last whole periods of each experiment, dropping the partial period
+        of a log that starts (or stops) mid-period: the ``len % period_samples``
+        first samples. The excitation is periodic, so a window of ``period_samples``
+        starting anywhere holds one whole period of it, and the estimate is the same
+        wherever the windows start (each experiment's DFTs share one phase factor,
+        which cancels in ``G`` and in the coherence); counting from the end drops the
+        start, where the loop's transient is. An experiment shorter than one period
+        is refused.
+
+    Returns
+    -------
+    LogReading
+        The log and the samples dropped from each experiment.
+
+    Raises
+    ------
+    InputError
+        See the module docstring; the message names the file and the line or variable.
+
+    Examples
+    --------
+    Each experiment starts mid-period (5 samples, periods of 2); ``mode`` is ignored:
+
+    >>> import tempfile, pathlib
+    >>> up, down = "1,1,1,0,1,1,1,run\\n", "-1,-1,-1,0,-1,-1,-1,run\\n"
+    >>> text = ("# sample_rate_hz = 4\\n# period_samples = 2\\n"
+    ...         "r_fx,r_tau,f_x1,f_x2,tau_y,x_m,theta_y,mode,experiment\\n"
+    ...         + "".join((down + 2 * (up + down)).replace("run", f"run,{j}") for j in (1, 2)))
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     path = pathlib.Path(d) / "log.csv"
+    ...     _ = path.write_text(text)
+    ...     reading = load_log(path, ignore_time=True, trim=True)
+    >>> reading.trimmed, reading.log.periods(1), reading.log.signal(1, "x_m").tolist()
+    ((1, 1), 2, [1.0, -1.0, 1.0, -1.0])
+    """
+    where = os.fspath(path)
+    try:
+        data = read_regular_file(path, LOG_FILE_LIMIT, "log file")
+    except FileNotFoundError:
+        raise InputError(f"{where}: log file not found") from None
+    except OSError as err:
+        raise InputError(f"{where}: cannot read log file ({err.strerror or err})") from None
+    if (Path(where).suffix.lower() == ".mat" or data.startswith(_MAT_MAGIC)
+            or data.startswith(_MAT73_MAGIC)):
+        return _read_mat_log(where, data, ignore_time, trim)
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        raise InputError(f"{where}: cannot read log file ({err})") from None
+    return _read_csv_log(where, text, ignore_time, trim)
+
+
+def read_log(path: str | os.PathLike[str], *, ignore_time: bool = False,
+             trim: bool = False) -> ExperimentLog:
     """Read a log, CSV or MATLAB (``.mat``, or any file starting as one), and check it.
 
     Parameters
     ----------
     path : str or os.PathLike
         The log file.
+    ignore_time : bool
+        Do not read ``time_s`` (see :func:`load_log`).
+    trim : bool
+        Keep the last whole periods of each experiment (see :func:`load_log`).
 
     Raises
     ------
@@ -529,35 +732,25 @@ def read_log(path: str | os.PathLike[str]) -> ExperimentLog:
     ...         print(str(err).replace(str(path), "log.csv"))
     log.csv: no rows of experiment 2 (excitation on tau_y*); a log holds both experiments (column experiment 1 and 2)
     """  # noqa: E501
-    where = os.fspath(path)
-    try:
-        data = read_regular_file(path, LOG_FILE_LIMIT, "log file")
-    except FileNotFoundError:
-        raise InputError(f"{where}: log file not found") from None
-    except OSError as err:
-        raise InputError(f"{where}: cannot read log file ({err.strerror or err})") from None
-    if Path(where).suffix.lower() == ".mat" or data.startswith(_MAT_MAGIC):
-        return _read_mat_log(where, data)
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as err:
-        raise InputError(f"{where}: cannot read log file ({err})") from None
-    return _read_csv_log(where, text)
+    return load_log(path, ignore_time=ignore_time, trim=trim).log
 
 
-def _read_csv_log(where: str, text: str) -> ExperimentLog:
-    lines = text.splitlines()
+def _header(where: str, text: str) -> tuple[int, int, dict[str, float], list[str]]:
+    """The header's line number and the offset after it; the metadata and comments before it."""
     metadata: dict[str, float] = {}
     seen_line: dict[str, int] = {}
     comments: list[str] = []
-    header_at = -1
-    for number, raw in enumerate(lines, start=1):
-        content = raw.strip()
+    start, number = 0, 0
+    while start < len(text):
+        end = text.find("\n", start)
+        end = len(text) if end < 0 else end
+        number += 1
+        content = text[start:end].strip()
+        line_start, start = start, end + 1
         if not content:
             continue
         if not content.startswith("#"):
-            header_at = number
-            break
+            return number, line_start, metadata, comments
         comment = content[1:].strip()
         match = _METADATA_LINE.fullmatch(comment)
         key = match.group(1) if match else None
@@ -572,73 +765,105 @@ def _read_csv_log(where: str, text: str) -> ExperimentLog:
                              f"did you mean {near!r}?")
         else:
             comments.append(comment)
-    if header_at < 0:
-        raise InputError(f"{where}: no header line; expected {','.join(LOG_COLUMNS)}")
-    names = [name.strip() for name in lines[header_at - 1].split(",")]
+    raise InputError(f"{where}: no header line; expected {','.join(LOG_COLUMNS)}")
+
+
+def _read_csv_log(where: str, text: str, ignore_time: bool = False,
+                  trim: bool = False) -> LogReading:
+    if "\r" in text:
+        text = text.replace("\r\n", "\n").replace("\r", "\n")
+    header_at, header_start, metadata, comments = _header(where, text)
+    header_end = text.find("\n", header_start)
+    header_end = len(text) if header_end < 0 else header_end
+    names = [name.strip() for name in text[header_start:header_end].split(",")]
     if len(set(names)) != len(names):
         twice = next(name for name in names if names.count(name) > 1)
         raise InputError(f"{where}:{header_at}: column {twice!r} appears twice in the header")
-    _missing_columns(f"{where}:{header_at}", names)
-    body = [(number, raw) for number, raw in enumerate(lines[header_at:], start=header_at + 1)
-            if raw.strip()]
-    if not body:
-        raise InputError(f"{where}:{header_at}: no data rows after the header")
-    numbers = np.array([number for number, _ in body])
+    required = _required_columns(ignore_time)
+    _missing_columns(f"{where}:{header_at}", names, required)
+    wanted = [names.index(name) for name in required]
+    body = text[header_end + 1:]
+    lines = body.split("\n")
+    if lines and lines[-1] == "":
+        lines.pop()
+    values: FloatArray | None = None
+    # the fast path (one numpy parse of the required columns): every line a row, the same
+    # number of cells in each, no comment line; anything else is found line by line below
+    if "#" not in body and body.count(",") == len(lines) * (len(names) - 1):
+        try:
+            values = np.loadtxt(lines, delimiter=",", usecols=wanted, comments=None, ndmin=2,
+                                dtype=float)
+        except ValueError:
+            values = None
+    if values is not None and values.shape[0] == len(lines) > 0:
+        first = header_at + 1
+        numbers: Any = np.arange(first, first + len(lines))
+    else:
+        rows_ = [(number, raw) for number, raw in enumerate(lines, start=header_at + 1)
+                 if raw.strip()]
+        if not rows_:
+            raise InputError(f"{where}:{header_at}: no data rows after the header")
+        numbers = np.array([number for number, _ in rows_])
+        _find_bad_cell(where, names, rows_, wanted, header_at)
+        try:
+            values = np.loadtxt([raw for _, raw in rows_], delimiter=",", usecols=wanted,
+                                comments=None, ndmin=2, dtype=float)
+        except ValueError as err:  # a cell float() reads and numpy does not ("1_0")
+            raise InputError(f"{where}: cannot read the data rows ({err})") from None
+    bad = ~np.isfinite(values)
+    if np.any(bad):
+        k, c = (int(v) for v in np.argwhere(bad)[0])
+        raise InputError(f"{where}:{numbers[k]}: column {required[c]}: {float(values[k, c])!r} "
+                         f"is not a finite number")
+    columns = {name: values[:, c] for c, name in enumerate(required)}
+    return _assemble(where, columns, metadata, comments,
+                     lambda k: f"{where}:{numbers[k]}",
+                     lambda a, b: f"lines {numbers[a]}-{numbers[b]}", ignore_time, trim)
+
+
+def _find_bad_cell(where: str, names: Sequence[str], body: Sequence[tuple[int, str]],
+                   wanted: Sequence[int], header_at: int) -> None:
+    """Raise the one-line error for the first row that is not a row of numbers where it must.
+
+    Only the ``wanted`` cells (the required columns) must be numbers; the others may hold
+    anything (a mode, a date) without a comma.
+    """
     for number, raw in body:
         if raw.lstrip().startswith("#"):
             raise InputError(f"{where}:{number}: comment lines must come before the header "
                              f"(line {header_at})")
-    wanted = [names.index(name) for name in LOG_COLUMNS]
-    try:
-        values = np.loadtxt([raw for _, raw in body], delimiter=",", ndmin=2, dtype=float)
-    except ValueError:
-        values = None
-    if values is None or values.shape[1] != len(names):
-        _find_bad_cell(where, names, body)
-        raise InputError(f"{where}: cannot read the data rows")  # pragma: no cover
-    table = values[:, wanted]
-    bad = ~np.isfinite(table)
-    if np.any(bad):
-        k, c = (int(v) for v in np.argwhere(bad)[0])
-        raise InputError(f"{where}:{numbers[k]}: column {LOG_COLUMNS[c]}: {float(table[k, c])!r} "
-                         f"is not a finite number")
-    columns = {name: table[:, c] for c, name in enumerate(LOG_COLUMNS)}
-    return _assemble(where, columns, metadata, comments,
-                     lambda k: f"{where}:{numbers[k]}",
-                     lambda a, b: f"lines {numbers[a]}-{numbers[b]}")
-
-
-def _find_bad_cell(where: str, names: Sequence[str], body: Sequence[tuple[int, str]]) -> None:
-    """Raise the one-line error for the first row numpy could not read."""
     for number, raw in body:
-        cells = [cell.strip() for cell in raw.split(",")]
+        cells = raw.split(",")
         if len(cells) != len(names):
             raise InputError(f"{where}:{number}: {len(cells)} cells, but the header has "
                              f"{len(names)} columns")
-        for name, cell in zip(names, cells, strict=True):
+        for c in wanted:
+            cell = cells[c].strip()
             try:
                 float(cell)
             except ValueError:
                 what = "an empty cell" if cell == "" else repr(cell)
-                raise InputError(f"{where}:{number}: column {name}: {what} is not a "
+                raise InputError(f"{where}:{number}: column {names[c]}: {what} is not a "
                                  f"number") from None
 
 
-def _read_mat_log(where: str, data: bytes) -> ExperimentLog:
+def _read_mat_log(where: str, data: bytes, ignore_time: bool = False,
+                  trim: bool = False) -> LogReading:
     variables = read_mat_variables(where, data)
-    _missing_columns(where, list(variables))
+    required = _required_columns(ignore_time)
+    _missing_columns(where, list(variables), required)
     metadata: dict[str, float] = {}
     for key in LOG_KEYS:
         if key in variables:
             value = mat_scalar(where, key, variables[key])
             metadata[key] = _parse_metadata(f"{where}: variable {key}", key, repr(value))
     columns: dict[str, FloatArray] = {}
-    for name in LOG_COLUMNS:
+    for name in required:
         columns[name] = mat_vector(where, name, variables[name], real=True)
     sizes = {name: x.size for name, x in columns.items()}
     if len(set(sizes.values())) != 1:
-        first = LOG_COLUMNS[0]
-        other = next(name for name in LOG_COLUMNS if sizes[name] != sizes[first])
+        first = required[0]
+        other = next(name for name in required if sizes[name] != sizes[first])
         raise InputError(f"{where}: variable {other} has {sizes[other]} samples, {first} "
                          f"{sizes[first]}; every column must have one value a sample")
     for name, x in columns.items():
@@ -649,11 +874,56 @@ def _read_mat_log(where: str, data: bytes) -> ExperimentLog:
                              f"a finite number")
     return _assemble(where, columns, metadata, (),
                      lambda k: f"{where}: sample {k + 1}",
-                     lambda a, b: f"samples {a + 1}-{b + 1}")
+                     lambda a, b: f"samples {a + 1}-{b + 1}", ignore_time, trim)
+
+
+def _is_hdf5(data: bytes) -> bool:
+    """Whether ``data`` is an HDF5 file: its signature at 0 or after a user block (512, 1024…)."""
+    offset = 0
+    while offset + len(_HDF5_SIGNATURE) <= len(data):
+        if data[offset: offset + len(_HDF5_SIGNATURE)] == _HDF5_SIGNATURE:
+            return True
+        offset = 512 if offset == 0 else 2 * offset
+    return False
+
+
+def _mat73_value(item: Any) -> Any:
+    """A MATLAB 7.3 dataset as :func:`scipy.io.loadmat` gives the variable (MATLAB's shape)."""
+    attrs = item.attrs
+    if int(np.asarray(attrs.get("MATLAB_empty", 0)).ravel()[0]):
+        return np.zeros((0, 0))
+    value = np.asarray(item[()])
+    names = value.dtype.names or ()
+    if "real" in names and "imag" in names:
+        value = value["real"] + 1j * value["imag"]
+    kind = attrs.get("MATLAB_class", b"")
+    if (kind.decode() if isinstance(kind, bytes) else str(kind)) == "char":
+        return "".join(map(chr, value.ravel()))
+    return value.T  # MATLAB writes column-major: an n x 1 vector is stored 1 x n
+
+
+def _read_mat73(where: str, data: bytes) -> dict[str, Any]:
+    """The variables of a MATLAB 7.3 file (HDF5) through h5py; structs and cells are left out."""
+    try:
+        import h5py  # type: ignore[import-untyped, unused-ignore]
+    except ImportError:
+        raise InputError(f"{where}: a MATLAB 7.3 (HDF5) file: reading it needs h5py "
+                         f"({MAT73_INSTALL}), or save with save(..., '-v7')") from None
+    try:
+        with h5py.File(io.BytesIO(data), "r") as file:
+            return {name: _mat73_value(item) for name, item in file.items()
+                    if isinstance(item, h5py.Dataset) and not name.startswith("#")}
+    except Exception as err:  # h5py raises many kinds on a corrupt file
+        raise InputError(f"{where}: cannot read MATLAB 7.3 file "
+                         f"({' '.join(str(err).split()) or type(err).__name__})") from None
 
 
 def read_mat_variables(where: str, data: bytes) -> dict[str, Any]:
-    """The variables of a MATLAB file's bytes (format 4 or 5; not 7.3).
+    """The variables of a MATLAB file's bytes: format 4 or 5, or 7.3 (HDF5) with h5py.
+
+    A 7.3 file is read through h5py (``pip install 'stagedecouple[mat73]'``), each
+    variable transposed back to MATLAB's shape; without h5py it is refused in one line
+    saying how to install it.
 
     Parameters
     ----------
@@ -669,13 +939,14 @@ def read_mat_variables(where: str, data: bytes) -> dict[str, Any]:
     ...
     stagedecouple.errors.InputError: x.mat: cannot read MATLAB file (...)
     """
+    if _is_hdf5(data[:1 << 16]):
+        return _read_mat73(where, data)
     from scipy.io import loadmat
 
     try:
         variables = loadmat(io.BytesIO(data))
     except NotImplementedError:
-        raise InputError(f"{where}: MATLAB 7.3 (HDF5) files are not read; save with "
-                         f"save(..., '-v7')") from None
+        return _read_mat73(where, data)
     except Exception as err:  # scipy raises many kinds on a corrupt file
         raise InputError(f"{where}: cannot read MATLAB file "
                          f"({' '.join(str(err).split()) or type(err).__name__})") from None
