@@ -123,6 +123,16 @@ def estimate(
     force_lfx: Annotated[
         bool, typer.Option("--force-lfx", help="Let --lfx replace the log's own # L_fx.")
     ] = False,
+    ignore_time: Annotated[
+        bool, typer.Option("--ignore-time",
+                           help="Do not read time_s (it may be absent or not a number): the "
+                                "samples are 1/sample_rate_hz apart.")
+    ] = False,
+    trim: Annotated[
+        bool, typer.Option("--trim",
+                           help="Drop the partial period of an experiment that starts or stops "
+                                "mid-period: keep its last whole periods.")
+    ] = False,
     as_json: JsonOption = False,
     force: ForceOption = False,
 ) -> None:
@@ -134,7 +144,10 @@ def estimate(
     r_fx and r_tau; G = [Y1 Y2][U1 U2]^-1 at each, averaged over the periods after
     --skip-periods, with coherence: the estimator of `measure`, valid in closed and open
     loop. --lfx gives the virtual height if the log has none (one that contradicts the
-    log's is refused unless --force-lfx).
+    log's is refused unless --force-lfx). Other columns are ignored. time_s may have an
+    offset and float32 rounding; its steps must be 1/sample_rate_hz (--ignore-time: not
+    read). --trim drops the first len % period_samples samples of each experiment (the
+    excitation is periodic: the estimate does not depend on where a period starts).
 
     Example:
 
@@ -143,14 +156,15 @@ def estimate(
     """
     from stagedecouple.experiment.estimate import estimate_frf
     from stagedecouple.experiment.frf import write_frf
-    from stagedecouple.experiment.logs import LOG_FILE_LIMIT, read_log
+    from stagedecouple.experiment.logs import LOG_FILE_LIMIT, load_log
     from stagedecouple.io.atomic import check_output_file
     from stagedecouple.io.inputs import check_input_file
 
     check_input_file(log, LOG_FILE_LIMIT, "log file", "--log")
     _table_format(out, formats={".csv": "csv", ".mat": "mat"})
     check_output_file(out, force)
-    records = read_log(log)
+    reading = load_log(log, ignore_time=ignore_time, trim=trim)
+    records = reading.log
     _check_measured_lfx(log, records.L_fx, lfx, force_lfx, required=False)
     if lfx is not None:
         records = replace(records, L_fx=lfx)
@@ -173,9 +187,14 @@ def estimate(
         "sample_rate_hz": frf.sample_rate_hz,
         "L_fx": frf.L_fx,
         "lowest_coherence": coherence,
+        "trimmed_samples": list(reading.trimmed),
     }
     if as_json:
         _print_json(summary)
+    if trim:
+        typer.echo(f"--trim: dropped the first {reading.trimmed[0]} samples of experiment 1 "
+                   f"and {reading.trimmed[1]} of experiment 2 (partial periods; the periods "
+                   f"are counted back from each experiment's last sample)", err=True)
     typer.echo(f"wrote {out}: {frf.frequency_hz.size} lines {frf.frequency_hz[0]:g}-"
                f"{frf.frequency_hz[-1]:g} Hz, {averaged[0]} and {averaged[1]} periods "
                f"averaged; lowest coherence g11 "

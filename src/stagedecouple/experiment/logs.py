@@ -76,7 +76,7 @@ its rounding (a lost sample is a step of 2 periods, 1 period off)."""
 RATE_TOLERANCE = 1e-3
 """How far the mean step of ``time_s`` over a record may stray from ``1 / sample_rate_hz``,
 relative, beyond its rounding."""
-WINDOW_FACTOR = 8.0
+WINDOW_FACTOR = 4.0
 """Where float32 rounding of ``time_s`` (spacing q) exceeds the step tolerance, time_s is
 averaged over windows of ``WINDOW_FACTOR * (q * sample_rate_hz)**2`` samples before the step
 test: enough that the rounding averages out (measured: under 0.15 periods at 5-20 kHz and 300 s
@@ -532,7 +532,7 @@ def check_time(where: str, t: FloatArray, sample_rate_hz: float, experiment: int
     >>> check_time("log.csv", np.delete(t, 5000), 1e4, 1, lambda k: f"log.csv:{k + 7}")
     Traceback (most recent call last):
     ...
-    stagedecouple.errors.InputError: log.csv:5009: column time_s jumps by 1.02 sample periods about here (time_s averaged over 763 samples either side, for its float32 rounding of 0.000977 s at 12347.7 s): a lost sample? (estimate --ignore-time reads the log without this check)
+    stagedecouple.errors.InputError: log.csv:5009: column time_s jumps by 1.01 sample periods about here (time_s averaged over 382 samples either side, for its float32 rounding of 0.000977 s at 12347.7 s): a lost sample? (estimate --ignore-time reads the log without this check)
     """  # noqa: E501
     n = t.size
     if n < 2:
@@ -548,12 +548,16 @@ def check_time(where: str, t: FloatArray, sample_rate_hz: float, experiment: int
         raise InputError(
             f"{row(1)}: column time_s: the sample rate disagrees with time_s: its "
             f"{n - 1} steps in {EXPERIMENT_NAMES[experiment]} average {mean_step:.6g} s "
-            f"({implied:.6g} Hz), but sample_rate_hz = {sample_rate_hz:g} "
-            f"(lost samples?); {_IGNORE_TIME_HINT}")
+            f"({implied:.6g} Hz), but sample_rate_hz = {sample_rate_hz:g}"
+            f"{' (lost samples?)' if mean_step > period else ''}; {_IGNORE_TIME_HINT}")
     off = np.abs(np.diff(t) - period)
     if float(off.max()) <= STEP_TOLERANCE * period:
         return
-    bad = off > STEP_TOLERANCE * period + q
+    # back to the float32 values: a float32 printed in shortest or 9 digits is not one (its
+    # digits add their own rounding, which would not average out); a double is rounded as
+    # float32 would round it, within the tolerance q
+    t32 = t.astype(np.float32).astype(float)
+    bad = np.abs(np.diff(t32) - period) > STEP_TOLERANCE * period + q
     if np.any(bad):
         k = int(np.argmax(bad)) + 1
         step = float(t[k] - t[k - 1])
@@ -570,7 +574,7 @@ def check_time(where: str, t: FloatArray, sample_rate_hz: float, experiment: int
             f"{q:.3g} s ({q / period:.3g} sample periods), and {n} samples are too few to "
             f"average it out ({2 * width} needed); log time_s in double or from 0, or "
             f"{_IGNORE_TIME_HINT}")
-    residual = (t - t[0]) - np.arange(n) * period
+    residual = (t32 - t32[0]) - np.arange(n) * period
     sums = np.concatenate([[0.0], np.cumsum(residual)])
     means = (sums[width:] - sums[:-width]) / width
     jump = np.abs(means[width:] - means[:-width])
@@ -579,6 +583,14 @@ def check_time(where: str, t: FloatArray, sample_rate_hz: float, experiment: int
         # a lost sample at k makes jump a triangle 2 * width wide, its peak (one period) at
         # k - width: the peak follows the first crossing within width samples
         k = first + int(np.argmax(jump[first: first + width + 1])) + width
+        near = np.flatnonzero(off[max(0, k - width): k + width] > STEP_TOLERANCE * period)
+        if near.size == 1:  # one step off where the others are not: a double time_s
+            k = max(0, k - width) + int(near[0]) + 1
+            raise InputError(
+                f"{row(k)}: column time_s: {float(t[k]):.9g} s, "
+                f"{float(t[k] - t[k - 1]) / period:.3g} sample periods after the previous "
+                f"sample ({float(t[k - 1]):.9g} s) at sample_rate_hz = {sample_rate_hz:g}: a "
+                f"lost sample? ({_IGNORE_TIME_HINT})")
         raise InputError(
             f"{row(k)}: column time_s jumps by {float(jump[k - width]) / period:.3g} sample "
             f"periods about here (time_s averaged over {width} samples either side, for its "
@@ -905,7 +917,7 @@ def _mat73_value(item: Any) -> Any:
 def _read_mat73(where: str, data: bytes) -> dict[str, Any]:
     """The variables of a MATLAB 7.3 file (HDF5) through h5py; structs and cells are left out."""
     try:
-        import h5py  # type: ignore[import-untyped, unused-ignore]
+        import h5py
     except ImportError:
         raise InputError(f"{where}: a MATLAB 7.3 (HDF5) file: reading it needs h5py "
                          f"({MAT73_INSTALL}), or save with save(..., '-v7')") from None
