@@ -14,22 +14,26 @@ them. The CSV form::
     ...
 
 one row a sample; ``experiment`` is 1 or 2; ``time_s`` counts from 0 within
-each experiment (an offset is accepted, the step must be the sample period);
+each experiment (its steps must be the sample period; an offset such as the time
+since boot, and float32 rounding of it, are accepted: :func:`check_time`);
 ``r_fx``, ``r_tau`` are the excitations added (N, N·m), ``f_x1``, ``f_x2``,
 ``tau_y`` the plant inputs (N, N, N·m), ``x_m``, ``theta_y`` the measured outputs
-(m, rad). Columns may come in any order; other columns are ignored. Each
-experiment is a whole number of periods of ``period_samples``; ``L_fx`` (the
-virtual height of f_x while measuring, m) is optional. The MATLAB form
-(``.mat``, read and written through :mod:`scipy.io`, format 5) has one variable
-a column (a vector) and scalars ``sample_rate_hz``, ``period_samples`` and
-optionally ``L_fx``. Open-loop records are logs too: there ``r_fx`` is ``f_x1 + f_x2``.
+(m, rad). Columns may come in any order; other columns are ignored (text too:
+only these must hold numbers). Each experiment is a whole number of periods of
+``period_samples`` (``trim`` keeps the last whole periods of one that is not);
+``L_fx`` (the virtual height of f_x while measuring, m) is optional. The MATLAB
+form (``.mat``, read and written through :mod:`scipy.io`, format 5; format 7.3,
+HDF5, is read through h5py, the ``mat73`` extra) has one variable a column (a
+vector) and scalars ``sample_rate_hz``, ``period_samples`` and optionally
+``L_fx``. Open-loop records are logs too: there ``r_fx`` is ``f_x1 + f_x2``.
 
 :func:`read_log` refuses, in one line naming the file and the line (CSV) or the
-variable (MAT): a missing column, a cell that is not a finite number, an
-experiment other than 1 or 2 or one missing, a ``time_s`` step that disagrees
-with the sample rate, a record that is not a whole number of periods, and
-signals that are constant where they must move or clipped
-(:func:`check_signals`). :func:`write_log` writes every number with
+variable (MAT): a missing column, a cell of one of these columns that is not a
+finite number, an experiment other than 1 or 2 or one missing, a ``time_s`` whose
+steps disagree with the sample rate (a lost sample), a record that is not a whole
+number of periods, and signals that are constant where they must move or clipped
+(:func:`check_signals`). ``ignore_time`` reads a log without ``time_s`` (or with
+one that is not the sample clock). :func:`write_log` writes every number with
 :func:`repr`, so the CSV reads back bit for bit.
 """
 
