@@ -123,6 +123,27 @@ def test_a_bad_cell_in_a_required_column_is_still_refused(log: ExperimentLog,
         read_log(path)
 
 
+def test_blank_lines_hash_marks_and_non_finite_numbers(log: ExperimentLog,
+                                                       tmp_path: Path) -> None:
+    rows = 2 * log.records[0].shape[1]
+    path = write_csv(tmp_path / "log.csv", log, {"tag": ["#1"] * rows})  # '#' in a text cell
+    lines = path.read_text().splitlines()
+    lines[2000:2000] = ["", "   "]  # blank lines are skipped; the line numbers stay the file's
+    path.write_text("\n".join(lines) + "\n")
+    assert_same_records(read_log(path), log)
+    cells = lines[4999].split(",")
+    cells[8] = "nan"  # theta_y on line 5000
+    lines[4999] = ",".join(cells)
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(InputError, match=r"log.csv:5000: column theta_y: nan is not a finite"):
+        read_log(path)
+    lines[5000] = "# a note"
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(InputError, match=r"log.csv:5001: comment lines must come before the "
+                                         r"header \(line 4\)"):
+        read_log(path)
+
+
 # --------------------------------------------------------------------------- time_s
 
 

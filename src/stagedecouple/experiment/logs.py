@@ -712,6 +712,7 @@ def load_log(path: str | os.PathLike[str], *, ignore_time: bool = False,
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as err:
         raise InputError(f"{where}: cannot read log file ({err})") from None
+    del data  # a large log: its bytes are not needed beside its text
     return _read_csv_log(where, text, ignore_time, trim)
 
 
@@ -802,10 +803,16 @@ def _read_csv_log(where: str, text: str, ignore_time: bool = False,
     lines = body.split("\n")
     if lines and lines[-1] == "":
         lines.pop()
+    comment = re.search(r"^[ \t]*#", body, re.MULTILINE) if "#" in body else None
+    if comment:
+        number = header_at + 1 + body.count("\n", 0, comment.start())
+        raise InputError(f"{where}:{number}: comment lines must come before the header "
+                         f"(line {header_at})")
+    cells = len(names) - 1  # commas a row
     values: FloatArray | None = None
-    # the fast path (one numpy parse of the required columns): every line a row, the same
-    # number of cells in each, no comment line; anything else is found line by line below
-    if "#" not in body and body.count(",") == len(lines) * (len(names) - 1):
+    # the fast path (one numpy parse of the required columns): every line a row of as many
+    # cells as the header; blank lines are left out below, and a bad row found line by line
+    if body.count(",") == len(lines) * cells:
         try:
             values = np.loadtxt(lines, delimiter=",", usecols=wanted, comments=None, ndmin=2,
                                 dtype=float)
@@ -820,11 +827,15 @@ def _read_csv_log(where: str, text: str, ignore_time: bool = False,
         if not rows_:
             raise InputError(f"{where}:{header_at}: no data rows after the header")
         numbers = np.array([number for number, _ in rows_])
-        _find_bad_cell(where, names, rows_, wanted, header_at)
+        raws = [raw for _, raw in rows_]
         try:
-            values = np.loadtxt([raw for _, raw in rows_], delimiter=",", usecols=wanted,
-                                comments=None, ndmin=2, dtype=float)
-        except ValueError as err:  # a cell float() reads and numpy does not ("1_0")
+            if sum(raw.count(",") for raw in raws) != len(raws) * cells:
+                raise ValueError("a row of another length")
+            values = np.loadtxt(raws, delimiter=",", usecols=wanted, comments=None, ndmin=2,
+                                dtype=float)
+        except ValueError as err:
+            _find_bad_cell(where, names, rows_, wanted)
+            # a cell float() reads and numpy does not ("1_0")
             raise InputError(f"{where}: cannot read the data rows ({err})") from None
     bad = ~np.isfinite(values)
     if np.any(bad):
@@ -838,16 +849,12 @@ def _read_csv_log(where: str, text: str, ignore_time: bool = False,
 
 
 def _find_bad_cell(where: str, names: Sequence[str], body: Sequence[tuple[int, str]],
-                   wanted: Sequence[int], header_at: int) -> None:
+                   wanted: Sequence[int]) -> None:
     """Raise the one-line error for the first row that is not a row of numbers where it must.
 
     Only the ``wanted`` cells (the required columns) must be numbers; the others may hold
     anything (a mode, a date) without a comma.
     """
-    for number, raw in body:
-        if raw.lstrip().startswith("#"):
-            raise InputError(f"{where}:{number}: comment lines must come before the header "
-                             f"(line {header_at})")
     for number, raw in body:
         cells = raw.split(",")
         if len(cells) != len(names):
