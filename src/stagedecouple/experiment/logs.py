@@ -84,7 +84,7 @@ WINDOW_FACTOR = 4.0
 """Where float32 rounding of ``time_s`` (spacing q) exceeds the step tolerance, time_s is
 averaged over windows of ``WINDOW_FACTOR * (q * sample_rate_hz)**2`` samples before the step
 test: enough that the rounding averages out (measured: under 0.15 periods at 5-20 kHz and 300 s
-to 70000 s since boot), and a lost sample remains a jump of one period."""
+to 70000 s since boot; tests/test_logs_read.py), and a lost sample remains a jump of one period."""
 
 _METADATA_LINE = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)\s*=\s*(.*)")
 _MAT_MAGIC = b"MATLAB 5.0"
@@ -545,7 +545,9 @@ def check_time(where: str, t: FloatArray, sample_rate_hz: float, experiment: int
     top = float(np.max(np.abs(t)))
     # float32's spacing at the largest magnitude bounds any value's float32 rounding (the
     # values need not be float32 exactly: a float32 printed with 9 digits is not)
-    q = float(np.spacing(np.float32(top))) + 4.0 * float(np.spacing(top))
+    with np.errstate(over="ignore", invalid="ignore"):  # beyond float32: q is infinite
+        q = float(np.spacing(np.float32(top))) + 4.0 * float(np.spacing(top))
+    q = q if math.isfinite(q) else math.inf
     mean_step = (float(t[-1]) - float(t[0])) / (n - 1)
     if abs(mean_step - period) > RATE_TOLERANCE * period + q / (n - 1):
         implied = 1.0 / mean_step if mean_step else math.inf
@@ -560,8 +562,9 @@ def check_time(where: str, t: FloatArray, sample_rate_hz: float, experiment: int
     # back to the float32 values: a float32 printed in shortest or 9 digits is not one (its
     # digits add their own rounding, which would not average out); a double is rounded as
     # float32 would round it, within the tolerance q
-    t32 = t.astype(np.float32).astype(float)
-    bad = np.abs(np.diff(t32) - period) > STEP_TOLERANCE * period + q
+    with np.errstate(over="ignore", invalid="ignore"):  # beyond float32, too coarse below
+        t32 = t.astype(np.float32).astype(float)
+        bad = np.abs(np.diff(t32) - period) > STEP_TOLERANCE * period + q
     if np.any(bad):
         k = int(np.argmax(bad)) + 1
         step = float(t[k] - t[k - 1])
@@ -570,14 +573,16 @@ def check_time(where: str, t: FloatArray, sample_rate_hz: float, experiment: int
             f"{row(k)}: column time_s: {float(t[k]):.9g} s, {step / period:.3g} sample periods "
             f"after the previous sample ({float(t[k - 1]):.9g} s) at sample_rate_hz = "
             f"{sample_rate_hz:g}: a {what} sample? ({_IGNORE_TIME_HINT})")
-    width = max(1, math.ceil(WINDOW_FACTOR * (q / period) ** 2))
-    if 2 * width > n:
+    width_needed = WINDOW_FACTOR * (q / period) ** 2
+    if width_needed > n // 2:  # no two windows of ceil(width_needed) samples fit
         raise InputError(
             f"{where}: column time_s of {EXPERIMENT_NAMES[experiment]} is too coarse to check "
             f"against sample_rate_hz = {sample_rate_hz:g}: float32 rounding at {top:g} s is "
             f"{q:.3g} s ({q / period:.3g} sample periods), and {n} samples are too few to "
-            f"average it out ({2 * width} needed); log time_s in double or from 0, or "
+            f"average it out ({2.0 * width_needed:.3g} needed); log time_s in double or "
+            f"from 0, or "
             f"{_IGNORE_TIME_HINT}")
+    width = max(1, math.ceil(width_needed))
     residual = (t32 - t32[0]) - np.arange(n) * period
     sums = np.concatenate([[0.0], np.cumsum(residual)])
     means = (sums[width:] - sums[:-width]) / width
