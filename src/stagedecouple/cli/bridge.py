@@ -145,9 +145,10 @@ def estimate(
     --skip-periods, with coherence: the estimator of `measure`, valid in closed and open
     loop. --lfx gives the virtual height if the log has none (one that contradicts the
     log's is refused unless --force-lfx). Other columns are ignored. time_s may have an
-    offset and float32 rounding; its steps must be 1/sample_rate_hz (--ignore-time: not
-    read). --trim drops the first len % period_samples samples of each experiment (the
-    excitation is periodic: the estimate does not depend on where a period starts).
+    offset and float32 rounding; its steps must be 1/sample_rate_hz, and with
+    --ignore-time it is not read. --trim drops the first len % period_samples samples
+    of each experiment (the excitation is periodic: the estimate does not depend on where
+    a period starts).
 
     Example:
 
