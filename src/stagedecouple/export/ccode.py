@@ -20,7 +20,7 @@ float build calls no double-precision helper (every constant is cast to
 are rounded where the caller forms them (24 bits, about 7 digits), so on such a
 target give x_ref and x_m from a nearby origin.
 
-Each sample (:data:`~stagedecouple.export.controller.STRUCTURE`): a non-finite
+Each sample (``controller.json``'s ``structure``): a non-finite
 input holds the last outputs and sets its bit of the fault word; otherwise the
 controllers' outputs are formed first, the excitations r_fx, r_tau are added to
 f_x* and τ_y* *before* the split, the force limit scales f_x* by the largest
