@@ -68,7 +68,10 @@ ROWS = (
     Row("noise 1x (1 nm, 0.1 urad)", {"noise_x_m": 1e-9, "noise_theta_rad": 0.1e-6}),
     Row("noise 10x", {"noise_x_m": 1e-8, "noise_theta_rad": 1e-6}),
     Row("delay 1 sample", {"delay_samples": 1}),
+    Row("delay 1 sample, --delay-samples 1", {"delay_samples": 1}),
+    Row("delay 1 sample, --fit ...,delay", {"delay_samples": 1}),
     Row("loop 10 kHz logged at 5 kHz", {"decimation": 2, "loop_rate_line": True}),
+    Row("5 kHz log, no # loop_rate_hz", {"decimation": 2}),
     Row("quantized 1 nm / 0.05 urad", {"quantum_x_m": 1e-9, "quantum_theta_rad": 0.05e-6}),
     Row("amplifiers clip at 60 %", clip_share=0.6),
     Row("# L_fx = 0 (truth -0.033)", {"header_L_fx": 0.0}),
@@ -79,8 +82,13 @@ ROWS = (
 )
 """The rows: a name and what differs from the clean target (tests/realistic_target.Target)."""
 
+_FIT_DELAY = ("--fit", "M_x1,C_x1,K_x1,J_y,C_y,K_y,L_m,L_g2,delay")
 EXTRA_ARGS: dict[str, dict[str, tuple[str, ...]]] = {
-    # "delay 1 sample": {"identify": ("--fit", "...,delay"), "tune": ("--delay-samples", "1")},
+    # tune writes the delay into [loop], so step runs the tuned design with it (against the
+    # reference tuned on the truth without one)
+    "delay 1 sample, --delay-samples 1": {"identify": ("--delay-samples", "1"),
+                                          "tune": ("--delay-samples", "1")},
+    "delay 1 sample, --fit ...,delay": {"identify": _FIT_DELAY, "tune": _FIT_DELAY},
 }
 """Per row name, per command, extra command-line arguments (e.g. new options of the pipeline)."""
 
