@@ -239,3 +239,20 @@ def test_a_fit_that_does_not_converge_exits_1_with_results(tmp_path: Path) -> No
     code, out, err = run("tune", "--frf", str(path))
     assert code == 1, err
     assert "did not converge" in err
+
+
+def test_plot_draws_the_fit_beside_the_measurement(files: dict[str, Path]) -> None:
+    plot = files["folder"] / "fit.png"
+    for command in ("identify", "tune"):
+        plot.unlink(missing_ok=True)
+        code, _, err = run(command, "--frf", str(files["measured"]), "--stage",
+                           str(files["known"]), "--plot", str(plot))
+        assert code == 0, err
+        assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert f"wrote {plot}" in err
+    # an existing file is kept without --force, a wrong extension is refused before any work
+    code, out, err = run("identify", "--frf", str(files["measured"]), "--plot", str(plot))
+    assert_one_line_error(code, out, err, str(plot), "--force")
+    code, out, err = run("identify", "--frf", str(files["measured"]), "--plot",
+                         str(files["folder"] / "fit.jpg"))
+    assert_one_line_error(code, out, err, "--plot", ".jpg")

@@ -425,6 +425,11 @@ FitOption = Annotated[
                       "M_x1,C_x1,K_x1,J_y,C_y,K_y,L_m,L_g2 (M_x2, g, L_fx1, L_fx2 known); "
                       "add 'delay' to fit the target's delay too."),
 ]
+PlotOption = Annotated[
+    Path | None,
+    typer.Option("--plot", metavar="FILE.png",
+                 help="Draw the measured FRF with its ±2σ band beside the fitted model."),
+]
 AcceptInconsistentOption = Annotated[
     bool, typer.Option("--accept-inconsistent-fit",
                        help="Go on (exit 0) with a fit its FRF's noise does not explain.")
@@ -488,6 +493,24 @@ def _identify_frf(
     return result, measured
 
 
+def _check_plot(plot: Path | None, force: bool) -> None:
+    """Refuse a --plot that is not a new .png file (or one --force may replace), before work."""
+    if plot is not None:
+        from stagedecouple.io.atomic import check_output_file
+
+        _table_format(plot, formats={".png": "png"}, option="--plot")
+        check_output_file(plot, force)
+
+
+def _plot_fit(plot: Path | None, measured: FRF, result: Identification) -> None:
+    """Draw the fit beside the measurement into ``plot`` (the figure of figures/fit.py)."""
+    if plot is not None:
+        from stagedecouple.figures.fit import fit_figure, save_png
+
+        save_png(fit_figure(measured, result), plot)
+        typer.echo(f"wrote {plot}", err=True)
+
+
 def _refuse_inconsistent(result: Identification, accept: bool, what: str) -> None:
     """Exit 1 for a fit its FRF's noise does not explain, unless the user accepts it."""
     if result.consistent is False and not accept:
@@ -512,11 +535,7 @@ def identify_command(
         typer.Option("--out", metavar="FILE.toml",
                      help="Write the fitted stage as a complete stage file."),
     ] = None,
-    plot: Annotated[
-        Path | None,
-        typer.Option("--plot", metavar="FILE.png",
-                     help="Draw the measured FRF with its ±2σ band beside the fitted model."),
-    ] = None,
+    plot: PlotOption = None,
     force: ForceOption = False,
 ) -> None:
     """Fit the stage parameters to a measured FRF (exit 1 if the fit does not converge).
@@ -544,18 +563,12 @@ def identify_command(
     if out is not None:
         _table_format(out, formats={".toml": "toml"})
         check_output_file(out, force)
-    if plot is not None:
-        _table_format(plot, formats={".png": "png"}, option="--plot")
-        check_output_file(plot, force)
+    _check_plot(plot, force)
     result, measured = _identify_frf(frf_file, stage, lfx, fit, force_lfx, delay_samples)
     if out is not None:
         save_design(out, result.parameters)
         typer.echo(f"wrote {out}", err=True)
-    if plot is not None:
-        from stagedecouple.figures.fit import fit_figure, save_png
-
-        save_png(fit_figure(measured, result), plot)
-        typer.echo(f"wrote {plot}", err=True)
+    _plot_fit(plot, measured, result)
     p = result.parameters
     data = result.to_dict()
     data["parameters"] = {name: getattr(p, name) for name in IDENTIFIED_KEYS}
@@ -612,6 +625,7 @@ def tune_command(
                           "then `step --stage FILE` runs it."),
     ] = None,
     delay_samples: DelaySamplesOption = None,
+    plot: PlotOption = None,
     force: ForceOption = False,
 ) -> None:
     """Identify the stage from a measured FRF and tune the hybrid drive (exit 1 if no fit).
@@ -640,7 +654,9 @@ def tune_command(
         check_output_file(out, force)
     settings = _loop_settings(Design(StageParameters()), pole_hz, sample_rate, continuous,
                               nominal_model, delay_samples)
+    _check_plot(plot, force)
     result, measured = _identify_frf(frf_file, stage, lfx, fit, force_lfx, delay_samples)
+    _plot_fit(plot, measured, result)
     if delay_samples is None and settings.sample_rate_hz is not None and (
             "delay" in result.fitted or measured.delay_samples is not None):
         settings = replace(settings, delay_samples=round(result.delay_samples))
