@@ -53,6 +53,7 @@ from stagedecouple.cli.experiment import (
     _check_measured_lfx,
     _excitation_summary,
     _measurement_settings,
+    lowest_coherence,
 )
 from stagedecouple.errors import InputError
 
@@ -253,9 +254,7 @@ def estimate(
                          f"(an experiment has {least})")
     frf = estimate_frf(records, skip_periods)
     write_frf(frf, out)
-    assert frf.coherence is not None
-    coherence = {f"coh_{i + 1}{j + 1}": float(frf.coherence[i, j].min())
-                 for i in range(2) for j in range(2)}
+    coherence = lowest_coherence(frf)
     averaged = [records.periods(j) - skip_periods for j in (1, 2)]
     summary = {
         "out": str(out),
@@ -280,8 +279,7 @@ def estimate(
                    f"are counted back from each experiment's last sample)", err=True)
     typer.echo(f"wrote {out}: {frf.frequency_hz.size} lines {frf.frequency_hz[0]:g}-"
                f"{frf.frequency_hz[-1]:g} Hz, {averaged[0]} and {averaged[1]} periods "
-               f"averaged; lowest coherence g11 "
-               f"{coherence['coh_11']:.3f}, g22 {coherence['coh_22']:.3f}", err=True)
+               f"averaged; lowest coherence {_text(coherence)}", err=True)
     for text in frf.warnings:
         typer.echo(f"warning: {text}", err=True)
     if frf.L_fx is None:

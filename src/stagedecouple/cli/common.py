@@ -334,10 +334,19 @@ def _drive(
                        options=CLI_DRIVE_OPTIONS)
 
 
+FILE_SUFFIXES = (".c", ".h", ".csv", ".json", ".toml", ".png", ".mat", ".parquet", ".html",
+                 ".md", ".txt")
+"""Extensions of files: an ``--out`` folder named so is a file name given by mistake."""
+
+
 def _check_out_folder(out: Path | None, force: bool) -> None:
+    """Refuse an --out folder the user cannot mean (a file's name, a folder of theirs)."""
     from stagedecouple.io.atomic import check_output_folder
 
     if out is not None:
+        if out.suffix.lower() in FILE_SUFFIXES and not out.is_dir():
+            raise InputError(f"--out {out}: this command writes a folder, and {out.name!r} "
+                             f"names a file; give a folder name")
         check_output_folder(out, force)
 
 

@@ -352,13 +352,10 @@ def measure(
         write_log(log, log_out)
         typer.echo(f"wrote {log_out}: 2 experiments of {log.periods(1)} periods of "
                    f"{log.period_samples} samples at {settings.sample_rate_hz:g} Hz", err=True)
-    coherence = frf_data.coherence
+    coherence = lowest_coherence(frf_data)
     if out is not None:
         write_frf(frf_data, out)
-        worst = "" if coherence is None else (
-            f"; lowest coherence g11 {coherence[0, 0].min():.3f}, "
-            f"g22 {coherence[1, 1].min():.3f}"
-        )
+        worst = "" if coherence is None else f"; lowest coherence {_text(coherence)}"
         typer.echo(f"wrote {out}: {frf_data.frequency_hz.size} lines, drive {d.label}{worst}",
                    err=True)
     data: dict[str, Any] = {
@@ -369,8 +366,7 @@ def measure(
         "nominal_model": loop.nominal_model, "pole_hz": loop.pole_hz,
         "sample_rate_hz": loop.sample_rate_hz, "delay_samples": loop.delay_samples,
         "plant": None if plant is None else str(plant),
-        "lowest_coherence": None if coherence is None else {
-            "g11": float(coherence[0, 0].min()), "g22": float(coherence[1, 1].min())},
+        "lowest_coherence": coherence,
         **_excitation_summary(settings, sizing),
     }
     if as_json:
@@ -434,6 +430,14 @@ AcceptInconsistentOption = Annotated[
     bool, typer.Option("--accept-inconsistent-fit",
                        help="Go on (exit 0) with a fit its FRF's noise does not explain.")
 ]
+
+
+def lowest_coherence(frf: FRF) -> dict[str, float] | None:
+    """The lowest coherence of every measured entry over the lines (None without coherence)."""
+    if frf.coherence is None:
+        return None
+    return {name: float(frf.coherence[int(name[1]) - 1, int(name[2]) - 1].min())
+            for name in frf.entries}
 
 
 def _check_measured_lfx(path: Path, file_lfx: float | None, lfx: float | None,

@@ -57,7 +57,7 @@ from numpy.typing import ArrayLike
 from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.io.atomic import write_text_atomic
-from stagedecouple.io.inputs import MIB, read_regular_file
+from stagedecouple.io.inputs import MIB, check_comma_separated, read_regular_file
 
 OUTPUTS = ("x_m", "theta_y")
 """Output names, in the order of the first axis of :attr:`FRF.response`."""
@@ -824,6 +824,7 @@ def _layout(where: str, names: Sequence[str], complex_names: Sequence[str] = ()
 
 
 def _parse_header(where: str, line: int, text: str) -> tuple[list[str], dict[str, str]]:
+    check_comma_separated(f"{where}:{line}", text)
     names = [name.strip() for name in text.split(",")]
     try:
         float(names[0])

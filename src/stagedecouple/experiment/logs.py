@@ -58,7 +58,7 @@ import numpy as np
 from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.io.atomic import write_atomic, write_text_atomic
-from stagedecouple.io.inputs import MIB, read_regular_file
+from stagedecouple.io.inputs import MIB, check_comma_separated, read_regular_file
 
 LOG_SIGNALS = ("r_fx", "r_tau", "f_x1", "f_x2", "tau_y", "x_m", "theta_y")
 """The signals of a record, in the order of the first axis of :attr:`ExperimentLog.records`."""
@@ -830,6 +830,7 @@ def _read_csv_log(where: str, text: str, ignore_time: bool = False,
     header_at, header_start, metadata, comments = _header(where, text)
     header_end = text.find("\n", header_start)
     header_end = len(text) if header_end < 0 else header_end
+    check_comma_separated(f"{where}:{header_at}", text[header_start:header_end])
     names = [name.strip() for name in text[header_start:header_end].split(",")]
     if len(set(names)) != len(names):
         twice = next(name for name in names if names.count(name) > 1)

@@ -114,3 +114,30 @@ def read_regular_file(
     if len(data) > limit:
         raise InputError(f"{label}: too large for a {what} (at most {_limit_text(limit)})")
     return data
+
+
+def check_comma_separated(where: str, header: str) -> None:
+    """Refuse a CSV header that is separated by ``;`` or tabs (a spreadsheet's export).
+
+    Parameters
+    ----------
+    where : str
+        The file and line, for the message (``"frf.csv:3"``).
+    header : str
+        The header line as read.
+
+    Examples
+    --------
+    >>> check_comma_separated("frf.csv:1", "frequency_hz,g11_re")
+    >>> check_comma_separated("frf.csv:1", "frequency_hz;g11_re;g11_im")
+    Traceback (most recent call last):
+    ...
+    stagedecouple.errors.InputError: frf.csv:1: the columns are separated by ';' (a spreadsheet's CSV?); the file must be comma-separated, with '.' as the decimal point
+    """  # noqa: E501
+    if "," in header:
+        return
+    for mark, name in ((";", "';'"), ("\t", "tabs")):
+        if mark in header:
+            raise InputError(f"{where}: the columns are separated by {name} (a spreadsheet's "
+                             f"CSV?); the file must be comma-separated, with '.' as the "
+                             f"decimal point")

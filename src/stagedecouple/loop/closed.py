@@ -497,7 +497,7 @@ class Stability:
         return f"stable (minimum damping ratio {self.min_damping:.3f})"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class ClosedLoop:
     """Fig. 9 as one system, inputs (x*, θ_y*), outputs :data:`LOOP_OUTPUTS`.
 
@@ -537,6 +537,22 @@ class ClosedLoop:
     """The computation delay of a sampled loop, samples."""
     effects: PlantEffects | None = None
     """The true plant's effects beyond the model (:mod:`stagedecouple.model.effects`)."""
+
+    def __repr__(self) -> str:
+        """One line: the drive, the loop and its size (not every array).
+
+        Examples
+        --------
+        >>> from stagedecouple.drive.drives import FixedHeight
+        >>> closed_loop(StageParameters(), FixedHeight("cor"))
+        ClosedLoop(drive='CoR', continuous, 8 states, nominal_model='suspended')
+        """
+        system = self.system
+        timing = ("continuous" if system.dt is None else
+                  f"sampled at {1.0 / system.dt:g} Hz, delay_samples={self.delay_samples}")
+        effects = "" if self.effects is None else ", with plant effects"
+        return (f"ClosedLoop(drive={self.drive.label!r}, {timing}, {system.A.shape[-1]} states, "
+                f"nominal_model={self.nominal_model!r}{effects})")
 
     @property
     def system(self) -> StateSpace:
