@@ -89,9 +89,12 @@ def test_excitation_writes_the_signals_measure_uses(measured: dict[str, Path],
     (r_fx, _), (_, r_tau) = cfg.excitations()
     assert np.array_equal(table[table[:, 1] == 1, 2], r_fx)
     assert np.array_equal(table[table[:, 1] == 2, 3], r_tau)
-    # nothing overwritten without --force; with it, the folder is replaced whole
+    # a re-run replaces its own folder; an edited one needs --force, and is replaced whole
     code, out, err = run("excitation", *BAND, "--out", str(tmp_path / "exc"))
-    assert_one_line_error(code, out, err, "--force")
+    assert code == 0, err
+    (tmp_path / "exc" / "excitation.toml").write_text("# edited\n")
+    code, out, err = run("excitation", *BAND, "--out", str(tmp_path / "exc"))
+    assert_one_line_error(code, out, err, "excitation.toml", "--force")
     code, _, err = run("excitation", *BAND, "--seed", "3", "--out", str(tmp_path / "exc"),
                        "--force")
     assert code == 0, err

@@ -226,7 +226,11 @@ def test_export_refusals(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     code, _, err = run(capsys, "export", "--drive", "cor", "--out", str(tmp_path / "y"))
     assert code == 0
     code, _, err = run(capsys, "export", "--drive", "cor", "--out", str(tmp_path / "y"))
-    assert code == 2 and "--force" in err
+    assert code == 0, err  # a re-run replaces its own untouched folder
+    (tmp_path / "y" / "notes.txt").write_text("mine")
+    code, _, err = run(capsys, "export", "--drive", "cor", "--out", str(tmp_path / "y"),
+                       "--force")
+    assert code == 2 and "notes.txt" in err and (tmp_path / "y" / "notes.txt").exists()
     from stagedecouple.model.lti import StateSpace
 
     bad = StateSpace(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((2, 0)), np.ones((2, 1)))

@@ -3,8 +3,9 @@
 Class 1 of the I/O contract (stagedecouple.io.atomic, stagedecouple.io.manifest):
 ``reproduce``, ``bode``, ``step``, ``scan`` and ``optimize`` build their
 ``--out`` folder beside it and move it in whole, with a manifest; a non-empty
-folder is replaced only with ``--force`` and only if its manifest lists
-everything in it; the refusal is one line naming the first foreign file.
+folder is replaced only if its manifest lists everything in it (the refusal is
+one line naming the first foreign file, whatever --force), and without
+``--force`` only if no listed file changed since (a re-run into its own folder).
 """
 
 from __future__ import annotations
@@ -65,10 +66,9 @@ def test_root_and_foreign_folders_are_refused_with_force(
     code, out, err = run(capsys, *command, "--out", "/", "--force")
     assert_one_line_error(code, out, err, "--out /", "root")
     (tmp_path / "mine.txt").write_text("mine")
-    code, out, err = run(capsys, *command, "--out", str(tmp_path))
-    assert_one_line_error(code, out, err, "--out", "not empty", "--force")
-    code, out, err = run(capsys, *command, "--out", str(tmp_path), "--force")
-    assert_one_line_error(code, out, err, "--out", "mine.txt")
+    for extra in ((), ("--force",)):
+        code, out, err = run(capsys, *command, "--out", str(tmp_path), *extra)
+        assert_one_line_error(code, out, err, "--out", "mine.txt", "did not write", "--force")
     assert tree(tmp_path) == {"mine.txt": b"mine"}
 
 
@@ -85,15 +85,20 @@ def test_a_folder_gets_a_manifest_of_what_was_written(
     assert "wrote " + str(out / "step.png") in err  # the final path, not the staging folder
 
 
-def test_force_replaces_an_own_folder_whole(
+def test_force_replaces_an_edited_own_folder_whole(
     capsys: pytest.CaptureFixture[str], tmp_path: Path
 ) -> None:
     out = tmp_path / "r"
     assert run(capsys, "scan", "--drive", "cor", "--distance-mm", "0.5", "--out", str(out))[0] == 0
     scan_files = set(os.listdir(out))
-    code, out_text, err = step_out(capsys, out)  # not empty: refused without --force
-    assert_one_line_error(code, out_text, err, "--force")
-    assert set(os.listdir(out)) == scan_files
+    edited = out / "scan.csv"
+    assert edited.exists()
+    with edited.open("a") as handle:  # the user's note in a file the tool wrote
+        handle.write("# checked\n")
+    before = tree(out)
+    code, out_text, err = step_out(capsys, out)  # changed since: refused without --force
+    assert_one_line_error(code, out_text, err, "scan.csv", "changed", "--force")
+    assert set(os.listdir(out)) == scan_files and tree(out) == before
     code, _, err = step_out(capsys, out, "--force")
     assert code == 0, err
     assert sorted(os.listdir(out)) == [MANIFEST_NAME, "step.csv", "step.png"]  # no stale scan

@@ -357,18 +357,22 @@ def test_report_adaptive_section_states_what_the_csv_holds(results: Run) -> None
 # --------------------------------------------------------------------------- existing folders
 
 
-def test_second_run_without_force_is_refused(
-    results: Run, capsys: pytest.CaptureFixture[str]
+def test_second_run_into_an_edited_folder_without_force_is_refused(
+    results: Run, capsys: pytest.CaptureFixture[str], tmp_path: Path
 ) -> None:
-    before = snapshot(results.folder)
-    code, out, err = call(capsys, "reproduce", "--out", str(results.folder))
+    folder = tmp_path / "results"
+    shutil.copytree(results.folder, folder)  # sizes and mtimes kept: still the tool's own
+    with (folder / "table2.md").open("a", encoding="utf-8") as handle:
+        handle.write("my note\n")
+    before = snapshot(folder)
+    code, out, err = call(capsys, "reproduce", "--out", str(folder))
     assert code == 2
     assert out == ""
     assert len(err.splitlines()) == 1, err
     assert err.startswith("stagedecouple: error: ")
-    assert "--force" in err and "not empty" in err
-    assert snapshot(results.folder) == before  # bytes and mtimes
-    assert leftovers(results.folder.parent) == []
+    assert "--force" in err and "table2.md" in err and "changed" in err
+    assert snapshot(folder) == before  # bytes and mtimes
+    assert leftovers(tmp_path) == []
 
 
 def test_force_replaces_the_results(

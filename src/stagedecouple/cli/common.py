@@ -418,12 +418,19 @@ TABLE_SUFFIXES = {".csv": "csv", ".parquet": "parquet"}
 
 
 def _table_format(out: Path, option: str = "--out",
-                  formats: dict[str, str] | None = None) -> str:
+                  formats: dict[str, str] | None = None, stream: bool = True) -> str:
     """The format of the table file ``out`` from its extension; any other refused, naming
     the option and the extension, before any work starts. A device or FIFO (``/dev/null``,
-    a named pipe) is a stream of the first of ``formats``."""
+    a named pipe) is a stream of the first of ``formats``; refused where ``stream`` is false
+    (a command that keeps work beside its output: nothing is ever made beside a device)."""
     allowed = TABLE_SUFFIXES if formats is None else formats
     if out.exists() and not out.is_file():  # a device or FIFO (a stream), or a folder
+        if not stream and out.is_dir():
+            raise InputError(f"{option} {out}: is a folder; give a file name")
+        if not stream:
+            from stagedecouple.io.atomic import check_output_file
+
+            check_output_file(out, True, option, stream=False)
         return next(iter(allowed.values()))
     suffix = out.suffix.lower()
     if suffix not in allowed:

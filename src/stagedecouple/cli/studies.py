@@ -136,7 +136,7 @@ def sweep(
     from stagedecouple.io.atomic import check_output_file
     from stagedecouple.studies.sweep import SweepSpec, parse_axis, read_table, run_sweep
 
-    fmt: Any = _table_format(out)
+    fmt: Any = _table_format(out, stream=False)  # its parts folder goes beside it
     axes = tuple(parse_axis(v) for v in vary)
     names = {a.name for a in axes}
     if drive is None and lfx is None and "lfx" in names:  # an lfx axis sweeps fixed heights

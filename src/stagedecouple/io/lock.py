@@ -74,7 +74,7 @@ def try_lock(path: str | os.PathLike[str], create: bool = True) -> int | None:
     where = Path(path)
     flags = os.O_RDWR | (os.O_CREAT if create else 0)
     try:
-        fd = os.open(where, flags, 0o644)
+        fd = os.open(where, flags, 0o666)  # the umask decides
     except FileNotFoundError:
         return None
     try:
@@ -130,3 +130,56 @@ def release(path: str | os.PathLike[str], fd: int, remove: bool = False) -> None
             Path(path).unlink(missing_ok=True)
     finally:
         os.close(fd)
+
+
+def lock_entry(path: str | os.PathLike[str], wait: bool = True) -> int | None:
+    """Lock the file or folder ``path`` itself (``flock`` on it); its descriptor, or ``None``.
+
+    ``None`` when ``path`` is gone (or was replaced while the lock was awaited)
+    or, with ``wait`` false, when another process holds it. A run holds the lock
+    on each temporary file and staging folder it makes; whatever it leaves
+    unlocked (killed) is stale and is removed by the next run
+    (:func:`stagedecouple.io.atomic.clean_stale`). Release with :func:`os.close`.
+    Where ``flock`` is missing every entry counts as unlocked.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file or folder to lock.
+    wait : bool, optional
+        Wait for a process that holds it (default) instead of returning ``None``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     fd = lock_entry(d)
+    ...     held = lock_entry(d, wait=False)
+    ...     os.close(fd)
+    ...     again = lock_entry(d, wait=False)
+    ...     os.close(again)
+    ...     held is None, again is not None
+    (True, True)
+    """
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except (FileNotFoundError, NotADirectoryError):
+        return None
+    try:
+        if fcntl is not None:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+            except BlockingIOError:
+                os.close(fd)
+                return None
+        try:
+            same = os.fstat(fd).st_ino == os.lstat(path).st_ino
+        except FileNotFoundError:
+            same = False
+    except BaseException:
+        os.close(fd)
+        raise
+    if not same:
+        os.close(fd)
+        return None
+    return fd
