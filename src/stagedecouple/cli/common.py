@@ -224,7 +224,8 @@ DelaySamplesOption = Annotated[
 
 
 ForceOption = Annotated[
-    bool, typer.Option("--force", help="Replace what --out names (only what this tool wrote).")
+    bool, typer.Option("--force", help="Replace what --out names though edited since (only what "
+                                       "this tool wrote); write into a device or pipe.")
 ]
 
 
