@@ -97,8 +97,11 @@ def sweep(
         str | None,
         typer.Option("--scheduler", metavar="ADDRESS", help="dask.distributed scheduler."),
     ] = None,
-    resume: Annotated[bool, typer.Option("--resume", help="Continue an interrupted sweep.")
-                      ] = False,
+    resume: Annotated[
+        bool, typer.Option("--resume", help="Continue an interrupted sweep. Each part found is "
+                           "checked (Parquet, columns, rows, designs, version, sha256) and, if "
+                           "bad, recomputed.")
+    ] = False,
     force: Annotated[bool, typer.Option("--force", help="Replace an existing table (and plot)."
                                         )] = False,
     plot: Annotated[
@@ -157,8 +160,9 @@ def sweep(
         raise InputError(f"--plot {plot}: not one of the metrics of this sweep")
     chosen = plot_axes.split(",") if plot_axes else None
     if chosen is not None and (plot is None or not 1 <= len(chosen) <= 2
-                               or any(c not in names for c in chosen)):
-        raise InputError(f"--plot-axes {plot_axes}: name one or two of the swept axes "
+                               or any(c not in names for c in chosen)
+                               or len(set(chosen)) != len(chosen)):
+        raise InputError(f"--plot-axes {plot_axes}: name one or two different swept axes "
                          f"({', '.join(a.name for a in axes)}), with --plot METRIC")
     for suffix in (".png", ".csv") if plot is not None else ():
         check_output_file(out.parent / f"{out.stem}_{plot}{suffix}", force, "--plot")

@@ -12,7 +12,15 @@ function call, :func:`run_chunk`, which is what the backends distribute:
 serially, over local processes (joblib), or over a ``dask.distributed``
 cluster. Every finished chunk is written at once as a Parquet part beside the
 result (``<out>.parts/``) together with the sweep's specification; an
-interrupted sweep resumes from the parts it finds and recomputes nothing.
+interrupted sweep resumes from the parts it finds and recomputes nothing it can
+trust. Each part is fsynced before the rename that publishes it (and its folder
+after), then recorded (chunk, first design, rows, sha256 of the file's bytes, tool
+version) in ``parts.jsonl``, appended and fsynced, beside ``spec.json`` (the spec
+and the version that wrote it). On ``--resume`` every part is checked against its
+record and the spec: readable Parquet, this sweep's columns and types, the chunk's
+row count and design range, the version, the checksum; a part that fails any of
+them (a power cut, a forged or foreign file, another version) is deleted and
+recomputed, one line on stderr saying why, never merged.
 The parts folder has a manifest (:mod:`stagedecouple.io.manifest`), so
 ``--force`` never deletes a folder of that name the toolkit did not write, and
 a lock file with the pid of the running sweep (:mod:`stagedecouple.io.lock`),
@@ -21,6 +29,9 @@ lock left by a dead process is taken over.
 At the end the parts are streamed into one table (Parquet, or CSV), so
 memory stays bounded by a chunk whatever the number of designs.
 
+A grid of more than :data:`MAX_DESIGNS` (10⁸) designs, or of more than
+:data:`MAX_PARTS` (10⁶) chunks, is refused before any work (see there why).
+
 A design whose stage is not physical (say a CoG so high that the pitch is
 statically unstable) is a row with ``valid`` false; one whose loop is
 unstable is a row with ``stable`` false. Neither stops the sweep.
@@ -28,6 +39,7 @@ unstable is a row with ``stable`` false. Neither stops the sweep.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -64,6 +76,21 @@ DESIGN_AXES = ("cutoff", "lfx", "low", "high", "payload_kg", "pole_hz")
 """Axes that are not stage parameters: hybrid cutoff [Hz], fixed height [m], hybrid low and
 high heights [m], payload mass [kg] (at ``payload_height_m``), controller poles [Hz]."""
 
+MAX_DESIGNS = 10**8
+"""The most designs a sweep takes. The README's measured rate is 10⁶ designs in 16 s on
+two local processes, so 10⁸ is about half an hour there and a table of a few GB (8 bytes
+a cell); a grid beyond it (10⁹ would take hours and tens of GB) is almost always a
+mistyped COUNT and is refused at once, naming the ``--vary`` options: split it into
+several sweeps."""
+
+MAX_PARTS = 10**6
+"""The most chunks (part files) a sweep takes: a million files in one folder is already
+slow to list on common file systems; raise ``--chunk`` instead."""
+
+LARGEST_VALUE = 1e150
+"""The largest magnitude of an axis' START and STOP, as for every option of the toolkit
+(:mod:`stagedecouple._checks`): squared or multiplied, larger values overflow."""
+
 
 
 @dataclass(frozen=True)
@@ -99,6 +126,9 @@ class Axis:
             )
         if not (math.isfinite(self.start) and math.isfinite(self.stop)):
             raise InputError(f"--vary {self.name}: start and stop must be finite numbers")
+        if max(abs(self.start), abs(self.stop)) > LARGEST_VALUE:
+            raise InputError(f"--vary {self.name}: START and STOP must be at most "
+                             f"{LARGEST_VALUE:g} in magnitude, got {self.start!r}:{self.stop!r}")
         if isinstance(self.count, bool) or not isinstance(self.count, int) or self.count < 1:
             raise InputError(f"--vary {self.name}: COUNT must be a whole number >= 1")
         if self.log and (self.start <= 0 or self.stop <= 0):
@@ -213,6 +243,15 @@ class SweepSpec:
                                  f"{self.drive.label}")
         if self.chunk_size < 1:
             raise InputError("chunk size must be at least 1")
+        if self.size > MAX_DESIGNS:
+            grid = " × ".join(f"--vary {a.name} ({a.count})" for a in self.axes)
+            raise InputError(f"{grid} = {self.size} designs; a sweep takes at most "
+                             f"{MAX_DESIGNS} (10⁸): lower a COUNT or split the sweep")
+        if self.n_chunks > MAX_PARTS:
+            raise InputError(f"--chunk {self.chunk_size}: {self.size} designs make "
+                             f"{self.n_chunks} chunks; a sweep takes at most {MAX_PARTS} "
+                             f"(10⁶): raise --chunk")
+        _check_poles(self)
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -237,6 +276,62 @@ class SweepSpec:
         if not self.delay_samples:  # the spec of a sweep from before the delay existed
             del data["delay_samples"]
         return json.dumps(data, sort_keys=True)
+
+
+def pole_range(sample_rate_hz: float | None) -> tuple[float, float]:
+    """The closed-loop pole frequencies a sweep can place, Hz: ``(lowest, highest)``.
+
+    The poles of c1 and c2 are a quadruple root at ω = 2π·f. In double precision
+    a quadruple root is only known to a relative ε^¼ ≈ 1.2·10⁻⁴ (ε the machine
+    epsilon), so a sampled loop whose root z = exp(−ωT) is closer than that to the
+    unit circle (ωT < ε^¼, below 1.9·10⁻⁵ of the sample rate: 0.19 Hz at 10 kHz) has
+    its stability decided by rounding, for every design. A continuous loop needs
+    ω⁴, the constant of its polynomial, a normal float (f ≥ 1.9·10⁻⁷⁸ Hz), and every
+    loop ω⁴ at most 10³⁰⁰ (f ≤ 1.6·10⁷⁴ Hz), so that the design's products stay finite.
+
+    Parameters
+    ----------
+    sample_rate_hz : float or None
+        The sampled loop's rate, Hz, or ``None`` for the continuous loop.
+
+    Examples
+    --------
+    >>> low, high = pole_range(10e3)
+    >>> round(low, 3), f"{high:.2g}"
+    (0.194, '1.6e+74')
+    >>> f"{pole_range(None)[0]:.2g}"
+    '1.9e-78'
+    """
+    lowest = sys.float_info.min ** 0.25 / (2.0 * math.pi)
+    if sample_rate_hz is not None:
+        eps = sys.float_info.epsilon
+        lowest = max(lowest, sample_rate_hz * eps ** 0.25 / (2.0 * math.pi))
+    return lowest, 1e300 ** 0.25 / (2.0 * math.pi)
+
+
+def _check_poles(spec: SweepSpec) -> None:
+    """Refuse pole frequencies outside :func:`pole_range` (positive ones: the others are
+    rows with ``valid`` false), naming the option."""
+    low, high = pole_range(spec.sample_rate_hz)
+    axis = next((a for a in spec.axes if a.name == "pole_hz"), None)
+    if axis is None:
+        values, option = [spec.pole_hz], f"--pole-hz {spec.pole_hz!r}"
+    else:
+        values = [min(axis.start, axis.stop), max(axis.start, axis.stop)]
+        option = f"--vary pole_hz={axis.start!r}:{axis.stop!r}"
+    for value in values:
+        if not value > 0:
+            continue
+        if value < low:
+            why = ("a continuous loop can place ((2π·f)⁴ underflows)"
+                   if spec.sample_rate_hz is None else
+                   f"a loop sampled at {spec.sample_rate_hz:g} Hz can place (every design's "
+                   f"stability would be decided by rounding)")
+            raise InputError(f"{option}: {value:g} Hz is below {low:.3g} Hz, the slowest pole "
+                             f"{why}")
+        if value > high:
+            raise InputError(f"{option}: {value:g} Hz is above {high:.3g} Hz, the fastest pole "
+                             f"a design can place in double precision")
 
 
 def _stage_of(
@@ -302,6 +397,14 @@ def run_chunk(spec: SweepSpec, chunk: int) -> Rows:
     """
     if not 0 <= chunk < spec.n_chunks:
         raise InputError(f"chunk {chunk} is outside 0..{spec.n_chunks - 1}")
+    # a design the floats cannot hold ends as a NaN row or a one-line numerical failure,
+    # never as numpy's RuntimeWarnings on the worker's (shared) stderr
+    with np.errstate(all="ignore"):
+        return _rows(spec, chunk)
+
+
+def _rows(spec: SweepSpec, chunk: int) -> Rows:
+    """:func:`run_chunk`'s rows, numpy's floating-point state as the caller set it."""
     index = np.arange(chunk * spec.chunk_size, min((chunk + 1) * spec.chunk_size, spec.size))
     values, stage_all = _stage_of(spec, index)
     valid = _valid(stage_all, values)
@@ -372,11 +475,173 @@ def _to_arrow(rows: Rows) -> Any:
     return pa.table({k: pa.array(v) for k, v in rows.items()})
 
 
+RECORDS_NAME = "parts.jsonl"
+"""The parts' records, one JSON line a part as it is published: ``chunk``, ``first``
+(design), ``rows``, ``sha256`` (of the file's bytes) and ``version`` (of the toolkit)."""
+
+
+def part_schema(spec: SweepSpec) -> list[tuple[str, str]]:
+    """The columns of every part and of the table: ``(name, arrow type)`` in order.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep.
+
+    Examples
+    --------
+    >>> [name for name, _ in part_schema(SweepSpec((parse_axis("cutoff=5:50:4"),)))]
+    ['design', 'cutoff', 'valid', 'stable', 'peak_theta_error_urad']
+    >>> part_schema(SweepSpec((parse_axis("cutoff=5:50:4"),)))[:2]
+    [('design', 'int64'), ('cutoff', 'double')]
+    """
+    names = dict.fromkeys(("design", *(a.name for a in spec.axes), "valid", "stable",
+                           *spec.metrics))
+    return [(name, "int64" if name == "design" else "double") for name in names]
+
+
+def _chunk_designs(spec: SweepSpec, chunk: int) -> tuple[int, int]:
+    """The first design of chunk ``chunk`` and its number of designs."""
+    first = chunk * spec.chunk_size
+    return first, min(first + spec.chunk_size, spec.size) - first
+
+
+def _fsync_folder(folder: Path) -> None:
+    """Make a rename or a new file in ``folder`` durable (its entry is in the folder)."""
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
 def _write_part(folder: Path, chunk: int, rows: Rows) -> None:
+    """Publish a part: bytes fsynced, renamed into place, then recorded (fsynced), folder
+    fsynced; a power cut leaves either no part, a part without record (recomputed on
+    ``--resume``) or a part and its record."""
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
-    table = _to_arrow(rows)
-    write_atomic(_part_path(folder, chunk), lambda handle: pq.write_table(table, handle))
+    from stagedecouple.io.manifest import tool_version
+
+    sink = pa.BufferOutputStream()
+    pq.write_table(_to_arrow(rows), sink)
+    data = sink.getvalue().to_pybytes()
+
+    def write(handle: Any) -> None:
+        handle.write(data)
+        handle.flush()
+        os.fsync(handle.fileno())
+
+    write_atomic(_part_path(folder, chunk), write)
+    record = {"chunk": chunk, "first": int(rows["design"][0]), "rows": len(rows["design"]),
+              "sha256": hashlib.sha256(data).hexdigest(), "version": tool_version()}
+    with open(folder / RECORDS_NAME, "a", encoding="utf-8") as log:
+        log.write(json.dumps(record, sort_keys=True) + "\n")
+        log.flush()
+        os.fsync(log.fileno())
+    _fsync_folder(folder)
+
+
+def _read_records(folder: Path) -> dict[int, dict[str, Any]]:
+    """The parts' records by chunk, the last one of a chunk winning; a torn line (a power
+    cut while it was appended) is no record, and the file is ended with a newline so the
+    next record starts on its own line."""
+    path = folder / RECORDS_NAME
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        return {}
+    if data and not data.endswith(b"\n"):
+        with open(path, "ab") as log:
+            log.write(b"\n")
+            log.flush()
+            os.fsync(log.fileno())
+    records: dict[int, dict[str, Any]] = {}
+    for line in data.decode("utf-8", errors="replace").splitlines():
+        try:
+            record = json.loads(line)
+        except ValueError:
+            continue
+        if isinstance(record, dict) and type(record.get("chunk")) is int:
+            records[record["chunk"]] = record
+    return records
+
+
+def _first_line(err: BaseException) -> str:
+    text = str(err).strip().splitlines()
+    return text[0] if text else type(err).__name__
+
+
+def _part_problem(spec: SweepSpec, folder: Path, chunk: int,
+                  record: dict[str, Any] | None, version: str) -> str | None:
+    """Why the part of ``chunk`` cannot be merged, in words, or ``None`` if it can."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        data = _part_path(folder, chunk).read_bytes()
+    except OSError as err:
+        return f"cannot be read ({err.strerror or err})"
+    first, count = _chunk_designs(spec, chunk)
+    try:
+        parquet = pq.ParquetFile(pa.BufferReader(data))
+        columns = [(f.name, str(f.type)) for f in parquet.schema_arrow]
+        if columns != part_schema(spec):
+            return (f"has the columns {', '.join(n for n, _ in columns) or 'none'} "
+                    f"({', '.join(t for _, t in columns)}), not this sweep's")
+        rows = parquet.metadata.num_rows
+        if rows != count:
+            return f"holds {rows} rows, chunk {chunk} has {count}"
+        design = parquet.read(columns=["design"]).column(0).to_numpy()
+    except (pa.ArrowException, OSError, ValueError, IndexError, KeyError) as err:
+        return f"is not a readable Parquet file ({_first_line(err)})"
+    if not np.array_equal(design, np.arange(first, first + count)):
+        return (f"holds designs {design[0]}..{design[-1]}, chunk {chunk} is designs "
+                f"{first}..{first + count - 1}")
+    if record is None:
+        return (f"has no record in {RECORDS_NAME} (cut off before it was recorded, or "
+                f"written by a version before records)")
+    if record.get("version") != version:
+        return f"was written by stagedecouple {record.get('version')}, this is {version}"
+    if (record.get("first"), record.get("rows")) != (first, count):
+        return f"is recorded as designs of another chunk in {RECORDS_NAME}"
+    if hashlib.sha256(data).hexdigest() != record.get("sha256"):
+        return "is not the file that was recorded (its sha256 differs: damaged or changed)"
+    return None
+
+
+MAX_NOTICES = 20
+"""Parts named one by one on ``--resume``; beyond, one line counts the rest."""
+
+
+def _verified_parts(spec: SweepSpec, folder: Path, notice: Notice) -> list[int]:
+    """The chunks whose part can be merged; a part that cannot is deleted (one line said
+    on ``notice`` why, at most :data:`MAX_NOTICES` of them), to be recomputed."""
+    from stagedecouple.io.manifest import tool_version
+
+    version = tool_version()
+    names = set(os.listdir(folder))
+    found = [c for c in range(spec.n_chunks) if _part_path(folder, c).name in names]
+    if not found:
+        return []
+    records = _read_records(folder)
+    done: list[int] = []
+    bad = 0
+    for chunk in found:
+        problem = _part_problem(spec, folder, chunk, records.get(chunk), version)
+        if problem is None:
+            done.append(chunk)
+            continue
+        bad += 1
+        if bad <= MAX_NOTICES:
+            notice(f"--resume: {folder / _part_path(folder, chunk).name} {problem}; "
+                   f"recomputing it")
+        _part_path(folder, chunk).unlink()
+    if bad > MAX_NOTICES:
+        notice(f"--resume: {bad - MAX_NOTICES} more parts of {folder} cannot be merged; "
+               f"recomputing them")
+    return done
 
 
 def _assemble(spec: SweepSpec, folder: Path, out: Path, fmt: Literal["parquet", "csv"]) -> None:
@@ -392,9 +657,14 @@ def _assemble(spec: SweepSpec, folder: Path, out: Path, fmt: Literal["parquet", 
             writer = pq.ParquetWriter(handle, first.schema)
         else:
             writer = pcsv.CSVWriter(handle, first.schema)
+        rows = 0
         with writer:
             for chunk in range(spec.n_chunks):
-                writer.write_table(pq.read_table(_part_path(folder, chunk)))
+                table = pq.read_table(_part_path(folder, chunk))
+                rows += table.num_rows
+                writer.write_table(table)
+        if rows != spec.size:  # the parts are checked on --resume: this is a bug
+            raise RuntimeError(f"{folder}: the parts hold {rows} rows for {spec.size} designs")
 
     write_atomic(out, write)
 
@@ -438,6 +708,14 @@ def _no_progress(done: int, total: int) -> None:
     del done, total
 
 
+Notice = Callable[[str], None]
+"""``notice(line)``: one line for the user (a part recomputed on ``--resume``)."""
+
+
+def _to_stderr(line: str) -> None:
+    print(line, file=sys.stderr)
+
+
 TRACKER_WARNINGS = "ignore:resource_tracker:UserWarning"
 """A ``-W`` filter for the processes loky starts (the workers and its resource tracker):
 interrupted, the sweep ends its workers, and the tracker, which outlives the command and
@@ -455,24 +733,30 @@ def _quiet_resource_tracker() -> None:
         sys.warnoptions.append(TRACKER_WARNINGS)
 
 
+def _connect(scheduler: str) -> Any:
+    """A ``dask.distributed`` client of ``scheduler``, before any work (one line if not)."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise InputError("--scheduler needs dask.distributed: pip install "
+                         "'stagedecouple[cluster]'") from None
+    try:
+        return Client(scheduler, timeout="10s")  # type: ignore[no-untyped-call]
+    except (OSError, TimeoutError, ValueError, TypeError) as err:
+        raise InputError(f"--scheduler {scheduler}: cannot connect "
+                         f"({_first_line(err)})") from None
+
+
 def _results(
-    spec: SweepSpec, pending: Sequence[int], jobs: int, scheduler: str | None
+    spec: SweepSpec, pending: Sequence[int], jobs: int, client: Any
 ) -> Iterator[tuple[int, Rows]]:
-    """(chunk, rows) as they finish, from the chosen backend."""
-    if scheduler is not None:
-        try:
-            from distributed import Client, as_completed
-        except ImportError:
-            raise InputError("--scheduler needs dask.distributed: pip install "
-                             "'stagedecouple[cluster]'") from None
-        try:
-            client = Client(scheduler, timeout="10s")  # type: ignore[no-untyped-call]
-        except (OSError, TimeoutError) as err:
-            raise InputError(f"--scheduler {scheduler}: cannot connect ({err})") from None
-        with client:
-            futures = {client.submit(run_chunk, spec, c, pure=False): c for c in pending}
-            for future in as_completed(futures):  # type: ignore[no-untyped-call]
-                yield futures[future], future.result()
+    """(chunk, rows) as they finish, from the chosen backend (``client``: a dask client)."""
+    if client is not None:
+        from distributed import as_completed
+
+        futures = {client.submit(run_chunk, spec, c, pure=False): c for c in pending}
+        for future in as_completed(futures):  # type: ignore[no-untyped-call]
+            yield futures[future], future.result()
         return
     if jobs == 1 or len(pending) <= 1:
         for c in pending:
@@ -507,6 +791,7 @@ def run_sweep(
     resume: bool = False,
     force: bool = False,
     progress: Progress = _no_progress,
+    notice: Notice = _to_stderr,
 ) -> SweepResult:
     """Run a sweep into ``out`` (Parquet or CSV), chunk by chunk, resumable.
 
@@ -524,12 +809,18 @@ def run_sweep(
         Address of a ``dask.distributed`` scheduler; the chunks run there.
     resume : bool
         Continue an interrupted sweep from its parts (the spec must be the same).
+        Each part is checked (readable Parquet, this sweep's columns, the chunk's rows
+        and designs, recorded by this version with the same sha256); one that is not is
+        recomputed, never merged.
     force : bool
         Replace an existing table (a regular file), or discard the parts of another
         sweep (only when the parts folder holds nothing but what a sweep writes).
     progress : callable
         ``progress(chunks_done, chunks_total)`` (dimensionless counts), called at the
         start and as each chunk finishes; by default nothing.
+    notice : callable
+        ``notice(line)``, called with one line for each part ``resume`` cannot merge
+        (before the first ``progress``); by default printed on stderr.
 
     Raises
     ------
@@ -555,31 +846,37 @@ def run_sweep(
         raise InputError(f"format must be parquet or csv, got {fmt!r}")
     check_output_file(target, force)
     folder = parts_folder(target)
-    lock = _take_parts(folder, spec, target, resume, force)
+    client = None if scheduler is None else _connect(scheduler)  # refused before any file
     try:
-        start = time.perf_counter()
-        done = [c for c in range(spec.n_chunks) if _part_path(folder, c).exists()]
-        pending = [c for c in range(spec.n_chunks) if not _part_path(folder, c).exists()]
-        progress(len(done), spec.n_chunks)
-        finished = len(done)
-        for chunk, rows in _results(spec, pending, jobs, scheduler):
-            _write_part(folder, chunk, rows)
-            finished += 1
-            progress(finished, spec.n_chunks)
-        _assemble(spec, folder, target, fmt)
-        # moved aside while still locked, so a sweep waiting for it finds no folder to take
-        done_folder = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}.done-"))
-        os.replace(folder, done_folder / "parts")
-        shutil.rmtree(done_folder, ignore_errors=True)
-    except BaseException:
-        # write_atomic removes its temporary file, but an interrupt that lands between
-        # its creation and the cleanup's reach (inside mkstemp) would leave one: the
-        # folder is locked by this sweep, so any part's temporary file in it is ours
-        for stray in folder.glob(".chunk-???????.parquet.*.tmp"):
-            stray.unlink(missing_ok=True)
-        raise
+        lock = _take_parts(folder, spec, target, resume, force, notice)
+        try:
+            start = time.perf_counter()
+            done = _verified_parts(spec, folder, notice)
+            pending = sorted(set(range(spec.n_chunks)) - set(done))
+            progress(len(done), spec.n_chunks)
+            finished = len(done)
+            for chunk, rows in _results(spec, pending, jobs, client):
+                _write_part(folder, chunk, rows)
+                finished += 1
+                progress(finished, spec.n_chunks)
+            _assemble(spec, folder, target, fmt)
+            # moved aside while still locked, so a sweep waiting for it finds no folder
+            done_folder = Path(tempfile.mkdtemp(dir=folder.parent,
+                                                prefix=f".{folder.name}.done-"))
+            os.replace(folder, done_folder / "parts")
+            shutil.rmtree(done_folder, ignore_errors=True)
+        except BaseException:
+            # write_atomic removes its temporary file, but an interrupt that lands between
+            # its creation and the cleanup's reach (inside mkstemp) would leave one: the
+            # folder is locked by this sweep, so any part's temporary file in it is ours
+            for stray in folder.glob(".chunk-???????.parquet.*.tmp"):
+                stray.unlink(missing_ok=True)
+            raise
+        finally:
+            release(folder / LOCK_NAME, lock)
     finally:
-        release(folder / LOCK_NAME, lock)
+        if client is not None:
+            client.close()
     return SweepResult(target, spec.size, len(pending), len(done), time.perf_counter() - start)
 
 
@@ -588,13 +885,38 @@ LOCK_NAME = ".lock"
 
 SPEC_NAME = "spec.json"
 
-PARTS_MANIFEST = Manifest(files=(SPEC_NAME, LOCK_NAME), patterns=("chunk-???????.parquet",))
+PARTS_MANIFEST = Manifest(files=(SPEC_NAME, LOCK_NAME, RECORDS_NAME),
+                          patterns=("chunk-???????.parquet",))
 """What a sweep writes into its parts folder; ``--force`` removes nothing else."""
+
+VERSION_KEY = "stagedecouple_version"
+"""The key of ``spec.json`` naming the version that wrote the parts (not part of the spec)."""
+
+
+def _spec_text(spec: SweepSpec) -> str:
+    """``spec.json``: the spec's JSON and this toolkit's version."""
+    from stagedecouple.io.manifest import tool_version
+
+    data = json.loads(spec.to_json())
+    data[VERSION_KEY] = tool_version()
+    return json.dumps(data, sort_keys=True)
+
+
+def _stored_spec(path: Path) -> tuple[Any, str | None]:
+    """The spec stored in ``spec.json`` (``None`` if unreadable) and its version."""
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None, None
+    if not isinstance(data, dict):
+        return None, None
+    version = data.pop(VERSION_KEY, None)
+    return data, version if isinstance(version, str) else None
 
 
 def _write_spec(folder: Path, spec: SweepSpec) -> None:
     write_manifest(folder, PARTS_MANIFEST)
-    write_atomic(folder / SPEC_NAME, lambda handle: handle.write(spec.to_json().encode("utf-8")))
+    write_atomic(folder / SPEC_NAME, lambda handle: handle.write(_spec_text(spec).encode("utf-8")))
 
 
 def _create_parts(folder: Path, spec: SweepSpec) -> int | None:
@@ -622,7 +944,8 @@ def _create_parts(folder: Path, spec: SweepSpec) -> int | None:
     return lock
 
 
-def _take_parts(folder: Path, spec: SweepSpec, target: Path, resume: bool, force: bool) -> int:
+def _take_parts(folder: Path, spec: SweepSpec, target: Path, resume: bool, force: bool,
+                notice: Notice) -> int:
     """Lock the parts folder of ``target`` for this sweep (creating it); the lock's descriptor.
 
     Refused: a folder the toolkit did not write (whatever ``force``), one a
@@ -660,19 +983,28 @@ def _take_parts(folder: Path, spec: SweepSpec, target: Path, resume: bool, force
             continue
         try:
             check_output_file(target, force)  # a sweep that just finished wrote it
-            spec_file = folder / SPEC_NAME
-            same = spec_file.is_file() and spec_file.read_text(encoding="utf-8") == spec.to_json()
+            stored, version = _stored_spec(folder / SPEC_NAME)
+            same = stored == json.loads(spec.to_json())
             if resume and not same:
                 raise InputError(f"--resume: {folder} holds the parts of a different sweep; "
                                  f"run it with its own options, or use --force to start anew")
             if not resume and not force:
                 raise InputError(f"{folder} holds an interrupted sweep; add --resume to "
                                  f"continue it or --force to start anew")
-            if not resume:  # --force: the earlier sweep's parts go, the lock stays
+            from stagedecouple.io.manifest import tool_version
+
+            if resume and version != tool_version():  # the same sweep, another version
+                who = f"stagedecouple {version}" if version else "a version that kept none"
+                notice(f"--resume: the parts in {folder} were written by {who}, this is "
+                       f"stagedecouple {tool_version()}; recomputing all of them")
+            if not resume or version != tool_version():
+                # --force, or another version's parts: they go, the lock stays
                 for entry in sorted(os.listdir(folder)):
                     if entry != LOCK_NAME:
                         (folder / entry).unlink()
                 _write_spec(folder, spec)
+            else:
+                write_manifest(folder, PARTS_MANIFEST)  # a folder of an earlier manifest
         except BaseException:
             release(folder / LOCK_NAME, lock, remove=False)
             raise
