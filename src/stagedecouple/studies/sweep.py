@@ -40,6 +40,7 @@ unstable is a row with ``stable`` false. Neither stops the sweep.
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import math
 import os
@@ -399,13 +400,84 @@ def run_chunk(spec: SweepSpec, chunk: int) -> Rows:
         raise InputError(f"chunk {chunk} is outside 0..{spec.n_chunks - 1}")
     # a design the floats cannot hold ends as a NaN row or a one-line numerical failure,
     # never as numpy's RuntimeWarnings on the worker's (shared) stderr
-    with np.errstate(all="ignore"):
-        return _rows(spec, chunk)
-
-
-def _rows(spec: SweepSpec, chunk: int) -> Rows:
-    """:func:`run_chunk`'s rows, numpy's floating-point state as the caller set it."""
     index = np.arange(chunk * spec.chunk_size, min((chunk + 1) * spec.chunk_size, spec.size))
+    with np.errstate(all="ignore"):
+        return _rows(spec, index)
+
+
+PROBE_AXES = 6
+"""Up to this many axes every corner of the grid is probed (2⁶ = 64 designs); beyond, the
+two extreme corners and each axis alone at either end."""
+
+
+def _corners(spec: SweepSpec) -> NDArray[np.int64]:
+    """The design indices of the grid's corners (see :data:`PROBE_AXES`), sorted, unique."""
+    ends = [(0, a.count - 1) for a in spec.axes]
+    k = len(ends)
+    if k <= PROBE_AXES:
+        points = [list(p) for p in itertools.product(*ends)]
+    else:
+        low, high = [e[0] for e in ends], [e[1] for e in ends]
+        points = [low, high]
+        for j in range(k):
+            points += [[*low[:j], high[j], *low[j + 1:]], [*high[:j], low[j], *high[j + 1:]]]
+    index = np.ravel_multi_index(np.array(points).T, spec.shape)
+    return np.unique(np.asarray(index, dtype=np.int64))
+
+
+def probe(spec: SweepSpec) -> None:
+    """Evaluate the grid's corners, where values are extreme, before any work.
+
+    A design the floats cannot hold (an overflow that leaves infinities for the
+    eigenvalue solver) would otherwise end the sweep in its middle; here it is
+    refused first, naming the corner.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep.
+
+    Raises
+    ------
+    InputError
+        A corner design cannot be computed, naming its axis values.
+
+    Examples
+    --------
+    >>> probe(SweepSpec((parse_axis("cutoff=5:50:4"),), duration_s=0.05))
+    >>> try:
+    ...     probe(SweepSpec((parse_axis("K_y=1e150:1:3"),), duration_s=0.05))
+    ... except InputError as err:
+    ...     print(str(err).split(" (")[0])
+    --vary K_y=1e+150: the design there cannot be computed
+    """
+    index = _corners(spec)
+    with np.errstate(all="ignore"):
+        try:
+            _rows(spec, index)
+            return
+        except (ValueError, ArithmeticError):
+            pass
+        for i in index:  # one by one, to name the corner that fails
+            try:
+                _rows(spec, np.array([i], dtype=np.int64))
+            except (ValueError, ArithmeticError) as err:
+                grid = np.unravel_index(int(i), spec.shape)
+                where = ", ".join(f"{a.name}={_end(a, int(g)):g}"
+                                  for a, g in zip(spec.axes, grid, strict=True))
+                raise InputError(f"--vary {where}: the design there cannot be computed "
+                                 f"({_first_line(err)})") from None
+    raise InputError("--vary: the grid's corners cannot be computed together (values too "
+                     "far apart for one batch)")
+
+
+def _end(axis: Axis, g: int) -> float:
+    """An axis' value at index ``g`` of an end (0 or the last), without all its values."""
+    return axis.start if g == 0 else axis.stop
+
+
+def _rows(spec: SweepSpec, index: NDArray[np.int64]) -> Rows:
+    """The rows of designs ``index``, numpy's floating-point state as the caller set it."""
     values, stage_all = _stage_of(spec, index)
     valid = _valid(stage_all, values)
     rows: Rows = {"design": index.astype(np.int64)}
@@ -846,6 +918,7 @@ def run_sweep(
         raise InputError(f"format must be parquet or csv, got {fmt!r}")
     check_output_file(target, force)
     folder = parts_folder(target)
+    probe(spec)
     client = None if scheduler is None else _connect(scheduler)  # refused before any file
     try:
         lock = _take_parts(folder, spec, target, resume, force, notice)
