@@ -225,3 +225,16 @@ def test_the_cli_says_one_line_a_bad_part_and_finishes(
     assert len(notices) == 2 and all("not a readable Parquet file" in n for n in notices)
     assert "Traceback" not in err and "(2 chunks found done)" in err
     assert out.read_bytes() == (tmp_path / "clean.parquet").read_bytes()
+
+
+def test_parts_of_a_version_before_records_are_all_recomputed(
+    tmp_path: Path, clean: dict[str, bytes]
+) -> None:
+    out = tmp_path / "s.parquet"
+    parts = interrupted(out)
+    (parts / "spec.json").write_text(SPEC.to_json())  # as the spec was stored before 25
+    (parts / RECORDS_NAME).unlink()
+    lines: list[str] = []
+    result = run_sweep(SPEC, out, resume=True, notice=lines.append)
+    assert len(lines) == 1 and "a version that kept none" in lines[0]
+    assert result.chunks_reused == 0 and out.read_bytes() == clean["parquet"]
