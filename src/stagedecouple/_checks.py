@@ -17,18 +17,24 @@ from __future__ import annotations
 
 import math
 import operator
+import re
 from typing import Any
 
 from stagedecouple.errors import InputError
 
 __all__ = [
+    "HEIGHT_LIMIT_M",
     "MEMORY_BUDGET_BYTES",
+    "RAD_PER_S_TOLERANCE",
     "count",
     "finite",
+    "height_doubt",
     "integer",
     "memory",
     "non_negative",
     "positive",
+    "quantity",
+    "rad_per_s_doubt",
 ]
 
 MEMORY_BUDGET_BYTES = 4 * 1024**3
@@ -203,3 +209,141 @@ of memory, more than the limit of 4.0 GiB
     if not n_bytes <= budget:
         raise InputError(f"{what} would need about {n_bytes / 1024**3:.1f} GiB of memory, "
                          f"more than the limit of {budget / 1024**3:.1f} GiB")
+
+
+HEIGHT_LIMIT_M = 1.0
+"""A height (above or below the CoR) beyond this is never meant: it is refused, naming the unit
+that fits (a stage is centimetres tall; its heights are millimetres to decimetres)."""
+
+RAD_PER_S_TOLERANCE = 0.02
+"""A frequency ``f`` in Hz whose ``f / 2π`` lies within this relative distance (2 %) of a
+frequency the stage makes plausible is taken as possibly typed in rad/s (a warning)."""
+
+_NUMBER = re.compile(r"\s*([+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?)\s*(\S.*?)\s*")
+_PREFIXES = {"": 1.0, "k": 1e3, "c": 1e-2, "m": 1e-3, "u": 1e-6, "µ": 1e-6, "μ": 1e-6,
+             "n": 1e-9}
+"""The SI prefixes a length takes (km to nm)."""
+_FREQUENCY_PREFIXES = {"": 1.0, "k": 1e3, "K": 1e3, "M": 1e6, "G": 1e9, "m": 1e-3}
+"""The SI prefixes a frequency takes (mHz to GHz; ``M`` is mega, ``m`` milli)."""
+_UNIT_NAMES = {"m": "metres", "Hz": "Hz"}
+
+
+def _factor(unit: str, dimension: str) -> float | None:
+    """What one ``unit`` is in ``dimension``'s SI unit (m or Hz); None: another dimension."""
+    if dimension == "m":
+        if unit.endswith("m") and unit[:-1] in _PREFIXES:
+            return _PREFIXES[unit[:-1]]
+        return None
+    if unit.lower() in ("rad/s", "rad/sec"):
+        return 1.0 / (2.0 * math.pi)
+    if unit.lower().endswith("hz") and unit[:-2] in _FREQUENCY_PREFIXES:
+        return _FREQUENCY_PREFIXES[unit[:-2]]
+    return None
+
+
+def quantity(name: str, value: Any, unit: str) -> float:
+    """A number as a person types it, with or without a unit, in ``unit`` (``"m"`` or ``"Hz"``).
+
+    A bare number is in ``unit``; a number followed by a unit of the same dimension is
+    converted: lengths in km, m, cm, mm, um (µm) or nm; frequencies in mHz, Hz, kHz, MHz, GHz
+    or rad/s. A unit of another dimension, or none known, is refused naming the option.
+    The value is not checked further (see :func:`finite`, :func:`positive`).
+
+    Parameters
+    ----------
+    name : str
+        What the user calls the value (the option).
+    value : str or float
+        The value as typed (a number passes through).
+    unit : str
+        The unit the value is wanted in: ``"m"`` or ``"Hz"``.
+
+    Examples
+    --------
+    >>> quantity("--lfx", "-51mm", "m")
+    -0.051
+    >>> quantity("--sample-rate", "10kHz", "Hz")
+    10000.0
+    >>> round(quantity("--cutoff", "84.4rad/s", "Hz"), 3)
+    13.433
+    >>> quantity("--cutoff", "5mm", "Hz")
+    Traceback (most recent call last):
+    ...
+    stagedecouple.errors.InputError: --cutoff 5mm: a frequency, in Hz (e.g. 5 or 5Hz; \
+kHz and rad/s are converted), not a length
+    """
+    if not isinstance(value, str):
+        return _number(name, value)
+    try:
+        return float(value)
+    except ValueError:
+        pass
+    wanted = _UNIT_NAMES[unit]
+    match = _NUMBER.fullmatch(value)
+    if match is None:
+        raise InputError(f"{name} must be a number in {wanted}, got {value!r}")
+    number, typed = float(match[1]), match[2]
+    factor = _factor(typed, unit)
+    if factor is not None:
+        return number * factor
+    example = f"e.g. {match[1]} or {match[1]}{unit}"
+    if unit == "Hz":
+        other = " not a length" if _factor(typed, "m") is not None else f" not {typed!r}"
+        raise InputError(f"{name} {value}: a frequency, in Hz ({example}; kHz and rad/s are "
+                         f"converted),{other}")
+    other = " not a frequency" if _factor(typed, "Hz") is not None else f" not {typed!r}"
+    raise InputError(f"{name} {value}: a length, in metres ({example}; mm, um, cm are "
+                     f"converted),{other}")
+
+
+def height_doubt(value_m: float) -> str | None:
+    """For a height beyond :data:`HEIGHT_LIMIT_M` of the CoR, the unit that fits it; else None.
+
+    The smallest of mm, µm, nm that brings the value within ±1 m, as
+    ``"is it in mm? -0.051 m"`` (a value beyond ±10⁹ m, or not finite: ``None``
+    as well, since no unit explains it; the caller refuses it anyway).
+
+    Parameters
+    ----------
+    value_m : float
+        The height as read, taken as metres.
+
+    Examples
+    --------
+    >>> height_doubt(-51.0)
+    'is it in mm? -0.051 m'
+    >>> height_doubt(-0.051) is None
+    True
+    """
+    if not (math.isfinite(value_m) and abs(value_m) > HEIGHT_LIMIT_M):
+        return None
+    for unit, factor in (("mm", 1e-3), ("µm", 1e-6), ("nm", 1e-9)):
+        if abs(value_m * factor) <= HEIGHT_LIMIT_M:
+            return f"is it in {unit}? {value_m * factor:g} m"
+    return None
+
+
+def rad_per_s_doubt(value_hz: float, plausible_hz: Any) -> float | None:
+    """The frequency ``value_hz / 2π`` when it lies within :data:`RAD_PER_S_TOLERANCE` (2 %) of
+    one of ``plausible_hz``: the value was likely typed in rad/s. Else None.
+
+    Parameters
+    ----------
+    value_hz : float
+        The frequency as given, Hz.
+    plausible_hz : iterable of float
+        Frequencies the value would plausibly be in Hz (a stage's break frequency, the
+        default pole frequency).
+
+    Examples
+    --------
+    >>> round(rad_per_s_doubt(84.4, [13.437, 20.0]), 2)
+    13.43
+    >>> rad_per_s_doubt(13.4, [13.437, 20.0]) is None
+    True
+    """
+    hz = value_hz / (2.0 * math.pi)
+    for reference in plausible_hz:
+        if reference > 0.0 and abs(hz - reference) <= RAD_PER_S_TOLERANCE * reference:
+            return hz
+    return None

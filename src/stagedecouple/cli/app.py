@@ -35,32 +35,35 @@ from stagedecouple.cli import (  # noqa: F401  (register)
     report,
     studies,
 )
-from stagedecouple.cli.common import app
+from stagedecouple.cli.common import add_force_units, app
 from stagedecouple.errors import InputError
 
 
 def _is_number(token: str) -> bool:
+    """A number, or a number with its unit (``10Hz``, ``-51mm``)."""
     try:
         float(token)
     except ValueError:
-        return False
+        return re.match(r"[+-]?\.?[0-9]", token) is not None
     return True
 
 
 def _expand_list_option(argv: Sequence[str], option: str, words: bool = False) -> list[str]:
-    """``--freq 1 10 100`` → ``--freq 1 --freq 10 --freq 100`` (click takes one value a flag).
+    """``--freq 1 10 100`` or ``--freq 1,10,100`` → ``--freq 1 --freq 10 --freq 100`` (click
+    takes one value a flag).
 
     Numbers follow ``--freq``; with ``words`` any token not starting with ``-``
     follows (metric names). A flag with no value after it is left for click to report.
     """
     def takes(token: str) -> bool:
-        return not token.startswith("-") if words else _is_number(token)
+        first = token.split(",")[0]  # a list's other items are checked as its values
+        return not first.startswith("-") if words else _is_number(first)
 
     out: list[str] = []
     taking = pending = False
     for token in argv:
         if taking and takes(token):
-            out += [option, token]
+            out += [word for item in token.split(",") for word in (option, item)]
             pending = False
             continue
         if pending:
@@ -70,6 +73,22 @@ def _expand_list_option(argv: Sequence[str], option: str, words: bool = False) -
             out.append(token)
     if pending:
         out.append(option)
+    return out
+
+
+REPEATED_OPTIONS = ("--vary", "--tol", "--payload-at")
+"""Options given once a value and repeated for more, which also take a comma list (no value
+of theirs holds a comma): ``--tol M_x2=0.1,K_y=0.2`` is ``--tol M_x2=0.1 --tol K_y=0.2``."""
+
+
+def _split_commas(argv: Sequence[str], options: Sequence[str] = REPEATED_OPTIONS) -> list[str]:
+    """The comma lists after ``options`` as the option repeated, one value each."""
+    out: list[str] = []
+    for before, token in zip(["", *argv], argv, strict=False):
+        if before in options and out and out[-1] == before and "," in token:
+            out += [word for item in token.split(",") for word in (before, item)][1:]
+        else:
+            out.append(token)
     return out
 
 
@@ -105,10 +124,12 @@ def _on_sigterm_interrupt() -> Any:
 def _main(argv: Sequence[str] | None) -> None:
     args = list(sys.argv[1:] if argv is None else argv) or ["--help"]
     command = typer.main.get_command(_app_for(args))
+    add_force_units(command)
     _defer_coercion(command)
     try:
         _refuse_underscored_numbers(args)
-        expanded = _expand_list_option(_expand_list_option(args, "--freq"), "--metric", words=True)
+        expanded = _expand_list_option(_expand_list_option(_split_commas(args), "--freq"),
+                                       "--metric", words=True)
         if args[0] == "bode":  # bode compares drives: --drive cor cog hybrid, --lfx 0 -0.02
             expanded = _expand_list_option(_expand_list_option(expanded, "--drive", words=True),
                                            "--lfx")

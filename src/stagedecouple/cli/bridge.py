@@ -25,9 +25,11 @@ from stagedecouple.cli.common import (
     SampleRateOption,
     SeedOption,
     StageOption,
+    _as_typed,
     _checked,
     _design,
     _design_drive,
+    _length,
     _loop_settings,
     _print_json,
     _save_into,
@@ -173,7 +175,7 @@ def estimate(
         float | None,
         typer.Option("--lfx", metavar="METRES",
                      help="Virtual height of f_x while measuring, m, for a log without "
-                          "'# L_fx ='."),
+                          "'# L_fx ='.", parser=_as_typed, callback=_checked("--lfx", _length)),
     ] = None,
     force_lfx: Annotated[
         bool, typer.Option("--force-lfx", help="Let --lfx replace the log's own # L_fx.")

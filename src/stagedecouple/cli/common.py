@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Callable
+from contextvars import ContextVar
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
@@ -121,7 +122,7 @@ def _duration(option: str, value: Any) -> float:
 
 
 def _height(option: str, value: str | None) -> Height | None:
-    """A height option: metres, or ``cor`` / ``cog``."""
+    """A height option: metres (or a length with its unit, ``-51mm``), or ``cor`` / ``cog``."""
     if value is None:
         return None
     if value.lower() == "cor":
@@ -129,10 +130,134 @@ def _height(option: str, value: str | None) -> Height | None:
     if value.lower() == "cog":
         return "cog"
     try:
-        number = float(value)
+        float(value)
     except ValueError:
-        raise InputError(f"{option} must be a height in m, cor or cog, got {value!r}") from None
-    return _checks.finite(option, number)
+        if not any(c.isdigit() for c in value):
+            raise InputError(f"{option} must be a height in m, cor or cog, "
+                             f"got {value!r}") from None
+    return _length(option, value)
+
+
+def _length(option: str, value: Any) -> float:
+    """A height option's value in metres: a number (m) or a length with its unit (``-51mm``);
+    beyond ±1 m of the CoR refused, naming the unit that fits (a height in mm typed as m)."""
+    x = _checks.finite(option, _checks.quantity(option, value, "m"))
+    if abs(x) > _checks.HEIGHT_LIMIT_M:
+        doubt = _checks.height_doubt(x)
+        hint = f"; {doubt} (write {x / 1e3:g} or {value}mm)" if doubt and _plain(value) else (
+            f"; {doubt}" if doubt else "")
+        raise InputError(f"{option} {value}: a height in metres beyond "
+                         f"±{_checks.HEIGHT_LIMIT_M:g} m of the CoR{hint}")
+    return x
+
+
+def _plain(value: Any) -> bool:
+    """``value`` is a bare number (no unit typed)."""
+    try:
+        float(value)
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
+def _hz(check: Callable[[str, Any], Any]) -> Callable[[str, Any], Any]:
+    """``check`` of a frequency option, its value first in Hz (``10kHz``, ``84.4rad/s``)."""
+
+    def checked(option: str, value: Any) -> Any:
+        return check(option, _checks.quantity(option, value, "Hz"))
+
+    return checked
+
+
+def _as_typed(value: str) -> str:
+    """typer's conversion of a value with a unit: none (the option's callback converts it)."""
+    return value
+
+
+def _heights(option: str, values: list[str]) -> list[float]:
+    """A list of heights (``--lfx 0 -0.02`` on bode), each as :func:`_length`."""
+    return [_length(option, v) for v in values]
+
+
+_FORCE_UNITS: ContextVar[bool] = ContextVar("force_units", default=False)
+"""Whether this run's ``--force-units`` was given (set by the flag's callback, on every run of
+a command that has it; read where a stage file is read)."""
+
+
+_WARNED: ContextVar[frozenset[str]] = ContextVar("warned_heights", default=frozenset())
+"""The height warnings this run has printed (a file read twice warns once)."""
+
+
+def _remember_force_units(value: bool) -> bool:
+    _FORCE_UNITS.set(bool(value))
+    _WARNED.set(frozenset())
+    return value
+
+
+ForceUnitsOption = Annotated[
+    bool, typer.Option("--force-units", expose_value=False, callback=_remember_force_units,
+                       help="Read a stage file's heights beyond ±1 m of the CoR as they are "
+                            "(a warning each), not refuse them (a file in mm).")
+]
+"""``--force-units``: every command that reads a stage file (``--stage``, ``--plant``) has it,
+given by :func:`add_force_units` (not declared command by command)."""
+
+
+def add_force_units(command: Any) -> None:
+    """Give every subcommand of ``command`` that takes ``--stage`` or ``--plant`` the flag
+    :data:`ForceUnitsOption` (its value reaches the stage files read, not the function).
+
+    Examples
+    --------
+    >>> from stagedecouple.cli.app import app
+    >>> command = typer.main.get_command(app)
+    >>> add_force_units(command)
+    >>> "--force-units" in command.commands["step"].params[-1].opts  # type: ignore[attr-defined]
+    True
+    """
+    for sub in getattr(command, "commands", {}).values():
+        names = {param.name for param in sub.params}
+        if names & {"stage", "plant"} and "force_units" not in names:
+            sub.params.append(_force_units_param())
+
+
+def _force_units_param() -> Any:
+    """The click parameter of :data:`ForceUnitsOption`, built as typer builds any other."""
+    carrier = typer.Typer()
+
+    @carrier.command()
+    def carry(force_units: ForceUnitsOption = False) -> None:  # pragma: no cover
+        """Never run."""
+
+    return typer.main.get_command(carrier).params[0]
+
+
+def _warn_heights(stage: StageParameters, where: Path) -> None:
+    """With ``--force-units``, a ``warning:`` line for each height beyond ±1 m read as it is."""
+    from stagedecouple.model.parameters import height_doubts
+
+    for line in height_doubts(stage.to_dict(), str(where)):
+        if line not in _WARNED.get():
+            _WARNED.set(_WARNED.get() | {line})
+            typer.echo(f"warning: {line} (read as it is: --force-units)", err=True)
+
+
+def _frequency_doubts(params: StageParameters, **given: float | None) -> None:
+    """A ``warning:`` line for each frequency option given that looks typed in rad/s: its
+    value / 2π within 2 % of the stage's break frequency or of the paper's 20 Hz poles."""
+    from stagedecouple.model.plant import break_frequency_hz
+
+    plausible = [20.0]
+    try:
+        plausible.insert(0, break_frequency_hz(params))
+    except InputError:  # a stage without a break frequency: the 20 Hz poles only
+        pass
+    for option, value in given.items():
+        hz = None if value is None else _checks.rad_per_s_doubt(value, plausible)
+        if value is not None and hz is not None:
+            name = "--" + option.replace("_", "-")
+            typer.echo(f"warning: {name} {value:g} Hz: is it in rad/s? {hz:.4g} Hz (write "
+                       f"{hz:.4g} or {value:g}rad/s); read as {value:g} Hz", err=True)
 
 
 CLI_DRIVE_OPTIONS = {"name": "--drive", "lfx": "--lfx", "low": "--low", "high": "--high",
@@ -161,15 +286,17 @@ DriveOption = Annotated[
 ]
 LfxOption = Annotated[
     float | None,
-    typer.Option("--lfx", metavar="METRES", help="Fixed virtual actuation height above CoR, m.",
-                 callback=_checked("--lfx", _checks.finite)),
+    typer.Option("--lfx", metavar="METRES",
+                 help="Fixed virtual actuation height above CoR, m (or -33mm; within ±1 m).",
+                 parser=_as_typed, callback=_checked("--lfx", _length)),
 ]
 CutoffOption = Annotated[
     float | None,
     typer.Option(
         "--cutoff", metavar="HZ",
-        help="Hybrid cutoff in Hz; default the break frequency of g21 of the stage model.",
-        callback=_checked("--cutoff", _checks.positive),
+        help="Hybrid cutoff in Hz (or 13.4Hz, 84.4rad/s); default the break frequency of g21 "
+             "of the stage model.",
+        parser=_as_typed, callback=_checked("--cutoff", _hz(_checks.positive)),
     ),
 ]
 FilterOrderOption = Annotated[
@@ -184,12 +311,14 @@ FormOption = Annotated[
 LowOption = Annotated[
     str | None,
     typer.Option("--low", metavar="METRES|cor|cog",
-                 help="Hybrid height below the cutoff, m above the CoR; default the CoR."),
+                 help="Hybrid height below the cutoff, m above the CoR (or -33mm); default "
+                      "the CoR."),
 ]
 HighOption = Annotated[
     str | None,
     typer.Option("--high", metavar="METRES|cor|cog",
-                 help="Hybrid height above the cutoff, m above the CoR; default the CoG."),
+                 help="Hybrid height above the cutoff, m above the CoR (or -51mm); default "
+                      "the CoG."),
 ]
 NominalModelOption = Annotated[
     NominalModelName | None,
@@ -207,12 +336,15 @@ PlantOption = Annotated[
                       "sensor_delay_samples, motor_gain = [g1, g2]."),
 ]
 PoleHzOption = Annotated[
-    float | None, typer.Option("--pole-hz", metavar="HZ", help="Closed-loop poles of c1, c2, Hz.",
-                        callback=_checked("--pole-hz", _checks.positive))
+    float | None, typer.Option("--pole-hz", metavar="HZ",
+                               help="Closed-loop poles of c1, c2, Hz (or 20Hz, 125.7rad/s).",
+                               parser=_as_typed, callback=_checked("--pole-hz",
+                                                                   _hz(_checks.positive)))
 ]
 SampleRateOption = Annotated[
-    float | None, typer.Option("--sample-rate", metavar="HZ", help="Sampled loop rate, Hz.",
-                        callback=_checked("--sample-rate", _sample_rate))
+    float | None, typer.Option("--sample-rate", metavar="HZ",
+                               help="Sampled loop rate, Hz (or 10kHz).", parser=_as_typed,
+                               callback=_checked("--sample-rate", _hz(_sample_rate)))
 ]
 DelaySamplesOption = Annotated[
     int | None, typer.Option("--delay-samples", metavar="N",
@@ -230,10 +362,12 @@ ForceOption = Annotated[
 
 def load_stage(path: Path) -> StageParameters:
     """:func:`stagedecouple.model.parameters.load_stage`, imported when a stage file is read
-    (a name of this module, so that a test can replace it)."""
+    (a name of this module, so that a test can replace it); ``--force-units`` as given."""
     from stagedecouple.model.parameters import load_stage as load
 
-    return load(path)
+    stage = load(path, force_units=_FORCE_UNITS.get())
+    _warn_heights(stage, path)
+    return stage
 
 
 def _stage(path: Path | None, option: str = "--stage") -> StageParameters:
@@ -254,7 +388,9 @@ def _plant(path: Path) -> tuple[StageParameters, PlantEffects]:
     from stagedecouple.model.parameters import STAGE_FILE_LIMIT
 
     check_input_file(path, STAGE_FILE_LIMIT, "stage file", "--plant")
-    return load_plant(path)
+    plant = load_plant(path, force_units=_FORCE_UNITS.get())
+    _warn_heights(plant[0], path)
+    return plant
 
 
 def _plant_effects(path: Path | None) -> PlantEffects | None:
@@ -274,7 +410,9 @@ def _design(path: Path | None) -> Design:
     if path is None:
         return Design(StageParameters())
     check_input_file(path, STAGE_FILE_LIMIT, "stage file", "--stage")
-    return load_design(path)
+    design = load_design(path, force_units=_FORCE_UNITS.get())
+    _warn_heights(design.stage, path)
+    return design
 
 
 def _design_drive(
@@ -293,7 +431,9 @@ def _design_drive(
     if name is None and lfx is None:
         raise InputError("give --drive (cor, cog, hybrid, exact) or --lfx, or a stage file "
                          "with a [drive] table")
-    return _drive(name, lfx, cutoff, form, filter_order, low, high)
+    drive = _drive(name, lfx, cutoff, form, filter_order, low, high)
+    _frequency_doubts(design.stage, cutoff=cutoff)
+    return drive
 
 
 def _loop_settings(design: Design, pole_hz: float | None, sample_rate: float | None,
@@ -319,8 +459,22 @@ def _loop_settings(design: Design, pole_hz: float | None, sample_rate: float | N
             raise InputError("--delay-samples needs the sampled loop; the stage file's [loop] "
                              "has continuous = true (give --sample-rate)")
         delay = 0
-    return LoopSettings(base.pole_hz if pole_hz is None else pole_hz, rate,
-                        nominal_model or base.nominal_model, delay)
+    settings = LoopSettings(base.pole_hz if pole_hz is None else pole_hz, rate,
+                            nominal_model or base.nominal_model, delay)
+    _frequency_doubts(design.stage, pole_hz=pole_hz)
+    if rate is not None and rate < SLOW_SAMPLE_RATE_HZ:
+        given = (f"--sample-rate {rate:g}" if sample_rate is not None
+                 else f"the stage file's [loop] sample_rate_hz = {rate:g}")
+        below = (f"; below twice the {settings.pole_hz:g} Hz poles the sampled loop cannot "
+                 f"hold them" if rate < 2.0 * settings.pole_hz else "")
+        typer.echo(f"warning: {given} Hz: is it in kHz? {rate * 1e3:g} Hz (write "
+                   f"{rate:g}kHz){below}", err=True)
+    return settings
+
+
+SLOW_SAMPLE_RATE_HZ = 100.0
+"""A loop sampled below this (Hz) is a warning: a stage's loops run at kHz, so the rate was
+likely typed in kHz (it is still run: a rate too slow for its poles is an unstable loop, exit 1)."""
 
 
 def _drive(

@@ -38,11 +38,13 @@ from stagedecouple.cli.common import (
     SampleRateOption,
     SeedOption,
     StageOption,
+    _as_typed,
     _checked,
     _closed_loop,
     _design,
     _design_drive,
     _exit_if_unstable,
+    _length,
     _loop_settings,
     _notes,
     _on_plant,
@@ -402,6 +404,7 @@ MeasuredLfxOption = Annotated[
     typer.Option(
         "--lfx", metavar="METRES",
         help="Virtual height of f_x while measuring, m; default the FRF file's '# L_fx =' line.",
+        parser=_as_typed, callback=_checked("--lfx", _length),
     ),
 ]
 

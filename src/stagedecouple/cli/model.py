@@ -19,9 +19,12 @@ from stagedecouple.cli.common import (
     LfxOption,
     LowOption,
     StageOption,
+    _as_typed,
     _check_out_folder,
     _checked,
     _drive,
+    _frequency_doubts,
+    _heights,
     _notes,
     _print_json,
     _save_into,
@@ -167,8 +170,9 @@ PointsOption = Annotated[
 ]
 
 
-def _finite_list(option: str, values: list[float]) -> list[float]:
-    return [_checks.finite(option, v) for v in values]
+def _hz_list(option: str, values: list[Any]) -> list[float]:
+    """Frequencies as typed (``10``, ``10Hz``, ``1kHz``), in Hz; checked by the grid."""
+    return [_checks.quantity(option, v, "Hz") for v in values]
 
 
 @app.command(short_help="The 2×2 frequency response under one drive; or an FRF file.")
@@ -176,7 +180,9 @@ def frf(
     freq: Annotated[
         list[float] | None,
         typer.Option("--freq", metavar="HZ [HZ ...]",
-                     help="Frequencies in Hz; or give --f-min, --f-max, --points."),
+                     help="Frequencies in Hz (a list: 1 10 100, or 1,10,100; 1kHz "
+                          "converted); or give --f-min, --f-max, --points.",
+                     parser=_as_typed, callback=_checked("--freq", _hz_list)),
     ] = None,
     stage: StageOption = None,
     drive: DriveOption = None,
@@ -212,6 +218,7 @@ def frf(
     p = _stage(stage)
     d = _drive(drive, lfx, cutoff, form, filter_order, low, high)
     f = _frequency_grid(freq, f_min, f_max, points, require=True)
+    _frequency_doubts(p, cutoff=cutoff)
     if out is not None:
         _table_format(out, formats={".csv": "csv"})
         check_output_file(out, force)
@@ -258,8 +265,9 @@ def bode(
     lfx: Annotated[
         list[float] | None,
         typer.Option("--lfx", metavar="METRES [...]",
-                     help="Fixed virtual heights to compare too, m above the CoR (repeat).",
-                     callback=_checked("--lfx", _finite_list)),
+                     help="Fixed virtual heights to compare too, m above the CoR (a list, "
+                          "or repeat; -33mm converted).",
+                     parser=_as_typed, callback=_checked("--lfx", _heights)),
     ] = None,
     cutoff: CutoffOption = None,
     low: LowOption = None,
@@ -288,6 +296,7 @@ def bode(
     p = _stage(stage)
     f = _frequency_grid(None, f_min, f_max, points)
     _check_out_folder(out, force)
+    _frequency_doubts(p, cutoff=cutoff)
     drives = [_drive(name, None, cutoff, form, filter_order, low, high)
               if name.lower() == "hybrid" else _drive(name, None) for name in drive or []]
     drives += [_drive(None, height) for height in lfx or []]

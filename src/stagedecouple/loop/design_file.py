@@ -188,13 +188,16 @@ def _limits(table: Any, where: str) -> Limits:
         raise InputError(f"{where}: [limits] {err}") from None
 
 
-def load_design(path: str | os.PathLike[str]) -> Design:
+def load_design(path: str | os.PathLike[str], *, force_units: bool = False) -> Design:
     """Read a design file: ``[stage]``, and ``[drive]``, ``[loop]``, ``[limits]`` where present.
 
     Parameters
     ----------
     path : str or os.PathLike
         The TOML file.
+    force_units : bool
+        Read heights beyond ±1 m as they are (as
+        :func:`~stagedecouple.model.parameters.load_stage`).
 
     Raises
     ------
@@ -213,7 +216,8 @@ def load_design(path: str | os.PathLike[str]) -> Design:
     Hybrid(low='cor', high='cog', cutoff_hz=12.0, form='d', filter_order=1)
     """
     where = os.fspath(path)
-    stage, tables = read_stage_tables(path, extra=("drive", "loop", "limits"))
+    stage, tables = read_stage_tables(path, extra=("drive", "loop", "limits"),
+                                      force_units=force_units)
     drive = None
     if "drive" in tables:
         if not isinstance(tables["drive"], dict):

@@ -325,7 +325,8 @@ def parse_plant_table(table: Any, where: str) -> PlantEffects:
         raise InputError(f"{where}: [plant] {err}") from None
 
 
-def load_plant(path: str | os.PathLike[str]) -> tuple[StageParameters, PlantEffects]:
+def load_plant(path: str | os.PathLike[str], *, force_units: bool = False
+               ) -> tuple[StageParameters, PlantEffects]:
     """A true plant's file: its ``[stage]`` and the effects of its ``[plant]`` table.
 
     A file without ``[plant]`` is the model's plant (:data:`NO_EFFECTS`).
@@ -334,6 +335,9 @@ def load_plant(path: str | os.PathLike[str]) -> tuple[StageParameters, PlantEffe
     ----------
     path : str or os.PathLike
         The stage file (TOML).
+    force_units : bool
+        Read heights beyond ±1 m as they are (as
+        :func:`~stagedecouple.model.parameters.load_stage`).
 
     Examples
     --------
@@ -345,7 +349,7 @@ def load_plant(path: str | os.PathLike[str]) -> tuple[StageParameters, PlantEffe
     ...     load_plant(f)[1].sensor_delay_samples
     2
     """
-    stage, tables = read_stage_tables(path, (*DESIGN_TABLES, "plant"))
+    stage, tables = read_stage_tables(path, (*DESIGN_TABLES, "plant"), force_units=force_units)
     if "plant" not in tables:
         return stage, NO_EFFECTS
     return stage, parse_plant_table(tables["plant"], os.fspath(path))

@@ -348,7 +348,8 @@ DESIGN_TABLES = ("drive", "loop", "limits")
 
 
 def _parse_stage_table(data: dict[str, Any], where: str,
-                       extra: tuple[str, ...] = DESIGN_TABLES) -> StageParameters:
+                       extra: tuple[str, ...] = DESIGN_TABLES,
+                       force_units: bool = False) -> StageParameters:
     unknown = sorted(set(data) - {"stage", *extra})
     if unknown:
         allowed = ", ".join(f"[{name}]" for name in ("stage", *extra))
@@ -374,17 +375,60 @@ def _parse_stage_table(data: dict[str, Any], where: str,
             float(value)
         except OverflowError:
             raise InputError(f"{where}: [stage] {key} is too large a number") from None
+    doubts = height_doubts(table, where)
+    if doubts and not force_units:
+        others = [line.split(" ", 1)[0] for line in doubts[1:]]
+        more = f" (and {', '.join(others)} likewise)" if others else ""
+        raise InputError(f"{doubts[0]}{more}; stage files are in SI units, heights in m "
+                         f"(--force-units reads them as they are)")
     try:
         return StageParameters(**{k: float(v) for k, v in table.items()})
     except InputError as err:
         raise InputError(f"{where}: [stage] {err}") from None
 
 
-def load_stage(path: str | os.PathLike[str]) -> StageParameters:
+HEIGHT_NAMES = ("L_m", "L_g2", "L_fx1", "L_fx2")
+"""The heights of a stage, m above the CoR: a stage file's value beyond ±1 m is refused."""
+
+
+def height_doubts(stage: Mapping[str, Any], where: str = "the stage") -> list[str]:
+    """One line for each height of ``stage`` beyond ±1 m of the CoR, naming the unit that fits.
+
+    A stage is centimetres tall: such a value was written in another unit (mm for a
+    drawing's -51) or is a typo. Reading a stage file refuses the first (unless
+    ``force_units``); the command line prints them all as warnings when forced.
+
+    Parameters
+    ----------
+    stage : mapping
+        Table I names to numbers (a ``[stage]`` table, or :meth:`StageParameters.to_dict`).
+    where : str
+        The file the values come from, for the message.
+
+    Examples
+    --------
+    >>> height_doubts({**StageParameters().to_dict(), "L_g2": -51}, "stage.toml")
+    ['L_g2 = -51 m in stage.toml [stage]: is it in mm? -0.051 m']
+    """
+    from stagedecouple._checks import HEIGHT_LIMIT_M, height_doubt
+
+    lines = []
+    for name in HEIGHT_NAMES:
+        value = stage.get(name)
+        if isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(
+                value) and abs(value) > HEIGHT_LIMIT_M:
+            doubt = height_doubt(float(value))
+            hint = doubt or f"beyond ±{HEIGHT_LIMIT_M:g} m of the CoR"
+            lines.append(f"{name} = {value:g} m in {where} [stage]: {hint}")
+    return lines
+
+
+def load_stage(path: str | os.PathLike[str], *, force_units: bool = False) -> StageParameters:
     """Read a stage file: one TOML table ``[stage]`` with the Table I keys.
 
     Every key of :class:`StageParameters` is required except ``g``; unknown
-    keys are refused, so a typo does not pass silently. A design file's
+    keys are refused, so a typo does not pass silently, and so is a height
+    beyond ±1 m of the CoR (:func:`height_doubts`: a file in mm). A design file's
     ``[drive]`` and ``[loop]`` tables may stand beside it (read by
     :func:`stagedecouple.loop.design_file.load_design`).
 
@@ -392,12 +436,14 @@ def load_stage(path: str | os.PathLike[str]) -> StageParameters:
     ----------
     path : str or os.PathLike
         The stage file to read (TOML, at most :data:`STAGE_FILE_LIMIT` bytes).
+    force_units : bool
+        Read heights beyond ±1 m as they are (:func:`height_doubts` tells them).
 
     Raises
     ------
     InputError
-        Missing file, malformed TOML, missing or unknown key, bad value; the
-        message names the file and the key.
+        Missing file, malformed TOML, missing or unknown key, bad value, a height
+        beyond ±1 m; the message names the file and the key.
 
     Examples
     --------
@@ -408,11 +454,12 @@ def load_stage(path: str | os.PathLike[str]) -> StageParameters:
     ...     load_stage(f).M_x2
     6.0
     """
-    return read_stage_tables(path)[0]
+    return read_stage_tables(path, force_units=force_units)[0]
 
 
 def read_stage_tables(
-    path: str | os.PathLike[str], extra: tuple[str, ...] = DESIGN_TABLES
+    path: str | os.PathLike[str], extra: tuple[str, ...] = DESIGN_TABLES, *,
+    force_units: bool = False,
 ) -> tuple[StageParameters, dict[str, Any]]:
     """The stage of a stage file, and its other tables (only those named in ``extra``).
 
@@ -422,6 +469,8 @@ def read_stage_tables(
         The stage file to read (TOML, at most :data:`STAGE_FILE_LIMIT` bytes).
     extra : tuple of str
         The tables allowed besides ``[stage]``.
+    force_units : bool
+        Read heights beyond ±1 m as they are (see :func:`load_stage`).
 
     Examples
     --------
@@ -448,7 +497,7 @@ def read_stage_tables(
     except ValueError as err:  # an integer of more digits than Python converts
         raise InputError(f"{where}: malformed TOML: a number is too long "
                          f"({str(err).split(':')[0]})") from None
-    stage = _parse_stage_table(data, where, extra)
+    stage = _parse_stage_table(data, where, extra, force_units)
     return stage, {k: v for k, v in data.items() if k != "stage"}
 
 
