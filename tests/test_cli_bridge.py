@@ -357,7 +357,7 @@ def test_without_limits_the_excitation_is_the_default_one(tmp_path: Path) -> Non
 
 def test_sizing_on_an_unstable_loop_is_exit_1(tmp_path: Path) -> None:
     for command, target in (("excitation", "e"), ("measure", "m.csv")):
-        code, _, err = run(command, *SIZED, "--lfx", "2", "--out", str(tmp_path / target))
+        code, _, err = run(command, *SIZED, "--lfx", "1", "--out", str(tmp_path / target))
         assert code == 1, (code, err)
         assert "cannot size the excitation: the closed loop is UNSTABLE" in err
         assert "Traceback" not in err
