@@ -223,3 +223,13 @@ def test_repeated_options_take_comma_lists(capsys: pytest.CaptureFixture[str]) -
     code, twice, err = run(capsys, *argv, "--tol", "L_g2=0.1", "--tol", "K_y=0.05")
     assert json.loads(out) == json.loads(twice)
     assert json.loads(out)["uncertainty"]["relative"] == {"L_g2": 0.1, "K_y": 0.05}
+
+
+@pytest.mark.parametrize(("typed", "unit", "metres"), [("-51", "mm", -0.051),
+                                                       ("51000", "um", 0.051)])
+def test_the_height_refused_says_how_to_write_it_and_that_works(
+        typed: str, unit: str, metres: float, capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = run(capsys, *STEP, "--lfx", typed)
+    assert_one_line_error(code, out, err, f"(write {metres:g} or {typed}{unit})")
+    written, _ = _step(capsys, "--lfx", f"{typed}{unit}")
+    assert written["drive"]["lfx_m"] == pytest.approx(metres, rel=1e-12)

@@ -29,6 +29,7 @@ __all__ = [
     "count",
     "finite",
     "height_doubt",
+    "height_unit",
     "integer",
     "memory",
     "non_negative",
@@ -315,11 +316,28 @@ def height_doubt(value_m: float) -> str | None:
     >>> height_doubt(-0.051) is None
     True
     """
+    unit = height_unit(value_m)
+    return None if unit is None else f"is it in {unit[0]}? {value_m * unit[1]:g} m"
+
+
+def height_unit(value_m: float) -> tuple[str, float] | None:
+    """The unit :func:`height_doubt` names for ``value_m``, and its size in m; or None.
+
+    Parameters
+    ----------
+    value_m : float
+        The height as read, taken as metres.
+
+    Examples
+    --------
+    >>> height_unit(51000.0)
+    ('µm', 1e-06)
+    """
     if not (math.isfinite(value_m) and abs(value_m) > HEIGHT_LIMIT_M):
         return None
     for unit, factor in (("mm", 1e-3), ("µm", 1e-6), ("nm", 1e-9)):
         if abs(value_m * factor) <= HEIGHT_LIMIT_M:
-            return f"is it in {unit}? {value_m * factor:g} m"
+            return unit, factor
     return None
 
 

@@ -146,8 +146,10 @@ def _length(option: str, value: Any) -> float:
     x = _checks.finite(option, _checks.quantity(option, value, "m"))
     if abs(x) > _checks.HEIGHT_LIMIT_M:
         doubt = _checks.height_doubt(x)
-        hint = f"; {doubt} (write {x / 1e3:g} or {value}mm)" if doubt and _plain(value) else (
-            f"; {doubt}" if doubt else "")
+        unit = _checks.height_unit(x)
+        hint = f"; {doubt}" if doubt else ""
+        if unit is not None and _plain(value):
+            hint += f" (write {x * unit[1]:g} or {value}{unit[0].replace('µ', 'u')})"
         raise InputError(f"{option} {value}: a height in metres beyond "
                          f"±{_checks.HEIGHT_LIMIT_M:g} m of the CoR{hint}")
     return x
