@@ -4,6 +4,7 @@ model-validity test, the supervisor's fallback, on unseen stages with the [plant
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -65,21 +66,45 @@ def test_model_valid_where_the_model_holds(noise: float) -> None:
     assert np.min(_ratios(r)[:6]) < 0.9              # and it still adapts before the payload
 
 
-@pytest.mark.parametrize(("effects", "cause"), [
-    (PlantEffects(cable_stiffness_n_per_m=3000.0, cable_height_m=0.05), "cable"),
-    (PlantEffects(cable_stiffness_n_per_m=5000.0, cable_height_m=-0.05), "cable"),
-    (PlantEffects(actuator_lag_hz=100.0), "lag"),
-    (PlantEffects(actuator_lag_hz=300.0), "lag"),
-    (PlantEffects(sensor_delay_samples=1), "delay"),
-    (PlantEffects(motor_gain=(0.9, 1.1)), "motor gains"),
+@pytest.mark.parametrize(("effects", "found"), [
+    (PlantEffects(cable_stiffness_n_per_m=3000.0, cable_height_m=0.05), "a cable"),
+    (PlantEffects(cable_stiffness_n_per_m=5000.0, cable_height_m=-0.05), "a cable"),
+    (PlantEffects(actuator_lag_hz=100.0), "an actuator lag at 100 Hz"),
+    (PlantEffects(actuator_lag_hz=300.0), "an actuator lag at 300 Hz"),
+    (PlantEffects(actuator_lag_hz=200.0, sensor_delay_samples=2),
+     "an actuator lag at 200 Hz, a delay of 2 samples"),
+    (PlantEffects(sensor_delay_samples=1), "a delay of 1 sample"),
 ])
-def test_model_not_valid_names_the_cause(effects: PlantEffects, cause: str) -> None:
+def test_effects_the_model_lacks_are_estimated(effects: PlantEffects, found: str) -> None:
+    """A cable, a lag, a delay: the model alone does not fit the first move, the estimator
+    finds the effect, the model with it fits, and the adaptation improves on the stale design."""
     r = run_scenario(P, P.replace(L_g2=-0.058), ScenarioSettings(moves=6), retune=False,
                      effects=effects)
+    assert r.model_valid.all() and np.nanmax(r.fit_ratio) < 2.0
+    assert len(r.warnings) == 1 and r.warnings[0].startswith("move 0: ")
+    said = re.search(r"estimated (.*), the adaptation", r.warnings[0])
+    assert said is not None
+    lag = re.search(r"lag at ([0-9.]+) Hz", found)
+    if lag is None:
+        assert said[1] == found
+    else:                                                    # the lag to 2 %, with noise
+        estimated = re.search(r"lag at ([0-9.]+) Hz", said[1])
+        assert estimated is not None
+        assert float(estimated[1]) == pytest.approx(float(lag[1]), rel=0.02)
+        assert re.sub(r"[0-9.]+ Hz", "", said[1]) == re.sub(r"[0-9.]+ Hz", "", found)
+    assert np.all(_ratios(r)[3:] <= 1.05)
+    assert np.max(_ratios(r)[4:]) < 0.9                      # it adapts, steps and scans
+
+
+def test_motor_gains_are_not_estimated_and_freeze() -> None:
+    """Motor gains scale the x row's forces like a mass scales its acceleration: with M_x1
+    the one mass given, they are not separable; the model stays invalid and frozen."""
+    r = run_scenario(P, P.replace(L_g2=-0.058), ScenarioSettings(moves=6), retune=False,
+                     effects=PlantEffects(motor_gain=(0.9, 1.1)))
     assert not r.model_valid.all()
     first = int(np.flatnonzero(~r.model_valid)[0])
     assert first <= 3
-    assert cause in r.warnings[0] and "frozen" in r.warnings[0]
+    assert "motor gains" in r.warnings[0] and "frozen" in r.warnings[0]
     assert r.frozen[first:].all()
     assert np.all(_ratios(r)[3:] <= 1.05)
 
@@ -121,14 +146,14 @@ def test_adapt_cli_says_the_model_is_wrong(capsys: pytest.CaptureFixture[str],
                                            tmp_path: Path) -> None:
     plant = tmp_path / "true.toml"
     plant.write_text(tomli_w.dumps({"stage": P.replace(L_g2=-0.058).to_dict(),
-                                    "plant": {"actuator_lag_hz": 150.0}}))
+                                    "plant": {"motor_gain": [0.9, 1.1]}}))
     argv = ["adapt", "--plant", str(plant), "--moves", "4", "--no-retune", "--no-robust"]
     code, out, err = run_cli(capsys, *argv, "--json")
     assert code == 0, err
     data = json.loads(out)
-    assert data["model_valid"] == [False] * 4
-    assert len(data["warnings"]) == 1 and "lag" in data["warnings"][0]
-    assert data["plant_effects"]["actuator_lag_hz"] == 150.0
+    assert data["model_valid"][-1] is False
+    assert len(data["warnings"]) == 1 and "motor gains" in data["warnings"][0]
+    assert data["plant_effects"]["motor_gain"] == [0.9, 1.1]
     code, out, err = run_cli(capsys, *argv)
     assert code == 0
     assert [line for line in err.splitlines() if line.startswith("warning: ")] == [

@@ -54,11 +54,12 @@ from stagedecouple.loop.closed import (
     close_loop,
 )
 from stagedecouple.loop.timeresp import step_peaks
+from stagedecouple.model.effects import PlantEffects
 from stagedecouple.model.lti import StateSpace, is_stable
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import break_frequency_hz
 from stagedecouple.studies.batched_moves import controller_blocks, peak_responses, sampled_plants
-from stagedecouple.studies.cog_estimator import CoGEstimate, CoGEstimator, estimated_stage
+from stagedecouple.studies.cog_estimator import CoGEstimate, CoGEstimator, EstimatedEffects
 from stagedecouple.studies.robust import EvaluationSettings
 
 __all__ = [
@@ -294,6 +295,7 @@ def optimal_targets(
     controllers: tuple[RationalController, RationalController], nominal: StageParameters,
     settings: AdaptationSettings | None = None, test: EvaluationSettings | None = None,
     iterations: int = 12, records: Sequence[FloatArray] | None = None,
+    effects: Sequence[PlantEffects] | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """The best first-order hybrid on each model, from ``start``: a batched pattern search.
 
@@ -333,6 +335,10 @@ def optimal_targets(
     records : sequence of ndarray, shape (len(DISTURBED_INPUTS), K), optional
         Noiseless loop inputs of the moves to tune on (each its own length ``K``);
         by default the step test of ``test``.
+    effects : sequence of PlantEffects, optional
+        What each model has beyond the 2-DOF model (the estimated cable, lag and
+        delay: :func:`~stagedecouple.studies.cog_estimator.estimated_plant`), one a
+        model, all with the same kinds of effects (plants of one size).
 
     Returns
     -------
@@ -371,7 +377,14 @@ def optimal_targets(
     steps = np.tile([0.05, 0.05, 0.2], (n, 1))
     loop = test or EvaluationSettings()
     dt = 1.0 / loop.sample_rate_hz
-    plants = sampled_plants(list(models), dt)
+    if effects is None or all(e.none for e in effects):
+        plants = sampled_plants(list(models), dt)
+    else:
+        each = [sampled_plants([m], dt, e) for m, e in zip(models, effects, strict=True)]
+        plants = StateSpace(np.concatenate([p.A for p in each]),
+                            np.concatenate([p.B for p in each]),
+                            np.concatenate([p.C for p in each]),
+                            np.concatenate([p.D for p in each]), dt)
 
     reference: FloatArray | None = None
 
@@ -416,7 +429,8 @@ class TargetSearch:
 
     With ``law.target == "rule"`` the target is the paper's rule on each
     estimated stage; with ``"optimal"`` it is :func:`optimal_targets` on the
-    stage the estimate rebuilds (:func:`~stagedecouple.studies.cog_estimator.estimated_stage`),
+    stage and effects the estimate rebuilds
+    (:func:`~stagedecouple.studies.cog_estimator.estimated_plant`: a cable, a lag, a delay),
     searched again for an estimator only when its rule target has moved by more
     than ``law.reoptimize`` since the last search (the rule target where none
     has been found yet).
@@ -450,6 +464,7 @@ class TargetSearch:
         self.controllers, self.test, self.records = controllers, test, records
         self.rule_seen = np.full((n, 3), np.nan)
         self.optimum = np.full((n, 3), np.nan)
+        self.effects = EstimatedEffects()
 
     def __call__(self, est: CoGEstimator) -> list[tuple[float, float, float]]:
         """``(a_r, a_g, cutoff_hz)`` of each estimator's target.
@@ -464,19 +479,22 @@ class TargetSearch:
                                  np.reshape(e.cutoff_hz, -1)])
         if self.law.target == "rule":
             return [(float(r[0]), float(r[1]), float(r[2])) for r in rules]
+        if est.effects != self.effects:  # another model of the stage: search all again
+            self.effects = est.effects
+            self.rule_seen[:] = np.nan
+            self.optimum[:] = np.nan
         moved = np.abs(rules[:, :2] - self.rule_seen[:, :2]).max(axis=1)
         moved = np.maximum(moved, np.abs(np.log(rules[:, 2] / self.rule_seen[:, 2])))
         again = ~(moved <= self.law.reoptimize) & np.all(np.isfinite(rules), axis=1)
         if again.any():
-            pitch = np.reshape(est.pitch.coefficients, (self.n, -1))
-            xs = np.reshape(est.x.coefficients, (self.n, -1))
+            plants = est.estimated_plants()
             idx = [i for i in np.flatnonzero(again)]
-            models = [estimated_stage(pitch[i], xs[i], self.nominal) for i in idx]
-            ok = [i for i, m in zip(idx, models, strict=True) if m is not None]
-            found = [m for m in models if m is not None]
+            ok = [i for i in idx if plants[i] is not None]
+            found = [pair for pair in (plants[i] for i in ok) if pair is not None]
             if ok:
-                t, _ = optimal_targets(found, rules[ok], self.controllers, self.nominal,
-                                       self.law, self.test, records=self.records)
+                t, _ = optimal_targets([st for st, _ in found], rules[ok], self.controllers,
+                                       self.nominal, self.law, self.test, records=self.records,
+                                       effects=[e for _, e in found])
                 self.optimum[ok] = t
             self.rule_seen[idx] = rules[idx]
         out = np.where(np.isfinite(self.optimum), self.optimum, rules)

@@ -768,6 +768,7 @@ def run_scenario(
             forces[n][m] = float(np.max(result.peak_force_n[i]))
         ia = names.index("adaptive")
         changes_before = float(np.sum(est.changes))
+        effects_before = est.effects
         if result.stable[ia]:  # an unstable loop teaches nothing, and freezes the update
             xm, th, f1, f2, tau = (s[ia:ia + 1] for s in measured_signals(result.signals, w))
             est = est.update(xm, th, f1, f2, tau, cfg.dt)
@@ -778,6 +779,12 @@ def run_scenario(
         est_lg[m], est_std[m] = float(one.L_g2), float(one.std_L_g2)
         fit[m] = np.reshape(est.fit_ratio, -1)[:2]
         valid[m] = bool(np.all(est.model_valid(law.fit_threshold)))
+        if est.effects != effects_before:
+            notes.append(f"move {m}: the model alone does not fit the motion; estimated "
+                         f"{est.effects.describe()}, the adaptation tunes on the stage with "
+                         f"{'them' if ', ' in est.effects.describe() else 'it'}")
+            if valid[m]:
+                invalid_since = None
         if not valid[m] and invalid_since is None:
             invalid_since = m
             notes.append(f"move {m}: {model_warning(fit[m], law.fit_threshold)}")

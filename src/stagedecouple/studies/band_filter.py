@@ -50,7 +50,7 @@ from stagedecouple.errors import InputError
 from stagedecouple.model.expm import expm
 from stagedecouple.model.lti import StateSpace
 
-__all__ = ["BandLimit", "Hold", "filter_bank", "intersample_correction"]
+__all__ = ["BandLimit", "Hold", "filter_bank", "intersample_correction", "lagged_filter_bank"]
 
 Hold = Literal["zoh", "foh"]
 """What a sampled signal does between samples: held (a command) or linear (a sensor)."""
@@ -188,6 +188,61 @@ def filter_bank(x: ArrayLike, dt: float, band: BandLimit, hold: Hold) -> FloatAr
     # the chain's response e[k+1] = Φ e[k] + r[k] to r[k] = that drive is z[k] = e[k+1]
     before = np.concatenate([np.zeros((*data.shape[:-1], 1)), data[..., :-1]], axis=-1)
     drive = g0[:, None] * before[..., None, :] + g1[:, None] * (data - before)[..., None, :]
+    drive = np.concatenate([drive, np.zeros((*drive.shape[:-1], 1))], axis=-1)
+    states = {j: z[..., 1:] for j, z in _chain_response(phi, drive).items()}
+    return _outputs_of_states(band, states)
+
+
+def lagged_filter_bank(x: ArrayLike, dt: float, band: BandLimit, lag_hz: float) -> FloatArray:
+    """``(F d, s F d, s² F d)`` of ``d = ω/(s + ω) x``, x held (a command through a lag).
+
+    What an actuator with a first-order lag delivers of a held command is no
+    longer held: between samples it moves exponentially towards the command.
+    One matrix exponential of the lag and the chain of lags gives, exactly, the
+    chain's drive on each interval from the lag's state ``d[k]`` (itself a
+    first-order section) and the held ``x[k]``; the chain then runs as in
+    :func:`filter_bank`. As ``lag_hz`` grows this tends to ``filter_bank(x, dt,
+    band, "zoh")``.
+
+    Parameters
+    ----------
+    x : array_like, shape (..., K)
+        The held samples, any unit.
+    dt : float
+        The sample time, s.
+    band : BandLimit
+        The filter.
+    lag_hz : float
+        ω/2π, the lag's corner, Hz.
+
+    Examples
+    --------
+    >>> band = BandLimit(30.0)
+    >>> step = np.ones(4001)
+    >>> held = filter_bank(step, 1e-4, band, "zoh")
+    >>> late = lagged_filter_bank(step, 1e-4, band, 200.0)
+    >>> bool(np.max(np.abs(late - held)) < 0.2 * np.max(np.abs(held)))
+    True
+    >>> bool(late[0, 50] < held[0, 50])                # the lagged force comes later
+    True
+    """
+    positive("lag_hz", lag_hz)
+    data = np.asarray(x, dtype=float)
+    n = band.order
+    w = 2.0 * math.pi * lag_hz
+    a_f, b_f = band.chain()
+    aug = np.zeros((n + 2, n + 2))       # states: d, z_1 … z_n, the held x
+    aug[0, 0], aug[0, n + 1] = -w, w
+    aug[1:n + 1, 0] = b_f
+    aug[1:n + 1, 1:n + 1] = a_f
+    e = expm(aug * dt)
+    phi, gamma_d, gamma_x = e[1:n + 1, 1:n + 1], e[1:n + 1, 0], e[1:n + 1, n + 1]
+    p = float(e[0, 0])
+    d = lag((1.0 - p) * data, p)                    # d[k] = p d[k−1] + (1 − p) x[k−1]
+    zero = np.zeros((*data.shape[:-1], 1))
+    x_before = np.concatenate([zero, data[..., :-1]], axis=-1)
+    d_before = np.concatenate([zero, d[..., :-1]], axis=-1)
+    drive = gamma_d[:, None] * d_before[..., None, :] + gamma_x[:, None] * x_before[..., None, :]
     drive = np.concatenate([drive, np.zeros((*drive.shape[:-1], 1))], axis=-1)
     states = {j: z[..., 1:] for j, z in _chain_response(phi, drive).items()}
     return _outputs_of_states(band, states)

@@ -68,6 +68,7 @@ not used at all.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
@@ -77,19 +78,28 @@ from numpy.typing import ArrayLike
 from stagedecouple._checks import integer, positive
 from stagedecouple._typing import BoolArray, FloatArray
 from stagedecouple.errors import InputError
+from stagedecouple.model.effects import NO_EFFECTS, PlantEffects, effects_plant
 from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters, stacked
 from stagedecouple.model.plant import break_frequency_of, plant_system
-from stagedecouple.studies.band_filter import BandLimit, filter_bank, intersample_correction
+from stagedecouple.studies.band_filter import (
+    BandLimit,
+    filter_bank,
+    intersample_correction,
+    lagged_filter_bank,
+)
 
 __all__ = [
+    "CABLE_COEFFICIENTS",
     "PITCH_COEFFICIENTS",
     "X_COEFFICIENTS",
     "CoGEstimate",
     "CoGEstimator",
+    "EstimatedEffects",
     "EstimatorSettings",
     "RLSState",
     "Regression",
+    "estimated_plant",
     "estimated_stage",
     "long_run_score",
     "regressors",
@@ -102,6 +112,15 @@ __all__ = [
 PITCH_COEFFICIENTS = ("mu", "J_prime", "C_y", "K_net", "L_fx2", "Delta")
 """The pitch equation's unknowns: M_x2 L_g2, J_y + M_x2 L_g2² − μ L_m, C_y, K_y − M_x2 g L_g2,
 L_fx2, L_fx1 − L_fx2."""
+
+CABLE_COEFFICIENTS = ("c_h", "k_h")
+"""With a cable (:class:`EstimatedEffects`), the pitch row's two more unknowns after
+:data:`PITCH_COEFFICIENTS`: the ẋ_m and x_m terms ``c h`` and ``k h``."""
+
+CABLE_PRIOR = 0.01
+"""The cable terms' prior (their normalization), relative to ``C_x1`` and ``K_x1`` times 1 m:
+of a typical size (2 kN/m at 50 mm is ``k h`` = 100 N, the prior 110 N), so the information
+stays well scaled; its weight (``prior_weight``) makes its pull negligible."""
 
 X_COEFFICIENTS = ("M_t", "b_theta", "C_x1", "c_theta", "K_x1", "k_theta")
 """The x equation's unknowns: M_x1 + M_x2, μ − M_t L_m, C_x1, −C_x1 L_m, K_x1, −K_x1 L_m."""
@@ -126,27 +145,95 @@ Intersample = Literal["model", "linear"]
 """How the sensors are taken between samples: the learnt model's motion, or linear."""
 
 
-def true_coefficients(params: StageParameters) -> tuple[FloatArray, FloatArray]:
+def true_coefficients(params: StageParameters, effects: PlantEffects | None = None
+                      ) -> tuple[FloatArray, FloatArray]:
     """The coefficients of the pitch and x regressions of a stage (what noiseless data gives).
 
     Parameters
     ----------
     params : StageParameters
         The stage, SI units.
+    effects : PlantEffects, optional
+        With a cable (stiffness k, damping c at the height h), the pitch row has the
+        :data:`CABLE_COEFFICIENTS` ``c h``, ``k h`` too (eight coefficients), and the
+        cable's ``c`` and ``k`` add to the x row's damping and stiffness terms.
 
     Examples
     --------
     >>> pitch, x = true_coefficients(StageParameters())
     >>> round(float(pitch[0]), 4), round(float(x[0]), 3)      # M_x2 L_g2, M_t
     (-0.2703, 5.377)
+    >>> cable = PlantEffects(cable_stiffness_n_per_m=2000.0, cable_height_m=0.05)
+    >>> pitch, x = true_coefficients(StageParameters(), cable)
+    >>> round(float(pitch[7]), 3), round(float(x[4]), 1)       # k h, K_x1 + k
+    (100.0, 13000.0)
     """
     p = params
     mu = p.M_x2 * p.L_g2
     mt = p.total_mass
-    pitch = np.array([mu, p.J_y + p.M_x2 * p.L_g2**2 - mu * p.L_m, p.C_y, p.pitch_stiffness,
+    e = effects or NO_EFFECTS
+    k, c, h = e.cable_stiffness_n_per_m, e.cable_damping_n_s_per_m, e.cable_height_m
+    c_x, k_x = p.C_x1 + c, p.K_x1 + k
+    pitch = np.array([mu, p.J_y + p.M_x2 * p.L_g2**2 - mu * p.L_m,
+                      p.C_y + c * h**2 - c * h * p.L_m,
+                      p.pitch_stiffness + k * h**2 - k * h * p.L_m,
                       p.L_fx2, p.L_fx1 - p.L_fx2])
-    x = np.array([mt, mu - mt * p.L_m, p.C_x1, -p.C_x1 * p.L_m, p.K_x1, -p.K_x1 * p.L_m])
+    if k != 0.0 or c != 0.0:
+        pitch = np.append(pitch, [c * h, k * h])
+    x = np.array([mt, mu - mt * p.L_m, c_x, c * h - c_x * p.L_m, k_x, k * h - k_x * p.L_m])
     return pitch, x
+
+
+@dataclass(frozen=True)
+class EstimatedEffects:
+    """The effects beyond the model the estimator's regression takes (its structure).
+
+    Found by the estimator itself when the model does not fit a window
+    (:meth:`CoGEstimator.update`), the same for a whole stack of estimators.
+
+    Parameters
+    ----------
+    cable : bool
+        A stiffness and damping from ground at a height: the pitch row's
+        :data:`CABLE_COEFFICIENTS`. Its ``x_m`` and ``ẋ_m`` terms with the x row's
+        make ``f_x`` a combination of the regressors, so the pitch row's ``−L_fx2 f_x``
+        is exactly collinear with them: ``L_fx2`` is taken from the model, and every
+        height is then seen relative to it (only differences of heights and the
+        motion are identifiable, which is what the drive needs).
+    lag_hz : float or None
+        A first-order lag on every command, Hz: the commands are filtered through it
+        (:func:`~stagedecouple.studies.band_filter.lagged_filter_bank`).
+    delay_samples : int
+        Whole samples by which the sensors lag the commands (a sensor delay).
+
+    Examples
+    --------
+    >>> EstimatedEffects().none, EstimatedEffects(cable=True, delay_samples=1).describe()
+    (True, 'a cable, a delay of 1 sample')
+    """
+
+    cable: bool = False
+    lag_hz: float | None = None
+    delay_samples: int = 0
+
+    @property
+    def none(self) -> bool:
+        """True when the regression is the model's own."""
+        return self == EstimatedEffects()
+
+    def describe(self) -> str:
+        """The effects in words (``"none"`` without any).
+
+        Examples
+        --------
+        >>> EstimatedEffects(lag_hz=151.2).describe()
+        'an actuator lag at 151 Hz'
+        """
+        words = (["a cable"] if self.cable else []) + (
+            [f"an actuator lag at {self.lag_hz:.3g} Hz"] if self.lag_hz is not None else []) + (
+            [f"a delay of {self.delay_samples} sample{'s' if self.delay_samples > 1 else ''}"]
+            if self.delay_samples else [])
+        return ", ".join(words) or "none"
 
 
 @dataclass(frozen=True)
@@ -195,6 +282,22 @@ class EstimatorSettings:
         1e-2 the old moves still outweighed the first new step move in its least
         excited direction (the payload scenario's first estimate after the change
         was 5 mm off, and 0.13 mm with 1e-4).
+    estimate_effects : bool
+        Whether a window the model does not fit (``fit_ratio`` above
+        ``effect_threshold``) makes a single estimator search the effects it can
+        estimate (:class:`EstimatedEffects`: a cable, an actuator lag, a delay) and
+        start again with the ones that fit.
+    effect_threshold : float
+        The fit ratio above which the effects are searched, and at most which the
+        window must fit with them.
+    max_delay : int
+        The largest delay searched, samples.
+    lag_range_hz : (float, float)
+        The actuator lags searched, Hz.
+    max_condition : float
+        The largest condition number of a window's information (normalized
+        coefficients) for the effects found to be taken: above it they are not
+        identifiable from the motion, and the model stays invalid.
     """
 
     filter_hz: float = 30.0
@@ -210,6 +313,11 @@ class EstimatorSettings:
     change_threshold: float = 0.05
     change_floor: float = 2.0
     change_discount: float = 1e-4
+    estimate_effects: bool = True
+    effect_threshold: float = 3.0
+    max_delay: int = 3
+    lag_range_hz: tuple[float, float] = (20.0, 2000.0)
+    max_condition: float = 1e10
 
     def __post_init__(self) -> None:
         positive("filter_hz", self.filter_hz)
@@ -226,6 +334,13 @@ class EstimatorSettings:
         positive("force_scale_n", self.force_scale_n)
         positive("torque_scale_nm", self.torque_scale_nm)
         positive("change_floor", self.change_floor)
+        positive("effect_threshold", self.effect_threshold)
+        integer("max_delay", self.max_delay, low=0, high=100)
+        lo, hi = self.lag_range_hz
+        if not 0.0 < lo < hi < math.inf:
+            raise InputError(f"lag_range_hz must be two increasing positive numbers, got "
+                             f"{self.lag_range_hz!r}")
+        positive("max_condition", self.max_condition)
 
     @property
     def band(self) -> BandLimit:
@@ -281,7 +396,8 @@ class Regression:
 
 def regressors(x_m: ArrayLike, theta: ArrayLike, f_x1: ArrayLike, f_x2: ArrayLike,
                tau: ArrayLike, dt: float, settings: EstimatorSettings,
-               model: StateSpace | None = None) -> Regression:
+               model: StateSpace | None = None, effects: EstimatedEffects | None = None,
+               l_fx2: float = 0.0) -> Regression:
     """The filtered regressions of the module docstring from the signals a controller has.
 
     Parameters
@@ -298,6 +414,12 @@ def regressors(x_m: ArrayLike, theta: ArrayLike, f_x1: ArrayLike, f_x2: ArrayLik
         The continuous plant (:func:`~stagedecouple.model.plant.plant_system`, batch
         shape ``(...)``) whose motion between samples corrects the sensors'
         first-order hold; without it the sensors are taken linear between samples.
+    effects : EstimatedEffects, optional
+        The effects the regression takes (a cable: eight pitch coefficients, the
+        ``L_fx2`` column zero and ``l_fx2 f_x`` on the left side; a lag, a delay: the
+        commands through them).
+    l_fx2 : float
+        The motor height taken from the model with a cable, m.
 
     Examples
     --------
@@ -307,11 +429,33 @@ def regressors(x_m: ArrayLike, theta: ArrayLike, f_x1: ArrayLike, f_x2: ArrayLik
     >>> r.pitch_phi.shape, r.x_y.shape
     ((4001, 6), (4001,))
     """
+    fx = effects or EstimatedEffects()
     measured, held = _stacked(x_m, theta, f_x1, f_x2, tau)
-    sensors, commands = _filtered(measured, held, dt, settings.band)
+    sensors = filter_bank(measured, dt, settings.band, "foh")
+    commands = _filtered_commands(held, dt, settings.band, fx)
     if model is not None:
-        sensors = sensors + intersample_correction(model, measured, held, dt, settings.band)
-    return _regression(sensors, commands)
+        sensors = sensors + intersample_correction(model, measured,
+                                                   _delayed(held, fx.delay_samples), dt,
+                                                   settings.band)
+    return _regression(sensors, commands, fx.cable, l_fx2)
+
+
+def _delayed(held: FloatArray, samples: int) -> FloatArray:
+    """The commands ``samples`` late (zero before the window): what the sensors answer."""
+    if samples == 0:
+        return held
+    out = np.zeros_like(held)
+    out[..., samples:] = held[..., :-samples]
+    return out
+
+
+def _filtered_commands(held: FloatArray, dt: float, band: BandLimit,
+                       effects: EstimatedEffects) -> FloatArray:
+    """The held commands through the delay and the lag of ``effects``, filtered."""
+    late = _delayed(held, effects.delay_samples)
+    if effects.lag_hz is None:
+        return filter_bank(late, dt, band, "zoh")
+    return lagged_filter_bank(late, dt, band, effects.lag_hz)
 
 
 def _stacked(x_m: ArrayLike, theta: ArrayLike, f_x1: ArrayLike, f_x2: ArrayLike,
@@ -322,20 +466,22 @@ def _stacked(x_m: ArrayLike, theta: ArrayLike, f_x1: ArrayLike, f_x2: ArrayLike,
     return np.stack(signals[:2], axis=-2), np.stack(signals[2:], axis=-2)
 
 
-def _filtered(measured: FloatArray, held: FloatArray, dt: float, band: BandLimit
-              ) -> tuple[FloatArray, FloatArray]:
-    """The sensors linear between samples and the held commands, filtered: ``[..., i, 3, K]``."""
-    return filter_bank(measured, dt, band, "foh"), filter_bank(held, dt, band, "zoh")
-
-
-def _regression(sensors: FloatArray, commands: FloatArray) -> Regression:
-    """The two regressions from the filtered sensors and commands (their batches broadcast)."""
+def _regression(sensors: FloatArray, commands: FloatArray, cable: bool = False,
+                l_fx2: float = 0.0) -> Regression:
+    """The two regressions from the filtered sensors and commands (their batches broadcast);
+    with a cable the pitch row's eight columns, ``L_fx2`` given."""
     batch = np.broadcast_shapes(sensors.shape[:-3], commands.shape[:-3])
     sensors = np.broadcast_to(sensors, (*batch, *sensors.shape[-3:]))
     commands = np.broadcast_to(commands, (*batch, *commands.shape[-3:]))
     sx, st = sensors[..., 0, :, :], sensors[..., 1, :, :]
     f1, f2, ft = commands[..., 0, 0, :], commands[..., 1, 0, :], commands[..., 2, 0, :]
     fx = f1 + f2
+    if cable:
+        pitch_phi = np.stack([sx[..., 2, :], st[..., 2, :], st[..., 1, :], st[..., 0, :],
+                              np.zeros_like(fx), -f1, sx[..., 1, :], sx[..., 0, :]], axis=-1)
+        x_phi = np.stack([sx[..., 2, :], st[..., 2, :], sx[..., 1, :], st[..., 1, :],
+                          sx[..., 0, :], st[..., 0, :]], axis=-1)
+        return Regression(pitch_phi, ft + l_fx2 * fx, x_phi, fx)
     pitch_phi = np.stack([sx[..., 2, :], st[..., 2, :], st[..., 1, :], st[..., 0, :], -fx, -f1],
                          axis=-1)
     x_phi = np.stack([sx[..., 2, :], st[..., 2, :], sx[..., 1, :], st[..., 1, :], sx[..., 0, :],
@@ -627,6 +773,8 @@ class CoGEstimator:
         The last window's equation error (pitch, x) after the update, RMS, over the
         error its sensor noise alone would leave (:meth:`noise_floor`): about 1 where
         the model holds, NaN before a window is used (:meth:`model_valid`).
+    effects : EstimatedEffects
+        The effects beyond the model the regressions take (found by :meth:`update`).
 
     Examples
     --------
@@ -642,10 +790,12 @@ class CoGEstimator:
     windows: FloatArray = field(default_factory=lambda: np.zeros(()))
     changes: FloatArray = field(default_factory=lambda: np.zeros(()))
     fit_ratio: FloatArray = field(default_factory=lambda: np.full((2,), np.nan))
+    effects: EstimatedEffects = field(default_factory=EstimatedEffects)
 
     @classmethod
     def start(cls, nominal: StageParameters, settings: EstimatorSettings | None = None,
-              batch: tuple[int, ...] = ()) -> CoGEstimator:
+              batch: tuple[int, ...] = (), effects: EstimatedEffects | None = None
+              ) -> CoGEstimator:
         """An estimator whose prior is the nominal model.
 
         Parameters
@@ -656,18 +806,27 @@ class CoGEstimator:
             Band limit and recursion; the defaults by default.
         batch : tuple of int
             The shape of a stack of estimators (one per true stage).
+        effects : EstimatedEffects, optional
+            The effects the regressions take (none by default); a cable's terms start
+            at :data:`CABLE_PRIOR`.
 
         Examples
         --------
         >>> CoGEstimator.start(StageParameters(), batch=(3,)).estimate().L_g2.shape
         (3,)
+        >>> CoGEstimator.start(StageParameters(), effects=EstimatedEffects(cable=True)
+        ...                    ).pitch.coefficients.shape
+        (8,)
         """
         cfg = settings or EstimatorSettings()
+        fx = effects or EstimatedEffects()
         pitch0, x0 = true_coefficients(nominal)
+        if fx.cable:
+            pitch0 = np.append(pitch0, [CABLE_PRIOR * nominal.C_x1, CABLE_PRIOR * nominal.K_x1])
         return cls(cfg, nominal,
                    rls_init(pitch0, cfg.torque_scale_nm, cfg.prior_weight, batch),
                    rls_init(x0, cfg.force_scale_n, cfg.prior_weight, batch),
-                   np.zeros(batch), np.zeros(batch), np.full((*batch, 2), np.nan))
+                   np.zeros(batch), np.zeros(batch), np.full((*batch, 2), np.nan), fx)
 
     def excitation(self, f_x: ArrayLike, dt: float) -> FloatArray:
         """The RMS of the filtered force command over the force scale, per estimator.
@@ -697,7 +856,9 @@ class CoGEstimator:
     def model(self, dt: float | None = None) -> StateSpace:
         """The continuous plant of the current estimates, batch shape of the estimators.
 
-        Each estimator's stage is :func:`estimated_stage` of its coefficients, or
+        Each estimator's stage is :func:`estimated_plant` of its coefficients (its
+        cable included; not its lag and delay, the motion between samples is taken
+        under the held command), or
         the nominal model where those are not a valid stage, or (given ``dt``)
         where the stage would move faster than the sampling can follow (a pole
         with ``|s| T > 1``: a wild estimate, e.g. a tiny inertia, whose motion
@@ -714,21 +875,56 @@ class CoGEstimator:
         (2, 4, 4)
         """
         batch = self.pitch.moment.shape[:-1]
-        pitch = self.pitch.coefficients.reshape(-1, len(PITCH_COEFFICIENTS))
-        x = self.x.coefficients.reshape(-1, len(X_COEFFICIENTS))
-        stages = [estimated_stage(p, q, self.nominal) or self.nominal
-                  for p, q in zip(pitch, x, strict=True)]
+        nominal = (self.nominal, NO_EFFECTS)
+        stages = [pair or nominal for pair in self.estimated_plants()]
         plant = _plant_of(stages)
         if dt is not None:
             fast = np.max(np.abs(np.linalg.eigvals(plant.A)), axis=-1) * dt > 1.0
             if np.any(fast):
-                plant = _plant_of([self.nominal if f else st
+                plant = _plant_of([nominal if f else st
                                    for st, f in zip(stages, fast, strict=True)])
         def shaped(m: FloatArray) -> FloatArray:
             return np.reshape(m, (*batch, *m.shape[1:]))
 
         return replace(plant, A=shaped(plant.A), B=shaped(plant.B), C=shaped(plant.C),
                        D=shaped(plant.D))
+
+    def estimated_plants(self) -> list[tuple[StageParameters, PlantEffects] | None]:
+        """Each estimator's stage and effects (:func:`estimated_plant`), flattened.
+
+        Examples
+        --------
+        >>> stage, effects = CoGEstimator.start(StageParameters()).estimated_plants()[0]
+        >>> round(stage.L_g2, 4), effects.none
+        (-0.051, True)
+        """
+        pitch = self.pitch.coefficients.reshape(-1, self.pitch.prior.size)
+        x = self.x.coefficients.reshape(-1, len(X_COEFFICIENTS))
+        return [estimated_plant(p, q, self.nominal, self.effects)
+                for p, q in zip(pitch, x, strict=True)]
+
+    def condition(self) -> FloatArray:
+        """The condition number of each equation's information (normalized coefficients,
+        the prior's included; a coefficient the model gives is left out), ``[..., 2]``.
+
+        What is identifiable from the moves so far: a direction the motion does not
+        excite has only the prior's weight (``prior_weight``), a condition of 1e9 or more.
+
+        Examples
+        --------
+        >>> float(CoGEstimator.start(StageParameters()).condition()[0])   # the prior alone
+        1.0
+        """
+        out = []
+        for state, fixed in ((self.pitch, self._fixed()), (self.x, ())):
+            keep = [i for i in range(state.prior.size) if i not in fixed]
+            info = state.information[..., keep, :][..., :, keep]
+            out.append(np.linalg.cond(info))
+        return np.asarray(np.stack(out, axis=-1), dtype=float)
+
+    def _fixed(self) -> tuple[int, ...]:
+        """The pitch coefficients the model gives (L_fx2 with a cable)."""
+        return (PITCH_COEFFICIENTS.index("L_fx2"),) if self.effects.cable else ()
 
     def update(self, x_m: ArrayLike, theta: ArrayLike, f_x1: ArrayLike, f_x2: ArrayLike,
                tau: ArrayLike, dt: float) -> CoGEstimator:
@@ -738,7 +934,11 @@ class CoGEstimator:
         ``settings.min_excitation`` leaves an estimator as it is. With
         ``settings.intersample == "model"`` the sensors between samples follow the
         model learnt before the window, then (``settings.refinements`` times) the
-        model the window itself gives.
+        model the window itself gives. A single estimator (batch of one) whose
+        window does not fit (``fit_ratio`` above ``settings.effect_threshold``)
+        searches the effects it can estimate (:meth:`search_effects`) and, where
+        some fit the window and are identifiable, starts again from the prior
+        with them (the old data were fitted with a wrong model).
 
         Parameters
         ----------
@@ -758,17 +958,116 @@ class CoGEstimator:
         """
         cfg = self.settings
         measured, held = _stacked(x_m, theta, f_x1, f_x2, tau)
-        sensors, commands = _filtered(measured, held, dt, cfg.band)
+        after = self._window(measured, held, dt)
+        used = np.asarray(after.windows > self.windows)
+        if not (cfg.estimate_effects and used.size == 1 and bool(np.all(used))
+                and not bool(np.all(after.model_valid(cfg.effect_threshold)))):
+            return after
+        found = self.search_effects(measured, held, dt)
+        if found is None or found == self.effects:
+            return after
+        fresh = CoGEstimator.start(self.nominal, cfg, self.windows.shape, found)
+        retry = fresh._window(measured, held, dt)
+        if not bool(np.all(retry.model_valid(cfg.effect_threshold))):
+            return after
+        return replace(retry, windows=self.windows + 1, changes=self.changes)
+
+    def search_effects(self, measured: ArrayLike, held: ArrayLike, dt: float
+                       ) -> EstimatedEffects | None:
+        """The effects that make a window fit, or None where none do or they are not
+        identifiable (a single estimator).
+
+        Every delay up to ``settings.max_delay``, with and without a cable, without
+        a lag and with the lag in ``settings.lag_range_hz`` that fits best (a golden
+        section in its logarithm); each is fitted to the window alone by least
+        squares and scored by the larger of the two equations' errors over their
+        noise floors. The simplest whose score is within 20 % of the best is taken,
+        if its score is at most ``settings.effect_threshold`` and its information's
+        condition at most ``settings.max_condition``.
+
+        Parameters
+        ----------
+        measured : array_like, shape (2, K)
+            The sensors x_m (m) and θ_y (rad) of the window.
+        held : array_like, shape (3, K)
+            The commands f_x1, f_x2 (N), τ_y (N·m).
+        dt : float
+            The sample time, s.
+
+        Examples
+        --------
+        >>> est = CoGEstimator.start(StageParameters())
+        >>> est.search_effects(np.zeros((2, 100)), np.zeros((3, 100)), 1e-4) is None
+        True
+        """
+        cfg = self.settings
+        band = cfg.band
+        data = np.reshape(np.asarray(measured, dtype=float), (2, -1))
+        commands = np.reshape(np.asarray(held, dtype=float), (3, -1))
+        one = replace(self, pitch=_first_state(self.pitch), x=_first_state(self.x),
+                      windows=np.zeros(()), changes=np.zeros(()))
+        floor = np.reshape(one.noise_floor(data, dt), -1)
+        if not np.any(commands):
+            return None
+        model = one.model(dt) if cfg.intersample == "model" else None
+        sensors = filter_bank(data, dt, band, "foh")
+        l2 = self.nominal.L_fx2
+        prior_p, prior_x = (true_coefficients(self.nominal)[i] for i in (0, 1))
+        cable_prior = np.append(prior_p, [CABLE_PRIOR * self.nominal.C_x1,
+                                          CABLE_PRIOR * self.nominal.K_x1])
+
+        def fit(fx: EstimatedEffects, corrected: FloatArray) -> tuple[float, float]:
+            reg = _regression(corrected, _filtered_commands(commands, dt, band, fx), fx.cable,
+                              l2)
+            scores, conds = [], []
+            for phi, y, f, prior in ((reg.pitch_phi, reg.pitch_y, floor[0],
+                                      cable_prior if fx.cable else prior_p),
+                                     (reg.x_phi, reg.x_y, floor[1], prior_x)):
+                ratio, cond = _window_fit(phi * prior, y, f)
+                scores.append(ratio)
+                conds.append(cond)
+            return max(scores), max(conds)
+
+        lo, hi = (math.log(v) for v in cfg.lag_range_hz)
+        found: list[tuple[int, float, float, EstimatedEffects]] = []
+        for n in range(cfg.max_delay + 1):
+            corrected = sensors if model is None else sensors + intersample_correction(
+                model, data, _delayed(commands, n), dt, band)
+            for cable in (False, True):
+                plain = EstimatedEffects(cable, None, n)
+                found.append((int(cable) + int(n > 0), *fit(plain, corrected), plain))
+                def misfit(v: float, c: bool = cable, n: int = n,
+                           s: FloatArray = corrected) -> float:
+                    return fit(EstimatedEffects(c, math.exp(v), n), s)[0]
+
+                lag = _golden(misfit, lo, hi)
+                lagged = EstimatedEffects(cable, float(math.exp(lag)), n)
+                found.append((1 + int(cable) + int(n > 0), *fit(lagged, corrected), lagged))
+        best = min(score for _, score, _, _ in found)
+        simple = min((f for f in found if f[1] <= 1.2 * best), key=lambda f: (f[0], f[1]))
+        _, score, cond, effects = simple
+        if score > cfg.effect_threshold or cond > cfg.max_condition:
+            return None
+        return effects
+
+    def _window(self, measured: FloatArray, held: FloatArray, dt: float) -> CoGEstimator:
+        """The estimator after one window with its own effects (see :meth:`update`)."""
+        cfg = self.settings
+        fx = self.effects
+        sensors = filter_bank(measured, dt, cfg.band, "foh")
+        commands = _filtered_commands(held, dt, cfg.band, fx)
+        late = _delayed(held, fx.delay_samples)
+        l2 = self.nominal.L_fx2
         floor = self.noise_floor(measured, dt)
         if cfg.intersample == "linear":
-            reg = _regression(sensors, commands)
+            reg = _regression(sensors, commands, fx.cable, l2)
             after = self._with(reg, dt, floor)
             return after._fitted(reg, measured, dt, after.windows > self.windows)
         model = self.model(dt)
         after = self
         for _ in range(1 + cfg.refinements):
-            between = intersample_correction(model, measured, held, dt, cfg.band)
-            reg = _regression(sensors + between, commands)
+            between = intersample_correction(model, measured, late, dt, cfg.band)
+            reg = _regression(sensors + between, commands, fx.cable, l2)
             after = self._with(reg, dt, floor)
             learnt = after.model(dt)
             if _model_change(model, learnt) < REFINE_BELOW:
@@ -839,6 +1138,8 @@ class CoGEstimator:
             hx, ht = h[..., 0, :, :], h[..., 1, :, :]
             pitch = (cp[..., 0, None] * hx[..., 2, :] + cp[..., 1, None] * ht[..., 2, :]
                      + cp[..., 2, None] * ht[..., 1, :] + cp[..., 3, None] * ht[..., 0, :])
+            if self.effects.cable:
+                pitch = pitch + cp[..., 6, None] * hx[..., 1, :] + cp[..., 7, None] * hx[..., 0, :]
             x = (cx[..., 0, None] * hx[..., 2, :] + cx[..., 1, None] * ht[..., 2, :]
                  + cx[..., 2, None] * hx[..., 1, :] + cx[..., 3, None] * ht[..., 1, :]
                  + cx[..., 4, None] * hx[..., 0, :] + cx[..., 5, None] * ht[..., 0, :])
@@ -963,9 +1264,118 @@ def _model_change(before: StateSpace, after: StateSpace) -> float:
     return change
 
 
-def _plant_of(stages: list[StageParameters]) -> StateSpace:
-    """The continuous plants of a list of stages, batch shape ``(len(stages),)``."""
-    return plant_system(stacked(stages))
+def _plant_of(stages: list[tuple[StageParameters, PlantEffects]]) -> StateSpace:
+    """The continuous plants of a list of stages with their cables (not their lags or
+    delays), batch shape ``(len(stages),)``."""
+    cables = [PlantEffects(e.cable_stiffness_n_per_m, e.cable_damping_n_s_per_m,
+                           e.cable_height_m) for _, e in stages]
+    if all(c.none for c in cables):
+        return plant_system(stacked([st for st, _ in stages]))
+    plants = [effects_plant(st.to_dict(), c) for (st, _), c in zip(stages, cables, strict=True)]
+    return replace(plants[0], A=np.stack([p.A for p in plants]), B=np.stack([p.B for p in plants]),
+                   C=np.stack([p.C for p in plants]), D=np.stack([p.D for p in plants]))
+
+
+def _first_state(state: RLSState) -> RLSState:
+    """The first estimator of a stack's RLS state (batch shape ``()``)."""
+    p = state.prior.size
+    return replace(state, information=state.information.reshape(-1, p, p)[0],
+                   moment=state.moment.reshape(-1, p)[0], score=state.score.reshape(-1, p, p)[0])
+
+
+def _window_fit(phi: FloatArray, y: FloatArray, floor: float) -> tuple[float, float]:
+    """A window's own least squares: its error over the noise floor (at least
+    :data:`FIT_FLOOR_RELATIVE` of the left side), and the condition of its information
+    (the columns as given, zero columns left out)."""
+    a = np.reshape(phi, (-1, phi.shape[-1]))
+    b = np.reshape(y, -1)
+    a = a[:, np.linalg.norm(a, axis=0) > 0.0]
+    coef, *_ = np.linalg.lstsq(a, b, rcond=None)
+    rms = float(np.sqrt(np.mean((b - a @ coef) ** 2)))
+    scale = max(floor, FIT_FLOOR_RELATIVE * float(np.sqrt(np.mean(b**2))))
+    cond = float(np.linalg.cond(a.T @ a))
+    return (rms / scale if scale > 0.0 else math.inf), cond
+
+
+def _golden(f: Callable[[float], float], lo: float, hi: float, iterations: int = 20) -> float:
+    """The minimum of a unimodal ``f`` on ``[lo, hi]`` by golden sections."""
+    r = (math.sqrt(5.0) - 1.0) / 2.0
+    a, b = lo, hi
+    c, d = b - r * (b - a), a + r * (b - a)
+    fc, fd = f(c), f(d)
+    for _ in range(iterations):
+        if fc < fd:
+            b, d, fd = d, c, fc
+            c = b - r * (b - a)
+            fc = f(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + r * (b - a)
+            fd = f(d)
+    return c if fc < fd else d
+
+
+def estimated_plant(pitch: ArrayLike, x: ArrayLike, nominal: StageParameters,
+                    effects: EstimatedEffects | None = None
+                    ) -> tuple[StageParameters, PlantEffects] | None:
+    """The stage and the effects the regressions describe (None if not a valid stage).
+
+    Without a cable, :func:`estimated_stage` and the lag and delay of ``effects``.
+    With one, the regressions see the stiffness matrix's three entries (``K_x1 + k``,
+    ``k h``, the pitch's) and the damping's, never ``k`` and ``h`` apart (a cable at
+    twice the height with half the stiffness, and ``K_x1`` and ``K_y`` made up, moves
+    alike): the cable is put at the height ``±|L_fx1 − L_fx2|`` of the model's motors
+    (the sign of ``k h``), ``k = |k h|/|L_fx1 − L_fx2|``, ``c`` from ``c h`` (at least 0),
+    and the stage's ``K_x1``, ``C_x1``, ``K_y``, ``C_y`` take the rest: the same motion.
+
+    Parameters
+    ----------
+    pitch : array_like, shape (6,) or (8,)
+        The pitch coefficients (:data:`PITCH_COEFFICIENTS`, then with a cable
+        :data:`CABLE_COEFFICIENTS`).
+    x : array_like, shape (6,)
+        The x coefficients (:data:`X_COEFFICIENTS`).
+    nominal : StageParameters
+        The model (its M_x1, g and motor heights are used).
+    effects : EstimatedEffects, optional
+        The effects the regressions took.
+
+    Examples
+    --------
+    >>> cable = PlantEffects(cable_stiffness_n_per_m=2000.0, cable_height_m=0.05)
+    >>> p = StageParameters()
+    >>> stage, found = estimated_plant(*true_coefficients(p, cable), p,
+    ...                                EstimatedEffects(cable=True))
+    >>> round(found.cable_stiffness_n_per_m * found.cable_height_m, 6)   # k h
+    100.0
+    """
+    fx = effects or EstimatedEffects()
+    lag, late = fx.lag_hz, fx.delay_samples
+    p = np.asarray(pitch, dtype=float)
+    q = np.asarray(x, dtype=float)
+    if not fx.cable:
+        stage = estimated_stage(p[:6], q, nominal)
+        return None if stage is None else (stage, PlantEffects(actuator_lag_hz=lag,
+                                                               sensor_delay_samples=late))
+    c_h, k_h = float(p[6]), float(p[7])
+    span = abs(nominal.L_fx1 - nominal.L_fx2)
+    h = span if k_h >= 0.0 else -span
+    k = abs(k_h) / span
+    c = max(c_h / h, 0.0)
+    if q[0] == 0.0:
+        return None
+    lm = (p[0] - q[1]) / q[0]
+    base_p = p[:6].copy()
+    base_p[2] = p[2] + c_h * lm - c * h**2
+    base_p[3] = p[3] + k_h * lm - k * h**2
+    base_x = q.copy()
+    base_x[2] = q[2] - c
+    base_x[4] = q[4] - k
+    stage = estimated_stage(base_p, base_x, nominal)
+    if stage is None:
+        return None
+    return stage, PlantEffects(cable_stiffness_n_per_m=k, cable_damping_n_s_per_m=c,
+                               cable_height_m=h, actuator_lag_hz=lag, sensor_delay_samples=late)
 
 
 def estimated_stage(pitch: ArrayLike, x: ArrayLike, nominal: StageParameters
