@@ -96,6 +96,15 @@ def test_effects_the_model_lacks_are_estimated(effects: PlantEffects, found: str
     assert np.max(_ratios(r)[4:]) < 0.9                      # it adapts, steps and scans
 
 
+def test_the_cable_that_adaptation_used_to_win_on_is_won_back() -> None:
+    """2 kN/m at +50 mm: the old code ran 0.49–0.54x the stale design, the freeze 1.0x; tuned
+    on the estimated stage with its cable the steps and the scans are both better than that."""
+    r = run_scenario(P, P.replace(L_g2=-0.058), ScenarioSettings(moves=8), retune=False,
+                     effects=PlantEffects(cable_stiffness_n_per_m=2000.0, cable_height_m=0.05))
+    ratios = _ratios(r)
+    assert np.max(ratios[4::2]) < 0.3 and np.max(ratios[5::2]) < 0.6     # steps, scans
+
+
 def test_motor_gains_are_not_estimated_and_freeze() -> None:
     """Motor gains scale the x row's forces like a mass scales its acceleration: with M_x1
     the one mass given, they are not separable; the model stays invalid and frozen."""

@@ -37,6 +37,7 @@ from stagedecouple.drive.drives import Hybrid
 from stagedecouple.experiment.measurement import simulate
 from stagedecouple.loop.closed import LOOP_OUTPUTS, closed_loop
 from stagedecouple.loop.design import design_axis_controllers
+from stagedecouple.model.effects import PlantEffects, effects_plant
 from stagedecouple.model.lti import StateSpace, zoh
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import plant_state_space
@@ -47,6 +48,7 @@ from stagedecouple.studies.band_filter import (
     filter_bank,
     intersample_correction,
     lag,
+    lagged_filter_bank,
 )
 from stagedecouple.studies.batched_moves import (
     controller_blocks,
@@ -56,9 +58,11 @@ from stagedecouple.studies.batched_moves import (
 )
 from stagedecouple.studies.cog_estimator import (
     CoGEstimator,
+    EstimatedEffects,
     EstimatorSettings,
     estimated_stage,
     long_run_score,
+    regressors,
     rls_init,
     rls_step,
     rls_update,
@@ -303,3 +307,111 @@ def test_before_any_move_the_standard_errors_are_infinite() -> None:
     assert np.isinf(est.estimate().std_ratio_cog)
     z = np.zeros(4001)
     assert np.isinf(est.update(z, z, z, z, z, 1e-4).estimate().std_L_g2)   # at rest: still
+
+
+# --- the effects the model lacks (issue 21, item 8): a cable, an actuator lag, a delay ---
+
+CABLED = NOMINAL.replace(M_x2=5.6, L_g2=-0.058, K_y=1250.0)   # the model's motor heights
+
+
+def _effect_step(effects: PlantEffects, rate: float = 10e3) -> dict[str, np.ndarray]:
+    loop = closed_loop(CABLED, implemented(Hybrid(), NOMINAL), effects=effects,
+                       controllers=design_axis_controllers(NOMINAL, 20.0), sample_rate_hz=rate)
+    w = np.zeros((6, round(0.4 * rate) + 1))
+    w[0] = 100e-6
+    return dict(zip(LOOP_OUTPUTS, simulate(loop.disturbed, w), strict=True))
+
+
+def _effect_estimate(effects: PlantEffects) -> CoGEstimator:
+    s = _effect_step(effects)
+    return CoGEstimator.start(NOMINAL).update(s["x_m"], s["theta_y"], s["f_x1"], s["f_x2"],
+                                              s["tau_y"], 1e-4)
+
+
+def test_the_lagged_filter_bank_filters_what_a_lag_delivers_exactly() -> None:
+    dt, band, lag_hz = 1e-4, BandLimit(30.0), 150.0
+    k = np.arange(4001)
+    u = np.sin(2 * np.pi * 7 * k * dt) + (k > 100)
+    w = 2 * np.pi * lag_hz
+    a_f, b_f = band.chain()
+    a = np.zeros((5, 5))
+    a[0, 0], a[1:, 0], a[1:, 1:] = -w, b_f, a_f
+    b = np.zeros((5, 1))
+    b[0, 0] = w
+    series = zoh(StateSpace(a, b, np.eye(5), np.zeros((5, 1))), dt)
+    z, states = np.zeros(5), []
+    for v in u:
+        states.append(z.copy())
+        z = series.A @ z + series.B[:, 0] * v
+    exact = band.outputs() @ np.array(states).T[1:]
+    got = lagged_filter_bank(u, dt, band, lag_hz)
+    assert np.max(np.abs(got - exact) / np.max(np.abs(exact), axis=-1, keepdims=True)) < 1e-12
+    held = filter_bank(u, dt, band, "zoh")
+    assert np.max(np.abs(lagged_filter_bank(u, dt, band, 1e5) - held)) < 1e-3 * np.max(held)
+
+
+def test_a_cable_makes_l_fx2_collinear_and_with_it_from_the_model_it_is_identifiable() -> None:
+    cable = PlantEffects(cable_stiffness_n_per_m=2000.0, cable_height_m=0.05)
+    s = _effect_step(cable)
+    cfg = EstimatorSettings()
+    args = (s["x_m"], s["theta_y"], s["f_x1"], s["f_x2"], s["tau_y"], 1e-4, cfg)
+    reg = regressors(*args, effects=EstimatedEffects(cable=True), l_fx2=NOMINAL.L_fx2)
+    fixed = reg.pitch_phi[:, [0, 1, 2, 3, 5, 6, 7]]
+    free = reg.pitch_phi.copy()
+    free[:, 4] = regressors(*args).pitch_phi[:, 4]             # −F f_x: L_fx2 left free
+
+    def cond(phi: np.ndarray) -> float:
+        unit = phi / np.linalg.norm(phi, axis=0)
+        return float(np.linalg.cond(unit.T @ unit))
+
+    assert cond(free) > 1e4 * cond(fixed)
+    assert cond(fixed) < 1e10
+
+
+def test_a_cable_is_found_and_estimated_noiseless() -> None:
+    cable = PlantEffects(cable_stiffness_n_per_m=2000.0, cable_height_m=0.05)
+    est = _effect_estimate(cable)
+    assert est.effects == EstimatedEffects(cable=True)
+    assert np.all(est.model_valid(1.0))
+    pitch, x = true_coefficients(CABLED, cable)
+    got = est.pitch.coefficients
+    np.testing.assert_allclose(np.delete(got, 6), np.delete(pitch, 6), rtol=1e-5)
+    assert abs(got[6]) < 1e-6 * NOMINAL.C_x1                   # c h: no damping
+    np.testing.assert_allclose(est.x.coefficients, x, rtol=1e-5)
+    stage, found = est.estimated_plants()[0] or (None, None)
+    assert stage is not None and found is not None
+    assert found.cable_stiffness_n_per_m * found.cable_height_m == pytest.approx(100.0, rel=1e-5)
+    # the stage it rebuilds, cable included, moves as the true one (other k, h, K_x1 alike)
+    true_p = effects_plant(CABLED.to_dict(), cable)
+    est_p = effects_plant(stage.to_dict(), found)
+    points = 2j * np.pi * np.array([1.0, 10.0, 40.0])
+
+    def frf(p: StateSpace) -> np.ndarray:
+        return np.stack([p.C @ np.linalg.solve(si * np.eye(4) - p.A, p.B) for si in points])
+
+    np.testing.assert_allclose(frf(est_p), frf(true_p), rtol=1e-4, atol=1e-12)
+
+
+@pytest.mark.parametrize("effects", [PlantEffects(sensor_delay_samples=2),
+                                     PlantEffects(actuator_lag_hz=120.0),
+                                     PlantEffects(actuator_lag_hz=250.0, sensor_delay_samples=1)])
+def test_a_lag_and_a_delay_are_found_noiseless(effects: PlantEffects) -> None:
+    est = _effect_estimate(effects)
+    assert est.effects.delay_samples == effects.sensor_delay_samples
+    assert not est.effects.cable
+    if effects.actuator_lag_hz is None:
+        assert est.effects.lag_hz is None
+    else:
+        assert est.effects.lag_hz == pytest.approx(effects.actuator_lag_hz, rel=1e-3)
+    assert np.all(est.model_valid(1.0))
+    assert _relative_to(est, "L_g2") < 1e-4
+
+
+def test_motor_gains_are_not_an_effect_it_finds() -> None:
+    est = _effect_estimate(PlantEffects(motor_gain=(0.9, 1.1)))
+    assert est.effects.none and not np.all(est.model_valid(3.0))
+
+
+def _relative_to(est: CoGEstimator, name: str) -> float:
+    return abs(float(np.reshape(getattr(est.estimate(), name), -1)[0]) / getattr(CABLED, name)
+               - 1.0)

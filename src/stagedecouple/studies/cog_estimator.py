@@ -137,6 +137,10 @@ FIT_FLOOR_RELATIVE = 1e-4
 sensor noise the model's own equation error (the motion between samples, the prior's
 pull) is far below it (about 1e-8)."""
 
+SIMPLE_ENOUGH = 0.5
+"""A structure whose window error is below half its noise floor fits as well as any: the
+simplest such is taken (noiseless, more effects only fit the floor's 1e-4 closer)."""
+
 _NOISE_IMPULSE_S = 0.1
 """The length of the band limit's impulse responses the noise floor is formed from, s."""
 
@@ -981,7 +985,8 @@ class CoGEstimator:
         a lag and with the lag in ``settings.lag_range_hz`` that fits best (a golden
         section in its logarithm); each is fitted to the window alone by least
         squares and scored by the larger of the two equations' errors over their
-        noise floors. The simplest whose score is within 20 % of the best is taken,
+        noise floors. The simplest whose score is within 20 % of the best, or below
+        :data:`SIMPLE_ENOUGH`, is taken,
         if its score is at most ``settings.effect_threshold`` and its information's
         condition at most ``settings.max_condition``.
 
@@ -1044,7 +1049,8 @@ class CoGEstimator:
                 lagged = EstimatedEffects(cable, float(math.exp(lag)), n)
                 found.append((1 + int(cable) + int(n > 0), *fit(lagged, corrected), lagged))
         best = min(score for _, score, _, _ in found)
-        simple = min((f for f in found if f[1] <= 1.2 * best), key=lambda f: (f[0], f[1]))
+        simple = min((f for f in found if f[1] <= max(1.2 * best, SIMPLE_ENOUGH)),
+                     key=lambda f: (f[0], f[1]))
         _, score, cond, effects = simple
         if score > cfg.effect_threshold or cond > cfg.max_condition:
             return None
