@@ -57,7 +57,7 @@ from numpy.typing import ArrayLike
 from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.io.atomic import write_text_atomic
-from stagedecouple.io.inputs import MIB, read_regular_file
+from stagedecouple.io.inputs import MIB, check_rows, lines_after_header, read_regular_file
 
 OUTPUTS = ("x_m", "theta_y")
 """Output names, in the order of the first axis of :attr:`FRF.response`."""
@@ -890,7 +890,22 @@ def _parse_metadata(where: str, line: int, key: str, value: str) -> float | int:
 
 
 FRF_FILE_LIMIT = 200 * MIB
-"""The largest FRF file :func:`read_frf` reads, bytes (200 MiB: millions of lines)."""
+"""The largest FRF file :func:`read_frf` reads, bytes (200 MiB: about a million lines, more
+than :data:`FRF_LINE_LIMIT` allows)."""
+FRF_LINE_LIMIT = 100_000
+"""The most frequencies (lines) of an FRF :func:`read_frf` reads, the most ``frf --points``
+writes. An identification's cost grows with lines × parameters (its Jacobian, each of its
+evaluations: about 6 kB and 0.1 ms a line; 10⁶ lines took 4.7 GB and a minute), and a
+fit of a dozen parameters needs hundreds of lines, not a million: decimate a finer FRF.
+Counted on the file's bytes (a ``.mat`` file: the shapes its variables declare) before it is
+parsed."""
+FRF_LINE_ADVICE = (f"identification's cost grows with lines × parameters, and a dozen "
+                   f"parameters need hundreds of lines: decimate it (keep every k-th line) to "
+                   f"at most {FRF_LINE_LIMIT}")
+FRF_MAT_COLUMNS = 17
+"""The most numbers a line of an FRF holds: its frequency, four entries (two parts each), four
+coherences, four standard deviations; the most elements of a ``.mat`` FRF is this many times
+:data:`FRF_LINE_LIMIT`."""
 
 
 def read_frf(path: str | os.PathLike[str]) -> FRF:
@@ -948,6 +963,7 @@ def read_frf(path: str | os.PathLike[str]) -> FRF:
         data = read_regular_file(path, FRF_FILE_LIMIT, "FRF file")
         if Path(where).suffix.lower() == ".mat" or data.startswith(b"MATLAB 5.0"):
             return _read_frf_mat(where, data)
+        check_rows(where, lines_after_header(data), FRF_LINE_LIMIT, "lines", FRF_LINE_ADVICE)
         text = data.decode("utf-8-sig")
     except FileNotFoundError:
         raise InputError(f"{where}: FRF file not found") from None
@@ -1122,18 +1138,27 @@ def _frf_from_columns(
 
 
 def _read_frf_mat(where: str, data: bytes) -> FRF:
-    from stagedecouple.experiment.logs import mat_scalar, mat_vector, read_mat_variables
+    from stagedecouple.experiment.logs import (
+        MAT_TOTAL_SLACK,
+        mat_contents,
+        mat_scalar,
+        mat_vector,
+        read_mat_variables,
+    )
 
-    variables = read_mat_variables(where, data)
     known = {FREQUENCY_COLUMN, *ENTRIES, *ENTRY_COLUMNS, *COHERENCE_COLUMNS, *STD_COLUMNS,
              *METADATA_KEYS, "warnings"}
-    for name in variables:
+    names = list(mat_contents(where, data))
+    for name in names:
         if name not in known and (name[:3] in ENTRIES or name.startswith("coh")):
             close = difflib.get_close_matches(name, sorted(known), n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise InputError(f"{where}: variable {name!r} is not understood{hint}")
-    complex_names = [g for g in ENTRIES if g in variables]
-    layout = _layout(where, [n for n in variables if n not in ENTRIES], complex_names)
+    complex_names = [g for g in ENTRIES if g in names]
+    layout = _layout(where, [n for n in names if n not in ENTRIES], complex_names)
+    variables = read_mat_variables(where, data, known, limit=FRF_LINE_LIMIT,
+                                   total=FRF_MAT_COLUMNS * FRF_LINE_LIMIT + MAT_TOTAL_SLACK,
+                                   what="elements (lines)", advice=FRF_LINE_ADVICE)
     metadata: dict[str, float | int] = {}
     for key in METADATA_KEYS:
         if key in variables:

@@ -48,7 +48,7 @@ import io
 import math
 import os
 import re
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -58,7 +58,7 @@ import numpy as np
 from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.io.atomic import write_atomic, write_text_atomic
-from stagedecouple.io.inputs import MIB, read_regular_file
+from stagedecouple.io.inputs import MIB, check_rows, lines_after_header, read_regular_file
 
 LOG_SIGNALS = ("r_fx", "r_tau", "f_x1", "f_x2", "tau_y", "x_m", "theta_y")
 """The signals of a record, in the order of the first axis of :attr:`ExperimentLog.records`."""
@@ -74,6 +74,12 @@ LOG_KEYS = ("sample_rate_hz", "period_samples", "L_fx", "loop_rate_hz", "delay_s
 """The ``# key = value`` lines of a log; the first two are required."""
 LOG_FILE_LIMIT = 1024 * MIB
 """The largest log file read, bytes (1 GiB: about five million rows)."""
+LOG_ROW_LIMIT = 5_000_000
+"""The most samples of a log (both experiments; CSV rows, or elements of a ``.mat`` variable):
+what a 1 GiB CSV holds, 500 s at 10 kHz. Checked before the file is parsed, so a compressed
+``.mat`` cannot hold more than its CSV could (:func:`read_mat_variables`)."""
+LOG_ROW_ADVICE = (f"a log holds at most {LOG_ROW_LIMIT} samples, both experiments together: "
+                  f"record fewer periods, or log every k-th sample")
 CLIP_SHARE = 0.01
 """A signal is clipped when more than this share of its samples sits at its largest (or
 smallest) value in runs of at least :data:`CLIP_RUN` samples."""
@@ -746,6 +752,7 @@ def load_log(path: str | os.PathLike[str], *, ignore_time: bool = False,
     if (Path(where).suffix.lower() == ".mat" or data.startswith(_MAT_MAGIC)
             or data.startswith(_MAT73_MAGIC)):
         return _read_mat_log(where, data, ignore_time, trim)
+    check_rows(where, lines_after_header(data), LOG_ROW_LIMIT, "lines", LOG_ROW_ADVICE)
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as err:
@@ -910,9 +917,11 @@ def _find_bad_cell(where: str, names: Sequence[str], body: Sequence[tuple[int, s
 
 def _read_mat_log(where: str, data: bytes, ignore_time: bool = False,
                   trim: bool = False) -> LogReading:
-    variables = read_mat_variables(where, data)
     required = _required_columns(ignore_time)
-    _missing_columns(where, list(variables), required)
+    _missing_columns(where, list(mat_contents(where, data)), required)
+    variables = read_mat_variables(where, data, (*required, *LOG_KEYS), limit=LOG_ROW_LIMIT,
+                                   total=len(required) * LOG_ROW_LIMIT + MAT_TOTAL_SLACK,
+                                   what="samples", advice=LOG_ROW_ADVICE)
     metadata: dict[str, float] = {}
     for key in LOG_KEYS:
         if key in variables:
@@ -963,8 +972,11 @@ def _mat73_value(item: Any) -> Any:
     return value.T  # MATLAB writes column-major: an n x 1 vector is stored 1 x n
 
 
-def _read_mat73(where: str, data: bytes) -> dict[str, Any]:
-    """The variables of a MATLAB 7.3 file (HDF5) through h5py; structs and cells are left out."""
+def _read_mat73(where: str, data: bytes, names: Collection[str] | None = None,
+                check: Callable[[Mapping[str, MatVariable]], None] | None = None
+                ) -> dict[str, Any]:
+    """The variables ``names`` (all by default) of a MATLAB 7.3 file (HDF5) through h5py;
+    structs and cells are left out. ``check`` sees their shapes before any is read."""
     try:
         import h5py
     except ImportError:
@@ -972,19 +984,64 @@ def _read_mat73(where: str, data: bytes) -> dict[str, Any]:
                          f"({MAT73_INSTALL}), or save with save(..., '-v7')") from None
     try:
         with h5py.File(io.BytesIO(data), "r") as file:
-            return {name: _mat73_value(item) for name, item in file.items()
-                    if isinstance(item, h5py.Dataset) and not name.startswith("#")}
+            items = {name: item for name, item in file.items()
+                     if isinstance(item, h5py.Dataset) and not name.startswith("#")}
+            if check is not None:
+                check({name: _mat73_variable(item) for name, item in items.items()})
+            return {name: _mat73_value(item) for name, item in items.items()
+                    if names is None or name in names}
+    except InputError:
+        raise
     except Exception as err:  # h5py raises many kinds on a corrupt file
         raise InputError(f"{where}: cannot read MATLAB 7.3 file "
                          f"({' '.join(str(err).split()) or type(err).__name__})") from None
 
 
-def read_mat_variables(where: str, data: bytes) -> dict[str, Any]:
-    """The variables of a MATLAB file's bytes: format 4 or 5, or 7.3 (HDF5) with h5py.
+def _mat73_variable(item: Any) -> MatVariable:
+    """A 7.3 dataset's shape (MATLAB's: the stored one reversed) and class, from its header."""
+    kind = item.attrs.get("MATLAB_class", b"")
+    kind = kind.decode() if isinstance(kind, bytes) else str(kind)
+    if int(np.asarray(item.attrs.get("MATLAB_empty", 0)).ravel()[0]):
+        return MatVariable((0, 0), kind)
+    return MatVariable(tuple(int(d) for d in reversed(item.shape)), kind)
 
-    A 7.3 file is read through h5py (``pip install 'stagedecouple[mat73]'``), each
-    variable transposed back to MATLAB's shape; without h5py it is refused in one line
-    saying how to install it.
+
+@dataclass(frozen=True)
+class MatVariable:
+    """What a MATLAB file declares of one variable, before it is read.
+
+    Parameters
+    ----------
+    shape : tuple of int
+        Its shape, MATLAB's (an n-vector is ``(n, 1)`` or ``(1, n)``).
+    kind : str
+        Its class: ``"double"``, ``"single"``, ``"int32"``, ``"cell"``, ``"char"``, ...
+
+    Examples
+    --------
+    >>> MatVariable((3, 1), "double").elements
+    3
+    """
+
+    shape: tuple[int, ...]
+    kind: str
+
+    @property
+    def elements(self) -> int:
+        """The elements it declares: the product of its shape."""
+        return math.prod(self.shape)
+
+
+MAT_TOTAL_SLACK = 1024
+"""Elements beyond a reader's total allowed for its scalars (a rate, a height)."""
+_INFLATE_STEP = 1 << 20
+
+
+def mat_contents(where: str, data: bytes) -> dict[str, MatVariable]:
+    """The variables a MATLAB file's bytes declare, with their shapes, none of them read.
+
+    Format 4 and 5 through :func:`scipy.io.whosmat` (a compressed variable's header
+    only is inflated), 7.3 (HDF5) through h5py.
 
     Parameters
     ----------
@@ -995,23 +1052,183 @@ def read_mat_variables(where: str, data: bytes) -> dict[str, Any]:
 
     Examples
     --------
+    >>> import io
+    >>> from scipy.io import savemat
+    >>> buffer = io.BytesIO()
+    >>> savemat(buffer, {"x_m": np.zeros(10**6)}, do_compression=True, oned_as="column")
+    >>> len(buffer.getvalue()) < 10_000, mat_contents("log.mat", buffer.getvalue())
+    (True, {'x_m': MatVariable(shape=(1000000, 1), kind='double')})
+    """
+    return {name: v for name, v in _listed(where, data) if not name.startswith("__")}
+
+
+class _ShortReads(io.BytesIO):
+    """The bytes of a file, read at most :data:`_HEADER_READ` bytes at a time.
+
+    :func:`scipy.io.whosmat` inflates a compressed variable a block of its compressed
+    bytes at a time (256 kB, up to 1032 times that inflated: 280 MB of a bomb's zeros,
+    measured) to read its header; reads this short keep that burst near 8 MB.
+    """
+
+    def read(self, size: int | None = -1, /) -> bytes:
+        short = _HEADER_READ if size is None or size < 0 else min(size, _HEADER_READ)
+        return super().read(short)
+
+
+_HEADER_READ = 8192
+
+
+def _listed(where: str, data: bytes) -> list[tuple[str, MatVariable]]:
+    """Every variable a MATLAB file declares, in file order (scipy's ``__`` ones included)."""
+    if _is_hdf5(data[:1 << 16]):
+        found: dict[str, MatVariable] = {}
+        _read_mat73(where, data, (), found.update)
+        return list(found.items())
+    from scipy.io import whosmat
+
+    try:
+        listed = whosmat(_ShortReads(data))
+    except NotImplementedError:  # a 7.3 file whose HDF5 signature sits past a user block
+        found = {}
+        _read_mat73(where, data, (), found.update)
+        return list(found.items())
+    except Exception as err:  # scipy raises many kinds on a corrupt file
+        raise InputError(f"{where}: cannot read MATLAB file "
+                         f"({' '.join(str(err).split()) or type(err).__name__})") from None
+    return [(name, MatVariable(tuple(int(d) for d in shape), kind))
+            for name, shape, kind in listed]
+
+
+def _mat5_inflated(data: bytes, cap: int) -> list[int]:
+    """The bytes each top-level element of a MATLAB 5 file holds, in file order, inflating a
+    compressed one up to ``cap`` bytes only (then ``cap + 1``): what loading it could take.
+
+    A compressed variable's header may declare any shape, and its data element any length;
+    loadmat allocates what its data inflates to. Inflated in steps, nothing kept.
+    """
+    import struct
+    import zlib
+
+    if len(data) < 128 or data[126:128] not in (b"IM", b"MI"):
+        return []
+    order = "<" if data[126:128] == b"IM" else ">"
+    view = memoryview(data)
+    sizes: list[int] = []
+    pos = 128
+    while pos + 8 <= len(data):
+        mdtype, nbytes = struct.unpack(order + "II", view[pos:pos + 8])
+        body = view[pos + 8:pos + 8 + nbytes]
+        pos += 8 + nbytes
+        if mdtype != 15:  # miMATRIX: as long as its bytes in the file
+            sizes.append(len(body))
+            continue
+        inflate = zlib.decompressobj()
+        inflated, pending = 0, bytes(body[:_INFLATE_STEP])
+        offset = len(pending)
+        try:
+            while inflated <= cap and not inflate.eof:
+                inflated += len(inflate.decompress(pending, _INFLATE_STEP))
+                pending = inflate.unconsumed_tail
+                if not pending:
+                    if offset >= len(body):
+                        inflated += len(inflate.flush())
+                        break
+                    pending = bytes(body[offset:offset + _INFLATE_STEP])
+                    offset += len(pending)
+        except zlib.error:  # a corrupt stream: loadmat says what is wrong with it
+            pass
+        sizes.append(min(inflated, cap + 1))
+    return sizes
+
+
+def read_mat_variables(where: str, data: bytes, names: Collection[str] | None = None, *,
+                       limit: int | None = None, total: int | None = None,
+                       what: str = "elements", advice: str = "") -> dict[str, Any]:
+    """The variables of a MATLAB file's bytes: format 4 or 5, or 7.3 (HDF5) with h5py.
+
+    A 7.3 file is read through h5py (``pip install 'stagedecouple[mat73]'``), each
+    variable transposed back to MATLAB's shape; without h5py it is refused in one line
+    saying how to install it. With a ``limit``, memory is bounded by what the file
+    declares, checked before anything is loaded: the shapes the variables ``names``
+    declare (:func:`mat_contents`), at most ``limit`` elements each and ``total``
+    together (:func:`~stagedecouple.io.inputs.check_elements`), and for a compressed
+    (format 5) file what their data inflate to, at most 16 bytes (a complex double) an
+    element allowed, inflated in steps and thrown away: a few MB that inflate to GB are
+    refused in one line instead of filling the memory.
+
+    Parameters
+    ----------
+    where : str
+        The file name, for messages.
+    data : bytes
+        Its contents.
+    names : collection of str, optional
+        The variables to read; all by default. Others are not loaded (nor checked).
+    limit : int, optional
+        The most elements of one variable read; no limit by default.
+    total : int, optional
+        The most elements of all of them together (default ``limit`` times their number).
+    what : str
+        What an element is, plural, for the message (``"samples"``).
+    advice : str
+        Why the limit, or what to do, for the message.
+
+    Examples
+    --------
     >>> read_mat_variables("x.mat", b"not a mat file")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
     stagedecouple.errors.InputError: x.mat: cannot read MATLAB file (...)
     """
+    from stagedecouple.io.inputs import check_elements
+
+    def check(contents: Mapping[str, MatVariable]) -> None:
+        if limit is None:
+            return
+        sizes = {name: v.elements for name, v in contents.items()
+                 if names is None or name in names}
+        most = total if total is not None else limit * max(len(sizes), 1)
+        check_elements(where, sizes, limit, most, what, advice)
+
     if _is_hdf5(data[:1 << 16]):
-        return _read_mat73(where, data)
+        return _read_mat73(where, data, names, check)
     from scipy.io import loadmat
 
+    listed = _listed(where, data)
+    contents = {name: v for name, v in listed if not name.startswith("__")}
+    check(contents)
+    chosen = list(contents) if names is None else [n for n in contents if n in names]
+    if limit is not None:
+        _check_inflated(where, data, [name for name, _ in listed], chosen, limit, total, what,
+                        advice)
+    if not chosen:
+        return {}
     try:
-        variables = loadmat(io.BytesIO(data))
+        variables = loadmat(io.BytesIO(data), variable_names=chosen)
     except NotImplementedError:
-        return _read_mat73(where, data)
+        return _read_mat73(where, data, names, check)
     except Exception as err:  # scipy raises many kinds on a corrupt file
         raise InputError(f"{where}: cannot read MATLAB file "
                          f"({' '.join(str(err).split()) or type(err).__name__})") from None
     return {k: v for k, v in variables.items() if not k.startswith("__")}
+
+
+def _check_inflated(where: str, data: bytes, listed: Sequence[str], chosen: Sequence[str],
+                    limit: int, total: int | None, what: str, advice: str) -> None:
+    """Refuse chosen variables of a format 5 file whose data inflate beyond the limits."""
+    each = 16 * limit + 4096  # a complex double an element, and the variable's header
+    inflated = _mat5_inflated(data, each)
+    if len(inflated) != len(listed):  # a layout whosmat read and this does not: loadmat judges
+        return
+    sizes = dict(zip(listed, inflated, strict=True))
+    for name in chosen:
+        if sizes[name] > each:
+            raise InputError(f"{where}: variable {name} inflates to more than {each} bytes, "
+                             f"more than {limit} {what} can take ({advice})")
+    most = 16 * (total if total is not None else limit * len(chosen)) + 4096 * len(chosen)
+    if sum(sizes[name] for name in chosen) > most:
+        raise InputError(f"{where}: its variables inflate to more than {most} bytes together, "
+                         f"more than the {what} accepted can take ({advice})")
 
 
 def mat_vector(where: str, name: str, value: Any, real: bool = True) -> Any:

@@ -5,12 +5,19 @@ a folder cannot be parsed: :func:`check_input_file` refuses anything but a
 regular file from :func:`os.stat` alone, before the file is opened, and
 :func:`read_regular_file` also opens it without blocking and checks again on
 the open file, so a file swapped for a FIFO in between cannot hang the reader.
+
+A file's size bounds the memory of reading it only where a byte is a bounded
+amount of work: a CSV's cost is its rows, counted on the bytes before they are
+parsed (:func:`lines_after_header`, :func:`check_rows`), and a compressed MATLAB
+file's is what its variables declare (``experiment.logs.read_mat_variables``
+checks their shapes, and :func:`check_elements` their sizes, before loading one).
 """
 
 from __future__ import annotations
 
 import os
 import stat
+from collections.abc import Mapping
 
 from stagedecouple.errors import InputError
 
@@ -114,3 +121,110 @@ def read_regular_file(
     if len(data) > limit:
         raise InputError(f"{label}: too large for a {what} (at most {_limit_text(limit)})")
     return data
+
+
+def lines_after_header(data: bytes) -> int:
+    """The lines after the header of a CSV file's bytes, counted without parsing or copying.
+
+    The header is the first line that is neither blank nor a ``#`` comment; every
+    line after it counts (blank ones too: an upper bound of the rows). ``\\n``,
+    ``\\r\\n`` and ``\\r`` line ends are understood.
+
+    Parameters
+    ----------
+    data : bytes
+        The file's contents.
+
+    Returns
+    -------
+    int
+        The lines after the header; 0 without a header.
+
+    Examples
+    --------
+    >>> lines_after_header(b"# rate = 1\\n\\nf,g\\n1,2\\n3,4\\n")
+    2
+    >>> lines_after_header(b"f,g\\r1,2\\r3,4"), lines_after_header(b"# only a comment\\n")
+    (2, 0)
+    """
+    end_of_line = b"\n" if b"\n" in data else b"\r"
+    pos, size = 0, len(data)
+    while pos < size:
+        end = data.find(end_of_line, pos)
+        end = size if end < 0 else end
+        line = data[pos:end].strip().removeprefix(b"\xef\xbb\xbf")  # a UTF-8 byte-order mark
+        pos = end + 1
+        if line and not line.startswith(b"#"):
+            break
+    else:
+        return 0
+    if pos >= size:
+        return 0
+    return data.count(end_of_line, pos) + (0 if data.endswith(end_of_line) else 1)
+
+
+def check_rows(label: str, rows: int, limit: int, what: str, advice: str) -> None:
+    """Refuse ``rows`` lines of a file above ``limit``, in one line saying what to do.
+
+    Parameters
+    ----------
+    label : str
+        What the message starts with (the file, or ``option file``).
+    rows : int
+        The lines the file has (:func:`lines_after_header`).
+    limit : int
+        The most accepted.
+    what : str
+        What a line is, plural (``"lines of frequencies"``), for the message.
+    advice : str
+        Why the limit and what to do instead, for the message.
+
+    Examples
+    --------
+    >>> try:
+    ...     check_rows("frf.csv", 200_000, 100_000, "lines of frequencies", "decimate it")
+    ... except InputError as err:
+    ...     print(err)
+    frf.csv: 200000 lines of frequencies after the header, more than the 100000 accepted; decimate it
+    """  # noqa: E501
+    if rows > limit:
+        raise InputError(f"{label}: {rows} {what} after the header, more than the {limit} "
+                         f"accepted; {advice}")
+
+
+def check_elements(label: str, sizes: Mapping[str, int], limit: int, total: int,
+                   what: str, advice: str) -> None:
+    """Refuse variables declaring more than ``limit`` elements each, or ``total`` together.
+
+    Called with the sizes a file declares (a MATLAB file's shapes), before any is read.
+
+    Parameters
+    ----------
+    label : str
+        What the message starts with (the file).
+    sizes : mapping of str to int
+        The elements of each variable to be read, by name.
+    limit : int
+        The most elements of one variable.
+    total : int
+        The most elements of all of them together.
+    what : str
+        What an element is, plural (``"samples"``), for the message.
+    advice : str
+        Why the limit, or what to do, for the message.
+
+    Examples
+    --------
+    >>> try:
+    ...     check_elements("log.mat", {"x_m": 10**9}, 5 * 10**6, 10**8, "samples", "a log's most")
+    ... except InputError as err:
+    ...     print(err)
+    log.mat: variable x_m declares 1000000000 samples, more than the 5000000 accepted (a log's most)
+    """
+    for name, size in sizes.items():
+        if size > limit:
+            raise InputError(f"{label}: variable {name} declares {size} {what}, more than the "
+                             f"{limit} accepted ({advice})")
+    if sum(sizes.values()) > total:
+        raise InputError(f"{label}: its variables declare {sum(sizes.values())} {what} together, "
+                         f"more than the {total} accepted ({advice})")
