@@ -73,20 +73,80 @@ def _expand_list_option(argv: Sequence[str], option: str, words: bool = False) -
     return out
 
 
+CLOSED_PIPE_EXIT = 141
+"""The exit code when the reader of stdout went away (``stagedecouple frf | head -1``): 128 +
+SIGPIPE, what a shell reports of ``seq`` or ``cat`` in the same place, so ``set -o pipefail``
+still sees that the output was cut short; nothing is printed."""
+
+
+class _ClosedPipe(Exception):
+    """A write to stdout failed with EPIPE; not an OSError, so click lets it through."""
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """Run the command line; bad input ends in one line on stderr and exit code 2.
 
     Ctrl-C (or SIGTERM) at any moment ends in the one line ``interrupted`` and exit code
     130 (typer turns a KeyboardInterrupt inside a command into exit code 130 silently).
+    A reader of stdout that closes it (``| head``) ends the run quietly: no message, no
+    traceback, exit code :data:`CLOSED_PIPE_EXIT` (click's own answer is exit 1).
     """
     terminate = _on_sigterm_interrupt()
     try:
         _main(argv)
+        sys.stdout.flush()
     except KeyboardInterrupt:
         _fail("interrupted", 130)
+    except (_ClosedPipe, BrokenPipeError):
+        _quiet_closed_pipe()
     finally:
         if terminate is not None:
             signal.signal(signal.SIGTERM, terminate)
+
+
+def _quiet_closed_pipe() -> None:
+    """Point stdout at the null device (Python's last flush of what is left in its buffer
+    would fail again and print "Exception ignored") and exit with :data:`CLOSED_PIPE_EXIT`."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):  # a stdout without a file descriptor (captured)
+        pass
+    raise SystemExit(CLOSED_PIPE_EXIT)
+
+
+def _guard_stdout(command: Any) -> None:
+    """Let a closed stdout reach :func:`main` as :class:`_ClosedPipe`: click turns an EPIPE
+    inside a command into exit 1 with nothing said. Another broken pipe (a socket to a
+    cluster) stays what it was."""
+    invoke = command.invoke
+
+    def guarded(ctx: Any) -> Any:
+        try:
+            return invoke(ctx)
+        except BrokenPipeError as err:
+            if not _stdout_closed():
+                raise
+            raise _ClosedPipe from err
+
+    command.invoke = guarded
+
+
+def _stdout_closed() -> bool:
+    """Whether stdout is a pipe (or socket) whose reader went away: poll says so (a flush
+    does not: the failed write dropped its buffer). Without poll (Windows), assumed."""
+    try:
+        fd = sys.stdout.fileno()
+    except (OSError, ValueError):  # a stdout without a file descriptor (captured)
+        return False
+    import select
+
+    if not hasattr(select, "poll"):
+        return True
+    poller = select.poll()
+    poller.register(fd, select.POLLOUT)
+    return any(events & (select.POLLERR | select.POLLHUP) for _, events in poller.poll(0))
 
 
 def _raise_interrupt(signum: int, frame: object) -> None:
@@ -106,6 +166,7 @@ def _main(argv: Sequence[str] | None) -> None:
     args = list(sys.argv[1:] if argv is None else argv) or ["--help"]
     command = typer.main.get_command(_app_for(args))
     _defer_coercion(command)
+    _guard_stdout(command)
     try:
         _refuse_underscored_numbers(args)
         expanded = _expand_list_option(_expand_list_option(args, "--freq"), "--metric", words=True)
@@ -123,9 +184,9 @@ def _main(argv: Sequence[str] | None) -> None:
         _fail("interrupted", 130)
     except TyperException as err:  # click's usage errors: unknown option, bad or missing value
         _fail(" ".join(err.format_message().split()), 2)
-    except OSError as err:  # a folder or file that cannot be made or read
-        where = f"{err.filename}: " if err.filename else ""
-        _fail(f"{where}{err.strerror or err}", 2)
+    except OSError as err:  # a folder or file that cannot be made, read or written
+        where = err.filename or _file_written(err)
+        _fail(f"{where}: {err.strerror or err}" if where else f"{err.strerror or err}", 2)
     except ValueError as err:  # numpy's LinAlgError: only values given make a design singular
         if not _is_linalg_error(err):
             raise
@@ -134,6 +195,27 @@ def _main(argv: Sequence[str] | None) -> None:
         _fail("interrupted", 130)
     if isinstance(code, int) and code != 0:
         raise SystemExit(code)
+
+
+def _file_written(err: OSError) -> str | None:
+    """The file being written when ``err`` (which names none: a full disk, ENOSPC) struck.
+
+    A write's error carries no file name; the innermost frame of the writer says which:
+    ``stdout`` for click's echo, the ``path`` of :mod:`stagedecouple.io.atomic`'s writers
+    (every file the tool writes goes through them).
+    """
+    frames = []
+    tb = err.__traceback__
+    while tb is not None:
+        frames.append(tb.tb_frame)
+        tb = tb.tb_next
+    for frame in reversed(frames):
+        module = frame.f_globals.get("__name__")
+        if module in ("click.utils", "typer._click.utils") and frame.f_code.co_name == "echo":
+            return "stdout"
+        if module == "stagedecouple.io.atomic" and "path" in frame.f_locals:
+            return str(os.fspath(frame.f_locals["path"]))
+    return None
 
 
 def _app_for(args: Sequence[str]) -> typer.Typer:

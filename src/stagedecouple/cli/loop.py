@@ -145,10 +145,16 @@ def step(
 
 
 def _margins_text(m: dict[str, Any]) -> str:
-    """One line of margins: phase margin at the gain crossover, gain margin, modulus margin."""
-    gm = m["gain_margin_db"]
-    return (f"PM {_text(m['phase_margin_deg'])}° at {_text(m['gain_crossover_hz'])} Hz, "
-            f"GM {'inf' if gm is None else _text(gm)} dB, MM {_text(m['modulus_margin'])}")
+    """One line of margins: phase margin at the gain crossover, gain margin, modulus margin.
+
+    A margin without its crossover is infinite and says why: ``GM ∞ (no phase crossover)``
+    (``L`` never reaches the negative real axis), ``PM ∞ (no gain crossover)``.
+    """
+    pm = ("PM ∞ (no gain crossover)" if m["gain_crossover_hz"] is None else
+          f"PM {_text(m['phase_margin_deg'])}° at {_text(m['gain_crossover_hz'])} Hz")
+    gm = ("GM ∞ (no phase crossover)" if m["phase_crossover_hz"] is None else
+          f"GM {_text(m['gain_margin_db'])} dB at {_text(m['phase_crossover_hz'])} Hz")
+    return f"{pm}, {gm}, MM {_text(m['modulus_margin'])}"
 
 
 @app.command(short_help="The scan test: a jerk-limited scan with feedforward; MA and MSD.")

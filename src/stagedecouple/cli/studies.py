@@ -95,7 +95,9 @@ def sweep(
                                       callback=_checked("--jobs", _job_count))] = 1,
     scheduler: Annotated[
         str | None,
-        typer.Option("--scheduler", metavar="ADDRESS", help="dask.distributed scheduler."),
+        typer.Option("--scheduler", metavar="ADDRESS",
+                     help="dask.distributed scheduler; its results are unpickled: trusted "
+                          "clusters only."),
     ] = None,
     resume: Annotated[bool, typer.Option("--resume", help="Continue an interrupted sweep.")
                       ] = False,

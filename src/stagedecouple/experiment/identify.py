@@ -297,7 +297,7 @@ def _coherence_variance(frf: FRF) -> FloatArray:
     if frf.coherence is None:
         return np.ones(frf.response.shape)
     coh = np.asarray(frf.coherence, dtype=float)
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", over="ignore"):  # γ² = 5e-324: ν = inf, a zero weight
         nsr = np.where(coh > 0.0, (1.0 - coh) / np.where(coh > 0.0, coh, 1.0), np.inf)
     return np.asarray(nsr + COHERENCE_FLOOR**2, dtype=float)
 

@@ -117,7 +117,11 @@ def read_regular_file(
     with open(fd, "rb") as handle:
         info = os.fstat(fd)
         _check_mode(label, info.st_mode, info.st_size, limit, what)
-        data = handle.read(limit + 1)
+        # read(limit + 1) would reserve the limit (1 GiB for a log) whatever the file's size
+        want = min(limit, info.st_size) + 1
+        data = handle.read(want)
+        if len(data) == want <= limit:  # it grew since fstat: read on, up to the limit
+            data += handle.read(limit + 1 - want)
     if len(data) > limit:
         raise InputError(f"{label}: too large for a {what} (at most {_limit_text(limit)})")
     return data
