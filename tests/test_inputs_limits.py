@@ -222,3 +222,23 @@ def test_a_csv_log_of_too_many_rows_is_refused_before_parsing(tmp_path: Path) ->
     path.write_bytes(header.encode() + b"x\n" * (LOG_ROW_LIMIT + 1))  # not even numbers
     with pytest.raises(InputError, match=f"{LOG_ROW_LIMIT + 1} lines after the header"):
         read_log(path)
+
+
+def test_a_mat73_bomb_is_refused_from_its_dataset_shapes(
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """HDF5 stores a dataset of zeros as its declared shape and no chunks: a few kB."""
+    h5py = pytest.importorskip("h5py")
+    path = tmp_path / "log.mat"
+    with h5py.File(path, "w", userblock_size=512) as file:
+        for name in LOG_COLUMNS:
+            shape = (1, BOMB) if name == "x_m" else (1, 4)  # stored transposed: n x 1
+            data = file.create_dataset(name, shape=shape, dtype="f8", chunks=(1, 4),
+                                       compression="gzip", fillvalue=0.0)
+            data.attrs["MATLAB_class"] = np.bytes_("double")
+    with path.open("r+b") as handle:
+        handle.write(b"MATLAB 7.3 MAT-file".ljust(116) + b"\0" * 8 + b"\x00\x02IM")
+    assert path.stat().st_size < 100_000
+    assert mat_contents("log.mat", path.read_bytes())["x_m"].shape == (BOMB, 1)
+    message, peak = _refusal_traced(monkeypatch, read_log, path)
+    assert "x_m" in message and f"{BOMB} samples" in message
+    assert peak < TRACED_MB, peak
