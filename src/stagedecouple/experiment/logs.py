@@ -77,7 +77,8 @@ LOG_FILE_LIMIT = 1024 * MIB
 LOG_ROW_LIMIT = 5_000_000
 """The most samples of a log (both experiments; CSV rows, or elements of a ``.mat`` variable):
 what a 1 GiB CSV holds, 500 s at 10 kHz. Checked before the file is parsed, so a compressed
-``.mat`` cannot hold more than its CSV could (:func:`read_mat_variables`)."""
+``.mat`` cannot hold more than its CSV could (:func:`read_mat_variables`). Measured for a
+million samples: ``estimate`` peaks at 0.52 GB from a CSV (140 MB), 0.40 GB from a ``.mat``."""
 LOG_ROW_ADVICE = (f"a log holds at most {LOG_ROW_LIMIT} samples, both experiments together: "
                   f"record fewer periods, or log every k-th sample")
 CLIP_SHARE = 0.01
@@ -536,6 +537,7 @@ class LogReading:
     trimmed: tuple[int, int] = (0, 0)
 
 
+_COMMENT_LINE = re.compile(r"^[ \t]*#", re.MULTILINE)
 _IGNORE_TIME_HINT = "estimate --ignore-time reads the log without this check"
 
 
@@ -844,20 +846,20 @@ def _read_csv_log(where: str, text: str, ignore_time: bool = False,
     required = _required_columns(ignore_time)
     _missing_columns(f"{where}:{header_at}", names, required)
     wanted = [names.index(name) for name in required]
-    body = text[header_end + 1:]
-    lines = body.split("\n")
+    start = header_end + 1  # the body, by offsets into text (a copy of it is as large)
+    lines = text[start:].split("\n")
     if lines and lines[-1] == "":
         lines.pop()
-    comment = re.search(r"^[ \t]*#", body, re.MULTILINE) if "#" in body else None
+    comment = _COMMENT_LINE.search(text, start) if text.find("#", start) >= 0 else None
     if comment:
-        number = header_at + 1 + body.count("\n", 0, comment.start())
+        number = header_at + 1 + text.count("\n", start, comment.start())
         raise InputError(f"{where}:{number}: comment lines must come before the header "
                          f"(line {header_at})")
     cells = len(names) - 1  # commas a row
     values: FloatArray | None = None
     # the fast path (one numpy parse of the required columns): every line a row of as many
     # cells as the header; blank lines are left out below, and a bad row found line by line
-    if body.count(",") == len(lines) * cells:
+    if text.count(",", start) == len(lines) * cells:
         try:
             values = np.loadtxt(lines, delimiter=",", usecols=wanted, comments=None, ndmin=2,
                                 dtype=float)
@@ -882,6 +884,7 @@ def _read_csv_log(where: str, text: str, ignore_time: bool = False,
             _find_bad_cell(where, names, rows_, wanted)
             # a cell float() reads and numpy does not ("1_0")
             raise InputError(f"{where}: cannot read the data rows ({err})") from None
+    del lines  # parsed: a million lines are 180 MB of str
     bad = ~np.isfinite(values)
     if np.any(bad):
         k, c = (int(v) for v in np.argwhere(bad)[0])
