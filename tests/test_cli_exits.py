@@ -55,7 +55,9 @@ def test_head_in_a_shell_pipeline_sees_a_quiet_writer(tmp_path: Path) -> None:
 
 @needs_dev_full
 def test_a_full_disk_names_the_file(capsys: pytest.CaptureFixture[str]) -> None:
-    code, out, err = run(capsys, "frf", "--lfx", "0", "--points", "10", "--out", "/dev/full")
+    # --force: a device is written into only when asked (the io branch of issue 25)
+    code, out, err = run(capsys, "frf", "--lfx", "0", "--points", "10", "--out", "/dev/full",
+                         "--force")
     assert_one_line_error(code, out, err, "/dev/full: No space left on device")
 
 
