@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 from typing import Annotated, Any
 
 import typer
@@ -19,6 +20,11 @@ def _port(option: str, value: Any) -> int:
 @app.command(short_help="A local web app: change a design, see g_ij, the step and forces live.")
 def explore(
     stage: StageOption = None,
+    stage_dir: Annotated[
+        Path | None, typer.Option("--stage-dir", metavar="DIR",
+                                  help="The only folder the page's stage-file box reads from "
+                                       "(and --stage must be in); default the working folder.")
+    ] = None,
     port: Annotated[
         int, typer.Option("--port", metavar="N",
                           help="TCP port on 127.0.0.1 (0: any free port).",
@@ -32,7 +38,10 @@ def explore(
     filter order, form), the payload (mass, height), the pole frequency and the stage file;
     live g11…g22 Bode plots, the step test of Fig. 9/10 with its peak θ_y error, and the
     motor forces, all computed by the package (as ``stagedecouple step`` computes them).
-    The stage file's [drive] and [loop] set the starting values. Ctrl-C stops it.
+    The stage file's [drive] and [loop] set the starting values. The page reads stage
+    files from --stage-dir only (no link out of it, nothing else on the machine). The
+    address printed carries a token made at start: a request without it is refused, so
+    another user of this machine cannot connect; at most 8 tabs at once. Ctrl-C stops it.
 
     Needs the optional extra: pip install 'stagedecouple[explore]'.
 
@@ -41,7 +50,11 @@ def explore(
     \b
       stagedecouple explore --stage tuned.toml --port 5006 --open
     """
+    from stagedecouple.explore.stagefiles import stage_folder, stage_name_in
+
+    folder = stage_folder(Path.cwd() if stage_dir is None else stage_dir)
     _design(stage)  # a bad stage file is one line now, not an error page later
+    name = "" if stage is None else stage_name_in(folder, stage)
     try:
         from stagedecouple.explore.server import serve
     except ImportError as err:
@@ -54,7 +67,7 @@ def explore(
         sys.stderr.flush()
 
     try:
-        serve("" if stage is None else str(stage), port, open_browser=open_browser, ready=ready)
+        serve(name, port, stage_dir=folder, open_browser=open_browser, ready=ready)
     except OSError as err:
         if err.filename is None and err.errno is not None:
             raise InputError(f"--port {port}: {err.strerror}") from None

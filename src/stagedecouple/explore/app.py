@@ -20,7 +20,10 @@ the status and kept in ``window.__sdRoundTrips`` (ms).
 from __future__ import annotations
 
 import html
+import logging
+import math
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -47,10 +50,10 @@ from stagedecouple.explore.compute import (
     explore,
     shown,
 )
-from stagedecouple.io.inputs import check_input_file
-from stagedecouple.loop.design_file import Design, LoopSettings, load_design
+from stagedecouple.explore.stagefiles import MAX_NAME, load_stage_in, stage_folder
+from stagedecouple.loop.design_file import Design, LoopSettings
 from stagedecouple.loop.frequency import UNITS
-from stagedecouple.model.parameters import STAGE_FILE_LIMIT, StageParameters
+from stagedecouple.model.parameters import StageParameters
 
 __all__ = ["Explorer", "load_stage_file", "make_document"]
 
@@ -62,6 +65,10 @@ FORMS = ("d", "c")
 TOOLS = "pan,wheel_zoom,box_zoom,reset,save"
 GREY = ("#9a9a9a", "#5f5f5f")  # CoR, CoG reference lines
 REFERENCE_LABELS = {"cor": "CoR", "cog": "CoG"}
+MAX_TEXT = 64
+"""The longest text a height box takes, characters."""
+
+_log = logging.getLogger("stagedecouple.explore")
 
 
 PAGE = Template("""{% extends base %}
@@ -105,24 +112,26 @@ requestAnimationFrame(() => {  // after this frame's plots are painted
 to the next painted frame is shown under the status and kept in ``window.__sdRoundTrips``."""
 
 
-def load_stage_file(text: str) -> Design:
-    """The design file a path names (empty: Table I), read as ``--stage`` reads it.
+def load_stage_file(text: str, stage_dir: str | Path | None = None) -> Design:
+    """The design file the stage-file box names (empty: Table I), inside the stage folder only.
 
     Parameters
     ----------
     text : str
-        A path to a TOML stage file on this machine, or empty for Table I.
+        What the box holds: a name relative to ``stage_dir`` (or an absolute path inside
+        it), or empty for Table I.
+    stage_dir : str or pathlib.Path, optional
+        The folder stage files are read from; the working folder by default. A name
+        outside it, missing or a link out of it gives one message that says nothing of
+        that file (:func:`~stagedecouple.explore.stagefiles.load_stage_in`).
 
     Examples
     --------
     >>> load_stage_file("").stage == StageParameters()
     True
     """
-    path = text.strip()
-    if not path:
-        return Design(StageParameters())
-    check_input_file(Path(path).expanduser(), STAGE_FILE_LIMIT, "stage file", "stage file")
-    return load_design(Path(path).expanduser())
+    folder = stage_folder(Path.cwd() if stage_dir is None else stage_dir, "stage folder")
+    return load_stage_in(folder, text.strip())
 
 
 DISPLAY_SAMPLES = 2001
@@ -156,23 +165,36 @@ def _time_window(e: Exploration) -> float:
 class Explorer:
     """The controls, plots and readouts of one session, and the update between them.
 
+    A value that no control of that kind can hold (an option index out of range, a
+    non-finite or out-of-range number, a drive not offered, too long a text) is refused
+    where it enters: the control goes back to its last value and the status line says
+    so. Any other failure of a change is shown there too; the session goes on.
+
     Parameters
     ----------
     stage_path : str
-        The stage file to start from (its ``[drive]`` and ``[loop]`` too); empty: Table I.
+        The stage file to start from (its ``[drive]`` and ``[loop]`` too), a name in
+        ``stage_dir``; empty: Table I.
+    stage_dir : str or pathlib.Path, optional
+        The only folder the stage-file box reads from; the working folder by default.
 
     Examples
     --------
     >>> e = Explorer()
     >>> e.widget("drive").value, e.widget("peak_theta").text
     ('hybrid', 'peak |θ_y error| <b>15.07</b> µrad')
+    >>> e.widget("form").active = 7  # no such choice: refused, the session goes on
+    >>> e.widget("form").active, "form" in e.widget("status").text
+    (0, True)
     """
 
-    def __init__(self, stage_path: str = "") -> None:
+    def __init__(self, stage_path: str = "", stage_dir: str | Path | None = None) -> None:
         self._quiet = False
         self.updates = 0
+        self.stage_dir = stage_folder(Path.cwd() if stage_dir is None else stage_dir,
+                                      "stage folder")
         try:  # checked when the server started, but a file can change (or go) since
-            self.design = load_stage_file(stage_path)
+            self.design = load_stage_in(self.stage_dir, stage_path.strip())
             error = None
         except (InputError, OSError) as err:
             self.design, error = Design(StageParameters()), f"{err} (showing Table I)"
@@ -180,8 +202,11 @@ class Explorer:
         self._widgets: dict[str, Any] = {}
         self._build_controls(stage_path)
         self._build_plots()
-        self._apply_design(self.design)
-        self.refresh()
+        try:
+            self._apply_design(self.design)
+            self.refresh()
+        except Exception as err:  # the page still opens and says what failed
+            self._failed(err)
         if error is not None:
             self._status(error=error)
         # separate roots: a readout's new text re-lays out its own small root, not the plots
@@ -211,8 +236,8 @@ class Explorer:
         add = self._add
         self._controls = [
             Div(text="<h2 style='margin:0'>stagedecouple explore</h2>"),
-            add(TextInput(name="stage", title="Stage file (TOML path; empty: Table I)",
-                          value=stage_path)),
+            add(TextInput(name="stage", title="Stage file (TOML, in the folder the explorer "
+                          "was started with; empty: Table I)", value=stage_path)),
             add(Select(name="drive", title="Drive", value="hybrid",
                        options=_KIND_OPTIONS)),
             add(TextInput(name="lfx", title="Fixed height L_fx (mm above the CoR, cor, cog)",
@@ -237,11 +262,13 @@ class Explorer:
                        end=100.0, step=0.1, value=20.0)),
         ]
         for name in ("drive", "lfx", "low", "high", "payload_mass", "payload_height", "pole_hz"):
-            self.widget(name).on_change("value", self._changed)
+            self.widget(name).on_change("value", self._guarded(name, "value", self._changed))
         for name in ("order", "form", "at_break"):
-            self.widget(name).on_change("active", self._changed)
-        self.widget("cutoff").on_change("value", self._cutoff_moved)
-        self.widget("stage").on_change("value", self._stage_changed)
+            self.widget(name).on_change("active", self._guarded(name, "active", self._changed))
+        self.widget("cutoff").on_change("value",
+                                        self._guarded("cutoff", "value", self._cutoff_moved))
+        self.widget("stage").on_change("value",
+                                       self._guarded("stage", "value", self._stage_changed))
         sent = CustomJS(code=SENT_JS)  # one a document: a model belongs to one
         for name in ("drive", "lfx", "low", "high", "cutoff", "payload_mass", "payload_height",
                      "pole_hz", "stage"):
@@ -345,6 +372,57 @@ class Explorer:
         slider.end = max(slider.end, value)
         slider.value = value
 
+    def _refusal(self, name: str, value: Any) -> str | None:
+        """Why ``value`` cannot be a value of control ``name`` (None: it can)."""
+        w = self.widget(name)
+        if name == "drive":
+            ok = value in DRIVE_KINDS
+        elif name in ("lfx", "low", "high"):
+            ok = isinstance(value, str) and "\x00" not in value and len(value) <= MAX_TEXT
+        elif name == "stage":
+            ok = isinstance(value, str) and len(value) <= MAX_NAME
+        elif name in ("order", "form"):
+            ok = (isinstance(value, int) and not isinstance(value, bool)
+                  and 0 <= value < len(w.labels))
+        elif name == "at_break":
+            ok = isinstance(value, bool)
+        else:  # the sliders; the cutoff's range grows with a stage file's cutoff
+            ok = (isinstance(value, int | float) and not isinstance(value, bool)
+                  and math.isfinite(value) and (0.0 < value <= 1e6 if name == "cutoff"
+                                                else w.start <= value <= w.end))
+        if ok:
+            return None
+        return f"{name}: refused {value!r:.60} (not a value this control takes)"
+
+    def _guarded(self, name: str, attr: str,
+                 handler: Callable[[str, Any, Any], None]) -> Callable[[str, Any, Any], None]:
+        """``handler`` behind the check of the value where it enters, and any failure shown."""
+
+        def callback(attr_: str, old: Any, new: Any) -> None:
+            try:
+                why = None if self._quiet else self._refusal(name, new)
+                if why is None:
+                    handler(attr_, old, new)
+                    return
+                self._quiet = True
+                try:
+                    setattr(self.widget(name), attr, old)  # back to the last value
+                finally:
+                    self._quiet = False
+                self._status(error=f"{why}; kept {_old(self.widget(name))}")
+            except Exception as err:  # a bug must not end the session: say it, go on
+                self._failed(err, name)
+
+        return callback
+
+    def _failed(self, err: Exception, name: str | None = None) -> None:
+        """An unexpected failure on the status line (and one line on the server's stderr)."""
+        self._quiet = False
+        what = "the page" if name is None else f"the change of {name}"
+        text = f"{what} failed ({type(err).__name__}: {err}); the next change is computed afresh"
+        _log.warning("%s", text)
+        self._status(error=text)
+
     def _changed(self, attr: str, old: Any, new: Any) -> None:
         if not self._quiet:
             self.refresh()
@@ -359,7 +437,7 @@ class Explorer:
 
     def _stage_changed(self, attr: str, old: Any, new: str) -> None:
         try:
-            self.design = load_stage_file(new)
+            self.design = load_stage_in(self.stage_dir, new.strip())
         except (InputError, OSError) as err:
             self._status(error=str(err))
             return
@@ -477,7 +555,15 @@ class Explorer:
         self.widget("status").text = "<br>".join(parts)
 
 
-def make_document(doc: Document, stage_path: str = "") -> None:
+def _old(w: Any) -> str:
+    """What a control holds now, as the refusal names it."""
+    if isinstance(w, RadioButtonGroup) and w.active is not None:
+        return repr(w.labels[w.active])
+    return repr(w.active if isinstance(w, Checkbox) else w.value)[:60]
+
+
+def make_document(doc: Document, stage_path: str = "",
+                  stage_dir: str | Path | None = None) -> None:
     """Fill a Bokeh document with an explorer (the server calls it once a browser session).
 
     Parameters
@@ -485,7 +571,9 @@ def make_document(doc: Document, stage_path: str = "") -> None:
     doc : bokeh.document.Document
         The session's document.
     stage_path : str
-        The stage file to start from; empty: Table I.
+        The stage file to start from, a name in ``stage_dir``; empty: Table I.
+    stage_dir : str or pathlib.Path, optional
+        The only folder the stage-file box reads from; the working folder by default.
 
     Examples
     --------
@@ -494,7 +582,7 @@ def make_document(doc: Document, stage_path: str = "") -> None:
     >>> doc.get_model_by_name("drive").value
     'hybrid'
     """
-    explorer = Explorer(stage_path)
+    explorer = Explorer(stage_path, stage_dir)
     doc.title = "stagedecouple explore"
     for root in explorer.roots:
         doc.add_root(root)
