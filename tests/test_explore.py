@@ -195,17 +195,20 @@ def test_the_document_takes_a_stage_file_with_its_design(
     stage = StageParameters().replace(M_x2=6.0, L_g2=-0.045)
     drive = Hybrid(high=-0.045, cutoff_hz=11.0, filter_order=2)
     path = save_design(tmp_path / "tuned.toml", stage, drive, LoopSettings(pole_hz=25.0))
-    e = Explorer()
-    e.widget("stage").value = str(path)
+    e = Explorer(stage_dir=tmp_path)  # the box reads from that folder only
+    e.widget("stage").value = "tuned.toml"
     assert e.widget("drive").value == "hybrid"
     assert e.widget("high").value == "-45"
     assert e.widget("cutoff").value == 11.0 and not e.widget("at_break").active
     assert e.widget("order").active == 1 and e.widget("pole_hz").value == 25.0
     want = step_json(capsys, "--stage", str(path))
     assert peak_number(e.widget("peak_theta").text) == shown(want["peak_theta_error_urad"])
-    assert Explorer(str(path)).widget("peak_theta").text == e.widget("peak_theta").text
+    assert Explorer("tuned.toml", tmp_path).widget("peak_theta").text == (
+        e.widget("peak_theta").text)
+    e.widget("stage").value = str(path)  # an absolute path inside the folder is that file
+    assert "color:#b00020" not in e.widget("status").text
     path.unlink()  # gone since the server started: the page says so and shows Table I
-    gone = Explorer(str(path))
+    gone = Explorer("tuned.toml", tmp_path)
     assert "tuned.toml" in gone.widget("status").text and "Table I" in gone.widget("status").text
     assert gone.widget("peak_theta").text == Explorer().widget("peak_theta").text
 
@@ -271,7 +274,8 @@ def _start_server(log: Path, *argv: str, env: dict[str, str] | None = None) -> S
             env=None if env is None else {**os.environ, **env})
     deadline = time.monotonic() + 120.0
     while time.monotonic() < deadline:
-        found = re.search(r"serving (http://127\.0\.0\.1:(\d+)/)", log.read_text("utf-8"))
+        found = re.search(r"serving (http://127\.0\.0\.1:(\d+)/\?token=[\w-]+) ",
+                          log.read_text("utf-8"))
         if found:
             return Served(process, found.group(1), int(found.group(2)), log)
         if process.poll() is not None:
@@ -316,6 +320,12 @@ def test_the_server_answers_on_localhost_only(server: Served) -> None:
         assert page.status == 200
         body = page.read().decode("utf-8")
     assert "<title>stagedecouple explore</title>" in body
+    found = re.search(r'location\.replace\("(/explore\?bokeh-session-id=[^"]+)"\)', body)
+    assert found, body  # the browser goes on to its session's page
+    with urllib.request.urlopen(f"http://127.0.0.1:{server.port}{found.group(1)}",
+                                timeout=30) as page:
+        body = page.read().decode("utf-8")
+    assert "<title>stagedecouple explore</title>" in body
     assert "/static/js/bokeh" in body  # BokehJS from this server, not from a CDN
     process = psutil.Process(server.process.pid)
     connections = getattr(process, "net_connections", None) or process.connections  # psutil < 6
@@ -329,7 +339,8 @@ def test_the_server_refuses_websockets_from_other_sites(server: Served) -> None:
     from tornado.websocket import websocket_connect
 
     async def connect(origin: str) -> int:
-        request = HTTPRequest(f"ws://127.0.0.1:{server.port}/ws", headers={"Origin": origin},
+        request = HTTPRequest(f"ws://127.0.0.1:{server.port}/explore/ws",
+                              headers={"Origin": origin},
                               request_timeout=30)
         try:
             (await websocket_connect(request)).close()
@@ -494,15 +505,17 @@ class DevTools:
                 assert "error" not in message, message
                 return message["result"]
 
-    async def navigate(self, url: str) -> None:
-        """Open ``url`` and wait until its document has loaded (not the blank one before)."""
+    async def navigate(self, url: str, landing: str) -> str:
+        """Open ``url`` and wait until the page it sends the browser to, an address starting
+        with ``landing``, has loaded; that address."""
         await self.call("Page.navigate", url=url)
         deadline = time.monotonic() + 120.0
         while time.monotonic() < deadline:
             result = await self.call("Runtime.evaluate", returnByValue=True,
                                      expression="[location.href, document.readyState]")
-            if result["result"].get("value") == [url, "complete"]:
-                return
+            href, state = result["result"].get("value") or ["", ""]
+            if href.startswith(landing) and state == "complete":
+                return str(href)
             await asyncio.sleep(0.05)
         pytest.fail(f"Chromium did not load {url}")
 
@@ -542,7 +555,9 @@ def test_the_page_shows_the_peak_of_step_json(
         browser = DevTools(binary, tmp_path / "profile")
         try:
             await browser.open()
-            await browser.navigate(server.url)
+            landed = await browser.navigate(
+                server.url, f"http://127.0.0.1:{server.port}/explore?bokeh-session-id=")
+            assert "token" not in landed  # the token is not kept in the page's address
             first = await browser.js(
                 "(async () => { for (let i = 0; i < 1200 && typeof Bokeh === 'undefined'; i++)"
                 " await new Promise(r => setTimeout(r, 50));"

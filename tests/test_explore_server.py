@@ -43,7 +43,8 @@ class InProcess:
         return f"{parts.scheme}://{parts.netloc}"
 
 
-def _serving(monkeypatch: pytest.MonkeyPatch, tmp_path: Path, **options: Any) -> Iterator[InProcess]:
+def _serving(monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
+             **options: Any) -> Iterator[InProcess]:
     served = InProcess(url="")
 
     def counted(doc: Any, stage_path: str = "", stage_dir: Any = None) -> None:
@@ -156,7 +157,7 @@ def test_no_more_sessions_than_the_limit(monkeypatch: pytest.MonkeyPatch, tmp_pa
 def test_a_malformed_value_through_the_websocket_keeps_the_session(served: InProcess) -> None:
     from bokeh.client.session import ClientSession
 
-    status, page = _get(served.url)
+    _, page = _get(served.url)
     session_id = _session_path(page).split("=", 1)[1]
     code, body = _get(served.base + _session_path(page))
     token = re.search(r'"token":"([^"]+)"', body)
@@ -192,3 +193,15 @@ def test_a_malformed_value_through_the_websocket_keeps_the_session(served: InPro
     finally:
         client.close()
     assert len(served.built) == 1
+
+
+def test_the_help_says_the_limit_and_the_token(capsys: pytest.CaptureFixture[str]) -> None:
+    from stagedecouple import cli
+
+    try:
+        cli.main(["explore", "--help"])
+    except SystemExit as exc:
+        assert exc.code in (0, None)
+    text = " ".join(capsys.readouterr().out.split())
+    assert f"at most {explore_server.MAX_SESSIONS} tabs at once" in text
+    assert "token" in text and "--stage-dir" in text
