@@ -150,6 +150,7 @@ def test_no_more_sessions_than_the_limit(monkeypatch: pytest.MonkeyPatch, tmp_pa
         assert _get(served.base + sessions[1])[0] == 200  # a live session: a reload
         code, text = _get(served.url)
         assert code == 503 and "at most 3 sessions" in text, text
+        assert f"ends within {explore_server.SESSION_LINGER_S} s" in text
         assert len(served.built) == 3
     assert explore_server.MAX_SESSIONS == 8
 
@@ -205,3 +206,5 @@ def test_the_help_says_the_limit_and_the_token(capsys: pytest.CaptureFixture[str
     text = " ".join(capsys.readouterr().out.split())
     assert f"at most {explore_server.MAX_SESSIONS} tabs at once" in text
     assert "token" in text and "--stage-dir" in text
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text("utf-8")
+    assert f"at most {explore_server.MAX_SESSIONS} sessions (browser tabs)" in readme

@@ -66,7 +66,7 @@ APP_PATH = "/explore"
 """Where a session's page is served (``/`` sends the browser there)."""
 
 MAX_SESSIONS = 8
-"""At most this many sessions (browser tabs) at once; each holds a document of about 1 MiB."""
+"""At most this many sessions (browser tabs) at once; each holds a document of a few MiB."""
 
 SESSION_LINGER_S = 20
 """A closed tab's session ends within this many seconds (unused for 15 s, checked every 5 s)."""
