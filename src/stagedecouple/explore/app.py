@@ -191,9 +191,10 @@ class Explorer:
     def __init__(self, stage_path: str = "", stage_dir: str | Path | None = None) -> None:
         self._quiet = False
         self.updates = 0
-        self.stage_dir = stage_folder(Path.cwd() if stage_dir is None else stage_dir,
-                                      "stage folder")
+        folder = Path.cwd() if stage_dir is None else Path(stage_dir)
+        self.stage_dir = folder.absolute()  # gone since the server started: nothing is read
         try:  # checked when the server started, but a file can change (or go) since
+            self.stage_dir = stage_folder(folder, "stage folder")
             self.design = load_stage_in(self.stage_dir, stage_path.strip())
             error = None
         except (InputError, OSError) as err:
