@@ -188,8 +188,8 @@ def test_figure6_csv_matches_frequency_response(
         mag = rows[:, header.index(magnitude_column("g21", slug))]
         phase = rows[:, header.index(phase_column("g21", slug))]
         np.testing.assert_allclose(mag, np.abs(g21[i]), rtol=1e-14)
-        # wrapped phase, in (−180°, 180°], equal to the angle of g21
-        assert np.all(phase > -180.0) and np.all(phase <= 180.0)
+        # unwrapped phase from a start in (−180°, 180°], equal to the angle of g21
+        assert -180.0 < phase[0] <= 180.0 and np.all(np.abs(np.diff(phase)) < 180.0)
         np.testing.assert_allclose(np.exp(1j * np.radians(phase)), g21[i] / np.abs(g21[i]),
                                    atol=1e-9)
 
@@ -315,22 +315,50 @@ def test_figures_are_thread_safe(params: StageParameters, tmp_path: Path) -> Non
 # --- one set of conventions -----------------------------------------------------------------
 
 
-def test_every_bode_phase_is_wrapped_into_one_range(params: StageParameters) -> None:
-    """The hybrid's g21 unwraps to about −720°; every figure shows it in (−180°, 180°]."""
+def test_every_bode_phase_is_one_unwrapped_curve_from_the_low_end(
+    params: StageParameters,
+) -> None:
+    """The hybrid's g21 falls to about −706°: one curve, never cut into pieces at ±180°."""
     fig, data = figure8_model(params, cutoff_hz=16.0)
+    response = frequency_response(params, [*(FixedHeight(h) for h in (0.0, -0.015, -0.033,
+                                                                     -0.051)),
+                                           Hybrid(0.0, params.L_g2, 16.0)],
+                                  data.column("frequency_hz"))
     phases = [c for c in data.columns if c.endswith("_phase_deg")]
     assert len(phases) == 20
     for name in phases:
         p = data.column(name)
-        assert p.min() > -180.0 and p.max() <= 180.0, name
+        assert -180.0 < p[0] <= 180.0, name  # the branch chosen at the low end
+        assert np.max(np.abs(np.diff(p))) < 180.0, name  # continuous: no jump of a turn
     hybrid = data.column(phase_column("g21", column_slug("hybrid (0.0 mm, -51.0 mm, 16.00 Hz)")))
-    assert np.degrees(np.unwrap(np.radians(hybrid))).min() < -400.0  # it does wrap
-    for ax in fig.axes[1::2]:
-        lo, hi = ax.get_ylim()
-        assert -200.0 < lo < -180.0 and 180.0 < hi < 200.0
-        for line in data_lines(ax):
-            y = np.asarray(line.get_ydata(), dtype=float)
-            assert np.nanmax(np.abs(np.diff(y))) < 180.0  # no vertical strokes at the wraps
+    assert hybrid.min() < -700.0  # it turns twice: no longer cut into three pieces
+    g = response.entry("g21")[-1]
+    np.testing.assert_allclose(np.exp(1j * np.radians(hybrid)), g / np.abs(g), atol=1e-9)
+    ax = fig.axes[5]  # (c)'s phase: the axis holds the whole curve, ticks on 180° steps
+    lo, hi = ax.get_ylim()
+    assert lo <= hybrid.min() and hi >= 180.0
+    ticks = [t for t in ax.get_yticks() if lo <= t <= hi]
+    assert all(t % 180.0 == 0.0 for t in ticks)
+    for line in data_lines(ax):
+        y = np.asarray(line.get_ydata(), dtype=float)
+        assert np.all(np.isfinite(y)) and np.max(np.abs(np.diff(y))) < 180.0
+
+
+def test_a_measured_phase_stays_on_its_models_branch(params: StageParameters) -> None:
+    """Noise about −180° no longer flips to +180°: one measurement is one trace."""
+    f = np.logspace(0, 3, 300)
+    model = frequency_response(params, [FixedHeight("cor")], f)
+    rng = np.random.default_rng(1)
+    noisy = model.response * np.exp(1j * rng.normal(0.0, 0.4, model.response.shape))
+    measured = FrequencyResponse(f, noisy, model.labels, model.kinds)
+    _, data = figure8_measured(measured, model)
+    for name in ("g11", "g12", "g22"):
+        drawn = data.column(phase_column(name, "CoR"))
+        ref = data.column("model_" + phase_column(name, "CoR"))
+        assert -180.0 < ref[0] <= 180.0
+        assert np.max(np.abs(drawn - ref)) < 180.0  # never a turn away from the model
+        wrapped = np.degrees(np.angle(noisy[0, int(name[1]) - 1, int(name[2]) - 1]))
+        assert np.ptp(wrapped[f > 300.0]) > 300.0  # the wrapped phase would have flipped
 
 
 def test_styles_follow_the_drive_kind_not_the_label(

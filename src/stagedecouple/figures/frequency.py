@@ -10,12 +10,12 @@ renderer.
 
 Bode plots follow the paper: frequency in Hz on a log axis, magnitude in dB
 (``20 log10 |g|`` relative to one SI unit of the transfer function, e.g.
-"dB re 1 rad/N") and phase in degrees wrapped into (−180°, 180°] on every
-figure, model or measured (:mod:`stagedecouple.figures.style` holds the shared
-conventions: styles by drive kind, mathtext legends). The CSV files keep the
-*linear* magnitude in SI units (so nothing is lost to rounding or logarithms)
-and the wrapped phase in degrees. Measured FRFs get a coherence panel under
-each entry.
+"dB re 1 rad/N") and phase in degrees unwrapped along frequency, one branch a
+curve starting in (−180°, 180°] at the low end, on every figure, model or measured
+(:mod:`stagedecouple.figures.style` holds the shared conventions: one style a drive,
+mathtext labels, legends, phase). The CSV files keep the *linear* magnitude in SI
+units (so nothing is lost to rounding or logarithms) and the phase drawn, in
+degrees. Measured FRFs get a coherence panel under each entry.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.ticker import LogFormatterSciNotation, MultipleLocator, NullLocator
+from matplotlib.ticker import LogFormatterSciNotation, NullLocator
 from numpy.typing import ArrayLike
 
 from stagedecouple._typing import FloatArray
@@ -45,12 +45,14 @@ from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid
 from stagedecouple.errors import InputError
 from stagedecouple.figures.style import (
     DPI,
+    LEGEND_FONTSIZE,
     MODEL_STYLE,
     drive_styles,
     legend_label,
     measured_styles,
-    phase_line,
-    wrapped_phase_deg,
+    outside_legend,
+    phase_axis,
+    unwrapped_phase_deg,
 )
 from stagedecouple.io.atomic import write_atomic, write_text_atomic
 from stagedecouple.loop.frequency import (
@@ -252,7 +254,7 @@ def magnitude_column(entry: str, slug: str) -> str:
 
 
 def phase_column(entry: str, slug: str) -> str:
-    """The CSV column of the (wrapped) phase of ``entry`` for the design ``slug``.
+    """The CSV column of the (unwrapped) phase of ``entry`` for the design ``slug``.
 
     Parameters
     ----------
@@ -289,22 +291,6 @@ def unique_slugs(labels: Iterable[str]) -> list[str]:
         seen[slug] = seen.get(slug, 0) + 1
         out.append(slug if seen[slug] == 1 else f"{slug}_{seen[slug]}")
     return out
-
-
-def unwrapped_phase_deg(g: np.ndarray) -> FloatArray:
-    """Phase in degrees, unwrapped along frequency, starting in (−180°, 180°].
-
-    Parameters
-    ----------
-    g : ndarray
-        Complex response, frequency along the last axis.
-
-    Examples
-    --------
-    >>> unwrapped_phase_deg(np.array([1j, -1, -1j, 1]))
-    array([ 90., 180., 270., 360.])
-    """
-    return np.asarray(np.degrees(np.unwrap(np.angle(g), axis=-1)), dtype=float)
 
 
 def decibels(g: np.ndarray) -> FloatArray:
@@ -344,6 +330,10 @@ _SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
 _MATHTEXT_LOG = re.compile(r"\$\\mathdefault\{(-?)(?:([^\\{}]+)\\times)?(\d+)\^\{(-?\d+)\}\}\$")
 
 
+SHORT_LOG_RANGE = 100.0
+"""A log axis whose ends differ by less than this factor is labelled in plain decimals."""
+
+
 class PlainLogFormatter(LogFormatterSciNotation):
     """matplotlib's log-axis labels in plain text, ``10⁻³``, ``4×10¹``, not mathtext.
 
@@ -352,7 +342,9 @@ class PlainLogFormatter(LogFormatterSciNotation):
     mathtext ``reproduce`` parsed (0.6 of 1.3 s). The labels are
     :class:`~matplotlib.ticker.LogFormatterSciNotation`'s (which ticks get one, the
     coefficient and exponent), written with Unicode superscripts and the minus sign; a
-    label of another form passes unchanged.
+    label of another form passes unchanged. On an axis over less than two decades
+    (:data:`SHORT_LOG_RANGE`) the ticks labelled are written as plain decimals, ``6``,
+    ``10``, ``40``, as a reader of a 6–40 µrad axis expects (between 10⁻³ and 10⁶).
 
     Examples
     --------
@@ -361,16 +353,29 @@ class PlainLogFormatter(LogFormatterSciNotation):
     ('10⁻³', '10²', '−10⁴')
     >>> PlainLogFormatter(labelOnlyBase=False)(40.0)
     '4×10¹'
+    >>> ax = Figure().subplots()
+    >>> log_scale(ax, "y")
+    >>> _ = ax.set_ylim(6.0, 40.0)
+    >>> ax.yaxis.get_major_formatter()(10.0), ax.yaxis.get_minor_formatter()(40.0)
+    ('10', '40')
     """
 
     def __call__(self, x: float, pos: int | None = None) -> str:
         label = str(super().__call__(x, pos))
+        if label and self._short() and 1e-3 <= abs(x) < 1e6:
+            return f"{x:.6g}".replace("-", "−")
         match = _MATHTEXT_LOG.fullmatch(label)
         if match is None:
             return label
         sign, coefficient, base, exponent = match.groups()
         return (("−" if sign else "") + (f"{coefficient}×" if coefficient else "")
                 + base + exponent.translate(_SUPERSCRIPT))
+
+    def _short(self) -> bool:
+        if self.axis is None:
+            return False
+        lo, hi = sorted(abs(float(v)) for v in self.axis.get_view_interval())
+        return bool(lo > 0.0 and hi / lo < SHORT_LOG_RANGE)
 
 
 def log_scale(ax: Axes, axis: str = "x") -> None:
@@ -461,18 +466,21 @@ def bode_figure(
     title: str | None = None,
     coherence: ArrayLike | None = None,
     measured: bool = False,
+    phase_reference: FrequencyResponse | None = None,
 ) -> tuple[Figure, FigureData]:
     """Bode plots of some entries of a batched frequency response, one line per design.
 
     Each entry gets a magnitude panel (dB re 1 SI unit over Hz, log axis) with
-    a phase panel below it (degrees, wrapped into (−180°, 180°], ticks every
-    90°), sharing the frequency axis, and with ``coherence`` a third panel, the
-    coherence γ² in [0, 1]. One entry is drawn in one column; several are
-    arranged two per row, in the given order (the default order ``g11, g12,
-    g21, g22`` lays them out as the 2×2 matrix, like Fig. 8 (a)–(d)).
+    a phase panel below it (degrees, unwrapped along frequency: one branch a curve,
+    starting in (−180°, 180°]; ticks on multiples of 90°), sharing the frequency
+    axis, and with ``coherence`` a third panel, the coherence γ² in [0, 1]. One entry
+    is drawn in one column; several are arranged two per row, in the given order
+    (the default order ``g11, g12, g21, g22`` lays them out as the 2×2 matrix, like
+    Fig. 8 (a)–(d)).
     ``fig.axes`` holds, for each entry in turn, its magnitude axes, its phase
     axes and (with coherence) its coherence axes. Lines are styled by the drive
-    kind (:attr:`FrequencyResponse.kinds`), or as measurements with ``measured``.
+    kind and label (:func:`~stagedecouple.figures.style.drive_styles`: one drive, one
+    style in every figure), or as measurements with ``measured``.
 
     Parameters
     ----------
@@ -487,13 +495,16 @@ def bode_figure(
     measured : bool, optional
         Draw the lines as measurements (a colour each, open circles) rather than
         by drive kind.
+    phase_reference : FrequencyResponse, optional
+        The same designs at the same frequencies (the model of a measurement): each
+        phase sample is drawn on the branch of this response's unwrapped phase.
 
     Returns
     -------
     fig : matplotlib.figure.Figure
     data : FigureData
         ``frequency_hz``, then for each entry and design the linear magnitude
-        (SI units) and the wrapped phase (degrees), and the coherence if given.
+        (SI units) and the phase drawn (degrees), and the coherence if given.
 
     Examples
     --------
@@ -503,7 +514,7 @@ def bode_figure(
     >>> fig, data = bode_figure(r, ["g21", "g22"], "CoR vs CoG")
     >>> len(fig.axes), data.columns[:3]
     (4, ('frequency_hz', 'g21_CoR_mag_rad_per_N', 'g21_CoR_phase_deg'))
-    >>> float(data.values[:, 2].min()) > -180.0 and float(data.values[:, 2].max()) <= 180.0
+    >>> -180.0 < float(data.values[0, 2]) <= 180.0     # unwrapped from a start in (−180°, 180°]
     True
     """
     entries = tuple(entries)
@@ -516,7 +527,7 @@ def bode_figure(
     labels = response.labels
     slugs = unique_slugs(labels)
     n = len(labels)
-    styles = measured_styles(n) if measured else drive_styles(response.kinds, n)
+    styles = measured_styles(n) if measured else drive_styles(response.kinds, n, labels)
     if measured:
         every = max(1, f.size // 25)
         for st in styles:
@@ -546,11 +557,12 @@ def bode_figure(
         ax_ph = fig.add_subplot(grid[panels * row + 1, col], sharex=ax_mag)
         axes = [ax_mag, ax_ph]
         g = response.entry(name)
-        phase = wrapped_phase_deg(g)
-        drawn = phase_line(phase)
+        phase = unwrapped_phase_deg(
+            g, None if phase_reference is None
+            else unwrapped_phase_deg(phase_reference.entry(name)))
         for i, label in enumerate(labels):
             (line,) = ax_mag.plot(f, decibels(g[i]), label=legend_label(label), **styles[i])
-            ax_ph.plot(f, drawn[i], label=legend_label(label), **styles[i])
+            ax_ph.plot(f, phase[i], label=legend_label(label), **styles[i])
             if k == 0:
                 handles.append(line)
             columns[magnitude_column(name, slugs[i])] = np.abs(g[i])
@@ -569,8 +581,7 @@ def bode_figure(
         ax_mag.set_title(_panel_title(name, lettered))
         ax_mag.set_ylabel(_magnitude_label(name))
         ax_ph.set_ylabel("Phase [deg]")
-        ax_ph.set_ylim(-195.0, 195.0)
-        ax_ph.yaxis.set_major_locator(MultipleLocator(90.0))
+        phase_axis(ax_ph, list(phase))
         axes[-1].set_xlabel("Frequency [Hz]")
         for ax in axes:
             style_frequency_axis(ax)
@@ -579,10 +590,11 @@ def bode_figure(
         ax_mag.set_xlim(float(f[0]), float(f[-1]))
 
     if len(entries) == 1:
-        fig.axes[0].legend(handles=handles, loc="best", fontsize="small", framealpha=0.9)
+        fig.axes[0].legend(handles=handles, loc="best", fontsize=LEGEND_FONTSIZE,
+                           framealpha=0.9)
     else:
-        fig.legend(handles=handles, loc="outside lower center",
-                   ncols=min(len(handles), 5), fontsize="small")
+        outside_legend(fig, handles, [str(h.get_label()) for h in handles],
+                       ncols=min(len(handles), 3 if measured else 5))
     if title:
         fig.suptitle(title)
     return fig, FigureData.from_columns(columns)
@@ -760,7 +772,9 @@ def figure8_measured(
     (the excited lines). Each measured drive is a coloured line with open
     circles; the model of the same measurement is a thin black dotted line
     under it (one legend entry, "model"), so the two differ in colour and in
-    print. Phases are wrapped into (−180°, 180°] like every Bode figure; with
+    print. Phases are unwrapped like every Bode figure's, the model's from a start in
+    (−180°, 180°] and each measured sample on the branch of its model (so one
+    measurement is one trace, and noise cannot walk it off by turns); with
     ``coherence`` each entry gets a coherence panel below its phase.
 
     Parameters
@@ -795,6 +809,7 @@ def figure8_measured(
                        "with the model (black dotted)",
         coherence=coherence,
         measured=True,
+        phase_reference=model,
     )
     panels = 3 if coherence is not None else 2
     columns = dict(zip(data.columns, data.values.T, strict=True))
@@ -804,10 +819,10 @@ def figure8_measured(
     for k, name in enumerate(ENTRIES):
         ax_mag, ax_ph = fig.axes[panels * k], fig.axes[panels * k + 1]
         g_model = model.entry(name)
-        phase = wrapped_phase_deg(g_model)
+        phase = unwrapped_phase_deg(g_model)
         for i in range(len(model.labels)):
             (model_line,) = ax_mag.plot(f, decibels(g_model[i]), **MODEL_STYLE)
-            ax_ph.plot(f, phase_line(phase[i]), **MODEL_STYLE)
+            ax_ph.plot(f, phase[i], **MODEL_STYLE)
             columns[f"model_{magnitude_column(name, slugs[i])}"] = np.abs(g_model[i])
             columns[f"model_{phase_column(name, slugs[i])}"] = phase[i]
     legend = fig.legends[0]
@@ -817,6 +832,5 @@ def figure8_measured(
     if model_line is not None:
         handles.append(model_line)
         texts.append("model of the measurement")
-    fig.legend(handles, texts, loc="outside lower center", ncols=min(len(handles), 3),
-               fontsize="small")
+    outside_legend(fig, handles, texts, ncols=min(len(handles), 3))
     return fig, FigureData.from_columns(columns)
