@@ -239,7 +239,7 @@ def test_loop_margins_are_those_of_the_sampled_loop(
     f_break = break_frequency_hz(params)
     assert [r["drive"] for r in rows] == [
         "L_fx = 0.0 mm", "L_fx = -15.0 mm", "L_fx = -33.0 mm", "L_fx = -51.0 mm",
-        f"hybrid (0.0 mm, -51.0 mm) at {f_break:.2f} Hz", "hybrid (0.0 mm, -51.0 mm, 16.00 Hz)",
+        f"hybrid (0.0 mm, -51.0 mm, {f_break:.2f} Hz)", "hybrid (0.0 mm, -51.0 mm, 16.00 Hz)",
     ]
     cor = rows[0]
     a = loop_analysis(params, FixedHeight(0.0), np.logspace(0, 3, 601))

@@ -314,6 +314,7 @@ def measure(
       stagedecouple measure --lfx 0 --f-max 300 --resolution 2 --periods 2 --out frf.csv
       stagedecouple measure --lfx 0 --max-force 5 --periods 2 --log-out log.csv
     """
+    from stagedecouple.drive.drives import design_label
     from stagedecouple.experiment.frf import write_frf
     from stagedecouple.experiment.logs import write_log
     from stagedecouple.experiment.measurement import frf_of_run, run_experiment
@@ -359,13 +360,13 @@ def measure(
             f"; lowest coherence g11 {coherence[0, 0].min():.3f}, "
             f"g22 {coherence[1, 1].min():.3f}"
         )
-        typer.echo(f"wrote {out}: {frf_data.frequency_hz.size} lines, drive {d.label}{worst}",
+        typer.echo(f"wrote {out}: {frf_data.frequency_hz.size} lines, drive {design_label(d, p)}{worst}",
                    err=True)
     data: dict[str, Any] = {
         "out": None if out is None else str(out),
         "log_out": None if log_out is None else str(log_out),
         "lines": int(frf_data.frequency_hz.size),
-        "drive": d.resolved(p).to_dict(), "drive_label": d.label,
+        "drive": d.resolved(p).to_dict(), "drive_label": design_label(d, p),
         "nominal_model": loop.nominal_model, "pole_hz": loop.pole_hz,
         "sample_rate_hz": loop.sample_rate_hz, "delay_samples": loop.delay_samples,
         "plant": None if plant is None else str(plant),

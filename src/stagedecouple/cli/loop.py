@@ -88,6 +88,7 @@ def step(
       stagedecouple step --drive hybrid --cutoff 16 --json
     """
     from stagedecouple.figures.frequency import save_figure
+    from stagedecouple.drive.drives import design_label
     from stagedecouple.figures.step import step_figure
     from stagedecouple.loop.analysis import loop_margins
     from stagedecouple.loop.timeresp import step_response
@@ -114,12 +115,12 @@ def step(
         raise InputError(f"the step test is not finite for the values given ({', '.join(given)})"
                          f"; use values of a physical size")
     if out is not None:
-        fig, data = step_figure(r)
+        fig, data = step_figure(replace(r, label=design_label(d, p)))
         for path in _save_into(out, force, lambda folder: save_figure(fig, data, folder, "step")):
             typer.echo(f"wrote {path}", err=True)
     data_out: dict[str, Any] = {
         "drive": d.resolved(p).to_dict(),
-        "drive_label": d.label,
+        "drive_label": design_label(d, p),
         "nominal_model": settings.nominal_model,
         "pole_hz": settings.pole_hz,
         "plant": None if plant is None else str(plant),

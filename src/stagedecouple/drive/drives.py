@@ -53,6 +53,7 @@ __all__ = [
     "FixedHeight",
     "Height",
     "Hybrid",
+    "design_label",
     "drive_from_dict",
     "format_cutoff",
     "format_height",
@@ -481,6 +482,36 @@ class ExactDecoupling(Drive):
 
     def resolved(self, params: StageParameters) -> ExactDecoupling:
         return ExactDecoupling(self.model or params)
+
+
+def design_label(drive: Drive, params: StageParameters) -> str:
+    """The one label of a design on a stage: tables, figures, the CLI, JSON and the explorer.
+
+    A fixed height keeps its own label (``CoR``, ``CoG``, ``L_fx = -33.0 mm``); a hybrid
+    is labelled as resolved on ``params`` (heights in mm, the cutoff in Hz, the break
+    frequency's value when none was given), so the hybrid of the paper's rule is
+    ``hybrid (0.0 mm, -51.0 mm, 13.44 Hz)`` on Table I wherever it appears, whether it
+    was named ``hybrid`` (CoR, CoG, the break frequency) or given by its numbers.
+
+    Parameters
+    ----------
+    drive : Drive
+        The drive.
+    params : StageParameters
+        The stage it drives (its L_g2 in m and break frequency in Hz fill a hybrid's
+        defaults).
+
+    Examples
+    --------
+    >>> p = StageParameters()
+    >>> design_label(Hybrid(), p), design_label(Hybrid(0.0, -0.051), p)
+    ('hybrid (0.0 mm, -51.0 mm, 13.44 Hz)', 'hybrid (0.0 mm, -51.0 mm, 13.44 Hz)')
+    >>> design_label(FixedHeight("cor"), p), design_label(FixedHeight(-0.033), p)
+    ('CoR', 'L_fx = -33.0 mm')
+    """
+    if isinstance(drive, Hybrid):
+        return drive.resolved(params).label
+    return drive.label
 
 
 DRIVE_NAMES = ("cor", "cog", "hybrid", "exact")

@@ -3,10 +3,11 @@
 One :class:`Explorer` a browser session. Every control change calls
 :func:`~stagedecouple.explore.compute.explore` on the server (the package's own
 kernel) and replaces the data of the plots in one update; the browser only
-draws. Shown: the four g_ij (magnitude and phase, wrapped to ±180°; the drive
-beside CoR and CoG in grey), the step test of Fig. 9/10 (x_m and θ_y), the two
-motor forces and the pitch torque, and the step metrics as ``stagedecouple
-step`` prints them (4 significant digits).
+draws. Shown: the four g_ij (magnitude and phase, the phase unwrapped along frequency
+from a start in (−180°, 180°] as in every figure; the drive in its own style beside CoR
+and CoG in theirs, thinner, the styles of :mod:`stagedecouple.figures.style`), the step
+test of Fig. 9/10 (x_m and θ_y), the two motor forces and the pitch torque, and the step
+metrics as ``stagedecouple step`` prints them (4 significant digits).
 
 Test hooks: every control and readout has a Bokeh ``name`` (``drive``, ``lfx``,
 ``low``, ``high``, ``at_break``, ``cutoff``, ``order``, ``form``,
@@ -20,6 +21,7 @@ the status and kept in ``window.__sdRoundTrips`` (ms).
 from __future__ import annotations
 
 import html
+import math
 import time
 from pathlib import Path
 from typing import Any
@@ -35,6 +37,7 @@ from jinja2 import Template
 from numpy.typing import NDArray
 
 from stagedecouple._typing import ComplexArray, FloatArray
+from stagedecouple.drive.drives import design_label
 from stagedecouple.errors import InputError
 from stagedecouple.explore.compute import (
     DRIVE_KINDS,
@@ -47,6 +50,7 @@ from stagedecouple.explore.compute import (
     explore,
     shown,
 )
+from stagedecouple.figures.style import drive_style, phase_range, unwrapped_phase_deg, web_line
 from stagedecouple.io.inputs import check_input_file
 from stagedecouple.loop.design_file import Design, LoopSettings, load_design
 from stagedecouple.loop.frequency import UNITS
@@ -60,8 +64,10 @@ KIND_LABELS: dict[str, str] = {"cor": "CoR (fixed at the CoR)", "cog": "CoG (fix
 _KIND_OPTIONS: list[str | tuple[Any, str]] = [(k, KIND_LABELS[k]) for k in DRIVE_KINDS]
 FORMS = ("d", "c")
 TOOLS = "pan,wheel_zoom,box_zoom,reset,save"
-GREY = ("#9a9a9a", "#5f5f5f")  # CoR, CoG reference lines
 REFERENCE_LABELS = {"cor": "CoR", "cog": "CoG"}
+REFERENCE_LINES = {ref: web_line(drive_style(label, None))
+                   for ref, label in REFERENCE_LABELS.items()}
+"""The CoR and CoG reference lines in their styles of every figure (blue, red)."""
 
 
 PAGE = Template("""{% extends base %}
@@ -135,13 +141,9 @@ def _shown_array(values: FloatArray) -> NDArray[np.float32]:
     return np.asarray(values, dtype=np.float32)
 
 
-def _wrapped_phase(g: ComplexArray) -> FloatArray:
-    """Phase in degrees wrapped to ±180°, NaN where it wraps (no vertical line drawn)."""
-    phase: FloatArray = np.degrees(np.angle(g))
-    jump = np.zeros(phase.shape, dtype=bool)
-    jump[1:] = np.abs(np.diff(phase)) > 180.0
-    phase[jump] = np.nan
-    return phase
+def _phase(g: ComplexArray) -> FloatArray:
+    """Phase in degrees unwrapped along frequency, from a start in (−180°, 180°] (one curve)."""
+    return unwrapped_phase_deg(g)
 
 
 def _time_window(e: Exploration) -> float:
@@ -260,28 +262,35 @@ class Explorer:
                                  line_color="#d62728", line_width=1)
         f_range = Range1d(start=float(FREQUENCY_HZ[0]), end=float(FREQUENCY_HZ[-1]))
         cells: list[list[Any]] = [[], [], [], []]
+        self._phase_plots: dict[str, Any] = {}
+        self._drive_lines: list[Any] = []
         for i, name in enumerate(("g11", "g12", "g21", "g22")):
             mag = figure(title=f"|{name}| [{UNITS[name]}]", x_axis_type="log",
                          y_axis_type="log", x_range=f_range, width=360, height=190,
                          tools=TOOLS)
             phase = figure(title=f"∠{name} [°]", x_axis_type="log", x_range=f_range,
-                           y_range=Range1d(start=-185, end=185), width=360, height=130, tools=TOOLS)
+                           y_range=Range1d(start=-195, end=195), width=360, height=130, tools=TOOLS)
             phase.yaxis.ticker = [-180, -90, 0, 90, 180]
             phase.xaxis.axis_label = "Frequency [Hz]"
+            self._phase_plots[name] = phase
             drawn: dict[str, Any] = {"legend_label": "this drive"} if name == "g11" else {}
             if name in ("g11", "g21"):  # the drive chooses the f_x column only
-                for ref, colour in zip(("cor", "cog"), GREY, strict=True):
+                for ref in ("cor", "cog"):
                     ref_legend: dict[str, Any] = (
                         {"legend_label": REFERENCE_LABELS[ref]} if name == "g11" else {})
-                    mag.line("f", f"{name}_mag_{ref}", source=self._refs, color=colour,
-                             line_dash="dashed", **ref_legend)
-                    phase.line("f", f"{name}_phase_{ref}", source=self._refs, color=colour,
-                               line_dash="dashed")
+                    mag.line("f", f"{name}_mag_{ref}", source=self._refs, line_width=1,
+                             line_alpha=0.7, **REFERENCE_LINES[ref], **ref_legend)
+                    phase.line("f", f"{name}_phase_{ref}", source=self._refs, line_width=1,
+                               line_alpha=0.7, **REFERENCE_LINES[ref])
                 mag.add_layout(self._cutoff_line)
             # g12, g22 (the τ_y column) depend on the stage only: their plots repaint with it
             source = self._freq if name in ("g11", "g21") else self._refs
-            mag.line("f", f"{name}_mag", source=source, color="#1f77b4", line_width=2, **drawn)
-            phase.line("f", f"{name}_phase", source=source, color="#1f77b4", line_width=2)
+            lines = (mag.line("f", f"{name}_mag", source=source, line_color="#1f77b4",
+                              line_width=2, **drawn),
+                     phase.line("f", f"{name}_phase", source=source, line_color="#1f77b4",
+                                line_width=2))
+            if name in ("g11", "g21"):
+                self._drive_lines.extend(lines)
             if name == "g11":
                 mag.legend.location = "bottom_left"
                 mag.legend.label_text_font_size = "8pt"
@@ -408,8 +417,13 @@ class Explorer:
         for name in ("g11", "g21"):
             g = fr.entry(name)
             freq[f"{name}_mag"] = _shown_array(np.abs(g[0]))
-            freq[f"{name}_phase"] = _shown_array(_wrapped_phase(g[0]))
+            freq[f"{name}_phase"] = _shown_array(_phase(g[0]))
         self._freq.data = freq
+        label = design_label(e.drive, e.stage)
+        line = web_line(drive_style(label, e.drive.kind))
+        for renderer in self._drive_lines:  # the drive in its style of every figure
+            renderer.glyph.line_color = line["line_color"]
+            renderer.glyph.line_dash = line["line_dash"]
         if e.stage != self._refs_of:  # CoR, CoG, g12 and g22 change with the stage only
             refs: dict[str, Any] = {"f": f}
             for name, designs in (("g11", ((1, "_cor"), (2, "_cog"))),
@@ -418,9 +432,16 @@ class Explorer:
                 g = fr.entry(name)
                 for j, suffix in designs:
                     refs[f"{name}_mag{suffix}"] = _shown_array(np.abs(g[j]))
-                    refs[f"{name}_phase{suffix}"] = _shown_array(_wrapped_phase(g[j]))
+                    refs[f"{name}_phase{suffix}"] = _shown_array(_phase(g[j]))
             self._refs.data = refs
             self._refs_of = e.stage
+        for name, plot in self._phase_plots.items():  # each axis holds its whole curves
+            drawn = [np.asarray(v) for k, v in {**self._refs.data, **freq}.items()
+                     if k.startswith(f"{name}_phase")]
+            lo, hi, step = phase_range(drawn)
+            plot.y_range.start, plot.y_range.end = lo, hi
+            plot.yaxis.ticker = [float(t) for t in np.arange(
+                step * math.ceil(lo / step), hi + 1e-9, step)]
         s = e.step.signals
         every = max(1, -(-e.step.time_s.size // DISPLAY_SAMPLES))
         self._step.data = {
@@ -449,7 +470,7 @@ class Explorer:
             else f"peak |θ_y error| <b>{shown(m.peak_theta_error_urad)}</b> µrad")
         forces = m.peak_force_n or {}
         rows = [
-            ("drive", html.escape(e.resolved.label)),
+            ("drive", html.escape(label)),
             ("loop", html.escape(e.stability.describe())),
             ("loop sampled at", "continuous" if e.loop.sample_rate_hz is None
              else f"{e.loop.sample_rate_hz / 1e3:g} kHz"),

@@ -34,6 +34,7 @@ from stagedecouple.drive.drives import (
     FixedHeight,
     Height,
     Hybrid,
+    design_label,
     parse_drive,
 )
 from stagedecouple.errors import InputError
@@ -169,7 +170,8 @@ def drive_of(
 
 
 def _height_text(height: Height) -> str:
-    return height if isinstance(height, str) else f"{height * 1e3:.12g}"
+    """A height for a text field: mm to 0.1 µm (a fitted L_g2 as −50.9987, not 12 digits)."""
+    return height if isinstance(height, str) else f"{round(height * 1e3, 4) + 0.0:g}"
 
 
 def controls_of(drive: Drive) -> dict[str, Any]:
@@ -191,6 +193,8 @@ def controls_of(drive: Drive) -> dict[str, Any]:
     --------
     >>> controls_of(Hybrid(high=-0.051, cutoff_hz=16.0))["high"]
     '-51'
+    >>> controls_of(Hybrid(high=-0.0509987375523))["high"]   # a fitted CoG: mm to 0.1 µm
+    '-50.9987'
     >>> d = drive_of(**controls_of(Hybrid(low=0.0123, cutoff_hz=16.0, filter_order=2)))
     >>> d == Hybrid(low=0.0123, cutoff_hz=16.0, filter_order=2)
     True
@@ -256,7 +260,7 @@ class Exploration:
         """The design and its step metrics, in the keys of ``stagedecouple step --json``."""
         return {
             "drive": self.resolved.to_dict(),
-            "drive_label": self.drive.label,
+            "drive_label": design_label(self.drive, self.stage),
             "nominal_model": self.loop.nominal_model,
             "pole_hz": self.loop.pole_hz,
             "sampled": self.loop.sample_rate_hz is not None,

@@ -13,10 +13,19 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from stagedecouple.drive.drives import Drive
 from stagedecouple.figures.frequency import FigureData, column_slug, log_scale
+from stagedecouple.figures.style import (
+    LEGEND_FONTSIZE,
+    STRATEGY_STYLES,
+    axis_label,
+    integer_ticks,
+    legend_label,
+    outside_legend,
+)
 from stagedecouple.io.tables import Table
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.studies.adaptive_scenario import (
@@ -32,20 +41,25 @@ __all__ = ["DEMO_PAYLOAD", "DEMO_PLANT", "AdaptiveSection", "adaptive_scenario",
            "peaks_figure"]
 
 
-def _payload_marks(ax: object, run: AdaptiveRun) -> None:
+def _payload_marks(ax: Axes, run: AdaptiveRun) -> None:
+    """A dotted line half a move before each payload change's move (it comes before it)."""
     for change in run.settings.payloads:
-        ax.axvline(change.move + 1, color="0.5", ls=":", lw=1.0)  # type: ignore[attr-defined]
+        ax.axvline(change.move - 0.5, color="0.5", ls=":", lw=1.0)
 
 
-_STYLES = {"adaptive": ("C3", "-", 2.2), "true-tuned": ("k", "--", 1.2),
-           "true-optimal": ("k", ":", 1.5)}
+def _style(name: str) -> dict[str, Any]:
+    return dict(STRATEGY_STYLES.get(name, {"color": "0.3", "linestyle": "-", "linewidth": 1.0}))
 
 
 def peaks_figure(run: AdaptiveRun) -> tuple[Figure, FigureData]:
     """Peak |e_θ| of every step move (top) and scan move (middle), peak motor force (bottom).
 
-    One line a strategy over the moves of each kind (moves numbered from 1 over
-    the whole run); dotted vertical lines mark the payload changes. The data:
+    One line a strategy over the moves of each kind (moves numbered from 0 over
+    the whole run, as ``stagedecouple adapt`` and ``--payload-at`` count them, on
+    integer ticks); a dotted vertical line half a move before a payload change's move
+    marks it (``--payload-at 10:…`` comes before move 10). Each strategy has its style
+    in every figure (:data:`~stagedecouple.figures.style.STRATEGY_STYLES`); the legend
+    is above the axes, off the data. The data:
     ``move``, ``start_s``, ``kind`` (0 step, 1 scan) and per strategy
     ``peak_theta_error_<name>_rad`` and ``peak_motor_force_<name>_n``.
 
@@ -60,37 +74,37 @@ def peaks_figure(run: AdaptiveRun) -> tuple[Figure, FigureData]:
     >>> from stagedecouple.studies.adaptive_scenario import ScenarioSettings, run_scenario
     >>> p = StageParameters()
     >>> fig, data = peaks_figure(run_scenario(p, p, ScenarioSettings(moves=2), retune=False))
-    >>> data.n_rows, len(fig.axes)
-    (2, 3)
+    >>> data.n_rows, len(fig.axes), data.column("move").tolist()
+    (2, 3, [0.0, 1.0])
     """
-    moves = np.arange(1, run.settings.moves + 1)
+    moves = np.arange(run.settings.moves)
     kinds = np.array([run.settings.kind(m) for m in range(moves.size)])
     fig = Figure(figsize=(8.0, 8.0), layout="constrained")
     ax_step, ax_scan, ax_force = fig.subplots(3, 1, sharex=True)
     cols: dict[str, object] = {"move": moves, "start_s": run.move_time_s,
                                "kind": (kinds == "scan").astype(float)}
     for name, values in run.peak_theta_error_urad.items():
-        color, ls, lw = _STYLES.get(name, (None, "-", 1.0))
+        style = _style(name)
         for ax, kind in ((ax_step, "step"), (ax_scan, "scan")):
             pick = kinds == kind
-            ax.plot(moves[pick], values[pick], marker="o", ms=3, color=color, ls=ls, lw=lw,
-                    label=name)
-        ax_force.plot(moves, run.peak_force_n[name], marker="o", ms=3, color=color, ls=ls,
-                      lw=lw, label=name)
+            ax.plot(moves[pick], values[pick], marker="o", ms=3, label=name, **style)
+        ax_force.plot(moves, run.peak_force_n[name], marker="o", ms=3, label=name, **style)
         slug = column_slug(name)
         cols[f"peak_theta_error_{slug}_rad"] = values * 1e-6
         cols[f"peak_motor_force_{slug}_n"] = run.peak_force_n[name]
     for ax in (ax_step, ax_scan, ax_force):
         _payload_marks(ax, run)
         ax.grid(True, alpha=0.3)
-    ax_step.set_ylabel("step move:\npeak |e_θ|, µrad")
-    ax_scan.set_ylabel("scan move:\npeak |e_θ|, µrad")
+    ax_step.set_ylabel("Step moves:\n" + axis_label("peak |e_θ|", "µrad"))
+    ax_scan.set_ylabel("Scan moves:\n" + axis_label("peak |e_θ|", "µrad"))
     log_scale(ax_step, "y")
     log_scale(ax_scan, "y")
-    ax_step.set_title("Repeated moves; payload changes dotted")
-    ax_step.legend(fontsize=8, ncol=3)
-    ax_force.set_ylabel("peak motor force, N")
-    ax_force.set_xlabel("move")
+    fig.suptitle("Repeated moves; payload changes dotted")
+    ax_force.set_ylabel(axis_label("Peak motor force", "N"))
+    ax_force.set_xlabel(axis_label("Move (from 0, as stagedecouple adapt counts)"))
+    integer_ticks(ax_force, "x")
+    handles, labels = ax_step.get_legend_handles_labels()
+    outside_legend(fig, handles, labels, where="upper center")
     return fig, FigureData.from_columns(cols)  # type: ignore[arg-type]
 
 
@@ -98,9 +112,9 @@ def estimate_figure(run: AdaptiveRun) -> tuple[Figure, FigureData]:
     """The estimated L_g2 (±2 standard errors) against the true one, over time.
 
     The estimate after each move is drawn at the move's end; frozen updates are
-    open circles. The data: ``time_s`` (end of each move), ``true_L_g2_m``,
-    ``L_g2_estimate_m``, ``L_g2_std_m``, ``frozen``, ``high_m`` and ``cutoff_hz``
-    (the adaptive hybrid after the move).
+    open circles; the legend is under the axes, off the data. The data: ``time_s``
+    (end of each move), ``true_L_g2_m``, ``L_g2_estimate_m``, ``L_g2_std_m``,
+    ``frozen``, ``high_m`` and ``cutoff_hz`` (the adaptive hybrid after the move).
 
     Parameters
     ----------
@@ -123,19 +137,23 @@ def estimate_figure(run: AdaptiveRun) -> tuple[Figure, FigureData]:
     fig = Figure(figsize=(8.0, 4.5), layout="constrained")
     ax = fig.subplots()
     est, std = run.L_g2_estimate_m * 1e3, run.L_g2_std_m * 1e3
+    red = STRATEGY_STYLES["adaptive"]["color"]
     ax.step(np.append(0.0, ends), np.append(run.true_L_g2_m, run.true_L_g2_m[-1]) * 1e3,
-            where="post", color="k", lw=1.2, label="true L_g2")
-    ax.fill_between(ends, est - 2 * std, est + 2 * std, color="C3", alpha=0.2, lw=0)
-    ax.plot(ends, est, color="C3", lw=1.0)
+            where="post", color="k", lw=1.2, label=legend_label("true L_g2"))
+    ax.fill_between(ends, est - 2 * std, est + 2 * std, color=red, alpha=0.2, lw=0,
+                    label="estimate ± 2 standard errors")
+    ax.plot(ends, est, color=red, lw=1.0)
     live = ~run.frozen
-    ax.plot(ends[live], est[live], "o", color="C3", ms=4, label="estimate (update made)")
-    ax.plot(ends[~live], est[~live], "o", mfc="none", color="C3", ms=4, label="estimate (frozen)")
-    ax.plot(ends, [d["high_m"] * 1e3 for d in after], "s", color="C0", ms=3,
+    ax.plot(ends[live], est[live], "o", color=red, ms=4, label="estimate (update made)")
+    ax.plot(ends[~live], est[~live], "o", mfc="none", color=red, ms=4,
+            label="estimate (frozen)")
+    ax.plot(ends, [d["high_m"] * 1e3 for d in after], "s", color="tab:blue", ms=3,
             label="adaptive hybrid's high height (controller's coordinates)")
-    ax.set_xlabel("time, s")
-    ax.set_ylabel("height above the CoR, mm")
+    ax.set_xlabel(axis_label("Time", "s"))
+    ax.set_ylabel(axis_label("Height above the CoR", "mm"))
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
+    handles, labels = ax.get_legend_handles_labels()
+    outside_legend(fig, handles, labels, ncols=2)
     ax.set_title("Online CoG estimate against the truth")
     data = FigureData.from_columns({
         "time_s": ends, "true_L_g2_m": run.true_L_g2_m, "L_g2_estimate_m": run.L_g2_estimate_m,
@@ -177,9 +195,9 @@ def comparison_figure(rows: Sequence[StrategyRow]) -> tuple[Figure, FigureData]:
         ax.axhline(goal, color="k", ls=":", lw=1.0, label="goal: 0.2 × CoR nominal")
     ax.set_xticks(x, [r.name for r in rows], rotation=20)
     log_scale(ax, "y")
-    ax.set_ylabel("peak θ_y error of the step test, µrad")
+    ax.set_ylabel(axis_label("Peak |θ_y error| of the step test", "µrad"))
     ax.set_title("Strategies on the uncertainty set (±10 % every parameter, ±20 % CoG)")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=LEGEND_FONTSIZE, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.grid(True, axis="y", alpha=0.3)
     data = FigureData.from_columns({
         "index": x.astype(float), **{f"{k.removesuffix('_urad')}_rad":

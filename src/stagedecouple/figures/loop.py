@@ -30,7 +30,7 @@ from stagedecouple.figures.frequency import (
     style_frequency_axis,
     unique_slugs,
 )
-from stagedecouple.figures.style import drive_styles, legend_label
+from stagedecouple.figures.style import LEGEND_FONTSIZE, drive_styles, legend_label
 from stagedecouple.loop.analysis import LoopAnalysis, Margins, SisoLoop
 
 __all__ = ["interaction_figure", "sensitivity_figure"]
@@ -136,7 +136,7 @@ def sensitivity_figure(
     f = _check(analyses, "sensitivity")
     labels = [a.label for a in analyses]
     slugs = unique_slugs(labels)
-    styles = drive_styles(kinds, len(analyses))
+    styles = drive_styles(kinds, len(analyses), labels)
     fig = Figure(figsize=(12.0, 7.6), layout="constrained")
     axes = fig.subplots(2, 2, sharex=True, sharey="row")
     columns: dict[str, FloatArray] = {"frequency_hz": f}
@@ -166,8 +166,9 @@ def sensitivity_figure(
             columns[f"S_{name}_{slug}_mag"] = np.abs(loop.sensitivity)
             columns[f"T_{name}_{slug}_mag"] = np.abs(loop.complementary_sensitivity)
         ax_s.set_title(_LOOP_TITLES[name])
-        ax_s.legend(handles=handles, loc="lower right", fontsize="x-small", framealpha=0.9,
-                    title="drive: margins of this loop", title_fontsize="x-small")
+        ax_s.legend(handles=handles, loc="lower right", fontsize=LEGEND_FONTSIZE,
+                    framealpha=0.9, title="drive: margins of this loop",
+                    title_fontsize=LEGEND_FONTSIZE)
         ax_s.set_ylabel(r"$|S| = |1/(1+L)|$ [dB]")
         ax_t.set_ylabel(r"$|T| = |L/(1+L)|$ [dB]")
         ax_t.set_xlabel("Frequency [Hz]")
@@ -236,7 +237,7 @@ def interaction_figure(
     f = _check(analyses, "interaction")
     labels = [a.label for a in analyses]
     slugs = unique_slugs(labels)
-    styles = drive_styles(kinds, len(analyses))
+    styles = drive_styles(kinds, len(analyses), labels)
     fig = Figure(figsize=(8.0, 7.4), layout="constrained")
     ax_rga, ax_dom = fig.subplots(2, 1, sharex=True)
     columns: dict[str, FloatArray] = {"frequency_hz": f}
@@ -265,7 +266,7 @@ def interaction_figure(
         _style_log_y(ax)
         ax.set_xlim(float(f[0]), float(f[-1]))
     ax_rga.tick_params(labelbottom=False)
-    ax_rga.legend(loc="best", fontsize="small", framealpha=0.9)
+    ax_rga.legend(loc="best", fontsize=LEGEND_FONTSIZE, framealpha=0.9)
     fig.suptitle(r"Interaction between the $x$ and $\theta_y$ loops")
     return fig, FigureData.from_columns(columns)
 

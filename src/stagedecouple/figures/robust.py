@@ -19,6 +19,7 @@ from matplotlib.figure import Figure
 from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.figures.frequency import FigureData, unique_slugs
+from stagedecouple.figures.style import LEGEND_FONTSIZE, axis_label, legend_label
 from stagedecouple.studies.robust import DriveRobustness
 from stagedecouple.studies.robust_design import DriveComparison
 
@@ -104,10 +105,10 @@ def robustness_figure(
     ax_mc.set_xticks(range(len(rows)), ticks, fontsize="small")
     ax_mc.set_xlim(-0.6, len(rows) - 0.4)
     ax_mc.set_ylim(bottom=0.0)
-    ax_mc.set_ylabel(r"Peak $|\theta_y$ error$|$ [µrad]")
+    ax_mc.set_ylabel(axis_label("Peak |θ_y error|", "µrad"))
     ax_mc.set_title(f"Monte Carlo ({n} stages), nominal and worst case")
     ax_mc.grid(True, axis="y", alpha=0.4)
-    ax_mc.legend(fontsize="small", loc="upper right")
+    ax_mc.legend(fontsize=LEGEND_FONTSIZE, loc="upper right")
 
     x = np.arange(len(rows), dtype=float)
     width = 0.27
@@ -118,12 +119,12 @@ def robustness_figure(
         heights = [v if math.isfinite(v) else 0.0 for v in values]
         ax_bar.bar(x + (j - 1) * width, heights, width, label=what, color=colour)
     ax_bar.set_xticks(x, labels, fontsize="small", rotation=20, ha="right")
-    ax_bar.set_ylabel(r"Peak $|\theta_y$ error$|$ [µrad]")
+    ax_bar.set_ylabel(axis_label("Peak |θ_y error|", "µrad"))
     ax_bar.set_title("Nominal vs worst case")
     ax_bar.grid(True, axis="y", alpha=0.4)
-    ax_bar.legend(fontsize="small")
-    fig.suptitle(title or "Peak θ_y error of the step test on the uncertainty set "
-                          "(drives tuned on the nominal model)")
+    ax_bar.legend(fontsize=LEGEND_FONTSIZE)
+    fig.suptitle(legend_label(title or "Peak θ_y error of the step test on the uncertainty set "
+                                       "(drives tuned on the nominal model)"))
     return fig, FigureData.from_columns(columns)
 
 

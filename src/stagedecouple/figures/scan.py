@@ -19,7 +19,13 @@ from matplotlib.ticker import NullLocator
 from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.figures.frequency import FigureData, log_scale, unique_slugs
-from stagedecouple.figures.style import bar_text, legend_label
+from stagedecouple.figures.style import (
+    LEGEND_FONTSIZE,
+    bar_text,
+    drive_styles,
+    legend_label,
+    outside_legend,
+)
 from stagedecouple.studies.scan import ScanResult
 
 
@@ -119,17 +125,19 @@ def scan_figure(
     ax_a.tick_params(axis="y", colors="C7")
     handles = ax_sp.get_lines() + ax_a.get_lines()
     ax_sp.legend(handles=handles, labels=[h.get_label() for h in handles],
-                 loc="upper left", fontsize="small")
+                 loc="upper left", fontsize=LEGEND_FONTSIZE)
 
     scale_x, unit_x = _x_error_scale(results)
     columns: dict[str, FloatArray] = {"time_s": t, "x_ref_m": sp.x, "a_ref_m_per_s2": sp.a}
-    for k, (r, label, slug) in enumerate(zip(results, labels, slugs, strict=True)):
-        color = f"C{k % 10}"
+    styles = drive_styles(None, len(results), labels)
+    for r, label, slug, style in zip(results, labels, slugs, styles, strict=True):
+        color = style["color"]
         for ax, signal, ma, msd, scale in (
             (ax_x, r.signals["e_x"], r.ma_x, r.msd_x, scale_x),
             (ax_t, r.signals["e_theta"], r.ma_theta, r.msd_theta, 1e6),
         ):
-            ax.plot(t, signal * scale, color=color, lw=1.0, label=legend_label(label))
+            ax.plot(t, signal * scale, color=color, ls=style["linestyle"], lw=1.0,
+                    label=legend_label(label))
             tw = r.window_time_s
             ax.fill_between(tw, (ma - msd) * scale, (ma + msd) * scale, color=color,
                             alpha=0.25, lw=0)
@@ -149,7 +157,8 @@ def scan_figure(
         ax.grid(True, alpha=0.4)
     for ax in (ax_x, ax_t):
         ax.axhline(0.0, color="0.5", lw=0.6)
-    ax_t.legend(fontsize="small", loc="best")
+    handles_t, labels_t = ax_t.get_legend_handles_labels()
+    outside_legend(fig, handles_t, labels_t, ncols=min(len(labels_t), 4))
     ax_t.set_xlim(float(t[0]), float(t[-1]))
     window_ms = results[0].exposure_window_s * 1e3
     ax_x.set_title(f"constant-velocity part shaded; band: MA ± MSD over a {window_ms:g} ms "
@@ -212,13 +221,12 @@ def scan_metrics_figure(
     fig = Figure(figsize=(9.0, 6.5), layout="constrained")
     axes = fig.subplots(2, 2).ravel()
     positions = np.arange(len(results))
-    colors = [f"C{k % 10}" for k in range(len(results))]
+    colors = [s["color"] for s in drive_styles(None, len(results), labels)]
     columns: dict[str, list[float]] = {}
     for ax, (key, ylabel) in zip(axes, _METRICS, strict=True):
         values = np.array([float(r.metrics.to_dict()[key]) for r in results])
         bars = ax.bar(positions, values, color=colors)
-        ax.bar_label(bars, labels=[bar_text(v) for v in values], fontsize="x-small",
-                     padding=2)
+        ax.bar_label(bars, labels=[bar_text(v) for v in values], fontsize=8.0, padding=2)
         positive = values[values > 0]
         if positive.size and positive.max() > 100.0 * positive.min():
             log_scale(ax, "y")

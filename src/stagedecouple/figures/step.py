@@ -15,7 +15,13 @@ from matplotlib.figure import Figure
 
 from stagedecouple.errors import InputError
 from stagedecouple.figures.frequency import FigureData, column_slug
-from stagedecouple.figures.style import drive_styles, legend_label
+from stagedecouple.figures.style import (
+    LEGEND_FONTSIZE,
+    axis_label,
+    drive_styles,
+    legend_label,
+    outside_legend,
+)
 from stagedecouple.loop.timeresp import StepResponse
 
 
@@ -24,10 +30,11 @@ def figure10(
     title: str | None = None,
     t_max_s: float | None = 0.12,
 ) -> tuple[Figure, FigureData]:
-    """Fig. 10: θ_y(t) of the x step test, one line per drive (styled by drive kind).
+    """Fig. 10: θ_y(t) of the x step test, one line per drive (each drive's own style).
 
     The time axis ends at ``t_max_s`` (0.12 s, where the action is over) unless
-    ``None`` asks for the whole simulated window; the CSV always holds it all.
+    ``None`` asks for the whole simulated window; the CSV always holds it all. The
+    legend is under the axes, off the data.
 
     Parameters
     ----------
@@ -43,7 +50,7 @@ def figure10(
     >>> from stagedecouple.studies.paper import table2
     >>> from stagedecouple.model.parameters import StageParameters
     >>> fig, data = figure10(table2(StageParameters()).responses)
-    >>> len(fig.axes[0].get_legend().get_texts()), data.columns[0], float(fig.axes[0].get_xlim()[1])
+    >>> len(fig.legends[0].get_texts()), data.columns[0], float(fig.axes[0].get_xlim()[1])
     (6, 'time_s', 0.12)
     """
     if not responses:
@@ -51,7 +58,8 @@ def figure10(
     fig = Figure(figsize=(7.5, 4.5), layout="constrained")
     ax = fig.add_subplot()
     columns: dict[str, np.ndarray] = {"time_s": responses[0].time_s}
-    styles = drive_styles([r.kind for r in responses], len(responses))
+    styles = drive_styles([r.kind for r in responses], len(responses),
+                          [r.label for r in responses])
     for r, style in zip(responses, styles, strict=True):
         ax.plot(r.time_s, r.signals["theta_y"] * 1e6, label=legend_label(r.label),
                 **style)
@@ -62,12 +70,12 @@ def figure10(
     if t_max_s is not None:
         end = min(end, float(t_max_s))
     ax.set_xlim(0.0, end)
-    ax.set_xlabel("Time [s]")
-    ax.set_ylabel(r"$\theta_y$ [µrad]")
+    ax.set_xlabel(axis_label("Time", "s"))
+    ax.set_ylabel(axis_label("θ_y", "µrad"))
     step_um = responses[0].step_m * 1e6
     ax.set_title(title or rf"$\theta_y$ during a {step_um:g} µm step in $x^*$ (Fig. 9 loop)")
     ax.grid(True, alpha=0.4)
-    ax.legend(fontsize="small")
+    outside_legend(fig, ncols=2 if len(responses) > 3 else len(responses))
     return fig, FigureData.from_columns(columns)
 
 
@@ -101,14 +109,14 @@ def step_figure(response: StepResponse) -> tuple[Figure, FigureData]:
     ax_f.plot(t, r.signals["f_x1"], label=r"$f_{x1}$ [N]")
     ax_f.plot(t, r.signals["f_x2"], label=r"$f_{x2}$ [N]")
     ax_f.plot(t, r.signals["tau_y"], label=r"$\tau_y$ [N·m]")
-    ax_f.set_ylabel("Force, torque")
-    ax_f.set_xlabel("Time [s]")
+    ax_f.set_ylabel("Force [N], torque [N·m]")
+    ax_f.set_xlabel(axis_label("Time", "s"))
     for ax in (ax_x, ax_t, ax_f):
         ax.grid(True, alpha=0.4)
-    ax_x.legend(fontsize="small")
-    ax_f.legend(fontsize="small")
+    ax_x.legend(fontsize=LEGEND_FONTSIZE)
+    ax_f.legend(fontsize=LEGEND_FONTSIZE)
     m = r.metrics
     peak = "unstable" if m.peak_theta_error_urad is None else f"{m.peak_theta_error_urad:.1f} µrad"
-    fig.suptitle(f"Step test, {r.label}: peak |θ_y error| {peak}")
+    fig.suptitle(legend_label(f"Step test, {r.label}: peak |θ_y error| {peak}"))
     names, values = r.to_rows()
     return fig, FigureData(tuple(names), values)

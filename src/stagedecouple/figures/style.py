@@ -36,21 +36,23 @@ One place decides how a figure looks, so the report's figures read alike:
 
 from __future__ import annotations
 
+import math
 import re
 import zlib
 from collections.abc import Sequence
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
-from matplotlib.artist import Artist
-from matplotlib.axes import Axes
-from matplotlib.figure import Figure
-from matplotlib.legend import Legend
-from matplotlib.ticker import MaxNLocator, MultipleLocator
 
 from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import DriveKind
 from stagedecouple.io.tables import format_number
+
+if TYPE_CHECKING:  # the explorer takes its phase and colours from here without matplotlib
+    from matplotlib.artist import Artist
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+    from matplotlib.legend import Legend
 
 DPI = 150
 """Resolution of every PNG figure (:func:`stagedecouple.figures.frequency.save_figure`, the
@@ -98,6 +100,39 @@ STRATEGY_STYLES: dict[str, dict[str, Any]] = {
 hybrid (black dashed, as in the Bode figures), the exact drive the exact drive's."""
 
 
+_HEX = {"tab:blue": "#1f77b4", "tab:orange": "#ff7f0e", "tab:green": "#2ca02c",
+        "tab:red": "#d62728", "tab:purple": "#9467bd", "tab:brown": "#8c564b",
+        "tab:pink": "#e377c2", "tab:gray": "#7f7f7f", "tab:olive": "#bcbd22",
+        "tab:cyan": "#17becf", "black": "#000000", "0.4": "#666666", "0.3": "#4d4d4d"}
+
+
+def web_line(style: dict[str, Any]) -> dict[str, Any]:
+    """A :func:`drive_style` as a web plot's (Bokeh's) ``line_color`` and ``line_dash``.
+
+    The explorer draws each drive as the figures do, without matplotlib.
+
+    Parameters
+    ----------
+    style : dict
+        Line keywords of :func:`drive_style`.
+
+    Examples
+    --------
+    >>> web_line(drive_style("CoR", None))
+    {'line_color': '#1f77b4', 'line_dash': 'solid'}
+    >>> web_line(drive_style("hybrid (0.0 mm, -51.0 mm, 13.44 Hz)", DriveKind.HYBRID))
+    {'line_color': '#000000', 'line_dash': 'dashed'}
+    """
+    colour = str(style["color"])
+    dash = style["linestyle"]
+    named = {"-": "solid", "--": "dashed", "-.": "dashdot", ":": "dotted"}
+    if isinstance(dash, str):
+        web_dash: Any = named.get(dash, "solid")
+    else:  # (offset, on-off pattern in line widths): in pixels
+        web_dash = [max(1, round(float(v) * 2)) for v in dash[1]]
+    return {"line_color": _HEX.get(colour, colour), "line_dash": web_dash}
+
+
 def _fixed_colour(label: str) -> str:
     height = label.removeprefix("L_fx = ")
     colour = HEIGHT_COLOURS.get(height)
@@ -114,21 +149,41 @@ def drive_style(label: str, kind: DriveKind | None) -> dict[str, Any]:
     label : str
         The drive's label (:func:`~stagedecouple.drive.drives.design_label`).
     kind : DriveKind or None
-        Its kind; None is styled as a fixed height.
+        Its kind; None (a result that does not carry it) reads it from the label:
+        ``hybrid …`` a hybrid, ``exact …`` the exact drive, anything else a height.
 
     Examples
     --------
     >>> drive_style("L_fx = 0.0 mm", DriveKind.FIXED)["color"], drive_style("CoR", None)["color"]
     ('tab:blue', 'tab:blue')
-    >>> drive_style("hybrid (0.0 mm, -51.0 mm, 13.44 Hz)", DriveKind.HYBRID)["color"]
+    >>> drive_style("hybrid (0.0 mm, -51.0 mm, 13.44 Hz)", None)["color"]
     'black'
     """
+    if kind is None:
+        kind = drive_style_kind(label)
     if kind is DriveKind.HYBRID:
         dash = _HYBRID_DASHES[zlib.crc32(label.encode()) % len(_HYBRID_DASHES)]
         return {"color": "black", "linestyle": dash, "linewidth": 1.8}
     if kind is DriveKind.EXACT:
         return {"color": "tab:olive", "linestyle": (0, (6, 2, 1, 2)), "linewidth": 1.6}
     return {"color": _fixed_colour(label), "linestyle": "-", "linewidth": 1.3}
+
+
+def drive_style_kind(label: str) -> DriveKind:
+    """The kind :func:`drive_style` reads from a label when a result does not carry one.
+
+    Parameters
+    ----------
+    label : str
+        A drive's label.
+
+    Examples
+    --------
+    >>> drive_style_kind("hybrid (CoR, CoG)"), drive_style_kind("CoG")
+    (<DriveKind.HYBRID: 'hybrid'>, <DriveKind.FIXED: 'fixed'>)
+    """
+    return (DriveKind.HYBRID if label.startswith("hybrid") else
+            DriveKind.EXACT if label.startswith("exact") else DriveKind.FIXED)
 
 
 def _key(style: dict[str, Any]) -> tuple[str, str]:
@@ -147,7 +202,8 @@ def drive_styles(
     Parameters
     ----------
     kinds : sequence of DriveKind or None, or None
-        The kind of each drive; None (or a None entry) is styled as a fixed height.
+        The kind of each drive; None (or a None entry): read from its label
+        (:func:`drive_style`), a fixed height without labels.
     n : int
         The number of drives.
     labels : sequence of str, optional
@@ -168,7 +224,10 @@ def drive_styles(
     for i in range(n):
         kind = kinds[i] if kinds is not None and i < len(kinds) else None
         label = names[i] if i < len(names) else f"#{i}"
+        if labels is None and kind is None:
+            kind = DriveKind.FIXED
         style = drive_style(label, kind)
+        kind = kind or drive_style_kind(label)
         if labels is None and kind not in (DriveKind.HYBRID, DriveKind.EXACT):
             style["color"] = PALETTE[sum(1 for s in out if s["linestyle"] == "-") % len(PALETTE)]
         k = 0
@@ -327,16 +386,38 @@ def phase_axis(ax: Axes, phases: Sequence[np.ndarray]) -> None:
     >>> float(lo), float(hi), [float(t) for t in ax.get_yticks() if lo <= t <= hi]
     (-195.0, 195.0, [-180.0, -90.0, 0.0, 90.0, 180.0])
     """
-    finite = [p[np.isfinite(p)] for p in phases]
+    from matplotlib.ticker import MultipleLocator
+
+    lo, hi, step = phase_range(phases)
+    ax.yaxis.set_major_locator(MultipleLocator(step))
+    ax.set_ylim(lo, hi)
+
+
+def phase_range(phases: Sequence[np.ndarray]) -> tuple[float, float, float]:
+    """The limits and tick step of a phase axis holding ``phases`` (degrees).
+
+    The ends are the multiples of 90° around the data with 15° to spare (at least
+    ±180° wide); ticks every 90°, every 180° beyond 450° and every 360° beyond 1080°.
+
+    Parameters
+    ----------
+    phases : sequence of ndarray
+        The phases drawn, degrees (NaN ignored).
+
+    Examples
+    --------
+    >>> phase_range([np.array([170.0, -700.0])])
+    (-735.0, 195.0, 180.0)
+    """
+    finite = [p[np.isfinite(p)] for p in (np.asarray(q, dtype=float) for q in phases)]
     finite = [p for p in finite if p.size]
     lo = min((float(p.min()) for p in finite), default=-180.0)
     hi = max((float(p.max()) for p in finite), default=180.0)
-    lo, hi = 90.0 * np.floor(lo / 90.0 + 1e-9), 90.0 * np.ceil(hi / 90.0 - 1e-9)
+    lo, hi = 90.0 * math.floor(lo / 90.0 + 1e-9), 90.0 * math.ceil(hi / 90.0 - 1e-9)
     if hi - lo < 180.0:
         lo, hi = (lo - 45.0, hi + 45.0) if hi > lo else (lo - 90.0, hi + 90.0)
     step = 90.0 if hi - lo <= 450.0 else 180.0 if hi - lo <= 1080.0 else 360.0
-    ax.yaxis.set_major_locator(MultipleLocator(step))
-    ax.set_ylim(float(lo) - 15.0, float(hi) + 15.0)
+    return lo - 15.0, hi + 15.0, step
 
 
 def integer_ticks(ax: Axes, axis: str = "x") -> None:
@@ -359,7 +440,10 @@ def integer_ticks(ax: Axes, axis: str = "x") -> None:
     >>> all(float(t).is_integer() for t in ax.get_xticks())
     True
     """
-    (ax.xaxis if axis == "x" else ax.yaxis).set_major_locator(MaxNLocator(integer=True))
+    from matplotlib.ticker import MaxNLocator
+
+    target = ax.xaxis if axis == "x" else ax.yaxis
+    target.set_major_locator(MaxNLocator(integer=True, steps=[1, 2, 5, 10]))
 
 
 _OUTSIDE: dict[str, Literal["outside lower center", "outside upper center",

@@ -13,16 +13,50 @@ from matplotlib.figure import Figure
 
 from stagedecouple.errors import InputError
 from stagedecouple.figures.frequency import FigureData, log_scale
+from stagedecouple.figures.style import LEGEND_FONTSIZE, axis_label, legend_label
 from stagedecouple.studies.sweep import Axis, Rows
 
 _UNIT_LABELS = {
-    "cutoff": "cutoff [Hz]", "lfx": "L_fx [m]", "low": "low height [m]",
-    "high": "high height [m]", "payload_kg": "payload [kg]", "pole_hz": "closed-loop poles [Hz]",
+    "cutoff": axis_label("Cutoff", "Hz"), "lfx": axis_label("L_fx", "m"),
+    "low": axis_label("Low height", "m"), "high": axis_label("High height", "m"),
+    "payload_kg": axis_label("Payload", "kg"),
+    "pole_hz": axis_label("Closed-loop poles", "Hz"),
 }
+
+_METRIC_LABELS = {
+    "peak_theta_error_urad": axis_label("Peak |θ_y error|", "µrad"),
+    "x_final_um": axis_label("Final x_m", "µm"),
+    "x_overshoot_percent": axis_label("x overshoot", "%"),
+    "settling_time_s": axis_label("Settling time (±2 %)", "s"),
+    "peak_f_x1_n": axis_label("Peak f_x1", "N"),
+    "peak_f_x2_n": axis_label("Peak f_x2", "N"),
+    "peak_motor_force_n": axis_label("Peak motor force", "N"),
+    "peak_torque_nm": axis_label("Peak τ_y", "N·m"),
+    "peak_g21_rad_per_n": axis_label("Peak |g21|", "rad/N"),
+}
+"""The words and unit of each metric of :data:`stagedecouple.loop.batch.METRICS`."""
 
 
 def _label(name: str) -> str:
     return _UNIT_LABELS.get(name, name)
+
+
+def metric_label(metric: str) -> str:
+    """The axis label of a sweep metric: its words and its unit in brackets.
+
+    Parameters
+    ----------
+    metric : str
+        A column of the sweep table, its unit in its name.
+
+    Examples
+    --------
+    >>> print(metric_label("peak_theta_error_urad"))
+    Peak |$\\theta_y$ error| [µrad]
+    >>> metric_label("something_new")
+    'something_new'
+    """
+    return _METRIC_LABELS.get(metric, metric)
 
 
 def sweep_figure(
@@ -68,9 +102,11 @@ def sweep_figure(
         reduced = np.nanmax(value, axis=others) if others else value
     if keep != sorted(keep):
         reduced = reduced.T
-    title = f"{metric} over {' and '.join(chosen)}"
+    words = metric_label(metric).split(" [")[0]
+    title = f"{words} over {' and '.join(_label(c).split(' [')[0] for c in chosen)}"
     if others:
-        title += f" (worst case over {', '.join(names[i] for i in others)})"
+        title += (f" (worst case over "
+                  f"{', '.join(_label(names[i]).split(' [')[0] for i in others)})")
     fig = Figure(figsize=(7.5, 5.0), layout="constrained")
     ax = fig.add_subplot()
     x = axes[keep[0]].values
@@ -78,13 +114,13 @@ def sweep_figure(
     if len(keep) == 1:
         ax.plot(x, reduced, marker=".")
         ax.set_xlabel(_label(chosen[0]))
-        ax.set_ylabel(metric)
+        ax.set_ylabel(metric_label(metric))
         ax.grid(True, alpha=0.4)
         columns = {chosen[0]: x, metric: reduced}
     else:
         y = axes[keep[1]].values
         mesh = ax.pcolormesh(x, y, reduced.T, shading="nearest", cmap="viridis")
-        fig.colorbar(mesh, ax=ax, label=metric)
+        fig.colorbar(mesh, ax=ax, label=metric_label(metric))
         ax.set_xlabel(_label(chosen[0]))
         ax.set_ylabel(_label(chosen[1]))
         gx, gy = np.meshgrid(x, y, indexing="ij")
@@ -92,8 +128,8 @@ def sweep_figure(
         if np.isfinite(reduced).any():
             i, j = np.unravel_index(np.nanargmin(reduced), reduced.shape)
             ax.plot(x[i], y[j], marker="*", color="w", markersize=12, markeredgecolor="k",
-                    label=f"best {reduced[i, j]:.4g}")
-            ax.legend(loc="best", fontsize="small")
+                    label=legend_label(f"best {reduced[i, j]:.4g}"))
+            ax.legend(loc="best", fontsize=LEGEND_FONTSIZE)
     for name, axis in zip(chosen, keep, strict=True):
         if axes[axis].log:
             log_scale(ax, "x" if name == chosen[0] else "y")

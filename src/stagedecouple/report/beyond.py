@@ -23,6 +23,7 @@ the HTML is in ``templates/sections/``.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -30,12 +31,19 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from stagedecouple._typing import ComplexArray, FloatArray
-from stagedecouple.drive.drives import Drive, DriveKind, ExactDecoupling, FixedHeight, Hybrid
+from stagedecouple.drive.drives import (
+    Drive,
+    DriveKind,
+    ExactDecoupling,
+    FixedHeight,
+    Hybrid,
+    design_label,
+)
 from stagedecouple.drive.filters import ComplementaryFilter
 from stagedecouple.figures.frequency import FigureData, decibels, style_frequency_axis, unique_slugs
 from stagedecouple.figures.robust import comparison_figure
 from stagedecouple.figures.scan import scan_figure, scan_metrics_figure
-from stagedecouple.figures.style import drive_styles, legend_label
+from stagedecouple.figures.style import LEGEND_FONTSIZE, drive_styles, legend_label
 from stagedecouple.io.tables import Cell, Table, table_of
 from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.frequency import frequency_response
@@ -175,7 +183,7 @@ def decoupling_figure(study: DecouplingStudy) -> tuple[Figure, FigureData]:
     ax_g, ax_t = fig.subplots(1, 2)
     names = [_drive_name(d) for d in study.drives]
     columns: dict[str, FloatArray] = {"frequency_hz": study.frequency_hz}
-    styles = drive_styles([d.kind for d in study.drives], len(study.drives))
+    styles = drive_styles([d.kind for d in study.drives], len(study.drives), names)
     for name, slug, g, d, style in zip(names, unique_slugs(names), study.g21, study.drives,
                                        styles, strict=True):
         db = decibels(g)
@@ -187,7 +195,7 @@ def decoupling_figure(study: DecouplingStudy) -> tuple[Figure, FigureData]:
     ax_g.set_ylabel(r"$|g_{21}|$ [dB re 1 rad/N]")
     ax_g.set_title(r"$g_{21} = \theta_y/f_x$ (exact drive: round-off, off the scale)",
                    fontsize=10)
-    ax_g.legend(fontsize=8)
+    ax_g.legend(fontsize=LEGEND_FONTSIZE)
     for name, r, style in zip(names, study.responses, styles, strict=True):
         ax_t.plot(r.time_s * 1e3, r.signals["e_theta"] * 1e6, label=legend_label(name), **style)
     ax_t.set_xlim(0.0, min(STEP_WINDOW_S, float(study.responses[0].time_s[-1])) * 1e3)
@@ -196,7 +204,7 @@ def decoupling_figure(study: DecouplingStudy) -> tuple[Figure, FigureData]:
     ax_t.set_title(rf"100 µm step in $x^*$, sampled loop at 10 kHz (first "
                    rf"{STEP_WINDOW_S * 1e3:g} ms)", fontsize=10)
     ax_t.grid(True, alpha=0.4)
-    ax_t.legend(fontsize=8)
+    ax_t.legend(fontsize=LEGEND_FONTSIZE)
     return fig, FigureData.from_columns(columns)
 
 
@@ -211,9 +219,11 @@ def scan_results(params: StageParameters) -> list[ScanResult]:
     Examples
     --------
     >>> [r.label for r in scan_results(StageParameters())]
-    ['CoR', 'CoG', 'hybrid (CoR, CoG)', 'exact']
+    ['CoR', 'CoG', 'hybrid (0.0 mm, -51.0 mm, 13.44 Hz)', 'exact']
     """
-    return scan_tests(params, COMPARED_DRIVES)
+    results = scan_tests(params, COMPARED_DRIVES)
+    return [dataclasses.replace(r, label=design_label(d, params))  # one label a design
+            for r, d in zip(results, COMPARED_DRIVES, strict=True)]
 
 
 def scan_table(results: Sequence[ScanResult]) -> Table:

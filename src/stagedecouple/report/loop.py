@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from stagedecouple._typing import FloatArray
-from stagedecouple.drive.drives import Drive, Hybrid, format_cutoff
+from stagedecouple.drive.drives import Drive, design_label
 from stagedecouple.figures.loop import interaction_figure, scaled_dominance, sensitivity_figure
 from stagedecouple.io.tables import Table, table_of
 from stagedecouple.loop.analysis import LoopAnalysis, Margins, loop_analysis, sampled_margins
@@ -232,10 +232,8 @@ def loop_findings(rows: Sequence[LoopRow]) -> list[str]:
 
 
 def _labelled(a: LoopAnalysis, drive: Drive, params: StageParameters) -> LoopAnalysis:
-    """A hybrid at the break frequency is labelled with it, as in Table II."""
-    if isinstance(drive, Hybrid) and drive.cutoff_hz is None:
-        return dataclasses.replace(a, label=f"{a.label} at {format_cutoff(drive.cutoff(params))}")
-    return a
+    """Each drive under its one label (:func:`~stagedecouple.drive.drives.design_label`)."""
+    return dataclasses.replace(a, label=design_label(drive, params))
 
 
 def loop_section(params: StageParameters) -> SectionOutput:

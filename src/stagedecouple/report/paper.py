@@ -216,7 +216,7 @@ def ranking(t: Table2) -> list[str]:
     Examples
     --------
     >>> ranking(table2(StageParameters()))[0]
-    'hybrid (0.0 mm, -51.0 mm) at 13.44 Hz'
+    'hybrid (0.0 mm, -51.0 mm, 13.44 Hz)'
     """
     return [r.drive for r in sorted(t.rows, key=lambda r: r.simulated_urad or math.inf)]
 

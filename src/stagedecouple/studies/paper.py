@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from stagedecouple._typing import FloatArray
-from stagedecouple.drive.drives import Drive, DriveKind, FixedHeight, Hybrid, format_cutoff
+from stagedecouple.drive.drives import Drive, DriveKind, FixedHeight, Hybrid, design_label
 from stagedecouple.experiment.measurement import MeasurementSettings, measure_frf, sampled_model_frf
 from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.design import NominalModel
@@ -186,7 +186,7 @@ def table2(
     --------
     >>> t = table2(StageParameters())
     >>> [r.drive for r in t.rows][-2:]
-    ['hybrid (0.0 mm, -51.0 mm) at 13.44 Hz', 'hybrid (0.0 mm, -51.0 mm, 16.00 Hz)']
+    ['hybrid (0.0 mm, -51.0 mm, 13.44 Hz)', 'hybrid (0.0 mm, -51.0 mm, 16.00 Hz)']
     """
     f_break = break_frequency_hz(params)
     drives = [*paper_drives(None, params), paper_drives(PAPER_CUTOFF_HZ, params)[-1]]
@@ -195,8 +195,7 @@ def table2(
     responses = step_responses(loops, step_m=step_m, duration_s=duration_s)
     measured: list[float | None] = [PAPER_TABLE2_URAD[h] for h in PAPER_HEIGHTS_M]
     measured += [None, PAPER_TABLE2_URAD["hybrid"]]
-    labels = [d.label for d in drives]
-    labels[-2] = f"{labels[-2]} at {format_cutoff(f_break)}"
+    labels = [design_label(d, params) for d in drives]
     responses = [dataclasses.replace(r, label=label)
                  for r, label in zip(responses, labels, strict=True)]
     rows = tuple(
@@ -256,7 +255,7 @@ def measure_figure8(
     drives = paper_drives(PAPER_CUTOFF_HZ, params)
     frfs = [measure_frf(params, d, cfg) for d in drives]
     f = frfs[0].frequency_hz
-    labels = tuple(d.label for d in drives)
+    labels = tuple(design_label(d, params) for d in drives)
     kinds = tuple(d.kind for d in drives)
     measured = FrequencyResponse(f, np.stack([m.response for m in frfs]), labels, kinds)
     model = np.stack([sampled_model_frf(params, d, f, cfg.sample_rate_hz) for d in drives])
