@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from conftest import SECOND_STAGE
-from stagedecouple.drive.drives import ExactDecoupling, FixedHeight, Hybrid
+from stagedecouple.drive.drives import ExactDecoupling, FixedHeight, Hybrid, design_label
 from stagedecouple.io.manifest import MANIFEST_NAME
-from stagedecouple.model.parameters import save_stage
+from stagedecouple.model.parameters import StageParameters, save_stage
 from stagedecouple.studies.scan import ScanProfile, scan_test
 from test_cli import PNG_MAGIC, assert_one_line_error, run, run_json
 
@@ -35,7 +35,7 @@ def test_json_is_the_library_result(capsys: pytest.CaptureFixture[str], tmp_path
 def test_all_drives_rank_as_the_physics_says(capsys: pytest.CaptureFixture[str]) -> None:
     """Exact ≪ hybrid < CoR, CoG in pitch MA while scanning (Table I)."""
     data, _ = run_json(capsys, "scan", "--all-drives")
-    assert [d["drive_label"] for d in data] == [d.label for d in (
+    assert [d["drive_label"] for d in data] == [design_label(d, StageParameters()) for d in (
         FixedHeight("cor"), FixedHeight("cog"), Hybrid(), ExactDecoupling())]
     assert [d["drive"]["kind"] for d in data] == ["fixed", "fixed", "hybrid", "exact"]
     ma = {d["drive_label"]: d["ma_theta_urad"] for d in data}

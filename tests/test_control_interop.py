@@ -14,7 +14,7 @@ import control
 import numpy as np
 import pytest
 
-from stagedecouple.drive.drives import ExactDecoupling, FixedHeight, Hybrid
+from stagedecouple.drive.drives import ExactDecoupling, FixedHeight, Hybrid, design_label
 from stagedecouple.drive.filters import ComplementaryFilter
 from stagedecouple.errors import InputError
 from stagedecouple.experiment.frf import FRF
@@ -137,7 +137,7 @@ def test_frequency_response_against_interconnected_parts(stage: StageParameters,
     """FrequencyResponse.to_control equals the plant and the split joined by python-control."""
     r = frequency_response(stage, [drive], F)
     frd = r.to_control()
-    assert frd.name == drive.label
+    assert frd.name == design_label(drive, stage).replace(".", "_")  # '.' is reserved
     assert frd.input_labels == ["f_x", "tau_y"] and frd.output_labels == ["x_m", "theta_y"]
     joined = control.interconnect(
         [plant_state_space(stage).to_control("plant"), drive.split(stage).to_control("split")],

@@ -72,7 +72,7 @@ def test_sensitivity_layout(analyses: list[LoopAnalysis]) -> None:
     assert "|T|" in t_x.get_ylabel() and "dB" in t_x.get_ylabel()
     assert t_x.get_xlabel() == "Frequency [Hz]"
     # the x loop differs per drive: one line and one legend entry each
-    labels = legend_labels(s_x)
+    labels = legend_labels(t_x)  # under the column, off the curves
     assert len(labels) == len(analyses) == len(data_lines(s_x)) == len(data_lines(t_x))
     for label, a in zip(labels, analyses, strict=True):
         m = a.x.margins
@@ -81,7 +81,7 @@ def test_sensitivity_layout(analyses: list[LoopAnalysis]) -> None:
         assert f"MM {m.modulus_margin:.2f}" in label
         assert f"{20 * math.log10(m.peak_sensitivity):.1f} dB" in label
     # the θ_y loop is the same for every drive: one line, one entry
-    (theta_label,) = legend_labels(s_t)
+    (theta_label,) = legend_labels(t_t)
     assert theta_label.startswith("all drives (identical)")
     assert f"PM {analyses[0].theta.margins.phase_margin_deg:.1f}°" in theta_label
     assert len(data_lines(s_t)) == len(data_lines(t_t)) == 1

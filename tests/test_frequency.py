@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from conftest import loglog_slope, max_rel_err
-from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid
+from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid, design_label
 from stagedecouple.errors import InputError
 from stagedecouple.loop.frequency import (
     UNITS,
@@ -179,7 +179,7 @@ def test_to_dict_json(stage: StageParameters) -> None:
     for design, drive in enumerate(drives):
         d = json.loads(json.dumps(r.to_dict(design)))
         assert sorted(d) == ["frequency_hz", "g11", "g12", "g21", "g22", "label"]
-        assert d["label"] == drive.label
+        assert d["label"] == design_label(drive, stage)
         assert d["frequency_hz"] == f
         for name in UNITS:
             assert sorted(d[name]) == ["magnitude", "phase_deg"]

@@ -23,6 +23,7 @@ from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybr
 from stagedecouple.errors import InputError
 from stagedecouple.figures.frequency import FigureData
 from stagedecouple.figures.scan import scan_figure, scan_metrics_figure
+from stagedecouple.figures.style import legend_label
 from stagedecouple.loop.closed import LOOP_OUTPUTS
 from stagedecouple.loop.design import PIDController, design_axis_controllers
 from stagedecouple.model.parameters import StageParameters
@@ -448,10 +449,11 @@ def test_scan_figure_layout_and_data(table1_results: dict[tuple[str, str], ScanR
     assert "[nm]" in ax_x.get_ylabel() and "[µrad]" in ax_t.get_ylabel()
     assert "[mm]" in fig.axes[0].get_ylabel() and "[m/s²]" in fig.axes[3].get_ylabel()
     assert ax_t.get_xlabel() == "Time [s]"
-    box = ax_t.get_legend()
-    assert box is not None
+    assert ax_t.get_legend() is None  # under the axes, off the traces
+    (box,) = fig.legends
     legend = [t.get_text() for t in box.get_texts()]
-    assert legend == [r.label for r in results]
+    assert legend == [legend_label(r.label) for r in results]
+    assert legend[2] == "hybrid (0.0 mm, −51.0 mm, 13.44 Hz)"  # design_label
     assert data.n_rows == results[0].setpoint.t.size
     np.testing.assert_array_equal(data.column("e_theta_exact_rad"),
                                   results[3].signals["e_theta"])
@@ -467,8 +469,7 @@ def test_scan_figure_names_the_feedforward_when_it_differs(
 ) -> None:
     results = [table1_results[("cor", "model")], table1_results[("cor", "none")]]
     fig, data = scan_figure(results)
-    box = fig.axes[2].get_legend()
-    assert box is not None
+    (box,) = fig.legends
     legend = [t.get_text() for t in box.get_texts()]
     assert legend == ["CoR, feedforward model", "CoR, feedforward none"]
     assert "µm" in fig.axes[1].get_ylabel()  # 100 µm of error without feedforward
@@ -491,7 +492,8 @@ def test_scan_metrics_figure(table1_results: dict[tuple[str, str], ScanResult]) 
     results = [table1_results[(name, "model")] for name in DRIVES]
     fig, data = scan_metrics_figure(results)
     assert len(fig.axes) == 4 and data.n_rows == 1
-    assert data.column("ma_theta_urad_hybrid_CoR_CoG")[0] == results[2].metrics.ma_theta_urad
+    hybrid = data.column("ma_theta_urad_hybrid_0.0_mm_-51.0_mm_13.44_Hz")  # design_label
+    assert hybrid[0] == results[2].metrics.ma_theta_urad
     assert fig.axes[2].get_yscale() == "log"  # exact vs CoR: six decades
     assert len(fig.axes[2].yaxis.get_majorticklocs()) >= 4  # labelled decades
     assert len(fig.axes[2].yaxis.get_minorticklocs()) == 0  # no unlabelled ticks between

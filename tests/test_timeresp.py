@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid
+from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid, design_label
 from stagedecouple.errors import InputError
 from stagedecouple.loop.closed import LOOP_OUTPUTS, ClosedLoop, closed_loop
 from stagedecouple.loop.design import PIDController, design_axis_controllers
@@ -264,7 +264,7 @@ def test_batch_of_mixed_loops_keeps_order_and_values(table1: StageParameters) ->
         closed_loop(table1, FixedHeight(-0.033)),            # 8 states
     ]
     batch = step_responses(loops)
-    assert [r.label for r in batch] == [lp.drive.label for lp in loops]
+    assert [r.label for r in batch] == [design_label(lp.drive, lp.params) for lp in loops]
     for lp, r in zip(loops, batch, strict=True):
         alone = step_response(lp)
         got, want = r.metrics.to_dict(), alone.metrics.to_dict()

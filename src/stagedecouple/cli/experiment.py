@@ -360,8 +360,8 @@ def measure(
             f"; lowest coherence g11 {coherence[0, 0].min():.3f}, "
             f"g22 {coherence[1, 1].min():.3f}"
         )
-        typer.echo(f"wrote {out}: {frf_data.frequency_hz.size} lines, drive {design_label(d, p)}{worst}",
-                   err=True)
+        typer.echo(f"wrote {out}: {frf_data.frequency_hz.size} lines, "
+                   f"drive {design_label(d, p)}{worst}", err=True)
     data: dict[str, Any] = {
         "out": None if out is None else str(out),
         "log_out": None if log_out is None else str(log_out),

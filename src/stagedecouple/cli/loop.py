@@ -87,8 +87,8 @@ def step(
     \b
       stagedecouple step --drive hybrid --cutoff 16 --json
     """
-    from stagedecouple.figures.frequency import save_figure
     from stagedecouple.drive.drives import design_label
+    from stagedecouple.figures.frequency import save_figure
     from stagedecouple.figures.step import step_figure
     from stagedecouple.loop.analysis import loop_margins
     from stagedecouple.loop.timeresp import step_response
@@ -115,7 +115,7 @@ def step(
         raise InputError(f"the step test is not finite for the values given ({', '.join(given)})"
                          f"; use values of a physical size")
     if out is not None:
-        fig, data = step_figure(replace(r, label=design_label(d, p)))
+        fig, data = step_figure(r)
         for path in _save_into(out, force, lambda folder: save_figure(fig, data, folder, "step")):
             typer.echo(f"wrote {path}", err=True)
     data_out: dict[str, Any] = {

@@ -527,7 +527,8 @@ def bode_figure(
     labels = response.labels
     slugs = unique_slugs(labels)
     n = len(labels)
-    styles = measured_styles(n) if measured else drive_styles(response.kinds, n, labels)
+    styles = (measured_styles(n, labels, response.kinds) if measured
+              else drive_styles(response.kinds, n, labels))
     if measured:
         every = max(1, f.size // 25)
         for st in styles:

@@ -130,7 +130,7 @@ def sensitivity_figure(
     >>> fig, data = sensitivity_figure(a)
     >>> len(fig.axes), data.columns[:3]
     (4, ('frequency_hz', 'S_x_CoR_mag', 'T_x_CoR_mag'))
-    >>> fig.axes[0].get_legend().get_texts()[0].get_text()
+    >>> fig.axes[2].get_legend().get_texts()[0].get_text()   # under the column's |T|
     'CoR: PM 54.3°, MM 0.80 (|S|max 2.0 dB)'
     """
     f = _check(analyses, "sensitivity")
@@ -166,8 +166,9 @@ def sensitivity_figure(
             columns[f"S_{name}_{slug}_mag"] = np.abs(loop.sensitivity)
             columns[f"T_{name}_{slug}_mag"] = np.abs(loop.complementary_sensitivity)
         ax_s.set_title(_LOOP_TITLES[name])
-        ax_s.legend(handles=handles, loc="lower right", fontsize=LEGEND_FONTSIZE,
-                    framealpha=0.9, title="drive: margins of this loop",
+        # under the column, off the curves (inside, the margins' text covered |S|)
+        ax_t.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.16),
+                    fontsize=LEGEND_FONTSIZE, title="drive: margins of this loop",
                     title_fontsize=LEGEND_FONTSIZE)
         ax_s.set_ylabel(r"$|S| = |1/(1+L)|$ [dB]")
         ax_t.set_ylabel(r"$|T| = |L/(1+L)|$ [dB]")

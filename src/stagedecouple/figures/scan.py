@@ -125,7 +125,7 @@ def scan_figure(
     ax_a.tick_params(axis="y", colors="C7")
     handles = ax_sp.get_lines() + ax_a.get_lines()
     ax_sp.legend(handles=handles, labels=[h.get_label() for h in handles],
-                 loc="upper left", fontsize=LEGEND_FONTSIZE)
+                 loc="lower right", fontsize=LEGEND_FONTSIZE)  # where x* and a* are not
 
     scale_x, unit_x = _x_error_scale(results)
     columns: dict[str, FloatArray] = {"time_s": t, "x_ref_m": sp.x, "a_ref_m_per_s2": sp.a}

@@ -5,7 +5,7 @@ One place decides how a figure looks, so the report's figures read alike:
 * **One drive, one style** in every figure (:func:`drive_style`): a fixed height gets the
   colour of its height (:data:`HEIGHT_COLOURS`: the CoR, L_fx = 0, is blue wherever it
   appears, −51.0 mm and the CoG red…; other heights a colour of their own, solid); hybrids
-  are black (a second one in a figure dark grey) with a dash pattern chosen by the label;
+  are black or dark grey, dashed or dash-dotted, the pair chosen by the label;
   the exact drive is dash-dotted olive. The style follows the drive's kind
   (:class:`~stagedecouple.drive.drives.DriveKind`) and its label, never its position in a
   figure; :func:`drive_styles` gives a figure's lines, two different drives never alike.
@@ -74,8 +74,11 @@ CoG takes the colour of Table I's −51.0 mm."""
 _OTHER_COLOURS = ("tab:pink", "tab:cyan", "tab:gray", "tab:olive", "#8c564b", "#17becf")
 """Colours of other heights, one chosen by the height's text."""
 
-_HYBRID_DASHES: tuple[object, ...] = ("--", "-.", (0, (5, 1.5, 1, 1.5, 1, 1.5)), (0, (8, 2, 2, 2)))
-"""Dash patterns of hybrids, one chosen by the label (never dotted: that is the model's)."""
+_HYBRID_STYLES: tuple[tuple[str, str], ...] = (("black", "--"), ("0.4", "-."), ("black", "-."),
+                                               ("0.4", "--"))
+"""Colour and dashes of hybrids, one pair chosen by the label (never dotted: that is the
+model's); Table I's paper-rule hybrid (13.44 Hz) is black dashed, the paper's 16 Hz one
+black dash-dotted."""
 
 MEASURED_MARKER: dict[str, Any] = {"marker": "o", "markersize": 3.0, "markerfacecolor": "none"}
 """Marker keywords of a measured line (open circles)."""
@@ -162,8 +165,8 @@ def drive_style(label: str, kind: DriveKind | None) -> dict[str, Any]:
     if kind is None:
         kind = drive_style_kind(label)
     if kind is DriveKind.HYBRID:
-        dash = _HYBRID_DASHES[zlib.crc32(label.encode()) % len(_HYBRID_DASHES)]
-        return {"color": "black", "linestyle": dash, "linewidth": 1.8}
+        colour, dash = _HYBRID_STYLES[zlib.crc32(label.encode()) % len(_HYBRID_STYLES)]
+        return {"color": colour, "linestyle": dash, "linewidth": 1.8}
     if kind is DriveKind.EXACT:
         return {"color": "tab:olive", "linestyle": (0, (6, 2, 1, 2)), "linewidth": 1.6}
     return {"color": _fixed_colour(label), "linestyle": "-", "linewidth": 1.3}
@@ -211,9 +214,10 @@ def drive_styles(
 
     Examples
     --------
-    >>> s = drive_styles([DriveKind.FIXED, DriveKind.HYBRID], 2, ["L_fx = -51.0 mm", "hybrid"])
-    >>> [x["color"] for x in s]
-    ['tab:red', 'black']
+    >>> hybrid = "hybrid (0.0 mm, -51.0 mm, 13.44 Hz)"
+    >>> s = drive_styles([DriveKind.FIXED, DriveKind.HYBRID], 2, ["L_fx = -51.0 mm", hybrid])
+    >>> [(x["color"], x["linestyle"]) for x in s]
+    [('tab:red', '-'), ('black', '--')]
     >>> s = drive_styles([DriveKind.HYBRID] * 2, 2, ["hybrid (a)", "hybrid (b)"])
     >>> s[0]["linestyle"] != s[1]["linestyle"]
     True
@@ -232,9 +236,8 @@ def drive_styles(
             style["color"] = PALETTE[sum(1 for s in out if s["linestyle"] == "-") % len(PALETTE)]
         k = 0
         while taken.get(_key(style), label) != label and k < 2 * len(PALETTE):
-            if kind is DriveKind.HYBRID:
-                style["linestyle"] = _HYBRID_DASHES[(k + 1) % len(_HYBRID_DASHES)]
-                style["color"] = "black" if k < len(_HYBRID_DASHES) - 1 else "0.4"
+            if kind is DriveKind.HYBRID and k < len(_HYBRID_STYLES):
+                style["color"], style["linestyle"] = _HYBRID_STYLES[k]
             else:
                 style["color"] = PALETTE[k % len(PALETTE)]
             k += 1
@@ -243,21 +246,39 @@ def drive_styles(
     return out
 
 
-def measured_styles(n: int) -> list[dict[str, Any]]:
+def measured_styles(
+    n: int, labels: Sequence[str] | None = None, kinds: Sequence[DriveKind | None] | None = None
+) -> list[dict[str, Any]]:
     """Line keywords for ``n`` measured drives: a colour each, solid, with open circles.
+
+    With labels, a fixed height takes its colour of every figure (:func:`drive_style`);
+    a hybrid or exact measurement, whose own colour is the black of the model drawn
+    under it, takes purple (then brown): a measurement never looks like a model.
 
     Parameters
     ----------
     n : int
         The number of drives.
+    labels : sequence of str, optional
+        Their labels; without them the colours go in :data:`PALETTE` order.
+    kinds : sequence of DriveKind or None, optional
+        Their kinds (None: read from the label).
 
     Examples
     --------
     >>> measured_styles(2)[1]["color"], measured_styles(2)[1]["marker"]
     ('tab:orange', 'o')
+    >>> [s["color"] for s in measured_styles(2, ["L_fx = -51.0 mm", "hybrid (a)"])]
+    ['tab:red', 'tab:purple']
     """
-    return [{"color": PALETTE[i % len(PALETTE)], "linestyle": "-", "linewidth": 1.1,
-             **MEASURED_MARKER} for i in range(n)]
+    if labels is None:
+        colours = [PALETTE[i % len(PALETTE)] for i in range(n)]
+    else:
+        colours, others = [], iter(("tab:purple", "tab:brown", "tab:pink", "tab:cyan"))
+        for s in drive_styles(kinds, n, labels):
+            colours.append(s["color"] if s["linestyle"] == "-" else next(others, "tab:gray"))
+    return [{"color": colour, "linestyle": "-", "linewidth": 1.1, **MEASURED_MARKER}
+            for colour in colours]
 
 
 _TEX = (

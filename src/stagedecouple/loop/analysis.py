@@ -54,7 +54,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from stagedecouple._typing import ComplexArray, FloatArray
-from stagedecouple.drive.drives import Drive
+from stagedecouple.drive.drives import Drive, design_label
 from stagedecouple.errors import InputError
 from stagedecouple.io.tables import json_float
 from stagedecouple.loop.closed import (
@@ -1207,7 +1207,7 @@ def loop_analysis(
         band = np.stack([np.abs(q[1, 0]) / np.abs(1.0 + q[0, 0]),
                          np.abs(q[0, 1]) / np.abs(1.0 + q[1, 1])])
     return LoopAnalysis(
-        drive.label, f, g, c, x, theta, relative_gain_array(g), col,
+        design_label(drive, params), f, g, c, x, theta, relative_gain_array(g), col,
         row_dominance(g, c), band,
     )
 
@@ -1296,7 +1296,7 @@ def interaction_table(
     >>> drives = [FixedHeight("cor"), FixedHeight("cog"), Hybrid()]
     >>> rows = interaction_table(StageParameters(), drives, np.logspace(0, 3, 3001))
     >>> [(r.label, round(r.max_column1_dominance, 1)) for r in rows]
-    [('CoR', 18.0), ('CoG', 10.1), ('hybrid (CoR, CoG)', 1.6)]
+    [('CoR', 18.0), ('CoG', 10.1), ('hybrid (0.0 mm, -51.0 mm, 13.44 Hz)', 1.6)]
     """
     if len(drives) == 0:
         raise InputError("give at least one drive")
@@ -1309,7 +1309,8 @@ def interaction_table(
         i = int(np.argmax(col[n, 0]))
         k = int(np.argmax(deviation[n]))
         rows.append(InteractionRow(
-            drive.label, (float(f[0]), float(f[-1])), float(col[n, 0, i]), float(f[i]),
+            design_label(drive, params), (float(f[0]), float(f[-1])), float(col[n, 0, i]),
+            float(f[i]),
             float(deviation[n, k]), float(f[k]), float(col[n, 1].max()),
         ))
     return tuple(rows)

@@ -18,7 +18,14 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from stagedecouple._typing import ComplexArray, FloatArray
-from stagedecouple.drive.drives import Drive, DriveKind, FixedHeight, Hybrid, resolve_height
+from stagedecouple.drive.drives import (
+    Drive,
+    DriveKind,
+    FixedHeight,
+    Hybrid,
+    design_label,
+    resolve_height,
+)
 from stagedecouple.drive.filters import complementary_denominator, highpass_numerator
 from stagedecouple.errors import InputError
 from stagedecouple.model.parameters import StageParameters
@@ -248,7 +255,8 @@ class FrequencyResponse:
         design : int, optional
             Index of the drive in :attr:`labels` (default 0, the first).
         name : str, optional
-            The python-control system name; the drive's label by default.
+            The python-control system name; the drive's label by default, each ``.``
+            written ``_`` (python-control reserves the dot for signal paths).
 
         Examples
         --------
@@ -264,7 +272,7 @@ class FrequencyResponse:
             raise InputError(f"design {design} is not one of the {len(self.labels)} designs")
         return control.frd(self.response[design], 2.0 * np.pi * self.frequency_hz,
                            inputs=list(INPUTS), outputs=list(OUTPUTS),
-                           name=self.labels[design] if name is None else name)
+                           name=self.labels[design].replace(".", "_") if name is None else name)
 
 
 def frequency_response(
@@ -289,9 +297,10 @@ def frequency_response(
     >>> r.response.shape
     (2, 2, 2, 2)
     >>> r.labels
-    ('CoR', 'hybrid (CoR, CoG)')
+    ('CoR', 'hybrid (0.0 mm, -51.0 mm, 13.44 Hz)')
     """
     f = as_frequencies(frequency_hz)
     heights = virtual_heights(params, drives, np.asarray(2j * np.pi * f, dtype=complex))
     return FrequencyResponse(f, response_for_heights(params, heights, f),
-                             tuple(d.label for d in drives), tuple(d.kind for d in drives))
+                             tuple(design_label(d, params) for d in drives),
+                             tuple(d.kind for d in drives))

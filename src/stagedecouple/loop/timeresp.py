@@ -44,7 +44,7 @@ from numpy.typing import NDArray
 from stagedecouple._checks import finite, memory, positive
 from stagedecouple._compiled import extension
 from stagedecouple._typing import BoolArray, FloatArray
-from stagedecouple.drive.drives import DriveKind
+from stagedecouple.drive.drives import DriveKind, design_label
 from stagedecouple.errors import InputError
 from stagedecouple.loop.closed import LOOP_OUTPUTS, ClosedLoop
 from stagedecouple.model.expm import expm
@@ -862,7 +862,8 @@ def step_responses(
         metrics = step_metrics(time_s, signals, ok, step_m)
         for j, i in enumerate(members):
             one = {k: v[j] for k, v in signals.items()}
-            results[i] = StepResponse(loops[i].drive.label, step_m, time_s, one,
+            results[i] = StepResponse(design_label(loops[i].drive, loops[i].params), step_m,
+                                      time_s, one,
                                       _metrics_of(metrics, j), loops[i].drive.kind)
     return [r for r in results if r is not None]
 

@@ -23,7 +23,6 @@ the HTML is in ``templates/sections/``.
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -31,14 +30,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from stagedecouple._typing import ComplexArray, FloatArray
-from stagedecouple.drive.drives import (
-    Drive,
-    DriveKind,
-    ExactDecoupling,
-    FixedHeight,
-    Hybrid,
-    design_label,
-)
+from stagedecouple.drive.drives import Drive, DriveKind, ExactDecoupling, FixedHeight, Hybrid
 from stagedecouple.drive.filters import ComplementaryFilter
 from stagedecouple.figures.frequency import FigureData, decibels, style_frequency_axis, unique_slugs
 from stagedecouple.figures.robust import comparison_figure
@@ -221,9 +213,7 @@ def scan_results(params: StageParameters) -> list[ScanResult]:
     >>> [r.label for r in scan_results(StageParameters())]
     ['CoR', 'CoG', 'hybrid (0.0 mm, -51.0 mm, 13.44 Hz)', 'exact']
     """
-    results = scan_tests(params, COMPARED_DRIVES)
-    return [dataclasses.replace(r, label=design_label(d, params))  # one label a design
-            for r, d in zip(results, COMPARED_DRIVES, strict=True)]
+    return scan_tests(params, COMPARED_DRIVES)
 
 
 def scan_table(results: Sequence[ScanResult]) -> Table:

@@ -17,7 +17,6 @@ eye); the interaction measures are unit free (:func:`scaled_dominance`).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -25,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from stagedecouple._typing import FloatArray
-from stagedecouple.drive.drives import Drive, design_label
+from stagedecouple.drive.drives import Drive
 from stagedecouple.figures.loop import interaction_figure, scaled_dominance, sensitivity_figure
 from stagedecouple.io.tables import Table, table_of
 from stagedecouple.loop.analysis import LoopAnalysis, Margins, loop_analysis, sampled_margins
@@ -231,11 +230,6 @@ def loop_findings(rows: Sequence[LoopRow]) -> list[str]:
     return out
 
 
-def _labelled(a: LoopAnalysis, drive: Drive, params: StageParameters) -> LoopAnalysis:
-    """Each drive under its one label (:func:`~stagedecouple.drive.drives.design_label`)."""
-    return dataclasses.replace(a, label=design_label(drive, params))
-
-
 def loop_section(params: StageParameters) -> SectionOutput:
     """The loop analysis of the Table II drives: figures, margins table, findings.
 
@@ -252,7 +246,7 @@ def loop_section(params: StageParameters) -> SectionOutput:
     lo, hi, n = LOOP_FREQUENCIES_HZ
     f = np.logspace(math.log10(lo), math.log10(hi), int(n))
     drives = loop_drives(params)
-    analyses = [_labelled(loop_analysis(params, d, f), d, params) for d in drives]
+    analyses = [loop_analysis(params, d, f) for d in drives]  # labels: design_label
     kinds = [d.kind for d in drives]
     rows = loop_rows(params, drives, analyses)
     table = loop_table(rows)

@@ -74,7 +74,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from stagedecouple._checks import positive
 from stagedecouple._typing import FloatArray
-from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybrid
+from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybrid, design_label
 from stagedecouple.errors import InputError
 from stagedecouple.experiment.measurement import simulate
 from stagedecouple.loop.closed import (
@@ -764,7 +764,7 @@ def scan_test(
         peak_feedforward_n=peak(f_ff),
     )
     return ScanResult(
-        label=drive.label, profile=prof, setpoint=setpoint, feedforward=mode,
+        label=design_label(drive, params), profile=prof, setpoint=setpoint, feedforward=mode,
         exposure_window_s=w / setpoint.sample_rate_hz, signals=signals,
         window_time_s=window_time, ma_x=ma_x, msd_x=msd_x, ma_theta=ma_t, msd_theta=msd_t,
         metrics=metrics,
@@ -822,7 +822,7 @@ def scan_tests(
     >>> from stagedecouple.drive.drives import FixedHeight, Hybrid
     >>> rs = scan_tests(StageParameters(), [FixedHeight("cor"), Hybrid()])
     >>> [r.label for r in rs]
-    ['CoR', 'hybrid (CoR, CoG)']
+    ['CoR', 'hybrid (0.0 mm, -51.0 mm, 13.44 Hz)']
     """
     if not drives:
         raise InputError("give at least one drive for the scan test")
