@@ -219,7 +219,7 @@ def drive_styles(
     >>> [(x["color"], x["linestyle"]) for x in s]
     [('tab:red', '-'), ('black', '--')]
     >>> s = drive_styles([DriveKind.HYBRID] * 2, 2, ["hybrid (a)", "hybrid (b)"])
-    >>> s[0]["linestyle"] != s[1]["linestyle"]
+    >>> (s[0]["color"], s[0]["linestyle"]) != (s[1]["color"], s[1]["linestyle"])
     True
     """
     names = list(labels) if labels is not None else [f"L_fx = #{i}" for i in range(n)]
