@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 pytest.importorskip("bokeh", reason="the explorer needs the optional extra 'explore' (Bokeh)")
@@ -208,6 +209,27 @@ def test_the_document_takes_a_stage_file_with_its_design(
     gone = Explorer(str(path))
     assert "tuned.toml" in gone.widget("status").text and "Table I" in gone.widget("status").text
     assert gone.widget("peak_theta").text == Explorer().widget("peak_theta").text
+
+
+def test_the_plots_draw_as_the_figures_do(tmp_path: Path) -> None:
+    """One curve a phase (the hybrid's ∠g21 fell into three pieces); the drive in its figure
+    style; the CoR named so; a fitted height shown to 0.1 µm, not to twelve digits."""
+    e = Explorer()
+    phase = np.asarray(e._freq.data["g21_phase"], dtype=float)
+    assert -180.0 < phase[0] <= 180.0 and np.all(np.isfinite(phase))
+    assert np.max(np.abs(np.diff(phase))) < 180.0 and phase.min() < -400.0  # it turns
+    plot = e._phase_plots["g21"]
+    assert plot.y_range.start <= phase.min() and plot.y_range.end >= phase.max()
+    line = e._drive_lines[0].glyph
+    assert (line.line_color, line.line_dash) == ("#000000", [6])  # black dashed, as Fig. 8
+    assert "hybrid (0.0 mm, -51.0 mm, 13.44 Hz)" in e.widget("metrics").text
+    e.widget("drive").value = "cor"
+    assert "<td>CoR</td>" in e.widget("metrics").text  # not "L_fx = 0.0 mm"
+    assert e._drive_lines[0].glyph.line_color == "#1f77b4"  # the CoR's blue of every figure
+    fitted = StageParameters().replace(L_g2=-0.0509987375523)
+    path = save_design(tmp_path / "fitted.toml", fitted, Hybrid(high=fitted.L_g2), None)
+    e.widget("stage").value = str(path)
+    assert e.widget("high").value == "-50.9987"
 
 
 # --------------------------------------------------------------------------- command line
