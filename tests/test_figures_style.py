@@ -187,3 +187,16 @@ def test_the_one_label_of_the_paper_rule_hybrid(params: StageParameters, tmp_pat
     fig, data = figure10(table2(params).responses)
     assert "theta_y_hybrid_0.0_mm_-51.0_mm_13.44_Hz_rad" in data.columns
     save_figure(fig, data, str(tmp_path), "fig10")
+
+
+def test_the_sweep_plot_names_its_metric_in_words() -> None:
+    """Titled "peak_theta_error_urad over cutoff" before; now words, the unit on the axis."""
+    from stagedecouple.figures.sweep import sweep_figure
+    from stagedecouple.studies.sweep import SweepSpec, parse_axis, run_chunk
+
+    spec = SweepSpec((parse_axis("cutoff=5:40:3"),))
+    fig, _ = sweep_figure(run_chunk(spec, 0), spec.axes, "peak_theta_error_urad")
+    ax = fig.axes[0]
+    assert "peak_theta_error_urad" not in ax.get_title()
+    assert ax.get_title().startswith("Peak |$\\theta_y$ error| over cutoff")
+    assert ax.get_ylabel().endswith("[µrad]") and ax.get_xlabel() == "Cutoff [Hz]"

@@ -41,6 +41,12 @@ def _label(name: str) -> str:
     return _UNIT_LABELS.get(name, name)
 
 
+def _words(name: str) -> str:
+    """An axis's words without its unit, for a title: ``cutoff``, ``closed-loop poles``."""
+    words = _label(name).split(" [")[0]
+    return words[:1].lower() + words[1:]
+
+
 def metric_label(metric: str) -> str:
     """The axis label of a sweep metric: its words and its unit in brackets.
 
@@ -103,10 +109,9 @@ def sweep_figure(
     if keep != sorted(keep):
         reduced = reduced.T
     words = metric_label(metric).split(" [")[0]
-    title = f"{words} over {' and '.join(_label(c).split(' [')[0] for c in chosen)}"
+    title = f"{words} over {' and '.join(_words(c) for c in chosen)}"
     if others:
-        title += (f" (worst case over "
-                  f"{', '.join(_label(names[i]).split(' [')[0] for i in others)})")
+        title += f" (worst case over {', '.join(_words(names[i]) for i in others)})"
     fig = Figure(figsize=(7.5, 5.0), layout="constrained")
     ax = fig.add_subplot()
     x = axes[keep[0]].values
