@@ -59,7 +59,7 @@ def peaks_figure(run: AdaptiveRun) -> tuple[Figure, FigureData]:
     integer ticks); a dotted vertical line half a move before a payload change's move
     marks it (``--payload-at 10:…`` comes before move 10). Each strategy has its style
     in every figure (:data:`~stagedecouple.figures.style.STRATEGY_STYLES`); the legend
-    is above the axes, off the data. The data:
+    is under the axes, off the data. The data:
     ``move``, ``start_s``, ``kind`` (0 step, 1 scan) and per strategy
     ``peak_theta_error_<name>_rad`` and ``peak_motor_force_<name>_n``.
 
@@ -104,7 +104,7 @@ def peaks_figure(run: AdaptiveRun) -> tuple[Figure, FigureData]:
     ax_force.set_xlabel(axis_label("Move (from 0, as stagedecouple adapt counts)"))
     integer_ticks(ax_force, "x")
     handles, labels = ax_step.get_legend_handles_labels()
-    outside_legend(fig, handles, labels, where="upper center")
+    outside_legend(fig, handles, labels)  # under the axes: above, it hid the title
     return fig, FigureData.from_columns(cols)  # type: ignore[arg-type]
 
 
