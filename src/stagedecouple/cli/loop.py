@@ -87,6 +87,7 @@ def step(
     \b
       stagedecouple step --drive hybrid --cutoff 16 --json
     """
+    from stagedecouple.drive.drives import design_label
     from stagedecouple.figures.frequency import save_figure
     from stagedecouple.figures.step import step_figure
     from stagedecouple.loop.analysis import loop_margins
@@ -119,7 +120,7 @@ def step(
             typer.echo(f"wrote {path}", err=True)
     data_out: dict[str, Any] = {
         "drive": d.resolved(p).to_dict(),
-        "drive_label": d.label,
+        "drive_label": design_label(d, p),
         "nominal_model": settings.nominal_model,
         "pole_hz": settings.pole_hz,
         "plant": None if plant is None else str(plant),

@@ -30,7 +30,7 @@ from stagedecouple.figures.frequency import (
     style_frequency_axis,
     unique_slugs,
 )
-from stagedecouple.figures.style import drive_styles, legend_label
+from stagedecouple.figures.style import LEGEND_FONTSIZE, drive_styles, legend_label
 from stagedecouple.loop.analysis import LoopAnalysis, Margins, SisoLoop
 
 __all__ = ["interaction_figure", "sensitivity_figure"]
@@ -130,13 +130,13 @@ def sensitivity_figure(
     >>> fig, data = sensitivity_figure(a)
     >>> len(fig.axes), data.columns[:3]
     (4, ('frequency_hz', 'S_x_CoR_mag', 'T_x_CoR_mag'))
-    >>> fig.axes[0].get_legend().get_texts()[0].get_text()
+    >>> fig.axes[2].get_legend().get_texts()[0].get_text()   # under the column's |T|
     'CoR: PM 54.3°, MM 0.80 (|S|max 2.0 dB)'
     """
     f = _check(analyses, "sensitivity")
     labels = [a.label for a in analyses]
     slugs = unique_slugs(labels)
-    styles = drive_styles(kinds, len(analyses))
+    styles = drive_styles(kinds, len(analyses), labels)
     fig = Figure(figsize=(12.0, 7.6), layout="constrained")
     axes = fig.subplots(2, 2, sharex=True, sharey="row")
     columns: dict[str, FloatArray] = {"frequency_hz": f}
@@ -166,8 +166,10 @@ def sensitivity_figure(
             columns[f"S_{name}_{slug}_mag"] = np.abs(loop.sensitivity)
             columns[f"T_{name}_{slug}_mag"] = np.abs(loop.complementary_sensitivity)
         ax_s.set_title(_LOOP_TITLES[name])
-        ax_s.legend(handles=handles, loc="lower right", fontsize="x-small", framealpha=0.9,
-                    title="drive: margins of this loop", title_fontsize="x-small")
+        # under the column, off the curves (inside, the margins' text covered |S|)
+        ax_t.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.16),
+                    fontsize=LEGEND_FONTSIZE, title="drive: margins of this loop",
+                    title_fontsize=LEGEND_FONTSIZE)
         ax_s.set_ylabel(r"$|S| = |1/(1+L)|$ [dB]")
         ax_t.set_ylabel(r"$|T| = |L/(1+L)|$ [dB]")
         ax_t.set_xlabel("Frequency [Hz]")
@@ -236,7 +238,7 @@ def interaction_figure(
     f = _check(analyses, "interaction")
     labels = [a.label for a in analyses]
     slugs = unique_slugs(labels)
-    styles = drive_styles(kinds, len(analyses))
+    styles = drive_styles(kinds, len(analyses), labels)
     fig = Figure(figsize=(8.0, 7.4), layout="constrained")
     ax_rga, ax_dom = fig.subplots(2, 1, sharex=True)
     columns: dict[str, FloatArray] = {"frequency_hz": f}
@@ -265,7 +267,7 @@ def interaction_figure(
         _style_log_y(ax)
         ax.set_xlim(float(f[0]), float(f[-1]))
     ax_rga.tick_params(labelbottom=False)
-    ax_rga.legend(loc="best", fontsize="small", framealpha=0.9)
+    ax_rga.legend(loc="best", fontsize=LEGEND_FONTSIZE, framealpha=0.9)
     fig.suptitle(r"Interaction between the $x$ and $\theta_y$ loops")
     return fig, FigureData.from_columns(columns)
 
