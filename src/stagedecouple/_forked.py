@@ -10,6 +10,13 @@ running, as in a server or a threaded test runner), or with one job, the items r
 in turn. A child that fails has its items run again here, so that an error is raised
 where the plain loop would raise it; Ctrl-C and any error here (a fork refused among
 them) end and reap the children started and close their pipes.
+
+Every worker process of the toolkit (these children, a sweep's joblib workers, the
+report's section workers) dies with the process that started it, however that one ends:
+:func:`die_with_parent`, called first thing in the worker, has the kernel kill it when its
+parent dies (kill -9, the OOM killer, a SIGHUP that the parent does not outlive), so no
+worker is left computing under init. A worker that dies while its parent lives is
+:class:`WorkerDied` in the parent (the command line's one line and exit 1).
 """
 
 from __future__ import annotations
@@ -19,13 +26,92 @@ import pickle
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Sequence
 from typing import TypeVar
 
 T = TypeVar("T")
 R = TypeVar("R")
 
-__all__ = ["forked_map"]
+__all__ = ["WorkerDied", "die_with_parent", "forked_map"]
+
+PR_SET_PDEATHSIG = 1
+"""``prctl``'s option (linux/prctl.h): the signal this process gets when its parent dies."""
+
+WATCH_INTERVAL_S = 0.5
+"""Where the kernel cannot send the signal: how often a watchdog thread looks for the
+parent, s (the most a worker outlives it)."""
+
+
+class WorkerDied(RuntimeError):
+    """A worker process died while its parent waited for it (killed: kill -9, the OOM killer).
+
+    The message is one line: what died, and what is kept (a sweep's parts, for
+    ``--resume``); the command line prints it and exits with code 1.
+
+    Examples
+    --------
+    >>> str(WorkerDied("a worker process died"))
+    'a worker process died'
+    """
+
+
+def die_with_parent(parent: int) -> None:
+    """Have this process killed (SIGKILL) as soon as the process ``parent`` dies.
+
+    Called first in a worker process, with the pid its parent had before it started the
+    worker. On Linux the kernel sends the signal (``prctl(PR_SET_PDEATHSIG, SIGKILL)``,
+    kept across ``exec``): at once, whatever the worker is doing. If the parent died
+    before the call (the worker is someone else's child already) the worker kills itself
+    now. Elsewhere, or where ``prctl`` is refused, a daemon thread looks every
+    :data:`WATCH_INTERVAL_S` whether the worker's parent is still ``parent``.
+
+    The kernel's signal follows the parent *thread* that started the worker: call it only
+    in workers started by a thread that lives as long as they may (the main thread, or a
+    pool's own thread, which ends with the pool).
+
+    Parameters
+    ----------
+    parent : int
+        The pid of the process whose death ends this one.
+
+    Examples
+    --------
+    In a forked child, given the pid of this process before the fork:
+
+    >>> me = os.getpid()
+    >>> pid = os.fork()
+    >>> if pid == 0:
+    ...     die_with_parent(me)
+    ...     os._exit(7)
+    >>> os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1])
+    7
+    """
+    if not _kernel_kills_with(parent):
+        threading.Thread(target=_watch, args=(parent,), name="die-with-parent",
+                         daemon=True).start()
+    if os.getppid() != parent:  # it died before the kernel was told
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
+def _kernel_kills_with(parent: int) -> bool:
+    """``prctl(PR_SET_PDEATHSIG, SIGKILL)``; False where there is no such call."""
+    if not sys.platform.startswith("linux"):
+        return False
+    import ctypes
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return int(libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)) == 0
+    except (OSError, AttributeError):  # no libc symbol (a static or unusual build)
+        return False
+
+
+def _watch(parent: int) -> None:
+    """The watchdog: kill this process once its parent is no longer ``parent``."""
+    while os.getppid() == parent:
+        time.sleep(WATCH_INTERVAL_S)
+    os.kill(os.getpid(), signal.SIGKILL)
 
 
 def forked_map(fn: Callable[[T], R], items: Sequence[T], jobs: int) -> list[R]:
@@ -79,6 +165,7 @@ def _start(fn: Callable[[T], R], run: Sequence[T], siblings: list[int]) -> tuple
 
     ``siblings`` are the read ends of the children already started, which the child closes.
     """
+    parent = os.getpid()
     read, write = os.pipe()
     try:
         pid = os.fork()
@@ -90,8 +177,10 @@ def _start(fn: Callable[[T], R], run: Sequence[T], siblings: list[int]) -> tuple
         os.close(write)
         return pid, read
     try:  # the child: never returns
+        die_with_parent(parent)
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's; it ends us
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        signal.signal(signal.SIGHUP, signal.SIG_DFL)  # not the command line's handler
         for fd in (read, *siblings):
             os.close(fd)
         data = pickle.dumps((True, [fn(item) for item in run]))

@@ -24,6 +24,7 @@ from typing import Any
 import typer
 from typer.exceptions import TyperException
 
+from stagedecouple._forked import WorkerDied
 from stagedecouple.cli import (  # noqa: F401  (register)
     adapt,
     bridge,
@@ -76,30 +77,33 @@ def _expand_list_option(argv: Sequence[str], option: str, words: bool = False) -
 def main(argv: Sequence[str] | None = None) -> None:
     """Run the command line; bad input ends in one line on stderr and exit code 2.
 
-    Ctrl-C (or SIGTERM) at any moment ends in the one line ``interrupted`` and exit code
-    130 (typer turns a KeyboardInterrupt inside a command into exit code 130 silently).
+    Ctrl-C (or SIGTERM, or SIGHUP) at any moment ends in the one line ``interrupted`` and
+    exit code 130 (typer turns a KeyboardInterrupt inside a command into exit code 130
+    silently).
     """
-    terminate = _on_sigterm_interrupt()
+    previous = _on_sigterm_interrupt()
     try:
         _main(argv)
     except KeyboardInterrupt:
         _fail("interrupted", 130)
     finally:
-        if terminate is not None:
-            signal.signal(signal.SIGTERM, terminate)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 def _raise_interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
-def _on_sigterm_interrupt() -> Any:
-    """SIGTERM (``kill PID``) ends a run like Ctrl-C: workers stopped, temporary files
-    removed, ``interrupted``, exit 130 (Python's default would die at once, leaving a
-    sweep's worker processes computing). The previous handler, to restore afterwards."""
+def _on_sigterm_interrupt() -> dict[int, Any]:
+    """SIGTERM (``kill PID``) and SIGHUP (the terminal closed) end a run like Ctrl-C:
+    workers stopped, temporary files removed, ``interrupted``, exit 130 (Python's default
+    would die at once, leaving a sweep's worker processes computing). The previous
+    handlers, to restore afterwards."""
     if threading.current_thread() is not threading.main_thread():
-        return None
-    return signal.signal(signal.SIGTERM, _raise_interrupt)
+        return {}
+    signals = [signal.SIGTERM, *([signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])]
+    return {signum: signal.signal(signum, _raise_interrupt) for signum in signals}
 
 
 def _main(argv: Sequence[str] | None) -> None:
@@ -119,6 +123,8 @@ def _main(argv: Sequence[str] | None) -> None:
         )
     except InputError as err:
         _fail(str(err), 2)
+    except WorkerDied as err:  # a worker process killed (kill -9, out of memory)
+        _fail(str(err), 1)
     except typer.Abort:
         _fail("interrupted", 130)
     except TyperException as err:  # click's usage errors: unknown option, bad or missing value

@@ -27,6 +27,7 @@ from multiprocessing.pool import Pool
 from pathlib import Path
 from typing import IO, TYPE_CHECKING
 
+from stagedecouple._forked import WorkerDied, die_with_parent
 from stagedecouple.io.atomic import building_folder, check_output_folder, write_atomic
 from stagedecouple.io.manifest import MANIFEST_NAME, tool_version
 from stagedecouple.model.parameters import StageParameters, save_stage
@@ -125,12 +126,16 @@ GC_THRESHOLD = 50_000
 views) that reference counting frees, and each collection walked the survivors."""
 
 
-def _worker_start() -> None:
-    """In a worker: Ctrl-C is the parent's to handle (it ends the workers), and SIGTERM,
-    with which the parent ends them, ends them quietly (a forked worker would inherit
-    the command line's SIGTERM-to-Ctrl-C handler and print a traceback)."""
+def _worker_start(parent: int) -> None:
+    """In a worker: it dies with ``parent``, however that ends (kill -9, the OOM killer:
+    :func:`~stagedecouple._forked.die_with_parent`); Ctrl-C is the parent's to handle (it
+    ends the workers), and SIGTERM, with which the parent ends them, ends them quietly, as
+    SIGHUP does (a forked worker would inherit the command line's SIGTERM-to-Ctrl-C
+    handler and print a traceback)."""
+    die_with_parent(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGHUP, signal.SIG_DFL)
     gc.freeze()  # what the worker was forked with is permanent: see _run
     gc.set_threshold(GC_THRESHOLD, 50, 50)
 
@@ -181,7 +186,7 @@ def _pool(jobs: int) -> Pool:
     # a process with other Python threads (a test runner, a server) spawns instead
     fork = "fork" in methods and threading.active_count() == 1
     context = multiprocessing.get_context("fork" if fork else "spawn")
-    return context.Pool(jobs, initializer=_worker_start)
+    return context.Pool(jobs, initializer=_worker_start, initargs=(os.getpid(),))
 
 
 def _computed(
@@ -195,14 +200,19 @@ def _computed(
             done(i, sections[i].build(params))
         return
     tasks = _tasks(sections)
+    others = {p.pid for p in multiprocessing.active_children()}
     pool = _pool(min(jobs, len(tasks)))
     try:
+        workers = {p.pid for p in multiprocessing.active_children()} - others
         pending = {(i, j): pool.apply_async(_run, (build, params)) for i, j, build in tasks}
         parts: dict[int, dict[int, SectionOutput]] = {}
         while pending:
             ready = [key for key, r in pending.items() if r.ready()]
             if not ready:
                 next(iter(pending.values())).wait(0.02)
+                # the pool replaces a worker that dies, and the task it ran never ends
+                if not workers <= {p.pid for p in multiprocessing.active_children()}:
+                    raise WorkerDied(WORKER_DIED)
                 continue
             for i, j in ready:
                 out = pending.pop((i, j)).get()
@@ -217,6 +227,11 @@ def _computed(
     finally:
         pool.terminate()
         pool.join()
+
+
+WORKER_DIED = ("a worker process died (killed by a signal, or by the system when out of "
+               "memory); nothing was written")
+"""What ``reproduce`` says when one of its workers is killed (the command line exits with 1)."""
 
 
 def reproduce(

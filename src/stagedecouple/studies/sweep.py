@@ -455,6 +455,12 @@ def _quiet_resource_tracker() -> None:
         sys.warnoptions.append(TRACKER_WARNINGS)
 
 
+WORKER_DIED = ("a worker process died (killed by a signal, or by the system when out of "
+               "memory); the chunks written so far are kept: the same command with --resume "
+               "continues")
+"""What a sweep says when one of its workers is killed (the command line exits with 1)."""
+
+
 def _results(
     spec: SweepSpec, pending: Sequence[int], jobs: int, scheduler: str | None
 ) -> Iterator[tuple[int, Rows]]:
@@ -479,12 +485,17 @@ def _results(
             yield c, run_chunk(spec, c)
         return
     from joblib import Parallel, delayed
+    from joblib.externals.loky.process_executor import TerminatedWorkerError
+
+    from stagedecouple._forked import WorkerDied, die_with_parent
 
     def task(c: int) -> tuple[int, Rows]:
         return c, run_chunk(spec, c)
 
     _quiet_resource_tracker()
-    parallel = Parallel(n_jobs=jobs, return_as="generator_unordered")
+    # the workers die with this process, however it ends (kill -9, the OOM killer)
+    parallel = Parallel(n_jobs=jobs, return_as="generator_unordered",
+                        initializer=die_with_parent, initargs=(os.getpid(),))
     results = parallel(delayed(task)(c) for c in pending)
     # interrupted, joblib ends its workers and warns that it cancelled the chunks still
     # running (wherever the interrupt lands): that is what was asked for, so only that
@@ -494,6 +505,8 @@ def _results(
                                 category=UserWarning, module=r"joblib\..*")
         try:
             yield from results
+        except TerminatedWorkerError:
+            raise WorkerDied(WORKER_DIED) from None
         finally:
             results.close()
 
