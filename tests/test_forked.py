@@ -80,3 +80,43 @@ def test_with_another_thread_or_one_job_every_item_runs_here() -> None:
         r = _run(*args)
         assert r["values"] == [x * x for x in range(7)] and set(r["pids"]) == {r["me"]}
 
+
+
+_ORPHAN_SCRIPT = """
+import sys, time
+from stagedecouple import _forked
+
+if sys.argv[1] == "watchdog":  # as where the kernel cannot send the signal
+    _forked._kernel_kills_with = lambda parent: False
+_forked.forked_map(lambda x: time.sleep(600), list(range(3)), jobs=3)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="forks; the kernel's signal")
+@pytest.mark.parametrize("how", ["kernel", "watchdog"])
+def test_children_die_with_a_killed_parent(how: str) -> None:
+    from test_workers_sweep import wait_for, wait_gone
+
+    psutil = pytest.importorskip("psutil")
+    proc = subprocess.Popen([sys.executable, "-c", _ORPHAN_SCRIPT, how])
+    parent = psutil.Process(proc.pid)
+    children: list = []
+    try:
+        wait_for(lambda: len(parent.children()) == 2, "the children were not started")
+        children += parent.children()
+        proc.kill()
+        proc.wait()
+        assert wait_gone(children) == []
+    finally:
+        for p in children:
+            if p.is_running():
+                p.kill()
+
+
+def test_a_worker_whose_parent_died_already_ends_itself() -> None:
+    """The race: the parent died before the worker asked the kernel to kill it with it
+    (the worker's parent is someone else by then): it kills itself at once."""
+    code = ("import os\nfrom stagedecouple._forked import die_with_parent\n"
+            "die_with_parent(os.getppid() + 1)\nprint('still alive')")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == -9 and r.stdout == ""

@@ -63,12 +63,13 @@ def die_with_parent(parent: int) -> None:
     worker. On Linux the kernel sends the signal (``prctl(PR_SET_PDEATHSIG, SIGKILL)``,
     kept across ``exec``): at once, whatever the worker is doing. If the parent died
     before the call (the worker is someone else's child already) the worker kills itself
-    now. Elsewhere, or where ``prctl`` is refused, a daemon thread looks every
-    :data:`WATCH_INTERVAL_S` whether the worker's parent is still ``parent``.
-
-    The kernel's signal follows the parent *thread* that started the worker: call it only
-    in workers started by a thread that lives as long as they may (the main thread, or a
-    pool's own thread, which ends with the pool).
+    now. Elsewhere, where ``prctl`` is refused, or in a process forked by another thread
+    than its parent's main one, a daemon thread looks every :data:`WATCH_INTERVAL_S`
+    whether the worker's parent is still ``parent``: the kernel's signal follows the
+    *thread* that forked, and a pool's thread that replaced a dead worker ends before the
+    pool has ended its workers (multiprocessing's pool then waits for ever for a lock the
+    killed replacement held). An exec'd worker (loky's) is taken as started by the main
+    thread, or by a thread that outlives it (loky's executor's own).
 
     Parameters
     ----------
@@ -87,11 +88,12 @@ def die_with_parent(parent: int) -> None:
     >>> os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1])
     7
     """
-    if not _kernel_kills_with(parent):
+    forked_by_main = threading.current_thread().name == "MainThread"  # as the fork left it
+    if not (forked_by_main and _kernel_kills_with(parent)):
         threading.Thread(target=_watch, args=(parent,), name="die-with-parent",
                          daemon=True).start()
     if os.getppid() != parent:  # it died before the kernel was told
-        os.kill(os.getpid(), signal.SIGKILL)
+        _die()
 
 
 def _kernel_kills_with(parent: int) -> bool:
@@ -111,7 +113,14 @@ def _watch(parent: int) -> None:
     """The watchdog: kill this process once its parent is no longer ``parent``."""
     while os.getppid() == parent:
         time.sleep(WATCH_INTERVAL_S)
-    os.kill(os.getpid(), signal.SIGKILL)
+    _die()
+
+
+def _die() -> None:
+    """End this process at once, as the kernel's SIGKILL would (no clean-up, no output)."""
+    if hasattr(signal, "SIGKILL"):
+        os.kill(os.getpid(), signal.SIGKILL)
+    os._exit(1)  # no SIGKILL (Windows)
 
 
 def forked_map(fn: Callable[[T], R], items: Sequence[T], jobs: int) -> list[R]:
