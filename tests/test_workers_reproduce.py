@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import psutil
 import pytest
@@ -21,7 +22,7 @@ pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"),
                                 reason="forks; the kernel's parent-death signal is Linux's")
 
 _SCRIPT = """
-import os, signal, sys, time
+import os, signal, sys, threading, time
 from stagedecouple._forked import WorkerDied
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.report.reproduce import _computed
@@ -38,21 +39,33 @@ def killed(params):
     time.sleep(0.2)  # the other section has started
     os.kill(os.getpid(), signal.SIGKILL)
 
-build = {"sleep": slow, "kill": killed}[sys.argv[1]]
-sections = [Section(k, k, b, k) for k, b in (("a", quick), ("b", build), ("c", slow))]
-try:
-    _computed(StageParameters(), sections, 2, lambda i, out: None)
-except WorkerDied as err:
-    print(err)
+if __name__ == "__main__":
+    if sys.argv[2] == "spawn":  # another thread: the pool spawns its workers
+        threading.Thread(target=time.sleep, args=(600,), daemon=True).start()
+    build = {"sleep": slow, "kill": killed}[sys.argv[1]]
+    sections = [Section(k, k, b, k) for k, b in (("a", quick), ("b", build), ("c", slow))]
+    try:
+        _computed(StageParameters(), sections, 2, lambda i, out: None)
+    except WorkerDied as err:
+        print(err)
 """
 
 
-def test_the_section_workers_die_with_a_killed_parent() -> None:
-    proc = subprocess.Popen([sys.executable, "-c", _SCRIPT, "sleep"])
+def _script(tmp_path: Path) -> str:
+    """The script as a file (a spawned worker imports it to find the sections)."""
+    path = tmp_path / "sections_script.py"
+    path.write_text(_SCRIPT)
+    return str(path)
+
+
+@pytest.mark.parametrize("start", ["fork", "spawn"])
+def test_the_section_workers_die_with_a_killed_parent(tmp_path: Path, start: str) -> None:
+    proc = subprocess.Popen([sys.executable, _script(tmp_path), "sleep", start])
     parent = psutil.Process(proc.pid)
     children: list[psutil.Process] = []
     try:
-        wait_for(lambda: len(parent.children()) == 2, "the workers were not started")
+        started = 3 if start == "spawn" else 2  # spawned: and multiprocessing's tracker
+        wait_for(lambda: len(parent.children()) == started, "the workers were not started")
         children += parent.children()
         proc.kill()
         proc.wait()
@@ -65,8 +78,9 @@ def test_the_section_workers_die_with_a_killed_parent() -> None:
         proc.wait()
 
 
-def test_a_killed_section_worker_is_an_error_not_a_hang() -> None:
-    r = subprocess.run([sys.executable, "-c", _SCRIPT, "kill"], capture_output=True,
+@pytest.mark.parametrize("start", ["fork", "spawn"])
+def test_a_killed_section_worker_is_an_error_not_a_hang(tmp_path: Path, start: str) -> None:
+    r = subprocess.run([sys.executable, _script(tmp_path), "kill", start], capture_output=True,
                        text=True, timeout=120)  # without the check: it waits for ever
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == WORKER_DIED

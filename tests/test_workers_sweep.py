@@ -100,7 +100,8 @@ def running_with_workers(proc: subprocess.Popen[str], parts: Path,
     assert len(workers(found)) == 2, [p.cmdline() for p in found]
 
 
-@pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGHUP], ids=["kill-9", "sighup"])
+@pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGHUP, signal.SIGTERM, signal.SIGINT],
+                         ids=["kill-9", "sighup", "sigterm", "sigint"])
 def test_killing_the_parent_leaves_no_process(tmp_path: Path, signum: int) -> None:
     out = tmp_path / "s.parquet"
     err = tmp_path / "stderr"
@@ -110,7 +111,7 @@ def test_killing_the_parent_leaves_no_process(tmp_path: Path, signum: int) -> No
         proc.send_signal(signum)
         proc.wait(timeout=GONE_WITHIN_S)
         assert wait_gone(found) == []
-    if signum == signal.SIGHUP:  # as SIGTERM: the one line, exit 130
+    if signum != signal.SIGKILL:  # SIGHUP as SIGTERM and Ctrl-C: the one line, exit 130
         text = err.read_text()
         assert proc.returncode == 130, text
         assert "Traceback" not in text

@@ -56,7 +56,7 @@ class WorkerDied(RuntimeError):
     """
 
 
-def die_with_parent(parent: int) -> None:
+def die_with_parent(parent: int, kernel: bool = True) -> None:
     """Have this process killed (SIGKILL) as soon as the process ``parent`` dies.
 
     Called first in a worker process, with the pid its parent had before it started the
@@ -75,6 +75,9 @@ def die_with_parent(parent: int) -> None:
     ----------
     parent : int
         The pid of the process whose death ends this one.
+    kernel : bool, optional
+        Whether the kernel may send the signal (default); False: the watchdog thread only,
+        for workers exec'd by a pool whose own thread may start some (they cannot tell).
 
     Examples
     --------
@@ -89,7 +92,7 @@ def die_with_parent(parent: int) -> None:
     7
     """
     forked_by_main = threading.current_thread().name == "MainThread"  # as the fork left it
-    if not (forked_by_main and _kernel_kills_with(parent)):
+    if not (kernel and forked_by_main and _kernel_kills_with(parent)):
         threading.Thread(target=_watch, args=(parent,), name="die-with-parent",
                          daemon=True).start()
     if os.getppid() != parent:  # it died before the kernel was told

@@ -126,13 +126,14 @@ GC_THRESHOLD = 50_000
 views) that reference counting frees, and each collection walked the survivors."""
 
 
-def _worker_start(parent: int) -> None:
+def _worker_start(parent: int, kernel: bool) -> None:
     """In a worker: it dies with ``parent``, however that ends (kill -9, the OOM killer:
-    :func:`~stagedecouple._forked.die_with_parent`); Ctrl-C is the parent's to handle (it
-    ends the workers), and SIGTERM, with which the parent ends them, ends them quietly, as
-    SIGHUP does (a forked worker would inherit the command line's SIGTERM-to-Ctrl-C
-    handler and print a traceback)."""
-    die_with_parent(parent)
+    :func:`~stagedecouple._forked.die_with_parent`; a spawned worker, which cannot tell
+    whether the pool's thread started it, by its watchdog, ``kernel`` False); Ctrl-C is
+    the parent's to handle (it ends the workers), and SIGTERM, with which the parent ends
+    them, ends them quietly, as SIGHUP does (a forked worker would inherit the command
+    line's SIGTERM-to-Ctrl-C handler and print a traceback)."""
+    die_with_parent(parent, kernel)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.signal(signal.SIGHUP, signal.SIG_DFL)
@@ -186,7 +187,7 @@ def _pool(jobs: int) -> Pool:
     # a process with other Python threads (a test runner, a server) spawns instead
     fork = "fork" in methods and threading.active_count() == 1
     context = multiprocessing.get_context("fork" if fork else "spawn")
-    return context.Pool(jobs, initializer=_worker_start, initargs=(os.getpid(),))
+    return context.Pool(jobs, initializer=_worker_start, initargs=(os.getpid(), fork))
 
 
 def _computed(
