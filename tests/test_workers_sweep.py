@@ -100,8 +100,7 @@ def running_with_workers(proc: subprocess.Popen[str], parts: Path,
     assert len(workers(found)) == 2, [p.cmdline() for p in found]
 
 
-@pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGHUP, signal.SIGTERM, signal.SIGINT],
-                         ids=["kill-9", "sighup", "sigterm", "sigint"])
+@pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGHUP], ids=["kill-9", "sighup"])
 def test_killing_the_parent_leaves_no_process(tmp_path: Path, signum: int) -> None:
     out = tmp_path / "s.parquet"
     err = tmp_path / "stderr"
@@ -111,10 +110,10 @@ def test_killing_the_parent_leaves_no_process(tmp_path: Path, signum: int) -> No
         proc.send_signal(signum)
         proc.wait(timeout=GONE_WITHIN_S)
         assert wait_gone(found) == []
-    if signum != signal.SIGKILL:  # SIGHUP as SIGTERM and Ctrl-C: the one line, exit 130
+    if signum == signal.SIGHUP:  # as SIGTERM and Ctrl-C (tests/test_cli_contract.py): exit 130
         text = err.read_text()
         assert proc.returncode == 130, text
-        assert "Traceback" not in text
+        assert "Traceback" not in text and "Warning" not in text, text
         assert text.strip().splitlines()[-1] == "stagedecouple: error: interrupted"
     assert not out.exists()
 
@@ -136,7 +135,7 @@ def test_a_killed_worker_is_one_line_and_resume_finishes_the_table(tmp_path: Pat
         assert wait_gone(found) == []  # the other worker and the trackers end too
     text = err.read_text()
     assert proc.returncode == 1, text
-    assert "Traceback" not in text
+    assert "Traceback" not in text and "Warning" not in text, text
     said = [line for line in text.splitlines() if "stagedecouple:" in line]
     assert said == [f"stagedecouple: error: {WORKER_DIED}"]
     done = len(list(parts.glob("chunk-*.parquet")))

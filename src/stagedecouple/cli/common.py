@@ -41,7 +41,8 @@ app = typer.Typer(
          "strict JSON document (null for a non-finite number); --out is a file where a "
          "command writes one table (the format from its extension) and a folder where it "
          "writes several. Exit 2: bad input; exit 1: an unstable loop or a fit that did not "
-         "converge; exit 130: interrupted (Ctrl-C, SIGTERM).\n\n"
+         "converge, or a worker process killed; exit 130: interrupted (Ctrl-C, SIGTERM, "
+         "SIGHUP).\n\n"
          "Example:\n\n\b\n  stagedecouple step --drive hybrid --json",
     add_completion=True,
     pretty_exceptions_enable=False,

@@ -113,8 +113,9 @@ def sweep(
     """Evaluate every design of a grid; chunks are written as they finish and can resume.
 
     --out is one table, its format from the extension (.parquet or .csv). Unstable designs
-    are rows with stable = 0, not an exit code. Killing the sweep (Ctrl-C, SIGTERM) ends
-    its worker processes; --resume continues from the chunks done.
+    are rows with stable = 0, not an exit code. Killing the sweep (Ctrl-C, SIGTERM, SIGHUP:
+    exit 130; kill -9) ends its worker processes, and a killed worker ends it (exit 1);
+    --resume continues from the chunks done.
 
     Example:
 
