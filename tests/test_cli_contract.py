@@ -332,8 +332,8 @@ def test_the_readme_session_runs_as_printed(tmp_path: Path, capsys: pytest.Captu
         assert code == 0, (argv, err)
         assert "Traceback" not in err
         outputs[" ".join(argv)] = out
-    tuned = load_design(tmp_path / "tuned.toml")
-    step = json.loads(outputs["step --stage tuned.toml --json"])
+    tuned = load_design(tmp_path / "mystage_tuned.toml")
+    step = json.loads(outputs["step --stage mystage_tuned.toml --json"])
     assert isinstance(tuned.drive, Hybrid) and step["drive"] == tuned.drive.to_dict()
     assert step["nominal_model"] == "suspended"
     assert (tmp_path / "sweep.parquet").is_file()

@@ -177,14 +177,14 @@ def test_the_document_shows_what_step_prints(capsys: pytest.CaptureFixture[str])
 
 
 def test_the_document_reports_bad_input_and_keeps_the_last_plots(tmp_path: Path) -> None:
-    e = Explorer()
+    e = Explorer(stage_dir=tmp_path)
     e.widget("drive").value = "fixed"
     before = e.widget("peak_theta").text
     e.widget("lfx").value = "high"
     assert "L_fx must be cor, cog or a height in mm, got &#x27;high&#x27;" in (
         e.widget("status").text)
     assert e.widget("peak_theta").text == before
-    e.widget("stage").value = str(tmp_path / "missing.toml")
+    e.widget("stage").value = "missing.toml"
     assert "missing.toml" in e.widget("status").text
     e.widget("lfx").value = "-33"  # fixed again: the readout follows
     assert e.widget("peak_theta").text != before
@@ -217,7 +217,7 @@ def test_the_document_takes_a_stage_file_with_its_design(
 def test_the_plots_draw_as_the_figures_do(tmp_path: Path) -> None:
     """One curve a phase (the hybrid's ∠g21 fell into three pieces); the drive in its figure
     style; the CoR named so; a fitted height shown to 0.1 µm, not to twelve digits."""
-    e = Explorer()
+    e = Explorer(stage_dir=tmp_path)  # the box reads from that folder only
     phase = np.asarray(e._freq.data["g21_phase"], dtype=float)
     assert -180.0 < phase[0] <= 180.0 and np.all(np.isfinite(phase))
     assert np.max(np.abs(np.diff(phase))) < 180.0 and phase.min() < -400.0  # it turns
@@ -231,7 +231,7 @@ def test_the_plots_draw_as_the_figures_do(tmp_path: Path) -> None:
     assert e._drive_lines[0].glyph.line_color == "#1f77b4"  # the CoR's blue of every figure
     fitted = StageParameters().replace(L_g2=-0.0509987375523)
     path = save_design(tmp_path / "fitted.toml", fitted, Hybrid(high=fitted.L_g2), None)
-    e.widget("stage").value = str(path)
+    e.widget("stage").value = path.name
     assert e.widget("high").value == "-50.9987"
 
 

@@ -85,7 +85,8 @@ def test_a_name_out_of_the_folder_reads_nothing_and_says_what_a_missing_file_say
     monkeypatch.undo()
     said = str(err.value)
     if name != "sub":  # a folder inside is no stage file, and may say so
-        assert said == f"stage file {name!r}: {NOT_FOUND}"
+        shown = name if len(name) <= 80 else name[:77] + "..."  # a long name is cut short
+        assert said == f"stage file {shown!r}: {NOT_FOUND}"
     assert said in e.widget("status").text.replace("&#x27;", "'")
     assert e.design == before  # the last good stage file stays
     assert os.stat(secret).st_ino not in watched.inodes

@@ -56,3 +56,9 @@ def test_a_closed_loop_reads_as_one_line() -> None:
     text = repr(closed_loop(StageParameters(), Hybrid(), sample_rate_hz=10e3))
     assert "\n" not in text and len(text) < 200, text
     assert "hybrid" in text and "sampled at 10000 Hz" in text
+
+
+@pytest.mark.parametrize("command", ["robust", "step"])
+def test_a_pole_frequency_no_design_can_hold_is_refused_before_work(command: str) -> None:
+    code, out, err = run(command, "--drive", "cor", "--pole-hz", "1.21e76")
+    assert_one_line_error(code, out, err, "--pole-hz", "at most 1e+74")

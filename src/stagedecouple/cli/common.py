@@ -340,11 +340,19 @@ PlantOption = Annotated[
                       "cable_damping_n_s_per_m, cable_height_m, actuator_lag_hz, "
                       "sensor_delay_samples, motor_gain = [g1, g2]."),
 ]
+POLE_HZ_LARGEST = 1e74
+"""The highest pole frequency a design can place, Hz: its polynomials hold (2π f)⁴, which must
+stay below 1e300 (studies.sweep.pole_range gives the same bound for a sweep's axis)."""
+
+
+def _pole_hz(option: str, value: Any) -> float:
+    return _checks.positive(option, value, largest=POLE_HZ_LARGEST)
+
+
 PoleHzOption = Annotated[
     float | None, typer.Option("--pole-hz", metavar="HZ",
                                help="Closed-loop poles of c1, c2, Hz (or 20Hz, 125.7rad/s).",
-                               parser=_as_typed, callback=_checked("--pole-hz",
-                                                                   _hz(_checks.positive)))
+                               parser=_as_typed, callback=_checked("--pole-hz", _hz(_pole_hz)))
 ]
 SampleRateOption = Annotated[
     float | None, typer.Option("--sample-rate", metavar="HZ",
