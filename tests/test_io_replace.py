@@ -274,3 +274,48 @@ def test_a_rerun_replaces_its_own_folder_without_force(
         code, _, err = run(capsys, "bode", "--out", ".")
         assert code == 0, err
     assert [p.name for p in tmp_path.iterdir()] == ["here", "results"]
+
+
+def _two_renames_with(monkeypatch: pytest.MonkeyPatch, between: object) -> None:
+    """No RENAME_EXCHANGE, and ``between()`` run right after the old folder is moved aside."""
+    monkeypatch.setattr(atomic, "_exchange", lambda a, b: False)
+    real = os.replace
+
+    def replace(src: object, dst: object) -> None:
+        real(src, dst)  # type: ignore[arg-type]
+        if str(dst).endswith("previous"):
+            between()  # type: ignore[operator]
+
+    monkeypatch.setattr(atomic.os, "replace", replace)
+
+
+def test_ctrl_c_between_the_renames_waits_for_the_new_folder(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A real SIGINT while the old folder is aside is held back until the new one is in."""
+    import signal
+
+    own_folder(tmp_path / "r", {"old.csv": "previous results"})
+    _two_renames_with(monkeypatch, lambda: os.kill(os.getpid(), signal.SIGINT))
+    with pytest.raises(KeyboardInterrupt), building_folder(tmp_path / "r") as folder:
+        (folder / "new.csv").write_text("new results")
+    monkeypatch.undo()
+    assert tree(tmp_path / "r") == {MANIFEST_NAME: (tmp_path / "r" / MANIFEST_NAME).read_bytes(),
+                                    "new.csv": b"new results"}
+    assert sorted(os.listdir(tmp_path)) == ["r"]
+
+
+def test_an_error_between_the_renames_keeps_the_previous_results_for_the_next_run(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """An exception where no signal is involved: the holder and its journal stay, and the next
+    run into the folder puts the previous results back."""
+    own_folder(tmp_path / "r", {"old.csv": "previous results"})
+
+    def fail() -> None:
+        raise KeyboardInterrupt
+
+    _two_renames_with(monkeypatch, fail)
+    with pytest.raises(KeyboardInterrupt), building_folder(tmp_path / "r") as folder:
+        (folder / "new.csv").write_text("new results")
+    monkeypatch.undo()
+    atomic.clean_stale(tmp_path / "r")
+    assert (tmp_path / "r" / "old.csv").read_text() == "previous results"

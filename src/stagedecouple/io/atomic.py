@@ -42,8 +42,10 @@ import json
 import os
 import re
 import shutil
+import signal
 import stat
 import tempfile
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from functools import lru_cache
@@ -660,32 +662,75 @@ def _swap_contents(staging: Path, target: Path, holder: Path) -> None:
         _fsync_folder(target)
 
 
+_DEFERRED_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP")
+                          if hasattr(signal, name))
+"""The signals held back while a folder is being replaced (they arrive once it is done)."""
+
+
+@contextmanager
+def _signals_deferred() -> Iterator[None]:
+    """Hold Ctrl-C, SIGTERM and SIGHUP back until the block ends (then they are delivered).
+
+    A handler that raises (KeyboardInterrupt) between the steps of a folder replacement
+    would leave the previous results in the holder that the cleanup then removes: while
+    the steps run, each of these signals that has a handler gets one that only notes it
+    (Python runs handlers in the main thread, whichever thread the signal reached: a mask
+    would not do), and at the end the handlers come back and what was noted is raised again.
+    Outside the main thread (no handler can be set there) it does nothing.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    noted: list[int] = []
+    saved = {}
+    for number in _DEFERRED_SIGNALS:
+        handler = signal.getsignal(number)
+        if handler in (signal.SIG_IGN, None):
+            continue
+        saved[number] = handler
+        signal.signal(number, lambda received, frame: noted.append(received))
+    try:
+        yield
+    finally:
+        for number, handler in saved.items():
+            signal.signal(number, handler)
+        for number in dict.fromkeys(noted):
+            signal.raise_signal(number)
+
+
 def _replace_folder(staging: Path, target: Path) -> None:
-    """Put the complete folder ``staging`` in the place of ``target`` (which may be missing)."""
+    """Put the complete folder ``staging`` in the place of ``target`` (which may be missing).
+
+    The steps run with the interrupting signals deferred (:func:`_signals_deferred`), and
+    the holder of the previous results is removed only once ``target`` is in place again;
+    otherwise it stays, with its journal, for the next run to complete (:func:`clean_stale`).
+    """
     parent = target.parent
-    if not target.exists():
-        os.replace(staging, target)
-    elif not _is_current_folder(target) and _exchange(staging, target):
-        _fsync_folder(parent)  # one step: the new folder in place, the old one at staging
-        shutil.rmtree(staging, ignore_errors=True)
-    else:
-        holder, fd = _locked_folder(parent, f".{target.name}.old-")
-        try:
-            if _is_current_folder(target):
-                _swap_contents(staging, target, holder)
-                os.rmdir(staging)
-            else:  # two renames under a journal the next run completes
-                _journal(holder, target, staging, "rename")
-                os.replace(target, holder / "previous")
-                try:
-                    os.replace(staging, target)
-                except BaseException:
-                    os.replace(holder / "previous", target)  # put the previous results back
-                    raise
-        finally:
-            shutil.rmtree(holder, ignore_errors=True)
-            os.close(fd)
-    _fsync_folder(parent)
+    with _signals_deferred():
+        if not target.exists():
+            os.replace(staging, target)
+        elif not _is_current_folder(target) and _exchange(staging, target):
+            _fsync_folder(parent)  # one step: the new folder in place, the old one at staging
+            shutil.rmtree(staging, ignore_errors=True)
+        else:
+            holder, fd = _locked_folder(parent, f".{target.name}.old-")
+            try:
+                if _is_current_folder(target):
+                    _swap_contents(staging, target, holder)
+                    os.rmdir(staging)
+                else:  # two renames under a journal the next run completes
+                    _journal(holder, target, staging, "rename")
+                    os.replace(target, holder / "previous")
+                    try:
+                        os.replace(staging, target)
+                    except BaseException:
+                        os.replace(holder / "previous", target)  # the previous results back
+                        raise
+            finally:
+                if os.path.lexists(target):  # in place: the holder is no longer needed
+                    shutil.rmtree(holder, ignore_errors=True)
+                os.close(fd)
+        _fsync_folder(parent)
 
 
 def _is_current_folder(folder: Path) -> bool:
