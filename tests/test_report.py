@@ -286,8 +286,7 @@ def test_report_table2_is_the_csv(results: Run) -> None:
         assert cells[0] == row["drive"]
         assert float(cells[1]) == pytest.approx(float(row["simulated_urad"]), abs=0.051)
         assert float(cells[2]) == pytest.approx(float(row_rigid["simulated_urad"]), abs=0.051)
-        assert (float(cells[3]) if cells[3] else "") == (float(row["experiment_urad"])
-                                                     if row["experiment_urad"] else "")
+        assert cells[3] == row["experiment_urad"]  # as the paper prints it: 177, not 177.0
     assert f"{STAGE.M_x2:g}" in text  # the stage used, not Table I
 
 
@@ -347,9 +346,20 @@ def test_report_adaptive_section_states_what_the_csv_holds(results: Run) -> None
     with (results.folder / "adaptive_comparison.csv").open(newline="", encoding="utf-8") as f:
         rows = {r["strategy"]: r for r in csv.DictReader(f)}
     assert {"CoR", "paper rule", "exact", "adaptive"} <= set(rows)
-    ratio = float(rows["adaptive"]["worst_urad"]) / float(rows["CoR"]["nominal_urad"])
+    ratio = float(rows["adaptive"]["mc_max_urad"]) / float(rows["CoR"]["nominal_urad"])
     assert ratio < 0.2  # the goal, on the report's Monte Carlo set
-    assert f"{ratio:.2f}× the CoR drive's nominal error" in " ".join(section.split())
+    prose = " ".join(section.split())
+    assert f"{ratio:.2f}× the CoR drive's nominal error" in prose
+    assert "goal" not in prose  # the goals are no statement for a reader
+    # no search ran: the column says it is the largest of the draws, the text says how many
+    (table,) = html_tables(section)
+    assert "MC max [µrad]" in table[0] and not any("worst case" in h for h in table[0])
+    n = rows["adaptive"]["n_samples"]
+    assert f"largest peak θ_y error over the {float(n):.0f} stages" in prose
+    moves = table[0].index("moves adapted")
+    assert [r[moves] for r in table[1:] if r[0] == "adaptive"] == [
+        f"{float(rows['adaptive']['moves_adapted']):.0f}"]  # a count: 10, not 10.00
+    assert all(r[moves] == "" for r in table[1:] if r[0] != "adaptive")
     # the true stage of the scenario is described from its parameters, not written in
     assert "L_g2 -58 mm (model" in section
 

@@ -342,6 +342,54 @@ def adaptive_scenario(
                  ("adaptive_estimate", *estimate_figure(run)))
 
 
+def _strategy_table(rows: Sequence[StrategyRow]) -> Table:
+    """The strategies as a table: the worst column named for how it was found, whole moves.
+
+    The worst column is ``worst case found [µrad]`` where every row's was searched (a lower
+    bound), ``MC max [µrad]`` where none was (the largest of the Monte Carlo stages), and
+    ``worst [µrad]`` with a ``worst found by`` column where the rows differ. ``moves
+    adapted`` is given for the strategies that adapt on line (empty for the others); ``MC
+    stages`` is how many stages each row's statistics are over.
+
+    Parameters
+    ----------
+    rows : sequence of StrategyRow
+        The table of :func:`stagedecouple.studies.adaptive_uncertainty.evaluate_over_uncertainty`.
+
+    Examples
+    --------
+    >>> from stagedecouple.studies.adaptive_uncertainty import StrategyRow
+    >>> t = _strategy_table([StrategyRow("CoR", 111.5, 113.7, 134.9, 150.9, False, 0, 32),
+    ...                     StrategyRow("adaptive", 6.8, 7.2, 9.4, 11.3, False, 10.0, 32)])
+    >>> t.headers[4], t.rows[1][5], t.rows[0][5]
+    ('MC max [µrad]', 10.0, None)
+    """
+    searched = {r.searched for r in rows}
+    mixed = len(searched) > 1
+    if mixed:
+        worst = ("worst_urad", "worst [µrad]")
+    elif searched == {True}:
+        worst = ("worst_case_urad", "worst case found [µrad]")
+    else:
+        worst = ("mc_max_urad", "MC max [µrad]")
+    columns = [("strategy", "strategy"), ("nominal_urad", "nominal [µrad]"),
+               ("mc_mean_urad", "MC mean [µrad]"), ("mc_p95_urad", "MC p95 [µrad]"), worst]
+    if mixed:
+        columns.append(("worst_found_by", "worst found by"))
+    columns += [("moves_adapted", "moves adapted"), ("n_samples", "MC stages")]
+    cells = []
+    for r in rows:
+        row: list[str | float | None] = [r.name, r.nominal_urad, r.mean_urad, r.p95_urad,
+                                         r.worst_urad]
+        if mixed:
+            row.append("search (lower bound)" if r.searched else f"max of {r.n_samples}")
+        adapts = r.moves_to_converge is not None and r.moves_to_converge > 0
+        row += [float(r.moves_to_converge) if adapts and r.moves_to_converge is not None
+                else None, float(r.n_samples)]
+        cells.append(tuple(row))
+    return Table(tuple(c for c, _ in columns), tuple(h for _, h in columns), tuple(cells))
+
+
 def adaptive_table(
     nominal: StageParameters | None = None,
     scenario: ScenarioSettings | None = None,
@@ -388,14 +436,7 @@ def adaptive_table(
     table_cfg = replace(cfg, payloads=())
     rows = tuple(evaluate_over_uncertainty(nom, n_samples, seed, table_cfg, robust_drive,
                                            retune_samples, worst_search))
-    table = Table(
-        ("strategy", "nominal_urad", "mc_mean_urad", "mc_p95_urad", "worst_urad",
-         "worst_searched", "moves_to_converge", "n_samples"),
-        ("strategy", "nominal [µrad]", "MC mean [µrad]", "MC p95 [µrad]", "worst case [µrad]",
-         "worst searched", "moves", "MC stages"),
-        tuple((r.name, r.nominal_urad, r.mean_urad, r.p95_urad, r.worst_urad,
-               "yes" if r.searched else "no (MC max)", r.moves_to_converge, float(r.n_samples))
-              for r in rows))
+    table = _strategy_table(rows)
     by = {r.name: r for r in rows}
     goals: dict[str, float] = {"moves": float(cfg.moves)}
     if "adaptive" in by:

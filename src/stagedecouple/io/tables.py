@@ -125,8 +125,12 @@ def _exponent(value: Cell) -> int | None:
 
 def _column_decimals(values: Sequence[Cell], digits: int) -> int | None:
     """One number of decimals for a column: the fewest its cells need for ``digits``
-    significant digits (so 111.5 and 90.02 read 111.5 and 90.0), None if no number."""
+    significant digits (so 111.5 and 90.02 read 111.5 and 90.0), None if no number; 0 for a
+    column of whole numbers (177 and 195 read 177 and 195, as counts and the paper print them)."""
     exps = [e for e in (_exponent(v) for v in values) if e is not None]
+    if exps and all(float(v).is_integer() for v in values
+                    if v is not None and not isinstance(v, str) and _exponent(v) is not None):
+        return 0
     return min(max(0, digits - 1 - e) for e in exps) if exps else None
 
 
@@ -135,6 +139,8 @@ def _aligned(value: Cell, digits: int, decimals: int | None) -> str:
     e = _exponent(value)
     if e is None or decimals is None or isinstance(value, str) or value is None:
         return format_number(value, digits)
+    if decimals == 0 and float(value).is_integer():  # a column of whole numbers: 8, not 8.0
+        return f"{float(value):.0f}"
     return f"{float(value):.{max(decimals, 1 - e)}f}"
 
 

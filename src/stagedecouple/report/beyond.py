@@ -5,7 +5,9 @@ Four pieces, each a figure or a table the report embeds:
 1. **What decoupling costs** (:func:`cost_table`): for CoR, CoG, the hybrid
    with complementary filters of order 1 to 4 and the exact drive, the 100 µm
    step test of the sampled 10 kHz loop (peak θ_y error, peak motor forces)
-   and the peak |g21| over 1–1000 Hz; with :func:`g21_figure`, their g21.
+   and the peak |g21| on the robustness comparison's grid (:data:`G21_BAND`, 200
+   log-spaced frequencies from 1 to 1000 Hz, so the two tables give one value for one
+   drive); with :func:`decoupling_figure`, their g21.
 2. **The scan test** (:func:`scan_results`, :func:`scan_table`): CoR, CoG,
    hybrid and exact on the default jerk-limited scan with model feedforward,
    MA and MSD over the 10 ms exposure window.
@@ -42,14 +44,17 @@ from stagedecouple.loop.frequency import frequency_response
 from stagedecouple.loop.timeresp import StepResponse, step_responses
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.report.sections import SectionOutput, figure_file, table_files
-from stagedecouple.studies.robust import UncertaintySet, default_uncertainty
+from stagedecouple.studies.robust import EvaluationSettings, UncertaintySet, default_uncertainty
 from stagedecouple.studies.robust_design import DesignSettings, DriveComparison, compare_drives
 from stagedecouple.studies.scan import COMPARED_DRIVES, ScanResult, scan_tests
 
 SAMPLE_RATE_HZ = 10e3
 STEP_WINDOW_S = 0.15
 """The time shown of the step tests in the decoupling figure (the CSV has all 0.4 s), s."""
-G21_BAND_HZ = (1.0, 1000.0)
+G21_BAND = EvaluationSettings()
+"""The grid of every peak |g21| the report prints: the robustness comparison's (its
+``band_hz``, ``band_points`` log-spaced), so the cost table and the comparison agree."""
+G21_BAND_HZ = G21_BAND.band_hz
 REPORT_SAMPLES = 200
 """Monte Carlo draws of the report's robustness comparison: the CLI's default and the
 README's, so the report and the README give the same rows."""
@@ -90,16 +95,19 @@ class DecouplingStudy:
         θ_y/f_x of each drive, rad/N, complex, shape ``(drive, F)``.
     responses : tuple of StepResponse
         The step test of each drive on the sampled loop.
+    peak_g21 : ndarray
+        Peak |g21| of each drive on the grid of :data:`G21_BAND`, rad/N, shape ``(drive,)``.
     """
 
     drives: tuple[Drive, ...]
     frequency_hz: FloatArray
     g21: ComplexArray  # [drive, frequency], rad/N
     responses: tuple[StepResponse, ...]
+    peak_g21: FloatArray
 
 
 def decoupling_study(params: StageParameters) -> DecouplingStudy:
-    """g21 from 0.1 Hz to 10 kHz and the 100 µm step test of the 10 kHz sampled loop.
+    """g21 from 0.1 Hz to 10 kHz, its peak on :data:`G21_BAND`, the 10 kHz loop's step test.
 
     Parameters
     ----------
@@ -117,11 +125,13 @@ def decoupling_study(params: StageParameters) -> DecouplingStudy:
     g21 = frequency_response(params, list(drives), f).entry("g21").reshape(len(drives), -1)
     responses = step_responses([closed_loop(params, d, sample_rate_hz=SAMPLE_RATE_HZ)
                                 for d in drives])
-    return DecouplingStudy(drives, f, g21, tuple(responses))
+    band = frequency_response(params, list(drives), G21_BAND.band()).entry("g21")
+    peak = np.max(np.abs(band.reshape(len(drives), -1)), axis=1)
+    return DecouplingStudy(drives, f, g21, tuple(responses), peak)
 
 
 def cost_table(study: DecouplingStudy) -> Table:
-    """Step test and peak |g21| over :data:`G21_BAND_HZ` of each drive of the study.
+    """Step test and peak |g21| (on :data:`G21_BAND`'s grid) of each drive of the study.
 
     Parameters
     ----------
@@ -135,8 +145,7 @@ def cost_table(study: DecouplingStudy) -> Table:
     ('hybrid, order 1', 15.1)
     """
     lo, hi = G21_BAND_HZ
-    band = (study.frequency_hz >= lo) & (study.frequency_hz <= hi)
-    peak_g21 = np.max(np.abs(study.g21[:, band]), axis=1)
+    peak_g21 = study.peak_g21
     rows = []
     for d, r, g in zip(study.drives, study.responses, peak_g21, strict=True):
         m = r.metrics
@@ -435,7 +444,8 @@ def costs_section(params: StageParameters) -> SectionOutput:
     study = decoupling_study(params)
     table = cost_table(study)
     return SectionOutput(
-        {"table": table, "finding": costs_finding(study, table)},
+        {"table": table, "finding": costs_finding(study, table),
+         "g21_points": G21_BAND.band_points, "g21_band_hz": G21_BAND.band_hz},
         figures=(figure_file("beyond_decoupling", decoupling_figure(study)),),
         files=table_files("beyond_costs", table),
     )
