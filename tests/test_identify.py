@@ -396,3 +396,25 @@ def test_payload_retuning_restores_the_decoupling() -> None:
     assert retuned == pytest.approx(ideal, rel=1e-3)
     assert stale > 3.0 * ideal
 
+
+
+@pytest.mark.parametrize("seed", [2, 3, 5])
+def test_a_correct_but_very_noisy_measurement_is_consistent(seed: int) -> None:
+    """Where many lines have a signal-to-noise ratio near one, the log error is biased; the fit
+    ends on the linear error the verdict judges, so a right model is not called wrong (from a
+    review: these seeds were 'NOT consistent' when the fit stopped at the log error)."""
+    settings = MeasurementSettings(f_max_hz=500.0, resolution_hz=2.0, periods=4,
+                                   noise_x_m=1e-6, noise_theta_rad=1e-4, seed=seed)
+    frf = measure_frf(TABLE1, FixedHeight(-0.033), settings)
+    ident = identify(frf, known=TABLE1)
+    assert ident.converged and ident.consistent is True, ident.fit
+
+
+def test_standard_deviations_without_their_periods_are_weighted_but_not_judged() -> None:
+    noisy = measured(TABLE1, 0.0)
+    assert noisy.periods_averaged is not None and identify(noisy, TABLE1).consistent is True
+    unjudged = FRF(noisy.frequency_hz, noisy.response, noisy.coherence, L_fx=0.0,
+                   sample_rate_hz=noisy.sample_rate_hz, std=noisy.std)
+    ident = identify(unjudged, known=TABLE1)
+    assert ident.consistent is None
+    assert any("periods_averaged" in w for w in ident.warnings), ident.warnings

@@ -82,6 +82,13 @@ pass-1 solution with ``w = 1 / sqrt(v)``. An FRF without coherence gets
 ``w = 1`` and one pass. Weights are scaled to unit mean square, so
 :attr:`Identification.residual` reads as a typical log-magnitude / phase error.
 
+With the FRF's own standard deviations σ (``gij_std``, from the spread over the
+periods) the weights are ``|G|/σ`` instead (the relative variance floored at 1e-6 and
+averaged over 9 lines), and the fit then goes on from that solution on the linear error
+``(G_model − G_meas)/σ``: at lines where the signal is near the noise the log of a noisy
+number is biased, the linear error of an average over periods is not, and it is the error
+the verdict (:class:`FitVerdict`) judges.
+
 Parametrization. Positive quantities (masses, inertia, damping, stiffness) are
 fitted as their logarithms, heights linearly in units of 0.01 m, so all
 unknowns are of order one and stay physical: log bounds keep each positive
@@ -162,6 +169,8 @@ HEIGHT_LIMIT_M = 1.0
 """A fitted height stays within ±1 m of the CoR."""
 PENALTY = 1e3
 """Log error charged, on every line, for a trial point that is not a valid stage."""
+LINEAR_PENALTY = 1e6
+"""The same for the linear pass: an error of a million standard deviations on every line."""
 PROGRESS_EVERY = 10
 """``progress`` is called every this many model evaluations."""
 MAX_NFEV = 200
@@ -501,6 +510,9 @@ class _Problem:
         self.usable = np.abs(g) > 0.0
         self.measured = np.where(self.usable, g, 1.0)
         self.weights = np.ones(g.shape)
+        self.sigma: FloatArray | None = None
+        """σ of each entry and line for the linear pass (the smoothed relative σ times |G|),
+        else None."""
         self.progress = progress
         self.evaluations = 0
         self.best_cost = math.inf
@@ -542,13 +554,35 @@ class _Problem:
             return None
         return np.asarray(np.where(self.usable, err, 0.0), dtype=complex)
 
+    def linear_error(self, x: FloatArray) -> ComplexArray | None:
+        """``(G_model − G_meas)/σ`` with the FRF's own σ (floored; zero where unusable), or
+        None for an invalid trial."""
+        assert self.sigma is not None
+        try:
+            params = self.parameters(x)
+        except (InputError, OverflowError):
+            return None
+        with np.errstate(all="ignore"):
+            err = (self.model(params, self.delay(x)) - self.measured) / self.sigma
+        if not np.all(np.isfinite(err[self.usable])):
+            return None
+        return np.asarray(np.where(self.usable, err, 0.0), dtype=complex)
+
     def residual(self, x: FloatArray) -> FloatArray:
-        """Weighted real and imaginary parts, stacked: the vector least squares sees."""
-        err = self.log_error(x)
-        if err is None:
-            out = np.concatenate([self.weights.ravel(), self.weights.ravel()]) * PENALTY
+        """Weighted real and imaginary parts, stacked: the vector least squares sees (the log
+        error, or the linear error over σ once :attr:`sigma` is set)."""
+        if self.sigma is None:
+            err = self.log_error(x)
+            penalty = self.weights * PENALTY
+            if err is not None:
+                err = self.weights * err
         else:
-            e = (self.weights * err).ravel()
+            err = self.linear_error(x)
+            penalty = np.full(self.weights.shape, LINEAR_PENALTY)
+        if err is None:
+            out = np.concatenate([penalty.ravel(), penalty.ravel()])
+        else:
+            e = err.ravel()
             out = np.concatenate([e.real, e.imag])
         self.evaluations += 1
         cost = 0.5 * float(out @ out)
@@ -870,8 +904,12 @@ def identify(
                 problem.usable, where)
 
     if frf.std is not None:
-        problem.weights = _weights(_std_variance(frf), problem.usable, normalize=False)
+        relative = _std_variance(frf)
+        problem.weights = _weights(relative, problem.usable, normalize=False)
         sol = problem.solve(x0, bounds)
+        if sol.status > 0:  # then the linear error the verdict judges, from the log fit on
+            problem.sigma = np.sqrt(relative) * np.abs(problem.measured)
+            sol = problem.solve(sol.x, bounds)
     else:
         base = _coherence_variance(frf)
         problem.weights = _weights(base, problem.usable)
@@ -899,9 +937,13 @@ def identify(
     if verdict.consistent is False and line_cost is not None:
         warnings.extend(_diagnose(problem, sol.x, verdict, line_cost))
     elif verdict.consistent is None:
-        warnings.append("the FRF carries no standard deviations over at least 3 periods "
-                        "(gij_std columns: `stagedecouple estimate` writes them), so the fit "
-                        "cannot be checked against its noise floor")
+        warnings.append(
+            "the FRF carries no standard deviations (gij_std columns: `stagedecouple estimate` "
+            "writes them), so the fit cannot be checked against its noise floor"
+            if frf.std is None else
+            "the FRF's standard deviations come without '# periods_averaged' (or from fewer "
+            "than 3 periods), so what noise alone would leave is not known: the fit is "
+            "weighted by them but not judged")
     weights_rms = math.sqrt(float(np.mean(problem.weights**2)))
     return Identification(
         parameters=params,
@@ -970,7 +1012,7 @@ def _verdict(frf: FRF, problem: _Problem, x: FloatArray, parameters: int
     periods give no verdict.
     """
     periods = frf.periods_averaged
-    if frf.std is None or (periods is not None and periods < 3):
+    if frf.std is None or periods is None or periods < 3:
         return FitVerdict(math.nan, None, None), None
     line_cost = _line_cost(problem, x)
     lines = line_cost.size
