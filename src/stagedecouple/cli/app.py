@@ -189,6 +189,7 @@ def _main(argv: Sequence[str] | None) -> None:
     command = typer.main.get_command(_app_for(args))
     add_force_units(command)
     _defer_coercion(command)
+    _wrap_help_at_spaces()
     _guard_stdout(command)
     try:
         _refuse_underscored_numbers(args)
@@ -280,6 +281,31 @@ def _defer_coercion(command: Any) -> None:
     except (ImportError, AttributeError):
         return
     defer_coercion(command)
+
+
+def _wrap_help_at_spaces() -> None:
+    """Wrap help texts at spaces only: click also breaks at a hyphen, which splits an option
+    across two lines (``--sample-`` / ``rate``) that then reads and pastes as two words.
+
+    typer's copy of click looks its ``TextWrapper`` up at each wrap; with a typer whose
+    internals differ, its own wrapping.
+    """
+    try:
+        from typer._click import _textwrap
+    except ImportError:
+        return
+    wrapper = _textwrap.TextWrapper
+    if getattr(wrapper, "at_spaces_only", False):
+        return
+
+    class AtSpacesOnly(wrapper):  # type: ignore[misc, valid-type]
+        at_spaces_only = True
+
+        def __init__(self, *args: Any, **kwargs: Any) -> None:
+            kwargs.setdefault("break_on_hyphens", False)
+            super().__init__(*args, **kwargs)
+
+    setattr(_textwrap, "TextWrapper", AtSpacesOnly)  # noqa: B010  (a module of typer's)
 
 
 def _is_linalg_error(err: BaseException) -> bool:

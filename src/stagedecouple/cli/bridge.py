@@ -93,7 +93,7 @@ def excitation(
     as_json: JsonOption = False,
     force: ForceOption = False,
 ) -> None:
-    """Write the two experiments of `measure` sample by sample, for a real target to play.
+    """Write the two experiments of measure sample by sample, for a real target to play.
 
     Experiment 1 adds r_fx to f_x*, experiment 2 adds r_tau to τ_y*, each for one
     transient period and the averaged ones, at the sample rate (--sample-rate, else the
@@ -104,8 +104,8 @@ def excitation(
     --max-theta size each experiment's RMS to the largest for which the stage file's
     model, under the drive (--drive, --lfx, or [drive]) and loop the target runs,
     predicts peaks within them; a --force-rms or --torque-rms given is checked against
-    them instead. With the same options, the signals are bit for bit those `measure`
-    adds. The target logs the records `estimate --log` reads.
+    them instead. With the same options, the signals are bit for bit those measure
+    adds. The target logs the records estimate --log reads.
 
     Example:
 
@@ -209,7 +209,7 @@ def estimate(
     time_s,experiment,r_fx,r_tau,f_x1,f_x2,tau_y,x_m,theta_y after '# sample_rate_hz',
     '# period_samples' and optionally '# L_fx' lines. The excited lines are found from
     r_fx and r_tau; G = [Y1 Y2][U1 U2]^-1 at each, averaged over the periods after
-    --skip-periods, with coherence: the estimator of `measure`, valid in closed and open
+    --skip-periods, with coherence: the estimator of measure, valid in closed and open
     loop. --lfx gives the virtual height if the log has none (one that contradicts the
     log's is refused unless --force-lfx). Other columns are ignored. time_s may have an
     offset and float32 rounding; its steps must be 1/sample_rate_hz, and with

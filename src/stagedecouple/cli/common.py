@@ -349,16 +349,41 @@ def _pole_hz(option: str, value: Any) -> float:
     return _checks.positive(option, value, largest=POLE_HZ_LARGEST)
 
 
+DEFAULT_POLE_HZ = 20.0
+"""``--pole-hz`` when neither the option nor a stage file's ``[loop]`` gives it, Hz: the default
+of :class:`stagedecouple.loop.design_file.LoopSettings`, written here for the help texts so that
+the options do not import the loop design (tests/test_cli_help.py checks they agree)."""
+DEFAULT_SAMPLE_RATE_HZ = 10e3
+"""``--sample-rate`` when neither the option nor a stage file's ``[loop]`` gives it, Hz (as
+:data:`DEFAULT_POLE_HZ`, the default of ``LoopSettings``)."""
+_POLE_HZ_HELP = "Closed-loop poles of c1, c2, Hz (or 20Hz, 125.7rad/s); default {}."
+_SAMPLE_RATE_HELP = "Sampled loop rate, Hz (or 10kHz); default {}."
+_FROM_LOOP = "the stage file's [loop] {}, else {:g} {}"
+
+
+def _pole_hz_option(default: str) -> Any:
+    return typer.Option("--pole-hz", metavar="HZ", help=_POLE_HZ_HELP.format(default),
+                        parser=_as_typed, callback=_checked("--pole-hz", _hz(_pole_hz)))
+
+
+def _sample_rate_option(default: str) -> Any:
+    return typer.Option("--sample-rate", metavar="HZ", help=_SAMPLE_RATE_HELP.format(default),
+                        parser=_as_typed, callback=_checked("--sample-rate", _hz(_sample_rate)))
+
+
 PoleHzOption = Annotated[
-    float | None, typer.Option("--pole-hz", metavar="HZ",
-                               help="Closed-loop poles of c1, c2, Hz (or 20Hz, 125.7rad/s).",
-                               parser=_as_typed, callback=_checked("--pole-hz", _hz(_pole_hz)))
+    float | None, _pole_hz_option(_FROM_LOOP.format("pole_hz", DEFAULT_POLE_HZ, "Hz"))
 ]
 SampleRateOption = Annotated[
-    float | None, typer.Option("--sample-rate", metavar="HZ",
-                               help="Sampled loop rate, Hz (or 10kHz).", parser=_as_typed,
-                               callback=_checked("--sample-rate", _hz(_sample_rate)))
+    float | None, _sample_rate_option(_FROM_LOOP.format("sample_rate_hz",
+                                                        DEFAULT_SAMPLE_RATE_HZ / 1e3, "kHz"))
 ]
+FittedPoleHzOption = Annotated[float | None, _pole_hz_option(f"{DEFAULT_POLE_HZ:g} Hz")]
+"""``--pole-hz`` of a command whose stage is fitted, not read (tune): no stage file's ``[loop]``."""
+FittedSampleRateOption = Annotated[
+    float | None, _sample_rate_option(f"{DEFAULT_SAMPLE_RATE_HZ / 1e3:g} kHz")
+]
+"""``--sample-rate`` of a command whose stage is fitted, not read (tune)."""
 DelaySamplesOption = Annotated[
     int | None, typer.Option("--delay-samples", metavar="N",
                              help="Computation delay of the sampled loop, samples (z^-N between "

@@ -26,6 +26,8 @@ from stagedecouple.cli.common import (
     DelaySamplesOption,
     DriveOption,
     FilterOrderOption,
+    FittedPoleHzOption,
+    FittedSampleRateOption,
     ForceOption,
     FormOption,
     HighOption,
@@ -257,7 +259,7 @@ def measure(
         Path | None,
         typer.Option("--log-out", metavar="FILE.csv|FILE.mat",
                      help="Also write the raw records of both experiments, in the log format "
-                          "`estimate --log` reads (what a real target records)."),
+                          "estimate --log reads (what a real target records)."),
     ] = None,
     stage: StageOption = None,
     drive: DriveOption = None,
@@ -302,13 +304,14 @@ def measure(
     """Measure the 2×2 plant FRF in closed loop (multisine, sensor noise) into a CSV file.
 
     With --log-out, the raw records of both experiments (excitation, plant inputs,
-    measured outputs, transient period included) are written too, in the format of
-    `estimate --log`. An existing file is replaced only with --force; a device or FIFO
+    measured outputs, transient period included) are written too, in the format
+    estimate --log reads. An existing file is replaced only with --force; a device or FIFO
     (/dev/null, a named pipe) is written into, like > FILE in a shell. The experiment
     runs the sampled loop (--sample-rate, default the stage file's [loop], else 10 kHz;
-    there is no --continuous). The excitation is `excitation`'s, bit for bit with the same
-    options: --max-force, --max-torque, --max-x, --max-theta size its RMS on the stage file's
-    model (not on --plant). Exit 1: the closed loop is unstable (nothing is measured).
+    there is no --continuous). The excitation is the excitation command's, bit for bit
+    with the same options: --max-force, --max-torque, --max-x, --max-theta size its RMS on
+    the stage file's model (not on --plant). Exit 1: the closed loop is unstable (nothing
+    is measured).
 
     Example:
 
@@ -621,8 +624,8 @@ def tune_command(
     accept_inconsistent: AcceptInconsistentOption = False,
     form: FormOption = None,
     filter_order: FilterOrderOption = None,
-    pole_hz: PoleHzOption = None,
-    sample_rate: SampleRateOption = None,
+    pole_hz: FittedPoleHzOption = None,
+    sample_rate: FittedSampleRateOption = None,
     continuous: ContinuousOption = False,
     nominal_model: NominalModelOption = None,
     as_json: JsonOption = False,
@@ -630,7 +633,7 @@ def tune_command(
         Path | None,
         typer.Option("--out", metavar="FILE.toml",
                      help="Write the fitted stage with the tuned hybrid as [drive] and [loop]; "
-                          "then `step --stage FILE` runs it."),
+                          "then step --stage FILE runs it."),
     ] = None,
     delay_samples: DelaySamplesOption = None,
     plot: PlotOption = None,

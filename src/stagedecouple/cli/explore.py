@@ -37,7 +37,7 @@ def explore(
     """Serve the explorer on 127.0.0.1 only: controls for the drive (kind, heights, cutoff,
     filter order, form), the payload (mass, height), the pole frequency and the stage file;
     live g11…g22 Bode plots, the step test of Fig. 9/10 with its peak θ_y error, and the
-    motor forces, all computed by the package (as ``stagedecouple step`` computes them).
+    motor forces, all computed by the package (as stagedecouple step computes them).
     The stage file's [drive] and [loop] set the starting values. The page reads stage
     files from --stage-dir only (no link out of it, nothing else on the machine). The
     address printed carries a token made at start: a request without it is refused, so

@@ -78,7 +78,7 @@ def export_command(
 ) -> None:
     """Write c1, c2 and the thrust distribution of a design, sampled as the simulation does.
 
-    The design is the stage file's [drive] and [loop] (what `tune --out` writes), or the
+    The design is the stage file's [drive] and [loop] (what tune --out writes), or the
     options. The folder gets controller.json (every filter as second-order sections, with
     the sample rate, signals, units, stage and drive) and stagedecouple_controller.h / .c
     (C99, no allocation, no global state; -DSD_REAL=float for a single-precision build).

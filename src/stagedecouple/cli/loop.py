@@ -206,9 +206,9 @@ def scan(
 ) -> None:
     """The scan test: MA/MSD of the x and θ_y errors over the exposure window while scanning.
 
-    With ``--all-drives`` the JSON is a list, one object a drive; otherwise one object.
-    The scan runs the sampled loop (--sample-rate, default 10 kHz; there is no
-    --continuous). Exit 1: a closed loop is unstable (nothing is run).
+    With --all-drives the JSON is a list, one object a drive; otherwise one object.
+    The scan runs the sampled loop (--sample-rate, default the stage file's [loop], else
+    10 kHz; there is no --continuous). Exit 1: a closed loop is unstable (nothing is run).
 
     Example:
 
