@@ -621,3 +621,70 @@ def test_the_page_shows_the_peak_of_step_json(
         print(f"\nexplore round trip per change, control to page drawn (ms): "
               f"{', '.join(f'{t:.0f}' for t in trips)} (load average {load:.1f}); server: "
               f"{re.sub('<[^>]+>', '', seen['status'])}")
+
+
+OVERLAPS_JS = r"""
+(() => {
+  const roots = (root, out) => {
+    out.push(root);
+    for (const el of root.querySelectorAll("*")) if (el.shadowRoot) roots(el.shadowRoot, out);
+    return out;
+  };
+  const boxes = [];
+  for (const r of roots(document, [])) {
+    const walk = document.createTreeWalker(r, NodeFilter.SHOW_TEXT);
+    let n;
+    while ((n = walk.nextNode())) {
+      const owner = n.parentElement;
+      if (!n.textContent.trim() || !owner || owner.closest("select, script, style")) continue;
+      const range = document.createRange();
+      range.selectNodeContents(n);
+      for (const b of range.getClientRects()) {
+        if (b.width > 0 && b.height > 0) boxes.push({text: n.textContent.trim().slice(0, 40),
+          left: b.left, right: b.right, top: b.top, bottom: b.bottom, node: boxes.length});
+      }
+    }
+  }
+  const overlaps = [];
+  for (let i = 0; i < boxes.length; i++) {
+    for (let j = i + 1; j < boxes.length; j++) {
+      const a = boxes[i], b = boxes[j];
+      if (Math.min(a.right, b.right) - Math.max(a.left, b.left) > 1
+          && Math.min(a.bottom, b.bottom) - Math.max(a.top, b.top) > 1
+          && a.text !== b.text) overlaps.push([a.text, b.text]);
+    }
+  }
+  const cut = boxes.filter(b => b.right > document.documentElement.clientWidth + 1)
+                   .map(b => b.text);
+  return {count: boxes.length, overlaps, cut};
+})()
+"""
+"""Every piece of text of the page (the controls' labels, the readouts; inside Bokeh's shadow
+roots too): the pairs whose boxes overlap, and those that run past the window's right edge.
+The plots draw their own text on canvases, laid out by Bokeh."""
+
+
+@pytest.mark.browser
+def test_no_text_of_the_page_covers_other_text(server: Served, tmp_path: Path) -> None:
+    """A control's label wider than its column ran over the readouts (issue 24): in a window
+    as wide as the page's plots, no two pieces of text overlap and none is cut off."""
+    binary = _browser()
+
+    async def scenario() -> Any:
+        browser = DevTools(binary, tmp_path / "profile")
+        try:
+            await browser.open()
+            await browser.navigate(
+                server.url, f"http://127.0.0.1:{server.port}/explore?bokeh-session-id=")
+            first = await browser.js(
+                "(async () => { for (let i = 0; i < 1200 && typeof Bokeh === 'undefined'; i++)"
+                " await new Promise(r => setTimeout(r, 50));"
+                + PAGE_HOOKS + " return await window.__sd.ready(); })()")
+            assert first is not None, "the page never showed a peak"
+            return await browser.js(OVERLAPS_JS)
+        finally:
+            browser.close()
+
+    seen = asyncio.run(scenario())
+    assert seen["count"] > 20, seen  # the labels and the readouts were found
+    assert seen["overlaps"] == [] and seen["cut"] == [], seen

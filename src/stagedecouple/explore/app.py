@@ -68,6 +68,15 @@ FORMS = ("d", "c")
 TOOLS = "pan,wheel_zoom,box_zoom,reset,save"
 REFERENCE_LABELS = {"cor": "CoR", "cog": "CoG"}
 MAX_TEXT = 64
+CONTROLS_WIDTH = 330
+"""The width of the controls' column, px (its labels fit in it)."""
+BODE_WIDTH = 400
+"""The width of one Bode plot, px; two a row."""
+TIME_WIDTH = 2 * BODE_WIDTH
+"""The width of the time plots and readouts, px: the Bode grid's."""
+EVERY_DRIVE_COLOUR = "#444444"
+"""g12 and g22 (the τ_y column, which no split of f_x touches): one curve for every drive, in
+none of the drives' colours."""
 """The longest text a height box takes, characters."""
 
 _log = logging.getLogger("stagedecouple.explore")
@@ -80,7 +89,7 @@ REFERENCE_LINES = {ref: web_line(drive_style(label, None))
 PAGE = Template("""{% extends base %}
 {% block contents %}
 <div style="display: flex; gap: 18px; align-items: flex-start; padding: 8px">
-  <div style="flex: 0 0 330px">{{ embed(roots.controls) }}</div>
+  <div style="flex: 0 0 {{ controls_width }}px">{{ embed(roots.controls) }}</div>
   <div>
     {{ embed(roots.peak_theta) }}
     {{ embed(roots.metrics) }}
@@ -214,7 +223,7 @@ class Explorer:
             self._status(error=error)
         # separate roots: a readout's new text re-lays out its own small root, not the plots
         self.roots = (
-            column(*self._controls, width=330, name="controls"),
+            column(*self._controls, width=CONTROLS_WIDTH, name="controls"),
             self.widget("peak_theta"), self.widget("metrics"), self.widget("status"),
             column(self._bode, self._time, name="plots"),
         )
@@ -239,8 +248,12 @@ class Explorer:
         add = self._add
         self._controls = [
             Div(text="<h2 style='margin:0'>stagedecouple explore</h2>"),
-            add(TextInput(name="stage", title="Stage file (TOML, in the folder the explorer "
-                          "was started with; empty: Table I)", value=stage_path)),
+            add(TextInput(name="stage", title="Stage file (TOML; empty: Table I)",
+                          value=stage_path, width=CONTROLS_WIDTH - 10)),
+            Div(text=f"read from {html.escape(str(self.stage_dir))} only (--stage-dir)",
+                width=CONTROLS_WIDTH - 10,
+                styles={"font-size": "12px", "color": "#666", "overflow-wrap": "anywhere",
+                        "margin-top": "-4px"}),
             add(Select(name="drive", title="Drive", value="hybrid",
                        options=_KIND_OPTIONS)),
             add(TextInput(name="lfx", title="Fixed height L_fx (mm above the CoR, cor, cog)",
@@ -293,11 +306,13 @@ class Explorer:
         self._phase_plots: dict[str, Any] = {}
         self._drive_lines: list[Any] = []
         for i, name in enumerate(("g11", "g12", "g21", "g22")):
-            mag = figure(title=f"|{name}| [{UNITS[name]}]", x_axis_type="log",
-                         y_axis_type="log", x_range=f_range, width=360, height=190,
+            every = "" if name in ("g11", "g21") else ", every drive"  # the τ_y column
+            mag = figure(title=f"|{name}| [{UNITS[name]}]{every}", x_axis_type="log",
+                         y_axis_type="log", x_range=f_range, width=BODE_WIDTH, height=200,
                          tools=TOOLS)
-            phase = figure(title=f"∠{name} [°]", x_axis_type="log", x_range=f_range,
-                           y_range=Range1d(start=-195, end=195), width=360, height=130, tools=TOOLS)
+            phase = figure(title=f"∠{name} [°]{every}", x_axis_type="log", x_range=f_range,
+                           y_range=Range1d(start=-195, end=195), width=BODE_WIDTH, height=180,
+                           tools=TOOLS)
             phase.yaxis.ticker = [-180, -90, 0, 90, 180]
             phase.xaxis.axis_label = "Frequency [Hz]"
             self._phase_plots[name] = phase
@@ -313,9 +328,10 @@ class Explorer:
                 mag.add_layout(self._cutoff_line)
             # g12, g22 (the τ_y column) depend on the stage only: their plots repaint with it
             source = self._freq if name in ("g11", "g21") else self._refs
-            lines = (mag.line("f", f"{name}_mag", source=source, line_color="#1f77b4",
+            colour = "#1f77b4" if name in ("g11", "g21") else EVERY_DRIVE_COLOUR
+            lines = (mag.line("f", f"{name}_mag", source=source, line_color=colour,
                               line_width=2, **drawn),
-                     phase.line("f", f"{name}_phase", source=source, line_color="#1f77b4",
+                     phase.line("f", f"{name}_phase", source=source, line_color=colour,
                                 line_width=2))
             if name in ("g11", "g21"):
                 self._drive_lines.extend(lines)
@@ -327,18 +343,20 @@ class Explorer:
         self._bode = gridplot(cells, toolbar_location="right")
 
         self._t_range = Range1d(start=0.0, end=STEP_DURATION_S)
-        x = figure(title="x_m [µm] (step of 100 µm in x*)", width=720, height=190,
+        x = figure(title="x_m [µm] (step of 100 µm in x*, dotted)", width=TIME_WIDTH,
+                   height=190,
                    x_range=self._t_range, tools=TOOLS)
         x.add_layout(Span(location=STEP_M * 1e6, dimension="width", line_color="#9a9a9a",
                           line_dash="dotted"))
         x.line("t", "x_um", source=self._step, color="#1f77b4", line_width=2)
-        theta = figure(title="θ_y [µrad] (Fig. 10)", width=720, height=190,
+        theta = figure(title="θ_y [µrad] (Fig. 10); circle: the peak |θ_y error|",
+                       width=TIME_WIDTH, height=190,
                        x_range=self._t_range, tools=TOOLS)
         theta.line("t", "theta_urad", source=self._step, color="#d62728", line_width=2)
         theta.scatter("t", "theta_urad", source=self._peak, color="#d62728", size=8,
                       fill_color="white", line_width=2)  # where |θ_y error| peaks
         forces = figure(title="Motor forces f_x1, f_x2 [N] and pitch torque τ_y [N·m]",
-                        width=720, height=220, x_range=self._t_range, tools=TOOLS)
+                        width=TIME_WIDTH, height=220, x_range=self._t_range, tools=TOOLS)
         for key, colour, label in (("f_x1", "#1f77b4", "f_x1 [N]"),
                                    ("f_x2", "#ff7f0e", "f_x2 [N]"),
                                    ("tau_y", "#2ca02c", "τ_y [N·m]")):
@@ -348,9 +366,9 @@ class Explorer:
         forces.xaxis.axis_label = "Time [s]"
         self._time = column(x, theta, forces)
 
-        add(Div(name="peak_theta", text="", width=720, styles={"font-size": "18px"}))
-        add(Div(name="metrics", text="", width=720))
-        add(Div(name="status", text="", width=720)).js_on_change("text",
+        add(Div(name="peak_theta", text="", width=TIME_WIDTH, styles={"font-size": "18px"}))
+        add(Div(name="metrics", text="", width=TIME_WIDTH))
+        add(Div(name="status", text="", width=TIME_WIDTH)).js_on_change("text",
                                                                  CustomJS(code=SHOWN_JS))
 
     # ------------------------------------------------------------------ state
@@ -609,3 +627,4 @@ def make_document(doc: Document, stage_path: str = "",
     for root in explorer.roots:
         doc.add_root(root)
     doc.template = PAGE
+    doc.template_variables["controls_width"] = CONTROLS_WIDTH
