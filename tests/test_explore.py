@@ -630,6 +630,13 @@ OVERLAPS_JS = r"""
     for (const el of root.querySelectorAll("*")) if (el.shadowRoot) roots(el.shadowRoot, out);
     return out;
   };
+  // inside a box of its own that scrolls (a wide table): shown by scrolling that box
+  const scrolls = el => {
+    for (let e = el; e && e !== document.body; e = e.parentElement || e.getRootNode().host) {
+      if (["auto", "scroll"].includes(getComputedStyle(e).overflowX)) return true;
+    }
+    return false;
+  };
   const boxes = [];
   for (const r of roots(document, [])) {
     const walk = document.createTreeWalker(r, NodeFilter.SHOW_TEXT);
@@ -641,7 +648,7 @@ OVERLAPS_JS = r"""
       range.selectNodeContents(n);
       for (const b of range.getClientRects()) {
         if (b.width > 0 && b.height > 0) boxes.push({text: n.textContent.trim().slice(0, 40),
-          left: b.left, right: b.right, top: b.top, bottom: b.bottom, node: boxes.length});
+          left: b.left, right: b.right, top: b.top, bottom: b.bottom, scrolls: scrolls(owner)});
       }
     }
   }
@@ -654,14 +661,14 @@ OVERLAPS_JS = r"""
           && a.text !== b.text) overlaps.push([a.text, b.text]);
     }
   }
-  const cut = boxes.filter(b => b.right > document.documentElement.clientWidth + 1)
-                   .map(b => b.text);
+  const cut = boxes.filter(b => b.right > document.documentElement.clientWidth + 1
+                               && !b.scrolls).map(b => b.text);
   return {count: boxes.length, overlaps, cut};
 })()
 """
 """Every piece of text of the page (the controls' labels, the readouts; inside Bokeh's shadow
-roots too): the pairs whose boxes overlap, and those that run past the window's right edge.
-The plots draw their own text on canvases, laid out by Bokeh."""
+roots too): the pairs whose boxes overlap, and those that run past the window's right edge
+(not inside a box that scrolls). The plots draw their own text on canvases, laid out by Bokeh."""
 
 
 @pytest.mark.browser

@@ -106,6 +106,9 @@ def render_table(table: Table, name: str | None = None, digits: int = 4,
 def render_figure(figure: FigureFile) -> Markup:
     """A figure as an embedded PNG with its caption and links to ``name.png``/``name.csv``.
 
+    The image is a link to ``name.png`` too: on a narrow window, where the figure is shrunk to
+    the page, a click shows it at full size.
+
     Parameters
     ----------
     figure : FigureFile
@@ -113,8 +116,8 @@ def render_figure(figure: FigureFile) -> Markup:
 
     Examples
     --------
-    >>> str(render_figure(FigureFile("f", b"png", b"csv", "A & B.")))[:36]
-    '<figure id="figure-f"><img src="data'
+    >>> str(render_figure(FigureFile("f", b"png", b"csv", "A & B.")))[:44]
+    '<figure id="figure-f"><a href="f.png" title='
     """
     data = base64.b64encode(figure.png).decode("ascii")
     size = ""
@@ -124,8 +127,10 @@ def render_figure(figure: FigureFile) -> Markup:
 
     caption = f"{escape(figure.caption)} " if figure.caption else ""
     return Markup(
-        f'<figure id="figure-{escape(figure.name)}"><img src="data:image/png;base64,{data}"{size} '
-        f'alt="{escape(figure.name)}"><figcaption>{caption}<span class="files">'
+        f'<figure id="figure-{escape(figure.name)}"><a href="{escape(figure.name)}.png" '
+        f'title="{escape(figure.name)}.png at full size">'
+        f'<img src="data:image/png;base64,{data}"{size} alt="{escape(figure.name)}"></a>'
+        f'<figcaption>{caption}<span class="files">'
         f'<a href="{escape(figure.name)}.png">{escape(figure.name)}.png</a> · '
         f'<a href="{escape(figure.name)}.csv">{escape(figure.name)}.csv</a></span>'
         f"</figcaption></figure>"
