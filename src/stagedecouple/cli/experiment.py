@@ -43,6 +43,7 @@ from stagedecouple.cli.common import (
     _as_typed,
     _checked,
     _closed_loop,
+    _delay_samples,
     _design,
     _design_drive,
     _exit_if_unstable,
@@ -428,6 +429,14 @@ FitOption = Annotated[
                       "M_x1,C_x1,K_x1,J_y,C_y,K_y,L_m,L_g2 (M_x2, g, L_fx1, L_fx2 known); "
                       "add 'delay' to fit the target's delay too."),
 ]
+TuneDelayOption = Annotated[
+    int | None, typer.Option("--delay-samples", metavar="N",
+                             help="The target's delay, samples: the fit's (from its logged "
+                                  "commands to its sensors) and the [loop]'s (z^-N between "
+                                  "controller and plant); default the FRF's '# delay_samples', "
+                                  "or the fitted delay rounded (--fit ...,delay), else 0.",
+                             callback=_checked("--delay-samples", _delay_samples))
+]
 PlotOption = Annotated[
     Path | None,
     typer.Option("--plot", metavar="FILE.png",
@@ -635,7 +644,7 @@ def tune_command(
                      help="Write the fitted stage with the tuned hybrid as [drive] and [loop]; "
                           "then step --stage FILE runs it."),
     ] = None,
-    delay_samples: DelaySamplesOption = None,
+    delay_samples: TuneDelayOption = None,
     plot: PlotOption = None,
     force: ForceOption = False,
 ) -> None:

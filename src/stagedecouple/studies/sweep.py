@@ -90,7 +90,7 @@ slow to list on common file systems; raise ``--chunk`` instead."""
 
 LARGEST_VALUE = 1e150
 """The largest magnitude of an axis' START and STOP, as for every option of the toolkit
-(:mod:`stagedecouple._checks`): squared or multiplied, larger values overflow."""
+(``stagedecouple._checks``): squared or multiplied, larger values overflow."""
 
 
 
