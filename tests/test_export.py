@@ -70,12 +70,17 @@ class Compiled:
         return int(self.dll.sd_controller_fault(state))
 
 
+WARNINGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion",
+            "-Wdouble-promotion", "-Werror")
+"""What every build of the generated code is compiled with: an embedded -Werror build (in
+float, a float compared with a double constant is a -Wdouble-promotion error)."""
+
+
 def _compile(folder: Path, real: str) -> Compiled:
     assert CC is not None
     lib = folder / f"controller_{real}.so"
-    subprocess.run([CC, "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2",
-                    "-shared", "-fPIC", f"-DSD_REAL={real}", "-o", str(lib),
-                    str(folder / "stagedecouple_controller.c")], check=True,
+    subprocess.run([CC, *WARNINGS, "-O2", "-shared", "-fPIC", f"-DSD_REAL={real}", "-o",
+                    str(lib), str(folder / "stagedecouple_controller.c")], check=True,
                    capture_output=True)
     dll = ctypes.CDLL(str(lib))
     t = ctypes.c_float if real == "float" else ctypes.c_double

@@ -27,7 +27,7 @@ from stagedecouple.export.controller import sampled_controller, write_controller
 from stagedecouple.loop.design_file import Limits, LoopSettings, load_design, save_design
 from stagedecouple.model.parameters import StageParameters
 from test_cli import run
-from test_export import Compiled, _compile, closed_loop_run, needs_cc
+from test_export import WARNINGS, Compiled, _compile, closed_loop_run, needs_cc
 
 RATE = 10e3
 STEP = 100e-6
@@ -229,6 +229,138 @@ def test_excitation_is_added_before_the_split_as_measure_does(tmp_path: Path) ->
         assert np.max(np.abs(c.u[:, 0] + c.u[:, 1] - r[:, 0])) > 1e-3
 
 
+OVERFLOW = {"double": (1e303, 1e306), "float": (1e37, 1e37)}
+"""Finite readings of x_m and θ_y whose error times c1's or c2's gain (3.1e5 N/m, 7.3e3 N m/rad)
+overflows."""
+
+
+@needs_cc
+@pytest.mark.parametrize("real", ["double", "float"])
+@pytest.mark.parametrize("limits", [Limits(), Limits(force_max_n=10.0, torque_max_nm=1.0)],
+                         ids=["free", "limited"])
+def test_a_finite_input_that_overflows_holds_the_output_and_raises_the_fault(
+    tmp_path: Path, real: str, limits: Limits
+) -> None:
+    """e_x × gain = ±inf used to give k = 0 and 0·inf = NaN, in the outputs and the states
+    forever, with no fault: now it holds the last outputs, enters no state, and says so."""
+    p = StageParameters()
+    lib = _build(tmp_path / real, Hybrid(), limits, real)
+    header = (tmp_path / real / "stagedecouple_controller.h").read_text()
+    doc = json.loads((tmp_path / real / "controller.json").read_text())
+    bit = doc["fault_bits"]["overflow"]
+    assert f"#define SD_FAULT_OVERFLOW (1u << {bit.bit_length() - 1})" in header
+    assert bit not in [doc["fault_bits"][n] for n in doc["fault_bits"] if n != "overflow"]
+    state = lib.new_state()
+    closed_loop_run(lib, p, RATE, 200, reference=(STEP, 0.0), state=state)
+    good = (STEP, 0.0, 20e-6, 1e-7, 0.0, 0.0)
+    before = lib.step(state, good)
+    copy = ctypes.create_string_buffer(state.raw, len(state.raw))
+    big, big_theta = OVERFLOW[real]
+    bad = [(STEP, 0.0, big, 1e-7, 0.0, 0.0),               # x_m: c1's output overflows
+           (STEP, 0.0, -big, 1e-7, 0.0, 0.0),
+           (STEP, 0.0, 20e-6, big_theta, 0.0, 0.0)]        # theta_y: c2's
+    if not limits.force_max_n:
+        # c1's output 1.2e308 (2.5e38) is finite, its state's 6.2e5 e_x is not
+        bad.append((0.0, 0.0, {"double": 4e302, "float": 8e32}[real], 0.0, 0.0, 0.0))
+    for inputs in bad:
+        held = lib.step(state, inputs)
+        assert np.array_equal(held, before), inputs
+        assert lib.fault(state) == bit, inputs
+    # nothing entered the state: it goes on exactly as one that never saw them
+    a = closed_loop_run(lib, p, RATE, 1000, reference=(STEP, 0.0), state=state)
+    b = closed_loop_run(lib, p, RATE, 1000, reference=(STEP, 0.0), state=copy)
+    assert np.all(np.isfinite(a.u)) and np.array_equal(a.u, b.u)
+    assert lib.fault(state) == bit and lib.fault(copy) == 0  # latched until reset or init
+    lib.init(state, 0.0, 0.0, 0.0, 0.0, 0.0)
+    assert lib.fault(state) == 0
+
+
+@needs_cc
+def test_init_with_values_whose_states_overflow_is_refused(tmp_path: Path) -> None:
+    """In float without a limit, f_x1 + f_x2 of two 3e38 N forces is inf."""
+    lib = _build(tmp_path / "f", Hybrid(), Limits(), "float")
+    state = lib.new_state()
+    lib.init(state, 0.0, 0.0, 3e38, 3e38, 0.0)
+    assert lib.fault(state) == 1 << 6
+    assert np.array_equal(lib.step(state, [0.0] * 6), [0.0, 0.0, 0.0])   # from zero states
+    limited = _build(tmp_path / "l", Hybrid(), Limits(force_max_n=5.0), "float")
+    state = limited.new_state()
+    limited.init(state, 0.0, 0.0, 3e38, 3e38, 0.0)         # scaled into the limit first
+    assert limited.fault(state) == 0
+    assert np.max(np.abs(limited.step(state, [0.0] * 6)[:2])) == 5.0
+
+
+@needs_cc
+@pytest.mark.parametrize(("real", "bigs", "tol"), [("double", (1e6, 1e300), 1e-12),
+                                                   ("float", (1e6, 1e33), 1e-5)])
+def test_a_huge_finite_glitch_enters_as_the_force_it_applied(
+    tmp_path: Path, real: str, bigs: tuple[float, ...], tol: float
+) -> None:
+    """The realizable error is (k v − c(0)) / gain, not e + (k − 1) v / gain, which cancels
+    a huge e to its rounding (in float a 1e6 m glitch then moved the stage by 0.2 mm): a
+    glitch of x_m and θ_y of any finite size writes the limits, as a 1 m glitch does, and
+    the controller goes on as after a 1 m glitch."""
+    p = StageParameters()
+    lib = _build(tmp_path / real, ExactDecoupling(), Limits(force_max_n=4.0, torque_max_nm=0.5),
+                 real)
+    n, at = 4000, 3000
+
+    def glitch(size: float) -> tuple[np.ndarray, np.ndarray, int]:
+        sensor = np.zeros((n, 2))
+        sensor[at] = (size, size)
+        state = lib.new_state()
+        r = closed_loop_run(lib, p, RATE, n, reference=(STEP, 0.0), sensor=sensor, state=state)
+        return r.u[at:], r.y[at:], lib.fault(state)
+
+    u1, _, _ = glitch(1.0)
+    assert np.max(np.abs(u1[0, :2])) == pytest.approx(4.0, rel=1e-6) and abs(u1[0, 2]) == 0.5
+    for size in bigs:
+        u, y, fault = glitch(size)
+        assert fault == 0 and np.max(np.abs(u - u1)) < tol, size   # N, N m
+        assert np.max(np.abs(y[:, 0] - STEP)) < 1e-6 and np.max(np.abs(y[:, 1])) < 1e-6
+
+
+@needs_cc
+@pytest.mark.parametrize("name", list(DRIVES))
+def test_an_excitation_beyond_the_limits_is_not_charged_to_the_controllers(
+    tmp_path: Path, name: str
+) -> None:
+    """A one-sample 100 N (1 N m) spike of r_fx (r_tau) at rest under a 4 N (0.05 N m)
+    limit: c1 and c2 wrote nothing of it, so they go on as the controller without limits
+    that was given the excitation applied (it used to leave c1 offset by ~0.1 N)."""
+    p, at = StageParameters(), 10
+    limited = _build(tmp_path / "l", DRIVES[name], Limits(force_max_n=4.0, torque_max_nm=0.05))
+    free = _build(tmp_path / "f", DRIVES[name], Limits())
+    spike = np.zeros((3000, 2))
+    spike[at] = (100.0, 1.0)
+    a = closed_loop_run(limited, p, RATE, 3000, excitation=spike)
+    assert np.max(np.abs(a.u[at, :2])) == 4.0 and abs(a.u[at, 2]) == 0.05
+    applied = np.zeros_like(spike)
+    applied[at] = (a.u[at, 0] + a.u[at, 1], a.u[at, 2])
+    b = closed_loop_run(free, p, RATE, 3000, excitation=applied)
+    assert np.max(np.abs(b.u[at + 1:])) > 1e-3              # the loop answers the kick
+    assert np.max(np.abs(a.u - b.u)) < 1e-12
+
+
+@needs_cc
+def test_float_limits_are_floats_rounded_toward_zero(tmp_path: Path) -> None:
+    """3.3 N and 0.05 N m are no floats: a float build holds the largest float below each
+    (written as such, so -Wdouble-promotion has no float/double comparison to flag)."""
+    p, force, torque = StageParameters(), 3.3, 0.05
+    sensor = np.zeros((3000, 2))
+    sensor[1000::400] = (-1.0, 1.0)
+    for real, as_real in (("double", float), ("float", np.float32)):
+        lib = _build(tmp_path / real, Hybrid(), Limits(force, torque), real)
+        r = closed_loop_run(lib, p, RATE, 3000, reference=(STEP, 20e-6), sensor=sensor)
+        largest = [as_real(v) for v in (force, torque)]
+        largest = [np.nextafter(x, as_real(0)) if float(x) > v else x
+                   for x, v in zip(largest, (force, torque), strict=True)]
+        assert float(largest[0]) <= force and float(largest[1]) <= torque
+        assert np.max(np.abs(r.u[:, 2])) == float(largest[1]), real
+        top = np.max(np.abs(r.u[:, :2]))
+        assert float(largest[0]) * (1 - 1e-6) <= top <= float(largest[0]), real
+
+
 ARM_GCC = shutil.which("arm-none-eabi-gcc")
 ARM_NM = shutil.which("arm-none-eabi-nm")
 
@@ -242,7 +374,7 @@ def test_float_build_calls_no_double_helper_on_a_cortex_m4f(tmp_path: Path) -> N
     symbols = {}
     for real in ("float", "double"):
         obj = tmp_path / f"{real}.o"
-        subprocess.run([ARM_GCC, "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror",
+        subprocess.run([ARM_GCC, *WARNINGS,
                         "-mcpu=cortex-m4", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16",
                         f"-DSD_REAL={real}", "-O2", "-c", "-o", str(obj),
                         str(tmp_path / "stagedecouple_controller.c")],
@@ -309,6 +441,8 @@ def test_controller_json_is_enough_to_port_by_hand(tmp_path: Path) -> None:
                   rng.normal(0, 2.0), rng.normal(0, 0.02)]
         if k % 97 == 0:
             inputs[2] = 1.0
+        if k % 89 == 0:
+            inputs[4:] = [50.0, -1.0]                      # an excitation beyond the limits
         assert np.allclose(lib.step(state, inputs), port.step(inputs), rtol=1e-9, atol=1e-12)
 
 
@@ -355,17 +489,18 @@ class _Port:
             for a, b in ((g * f_x, h), ((1 - g) * f_x, -h)):
                 if a != 0:
                     k = min(k, (np.sign(a) * m - b) / a)
-            f_x = max(k, 0.0) * f_x
+            k = max(k, 0.0)
+            f_x = k * f_x
             f_x1 = float(np.clip(self.out("split", f_x), -m, m))
-            e_x += (f_x - r_fx - v) / self.gain["c1"]
+            e_x = (k * v - self.out("c1", 0.0)) / self.gain["c1"]     # c1's share: k v
         f_x2 = float(np.clip(f_x - f_x1, -self.force, self.force))
-        self.update("c1", e_x)
-        self.update("split", f_x)
         v = self.out("c2", e_theta)
         tau = v + r_tau
         if abs(tau) > self.torque:
             t = float(np.clip(tau, -self.torque, self.torque))
-            e_theta += (t - tau) / self.gain["c2"]
+            e_theta = (t / tau * v - self.out("c2", 0.0)) / self.gain["c2"]
             tau = t
+        self.update("c1", e_x)
+        self.update("split", f_x)
         self.update("c2", e_theta)
         return np.array([f_x1, f_x2, tau])

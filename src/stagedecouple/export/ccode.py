@@ -16,7 +16,9 @@ states, the last outputs and the fault word live in a caller-owned
 ``SD_REAL`` (``double`` unless defined, e.g. ``-DSD_REAL=float``) is the type of
 the interface (``sd_real``), the coefficients, the states and the arithmetic: a
 float build calls no double-precision helper (every constant is cast to
-``SD_REAL``; ``isfinite`` is the type-generic macro). In ``float`` the positions
+``SD_REAL``, a limit is written as the float it rounds to toward zero, and ``isfinite``
+is the type-generic macro; it compiles with ``-Wall -Wextra -Wpedantic -Wconversion
+-Wdouble-promotion -Werror``). In ``float`` the positions
 are rounded where the caller forms them (24 bits, about 7 digits), so on such a
 target give x_ref and x_m from a nearby origin.
 
@@ -24,15 +26,22 @@ Each sample (``controller.json``'s ``structure``): a non-finite
 input holds the last outputs and sets its bit of the fault word; otherwise the
 controllers' outputs are formed first, the excitations r_fx, r_tau are added to
 f_x* and τ_y* *before* the split, the force limit scales f_x* by the largest
-factor in [0, 1] that keeps both motors within it (the split is affine in its
+factor k in [0, 1] that keeps both motors within it (the split is affine in its
 input, ``split(u) = gain·u + split(0)``, so the factor is solved for, and the
-split runs on the scaled f_x*), the torque limit clips τ_y, and then the states are
-updated, each controller with its realizable error (the error that would have
-made it write what was applied). Without a limit hit that is today's
-computation, operation for operation. The filters run as second-order sections in
-``ρ = z − 1`` (:mod:`stagedecouple.export.sos`), which keep their accuracy in single
-precision at high sample rates; the accumulators are Kahan-compensated, so a state
-close to an integrator does not drift by its own roundings (in ``float``, the largest
+split runs on the scaled f_x*), the torque limit clips τ_y (a factor k = clipped /
+demanded), and then the states are updated, each controller with its realizable
+error: the error that would have made it write k·v, its own share of what was
+applied, so an excitation larger than a limit is not charged to it; it is formed as
+``(k·v − c(0)) / gain`` (``c(0)``: the output at zero error), which a huge error does
+not cancel to its rounding. The new states
+are formed on a copy and kept only if they, the errors and the outputs are all
+finite: finite inputs that overflow (a reading of 1e303, or 1e37 in float) hold the
+last outputs and set ``SD_FAULT_OVERFLOW`` instead of writing NaN. Without a limit
+hit that is today's computation, operation for operation. The filters run as
+second-order sections in ``ρ = z − 1`` (:mod:`stagedecouple.export.sos`), which keep
+their accuracy in single precision at high sample rates; the accumulators are
+Kahan-compensated, so a state close to an integrator does not drift by its own
+roundings (in ``float``, the largest
 deviation of θ_y from the double simulation over a 2 s step falls from 1.1e-10 rad to
 6e-12 rad for the exact drive, from 1.3e-10 to 3e-12 rad for the hybrid). Do not build
 with ``-ffast-math``, which may remove the compensation and the finiteness tests.
@@ -42,7 +51,13 @@ numbers of ``controller.json``.
 
 from __future__ import annotations
 
-from stagedecouple.export.controller import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, SampledController
+from stagedecouple.export.controller import (
+    CONTROLLER_INPUTS,
+    CONTROLLER_OUTPUTS,
+    FAULT_INIT,
+    FAULT_OVERFLOW,
+    SampledController,
+)
 from stagedecouple.export.sos import Sections
 
 __all__ = ["C_BASENAME", "c_header", "c_source"]
@@ -136,10 +151,15 @@ typedef SD_REAL sd_real;
 #define SD_INPUTS {n_in}
 #define SD_OUTPUTS {n_out}
 {_limit_macros(controller)}{sizes}
-/* Bits of the fault word (sd_controller_fault): in[i] was not finite in a step, or init
- * was given a value that is not finite. */
+/* Bits of the fault word (sd_controller_fault), each latched until reset or init:
+ * SD_FAULT_INPUT(i): in[i] was not finite (NaN, +-inf) in a step;
+ * SD_FAULT_INIT: init was given a value that is not finite, or one whose states are not;
+ * SD_FAULT_OVERFLOW: finite inputs overflowed (an error, f_x*, f_x1, f_x2, tau_y or a new
+ * state was not finite, e.g. a sensor reading of 1e303): the step held the last outputs
+ * and entered no state, as for a non-finite input. */
 #define SD_FAULT_INPUT(i) (1u << (i))
-#define SD_FAULT_INIT (1u << {n_in})
+#define SD_FAULT_INIT (1u << {FAULT_INIT.bit_length() - 1})
+#define SD_FAULT_OVERFLOW (1u << {FAULT_OVERFLOW.bit_length() - 1})
 
 #ifdef __cplusplus
 extern "C" {{
@@ -165,18 +185,22 @@ void sd_controller_reset(sd_controller_state *s);
  * [rad]) writes them: the integrators carry f_x1 + f_x2 and tau_y; a dynamic split
  * starts at the given f_x1 and relaxes to its own ratio at its own rate (a fixed height's
  * split has no state: the forces take its ratio). Clears the fault word; a value that is
- * not finite leaves the states at zero and sets SD_FAULT_INIT. */
+ * not finite, or one whose states overflow, leaves the states at zero and sets
+ * SD_FAULT_INIT. */
 void sd_controller_init(sd_controller_state *s, sd_real x_m, sd_real theta_y,
                         sd_real f_x1, sd_real f_x2, sd_real tau_y);
 
 /* One sample: in = {{{ins}}};
  * out = {{{outs}}}. Call once per sample, at SD_SAMPLE_RATE_HZ.
  * r_fx and r_tau (an FRF measurement's excitation, else 0) are added to f_x* and tau_y*
- * before the split and the limits. An input that is not finite holds the last outputs,
- * enters no state and sets SD_FAULT_INPUT(i). */
+ * before the split and the limits (a limit scales the sum; the anti-windup charges c1 and
+ * c2 only for the share of their own output it cut, not for the excitation's). An input
+ * that is not finite holds the last outputs, enters no state and sets SD_FAULT_INPUT(i);
+ * finite inputs that overflow do the same and set SD_FAULT_OVERFLOW. */
 void sd_controller_step(sd_controller_state *s, const sd_real in[{n_in}], sd_real out[{n_out}]);
 
-/* The fault word: nonzero once an input was not finite, until reset or init. */
+/* The fault word: nonzero once a step or init was refused (SD_FAULT_*), until reset or
+ * init. */
 unsigned sd_controller_fault(const sd_controller_state *s);
 
 #ifdef __cplusplus
@@ -207,7 +231,7 @@ def _hold_table(f: Sections, hold: object, per: str) -> str:
 def _force_limit(controller: SampledController) -> str:
     if controller.limits.force_max_n is None:
         return ""
-    n = _macro(controller.split)
+    n, n1 = _macro(controller.split), _macro(controller.c1)
     return f"""    if (sd_outside(f_x1, sd_force_max)
         || sd_outside(f_x2, sd_force_max)) {{
         /* f_x1 = g u + h and f_x2 = (1 - g) u - h at the split's input u = k f_x */
@@ -215,10 +239,14 @@ def _force_limit(controller: SampledController) -> str:
         SD_REAL k = SD_C(1.0);
         sd_bound(&k, SD_SPLIT_GAIN * f_x, h, sd_force_max);
         sd_bound(&k, (SD_C(1.0) - SD_SPLIT_GAIN) * f_x, -h, sd_force_max);
-        f_x = (k > SD_C(0.0) ? k : SD_C(0.0)) * f_x;
+        k = k > SD_C(0.0) ? k : SD_C(0.0);
+        f_x = k * f_x;
         f_x1 = sd_clip(sd_output(sd_split, s->split, {n}, f_x), sd_force_max);
         f_x2 = sd_clip(f_x - f_x1, sd_force_max);
-        e_x += ((f_x - in[4]) - v) * SD_C1_INVERSE_GAIN;   /* the realizable error */
+        /* the realizable error, the e_x that makes c1 write k v, its share of the applied
+         * k (v + r_fx) (the excitation's excess is not charged to it): v = gain e_x + c1(0),
+         * so e_x + (k - 1) v / gain = (k v - c1(0)) / gain, which does not cancel a huge e_x */
+        e_x = (k * v - sd_output(sd_c1, s->c1, {n1}, SD_C(0.0))) * SD_C1_INVERSE_GAIN;
     }}
 """
 
@@ -226,11 +254,14 @@ def _force_limit(controller: SampledController) -> str:
 def _torque_limit(controller: SampledController) -> str:
     if controller.limits.torque_max_nm is None:
         return ""
-    return """    if (sd_outside(tau_y, sd_torque_max)) {
+    n = _macro(controller.c2)
+    return f"""    if (sd_outside(tau_y, sd_torque_max)) {{
+        /* the applied t = k (v + r_tau): the realizable error makes c2 write k v */
         const SD_REAL t = sd_clip(tau_y, sd_torque_max);
-        e_theta += (t - tau_y) * SD_C2_INVERSE_GAIN;        /* the realizable error */
+        e_theta = (t / tau_y * v - sd_output(sd_c2, s->c2, {n}, SD_C(0.0)))
+                  * SD_C2_INVERSE_GAIN;
         tau_y = t;
-    }
+    }}
 """
 
 
@@ -246,10 +277,11 @@ def _limit_constants(controller: SampledController) -> str:
         single = np.float32(value)
         below = single if float(single) <= value else np.nextafter(single, np.float32(0.0))
         out += (f"static const SD_REAL {name} =\n"
-                f"    SD_C({macro}) > {macro} ? SD_C({_number(float(below))}) : SD_C({macro});\n")
+                f"    sizeof(SD_REAL) < sizeof(double) ? SD_C({_number(float(below))})"
+                f" : SD_C({macro});\n")
     if out:
-        out = ("\n/* The limits as SD_REAL, rounded down where SD_REAL cannot hold them "
-               "(float) */\n" + out)
+        out = ("\n/* The limits as SD_REAL: in float, the limit rounded toward zero to a float "
+               "(exact as\n * written, so no comparison of float with double) */\n" + out)
     return out
 
 
@@ -357,6 +389,8 @@ def c_source(controller: SampledController) -> str:
              f"split(0) */\n"
              f"#define SD_C1_INVERSE_GAIN SD_C({_number(1.0 / c1.gain)})\n"
              f"#define SD_C2_INVERSE_GAIN SD_C({_number(1.0 / c2.gain)})\n")
+    finite_states = "\n        && ".join(f"sd_finite(s->{f.name}, {_macro(f)})"
+                                         for f in controller.filters)
     n_in, n_out = len(CONTROLLER_INPUTS), len(CONTROLLER_OUTPUTS)
     return f"""/* {C_BASENAME}.c: generated by stagedecouple {__version__}; see {C_BASENAME}.h.
  *
@@ -371,9 +405,12 @@ def c_source(controller: SampledController) -> str:
  * the exact drive's split otherwise wanders by 1e-6 N at low frequency).
  * A step forms the outputs first (sd_output), applies the limits, and then updates the
  * states (sd_cascade) with what was applied: the split with the applied f_x, c1 and c2
- * with the realizable error e + (applied - demanded) / gain, the input that would have
- * made them write what was applied (no windup). Without a limit hit this is the linear
- * controller, operation for operation.
+ * with the realizable error (k v - c(0)) / gain = e + (k - 1) v / gain (c(0): the
+ * output at zero input), the input that would have made them write k v, their share of
+ * the applied k (v + r) (no windup; the excitation's excess is not theirs). The new
+ * states are formed on a copy and kept only if they, the errors and the outputs are
+ * finite (else the last outputs are held: SD_FAULT_OVERFLOW). Without a limit hit this
+ * is the linear controller, operation for operation.
  * Do not compile with -ffast-math (it may remove the compensation and the isfinite tests).
  */
 #include "{C_BASENAME}.h"
@@ -417,6 +454,27 @@ static SD_REAL sd_cascade(const SD_REAL (*k)[5], SD_REAL (*w)[4], int n, SD_REAL
     }}
     return x;
 }}
+
+/* Whether the n sections' states (accumulators and compensations) are all finite. */
+static int sd_finite(const SD_REAL (*w)[4], int n)
+{{
+    int i, j;
+    for (i = 0; i < n; ++i) {{
+        for (j = 0; j < 4; ++j) {{
+            if (!isfinite(w[i][j])) {{
+                return 0;
+            }}
+        }}
+    }}
+    return 1;
+}}
+
+/* Whether every state and the last outputs are finite. */
+static int sd_state_finite(const sd_controller_state *s)
+{{
+    return {finite_states}
+        && isfinite(s->last[0]) && isfinite(s->last[1]) && isfinite(s->last[2]);
+}}
 {_helpers(controller)}
 size_t sd_controller_state_size(void)
 {{
@@ -447,10 +505,15 @@ void sd_controller_init(sd_controller_state *s, sd_real x_m, sd_real theta_y,
 {inits}{_init_offset(controller)}    s->last[0] = f_x1;
     s->last[1] = f_x - f_x1;
     s->last[2] = tau_y;
+    if (!sd_state_finite(s)) {{   /* finite values whose states overflow */
+        sd_controller_reset(s);
+        s->fault = SD_FAULT_INIT;
+    }}
 }}
 
 void sd_controller_step(sd_controller_state *s, const sd_real in[{n_in}], sd_real out[{n_out}])
 {{
+    sd_controller_state next;
     unsigned bad = 0u;
     int i;
     SD_REAL e_x, e_theta, v, f_x, f_x1, f_x2, tau_y;
@@ -472,14 +535,27 @@ void sd_controller_step(sd_controller_state *s, const sd_real in[{n_in}], sd_rea
     f_x = v + in[4];
     f_x1 = sd_output(sd_split, s->split, {_macro(split)}, f_x);
     f_x2 = f_x - f_x1;
-{_force_limit(controller)}    (void)sd_cascade(sd_c1, s->c1, {_macro(c1)}, e_x);
-    (void)sd_cascade(sd_split, s->split, {_macro(split)}, f_x);
-    v = sd_output(sd_c2, s->c2, {_macro(c2)}, e_theta);
+{_force_limit(controller)}    v = sd_output(sd_c2, s->c2, {_macro(c2)}, e_theta);
     tau_y = v + in[5];
-{_torque_limit(controller)}    (void)sd_cascade(sd_c2, s->c2, {_macro(c2)}, e_theta);
-    out[0] = s->last[0] = f_x1;
-    out[1] = s->last[1] = f_x2;
-    out[2] = s->last[2] = tau_y;
+{_torque_limit(controller)}    /* new states on a copy, kept if they and all above are finite */
+    next = *s;
+    (void)sd_cascade(sd_c1, next.c1, {_macro(c1)}, e_x);
+    (void)sd_cascade(sd_split, next.split, {_macro(split)}, f_x);
+    (void)sd_cascade(sd_c2, next.c2, {_macro(c2)}, e_theta);
+    next.last[0] = f_x1;
+    next.last[1] = f_x2;
+    next.last[2] = tau_y;
+    if (!(isfinite(e_x) && isfinite(e_theta) && isfinite(f_x) && sd_state_finite(&next))) {{
+        s->fault |= SD_FAULT_OVERFLOW;   /* a finite input overflowed: hold, enter no state */
+        for (i = 0; i < {n_out}; ++i) {{
+            out[i] = s->last[i];
+        }}
+        return;
+    }}
+    *s = next;
+    for (i = 0; i < {n_out}; ++i) {{
+        out[i] = s->last[i];
+    }}
 }}
 
 unsigned sd_controller_fault(const sd_controller_state *s)

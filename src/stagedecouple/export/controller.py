@@ -15,8 +15,9 @@ the excitations r_fx, r_τ where the virtual experiment adds them (``d_fx``, ``d
 before the split). With actuator limits (:class:`~stagedecouple.loop.design_file.Limits`)
 f_x* is scaled by the largest factor in [0, 1] that keeps both motors within the
 force limit (the split then runs on what is applied), τ_y is clipped to the
-torque limit, and each controller is conditioned on what was applied (the
-realizable reference, :data:`ANTI_WINDUP`).
+torque limit, and each controller is conditioned on its own share of what was
+applied (the realizable reference, :data:`ANTI_WINDUP`: a limit's factor k cuts
+k·c1 of c1 and k·r_fx of the excitation, and only c1's cut is charged to c1).
 A hybrid drive is exported in the one-filter form of Fig. 7(d) (a Fig. 7(c)
 design has the same forces). The computation delay of the design's ``[loop]`` is
 recorded, not built in: it is the target's own time from sampling to output.
@@ -48,8 +49,9 @@ from stagedecouple.loop.design import design_axis_controllers
 from stagedecouple.loop.design_file import Limits, LoopSettings
 from stagedecouple.model.parameters import StageParameters
 
-__all__ = ["ANTI_WINDUP", "CONTROLLER_INPUTS", "CONTROLLER_OUTPUTS", "FORMAT_VERSION",
-           "SampledController", "sampled_controller", "write_controller"]
+__all__ = ["ANTI_WINDUP", "CONTROLLER_INPUTS", "CONTROLLER_OUTPUTS", "FAULT_INIT",
+           "FAULT_OVERFLOW", "FORMAT_VERSION", "SampledController", "sampled_controller",
+           "write_controller"]
 
 FORMAT_VERSION = 2
 """The version of ``controller.json`` (2: six inputs, limits, anti-windup, fault, init)."""
@@ -61,6 +63,12 @@ CONTROLLER_INPUTS = (("x_ref", "m"), ("theta_ref", "rad"), ("x_m", "m"), ("theta
 CONTROLLER_OUTPUTS = (("f_x1", "N"), ("f_x2", "N"), ("tau_y", "N m"))
 """The controller's outputs in order (the plant inputs), with their SI units."""
 
+FAULT_INIT = 1 << len(CONTROLLER_INPUTS)
+"""The fault bit of a refused init (``SD_FAULT_INIT``); bit i is input i not finite."""
+
+FAULT_OVERFLOW = 1 << (len(CONTROLLER_INPUTS) + 1)
+"""The fault bit of finite inputs that overflowed (``SD_FAULT_OVERFLOW``)."""
+
 STRUCTURE = (
     "if any input is not finite: hold the last outputs, set the input's fault bit, stop",
     "e_x = x_ref - x_m", "e_theta = theta_ref - theta_y",
@@ -69,22 +77,30 @@ STRUCTURE = (
     "with force_max_n, if |f_x1| or |f_x2| > force_max_n: f_x = k f_x with the largest k in "
     "[0, 1] such that |split(k f_x)| and |k f_x - split(k f_x)| <= force_max_n (split(u) = "
     "gain u + split(0)), f_x1 = split(f_x), f_x2 = f_x - f_x1 (both clipped to the limit), "
-    "e_x = e_x + (f_x - r_fx - v) / gain(c1)",
-    "update c1 with e_x, the split with f_x",
+    "e_x = (k v - c1(0)) / gain(c1), c1(0) its output at zero input (that is e_x + (k - 1) v "
+    "/ gain(c1) without the cancellation: c1's share of the applied k (v + r_fx) is k v; the "
+    "excitation's excess (1 - k) r_fx is not charged to c1)",
     "v = c2(e_theta) (output only)", "tau_y = v + r_tau",
     "with torque_max_nm, if |tau_y| > torque_max_nm: t = tau_y clipped to the limit, "
-    "e_theta = e_theta + (t - tau_y) / gain(c2), tau_y = t",
-    "update c2 with e_theta",
-    "out = (f_x1, f_x2, tau_y), kept as the last outputs",
+    "k = t / tau_y, e_theta = (k v - c2(0)) / gain(c2), tau_y = t",
+    "new states (on a copy): c1 updated with e_x, the split with f_x, c2 with e_theta",
+    "if e_x, e_theta, f_x, f_x1, f_x2, tau_y or a new state is not finite (finite inputs "
+    "that overflow): hold the last outputs, keep the old states, set the overflow fault bit, "
+    "stop",
+    "keep the new states; out = (f_x1, f_x2, tau_y), kept as the last outputs",
 )
 """What the controller computes each sample, in order."""
 
 ANTI_WINDUP = (
     "realizable reference (Hanus' conditioning): when a limit is hit, the controller's input "
-    "is replaced by the one that would have made it write what was applied, "
-    "e' = e + (applied - demanded) / gain (gain: the controller's feedthrough, the product "
-    "of the sections' beta0), and the states are updated with e'; the states are those of "
-    "the linear controller that wrote exactly the applied force. Without a limit hit e' is e: "
+    "is replaced by the one that would have made it write its share of what was applied, "
+    "e' = e + (k - 1) v / gain (v: its output, k: the limit's factor, applied = k (v + r) "
+    "with r the excitation, so its share is k v; gain: the controller's feedthrough, the "
+    "product of the sections' beta0), computed as e' = (k v - c(0)) / gain (c(0): its "
+    "output at zero input; v = gain e + c(0)), which does not cancel a huge e; "
+    "the states are updated with e'; the states are "
+    "those of the linear controller that wrote exactly its applied share, and an excitation "
+    "beyond a limit is not charged to it. Without a limit hit e' is e: "
     "the controller is the linear one, operation for operation. The conditioned loop's extra "
     "poles are the controller's zeros (inside the unit circle: checked at export)."
 )
@@ -211,9 +227,13 @@ class SampledController:
                 "gain": {f.name: f.gain for f in (self.c1, self.c2)},
             },
             "fault": "an input that is not finite (NaN, +-inf) holds the last outputs, enters "
-                     "no state and sets bit i (1 << i) of the fault word for in[i]; a "
-                     "non-finite value given to init sets bit 6 and leaves the states at zero; "
-                     "reset and init clear the word",
+                     "no state and sets bit i (1 << i) of the fault word for in[i]; finite "
+                     "inputs that overflow (an error, f_x, f_x1, f_x2, tau_y or a new state "
+                     "not finite) do the same and set bit 7 (overflow); a value given to init "
+                     "that is not finite, or whose states are not, sets bit 6 and leaves the "
+                     "states at zero; the bits are latched; reset and init clear the word",
+            "fault_bits": {**{n: 1 << i for i, (n, _) in enumerate(CONTROLLER_INPUTS)},
+                           "init": FAULT_INIT, "overflow": FAULT_OVERFLOW},
             "init": {
                 "arguments": ["x_m", "theta_y", "f_x1", "f_x2", "tau_y"],
                 "description": "the forces (scaled into the limits as a step would) are held "
