@@ -4,9 +4,13 @@ Compiled with ``cc``, loaded with ctypes and closed around the ZOH plant (the ha
 of tests/test_export.py): motor force and torque limits that are never exceeded, with
 anti-windup (a saturated step and a 1 m sensor glitch recover within 1.5x the
 unsaturated settling time), bit-for-bit the linear controller while no limit is hit, a
-non-finite input held with a fault flag, a bumpless init, the excitation inputs added
-before the split as the virtual experiment adds them, and a float build that calls no
-double-precision helper on a Cortex-M4F (with a cross compiler, where one is installed).
+non-finite input, or finite inputs that overflow, held with a fault flag, a glitch of any
+finite size entering as the force it applied, an excitation beyond a limit not charged to
+the controllers, a bumpless init, the excitation inputs added before the split as the
+virtual experiment adds them, float limits rounded toward zero and written as floats
+(every build is -Wconversion -Wdouble-promotion -Werror clean), and a float build that
+calls no double-precision helper on a Cortex-M4F (with a cross compiler, where one is
+installed).
 """
 
 from __future__ import annotations
@@ -248,6 +252,7 @@ def test_a_finite_input_that_overflows_holds_the_output_and_raises_the_fault(
     header = (tmp_path / real / "stagedecouple_controller.h").read_text()
     doc = json.loads((tmp_path / real / "controller.json").read_text())
     bit = doc["fault_bits"]["overflow"]
+    assert bit == 1 << 7 and doc["fault_bits"]["init"] == 1 << 6     # the README's bits
     assert f"#define SD_FAULT_OVERFLOW (1u << {bit.bit_length() - 1})" in header
     assert bit not in [doc["fault_bits"][n] for n in doc["fault_bits"] if n != "overflow"]
     state = lib.new_state()
@@ -356,6 +361,8 @@ def test_float_limits_are_floats_rounded_toward_zero(tmp_path: Path) -> None:
         largest = [np.nextafter(x, as_real(0)) if float(x) > v else x
                    for x, v in zip(largest, (force, torque), strict=True)]
         assert float(largest[0]) <= force and float(largest[1]) <= torque
+        if real == "float":
+            assert round(float(largest[0]), 10) == 3.2999999523    # the README's figure
         assert np.max(np.abs(r.u[:, 2])) == float(largest[1]), real
         top = np.max(np.abs(r.u[:, :2]))
         assert float(largest[0]) * (1 - 1e-6) <= top <= float(largest[0]), real
