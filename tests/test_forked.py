@@ -7,8 +7,12 @@ threads of its own, and there the map runs every item in this process, as it mus
 from __future__ import annotations
 
 import json
+import os
+import signal
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import pytest
 
@@ -120,3 +124,114 @@ def test_a_worker_whose_parent_died_already_ends_itself() -> None:
             "die_with_parent(os.getppid() + 1)\nprint('still alive')")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == -9 and r.stdout == ""
+
+
+_DEATH_SCRIPT = """
+import json, os, signal, sys
+from stagedecouple._forked import WorkerDied, forked_map
+
+me = os.getpid()
+
+def fn(x):
+    if x == 5 and os.getpid() != me:  # in the child; run again here, it would kill this one
+        os.kill(os.getpid(), getattr(signal, sys.argv[1]))
+    return x * x
+
+try:
+    print(json.dumps({"values": forked_map(fn, list(range(7)), jobs=2)}))
+except WorkerDied as err:
+    print(json.dumps({"died": str(err)}))
+"""
+
+
+@pytest.mark.parametrize("signame", ["SIGKILL", "SIGSEGV"])
+def test_a_child_killed_by_a_signal_is_worker_died_not_run_again_here(signame: str) -> None:
+    """The OOM killer's SIGKILL (or a crash) in a child: its run is not done again in the
+    parent, which the same memory (or the same crash) would kill too."""
+    r = subprocess.run([sys.executable, "-c", _DEATH_SCRIPT, signame], capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    died = json.loads(r.stdout)["died"]
+    assert died.startswith("a worker process died") and f"killed by {signame}" in died
+    assert "\n" not in died
+
+
+_SIGCHLD_SCRIPT = """
+import json, os, signal, sys, time
+from stagedecouple._forked import forked_map
+
+signal.signal(signal.SIGCHLD, signal.SIG_IGN)  # the system reaps each child as it ends
+me, kills, real_kill = os.getpid(), [], os.kill
+os.kill = lambda pid, signum: (kills.append(pid), real_kill(pid, signum))
+
+def fn(x):
+    if os.getpid() == me and sys.argv[1] == "raise":
+        while True:  # until the child has ended (and been reaped): no child left
+            try:
+                os.waitpid(-1, os.WNOHANG)
+            except ChildProcessError:
+                break
+            time.sleep(0.01)
+        raise ValueError("here")
+    return x * x
+
+try:
+    out = forked_map(fn, [0, 1], jobs=2)
+except ValueError as err:
+    out = str(err)
+print(json.dumps({"out": out, "kills": kills}))
+"""
+
+
+@pytest.mark.parametrize("how", ["collected", "raise"])
+def test_with_sigchld_ignored_an_ended_child_is_never_signalled(how: str) -> None:
+    """The system reaps a child as it ends when SIGCHLD is ignored, and its pid may be
+    another process's at once: the map sends no signal to a child that ended, whether it
+    collected its results or an error here ends the map."""
+    r = subprocess.run([sys.executable, "-c", _SIGCHLD_SCRIPT, how], capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout) == {"out": [0, 1] if how == "collected" else "here",
+                                    "kills": []}
+
+
+_NOHUP_SCRIPT = """
+import json, os, signal, sys, time
+from stagedecouple._forked import forked_map
+
+signal.signal(signal.SIGHUP, signal.SIG_IGN)  # as nohup starts it
+go, ready = sys.argv[1], sys.argv[2]
+
+def fn(x):
+    open(f"{ready}.{x}", "w").close()
+    while not os.path.exists(go):  # until the test has sent SIGHUP
+        time.sleep(0.01)
+    return x * x, os.getpid()
+
+out = forked_map(fn, [0, 1, 2], jobs=3)
+print(json.dumps({"values": [v for v, _ in out], "processes": len({p for _, p in out})}))
+"""
+
+
+@pytest.mark.skipif(not hasattr(signal, "SIGHUP"), reason="no SIGHUP")
+def test_children_of_a_run_that_ignores_sighup_keep_it_ignored(tmp_path: Path) -> None:
+    """Under nohup a hang-up (to the whole process group, as the terminal sends it) ends
+    neither the run nor its children."""
+    go, ready = tmp_path / "go", tmp_path / "ready"
+    proc = subprocess.Popen([sys.executable, "-c", _NOHUP_SCRIPT, str(go), str(ready)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while len(list(tmp_path.glob("ready.*"))) < 3 and proc.poll() is None:
+            assert time.monotonic() < deadline, "the children were not started"
+            time.sleep(0.01)
+        os.killpg(proc.pid, signal.SIGHUP)
+        go.touch()
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, err
+    assert json.loads(out) == {"values": [0, 1, 4], "processes": 3}  # none run again here

@@ -7,9 +7,12 @@ its results come back, pickled through a pipe. Where this process cannot fork sa
 (no ``os.fork``; macOS, where a forked child of a process that has used the system's
 frameworks may crash, which is why multiprocessing spawns there; or other Python threads
 running, as in a server or a threaded test runner), or with one job, the items run here
-in turn. A child that fails has its items run again here, so that an error is raised
-where the plain loop would raise it; Ctrl-C and any error here (a fork refused among
-them) end and reap the children started and close their pipes.
+in turn. A child in which ``fn`` raised has its items run again here, so that the error is
+raised where the plain loop would raise it; a child that ended without its results (killed
+by a signal: kill -9, the OOM killer; or exited) is :class:`WorkerDied`, never run again
+here (the memory that killed it would kill this process too). Ctrl-C and any error here (a
+fork refused among them) end and reap the children started (only those not reaped yet: a
+child that ended is never signalled, its pid may be another process's) and close their pipes.
 
 Every worker process of the toolkit (these children, a sweep's joblib workers, the
 report's section workers) dies with the process that started it, however that one ends:
@@ -17,6 +20,8 @@ report's section workers) dies with the process that started it, however that on
 parent dies (kill -9, the OOM killer, a SIGHUP that the parent does not outlive), so no
 worker is left computing under init. A worker that dies while its parent lives is
 :class:`WorkerDied` in the parent (the command line's one line and exit 1).
+:func:`worker_signals`, next in every worker, leaves Ctrl-C and SIGTERM to the parent and
+keeps a SIGHUP that the run was started to ignore (``nohup``) ignored.
 """
 
 from __future__ import annotations
@@ -33,7 +38,7 @@ from typing import TypeVar
 T = TypeVar("T")
 R = TypeVar("R")
 
-__all__ = ["WorkerDied", "die_with_parent", "forked_map"]
+__all__ = ["WorkerDied", "die_with_parent", "forked_map", "worker_signals"]
 
 PR_SET_PDEATHSIG = 1
 """``prctl``'s option (linux/prctl.h): the signal this process gets when its parent dies."""
@@ -99,6 +104,36 @@ def die_with_parent(parent: int, kernel: bool = True) -> None:
         _die()
 
 
+def worker_signals() -> None:
+    """Set a worker process's signals, next after :func:`die_with_parent`.
+
+    Ctrl-C (SIGINT) is ignored: it is the parent's to handle, and the parent ends its
+    workers. SIGTERM, with which a parent ends them, ends the worker at once (the default
+    action, not an inherited handler: the command line's raises KeyboardInterrupt, a
+    traceback in a worker). SIGHUP is the default action too, the worker ending with the
+    terminal, unless it is ignored: a run started with it ignored (``nohup``) keeps it so
+    in its workers, forked (which inherit it) or spawned (which get it across ``exec``).
+
+    Examples
+    --------
+    In a forked child of a process that ignores SIGHUP:
+
+    >>> hup = signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    >>> pid = os.fork()
+    >>> if pid == 0:
+    ...     worker_signals()
+    ...     os._exit(10 * (signal.getsignal(signal.SIGINT) is signal.SIG_IGN)
+    ...              + (signal.getsignal(signal.SIGHUP) is signal.SIG_IGN))
+    >>> os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1])
+    11
+    >>> _ = signal.signal(signal.SIGHUP, hup)
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if hasattr(signal, "SIGHUP") and signal.getsignal(signal.SIGHUP) is not signal.SIG_IGN:
+        signal.signal(signal.SIGHUP, signal.SIG_DFL)
+
+
 def _kernel_kills_with(parent: int) -> bool:
     """``prctl(PR_SET_PDEATHSIG, SIGKILL)``; False where there is no such call."""
     if not sys.platform.startswith("linux"):
@@ -132,7 +167,8 @@ def forked_map(fn: Callable[[T], R], items: Sequence[T], jobs: int) -> list[R]:
     The items are cut into at most ``jobs`` runs of consecutive items, of equal length but
     the last; this process runs the first, a forked child each of the others. ``fn``'s
     results must pickle; what else ``fn`` changes in a child stays in the child (return
-    it, and apply it here).
+    it, and apply it here). Where ``fn`` raises in a child, its run is done again here
+    (and raises here, as the plain loop would).
 
     Parameters
     ----------
@@ -148,6 +184,12 @@ def forked_map(fn: Callable[[T], R], items: Sequence[T], jobs: int) -> list[R]:
     list
         ``fn`` of each item, in the items' order.
 
+    Raises
+    ------
+    WorkerDied
+        A child ended without its results: killed by a signal (kill -9, the OOM killer),
+        or exited (``os._exit`` in ``fn``).
+
     Examples
     --------
     >>> forked_map(lambda x: (x, os.getpid()), [1, 2, 3], jobs=1)[2][0]
@@ -159,20 +201,31 @@ def forked_map(fn: Callable[[T], R], items: Sequence[T], jobs: int) -> list[R]:
         return [fn(item) for item in items]
     size = -(-len(items) // jobs)
     runs = [items[k:k + size] for k in range(0, len(items), size)]
-    children: list[tuple[int, int]] = []
+    children: list[_Child] = []
     try:
         for run in runs[1:]:
-            children.append(_start(fn, run, [read for _, read in children]))
+            children.append(_start(fn, run, [child.read for child in children]))
         results = [fn(item) for item in runs[0]]
-        for (_, read), run in zip(children, runs[1:], strict=True):
-            results += _collected(read, fn, run)
+        for child, run in zip(children, runs[1:], strict=True):
+            results += _collected(child, fn, run)
     finally:
-        for pid, read in children:
-            _end(pid, read)
+        for child in children:
+            _end(child)
     return results
 
 
-def _start(fn: Callable[[T], R], run: Sequence[T], siblings: list[int]) -> tuple[int, int]:
+class _Child:
+    """A forked child: its pid, the read end of its pipe, and whether it was reaped."""
+
+    __slots__ = ("pid", "read", "reaped")
+
+    def __init__(self, pid: int, read: int) -> None:
+        self.pid = pid
+        self.read = read
+        self.reaped = False
+
+
+def _start(fn: Callable[[T], R], run: Sequence[T], siblings: list[int]) -> _Child:
     """Fork a child that runs ``fn`` over ``run`` and writes the pickled results.
 
     ``siblings`` are the read ends of the children already started, which the child closes.
@@ -187,12 +240,10 @@ def _start(fn: Callable[[T], R], run: Sequence[T], siblings: list[int]) -> tuple
         raise
     if pid:
         os.close(write)
-        return pid, read
+        return _Child(pid, read)
     try:  # the child: never returns
         die_with_parent(parent)
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's; it ends us
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        signal.signal(signal.SIGHUP, signal.SIG_DFL)  # not the command line's handler
+        worker_signals()  # Ctrl-C and SIGTERM the parent's; nohup's SIGHUP kept ignored
         for fd in (read, *siblings):
             os.close(fd)
         data = pickle.dumps((True, [fn(item) for item in run]))
@@ -205,25 +256,61 @@ def _start(fn: Callable[[T], R], run: Sequence[T], siblings: list[int]) -> tuple
         os._exit(0)
 
 
-def _collected(read: int, fn: Callable[[T], R], run: Sequence[T]) -> list[R]:
-    """A child's results, or ``fn`` over its run here if it failed (or wrote no results)."""
-    with os.fdopen(os.dup(read), "rb") as pipe:
+def _collected(child: _Child, fn: Callable[[T], R], run: Sequence[T]) -> list[R]:
+    """A child's results, or ``fn`` over its run here if ``fn`` raised there.
+
+    Raises :class:`WorkerDied` if the child ended without writing its report."""
+    with os.fdopen(os.dup(child.read), "rb") as pipe:
         data = pipe.read()
+    status = _reaped(child)  # the pipe closed: the child has ended, or is ending
     try:
         ok, results = pickle.loads(data)
-    except Exception:  # nothing, or a part of it: the child was killed
-        ok = False
+    except Exception:  # nothing, or a part of it: the child died before it had written
+        raise WorkerDied(_died(status)) from None
     if not ok:
         return [fn(item) for item in run]
     return list(results)
 
 
-def _end(pid: int, read: int) -> None:
-    """End a child (done or not), reap it and close its pipe."""
+def _reaped(child: _Child) -> int | None:
+    """Wait for ``child`` to end: its wait status, None if the system reaped it already
+    (SIGCHLD ignored)."""
     try:
-        os.kill(pid, signal.SIGTERM)
-        os.waitpid(pid, 0)
-    except (ProcessLookupError, ChildProcessError):  # reaped already (SIGCHLD ignored)
+        status: int | None = os.waitpid(child.pid, 0)[1]
+    except ChildProcessError:
+        status = None
+    child.reaped = True
+    return status
+
+
+def _died(status: int | None) -> str:
+    """The one line of a child that ended without its results, from its wait status."""
+    if status is None:
+        how = "before it returned its results"
+    elif os.WIFSIGNALED(status):
+        number = os.WTERMSIG(status)
+        try:
+            name = signal.Signals(number).name
+        except ValueError:
+            name = f"signal {number}"
+        how = f"killed by {name}: a kill, or the system when out of memory"
+    else:
+        how = f"exit code {os.waitstatus_to_exitcode(status)} before it returned its results"
+    return f"a worker process died ({how}); nothing was written"
+
+
+def _end(child: _Child) -> None:
+    """End a child (done or not), reap it and close its pipe.
+
+    Only a child not reaped yet is signalled: a reaped one's pid may be another process's
+    by now. With SIGCHLD ignored the system reaps a child as it ends, so ``waitpid`` first
+    asks, without waiting, whether the pid is still a child of ours that runs."""
+    try:
+        if not child.reaped and os.waitpid(child.pid, os.WNOHANG)[0] == 0:  # still running
+            os.kill(child.pid, signal.SIGTERM)
+            os.waitpid(child.pid, 0)
+    except (ProcessLookupError, ChildProcessError):  # ended, and reaped by the system
         pass
     finally:
-        os.close(read)
+        child.reaped = True
+        os.close(child.read)

@@ -106,10 +106,11 @@ class _ClosedPipe(Exception):
 def main(argv: Sequence[str] | None = None) -> None:
     """Run the command line; bad input ends in one line on stderr and exit code 2.
 
-    Ctrl-C (or SIGTERM, or SIGHUP) at any moment ends in the one line ``interrupted`` and
-    exit code 130 (typer turns a KeyboardInterrupt inside a command into exit code 130
-    silently). A reader of stdout that closes it (``| head``) ends the run quietly: no
-    message, no traceback, exit code :data:`CLOSED_PIPE_EXIT` (click's own answer is exit 1).
+    Ctrl-C (or SIGTERM, or SIGHUP, unless started to ignore it: ``nohup``) at any moment
+    ends in the one line ``interrupted`` and exit code 130 (typer turns a KeyboardInterrupt
+    inside a command into exit code 130 silently). A reader of stdout that closes it
+    (``| head``) ends the run quietly: no message, no traceback, exit code
+    :data:`CLOSED_PIPE_EXIT` (click's own answer is exit 1).
     """
     previous = _on_sigterm_interrupt()
     try:
@@ -176,12 +177,15 @@ def _raise_interrupt(signum: int, frame: object) -> None:
 def _on_sigterm_interrupt() -> dict[int, Any]:
     """SIGTERM (``kill PID``) and SIGHUP (the terminal closed) end a run like Ctrl-C:
     workers stopped, temporary files removed, ``interrupted``, exit 130 (Python's default
-    would die at once, leaving a sweep's worker processes computing). The previous
-    handlers, to restore afterwards."""
+    would die at once, leaving a sweep's worker processes computing). A signal the run
+    was started to ignore stays ignored (``nohup``: SIGHUP; the workers keep it so,
+    :func:`~stagedecouple._forked.worker_signals`). The previous handlers of those
+    replaced, to restore afterwards."""
     if threading.current_thread() is not threading.main_thread():
         return {}
     signals = [signal.SIGTERM, *([signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])]
-    return {signum: signal.signal(signum, _raise_interrupt) for signum in signals}
+    return {signum: signal.signal(signum, _raise_interrupt) for signum in signals
+            if signal.getsignal(signum) is not signal.SIG_IGN}
 
 
 def _main(argv: Sequence[str] | None) -> None:

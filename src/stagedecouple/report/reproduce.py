@@ -18,7 +18,6 @@ from __future__ import annotations
 import gc
 import multiprocessing
 import os
-import signal
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -27,7 +26,7 @@ from multiprocessing.pool import Pool
 from pathlib import Path
 from typing import IO, TYPE_CHECKING
 
-from stagedecouple._forked import WorkerDied, die_with_parent
+from stagedecouple._forked import WorkerDied, die_with_parent, worker_signals
 from stagedecouple.io.atomic import building_folder, check_output_folder, write_atomic
 from stagedecouple.io.manifest import MANIFEST_NAME, tool_version
 from stagedecouple.model.parameters import StageParameters, save_stage
@@ -131,12 +130,12 @@ def _worker_start(parent: int, kernel: bool) -> None:
     :func:`~stagedecouple._forked.die_with_parent`; a spawned worker, which cannot tell
     whether the pool's thread started it, by its watchdog, ``kernel`` False); Ctrl-C is
     the parent's to handle (it ends the workers), and SIGTERM, with which the parent ends
-    them, ends them quietly, as SIGHUP does (a forked worker would inherit the command
-    line's SIGTERM-to-Ctrl-C handler and print a traceback)."""
+    them, ends them quietly, as SIGHUP does unless the run was started to ignore it
+    (``nohup``), which the workers keep (:func:`~stagedecouple._forked.worker_signals`; a
+    forked worker would inherit the command line's SIGTERM-to-Ctrl-C handler and print a
+    traceback)."""
     die_with_parent(parent, kernel)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    signal.signal(signal.SIGHUP, signal.SIG_DFL)
+    worker_signals()
     gc.freeze()  # what the worker was forked with is permanent: see _run
     gc.set_threshold(GC_THRESHOLD, 50, 50)
 
