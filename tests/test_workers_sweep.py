@@ -144,3 +144,28 @@ def test_a_killed_worker_is_one_line_and_resume_finishes_the_table(tmp_path: Pat
     main(["sweep", *args, "--jobs", "2", "--out", str(out), "--resume"])
     assert out.read_bytes() == clean.read_bytes()
     assert not parts.exists()
+
+
+NOHUP = ("import os, signal, sys; signal.signal(signal.SIGHUP, signal.SIG_IGN); "
+         "os.execv(sys.executable, [sys.executable, *sys.argv[1:]])")
+"""``nohup``'s part, for any platform: SIGHUP ignored, then the command exec'd (an ignored
+signal stays ignored across ``exec``)."""
+
+
+def test_a_sweep_started_under_nohup_outlives_a_hangup(tmp_path: Path) -> None:
+    """``nohup stagedecouple sweep --jobs 2 &`` then a SIGHUP to its whole process group (as
+    when the terminal closes): neither the command nor its workers end; it writes the table."""
+    out = tmp_path / "s.parquet"
+    err = tmp_path / "stderr"
+    with err.open("w") as stderr:
+        proc = subprocess.Popen([sys.executable, "-c", NOHUP, "-m", "stagedecouple", "sweep",
+                                 *LONG, "--out", str(out)], stdout=subprocess.DEVNULL,
+                                stderr=stderr, text=True, start_new_session=True)
+    with tree(proc) as found:
+        running_with_workers(proc, Path(f"{out}.parts"), found)
+        os.killpg(proc.pid, signal.SIGHUP)
+        proc.wait(timeout=300)
+    text = err.read_text()
+    assert proc.returncode == 0, text
+    assert "interrupted" not in text and "Traceback" not in text, text
+    assert out.exists() and not Path(f"{out}.parts").exists()
