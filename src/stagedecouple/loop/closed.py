@@ -42,6 +42,7 @@ from stagedecouple.model.lti import (  # realize: for the examples
     StateSpace,
     as_state_space,
     is_stable,
+    output_delay,
     realize,  # noqa: F401
     tustin,
     zoh,
@@ -331,28 +332,7 @@ def delayed(k: StateSpace, samples: int) -> StateSpace:
     >>> kd.n_states, kd.D, np.abs(kd.evaluate([1j])).round(6)[0, 0]   # |z^-2 · 2| at z = j
     (2, array([[0.]]), array([2.]))
     """
-    n = delay_samples(samples, "delay samples")
-    if n == 0:
-        return k
-    if k.dt is None:
-        raise InputError("a computation delay needs a sampled loop (give a sample rate)")
-    batch, nk = k.batch_shape, k.n_states
-    p, m = k.D.shape[-2:]
-    size = nk + n * p
-    a = np.zeros((*batch, size, size))
-    a[..., :nk, :nk] = k.A
-    a[..., nk:nk + p, :nk] = k.C
-    for i in range(1, n):
-        a[..., nk + i * p:nk + (i + 1) * p, nk + (i - 1) * p:nk + i * p] = np.eye(p)
-    b = np.zeros((*batch, size, m))
-    b[..., :nk, :] = k.B
-    b[..., nk:nk + p, :] = k.D
-    c = np.zeros((*batch, p, size))
-    c[..., :, size - p:] = np.eye(p)
-    names = k.outputs or tuple(str(i) for i in range(p))
-    states = (k.states + tuple(f"{out}_delay{j + 1}" for j in range(n) for out in names)
-              if k.states else ())
-    return StateSpace(a, b, c, np.zeros((*batch, p, m)), k.dt, k.inputs, k.outputs, states)
+    return output_delay(k, delay_samples(samples, "delay samples"), "a computation delay")
 
 
 def sampled_part(part: StateSpace, name: str, dt: float) -> StateSpace:

@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from stagedecouple.errors import InputError
-from stagedecouple.model.lti import StateSpace, zoh
+from stagedecouple.model.lti import StateSpace, output_delay, zoh
 from stagedecouple.model.parameters import DESIGN_TABLES, StageParameters, read_stage_tables
 from stagedecouple.model.plant import PLANT_INPUTS, PLANT_OUTPUTS, PLANT_STATES, stage_matrices
 
@@ -220,27 +220,7 @@ def output_delayed(system: StateSpace, samples: int) -> StateSpace:
     >>> simulate_from_rest(output_delayed(s, 2), np.ones((1, 5)))[0].tolist()
     [0.0, 0.0, 0.0, 1.0, 1.0]
     """
-    if samples == 0:
-        return system
-    if system.dt is None:
-        raise InputError("a sensor delay needs a sampled loop (give a sample rate)")
-    batch, nx = system.batch_shape, system.n_states
-    p, m = system.D.shape[-2:]
-    size = nx + samples * p
-    a = np.zeros((*batch, size, size))
-    a[..., :nx, :nx] = system.A
-    a[..., nx:nx + p, :nx] = system.C
-    for i in range(1, samples):
-        a[..., nx + i * p:nx + (i + 1) * p, nx + (i - 1) * p:nx + i * p] = np.eye(p)
-    b = np.zeros((*batch, size, m))
-    b[..., :nx, :] = system.B
-    c = np.zeros((*batch, p, size))
-    c[..., :, size - p:] = np.eye(p)
-    names = system.outputs or tuple(str(i) for i in range(p))
-    states = (system.states + tuple(f"{out}_late{j + 1}" for j in range(samples)
-                                    for out in names) if system.states else ())
-    return StateSpace(a, b, c, np.zeros((*batch, p, m)), system.dt, system.inputs,
-                      system.outputs, states)
+    return output_delay(system, samples, "a sensor delay", "late")
 
 
 def sampled_effects_plant(stage: Mapping[str, ArrayLike], effects: PlantEffects,

@@ -39,7 +39,8 @@ from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.model.expm import expm
 
-__all__ = ["StateSpace", "as_state_space", "is_stable", "realize", "tustin", "zoh"]
+__all__ = ["StateSpace", "as_state_space", "is_stable", "output_delay", "realize", "tustin",
+           "zoh"]
 
 
 @dataclass(frozen=True)
@@ -323,6 +324,60 @@ def tustin(system: StateSpace, dt: float) -> StateSpace:
                      -1, -2)
     dd = system.D + 0.5 * system.C @ bd
     return StateSpace(ad, bd, cd, dd, dt, system.inputs, system.outputs, system.states)
+
+
+def output_delay(system: StateSpace, samples: int, what: str = "a delay",
+                 suffix: str = "delay") -> StateSpace:
+    """A sampled system followed by ``z^-N`` on every output: a shift register of N samples.
+
+    With the output ``v = C x + D u`` and registers ``w_1 … w_N``::
+
+        x[n+1] = A x + B u,   w_1[n+1] = C x + D u,   w_i[n+1] = w_(i−1)[n],   y[n] = w_N[n],
+
+    so ``y[n] = v[n − N]``; ``N = 0`` returns ``system`` itself (the same object, the same
+    numbers). Any batch shape; the registers' states are named ``<output>_<suffix><i>``.
+
+    Parameters
+    ----------
+    system : StateSpace
+        A sampled system (``dt`` in s).
+    samples : int
+        N, the delay in samples (dimensionless, >= 0).
+    what : str, optional
+        What the delay is, for the message when the system is continuous.
+    suffix : str, optional
+        The word in the registers' state names.
+
+    Examples
+    --------
+    >>> s = StateSpace(np.zeros((1, 1)), np.ones((1, 1)), np.ones((1, 1)), np.zeros((1, 1)),
+    ...                dt=1.0)
+    >>> d = output_delay(s, 2)
+    >>> d.n_states, float(abs(d.evaluate([1j])[0, 0, 0]))   # |z^-2 / (z - 0)| at z = j
+    (3, 1.0)
+    """
+    if samples == 0:
+        return system
+    if system.dt is None:
+        raise InputError(f"{what} needs a sampled loop (give a sample rate)")
+    batch, nx = system.batch_shape, system.n_states
+    p, m = system.D.shape[-2:]
+    size = nx + samples * p
+    a = np.zeros((*batch, size, size))
+    a[..., :nx, :nx] = system.A
+    a[..., nx:nx + p, :nx] = system.C
+    for i in range(1, samples):
+        a[..., nx + i * p:nx + (i + 1) * p, nx + (i - 1) * p:nx + i * p] = np.eye(p)
+    b = np.zeros((*batch, size, m))
+    b[..., :nx, :] = system.B
+    b[..., nx:nx + p, :] = system.D
+    c = np.zeros((*batch, p, size))
+    c[..., :, size - p:] = np.eye(p)
+    names = system.outputs or tuple(str(i) for i in range(p))
+    states = (system.states + tuple(f"{out}_{suffix}{j + 1}" for j in range(samples)
+                                    for out in names) if system.states else ())
+    return StateSpace(a, b, c, np.zeros((*batch, p, m)), system.dt, system.inputs,
+                      system.outputs, states)
 
 
 def is_stable(system: StateSpace) -> NDArray[np.bool_]:
