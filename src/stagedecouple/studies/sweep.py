@@ -142,6 +142,61 @@ class Axis:
             return np.geomspace(self.start, self.stop, self.count)
         return np.linspace(self.start, self.stop, self.count)
 
+    def at(self, index: NDArray[np.int64]) -> FloatArray:
+        """The axis values at grid indices ``index``, without computing the others.
+
+        Bit for bit ``self.values[index]``: the same floating-point operations as
+        :func:`numpy.linspace` (``i·step + start``, the last index ``stop``) and
+        :func:`numpy.geomspace` (``10**`` of that in log10, the ends ``start`` and
+        ``stop``), done for the given indices only, so a chunk of a long axis costs its
+        own size, not the axis' count.
+
+        Parameters
+        ----------
+        index : ndarray of int64
+            Grid indices along this axis (dimensionless), each in ``0..count - 1``.
+
+        Examples
+        --------
+        >>> axis = parse_axis("cutoff=2:100:7:log")
+        >>> bool(np.array_equal(axis.at(np.array([0, 3, 6])), axis.values[[0, 3, 6]]))
+        True
+        """
+        i = np.asarray(index, dtype=np.int64)
+        if not self.log:
+            return _linspace_at(np.float64(self.start), np.float64(self.stop), self.count, i)
+        start, stop = np.asarray(self.start, dtype=np.float64), np.asarray(self.stop,
+                                                                          dtype=np.float64)
+        exponent = _linspace_at(np.log10(start), np.log10(stop), self.count, i)
+        out: FloatArray = np.power(10.0, exponent)
+        out[i == 0] = start
+        if self.count > 1:
+            out[i == self.count - 1] = stop
+        return out
+
+
+def _linspace_at(start: np.float64 | FloatArray, stop: np.float64 | FloatArray, count: int,
+                 i: NDArray[np.int64]) -> FloatArray:
+    """``np.linspace(start, stop, count)[i]``, bit for bit, from ``i`` alone: numpy's own steps,
+    ``arange·step + start`` (``arange/div·delta + start`` when the step underflows to 0), the
+    last value ``stop`` (tests/test_sweep_axis.py compares the two on the installed numpy)."""
+    div = count - 1
+    delta = np.subtract(stop, start, dtype=np.float64)
+    y = i.astype(np.float64)  # a fresh contiguous array, exact integers (< 2⁵³)
+    if div > 0:
+        step = delta / div
+        if step == 0:
+            y /= div
+            y *= delta
+        else:
+            y *= step
+    else:
+        y = y * delta
+    y += start
+    if count > 1:
+        y[i == div] = stop
+    return y
+
 
 def parse_axis(text: str) -> Axis:
     """``NAME=START:STOP:COUNT`` (append ``:log`` for log spacing) as an :class:`Axis`.
@@ -340,7 +395,10 @@ def _stage_of(
 ) -> tuple[dict[str, FloatArray], dict[str, FloatArray]]:
     """Every axis' value for the designs ``index``, and the stage arrays they give."""
     grid = np.unravel_index(index, spec.shape)
-    values = {a.name: a.values[g] for a, g in zip(spec.axes, grid, strict=True)}
+    # each axis' values at this chunk's indices only (the whole axis every chunk was
+    # quadratic in the designs of a long axis)
+    values = {a.name: a.at(np.asarray(g, dtype=np.int64))
+              for a, g in zip(spec.axes, grid, strict=True)}
     stage = {k: np.full(index.size, v) for k, v in spec.stage.to_dict().items()}
     for k in parameter_names():
         if k in values:
