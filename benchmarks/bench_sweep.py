@@ -24,11 +24,24 @@ Three parts, in one run:
    process tree (the command and its workers, summed) is sampled every 0.1 s
    with psutil; its peak and the wall time are printed.
 
+4. **Building the designs of a one-axis sweep** (issue 22, item 7; ``--axis-only``
+   runs only this part, about 20 s): 10⁶ and 10⁷ designs of ``--vary
+   cutoff=2:100:N:log`` and of ``--vary high=0:0.093:N`` in chunks of 500, each
+   chunk's axis values and stage arrays built (``sweep._stage_of``, the designs not
+   evaluated), before (each chunk computing the whole axis, ``Axis.values[g]``, the
+   code until this item) and after (``Axis.at``, its own values only). After is
+   timed over every chunk in interleaved pairs (10⁶ ten times over, 10⁷ once;
+   ``--repeat`` pairs, at least 5: best times, median ratio); before on
+   ``--axis-sample`` chunks spread over the grid, **extrapolated** to all of them (at
+   10⁷ it would take 400 to 3,000 s). Printed side by side with the ratios 10⁷ / 10⁶
+   (linear: about 10; goal at most 11) and before / after.
+
 Run by hand, not in CI (about 1 min with the million; ``--quick``: 2,000 designs,
 no million, about 15 s)::
 
     python benchmarks/bench_sweep.py
     python benchmarks/bench_sweep.py --quick
+    python benchmarks/bench_sweep.py --axis-only
 """
 
 from __future__ import annotations
@@ -54,6 +67,7 @@ import psutil  # noqa: E402
 from stagedecouple.drive.drives import Hybrid  # noqa: E402
 from stagedecouple.loop.closed import closed_loop  # noqa: E402
 from stagedecouple.model.parameters import StageParameters  # noqa: E402
+from stagedecouple.studies import sweep as sweep_module  # noqa: E402
 from stagedecouple.studies.sweep import SweepSpec, parse_axis, run_chunk, run_sweep  # noqa: E402
 
 STEP_M = 100e-6
@@ -173,6 +187,63 @@ def dask_sweep(spec: SweepSpec, folder: Path, repeat: int, joblib_2: float) -> N
           f"sweep {wall:.2f} s (median), {wall / joblib_2:.2f}x joblib's 2 workers")
 
 
+def build_chunks(spec: SweepSpec, chunks: np.ndarray) -> float:
+    """Seconds to build the axis values and stage arrays of ``chunks`` (not evaluated)."""
+    t0 = time.perf_counter()
+    for c in chunks:
+        first = int(c) * spec.chunk_size
+        index = np.arange(first, min(first + spec.chunk_size, spec.size), dtype=np.int64)
+        sweep_module._stage_of(spec, index)
+    return time.perf_counter() - t0
+
+
+def whole_axis(self: sweep_module.Axis, index: np.ndarray) -> np.ndarray:
+    """The code before issue 22 item 7: every chunk computes its axis' COUNT values."""
+    return self.values[index]
+
+
+def axis_building(repeat: int, sample: int) -> None:
+    """Part 4: the designs-building step of a 10⁶ and a 10⁷ one-axis sweep, before/after."""
+    print("[4] building the designs of a one-axis sweep (chunks of 500; axis values + stage "
+          "arrays, not evaluated)")
+    print(f"    {'--vary':>24}  {'before (whole axis a chunk)':>36}  "
+          f"{'after (own values)':>20}  {'before/after':>12}")
+    sizes = (10**6, 10**7)
+    for pattern in ("cutoff=2:100:{n}:log", "high=0:0.093:{n}"):
+        specs = {n: SweepSpec((parse_axis(pattern.format(n=n)),), chunk_size=500) for n in sizes}
+        every = {n: np.arange(spec.n_chunks) for n, spec in specs.items()}
+        for n in sizes:
+            build_chunks(specs[n], every[n][:3])  # warm up
+        # interleaved pairs, 10⁶ ten times over (both about as long): the load of a shared
+        # machine hits both of a pair alike; best times, and the median of the pairs' ratios
+        after: dict[int, list[float]] = {n: [] for n in sizes}
+        for _ in range(max(repeat, 5)):
+            after[sizes[0]].append(build_chunks(specs[sizes[0]], np.tile(every[sizes[0]], 10))
+                                   / 10)
+            after[sizes[1]].append(build_chunks(specs[sizes[1]], every[sizes[1]]))
+        pairs = statistics.median(b / a for a, b in zip(after[sizes[0]], after[sizes[1]],
+                                                        strict=True))
+        before = {}
+        own = sweep_module.Axis.at
+        sweep_module.Axis.at = whole_axis  # type: ignore[method-assign]
+        try:
+            for n, spec in specs.items():
+                spread = np.unique(np.linspace(0, spec.n_chunks - 1, min(sample, spec.n_chunks))
+                                   .round().astype(np.int64))
+                before[n] = build_chunks(spec, spread) / spread.size * spec.n_chunks
+        finally:
+            sweep_module.Axis.at = own  # type: ignore[method-assign]
+        for n in sizes:
+            best = min(after[n])
+            print(f"    {pattern.format(n=n):>24}  {before[n]:>11.2f} s (EXTRAPOLATED from "
+                  f"{min(sample, specs[n].n_chunks):>4} chunks)  {best:>18.2f} s  "
+                  f"{before[n] / best:>11.0f}x")
+        print(f"    {'10^7 / 10^6':>24}  {before[sizes[1]] / before[sizes[0]]:>35.1f}x  "
+              f"{pairs:>19.1f}x  (linear: 10; goal <= 11; after: median of "
+              f"{len(after[sizes[0]])} interleaved pairs)")
+    print(f"    load {os.getloadavg()[0]:.2f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--designs", type=int, default=10_000, help="designs of part 1 and 2")
@@ -183,7 +254,15 @@ def main() -> None:
     parser.add_argument("--dask", action=argparse.BooleanOptionalAction, default=True,
                         help="also run the sweep on a dask LocalCluster")
     parser.add_argument("--quick", action="store_true", help="2,000 designs, no million")
+    parser.add_argument("--axis", action=argparse.BooleanOptionalAction, default=True,
+                        help="part 4: building the designs of a 10^6 and 10^7 one-axis sweep")
+    parser.add_argument("--axis-only", action="store_true", help="run part 4 only")
+    parser.add_argument("--axis-sample", type=int, default=40,
+                        help="chunks timed with the whole-axis code of part 4 (extrapolated)")
     args = parser.parse_args()
+    if args.axis_only:
+        axis_building(args.repeat, args.axis_sample)
+        return
     if args.quick:
         args.designs, args.sample, args.million = 2000, 5, False
 
@@ -246,6 +325,9 @@ def main() -> None:
             print(f"[3] 1,000,000 designs (stagedecouple sweep --jobs 2, chunks of 500): "
                   f"{n_rows} rows in {elapsed:.0f} s ({elapsed / n_rows * 1e6:.0f} µs a design "
                   f"wall), peak memory of the process tree {peak / 2**20:.0f} MiB")
+    if args.axis:
+        print()
+        axis_building(args.repeat, args.axis_sample)
 
 
 if __name__ == "__main__":
