@@ -115,7 +115,7 @@ def test_version(capsys: pytest.CaptureFixture[str]) -> None:
     from stagedecouple import __version__
 
     code, out, _ = run(capsys, "--version")
-    assert code == 0 and out.strip() == f"stagedecouple {__version__}"
+    assert code == 0 and out.splitlines()[0] == f"stagedecouple {__version__}"
 
 
 @pytest.mark.parametrize(("argv", "words"), [

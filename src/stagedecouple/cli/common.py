@@ -56,8 +56,9 @@ app = typer.Typer(
 def _version(value: bool) -> None:
     if value:
         from stagedecouple import __version__
+        from stagedecouple._compiled import in_use  # finds the kernels; imports no numpy
 
-        typer.echo(f"stagedecouple {__version__}")
+        typer.echo("\n".join((f"stagedecouple {__version__}", *in_use())))
         raise typer.Exit()
 
 
