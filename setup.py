@@ -14,11 +14,36 @@ scipy.signal); numpy computes it by blocks where it is not built.
 ``stagedecouple.model._simkernel`` is the loop over the samples of sampled systems from
 rest (src/stagedecouple/model/_simkernel*.c: several systems in the lanes of a vector,
 baseline and AVX2 units); numpy computes it by blocks of samples where it is not built.
+
+A unit that does not compile says so in one line on stderr, naming the
+extension and that the numpy path will be used; the install goes on. ``stagedecouple
+--version`` names the units built and the numpy fallback of the others (pip shows
+setup.py's stderr with ``-v`` only, on success).
 """
 
+import sys
+
 from setuptools import Extension, setup
+from setuptools.command.build_ext import build_ext
+from setuptools.errors import CCompilerError, CompileError, ExecError, PlatformError
+
+
+class BuildOptional(build_ext):
+    """build_ext whose optional extension, failing to compile, leaves one warning line."""
+
+    def build_extension(self, ext: Extension) -> None:
+        try:
+            super().build_extension(ext)
+        except (CCompilerError, CompileError, ExecError, PlatformError) as exc:
+            if not ext.optional:
+                raise
+            print(f"WARNING: stagedecouple: {ext.name} not built (the C compiler failed: "
+                  f"{type(exc).__name__}); the numpy path will be used", file=sys.stderr,
+                  flush=True)
+
 
 setup(
+    cmdclass={"build_ext": BuildOptional},
     ext_modules=[
         Extension(
             "stagedecouple.loop._stepkernel",

@@ -97,3 +97,21 @@ def test_the_version_imports_no_numpy_nor_a_heavy_library() -> None:
     lines = result.stdout.strip().splitlines()
     assert lines[0].startswith("stagedecouple ") and len(lines) == 1 + len(UNITS) + 1
     assert json.loads(lines[-1]) == []
+
+
+def test_the_report_header_names_the_units_as_the_version_does(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from stagedecouple.model.parameters import StageParameters
+    from stagedecouple.report.html import Page
+    from stagedecouple.report.reproduce import SECTIONS, render_report
+
+    page = Page(version=stagedecouple.__version__, command="stagedecouple reproduce --out r",
+                generated="2026-01-01 00:00:00 UTC", stage="Table I", files=())
+    stage = next(s for s in SECTIONS if s.key == "stage")
+    monkeypatch.setitem(sys.modules, "stagedecouple.model._simkernel", None)  # one not built
+    html = render_report(page, [(stage, stage.build(StageParameters()))])
+    header = next(line for line in html.splitlines() if f"stagedecouple {page.version} (" in line)
+    lines = _version_lines(capsys)
+    assert lines["model._simkernel"] == "numpy fallback"
+    assert "; ".join(f"{k}: {v}" for k, v in lines.items()) in header

@@ -22,6 +22,7 @@ from typing import Any
 import jinja2
 from markupsafe import Markup, escape
 
+from stagedecouple._compiled import in_use
 from stagedecouple.figures.style import DPI
 from stagedecouple.io.tables import Table, format_number
 from stagedecouple.report.sections import FigureFile, Section, SectionOutput
@@ -70,6 +71,7 @@ def environment() -> jinja2.Environment:
         keep_trailing_newline=True,
     )
     env.filters["num"] = lambda value, digits=4: format_number(value, digits)
+    env.globals["kernels"] = in_use  # the header's compiled units, as --version names them
     return env
 
 
