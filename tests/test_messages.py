@@ -62,3 +62,12 @@ def test_a_closed_loop_reads_as_one_line() -> None:
 def test_a_pole_frequency_no_design_can_hold_is_refused_before_work(command: str) -> None:
     code, out, err = run(command, "--drive", "cor", "--pole-hz", "1.21e76")
     assert_one_line_error(code, out, err, "--pole-hz", "at most 1e+74")
+
+
+def test_the_loop_rate_of_a_log_takes_a_unit_and_names_the_one_it_wants(tmp_path: Path) -> None:
+    code, out, err = run("estimate", "--log", str(tmp_path / "log.csv"), "--out",
+                         str(tmp_path / "frf.csv"), "--loop-rate", "10mm")
+    assert_one_line_error(code, out, err, "--loop-rate 10mm", "a frequency, in Hz")
+    code, out, err = run("estimate", "--log", str(tmp_path / "log.csv"), "--out",
+                         str(tmp_path / "frf.csv"), "--loop-rate", "10kHz")
+    assert_one_line_error(code, out, err, "log file not found")  # the unit was taken

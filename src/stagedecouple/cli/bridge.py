@@ -29,6 +29,7 @@ from stagedecouple.cli.common import (
     _checked,
     _design,
     _design_drive,
+    _hz,
     _length,
     _loop_settings,
     _print_json,
@@ -185,9 +186,9 @@ def estimate(
         float | None,
         typer.Option("--loop-rate", metavar="HZ",
                      help="The controller's rate when the target logged only every k-th "
-                          "sample, Hz; default the log's '# loop_rate_hz', else its "
-                          "sample_rate_hz.",
-                     callback=_checked("--loop-rate", _checks.positive)),
+                          "sample, Hz (or 10kHz); default the log's '# loop_rate_hz', else "
+                          "its sample_rate_hz.",
+                     parser=_as_typed, callback=_checked("--loop-rate", _hz(_checks.positive))),
     ] = None,
     delay_samples: MeasuredDelayOption = None,
     ignore_time: Annotated[
