@@ -200,3 +200,16 @@ def test_the_sweep_plot_names_its_metric_in_words() -> None:
     assert "peak_theta_error_urad" not in ax.get_title()
     assert ax.get_title().startswith("Peak |$\\theta_y$ error| over cutoff")
     assert ax.get_ylabel().endswith("[µrad]") and ax.get_xlabel() == "Cutoff [Hz]"
+
+
+@pytest.mark.parametrize(("searched", "label"), [(False, "MC max"), (True, "worst case found")])
+def test_the_comparison_bars_say_what_their_largest_value_is(searched: bool, label: str) -> None:
+    """A Monte Carlo maximum is not called a worst case, and no internal goal is drawn."""
+    from stagedecouple.figures.adaptive import comparison_figure
+    from stagedecouple.studies.adaptive_uncertainty import StrategyRow
+
+    rows = [StrategyRow("CoR", 111.5, 113.7, 134.9, 174.2, searched, 0, 32),
+            StrategyRow("adaptive", 6.1, 6.9, 8.8, 11.3, searched, 10, 32)]
+    fig, _ = comparison_figure(rows)
+    texts = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert texts[-1] == label and not any("goal" in t for t in texts), texts

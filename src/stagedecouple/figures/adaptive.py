@@ -163,7 +163,10 @@ def estimate_figure(run: AdaptiveRun) -> tuple[Figure, FigureData]:
 
 
 def comparison_figure(rows: Sequence[StrategyRow]) -> tuple[Figure, FigureData]:
-    """Bars of the nominal, Monte Carlo mean, p95 and worst-case peak θ_y error of each strategy.
+    """Bars of the nominal, Monte Carlo mean, p95 and largest peak θ_y error of each strategy.
+
+    The last bar is "worst case found" when every row's worst case was searched, else
+    "MC max" (the largest of the Monte Carlo stages: a lower bound of the worst case).
 
     The data: one row a strategy (``index``) with ``nominal_rad``, ``mean_rad``,
     ``p95_rad`` and ``worst_rad`` (inf where unstable).
@@ -185,14 +188,12 @@ def comparison_figure(rows: Sequence[StrategyRow]) -> tuple[Figure, FigureData]:
     fig = Figure(figsize=(8.0, 4.5), layout="constrained")
     ax = fig.subplots()
     x = np.arange(len(rows))
+    searched = bool(rows) and all(r.searched for r in rows)
     keys = (("nominal_urad", "nominal"), ("mean_urad", "MC mean"), ("p95_urad", "MC p95"),
-            ("worst_urad", "worst case"))
+            ("worst_urad", "worst case found" if searched else "MC max"))
     width = 0.2
     for i, (key, label) in enumerate(keys):
         ax.bar(x + (i - 1.5) * width, [getattr(r, key) for r in rows], width, label=label)
-    if rows and rows[0].name == "CoR":
-        goal = 0.2 * rows[0].nominal_urad
-        ax.axhline(goal, color="k", ls=":", lw=1.0, label="goal: 0.2 × CoR nominal")
     ax.set_xticks(x, [r.name for r in rows], rotation=20)
     log_scale(ax, "y")
     ax.set_ylabel(axis_label("Peak |θ_y error| of the step test", "µrad"))
