@@ -945,11 +945,14 @@ def identify(
             "than 3 periods), so what noise alone would leave is not known: the fit is "
             "weighted by them but not judged")
     weights_rms = math.sqrt(float(np.mean(problem.weights**2)))
+    log_error = problem.log_error(sol.x)  # the typical log error, whichever pass ended
+    typical = math.inf if log_error is None else math.sqrt(
+        float(np.mean(np.abs(problem.weights * log_error) ** 2)) / 2.0) / weights_rms
     return Identification(
         parameters=params,
         fitted=names,
         standard_errors=_standard_errors(names, params, np.asarray(sol.jac), residual),
-        residual=float(np.sqrt(np.mean(residual**2))) / weights_rms,
+        residual=typical,
         break_frequency_hz=brk,
         converged=converged,
         message=message,
