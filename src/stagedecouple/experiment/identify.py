@@ -543,27 +543,25 @@ class _Problem:
 
     def log_error(self, x: FloatArray) -> ComplexArray | None:
         """``log(G_model / G_meas)`` (zero where unusable), or None for an invalid trial."""
-        try:
-            params = self.parameters(x)
-        except (InputError, OverflowError):
-            return None
-        with np.errstate(all="ignore"):
-            g = self.model(params, self.delay(x))
-            err = np.log(g / self.measured)
-        if not np.all(np.isfinite(err[self.usable])):
-            return None
-        return np.asarray(np.where(self.usable, err, 0.0), dtype=complex)
+        return self._error(x, lambda g: np.log(g / self.measured))
 
     def linear_error(self, x: FloatArray) -> ComplexArray | None:
-        """``(G_model − G_meas)/σ`` with the FRF's own σ (floored; zero where unusable), or
-        None for an invalid trial."""
+        """``(G_model − G_meas)/σ`` with :attr:`sigma` (zero where unusable), or None for an
+        invalid trial."""
         assert self.sigma is not None
+        sigma = self.sigma
+        return self._error(x, lambda g: (g - self.measured) / sigma)
+
+    def _error(self, x: FloatArray, of: Callable[[ComplexArray], ComplexArray]
+               ) -> ComplexArray | None:
+        """``of(G_model)`` at a trial point, zero where unusable; None where the trial is not
+        a valid stage or the error is not finite."""
         try:
             params = self.parameters(x)
         except (InputError, OverflowError):
             return None
         with np.errstate(all="ignore"):
-            err = (self.model(params, self.delay(x)) - self.measured) / self.sigma
+            err = of(self.model(params, self.delay(x)))
         if not np.all(np.isfinite(err[self.usable])):
             return None
         return np.asarray(np.where(self.usable, err, 0.0), dtype=complex)
