@@ -39,7 +39,8 @@ from stagedecouple.drive.drives import Drive, drive_from_dict
 from stagedecouple.errors import InputError
 from stagedecouple.io.atomic import write_text_atomic
 from stagedecouple.loop.closed import delay_samples, sample_rate
-from stagedecouple.loop.design import NOMINAL_MODELS, NominalModel
+from stagedecouple.loop.design import NOMINAL_MODELS
+from stagedecouple.loop.settings import LoopSettings
 from stagedecouple.model.parameters import StageParameters, read_stage_tables
 
 __all__ = ["Design", "Limits", "LoopSettings", "load_design", "save_design"]
@@ -48,47 +49,6 @@ _LOOP_KEYS = ("pole_hz", "sample_rate_hz", "continuous", "nominal_model", "delay
 _LIMIT_KEYS = ("force_max_n", "torque_max_nm")
 _LARGEST_LIMIT = 1e30
 """A limit above this would not be a number in a single-precision build of the exported code."""
-
-
-@dataclass(frozen=True)
-class LoopSettings:
-    """How the loop of Fig. 9 is closed: the controllers' poles, sampled or not, their model.
-
-    Parameters
-    ----------
-    pole_hz : float
-        The four closed-loop poles of each axis, Hz.
-    sample_rate_hz : float or None
-        The sampled implementation's rate, Hz; ``None`` for the continuous loop.
-    nominal_model : {"suspended", "rigid"}
-        The axis models c1 and c2 are designed on.
-    delay_samples : int
-        The computation delay of the sampled loop, samples (0 for a continuous loop).
-    """
-
-    pole_hz: float = 20.0
-    sample_rate_hz: float | None = 10e3
-    nominal_model: NominalModel = "suspended"
-    delay_samples: int = 0
-
-    def to_dict(self) -> dict[str, Any]:
-        """The ``[loop]`` table (``continuous = true`` for a continuous loop).
-
-        ``delay_samples`` is written only when it is not 0.
-
-        Examples
-        --------
-        >>> LoopSettings(delay_samples=1).to_dict()["delay_samples"]
-        1
-        """
-        out: dict[str, Any] = {"pole_hz": self.pole_hz, "nominal_model": self.nominal_model}
-        if self.sample_rate_hz is None:
-            out["continuous"] = True
-        else:
-            out["sample_rate_hz"] = self.sample_rate_hz
-        if self.delay_samples:
-            out["delay_samples"] = self.delay_samples
-        return out
 
 
 @dataclass(frozen=True)

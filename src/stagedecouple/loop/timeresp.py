@@ -47,15 +47,12 @@ from stagedecouple._typing import BoolArray, FloatArray
 from stagedecouple.drive.drives import DriveKind, design_label
 from stagedecouple.errors import InputError
 from stagedecouple.loop.closed import LOOP_OUTPUTS, ClosedLoop
+from stagedecouple.loop.settings import MAX_DURATION_S
 from stagedecouple.model.expm import expm
 from stagedecouple.model.lti import StateSpace, is_stable
 
 SETTLING_BAND = 0.02
 """Settling is within ±2 % of the step."""
-
-MAX_DURATION_S = 1e4
-"""The longest step test accepted, s (the memory check bounds it further)."""
-
 
 def recursion_response(
     phi: NDArray[np.float64], gamma: NDArray[np.float64], n_samples: int
