@@ -120,7 +120,7 @@ def _period_count(option: str, value: Any) -> int:
 
 
 def _duration(option: str, value: Any) -> float:
-    from stagedecouple.loop.timeresp import MAX_DURATION_S
+    from stagedecouple.loop.settings import MAX_DURATION_S
 
     return _checks.positive(option, value, largest=MAX_DURATION_S)
 

@@ -217,7 +217,7 @@ def scan(
     """
     from stagedecouple.figures.frequency import FigureData, save_figure, unique_slugs
     from stagedecouple.figures.scan import scan_figure, scan_metrics_figure
-    from stagedecouple.loop.timeresp import MAX_DURATION_S
+    from stagedecouple.loop.settings import MAX_DURATION_S
     from stagedecouple.studies.scan import (
         COMPARED_DRIVES,
         FEEDFORWARD_MODES,

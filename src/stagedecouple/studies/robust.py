@@ -71,7 +71,8 @@ from stagedecouple.loop.closed import (
 )
 from stagedecouple.loop.design import NOMINAL_MODELS, NominalModel, design_axis_controllers
 from stagedecouple.loop.frequency import as_frequencies, frequency_response
-from stagedecouple.loop.timeresp import MAX_DURATION_S, step_peaks
+from stagedecouple.loop.settings import MAX_DURATION_S
+from stagedecouple.loop.timeresp import step_peaks
 from stagedecouple.model.lti import StateSpace, tustin, zoh
 from stagedecouple.model.parameters import (
     StageParameters,
