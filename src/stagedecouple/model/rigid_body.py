@@ -56,7 +56,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
-from stagedecouple._typing import FloatArray
+from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.protocol import Signal, signal_names
@@ -74,6 +74,7 @@ __all__ = [
     "box_sensors",
     "control_point_map",
     "describe_direction",
+    "describe_subspace",
     "gravity_stiffness",
     "mass_matrix",
     "pose_from_sensors",
@@ -291,6 +292,32 @@ def describe_direction(vector: ArrayLike, names: Sequence[str] = COORDINATES) ->
     return text
 
 
+def describe_subspace(basis: ArrayLike, names: Sequence[str] = COORDINATES) -> str:
+    """A subspace in words: the axes it contains whole, else its first direction.
+
+    Parameters
+    ----------
+    basis : array_like, shape (6, k)
+        Orthonormal columns spanning it.
+    names : sequence of str, optional
+        One name a coordinate.
+
+    Examples
+    --------
+    >>> describe_subspace(np.eye(6)[:, [2, 3]], ("f_x", "f_y", "f_z", "tau_x", "tau_y", "tau_z"))
+    'f_z and tau_x'
+    """
+    b = np.asarray(basis, dtype=float)
+    inside = [i for i in range(b.shape[0]) if np.linalg.norm(b[i]) > 1.0 - 1e-9]
+    parts = [str(names[i]) for i in inside]
+    if len(inside) < b.shape[1]:  # the rest: a direction orthogonal to the whole axes
+        rest = b.copy()
+        rest[inside] = 0.0
+        u, _, _ = np.linalg.svd(rest, full_matrices=False)
+        parts.append(describe_direction(u[:, 0], names))
+    return parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
+
+
 def pose_from_sensors(rows: ArrayLike, names: Sequence[str] = ()) -> FloatArray:
     """``C_s⁺``: the generalized coordinates q from the sensor readings, ``[..., 6, M]``.
 
@@ -323,10 +350,10 @@ def pose_from_sensors(rows: ArrayLike, names: Sequence[str] = ()) -> FloatArray:
         rank = int(np.sum(sv > 1e-9 * max(float(sv.max(initial=0.0)), 1e-300)))
         if rank < 6:
             which = f" ({', '.join(names)})" if names else ""
+            lost = describe_subspace(vt[rank:].T)
             raise InputError(
                 f"the sensors{which} see only {rank} of the 6 degrees of freedom: "
-                f"{describe_direction(vt[-1])} "
-                f"is unobservable")
+                f"{lost} {'is' if rank == 5 else 'are'} unobservable")
     return np.asarray(np.linalg.pinv(c), dtype=float)
 
 
@@ -581,8 +608,8 @@ class RigidStage:
             _, _, vt = np.linalg.svd(b.T if b.shape[1] else np.zeros((1, 6)))
             raise InputError(
                 f"the {len(self.actuators)} actuators span only {rank} of the 6 wrench "
-                f"directions: {describe_direction(vt[-1], signal_names(WRENCH))} cannot be "
-                f"produced")
+                f"directions: {describe_subspace(vt[rank:].T, signal_names(WRENCH))} cannot "
+                f"be produced")
 
     def __repr__(self) -> str:
         return (f"RigidStage(mass_kg={self.mass_kg!r}, cog_m={self.cog_m.tolist()}, "
@@ -630,7 +657,7 @@ class RigidStage:
         """``[I, −[r_c]×; 0, I]``, ``[6, 6]``: q to the control point's pose."""
         return control_point_map(self.control_point_m)
 
-    def dynamic_stiffness(self, s: ArrayLike) -> FloatArray:
+    def dynamic_stiffness(self, s: ArrayLike) -> ComplexArray:
         """``M s² + C s + K`` at complex frequencies s (rad/s), ``[F, 6, 6]``.
 
         Parameters
