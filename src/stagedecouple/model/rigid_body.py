@@ -50,7 +50,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -394,6 +394,7 @@ def _unit(direction: ArrayLike, what: str) -> FloatArray:
     return _frozen(d / norm)
 
 
+@dataclass(frozen=True, eq=False, init=False, repr=False)
 class Actuator(Signal):
     """One actuator: a force (N) along ``direction`` at ``position_m`` of the fine stage.
 
@@ -408,6 +409,13 @@ class Actuator(Signal):
     direction : array_like, shape (3,)
         Its force direction (normalized here; dimensionless).
 
+    Attributes
+    ----------
+    unit : str
+        ``"N"``.
+    description : str
+        ``"actuator force"``.
+
     Examples
     --------
     >>> a = Actuator("x1", (0.0, 0.06, 0.021), (2.0, 0.0, 0.0))
@@ -415,8 +423,8 @@ class Actuator(Signal):
     (array([1., 0., 0.]), 'N')
     """
 
-    position_m: FloatArray
-    direction: FloatArray
+    position_m: FloatArray = field(default_factory=lambda: _frozen(np.zeros(3)))
+    direction: FloatArray = field(default_factory=lambda: _frozen(np.eye(3)[0]))
 
     def __init__(self, name: str, position_m: ArrayLike, direction: ArrayLike) -> None:
         if not isinstance(name, str) or not name:
@@ -433,6 +441,7 @@ class Actuator(Signal):
                 f"{self.direction.tolist()})")
 
 
+@dataclass(frozen=True, eq=False, init=False, repr=False)
 class Sensor(Signal):
     """One sensor: a displacement (m) along ``direction`` at ``position_m``, or an angle (rad).
 
@@ -450,15 +459,22 @@ class Sensor(Signal):
     kind : {"translation", "rotation"}
         A displacement sensor or an angle sensor.
 
+    Attributes
+    ----------
+    unit : str
+        ``"m"`` or ``"rad"``.
+    description : str
+        ``"translation sensor"`` or ``"rotation sensor"``.
+
     Examples
     --------
     >>> Sensor("pitch", (0.0, 0.0, 0.0), (0.0, 1.0, 0.0), "rotation").unit
     'rad'
     """
 
-    position_m: FloatArray
-    direction: FloatArray
-    kind: SensorKind
+    position_m: FloatArray = field(default_factory=lambda: _frozen(np.zeros(3)))
+    direction: FloatArray = field(default_factory=lambda: _frozen(np.eye(3)[0]))
+    kind: SensorKind = "translation"
 
     def __init__(self, name: str, position_m: ArrayLike, direction: ArrayLike,
                  kind: SensorKind = "translation") -> None:

@@ -180,13 +180,14 @@ def rigid_stage_from_tables(data: Mapping[str, Any], where: str = "the stage") -
     for key in data:
         if key not in _TOP:
             raise _unknown(f"{where}:", key, _TOP)
+    for table in ("body", "carrier", "rotation"):
+        if table not in data:
+            raise InputError(f"{where}: missing table [{table}]")
     kwargs: dict[str, Any] = {}
     for table, keys in _KEYS.items():
         raw = data.get(table, {})
         if not isinstance(raw, dict):
             raise InputError(f"{where}: '{table}' must be a table [{table}]")
-        if table != "control" and table not in data:
-            raise InputError(f"{where}: missing table [{table}]")
         for key in raw:
             if key not in keys:
                 raise _unknown(f"{where}: [{table}]", key, tuple(keys))
