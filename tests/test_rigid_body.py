@@ -24,9 +24,13 @@ from stagedecouple.model.rigid_body import (
     Actuator,
     RigidStage,
     Sensor,
+    actuator_matrix,
     box_actuators,
     box_sensors,
+    control_point_map,
     gravity_stiffness,
+    mass_matrix,
+    sensor_matrix,
     skew,
 )
 from stagedecouple.model.rigid_derivation import numeric_rigid_matrices
@@ -259,3 +263,25 @@ def _kwargs(stage: RigidStage) -> dict[str, object]:
         "mass_kg", "cog_m", "inertia_kg_m2", "carrier_mass_kg", "carrier_stiffness_n_per_m",
         "carrier_damping_n_s_per_m", "rotation_stiffness_nm_per_rad",
         "rotation_damping_nm_s_per_rad", "actuators", "sensors", "control_point_m", "g")}
+
+
+def test_matrix_functions_are_batched() -> None:
+    stages = [random_stage(np.random.default_rng(seed)) for seed in (21, 22, 23)]
+    m = mass_matrix(np.stack([s.carrier_mass_kg for s in stages]),
+                    np.array([s.mass_kg for s in stages]),
+                    np.stack([s.cog_m for s in stages]),
+                    np.stack([s.inertia_kg_m2 for s in stages]))
+    k = gravity_stiffness(np.array([s.mass_kg for s in stages]),
+                          np.stack([s.cog_m for s in stages]))
+    b = actuator_matrix(np.stack([[a.position_m for a in s.actuators] for s in stages]),
+                        np.stack([[a.direction for a in s.actuators] for s in stages]))
+    rows = sensor_matrix(np.stack([[x.position_m for x in s.sensors] for s in stages]),
+                         np.stack([[x.direction for x in s.sensors] for s in stages]),
+                         [x.kind == "rotation" for x in stages[0].sensors])
+    t = control_point_map(np.stack([s.control_point_m for s in stages]))
+    for i, s in enumerate(stages):
+        np.testing.assert_array_equal(m[i], s.mass())
+        np.testing.assert_array_equal(k[i], s.gravity_stiffness())
+        np.testing.assert_array_equal(b[i], s.input_matrix())
+        np.testing.assert_array_equal(rows[i], s.output_matrix())
+        np.testing.assert_array_equal(t[i], s.control_map())
