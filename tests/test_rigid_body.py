@@ -285,3 +285,14 @@ def test_matrix_functions_are_batched() -> None:
         np.testing.assert_array_equal(b[i], s.input_matrix())
         np.testing.assert_array_equal(rows[i], s.output_matrix())
         np.testing.assert_array_equal(t[i], s.control_map())
+
+
+@pytest.mark.parametrize("nominal", ["suspended", "rigid"])
+@pytest.mark.parametrize("params", [StageParameters(), SECOND_STAGE], ids=["table1", "second"])
+def test_nominal_axes_are_the_2dof_ones(params: StageParameters, nominal: str) -> None:
+    from stagedecouple.loop.design import nominal_axis_coefficients
+
+    x, pitch = nominal_axis_coefficients(params.to_dict(), nominal)  # type: ignore[arg-type]
+    axes = symmetric_stage(params).nominal_axes(nominal)  # type: ignore[arg-type]
+    for row, want in ((0, x), (1, x), (3, pitch), (4, pitch)):
+        np.testing.assert_allclose(axes[row], [float(v) for v in want], rtol=1e-14)

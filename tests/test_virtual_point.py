@@ -193,3 +193,14 @@ def test_task_response_json_form() -> None:
     np.testing.assert_allclose(d["theta_y/f_x"]["magnitude"], np.abs(r.entry("theta_y/f_x")))
     with pytest.raises(InputError, match="unknown entry 'theta_q/f_x'"):
         r.entry("theta_q/f_x")
+
+
+def test_coupling_map_is_dimensionless_and_vanishes_under_the_exact_drive() -> None:
+    stage = example_stage()
+    r = task_response(stage, HybridPointDrive(), FREQ)
+    c = r.coupling()
+    g = np.abs(r.response)
+    np.testing.assert_allclose(np.einsum("iif->if", c), 1.0, rtol=1e-14)
+    np.testing.assert_allclose(c[4, 0], g[4, 0] / np.sqrt(g[4, 4] * g[0, 0]), rtol=1e-14)
+    exact = task_response(stage, ExactPointDrive(), FREQ).coupling()
+    assert np.max(exact[3:, :3]) < 1e-12 < np.min(c[3:5, :2])

@@ -721,6 +721,28 @@ class TaskResponse:
                              f"inputs {', '.join(self.inputs)}")
         return np.asarray(self.response[self.outputs.index(out), self.inputs.index(inp)])
 
+    def coupling(self) -> FloatArray:
+        """``|G_ij| / √(|G_ii| |G_jj|)`` of a square response, ``[out, in, F]``: dimensionless.
+
+        Output i of input j relative to the diagonal (axis i to its own input and axis j to
+        its own), the off-diagonal entries of a coupling map; 1 on the diagonal. Units cancel
+        (``θ/f`` in rad/N over ``√(x/f · θ/τ)``).
+
+        Examples
+        --------
+        >>> from stagedecouple.model.rigid_file import symmetric_stage
+        >>> from stagedecouple.model.parameters import StageParameters
+        >>> r = task_response(symmetric_stage(StageParameters()), PointDrive("cor"), [1e3])
+        >>> c = r.coupling()
+        >>> float(c[0, 0, 0]), bool(c[4, 0, 0] > c[1, 0, 0])
+        (1.0, True)
+        """
+        if len(self.outputs) != len(self.inputs):
+            raise InputError("a coupling map needs as many outputs as inputs")
+        mag = np.abs(self.response)
+        diag = np.sqrt(np.einsum("iif->if", mag))
+        return np.asarray(mag / (diag[:, None, :] * diag[None, :, :]), dtype=float)
+
     def to_dict(self) -> dict[str, Any]:
         """The JSON form of issue 23's contract: one ``"OUTPUT/INPUT"`` entry a pair.
 

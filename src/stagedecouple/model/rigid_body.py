@@ -729,6 +729,44 @@ class RigidStage:
         """
         return np.asarray(self.control_map() @ self.sensor_pose_map(), dtype=float)
 
+    def nominal_axes(self, nominal_model: Literal["suspended", "rigid"] = "suspended"
+                     ) -> FloatArray:
+        """``(inertia, damping, stiffness)`` of each task axis's SISO model, ``[6, 3]``.
+
+        ``"suspended"``: translation j on ``(m₁ⱼ + m₂, C₁ⱼ, K₁ⱼ)``, rotation k on its
+        high-frequency inertia (the k-th diagonal entry of ``M_θθ − M_θp M_pp⁻¹ M_pθ``) with
+        ``(C_θ,kk, K_θ,kk + K_grav,kk)``; ``"rigid"``: ``(m₁ⱼ + m₂, 0, 0)`` and
+        ``(J_g,kk, 0, 0)``. For the 2-DOF slice these are today's c1 and c2 models
+        (``J_hf = J_y + M_x1 M_x2 / (M_x1 + M_x2) L_g2²``).
+
+        Parameters
+        ----------
+        nominal_model : {"suspended", "rigid"}
+            Which model the controllers are designed on.
+
+        Examples
+        --------
+        >>> from stagedecouple.model.rigid_file import example_stage
+        >>> example_stage().nominal_axes("rigid")[0].tolist()
+        [5.377, 0.0, 0.0]
+        """
+        if nominal_model not in ("suspended", "rigid"):
+            raise InputError(f"nominal model must be one of suspended, rigid, "
+                             f"got {nominal_model!r}")
+        out = np.zeros((6, 3))
+        out[:3, 0] = self.carrier_mass_kg + self.mass_kg
+        if nominal_model == "rigid":
+            out[3:, 0] = np.diag(self.inertia_kg_m2)
+            return out
+        m = self.mass()
+        schur = m[3:, 3:] - m[3:, :3] @ np.linalg.solve(m[:3, :3], m[:3, 3:])
+        out[:3, 1] = self.carrier_damping_n_s_per_m
+        out[:3, 2] = self.carrier_stiffness_n_per_m
+        out[3:, 0] = np.diag(schur)
+        out[3:, 1] = np.diag(self.rotation_damping_nm_s_per_rad)
+        out[3:, 2] = np.diag(self.stiffness()[3:, 3:])
+        return out
+
     def combined_cog(self) -> FloatArray:
         """``m₂ r_g / (m₁ⱼ + m₂)`` per force axis j, ``[3 (axis), 3]``: the exact HF points, m."""
         return np.asarray(self.mass_kg * self.cog_m[None, :]
