@@ -14,18 +14,15 @@ from matplotlib.lines import Line2D
 
 from stagedecouple.drive.drives import DriveKind, FixedHeight, Hybrid
 from stagedecouple.errors import InputError
+from stagedecouple.figures.base import FigureData, PlainLogFormatter, column_slug, save_figure
 from stagedecouple.figures.frequency import (
     FIGURE6_HEIGHTS,
-    FigureData,
-    PlainLogFormatter,
     bode_figure,
-    column_slug,
     figure6,
     figure8_measured,
     figure8_model,
     magnitude_column,
     phase_column,
-    save_figure,
 )
 from stagedecouple.figures.style import legend_label
 from stagedecouple.loop.frequency import FrequencyResponse, frequency_response

@@ -15,7 +15,7 @@ from matplotlib.lines import Line2D
 
 from stagedecouple.drive.drives import FixedHeight, Hybrid
 from stagedecouple.errors import InputError
-from stagedecouple.figures.frequency import column_slug, save_figure
+from stagedecouple.figures.base import column_slug, save_figure
 from stagedecouple.figures.loop import interaction_figure, scaled_dominance, sensitivity_figure
 from stagedecouple.figures.style import legend_label
 from stagedecouple.loop.analysis import LoopAnalysis, loop_analysis, sampled_loop_systems

@@ -13,7 +13,8 @@ from matplotlib.text import Text
 
 from stagedecouple.drive.drives import DriveKind, FixedHeight, Hybrid, design_label
 from stagedecouple.figures.adaptive import estimate_figure, peaks_figure
-from stagedecouple.figures.frequency import figure6, figure8_model, log_scale, save_figure
+from stagedecouple.figures.base import log_scale, save_figure
+from stagedecouple.figures.frequency import figure6, figure8_model
 from stagedecouple.figures.step import figure10
 from stagedecouple.figures.style import (
     LEGEND_FONTSIZE,

@@ -45,15 +45,15 @@ def test_ctrl_c_in_a_command(capsys: pytest.CaptureFixture[str], tmp_path: Path,
 def test_ctrl_c_while_writing_the_output_folder(
     capsys: pytest.CaptureFixture[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from stagedecouple.figures import frequency
+    from stagedecouple.figures import base
 
-    real = frequency.save_figure
+    real = base.save_figure
 
     def save_then_interrupt(fig: object, data: object, out_dir: Path, name: str) -> list[Path]:
         real(fig, data, out_dir, name)  # type: ignore[arg-type]
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(frequency, "save_figure", save_then_interrupt)
+    monkeypatch.setattr(base, "save_figure", save_then_interrupt)
     code, out, err = run(capsys, "step", "--drive", "cor", "--duration", "0.05", "--out",
                          str(tmp_path / "r"))
     assert_interrupted(code, out, err)

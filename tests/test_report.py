@@ -28,7 +28,7 @@ import pytest
 from matplotlib.figure import Figure
 
 from stagedecouple.cli import app as cli
-from stagedecouple.figures.frequency import FigureData
+from stagedecouple.figures.base import FigureData
 from stagedecouple.io.manifest import Manifest, read_manifest, tool_version, write_manifest
 from stagedecouple.model.parameters import StageParameters, load_stage, save_stage
 from stagedecouple.report import reproduce as report

@@ -21,7 +21,7 @@ from scipy.integrate import cumulative_trapezoid
 
 from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybrid, ratio_for_height
 from stagedecouple.errors import InputError
-from stagedecouple.figures.frequency import FigureData
+from stagedecouple.figures.base import FigureData
 from stagedecouple.figures.scan import scan_figure, scan_metrics_figure
 from stagedecouple.figures.style import legend_label
 from stagedecouple.loop.closed import LOOP_OUTPUTS

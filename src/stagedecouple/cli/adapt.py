@@ -170,7 +170,7 @@ def adapt_command(
                             else "designed as optimize does")}
     if out is not None:
         from stagedecouple.figures.adaptive import estimate_figure, peaks_figure
-        from stagedecouple.figures.frequency import save_figure
+        from stagedecouple.figures.base import save_figure
 
         def save(folder: Path) -> list[Path]:
             written: list[Path] = []

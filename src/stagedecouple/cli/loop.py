@@ -88,7 +88,7 @@ def step(
       stagedecouple step --drive hybrid --cutoff 16 --json
     """
     from stagedecouple.drive.drives import design_label
-    from stagedecouple.figures.frequency import save_figure
+    from stagedecouple.figures.base import save_figure
     from stagedecouple.figures.step import step_figure
     from stagedecouple.loop.analysis import loop_margins
     from stagedecouple.loop.timeresp import step_response
@@ -215,7 +215,7 @@ def scan(
     \b
       stagedecouple scan --all-drives
     """
-    from stagedecouple.figures.frequency import FigureData, save_figure, unique_slugs
+    from stagedecouple.figures.base import FigureData, save_figure, unique_slugs
     from stagedecouple.figures.scan import scan_figure, scan_metrics_figure
     from stagedecouple.loop.settings import MAX_DURATION_S
     from stagedecouple.studies.scan import (

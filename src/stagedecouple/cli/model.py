@@ -37,7 +37,7 @@ from stagedecouple.errors import InputError
 if TYPE_CHECKING:  # imported lazily by the commands that use them
     from matplotlib.figure import Figure
 
-    from stagedecouple.figures.frequency import FigureData
+    from stagedecouple.figures.base import FigureData
     from stagedecouple.loop.frequency import FrequencyResponse
 
 
@@ -291,7 +291,8 @@ def bode(
     \b
       stagedecouple bode --drive cor cog hybrid --f-min 1 --f-max 300 --points 200 --out bode
     """
-    from stagedecouple.figures.frequency import bode_figure, figure6, figure8_model, save_figure
+    from stagedecouple.figures.base import save_figure
+    from stagedecouple.figures.frequency import bode_figure, figure6, figure8_model
 
     p = _stage(stage)
     f = _frequency_grid(None, f_min, f_max, points)

@@ -190,7 +190,7 @@ def sweep(
     typer.echo(f"wrote {result.designs} designs to {out} in {time.perf_counter() - start:.1f} s "
                f"({result.chunks_reused} chunks found done)", err=True)
     if plot is not None:
-        from stagedecouple.figures.frequency import save_figure  # matplotlib only for --plot
+        from stagedecouple.figures.base import save_figure  # matplotlib only for --plot
         from stagedecouple.figures.sweep import sweep_figure
 
         fig, data = sweep_figure(read_table(out), axes, plot, chosen)
@@ -443,7 +443,7 @@ def optimize_command(
     written: list[Path] = []
     robust_drive = comparison.design.drive.resolved(p)
     if out is not None:
-        from stagedecouple.figures.frequency import save_figure  # matplotlib: 1 s to import
+        from stagedecouple.figures.base import save_figure  # matplotlib: 1 s to import
         from stagedecouple.figures.robust import comparison_figure
 
         fig, fig_data = comparison_figure(comparison)

@@ -2,7 +2,7 @@
 
 Each function takes an :class:`~stagedecouple.studies.adaptive_scenario.AdaptiveRun` and
 returns a matplotlib :class:`~matplotlib.figure.Figure` with the
-:class:`~stagedecouple.figures.frequency.FigureData` behind it (SI units in the
+:class:`~stagedecouple.figures.base.FigureData` behind it (SI units in the
 CSV: rad, m, N, s); :mod:`matplotlib.pyplot` is never used.
 """
 
@@ -17,7 +17,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from stagedecouple.drive.drives import Drive
-from stagedecouple.figures.frequency import FigureData, column_slug, log_scale
+from stagedecouple.figures.base import FigureData, column_slug, log_scale
 from stagedecouple.figures.style import (
     LEGEND_FONTSIZE,
     STRATEGY_STYLES,

@@ -19,7 +19,7 @@ from matplotlib.figure import Figure
 
 from stagedecouple.experiment.frf import ENTRIES, FRF, UNITS
 from stagedecouple.experiment.identify import Identification, fitted_response
-from stagedecouple.figures.frequency import style_frequency_axis
+from stagedecouple.figures.base import style_frequency_axis
 from stagedecouple.figures.style import DPI
 from stagedecouple.io.atomic import write_atomic
 

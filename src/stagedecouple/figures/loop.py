@@ -3,7 +3,7 @@
 Like :mod:`stagedecouple.figures.frequency`, each function takes results (here
 :class:`~stagedecouple.loop.analysis.LoopAnalysis` objects from
 :func:`stagedecouple.loop.analysis.loop_analysis`) and returns a matplotlib
-:class:`~matplotlib.figure.Figure` with the :class:`~stagedecouple.figures.frequency.FigureData`
+:class:`~matplotlib.figure.Figure` with the :class:`~stagedecouple.figures.base.FigureData`
 behind it; nothing here computes a response. Magnitudes are in dB in the plots
 (except the log-log interaction plot, which is linear on a log axis) and linear in
 the CSV; frequencies are in Hz.
@@ -22,7 +22,7 @@ from matplotlib.lines import Line2D
 from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import DriveKind
 from stagedecouple.errors import InputError
-from stagedecouple.figures.frequency import (
+from stagedecouple.figures.base import (
     FigureData,
     decibels,
     log_scale,

@@ -3,7 +3,7 @@
 Like :mod:`stagedecouple.figures.frequency`, each function takes results
 (:class:`~stagedecouple.studies.robust.DriveRobustness`, or a
 :class:`~stagedecouple.studies.robust_design.DriveComparison`) and returns a matplotlib
-:class:`~matplotlib.figure.Figure` with the :class:`~stagedecouple.figures.frequency.FigureData`
+:class:`~matplotlib.figure.Figure` with the :class:`~stagedecouple.figures.base.FigureData`
 behind it; nothing here computes a response and :mod:`matplotlib.pyplot` is never
 used. Plots use µrad; the CSV keeps SI units (rad).
 """
@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 
 from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
-from stagedecouple.figures.frequency import FigureData, unique_slugs
+from stagedecouple.figures.base import FigureData, unique_slugs
 from stagedecouple.figures.style import LEGEND_FONTSIZE, axis_label, legend_label
 from stagedecouple.studies.robust import DriveRobustness
 from stagedecouple.studies.robust_design import DriveComparison

@@ -2,7 +2,7 @@
 
 Like :mod:`stagedecouple.figures.frequency`, each function takes results
 (:class:`~stagedecouple.studies.scan.ScanResult`) and returns a matplotlib
-:class:`~matplotlib.figure.Figure` with the :class:`~stagedecouple.figures.frequency.FigureData`
+:class:`~matplotlib.figure.Figure` with the :class:`~stagedecouple.figures.base.FigureData`
 behind it; nothing here computes a response and :mod:`matplotlib.pyplot` is never
 used. Plots use mm, m/s², nm or µm, µrad and s; the CSV keeps SI units.
 """
@@ -18,7 +18,7 @@ from matplotlib.ticker import NullLocator
 
 from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
-from stagedecouple.figures.frequency import FigureData, log_scale, unique_slugs
+from stagedecouple.figures.base import FigureData, log_scale, unique_slugs
 from stagedecouple.figures.style import (
     LEGEND_FONTSIZE,
     bar_text,

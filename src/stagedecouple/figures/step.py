@@ -14,7 +14,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from stagedecouple.errors import InputError
-from stagedecouple.figures.frequency import FigureData, column_slug
+from stagedecouple.figures.base import FigureData, column_slug
 from stagedecouple.figures.style import (
     LEGEND_FONTSIZE,
     axis_label,

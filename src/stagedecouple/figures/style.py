@@ -29,7 +29,7 @@ One place decides how a figure looks, so the report's figures read alike:
   outside it (:func:`outside_legend`).
 * **Ticks**: moves on integer ticks (:func:`integer_ticks`); a log axis over less than
   two decades is labelled in plain decimals
-  (:class:`~stagedecouple.figures.frequency.PlainLogFormatter`).
+  (:class:`~stagedecouple.figures.base.PlainLogFormatter`).
 * **Numbers on bars** through one formatter, :func:`bar_text` (the report's
   :func:`~stagedecouple.io.tables.format_number` at 3 significant digits).
 """
@@ -55,7 +55,7 @@ if TYPE_CHECKING:  # the explorer takes its phase and colours from here without 
     from matplotlib.legend import Legend
 
 DPI = 150
-"""Resolution of every PNG figure (:func:`stagedecouple.figures.frequency.save_figure`, the
+"""Resolution of every PNG figure (:func:`stagedecouple.figures.base.save_figure`, the
 report's :func:`~stagedecouple.report.sections.render_png`), dots per inch."""
 
 PALETTE = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple",

@@ -12,7 +12,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from stagedecouple.errors import InputError
-from stagedecouple.figures.frequency import FigureData, log_scale
+from stagedecouple.figures.base import FigureData, log_scale
 from stagedecouple.figures.style import LEGEND_FONTSIZE, axis_label, legend_label
 from stagedecouple.studies.sweep import Axis, Rows
 

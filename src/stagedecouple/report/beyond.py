@@ -34,7 +34,7 @@ from matplotlib.figure import Figure
 from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.drive.drives import Drive, DriveKind, ExactDecoupling, FixedHeight, Hybrid
 from stagedecouple.drive.filters import ComplementaryFilter
-from stagedecouple.figures.frequency import FigureData, decibels, style_frequency_axis, unique_slugs
+from stagedecouple.figures.base import FigureData, decibels, style_frequency_axis, unique_slugs
 from stagedecouple.figures.robust import comparison_figure
 from stagedecouple.figures.scan import scan_figure, scan_metrics_figure
 from stagedecouple.figures.style import LEGEND_FONTSIZE, drive_styles, legend_label

@@ -24,7 +24,7 @@ from stagedecouple.model.parameters import StageParameters
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-    from stagedecouple.figures.frequency import FigureData
+    from stagedecouple.figures.base import FigureData
 
 
 @dataclass(frozen=True)
@@ -336,7 +336,7 @@ def figure_file(name: str, pair: tuple[Figure, FigureData], caption: str = "") -
     Examples
     --------
     >>> from matplotlib.figure import Figure
-    >>> from stagedecouple.figures.frequency import FigureData
+    >>> from stagedecouple.figures.base import FigureData
     >>> fig = Figure(figsize=(1, 1))
     >>> f = figure_file("a", (fig, FigureData.from_columns({"x": [1.0]})), "A line.")
     >>> [o.name for o in f.files], f.csv
