@@ -36,7 +36,8 @@ from stagedecouple.studies.batched_moves import (
     sampled_plants,
     stack_blocks,
 )
-from stagedecouple.studies.robust import StepTester, default_uncertainty
+from stagedecouple.studies.robust import StepTester
+from stagedecouple.studies.uncertainty import default_uncertainty
 
 NOMINAL = StageParameters()
 

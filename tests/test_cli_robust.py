@@ -13,8 +13,9 @@ import pytest
 
 from stagedecouple.drive.drives import Hybrid
 from stagedecouple.model.parameters import StageParameters
-from stagedecouple.studies.robust import UncertaintySet, default_uncertainty, evaluate_drive
+from stagedecouple.studies.robust import evaluate_drive
 from stagedecouple.studies.robust_design import DRIVE_NAMES
+from stagedecouple.studies.uncertainty import UncertaintySet, default_uncertainty
 from test_cli import PNG_MAGIC, assert_one_line_error, run
 
 

@@ -42,9 +42,10 @@ from stagedecouple.studies.batched_moves import (
     sampled_plants,
 )
 from stagedecouple.studies.cog_estimator import CoGEstimator, EstimatorSettings
-from stagedecouple.studies.robust import default_uncertainty, implemented
+from stagedecouple.studies.robust import implemented
 from stagedecouple.studies.robust_design import DriveComparison
 from stagedecouple.studies.scan import DEFAULT_EXPOSURE_WINDOW_S, ScanProfile
+from stagedecouple.studies.uncertainty import default_uncertainty
 from test_cog_estimator import NOMINAL, TRUE, _estimate, _relative
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -20,8 +20,8 @@ from stagedecouple.report.beyond import (
     decoupling_study,
     scan_table,
 )
-from stagedecouple.studies.robust import default_uncertainty
 from stagedecouple.studies.scan import scan_tests
+from stagedecouple.studies.uncertainty import default_uncertainty
 
 FIXTURES = ["table1", "second_stage"]
 

@@ -39,7 +39,7 @@ from stagedecouple.report.sections import (
     merged,
     render_png,
 )
-from stagedecouple.studies import robust
+from stagedecouple.studies import robust, uncertainty
 
 P = StageParameters()
 
@@ -166,13 +166,13 @@ def test_printed_table_is_the_table_s_own_forms() -> None:
 
 
 def test_stage_arrays_are_the_stages_point_by_point() -> None:
-    u = robust.default_uncertainty(P)
+    u = uncertainty.default_uncertainty(P)
     rng = np.random.default_rng(3)
     z = u.sample(rng, 300)
     z[:5, -1] = 0.0  # no payload
     z[5:10] = rng.choice([-1.0, 1.0], size=(5, u.dimension))  # corners, some rejected
     z[10, :] = 0.0
-    stages, _ = robust._stages_at(P, u, z)
+    stages, _ = uncertainty.stages_at(P, u, z)
     arrays, ok = u.stage_arrays(P, z)
     assert ok.tolist() == [s is not None for s in stages]
     for i, s in enumerate(stages):
@@ -182,9 +182,9 @@ def test_stage_arrays_are_the_stages_point_by_point() -> None:
 
 def test_stage_arrays_reject_a_stage_the_class_rejects_before_the_payload() -> None:
     # K_y down to where the bare perturbed stage is statically unstable
-    u = robust.UncertaintySet({"K_y": 0.999}, robust.PayloadRange.cog_shift(P, 0.2))
+    u = uncertainty.UncertaintySet({"K_y": 0.999}, uncertainty.PayloadRange.cog_shift(P, 0.2))
     z = np.array([[-1.0, -1.0], [-1.0, 1.0], [0.0, -1.0]])
-    stages, _ = robust._stages_at(P, u, z)
+    stages, _ = uncertainty.stages_at(P, u, z)
     _, ok = u.stage_arrays(P, z)
     assert ok.tolist() == [s is not None for s in stages]
 
@@ -193,14 +193,14 @@ def test_stage_arrays_refuse_points_of_the_wrong_size() -> None:
     from stagedecouple.errors import InputError
 
     with pytest.raises(InputError, match="coordinates"):
-        robust.default_uncertainty(P).stage_arrays(P, np.zeros((2, 3)))
+        uncertainty.default_uncertainty(P).stage_arrays(P, np.zeros((2, 3)))
 
 
 @pytest.mark.parametrize("drive", [FixedHeight("cor"), Hybrid(filter_order=3), ExactDecoupling()],
                          ids=["cor", "hybrid3", "exact"])
 def test_batched_g21_peaks_are_the_frequency_responses(drive: object) -> None:
     impl = robust.implemented(drive, P)  # type: ignore[arg-type]
-    stages = robust.draw_stages(P, robust.default_uncertainty(P), 40, seed=2).stages
+    stages = uncertainty.draw_stages(P, uncertainty.default_uncertainty(P), 40, seed=2).stages
     band = robust.EvaluationSettings().band()
     plain = [float(np.max(np.abs(frequency_response(s, [impl], band).entry("g21"))))
              for s in stages]
@@ -229,8 +229,8 @@ class _StagesOnly(robust.StepTester):
 
 
 def test_worst_case_on_arrays_is_the_search_on_stages() -> None:
-    u = robust.UncertaintySet({"L_g2": 0.1, "K_y": 0.1, "M_x2": 0.1},
-                              robust.PayloadRange.cog_shift(P, 0.2))
+    u = uncertainty.UncertaintySet({"L_g2": 0.1, "K_y": 0.1, "M_x2": 0.1},
+                              uncertainty.PayloadRange.cog_shift(P, 0.2))
     settings = robust.WorstCaseSettings(corner_parameters=3, starts=1, maxiter=3)
     plain = robust.worst_case(Hybrid(), P, u, settings=settings, tester=robust.StepTester(P))
     staged = robust.worst_case(Hybrid(), P, u, settings=settings, tester=_StagesOnly(P))

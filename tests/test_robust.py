@@ -24,13 +24,9 @@ from stagedecouple.loop.timeresp import step_responses
 from stagedecouple.model.parameters import StageParameters, parameter_names
 from stagedecouple.studies.robust import (
     EvaluationSettings,
-    PayloadRange,
     Statistics,
     StepTester,
-    UncertaintySet,
     WorstCaseSettings,
-    default_uncertainty,
-    draw_stages,
     evaluate_drive,
     implemented,
     worst_case,
@@ -41,6 +37,12 @@ from stagedecouple.studies.robust_design import (
     compare_drives,
     paper_rule,
     robust_design,
+)
+from stagedecouple.studies.uncertainty import (
+    PayloadRange,
+    UncertaintySet,
+    default_uncertainty,
+    draw_stages,
 )
 
 SMALL_WORST = WorstCaseSettings(corner_parameters=3, starts=1, maxiter=4)
@@ -293,7 +295,8 @@ def test_every_stage_parameter_is_uncertain_by_default(table1: StageParameters) 
 _DESIGN_IN_PROCESSES = """
 import json, sys
 from stagedecouple.model.parameters import StageParameters
-from stagedecouple.studies.robust import UncertaintySet, WorstCaseSettings, draw_stages
+from stagedecouple.studies.robust import WorstCaseSettings
+from stagedecouple.studies.uncertainty import UncertaintySet, draw_stages
 from stagedecouple.studies.robust_design import DesignSettings, compare_drives, robust_design
 p = StageParameters()
 u = UncertaintySet({"L_g2": 0.1, "K_y": 0.1})

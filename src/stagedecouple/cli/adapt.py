@@ -155,8 +155,8 @@ def adapt_command(
                       "run the adaptive scenario (the paper's hybrid on --stage, the first move)")
     robust_drive = robust_given
     if robust_drive is None and not no_robust:
-        from stagedecouple.studies.robust import default_uncertainty
         from stagedecouple.studies.robust_design import robust_design
+        from stagedecouple.studies.uncertainty import default_uncertainty
 
         robust_drive = robust_design(nominal, default_uncertainty(nominal),
                                      evaluation=settings.step_test).drive.resolved(nominal)

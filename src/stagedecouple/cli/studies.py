@@ -14,7 +14,7 @@ from stagedecouple.errors import InputError
 if TYPE_CHECKING:  # imported lazily by the commands that use them
     from stagedecouple.loop.design_file import LoopSettings
     from stagedecouple.model.parameters import StageParameters
-    from stagedecouple.studies.robust import UncertaintySet
+    from stagedecouple.studies.uncertainty import UncertaintySet
 
 from stagedecouple.cli.common import (
     CutoffOption,
@@ -247,7 +247,7 @@ def _uncertainty(
     """The uncertainty set of --tolerance, --tol NAME=REL and --payload-shift."""
     import numpy as np
 
-    from stagedecouple.studies.robust import PayloadRange, UncertaintySet
+    from stagedecouple.studies.uncertainty import PayloadRange, UncertaintySet
 
     if not (np.isfinite(tolerance) and 0.0 <= tolerance < 1.0):
         raise InputError(f"--tolerance must be in [0, 1), got {tolerance!r}")

@@ -62,7 +62,8 @@ def robustness_figure(
     --------
     >>> from stagedecouple.drive.drives import FixedHeight, Hybrid
     >>> from stagedecouple.model.parameters import StageParameters
-    >>> from stagedecouple.studies.robust import UncertaintySet, evaluate_drive
+    >>> from stagedecouple.studies.robust import evaluate_drive
+    >>> from stagedecouple.studies.uncertainty import UncertaintySet
     >>> p, u = StageParameters(), UncertaintySet({"L_g2": 0.1})
     >>> rows = [evaluate_drive(d, p, u, n_samples=6) for d in (FixedHeight("cor"), Hybrid())]
     >>> fig, data = robustness_figure(rows, ["CoR", "hybrid"])
@@ -139,7 +140,7 @@ def comparison_figure(comparison: DriveComparison) -> tuple[Figure, FigureData]:
     Examples
     --------
     >>> from stagedecouple.model.parameters import StageParameters
-    >>> from stagedecouple.studies.robust import UncertaintySet
+    >>> from stagedecouple.studies.uncertainty import UncertaintySet
     >>> from stagedecouple.studies.robust_design import DesignSettings, compare_drives
     >>> cfg = DesignSettings(orders=(1,), cutoff_factors=(1.0,), refine_starts=0)
     >>> c = compare_drives(StageParameters(), UncertaintySet({"J_y": 0.1}), n_samples=4,

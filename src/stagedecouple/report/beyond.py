@@ -44,9 +44,10 @@ from stagedecouple.loop.frequency import frequency_response
 from stagedecouple.loop.timeresp import StepResponse, step_responses
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.report.sections import SectionOutput, figure_file, table_files
-from stagedecouple.studies.robust import EvaluationSettings, UncertaintySet, default_uncertainty
+from stagedecouple.studies.robust import EvaluationSettings
 from stagedecouple.studies.robust_design import DesignSettings, DriveComparison, compare_drives
 from stagedecouple.studies.scan import COMPARED_DRIVES, ScanResult, scan_tests
+from stagedecouple.studies.uncertainty import UncertaintySet, default_uncertainty
 
 SAMPLE_RATE_HZ = 10e3
 STEP_WINDOW_S = 0.15
@@ -258,7 +259,7 @@ def robust_comparison(
 ) -> DriveComparison:
     """:func:`~stagedecouple.studies.robust_design.compare_drives` on the issue's uncertainty set.
 
-    ``uncertainty`` defaults to :func:`~stagedecouple.studies.robust.default_uncertainty`
+    ``uncertainty`` defaults to :func:`~stagedecouple.studies.uncertainty.default_uncertainty`
     (±10 % on every stage parameter, a payload moving the CoG by ±20 %); the
     Monte Carlo sample has ``n_samples`` stages, seed 0.
 

@@ -237,7 +237,7 @@ def evaluate_over_uncertainty(
     """The comparison table of the goals: every strategy on the uncertainty set of ``optimize``.
 
     ±10 % on every stage parameter and a payload moving the CoG by ±20 %
-    (:func:`stagedecouple.studies.robust.default_uncertainty`), a seeded Monte Carlo
+    (:func:`stagedecouple.studies.uncertainty.default_uncertainty`), a seeded Monte Carlo
     sample and the worst-case search of :func:`stagedecouple.studies.robust.worst_case`.
     Fixed drives are tested as in ``robust``; the adaptive hybrid after
     ``scenario.moves`` moves (with noise) on each stage (:class:`AdaptiveTester`);
@@ -273,13 +273,8 @@ def evaluate_over_uncertainty(
     ['CoR', 'paper rule', 'exact']
     """
     from stagedecouple.drive.drives import FixedHeight
-    from stagedecouple.studies.robust import (
-        Statistics,
-        WorstCaseSettings,
-        default_uncertainty,
-        draw_stages,
-        worst_case,
-    )
+    from stagedecouple.studies.robust import Statistics, WorstCaseSettings, worst_case
+    from stagedecouple.studies.uncertainty import default_uncertainty, draw_stages
 
     cfg = scenario or ScenarioSettings()
     box = default_uncertainty(nominal)

@@ -5,7 +5,7 @@ cutoff at the break frequency of g21, a first-order complementary pair, the
 CoR below and the CoG above (heights 0 and ``L_g2``). :func:`robust_design`
 chooses the cutoff, the filter order (1–4) and the two heights to minimize the
 **worst-case peak θ_y error** of the step test over an
-:class:`~stagedecouple.studies.robust.UncertaintySet`, with every design tuned on the
+:class:`~stagedecouple.studies.uncertainty.UncertaintySet`, with every design tuned on the
 nominal model and run on the true stage (:mod:`stagedecouple.studies.robust`), and
 with the peak force of each x motor in the nominal step test within a limit.
 
@@ -56,17 +56,19 @@ from stagedecouple.studies.robust import (
     DEFAULT_FORCE_LIMIT_N,
     DriveRobustness,
     EvaluationSettings,
-    StageSample,
     StepTester,
-    UncertaintySet,
     WorstCase,
     WorstCaseSettings,
-    _stages_at,
-    draw_stages,
     evaluate_drive,
     implemented,
     screening_points,
     worst_case,
+)
+from stagedecouple.studies.uncertainty import (
+    StageSample,
+    UncertaintySet,
+    draw_stages,
+    stages_at,
 )
 
 Progress = Callable[[str], None]
@@ -461,7 +463,7 @@ def robust_design(
 
     Examples
     --------
-    >>> from stagedecouple.studies.robust import UncertaintySet
+    >>> from stagedecouple.studies.uncertainty import UncertaintySet
     >>> p = StageParameters()
     >>> u = UncertaintySet({"L_g2": 0.1, "J_y": 0.1})
     >>> cfg = DesignSettings(orders=(1, 2), cutoff_factors=(0.5, 1.0, 2.0), refine_starts=1,
@@ -484,7 +486,7 @@ def robust_design(
 
     points = np.vstack([screening_points(paper, nominal, uncertainty, cfg.corner_parameters,
                                          tester), sample.points])
-    stages_or_none, _ = _stages_at(nominal, uncertainty, points)
+    stages_or_none, _ = stages_at(nominal, uncertainty, points)
     scenarios = [s for s in stages_or_none if s is not None]
     scorer = _Scorer(tester, nominal, scenarios, limit, 0)
     say(f"robust design: {len(scenarios)} scenario stages; grid of "
@@ -750,7 +752,7 @@ def compare_drives(
 
     Examples
     --------
-    >>> from stagedecouple.studies.robust import UncertaintySet
+    >>> from stagedecouple.studies.uncertainty import UncertaintySet
     >>> p = StageParameters()
     >>> cfg = DesignSettings(orders=(1,), cutoff_factors=(1.0, 2.0), refine_starts=0)
     >>> c = compare_drives(p, UncertaintySet({"L_g2": 0.1}), n_samples=4, settings=cfg)
