@@ -17,7 +17,7 @@ from pathlib import Path
 import psutil
 import pytest
 
-from stagedecouple.report.reproduce import WORKER_DIED
+from stagedecouple._forked import WORKER_DIED
 from test_workers_sweep import wait_for, wait_gone
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"),

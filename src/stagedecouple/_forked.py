@@ -1,8 +1,18 @@
-"""A function over a few items, shared between this process and forked copies of it.
+"""The toolkit's worker processes: its one pool, and a map over forked copies of this process.
 
-For searches that run a few independent pieces of seconds each over state that is
-expensive to send (the robust design's refinements share the scenario plants and the
-step tester): a forked child starts with that state as it is, copy-on-write, and only
+:func:`pooled` is the pool every parallel part of the toolkit runs on (``reproduce``'s
+sections, the sweep's local chunks): a :class:`concurrent.futures.ProcessPoolExecutor`
+whose workers are forked, so that they start with the modules this process has imported
+(numpy, scipy, matplotlib: no second start-up; copy-on-write), or spawned where this
+process cannot fork safely (see below). Its results come back as each task ends; a worker
+that dies breaks the pool (the executor never replaces it, waiting for ever for the task
+it lost) and is :class:`WorkerDied`; however the caller leaves (the last result, an error,
+Ctrl-C, or the generator closed), the workers still running are ended and reaped.
+
+:func:`forked_map` is for searches that run a few independent pieces of seconds each
+over state that is expensive to send or cannot be pickled (a closure):
+the robust design's refinements share the scenario plants and the
+step tester. A forked child starts with that state as it is, copy-on-write, and only
 its results come back, pickled through a pipe. Where this process cannot fork safely
 (no ``os.fork``; macOS, where a forked child of a process that has used the system's
 frameworks may crash, which is why multiprocessing spawns there; or other Python threads
@@ -14,11 +24,17 @@ here (the memory that killed it would kill this process too). Ctrl-C and any err
 fork refused among them) end and reap the children started (only those not reaped yet: a
 child that ended is never signalled, its pid may be another process's) and close their pipes.
 
-Every worker process of the toolkit (these children, a sweep's joblib workers, the
-report's section workers) dies with the process that started it, however that one ends:
-:func:`die_with_parent`, called first thing in the worker, has the kernel kill it when its
-parent dies (kill -9, the OOM killer, a SIGHUP that the parent does not outlive), so no
-worker is left computing under init. A worker that dies while its parent lives is
+It is not a use of the pool: its fork-and-pipe keeps what the pool cannot, the first run
+done in this process while the children run theirs, ``fn`` never pickled, the signal
+that killed a child named, and no signal ever sent to a child that ended (with SIGCHLD
+ignored the system reaps it at once and multiprocessing's process objects, which the pool
+is made of, take a reaped child for a running one).
+
+Every worker process of the toolkit (these children, and the pool's workers) dies with
+the process that started it, however that one ends: :func:`die_with_parent`, called
+first thing in the worker, has the kernel kill it when its parent dies (kill -9, the OOM
+killer, a SIGHUP that the parent does not outlive), so no worker is left computing under
+init. A worker that dies while its parent lives is
 :class:`WorkerDied` in the parent (the command line's one line and exit 1).
 :func:`worker_signals`, next in every worker, leaves Ctrl-C and SIGTERM to the parent and
 keeps a SIGHUP that the run was started to ignore (``nohup``) ignored.
@@ -26,22 +42,37 @@ keeps a SIGHUP that the run was started to ignore (``nohup``) ignored.
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import pickle
 import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Generator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from typing import TypeVar
 
 T = TypeVar("T")
 R = TypeVar("R")
 
-__all__ = ["WorkerDied", "die_with_parent", "forked_map", "worker_signals"]
+__all__ = ["WORKER_DIED", "WorkerDied", "die_with_parent", "forked_map", "pooled",
+           "worker_signals"]
 
 PR_SET_PDEATHSIG = 1
 """``prctl``'s option (linux/prctl.h): the signal this process gets when its parent dies."""
+
+WORKER_DIED = ("a worker process died (killed by a signal, or by the system when out of "
+               "memory); nothing was written")
+"""What :func:`pooled` raises when one of its workers dies, unless told otherwise."""
+
+TRACKER_WARNINGS = "ignore:resource_tracker:UserWarning"
+"""A ``-W`` filter for the processes the pool spawns (multiprocessing's resource tracker
+among them): interrupted, the pool ends its workers, and the tracker, which outlives the
+command and shares its stderr, may warn after the command's last line that it cleaned up
+what they left (``resource_tracker: There appear to be 2 leaked semaphore objects …``):
+the cleaning is done, so only those lines are silenced."""
 
 WATCH_INTERVAL_S = 0.5
 """Where the kernel cannot send the signal: how often a watchdog thread looks for the
@@ -196,8 +227,7 @@ def forked_map(fn: Callable[[T], R], items: Sequence[T], jobs: int) -> list[R]:
     3
     """
     jobs = min(jobs, len(items))
-    if (jobs <= 1 or not hasattr(os, "fork") or sys.platform == "darwin"
-            or threading.active_count() > 1):
+    if jobs <= 1 or not can_fork():
         return [fn(item) for item in items]
     size = -(-len(items) // jobs)
     runs = [items[k:k + size] for k in range(0, len(items), size)]
@@ -212,6 +242,134 @@ def forked_map(fn: Callable[[T], R], items: Sequence[T], jobs: int) -> list[R]:
         for child in children:
             _end(child)
     return results
+
+
+def can_fork() -> bool:
+    """Whether this process may fork workers: ``os.fork`` exists, not macOS (a forked child
+    of a process that has used the system's frameworks may crash), and no other Python
+    thread runs (a server, a threaded test runner: a lock one holds stays locked in the
+    child).
+
+    Examples
+    --------
+    >>> can_fork() == (hasattr(os, "fork") and sys.platform != "darwin"
+    ...                and threading.active_count() == 1)
+    True
+    """
+    return hasattr(os, "fork") and sys.platform != "darwin" and threading.active_count() == 1
+
+
+def quiet_resource_tracker() -> None:
+    """Have the processes spawned from here on take :data:`TRACKER_WARNINGS`: they are
+    started with this interpreter's flags, ``-W`` options from ``sys.warnoptions`` among
+    them (``subprocess._args_from_interpreter_flags``); this process's filters are not
+    changed.
+
+    Examples
+    --------
+    >>> quiet_resource_tracker()
+    >>> TRACKER_WARNINGS in sys.warnoptions
+    True
+    """
+    if TRACKER_WARNINGS not in sys.warnoptions:
+        sys.warnoptions.append(TRACKER_WARNINGS)
+
+
+def pooled(
+    fn: Callable[[T], R], items: Sequence[T], jobs: int, *,
+    setup: Callable[[], None] | None = None, died: str = WORKER_DIED,
+) -> Generator[tuple[int, R], None, None]:
+    """``(i, fn(items[i]))`` as each ends, over up to ``jobs`` worker processes.
+
+    The toolkit's one pool: the workers are forked where :func:`can_fork` (they start
+    with this process's modules and data, copy-on-write), else spawned; each dies with
+    this process (:func:`die_with_parent`) and leaves Ctrl-C to it
+    (:func:`worker_signals`). The items are handed out in order, one at a time, to the
+    first worker free (give the longest first). ``fn`` and the items are pickled to the
+    workers, the results back; an error ``fn`` raises in a worker is raised here. However
+    the caller leaves the generator (its last result, an error, Ctrl-C, ``close``), the
+    workers still running are ended (SIGTERM) and reaped, and the items not started are
+    dropped.
+
+    Parameters
+    ----------
+    fn : callable
+        Of one item; it and its results must pickle (a module-level function, or a
+        ``functools.partial`` of one).
+    items : sequence
+        The items, each pickled to the worker that takes it.
+    jobs : int
+        Worker processes at most (no more than the items).
+    setup : callable, optional
+        Called with no argument first in each worker, after the toolkit's own set-up
+        (module-level, so that a spawned worker finds it).
+    died : str, optional
+        The one line of the :class:`WorkerDied` raised when a worker dies
+        (default :data:`WORKER_DIED`).
+
+    Yields
+    ------
+    tuple of (int, object)
+        The item's index and ``fn`` of it, in the order they end.
+
+    Raises
+    ------
+    WorkerDied
+        A worker died while the pool ran (killed by a signal: kill -9, the OOM killer).
+
+    Examples
+    --------
+    >>> sorted(pooled(abs, [-3, 2, -1], jobs=2))
+    [(0, 3), (1, 2), (2, 1)]
+    """
+    if not items:
+        return
+    fork = can_fork()
+    if not fork:
+        quiet_resource_tracker()
+    main = threading.current_thread() is threading.main_thread()
+    # the workers are started by the submitting thread; the kernel's signal follows it
+    executor = ProcessPoolExecutor(
+        max_workers=max(1, min(jobs, len(items))),
+        mp_context=multiprocessing.get_context("fork" if fork else "spawn"),
+        initializer=_pool_worker, initargs=(os.getpid(), main, setup))
+    others = set(multiprocessing.active_children())
+    ended = False
+    try:
+        futures: dict[Future[R], int] = {}
+        for i, item in enumerate(items):
+            futures[executor.submit(fn, item)] = i
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                try:
+                    result = future.result()
+                except BrokenProcessPool:
+                    raise WorkerDied(died) from None
+                yield futures[future], result
+        ended = True
+    finally:
+        if not ended:  # the workers are ended, not waited for
+            executor.shutdown(wait=False, cancel_futures=True)
+            # the pool's (started by the submits: forked at the first, spawned one a submit)
+            workers = [p for p in multiprocessing.active_children() if p not in others]
+            for process in workers:
+                if process.is_alive():
+                    process.terminate()
+            for process in workers:
+                process.join()
+        executor.shutdown(wait=True)
+
+
+def _pool_worker(parent: int, kernel: bool, setup: Callable[[], None] | None) -> None:
+    """First thing in a pool's worker: it dies with ``parent`` (the kernel's signal only
+    where the parent's main thread started it, a thread that lives as long as the parent),
+    leaves Ctrl-C to it, then ``setup``."""
+    die_with_parent(parent, kernel)
+    worker_signals()
+    if setup is not None:
+        setup()
 
 
 class _Child:

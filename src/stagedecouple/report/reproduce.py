@@ -16,17 +16,16 @@ one HTML file can be mailed, and links every CSV and figure beside it.
 from __future__ import annotations
 
 import gc
-import multiprocessing
 import os
-import threading
 import time
 from collections.abc import Callable, Sequence
+from contextlib import closing
 from dataclasses import dataclass
-from multiprocessing.pool import Pool
+from functools import partial
 from pathlib import Path
 from typing import IO, TYPE_CHECKING
 
-from stagedecouple._forked import WorkerDied, die_with_parent, worker_signals
+from stagedecouple._forked import pooled
 from stagedecouple.io.atomic import building_folder, check_output_folder, write_atomic
 from stagedecouple.io.manifest import MANIFEST_NAME, tool_version
 from stagedecouple.model.parameters import StageParameters, save_stage
@@ -125,18 +124,11 @@ GC_THRESHOLD = 50_000
 views) that reference counting frees, and each collection walked the survivors."""
 
 
-def _worker_start(parent: int, kernel: bool) -> None:
-    """In a worker: it dies with ``parent``, however that ends (kill -9, the OOM killer:
-    :func:`~stagedecouple._forked.die_with_parent`; a spawned worker, which cannot tell
-    whether the pool's thread started it, by its watchdog, ``kernel`` False); Ctrl-C is
-    the parent's to handle (it ends the workers), and SIGTERM, with which the parent ends
-    them, ends them quietly, as SIGHUP does unless the run was started to ignore it
-    (``nohup``), which the workers keep (:func:`~stagedecouple._forked.worker_signals`; a
-    forked worker would inherit the command line's SIGTERM-to-Ctrl-C handler and print a
-    traceback)."""
-    die_with_parent(parent, kernel)
-    worker_signals()
-    gc.freeze()  # what the worker was forked with is permanent: see _run
+def _worker_start() -> None:
+    """In a worker, after the pool's own set-up (it dies with its parent, Ctrl-C is the
+    parent's: :func:`~stagedecouple._forked.pooled`): what it was forked with is
+    permanent (see :func:`_run`), and the young generation is collected less often."""
+    gc.freeze()
     gc.set_threshold(GC_THRESHOLD, 50, 50)
 
 
@@ -180,58 +172,34 @@ def _tasks(sections: Sequence[Section]) -> list[tuple[int, int, Build]]:
     return [(i, j, build) for _, i, j, build in sorted(tasks, key=lambda t: -t[0])]
 
 
-def _pool(jobs: int) -> Pool:
-    methods = multiprocessing.get_all_start_methods()
-    # fork shares the imported modules (no second start-up of numpy, scipy, matplotlib);
-    # a process with other Python threads (a test runner, a server) spawns instead
-    fork = "fork" in methods and threading.active_count() == 1
-    context = multiprocessing.get_context("fork" if fork else "spawn")
-    return context.Pool(jobs, initializer=_worker_start, initargs=(os.getpid(), fork))
-
-
 def _computed(
     params: StageParameters, sections: Sequence[Section], jobs: int,
     done: Callable[[int, SectionOutput], None],
 ) -> None:
-    """Run every section's data function, calling ``done(index, output)`` as each ends."""
+    """Run every section's data function, calling ``done(index, output)`` as each ends.
+
+    With ``jobs`` > 1 the tasks run on the toolkit's pool
+    (:func:`~stagedecouple._forked.pooled`: forked workers that die with this process; a
+    killed one is :class:`~stagedecouple._forked.WorkerDied`), longest first."""
     order = _order(sections)
     if jobs <= 1 or len(sections) <= 1:
         for i in order:
             done(i, sections[i].build(params))
         return
     tasks = _tasks(sections)
-    others = {p.pid for p in multiprocessing.active_children()}
-    pool = _pool(min(jobs, len(tasks)))
-    try:
-        workers = {p.pid for p in multiprocessing.active_children()} - others
-        pending = {(i, j): pool.apply_async(_run, (build, params)) for i, j, build in tasks}
-        parts: dict[int, dict[int, SectionOutput]] = {}
-        while pending:
-            ready = [key for key, r in pending.items() if r.ready()]
-            if not ready:
-                next(iter(pending.values())).wait(0.02)
-                # the pool replaces a worker that dies, and the task it ran never ends
-                if not workers <= {p.pid for p in multiprocessing.active_children()}:
-                    raise WorkerDied(WORKER_DIED)
+    parts: dict[int, dict[int, SectionOutput]] = {}
+    results = pooled(partial(_run, params=params), [build for _, _, build in tasks], jobs,
+                     setup=_worker_start)
+    with closing(results):
+        for k, out in results:
+            i, j, _ = tasks[k]
+            build = sections[i].build
+            if not isinstance(build, Parts):
+                done(i, out)
                 continue
-            for i, j in ready:
-                out = pending.pop((i, j)).get()
-                build = sections[i].build
-                if not isinstance(build, Parts):
-                    done(i, out)
-                    continue
-                parts.setdefault(i, {})[j] = out
-                if len(parts[i]) == len(build.parts):  # the section whole: merged in order
-                    done(i, merged([parts[i][k] for k in range(len(build.parts))]))
-        pool.close()
-    finally:
-        pool.terminate()
-        pool.join()
-
-
-WORKER_DIED = ("a worker process died (killed by a signal, or by the system when out of "
-               "memory); nothing was written")
-"""What ``reproduce`` says when one of its workers is killed (the command line exits with 1)."""
+            parts.setdefault(i, {})[j] = out
+            if len(parts[i]) == len(build.parts):  # the section whole: merged in order
+                done(i, merged([parts[i][m] for m in range(len(build.parts))]))
 
 
 def reproduce(
