@@ -12,9 +12,12 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import pytest
+
+from stagedecouple._forked import TRACKER_WARNINGS, quiet_resource_tracker
 
 _SCRIPT = """
 import json, os, sys, threading, time
@@ -235,3 +238,124 @@ def test_children_of_a_run_that_ignores_sighup_keep_it_ignored(tmp_path: Path) -
             proc.wait()
     assert proc.returncode == 0, err
     assert json.loads(out) == {"values": [0, 1, 4], "processes": 3}  # none run again here
+
+
+@pytest.mark.parametrize("quiet", [True, False], ids=["quieted", "as-multiprocessing-has-it"])
+def test_the_resource_tracker_does_not_warn_after_the_last_line(quiet: bool) -> None:
+    """Interrupted, the spawned workers of the pool die holding what multiprocessing's
+    resource tracker tracks; the tracker, which shares the command's stderr and outlives
+    it, cleans up and warns after the command's last line. A process that dies so (here:
+    a tracked semaphore that is already gone) leaves nothing on stderr once the pool's
+    filter is set; without it the tracker's warnings show."""
+    code = "\n".join([
+        "import os",
+        "from stagedecouple._forked import quiet_resource_tracker",
+        "quiet_resource_tracker()" if quiet else "",
+        "from multiprocessing import resource_tracker",
+        "resource_tracker.ensure_running()",
+        "resource_tracker.register('/stagedecouple-nonexistent', 'semaphore')",
+        "os._exit(0)",
+    ])
+    child = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           timeout=60)  # the tracker holds stderr open until it is done
+    assert child.returncode == 0
+    if quiet:
+        assert child.stderr == ""
+    else:
+        assert "resource_tracker: There appear to be 1 leaked semaphore" in child.stderr
+
+
+def test_the_tracker_filter_is_added_once_and_only_for_children(monkeypatch) -> None:
+    monkeypatch.setattr(sys, "warnoptions", list(sys.warnoptions))
+    quiet_resource_tracker()
+    quiet_resource_tracker()
+    assert sys.warnoptions.count(TRACKER_WARNINGS) == 1
+    with pytest.warns(UserWarning, match="resource_tracker"):  # this process: as it was
+        warnings.warn("resource_tracker: a warning of this process", stacklevel=1)
+
+
+_POOL_SCRIPT = """
+import json, multiprocessing, os, signal, sys, threading, time
+from stagedecouple._forked import WorkerDied, pooled
+
+def work(x):
+    if x == 3 and sys.argv[2] == "kill":
+        os.kill(os.getpid(), signal.SIGKILL)
+    if x == 3 and sys.argv[2] == "raise":
+        raise ValueError("item 3")
+    if sys.argv[2] == "interrupt":
+        open(os.path.join(sys.argv[3], str(os.getpid())), "w").close()
+        time.sleep(600)
+    return x * x, os.getpid(), multiprocessing.get_start_method()
+
+if __name__ == "__main__":
+    if sys.argv[1] == "spawn":  # another thread running: the pool spawns its workers
+        threading.Thread(target=time.sleep, args=(600,), daemon=True).start()
+    try:
+        out = dict(pooled(work, list(range(6)), jobs=2))
+        print(json.dumps({"values": [out[i][0] for i in range(6)],
+                          "here": any(p == os.getpid() for _, p, _ in out.values()),
+                          "start": sorted({s for _, _, s in out.values()})}))
+    except (WorkerDied, ValueError) as err:
+        print(json.dumps({"error": type(err).__name__, "text": str(err)}))
+    except KeyboardInterrupt:
+        pids = [int(name) for name in os.listdir(sys.argv[3])]
+        def running(pid):
+            try:
+                os.kill(pid, 0)
+                return True
+            except ProcessLookupError:
+                return False
+        print(json.dumps({"interrupted": len(pids), "running": [p for p in pids if running(p)],
+                          "children": len(multiprocessing.active_children())}))
+"""
+
+
+def _pool_run(tmp_path: Path, start: str, how: str) -> dict:
+    script = tmp_path / "pool_script.py"  # a file: a spawned worker imports it for ``work``
+    script.write_text(_POOL_SCRIPT)
+    r = subprocess.run([sys.executable, str(script), start, how, str(tmp_path)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "Traceback" not in r.stderr, r.stderr
+    return json.loads(r.stdout)
+
+
+@pytest.mark.parametrize("start", ["fork", "spawn"])
+def test_the_pool_gives_every_result_from_its_workers(tmp_path: Path, start: str) -> None:
+    r = _pool_run(tmp_path, start, "plain")
+    assert r == {"values": [x * x for x in range(6)], "here": False, "start": [start]}
+
+
+@pytest.mark.parametrize("start", ["fork", "spawn"])
+def test_a_killed_pool_worker_is_worker_died_and_an_error_is_raised_here(
+    tmp_path: Path, start: str
+) -> None:
+    from stagedecouple._forked import WORKER_DIED
+
+    assert _pool_run(tmp_path, start, "kill") == {"error": "WorkerDied", "text": WORKER_DIED}
+    assert _pool_run(tmp_path, start, "raise") == {"error": "ValueError", "text": "item 3"}
+
+
+@pytest.mark.skipif(not hasattr(signal, "SIGINT"), reason="no SIGINT")
+@pytest.mark.parametrize("start", ["fork", "spawn"])
+def test_ctrl_c_ends_and_reaps_the_pool_workers(tmp_path: Path, start: str) -> None:
+    script = tmp_path / "pool_script.py"
+    script.write_text(_POOL_SCRIPT)
+    ready = tmp_path / "ready"
+    ready.mkdir()
+    proc = subprocess.Popen([sys.executable, str(script), start, "interrupt", str(ready)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while len(list(ready.iterdir())) < 2 and proc.poll() is None:
+            assert time.monotonic() < deadline, "the workers were not started"
+            time.sleep(0.01)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, err
+    assert json.loads(out) == {"interrupted": 2, "running": [], "children": 0}

@@ -7,7 +7,6 @@ import signal
 import subprocess
 import sys
 import time
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -20,9 +19,7 @@ from stagedecouple.loop.batch import designs_from, evaluate
 from stagedecouple.model.parameters import StageParameters, with_payload
 from stagedecouple.studies.sweep import (
     PARTS_MANIFEST,
-    TRACKER_WARNINGS,
     SweepSpec,
-    _quiet_resource_tracker,
     parse_axis,
     parts_folder,
     read_table,
@@ -72,7 +69,7 @@ def test_chunking_does_not_change_the_table(tmp_path: Path,
     assert tables_equal(read_table(tmp_path / "c.parquet"), serial_table)
 
 
-def test_joblib_gives_the_same_table(tmp_path: Path, serial_table: dict[str, np.ndarray]) -> None:
+def test_the_pool_gives_the_same_table(tmp_path: Path, serial_table: dict[str, np.ndarray]) -> None:
     run_sweep(SPEC, tmp_path / "j.parquet", jobs=2)
     assert tables_equal(read_table(tmp_path / "j.parquet"), serial_table)
 
@@ -181,37 +178,3 @@ def test_cli_plot_and_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     assert '"designs": 12' in capsys.readouterr().out
     assert sorted(read_table(out)) == ["cutoff", "design", "high", "peak_motor_force_n",
                                        "peak_theta_error_urad", "stable", "valid"]
-
-
-@pytest.mark.parametrize("quiet", [True, False], ids=["quieted", "as-loky-has-it"])
-def test_the_resource_tracker_does_not_warn_after_the_last_line(quiet: bool) -> None:
-    """Interrupted, a parallel sweep's workers die holding what loky's resource tracker
-    tracks; the tracker, which shares the command's stderr and outlives it, cleans up and
-    warns after the command's last line. A process that dies so (here: a tracked folder
-    that is already gone, as joblib's temporary folder may be) leaves nothing on stderr
-    once the sweep's filter is set; without it the tracker's warnings show."""
-    code = "\n".join([
-        "import os",
-        "from stagedecouple.studies.sweep import _quiet_resource_tracker",
-        "_quiet_resource_tracker()" if quiet else "",
-        "from joblib.externals.loky.backend import resource_tracker",
-        "resource_tracker.ensure_running()",
-        "resource_tracker.register('/nonexistent/joblib_memmapping_folder', 'folder')",
-        "os._exit(0)",
-    ])
-    child = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                           timeout=60)  # the tracker holds stderr open until it is done
-    assert child.returncode == 0
-    if quiet:
-        assert child.stderr == ""
-    else:
-        assert "resource_tracker: There appear to be 1 leaked folder" in child.stderr
-
-
-def test_the_tracker_filter_is_added_once_and_only_for_children(monkeypatch) -> None:
-    monkeypatch.setattr(sys, "warnoptions", list(sys.warnoptions))
-    _quiet_resource_tracker()
-    _quiet_resource_tracker()
-    assert sys.warnoptions.count(TRACKER_WARNINGS) == 1
-    with pytest.warns(UserWarning, match="resource_tracker"):  # this process: as it was
-        warnings.warn("resource_tracker: a warning of this process", stacklevel=1)

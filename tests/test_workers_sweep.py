@@ -1,11 +1,11 @@
 """A `sweep --jobs 2` whose parent is killed leaves no process behind; a killed worker is one line.
 
-The sweep runs as a real command (a subprocess); its descendants (the two joblib workers and
-the resource trackers) are taken with psutil while it runs. kill -9 of the parent (what the
-OOM killer does too) and SIGHUP must leave none of them alive: the workers die with their
-parent (``prctl(PR_SET_PDEATHSIG)``) and the trackers end when nothing holds their pipe. A
-worker killed mid-sweep is one line on stderr and exit 1, the parts kept, and ``--resume``
-finishes the same table as a clean run.
+The sweep runs as a real command (a subprocess); its descendants (the pool's two workers,
+and the resource tracker where they are spawned) are taken with psutil while it runs. kill -9
+of the parent (what the OOM killer does too) and SIGHUP must leave none of them alive: the
+workers die with their parent (``prctl(PR_SET_PDEATHSIG)``) and a tracker ends when
+nothing holds its pipe. A worker killed mid-sweep is one line on stderr and exit 1, the
+parts kept, and ``--resume`` finishes the same table as a clean run.
 """
 
 from __future__ import annotations
@@ -79,8 +79,9 @@ def tree(proc: subprocess.Popen[str]) -> Iterator[list[psutil.Process]]:
 
 
 def workers(procs: Sequence[psutil.Process]) -> list[psutil.Process]:
-    """loky's worker processes among ``procs``."""
-    return [p for p in procs if "popen_loky_posix" in " ".join(p.cmdline())]
+    """The pool's worker processes among ``procs`` (the sweep's descendants): all but
+    multiprocessing's resource tracker, which a pool of spawned workers starts."""
+    return [p for p in procs if "multiprocessing.resource_tracker" not in " ".join(p.cmdline())]
 
 
 def start_sweep(out: Path, args: Sequence[str], stderr: Path) -> subprocess.Popen[str]:

@@ -267,9 +267,11 @@ def quiet_resource_tracker() -> None:
 
     Examples
     --------
-    >>> quiet_resource_tracker()
-    >>> TRACKER_WARNINGS in sys.warnoptions
-    True
+    >>> saved = list(sys.warnoptions)
+    >>> quiet_resource_tracker(); quiet_resource_tracker()
+    >>> sys.warnoptions.count(TRACKER_WARNINGS)
+    1
+    >>> sys.warnoptions[:] = saved
     """
     if TRACKER_WARNINGS not in sys.warnoptions:
         sys.warnoptions.append(TRACKER_WARNINGS)

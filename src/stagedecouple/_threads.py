@@ -22,7 +22,7 @@ ENV = "STAGEDECOUPLE_THREADS"
 
 BLAS_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS",
                   "BLIS_NUM_THREADS", "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")
-"""What BLAS libraries (and joblib's worker processes, which inherit them) read."""
+"""What BLAS libraries (and the worker processes, which inherit them) read."""
 
 _limits: list[Any] = []  # keeps the threadpoolctl limiter alive for the life of the process
 
@@ -56,7 +56,7 @@ def requested_threads(environ: dict[str, str] | None = None) -> int | None:
 def limit_blas_threads() -> int | None:
     """Apply :func:`requested_threads` to this process and to the processes it starts.
 
-    The environment variables reach worker processes (joblib reads them) and a
+    The environment variables reach worker processes (spawned ones read them) and a
     BLAS not loaded yet; :mod:`threadpoolctl` limits the libraries already loaded.
     Returns the limit applied (None: none).
     """

@@ -9,7 +9,8 @@ is the same whatever the chunking and the backend.
 The grid is cut into chunks of ``chunk_size`` designs. Each chunk is built
 and simulated by the batched engine (:mod:`stagedecouple.loop.batch`) in one pure
 function call, :func:`run_chunk`, which is what the backends distribute:
-serially, over local processes (joblib), or over a ``dask.distributed``
+serially, over local processes (the toolkit's pool,
+:func:`stagedecouple._forked.pooled`), or over a ``dask.distributed``
 cluster. Every finished chunk is written at once as a Parquet part beside the
 result (``<out>.parts/``) together with the sweep's specification; an
 interrupted sweep resumes from the parts it finds and recomputes nothing it can
@@ -48,9 +49,9 @@ import shutil
 import sys
 import tempfile
 import time
-import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any, Literal
 
@@ -846,23 +847,6 @@ def _to_stderr(line: str) -> None:
     print(line, file=sys.stderr)
 
 
-TRACKER_WARNINGS = "ignore:resource_tracker:UserWarning"
-"""A ``-W`` filter for the processes loky starts (the workers and its resource tracker):
-interrupted, the sweep ends its workers, and the tracker, which outlives the command and
-shares its stderr, may warn after the command's last line that it cleaned up what they
-left (``resource_tracker: There appear to be 2 leaked …``, or a folder joblib had
-already removed): the cleaning is done, so only those lines are silenced."""
-
-
-def _quiet_resource_tracker() -> None:
-    """Have the processes loky starts from here on take :data:`TRACKER_WARNINGS`: they are
-    started with this interpreter's flags, ``-W`` options from ``sys.warnoptions`` among
-    them (``subprocess._args_from_interpreter_flags``); this process's filters are not
-    changed."""
-    if TRACKER_WARNINGS not in sys.warnoptions:
-        sys.warnoptions.append(TRACKER_WARNINGS)
-
-
 def _connect(scheduler: str) -> Any:
     """A ``dask.distributed`` client of ``scheduler``, before any work (one line if not)."""
     try:
@@ -898,31 +882,16 @@ def _results(
         for c in pending:
             yield c, run_chunk(spec, c)
         return
-    from joblib import Parallel, delayed
-    from joblib.externals.loky.process_executor import TerminatedWorkerError
+    from stagedecouple._forked import pooled
 
-    from stagedecouple._forked import WorkerDied, die_with_parent
-
-    def task(c: int) -> tuple[int, Rows]:
-        return c, run_chunk(spec, c)
-
-    _quiet_resource_tracker()
-    # the workers die with this process, however it ends (kill -9, the OOM killer)
-    parallel = Parallel(n_jobs=jobs, return_as="generator_unordered",
-                        initializer=die_with_parent, initargs=(os.getpid(),))
-    results = parallel(delayed(task)(c) for c in pending)
-    # interrupted, joblib ends its workers and warns that it cancelled the chunks still
-    # running (wherever the interrupt lands): that is what was asked for, so only that
-    # warning of joblib's is silenced, while the sweep runs
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=r".*(cancelled|not used)",
-                                category=UserWarning, module=r"joblib\..*")
-        try:
-            yield from results
-        except TerminatedWorkerError:
-            raise WorkerDied(WORKER_DIED) from None
-        finally:
-            results.close()
+    # the toolkit's pool: forked workers that die with this process; a killed one is
+    # WorkerDied, and the workers still running end with the generator (Ctrl-C, an error)
+    results = pooled(partial(run_chunk, spec), pending, jobs, died=WORKER_DIED)
+    try:
+        for k, rows in results:
+            yield pending[k], rows
+    finally:
+        results.close()
 
 
 def run_sweep(
@@ -947,7 +916,7 @@ def run_sweep(
     fmt : {"parquet", "csv"}
         The table's format (no unit).
     jobs : int
-        Local worker processes (joblib) when no scheduler is given.
+        Local worker processes (the toolkit's pool) when no scheduler is given.
     scheduler : str, optional
         Address of a ``dask.distributed`` scheduler; the chunks run there.
     resume : bool
