@@ -13,9 +13,10 @@ Three parts, in one run:
    of them (**stated as extrapolated**; the conversion to python-control is
    timed apart and not charged). Both give the peak θ_y error; their largest
    relative difference over the sample is printed.
-2. **1 vs 2 workers, joblib vs dask**: :func:`stagedecouple.studies.sweep.run_sweep`
-   of the same sweep with ``jobs=1`` and ``jobs=2`` (joblib processes, started
-   once beforehand and timed apart), and on a ``dask.distributed.LocalCluster``
+2. **1 vs 2 workers, the toolkit's pool vs dask**:
+   :func:`stagedecouple.studies.sweep.run_sweep` of the same sweep with ``jobs=1`` and
+   ``jobs=2`` (the pool's processes, started by each run and charged to it, after a
+   warm-up run timed apart), and on a ``dask.distributed.LocalCluster``
    of 2 single-threaded worker processes (its start-up timed apart), wall time and
    speed-up (medians of ``--repeat`` runs).
 3. **1,000,000 designs** (``--million``, default on; ``--no-million`` skips it):
@@ -184,7 +185,7 @@ def dask_sweep(spec: SweepSpec, folder: Path, repeat: int, joblib_2: float) -> N
         cluster.close()
     wall = statistics.median(walls)
     print(f"    dask LocalCluster, 2 worker processes: start-up {start_up:.2f} s (not charged), "
-          f"sweep {wall:.2f} s (median), {wall / joblib_2:.2f}x joblib's 2 workers")
+          f"sweep {wall:.2f} s (median), {wall / joblib_2:.2f}x the pool's 2 workers")
 
 
 def build_chunks(spec: SweepSpec, chunks: np.ndarray) -> float:
@@ -305,7 +306,7 @@ def main() -> None:
         times = {}
         t0 = time.perf_counter()
         run_sweep(grid_spec(params, 2, 2, chunk=1), folder / "warm.parquet", jobs=2)
-        print(f"[2] starting 2 joblib workers (once, not charged): "
+        print(f"[2] a warm-up run on 2 workers (not charged): "
               f"{time.perf_counter() - t0:.2f} s")
         for jobs in (1, 2):
             walls = []
@@ -314,7 +315,7 @@ def main() -> None:
                 run_sweep(spec, folder / f"jobs{jobs}-{r}.parquet", jobs=jobs)
                 walls.append(time.perf_counter() - t0)
             times[jobs] = statistics.median(walls)
-        print(f"    run_sweep of the {n} designs (joblib, medians): 1 worker {times[1]:.2f} s, "
+        print(f"    run_sweep of the {n} designs (the pool, medians): 1 worker {times[1]:.2f} s, "
               f"2 workers {times[2]:.2f} s, speed-up {times[1] / times[2]:.2f}x; load "
               f"{os.getloadavg()[0]:.2f}")
         if args.dask:
