@@ -42,7 +42,6 @@ keeps a SIGHUP that the run was started to ignore (``nohup``) ignored.
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 import pickle
 import signal
@@ -50,9 +49,10 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Generator, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
-from typing import TypeVar
+from typing import TYPE_CHECKING, TypeVar
+
+if TYPE_CHECKING:
+    from concurrent.futures import Future
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -324,6 +324,10 @@ def pooled(
     >>> sorted(pooled(abs, [-3, 2, -1], jobs=2))
     [(0, 3), (1, 2), (2, 1)]
     """
+    import multiprocessing  # here: the command line imports this module, not a pool
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
     if not items:
         return
     fork = can_fork()
