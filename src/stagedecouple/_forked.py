@@ -74,6 +74,10 @@ command and shares its stderr, may warn after the command's last line that it cl
 what they left (``resource_tracker: There appear to be 2 leaked semaphore objects …``):
 the cleaning is done, so only those lines are silenced."""
 
+IN_FLIGHT = 2
+"""Items submitted to :func:`pooled`'s workers at a time, per worker: enough to keep each
+busy, while a sweep of a million chunks holds a few futures, not a million."""
+
 WATCH_INTERVAL_S = 0.5
 """Where the kernel cannot send the signal: how often a watchdog thread looks for the
 parent, s (the most a worker outlives it)."""
@@ -287,7 +291,8 @@ def pooled(
     with this process's modules and data, copy-on-write), else spawned; each dies with
     this process (:func:`die_with_parent`) and leaves Ctrl-C to it
     (:func:`worker_signals`). The items are handed out in order, one at a time, to the
-    first worker free (give the longest first). ``fn`` and the items are pickled to the
+    first worker free (give the longest first), at most :data:`IN_FLIGHT` a worker
+    submitted at once. ``fn`` and the items are pickled to the
     workers, the results back; an error ``fn`` raises in a worker is raised here. However
     the caller leaves the generator (its last result, an error, Ctrl-C, ``close``), the
     workers still running are ended (SIGTERM) and reaped, and the items not started are
@@ -335,30 +340,42 @@ def pooled(
         quiet_resource_tracker()
     main = threading.current_thread() is threading.main_thread()
     # the workers are started by the submitting thread; the kernel's signal follows it
+    size = max(1, min(jobs, len(items)))
     executor = ProcessPoolExecutor(
-        max_workers=max(1, min(jobs, len(items))),
-        mp_context=multiprocessing.get_context("fork" if fork else "spawn"),
+        max_workers=size, mp_context=multiprocessing.get_context("fork" if fork else "spawn"),
         initializer=_pool_worker, initargs=(os.getpid(), main, setup))
     others = set(multiprocessing.active_children())
+    queue = iter(enumerate(items))
+    futures: dict[Future[R], int] = {}
+
+    def submit() -> None:  # the next item, if any; a broken pool refuses it
+        for i, item in queue:
+            try:
+                futures[executor.submit(fn, item)] = i
+            except BrokenProcessPool:
+                raise WorkerDied(died) from None
+            return
+
     ended = False
     try:
-        futures: dict[Future[R], int] = {}
-        for i, item in enumerate(items):
-            futures[executor.submit(fn, item)] = i
-        pending = set(futures)
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+        for _ in range(IN_FLIGHT * size):
+            submit()
+        while futures:
+            done, _ = wait(futures, return_when=FIRST_COMPLETED)
             for future in done:
+                i = futures.pop(future)
                 try:
                     result = future.result()
                 except BrokenProcessPool:
                     raise WorkerDied(died) from None
-                yield futures[future], result
+                submit()  # before the caller has the result: the workers are kept busy
+                yield i, result
         ended = True
     finally:
         if not ended:  # the workers are ended, not waited for
             executor.shutdown(wait=False, cancel_futures=True)
-            # the pool's (started by the submits: forked at the first, spawned one a submit)
+            # the pool's (started by the first submits: all forked at the first, or
+            # spawned one a submit until there are ``size``)
             workers = [p for p in multiprocessing.active_children() if p not in others]
             for process in workers:
                 if process.is_alive():
