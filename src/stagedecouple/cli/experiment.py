@@ -525,7 +525,8 @@ def _check_plot(plot: Path | None, force: bool) -> None:
 def _plot_fit(plot: Path | None, measured: FRF, result: Identification) -> None:
     """Draw the fit beside the measurement into ``plot`` (the figure of figures/fit.py)."""
     if plot is not None:
-        from stagedecouple.figures.fit import fit_figure, save_png
+        from stagedecouple.figures.base import save_png
+        from stagedecouple.figures.fit import fit_figure
 
         save_png(fit_figure(measured, result), plot)
         typer.echo(f"wrote {plot}", err=True)

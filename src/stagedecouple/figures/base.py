@@ -3,8 +3,9 @@
 A figure function of :mod:`stagedecouple.figures` returns a
 :class:`matplotlib.figure.Figure` together with a :class:`FigureData`, the numbers
 drawn, as named columns whose names carry their units; :func:`save_figure` writes
-both, ``name.png`` and ``name.csv``, each atomically. Design labels become CSV column
-names through :func:`column_slug` and :func:`unique_slugs`. Log axes are labelled in
+both, ``name.png`` and ``name.csv``, each atomically (:func:`save_png` the PNG alone).
+Design labels become CSV column names through :func:`column_slug` and
+:func:`unique_slugs`. Log axes are labelled in
 plain text (:class:`PlainLogFormatter`, :func:`log_scale`), with a light minor grid
 drawn as one line collection (:func:`minor_log_grid`, :func:`style_frequency_axis`);
 :func:`decibels` is the one conversion to dB. The drawing conventions (a style a
@@ -43,6 +44,7 @@ __all__ = [
     "log_scale",
     "minor_log_grid",
     "save_figure",
+    "save_png",
     "style_frequency_axis",
     "unique_slugs",
 ]
@@ -408,7 +410,24 @@ def save_figure(
         raise InputError(f"figure name must be a plain file name without a folder, got {name!r}")
     folder = Path(out_dir)
     folder.mkdir(parents=True, exist_ok=True)
-    png = write_atomic(
-        folder / f"{name}.png", lambda handle: fig.savefig(handle, format="png", dpi=DPI)
-    )
-    return [png, data.to_csv(folder / f"{name}.csv")]
+    return [save_png(fig, folder / f"{name}.png"), data.to_csv(folder / f"{name}.csv")]
+
+
+def save_png(fig: Figure, path: str | os.PathLike[str]) -> Path:
+    """Write a figure as a PNG file atomically (a temporary file, then a rename).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    path : str or os.PathLike
+        The ``.png`` file; an existing one is replaced.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     save_png(Figure(), pathlib.Path(d) / "a.png").name
+    'a.png'
+    """
+    return write_atomic(path, lambda handle: fig.savefig(handle, format="png", dpi=DPI))

@@ -11,19 +11,14 @@ shows as misfit rising out of it. The title carries the verdict
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import numpy as np
 from matplotlib.figure import Figure
 
 from stagedecouple.experiment.frf import ENTRIES, FRF, UNITS
 from stagedecouple.experiment.identify import Identification, fitted_response
 from stagedecouple.figures.base import style_frequency_axis
-from stagedecouple.figures.style import DPI
-from stagedecouple.io.atomic import write_atomic
 
-__all__ = ["fit_figure", "save_png"]
+__all__ = ["fit_figure"]
 
 
 def fit_figure(frf: FRF, identification: Identification) -> Figure:
@@ -96,23 +91,3 @@ def fit_figure(frf: FRF, identification: Identification) -> Figure:
         fig.suptitle(f"fit at L_fx = {1e3 * identification.L_fx:.1f} mm (no noise floor)",
                      fontsize=10)
     return fig
-
-
-def save_png(fig: Figure, path: str | os.PathLike[str]) -> Path:
-    """Write a figure as a PNG file atomically (a temporary file, then a rename).
-
-    Parameters
-    ----------
-    fig : matplotlib.figure.Figure
-        The figure.
-    path : str or os.PathLike
-        The ``.png`` file; an existing one is replaced.
-
-    Examples
-    --------
-    >>> import tempfile, pathlib
-    >>> with tempfile.TemporaryDirectory() as d:
-    ...     save_png(Figure(), pathlib.Path(d) / "a.png").name
-    'a.png'
-    """
-    return write_atomic(path, lambda handle: fig.savefig(handle, format="png", dpi=DPI))
