@@ -884,8 +884,9 @@ def _results(
         return
     from stagedecouple._forked import pooled
 
-    # the toolkit's pool: forked workers that die with this process; a killed one is
-    # WorkerDied, and the workers still running end with the generator (Ctrl-C, an error)
+    # the toolkit's pool (workers forked, or spawned where a thread runs: the progress bar's)
+    # that die with this process; a killed one is WorkerDied, and the workers still
+    # running end with the generator (Ctrl-C, an error)
     results = pooled(partial(run_chunk, spec), pending, jobs, died=WORKER_DIED)
     try:
         for k, rows in results:
