@@ -14,7 +14,7 @@ from stagedecouple.errors import InputError
 if TYPE_CHECKING:  # imported lazily by the commands that use them
     from stagedecouple.loop.design_file import LoopSettings
     from stagedecouple.model.parameters import StageParameters
-    from stagedecouple.studies.robust import UncertaintySet
+    from stagedecouple.studies.uncertainty import UncertaintySet
 
 from stagedecouple.cli.common import (
     CutoffOption,
@@ -190,7 +190,7 @@ def sweep(
     typer.echo(f"wrote {result.designs} designs to {out} in {time.perf_counter() - start:.1f} s "
                f"({result.chunks_reused} chunks found done)", err=True)
     if plot is not None:
-        from stagedecouple.figures.frequency import save_figure  # matplotlib only for --plot
+        from stagedecouple.figures.base import save_figure  # matplotlib only for --plot
         from stagedecouple.figures.sweep import sweep_figure
 
         fig, data = sweep_figure(read_table(out), axes, plot, chosen)
@@ -247,7 +247,7 @@ def _uncertainty(
     """The uncertainty set of --tolerance, --tol NAME=REL and --payload-shift."""
     import numpy as np
 
-    from stagedecouple.studies.robust import PayloadRange, UncertaintySet
+    from stagedecouple.studies.uncertainty import PayloadRange, UncertaintySet
 
     if not (np.isfinite(tolerance) and 0.0 <= tolerance < 1.0):
         raise InputError(f"--tolerance must be in [0, 1), got {tolerance!r}")
@@ -443,7 +443,7 @@ def optimize_command(
     written: list[Path] = []
     robust_drive = comparison.design.drive.resolved(p)
     if out is not None:
-        from stagedecouple.figures.frequency import save_figure  # matplotlib: 1 s to import
+        from stagedecouple.figures.base import save_figure  # matplotlib: 1 s to import
         from stagedecouple.figures.robust import comparison_figure
 
         fig, fig_data = comparison_figure(comparison)

@@ -3,7 +3,7 @@
 Like :mod:`stagedecouple.figures.frequency`, each function takes results
 (:class:`~stagedecouple.studies.robust.DriveRobustness`, or a
 :class:`~stagedecouple.studies.robust_design.DriveComparison`) and returns a matplotlib
-:class:`~matplotlib.figure.Figure` with the :class:`~stagedecouple.figures.frequency.FigureData`
+:class:`~matplotlib.figure.Figure` with the :class:`~stagedecouple.figures.base.FigureData`
 behind it; nothing here computes a response and :mod:`matplotlib.pyplot` is never
 used. Plots use µrad; the CSV keeps SI units (rad).
 """
@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 
 from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
-from stagedecouple.figures.frequency import FigureData, unique_slugs
+from stagedecouple.figures.base import FigureData, unique_slugs
 from stagedecouple.figures.style import LEGEND_FONTSIZE, axis_label, legend_label
 from stagedecouple.studies.robust import DriveRobustness
 from stagedecouple.studies.robust_design import DriveComparison
@@ -62,7 +62,8 @@ def robustness_figure(
     --------
     >>> from stagedecouple.drive.drives import FixedHeight, Hybrid
     >>> from stagedecouple.model.parameters import StageParameters
-    >>> from stagedecouple.studies.robust import UncertaintySet, evaluate_drive
+    >>> from stagedecouple.studies.robust import evaluate_drive
+    >>> from stagedecouple.studies.uncertainty import UncertaintySet
     >>> p, u = StageParameters(), UncertaintySet({"L_g2": 0.1})
     >>> rows = [evaluate_drive(d, p, u, n_samples=6) for d in (FixedHeight("cor"), Hybrid())]
     >>> fig, data = robustness_figure(rows, ["CoR", "hybrid"])
@@ -139,7 +140,7 @@ def comparison_figure(comparison: DriveComparison) -> tuple[Figure, FigureData]:
     Examples
     --------
     >>> from stagedecouple.model.parameters import StageParameters
-    >>> from stagedecouple.studies.robust import UncertaintySet
+    >>> from stagedecouple.studies.uncertainty import UncertaintySet
     >>> from stagedecouple.studies.robust_design import DesignSettings, compare_drives
     >>> cfg = DesignSettings(orders=(1,), cutoff_factors=(1.0,), refine_starts=0)
     >>> c = compare_drives(StageParameters(), UncertaintySet({"J_y": 0.1}), n_samples=4,
