@@ -58,6 +58,7 @@ import scipy  # noqa: E402
 from _timing import matmul_gflops, measure  # noqa: E402
 from scipy import signal  # noqa: E402
 
+from stagedecouple.drive.hybrid import HybridBatch  # noqa: E402
 from stagedecouple.loop import batch as engine  # noqa: E402
 from stagedecouple.loop.closed import LOOP_OUTPUTS  # noqa: E402
 from stagedecouple.loop.timeresp import (  # noqa: E402
@@ -91,7 +92,7 @@ def grid_designs(n: int) -> engine.Designs:
                             np.linspace(p.L_fx2, p.L_fx1, n_h), indexing="ij")
     size = cut.size
     stage = {k: np.full(size, getattr(p, k)) for k in parameter_names()}
-    return engine.Designs(stage, "hybrid", np.zeros(size), high.ravel(), cut.ravel(),
+    return engine.Designs(stage, HybridBatch(np.zeros(size), high.ravel(), cut.ravel()),
                           np.full(size, 20.0))
 
 

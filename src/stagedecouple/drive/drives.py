@@ -14,474 +14,72 @@ rule for ``a``, possibly frequency dependent:
   ``a(s) = a_r + (a_g − a_r) f_h(s)`` with a complementary high-pass f_h,
   realized either as Fig. 7(c) (four high-pass filters) or Fig. 7(d) (one).
 
+* :class:`ExactDecoupling` — the exact decoupling of g21 on a stage model.
+
 Each drive gives its ratio a(s) for frequency responses and a state-space
 realization of the force split ``f_x* → (f_x1*, f_x2*)`` for closed loops.
+
+This module is the vocabulary's front door: the user's names (:func:`parse_drive`),
+the JSON/TOML form (:func:`drive_from_dict`) and the labels. Each kind lives in a
+module of its own, its one-design and its batch face together
+(:mod:`~stagedecouple.drive.fixed`, :mod:`~stagedecouple.drive.hybrid`,
+:mod:`~stagedecouple.drive.exact`, on :mod:`~stagedecouple.drive.base`); their names
+are re-exported here.
 """
 
 from __future__ import annotations
 
-import math
-from abc import ABC, abstractmethod
 from collections.abc import Mapping
-from dataclasses import dataclass
-from enum import StrEnum
-from typing import Any, ClassVar, Literal
-
-import numpy as np
-from numpy.typing import ArrayLike
+from typing import Any
 
 from stagedecouple._checks import finite, integer, positive
-from stagedecouple._typing import ComplexArray
-from stagedecouple.drive import split as kernel
-from stagedecouple.drive.filters import MAX_ORDER, ComplementaryFilter
+from stagedecouple.drive.base import (
+    Drive,
+    DriveBatch,
+    DriveKind,
+    Height,
+    format_cutoff,
+    format_height,
+    height_for_ratio,
+    heights_of,
+    ratio_for_height,
+    ratios_of,
+    resolve_height,
+)
+from stagedecouple.drive.exact import ExactBatch, ExactDecoupling
+from stagedecouple.drive.filters import MAX_ORDER
+from stagedecouple.drive.fixed import FixedBatch, FixedHeight
+from stagedecouple.drive.hybrid import Hybrid, HybridBatch
 from stagedecouple.drive.split import SPLIT_INPUTS, SPLIT_OUTPUTS
 from stagedecouple.errors import InputError
-from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters
-from stagedecouple.model.plant import break_frequency_hz
-
-Height = float | Literal["cor", "cog"]
-"""A virtual actuation height in metres above the CoR, or the name of one of the two points."""
 
 __all__ = [
+    "DRIVE_AXES",
     "DRIVE_NAMES",
     "SPLIT_INPUTS",
     "SPLIT_OUTPUTS",
     "Drive",
+    "DriveBatch",
     "DriveKind",
+    "ExactBatch",
     "ExactDecoupling",
+    "FixedBatch",
     "FixedHeight",
     "Height",
     "Hybrid",
+    "HybridBatch",
     "design_label",
     "drive_from_dict",
     "format_cutoff",
     "format_height",
     "height_for_ratio",
+    "heights_of",
     "parse_drive",
     "ratio_for_height",
+    "ratios_of",
     "resolve_height",
 ]
-
-
-def ratio_for_height(params: StageParameters, height: float) -> float:
-    """The ratio ``a`` that puts the virtual actuation point at ``height`` (eq. 2).
-
-    Parameters
-    ----------
-    params : StageParameters
-        The stage whose motor heights L_fx1, L_fx2 (m) are used.
-    height : float
-        The virtual actuation height above the CoR, m.
-
-    Examples
-    --------
-    >>> p = StageParameters()
-    >>> round(ratio_for_height(p, 0.0), 4), round(ratio_for_height(p, p.L_g2), 4)
-    (0.7879, 0.2727)
-    """
-    return float(kernel.ratio_for_height(height, params.L_fx1, params.L_fx2))
-
-
-def height_for_ratio(params: StageParameters, ratio: float) -> float:
-    """The virtual actuation height ``a L_fx1 + (1 − a) L_fx2`` in metres (eq. 2).
-
-    Parameters
-    ----------
-    params : StageParameters
-        The stage whose motor heights L_fx1, L_fx2 (m) are used.
-    ratio : float
-        The f_x1 share ``a`` of the total x-force, dimensionless.
-
-    Examples
-    --------
-    >>> height_for_ratio(StageParameters(), 1.0)
-    0.021
-    """
-    return float(kernel.height_for_ratio(ratio, params.L_fx1, params.L_fx2))
-
-
-def resolve_height(params: StageParameters, height: Height) -> float:
-    """A height in metres: numbers pass through, ``"cor"`` is 0 and ``"cog"`` is ``L_g2``.
-
-    Parameters
-    ----------
-    params : StageParameters
-        The stage whose CoG height L_g2 (m) ``"cog"`` stands for.
-    height : float or {"cor", "cog"}
-        A height above the CoR in m, or the name of a point.
-
-    Examples
-    --------
-    >>> resolve_height(StageParameters(), "cog")
-    -0.051
-    """
-    if height == "cor":
-        return 0.0
-    if height == "cog":
-        return params.L_g2
-    if isinstance(height, str) or not math.isfinite(height):
-        raise InputError(f"virtual height must be 'cor', 'cog' or a finite number, got {height!r}")
-    return float(height)
-
-
-def _check_height(name: str, height: Height) -> None:
-    if height in ("cor", "cog"):
-        return
-    if isinstance(height, bool) or not isinstance(height, int | float) or not math.isfinite(height):
-        raise InputError(f"{name} must be 'cor', 'cog' or a finite height in m, got {height!r}")
-
-
-class DriveKind(StrEnum):
-    """The three families of drive; CoR and CoG are fixed heights by name."""
-
-    FIXED = "fixed"
-    HYBRID = "hybrid"
-    EXACT = "exact"
-
-
-def format_height(height: Height) -> str:
-    """A height for a label: ``CoR``, ``CoG``, or millimetres to 0.1 mm.
-
-    Parameters
-    ----------
-    height : float or {"cor", "cog"}
-        A height above the CoR in m, or the name of a point.
-
-    Examples
-    --------
-    >>> format_height("cog"), format_height(-0.0330004), format_height(-0.0)
-    ('CoG', '-33.0 mm', '0.0 mm')
-    """
-    if height == "cor":
-        return "CoR"
-    if height == "cog":
-        return "CoG"
-    return f"{round(float(height) * 1e3, 1) + 0.0:.1f} mm"  # + 0.0 turns -0.0 into 0.0
-
-
-def format_cutoff(cutoff_hz: float) -> str:
-    """A cutoff for a label, in Hz to 0.01 Hz.
-
-    Parameters
-    ----------
-    cutoff_hz : float
-        The cutoff, Hz.
-
-    Examples
-    --------
-    >>> format_cutoff(13.4372)
-    '13.44 Hz'
-    """
-    return f"{cutoff_hz:.2f} Hz"
-
-
-def _height_value(height: Height) -> float | str:
-    return height if isinstance(height, str) else float(height)
-
-
-class Drive(ABC):
-    """A thrust-distribution rule: the ratio a(s) and its force-split realization."""
-
-    kind: ClassVar[DriveKind]
-
-    @property
-    @abstractmethod
-    def label(self) -> str:
-        """A short name for legends and tables (heights in mm to 0.1, cutoffs in Hz to 0.01)."""
-
-    @abstractmethod
-    def to_dict(self) -> dict[str, Any]:
-        """The one JSON (and TOML ``[drive]``) form; :func:`drive_from_dict` reads it back.
-
-        Heights are metres or the names ``"cor"``/``"cog"``, a cutoff of
-        ``None`` is the break frequency; :meth:`resolved` first gives numbers.
-        """
-
-    def ratio(self, params: StageParameters, s: ArrayLike) -> ComplexArray:
-        """a(s) at the complex frequencies ``s`` (rad/s): the f_x1 share of :meth:`split`.
-
-        Parameters
-        ----------
-        params : StageParameters
-            The stage the drive acts on.
-        s : array_like
-            Complex frequencies, rad/s.
-        """
-        a = self.split(params).evaluate(s)[0, 0]
-        return np.asarray(a.reshape(np.shape(s)), dtype=complex)
-
-    @abstractmethod
-    def constant_ratios(self, params: StageParameters) -> tuple[float, ...]:
-        """The constant ratios blended: one for a fixed height, a_r and a_g for a hybrid.
-
-        Parameters
-        ----------
-        params : StageParameters
-            The stage the drive acts on.
-        """
-
-    @abstractmethod
-    def split(self, params: StageParameters) -> StateSpace:
-        """The force split as a state-space system, input f_x*, outputs (f_x1*, f_x2*).
-
-        Parameters
-        ----------
-        params : StageParameters
-            The stage the drive acts on.
-        """
-
-    @abstractmethod
-    def resolved(self, params: StageParameters) -> Drive:
-        """The same drive with everything it takes from a stage taken from ``params``.
-
-        ``"cog"`` becomes that stage's L_g2, a default cutoff its break
-        frequency, the exact drive's model that stage: the result no longer
-        follows the stage it drives. This is how a drive tuned on a *model* is
-        applied to a different *true* stage.
-
-        Parameters
-        ----------
-        params : StageParameters
-            The stage the drive's defaults (L_g2 in m, break frequency in Hz) are taken from.
-        """
-
-    def virtual_height(self, params: StageParameters, s: ArrayLike) -> ComplexArray:
-        """L_fx(s) = L_fx2 + a(s) (L_fx1 − L_fx2), in metres.
-
-        Parameters
-        ----------
-        params : StageParameters
-            The stage the drive acts on.
-        s : array_like
-            Complex frequencies, rad/s.
-        """
-        return params.L_fx2 + self.ratio(params, s) * (params.L_fx1 - params.L_fx2)
-
-    def split_notes(self, params: StageParameters) -> list[str]:
-        """Plain-language notes on a split whose motors push against each other.
-
-        A ratio outside [0, 1] is allowed (it reaches heights outside the two
-        motors) but costs force: one motor pushes while the other pulls.
-
-        Parameters
-        ----------
-        params : StageParameters
-            The stage the drive acts on.
-
-        Examples
-        --------
-        >>> FixedHeight(0.05).split_notes(StageParameters())
-        ['a = 1.293 (L_fx = 0.05 m) is outside [0, 1]: the two motors push against each other']
-        """
-        notes = []
-        for a in self.constant_ratios(params):
-            if not 0.0 <= a <= 1.0:
-                h = height_for_ratio(params, a)
-                notes.append(
-                    f"a = {a:.4g} (L_fx = {h:.4g} m) is outside [0, 1]: "
-                    f"the two motors push against each other"
-                )
-        return notes
-
-
-@dataclass(frozen=True)
-class FixedHeight(Drive):
-    """A constant virtual actuation height: ``"cor"`` (Fig. 7a), ``"cog"`` (Fig. 7b) or metres.
-
-    Parameters
-    ----------
-    height : float or {"cor", "cog"}
-        The virtual actuation height above the CoR in m, or the name of a point.
-
-    Examples
-    --------
-    >>> p = StageParameters()
-    >>> d = FixedHeight("cor")
-    >>> d.label, round(float(d.ratio(p, 1j).real), 4)
-    ('CoR', 0.7879)
-    """
-
-    height: Height
-    kind: ClassVar[DriveKind] = DriveKind.FIXED
-
-    def __post_init__(self) -> None:
-        _check_height("height", self.height)
-
-    @property
-    def label(self) -> str:
-        if isinstance(self.height, str):
-            return format_height(self.height)
-        return f"L_fx = {format_height(self.height)}"
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"kind": self.kind.value, "lfx_m": _height_value(self.height)}
-
-    def constant_ratios(self, params: StageParameters) -> tuple[float, ...]:
-        return (ratio_for_height(params, resolve_height(params, self.height)),)
-
-    def split(self, params: StageParameters) -> StateSpace:
-        return kernel.static_split(self.constant_ratios(params)[0])
-
-    def resolved(self, params: StageParameters) -> FixedHeight:
-        return FixedHeight(resolve_height(params, self.height))
-
-
-@dataclass(frozen=True)
-class Hybrid(Drive):
-    """The CoR/CoG hybrid drive: height ``low`` below the cutoff, ``high`` above it.
-
-    ``a(s) = a_r + (a_g − a_r) f_h(s)``, with f_h the high-pass of a
-    complementary pair of order ``filter_order`` at ``cutoff_hz``. A cutoff of
-    ``None`` means the break frequency of g21 of the stage it drives
-    (:func:`stagedecouple.model.plant.break_frequency_hz`). ``form`` chooses the block
-    diagram: ``"d"`` (Fig. 7d, one high-pass filter) or ``"c"`` (Fig. 7c, four);
-    both give the same motor forces.
-
-    Parameters
-    ----------
-    low : float or {"cor", "cog"}
-        The virtual height below the cutoff, m above the CoR, or a point's name.
-    high : float or {"cor", "cog"}
-        The virtual height above the cutoff, m above the CoR, or a point's name.
-    cutoff_hz : float or None
-        The cutoff of the complementary pair, Hz; ``None`` for the break frequency of g21.
-    form : {"d", "c"}
-        The block diagram: Fig. 7(d) (one high-pass filter) or Fig. 7(c) (four).
-    filter_order : int
-        The order of the complementary pair, 1 to 4 (1 is the paper's).
-
-    Examples
-    --------
-    >>> p = StageParameters()
-    >>> d = Hybrid()                       # CoR at low, CoG at high frequency
-    >>> round(d.cutoff(p), 2)
-    13.44
-    >>> a = d.ratio(p, [1e-3j, 1e9j])      # → a_r at DC, → a_g at high frequency
-    >>> np.round(a.real, 4)
-    array([0.7879, 0.2727])
-    """
-
-    low: Height = "cor"
-    high: Height = "cog"
-    cutoff_hz: float | None = None
-    form: Literal["c", "d"] = "d"
-    filter_order: int = 1
-
-    def __post_init__(self) -> None:
-        if self.form not in ("c", "d"):
-            raise InputError(f"hybrid form must be 'c' or 'd' (Fig. 7), got {self.form!r}")
-        # a placeholder cutoff checks the order now, not at the first use
-        ComplementaryFilter(1.0 if self.cutoff_hz is None else self.cutoff_hz, self.filter_order)
-        _check_height("low", self.low)
-        _check_height("high", self.high)
-
-    kind: ClassVar[DriveKind] = DriveKind.HYBRID
-
-    @property
-    def label(self) -> str:
-        cut = "" if self.cutoff_hz is None else f", {format_cutoff(self.cutoff_hz)}"
-        order = "" if self.filter_order == 1 else f", order {self.filter_order}"
-        form = "" if self.form == "d" else ", Fig. 7(c)"
-        return f"hybrid ({format_height(self.low)}, {format_height(self.high)}{cut}{order}{form})"
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"kind": self.kind.value, "low_m": _height_value(self.low),
-                "high_m": _height_value(self.high), "cutoff_hz": self.cutoff_hz,
-                "order": self.filter_order, "form": self.form}
-
-    def cutoff(self, params: StageParameters) -> float:
-        """The cutoff in Hz: the given one, or the break frequency of g21.
-
-        Parameters
-        ----------
-        params : StageParameters
-            The stage whose break frequency of g21 (Hz) a default cutoff is.
-        """
-        return break_frequency_hz(params) if self.cutoff_hz is None else self.cutoff_hz
-
-    def complementary_filter(self, params: StageParameters) -> ComplementaryFilter:
-        """The complementary pair at this drive's cutoff.
-
-        Parameters
-        ----------
-        params : StageParameters
-            The stage whose break frequency of g21 (Hz) a default cutoff is.
-        """
-        return ComplementaryFilter(self.cutoff(params), self.filter_order)
-
-    def constant_ratios(self, params: StageParameters) -> tuple[float, ...]:
-        return (
-            ratio_for_height(params, resolve_height(params, self.low)),
-            ratio_for_height(params, resolve_height(params, self.high)),
-        )
-
-    def split(self, params: StageParameters) -> StateSpace:
-        a_r, a_g = self.constant_ratios(params)
-        return kernel.hybrid_split(a_r, a_g, self.cutoff(params), self.filter_order, self.form)
-
-    def resolved(self, params: StageParameters) -> Hybrid:
-        return Hybrid(
-            low=resolve_height(params, self.low), high=resolve_height(params, self.high),
-            cutoff_hz=self.cutoff(params), form=self.form, filter_order=self.filter_order,
-        )
-
-
-EXACT_LABEL = "exact"
-
-
-@dataclass(frozen=True)
-class ExactDecoupling(Drive):
-    """The exact dynamic decoupling drive: g21 ≡ 0 for the stage model it is built on.
-
-    The numerator of eq. (4) is linear in the virtual height,
-    ``L_fx (M_t s² + C_x1 s + K_x1) − M_x2 L_g2 s²`` with ``M_t = M_x1 + M_x2``,
-    so it vanishes at every frequency when the height follows
-
-        L_fx(s) = M_x2 L_g2 s² / (M_t s² + C_x1 s + K_x1),
-
-    which is 0 (the CoR) at DC and ``M_x2 L_g2 / M_t`` at high frequency —
-    slightly *below* the CoG's height magnitude, since the air bearing's mass
-    moves with the stage. It is proper, and stable because its poles are those
-    of the damped x suspension. The ratio ``a(s) = (L_fx(s) − L_fx2)/(L_fx1 −
-    L_fx2)`` is realized like any drive. ``model`` is the stage the filter is
-    computed from; ``None`` means the stage it drives (perfect knowledge).
-
-    Parameters
-    ----------
-    model : StageParameters or None
-        The stage model (SI: kg, m, N·s/m, N/m) the filter uses; ``None``: the stage driven.
-
-    Examples
-    --------
-    >>> p = StageParameters()
-    >>> h = ExactDecoupling().virtual_height(p, np.array([1e-3j, 1e6j]))
-    >>> np.round(h.real, 5)
-    array([ 0.     , -0.05027])
-    """
-
-    model: StageParameters | None = None
-
-    kind: ClassVar[DriveKind] = DriveKind.EXACT
-
-    @property
-    def label(self) -> str:
-        return EXACT_LABEL if self.model is None else f"{EXACT_LABEL} (on a model)"
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"kind": self.kind.value}
-
-    def constant_ratios(self, params: StageParameters) -> tuple[float, ...]:
-        m = self.model or params
-        return (ratio_for_height(params, 0.0),
-                ratio_for_height(params, m.M_x2 * m.L_g2 / m.total_mass))
-
-    def split(self, params: StageParameters) -> StateSpace:
-        model = (self.model or params).to_dict()
-        return kernel.exact_split(model, params.L_fx1, params.L_fx2)
-
-    def resolved(self, params: StageParameters) -> ExactDecoupling:
-        return ExactDecoupling(self.model or params)
 
 
 def design_label(drive: Drive, params: StageParameters) -> str:
@@ -516,6 +114,9 @@ def design_label(drive: Drive, params: StageParameters) -> str:
 
 DRIVE_NAMES = ("cor", "cog", "hybrid", "exact")
 """What ``--drive`` takes (or a fixed height with ``--lfx``)."""
+
+DRIVE_AXES = tuple(sorted(FixedBatch.sweep_axes | HybridBatch.sweep_axes | ExactBatch.sweep_axes))
+"""The sweep axes that set a drive's numbers (each kind's ``batch_type.sweep_axes``)."""
 
 _KEYS = {DriveKind.FIXED: {"kind", "lfx_m"},
          DriveKind.HYBRID: {"kind", "low_m", "high_m", "cutoff_hz", "order", "form"},

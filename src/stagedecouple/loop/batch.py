@@ -30,14 +30,9 @@ from numpy.typing import NDArray
 
 from stagedecouple._checks import positive
 from stagedecouple._typing import FloatArray
-from stagedecouple.drive.drives import Drive, DriveKind, ExactDecoupling, FixedHeight, Hybrid
-from stagedecouple.drive.split import (
-    Form,
-    exact_split,
-    hybrid_split,
-    ratio_for_height,
-    static_split,
-)
+from stagedecouple.drive.drives import Drive, DriveBatch, DriveKind
+from stagedecouple.drive.drives import FixedHeight as FixedHeight  # the examples' drives
+from stagedecouple.drive.drives import Hybrid as Hybrid
 from stagedecouple.errors import InputError
 from stagedecouple.loop.closed import close_loop, controller_block, delayed
 from stagedecouple.loop.design import NominalModel, nominal_axis_coefficients, pid_polynomials
@@ -59,59 +54,50 @@ METRICS = (*STEP_METRICS, "peak_g21_rad_per_n")
 class Designs:
     """N closed-loop designs of one drive kind, as arrays of length N.
 
-    The controllers are designed on each design's own stage, and the exact
-    drive is built on it.
+    The controllers are designed on each design's own stage. The drive's numbers
+    are its kind's batch form (:class:`~stagedecouple.drive.base.DriveBatch`: a
+    :class:`~stagedecouple.drive.fixed.FixedBatch`,
+    :class:`~stagedecouple.drive.hybrid.HybridBatch` or
+    :class:`~stagedecouple.drive.exact.ExactBatch`), which also gives the split.
 
     Parameters
     ----------
     stage : mapping of str to ndarray
         Every :class:`~stagedecouple.model.parameters.StageParameters` field, shape (N,),
         in its SI unit (kg, m, N/m, ...).
-    kind : DriveKind
-        The drive kind of every design (``"fixed"``, ``"hybrid"`` or ``"exact"`` are taken too).
-    low : ndarray, shape (N,)
-        The fixed height, or the hybrid's low height, above the CoR, m (resolved: no "cog").
-    high : ndarray, shape (N,)
-        The hybrid's high height above the CoR, m (resolved; unused by the other kinds).
-    cutoff_hz : ndarray, shape (N,)
-        The hybrid's cutoff frequency, Hz (unused by the other kinds).
+    drive : DriveBatch
+        The N drives, resolved on their stages (heights in m, cutoffs in Hz).
     pole_hz : ndarray, shape (N,)
         The closed-loop pole frequency of the controllers, Hz.
-    filter_order : int
-        The order of the hybrid's complementary filters (dimensionless).
-    form : {"c", "d"}
-        The hybrid's realization, Fig. 7(c) or Fig. 7(d) (no unit).
     nominal_model : {"suspended", "rigid"}
         The axis models the controllers are designed on (no unit).
     """
 
     stage: Mapping[str, FloatArray]
-    kind: DriveKind
-    low: FloatArray
-    high: FloatArray
-    cutoff_hz: FloatArray
+    drive: DriveBatch
     pole_hz: FloatArray
-    filter_order: int = 1
-    form: Form = "d"
     nominal_model: NominalModel = "suspended"
 
     def __post_init__(self) -> None:
         missing = sorted(set(parameter_names()) - set(self.stage))
         if missing:
             raise InputError(f"designs: missing stage parameter {missing[0]!r}")
-        try:
-            object.__setattr__(self, "kind", DriveKind(str(self.kind)))
-        except ValueError:
-            raise InputError(f"designs: unknown drive kind {self.kind!r}") from None
-        sizes = {np.shape(v) for v in (*self.stage.values(), self.low, self.high,
-                                      self.cutoff_hz, self.pole_hz)}
-        if len(sizes) != 1 or len(next(iter(sizes))) != 1:
-            raise InputError(f"designs: every array must be 1-D of one length, got {sizes}")
+        if not isinstance(self.drive, DriveBatch):
+            raise InputError(f"designs: the drive must be a DriveBatch, got {self.drive!r}")
+        sizes = {np.shape(v) for v in (*self.stage.values(), self.pole_hz)}
+        if len(sizes) != 1 or len(next(iter(sizes))) != 1 or self.drive.n != self.n:
+            raise InputError(f"designs: every array must be 1-D of one length, got {sizes} "
+                             f"and {self.drive.n} drives")
 
     @property
     def n(self) -> int:
         """The number of designs."""
         return int(self.pole_hz.shape[0])
+
+    @property
+    def kind(self) -> DriveKind:
+        """The drive kind of every design."""
+        return self.drive.kind
 
     def select(self, index: slice | NDArray[np.int64]) -> Designs:
         """A subset of the designs (a chunk).
@@ -121,11 +107,8 @@ class Designs:
         index : slice or ndarray of int
             Which designs to keep (dimensionless positions along the design axis).
         """
-        return Designs(
-            {k: v[index] for k, v in self.stage.items()}, self.kind, self.low[index],
-            self.high[index], self.cutoff_hz[index], self.pole_hz[index], self.filter_order,
-            self.form, self.nominal_model,
-        )
+        return Designs({k: v[index] for k, v in self.stage.items()}, self.drive.select(index),
+                       self.pole_hz[index], self.nominal_model)
 
 
 def designs_from(
@@ -136,6 +119,8 @@ def designs_from(
     nominal_model: NominalModel = "suspended",
 ) -> Designs:
     """Designs from one-at-a-time objects (each drive resolved on its own stage).
+
+    The drives are stacked by their kind's batch form (``batch_type.stack``).
 
     Parameters
     ----------
@@ -151,61 +136,31 @@ def designs_from(
     Examples
     --------
     >>> d = designs_from([StageParameters()] * 2, [Hybrid(), Hybrid(cutoff_hz=16.0)], 20.0)
-    >>> d.kind.value, d.n, np.round(d.cutoff_hz, 2)
+    >>> d.kind.value, d.n, np.round(d.drive.cutoff_hz, 2)
     ('hybrid', 2, array([13.44, 16.  ]))
     """
     if len(stages) != len(drives):
         raise InputError("designs_from: one stage per drive")
     poles = np.broadcast_to(np.asarray(pole_hz, dtype=float), (len(drives),)).copy()
-    resolved = [d.resolved(p) for d, p in zip(drives, stages, strict=True)]
-    kinds = {type(d) for d in resolved}
+    kinds = {type(d) for d in drives}
     if len(kinds) != 1:
         raise InputError("designs_from: all drives must be of one kind")
-    stage = stacked(stages)
-    zeros = np.zeros(len(drives))
-    first = resolved[0]
-    if isinstance(first, FixedHeight):
-        low = np.array([float(d.height) for d in resolved if isinstance(d, FixedHeight)])
-        return Designs(stage, DriveKind.FIXED, low, zeros, zeros + 1.0, poles,
-                       nominal_model=nominal_model)
-    if isinstance(first, Hybrid):
-        hybrids = [d for d in resolved if isinstance(d, Hybrid)]
-        shapes = {(d.filter_order, d.form) for d in hybrids}
-        if len(shapes) != 1:
-            raise InputError("designs_from: all hybrids must have one filter order and form")
-        order, form = shapes.pop()
-        return Designs(
-            stage, DriveKind.HYBRID, np.array([float(d.low) for d in hybrids]),
-            np.array([float(d.high) for d in hybrids]),
-            np.array([d.cutoff(p) for d, p in zip(hybrids, stages, strict=True)]), poles,
-            order, form, nominal_model,
-        )
-    if isinstance(first, ExactDecoupling):
-        for d, p in zip(resolved, stages, strict=True):
-            if isinstance(d, ExactDecoupling) and d.model != p:
-                raise InputError("designs_from: the engine builds the exact drive on each "
-                                 "design's own stage")
-        return Designs(stage, DriveKind.EXACT, zeros, zeros, zeros + 1.0, poles,
-                       nominal_model=nominal_model)
-    raise InputError(f"designs_from: unsupported drive {first!r}")
+    try:
+        batch = drives[0].batch_type.stack(drives, stages)
+    except InputError as err:
+        raise InputError(f"designs_from: {err}") from None
+    return Designs(stacked(stages), batch, poles, nominal_model=nominal_model)
 
 
 def split_of(designs: Designs) -> StateSpace:
-    """The force split ``f_x* → (f_x1*, f_x2*)`` of every design (:mod:`stagedecouple.drive.split`).
+    """The force split ``f_x* → (f_x1*, f_x2*)`` of every design (its drive kind's batch form).
 
     Examples
     --------
     >>> designs_from([StageParameters()] * 3, [Hybrid()] * 3, 20.0).n
     3
     """
-    s = designs.stage
-    if designs.kind is DriveKind.FIXED:
-        return static_split(ratio_for_height(designs.low, s["L_fx1"], s["L_fx2"]))
-    if designs.kind is DriveKind.HYBRID:
-        return hybrid_split(ratio_for_height(designs.low, s["L_fx1"], s["L_fx2"]),
-                            ratio_for_height(designs.high, s["L_fx1"], s["L_fx2"]),
-                            designs.cutoff_hz, designs.filter_order, designs.form)
-    return exact_split(s, s["L_fx1"], s["L_fx2"])
+    return designs.drive.split(designs.stage)
 
 
 def controllers_of(designs: Designs) -> tuple[StateSpace, StateSpace]:

@@ -18,17 +18,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from stagedecouple._typing import ComplexArray, FloatArray
-from stagedecouple.drive.drives import (
-    Drive,
-    DriveKind,
-    FixedHeight,
-    Hybrid,
-    design_label,
-    resolve_height,
-)
-from stagedecouple.drive.filters import complementary_denominator, highpass_numerator
+from stagedecouple.drive.drives import Drive, DriveKind, design_label
 from stagedecouple.errors import InputError
-from stagedecouple.model.parameters import StageParameters
+from stagedecouple.model.parameters import StageParameters, stacked
 from stagedecouple.model.plant import compliance
 
 INPUTS = ("f_x", "tau_y")
@@ -113,15 +105,14 @@ def response_for_heights(
 def virtual_heights(
     params: StageParameters, drives: Sequence[Drive], s: ComplexArray
 ) -> FloatArray | ComplexArray:
-    """L_fx(s) of every drive, m: ``[N, 1]`` (real) if all are fixed heights, else ``[N, F]``.
+    """L_fx(s) of every drive, m: ``[N, 1]`` (real) if every one is constant, else ``[N, F]``.
 
-    The numbers of ``Drive.virtual_height``, but hybrids are evaluated together
-    from their filter polynomials, ``L_fx2 + (L_fx1 − L_fx2) (a_r + (a_g − a_r)
-    f_h(s))`` with ``f_h = num/den`` by Horner's rule (the expanded ``(s + ω_c)^n``
-    is well conditioned on the imaginary axis: at most 2^(n/2)), not by a
-    state-space solve per drive and frequency; Fig. 7(c) and 7(d) are the same
-    a(s). Fixed heights are their resolved heights. Other drives (the exact
-    drive) use their own ``virtual_height``.
+    The numbers of ``Drive.virtual_height``, each kind's drives stacked into its
+    batch form (``batch_type``, grouped as it requires) and evaluated together by
+    :meth:`~stagedecouple.drive.base.DriveBatch.virtual_height`: fixed heights are
+    their resolved heights, hybrids come from their filter polynomials by Horner's
+    rule (:meth:`~stagedecouple.drive.hybrid.HybridBatch.ratio`), the exact drive
+    from its split.
 
     Parameters
     ----------
@@ -142,43 +133,20 @@ def virtual_heights(
     array([[  0.,   0.],
            [  0., -51.]])
     """
-    if all(isinstance(d, FixedHeight) for d in drives):
-        return np.array([[resolve_height(params, d.height)] for d in drives if
-                         isinstance(d, FixedHeight)], dtype=float).reshape(-1, 1)
-    out = np.empty((len(drives), s.size), dtype=complex)
-    span = params.L_fx1 - params.L_fx2
-    hybrids: dict[int, list[int]] = {}
+    groups: dict[tuple[Any, ...], list[int]] = {}
     for i, d in enumerate(drives):
-        if isinstance(d, FixedHeight):
-            out[i] = resolve_height(params, d.height)
-        elif isinstance(d, Hybrid):
-            hybrids.setdefault(d.filter_order, []).append(i)
-        else:
-            out[i] = d.virtual_height(params, s)
-    break_hz = None
-    for order, members in hybrids.items():
-        ratios = np.empty((len(members), 2))
-        cutoffs = np.empty(len(members))
-        for j, i in enumerate(members):
-            d = drives[i]
-            assert isinstance(d, Hybrid)
-            ratios[j] = d.constant_ratios(params)
-            if d.cutoff_hz is None:
-                break_hz = d.cutoff(params) if break_hz is None else break_hz
-                cutoffs[j] = break_hz
-            else:
-                cutoffs[j] = d.cutoff_hz
-        den = complementary_denominator(cutoffs, order)  # [n, order + 1]
-        num = highpass_numerator(den, order)
-        top = np.broadcast_to(num[:, :1], (len(members), s.size)).astype(complex)
-        bottom = np.broadcast_to(den[:, :1], (len(members), s.size)).astype(complex)
-        for k in range(1, order + 1):  # Horner, all hybrids of this order at once
-            top *= s
-            top += num[:, k:k + 1]
-            bottom *= s
-            bottom += den[:, k:k + 1]
-        a_r, a_g = ratios[:, :1], ratios[:, 1:]
-        out[members] = params.L_fx2 + (a_r + (a_g - a_r) * (top / bottom)) * span
+        groups.setdefault((d.batch_type, *d.batch_type.group(d)), []).append(i)
+    parts = []
+    for (batch_type, *_), members in groups.items():
+        stages = [params] * len(members)
+        batch = batch_type.stack([drives[i] for i in members], stages)
+        parts.append((members, batch.virtual_height(stacked(stages), s)))
+    if all(np.isrealobj(h) and h.shape[1] == 1 for _, h in parts):
+        out: FloatArray | ComplexArray = np.empty((len(drives), 1))
+    else:
+        out = np.empty((len(drives), s.size), dtype=complex)
+    for members, h in parts:
+        out[members] = h
     return out
 
 

@@ -50,14 +50,14 @@ import math
 import types
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from stagedecouple._checks import finite, positive
 from stagedecouple._typing import BoolArray, FloatArray
-from stagedecouple.drive.drives import Drive, DriveKind
+from stagedecouple.drive.drives import Drive, DriveBatch, DriveKind
 from stagedecouple.errors import InputError
 from stagedecouple.io.tables import json_float
 from stagedecouple.loop.closed import (
@@ -127,6 +127,7 @@ class ImplementedDrive(Drive):
 
     drive: Drive
     model: StageParameters
+    batch_type: ClassVar[type[DriveBatch]]  # ImplementedBatch, below
 
     @property
     def label(self) -> str:
@@ -168,6 +169,88 @@ class ImplementedDrive(Drive):
             The stage asked about (ignored).
         """
         return self
+
+
+@dataclass(frozen=True)
+class ImplementedBatch(DriveBatch):
+    """N implemented drives: their drives' own batch form, computed on the models.
+
+    Splits and ratios are the tuned drives' (:attr:`inner`) on :attr:`model`,
+    whatever stage they are asked about; the virtual height on a stage then
+    follows from that stage's motor heights, as for :class:`ImplementedDrive`.
+
+    Parameters
+    ----------
+    inner : DriveBatch
+        The drives as tuned, stacked (resolved) on their models.
+    model : mapping of str to ndarray
+        The models the splits are computed on: every stage field, shape (N,), SI units.
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.drives import FixedHeight
+    >>> nominal = StageParameters()
+    >>> b = ImplementedBatch.stack([implemented(FixedHeight("cog"), nominal)], [nominal])
+    >>> b.kind.value, b.n
+    ('fixed', 1)
+    """
+
+    inner: DriveBatch
+    model: Mapping[str, FloatArray]
+
+    @property
+    def kind(self) -> DriveKind:
+        return self.inner.kind
+
+    @property
+    def n(self) -> int:
+        return self.inner.n
+
+    @classmethod
+    def group(cls, drive: Drive) -> tuple[Any, ...]:
+        """What drives of this kind must share to be stacked together (e.g. a filter order).
+
+        Parameters
+        ----------
+        drive : Drive
+            A drive of this kind.
+        """
+        inner = _implemented(drive).drive
+        return (inner.batch_type, *inner.batch_type.group(inner))
+
+    @classmethod
+    def stack(cls, drives: Sequence[Drive], stages: Sequence[StageParameters]) -> ImplementedBatch:
+        """N drives of this kind, each resolved on its own stage, as one batch.
+
+        Parameters
+        ----------
+        drives : sequence of Drive
+            The drives, all of this kind (and of one :meth:`group`).
+        stages : sequence of StageParameters
+            One stage per drive (SI units): names and default cutoffs are taken from it.
+        """
+        inner = [_implemented(d).drive for d in drives]
+        kinds = {d.batch_type for d in inner}
+        if len(kinds) != 1:
+            raise InputError("a batch of implemented drives must implement drives of one kind")
+        models = [_implemented(d).model for d in drives]
+        return ImplementedBatch(kinds.pop().stack(inner, models), stacked(models))
+
+    def select(self, index: slice | NDArray[np.int64]) -> ImplementedBatch:
+        return ImplementedBatch(self.inner.select(index),
+                                {k: v[index] for k, v in self.model.items()})
+
+    def split(self, stage: Mapping[str, FloatArray]) -> StateSpace:
+        return self.inner.split(self.model)
+
+
+ImplementedDrive.batch_type = ImplementedBatch
+
+
+def _implemented(drive: Drive) -> ImplementedDrive:
+    if not isinstance(drive, ImplementedDrive):
+        raise InputError(f"a batch of implemented drives cannot take the drive {drive.label}")
+    return drive
 
 
 def implemented(drive: Drive, nominal: StageParameters) -> ImplementedDrive:

@@ -58,7 +58,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from stagedecouple._typing import FloatArray
-from stagedecouple.drive.drives import Drive, DriveKind, FixedHeight, Height, Hybrid
+from stagedecouple.drive.drives import DRIVE_AXES, Drive, Hybrid
+from stagedecouple.drive.drives import FixedHeight as FixedHeight  # the examples' drive
 from stagedecouple.errors import InputError
 from stagedecouple.io.atomic import check_output_file, write_atomic
 from stagedecouple.io.lock import LockHeld, release, try_lock
@@ -71,7 +72,6 @@ from stagedecouple.model.parameters import (
     parameter_names,
     stage_valid,
 )
-from stagedecouple.model.plant import break_frequency_of
 
 DESIGN_AXES = ("cutoff", "lfx", "low", "high", "payload_kg", "pole_hz")
 """Axes that are not stage parameters: hybrid cutoff [Hz], fixed height [m], hybrid low and
@@ -291,9 +291,8 @@ class SweepSpec:
         if unknown:
             raise InputError(f"unknown metric {unknown[0]!r}; choose from "
                              f"{', '.join(engine.METRICS)}")
-        allowed = {DriveKind.FIXED: {"lfx"}, DriveKind.HYBRID: {"cutoff", "low", "high"},
-                   DriveKind.EXACT: set()}[self.drive.kind]
-        for name in sorted(set(names) & {"cutoff", "lfx", "low", "high"}):
+        allowed = self.drive.batch_type.sweep_axes
+        for name in sorted(set(names) & set(DRIVE_AXES)):
             if name not in allowed:
                 raise InputError(f"--vary {name}: does not apply to the drive "
                                  f"{self.drive.label}")
@@ -423,14 +422,6 @@ def _valid(stage: dict[str, FloatArray], values: dict[str, FloatArray]) -> Float
     return ok.astype(float)
 
 
-def _heights(height: Height, stage: dict[str, FloatArray]) -> FloatArray:
-    """A base height for every design: metres, or each design's CoR (0) or CoG (L_g2)."""
-    if height == "cog":
-        return np.array(stage["L_g2"], dtype=np.float64)
-    value = 0.0 if height == "cor" else float(height)
-    return np.full(stage["L_g2"].size, value, dtype=np.float64)
-
-
 Rows = dict[str, NDArray[Any]]
 """A block of table rows: column name → array (``design`` is int64, the rest float64)."""
 
@@ -549,23 +540,9 @@ def _rows(spec: SweepSpec, index: NDArray[np.int64]) -> Rows:
     stage = {k: v[good] for k, v in stage_all.items()}
     n = good.size
     pick = {k: v[good] for k, v in values.items()}
-    drive = spec.drive
     pole = pick.get("pole_hz", np.full(n, spec.pole_hz))
-    if isinstance(drive, FixedHeight):
-        low = pick["lfx"] if "lfx" in pick else _heights(drive.height, stage)
-        designs = engine.Designs(stage, DriveKind.FIXED, low, np.zeros(n), np.ones(n), pole,
-                                 nominal_model=spec.nominal_model)
-    elif isinstance(drive, Hybrid):
-        default_cutoff = (break_frequency_of(stage["M_x1"], stage["M_x2"], stage["C_x1"],
-                                             stage["K_x1"]) if drive.cutoff_hz is None
-                          else np.full(n, drive.cutoff_hz))
-        designs = engine.Designs(
-            stage, DriveKind.HYBRID, pick.get("low", _heights(drive.low, stage)),
-            pick.get("high", _heights(drive.high, stage)), pick.get("cutoff", default_cutoff),
-            pole, drive.filter_order, drive.form, spec.nominal_model)
-    else:
-        designs = engine.Designs(stage, DriveKind.EXACT, np.zeros(n), np.zeros(n), np.ones(n),
-                                 pole, nominal_model=spec.nominal_model)
+    drive = spec.drive.batch_type.from_axes(spec.drive, stage, pick)
+    designs = engine.Designs(stage, drive, pole, nominal_model=spec.nominal_model)
     metrics = engine.evaluate(designs, spec.metrics, step_m=spec.step_m,
                               duration_s=spec.duration_s, sample_rate_hz=spec.sample_rate_hz,
                               band_hz=spec.band_hz, delay_samples=spec.delay_samples)
