@@ -30,13 +30,14 @@ from stagedecouple.drive.drives import (
     ExactDecoupling,
     FixedHeight,
     Hybrid,
+    RepeatedStage,
     height_for_ratio,
 )
 from stagedecouple.errors import InputError
 from stagedecouple.loop.batch import designs_from, evaluate, peak_g21, split_of
 from stagedecouple.loop.frequency import frequency_response, virtual_heights
 from stagedecouple.model.lti import StateSpace
-from stagedecouple.model.parameters import StageParameters
+from stagedecouple.model.parameters import StageParameters, stacked
 from stagedecouple.studies.robust import implemented
 from stagedecouple.studies.sweep import SweepSpec, parse_axis, run_chunk
 
@@ -181,3 +182,14 @@ def test_a_batch_takes_one_kind_and_says_which() -> None:
     s = np.array([2j * np.pi * 13.0])
     np.testing.assert_allclose(split.evaluate(s)[0], ExactDecoupling(other).split(P).evaluate(s),
                                rtol=1e-12)
+
+
+def test_one_stage_repeated_is_the_stacked_stage() -> None:
+    """virtual_heights reads one stage as N designs' arrays: exactly ``stacked``'s numbers."""
+    q = P.replace(L_g2=-0.0613, K_x1=1.23e4)
+    lazy, full = RepeatedStage(q, 3), stacked([q] * 3)
+    assert list(lazy) == list(full)
+    for k in full:
+        np.testing.assert_array_equal(lazy[k], full[k])
+    with pytest.raises(KeyError):
+        lazy["cutoff"]

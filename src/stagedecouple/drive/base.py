@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from enum import StrEnum
 from typing import Any, ClassVar, Literal
 
@@ -34,7 +34,9 @@ from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.drive import split as kernel
 from stagedecouple.errors import InputError
 from stagedecouple.model.lti import StateSpace
-from stagedecouple.model.parameters import StageParameters
+from stagedecouple.model.parameters import StageParameters, parameter_names
+
+_STAGE_NAMES = parameter_names()
 
 Height = float | Literal["cor", "cog"]
 """A virtual actuation height in metres above the CoR, or the name of one of the two points."""
@@ -44,6 +46,7 @@ __all__ = [
     "DriveBatch",
     "DriveKind",
     "Height",
+    "RepeatedStage",
     "format_cutoff",
     "format_height",
     "height_for_ratio",
@@ -157,6 +160,46 @@ def ratios_of(stage: Mapping[str, FloatArray], height: ArrayLike) -> FloatArray:
     array([0.7879, 0.2727])
     """
     return kernel.ratio_for_height(height, stage["L_fx1"], stage["L_fx2"])
+
+
+class RepeatedStage(Mapping[str, FloatArray]):
+    """One stage as the stage arrays of ``n`` designs, each field made when first read.
+
+    What a batch method takes as ``stage`` when every design drives the same stage
+    (the frequency responses of many drives): the same numbers as
+    :func:`~stagedecouple.model.parameters.stacked` of ``[params] * n``, without building
+    the fields a drive kind never reads.
+
+    Parameters
+    ----------
+    params : StageParameters
+        The stage, SI units.
+    n : int
+        The number of designs (dimensionless).
+
+    Examples
+    --------
+    >>> stage = RepeatedStage(StageParameters(), 2)
+    >>> stage["L_g2"], list(stage) == list(parameter_names())
+    (array([-0.051, -0.051]), True)
+    """
+
+    def __init__(self, params: StageParameters, n: int) -> None:
+        self._params, self._n = params, n
+        self._arrays: dict[str, FloatArray] = {}
+
+    def __getitem__(self, key: str) -> FloatArray:
+        if key not in self._arrays:
+            if key not in _STAGE_NAMES:
+                raise KeyError(key)
+            self._arrays[key] = np.full(self._n, float(getattr(self._params, key)))
+        return self._arrays[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(_STAGE_NAMES)
+
+    def __len__(self) -> int:
+        return len(_STAGE_NAMES)
 
 
 def _check_height(name: str, height: Height) -> None:

@@ -76,8 +76,8 @@ class FixedBatch(DriveBatch):
         stages : sequence of StageParameters
             One stage per drive (SI units): names and default cutoffs are taken from it.
         """
-        resolved = [d.resolved(p) for d, p in zip(drives, stages, strict=True)]
-        return FixedBatch(np.array([float(_fixed(d).height) for d in resolved]))
+        return FixedBatch(np.array([resolve_height(p, _fixed(d).height)
+                                    for d, p in zip(drives, stages, strict=True)]))
 
     @classmethod
     def from_axes(cls, drive: Drive, stage: Mapping[str, FloatArray],

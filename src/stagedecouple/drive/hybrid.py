@@ -109,14 +109,15 @@ class HybridBatch(DriveBatch):
         stages : sequence of StageParameters
             One stage per drive (SI units): names and default cutoffs are taken from it.
         """
-        hybrids = [_hybrid(d).resolved(p) for d, p in zip(drives, stages, strict=True)]
+        hybrids = [_hybrid(d) for d in drives]
         shapes = {(d.filter_order, d.form) for d in hybrids}
         if len(shapes) != 1:
             raise InputError("a batch of hybrids must have one filter order and form")
         order, form = shapes.pop()
-        return HybridBatch(
-            np.array([float(d.low) for d in hybrids]), np.array([float(d.high) for d in hybrids]),
-            np.array([d.cutoff(p) for d, p in zip(hybrids, stages, strict=True)]), order, form)
+        pairs = list(zip(hybrids, stages, strict=True))  # the numbers of d.resolved(p)
+        return HybridBatch(np.array([resolve_height(p, d.low) for d, p in pairs]),
+                           np.array([resolve_height(p, d.high) for d, p in pairs]),
+                           np.array([d.cutoff(p) for d, p in pairs]), order, form)
 
     @classmethod
     def from_axes(cls, drive: Drive, stage: Mapping[str, FloatArray],

@@ -18,9 +18,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from stagedecouple._typing import ComplexArray, FloatArray
-from stagedecouple.drive.drives import Drive, DriveKind, design_label
+from stagedecouple.drive.drives import Drive, DriveKind, RepeatedStage, design_label
 from stagedecouple.errors import InputError
-from stagedecouple.model.parameters import StageParameters, stacked
+from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import compliance
 
 INPUTS = ("f_x", "tau_y")
@@ -138,9 +138,8 @@ def virtual_heights(
         groups.setdefault((d.batch_type, *d.batch_type.group(d)), []).append(i)
     parts = []
     for (batch_type, *_), members in groups.items():
-        stages = [params] * len(members)
-        batch = batch_type.stack([drives[i] for i in members], stages)
-        parts.append((members, batch.virtual_height(stacked(stages), s)))
+        batch = batch_type.stack([drives[i] for i in members], [params] * len(members))
+        parts.append((members, batch.virtual_height(RepeatedStage(params, len(members)), s)))
     if all(np.isrealobj(h) and h.shape[1] == 1 for _, h in parts):
         out: FloatArray | ComplexArray = np.empty((len(drives), 1))
     else:
