@@ -66,6 +66,7 @@ import psutil  # noqa: E402
 
 from stagedecouple.drive.drives import Hybrid  # noqa: E402
 from stagedecouple.loop.closed import closed_loop  # noqa: E402
+from stagedecouple.loop.settings import LoopSettings  # noqa: E402
 from stagedecouple.model.parameters import StageParameters  # noqa: E402
 from stagedecouple.studies import sweep as sweep_module  # noqa: E402
 from stagedecouple.studies.sweep import SweepSpec, parse_axis, run_chunk, run_sweep  # noqa: E402
@@ -101,7 +102,7 @@ def baseline(params: StageParameters, rows: dict[str, np.ndarray],
     peaks = np.empty(picks.size)
     for k, i in enumerate(picks):
         drive = Hybrid(low=0.0, high=float(rows["high"][i]), cutoff_hz=float(rows["cutoff"][i]))
-        loop = closed_loop(params, drive, sample_rate_hz=RATE_HZ)
+        loop = closed_loop(params, drive, loop=LoopSettings(sample_rate_hz=RATE_HZ))
         t0 = time.perf_counter()
         system = loop.to_control()
         t1 = time.perf_counter()

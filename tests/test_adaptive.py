@@ -16,6 +16,7 @@ from stagedecouple.drive.split import hybrid_split
 from stagedecouple.errors import InputError
 from stagedecouple.experiment.measurement import simulate
 from stagedecouple.loop.closed import DISTURBED_INPUTS, LOOP_OUTPUTS, close_loop, closed_loop
+from stagedecouple.loop.settings import CONTINUOUS, LoopSettings, StepTest
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import break_frequency_hz
 from stagedecouple.model.simulation import simulate_from_rest
@@ -74,8 +75,8 @@ def test_payload_option_is_checked(text: str) -> None:
 
 def test_a_stack_of_loops_simulates_as_each_loop_alone() -> None:
     """Stacked or alone: the same outputs to rounding."""
-    loops = [closed_loop(NOMINAL.replace(L_g2=-0.04 - 0.01 * i), Hybrid(),
-                         sample_rate_hz=10e3).disturbed for i in range(40)]
+    loops = [closed_loop(NOMINAL.replace(L_g2=-0.04 - 0.01 * i), Hybrid()).disturbed
+             for i in range(40)]
     w = np.random.default_rng(0).normal(size=(40, 6, 300))
     stack = stack_blocks(loops)
     many = simulate_from_rest(stack, w)
@@ -89,7 +90,7 @@ def test_a_stack_of_loops_simulates_as_each_loop_alone() -> None:
                                   {"pole_hz": 25.0, "sample_rate_hz": 5e3}])
 def test_the_tester_runs_the_scenario_loop(loop: dict[str, object]) -> None:
     """The uncertainty study's step test is the scenario's loop (rate, poles, model, delay)."""
-    cfg = ScenarioSettings(moves=1, **loop)  # type: ignore[arg-type]
+    cfg = ScenarioSettings(moves=1, loop=LoopSettings(**loop))  # type: ignore[arg-type]
     stage = NOMINAL.replace(L_g2=-0.06)
     tested = AdaptiveTester(NOMINAL, cfg, mode="true-tuned").run(Hybrid(), [stage])
     expected = StepTester(NOMINAL, cfg.step_test).run(true_tuned(stage), [stage])
@@ -98,11 +99,12 @@ def test_the_tester_runs_the_scenario_loop(loop: dict[str, object]) -> None:
     assert tested.theta_urad != pytest.approx(default.theta_urad, rel=1e-4)
 
 
-@pytest.mark.parametrize(("field", "value"), [("delay_samples", -1), ("delay_samples", 1001),
-                                              ("nominal_model", "stiff"), ("pole_hz", 0.0)])
-def test_scenario_loop_is_checked(field: str, value: object) -> None:
-    with pytest.raises(InputError, match=field):
-        ScenarioSettings(**{field: value})  # type: ignore[arg-type]
+def test_scenario_loop_is_checked() -> None:
+    """The scenario's loop is a LoopSettings (checked there); the scenario needs it sampled."""
+    with pytest.raises(InputError, match="sampled loop"):
+        ScenarioSettings(loop=CONTINUOUS)
+    with pytest.raises(InputError, match="duration_s"):
+        ScenarioSettings(test=StepTest(duration_s=101.0))
 
 
 @pytest.mark.slow
@@ -127,7 +129,7 @@ def test_the_drive_follows_a_payload() -> None:
 def test_peak_responses_are_the_simulated_peaks() -> None:
     """The FFT convolution of the impulse responses gives the recursion's peaks, with a
     computation delay, on a scan record (feedforward and reference) and a step."""
-    cfg = ScenarioSettings(delay_samples=2)
+    cfg = ScenarioSettings(loop=LoopSettings(delay_samples=2))
     stages = [NOMINAL.replace(L_g2=-0.04 - 0.005 * i) for i in range(3)]
     k = cfg.blocks(hybrid_splits(NOMINAL, [Hybrid().resolved(NOMINAL)] * 3),
                    cfg.controllers(NOMINAL))

@@ -12,6 +12,7 @@ import pytest
 import tomli_w
 
 from stagedecouple.drive.drives import Hybrid
+from stagedecouple.loop.settings import LoopSettings
 from stagedecouple.model.effects import PlantEffects, parse_plant_table
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.studies.adaptation import Supervisor
@@ -124,7 +125,8 @@ def test_unseen_stages_never_worse_than_stale(seed: int, noise: float) -> None:
     """The goal: on unseen stages with the effects, noise, a computation delay and a payload
     change, no guarded move is worse than the stale design by more than 5 %."""
     stage, effects = _unseen(seed)
-    cfg = ScenarioSettings(moves=12, noise_scale=noise, seed=seed, delay_samples=seed % 2,
+    cfg = ScenarioSettings(moves=12, noise_scale=noise, seed=seed,
+                           loop=LoopSettings(delay_samples=seed % 2),
                            payloads=(PayloadChange(6, 1.0, 0.05),))
     r = run_scenario(P, stage, cfg, retune=False, effects=effects)
     ratios = _ratios(r)

@@ -26,6 +26,7 @@ from stagedecouple.loop.analysis import (
 )
 from stagedecouple.loop.design import design_axis_controllers
 from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.settings import LoopSettings
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import closed_form
 
@@ -128,7 +129,7 @@ def test_theta_loop_does_not_depend_on_the_drive(stage: StageParameters) -> None
 def test_given_controllers_are_used(stage: StageParameters) -> None:
     c = design_axis_controllers(stage, 30.0)
     a = loop_analysis(stage, DRIVES["hybrid"], BAND, controllers=c)
-    b = loop_analysis(stage, DRIVES["hybrid"], BAND, pole_hz=30.0)
+    b = loop_analysis(stage, DRIVES["hybrid"], BAND, loop=LoopSettings(pole_hz=30.0))
     d = loop_analysis(stage, DRIVES["hybrid"], BAND)
     np.testing.assert_allclose(a.x.loop_gain, b.x.loop_gain, rtol=1e-14)
     assert a.x.margins == b.x.margins

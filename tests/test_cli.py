@@ -27,6 +27,7 @@ from stagedecouple.drive.drives import parse_drive, ratio_for_height
 from stagedecouple.io.manifest import MANIFEST_NAME
 from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.settings import CONTINUOUS
 from stagedecouple.loop.timeresp import step_response
 from stagedecouple.model.parameters import StageParameters, parameter_names, save_stage
 from stagedecouple.model.plant import break_frequency_hz
@@ -323,8 +324,8 @@ def test_step_json_equals_the_library(capsys: pytest.CaptureFixture[str]) -> Non
     assert data["sampled"] is True
     assert data["sample_rate_hz"] == 10e3
     p = StageParameters()
-    loop = closed_loop(p, parse_drive("hybrid"), pole_hz=20.0, sample_rate_hz=10e3)
-    want = step_response(loop, step_m=100e-6, duration_s=0.4, output_rate_hz=10e3)
+    loop = closed_loop(p, parse_drive("hybrid"))
+    want = step_response(loop)
     for key, value in want.metrics.to_dict().items():
         assert data[key] == pytest.approx(value, rel=1e-9), key
     assert data["x_final_um"] == pytest.approx(100.0, rel=1e-3)
@@ -343,8 +344,8 @@ def test_step_continuous_and_sampled_differ_a_little(capsys: pytest.CaptureFixtu
         continuous["peak_theta_error_urad"], rel=0.05
     )
     p = StageParameters()
-    loop = closed_loop(p, parse_drive("cor"), pole_hz=20.0, sample_rate_hz=None)
-    want = step_response(loop, step_m=100e-6, duration_s=0.4, output_rate_hz=10e3)
+    loop = closed_loop(p, parse_drive("cor"), loop=CONTINUOUS)
+    want = step_response(loop)
     assert continuous["peak_theta_error_urad"] == pytest.approx(
         want.metrics.peak_theta_error_urad, rel=1e-9
     )

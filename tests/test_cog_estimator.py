@@ -37,6 +37,7 @@ from stagedecouple.drive.drives import Hybrid
 from stagedecouple.experiment.measurement import simulate
 from stagedecouple.loop.closed import LOOP_OUTPUTS, closed_loop
 from stagedecouple.loop.design import design_axis_controllers
+from stagedecouple.loop.settings import LoopSettings
 from stagedecouple.model.effects import PlantEffects, effects_plant
 from stagedecouple.model.lti import StateSpace, zoh
 from stagedecouple.model.parameters import StageParameters
@@ -77,7 +78,8 @@ TRUE = NOMINAL.replace(L_fx1=0.023, M_x2=5.6, L_g2=-0.058)
 def _step_signals(rate: float, noise: tuple[float, float] = (0.0, 0.0), seed: int = 0,
                   sign: float = 1.0) -> dict[str, np.ndarray]:
     loop = closed_loop(TRUE, implemented(Hybrid(), NOMINAL),
-                       controllers=design_axis_controllers(NOMINAL, 20.0), sample_rate_hz=rate)
+                       controllers=design_axis_controllers(NOMINAL, 20.0),
+                       loop=LoopSettings(sample_rate_hz=rate))
     n = round(0.4 * rate) + 1
     w = np.zeros((6, n))
     w[0] = sign * 100e-6
@@ -248,7 +250,7 @@ def test_noise_bias_and_variance_over_draws() -> None:
     cfg = ScenarioSettings(moves=4, pattern=("step",))
     ctrl = design_axis_controllers(NOMINAL, 20.0)
     n = 8
-    k = controller_blocks(implemented(Hybrid(), NOMINAL).split(NOMINAL), ctrl, 10e3)
+    k = controller_blocks(implemented(Hybrid(), NOMINAL).split(NOMINAL), ctrl)
     k = type(k)(*(np.repeat(m[None], n, 0) for m in (k.A, k.B, k.C, k.D)), dt=k.dt)
     plants = sampled_plants([TRUE] * n, cfg.dt)
     est = CoGEstimator.start(NOMINAL, batch=(n,))
@@ -316,7 +318,8 @@ CABLED = NOMINAL.replace(M_x2=5.6, L_g2=-0.058, K_y=1250.0)   # the model's moto
 
 def _effect_step(effects: PlantEffects, rate: float = 10e3) -> dict[str, np.ndarray]:
     loop = closed_loop(CABLED, implemented(Hybrid(), NOMINAL), effects=effects,
-                       controllers=design_axis_controllers(NOMINAL, 20.0), sample_rate_hz=rate)
+                       controllers=design_axis_controllers(NOMINAL, 20.0),
+                       loop=LoopSettings(sample_rate_hz=rate))
     w = np.zeros((6, round(0.4 * rate) + 1))
     w[0] = 100e-6
     return dict(zip(LOOP_OUTPUTS, simulate(loop.disturbed, w), strict=True))

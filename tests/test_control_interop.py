@@ -22,6 +22,7 @@ from stagedecouple.loop.analysis import loop_analysis
 from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.design import design_axis_controllers
 from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.settings import CONTINUOUS, LoopSettings
 from stagedecouple.loop.timeresp import step_response
 from stagedecouple.model.lti import StateSpace, as_state_space, zoh
 from stagedecouple.model.parameters import StageParameters
@@ -156,12 +157,12 @@ def test_frequency_response_against_interconnected_parts(stage: StageParameters,
 @pytest.mark.parametrize("form", ["tf", "ss"])
 def test_loop_from_control_controllers_is_our_loop(stage: StageParameters, rate: float | None,
                                                    form: str) -> None:
-    ours = closed_loop(stage, Hybrid(), sample_rate_hz=rate)
+    ours = closed_loop(stage, Hybrid(), loop=LoopSettings(sample_rate_hz=rate))
     c1, c2 = design_axis_controllers(stage)
     given = (c1.to_control(), c2.to_control())
     if form == "ss":
         given = (control.ss(given[0]), control.ss(given[1]))
-    theirs = closed_loop(stage, Hybrid(), controllers=given, sample_rate_hz=rate)
+    theirs = closed_loop(stage, Hybrid(), controllers=given, loop=LoopSettings(sample_rate_hz=rate))
     if form == "tf":  # the same realization: the same matrices, bit for bit
         np.testing.assert_array_equal(theirs.system.A, ours.system.A)
         np.testing.assert_array_equal(theirs.system.B, ours.system.B)
@@ -174,14 +175,15 @@ def test_loop_from_control_controllers_is_our_loop(stage: StageParameters, rate:
 def test_sampled_controllers_are_used_as_given(stage: StageParameters) -> None:
     """c2d(c, Tustin) by python-control gives the loop our Tustin gives."""
     c1, c2 = design_axis_controllers(stage)
-    ours = closed_loop(stage, Hybrid(), sample_rate_hz=FS)
+    ours = closed_loop(stage, Hybrid(), loop=LoopSettings(sample_rate_hz=FS))
     sampled = tuple(control.c2d(c.to_control(), 1.0 / FS, "tustin") for c in (c1, c2))
-    theirs = closed_loop(stage, Hybrid(), controllers=sampled, sample_rate_hz=FS)
+    theirs = closed_loop(stage, Hybrid(), controllers=sampled, loop=LoopSettings(sample_rate_hz=FS))
     assert theirs.sampled
     # another realization of the same Tustin map (scipy's on the polynomials): 9e-12 here
     assert _rel(theirs.system.frequency_response(F), ours.system.frequency_response(F)) < 1e-10
     unspecified = tuple(control.tf(s.num, s.den, True) for s in sampled)   # dt=True
-    loop = closed_loop(stage, Hybrid(), controllers=unspecified, sample_rate_hz=FS)
+    loop = closed_loop(stage, Hybrid(), controllers=unspecified,
+                       loop=LoopSettings(sample_rate_hz=FS))
     assert _rel(loop.system.frequency_response(F), theirs.system.frequency_response(F)) < 1e-12
 
 
@@ -215,7 +217,8 @@ def test_analysis_takes_control_controllers(stage: StageParameters) -> None:
 def test_bad_controllers_are_input_errors(stage: StageParameters, controllers: Any,
                                           rate: float | None, message: str) -> None:
     with pytest.raises(InputError, match=message):
-        closed_loop(stage, Hybrid(), controllers=controllers, sample_rate_hz=rate)
+        closed_loop(stage, Hybrid(), controllers=controllers,
+                    loop=LoopSettings(sample_rate_hz=rate))
 
 
 # --------------------------------------------------------------------------- signals out
@@ -223,7 +226,7 @@ def test_bad_controllers_are_input_errors(stage: StageParameters, controllers: A
 
 def test_closed_loop_signals_and_interconnect(stage: StageParameters) -> None:
     """Fig. 9 rebuilt by control.interconnect from exported parts, by signal name alone."""
-    loop = closed_loop(stage, Hybrid())
+    loop = closed_loop(stage, Hybrid(), loop=CONTINUOUS)
     sys = loop.to_control()
     assert sys.name == "closed_loop"
     assert sys.input_labels == ["x_ref", "theta_ref"]

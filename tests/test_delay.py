@@ -24,7 +24,8 @@ from stagedecouple.loop.analysis import (
     sampled_margins,
 )
 from stagedecouple.loop.closed import closed_loop, delayed, sampled_parts
-from stagedecouple.loop.design_file import LoopSettings, load_design, save_design
+from stagedecouple.loop.design_file import load_design, save_design
+from stagedecouple.loop.settings import CONTINUOUS, LoopSettings
 from stagedecouple.loop.timeresp import step_response, step_responses
 from stagedecouple.model.lti import realize, tustin
 from stagedecouple.model.parameters import StageParameters
@@ -39,12 +40,14 @@ def test_delay_zero_is_the_loop_as_before() -> None:
     k = sampled_parts(realize([2e4, 1e4], [1.0, 0.0]), realize([1e2], [1.0]),
                       Hybrid().split(p), RATE)
     assert delayed(k, 0) is k
-    before = closed_loop(p, Hybrid(), sample_rate_hz=RATE)
-    after = closed_loop(p, Hybrid(), sample_rate_hz=RATE, delay_samples=0)
+    before = closed_loop(p, Hybrid(), loop=LoopSettings(sample_rate_hz=RATE))
+    after = closed_loop(p, Hybrid(), loop=LoopSettings(sample_rate_hz=RATE, delay_samples=0))
     for m in "ABCD":
         assert np.array_equal(getattr(before.system, m), getattr(after.system, m))
     d = batch.designs_from([p], [Hybrid()], 20.0)
-    assert np.array_equal(batch.closed_loops(d, RATE).A, batch.closed_loops(d, RATE, 0).A)
+    assert np.array_equal(batch.closed_loops(d, loop=LoopSettings(sample_rate_hz=RATE)).A,
+                          batch.closed_loops(d, loop=LoopSettings(sample_rate_hz=RATE,
+                                                                  delay_samples=0)).A)
 
 
 def test_delayed_block_is_z_to_the_minus_n() -> None:
@@ -64,9 +67,9 @@ def test_delayed_block_is_z_to_the_minus_n() -> None:
 def test_delayed_step_is_the_plant_input_shifted(drive: Drive) -> None:
     """With delay N the plant inputs start N samples late; the loop stays stable and slower."""
     p = StageParameters()
-    r0 = step_response(closed_loop(p, drive, sample_rate_hz=RATE))
-    r1 = step_response(closed_loop(p, drive, sample_rate_hz=RATE,
-                                   delay_samples=2))
+    r0 = step_response(closed_loop(p, drive, loop=LoopSettings(sample_rate_hz=RATE)))
+    r1 = step_response(closed_loop(p, drive,
+                                   loop=LoopSettings(sample_rate_hz=RATE, delay_samples=2)))
     assert r1.metrics.stable
     for name in ("f_x1", "f_x2"):
         assert r0.signals[name][0] != 0.0
@@ -80,25 +83,27 @@ def test_batch_face_and_robust_tester_carry_the_delay() -> None:
     p = StageParameters()
     drives = [Hybrid(), Hybrid(cutoff_hz=16.0)]
     d = batch.designs_from([p] * 2, drives, 20.0)
-    metrics = batch.evaluate(d, ("peak_theta_error_urad",), delay_samples=1)
-    objects = step_responses([closed_loop(p, dr, sample_rate_hz=RATE, delay_samples=1)
+    metrics = batch.evaluate(d, ("peak_theta_error_urad",), loop=LoopSettings(delay_samples=1))
+    objects = step_responses([closed_loop(p, dr,
+                                          loop=LoopSettings(sample_rate_hz=RATE, delay_samples=1))
                               for dr in drives])
     assert np.allclose(metrics["peak_theta_error_urad"],
                        [r.metrics.peak_theta_error_urad for r in objects], rtol=1e-9)
-    tester = StepTester(p, EvaluationSettings(delay_samples=1))
+    tester = StepTester(p, EvaluationSettings(loop=LoopSettings(delay_samples=1)))
     peaks = tester.run(Hybrid(), [p])
     assert peaks.theta_urad[0] == pytest.approx(objects[0].metrics.peak_theta_error_urad,
                                                 rel=1e-9)
     with pytest.raises(InputError, match="delay"):
-        EvaluationSettings(delay_samples=-1)
+        EvaluationSettings(loop=LoopSettings(delay_samples=-1))
 
 
 @pytest.mark.parametrize("drive", [Hybrid(), FixedHeight("cor"), ExactDecoupling()])
 def test_delay_costs_360_fc_n_t_of_phase_margin(drive: Drive) -> None:
     p = StageParameters()
-    base = sampled_margins(p, drive, RATE)
+    base = sampled_margins(p, drive, loop=LoopSettings(sample_rate_hz=RATE))
     for n in (1, 3):
-        delayed_m = sampled_margins(p, drive, RATE, delay_samples=n)
+        delayed_m = sampled_margins(p, drive,
+                                    loop=LoopSettings(sample_rate_hz=RATE, delay_samples=n))
         for m0, m1 in zip(base, delayed_m, strict=True):
             assert m1.gain_crossover_hz == pytest.approx(m0.gain_crossover_hz, rel=1e-10)
             drop = 360.0 * m0.gain_crossover_hz * n / RATE
@@ -108,12 +113,13 @@ def test_delay_costs_360_fc_n_t_of_phase_margin(drive: Drive) -> None:
 
 def test_sampled_margins_tend_to_the_continuous_ones_and_agree_with_a_grid() -> None:
     p = StageParameters()
-    m = loop_margins(closed_loop(p, Hybrid(), sample_rate_hz=1e6))
+    m = loop_margins(closed_loop(p, Hybrid(), loop=LoopSettings(sample_rate_hz=1e6)))
     for axis in ("x", "theta_y"):
         c, s = m["margins"][axis], m["margins_sampled"][axis]
         assert s["gain_crossover_hz"] == pytest.approx(c["gain_crossover_hz"], rel=1e-4)
         assert s["phase_margin_deg"] == pytest.approx(c["phase_margin_deg"], abs=0.05)
-    lx, _ = sampled_loop_systems(p, Hybrid(), RATE, delay_samples=1)
+    lx, _ = sampled_loop_systems(p, Hybrid(), loop=LoopSettings(sample_rate_hz=RATE,
+                                                                delay_samples=1))
     f = np.geomspace(1.0, RATE / 2, 20001)
     grid = margins_from_response(f, lx.frequency_response(f)[0, 0])
     exact = margins_from_sampled(lx)
@@ -181,7 +187,7 @@ def test_state_space_margins_equal_python_control(drive: Drive) -> None:
     from stagedecouple.loop.analysis import loop_systems, margins_from_system
 
     for p in (StageParameters(), SECOND_STAGE):
-        loop = closed_loop(p, drive)
+        loop = closed_loop(p, drive, loop=CONTINUOUS)
         ours = loop_margins(loop)["margins"]
         theirs = loop_systems(p, drive, (loop.c1, loop.c2))
         for axis, system in zip(("x", "theta_y"), theirs, strict=True):
@@ -204,5 +210,6 @@ def test_measured_plant_does_not_contain_the_delay() -> None:
     cfg = MeasurementSettings(f_max_hz=200.0, resolution_hz=4.0, periods=2, noise_x_m=0.0,
                               noise_theta_rad=0.0, transient_periods=3)
     g0 = measure_frf(StageParameters(), FixedHeight(-0.033), cfg)
-    g2 = measure_frf(StageParameters(), FixedHeight(-0.033), cfg, delay_samples=2)
+    g2 = measure_frf(StageParameters(), FixedHeight(-0.033), cfg,
+                     loop=LoopSettings(delay_samples=2))
     assert np.allclose(g2.response, g0.response, rtol=1e-11, atol=0)

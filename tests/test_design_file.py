@@ -15,7 +15,8 @@ from conftest import SECOND_STAGE
 from stagedecouple.drive.drives import ExactDecoupling, FixedHeight, Hybrid
 from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.design import design_axis_controllers
-from stagedecouple.loop.design_file import LoopSettings, load_design, save_design
+from stagedecouple.loop.design_file import load_design, save_design
+from stagedecouple.loop.settings import LoopSettings
 from stagedecouple.loop.timeresp import step_response
 from stagedecouple.model.parameters import StageParameters, load_stage, save_stage, with_payload
 from stagedecouple.studies.robust import implemented
@@ -71,7 +72,7 @@ def test_the_self_tuning_workflow_runs_with_no_hand_written_file(
     assert code == 0
     data = json.loads(out)
     assert data["drive"] == drive.to_dict() and data["nominal_model"] == "suspended"
-    want = step_response(closed_loop(fit, drive, sample_rate_hz=10e3))
+    want = step_response(closed_loop(fit, drive))
     assert data["peak_theta_error_urad"] == pytest.approx(
         want.metrics.peak_theta_error_urad, rel=1e-12)
     # the file is not overwritten without --force
@@ -104,10 +105,10 @@ def test_plant_runs_the_design_on_another_stage(tmp_path: Path,
     code, out, _ = run(capsys, "step", "--drive", "hybrid", "--plant", str(plant), "--json")
     assert code == 0
     loop = closed_loop(true, implemented(Hybrid(), model),
-                       controllers=design_axis_controllers(model), sample_rate_hz=10e3)
+                       controllers=design_axis_controllers(model))
     want = step_response(loop).metrics.peak_theta_error_urad
     assert json.loads(out)["peak_theta_error_urad"] == pytest.approx(want, rel=1e-12)
-    nominal = step_response(closed_loop(model, Hybrid(), sample_rate_hz=10e3))
+    nominal = step_response(closed_loop(model, Hybrid()))
     assert want > 1.5 * nominal.metrics.peak_theta_error_urad  # the payload spoils the tuning
 
 

@@ -87,16 +87,16 @@ def test_no_effects_is_the_model_bit_for_bit() -> None:
     stages = [P, P.replace(L_g2=-0.06)]
     assert np.array_equal(sampled_plants(stages, 1e-4, NO_EFFECTS).A,
                           sampled_plants(stages, 1e-4).A)
-    a = closed_loop(P, Hybrid(), sample_rate_hz=10e3, effects=NO_EFFECTS).system
-    b = closed_loop(P, Hybrid(), sample_rate_hz=10e3).system
+    a = closed_loop(P, Hybrid(), effects=NO_EFFECTS).system
+    b = closed_loop(P, Hybrid()).system
     assert np.array_equal(a.A, b.A) and np.array_equal(a.B, b.B)
 
 
 def test_a_lag_costs_phase_margin() -> None:
     from stagedecouple.loop.analysis import loop_margins
 
-    plain = loop_margins(closed_loop(P, Hybrid(), sample_rate_hz=10e3))
-    lagged = loop_margins(closed_loop(P, Hybrid(), sample_rate_hz=10e3,
+    plain = loop_margins(closed_loop(P, Hybrid()))
+    lagged = loop_margins(closed_loop(P, Hybrid(),
                                       effects=PlantEffects(actuator_lag_hz=100.0)))
     for key in ("margins", "margins_sampled"):
         fc = plain[key]["x"]["gain_crossover_hz"]

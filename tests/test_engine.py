@@ -17,6 +17,7 @@ from stagedecouple.loop.batch import (
 from stagedecouple.loop.closed import LOOP_OUTPUTS, closed_loop
 from stagedecouple.loop.design import design_axis_controllers
 from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.settings import LoopSettings, StepTest
 from stagedecouple.loop.timeresp import step_responses
 from stagedecouple.model.parameters import StageParameters
 
@@ -56,9 +57,11 @@ def test_step_signals_equal_the_one_at_a_time_path(kind: str, rate: float | None
     stages = random_stages(6)
     drives = random_drives(kind, 6)
     designs = designs_from(stages, drives, 20.0)
-    t, batched, ok = step_signals(closed_loops(designs, rate), 100e-6, 0.2)
-    reference = step_responses([closed_loop(p, d, sample_rate_hz=rate)
-                                for p, d in zip(stages, drives, strict=True)], duration_s=0.2)
+    t, batched, ok = step_signals(closed_loops(designs,
+                                               loop=LoopSettings(sample_rate_hz=rate)), 100e-6, 0.2)
+    reference = step_responses([closed_loop(p, d, loop=LoopSettings(sample_rate_hz=rate))
+                                for p, d in zip(stages, drives, strict=True)],
+                               test=StepTest(duration_s=0.2))
     assert ok.all()
     for j, r in enumerate(reference):
         assert np.array_equal(t, r.time_s)
@@ -78,7 +81,7 @@ def test_metrics_equal_the_one_at_a_time_metrics(kind: str) -> None:
     drives = random_drives(kind, 5, seed=11)
     got = evaluate(designs_from(stages, drives, 25.0), ["peak_theta_error_urad", "x_final_um",
                    "x_overshoot_percent", "settling_time_s", "peak_motor_force_n"])
-    loops = [closed_loop(p, d, pole_hz=25.0, sample_rate_hz=10e3)
+    loops = [closed_loop(p, d, loop=LoopSettings(pole_hz=25.0))
              for p, d in zip(stages, drives, strict=True)]
     for j, r in enumerate(step_responses(loops)):
         m = r.metrics
@@ -124,7 +127,7 @@ def test_an_unstable_design_is_a_row_not_a_crash() -> None:
     stages = [StageParameters()] * 3
     drives: list[Drive] = [Hybrid(cutoff_hz=10.0), Hybrid(cutoff_hz=20.0), Hybrid(cutoff_hz=30.0)]
     designs = designs_from(stages, drives, [20.0, 2000.0, 20.0])  # 2 kHz poles at 10 kHz: unstable
-    got = evaluate(designs, ["peak_theta_error_urad"], sample_rate_hz=1e3)
+    got = evaluate(designs, ["peak_theta_error_urad"], loop=LoopSettings(sample_rate_hz=1e3))
     assert list(got["stable"]) == [1.0, 0.0, 1.0]
     assert np.isnan(got["peak_theta_error_urad"][1])
     assert np.all(np.isfinite(got["peak_theta_error_urad"][[0, 2]]))

@@ -9,6 +9,7 @@ from conftest import SECOND_STAGE
 from stagedecouple.drive.drives import ExactDecoupling, FixedHeight, Hybrid, parse_drive
 from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.settings import CONTINUOUS, LoopSettings
 from stagedecouple.loop.timeresp import step_response
 from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters, with_payload
@@ -30,7 +31,8 @@ def test_g21_vanishes_at_every_frequency(stage: StageParameters) -> None:
 @pytest.mark.parametrize("stage", STAGES, ids=["table1", "second"])
 @pytest.mark.parametrize("rate", [None, 10e3], ids=["continuous", "sampled"])
 def test_step_peak_theta_error_below_0_1_urad(stage: StageParameters, rate: float | None) -> None:
-    m = step_response(closed_loop(stage, ExactDecoupling(), sample_rate_hz=rate)).metrics
+    m = step_response(closed_loop(stage, ExactDecoupling(),
+                                  loop=LoopSettings(sample_rate_hz=rate))).metrics
     assert m.stable
     assert m.peak_theta_error_urad is not None
     assert m.peak_theta_error_urad < 0.1
@@ -57,16 +59,16 @@ def test_on_a_wrong_model_the_coupling_returns() -> None:
     g21 = np.abs(r.entry("g21"))
     assert np.all(g21[1] < 1e-6 * g21[2])  # on its own model: decoupled
     assert np.max(g21[0] / g21[2]) > 1e-2  # on the nominal model: not any more
-    m_true = step_response(closed_loop(true, ExactDecoupling())).metrics
-    m_stale = step_response(closed_loop(true, nominal)).metrics
+    m_true = step_response(closed_loop(true, ExactDecoupling(), loop=CONTINUOUS)).metrics
+    m_stale = step_response(closed_loop(true, nominal, loop=CONTINUOUS)).metrics
     assert m_stale.peak_theta_error_urad is not None and m_true.peak_theta_error_urad is not None
     assert m_stale.peak_theta_error_urad > 100 * m_true.peak_theta_error_urad
 
 
 def test_its_force_peaks_are_those_of_a_hybrid() -> None:
     p = StageParameters()
-    exact = step_response(closed_loop(p, ExactDecoupling())).metrics
-    hybrid = step_response(closed_loop(p, Hybrid())).metrics
+    exact = step_response(closed_loop(p, ExactDecoupling(), loop=CONTINUOUS)).metrics
+    hybrid = step_response(closed_loop(p, Hybrid(), loop=CONTINUOUS)).metrics
     assert exact.peak_force_n is not None and hybrid.peak_force_n is not None
     for motor in ("f_x1", "f_x2"):
         assert exact.peak_force_n[motor] == pytest.approx(hybrid.peak_force_n[motor], rel=0.1)

@@ -35,6 +35,7 @@ from stagedecouple.experiment.program import (
     size_excitation,
 )
 from stagedecouple.loop.closed import DISTURBED_INPUTS, LOOP_OUTPUTS, closed_loop
+from stagedecouple.loop.settings import LoopSettings
 from stagedecouple.model.parameters import StageParameters
 
 SMALL = MeasurementSettings(f_max_hz=100.0, resolution_hz=2.0, periods=2)
@@ -137,7 +138,7 @@ def steady_state_peaks(params: StageParameters, drive: object, cfg: MeasurementS
                        j: int) -> dict[str, float]:
     """The peak of each loop output in the periodic steady state of experiment j, from the
     loop's frequency response at the excited lines (no time simulation)."""
-    loop = closed_loop(params, drive, sample_rate_hz=cfg.sample_rate_hz)  # type: ignore[arg-type]
+    loop = closed_loop(params, drive, loop=LoopSettings(sample_rate_hz=cfg.sample_rate_hz))  # type: ignore[arg-type]
     m = cfg.multisine("f_x" if j == 1 else "tau_y")
     n = m.samples_per_period
     r = np.fft.rfft(m.period())

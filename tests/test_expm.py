@@ -23,6 +23,7 @@ from scipy import linalg
 
 from stagedecouple.drive.drives import FixedHeight, Hybrid
 from stagedecouple.loop.closed import closed_loop
+from stagedecouple.loop.settings import CONTINUOUS
 from stagedecouple.model import expm as expm_module
 from stagedecouple.model.expm import expm
 from stagedecouple.model.lti import zoh
@@ -204,7 +205,7 @@ def test_continuous_loops_equal_scipy(drive: FixedHeight | Hybrid) -> None:
     At 0.1 and 1 ms scipy's numbers to 1e-13. At 10 ms (s = 3) scipy is 5e-12 to 1e-11
     from the 50-digit exponential, this module within 1e-14 of it.
     """
-    a = closed_loop(StageParameters(), drive).system.A
+    a = closed_loop(StageParameters(), drive, loop=CONTINUOUS).system.A
     stack = np.stack([a * dt for dt in (1e-4, 1e-3)])
     assert rel_err(expm(stack), scipy_slices(stack)).max() <= TOL
     assert rel_err(expm(a * 1e-2), reference(a * 1e-2)) <= 1e-14

@@ -19,6 +19,7 @@ from stagedecouple.figures.frequency import column_slug, save_figure
 from stagedecouple.figures.loop import interaction_figure, scaled_dominance, sensitivity_figure
 from stagedecouple.figures.style import legend_label
 from stagedecouple.loop.analysis import LoopAnalysis, loop_analysis, sampled_loop_systems
+from stagedecouple.loop.settings import LoopSettings
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import break_frequency_hz
 from stagedecouple.report.loop import SAMPLE_RATE_HZ, loop_section
@@ -267,7 +268,8 @@ def test_sampled_loop_gain_against_python_control(params: StageParameters) -> No
 
     dt, drive = 1e-4, FixedHeight(-0.033)
     f = np.array([1.0, 20.0, 300.0, 2000.0])
-    sx, st = sampled_loop_systems(params, drive, 1.0 / dt)  # the report's margins read these
+    # the report's margins read these
+    sx, st = sampled_loop_systems(params, drive, loop=LoopSettings(sample_rate_hz=1.0 / dt))
     lx, lt = sx.frequency_response(f)[0, 0], st.frequency_response(f)[0, 0]
     p = plant_state_space(params)
     plant = control.c2d(control.ss(p.A, p.B, p.C, p.D), dt, "zoh")

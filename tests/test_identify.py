@@ -370,7 +370,7 @@ def test_tune_takes_an_identification() -> None:
 
 
 def _peak_urad(params: StageParameters, drive: Any) -> float:
-    metrics = step_response(closed_loop(params, drive, sample_rate_hz=10e3)).metrics
+    metrics = step_response(closed_loop(params, drive)).metrics
     assert metrics.peak_theta_error_urad is not None
     return metrics.peak_theta_error_urad
 

@@ -25,6 +25,7 @@ from stagedecouple.loop.design import (
     design_pid,
     nominal_axis_models,
 )
+from stagedecouple.loop.settings import CONTINUOUS, LoopSettings
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import plant_state_space
 
@@ -147,7 +148,7 @@ def test_continuous_loop_equals_python_control_interconnect(
     stage: StageParameters, drive: Drive
 ) -> None:
     controllers = design_axis_controllers(stage, POLE_HZ)
-    loop = closed_loop(stage, drive, controllers=controllers)
+    loop = closed_loop(stage, drive, controllers=controllers, loop=CONTINUOUS)
     ref = _reference_loop(stage, drive, controllers)
     assert (ref.ninputs, ref.noutputs) == (2, 7)
     assert not loop.sampled
@@ -164,7 +165,7 @@ def test_sampled_loop_equals_python_control_c2d_interconnect(
     stage: StageParameters, drive: Drive
 ) -> None:
     controllers = design_axis_controllers(stage, POLE_HZ)
-    loop = closed_loop(stage, drive, controllers=controllers, sample_rate_hz=FS)
+    loop = closed_loop(stage, drive, controllers=controllers, loop=LoopSettings(sample_rate_hz=FS))
     assert loop.sampled
     assert loop.system.dt == pytest.approx(1.0 / FS, rel=1e-15)
     ref = _reference_loop(stage, drive, controllers, dt=1.0 / FS)
@@ -175,8 +176,8 @@ def test_sampled_loop_equals_python_control_c2d_interconnect(
 
 def test_sampled_loop_differs_from_continuous_near_nyquist(table1: StageParameters) -> None:
     """The test above can fail: the sampled loop is a different system from the continuous one."""
-    cont = closed_loop(table1, Hybrid())
-    samp = closed_loop(table1, Hybrid(), sample_rate_hz=FS)
+    cont = closed_loop(table1, Hybrid(), loop=CONTINUOUS)
+    samp = closed_loop(table1, Hybrid(), loop=LoopSettings(sample_rate_hz=FS))
     f_low = np.array([0.5, 1.0])
     f_high = np.array([2e3, 4e3])
     # x_m / x* alike far below the sample rate, quite different near Nyquist
@@ -185,7 +186,7 @@ def test_sampled_loop_differs_from_continuous_near_nyquist(table1: StageParamete
 
 
 def test_error_is_reference_minus_output(stage: StageParameters) -> None:
-    g = _response(closed_loop(stage, Hybrid()), np.logspace(-1.0, 3.0, 50))
+    g = _response(closed_loop(stage, Hybrid(), loop=CONTINUOUS), np.logspace(-1.0, 3.0, 50))
     y, e = g[0:2], g[5:7]
     np.testing.assert_allclose(e, np.eye(2)[:, :, None] - y, rtol=0, atol=1e-12)
 
@@ -197,7 +198,7 @@ def test_fixed_height_split_keeps_its_ratio_in_the_loop(
     """Eq. (1) inside the loop: f_x1 / (f_x1 + f_x2) = a at every frequency."""
     drive = FixedHeight(height)  # type: ignore[arg-type]
     (a,) = drive.constant_ratios(stage)
-    g = _response(closed_loop(stage, drive), np.logspace(-1.0, 3.0, 40))
+    g = _response(closed_loop(stage, drive, loop=CONTINUOUS), np.logspace(-1.0, 3.0, 40))
     f1, f2 = g[2], g[3]
     np.testing.assert_allclose(f1 / (f1 + f2), a, rtol=1e-10)
 
@@ -205,12 +206,12 @@ def test_fixed_height_split_keeps_its_ratio_in_the_loop(
 def test_sampled_rate_is_validated(table1: StageParameters) -> None:
     for bad in (0.0, -10e3, float("nan"), float("inf")):
         with pytest.raises(InputError, match="sample_rate_hz"):
-            closed_loop(table1, FixedHeight("cor"), sample_rate_hz=bad)
+            closed_loop(table1, FixedHeight("cor"), loop=LoopSettings(sample_rate_hz=bad))
 
 
 def test_to_control_names_the_signals(table1: StageParameters) -> None:
     for rate in (None, FS):
-        sys = closed_loop(table1, Hybrid(), sample_rate_hz=rate).to_control()
+        sys = closed_loop(table1, Hybrid(), loop=LoopSettings(sample_rate_hz=rate)).to_control()
         assert sys.input_labels == list(LOOP_INPUTS)
         assert sys.output_labels == list(LOOP_OUTPUTS)
         assert control.isdtime(sys, strict=True) == (rate is not None)
@@ -224,14 +225,14 @@ def test_hybrid_forms_c_and_d_give_the_same_loop(
     stage: StageParameters, rate: float | None
 ) -> None:
     """Fig. 7(c) and 7(d) are the same inputs → outputs map, though 7(c) has more states."""
-    loop_c = closed_loop(stage, Hybrid(form="c"), sample_rate_hz=rate)
-    loop_d = closed_loop(stage, Hybrid(form="d"), sample_rate_hz=rate)
+    loop_c = closed_loop(stage, Hybrid(form="c"), loop=LoopSettings(sample_rate_hz=rate))
+    loop_d = closed_loop(stage, Hybrid(form="d"), loop=LoopSettings(sample_rate_hz=rate))
     # 4 first-order high-pass filters against 1
     assert loop_c.system.A.shape[0] == loop_d.system.A.shape[0] + 3
     f = np.logspace(-1.0, 3.5, 150)
     assert _max_rel(_response(loop_c, f), _response(loop_d, f)) < 1e-9
     # and the hybrid is not simply another fixed height (the comparison can fail)
-    loop_cor = closed_loop(stage, FixedHeight("cor"), sample_rate_hz=rate)
+    loop_cor = closed_loop(stage, FixedHeight("cor"), loop=LoopSettings(sample_rate_hz=rate))
     assert _max_rel(_response(loop_cor, f)[1, 0], _response(loop_d, f)[1, 0]) > 0.1
 
 
@@ -258,7 +259,7 @@ def test_decoupled_cor_loop_has_every_pole_at_20_hz(stage: StageParameters) -> N
     (the coefficients of np.poly) are well conditioned and come out to ~1e-14.
     """
     p = _decoupled(stage)
-    loop = closed_loop(p, FixedHeight("cor"), pole_hz=POLE_HZ)
+    loop = closed_loop(p, FixedHeight("cor"), loop=CONTINUOUS.with_(pole_hz=POLE_HZ))
     assert loop.system.A.shape == (8, 8)
     want = np.poly(np.full(8, -W))
     assert _coefficient_rel_err(np.poly(loop.system.A), want) < 1e-6
@@ -281,7 +282,7 @@ def test_decoupled_stage_one_way_coupling_keeps_the_poles(
     (s + ω)⁸, plus the complementary filter's own poles at -2π f_c (the split always sums
     to f_x*, so the filter states reach only θ_y)."""
     p = _decoupled(stage)
-    loop = closed_loop(p, drive, pole_hz=POLE_HZ)
+    loop = closed_loop(p, drive, loop=CONTINUOUS.with_(pole_hz=POLE_HZ))
     assert loop.system.A.shape[0] == 8 + n_filter
     wc = 2.0 * np.pi * 16.0
     want = np.poly(np.r_[np.full(8, -W), np.full(n_filter, -wc)])
@@ -290,14 +291,15 @@ def test_decoupled_stage_one_way_coupling_keeps_the_poles(
 
 def test_coupled_stage_poles_are_not_at_20_hz(stage: StageParameters) -> None:
     """The same comparison fails when the coupling is real (so the tests above can fail)."""
-    loop = closed_loop(stage, FixedHeight("cor"), pole_hz=POLE_HZ)
+    loop = closed_loop(stage, FixedHeight("cor"), loop=CONTINUOUS.with_(pole_hz=POLE_HZ))
     want = np.poly(np.full(8, -W))
     assert _coefficient_rel_err(np.poly(loop.system.A), want) > 1e-3
 
 
 @pytest.mark.parametrize("pole_hz", [10.0, 35.0])
 def test_decoupled_loop_follows_pole_hz(table1: StageParameters, pole_hz: float) -> None:
-    loop = closed_loop(_decoupled(table1), FixedHeight("cor"), pole_hz=pole_hz)
+    loop = closed_loop(_decoupled(table1), FixedHeight("cor"),
+                       loop=CONTINUOUS.with_(pole_hz=pole_hz))
     want = np.poly(np.full(8, -2.0 * np.pi * pole_hz))
     assert _coefficient_rel_err(np.poly(loop.system.A), want) < 1e-6
 
@@ -320,7 +322,7 @@ def test_sampled_decoupled_poles_map_approximately_to_exp_sT(
     p = _decoupled(stage)
 
     def centroid_error(rate: float) -> tuple[float, float]:
-        loop = closed_loop(p, drive, pole_hz=POLE_HZ, sample_rate_hz=rate)
+        loop = closed_loop(p, drive, loop=LoopSettings(pole_hz=POLE_HZ, sample_rate_hz=rate))
         z = np.linalg.eigvals(loop.system.A)
         assert z.size == 8
         s = np.log(z.astype(complex)) * rate
@@ -343,7 +345,7 @@ def test_sampled_decoupled_poles_map_approximately_to_exp_sT(
 def test_every_drive_is_stable_with_the_default_design(
     stage: StageParameters, drive: Drive, rate: float | None
 ) -> None:
-    loop = closed_loop(stage, drive, sample_rate_hz=rate)
+    loop = closed_loop(stage, drive, loop=LoopSettings(sample_rate_hz=rate))
     st = loop.stability()
     assert st.stable
     assert st.describe().startswith("stable")
@@ -366,7 +368,7 @@ def test_wrong_sign_controllers_are_unstable(stage: StageParameters, rate: float
     """Positive feedback: the integrator alone makes the loop diverge."""
     c1, c2 = design_axis_controllers(stage, POLE_HZ)
     loop = closed_loop(stage, Hybrid(), controllers=(_negated(c1), _negated(c2)),
-                       sample_rate_hz=rate)
+                       loop=LoopSettings(sample_rate_hz=rate))
     st = loop.stability()
     assert not st.stable
     assert "UNSTABLE" in st.describe()
@@ -383,8 +385,10 @@ def test_poles_beyond_the_sample_rate_are_unstable(
 ) -> None:
     """Poles designed in continuous time at or above the Nyquist frequency cannot survive
     sampling: the same design is stable in continuous time and unstable when sampled."""
-    assert closed_loop(stage, FixedHeight("cor"), pole_hz=pole_hz).stability().stable
-    loop = closed_loop(stage, FixedHeight("cor"), pole_hz=pole_hz, sample_rate_hz=rate)
+    assert closed_loop(stage, FixedHeight("cor"),
+                       loop=CONTINUOUS.with_(pole_hz=pole_hz)).stability().stable
+    loop = closed_loop(stage, FixedHeight("cor"),
+                       loop=LoopSettings(pole_hz=pole_hz, sample_rate_hz=rate))
     st = loop.stability()
     assert not st.stable
     assert np.max(np.abs(st.poles)) > 1.0
@@ -399,7 +403,8 @@ def test_stability_describe_badly_damped(table1: StageParameters) -> None:
     pair = W * (-zeta + 1j * np.sqrt(1 - zeta**2))
     c1 = design_pid(x_axis, roots=[pair, np.conj(pair), -W, -W])
     c2 = design_pid(pitch_axis, POLE_HZ)
-    st = closed_loop(decoupled, FixedHeight("cor"), controllers=(c1, c2)).stability()
+    st = closed_loop(decoupled, FixedHeight("cor"), controllers=(c1, c2),
+                     loop=CONTINUOUS).stability()
     assert st.stable
     assert st.badly_damped
     assert st.min_damping == pytest.approx(zeta, rel=1e-6)
@@ -429,7 +434,7 @@ class _Gain:
 
 def test_proportional_controllers_add_no_spurious_poles(table1: StageParameters) -> None:
     gains = (_Gain(2e4), _Gain(300.0))
-    loop = closed_loop(table1, FixedHeight("cor"), controllers=gains)
+    loop = closed_loop(table1, FixedHeight("cor"), controllers=gains, loop=CONTINUOUS)
     ref = _reference_loop(table1, FixedHeight("cor"), gains)  # type: ignore[arg-type]
     f = np.logspace(-1.0, 3.0, 50)
     assert _max_rel(_response(loop, f), _reference_response(ref, f)) < 1e-9  # this holds
@@ -444,7 +449,7 @@ def test_loop_accepts_a_pole_assignment_controller(table1: StageParameters) -> N
     acl = closed_loop_polynomial(POLE_HZ, order=4)
     c1 = solve_diophantine(x_axis.denominator, x_axis.numerator, acl, integrator=True)
     c2 = solve_diophantine(pitch_axis.denominator, pitch_axis.numerator, acl, integrator=True)
-    loop = closed_loop(table1, FixedHeight("cor"), controllers=(c1, c2))  # type: ignore[arg-type]
-    want = closed_loop(table1, FixedHeight("cor"))
+    loop = closed_loop(table1, FixedHeight("cor"), controllers=(c1, c2), loop=CONTINUOUS)  # type: ignore[arg-type]
+    want = closed_loop(table1, FixedHeight("cor"), loop=CONTINUOUS)
     f = np.logspace(-1.0, 3.0, 50)
     assert _max_rel(_response(loop, f), _response(want, f)) < 1e-9

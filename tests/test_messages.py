@@ -53,7 +53,7 @@ def test_measure_names_every_entry_in_its_coherence_summary(tmp_path: Path) -> N
 
 
 def test_a_closed_loop_reads_as_one_line() -> None:
-    text = repr(closed_loop(StageParameters(), Hybrid(), sample_rate_hz=10e3))
+    text = repr(closed_loop(StageParameters(), Hybrid()))
     assert "\n" not in text and len(text) < 200, text
     assert "hybrid" in text and "sampled at 10000 Hz" in text
 

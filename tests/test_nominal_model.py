@@ -18,6 +18,7 @@ from stagedecouple.drive.drives import FixedHeight, Hybrid
 from stagedecouple.loop.batch import designs_from, evaluate
 from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.design import design_axis_controllers, nominal_axis_models
+from stagedecouple.loop.settings import LoopSettings
 from stagedecouple.loop.timeresp import step_response, step_responses
 from stagedecouple.model.parameters import StageParameters, save_stage
 from stagedecouple.studies.paper import table2
@@ -40,7 +41,7 @@ SUSPENDED_SAMPLED_URAD = [111.5, 90.0, 87.1, 102.1, 15.1, 19.5]
 def test_table2_for_both_nominal_models(model: str, rate: float | None, want: list[float]
                                         ) -> None:
     p = StageParameters()
-    loops = [closed_loop(p, d, sample_rate_hz=rate, nominal_model=model)  # type: ignore[arg-type]
+    loops = [closed_loop(p, d, loop=LoopSettings(sample_rate_hz=rate, nominal_model=model))  # type: ignore[arg-type]
              for d in TABLE2_DRIVES]
     got = [r.metrics.peak_theta_error_urad for r in step_responses(loops)]
     assert got == pytest.approx(want, abs=0.05)
@@ -56,7 +57,7 @@ def test_the_rigid_models_are_free_bodies() -> None:
 
 
 def test_report_table2_carries_its_nominal_model() -> None:
-    t = table2(StageParameters(), nominal_model="rigid")
+    t = table2(StageParameters(), loop=LoopSettings(nominal_model="rigid"))
     assert t.nominal_model == "rigid" and t.to_dict()["nominal_model"] == "rigid"
 
 
@@ -66,13 +67,14 @@ def test_one_design_gives_one_number_through_every_face(model: str, tmp_path, ca
     error to 1e-9 for one hybrid on a stage that is not Table I."""
     p = SECOND_STAGE
     drive = Hybrid(low=0.004, high=-0.03, cutoff_hz=9.5)
-    want = step_response(closed_loop(p, drive, sample_rate_hz=10e3, nominal_model=model)
+    want = step_response(closed_loop(p, drive, loop=LoopSettings(nominal_model=model))
                          ).metrics.peak_theta_error_urad
-    designs = designs_from([p], [drive], 20.0, nominal_model=model)  # type: ignore[arg-type]
+    designs = designs_from([p], [drive], 20.0, loop=LoopSettings(nominal_model=model))  # type: ignore[arg-type]
     batch = float(evaluate(designs)["peak_theta_error_urad"][0])
-    tester = StepTester(p, EvaluationSettings(nominal_model=model))  # type: ignore[arg-type]
+    tester = StepTester(p, EvaluationSettings(loop=LoopSettings(nominal_model=model)))  # type: ignore[arg-type]
     robust = float(tester.run(drive, [p]).theta_urad[0])
-    spec = SweepSpec((parse_axis("cutoff=9.5:9.5:1"),), stage=p, nominal_model=model,  # type: ignore[arg-type]
+    spec = SweepSpec((parse_axis("cutoff=9.5:9.5:1"),), stage=p,
+                     loop=LoopSettings(nominal_model=model),  # type: ignore[arg-type]
                      drive=Hybrid(low=0.004, high=-0.03))
     sweep = float(run_chunk(spec, 0)["peak_theta_error_urad"][0])
     stage_file = tmp_path / "stage.toml"

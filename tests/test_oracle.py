@@ -45,6 +45,7 @@ from stagedecouple.loop.batch import designs_from, evaluate
 from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.design import design_axis_controllers
 from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.settings import CONTINUOUS, LoopSettings
 from stagedecouple.loop.timeresp import step_response
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import plant_state_space
@@ -537,7 +538,7 @@ def test_default_cutoff_is_the_break_frequency(p: StageParameters) -> None:
 
 
 def check_poles(p: StageParameters, drive: Drive, pole_hz: float) -> None:
-    loop = closed_loop(p, drive, pole_hz=pole_hz, sample_rate_hz=None)
+    loop = closed_loop(p, drive, loop=CONTINUOUS.with_(pole_hz=pole_hz))
     want = np.asarray(oracle_loop(p, drive, pole_hz, None).poles(), dtype=complex)
     if isinstance(drive, Hybrid) and drive.form == "c":
         # Fig. 7(c) filters one force four times: three filters' worth of states are
@@ -592,7 +593,8 @@ def check_metrics(got: dict[str, float], want: OracleStep, rtol: float,
 def library_metrics(p: StageParameters, drive: Drive, pole_hz: float, rate: float | None
                     ) -> dict[str, float] | None:
     """The library's step metrics (closed_loop + step_response), None for an unstable loop."""
-    m = step_response(closed_loop(p, drive, pole_hz=pole_hz, sample_rate_hz=rate)).metrics
+    m = step_response(closed_loop(p, drive,
+                                  loop=LoopSettings(pole_hz=pole_hz, sample_rate_hz=rate))).metrics
     if not m.stable:
         assert m.peak_theta_error_urad is None
         return None
@@ -674,7 +676,8 @@ def check_batch(batch: tuple[list[StageParameters], list[Drive], list[float]],
                 rate: float | None, rtol: float) -> None:
     ps, ds, poles = batch
     dt = None if rate is None else 1.0 / rate
-    out = evaluate(designs_from(ps, ds, poles), ("peak_theta_error_urad",), sample_rate_hz=rate)
+    out = evaluate(designs_from(ps, ds, poles), ("peak_theta_error_urad",),
+                   loop=LoopSettings(sample_rate_hz=rate))
     assert out["peak_theta_error_urad"].shape == (len(ps),)
     for j, (p, drive, pole_hz) in enumerate(zip(ps, ds, poles, strict=True)):
         want = oracle_step(p, drive, pole_hz, dt)

@@ -199,7 +199,7 @@ def test_the_estimator_numbers() -> None:
     cfg = ScenarioSettings(moves=4, pattern=("step",))
     n, seed = 8, 7
     k = controller_blocks(implemented(Hybrid(), NOMINAL).split(NOMINAL),
-                          design_axis_controllers(NOMINAL, 20.0), 10e3)
+                          design_axis_controllers(NOMINAL, 20.0))
     k = type(k)(*(np.repeat(m[None], n, 0) for m in (k.A, k.B, k.C, k.D)), dt=k.dt)
     plants = sampled_plants([TRUE] * n, cfg.dt)
     est = CoGEstimator.start(NOMINAL, batch=(n,))

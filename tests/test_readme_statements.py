@@ -11,6 +11,7 @@ import re
 from functools import cache
 from pathlib import Path
 
+from stagedecouple.loop.settings import LoopSettings
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.studies.paper import Table2, table2
 
@@ -26,7 +27,7 @@ def _prose(text: str) -> str:
 @cache
 def _tables() -> tuple[Table2, Table2]:
     p = StageParameters()
-    return table2(p), table2(p, nominal_model="rigid")
+    return table2(p), table2(p, loop=LoopSettings(nominal_model="rigid"))
 
 
 def _fixed(t: Table2) -> list[float]:

@@ -49,7 +49,7 @@ def test_cost_table_numbers_are_the_step_test(table1: StageParameters) -> None:
     """Each row is the one-at-a-time step test of that drive (10 kHz sampled loop)."""
     rows = _rows(cost_table(decoupling_study(table1)).to_csv())
     for drive, name in ((Hybrid(filter_order=3), "hybrid, order 3"), (ExactDecoupling(), "exact")):
-        m = step_response(closed_loop(table1, drive, sample_rate_hz=10e3)).metrics
+        m = step_response(closed_loop(table1, drive)).metrics
         assert m.peak_force_n is not None
         assert float(rows[name]["peak_theta_error_urad"]) == pytest.approx(
             m.peak_theta_error_urad, rel=1e-9)

@@ -52,7 +52,7 @@ DRIVES: tuple[Drive, ...] = (FixedHeight("cor"), Hybrid(filter_order=2), ExactDe
 def reference_step(nominal: StageParameters, true: StageParameters, drive: Drive) -> tuple:
     """Peak θ_y error (µrad) and motor forces (N) by closed_loop + step_responses."""
     loop = closed_loop(true, implemented(drive, nominal),
-                       controllers=design_axis_controllers(nominal), sample_rate_hz=10e3)
+                       controllers=design_axis_controllers(nominal))
     m = step_responses([loop])[0].metrics
     assert m.stable and m.peak_theta_error_urad is not None and m.peak_force_n is not None
     return m.peak_theta_error_urad, (m.peak_force_n["f_x1"], m.peak_force_n["f_x2"])
@@ -90,7 +90,7 @@ def test_nominal_point_gives_the_nominal_result(stage: StageParameters) -> None:
     assert u.stage(stage, np.zeros(u.dimension)) == stage
     peaks = StepTester(stage).run(Hybrid(), [stage], forces=True)
     # the drive resolved on the stage itself, the default controllers: the plain step test
-    m = step_responses([closed_loop(stage, Hybrid(), sample_rate_hz=10e3)])[0].metrics
+    m = step_responses([closed_loop(stage, Hybrid())])[0].metrics
     assert peaks.theta_urad[0] == pytest.approx(m.peak_theta_error_urad, rel=1e-9)
     assert peaks.force_n[0, 1] == pytest.approx(m.peak_force_n["f_x2"], rel=1e-9)
 

@@ -26,6 +26,7 @@ from stagedecouple.figures.scan import scan_figure, scan_metrics_figure
 from stagedecouple.figures.style import legend_label
 from stagedecouple.loop.closed import LOOP_OUTPUTS
 from stagedecouple.loop.design import PIDController, design_axis_controllers
+from stagedecouple.loop.settings import CONTINUOUS
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.studies.scan import (
     ScanProfile,
@@ -413,8 +414,8 @@ def test_scan_test_refuses_bad_settings() -> None:
             scan_test(p, d, exposure_window_s=bad)
     with pytest.raises(InputError, match="feedforward"):
         scan_test(p, d, feedforward="acceleration")  # type: ignore[arg-type]
-    with pytest.raises(InputError, match="sample rate"):
-        scan_test(p, d, sample_rate_hz=-1.0)
+    with pytest.raises(InputError, match="sampled loop"):
+        scan_test(p, d, loop=CONTINUOUS)
     with pytest.raises(InputError, match="at least one drive"):
         scan_tests(p, [])
     with pytest.raises(InputError, match="feedforward"):

@@ -10,6 +10,7 @@ import pytest
 from stagedecouple.drive.drives import FixedHeight, Hybrid
 from stagedecouple.errors import InputError
 from stagedecouple.loop.closed import closed_loop
+from stagedecouple.loop.settings import LoopSettings
 from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.simulation import (
@@ -57,7 +58,7 @@ def within_peak(got: np.ndarray, want: np.ndarray, tol: float = 1e-13) -> bool:
 @pytest.mark.parametrize("samples", [1, 5, 31, 64, 65, 1000, 4001])
 def test_the_blocks_are_the_sample_loop(samples: int) -> None:
     """Any length: shorter than a block, a whole number of blocks, one sample over."""
-    loop = closed_loop(StageParameters(), Hybrid(), sample_rate_hz=10e3).disturbed
+    loop = closed_loop(StageParameters(), Hybrid()).disturbed
     u = np.random.default_rng(samples).normal(size=(loop.B.shape[1], samples))
     want = sample_loop(loop, u)
     for path, got in every_path(loop, u).items():
@@ -66,7 +67,8 @@ def test_the_blocks_are_the_sample_loop(samples: int) -> None:
 
 def test_a_stack_is_each_system_alone_and_python_control_agrees() -> None:
     stages = [StageParameters(K_x1=k) for k in (1e3, 5e4, 2e5)]
-    loops = [closed_loop(s, FixedHeight("cog"), sample_rate_hz=5e3).disturbed for s in stages]
+    loops = [closed_loop(s, FixedHeight("cog"),
+                         loop=LoopSettings(sample_rate_hz=5e3)).disturbed for s in stages]
     stack = stack_blocks(loops)
     u = np.random.default_rng(1).normal(size=(3, loops[0].B.shape[1], 700))
     y = simulate_from_rest(stack, u)
@@ -78,8 +80,8 @@ def test_a_stack_is_each_system_alone_and_python_control_agrees() -> None:
 
 
 def test_two_batch_axes_and_no_samples() -> None:
-    loops = [closed_loop(StageParameters(L_g2=-0.03 - 0.01 * i), Hybrid(),
-                         sample_rate_hz=10e3).disturbed for i in range(6)]
+    loops = [closed_loop(StageParameters(L_g2=-0.03 - 0.01 * i), Hybrid()).disturbed
+             for i in range(6)]
     flat = stack_blocks(loops)
     stack = StateSpace(*(getattr(flat, m).reshape(2, 3, *getattr(flat, m).shape[1:])
                          for m in "ABCD"), dt=flat.dt)
@@ -168,7 +170,7 @@ def test_shorter_blocks_for_more_outputs_and_inputs() -> None:
 @pytest.mark.parametrize("blocks", [2, 3, 7, 8, 9, 300])
 def test_the_scan_over_blocks_is_the_recursion(blocks: int) -> None:
     """Any number of blocks, a power of two and one either side (the prefix scan)."""
-    loop = closed_loop(StageParameters(), Hybrid(), sample_rate_hz=10e3).disturbed
+    loop = closed_loop(StageParameters(), Hybrid()).disturbed
     length = block_length(loop.C.shape[0], loop.B.shape[1])
     u = np.random.default_rng(blocks).normal(size=(loop.B.shape[1], blocks * length - 3))
     want = sample_loop(loop, u)

@@ -28,7 +28,7 @@ def loops():
     wild = wild_designs(60, seed=11)
     tame = [designs_from(random_stages(20, seed=4), random_drives(kind, 20, seed=4),
                          np.linspace(8.0, 60.0, 20)) for kind in ("fixed", "hybrid2", "exact")]
-    return [closed_loops(d, 10e3) for d in (wild, *tame)]
+    return [closed_loops(d) for d in (wild, *tame)]
 
 
 def metrics_of(extremes, n_samples: int, step_m: float) -> dict[str, np.ndarray]:

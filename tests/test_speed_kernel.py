@@ -17,6 +17,7 @@ from stagedecouple.loop.batch import (
     split_of,
 )
 from stagedecouple.loop.closed import LOOP_OUTPUTS, assemble_loop
+from stagedecouple.loop.settings import LoopSettings
 from stagedecouple.loop.timeresp import (
     STEP_METRICS,
     STEP_SIGNALS,
@@ -77,7 +78,7 @@ def test_fused_metrics_equal_the_metrics_of_the_signals(kind: str, rate: float |
                                                         step_m: float) -> None:
     designs = designs_from(random_stages(40, seed=3), random_drives(kind, 40, seed=3),
                            np.linspace(8.0, 60.0, 40))
-    loops = closed_loops(designs, rate)
+    loops = closed_loops(designs, loop=LoopSettings(sample_rate_hz=rate))
     near = ("peak_theta_error_urad", "peak_torque_nm") if kind == "exact" else ()
     assert_same_metrics(step_test_metrics(loops, step_m, 0.3), reference_metrics(loops, step_m,
                                                                                  0.3), near)
@@ -86,7 +87,7 @@ def test_fused_metrics_equal_the_metrics_of_the_signals(kind: str, rate: float |
 def test_fused_metrics_with_unstable_and_unsettled_designs() -> None:
     """Heights far above the CoG: some loops unstable, some never settle within 0.05 s."""
     n = 200
-    loops = closed_loops(wild_designs(n, seed=1), 10e3)
+    loops = closed_loops(wild_designs(n, seed=1))
     ref = reference_metrics(loops, 100e-6, 0.05)
     assert 0 < ref["stable"].sum() < n
     assert np.isnan(ref["settling_time_s"][ref["stable"] > 0]).any()
@@ -97,7 +98,7 @@ def test_fused_metrics_with_unstable_and_unsettled_designs() -> None:
 @pytest.mark.parametrize("at_once", [1, 3, None])
 def test_fused_metrics_whatever_the_blocking(block: int, at_once: int | None) -> None:
     designs = designs_from(random_stages(9, seed=8), random_drives("hybrid2", 9, seed=8), 20.0)
-    loops = closed_loops(designs, 10e3)
+    loops = closed_loops(designs)
     rows = [LOOP_OUTPUTS.index(name) for name in STEP_SIGNALS]
     phi, gamma, c, delta, k, dt, ok = _step_recursion(loops, 100e-6, 0.2, 10e3, rows)
     for kernel in ("numpy", "auto"):
@@ -116,7 +117,7 @@ def test_loops_built_once_per_part_are_the_loops_built_per_design(kind: str,
     designs = designs_from(stages, random_drives(kind, 15, seed=2), poles)
     c1, c2 = controllers_of(designs)
     ref = assemble_loop(plant_system(designs.stage), c1, c2, split_of(designs), rate)
-    got = closed_loops(designs, rate)
+    got = closed_loops(designs, loop=LoopSettings(sample_rate_hz=rate))
     assert got.dt == ref.dt and got.inputs == ref.inputs and got.outputs == ref.outputs
     for name in "ABCD":
         assert np.array_equal(getattr(got, name), getattr(ref, name)), name
@@ -137,7 +138,7 @@ compiled = pytest.mark.skipif(compiled_kernel() is None, reason="the C kernel is
 def test_compiled_and_numpy_kernels_agree(kind: str, rate: float | None) -> None:
     designs = designs_from(random_stages(30, seed=5), random_drives(kind, 30, seed=5),
                            np.linspace(8.0, 60.0, 30))
-    loops = closed_loops(designs, rate)
+    loops = closed_loops(designs, loop=LoopSettings(sample_rate_hz=rate))
     near = ("peak_theta_error_urad", "peak_torque_nm") if kind == "exact" else ()
     assert_same_metrics(step_test_metrics(loops, 100e-6, 0.3, kernel="c"),
                         step_test_metrics(loops, 100e-6, 0.3, kernel="numpy"), near)
@@ -148,7 +149,7 @@ def test_compiled_and_numpy_kernels_agree(kind: str, rate: float | None) -> None
 def test_compiled_kernel_on_unstable_unsettled_and_short_tests(duration_s: float) -> None:
     """Unstable loops (proven by eigenvalues), never settling, one block or a partial one."""
     n = 120
-    loops = closed_loops(wild_designs(n, seed=7), 10e3)
+    loops = closed_loops(wild_designs(n, seed=7))
     ref = reference_metrics(loops, -50e-6, duration_s)
     assert 0 < ref["stable"].sum() < n
     assert_same_metrics(step_test_metrics(loops, -50e-6, duration_s, kernel="c"), ref)
@@ -190,7 +191,7 @@ def test_every_unit_of_the_compiled_kernel_gives_the_same_numbers(
     module = compiled_kernel()
     designs = designs_from(random_stages(24, seed=8), random_drives("hybrid2", 24, seed=8),
                            np.linspace(8.0, 60.0, 24))
-    loops = closed_loops(designs, rate)
+    loops = closed_loops(designs, loop=LoopSettings(sample_rate_hz=rate))
     rows = range(outputs)
     phi, gamma, c, delta, n_samples, _, _ = _step_recursion(loops, 100e-6, duration_s, 10e3,
                                                             rows, stability=False)
@@ -214,7 +215,7 @@ def test_every_unit_of_the_compiled_kernel_gives_the_same_numbers(
 @compiled
 def test_step_peaks_are_the_peaks_of_the_signals() -> None:
     designs = designs_from(random_stages(20, seed=6), random_drives("hybrid2", 20, seed=6), 20.0)
-    loops = closed_loops(designs, 10e3)
+    loops = closed_loops(designs)
     names = ("e_theta", "f_x1", "f_x2")
     _, y, ok = step_signals(loops, 100e-6, 0.2, outputs=names)
     for kernel in ("c", "numpy"):
@@ -227,6 +228,6 @@ def test_step_peaks_are_the_peaks_of_the_signals() -> None:
 
 def test_unknown_kernel_is_refused() -> None:
     loops = closed_loops(designs_from(random_stages(1, seed=1), random_drives("fixed", 1, seed=1),
-                                      20.0), 10e3)
+                                      20.0))
     with pytest.raises(InputError, match="kernel"):
         step_test_metrics(loops, 100e-6, 0.01, kernel="fortran")  # type: ignore[arg-type]

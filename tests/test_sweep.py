@@ -17,6 +17,7 @@ from stagedecouple.cli.app import main
 from stagedecouple.drive.drives import Hybrid
 from stagedecouple.io.manifest import write_manifest
 from stagedecouple.loop.batch import designs_from, evaluate
+from stagedecouple.loop.settings import LoopSettings, StepTest
 from stagedecouple.model.parameters import StageParameters, with_payload
 from stagedecouple.studies.sweep import (
     PARTS_MANIFEST,
@@ -33,7 +34,7 @@ from stagedecouple.studies.sweep import (
 SPEC = SweepSpec(
     (parse_axis("cutoff=4:60:6"), parse_axis("payload_kg=0:1.5:4")),
     metrics=("peak_theta_error_urad", "peak_motor_force_n", "peak_g21_rad_per_n"),
-    payload_height_m=0.03, chunk_size=5, duration_s=0.2,
+    payload_height_m=0.03, chunk_size=5, test=StepTest(duration_s=0.2),
 )
 
 
@@ -59,7 +60,8 @@ def test_a_row_equals_its_design_evaluated_alone(serial_table: dict[str, np.ndar
     for i in (0, 7, 23):
         stage = with_payload(StageParameters(), float(serial_table["payload_kg"][i]), 0.03)
         drive = Hybrid(low=0.0, high="cog", cutoff_hz=float(serial_table["cutoff"][i]))
-        alone = evaluate(designs_from([stage], [drive], 20.0), SPEC.metrics, duration_s=0.2)
+        alone = evaluate(designs_from([stage], [drive], 20.0), SPEC.metrics,
+                         test=StepTest(duration_s=0.2))
         for name in SPEC.metrics:
             assert serial_table[name][i] == pytest.approx(alone[name][0], rel=1e-12)
 
@@ -67,7 +69,7 @@ def test_a_row_equals_its_design_evaluated_alone(serial_table: dict[str, np.ndar
 def test_chunking_does_not_change_the_table(tmp_path: Path,
                                             serial_table: dict[str, np.ndarray]) -> None:
     other = SweepSpec(SPEC.axes, SPEC.metrics, payload_height_m=0.03, chunk_size=7,
-                      duration_s=0.2)
+                      test=StepTest(duration_s=0.2))
     run_sweep(other, tmp_path / "c.parquet")
     assert tables_equal(read_table(tmp_path / "c.parquet"), serial_table)
 
@@ -98,7 +100,8 @@ def test_unphysical_and_unstable_designs_are_rows(tmp_path: Path) -> None:
     # a CoG above the CoR on a soft pitch spring: statically unstable for K_y < 2.6 N·m/rad;
     # and poles too fast for a 1 kHz loop
     spec = SweepSpec((parse_axis("K_y=1:5:5"), parse_axis("pole_hz=20:400:2")),
-                     stage=StageParameters(L_g2=0.05), sample_rate_hz=1e3, duration_s=0.1)
+                     stage=StageParameters(L_g2=0.05), loop=LoopSettings(sample_rate_hz=1e3),
+                     test=StepTest(duration_s=0.1))
     rows = run_chunk(spec, 0)
     pitch = rows["K_y"] - 5.3 * 9.80665 * 0.05
     assert np.array_equal(rows["valid"] > 0, pitch > 0)
@@ -113,7 +116,7 @@ def test_unphysical_and_unstable_designs_are_rows(tmp_path: Path) -> None:
 
 def test_an_existing_sweep_is_not_overwritten_or_mixed(tmp_path: Path) -> None:
     out = tmp_path / "s.parquet"
-    spec = SweepSpec((parse_axis("cutoff=5:20:2"),), duration_s=0.1)
+    spec = SweepSpec((parse_axis("cutoff=5:20:2"),), test=StepTest(duration_s=0.1))
     run_sweep(spec, out)
     with pytest.raises(ValueError, match="exists; use --force"):
         run_sweep(spec, out)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from stagedecouple.loop.settings import StepTest
 from stagedecouple.studies.sweep import Axis, SweepSpec, parse_axis, run_chunk
 
 
@@ -62,7 +63,7 @@ def test_the_ends_are_start_and_stop_exactly() -> None:
 
 def one_axis_spec(text: str, chunk: int) -> SweepSpec:
     return SweepSpec((parse_axis(text),), metrics=("peak_theta_error_urad",), chunk_size=chunk,
-                     duration_s=0.01)
+                     test=StepTest(duration_s=0.01))
 
 
 @pytest.mark.parametrize("text", ["cutoff=2:100:1000000:log", "high=0:0.093:1000000"])
@@ -77,7 +78,7 @@ def test_chunk_rows_hold_the_whole_axis_values(text: str) -> None:
 
 def test_a_grid_chunk_holds_the_product_of_the_whole_axes() -> None:
     spec = SweepSpec((parse_axis("cutoff=2:100:7:log"), parse_axis("high=0:0.093:5")),
-                     chunk_size=4, duration_s=0.01)
+                     chunk_size=4, test=StepTest(duration_s=0.01))
     cutoff, high = np.meshgrid(spec.axes[0].values, spec.axes[1].values, indexing="ij")
     rows = [run_chunk(spec, c) for c in range(spec.n_chunks)]
     assert np.array_equal(bits(np.concatenate([r["cutoff"] for r in rows])), bits(cutoff.ravel()))

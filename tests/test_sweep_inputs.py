@@ -12,6 +12,7 @@ import pytest
 
 from stagedecouple.cli.app import main
 from stagedecouple.errors import InputError
+from stagedecouple.loop.settings import LoopSettings, StepTest
 from stagedecouple.studies.sweep import (
     MAX_DESIGNS,
     SweepSpec,
@@ -86,21 +87,21 @@ def test_the_slowest_pole_is_where_a_sampled_quadruple_root_is_lost_in_rounding(
     assert 1.0 - math.exp(-2 * math.pi * low / 10e3) == pytest.approx(
         np.finfo(float).eps ** 0.25, rel=1e-3)
     assert pole_range(1e3)[0] == pytest.approx(low / 10)  # scales with the rate
-    SweepSpec((parse_axis("cutoff=5:20:2"),), pole_hz=low * 1.01)  # accepted
+    SweepSpec((parse_axis("cutoff=5:20:2"),), loop=LoopSettings(pole_hz=low * 1.01))  # accepted
     with pytest.raises(InputError, match="below"):
-        SweepSpec((parse_axis("cutoff=5:20:2"),), pole_hz=low * 0.99)
+        SweepSpec((parse_axis("cutoff=5:20:2"),), loop=LoopSettings(pole_hz=low * 0.99))
     # the continuous loop's bound: (2π f)⁴ a normal float
     assert (2 * math.pi * pole_range(None)[0]) ** 4 == pytest.approx(np.finfo(float).tiny)
 
 
 def test_poles_at_or_below_zero_stay_invalid_rows() -> None:
-    spec = SweepSpec((parse_axis("pole_hz=-20:20:3"),), duration_s=0.05)
+    spec = SweepSpec((parse_axis("pole_hz=-20:20:3"),), test=StepTest(duration_s=0.05))
     rows = run_chunk(spec, 0)
     assert rows["valid"].tolist() == [0.0, 0.0, 1.0]
 
 
 def test_a_chunk_of_extreme_values_prints_no_runtime_warning() -> None:
-    spec = SweepSpec((parse_axis("low=1e150:0:3"),), duration_s=0.05)
+    spec = SweepSpec((parse_axis("low=1e150:0:3"),), test=StepTest(duration_s=0.05))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         rows = run_chunk(spec, 0)
@@ -111,7 +112,7 @@ def test_many_axes_probe_the_extreme_corners_and_each_axis_alone() -> None:
     from stagedecouple.studies.sweep import _corners
 
     names = ("K_x1", "K_y", "C_x1", "C_y", "J_y", "M_x1", "L_g2")
-    spec = SweepSpec(tuple(parse_axis(f"{n}=1:2:3") for n in names), duration_s=0.05)
+    spec = SweepSpec(tuple(parse_axis(f"{n}=1:2:3") for n in names), test=StepTest(duration_s=0.05))
     corners = {tuple(int(g) for g in c)
                for c in zip(*np.unravel_index(_corners(spec), spec.shape), strict=True)}
     assert (0,) * 7 in corners and (2,) * 7 in corners and len(corners) == 2 + 2 * 7

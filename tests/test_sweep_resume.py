@@ -13,6 +13,7 @@ import pytest
 
 import stagedecouple
 from stagedecouple.cli.app import main
+from stagedecouple.loop.settings import StepTest
 from stagedecouple.studies.sweep import (
     RECORDS_NAME,
     SweepSpec,
@@ -23,7 +24,7 @@ from stagedecouple.studies.sweep import (
 
 SPEC = SweepSpec((parse_axis("cutoff=4:60:6"), parse_axis("pole_hz=15:25:4")),
                  metrics=("peak_theta_error_urad", "peak_motor_force_n"), chunk_size=4,
-                 duration_s=0.05)
+                 test=StepTest(duration_s=0.05))
 """24 designs in 6 chunks."""
 
 STOP_AFTER = 4

@@ -17,6 +17,7 @@ from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid, design_label
 from stagedecouple.errors import InputError
 from stagedecouple.loop.closed import LOOP_OUTPUTS, ClosedLoop, closed_loop
 from stagedecouple.loop.design import PIDController, design_axis_controllers
+from stagedecouple.loop.settings import CONTINUOUS, LoopSettings, StepTest
 from stagedecouple.loop.timeresp import (
     SETTLING_BAND,
     StepMetrics,
@@ -56,7 +57,7 @@ def _negated(c: PIDController) -> PIDController:
 
 def _unstable_loop(params: StageParameters) -> ClosedLoop:
     c1, c2 = design_axis_controllers(params)
-    return closed_loop(params, Hybrid(), controllers=(_negated(c1), _negated(c2)))
+    return closed_loop(params, Hybrid(), controllers=(_negated(c1), _negated(c2)), loop=CONTINUOUS)
 
 
 # --------------------------------------------------------------------------- the recursion
@@ -98,7 +99,7 @@ def test_recursion_steady_state_of_a_stable_system() -> None:
 
 def test_step_grid_and_final_value(stage: StageParameters) -> None:
     """0.4 s at 10 kHz: 4001 samples; x_m ends at the 100 µm step, θ_y and e_x back at 0."""
-    r = step_response(closed_loop(stage, Hybrid()))
+    r = step_response(closed_loop(stage, Hybrid(), loop=CONTINUOUS))
     assert r.time_s.size == 4001
     assert r.time_s[0] == 0.0
     assert r.time_s[-1] == pytest.approx(0.4, rel=1e-12)
@@ -120,7 +121,7 @@ def test_step_grid_and_final_value(stage: StageParameters) -> None:
 def test_continuous_step_equals_control_forced_response(
     stage: StageParameters, drive: Drive
 ) -> None:
-    loop = closed_loop(stage, drive)
+    loop = closed_loop(stage, drive, loop=CONTINUOUS)
     r = step_response(loop)
     t = r.time_s
     u = np.vstack([np.full(t.size, STEP), np.zeros(t.size)])
@@ -132,7 +133,7 @@ def test_continuous_step_equals_control_forced_response(
 
 
 def test_sampled_step_equals_control_forced_response(stage: StageParameters) -> None:
-    loop = closed_loop(stage, Hybrid(), sample_rate_hz=FS)
+    loop = closed_loop(stage, Hybrid(), loop=LoopSettings(sample_rate_hz=FS))
     r = step_response(loop)
     t = r.time_s
     u = np.vstack([np.full(t.size, STEP), np.zeros(t.size)])
@@ -147,7 +148,8 @@ def test_continuous_and_sampled_agree_on_peak_theta_error(
 ) -> None:
     """At 10 kHz (500 × the 20 Hz loop) sampling changes the Table II number by < 2 %."""
     cont, samp = step_responses(
-        [closed_loop(stage, drive), closed_loop(stage, drive, sample_rate_hz=FS)]
+        [closed_loop(stage, drive, loop=CONTINUOUS),
+         closed_loop(stage, drive, loop=LoopSettings(sample_rate_hz=FS))]
     )
     assert samp.time_s[1] == pytest.approx(1.0 / FS, rel=1e-12)
     a, b = cont.metrics.peak_theta_error_urad, samp.metrics.peak_theta_error_urad
@@ -156,8 +158,8 @@ def test_continuous_and_sampled_agree_on_peak_theta_error(
 
 
 def test_sampled_loop_is_returned_at_its_own_rate(table1: StageParameters) -> None:
-    r = step_response(closed_loop(table1, FixedHeight("cor"), sample_rate_hz=5e3),
-                      output_rate_hz=10e3)
+    r = step_response(closed_loop(table1, FixedHeight("cor"),
+                                  loop=LoopSettings(sample_rate_hz=5e3)))
     assert r.time_s[1] == pytest.approx(2e-4, rel=1e-12)
     assert r.time_s.size == 2001
 
@@ -168,8 +170,8 @@ def test_hybrid_beats_every_fixed_height(stage: StageParameters) -> None:
     heights from L_fx2 to L_fx1 plus the paper's own heights and the CoG."""
     heights = np.r_[np.linspace(stage.L_fx2, stage.L_fx1, 25), 0.0, -0.015, -0.033, -0.051,
                     stage.L_g2]
-    loops = [closed_loop(stage, FixedHeight(float(h))) for h in heights]
-    loops.append(closed_loop(stage, Hybrid(low=0.0, high="cog")))
+    loops = [closed_loop(stage, FixedHeight(float(h)), loop=CONTINUOUS) for h in heights]
+    loops.append(closed_loop(stage, Hybrid(low=0.0, high="cog"), loop=CONTINUOUS))
     results = step_responses(loops)
     peaks = np.array([r.metrics.peak_theta_error_urad for r in results], dtype=float)
     hybrid, fixed = peaks[-1], peaks[:-1]
@@ -179,8 +181,9 @@ def test_hybrid_beats_every_fixed_height(stage: StageParameters) -> None:
 
 def test_step_is_linear(table1: StageParameters) -> None:
     """Half the step: half the θ_y error and the forces, the same overshoot and settling."""
-    loop = closed_loop(table1, Hybrid())
-    full, half = step_responses([loop], STEP), step_responses([loop], STEP / 2)
+    loop = closed_loop(table1, Hybrid(), loop=CONTINUOUS)
+    full = step_responses([loop], test=StepTest(step_m=STEP))
+    half = step_responses([loop], test=StepTest(step_m=STEP / 2))
     f, h = full[0].metrics, half[0].metrics
     assert f.peak_theta_error_urad is not None and f.peak_force_n is not None
     assert h.peak_force_n is not None
@@ -191,8 +194,9 @@ def test_step_is_linear(table1: StageParameters) -> None:
 
 
 def test_negative_step_overshoots_like_a_positive_one(table1: StageParameters) -> None:
-    loop = closed_loop(table1, FixedHeight("cor"))
-    up, down = step_responses([loop], STEP)[0], step_responses([loop], -STEP)[0]
+    loop = closed_loop(table1, FixedHeight("cor"), loop=CONTINUOUS)
+    up = step_responses([loop], test=StepTest(step_m=STEP))[0]
+    down = step_responses([loop], test=StepTest(step_m=-STEP))[0]
     np.testing.assert_allclose(down.signals["x_m"], -up.signals["x_m"], rtol=0, atol=1e-18)
     assert up.metrics.x_overshoot_percent is not None
     assert up.metrics.x_overshoot_percent > 10.0
@@ -212,15 +216,15 @@ def test_split_sums_to_the_x_controller_output(stage: StageParameters, drive: Dr
     lsim interpolates e_x linearly between the samples, an O(dt²) error: 1.3e-5 to 2.1e-5
     of the peak force at 10 kHz, 100 × less at 100 kHz (checked below), so 1e-4.
     """
-    loop = closed_loop(stage, drive)
+    loop = closed_loop(stage, drive, loop=CONTINUOUS)
     for rate, duration, tol in ((10e3, 0.2, 1e-4), (100e3, 0.05, 1e-6)):
-        r = step_response(loop, duration_s=duration, output_rate_hz=rate)
+        r = step_response(loop, test=StepTest(duration_s=duration, output_rate_hz=rate))
         total = r.signals["f_x1"] + r.signals["f_x2"]
         _, c1_out, _ = signal.lsim((loop.c1.numerator, loop.c1.denominator),
                                    r.signals["e_x"], r.time_s)
         assert _rel_to_peak(total, c1_out) < tol
     # and the sampled loop against the Tustin c1 driven by its own samples: exact
-    samp = closed_loop(stage, drive, sample_rate_hz=FS)
+    samp = closed_loop(stage, drive, loop=LoopSettings(sample_rate_hz=FS))
     r = step_response(samp)
     num, den, dt = signal.cont2discrete((samp.c1.numerator, samp.c1.denominator), 1.0 / FS,
                                         "bilinear")
@@ -235,7 +239,7 @@ def test_fixed_height_forces_keep_the_ratio(stage: StageParameters, height: str 
     sample is the controller's high-frequency gain times the step, b2 · 100 µm."""
     drive = FixedHeight(height)  # type: ignore[arg-type]
     (a,) = drive.constant_ratios(stage)
-    loop = closed_loop(stage, drive)
+    loop = closed_loop(stage, drive, loop=CONTINUOUS)
     r = step_response(loop)
     total = r.signals["f_x1"] + r.signals["f_x2"]
     np.testing.assert_allclose(r.signals["f_x1"], a * total, rtol=0, atol=1e-12 * _peak(total))
@@ -246,8 +250,8 @@ def test_fixed_height_forces_keep_the_ratio(stage: StageParameters, height: str 
 
 
 def test_hybrid_forms_give_the_same_step_response(stage: StageParameters) -> None:
-    rc, rd = step_responses([closed_loop(stage, Hybrid(form="c")),
-                             closed_loop(stage, Hybrid(form="d"))])
+    rc, rd = step_responses([closed_loop(stage, Hybrid(form="c"), loop=CONTINUOUS),
+                             closed_loop(stage, Hybrid(form="d"), loop=CONTINUOUS)])
     for name in LOOP_OUTPUTS:
         assert _rel_to_peak(rc.signals[name], rd.signals[name]) < 1e-9, name
 
@@ -256,12 +260,12 @@ def test_batch_of_mixed_loops_keeps_order_and_values(table1: StageParameters) ->
     """Different state counts and time bases in one call: results in input order, each equal
     to the loop simulated alone."""
     loops = [
-        closed_loop(table1, Hybrid(form="c")),               # 12 states
-        closed_loop(table1, FixedHeight("cor")),             # 8 states
-        closed_loop(table1, Hybrid(), sample_rate_hz=FS),    # 9 states, sampled
-        closed_loop(table1, Hybrid()),                       # 9 states
+        closed_loop(table1, Hybrid(form="c"), loop=CONTINUOUS),               # 12 states
+        closed_loop(table1, FixedHeight("cor"), loop=CONTINUOUS),             # 8 states
+        closed_loop(table1, Hybrid(), loop=LoopSettings(sample_rate_hz=FS)),    # 9 states, sampled
+        closed_loop(table1, Hybrid(), loop=CONTINUOUS),                       # 9 states
         _unstable_loop(table1),                              # 9 states, unstable
-        closed_loop(table1, FixedHeight(-0.033)),            # 8 states
+        closed_loop(table1, FixedHeight(-0.033), loop=CONTINUOUS),            # 8 states
     ]
     batch = step_responses(loops)
     assert [r.label for r in batch] == [design_label(lp.drive, lp.params) for lp in loops]
@@ -286,7 +290,7 @@ def test_batch_of_mixed_loops_keeps_order_and_values(table1: StageParameters) ->
 
 
 def test_metrics_of_the_signals(stage: StageParameters) -> None:
-    r = step_response(closed_loop(stage, Hybrid()))
+    r = step_response(closed_loop(stage, Hybrid(), loop=CONTINUOUS))
     m, s = r.metrics, r.signals
     assert m.peak_force_n == {"f_x1": _peak(s["f_x1"]), "f_x2": _peak(s["f_x2"])}
     assert m.peak_torque_nm == _peak(s["tau_y"])
@@ -385,8 +389,6 @@ def test_unstable_loop_has_no_metrics(stage: StageParameters) -> None:
 )
 def test_bad_input_is_refused(table1: StageParameters, kwargs: dict[str, float],
                               match: str) -> None:
-    loop = closed_loop(table1, FixedHeight("cor"))
+    loop = closed_loop(table1, FixedHeight("cor"), loop=CONTINUOUS)
     with pytest.raises(InputError, match=match):
-        step_response(loop, **kwargs)
-    with pytest.raises(InputError, match=match):
-        step_responses([loop], **kwargs)
+        step_response(loop, test=StepTest(**kwargs))

@@ -11,9 +11,12 @@ so importing the package (as the command line does first) loads nothing heavy
 and Ctrl-C while the command line starts can end in one line, not a traceback.
 
 >>> import stagedecouple as sd
->>> loop = sd.closed_loop(sd.StageParameters(), sd.Hybrid(), sample_rate_hz=10e3)
->>> round(sd.step_response(loop).metrics.peak_theta_error_urad, 1)
-15.1
+>>> loop = sd.closed_loop(sd.StageParameters(), sd.Hybrid())   # sampled at 10 kHz
+>>> round(sd.step_response(loop).metrics.peak_theta_error_urad, 2)
+15.07
+>>> cont = sd.closed_loop(sd.StageParameters(), sd.Hybrid(), loop=sd.CONTINUOUS)
+>>> round(sd.step_response(cont).metrics.peak_theta_error_urad, 2)
+14.99
 
 python-control both ways: every system-like object has ``to_control()`` (named
 signals), and controllers may be given as python-control systems, continuous or
@@ -22,8 +25,7 @@ sampled at the loop's rate (:func:`as_state_space` converts them):
 >>> import control
 >>> c1, c2 = sd.design_axis_controllers(sd.StageParameters())
 >>> pid = control.tf(c1.numerator, c1.denominator)
->>> same = sd.closed_loop(sd.StageParameters(), sd.Hybrid(), controllers=(pid, c2),
-...                       sample_rate_hz=10e3)
+>>> same = sd.closed_loop(sd.StageParameters(), sd.Hybrid(), controllers=(pid, c2))
 >>> round(sd.step_response(same).metrics.peak_theta_error_urad, 1)
 15.1
 >>> same.to_control().output_labels[:5]
@@ -52,6 +54,7 @@ if TYPE_CHECKING:
     from stagedecouple.loop.closed import ClosedLoop, closed_loop
     from stagedecouple.loop.design import Controller, PIDController, design_axis_controllers
     from stagedecouple.loop.frequency import FrequencyResponse, frequency_response
+    from stagedecouple.loop.settings import CONTINUOUS, LoopSettings, StepTest
     from stagedecouple.loop.timeresp import StepResponse, step_response, step_responses
     from stagedecouple.model.lti import StateSpace, as_state_space
     from stagedecouple.model.parameters import (
@@ -85,6 +88,9 @@ _HOME = {
     "design_axis_controllers": "stagedecouple.loop.design",
     "ClosedLoop": "stagedecouple.loop.closed",
     "closed_loop": "stagedecouple.loop.closed",
+    "CONTINUOUS": "stagedecouple.loop.settings",
+    "LoopSettings": "stagedecouple.loop.settings",
+    "StepTest": "stagedecouple.loop.settings",
     "StepResponse": "stagedecouple.loop.timeresp",
     "step_response": "stagedecouple.loop.timeresp",
     "step_responses": "stagedecouple.loop.timeresp",
@@ -100,6 +106,7 @@ _HOME = {
 """Where each name of the namespace is defined."""
 
 __all__ = [  # noqa: RUF022 (plain sorted(), the order tests/test_docstrings.py checks)
+    "CONTINUOUS",
     "ClosedLoop",
     "ComplementaryFilter",
     "Controller",
@@ -112,10 +119,12 @@ __all__ = [  # noqa: RUF022 (plain sorted(), the order tests/test_docstrings.py 
     "FrequencyResponse",
     "Hybrid",
     "InputError",
+    "LoopSettings",
     "PIDController",
     "StageParameters",
     "StateSpace",
     "StepResponse",
+    "StepTest",
     "as_state_space",
     "break_frequency_hz",
     "closed_loop",

@@ -141,9 +141,7 @@ def adapt_command(
         raise InputError("adapt runs the sampled loop; the stage file's [loop] says "
                          "continuous = true (give --sample-rate)")
     settings = ScenarioSettings(moves=moves, payloads=changes, noise_scale=noise_scale, seed=seed,
-                                pole_hz=loop.pole_hz, sample_rate_hz=loop.sample_rate_hz,
-                                nominal_model=loop.nominal_model,
-                                delay_samples=loop.delay_samples)
+                                loop=loop)
     try:
         for m in range(moves):
             settings.stage_at(true, m)

@@ -578,10 +578,7 @@ def _closed_loop(params: StageParameters, drive: Drive, settings: LoopSettings,
     if effects is not None and effects.sensor_delay_samples and settings.sample_rate_hz is None:
         raise InputError(f"--plant {plant}: [plant] sensor_delay_samples needs the sampled "
                          f"loop; leave out --continuous")
-    return closed_loop(true, drive_run, controllers=controllers, pole_hz=settings.pole_hz,
-                       sample_rate_hz=settings.sample_rate_hz,
-                       nominal_model=settings.nominal_model,
-                       delay_samples=settings.delay_samples, effects=effects)
+    return closed_loop(true, drive_run, controllers=controllers, loop=settings, effects=effects)
 
 
 def _notes(params: StageParameters, drive: Drive) -> None:

@@ -208,13 +208,11 @@ def _sized(
                          "excitation on the loop the target runs: give --drive or --lfx (or "
                          "a stage file with a [drive] table)")
     bounds = ExcitationLimits(*limits)
-    model = closed_loop(design.stage, drive, pole_hz=loop.pole_hz,
-                        sample_rate_hz=settings.sample_rate_hz,
-                        nominal_model=loop.nominal_model, delay_samples=loop.delay_samples)
+    model = closed_loop(design.stage, drive,
+                        loop=replace(loop, sample_rate_hz=settings.sample_rate_hz))
     _exit_if_unstable(model, "size the excitation")
-    sizing = size_excitation(design.stage, drive, settings, bounds, pole_hz=loop.pole_hz,
-                             nominal_model=loop.nominal_model,
-                             delay_samples=loop.delay_samples)
+    sizing = size_excitation(design.stage, drive, settings, bounds,
+                             loop=replace(loop, sample_rate_hz=settings.sample_rate_hz))
     chosen = []
     for j, (given, option, unit) in enumerate(((force_rms, "--force-rms", "N"),
                                                (torque_rms, "--torque-rms", "N m"))):
@@ -351,10 +349,9 @@ def measure(
         raise InputError(f"--out and --log-out name the same file {out}")
     true, drive_run, controllers = _on_plant(p, d, loop, plant)
     _exit_if_unstable(_closed_loop(p, d, loop, plant), "measure")
-    log = run_experiment(true, drive_run, settings, controllers, pole_hz=loop.pole_hz,
-                         nominal_model=loop.nominal_model,
-                         delay_samples=loop.delay_samples, effects=_plant_effects(plant))
-    frf_data = frf_of_run(log, drive_run, settings, loop.pole_hz)
+    log = run_experiment(true, drive_run, settings, controllers, loop=loop,
+                         effects=_plant_effects(plant))
+    frf_data = frf_of_run(log, drive_run, settings, loop=loop)
     if log_out is not None:
         write_log(log, log_out)
         typer.echo(f"wrote {log_out}: 2 experiments of {log.periods(1)} periods of "

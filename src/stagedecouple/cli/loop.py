@@ -91,6 +91,7 @@ def step(
     from stagedecouple.figures.frequency import save_figure
     from stagedecouple.figures.step import step_figure
     from stagedecouple.loop.analysis import loop_margins
+    from stagedecouple.loop.settings import StepTest
     from stagedecouple.loop.timeresp import step_response
 
     design = _design(stage)
@@ -104,8 +105,8 @@ def step(
     stability = loop.stability()
     if not stability.stable or stability.badly_damped:
         typer.echo(f"warning: the closed loop is {stability.describe()}", err=True)
-    r = step_response(loop, step_m=step_um * 1e-6, duration_s=duration,
-                      output_rate_hz=settings.sample_rate_hz or 10e3)
+    r = step_response(loop, test=StepTest(step_m=step_um * 1e-6, duration_s=duration,
+                                          output_rate_hz=settings.sample_rate_hz or 10e3))
     numbers = [v for v in r.metrics.to_dict().values() if isinstance(v, float)]
     if stability.stable and not all(math.isfinite(v) for v in numbers):
         given = [o for o, v in (("--stage", stage), ("--plant", plant), ("--lfx", lfx),
@@ -267,10 +268,9 @@ def scan(
     runs = [_on_plant(p, d, loop, plant) for d in drives]
     try:  # the exposure window is checked against the scan before any simulation
         results = [
-            scan_tests(true, [drive_run], profile, sample_rate_hz=rate, feedforward=mode,
-                       exposure_window_s=window_ms * 1e-3, controllers=controllers,
-                       pole_hz=loop.pole_hz, feedforward_params=p,
-                       nominal_model=loop.nominal_model, delay_samples=loop.delay_samples,
+            scan_tests(true, [drive_run], profile, loop=replace(loop, sample_rate_hz=rate),
+                       feedforward=mode, exposure_window_s=window_ms * 1e-3,
+                       controllers=controllers, feedforward_params=p,
                        effects=_plant_effects(plant))[0]
             for true, drive_run, controllers in runs
         ]

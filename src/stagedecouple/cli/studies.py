@@ -140,6 +140,7 @@ def sweep(
     )
 
     from stagedecouple.io.atomic import check_output_file
+    from stagedecouple.loop.settings import StepTest
     from stagedecouple.studies.sweep import SweepSpec, parse_axis, read_table, run_sweep
 
     fmt: Any = _table_format(out, stream=False)  # its parts folder goes beside it
@@ -155,9 +156,8 @@ def sweep(
                           delay_samples)
     spec = SweepSpec(
         axes, tuple(metric or ("peak_theta_error_urad",)), design.stage, base,
-        pole_hz=loop.pole_hz, nominal_model=loop.nominal_model, payload_height_m=payload_height,
-        sample_rate_hz=loop.sample_rate_hz, duration_s=duration, chunk_size=chunk,
-        delay_samples=loop.delay_samples,
+        loop=loop, payload_height_m=payload_height, test=StepTest(duration_s=duration),
+        chunk_size=chunk,
     )
     if plot is not None and plot not in spec.metrics:
         raise InputError(f"--plot {plot}: not one of the metrics of this sweep")
@@ -277,8 +277,7 @@ def _evaluation(loop: LoopSettings) -> Any:
     if loop.sample_rate_hz is None:
         raise InputError("the robustness study runs the sampled loop; the stage file's [loop] "
                          "says continuous = true (give --sample-rate)")
-    return EvaluationSettings(sample_rate_hz=loop.sample_rate_hz, pole_hz=loop.pole_hz,
-                              nominal_model=loop.nominal_model, delay_samples=loop.delay_samples)
+    return EvaluationSettings(loop=loop)
 
 
 def _check_samples(samples: int) -> None:

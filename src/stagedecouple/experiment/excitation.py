@@ -42,6 +42,7 @@ from numpy.typing import NDArray
 from stagedecouple._checks import positive
 from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
+from stagedecouple.loop.settings import DEFAULT_RATE_HZ
 
 IntArray = NDArray[np.int64]
 
@@ -106,7 +107,7 @@ class Multisine:
     f_min_hz: float = 1.0
     f_max_hz: float = 1000.0
     resolution_hz: float = 1.0
-    sample_rate_hz: float = 10e3
+    sample_rate_hz: float = DEFAULT_RATE_HZ
     rms: float = 1.0
     phases: Phases = "low-crest"
     spacing: Literal["linear", "log"] = "linear"
@@ -323,7 +324,7 @@ class SweptSine:
     f_start_hz: float = 1.0
     f_stop_hz: float = 1000.0
     duration_s: float = 10.0
-    sample_rate_hz: float = 10e3
+    sample_rate_hz: float = DEFAULT_RATE_HZ
     amplitude: float = 1.0
 
     def __post_init__(self) -> None:

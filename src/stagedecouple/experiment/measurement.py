@@ -44,7 +44,7 @@ from stagedecouple.loop.closed import (
     RationalController,
     closed_loop,
 )
-from stagedecouple.loop.design import NominalModel
+from stagedecouple.loop.settings import DEFAULT_RATE_HZ, LoopSettings
 from stagedecouple.model.effects import PlantEffects
 from stagedecouple.model.lti import StateSpace, tustin, zoh
 from stagedecouple.model.parameters import StageParameters
@@ -87,7 +87,7 @@ class MeasurementSettings:
     f_min_hz: float = 1.0
     f_max_hz: float = 1000.0
     resolution_hz: float = 1.0
-    sample_rate_hz: float = 10e3
+    sample_rate_hz: float = DEFAULT_RATE_HZ
     force_rms: float = 1.0
     torque_rms: float = 1.0
     spacing: Literal["linear", "log"] = "linear"
@@ -213,12 +213,10 @@ def run_experiment(
     drive: Drive,
     settings: MeasurementSettings | None = None,
     controllers: tuple[RationalController, RationalController] | None = None,
-    pole_hz: float = 20.0,
     *,
-    nominal_model: NominalModel = "suspended",
+    loop: LoopSettings | None = None,
     excitations: tuple[tuple[FloatArray, FloatArray], tuple[FloatArray, FloatArray]]
     | None = None,
-    delay_samples: int = 0,
     effects: PlantEffects | None = None,
 ) -> ExperimentLog:
     """Run the virtual experiment: the raw records of both experiments, transient included.
@@ -237,17 +235,16 @@ def run_experiment(
         Excitation, averaging, noise and sample rate; the defaults by default.
     controllers : (c1, c2), optional
         The x and θ_y controllers closing the loop; by default designed by
-        pole assignment with every pole at ``pole_hz``.
-    pole_hz : float, optional
-        Closed-loop pole frequency of the default controllers, Hz (default 20).
-    nominal_model : {"suspended", "rigid"}
-        The axis models the default controllers are designed on.
+        pole assignment with every pole at the loop's ``pole_hz``.
+    loop : LoopSettings, optional
+        The loop the target runs: the pole frequency (Hz) and nominal model of the
+        default controllers and the computation delay (samples); it runs at the
+        measurement's sample rate, so a sampled loop's rate must be
+        ``settings.sample_rate_hz``. By default :class:`LoopSettings` at that rate.
     excitations : ((r_fx, r_tau), (r_fx, r_tau)), optional
         Other signals for experiments 1 and 2 (N, N·m), of one length, e.g. a
         swept sine; the log then holds each as one period. By default
         :meth:`MeasurementSettings.excitations`.
-    delay_samples : int, optional
-        The computation delay of the sampled loop, in samples (default 0).
     effects : PlantEffects, optional
         The true plant's effects beyond the model (:mod:`stagedecouple.model.effects`).
 
@@ -259,13 +256,12 @@ def run_experiment(
     (3, 5000, 0.0)
     """
     cfg = settings or MeasurementSettings()
-    loop = closed_loop(params, drive, controllers=controllers, pole_hz=pole_hz,
-                       sample_rate_hz=cfg.sample_rate_hz, nominal_model=nominal_model,
-                       delay_samples=delay_samples, effects=effects)
-    stability = loop.stability()
+    run = _measured_loop(loop, cfg)
+    closed = closed_loop(params, drive, controllers=controllers, loop=run, effects=effects)
+    stability = closed.stability()
     if not stability.stable:
         raise InputError(f"cannot measure: the closed loop is {stability.describe()}")
-    system = loop.disturbed
+    system = closed.disturbed
     if excitations is None:
         signals = cfg.excitations()
         n = cfg.multisine("f_x").samples_per_period
@@ -295,7 +291,7 @@ def run_experiment(
         ]))
     height = resolve_height(params, drive.height) if isinstance(drive, FixedHeight) else None
     comments = (
-        f"virtual experiment: drive {drive.label}, poles at {pole_hz:g} Hz, seed {cfg.seed}",
+        f"virtual experiment: drive {drive.label}, poles at {run.pole_hz:g} Hz, seed {cfg.seed}",
         f"sensor noise {cfg.noise_x_m:g} m RMS on x_m, {cfg.noise_theta_rad:g} rad RMS on "
         f"theta_y; the first {cfg.transient_periods} period(s) of each experiment are transient",
     )
@@ -303,9 +299,19 @@ def run_experiment(
                          comments=comments, source="virtual experiment")
 
 
+def _measured_loop(loop: LoopSettings | None, settings: MeasurementSettings) -> LoopSettings:
+    """The loop at the measurement's sample rate (the loop's own rate, if sampled, must be it)."""
+    if loop is None:
+        return LoopSettings(sample_rate_hz=settings.sample_rate_hz)
+    if loop.sample_rate_hz is not None and loop.sample_rate_hz != settings.sample_rate_hz:
+        raise InputError(f"the experiment runs the loop at the measurement's sample rate "
+                         f"({settings.sample_rate_hz:g} Hz), not at {loop.sample_rate_hz:g} Hz")
+    return loop.with_(sample_rate_hz=settings.sample_rate_hz)
+
+
 def frf_of_run(
     log: ExperimentLog, drive: Drive, settings: MeasurementSettings | None = None,
-    pole_hz: float = 20.0,
+    *, loop: LoopSettings = LoopSettings(),
 ) -> FRF:
     """The FRF :func:`measure_frf` returns, from the records of :func:`run_experiment`.
 
@@ -320,8 +326,8 @@ def frf_of_run(
         The drive it ran with (for the comments).
     settings : MeasurementSettings, optional
         The settings it ran with; the defaults by default.
-    pole_hz : float, optional
-        The pole frequency of its controllers, Hz (for the comments).
+    loop : LoopSettings
+        The loop it ran (its pole frequency, Hz, for the comments).
 
     Examples
     --------
@@ -332,7 +338,7 @@ def frf_of_run(
     """
     cfg = settings or MeasurementSettings()
     comments = (
-        f"measured with drive {drive.label}, poles at {pole_hz:g} Hz",
+        f"measured with drive {drive.label}, poles at {loop.pole_hz:g} Hz",
         f"multisine {cfg.f_min_hz:g}-{cfg.f_max_hz:g} Hz every {cfg.resolution_hz:g} Hz, "
         f"{cfg.periods} periods averaged after {cfg.transient_periods} discarded, seed {cfg.seed}",
         f"sensor noise {cfg.noise_x_m:g} m RMS on x_m, {cfg.noise_theta_rad:g} rad RMS on theta_y",
@@ -346,10 +352,8 @@ def measure_frf(
     drive: Drive,
     settings: MeasurementSettings | None = None,
     controllers: tuple[RationalController, RationalController] | None = None,
-    pole_hz: float = 20.0,
     *,
-    nominal_model: NominalModel = "suspended",
-    delay_samples: int = 0,
+    loop: LoopSettings | None = None,
     effects: PlantEffects | None = None,
 ) -> FRF:
     """Measure the 2×2 plant FRF of a stage under a drive, in closed loop, with noise.
@@ -368,14 +372,13 @@ def measure_frf(
         Excitation, averaging, noise and sample rate; the defaults by default.
     controllers : (c1, c2), optional
         The x and θ_y controllers closing the loop; by default designed by
-        pole assignment with every pole at ``pole_hz``.
-    pole_hz : float, optional
-        Closed-loop pole frequency of the default controllers, Hz (default 20).
-    nominal_model : {"suspended", "rigid"}
-        The axis models the default controllers are designed on.
-    delay_samples : int
-        The computation delay between controller and plant, samples (the plant FRF
-        estimated from the plant inputs does not contain it).
+        pole assignment with every pole at the loop's ``pole_hz``.
+    loop : LoopSettings, optional
+        The loop the target runs: the pole frequency (Hz) and nominal model of the
+        default controllers and the computation delay (samples); it runs at the
+        measurement's sample rate, so a sampled loop's rate must be
+        ``settings.sample_rate_hz``. By default :class:`LoopSettings` at that rate. The plant FRF
+        estimated from the plant inputs does not contain the delay.
     effects : PlantEffects, optional
         The true plant's effects beyond the model (:mod:`stagedecouple.model.effects`).
 
@@ -387,9 +390,9 @@ def measure_frf(
     ((2, 2, 50), -0.033)
     """
     cfg = settings or MeasurementSettings()
-    log = run_experiment(params, drive, cfg, controllers, pole_hz, nominal_model=nominal_model,
-                         delay_samples=delay_samples, effects=effects)
-    return frf_of_run(log, drive, cfg, pole_hz)
+    run = _measured_loop(loop, cfg)
+    log = run_experiment(params, drive, cfg, controllers, loop=run, effects=effects)
+    return frf_of_run(log, drive, cfg, loop=run)
 
 
 def noiseless(settings: MeasurementSettings) -> MeasurementSettings:

@@ -57,7 +57,7 @@ from stagedecouple.experiment.logs import (
 from stagedecouple.experiment.measurement import MeasurementSettings, noiseless, run_experiment
 from stagedecouple.io.atomic import write_text_atomic
 from stagedecouple.loop.closed import RationalController
-from stagedecouple.loop.design import NominalModel
+from stagedecouple.loop.settings import LoopSettings
 from stagedecouple.model.parameters import StageParameters
 
 EXCITATION_COLUMNS = ("time_s", "experiment", "r_fx", "r_tau")
@@ -187,10 +187,8 @@ def size_excitation(
     settings: MeasurementSettings,
     limits: ExcitationLimits,
     controllers: tuple[RationalController, RationalController] | None = None,
-    pole_hz: float = 20.0,
     *,
-    nominal_model: NominalModel = "suspended",
-    delay_samples: int = 0,
+    loop: LoopSettings | None = None,
 ) -> ExcitationSizing:
     """The largest RMS of each experiment for which the model's loop keeps every limit.
 
@@ -211,13 +209,10 @@ def size_excitation(
         The peak limits; at least one.
     controllers : (c1, c2), optional
         The controllers closing the loop; by default designed by pole assignment with
-        every pole at ``pole_hz``.
-    pole_hz : float, optional
-        Closed-loop pole frequency of the default controllers, Hz (default 20).
-    nominal_model : {"suspended", "rigid"}
-        The axis models the default controllers are designed on.
-    delay_samples : int, optional
-        The computation delay of the sampled loop, in samples (default 0).
+        every pole at the loop's ``pole_hz``.
+    loop : LoopSettings, optional
+        The loop the target runs while measuring, at the measurement's sample rate
+        (:func:`~stagedecouple.experiment.measurement.run_experiment`).
 
     Examples
     --------
@@ -231,8 +226,7 @@ def size_excitation(
     if not given:
         raise InputError("size_excitation needs at least one limit")
     unit = replace(noiseless(settings), force_rms=1.0, torque_rms=1.0)
-    log = run_experiment(params, drive, unit, controllers, pole_hz,
-                         nominal_model=nominal_model, delay_samples=delay_samples)
+    log = run_experiment(params, drive, unit, controllers, loop=loop)
     rms: list[float] = []
     limited_by: list[str] = []
     peaks: list[dict[str, float]] = []

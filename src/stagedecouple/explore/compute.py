@@ -39,8 +39,8 @@ from stagedecouple.drive.drives import (
 )
 from stagedecouple.errors import InputError
 from stagedecouple.loop.closed import Stability, closed_loop
-from stagedecouple.loop.design_file import LoopSettings
 from stagedecouple.loop.frequency import FrequencyResponse, frequency_response
+from stagedecouple.loop.settings import LoopSettings, StepTest
 from stagedecouple.loop.timeresp import StepResponse, step_response
 from stagedecouple.model.parameters import StageParameters, with_payload
 from stagedecouple.model.plant import break_frequency_hz
@@ -69,7 +69,7 @@ STEP_M = 100.0 * 1e-6
 """The step in x*, m: ``stagedecouple step``'s default ``--step-um 100``, converted as it
 converts it (``100.0 * 1e-6`` is one ulp below ``100e-6``: the same floats, not nearly)."""
 
-STEP_DURATION_S = 0.4
+STEP_DURATION_S = StepTest().duration_s
 """The step test's length, s: ``stagedecouple step``'s default ``--duration``."""
 
 CONTROL_NAMES = {"name": "drive", "lfx": "L_fx", "low": "low height", "high": "high height",
@@ -276,7 +276,7 @@ def explore(
     *,
     payload_mass_kg: float = 0.0,
     payload_height_m: float = 0.0,
-    loop: LoopSettings | None = None,
+    loop: LoopSettings = LoopSettings(),
     frequency_hz: FloatArray = FREQUENCY_HZ,
 ) -> Exploration:
     """The frequency responses and the step test of one design, by the package's kernel.
@@ -291,8 +291,8 @@ def explore(
         A rigid point payload's mass, kg (0: none; the stage is used as it is).
     payload_height_m : float
         Its CoG height above the CoR, m.
-    loop : LoopSettings, optional
-        Pole frequency, sample rate and nominal model; by default those of
+    loop : LoopSettings
+        Pole frequency, sample rate, nominal model and delay; by default those of
         ``stagedecouple step`` (20 Hz, sampled at 10 kHz, suspended).
     frequency_hz : ndarray
         The frequencies of the Bode plots, Hz.
@@ -304,7 +304,7 @@ def explore(
     >>> shown(e.step.metrics.peak_theta_error_urad), e.frequency.labels[1:]
     ('19.46', ('CoR', 'CoG'))
     """
-    settings = loop or LoopSettings()
+    settings = loop
     mass = non_negative("payload mass (kg)", payload_mass_kg)
     height = finite("payload height (m)", payload_height_m)
     # no payload: the stage itself (with_payload's arithmetic may move L_g2 by an ulp)
@@ -315,10 +315,8 @@ def explore(
         fb = None
     response = frequency_response(p, [drive, FixedHeight("cor"), FixedHeight("cog")],
                                   frequency_hz)
-    closed = closed_loop(p, drive, pole_hz=settings.pole_hz,
-                         sample_rate_hz=settings.sample_rate_hz,
-                         nominal_model=settings.nominal_model)
-    step = step_response(closed, step_m=STEP_M, duration_s=STEP_DURATION_S,
-                         output_rate_hz=settings.sample_rate_hz or 10e3)
+    closed = closed_loop(p, drive, loop=settings)
+    rate = settings.sample_rate_hz or StepTest().output_rate_hz
+    step = step_response(closed, test=StepTest(STEP_M, STEP_DURATION_S, rate))
     return Exploration(p, drive, settings, fb, response, step, closed.stability(),
                        tuple(drive.split_notes(p)))

@@ -61,11 +61,11 @@ from stagedecouple.loop.closed import (
     ClosedLoop,
     ControllerLike,
     controller_system,
-    sample_rate,
     sampled_parts,
 )
-from stagedecouple.loop.design import NominalModel, design_axis_controllers
+from stagedecouple.loop.design import design_axis_controllers
 from stagedecouple.loop.frequency import as_frequencies, frequency_response
+from stagedecouple.loop.settings import LoopSettings
 from stagedecouple.model.effects import PlantEffects
 from stagedecouple.model.lti import StateSpace, zoh
 from stagedecouple.model.parameters import StageParameters
@@ -608,12 +608,9 @@ def _series(plant: StateSpace, k: StateSpace) -> StateSpace:
 def sampled_loop_systems(
     params: StageParameters,
     drive: Drive,
-    sample_rate_hz: float,
     controllers: tuple[ControllerLike, ControllerLike] | None = None,
-    pole_hz: float = 20.0,
     *,
-    nominal_model: NominalModel = "suspended",
-    delay_samples: int = 0,
+    loop: LoopSettings = LoopSettings(),
     effects: PlantEffects | None = None,
 ) -> tuple[StateSpace, StateSpace]:
     r"""The loop gains of the sampled loop, ``L_x(z)`` and ``L_θ(z)``, as the target runs them.
@@ -630,16 +627,11 @@ def sampled_loop_systems(
         The stage (the true plant).
     drive : Drive
         The thrust distribution.
-    sample_rate_hz : float
-        The sample rate, Hz.
     controllers : (c1, c2), optional
-        By default designed on ``params`` at ``pole_hz`` on the ``nominal_model``.
-    pole_hz : float
-        Closed-loop pole frequency of the default design, Hz.
-    nominal_model : {"suspended", "rigid"}
-        The axis models of the default design.
-    delay_samples : int
-        The computation delay, samples.
+        By default designed on ``params`` at the loop's ``pole_hz`` on its ``nominal_model``.
+    loop : LoopSettings
+        The sample rate (Hz; a sampled loop), the computation delay (samples) and the
+        default design.
     effects : PlantEffects, optional
         The true plant's effects beyond the model (:mod:`stagedecouple.model.effects`).
 
@@ -651,13 +643,18 @@ def sampled_loop_systems(
     Examples
     --------
     >>> from stagedecouple.drive.drives import Hybrid
-    >>> lx, lt = sampled_loop_systems(StageParameters(), Hybrid(), 10e3, delay_samples=1)
+    >>> from stagedecouple.loop.settings import LoopSettings
+    >>> lx, lt = sampled_loop_systems(StageParameters(), Hybrid(),
+    ...                               loop=LoopSettings(delay_samples=1))
     >>> lx.n_states, lt.n_states, lx.dt     # plant 4 + PIDs 2 + 2 + filter 1 + delay 3
     (12, 12, 0.0001)
     """
+    if loop.sample_rate_hz is None:
+        raise InputError("the sampled loop gains need a sampled loop (a sample rate)")
     if controllers is None:
-        controllers = design_axis_controllers(params, pole_hz, nominal_model=nominal_model)
-    return _loop_gains(params, drive, controllers, sample_rate(sample_rate_hz), delay_samples,
+        controllers = design_axis_controllers(params, loop.pole_hz,
+                                              nominal_model=loop.nominal_model)
+    return _loop_gains(params, drive, controllers, loop.sample_rate_hz, loop.delay_samples,
                        effects)
 
 
@@ -670,7 +667,7 @@ def _loop_gains(
 
     With ``effects``, the true plant's (continuous: without its sensor delay, which
     exists only sampled)."""
-    c1, c2 = _controllers(params, controllers, 20.0)  # checks the pair
+    c1, c2 = _controllers(params, controllers, LoopSettings())  # checks the pair
     k = sampled_parts(controller_system(c1), controller_system(c2), drive.split(params),
                       sample_rate_hz, delay_samples)
     if effects is not None and not effects.none:
@@ -693,12 +690,9 @@ def _row_col(system: StateSpace, row: int, col: int) -> StateSpace:
 def sampled_margins(
     params: StageParameters,
     drive: Drive,
-    sample_rate_hz: float,
     controllers: tuple[ControllerLike, ControllerLike] | None = None,
-    pole_hz: float = 20.0,
     *,
-    nominal_model: NominalModel = "suspended",
-    delay_samples: int = 0,
+    loop: LoopSettings = LoopSettings(),
     effects: PlantEffects | None = None,
 ) -> tuple[Margins, Margins]:
     r"""Margins of the sampled loops ``L_x(z)``, ``L_θ(z)`` (:func:`sampled_loop_systems`).
@@ -712,16 +706,11 @@ def sampled_margins(
         The stage (the true plant).
     drive : Drive
         The thrust distribution.
-    sample_rate_hz : float
-        The sample rate, Hz.
     controllers : (c1, c2), optional
-        By default designed on ``params`` at ``pole_hz`` on the ``nominal_model``.
-    pole_hz : float
-        Closed-loop pole frequency of the default design, Hz.
-    nominal_model : {"suspended", "rigid"}
-        The axis models of the default design.
-    delay_samples : int
-        The computation delay, samples.
+        By default designed on ``params`` at the loop's ``pole_hz`` on its ``nominal_model``.
+    loop : LoopSettings
+        The sample rate (Hz; a sampled loop), the computation delay (samples) and the
+        default design.
     effects : PlantEffects, optional
         The true plant's effects beyond the model (:mod:`stagedecouple.model.effects`).
 
@@ -733,15 +722,14 @@ def sampled_margins(
     Examples
     --------
     >>> from stagedecouple.drive.drives import Hybrid
-    >>> x0, _ = sampled_margins(StageParameters(), Hybrid(), 10e3)
-    >>> x1, _ = sampled_margins(StageParameters(), Hybrid(), 10e3, delay_samples=1)
+    >>> from stagedecouple.loop.settings import LoopSettings
+    >>> x0, _ = sampled_margins(StageParameters(), Hybrid())
+    >>> x1, _ = sampled_margins(StageParameters(), Hybrid(), loop=LoopSettings(delay_samples=1))
     >>> round(x0.phase_margin_deg - x1.phase_margin_deg, 6) == round(
     ...     360 * x0.gain_crossover_hz / 10e3, 6)
     True
     """
-    lx, lt = sampled_loop_systems(params, drive, sample_rate_hz, controllers, pole_hz,
-                                  nominal_model=nominal_model, delay_samples=delay_samples,
-                                  effects=effects)
+    lx, lt = sampled_loop_systems(params, drive, controllers, loop=loop, effects=effects)
     return margins_from_sampled(lx), margins_from_sampled(lt)
 
 
@@ -765,7 +753,7 @@ def loop_margins(loop: ClosedLoop) -> dict[str, Any]:
     --------
     >>> from stagedecouple.drive.drives import Hybrid
     >>> from stagedecouple.loop.closed import closed_loop
-    >>> m = loop_margins(closed_loop(StageParameters(), Hybrid(), sample_rate_hz=10e3))
+    >>> m = loop_margins(closed_loop(StageParameters(), Hybrid()))
     >>> round(m["margins"]["x"]["phase_margin_deg"], 1), m["delay_samples"]
     (57.2, 0)
     """
@@ -779,8 +767,10 @@ def loop_margins(loop: ClosedLoop) -> dict[str, Any]:
     }
     dt = loop.system.dt
     if dt is not None:
-        mx, mt = sampled_margins(loop.params, loop.drive, 1.0 / dt, controllers,
-                                 delay_samples=loop.delay_samples, effects=loop.effects)
+        mx, mt = sampled_margins(loop.params, loop.drive, controllers,
+                                 loop=LoopSettings(sample_rate_hz=1.0 / dt,
+                                                   delay_samples=loop.delay_samples),
+                                 effects=loop.effects)
         out["margins_sampled"] = {"x": mx.to_dict(), "theta_y": mt.to_dict()}
     return out
 
@@ -945,10 +935,10 @@ def row_dominance(response: ArrayLike, controllers: ArrayLike | None = None) -> 
 def _controllers(
     params: StageParameters,
     controllers: tuple[ControllerLike, ControllerLike] | None,
-    pole_hz: float,
+    loop: LoopSettings,
 ) -> tuple[ControllerLike, ControllerLike]:
     if controllers is None:
-        return design_axis_controllers(params, pole_hz)
+        return design_axis_controllers(params, loop.pole_hz, nominal_model=loop.nominal_model)
     if len(controllers) != 2:
         raise InputError(f"controllers must be a pair (c1, c2), got {len(controllers)}")
     return controllers
@@ -958,7 +948,8 @@ def loop_systems(
     params: StageParameters,
     drive: Drive,
     controllers: tuple[ControllerLike, ControllerLike] | None = None,
-    pole_hz: float = 20.0,
+    *,
+    loop: LoopSettings = LoopSettings(),
 ) -> tuple[Any, Any]:
     r"""The loop gains ``L_x = g11 c1`` and ``L_θ = g22 c2`` as :mod:`control` state spaces.
 
@@ -979,9 +970,11 @@ def loop_systems(
         Continuous controllers in any :data:`~stagedecouple.loop.closed.ControllerLike`
         form (polynomials, :class:`control.TransferFunction`, :class:`control.StateSpace`);
         by default
-        :func:`stagedecouple.loop.design.design_axis_controllers` ``(params, pole_hz)``.
-    pole_hz : float
-        Closed-loop pole frequency of the default design, Hz.
+        :func:`stagedecouple.loop.design.design_axis_controllers` at the loop's
+        ``pole_hz`` on its ``nominal_model``.
+    loop : LoopSettings
+        The default design's pole frequency (Hz) and nominal model (the loop gains
+        are continuous: its sample rate and delay are not used).
 
     Returns
     -------
@@ -997,7 +990,7 @@ def loop_systems(
     """
     import control
 
-    c1, c2 = _controllers(params, controllers, pole_hz)
+    c1, c2 = _controllers(params, controllers, loop)
     plant = plant_state_space(params)
     p = control.ss(plant.A, plant.B, plant.C, plant.D)
     split = drive.split(params)
@@ -1139,7 +1132,8 @@ def loop_analysis(
     drive: Drive,
     frequency_hz: ArrayLike,
     controllers: tuple[ControllerLike, ControllerLike] | None = None,
-    pole_hz: float = 20.0,
+    *,
+    loop: LoopSettings = LoopSettings(),
 ) -> LoopAnalysis:
     r"""Loop gains, sensitivities, margins and interaction measures of Fig. 9 for a drive.
 
@@ -1174,9 +1168,11 @@ def loop_analysis(
         Continuous controllers in any :data:`~stagedecouple.loop.closed.ControllerLike`
         form (e.g. :class:`stagedecouple.loop.design.PIDController`, :func:`control.tf`);
         by default
-        :func:`stagedecouple.loop.design.design_axis_controllers` ``(params, pole_hz)``.
-    pole_hz : float
-        Closed-loop pole frequency of the default design, Hz.
+        :func:`stagedecouple.loop.design.design_axis_controllers` at the loop's
+        ``pole_hz`` on its ``nominal_model``.
+    loop : LoopSettings
+        The default design's pole frequency (Hz) and nominal model (the loop gains
+        are continuous: its sample rate and delay are not used).
 
     Returns
     -------
@@ -1195,7 +1191,7 @@ def loop_analysis(
     1.63
     """
     f = as_frequencies(frequency_hz)
-    c1, c2 = _controllers(params, controllers, pole_hz)
+    c1, c2 = _controllers(params, controllers, loop)
     g = frequency_response(params, [drive], f).response[0]
     c = np.stack([_controller_response(c1, f), _controller_response(c2, f)])
     lx_sys, lt_sys = _loop_gains(params, drive, (c1, c2), None, 0)  # loop_systems' loops

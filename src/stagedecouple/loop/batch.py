@@ -41,6 +41,7 @@ from stagedecouple.drive.split import (
 from stagedecouple.errors import InputError
 from stagedecouple.loop.closed import close_loop, controller_block, delayed
 from stagedecouple.loop.design import NominalModel, nominal_axis_coefficients, pid_polynomials
+from stagedecouple.loop.settings import LoopSettings, StepTest
 from stagedecouple.loop.timeresp import STEP_METRICS, step_test_metrics
 from stagedecouple.loop.timeresp import step_metrics as step_metrics  # the reference path
 from stagedecouple.loop.timeresp import step_signals as step_signals
@@ -131,9 +132,9 @@ class Designs:
 def designs_from(
     stages: Sequence[StageParameters],
     drives: Sequence[Drive],
-    pole_hz: float | Sequence[float],
+    pole_hz: float | Sequence[float] | None = None,
     *,
-    nominal_model: NominalModel = "suspended",
+    loop: LoopSettings = LoopSettings(),
 ) -> Designs:
     """Designs from one-at-a-time objects (each drive resolved on its own stage).
 
@@ -143,10 +144,13 @@ def designs_from(
         One stage per design (the controllers are designed on it, and it is the plant).
     drives : sequence of Drive
         One drive per design, all of one kind (and hybrids of one order and form).
-    pole_hz : float or sequence of float
-        The controllers' closed-loop pole frequency, Hz.
-    nominal_model : {"suspended", "rigid"}
-        The axis models the controllers are designed on.
+    pole_hz : float or sequence of float, optional
+        The controllers' closed-loop pole frequency, Hz, one for all or one per
+        design; by default the loop's.
+    loop : LoopSettings
+        Its ``pole_hz`` (unless given) and ``nominal_model`` (the axis models the
+        controllers are designed on); its sample rate and delay are
+        :func:`closed_loops`' and :func:`evaluate`'s.
 
     Examples
     --------
@@ -156,6 +160,9 @@ def designs_from(
     """
     if len(stages) != len(drives):
         raise InputError("designs_from: one stage per drive")
+    nominal_model = loop.nominal_model
+    if pole_hz is None:
+        pole_hz = loop.pole_hz
     poles = np.broadcast_to(np.asarray(pole_hz, dtype=float), (len(drives),)).copy()
     resolved = [d.resolved(p) for d, p in zip(drives, stages, strict=True)]
     kinds = {type(d) for d in resolved}
@@ -215,9 +222,8 @@ def controllers_of(designs: Designs) -> tuple[StateSpace, StateSpace]:
             realize(*pid_polynomials(*pitch_axis, designs.pole_hz)))
 
 
-def closed_loops(designs: Designs, sample_rate_hz: float | None = 10e3,
-                 delay_samples: int = 0) -> StateSpace:
-    """The closed loops of all designs, sampled at ``sample_rate_hz`` or continuous (None).
+def closed_loops(designs: Designs, *, loop: LoopSettings = LoopSettings()) -> StateSpace:
+    """The closed loops of all designs, sampled at the loop's rate or continuous.
 
     The same loops as :func:`~stagedecouple.loop.closed.assemble_loop` of every
     design's parts, but what does not vary across the designs is built once: the
@@ -231,11 +237,10 @@ def closed_loops(designs: Designs, sample_rate_hz: float | None = 10e3,
     ----------
     designs : Designs
         The N designs (stages in SI units, heights in m, frequencies in Hz).
-    sample_rate_hz : float or None
-        The controller's sample rate, Hz, or ``None`` for the continuous loops.
-    delay_samples : int
-        The computation delay of the sampled loops, samples
-        (:func:`~stagedecouple.loop.closed.delayed`).
+    loop : LoopSettings
+        The sample rate (Hz; ``None``: the continuous loops) and the computation
+        delay of the sampled loops (samples, :func:`~stagedecouple.loop.closed.delayed`);
+        the pole frequencies and the nominal model are the designs' own.
 
     Examples
     --------
@@ -243,6 +248,7 @@ def closed_loops(designs: Designs, sample_rate_hz: float | None = 10e3,
     >>> closed_loops(d).A.shape
     (1, 8, 8)
     """
+    sample_rate_hz, delay_samples = loop.sample_rate_hz, loop.delay_samples
     names = parameter_names()
     stage_key = np.column_stack([np.asarray(designs.stage[k], dtype=float) for k in names])
     plant_first, plant_of = _distinct_rows(stage_key)
@@ -304,11 +310,9 @@ def evaluate(
     designs: Designs,
     metrics: Sequence[str] = ("peak_theta_error_urad",),
     *,
-    step_m: float = 100e-6,
-    duration_s: float = 0.4,
-    sample_rate_hz: float | None = 10e3,
+    test: StepTest = StepTest(),
+    loop: LoopSettings = LoopSettings(),
     band_hz: tuple[float, float] = (1.0, 1000.0),
-    delay_samples: int = 0,
 ) -> dict[str, FloatArray]:
     """The requested metrics of every design, as arrays of length N (``stable`` always).
 
@@ -318,16 +322,14 @@ def evaluate(
         The designs.
     metrics : sequence of str
         Names from :data:`METRICS`.
-    step_m : float
-        The step in x*, m.
-    duration_s : float
-        Length of the step test, s.
-    sample_rate_hz : float or None
-        The sampled loop's rate, Hz, or ``None`` for the continuous loop.
+    test : StepTest
+        The step in x* (m) and the length of the step test (s); a continuous loop
+        is recorded at its ``output_rate_hz``.
+    loop : LoopSettings
+        The sample rate (Hz; ``None``: continuous) and computation delay (samples)
+        of :func:`closed_loops`; the poles and the nominal model are the designs'.
     band_hz : (float, float)
         The band of ``peak_g21_rad_per_n``, Hz.
-    delay_samples : int
-        The computation delay of the sampled loops, samples.
 
     Examples
     --------
@@ -339,9 +341,10 @@ def evaluate(
     if unknown:
         raise InputError(f"unknown metric {unknown[0]!r}; choose from {', '.join(METRICS)}")
     out: dict[str, FloatArray] = {}
-    loops = closed_loops(designs, sample_rate_hz, delay_samples)
+    loops = closed_loops(designs, loop=loop)
     if set(metrics) - {"peak_g21_rad_per_n", "stable"}:
-        all_metrics = step_test_metrics(loops, step_m, duration_s)
+        all_metrics = step_test_metrics(loops, test.step_m, test.duration_s,
+                                        test.output_rate_hz)
         out["stable"] = all_metrics["stable"]
         for key in metrics:
             if key in all_metrics:

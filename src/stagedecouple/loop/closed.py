@@ -32,11 +32,17 @@ from typing import Any, Literal, Protocol, TypeAlias
 import numpy as np
 from numpy.typing import NDArray
 
-from stagedecouple._checks import integer, positive
 from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import Drive
 from stagedecouple.errors import InputError
 from stagedecouple.loop.design import NominalModel, design_axis_controllers
+from stagedecouple.loop.settings import (  # the checks live there; re-exported here
+    MAX_DELAY_SAMPLES as MAX_DELAY_SAMPLES,
+)
+from stagedecouple.loop.settings import SAMPLE_RATES_HZ as SAMPLE_RATES_HZ
+from stagedecouple.loop.settings import LoopSettings
+from stagedecouple.loop.settings import delay_samples as delay_samples
+from stagedecouple.loop.settings import sample_rate as sample_rate
 from stagedecouple.model.effects import PlantEffects
 from stagedecouple.model.lti import (  # realize: for the examples
     StateSpace,
@@ -262,50 +268,6 @@ def close_loop(plant: StateSpace, k: StateSpace) -> StateSpace:
     return StateSpace(a, b, c, d, plant.dt, DISTURBED_INPUTS, LOOP_OUTPUTS)
 
 
-SAMPLE_RATES_HZ = (1.0, 1e8)
-"""The sample rates a loop may run at, Hz (below, ZOH matrices of a second overflow)."""
-
-
-def sample_rate(value: float, name: str = "sample_rate_hz") -> float:
-    """A sample rate in :data:`SAMPLE_RATES_HZ`, or an :class:`InputError` naming ``name``.
-
-    Parameters
-    ----------
-    value : float
-        The sample rate, Hz.
-    name : str
-        What the user calls it (``"--sample-rate"`` on the command line).
-
-    Examples
-    --------
-    >>> sample_rate(10e3)
-    10000.0
-    """
-    return positive(name, value, smallest=SAMPLE_RATES_HZ[0], largest=SAMPLE_RATES_HZ[1])
-
-
-MAX_DELAY_SAMPLES = 1000
-"""The longest computation delay accepted, samples."""
-
-
-def delay_samples(value: int, name: str = "delay_samples") -> int:
-    """A computation delay in whole samples, 0 to :data:`MAX_DELAY_SAMPLES`, or an InputError.
-
-    Parameters
-    ----------
-    value : int
-        The delay, samples (dimensionless).
-    name : str
-        What the user calls it (``"--delay-samples"`` on the command line).
-
-    Examples
-    --------
-    >>> delay_samples(1)
-    1
-    """
-    return integer(name, value, low=0, high=MAX_DELAY_SAMPLES)
-
-
 def delayed(k: StateSpace, samples: int) -> StateSpace:
     """The sampled block ``k`` followed by ``z^-N`` on every output (a computation delay).
 
@@ -524,7 +486,8 @@ class ClosedLoop:
         Examples
         --------
         >>> from stagedecouple.drive.drives import FixedHeight
-        >>> closed_loop(StageParameters(), FixedHeight("cor"))
+        >>> from stagedecouple.loop.settings import CONTINUOUS
+        >>> closed_loop(StageParameters(), FixedHeight("cor"), loop=CONTINUOUS)
         ClosedLoop(drive='CoR', continuous, 8 states, nominal_model='suspended')
         """
         system = self.system
@@ -591,16 +554,18 @@ def closed_loop(
     drive: Drive,
     *,
     controllers: tuple[ControllerLike, ControllerLike] | None = None,
-    pole_hz: float = 20.0,
-    sample_rate_hz: float | None = None,
-    nominal_model: NominalModel = "suspended",
-    delay_samples: int = 0,
+    loop: LoopSettings = LoopSettings(),
     effects: PlantEffects | None = None,
 ) -> ClosedLoop:
     """The closed loop of Fig. 9 for a stage and a drive.
 
     The batch of one of :func:`assemble_loop`, the function the batched face
-    (:mod:`stagedecouple.loop.batch`) calls for many designs.
+    (:mod:`stagedecouple.loop.batch`) calls for many designs. By default the loop
+    is the one of :func:`~stagedecouple.loop.batch.evaluate` and of every command:
+    sampled at 10 kHz, poles at 20 Hz (``LoopSettings()``); pass
+    ``loop=CONTINUOUS`` (:data:`~stagedecouple.loop.settings.CONTINUOUS`) for the
+    continuous-time loop (the default before issue 22: ``step_response`` of the
+    hybrid then gives 14.99 µrad, the sampled loop 15.07).
 
     Parameters
     ----------
@@ -611,20 +576,15 @@ def closed_loop(
     controllers : (c1, c2), optional
         The x and θ_y controllers, each in any :data:`ControllerLike` form (our
         polynomial controllers, :class:`control.TransferFunction`,
-        :class:`control.StateSpace`; continuous, or sampled at ``sample_rate_hz``);
-        by default designed by pole assignment on the nominal axis models with
-        every pole at ``pole_hz``
+        :class:`control.StateSpace`; continuous, or sampled at the loop's rate);
+        by default designed by pole assignment on the loop's nominal axis models
+        with every pole at its ``pole_hz``
         (:func:`stagedecouple.loop.design.design_axis_controllers`).
-    pole_hz : float
-        Closed-loop pole frequency of the default design, Hz.
-    sample_rate_hz : float, optional
-        ``None`` for the continuous loop; otherwise the sampled implementation
-        (controllers and filter by Tustin, plant by zero-order hold).
-    nominal_model : {"suspended", "rigid"}
-        The axis models the default controllers are designed on.
-    delay_samples : int
-        The computation delay of the sampled loop (``z^-N`` between the controller
-        block and the plant), samples; 0 by default.
+    loop : LoopSettings
+        The pole frequency (Hz) and nominal model of the default controllers, the
+        sample rate (Hz; ``None``: continuous; otherwise controllers and filter by
+        Tustin, plant by zero-order hold) and the computation delay (``z^-N``
+        between the controller block and the plant, samples).
     effects : PlantEffects, optional
         What the true plant has beyond the model (:mod:`stagedecouple.model.effects`);
         the controllers and the drive know nothing of it. A sensor delay needs the
@@ -633,21 +593,27 @@ def closed_loop(
     Examples
     --------
     >>> from stagedecouple.drive.drives import Hybrid
-    >>> loop = closed_loop(StageParameters(), Hybrid(), sample_rate_hz=10e3)
+    >>> from stagedecouple.loop.settings import CONTINUOUS
+    >>> loop = closed_loop(StageParameters(), Hybrid())
     >>> loop.sampled, loop.stability().stable
     (True, True)
+    >>> closed_loop(StageParameters(), Hybrid(), loop=CONTINUOUS).sampled
+    False
     """
+    sample_rate_hz = loop.sample_rate_hz
     if controllers is None:
-        controllers = design_axis_controllers(params, pole_hz, nominal_model=nominal_model)
+        controllers = design_axis_controllers(params, loop.pole_hz,
+                                              nominal_model=loop.nominal_model)
     k1, k2 = controller_pair(controllers, sample_rate_hz)
     if effects is None or effects.none:
         plant = plant_state_space(params)
         effects = None
     else:
         plant = _true_plant(params, effects, sample_rate_hz)
-    system = assemble_loop(plant, k1, k2, drive.split(params), sample_rate_hz, delay_samples)
-    return ClosedLoop(params, drive, controllers[0], controllers[1], system, nominal_model,
-                      delay_samples, effects)
+    system = assemble_loop(plant, k1, k2, drive.split(params), sample_rate_hz,
+                           loop.delay_samples)
+    return ClosedLoop(params, drive, controllers[0], controllers[1], system,
+                      loop.nominal_model, loop.delay_samples, effects)
 
 
 def _true_plant(params: StageParameters, effects: PlantEffects,

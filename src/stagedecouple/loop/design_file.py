@@ -38,9 +38,7 @@ from stagedecouple._checks import positive
 from stagedecouple.drive.drives import Drive, drive_from_dict
 from stagedecouple.errors import InputError
 from stagedecouple.io.atomic import write_text_atomic
-from stagedecouple.loop.closed import delay_samples, sample_rate
-from stagedecouple.loop.design import NOMINAL_MODELS
-from stagedecouple.loop.settings import LoopSettings
+from stagedecouple.loop.settings import LoopSettings, delay_samples
 from stagedecouple.model.parameters import StageParameters, read_stage_tables
 
 __all__ = ["Design", "Limits", "LoopSettings", "load_design", "save_design"]
@@ -119,20 +117,24 @@ def _loop(table: Any, where: str) -> LoopSettings:
         raise InputError(f"{where}: [loop] continuous must be true or false, got {continuous!r}")
     if continuous and "sample_rate_hz" in table:
         raise InputError(f"{where}: [loop] give sample_rate_hz or continuous = true, not both")
-    model = table.get("nominal_model", "suspended")
-    if model not in NOMINAL_MODELS:
-        raise InputError(f"{where}: [loop] nominal_model must be one of "
-                         f"{', '.join(NOMINAL_MODELS)}, got {model!r}")
+    defaults = LoopSettings()
     try:
-        pole = positive("pole_hz", table.get("pole_hz", 20.0))
-        rate = None if continuous else sample_rate(table.get("sample_rate_hz", 10e3))
-        delay = delay_samples(table.get("delay_samples", 0))
+        delay = delay_samples(table.get("delay_samples", defaults.delay_samples))
     except InputError as err:
         raise InputError(f"{where}: [loop] {err}") from None
     if continuous and delay:
         raise InputError(f"{where}: [loop] delay_samples needs a sampled loop, not "
                          f"continuous = true")
-    return LoopSettings(pole, rate, "rigid" if model == "rigid" else "suspended", delay)
+    try:
+        return LoopSettings(
+            pole_hz=table.get("pole_hz", defaults.pole_hz),
+            sample_rate_hz=None if continuous else table.get("sample_rate_hz",
+                                                             defaults.sample_rate_hz),
+            nominal_model=table.get("nominal_model", defaults.nominal_model),
+            delay_samples=delay,
+        )
+    except InputError as err:
+        raise InputError(f"{where}: [loop] {err}") from None
 
 
 def _limits(table: Any, where: str) -> Limits:

@@ -23,15 +23,63 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import Any
 
-from stagedecouple._checks import finite, positive
+from stagedecouple._checks import finite, integer, positive
 from stagedecouple.errors import InputError
-from stagedecouple.loop.closed import delay_samples, sample_rate
 from stagedecouple.loop.design import NOMINAL_MODELS, NominalModel
 
-__all__ = ["CONTINUOUS", "MAX_DURATION_S", "LoopSettings", "StepTest"]
+__all__ = ["CONTINUOUS", "DEFAULT_RATE_HZ", "MAX_DELAY_SAMPLES", "MAX_DURATION_S",
+           "SAMPLE_RATES_HZ", "LoopSettings", "StepTest", "delay_samples", "sample_rate"]
+
+DEFAULT_RATE_HZ = 10e3
+"""The sample rate of the paper's experiment, Hz: the loop's, the measurement's and the
+step record's unless told."""
 
 MAX_DURATION_S = 1e4
 """The longest step test accepted, s (the memory check bounds it further)."""
+
+
+SAMPLE_RATES_HZ = (1.0, 1e8)
+"""The sample rates a loop may run at, Hz (below, ZOH matrices of a second overflow)."""
+
+
+def sample_rate(value: float, name: str = "sample_rate_hz") -> float:
+    """A sample rate in :data:`SAMPLE_RATES_HZ`, or an :class:`InputError` naming ``name``.
+
+    Parameters
+    ----------
+    value : float
+        The sample rate, Hz.
+    name : str
+        What the user calls it (``"--sample-rate"`` on the command line).
+
+    Examples
+    --------
+    >>> sample_rate(10e3)
+    10000.0
+    """
+    return positive(name, value, smallest=SAMPLE_RATES_HZ[0], largest=SAMPLE_RATES_HZ[1])
+
+
+MAX_DELAY_SAMPLES = 1000
+"""The longest computation delay accepted, samples."""
+
+
+def delay_samples(value: int, name: str = "delay_samples") -> int:
+    """A computation delay in whole samples, 0 to :data:`MAX_DELAY_SAMPLES`, or an InputError.
+
+    Parameters
+    ----------
+    value : int
+        The delay, samples (dimensionless).
+    name : str
+        What the user calls it (``"--delay-samples"`` on the command line).
+
+    Examples
+    --------
+    >>> delay_samples(1)
+    1
+    """
+    return integer(name, value, low=0, high=MAX_DELAY_SAMPLES)
 
 
 @dataclass(frozen=True)
@@ -66,7 +114,7 @@ class LoopSettings:
     """
 
     pole_hz: float = 20.0
-    sample_rate_hz: float | None = 10e3
+    sample_rate_hz: float | None = DEFAULT_RATE_HZ
     nominal_model: NominalModel = "suspended"
     delay_samples: int = 0
 
@@ -168,7 +216,7 @@ class StepTest:
 
     step_m: float = 100e-6
     duration_s: float = 0.4
-    output_rate_hz: float = 10e3
+    output_rate_hz: float = DEFAULT_RATE_HZ
 
     def __post_init__(self) -> None:
         step = finite("step_m", self.step_m)

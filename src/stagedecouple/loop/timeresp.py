@@ -41,15 +41,18 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from stagedecouple._checks import finite, memory, positive
+from stagedecouple._checks import memory
 from stagedecouple._compiled import extension
 from stagedecouple._typing import BoolArray, FloatArray
 from stagedecouple.drive.drives import DriveKind, design_label
 from stagedecouple.errors import InputError
 from stagedecouple.loop.closed import LOOP_OUTPUTS, ClosedLoop
-from stagedecouple.loop.settings import MAX_DURATION_S
+from stagedecouple.loop.settings import StepTest
 from stagedecouple.model.expm import expm
 from stagedecouple.model.lti import StateSpace, is_stable
+
+_RATE_HZ = StepTest().output_rate_hz
+"""The output rate of continuous loops unless told, Hz (:class:`StepTest`'s)."""
 
 SETTLING_BAND = 0.02
 """Settling is within ±2 % of the step."""
@@ -291,7 +294,7 @@ def step_signals(
     loops: StateSpace,
     step_m: float,
     duration_s: float,
-    output_rate_hz: float = 10e3,
+    output_rate_hz: float = _RATE_HZ,
     outputs: Sequence[str] = LOOP_OUTPUTS,
 ) -> tuple[FloatArray, dict[str, FloatArray], BoolArray]:
     """Time, the named outputs ``{name: [N, K]}`` of the step test, and which loops are stable.
@@ -319,7 +322,7 @@ def step_signals(
     >>> from stagedecouple.drive.drives import FixedHeight
     >>> from stagedecouple.loop.closed import closed_loop
     >>> from stagedecouple.model.parameters import StageParameters
-    >>> loop = closed_loop(StageParameters(), FixedHeight("cor"), sample_rate_hz=10e3)
+    >>> loop = closed_loop(StageParameters(), FixedHeight("cor"))
     >>> t, y, ok = step_signals(loop.system[None], 100e-6, 0.4, outputs=["x_m"])
     >>> t.size, y["x_m"].shape, ok
     (4001, (1, 4001), array([ True]))
@@ -690,7 +693,7 @@ def fused_step_metrics(
 
 
 def step_test_metrics(
-    loops: StateSpace, step_m: float, duration_s: float, output_rate_hz: float = 10e3,
+    loops: StateSpace, step_m: float, duration_s: float, output_rate_hz: float = _RATE_HZ,
     kernel: Kernel = "auto",
 ) -> dict[str, FloatArray]:
     """``step_metrics(*step_signals(loops, …))`` without the signals: :func:`fused_step_metrics`.
@@ -718,7 +721,7 @@ def step_test_metrics(
     >>> from stagedecouple.drive.drives import FixedHeight
     >>> from stagedecouple.loop.closed import closed_loop
     >>> from stagedecouple.model.parameters import StageParameters
-    >>> loop = closed_loop(StageParameters(), FixedHeight("cor"), sample_rate_hz=10e3)
+    >>> loop = closed_loop(StageParameters(), FixedHeight("cor"))
     >>> m = step_test_metrics(loop.system[None], 100e-6, 0.4)
     >>> round(float(m["x_final_um"][0]), 3)
     100.0
@@ -741,7 +744,7 @@ def step_test_metrics(
 
 
 def step_peaks(
-    loops: StateSpace, step_m: float, duration_s: float, output_rate_hz: float = 10e3,
+    loops: StateSpace, step_m: float, duration_s: float, output_rate_hz: float = _RATE_HZ,
     outputs: Sequence[str] = ("e_theta",), kernel: Kernel = "auto",
 ) -> tuple[dict[str, FloatArray], BoolArray]:
     """``max |y|`` of the named outputs over the step test, ``{name: [N]}``, and stability.
@@ -769,7 +772,7 @@ def step_peaks(
     >>> from stagedecouple.drive.drives import Hybrid
     >>> from stagedecouple.loop.closed import closed_loop
     >>> from stagedecouple.model.parameters import StageParameters
-    >>> loop = closed_loop(StageParameters(), Hybrid(), sample_rate_hz=10e3)
+    >>> loop = closed_loop(StageParameters(), Hybrid())
     >>> peaks, ok = step_peaks(loop.system[None], 100e-6, 0.4)
     >>> round(float(peaks["e_theta"][0]) * 1e6, 1), ok
     (15.1, array([ True]))
@@ -811,9 +814,8 @@ def _metrics_of(metrics: Mapping[str, FloatArray], i: int) -> StepMetrics:
 
 def step_responses(
     loops: Sequence[ClosedLoop],
-    step_m: float = 100e-6,
-    duration_s: float = 0.4,
-    output_rate_hz: float = 10e3,
+    *,
+    test: StepTest = StepTest(),
 ) -> list[StepResponse]:
     """The step test for many closed loops at once (batched where their sizes agree).
 
@@ -821,12 +823,9 @@ def step_responses(
     ----------
     loops : sequence of ClosedLoop
         The loops.
-    step_m : float
-        Step in x*, m (θ_y* stays 0).
-    duration_s : float
-        Length of the response, s.
-    output_rate_hz : float
-        Sample rate of the returned signals for continuous loops, Hz; a sampled
+    test : StepTest
+        The step in x* (m; θ_y* stays 0), the length of the response (s), and the
+        sample rate of the returned signals for continuous loops (Hz); a sampled
         loop is returned at its own rate.
 
     Examples
@@ -839,11 +838,7 @@ def step_responses(
     >>> [round(r.metrics.x_final_um, 3) for r in step_responses(loops)]
     [100.0, 100.0]
     """
-    step_m = finite("step_m", step_m)
-    if step_m == 0.0:
-        raise InputError("step_m must be a non-zero distance in m, got 0.0")
-    duration_s = positive("duration_s", duration_s, largest=MAX_DURATION_S)
-    output_rate_hz = positive("output_rate_hz", output_rate_hz)
+    step_m, duration_s, output_rate_hz = test.step_m, test.duration_s, test.output_rate_hz
     results: list[StepResponse | None] = [None] * len(loops)
     groups: dict[tuple[int, float | None], list[int]] = {}
     for i, loop in enumerate(loops):
@@ -865,24 +860,16 @@ def step_responses(
     return [r for r in results if r is not None]
 
 
-def step_response(
-    loop: ClosedLoop,
-    step_m: float = 100e-6,
-    duration_s: float = 0.4,
-    output_rate_hz: float = 10e3,
-) -> StepResponse:
+def step_response(loop: ClosedLoop, *, test: StepTest = StepTest()) -> StepResponse:
     """The step test of one closed loop; see :func:`step_responses`.
 
     Parameters
     ----------
     loop : ClosedLoop
         The loop.
-    step_m : float
-        Step in x*, m (θ_y* stays 0).
-    duration_s : float
-        Length of the response, s.
-    output_rate_hz : float
-        Sample rate of the returned signals for a continuous loop, Hz; a sampled
+    test : StepTest
+        The step in x* (m; θ_y* stays 0), the length of the response (s), and the
+        sample rate of the returned signals for a continuous loop (Hz); a sampled
         loop is returned at its own rate.
 
     Examples
@@ -894,4 +881,4 @@ def step_response(
     >>> r.metrics.stable, round(r.metrics.x_final_um, 2)
     (True, 100.0)
     """
-    return step_responses([loop], step_m, duration_s, output_rate_hz)[0]
+    return step_responses([loop], test=test)[0]

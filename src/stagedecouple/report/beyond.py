@@ -48,7 +48,6 @@ from stagedecouple.studies.robust import EvaluationSettings, UncertaintySet, def
 from stagedecouple.studies.robust_design import DesignSettings, DriveComparison, compare_drives
 from stagedecouple.studies.scan import COMPARED_DRIVES, ScanResult, scan_tests
 
-SAMPLE_RATE_HZ = 10e3
 STEP_WINDOW_S = 0.15
 """The time shown of the step tests in the decoupling figure (the CSV has all 0.4 s), s."""
 G21_BAND = EvaluationSettings()
@@ -123,8 +122,7 @@ def decoupling_study(params: StageParameters) -> DecouplingStudy:
     drives = cost_drives()
     f = np.geomspace(0.1, 10e3, 600)
     g21 = frequency_response(params, list(drives), f).entry("g21").reshape(len(drives), -1)
-    responses = step_responses([closed_loop(params, d, sample_rate_hz=SAMPLE_RATE_HZ)
-                                for d in drives])
+    responses = step_responses([closed_loop(params, d) for d in drives])
     band = frequency_response(params, list(drives), G21_BAND.band()).entry("g21")
     peak = np.max(np.abs(band.reshape(len(drives), -1)), axis=1)
     return DecouplingStudy(drives, f, g21, tuple(responses), peak)

@@ -28,6 +28,7 @@ from stagedecouple.drive.drives import Drive
 from stagedecouple.figures.loop import interaction_figure, scaled_dominance, sensitivity_figure
 from stagedecouple.io.tables import Table, table_of
 from stagedecouple.loop.analysis import LoopAnalysis, Margins, loop_analysis, sampled_margins
+from stagedecouple.loop.settings import DEFAULT_RATE_HZ, LoopSettings
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.report.sections import SectionOutput, figure_file, table_files
 from stagedecouple.studies.paper import PAPER_CUTOFF_HZ, paper_drives
@@ -38,7 +39,7 @@ LOOP_FREQUENCIES_HZ = (0.1, 1000.0, 801)
 LOOP_BAND_HZ = (1.0, 1000.0)
 """The band over which the table takes the worst interaction, Hz."""
 
-SAMPLE_RATE_HZ = 10e3
+SAMPLE_RATE_HZ = DEFAULT_RATE_HZ
 """The sample rate of the loop whose margins the table gives (that of the step tests), Hz."""
 
 def loop_drives(params: StageParameters) -> list[Drive]:
@@ -121,7 +122,8 @@ def loop_rows(
     for drive, a in zip(drives, analyses, strict=True):
         f = a.frequency_hz
         band = (f >= lo * (1.0 - 1e-12)) & (f <= hi * (1.0 + 1e-12))
-        x, theta = sampled_margins(params, drive, SAMPLE_RATE_HZ)
+        x, theta = sampled_margins(params, drive,
+                                   loop=LoopSettings(sample_rate_hz=SAMPLE_RATE_HZ))
         sd, sd_hz = _peak(f[band], scaled_dominance(a)[band])
         rga, rga_hz = _peak(f[band], np.abs(a.rga_11 - 1.0)[band])
         d1 = float(np.max(a.column_dominance[0][band]))

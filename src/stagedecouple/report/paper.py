@@ -25,6 +25,7 @@ from stagedecouple.experiment.measurement import MeasurementSettings
 from stagedecouple.figures.frequency import figure6, figure8_measured, figure8_model
 from stagedecouple.figures.step import figure10
 from stagedecouple.io.tables import Table, table_of
+from stagedecouple.loop.settings import LoopSettings
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import break_frequency_hz
 from stagedecouple.report.sections import PrintedTable, SectionOutput, figure_file, table_files
@@ -231,8 +232,10 @@ def nominal_model_finding(t: Table2, rigid: Table2) -> str:
 
     Examples
     --------
+    >>> from stagedecouple.loop.settings import LoopSettings
     >>> p = StageParameters()
-    >>> nominal_model_finding(table2(p), table2(p, nominal_model="rigid"))  # doctest: +ELLIPSIS
+    >>> rigid = table2(p, loop=LoopSettings(nominal_model="rigid"))
+    >>> nominal_model_finding(table2(p), rigid)  # doctest: +ELLIPSIS
     'Designing them on rigid-body models instead moves the simulated peaks by up to ...'
     """
     pairs = [(r.drive, r.simulated_urad, g.simulated_urad)
@@ -260,7 +263,7 @@ def table2_table(t: Table2, rigid: Table2) -> Table:
     Examples
     --------
     >>> p = StageParameters()
-    >>> table2_table(table2(p), table2(p, nominal_model="rigid")).rows[-1][3]
+    >>> table2_table(table2(p), table2(p, loop=LoopSettings(nominal_model="rigid"))).rows[-1][3]
     161.0
     """
     rows = [[r.drive, r.simulated_urad, g.simulated_urad, r.experiment_urad]
@@ -285,7 +288,7 @@ def table2_section(params: StageParameters) -> SectionOutput:
     <function table2_section at ...>
     """
     t = table2(params)
-    rigid = table2(params, nominal_model="rigid")
+    rigid = table2(params, loop=LoopSettings(nominal_model="rigid"))
     return SectionOutput(
         {"table": table2_table(t, rigid), "findings": table2_findings(t),
          "nominal_model": nominal_model_finding(t, rigid),

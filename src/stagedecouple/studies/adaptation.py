@@ -250,9 +250,9 @@ def _step_peaks_of(plants: StateSpace, ratios: FloatArray,
 
     split = kernel.hybrid_split(ratios[:, 0], ratios[:, 1], ratios[:, 2])
     rate = test.sample_rate_hz
-    k = controller_blocks(split, controllers, rate, test.delay_samples)
+    k = controller_blocks(split, controllers, loop=test.loop)
     loops = close_loop(plants, k)
-    _, y, ok = step_signals(loops, test.step_m, test.duration_s, rate, ["e_theta"])
+    _, y, ok = step_signals(loops, test.test.step_m, test.test.duration_s, rate, ["e_theta"])
     with np.errstate(invalid="ignore"):
         peak = np.max(np.abs(y["e_theta"]), axis=1) * 1e6
     return np.asarray(np.where(ok, peak, np.inf), dtype=float)
@@ -263,7 +263,7 @@ def _record_peaks_of(plants: StateSpace, ratios: FloatArray,
                      test: EvaluationSettings, records: Sequence[FloatArray]) -> FloatArray:
     """Peak |e_θ| (µrad, inf unstable) of N (plant, hybrid) on each record, ``[N, R]``."""
     split = kernel.hybrid_split(ratios[:, 0], ratios[:, 1], ratios[:, 2])
-    k = controller_blocks(split, controllers, test.sample_rate_hz, test.delay_samples)
+    k = controller_blocks(split, controllers, loop=test.loop)
     loops = close_loop(plants, k)
     ok = np.asarray(is_stable(loops), dtype=bool).reshape(-1)
     out = np.full((ratios.shape[0], len(records)), np.inf)

@@ -31,13 +31,9 @@ from stagedecouple._typing import BoolArray, FloatArray
 from stagedecouple.drive import split as kernel
 from stagedecouple.drive.drives import Drive, ExactDecoupling, Hybrid
 from stagedecouple.errors import InputError
-from stagedecouple.loop.closed import DISTURBED_INPUTS, RationalController, delay_samples
-from stagedecouple.loop.design import (
-    NOMINAL_MODELS,
-    NominalModel,
-    PIDController,
-    design_axis_controllers,
-)
+from stagedecouple.loop.closed import DISTURBED_INPUTS, RationalController
+from stagedecouple.loop.design import PIDController, design_axis_controllers
+from stagedecouple.loop.settings import LoopSettings, StepTest
 from stagedecouple.model.effects import PlantEffects
 from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters, with_payload
@@ -154,21 +150,14 @@ class ScenarioSettings:
         Number of moves.
     pattern : tuple of {"step", "scan"}
         The kinds of move, repeated in order (each kind alternates its direction).
-    step_m : float
-        The step test's step, m.
-    step_duration_s : float
-        The length of a step move, s.
+    test : StepTest
+        A step move: the step (m) and its length (s, at most 100).
     profile : ScanProfile
         The scan move.
-    sample_rate_hz : float
-        The loop's rate, Hz.
-    pole_hz : float
-        The nominal controllers' poles, Hz.
-    nominal_model : {"suspended", "rigid"}
-        The axis models the controllers are designed on.
-    delay_samples : int
-        The computation delay between controller and plant, samples (the estimator
-        is given the commands the plant receives, which the controller knows).
+    loop : LoopSettings
+        The sampled loop: its rate (Hz), the nominal controllers' poles (Hz) and axis
+        models, the computation delay between controller and plant (samples; the
+        estimator is given the commands the plant receives, which the controller knows).
     noise_x_m, noise_theta_rad : float
         RMS sensor noise (the virtual experiment's defaults), m and rad.
     noise_scale : float
@@ -181,13 +170,9 @@ class ScenarioSettings:
 
     moves: int = 20
     pattern: tuple[MoveKind, ...] = ("step", "scan")
-    step_m: float = 100e-6
-    step_duration_s: float = 0.4
+    test: StepTest = StepTest()
     profile: ScanProfile = field(default_factory=ScanProfile)
-    sample_rate_hz: float = 10e3
-    pole_hz: float = 20.0
-    nominal_model: NominalModel = "suspended"
-    delay_samples: int = 0
+    loop: LoopSettings = LoopSettings()
     noise_x_m: float = 1e-9
     noise_theta_rad: float = 0.1e-6
     noise_scale: float = 1.0
@@ -199,13 +184,9 @@ class ScenarioSettings:
         if not self.pattern or any(k not in ("step", "scan") for k in self.pattern):
             raise InputError(f"pattern must be a non-empty sequence of 'step' and 'scan', "
                              f"got {self.pattern!r}")
-        positive("step_duration_s", self.step_duration_s, largest=100.0)
-        positive("sample_rate_hz", self.sample_rate_hz)
-        positive("pole_hz", self.pole_hz)
-        if self.nominal_model not in NOMINAL_MODELS:
-            raise InputError(f"nominal_model must be one of {', '.join(NOMINAL_MODELS)}, "
-                             f"got {self.nominal_model!r}")
-        delay_samples(self.delay_samples)
+        positive("duration_s", self.test.duration_s, largest=100.0)
+        if self.loop.sample_rate_hz is None:
+            raise InputError("the adaptive scenario runs the sampled loop (give a sample rate)")
         if self.noise_scale < 0.0 or not math.isfinite(self.noise_scale):
             raise InputError(f"noise_scale must be finite and >= 0, got {self.noise_scale!r}")
         for change in self.payloads:
@@ -251,6 +232,12 @@ class ScenarioSettings:
         return stage
 
     @property
+    def sample_rate_hz(self) -> float:
+        """The loop's sample rate, Hz (always sampled here)."""
+        assert self.loop.sample_rate_hz is not None  # checked on construction
+        return self.loop.sample_rate_hz
+
+    @property
     def dt(self) -> float:
         """The sample time, s."""
         return 1.0 / self.sample_rate_hz
@@ -258,20 +245,18 @@ class ScenarioSettings:
     @property
     def step_test(self) -> EvaluationSettings:
         """The step test of a step move on this scenario's loop (rate, poles, model, delay)."""
-        return EvaluationSettings(sample_rate_hz=self.sample_rate_hz, step_m=self.step_m,
-                                  duration_s=self.step_duration_s, pole_hz=self.pole_hz,
-                                  nominal_model=self.nominal_model,
-                                  delay_samples=self.delay_samples)
+        return EvaluationSettings(loop=self.loop, test=self.test)
 
     def controllers(self, nominal: StageParameters) -> tuple[PIDController, PIDController]:
-        """c1, c2 designed on ``nominal`` at ``pole_hz`` on ``nominal_model``.
+        """c1, c2 designed on ``nominal`` at the loop's ``pole_hz`` on its ``nominal_model``.
 
         Parameters
         ----------
         nominal : StageParameters
             The model the controller has, SI units.
         """
-        return design_axis_controllers(nominal, self.pole_hz, nominal_model=self.nominal_model)
+        return design_axis_controllers(nominal, self.loop.pole_hz,
+                                       nominal_model=self.loop.nominal_model)
 
     def blocks(self, splits: StateSpace,
                controllers: tuple[RationalController, RationalController]) -> StateSpace:
@@ -284,7 +269,7 @@ class ScenarioSettings:
         controllers : (c1, c2)
             The loop's controllers.
         """
-        return controller_blocks(splits, controllers, self.sample_rate_hz, self.delay_samples)
+        return controller_blocks(splits, controllers, loop=self.loop)
 
 
 def move_inputs(settings: ScenarioSettings, nominal: StageParameters, move: int,
@@ -317,9 +302,9 @@ def move_inputs(settings: ScenarioSettings, nominal: StageParameters, move: int,
     """
     sign = settings.sign(move)
     if settings.kind(move) == "step":
-        k = round(settings.step_duration_s * settings.sample_rate_hz) + 1
+        k = round(settings.test.duration_s * settings.sample_rate_hz) + 1
         w = np.zeros((batch, len(DISTURBED_INPUTS), k))
-        w[:, DISTURBED_INPUTS.index("x_ref")] = sign * settings.step_m
+        w[:, DISTURBED_INPUTS.index("x_ref")] = sign * settings.test.step_m
     else:
         sp = settings.profile.sample(settings.sample_rate_hz)
         k = sp.t.size
@@ -568,7 +553,7 @@ class AdaptiveRun:
 
 def _move_duration(settings: ScenarioSettings, move: int) -> float:
     if settings.kind(move) == "step":
-        return settings.step_duration_s + settings.dt
+        return settings.test.duration_s + settings.dt
     return float(settings.profile.sample(settings.sample_rate_hz).t.size * settings.dt)
 
 
@@ -587,7 +572,7 @@ def _converged(adaptive: FloatArray, reference: FloatArray, start: int,
 
 def retuned_drive(stage: StageParameters, nominal: StageParameters, known: StageParameters,
                   controllers: tuple[RationalController, RationalController], seed: int,
-                  noise_scale: float, sample_rate_hz: float = 10e3, delay_samples: int = 0,
+                  noise_scale: float, *, loop: LoopSettings = LoopSettings(),
                   effects: PlantEffects | None = None) -> tuple[Drive, float]:
     """Re-tune from a fresh FRF measurement on the true stage (the tune path), and its time.
 
@@ -611,11 +596,9 @@ def retuned_drive(stage: StageParameters, nominal: StageParameters, known: Stage
         Seed of the measurement noise.
     noise_scale : float
         Factor on the sensor noise.
-    sample_rate_hz : float
-        The loop's rate, Hz.
-    delay_samples : int
-        The loop's computation delay, samples (the plant FRF, estimated from the
-        plant inputs, does not contain it).
+    loop : LoopSettings
+        The sampled loop the measurement runs: its rate (Hz) and computation delay
+        (samples; the plant FRF, estimated from the plant inputs, does not contain it).
     effects : PlantEffects, optional
         What the true plant has beyond the model (:mod:`stagedecouple.model.effects`).
 
@@ -638,13 +621,15 @@ def retuned_drive(stage: StageParameters, nominal: StageParameters, known: Stage
     from stagedecouple.experiment.identify import identify, tune
     from stagedecouple.experiment.measurement import MeasurementSettings, measure_frf
 
+    if loop.sample_rate_hz is None:
+        raise InputError("the re-tuning experiment runs the sampled loop (give a sample rate)")
     cfg = MeasurementSettings(f_max_hz=500.0, resolution_hz=2.0, periods=3, seed=seed,
                               noise_x_m=1e-9 * noise_scale,
                               noise_theta_rad=0.1e-6 * noise_scale,
-                              sample_rate_hz=sample_rate_hz)
+                              sample_rate_hz=loop.sample_rate_hz)
     height = -0.033
     frf = measure_frf(stage, ImplementedDrive(FixedHeight(height), nominal), cfg,
-                      controllers=controllers, delay_samples=delay_samples, effects=effects)
+                      controllers=controllers, loop=loop, effects=effects)
     fitted = identify(frf, known, L_fx=height)
     drive = tune(fitted).drive()
     seconds = 2 * (cfg.periods + cfg.transient_periods) / cfg.resolution_hz
@@ -742,8 +727,8 @@ def run_scenario(
                     known = known.replace(M_x2=known.M_x2 + c.mass_kg)
             if retune:
                 drive, seconds = retuned_drive(stage, nominal, known, ctrl, cfg.seed + m,
-                                               cfg.noise_scale, cfg.sample_rate_hz,
-                                               cfg.delay_samples, effects)
+                                               cfg.noise_scale, loop=cfg.loop,
+                                               effects=effects)
                 retune_s += seconds
                 retuned_k = cfg.blocks(drive.split(nominal), ctrl)
             true_k = cfg.blocks(true_tuned(stage).split(nominal), ctrl)

@@ -311,8 +311,7 @@ def evaluate_over_uncertainty(
         stages = [nominal, *sample.stages[:retune_samples]]
         vals = []
         for i, s in enumerate(stages):
-            d, _ = retuned_drive(s, nominal, nominal, ctrl, seed + i, 1.0, cfg.sample_rate_hz,
-                                 cfg.delay_samples)
+            d, _ = retuned_drive(s, nominal, nominal, ctrl, seed + i, 1.0, loop=cfg.loop)
             vals.append(plain.run(d, [s]).objective[0])
         st = Statistics.of(np.array(vals[1:]))
         rows.append(StrategyRow("re-tuned", float(vals[0]), st.mean, st.p95, st.max, False, 0,

@@ -32,6 +32,7 @@ from stagedecouple.loop.closed import (
     delayed,
     sampled_parts,
 )
+from stagedecouple.loop.settings import LoopSettings
 from stagedecouple.model.effects import PlantEffects, sampled_effects_plant
 from stagedecouple.model.lti import StateSpace, is_stable, zoh
 from stagedecouple.model.parameters import StageParameters, stacked
@@ -113,12 +114,12 @@ def sampled_plants(stages: Sequence[StageParameters], dt: float,
 
 
 def controller_blocks(splits: StateSpace,
-                      controllers: tuple[RationalController, RationalController], rate: float,
-                      delay_samples: int = 0) -> StateSpace:
+                      controllers: tuple[RationalController, RationalController], *,
+                      loop: LoopSettings = LoopSettings()) -> StateSpace:
     """The sampled controller blocks (c1, the split, c2) of one split or a batch of splits.
 
     With a computation delay the block's outputs (the commands the plant
-    receives) are the controller's ``delay_samples`` samples late
+    receives) are the controller's ``loop.delay_samples`` samples late
     (:func:`~stagedecouple.loop.closed.delayed`), as in every loop command.
 
     Parameters
@@ -127,26 +128,26 @@ def controller_blocks(splits: StateSpace,
         Continuous force splits ``f_x* → (f_x1*, f_x2*)``, any batch shape.
     controllers : (c1, c2)
         The x and θ_y controllers (the nominal ones).
-    rate : float
-        The loop's sample rate, Hz.
-    delay_samples : int
-        The computation delay between controller and plant, samples.
+    loop : LoopSettings
+        The loop's sample rate (Hz) and computation delay between controller and
+        plant (samples); its poles and model are the given controllers'.
 
     Examples
     --------
     >>> from stagedecouple.loop.design import design_axis_controllers
     >>> p = StageParameters()
+    >>> from stagedecouple.loop.settings import LoopSettings
     >>> k = controller_blocks(hybrid_splits(p, [Hybrid().resolved(p)] * 2),
-    ...                       design_axis_controllers(p), 10e3)
+    ...                       design_axis_controllers(p))
     >>> k.batch_shape, k.outputs
     ((2,), ('f_x1', 'f_x2', 'tau_y'))
     >>> controller_blocks(hybrid_splits(p, [Hybrid().resolved(p)]), design_axis_controllers(p),
-    ...                   10e3, delay_samples=1).n_states - k.n_states   # one sample, 3 outputs
+    ...                   loop=LoopSettings(delay_samples=1)).n_states - k.n_states  # 3 outputs
     3
     """
     c1, c2 = controllers
-    return delayed(sampled_parts(controller_system(c1), controller_system(c2), splits, rate),
-                   delay_samples)
+    return delayed(sampled_parts(controller_system(c1), controller_system(c2), splits,
+                                 loop.sample_rate_hz), loop.delay_samples)
 
 
 def hybrid_splits(nominal: StageParameters, drives: Sequence[Hybrid]) -> StateSpace:
@@ -246,7 +247,7 @@ def run_move(plants: StateSpace, k_blocks: StateSpace, w: FloatArray) -> MoveRes
     >>> from stagedecouple.loop.design import design_axis_controllers
     >>> p = StageParameters()
     >>> k = controller_blocks(hybrid_splits(p, [Hybrid().resolved(p)]),
-    ...                       design_axis_controllers(p), 10e3)
+    ...                       design_axis_controllers(p))
     >>> w = np.zeros((1, len(DISTURBED_INPUTS), 4001))
     >>> w[:, DISTURBED_INPUTS.index("x_ref")] = 100e-6
     >>> r = run_move(sampled_plants([p], 1e-4), k, w)

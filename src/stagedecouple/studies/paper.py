@@ -30,6 +30,7 @@ from stagedecouple.experiment.measurement import MeasurementSettings, measure_fr
 from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.design import NominalModel
 from stagedecouple.loop.frequency import FrequencyResponse
+from stagedecouple.loop.settings import LoopSettings, StepTest
 from stagedecouple.loop.timeresp import StepResponse, step_responses
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import break_frequency_hz
@@ -153,12 +154,9 @@ class Table2:
 
 def table2(
     params: StageParameters,
-    sample_rate_hz: float | None = 10e3,
-    step_m: float = 100e-6,
-    duration_s: float = 0.4,
-    pole_hz: float = 20.0,
     *,
-    nominal_model: NominalModel = "suspended",
+    loop: LoopSettings = LoopSettings(),
+    test: StepTest = StepTest(),
 ) -> Table2:
     """Simulate the step test of Table II for the paper's drives.
 
@@ -170,17 +168,13 @@ def table2(
     ----------
     params : StageParameters
         The stage, SI units.
-    sample_rate_hz : float or None, optional
-        Controller sample rate, Hz (default 10 kHz); None for the continuous loop.
-    step_m : float, optional
-        Size of the x reference step, m (default 100 µm).
-    duration_s : float, optional
-        Simulated time, s (default 0.4).
-    pole_hz : float, optional
-        Closed-loop pole frequency of the controllers, Hz (default 20).
-    nominal_model : {"suspended", "rigid"}
-        The axis models the controllers are designed on
-        (:func:`~stagedecouple.loop.design.nominal_axis_coefficients`).
+    loop : LoopSettings
+        The loop: the controllers' pole frequency (Hz) and the axis models they are
+        designed on (:func:`~stagedecouple.loop.design.nominal_axis_coefficients`),
+        the sample rate (Hz; by default 10 kHz; ``None`` for the continuous loop),
+        the computation delay (samples).
+    test : StepTest
+        The step in x* (m; default 100 µm) and the simulated time (s; default 0.4).
 
     Examples
     --------
@@ -190,9 +184,8 @@ def table2(
     """
     f_break = break_frequency_hz(params)
     drives = [*paper_drives(None, params), paper_drives(PAPER_CUTOFF_HZ, params)[-1]]
-    loops = [closed_loop(params, d, pole_hz=pole_hz, sample_rate_hz=sample_rate_hz,
-                         nominal_model=nominal_model) for d in drives]
-    responses = step_responses(loops, step_m=step_m, duration_s=duration_s)
+    loops = [closed_loop(params, d, loop=loop) for d in drives]
+    responses = step_responses(loops, test=test)
     measured: list[float | None] = [PAPER_TABLE2_URAD[h] for h in PAPER_HEIGHTS_M]
     measured += [None, PAPER_TABLE2_URAD["hybrid"]]
     labels = [design_label(d, params) for d in drives]
@@ -202,7 +195,7 @@ def table2(
         Table2Row(label, r.metrics.peak_theta_error_urad, m, d.kind)
         for label, r, m, d in zip(labels, responses, measured, drives, strict=True)
     )
-    return Table2(rows, tuple(responses), f_break, nominal_model)
+    return Table2(rows, tuple(responses), f_break, loop.nominal_model)
 
 
 @dataclass(frozen=True)

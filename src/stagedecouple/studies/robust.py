@@ -55,7 +55,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from stagedecouple._checks import finite, positive
+from stagedecouple._checks import finite
 from stagedecouple._typing import BoolArray, FloatArray
 from stagedecouple.drive.drives import Drive, DriveKind
 from stagedecouple.errors import InputError
@@ -65,13 +65,12 @@ from stagedecouple.loop.closed import (
     close_loop,
     controller_block,
     controller_system,
-    delay_samples,
     delayed,
     sampled_part,
 )
-from stagedecouple.loop.design import NOMINAL_MODELS, NominalModel, design_axis_controllers
+from stagedecouple.loop.design import design_axis_controllers
 from stagedecouple.loop.frequency import as_frequencies, frequency_response
-from stagedecouple.loop.settings import MAX_DURATION_S
+from stagedecouple.loop.settings import LoopSettings, StepTest
 from stagedecouple.loop.timeresp import step_peaks
 from stagedecouple.model.lti import StateSpace, tustin, zoh
 from stagedecouple.model.parameters import (
@@ -564,43 +563,32 @@ class EvaluationSettings:
 
     Attributes
     ----------
-    sample_rate_hz : float
-        Sample rate of the loop, Hz (the sampled implementation of Fig. 9).
-    step_m : float
-        Step in x*, m.
-    duration_s : float
-        Length of the step test, s.
-    pole_hz : float
-        Closed-loop poles of the controllers designed on the nominal model, Hz.
+    loop : LoopSettings
+        The sampled loop of Fig. 9: its rate (Hz), the poles (Hz) and axis models of
+        the controllers designed on the nominal model, the computation delay between
+        controller and plant (samples).
+    test : StepTest
+        The step in x* (m) and the length of the step test (s).
     band_hz : (float, float)
         Band over which the peak |g21| is taken, Hz.
     band_points : int
         Log-spaced frequencies in that band.
-    nominal_model : {"suspended", "rigid"}
-        The axis models the controllers are designed on.
-    delay_samples : int
-        The computation delay between controller and plant, samples.
+
+    Examples
+    --------
+    >>> EvaluationSettings().n_samples
+    4001
     """
 
-    sample_rate_hz: float = 10e3
-    step_m: float = 100e-6
-    duration_s: float = 0.4
-    pole_hz: float = 20.0
+    loop: LoopSettings = LoopSettings()
+    test: StepTest = StepTest()
     band_hz: tuple[float, float] = (1.0, 1000.0)
     band_points: int = 200
-    nominal_model: NominalModel = "suspended"
-    delay_samples: int = 0
 
     def __post_init__(self) -> None:
-        positive("sample_rate_hz", self.sample_rate_hz)
-        delay_samples(self.delay_samples)
-        positive("duration_s", self.duration_s, largest=MAX_DURATION_S)
-        positive("pole_hz", self.pole_hz)
-        if self.nominal_model not in NOMINAL_MODELS:
-            raise InputError(f"nominal_model must be one of {', '.join(NOMINAL_MODELS)}, "
-                             f"got {self.nominal_model!r}")
-        if finite("step_m", self.step_m) == 0.0:
-            raise InputError("step_m must not be zero")
+        if self.loop.sample_rate_hz is None:
+            raise InputError("the step test of the robustness study runs the sampled loop "
+                             "(give a sample rate)")
         lo, hi = self.band_hz
         if not (0.0 < finite("band low", lo) < finite("band high", hi)):
             raise InputError(
@@ -611,9 +599,15 @@ class EvaluationSettings:
             raise InputError(f"band_points must be an integer >= 2, got {self.band_points!r}")
 
     @property
+    def sample_rate_hz(self) -> float:
+        """The loop's sample rate, Hz (always sampled here)."""
+        assert self.loop.sample_rate_hz is not None  # checked on construction
+        return self.loop.sample_rate_hz
+
+    @property
     def n_samples(self) -> int:
         """Samples of the step test, t = 0 … duration."""
-        return round(self.duration_s * self.sample_rate_hz) + 1
+        return round(self.test.duration_s * self.sample_rate_hz) + 1
 
     def band(self) -> FloatArray:
         """The frequencies of the |g21| band, Hz."""
@@ -685,7 +679,7 @@ class StepTester:
         self.nominal = nominal
         self.settings = settings or EvaluationSettings()
         self.controllers = controllers or design_axis_controllers(
-            nominal, self.settings.pole_hz, nominal_model=self.settings.nominal_model)
+            nominal, self.settings.loop.pole_hz, nominal_model=self.settings.loop.nominal_model)
         self.dt = 1.0 / self.settings.sample_rate_hz
         # c1 and c2 mapped once (as sampled_parts does: Tustin, unless already sampled at
         # the loop's rate); sampled_parts would map them again for every drive
@@ -739,7 +733,7 @@ class StepTester:
         # sampled_parts(c1, c2, split, rate) with c1, c2 mapped once: the same numbers
         split = implemented(drive, self.nominal).split(self.nominal)
         return delayed(controller_block(*self._sampled_controllers, tustin(split, self.dt)),
-                       self.settings.delay_samples)
+                       self.settings.loop.delay_samples)
 
     def run(
         self,
@@ -788,7 +782,7 @@ def _step_peaks(
     n = plants.A.shape[0]
     loops = close_loop(plants, k)
     names = ("e_theta", "f_x1", "f_x2") if forces else ("e_theta",)
-    peaks, ok = step_peaks(loops, settings.step_m, settings.duration_s,
+    peaks, ok = step_peaks(loops, settings.test.step_m, settings.test.duration_s,
                            settings.sample_rate_hz, names)
     theta = peaks["e_theta"] * 1e6
     force = (np.stack([peaks["f_x1"], peaks["f_x2"]], axis=1) if forces
@@ -1372,7 +1366,7 @@ def evaluate_drive(
 
     The drive is resolved on ``nominal`` and implemented from it; the
     controllers are designed on ``nominal``; the loop is sampled at
-    :attr:`EvaluationSettings.sample_rate_hz`. Reported: the nominal step test,
+    the rate of :attr:`EvaluationSettings.loop`. Reported: the nominal step test,
     the Monte Carlo statistics (``sample``, or ``n_samples`` draws with
     ``seed``), and the worst case of :func:`worst_case` started from the Monte
     Carlo sample; ``found_worst`` is that worst case when a caller has already

@@ -672,7 +672,8 @@ class DriveComparison:
             rows,
         )
         lines = [
-            f"Peak θ_y error of the {1e6 * EvaluationSettings().step_m:g} µm step test [µrad]; "
+            f"Peak θ_y error of the {1e6 * EvaluationSettings().test.step_m:g} µm step test "
+            "[µrad]; "
             f"Monte Carlo over {self.n_samples} stages (seed {self.seed}); force limit "
             f"{self.force_limit_n:g} N.",
             "",

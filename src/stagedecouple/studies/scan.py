@@ -83,7 +83,8 @@ from stagedecouple.loop.closed import (
     RationalController,
     closed_loop,
 )
-from stagedecouple.loop.design import NominalModel, nominal_axis_models
+from stagedecouple.loop.design import nominal_axis_models
+from stagedecouple.loop.settings import LoopSettings
 from stagedecouple.model.effects import PlantEffects
 from stagedecouple.model.parameters import StageParameters
 
@@ -658,15 +659,12 @@ def scan_test(
     params: StageParameters,
     drive: Drive,
     profile: ScanProfile | None = None,
-    sample_rate_hz: float = 10e3,
+    *,
+    loop: LoopSettings = LoopSettings(),
     feedforward: bool | Feedforward = True,
     exposure_window_s: float = DEFAULT_EXPOSURE_WINDOW_S,
     controllers: tuple[RationalController, RationalController] | None = None,
-    pole_hz: float = 20.0,
     feedforward_params: StageParameters | None = None,
-    *,
-    nominal_model: NominalModel = "suspended",
-    delay_samples: int = 0,
     effects: PlantEffects | None = None,
 ) -> ScanResult:
     """Run the scan test: the sampled loop of Fig. 9 follows a scan with feedforward.
@@ -683,24 +681,20 @@ def scan_test(
         The thrust distribution.
     profile : ScanProfile, optional
         The move; :class:`ScanProfile` ``()`` by default.
-    sample_rate_hz : float
-        Controller rate, Hz.
+    loop : LoopSettings
+        The sampled loop: its rate (Hz), the pole frequency (Hz) and nominal model
+        of the default controllers, and the computation delay between controller and
+        plant (samples; the feedforward, computed by the target too, is delayed with
+        the controller's output).
     feedforward : bool or {"model", "mass", "none"}
         ``True`` means ``"model"``, ``False`` ``"none"``.
     exposure_window_s : float
         Length of the sliding exposure window, s (rounded to whole samples).
     controllers : (c1, c2), optional
-        As for :func:`stagedecouple.loop.closed.closed_loop`; pole assignment at
-        ``pole_hz`` by default.
-    pole_hz : float
-        Closed-loop pole frequency of the default controllers, Hz.
+        As for :func:`stagedecouple.loop.closed.closed_loop`; pole assignment at the
+        loop's ``pole_hz`` by default.
     feedforward_params : StageParameters, optional
         The stage model the feedforward gains are taken from; ``params`` by default.
-    nominal_model : {"suspended", "rigid"}
-        The axis models the default controllers are designed on.
-    delay_samples : int
-        The computation delay between controller and plant, samples (the feedforward,
-        computed by the target too, is delayed with the controller's output).
     effects : PlantEffects, optional
         The true plant's effects beyond the model (:mod:`stagedecouple.model.effects`).
 
@@ -708,7 +702,7 @@ def scan_test(
     ------
     InputError
         An unstable loop, an exposure window longer than the constant-velocity
-        part or shorter than two samples, a bad feedforward mode or sample rate.
+        part or shorter than two samples, a bad feedforward mode, or a continuous loop.
 
     Examples
     --------
@@ -720,12 +714,12 @@ def scan_test(
     """
     prof = profile if profile is not None else ScanProfile()
     mode = _feedforward_mode(feedforward)
-    setpoint = prof.sample(sample_rate_hz)
+    if loop.sample_rate_hz is None:
+        raise InputError("the scan test runs the sampled loop (give a sample rate)")
+    setpoint = prof.sample(loop.sample_rate_hz)
     w = _window_samples(exposure_window_s, setpoint)
-    loop = closed_loop(params, drive, controllers=controllers, pole_hz=pole_hz,
-                       sample_rate_hz=sample_rate_hz, nominal_model=nominal_model,
-                       delay_samples=delay_samples, effects=effects)
-    stability = loop.stability()
+    closed = closed_loop(params, drive, controllers=controllers, loop=loop, effects=effects)
+    stability = closed.stability()
     if not stability.stable:
         raise InputError(f"cannot run the scan test: the closed loop is {stability.describe()}")
     # half a sample ahead, against the zero-order hold's delay (see the module docstring)
@@ -734,7 +728,7 @@ def scan_test(
     inputs = np.zeros((len(DISTURBED_INPUTS), setpoint.t.size))
     inputs[DISTURBED_INPUTS.index("x_ref")] = setpoint.x
     inputs[DISTURBED_INPUTS.index("d_fx")] = f_ff
-    out = simulate(loop.disturbed, inputs)
+    out = simulate(closed.disturbed, inputs)
     signals = {name: out[k] for k, name in enumerate(LOOP_OUTPUTS)}
     signals["f_ff"] = f_ff
 
@@ -775,15 +769,12 @@ def scan_tests(
     params: StageParameters,
     drives: Sequence[Drive],
     profile: ScanProfile | None = None,
-    sample_rate_hz: float = 10e3,
+    *,
+    loop: LoopSettings = LoopSettings(),
     feedforward: bool | Feedforward = True,
     exposure_window_s: float = DEFAULT_EXPOSURE_WINDOW_S,
     controllers: tuple[RationalController, RationalController] | None = None,
-    pole_hz: float = 20.0,
     feedforward_params: StageParameters | None = None,
-    *,
-    nominal_model: NominalModel = "suspended",
-    delay_samples: int = 0,
     effects: PlantEffects | None = None,
 ) -> list[ScanResult]:
     """:func:`scan_test` for several drives with the same move and settings.
@@ -796,24 +787,17 @@ def scan_tests(
         The thrust distributions, one test each.
     profile : ScanProfile, optional
         The move; :class:`ScanProfile` ``()`` by default.
-    sample_rate_hz : float, optional
-        Controller rate, Hz (default 10 kHz).
+    loop : LoopSettings
+        The sampled loop (rate, default controllers, delay), as for :func:`scan_test`.
     feedforward : bool or {"model", "mass", "none"}, optional
         ``True`` (default) means ``"model"``, ``False`` ``"none"``.
     exposure_window_s : float, optional
         Length of the sliding exposure window, s (default 10 ms).
     controllers : (c1, c2), optional
-        As for :func:`stagedecouple.loop.closed.closed_loop`; pole assignment at
-        ``pole_hz`` by default.
-    pole_hz : float, optional
-        Closed-loop pole frequency of the default controllers, Hz (default 20).
+        As for :func:`stagedecouple.loop.closed.closed_loop`; pole assignment at the
+        loop's ``pole_hz`` by default.
     feedforward_params : StageParameters, optional
         The stage model the feedforward gains are taken from; ``params`` by default.
-    nominal_model : {"suspended", "rigid"}
-        The axis models the default controllers are designed on.
-    delay_samples : int
-        The computation delay between controller and plant, samples (the feedforward,
-        computed by the target too, is delayed with the controller's output).
     effects : PlantEffects, optional
         The true plant's effects beyond the model (:mod:`stagedecouple.model.effects`).
 
@@ -827,8 +811,8 @@ def scan_tests(
     if not drives:
         raise InputError("give at least one drive for the scan test")
     return [
-        scan_test(params, d, profile, sample_rate_hz, feedforward, exposure_window_s,
-                  controllers, pole_hz, feedforward_params, nominal_model=nominal_model,
-                  delay_samples=delay_samples, effects=effects)
+        scan_test(params, d, profile, loop=loop, feedforward=feedforward,
+                  exposure_window_s=exposure_window_s, controllers=controllers,
+                  feedforward_params=feedforward_params, effects=effects)
         for d in drives
     ]

@@ -64,7 +64,7 @@ from stagedecouple.io.atomic import check_output_file, write_atomic
 from stagedecouple.io.lock import LockHeld, release, try_lock
 from stagedecouple.io.manifest import Manifest, first_foreign, write_manifest
 from stagedecouple.loop import batch as engine
-from stagedecouple.loop.design import NominalModel
+from stagedecouple.loop.settings import LoopSettings, StepTest
 from stagedecouple.model.parameters import (
     StageParameters,
     combine_payload,
@@ -235,7 +235,7 @@ class SweepSpec:
     ``high`` and ``cutoff`` axes replace its heights and cutoff; ``"cor"``,
     ``"cog"`` and a default cutoff are each design's own CoR, CoG and break
     frequency of g21) or the exact drive. Controllers are designed on each
-    design's own stage, on ``nominal_model``.
+    design's own stage, on the loop's ``nominal_model``.
 
     Parameters
     ----------
@@ -247,39 +247,29 @@ class SweepSpec:
         The base stage (SI units); stage-parameter axes replace its fields.
     drive : Drive
         The base drive (heights in m, cutoff in Hz), as above.
-    pole_hz : float
-        The controllers' closed-loop pole frequency, Hz (unless a ``pole_hz`` axis).
-    nominal_model : {"suspended", "rigid"}
-        The axis models the controllers are designed on (no unit).
+    loop : LoopSettings
+        The loop: the controllers' closed-loop pole frequency (Hz, unless a
+        ``pole_hz`` axis) and the axis models they are designed on, the sample rate
+        (Hz; ``None`` for the continuous loop), the computation delay (samples).
     payload_height_m : float
         Height above the CoR of the ``payload_kg`` axis' payload, m.
-    sample_rate_hz : float or None
-        The sampled loop's rate, Hz, or ``None`` for the continuous loop.
-    step_m : float
-        The step in x* of the step test, m.
-    duration_s : float
-        Length of the step test, s.
+    test : StepTest
+        The step in x* (m) and the length (s) of the step test.
     band_hz : (float, float)
         The band of ``peak_g21_rad_per_n``, Hz.
     chunk_size : int
         Designs a chunk (dimensionless), at least 1.
-    delay_samples : int
-        The computation delay of the sampled loops, samples.
     """
 
     axes: tuple[Axis, ...]
     metrics: tuple[str, ...] = ("peak_theta_error_urad",)
     stage: StageParameters = field(default_factory=StageParameters)
     drive: Drive = field(default_factory=Hybrid)
-    pole_hz: float = 20.0
-    nominal_model: NominalModel = "suspended"
+    loop: LoopSettings = LoopSettings()
     payload_height_m: float = 0.0
-    sample_rate_hz: float | None = 10e3
-    step_m: float = 100e-6
-    duration_s: float = 0.4
+    test: StepTest = StepTest()
     band_hz: tuple[float, float] = (1.0, 1000.0)
     chunk_size: int = 500
-    delay_samples: int = 0
 
     def __post_init__(self) -> None:
         if not self.axes:
@@ -325,12 +315,22 @@ class SweepSpec:
         return -(-self.size // self.chunk_size)
 
     def to_json(self) -> str:
-        """The spec as JSON (stored beside the parts, compared on resume)."""
+        """The spec as JSON (stored beside the parts, compared on resume).
+
+        The loop's and the step test's fields are written flat, as before they were
+        grouped (a sweep stored then resumes); the step test's output rate is not
+        written (the loops of a sweep are recorded at their own rate, or at the default).
+        """
         data = asdict(self)
         data["stage"] = self.stage.to_dict()
         data["drive"] = self.drive.to_dict()
-        if not self.delay_samples:  # the spec of a sweep from before the delay existed
-            del data["delay_samples"]
+        del data["loop"], data["test"]
+        loop, test = self.loop, self.test
+        data.update(pole_hz=loop.pole_hz, nominal_model=loop.nominal_model,
+                    sample_rate_hz=loop.sample_rate_hz, step_m=test.step_m,
+                    duration_s=test.duration_s)
+        if loop.delay_samples:  # the spec of a sweep from before the delay had none
+            data["delay_samples"] = loop.delay_samples
         return json.dumps(data, sort_keys=True)
 
 
@@ -368,10 +368,10 @@ def pole_range(sample_rate_hz: float | None) -> tuple[float, float]:
 def _check_poles(spec: SweepSpec) -> None:
     """Refuse pole frequencies outside :func:`pole_range` (positive ones: the others are
     rows with ``valid`` false), naming the option."""
-    low, high = pole_range(spec.sample_rate_hz)
+    low, high = pole_range(spec.loop.sample_rate_hz)
     axis = next((a for a in spec.axes if a.name == "pole_hz"), None)
     if axis is None:
-        values, option = [spec.pole_hz], f"--pole-hz {spec.pole_hz!r}"
+        values, option = [spec.loop.pole_hz], f"--pole-hz {spec.loop.pole_hz!r}"
     else:
         values = [min(axis.start, axis.stop), max(axis.start, axis.stop)]
         option = f"--vary pole_hz={axis.start!r}:{axis.stop!r}"
@@ -380,8 +380,8 @@ def _check_poles(spec: SweepSpec) -> None:
             continue
         if value < low:
             why = ("a continuous loop can place ((2π·f)⁴ underflows)"
-                   if spec.sample_rate_hz is None else
-                   f"a loop sampled at {spec.sample_rate_hz:g} Hz can place (every design's "
+                   if spec.loop.sample_rate_hz is None else
+                   f"a loop sampled at {spec.loop.sample_rate_hz:g} Hz can place (every design's "
                    f"stability would be decided by rounding)")
             raise InputError(f"{option}: {value:g} Hz is below {low:.3g} Hz, the slowest pole "
                              f"{why}")
@@ -502,9 +502,9 @@ def probe(spec: SweepSpec) -> None:
 
     Examples
     --------
-    >>> probe(SweepSpec((parse_axis("cutoff=5:50:4"),), duration_s=0.05))
+    >>> probe(SweepSpec((parse_axis("cutoff=5:50:4"),), test=StepTest(duration_s=0.05)))
     >>> try:
-    ...     probe(SweepSpec((parse_axis("K_y=1e150:1:3"),), duration_s=0.05))
+    ...     probe(SweepSpec((parse_axis("K_y=1e150:1:3"),), test=StepTest(duration_s=0.05)))
     ... except InputError as err:
     ...     print(str(err).split(" (")[0])
     --vary K_y=1e+150: the design there cannot be computed
@@ -550,11 +550,11 @@ def _rows(spec: SweepSpec, index: NDArray[np.int64]) -> Rows:
     n = good.size
     pick = {k: v[good] for k, v in values.items()}
     drive = spec.drive
-    pole = pick.get("pole_hz", np.full(n, spec.pole_hz))
+    pole = pick.get("pole_hz", np.full(n, spec.loop.pole_hz))
     if isinstance(drive, FixedHeight):
         low = pick["lfx"] if "lfx" in pick else _heights(drive.height, stage)
         designs = engine.Designs(stage, DriveKind.FIXED, low, np.zeros(n), np.ones(n), pole,
-                                 nominal_model=spec.nominal_model)
+                                 nominal_model=spec.loop.nominal_model)
     elif isinstance(drive, Hybrid):
         default_cutoff = (break_frequency_of(stage["M_x1"], stage["M_x2"], stage["C_x1"],
                                              stage["K_x1"]) if drive.cutoff_hz is None
@@ -562,13 +562,12 @@ def _rows(spec: SweepSpec, index: NDArray[np.int64]) -> Rows:
         designs = engine.Designs(
             stage, DriveKind.HYBRID, pick.get("low", _heights(drive.low, stage)),
             pick.get("high", _heights(drive.high, stage)), pick.get("cutoff", default_cutoff),
-            pole, drive.filter_order, drive.form, spec.nominal_model)
+            pole, drive.filter_order, drive.form, spec.loop.nominal_model)
     else:
         designs = engine.Designs(stage, DriveKind.EXACT, np.zeros(n), np.zeros(n), np.ones(n),
-                                 pole, nominal_model=spec.nominal_model)
-    metrics = engine.evaluate(designs, spec.metrics, step_m=spec.step_m,
-                              duration_s=spec.duration_s, sample_rate_hz=spec.sample_rate_hz,
-                              band_hz=spec.band_hz, delay_samples=spec.delay_samples)
+                                 pole, nominal_model=spec.loop.nominal_model)
+    metrics = engine.evaluate(designs, spec.metrics, test=spec.test, loop=spec.loop,
+                              band_hz=spec.band_hz)
     for name, value in metrics.items():
         rows[name][good] = value
     return rows
