@@ -36,6 +36,7 @@ from stagedecouple.drive.drives import (
 from stagedecouple.errors import InputError
 from stagedecouple.loop.batch import designs_from, evaluate, peak_g21, split_of
 from stagedecouple.loop.frequency import frequency_response, virtual_heights
+from stagedecouple.loop.settings import StepTest
 from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters, stacked
 from stagedecouple.studies.robust import implemented
@@ -108,6 +109,7 @@ class ConstantRatio(Drive):
 P = StageParameters()
 STAGES = [P, P.replace(L_fx1=0.03), P.replace(L_fx2=-0.09, L_g2=-0.06)]
 A = 0.6
+SHORT = StepTest(duration_s=0.1)
 
 
 def _same_height(stage: StageParameters) -> FixedHeight:
@@ -118,7 +120,8 @@ def test_a_new_kind_runs_through_the_engine_as_the_fixed_height_it_stands_for() 
     ours = designs_from(STAGES, [ConstantRatio(A)] * 3, 20.0)
     theirs = designs_from(STAGES, [_same_height(p) for p in STAGES], 20.0)
     metrics = ("peak_theta_error_urad", "x_final_um", "peak_g21_rad_per_n")
-    got, want = evaluate(ours, metrics, duration_s=0.1), evaluate(theirs, metrics, duration_s=0.1)
+    got, want = (evaluate(ours, metrics, test=SHORT),
+                 evaluate(theirs, metrics, test=SHORT))
     for name in metrics:
         np.testing.assert_allclose(got[name], want[name], rtol=1e-9)
     # the same ratio gives a different height (so a different g21) on each stage's motors
@@ -127,10 +130,10 @@ def test_a_new_kind_runs_through_the_engine_as_the_fixed_height_it_stands_for() 
 
 
 def test_a_new_kind_sweeps_and_gives_its_frequency_response() -> None:
-    spec = SweepSpec((parse_axis("L_fx1=0.015:0.03:4"),), drive=ConstantRatio(A), duration_s=0.1)
+    spec = SweepSpec((parse_axis("L_fx1=0.015:0.03:4"),), drive=ConstantRatio(A), test=SHORT)
     rows = run_chunk(spec, 0)
     stages = [P.replace(L_fx1=float(h)) for h in rows["L_fx1"]]
-    want = evaluate(designs_from(stages, [_same_height(p) for p in stages], 20.0), duration_s=0.1)
+    want = evaluate(designs_from(stages, [_same_height(p) for p in stages], 20.0), test=SHORT)
     np.testing.assert_allclose(rows["peak_theta_error_urad"], want["peak_theta_error_urad"],
                                rtol=1e-9)
     with pytest.raises(InputError, match="--vary cutoff: does not apply"):
