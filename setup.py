@@ -61,6 +61,13 @@ setup(
             extra_compile_args=["-O3", "-ffp-contract=off"],
             optional=True,
         ),
+        Extension(  # one stage's frequency responses, numpy's numbers bit for bit
+            "stagedecouple.loop._freqkernel",
+            sources=["src/stagedecouple/loop/_freqkernel.c"],
+            # only the explicit FMAs fuse; selects, not branches, so that the loop vectorizes
+            extra_compile_args=["-O3", "-ffp-contract=off", "-fno-trapping-math"],
+            optional=True,
+        ),
         Extension(  # the sample loop of simulation.simulate_from_rest
             "stagedecouple.model._simkernel",
             sources=["src/stagedecouple/model/_simkernel.c"],

@@ -22,7 +22,7 @@ from stagedecouple import _compiled
 from stagedecouple.studies.band_filter import lag
 from test_cli import run
 
-UNITS = ("loop._stepkernel", "model._simkernel", "studies._lag")
+UNITS = ("loop._stepkernel", "model._simkernel", "studies._lag", "loop._freqkernel")
 
 
 def _version_lines(capsys: pytest.CaptureFixture[str]) -> dict[str, str]:

@@ -1,6 +1,9 @@
-"""The batched frequency responses: the numbers of a 40-digit reference and of the slow paths."""
+"""The batched frequency responses: the numbers of a 40-digit reference, of the slow paths, and
+of the batched compliance and the numpy path bit for bit (the single-stage and compiled paths)."""
 
 from __future__ import annotations
+
+import dataclasses
 
 import mpmath
 import numpy as np
@@ -8,8 +11,17 @@ import pytest
 
 from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybrid
 from stagedecouple.drive.filters import split_power
-from stagedecouple.loop.frequency import frequency_response, response_for_heights, virtual_heights
+from stagedecouple.errors import InputError
+from stagedecouple.loop.frequency import (
+    _compliance,
+    _kernel,
+    _response,
+    frequency_response,
+    response_for_heights,
+    virtual_heights,
+)
 from stagedecouple.model.parameters import StageParameters
+from stagedecouple.model.plant import compliance
 
 HYBRIDS = [Hybrid(), Hybrid(cutoff_hz=16.0, form="c"), Hybrid(low=0.01, high=-0.06, cutoff_hz=3.0),
            Hybrid(filter_order=2, cutoff_hz=1.0), Hybrid(filter_order=3, cutoff_hz=5.0),
@@ -61,3 +73,40 @@ def test_fixed_heights_stay_real_and_constant() -> None:
                         2j * np.pi * np.array([1.0, 10.0]))
     assert h.dtype == np.float64 and h.shape == (2, 1)
     assert h[1, 0] == 0.01
+
+
+def _random_stages(n: int, seed: int) -> list[StageParameters]:
+    """Table I with every nonzero value scaled by 0.3-3 (those the checks accept)."""
+    rng = np.random.default_rng(seed)
+    base, stages = StageParameters(), []
+    while len(stages) < n:
+        values = {k: v * rng.uniform(0.3, 3.0) for k, v in base.to_dict().items() if v != 0}
+        try:
+            stages.append(dataclasses.replace(base, **values))
+        except InputError:
+            continue
+    return stages
+
+
+def test_one_stage_compliance_is_the_batched_one_bit_for_bit() -> None:
+    """The single-stage path does the batched path's operations in its order: same bits."""
+    rng = np.random.default_rng(7)
+    for stage in _random_stages(40, 7):
+        f = np.geomspace(rng.uniform(1e-4, 1.0), rng.uniform(10.0, 1e6), rng.integers(1, 700))
+        s = 2j * np.pi * f
+        want = compliance(stage.to_dict(), s)
+        assert np.array_equal(_compliance(stage, s).view(float), want.view(float))
+
+
+@pytest.mark.skipif(_kernel()[0] is None, reason="loop._freqkernel not built: numpy runs")
+def test_the_compiled_responses_are_numpys_bit_for_bit() -> None:
+    """Fixed heights (real), hybrids and the exact drive (complex per frequency), any F."""
+    rng = np.random.default_rng(8)
+    for stage in _random_stages(25, 8):
+        f = np.geomspace(rng.uniform(1e-4, 1.0), rng.uniform(10.0, 1e6), rng.integers(1, 700))
+        s = 2j * np.pi * f
+        for drives in ([FixedHeight("cor"), FixedHeight(float(rng.uniform(-0.1, 0.1)))],
+                       [FixedHeight("cog"), *HYBRIDS], [ExactDecoupling()]):
+            h = virtual_heights(stage, drives, s)
+            want = _response(stage, h, s, compiled=False)
+            assert np.array_equal(_response(stage, h, s).view(float), want.view(float))

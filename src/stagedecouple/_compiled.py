@@ -11,9 +11,10 @@ import importlib
 import importlib.util
 from types import ModuleType
 
-UNITS = ("loop._stepkernel", "model._simkernel", "studies._lag")
+UNITS = ("loop._stepkernel", "model._simkernel", "studies._lag", "loop._freqkernel")
 """The compiled units, each ``stagedecouple.<name>``: the step-test kernel, the sample loop
-of sampled systems from rest, the online estimator's first-order lag."""
+of sampled systems from rest, the online estimator's first-order lag, one stage's frequency
+responses."""
 
 
 def extension(name: str) -> ModuleType | None:

@@ -29,7 +29,6 @@ from stagedecouple.drive.drives import (
 from stagedecouple.drive.filters import complementary_denominator, highpass_numerator
 from stagedecouple.errors import InputError
 from stagedecouple.model.parameters import StageParameters
-from stagedecouple.model.plant import compliance
 
 INPUTS = ("f_x", "tau_y")
 OUTPUTS = ("x_m", "theta_y")
@@ -54,7 +53,7 @@ def as_frequencies(frequency_hz: ArrayLike, name: str = "frequency") -> FloatArr
     f = np.atleast_1d(np.asarray(frequency_hz, dtype=float))
     if f.ndim != 1 or f.size == 0:
         raise InputError(f"{name} must be a non-empty list of frequencies in Hz")
-    if not np.all(np.isfinite(f)) or np.any(f <= 0.0):
+    if not (f.min() > 0.0 and f.max() < np.inf):  # NaN fails both (two passes, not four)
         bad = float(f[~(np.isfinite(f) & (f > 0.0))][0])
         raise InputError(f"{name} must be positive and finite (Hz), got {bad!r}")
     return f
@@ -90,12 +89,83 @@ def response_for_heights(
         h = h[:, None]
     if h.ndim != 2 or h.shape[1] not in (1, f.size):
         raise InputError(f"heights must be shaped [N] or [N, {f.size}], got {np.shape(heights)}")
-    comp = np.ascontiguousarray(compliance(params.to_dict(), 2j * np.pi * f))  # [2, 2, F]
-    out = np.empty((h.shape[0], 2, 2, f.size), dtype=complex)
+    return _response(params, h, np.asarray(2j * np.pi * f, dtype=complex))
+
+
+def _entries(params: StageParameters) -> tuple[float, ...]:
+    """``(M00, M11, M01, C00, C11, K00, K11, L_m)``: the entries of the stage's M, C, K and E.
+
+    Those of :func:`stagedecouple.model.plant.stage_matrices` (M symmetric, C and K
+    diagonal, ``E = [[1, L_m], [0, 1]]``), computed as it computes them.
+    """
+    m2, lg = params.M_x2, params.L_g2
+    return (params.M_x1 + m2, params.J_y + m2 * (lg * lg), m2 * lg, params.C_x1, params.C_y,
+            params.K_x1, params.K_y - m2 * params.g * lg, params.L_m)
+
+
+def _compliance(params: StageParameters, s: ComplexArray) -> ComplexArray:
+    """``compliance(params.to_dict(), s)`` of one stage, ``[2, 2, F]``, bit for bit.
+
+    The same operations in the same order on the entries of M, C, K and E
+    (:func:`_entries`), so that the 2×2 stacks, the adjugate and the einsum reduce to a
+    dozen operations on ``[F]`` rows: stacking Table I into arrays and the einsum were
+    most of a single design's time. ``tests/test_speed_frequency.py`` checks it against
+    :func:`~stagedecouple.model.plant.compliance` bit for bit on random stages.
+    """
+    m00, m11, m01, c00, c11, k00, k11, l_m = _entries(params)
+    a = np.empty((3, s.size), dtype=complex)  # a00, a11 and a01 = a10 of A = M s² + C s + K
+    np.multiply(np.array([[m00], [m11], [m01]]), np.square(s), out=a)
+    a[:2] += np.array([[c00], [c11]]) * s
+    a[:2] += np.array([[k00], [k11]])
+    det = a[0] * a[1]
+    det -= a[2] * a[2]
+    comp = np.empty((2, 2, s.size), dtype=complex)  # E A⁻¹: row 1 is A⁻¹'s, row 0 adds L_m row 1
+    np.divide(a[1], det, out=comp[0, 0])
+    np.divide(np.negative(a[2], out=a[2]), det, out=comp[1, 0])
+    np.divide(a[0], det, out=comp[1, 1])
+    comp[0, 0] += l_m * comp[1, 0]
+    np.multiply(l_m, comp[1, 1], out=comp[0, 1])
+    comp[0, 1] += comp[1, 0]  # −a01 / det, the same quotient as −a10 / det
+    return comp
+
+
+_KERNEL: list[Any] = []
+"""The compiled response unit (``loop._freqkernel``) or None, and whether numpy's complex
+product is fused, found at the first response."""
+
+
+def _kernel() -> tuple[Any, bool]:
+    """The compiled unit (None where it is not built) and numpy's way of multiplying."""
+    if not _KERNEL:
+        from stagedecouple._compiled import extension
+
+        x = np.exp(1j * np.arange(1.0, 17.0)) * np.pi  # products that fused FMAs round apart
+        y = np.exp(-0.7j * np.arange(1.0, 17.0)) * np.e
+        plain = x.real * y.real - x.imag * y.imag
+        _KERNEL.extend([extension("loop._freqkernel"), bool(np.any((x * y).real != plain))])
+    return _KERNEL[0], _KERNEL[1]
+
+
+def _response(params: StageParameters, h: ArrayLike, s: ComplexArray,
+              compiled: bool = True) -> ComplexArray:
+    """:func:`response_for_heights` of checked heights ``[N, 1]`` or ``[N, F]`` at ``s = j2πf``.
+
+    The compiled unit where it is built (``compiled``), numpy's numbers bit for bit.
+    """
+    h = np.asarray(h)
+    real = np.isrealobj(h) and h.shape[1] == 1
+    kernel, fused = _kernel() if compiled else (None, False)
+    if kernel is not None and (real or h.shape[1] == s.size):  # not complex constants
+        out = np.empty((h.shape[0], 2, 2, s.size), dtype=complex)
+        kernel.response(_entries(params), np.ascontiguousarray(s, dtype=complex),
+                        np.ascontiguousarray(h, dtype=float if real else complex), out,
+                        h.shape[0], s.size, h.shape[1], not real, fused)
+        return out
+    comp = _compliance(params, s)  # [2, 2, F]
+    out = np.empty((h.shape[0], 2, 2, s.size), dtype=complex)
     # column 0: E A⁻¹ (1, L_fx)ᵀ, column 1: E A⁻¹ (0, 1)ᵀ, written in place, a few designs
     # at a time so that the product is still in the cache when the sum reads it
-    step = max(1, (1 << 20) // (64 * f.size))
-    real = np.isrealobj(h) and h.shape[1] == 1
+    step = max(1, (1 << 20) // (64 * s.size))
     comp_f = comp.view(np.float64)
     for i in range(0, h.shape[0], step):
         o, hh = out[i:i + step], h[i:i + step]
@@ -300,7 +370,8 @@ def frequency_response(
     ('CoR', 'hybrid (0.0 mm, -51.0 mm, 13.44 Hz)')
     """
     f = as_frequencies(frequency_hz)
-    heights = virtual_heights(params, drives, np.asarray(2j * np.pi * f, dtype=complex))
-    return FrequencyResponse(f, response_for_heights(params, heights, f),
+    s = np.asarray(2j * np.pi * f, dtype=complex)
+    heights = virtual_heights(params, drives, s)
+    return FrequencyResponse(f, _response(params, heights, s),
                              tuple(design_label(d, params) for d in drives),
                              tuple(d.kind for d in drives))
