@@ -1,10 +1,10 @@
-"""Build the three compiled kernels (the metadata is in pyproject.toml).
+"""Build the four compiled kernels (the metadata is in pyproject.toml).
 
 ``stagedecouple.loop._stepkernel`` is the fused step-test kernel
 (src/stagedecouple/loop/_stepkernel*.c: C99 and the CPython buffer protocol, no
 numpy headers; one body compiled for AVX-512, AVX2 and the baseline, the widest the
-CPU has chosen at run time). ``pip install -e .`` and ``pip install .`` build it with the
-machine's C compiler; where it cannot be built (no compiler, no Python headers) the
+CPU has chosen at run time; GCC or clang, ``CC=clang pip install .``, build the same units).
+``pip install -e .`` and ``pip install .`` build it with the machine's C compiler; where it cannot be built (no compiler, no Python headers) the
 install goes on (``optional=True``) and the pure-numpy kernel gives the same numbers.
 
 ``stagedecouple.studies._lag`` is the online estimator's first-order lag
@@ -14,6 +14,10 @@ scipy.signal); numpy computes it by blocks where it is not built.
 ``stagedecouple.model._simkernel`` is the loop over the samples of sampled systems from
 rest (src/stagedecouple/model/_simkernel*.c: several systems in the lanes of a vector,
 baseline and AVX2 units); numpy computes it by blocks of samples where it is not built.
+
+``stagedecouple.loop._freqkernel`` is one stage's frequency responses under N virtual heights
+(src/stagedecouple/loop/_freqkernel.c), numpy's numbers bit for bit; numpy computes them
+where it is not built.
 
 A unit that does not compile says so in one line on stderr, naming the
 extension and that the numpy path will be used; the install goes on. ``stagedecouple

@@ -22,7 +22,7 @@
  *
  * The body is in _stepkernel_body.h, compiled for AVX-512, for AVX2 and for the baseline;
  * the widest the CPU has runs (target() names it; step_extremes can be asked for a
- * narrower one, for the tests). Plain C99 with GCC's vector extension
+ * narrower one, for the tests). Plain C99 with GCC's vector extension (clang has it too)
  * and the CPython buffer protocol only (no numpy headers); the GIL is released while it runs.
  */
 #include "_stepkernel.h"
@@ -32,8 +32,8 @@
 #include "_stepkernel_body.h"
 
 /* the unit named want (NULL: the widest this CPU runs), its name in *name; NULL if this CPU
-   cannot run want. The features are those each unit is compiled for (names GCC has known
-   for years; the ISA levels "x86-64-v3" only from GCC 12). */
+   cannot run want. The features are those each unit is compiled for (names GCC and clang
+   have known for years; the ISA levels "x86-64-v3" only from GCC 12). */
 typedef int (*runner)(const struct step_args *);
 static runner chosen(const char *want, const char **name)
 {
@@ -147,8 +147,8 @@ static PyMethodDef methods[] = {
     {"target", target, METH_NOARGS,
      "target(): the unit the kernel runs with here: 'avx512', 'avx2' or 'baseline'."},
     {"targets", targets, METH_NOARGS,
-     "targets(): the units this build has, narrowest first (the x86 ones with GCC on "
-     "x86-64 Linux)."},
+     "targets(): the units this build has, narrowest first (the x86 ones with GCC or "
+     "clang on x86-64 Linux)."},
     {NULL, NULL, 0, NULL},
 };
 

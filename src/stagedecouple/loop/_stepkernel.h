@@ -3,7 +3,8 @@
  * The kernel body (_stepkernel_body.h) is compiled three times: for AVX-512
  * (_stepkernel_avx512.c), for AVX2 and FMA (_stepkernel_avx2.c) and for the
  * baseline of the compiler's target (_stepkernel.c, which also chooses among them at run
- * time). The two x86 units are GCC on x86-64 Linux only; elsewhere they compile to nothing
+ * time). The two x86 units are GCC or clang on x86-64 Linux only (GCC's target pragma,
+ * clang's attribute region: clang ignores the pragma); elsewhere they compile to nothing
  * and the baseline runs.
  */
 #ifndef STAGEDECOUPLE_STEPKERNEL_H
@@ -20,7 +21,7 @@
 #define MAX_P 8      /* outputs */
 #define MAX_MP 40    /* MAX_M rounded up to every VW (2, 4, 8) */
 
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#if defined(__GNUC__) && defined(__x86_64__) && defined(__linux__)  /* GCC and clang */
 #define STEPKERNEL_X86 1
 #else
 #define STEPKERNEL_X86 0

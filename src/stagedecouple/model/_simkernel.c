@@ -5,7 +5,7 @@
  * side in the lanes of a vector (_simkernel_body.h). The numpy path of simulation.py sums in
  * another order (blocks of samples); this is the sample loop's arithmetic, to the rounding
  * of the fused multiply-adds of the AVX2 unit. Compiled for the baseline (2 lanes) and, with
- * GCC on x86-64 Linux, for AVX2 and FMA (4 lanes), the widest the CPU runs chosen at run
+ * GCC or clang on x86-64 Linux, for AVX2 and FMA (4 lanes), the widest the CPU runs chosen at run
  * time. Plain C99 with GCC's vector extension and the CPython buffer protocol (no numpy
  * headers); the GIL is released while it runs.
  */
@@ -14,7 +14,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#if defined(__GNUC__) && defined(__x86_64__) && defined(__linux__)  /* GCC and clang */
 #define SIMKERNEL_X86 1
 #else
 #define SIMKERNEL_X86 0
@@ -40,8 +40,12 @@ struct sim_args {
 #undef SIM_NAME
 
 #if SIMKERNEL_X86
+#if defined(__clang__)  /* clang ignores GCC's target pragma: an attribute region instead */
+#pragma clang attribute push(__attribute__((target("avx2,fma"))), apply_to = function)
+#else
 #pragma GCC push_options
 #pragma GCC target("avx2,fma")
+#endif
 #define VW 4
 #define SIM_VEC vec4
 #define SIM_ROWS rows_avx2
@@ -51,7 +55,11 @@ struct sim_args {
 #include "_simkernel_body.h"
 #undef VW
 #undef SIM_NAME
+#if defined(__clang__)
+#pragma clang attribute pop
+#else
 #pragma GCC pop_options
+#endif
 #endif
 
 /* 1 if the AVX2 unit runs here (and was built) */
