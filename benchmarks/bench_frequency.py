@@ -19,6 +19,14 @@ CoR/CoG hybrids with cutoffs from 1 to 100 Hz) at F log-spaced frequencies
   what a python-control user who cares about speed writes (for a fixed height
   the closed form already is a transfer function: the same path).
 
+Then **one design a call** (``--single-repeat`` runs of each, interleaved, medians): a
+fixed height and a hybrid, ``frequency_response(params, [drive], f)`` beside the ss2tf path
+(build the system, ``control.ss2tf``, evaluate) and beside evaluating a transfer function
+built beforehand (``sys(s)`` alone), and, for how far it is from the machine, the compiled
+unit alone against the floor of its arithmetic (:data:`FRF_FLOP` a frequency at the best
+one-thread matmul rate of :func:`_timing.best_matmul_gflops`) and the numpy path the
+package runs where the unit is not built.
+
 It checks that both agree (maximum relative difference over all designs,
 entries and frequencies) and prints both times and their ratio. If the
 baseline over all designs would take longer than ``--budget`` seconds (judged
@@ -50,11 +58,23 @@ from typing import Any
 
 import control
 import numpy as np
+from _timing import best_matmul_gflops, measure_interleaved
 
 from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid, resolve_height
-from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.frequency import (
+    _entries,
+    _kernel,
+    _response,
+    frequency_response,
+    virtual_heights,
+)
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import closed_form, plant_state_space
+
+FRF_FLOP = 66
+"""The compiled unit's arithmetic a frequency for one real height (loop/_freqkernel.c): s² 6,
+M s² + C s + K 11, det 8, the shared Smith ratio and scale 4 (2 of them divisions), the three
+quotients 21, E A⁻¹ 8, the design's two columns 8."""
 
 
 def make_drives(n_designs: int, hybrid_fraction: float) -> list[Drive]:
@@ -131,9 +151,11 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed for the design sample")
     parser.add_argument("--chunk", type=int, default=0,
                         help="designs per fast call (0: all in one call)")
+    parser.add_argument("--single-repeat", type=int, default=400,
+                        help="runs of each single-design call (interleaved, median)")
     args = parser.parse_args(argv)
     if args.quick:
-        args.designs, args.repeat, args.budget = 100, 3, 5.0
+        args.designs, args.repeat, args.budget, args.single_repeat = 100, 3, 5.0, 200
 
     params = StageParameters()
     f = np.logspace(np.log10(args.fmin), np.log10(args.fmax), args.frequencies)
@@ -260,6 +282,52 @@ def main(argv: Sequence[str] | None = None) -> None:
         print(f"          CPU time: stagedecouple {best_cpu / len(indices) * 1e6:.1f} us a design,"
               f" ss2tf + TF {base_tf_cpu / len(indices) * 1e6:.1f} us a design "
               f"(ratio {base_tf_cpu / best_cpu:.1f}x)")
+
+    single_design(params, f, args.single_repeat, args.repeat)
+
+
+def single_design(params: StageParameters, f: np.ndarray, repeat: int, blas_repeat: int) -> None:
+    """One design a call against the ss2tf path and a prebuilt TF, interleaved; the floor."""
+    s = np.asarray(2j * np.pi * f, dtype=complex)
+    gflops, blas = best_matmul_gflops(blas_repeat)
+    floor_us = FRF_FLOP * f.size / (gflops * 1e9) * 1e6
+    kernel, fused = _kernel()
+    print(f"\n=== one design a call, {f.size} frequencies ({repeat} runs of each, interleaved, "
+          f"medians); load {os.getloadavg()[0]:.2f}")
+    for kind, drive in (("fixed", FixedHeight(-0.033)),
+                        ("hybrid", Hybrid(low="cor", high="cog", cutoff_hz=10.0))):
+        prebuilt = control_system(params, drive)
+        if not isinstance(prebuilt, control.TransferFunction):
+            prebuilt = control.ss2tf(prebuilt)
+        heights = virtual_heights(params, [drive], s)
+        fns: dict[str, Callable[[], Any]] = {
+            "ours": lambda d=drive: frequency_response(params, [d], f),
+            "ss2tf": lambda d=drive: baseline_tf(params, d, s),
+            "prebuilt": lambda sys=prebuilt: sys(s),
+            "numpy path": lambda h=heights: _response(params, h, s, compiled=False),
+        }
+        if kernel is not None:
+            out = np.empty((1, 2, 2, f.size), dtype=complex)
+            h_k = np.ascontiguousarray(heights)
+            complex_h = not np.isrealobj(h_k)
+            fns["kernel"] = lambda h=h_k, c=complex_h, o=out: kernel.response(
+                _entries(params), s, h, o, 1, f.size, h.shape[1], c, fused)
+        t = {k: v[0] * 1e6 for k, v in measure_interleaved(fns, repeat).items()}
+        ours = t["ours"]
+        agree = float(np.max(np.abs(fns["ours"]().response[0] - np.asarray(prebuilt(s)))
+                             / np.abs(np.asarray(prebuilt(s)))))
+        print(f"{kind:6s} {drive.label}: frequency_response {ours:7.1f} us; ss2tf path "
+              f"{t['ss2tf']:7.1f} us (ratio {t['ss2tf'] / ours:.1f}x; goal 10x); prebuilt TF "
+              f"{t['prebuilt']:6.1f} us (ratio {t['prebuilt'] / ours:.2f}x); agree to "
+              f"{agree:.1e}")
+        line = f"       numpy path (no compiled unit) {t['numpy path']:6.1f} us"
+        if "kernel" in t:
+            line += (f"; the compiled unit alone {t['kernel']:5.1f} us = "
+                     f"{t['kernel'] * 1e3 / f.size:.1f} ns a frequency, "
+                     f"{t['kernel'] / floor_us:.1f}x its floor ({FRF_FLOP} flop a frequency at "
+                     f"{gflops:.1f} GFLOP/s, {blas}: "
+                     f"{floor_us:.2f} us); the rest of the call {ours - t['kernel']:.1f} us")
+        print(line)
 
 
 if __name__ == "__main__":

@@ -3,18 +3,27 @@
 One process, one BLAS thread ("one core"), wall-clock and CPU time of each
 thing measured ``--repeat`` times; **medians** are compared with **medians**.
 
-* The machine: its measured matmul rate (a 2000×2000 product, GFLOP/s) and the
-  floor of a step test, the minimum arithmetic of 4,001 samples × 4 outputs ×
-  a 10-term dot product a design (2 flops a term), at that rate.
+* The machine: its best one-thread matmul rate (2000×2000 and 3000×3000 products with each
+  of OpenBLAS's kernels the CPU runs, the best run: :func:`_timing.best_matmul_gflops`) and
+  the floor of a step test, the arithmetic of what the kernel computes, 4,001 samples × the
+  5 outputs of ``STEP_SIGNALS`` × a dot product of n + 1 terms (the augmented state of the
+  9-state loop: 10) a design, 2 flops a term, at that rate.
 * The engine on ``--designs`` (10,000) hybrid designs of Table I, a grid of
   cutoff (2–100 Hz, log) × high-frequency height (L_fx2..L_fx1), the sampled
   10 kHz loop of Fig. 9 with the 100 µm step test of 0.4 s:
   :func:`stagedecouple.loop.batch.evaluate` end to end, and its **marginal
   cost** a design (the difference between N and N/2 designs, so that fixed
-  costs drop out), beside the kernel's parts (building the loops, the fused
+  costs drop out; the N and N/2 runs interleaved, so that both see the same load),
+  beside the kernel's parts (building the loops, the fused
   step metrics with the compiled kernel and with the pure-numpy one, which is
   what the engine ran before the compiled kernel) and the reference path
   (``step_signals`` keeping every sample, then ``step_metrics``).
+* The batched numpy baseline, what a competent numpy user writes for many designs: the
+  loops of ``--batched`` designs (chunks of 500, as the engine) stacked, one stacked matmul
+  ``[[Φ], [C]] x`` a sample for all of a chunk's designs at once (4,001 of them), the
+  outputs kept and the same metrics taken of them (``step_metrics``), unstable loops found
+  by their eigenvalues first (they would overflow); timed interleaved with the engine on
+  the same designs.
 * Baselines, design by design on a random ``--sample`` of the same loops, each
   the outputs of the step test and then the same metrics
   (:func:`stagedecouple.loop.timeresp.step_metrics`):
@@ -55,7 +64,12 @@ from pathlib import Path  # noqa: E402
 import control  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
-from _timing import matmul_gflops, measure  # noqa: E402
+from _timing import (  # noqa: E402
+    best_matmul_gflops,
+    matmul_gflops,
+    measure,
+    measure_interleaved,
+)
 from scipy import signal  # noqa: E402
 
 from stagedecouple.loop import batch as engine  # noqa: E402
@@ -71,7 +85,7 @@ from stagedecouple.loop.timeresp import (  # noqa: E402
     step_signals,
     step_test_metrics,
 )
-from stagedecouple.model.lti import StateSpace  # noqa: E402
+from stagedecouple.model.lti import StateSpace, is_stable  # noqa: E402
 from stagedecouple.model.parameters import StageParameters, parameter_names  # noqa: E402
 from stagedecouple.studies.sweep import SweepSpec, parse_axis, run_chunk  # noqa: E402
 
@@ -79,7 +93,11 @@ STEP_M = 100e-6
 RATE_HZ = 10e3
 DURATION_S = 0.4
 N_SAMPLES = round(DURATION_S * RATE_HZ) + 1
-FLOOR_FLOP = N_SAMPLES * 4 * 10 * 2  # samples × outputs × terms × (multiply + add)
+
+
+def floor_flop(n_states: int) -> int:
+    """The kernel's arithmetic a design: samples × outputs × (n + 1) terms × (multiply + add)."""
+    return N_SAMPLES * len(STEP_SIGNALS) * (n_states + 1) * 2
 
 
 def grid_designs(n: int) -> engine.Designs:
@@ -98,6 +116,32 @@ def grid_designs(n: int) -> engine.Designs:
 def reference_metrics(loops: StateSpace) -> dict[str, np.ndarray]:
     t, y, ok = step_signals(loops, STEP_M, DURATION_S, outputs=STEP_SIGNALS)
     return step_metrics(t, y, ok, STEP_M)
+
+
+def batched_numpy(loops: StateSpace) -> dict[str, np.ndarray]:
+    """A competent numpy user's step test of a stack of loops: one stacked matmul a sample.
+
+    ``z = [[Φ], [C]] x[k]`` for all loops at once gives ``x[k+1] = z[:n] + γ`` and the outputs
+    ``y[k] = z[n:] + δ``; the outputs of every sample are kept and the toolkit's metric
+    function takes them (the same metrics as the engine's). Unstable loops (eigenvalues) are
+    zeroed first, as they would overflow.
+    """
+    rows = [LOOP_OUTPUTS.index(name) for name in STEP_SIGNALS]
+    reference = np.array([STEP_M, 0.0])
+    ok = is_stable(loops)
+    n = loops.n_states
+    stacked = np.concatenate([loops.A, loops.C[:, rows]], axis=1)  # [N, n + p, n]
+    stacked[~ok] = 0.0
+    gamma = (loops.B[..., :2] @ reference)[..., None]  # [N, n, 1]
+    delta = (loops.D[..., :2] @ reference)[:, rows, None]  # [N, p, 1]
+    x = np.zeros((loops.A.shape[0], n, 1))
+    y = np.empty((len(rows), N_SAMPLES, loops.A.shape[0]))  # [p, K, N]: a sample's outputs
+    for k in range(N_SAMPLES):
+        z = stacked @ x
+        y[:, k, :] = (z[:, n:] + delta)[..., 0].T
+        x = z[:, :n] + gamma
+    t = np.arange(N_SAMPLES) / RATE_HZ
+    return step_metrics(t, {name: y[i].T for i, name in enumerate(STEP_SIGNALS)}, ok, STEP_M)
 
 
 def outputs_to_metrics(t: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
@@ -124,6 +168,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--designs", type=int, default=10_000)
     parser.add_argument("--repeat", type=int, default=5, help="runs of each measurement")
     parser.add_argument("--sample", type=int, default=20, help="designs run by each baseline")
+    parser.add_argument("--batched", type=int, default=1000,
+                        help="designs run by the batched numpy baseline (chunks of 500)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--quick", action="store_true",
                         help="4,000 designs, 3 runs, 5 baseline designs")
@@ -131,7 +177,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                         help="also profile a 10,000-design sweep (cProfile, by function)")
     args = parser.parse_args(argv)
     if args.quick:
-        args.designs, args.repeat, args.sample = 4000, 3, 5
+        args.designs, args.repeat, args.sample, args.batched = 4000, 3, 5, 500
     from threadpoolctl import threadpool_info
 
     blas = [(i["internal_api"], i["num_threads"]) for i in threadpool_info()
@@ -142,12 +188,17 @@ def main(argv: Sequence[str] | None = None) -> None:
           f"{', '.join(f'{x:.2f}' for x in os.getloadavg())}")
     print(f"medians of {args.repeat} runs (wall-clock; CPU time of this process in brackets)")
 
-    gflops = matmul_gflops(args.repeat)
-    floor_us = FLOOR_FLOP / (gflops * 1e9) * 1e6
-    print(f"\nmachine: matmul {gflops:.1f} GFLOP/s on one thread; floor of a step test "
-          f"{FLOOR_FLOP / 1e3:.0f} kflop = {floor_us:.2f} us a design")
-
+    own = matmul_gflops(args.repeat)
+    gflops, blas_kernel = best_matmul_gflops(args.repeat)
     designs = grid_designs(args.designs)
+    n_states = engine.closed_loops(designs.select(slice(0, 1))).n_states
+    flop = floor_flop(n_states)
+    floor_us = flop / (gflops * 1e9) * 1e6
+    print(f"\nmachine: matmul {gflops:.1f} GFLOP/s on one thread, the best of OpenBLAS's "
+          f"kernels ({blas_kernel}; this process's BLAS {own:.1f}, median); floor of a step "
+          f"test {N_SAMPLES} samples x {len(STEP_SIGNALS)} outputs x {n_states + 1} terms x 2 "
+          f"= {flop / 1e3:.0f} kflop = {floor_us:.2f} us a design")
+
     n = designs.n
     half = designs.select(slice(0, n // 2))
     metrics = ("peak_theta_error_urad", "x_final_um", "x_overshoot_percent", "settling_time_s",
@@ -160,10 +211,12 @@ def main(argv: Sequence[str] | None = None) -> None:
         parts = [engine.evaluate(c, metrics) for c in chunks]
         return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
-    w_all, c_all, got = measure(run_all, args.repeat)
+    got = run_all()
     half_chunks = [half.select(slice(i, min(i + chunk, half.n))) for i in range(0, half.n, chunk)]
-    w_half, c_half, _ = measure(lambda: [engine.evaluate(c, metrics) for c in half_chunks],
-                                args.repeat)
+    pair = measure_interleaved(
+        {"all": run_all, "half": lambda: [engine.evaluate(c, metrics) for c in half_chunks]},
+        args.repeat)
+    (w_all, c_all), (w_half, c_half) = pair["all"], pair["half"]
     marginal_w = (w_all - w_half) / (n - half.n) * 1e6
     marginal_c = (c_all - c_half) / (n - half.n) * 1e6
     print(f"evaluate, chunks of {chunk}:   {w_all:8.3f} s [{c_all:.3f}] = "
@@ -220,6 +273,32 @@ def main(argv: Sequence[str] | None = None) -> None:
                  for k in ("peak_theta_error_urad", "peak_motor_force_n", "x_final_um"))
     print(f"  compiled vs numpy kernel: max relative difference {rel_np:.1e}; load "
           f"{os.getloadavg()[0]:.2f}")
+
+    # --- the batched numpy baseline, interleaved with the engine on the same designs --------
+    some = designs.select(slice(0, min(args.batched, n)))
+    some_chunks = [some.select(slice(i, min(i + chunk, some.n))) for i in range(0, some.n, chunk)]
+
+    def batched_all() -> list[dict[str, np.ndarray]]:
+        return [batched_numpy(engine.closed_loops(c)) for c in some_chunks]
+
+    batched = batched_all()
+    pair = measure_interleaved(
+        {"numpy": batched_all, "engine": lambda: [engine.evaluate(c, metrics)
+                                                  for c in some_chunks]},
+        max(1, args.repeat // 2))
+    w_b, c_b = pair["numpy"]
+    w_e, _ = pair["engine"]
+    peak_b = np.concatenate([b["peak_theta_error_urad"] for b in batched])
+    peak_e = got["peak_theta_error_urad"][:some.n]
+    fine = np.isfinite(peak_e)
+    agree = float(np.max(np.abs(peak_b[fine] - peak_e[fine]) / peak_e[fine]))
+    print(f"\n=== batched numpy, {some.n} designs in chunks of {chunk}: one stacked matmul a "
+          f"sample for all designs of a chunk")
+    print(f"batched numpy:             {w_b / some.n * 1e6:8.1f} us a design "
+          f"[{c_b / some.n * 1e6:.1f}]; the engine on the same designs "
+          f"{w_e / some.n * 1e6:.1f} us a design, {w_b / w_e:.1f}x less (interleaved, "
+          f"medians of {max(1, args.repeat // 2)}); {w_b / some.n * 1e6 / floor_us:.0f}x the "
+          f"floor; peak theta error agrees to {agree:.1e}")
 
     # --- baselines, design by design -------------------------------------------------------
     rng = np.random.default_rng(args.seed)
