@@ -14,7 +14,12 @@ CoR/CoG hybrids with cutoffs from 1 to 100 Hz) at F log-spaced frequencies
   f_x1, f_x2, τ_y) with the drive's force-split state space (f_x → f_x1, f_x2)
   and a pass-through of τ_y, built with ``control.append`` and
   ``control.series`` (per-design times: medians);
-* the competent baseline beside it: the same system converted once with
+* the batched numpy baseline, what a competent numpy user writes for many designs: each
+  design's state space ``plant ∘ (split ⊕ 1)`` formed as matrices, the designs of one
+  state count stacked, and ``C (sI − A)⁻¹ B + D`` of all of them at all frequencies by one
+  batched ``np.linalg.solve`` (:meth:`stagedecouple.model.lti.StateSpace.evaluate`), in
+  blocks of ``--batched-block`` designs (the ``[N, F, n, n]`` pencils are large);
+* the competent per-design baseline beside it: the same system converted once with
   ``control.ss2tf`` and the transfer function evaluated at the frequencies,
   what a python-control user who cares about speed writes (for a fixed height
   the closed form already is a transfer function: the same path).
@@ -68,6 +73,7 @@ from stagedecouple.loop.frequency import (
     frequency_response,
     virtual_heights,
 )
+from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import closed_form, plant_state_space
 
@@ -123,17 +129,50 @@ def baseline_tf(params: StageParameters, drive: Drive, s: np.ndarray) -> np.ndar
     return np.asarray(system(s), dtype=complex)
 
 
+def stacked_systems(params: StageParameters, drives: Sequence[Drive]) -> StateSpace:
+    """The systems ``plant ∘ (split ⊕ 1)`` of drives with splits of one state count, stacked.
+
+    Plant ``(A_p, B_p, C_p, 0)`` with inputs (f_x1, f_x2, τ_y), split ``(A_s, B_s, C_s, D_s)``
+    from f_x to (f_x1, f_x2): ``A = [[A_s, 0], [B_f C_s, A_p]]``, ``B = [[B_s, 0], [B_f D_s,
+    B_τ]]``, ``C = [0, C_p]``, with ``B_f`` the plant's force columns and ``B_τ`` its torque's.
+    """
+    plant = plant_state_space(params)
+    splits = [d.split(params) for d in drives]
+    ns, npl = splits[0].n_states, plant.n_states
+    n = ns + npl
+    a = np.zeros((len(drives), n, n))
+    b = np.zeros((len(drives), n, 2))
+    bf, bt = plant.B[:, :2], plant.B[:, 2:]
+    for i, sp in enumerate(splits):
+        a[i, :ns, :ns] = sp.A
+        a[i, ns:, :ns] = bf @ sp.C
+        b[i, :ns, :1] = sp.B
+        b[i, ns:, :1] = bf @ sp.D
+    a[:, ns:, ns:] = plant.A
+    b[:, ns:, 1:] = bt
+    c = np.zeros((len(drives), 2, n))
+    c[:, :, ns:] = plant.C
+    return StateSpace(a, b, c, np.zeros((len(drives), 2, 2)))
+
+
+def batched_numpy(params: StageParameters, drives: Sequence[Drive], s: np.ndarray,
+                  block: int) -> np.ndarray:
+    """The batched numpy baseline: one batched solve a block of designs, ``[N, 2, 2, F]``."""
+    out = np.empty((len(drives), 2, 2, s.size), dtype=complex)
+    groups: dict[int, list[int]] = {}
+    for i, d in enumerate(drives):
+        groups.setdefault(d.split(params).n_states, []).append(i)
+    for members in groups.values():
+        for start in range(0, len(members), block):
+            idx = members[start:start + block]
+            out[idx] = stacked_systems(params, [drives[i] for i in idx]).evaluate(s)
+    return out
+
+
 def timed(fn: Callable[[], Any]) -> tuple[float, Any]:
     t0 = time.perf_counter()
     result = fn()
     return time.perf_counter() - t0, result
-
-
-def timed_cpu(fn: Callable[[], Any]) -> float:
-    """CPU seconds of this process (page faults included; waiting for other sessions not)."""
-    t0 = time.process_time()
-    fn()
-    return time.process_time() - t0
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -151,6 +190,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed for the design sample")
     parser.add_argument("--chunk", type=int, default=0,
                         help="designs per fast call (0: all in one call)")
+    parser.add_argument("--batched-block", type=int, default=20,
+                        help="designs a batched numpy solve (the batched baseline)")
     parser.add_argument("--single-repeat", type=int, default=400,
                         help="runs of each single-design call (interleaved, median)")
     args = parser.parse_args(argv)
@@ -270,8 +311,15 @@ def main(argv: Sequence[str] | None = None) -> None:
         def run_subset(sub: list[Drive] = subset) -> np.ndarray:
             return fast_response(params, sub, f, args.chunk)
 
-        best = statistics.median(timed(run_subset)[0] for _ in range(max(1, args.repeat)))
-        best_cpu = statistics.median(timed_cpu(run_subset) for _ in range(max(1, args.repeat)))
+        def run_batched(sub: list[Drive] = subset) -> np.ndarray:
+            return batched_numpy(params, sub, s, args.batched_block)
+
+        pair = measure_interleaved({"ours": run_subset, "numpy": run_batched},
+                                   max(1, args.repeat))
+        best, best_cpu = pair["ours"]
+        t_np, c_np = pair["numpy"]
+        ref_np = run_batched()
+        agree_np = float(np.max(np.abs(run_subset() - ref_np) / np.abs(ref_np)))
         base = statistics.median(per_design[kind]) * len(indices)
         base_tf = statistics.median(per_design_tf[kind]) * len(indices)
         base_tf_cpu = statistics.median(cpu_tf[kind]) * len(indices)
@@ -282,6 +330,10 @@ def main(argv: Sequence[str] | None = None) -> None:
         print(f"          CPU time: stagedecouple {best_cpu / len(indices) * 1e6:.1f} us a design,"
               f" ss2tf + TF {base_tf_cpu / len(indices) * 1e6:.1f} us a design "
               f"(ratio {base_tf_cpu / best_cpu:.1f}x)")
+        print(f"          batched numpy (one solve a block of {args.batched_block}): "
+              f"{t_np / len(indices) * 1e6:.1f} us a design [CPU {c_np / len(indices) * 1e6:.1f}]"
+              f", ratio {t_np / best:.1f}x (interleaved with stagedecouple); agrees to "
+              f"{agree_np:.1e}")
 
     single_design(params, f, args.single_repeat, args.repeat)
 
