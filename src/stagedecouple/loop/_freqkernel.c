@@ -8,8 +8,8 @@
  * not: the caller says which (``fused``, probed once on numpy itself). Its complex quotient
  * is Smith's, and a quotient's ratio and scale depend on the divisor alone: the three
  * quotients of A's adjugate by det A share them (two divisions a frequency, not six). The
- * fused products run in a unit for FMA where the CPU has it (x86-64 with GCC or clang),
- * through libm's fma() elsewhere (the same numbers). Compiled with -ffp-contract=off: no sum
+ * fused products run in a unit for AVX-512, or AVX2 and FMA, where the CPU has it (x86-64
+ * with GCC or clang), through libm's fma() elsewhere (the same numbers). Compiled with -ffp-contract=off: no sum
  * other than the explicit ones is fused. Plain C99 and the CPython buffer protocol (no
  * numpy headers); the GIL is released while it runs.
  */
@@ -131,14 +131,23 @@ __attribute__((target("avx2,fma"))) static void run_fma(const struct freq_args *
 {
     run_body(a, 1);
 }
+__attribute__((target("avx512f,avx512dq,avx512vl,avx2,fma"))) static void run_avx512(
+    const struct freq_args *a)
+{
+    run_body(a, 1);
+}
 #endif
 
-/* 1 if the FMA unit runs here */
-static int has_fma(void)
+/* 2 if the AVX-512 unit runs here, 1 if the AVX2 and FMA one does, else 0 */
+static int wide_unit(void)
 {
 #if FREQKERNEL_X86
     __builtin_cpu_init();
-    return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    if (!__builtin_cpu_supports("avx2") || !__builtin_cpu_supports("fma")) return 0;
+    return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq")
+                   && __builtin_cpu_supports("avx512vl")
+               ? 2
+               : 1;
 #else
     return 0;
 #endif
@@ -177,10 +186,12 @@ static PyObject *response(PyObject *self, PyObject *args)
         if (!a.comp) {
             PyErr_NoMemory();
         } else {
-            const int fma_unit = a.fused && has_fma();
+            const int fma_unit = a.fused ? wide_unit() : 0;
             Py_BEGIN_ALLOW_THREADS
 #if FREQKERNEL_X86
-            if (fma_unit)
+            if (fma_unit == 2)
+                run_avx512(&a);
+            else if (fma_unit == 1)
                 run_fma(&a);
             else
 #endif
