@@ -222,7 +222,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     print(f"evaluate, chunks of {chunk}:   {w_all:8.3f} s [{c_all:.3f}] = "
           f"{w_all / n * 1e6:6.1f} us a design [{c_all / n * 1e6:.1f}]")
     print(f"  marginal cost a design:  {marginal_w:6.1f} us [{marginal_c:.1f}] "
-          f"(N = {n} vs {half.n}); {marginal_w / floor_us:.1f}x the floor")
+          f"(N = {n} vs {half.n}, interleaved); {marginal_w / floor_us:.1f}x the floor "
+          f"[{marginal_c / floor_us:.1f}x in CPU time]")
     loops_of = [engine.closed_loops(c) for c in chunks]
     w_build, c_build, _ = measure(lambda: [engine.closed_loops(c) for c in chunks], args.repeat)
     w_fused, c_fused, _ = measure(
@@ -298,7 +299,8 @@ def main(argv: Sequence[str] | None = None) -> None:
           f"[{c_b / some.n * 1e6:.1f}]; the engine on the same designs "
           f"{w_e / some.n * 1e6:.1f} us a design, {w_b / w_e:.1f}x less (interleaved, "
           f"medians of {max(1, args.repeat // 2)}); {w_b / some.n * 1e6 / floor_us:.0f}x the "
-          f"floor; peak theta error agrees to {agree:.1e}")
+          f"floor [{c_b / some.n * 1e6 / floor_us:.0f}x in CPU time]; peak theta error agrees "
+          f"to {agree:.1e}")
 
     # --- baselines, design by design -------------------------------------------------------
     rng = np.random.default_rng(args.seed)
