@@ -364,7 +364,9 @@ def single_design(params: StageParameters, f: np.ndarray, repeat: int, blas_repe
             complex_h = not np.isrealobj(h_k)
             fns["kernel"] = lambda h=h_k, c=complex_h, o=out: kernel.response(
                 _entries(params), s, h, o, 1, f.size, h.shape[1], c, fused)
-        t = {k: v[0] * 1e6 for k, v in measure_interleaved(fns, repeat).items()}
+        timings = measure_interleaved(fns, repeat)
+        t = {k: v[0] * 1e6 for k, v in timings.items()}
+        cpu = {k: v[1] * 1e6 for k, v in timings.items()}
         ours = t["ours"]
         agree = float(np.max(np.abs(fns["ours"]().response[0] - np.asarray(prebuilt(s)))
                              / np.abs(np.asarray(prebuilt(s)))))
@@ -372,6 +374,9 @@ def single_design(params: StageParameters, f: np.ndarray, repeat: int, blas_repe
               f"{t['ss2tf']:7.1f} us (ratio {t['ss2tf'] / ours:.1f}x; goal 10x); prebuilt TF "
               f"{t['prebuilt']:6.1f} us (ratio {t['prebuilt'] / ours:.2f}x); agree to "
               f"{agree:.1e}")
+        print(f"       CPU time: frequency_response {cpu['ours']:.1f} us, ss2tf path "
+              f"{cpu['ss2tf']:.1f} us (ratio {cpu['ss2tf'] / cpu['ours']:.1f}x), prebuilt TF "
+              f"{cpu['prebuilt']:.1f} us (ratio {cpu['prebuilt'] / cpu['ours']:.2f}x)")
         line = f"       numpy path (no compiled unit) {t['numpy path']:6.1f} us"
         if "kernel" in t:
             line += (f"; the compiled unit alone {t['kernel']:5.1f} us = "
