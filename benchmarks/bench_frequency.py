@@ -43,6 +43,7 @@ Run by hand, not in CI (about 30 s; ``--quick`` about 10 s)::
     python benchmarks/bench_frequency.py                 # 500 designs × 1000 frequencies
     python benchmarks/bench_frequency.py --quick         # 100 designs
     python benchmarks/bench_frequency.py --frequencies 10000   # memory-bound, see below
+    python benchmarks/bench_frequency.py --single-only   # one design a call (any tree: A/B)
 
 Memory: the fast path holds the whole ``[N, 2, 2, F]`` complex result
 (8 MB for the defaults, 80 MB at 10,000 frequencies) plus temporaries;
@@ -66,16 +67,15 @@ import numpy as np
 from _timing import best_matmul_gflops, measure_interleaved
 
 from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid, resolve_height
-from stagedecouple.loop.frequency import (
-    _entries,
-    _kernel,
-    _response,
-    frequency_response,
-    virtual_heights,
-)
+from stagedecouple.loop.frequency import frequency_response, virtual_heights
 from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import closed_form, plant_state_space
+
+try:  # the compiled unit and the numpy path, where the tree has them (not before issue 22)
+    from stagedecouple.loop.frequency import _entries, _kernel, _response
+except ImportError:  # an older tree: --single-only measures its call against the same paths
+    _entries = _kernel = _response = None  # type: ignore[assignment]
 
 FRF_FLOP = 66
 """The compiled unit's arithmetic a frequency for one real height (loop/_freqkernel.c): s² 6,
@@ -192,6 +192,8 @@ def main(argv: Sequence[str] | None = None) -> None:
                         help="designs per fast call (0: all in one call)")
     parser.add_argument("--batched-block", type=int, default=20,
                         help="designs a batched numpy solve (the batched baseline)")
+    parser.add_argument("--single-only", action="store_true",
+                        help="only the single-design calls (runs on trees before issue 22)")
     parser.add_argument("--single-repeat", type=int, default=400,
                         help="runs of each single-design call (interleaved, median)")
     args = parser.parse_args(argv)
@@ -201,6 +203,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     params = StageParameters()
     f = np.logspace(np.log10(args.fmin), np.log10(args.fmax), args.frequencies)
     s = 2j * np.pi * f
+    if args.single_only:
+        single_design(params, f, args.single_repeat, args.repeat)
+        return
     drives = make_drives(args.designs, args.hybrid_fraction)
     kinds = {
         "fixed": [i for i, d in enumerate(drives) if isinstance(d, FixedHeight)],
@@ -343,7 +348,7 @@ def single_design(params: StageParameters, f: np.ndarray, repeat: int, blas_repe
     s = np.asarray(2j * np.pi * f, dtype=complex)
     gflops, blas = best_matmul_gflops(blas_repeat)
     floor_us = FRF_FLOP * f.size / (gflops * 1e9) * 1e6
-    kernel, fused = _kernel()
+    kernel, fused = _kernel() if _kernel is not None else (None, False)
     print(f"\n=== one design a call, {f.size} frequencies ({repeat} runs of each, interleaved, "
           f"medians); load {os.getloadavg()[0]:.2f}")
     for kind, drive in (("fixed", FixedHeight(-0.033)),
@@ -356,8 +361,9 @@ def single_design(params: StageParameters, f: np.ndarray, repeat: int, blas_repe
             "ours": lambda d=drive: frequency_response(params, [d], f),
             "ss2tf": lambda d=drive: baseline_tf(params, d, s),
             "prebuilt": lambda sys=prebuilt: sys(s),
-            "numpy path": lambda h=heights: _response(params, h, s, compiled=False),
         }
+        if _response is not None:
+            fns["numpy path"] = lambda h=heights: _response(params, h, s, compiled=False)
         if kernel is not None:
             out = np.empty((1, 2, 2, f.size), dtype=complex)
             h_k = np.ascontiguousarray(heights)
@@ -377,6 +383,8 @@ def single_design(params: StageParameters, f: np.ndarray, repeat: int, blas_repe
         print(f"       CPU time: frequency_response {cpu['ours']:.1f} us, ss2tf path "
               f"{cpu['ss2tf']:.1f} us (ratio {cpu['ss2tf'] / cpu['ours']:.1f}x), prebuilt TF "
               f"{cpu['prebuilt']:.1f} us (ratio {cpu['prebuilt'] / cpu['ours']:.2f}x)")
+        if "numpy path" not in t:
+            continue
         line = f"       numpy path (no compiled unit) {t['numpy path']:6.1f} us"
         if "kernel" in t:
             line += (f"; the compiled unit alone {t['kernel']:5.1f} us = "
