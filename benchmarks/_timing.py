@@ -27,21 +27,25 @@ def measure(fn: Callable[[], Any], repeat: int) -> tuple[float, float, Any]:
 
 
 def measure_interleaved(
-    fns: dict[str, Callable[[], Any]], repeat: int
+    fns: dict[str, Callable[[], Any]], repeat: int, block: int = 1
 ) -> dict[str, tuple[float, float]]:
     """Median wall-clock and CPU seconds of each of ``fns``, run in turn ``repeat`` times.
 
     A, B, C, A, B, C, ...: a change of load or of the CPU's clock falls on all of them alike,
     so their ratios (and a marginal cost, the difference of N and N/2) are those of one moment.
+    With ``block`` > 1 each runs ``block`` times in a row a turn (A A A, B B B, ...), each run
+    timed: a short call then finds its code and data in the caches, as in a loop of calls,
+    where one call after another's leaves them cold.
     """
     wall: dict[str, list[float]] = {k: [] for k in fns}
     cpu: dict[str, list[float]] = {k: [] for k in fns}
     for _ in range(max(1, repeat)):
         for name, fn in fns.items():
-            w0, c0 = time.perf_counter(), time.process_time()
-            fn()
-            cpu[name].append(time.process_time() - c0)
-            wall[name].append(time.perf_counter() - w0)
+            for _ in range(max(1, block)):
+                w0, c0 = time.perf_counter(), time.process_time()
+                fn()
+                cpu[name].append(time.process_time() - c0)
+                wall[name].append(time.perf_counter() - w0)
     return {k: (statistics.median(wall[k]), statistics.median(cpu[k])) for k in fns}
 
 

@@ -24,7 +24,8 @@ CoR/CoG hybrids with cutoffs from 1 to 100 Hz) at F log-spaced frequencies
   what a python-control user who cares about speed writes (for a fixed height
   the closed form already is a transfer function: the same path).
 
-Then **one design a call** (``--single-repeat`` runs of each, interleaved, medians): a
+Then **one design a call** (``--single-repeat`` runs of each, interleaved call by call, and
+in blocks of 20 calls a turn, as in a loop of calls, where the caches stay warm; medians): a
 fixed height and a hybrid, ``frequency_response(params, [drive], f)`` beside the ss2tf path
 (build the system, ``control.ss2tf``, evaluate) and beside evaluating a transfer function
 built beforehand (``sys(s)`` alone), and, for how far it is from the machine, the compiled
@@ -370,9 +371,11 @@ def single_design(params: StageParameters, f: np.ndarray, repeat: int, blas_repe
             complex_h = not np.isrealobj(h_k)
             fns["kernel"] = lambda h=h_k, c=complex_h, o=out: kernel.response(
                 _entries(params), s, h, o, 1, f.size, h.shape[1], c, fused)
+        warm = measure_interleaved(fns, max(1, repeat // 20), block=20)
         timings = measure_interleaved(fns, repeat)
         t = {k: v[0] * 1e6 for k, v in timings.items()}
         cpu = {k: v[1] * 1e6 for k, v in timings.items()}
+        w = {k: v[0] * 1e6 for k, v in warm.items()}
         ours = t["ours"]
         agree = float(np.max(np.abs(fns["ours"]().response[0] - np.asarray(prebuilt(s)))
                              / np.abs(np.asarray(prebuilt(s)))))
@@ -383,6 +386,10 @@ def single_design(params: StageParameters, f: np.ndarray, repeat: int, blas_repe
         print(f"       CPU time: frequency_response {cpu['ours']:.1f} us, ss2tf path "
               f"{cpu['ss2tf']:.1f} us (ratio {cpu['ss2tf'] / cpu['ours']:.1f}x), prebuilt TF "
               f"{cpu['prebuilt']:.1f} us (ratio {cpu['prebuilt'] / cpu['ours']:.2f}x)")
+        print(f"       in blocks of 20 calls (warm caches, as in a loop of calls): "
+              f"frequency_response {w['ours']:.1f} us, ss2tf path {w['ss2tf']:.1f} us (ratio "
+              f"{w['ss2tf'] / w['ours']:.1f}x), prebuilt TF {w['prebuilt']:.1f} us (ratio "
+              f"{w['prebuilt'] / w['ours']:.2f}x)")
         if "numpy path" not in t:
             continue
         line = f"       numpy path (no compiled unit) {t['numpy path']:6.1f} us"

@@ -33,7 +33,6 @@ struct freq_args {
     const double *s;     /* [F] complex: (re, im) pairs, re = 0 */
     const double *h;     /* [N] real, or [N, hf] complex (hf = 1 or F) */
     double *out;         /* [N, 2, 2, F] complex */
-    double *comp;        /* work: [2, 2, F] complex */
     Py_ssize_t N, F, hf;
     int complex_h, fused;
 };
@@ -52,14 +51,18 @@ INLINE void cmul(double xr, double xi, double yr, double yi, int fused, double *
     }
 }
 
-/* E A^-1 of the stage at s = j w (loop/frequency.py's _compliance) and the responses */
-INLINE void run_body(const struct freq_args *a, const int fused)
+#define CHUNK 256 /* frequencies whose E A^-1 is formed at once, on the stack (16 kB) */
+
+/* E A^-1 of the stage at s = j w (loop/frequency.py's _compliance) at the frequencies
+   j0 .. j0 + count - 1, into comp: entry e = 2 row + column at comp[e][2 (j - j0)] */
+INLINE void compliance_chunk(const struct freq_args *a, Py_ssize_t j0, Py_ssize_t count,
+                             double comp[4][2 * CHUNK], const int fused)
 {
     const struct stage st_copy = a->st, *st = &st_copy;
-    const Py_ssize_t F = a->F;
-    const double *restrict sp = a->s;
-    double *restrict comp = a->comp;
-    for (Py_ssize_t j = 0; j < F; j++) {
+    const double *restrict sp = a->s + 2 * j0;
+    double *restrict c00 = comp[0], *restrict c01 = comp[1], *restrict c10 = comp[2],
+                     *restrict c11 = comp[3];
+    for (Py_ssize_t j = 0; j < count; j++) {
         const double sr = sp[2 * j], si = sp[2 * j + 1];
         double s2r, s2i;
         cmul(sr, si, sr, si, fused, &s2r, &s2i); /* np.square: the product of s by s */
@@ -89,36 +92,47 @@ INLINE void run_body(const struct freq_args *a, const int fused)
         QUOTIENT(a00r, a00i, q2r, q2i); /* inv11 */
 #undef QUOTIENT
         /* rows: (0, 0) inv00 + L_m inv10, (0, 1) L_m inv11 + inv10, (1, 0) inv10, (1, 1) inv11 */
-        double *c00 = comp + 2 * j, *c01 = c00 + 2 * F, *c10 = c01 + 2 * F, *c11 = c10 + 2 * F;
-        c00[0] = q0r + st->l_m * q1r;
-        c00[1] = q0i + st->l_m * q1i;
-        c01[0] = st->l_m * q2r + q1r;
-        c01[1] = st->l_m * q2i + q1i;
-        c10[0] = q1r;
-        c10[1] = q1i;
-        c11[0] = q2r;
-        c11[1] = q2i;
+        c00[2 * j] = q0r + st->l_m * q1r;
+        c00[2 * j + 1] = q0i + st->l_m * q1i;
+        c01[2 * j] = st->l_m * q2r + q1r;
+        c01[2 * j + 1] = st->l_m * q2i + q1i;
+        c10[2 * j] = q1r;
+        c10[2 * j + 1] = q1i;
+        c11[2 * j] = q2r;
+        c11[2 * j + 1] = q2i;
     }
-    /* column 0: E A^-1 (1, L_fx)^T = h (row, 1) + (row, 0); column 1: (row, 1) */
-    for (Py_ssize_t n = 0; n < a->N; n++) {
-        for (int r = 0; r < 2; r++) {
-            const double *g0 = comp + (size_t)(2 * r) * 2 * F, *g1 = g0 + 2 * F;
-            double *o0 = a->out + ((size_t)n * 4 + 2 * r) * 2 * F, *o1 = o0 + 2 * F;
-            if (!a->complex_h) {
-                const double h = a->h[n];
-                for (Py_ssize_t j = 0; j < 2 * F; j++) o0[j] = h * g1[j] + g0[j];
-            } else {
-                const double *h = a->h + (size_t)n * a->hf * 2;
-                const Py_ssize_t step = a->hf > 1 ? 2 : 0;
-                for (Py_ssize_t j = 0; j < F; j++) {
-                    double pr, pi;
-                    cmul(h[step * j], h[step * j + 1], g1[2 * j], g1[2 * j + 1], fused, &pr,
-                         &pi);
-                    o0[2 * j] = pr + g0[2 * j];
-                    o0[2 * j + 1] = pi + g0[2 * j + 1];
+}
+
+/* the responses, a chunk of frequencies at a time (E A^-1 stays in L1 while every design's
+   columns are written): column 0 E A^-1 (1, L_fx)^T = h (row, 1) + (row, 0), column 1 (row, 1) */
+INLINE void run_body(const struct freq_args *a, const int fused)
+{
+    const Py_ssize_t F = a->F;
+    double comp[4][2 * CHUNK];
+    for (Py_ssize_t j0 = 0; j0 < F; j0 += CHUNK) {
+        const Py_ssize_t count = F - j0 < CHUNK ? F - j0 : CHUNK;
+        compliance_chunk(a, j0, count, comp, fused);
+        for (Py_ssize_t n = 0; n < a->N; n++) {
+            for (int r = 0; r < 2; r++) {
+                const double *restrict g0 = comp[2 * r], *restrict g1 = comp[2 * r + 1];
+                double *restrict o0 = a->out + (((size_t)n * 4 + 2 * r) * F + j0) * 2;
+                double *restrict o1 = o0 + 2 * F;
+                if (!a->complex_h) {
+                    const double h = a->h[n];
+                    for (Py_ssize_t j = 0; j < 2 * count; j++) o0[j] = h * g1[j] + g0[j];
+                } else {
+                    const Py_ssize_t step = a->hf > 1 ? 2 : 0;
+                    const double *h = a->h + ((size_t)n * a->hf + (step ? j0 : 0)) * 2;
+                    for (Py_ssize_t j = 0; j < count; j++) {
+                        double pr, pi;
+                        cmul(h[step * j], h[step * j + 1], g1[2 * j], g1[2 * j + 1], fused,
+                             &pr, &pi);
+                        o0[2 * j] = pr + g0[2 * j];
+                        o0[2 * j + 1] = pi + g0[2 * j + 1];
+                    }
                 }
+                memcpy(o1, g1, (size_t)count * 2 * sizeof(double));
             }
-            memcpy(o1, g1, (size_t)F * 2 * sizeof(double));
         }
     }
 }
@@ -182,10 +196,7 @@ static PyObject *response(PyObject *self, PyObject *args)
         a.s = s.buf;
         a.h = h.buf;
         a.out = out.buf;
-        a.comp = malloc((size_t)a.F * 8 * sizeof(double));
-        if (!a.comp) {
-            PyErr_NoMemory();
-        } else {
+        {
             const int fma_unit = a.fused ? wide_unit() : 0;
             Py_BEGIN_ALLOW_THREADS
 #if FREQKERNEL_X86
@@ -201,7 +212,6 @@ static PyObject *response(PyObject *self, PyObject *args)
                 run_plain(&a);
             Py_END_ALLOW_THREADS
             (void)fma_unit;
-            free(a.comp);
             result = Py_NewRef(Py_None);
         }
     }
