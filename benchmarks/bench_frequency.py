@@ -39,7 +39,7 @@ baseline over all designs would take longer than ``--budget`` seconds (judged
 from a few designs of each kind), a random sample of designs of each kind is
 timed instead and the total extrapolated; the output says so.
 
-Run by hand, not in CI (about 30 s; ``--quick`` about 10 s)::
+Run by hand, not in CI (about a minute; ``--quick`` about 20 s)::
 
     python benchmarks/bench_frequency.py                 # 500 designs × 1000 frequencies
     python benchmarks/bench_frequency.py --quick         # 100 designs
