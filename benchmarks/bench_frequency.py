@@ -14,10 +14,24 @@ CoR/CoG hybrids with cutoffs from 1 to 100 Hz) at F log-spaced frequencies
   f_x1, f_x2, τ_y) with the drive's force-split state space (f_x → f_x1, f_x2)
   and a pass-through of τ_y, built with ``control.append`` and
   ``control.series`` (per-design times: medians);
-* the competent baseline beside it: the same system converted once with
+* the batched numpy baseline, what a competent numpy user writes for many designs: each
+  design's state space ``plant ∘ (split ⊕ 1)`` formed as matrices, the designs of one
+  state count stacked, and ``C (sI − A)⁻¹ B + D`` of all of them at all frequencies by one
+  batched ``np.linalg.solve`` (:meth:`stagedecouple.model.lti.StateSpace.evaluate`), in
+  blocks of ``--batched-block`` designs (the ``[N, F, n, n]`` pencils are large);
+* the competent per-design baseline beside it: the same system converted once with
   ``control.ss2tf`` and the transfer function evaluated at the frequencies,
   what a python-control user who cares about speed writes (for a fixed height
   the closed form already is a transfer function: the same path).
+
+Then **one design a call** (``--single-repeat`` runs of each, interleaved call by call, and
+in blocks of 20 calls a turn, as in a loop of calls, where the caches stay warm; medians): a
+fixed height and a hybrid, ``frequency_response(params, [drive], f)`` beside the ss2tf path
+(build the system, ``control.ss2tf``, evaluate) and beside evaluating a transfer function
+built beforehand (``sys(s)`` alone), and, for how far it is from the machine, the compiled
+unit alone against the floor of its arithmetic (:data:`FRF_FLOP` a frequency at the best
+one-thread matmul rate of :func:`_timing.best_matmul_gflops`) and the numpy path the
+package runs where the unit is not built.
 
 It checks that both agree (maximum relative difference over all designs,
 entries and frequencies) and prints both times and their ratio. If the
@@ -25,11 +39,12 @@ baseline over all designs would take longer than ``--budget`` seconds (judged
 from a few designs of each kind), a random sample of designs of each kind is
 timed instead and the total extrapolated; the output says so.
 
-Run by hand, not in CI (about 30 s; ``--quick`` about 10 s)::
+Run by hand, not in CI (about a minute; ``--quick`` about 20 s)::
 
     python benchmarks/bench_frequency.py                 # 500 designs × 1000 frequencies
     python benchmarks/bench_frequency.py --quick         # 100 designs
     python benchmarks/bench_frequency.py --frequencies 10000   # memory-bound, see below
+    python benchmarks/bench_frequency.py --single-only   # one design a call (any tree: A/B)
 
 Memory: the fast path holds the whole ``[N, 2, 2, F]`` complex result
 (8 MB for the defaults, 80 MB at 10,000 frequencies) plus temporaries;
@@ -50,11 +65,23 @@ from typing import Any
 
 import control
 import numpy as np
+from _timing import best_matmul_gflops, measure_interleaved
 
 from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid, resolve_height
-from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.frequency import frequency_response, virtual_heights
+from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import closed_form, plant_state_space
+
+try:  # the compiled unit and the numpy path, where the tree has them (not before issue 22)
+    from stagedecouple.loop.frequency import _entries, _kernel, _response
+except ImportError:  # an older tree: --single-only measures its call against the same paths
+    _entries = _kernel = _response = None  # type: ignore[assignment]
+
+FRF_FLOP = 66
+"""The compiled unit's arithmetic a frequency for one real height (loop/_freqkernel.c): s² 6,
+M s² + C s + K 11, det 8, the shared Smith ratio and scale 4 (2 of them divisions), the three
+quotients 21, E A⁻¹ 8, the design's two columns 8."""
 
 
 def make_drives(n_designs: int, hybrid_fraction: float) -> list[Drive]:
@@ -103,17 +130,50 @@ def baseline_tf(params: StageParameters, drive: Drive, s: np.ndarray) -> np.ndar
     return np.asarray(system(s), dtype=complex)
 
 
+def stacked_systems(params: StageParameters, drives: Sequence[Drive]) -> StateSpace:
+    """The systems ``plant ∘ (split ⊕ 1)`` of drives with splits of one state count, stacked.
+
+    Plant ``(A_p, B_p, C_p, 0)`` with inputs (f_x1, f_x2, τ_y), split ``(A_s, B_s, C_s, D_s)``
+    from f_x to (f_x1, f_x2): ``A = [[A_s, 0], [B_f C_s, A_p]]``, ``B = [[B_s, 0], [B_f D_s,
+    B_τ]]``, ``C = [0, C_p]``, with ``B_f`` the plant's force columns and ``B_τ`` its torque's.
+    """
+    plant = plant_state_space(params)
+    splits = [d.split(params) for d in drives]
+    ns, npl = splits[0].n_states, plant.n_states
+    n = ns + npl
+    a = np.zeros((len(drives), n, n))
+    b = np.zeros((len(drives), n, 2))
+    bf, bt = plant.B[:, :2], plant.B[:, 2:]
+    for i, sp in enumerate(splits):
+        a[i, :ns, :ns] = sp.A
+        a[i, ns:, :ns] = bf @ sp.C
+        b[i, :ns, :1] = sp.B
+        b[i, ns:, :1] = bf @ sp.D
+    a[:, ns:, ns:] = plant.A
+    b[:, ns:, 1:] = bt
+    c = np.zeros((len(drives), 2, n))
+    c[:, :, ns:] = plant.C
+    return StateSpace(a, b, c, np.zeros((len(drives), 2, 2)))
+
+
+def batched_numpy(params: StageParameters, drives: Sequence[Drive], s: np.ndarray,
+                  block: int) -> np.ndarray:
+    """The batched numpy baseline: one batched solve a block of designs, ``[N, 2, 2, F]``."""
+    out = np.empty((len(drives), 2, 2, s.size), dtype=complex)
+    groups: dict[int, list[int]] = {}
+    for i, d in enumerate(drives):
+        groups.setdefault(d.split(params).n_states, []).append(i)
+    for members in groups.values():
+        for start in range(0, len(members), block):
+            idx = members[start:start + block]
+            out[idx] = stacked_systems(params, [drives[i] for i in idx]).evaluate(s)
+    return out
+
+
 def timed(fn: Callable[[], Any]) -> tuple[float, Any]:
     t0 = time.perf_counter()
     result = fn()
     return time.perf_counter() - t0, result
-
-
-def timed_cpu(fn: Callable[[], Any]) -> float:
-    """CPU seconds of this process (page faults included; waiting for other sessions not)."""
-    t0 = time.process_time()
-    fn()
-    return time.process_time() - t0
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -131,13 +191,22 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed for the design sample")
     parser.add_argument("--chunk", type=int, default=0,
                         help="designs per fast call (0: all in one call)")
+    parser.add_argument("--batched-block", type=int, default=20,
+                        help="designs a batched numpy solve (the batched baseline)")
+    parser.add_argument("--single-only", action="store_true",
+                        help="only the single-design calls (runs on trees before issue 22)")
+    parser.add_argument("--single-repeat", type=int, default=400,
+                        help="runs of each single-design call (interleaved, median)")
     args = parser.parse_args(argv)
     if args.quick:
-        args.designs, args.repeat, args.budget = 100, 3, 5.0
+        args.designs, args.repeat, args.budget, args.single_repeat = 100, 3, 5.0, 200
 
     params = StageParameters()
     f = np.logspace(np.log10(args.fmin), np.log10(args.fmax), args.frequencies)
     s = 2j * np.pi * f
+    if args.single_only:
+        single_design(params, f, args.single_repeat, args.repeat)
+        return
     drives = make_drives(args.designs, args.hybrid_fraction)
     kinds = {
         "fixed": [i for i, d in enumerate(drives) if isinstance(d, FixedHeight)],
@@ -248,8 +317,15 @@ def main(argv: Sequence[str] | None = None) -> None:
         def run_subset(sub: list[Drive] = subset) -> np.ndarray:
             return fast_response(params, sub, f, args.chunk)
 
-        best = statistics.median(timed(run_subset)[0] for _ in range(max(1, args.repeat)))
-        best_cpu = statistics.median(timed_cpu(run_subset) for _ in range(max(1, args.repeat)))
+        def run_batched(sub: list[Drive] = subset) -> np.ndarray:
+            return batched_numpy(params, sub, s, args.batched_block)
+
+        pair = measure_interleaved({"ours": run_subset, "numpy": run_batched},
+                                   max(1, args.repeat))
+        best, best_cpu = pair["ours"]
+        t_np, c_np = pair["numpy"]
+        ref_np = run_batched()
+        agree_np = float(np.max(np.abs(run_subset() - ref_np) / np.abs(ref_np)))
         base = statistics.median(per_design[kind]) * len(indices)
         base_tf = statistics.median(per_design_tf[kind]) * len(indices)
         base_tf_cpu = statistics.median(cpu_tf[kind]) * len(indices)
@@ -260,6 +336,70 @@ def main(argv: Sequence[str] | None = None) -> None:
         print(f"          CPU time: stagedecouple {best_cpu / len(indices) * 1e6:.1f} us a design,"
               f" ss2tf + TF {base_tf_cpu / len(indices) * 1e6:.1f} us a design "
               f"(ratio {base_tf_cpu / best_cpu:.1f}x)")
+        print(f"          batched numpy (one solve a block of {args.batched_block}): "
+              f"{t_np / len(indices) * 1e6:.1f} us a design [CPU {c_np / len(indices) * 1e6:.1f}]"
+              f", ratio {t_np / best:.1f}x (interleaved with stagedecouple); agrees to "
+              f"{agree_np:.1e}")
+
+    single_design(params, f, args.single_repeat, args.repeat)
+
+
+def single_design(params: StageParameters, f: np.ndarray, repeat: int, blas_repeat: int) -> None:
+    """One design a call against the ss2tf path and a prebuilt TF, interleaved; the floor."""
+    s = np.asarray(2j * np.pi * f, dtype=complex)
+    gflops, blas = best_matmul_gflops(blas_repeat)
+    floor_us = FRF_FLOP * f.size / (gflops * 1e9) * 1e6
+    kernel, fused = _kernel() if _kernel is not None else (None, False)
+    print(f"\n=== one design a call, {f.size} frequencies ({repeat} runs of each, interleaved, "
+          f"medians); load {os.getloadavg()[0]:.2f}")
+    for kind, drive in (("fixed", FixedHeight(-0.033)),
+                        ("hybrid", Hybrid(low="cor", high="cog", cutoff_hz=10.0))):
+        prebuilt = control_system(params, drive)
+        if not isinstance(prebuilt, control.TransferFunction):
+            prebuilt = control.ss2tf(prebuilt)
+        heights = virtual_heights(params, [drive], s)
+        fns: dict[str, Callable[[], Any]] = {
+            "ours": lambda d=drive: frequency_response(params, [d], f),
+            "ss2tf": lambda d=drive: baseline_tf(params, d, s),
+            "prebuilt": lambda sys=prebuilt: sys(s),
+        }
+        if _response is not None:
+            fns["numpy path"] = lambda h=heights: _response(params, h, s, compiled=False)
+        if kernel is not None:
+            out = np.empty((1, 2, 2, f.size), dtype=complex)
+            h_k = np.ascontiguousarray(heights)
+            complex_h = not np.isrealobj(h_k)
+            fns["kernel"] = lambda h=h_k, c=complex_h, o=out: kernel.response(
+                _entries(params), s, h, o, 1, f.size, h.shape[1], c, fused)
+        warm = measure_interleaved(fns, max(1, repeat // 20), block=20)
+        timings = measure_interleaved(fns, repeat)
+        t = {k: v[0] * 1e6 for k, v in timings.items()}
+        cpu = {k: v[1] * 1e6 for k, v in timings.items()}
+        w = {k: v[0] * 1e6 for k, v in warm.items()}
+        ours = t["ours"]
+        agree = float(np.max(np.abs(fns["ours"]().response[0] - np.asarray(prebuilt(s)))
+                             / np.abs(np.asarray(prebuilt(s)))))
+        print(f"{kind:6s} {drive.label}: frequency_response {ours:7.1f} us; ss2tf path "
+              f"{t['ss2tf']:7.1f} us (ratio {t['ss2tf'] / ours:.1f}x; goal 10x); prebuilt TF "
+              f"{t['prebuilt']:6.1f} us (ratio {t['prebuilt'] / ours:.2f}x); agree to "
+              f"{agree:.1e}")
+        print(f"       CPU time: frequency_response {cpu['ours']:.1f} us, ss2tf path "
+              f"{cpu['ss2tf']:.1f} us (ratio {cpu['ss2tf'] / cpu['ours']:.1f}x), prebuilt TF "
+              f"{cpu['prebuilt']:.1f} us (ratio {cpu['prebuilt'] / cpu['ours']:.2f}x)")
+        print(f"       in blocks of 20 calls (warm caches, as in a loop of calls): "
+              f"frequency_response {w['ours']:.1f} us, ss2tf path {w['ss2tf']:.1f} us (ratio "
+              f"{w['ss2tf'] / w['ours']:.1f}x), prebuilt TF {w['prebuilt']:.1f} us (ratio "
+              f"{w['prebuilt'] / w['ours']:.2f}x)")
+        if "numpy path" not in t:
+            continue
+        line = f"       numpy path (no compiled unit) {t['numpy path']:6.1f} us"
+        if "kernel" in t:
+            line += (f"; the compiled unit alone {t['kernel']:5.1f} us = "
+                     f"{t['kernel'] * 1e3 / f.size:.1f} ns a frequency, "
+                     f"{t['kernel'] / floor_us:.1f}x its floor ({FRF_FLOP} flop a frequency at "
+                     f"{gflops:.1f} GFLOP/s, {blas}: "
+                     f"{floor_us:.2f} us); the rest of the call {ours - t['kernel']:.1f} us")
+        print(line)
 
 
 if __name__ == "__main__":
