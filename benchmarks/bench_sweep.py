@@ -36,12 +36,22 @@ Three parts, in one run:
    10⁷ it would take 400 to 3,000 s). Printed side by side with the ratios 10⁷ / 10⁶
    (linear: about 10; goal at most 11) and before / after.
 
+5. **Building the closed loops** (issue 22, item 7; ``--loops-only`` runs only this part):
+   the grid of part 1 (``--designs``, chunks of 500; only the split differs between its
+   designs), the loops built by main's ``closed_loops`` (before the interconnect: a copy
+   kept in ``benchmarks/_baseline_loops.py``) and by today's (wired by name, the shared
+   parts joined once), timed in interleaved pairs (``--repeat`` pairs, at least 5;
+   medians): the build alone, and the whole sweep (``run_chunk`` of every chunk: build,
+   step test, metrics) with either builder. Prints both ratios (goal: the sweep's marginal
+   cost a design at most 0.6x main's).
+
 Run by hand, not in CI (about 1 min with the million; ``--quick``: 2,000 designs,
 no million, about 15 s)::
 
     python benchmarks/bench_sweep.py
     python benchmarks/bench_sweep.py --quick
     python benchmarks/bench_sweep.py --axis-only
+    python benchmarks/bench_sweep.py --loops-only
 """
 
 from __future__ import annotations
@@ -63,8 +73,10 @@ from pathlib import Path  # noqa: E402
 import control  # noqa: E402
 import numpy as np  # noqa: E402
 import psutil  # noqa: E402
+from _baseline_loops import main_closed_loops  # noqa: E402
 
 from stagedecouple.drive.drives import Hybrid  # noqa: E402
+from stagedecouple.loop import batch as engine  # noqa: E402
 from stagedecouple.loop.closed import closed_loop  # noqa: E402
 from stagedecouple.model.parameters import StageParameters  # noqa: E402
 from stagedecouple.studies import sweep as sweep_module  # noqa: E402
@@ -244,6 +256,65 @@ def axis_building(repeat: int, sample: int) -> None:
     print(f"    load {os.getloadavg()[0]:.2f}")
 
 
+def loop_building(params: StageParameters, n_designs: int, repeat: int) -> None:
+    """Part 5: main's closed_loops against today's, the build alone and the whole sweep."""
+    spec = grid_spec(params, n_designs // 100, 100)
+    chunks = range(spec.n_chunks)
+    captured: list[engine.Designs] = []
+    built = engine.closed_loops
+
+    def capture(designs: engine.Designs, *args: object) -> object:
+        captured.append(designs)
+        return built(designs, *args)  # type: ignore[arg-type]
+
+    engine.closed_loops = capture  # type: ignore[assignment]
+    try:
+        for c in chunks:
+            run_chunk(spec, c)
+    finally:
+        engine.closed_loops = built
+    builders = {"main": main_closed_loops, "today": built}
+    worst = max(float(np.max(np.abs(main_closed_loops(d, RATE_HZ).frequency_response([3.0, 300.0])
+                                    - built(d, RATE_HZ).frequency_response([3.0, 300.0]))))
+                for d in captured[:3])
+
+    def build(name: str) -> float:
+        fn = builders[name]
+        t0 = time.perf_counter()
+        for d in captured:
+            fn(d, RATE_HZ)
+        return time.perf_counter() - t0
+
+    def sweep(name: str) -> float:
+        engine.closed_loops = builders[name]  # type: ignore[assignment]
+        try:
+            t0 = time.perf_counter()
+            for c in chunks:
+                run_chunk(spec, c)
+            return time.perf_counter() - t0
+        finally:
+            engine.closed_loops = built
+
+    n = spec.size
+    print(f"[5] building the closed loops: {n} hybrid designs (cutoff x high height, chunks of "
+          f"{spec.chunk_size}), sampled at {RATE_HZ / 1e3:.0f} kHz; main's closed_loops vs "
+          f"today's, interleaved pairs")
+    for label, fn in (("closed_loops alone", build), ("whole sweep (run_chunk)", sweep)):
+        fn("main"), fn("today")  # warm up
+        times: dict[str, list[float]] = {"main": [], "today": []}
+        ratios = []
+        for _ in range(max(repeat, 5)):
+            for name in ("main", "today"):
+                times[name].append(fn(name))
+            ratios.append(times["today"][-1] / times["main"][-1])
+        med = {k: statistics.median(v) / n * 1e6 for k, v in times.items()}
+        print(f"    {label:>24}: main {med['main']:6.2f} µs a design, today {med['today']:6.2f} "
+              f"µs a design, today / main {statistics.median(ratios):.2f} (median of "
+              f"{len(ratios)} pairs)")
+    print(f"    largest |difference| of the loops' responses (3 chunks): {worst:.1e}; load "
+          f"{os.getloadavg()[0]:.2f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--designs", type=int, default=10_000, help="designs of part 1 and 2")
@@ -257,6 +328,8 @@ def main() -> None:
     parser.add_argument("--axis", action=argparse.BooleanOptionalAction, default=True,
                         help="part 4: building the designs of a 10^6 and 10^7 one-axis sweep")
     parser.add_argument("--axis-only", action="store_true", help="run part 4 only")
+    parser.add_argument("--loops-only", action="store_true",
+                        help="run part 5 only (main's closed_loops vs today's)")
     parser.add_argument("--axis-sample", type=int, default=40,
                         help="chunks timed with the whole-axis code of part 4 (extrapolated)")
     args = parser.parse_args()
@@ -265,6 +338,9 @@ def main() -> None:
         return
     if args.quick:
         args.designs, args.sample, args.million = 2000, 5, False
+    if args.loops_only:
+        loop_building(StageParameters(), args.designs, args.repeat)
+        return
 
     params = StageParameters()
     if args.designs < 100 or args.designs % 100:
@@ -328,6 +404,8 @@ def main() -> None:
     if args.axis:
         print()
         axis_building(args.repeat, args.axis_sample)
+    print()
+    loop_building(params, args.designs, args.repeat)
 
 
 if __name__ == "__main__":

@@ -10,8 +10,9 @@ designs cost little more than one:
    (:func:`~stagedecouple.loop.design.pid_polynomials` on
    :func:`~stagedecouple.loop.design.nominal_axis_coefficients`);
 3. the force split of the drive (:mod:`stagedecouple.drive.split`);
-4. the loop of :func:`~stagedecouple.loop.closed.assemble_loop`, sampled or continuous
-   (the parts that do not vary across the designs built and discretized once);
+4. the loop wired by name, :func:`~stagedecouple.loop.closed.wire_loop`, sampled or
+   continuous (the parts that do not vary across the designs built, discretized and
+   joined once);
 5. the step test's metrics, :func:`~stagedecouple.loop.timeresp.step_test_metrics`
    (the numbers of :func:`~stagedecouple.loop.timeresp.step_metrics` of
    :func:`~stagedecouple.loop.timeresp.step_signals`, without keeping the
@@ -39,7 +40,7 @@ from stagedecouple.drive.split import (
     static_split,
 )
 from stagedecouple.errors import InputError
-from stagedecouple.loop.closed import close_loop, controller_block, delayed
+from stagedecouple.loop.closed import wire_loop
 from stagedecouple.loop.design import NominalModel, nominal_axis_coefficients, pid_polynomials
 from stagedecouple.loop.timeresp import STEP_METRICS, step_test_metrics
 from stagedecouple.loop.timeresp import step_metrics as step_metrics  # the reference path
@@ -250,13 +251,17 @@ def closed_loops(designs: Designs, sample_rate_hz: float | None = 10e3,
     plant = plant_system({k: np.asarray(designs.stage[k])[plant_first] for k in names})
     c1, c2 = controllers_of(designs.select(control_first))
     split = split_of(designs)
-    if sample_rate_hz is None:
-        k = delayed(controller_block(c1[control_of], c2[control_of], split), delay_samples)
-        return close_loop(plant[plant_of], k)
-    dt = 1.0 / positive("sample_rate_hz", sample_rate_hz)
-    k = controller_block(tustin(c1, dt)[control_of], tustin(c2, dt)[control_of],
-                         tustin(split, dt))
-    return close_loop(zoh(plant, dt)[plant_of], delayed(k, delay_samples))
+    if sample_rate_hz is not None:
+        dt = 1.0 / positive("sample_rate_hz", sample_rate_hz)
+        plant, c1, c2, split = zoh(plant, dt), tustin(c1, dt), tustin(c2, dt), tustin(split, dt)
+    # a part the same for every design keeps its batch of one: the loop joins it once
+    return wire_loop(_spread(plant, plant_of), _spread(c1, control_of), _spread(c2, control_of),
+                     split, delay_samples)
+
+
+def _spread(part: StateSpace, index: NDArray[np.int64]) -> StateSpace:
+    """The distinct parts given to each design (one shared part stays a batch of one)."""
+    return part if part.batch_shape == (1,) else part[index]
 
 
 def _distinct_rows(key: FloatArray) -> tuple[NDArray[np.int64], NDArray[np.int64]]:

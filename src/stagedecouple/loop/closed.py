@@ -9,7 +9,10 @@ which the drive splits between the two motors, and ``c2`` gives ``τ_y*``:
 
 Everything between the error and the plant input (the two controllers and
 the force split, with its complementary filter) is one state-space block
-``K: e → u``; with the plant ``(A_p, B_p, C_p, 0)`` the loop is
+``K: e → u``, and the parts are wired by signal name
+(:func:`~stagedecouple.loop.interconnect.interconnect`, in :func:`wire_controller` and
+:func:`wire_loop`, the one assembly of every loop); with the plant ``(A_p, B_p, C_p, 0)``
+the loop is
 
     ẋ_p = (A_p − B_p D_k C_p) x_p + B_p C_k x_k + B_p D_k r
     ẋ_k = −B_k C_p x_p + A_k x_k + B_k r
@@ -35,8 +38,10 @@ from numpy.typing import NDArray
 from stagedecouple._checks import integer, positive
 from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import Drive
+from stagedecouple.drive.split import SPLIT_INPUTS
 from stagedecouple.errors import InputError
 from stagedecouple.loop.design import NominalModel, design_axis_controllers
+from stagedecouple.loop.interconnect import interconnect
 from stagedecouple.model.effects import PlantEffects
 from stagedecouple.model.lti import (  # realize: for the examples
     StateSpace,
@@ -48,7 +53,7 @@ from stagedecouple.model.lti import (  # realize: for the examples
     zoh,
 )
 from stagedecouple.model.parameters import StageParameters
-from stagedecouple.model.plant import PLANT_INPUTS, plant_state_space
+from stagedecouple.model.plant import PLANT_INPUTS, PLANT_OUTPUTS, plant_state_space
 
 LOOP_INPUTS = ("x_ref", "theta_ref")
 """The inputs of :attr:`ClosedLoop.system`: the references x* (m) and θ_y* (rad)."""
@@ -141,17 +146,6 @@ def controller_pair(
             controller_system(controllers[1], "controllers[1] (c2, θ_y)", dt))
 
 
-def _stacked(*systems: StateSpace) -> list[StateSpace]:
-    """The systems broadcast to one batch shape (a single controller over many plants)."""
-    batch = np.broadcast_shapes(*(s.batch_shape for s in systems))
-
-    def grow(s: StateSpace) -> StateSpace:
-        a, b, c, d = (np.broadcast_to(m, (*batch, *m.shape[-2:])) for m in (s.A, s.B, s.C, s.D))
-        return StateSpace(a, b, c, d, s.dt, s.inputs, s.outputs, s.states)
-
-    return [grow(s) for s in systems]
-
-
 def controller_block(c1: StateSpace, c2: StateSpace, split: StateSpace) -> StateSpace:
     """``K: (e_x, e_θ, d_fx, d_τ) → (f_x1, f_x2, τ_y)``: c1 then the split, beside c2.
 
@@ -177,32 +171,48 @@ def controller_block(c1: StateSpace, c2: StateSpace, split: StateSpace) -> State
            [1.5 , 0.  , 0.75, 0.  ],
            [0.  , 3.  , 0.  , 1.  ]])
     """
-    c1, c2, split = _stacked(c1, c2, split)
-    batch = c1.batch_shape
-    n1, ns, n2 = c1.n_states, split.n_states, c2.n_states
-    i1, i_s, i2 = slice(0, n1), slice(n1, n1 + ns), slice(n1 + ns, n1 + ns + n2)
-    size = n1 + ns + n2
-    d1 = c1.D[..., 0, 0]
-    a = np.zeros((*batch, size, size))
-    a[..., i1, i1] = c1.A
-    a[..., i_s, i1] = split.B @ c1.C
-    a[..., i_s, i_s] = split.A
-    a[..., i2, i2] = c2.A
-    b = np.zeros((*batch, size, 4))
-    b[..., i1, 0] = c1.B[..., 0]
-    b[..., i_s, 0] = split.B[..., 0] * d1[..., None]
-    b[..., i_s, 2] = split.B[..., 0]
-    b[..., i2, 1] = c2.B[..., 0]
-    c = np.zeros((*batch, 3, size))
-    c[..., :2, i1] = split.D @ c1.C
-    c[..., :2, i_s] = split.C
-    c[..., 2, i2] = c2.C[..., 0, :]
-    d = np.zeros((*batch, 3, 4))
-    d[..., :2, 0] = split.D[..., 0] * d1[..., None]
-    d[..., :2, 2] = split.D[..., 0]
-    d[..., 2, 1] = c2.D[..., 0, 0]
-    d[..., 2, 3] = 1.0
-    return StateSpace(a, b, c, d, c1.dt, ("e_x", "e_theta", "d_fx", "d_tau"), PLANT_INPUTS)
+    return wire_controller(c1, c2, split, 0)
+
+
+def wire_controller(c1: StateSpace, c2: StateSpace, split: StateSpace,
+                    delay: int = 0) -> StateSpace:
+    """K wired by name: c1 → the split (plus d_fx), c2 (plus d_τ), then the delay if any.
+
+    :func:`controller_block` followed by ``delay`` samples on its three outputs (a shift
+    register block, :func:`~stagedecouple.model.lti.output_delay`), the parts used as
+    given (all continuous, or all sampled at one dt); inputs (e_x, e_θ, d_fx, d_τ),
+    outputs (f_x1, f_x2, τ_y); states (c1, split, c2, registers).
+
+    Parameters
+    ----------
+    c1, c2 : StateSpace
+        The x controller (e_x in m → f_x* in N) and the θ_y controller (rad → N·m).
+    split : StateSpace
+        The force split f_x* (N) → (f_x1*, f_x2*) (N).
+    delay : int, optional
+        The computation delay, samples (a sampled K only).
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.split import static_split
+    >>> parts = [tustin(s, 1e-4) for s in (realize([2.0], [1.0, 1.0]), realize([3.0], [1.0]),
+    ...                                    static_split(0.25))]
+    >>> k = wire_controller(*parts, delay=2)
+    >>> k.n_states, k.outputs
+    (7, ('f_x1', 'f_x2', 'tau_y'))
+    """
+    commands: tuple[str, ...] = PLANT_INPUTS
+    if delay_samples(delay, "delay samples"):
+        commands = tuple(f"{name}_cmd" for name in PLANT_INPUTS)
+    blocks = [_named(c1, ("e_x",), (F_X_STAR,)), _named(split, SPLIT_INPUTS, commands[:2]),
+              _named(c2, ("e_theta",), (TAU_Y_STAR,))]
+    if commands != PLANT_INPUTS:
+        register = StateSpace(np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0)), np.eye(3),
+                              c1.dt, commands, PLANT_INPUTS)
+        blocks.append(output_delay(register, delay, "a computation delay"))
+    return interconnect(blocks, {SPLIT_INPUTS[0]: (F_X_STAR, "d_fx"),
+                                 commands[2]: (TAU_Y_STAR, "d_tau")},
+                        inputs=("e_x", "e_theta", "d_fx", "d_tau"), outputs=PLANT_INPUTS)
 
 
 def close_loop(plant: StateSpace, k: StateSpace) -> StateSpace:
@@ -233,33 +243,61 @@ def close_loop(plant: StateSpace, k: StateSpace) -> StateSpace:
     >>> close_loop(plant_state_space(StageParameters()), k).B.shape
     (5, 6)
     """
-    plant, k = _stacked(plant, k)
-    ap, bp, cp = plant.A, plant.B, plant.C
-    ak, ck = k.A, k.C
-    bke, bkd = k.B[..., :2], k.B[..., 2:]
-    dke, dkd = k.D[..., :2], k.D[..., 2:]
-    batch, n_p, nk = plant.batch_shape, plant.n_states, k.n_states
-    a = np.zeros((*batch, n_p + nk, n_p + nk))
-    a[..., :n_p, :n_p] = ap - bp @ dke @ cp
-    a[..., :n_p, n_p:] = bp @ ck
-    a[..., n_p:, :n_p] = -bke @ cp
-    a[..., n_p:, n_p:] = ak
-    b = np.concatenate([
-        np.concatenate([bp @ dke, bp @ dkd, -bp @ dke], axis=-1),
-        np.concatenate([bke, bkd, -bke], axis=-1),
-    ], axis=-2)
-    c = np.zeros((*batch, 7, n_p + nk))
-    c[..., :2, :n_p] = cp                    # y = (x_m, θ_y)
-    c[..., 2:5, :n_p] = -dke @ cp            # u = (f_x1, f_x2, τ_y)
-    c[..., 2:5, n_p:] = ck
-    c[..., 5:, :n_p] = -cp                   # e = r − y − n
-    d = np.zeros((*batch, 7, 6))
-    d[..., 2:5, :2] = dke
-    d[..., 2:5, 2:4] = dkd
-    d[..., 2:5, 4:] = -dke
-    d[..., 5:, :2] = np.eye(2)
-    d[..., 5:, 4:] = -np.eye(2)
-    return StateSpace(a, b, c, d, plant.dt, DISTURBED_INPUTS, LOOP_OUTPUTS)
+    return interconnect(
+        [_named(plant, PLANT_INPUTS, PLANT_OUTPUTS),
+         _named(k, ("e_x", "e_theta", "d_fx", "d_tau"), PLANT_INPUTS)],
+        _ERRORS, inputs=DISTURBED_INPUTS, outputs=LOOP_OUTPUTS)
+
+
+F_X_STAR = "f_x_star"
+"""Inside the loop: c1's output, the total force f_x* (N), before the excitation d_fx."""
+TAU_Y_STAR = "tau_y_star"
+"""Inside the loop: c2's output, the torque τ_y* (N·m), before the excitation d_tau."""
+_ERRORS = {"e_x": ("x_ref", "-x_m", "-n_x"), "e_theta": ("theta_ref", "-theta_y", "-n_theta")}
+"""e = r − (y + n), by name."""
+
+
+def _named(part: StateSpace, inputs: tuple[str, ...], outputs: tuple[str, ...]) -> StateSpace:
+    """``part`` with the loop's names for its signals (its states keep theirs)."""
+    if part.inputs == inputs and part.outputs == outputs:
+        return part
+    return StateSpace(part.A, part.B, part.C, part.D, part.dt, inputs, outputs, part.states)
+
+
+def wire_loop(plant: StateSpace, c1: StateSpace, c2: StateSpace, split: StateSpace,
+              delay: int = 0) -> StateSpace:
+    """Fig. 9 from its parts, wired by signal name: the one assembly of every loop.
+
+    The plant (f_x1, f_x2, τ_y → x_m, θ_y), c1 (e_x → f_x*), the split
+    (f_x = f_x* + d_fx → f_x1, f_x2), c2 (e_θ → τ_y*, plus d_τ) and, sampled, the
+    computation delay (``z^-delay`` on the three commands) joined by
+    :func:`~stagedecouple.loop.interconnect.interconnect`, with
+    ``e = r − (y + n)``: inputs :data:`DISTURBED_INPUTS`, outputs :data:`LOOP_OUTPUTS`.
+    The parts are used as given (all continuous, or all sampled at one ``dt``: Tustin
+    part by part is :func:`assemble_loop`'s); batch shapes broadcast, and the parts
+    shared by all designs (a batch shape of ones) are joined once.
+
+    Parameters
+    ----------
+    plant : StateSpace
+        The strictly proper plant, N, N·m → m, rad.
+    c1, c2 : StateSpace
+        The x controller (e_x in m → f_x* in N) and the θ_y controller (rad → N·m).
+    split : StateSpace
+        The force split f_x* (N) → (f_x1*, f_x2*) (N).
+    delay : int, optional
+        The computation delay between the controller and the plant, samples (sampled only).
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.split import static_split
+    >>> from stagedecouple.model.plant import plant_state_space
+    >>> loop = wire_loop(plant_state_space(StageParameters()), realize([2e4, 1e4], [1.0, 0.0]),
+    ...                  realize([1e2], [1.0]), static_split(0.5))
+    >>> loop.n_states, loop.inputs == DISTURBED_INPUTS, loop.outputs == LOOP_OUTPUTS
+    (5, True, True)
+    """
+    return close_loop(plant, wire_controller(c1, c2, split, delay))
 
 
 SAMPLE_RATES_HZ = (1.0, 1e8)
@@ -395,8 +433,8 @@ def sampled_parts(
             raise InputError("a computation delay needs a sampled loop (give a sample rate)")
         return controller_block(c1, c2, split)
     dt = 1.0 / sample_rate(sample_rate_hz)
-    return delayed(controller_block(sampled_part(c1, "c1", dt), sampled_part(c2, "c2", dt),
-                                    sampled_part(split, "split", dt)), delay)
+    return wire_controller(sampled_part(c1, "c1", dt), sampled_part(c2, "c2", dt),
+                       sampled_part(split, "split", dt), delay)
 
 
 def assemble_loop(
@@ -432,10 +470,13 @@ def assemble_loop(
     >>> loop.dt
     0.0001
     """
-    k = sampled_parts(c1, c2, split, sample_rate_hz, delay)
-    if k.dt is not None and plant.dt is None:
-        plant = zoh(plant, k.dt)
-    return close_loop(plant, k)
+    if sample_rate_hz is None:
+        if delay_samples(delay, "delay samples"):
+            raise InputError("a computation delay needs a sampled loop (give a sample rate)")
+        return wire_loop(plant, c1, c2, split)
+    dt = 1.0 / sample_rate(sample_rate_hz)
+    return wire_loop(zoh(plant, dt) if plant.dt is None else plant, sampled_part(c1, "c1", dt),
+                     sampled_part(c2, "c2", dt), sampled_part(split, "split", dt), delay)
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,6 @@ from stagedecouple.loop.closed import (
     RationalController,
     close_loop,
     controller_system,
-    delayed,
     sampled_parts,
 )
 from stagedecouple.model.effects import PlantEffects, sampled_effects_plant
@@ -145,8 +144,8 @@ def controller_blocks(splits: StateSpace,
     3
     """
     c1, c2 = controllers
-    return delayed(sampled_parts(controller_system(c1), controller_system(c2), splits, rate),
-                   delay_samples)
+    return sampled_parts(controller_system(c1), controller_system(c2), splits, rate,
+                         delay_samples)
 
 
 def hybrid_splits(nominal: StageParameters, drives: Sequence[Hybrid]) -> StateSpace:

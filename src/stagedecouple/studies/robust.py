@@ -63,11 +63,10 @@ from stagedecouple.io.tables import json_float
 from stagedecouple.loop.closed import (
     RationalController,
     close_loop,
-    controller_block,
     controller_system,
     delay_samples,
-    delayed,
     sampled_part,
+    wire_controller,
 )
 from stagedecouple.loop.design import NOMINAL_MODELS, NominalModel, design_axis_controllers
 from stagedecouple.loop.frequency import as_frequencies, frequency_response
@@ -738,8 +737,8 @@ class StepTester:
     def _controller_of(self, drive: Drive) -> StateSpace:
         # sampled_parts(c1, c2, split, rate) with c1, c2 mapped once: the same numbers
         split = implemented(drive, self.nominal).split(self.nominal)
-        return delayed(controller_block(*self._sampled_controllers, tustin(split, self.dt)),
-                       self.settings.delay_samples)
+        return wire_controller(*self._sampled_controllers, tustin(split, self.dt),
+                               self.settings.delay_samples)
 
     def run(
         self,
