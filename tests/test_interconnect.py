@@ -111,18 +111,20 @@ def test_algebraic_loop_is_solved_as_control_feedback_does() -> None:
             np.testing.assert_allclose(got[k], ref(2j * np.pi * FREQS), rtol=1e-9)
 
 
-@pytest.mark.parametrize("seed", [3, 4, 5])
-def test_shared_blocks_joined_once_are_the_flat_interconnect(seed: int) -> None:
-    """One plant and one controller (batch of one) with N filters: the two-step path."""
+@pytest.mark.parametrize(("seed", "reader"), [(3, True), (4, True), (5, False), (6, False)])
+def test_shared_blocks_joined_once_are_the_flat_interconnect(seed: int, reader: bool) -> None:
+    """One plant and one controller (batch of one) with N filters: the two-step path (with
+    a varying block reading another's output; without, the varying blocks enter linearly)."""
     rng = np.random.default_rng(seed)
     plant = random_block(rng, 4, ["f1", "f2", "t"], ["x", "th"], (1,), feedthrough=False)
     c1 = random_block(rng, 2, ["ex"], ["fs"])
     c2 = random_block(rng, 1, ["et"], ["t"])
     split = random_block(rng, 1, ["f"], ["f1", "f2"], (4,))
     back = random_block(rng, 1, ["f1"], ["z"], (4,), feedthrough=False)  # reads a varying block
-    blocks = [plant, c1, split, c2, back]
-    conns = {"ex": ("r", "-x"), "et": ("-th", "n"), "f": ("fs", "d", "-z")}
-    ins, outs = ["r", "n", "d"], ["x", "th", "f1", "t", "ex", "z"]
+    blocks = [plant, c1, split, c2, back] if reader else [plant, c1, split, c2]
+    conns = {"ex": ("r", "-x"), "et": ("-th", "n"), "f": ("fs", "d", "-z") if reader
+             else ("fs", "d")}
+    ins, outs = ["r", "n", "d"], ["x", "th", "f1", "t", "ex"] + (["z"] if reader else [])
     ours = interconnect(blocks, conns, inputs=ins, outputs=outs)
     assert ours.batch_shape == (4,)
     assert_same(ours, blocks, conns, ins, outs)

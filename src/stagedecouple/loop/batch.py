@@ -248,15 +248,35 @@ def closed_loops(designs: Designs, sample_rate_hz: float | None = 10e3,
     stage_key = np.column_stack([np.asarray(designs.stage[k], dtype=float) for k in names])
     plant_first, plant_of = _distinct_rows(stage_key)
     control_first, control_of = _distinct_rows(np.column_stack([stage_key, designs.pole_hz]))
-    plant = plant_system({k: np.asarray(designs.stage[k])[plant_first] for k in names})
-    c1, c2 = controllers_of(designs.select(control_first))
+    dt = None if sample_rate_hz is None else 1.0 / positive("sample_rate_hz", sample_rate_hz)
+    key = (stage_key[plant_first].tobytes(), designs.pole_hz[control_first].tobytes(),
+           stage_key[control_first].tobytes(), designs.nominal_model, dt)
+    parts = _PARTS.get(key)
+    if parts is None:
+        plant = plant_system({k: np.asarray(designs.stage[k])[plant_first] for k in names})
+        c1, c2 = controllers_of(designs.select(control_first))
+        if dt is not None:
+            plant, c1, c2 = zoh(plant, dt), tustin(c1, dt), tustin(c2, dt)
+        parts = (plant, c1, c2)
+        if max(plant_first.size, control_first.size) <= _SHARED_PARTS:
+            if len(_PARTS) >= _PARTS_KEPT:  # the oldest goes
+                del _PARTS[next(iter(_PARTS))]
+            _PARTS[key] = parts
+    plant, c1, c2 = parts
     split = split_of(designs)
-    if sample_rate_hz is not None:
-        dt = 1.0 / positive("sample_rate_hz", sample_rate_hz)
-        plant, c1, c2, split = zoh(plant, dt), tustin(c1, dt), tustin(c2, dt), tustin(split, dt)
+    if dt is not None:
+        split = tustin(split, dt)
     # a part the same for every design keeps its batch of one: the loop joins it once
     return wire_loop(_spread(plant, plant_of), _spread(c1, control_of), _spread(c2, control_of),
                      split, delay_samples)
+
+
+_PARTS: dict[tuple[bytes, bytes, bytes, str, float | None],
+             tuple[StateSpace, StateSpace, StateSpace]] = {}
+"""The sampled plants and controllers of the last few design sets with few distinct stages
+(every chunk of a cutoff or height sweep has the same one: built once, not once a chunk)."""
+_PARTS_KEPT = 8
+_SHARED_PARTS = 16
 
 
 def _spread(part: StateSpace, index: NDArray[np.int64]) -> StateSpace:
@@ -270,6 +290,8 @@ def _distinct_rows(key: FloatArray) -> tuple[NDArray[np.int64], NDArray[np.int64
         index = np.arange(key.shape[0])
         return index, index
     raw = np.ascontiguousarray(key).view(np.dtype((np.void, key.dtype.itemsize * key.shape[1])))
+    if bool(np.all(raw == raw[0])):  # one stage (a sweep of the drive): np.unique's answer
+        return np.zeros(1, dtype=np.int64), np.zeros(key.shape[0], dtype=np.int64)
     _, first, inverse = np.unique(raw.ravel(), return_index=True, return_inverse=True)
     return first.astype(np.int64), inverse.reshape(-1).astype(np.int64)
 

@@ -28,6 +28,7 @@ every channel between ``K`` and the plant (:func:`delayed`); none unless asked.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal, Protocol, TypeAlias
@@ -201,6 +202,14 @@ def wire_controller(c1: StateSpace, c2: StateSpace, split: StateSpace,
     >>> k.n_states, k.outputs
     (7, ('f_x1', 'f_x2', 'tau_y'))
     """
+    blocks, sums = _controller_parts(c1, c2, split, delay)
+    return interconnect(blocks, sums, inputs=("e_x", "e_theta", "d_fx", "d_tau"),
+                        outputs=PLANT_INPUTS)
+
+
+def _controller_parts(c1: StateSpace, c2: StateSpace, split: StateSpace, delay: int
+                      ) -> tuple[list[StateSpace], dict[str, tuple[str, str]]]:
+    """K's blocks with the loop's names, and its sums (the excitations d_fx, d_τ)."""
     commands: tuple[str, ...] = PLANT_INPUTS
     if delay_samples(delay, "delay samples"):
         commands = tuple(f"{name}_cmd" for name in PLANT_INPUTS)
@@ -210,9 +219,7 @@ def wire_controller(c1: StateSpace, c2: StateSpace, split: StateSpace,
         register = StateSpace(np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0)), np.eye(3),
                               c1.dt, commands, PLANT_INPUTS)
         blocks.append(output_delay(register, delay, "a computation delay"))
-    return interconnect(blocks, {SPLIT_INPUTS[0]: (F_X_STAR, "d_fx"),
-                                 commands[2]: (TAU_Y_STAR, "d_tau")},
-                        inputs=("e_x", "e_theta", "d_fx", "d_tau"), outputs=PLANT_INPUTS)
+    return blocks, {SPLIT_INPUTS[0]: (F_X_STAR, "d_fx"), commands[2]: (TAU_Y_STAR, "d_tau")}
 
 
 def close_loop(plant: StateSpace, k: StateSpace) -> StateSpace:
@@ -297,6 +304,13 @@ def wire_loop(plant: StateSpace, c1: StateSpace, c2: StateSpace, split: StateSpa
     >>> loop.n_states, loop.inputs == DISTURBED_INPUTS, loop.outputs == LOOP_OUTPUTS
     (5, True, True)
     """
+    if all(math.prod(x.batch_shape) == 1 for x in (plant, c1, c2)) and split.batch_shape \
+            and math.prod(split.batch_shape) > 1:
+        # one plant and one pair of controllers for N splits (a sweep of the drive): all
+        # parts in one interconnect, so that the N-fold work is the splits' own size
+        blocks, sums = _controller_parts(c1, c2, split, delay)
+        return interconnect([_named(plant, PLANT_INPUTS, PLANT_OUTPUTS), *blocks],
+                            {**_ERRORS, **sums}, inputs=DISTURBED_INPUTS, outputs=LOOP_OUTPUTS)
     return close_loop(plant, wire_controller(c1, c2, split, delay))
 
 

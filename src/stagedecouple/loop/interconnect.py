@@ -34,11 +34,14 @@ N-fold work is only the varying blocks' own size). The result is the same system
 
 from __future__ import annotations
 
+import itertools
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+from numpy.typing import NDArray
 
 from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
@@ -270,6 +273,67 @@ def _mm(x: FloatArray, y: FloatArray) -> FloatArray:
     return np.asarray(x @ y, dtype=np.float64)
 
 
+def _affine_lft(rest: StateSpace, varying: StateSpace, v_in: int,
+                order: NDArray[np.int64]) -> tuple[FloatArray, ...]:
+    """:func:`_lft` when the varying blocks enter linearly (``D_22 = 0``) and ``rest`` is
+    one system: every entry of the result is a constant plus a linear form in the varying
+    blocks' entries, so the N results are one product ``θ M`` a matrix (θ the entries that
+    differ between the designs, ``[N, P]``; M from ``rest`` alone), the states in the block
+    order ``order`` (a permutation of M's columns, free). Four BLAS calls and the output,
+    where the products one by one allocate a dozen stacks of temporaries."""
+    a_r, b_r, c_r, d_r = (np.reshape(x, (x.shape[-2], x.shape[-1]))
+                          for x in (rest.A, rest.B, rest.C, rest.D))
+    nq, nv = varying.D.shape[-2], varying.n_states
+    nr = rest.n_states
+    b1, b2 = b_r[:, :b_r.shape[1] - nq], b_r[:, b_r.shape[1] - nq:]
+    c1, c2 = c_r[:c_r.shape[0] - v_in], c_r[c_r.shape[0] - v_in:]
+    d11, d12 = d_r[:d_r.shape[0] - v_in, :d_r.shape[1] - nq], d_r[:d_r.shape[0] - v_in,
+                                                                  d_r.shape[1] - nq:]
+    d21 = d_r[d_r.shape[0] - v_in:, :d_r.shape[1] - nq]
+    size, m, p = nr + nv, b1.shape[1], c1.shape[0]
+    batch = varying.batch_shape
+    mats = [np.reshape(np.broadcast_to(x, (*batch, *x.shape[-2:])),
+                       (math.prod(batch), x.shape[-2] * x.shape[-1]))
+            for x in (varying.A, varying.B, varying.C, varying.D)]
+    theta = np.concatenate(mats, axis=1)                          # [N, P]
+    offsets = [0, *itertools.accumulate(x.shape[1] for x in mats)]
+    shapes = [(nv, nv), (nv, v_in), (nq, nv), (nq, v_in)]
+    outs = {"A": (size, size), "B": (size, m), "C": (p, size), "D": (p, m)}
+    lin = {k: np.zeros((offsets[-1], *shape)) for k, shape in outs.items()}
+    const = {"A": np.zeros(outs["A"]), "B": np.zeros(outs["B"]), "C": np.zeros(outs["C"]),
+             "D": d11.copy()}
+    const["A"][:nr, :nr] = a_r
+    const["B"][:nr] = b1
+    const["C"][:, :nr] = c1
+    r_, v_ = slice(0, nr), slice(nr, size)
+    eye_v = np.eye(nv)
+    # (output, rows, cols, which entries of the varying blocks, X, Y): X V Y at [rows, cols]
+    terms = [("A", r_, r_, 3, b2, c2), ("A", r_, v_, 2, b2, eye_v), ("A", v_, r_, 1, eye_v, c2),
+             ("A", v_, v_, 0, eye_v, eye_v), ("B", r_, slice(None), 3, b2, d21),
+             ("B", v_, slice(None), 1, eye_v, d21), ("C", slice(None), r_, 3, d12, c2),
+             ("C", slice(None), v_, 2, d12, eye_v), ("D", slice(None), slice(None), 3, d12, d21)]
+    for out, rows, cols, which, x, y in terms:
+        rows_v, cols_v = shapes[which]
+        block = (x.T[:, None, :, None] * y[None, :, None, :]).reshape(rows_v * cols_v,
+                                                                      x.shape[0], y.shape[1])
+        lin[out][offsets[which]:offsets[which + 1], rows, cols] += block
+    lin["A"] = lin["A"][:, order][:, :, order]
+    lin["B"], lin["C"] = lin["B"][:, order], lin["C"][:, :, order]
+    const["A"] = const["A"][order][:, order]
+    const["B"], const["C"] = const["B"][order], const["C"][:, order]
+    varies = ~np.all(theta == theta[:1], axis=0)
+    fixed = theta[0, ~varies]
+    theta_v = np.ascontiguousarray(theta[:, varies])
+    result = []
+    for out, shape in outs.items():
+        flat = lin[out].reshape(offsets[-1], -1)
+        base = const[out].reshape(-1) + fixed @ flat[~varies]
+        value = theta_v @ flat[varies]
+        value += base
+        result.append(value.reshape(*batch, *shape))
+    return tuple(result)
+
+
 def _lft(rest: StateSpace, varying: StateSpace, v_in: int) -> StateSpace:
     """``rest`` with its last inputs fed by ``varying``'s outputs and its last ``v_in``
     outputs feeding ``varying``'s inputs; states (rest, varying)."""
@@ -399,12 +463,17 @@ def interconnect(
     else:
         a, b, c, d = _block_diagonal(varying, batch)
         inner = StateSpace(a, b, c, d, varying[0].dt, v_ins, v_outs)
-    closed = _lft(rest, inner, len(v_ins))
-    a, b, c = closed.A, closed.B, closed.C
     # the states back in block order (a free slice when the varying blocks come first)
     owner = [k for k, blk in enumerate(blocks) for _ in range(blk.n_states)]
     order = np.argsort([k for k in owner if blocks[k].batch_shape != batch]
                        + [k for k in owner if blocks[k].batch_shape == batch], kind="stable")
+    nq = inner.D.shape[-2]
+    if (all(n == 1 for n in rest.batch_shape) and len(rest.batch_shape) <= len(batch)
+            and not np.any(rest.D[..., rest.D.shape[-2] - len(v_ins):, rest.D.shape[-1] - nq:])):
+        a, b, c, d = _affine_lft(rest, inner, len(v_ins), order)
+        return StateSpace(a, b, c, d, rest.dt, inputs, outputs, _state_names(blocks))
+    closed = _lft(rest, inner, len(v_ins))
+    a, b, c = closed.A, closed.B, closed.C
     if np.any(order != np.arange(order.size)):
         a, b, c = a[..., order, :][..., :, order], b[..., order, :], c[..., :, order]
     return StateSpace(a, b, c, closed.D, rest.dt, inputs, outputs, _state_names(blocks))
