@@ -274,9 +274,13 @@ def loop_building(params: StageParameters, n_designs: int, repeat: int) -> None:
     finally:
         engine.closed_loops = built
     builders = {"main": main_closed_loops, "today": built}
-    worst = max(float(np.max(np.abs(main_closed_loops(d, RATE_HZ).frequency_response([3.0, 300.0])
-                                    - built(d, RATE_HZ).frequency_response([3.0, 300.0]))))
-                for d in captured[:3])
+    def relative(d: engine.Designs) -> float:
+        ref = main_closed_loops(d, RATE_HZ).frequency_response([3.0, 300.0])
+        got = built(d, RATE_HZ).frequency_response([3.0, 300.0])
+        scale = np.max(np.abs(ref), axis=(0, -1), keepdims=True)  # each output/input pair
+        return float(np.max(np.abs(got - ref) / np.where(scale > 0, scale, 1.0)))
+
+    worst = max(relative(d) for d in captured[:3])
 
     def build(name: str) -> float:
         fn = builders[name]
@@ -311,7 +315,8 @@ def loop_building(params: StageParameters, n_designs: int, repeat: int) -> None:
         print(f"    {label:>24}: main {med['main']:6.2f} µs a design, today {med['today']:6.2f} "
               f"µs a design, today / main {statistics.median(ratios):.2f} (median of "
               f"{len(ratios)} pairs)")
-    print(f"    largest |difference| of the loops' responses (3 chunks): {worst:.1e}; load "
+    print(f"    the loops' responses, today vs main (3 chunks, at 3 and 300 Hz): largest "
+          f"difference {worst:.1e} of each output/input pair's largest; load "
           f"{os.getloadavg()[0]:.2f}")
 
 
