@@ -5,7 +5,8 @@
 the same kernel functions run on arrays with a leading design axis, so 10,000
 designs cost little more than one:
 
-1. the plant :func:`~stagedecouple.model.plant.plant_system` of every stage;
+1. the plant of every stage (:class:`~stagedecouple.model.two_dof.TwoDofStage`, the stage model:
+   :func:`~stagedecouple.model.plant.plant_system`);
 2. the two PID controllers of Fig. 9 in closed form
    (:func:`~stagedecouple.loop.design.pid_polynomials` on
    :func:`~stagedecouple.loop.design.nominal_axis_coefficients`);
@@ -47,7 +48,8 @@ from stagedecouple.loop.timeresp import step_metrics as step_metrics  # the refe
 from stagedecouple.loop.timeresp import step_signals as step_signals
 from stagedecouple.model.lti import StateSpace, is_stable, realize, tustin, zoh
 from stagedecouple.model.parameters import StageParameters, parameter_names, stacked
-from stagedecouple.model.plant import compliance, plant_system
+from stagedecouple.model.plant import compliance
+from stagedecouple.model.two_dof import TwoDofStage
 
 __all__ = ["METRICS", "Designs", "closed_loops", "designs_from", "evaluate", "peak_g21"]
 
@@ -253,7 +255,7 @@ def closed_loops(designs: Designs, sample_rate_hz: float | None = 10e3,
            stage_key[control_first].tobytes(), designs.nominal_model, dt)
     parts = _PARTS.get(key)
     if parts is None:
-        plant = plant_system({k: np.asarray(designs.stage[k])[plant_first] for k in names})
+        plant = TwoDofStage({k: np.asarray(designs.stage[k])[plant_first] for k in names}).plant()
         c1, c2 = controllers_of(designs.select(control_first))
         if dt is not None:
             plant, c1, c2 = zoh(plant, dt), tustin(c1, dt), tustin(c2, dt)

@@ -54,7 +54,8 @@ from stagedecouple.model.lti import (  # realize: for the examples
     zoh,
 )
 from stagedecouple.model.parameters import StageParameters
-from stagedecouple.model.plant import PLANT_INPUTS, PLANT_OUTPUTS, plant_state_space
+from stagedecouple.model.plant import PLANT_INPUTS, PLANT_OUTPUTS
+from stagedecouple.model.two_dof import TwoDofStage
 
 LOOP_INPUTS = ("x_ref", "theta_ref")
 """The inputs of :attr:`ClosedLoop.system`: the references x* (m) and θ_y* (rad)."""
@@ -696,7 +697,7 @@ def closed_loop(
         controllers = design_axis_controllers(params, pole_hz, nominal_model=nominal_model)
     k1, k2 = controller_pair(controllers, sample_rate_hz)
     if effects is None or effects.none:
-        plant = plant_state_space(params)
+        plant = TwoDofStage.of(params).plant()  # the stage model's plant, named
         effects = None
     else:
         plant = _true_plant(params, effects, sample_rate_hz)
