@@ -28,8 +28,11 @@ Blocks of different batch shapes are joined in two steps, so what does not vary 
 built once: the blocks that broadcast (a plant or a controller shared by N designs)
 are connected first, with the signals of the varying blocks left open, and that one
 system is closed with the varying blocks (a linear fractional transformation whose
-N-fold work is only the varying blocks' own size). The result is the same system
-(states in another order) as connecting all blocks at once.
+N-fold work is only the varying blocks' own size). When the varying blocks enter
+linearly (no path from their outputs back to their inputs without a state), every entry
+of the result is a constant plus a linear form in the varying blocks' entries, and the N
+systems are one matrix product a matrix. The result is the same system as connecting
+all blocks at once (to rounding; states in block order either way).
 """
 
 from __future__ import annotations
