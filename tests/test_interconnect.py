@@ -232,3 +232,20 @@ def test_fixed_height_loop_batch_of_one_is_the_object_face() -> None:
     one = closed_loop(p, FixedHeight("cog"), sample_rate_hz=10e3).disturbed
     np.testing.assert_allclose(loops[0].frequency_response(FREQS),
                                one.frequency_response(FREQS), rtol=1e-11)
+
+
+def test_shared_parts_kept_between_calls_are_keyed_by_their_values() -> None:
+    """A sweep's chunks reuse the joined shared parts; another stage must not get them."""
+    cutoffs = np.array([6.0, 30.0])
+    for stage in (StageParameters(), StageParameters().replace(L_g2=-0.06, J_y=0.13)):
+        a_r, a_g = (ratio_for_height(h, stage.L_fx1, stage.L_fx2) for h in (0.0, stage.L_g2))
+        split = hybrid_split(np.full(2, a_r), np.full(2, a_g), cutoffs)
+        c1, c2 = (realize(c.numerator, c.denominator) for c in design_axis_controllers(stage))
+        for _ in range(2):   # the second call meets its own parts again
+            batch = wire_loop(TwoDofStage.of(stage).plant(), c1, c2, split)
+            for i, cut in enumerate(cutoffs):
+                one = closed_loop(stage, Hybrid(low=0.0, high=stage.L_g2,
+                                                cutoff_hz=float(cut))).disturbed
+                np.testing.assert_allclose(batch[i].frequency_response(FREQS),
+                                           one.frequency_response(FREQS), rtol=1e-10,
+                                           atol=1e-16)

@@ -276,17 +276,26 @@ def _mm(x: FloatArray, y: FloatArray) -> FloatArray:
     return np.asarray(x @ y, dtype=np.float64)
 
 
-def _affine_lft(rest: StateSpace, varying: StateSpace, v_in: int,
-                order: NDArray[np.int64]) -> tuple[FloatArray, ...]:
-    """:func:`_lft` when the varying blocks enter linearly (``D_22 = 0``) and ``rest`` is
-    one system: every entry of the result is a constant plus a linear form in the varying
-    blocks' entries, so the N results are one product ``θ M`` a matrix (θ the entries that
-    differ between the designs, ``[N, P]``; M from ``rest`` alone), the states in the block
-    order ``order`` (a permutation of M's columns, free). Four BLAS calls and the output,
-    where the products one by one allocate a dozen stacks of temporaries."""
+@dataclass(frozen=True)
+class _Linear:
+    """The result of :func:`_lft` as ``const + θ M`` (θ the varying blocks' entries, row by
+    row: A, B, C, D), one ``M`` a result matrix, the states already in block order."""
+
+    maps: tuple[FloatArray, ...]        # [P, rows · cols] for A, B, C, D
+    const: tuple[FloatArray, ...]       # [rows · cols]
+    shapes: tuple[tuple[int, int], ...]
+
+
+def _linear_map(rest: StateSpace, nv: int, nq: int, v_in: int,
+                order: NDArray[np.int64]) -> _Linear:
+    """:func:`_lft` of one ``rest`` as a linear map of the varying blocks' entries.
+
+    With ``D_22 = 0`` (the varying blocks enter linearly) every entry of the result is a
+    constant plus a linear form in the entries of A_v, B_v, C_v, D_v: the terms X V Y of
+    :func:`_lft`, each placed as the products ``X[i, k] Y[l, j]`` (exact), and the states
+    put in the block order ``order`` by permuting M's columns (free)."""
     a_r, b_r, c_r, d_r = (np.reshape(x, (x.shape[-2], x.shape[-1]))
                           for x in (rest.A, rest.B, rest.C, rest.D))
-    nq, nv = varying.D.shape[-2], varying.n_states
     nr = rest.n_states
     b1, b2 = b_r[:, :b_r.shape[1] - nq], b_r[:, b_r.shape[1] - nq:]
     c1, c2 = c_r[:c_r.shape[0] - v_in], c_r[c_r.shape[0] - v_in:]
@@ -294,13 +303,8 @@ def _affine_lft(rest: StateSpace, varying: StateSpace, v_in: int,
                                                                   d_r.shape[1] - nq:]
     d21 = d_r[d_r.shape[0] - v_in:, :d_r.shape[1] - nq]
     size, m, p = nr + nv, b1.shape[1], c1.shape[0]
-    batch = varying.batch_shape
-    mats = [np.reshape(np.broadcast_to(x, (*batch, *x.shape[-2:])),
-                       (math.prod(batch), x.shape[-2] * x.shape[-1]))
-            for x in (varying.A, varying.B, varying.C, varying.D)]
-    theta = np.concatenate(mats, axis=1)                          # [N, P]
-    offsets = [0, *itertools.accumulate(x.shape[1] for x in mats)]
     shapes = [(nv, nv), (nv, v_in), (nq, nv), (nq, v_in)]
+    offsets = [0, *itertools.accumulate(r * c for r, c in shapes)]
     outs = {"A": (size, size), "B": (size, m), "C": (p, size), "D": (p, m)}
     lin = {k: np.zeros((offsets[-1], *shape)) for k, shape in outs.items()}
     const = {"A": np.zeros(outs["A"]), "B": np.zeros(outs["B"]), "C": np.zeros(outs["C"]),
@@ -324,17 +328,33 @@ def _affine_lft(rest: StateSpace, varying: StateSpace, v_in: int,
     lin["B"], lin["C"] = lin["B"][:, order], lin["C"][:, :, order]
     const["A"] = const["A"][order][:, order]
     const["B"], const["C"] = const["B"][order], const["C"][:, order]
+    return _Linear(tuple(lin[k].reshape(offsets[-1], -1) for k in outs),
+                   tuple(const[k].reshape(-1) for k in outs), tuple(outs.values()))
+
+
+def _linear_lft(linear: _Linear, varying: StateSpace) -> tuple[FloatArray, ...]:
+    """The N results ``const + θ M``: one BLAS call a matrix, θ cut to the entries that
+    differ between the designs (the others folded into the constant)."""
+    batch = varying.batch_shape
+    n = math.prod(batch)
+    theta = np.concatenate([np.reshape(np.broadcast_to(x, (*batch, *x.shape[-2:])),
+                                       (n, x.shape[-2] * x.shape[-1]))
+                            for x in (varying.A, varying.B, varying.C, varying.D)], axis=1)
     varies = ~np.all(theta == theta[:1], axis=0)
     fixed = theta[0, ~varies]
     theta_v = np.ascontiguousarray(theta[:, varies])
     result = []
-    for out, shape in outs.items():
-        flat = lin[out].reshape(offsets[-1], -1)
-        base = const[out].reshape(-1) + fixed @ flat[~varies]
+    for flat, const, shape in zip(linear.maps, linear.const, linear.shapes, strict=True):
         value = theta_v @ flat[varies]
-        value += base
+        value += const + fixed @ flat[~varies]
         result.append(value.reshape(*batch, *shape))
     return tuple(result)
+
+
+_SHARED: dict[tuple[object, ...], tuple[StateSpace, _Linear | None]] = {}
+"""The joined shared blocks (and their linear map) of the last few wirings whose shared
+blocks are one system: the chunks of a sweep meet the same ones again and again."""
+_SHARED_KEPT = 16
 
 
 def _lft(rest: StateSpace, varying: StateSpace, v_in: int) -> StateSpace:
@@ -455,25 +475,45 @@ def interconnect(
     _sample_time(blocks)
     # step 1: the shared blocks, with the varying blocks' outputs as inputs and the signals
     # their inputs read as outputs (checked against the flat wiring first: same messages)
-    _wiring(tuple((b.inputs, b.outputs) for b in blocks),
-            tuple((k, _terms(k, v)) for k, v in connections.items()), inputs, outputs)
+    sums = tuple((k, _terms(k, v)) for k, v in connections.items())
+    _wiring(tuple((b.inputs, b.outputs) for b in blocks), sums, inputs, outputs)
     v_outs = tuple(name for b in varying for name in b.outputs)
     v_ins = tuple(name for b in varying for name in b.inputs)
-    rest = _connect(shared, connections, inputs + v_outs, outputs + v_ins)
+    # the states back in block order (a free slice when the varying blocks come first)
+    owner = [k for k, blk in enumerate(blocks) for _ in range(blk.n_states)]
+    order = np.argsort([k for k in owner if blocks[k].batch_shape != batch]
+                       + [k for k in owner if blocks[k].batch_shape == batch], kind="stable")
+    nv, nq = sum(b.n_states for b in varying), len(v_outs)
+    one = all(math.prod(b.batch_shape) == 1 and len(b.batch_shape) <= len(batch)
+              for b in shared)
+    key: tuple[object, ...] | None = None
+    if one:  # the shared blocks are one system: joined (and mapped) once, kept
+        key = (tuple((b.inputs, b.outputs, b.A.shape, b.B.shape, b.C.shape, b.A.tobytes(),
+                      b.B.tobytes(), b.C.tobytes(), b.D.tobytes()) for b in shared),
+               tuple((b.inputs, b.outputs, b.n_states) for b in varying),
+               sums, inputs, outputs,
+               blocks[0].dt, order.tobytes())
+    kept = _SHARED.get(key) if key is not None else None
+    if kept is None:
+        rest = _connect(shared, connections, inputs + v_outs, outputs + v_ins)
+        linear = None
+        if one and not np.any(rest.D[..., rest.D.shape[-2] - len(v_ins):,
+                                     rest.D.shape[-1] - nq:]):
+            linear = _linear_map(rest, nv, nq, len(v_ins), order)
+        kept = (rest, linear)
+        if key is not None:
+            if len(_SHARED) >= _SHARED_KEPT:  # the oldest goes
+                del _SHARED[next(iter(_SHARED))]
+            _SHARED[key] = kept
+    rest, linear = kept
     # step 2: the varying blocks side by side, then the feedback between them and the rest
     if len(varying) == 1:
         inner = varying[0]
     else:
         a, b, c, d = _block_diagonal(varying, batch)
         inner = StateSpace(a, b, c, d, varying[0].dt, v_ins, v_outs)
-    # the states back in block order (a free slice when the varying blocks come first)
-    owner = [k for k, blk in enumerate(blocks) for _ in range(blk.n_states)]
-    order = np.argsort([k for k in owner if blocks[k].batch_shape != batch]
-                       + [k for k in owner if blocks[k].batch_shape == batch], kind="stable")
-    nq = inner.D.shape[-2]
-    if (all(n == 1 for n in rest.batch_shape) and len(rest.batch_shape) <= len(batch)
-            and not np.any(rest.D[..., rest.D.shape[-2] - len(v_ins):, rest.D.shape[-1] - nq:])):
-        a, b, c, d = _affine_lft(rest, inner, len(v_ins), order)
+    if linear is not None:
+        a, b, c, d = _linear_lft(linear, inner)
         return StateSpace(a, b, c, d, rest.dt, inputs, outputs, _state_names(blocks))
     closed = _lft(rest, inner, len(v_ins))
     a, b, c = closed.A, closed.B, closed.C
