@@ -449,7 +449,7 @@ def sampled_parts(
         return controller_block(c1, c2, split)
     dt = 1.0 / sample_rate(sample_rate_hz)
     return wire_controller(sampled_part(c1, "c1", dt), sampled_part(c2, "c2", dt),
-                       sampled_part(split, "split", dt), delay)
+                           sampled_part(split, "split", dt), delay)
 
 
 def assemble_loop(
