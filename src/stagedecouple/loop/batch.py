@@ -5,13 +5,15 @@
 the same kernel functions run on arrays with a leading design axis, so 10,000
 designs cost little more than one:
 
-1. the plant :func:`~stagedecouple.model.plant.plant_system` of every stage;
+1. the plant of every stage (:class:`~stagedecouple.model.two_dof.TwoDofStage`, the stage model:
+   :func:`~stagedecouple.model.plant.plant_system`);
 2. the two PID controllers of Fig. 9 in closed form
    (:func:`~stagedecouple.loop.design.pid_polynomials` on
    :func:`~stagedecouple.loop.design.nominal_axis_coefficients`);
 3. the force split of the drive (:mod:`stagedecouple.drive.split`);
-4. the loop of :func:`~stagedecouple.loop.closed.assemble_loop`, sampled or continuous
-   (the parts that do not vary across the designs built and discretized once);
+4. the loop wired by name, :func:`~stagedecouple.loop.closed.wire_loop`, sampled or
+   continuous (the parts that do not vary across the designs built, discretized and
+   joined once);
 5. the step test's metrics, :func:`~stagedecouple.loop.timeresp.step_test_metrics`
    (the numbers of :func:`~stagedecouple.loop.timeresp.step_metrics` of
    :func:`~stagedecouple.loop.timeresp.step_signals`, without keeping the
@@ -34,7 +36,7 @@ from stagedecouple.drive.drives import Drive, DriveBatch, DriveKind
 from stagedecouple.drive.drives import FixedHeight as FixedHeight  # the examples' drives
 from stagedecouple.drive.drives import Hybrid as Hybrid
 from stagedecouple.errors import InputError
-from stagedecouple.loop.closed import close_loop, controller_block, delayed
+from stagedecouple.loop.closed import wire_loop
 from stagedecouple.loop.design import NominalModel, nominal_axis_coefficients, pid_polynomials
 from stagedecouple.loop.settings import LoopSettings, StepTest
 from stagedecouple.loop.timeresp import STEP_METRICS, step_test_metrics
@@ -42,7 +44,8 @@ from stagedecouple.loop.timeresp import step_metrics as step_metrics  # the refe
 from stagedecouple.loop.timeresp import step_signals as step_signals
 from stagedecouple.model.lti import StateSpace, is_stable, realize, tustin, zoh
 from stagedecouple.model.parameters import StageParameters, parameter_names, stacked
-from stagedecouple.model.plant import compliance, plant_system
+from stagedecouple.model.plant import compliance
+from stagedecouple.model.two_dof import TwoDofStage
 
 __all__ = ["METRICS", "Designs", "closed_loops", "designs_from", "evaluate", "peak_g21"]
 
@@ -208,16 +211,40 @@ def closed_loops(designs: Designs, *, loop: LoopSettings = LoopSettings()) -> St
     stage_key = np.column_stack([np.asarray(designs.stage[k], dtype=float) for k in names])
     plant_first, plant_of = _distinct_rows(stage_key)
     control_first, control_of = _distinct_rows(np.column_stack([stage_key, designs.pole_hz]))
-    plant = plant_system({k: np.asarray(designs.stage[k])[plant_first] for k in names})
-    c1, c2 = controllers_of(designs.select(control_first))
+    dt = None if sample_rate_hz is None else 1.0 / positive("sample_rate_hz", sample_rate_hz)
+    key = (stage_key[plant_first].tobytes(), designs.pole_hz[control_first].tobytes(),
+           stage_key[control_first].tobytes(), designs.nominal_model, dt)
+    parts = _PARTS.get(key)
+    if parts is None:
+        plant = TwoDofStage({k: np.asarray(designs.stage[k])[plant_first] for k in names}).plant()
+        c1, c2 = controllers_of(designs.select(control_first))
+        if dt is not None:
+            plant, c1, c2 = zoh(plant, dt), tustin(c1, dt), tustin(c2, dt)
+        parts = (plant, c1, c2)
+        if max(plant_first.size, control_first.size) <= _SHARED_PARTS:
+            if len(_PARTS) >= _PARTS_KEPT:  # the oldest goes
+                del _PARTS[next(iter(_PARTS))]
+            _PARTS[key] = parts
+    plant, c1, c2 = parts
     split = split_of(designs)
-    if sample_rate_hz is None:
-        k = delayed(controller_block(c1[control_of], c2[control_of], split), delay_samples)
-        return close_loop(plant[plant_of], k)
-    dt = 1.0 / positive("sample_rate_hz", sample_rate_hz)
-    k = controller_block(tustin(c1, dt)[control_of], tustin(c2, dt)[control_of],
-                         tustin(split, dt))
-    return close_loop(zoh(plant, dt)[plant_of], delayed(k, delay_samples))
+    if dt is not None:
+        split = tustin(split, dt)
+    # a part the same for every design keeps its batch of one: the loop joins it once
+    return wire_loop(_spread(plant, plant_of), _spread(c1, control_of), _spread(c2, control_of),
+                     split, delay_samples)
+
+
+_PARTS: dict[tuple[bytes, bytes, bytes, str, float | None],
+             tuple[StateSpace, StateSpace, StateSpace]] = {}
+"""The sampled plants and controllers of the last few design sets with few distinct stages
+(every chunk of a cutoff or height sweep has the same one: built once, not once a chunk)."""
+_PARTS_KEPT = 8
+_SHARED_PARTS = 16
+
+
+def _spread(part: StateSpace, index: NDArray[np.int64]) -> StateSpace:
+    """The distinct parts given to each design (one shared part stays a batch of one)."""
+    return part if part.batch_shape == (1,) else part[index]
 
 
 def _distinct_rows(key: FloatArray) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
@@ -226,6 +253,8 @@ def _distinct_rows(key: FloatArray) -> tuple[NDArray[np.int64], NDArray[np.int64
         index = np.arange(key.shape[0])
         return index, index
     raw = np.ascontiguousarray(key).view(np.dtype((np.void, key.dtype.itemsize * key.shape[1])))
+    if bool(np.all(raw == raw[0])):  # one stage (a sweep of the drive): np.unique's answer
+        return np.zeros(1, dtype=np.int64), np.zeros(key.shape[0], dtype=np.int64)
     _, first, inverse = np.unique(raw.ravel(), return_index=True, return_inverse=True)
     return first.astype(np.int64), inverse.reshape(-1).astype(np.int64)
 
