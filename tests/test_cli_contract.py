@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from stagedecouple.cli.common import _print_json
+from stagedecouple.cli.common import print_json
 from stagedecouple.drive.drives import FixedHeight, Hybrid
 from stagedecouple.experiment.frf import read_frf
 from stagedecouple.loop.design_file import LoopSettings, load_design
@@ -183,7 +183,7 @@ def test_a_bad_plot_axes_is_refused_before_the_sweep(tmp_path: Path,
 def test_json_is_strict_with_null_for_non_finite_numbers(
     capsys: pytest.CaptureFixture[str]
 ) -> None:
-    _print_json({"a": float("nan"), "b": [np.float64(np.inf), 1.5], "c": np.array([2.0, -np.inf])})
+    print_json({"a": float("nan"), "b": [np.float64(np.inf), 1.5], "c": np.array([2.0, -np.inf])})
     out = capsys.readouterr().out
     assert json.loads(out) == {"a": None, "b": [None, 1.5], "c": [2.0, None]}
     assert "NaN" not in out and "Infinity" not in out

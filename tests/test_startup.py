@@ -58,20 +58,9 @@ def test_the_nominal_model_option_takes_the_models_of_the_loop_design() -> None:
     assert get_args(NominalModelName) == NOMINAL_MODELS == get_args(NominalModel)
 
 
-def _deferred_applies() -> bool:
-    """Whether this typer has the internals cli/_deferred.py works with (typer 0.29)."""
-    try:
-        import stagedecouple.cli._deferred  # noqa: F401
-    except (ImportError, AttributeError):
-        return False
-    return True
-
-
 @pytest.mark.parametrize("argv", [["params"], ["--help"], ["--version"]])
 def test_the_start_imports_no_heavy_library_nor_pydantic(argv: list[str]) -> None:
-    names = NOT_AT_START if _deferred_applies() else tuple(  # another typer: its own pydantic
-        n for n in NOT_AT_START if n != "pydantic")
-    probe = PROBE.format(argv=argv, names=names)
+    probe = PROBE.format(argv=argv, names=NOT_AT_START)
     result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
                             check=True)
     assert json.loads(result.stdout.strip().splitlines()[-1]) == []
@@ -83,7 +72,7 @@ def _both(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
     fast = run(capsys, *argv)
     with monkeypatch.context() as patch:
         patch.setattr(cli_app, "_app_for", lambda args: app)
-        patch.setattr(cli_app, "_defer_coercion", lambda command: None)
+        patch.setattr(cli_app, "defer_coercion", lambda command: None)
         plain = run(capsys, *argv)
     return fast, plain
 

@@ -10,28 +10,21 @@ import typer
 
 from stagedecouple import _checks
 from stagedecouple.cli.common import (
-    DelaySamplesOption,
+    Column,
     ForceOption,
     JsonOption,
-    NominalModelOption,
-    PlantOption,
-    PoleHzOption,
-    SampleRateOption,
     SeedOption,
-    StageOption,
-    _check_out_folder,
-    _checked,
-    _closed_loop,
-    _design,
-    _exit_if_unstable,
-    _loop_settings,
-    _plant_effects,
-    _print_json,
-    _save_into,
-    _stage,
-    _text,
     app,
+    as_text,
+    check_out_folder,
+    checked,
+    echo_lines,
+    exit_if_unstable,
+    print_json,
+    save_into,
+    table_lines,
 )
+from stagedecouple.cli.design import CommandDesign, takes_design
 from stagedecouple.errors import InputError
 
 if TYPE_CHECKING:
@@ -49,11 +42,12 @@ def _noise(option: str, value: Any) -> float:
 
 
 @app.command(name="adapt", short_help="Online CoG estimation and the adaptive hybrid.")
+@takes_design(loop=True, continuous=False, plant=True)
 def adapt_command(
-    stage: StageOption = None,
-    plant: PlantOption = None,
+    *,
+    design: CommandDesign,
     moves: Annotated[int, typer.Option("--moves", metavar="N", help="Number of moves.",
-                                       callback=_checked("--moves", _moves))] = 20,
+                                       callback=checked("--moves", _moves))] = 20,
     payload_at: Annotated[
         list[str] | None,
         typer.Option("--payload-at", metavar="MOVE:KG:HEIGHT_M",
@@ -63,7 +57,7 @@ def adapt_command(
     noise_scale: Annotated[
         float, typer.Option("--noise-scale", metavar="FACTOR",
                             help="Factor on the sensor noise (1 nm on x_m, 0.1 µrad on θ_y).",
-                            callback=_checked("--noise-scale", _noise))] = 1.0,
+                            callback=checked("--noise-scale", _noise))] = 1.0,
     no_retune: Annotated[bool, typer.Option(
         "--no-retune", help="Leave out re-tuning from a fresh FRF measurement (the slow part).")
     ] = False,
@@ -76,10 +70,6 @@ def adapt_command(
         "--no-robust", help="Leave out the robust hybrid (its design is the other slow part).")
     ] = False,
     seed: SeedOption = 0,
-    pole_hz: PoleHzOption = None,
-    sample_rate: SampleRateOption = None,
-    nominal_model: NominalModelOption = None,
-    delay_samples: DelaySamplesOption = None,
     as_json: JsonOption = False,
     out: Annotated[Path | None, typer.Option("--out", metavar="DIR",
                                              help="Write the figures (PNG + CSV) here.")] = None,
@@ -123,9 +113,7 @@ def adapt_command(
         run_scenario,
     )
 
-    nominal = _stage(stage)
-    true = _stage(plant, "--plant") if plant is not None else nominal
-    effects = _plant_effects(plant)
+    nominal, true, effects = design.stage, design.true_stage, design.effects
     changes = tuple(parse_payload_change(text) for text in (payload_at or []))
     for change in changes:
         if change.move >= moves:
@@ -134,16 +122,10 @@ def adapt_command(
     if robust is not None and no_robust:
         raise InputError("give --robust FILE or --no-robust, not both")
     robust_given = _robust_file(robust, nominal) if robust is not None else None
-    _check_out_folder(out, force)
-    loop = _loop_settings(_design(stage), pole_hz, sample_rate, False, nominal_model,
-                          delay_samples)
-    if loop.sample_rate_hz is None:
-        raise InputError("adapt runs the sampled loop; the stage file's [loop] says "
-                         "continuous = true (give --sample-rate)")
+    check_out_folder(out, force)
+    loop = design.sampled_loop("adapt")
     settings = ScenarioSettings(moves=moves, payloads=changes, noise_scale=noise_scale, seed=seed,
-                                pole_hz=loop.pole_hz, sample_rate_hz=loop.sample_rate_hz,
-                                nominal_model=loop.nominal_model,
-                                delay_samples=loop.delay_samples)
+                                **design.loop_keywords(rate=True))
     try:
         for m in range(moves):
             settings.stage_at(true, m)
@@ -151,7 +133,7 @@ def adapt_command(
         raise InputError(f"--payload-at: {err}") from None
     from stagedecouple.drive.drives import Hybrid
 
-    _exit_if_unstable(_closed_loop(nominal, Hybrid(), loop, plant),
+    exit_if_unstable(design.closed_loop(Hybrid()),
                       "run the adaptive scenario (the paper's hybrid on --stage, the first move)")
     robust_drive = robust_given
     if robust_drive is None and not no_robust:
@@ -180,12 +162,12 @@ def adapt_command(
                 written += save_figure(fig, fig_data, folder, name)
             return written
 
-        paths = _save_into(out, force, save)
+        paths = save_into(out, force, save)
         if not as_json:
             for path in paths:
                 typer.echo(f"wrote {path}", err=True)
     if as_json:
-        _print_json(data)
+        print_json(data)
     else:
         _print_table(run, not no_retune, robust_drive)
         for line in run.warnings:
@@ -199,8 +181,8 @@ def adapt_command(
         raise typer.Exit(1)
 
 
-def _cell(value: float, width: int) -> str:
-    return f"{'unstable' if not math.isfinite(value) else f'{value:.4g}':>{width}}"
+def _peak(value: float) -> str:
+    return "unstable" if not math.isfinite(value) else f"{value:.4g}"
 
 
 def _robust_file(path: Path, nominal: StageParameters) -> Hybrid:
@@ -225,14 +207,16 @@ def _robust_file(path: Path, nominal: StageParameters) -> Hybrid:
 def _print_table(run: AdaptiveRun, retuned: bool, robust: Hybrid | None) -> None:
     settings = run.settings
     names = list(run.peak_theta_error_urad)
-    typer.echo("move  kind  true_L_g2_mm  L_g2_estimate_mm  " + "  ".join(names)
-               + "   (peak θ_y error, µrad; true-* are references, tuned on the true stage)")
-    for m in range(settings.moves):
-        cells = "  ".join(_cell(run.peak_theta_error_urad[n][m], len(n)) for n in names)
-        typer.echo(f"{m:>4}  {settings.kind(m):<4}  {run.true_L_g2_m[m] * 1e3:>12.3f}  "
-                   f"{run.L_g2_estimate_m[m] * 1e3:>16.3f}  {cells}")
-    typer.echo(f"converged_after_moves {_text(run.converged_after_moves)} "
-               f"({_text(run.converged_after_s)} s of motion)")
+    columns = (Column(4, ">"), Column(4, before="  "), Column(12, ">", ".3f", "  "),
+               Column(16, ">", ".3f", "  "), *(Column(len(n), ">", _peak, "  ") for n in names))
+    header, *rows = table_lines(columns, [
+        ("move", "kind", "true_L_g2_mm", "L_g2_estimate_mm", *names),
+        *((m, settings.kind(m), run.true_L_g2_m[m] * 1e3, run.L_g2_estimate_m[m] * 1e3,
+           *(run.peak_theta_error_urad[n][m] for n in names)) for m in range(settings.moves))])
+    echo_lines([header + "   (peak θ_y error, µrad; true-* are references, tuned on the true "
+                "stage)", *rows])
+    typer.echo(f"converged_after_moves {as_text(run.converged_after_moves)} "
+               f"({as_text(run.converged_after_s)} s of motion)")
     typer.echo(f"drive {run.final_drive.label}")
     if robust is not None:
         typer.echo(f"robust {robust.label}")

@@ -7,7 +7,7 @@ experiment, studies, report); importing them registers them on
 Start-up (issue 11): the command modules import at the top only what their
 options need, a command's library imports are inside the command, and typer's
 conversions of option values (pydantic) are built only for values given
-(:mod:`stagedecouple.cli._deferred`).
+(:mod:`stagedecouple.cli.deferred`).
 """
 
 from __future__ import annotations
@@ -36,7 +36,8 @@ from stagedecouple.cli import (  # noqa: F401  (register)
     report,
     studies,
 )
-from stagedecouple.cli.common import add_force_units, app
+from stagedecouple.cli.common import app
+from stagedecouple.cli.deferred import defer_coercion, wrap_help_at_spaces
 from stagedecouple.errors import InputError
 
 
@@ -191,9 +192,8 @@ def _on_sigterm_interrupt() -> dict[int, Any]:
 def _main(argv: Sequence[str] | None) -> None:
     args = list(sys.argv[1:] if argv is None else argv) or ["--help"]
     command = typer.main.get_command(_app_for(args))
-    add_force_units(command)
-    _defer_coercion(command)
-    _wrap_help_at_spaces()
+    defer_coercion(command)
+    wrap_help_at_spaces(command)
     _guard_stdout(command)
     try:
         _refuse_underscored_numbers(args)
@@ -275,41 +275,6 @@ def _command_name(info: Any) -> str | None:
         return str(info.name)
     callback = info.callback
     return None if callback is None else typer.main.get_command_name(callback.__name__)
-
-
-def _defer_coercion(command: Any) -> None:
-    """typer's conversions built for the values given only (:mod:`stagedecouple.cli._deferred`);
-    with a typer whose internals differ, its own, built up front."""
-    try:
-        from stagedecouple.cli._deferred import defer_coercion
-    except (ImportError, AttributeError):
-        return
-    defer_coercion(command)
-
-
-def _wrap_help_at_spaces() -> None:
-    """Wrap help texts at spaces only: click also breaks at a hyphen, which splits an option
-    across two lines (``--sample-`` / ``rate``) that then reads and pastes as two words.
-
-    typer's copy of click looks its ``TextWrapper`` up at each wrap; with a typer whose
-    internals differ, its own wrapping.
-    """
-    try:
-        from typer._click import _textwrap
-    except ImportError:
-        return
-    wrapper = _textwrap.TextWrapper
-    if getattr(wrapper, "at_spaces_only", False):
-        return
-
-    class AtSpacesOnly(wrapper):  # type: ignore[misc, valid-type]
-        at_spaces_only = True
-
-        def __init__(self, *args: Any, **kwargs: Any) -> None:
-            kwargs.setdefault("break_on_hyphens", False)
-            super().__init__(*args, **kwargs)
-
-    setattr(_textwrap, "TextWrapper", AtSpacesOnly)  # noqa: B010  (a module of typer's)
 
 
 def _is_linalg_error(err: BaseException) -> bool:

@@ -10,34 +10,22 @@ import typer
 
 from stagedecouple import _checks
 from stagedecouple.cli.common import (
-    CutoffOption,
-    DelaySamplesOption,
-    DriveOption,
-    FilterOrderOption,
     ForceOption,
-    FormOption,
-    HighOption,
     JsonOption,
-    LfxOption,
-    LowOption,
-    NominalModelOption,
-    PoleHzOption,
-    SampleRateOption,
     SeedOption,
-    StageOption,
-    _as_typed,
-    _checked,
-    _design,
-    _design_drive,
-    _hz,
-    _length,
-    _loop_settings,
-    _print_json,
-    _save_into,
-    _table_format,
-    _text,
     app,
+    as_text,
+    as_typed,
+    checked,
+    echo_lines,
+    in_hz,
+    key_value_lines,
+    length_m,
+    print_json,
+    save_into,
+    table_format,
 )
+from stagedecouple.cli.design import CommandDesign, takes_design
 from stagedecouple.cli.experiment import (
     FMaxOption,
     FMinOption,
@@ -53,19 +41,21 @@ from stagedecouple.cli.experiment import (
     PhasesOption,
     ResolutionOption,
     TorqueRmsOption,
-    _check_measured_lfx,
-    _excitation_summary,
-    _measurement_settings,
+    check_measured_lfx,
+    excitation_summary,
     lowest_coherence,
+    measurement_settings,
 )
 from stagedecouple.errors import InputError
 
 
 @app.command(short_help="Write the FRF experiment's excitation for a real-time target.")
+@takes_design(drive="optional", loop=True, continuous=False)
 def excitation(
+    *,
     out: Annotated[Path, typer.Option("--out", metavar="DIR",
                                       help="Folder to write excitation.csv, .mat and .toml into.")],
-    stage: StageOption = None,
+    design: CommandDesign,
     seed: SeedOption = 0,
     periods: PeriodsOption = 4,
     f_min: FMinOption = 1.0,
@@ -80,17 +70,6 @@ def excitation(
     max_torque: MaxTorqueOption = None,
     max_x: MaxXOption = None,
     max_theta: MaxThetaOption = None,
-    drive: DriveOption = None,
-    lfx: LfxOption = None,
-    cutoff: CutoffOption = None,
-    low: LowOption = None,
-    high: HighOption = None,
-    form: FormOption = None,
-    filter_order: FilterOrderOption = None,
-    pole_hz: PoleHzOption = None,
-    sample_rate: SampleRateOption = None,
-    nominal_model: NominalModelOption = None,
-    delay_samples: DelaySamplesOption = None,
     as_json: JsonOption = False,
     force: ForceOption = False,
 ) -> None:
@@ -117,18 +96,13 @@ def excitation(
     from stagedecouple.experiment.program import write_excitation
     from stagedecouple.io.atomic import check_output_folder
 
-    design = _design(stage)
     limits = (max_force, max_torque, max_x, max_theta)
-    given = any(value is not None for value in (drive, lfx, cutoff, low, high, form,
-                                                 filter_order))
-    d = (_design_drive(design, drive, lfx, cutoff, form, filter_order, low, high)
-         if given or design.drive is not None else None)
-    loop = _loop_settings(design, pole_hz, sample_rate, False, nominal_model, delay_samples)
-    settings, sizing = _measurement_settings(
-        design, sample_rate, f_min, f_max, resolution, log_lines, periods, seed, force_rms,
-        torque_rms, lines=lines, phases=phases, limits=limits, drive=d, loop=loop)
+    d = design.require_drive() if design.options.given_drive else design.drive
+    settings, sizing = measurement_settings(
+        design, f_min, f_max, resolution, log_lines, periods, seed, force_rms,
+        torque_rms, lines=lines, phases=phases, limits=limits, drive=d)
     check_output_folder(out, force)
-    written = _save_into(out, force, lambda folder: write_excitation(settings, folder, sizing))
+    written = save_into(out, force, lambda folder: write_excitation(settings, folder, sizing))
     first = settings.multisine("f_x")
     summary: dict[str, Any] = {
         "out": str(out),
@@ -142,10 +116,10 @@ def excitation(
         "f_max_hz": float(first.frequencies_hz[-1]),
         "detection_lines": int(first.detection_lines.size),
         "drive_label": None if sizing is None or d is None else d.label,
-        **_excitation_summary(settings, sizing),
+        **excitation_summary(settings, sizing),
     }
     if as_json:
-        _print_json(summary)
+        print_json(summary)
         return
     for path in written:
         typer.echo(f"wrote {path}", err=True)
@@ -153,9 +127,9 @@ def excitation(
                f"{first.samples_per_period} samples at {settings.sample_rate_hz:g} Hz, "
                f"{first.lines.size} lines {summary['f_min_hz']:g}-{summary['f_max_hz']:g} Hz; "
                f"skip {settings.transient_periods} period(s) when estimating", err=True)
-    for key in ("lines", "detection_lines", "line_set", "phases", "rms", "crest_factor",
-                "limited_by", "drive_label", "predicted_peaks"):
-        typer.echo(f"{key:<16} {_text(summary[key])}")
+    echo_lines(key_value_lines(((key, summary[key]) for key in (
+        "lines", "detection_lines", "line_set", "phases", "rms", "crest_factor", "limited_by",
+        "drive_label", "predicted_peaks")), 16))
 
 
 def _skip_count(option: str, value: Any) -> int:
@@ -171,13 +145,13 @@ def estimate(
     skip_periods: Annotated[
         int, typer.Option("--skip-periods", metavar="N",
                           help="Periods of each experiment discarded first (the transient).",
-                          callback=_checked("--skip-periods", _skip_count))
+                          callback=checked("--skip-periods", _skip_count))
     ] = 1,
     lfx: Annotated[
         float | None,
         typer.Option("--lfx", metavar="METRES",
                      help="Virtual height of f_x while measuring, m, for a log without "
-                          "'# L_fx ='.", parser=_as_typed, callback=_checked("--lfx", _length)),
+                          "'# L_fx ='.", parser=as_typed, callback=checked("--lfx", length_m)),
     ] = None,
     force_lfx: Annotated[
         bool, typer.Option("--force-lfx", help="Let --lfx replace the log's own # L_fx.")
@@ -188,7 +162,7 @@ def estimate(
                      help="The controller's rate when the target logged only every k-th "
                           "sample, Hz (or 10kHz); default the log's '# loop_rate_hz', else "
                           "its sample_rate_hz.",
-                     parser=_as_typed, callback=_checked("--loop-rate", _hz(_checks.positive))),
+                     parser=as_typed, callback=checked("--loop-rate", in_hz(_checks.positive))),
     ] = None,
     delay_samples: MeasuredDelayOption = None,
     ignore_time: Annotated[
@@ -234,11 +208,11 @@ def estimate(
     from stagedecouple.io.inputs import check_input_file
 
     check_input_file(log, LOG_FILE_LIMIT, "log file", "--log")
-    _table_format(out, formats={".csv": "csv", ".mat": "mat"})
+    table_format(out, formats={".csv": "csv", ".mat": "mat"})
     check_output_file(out, force)
     reading = load_log(log, ignore_time=ignore_time, trim=trim)
     records = reading.log
-    _check_measured_lfx(log, records.L_fx, lfx, force_lfx, required=False)
+    check_measured_lfx(log, records.L_fx, lfx, force_lfx, required=False)
     if lfx is not None:
         records = replace(records, L_fx=lfx)
     if loop_rate is not None:
@@ -275,14 +249,14 @@ def estimate(
         "trimmed_samples": list(reading.trimmed),
     }
     if as_json:
-        _print_json(summary)
+        print_json(summary)
     if trim:
         typer.echo(f"--trim: dropped the first {reading.trimmed[0]} samples of experiment 1 "
                    f"and {reading.trimmed[1]} of experiment 2 (partial periods; the periods "
                    f"are counted back from each experiment's last sample)", err=True)
     typer.echo(f"wrote {out}: {frf.frequency_hz.size} lines {frf.frequency_hz[0]:g}-"
                f"{frf.frequency_hz[-1]:g} Hz, {averaged[0]} and {averaged[1]} periods "
-               f"averaged; lowest coherence {_text(coherence)}", err=True)
+               f"averaged; lowest coherence {as_text(coherence)}", err=True)
     for text in frf.warnings:
         typer.echo(f"warning: {text}", err=True)
     if frf.L_fx is None:

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable
-from contextvars import ContextVar
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
@@ -23,9 +23,6 @@ from stagedecouple.errors import InputError
 if TYPE_CHECKING:  # imported by the functions that use them: the options need none of them
     from stagedecouple.drive.drives import Drive, Height
     from stagedecouple.loop.closed import ClosedLoop
-    from stagedecouple.loop.design import NominalModel
-    from stagedecouple.loop.design_file import Design, LoopSettings
-    from stagedecouple.model.effects import PlantEffects
     from stagedecouple.model.parameters import StageParameters
 
 NominalModelName = Literal["suspended", "rigid"]
@@ -69,7 +66,7 @@ def _root(
 ) -> None:
     """CoR/CoG hybrid-driven decoupling of x and pitch for high-precision scan stages."""
 
-def _checked(option: str, check: Callable[[str, Any], Any]) -> Callable[[Any], Any]:
+def checked(option: str, check: Callable[[str, Any], Any]) -> Callable[[Any], Any]:
     """A typer callback running one of :mod:`stagedecouple._checks` on an option's value."""
 
     def callback(value: Any) -> Any:
@@ -84,11 +81,11 @@ def _order(option: str, value: Any) -> int:
     return _checks.integer(option, value, low=1, high=MAX_ORDER)
 
 
-def _chunk_count(option: str, value: Any) -> int:
+def chunk_count(option: str, value: Any) -> int:
     return _checks.count(option, value, high=100_000)
 
 
-def _job_count(option: str, value: Any) -> int:
+def job_count(option: str, value: Any) -> int:
     return _checks.count(option, value, high=1024)
 
 
@@ -102,20 +99,20 @@ def _sample_rate(option: str, value: Any) -> float:
     return sample_rate(value, option)
 
 
-def _delay_samples(option: str, value: Any) -> int:
+def delay_samples_count(option: str, value: Any) -> int:
     from stagedecouple.loop.closed import delay_samples
 
     return delay_samples(value, option)
 
 
-def _step_um(option: str, value: Any) -> float:
+def step_um(option: str, value: Any) -> float:
     x = _checks.finite(option, value, largest=1e6)
     if x == 0.0:
         raise InputError(f"{option} must not be zero")
     return x
 
 
-def _period_count(option: str, value: Any) -> int:
+def period_count(option: str, value: Any) -> int:
     return _checks.count(option, value, high=10_000)
 
 
@@ -139,10 +136,10 @@ def _height(option: str, value: str | None) -> Height | None:
         if not any(c.isdigit() for c in value):
             raise InputError(f"{option} must be a height in m, cor or cog, "
                              f"got {value!r}") from None
-    return _length(option, value)
+    return length_m(option, value)
 
 
-def _length(option: str, value: Any) -> float:
+def length_m(option: str, value: Any) -> float:
     """A height option's value in metres: a number (m) or a length with its unit (``-51mm``);
     beyond ±1 m of the CoR refused, naming the unit that fits (a height in mm typed as m)."""
     x = _checks.finite(option, _checks.quantity(option, value, "m"))
@@ -166,7 +163,7 @@ def _plain(value: Any) -> bool:
     return True
 
 
-def _hz(check: Callable[[str, Any], Any]) -> Callable[[str, Any], Any]:
+def in_hz(check: Callable[[str, Any], Any]) -> Callable[[str, Any], Any]:
     """``check`` of a frequency option, its value first in Hz (``10kHz``, ``84.4rad/s``)."""
 
     def checked(option: str, value: Any) -> Any:
@@ -175,80 +172,17 @@ def _hz(check: Callable[[str, Any], Any]) -> Callable[[str, Any], Any]:
     return checked
 
 
-def _as_typed(value: str) -> str:
+def as_typed(value: str) -> str:
     """typer's conversion of a value with a unit: none (the option's callback converts it)."""
     return value
 
 
-def _heights(option: str, values: list[str]) -> list[float]:
-    """A list of heights (``--lfx 0 -0.02`` on bode), each as :func:`_length`."""
-    return [_length(option, v) for v in values]
+def heights_m(option: str, values: list[str]) -> list[float]:
+    """A list of heights (``--lfx 0 -0.02`` on bode), each as :func:`length_m`."""
+    return [length_m(option, v) for v in values]
 
 
-_FORCE_UNITS: ContextVar[bool] = ContextVar("force_units", default=False)
-"""Whether this run's ``--force-units`` was given (set by the flag's callback, on every run of
-a command that has it; read where a stage file is read)."""
-
-
-_WARNED: ContextVar[frozenset[str]] = ContextVar("warned_heights", default=frozenset())
-"""The height warnings this run has printed (a file read twice warns once)."""
-
-
-def _remember_force_units(value: bool) -> bool:
-    _FORCE_UNITS.set(bool(value))
-    _WARNED.set(frozenset())
-    return value
-
-
-ForceUnitsOption = Annotated[
-    bool, typer.Option("--force-units", expose_value=False, callback=_remember_force_units,
-                       help="Read a stage file's heights beyond ±1 m of the CoR as they are "
-                            "(a warning each), not refuse them (a file in mm).")
-]
-"""``--force-units``: every command that reads a stage file (``--stage``, ``--plant``) has it,
-given by :func:`add_force_units` (not declared command by command)."""
-
-
-def add_force_units(command: Any) -> None:
-    """Give every subcommand of ``command`` that takes ``--stage`` or ``--plant`` the flag
-    :data:`ForceUnitsOption` (its value reaches the stage files read, not the function).
-
-    Examples
-    --------
-    >>> from stagedecouple.cli.app import app
-    >>> command = typer.main.get_command(app)
-    >>> add_force_units(command)
-    >>> "--force-units" in command.commands["step"].params[-1].opts  # type: ignore[attr-defined]
-    True
-    """
-    for sub in getattr(command, "commands", {}).values():
-        names = {param.name for param in sub.params}
-        if names & {"stage", "plant"} and "force_units" not in names:
-            sub.params.append(_force_units_param())
-
-
-def _force_units_param() -> Any:
-    """The click parameter of :data:`ForceUnitsOption`, built as typer builds any other."""
-    carrier = typer.Typer()
-
-    @carrier.command()
-    def carry(force_units: ForceUnitsOption = False) -> None:  # pragma: no cover
-        """Never run."""
-
-    return typer.main.get_command(carrier).params[0]
-
-
-def _warn_heights(stage: StageParameters, where: Path) -> None:
-    """With ``--force-units``, a ``warning:`` line for each height beyond ±1 m read as it is."""
-    from stagedecouple.model.parameters import height_doubts
-
-    for line in height_doubts(stage.to_dict(), str(where)):
-        if line not in _WARNED.get():
-            _WARNED.set(_WARNED.get() | {line})
-            typer.echo(f"warning: {line} (read as it is: --force-units)", err=True)
-
-
-def _frequency_doubts(params: StageParameters, **given: float | None) -> None:
+def frequency_doubts(params: StageParameters, **given: float | None) -> None:
     """A ``warning:`` line for each frequency option given that looks typed in rad/s: its
     value / 2π within 2 % of the stage's break frequency or of the paper's 20 Hz poles."""
     from stagedecouple.model.plant import break_frequency_hz
@@ -273,11 +207,11 @@ CLI_DRIVE_OPTIONS = {"name": "--drive", "lfx": "--lfx", "low": "--low", "high": 
 
 SeedOption = Annotated[
     int, typer.Option("--seed", metavar="N", help="Seed of the random draws, a whole number >= 0.",
-                      callback=_checked("--seed", _seed))
+                      callback=checked("--seed", _seed))
 ]
 DurationOption = Annotated[
     float, typer.Option("--duration", metavar="SECONDS", help="Length of the step test, s.",
-                        callback=_checked("--duration", _duration))
+                        callback=checked("--duration", _duration))
 ]
 StageOption = Annotated[
     Path | None,
@@ -294,7 +228,7 @@ LfxOption = Annotated[
     float | None,
     typer.Option("--lfx", metavar="METRES",
                  help="Fixed virtual actuation height above CoR, m (or -33mm; within ±1 m).",
-                 parser=_as_typed, callback=_checked("--lfx", _length)),
+                 parser=as_typed, callback=checked("--lfx", length_m)),
 ]
 CutoffOption = Annotated[
     float | None,
@@ -302,13 +236,13 @@ CutoffOption = Annotated[
         "--cutoff", metavar="HZ",
         help="Hybrid cutoff in Hz (or 13.4Hz, 84.4rad/s); default the break frequency of g21 "
              "of the stage model.",
-        parser=_as_typed, callback=_checked("--cutoff", _hz(_checks.positive)),
+        parser=as_typed, callback=checked("--cutoff", in_hz(_checks.positive)),
     ),
 ]
 FilterOrderOption = Annotated[
     int | None,
     typer.Option("--filter-order", metavar="N", help="Hybrid complementary filter order, 1-4.",
-                 callback=_checked("--filter-order", _order)),
+                 callback=checked("--filter-order", _order)),
 ]
 FormOption = Annotated[
     str | None,
@@ -364,12 +298,12 @@ _FROM_LOOP = "the stage file's [loop] {}, else {:g} {}"
 
 def _pole_hz_option(default: str) -> Any:
     return typer.Option("--pole-hz", metavar="HZ", help=_POLE_HZ_HELP.format(default),
-                        parser=_as_typed, callback=_checked("--pole-hz", _hz(_pole_hz)))
+                        parser=as_typed, callback=checked("--pole-hz", in_hz(_pole_hz)))
 
 
 def _sample_rate_option(default: str) -> Any:
     return typer.Option("--sample-rate", metavar="HZ", help=_SAMPLE_RATE_HELP.format(default),
-                        parser=_as_typed, callback=_checked("--sample-rate", _hz(_sample_rate)))
+                        parser=as_typed, callback=checked("--sample-rate", in_hz(_sample_rate)))
 
 
 PoleHzOption = Annotated[
@@ -390,7 +324,7 @@ DelaySamplesOption = Annotated[
                              help="Computation delay of the sampled loop, samples (z^-N between "
                                   "controller and plant; 1 is typical); default the stage "
                                   "file's [loop] delay_samples, else 0.",
-                             callback=_checked("--delay-samples", _delay_samples))
+                             callback=checked("--delay-samples", delay_samples_count))
 ]
 
 
@@ -400,116 +334,12 @@ ForceOption = Annotated[
 ]
 
 
-def load_stage(path: Path) -> StageParameters:
+def load_stage(path: Path, *, force_units: bool = False) -> StageParameters:
     """:func:`stagedecouple.model.parameters.load_stage`, imported when a stage file is read
-    (a name of this module, so that a test can replace it); ``--force-units`` as given."""
+    (a name of this module, so that a test can replace it)."""
     from stagedecouple.model.parameters import load_stage as load
 
-    stage = load(path, force_units=_FORCE_UNITS.get())
-    _warn_heights(stage, path)
-    return stage
-
-
-def _stage(path: Path | None, option: str = "--stage") -> StageParameters:
-    from stagedecouple.io.inputs import check_input_file
-    from stagedecouple.model.parameters import STAGE_FILE_LIMIT, StageParameters
-
-    if path is not None:  # a FIFO would block, a device never end: refused before opening
-        check_input_file(path, STAGE_FILE_LIMIT, "stage file", option)
-    if path is not None and option == "--plant":
-        return _plant(path)[0]
-    return StageParameters() if path is None else load_stage(path)
-
-
-def _plant(path: Path) -> tuple[StageParameters, PlantEffects]:
-    """A ``--plant`` file: its stage and the effects of its ``[plant]`` table."""
-    from stagedecouple.io.inputs import check_input_file
-    from stagedecouple.model.effects import load_plant
-    from stagedecouple.model.parameters import STAGE_FILE_LIMIT
-
-    check_input_file(path, STAGE_FILE_LIMIT, "stage file", "--plant")
-    plant = load_plant(path, force_units=_FORCE_UNITS.get())
-    _warn_heights(plant[0], path)
-    return plant
-
-
-def _plant_effects(path: Path | None) -> PlantEffects | None:
-    """The effects of a ``--plant`` file's ``[plant]`` table (None: none, or no --plant)."""
-    if path is None:
-        return None
-    effects = _plant(path)[1]
-    return None if effects.none else effects
-
-
-def _design(path: Path | None) -> Design:
-    """The stage file with its ``[drive]`` and ``[loop]`` (Table I and nothing else by default)."""
-    from stagedecouple.io.inputs import check_input_file
-    from stagedecouple.loop.design_file import Design, load_design
-    from stagedecouple.model.parameters import STAGE_FILE_LIMIT, StageParameters
-
-    if path is None:
-        return Design(StageParameters())
-    check_input_file(path, STAGE_FILE_LIMIT, "stage file", "--stage")
-    design = load_design(path, force_units=_FORCE_UNITS.get())
-    _warn_heights(design.stage, path)
-    return design
-
-
-def _design_drive(
-    design: Design, name: str | None, lfx: float | None, cutoff: float | None,
-    form: str | None, filter_order: int | None, low: str | None, high: str | None,
-) -> Drive:
-    """The drive the options name, or the design file's ``[drive]`` when they name none."""
-    if name is None and lfx is None and design.drive is not None:
-        options = (("--cutoff", cutoff), ("--form", form), ("--low", low), ("--high", high),
-                   ("--filter-order", filter_order))
-        given = [option for option, value in options if value is not None]
-        if given:
-            raise InputError(f"{given[0]} needs --drive hybrid (the stage file's [drive] is "
-                             f"used as it is when no drive is given)")
-        return design.drive
-    if name is None and lfx is None:
-        raise InputError("give --drive (cor, cog, hybrid, exact) or --lfx, or a stage file "
-                         "with a [drive] table")
-    drive = _drive(name, lfx, cutoff, form, filter_order, low, high)
-    _frequency_doubts(design.stage, cutoff=cutoff)
-    return drive
-
-
-def _loop_settings(design: Design, pole_hz: float | None, sample_rate: float | None,
-                   continuous: bool, nominal_model: NominalModel | None,
-                   delay_samples: int | None = None) -> LoopSettings:
-    """The loop the options give, the stage file's ``[loop]`` filling what they leave out.
-
-    A continuous loop has no computation delay: ``--delay-samples`` with
-    ``--continuous`` is refused, a stage file's ``delay_samples`` is dropped.
-    """
-    from stagedecouple.loop.design_file import LoopSettings
-
-    base = design.loop or LoopSettings()
-    if continuous and sample_rate is not None:
-        raise InputError("give --sample-rate or --continuous, not both")
-    if continuous and delay_samples:
-        raise InputError("--delay-samples needs the sampled loop; leave out --continuous")
-    rate = None if continuous else (sample_rate if sample_rate is not None
-                                    else base.sample_rate_hz)
-    delay = base.delay_samples if delay_samples is None else delay_samples
-    if rate is None and delay:
-        if delay_samples:
-            raise InputError("--delay-samples needs the sampled loop; the stage file's [loop] "
-                             "has continuous = true (give --sample-rate)")
-        delay = 0
-    settings = LoopSettings(base.pole_hz if pole_hz is None else pole_hz, rate,
-                            nominal_model or base.nominal_model, delay)
-    _frequency_doubts(design.stage, pole_hz=pole_hz)
-    if rate is not None and rate < SLOW_SAMPLE_RATE_HZ:
-        given = (f"--sample-rate {rate:g}" if sample_rate is not None
-                 else f"the stage file's [loop] sample_rate_hz = {rate:g}")
-        below = (f"; below twice the {settings.pole_hz:g} Hz poles the sampled loop cannot "
-                 f"hold them" if rate < 2.0 * settings.pole_hz else "")
-        typer.echo(f"warning: {given} Hz: is it in kHz? {rate * 1e3:g} Hz (write "
-                   f"{rate:g}kHz){below}", err=True)
-    return settings
+    return load(path, force_units=force_units)
 
 
 SLOW_SAMPLE_RATE_HZ = 100.0
@@ -517,7 +347,7 @@ SLOW_SAMPLE_RATE_HZ = 100.0
 likely typed in kHz (it is still run: a rate too slow for its poles is an unstable loop, exit 1)."""
 
 
-def _drive(
+def parse_drive_options(
     name: str | None, lfx: float | None, cutoff: float | None = None, form: str | None = None,
     filter_order: int | None = None, low: str | None = None, high: str | None = None,
 ) -> Drive:
@@ -533,7 +363,7 @@ FILE_SUFFIXES = (".c", ".h", ".csv", ".json", ".toml", ".png", ".mat", ".parquet
 """Extensions of files: an ``--out`` folder named so is a file name given by mistake."""
 
 
-def _check_out_folder(out: Path | None, force: bool) -> None:
+def check_out_folder(out: Path | None, force: bool) -> None:
     """Refuse an --out folder the user cannot mean (a file's name, a folder of theirs)."""
     from stagedecouple.io.atomic import check_output_folder
 
@@ -544,7 +374,7 @@ def _check_out_folder(out: Path | None, force: bool) -> None:
         check_output_folder(out, force)
 
 
-def _save_into(out: Path, force: bool, save: Callable[[Path], list[Path]]) -> list[Path]:
+def save_into(out: Path, force: bool, save: Callable[[Path], list[Path]]) -> list[Path]:
     """Build the folder ``out`` whole through ``save(folder)``; the paths as they now are."""
     from stagedecouple.io.atomic import building_folder
 
@@ -553,52 +383,82 @@ def _save_into(out: Path, force: bool, save: Callable[[Path], list[Path]]) -> li
     return [out / path.relative_to(folder) for path in written]
 
 
-def _on_plant(
-    params: StageParameters, drive: Drive, settings: LoopSettings, plant: Path | None
-) -> tuple[StageParameters, Drive, Any]:
-    """What runs: (true stage, drive, controllers). With ``--plant``, the drive and the
-    controllers are designed on ``params`` and run on that stage; else all is ``params``."""
-    if plant is None:
-        return params, drive, None
-    from stagedecouple.loop.design import design_axis_controllers
-    from stagedecouple.studies.robust import implemented
-
-    controllers = design_axis_controllers(params, settings.pole_hz,
-                                          nominal_model=settings.nominal_model)
-    return _stage(plant, "--plant"), implemented(drive, params), controllers
-
-
-def _closed_loop(params: StageParameters, drive: Drive, settings: LoopSettings,
-                 plant: Path | None) -> ClosedLoop:
-    """The loop designed on ``params``; with ``--plant``, run on that stage instead."""
-    from stagedecouple.loop.closed import closed_loop
-
-    true, drive_run, controllers = _on_plant(params, drive, settings, plant)
-    effects = _plant_effects(plant)
-    if effects is not None and effects.sensor_delay_samples and settings.sample_rate_hz is None:
-        raise InputError(f"--plant {plant}: [plant] sensor_delay_samples needs the sampled "
-                         f"loop; leave out --continuous")
-    return closed_loop(true, drive_run, controllers=controllers, pole_hz=settings.pole_hz,
-                       sample_rate_hz=settings.sample_rate_hz,
-                       nominal_model=settings.nominal_model,
-                       delay_samples=settings.delay_samples, effects=effects)
-
-
-def _notes(params: StageParameters, drive: Drive) -> None:
+def print_notes(params: StageParameters, drive: Drive) -> None:
     for note in drive.split_notes(params):
         typer.echo(f"note: {note}", err=True)
 
 
-def _text(value: Any) -> str:
+def as_text(value: Any) -> str:
     """A value of a JSON result as text: numbers to 4 digits, dicts as ``key value, …``."""
     if value is None:
         return "–"
     if isinstance(value, dict):
-        return ", ".join(f"{k} {_text(v)}" for k, v in value.items())
+        return ", ".join(f"{k} {as_text(v)}" for k, v in value.items())
     return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
-def _print_json(data: Any) -> None:
+@dataclass(frozen=True)
+class Column:
+    """One column of a text table: its width, its alignment (``<`` or ``>``), how a value
+    is shown, and the text before it (its separator from the column on its left).
+
+    ``spec`` is a format spec for numbers (``.4g``, ``>12.4e`` without the width), or a
+    function of the value; by default, and for a value that is no number,
+    :func:`as_text`. A string is shown as it is.
+    """
+
+    width: int = 0
+    align: Literal["<", ">"] = "<"
+    spec: str | Callable[[Any], str] | None = None
+    before: str = ""
+
+    def cell(self, value: Any) -> str:
+        """``value`` as this column shows it, padded to its width."""
+        if isinstance(value, str):
+            shown = value
+        elif callable(self.spec):
+            shown = self.spec(value)
+        elif self.spec and isinstance(value, (int, float)) and not isinstance(value, bool):
+            shown = format(value, self.spec)
+        else:
+            shown = as_text(value)
+        return f"{self.before}{shown:{self.align}{self.width}}"
+
+
+def table_lines(columns: Sequence[Column], rows: Iterable[Sequence[Any]]) -> list[str]:
+    """The lines of a text table: each row's values in ``columns`` (a header is a row of
+    strings). The one formatter of every command's text tables.
+
+    Examples
+    --------
+    >>> columns = (Column(6), Column(8, ">", ".3g", " "))
+    >>> print("\\n".join(table_lines(columns, [("name", "value"), ("pi", 3.14159)])))
+    name      value
+    pi         3.14
+    """
+    return ["".join(column.cell(value) for column, value in zip(columns, row, strict=True))
+            for row in rows]
+
+
+def key_value_lines(items: Iterable[tuple[str, Any]], width: int) -> list[str]:
+    """A table of two columns, ``key value``: keys left-aligned in ``width``, values as
+    :func:`as_text` shows them (a string as it is).
+
+    Examples
+    --------
+    >>> key_value_lines([("pole_hz", 20.0), ("sampled", True), ("plant", None)], 8)
+    ['pole_hz  20', 'sampled  True', 'plant    –']
+    """
+    return table_lines((Column(width), Column(before=" ")), items)
+
+
+def echo_lines(lines: Iterable[str]) -> None:
+    """Print ``lines`` on stdout, one a line."""
+    for line in lines:
+        typer.echo(line)
+
+
+def print_json(data: Any) -> None:
     """One strict JSON document: non-finite numbers as ``null`` (never ``NaN``/``Infinity``)."""
     typer.echo(json.dumps(_strict(data), indent=2, allow_nan=False))
 
@@ -620,7 +480,7 @@ TABLE_SUFFIXES = {".csv": "csv", ".parquet": "parquet"}
 """The table formats ``--out FILE`` writes, by the file's extension."""
 
 
-def _table_format(out: Path, option: str = "--out",
+def table_format(out: Path, option: str = "--out",
                   formats: dict[str, str] | None = None, stream: bool = True) -> str:
     """The format of the table file ``out`` from its extension; any other refused, naming
     the option and the extension, before any work starts. A device or FIFO (``/dev/null``,
@@ -644,15 +504,10 @@ def _table_format(out: Path, option: str = "--out",
 
 
 
-def _exit_if_unstable(loop: ClosedLoop, what: str) -> None:
+def exit_if_unstable(loop: ClosedLoop, what: str) -> None:
     """An unstable loop is exit 1 (a documented outcome, not bad input), one line saying so."""
     stability = loop.stability()
     if not stability.stable:
         typer.echo(f"stagedecouple: error: cannot {what}: the closed loop is "
                    f"{stability.describe()}", err=True)
         raise typer.Exit(1)
-
-
-ContinuousOption = Annotated[
-    bool, typer.Option("--continuous", help="The continuous-time loop instead of the sampled one.")
-]

@@ -17,47 +17,40 @@ if TYPE_CHECKING:  # imported lazily by the commands that use them
     from stagedecouple.experiment.identify import Identification
     from stagedecouple.experiment.measurement import MeasurementSettings
     from stagedecouple.experiment.program import ExcitationSizing
-    from stagedecouple.loop.design_file import Design, LoopSettings
+    from stagedecouple.model.parameters import StageParameters
 
 from stagedecouple.cli.common import (
     CLI_DRIVE_OPTIONS,
-    ContinuousOption,
-    CutoffOption,
-    DelaySamplesOption,
-    DriveOption,
+    Column,
     FilterOrderOption,
     FittedPoleHzOption,
     FittedSampleRateOption,
     ForceOption,
     FormOption,
-    HighOption,
     JsonOption,
-    LfxOption,
-    LowOption,
     NominalModelOption,
-    PlantOption,
-    PoleHzOption,
-    SampleRateOption,
     SeedOption,
-    StageOption,
-    _as_typed,
-    _checked,
-    _closed_loop,
-    _delay_samples,
-    _design,
-    _design_drive,
-    _exit_if_unstable,
-    _length,
-    _loop_settings,
-    _notes,
-    _on_plant,
-    _period_count,
-    _plant_effects,
-    _print_json,
-    _stage,
-    _table_format,
-    _text,
     app,
+    as_text,
+    as_typed,
+    checked,
+    delay_samples_count,
+    echo_lines,
+    exit_if_unstable,
+    key_value_lines,
+    length_m,
+    period_count,
+    print_json,
+    print_notes,
+    table_format,
+    table_lines,
+)
+from stagedecouple.cli.design import (
+    CommandDesign,
+    ContinuousOption,
+    DesignOptions,
+    loop_settings,
+    takes_design,
 )
 
 
@@ -68,15 +61,15 @@ def _band(option: str, value: Any) -> float:
 PeriodsOption = Annotated[
     int, typer.Option("--periods", metavar="N",
                       help="Periods averaged (one transient period is played first).",
-                      callback=_checked("--periods", _period_count))
+                      callback=checked("--periods", period_count))
 ]
 FMinOption = Annotated[float, typer.Option("--f-min", metavar="HZ", help="Band start, Hz.",
-                                           callback=_checked("--f-min", _band))]
+                                           callback=checked("--f-min", _band))]
 FMaxOption = Annotated[float, typer.Option("--f-max", metavar="HZ", help="Band end, Hz.",
-                                           callback=_checked("--f-max", _band))]
+                                           callback=checked("--f-max", _band))]
 ResolutionOption = Annotated[
     float, typer.Option("--resolution", metavar="HZ", help="Line spacing, Hz (1 / period).",
-                        callback=_checked("--resolution", _band))
+                        callback=checked("--resolution", _band))
 ]
 LogLinesOption = Annotated[
     bool, typer.Option("--log-lines", help="Quasi-logarithmic line spacing.")
@@ -86,39 +79,39 @@ ForceRmsOption = Annotated[
     typer.Option("--force-rms", metavar="NEWTONS",
                  help="RMS of the multisine on f_x*, N; default 1, or with --max-* the largest "
                       "they allow (a given RMS is checked against them).",
-                 callback=_checked("--force-rms", _checks.positive))
+                 callback=checked("--force-rms", _checks.positive))
 ]
 TorqueRmsOption = Annotated[
     float | None,
     typer.Option("--torque-rms", metavar="NM",
                  help="RMS of the multisine on τ_y*, N·m; default 1, or with --max-* the "
                       "largest they allow (a given RMS is checked against them).",
-                 callback=_checked("--torque-rms", _checks.positive))
+                 callback=checked("--torque-rms", _checks.positive))
 ]
 MaxForceOption = Annotated[
     float | None,
     typer.Option("--max-force", metavar="NEWTONS",
                  help="Size the excitation: peak |f_x1| and |f_x2| (each x motor) the model "
                       "may predict in either experiment, N.",
-                 callback=_checked("--max-force", _checks.positive))
+                 callback=checked("--max-force", _checks.positive))
 ]
 MaxTorqueOption = Annotated[
     float | None,
     typer.Option("--max-torque", metavar="NM",
                  help="Size the excitation: peak |τ_y| the model may predict, N·m.",
-                 callback=_checked("--max-torque", _checks.positive))
+                 callback=checked("--max-torque", _checks.positive))
 ]
 MaxXOption = Annotated[
     float | None,
     typer.Option("--max-x", metavar="METRES",
                  help="Size the excitation: peak |x_m| the model may predict, m.",
-                 callback=_checked("--max-x", _checks.positive))
+                 callback=checked("--max-x", _checks.positive))
 ]
 MaxThetaOption = Annotated[
     float | None,
     typer.Option("--max-theta", metavar="RAD",
                  help="Size the excitation: peak |θ_y| the model may predict, rad.",
-                 callback=_checked("--max-theta", _checks.positive))
+                 callback=checked("--max-theta", _checks.positive))
 ]
 LineSetName = Literal["all", "odd", "odd-odd"]
 """The values of ``--lines``: :data:`stagedecouple.experiment.excitation.LineSet`, written here
@@ -145,27 +138,25 @@ _LIMIT_OPTIONS = {"f_x1": ("--max-force", "N"), "f_x2": ("--max-force", "N"),
 """The option limiting each signal, and the signal's unit."""
 
 
-def _measurement_settings(
-    design: Design, sample_rate: float | None, f_min: float, f_max: float, resolution: float,
+def measurement_settings(
+    design: CommandDesign, f_min: float, f_max: float, resolution: float,
     log_lines: bool, periods: int, seed: int, force_rms: float | None, torque_rms: float | None,
     noise_x_m: float = 0.0, noise_theta_rad: float = 0.0, *, lines: str = "all",
     phases: str = "low-crest", limits: tuple[float | None, ...] = (None, None, None, None),
-    drive: Drive | None = None, loop: LoopSettings | None = None,
+    drive: Drive | None = None,
 ) -> tuple[MeasurementSettings, ExcitationSizing | None]:
-    """The experiment the options describe, at the stage file's ``[loop]`` rate unless given.
+    """The experiment the options describe, at the loop's rate (``--sample-rate``, else the
+    stage file's ``[loop]``, else 10 kHz).
 
     ``measure`` and ``excitation`` build it alike, so the signals are the same. With
     ``limits`` (--max-force, --max-torque, --max-x, --max-theta) the RMS of each
-    experiment is sized on the stage file's model under ``drive`` and ``loop``: an RMS
+    experiment is sized on the stage file's model under ``drive`` and the loop: an RMS
     not given is the largest the limits allow, a given one must keep them (else one
     line naming both options). Returns the settings and the sizing (None without limits).
     """
     from stagedecouple.experiment.measurement import MeasurementSettings
 
-    rate = sample_rate
-    if rate is None and design.loop is not None and design.loop.sample_rate_hz is not None:
-        rate = design.loop.sample_rate_hz
-    rate = 10e3 if rate is None else rate
+    rate = design.require_loop().sample_rate_hz or 10e3
     if not f_max <= 1e5 * resolution:
         raise InputError(f"--f-max {f_max:g} at --resolution {resolution:g} is "
                          f"{f_max / resolution:.3g} lines; at most 100000")
@@ -189,32 +180,26 @@ def _measurement_settings(
         raise InputError(message) from None
     if all(limit is None for limit in limits):
         return settings, None
-    return _sized(settings, design, force_rms, torque_rms, limits, drive, loop)
+    return _sized(settings, design, force_rms, torque_rms, limits, drive)
 
 
 def _sized(
-    settings: MeasurementSettings, design: Design, force_rms: float | None,
+    settings: MeasurementSettings, design: CommandDesign, force_rms: float | None,
     torque_rms: float | None, limits: tuple[float | None, ...], drive: Drive | None,
-    loop: LoopSettings | None,
 ) -> tuple[MeasurementSettings, ExcitationSizing]:
     """The settings with each RMS sized (or checked) against the limits on the model's loop."""
     from dataclasses import replace
 
     from stagedecouple.experiment.program import ExcitationLimits, size_excitation
-    from stagedecouple.loop.closed import closed_loop
 
-    if drive is None or loop is None:
+    if drive is None:
         raise InputError("--max-force, --max-torque, --max-x and --max-theta size the "
                          "excitation on the loop the target runs: give --drive or --lfx (or "
                          "a stage file with a [drive] table)")
     bounds = ExcitationLimits(*limits)
-    model = closed_loop(design.stage, drive, pole_hz=loop.pole_hz,
-                        sample_rate_hz=settings.sample_rate_hz,
-                        nominal_model=loop.nominal_model, delay_samples=loop.delay_samples)
-    _exit_if_unstable(model, "size the excitation")
-    sizing = size_excitation(design.stage, drive, settings, bounds, pole_hz=loop.pole_hz,
-                             nominal_model=loop.nominal_model,
-                             delay_samples=loop.delay_samples)
+    loop = replace(design.require_loop(), sample_rate_hz=settings.sample_rate_hz)
+    exit_if_unstable(design.closed_loop(drive, loop, on_plant=False), "size the excitation")
+    sizing = size_excitation(design.stage, drive, settings, bounds, **design.loop_keywords(loop))
     chosen = []
     for j, (given, option, unit) in enumerate(((force_rms, "--force-rms", "N"),
                                                (torque_rms, "--torque-rms", "N m"))):
@@ -231,7 +216,7 @@ def _sized(
     return replace(settings, force_rms=chosen[0], torque_rms=chosen[1]), sizing
 
 
-def _excitation_summary(settings: MeasurementSettings,
+def excitation_summary(settings: MeasurementSettings,
                         sizing: ExcitationSizing | None) -> dict[str, Any]:
     """The excitation's figures for ``--json`` and the tables: per experiment (``r_fx``,
     ``r_tau``) the RMS, crest factor, and with a sizing the limiting signal and the peaks the
@@ -251,7 +236,9 @@ def _excitation_summary(settings: MeasurementSettings,
 
 
 @app.command(short_help="Measure the plant FRF in the virtual closed-loop experiment.")
+@takes_design(drive="required", loop=True, continuous=False, plant=True)
 def measure(
+    *,
     out: Annotated[
         Path | None, typer.Option("--out", metavar="FILE.csv",
                                   help="FRF file to write (CSV; or a device/FIFO).")
@@ -262,24 +249,16 @@ def measure(
                      help="Also write the raw records of both experiments, in the log format "
                           "estimate --log reads (what a real target records)."),
     ] = None,
-    stage: StageOption = None,
-    drive: DriveOption = None,
-    lfx: LfxOption = None,
-    cutoff: CutoffOption = None,
-    low: LowOption = None,
-    high: HighOption = None,
-    form: FormOption = None,
-    filter_order: FilterOrderOption = None,
-    nominal_model: NominalModelOption = None,
+    design: CommandDesign,
     noise_x_nm: Annotated[
         float, typer.Option("--noise-x-nm", metavar="NANOMETRES",
                             help="Sensor noise on x_m, nm RMS.",
-                            callback=_checked("--noise-x-nm", _checks.non_negative))
+                            callback=checked("--noise-x-nm", _checks.non_negative))
     ] = 1.0,
     noise_theta_urad: Annotated[
         float, typer.Option("--noise-theta-urad", metavar="MICRORADIANS",
                             help="Sensor noise on θ_y, µrad RMS.",
-                            callback=_checked("--noise-theta-urad", _checks.non_negative))
+                            callback=checked("--noise-theta-urad", _checks.non_negative))
     ] = 0.1,
     seed: SeedOption = 0,
     periods: PeriodsOption = 4,
@@ -295,10 +274,6 @@ def measure(
     max_torque: MaxTorqueOption = None,
     max_x: MaxXOption = None,
     max_theta: MaxThetaOption = None,
-    pole_hz: PoleHzOption = None,
-    sample_rate: SampleRateOption = None,
-    plant: PlantOption = None,
-    delay_samples: DelaySamplesOption = None,
     as_json: JsonOption = False,
     force: ForceOption = False,
 ) -> None:
@@ -328,32 +303,26 @@ def measure(
 
     if out is None and log_out is None:
         raise InputError("give --out FILE.csv (the FRF), --log-out FILE (the records), or both")
-    design = _design(stage)
-    p = design.stage
-    d = _design_drive(design, drive, lfx, cutoff, form, filter_order, low, high)
-    loop = _loop_settings(design, pole_hz, sample_rate, False, nominal_model, delay_samples)
-    if loop.sample_rate_hz is None:
-        raise InputError("the experiment runs the sampled loop; the stage file's [loop] says "
-                         "continuous = true (give --sample-rate)")
-    _notes(p, d)
+    p, d = design.stage, design.require_drive()
+    loop = design.sampled_loop("the experiment")
+    print_notes(p, d)
     if out is not None:
-        _table_format(out, formats={".csv": "csv"})
+        table_format(out, formats={".csv": "csv"})
     if log_out is not None:
-        _table_format(log_out, "--log-out", formats={".csv": "csv", ".mat": "mat"})
-    settings, sizing = _measurement_settings(
-        design, loop.sample_rate_hz, f_min, f_max, resolution, log_lines, periods, seed,
+        table_format(log_out, "--log-out", formats={".csv": "csv", ".mat": "mat"})
+    settings, sizing = measurement_settings(
+        design, f_min, f_max, resolution, log_lines, periods, seed,
         force_rms, torque_rms, noise_x_nm * 1e-9, noise_theta_urad * 1e-6, lines=lines,
-        phases=phases, limits=(max_force, max_torque, max_x, max_theta), drive=d, loop=loop)
+        phases=phases, limits=(max_force, max_torque, max_x, max_theta), drive=d)
     for path, option in ((out, "--out"), (log_out, "--log-out")):
         if path is not None:
             check_output_file(path, force, option)
     if out is not None and log_out is not None and out.resolve() == log_out.resolve():
         raise InputError(f"--out and --log-out name the same file {out}")
-    true, drive_run, controllers = _on_plant(p, d, loop, plant)
-    _exit_if_unstable(_closed_loop(p, d, loop, plant), "measure")
-    log = run_experiment(true, drive_run, settings, controllers, pole_hz=loop.pole_hz,
-                         nominal_model=loop.nominal_model,
-                         delay_samples=loop.delay_samples, effects=_plant_effects(plant))
+    true, drive_run, controllers = design.on_plant(d)
+    exit_if_unstable(design.closed_loop(d), "measure")
+    log = run_experiment(true, drive_run, settings, controllers, effects=design.effects,
+                         **design.loop_keywords())
     frf_data = frf_of_run(log, drive_run, settings, loop.pole_hz)
     if log_out is not None:
         write_log(log, log_out)
@@ -362,7 +331,7 @@ def measure(
     coherence = lowest_coherence(frf_data)
     if out is not None:
         write_frf(frf_data, out)
-        worst = "" if coherence is None else f"; lowest coherence {_text(coherence)}"
+        worst = "" if coherence is None else f"; lowest coherence {as_text(coherence)}"
         typer.echo(f"wrote {out}: {frf_data.frequency_hz.size} lines, "
                    f"drive {design_label(d, p)}{worst}", err=True)
     data: dict[str, Any] = {
@@ -372,21 +341,23 @@ def measure(
         "drive": d.resolved(p).to_dict(), "drive_label": design_label(d, p),
         "nominal_model": loop.nominal_model, "pole_hz": loop.pole_hz,
         "sample_rate_hz": loop.sample_rate_hz, "delay_samples": loop.delay_samples,
-        "plant": None if plant is None else str(plant),
+        "plant": None if design.options.plant is None else str(design.options.plant),
         "lowest_coherence": coherence,
-        **_excitation_summary(settings, sizing),
+        **excitation_summary(settings, sizing),
     }
     if as_json:
-        _print_json(data)
+        print_json(data)
     else:
-        for key, value in data.items():
-            typer.echo(f"{key:<18} {_text(value)}")
+        echo_lines(key_value_lines(data.items(), 18))
 
 
 
 
 IDENTIFIED_KEYS = ("M_x1", "C_x1", "K_x1", "M_x2", "J_y", "C_y", "K_y", "L_m", "L_g2")
 """The nine Table I parameters that ``identify`` reports (fitted or known)."""
+_IDENTIFIED_COLUMNS = (Column(10), Column(12, ">", ".6g", " "), Column(11, ">", before=" "),
+                       Column(10, ">", before=" "), Column(before="  "))
+"""The columns of identify's table: parameter, value, standard error, relative, unit."""
 _IDENTIFIED_UNITS = {
     "M_x1": "kg", "C_x1": "N/(m/s)", "K_x1": "N/m", "M_x2": "kg", "J_y": "kg·m²",
     "C_y": "N·m/(rad/s)", "K_y": "N·m/rad", "L_m": "m", "L_g2": "m",
@@ -405,7 +376,7 @@ MeasuredLfxOption = Annotated[
     typer.Option(
         "--lfx", metavar="METRES",
         help="Virtual height of f_x while measuring, m; default the FRF file's '# L_fx =' line.",
-        parser=_as_typed, callback=_checked("--lfx", _length),
+        parser=as_typed, callback=checked("--lfx", length_m),
     ),
 ]
 
@@ -420,7 +391,7 @@ MeasuredDelayOption = Annotated[
                  help="The target's delay from its logged commands to its sensors, samples of "
                       "the loop; default the file's '# delay_samples', else 0 (fit it with "
                       "--fit ...,delay).",
-                 callback=_checked("--delay-samples", _measured_delay)),
+                 callback=checked("--delay-samples", _measured_delay)),
 ]
 FitOption = Annotated[
     str | None,
@@ -435,7 +406,7 @@ TuneDelayOption = Annotated[
                                   "commands to its sensors) and the [loop]'s (z^-N between "
                                   "controller and plant); default the FRF's '# delay_samples', "
                                   "or the fitted delay rounded (--fit ...,delay), else 0.",
-                             callback=_checked("--delay-samples", _delay_samples))
+                             callback=checked("--delay-samples", delay_samples_count))
 ]
 PlotOption = Annotated[
     Path | None,
@@ -456,7 +427,7 @@ def lowest_coherence(frf: FRF) -> dict[str, float] | None:
             for name in frf.entries}
 
 
-def _check_measured_lfx(path: Path, file_lfx: float | None, lfx: float | None,
+def check_measured_lfx(path: Path, file_lfx: float | None, lfx: float | None,
                         force_lfx: bool = False, required: bool = True) -> None:
     """The virtual height of a measurement: --lfx or the file's ``# L_fx``; a contradiction
     between them is refused unless --force-lfx (every command reading FRF files or logs)."""
@@ -480,7 +451,7 @@ def _fit_progress(evaluations: int, cost: float) -> None:
 
 
 def _identify_frf(
-    frf_file: Path, stage: Path | None, lfx: float | None, fit: str | None = None,
+    frf_file: Path, known: StageParameters, lfx: float | None, fit: str | None = None,
     force_lfx: bool = False, delay_samples: float | None = None,
 ) -> tuple[Identification, FRF]:
     """Read the FRF file, fit the stage with progress on stderr, and say how the fit ended:
@@ -489,10 +460,9 @@ def _identify_frf(
     from stagedecouple.experiment.identify import identify
     from stagedecouple.io.inputs import check_input_file
 
-    known = _stage(stage)
     check_input_file(frf_file, FRF_FILE_LIMIT, "FRF file", "--frf")
     measured = read_frf(frf_file)
-    _check_measured_lfx(frf_file, measured.L_fx, lfx, force_lfx)
+    check_measured_lfx(frf_file, measured.L_fx, lfx, force_lfx)
     result = identify(measured, known, fit=fit, L_fx=lfx, progress=_fit_progress,
                       delay_samples=delay_samples, source=str(frf_file))
     if result.note:
@@ -518,7 +488,7 @@ def _check_plot(plot: Path | None, force: bool) -> None:
     if plot is not None:
         from stagedecouple.io.atomic import check_output_file
 
-        _table_format(plot, formats={".png": "png"}, option="--plot")
+        table_format(plot, formats={".png": "png"}, option="--plot")
         check_output_file(plot, force)
 
 
@@ -541,9 +511,11 @@ def _refuse_inconsistent(result: Identification, accept: bool, what: str) -> Non
 
 
 @app.command(name="identify", short_help="Fit the stage parameters to a measured FRF file.")
+@takes_design()
 def identify_command(
+    *,
     frf_file: FrfFileOption,
-    stage: StageOption = None,
+    design: CommandDesign,
     lfx: MeasuredLfxOption = None,
     force_lfx: ForceLfxOption = False,
     fit: FitOption = None,
@@ -581,10 +553,11 @@ def identify_command(
     from stagedecouple.loop.design_file import save_design
 
     if out is not None:
-        _table_format(out, formats={".toml": "toml"})
+        table_format(out, formats={".toml": "toml"})
         check_output_file(out, force)
     _check_plot(plot, force)
-    result, measured = _identify_frf(frf_file, stage, lfx, fit, force_lfx, delay_samples)
+    result, measured = _identify_frf(frf_file, design.stage, lfx, fit, force_lfx,
+                                     delay_samples)
     if out is not None:
         save_design(out, result.parameters)
         typer.echo(f"wrote {out}", err=True)
@@ -593,10 +566,10 @@ def identify_command(
     data = result.to_dict()
     data["parameters"] = {name: getattr(p, name) for name in IDENTIFIED_KEYS}
     if as_json:
-        _print_json(data)
+        print_json(data)
     else:
         typer.echo(f"# {frf_file} at L_fx = {result.L_fx:g} m; fitted {', '.join(result.fitted)}")
-        typer.echo(f"{'parameter':<10} {'value':>12} {'std. error':>11} {'relative':>10}  unit")
+        rows: list[tuple[Any, ...]] = [("parameter", "value", "std. error", "relative", "unit")]
         for name in IDENTIFIED_KEYS:
             value = getattr(p, name)
             se = result.standard_errors.get(name)
@@ -607,26 +580,30 @@ def identify_command(
             else:
                 se_text = f"{se:.3g}"
                 rel_text = f"{100.0 * se / abs(value):.3g} %" if value != 0.0 else "–"
-            typer.echo(f"{name:<10} {value:>12.6g} {se_text:>11} {rel_text:>10}  "
-                       f"{_IDENTIFIED_UNITS[name]}")
+            rows.append((name, value, se_text, rel_text, _IDENTIFIED_UNITS[name]))
+        echo_lines(table_lines(_IDENTIFIED_COLUMNS, rows))
         brk = result.break_frequency_hz
-        typer.echo(f"{'delay_samples':<18} {result.delay_samples:.4g}"
-                   + (f" ± {result.standard_errors['delay']:.2g} (fitted)"
-                      if "delay" in result.standard_errors else " (known)"))
-        typer.echo(f"{'residual':<18} {result.residual:.4g}  (RMS weighted log error)")
-        typer.echo(f"{'break_frequency_hz':<18} {'–' if brk is None else f'{brk:.6g}'}")
-        typer.echo(f"{'converged':<18} {'yes' if result.converged else 'no'}")
         consistent = {True: "yes", False: "no", None: "– (no noise floor)"}[result.consistent]
-        typer.echo(f"{'consistent':<18} {consistent}")
+        echo_lines(key_value_lines([
+            ("delay_samples", f"{result.delay_samples:.4g}"
+             + (f" ± {result.standard_errors['delay']:.2g} (fitted)"
+                if "delay" in result.standard_errors else " (known)")),
+            ("residual", f"{result.residual:.4g}  (RMS weighted log error)"),
+            ("break_frequency_hz", "–" if brk is None else f"{brk:.6g}"),
+            ("converged", "yes" if result.converged else "no"),
+            ("consistent", consistent),
+        ], 18))
     if not result.converged:
         raise typer.Exit(1)
     _refuse_inconsistent(result, accept_inconsistent, "go on")
 
 
 @app.command(name="tune", short_help="Identify the stage from a measured FRF, tune the hybrid.")
+@takes_design()
 def tune_command(
+    *,
     frf_file: FrfFileOption,
-    stage: StageOption = None,
+    design: CommandDesign,
     lfx: MeasuredLfxOption = None,
     force_lfx: ForceLfxOption = False,
     fit: FitOption = None,
@@ -670,12 +647,14 @@ def tune_command(
     from stagedecouple.model.parameters import StageParameters
 
     if out is not None:
-        _table_format(out, formats={".toml": "toml"})
+        table_format(out, formats={".toml": "toml"})
         check_output_file(out, force)
-    settings = _loop_settings(Design(StageParameters()), pole_hz, sample_rate, continuous,
-                              nominal_model, delay_samples)
+    settings = loop_settings(Design(StageParameters()), DesignOptions(
+        pole_hz=pole_hz, sample_rate=sample_rate, continuous=continuous,
+        nominal_model=nominal_model, delay_samples=delay_samples))
     _check_plot(plot, force)
-    result, measured = _identify_frf(frf_file, stage, lfx, fit, force_lfx, delay_samples)
+    result, measured = _identify_frf(frf_file, design.stage, lfx, fit, force_lfx,
+                                     delay_samples)
     _plot_fit(plot, measured, result)
     if delay_samples is None and settings.sample_rate_hz is not None and (
             "delay" in result.fitted or measured.delay_samples is not None):
@@ -701,7 +680,7 @@ def tune_command(
         save_design(out, result.parameters, tuned, settings)
         typer.echo(f"wrote {out}", err=True)
     if as_json:
-        _print_json(data)
+        print_json(data)
     else:
         notes = {
             "a_cor": "    (thrust ratio for L_fx = 0, CoR drive)",
@@ -709,12 +688,11 @@ def tune_command(
             "cutoff_hz": "Hz  (break frequency of g21 of the fitted stage)",
             "L_g2": "m   (fitted CoG height)",
         }
-        for key, note in notes.items():
-            typer.echo(f"{key:<10} {data[key]:>12.6g} {note}")
-        typer.echo(f"{'drive':<10} {_text(data['drive'])}")
-        typer.echo(f"{'drive_label':<10} {tuned.label}")
-        typer.echo(f"{'loop':<10} {_text(data['loop'])}")
-        typer.echo(f"{'converged':<10} {'yes' if result.converged else 'no'}")
+        echo_lines(table_lines((Column(10), Column(12, ">", ".6g", " "), Column(before=" ")),
+                               [(key, data[key], note) for key, note in notes.items()]))
+        echo_lines(key_value_lines([("drive", data["drive"]), ("drive_label", tuned.label),
+                                    ("loop", data["loop"]),
+                                    ("converged", "yes" if result.converged else "no")], 10))
     if not result.converged:
         raise typer.Exit(1)
 

@@ -9,7 +9,8 @@ from typing import Annotated, Any
 import typer
 
 from stagedecouple import _checks
-from stagedecouple.cli.common import StageOption, _checked, _design, app
+from stagedecouple.cli.common import app, checked
+from stagedecouple.cli.design import CommandDesign, takes_design
 from stagedecouple.errors import InputError
 
 
@@ -18,8 +19,10 @@ def _port(option: str, value: Any) -> int:
 
 
 @app.command(short_help="A local web app: change a design, see g_ij, the step and forces live.")
+@takes_design(whole_file=True)
 def explore(
-    stage: StageOption = None,
+    *,
+    design: CommandDesign,
     stage_dir: Annotated[
         Path | None, typer.Option("--stage-dir", metavar="DIR",
                                   help="The only folder the page's stage-file box reads from "
@@ -28,7 +31,7 @@ def explore(
     port: Annotated[
         int, typer.Option("--port", metavar="N",
                           help="TCP port on 127.0.0.1 (0: any free port).",
-                          callback=_checked("--port", _port))
+                          callback=checked("--port", _port))
     ] = 5006,
     open_browser: Annotated[
         bool, typer.Option("--open", help="Open the page in the system's browser.")
@@ -53,7 +56,7 @@ def explore(
     from stagedecouple.explore.stagefiles import stage_folder, stage_name_in
 
     folder = stage_folder(Path.cwd() if stage_dir is None else stage_dir)
-    _design(stage)  # a bad stage file is one line now, not an error page later
+    stage = design.options.stage  # a bad stage file was one line, not an error page later
     name = "" if stage is None else stage_name_in(folder, stage)
     try:
         from stagedecouple.explore.server import serve

@@ -9,30 +9,16 @@ import typer
 
 from stagedecouple import _checks
 from stagedecouple.cli.common import (
-    CutoffOption,
-    DelaySamplesOption,
-    DriveOption,
-    FilterOrderOption,
     ForceOption,
-    FormOption,
-    HighOption,
     JsonOption,
-    LfxOption,
-    LowOption,
-    NominalModelOption,
-    PoleHzOption,
-    SampleRateOption,
-    StageOption,
-    _check_out_folder,
-    _checked,
-    _design,
-    _design_drive,
-    _loop_settings,
-    _notes,
-    _print_json,
-    _save_into,
     app,
+    check_out_folder,
+    checked,
+    print_json,
+    print_notes,
+    save_into,
 )
+from stagedecouple.cli.design import CommandDesign, takes_design
 
 
 def _limit(option: str, value: Any) -> float:
@@ -41,14 +27,14 @@ def _limit(option: str, value: Any) -> float:
 
 ForceLimitOption = Annotated[
     float | None,
-    typer.Option("--force-limit", metavar="NEWTONS", callback=_checked("--force-limit", _limit),
+    typer.Option("--force-limit", metavar="NEWTONS", callback=checked("--force-limit", _limit),
                  help="Largest force of each x motor, N: f_x* is scaled before the split so "
                       "that both stay within it (anti-windup on c1). Overrides the stage "
                       "file's [limits] force_max_n."),
 ]
 TorqueLimitOption = Annotated[
     float | None,
-    typer.Option("--torque-limit", metavar="NM", callback=_checked("--torque-limit", _limit),
+    typer.Option("--torque-limit", metavar="NM", callback=checked("--torque-limit", _limit),
                  help="Largest torque tau_y, N m (anti-windup on c2). Overrides the stage "
                       "file's [limits] torque_max_nm."),
 ]
@@ -56,21 +42,12 @@ TorqueLimitOption = Annotated[
 
 @app.command(name="export",
              short_help="Write the sampled controller as second-order sections and C99 code.")
+@takes_design(drive="required", loop=True, continuous=False)
 def export_command(
+    *,
     out: Annotated[Path, typer.Option("--out", metavar="DIR",
                                       help="Folder for controller.json and the C files.")],
-    stage: StageOption = None,
-    drive: DriveOption = None,
-    lfx: LfxOption = None,
-    cutoff: CutoffOption = None,
-    low: LowOption = None,
-    high: HighOption = None,
-    form: FormOption = None,
-    filter_order: FilterOrderOption = None,
-    pole_hz: PoleHzOption = None,
-    sample_rate: SampleRateOption = None,
-    nominal_model: NominalModelOption = None,
-    delay_samples: DelaySamplesOption = None,
+    design: CommandDesign,
     force_limit: ForceLimitOption = None,
     torque_limit: TorqueLimitOption = None,
     as_json: JsonOption = False,
@@ -96,17 +73,14 @@ def export_command(
     from stagedecouple.export.controller import sampled_controller, write_controller
     from stagedecouple.loop.design_file import Limits
 
-    design = _design(stage)
-    p = design.stage
-    d = _design_drive(design, drive, lfx, cutoff, form, filter_order, low, high)
-    settings = _loop_settings(design, pole_hz, sample_rate, False, nominal_model, delay_samples)
-    base = design.limits or Limits()
+    p, d, settings = design.stage, design.require_drive(), design.require_loop()
+    base = design.file.limits or Limits()
     limits = Limits(base.force_max_n if force_limit is None else force_limit,
                     base.torque_max_nm if torque_limit is None else torque_limit)
-    _notes(p, d)
-    _check_out_folder(out, force)
+    print_notes(p, d)
+    check_out_folder(out, force)
     controller = sampled_controller(p, d, settings, limits)
-    written = _save_into(out, force, lambda folder: write_controller(folder, controller))
+    written = save_into(out, force, lambda folder: write_controller(folder, controller))
     for path in written:
         typer.echo(f"wrote {path}", err=True)
     summary: dict[str, Any] = {
@@ -119,7 +93,7 @@ def export_command(
         "limits": {"force_max_n": limits.force_max_n, "torque_max_nm": limits.torque_max_nm},
     }
     if as_json:
-        _print_json(summary)
+        print_json(summary)
     else:
         typer.echo(f"{controller.drive.label} at {controller.sample_rate_hz:g} Hz: "
                    + ", ".join(f"{f.name} {f.n_sections} section{'s' * (f.n_sections != 1)}"

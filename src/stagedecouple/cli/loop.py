@@ -11,38 +11,24 @@ import typer
 
 from stagedecouple import _checks
 from stagedecouple.cli.common import (
-    CutoffOption,
-    DelaySamplesOption,
-    DriveOption,
+    Column,
     DurationOption,
-    FilterOrderOption,
     ForceOption,
-    FormOption,
-    HighOption,
     JsonOption,
-    LfxOption,
-    LowOption,
-    NominalModelOption,
-    PlantOption,
-    PoleHzOption,
-    SampleRateOption,
-    StageOption,
-    _check_out_folder,
-    _checked,
-    _closed_loop,
-    _design,
-    _design_drive,
-    _exit_if_unstable,
-    _loop_settings,
-    _notes,
-    _on_plant,
-    _plant_effects,
-    _print_json,
-    _save_into,
-    _step_um,
-    _text,
     app,
+    as_text,
+    check_out_folder,
+    checked,
+    echo_lines,
+    exit_if_unstable,
+    key_value_lines,
+    print_json,
+    print_notes,
+    save_into,
+    step_um,
+    table_lines,
 )
+from stagedecouple.cli.design import CommandDesign, takes_design
 from stagedecouple.errors import InputError
 
 if TYPE_CHECKING:
@@ -50,27 +36,14 @@ if TYPE_CHECKING:
 
 
 @app.command(short_help="The step test of Figures 9 and 10 through the closed loop.")
+@takes_design(drive="required", loop=True, plant=True)
 def step(
-    stage: StageOption = None,
-    drive: DriveOption = None,
-    lfx: LfxOption = None,
-    cutoff: CutoffOption = None,
-    low: LowOption = None,
-    high: HighOption = None,
-    form: FormOption = None,
-    filter_order: FilterOrderOption = None,
+    *,
+    design: CommandDesign,
     step_um: Annotated[float, typer.Option("--step-um", metavar="MICROMETRES",
                                            help="Step in x*, µm.",
-                                           callback=_checked("--step-um", _step_um))] = 100.0,
-    pole_hz: PoleHzOption = None,
-    sample_rate: SampleRateOption = None,
-    continuous: Annotated[
-        bool, typer.Option("--continuous", help="Simulate the continuous-time loop instead.")
-    ] = False,
+                                           callback=checked("--step-um", step_um))] = 100.0,
     duration: DurationOption = 0.4,
-    nominal_model: NominalModelOption = None,
-    plant: PlantOption = None,
-    delay_samples: DelaySamplesOption = None,
     as_json: JsonOption = False,
     out: Annotated[
         Path | None,
@@ -93,14 +66,11 @@ def step(
     from stagedecouple.loop.analysis import loop_margins
     from stagedecouple.loop.timeresp import step_response
 
-    design = _design(stage)
-    p = design.stage
-    d = _design_drive(design, drive, lfx, cutoff, form, filter_order, low, high)
-    settings = _loop_settings(design, pole_hz, sample_rate, continuous, nominal_model,
-                              delay_samples)
-    _notes(p, d)
-    _check_out_folder(out, force)
-    loop = _closed_loop(p, d, settings, plant)
+    p, d, settings = design.stage, design.require_drive(), design.require_loop()
+    given = design.options
+    print_notes(p, d)
+    check_out_folder(out, force)
+    loop = design.closed_loop(d)
     stability = loop.stability()
     if not stability.stable or stability.badly_damped:
         typer.echo(f"warning: the closed loop is {stability.describe()}", err=True)
@@ -108,22 +78,23 @@ def step(
                       output_rate_hz=settings.sample_rate_hz or 10e3)
     numbers = [v for v in r.metrics.to_dict().values() if isinstance(v, float)]
     if stability.stable and not all(math.isfinite(v) for v in numbers):
-        given = [o for o, v in (("--stage", stage), ("--plant", plant), ("--lfx", lfx),
-                                ("--cutoff", cutoff), ("--low", low), ("--high", high),
-                                ("--step-um", step_um), ("--pole-hz", pole_hz),
-                                ("--sample-rate", sample_rate)) if v is not None]
-        raise InputError(f"the step test is not finite for the values given ({', '.join(given)})"
+        named = [o for o, v in (("--stage", given.stage), ("--plant", given.plant),
+                                ("--lfx", given.lfx), ("--cutoff", given.cutoff),
+                                ("--low", given.low), ("--high", given.high),
+                                ("--step-um", step_um), ("--pole-hz", given.pole_hz),
+                                ("--sample-rate", given.sample_rate)) if v is not None]
+        raise InputError(f"the step test is not finite for the values given ({', '.join(named)})"
                          f"; use values of a physical size")
     if out is not None:
         fig, data = step_figure(r)
-        for path in _save_into(out, force, lambda folder: save_figure(fig, data, folder, "step")):
+        for path in save_into(out, force, lambda folder: save_figure(fig, data, folder, "step")):
             typer.echo(f"wrote {path}", err=True)
     data_out: dict[str, Any] = {
         "drive": d.resolved(p).to_dict(),
         "drive_label": design_label(d, p),
         "nominal_model": settings.nominal_model,
         "pole_hz": settings.pole_hz,
-        "plant": None if plant is None else str(plant),
+        "plant": None if given.plant is None else str(given.plant),
         "sampled": loop.sampled,
         "sample_rate_hz": settings.sample_rate_hz,
         "loop": stability.describe(),
@@ -131,14 +102,15 @@ def step(
         **loop_margins(loop),
     }
     if as_json:
-        _print_json(data_out)
+        print_json(data_out)
     else:
+        rows: list[tuple[str, Any]] = []
         for key, value in data_out.items():
             if key.startswith("margins"):
-                for axis, m in (value or {}).items():
-                    typer.echo(f"{key + ' ' + axis:<24} {_margins_text(m)}")
+                rows += [(f"{key} {axis}", _margins_text(m)) for axis, m in (value or {}).items()]
             else:
-                typer.echo(f"{key:<24} {_text(value)}")
+                rows.append((key, value))
+        echo_lines(key_value_lines(rows, 24))
     if not stability.stable:
         raise typer.Exit(1)
 
@@ -152,22 +124,17 @@ def _margins_text(m: dict[str, Any]) -> str:
     (``L`` never reaches the negative real axis), ``PM ∞ (no gain crossover)``.
     """
     pm = ("PM ∞ (no gain crossover)" if m["gain_crossover_hz"] is None else
-          f"PM {_text(m['phase_margin_deg'])}° at {_text(m['gain_crossover_hz'])} Hz")
+          f"PM {as_text(m['phase_margin_deg'])}° at {as_text(m['gain_crossover_hz'])} Hz")
     gm = ("GM ∞ (no phase crossover)" if m["phase_crossover_hz"] is None else
-          f"GM {_text(m['gain_margin_db'])} dB at {_text(m['phase_crossover_hz'])} Hz")
-    return f"{pm}, {gm}, MM {_text(m['modulus_margin'])}"
+          f"GM {as_text(m['gain_margin_db'])} dB at {as_text(m['phase_crossover_hz'])} Hz")
+    return f"{pm}, {gm}, MM {as_text(m['modulus_margin'])}"
 
 
 @app.command(short_help="The scan test: a jerk-limited scan with feedforward; MA and MSD.")
+@takes_design(drive="optional", loop=True, continuous=False, plant=True)
 def scan(
-    stage: StageOption = None,
-    drive: DriveOption = None,
-    lfx: LfxOption = None,
-    cutoff: CutoffOption = None,
-    low: LowOption = None,
-    high: HighOption = None,
-    form: FormOption = None,
-    filter_order: FilterOrderOption = None,
+    *,
+    design: CommandDesign,
     all_drives: Annotated[
         bool, typer.Option("--all-drives", help="Run CoR, CoG, hybrid and exact side by side.")
     ] = False,
@@ -191,11 +158,6 @@ def scan(
         str, typer.Option("--feedforward", metavar="model|mass|none",
                           help="Feedforward at f_x*: nominal x model inverse, mass, or none.")
     ] = "model",
-    pole_hz: PoleHzOption = None,
-    sample_rate: SampleRateOption = None,
-    nominal_model: NominalModelOption = None,
-    plant: PlantOption = None,
-    delay_samples: DelaySamplesOption = None,
     as_json: JsonOption = False,
     out: Annotated[
         Path | None,
@@ -225,22 +187,20 @@ def scan(
         scan_tests,
     )
 
-    design = _design(stage)
-    p = design.stage
-    loop = _loop_settings(design, pole_hz, sample_rate, False, nominal_model, delay_samples)
+    p, loop = design.stage, design.require_loop()
     rate = loop.sample_rate_hz or 10e3
     if all_drives:
-        if any(v is not None for v in (drive, lfx, cutoff, filter_order, form, low, high)):
+        if design.options.given_drive:
             raise InputError("--all-drives runs its own drives; leave out --drive, --lfx, "
                              "--cutoff, --low, --high, --filter-order and --form")
         drives: list[Drive] = list(COMPARED_DRIVES)
     else:
-        drives = [_design_drive(design, drive, lfx, cutoff, form, filter_order, low, high)]
-        _notes(p, drives[0])
+        drives = [design.require_drive()]
+        print_notes(p, drives[0])
     if feedforward not in FEEDFORWARD_MODES:
         raise InputError(f"--feedforward must be one of {', '.join(FEEDFORWARD_MODES)}, "
                          f"got {feedforward!r}")
-    _check_out_folder(out, force)
+    check_out_folder(out, force)
     for flag, value in (("--distance-mm", distance_mm), ("--velocity-mm-s", velocity_mm_s),
                         ("--acceleration", acceleration), ("--jerk", jerk),
                         ("--window-ms", window_ms)):
@@ -262,16 +222,15 @@ def scan(
                    f"{rate:g} Hz", 8.0 * 24 * len(drives) * seconds * rate)
     mode: Any = feedforward
     for each in drives:
-        _exit_if_unstable(_closed_loop(p, each, replace(loop, sample_rate_hz=rate), plant),
-                          f"run the scan test of {each.label}")
-    runs = [_on_plant(p, d, loop, plant) for d in drives]
+        exit_if_unstable(design.closed_loop(each, replace(loop, sample_rate_hz=rate)),
+                         f"run the scan test of {each.label}")
+    runs = [design.on_plant(d) for d in drives]
     try:  # the exposure window is checked against the scan before any simulation
         results = [
             scan_tests(true, [drive_run], profile, sample_rate_hz=rate, feedforward=mode,
                        exposure_window_s=window_ms * 1e-3, controllers=controllers,
-                       pole_hz=loop.pole_hz, feedforward_params=p,
-                       nominal_model=loop.nominal_model, delay_samples=loop.delay_samples,
-                       effects=_plant_effects(plant))[0]
+                       feedforward_params=p, effects=design.effects,
+                       **design.loop_keywords())[0]
             for true, drive_run, controllers in runs
         ]
     except InputError as err:  # name the options that set what the library refused
@@ -289,7 +248,7 @@ def scan(
                     folder / f"scan_signals_{slug}.csv"))
             return written
 
-        for path in _save_into(out, force, save):
+        for path in save_into(out, force, save):
             typer.echo(f"wrote {path}", err=True)
     dicts = [r.to_dict() for r in results]
     if as_json:
@@ -297,11 +256,10 @@ def scan(
             d["drive_label"] = d.pop("drive")
             d["drive"] = drv.resolved(p).to_dict()
             d["nominal_model"] = loop.nominal_model
-        _print_json(dicts if all_drives else dicts[0])
+        print_json(dicts if all_drives else dicts[0])
         return
-    keys = ("ma_x_nm", "msd_x_nm", "ma_theta_urad", "msd_theta_urad",
+    keys = ("drive", "ma_x_nm", "msd_x_nm", "ma_theta_urad", "msd_theta_urad",
             "peak_accel_x_error_nm", "peak_accel_theta_error_urad")
-    width = max(len(d["drive"]) for d in dicts) + 2
-    typer.echo(f"{'drive':<{width}}" + "".join(f"{k:>{len(k) + 2}}" for k in keys))
-    for d in dicts:
-        typer.echo(f"{d['drive']:<{width}}" + "".join(f"{d[k]:>{len(k) + 2}.4g}" for k in keys))
+    columns = (Column(max(len(d["drive"]) for d in dicts) + 2),
+               *(Column(len(k) + 2, ">", ".4g") for k in keys[1:]))
+    echo_lines(table_lines(columns, [keys, *([d[k] for k in keys] for d in dicts)]))

@@ -9,29 +9,29 @@ import typer
 
 from stagedecouple import _checks
 from stagedecouple.cli.common import (
+    Column,
     CutoffOption,
-    DriveOption,
     FilterOrderOption,
     ForceOption,
     FormOption,
     HighOption,
     JsonOption,
-    LfxOption,
     LowOption,
-    StageOption,
-    _as_typed,
-    _check_out_folder,
-    _checked,
-    _drive,
-    _frequency_doubts,
-    _heights,
-    _notes,
-    _print_json,
-    _save_into,
-    _stage,
-    _table_format,
     app,
+    as_typed,
+    check_out_folder,
+    checked,
+    echo_lines,
+    frequency_doubts,
+    heights_m,
+    parse_drive_options,
+    print_json,
+    print_notes,
+    save_into,
+    table_format,
+    table_lines,
 )
+from stagedecouple.cli.design import CommandDesign, takes_design
 from stagedecouple.errors import InputError
 
 if TYPE_CHECKING:  # imported lazily by the commands that use them
@@ -50,8 +50,10 @@ def frequency_response(*args: Any, **kwargs: Any) -> FrequencyResponse:
 
 
 @app.command(short_help="The stage parameters and derived values (a_cor, a_cog, break frequency).")
+@takes_design()
 def params(
-    stage: StageOption = None,
+    *,
+    design: CommandDesign,
     as_json: JsonOption = False,
     out: Annotated[
         Path | None,
@@ -75,9 +77,9 @@ def params(
     if out is not None:
         from stagedecouple.io.atomic import check_output_file
 
-        _table_format(out, formats={".toml": "toml"})
+        table_format(out, formats={".toml": "toml"})
         check_output_file(out, force)
-    p = _stage(stage)
+    p = design.stage
     if out is not None:
         from stagedecouple.loop.design_file import save_design
 
@@ -93,7 +95,7 @@ def params(
         data["break_frequency_hz"] = None
         typer.echo(f"note: {err}", err=True)
     if as_json:
-        _print_json(data)
+        print_json(data)
         return
     units = {
         "M_x1": "kg", "C_x1": "N/(m/s)", "K_x1": "N/m", "M_x2": "kg", "J_y": "kg·m²",
@@ -103,9 +105,8 @@ def params(
         "a_cog": "    (ratio for L_fx = L_g2, CoG drive)",
         "break_frequency_hz": "Hz  (|g21| of CoR drive = |g21| of CoG drive)",
     }
-    for key, value in data.items():
-        shown = "–" if value is None else f"{value:.6g}"
-        typer.echo(f"{key:<20} {shown:>12} {units[key]}")
+    echo_lines(table_lines((Column(20), Column(12, ">", ".6g", " "), Column(before=" ")),
+                           [(key, value, units[key]) for key, value in data.items()]))
 
 
 def _refuse_non_finite(values: Any, what: str, options: tuple[tuple[str, Any], ...]) -> None:
@@ -156,17 +157,17 @@ def _points(option: str, value: Any) -> int:
 
 FMinOption = Annotated[
     float | None, typer.Option("--f-min", metavar="HZ", help="Lowest frequency, Hz (default 1).",
-                               callback=_checked("--f-min", _frequency))
+                               callback=checked("--f-min", _frequency))
 ]
 FMaxOption = Annotated[
     float | None, typer.Option("--f-max", metavar="HZ",
                                help="Highest frequency, Hz (default 1000).",
-                               callback=_checked("--f-max", _frequency))
+                               callback=checked("--f-max", _frequency))
 ]
 PointsOption = Annotated[
     int | None, typer.Option("--points", metavar="N",
                              help="Frequencies, log-spaced from --f-min to --f-max (default 1000).",
-                             callback=_checked("--points", _points))
+                             callback=checked("--points", _points))
 ]
 
 
@@ -176,22 +177,17 @@ def _hz_list(option: str, values: list[Any]) -> list[float]:
 
 
 @app.command(short_help="The 2×2 frequency response under one drive; or an FRF file.")
+@takes_design(drive="options")
 def frf(
+    *,
     freq: Annotated[
         list[float] | None,
         typer.Option("--freq", metavar="HZ [HZ ...]",
                      help="Frequencies in Hz (a list: 1 10 100, or 1,10,100; 1kHz "
                           "converted); or give --f-min, --f-max, --points.",
-                     parser=_as_typed, callback=_checked("--freq", _hz_list)),
+                     parser=as_typed, callback=checked("--freq", _hz_list)),
     ] = None,
-    stage: StageOption = None,
-    drive: DriveOption = None,
-    lfx: LfxOption = None,
-    cutoff: CutoffOption = None,
-    low: LowOption = None,
-    high: HighOption = None,
-    form: FormOption = None,
-    filter_order: FilterOrderOption = None,
+    design: CommandDesign,
     f_min: FMinOption = None,
     f_max: FMaxOption = None,
     points: PointsOption = None,
@@ -215,18 +211,17 @@ def frf(
     """
     from stagedecouple.io.atomic import check_output_file
 
-    p = _stage(stage)
-    d = _drive(drive, lfx, cutoff, form, filter_order, low, high)
+    p, d, given = design.stage, design.require_drive(), design.options
     f = _frequency_grid(freq, f_min, f_max, points, require=True)
-    _frequency_doubts(p, cutoff=cutoff)
     if out is not None:
-        _table_format(out, formats={".csv": "csv"})
+        table_format(out, formats={".csv": "csv"})
         check_output_file(out, force)
-    _notes(p, d)
+    print_notes(p, d)
     r = frequency_response(p, [d], f)
     _refuse_non_finite(r.response, "the frequency response", (
-        ("--stage", stage), ("--lfx", lfx), ("--cutoff", cutoff), ("--low", low),
-        ("--high", high), ("--freq", freq), ("--f-min", f_min), ("--f-max", f_max)))
+        ("--stage", given.stage), ("--lfx", given.lfx), ("--cutoff", given.cutoff),
+        ("--low", given.low), ("--high", given.high), ("--freq", freq), ("--f-min", f_min),
+        ("--f-max", f_max)))
     if out is not None:
         from stagedecouple.drive.drives import FixedHeight
         from stagedecouple.experiment.frf import FRF, write_frf
@@ -240,23 +235,24 @@ def frf(
     data = r.to_dict()
     if as_json:
         data.pop("label")
-        _print_json(data)
+        print_json(data)
         return
     typer.echo(f"# {r.labels[0]}; magnitudes in m/N, rad/N, m/(N·m), rad/(N·m); phases in deg")
     names = ("g11", "g12", "g21", "g22")
-    header = "".join(f"{n + ' mag':>12}{n + ' deg':>10}" for n in names)
-    typer.echo(f"{'frequency_hz':>12}{header}")
-    for k, fk in enumerate(r.frequency_hz):
-        cells = "".join(
-            f"{data[n]['magnitude'][k]:>12.4e}{data[n]['phase_deg'][k]:>10.2f}" for n in names
-        )
-        typer.echo(f"{fk:>12.6g}{cells}")
+    columns = (Column(12, ">", ".6g"), *(c for _ in names for c in (Column(12, ">", ".4e"),
+                                                                      Column(10, ">", ".2f"))))
+    header = ("frequency_hz", *(f"{n} {part}" for n in names for part in ("mag", "deg")))
+    echo_lines(table_lines(columns, [header, *(
+        (fk, *(data[n][part][k] for n in names for part in ("magnitude", "phase_deg")))
+        for k, fk in enumerate(r.frequency_hz))]))
 
 
 @app.command(short_help="Bode plots of drives, or Figures 6 and 8 of the paper, as PNG and CSV.")
+@takes_design()
 def bode(
+    *,
     out: Annotated[Path, typer.Option("--out", metavar="DIR", help="Folder for PNGs and CSVs.")],
-    stage: StageOption = None,
+    design: CommandDesign,
     drive: Annotated[
         list[str] | None,
         typer.Option("--drive", metavar="cor|cog|hybrid|exact [...]",
@@ -267,7 +263,7 @@ def bode(
         typer.Option("--lfx", metavar="METRES [...]",
                      help="Fixed virtual heights to compare too, m above the CoR (a list, "
                           "or repeat; -33mm converted).",
-                     parser=_as_typed, callback=_checked("--lfx", _heights)),
+                     parser=as_typed, callback=checked("--lfx", heights_m)),
     ] = None,
     cutoff: CutoffOption = None,
     low: LowOption = None,
@@ -293,13 +289,14 @@ def bode(
     """
     from stagedecouple.figures.frequency import bode_figure, figure6, figure8_model, save_figure
 
-    p = _stage(stage)
+    p = design.stage
     f = _frequency_grid(None, f_min, f_max, points)
-    _check_out_folder(out, force)
-    _frequency_doubts(p, cutoff=cutoff)
-    drives = [_drive(name, None, cutoff, form, filter_order, low, high)
-              if name.lower() == "hybrid" else _drive(name, None) for name in drive or []]
-    drives += [_drive(None, height) for height in lfx or []]
+    check_out_folder(out, force)
+    frequency_doubts(p, cutoff=cutoff)
+    drives = [parse_drive_options(name, None, cutoff, form, filter_order, low, high)
+              if name.lower() == "hybrid" else parse_drive_options(name, None)
+              for name in drive or []]
+    drives += [parse_drive_options(None, height) for height in lfx or []]
     if drives:
         hybrid_only = [o for o, v in (("--low", low), ("--high", high), ("--form", form),
                                       ("--filter-order", filter_order), ("--cutoff", cutoff))
@@ -307,22 +304,22 @@ def bode(
         if hybrid_only and not any(name.lower() == "hybrid" for name in drive or []):
             raise InputError(f"{hybrid_only[0]} needs --drive hybrid among the drives")
         for d in drives:
-            _notes(p, d)
+            print_notes(p, d)
         response = frequency_response(p, drives, f)
         _refuse_non_finite(response.response, "the frequency response", (
-            ("--stage", stage), ("--lfx", lfx), ("--cutoff", cutoff), ("--low", low),
-            ("--high", high), ("--f-min", f_min), ("--f-max", f_max)))
+            ("--stage", design.options.stage), ("--lfx", lfx), ("--cutoff", cutoff),
+            ("--low", low), ("--high", high), ("--f-min", f_min), ("--f-max", f_max)))
         figures: tuple[tuple[str, tuple[Figure, FigureData]], ...] = (
             ("bode", bode_figure(response)),)
     else:
         figures = (("fig6", figure6(p, f)), ("fig8", figure8_model(p, cutoff_hz=cutoff,
                                                                    frequency_hz=f)))
-    written = _save_into(out, force, lambda folder: [
+    written = save_into(out, force, lambda folder: [
         path for name, (fig, data) in figures for path in save_figure(fig, data, folder, name)])
     for name, _ in figures:
         typer.echo(f"wrote {name}.png and {name}.csv", err=True)
     if as_json:
-        _print_json({"files": [str(path) for path in written],
+        print_json({"files": [str(path) for path in written],
                      "drives": [d.resolved(p).to_dict() for d in drives],
                      "frequency_hz": {"min": float(f[0]), "max": float(f[-1]),
                                       "points": int(f.size)}})

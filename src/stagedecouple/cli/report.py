@@ -10,24 +10,25 @@ import typer
 from stagedecouple.cli.common import (
     ForceOption,
     JsonOption,
-    StageOption,
-    _checked,
-    _job_count,
-    _print_json,
-    _stage,
     app,
+    checked,
+    job_count,
+    print_json,
 )
+from stagedecouple.cli.design import CommandDesign, takes_design
 
 
 @app.command(short_help="Every figure and table of the paper, and report.html.")
+@takes_design()
 def reproduce(
+    *,
     out: Annotated[Path, typer.Option("--out", metavar="DIR", help="Results folder.")],
-    stage: StageOption = None,
+    design: CommandDesign,
     as_json: JsonOption = False,
     force: ForceOption = False,
     jobs: Annotated[int, typer.Option("--jobs", metavar="N",
                                       help="Worker processes for the sections.",
-                                      callback=_checked("--jobs", _job_count))] = 2,
+                                      callback=checked("--jobs", job_count))] = 2,
 ) -> None:
     """Every figure and table of the paper, and report.html, into one folder.
 
@@ -49,7 +50,7 @@ def reproduce(
 
     from stagedecouple.report.reproduce import reproduce as run_reproduce
 
-    p = _stage(stage)
+    p, stage = design.stage, design.options.stage
     start = time.perf_counter()
 
     def progress(i: int, total: int, what: str) -> None:
@@ -65,7 +66,7 @@ def reproduce(
                            stage_source=source, jobs=jobs)
     typer.echo(f"wrote {len(result.files)} files into {result.folder}", err=True)
     if as_json:
-        _print_json({"folder": str(result.folder), "files": [str(f) for f in result.files],
+        print_json({"folder": str(result.folder), "files": [str(f) for f in result.files],
                      "table2": result.table2.to_dict()})
         return
     typer.echo(result.table2.to_markdown(), nl=False)

@@ -12,47 +12,35 @@ from stagedecouple import _checks
 from stagedecouple.errors import InputError
 
 if TYPE_CHECKING:  # imported lazily by the commands that use them
-    from stagedecouple.loop.design_file import LoopSettings
     from stagedecouple.model.parameters import StageParameters
     from stagedecouple.studies.robust import UncertaintySet
 
 from stagedecouple.cli.common import (
-    CutoffOption,
-    DelaySamplesOption,
-    DriveOption,
     DurationOption,
-    FilterOrderOption,
     ForceOption,
-    FormOption,
-    HighOption,
     JsonOption,
-    LfxOption,
-    LowOption,
-    NominalModelOption,
-    PoleHzOption,
-    SampleRateOption,
     SeedOption,
-    StageOption,
-    _check_out_folder,
-    _checked,
-    _chunk_count,
-    _closed_loop,
-    _design,
-    _design_drive,
-    _exit_if_unstable,
-    _job_count,
-    _loop_settings,
-    _notes,
-    _print_json,
-    _save_into,
-    _table_format,
-    _text,
     app,
+    as_text,
+    check_out_folder,
+    checked,
+    chunk_count,
+    echo_lines,
+    exit_if_unstable,
+    job_count,
+    key_value_lines,
+    print_json,
+    print_notes,
+    save_into,
+    table_format,
 )
+from stagedecouple.cli.design import CommandDesign, takes_design
 
 
 @app.command(short_help="Evaluate a grid of designs, locally or on a dask cluster.")
+@takes_design(drive="optional", loop=True)
 def sweep(
+    *,
     out: Annotated[Path, typer.Option("--out", metavar="FILE.parquet|FILE.csv",
                                       help="Table to write; its extension gives the format.")],
     vary: Annotated[
@@ -61,16 +49,7 @@ def sweep(
                      help="A swept axis (repeat for more): a stage parameter, cutoff, lfx, "
                           "low, high, payload_kg or pole_hz; add :log for log spacing."),
     ],
-    stage: StageOption = None,
-    drive: DriveOption = None,
-    lfx: LfxOption = None,
-    cutoff: CutoffOption = None,
-    low: LowOption = None,
-    high: HighOption = None,
-    form: FormOption = None,
-    filter_order: FilterOrderOption = None,
-    nominal_model: NominalModelOption = None,
-    delay_samples: DelaySamplesOption = None,
+    design: CommandDesign,
     metric: Annotated[
         list[str] | None,
         typer.Option("--metric", metavar="NAME [NAME ...]",
@@ -81,18 +60,13 @@ def sweep(
     ] = None,
     payload_height: Annotated[
         float, typer.Option("--payload-height", metavar="METRES", help="Payload CoG above CoR, m.",
-                            callback=_checked("--payload-height", _checks.finite))
+                            callback=checked("--payload-height", _checks.finite))
     ] = 0.0,
-    pole_hz: PoleHzOption = None,
-    sample_rate: SampleRateOption = None,
-    continuous: Annotated[
-        bool, typer.Option("--continuous", help="Continuous-time loops instead.")
-    ] = False,
     duration: DurationOption = 0.4,
     chunk: Annotated[int, typer.Option("--chunk", metavar="N", help="Designs a chunk.",
-                                       callback=_checked("--chunk", _chunk_count))] = 500,
+                                       callback=checked("--chunk", chunk_count))] = 500,
     jobs: Annotated[int, typer.Option("--jobs", metavar="N", help="Local worker processes.",
-                                      callback=_checked("--jobs", _job_count))] = 1,
+                                      callback=checked("--jobs", job_count))] = 1,
     scheduler: Annotated[
         str | None,
         typer.Option("--scheduler", metavar="ADDRESS",
@@ -142,22 +116,17 @@ def sweep(
     from stagedecouple.io.atomic import check_output_file
     from stagedecouple.studies.sweep import SweepSpec, parse_axis, read_table, run_sweep
 
-    fmt: Any = _table_format(out, stream=False)  # its parts folder goes beside it
+    fmt: Any = table_format(out, stream=False)  # its parts folder goes beside it
     axes = tuple(parse_axis(v) for v in vary)
     names = {a.name for a in axes}
-    if drive is None and lfx is None and "lfx" in names:  # an lfx axis sweeps fixed heights
-        lfx = 0.0
-    design = _design(stage)
-    if drive is None and lfx is None and design.drive is None:
-        drive = "hybrid"  # the sweep's default base drive
-    base = _design_drive(design, drive, lfx, cutoff, form, filter_order, low, high)
-    loop = _loop_settings(design, pole_hz, sample_rate, continuous, nominal_model,
-                          delay_samples)
+    if not design.options.names_drive and "lfx" in names:  # an lfx axis sweeps fixed heights
+        base = design.drive_with(lfx=0.0)
+    else:  # the sweep's default base drive: the hybrid
+        base = design.drive or design.drive_with(name="hybrid")
     spec = SweepSpec(
         axes, tuple(metric or ("peak_theta_error_urad",)), design.stage, base,
-        pole_hz=loop.pole_hz, nominal_model=loop.nominal_model, payload_height_m=payload_height,
-        sample_rate_hz=loop.sample_rate_hz, duration_s=duration, chunk_size=chunk,
-        delay_samples=loop.delay_samples,
+        payload_height_m=payload_height, duration_s=duration, chunk_size=chunk,
+        **design.loop_keywords(rate=True),
     )
     if plot is not None and plot not in spec.metrics:
         raise InputError(f"--plot {plot}: not one of the metrics of this sweep")
@@ -197,10 +166,9 @@ def sweep(
         for path in save_figure(fig, data, out.parent, f"{out.stem}_{plot}"):
             typer.echo(f"wrote {path}", err=True)
     if as_json:
-        _print_json(result.to_dict())
+        print_json(result.to_dict())
     else:
-        for key, value in result.to_dict().items():
-            typer.echo(f"{key:<16} {_text(value)}")
+        echo_lines(key_value_lines(result.to_dict().items(), 16))
 
 
 # --- identify and tune commands (issue 4) ---------------------------------------
@@ -222,7 +190,7 @@ ToleranceOption = Annotated[
     float,
     typer.Option("--tolerance", metavar="REL",
                  help="Relative tolerance on every stage parameter, not g (0.1 = ±10 %).",
-                 callback=_checked("--tolerance", _fraction)),
+                 callback=checked("--tolerance", _fraction)),
 ]
 TolOption = Annotated[
     list[str] | None,
@@ -233,11 +201,11 @@ PayloadShiftOption = Annotated[
     float,
     typer.Option("--payload-shift", metavar="REL",
                  help="A payload that moves the CoG by ± this fraction of L_g2 (0: none).",
-                 callback=_checked("--payload-shift", _fraction)),
+                 callback=checked("--payload-shift", _fraction)),
 ]
 SamplesOption = Annotated[
     int, typer.Option("--samples", metavar="N", help="Monte Carlo draws, 1 to 100000.",
-                      callback=_checked("--samples", _sample_count))
+                      callback=checked("--samples", _sample_count))
 ]
 
 
@@ -270,15 +238,12 @@ def _uncertainty(
     return UncertaintySet({k: v for k, v in relative.items() if v != 0.0}, payload)
 
 
-def _evaluation(loop: LoopSettings) -> Any:
+def _evaluation(design: CommandDesign) -> Any:
     """The robustness study's settings for a sampled loop (it has no continuous form)."""
     from stagedecouple.studies.robust import EvaluationSettings
 
-    if loop.sample_rate_hz is None:
-        raise InputError("the robustness study runs the sampled loop; the stage file's [loop] "
-                         "says continuous = true (give --sample-rate)")
-    return EvaluationSettings(sample_rate_hz=loop.sample_rate_hz, pole_hz=loop.pole_hz,
-                              nominal_model=loop.nominal_model, delay_samples=loop.delay_samples)
+    design.sampled_loop("the robustness study")
+    return EvaluationSettings(**design.loop_keywords(rate=True))
 
 
 def _check_samples(samples: int) -> None:
@@ -304,19 +269,10 @@ def _shown(value: Any) -> str:
 
 
 @app.command(name="robust", short_help="Monte Carlo and worst case of one drive, model error.")
+@takes_design(drive="required", loop=True, continuous=False)
 def robust_command(
-    stage: StageOption = None,
-    drive: DriveOption = None,
-    lfx: LfxOption = None,
-    cutoff: CutoffOption = None,
-    low: LowOption = None,
-    high: HighOption = None,
-    form: FormOption = None,
-    filter_order: FilterOrderOption = None,
-    pole_hz: PoleHzOption = None,
-    sample_rate: SampleRateOption = None,
-    nominal_model: NominalModelOption = None,
-    delay_samples: DelaySamplesOption = None,
+    *,
+    design: CommandDesign,
     tolerance: ToleranceOption = 0.1,
     tol: TolOption = None,
     payload_shift: PayloadShiftOption = 0.2,
@@ -338,12 +294,9 @@ def robust_command(
     """
     from stagedecouple.studies.robust import evaluate_drive, implemented
 
-    design = _design(stage)
-    p = design.stage
-    d = _design_drive(design, drive, lfx, cutoff, form, filter_order, low, high)
-    loop = _loop_settings(design, pole_hz, sample_rate, False, nominal_model, delay_samples)
-    evaluation = _evaluation(loop)
-    _notes(p, d)
+    p, d, loop = design.stage, design.require_drive(), design.require_loop()
+    evaluation = _evaluation(design)
+    print_notes(p, d)
     _check_samples(samples)
     u = _uncertainty(p, tolerance, tol, payload_shift)
     say = _elapsed_echo()
@@ -357,7 +310,7 @@ def robust_command(
                             **r.to_dict()}
     data.pop("label")
     if as_json:
-        _print_json(data)
+        print_json(data)
     else:
         # the JSON's own keys (nested ones dotted); no number (an unstable loop) shown so
         mc, worst_case = data["monte_carlo"], data["worst_case"]
@@ -373,9 +326,9 @@ def robust_command(
             "worst_case.source": worst_case["source"],
             "worst_case.point": {k: v for k, v in r.worst.point.items() if v != 0.0} or "nominal",
         }
-        for key, value in rows.items():
-            shown = _text(value).replace("–", "unstable") if value is not None else "unstable"
-            typer.echo(f"{key:<34} {shown}")
+        echo_lines(key_value_lines(
+            ((key, as_text(value).replace("–", "unstable") if value is not None else "unstable")
+             for key, value in rows.items()), 34))
     if not r.worst.stable:
         typer.echo("warning: a stage of the uncertainty set makes the closed loop UNSTABLE "
                    "(worst_case.stable is false)", err=True)
@@ -383,26 +336,24 @@ def robust_command(
 
 
 @app.command(name="optimize", short_help="Robust hybrid design, compared with the other drives.")
+@takes_design(loop=True, continuous=False)
 def optimize_command(
-    stage: StageOption = None,
+    *,
+    design: CommandDesign,
     tolerance: ToleranceOption = 0.1,
     tol: TolOption = None,
     payload_shift: PayloadShiftOption = 0.2,
     force_limit: Annotated[
         float, typer.Option("--force-limit", metavar="NEWTONS",
                             help="Peak force of each x motor in the nominal step test, N.",
-                            callback=_checked("--force-limit", _checks.positive))
+                            callback=checked("--force-limit", _checks.positive))
     ] = 50.0,
-    pole_hz: PoleHzOption = None,
-    sample_rate: SampleRateOption = None,
-    nominal_model: NominalModelOption = None,
-    delay_samples: DelaySamplesOption = None,
     samples: SamplesOption = 200,
     seed: SeedOption = 0,
     as_json: JsonOption = False,
     jobs: Annotated[int, typer.Option("--jobs", metavar="N",
                                       help="Processes for the design's searches (the same design).",
-                                      callback=_checked("--jobs", _job_count))] = 2,
+                                      callback=checked("--jobs", job_count))] = 2,
     out: Annotated[
         Path | None,
         typer.Option("--out", metavar="DIR",
@@ -427,16 +378,14 @@ def optimize_command(
     from stagedecouple.loop.design_file import save_design
     from stagedecouple.studies.robust_design import compare_drives
 
-    design = _design(stage)
-    p = design.stage
+    p, loop = design.stage, design.require_loop()
     _check_samples(samples)
-    loop = _loop_settings(design, pole_hz, sample_rate, False, nominal_model, delay_samples)
-    evaluation = _evaluation(loop)
-    _check_out_folder(out, force)
+    evaluation = _evaluation(design)
+    check_out_folder(out, force)
     u = _uncertainty(p, tolerance, tol, payload_shift)
     from stagedecouple.drive.drives import Hybrid
 
-    _exit_if_unstable(_closed_loop(p, Hybrid(), loop, None), "design for robustness")
+    exit_if_unstable(design.closed_loop(Hybrid()), "design for robustness")
     say = _elapsed_echo()
     comparison = compare_drives(p, u, n_samples=samples, seed=seed, force_limit_n=force_limit,
                                 evaluation=evaluation, progress=say, jobs=jobs)
@@ -454,7 +403,7 @@ def optimize_command(
                     *save_figure(fig, fig_data, folder, "robustness"),
                     Path(save_design(folder / "robust.toml", p, robust_drive, loop))]
 
-        written = _save_into(out, force, save)
+        written = save_into(out, force, save)
         for path in written:
             typer.echo(f"wrote {path}", err=True)
     say("optimize: done")
@@ -462,7 +411,7 @@ def optimize_command(
         data = {"nominal_model": loop.nominal_model, "pole_hz": loop.pole_hz,
                 "drive": robust_drive.to_dict(), **comparison.to_dict()}
         data["files"] = [str(path) for path in written]
-        _print_json(data)
+        print_json(data)
     else:
         typer.echo(comparison.to_markdown(), nl=False)
 

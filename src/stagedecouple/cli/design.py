@@ -1,0 +1,440 @@
+"""The design a command runs, declared once: the stage, drive, loop and plant options.
+
+:func:`takes_design` adds the typed options of that group to a command's signature in
+place of its ``design`` parameter, and hands the command one :class:`CommandDesign`:
+the stage file read (``--stage``, ``--force-units``), the drive and the loop the options
+give over the file's ``[drive]`` and ``[loop]``, and the ``--plant`` file with its effects,
+all resolved before the command's own work. Every library call that takes the loop's
+values goes through :meth:`CommandDesign.closed_loop`, :meth:`CommandDesign.controllers`
+and :meth:`CommandDesign.loop_keywords`.
+"""
+
+from __future__ import annotations
+
+import functools
+import inspect
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any, Literal
+
+import typer
+
+from stagedecouple.cli import common
+from stagedecouple.cli.common import (
+    CLI_DRIVE_OPTIONS,
+    SLOW_SAMPLE_RATE_HZ,
+    CutoffOption,
+    DelaySamplesOption,
+    DriveOption,
+    FilterOrderOption,
+    FormOption,
+    HighOption,
+    LfxOption,
+    LowOption,
+    NominalModelName,
+    NominalModelOption,
+    PlantOption,
+    PoleHzOption,
+    SampleRateOption,
+    StageOption,
+    frequency_doubts,
+    parse_drive_options,
+)
+from stagedecouple.errors import InputError
+
+if TYPE_CHECKING:  # imported by the functions that use them: the options need none of them
+    from stagedecouple.drive.drives import Drive
+    from stagedecouple.loop.closed import ClosedLoop
+    from stagedecouple.loop.design_file import Design
+    from stagedecouple.loop.settings import LoopSettings
+    from stagedecouple.model.effects import PlantEffects
+    from stagedecouple.model.parameters import StageParameters
+
+DriveMode = Literal["required", "optional", "options"]
+"""How a command takes its drive: ``required`` (the options, else the stage file's
+``[drive]``, else refused), ``optional`` (the same, else None: also when only the hybrid's
+options are given, left to the command's default drive), ``options`` (the options alone,
+the file's ``[drive]`` not read)."""
+
+ForceUnitsOption = Annotated[
+    bool, typer.Option("--force-units",
+                       help="Read a stage file's heights beyond ±1 m of the CoR as they are "
+                            "(a warning each), not refuse them (a file in mm).")
+]
+ContinuousOption = Annotated[
+    bool, typer.Option("--continuous", help="The continuous-time loop instead of the sampled one.")
+]
+
+
+@dataclass(frozen=True)
+class DesignOptions:
+    """The design options as typed (None: not given). Examples: ``DesignOptions().lfx`` is None.
+
+    Examples
+    --------
+    >>> DesignOptions(drive="cor").names_drive, DesignOptions(cutoff=10.0).given_drive
+    (True, ['--cutoff'])
+    """
+
+    stage: Path | None = None
+    force_units: bool = False
+    drive: str | None = None
+    lfx: float | None = None
+    cutoff: float | None = None
+    low: str | None = None
+    high: str | None = None
+    form: str | None = None
+    filter_order: int | None = None
+    pole_hz: float | None = None
+    sample_rate: float | None = None
+    continuous: bool = False
+    nominal_model: NominalModelName | None = None
+    delay_samples: int | None = None
+    plant: Path | None = None
+
+    @property
+    def names_drive(self) -> bool:
+        """Whether ``--drive`` or ``--lfx`` was given."""
+        return self.drive is not None or self.lfx is not None
+
+    @property
+    def given_drive(self) -> list[str]:
+        """The drive options given, as typed (``--drive``, ``--lfx``, ``--cutoff``, ...)."""
+        return [CLI_DRIVE_OPTIONS[key] for key, value in self._drive_values().items()
+                if value is not None]
+
+    def _drive_values(self) -> dict[str, Any]:
+        return {"name": self.drive, "lfx": self.lfx, "cutoff_hz": self.cutoff, "low": self.low,
+                "high": self.high, "form": self.form, "filter_order": self.filter_order}
+
+
+@dataclass(frozen=True)
+class CommandDesign:
+    """The design one run of a command works on, resolved from its options.
+
+    ``file`` is the stage file (Table I and nothing else without ``--stage``), ``drive``
+    and ``loop`` what the options give over its ``[drive]`` and ``[loop]`` (None where the
+    command takes no drive or no loop), ``plant`` the ``--plant`` file's stage and effects.
+
+    Examples
+    --------
+    >>> design = resolve(DesignOptions(drive="cor"), drive="required", loop=True)
+    >>> design.drive.label, design.require_loop().pole_hz
+    ('CoR drive', 20.0)
+    """
+
+    options: DesignOptions
+    file: Design
+    drive: Drive | None = None
+    loop: LoopSettings | None = None
+    plant: tuple[StageParameters, PlantEffects] | None = field(default=None, repr=False)
+
+    @property
+    def stage(self) -> StageParameters:
+        """The stage model the drive and controllers are designed on (``--stage``)."""
+        return self.file.stage
+
+    @property
+    def true_stage(self) -> StageParameters:
+        """The stage the loop runs on: ``--plant``'s, else :attr:`stage`."""
+        return self.stage if self.plant is None else self.plant[0]
+
+    @property
+    def effects(self) -> PlantEffects | None:
+        """The effects of the ``--plant`` file's ``[plant]`` table (None: none, or no plant)."""
+        return None if self.plant is None or self.plant[1].none else self.plant[1]
+
+    def require_drive(self) -> Drive:
+        """:attr:`drive`, refused in one line when neither the options nor the file give one."""
+        if self.drive is None:
+            raise InputError(NO_DRIVE)
+        return self.drive
+
+    def require_loop(self) -> LoopSettings:
+        """:attr:`loop` (a command of the loop options always has one)."""
+        if self.loop is None:
+            raise TypeError("this command takes no loop options")
+        return self.loop
+
+    def sampled_loop(self, what: str) -> LoopSettings:
+        """The loop, refused when the stage file's ``[loop]`` makes it continuous: ``what``
+        (``the experiment``) runs the sampled loop only."""
+        loop = self.require_loop()
+        if loop.sample_rate_hz is None:
+            raise InputError(f"{what} runs the sampled loop; the stage file's [loop] says "
+                             f"continuous = true (give --sample-rate)")
+        return loop
+
+    def drive_with(self, *, name: str | None = None, lfx: float | None = None) -> Drive:
+        """The drive of the options with ``name`` or ``lfx`` standing in for ``--drive`` and
+        ``--lfx`` where not given (a command's own default drive: sweep's)."""
+        options = replace(self.options, drive=self.options.drive or name,
+                          lfx=self.options.lfx if self.options.lfx is not None else lfx)
+        return resolve_drive(self.file, options, "required")  # type: ignore[return-value]
+
+    def loop_keywords(self, loop: LoopSettings | None = None, *,
+                      rate: bool = False) -> dict[str, Any]:
+        """The loop's values as the library's keywords (``pole_hz``, ``nominal_model``,
+        ``delay_samples``; with ``rate`` ``sample_rate_hz`` too): the one place a library
+        call gets them from."""
+        settings = self.require_loop() if loop is None else loop
+        keywords: dict[str, Any] = {"pole_hz": settings.pole_hz,
+                                    "nominal_model": settings.nominal_model,
+                                    "delay_samples": settings.delay_samples}
+        if rate:
+            keywords["sample_rate_hz"] = settings.sample_rate_hz
+        return keywords
+
+    def controllers(self, loop: LoopSettings | None = None) -> Any:
+        """c1 and c2 designed on :attr:`stage` for the loop."""
+        from stagedecouple.loop.design import design_axis_controllers
+
+        settings = self.require_loop() if loop is None else loop
+        return design_axis_controllers(self.stage, settings.pole_hz,
+                                       nominal_model=settings.nominal_model)
+
+    def on_plant(self, drive: Drive) -> tuple[StageParameters, Drive, Any]:
+        """What runs: (true stage, drive, controllers). With ``--plant``, the drive and the
+        controllers are designed on :attr:`stage` and run on that stage; else all is the
+        stage's (controllers None: designed by the library)."""
+        if self.plant is None:
+            return self.stage, drive, None
+        from stagedecouple.studies.robust import implemented
+
+        return self.plant[0], implemented(drive, self.stage), self.controllers()
+
+    def closed_loop(self, drive: Drive, loop: LoopSettings | None = None, *,
+                    on_plant: bool = True) -> ClosedLoop:
+        """The loop designed on :attr:`stage` under ``drive``; with ``--plant`` (unless not
+        ``on_plant``), run on that stage instead. ``loop``: another than :attr:`loop`."""
+        from stagedecouple.loop.closed import closed_loop
+
+        settings = self.require_loop() if loop is None else loop
+        if not on_plant or self.plant is None:
+            return closed_loop(self.stage, drive, **self.loop_keywords(settings, rate=True))
+        true, drive_run, controllers = self.on_plant(drive)
+        effects = self.effects
+        if effects is not None and effects.sensor_delay_samples and \
+                settings.sample_rate_hz is None:
+            raise InputError(f"--plant {self.options.plant}: [plant] sensor_delay_samples "
+                             f"needs the sampled loop; leave out --continuous")
+        return closed_loop(true, drive_run, controllers=controllers, effects=effects,
+                           **self.loop_keywords(settings, rate=True))
+
+
+NO_DRIVE = ("give --drive (cor, cog, hybrid, exact) or --lfx, or a stage file with a [drive] "
+            "table")
+"""The message of a command that needs a drive and was given none."""
+
+
+class _Reader:
+    """Reads this run's stage files, each height warning printed once (a file read twice)."""
+
+    def __init__(self, force_units: bool) -> None:
+        self.force_units = force_units
+        self.warned: set[str] = set()
+
+    def warn(self, stage: StageParameters, where: Path) -> None:
+        """With ``--force-units``, a ``warning:`` line for each height read as it is."""
+        from stagedecouple.model.parameters import height_doubts
+
+        for line in height_doubts(stage.to_dict(), str(where)):
+            if line not in self.warned:
+                self.warned.add(line)
+                typer.echo(f"warning: {line} (read as it is: --force-units)", err=True)
+
+    def design(self, path: Path | None, whole: bool) -> Design:
+        """The stage file with (``whole``) its ``[drive]``, ``[loop]`` and ``[limits]``."""
+        from stagedecouple.io.inputs import check_input_file
+        from stagedecouple.loop.design_file import Design, load_design
+        from stagedecouple.model.parameters import STAGE_FILE_LIMIT, StageParameters
+
+        if path is None:
+            return Design(StageParameters())
+        check_input_file(path, STAGE_FILE_LIMIT, "stage file", "--stage")
+        if not whole:
+            stage = common.load_stage(path, force_units=self.force_units)  # a test replaces it
+            self.warn(stage, path)
+            return Design(stage)
+        design = load_design(path, force_units=self.force_units)
+        self.warn(design.stage, path)
+        return design
+
+    def plant(self, path: Path) -> tuple[StageParameters, PlantEffects]:
+        """A ``--plant`` file: its stage and the effects of its ``[plant]`` table."""
+        from stagedecouple.io.inputs import check_input_file
+        from stagedecouple.model.effects import load_plant
+        from stagedecouple.model.parameters import STAGE_FILE_LIMIT
+
+        check_input_file(path, STAGE_FILE_LIMIT, "stage file", "--plant")
+        plant = load_plant(path, force_units=self.force_units)
+        self.warn(plant[0], path)
+        return plant
+
+
+def resolve_drive(design: Design, options: DesignOptions, mode: DriveMode) -> Drive | None:
+    """The drive the options name, else (unless ``mode`` is ``options``) the stage file's
+    ``[drive]`` when they name none; None for an ``optional`` drive neither gives."""
+    given = options.given_drive
+    if mode == "optional" and not options.names_drive and design.drive is None:
+        return None  # the hybrid's options alone wait for the command's default drive
+    if mode != "options" and not options.names_drive and design.drive is not None:
+        if given:
+            raise InputError(f"{given[0]} needs --drive hybrid (the stage file's [drive] is "
+                             f"used as it is when no drive is given)")
+        return design.drive
+    if mode != "options" and not options.names_drive:
+        raise InputError(NO_DRIVE)
+    drive = parse_drive_options(options.drive, options.lfx, options.cutoff, options.form,
+                                options.filter_order, options.low, options.high)
+    frequency_doubts(design.stage, cutoff=options.cutoff)
+    return drive
+
+
+def loop_settings(design: Design, options: DesignOptions) -> LoopSettings:
+    """The loop the options give, the stage file's ``[loop]`` filling what they leave out.
+
+    A continuous loop has no computation delay: ``--delay-samples`` with
+    ``--continuous`` is refused, a stage file's ``delay_samples`` is dropped.
+
+    Examples
+    --------
+    >>> from stagedecouple.loop.design_file import Design
+    >>> from stagedecouple.model.parameters import StageParameters
+    >>> loop_settings(Design(StageParameters()), DesignOptions(continuous=True)).sampled
+    False
+    """
+    from stagedecouple.loop.settings import LoopSettings
+
+    base = design.loop or LoopSettings()
+    sample_rate, delay_samples = options.sample_rate, options.delay_samples
+    if options.continuous and sample_rate is not None:
+        raise InputError("give --sample-rate or --continuous, not both")
+    if options.continuous and delay_samples:
+        raise InputError("--delay-samples needs the sampled loop; leave out --continuous")
+    rate = None if options.continuous else (sample_rate if sample_rate is not None
+                                            else base.sample_rate_hz)
+    delay = base.delay_samples if delay_samples is None else delay_samples
+    if rate is None and delay:
+        if delay_samples:
+            raise InputError("--delay-samples needs the sampled loop; the stage file's [loop] "
+                             "has continuous = true (give --sample-rate)")
+        delay = 0
+    settings = LoopSettings(base.pole_hz if options.pole_hz is None else options.pole_hz, rate,
+                            options.nominal_model or base.nominal_model, delay)
+    frequency_doubts(design.stage, pole_hz=options.pole_hz)
+    if rate is not None and rate < SLOW_SAMPLE_RATE_HZ:
+        given = (f"--sample-rate {rate:g}" if sample_rate is not None
+                 else f"the stage file's [loop] sample_rate_hz = {rate:g}")
+        below = (f"; below twice the {settings.pole_hz:g} Hz poles the sampled loop cannot "
+                 f"hold them" if rate < 2.0 * settings.pole_hz else "")
+        typer.echo(f"warning: {given} Hz: is it in kHz? {rate * 1e3:g} Hz (write "
+                   f"{rate:g}kHz){below}", err=True)
+    return settings
+
+
+def resolve(options: DesignOptions, *, drive: DriveMode | None = None, loop: bool = False,
+            plant: bool = False, whole_file: bool = False) -> CommandDesign:
+    """The design of ``options``: the stage file read (whole, its ``[drive]``, ``[loop]`` and
+    ``[limits]`` checked, where the command takes a drive or a loop from it, or
+    ``whole_file``), the ``--plant`` file, the drive, the loop. Bad input raises
+    :class:`~stagedecouple.errors.InputError` naming the option or the file and key.
+
+    Examples
+    --------
+    >>> resolve(DesignOptions(lfx=-0.033), drive="required").drive.label
+    'fixed L_fx = -33 mm'
+    """
+    reader = _Reader(options.force_units)
+    file = reader.design(options.stage,
+                         whole=whole_file or loop or drive in ("required", "optional"))
+    plant_file = reader.plant(options.plant) if plant and options.plant is not None else None
+    return CommandDesign(
+        options, file,
+        drive=None if drive is None else resolve_drive(file, options, drive),
+        loop=loop_settings(file, options) if loop else None,
+        plant=plant_file,
+    )
+
+
+_STAGE_GROUP: tuple[tuple[str, Any, Any], ...] = (
+    ("stage", StageOption, None), ("force_units", ForceUnitsOption, False))
+_DRIVE_GROUP: tuple[tuple[str, Any, Any], ...] = (
+    ("drive", DriveOption, None), ("lfx", LfxOption, None), ("cutoff", CutoffOption, None),
+    ("low", LowOption, None), ("high", HighOption, None), ("form", FormOption, None),
+    ("filter_order", FilterOrderOption, None))
+_LOOP_GROUP: tuple[tuple[str, Any, Any], ...] = (
+    ("pole_hz", PoleHzOption, None), ("sample_rate", SampleRateOption, None),
+    ("continuous", ContinuousOption, False), ("nominal_model", NominalModelOption, None),
+    ("delay_samples", DelaySamplesOption, None))
+_PLANT_GROUP: tuple[tuple[str, Any, Any], ...] = (("plant", PlantOption, None),)
+
+
+def design_parameters(*, drive: DriveMode | None = None, loop: bool = False,
+                      continuous: bool = True, plant: bool = False) -> list[inspect.Parameter]:
+    """The options of the design group, as the parameters a command's signature gets.
+
+    Examples
+    --------
+    >>> [p.name for p in design_parameters(plant=True)]
+    ['stage', 'force_units', 'plant']
+    """
+    group = list(_STAGE_GROUP)
+    if drive is not None:
+        group += _DRIVE_GROUP
+    if loop:
+        group += [g for g in _LOOP_GROUP if continuous or g[0] != "continuous"]
+    if plant:
+        group += _PLANT_GROUP
+    return [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=default,
+                              annotation=annotation) for name, annotation, default in group]
+
+
+def takes_design(*, drive: DriveMode | None = None, loop: bool = False, continuous: bool = True,
+                 plant: bool = False, whole_file: bool = False,
+                 ) -> Callable[[Callable[..., None]], Callable[..., None]]:
+    """A command of the design group: its ``design`` parameter becomes the group's options
+    (:func:`design_parameters`, in their place), and the command is called with the
+    :class:`CommandDesign` they resolve to (:func:`resolve`) before it runs.
+
+    ``drive``: how the command takes a drive (:data:`DriveMode`; None: no drive options);
+    ``loop``: it takes the loop options (``continuous``: ``--continuous`` among them);
+    ``plant``: it takes ``--plant``; ``whole_file``: the stage file's other tables are
+    checked too (a command that reads only its ``[stage]`` still refuses a bad ``[loop]``).
+
+    Examples
+    --------
+    >>> @takes_design(drive="required")
+    ... def show(design: CommandDesign, as_json: bool = False) -> None:
+    ...     print(design.drive.label)
+    >>> list(inspect.signature(show).parameters)[:4]
+    ['stage', 'force_units', 'drive', 'lfx']
+    >>> show(drive="cog")
+    CoG drive
+    """
+    group = design_parameters(drive=drive, loop=loop, continuous=continuous, plant=plant)
+    names = [p.name for p in group]
+
+    def decorate(command: Callable[..., None]) -> Callable[..., None]:
+        signature = inspect.signature(command)
+        own = list(signature.parameters.values())
+        at = [p.name for p in own].index("design")
+        parameters = [p.replace(kind=inspect.Parameter.KEYWORD_ONLY)
+                      for p in (*own[:at], *group, *own[at + 1:])]
+
+        @functools.wraps(command)
+        def run(**given: Any) -> None:
+            values = {name: given.pop(name, p.default) for name, p in zip(names, group,
+                                                                          strict=True)}
+            design = resolve(DesignOptions(**values), drive=drive, loop=loop, plant=plant,
+                             whole_file=whole_file)
+            command(design=design, **given)
+
+        annotations = dict(getattr(command, "__annotations__", {}))
+        annotations.pop("design", None)
+        run.__annotations__ = {**annotations, **{p.name: p.annotation for p in group}}
+        run.__signature__ = signature.replace(parameters=parameters)  # type: ignore[attr-defined]
+        return run
+
+    return decorate
