@@ -327,6 +327,15 @@ DelaySamplesOption = Annotated[
                              callback=checked("--delay-samples", delay_samples_count))
 ]
 
+FittedDelaySamplesOption = Annotated[
+    int | None, typer.Option("--delay-samples", metavar="N",
+                             help="The target's delay, samples: the fit's (from its logged "
+                                  "commands to its sensors) and the [loop]'s (z^-N between "
+                                  "controller and plant); default the FRF's '# delay_samples', "
+                                  "or the fitted delay rounded (--fit ...,delay), else 0.",
+                             callback=checked("--delay-samples", delay_samples_count))
+]
+"""``--delay-samples`` of a command whose stage is fitted (tune): the fit's and the loop's."""
 
 ForceOption = Annotated[
     bool, typer.Option("--force", help="Replace what --out names though edited since (only what "

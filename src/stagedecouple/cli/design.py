@@ -28,6 +28,9 @@ from stagedecouple.cli.common import (
     DelaySamplesOption,
     DriveOption,
     FilterOrderOption,
+    FittedDelaySamplesOption,
+    FittedPoleHzOption,
+    FittedSampleRateOption,
     FormOption,
     HighOption,
     LfxOption,
@@ -46,11 +49,15 @@ from stagedecouple.errors import InputError
 if TYPE_CHECKING:  # imported by the functions that use them: the options need none of them
     from stagedecouple.drive.drives import Drive
     from stagedecouple.loop.closed import ClosedLoop
-    from stagedecouple.loop.design_file import Design
+    from stagedecouple.loop.design_file import Limits
     from stagedecouple.loop.settings import LoopSettings
     from stagedecouple.model.effects import PlantEffects
     from stagedecouple.model.parameters import StageParameters
 
+LoopMode = bool | Literal["fitted"]
+"""Whether a command takes the loop options: True (over the stage file's ``[loop]``),
+``"fitted"`` (a loop for a stage fitted, not read: no ``[loop]`` under the options, their
+help says so), False (none)."""
 DriveMode = Literal["required", "optional", "options"]
 """How a command takes its drive: ``required`` (the options, else the stage file's
 ``[drive]``, else refused), ``optional`` (the same, else None: also when only the hybrid's
@@ -110,6 +117,26 @@ class DesignOptions:
 
 
 @dataclass(frozen=True)
+class StageFile:
+    """What a stage file gives: its ``[stage]``, and its ``[drive]``, ``[loop]`` and
+    ``[limits]`` where read and present (the fields of
+    :class:`~stagedecouple.loop.design_file.Design`, without importing it where only the
+    stage is read: its import costs the start of ``params``).
+
+    Examples
+    --------
+    >>> from stagedecouple.model.parameters import StageParameters
+    >>> StageFile(StageParameters()).drive is None
+    True
+    """
+
+    stage: StageParameters
+    drive: Drive | None = None
+    loop: LoopSettings | None = None
+    limits: Limits | None = None
+
+
+@dataclass(frozen=True)
 class CommandDesign:
     """The design one run of a command works on, resolved from its options.
 
@@ -121,11 +148,11 @@ class CommandDesign:
     --------
     >>> design = resolve(DesignOptions(drive="cor"), drive="required", loop=True)
     >>> design.drive.label, design.require_loop().pole_hz
-    ('CoR drive', 20.0)
+    ('CoR', 20.0)
     """
 
     options: DesignOptions
-    file: Design
+    file: StageFile
     drive: Drive | None = None
     loop: LoopSettings | None = None
     plant: tuple[StageParameters, PlantEffects] | None = field(default=None, repr=False)
@@ -244,22 +271,23 @@ class _Reader:
                 self.warned.add(line)
                 typer.echo(f"warning: {line} (read as it is: --force-units)", err=True)
 
-    def design(self, path: Path | None, whole: bool) -> Design:
+    def design(self, path: Path | None, whole: bool) -> StageFile:
         """The stage file with (``whole``) its ``[drive]``, ``[loop]`` and ``[limits]``."""
         from stagedecouple.io.inputs import check_input_file
-        from stagedecouple.loop.design_file import Design, load_design
         from stagedecouple.model.parameters import STAGE_FILE_LIMIT, StageParameters
 
         if path is None:
-            return Design(StageParameters())
+            return StageFile(StageParameters())
         check_input_file(path, STAGE_FILE_LIMIT, "stage file", "--stage")
         if not whole:
             stage = common.load_stage(path, force_units=self.force_units)  # a test replaces it
             self.warn(stage, path)
-            return Design(stage)
+            return StageFile(stage)
+        from stagedecouple.loop.design_file import load_design
+
         design = load_design(path, force_units=self.force_units)
         self.warn(design.stage, path)
-        return design
+        return StageFile(design.stage, design.drive, design.loop, design.limits)
 
     def plant(self, path: Path) -> tuple[StageParameters, PlantEffects]:
         """A ``--plant`` file: its stage and the effects of its ``[plant]`` table."""
@@ -273,7 +301,7 @@ class _Reader:
         return plant
 
 
-def resolve_drive(design: Design, options: DesignOptions, mode: DriveMode) -> Drive | None:
+def resolve_drive(design: StageFile, options: DesignOptions, mode: DriveMode) -> Drive | None:
     """The drive the options name, else (unless ``mode`` is ``options``) the stage file's
     ``[drive]`` when they name none; None for an ``optional`` drive neither gives."""
     given = options.given_drive
@@ -292,7 +320,7 @@ def resolve_drive(design: Design, options: DesignOptions, mode: DriveMode) -> Dr
     return drive
 
 
-def loop_settings(design: Design, options: DesignOptions) -> LoopSettings:
+def loop_settings(design: StageFile, options: DesignOptions) -> LoopSettings:
     """The loop the options give, the stage file's ``[loop]`` filling what they leave out.
 
     A continuous loop has no computation delay: ``--delay-samples`` with
@@ -300,9 +328,8 @@ def loop_settings(design: Design, options: DesignOptions) -> LoopSettings:
 
     Examples
     --------
-    >>> from stagedecouple.loop.design_file import Design
     >>> from stagedecouple.model.parameters import StageParameters
-    >>> loop_settings(Design(StageParameters()), DesignOptions(continuous=True)).sampled
+    >>> loop_settings(StageFile(StageParameters()), DesignOptions(continuous=True)).sampled
     False
     """
     from stagedecouple.loop.settings import LoopSettings
@@ -334,7 +361,7 @@ def loop_settings(design: Design, options: DesignOptions) -> LoopSettings:
     return settings
 
 
-def resolve(options: DesignOptions, *, drive: DriveMode | None = None, loop: bool = False,
+def resolve(options: DesignOptions, *, drive: DriveMode | None = None, loop: LoopMode = False,
             plant: bool = False, whole_file: bool = False) -> CommandDesign:
     """The design of ``options``: the stage file read (whole, its ``[drive]``, ``[loop]`` and
     ``[limits]`` checked, where the command takes a drive or a loop from it, or
@@ -344,16 +371,19 @@ def resolve(options: DesignOptions, *, drive: DriveMode | None = None, loop: boo
     Examples
     --------
     >>> resolve(DesignOptions(lfx=-0.033), drive="required").drive.label
-    'fixed L_fx = -33 mm'
+    'L_fx = -33.0 mm'
     """
+    from stagedecouple.model.parameters import StageParameters
+
     reader = _Reader(options.force_units)
-    file = reader.design(options.stage,
-                         whole=whole_file or loop or drive in ("required", "optional"))
+    file = reader.design(options.stage, whole=whole_file or loop is True
+                         or drive in ("required", "optional"))
     plant_file = reader.plant(options.plant) if plant and options.plant is not None else None
+    fitted = StageFile(StageParameters())  # the loop of a stage fitted: Table I's doubts only
     return CommandDesign(
         options, file,
         drive=None if drive is None else resolve_drive(file, options, drive),
-        loop=loop_settings(file, options) if loop else None,
+        loop=None if not loop else loop_settings(fitted if loop == "fitted" else file, options),
         plant=plant_file,
     )
 
@@ -368,10 +398,14 @@ _LOOP_GROUP: tuple[tuple[str, Any, Any], ...] = (
     ("pole_hz", PoleHzOption, None), ("sample_rate", SampleRateOption, None),
     ("continuous", ContinuousOption, False), ("nominal_model", NominalModelOption, None),
     ("delay_samples", DelaySamplesOption, None))
+_FITTED_LOOP_GROUP: tuple[tuple[str, Any, Any], ...] = (
+    ("pole_hz", FittedPoleHzOption, None), ("sample_rate", FittedSampleRateOption, None),
+    ("continuous", ContinuousOption, False), ("nominal_model", NominalModelOption, None),
+    ("delay_samples", FittedDelaySamplesOption, None))
 _PLANT_GROUP: tuple[tuple[str, Any, Any], ...] = (("plant", PlantOption, None),)
 
 
-def design_parameters(*, drive: DriveMode | None = None, loop: bool = False,
+def design_parameters(*, drive: DriveMode | None = None, loop: LoopMode = False,
                       continuous: bool = True, plant: bool = False) -> list[inspect.Parameter]:
     """The options of the design group, as the parameters a command's signature gets.
 
@@ -384,14 +418,15 @@ def design_parameters(*, drive: DriveMode | None = None, loop: bool = False,
     if drive is not None:
         group += _DRIVE_GROUP
     if loop:
-        group += [g for g in _LOOP_GROUP if continuous or g[0] != "continuous"]
+        group += [g for g in (_FITTED_LOOP_GROUP if loop == "fitted" else _LOOP_GROUP)
+                  if continuous or g[0] != "continuous"]
     if plant:
         group += _PLANT_GROUP
     return [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=default,
                               annotation=annotation) for name, annotation, default in group]
 
 
-def takes_design(*, drive: DriveMode | None = None, loop: bool = False, continuous: bool = True,
+def takes_design(*, drive: DriveMode | None = None, loop: LoopMode = False, continuous: bool = True,
                  plant: bool = False, whole_file: bool = False,
                  ) -> Callable[[Callable[..., None]], Callable[..., None]]:
     """A command of the design group: its ``design`` parameter becomes the group's options
@@ -399,7 +434,8 @@ def takes_design(*, drive: DriveMode | None = None, loop: bool = False, continuo
     :class:`CommandDesign` they resolve to (:func:`resolve`) before it runs.
 
     ``drive``: how the command takes a drive (:data:`DriveMode`; None: no drive options);
-    ``loop``: it takes the loop options (``continuous``: ``--continuous`` among them);
+    ``loop``: it takes the loop options (:data:`LoopMode`; ``continuous``: ``--continuous``
+    among them);
     ``plant``: it takes ``--plant``; ``whole_file``: the stage file's other tables are
     checked too (a command that reads only its ``[stage]`` still refuses a bad ``[loop]``).
 
@@ -411,7 +447,7 @@ def takes_design(*, drive: DriveMode | None = None, loop: bool = False, continuo
     >>> list(inspect.signature(show).parameters)[:4]
     ['stage', 'force_units', 'drive', 'lfx']
     >>> show(drive="cog")
-    CoG drive
+    CoG
     """
     group = design_parameters(drive=drive, loop=loop, continuous=continuous, plant=plant)
     names = [p.name for p in group]

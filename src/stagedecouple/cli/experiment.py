@@ -23,18 +23,14 @@ from stagedecouple.cli.common import (
     CLI_DRIVE_OPTIONS,
     Column,
     FilterOrderOption,
-    FittedPoleHzOption,
-    FittedSampleRateOption,
     ForceOption,
     FormOption,
     JsonOption,
-    NominalModelOption,
     SeedOption,
     app,
     as_text,
     as_typed,
     checked,
-    delay_samples_count,
     echo_lines,
     exit_if_unstable,
     key_value_lines,
@@ -47,9 +43,6 @@ from stagedecouple.cli.common import (
 )
 from stagedecouple.cli.design import (
     CommandDesign,
-    ContinuousOption,
-    DesignOptions,
-    loop_settings,
     takes_design,
 )
 
@@ -400,14 +393,6 @@ FitOption = Annotated[
                       "M_x1,C_x1,K_x1,J_y,C_y,K_y,L_m,L_g2 (M_x2, g, L_fx1, L_fx2 known); "
                       "add 'delay' to fit the target's delay too."),
 ]
-TuneDelayOption = Annotated[
-    int | None, typer.Option("--delay-samples", metavar="N",
-                             help="The target's delay, samples: the fit's (from its logged "
-                                  "commands to its sensors) and the [loop]'s (z^-N between "
-                                  "controller and plant); default the FRF's '# delay_samples', "
-                                  "or the fitted delay rounded (--fit ...,delay), else 0.",
-                             callback=checked("--delay-samples", delay_samples_count))
-]
 PlotOption = Annotated[
     Path | None,
     typer.Option("--plot", metavar="FILE.png",
@@ -599,7 +584,7 @@ def identify_command(
 
 
 @app.command(name="tune", short_help="Identify the stage from a measured FRF, tune the hybrid.")
-@takes_design()
+@takes_design(loop="fitted")
 def tune_command(
     *,
     frf_file: FrfFileOption,
@@ -610,10 +595,6 @@ def tune_command(
     accept_inconsistent: AcceptInconsistentOption = False,
     form: FormOption = None,
     filter_order: FilterOrderOption = None,
-    pole_hz: FittedPoleHzOption = None,
-    sample_rate: FittedSampleRateOption = None,
-    continuous: ContinuousOption = False,
-    nominal_model: NominalModelOption = None,
     as_json: JsonOption = False,
     out: Annotated[
         Path | None,
@@ -621,7 +602,6 @@ def tune_command(
                      help="Write the fitted stage with the tuned hybrid as [drive] and [loop]; "
                           "then step --stage FILE runs it."),
     ] = None,
-    delay_samples: TuneDelayOption = None,
     plot: PlotOption = None,
     force: ForceOption = False,
 ) -> None:
@@ -643,15 +623,12 @@ def tune_command(
     from stagedecouple.drive.drives import parse_drive
     from stagedecouple.experiment.identify import tune
     from stagedecouple.io.atomic import check_output_file
-    from stagedecouple.loop.design_file import Design, save_design
-    from stagedecouple.model.parameters import StageParameters
+    from stagedecouple.loop.design_file import save_design
 
     if out is not None:
         table_format(out, formats={".toml": "toml"})
         check_output_file(out, force)
-    settings = loop_settings(Design(StageParameters()), DesignOptions(
-        pole_hz=pole_hz, sample_rate=sample_rate, continuous=continuous,
-        nominal_model=nominal_model, delay_samples=delay_samples))
+    settings, delay_samples = design.require_loop(), design.options.delay_samples
     _check_plot(plot, force)
     result, measured = _identify_frf(frf_file, design.stage, lfx, fit, force_lfx,
                                      delay_samples)
