@@ -105,7 +105,7 @@ def delay_samples_count(option: str, value: Any) -> int:
     return delay_samples(value, option)
 
 
-def step_um(option: str, value: Any) -> float:
+def micrometre_step(option: str, value: Any) -> float:
     x = _checks.finite(option, value, largest=1e6)
     if x == 0.0:
         raise InputError(f"{option} must not be zero")

@@ -221,7 +221,8 @@ class CommandDesign:
         return design_axis_controllers(self.stage, settings.pole_hz,
                                        nominal_model=settings.nominal_model)
 
-    def on_plant(self, drive: Drive) -> tuple[StageParameters, Drive, Any]:
+    def on_plant(self, drive: Drive, loop: LoopSettings | None = None,
+                 ) -> tuple[StageParameters, Drive, Any]:
         """What runs: (true stage, drive, controllers). With ``--plant``, the drive and the
         controllers are designed on :attr:`stage` and run on that stage; else all is the
         stage's (controllers None: designed by the library)."""
@@ -229,7 +230,7 @@ class CommandDesign:
             return self.stage, drive, None
         from stagedecouple.studies.robust import implemented
 
-        return self.plant[0], implemented(drive, self.stage), self.controllers()
+        return self.plant[0], implemented(drive, self.stage), self.controllers(loop)
 
     def closed_loop(self, drive: Drive, loop: LoopSettings | None = None, *,
                     on_plant: bool = True) -> ClosedLoop:
@@ -240,7 +241,7 @@ class CommandDesign:
         settings = self.require_loop() if loop is None else loop
         if not on_plant or self.plant is None:
             return closed_loop(self.stage, drive, **self.loop_keywords(settings, rate=True))
-        true, drive_run, controllers = self.on_plant(drive)
+        true, drive_run, controllers = self.on_plant(drive, settings)
         effects = self.effects
         if effects is not None and effects.sensor_delay_samples and \
                 settings.sample_rate_hz is None:

@@ -22,10 +22,10 @@ from stagedecouple.cli.common import (
     echo_lines,
     exit_if_unstable,
     key_value_lines,
+    micrometre_step,
     print_json,
     print_notes,
     save_into,
-    step_um,
     table_lines,
 )
 from stagedecouple.cli.design import CommandDesign, takes_design
@@ -42,7 +42,7 @@ def step(
     design: CommandDesign,
     step_um: Annotated[float, typer.Option("--step-um", metavar="MICROMETRES",
                                            help="Step in x*, µm.",
-                                           callback=checked("--step-um", step_um))] = 100.0,
+                                           callback=checked("--step-um", micrometre_step))] = 100.0,
     duration: DurationOption = 0.4,
     as_json: JsonOption = False,
     out: Annotated[
