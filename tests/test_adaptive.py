@@ -17,6 +17,7 @@ from stagedecouple.errors import InputError
 from stagedecouple.experiment.measurement import simulate
 from stagedecouple.loop.closed import DISTURBED_INPUTS, LOOP_OUTPUTS, close_loop, closed_loop
 from stagedecouple.loop.settings import CONTINUOUS, LoopSettings, StepTest
+from stagedecouple.loop.step_tester import StepTester
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import break_frequency_hz
 from stagedecouple.model.simulation import simulate_from_rest
@@ -37,7 +38,6 @@ from stagedecouple.studies.batched_moves import (
     sampled_plants,
     stack_blocks,
 )
-from stagedecouple.studies.robust import StepTester
 from stagedecouple.studies.uncertainty import default_uncertainty
 
 NOMINAL = StageParameters()
@@ -94,7 +94,7 @@ def test_the_tester_runs_the_scenario_loop(loop: dict[str, object]) -> None:
     cfg = ScenarioSettings(moves=1, loop=LoopSettings(**loop))  # type: ignore[arg-type]
     stage = NOMINAL.replace(L_g2=-0.06)
     tested = AdaptiveTester(NOMINAL, cfg, mode="true-tuned").run(Hybrid(), [stage])
-    expected = StepTester(NOMINAL, cfg.step_test).run(true_tuned(stage), [stage])
+    expected = StepTester(NOMINAL, loop=cfg.loop, test=cfg.test).run(true_tuned(stage), [stage])
     assert tested.theta_urad == pytest.approx(expected.theta_urad, rel=1e-12)
     default = StepTester(NOMINAL).run(true_tuned(stage), [stage])
     assert tested.theta_urad != pytest.approx(default.theta_urad, rel=1e-4)

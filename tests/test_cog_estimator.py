@@ -34,6 +34,7 @@ import numpy as np
 import pytest
 
 from stagedecouple.drive.drives import Hybrid
+from stagedecouple.drive.implemented import implemented
 from stagedecouple.experiment.measurement import simulate
 from stagedecouple.loop.closed import LOOP_OUTPUTS, closed_loop
 from stagedecouple.loop.design import design_axis_controllers
@@ -69,7 +70,6 @@ from stagedecouple.studies.cog_estimator import (
     rls_update,
     true_coefficients,
 )
-from stagedecouple.studies.robust import implemented
 
 NOMINAL = StageParameters()
 TRUE = NOMINAL.replace(L_fx1=0.023, M_x2=5.6, L_g2=-0.058)

@@ -262,7 +262,7 @@ def test_to_control_refuses_a_stack(stage: StageParameters) -> None:
 
 def test_scan_and_robust_step_take_control_controllers(stage: StageParameters) -> None:
     """The studies that take controllers take python-control's, sampled ones included."""
-    from stagedecouple.studies.robust import StepTester
+    from stagedecouple.loop.step_tester import StepTester
     from stagedecouple.studies.scan import scan_test
 
     c1, c2 = design_axis_controllers(stage)

@@ -26,10 +26,11 @@ from stagedecouple.loop.analysis import (
 from stagedecouple.loop.closed import closed_loop, delayed, sampled_parts
 from stagedecouple.loop.design_file import load_design, save_design
 from stagedecouple.loop.settings import CONTINUOUS, LoopSettings
+from stagedecouple.loop.step_tester import StepTester
 from stagedecouple.loop.timeresp import step_response, step_responses
 from stagedecouple.model.lti import realize, tustin
 from stagedecouple.model.parameters import StageParameters
-from stagedecouple.studies.robust import EvaluationSettings, StepTester
+from stagedecouple.studies.robust import EvaluationSettings
 from test_cli import run
 
 RATE = 10e3
@@ -89,7 +90,7 @@ def test_batch_face_and_robust_tester_carry_the_delay() -> None:
                               for dr in drives])
     assert np.allclose(metrics["peak_theta_error_urad"],
                        [r.metrics.peak_theta_error_urad for r in objects], rtol=1e-9)
-    tester = StepTester(p, EvaluationSettings(loop=LoopSettings(delay_samples=1)))
+    tester = StepTester(p, loop=LoopSettings(delay_samples=1))
     peaks = tester.run(Hybrid(), [p])
     assert peaks.theta_urad[0] == pytest.approx(objects[0].metrics.peak_theta_error_urad,
                                                 rel=1e-9)

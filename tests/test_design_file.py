@@ -13,13 +13,13 @@ import pytest
 
 from conftest import SECOND_STAGE
 from stagedecouple.drive.drives import ExactDecoupling, FixedHeight, Hybrid
+from stagedecouple.drive.implemented import implemented
 from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.design import design_axis_controllers
 from stagedecouple.loop.design_file import load_design, save_design
 from stagedecouple.loop.settings import LoopSettings
 from stagedecouple.loop.timeresp import step_response
 from stagedecouple.model.parameters import StageParameters, load_stage, save_stage, with_payload
-from stagedecouple.studies.robust import implemented
 from test_cli import assert_one_line_error, run
 
 

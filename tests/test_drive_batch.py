@@ -33,13 +33,13 @@ from stagedecouple.drive.drives import (
     RepeatedStage,
     height_for_ratio,
 )
+from stagedecouple.drive.implemented import implemented
 from stagedecouple.errors import InputError
 from stagedecouple.loop.batch import designs_from, evaluate, peak_g21, split_of
 from stagedecouple.loop.frequency import frequency_response, virtual_heights
 from stagedecouple.loop.settings import StepTest
 from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters, stacked
-from stagedecouple.studies.robust import implemented
 from stagedecouple.studies.sweep import SweepSpec, parse_axis, run_chunk
 
 # ------------------------------------------------------------------ the new kind, in one place

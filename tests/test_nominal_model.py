@@ -19,10 +19,10 @@ from stagedecouple.loop.batch import designs_from, evaluate
 from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.design import design_axis_controllers, nominal_axis_models
 from stagedecouple.loop.settings import LoopSettings
+from stagedecouple.loop.step_tester import StepTester
 from stagedecouple.loop.timeresp import step_response, step_responses
 from stagedecouple.model.parameters import StageParameters, save_stage
 from stagedecouple.studies.paper import table2
-from stagedecouple.studies.robust import EvaluationSettings, StepTester
 from stagedecouple.studies.sweep import SweepSpec, parse_axis, run_chunk
 from test_cli import run
 
@@ -71,7 +71,7 @@ def test_one_design_gives_one_number_through_every_face(model: str, tmp_path, ca
                          ).metrics.peak_theta_error_urad
     designs = designs_from([p], [drive], 20.0, loop=LoopSettings(nominal_model=model))  # type: ignore[arg-type]
     batch = float(evaluate(designs)["peak_theta_error_urad"][0])
-    tester = StepTester(p, EvaluationSettings(loop=LoopSettings(nominal_model=model)))  # type: ignore[arg-type]
+    tester = StepTester(p, loop=LoopSettings(nominal_model=model))  # type: ignore[arg-type]
     robust = float(tester.run(drive, [p]).theta_urad[0])
     spec = SweepSpec((parse_axis("cutoff=9.5:9.5:1"),), stage=p,
                      loop=LoopSettings(nominal_model=model),  # type: ignore[arg-type]

@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from stagedecouple.drive.drives import Hybrid
+from stagedecouple.drive.implemented import implemented
 from stagedecouple.figures.adaptive import (
     DEMO_PAYLOAD,
     DEMO_PLANT,
@@ -42,7 +43,6 @@ from stagedecouple.studies.batched_moves import (
     sampled_plants,
 )
 from stagedecouple.studies.cog_estimator import CoGEstimator, EstimatorSettings
-from stagedecouple.studies.robust import implemented
 from stagedecouple.studies.robust_design import DriveComparison
 from stagedecouple.studies.scan import DEFAULT_EXPOSURE_WINDOW_S, ScanProfile
 from stagedecouple.studies.uncertainty import default_uncertainty

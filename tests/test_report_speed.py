@@ -27,7 +27,10 @@ import pytest
 from matplotlib.figure import Figure
 
 from stagedecouple.drive.drives import ExactDecoupling, FixedHeight, Hybrid
+from stagedecouple.drive.implemented import implemented
 from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.step_tester import StepTester
+from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.report import reproduce as report
 from stagedecouple.report.sections import (
@@ -199,7 +202,7 @@ def test_stage_arrays_refuse_points_of_the_wrong_size() -> None:
 @pytest.mark.parametrize("drive", [FixedHeight("cor"), Hybrid(filter_order=3), ExactDecoupling()],
                          ids=["cor", "hybrid3", "exact"])
 def test_batched_g21_peaks_are_the_frequency_responses(drive: object) -> None:
-    impl = robust.implemented(drive, P)  # type: ignore[arg-type]
+    impl = implemented(drive, P)  # type: ignore[arg-type]
     stages = uncertainty.draw_stages(P, uncertainty.default_uncertainty(P), 40, seed=2).stages
     band = robust.EvaluationSettings().band()
     plain = [float(np.max(np.abs(frequency_response(s, [impl], band).entry("g21"))))
@@ -208,23 +211,23 @@ def test_batched_g21_peaks_are_the_frequency_responses(drive: object) -> None:
 
 
 def test_the_cached_controller_is_the_one_built_anew() -> None:
-    tester = robust.StepTester(P)
-    drive = robust.implemented(Hybrid(), P)
+    tester = StepTester(P)
+    drive = implemented(Hybrid(), P)
     first = tester.controller(drive)
     assert tester.controller(drive) is first
-    fresh = robust.StepTester(P)._controller_of(drive)
+    fresh = StepTester(P)._controller_of(drive)
     for name in ("A", "B", "C", "D"):
         np.testing.assert_array_equal(getattr(first, name), getattr(fresh, name))
     stages = [P, P.replace(L_g2=-0.06)]
-    a, b = tester.run(drive, stages), robust.StepTester(P).run(drive, stages)
+    a, b = tester.run(drive, stages), StepTester(P).run(drive, stages)
     np.testing.assert_array_equal(a.theta_urad, b.theta_urad)
 
 
-class _StagesOnly(robust.StepTester):
+class _StagesOnly(StepTester):
     """A tester of its own kind, as the adaptive one: it must be given the stages."""
 
     def run(self, drive, stages, forces=False):  # type: ignore[no-untyped-def]
-        assert not isinstance(stages, robust.StateSpace), "a subclass gets the stages"
+        assert not isinstance(stages, StateSpace), "a subclass gets the stages"
         return super().run(drive, stages, forces)
 
 
@@ -232,7 +235,7 @@ def test_worst_case_on_arrays_is_the_search_on_stages() -> None:
     u = uncertainty.UncertaintySet({"L_g2": 0.1, "K_y": 0.1, "M_x2": 0.1},
                               uncertainty.PayloadRange.cog_shift(P, 0.2))
     settings = robust.WorstCaseSettings(corner_parameters=3, starts=1, maxiter=3)
-    plain = robust.worst_case(Hybrid(), P, u, settings=settings, tester=robust.StepTester(P))
+    plain = robust.worst_case(Hybrid(), P, u, settings=settings, tester=StepTester(P))
     staged = robust.worst_case(Hybrid(), P, u, settings=settings, tester=_StagesOnly(P))
     assert plain.peak_theta_error_urad == staged.peak_theta_error_urad
     assert plain.point == staged.point and plain.n_evaluations == staged.n_evaluations

@@ -15,20 +15,20 @@ import numpy as np
 import pytest
 
 from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybrid
+from stagedecouple.drive.implemented import implemented
 from stagedecouple.errors import InputError
 from stagedecouple.figures.robust import comparison_figure, robustness_figure
 from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.design import design_axis_controllers
 from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.step_tester import StepTester
 from stagedecouple.loop.timeresp import step_responses
 from stagedecouple.model.parameters import StageParameters, parameter_names
 from stagedecouple.studies.robust import (
     EvaluationSettings,
     Statistics,
-    StepTester,
     WorstCaseSettings,
     evaluate_drive,
-    implemented,
     worst_case,
 )
 from stagedecouple.studies.robust_design import (

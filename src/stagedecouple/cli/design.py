@@ -216,7 +216,7 @@ class CommandDesign:
         stage's (controllers None: designed by the library)."""
         if self.plant is None:
             return self.stage, drive, None
-        from stagedecouple.studies.robust import implemented
+        from stagedecouple.drive.implemented import implemented
 
         return self.plant[0], implemented(drive, self.stage), self.controllers(loop)
 

@@ -293,7 +293,8 @@ def robust_command(
     \b
       stagedecouple robust --drive hybrid --samples 50
     """
-    from stagedecouple.studies.robust import evaluate_drive, implemented
+    from stagedecouple.drive.implemented import implemented
+    from stagedecouple.studies.robust import evaluate_drive
 
     p, d, loop = design.stage, design.require_drive(), design.require_loop()
     evaluation = _evaluation(design)

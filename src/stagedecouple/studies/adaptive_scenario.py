@@ -30,6 +30,7 @@ from stagedecouple._checks import integer, positive
 from stagedecouple._typing import BoolArray, FloatArray
 from stagedecouple.drive import split as kernel
 from stagedecouple.drive.drives import Drive, ExactDecoupling, Hybrid
+from stagedecouple.drive.implemented import ImplementedDrive
 from stagedecouple.errors import InputError
 from stagedecouple.loop.closed import DISTURBED_INPUTS, RationalController
 from stagedecouple.loop.design import PIDController, design_axis_controllers
@@ -53,7 +54,7 @@ from stagedecouple.studies.batched_moves import (
     stack_blocks,
 )
 from stagedecouple.studies.cog_estimator import CoGEstimate, CoGEstimator, EstimatorSettings
-from stagedecouple.studies.robust import EvaluationSettings, ImplementedDrive
+from stagedecouple.studies.robust import EvaluationSettings
 from stagedecouple.studies.scan import ScanProfile, feedforward_force
 
 __all__ = [

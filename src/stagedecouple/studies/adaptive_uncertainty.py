@@ -1,6 +1,6 @@
 """The adaptive hybrid over the uncertainty set of ``optimize``: the goals' comparison.
 
-:class:`AdaptiveTester` is a :class:`~stagedecouple.studies.robust.StepTester`
+:class:`AdaptiveTester` is a :class:`~stagedecouple.loop.step_tester.StepTester`
 that first runs the scenario's moves
 (:mod:`stagedecouple.studies.adaptive_scenario`) on each true stage, so
 :func:`stagedecouple.studies.robust.worst_case` and the Monte Carlo search the
@@ -20,7 +20,9 @@ import numpy as np
 from stagedecouple._typing import BoolArray
 from stagedecouple.drive import split as kernel
 from stagedecouple.drive.drives import Drive, ExactDecoupling, Hybrid
+from stagedecouple.drive.implemented import ImplementedDrive
 from stagedecouple.errors import InputError
+from stagedecouple.loop.step_tester import StepPeaks, StepTester
 from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.studies.adaptation import AdaptationSettings, adapted_drive
@@ -39,7 +41,6 @@ from stagedecouple.studies.batched_moves import (
     sampled_plants,
 )
 from stagedecouple.studies.cog_estimator import CoGEstimator, EstimatorSettings
-from stagedecouple.studies.robust import ImplementedDrive, StepPeaks, StepTester
 
 __all__ = ["AdaptiveTester", "StrategyRow", "evaluate_over_uncertainty"]
 
@@ -69,7 +70,7 @@ class _RatioDrive(Drive):
 
 
 class AdaptiveTester(StepTester):
-    """A :class:`~stagedecouple.studies.robust.StepTester` whose drive adapts on each stage first.
+    """A :class:`~stagedecouple.loop.step_tester.StepTester` whose drive adapts on each stage first.
 
     ``run(drive, stages)`` runs ``moves`` moves of the scenario on every stage
     (batched, noise included, the adaptive hybrid starting from ``drive``), then
@@ -108,7 +109,7 @@ class AdaptiveTester(StepTester):
                  estimator: EstimatorSettings | None = None,
                  mode: Literal["adaptive", "true-tuned", "true-optimal"] = "adaptive") -> None:
         self.scenario = scenario or ScenarioSettings()
-        super().__init__(nominal, self.scenario.step_test)
+        super().__init__(nominal, loop=self.scenario.loop, test=self.scenario.test)
         self.adaptation = adaptation or AdaptationSettings()
         self.estimator = estimator or EstimatorSettings()
         self.mode = mode
@@ -279,7 +280,7 @@ def evaluate_over_uncertainty(
     cfg = scenario or ScenarioSettings()
     box = default_uncertainty(nominal)
     sample = draw_stages(nominal, box, n_samples, seed)
-    plain = StepTester(nominal, cfg.step_test)
+    plain = cfg.step_test.tester(nominal)
     rows: list[StrategyRow] = []
     light = WorstCaseSettings(corner_parameters=4, starts=1, maxiter=4)
 

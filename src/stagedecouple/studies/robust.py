@@ -21,234 +21,54 @@ What the controller knows
 -------------------------
 The loop under test is :func:`stagedecouple.loop.closed.closed_loop` of the true stage
 with the nominal controllers (``design_axis_controllers(nominal)``) and the
-drive as the controller implements it, :class:`ImplementedDrive`: the thrust
+drive as the controller implements it,
+:class:`~stagedecouple.drive.implemented.ImplementedDrive`: the thrust
 split ``f_x* → (f_x1*, f_x2*)`` is computed entirely on the nominal model,
 motor heights included. If the true motor heights differ, the virtual height
 the split produces on the true stage differs too, as it would on the machine.
 
-The step test is simulated here in batches (:class:`StepTester`): the true
-stages' sampled plants and the one nominal controller are closed as stacked
-arrays (:func:`stagedecouple.loop.closed.close_loop`), and their peaks come from
-:func:`stagedecouple.loop.timeresp.step_peaks` (the compiled step-test kernel, about
-20 µs a loop); the tests check it against ``closed_loop`` and ``step_responses``.
+The step test is simulated in batches by
+:class:`~stagedecouple.loop.step_tester.StepTester`: the true stages' sampled plants and
+the one nominal controller are closed as stacked arrays, and their peaks come from the
+compiled step-test kernel; the tests check it against ``closed_loop`` and
+``step_responses``. :class:`EvaluationSettings` hands it its loop and step test
+(:meth:`EvaluationSettings.tester`).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from stagedecouple._checks import finite
-from stagedecouple._typing import BoolArray, FloatArray
-from stagedecouple.drive.drives import Drive, DriveBatch, DriveKind
+from stagedecouple._typing import FloatArray
+from stagedecouple.drive.drives import Drive
+from stagedecouple.drive.implemented import ImplementedDrive, implemented
 from stagedecouple.errors import InputError
 from stagedecouple.io.tables import json_float
-from stagedecouple.loop.closed import (
-    RationalController,
-    close_loop,
-    controller_system,
-    sampled_part,
-    wire_controller,
-)
-from stagedecouple.loop.design import design_axis_controllers
+from stagedecouple.loop.closed import RationalController
 from stagedecouple.loop.frequency import as_frequencies, frequency_response
 from stagedecouple.loop.settings import LoopSettings, StepTest
-from stagedecouple.loop.timeresp import step_peaks
-from stagedecouple.model.lti import StateSpace, tustin, zoh
+from stagedecouple.loop.step_tester import StepTester
 from stagedecouple.model.parameters import (
     StageParameters,
     stacked,
 )
-from stagedecouple.model.plant import compliance, plant_system
+from stagedecouple.model.plant import compliance
 from stagedecouple.studies.uncertainty import StageSample, UncertaintySet, draw_stages, stages_at
 
 DEFAULT_FORCE_LIMIT_N = 50.0
 """Default limit on the peak force of each x motor in the nominal step test, N."""
 
-_CHUNK = 256  # loops per batch of the step recursion
+_G21_CHUNK = 256  # stages per batched compliance of the |g21| peaks
 
 
 # --------------------------------------------------------------------------- drives
-
-
-@dataclass(frozen=True)
-class ImplementedDrive(Drive):
-    """A drive as the controller implements it: its force split computed on ``model``.
-
-    Whatever stage it is asked about, the ratio a(s) and the split come from
-    ``model`` (the nominal model), as in a real controller that knows only the
-    model. The virtual height on a true stage then follows from that stage's
-    motor heights (:meth:`~stagedecouple.drive.drives.Drive.virtual_height`).
-
-    Parameters
-    ----------
-    drive : Drive
-        The drive as tuned.
-    model : StageParameters
-        The nominal model the controller computes the split on, SI units.
-
-    Examples
-    --------
-    >>> from stagedecouple.drive.drives import FixedHeight
-    >>> nominal = StageParameters()
-    >>> d = ImplementedDrive(FixedHeight("cog"), nominal)
-    >>> true = nominal.replace(L_g2=-0.06)
-    >>> round(float(d.virtual_height(true, np.array([1j])).real[0]), 4)   # not -0.06
-    -0.051
-    """
-
-    drive: Drive
-    model: StageParameters
-    batch_type: ClassVar[type[DriveBatch]]  # ImplementedBatch, below
-
-    @property
-    def label(self) -> str:
-        return self.drive.label
-
-    @property
-    def kind(self) -> DriveKind:  # type: ignore[override]
-        return self.drive.kind
-
-    def to_dict(self) -> dict[str, Any]:
-        return self.drive.resolved(self.model).to_dict()
-
-    def constant_ratios(self, params: StageParameters) -> tuple[float, ...]:
-        """The drive's constant ratios on ``model``, whatever stage is asked about.
-
-        Parameters
-        ----------
-        params : StageParameters
-            The stage asked about (ignored: the ratios come from ``model``).
-        """
-        return self.drive.constant_ratios(self.model)
-
-    def split(self, params: StageParameters) -> StateSpace:
-        """The drive's force split on ``model``, input f_x*, outputs (f_x1*, f_x2*).
-
-        Parameters
-        ----------
-        params : StageParameters
-            The stage asked about (ignored: the split comes from ``model``).
-        """
-        return self.drive.split(self.model)
-
-    def resolved(self, params: StageParameters) -> ImplementedDrive:
-        """This drive itself: it is already resolved, on ``model``.
-
-        Parameters
-        ----------
-        params : StageParameters
-            The stage asked about (ignored).
-        """
-        return self
-
-
-@dataclass(frozen=True)
-class ImplementedBatch(DriveBatch):
-    """N implemented drives: their drives' own batch form, computed on the models.
-
-    Splits and ratios are the tuned drives' (:attr:`inner`) on :attr:`model`,
-    whatever stage they are asked about; the virtual height on a stage then
-    follows from that stage's motor heights, as for :class:`ImplementedDrive`.
-
-    Parameters
-    ----------
-    inner : DriveBatch
-        The drives as tuned, stacked (resolved) on their models.
-    model : mapping of str to ndarray
-        The models the splits are computed on: every stage field, shape (N,), SI units.
-
-    Examples
-    --------
-    >>> from stagedecouple.drive.drives import FixedHeight
-    >>> nominal = StageParameters()
-    >>> b = ImplementedBatch.stack([implemented(FixedHeight("cog"), nominal)], [nominal])
-    >>> b.kind.value, b.n
-    ('fixed', 1)
-    """
-
-    inner: DriveBatch
-    model: Mapping[str, FloatArray]
-
-    @property
-    def kind(self) -> DriveKind:
-        return self.inner.kind
-
-    @property
-    def n(self) -> int:
-        return self.inner.n
-
-    @classmethod
-    def group(cls, drive: Drive) -> tuple[Any, ...]:
-        """What drives of this kind must share to be stacked together (e.g. a filter order).
-
-        Parameters
-        ----------
-        drive : Drive
-            A drive of this kind.
-        """
-        inner = _implemented(drive).drive
-        return (inner.batch_type, *inner.batch_type.group(inner))
-
-    @classmethod
-    def stack(cls, drives: Sequence[Drive], stages: Sequence[StageParameters]) -> ImplementedBatch:
-        """N drives of this kind, each resolved on its own stage, as one batch.
-
-        Parameters
-        ----------
-        drives : sequence of Drive
-            The drives, all of this kind (and of one :meth:`group`).
-        stages : sequence of StageParameters
-            One stage per drive (SI units): names and default cutoffs are taken from it.
-        """
-        inner = [_implemented(d).drive for d in drives]
-        kinds = {d.batch_type for d in inner}
-        if len(kinds) != 1:
-            raise InputError("a batch of implemented drives must implement drives of one kind")
-        models = [_implemented(d).model for d in drives]
-        return ImplementedBatch(kinds.pop().stack(inner, models), stacked(models))
-
-    def select(self, index: slice | NDArray[np.int64]) -> ImplementedBatch:
-        return ImplementedBatch(self.inner.select(index),
-                                {k: v[index] for k, v in self.model.items()})
-
-    def split(self, stage: Mapping[str, FloatArray]) -> StateSpace:
-        return self.inner.split(self.model)
-
-
-ImplementedDrive.batch_type = ImplementedBatch
-
-
-def _implemented(drive: Drive) -> ImplementedDrive:
-    if not isinstance(drive, ImplementedDrive):
-        raise InputError(f"a batch of implemented drives cannot take the drive {drive.label}")
-    return drive
-
-
-def implemented(drive: Drive, nominal: StageParameters) -> ImplementedDrive:
-    """``drive`` resolved on the nominal model and implemented from it.
-
-    Parameters
-    ----------
-    drive : Drive
-        The drive as tuned.
-    nominal : StageParameters
-        The nominal model, SI units.
-
-    Examples
-    --------
-    >>> from stagedecouple.drive.drives import Hybrid
-    >>> implemented(Hybrid(), StageParameters()).label
-    'hybrid (0.0 mm, -51.0 mm, 13.44 Hz)'
-    """
-    if isinstance(drive, ImplementedDrive):
-        return drive
-    return ImplementedDrive(drive.resolved(nominal), nominal)
 
 
 # --------------------------------------------------------------------------- the step test
@@ -311,180 +131,25 @@ class EvaluationSettings:
         return np.logspace(math.log10(self.band_hz[0]), math.log10(self.band_hz[1]),
                            self.band_points)
 
-
-@dataclass(frozen=True)
-class StepPeaks:
-    """The step test of one drive on N true stages (arrays of length N; NaN where unstable).
-
-    Attributes
-    ----------
-    stable : ndarray of bool
-    theta_urad : ndarray
-        Peak |θ_y error|, µrad.
-    force_n : ndarray, shape (N, 2)
-        Peak |f_x1| and |f_x2|, N.
-    """
-
-    stable: BoolArray
-    theta_urad: FloatArray
-    force_n: FloatArray
-
-    @property
-    def objective(self) -> FloatArray:
-        """The peak θ_y error with an unstable loop as +inf."""
-        return np.where(self.stable, self.theta_urad, np.inf)
-
-
-def _sampled_plants(stages: Sequence[StageParameters], dt: float) -> StateSpace:
-    """Zero-order-hold plants of many stages at once."""
-    return _sampled_plants_of(stacked(stages), dt)
-
-
-def _sampled_plants_of(arrays: Mapping[str, FloatArray], dt: float) -> StateSpace:
-    """Zero-order-hold plants of the stages given as arrays (every Table I name)."""
-    plants = zoh(plant_system(arrays), dt)
-    n = plants.A.shape[0]
-    return StateSpace(plants.A, plants.B, plants.C, np.zeros((n, 2, 3)), dt)
-
-
-_CONTROLLERS_KEPT = 256
-"""Controllers a :class:`StepTester` keeps (a few kB each): the drives of a worst-case search
-are met again and again, a design search's mostly once."""
-
-
-class StepTester:
-    """The sampled step test of drives on true stages, batched; designed on ``nominal``.
-
-    The controllers are designed once on the nominal model; the sampled plants
-    of the true stages are computed once per stage and kept, so testing many
-    drives on the same stages (the robust design) costs only the loop algebra
-    and the recursion.
-
-    Examples
-    --------
-    >>> from stagedecouple.drive.drives import Hybrid
-    >>> nominal = StageParameters()
-    >>> tester = StepTester(nominal)
-    >>> peaks = tester.run(Hybrid(), [nominal, nominal.replace(L_g2=-0.06)])
-    >>> peaks.stable.tolist(), np.round(peaks.theta_urad, 1).tolist()
-    ([True, True], [15.1, 32.1])
-    """
-
-    def __init__(self, nominal: StageParameters, settings: EvaluationSettings | None = None,
-                 controllers: tuple[RationalController, RationalController] | None = None
-                 ) -> None:
-        self.nominal = nominal
-        self.settings = settings or EvaluationSettings()
-        self.controllers = controllers or design_axis_controllers(
-            nominal, self.settings.loop.pole_hz, nominal_model=self.settings.loop.nominal_model)
-        self.dt = 1.0 / self.settings.sample_rate_hz
-        # c1 and c2 mapped once (as sampled_parts does: Tustin, unless already sampled at
-        # the loop's rate); sampled_parts would map them again for every drive
-        self._sampled_controllers = (
-            sampled_part(controller_system(self.controllers[0], "c1"), "c1", self.dt),
-            sampled_part(controller_system(self.controllers[1], "c2"), "c2", self.dt))
-        self._plant_cache: dict[StageParameters, tuple[FloatArray, FloatArray, FloatArray]] = {}
-        self._controller_cache: dict[Drive, StateSpace] = {}
-        self.n_loops = 0
-
-    def plants(self, stages: Sequence[StageParameters]) -> StateSpace:
-        """The sampled plants of ``stages`` (cached per stage).
+    def tester(
+        self, nominal: StageParameters,
+        controllers: tuple[RationalController, RationalController] | None = None,
+    ) -> StepTester:
+        """The step tester of this loop and step test, designed on ``nominal``.
 
         Parameters
         ----------
-        stages : sequence of StageParameters
-            The true stages, SI units.
+        nominal : StageParameters
+            The model the controllers are designed on, SI units.
+        controllers : (c1, c2), optional
+            The controllers, instead of those designed on ``nominal``.
+
+        Examples
+        --------
+        >>> EvaluationSettings().tester(StageParameters()).sample_rate_hz
+        10000.0
         """
-        missing = [p for p in dict.fromkeys(stages) if p not in self._plant_cache]
-        if missing:
-            new = _sampled_plants(missing, self.dt)
-            for i, p in enumerate(missing):
-                self._plant_cache[p] = (new.A[i], new.B[i], new.C[i])
-        if not stages:
-            return StateSpace(np.zeros((0, 4, 4)), np.zeros((0, 4, 3)), np.zeros((0, 2, 4)),
-                              np.zeros((0, 2, 3)), self.dt)
-        a, b, c = (np.stack(m) for m in zip(*(self._plant_cache[p] for p in stages),
-                                             strict=True))
-        return StateSpace(a, b, c, np.zeros((len(stages), 2, 3)), self.dt)
-
-    def controller(self, drive: Drive) -> StateSpace:
-        """``K: (e_x, e_θ, …) → (f_x1, f_x2, τ_y)`` of the drive on the nominal model, by Tustin.
-
-        Parameters
-        ----------
-        drive : Drive
-            The drive, resolved on and implemented from the nominal model.
-        """
-        try:  # the worst-case search tests one drive many times: its K is built once
-            return self._controller_cache[drive]
-        except KeyError:
-            pass
-        except TypeError:  # a drive that cannot be hashed is built every time
-            return self._controller_of(drive)
-        if len(self._controller_cache) >= _CONTROLLERS_KEPT:  # the oldest goes
-            del self._controller_cache[next(iter(self._controller_cache))]
-        k = self._controller_cache[drive] = self._controller_of(drive)
-        return k
-
-    def _controller_of(self, drive: Drive) -> StateSpace:
-        # sampled_parts(c1, c2, split, rate) with c1, c2 mapped once: the same numbers
-        split = implemented(drive, self.nominal).split(self.nominal)
-        return wire_controller(*self._sampled_controllers, tustin(split, self.dt),
-                               self.settings.loop.delay_samples)
-
-    def run(
-        self,
-        drive: Drive,
-        stages: Sequence[StageParameters] | StateSpace,
-        forces: bool = False,
-    ) -> StepPeaks:
-        """The step test of ``drive`` (implemented on the nominal model) on each true stage.
-
-        ``forces=False`` skips the motor forces (they are NaN): the worst-case
-        search needs only the θ_y error, and it is three times cheaper.
-
-        Parameters
-        ----------
-        drive : Drive
-            The drive, resolved on and implemented from the nominal model.
-        stages : sequence of StageParameters or StateSpace
-            The true stages, or their sampled plants from :meth:`plants`.
-        forces : bool, optional
-            Whether to compute the motor forces too (default no).
-        """
-        plants = stages if isinstance(stages, StateSpace) else self.plants(stages)
-        k = self.controller(drive)
-        n = plants.A.shape[0]
-        stable = np.zeros(n, dtype=bool)
-        theta = np.full(n, np.nan)
-        force = np.full((n, 2), np.nan)
-        for start in range(0, n, _CHUNK):
-            sl = slice(start, min(n, start + _CHUNK))
-            stable[sl], theta[sl], f = _step_peaks(plants[sl], k, self.settings, forces)
-            if forces:
-                force[sl] = f
-        self.n_loops += n
-        return StepPeaks(stable, theta, force)
-
-
-def _step_peaks(
-    plants: StateSpace, k: StateSpace, settings: EvaluationSettings, forces: bool
-) -> tuple[BoolArray, FloatArray, FloatArray]:
-    """Close the loop of each plant with the one controller ``K`` and run the step test.
-
-    The loops are :func:`~stagedecouple.loop.closed.close_loop` of the stacked
-    plants and ``K`` broadcast over them; the recursion is
-    :func:`~stagedecouple.loop.timeresp.step_peaks` (θ_y* = 0, x* steps; the signals not kept).
-    """
-    n = plants.A.shape[0]
-    loops = close_loop(plants, k)
-    names = ("e_theta", "f_x1", "f_x2") if forces else ("e_theta",)
-    peaks, ok = step_peaks(loops, settings.test.step_m, settings.test.duration_s,
-                           settings.sample_rate_hz, names)
-    theta = peaks["e_theta"] * 1e6
-    force = (np.stack([peaks["f_x1"], peaks["f_x2"]], axis=1) if forces
-             else np.full((n, 2), np.nan))
-    return ok, theta, force
+        return StepTester(nominal, loop=self.loop, test=self.test, controllers=controllers)
 
 
 # --------------------------------------------------------------------------- results
@@ -597,7 +262,8 @@ class DriveRobustness:
     ----------
     label : str
     drive : Drive
-        The drive as implemented (:class:`ImplementedDrive` on the nominal model).
+        The drive as implemented
+        (:class:`~stagedecouple.drive.implemented.ImplementedDrive` on the nominal model).
     nominal_peak_urad : float
         Peak θ_y error on the nominal stage, µrad (inf when unstable).
     nominal_force_n : (float, float)
@@ -732,8 +398,7 @@ class _Search:
             arrays, valid = self.uncertainty.stage_arrays(self.nominal, pts)
             ok = np.flatnonzero(valid)
             if ok.size:
-                plants = _sampled_plants_of({k: v[ok] for k, v in arrays.items()},
-                                            self.tester.dt)
+                plants = self.tester.plants_of({k: v[ok] for k, v in arrays.items()})
                 values[ok] = self.tester.run(self.drive, plants).objective
         else:  # a tester of its own kind (the adaptive one) is given the stages
             stages, _ = stages_at(self.nominal, self.uncertainty, pts)
@@ -884,7 +549,8 @@ def worst_case(
     Parameters
     ----------
     drive : Drive
-        Resolved on and implemented from ``nominal`` (:func:`implemented`).
+        Resolved on and implemented from ``nominal``
+        (:func:`~stagedecouple.drive.implemented.implemented`).
     nominal : StageParameters
     uncertainty : UncertaintySet
     known : (points, values), optional
@@ -948,7 +614,7 @@ def _g21_peaks(
 ) -> FloatArray:
     """Peak |g21| over ``band`` of ``drive`` on each stage.
 
-    An :class:`ImplementedDrive` has one ratio a(s) whatever the stage, so every stage
+    An implemented drive has one ratio a(s) whatever the stage, so every stage
     is one batched compliance: g21 = L_fx(s) E A⁻¹[1, 1] + E A⁻¹[1, 0] with
     L_fx = L_fx2 + a (L_fx1 − L_fx2) of each stage, the products of
     :func:`~stagedecouple.loop.frequency.frequency_response` in the same order;
@@ -961,8 +627,8 @@ def _g21_peaks(
     f = as_frequencies(band)
     s = np.asarray(2j * np.pi * f, dtype=complex)
     ratio = drive.ratio(drive.model, s)
-    for start in range(0, len(stages), _CHUNK):
-        chunk = stages[start:start + _CHUNK]
+    for start in range(0, len(stages), _G21_CHUNK):
+        chunk = stages[start:start + _G21_CHUNK]
         arrays = stacked(chunk)
         comp = compliance(arrays, s)  # [n, 2, 2, F]
         low, high = arrays["L_fx2"][:, None], arrays["L_fx1"][:, None]
@@ -1028,7 +694,7 @@ def evaluate_drive(
     (15.1, True)
     """
     cfg = settings or EvaluationSettings()
-    tester = tester or StepTester(nominal, cfg)
+    tester = tester or cfg.tester(nominal)
     if sample is None:
         sample = draw_stages(nominal, uncertainty, n_samples, seed)
     impl = implemented(drive, nominal)

@@ -49,18 +49,18 @@ from stagedecouple._checks import positive
 from stagedecouple._forked import forked_map
 from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybrid, resolve_height
+from stagedecouple.drive.implemented import implemented
 from stagedecouple.errors import InputError
 from stagedecouple.io.tables import Cell, Table, json_float, table_of
+from stagedecouple.loop.step_tester import StepTester
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.studies.robust import (
     DEFAULT_FORCE_LIMIT_N,
     DriveRobustness,
     EvaluationSettings,
-    StepTester,
     WorstCase,
     WorstCaseSettings,
     evaluate_drive,
-    implemented,
     screening_points,
     worst_case,
 )
@@ -474,7 +474,7 @@ def robust_design(
     """
     cfg = settings or DesignSettings()
     limit = positive("force limit", force_limit_n)
-    tester = tester or StepTester(nominal, evaluation)
+    tester = tester or (evaluation or EvaluationSettings()).tester(nominal)
     say = progress or _quiet
     if sample is None:
         sample = draw_stages(nominal, uncertainty, n_samples, seed)
@@ -728,7 +728,7 @@ def compare_drives(
     """CoR, CoG, the paper-rule hybrid, the robust hybrid and the exact drive, on one set.
 
     One Monte Carlo sample (``n_samples`` draws with ``seed``) and one
-    :class:`~stagedecouple.studies.robust.StepTester` serve every drive, so the
+    :class:`~stagedecouple.loop.step_tester.StepTester` serve every drive, so the
     numbers are paired: the same true stages for each. The robust hybrid comes
     from :func:`robust_design` on that same sample; its worst case and the
     paper rule's in the table are the ones the design compared.
@@ -762,7 +762,8 @@ def compare_drives(
     ('hybrid (robust)', True)
     """
     say = progress or _quiet
-    tester = StepTester(nominal, evaluation)
+    evaluation = evaluation or EvaluationSettings()
+    tester = evaluation.tester(nominal)
     sample = draw_stages(nominal, uncertainty, n_samples, seed)
     design = robust_design(nominal, uncertainty, sample=sample, force_limit_n=force_limit_n,
                            settings=settings, worst=worst, tester=tester, progress=say,
@@ -773,7 +774,7 @@ def compare_drives(
     def evaluated(named: tuple[str, Drive]) -> DriveRobustness:
         name, drive = named
         return evaluate_drive(drive, nominal, uncertainty, sample=sample,
-                              settings=tester.settings, worst=worst, tester=tester,
+                              settings=evaluation, worst=worst, tester=tester,
                               found_worst=searched.get(name))
 
     rows = forked_map(evaluated, list(zip(DRIVE_NAMES, comparison_drives(nominal, design.drive),
