@@ -1,4 +1,4 @@
-"""Tests of the loop analysis of Fig. 9 (loop.analysis): loops, margins, interaction."""
+"""Tests of the loop analysis of Fig. 9 (loop.analysis, gains, margins, interaction)."""
 
 from __future__ import annotations
 
@@ -12,20 +12,17 @@ from numpy.typing import NDArray
 
 from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid
 from stagedecouple.errors import InputError
-from stagedecouple.loop.analysis import (
-    LoopAnalysis,
-    Margins,
+from stagedecouple.loop.analysis import LoopAnalysis, loop_analysis
+from stagedecouple.loop.design import design_axis_controllers
+from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.gains import loop_systems
+from stagedecouple.loop.interaction import (
     column_dominance,
     interaction_table,
-    loop_analysis,
-    loop_systems,
-    margins_from_response,
-    margins_from_system,
     relative_gain_array,
     row_dominance,
 )
-from stagedecouple.loop.design import design_axis_controllers
-from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.margins import Margins, margins_from_response, margins_from_system
 from stagedecouple.loop.settings import LoopSettings
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import closed_form

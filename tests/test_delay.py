@@ -16,15 +16,15 @@ import pytest
 from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybrid
 from stagedecouple.errors import InputError
 from stagedecouple.loop import batch
-from stagedecouple.loop.analysis import (
+from stagedecouple.loop.closed import closed_loop, delayed, sampled_parts
+from stagedecouple.loop.design_file import load_design, save_design
+from stagedecouple.loop.gains import sampled_loop_systems
+from stagedecouple.loop.margins import (
     loop_margins,
     margins_from_response,
     margins_from_sampled,
-    sampled_loop_systems,
     sampled_margins,
 )
-from stagedecouple.loop.closed import closed_loop, delayed, sampled_parts
-from stagedecouple.loop.design_file import load_design, save_design
 from stagedecouple.loop.settings import CONTINUOUS, LoopSettings
 from stagedecouple.loop.step_tester import StepTester
 from stagedecouple.loop.timeresp import step_response, step_responses
@@ -185,12 +185,13 @@ def test_design_file_delay(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
 def test_state_space_margins_equal_python_control(drive: Drive) -> None:
     """The control-free margins of step --json against the polynomial method of control."""
     from conftest import SECOND_STAGE
-    from stagedecouple.loop.analysis import loop_systems, margins_from_system
+    from stagedecouple.loop.gains import loop_systems
+    from stagedecouple.loop.margins import margins_from_system
 
     for p in (StageParameters(), SECOND_STAGE):
         loop = closed_loop(p, drive, loop=CONTINUOUS)
         ours = loop_margins(loop)["margins"]
-        theirs = loop_systems(p, drive, (loop.c1, loop.c2))
+        theirs = loop_systems(p, drive, controllers=(loop.c1, loop.c2))
         for axis, system in zip(("x", "theta_y"), theirs, strict=True):
             ref = margins_from_system(system)
             m = ours[axis]

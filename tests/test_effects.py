@@ -93,7 +93,7 @@ def test_no_effects_is_the_model_bit_for_bit() -> None:
 
 
 def test_a_lag_costs_phase_margin() -> None:
-    from stagedecouple.loop.analysis import loop_margins
+    from stagedecouple.loop.margins import loop_margins
 
     plain = loop_margins(closed_loop(P, Hybrid()))
     lagged = loop_margins(closed_loop(P, Hybrid(),

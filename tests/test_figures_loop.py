@@ -18,7 +18,8 @@ from stagedecouple.errors import InputError
 from stagedecouple.figures.base import column_slug, save_figure
 from stagedecouple.figures.loop import interaction_figure, scaled_dominance, sensitivity_figure
 from stagedecouple.figures.style import legend_label
-from stagedecouple.loop.analysis import LoopAnalysis, loop_analysis, sampled_loop_systems
+from stagedecouple.loop.analysis import LoopAnalysis, loop_analysis
+from stagedecouple.loop.gains import sampled_loop_systems
 from stagedecouple.loop.settings import LoopSettings
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import break_frequency_hz

@@ -63,7 +63,7 @@ def step(
     from stagedecouple.drive.drives import design_label
     from stagedecouple.figures.base import save_figure
     from stagedecouple.figures.step import step_figure
-    from stagedecouple.loop.analysis import loop_margins
+    from stagedecouple.loop.margins import loop_margins
     from stagedecouple.loop.settings import StepTest
     from stagedecouple.loop.timeresp import step_response
 

@@ -31,7 +31,8 @@ from stagedecouple.figures.base import (
     unique_slugs,
 )
 from stagedecouple.figures.style import LEGEND_FONTSIZE, drive_styles, legend_label
-from stagedecouple.loop.analysis import LoopAnalysis, Margins, SisoLoop
+from stagedecouple.loop.analysis import LoopAnalysis, SisoLoop
+from stagedecouple.loop.margins import Margins
 
 __all__ = ["interaction_figure", "sensitivity_figure"]
 

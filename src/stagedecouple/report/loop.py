@@ -3,7 +3,7 @@
 The step tests of the report run the loop sampled at 10 kHz (controllers and
 split by Tustin, the plant by zero-order hold), so the margins in its table are
 those of that loop, from the kernel's own
-:func:`stagedecouple.loop.analysis.sampled_margins` (the loop gains ``L_x(z)``,
+:func:`stagedecouple.loop.margins.sampled_margins` (the loop gains ``L_x(z)``,
 ``L_θ(z)`` of the parts the step test is assembled from, ``step --json``'s
 ``margins_sampled``). The hold's
 half-sample delay gives the sampled loops a finite gain margin where the
@@ -27,7 +27,8 @@ from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import Drive
 from stagedecouple.figures.loop import interaction_figure, scaled_dominance, sensitivity_figure
 from stagedecouple.io.tables import Table, table_of
-from stagedecouple.loop.analysis import LoopAnalysis, Margins, loop_analysis, sampled_margins
+from stagedecouple.loop.analysis import LoopAnalysis, loop_analysis
+from stagedecouple.loop.margins import Margins, sampled_margins
 from stagedecouple.loop.settings import DEFAULT_RATE_HZ, LoopSettings
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.report.sections import SectionOutput, figure_file, table_files
