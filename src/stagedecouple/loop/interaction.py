@@ -126,7 +126,7 @@ def column_dominance(response: ArrayLike, controllers: ArrayLike | None = None) 
     discs to exclude the critical point −1, i.e. ``I + Q`` dominant,
     ``r_j(ω) < |1 + q_jj(jω)|``, or ``δ_j(ω) |T_j(jω)| < 1`` with
     ``T_j = q_jj/(1 + q_jj)``
-    (:attr:`~stagedecouple.loop.analysis.LoopAnalysis.column_band_ratio`). If that holds on the
+    (``LoopAnalysis.column_band_ratio`` of :mod:`stagedecouple.loop.analysis`). If that holds on the
     whole Nyquist contour, the closed loop is stable if and only if the Gershgorin bands
     (the discs swept along the contour) encircle −1, in total, as many times
     anticlockwise as ``Q`` has right-half-plane poles; and the bands then encircle −1

@@ -26,10 +26,10 @@ __all__ = ["ACTUATORS", "AXES", "SENSORS", "WRENCH", "TwoDofStage"]
 
 ACTUATORS = (Signal("f_x1", "N", "x motor 1 force"), Signal("f_x2", "N", "x motor 2 force"),
              Signal("tau_y", "N·m", "pitch torque"))
-"""The actuators, in the order of :data:`~stagedecouple.model.plant.PLANT_INPUTS`."""
+"""The actuators, in the order of ``model.plant.PLANT_INPUTS``."""
 SENSORS = (Signal("x_m", "m", "x at the sensor height L_m"),
            Signal("theta_y", "rad", "pitch of the fine stage"))
-"""The sensors, in the order of :data:`~stagedecouple.model.plant.PLANT_OUTPUTS`."""
+"""The sensors, in the order of ``model.plant.PLANT_OUTPUTS``."""
 AXES = (Signal("x", "m", "x of the control point (the sensor height L_m)"),
         Signal("theta_y", "rad", "pitch"))
 """The task axes the loop controls."""

@@ -10,7 +10,7 @@ The grid is cut into chunks of ``chunk_size`` designs. Each chunk is built
 and simulated by the batched engine (:mod:`stagedecouple.loop.batch`) in one pure
 function call, :func:`run_chunk`, which is what the backends distribute:
 serially, over local processes (the toolkit's pool,
-:func:`stagedecouple._forked.pooled`), or over a ``dask.distributed``
+``stagedecouple._forked.pooled``), or over a ``dask.distributed``
 cluster. Every finished chunk is written at once as a Parquet part beside the
 result (``<out>.parts/``) together with the sweep's specification; an
 interrupted sweep resumes from the parts it finds and recomputes nothing it can
