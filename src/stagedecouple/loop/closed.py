@@ -495,6 +495,27 @@ class Stability:
         return f"stable (minimum damping ratio {self.min_damping:.3f})"
 
 
+def stability_of(system: StateSpace) -> Stability:
+    """Poles, damping ratios and stability of one loop (any loop: the 2-DOF, a stage model's).
+
+    Parameters
+    ----------
+    system : StateSpace
+        The loop, continuous (poles in rad/s) or sampled (z-plane poles).
+
+    Examples
+    --------
+    >>> stability_of(realize([1.0], [1.0, 2.0, 1.0])).stable
+    True
+    """
+    poles = system.poles()
+    dt = system.dt
+    s = poles if dt is None else np.log(poles + 0j) / dt
+    mag = np.abs(s)
+    damping = np.where(mag > 0, -s.real / np.where(mag > 0, mag, 1.0), 1.0)
+    return Stability(poles, damping, bool(is_stable(system)), float(damping.min(initial=1.0)))
+
+
 @dataclass(frozen=True, repr=False)
 class ClosedLoop:
     """Fig. 9 as one system, inputs (x*, θ_y*), outputs :data:`LOOP_OUTPUTS`.
@@ -573,13 +594,7 @@ class ClosedLoop:
         >>> loop.stability().stable
         True
         """
-        system = self.system
-        poles = system.poles()
-        dt = system.dt
-        s = poles if dt is None else np.log(poles + 0j) / dt
-        mag = np.abs(s)
-        damping = np.where(mag > 0, -s.real / np.where(mag > 0, mag, 1.0), 1.0)
-        return Stability(poles, damping, bool(is_stable(system)), float(damping.min(initial=1.0)))
+        return stability_of(self.system)
 
     def to_control(self, disturbed: bool = False, name: str = "closed_loop") -> Any:
         """The loop as a :class:`control.StateSpace` with named signals (dt for a sampled loop).

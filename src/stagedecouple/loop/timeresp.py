@@ -46,7 +46,7 @@ from stagedecouple._compiled import extension
 from stagedecouple._typing import BoolArray, FloatArray
 from stagedecouple.drive.drives import DriveKind, design_label
 from stagedecouple.errors import InputError
-from stagedecouple.loop.closed import LOOP_OUTPUTS, ClosedLoop
+from stagedecouple.loop.closed import LOOP_INPUTS, LOOP_OUTPUTS, ClosedLoop
 from stagedecouple.loop.settings import StepTest
 from stagedecouple.model.expm import expm
 from stagedecouple.model.lti import StateSpace, is_stable
@@ -296,26 +296,32 @@ def step_signals(
     duration_s: float,
     output_rate_hz: float = _RATE_HZ,
     outputs: Sequence[str] = LOOP_OUTPUTS,
+    *,
+    step_input: str = LOOP_INPUTS[0],
 ) -> tuple[FloatArray, dict[str, FloatArray], BoolArray]:
     """Time, the named outputs ``{name: [N, K]}`` of the step test, and which loops are stable.
 
-    ``loops`` is a stack ``[N, …]`` of loops of Fig. 9 (inputs x*, θ_y* first,
-    outputs :data:`LOOP_OUTPUTS`); a sampled loop is its own recursion, a
-    continuous one is sampled exactly on the output grid. Unstable loops are
-    not simulated; their signals are NaN.
+    ``loops`` is a stack ``[N, …]`` of loops with named signals (those of Fig. 9:
+    inputs x*, θ_y* first, outputs :data:`LOOP_OUTPUTS`, the names assumed where the
+    stack has none; or a stage model's loop, :mod:`stagedecouple.loop.stage_loop`); the
+    step is on the input ``step_input``, every other input zero. A sampled loop is its
+    own recursion, a continuous one is sampled exactly on the output grid. Unstable
+    loops are not simulated; their signals are NaN.
 
     Parameters
     ----------
     loops : StateSpace
         The loops, batch shape ``(N,)``.
     step_m : float
-        The step in x*, m (θ_y* = 0).
+        The step, in the unit of ``step_input`` (m for x*).
     duration_s : float
         Length of the response, s.
     output_rate_hz : float
         The output rate of continuous loops, Hz (a sampled loop keeps its own).
     outputs : sequence of str
-        Which of :data:`LOOP_OUTPUTS` to return.
+        Which outputs to return, by name.
+    step_input : str
+        The input stepped, by name (default ``x_ref``, the step test of Fig. 10).
 
     Examples
     --------
@@ -327,9 +333,11 @@ def step_signals(
     >>> t.size, y["x_m"].shape, ok
     (4001, (1, 4001), array([ True]))
     """
-    rows = [LOOP_OUTPUTS.index(name) for name in outputs]
+    rows = signal_indices(loops.outputs or LOOP_OUTPUTS, outputs, "output")
+    column = signal_indices(loops.inputs or LOOP_INPUTS, [step_input], "input")[0]
     phi, gamma, c, delta, n_samples, dt, ok = _step_recursion(loops, step_m, duration_s,
-                                                               output_rate_hz, rows)
+                                                               output_rate_hz, rows,
+                                                               column=column)
     y = output_response(phi, gamma, c, delta, n_samples)
     y[~ok] = np.nan
     time_s = np.arange(n_samples, dtype=np.float64) * dt
@@ -338,19 +346,19 @@ def step_signals(
 
 def _step_recursion(
     loops: StateSpace, step_m: float, duration_s: float, output_rate_hz: float,
-    rows: Sequence[int], stability: bool = True,
+    rows: Sequence[int], stability: bool = True, *, column: int = 0,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, int, float, BoolArray]:
     """``Φ, γ, C, δ`` of the step test's recursion, K, dt, stable.
 
+    The step of ``step_m`` is on input ``column`` (0: x*), the outputs are ``rows``.
     With ``stability`` the loops are tested (eigenvalues) and the unstable ones
     zeroed, so that numpy never overflows; without it every loop is kept and
     ``stable`` is all True (the compiled kernel proves stability itself).
     """
-    reference = np.array([step_m, 0.0])
     dt = loops.dt if loops.dt is not None else 1.0 / output_rate_hz
     n_samples = round(duration_s / dt) + 1
     ok = is_stable(loops) if stability else np.ones(loops.batch_shape, dtype=bool)
-    b = loops.B[..., :2] @ reference
+    b = loops.B[..., column] * step_m
     if loops.dt is not None:
         phi, gamma = (loops.A.copy() if stability else loops.A), b
     else:
@@ -363,8 +371,32 @@ def _step_recursion(
     if stability:  # an unstable loop would overflow; it is not simulated
         phi[~ok] = 0.0
         gamma[~ok] = 0.0
-    return (phi, gamma, loops.C[:, rows], (loops.D[..., :2] @ reference)[:, rows], n_samples,
+    return (phi, gamma, loops.C[:, rows], (loops.D[..., column] * step_m)[:, rows], n_samples,
             dt, ok)
+
+
+def signal_indices(names: Sequence[str], wanted: Sequence[str], what: str) -> list[int]:
+    """The positions of ``wanted`` among a loop's signal ``names``; an unknown one refused.
+
+    Parameters
+    ----------
+    names : sequence of str
+        The loop's inputs or outputs.
+    wanted : sequence of str
+        The signals asked for.
+    what : str
+        ``"input"`` or ``"output"``, for the message.
+
+    Examples
+    --------
+    >>> signal_indices(LOOP_OUTPUTS, ["e_theta", "x_m"], "output")
+    [6, 0]
+    """
+    names = tuple(names)
+    for name in wanted:
+        if name not in names:
+            raise InputError(f"the loop has no {what} {name!r}; its {what}s: {', '.join(names)}")
+    return [names.index(name) for name in wanted]
 
 
 def step_metrics(

@@ -125,3 +125,25 @@ class TwoDofStage:
                [0., 1.]])
         """
         return np.broadcast_to(np.eye(2), (*self.batch_shape, 2, 2)).copy()
+
+    def nominal_axes(self, nominal_model: str = "suspended") -> FloatArray:
+        """``(inertia, damping, stiffness)`` of the x and θ_y axis models, ``[..., 2, 3]``.
+
+        :func:`~stagedecouple.loop.design.nominal_axis_coefficients` (c1's and c2's models),
+        in the form of :meth:`~stagedecouple.model.rigid_body.RigidStage.nominal_axes`.
+
+        Parameters
+        ----------
+        nominal_model : {"suspended", "rigid"}
+            Which model the controllers are designed on.
+
+        Examples
+        --------
+        >>> TwoDofStage.of(StageParameters()).nominal_axes("rigid").tolist()
+        [[5.377, 0.0, 0.0], [0.1, 0.0, 0.0]]
+        """
+        from stagedecouple.loop.design import nominal_axis_coefficients
+
+        x, pitch = nominal_axis_coefficients(self.stage, nominal_model)  # type: ignore[arg-type]
+        return np.stack([np.stack(np.broadcast_arrays(*x), -1),
+                         np.stack(np.broadcast_arrays(*pitch), -1)], -2)
