@@ -230,14 +230,33 @@ LfxOption = Annotated[
                  help="Fixed virtual actuation height above CoR, m (or -33mm; within ±1 m).",
                  parser=as_typed, callback=checked("--lfx", length_m)),
 ]
+def _cutoffs(option: str, value: Any) -> float | tuple[float, float, float]:
+    """One cutoff in Hz, or three (``HZ,HZ,HZ``: one a force axis of a 6-DOF stage)."""
+    one = in_hz(_checks.positive)
+    if not (isinstance(value, str) and "," in value):
+        return float(one(option, value))
+    parts = value.split(",")
+    if len(parts) != 3:
+        raise InputError(f"{option} must be one frequency or three (HZ,HZ,HZ, one a force "
+                         f"axis of a 6-DOF stage), got {value!r}")
+    a, b, c = (float(one(option, part.strip())) for part in parts)
+    return (a, b, c)
+
+
 CutoffOption = Annotated[
     float | None,
     typer.Option(
         "--cutoff", metavar="HZ",
         help="Hybrid cutoff in Hz (or 13.4Hz, 84.4rad/s); default the break frequency of g21 "
-             "of the stage model.",
-        parser=as_typed, callback=checked("--cutoff", in_hz(_checks.positive)),
+             "of the stage model. A 6-DOF stage: HZ or HZ,HZ,HZ (one a force axis).",
+        parser=as_typed, callback=checked("--cutoff", _cutoffs),
     ),
+]
+PointOption = Annotated[
+    str | None,
+    typer.Option("--point", metavar="X,Y,Z",
+                 help="A 6-DOF stage: the fixed virtual point, m from the CoR (or cor, cog, "
+                      "combined)."),
 ]
 FilterOrderOption = Annotated[
     int | None,
@@ -252,13 +271,13 @@ LowOption = Annotated[
     str | None,
     typer.Option("--low", metavar="METRES|cor|cog",
                  help="Hybrid height below the cutoff, m above the CoR (or -33mm); default "
-                      "the CoR."),
+                      "the CoR. A 6-DOF stage: cor, cog, combined or X,Y,Z (m)."),
 ]
 HighOption = Annotated[
     str | None,
     typer.Option("--high", metavar="METRES|cor|cog",
                  help="Hybrid height above the cutoff, m above the CoR (or -51mm); default "
-                      "the CoG."),
+                      "the CoG. A 6-DOF stage: cor, cog, combined or X,Y,Z (m)."),
 ]
 NominalModelOption = Annotated[
     NominalModelName | None,
@@ -356,12 +375,21 @@ SLOW_SAMPLE_RATE_HZ = 100.0
 likely typed in kHz (it is still run: a rate too slow for its poles is an unstable loop, exit 1)."""
 
 
+def one_cutoff(cutoff: Any) -> float | None:
+    """``--cutoff`` of a 2-DOF stage: one frequency (three are a 6-DOF stage's), Hz."""
+    if isinstance(cutoff, tuple):
+        raise InputError("--cutoff HZ,HZ,HZ (one a force axis) needs a 6-DOF stage (a stage "
+                         "file with a [body] table); give one frequency")
+    return cutoff if cutoff is None else float(cutoff)
+
+
 def parse_drive_options(
     name: str | None, lfx: float | None, cutoff: float | None = None, form: str | None = None,
     filter_order: int | None = None, low: str | None = None, high: str | None = None,
 ) -> Drive:
     from stagedecouple.drive.drives import parse_drive
 
+    cutoff = one_cutoff(cutoff)
     return parse_drive(name, lfx=lfx, low=_height("--low", low), high=_height("--high", high),
                        cutoff_hz=cutoff, filter_order=filter_order, form=form,
                        options=CLI_DRIVE_OPTIONS)

@@ -39,21 +39,25 @@ from stagedecouple.cli.common import (
     NominalModelName,
     NominalModelOption,
     PlantOption,
+    PointOption,
     PoleHzOption,
     SampleRateOption,
     StageOption,
     frequency_doubts,
+    one_cutoff,
     parse_drive_options,
 )
 from stagedecouple.errors import InputError
 
 if TYPE_CHECKING:  # imported by the functions that use them: the options need none of them
     from stagedecouple.drive.drives import Drive
+    from stagedecouple.drive.virtual_point import PointDriveLike
     from stagedecouple.loop.closed import ClosedLoop
     from stagedecouple.loop.design_file import Limits
     from stagedecouple.loop.settings import LoopSettings
     from stagedecouple.model.effects import PlantEffects
     from stagedecouple.model.parameters import StageParameters
+    from stagedecouple.model.rigid_body import RigidStage
 
 LoopMode = bool | Literal["fitted"]
 """Whether a command takes the loop options: True (over the stage file's ``[loop]``),
@@ -89,7 +93,7 @@ class DesignOptions:
     force_units: bool = False
     drive: str | None = None
     lfx: float | None = None
-    cutoff: float | None = None
+    cutoff: float | tuple[float, float, float] | None = None
     low: str | None = None
     high: str | None = None
     form: str | None = None
@@ -100,6 +104,7 @@ class DesignOptions:
     nominal_model: NominalModelName | None = None
     delay_samples: int | None = None
     plant: Path | None = None
+    point: str | None = None
 
     @property
     def names_drive(self) -> bool:
@@ -144,6 +149,8 @@ class CommandDesign:
     ``file`` is the stage file (Table I and nothing else without ``--stage``), ``drive``
     and ``loop`` what the options give over its ``[drive]`` and ``[loop]`` (None where the
     command takes no drive or no loop), ``plant`` the ``--plant`` file's stage and effects.
+    For a 6-DOF stage file (a command of ``takes_design(six_dof=True)``), ``rigid`` is the
+    stage and ``point_drive`` the drive of the options (``file`` then stands for nothing).
 
     Examples
     --------
@@ -157,6 +164,8 @@ class CommandDesign:
     drive: Drive | None = None
     loop: LoopSettings | None = None
     plant: tuple[StageParameters, PlantEffects] | None = field(default=None, repr=False)
+    rigid: RigidStage | None = field(default=None, repr=False)
+    point_drive: PointDriveLike | None = None
 
     @property
     def stage(self) -> StageParameters:
@@ -242,6 +251,12 @@ class CommandDesign:
 NO_DRIVE = ("give --drive (cor, cog, hybrid, exact) or --lfx, or a stage file with a [drive] "
             "table")
 """The message of a command that needs a drive and was given none."""
+NO_SIX_DOF_DRIVE = "give --drive (cor, cog, combined, hybrid, exact) or --point X,Y,Z"
+"""The message of a command that needs a drive for a 6-DOF stage and was given none."""
+NOT_YET = {"identify": "identified", "tune": "tuned", "measure": "measured",
+           "sweep": "swept", "optimize": "optimized", "export": "exported",
+           "scan": "scanned"}
+"""How a command that takes no 6-DOF stage yet says so (else: ``supported``)."""
 
 
 class _Reader:
@@ -278,6 +293,25 @@ class _Reader:
         self.warn(design.stage, path)
         return StageFile(design.stage, design.drive, design.loop, design.limits)
 
+    def rigid(self, path: Path | None) -> RigidStage | None:
+        """The 6-DOF stage of a stage file with a ``[body]`` table; None for another file
+        (its own reader says what is wrong with it, if anything)."""
+        if path is None:
+            return None
+        import tomllib
+
+        from stagedecouple.io.inputs import check_input_file
+        from stagedecouple.model.parameters import STAGE_FILE_LIMIT
+
+        check_input_file(path, STAGE_FILE_LIMIT, "stage file", "--stage")
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+            return None
+        from stagedecouple.model.rigid_file import is_six_dof, load_rigid_stage
+
+        return load_rigid_stage(path) if is_six_dof(data) else None
+
     def plant(self, path: Path) -> tuple[StageParameters, PlantEffects]:
         """A ``--plant`` file: its stage and the effects of its ``[plant]`` table."""
         from stagedecouple.io.inputs import check_input_file
@@ -303,9 +337,10 @@ def resolve_drive(design: StageFile, options: DesignOptions, mode: DriveMode) ->
         return design.drive
     if mode != "options" and not options.names_drive:
         raise InputError(NO_DRIVE)
-    drive = parse_drive_options(options.drive, options.lfx, options.cutoff, options.form,
+    cutoff = one_cutoff(options.cutoff)
+    drive = parse_drive_options(options.drive, options.lfx, cutoff, options.form,
                                 options.filter_order, options.low, options.high)
-    frequency_doubts(design.stage, cutoff=options.cutoff)
+    frequency_doubts(design.stage, cutoff=cutoff)
     return drive
 
 
@@ -350,8 +385,82 @@ def loop_settings(design: StageFile, options: DesignOptions) -> LoopSettings:
     return settings
 
 
+def six_dof_drive(options: DesignOptions, mode: DriveMode) -> PointDriveLike | None:
+    """The drive of a 6-DOF stage the options give: ``--drive cor|cog|combined|hybrid|exact``
+    (a hybrid's ``--low``, ``--high`` as cor, cog, combined or X,Y,Z; ``--cutoff`` HZ or
+    HZ,HZ,HZ; ``--filter-order``, ``--form``) or ``--point X,Y,Z``; None for an ``optional``
+    drive not given.
+
+    Examples
+    --------
+    >>> six_dof_drive(DesignOptions(drive="hybrid", cutoff=(16.0, 16.0, 60.0)), "required")
+    HybridPointDrive(low='cor', high='cog', cutoff_hz=(16.0, 16.0, 60.0), order=1, form='d')
+    >>> six_dof_drive(DesignOptions(point="0,0,-0.05"), "required")
+    PointDrive(point=(0.0, 0.0, -0.05))
+    """
+    from stagedecouple.drive.virtual_point import (
+        POINT_NAMES,
+        ExactPointDrive,
+        HybridPointDrive,
+        PointDrive,
+        parse_point,
+    )
+
+    if options.lfx is not None:
+        raise InputError("--lfx is a 2-DOF height; a 6-DOF stage takes --point X,Y,Z (m from "
+                         "the CoR)")
+    hybrid = [option for option, value in (
+        ("--cutoff", options.cutoff), ("--low", options.low), ("--high", options.high),
+        ("--form", options.form), ("--filter-order", options.filter_order)) if value is not None]
+    name = None if options.drive is None else options.drive.strip().lower()
+    if options.point is not None:
+        if name is not None:
+            raise InputError("give --drive or --point, not both")
+        if hybrid:
+            raise InputError(f"{hybrid[0]} needs --drive hybrid")
+        return PointDrive(parse_point(options.point, "--point"))
+    if name is None:
+        if mode == "optional":
+            return None
+        raise InputError(NO_SIX_DOF_DRIVE)
+    if name != "hybrid" and hybrid:
+        raise InputError(f"{hybrid[0]} needs --drive hybrid")
+    if name in POINT_NAMES:
+        return PointDrive(name)
+    if name == "exact":
+        return ExactPointDrive()
+    if name != "hybrid":
+        raise InputError(f"--drive must be cor, cog, combined, hybrid or exact for a 6-DOF "
+                         f"stage, got {options.drive!r}")
+    form = options.form or "d"
+    if form not in ("c", "d"):
+        raise InputError(f"--form must be c or d, got {options.form!r}")
+    return HybridPointDrive(
+        low="cor" if options.low is None else parse_point(options.low, "--low"),
+        high="cog" if options.high is None else parse_point(options.high, "--high"),
+        cutoff_hz=options.cutoff, order=options.filter_order or 1,
+        form="c" if form == "c" else "d")
+
+
+def _six_dof_design(options: DesignOptions, rigid: RigidStage, drive: DriveMode | None,
+                    loop: LoopMode) -> CommandDesign:
+    """The design of a 6-DOF stage file: the stage, the drive and the loop of the options."""
+    from stagedecouple.model.parameters import StageParameters
+
+    if options.plant is not None:
+        raise InputError("--plant: a 6-DOF stage runs on its own model (no --plant for "
+                         "6-DOF stages yet)")
+    placeholder = StageFile(StageParameters())  # a 6-DOF file has no [loop]: the defaults
+    return CommandDesign(
+        options, placeholder,
+        loop=None if not loop else loop_settings(placeholder, options),
+        rigid=rigid,
+        point_drive=None if drive is None else six_dof_drive(options, drive))
+
+
 def resolve(options: DesignOptions, *, drive: DriveMode | None = None, loop: LoopMode = False,
-            plant: bool = False, whole_file: bool = False) -> CommandDesign:
+            plant: bool = False, whole_file: bool = False, six_dof: bool = False,
+            command: str = "this command") -> CommandDesign:
     """The design of ``options``: the stage file read (whole, its ``[drive]``, ``[loop]`` and
     ``[limits]`` checked, where the command takes a drive or a loop from it, or
     ``whole_file``), the ``--plant`` file, the drive, the loop. Bad input raises
@@ -365,6 +474,15 @@ def resolve(options: DesignOptions, *, drive: DriveMode | None = None, loop: Loo
     from stagedecouple.model.parameters import StageParameters
 
     reader = _Reader(options.force_units)
+    rigid = reader.rigid(options.stage)
+    if rigid is not None:
+        if not six_dof:
+            raise InputError(f"{command}: 6-DOF stages are not {NOT_YET.get(command, 'supported')}"
+                             f" yet")
+        return _six_dof_design(options, rigid, drive, loop)
+    if options.point is not None:
+        raise InputError("--point is a 6-DOF stage's virtual point (a stage file with a [body] "
+                         "table); a 2-DOF stage takes --lfx")
     file = reader.design(options.stage, whole=whole_file or loop is True
                          or drive in ("required", "optional"))
     plant_file = reader.plant(options.plant) if plant and options.plant is not None else None
@@ -392,10 +510,12 @@ _FITTED_LOOP_GROUP: tuple[tuple[str, Any, Any], ...] = (
     ("continuous", ContinuousOption, False), ("nominal_model", NominalModelOption, None),
     ("delay_samples", FittedDelaySamplesOption, None))
 _PLANT_GROUP: tuple[tuple[str, Any, Any], ...] = (("plant", PlantOption, None),)
+_POINT_GROUP: tuple[tuple[str, Any, Any], ...] = (("point", PointOption, None),)
 
 
 def design_parameters(*, drive: DriveMode | None = None, loop: LoopMode = False,
-                      continuous: bool = True, plant: bool = False) -> list[inspect.Parameter]:
+                      continuous: bool = True, plant: bool = False,
+                      six_dof: bool = False) -> list[inspect.Parameter]:
     """The options of the design group, as the parameters a command's signature gets.
 
     Examples
@@ -406,6 +526,8 @@ def design_parameters(*, drive: DriveMode | None = None, loop: LoopMode = False,
     group = list(_STAGE_GROUP)
     if drive is not None:
         group += _DRIVE_GROUP
+        if six_dof:
+            group += _POINT_GROUP
     if loop:
         group += [g for g in (_FITTED_LOOP_GROUP if loop == "fitted" else _LOOP_GROUP)
                   if continuous or g[0] != "continuous"]
@@ -416,7 +538,7 @@ def design_parameters(*, drive: DriveMode | None = None, loop: LoopMode = False,
 
 
 def takes_design(*, drive: DriveMode | None = None, loop: LoopMode = False, continuous: bool = True,
-                 plant: bool = False, whole_file: bool = False,
+                 plant: bool = False, whole_file: bool = False, six_dof: bool = False,
                  ) -> Callable[[Callable[..., None]], Callable[..., None]]:
     """A command of the design group: its ``design`` parameter becomes the group's options
     (:func:`design_parameters`, in their place), and the command is called with the
@@ -426,7 +548,10 @@ def takes_design(*, drive: DriveMode | None = None, loop: LoopMode = False, cont
     ``loop``: it takes the loop options (:data:`LoopMode`; ``continuous``: ``--continuous``
     among them);
     ``plant``: it takes ``--plant``; ``whole_file``: the stage file's other tables are
-    checked too (a command that reads only its ``[stage]`` still refuses a bad ``[loop]``).
+    checked too (a command that reads only its ``[stage]`` still refuses a bad ``[loop]``);
+    ``six_dof``: it takes a 6-DOF stage file (``[body]``; with a drive, ``--point`` too),
+    which every other command refuses in one line (``identify: 6-DOF stages are not
+    identified yet``).
 
     Examples
     --------
@@ -438,10 +563,12 @@ def takes_design(*, drive: DriveMode | None = None, loop: LoopMode = False, cont
     >>> show(drive="cog")
     CoG
     """
-    group = design_parameters(drive=drive, loop=loop, continuous=continuous, plant=plant)
+    group = design_parameters(drive=drive, loop=loop, continuous=continuous, plant=plant,
+                              six_dof=six_dof)
     names = [p.name for p in group]
 
     def decorate(command: Callable[..., None]) -> Callable[..., None]:
+        name = command.__name__.removesuffix("_command")
         signature = inspect.signature(command)
         own = list(signature.parameters.values())
         at = [p.name for p in own].index("design")
@@ -453,7 +580,7 @@ def takes_design(*, drive: DriveMode | None = None, loop: LoopMode = False, cont
             values = {name: given.pop(name, p.default) for name, p in zip(names, group,
                                                                           strict=True)}
             design = resolve(DesignOptions(**values), drive=drive, loop=loop, plant=plant,
-                             whole_file=whole_file)
+                             whole_file=whole_file, six_dof=six_dof, command=name)
             command(design=design, **given)
 
         annotations = dict(getattr(command, "__annotations__", {}))

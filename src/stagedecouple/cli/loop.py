@@ -35,14 +35,27 @@ if TYPE_CHECKING:
     from stagedecouple.drive.drives import Drive
 
 
+SIX_DOF_AXES = ("x", "y", "z", "theta_x", "theta_y", "theta_z")
+"""The task axes ``--axis`` names (a 6-DOF stage's; the 2-DOF step test steps x)."""
+
+
 @app.command(short_help="The step test of Figures 9 and 10 through the closed loop.")
-@takes_design(drive="required", loop=True, plant=True)
+@takes_design(drive="required", loop=True, plant=True, six_dof=True)
 def step(
+    ctx: typer.Context,
     *,
     design: CommandDesign,
     step_um: Annotated[float, typer.Option("--step-um", metavar="MICROMETRES",
-                                           help="Step in x*, µm.",
+                                           help="Step in x* (a 6-DOF stage: in the translation "
+                                                "--axis), µm.",
                                            callback=checked("--step-um", micrometre_step))] = 100.0,
+    axis: Annotated[str | None, typer.Option(
+        "--axis", metavar="x|y|z|theta_x|theta_y|theta_z",
+        help="A 6-DOF stage: the axis stepped (default x).")] = None,
+    step_urad: Annotated[float | None, typer.Option(
+        "--step-urad", metavar="MICRORADIANS",
+        help="A 6-DOF stage: the step of a rotation --axis, µrad (default 100).",
+        callback=checked("--step-urad", micrometre_step))] = None,
     duration: DurationOption = 0.4,
     as_json: JsonOption = False,
     out: Annotated[
@@ -54,6 +67,10 @@ def step(
     """The step test of Fig. 9/10: a step in x*, θ_y* = 0, through the closed loop.
 
     Exit 1: the closed loop is unstable (the metrics are still printed).
+
+    A 6-DOF stage (--stage FILE with a [body] table; params --six-dof --out six.toml writes
+    one): a step on --axis, the peak deviation of every other axis and every actuator's
+    peak force; drives --drive cor|cog|combined|hybrid|exact or --point X,Y,Z.
 
     Example:
 
@@ -67,6 +84,15 @@ def step(
     from stagedecouple.loop.settings import StepTest
     from stagedecouple.loop.timeresp import step_response
 
+    if design.rigid is not None:
+        um_given = ctx.get_parameter_source("step_um")
+        _six_dof_step(design, axis, None if um_given is None or um_given.name != "COMMANDLINE"
+                      else step_um, step_urad, duration, as_json, out)
+        return
+    if axis not in (None, "x") or step_urad is not None:
+        raise InputError(f"{'--axis' if step_urad is None else '--step-urad'} needs a 6-DOF "
+                         f"stage (--stage FILE with a [body] table); the 2-DOF step test "
+                         f"steps x")
     p, d, settings = design.stage, design.require_drive(), design.require_loop()
     given = design.options
     print_notes(p, d)
@@ -115,6 +141,63 @@ def step(
         raise typer.Exit(1)
 
 
+
+
+def _six_dof_step(design: CommandDesign, axis: str | None, step_um: float | None,
+                  step_urad: float | None, duration: float, as_json: bool,
+                  out: Path | None) -> None:
+    """``step`` of a 6-DOF stage (``step_um`` None: not given), the loop of
+    :mod:`stagedecouple.loop.stage_loop`."""
+    from stagedecouple.drive.virtual_point import distribution_system
+    from stagedecouple.loop.settings import StepTest
+    from stagedecouple.loop.stage_loop import axis_step, stage_loop
+
+    axis = "x" if axis is None else axis
+    if axis not in SIX_DOF_AXES:
+        raise InputError(f"--axis must be one of {', '.join(SIX_DOF_AXES)}, got {axis!r}")
+    if out is not None:
+        raise InputError("--out: the step figure of a 6-DOF stage is not written yet; leave "
+                         "out --out")
+    rotation = axis.startswith("theta_")
+    if rotation and step_um is not None:
+        raise InputError(f"--step-um is a translation's step; --axis {axis} takes --step-urad")
+    if not rotation and step_urad is not None:
+        raise InputError(f"--step-urad is a rotation's step; --axis {axis} takes --step-um")
+    given = step_urad if rotation else step_um
+    typed = 100.0 if given is None else given
+    step = typed * 1e-6
+    stage, drive, settings = design.rigid, design.point_drive, design.require_loop()
+    assert stage is not None and drive is not None
+    sl = stage_loop(stage, distribution_system(stage, drive), loop=settings)
+    stability = sl.stability()
+    if not stability.stable or stability.badly_damped:
+        typer.echo(f"warning: the closed loop is {stability.describe()}", err=True)
+    r = axis_step(sl, axis, step, test=StepTest(duration_s=duration))
+    data_out: dict[str, Any] = {
+        "axis": axis,
+        ("step_urad" if rotation else "step_um"): typed,
+        "drive": drive.to_dict(),
+        "drive_label": drive.label,
+        "nominal_model": settings.nominal_model,
+        "pole_hz": settings.pole_hz,
+        "sampled": settings.sample_rate_hz is not None,
+        "sample_rate_hz": settings.sample_rate_hz,
+        "delay_samples": settings.delay_samples,
+        "loop": stability.describe(),
+        **r,
+    }
+    if as_json:
+        print_json(data_out)
+    else:
+        rows: list[tuple[str, Any]] = []
+        for key, value in data_out.items():
+            if isinstance(value, dict) and key != "drive":
+                rows += [(f"{key} {k}", v) for k, v in value.items()]
+            else:
+                rows.append((key, value))
+        echo_lines(key_value_lines(rows, 30))
+    if not stability.stable:
+        raise typer.Exit(1)
 
 
 def _margins_text(m: dict[str, Any]) -> str:

@@ -24,6 +24,7 @@ from stagedecouple.cli.common import (
     echo_lines,
     frequency_doubts,
     heights_m,
+    one_cutoff,
     parse_drive_options,
     print_json,
     print_notes,
@@ -50,10 +51,14 @@ def frequency_response(*args: Any, **kwargs: Any) -> FrequencyResponse:
 
 
 @app.command(short_help="The stage parameters and derived values (a_cor, a_cog, break frequency).")
-@takes_design()
+@takes_design(six_dof=True)
 def params(
     *,
     design: CommandDesign,
+    six_dof: Annotated[
+        bool, typer.Option("--six-dof", help="The example 6-DOF stage (Fig. 1: 8 actuators, "
+                                             "6 sensors); with --out, its stage file.")
+    ] = False,
     as_json: JsonOption = False,
     out: Annotated[
         Path | None,
@@ -64,7 +69,9 @@ def params(
 ) -> None:
     """The stage parameters (SI units) and derived values: a_cor, a_cog, break frequency.
 
-    With --out, the stage file of these parameters (every key of [stage]).
+    With --out, the stage file of these parameters (every key of [stage]). With --six-dof
+    (or a 6-DOF --stage file), the 6-DOF stage and its derived values (combined CoG, break
+    frequency per force axis); --out writes its stage file ([body], [[actuator]], ...).
 
     Example:
 
@@ -74,11 +81,17 @@ def params(
     from stagedecouple.drive.drives import ratio_for_height
     from stagedecouple.model.plant import break_frequency_hz
 
+    if six_dof and design.options.stage is not None and design.rigid is None:
+        raise InputError("--six-dof writes the example 6-DOF stage; leave out --stage (a 6-DOF "
+                         "--stage file is shown without it)")
     if out is not None:
         from stagedecouple.io.atomic import check_output_file
 
         table_format(out, formats={".toml": "toml"})
         check_output_file(out, force)
+    if six_dof or design.rigid is not None:
+        _six_dof_params(design, as_json, out)
+        return
     p = design.stage
     if out is not None:
         from stagedecouple.loop.design_file import save_design
@@ -107,6 +120,44 @@ def params(
     }
     echo_lines(table_lines((Column(20), Column(12, ">", ".6g", " "), Column(before=" ")),
                            [(key, value, units[key]) for key, value in data.items()]))
+
+
+def _six_dof_params(design: CommandDesign, as_json: bool, out: Path | None) -> None:
+    """``params`` of a 6-DOF stage (the example stage without ``--stage``)."""
+    from stagedecouple.drive.virtual_point import break_frequencies_hz
+    from stagedecouple.model.rigid_file import example_stage, rigid_stage_text
+
+    stage = example_stage() if design.rigid is None else design.rigid
+    if out is not None:
+        from stagedecouple.io.atomic import write_text_atomic
+
+        title = ("the example 6-DOF stage (stagedecouple)" if design.rigid is None
+                 else f"the 6-DOF stage of {design.options.stage}")
+        write_text_atomic(out, rigid_stage_text(stage, title))
+        typer.echo(f"wrote {out}", err=True)
+    try:
+        breaks: Any = break_frequencies_hz(stage).tolist()
+    except InputError as err:  # a valid stage without break frequencies
+        breaks = None
+        typer.echo(f"note: {err}", err=True)
+    data: dict[str, Any] = {
+        "mass_kg": stage.mass_kg, "cog_m": stage.cog_m.tolist(),
+        "inertia_kg_m2": stage.inertia_kg_m2.tolist(),
+        "carrier_mass_kg": stage.carrier_mass_kg.tolist(),
+        "carrier_stiffness_n_per_m": stage.carrier_stiffness_n_per_m.tolist(),
+        "carrier_damping_n_s_per_m": stage.carrier_damping_n_s_per_m.tolist(),
+        "rotation_stiffness_nm_per_rad": stage.rotation_stiffness_nm_per_rad.tolist(),
+        "rotation_damping_nm_s_per_rad": stage.rotation_damping_nm_s_per_rad.tolist(),
+        "control_point_m": stage.control_point_m.tolist(), "g": stage.g,
+        "actuators": [a.name for a in stage.actuators],
+        "sensors": [x.name for x in stage.sensors],
+        "combined_cog_m": stage.combined_cog().tolist(),
+        "break_frequencies_hz": breaks,
+    }
+    if as_json:
+        print_json(data)
+        return
+    echo_lines(f"{key:<30} {value}" for key, value in data.items())
 
 
 def _refuse_non_finite(values: Any, what: str, options: tuple[tuple[str, Any], ...]) -> None:
@@ -177,7 +228,7 @@ def _hz_list(option: str, values: list[Any]) -> list[float]:
 
 
 @app.command(short_help="The 2×2 frequency response under one drive; or an FRF file.")
-@takes_design(drive="options")
+@takes_design(drive="options", six_dof=True)
 def frf(
     *,
     freq: Annotated[
@@ -204,6 +255,10 @@ def frf(
     With --out, an FRF file as measure writes it (with '# L_fx' for a fixed height), of the
     continuous-time model, no noise.
 
+    A 6-DOF stage (--stage FILE with a [body] table): the 6×6 task plant, the virtual wrench
+    (f_x … tau_z, N and N·m) to the control point's pose (x … theta_z, m and rad), one
+    "OUTPUT/INPUT" entry a pair; drives --drive cor|cog|combined|hybrid|exact or --point.
+
     Example:
 
     \b
@@ -211,6 +266,10 @@ def frf(
     """
     from stagedecouple.io.atomic import check_output_file
 
+    if design.rigid is not None:
+        _six_dof_frf(design, _frequency_grid(freq, f_min, f_max, points, require=True),
+                     as_json, out)
+        return
     p, d, given = design.stage, design.require_drive(), design.options
     f = _frequency_grid(freq, f_min, f_max, points, require=True)
     if out is not None:
@@ -245,6 +304,35 @@ def frf(
     echo_lines(table_lines(columns, [header, *(
         (fk, *(data[n][part][k] for n in names for part in ("magnitude", "phase_deg")))
         for k, fk in enumerate(r.frequency_hz))]))
+
+
+def _six_dof_frf(design: CommandDesign, f: Any, as_json: bool, out: Path | None) -> None:
+    """``frf`` of a 6-DOF stage: :func:`~stagedecouple.drive.virtual_point.task_response`."""
+    from stagedecouple.drive.virtual_point import task_response
+
+    if out is not None:
+        raise InputError("--out writes a 2-DOF FRF file; a 6-DOF stage's is not written yet "
+                         "(use --json)")
+    stage, drive = design.rigid, design.point_drive
+    if drive is None:
+        from stagedecouple.cli.design import NO_SIX_DOF_DRIVE
+
+        raise InputError(NO_SIX_DOF_DRIVE)
+    assert stage is not None
+    r = task_response(stage, drive, f)
+    _refuse_non_finite(r.response, "the frequency response", (("--stage", design.options.stage),))
+    if as_json:
+        print_json(r.to_dict())
+        return
+    typer.echo(f"# {drive.label}; magnitudes in m/N, rad/N, m/(N·m), rad/(N·m); phases in deg")
+    data = r.to_dict()
+    columns = (Column(12, ">", ".6g"), Column(16, ">"), Column(12, ">", ".4e"),
+               Column(10, ">", ".2f"))
+    rows: list[tuple[Any, ...]] = [("frequency_hz", "entry", "mag", "deg")]
+    for k, fk in enumerate(r.frequency_hz):
+        rows += [(fk, f"{o}/{i}", data[f"{o}/{i}"]["magnitude"][k],
+                  data[f"{o}/{i}"]["phase_deg"][k]) for o in r.outputs for i in r.inputs]
+    echo_lines(table_lines(columns, rows))
 
 
 @app.command(short_help="Bode plots of drives, or Figures 6 and 8 of the paper, as PNG and CSV.")
@@ -293,6 +381,7 @@ def bode(
     p = design.stage
     f = _frequency_grid(None, f_min, f_max, points)
     check_out_folder(out, force)
+    cutoff = one_cutoff(cutoff)
     frequency_doubts(p, cutoff=cutoff)
     drives = [parse_drive_options(name, None, cutoff, form, filter_order, low, high)
               if name.lower() == "hybrid" else parse_drive_options(name, None)
