@@ -8,7 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from stagedecouple.drive.virtual_point import HybridPointDrive, task_response
+from stagedecouple.drive.virtual_point import (
+    HybridPointDrive,
+    break_frequencies_hz,
+    task_response,
+)
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.rigid_file import (
     example_stage,
@@ -78,6 +82,9 @@ def test_step_on_every_axis(axis: str, six: Path, capsys: pytest.CaptureFixture[
     assert set(data["peak_deviation"]) == {f"{a}_{UNITS[a]}" for a in AXES if a != axis}
     assert set(data["peak_actuator_force_n"]) == {a.name for a in example_stage().actuators}
     assert data["drive"]["kind"] == "hybrid" and data["axis"] == axis
+    # the default cutoffs shown as run: each force axis's break frequency
+    assert data["drive"]["cutoff_hz"] == pytest.approx(
+        break_frequencies_hz(example_stage()).tolist(), rel=1e-15)
     assert all(v > 0.0 for v in data["peak_actuator_force_n"].values()) or axis == "y"
 
 

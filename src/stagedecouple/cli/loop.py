@@ -148,7 +148,7 @@ def _six_dof_step(design: CommandDesign, axis: str | None, step_um: float | None
                   out: Path | None) -> None:
     """``step`` of a 6-DOF stage (``step_um`` None: not given), the loop of
     :mod:`stagedecouple.loop.stage_loop`."""
-    from stagedecouple.drive.virtual_point import distribution_system
+    from stagedecouple.drive.virtual_point import HybridPointDrive, distribution_system
     from stagedecouple.loop.settings import StepTest
     from stagedecouple.loop.stage_loop import axis_step, stage_loop
 
@@ -173,10 +173,13 @@ def _six_dof_step(design: CommandDesign, axis: str | None, step_um: float | None
     if not stability.stable or stability.badly_damped:
         typer.echo(f"warning: the closed loop is {stability.describe()}", err=True)
     r = axis_step(sl, axis, step, test=StepTest(duration_s=duration))
+    shown = drive.to_dict()
+    if isinstance(drive, HybridPointDrive) and drive.cutoff_hz is None:  # the numbers run
+        shown["cutoff_hz"] = drive.cutoffs(stage).tolist()
     data_out: dict[str, Any] = {
         "axis": axis,
         ("step_urad" if rotation else "step_um"): typed,
-        "drive": drive.to_dict(),
+        "drive": shown,
         "drive_label": drive.label,
         "nominal_model": settings.nominal_model,
         "pole_hz": settings.pole_hz,
