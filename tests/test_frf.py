@@ -18,6 +18,7 @@ from stagedecouple.experiment.frf import (
     INPUTS,
     OUTPUTS,
     RESPONSE_COLUMNS,
+    UNITS,
     read_frf,
     write_frf,
 )
@@ -287,9 +288,16 @@ def test_discrete_timebase_carries_the_sample_rate() -> None:
         FRF([1.0], np.ones((2, 2, 1))).to_control(discrete=True)
 
 
-def test_from_control_refuses_other_shapes() -> None:
-    with pytest.raises(InputError, match="2 outputs and 2 inputs"):
-        FRF.from_control(control.frd(np.ones(3), [1.0, 2.0, 3.0]))
+def test_from_control_keeps_the_names_of_other_shapes() -> None:
+    data = np.arange(18.0).reshape(3, 2, 3) + 1j
+    sys = control.frd(data, [1.0, 2.0, 3.0], outputs=["a", "b", "c"], inputs=["u", "v"])
+    frf = FRF.from_control(sys)
+    assert frf.outputs == ("a", "b", "c") and frf.inputs == ("u", "v")
+    assert np.array_equal(frf.entry("c", "u"), data[2, 0])
+    assert np.array_equal(frf.entry("b/v"), data[1, 1])
+    back = frf.to_control()
+    assert list(back.output_labels) == ["a", "b", "c"]
+    assert np.array_equal(back.eval(back.omega), data)
     with pytest.raises(TypeError):
         FRF.from_control(control.tf([1], [1, 1]))
 
@@ -426,3 +434,33 @@ def test_every_bad_file_message_is_one_line(tmp_path: Path) -> None:
     for k, text in enumerate(texts):
         message = read_error(write(tmp_path, text, name=f"f{k}.csv"))
         assert len(message.splitlines()) == 1, message
+
+
+def test_any_number_of_named_signals() -> None:
+    f = np.array([1.0, 2.0, 5.0])
+    g = (np.arange(18.0) + 1j).reshape(3, 2, 3)
+    frf = FRF(f, g, outputs=("x", "y", "theta_z"), inputs=("f_x", "tau_z"),
+              output_units=("m", "m", "rad"), input_units=("N", "N·m"),
+              entries=("theta_z/tau_z", "x/f_x"))
+    assert frf.entries == ("x/f_x", "theta_z/tau_z")  # in row order
+    assert np.array_equal(frf.entry("theta_z", "tau_z"), g[2, 1])
+    assert np.isnan(frf.response[1]).all()
+    assert frf.unit("theta_z/tau_z") == "rad/(N·m)" and frf.unit("x", "f_x") == "m/N"
+    with pytest.raises(InputError, match="no y/f_x"):
+        frf.entry("y", "f_x")
+    with pytest.raises(InputError, match="unknown input 'tau_y'"):
+        frf.entry("x", "tau_y")
+    with pytest.raises(InputError, match=r"shaped \[output, input, frequency\] = \(3, 2, 3\)"):
+        FRF(f, g[:2], outputs=("x", "y", "theta_z"), inputs=("f_x", "tau_z"))
+    kept = frf.select(f > 1.5)
+    assert kept.outputs == frf.outputs and kept.input_units == frf.input_units
+    assert kept.entries == frf.entries and kept != frf
+    data = frf.to_dict()
+    assert data["outputs"] == ("x", "y", "theta_z") and data["y/f_x"] is None
+    with pytest.raises(InputError, match="2-DOF stage's entries"):
+        write_frf(frf, "three.csv")
+    # the 2-DOF names are the default, and its entries go by either name
+    two = FRF(f, g[:2])
+    assert np.array_equal(two.entry("g21"), two.entry("theta_y", "f_x"))
+    assert two.position("theta_y/tau_y") == (1, 1) and two.unit("g12") == UNITS["g12"]
+    assert FRF(f, g[:2], entries=("theta_y/f_x",)).entries == ("g21",)

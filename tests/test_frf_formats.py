@@ -65,7 +65,7 @@ def test_a_subset_of_entries(tmp_path: Path) -> None:
     assert "g11_re" not in (tmp_path / "again.csv").read_text()
     data = json.loads(json.dumps(frf.to_dict(), allow_nan=False))
     assert data["g11"] is None and data["g12"] is None and data["g21"] is not None
-    with pytest.raises(InputError, match="all four entries"):
+    with pytest.raises(InputError, match="all 4 entries"):
         frf.to_control()
 
 

@@ -19,6 +19,7 @@ from stagedecouple.model.simulation import (
     block_length,
     compiled_loop,
     simulate_from_rest,
+    simulate_signals,
 )
 from stagedecouple.studies.batched_moves import stack_blocks
 
@@ -184,3 +185,23 @@ def test_bad_input_is_refused() -> None:
         simulate_from_rest(s, np.ones((2, 10)))
     with pytest.raises(InputError, match="sampled"):
         simulate_from_rest(StateSpace(s.A, s.B, s.C, s.D), np.ones((1, 10)))
+
+
+def test_signals_by_name_are_the_columns_and_rows_of_the_positional_run() -> None:
+    loop = closed_loop(StageParameters(), Hybrid()).disturbed  # 6 inputs, 7 outputs, named
+    rng = np.random.default_rng(3)
+    d_tau, n_x = rng.normal(size=300), rng.normal(size=300) * 1e-6
+    u = np.zeros((len(loop.inputs), 300))
+    u[loop.inputs.index("d_tau")], u[loop.inputs.index("n_x")] = d_tau, n_x
+    full = simulate_from_rest(loop, u)
+    named = simulate_signals(loop, {"n_x": n_x, "d_tau": d_tau}, outputs=("tau_y", "x_m"))
+    assert list(named) == ["tau_y", "x_m"]
+    for name, y in named.items():
+        ref = full[loop.outputs.index(name)]
+        assert np.max(np.abs(y - ref)) <= 1e-12 * np.max(np.abs(ref))
+    everything = simulate_signals(loop, {"d_tau": d_tau})
+    assert tuple(everything) == loop.outputs
+    with pytest.raises(InputError, match="unknown input 'd_fz'"):
+        simulate_signals(loop, {"d_fz": d_tau})
+    with pytest.raises(InputError, match="unknown output 'y_m'"):
+        simulate_signals(loop, {"d_tau": d_tau}, outputs=["y_m"])

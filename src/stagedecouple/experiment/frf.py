@@ -1,13 +1,16 @@
-"""A measured (or simulated) 2×2 frequency response of the stage, and its CSV file.
+"""A measured (or simulated) frequency response of the stage, and its CSV file.
 
-:class:`FRF` is the door for a user's own measurement: the response of the
-outputs (x_m in m, θ_y in rad) to the inputs (f_x in N, τ_y in N·m) at a list
-of frequencies in Hz, laid out ``[output, input, frequency]``, so that
-``g11`` is in m/N, ``g12`` in m/(N·m), ``g21`` in rad/N and ``g22`` in
-rad/(N·m). It may carry the coherence of each entry, the virtual height
-``L_fx`` at which the x-force was applied while measuring, and the sample rate
-of the controller that measured it (then the plant seen includes the
-zero-order hold).
+:class:`FRF` is the door for a user's own measurement: the response of named
+outputs to named inputs at a list of frequencies in Hz, laid out ``[output, input,
+frequency]``, read by name (``frf.entry("theta_y", "f_x")``, ``frf.entry("theta_y/f_x")``).
+Its outputs and inputs default to the 2-DOF stage's (x_m in m, θ_y in rad; f_x in N,
+τ_y in N·m), whose entries also go by the paper's names ``g11`` (m/N), ``g12``
+(m/(N·m)), ``g21`` (rad/N) and ``g22`` (rad/(N·m)); any other number of named
+signals, with their units, is an FRF too (:attr:`FRF.outputs`, :attr:`FRF.inputs`).
+The files below hold the 2-DOF stage's entries. It may carry the coherence of each
+entry, the virtual height ``L_fx`` at which the x-force was applied while
+measuring, and the sample rate of the controller that measured it (then the plant
+seen includes the zero-order hold).
 
 The file is plain CSV, one row per frequency::
 
@@ -48,6 +51,7 @@ import os
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -66,13 +70,20 @@ from stagedecouple.io.inputs import (
 )
 
 OUTPUTS = ("x_m", "theta_y")
-"""Output names, in the order of the first axis of :attr:`FRF.response`."""
+"""The 2-DOF stage's output names, the default of :attr:`FRF.outputs`."""
 INPUTS = ("f_x", "tau_y")
-"""Input names, in the order of the second axis of :attr:`FRF.response`."""
+"""The 2-DOF stage's input names, the default of :attr:`FRF.inputs`."""
+OUTPUT_UNITS = ("m", "rad")
+"""The units of :data:`OUTPUTS`."""
+INPUT_UNITS = ("N", "N·m")
+"""The units of :data:`INPUTS`."""
 # The same names as stagedecouple.loop.frequency (not imported from there: reading a
 # file should not import the drives and scipy).
 ENTRIES = ("g11", "g12", "g21", "g22")
+"""The 2-DOF stage's entries by the paper's names: ``gij`` is output i over input j."""
 UNITS = {"g11": "m/N", "g12": "m/(N·m)", "g21": "rad/N", "g22": "rad/(N·m)"}
+ENTRY_SIGNALS = {g: (OUTPUTS[int(g[1]) - 1], INPUTS[int(g[2]) - 1]) for g in ENTRIES}
+"""Each of :data:`ENTRIES` as its ``(output, input)`` names."""
 
 FREQUENCY_COLUMN = "frequency_hz"
 RESPONSE_COLUMNS = tuple(f"{g}_{part}" for g in ENTRIES for part in ("re", "im"))
@@ -126,7 +137,7 @@ def _read_only(array: Any, dtype: type, name: str) -> Any:
 
 @dataclass(frozen=True, eq=False, init=False)
 class FRF:
-    """A 2×2 frequency response of the stage at a list of frequencies.
+    """A frequency response of named outputs to named inputs at a list of frequencies.
 
     The arrays are stored as read-only NumPy copies (``float`` and
     ``complex``), the comments as a tuple. Two FRFs are equal (``==``) when
@@ -136,10 +147,11 @@ class FRF:
     ----------
     frequency_hz : array_like, shape (F,)
         Frequencies in Hz: positive, finite, strictly increasing.
-    response : array_like, shape (2, 2, F)
-        Complex ``[output, input, frequency]``; outputs (x_m [m], θ_y [rad]),
-        inputs (f_x [N], τ_y [N·m]).
-    coherence : array_like, shape (2, 2, F), optional
+    response : array_like, shape (P, M, F)
+        Complex ``[output, input, frequency]``, in the units of ``outputs`` over those
+        of ``inputs``; by default ``P = M = 2``: outputs (x_m [m], θ_y [rad]), inputs
+        (f_x [N], τ_y [N·m]).
+    coherence : array_like, shape (P, M, F), optional
         Coherence of each entry, real, in [0, 1].
     L_fx : float, optional
         The virtual height (m above the CoR) at which f_x was applied while
@@ -151,9 +163,10 @@ class FRF:
     comments : tuple of str
         Other metadata, one line each (written as ``#`` lines of the file).
     entries : tuple of str, optional
-        The transfer functions measured, a subset of :data:`ENTRIES` (default all
-        four); the others hold NaN in ``response`` and ``coherence``.
-    std : array_like, shape (2, 2, F), optional
+        The transfer functions measured (default all), by name: ``"output/input"``,
+        or for the 2-DOF stage's signals :data:`ENTRIES` (``"g21"``), its canonical
+        names (:attr:`entry_names`); the others hold NaN in ``response`` and ``coherence``.
+    std : array_like, shape (P, M, F), optional
         Standard deviation of each entry's estimate, ``sqrt(E|Ĝ − G|²)``, in the
         entry's unit (from the spread over the periods of a measurement).
     periods_averaged : int, optional
@@ -169,6 +182,12 @@ class FRF:
         makes it depend on frequency).
     warnings : tuple of str
         What the estimator noticed (one line each; written as ``# warning: …``).
+    outputs, inputs : tuple of str, optional
+        The names of the outputs (first axis) and of the inputs (second axis); default
+        :data:`OUTPUTS`, :data:`INPUTS`.
+    output_units, input_units : tuple of str, optional
+        Their SI units; default :data:`OUTPUT_UNITS`, :data:`INPUT_UNITS` for the
+        2-DOF names, else ``""`` (unknown) each.
 
     Raises
     ------
@@ -185,6 +204,10 @@ class FRF:
     ((3,), -0.033)
     >>> FRF(f, g, entries=("g21", "g22")).response[0, 0]
     array([nan+nanj, nan+nanj, nan+nanj])
+    >>> three = FRF(f, np.ones((1, 3, 3)), outputs=("x",), inputs=("f1", "f2", "f3"),
+    ...             output_units=("m",), input_units=("N", "N", "N"))
+    >>> three.entry("x", "f2").shape, three.unit("x/f3"), three.entry_names[:2]
+    ((3,), 'm/N', ('x/f1', 'x/f2'))
     >>> FRF([2.0, 1.0], g[:, :, :2])
     Traceback (most recent call last):
     ...
@@ -204,6 +227,10 @@ class FRF:
     thrust_ratio: float | None = None
     thrust_ratio_spread: float | None = None
     warnings: tuple[str, ...] = ()
+    outputs: tuple[str, ...] = OUTPUTS
+    inputs: tuple[str, ...] = INPUTS
+    output_units: tuple[str, ...] = OUTPUT_UNITS
+    input_units: tuple[str, ...] = INPUT_UNITS
 
     def __init__(
         self,
@@ -221,9 +248,24 @@ class FRF:
         thrust_ratio: float | None = None,
         thrust_ratio_spread: float | None = None,
         warnings: Sequence[str] = (),
+        outputs: Sequence[str] = OUTPUTS,
+        inputs: Sequence[str] = INPUTS,
+        output_units: Sequence[str] | None = None,
+        input_units: Sequence[str] | None = None,
     ) -> None:
-        present = _check_entries(entries)
-        absent = _absent_mask(present)
+        outs = _check_names("outputs", outputs)
+        ins = _check_names("inputs", inputs)
+        two_dof = outs == OUTPUTS and ins == INPUTS
+        out_units = _check_units("output_units", output_units, outs,
+                                 OUTPUT_UNITS if two_dof else None)
+        in_units = _check_units("input_units", input_units, ins,
+                                INPUT_UNITS if two_dof else None)
+        object.__setattr__(self, "outputs", outs)
+        object.__setattr__(self, "inputs", ins)
+        object.__setattr__(self, "output_units", out_units)
+        object.__setattr__(self, "input_units", in_units)
+        present = _check_entries(entries, self.entry_names, self._index)
+        absent = _absent_mask(present, self._index, (len(outs), len(ins)))
         f = _read_only(frequency_hz, float, "frequency_hz")
         if f.ndim != 1 or f.size == 0:
             raise InputError(f"frequency_hz must be a non-empty 1-D array, got shape {f.shape}")
@@ -238,9 +280,10 @@ class FRF:
                 f"{float(f[i])!r} Hz"
             )
         g = _read_only(response, complex, "response")
-        if g.shape != (2, 2, f.size):
+        shape = (len(outs), len(ins), f.size)
+        if g.shape != shape:
             raise InputError(
-                f"response must be shaped [output, input, frequency] = (2, 2, {f.size}), "
+                f"response must be shaped [output, input, frequency] = {shape}, "
                 f"got {g.shape}"
             )
         if not np.all(np.isfinite(g[~absent])):
@@ -251,8 +294,8 @@ class FRF:
         coh = None
         if coherence is not None:
             coh = _read_only(coherence, float, "coherence")
-            if coh.shape != (2, 2, f.size):
-                raise InputError(f"coherence must be shaped (2, 2, {f.size}), got {coh.shape}")
+            if coh.shape != shape:
+                raise InputError(f"coherence must be shaped {shape}, got {coh.shape}")
             outside = ~((coh >= 0.0) & (coh <= 1.0)) & ~absent[:, :, None]  # NaN is outside
             if np.any(absent):
                 coh = np.where(absent[:, :, None], np.nan, coh)
@@ -299,6 +342,10 @@ class FRF:
             return NotImplemented
         return (
             self.entries == other.entries
+            and self.outputs == other.outputs
+            and self.inputs == other.inputs
+            and self.output_units == other.output_units
+            and self.input_units == other.input_units
             and np.array_equal(self.frequency_hz, other.frequency_hz)
             and np.array_equal(self.response, other.response, equal_nan=True)
             and _same_optional(self.coherence, other.coherence)
@@ -320,29 +367,121 @@ class FRF:
         """The frequencies in rad/s, ``2π f``."""
         return np.asarray(2.0 * np.pi * self.frequency_hz, dtype=float)
 
-    def entry(self, name: str) -> ComplexArray:
-        """One transfer function, ``"g11"``, ``"g12"``, ``"g21"`` or ``"g22"``, shape ``(F,)``.
+    @property
+    def entry_names(self) -> tuple[str, ...]:
+        """Every entry's canonical name, ``[output, input]`` in row order.
 
-        ``gij`` is output i (x_m, θ_y) over input j (f_x, τ_y); see :data:`UNITS`.
+        :data:`ENTRIES` (``g11`` …) for the 2-DOF stage's signals, else
+        ``"output/input"``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> FRF([1.0], np.ones((2, 2, 1))).entry_names
+        ('g11', 'g12', 'g21', 'g22')
+        >>> FRF([1.0], np.ones((2, 1, 1)), outputs=("x", "y"), inputs=("u",)).entry_names
+        ('x/u', 'y/u')
+        """
+        if self.outputs == OUTPUTS and self.inputs == INPUTS:
+            return ENTRIES
+        return tuple(f"{out}/{inp}" for out in self.outputs for inp in self.inputs)
+
+    @cached_property
+    def _index(self) -> dict[str, tuple[int, int]]:
+        """Every accepted name of an entry (canonical, ``"output/input"``) to its
+        ``(output, input)`` position."""
+        index = {f"{out}/{inp}": (i, j) for i, out in enumerate(self.outputs)
+                 for j, inp in enumerate(self.inputs)}
+        for name, key in zip(self.entry_names, list(index.values()), strict=True):
+            index[name] = key
+        return index
+
+    def position(self, output: str, input: str | None = None) -> tuple[int, int]:
+        """The ``(output, input)`` position of an entry in :attr:`response`, by name.
+
+        For a numeric kernel that must index positionally: resolve it once, here.
 
         Parameters
         ----------
-        name : str
-            ``"g11"``, ``"g12"``, ``"g21"`` or ``"g22"``.
+        output : str
+            The output's name (``"theta_y"``), or the entry's (``"theta_y/f_x"``,
+            ``"g21"``) when ``input`` is not given.
+        input : str, optional
+            The input's name (``"f_x"``).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> frf = FRF([1.0], np.ones((2, 2, 1)))
+        >>> frf.position("theta_y", "f_x"), frf.position("g12")
+        ((1, 0), (0, 1))
+        """
+        name = output if input is None else f"{output}/{input}"
+        key = self._index.get(name)
+        if key is None:
+            if input is None and "/" not in name:
+                choices = ", ".join(self.entry_names)
+                raise InputError(f"unknown transfer function {name!r}; choose {choices}")
+            out, _, inp = name.partition("/")
+            if out not in self.outputs:
+                raise InputError(f"unknown output {out!r}; the FRF's outputs are "
+                                 f"{', '.join(self.outputs)}")
+            raise InputError(f"unknown input {inp!r}; the FRF's inputs are "
+                             f"{', '.join(self.inputs)}")
+        return key
+
+    def entry(self, output: str, input: str | None = None) -> ComplexArray:
+        """One transfer function by name, shape ``(F,)``.
+
+        ``entry("theta_y", "f_x")``, ``entry("theta_y/f_x")`` and, for the 2-DOF
+        stage, ``entry("g21")`` are the same: output θ_y over input f_x (``gij`` is
+        output i over input j; see :data:`UNITS`).
+
+        Parameters
+        ----------
+        output : str
+            The output's name, or the entry's name when ``input`` is not given.
+        input : str, optional
+            The input's name.
 
         Examples
         --------
         >>> import numpy as np
         >>> g = np.arange(4).reshape(2, 2, 1) + 0j
-        >>> FRF([1.0], g).entry("g12")
-        array([1.+0.j])
+        >>> frf = FRF([1.0], g)
+        >>> frf.entry("g12"), frf.entry("x_m", "tau_y"), frf.entry("theta_y/f_x")
+        (array([1.+0.j]), array([1.+0.j]), array([2.+0.j]))
         """
-        if name not in ENTRIES:
-            raise InputError(f"unknown transfer function {name!r}; choose g11, g12, g21 or g22")
+        i, j = self.position(output, input)
+        name = self.entry_names[i * len(self.inputs) + j]
         if name not in self.entries:
             raise InputError(f"the FRF has no {name}: it holds {', '.join(self.entries)}")
-        out: ComplexArray = self.response[int(name[1]) - 1, int(name[2]) - 1, :]
+        out: ComplexArray = self.response[i, j, :]
         return out
+
+    def unit(self, output: str, input: str | None = None) -> str:
+        """The unit of one entry, ``output unit / input unit`` (``"rad/N"``).
+
+        Parameters
+        ----------
+        output : str
+            The output's name, or the entry's name when ``input`` is not given.
+        input : str, optional
+            The input's name.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> FRF([1.0], np.ones((2, 2, 1))).unit("x_m", "tau_y")
+        'm/(N·m)'
+        """
+        i, j = self.position(output, input)
+        top, bottom = self.output_units[i], self.input_units[j]
+        if not top and not bottom:
+            return ""
+        if any(c in bottom for c in "·/*"):
+            bottom = f"({bottom})"
+        return f"{top or '1'}/{bottom or '1'}"
 
     def select(self, mask: ArrayLike) -> FRF:
         """The FRF at the frequencies where ``mask`` (boolean, shape ``(F,)``) is true.
@@ -381,7 +520,13 @@ class FRF:
             thrust_ratio=self.thrust_ratio,
             thrust_ratio_spread=self.thrust_ratio_spread,
             warnings=self.warnings,
+            **self._signals(),
         )
+
+    def _signals(self) -> dict[str, tuple[str, ...]]:
+        """The names and units, as keywords of :class:`FRF`."""
+        return {"outputs": self.outputs, "inputs": self.inputs,
+                "output_units": self.output_units, "input_units": self.input_units}
 
     def band(self, f_min_hz: float, f_max_hz: float) -> FRF:
         """The FRF at the frequencies ``f_min_hz <= f <= f_max_hz`` (Hz).
@@ -422,7 +567,9 @@ class FRF:
          'warnings']
         """
         out: dict[str, Any] = {"frequency_hz": self.frequency_hz.tolist()}
-        for name in ENTRIES:
+        if self.entry_names != ENTRIES:
+            out.update(self._signals())
+        for name in self.entry_names:
             if name not in self.entries:
                 out[name] = None
                 continue
@@ -434,16 +581,12 @@ class FRF:
         out["coherence"] = (
             None
             if self.coherence is None
-            else {
-                name: self.coherence[int(name[1]) - 1, int(name[2]) - 1].tolist()
-                for name in self.entries
-            }
+            else {name: self.coherence[self.position(name)].tolist() for name in self.entries}
         )
         out["std"] = (
             None
             if self.std is None
-            else {name: self.std[int(name[1]) - 1, int(name[2]) - 1].tolist()
-                  for name in self.entries}
+            else {name: self.std[self.position(name)].tolist() for name in self.entries}
         )
         out["L_fx"] = self.L_fx
         out["sample_rate_hz"] = self.sample_rate_hz
@@ -456,11 +599,12 @@ class FRF:
         return out
 
     def to_control(self, *, discrete: bool = False, name: str = "frf") -> Any:
-        """The data as a :class:`control.FrequencyResponseData` (2 outputs, 2 inputs).
+        """The data as a :class:`control.FrequencyResponseData`.
 
         ``omega`` is ``2π f`` in rad/s; the response keeps the layout
-        ``[output, input, frequency]``; signals are named ``x_m``, ``theta_y``
-        and ``f_x``, ``tau_y``. :meth:`from_control` is the way back.
+        ``[output, input, frequency]``; signals are named :attr:`outputs` and
+        :attr:`inputs` (by default ``x_m``, ``theta_y`` and ``f_x``, ``tau_y``).
+        :meth:`from_control` is the way back.
 
         Parameters
         ----------
@@ -488,13 +632,14 @@ class FRF:
 
         if discrete and self.sample_rate_hz is None:
             raise InputError("to_control(discrete=True) needs sample_rate_hz")
-        if self.entries != ENTRIES:
-            raise InputError(f"to_control needs all four entries; the FRF holds only "
+        if self.entries != self.entry_names:
+            raise InputError(f"to_control needs all {len(self.entry_names)} entries; the FRF "
+                             f"holds only "
                              f"{', '.join(self.entries)}")
         dt = 1.0 / self.sample_rate_hz if discrete and self.sample_rate_hz is not None else 0
         return control.frd(
-            self.response, self.omega, dt=dt, inputs=list(INPUTS), outputs=list(OUTPUTS),
-            name=name,
+            self.response, self.omega, dt=dt, inputs=list(self.inputs),
+            outputs=list(self.outputs), name=name,
         )
 
     @classmethod
@@ -505,12 +650,13 @@ class FRF:
         sample_rate_hz: float | None = None,
         comments: Sequence[str] = (),
     ) -> FRF:
-        """An FRF from a 2×2 :class:`control.FrequencyResponseData`.
+        """An FRF from a :class:`control.FrequencyResponseData`.
 
         Frequencies are ``omega / 2π``, sorted (python-control keeps the order
-        it was given); inputs and outputs named ``f_x``, ``tau_y``, ``x_m``,
-        ``theta_y`` (as :meth:`to_control` names them) are taken by name, in
-        any order, other names by position. Each frequency is chosen, where a
+        it was given). A 2×2 FRD is the 2-DOF stage's: inputs and outputs named
+        ``f_x``, ``tau_y``, ``x_m``, ``theta_y`` (as :meth:`to_control` names them)
+        are taken by name, in any order, other names by position. Any other FRD keeps
+        its own signal names (units unknown). Each frequency is chosen, where a
         float allows, so that ``2π f`` gives ``omega`` back bit for bit (then
         ``to_control()`` evaluates at the same points). A discrete-time FRD (``dt > 0``) sets
         ``sample_rate_hz = 1 / dt`` unless given; a given one must agree.
@@ -518,8 +664,8 @@ class FRF:
         Parameters
         ----------
         frd : control.FrequencyResponseData
-            A 2×2 FRD, inputs (f_x [N], τ_y [N·m]), outputs (x_m [m], θ_y [rad]),
-            frequencies ``omega`` in rad/s.
+            The FRD, frequencies ``omega`` in rad/s; 2×2: inputs (f_x [N], τ_y [N·m]),
+            outputs (x_m [m], θ_y [rad]).
         L_fx : float, optional
             The virtual height at which f_x was applied, m above the CoR.
         sample_rate_hz : float, optional
@@ -543,19 +689,19 @@ class FRF:
                 f"{type(frd).__name__} (control.frd(system, omega) makes one)"
             )
         data = np.asarray(frd.frdata)
-        if data.shape[:2] != (2, 2):
-            raise InputError(
-                f"from_control needs a system with 2 outputs and 2 inputs, "
-                f"got {data.shape[0]} outputs and {data.shape[1]} inputs"
-            )
+        signals: dict[str, Any] = {}
+        if data.shape[:2] != (len(OUTPUTS), len(INPUTS)):
+            signals = {"outputs": tuple(frd.output_labels), "inputs": tuple(frd.input_labels)}
+
         def order_of(labels: list[str], ours: tuple[str, ...]) -> list[int]:
             # signals named as ours, in any order, are taken by name; others by position
             if sorted(labels) == sorted(ours):
                 return [labels.index(name) for name in ours]
             return list(range(len(ours)))
 
-        data = data[np.ix_(order_of(list(frd.output_labels), OUTPUTS),
-                           order_of(list(frd.input_labels), INPUTS))]
+        if not signals:
+            data = data[np.ix_(order_of(list(frd.output_labels), OUTPUTS),
+                               order_of(list(frd.input_labels), INPUTS))]
         omega = np.asarray(frd.omega, dtype=float)
         order = np.argsort(omega, kind="stable")
         dt = frd.dt
@@ -574,6 +720,7 @@ class FRF:
             L_fx=L_fx,
             sample_rate_hz=sample_rate_hz,
             comments=tuple(comments),
+            **signals,
         )
 
 
@@ -628,8 +775,8 @@ def _check_std(std: ArrayLike | None, size: int, absent: Any) -> FloatArray | No
     if std is None:
         return None
     sd = _read_only(std, float, "std")
-    if sd.shape != (2, 2, size):
-        raise InputError(f"std must be shaped (2, 2, {size}), got {sd.shape}")
+    if sd.shape != (*absent.shape, size):
+        raise InputError(f"std must be shaped {(*absent.shape, size)}, got {sd.shape}")
     bad = ~(np.isfinite(sd) & (sd >= 0.0)) & ~absent[:, :, None]
     if np.any(bad):
         raise InputError(f"std must be finite and >= 0, got {float(sd[bad][0])!r}")
@@ -646,26 +793,56 @@ def _same_optional(a: FloatArray | None, b: FloatArray | None) -> bool:
     return bool(np.array_equal(a, b, equal_nan=True))
 
 
-def _check_entries(entries: Sequence[str] | None) -> tuple[str, ...]:
+def _check_names(what: str, names: Sequence[str]) -> tuple[str, ...]:
+    """Signal names: a non-empty tuple of distinct, non-empty strings without ``/``."""
+    if isinstance(names, str) or not isinstance(names, Sequence) or not names:
+        raise InputError(f"{what} must be a non-empty tuple of names, got {names!r}")
+    out = tuple(names)
+    for name in out:
+        if not isinstance(name, str) or not name or "/" in name or name != name.strip():
+            raise InputError(f"{what}: {name!r} is not a signal name (text, no '/')")
+    if len(set(out)) != len(out):
+        raise InputError(f"{what} name a signal twice: {', '.join(out)}")
+    return out
+
+
+def _check_units(what: str, units: Sequence[str] | None, names: tuple[str, ...],
+                 default: tuple[str, ...] | None) -> tuple[str, ...]:
+    """One unit a signal (``""`` where unknown)."""
+    if units is None:
+        return default if default is not None else ("",) * len(names)
+    if isinstance(units, str) or not isinstance(units, Sequence) or len(units) != len(names) \
+            or not all(isinstance(u, str) for u in units):
+        raise InputError(f"{what} must be {len(names)} strings, one a signal, got {units!r}")
+    return tuple(units)
+
+
+def _check_entries(entries: Sequence[str] | None, names: tuple[str, ...],
+                   index: dict[str, tuple[int, int]]) -> tuple[str, ...]:
+    """The canonical names of the entries measured, in row order."""
     if entries is None:
-        return ENTRIES
+        return names
+    choices = ", ".join(names)
     if isinstance(entries, str) or not isinstance(entries, Sequence):
-        raise InputError(f"entries must be a tuple of names (g11, g12, g21, g22), got {entries!r}")
-    unknown = [name for name in entries if name not in ENTRIES]
+        raise InputError(f"entries must be a tuple of names ({choices}), got {entries!r}")
+    unknown = [name for name in entries if name not in index]
     if unknown:
         raise InputError(f"entries: unknown transfer function {unknown[0]!r}; choose from "
-                         f"g11, g12, g21, g22")
-    present = tuple(name for name in ENTRIES if name in entries)
+                         f"{choices}")
+    width = len(names) // len({i for i, _ in index.values()})
+    chosen = {index[name] for name in entries}
+    present = tuple(name for k, name in enumerate(names) if divmod(k, width) in chosen)
     if not present:
-        raise InputError("entries must name at least one of g11, g12, g21, g22")
+        raise InputError(f"entries must name at least one of {choices}")
     return present
 
 
-def _absent_mask(present: tuple[str, ...]) -> Any:
+def _absent_mask(present: tuple[str, ...], index: dict[str, tuple[int, int]],
+                 shape: tuple[int, int]) -> Any:
     """``[output, input]``: True where an entry is not measured."""
-    mask = np.ones((2, 2), dtype=bool)
+    mask = np.ones(shape, dtype=bool)
     for name in present:
-        mask[int(name[1]) - 1, int(name[2]) - 1] = False
+        mask[index[name]] = False
     return mask
 
 
@@ -705,12 +882,15 @@ def write_frf(frf: FRF, path: str | os.PathLike[str]) -> Path:
     <BLANKLINE>
     True
     """
+    if frf.entry_names != ENTRIES:
+        raise InputError(f"{os.fspath(path)}: an FRF file holds the 2-DOF stage's entries "
+                         f"({', '.join(ENTRIES)}); this FRF's are {', '.join(frf.entry_names)}")
     if Path(path).suffix.lower() == ".mat":
         from stagedecouple.experiment.logs import write_mat
 
         variables: dict[str, Any] = {FREQUENCY_COLUMN: frf.frequency_hz}
         for name in frf.entries:
-            i, j = int(name[1]) - 1, int(name[2]) - 1
+            i, j = frf.position(name)
             variables[name] = frf.entry(name)
             if frf.coherence is not None:
                 variables[f"coh_{name[1:]}"] = frf.coherence[i, j]
@@ -723,7 +903,7 @@ def write_frf(frf: FRF, path: str | os.PathLike[str]) -> Path:
     lines = [f"# {key} = {value!r}" for key, value in _metadata_values(frf).items()]
     lines.extend(f"# {WARNING_PREFIX} {text}" for text in frf.warnings)
     lines.extend(f"# {text}" if text else "#" for text in frf.comments)
-    index = [(int(name[1]) - 1, int(name[2]) - 1) for name in frf.entries]
+    index = [frf.position(name) for name in frf.entries]
     columns = [FREQUENCY_COLUMN, *(f"{name}_{part}" for name in frf.entries
                                    for part in ("re", "im"))]
     if frf.coherence is not None:
@@ -1072,9 +1252,12 @@ def _frf_from_columns(
             f"{row(k)}: column {FREQUENCY_COLUMN}: {float(f[k])!r} Hz is above the "
             f"Nyquist frequency {rate / 2.0!r} Hz of sample_rate_hz = {rate!r}{rate_where}"
         )
-    response = np.full((2, 2, f.size), complex(np.nan, np.nan))
+    shape = (len(OUTPUTS), len(INPUTS), f.size)
+    position = {g: (OUTPUTS.index(out), INPUTS.index(inp))
+                for g, (out, inp) in ENTRY_SIGNALS.items()}
+    response = np.full(shape, complex(np.nan, np.nan))
     for g, form in layout.items():
-        i, j = int(g[1]) - 1, int(g[2]) - 1
+        i, j = position[g]
         if form == "complex":
             response[i, j] = col[g]
         elif form == "re":
@@ -1100,7 +1283,7 @@ def _frf_from_columns(
             response[i, j] = magnitude * np.exp(1j * np.radians(col[f"{g}_phase_deg"]))
     coherence = None
     if layout and f"coh_{next(iter(layout))[1:]}" in col:
-        coherence = np.full((2, 2, f.size), np.nan)
+        coherence = np.full(shape, np.nan)
         for g in layout:
             name = f"coh_{g[1:]}"
             c = col[name]
@@ -1108,17 +1291,17 @@ def _frf_from_columns(
             if np.any(outside):
                 k = int(np.argmax(outside))
                 raise InputError(f"{row(k)}: column {name}: {float(c[k])!r} is outside [0, 1]")
-            coherence[int(g[1]) - 1, int(g[2]) - 1] = c
+            coherence[position[g]] = c
     std = None
     if layout and f"{next(iter(layout))}_std" in col:
-        std = np.full((2, 2, f.size), np.nan)
+        std = np.full(shape, np.nan)
         for g in layout:
             c = col[f"{g}_std"]
             negative = c < 0.0
             if np.any(negative):
                 k = int(np.argmax(negative))
                 raise InputError(f"{row(k)}: column {g}_std: {float(c[k])!r} is negative")
-            std[int(g[1]) - 1, int(g[2]) - 1] = c
+            std[position[g]] = c
     rate = metadata.get("sample_rate_hz")
     if "delay_samples" in metadata and rate is None:
         raise InputError(f"{where}: delay_samples is given without sample_rate_hz (the delay "

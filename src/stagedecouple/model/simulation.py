@@ -29,6 +29,7 @@ blocks stay, the path where it is not built, and the tests hold the two to each 
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -39,7 +40,7 @@ from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.model.lti import StateSpace
 
-__all__ = ["block_length", "simulate_from_rest"]
+__all__ = ["block_length", "simulate_from_rest", "simulate_signals"]
 
 def block_length(outputs: int, inputs: int) -> int:
     """Samples a block: 16 for at most 8 output–input pairs, else 8.
@@ -112,6 +113,70 @@ def simulate_from_rest(system: StateSpace, inputs: ArrayLike) -> FloatArray:
     else:
         y = _sample_loop(module, a, b, c, d, u.reshape(-1, m, k))
     return y.reshape(*batch, p, k)
+
+
+def simulate_signals(system: StateSpace, inputs: Mapping[str, ArrayLike],
+                     outputs: Sequence[str] | None = None) -> dict[str, FloatArray]:
+    """Named outputs of sampled systems from rest, for named inputs (:func:`simulate_from_rest`).
+
+    The system's signals go by its names (:attr:`StateSpace.inputs`,
+    :attr:`StateSpace.outputs`), any number of each: the inputs not given are zero, and
+    only the outputs asked for are computed (the rows of ``C`` and ``D`` are picked by
+    name once, before the samples run).
+
+    Parameters
+    ----------
+    system : StateSpace
+        Sampled, with named inputs and outputs; a single system or a stack, batch shape ``S``.
+    inputs : mapping of str to array_like
+        Input name to its samples, shape ``S + (K,)`` (or broadcastable to it), in the
+        input's unit; every array the same number of samples ``K``.
+    outputs : sequence of str, optional
+        The outputs wanted, by name (default all, in the system's order).
+
+    Returns
+    -------
+    dict of str to ndarray
+        Output name to its samples, shape ``S + (K,)``.
+
+    Raises
+    ------
+    InputError
+        An input or output the system does not have, or no input given.
+
+    Examples
+    --------
+    >>> s = StateSpace(np.array([[0.5]]), np.array([[1.0, 2.0]]), np.array([[1.0], [2.0]]),
+    ...                np.zeros((2, 2)), dt=1.0, inputs=("u", "v"), outputs=("y", "z"))
+    >>> simulate_signals(s, {"v": np.ones(4)}, outputs=["z"])
+    {'z': array([0., 4., 6., 7.])}
+    """
+    names_in, names_out = system.inputs, system.outputs
+    if not names_in or not names_out:
+        raise InputError("simulating by name needs a system with named inputs and outputs")
+    unknown = [name for name in inputs if name not in names_in]
+    if unknown:
+        raise InputError(f"unknown input {unknown[0]!r}; the system's inputs are "
+                         f"{', '.join(names_in)}")
+    wanted = tuple(names_out if outputs is None else outputs)
+    missing = [name for name in wanted if name not in names_out]
+    if missing:
+        raise InputError(f"unknown output {missing[0]!r}; the system's outputs are "
+                         f"{', '.join(names_out)}")
+    if not inputs:
+        raise InputError("simulating needs at least one input's samples")
+    given = [name for name in names_in if name in inputs]
+    cols = [names_in.index(name) for name in given]
+    rows = [names_out.index(name) for name in wanted]
+    batch = system.batch_shape
+    arrays = [np.asarray(inputs[name], dtype=float) for name in given]
+    k = arrays[0].shape[-1]
+    u = np.stack([np.broadcast_to(x, (*batch, k)) for x in arrays], axis=-2)
+    sub = StateSpace(system.A, system.B[..., cols], system.C[..., rows, :],
+                     system.D[..., rows, :][..., cols], system.dt,
+                     tuple(given), wanted)
+    y = simulate_from_rest(sub, u)
+    return {name: y[..., r, :] for r, name in enumerate(wanted)}
 
 
 def compiled_loop() -> Any | None:
