@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.experiment.fit_checks import RATIO_TOLERANCE
-from stagedecouple.experiment.frf import FRF
+from stagedecouple.experiment.frf import FRF, OUTPUT_UNITS, OUTPUTS
 from stagedecouple.experiment.logs import (
     EXCITED,
     EXPERIMENT_NAMES,
@@ -427,7 +427,7 @@ def distortion_warnings(
     'log: x_m of experiment 1 (excitation on '
     """
     out: list[str] = []
-    names = ("x_m", "theta_y")
+    names = OUTPUTS
     for j, y in zip((1, 2), full_y, strict=True):
         periods, bins = y.shape[1], y.shape[2]
         if periods < 2 or lines.size == 0:
@@ -521,8 +521,8 @@ def quantization_warnings(
     """  # noqa: E501
     out: list[str] = []
     n = log.period_samples
-    units = {"x_m": "m", "theta_y": "rad"}
-    for i, name in enumerate(("x_m", "theta_y")):
+    units = dict(zip(OUTPUTS, OUTPUT_UNITS, strict=True))
+    for i, name in enumerate(OUTPUTS):
         steps, levels, at_risk = [], 0, 0
         for j in (1, 2):
             x = log.signal(j, name)[skip_periods * n:]

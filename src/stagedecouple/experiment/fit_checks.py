@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 
 from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.errors import InputError
-from stagedecouple.experiment.frf import FRF
+from stagedecouple.experiment.frf import FRF, OUTPUTS
 from stagedecouple.model.parameters import StageParameters
 
 __all__ = ["HEIGHT_TOLERANCE_M", "RATIO_TOLERANCE", "check_height", "check_units",
@@ -121,7 +121,7 @@ def check_units(measured: ComplexArray, model: ComplexArray, usable: NDArray[np.
     ...
     stagedecouple.errors.InputError: frf.csv: x_m is 1e+06 times what the stage model gives (the median over its entries and lines): logged in µm rather than m? Log SI units, or scale the column by 1e-06
     """  # noqa: E501
-    for i, name in enumerate(("x_m", "theta_y")):
+    for i, name in enumerate(OUTPUTS):
         keep = usable[i]
         if not np.any(keep):
             continue

@@ -728,7 +728,7 @@ def determinable(
     height = L_fx if L_fx is not None else frf.L_fx
     if height is None:
         raise InputError("determinable needs L_fx (the virtual height of the measurement)")
-    continuous = FRF(frf.frequency_hz, np.ones((2, 2, frf.frequency_hz.size)),
+    continuous = FRF(frf.frequency_hz, np.ones(frf.response.shape),
                      entries=frf.entries, L_fx=float(height))
     problem = _Problem(continuous, known, names, float(height), None)
     x0 = _start_vector(names, start if start is not None else known)

@@ -36,7 +36,7 @@ from stagedecouple.drive.drives import Drive, FixedHeight, resolve_height
 from stagedecouple.errors import InputError
 from stagedecouple.experiment.estimate import estimate_frf
 from stagedecouple.experiment.excitation import LineSet, Multisine, Phases
-from stagedecouple.experiment.frf import FRF
+from stagedecouple.experiment.frf import FRF, INPUTS
 from stagedecouple.experiment.logs import ExperimentLog
 from stagedecouple.loop.closed import (
     DISTURBED_INPUTS,
@@ -200,11 +200,16 @@ def sampled_model_frf(
     dt = 1.0 / sample_rate_hz
     plant = zoh(plant_state_space(params), dt)
     split = tustin(drive.split(params), dt)
-    p = plant.frequency_response(frequency_hz)  # [2, 3, F]
-    s = split.frequency_response(frequency_hz)  # [2, 1, F]
-    g = np.empty((2, 2, p.shape[-1]), dtype=complex)
-    g[:, 0] = p[:, 0] * s[0, 0] + p[:, 1] * s[1, 0]
-    g[:, 1] = p[:, 2]
+    p = plant.frequency_response(frequency_hz)  # [plant output, plant input, F]
+    s = split.frequency_response(frequency_hz)  # [motor, f_x, F]
+    g = np.empty((len(plant.outputs), len(INPUTS), p.shape[-1]), dtype=complex)
+    motors = [(plant.inputs.index(name), k) for k, name in enumerate(split.outputs)]
+    (first, k0), *others = motors
+    f_x, demand = INPUTS.index("f_x"), split.inputs.index("f_x")
+    g[:, f_x] = p[:, first] * s[k0, demand]
+    for column, k in others:
+        g[:, f_x] += p[:, column] * s[k, demand]
+    g[:, INPUTS.index("tau_y")] = p[:, plant.inputs.index("tau_y")]
     return g
 
 

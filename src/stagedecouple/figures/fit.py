@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from stagedecouple.experiment.frf import ENTRIES, FRF, UNITS
+from stagedecouple.experiment.frf import FRF
 from stagedecouple.experiment.identify import Identification, fitted_response
 from stagedecouple.figures.base import style_frequency_axis
 
@@ -51,11 +51,11 @@ def fit_figure(frf: FRF, identification: Identification) -> Figure:
     """
     model = fitted_response(identification, frf)
     f = frf.frequency_hz
-    entries = [name for name in ENTRIES if name in frf.entries]
+    entries = list(frf.entries)  # in row order
     fig = Figure(figsize=(3.2 * len(entries), 5.2), layout="constrained")
     grid = fig.add_gridspec(2, len(entries), height_ratios=(2.2, 1.0))
     for k, name in enumerate(entries):
-        i, j = int(name[1]) - 1, int(name[2]) - 1
+        i, j = frf.position(name)
         measured = frf.response[i, j]
         top = fig.add_subplot(grid[0, k])
         bottom = fig.add_subplot(grid[1, k], sharex=top)
@@ -72,7 +72,7 @@ def fit_figure(frf: FRF, identification: Identification) -> Figure:
             misfit = np.abs(model[i, j] - measured) / size
         bottom.plot(f, np.maximum(misfit, 1e-6), "-", color="C3", linewidth=0.8,
                     label="|model − measured| / |G|")
-        top.set_title(f"{name} [{UNITS[name]}]", fontsize=9)
+        top.set_title(f"{name} [{frf.unit(name)}]", fontsize=9)
         for ax in (top, bottom):
             ax.set_yscale("log")
             style_frequency_axis(ax)

@@ -34,6 +34,7 @@ from numpy.typing import ArrayLike
 from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid
 from stagedecouple.errors import InputError
+from stagedecouple.experiment.frf import ENTRY_SIGNALS
 from stagedecouple.figures.base import (
     FigureData,
     decibels,
@@ -51,6 +52,8 @@ from stagedecouple.figures.style import (
     unwrapped_phase_deg,
 )
 from stagedecouple.loop.frequency import (
+    INPUTS,
+    OUTPUTS,
     UNITS,
     FrequencyResponse,
     as_frequencies,
@@ -245,7 +248,8 @@ def bode_figure(
         if coh is not None:
             ax_coh = fig.add_subplot(grid[panels * row + 2, col], sharex=ax_mag)
             axes.append(ax_coh)
-            r, c = int(name[1]) - 1, int(name[2]) - 1
+            out, inp = ENTRY_SIGNALS[name]
+            r, c = OUTPUTS.index(out), INPUTS.index(inp)
             for i in range(n):
                 thin: dict[str, Any] = {**styles[i], "marker": None, "linewidth": 0.9}
                 ax_coh.plot(f, coh[i, r, c], **thin)

@@ -81,7 +81,12 @@ from stagedecouple.errors import InputError
 from stagedecouple.model.effects import NO_EFFECTS, PlantEffects, effects_plant
 from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters, stacked
-from stagedecouple.model.plant import break_frequency_of, plant_system
+from stagedecouple.model.plant import (
+    PLANT_INPUTS,
+    PLANT_OUTPUTS,
+    break_frequency_of,
+    plant_system,
+)
 from stagedecouple.studies.band_filter import (
     BandLimit,
     filter_bank,
@@ -142,6 +147,9 @@ SIMPLE_ENOUGH = 0.5
 simplest such is taken (noiseless, more effects only fit the floor's 1e-4 closer)."""
 
 _NOISE_IMPULSE_S = 0.1
+# The rows of the stacked sensors and commands (:func:`_stacked`), resolved by name once.
+_X, _THETA = PLANT_OUTPUTS.index("x_m"), PLANT_OUTPUTS.index("theta_y")
+_F1, _F2, _TAU = (PLANT_INPUTS.index(name) for name in ("f_x1", "f_x2", "tau_y"))
 """The length of the band limit's impulse responses the noise floor is formed from, s."""
 
 
@@ -464,10 +472,13 @@ def _filtered_commands(held: FloatArray, dt: float, band: BandLimit,
 
 def _stacked(x_m: ArrayLike, theta: ArrayLike, f_x1: ArrayLike, f_x2: ArrayLike,
              tau: ArrayLike) -> tuple[FloatArray, FloatArray]:
-    """The sensors ``[..., 2, K]`` and the commands ``[..., 3, K]``, of one batch shape."""
-    signals = np.broadcast_arrays(*(np.asarray(v, dtype=float)
-                                    for v in (x_m, theta, f_x1, f_x2, tau)))
-    return np.stack(signals[:2], axis=-2), np.stack(signals[2:], axis=-2)
+    """The sensors ``[..., 2, K]`` (:data:`PLANT_OUTPUTS`) and the commands ``[..., 3, K]``
+    (:data:`PLANT_INPUTS`), of one batch shape."""
+    given = {"x_m": x_m, "theta_y": theta, "f_x1": f_x1, "f_x2": f_x2, "tau_y": tau}
+    names = (*PLANT_OUTPUTS, *PLANT_INPUTS)
+    signals = np.broadcast_arrays(*(np.asarray(given[name], dtype=float) for name in names))
+    p = len(PLANT_OUTPUTS)
+    return np.stack(signals[:p], axis=-2), np.stack(signals[p:], axis=-2)
 
 
 def _regression(sensors: FloatArray, commands: FloatArray, cable: bool = False,
@@ -477,8 +488,8 @@ def _regression(sensors: FloatArray, commands: FloatArray, cable: bool = False,
     batch = np.broadcast_shapes(sensors.shape[:-3], commands.shape[:-3])
     sensors = np.broadcast_to(sensors, (*batch, *sensors.shape[-3:]))
     commands = np.broadcast_to(commands, (*batch, *commands.shape[-3:]))
-    sx, st = sensors[..., 0, :, :], sensors[..., 1, :, :]
-    f1, f2, ft = commands[..., 0, 0, :], commands[..., 1, 0, :], commands[..., 2, 0, :]
+    sx, st = sensors[..., _X, :, :], sensors[..., _THETA, :, :]
+    f1, f2, ft = commands[..., _F1, 0, :], commands[..., _F2, 0, :], commands[..., _TAU, 0, :]
     fx = f1 + f2
     if cable:
         pitch_phi = np.stack([sx[..., 2, :], st[..., 2, :], st[..., 1, :], st[..., 0, :],
@@ -1141,7 +1152,7 @@ class CoGEstimator:
             if model is not None:
                 h = h + intersample_correction(model, np.broadcast_to(pulse, (*batch, 2, n)),
                                                np.zeros((*batch, 3, n)), dt, cfg.band)
-            hx, ht = h[..., 0, :, :], h[..., 1, :, :]
+            hx, ht = h[..., _X, :, :], h[..., _THETA, :, :]
             pitch = (cp[..., 0, None] * hx[..., 2, :] + cp[..., 1, None] * ht[..., 2, :]
                      + cp[..., 2, None] * ht[..., 1, :] + cp[..., 3, None] * ht[..., 0, :])
             if self.effects.cable:

@@ -64,7 +64,7 @@ from stagedecouple.model.parameters import (
     StageParameters,
     stacked,
 )
-from stagedecouple.model.plant import compliance, plant_system
+from stagedecouple.model.plant import PLANT_OUTPUTS, PLANT_STATES, compliance, plant_system
 from stagedecouple.studies.uncertainty import StageSample, UncertaintySet, draw_stages, stages_at
 
 DEFAULT_FORCE_LIMIT_N = 50.0
@@ -959,15 +959,18 @@ def _g21_peaks(
                                              .entry("g21")))) for p in stages])
     out = np.empty(len(stages))
     f = as_frequencies(band)
+    # θ_y's row, and the columns of the x force and the pitch torque: by name, once
+    pitch_row = PLANT_OUTPUTS.index("theta_y")
+    x_col, tau_col = PLANT_STATES.index("x_g1"), PLANT_STATES.index("theta_y")
     s = np.asarray(2j * np.pi * f, dtype=complex)
     ratio = drive.ratio(drive.model, s)
     for start in range(0, len(stages), _CHUNK):
         chunk = stages[start:start + _CHUNK]
         arrays = stacked(chunk)
-        comp = compliance(arrays, s)  # [n, 2, 2, F]
+        comp = compliance(arrays, s)  # [n, output, coordinate, F]
         low, high = arrays["L_fx2"][:, None], arrays["L_fx1"][:, None]
         height = low + ratio[None, :] * (high - low)
-        g21 = height * comp[:, 1, 1, :] + comp[:, 1, 0, :]
+        g21 = height * comp[:, pitch_row, tau_col, :] + comp[:, pitch_row, x_col, :]
         out[start:start + len(chunk)] = np.max(np.abs(g21), axis=1)
     return out
 
