@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.experiment.fit_checks import RATIO_TOLERANCE
-from stagedecouple.experiment.frf import FRF, OUTPUT_UNITS, OUTPUTS
+from stagedecouple.experiment.frf import FRF, INPUTS, OUTPUT_UNITS, OUTPUTS
 from stagedecouple.experiment.logs import (
     EXCITED,
     EXPERIMENT_NAMES,
@@ -252,8 +252,9 @@ def estimate_frf(
     for j in (1, 2):
         record = log.records[j - 1][:, skip_periods * n:]
         signal = dict(zip(LOG_SIGNALS, record, strict=True))
-        measured = np.vstack([signal["x_m"], signal["theta_y"]])
-        plant_in = np.vstack([signal["f_x1"] + signal["f_x2"], signal["tau_y"]])
+        measured = np.vstack([signal[name] for name in OUTPUTS])
+        wrench = {"f_x": signal["f_x1"] + signal["f_x2"], "tau_y": signal["tau_y"]}
+        plant_in = np.vstack([wrench[name] for name in INPUTS])
         full_y.append(all_period_spectra(measured, n))
         full_u.append(all_period_spectra(plant_in, n))
         if j == 1:
@@ -272,7 +273,7 @@ def estimate_frf(
             f"{float(condition[worst]):.3g}); experiment 1 must excite f_x and experiment 2 tau_y")
     g, coherence = indirect_frf(y_spectra, u_spectra)
     std = indirect_std(y_spectra, u_spectra, g)
-    ratio, spread = thrust_share(shares[0][:, lines], u_spectra[0][0])
+    ratio, spread = thrust_share(shares[0][:, lines], u_spectra[0][INPUTS.index("f_x")])
     notes = [*distortion_warnings(full_y, lines, log.source),
              *quantization_warnings(log, skip_periods, y_spectra)]
     if math.isfinite(spread) and spread > RATIO_TOLERANCE:

@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 
 from stagedecouple._typing import ComplexArray
 from stagedecouple.errors import InputError
-from stagedecouple.experiment.frf import FRF
+from stagedecouple.experiment.frf import FRF, INPUTS, OUTPUTS
 from stagedecouple.experiment.logs import EXCITED, LOG_SIGNALS, ExperimentLog
 
 IntArray = NDArray[np.int64]
@@ -156,12 +156,12 @@ def lpm_frf(
     g_y, g_u = [], []
     for j in (1, 2):
         record = dict(zip(LOG_SIGNALS, log.records[j - 1], strict=True))
-        spectra = np.fft.rfft(np.vstack([
-            record[EXCITED[j]], record["x_m"], record["theta_y"],
-            record["f_x1"] + record["f_x2"], record["tau_y"]]), axis=-1)
-        g = local_polynomial(spectra[0], spectra[1:], bins, order, n)  # [4, B]
-        g_y.append(g[:2])
-        g_u.append(g[2:])
+        record["f_x"] = record["f_x1"] + record["f_x2"]
+        spectra = np.fft.rfft(np.vstack([record[EXCITED[j]], *(record[name] for name in OUTPUTS),
+                                         *(record[name] for name in INPUTS)]), axis=-1)
+        g = local_polynomial(spectra[0], spectra[1:], bins, order, n)  # [outputs, inputs; B]
+        g_y.append(g[:len(OUTPUTS)])
+        g_u.append(g[len(OUTPUTS):])
     y = np.moveaxis(np.stack(g_y, axis=1), -1, 0)  # [B, out, exp]
     u = np.moveaxis(np.stack(g_u, axis=1), -1, 0)  # [B, in, exp]
     response = np.moveaxis(y @ np.linalg.inv(u), 0, -1)

@@ -262,7 +262,7 @@ def excitation_log(settings: MeasurementSettings) -> ExperimentLog:
     records = []
     for r_fx, r_tau in settings.excitations():
         record = np.zeros((len(LOG_SIGNALS), r_fx.size))
-        record[0], record[1] = r_fx, r_tau
+        record[LOG_SIGNALS.index("r_fx")], record[LOG_SIGNALS.index("r_tau")] = r_fx, r_tau
         records.append(record)
     n = settings.multisine("f_x").samples_per_period
     return ExperimentLog(settings.sample_rate_hz, n, (records[0], records[1]),
