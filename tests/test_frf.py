@@ -458,9 +458,34 @@ def test_any_number_of_named_signals() -> None:
     data = frf.to_dict()
     assert data["outputs"] == ("x", "y", "theta_z") and data["y/f_x"] is None
     with pytest.raises(InputError, match="2-DOF stage's entries"):
-        write_frf(frf, "three.csv")
+        write_frf(frf, "three.mat")
     # the 2-DOF names are the default, and its entries go by either name
     two = FRF(f, g[:2])
     assert np.array_equal(two.entry("g21"), two.entry("theta_y", "f_x"))
     assert two.position("theta_y/tau_y") == (1, 1) and two.unit("g12") == UNITS["g12"]
     assert FRF(f, g[:2], entries=("theta_y/f_x",)).entries == ("g21",)
+
+
+def test_a_file_of_named_signals_reads_back_bit_for_bit(tmp_path: Path) -> None:
+    rng = np.random.default_rng(5)
+    f = np.array([1.0, 2.5, 7.0])
+    g = rng.normal(size=(3, 2, 3)) + 1j * rng.normal(size=(3, 2, 3))
+    frf = FRF(f, g, coherence=rng.uniform(size=(3, 2, 3)), L_fx=0.01, comments=("six",),
+              std=rng.uniform(size=(3, 2, 3)), periods_averaged=4,
+              outputs=("x", "y", "theta_z"), inputs=("f_x", "tau_z"),
+              output_units=("m", "m", "rad"), input_units=("N", "N·m"),
+              entries=("x/f_x", "y/tau_z", "theta_z/tau_z"))
+    path = write_frf(frf, tmp_path / "named.csv")
+    text = path.read_text()
+    assert text.startswith("# outputs = x [m], y [m], theta_z [rad]\n"
+                           "# inputs = f_x [N], tau_z [N·m]\n# L_fx = 0.01\n")
+    assert "frequency_hz,x/f_x_re,x/f_x_im,y/tau_z_re" in text and "coh_theta_z/tau_z" in text
+    assert read_frf(path) == frf
+    path.write_text(text.replace("y/tau_z_im", "y/tau_q_im"))
+    with pytest.raises(InputError, match=r"unknown column 'y/tau_q_im' \(did you mean"):
+        read_frf(path)
+    path.write_text(text.replace("# inputs = f_x [N], tau_z [N·m]\n", ""))
+    with pytest.raises(InputError, match="needs a '# inputs = …' line"):
+        read_frf(path)
+    with pytest.raises(InputError, match="would be read back as metadata"):
+        FRF(f, g[:2], comments=("outputs = a, b",))

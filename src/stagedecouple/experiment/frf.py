@@ -7,10 +7,9 @@ Its outputs and inputs default to the 2-DOF stage's (x_m in m, θ_y in rad; f_x 
 τ_y in N·m), whose entries also go by the paper's names ``g11`` (m/N), ``g12``
 (m/(N·m)), ``g21`` (rad/N) and ``g22`` (rad/(N·m)); any other number of named
 signals, with their units, is an FRF too (:attr:`FRF.outputs`, :attr:`FRF.inputs`).
-The files below hold the 2-DOF stage's entries. It may carry the coherence of each
-entry, the virtual height ``L_fx`` at which the x-force was applied while
-measuring, and the sample rate of the controller that measured it (then the plant
-seen includes the zero-order hold).
+It may carry the coherence of each entry, the virtual height ``L_fx`` at which the
+x-force was applied while measuring, and the sample rate of the controller that
+measured it (then the plant seen includes the zero-order hold).
 
 The file is plain CSV, one row per frequency::
 
@@ -37,6 +36,15 @@ entries (:attr:`FRF.entries`; the others are NaN). Unknown columns are refused,
 so a typo does not pass silently. A MATLAB file (``.mat``) holds the same data
 as variables (:func:`read_frf`). :func:`write_frf` writes every number with :func:`repr`, so
 :func:`read_frf` gives back the same floats, bit for bit.
+
+An FRF of other signals is written with two more comment lines naming them, with their
+units, and columns named by entry (``output/input``)::
+
+    # outputs = x [m], y [m], theta_z [rad]
+    # inputs = f_x [N], tau_z [N·m]
+    frequency_hz,x/f_x_re,x/f_x_im,...,coh_x/f_x,...,x/f_x_std,...
+
+(CSV only; a ``.mat`` file holds the 2-DOF stage's entries.)
 
 Every problem with a file is an :class:`~stagedecouple.errors.InputError`
 naming the file and the 1-based line (comment lines counted), e.g.
@@ -92,6 +100,9 @@ STD_COLUMNS = tuple(f"{g}_std" for g in ENTRIES)
 METADATA_KEYS = ("L_fx", "sample_rate_hz", "delay_samples", "thrust_ratio", "thrust_ratio_spread",
                  "periods_averaged")
 """The ``# key = value`` comment lines that set fields of :class:`FRF`."""
+SIGNAL_KEYS = ("outputs", "inputs")
+"""The ``# outputs = name [unit], …`` and ``# inputs = …`` lines of an FRF of other signals
+than the 2-DOF stage's (its columns are then ``output/input_re`` …)."""
 WARNING_PREFIX = "warning:"
 """A comment line that starts so is one of :attr:`FRF.warnings`."""
 
@@ -747,7 +758,8 @@ def _check_comments(comments: Sequence[str]) -> tuple[str, ...]:
             raise InputError(f"comments[{i}] must be one line, got {text!r}")
         text = text.strip()
         meta = _metadata(text)
-        if meta is not None and (meta[0] in METADATA_KEYS or _near_metadata_key(meta[0])):
+        if meta is not None and (meta[0] in (*METADATA_KEYS, *SIGNAL_KEYS)
+                                 or _near_metadata_key(meta[0])):
             raise InputError(
                 f"comments[{i}] {text!r} would be read back as metadata; "
                 f"use the fields {', '.join(METADATA_KEYS)}"
@@ -882,10 +894,11 @@ def write_frf(frf: FRF, path: str | os.PathLike[str]) -> Path:
     <BLANKLINE>
     True
     """
-    if frf.entry_names != ENTRIES:
-        raise InputError(f"{os.fspath(path)}: an FRF file holds the 2-DOF stage's entries "
-                         f"({', '.join(ENTRIES)}); this FRF's are {', '.join(frf.entry_names)}")
+    named = frf.entry_names != ENTRIES
     if Path(path).suffix.lower() == ".mat":
+        if named:
+            raise InputError(f"{os.fspath(path)}: a MATLAB FRF file holds the 2-DOF stage's "
+                             f"entries ({', '.join(ENTRIES)}); write this FRF as CSV")
         from stagedecouple.experiment.logs import write_mat
 
         variables: dict[str, Any] = {FREQUENCY_COLUMN: frf.frequency_hz}
@@ -900,14 +913,21 @@ def write_frf(frf: FRF, path: str | os.PathLike[str]) -> Path:
         if frf.warnings:
             variables["warnings"] = np.array(frf.warnings, dtype=object)
         return write_mat(path, variables)
-    lines = [f"# {key} = {value!r}" for key, value in _metadata_values(frf).items()]
+    lines = []
+    if named:
+        for key, names, units in (("outputs", frf.outputs, frf.output_units),
+                                  ("inputs", frf.inputs, frf.input_units)):
+            lines.append(f"# {key} = " + ", ".join(
+                f"{name} [{unit}]" if unit else name for name, unit in zip(names, units,
+                                                                          strict=True)))
+    lines.extend(f"# {key} = {value!r}" for key, value in _metadata_values(frf).items())
     lines.extend(f"# {WARNING_PREFIX} {text}" for text in frf.warnings)
     lines.extend(f"# {text}" if text else "#" for text in frf.comments)
     index = [frf.position(name) for name in frf.entries]
     columns = [FREQUENCY_COLUMN, *(f"{name}_{part}" for name in frf.entries
                                    for part in ("re", "im"))]
     if frf.coherence is not None:
-        columns.extend(f"coh_{name[1:]}" for name in frf.entries)
+        columns.extend(_coherence_column(name) for name in frf.entries)
     if frf.std is not None:
         columns.extend(f"{name}_std" for name in frf.entries)
     lines.append(",".join(columns))
@@ -923,6 +943,67 @@ def write_frf(frf: FRF, path: str | os.PathLike[str]) -> Path:
             cells.extend(repr(float(frf.std[i, j, k])) for i, j in index)
         lines.append(",".join(cells))
     return write_text_atomic(path, "\n".join(lines) + "\n")
+
+
+def _coherence_column(entry: str) -> str:
+    """``coh_21`` for ``g21``; ``coh_theta/f_x`` for ``theta/f_x``."""
+    return f"coh_{entry[1:]}" if entry in ENTRIES else f"coh_{entry}"
+
+
+_SIGNAL_ITEM = re.compile(r"([^\s,\[\]/]+)\s*(?:\[([^\]]*)\])?")
+
+
+def _parse_signals(where: str, key: str, value: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """``name [unit], …`` of an ``# outputs =`` / ``# inputs =`` line: names and units."""
+    names, units = [], []
+    for item in value.split(","):
+        match = _SIGNAL_ITEM.fullmatch(item.strip())
+        if match is None:
+            raise InputError(f"{where}: {key}: {item.strip()!r} is not a signal "
+                             f"(name [unit], the unit optional)")
+        names.append(match.group(1))
+        units.append((match.group(2) or "").strip())
+    if len(set(names)) != len(names):
+        raise InputError(f"{where}: {key} name a signal twice: {', '.join(names)}")
+    return tuple(names), tuple(units)
+
+
+def _named_layout(where: str, names: Sequence[str], outputs: tuple[str, ...],
+                  inputs: tuple[str, ...]) -> dict[str, str]:
+    """Entry ``output/input`` → ``"re"`` for the header of an FRF of named signals."""
+    entries = [f"{out}/{inp}" for out in outputs for inp in inputs]
+    have = set(names)
+    known = {FREQUENCY_COLUMN, *(f"{g}_{part}" for g in entries for part in ("re", "im", "std")),
+             *(_coherence_column(g) for g in entries)}
+    unknown = [name for name in names if name not in known]
+    if unknown:
+        close = difflib.get_close_matches(unknown[0], sorted(known), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise InputError(f"{where}: unknown column {unknown[0]!r}{hint}; the columns are "
+                         f"{FREQUENCY_COLUMN}, each measured output/input as _re,_im, and "
+                         f"optionally coh_output/input and output/input_std")
+    layout = {g: "re" for g in entries if f"{g}_re" in have or f"{g}_im" in have}
+    missing = [f"{g}_{part}" for g in layout for part in ("re", "im") if f"{g}_{part}" not in have]
+    if FREQUENCY_COLUMN not in have:
+        missing.insert(0, FREQUENCY_COLUMN)
+    if missing:
+        raise InputError(
+            f"{where}: missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)}")
+    if not layout:
+        raise InputError(f"{where}: no transfer function; give at least one output/input as "
+                         f"output/input_re,output/input_im")
+    for extra, what in ((_coherence_column, "coherence"), (lambda g: f"{g}_std",
+                                                           "standard deviation")):
+        given = [g for g in entries if extra(g) in have]
+        stray = [g for g in given if g not in layout]
+        if stray:
+            raise InputError(f"{where}: column {extra(stray[0])} is the {what} of {stray[0]}, "
+                             f"which the file does not give")
+        if given and len(given) != len(layout):
+            absent = [extra(g) for g in layout if g not in given]
+            raise InputError(f"{where}: {what} columns are given for every entry or none; "
+                             f"missing {', '.join(absent)}")
+    return layout
 
 
 def _metadata_values(frf: FRF) -> dict[str, float | int]:
@@ -1159,6 +1240,7 @@ def read_frf(path: str | os.PathLike[str]) -> FRF:
 
     metadata: dict[str, float | int] = {}
     metadata_line: dict[str, int] = {}
+    signals: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {}
     comments: list[str] = []
     warnings: list[str] = []
     columns: list[str] | None = None
@@ -1186,6 +1268,10 @@ def read_frf(path: str | os.PathLike[str]) -> FRF:
                     )
                 metadata[key] = _parse_metadata(where, number, key, value)
                 metadata_line[key] = number
+            elif meta is not None and meta[0] in SIGNAL_KEYS:
+                if meta[0] in signals:
+                    raise InputError(f"{where}:{number}: {meta[0]} is given twice")
+                signals[meta[0]] = _parse_signals(f"{where}:{number}", meta[0], meta[1])
             elif meta is not None and (near := _near_metadata_key(meta[0])):
                 raise InputError(
                     f"{where}:{number}: metadata key {meta[0]!r} is not understood; "
@@ -1197,7 +1283,19 @@ def read_frf(path: str | os.PathLike[str]) -> FRF:
                 comments.append(comment)
             continue
         if columns is None:
-            columns, layout = _parse_header(where, number, content)
+            if signals:
+                if len(signals) != len(SIGNAL_KEYS):
+                    absent = next(key for key in SIGNAL_KEYS if key not in signals)
+                    raise InputError(f"{where}:{number}: the header of an FRF of named signals "
+                                     f"needs a '# {absent} = …' line before it")
+                check_comma_separated(f"{where}:{number}", content)
+                columns = [name.strip() for name in content.split(",")]
+                if len(set(columns)) != len(columns):
+                    raise InputError(f"{where}:{number}: a column appears twice in the header")
+                layout = _named_layout(f"{where}:{number}", columns, signals["outputs"][0],
+                                       signals["inputs"][0])
+            else:
+                columns, layout = _parse_header(where, number, content)
             header_line = number
             continue
         cells = [cell.strip() for cell in content.split(",")]
@@ -1224,13 +1322,14 @@ def read_frf(path: str | os.PathLike[str]) -> FRF:
     return _frf_from_columns(
         where, col, layout, metadata, comments,
         lambda k: f"{where}:{rows[k][0]}", lambda k: f"line {rows[k][0]}",
-        "" if rate_line is None else f" (line {rate_line})", warnings)
+        "" if rate_line is None else f" (line {rate_line})", warnings, signals)
 
 
 def _frf_from_columns(
     where: str, col: dict[str, Any], layout: dict[str, str], metadata: dict[str, float | int],
     comments: Sequence[str], row: Any, row_name: Any, rate_where: str,
     warnings: Sequence[str] = (),
+    signals: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] | None = None,
 ) -> FRF:
     """The checked FRF from named columns; ``row(k)`` starts a message about row k."""
     f = col[FREQUENCY_COLUMN]
@@ -1252,9 +1351,18 @@ def _frf_from_columns(
             f"{row(k)}: column {FREQUENCY_COLUMN}: {float(f[k])!r} Hz is above the "
             f"Nyquist frequency {rate / 2.0!r} Hz of sample_rate_hz = {rate!r}{rate_where}"
         )
-    shape = (len(OUTPUTS), len(INPUTS), f.size)
-    position = {g: (OUTPUTS.index(out), INPUTS.index(inp))
-                for g, (out, inp) in ENTRY_SIGNALS.items()}
+    names: dict[str, Any] = {}
+    if signals:
+        (outs, out_units), (ins, in_units) = signals["outputs"], signals["inputs"]
+        names = {"outputs": outs, "inputs": ins, "output_units": out_units,
+                 "input_units": in_units}
+        position = {f"{out}/{inp}": (i, j) for i, out in enumerate(outs)
+                    for j, inp in enumerate(ins)}
+    else:
+        outs, ins = OUTPUTS, INPUTS
+        position = {g: (OUTPUTS.index(out), INPUTS.index(inp))
+                    for g, (out, inp) in ENTRY_SIGNALS.items()}
+    shape = (len(outs), len(ins), f.size)
     response = np.full(shape, complex(np.nan, np.nan))
     for g, form in layout.items():
         i, j = position[g]
@@ -1282,10 +1390,10 @@ def _frf_from_columns(
                                      f"is too large")
             response[i, j] = magnitude * np.exp(1j * np.radians(col[f"{g}_phase_deg"]))
     coherence = None
-    if layout and f"coh_{next(iter(layout))[1:]}" in col:
+    if layout and _coherence_column(next(iter(layout))) in col:
         coherence = np.full(shape, np.nan)
         for g in layout:
-            name = f"coh_{g[1:]}"
+            name = _coherence_column(g)
             c = col[name]
             outside = (c < 0.0) | (c > 1.0)
             if np.any(outside):
@@ -1322,6 +1430,7 @@ def _frf_from_columns(
             thrust_ratio=metadata.get("thrust_ratio"),
             thrust_ratio_spread=metadata.get("thrust_ratio_spread"),
             warnings=tuple(warnings),
+            **names,
         )
     except InputError as err:  # every check above should have caught it first
         raise InputError(f"{where}: {err}") from None
