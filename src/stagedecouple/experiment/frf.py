@@ -76,22 +76,36 @@ from stagedecouple.io.inputs import (
     lines_after_header,
     read_regular_file,
 )
+from stagedecouple.model.protocol import signal_names
+from stagedecouple.model.two_dof import SENSORS, WRENCH
 
-OUTPUTS = ("x_m", "theta_y")
-"""The 2-DOF stage's output names, the default of :attr:`FRF.outputs`."""
-INPUTS = ("f_x", "tau_y")
-"""The 2-DOF stage's input names, the default of :attr:`FRF.inputs`."""
-OUTPUT_UNITS = ("m", "rad")
+# The model's names (stagedecouple.model.two_dof, which imports neither the drives nor scipy).
+OUTPUTS = signal_names(SENSORS)
+"""The 2-DOF stage's output names (its sensors), the default of :attr:`FRF.outputs`."""
+INPUTS = signal_names(WRENCH)
+"""The 2-DOF stage's input names (its virtual wrench), the default of :attr:`FRF.inputs`."""
+OUTPUT_UNITS = tuple(signal.unit for signal in SENSORS)
 """The units of :data:`OUTPUTS`."""
-INPUT_UNITS = ("N", "N·m")
+INPUT_UNITS = tuple(signal.unit for signal in WRENCH)
 """The units of :data:`INPUTS`."""
-# The same names as stagedecouple.loop.frequency (not imported from there: reading a
-# file should not import the drives and scipy).
 ENTRIES = ("g11", "g12", "g21", "g22")
 """The 2-DOF stage's entries by the paper's names: ``gij`` is output i over input j."""
-UNITS = {"g11": "m/N", "g12": "m/(N·m)", "g21": "rad/N", "g22": "rad/(N·m)"}
 ENTRY_SIGNALS = {g: (OUTPUTS[int(g[1]) - 1], INPUTS[int(g[2]) - 1]) for g in ENTRIES}
 """Each of :data:`ENTRIES` as its ``(output, input)`` names."""
+
+
+def _ratio_unit(top: str, bottom: str) -> str:
+    """``top/bottom``, the bottom in parentheses where it is a product (``m/(N·m)``)."""
+    if not top and not bottom:
+        return ""
+    if any(c in bottom for c in "·/*"):
+        bottom = f"({bottom})"
+    return f"{top or '1'}/{bottom or '1'}"
+
+
+UNITS = {g: _ratio_unit(OUTPUT_UNITS[OUTPUTS.index(out)], INPUT_UNITS[INPUTS.index(inp)])
+         for g, (out, inp) in ENTRY_SIGNALS.items()}
+"""The unit of each of :data:`ENTRIES` (``"rad/N"`` for ``g21``)."""
 
 FREQUENCY_COLUMN = "frequency_hz"
 RESPONSE_COLUMNS = tuple(f"{g}_{part}" for g in ENTRIES for part in ("re", "im"))
@@ -487,12 +501,7 @@ class FRF:
         'm/(N·m)'
         """
         i, j = self.position(output, input)
-        top, bottom = self.output_units[i], self.input_units[j]
-        if not top and not bottom:
-            return ""
-        if any(c in bottom for c in "·/*"):
-            bottom = f"({bottom})"
-        return f"{top or '1'}/{bottom or '1'}"
+        return _ratio_unit(self.output_units[i], self.input_units[j])
 
     def select(self, mask: ArrayLike) -> FRF:
         """The FRF at the frequencies where ``mask`` (boolean, shape ``(F,)``) is true.
