@@ -1,13 +1,15 @@
-"""A measured (or simulated) 2×2 frequency response of the stage, and its CSV file.
+"""A measured (or simulated) frequency response of the stage, and its CSV file.
 
-:class:`FRF` is the door for a user's own measurement: the response of the
-outputs (x_m in m, θ_y in rad) to the inputs (f_x in N, τ_y in N·m) at a list
-of frequencies in Hz, laid out ``[output, input, frequency]``, so that
-``g11`` is in m/N, ``g12`` in m/(N·m), ``g21`` in rad/N and ``g22`` in
-rad/(N·m). It may carry the coherence of each entry, the virtual height
-``L_fx`` at which the x-force was applied while measuring, and the sample rate
-of the controller that measured it (then the plant seen includes the
-zero-order hold).
+:class:`FRF` is the door for a user's own measurement: the response of named
+outputs to named inputs at a list of frequencies in Hz, laid out ``[output, input,
+frequency]``, read by name (``frf.entry("theta_y", "f_x")``, ``frf.entry("theta_y/f_x")``).
+Its outputs and inputs default to the 2-DOF stage's (x_m in m, θ_y in rad; f_x in N,
+τ_y in N·m), whose entries also go by the paper's names ``g11`` (m/N), ``g12``
+(m/(N·m)), ``g21`` (rad/N) and ``g22`` (rad/(N·m)); any other number of named
+signals, with their units, is an FRF too (:attr:`FRF.outputs`, :attr:`FRF.inputs`).
+It may carry the coherence of each entry, the virtual height ``L_fx`` at which the
+x-force was applied while measuring, and the sample rate of the controller that
+measured it (then the plant seen includes the zero-order hold).
 
 The file is plain CSV, one row per frequency::
 
@@ -35,6 +37,15 @@ so a typo does not pass silently. A MATLAB file (``.mat``) holds the same data
 as variables (:func:`read_frf`). :func:`write_frf` writes every number with :func:`repr`, so
 :func:`read_frf` gives back the same floats, bit for bit.
 
+An FRF of other signals is written with two more comment lines naming them, with their
+units, and columns named by entry (``output/input``)::
+
+    # outputs = x [m], y [m], theta_z [rad]
+    # inputs = f_x [N], tau_z [N·m]
+    frequency_hz,x/f_x_re,x/f_x_im,...,coh_x/f_x,...,x/f_x_std,...
+
+(CSV only; a ``.mat`` file holds the 2-DOF stage's entries.)
+
 Every problem with a file is an :class:`~stagedecouple.errors.InputError`
 naming the file and the 1-based line (comment lines counted), e.g.
 ``frf.csv:7: column g21_im: 'abc' is not a number``.
@@ -48,6 +59,7 @@ import os
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -64,15 +76,36 @@ from stagedecouple.io.inputs import (
     lines_after_header,
     read_regular_file,
 )
+from stagedecouple.model.protocol import signal_names
+from stagedecouple.model.two_dof import SENSORS, WRENCH
 
-OUTPUTS = ("x_m", "theta_y")
-"""Output names, in the order of the first axis of :attr:`FRF.response`."""
-INPUTS = ("f_x", "tau_y")
-"""Input names, in the order of the second axis of :attr:`FRF.response`."""
-# The same names as stagedecouple.loop.frequency (not imported from there: reading a
-# file should not import the drives and scipy).
+# The model's names (stagedecouple.model.two_dof, which imports neither the drives nor scipy).
+OUTPUTS = signal_names(SENSORS)
+"""The 2-DOF stage's output names (its sensors), the default of :attr:`FRF.outputs`."""
+INPUTS = signal_names(WRENCH)
+"""The 2-DOF stage's input names (its virtual wrench), the default of :attr:`FRF.inputs`."""
+OUTPUT_UNITS = tuple(signal.unit for signal in SENSORS)
+"""The units of :data:`OUTPUTS`."""
+INPUT_UNITS = tuple(signal.unit for signal in WRENCH)
+"""The units of :data:`INPUTS`."""
 ENTRIES = ("g11", "g12", "g21", "g22")
-UNITS = {"g11": "m/N", "g12": "m/(N·m)", "g21": "rad/N", "g22": "rad/(N·m)"}
+"""The 2-DOF stage's entries by the paper's names: ``gij`` is output i over input j."""
+ENTRY_SIGNALS = {g: (OUTPUTS[int(g[1]) - 1], INPUTS[int(g[2]) - 1]) for g in ENTRIES}
+"""Each of :data:`ENTRIES` as its ``(output, input)`` names."""
+
+
+def _ratio_unit(top: str, bottom: str) -> str:
+    """``top/bottom``, the bottom in parentheses where it is a product (``m/(N·m)``)."""
+    if not top and not bottom:
+        return ""
+    if any(c in bottom for c in "·/*"):
+        bottom = f"({bottom})"
+    return f"{top or '1'}/{bottom or '1'}"
+
+
+UNITS = {g: _ratio_unit(OUTPUT_UNITS[OUTPUTS.index(out)], INPUT_UNITS[INPUTS.index(inp)])
+         for g, (out, inp) in ENTRY_SIGNALS.items()}
+"""The unit of each of :data:`ENTRIES` (``"rad/N"`` for ``g21``)."""
 
 FREQUENCY_COLUMN = "frequency_hz"
 RESPONSE_COLUMNS = tuple(f"{g}_{part}" for g in ENTRIES for part in ("re", "im"))
@@ -81,6 +114,9 @@ STD_COLUMNS = tuple(f"{g}_std" for g in ENTRIES)
 METADATA_KEYS = ("L_fx", "sample_rate_hz", "delay_samples", "thrust_ratio", "thrust_ratio_spread",
                  "periods_averaged")
 """The ``# key = value`` comment lines that set fields of :class:`FRF`."""
+SIGNAL_KEYS = ("outputs", "inputs")
+"""The ``# outputs = name [unit], …`` and ``# inputs = …`` lines of an FRF of other signals
+than the 2-DOF stage's (its columns are then ``output/input_re`` …)."""
 WARNING_PREFIX = "warning:"
 """A comment line that starts so is one of :attr:`FRF.warnings`."""
 
@@ -126,7 +162,7 @@ def _read_only(array: Any, dtype: type, name: str) -> Any:
 
 @dataclass(frozen=True, eq=False, init=False)
 class FRF:
-    """A 2×2 frequency response of the stage at a list of frequencies.
+    """A frequency response of named outputs to named inputs at a list of frequencies.
 
     The arrays are stored as read-only NumPy copies (``float`` and
     ``complex``), the comments as a tuple. Two FRFs are equal (``==``) when
@@ -136,10 +172,11 @@ class FRF:
     ----------
     frequency_hz : array_like, shape (F,)
         Frequencies in Hz: positive, finite, strictly increasing.
-    response : array_like, shape (2, 2, F)
-        Complex ``[output, input, frequency]``; outputs (x_m [m], θ_y [rad]),
-        inputs (f_x [N], τ_y [N·m]).
-    coherence : array_like, shape (2, 2, F), optional
+    response : array_like, shape (P, M, F)
+        Complex ``[output, input, frequency]``, in the units of ``outputs`` over those
+        of ``inputs``; by default ``P = M = 2``: outputs (x_m [m], θ_y [rad]), inputs
+        (f_x [N], τ_y [N·m]).
+    coherence : array_like, shape (P, M, F), optional
         Coherence of each entry, real, in [0, 1].
     L_fx : float, optional
         The virtual height (m above the CoR) at which f_x was applied while
@@ -151,9 +188,10 @@ class FRF:
     comments : tuple of str
         Other metadata, one line each (written as ``#`` lines of the file).
     entries : tuple of str, optional
-        The transfer functions measured, a subset of :data:`ENTRIES` (default all
-        four); the others hold NaN in ``response`` and ``coherence``.
-    std : array_like, shape (2, 2, F), optional
+        The transfer functions measured (default all), by name: ``"output/input"``,
+        or for the 2-DOF stage's signals :data:`ENTRIES` (``"g21"``), its canonical
+        names (:attr:`entry_names`); the others hold NaN in ``response`` and ``coherence``.
+    std : array_like, shape (P, M, F), optional
         Standard deviation of each entry's estimate, ``sqrt(E|Ĝ − G|²)``, in the
         entry's unit (from the spread over the periods of a measurement).
     periods_averaged : int, optional
@@ -169,6 +207,12 @@ class FRF:
         makes it depend on frequency).
     warnings : tuple of str
         What the estimator noticed (one line each; written as ``# warning: …``).
+    outputs, inputs : tuple of str, optional
+        The names of the outputs (first axis) and of the inputs (second axis); default
+        :data:`OUTPUTS`, :data:`INPUTS`.
+    output_units, input_units : tuple of str, optional
+        Their SI units; default :data:`OUTPUT_UNITS`, :data:`INPUT_UNITS` for the
+        2-DOF names, else ``""`` (unknown) each.
 
     Raises
     ------
@@ -185,6 +229,10 @@ class FRF:
     ((3,), -0.033)
     >>> FRF(f, g, entries=("g21", "g22")).response[0, 0]
     array([nan+nanj, nan+nanj, nan+nanj])
+    >>> three = FRF(f, np.ones((1, 3, 3)), outputs=("x",), inputs=("f1", "f2", "f3"),
+    ...             output_units=("m",), input_units=("N", "N", "N"))
+    >>> three.entry("x", "f2").shape, three.unit("x/f3"), three.entry_names[:2]
+    ((3,), 'm/N', ('x/f1', 'x/f2'))
     >>> FRF([2.0, 1.0], g[:, :, :2])
     Traceback (most recent call last):
     ...
@@ -204,6 +252,10 @@ class FRF:
     thrust_ratio: float | None = None
     thrust_ratio_spread: float | None = None
     warnings: tuple[str, ...] = ()
+    outputs: tuple[str, ...] = OUTPUTS
+    inputs: tuple[str, ...] = INPUTS
+    output_units: tuple[str, ...] = OUTPUT_UNITS
+    input_units: tuple[str, ...] = INPUT_UNITS
 
     def __init__(
         self,
@@ -221,9 +273,24 @@ class FRF:
         thrust_ratio: float | None = None,
         thrust_ratio_spread: float | None = None,
         warnings: Sequence[str] = (),
+        outputs: Sequence[str] = OUTPUTS,
+        inputs: Sequence[str] = INPUTS,
+        output_units: Sequence[str] | None = None,
+        input_units: Sequence[str] | None = None,
     ) -> None:
-        present = _check_entries(entries)
-        absent = _absent_mask(present)
+        outs = _check_names("outputs", outputs)
+        ins = _check_names("inputs", inputs)
+        two_dof = outs == OUTPUTS and ins == INPUTS
+        out_units = _check_units("output_units", output_units, outs,
+                                 OUTPUT_UNITS if two_dof else None)
+        in_units = _check_units("input_units", input_units, ins,
+                                INPUT_UNITS if two_dof else None)
+        object.__setattr__(self, "outputs", outs)
+        object.__setattr__(self, "inputs", ins)
+        object.__setattr__(self, "output_units", out_units)
+        object.__setattr__(self, "input_units", in_units)
+        present = _check_entries(entries, self.entry_names, self._index)
+        absent = _absent_mask(present, self._index, (len(outs), len(ins)))
         f = _read_only(frequency_hz, float, "frequency_hz")
         if f.ndim != 1 or f.size == 0:
             raise InputError(f"frequency_hz must be a non-empty 1-D array, got shape {f.shape}")
@@ -238,9 +305,10 @@ class FRF:
                 f"{float(f[i])!r} Hz"
             )
         g = _read_only(response, complex, "response")
-        if g.shape != (2, 2, f.size):
+        shape = (len(outs), len(ins), f.size)
+        if g.shape != shape:
             raise InputError(
-                f"response must be shaped [output, input, frequency] = (2, 2, {f.size}), "
+                f"response must be shaped [output, input, frequency] = {shape}, "
                 f"got {g.shape}"
             )
         if not np.all(np.isfinite(g[~absent])):
@@ -251,8 +319,8 @@ class FRF:
         coh = None
         if coherence is not None:
             coh = _read_only(coherence, float, "coherence")
-            if coh.shape != (2, 2, f.size):
-                raise InputError(f"coherence must be shaped (2, 2, {f.size}), got {coh.shape}")
+            if coh.shape != shape:
+                raise InputError(f"coherence must be shaped {shape}, got {coh.shape}")
             outside = ~((coh >= 0.0) & (coh <= 1.0)) & ~absent[:, :, None]  # NaN is outside
             if np.any(absent):
                 coh = np.where(absent[:, :, None], np.nan, coh)
@@ -299,6 +367,10 @@ class FRF:
             return NotImplemented
         return (
             self.entries == other.entries
+            and self.outputs == other.outputs
+            and self.inputs == other.inputs
+            and self.output_units == other.output_units
+            and self.input_units == other.input_units
             and np.array_equal(self.frequency_hz, other.frequency_hz)
             and np.array_equal(self.response, other.response, equal_nan=True)
             and _same_optional(self.coherence, other.coherence)
@@ -320,29 +392,116 @@ class FRF:
         """The frequencies in rad/s, ``2π f``."""
         return np.asarray(2.0 * np.pi * self.frequency_hz, dtype=float)
 
-    def entry(self, name: str) -> ComplexArray:
-        """One transfer function, ``"g11"``, ``"g12"``, ``"g21"`` or ``"g22"``, shape ``(F,)``.
+    @property
+    def entry_names(self) -> tuple[str, ...]:
+        """Every entry's canonical name, ``[output, input]`` in row order.
 
-        ``gij`` is output i (x_m, θ_y) over input j (f_x, τ_y); see :data:`UNITS`.
+        :data:`ENTRIES` (``g11`` …) for the 2-DOF stage's signals, else
+        ``"output/input"``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> FRF([1.0], np.ones((2, 2, 1))).entry_names
+        ('g11', 'g12', 'g21', 'g22')
+        >>> FRF([1.0], np.ones((2, 1, 1)), outputs=("x", "y"), inputs=("u",)).entry_names
+        ('x/u', 'y/u')
+        """
+        if self.outputs == OUTPUTS and self.inputs == INPUTS:
+            return ENTRIES
+        return tuple(f"{out}/{inp}" for out in self.outputs for inp in self.inputs)
+
+    @cached_property
+    def _index(self) -> dict[str, tuple[int, int]]:
+        """Every accepted name of an entry (canonical, ``"output/input"``) to its
+        ``(output, input)`` position."""
+        index = {f"{out}/{inp}": (i, j) for i, out in enumerate(self.outputs)
+                 for j, inp in enumerate(self.inputs)}
+        for name, key in zip(self.entry_names, list(index.values()), strict=True):
+            index[name] = key
+        return index
+
+    def position(self, output: str, input: str | None = None) -> tuple[int, int]:
+        """The ``(output, input)`` position of an entry in :attr:`response`, by name.
+
+        For a numeric kernel that must index positionally: resolve it once, here.
 
         Parameters
         ----------
-        name : str
-            ``"g11"``, ``"g12"``, ``"g21"`` or ``"g22"``.
+        output : str
+            The output's name (``"theta_y"``), or the entry's (``"theta_y/f_x"``,
+            ``"g21"``) when ``input`` is not given.
+        input : str, optional
+            The input's name (``"f_x"``).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> frf = FRF([1.0], np.ones((2, 2, 1)))
+        >>> frf.position("theta_y", "f_x"), frf.position("g12")
+        ((1, 0), (0, 1))
+        """
+        name = output if input is None else f"{output}/{input}"
+        key = self._index.get(name)
+        if key is None:
+            if input is None and "/" not in name:
+                choices = ", ".join(self.entry_names)
+                raise InputError(f"unknown transfer function {name!r}; choose {choices}")
+            out, _, inp = name.partition("/")
+            if out not in self.outputs:
+                raise InputError(f"unknown output {out!r}; the FRF's outputs are "
+                                 f"{', '.join(self.outputs)}")
+            raise InputError(f"unknown input {inp!r}; the FRF's inputs are "
+                             f"{', '.join(self.inputs)}")
+        return key
+
+    def entry(self, output: str, input: str | None = None) -> ComplexArray:
+        """One transfer function by name, shape ``(F,)``.
+
+        ``entry("theta_y", "f_x")``, ``entry("theta_y/f_x")`` and, for the 2-DOF
+        stage, ``entry("g21")`` are the same: output θ_y over input f_x (``gij`` is
+        output i over input j; see :data:`UNITS`).
+
+        Parameters
+        ----------
+        output : str
+            The output's name, or the entry's name when ``input`` is not given.
+        input : str, optional
+            The input's name.
 
         Examples
         --------
         >>> import numpy as np
         >>> g = np.arange(4).reshape(2, 2, 1) + 0j
-        >>> FRF([1.0], g).entry("g12")
-        array([1.+0.j])
+        >>> frf = FRF([1.0], g)
+        >>> frf.entry("g12"), frf.entry("x_m", "tau_y"), frf.entry("theta_y/f_x")
+        (array([1.+0.j]), array([1.+0.j]), array([2.+0.j]))
         """
-        if name not in ENTRIES:
-            raise InputError(f"unknown transfer function {name!r}; choose g11, g12, g21 or g22")
+        i, j = self.position(output, input)
+        name = self.entry_names[i * len(self.inputs) + j]
         if name not in self.entries:
             raise InputError(f"the FRF has no {name}: it holds {', '.join(self.entries)}")
-        out: ComplexArray = self.response[int(name[1]) - 1, int(name[2]) - 1, :]
+        out: ComplexArray = self.response[i, j, :]
         return out
+
+    def unit(self, output: str, input: str | None = None) -> str:
+        """The unit of one entry, ``output unit / input unit`` (``"rad/N"``).
+
+        Parameters
+        ----------
+        output : str
+            The output's name, or the entry's name when ``input`` is not given.
+        input : str, optional
+            The input's name.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> FRF([1.0], np.ones((2, 2, 1))).unit("x_m", "tau_y")
+        'm/(N·m)'
+        """
+        i, j = self.position(output, input)
+        return _ratio_unit(self.output_units[i], self.input_units[j])
 
     def select(self, mask: ArrayLike) -> FRF:
         """The FRF at the frequencies where ``mask`` (boolean, shape ``(F,)``) is true.
@@ -381,7 +540,13 @@ class FRF:
             thrust_ratio=self.thrust_ratio,
             thrust_ratio_spread=self.thrust_ratio_spread,
             warnings=self.warnings,
+            **self._signals(),
         )
+
+    def _signals(self) -> dict[str, tuple[str, ...]]:
+        """The names and units, as keywords of :class:`FRF`."""
+        return {"outputs": self.outputs, "inputs": self.inputs,
+                "output_units": self.output_units, "input_units": self.input_units}
 
     def band(self, f_min_hz: float, f_max_hz: float) -> FRF:
         """The FRF at the frequencies ``f_min_hz <= f <= f_max_hz`` (Hz).
@@ -422,7 +587,9 @@ class FRF:
          'warnings']
         """
         out: dict[str, Any] = {"frequency_hz": self.frequency_hz.tolist()}
-        for name in ENTRIES:
+        if self.entry_names != ENTRIES:
+            out.update(self._signals())
+        for name in self.entry_names:
             if name not in self.entries:
                 out[name] = None
                 continue
@@ -434,16 +601,12 @@ class FRF:
         out["coherence"] = (
             None
             if self.coherence is None
-            else {
-                name: self.coherence[int(name[1]) - 1, int(name[2]) - 1].tolist()
-                for name in self.entries
-            }
+            else {name: self.coherence[self.position(name)].tolist() for name in self.entries}
         )
         out["std"] = (
             None
             if self.std is None
-            else {name: self.std[int(name[1]) - 1, int(name[2]) - 1].tolist()
-                  for name in self.entries}
+            else {name: self.std[self.position(name)].tolist() for name in self.entries}
         )
         out["L_fx"] = self.L_fx
         out["sample_rate_hz"] = self.sample_rate_hz
@@ -456,11 +619,12 @@ class FRF:
         return out
 
     def to_control(self, *, discrete: bool = False, name: str = "frf") -> Any:
-        """The data as a :class:`control.FrequencyResponseData` (2 outputs, 2 inputs).
+        """The data as a :class:`control.FrequencyResponseData`.
 
         ``omega`` is ``2π f`` in rad/s; the response keeps the layout
-        ``[output, input, frequency]``; signals are named ``x_m``, ``theta_y``
-        and ``f_x``, ``tau_y``. :meth:`from_control` is the way back.
+        ``[output, input, frequency]``; signals are named :attr:`outputs` and
+        :attr:`inputs` (by default ``x_m``, ``theta_y`` and ``f_x``, ``tau_y``).
+        :meth:`from_control` is the way back.
 
         Parameters
         ----------
@@ -488,13 +652,14 @@ class FRF:
 
         if discrete and self.sample_rate_hz is None:
             raise InputError("to_control(discrete=True) needs sample_rate_hz")
-        if self.entries != ENTRIES:
-            raise InputError(f"to_control needs all four entries; the FRF holds only "
+        if self.entries != self.entry_names:
+            raise InputError(f"to_control needs all {len(self.entry_names)} entries; the FRF "
+                             f"holds only "
                              f"{', '.join(self.entries)}")
         dt = 1.0 / self.sample_rate_hz if discrete and self.sample_rate_hz is not None else 0
         return control.frd(
-            self.response, self.omega, dt=dt, inputs=list(INPUTS), outputs=list(OUTPUTS),
-            name=name,
+            self.response, self.omega, dt=dt, inputs=list(self.inputs),
+            outputs=list(self.outputs), name=name,
         )
 
     @classmethod
@@ -505,12 +670,13 @@ class FRF:
         sample_rate_hz: float | None = None,
         comments: Sequence[str] = (),
     ) -> FRF:
-        """An FRF from a 2×2 :class:`control.FrequencyResponseData`.
+        """An FRF from a :class:`control.FrequencyResponseData`.
 
         Frequencies are ``omega / 2π``, sorted (python-control keeps the order
-        it was given); inputs and outputs named ``f_x``, ``tau_y``, ``x_m``,
-        ``theta_y`` (as :meth:`to_control` names them) are taken by name, in
-        any order, other names by position. Each frequency is chosen, where a
+        it was given). A 2×2 FRD is the 2-DOF stage's: inputs and outputs named
+        ``f_x``, ``tau_y``, ``x_m``, ``theta_y`` (as :meth:`to_control` names them)
+        are taken by name, in any order, other names by position. Any other FRD keeps
+        its own signal names (units unknown). Each frequency is chosen, where a
         float allows, so that ``2π f`` gives ``omega`` back bit for bit (then
         ``to_control()`` evaluates at the same points). A discrete-time FRD (``dt > 0``) sets
         ``sample_rate_hz = 1 / dt`` unless given; a given one must agree.
@@ -518,8 +684,8 @@ class FRF:
         Parameters
         ----------
         frd : control.FrequencyResponseData
-            A 2×2 FRD, inputs (f_x [N], τ_y [N·m]), outputs (x_m [m], θ_y [rad]),
-            frequencies ``omega`` in rad/s.
+            The FRD, frequencies ``omega`` in rad/s; 2×2: inputs (f_x [N], τ_y [N·m]),
+            outputs (x_m [m], θ_y [rad]).
         L_fx : float, optional
             The virtual height at which f_x was applied, m above the CoR.
         sample_rate_hz : float, optional
@@ -543,19 +709,19 @@ class FRF:
                 f"{type(frd).__name__} (control.frd(system, omega) makes one)"
             )
         data = np.asarray(frd.frdata)
-        if data.shape[:2] != (2, 2):
-            raise InputError(
-                f"from_control needs a system with 2 outputs and 2 inputs, "
-                f"got {data.shape[0]} outputs and {data.shape[1]} inputs"
-            )
+        signals: dict[str, Any] = {}
+        if data.shape[:2] != (len(OUTPUTS), len(INPUTS)):
+            signals = {"outputs": tuple(frd.output_labels), "inputs": tuple(frd.input_labels)}
+
         def order_of(labels: list[str], ours: tuple[str, ...]) -> list[int]:
             # signals named as ours, in any order, are taken by name; others by position
             if sorted(labels) == sorted(ours):
                 return [labels.index(name) for name in ours]
             return list(range(len(ours)))
 
-        data = data[np.ix_(order_of(list(frd.output_labels), OUTPUTS),
-                           order_of(list(frd.input_labels), INPUTS))]
+        if not signals:
+            data = data[np.ix_(order_of(list(frd.output_labels), OUTPUTS),
+                               order_of(list(frd.input_labels), INPUTS))]
         omega = np.asarray(frd.omega, dtype=float)
         order = np.argsort(omega, kind="stable")
         dt = frd.dt
@@ -574,6 +740,7 @@ class FRF:
             L_fx=L_fx,
             sample_rate_hz=sample_rate_hz,
             comments=tuple(comments),
+            **signals,
         )
 
 
@@ -600,7 +767,8 @@ def _check_comments(comments: Sequence[str]) -> tuple[str, ...]:
             raise InputError(f"comments[{i}] must be one line, got {text!r}")
         text = text.strip()
         meta = _metadata(text)
-        if meta is not None and (meta[0] in METADATA_KEYS or _near_metadata_key(meta[0])):
+        if meta is not None and (meta[0] in (*METADATA_KEYS, *SIGNAL_KEYS)
+                                 or _near_metadata_key(meta[0])):
             raise InputError(
                 f"comments[{i}] {text!r} would be read back as metadata; "
                 f"use the fields {', '.join(METADATA_KEYS)}"
@@ -628,8 +796,8 @@ def _check_std(std: ArrayLike | None, size: int, absent: Any) -> FloatArray | No
     if std is None:
         return None
     sd = _read_only(std, float, "std")
-    if sd.shape != (2, 2, size):
-        raise InputError(f"std must be shaped (2, 2, {size}), got {sd.shape}")
+    if sd.shape != (*absent.shape, size):
+        raise InputError(f"std must be shaped {(*absent.shape, size)}, got {sd.shape}")
     bad = ~(np.isfinite(sd) & (sd >= 0.0)) & ~absent[:, :, None]
     if np.any(bad):
         raise InputError(f"std must be finite and >= 0, got {float(sd[bad][0])!r}")
@@ -646,26 +814,56 @@ def _same_optional(a: FloatArray | None, b: FloatArray | None) -> bool:
     return bool(np.array_equal(a, b, equal_nan=True))
 
 
-def _check_entries(entries: Sequence[str] | None) -> tuple[str, ...]:
+def _check_names(what: str, names: Sequence[str]) -> tuple[str, ...]:
+    """Signal names: a non-empty tuple of distinct, non-empty strings without ``/``."""
+    if isinstance(names, str) or not isinstance(names, Sequence) or not names:
+        raise InputError(f"{what} must be a non-empty tuple of names, got {names!r}")
+    out = tuple(names)
+    for name in out:
+        if not isinstance(name, str) or not name or "/" in name or name != name.strip():
+            raise InputError(f"{what}: {name!r} is not a signal name (text, no '/')")
+    if len(set(out)) != len(out):
+        raise InputError(f"{what} name a signal twice: {', '.join(out)}")
+    return out
+
+
+def _check_units(what: str, units: Sequence[str] | None, names: tuple[str, ...],
+                 default: tuple[str, ...] | None) -> tuple[str, ...]:
+    """One unit a signal (``""`` where unknown)."""
+    if units is None:
+        return default if default is not None else ("",) * len(names)
+    if isinstance(units, str) or not isinstance(units, Sequence) or len(units) != len(names) \
+            or not all(isinstance(u, str) for u in units):
+        raise InputError(f"{what} must be {len(names)} strings, one a signal, got {units!r}")
+    return tuple(units)
+
+
+def _check_entries(entries: Sequence[str] | None, names: tuple[str, ...],
+                   index: dict[str, tuple[int, int]]) -> tuple[str, ...]:
+    """The canonical names of the entries measured, in row order."""
     if entries is None:
-        return ENTRIES
+        return names
+    choices = ", ".join(names)
     if isinstance(entries, str) or not isinstance(entries, Sequence):
-        raise InputError(f"entries must be a tuple of names (g11, g12, g21, g22), got {entries!r}")
-    unknown = [name for name in entries if name not in ENTRIES]
+        raise InputError(f"entries must be a tuple of names ({choices}), got {entries!r}")
+    unknown = [name for name in entries if name not in index]
     if unknown:
         raise InputError(f"entries: unknown transfer function {unknown[0]!r}; choose from "
-                         f"g11, g12, g21, g22")
-    present = tuple(name for name in ENTRIES if name in entries)
+                         f"{choices}")
+    width = len(names) // len({i for i, _ in index.values()})
+    chosen = {index[name] for name in entries}
+    present = tuple(name for k, name in enumerate(names) if divmod(k, width) in chosen)
     if not present:
-        raise InputError("entries must name at least one of g11, g12, g21, g22")
+        raise InputError(f"entries must name at least one of {choices}")
     return present
 
 
-def _absent_mask(present: tuple[str, ...]) -> Any:
+def _absent_mask(present: tuple[str, ...], index: dict[str, tuple[int, int]],
+                 shape: tuple[int, int]) -> Any:
     """``[output, input]``: True where an entry is not measured."""
-    mask = np.ones((2, 2), dtype=bool)
+    mask = np.ones(shape, dtype=bool)
     for name in present:
-        mask[int(name[1]) - 1, int(name[2]) - 1] = False
+        mask[index[name]] = False
     return mask
 
 
@@ -705,12 +903,16 @@ def write_frf(frf: FRF, path: str | os.PathLike[str]) -> Path:
     <BLANKLINE>
     True
     """
+    named = frf.entry_names != ENTRIES
     if Path(path).suffix.lower() == ".mat":
+        if named:
+            raise InputError(f"{os.fspath(path)}: a MATLAB FRF file holds the 2-DOF stage's "
+                             f"entries ({', '.join(ENTRIES)}); write this FRF as CSV")
         from stagedecouple.experiment.logs import write_mat
 
         variables: dict[str, Any] = {FREQUENCY_COLUMN: frf.frequency_hz}
         for name in frf.entries:
-            i, j = int(name[1]) - 1, int(name[2]) - 1
+            i, j = frf.position(name)
             variables[name] = frf.entry(name)
             if frf.coherence is not None:
                 variables[f"coh_{name[1:]}"] = frf.coherence[i, j]
@@ -720,14 +922,21 @@ def write_frf(frf: FRF, path: str | os.PathLike[str]) -> Path:
         if frf.warnings:
             variables["warnings"] = np.array(frf.warnings, dtype=object)
         return write_mat(path, variables)
-    lines = [f"# {key} = {value!r}" for key, value in _metadata_values(frf).items()]
+    lines = []
+    if named:
+        for key, names, units in (("outputs", frf.outputs, frf.output_units),
+                                  ("inputs", frf.inputs, frf.input_units)):
+            lines.append(f"# {key} = " + ", ".join(
+                f"{name} [{unit}]" if unit else name for name, unit in zip(names, units,
+                                                                          strict=True)))
+    lines.extend(f"# {key} = {value!r}" for key, value in _metadata_values(frf).items())
     lines.extend(f"# {WARNING_PREFIX} {text}" for text in frf.warnings)
     lines.extend(f"# {text}" if text else "#" for text in frf.comments)
-    index = [(int(name[1]) - 1, int(name[2]) - 1) for name in frf.entries]
+    index = [frf.position(name) for name in frf.entries]
     columns = [FREQUENCY_COLUMN, *(f"{name}_{part}" for name in frf.entries
                                    for part in ("re", "im"))]
     if frf.coherence is not None:
-        columns.extend(f"coh_{name[1:]}" for name in frf.entries)
+        columns.extend(_coherence_column(name) for name in frf.entries)
     if frf.std is not None:
         columns.extend(f"{name}_std" for name in frf.entries)
     lines.append(",".join(columns))
@@ -743,6 +952,67 @@ def write_frf(frf: FRF, path: str | os.PathLike[str]) -> Path:
             cells.extend(repr(float(frf.std[i, j, k])) for i, j in index)
         lines.append(",".join(cells))
     return write_text_atomic(path, "\n".join(lines) + "\n")
+
+
+def _coherence_column(entry: str) -> str:
+    """``coh_21`` for ``g21``; ``coh_theta/f_x`` for ``theta/f_x``."""
+    return f"coh_{entry[1:]}" if entry in ENTRIES else f"coh_{entry}"
+
+
+_SIGNAL_ITEM = re.compile(r"([^\s,\[\]/]+)\s*(?:\[([^\]]*)\])?")
+
+
+def _parse_signals(where: str, key: str, value: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """``name [unit], …`` of an ``# outputs =`` / ``# inputs =`` line: names and units."""
+    names, units = [], []
+    for item in value.split(","):
+        match = _SIGNAL_ITEM.fullmatch(item.strip())
+        if match is None:
+            raise InputError(f"{where}: {key}: {item.strip()!r} is not a signal "
+                             f"(name [unit], the unit optional)")
+        names.append(match.group(1))
+        units.append((match.group(2) or "").strip())
+    if len(set(names)) != len(names):
+        raise InputError(f"{where}: {key} name a signal twice: {', '.join(names)}")
+    return tuple(names), tuple(units)
+
+
+def _named_layout(where: str, names: Sequence[str], outputs: tuple[str, ...],
+                  inputs: tuple[str, ...]) -> dict[str, str]:
+    """Entry ``output/input`` → ``"re"`` for the header of an FRF of named signals."""
+    entries = [f"{out}/{inp}" for out in outputs for inp in inputs]
+    have = set(names)
+    known = {FREQUENCY_COLUMN, *(f"{g}_{part}" for g in entries for part in ("re", "im", "std")),
+             *(_coherence_column(g) for g in entries)}
+    unknown = [name for name in names if name not in known]
+    if unknown:
+        close = difflib.get_close_matches(unknown[0], sorted(known), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise InputError(f"{where}: unknown column {unknown[0]!r}{hint}; the columns are "
+                         f"{FREQUENCY_COLUMN}, each measured output/input as _re,_im, and "
+                         f"optionally coh_output/input and output/input_std")
+    layout = {g: "re" for g in entries if f"{g}_re" in have or f"{g}_im" in have}
+    missing = [f"{g}_{part}" for g in layout for part in ("re", "im") if f"{g}_{part}" not in have]
+    if FREQUENCY_COLUMN not in have:
+        missing.insert(0, FREQUENCY_COLUMN)
+    if missing:
+        raise InputError(
+            f"{where}: missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)}")
+    if not layout:
+        raise InputError(f"{where}: no transfer function; give at least one output/input as "
+                         f"output/input_re,output/input_im")
+    for extra, what in ((_coherence_column, "coherence"), (lambda g: f"{g}_std",
+                                                           "standard deviation")):
+        given = [g for g in entries if extra(g) in have]
+        stray = [g for g in given if g not in layout]
+        if stray:
+            raise InputError(f"{where}: column {extra(stray[0])} is the {what} of {stray[0]}, "
+                             f"which the file does not give")
+        if given and len(given) != len(layout):
+            absent = [extra(g) for g in layout if g not in given]
+            raise InputError(f"{where}: {what} columns are given for every entry or none; "
+                             f"missing {', '.join(absent)}")
+    return layout
 
 
 def _metadata_values(frf: FRF) -> dict[str, float | int]:
@@ -979,6 +1249,7 @@ def read_frf(path: str | os.PathLike[str]) -> FRF:
 
     metadata: dict[str, float | int] = {}
     metadata_line: dict[str, int] = {}
+    signals: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {}
     comments: list[str] = []
     warnings: list[str] = []
     columns: list[str] | None = None
@@ -1006,6 +1277,10 @@ def read_frf(path: str | os.PathLike[str]) -> FRF:
                     )
                 metadata[key] = _parse_metadata(where, number, key, value)
                 metadata_line[key] = number
+            elif meta is not None and meta[0] in SIGNAL_KEYS:
+                if meta[0] in signals:
+                    raise InputError(f"{where}:{number}: {meta[0]} is given twice")
+                signals[meta[0]] = _parse_signals(f"{where}:{number}", meta[0], meta[1])
             elif meta is not None and (near := _near_metadata_key(meta[0])):
                 raise InputError(
                     f"{where}:{number}: metadata key {meta[0]!r} is not understood; "
@@ -1017,7 +1292,19 @@ def read_frf(path: str | os.PathLike[str]) -> FRF:
                 comments.append(comment)
             continue
         if columns is None:
-            columns, layout = _parse_header(where, number, content)
+            if signals:
+                if len(signals) != len(SIGNAL_KEYS):
+                    absent = next(key for key in SIGNAL_KEYS if key not in signals)
+                    raise InputError(f"{where}:{number}: the header of an FRF of named signals "
+                                     f"needs a '# {absent} = …' line before it")
+                check_comma_separated(f"{where}:{number}", content)
+                columns = [name.strip() for name in content.split(",")]
+                if len(set(columns)) != len(columns):
+                    raise InputError(f"{where}:{number}: a column appears twice in the header")
+                layout = _named_layout(f"{where}:{number}", columns, signals["outputs"][0],
+                                       signals["inputs"][0])
+            else:
+                columns, layout = _parse_header(where, number, content)
             header_line = number
             continue
         cells = [cell.strip() for cell in content.split(",")]
@@ -1044,13 +1331,14 @@ def read_frf(path: str | os.PathLike[str]) -> FRF:
     return _frf_from_columns(
         where, col, layout, metadata, comments,
         lambda k: f"{where}:{rows[k][0]}", lambda k: f"line {rows[k][0]}",
-        "" if rate_line is None else f" (line {rate_line})", warnings)
+        "" if rate_line is None else f" (line {rate_line})", warnings, signals)
 
 
 def _frf_from_columns(
     where: str, col: dict[str, Any], layout: dict[str, str], metadata: dict[str, float | int],
     comments: Sequence[str], row: Any, row_name: Any, rate_where: str,
     warnings: Sequence[str] = (),
+    signals: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] | None = None,
 ) -> FRF:
     """The checked FRF from named columns; ``row(k)`` starts a message about row k."""
     f = col[FREQUENCY_COLUMN]
@@ -1072,9 +1360,21 @@ def _frf_from_columns(
             f"{row(k)}: column {FREQUENCY_COLUMN}: {float(f[k])!r} Hz is above the "
             f"Nyquist frequency {rate / 2.0!r} Hz of sample_rate_hz = {rate!r}{rate_where}"
         )
-    response = np.full((2, 2, f.size), complex(np.nan, np.nan))
+    names: dict[str, Any] = {}
+    if signals:
+        (outs, out_units), (ins, in_units) = signals["outputs"], signals["inputs"]
+        names = {"outputs": outs, "inputs": ins, "output_units": out_units,
+                 "input_units": in_units}
+        position = {f"{out}/{inp}": (i, j) for i, out in enumerate(outs)
+                    for j, inp in enumerate(ins)}
+    else:
+        outs, ins = OUTPUTS, INPUTS
+        position = {g: (OUTPUTS.index(out), INPUTS.index(inp))
+                    for g, (out, inp) in ENTRY_SIGNALS.items()}
+    shape = (len(outs), len(ins), f.size)
+    response = np.full(shape, complex(np.nan, np.nan))
     for g, form in layout.items():
-        i, j = int(g[1]) - 1, int(g[2]) - 1
+        i, j = position[g]
         if form == "complex":
             response[i, j] = col[g]
         elif form == "re":
@@ -1099,26 +1399,26 @@ def _frf_from_columns(
                                      f"is too large")
             response[i, j] = magnitude * np.exp(1j * np.radians(col[f"{g}_phase_deg"]))
     coherence = None
-    if layout and f"coh_{next(iter(layout))[1:]}" in col:
-        coherence = np.full((2, 2, f.size), np.nan)
+    if layout and _coherence_column(next(iter(layout))) in col:
+        coherence = np.full(shape, np.nan)
         for g in layout:
-            name = f"coh_{g[1:]}"
+            name = _coherence_column(g)
             c = col[name]
             outside = (c < 0.0) | (c > 1.0)
             if np.any(outside):
                 k = int(np.argmax(outside))
                 raise InputError(f"{row(k)}: column {name}: {float(c[k])!r} is outside [0, 1]")
-            coherence[int(g[1]) - 1, int(g[2]) - 1] = c
+            coherence[position[g]] = c
     std = None
     if layout and f"{next(iter(layout))}_std" in col:
-        std = np.full((2, 2, f.size), np.nan)
+        std = np.full(shape, np.nan)
         for g in layout:
             c = col[f"{g}_std"]
             negative = c < 0.0
             if np.any(negative):
                 k = int(np.argmax(negative))
                 raise InputError(f"{row(k)}: column {g}_std: {float(c[k])!r} is negative")
-            std[int(g[1]) - 1, int(g[2]) - 1] = c
+            std[position[g]] = c
     rate = metadata.get("sample_rate_hz")
     if "delay_samples" in metadata and rate is None:
         raise InputError(f"{where}: delay_samples is given without sample_rate_hz (the delay "
@@ -1139,6 +1439,7 @@ def _frf_from_columns(
             thrust_ratio=metadata.get("thrust_ratio"),
             thrust_ratio_spread=metadata.get("thrust_ratio_spread"),
             warnings=tuple(warnings),
+            **names,
         )
     except InputError as err:  # every check above should have caught it first
         raise InputError(f"{where}: {err}") from None
