@@ -69,6 +69,11 @@ EXPECTED_FILES = {
     "adaptive_comparison.png",
     "adaptive_comparison.csv",
     "adaptive_comparison.md",
+    "six_dof_coupling.png",
+    "six_dof_coupling.csv",
+    "six_dof_crossover.csv",
+    "six_dof_crossover.md",
+    "six_dof_stage.toml",
     "stage.toml",
     "report.html",
 }

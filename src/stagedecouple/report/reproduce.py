@@ -76,6 +76,8 @@ SECTIONS: tuple[Section, ...] = (
             Parts((_in("adaptive", "adaptive_scenario_part"),
                    _in("adaptive", "adaptive_table_part"))),
             "beyond: adaptive hybrid (online CoG estimate)"),
+    Section("six_dof", "The whole stage (6-DOF)", _in("six_dof", "six_dof_section"),
+            "the whole stage (6-DOF coupling map, example stage)"),
     Section("assumptions", "Assumptions", _in("paper", "assumptions_section"), "assumptions"),
 )
 """The report's sections, in the order shown. Adding one: a data function returning a
@@ -85,7 +87,7 @@ SECTIONS: tuple[Section, ...] = (
 
 SECTION_COST_S: dict[str, float] = {
     "adaptive/1": 4.1, "robust": 4.0, "fig8_measured": 2.1, "loop": 2.1, "adaptive/0": 1.4,
-    "scan": 1.4, "fig8": 1.2, "costs": 0.66, "fig6": 0.51, "table2": 0.43,
+    "scan": 1.4, "fig8": 1.2, "six_dof": 1.0, "costs": 0.66, "fig6": 0.51, "table2": 0.43,
 }
 """CPU seconds of each section on one core, ``key/j`` for part ``j`` of a :class:`Parts`
 section (``benchmarks/bench_reproduce.py`` measures them; a section not listed counts as
@@ -217,13 +219,14 @@ def reproduce(
 
     Files: for each figure ``name.png`` and ``name.csv`` (``fig6``, ``fig8``,
     ``fig8_measured``, ``fig10``, ``loop_sensitivity``, ``loop_interaction``,
-    ``beyond_decoupling``, ``scan``, ``scan_metrics``, ``robustness``); for each table
-    ``name.csv`` and ``name.md`` (``table2``: ``drive, simulated_urad,
-    experiment_urad``; ``table2_rigid``, controllers designed on rigid-body axis
-    models; ``loop_margins``, the sampled loop's margins and the interaction of the
-    Table II drives; ``beyond_costs``, ``scan_table``, ``robust_comparison``);
-    ``stage.toml`` (the parameters used) and ``report.html``, which embeds every
-    figure and links every file.
+    ``beyond_decoupling``, ``scan``, ``scan_metrics``, ``robustness``,
+    ``six_dof_coupling``); for each table ``name.csv`` and ``name.md`` (``table2``:
+    ``drive, simulated_urad, experiment_urad``; ``table2_rigid``, controllers designed on
+    rigid-body axis models; ``loop_margins``, the sampled loop's margins and the
+    interaction of the Table II drives; ``beyond_costs``, ``scan_table``,
+    ``robust_comparison``, ``six_dof_crossover``); ``stage.toml`` (the parameters used),
+    ``six_dof_stage.toml`` (the example 6-DOF stage of the 6-DOF section) and
+    ``report.html``, which embeds every figure and links every file.
 
     Parameters
     ----------
