@@ -59,15 +59,14 @@ def test_the_crossover_sentence_is_the_table() -> None:
             f"against {three(cor)} for the CoR drive and {three(cog)} for the CoG drive: below "
             f"both on every force axis.") in prose()
     assert np.all(c[3] < np.minimum(c[0], c[1]))
-    worst = float(c[4].max())
-    assert worst < 1e-12
-    assert f"The exact drive's stays below 1e-12 ({worst:.1e} at most, round-off)." in prose()
+    assert float(c[4].max()) < 1e-15
+    assert "The exact drive's stays below 1e-12 (round-off: under 1e-15)." in prose()
 
 
 def test_every_number_in_the_prose_is_checked_above() -> None:
     """Only the numbers the tests above compare, and the paper's equation and figure numbers."""
     checked = {"13.44", "61.8", "3", "−2", "8", "6", "0.094", "0.081", "0.0031", "0.5", "0.42",
-               "0.018", "0.45", "0.39", "1e-12", "8.7e-17"}
+               "0.018", "0.45", "0.39", "1e-12", "1e-15"}
     references = {"1", "3", "7", "6"}  # Fig. 1, eqs. (3)–(7), 6-DOF and 6 × 6
     numbers = re.findall(r"(?<![\w.])[−-]?\d+(?:\.\d+)?(?:e-\d+)?", prose())
     assert set(numbers) <= checked | references, set(numbers) - checked - references

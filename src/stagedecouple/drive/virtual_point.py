@@ -36,7 +36,7 @@ Examples
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 
@@ -75,6 +75,7 @@ __all__ = [
     "resolve_point",
     "right_inverse",
     "task_response",
+    "task_responses",
 ]
 
 POINT_NAMES = ("cor", "cog", "combined")
@@ -844,3 +845,72 @@ def task_response(stage: RigidStage, drive: PointDriveLike, frequency_hz: ArrayL
         g = stage.control_map() @ np.linalg.solve(stage.dynamic_stiffness(s), points)
     return TaskResponse(signal_names(stage.axes), signal_names(stage.wrench), f,
                         np.moveaxis(g, 0, -1), drive.label)
+
+
+def task_responses(stage: RigidStage, drives: Sequence[PointDriveLike],
+                   frequency_hz: ArrayLike) -> list[TaskResponse]:
+    """:func:`task_response` of many drives at once: the stage's compliance solved once.
+
+    ``W(s) = [I, −[r_c]×; 0, I] Z(s)⁻¹`` is the same for every drive; a drive only sets
+    ``L(s) = L_low + L_Δ diag(h(s))`` in ``P(R(s)) = [[I, 0], [L, I]]`` (``L_low[:, j] =
+    r_low,j × e_j``, ``L_Δ[:, j] = (r_high,j − r_low,j) × e_j``, h its blend), so its task
+    plant is ``[W_p + W_θ L_low + (W_θ L_Δ) diag(h), W_θ]``: two 6 × 3 products a
+    frequency, no solve. The torque columns ``W_θ`` are the same for every drive.
+
+    Parameters
+    ----------
+    stage : RigidStage
+        The stage.
+    drives : sequence of PointDrive, HybridPointDrive or ExactPointDrive
+        The drives.
+    frequency_hz : array_like, shape (F,)
+        Frequencies, Hz.
+
+    Returns
+    -------
+    list of TaskResponse
+        One a drive, as :func:`task_response` gives it (to rounding).
+
+    Examples
+    --------
+    >>> from stagedecouple.model.rigid_file import example_stage
+    >>> st, f = example_stage(), [1.0, 13.4, 100.0]
+    >>> one, two = task_responses(st, [PointDrive("cog"), HybridPointDrive()], f)
+    >>> bool(np.allclose(two.response, task_response(st, HybridPointDrive(), f).response,
+    ...                  rtol=1e-12, atol=0.0)), one.label
+    (True, 'CoG')
+    """
+    f = _frequencies(frequency_hz)
+    s = 2j * np.pi * f
+    n = f.size
+    w = stage.control_map() @ np.linalg.inv(stage.dynamic_stiffness(s))  # [F, 6, 6]
+    outputs, inputs = signal_names(stage.axes), signal_names(stage.wrench)
+    out = []
+    for drive in drives:
+        blend = drive.blend(stage)
+        g = np.empty((n, 6, 6), dtype=complex)
+        g[:, :, 3:] = w[:, :, 3:]
+        blended = bool(np.any(blend.num != 0.0) and np.any(blend.high != blend.low))
+        m = np.zeros((6, 6 if blended else 3))  # [W_p, W_θ] m = [W_p + W_θ L_low, W_θ L_Δ]
+        m[:3, :3] = np.eye(3)
+        m[3:, :3] = _cross_columns(blend.low)
+        if blended:  # products a frequency: too small for BLAS threads
+            m[3:, 3:] = _cross_columns(blend.high - blend.low)
+            both = w @ m
+            forces = g[:, :, :3]
+            np.multiply(both[:, :, 3:], blend.weight(s)[:, None, :], out=forces)
+            forces += both[:, :, :3]
+        else:
+            g[:, :, :3] = w @ m
+        out.append(TaskResponse(outputs, inputs, f, np.moveaxis(g, 0, -1), drive.label))
+    return out
+
+
+def _cross_columns(points: FloatArray) -> FloatArray:
+    """``L[:, j] = r_j × e_j`` of one point per force axis (``points[j]``), ``[3, 3]``."""
+    r = np.asarray(points, dtype=float)
+    out = np.zeros((3, 3))
+    out[1, 0], out[2, 0] = r[0, 2], -r[0, 1]
+    out[0, 1], out[2, 1] = -r[1, 2], r[1, 0]
+    out[0, 2], out[1, 2] = r[2, 1], -r[2, 0]
+    return out

@@ -32,7 +32,7 @@ from stagedecouple.drive.virtual_point import (
     PointDriveLike,
     TaskResponse,
     break_frequencies_hz,
-    task_response,
+    task_responses,
 )
 from stagedecouple.errors import InputError
 from stagedecouple.figures.base import FigureData, log_scale, style_frequency_axis, unique_slugs
@@ -115,6 +115,7 @@ def force_couplings(response: TaskResponse) -> tuple[FloatArray, FloatArray]:
 
     Examples
     --------
+    >>> from stagedecouple.drive.virtual_point import task_response
     >>> from stagedecouple.model.rigid_file import example_stage
     >>> rot, tr = force_couplings(task_response(example_stage(), PointDrive("cor"), [13.437]))
     >>> round(float(rot[0, 0]), 3), bool(tr[0, 0] < 0.1 * rot[0, 0])
@@ -151,8 +152,8 @@ def crossover_couplings(stage: RigidStage, drives: Sequence[PointDriveLike]) -> 
     """
     breaks = break_frequencies_hz(stage)
     out = np.zeros((len(drives), 3))
-    for d, drive in enumerate(drives):
-        rotation, _ = force_couplings(task_response(stage, drive, breaks))
+    for d, response in enumerate(task_responses(stage, drives, breaks)):
+        rotation, _ = force_couplings(response)
         out[d] = np.diag(rotation)  # axis j at its own break frequency
     return out
 
@@ -208,7 +209,7 @@ def coupling_figure(
     if frequency_hz is None:
         lo, hi, n = COUPLING_FREQUENCY_HZ
         frequency_hz = np.geomspace(lo, hi, n)
-    responses = [task_response(stage, d, frequency_hz) for d in drives]
+    responses = task_responses(stage, drives, frequency_hz)
     f = responses[0].frequency_hz
     labels = [d.label for d in drives]
     kinds = [drive_kind(d) for d in drives]
