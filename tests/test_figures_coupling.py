@@ -135,3 +135,13 @@ def test_saved_through_save_figure(tmp_path: Path) -> None:
     assert paths[0].read_bytes()[:4] == b"\x89PNG"
     assert paths[1].read_text().splitlines()[0].split(",")[:2] == ["frequency_hz",
                                                                    "CoR_y_per_f_x"]
+
+
+def test_an_exact_drive_on_another_model_is_drawn() -> None:
+    """Only round-off is left off the scale: the exact drive computed on a wrong model is not."""
+    st = example_stage()
+    wrong = ExactPointDrive(model=random_stage(np.random.default_rng(4)))
+    fig, _ = coupling_figure(st, drives=[PointDrive("cor"), wrong], frequency_hz=F)
+    assert [str(ln.get_label()) for ln in data_lines(fig.axes[0])] == ["CoR",
+                                                                      "exact (on a model)"]
+    assert not any("not drawn" in t.get_text() for t in fig.legends[0].get_texts())

@@ -9,7 +9,7 @@ the same for every drive; the figure draws the force columns, one panel per forc
 paper's g21 generalized) and into another translation (bottom row), a line a drive in the
 style of every figure (:func:`~stagedecouple.figures.style.drive_styles`), each axis's
 break frequency dotted. The exact drive's entries are round-off and are left off the
-scale, with a note of their bound. The CSV holds every off-diagonal entry of the force
+scale, with a note of their bound in the legend. The CSV holds every off-diagonal entry of the force
 columns per drive, and the two maxima drawn.
 """
 
@@ -46,6 +46,7 @@ from stagedecouple.model.rigid_body import RigidStage
 
 __all__ = [
     "COUPLING_FREQUENCY_HZ",
+    "ROUND_OFF",
     "coupling_drives",
     "coupling_figure",
     "crossover_couplings",
@@ -55,6 +56,10 @@ __all__ = [
 
 COUPLING_FREQUENCY_HZ = (1.0, 1000.0, 241)
 """The coupling map's grid: ``(first, last, points)``, log-spaced, Hz."""
+
+ROUND_OFF = 1e-12
+"""A drive whose every coupling is below this is round-off (the exact drive on its own model):
+named in the legend with its bound, not drawn."""
 
 _FORCES = ("f_x", "f_y", "f_z")
 _AXES = ("x", "y", "z", "theta_x", "theta_y", "theta_z")
@@ -174,8 +179,9 @@ def coupling_figure(
     Top row: the largest coupling of f_j into a rotation, ``max_k c[θ_k, f_j]``; bottom
     row: into another translation, ``max_{i ≠ j} c[p_i, f_j]`` (:func:`force_couplings`),
     c = ``|G_ij| / √(|G_ii| |G_jj|)``. The torque columns do not depend on the drive and
-    are not drawn. The exact drive's couplings are round-off, left off the scale with a
-    note of their bound.
+    are not drawn. A drive whose couplings are all round-off (below :data:`ROUND_OFF`: the
+    exact drive on its own model) is left off the scale, named in the legend with their
+    bound.
 
     Parameters
     ----------
@@ -219,9 +225,9 @@ def coupling_figure(
     fig = Figure(figsize=(12, 6.6), layout="constrained")
     axes = fig.subplots(2, 3, sharex=True, sharey="row")
     columns: dict[str, FloatArray] = {"frequency_hz": f}
-    round_off = 0.0
-    for d, (slug, r, kind, style, label) in enumerate(zip(unique_slugs(labels), responses,
-                                                          kinds, styles, labels, strict=True)):
+    round_off, hidden = 0.0, []
+    for d, (slug, r, style, label) in enumerate(zip(unique_slugs(labels), responses, styles,
+                                                    labels, strict=True)):
         c = r.coupling()
         for j, force in enumerate(_FORCES):
             for i, out in enumerate(_AXES):
@@ -231,8 +237,10 @@ def coupling_figure(
         for j, force in enumerate(_FORCES):
             columns[f"{slug}_rotation_per_{force}"] = rotation[j]
             columns[f"{slug}_translation_per_{force}"] = translation[j]
-        if kind is DriveKind.EXACT:
-            round_off = max(round_off, float(rotation.max()), float(translation.max()))
+        largest = max(float(rotation.max()), float(translation.max()))
+        if largest < ROUND_OFF:
+            hidden.append(d)
+            round_off = max(round_off, largest)
             continue
         drawn = {**style, "zorder": 2.0 + 0.01 * (len(drives) - d)}  # the first on top
         for j in range(3):
@@ -251,11 +259,10 @@ def coupling_figure(
     axes[0, 0].set_ylabel(r"max$_k\ |\theta_k/f_j|\ /\ \sqrt{|x_j/f_j|\,|\theta_k/\tau_k|}$")
     axes[1, 0].set_ylabel(r"max$_{i\neq j}\ |p_i/f_j|\ /\ \sqrt{|p_i/f_i|\,|p_j/f_j|}$")
     handles, texts = axes[0, 0].get_legend_handles_labels()
-    for label, kind, style in zip(labels, kinds, styles, strict=True):
-        if kind is DriveKind.EXACT:  # in the legend, in its style, with the bound of its values
-            handles.append(Line2D([], [], **style))
-            texts.append(f"{legend_label(label)} (below {_bound(round_off)}: round-off, "
-                         "not drawn)")
+    for d in hidden:  # in the legend, in its style, with the bound of its values
+        handles.append(Line2D([], [], **styles[d]))
+        texts.append(f"{legend_label(labels[d])} (below {_bound(round_off)}: round-off, "
+                     "not drawn)")
     outside_legend(fig, handles, texts, where="lower center", ncols=len(drives))
     if title:
         fig.suptitle(title, fontsize=11)
