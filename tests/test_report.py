@@ -345,7 +345,7 @@ def test_report_goes_beyond_the_paper(results: Run) -> None:
 def test_report_adaptive_section_states_what_the_csv_holds(results: Run) -> None:
     """The adaptive hybrid's section: its figures, its table from the CSV, computed goals."""
     text = html.unescape((results.folder / "report.html").read_text(encoding="utf-8"))
-    section = text[text.index('<section id="adaptive">'):text.index('<section id="assumptions">')]
+    section = text[text.index('<section id="adaptive">'):text.index('<section id="six_dof">')]
     for name in ("adaptive_estimate", "adaptive_peaks", "adaptive_comparison"):
         assert f'alt="{name}"' in section, name
     with (results.folder / "adaptive_comparison.csv").open(newline="", encoding="utf-8") as f:
