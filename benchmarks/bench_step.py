@@ -209,13 +209,14 @@ def main(argv: Sequence[str] | None = None) -> None:
     chunks = [designs.select(slice(i, min(i + chunk, n))) for i in range(0, n, chunk)]
 
     def run_all() -> dict[str, np.ndarray]:
-        parts = [engine.evaluate(c, metrics) for c in chunks]
+        parts = [engine.evaluate(c, metrics=metrics) for c in chunks]
         return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
     got = run_all()
     half_chunks = [half.select(slice(i, min(i + chunk, half.n))) for i in range(0, half.n, chunk)]
     pair = measure_interleaved(
-        {"all": run_all, "half": lambda: [engine.evaluate(c, metrics) for c in half_chunks]},
+        {"all": run_all, "half": lambda: [engine.evaluate(c,
+                                                          metrics=metrics) for c in half_chunks]},
         args.repeat)
     (w_all, c_all), (w_half, c_half) = pair["all"], pair["half"]
     marginal_w = (w_all - w_half) / (n - half.n) * 1e6
@@ -285,7 +286,7 @@ def main(argv: Sequence[str] | None = None) -> None:
 
     batched = batched_all()
     pair = measure_interleaved(
-        {"numpy": batched_all, "engine": lambda: [engine.evaluate(c, metrics)
+        {"numpy": batched_all, "engine": lambda: [engine.evaluate(c, metrics=metrics)
                                                   for c in some_chunks]},
         max(1, args.repeat // 2))
     w_b, c_b = pair["numpy"]

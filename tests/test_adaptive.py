@@ -46,13 +46,13 @@ NOMINAL = StageParameters()
 def test_update_is_projected_onto_the_motors_and_the_cutoff_range() -> None:
     start = Hybrid().resolved(NOMINAL)
     law = AdaptationSettings(gain=1.0)
-    d, moved = adapted_drive(start, (1.7, -0.4, 500.0), 1e-4, NOMINAL, law)
+    d, moved = adapted_drive(start, (1.7, -0.4, 500.0), 1e-4, NOMINAL, settings=law)
     assert moved
     assert d.constant_ratios(NOMINAL) == pytest.approx((1.0, 0.0))  # between the motors
     assert d.low == pytest.approx(NOMINAL.L_fx1) and d.high == pytest.approx(NOMINAL.L_fx2)
     assert d.cutoff(NOMINAL) == pytest.approx(2.0 * break_frequency_hz(NOMINAL))
     half, _ = adapted_drive(start, (0.7879, 0.2, 13.44), 1e-4, NOMINAL,
-                            AdaptationSettings(gain=0.5))
+                            settings=AdaptationSettings(gain=0.5))
     a_g = half.constant_ratios(NOMINAL)[1]
     assert a_g == pytest.approx(0.5 * (0.2 + start.constant_ratios(NOMINAL)[1]))
 
@@ -64,7 +64,7 @@ def test_update_is_projected_onto_the_motors_and_the_cutoff_range() -> None:
 ])
 def test_update_freezes(std: float, force: float, target: tuple[float, float, float]) -> None:
     start = Hybrid().resolved(NOMINAL)
-    d, moved = adapted_drive(start, target, std, NOMINAL, None, force)
+    d, moved = adapted_drive(start, target, std, NOMINAL, settings=None, last_peak_force_n=force)
     assert not moved and d == start
 
 
@@ -93,7 +93,7 @@ def test_the_tester_runs_the_scenario_loop(loop: dict[str, object]) -> None:
     """The uncertainty study's step test is the scenario's loop (rate, poles, model, delay)."""
     cfg = ScenarioSettings(moves=1, loop=LoopSettings(**loop))  # type: ignore[arg-type]
     stage = NOMINAL.replace(L_g2=-0.06)
-    tested = AdaptiveTester(NOMINAL, cfg, mode="true-tuned").run(Hybrid(), [stage])
+    tested = AdaptiveTester(NOMINAL, scenario=cfg, mode="true-tuned").run(Hybrid(), [stage])
     expected = StepTester(NOMINAL, cfg.step_test).run(true_tuned(stage), [stage])
     assert tested.theta_urad == pytest.approx(expected.theta_urad, rel=1e-12)
     default = StepTester(NOMINAL).run(true_tuned(stage), [stage])
@@ -112,7 +112,7 @@ def test_scenario_loop_is_checked() -> None:
 def test_the_drive_follows_a_payload() -> None:
     plant = NOMINAL.replace(L_g2=-0.058, L_fx1=0.023)
     cfg = ScenarioSettings(moves=10, payloads=(PayloadChange(4, 1.0, 0.05),))
-    run = run_scenario(NOMINAL, plant, cfg, retune=False)
+    run = run_scenario(NOMINAL, plant, settings=cfg, retune=False)
     assert run.converged_after_moves is not None and run.converged_after_moves <= 4
     last = slice(8, 10)
     assert run.L_g2_estimate_m[-1] == pytest.approx(run.true_L_g2_m[-1], rel=2e-3)
@@ -185,7 +185,7 @@ def test_on_the_moves_the_scans_are_no_worse_than_the_paper_rule() -> None:
 
     cfg = ScenarioSettings(payloads=(DEMO_PAYLOAD,))
     plant = NOMINAL.replace(**DEMO_PLANT)
-    runs = {c: run_scenario(NOMINAL, plant, cfg, AdaptationSettings(criterion=c,
+    runs = {c: run_scenario(NOMINAL, plant, settings=cfg, adaptation=AdaptationSettings(criterion=c,
                                                                    supervise=False),
                             retune=False).peak_theta_error_urad for c in ("step", "moves")}
     settled = range(15, 20)                           # from the sixth move after the payload
@@ -198,7 +198,8 @@ def test_on_the_moves_the_scans_are_no_worse_than_the_paper_rule() -> None:
                for m in steps)
     assert all(runs["moves"]["adaptive"][m] < rule[m] / 2 for m in steps)
     # the supervisor (issue 21) catches the weakness: it drops a design worse than the rule
-    guarded = run_scenario(NOMINAL, plant, cfg, AdaptationSettings(criterion="step"),
+    guarded = run_scenario(NOMINAL, plant, settings=cfg,
+                           adaptation=AdaptationSettings(criterion="step"),
                            retune=False).peak_theta_error_urad
     assert all(guarded["adaptive"][m] <= 1.05 * guarded["paper rule"][m] for m in scans)
 
@@ -214,7 +215,7 @@ def test_never_destabilizes_on_extreme_stages_with_ten_times_the_noise() -> None
             stages.append(box.stage(NOMINAL, z))
         except InputError:
             continue
-    tester = AdaptiveTester(NOMINAL, ScenarioSettings(moves=6, noise_scale=10.0))
+    tester = AdaptiveTester(NOMINAL, scenario=ScenarioSettings(moves=6, noise_scale=10.0))
     peaks = tester.run(Hybrid(), stages)
     assert peaks.stable.all()
     for d in tester.final_drives:

@@ -58,7 +58,7 @@ def _guarded(r: AdaptiveRun) -> np.ndarray:
 @pytest.mark.parametrize("noise", [1.0, 100.0])
 def test_model_valid_where_the_model_holds(noise: float) -> None:
     r = run_scenario(P, P.replace(L_g2=-0.058, K_y=P.K_y * 1.05),
-                     ScenarioSettings(moves=10, noise_scale=noise,
+                     settings=ScenarioSettings(moves=10, noise_scale=noise,
                                       payloads=(PayloadChange(6, 1.0, 0.05),)), retune=False)
     assert r.model_valid.all()
     assert not any("does not fit" in w for w in r.warnings)
@@ -79,7 +79,7 @@ def test_model_valid_where_the_model_holds(noise: float) -> None:
 def test_effects_the_model_lacks_are_estimated(effects: PlantEffects, found: str) -> None:
     """A cable, a lag, a delay: the model alone does not fit the first move, the estimator
     finds the effect, the model with it fits, and the adaptation improves on the stale design."""
-    r = run_scenario(P, P.replace(L_g2=-0.058), ScenarioSettings(moves=6), retune=False,
+    r = run_scenario(P, P.replace(L_g2=-0.058), settings=ScenarioSettings(moves=6), retune=False,
                      effects=effects)
     assert r.model_valid.all() and np.nanmax(r.fit_ratio) < 2.0
     assert len(r.warnings) == 1 and r.warnings[0].startswith("move 0: ")
@@ -100,7 +100,7 @@ def test_effects_the_model_lacks_are_estimated(effects: PlantEffects, found: str
 def test_the_cable_that_adaptation_used_to_win_on_is_won_back() -> None:
     """2 kN/m at +50 mm: the old code ran 0.49–0.54x the stale design, the freeze 1.0x; tuned
     on the estimated stage with its cable the steps and the scans are both better than that."""
-    r = run_scenario(P, P.replace(L_g2=-0.058), ScenarioSettings(moves=8), retune=False,
+    r = run_scenario(P, P.replace(L_g2=-0.058), settings=ScenarioSettings(moves=8), retune=False,
                      effects=PlantEffects(cable_stiffness_n_per_m=2000.0, cable_height_m=0.05))
     ratios = _ratios(r)
     assert np.max(ratios[4::2]) < 0.3 and np.max(ratios[5::2]) < 0.6     # steps, scans
@@ -109,7 +109,7 @@ def test_the_cable_that_adaptation_used_to_win_on_is_won_back() -> None:
 def test_motor_gains_are_not_estimated_and_freeze() -> None:
     """Motor gains scale the x row's forces like a mass scales its acceleration: with M_x1
     the one mass given, they are not separable; the model stays invalid and frozen."""
-    r = run_scenario(P, P.replace(L_g2=-0.058), ScenarioSettings(moves=6), retune=False,
+    r = run_scenario(P, P.replace(L_g2=-0.058), settings=ScenarioSettings(moves=6), retune=False,
                      effects=PlantEffects(motor_gain=(0.9, 1.1)))
     assert not r.model_valid.all()
     first = int(np.flatnonzero(~r.model_valid)[0])
@@ -128,7 +128,7 @@ def test_unseen_stages_never_worse_than_stale(seed: int, noise: float) -> None:
     cfg = ScenarioSettings(moves=12, noise_scale=noise, seed=seed,
                            loop=LoopSettings(delay_samples=seed % 2),
                            payloads=(PayloadChange(6, 1.0, 0.05),))
-    r = run_scenario(P, stage, cfg, retune=False, effects=effects)
+    r = run_scenario(P, stage, settings=cfg, retune=False, effects=effects)
     ratios = _ratios(r)
     assert np.all(np.isfinite(ratios))
     assert np.all(ratios[_guarded(r)] <= 1.05), (effects, np.round(ratios, 3))

@@ -127,7 +127,7 @@ def test_theta_loop_does_not_depend_on_the_drive(stage: StageParameters) -> None
 
 
 def test_given_controllers_are_used(stage: StageParameters) -> None:
-    c = design_axis_controllers(stage, 30.0)
+    c = design_axis_controllers(stage, pole_hz=30.0)
     a = loop_analysis(stage, DRIVES["hybrid"], BAND, controllers=c)
     b = loop_analysis(stage, DRIVES["hybrid"], BAND, loop=LoopSettings(pole_hz=30.0))
     d = loop_analysis(stage, DRIVES["hybrid"], BAND)

@@ -324,7 +324,7 @@ def test_step_json_equals_the_library(capsys: pytest.CaptureFixture[str]) -> Non
     assert data["sampled"] is True
     assert data["sample_rate_hz"] == 10e3
     p = StageParameters()
-    loop = closed_loop(p, parse_drive("hybrid"))
+    loop = closed_loop(p, parse_drive(name="hybrid"))
     want = step_response(loop)
     for key, value in want.metrics.to_dict().items():
         assert data[key] == pytest.approx(value, rel=1e-9), key
@@ -344,7 +344,7 @@ def test_step_continuous_and_sampled_differ_a_little(capsys: pytest.CaptureFixtu
         continuous["peak_theta_error_urad"], rel=0.05
     )
     p = StageParameters()
-    loop = closed_loop(p, parse_drive("cor"), loop=CONTINUOUS)
+    loop = closed_loop(p, parse_drive(name="cor"), loop=CONTINUOUS)
     want = step_response(loop)
     assert continuous["peak_theta_error_urad"] == pytest.approx(
         want.metrics.peak_theta_error_urad, rel=1e-9

@@ -151,7 +151,7 @@ def frf_lines(tmp_path_factory: pytest.TempPathFactory) -> list[str]:
 
     path: Path = tmp_path_factory.mktemp("frf") / "frf.csv"
     cfg = MeasurementSettings(f_max_hz=60.0, resolution_hz=5.0, periods=1)
-    write_frf(measure_frf(StageParameters(), FixedHeight(0.0), cfg), path)
+    write_frf(measure_frf(StageParameters(), FixedHeight(0.0), settings=cfg), path)
     return path.read_text(encoding="utf-8").splitlines()
 
 

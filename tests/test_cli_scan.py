@@ -21,7 +21,7 @@ def test_json_is_the_library_result(capsys: pytest.CaptureFixture[str], tmp_path
     save_stage(SECOND_STAGE, stage)
     data, _ = run_json(capsys, "scan", "--stage", str(stage), "--drive", "hybrid",
                        "--velocity-mm-s", "10", "--window-ms", "5", "--feedforward", "mass")
-    want = scan_test(SECOND_STAGE, Hybrid(), ScanProfile(velocity_m_s=10e-3),
+    want = scan_test(SECOND_STAGE, Hybrid(), profile=ScanProfile(velocity_m_s=10e-3),
                      feedforward="mass", exposure_window_s=5e-3).to_dict()
     assert data["drive_label"] == want["drive"] and data["feedforward"] == "mass"
     assert data["drive"] == Hybrid().resolved(SECOND_STAGE).to_dict()

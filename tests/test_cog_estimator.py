@@ -78,7 +78,7 @@ TRUE = NOMINAL.replace(L_fx1=0.023, M_x2=5.6, L_g2=-0.058)
 def _step_signals(rate: float, noise: tuple[float, float] = (0.0, 0.0), seed: int = 0,
                   sign: float = 1.0) -> dict[str, np.ndarray]:
     loop = closed_loop(TRUE, implemented(Hybrid(), NOMINAL),
-                       controllers=design_axis_controllers(NOMINAL, 20.0),
+                       controllers=design_axis_controllers(NOMINAL, pole_hz=20.0),
                        loop=LoopSettings(sample_rate_hz=rate))
     n = round(0.4 * rate) + 1
     w = np.zeros((6, n))
@@ -94,7 +94,7 @@ def _step_signals(rate: float, noise: tuple[float, float] = (0.0, 0.0), seed: in
 def _estimate(rate: float, **settings: object) -> CoGEstimator:
     s = _step_signals(rate)
     cfg = EstimatorSettings(move_samples=round(0.4 * rate) + 1, **settings)  # type: ignore[arg-type]
-    est = CoGEstimator.start(NOMINAL, cfg)
+    est = CoGEstimator.start(NOMINAL, settings=cfg)
     return est.update(s["x_meas"], s["theta_meas"], s["f_x1"], s["f_x2"], s["tau_y"], 1 / rate)
 
 
@@ -207,7 +207,7 @@ def test_window_update_is_the_sample_by_sample_rls() -> None:
     phi = rng.normal(size=(200, 3))
     y = phi @ np.array([1.5, -2.0, 0.5]) + 0.1 * rng.normal(size=200)
     lam = 0.97
-    state = rls_update(rls_init([1.0, 1.0, 1.0], 1.0, 1e-8), phi, y, lam)
+    state = rls_update(rls_init([1.0, 1.0, 1.0], 1.0, prior_weight=1e-8), phi, y, lam)
     theta, p = np.ones(3), np.eye(3) / 1e-8
     for k in range(200):
         theta, p = rls_step(theta, p, phi[k], float(y[k]), lam)
@@ -248,7 +248,7 @@ def test_the_lag_is_lfilters_first_order_section(p: float) -> None:
 @pytest.mark.slow
 def test_noise_bias_and_variance_over_draws() -> None:
     cfg = ScenarioSettings(moves=4, pattern=("step",))
-    ctrl = design_axis_controllers(NOMINAL, 20.0)
+    ctrl = design_axis_controllers(NOMINAL, pole_hz=20.0)
     n = 8
     k = controller_blocks(implemented(Hybrid(), NOMINAL).split(NOMINAL), ctrl)
     k = type(k)(*(np.repeat(m[None], n, 0) for m in (k.A, k.B, k.C, k.D)), dt=k.dt)
@@ -288,7 +288,7 @@ def test_a_wild_estimate_is_not_used_for_the_motion_between_samples() -> None:
     wild = NOMINAL.replace(J_y=1e-7)            # pitch at 1.7e4 Hz: faster than 10 kHz sampling
     est = CoGEstimator.start(NOMINAL)
     pitch, _ = true_coefficients(wild)
-    est = replace(est, pitch=rls_init(pitch, 1.0, 1e-9))
+    est = replace(est, pitch=rls_init(pitch, 1.0, prior_weight=1e-9))
     assert estimated_stage(est.pitch.coefficients, est.x.coefficients, NOMINAL).J_y == (
         pytest.approx(1e-7))
     np.testing.assert_allclose(est.model().A, plant_state_space(wild).A, rtol=1e-6)
@@ -318,7 +318,7 @@ CABLED = NOMINAL.replace(M_x2=5.6, L_g2=-0.058, K_y=1250.0)   # the model's moto
 
 def _effect_step(effects: PlantEffects, rate: float = 10e3) -> dict[str, np.ndarray]:
     loop = closed_loop(CABLED, implemented(Hybrid(), NOMINAL), effects=effects,
-                       controllers=design_axis_controllers(NOMINAL, 20.0),
+                       controllers=design_axis_controllers(NOMINAL, pole_hz=20.0),
                        loop=LoopSettings(sample_rate_hz=rate))
     w = np.zeros((6, round(0.4 * rate) + 1))
     w[0] = 100e-6

@@ -44,7 +44,7 @@ def test_delay_zero_is_the_loop_as_before() -> None:
     after = closed_loop(p, Hybrid(), loop=LoopSettings(sample_rate_hz=RATE, delay_samples=0))
     for m in "ABCD":
         assert np.array_equal(getattr(before.system, m), getattr(after.system, m))
-    d = batch.designs_from([p], [Hybrid()], 20.0)
+    d = batch.designs_from([p], [Hybrid()], pole_hz=20.0)
     assert np.array_equal(batch.closed_loops(d, loop=LoopSettings(sample_rate_hz=RATE)).A,
                           batch.closed_loops(d, loop=LoopSettings(sample_rate_hz=RATE,
                                                                   delay_samples=0)).A)
@@ -82,8 +82,9 @@ def test_delayed_step_is_the_plant_input_shifted(drive: Drive) -> None:
 def test_batch_face_and_robust_tester_carry_the_delay() -> None:
     p = StageParameters()
     drives = [Hybrid(), Hybrid(cutoff_hz=16.0)]
-    d = batch.designs_from([p] * 2, drives, 20.0)
-    metrics = batch.evaluate(d, ("peak_theta_error_urad",), loop=LoopSettings(delay_samples=1))
+    d = batch.designs_from([p] * 2, drives, pole_hz=20.0)
+    metrics = batch.evaluate(d, metrics=("peak_theta_error_urad",),
+                             loop=LoopSettings(delay_samples=1))
     objects = step_responses([closed_loop(p, dr,
                                           loop=LoopSettings(sample_rate_hz=RATE, delay_samples=1))
                               for dr in drives])
@@ -161,14 +162,14 @@ def test_every_loop_closing_command_takes_the_delay(
 
 def test_design_file_delay(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     f = tmp_path / "d.toml"
-    save_design(f, StageParameters(), Hybrid().resolved(StageParameters()),
-                LoopSettings(delay_samples=2))
+    save_design(f, StageParameters(), drive=Hybrid().resolved(StageParameters()),
+                loop=LoopSettings(delay_samples=2))
     assert load_design(f).loop == LoopSettings(delay_samples=2)
     _, out, _ = run(capsys, "step", "--stage", str(f), "--json")
     assert json.loads(out)["delay_samples"] == 2
     _, out, _ = run(capsys, "step", "--stage", str(f), "--json", "--delay-samples", "0")
     assert json.loads(out)["delay_samples"] == 0
-    save_design(f, StageParameters(), None, LoopSettings())
+    save_design(f, StageParameters(), drive=None, loop=LoopSettings())
     assert "delay_samples" not in f.read_text()
     bad = f.read_text().replace("[loop]", "[loop]\ndelay_samples = -3")
     f.write_text(bad)
@@ -209,7 +210,7 @@ def test_measured_plant_does_not_contain_the_delay() -> None:
 
     cfg = MeasurementSettings(f_max_hz=200.0, resolution_hz=4.0, periods=2, noise_x_m=0.0,
                               noise_theta_rad=0.0, transient_periods=3)
-    g0 = measure_frf(StageParameters(), FixedHeight(-0.033), cfg)
-    g2 = measure_frf(StageParameters(), FixedHeight(-0.033), cfg,
+    g0 = measure_frf(StageParameters(), FixedHeight(-0.033), settings=cfg)
+    g2 = measure_frf(StageParameters(), FixedHeight(-0.033), settings=cfg,
                      loop=LoopSettings(delay_samples=2))
     assert np.allclose(g2.response, g0.response, rtol=1e-11, atol=0)

@@ -144,7 +144,7 @@ def test_repeated_poles_at_20_hz(plant: str, integrator: bool) -> None:
     a, b = PLANTS[plant]
     n = a.size - 1
     order = 2 * n - 1 + int(integrator)
-    acl = closed_loop_polynomial(20.0, order)
+    acl = closed_loop_polynomial(pole_hz=20.0, order=order)
     c = solve_diophantine(a, b, acl, integrator=integrator)
     char = characteristic(a, b, c)
     np.testing.assert_allclose(char / char[0], acl / acl[0], rtol=1e-9)
@@ -200,7 +200,7 @@ def test_rigid_body_textbook_solution() -> None:
 
 
 def test_closed_loop_polynomial_is_binomial() -> None:
-    acl = closed_loop_polynomial(20.0, 4)
+    acl = closed_loop_polynomial(pole_hz=20.0, order=4)
     np.testing.assert_allclose(acl, np.poly([-W20] * 4), rtol=1e-12)
     assert acl[0] == 1.0
 
@@ -214,10 +214,10 @@ def test_target_from_roots_is_real_and_monic() -> None:
 @pytest.mark.parametrize(
     ("call", "name"),
     [
-        (lambda: closed_loop_polynomial(0.0), "pole_hz"),
-        (lambda: closed_loop_polynomial(float("nan")), "pole_hz"),
-        (lambda: closed_loop_polynomial(20.0, 0), "order"),
-        (lambda: closed_loop_polynomial(20.0, 2.5), "order"),  # type: ignore[arg-type]
+        (lambda: closed_loop_polynomial(pole_hz=0.0), "pole_hz"),
+        (lambda: closed_loop_polynomial(pole_hz=float("nan")), "pole_hz"),
+        (lambda: closed_loop_polynomial(pole_hz=20.0, order=0), "order"),
+        (lambda: closed_loop_polynomial(pole_hz=20.0, order=2.5), "order"),  # type: ignore[arg-type]
         (lambda: target_from_roots([-1.0 + 1.0j]), "roots"),
         (lambda: target_from_roots([]), "roots"),
         (lambda: target_from_roots([float("inf")]), "roots"),
@@ -234,25 +234,26 @@ def test_target_errors_name_the_parameter(call: object, name: str) -> None:
 def test_wrong_target_degree() -> None:
     a, b = mass_spring_damper()
     with pytest.raises(InputError, match=r"Acl must have degree n \+ n_l = 2 \+ 1 = 3"):
-        solve_diophantine(a, b, closed_loop_polynomial(20.0, 4))
+        solve_diophantine(a, b, closed_loop_polynomial(pole_hz=20.0, order=4))
     with pytest.raises(InputError, match=r"Acl must have degree n \+ n_l = 2 \+ 2 = 4"):
-        solve_diophantine(a, b, closed_loop_polynomial(20.0, 3), integrator=True)
+        solve_diophantine(a, b, closed_loop_polynomial(pole_hz=20.0, order=3), integrator=True)
 
 
 def test_common_root_is_reported() -> None:
     """(s + 1)/((s + 1)(s + 2)): the pole at -1 is uncontrollable from the loop."""
     match = r"A and B are not coprime: they share the root\(s\) s = -1"
     with pytest.raises(InputError, match=match):
-        solve_diophantine(np.poly([-1.0, -2.0]), [1.0, 1.0], closed_loop_polynomial(5.0, 3))
+        solve_diophantine(np.poly([-1.0, -2.0]), [1.0, 1.0], closed_loop_polynomial(pole_hz=5.0,
+                                                                                    order=3))
 
 
 def test_zero_at_origin_cancels_the_integrator() -> None:
     """A differentiating plant s/(s² + s + 1) can be placed, but not with an integrator."""
     a, b = [1.0, 1.0, 1.0], [1.0, 0.0]
-    c = solve_diophantine(a, b, closed_loop_polynomial(1.0, 3))
+    c = solve_diophantine(a, b, closed_loop_polynomial(pole_hz=1.0, order=3))
     assert not c.has_integrator
     with pytest.raises(InputError, match=r"A·s .* and B are not coprime.*s = 0.*B\(0\) = 0"):
-        solve_diophantine(a, b, closed_loop_polynomial(1.0, 4), integrator=True)
+        solve_diophantine(a, b, closed_loop_polynomial(pole_hz=1.0, order=4), integrator=True)
 
 
 @pytest.mark.parametrize(
@@ -273,7 +274,7 @@ def test_zero_at_origin_cancels_the_integrator() -> None:
 )
 def test_bad_input_names_the_parameter(kwargs: dict[str, object], name: str) -> None:
     args: dict[str, object] = {
-        "A": [1.0, 2.0, 1.0], "B": [1.0], "Acl": closed_loop_polynomial(1.0, 3),
+        "A": [1.0, 2.0, 1.0], "B": [1.0], "Acl": closed_loop_polynomial(pole_hz=1.0, order=3),
     }
     args.update(kwargs)
     with pytest.raises(InputError, match=name) as info:
@@ -283,7 +284,7 @@ def test_bad_input_names_the_parameter(kwargs: dict[str, object], name: str) -> 
 
 def test_integrator_minimum_degree_message() -> None:
     with pytest.raises(InputError, match=r"controller_degree must be at least n - 1 \+ 1 = 2"):
-        solve_diophantine([1.0, 2.0, 1.0], [1.0], closed_loop_polynomial(1.0, 3),
+        solve_diophantine([1.0, 2.0, 1.0], [1.0], closed_loop_polynomial(pole_hz=1.0, order=3),
                           controller_degree=1, integrator=True)
 
 
@@ -304,7 +305,7 @@ def test_controller_is_normalized_frozen_and_read_only() -> None:
 
 def test_controller_response_matches_python_control() -> None:
     a, b = two_mass(collocated=True)
-    c = solve_diophantine(a, b, closed_loop_polynomial(20.0, 8), integrator=True)
+    c = solve_diophantine(a, b, closed_loop_polynomial(pole_hz=20.0, order=8), integrator=True)
     f = np.array([0.3, 3.0, 20.0, 55.0, 400.0])
     np.testing.assert_allclose(c.response(f), c.to_control()(2j * np.pi * f), rtol=1e-12)
     assert np.isinf(abs(c.response([0.0])[0]))  # the integrator
@@ -394,7 +395,8 @@ def test_table_i_loops_have_four_poles_at_20_hz() -> None:
     for axis, pid in zip(nominal_axis_models(params), design_axis_controllers(params), strict=True):
         c = pid.to_controller()
         char = characteristic(axis.denominator, axis.numerator, c)
-        np.testing.assert_allclose(char, axis.inertia * closed_loop_polynomial(20.0, 4), rtol=1e-9)
+        np.testing.assert_allclose(char, axis.inertia * closed_loop_polynomial(pole_hz=20.0,
+                                                                               order=4), rtol=1e-9)
         loop = control.feedback(pid.to_control() * axis.to_control(), 1)
         poles = loop.poles()
         assert poles.size == 4
@@ -407,8 +409,8 @@ def test_table_i_loops_have_four_poles_at_20_hz() -> None:
 def test_design_scales_with_pole_frequency() -> None:
     """b0 = m ω⁴ (16× for twice the pole frequency) and a1 = 4ω - c/m, on the x axis."""
     params = StageParameters()
-    c20, _ = design_axis_controllers(params, 20.0)
-    c40, _ = design_axis_controllers(params, 40.0)
+    c20, _ = design_axis_controllers(params, pole_hz=20.0)
+    c40, _ = design_axis_controllers(params, pole_hz=40.0)
     assert c40.b0 / c20.b0 == pytest.approx(16.0, rel=1e-12)
     assert c40.a1 - c20.a1 == pytest.approx(4.0 * W20, rel=1e-12)
 

@@ -28,7 +28,7 @@ from test_cli import assert_one_line_error, run
 @pytest.mark.parametrize("loop", [LoopSettings(), LoopSettings(25.0, None, "rigid")])
 def test_a_design_file_round_trips(drive, loop, tmp_path: Path) -> None:
     f = tmp_path / "d.toml"
-    save_design(f, SECOND_STAGE, drive, loop)
+    save_design(f, SECOND_STAGE, drive=drive, loop=loop)
     design = load_design(f)
     assert (design.stage, design.drive, design.loop) == (SECOND_STAGE, drive, loop)
     assert load_stage(f) == SECOND_STAGE  # a design file is a stage file too
@@ -82,7 +82,8 @@ def test_the_self_tuning_workflow_runs_with_no_hand_written_file(
 
 def test_flags_override_the_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     f = tmp_path / "d.toml"
-    save_design(f, StageParameters(), Hybrid(cutoff_hz=16.0), LoopSettings(25.0, None, "rigid"))
+    save_design(f, StageParameters(), drive=Hybrid(cutoff_hz=16.0), loop=LoopSettings(25.0, None,
+                                                                                      "rigid"))
     code, out, _ = run(capsys, "step", "--stage", str(f), "--json")
     data = json.loads(out)
     assert (data["pole_hz"], data["sampled"], data["nominal_model"]) == (25.0, False, "rigid")
@@ -144,7 +145,8 @@ def test_plant_on_scan_and_measure(tmp_path: Path, capsys: pytest.CaptureFixture
     controllers = design_axis_controllers(model)
     code, out, _ = run(capsys, "scan", "--drive", "hybrid", "--plant", str(plant), "--json")
     assert code == 0
-    want = scan_test(true, implemented(Hybrid(), model), ScanProfile(), controllers=controllers,
+    want = scan_test(true, implemented(Hybrid(), model), profile=ScanProfile(),
+                     controllers=controllers,
                      feedforward_params=model)
     assert json.loads(out)["ma_theta_urad"] == pytest.approx(want.to_dict()["ma_theta_urad"],
                                                              rel=1e-12)
@@ -153,5 +155,6 @@ def test_plant_on_scan_and_measure(tmp_path: Path, capsys: pytest.CaptureFixture
                      "--resolution", "5", "--periods", "2", "--out", str(frf))
     assert code == 0
     settings = MeasurementSettings(f_max_hz=100.0, resolution_hz=5.0, periods=2)
-    direct = measure_frf(true, implemented(FixedHeight("cog"), model), settings, controllers)
+    direct = measure_frf(true, implemented(FixedHeight("cog"), model), settings=settings,
+                         controllers=controllers)
     assert read_frf(frf).response == pytest.approx(direct.response, rel=1e-9)

@@ -117,11 +117,11 @@ def _same_height(stage: StageParameters) -> FixedHeight:
 
 
 def test_a_new_kind_runs_through_the_engine_as_the_fixed_height_it_stands_for() -> None:
-    ours = designs_from(STAGES, [ConstantRatio(A)] * 3, 20.0)
-    theirs = designs_from(STAGES, [_same_height(p) for p in STAGES], 20.0)
+    ours = designs_from(STAGES, [ConstantRatio(A)] * 3, pole_hz=20.0)
+    theirs = designs_from(STAGES, [_same_height(p) for p in STAGES], pole_hz=20.0)
     metrics = ("peak_theta_error_urad", "x_final_um", "peak_g21_rad_per_n")
-    got, want = (evaluate(ours, metrics, test=SHORT),
-                 evaluate(theirs, metrics, test=SHORT))
+    got, want = (evaluate(ours, metrics=metrics, test=SHORT),
+                 evaluate(theirs, metrics=metrics, test=SHORT))
     for name in metrics:
         np.testing.assert_allclose(got[name], want[name], rtol=1e-9)
     # the same ratio gives a different height (so a different g21) on each stage's motors
@@ -133,7 +133,8 @@ def test_a_new_kind_sweeps_and_gives_its_frequency_response() -> None:
     spec = SweepSpec((parse_axis("L_fx1=0.015:0.03:4"),), drive=ConstantRatio(A), test=SHORT)
     rows = run_chunk(spec, 0)
     stages = [P.replace(L_fx1=float(h)) for h in rows["L_fx1"]]
-    want = evaluate(designs_from(stages, [_same_height(p) for p in stages], 20.0), test=SHORT)
+    want = evaluate(designs_from(stages, [_same_height(p) for p in stages], pole_hz=20.0),
+                    test=SHORT)
     np.testing.assert_allclose(rows["peak_theta_error_urad"], want["peak_theta_error_urad"],
                                rtol=1e-9)
     with pytest.raises(InputError, match="--vary cutoff: does not apply"):
@@ -162,7 +163,7 @@ def test_the_batch_face_is_the_object_face(kind: str) -> None:
     """Each design's batch split and virtual height are the drive's own on its stage."""
     drives = KINDS[kind]
     s = 2j * np.pi * np.geomspace(0.3, 3000.0, 25)
-    split = split_of(designs_from(STAGES, drives, 20.0))
+    split = split_of(designs_from(STAGES, drives, pole_hz=20.0))
     for i, (d, p) in enumerate(zip(drives, STAGES, strict=True)):
         np.testing.assert_allclose(split.evaluate(s)[i], d.split(p).evaluate(s), rtol=1e-12,
                                    atol=1e-15)
@@ -175,13 +176,13 @@ def test_the_batch_face_is_the_object_face(kind: str) -> None:
 
 def test_a_batch_takes_one_kind_and_says_which() -> None:
     with pytest.raises(InputError, match="designs_from: all drives must be of one kind"):
-        designs_from([P, P], [Hybrid(), FixedHeight("cor")], 20.0)
+        designs_from([P, P], [Hybrid(), FixedHeight("cor")], pole_hz=20.0)
     with pytest.raises(InputError, match=r"designs_from: .*one filter order and form"):
-        designs_from([P, P], [Hybrid(), Hybrid(filter_order=2)], 20.0)
+        designs_from([P, P], [Hybrid(), Hybrid(filter_order=2)], pole_hz=20.0)
     # the exact drive's batch keeps each design's model: one built on another stage is
     # the same split as the object's on the stage it drives
     other = P.replace(M_x2=6.0)
-    split = split_of(designs_from([P], [ExactDecoupling(other)], 20.0))
+    split = split_of(designs_from([P], [ExactDecoupling(other)], pole_hz=20.0))
     s = np.array([2j * np.pi * 13.0])
     np.testing.assert_allclose(split.evaluate(s)[0], ExactDecoupling(other).split(P).evaluate(s),
                                rtol=1e-12)

@@ -317,12 +317,12 @@ def test_split_notes_follow_the_motor_heights(second_stage: StageParameters) -> 
 
 
 def test_parse_drive() -> None:
-    assert parse_drive("cor") == FixedHeight("cor")
-    assert parse_drive("COG") == FixedHeight("cog")
+    assert parse_drive(name="cor") == FixedHeight("cor")
+    assert parse_drive(name="COG") == FixedHeight("cog")
     assert parse_drive(lfx=-0.033) == FixedHeight(-0.033)
-    hyb = parse_drive("hybrid", cutoff_hz=16.0, form="c", filter_order=2)
+    hyb = parse_drive(name="hybrid", cutoff_hz=16.0, form="c", filter_order=2)
     assert hyb == Hybrid(cutoff_hz=16.0, form="c", filter_order=2)
-    assert parse_drive("Hybrid") == Hybrid()
+    assert parse_drive(name="Hybrid") == Hybrid()
 
 
 @pytest.mark.parametrize(

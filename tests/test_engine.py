@@ -56,7 +56,7 @@ KINDS = ["fixed", "hybrid1", "hybrid2", "hybrid4", "exact"]
 def test_step_signals_equal_the_one_at_a_time_path(kind: str, rate: float | None) -> None:
     stages = random_stages(6)
     drives = random_drives(kind, 6)
-    designs = designs_from(stages, drives, 20.0)
+    designs = designs_from(stages, drives, pole_hz=20.0)
     t, batched, ok = step_signals(closed_loops(designs,
                                                loop=LoopSettings(sample_rate_hz=rate)), 100e-6, 0.2)
     reference = step_responses([closed_loop(p, d, loop=LoopSettings(sample_rate_hz=rate))
@@ -79,7 +79,8 @@ def test_step_signals_equal_the_one_at_a_time_path(kind: str, rate: float | None
 def test_metrics_equal_the_one_at_a_time_metrics(kind: str) -> None:
     stages = random_stages(5, seed=11)
     drives = random_drives(kind, 5, seed=11)
-    got = evaluate(designs_from(stages, drives, 25.0), ["peak_theta_error_urad", "x_final_um",
+    got = evaluate(designs_from(stages, drives, pole_hz=25.0), metrics=["peak_theta_error_urad",
+                                                                        "x_final_um",
                    "x_overshoot_percent", "settling_time_s", "peak_motor_force_n"])
     loops = [closed_loop(p, d, loop=LoopSettings(pole_hz=25.0))
              for p, d in zip(stages, drives, strict=True)]
@@ -96,7 +97,7 @@ def test_metrics_equal_the_one_at_a_time_metrics(kind: str) -> None:
 def test_pid_closed_form_equals_pole_assignment() -> None:
     stages = random_stages(4, seed=3)
     for p in stages:
-        c1, c2 = design_axis_controllers(p, 17.0)
+        c1, c2 = design_axis_controllers(p, pole_hz=17.0)
         mt = p.total_mass
         num, den = pid_polynomials(np.array([mt]), np.array([p.C_x1]), np.array([p.K_x1]),
                                    np.array([17.0]))
@@ -112,7 +113,7 @@ def test_pid_closed_form_equals_pole_assignment() -> None:
 def test_peak_g21_equals_the_frequency_response(kind: str) -> None:
     stages = random_stages(4, seed=5)
     drives = random_drives(kind, 4, seed=5)
-    got = peak_g21(designs_from(stages, drives, 20.0), (1.0, 1000.0), points=50)
+    got = peak_g21(designs_from(stages, drives, pole_hz=20.0), band_hz=(1.0, 1000.0), points=50)
     f = np.geomspace(1.0, 1000.0, 50)
     for j, (p, d) in enumerate(zip(stages, drives, strict=True)):
         want = np.max(np.abs(frequency_response(p, [d], f).entry("g21")[0]))
@@ -126,8 +127,10 @@ def test_peak_g21_equals_the_frequency_response(kind: str) -> None:
 def test_an_unstable_design_is_a_row_not_a_crash() -> None:
     stages = [StageParameters()] * 3
     drives: list[Drive] = [Hybrid(cutoff_hz=10.0), Hybrid(cutoff_hz=20.0), Hybrid(cutoff_hz=30.0)]
-    designs = designs_from(stages, drives, [20.0, 2000.0, 20.0])  # 2 kHz poles at 10 kHz: unstable
-    got = evaluate(designs, ["peak_theta_error_urad"], loop=LoopSettings(sample_rate_hz=1e3))
+    designs = designs_from(stages, drives, pole_hz=[20.0, 2000.0,
+                                                    20.0])  # 2 kHz poles at 10 kHz: unstable
+    got = evaluate(designs, metrics=["peak_theta_error_urad"],
+                   loop=LoopSettings(sample_rate_hz=1e3))
     assert list(got["stable"]) == [1.0, 0.0, 1.0]
     assert np.isnan(got["peak_theta_error_urad"][1])
     assert np.all(np.isfinite(got["peak_theta_error_urad"][[0, 2]]))

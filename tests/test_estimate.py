@@ -46,11 +46,11 @@ SMALL = MeasurementSettings(f_max_hz=50.0, resolution_hz=5.0, periods=2)
 
 @pytest.fixture(scope="module")
 def small_log() -> ExperimentLog:
-    return run_experiment(StageParameters(), FixedHeight(-0.033), SMALL)
+    return run_experiment(StageParameters(), FixedHeight(-0.033), settings=SMALL)
 
 
 def test_measure_is_the_estimator_on_its_own_records(small_log: ExperimentLog) -> None:
-    measured = measure_frf(StageParameters(), FixedHeight(-0.033), SMALL)
+    measured = measure_frf(StageParameters(), FixedHeight(-0.033), settings=SMALL)
     estimated = estimate_frf(small_log, skip_periods=1)  # lines found from r_fx, r_tau
     assert np.array_equal(estimated.frequency_hz, measured.frequency_hz)
     assert np.array_equal(estimated.response, measured.response)
@@ -66,7 +66,7 @@ def test_noiseless_closed_loop_estimate_is_the_sampled_plant(drive: object) -> N
     cfg = noiseless(MeasurementSettings(f_max_hz=300.0, resolution_hz=1.0, periods=1,
                                         spacing="log"))
     p = StageParameters()
-    frf = estimate_frf(run_experiment(p, drive, cfg), skip_periods=1)  # type: ignore[arg-type]
+    frf = estimate_frf(run_experiment(p, drive, settings=cfg), skip_periods=1)  # type: ignore[arg-type]
     model = sampled_model_frf(p, drive, frf.frequency_hz, cfg.sample_rate_hz)  # type: ignore[arg-type]
     assert np.max(np.abs(frf.response - model) / np.abs(model)) < 1e-9
     assert np.all(frf.coherence == 1.0)  # one period: no spread to see

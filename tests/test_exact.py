@@ -75,5 +75,5 @@ def test_its_force_peaks_are_those_of_a_hybrid() -> None:
 
 
 def test_named() -> None:
-    assert isinstance(parse_drive("exact"), ExactDecoupling)
+    assert isinstance(parse_drive(name="exact"), ExactDecoupling)
     assert ExactDecoupling().resolved(SECOND_STAGE).model == SECOND_STAGE

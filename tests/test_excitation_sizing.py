@@ -159,7 +159,7 @@ def test_the_sized_excitation_meets_every_limit_and_the_binding_one_exactly(
     limits = ExcitationLimits(force_n=5.0, torque_nm=4.0, x_m=30e-6, theta_rad=1e-3)
     sizing = size_excitation(p, drive, SMALL, limits)  # type: ignore[arg-type]
     cfg = noiseless(sizing.sized(SMALL))
-    log = run_experiment(p, drive, cfg)  # type: ignore[arg-type]
+    log = run_experiment(p, drive, settings=cfg)  # type: ignore[arg-type]
     bound = limits.by_signal()
     for j in (1, 2):
         peaks = {name: float(np.abs(log.signal(j, name)).max()) for name in bound}

@@ -195,7 +195,7 @@ def test_the_document_takes_a_stage_file_with_its_design(
 ) -> None:
     stage = StageParameters().replace(M_x2=6.0, L_g2=-0.045)
     drive = Hybrid(high=-0.045, cutoff_hz=11.0, filter_order=2)
-    path = save_design(tmp_path / "tuned.toml", stage, drive, LoopSettings(pole_hz=25.0))
+    path = save_design(tmp_path / "tuned.toml", stage, drive=drive, loop=LoopSettings(pole_hz=25.0))
     e = Explorer(stage_dir=tmp_path)  # the box reads from that folder only
     e.widget("stage").value = "tuned.toml"
     assert e.widget("drive").value == "hybrid"
@@ -204,12 +204,12 @@ def test_the_document_takes_a_stage_file_with_its_design(
     assert e.widget("order").active == 1 and e.widget("pole_hz").value == 25.0
     want = step_json(capsys, "--stage", str(path))
     assert peak_number(e.widget("peak_theta").text) == shown(want["peak_theta_error_urad"])
-    assert Explorer("tuned.toml", tmp_path).widget("peak_theta").text == (
+    assert Explorer(stage_path="tuned.toml", stage_dir=tmp_path).widget("peak_theta").text == (
         e.widget("peak_theta").text)
     e.widget("stage").value = str(path)  # an absolute path inside the folder is that file
     assert "color:#b00020" not in e.widget("status").text
     path.unlink()  # gone since the server started: the page says so and shows Table I
-    gone = Explorer("tuned.toml", tmp_path)
+    gone = Explorer(stage_path="tuned.toml", stage_dir=tmp_path)
     assert "tuned.toml" in gone.widget("status").text and "Table I" in gone.widget("status").text
     assert gone.widget("peak_theta").text == Explorer().widget("peak_theta").text
 
@@ -230,7 +230,7 @@ def test_the_plots_draw_as_the_figures_do(tmp_path: Path) -> None:
     assert "<td>CoR</td>" in e.widget("metrics").text  # not "L_fx = 0.0 mm"
     assert e._drive_lines[0].glyph.line_color == "#1f77b4"  # the CoR's blue of every figure
     fitted = StageParameters().replace(L_g2=-0.0509987375523)
-    path = save_design(tmp_path / "fitted.toml", fitted, Hybrid(high=fitted.L_g2), None)
+    path = save_design(tmp_path / "fitted.toml", fitted, drive=Hybrid(high=fitted.L_g2), loop=None)
     e.widget("stage").value = path.name
     assert e.widget("high").value == "-50.9987"
 

@@ -33,13 +33,15 @@ from stagedecouple.model.parameters import StageParameters
 def folder(tmp_path: Path) -> Path:
     stages = tmp_path / "stages"
     (stages / "sub").mkdir(parents=True)
-    save_design(stages / "tuned.toml", StageParameters().replace(M_x2=6.0), Hybrid(cutoff_hz=11.0))
-    save_design(stages / "sub" / "deep.toml", StageParameters(), FixedHeight("cog"))
+    save_design(stages / "tuned.toml", StageParameters().replace(M_x2=6.0),
+                drive=Hybrid(cutoff_hz=11.0))
+    save_design(stages / "sub" / "deep.toml", StageParameters(), drive=FixedHeight("cog"))
     (stages / "inlink.toml").symlink_to("tuned.toml")
     (stages / "outlink.toml").symlink_to(tmp_path / "secret.toml")
     (stages / "outdir").symlink_to(tmp_path)
     (stages / "bad.toml").write_text("[stage\nM_x2 = 1\n", "utf-8")
-    save_design(tmp_path / "secret.toml", StageParameters().replace(M_x2=9.0), FixedHeight(0.01))
+    save_design(tmp_path / "secret.toml", StageParameters().replace(M_x2=9.0),
+                drive=FixedHeight(0.01))
     return stage_folder(stages)
 
 
@@ -76,7 +78,7 @@ def test_a_name_out_of_the_folder_reads_nothing_and_says_what_a_missing_file_say
     secret = folder.parent / "secret.toml"
     name = str(secret) if name == "ABSOLUTE" else name
     monkeypatch.setenv("HOME", str(folder.parent))  # ~ would be the secret's folder
-    e = Explorer("tuned.toml", folder)
+    e = Explorer(stage_path="tuned.toml", stage_dir=folder)
     before = e.design
     watched = Watched(monkeypatch)
     with pytest.raises(InputError) as err:

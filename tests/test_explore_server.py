@@ -49,7 +49,7 @@ def _serving(monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
 
     def counted(doc: Any, stage_path: str = "", stage_dir: Any = None) -> None:
         served.built.append(doc)
-        make_document(doc, stage_path, stage_dir)
+        make_document(doc, stage_path=stage_path, stage_dir=stage_dir)
 
     monkeypatch.setattr(explore_server, "make_document", counted)
     started = threading.Event()
@@ -62,7 +62,7 @@ def _serving(monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
 
     def run() -> None:
         asyncio.set_event_loop(asyncio.new_event_loop())
-        explore_server.serve("", 0, stage_dir=tmp_path, ready=ready, **options)
+        explore_server.serve(stage_path="", port=0, stage_dir=tmp_path, ready=ready, **options)
 
     thread = threading.Thread(target=run, daemon=True)
     thread.start()

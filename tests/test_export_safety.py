@@ -221,7 +221,7 @@ def test_excitation_is_added_before_the_split_as_measure_does(tmp_path: Path) ->
     p, drive = StageParameters(), Hybrid()
     settings = MeasurementSettings(f_max_hz=200.0, resolution_hz=10.0, periods=1,
                                    noise_x_m=0.0, noise_theta_rad=0.0)
-    log = run_experiment(p, drive, settings)
+    log = run_experiment(p, drive, settings=settings)
     lib = _build(tmp_path / "e", drive, Limits())
     for j in (1, 2):
         r = np.column_stack([log.signal(j, "r_fx"), log.signal(j, "r_tau")])
@@ -398,7 +398,8 @@ def test_limits_in_the_design_file_and_on_the_command_line(
 ) -> None:
     p = StageParameters()
     design = tmp_path / "tuned.toml"
-    save_design(design, p, Hybrid().resolved(p), LoopSettings(), Limits(force_max_n=40.0))
+    save_design(design, p, drive=Hybrid().resolved(p), loop=LoopSettings(),
+                limits=Limits(force_max_n=40.0))
     assert load_design(design).limits == Limits(force_max_n=40.0)
     assert "[limits]" in design.read_text()
     code, out, err = run(capsys, "export", "--stage", str(design), "--out", str(tmp_path / "a"),

@@ -133,7 +133,7 @@ def test_figure8_default_cutoff_is_the_break_frequency(
 def test_bode_figure_generic(params: StageParameters, freqs: np.ndarray) -> None:
     drives = [FixedHeight("cor"), FixedHeight("cog"), Hybrid(cutoff_hz=16.0)]
     response = frequency_response(params, drives, freqs)
-    fig, data = bode_figure(response, ["g22", "g11", "g21"], title="three")
+    fig, data = bode_figure(response, entries=["g22", "g11", "g21"], title="three")
     assert len(fig.axes) == 6
     assert fig.get_suptitle() == "three"
     assert legend_texts(fig) == [legend_label(t) for t in response.labels]
@@ -148,7 +148,7 @@ def test_bode_figure_rejects_bad_entries(
 ) -> None:
     response = frequency_response(params, [FixedHeight("cor")], freqs)
     with pytest.raises(InputError):
-        bode_figure(response, entries)
+        bode_figure(response, entries=entries)
 
 
 def test_plotted_lines_are_the_response_in_db(params: StageParameters, freqs: np.ndarray) -> None:
@@ -246,7 +246,7 @@ def test_figure_data_validation() -> None:
 
 def test_duplicate_labels_get_unique_columns(params: StageParameters, freqs: np.ndarray) -> None:
     response = frequency_response(params, [FixedHeight("cor"), FixedHeight("cor")], freqs)
-    _, data = bode_figure(response, ["g21"])
+    _, data = bode_figure(response, entries=["g21"])
     assert data.columns[1:] == (
         "g21_CoR_mag_rad_per_N", "g21_CoR_phase_deg",
         "g21_CoR_2_mag_rad_per_N", "g21_CoR_2_phase_deg",
@@ -366,7 +366,7 @@ def test_styles_follow_the_drive_kind_not_the_label(
     renamed = FrequencyResponse(response.frequency_hz, response.response,
                                 ("hybrid-looking name", "other"), response.kinds)
     assert response.kinds == (DriveKind.FIXED, DriveKind.HYBRID)
-    fig, _ = bode_figure(renamed, ["g21"])
+    fig, _ = bode_figure(renamed, entries=["g21"])
     fixed, hybrid = data_lines(fig.axes[0])
     assert fixed.get_linestyle() == "-" and fixed.get_color() != "black"
     assert hybrid.get_linestyle() == "--" and hybrid.get_color() == "black"

@@ -45,7 +45,7 @@ def params() -> StageParameters:
 @pytest.fixture(scope="module")
 def run(params: StageParameters) -> AdaptiveRun:
     cfg = ScenarioSettings(moves=5, payloads=(PayloadChange(3, 1.0, 0.05),))
-    return run_scenario(params, params.replace(L_g2=-0.058), cfg, retune=False)
+    return run_scenario(params, params.replace(L_g2=-0.058), settings=cfg, retune=False)
 
 
 def lines_by_label(fig: Figure) -> dict[str, Line2D]:

@@ -153,7 +153,7 @@ def test_identify_fits_what_a_subset_determines() -> None:
     p = StageParameters()
     cfg = noiseless(MeasurementSettings(f_max_hz=200.0, resolution_hz=2.0, periods=1,
                                         spacing="log"))
-    full = measure_frf(p, FixedHeight("cor"), cfg)
+    full = measure_frf(p, FixedHeight("cor"), settings=cfg)
     theta = FRF(full.frequency_hz, full.response, full.coherence, full.L_fx,
                 full.sample_rate_hz, entries=("g21", "g22"))
     start = p.replace(J_y=0.12, K_y=1000.0, L_g2=-0.045, C_x1=500.0, L_m=-0.02)
@@ -169,7 +169,7 @@ def test_cli_identify_from_theta_only_and_mat_lfx(tmp_path: Path) -> None:
     p = StageParameters()
     cfg = noiseless(MeasurementSettings(f_max_hz=100.0, resolution_hz=2.0, periods=1,
                                         spacing="log"))
-    full = measure_frf(p, FixedHeight(-0.033), cfg)
+    full = measure_frf(p, FixedHeight(-0.033), settings=cfg)
     theta = FRF(full.frequency_hz, full.response, full.coherence, full.L_fx,
                 full.sample_rate_hz, entries=("g21", "g22"))
     write_frf(theta, tmp_path / "theta.mat")

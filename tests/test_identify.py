@@ -59,14 +59,15 @@ NOISY_CASES = [("stage_a", STAGE_A, 0.0), ("second_stage", SECOND_STAGE, -0.033)
 def measured(params: StageParameters, height: float, seed: int = 0, noise: bool = True) -> FRF:
     """One default measurement (1–1000 Hz at 1 Hz, 4 periods), cached across tests."""
     settings = MeasurementSettings(seed=seed)
-    return measure_frf(params, FixedHeight(height), settings if noise else noiseless(settings))
+    return measure_frf(params, FixedHeight(height),
+                       settings=settings if noise else noiseless(settings))
 
 
 @cache
 def coarse(params: StageParameters, height: float) -> FRF:
     """A quick noiseless measurement, 2–200 Hz every 2 Hz, for tests of the interface."""
     settings = MeasurementSettings(f_max_hz=200.0, resolution_hz=2.0, periods=1)
-    return measure_frf(params, FixedHeight(height), noiseless(settings))
+    return measure_frf(params, FixedHeight(height), settings=noiseless(settings))
 
 
 def table1_start(true: StageParameters) -> StageParameters:
@@ -405,7 +406,7 @@ def test_a_correct_but_very_noisy_measurement_is_consistent(seed: int) -> None:
     review: these seeds were 'NOT consistent' when the fit stopped at the log error)."""
     settings = MeasurementSettings(f_max_hz=500.0, resolution_hz=2.0, periods=4,
                                    noise_x_m=1e-6, noise_theta_rad=1e-4, seed=seed)
-    frf = measure_frf(TABLE1, FixedHeight(-0.033), settings)
+    frf = measure_frf(TABLE1, FixedHeight(-0.033), settings=settings)
     ident = identify(frf, known=TABLE1)
     assert ident.converged and ident.consistent is True, ident.fit
 

@@ -170,14 +170,14 @@ def test_variables_within_the_limits_read_as_before(tmp_path: Path) -> None:
     x = np.linspace(0.0, 1.0, 1000)
     savemat(path, {"x": x, "y": x + 1j, "other": np.ones((2000, 2000))}, do_compression=True)
     data = path.read_bytes()
-    variables = read_mat_variables("a.mat", data, ["x", "y"], limit=1000)
+    variables = read_mat_variables("a.mat", data, names=["x", "y"], limit=1000)
     assert sorted(variables) == ["x", "y"]  # "other" (4e6 elements) is neither checked nor read
     np.testing.assert_array_equal(variables["x"].ravel(), x)
     np.testing.assert_array_equal(variables["y"].ravel(), x + 1j)
     with pytest.raises(InputError, match="variable x declares 1000 elements"):
-        read_mat_variables("a.mat", data, ["x"], limit=999)
+        read_mat_variables("a.mat", data, names=["x"], limit=999)
     with pytest.raises(InputError, match="2000 elements together"):
-        read_mat_variables("a.mat", data, ["x", "y"], limit=1000, total=1999)
+        read_mat_variables("a.mat", data, names=["x", "y"], limit=1000, total=1999)
 
 
 def test_a_mat_frf_at_the_line_limit_is_read(tmp_path: Path) -> None:

@@ -230,7 +230,7 @@ def test_fixed_height_loop_batch_of_one_is_the_object_face() -> None:
     from stagedecouple.loop.batch import closed_loops, designs_from
 
     p = StageParameters()
-    loops = closed_loops(designs_from([p], [FixedHeight("cog")], 20.0))
+    loops = closed_loops(designs_from([p], [FixedHeight("cog")], pole_hz=20.0))
     one = closed_loop(p, FixedHeight("cog")).disturbed
     np.testing.assert_allclose(loops[0].frequency_response(FREQS),
                                one.frequency_response(FREQS), rtol=1e-11)

@@ -48,7 +48,7 @@ BOOT_S = 12345.678
 
 @pytest.fixture(scope="module")
 def log() -> ExperimentLog:
-    return run_experiment(StageParameters(), FixedHeight(-0.033), SMALL)
+    return run_experiment(StageParameters(), FixedHeight(-0.033), settings=SMALL)
 
 
 def write_csv(path: Path, log: ExperimentLog, columns: Mapping[str, Sequence[str]] | None = None,
@@ -243,7 +243,7 @@ def test_trim_keeps_the_last_whole_periods_and_the_estimate(tmp_path: Path) -> N
     period and the FRF is still the sampled model's (the periods' phase cancels)."""
     cfg = noiseless(MeasurementSettings(f_max_hz=50.0, resolution_hz=5.0, periods=3))
     p, drive = StageParameters(), FixedHeight(-0.033)
-    full = run_experiment(p, drive, cfg)
+    full = run_experiment(p, drive, settings=cfg)
     path = write_csv(tmp_path / "late.csv", full, rows={1: slice(700, None),
                                                         2: slice(None, 8000 - 300)})
     with pytest.raises(InputError, match=r"7300 samples, not a whole number of periods .* "

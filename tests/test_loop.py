@@ -147,7 +147,7 @@ def _max_rel(got: np.ndarray, want: np.ndarray) -> float:
 def test_continuous_loop_equals_python_control_interconnect(
     stage: StageParameters, drive: Drive
 ) -> None:
-    controllers = design_axis_controllers(stage, POLE_HZ)
+    controllers = design_axis_controllers(stage, pole_hz=POLE_HZ)
     loop = closed_loop(stage, drive, controllers=controllers, loop=CONTINUOUS)
     ref = _reference_loop(stage, drive, controllers)
     assert (ref.ninputs, ref.noutputs) == (2, 7)
@@ -164,7 +164,7 @@ def test_continuous_loop_equals_python_control_interconnect(
 def test_sampled_loop_equals_python_control_c2d_interconnect(
     stage: StageParameters, drive: Drive
 ) -> None:
-    controllers = design_axis_controllers(stage, POLE_HZ)
+    controllers = design_axis_controllers(stage, pole_hz=POLE_HZ)
     loop = closed_loop(stage, drive, controllers=controllers, loop=LoopSettings(sample_rate_hz=FS))
     assert loop.sampled
     assert loop.system.dt == pytest.approx(1.0 / FS, rel=1e-15)
@@ -366,7 +366,7 @@ def _negated(c: PIDController) -> PIDController:
 @pytest.mark.parametrize("rate", [None, FS], ids=["continuous", "sampled"])
 def test_wrong_sign_controllers_are_unstable(stage: StageParameters, rate: float | None) -> None:
     """Positive feedback: the integrator alone makes the loop diverge."""
-    c1, c2 = design_axis_controllers(stage, POLE_HZ)
+    c1, c2 = design_axis_controllers(stage, pole_hz=POLE_HZ)
     loop = closed_loop(stage, Hybrid(), controllers=(_negated(c1), _negated(c2)),
                        loop=LoopSettings(sample_rate_hz=rate))
     st = loop.stability()
@@ -402,7 +402,7 @@ def test_stability_describe_badly_damped(table1: StageParameters) -> None:
     zeta = 0.02
     pair = W * (-zeta + 1j * np.sqrt(1 - zeta**2))
     c1 = design_pid(x_axis, roots=[pair, np.conj(pair), -W, -W])
-    c2 = design_pid(pitch_axis, POLE_HZ)
+    c2 = design_pid(pitch_axis, pole_hz=POLE_HZ)
     st = closed_loop(decoupled, FixedHeight("cor"), controllers=(c1, c2),
                      loop=CONTINUOUS).stability()
     assert st.stable
@@ -446,7 +446,7 @@ def test_loop_accepts_a_pole_assignment_controller(table1: StageParameters) -> N
     from stagedecouple.loop.design import closed_loop_polynomial, solve_diophantine
 
     x_axis, pitch_axis = nominal_axis_models(table1)
-    acl = closed_loop_polynomial(POLE_HZ, order=4)
+    acl = closed_loop_polynomial(pole_hz=POLE_HZ, order=4)
     c1 = solve_diophantine(x_axis.denominator, x_axis.numerator, acl, integrator=True)
     c2 = solve_diophantine(pitch_axis.denominator, pitch_axis.numerator, acl, integrator=True)
     loop = closed_loop(table1, FixedHeight("cor"), controllers=(c1, c2), loop=CONTINUOUS)  # type: ignore[arg-type]

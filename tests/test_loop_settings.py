@@ -72,8 +72,8 @@ def test_studies_embed_the_loop_and_need_it_sampled() -> None:
 def test_the_experiment_runs_the_loop_at_the_measurement_rate() -> None:
     cfg = MeasurementSettings(f_max_hz=50.0, resolution_hz=5.0, periods=1, sample_rate_hz=5e3)
     with pytest.raises(InputError, match="measurement's sample rate"):
-        run_experiment(StageParameters(), FixedHeight("cor"), cfg, loop=LoopSettings())
-    log = run_experiment(StageParameters(), FixedHeight("cor"), cfg,
+        run_experiment(StageParameters(), FixedHeight("cor"), settings=cfg, loop=LoopSettings())
+    log = run_experiment(StageParameters(), FixedHeight("cor"), settings=cfg,
                          loop=LoopSettings(sample_rate_hz=5e3, pole_hz=25.0))
     assert log.sample_rate_hz == 5e3 and "poles at 25 Hz" in log.comments[0]
 

@@ -29,7 +29,7 @@ def noise_log() -> ExperimentLog:
     """8 s of white noise on f_x*, then on τ_y*, through the sampled closed loop."""
     s = np.random.default_rng(1).normal(size=round(8 * RATE))
     z = np.zeros_like(s)
-    return run_experiment(StageParameters(), DRIVE, CFG, excitations=((s, z), (z, s)))
+    return run_experiment(StageParameters(), DRIVE, settings=CFG, excitations=((s, z), (z, s)))
 
 
 def test_lpm_is_the_sampled_plant_and_the_multisine_estimate(noise_log: ExperimentLog) -> None:
@@ -38,7 +38,7 @@ def test_lpm_is_the_sampled_plant_and_the_multisine_estimate(noise_log: Experime
     error = np.abs(frf.response - model) / np.abs(model)
     # the bias (Δf/B)^3 peaks at the lightly damped pitch mode, Δf = 0.125 Hz
     assert np.median(error) < 1e-6 and error.max() < 2e-3
-    multisine = measure_frf(StageParameters(), DRIVE, CFG)
+    multisine = measure_frf(StageParameters(), DRIVE, settings=CFG)
     common, a, b = np.intersect1d(frf.frequency_hz, multisine.frequency_hz,
                                   return_indices=True)
     assert common.size == 199

@@ -69,7 +69,7 @@ def test_one_design_gives_one_number_through_every_face(model: str, tmp_path, ca
     drive = Hybrid(low=0.004, high=-0.03, cutoff_hz=9.5)
     want = step_response(closed_loop(p, drive, loop=LoopSettings(nominal_model=model))
                          ).metrics.peak_theta_error_urad
-    designs = designs_from([p], [drive], 20.0, loop=LoopSettings(nominal_model=model))  # type: ignore[arg-type]
+    designs = designs_from([p], [drive], pole_hz=20.0, loop=LoopSettings(nominal_model=model))  # type: ignore[arg-type]
     batch = float(evaluate(designs)["peak_theta_error_urad"][0])
     tester = StepTester(p, EvaluationSettings(loop=LoopSettings(nominal_model=model)))  # type: ignore[arg-type]
     robust = float(tester.run(drive, [p]).theta_urad[0])

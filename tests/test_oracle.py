@@ -259,7 +259,7 @@ def oracle_loop(p: StageParameters, drive: Drive, pole_hz: float, dt: float | No
 
     With ``dt`` the sampled loop: c1, c2 and the split by Tustin, the plant by ZOH.
     """
-    c1_tf, c2_tf = (c.to_control() for c in design_axis_controllers(p, pole_hz))
+    c1_tf, c2_tf = (c.to_control() for c in design_axis_controllers(p, pole_hz=pole_hz))
     a_tf = oracle_ratio(p, drive)
     plant = oracle_plant(p)
     c1_ss, c2_ss, a_ss = (control.ss(g) for g in (c1_tf, c2_tf, a_tf))
@@ -676,7 +676,7 @@ def check_batch(batch: tuple[list[StageParameters], list[Drive], list[float]],
                 rate: float | None, rtol: float) -> None:
     ps, ds, poles = batch
     dt = None if rate is None else 1.0 / rate
-    out = evaluate(designs_from(ps, ds, poles), ("peak_theta_error_urad",),
+    out = evaluate(designs_from(ps, ds, pole_hz=poles), metrics=("peak_theta_error_urad",),
                    loop=LoopSettings(sample_rate_hz=rate))
     assert out["peak_theta_error_urad"].shape == (len(ps),)
     for j, (p, drive, pole_hz) in enumerate(zip(ps, ds, poles, strict=True)):
@@ -772,7 +772,7 @@ def test_sampled_loop_matches_a_40_digit_reference_on_hard_stages(case: str, pat
         got = library_metrics(p, drive, pole_hz, SAMPLE_RATE_HZ)
         assert got is not None
     else:
-        out = evaluate(designs_from([p], [drive], pole_hz), tuple(reference))
+        out = evaluate(designs_from([p], [drive], pole_hz=pole_hz), metrics=tuple(reference))
         got = {k: float(out[k][0]) for k in reference}
     for key, ref in reference.items():
         assert got[key] == pytest.approx(ref, rel=1e-9)

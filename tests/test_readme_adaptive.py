@@ -175,7 +175,8 @@ def test_adaptive_settings_said() -> None:
 
 @cache
 def _strategies() -> tuple[object, ...]:
-    rows, table, _, _ = adaptive_table(P, ScenarioSettings(moves=ADAPTIVE_TABLE_MOVES),
+    rows, table, _, _ = adaptive_table(nominal=P,
+                                       scenario=ScenarioSettings(moves=ADAPTIVE_TABLE_MOVES),
                                        n_samples=ADAPTIVE_SAMPLES, retune_samples=0,
                                        worst_search=False)
     return rows, table
@@ -200,7 +201,7 @@ def test_the_estimator_numbers() -> None:
     cfg = ScenarioSettings(moves=4, pattern=("step",))
     n, seed = 8, 7
     k = controller_blocks(implemented(Hybrid(), NOMINAL).split(NOMINAL),
-                          design_axis_controllers(NOMINAL, 20.0))
+                          design_axis_controllers(NOMINAL, pole_hz=20.0))
     k = type(k)(*(np.repeat(m[None], n, 0) for m in (k.A, k.B, k.C, k.D)), dt=k.dt)
     plants = sampled_plants([TRUE] * n, cfg.dt)
     est = CoGEstimator.start(NOMINAL, batch=(n,))
@@ -221,7 +222,8 @@ def test_the_estimator_numbers() -> None:
 def _demo() -> AdaptiveRun:
     true = load_stage(ROOT / "examples" / "true.toml")
     assert true == P.replace(**DEMO_PLANT)  # the demonstration's stage is adapt's example
-    run, _ = adaptive_scenario(P, true, retune=False)  # re-tuning changes no other strategy
+    run, _ = adaptive_scenario(nominal=P, plant=true,
+                               retune=False)  # re-tuning changes no other strategy
     assert run.settings.payloads == (DEMO_PAYLOAD,) and run.settings.moves == 20
     return run
 

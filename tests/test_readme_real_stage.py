@@ -58,7 +58,7 @@ def test_on_a_real_stage_runs_as_printed(tmp_path: Path, monkeypatch: pytest.Mon
         assert np.array_equal(table[rows, 2], log.signal(j, "r_fx"))
         assert np.array_equal(table[rows, 3], log.signal(j, "r_tau"))
     estimated = read_frf("frf.csv")
-    measured = frf_of_run(log, FixedHeight(-0.033), MeasurementSettings())
+    measured = frf_of_run(log, FixedHeight(-0.033), settings=MeasurementSettings())
     assert np.array_equal(estimated.response, measured.response)
     fitted = load_stage(Path("fitted.toml"))
     assert fitted.L_g2 == pytest.approx(StageParameters().L_g2, rel=1e-3)

@@ -106,7 +106,7 @@ def test_zero_tolerance_worst_case_is_the_nominal(table1: StageParameters) -> No
 
 
 def test_payload_moves_the_cog_by_the_requested_fraction(stage: StageParameters) -> None:
-    r = PayloadRange.cog_shift(stage, 0.2)
+    r = PayloadRange.cog_shift(stage, fraction=0.2)
     lifted, sunk = r.apply(stage, 1.0).L_g2, r.apply(stage, -1.0).L_g2
     assert lifted == pytest.approx(stage.L_g2 + 0.2 * abs(stage.L_g2), rel=1e-12)
     assert sunk == pytest.approx(stage.L_g2 - 0.2 * abs(stage.L_g2), rel=1e-12)
@@ -192,9 +192,9 @@ def test_bad_tolerances_are_refused_naming_the_parameter(
 
 def test_bad_payload_shift_is_refused(table1: StageParameters) -> None:
     with pytest.raises(InputError, match="CoG shift"):
-        PayloadRange.cog_shift(table1, 1.0)
+        PayloadRange.cog_shift(table1, fraction=1.0)
     with pytest.raises(InputError, match="payload"):
-        PayloadRange.cog_shift(table1, 0.2).apply(table1, 1.5)
+        PayloadRange.cog_shift(table1, fraction=0.2).apply(table1, 1.5)
 
 
 def test_rejected_stages_are_skipped_and_counted(table1: StageParameters) -> None:
@@ -212,7 +212,7 @@ def test_rejected_stages_are_skipped_and_counted(table1: StageParameters) -> Non
 def design_case() -> tuple:
     p = StageParameters()
     u = UncertaintySet({"L_g2": 0.1, "J_y": 0.1, "K_y": 0.1},
-                       PayloadRange.cog_shift(p, 0.2))
+                       PayloadRange.cog_shift(p, fraction=0.2))
     sample = draw_stages(p, u, 12, seed=0)
     design = robust_design(p, u, sample=sample, settings=SMALL_DESIGN, worst=SMALL_WORST)
     return p, u, sample, design

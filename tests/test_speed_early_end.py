@@ -27,7 +27,8 @@ def loops():
     unstable, some never settling)."""
     wild = wild_designs(60, seed=11)
     tame = [designs_from(random_stages(20, seed=4), random_drives(kind, 20, seed=4),
-                         np.linspace(8.0, 60.0, 20)) for kind in ("fixed", "hybrid2", "exact")]
+                         pole_hz=np.linspace(8.0, 60.0, 20)) for kind in ("fixed", "hybrid2",
+                                                                          "exact")]
     return [closed_loops(d) for d in (wild, *tame)]
 
 

@@ -63,7 +63,7 @@ def wild_designs(n: int, seed: int):
     drives = [Hybrid(cutoff_hz=float(c), high=float(h))
               for c, h in zip(rng.uniform(2.0, 300.0, n), rng.uniform(-0.1, 0.2, n), strict=True)]
     stages = [StageParameters(K_x1=float(k)) for k in rng.uniform(1e4, 1e6, n)]
-    return designs_from(stages, drives, rng.uniform(5.0, 80.0, n))
+    return designs_from(stages, drives, pole_hz=rng.uniform(5.0, 80.0, n))
 
 
 def reference_metrics(loops, step_m: float, duration_s: float) -> dict[str, np.ndarray]:
@@ -77,7 +77,7 @@ def reference_metrics(loops, step_m: float, duration_s: float) -> dict[str, np.n
 def test_fused_metrics_equal_the_metrics_of_the_signals(kind: str, rate: float | None,
                                                         step_m: float) -> None:
     designs = designs_from(random_stages(40, seed=3), random_drives(kind, 40, seed=3),
-                           np.linspace(8.0, 60.0, 40))
+                           pole_hz=np.linspace(8.0, 60.0, 40))
     loops = closed_loops(designs, loop=LoopSettings(sample_rate_hz=rate))
     near = ("peak_theta_error_urad", "peak_torque_nm") if kind == "exact" else ()
     assert_same_metrics(step_test_metrics(loops, step_m, 0.3), reference_metrics(loops, step_m,
@@ -97,12 +97,14 @@ def test_fused_metrics_with_unstable_and_unsettled_designs() -> None:
 @pytest.mark.parametrize("block", [1, 7, 64, 500])
 @pytest.mark.parametrize("at_once", [1, 3, None])
 def test_fused_metrics_whatever_the_blocking(block: int, at_once: int | None) -> None:
-    designs = designs_from(random_stages(9, seed=8), random_drives("hybrid2", 9, seed=8), 20.0)
+    designs = designs_from(random_stages(9, seed=8), random_drives("hybrid2", 9, seed=8),
+                           pole_hz=20.0)
     loops = closed_loops(designs)
     rows = [LOOP_OUTPUTS.index(name) for name in STEP_SIGNALS]
     phi, gamma, c, delta, k, dt, ok = _step_recursion(loops, 100e-6, 0.2, 10e3, rows)
     for kernel in ("numpy", "auto"):
-        got = fused_step_metrics(phi, gamma, c, delta, k, dt, ok, 100e-6, block, at_once,
+        got = fused_step_metrics(phi, gamma, c, delta, k, dt, ok, 100e-6, block=block,
+                                 designs_at_once=at_once,
                                  kernel=kernel)
         assert_same_metrics(got, reference_metrics(loops, 100e-6, 0.2))
 
@@ -114,7 +116,7 @@ def test_loops_built_once_per_part_are_the_loops_built_per_design(kind: str,
     """Repeated stages and poles (a sweep over the drive): the same loops, bit for bit."""
     stages = random_stages(3, seed=2) * 5
     poles = np.tile([15.0, 15.0, 30.0], 5)
-    designs = designs_from(stages, random_drives(kind, 15, seed=2), poles)
+    designs = designs_from(stages, random_drives(kind, 15, seed=2), pole_hz=poles)
     c1, c2 = controllers_of(designs)
     ref = assemble_loop(plant_system(designs.stage), c1, c2, split_of(designs), rate)
     got = closed_loops(designs, loop=LoopSettings(sample_rate_hz=rate))
@@ -124,8 +126,9 @@ def test_loops_built_once_per_part_are_the_loops_built_per_design(kind: str,
 
 
 def test_evaluate_is_the_reference_path() -> None:
-    designs = designs_from(random_stages(12, seed=4), random_drives("hybrid1", 12, seed=4), 20.0)
-    got = evaluate(designs, STEP_METRICS[1:])
+    designs = designs_from(random_stages(12, seed=4), random_drives("hybrid1", 12, seed=4),
+                           pole_hz=20.0)
+    got = evaluate(designs, metrics=STEP_METRICS[1:])
     assert_same_metrics(got, reference_metrics(closed_loops(designs), 100e-6, 0.4))
 
 
@@ -137,7 +140,7 @@ compiled = pytest.mark.skipif(compiled_kernel() is None, reason="the C kernel is
 @pytest.mark.parametrize("rate", [10e3, 2e3, None], ids=["10k", "2k", "continuous"])
 def test_compiled_and_numpy_kernels_agree(kind: str, rate: float | None) -> None:
     designs = designs_from(random_stages(30, seed=5), random_drives(kind, 30, seed=5),
-                           np.linspace(8.0, 60.0, 30))
+                           pole_hz=np.linspace(8.0, 60.0, 30))
     loops = closed_loops(designs, loop=LoopSettings(sample_rate_hz=rate))
     near = ("peak_theta_error_urad", "peak_torque_nm") if kind == "exact" else ()
     assert_same_metrics(step_test_metrics(loops, 100e-6, 0.3, kernel="c"),
@@ -190,7 +193,7 @@ def test_every_unit_of_the_compiled_kernel_gives_the_same_numbers(
     other count) and a test of a few blocks, one of them partial."""
     module = compiled_kernel()
     designs = designs_from(random_stages(24, seed=8), random_drives("hybrid2", 24, seed=8),
-                           np.linspace(8.0, 60.0, 24))
+                           pole_hz=np.linspace(8.0, 60.0, 24))
     loops = closed_loops(designs, loop=LoopSettings(sample_rate_hz=rate))
     rows = range(outputs)
     phi, gamma, c, delta, n_samples, _, _ = _step_recursion(loops, 100e-6, duration_s, 10e3,
@@ -214,7 +217,8 @@ def test_every_unit_of_the_compiled_kernel_gives_the_same_numbers(
 
 @compiled
 def test_step_peaks_are_the_peaks_of_the_signals() -> None:
-    designs = designs_from(random_stages(20, seed=6), random_drives("hybrid2", 20, seed=6), 20.0)
+    designs = designs_from(random_stages(20, seed=6), random_drives("hybrid2", 20, seed=6),
+                           pole_hz=20.0)
     loops = closed_loops(designs)
     names = ("e_theta", "f_x1", "f_x2")
     _, y, ok = step_signals(loops, 100e-6, 0.2, outputs=names)
@@ -228,6 +232,6 @@ def test_step_peaks_are_the_peaks_of_the_signals() -> None:
 
 def test_unknown_kernel_is_refused() -> None:
     loops = closed_loops(designs_from(random_stages(1, seed=1), random_drives("fixed", 1, seed=1),
-                                      20.0))
+                                      pole_hz=20.0))
     with pytest.raises(InputError, match="kernel"):
         step_test_metrics(loops, 100e-6, 0.01, kernel="fortran")  # type: ignore[arg-type]

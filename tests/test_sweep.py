@@ -57,7 +57,7 @@ def test_a_row_equals_its_design_evaluated_alone(serial_table: dict[str, np.ndar
     for i in (0, 7, 23):
         stage = with_payload(StageParameters(), float(serial_table["payload_kg"][i]), 0.03)
         drive = Hybrid(low=0.0, high="cog", cutoff_hz=float(serial_table["cutoff"][i]))
-        alone = evaluate(designs_from([stage], [drive], 20.0), SPEC.metrics,
+        alone = evaluate(designs_from([stage], [drive], pole_hz=20.0), metrics=SPEC.metrics,
                          test=StepTest(duration_s=0.2))
         for name in SPEC.metrics:
             assert serial_table[name][i] == pytest.approx(alone[name][0], rel=1e-12)

@@ -142,7 +142,7 @@ def adapt_command(
 
         robust_drive = robust_design(nominal, default_uncertainty(nominal),
                                      evaluation=settings.step_test).drive.resolved(nominal)
-    run = run_scenario(nominal, true, settings, robust_drive=robust_drive,
+    run = run_scenario(nominal, true, settings=settings, robust_drive=robust_drive,
                        retune=not no_retune, effects=effects)
     data = {**run.to_dict(), "nominal_model": loop.nominal_model,
             "delay_samples": loop.delay_samples,
@@ -192,7 +192,7 @@ def _robust_file(path: Path, nominal: StageParameters) -> Hybrid:
     from stagedecouple.loop.design_file import load_design
     from stagedecouple.model.parameters import STAGE_FILE_LIMIT
 
-    check_input_file(path, STAGE_FILE_LIMIT, "stage file", "--robust")
+    check_input_file(path, STAGE_FILE_LIMIT, what="stage file", option="--robust")
     design = load_design(path)
     if not isinstance(design.drive, Hybrid):
         raise InputError(f"--robust {path}: needs a [drive] table with a hybrid "

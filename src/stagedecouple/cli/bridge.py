@@ -207,7 +207,7 @@ def estimate(
     from stagedecouple.io.atomic import check_output_file
     from stagedecouple.io.inputs import check_input_file
 
-    check_input_file(log, LOG_FILE_LIMIT, "log file", "--log")
+    check_input_file(log, LOG_FILE_LIMIT, what="log file", option="--log")
     table_format(out, formats={".csv": "csv", ".mat": "mat"})
     check_output_file(out, force)
     reading = load_log(log, ignore_time=ignore_time, trim=trim)
@@ -229,7 +229,7 @@ def estimate(
     if skip_periods >= least:
         raise InputError(f"--skip-periods {skip_periods} leaves no period of {log} to average "
                          f"(an experiment has {least})")
-    frf = estimate_frf(records, skip_periods)
+    frf = estimate_frf(records, skip_periods=skip_periods)
     write_frf(frf, out)
     coherence = lowest_coherence(frf)
     averaged = [records.periods(j) - skip_periods for j in (1, 2)]

@@ -362,7 +362,7 @@ def parse_drive_options(
 ) -> Drive:
     from stagedecouple.drive.drives import parse_drive
 
-    return parse_drive(name, lfx=lfx, low=_height("--low", low), high=_height("--high", high),
+    return parse_drive(name=name, lfx=lfx, low=_height("--low", low), high=_height("--high", high),
                        cutoff_hz=cutoff, filter_order=filter_order, form=form,
                        options=CLI_DRIVE_OPTIONS)
 
@@ -387,7 +387,7 @@ def save_into(out: Path, force: bool, save: Callable[[Path], list[Path]]) -> lis
     """Build the folder ``out`` whole through ``save(folder)``; the paths as they now are."""
     from stagedecouple.io.atomic import building_folder
 
-    with building_folder(out, force) as folder:
+    with building_folder(out, force=force) as folder:
         written = save(folder)
     return [out / path.relative_to(folder) for path in written]
 
@@ -502,7 +502,7 @@ def table_format(out: Path, option: str = "--out",
         if not stream:
             from stagedecouple.io.atomic import check_output_file
 
-            check_output_file(out, True, option, stream=False)
+            check_output_file(out, True, option=option, stream=False)
         return next(iter(allowed.values()))
     suffix = out.suffix.lower()
     if suffix not in allowed:

@@ -206,7 +206,7 @@ class CommandDesign:
         from stagedecouple.loop.design import design_axis_controllers
 
         settings = self.require_loop() if loop is None else loop
-        return design_axis_controllers(self.stage, settings.pole_hz,
+        return design_axis_controllers(self.stage, pole_hz=settings.pole_hz,
                                        nominal_model=settings.nominal_model)
 
     def on_plant(self, drive: Drive, loop: LoopSettings | None = None,
@@ -267,7 +267,7 @@ class _Reader:
 
         if path is None:
             return StageFile(StageParameters())
-        check_input_file(path, STAGE_FILE_LIMIT, "stage file", "--stage")
+        check_input_file(path, STAGE_FILE_LIMIT, what="stage file", option="--stage")
         if not whole:
             stage = common.load_stage(path, force_units=self.force_units)  # a test replaces it
             self.warn(stage, path)
@@ -284,7 +284,7 @@ class _Reader:
         from stagedecouple.model.effects import load_plant
         from stagedecouple.model.parameters import STAGE_FILE_LIMIT
 
-        check_input_file(path, STAGE_FILE_LIMIT, "stage file", "--plant")
+        check_input_file(path, STAGE_FILE_LIMIT, what="stage file", option="--plant")
         plant = load_plant(path, force_units=self.force_units)
         self.warn(plant[0], path)
         return plant

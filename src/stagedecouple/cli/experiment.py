@@ -309,14 +309,14 @@ def measure(
         phases=phases, limits=(max_force, max_torque, max_x, max_theta), drive=d)
     for path, option in ((out, "--out"), (log_out, "--log-out")):
         if path is not None:
-            check_output_file(path, force, option)
+            check_output_file(path, force, option=option)
     if out is not None and log_out is not None and out.resolve() == log_out.resolve():
         raise InputError(f"--out and --log-out name the same file {out}")
     true, drive_run, controllers = design.on_plant(d)
     exit_if_unstable(design.closed_loop(d), "measure")
-    log = run_experiment(true, drive_run, settings, controllers, loop=loop,
+    log = run_experiment(true, drive_run, settings=settings, controllers=controllers, loop=loop,
                          effects=design.effects)
-    frf_data = frf_of_run(log, drive_run, settings, loop=loop)
+    frf_data = frf_of_run(log, drive_run, settings=settings, loop=loop)
     if log_out is not None:
         write_log(log, log_out)
         typer.echo(f"wrote {log_out}: 2 experiments of {log.periods(1)} periods of "
@@ -445,7 +445,7 @@ def _identify_frf(
     from stagedecouple.experiment.identify import identify
     from stagedecouple.io.inputs import check_input_file
 
-    check_input_file(frf_file, FRF_FILE_LIMIT, "FRF file", "--frf")
+    check_input_file(frf_file, FRF_FILE_LIMIT, what="FRF file", option="--frf")
     measured = read_frf(frf_file)
     check_measured_lfx(frf_file, measured.L_fx, lfx, force_lfx)
     result = identify(measured, known, fit=fit, L_fx=lfx, progress=_fit_progress,
@@ -646,7 +646,7 @@ def tune_command(
             raise
         typer.echo(f"stagedecouple: cannot tune the unconverged fit: {err}", err=True)
         raise typer.Exit(1) from None
-    tuned = parse_drive("hybrid", low=0.0, high=tuning.L_g2, cutoff_hz=tuning.cutoff_hz,
+    tuned = parse_drive(name="hybrid", low=0.0, high=tuning.L_g2, cutoff_hz=tuning.cutoff_hz,
                         filter_order=filter_order, form=form,
                         options=CLI_DRIVE_OPTIONS).resolved(result.parameters)
     data: dict[str, Any] = {**tuning.to_dict(), "drive": tuned.to_dict(),
@@ -655,7 +655,7 @@ def tune_command(
                             "fit": None if result.fit is None else result.fit.to_dict(),
                             "warnings": list(result.warnings)}
     if out is not None and result.converged:
-        save_design(out, result.parameters, tuned, settings)
+        save_design(out, result.parameters, drive=tuned, loop=settings)
         typer.echo(f"wrote {out}", err=True)
     if as_json:
         print_json(data)

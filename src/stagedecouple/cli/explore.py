@@ -70,7 +70,7 @@ def explore(
         sys.stderr.flush()
 
     try:
-        serve(name, port, stage_dir=folder, open_browser=open_browser, ready=ready)
+        serve(stage_path=name, port=port, stage_dir=folder, open_browser=open_browser, ready=ready)
     except OSError as err:
         if err.filename is None and err.errno is not None:
             raise InputError(f"--port {port}: {err.strerror}") from None

@@ -227,7 +227,7 @@ def scan(
     runs = [design.on_plant(d) for d in drives]
     try:  # the exposure window is checked against the scan before any simulation
         results = [
-            scan_tests(true, [drive_run], profile, loop=replace(loop, sample_rate_hz=rate),
+            scan_tests(true, [drive_run], profile=profile, loop=replace(loop, sample_rate_hz=rate),
                        feedforward=mode, exposure_window_s=window_ms * 1e-3,
                        controllers=controllers, feedforward_params=p,
                        effects=design.effects)[0]

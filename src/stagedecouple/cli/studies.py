@@ -138,7 +138,7 @@ def sweep(
         raise InputError(f"--plot-axes {plot_axes}: name one or two different swept axes "
                          f"({', '.join(a.name for a in axes)}), with --plot METRIC")
     for suffix in (".png", ".csv") if plot is not None else ():
-        check_output_file(out.parent / f"{out.stem}_{plot}{suffix}", force, "--plot")
+        check_output_file(out.parent / f"{out.stem}_{plot}{suffix}", force, option="--plot")
     start = time.perf_counter()
     bar = Progress(TextColumn("sweep"), BarColumn(), TextColumn("{task.completed}/{task.total}"
                    " chunks"), TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
@@ -235,7 +235,7 @@ def _uncertainty(
         relative[name] = rel
     if not (np.isfinite(payload_shift) and 0.0 <= payload_shift < 1.0):
         raise InputError(f"--payload-shift must be in [0, 1), got {payload_shift!r}")
-    payload = PayloadRange.cog_shift(p, payload_shift) if payload_shift > 0.0 else None
+    payload = PayloadRange.cog_shift(p, fraction=payload_shift) if payload_shift > 0.0 else None
     return UncertaintySet({k: v for k, v in relative.items() if v != 0.0}, payload)
 
 
@@ -402,7 +402,7 @@ def optimize_command(
             return [write_text_atomic(folder / "comparison.csv", comparison.to_csv()),
                     write_text_atomic(folder / "comparison.md", comparison.to_markdown()),
                     *save_figure(fig, fig_data, folder, "robustness"),
-                    Path(save_design(folder / "robust.toml", p, robust_drive, loop))]
+                    Path(save_design(folder / "robust.toml", p, drive=robust_drive, loop=loop))]
 
         written = save_into(out, force, save)
         for path in written:

@@ -126,8 +126,8 @@ _KEYS = {DriveKind.FIXED: {"kind", "lfx_m"},
 
 
 def parse_drive(
-    name: str | None = None,
     *,
+    name: str | None = None,
     lfx: float | None = None,
     low: Height | None = None,
     high: Height | None = None,
@@ -163,11 +163,11 @@ def parse_drive(
 
     Examples
     --------
-    >>> parse_drive("hybrid", cutoff_hz=16.0).label
+    >>> parse_drive(name="hybrid", cutoff_hz=16.0).label
     'hybrid (CoR, CoG, 16.00 Hz)'
     >>> parse_drive(lfx=-0.033).to_dict()
     {'kind': 'fixed', 'lfx_m': -0.033}
-    >>> parse_drive("cor", cutoff_hz=16.0)
+    >>> parse_drive(name="cor", cutoff_hz=16.0)
     Traceback (most recent call last):
     ...
     stagedecouple.errors.InputError: cutoff_hz applies to a hybrid drive only
@@ -244,7 +244,7 @@ def drive_from_dict(data: Mapping[str, Any], where: str = "drive") -> Drive:
             return FixedHeight(h if h in ("cor", "cog") else finite("lfx_m", h))
         if kind is DriveKind.EXACT:
             return ExactDecoupling()
-        return parse_drive("hybrid", low=data.get("low_m"), high=data.get("high_m"),
+        return parse_drive(name="hybrid", low=data.get("low_m"), high=data.get("high_m"),
                            cutoff_hz=data.get("cutoff_hz"), filter_order=data.get("order"),
                            form=data.get("form"),
                            options={"low": "low_m", "high": "high_m", "filter_order": "order"})

@@ -115,7 +115,7 @@ def static_split(a: ArrayLike) -> StateSpace:
 
 
 def hybrid_split(
-    a_r: ArrayLike, a_g: ArrayLike, cutoff_hz: ArrayLike, order: int = 1, form: Form = "d"
+    a_r: ArrayLike, a_g: ArrayLike, cutoff_hz: ArrayLike, *, order: int = 1, form: Form = "d"
 ) -> StateSpace:
     """The hybrid ``a(s) = a_r + (a_g − a_r) f_h(s)`` in either block diagram of Fig. 7.
 

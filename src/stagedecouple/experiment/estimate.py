@@ -169,6 +169,7 @@ def _check_periodic(log: ExperimentLog, experiment: int, skip: int) -> None:
 
 def estimate_frf(
     log: ExperimentLog,
+    *,
     skip_periods: int = 1,
     lines: IntArray | None = None,
     comments: Sequence[str] | None = None,

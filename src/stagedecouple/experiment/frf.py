@@ -967,7 +967,7 @@ def read_frf(path: str | os.PathLike[str]) -> FRF:
     """
     where = os.fspath(path)
     try:
-        data = read_regular_file(path, FRF_FILE_LIMIT, "FRF file")
+        data = read_regular_file(path, FRF_FILE_LIMIT, what="FRF file")
         if Path(where).suffix.lower() == ".mat" or data.startswith(b"MATLAB 5.0"):
             return _read_frf_mat(where, data)
         check_rows(where, lines_after_header(data), FRF_LINE_LIMIT, "lines", FRF_LINE_ADVICE)
@@ -1163,7 +1163,7 @@ def _read_frf_mat(where: str, data: bytes) -> FRF:
             raise InputError(f"{where}: variable {name!r} is not understood{hint}")
     complex_names = [g for g in ENTRIES if g in names]
     layout = _layout(where, [n for n in names if n not in ENTRIES], complex_names)
-    variables = read_mat_variables(where, data, known, limit=FRF_LINE_LIMIT,
+    variables = read_mat_variables(where, data, names=known, limit=FRF_LINE_LIMIT,
                                    total=FRF_MAT_COLUMNS * FRF_LINE_LIMIT + MAT_TOTAL_SLACK,
                                    what="elements (lines)", advice=FRF_LINE_ADVICE)
     metadata: dict[str, float | int] = {}

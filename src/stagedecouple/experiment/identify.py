@@ -686,6 +686,7 @@ class Determinable:
 def determinable(
     frf: FRF,
     known: StageParameters,
+    *,
     fit: Sequence[str] | None = None,
     L_fx: float | None = None,
     start: StageParameters | None = None,
@@ -769,11 +770,11 @@ def determinable(
 def identify(
     frf: FRF,
     known: StageParameters,
+    *,
     fit: Sequence[str] | None = None,
     L_fx: float | None = None,
     start: StageParameters | None = None,
     progress: ProgressCallback | None = None,
-    *,
     delay_samples: float | None = None,
     source: str | None = None,
 ) -> Identification:
@@ -843,7 +844,7 @@ def identify(
     >>> from stagedecouple.experiment.measurement import MeasurementSettings, measure_frf, noiseless
     >>> p = StageParameters()
     >>> settings = noiseless(MeasurementSettings(f_max_hz=200.0, resolution_hz=2.0, periods=1))
-    >>> frf = measure_frf(p, FixedHeight("cor"), settings)
+    >>> frf = measure_frf(p, FixedHeight("cor"), settings=settings)
     >>> start = p.replace(J_y=0.125, K_y=900.0, L_g2=-0.04, C_x1=500.0)
     >>> ident = identify(frf, known=p, start=start)
     >>> ident.converged, ident.fitted[-1], round(ident.parameters.L_g2, 6)
@@ -878,7 +879,7 @@ def identify(
     note = ""
     if frf.entries != ENTRIES:
         stage_names = tuple(n for n in names if n != DELAY)
-        analysis = determinable(frf, known, stage_names, height, start)
+        analysis = determinable(frf, known, fit=stage_names, L_fx=height, start=start)
         if not analysis.fitted:
             raise InputError(f"the FRF holds only {', '.join(frf.entries)}, which determines "
                              f"none of {', '.join(names)}")
@@ -981,7 +982,7 @@ def fitted_response(identification: Identification, frf: FRF) -> ComplexArray:
     --------
     >>> from stagedecouple.experiment.measurement import MeasurementSettings, measure_frf, noiseless
     >>> settings = noiseless(MeasurementSettings(f_max_hz=50.0, resolution_hz=5.0, periods=1))
-    >>> frf = measure_frf(StageParameters(), FixedHeight("cor"), settings)
+    >>> frf = measure_frf(StageParameters(), FixedHeight("cor"), settings=settings)
     >>> ident = identify(frf, known=StageParameters(), fit=["L_g2"])
     >>> bool(np.max(np.abs(fitted_response(ident, frf) / frf.response - 1.0)) < 1e-3)
     True

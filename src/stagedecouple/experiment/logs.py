@@ -752,7 +752,7 @@ def load_log(path: str | os.PathLike[str], *, ignore_time: bool = False,
     """
     where = os.fspath(path)
     try:
-        data = read_regular_file(path, LOG_FILE_LIMIT, "log file")
+        data = read_regular_file(path, LOG_FILE_LIMIT, what="log file")
     except FileNotFoundError:
         raise InputError(f"{where}: log file not found") from None
     except OSError as err:
@@ -929,7 +929,7 @@ def _read_mat_log(where: str, data: bytes, ignore_time: bool = False,
                   trim: bool = False) -> LogReading:
     required = _required_columns(ignore_time)
     _missing_columns(where, list(mat_contents(where, data)), required)
-    variables = read_mat_variables(where, data, (*required, *LOG_KEYS), limit=LOG_ROW_LIMIT,
+    variables = read_mat_variables(where, data, names=(*required, *LOG_KEYS), limit=LOG_ROW_LIMIT,
                                    total=len(required) * LOG_ROW_LIMIT + MAT_TOTAL_SLACK,
                                    what="samples", advice=LOG_ROW_ADVICE)
     metadata: dict[str, float] = {}
@@ -1151,7 +1151,7 @@ def _mat5_inflated(data: bytes, cap: int) -> list[int]:
     return sizes
 
 
-def read_mat_variables(where: str, data: bytes, names: Collection[str] | None = None, *,
+def read_mat_variables(where: str, data: bytes, *, names: Collection[str] | None = None,
                        limit: int | None = None, total: int | None = None,
                        what: str = "elements", advice: str = "") -> dict[str, Any]:
     """The variables of a MATLAB file's bytes: format 4 or 5, or 7.3 (HDF5) with h5py.

@@ -41,7 +41,7 @@ LPM_ORDER = 2
 
 
 def local_polynomial(
-    reference: ComplexArray, signals: ComplexArray, bins: IntArray, order: int = LPM_ORDER,
+    reference: ComplexArray, signals: ComplexArray, bins: IntArray, *, order: int = LPM_ORDER,
     half_width: int | None = None,
 ) -> ComplexArray:
     """``g_0`` of the local polynomial model of each signal against the reference, per bin.
@@ -97,7 +97,7 @@ def local_polynomial(
 
 
 def lpm_frf(
-    log: ExperimentLog, f_min_hz: float, f_max_hz: float, order: int = LPM_ORDER,
+    log: ExperimentLog, f_min_hz: float, f_max_hz: float, *, order: int = LPM_ORDER,
     half_width: int | None = None,
 ) -> FRF:
     """The 2×2 plant FRF of two non-periodic experiments by the Local Polynomial Method.
@@ -159,7 +159,7 @@ def lpm_frf(
         spectra = np.fft.rfft(np.vstack([
             record[EXCITED[j]], record["x_m"], record["theta_y"],
             record["f_x1"] + record["f_x2"], record["tau_y"]]), axis=-1)
-        g = local_polynomial(spectra[0], spectra[1:], bins, order, n)  # [4, B]
+        g = local_polynomial(spectra[0], spectra[1:], bins, order=order, half_width=n)  # [4, B]
         g_y.append(g[:2])
         g_u.append(g[2:])
     y = np.moveaxis(np.stack(g_y, axis=1), -1, 0)  # [B, out, exp]

@@ -211,9 +211,9 @@ def sampled_model_frf(
 def run_experiment(
     params: StageParameters,
     drive: Drive,
+    *,
     settings: MeasurementSettings | None = None,
     controllers: tuple[RationalController, RationalController] | None = None,
-    *,
     loop: LoopSettings | None = None,
     excitations: tuple[tuple[FloatArray, FloatArray], tuple[FloatArray, FloatArray]]
     | None = None,
@@ -251,7 +251,8 @@ def run_experiment(
     Examples
     --------
     >>> log = run_experiment(StageParameters(), FixedHeight("cor"),
-    ...                      MeasurementSettings(f_max_hz=100.0, resolution_hz=2.0, periods=2))
+    ...                      settings=MeasurementSettings(f_max_hz=100.0, resolution_hz=2.0,
+    ...                                                   periods=2))
     >>> log.periods(1), log.period_samples, log.L_fx
     (3, 5000, 0.0)
     """
@@ -310,8 +311,8 @@ def _measured_loop(loop: LoopSettings | None, settings: MeasurementSettings) -> 
 
 
 def frf_of_run(
-    log: ExperimentLog, drive: Drive, settings: MeasurementSettings | None = None,
-    *, loop: LoopSettings = LoopSettings(),
+    log: ExperimentLog, drive: Drive, *, settings: MeasurementSettings | None = None,
+    loop: LoopSettings = LoopSettings(),
 ) -> FRF:
     """The FRF :func:`measure_frf` returns, from the records of :func:`run_experiment`.
 
@@ -332,8 +333,8 @@ def frf_of_run(
     Examples
     --------
     >>> cfg = MeasurementSettings(f_max_hz=100.0, resolution_hz=2.0, periods=2)
-    >>> log = run_experiment(StageParameters(), FixedHeight("cor"), cfg)
-    >>> frf_of_run(log, FixedHeight("cor"), cfg).frequency_hz[:3]
+    >>> log = run_experiment(StageParameters(), FixedHeight("cor"), settings=cfg)
+    >>> frf_of_run(log, FixedHeight("cor"), settings=cfg).frequency_hz[:3]
     array([2., 4., 6.])
     """
     cfg = settings or MeasurementSettings()
@@ -343,16 +344,16 @@ def frf_of_run(
         f"{cfg.periods} periods averaged after {cfg.transient_periods} discarded, seed {cfg.seed}",
         f"sensor noise {cfg.noise_x_m:g} m RMS on x_m, {cfg.noise_theta_rad:g} rad RMS on theta_y",
     )
-    return estimate_frf(log, cfg.transient_periods, lines=cfg.multisine("f_x").lines,
+    return estimate_frf(log, skip_periods=cfg.transient_periods, lines=cfg.multisine("f_x").lines,
                         comments=comments)
 
 
 def measure_frf(
     params: StageParameters,
     drive: Drive,
+    *,
     settings: MeasurementSettings | None = None,
     controllers: tuple[RationalController, RationalController] | None = None,
-    *,
     loop: LoopSettings | None = None,
     effects: PlantEffects | None = None,
 ) -> FRF:
@@ -385,14 +386,16 @@ def measure_frf(
     Examples
     --------
     >>> frf = measure_frf(StageParameters(), FixedHeight(-0.033),
-    ...                   MeasurementSettings(f_max_hz=100.0, resolution_hz=2.0, periods=2))
+    ...                   settings=MeasurementSettings(f_max_hz=100.0, resolution_hz=2.0,
+    ...                                                periods=2))
     >>> frf.response.shape, frf.L_fx
     ((2, 2, 50), -0.033)
     """
     cfg = settings or MeasurementSettings()
     run = _measured_loop(loop, cfg)
-    log = run_experiment(params, drive, cfg, controllers, loop=run, effects=effects)
-    return frf_of_run(log, drive, cfg, loop=run)
+    log = run_experiment(params, drive, settings=cfg, controllers=controllers, loop=run,
+                         effects=effects)
+    return frf_of_run(log, drive, settings=cfg, loop=run)
 
 
 def noiseless(settings: MeasurementSettings) -> MeasurementSettings:

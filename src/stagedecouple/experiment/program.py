@@ -186,8 +186,8 @@ def size_excitation(
     drive: Drive,
     settings: MeasurementSettings,
     limits: ExcitationLimits,
-    controllers: tuple[RationalController, RationalController] | None = None,
     *,
+    controllers: tuple[RationalController, RationalController] | None = None,
     loop: LoopSettings | None = None,
 ) -> ExcitationSizing:
     """The largest RMS of each experiment for which the model's loop keeps every limit.
@@ -226,7 +226,7 @@ def size_excitation(
     if not given:
         raise InputError("size_excitation needs at least one limit")
     unit = replace(noiseless(settings), force_rms=1.0, torque_rms=1.0)
-    log = run_experiment(params, drive, unit, controllers, loop=loop)
+    log = run_experiment(params, drive, settings=unit, controllers=controllers, loop=loop)
     rms: list[float] = []
     limited_by: list[str] = []
     peaks: list[dict[str, float]] = []

@@ -199,7 +199,7 @@ class Explorer:
     (0, True)
     """
 
-    def __init__(self, stage_path: str = "", stage_dir: str | Path | None = None) -> None:
+    def __init__(self, *, stage_path: str = "", stage_dir: str | Path | None = None) -> None:
         self._quiet = False
         self.updates = 0
         folder = Path.cwd() if stage_dir is None else Path(stage_dir)
@@ -602,7 +602,7 @@ def _old(w: Any) -> str:
     return repr(w.active if isinstance(w, Checkbox) else w.value)[:60]
 
 
-def make_document(doc: Document, stage_path: str = "",
+def make_document(doc: Document, *, stage_path: str = "",
                   stage_dir: str | Path | None = None) -> None:
     """Fill a Bokeh document with an explorer (the server calls it once a browser session).
 
@@ -622,7 +622,7 @@ def make_document(doc: Document, stage_path: str = "",
     >>> doc.get_model_by_name("drive").value
     'hybrid'
     """
-    explorer = Explorer(stage_path, stage_dir)
+    explorer = Explorer(stage_path=stage_path, stage_dir=stage_dir)
     doc.title = "stagedecouple explore"
     for root in explorer.roots:
         doc.add_root(root)

@@ -163,8 +163,8 @@ def drive_of(
         return FixedHeight(height) if isinstance(height, str) else parse_drive(
             lfx=height, options=CONTROL_NAMES)
     if kind != "hybrid":
-        return parse_drive(kind, options=CONTROL_NAMES)
-    return parse_drive("hybrid", low=height_of(CONTROL_NAMES["low"], low),
+        return parse_drive(name=kind, options=CONTROL_NAMES)
+    return parse_drive(name="hybrid", low=height_of(CONTROL_NAMES["low"], low),
                        high=height_of(CONTROL_NAMES["high"], high), cutoff_hz=cutoff_hz,
                        filter_order=filter_order, form=form, options=CONTROL_NAMES)
 

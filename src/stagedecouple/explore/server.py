@@ -218,9 +218,9 @@ def _server_logs() -> Iterator[None]:
 
 
 def serve(
+    *,
     stage_path: str = "",
     port: int = 5006,
-    *,
     stage_dir: str | Path | None = None,
     open_browser: bool = False,
     ready: Callable[[str], None] | None = None,
@@ -245,7 +245,7 @@ def serve(
 
     Examples
     --------
-    >>> serve("tuned.toml", port=0, ready=print)  # doctest: +SKIP
+    >>> serve(stage_path="tuned.toml", port=0, ready=print)  # doctest: +SKIP
     http://127.0.0.1:40917/?token=0vUbYb2f3...
     """
     with _server_logs(), tempfile.TemporaryDirectory(prefix="stagedecouple-explore-") as folder:

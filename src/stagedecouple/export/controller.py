@@ -307,7 +307,7 @@ def sampled_controller(
     resolved = drive.resolved(stage)
     if isinstance(resolved, Hybrid) and resolved.form != "d":
         resolved = dataclasses.replace(resolved, form="d")
-    c1, c2 = design_axis_controllers(stage, loop.pole_hz, nominal_model=loop.nominal_model)
+    c1, c2 = design_axis_controllers(stage, pole_hz=loop.pole_hz, nominal_model=loop.nominal_model)
     rate = loop.sample_rate_hz
     limits = limits or Limits()
     out = SampledController(

@@ -264,6 +264,7 @@ def _row(roots: ComplexArray, pad: float) -> FloatArray:
 
 def tustin_sections(
     zeros: ArrayLike, poles: ArrayLike, gain: float, sample_rate_hz: float,
+    *,
     name: str = "filter", signals: tuple[str, str, str, str] = ("u", "y", "", ""),
 ) -> Sections:
     """A continuous ``k Π(s − z_i)/Π(s − p_i)`` (rad/s) by Tustin, as second-order sections.
@@ -344,7 +345,7 @@ def controller_sections(
     2
     """
     z, p, k = _zpk(controller.numerator, controller.denominator)
-    return tustin_sections(z, p, k, sample_rate_hz, name, signals)
+    return tustin_sections(z, p, k, sample_rate_hz, name=name, signals=signals)
 
 
 def split_sections(split: StateSpace, sample_rate_hz: float) -> Sections:
@@ -376,10 +377,11 @@ def split_sections(split: StateSpace, sample_rate_hz: float) -> Sections:
         raise InputError("the force split does not satisfy f_x2 = f_x* - f_x1")
     signals = ("f_x", "f_x1", "N", "N")
     if split.n_states == 0:
-        return tustin_sections([], [], float(d[0, 0]), sample_rate_hz, "split", signals)
+        return tustin_sections([], [], float(d[0, 0]), sample_rate_hz, name="split",
+                               signals=signals)
     num, den = signal.ss2tf(split.A, split.B, c[:1], d[:1])
     z, p, k = _zpk(num[0], den)
-    return tustin_sections(z, p, k, sample_rate_hz, "split", signals)
+    return tustin_sections(z, p, k, sample_rate_hz, name="split", signals=signals)
 
 
 def _rest(row: FloatArray, u: float, y: float) -> tuple[float, float]:

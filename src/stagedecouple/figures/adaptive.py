@@ -73,7 +73,8 @@ def peaks_figure(run: AdaptiveRun) -> tuple[Figure, FigureData]:
     >>> from stagedecouple.model.parameters import StageParameters
     >>> from stagedecouple.studies.adaptive_scenario import ScenarioSettings, run_scenario
     >>> p = StageParameters()
-    >>> fig, data = peaks_figure(run_scenario(p, p, ScenarioSettings(moves=2), retune=False))
+    >>> run = run_scenario(p, p, settings=ScenarioSettings(moves=2), retune=False)
+    >>> fig, data = peaks_figure(run)
     >>> data.n_rows, len(fig.axes), data.column("move").tolist()
     (2, 3, [0.0, 1.0])
     """
@@ -104,7 +105,7 @@ def peaks_figure(run: AdaptiveRun) -> tuple[Figure, FigureData]:
     ax_force.set_xlabel(axis_label("Move (from 0, as stagedecouple adapt counts)"))
     integer_ticks(ax_force, "x")
     handles, labels = ax_step.get_legend_handles_labels()
-    outside_legend(fig, handles, labels)  # under the axes: above, it hid the title
+    outside_legend(fig, handles=handles, labels=labels)  # under the axes: above, it hid the title
     return fig, FigureData.from_columns(cols)  # type: ignore[arg-type]
 
 
@@ -126,7 +127,8 @@ def estimate_figure(run: AdaptiveRun) -> tuple[Figure, FigureData]:
     >>> from stagedecouple.model.parameters import StageParameters
     >>> from stagedecouple.studies.adaptive_scenario import ScenarioSettings, run_scenario
     >>> p = StageParameters()
-    >>> fig, data = estimate_figure(run_scenario(p, p, ScenarioSettings(moves=2), retune=False))
+    >>> run = run_scenario(p, p, settings=ScenarioSettings(moves=2), retune=False)
+    >>> fig, data = estimate_figure(run)
     >>> data.columns[:3]
     ('time_s', 'true_L_g2_m', 'L_g2_estimate_m')
     """
@@ -153,7 +155,7 @@ def estimate_figure(run: AdaptiveRun) -> tuple[Figure, FigureData]:
     ax.set_ylabel(axis_label("Height above the CoR", "mm"))
     ax.grid(True, alpha=0.3)
     handles, labels = ax.get_legend_handles_labels()
-    outside_legend(fig, handles, labels, ncols=2)
+    outside_legend(fig, handles=handles, labels=labels, ncols=2)
     ax.set_title("Online CoG estimate against the truth")
     data = FigureData.from_columns({
         "time_s": ends, "true_L_g2_m": run.true_L_g2_m, "L_g2_estimate_m": run.L_g2_estimate_m,
@@ -247,6 +249,7 @@ DEMO_PAYLOAD = PayloadChange(10, 1.0, 0.05)
 
 
 def adaptive_section(
+    *,
     nominal: StageParameters | None = None,
     plant: StageParameters | None = None,
     scenario: ScenarioSettings | None = None,
@@ -297,13 +300,18 @@ def adaptive_section(
     >>> [name for name, _, _ in s.figures]
     ['adaptive_peaks', 'adaptive_estimate', 'adaptive_comparison']
     """
-    run, scenario_figures = adaptive_scenario(nominal, plant, scenario, robust_drive, retune)
-    rows, table, goals, comparison = adaptive_table(nominal, scenario, n_samples, seed,
-                                                    robust_drive, retune_samples, worst_search)
+    run, scenario_figures = adaptive_scenario(nominal=nominal, plant=plant, scenario=scenario,
+                                              robust_drive=robust_drive, retune=retune)
+    rows, table, goals, comparison = adaptive_table(nominal=nominal, scenario=scenario,
+                                                    n_samples=n_samples, seed=seed,
+                                                    robust_drive=robust_drive,
+                                                    retune_samples=retune_samples,
+                                                    worst_search=worst_search)
     return AdaptiveSection(run, rows, table, (*scenario_figures, comparison), goals)
 
 
 def adaptive_scenario(
+    *,
     nominal: StageParameters | None = None,
     plant: StageParameters | None = None,
     scenario: ScenarioSettings | None = None,
@@ -338,7 +346,7 @@ def adaptive_scenario(
     nom = nominal or StageParameters()
     true = plant or nom.replace(**DEMO_PLANT)
     cfg = scenario or ScenarioSettings(payloads=(DEMO_PAYLOAD,))
-    run = run_scenario(nom, true, cfg, robust_drive=robust_drive, retune=retune)
+    run = run_scenario(nom, true, settings=cfg, robust_drive=robust_drive, retune=retune)
     return run, (("adaptive_peaks", *peaks_figure(run)),
                  ("adaptive_estimate", *estimate_figure(run)))
 
@@ -392,6 +400,7 @@ def _strategy_table(rows: Sequence[StrategyRow]) -> Table:
 
 
 def adaptive_table(
+    *,
     nominal: StageParameters | None = None,
     scenario: ScenarioSettings | None = None,
     n_samples: int = 50,
@@ -435,8 +444,10 @@ def adaptive_table(
     nom = nominal or StageParameters()
     cfg = scenario or ScenarioSettings(payloads=(DEMO_PAYLOAD,))
     table_cfg = replace(cfg, payloads=())
-    rows = tuple(evaluate_over_uncertainty(nom, n_samples, seed, table_cfg, robust_drive,
-                                           retune_samples, worst_search))
+    rows = tuple(evaluate_over_uncertainty(nom, n_samples=n_samples, seed=seed, scenario=table_cfg,
+                                           robust_drive=robust_drive,
+                                           retune_samples=retune_samples,
+                                           worst_search=worst_search))
     table = _strategy_table(rows)
     by = {r.name: r for r in rows}
     goals: dict[str, float] = {"moves": float(cfg.moves)}

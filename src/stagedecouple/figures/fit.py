@@ -44,7 +44,7 @@ def fit_figure(frf: FRF, identification: Identification) -> Figure:
     >>> from stagedecouple.experiment.measurement import MeasurementSettings, measure_frf
     >>> from stagedecouple.model.parameters import StageParameters
     >>> cfg = MeasurementSettings(f_max_hz=100.0, resolution_hz=2.0, periods=3)
-    >>> frf = measure_frf(StageParameters(), FixedHeight("cor"), cfg)
+    >>> frf = measure_frf(StageParameters(), FixedHeight("cor"), settings=cfg)
     >>> fig = fit_figure(frf, identify(frf, StageParameters()))
     >>> len(fig.axes)
     8

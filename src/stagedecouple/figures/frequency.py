@@ -136,6 +136,7 @@ def _panel_title(entry: str, lettered: bool) -> str:
 
 def bode_figure(
     response: FrequencyResponse,
+    *,
     entries: Sequence[str] = ENTRIES,
     title: str | None = None,
     coherence: ArrayLike | None = None,
@@ -185,7 +186,7 @@ def bode_figure(
     >>> from stagedecouple.drive.drives import FixedHeight
     >>> r = frequency_response(StageParameters(), [FixedHeight("cor"), FixedHeight("cog")],
     ...                        np.logspace(0, 3, 50))
-    >>> fig, data = bode_figure(r, ["g21", "g22"], "CoR vs CoG")
+    >>> fig, data = bode_figure(r, entries=["g21", "g22"], title="CoR vs CoG")
     >>> len(fig.axes), data.columns[:3]
     (4, ('frequency_hz', 'g21_CoR_mag_rad_per_N', 'g21_CoR_phase_deg'))
     >>> -180.0 < float(data.values[0, 2]) <= 180.0     # unwrapped from a start in (−180°, 180°]
@@ -201,7 +202,7 @@ def bode_figure(
     labels = response.labels
     slugs = unique_slugs(labels)
     n = len(labels)
-    styles = (measured_styles(n, labels, response.kinds) if measured
+    styles = (measured_styles(n, labels=labels, kinds=response.kinds) if measured
               else drive_styles(response.kinds, n, labels))
     if measured:
         every = max(1, f.size // 25)
@@ -268,7 +269,7 @@ def bode_figure(
         fig.axes[0].legend(handles=handles, loc="best", fontsize=LEGEND_FONTSIZE,
                            framealpha=0.9)
     else:
-        outside_legend(fig, handles, [str(h.get_label()) for h in handles],
+        outside_legend(fig, handles=handles, labels=[str(h.get_label()) for h in handles],
                        ncols=min(len(handles), 3 if measured else 5))
     if title:
         fig.suptitle(title)
@@ -318,8 +319,9 @@ def figure6(
     drives: list[Drive] = [FixedHeight(h) for h in FIGURE6_HEIGHTS]
     response = frequency_response(params, drives, f)
     fig, data = bode_figure(
-        response, ["g21"],
-        f"Fig. 6 (model): $g_{{21}}$ for five actuation heights, $L_{{g2}}$ = {params.L_g2:g} m",
+        response, entries=["g21"],
+        title=(f"Fig. 6 (model): $g_{{21}}$ for five actuation heights, "
+               f"$L_{{g2}}$ = {params.L_g2:g} m"),
     )
     _mark_break_frequency(fig, params, f)
     return fig, data
@@ -341,6 +343,7 @@ def _mark_break_frequency(fig: Figure, params: StageParameters, f: FloatArray) -
 
 def figure8_model(
     params: StageParameters,
+    *,
     cutoff_hz: float | None = None,
     frequency_hz: ArrayLike | None = None,
 ) -> tuple[Figure, FigureData]:
@@ -389,12 +392,13 @@ def figure8_model(
     source = "break frequency of $g_{21}$" if cutoff_hz is None else "given"
     title = (f"Fig. 8 (model): hybrid cutoff $f_c$ = {cutoff:.4g} Hz ({source}), "
              f"$L_{{g2}}$ = {params.L_g2:g} m")
-    return bode_figure(response, ENTRIES, title)
+    return bode_figure(response, entries=ENTRIES, title=title)
 
 
 def figure8_measured(
     measured: FrequencyResponse,
     model: FrequencyResponse,
+    *,
     title: str | None = None,
     coherence: ArrayLike | None = None,
 ) -> tuple[Figure, FigureData]:
@@ -464,5 +468,5 @@ def figure8_measured(
     if model_line is not None:
         handles.append(model_line)
         texts.append("model of the measurement")
-    outside_legend(fig, handles, texts, ncols=min(len(handles), 3))
+    outside_legend(fig, handles=handles, labels=texts, ncols=min(len(handles), 3))
     return fig, FigureData.from_columns(columns)

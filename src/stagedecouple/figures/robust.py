@@ -34,6 +34,7 @@ def _spread(n: int, width: float = 0.28) -> FloatArray:
 
 def robustness_figure(
     rows: Sequence[DriveRobustness],
+    *,
     names: Sequence[str] | None = None,
     title: str | None = None,
 ) -> tuple[Figure, FigureData]:
@@ -66,7 +67,7 @@ def robustness_figure(
     >>> from stagedecouple.studies.uncertainty import UncertaintySet
     >>> p, u = StageParameters(), UncertaintySet({"L_g2": 0.1})
     >>> rows = [evaluate_drive(d, p, u, n_samples=6) for d in (FixedHeight("cor"), Hybrid())]
-    >>> fig, data = robustness_figure(rows, ["CoR", "hybrid"])
+    >>> fig, data = robustness_figure(rows, names=["CoR", "hybrid"])
     >>> len(fig.axes), data.n_rows, data.columns[1]
     (2, 6, 'peak_theta_error_CoR_mc_rad')
     """
@@ -152,4 +153,4 @@ def comparison_figure(comparison: DriveComparison) -> tuple[Figure, FigureData]:
     d = comparison.design.drive
     title = (f"Peak θ_y error on the uncertainty set; robust hybrid: {d.cutoff_hz:.3g} Hz, "
              f"order {d.filter_order}")
-    return robustness_figure(comparison.rows, comparison.names, title)
+    return robustness_figure(comparison.rows, names=comparison.names, title=title)

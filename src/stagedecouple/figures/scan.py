@@ -158,7 +158,7 @@ def scan_figure(
     for ax in (ax_x, ax_t):
         ax.axhline(0.0, color="0.5", lw=0.6)
     handles_t, labels_t = ax_t.get_legend_handles_labels()
-    outside_legend(fig, handles_t, labels_t, ncols=min(len(labels_t), 4))
+    outside_legend(fig, handles=handles_t, labels=labels_t, ncols=min(len(labels_t), 4))
     ax_t.set_xlim(float(t[0]), float(t[-1]))
     window_ms = results[0].exposure_window_s * 1e3
     ax_x.set_title(f"constant-velocity part shaded; band: MA ± MSD over a {window_ms:g} ms "

@@ -27,6 +27,7 @@ from stagedecouple.loop.timeresp import StepResponse
 
 def figure10(
     responses: Sequence[StepResponse],
+    *,
     title: str | None = None,
     t_max_s: float | None = 0.12,
 ) -> tuple[Figure, FigureData]:

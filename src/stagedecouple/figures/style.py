@@ -247,7 +247,7 @@ def drive_styles(
 
 
 def measured_styles(
-    n: int, labels: Sequence[str] | None = None, kinds: Sequence[DriveKind | None] | None = None
+    n: int, *, labels: Sequence[str] | None = None, kinds: Sequence[DriveKind | None] | None = None
 ) -> list[dict[str, Any]]:
     """Line keywords for ``n`` measured drives: a colour each, solid, with open circles.
 
@@ -268,7 +268,7 @@ def measured_styles(
     --------
     >>> measured_styles(2)[1]["color"], measured_styles(2)[1]["marker"]
     ('tab:orange', 'o')
-    >>> [s["color"] for s in measured_styles(2, ["L_fx = -51.0 mm", "hybrid (a)"])]
+    >>> [s["color"] for s in measured_styles(2, labels=["L_fx = -51.0 mm", "hybrid (a)"])]
     ['tab:red', 'tab:purple']
     """
     if labels is None:
@@ -475,6 +475,7 @@ _OUTSIDE: dict[str, Literal["outside lower center", "outside upper center",
 
 def outside_legend(
     fig: Figure,
+    *,
     handles: Sequence[Artist] | None = None,
     labels: Sequence[str] | None = None,
     where: Literal["lower center", "upper center", "right upper"] = "lower center",

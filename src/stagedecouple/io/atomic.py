@@ -434,7 +434,7 @@ def _refuse_link(target: Path, option: str, what: str) -> None:
                      f"a link is never written through")
 
 
-def check_output_file(path: str | os.PathLike[str], force: bool, option: str = "--out", *,
+def check_output_file(path: str | os.PathLike[str], force: bool, *, option: str = "--out",
                       stream: bool = True) -> Path:
     """Refuse to overwrite a file unless ``force`` and the toolkit wrote it; refuse what is
     not a file.
@@ -742,7 +742,7 @@ def _is_current_folder(folder: Path) -> bool:
 
 @contextmanager
 def building_folder(
-    path: str | os.PathLike[str], force: bool = False, option: str = "--out"
+    path: str | os.PathLike[str], *, force: bool = False, option: str = "--out"
 ) -> Iterator[Path]:
     """Build a folder's contents in a hidden sibling, then move it into place in one step.
 

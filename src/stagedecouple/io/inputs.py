@@ -46,7 +46,7 @@ def _check_mode(label: str, mode: int, size: int, limit: int, what: str) -> None
 
 
 def check_input_file(
-    path: str | os.PathLike[str], limit: int, what: str = "file", option: str | None = None
+    path: str | os.PathLike[str], limit: int, *, what: str = "file", option: str | None = None
 ) -> None:
     """Refuse an existing input that is not a regular file, or larger than ``limit`` bytes.
 
@@ -68,7 +68,7 @@ def check_input_file(
     --------
     >>> import os
     >>> try:
-    ...     check_input_file(os.devnull, 1 << 20, "stage file", "--stage")
+    ...     check_input_file(os.devnull, 1 << 20, what="stage file", option="--stage")
     ... except InputError as err:
     ...     print(err)
     --stage /dev/null: cannot read stage file (a character device, not a regular file)
@@ -84,7 +84,7 @@ def check_input_file(
 
 
 def read_regular_file(
-    path: str | os.PathLike[str], limit: int, what: str = "file", option: str | None = None
+    path: str | os.PathLike[str], limit: int, *, what: str = "file", option: str | None = None
 ) -> bytes:
     """The bytes of a regular file of at most ``limit`` bytes; anything else is refused.
 
@@ -108,10 +108,10 @@ def read_regular_file(
     >>> with tempfile.TemporaryDirectory() as d:
     ...     f = pathlib.Path(d) / "s.toml"
     ...     _ = f.write_text("x = 1")
-    ...     read_regular_file(f, 100, "stage file")
+    ...     read_regular_file(f, 100, what="stage file")
     b'x = 1'
     """
-    check_input_file(path, limit, what, option)
+    check_input_file(path, limit, what=what, option=option)
     label = os.fspath(path) if option is None else f"{option} {os.fspath(path)}"
     fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
     with open(fd, "rb") as handle:

@@ -229,7 +229,7 @@ class Table:
         return tuple(j for j in range(1, len(self.columns))
                      if len({format_number(r[j], digits) for r in self.rows}) == 1)
 
-    def to_html(self, digits: int = 4, compact: bool = False, caption: str = "",
+    def to_html(self, *, digits: int = 4, compact: bool = False, caption: str = "",
                 align: bool = True) -> str:
         """An HTML ``<table>`` (in a ``<div class="table">``), numbers by :func:`format_number`.
 

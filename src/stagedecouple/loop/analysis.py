@@ -110,12 +110,12 @@ def _controller_response(c: ControllerLike, frequency_hz: FloatArray) -> Complex
         num = np.polyval(np.asarray(numerator, dtype=float), s)
         den = np.polyval(np.asarray(denominator, dtype=float), s)
         return np.asarray(num / den, dtype=complex)
-    system = controller_system(c, "controller", dt=None)  # the analysis is continuous
+    system = controller_system(c, name="controller", dt=None)  # the analysis is continuous
     return np.asarray(system.frequency_response(frequency_hz)[0, 0], dtype=complex)
 
 
 def _controller_system(c: ControllerLike) -> Any:
-    return controller_system(c, "controller", dt=None).to_control()
+    return controller_system(c, name="controller", dt=None).to_control()
 
 
 def _as_2x2(response: ArrayLike, name: str) -> ComplexArray:
@@ -652,7 +652,7 @@ def sampled_loop_systems(
     if loop.sample_rate_hz is None:
         raise InputError("the sampled loop gains need a sampled loop (a sample rate)")
     if controllers is None:
-        controllers = design_axis_controllers(params, loop.pole_hz,
+        controllers = design_axis_controllers(params, pole_hz=loop.pole_hz,
                                               nominal_model=loop.nominal_model)
     return _loop_gains(params, drive, controllers, loop.sample_rate_hz, loop.delay_samples,
                        effects)
@@ -938,7 +938,8 @@ def _controllers(
     loop: LoopSettings,
 ) -> tuple[ControllerLike, ControllerLike]:
     if controllers is None:
-        return design_axis_controllers(params, loop.pole_hz, nominal_model=loop.nominal_model)
+        return design_axis_controllers(params, pole_hz=loop.pole_hz,
+                                       nominal_model=loop.nominal_model)
     if len(controllers) != 2:
         raise InputError(f"controllers must be a pair (c1, c2), got {len(controllers)}")
     return controllers

@@ -118,8 +118,8 @@ class Designs:
 def designs_from(
     stages: Sequence[StageParameters],
     drives: Sequence[Drive],
-    pole_hz: float | Sequence[float] | None = None,
     *,
+    pole_hz: float | Sequence[float] | None = None,
     loop: LoopSettings = LoopSettings(),
 ) -> Designs:
     """Designs from one-at-a-time objects (each drive resolved on its own stage).
@@ -142,7 +142,7 @@ def designs_from(
 
     Examples
     --------
-    >>> d = designs_from([StageParameters()] * 2, [Hybrid(), Hybrid(cutoff_hz=16.0)], 20.0)
+    >>> d = designs_from([StageParameters()] * 2, [Hybrid(), Hybrid(cutoff_hz=16.0)], pole_hz=20.0)
     >>> d.kind.value, d.n, np.round(d.drive.cutoff_hz, 2)
     ('hybrid', 2, array([13.44, 16.  ]))
     """
@@ -167,7 +167,7 @@ def split_of(designs: Designs) -> StateSpace:
 
     Examples
     --------
-    >>> designs_from([StageParameters()] * 3, [Hybrid()] * 3, 20.0).n
+    >>> designs_from([StageParameters()] * 3, [Hybrid()] * 3, pole_hz=20.0).n
     3
     """
     return designs.drive.split(designs.stage)
@@ -202,7 +202,7 @@ def closed_loops(designs: Designs, *, loop: LoopSettings = LoopSettings()) -> St
 
     Examples
     --------
-    >>> d = designs_from([StageParameters()], [FixedHeight("cor")], 20.0)
+    >>> d = designs_from([StageParameters()], [FixedHeight("cor")], pole_hz=20.0)
     >>> closed_loops(d).A.shape
     (1, 8, 8)
     """
@@ -259,7 +259,7 @@ def _distinct_rows(key: FloatArray) -> tuple[NDArray[np.int64], NDArray[np.int64
     return first.astype(np.int64), inverse.reshape(-1).astype(np.int64)
 
 
-def peak_g21(designs: Designs, band_hz: tuple[float, float] = (1.0, 1000.0),
+def peak_g21(designs: Designs, *, band_hz: tuple[float, float] = (1.0, 1000.0),
              points: int = 200) -> FloatArray:
     """max |g21(j2πf)| over a log grid of the band, rad/N, for every design (continuous model).
 
@@ -277,7 +277,8 @@ def peak_g21(designs: Designs, band_hz: tuple[float, float] = (1.0, 1000.0),
 
     Examples
     --------
-    >>> d = designs_from([StageParameters()] * 2, [FixedHeight("cor"), FixedHeight("cog")], 20.0)
+    >>> d = designs_from([StageParameters()] * 2, [FixedHeight("cor"), FixedHeight("cog")],
+    ...                  pole_hz=20.0)
     >>> bool(peak_g21(d)[0] > 0)
     True
     """
@@ -292,8 +293,8 @@ def peak_g21(designs: Designs, band_hz: tuple[float, float] = (1.0, 1000.0),
 
 def evaluate(
     designs: Designs,
-    metrics: Sequence[str] = ("peak_theta_error_urad",),
     *,
+    metrics: Sequence[str] = ("peak_theta_error_urad",),
     test: StepTest = StepTest(),
     loop: LoopSettings = LoopSettings(),
     band_hz: tuple[float, float] = (1.0, 1000.0),
@@ -317,7 +318,7 @@ def evaluate(
 
     Examples
     --------
-    >>> d = designs_from([StageParameters()] * 2, [Hybrid(), Hybrid(cutoff_hz=16.0)], 20.0)
+    >>> d = designs_from([StageParameters()] * 2, [Hybrid(), Hybrid(cutoff_hz=16.0)], pole_hz=20.0)
     >>> np.round(evaluate(d)["peak_theta_error_urad"], 1)
     array([15.1, 19.5])
     """
@@ -328,7 +329,7 @@ def evaluate(
     loops = closed_loops(designs, loop=loop)
     if set(metrics) - {"peak_g21_rad_per_n", "stable"}:
         all_metrics = step_test_metrics(loops, test.step_m, test.duration_s,
-                                        test.output_rate_hz)
+                                        output_rate_hz=test.output_rate_hz)
         out["stable"] = all_metrics["stable"]
         for key in metrics:
             if key in all_metrics:
@@ -336,5 +337,5 @@ def evaluate(
     else:
         out["stable"] = is_stable(loops).astype(float)
     if "peak_g21_rad_per_n" in metrics:
-        out["peak_g21_rad_per_n"] = peak_g21(designs, band_hz)
+        out["peak_g21_rad_per_n"] = peak_g21(designs, band_hz=band_hz)
     return out

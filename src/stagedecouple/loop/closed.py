@@ -94,7 +94,7 @@ polynomials in s (:class:`~stagedecouple.loop.design.PIDController`, ``Controlle
 (:func:`~stagedecouple.model.lti.as_state_space` converts them all)."""
 
 
-def controller_system(controller: ControllerLike, name: str = "controller",
+def controller_system(controller: ControllerLike, *, name: str = "controller",
                       dt: float | Literal["any"] | None = "any") -> StateSpace:
     """A SISO controller as a :class:`StateSpace` (polynomials in controllable canonical form).
 
@@ -150,8 +150,8 @@ def controller_pair(
     if len(controllers) != 2:
         raise InputError(f"controllers must be a pair (c1, c2), got {len(controllers)}")
     dt = None if sample_rate_hz is None else 1.0 / sample_rate(sample_rate_hz)
-    return (controller_system(controllers[0], "controllers[0] (c1, x)", dt),
-            controller_system(controllers[1], "controllers[1] (c2, θ_y)", dt))
+    return (controller_system(controllers[0], name="controllers[0] (c1, x)", dt=dt),
+            controller_system(controllers[1], name="controllers[1] (c2, θ_y)", dt=dt))
 
 
 def controller_block(c1: StateSpace, c2: StateSpace, split: StateSpace) -> StateSpace:
@@ -225,7 +225,7 @@ def _controller_parts(c1: StateSpace, c2: StateSpace, split: StateSpace, delay: 
     if commands != PLANT_INPUTS:
         register = StateSpace(np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0)), np.eye(3),
                               c1.dt, commands, PLANT_INPUTS)
-        blocks.append(output_delay(register, delay, "a computation delay"))
+        blocks.append(output_delay(register, delay, what="a computation delay"))
     return blocks, {SPLIT_INPUTS[0]: (F_X_STAR, "d_fx"), commands[2]: (TAU_Y_STAR, "d_tau")}
 
 
@@ -347,7 +347,7 @@ def delayed(k: StateSpace, samples: int) -> StateSpace:
     >>> kd.n_states, kd.D, np.abs(kd.evaluate([1j])).round(6)[0, 0]   # |z^-2 · 2| at z = j
     (2, array([[0.]]), array([2.]))
     """
-    return output_delay(k, delay_samples(samples, "delay samples"), "a computation delay")
+    return output_delay(k, delay_samples(samples, "delay samples"), what="a computation delay")
 
 
 def sampled_part(part: StateSpace, name: str, dt: float) -> StateSpace:
@@ -581,7 +581,7 @@ class ClosedLoop:
         damping = np.where(mag > 0, -s.real / np.where(mag > 0, mag, 1.0), 1.0)
         return Stability(poles, damping, bool(is_stable(system)), float(damping.min(initial=1.0)))
 
-    def to_control(self, disturbed: bool = False, name: str = "closed_loop") -> Any:
+    def to_control(self, *, disturbed: bool = False, name: str = "closed_loop") -> Any:
         """The loop as a :class:`control.StateSpace` with named signals (dt for a sampled loop).
 
         Inputs ``x_ref``, ``theta_ref`` (and with ``disturbed`` also ``d_fx``, ``d_tau``,
@@ -658,7 +658,7 @@ def closed_loop(
     """
     sample_rate_hz = loop.sample_rate_hz
     if controllers is None:
-        controllers = design_axis_controllers(params, loop.pole_hz,
+        controllers = design_axis_controllers(params, pole_hz=loop.pole_hz,
                                               nominal_model=loop.nominal_model)
     k1, k2 = controller_pair(controllers, sample_rate_hz)
     if effects is None or effects.none:

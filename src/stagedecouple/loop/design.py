@@ -283,7 +283,7 @@ class Controller:
 # --------------------------------------------------------------------------- targets
 
 
-def closed_loop_polynomial(pole_hz: float = 20.0, order: int = 4) -> FloatArray:
+def closed_loop_polynomial(*, pole_hz: float = 20.0, order: int = 4) -> FloatArray:
     """The default target ``A_cl(s) = (s + 2π f)^order``: every pole at ``-2π f`` rad/s.
 
     Parameters
@@ -301,9 +301,9 @@ def closed_loop_polynomial(pole_hz: float = 20.0, order: int = 4) -> FloatArray:
 
     Examples
     --------
-    >>> closed_loop_polynomial(1.0 / (2.0 * 3.141592653589793), order=2)
+    >>> closed_loop_polynomial(pole_hz=1.0 / (2.0 * 3.141592653589793), order=2)
     array([1., 2., 1.])
-    >>> float(closed_loop_polynomial(20.0)[1] / (4 * 2 * 3.141592653589793))
+    >>> float(closed_loop_polynomial(pole_hz=20.0)[1] / (4 * 2 * 3.141592653589793))
     20.0
     """
     if isinstance(pole_hz, bool) or not isinstance(pole_hz, int | float):
@@ -366,6 +366,7 @@ def solve_diophantine(
     A: ArrayLike,
     B: ArrayLike,
     Acl: ArrayLike,
+    *,
     controller_degree: int | None = None,
     integrator: bool = False,
 ) -> Controller:
@@ -862,7 +863,7 @@ class SecondOrderAxis:
 
 
 def design_pid(
-    axis: SecondOrderAxis, pole_hz: float = 20.0, roots: ArrayLike | None = None
+    axis: SecondOrderAxis, *, pole_hz: float = 20.0, roots: ArrayLike | None = None
 ) -> PIDController:
     """The PID-with-filter controller placing the 4 closed-loop poles of a second-order axis.
 
@@ -1053,7 +1054,7 @@ def nominal_axis_coefficients(
 
 
 def design_axis_controllers(
-    params: StageParameters, pole_hz: float = 20.0, *, nominal_model: NominalModel = "suspended"
+    params: StageParameters, *, pole_hz: float = 20.0, nominal_model: NominalModel = "suspended"
 ) -> tuple[PIDController, PIDController]:
     """The SISO controllers ``c1`` (x) and ``c2`` (θ_y) of Fig. 9 by pole assignment.
 
@@ -1086,4 +1087,4 @@ def design_axis_controllers(
     (326.0, 51339, 14.765, 2.055)
     """
     x_axis, pitch_axis = nominal_axis_models(params, nominal_model)
-    return design_pid(x_axis, pole_hz), design_pid(pitch_axis, pole_hz)
+    return design_pid(x_axis, pole_hz=pole_hz), design_pid(pitch_axis, pole_hz=pole_hz)

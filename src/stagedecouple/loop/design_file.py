@@ -173,7 +173,7 @@ def load_design(path: str | os.PathLike[str], *, force_units: bool = False) -> D
     >>> from stagedecouple.drive.drives import Hybrid
     >>> with tempfile.TemporaryDirectory() as d:
     ...     f = pathlib.Path(d) / "tuned.toml"
-    ...     _ = save_design(f, StageParameters(), Hybrid(cutoff_hz=12.0), LoopSettings())
+    ...     _ = save_design(f, StageParameters(), drive=Hybrid(cutoff_hz=12.0), loop=LoopSettings())
     ...     load_design(f).drive
     Hybrid(low='cor', high='cog', cutoff_hz=12.0, form='d', filter_order=1)
     """
@@ -193,6 +193,7 @@ def load_design(path: str | os.PathLike[str], *, force_units: bool = False) -> D
 def save_design(
     path: str | os.PathLike[str],
     stage: StageParameters,
+    *,
     drive: Drive | None = None,
     loop: LoopSettings | None = None,
     limits: Limits | None = None,

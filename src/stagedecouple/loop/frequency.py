@@ -280,7 +280,7 @@ class FrequencyResponse:
         return out
 
 
-    def to_control(self, design: int = 0, name: str | None = None) -> Any:
+    def to_control(self, *, design: int = 0, name: str | None = None) -> Any:
         """One design as a :class:`control.FrequencyResponseData` (2 outputs, 2 inputs).
 
         ``omega = 2π f`` in rad/s, the response ``[output, input, frequency]``,

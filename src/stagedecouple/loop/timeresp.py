@@ -623,7 +623,7 @@ def _assemble_metrics(
 
 def fused_step_metrics(
     phi: FloatArray, gamma: FloatArray, c: FloatArray, delta: FloatArray, n_samples: int,
-    dt: float, stable: BoolArray, step_m: float, block: int = FUSED_BLOCK,
+    dt: float, stable: BoolArray, step_m: float, *, block: int = FUSED_BLOCK,
     designs_at_once: int | None = None, kernel: Kernel = "auto",
 ) -> dict[str, FloatArray]:
     """:func:`step_metrics` of the outputs of :func:`output_response`, without keeping them.
@@ -693,7 +693,7 @@ def fused_step_metrics(
 
 
 def step_test_metrics(
-    loops: StateSpace, step_m: float, duration_s: float, output_rate_hz: float = _RATE_HZ,
+    loops: StateSpace, step_m: float, duration_s: float, *, output_rate_hz: float = _RATE_HZ,
     kernel: Kernel = "auto",
 ) -> dict[str, FloatArray]:
     """``step_metrics(*step_signals(loops, …))`` without the signals: :func:`fused_step_metrics`.
@@ -744,7 +744,7 @@ def step_test_metrics(
 
 
 def step_peaks(
-    loops: StateSpace, step_m: float, duration_s: float, output_rate_hz: float = _RATE_HZ,
+    loops: StateSpace, step_m: float, duration_s: float, *, output_rate_hz: float = _RATE_HZ,
     outputs: Sequence[str] = ("e_theta",), kernel: Kernel = "auto",
 ) -> tuple[dict[str, FloatArray], BoolArray]:
     """``max |y|`` of the named outputs over the step test, ``{name: [N]}``, and stability.

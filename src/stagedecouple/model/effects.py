@@ -220,7 +220,7 @@ def output_delayed(system: StateSpace, samples: int) -> StateSpace:
     >>> simulate_from_rest(output_delayed(s, 2), np.ones((1, 5)))[0].tolist()
     [0.0, 0.0, 0.0, 1.0, 1.0]
     """
-    return output_delay(system, samples, "a sensor delay", "late")
+    return output_delay(system, samples, what="a sensor delay", suffix="late")
 
 
 def sampled_effects_plant(stage: Mapping[str, ArrayLike], effects: PlantEffects,
@@ -329,7 +329,8 @@ def load_plant(path: str | os.PathLike[str], *, force_units: bool = False
     ...     load_plant(f)[1].sensor_delay_samples
     2
     """
-    stage, tables = read_stage_tables(path, (*DESIGN_TABLES, "plant"), force_units=force_units)
+    stage, tables = read_stage_tables(path, extra=(*DESIGN_TABLES, "plant"),
+                                      force_units=force_units)
     if "plant" not in tables:
         return stage, NO_EFFECTS
     return stage, parse_plant_table(tables["plant"], os.fspath(path))

@@ -326,7 +326,7 @@ def tustin(system: StateSpace, dt: float) -> StateSpace:
     return StateSpace(ad, bd, cd, dd, dt, system.inputs, system.outputs, system.states)
 
 
-def output_delay(system: StateSpace, samples: int, what: str = "a delay",
+def output_delay(system: StateSpace, samples: int, *, what: str = "a delay",
                  suffix: str = "delay") -> StateSpace:
     """A sampled system followed by ``z^-N`` on every output: a shift register of N samples.
 

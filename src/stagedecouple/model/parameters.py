@@ -458,7 +458,7 @@ def load_stage(path: str | os.PathLike[str], *, force_units: bool = False) -> St
 
 
 def read_stage_tables(
-    path: str | os.PathLike[str], extra: tuple[str, ...] = DESIGN_TABLES, *,
+    path: str | os.PathLike[str], *, extra: tuple[str, ...] = DESIGN_TABLES,
     force_units: bool = False,
 ) -> tuple[StageParameters, dict[str, Any]]:
     """The stage of a stage file, and its other tables (only those named in ``extra``).
@@ -483,7 +483,7 @@ def read_stage_tables(
     """
     where = os.fspath(path)
     try:
-        text = read_regular_file(path, STAGE_FILE_LIMIT, "stage file").decode("utf-8")
+        text = read_regular_file(path, STAGE_FILE_LIMIT, what="stage file").decode("utf-8")
     except FileNotFoundError:
         raise InputError(f"{where}: stage file not found") from None
     except (OSError, UnicodeDecodeError) as err:

@@ -773,7 +773,7 @@ class RigidStage:
                           / (self.carrier_mass_kg + self.mass_kg)[:, None], dtype=float)
 
 
-def box_actuators(x_heights_m: tuple[float, float] = (0.021, -0.078),
+def box_actuators(*, x_heights_m: tuple[float, float] = (0.021, -0.078),
                   y_heights_m: tuple[float, float] = (0.021, -0.078),
                   arm_m: float = 0.06, z_corner_m: float = 0.08, z_height_m: float = 0.0,
                   ) -> tuple[Actuator, ...]:
@@ -813,7 +813,7 @@ def box_actuators(x_heights_m: tuple[float, float] = (0.021, -0.078),
     return tuple(acts)
 
 
-def box_sensors(height_m: float = -0.028, spread_m: float = 0.05) -> tuple[Sensor, ...]:
+def box_sensors(*, height_m: float = -0.028, spread_m: float = 0.05) -> tuple[Sensor, ...]:
     """The 6 sensors of the example stage: x at two y, y at one point, z at three corners.
 
     Parameters

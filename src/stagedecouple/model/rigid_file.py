@@ -240,7 +240,7 @@ def load_rigid_stage(path: str | os.PathLike[str]) -> RigidStage:
     """
     where = os.fspath(path)
     try:
-        text = read_regular_file(path, RIGID_FILE_LIMIT, "stage file").decode("utf-8")
+        text = read_regular_file(path, RIGID_FILE_LIMIT, what="stage file").decode("utf-8")
     except FileNotFoundError:
         raise InputError(f"{where}: stage file not found") from None
     except (OSError, UnicodeDecodeError) as err:
@@ -384,5 +384,5 @@ def symmetric_stage(params: StageParameters, *, z_mass_kg: float | None = None,
         carrier_damping_n_s_per_m=(p.C_x1, p.C_x1, z_damping_n_s_per_m),
         rotation_stiffness_nm_per_rad=(p.K_y, p.K_y, yaw_stiffness_nm_per_rad),
         rotation_damping_nm_s_per_rad=(p.C_y, p.C_y, yaw_damping_nm_s_per_rad),
-        actuators=box_actuators((p.L_fx1, p.L_fx2), (p.L_fx1, p.L_fx2)),
-        sensors=box_sensors(p.L_m), control_point_m=(0.0, 0.0, p.L_m), g=p.g)
+        actuators=box_actuators(x_heights_m=(p.L_fx1, p.L_fx2), y_heights_m=(p.L_fx1, p.L_fx2)),
+        sensors=box_sensors(height_m=p.L_m), control_point_m=(0.0, 0.0, p.L_m), g=p.g)

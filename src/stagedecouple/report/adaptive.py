@@ -61,7 +61,7 @@ def adaptive_scenario_part(params: StageParameters) -> SectionOutput:
     >>> adaptive_scenario_part  # doctest: +ELLIPSIS
     <function adaptive_scenario_part at ...>
     """
-    run, figures = adaptive_scenario(params, retune=False)
+    run, figures = adaptive_scenario(nominal=params, retune=False)
     moves = run.settings.moves
     converged = run.converged_after_moves
     estimate, truth = float(run.L_g2_estimate_m[-1]), float(run.true_L_g2_m[-1])
@@ -90,7 +90,8 @@ def adaptive_table_part(params: StageParameters) -> SectionOutput:
     <function adaptive_table_part at ...>
     """
     rows, table, _, (name, fig, data) = adaptive_table(
-        params, ScenarioSettings(moves=ADAPTIVE_TABLE_MOVES), n_samples=ADAPTIVE_SAMPLES,
+        nominal=params, scenario=ScenarioSettings(moves=ADAPTIVE_TABLE_MOVES),
+        n_samples=ADAPTIVE_SAMPLES,
         retune_samples=0, worst_search=False)
     return SectionOutput(
         {"table": table, "n_samples": ADAPTIVE_SAMPLES, "table_moves": ADAPTIVE_TABLE_MOVES,

@@ -251,6 +251,7 @@ def scan_table(results: Sequence[ScanResult]) -> Table:
 
 def robust_comparison(
     params: StageParameters,
+    *,
     uncertainty: UncertaintySet | None = None,
     n_samples: int = REPORT_SAMPLES,
     progress: Callable[[str], None] | None = None,
@@ -274,7 +275,8 @@ def robust_comparison(
 
     Examples
     --------
-    >>> c = robust_comparison(StageParameters(), UncertaintySet({"L_g2": 0.05}), n_samples=4)
+    >>> c = robust_comparison(StageParameters(), uncertainty=UncertaintySet({"L_g2": 0.05}),
+    ...                       n_samples=4)
     >>> c.names[2], c.row("hybrid (robust)").worst.peak_theta_error_urad <= \\
     ...     c.row("hybrid (paper rule)").worst.peak_theta_error_urad
     ('hybrid (paper rule)', True)
@@ -347,7 +349,8 @@ def robust_finding(c: DriveComparison) -> str:
 
     Examples
     --------
-    >>> c = robust_comparison(StageParameters(), UncertaintySet({"J_y": 0.05}), n_samples=2)
+    >>> c = robust_comparison(StageParameters(), uncertainty=UncertaintySet({"J_y": 0.05}),
+    ...                       n_samples=2)
     >>> robust_finding(c)[:26]
     'Worst case found [µrad]: C'
     """
@@ -377,7 +380,8 @@ def design_sentence(c: DriveComparison) -> str:
 
     Examples
     --------
-    >>> c = robust_comparison(StageParameters(), UncertaintySet({"J_y": 0.05}), n_samples=2)
+    >>> c = robust_comparison(StageParameters(), uncertainty=UncertaintySet({"J_y": 0.05}),
+    ...                       n_samples=2)
     >>> design_sentence(c)[:17]
     'The robust hybrid'
     """
@@ -405,7 +409,8 @@ def comparison_table(c: DriveComparison) -> Table:
 
     Examples
     --------
-    >>> c = robust_comparison(StageParameters(), UncertaintySet({"J_y": 0.05}), n_samples=2)
+    >>> c = robust_comparison(StageParameters(), uncertainty=UncertaintySet({"J_y": 0.05}),
+    ...                       n_samples=2)
     >>> t = comparison_table(c)
     >>> t.headers[-1], t.rows[0][0]
     ('MC max peak |g21| [µrad/N]', 'CoR')

@@ -75,7 +75,7 @@ def environment() -> jinja2.Environment:
     return env
 
 
-def render_table(table: Table, name: str | None = None, digits: int = 4,
+def render_table(table: Table, *, name: str | None = None, digits: int = 4,
                  compact: bool = True, align: bool = True) -> Markup:
     """A table as HTML through :meth:`Table.to_html`, with links to its CSV and Markdown.
 
@@ -95,7 +95,7 @@ def render_table(table: Table, name: str | None = None, digits: int = 4,
     Examples
     --------
     >>> from stagedecouple.io.tables import table_of
-    >>> str(render_table(table_of([("a", "a")], [[1.0]]), "t"))[:20]
+    >>> str(render_table(table_of([("a", "a")], [[1.0]]), name="t"))[:20]
     '<div class="table"><'
     """
     out = table.to_html(digits=digits, compact=compact, align=align)
@@ -167,7 +167,7 @@ def render_report(page: Page, sections: Sequence[tuple[Section, SectionOutput]])
 
     def table(t: Table, name: str | None = None, digits: int = 4,
               compact: bool = True, align: bool = True) -> Markup:
-        return render_table(t, name, digits, compact, align)
+        return render_table(t, name=name, digits=digits, compact=compact, align=align)
 
     entries: list[Mapping[str, Any]] = [
         {"key": s.key, "title": s.title, "c": out.context} for s, out in sections

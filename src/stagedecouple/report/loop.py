@@ -55,7 +55,8 @@ def loop_drives(params: StageParameters) -> list[Drive]:
     >>> [d.label for d in loop_drives(StageParameters())][-1]
     'hybrid (0.0 mm, -51.0 mm, 16.00 Hz)'
     """
-    return [*paper_drives(None, params), paper_drives(PAPER_CUTOFF_HZ, params)[-1]]
+    return [*paper_drives(cutoff_hz=None, params=params), paper_drives(cutoff_hz=PAPER_CUTOFF_HZ,
+                                                                       params=params)[-1]]
 
 
 @dataclass(frozen=True)

@@ -205,9 +205,9 @@ def _computed(
 def reproduce(
     params: StageParameters,
     out_dir: str | Path,
+    *,
     force: bool = False,
     progress: Progress = _silent,
-    *,
     command: str | None = None,
     stage_source: str | None = None,
     jobs: int = 1,
@@ -263,7 +263,7 @@ def reproduce(
     total = len(sections) + 1
     outputs: dict[int, SectionOutput] = {}
     steps = [0]
-    with building_folder(target, force) as folder:
+    with building_folder(target, force=force) as folder:
 
         def done(i: int, out: SectionOutput) -> None:
             for f in out.all_files():

@@ -184,7 +184,7 @@ def rule_target(estimate: CoGEstimate) -> tuple[float, float, float]:
 
 
 def adapted_drive(current: Hybrid, target: tuple[float, float, float], std_ratio: float,
-                  nominal: StageParameters, settings: AdaptationSettings | None = None,
+                  nominal: StageParameters, *, settings: AdaptationSettings | None = None,
                   last_peak_force_n: float = 0.0) -> tuple[Hybrid, bool]:
     """The hybrid after one update: a step toward the target, projected; and whether it moved.
 
@@ -214,7 +214,7 @@ def adapted_drive(current: Hybrid, target: tuple[float, float, float], std_ratio
     >>> p = StageParameters()
     >>> target = (0.7879, 0.2, 13.0)
     >>> d, moved = adapted_drive(Hybrid().resolved(p), target, 1e-4, p,
-    ...                          AdaptationSettings(gain=1.0))
+    ...                          settings=AdaptationSettings(gain=1.0))
     >>> moved, round(float(d.high), 4)
     (True, -0.0582)
     >>> adapted_drive(Hybrid().resolved(p), target, 0.5, p)[1]      # not excited: frozen
@@ -276,7 +276,8 @@ def _record_peaks_of(plants: StateSpace, ratios: FloatArray,
                 out[ok, r] = peak_responses(stable, w, e_theta) * 1e6
             else:  # the step test's own (fused) kernel: the same numbers, faster
                 duration = (w.shape[-1] - 1) / test.sample_rate_hz
-                out[ok, r] = step_peaks(stable, step, duration, test.sample_rate_hz)[0][
+                out[ok, r] = step_peaks(stable, step, duration,
+                                        output_rate_hz=test.sample_rate_hz)[0][
                     "e_theta"] * 1e6
     return out
 
@@ -293,6 +294,7 @@ def _step_of(record: FloatArray) -> float | None:
 def optimal_targets(
     models: Sequence[StageParameters], start: FloatArray,
     controllers: tuple[RationalController, RationalController], nominal: StageParameters,
+    *,
     settings: AdaptationSettings | None = None, test: EvaluationSettings | None = None,
     iterations: int = 12, records: Sequence[FloatArray] | None = None,
     effects: Sequence[PlantEffects] | None = None,
@@ -353,14 +355,14 @@ def optimal_targets(
     >>> from stagedecouple.loop.design import design_axis_controllers
     >>> p = StageParameters()
     >>> t, peak = optimal_targets([p], np.array([[0.7879, 0.2727, 13.44]]),
-    ...                           design_axis_controllers(p, 20.0), p, iterations=4)
+    ...                           design_axis_controllers(p, pole_hz=20.0), p, iterations=4)
     >>> bool(peak[0] < 15.0)                       # the paper's rule: 15.1 µrad
     True
     >>> from stagedecouple.loop.closed import DISTURBED_INPUTS
     >>> step = np.zeros((len(DISTURBED_INPUTS), 4001))
     >>> step[DISTURBED_INPUTS.index("x_ref")] = 100e-6
     >>> t, value = optimal_targets([p], np.array([[0.7879, 0.2727, 13.44]]),
-    ...                            design_axis_controllers(p, 20.0), p, iterations=4,
+    ...                            design_axis_controllers(p, pole_hz=20.0), p, iterations=4,
     ...                            records=[step])
     >>> bool(value[0] < 1.0)                       # better than the start on the record
     True
@@ -493,7 +495,8 @@ class TargetSearch:
             found = [pair for pair in (plants[i] for i in ok) if pair is not None]
             if ok:
                 t, _ = optimal_targets([st for st, _ in found], rules[ok], self.controllers,
-                                       self.nominal, self.law, self.test, records=self.records,
+                                       self.nominal, settings=self.law, test=self.test,
+                                       records=self.records,
                                        effects=[e for _, e in found])
                 self.optimum[ok] = t
             self.rule_seen[idx] = rules[idx]

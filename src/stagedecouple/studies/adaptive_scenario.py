@@ -255,7 +255,7 @@ class ScenarioSettings:
         nominal : StageParameters
             The model the controller has, SI units.
         """
-        return design_axis_controllers(nominal, self.loop.pole_hz,
+        return design_axis_controllers(nominal, pole_hz=self.loop.pole_hz,
                                        nominal_model=self.loop.nominal_model)
 
     def blocks(self, splits: StateSpace,
@@ -378,7 +378,7 @@ def target_search(n: int, nominal: StageParameters, law: AdaptationSettings,
 
 def true_optimal(stages: Sequence[StageParameters],
                  controllers: tuple[RationalController, RationalController],
-                 nominal: StageParameters, law: AdaptationSettings | None = None,
+                 nominal: StageParameters, *, law: AdaptationSettings | None = None,
                  settings: ScenarioSettings | None = None) -> FloatArray:
     """``(a_r, a_g, cutoff_hz)`` of the optimal hybrid on each true stage (the reference).
 
@@ -403,14 +403,15 @@ def true_optimal(stages: Sequence[StageParameters],
     --------
     >>> from stagedecouple.loop.design import design_axis_controllers
     >>> p = StageParameters()
-    >>> true_optimal([p], design_axis_controllers(p, 20.0), p).shape
+    >>> true_optimal([p], design_axis_controllers(p, pole_hz=20.0), p).shape
     (1, 3)
     """
     cfg = settings or ScenarioSettings()
     start = np.array([[*Hybrid().constant_ratios(s), break_frequency_hz(s)] for s in stages])
     rec = move_records(cfg, nominal) if (law or AdaptationSettings()).criterion == "moves" \
         else None
-    t, _ = optimal_targets(stages, start, controllers, nominal, law, cfg.step_test, records=rec)
+    t, _ = optimal_targets(stages, start, controllers, nominal, settings=law, test=cfg.step_test,
+                           records=rec)
     return t
 
 
@@ -628,7 +629,7 @@ def retuned_drive(stage: StageParameters, nominal: StageParameters, known: Stage
                               noise_theta_rad=0.1e-6 * noise_scale,
                               sample_rate_hz=loop.sample_rate_hz)
     height = -0.033
-    frf = measure_frf(stage, ImplementedDrive(FixedHeight(height), nominal), cfg,
+    frf = measure_frf(stage, ImplementedDrive(FixedHeight(height), nominal), settings=cfg,
                       controllers=controllers, loop=loop, effects=effects)
     fitted = identify(frf, known, L_fx=height)
     drive = tune(fitted).drive()
@@ -639,6 +640,7 @@ def retuned_drive(stage: StageParameters, nominal: StageParameters, known: Stage
 def run_scenario(
     nominal: StageParameters,
     plant: StageParameters,
+    *,
     settings: ScenarioSettings | None = None,
     adaptation: AdaptationSettings | None = None,
     estimator: EstimatorSettings | None = None,
@@ -678,7 +680,8 @@ def run_scenario(
     Examples
     --------
     >>> p = StageParameters()
-    >>> run = run_scenario(p, p.replace(L_g2=-0.06), ScenarioSettings(moves=4), retune=False)
+    >>> run = run_scenario(p, p.replace(L_g2=-0.06), settings=ScenarioSettings(moves=4),
+    ...                    retune=False)
     >>> peaks = run.peak_theta_error_urad
     >>> bool(peaks["adaptive"][-2] < peaks["paper rule"][-2])   # a step move
     True
@@ -693,7 +696,7 @@ def run_scenario(
     fixed["exact"] = ExactDecoupling(nominal)
     fixed_k = {name: cfg.blocks(ImplementedDrive(d, nominal).split(nominal), ctrl)
                for name, d in fixed.items()}
-    est = CoGEstimator.start(nominal, replace(estimator or EstimatorSettings()))
+    est = CoGEstimator.start(nominal, settings=replace(estimator or EstimatorSettings()))
     adaptive = Hybrid().resolved(nominal)
     names = [*fixed, *(("re-tuned",) if retune else ()), "adaptive", "true-tuned",
              "true-optimal"]
@@ -732,7 +735,7 @@ def run_scenario(
                 retune_s += seconds
                 retuned_k = cfg.blocks(drive.split(nominal), ctrl)
             true_k = cfg.blocks(true_tuned(stage).split(nominal), ctrl)
-            best = true_optimal([stage], ctrl, nominal, law, cfg)[0]
+            best = true_optimal([stage], ctrl, nominal, law=law, settings=cfg)[0]
             optimal_k = cfg.blocks(kernel.hybrid_split(*best), ctrl)
             stage_before = stage
         times[m] = t
@@ -786,7 +789,7 @@ def run_scenario(
         elif invalid_since is None and (not law.supervise or (supervisor.ready
                                                               and not supervisor.blocked(target))):
             adaptive, moved = adapted_drive(adaptive, target, float(one.std_ratio_cog), nominal,
-                                            law, last_force)
+                                            settings=law, last_peak_force_n=last_force)
             if moved:
                 aimed = target
         frozen[m] = not moved

@@ -97,13 +97,13 @@ class AdaptiveTester(StepTester):
     Examples
     --------
     >>> p = StageParameters()
-    >>> t = AdaptiveTester(p, ScenarioSettings(moves=3))
+    >>> t = AdaptiveTester(p, scenario=ScenarioSettings(moves=3))
     >>> peaks = t.run(Hybrid(), [p.replace(L_g2=-0.06)])
     >>> bool(peaks.theta_urad[0] < 20.0)
     True
     """
 
-    def __init__(self, nominal: StageParameters, scenario: ScenarioSettings | None = None,
+    def __init__(self, nominal: StageParameters, *, scenario: ScenarioSettings | None = None,
                  adaptation: AdaptationSettings | None = None,
                  estimator: EstimatorSettings | None = None,
                  mode: Literal["adaptive", "true-tuned", "true-optimal"] = "adaptive") -> None:
@@ -128,7 +128,7 @@ class AdaptiveTester(StepTester):
         cfg, nominal = self.scenario, self.nominal
         n = len(stages)
         rng = np.random.default_rng(cfg.seed)
-        est = CoGEstimator.start(nominal, self.estimator, (n,))
+        est = CoGEstimator.start(nominal, settings=self.estimator, batch=(n,))
         current = [drive] * n
         plants = sampled_plants(list(stages), cfg.dt)
         stable = np.ones(n, dtype=bool)
@@ -146,7 +146,8 @@ class AdaptiveTester(StepTester):
             goal = targets(est)
             for i in range(n):
                 current[i], _ = adapted_drive(current[i], goal[i], float(std[i]), nominal,
-                                              self.adaptation, float(forces[i]))
+                                              settings=self.adaptation,
+                                              last_peak_force_n=float(forces[i]))
         return current, stable
 
     def run(self, drive: Drive, stages: Sequence[StageParameters] | StateSpace,
@@ -172,8 +173,8 @@ class AdaptiveTester(StepTester):
         if self.mode == "true-tuned":
             finals: list[Drive] = [true_tuned(s) for s in stages]
         elif self.mode == "true-optimal":
-            best = true_optimal(stages, self.controllers, self.nominal, self.adaptation,
-                                self.scenario)
+            best = true_optimal(stages, self.controllers, self.nominal, law=self.adaptation,
+                                settings=self.scenario)
             finals = [_RatioDrive((float(b[0]), float(b[1]), float(b[2]))) for b in best]
         else:
             adapted, during = self.adapt(start, stages)
@@ -226,6 +227,7 @@ class StrategyRow:
 
 def evaluate_over_uncertainty(
     nominal: StageParameters,
+    *,
     n_samples: int = 50,
     seed: int = 0,
     scenario: ScenarioSettings | None = None,
@@ -311,9 +313,11 @@ def evaluate_over_uncertainty(
         st = Statistics.of(np.array(vals[1:]))
         rows.append(StrategyRow("re-tuned", float(vals[0]), st.mean, st.p95, st.max, False, 0,
                                 len(stages) - 1))
-    adaptive = AdaptiveTester(nominal, cfg, adaptation)
+    adaptive = AdaptiveTester(nominal, scenario=cfg, adaptation=adaptation)
     row("adaptive", adaptive, Hybrid(), float(cfg.moves), light)
-    row("true-tuned", AdaptiveTester(nominal, cfg, mode="true-tuned"), Hybrid(), None, light)
-    row("true-optimal", AdaptiveTester(nominal, cfg, adaptation, mode="true-optimal"), Hybrid(),
+    row("true-tuned", AdaptiveTester(nominal, scenario=cfg, mode="true-tuned"), Hybrid(), None,
+        light)
+    row("true-optimal", AdaptiveTester(nominal, scenario=cfg, adaptation=adaptation,
+                                       mode="true-optimal"), Hybrid(),
         None, light)
     return rows

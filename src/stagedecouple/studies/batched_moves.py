@@ -167,8 +167,8 @@ def hybrid_splits(nominal: StageParameters, drives: Sequence[Hybrid]) -> StateSp
     """
     ratios = np.array([d.constant_ratios(nominal) for d in drives])
     cut = np.array([d.cutoff(nominal) for d in drives])
-    return kernel.hybrid_split(ratios[:, 0], ratios[:, 1], cut, drives[0].filter_order,
-                               drives[0].form)
+    return kernel.hybrid_split(ratios[:, 0], ratios[:, 1], cut, order=drives[0].filter_order,
+                               form=drives[0].form)
 
 
 def stack_blocks(blocks: Sequence[StateSpace]) -> StateSpace:

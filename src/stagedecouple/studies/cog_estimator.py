@@ -400,6 +400,7 @@ class Regression:
 
 def regressors(x_m: ArrayLike, theta: ArrayLike, f_x1: ArrayLike, f_x2: ArrayLike,
                tau: ArrayLike, dt: float, settings: EstimatorSettings,
+               *,
                model: StateSpace | None = None, effects: EstimatedEffects | None = None,
                l_fx2: float = 0.0) -> Regression:
     """The filtered regressions of the module docstring from the signals a controller has.
@@ -578,7 +579,7 @@ def long_run_score(g: ArrayLike, lags: int) -> FloatArray:
     return np.asarray(0.5 * (out + np.swapaxes(out, -1, -2)), dtype=float)
 
 
-def rls_init(prior: ArrayLike, scale: float, prior_weight: float = 1.0,
+def rls_init(prior: ArrayLike, scale: float, *, prior_weight: float = 1.0,
              batch: tuple[int, ...] = ()) -> RLSState:
     """An estimator that knows only the prior θ₀, with weight ``prior_weight``.
 
@@ -609,6 +610,7 @@ def rls_init(prior: ArrayLike, scale: float, prior_weight: float = 1.0,
 
 
 def rls_update(state: RLSState, phi: ArrayLike, y: ArrayLike, forgetting: float,
+               *,
                use: ArrayLike | None = None, discount: ArrayLike = 1.0,
                lags: int = 0) -> RLSState:
     """A window of K samples added with per-sample forgetting ``λ``: the RLS recursion at once.
@@ -797,7 +799,7 @@ class CoGEstimator:
     effects: EstimatedEffects = field(default_factory=EstimatedEffects)
 
     @classmethod
-    def start(cls, nominal: StageParameters, settings: EstimatorSettings | None = None,
+    def start(cls, nominal: StageParameters, *, settings: EstimatorSettings | None = None,
               batch: tuple[int, ...] = (), effects: EstimatedEffects | None = None
               ) -> CoGEstimator:
         """An estimator whose prior is the nominal model.
@@ -828,8 +830,9 @@ class CoGEstimator:
         if fx.cable:
             pitch0 = np.append(pitch0, [CABLE_PRIOR * nominal.C_x1, CABLE_PRIOR * nominal.K_x1])
         return cls(cfg, nominal,
-                   rls_init(pitch0, cfg.torque_scale_nm, cfg.prior_weight, batch),
-                   rls_init(x0, cfg.force_scale_n, cfg.prior_weight, batch),
+                   rls_init(pitch0, cfg.torque_scale_nm, prior_weight=cfg.prior_weight,
+                            batch=batch),
+                   rls_init(x0, cfg.force_scale_n, prior_weight=cfg.prior_weight, batch=batch),
                    np.zeros(batch), np.zeros(batch), np.full((*batch, 2), np.nan), fx)
 
     def excitation(self, f_x: ArrayLike, dt: float) -> FloatArray:
@@ -970,7 +973,8 @@ class CoGEstimator:
         found = self.search_effects(measured, held, dt)
         if found is None or found == self.effects:
             return after
-        fresh = CoGEstimator.start(self.nominal, cfg, self.windows.shape, found)
+        fresh = CoGEstimator.start(self.nominal, settings=cfg, batch=self.windows.shape,
+                                   effects=found)
         retry = fresh._window(measured, held, dt)
         if not bool(np.all(retry.model_valid(cfg.effect_threshold))):
             return after
@@ -1195,9 +1199,10 @@ class CoGEstimator:
         discount = np.where(change, cfg.change_discount, 1.0)
         lam = cfg.sample_forgetting
         return replace(self,
-                       pitch=rls_update(self.pitch, reg.pitch_phi, reg.pitch_y, lam, use,
-                                        discount, lags),
-                       x=rls_update(self.x, reg.x_phi, reg.x_y, lam, use, discount, lags),
+                       pitch=rls_update(self.pitch, reg.pitch_phi, reg.pitch_y, lam, use=use,
+                                        discount=discount, lags=lags),
+                       x=rls_update(self.x, reg.x_phi, reg.x_y, lam, use=use, discount=discount,
+                                    lags=lags),
                        windows=self.windows + use, changes=self.changes + (change & use))
 
     @staticmethod

@@ -46,6 +46,7 @@ PAPER_TABLE2_URAD = {0.0: 177.0, -0.015: 195.0, -0.033: 195.0, -0.051: 199.0, "h
 
 
 def paper_drives(
+    *,
     cutoff_hz: float | None = None, params: StageParameters | None = None
 ) -> list[Drive]:
     """The drives of Fig. 10 / Table II: four fixed heights and the CoR/CoG hybrid.
@@ -64,9 +65,9 @@ def paper_drives(
 
     Examples
     --------
-    >>> [d.label for d in paper_drives(16.0)][::4]
+    >>> [d.label for d in paper_drives(cutoff_hz=16.0)][::4]
     ['L_fx = 0.0 mm', 'hybrid (0.0 mm, -51.0 mm, 16.00 Hz)']
-    >>> paper_drives(None, StageParameters(L_g2=-0.06))[-1].label
+    >>> paper_drives(cutoff_hz=None, params=StageParameters(L_g2=-0.06))[-1].label
     'hybrid (0.0 mm, -60.0 mm)'
     """
     high = (params or StageParameters()).L_g2
@@ -183,7 +184,8 @@ def table2(
     ['hybrid (0.0 mm, -51.0 mm, 13.44 Hz)', 'hybrid (0.0 mm, -51.0 mm, 16.00 Hz)']
     """
     f_break = break_frequency_hz(params)
-    drives = [*paper_drives(None, params), paper_drives(PAPER_CUTOFF_HZ, params)[-1]]
+    drives = [*paper_drives(cutoff_hz=None, params=params), paper_drives(cutoff_hz=PAPER_CUTOFF_HZ,
+                                                                         params=params)[-1]]
     loops = [closed_loop(params, d, loop=loop) for d in drives]
     responses = step_responses(loops, test=test)
     measured: list[float | None] = [PAPER_TABLE2_URAD[h] for h in PAPER_HEIGHTS_M]
@@ -245,8 +247,8 @@ def measure_figure8(
     ((5, 2, 2, 10), (5, 2, 2, 10))
     """
     cfg = settings or MeasurementSettings()
-    drives = paper_drives(PAPER_CUTOFF_HZ, params)
-    frfs = [measure_frf(params, d, cfg) for d in drives]
+    drives = paper_drives(cutoff_hz=PAPER_CUTOFF_HZ, params=params)
+    frfs = [measure_frf(params, d, settings=cfg) for d in drives]
     f = frfs[0].frequency_hz
     labels = tuple(design_label(d, params) for d in drives)
     kinds = tuple(d.kind for d in drives)

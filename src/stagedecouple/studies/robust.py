@@ -376,13 +376,14 @@ class StepTester:
         self.nominal = nominal
         self.settings = settings or EvaluationSettings()
         self.controllers = controllers or design_axis_controllers(
-            nominal, self.settings.loop.pole_hz, nominal_model=self.settings.loop.nominal_model)
+            nominal, pole_hz=self.settings.loop.pole_hz,
+            nominal_model=self.settings.loop.nominal_model)
         self.dt = 1.0 / self.settings.sample_rate_hz
         # c1 and c2 mapped once (as sampled_parts does: Tustin, unless already sampled at
         # the loop's rate); sampled_parts would map them again for every drive
         self._sampled_controllers = (
-            sampled_part(controller_system(self.controllers[0], "c1"), "c1", self.dt),
-            sampled_part(controller_system(self.controllers[1], "c2"), "c2", self.dt))
+            sampled_part(controller_system(self.controllers[0], name="c1"), "c1", self.dt),
+            sampled_part(controller_system(self.controllers[1], name="c2"), "c2", self.dt))
         self._plant_cache: dict[StageParameters, tuple[FloatArray, FloatArray, FloatArray]] = {}
         self._controller_cache: dict[Drive, StateSpace] = {}
         self.n_loops = 0
@@ -480,7 +481,7 @@ def _step_peaks(
     loops = close_loop(plants, k)
     names = ("e_theta", "f_x1", "f_x2") if forces else ("e_theta",)
     peaks, ok = step_peaks(loops, settings.test.step_m, settings.test.duration_s,
-                           settings.sample_rate_hz, names)
+                           output_rate_hz=settings.sample_rate_hz, outputs=names)
     theta = peaks["e_theta"] * 1e6
     force = (np.stack([peaks["f_x1"], peaks["f_x2"]], axis=1) if forces
              else np.full((n, 2), np.nan))
@@ -807,6 +808,7 @@ def screening_points(
     drive: Drive,
     nominal: StageParameters,
     uncertainty: UncertaintySet,
+    *,
     corner_parameters: int = 6,
     tester: StepTester | None = None,
 ) -> FloatArray:
@@ -852,6 +854,7 @@ def worst_case(
     drive: Drive,
     nominal: StageParameters,
     uncertainty: UncertaintySet,
+    *,
     known: tuple[ArrayLike, ArrayLike] | None = None,
     settings: WorstCaseSettings | None = None,
     tester: StepTester | None = None,
@@ -976,6 +979,7 @@ def evaluate_drive(
     drive: Drive,
     nominal: StageParameters,
     uncertainty: UncertaintySet,
+    *,
     sample: StageSample | None = None,
     n_samples: int = 200,
     seed: int | None = 0,

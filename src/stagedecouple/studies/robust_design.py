@@ -405,6 +405,7 @@ def _full_worst(drive: Drive, nominal: StageParameters, uncertainty: Uncertainty
 def robust_design(
     nominal: StageParameters,
     uncertainty: UncertaintySet,
+    *,
     sample: StageSample | None = None,
     n_samples: int = 200,
     seed: int | None = 0,
@@ -484,8 +485,9 @@ def robust_design(
     span = (min(nominal.L_fx1, nominal.L_fx2, 0.0, nominal.L_g2) - cfg.height_margin_m,
             max(nominal.L_fx1, nominal.L_fx2, 0.0, nominal.L_g2) + cfg.height_margin_m)
 
-    points = np.vstack([screening_points(paper, nominal, uncertainty, cfg.corner_parameters,
-                                         tester), sample.points])
+    points = np.vstack([screening_points(paper, nominal, uncertainty,
+                                         corner_parameters=cfg.corner_parameters,
+                                         tester=tester), sample.points])
     stages_or_none, _ = stages_at(nominal, uncertainty, points)
     scenarios = [s for s in stages_or_none if s is not None]
     scorer = _Scorer(tester, nominal, scenarios, limit, 0)
@@ -716,6 +718,7 @@ def comparison_drives(nominal: StageParameters, robust: Hybrid) -> tuple[Drive, 
 def compare_drives(
     nominal: StageParameters,
     uncertainty: UncertaintySet,
+    *,
     n_samples: int = 200,
     seed: int | None = 0,
     force_limit_n: float = DEFAULT_FORCE_LIMIT_N,

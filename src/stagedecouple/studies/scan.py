@@ -658,8 +658,8 @@ def _window_samples(exposure_window_s: float, setpoint: Setpoint) -> int:
 def scan_test(
     params: StageParameters,
     drive: Drive,
-    profile: ScanProfile | None = None,
     *,
+    profile: ScanProfile | None = None,
     loop: LoopSettings = LoopSettings(),
     feedforward: bool | Feedforward = True,
     exposure_window_s: float = DEFAULT_EXPOSURE_WINDOW_S,
@@ -768,8 +768,8 @@ def scan_test(
 def scan_tests(
     params: StageParameters,
     drives: Sequence[Drive],
-    profile: ScanProfile | None = None,
     *,
+    profile: ScanProfile | None = None,
     loop: LoopSettings = LoopSettings(),
     feedforward: bool | Feedforward = True,
     exposure_window_s: float = DEFAULT_EXPOSURE_WINDOW_S,
@@ -811,7 +811,7 @@ def scan_tests(
     if not drives:
         raise InputError("give at least one drive for the scan test")
     return [
-        scan_test(params, d, profile, loop=loop, feedforward=feedforward,
+        scan_test(params, d, profile=profile, loop=loop, feedforward=feedforward,
                   exposure_window_s=exposure_window_s, controllers=controllers,
                   feedforward_params=feedforward_params, effects=effects)
         for d in drives

@@ -544,7 +544,7 @@ def _rows(spec: SweepSpec, index: NDArray[np.int64]) -> Rows:
     pole = pick.get("pole_hz", np.full(n, spec.loop.pole_hz))
     drive = spec.drive.batch_type.from_axes(spec.drive, stage, pick)
     designs = engine.Designs(stage, drive, pole, nominal_model=spec.loop.nominal_model)
-    metrics = engine.evaluate(designs, spec.metrics, test=spec.test, loop=spec.loop,
+    metrics = engine.evaluate(designs, metrics=spec.metrics, test=spec.test, loop=spec.loop,
                               band_hz=spec.band_hz)
     for name, value in metrics.items():
         rows[name][good] = value
@@ -874,6 +874,7 @@ def _results(
 def run_sweep(
     spec: SweepSpec,
     out: str | os.PathLike[str],
+    *,
     fmt: Literal["parquet", "csv"] = "parquet",
     jobs: int = 1,
     scheduler: str | None = None,

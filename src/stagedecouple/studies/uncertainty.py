@@ -84,7 +84,7 @@ class PayloadRange:
     Examples
     --------
     >>> p = StageParameters()
-    >>> r = PayloadRange.cog_shift(p, 0.2)            # ±20 % of L_g2
+    >>> r = PayloadRange.cog_shift(p, fraction=0.2)            # ±20 % of L_g2
     >>> round(r.mass_up_kg, 4), r.height_up_m, r.height_down_m
     (0.602, 0.049, -0.151)
     >>> [round(r.apply(p, u).L_g2, 4) for u in (-1.0, 0.0, 1.0)]
@@ -109,6 +109,7 @@ class PayloadRange:
     def cog_shift(
         cls,
         params: StageParameters,
+        *,
         fraction: float = 0.2,
         height_up_m: float | None = None,
         height_down_m: float | None = None,
@@ -239,6 +240,7 @@ class UncertaintySet:
     def uniform(
         cls,
         tolerance: float,
+        *,
         names: Iterable[str] | None = None,
         payload: PayloadRange | None = None,
     ) -> UncertaintySet:
@@ -395,7 +397,7 @@ class UncertaintySet:
 
 
 def default_uncertainty(
-    nominal: StageParameters, tolerance: float = 0.1, cog_shift: float = 0.2
+    nominal: StageParameters, *, tolerance: float = 0.1, cog_shift: float = 0.2
 ) -> UncertaintySet:
     """±``tolerance`` on every parameter and a payload moving the CoG by ±``cog_shift``.
 
@@ -418,7 +420,8 @@ def default_uncertainty(
     >>> u.dimension, u.coordinates[-1]
     (12, 'payload')
     """
-    return UncertaintySet.uniform(tolerance, payload=PayloadRange.cog_shift(nominal, cog_shift))
+    return UncertaintySet.uniform(tolerance, payload=PayloadRange.cog_shift(nominal,
+                                                                            fraction=cog_shift))
 
 
 
