@@ -4,7 +4,7 @@ Evaluates N drive settings (fixed virtual heights from -0.078 to 0.021 m, plus
 CoR/CoG hybrids with cutoffs from 1 to 100 Hz) at F log-spaced frequencies
 (0.1 Hz to 10 kHz by default) twice:
 
-* fast: one call of :func:`stagedecouple.loop.frequency.frequency_response` for all
+* fast: one call of :func:`stagedecouple.loop.frequency.drive_frequency_response` for all
   designs (the **median** of ``--repeat`` runs);
 * baseline: python-control, one design at a time, building the system from
   the parameters and evaluating it with ``sys(s)`` at the same frequencies:
@@ -26,7 +26,7 @@ CoR/CoG hybrids with cutoffs from 1 to 100 Hz) at F log-spaced frequencies
 
 Then **one design a call** (``--single-repeat`` runs of each, interleaved call by call, and
 in blocks of 20 calls a turn, as in a loop of calls, where the caches stay warm; medians): a
-fixed height and a hybrid, ``frequency_response(params, [drive], f)`` beside the ss2tf path
+fixed height and a hybrid, ``drive_frequency_response(params, [drive], f)`` beside the ss2tf path
 (build the system, ``control.ss2tf``, evaluate) and beside evaluating a transfer function
 built beforehand (``sys(s)`` alone), and, for how far it is from the machine, the compiled
 unit alone against the floor of its arithmetic (:data:`FRF_FLOP` a frequency at the best
@@ -68,7 +68,7 @@ import numpy as np
 from _timing import best_matmul_gflops, measure_interleaved
 
 from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid, resolve_height
-from stagedecouple.loop.frequency import frequency_response, virtual_heights
+from stagedecouple.loop.frequency import drive_frequency_response, virtual_heights
 from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import closed_form, plant_state_space
@@ -99,11 +99,11 @@ def fast_response(
 ) -> np.ndarray:
     """All designs at once (or in blocks of ``chunk``), ``[N, 2, 2, F]``."""
     if chunk <= 0 or chunk >= len(drives):
-        return frequency_response(params, drives, f).response
+        return drive_frequency_response(params, drives, f).response
     out = np.empty((len(drives), 2, 2, f.size), dtype=complex)
     for start in range(0, len(drives), chunk):
         block = drives[start:start + chunk]
-        out[start:start + len(block)] = frequency_response(params, block, f).response
+        out[start:start + len(block)] = drive_frequency_response(params, block, f).response
     return out
 
 
@@ -228,7 +228,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         fast_times.append(dt)
     assert fast is not None
     t_fast = statistics.median(fast_times)
-    print(f"stagedecouple.frequency_response: median {t_fast:.3f} s of {len(fast_times)} runs "
+    print(f"stagedecouple.drive_frequency_response: median {t_fast:.3f} s of "
+          f"{len(fast_times)} runs "
           f"(all runs: {', '.join(f'{t:.3f}' for t in fast_times)} s)")
 
     # --- baseline: python-control, one design at a time ------------------------------------
@@ -359,7 +360,7 @@ def single_design(params: StageParameters, f: np.ndarray, repeat: int, blas_repe
             prebuilt = control.ss2tf(prebuilt)
         heights = virtual_heights(params, [drive], s)
         fns: dict[str, Callable[[], Any]] = {
-            "ours": lambda d=drive: frequency_response(params, [d], f),
+            "ours": lambda d=drive: drive_frequency_response(params, [d], f),
             "ss2tf": lambda d=drive: baseline_tf(params, d, s),
             "prebuilt": lambda sys=prebuilt: sys(s),
         }
@@ -379,15 +380,15 @@ def single_design(params: StageParameters, f: np.ndarray, repeat: int, blas_repe
         ours = t["ours"]
         agree = float(np.max(np.abs(fns["ours"]().response[0] - np.asarray(prebuilt(s)))
                              / np.abs(np.asarray(prebuilt(s)))))
-        print(f"{kind:6s} {drive.label}: frequency_response {ours:7.1f} us; ss2tf path "
+        print(f"{kind:6s} {drive.label}: drive_frequency_response {ours:7.1f} us; ss2tf path "
               f"{t['ss2tf']:7.1f} us (ratio {t['ss2tf'] / ours:.1f}x; goal 10x); prebuilt TF "
               f"{t['prebuilt']:6.1f} us (ratio {t['prebuilt'] / ours:.2f}x); agree to "
               f"{agree:.1e}")
-        print(f"       CPU time: frequency_response {cpu['ours']:.1f} us, ss2tf path "
+        print(f"       CPU time: drive_frequency_response {cpu['ours']:.1f} us, ss2tf path "
               f"{cpu['ss2tf']:.1f} us (ratio {cpu['ss2tf'] / cpu['ours']:.1f}x), prebuilt TF "
               f"{cpu['prebuilt']:.1f} us (ratio {cpu['prebuilt'] / cpu['ours']:.2f}x)")
         print(f"       in blocks of 20 calls (warm caches, as in a loop of calls): "
-              f"frequency_response {w['ours']:.1f} us, ss2tf path {w['ss2tf']:.1f} us (ratio "
+              f"drive_frequency_response {w['ours']:.1f} us, ss2tf path {w['ss2tf']:.1f} us (ratio "
               f"{w['ss2tf'] / w['ours']:.1f}x), prebuilt TF {w['prebuilt']:.1f} us (ratio "
               f"{w['prebuilt'] / w['ours']:.2f}x)")
         if "numpy path" not in t:

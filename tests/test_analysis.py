@@ -25,7 +25,7 @@ from stagedecouple.loop.analysis import (
     row_dominance,
 )
 from stagedecouple.loop.design import design_axis_controllers
-from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.frequency import drive_frequency_response
 from stagedecouple.loop.settings import LoopSettings
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import closed_form
@@ -346,7 +346,7 @@ def test_band_ratio_is_dominance_times_t(analysis: LoopAnalysis) -> None:
 def test_batched_interaction_measures() -> None:
     """The functions broadcast over leading design axes, [N, 2, 2, F]."""
     p = StageParameters()
-    g = frequency_response(p, [DRIVES[d] for d in THREE], BAND).response
+    g = drive_frequency_response(p, [DRIVES[d] for d in THREE], BAND).response
     lam = relative_gain_array(g)
     col = column_dominance(g)
     assert lam.shape == g.shape and col.shape == (3, 2, BAND.size)

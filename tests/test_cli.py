@@ -26,9 +26,9 @@ from stagedecouple.cli import model as cli_model
 from stagedecouple.drive.drives import parse_drive, ratio_for_height
 from stagedecouple.io.manifest import MANIFEST_NAME
 from stagedecouple.loop.closed import closed_loop
-from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.frequency import drive_frequency_response
 from stagedecouple.loop.settings import CONTINUOUS
-from stagedecouple.loop.timeresp import step_response
+from stagedecouple.loop.timeresp import loop_step_response
 from stagedecouple.model.parameters import StageParameters, parameter_names, save_stage
 from stagedecouple.model.plant import break_frequency_hz
 
@@ -102,7 +102,7 @@ def stage_toml(path: Path, **edits: object) -> Path:
 
 
 def frf_expected(params: StageParameters, freqs: list[float], **drive: object) -> dict:
-    data = frequency_response(params, [parse_drive(**drive)], freqs).to_dict()  # type: ignore[arg-type]
+    data = drive_frequency_response(params, [parse_drive(**drive)], freqs).to_dict()  # type: ignore[arg-type]
     data.pop("label")
     return data
 
@@ -325,7 +325,7 @@ def test_step_json_equals_the_library(capsys: pytest.CaptureFixture[str]) -> Non
     assert data["sample_rate_hz"] == 10e3
     p = StageParameters()
     loop = closed_loop(p, parse_drive(name="hybrid"))
-    want = step_response(loop)
+    want = loop_step_response(loop)
     for key, value in want.metrics.to_dict().items():
         assert data[key] == pytest.approx(value, rel=1e-9), key
     assert data["x_final_um"] == pytest.approx(100.0, rel=1e-3)
@@ -345,7 +345,7 @@ def test_step_continuous_and_sampled_differ_a_little(capsys: pytest.CaptureFixtu
     )
     p = StageParameters()
     loop = closed_loop(p, parse_drive(name="cor"), loop=CONTINUOUS)
-    want = step_response(loop)
+    want = loop_step_response(loop)
     assert continuous["peak_theta_error_urad"] == pytest.approx(
         want.metrics.peak_theta_error_urad, rel=1e-9
     )
@@ -553,7 +553,7 @@ def test_numerical_failure_is_one_line(
     def fail(*args: object, **kwargs: object) -> None:
         raise np.linalg.LinAlgError("Singular matrix")
 
-    monkeypatch.setattr(cli_model, "frequency_response", fail)
+    monkeypatch.setattr(cli_model, "drive_frequency_response", fail)
     code, out, err = run(capsys, "frf", "--drive", "cor", "--freq", "1")
     assert code == 2  # exit 1 is only for an unstable loop or an unconverged fit
     assert out == ""
@@ -567,7 +567,7 @@ def test_ctrl_c_exits_130_without_traceback(
     def interrupt(*args: object, **kwargs: object) -> None:
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli_model, "frequency_response", interrupt)
+    monkeypatch.setattr(cli_model, "drive_frequency_response", interrupt)
     code, out, err = run(capsys, "frf", "--drive", "cor", "--freq", "1")
     assert code == 130
     assert out == ""

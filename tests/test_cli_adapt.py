@@ -18,7 +18,7 @@ FIVE = ["paper rule", "robust", "exact", "re-tuned", "adaptive"]
 def _robust_file(folder: Path, stage: StageParameters | None = None) -> Path:
     """A stage file with a hybrid [drive], as `optimize --out` writes robust.toml."""
     path = folder / "robust.toml"
-    save_design(path, stage or StageParameters(),
+    save_design(stage or StageParameters(), path,
                 drive=Hybrid(low=0.0191, high=-0.0497, cutoff_hz=8.67, filter_order=2))
     return path
 

@@ -27,7 +27,7 @@ from stagedecouple.cli.common import print_json
 from stagedecouple.drive.drives import FixedHeight, Hybrid
 from stagedecouple.experiment.frf import read_frf
 from stagedecouple.loop.design_file import LoopSettings, load_design
-from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.frequency import drive_frequency_response
 from stagedecouple.model.parameters import StageParameters, load_stage
 from test_cli import COMMANDS, assert_one_line_error, run
 
@@ -224,7 +224,8 @@ def test_bode_takes_drives_and_a_frequency_range(tmp_path: Path,
         rows = list(csv.DictReader(handle))
     f = np.array([float(r["frequency_hz"]) for r in rows])
     np.testing.assert_allclose(f, np.geomspace(2.0, 200.0, 30), rtol=1e-12)
-    want = np.abs(frequency_response(StageParameters(), [FixedHeight(-0.02)], f).entry("g21")[0])
+    response = drive_frequency_response(StageParameters(), [FixedHeight(-0.02)], f)
+    want = np.abs(response.entry("g21")[0])
     column = next(c for c in rows[0] if c.startswith("g21_L_fx_-20.0_mm_mag"))
     np.testing.assert_allclose([float(r[column]) for r in rows], want, rtol=1e-9)
     code, text, err = run(capsys, "bode", "--drive", "cor", "--low", "0.01", "--out",
@@ -242,7 +243,7 @@ def test_frf_writes_an_frf_file_that_identify_reads(tmp_path: Path,
                        "--points", "120", "--out", str(out))
     assert code == 0, err
     frf = read_frf(out)
-    want = frequency_response(StageParameters(), [FixedHeight(-0.033)], frf.frequency_hz)
+    want = drive_frequency_response(StageParameters(), [FixedHeight(-0.033)], frf.frequency_hz)
     assert frf.L_fx == -0.033
     np.testing.assert_allclose(frf.response, want.response[0], rtol=1e-12)
     code, _, err = run(capsys, "identify", "--frf", str(out), "--out", str(fitted))

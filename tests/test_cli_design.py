@@ -64,7 +64,7 @@ def test_every_command_reading_a_stage_file_takes_force_units() -> None:
 
 def test_the_options_override_the_stage_files_design(tmp_path: Path) -> None:
     path = tmp_path / "design.toml"
-    save_design(path, StageParameters(M_x2=6.0), drive=Hybrid(cutoff_hz=12.0),
+    save_design(StageParameters(M_x2=6.0), path, drive=Hybrid(cutoff_hz=12.0),
                 loop=LoopSettings(pole_hz=25.0, sample_rate_hz=5e3, delay_samples=1))
     from_file = resolve(DesignOptions(stage=path), drive="required", loop=True)
     assert from_file.stage.M_x2 == 6.0 and from_file.drive == Hybrid(cutoff_hz=12.0)

@@ -21,9 +21,9 @@ from stagedecouple.experiment.frf import FRF
 from stagedecouple.loop.analysis import loop_analysis
 from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.design import design_axis_controllers
-from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.frequency import drive_frequency_response
 from stagedecouple.loop.settings import CONTINUOUS, LoopSettings
-from stagedecouple.loop.timeresp import step_response
+from stagedecouple.loop.timeresp import loop_step_response
 from stagedecouple.model.lti import StateSpace, as_state_space, zoh
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import plant_state_space
@@ -136,7 +136,7 @@ def test_frf_round_trip_and_signals_by_name() -> None:
 def test_frequency_response_against_interconnected_parts(stage: StageParameters,
                                                          drive: Any) -> None:
     """FrequencyResponse.to_control equals the plant and the split joined by python-control."""
-    r = frequency_response(stage, [drive], F)
+    r = drive_frequency_response(stage, [drive], F)
     frd = r.to_control()
     assert frd.name == design_label(drive, stage).replace(".", "_")  # '.' is reserved
     assert frd.input_labels == ["f_x", "tau_y"] and frd.output_labels == ["x_m", "theta_y"]
@@ -168,8 +168,8 @@ def test_loop_from_control_controllers_is_our_loop(stage: StageParameters, rate:
         np.testing.assert_array_equal(theirs.system.B, ours.system.B)
     got, want = theirs.system.frequency_response(F), ours.system.frequency_response(F)
     assert _rel(got, want) < 1e-12
-    assert step_response(theirs).metrics.peak_theta_error_urad == pytest.approx(
-        step_response(ours).metrics.peak_theta_error_urad, rel=1e-9)
+    assert loop_step_response(theirs).metrics.peak_theta_error_urad == pytest.approx(
+        loop_step_response(ours).metrics.peak_theta_error_urad, rel=1e-9)
 
 
 def test_sampled_controllers_are_used_as_given(stage: StageParameters) -> None:

@@ -26,7 +26,7 @@ from stagedecouple.loop.analysis import (
 from stagedecouple.loop.closed import closed_loop, delayed, sampled_parts
 from stagedecouple.loop.design_file import load_design, save_design
 from stagedecouple.loop.settings import CONTINUOUS, LoopSettings
-from stagedecouple.loop.timeresp import step_response, step_responses
+from stagedecouple.loop.timeresp import loop_step_response, loop_step_responses
 from stagedecouple.model.lti import realize, tustin
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.studies.robust import EvaluationSettings, StepTester
@@ -67,8 +67,8 @@ def test_delayed_block_is_z_to_the_minus_n() -> None:
 def test_delayed_step_is_the_plant_input_shifted(drive: Drive) -> None:
     """With delay N the plant inputs start N samples late; the loop stays stable and slower."""
     p = StageParameters()
-    r0 = step_response(closed_loop(p, drive, loop=LoopSettings(sample_rate_hz=RATE)))
-    r1 = step_response(closed_loop(p, drive,
+    r0 = loop_step_response(closed_loop(p, drive, loop=LoopSettings(sample_rate_hz=RATE)))
+    r1 = loop_step_response(closed_loop(p, drive,
                                    loop=LoopSettings(sample_rate_hz=RATE, delay_samples=2)))
     assert r1.metrics.stable
     for name in ("f_x1", "f_x2"):
@@ -85,7 +85,7 @@ def test_batch_face_and_robust_tester_carry_the_delay() -> None:
     d = batch.designs_from([p] * 2, drives, pole_hz=20.0)
     metrics = batch.evaluate(d, metrics=("peak_theta_error_urad",),
                              loop=LoopSettings(delay_samples=1))
-    objects = step_responses([closed_loop(p, dr,
+    objects = loop_step_responses([closed_loop(p, dr,
                                           loop=LoopSettings(sample_rate_hz=RATE, delay_samples=1))
                               for dr in drives])
     assert np.allclose(metrics["peak_theta_error_urad"],
@@ -162,14 +162,14 @@ def test_every_loop_closing_command_takes_the_delay(
 
 def test_design_file_delay(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     f = tmp_path / "d.toml"
-    save_design(f, StageParameters(), drive=Hybrid().resolved(StageParameters()),
+    save_design(StageParameters(), f, drive=Hybrid().resolved(StageParameters()),
                 loop=LoopSettings(delay_samples=2))
     assert load_design(f).loop == LoopSettings(delay_samples=2)
     _, out, _ = run(capsys, "step", "--stage", str(f), "--json")
     assert json.loads(out)["delay_samples"] == 2
     _, out, _ = run(capsys, "step", "--stage", str(f), "--json", "--delay-samples", "0")
     assert json.loads(out)["delay_samples"] == 0
-    save_design(f, StageParameters(), drive=None, loop=LoopSettings())
+    save_design(StageParameters(), f, drive=None, loop=LoopSettings())
     assert "delay_samples" not in f.read_text()
     bad = f.read_text().replace("[loop]", "[loop]\ndelay_samples = -3")
     f.write_text(bad)

@@ -17,7 +17,7 @@ from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.design import design_axis_controllers
 from stagedecouple.loop.design_file import load_design, save_design
 from stagedecouple.loop.settings import LoopSettings
-from stagedecouple.loop.timeresp import step_response
+from stagedecouple.loop.timeresp import loop_step_response
 from stagedecouple.model.parameters import StageParameters, load_stage, save_stage, with_payload
 from stagedecouple.studies.robust import implemented
 from test_cli import assert_one_line_error, run
@@ -28,7 +28,7 @@ from test_cli import assert_one_line_error, run
 @pytest.mark.parametrize("loop", [LoopSettings(), LoopSettings(25.0, None, "rigid")])
 def test_a_design_file_round_trips(drive, loop, tmp_path: Path) -> None:
     f = tmp_path / "d.toml"
-    save_design(f, SECOND_STAGE, drive=drive, loop=loop)
+    save_design(SECOND_STAGE, f, drive=drive, loop=loop)
     design = load_design(f)
     assert (design.stage, design.drive, design.loop) == (SECOND_STAGE, drive, loop)
     assert load_stage(f) == SECOND_STAGE  # a design file is a stage file too
@@ -72,7 +72,7 @@ def test_the_self_tuning_workflow_runs_with_no_hand_written_file(
     assert code == 0
     data = json.loads(out)
     assert data["drive"] == drive.to_dict() and data["nominal_model"] == "suspended"
-    want = step_response(closed_loop(fit, drive))
+    want = loop_step_response(closed_loop(fit, drive))
     assert data["peak_theta_error_urad"] == pytest.approx(
         want.metrics.peak_theta_error_urad, rel=1e-12)
     # the file is not overwritten without --force
@@ -82,7 +82,7 @@ def test_the_self_tuning_workflow_runs_with_no_hand_written_file(
 
 def test_flags_override_the_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     f = tmp_path / "d.toml"
-    save_design(f, StageParameters(), drive=Hybrid(cutoff_hz=16.0), loop=LoopSettings(25.0, None,
+    save_design(StageParameters(), f, drive=Hybrid(cutoff_hz=16.0), loop=LoopSettings(25.0, None,
                                                                                       "rigid"))
     code, out, _ = run(capsys, "step", "--stage", str(f), "--json")
     data = json.loads(out)
@@ -107,9 +107,9 @@ def test_plant_runs_the_design_on_another_stage(tmp_path: Path,
     assert code == 0
     loop = closed_loop(true, implemented(Hybrid(), model),
                        controllers=design_axis_controllers(model))
-    want = step_response(loop).metrics.peak_theta_error_urad
+    want = loop_step_response(loop).metrics.peak_theta_error_urad
     assert json.loads(out)["peak_theta_error_urad"] == pytest.approx(want, rel=1e-12)
-    nominal = step_response(closed_loop(model, Hybrid()))
+    nominal = loop_step_response(closed_loop(model, Hybrid()))
     assert want > 1.5 * nominal.metrics.peak_theta_error_urad  # the payload spoils the tuning
 
 

@@ -5,7 +5,7 @@ the force ``a : 1 − a`` whatever the stage (a controller with fixed gains), so
 with motors at L_fx1, L_fx2 it is the fixed height ``L_fx2 + a (L_fx1 − L_fx2)``. Without
 a line changed in the package it runs through every face that used to ask a drive its
 kind: ``designs_from`` / ``closed_loops`` / ``evaluate`` / ``peak_g21``, the sweep's
-``run_chunk``, ``virtual_heights`` / ``frequency_response``, and it stacks beside the
+``run_chunk``, ``virtual_heights`` / ``drive_frequency_response``, and it stacks beside the
 package's own kinds. Each face must agree with the fixed height it stands for on each
 stage (the physics: eq. 2), and the package's kinds must agree between their object and
 batch faces.
@@ -35,7 +35,7 @@ from stagedecouple.drive.drives import (
 )
 from stagedecouple.errors import InputError
 from stagedecouple.loop.batch import designs_from, evaluate, peak_g21, split_of
-from stagedecouple.loop.frequency import frequency_response, virtual_heights
+from stagedecouple.loop.frequency import drive_frequency_response, virtual_heights
 from stagedecouple.loop.settings import StepTest
 from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters, stacked
@@ -140,8 +140,8 @@ def test_a_new_kind_sweeps_and_gives_its_frequency_response() -> None:
     with pytest.raises(InputError, match="--vary cutoff: does not apply"):
         SweepSpec((parse_axis("cutoff=5:30:3"),), drive=ConstantRatio(A))
     f = np.geomspace(1.0, 1000.0, 7)
-    mixed = frequency_response(P, [Hybrid(), ConstantRatio(A), FixedHeight("cog")], f)
-    alone = frequency_response(P, [_same_height(P)], f)
+    mixed = drive_frequency_response(P, [Hybrid(), ConstantRatio(A), FixedHeight("cog")], f)
+    alone = drive_frequency_response(P, [_same_height(P)], f)
     np.testing.assert_allclose(mixed.response[1], alone.response[0], rtol=1e-12)
     assert mixed.labels[1] == "a = 0.6"
 

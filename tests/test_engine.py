@@ -16,9 +16,9 @@ from stagedecouple.loop.batch import (
 )
 from stagedecouple.loop.closed import LOOP_OUTPUTS, closed_loop
 from stagedecouple.loop.design import design_axis_controllers
-from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.frequency import drive_frequency_response
 from stagedecouple.loop.settings import LoopSettings, StepTest
-from stagedecouple.loop.timeresp import step_responses
+from stagedecouple.loop.timeresp import loop_step_responses
 from stagedecouple.model.parameters import StageParameters
 
 RNG_SEED = 7
@@ -59,7 +59,7 @@ def test_step_signals_equal_the_one_at_a_time_path(kind: str, rate: float | None
     designs = designs_from(stages, drives, pole_hz=20.0)
     t, batched, ok = step_signals(closed_loops(designs,
                                                loop=LoopSettings(sample_rate_hz=rate)), 100e-6, 0.2)
-    reference = step_responses([closed_loop(p, d, loop=LoopSettings(sample_rate_hz=rate))
+    reference = loop_step_responses([closed_loop(p, d, loop=LoopSettings(sample_rate_hz=rate))
                                 for p, d in zip(stages, drives, strict=True)],
                                test=StepTest(duration_s=0.2))
     assert ok.all()
@@ -84,7 +84,7 @@ def test_metrics_equal_the_one_at_a_time_metrics(kind: str) -> None:
                    "x_overshoot_percent", "settling_time_s", "peak_motor_force_n"])
     loops = [closed_loop(p, d, loop=LoopSettings(pole_hz=25.0))
              for p, d in zip(stages, drives, strict=True)]
-    for j, r in enumerate(step_responses(loops)):
+    for j, r in enumerate(loop_step_responses(loops)):
         m = r.metrics
         assert m.peak_theta_error_urad is not None and m.peak_force_n is not None
         assert got["peak_theta_error_urad"][j] == pytest.approx(m.peak_theta_error_urad, rel=1e-9)
@@ -116,9 +116,9 @@ def test_peak_g21_equals_the_frequency_response(kind: str) -> None:
     got = peak_g21(designs_from(stages, drives, pole_hz=20.0), band_hz=(1.0, 1000.0), points=50)
     f = np.geomspace(1.0, 1000.0, 50)
     for j, (p, d) in enumerate(zip(stages, drives, strict=True)):
-        want = np.max(np.abs(frequency_response(p, [d], f).entry("g21")[0]))
+        want = np.max(np.abs(drive_frequency_response(p, [d], f).entry("g21")[0]))
         if kind == "exact":
-            cor = np.max(np.abs(frequency_response(p, [FixedHeight("cor")], f).entry("g21")))
+            cor = np.max(np.abs(drive_frequency_response(p, [FixedHeight("cor")], f).entry("g21")))
             assert got[j] < 1e-6 * cor
         else:
             assert got[j] == pytest.approx(want, rel=1e-9)

@@ -8,9 +8,9 @@ import pytest
 from conftest import SECOND_STAGE
 from stagedecouple.drive.drives import ExactDecoupling, FixedHeight, Hybrid, parse_drive
 from stagedecouple.loop.closed import closed_loop
-from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.frequency import drive_frequency_response
 from stagedecouple.loop.settings import CONTINUOUS, LoopSettings
-from stagedecouple.loop.timeresp import step_response
+from stagedecouple.loop.timeresp import loop_step_response
 from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters, with_payload
 
@@ -20,7 +20,7 @@ FREQ = np.logspace(-2, 4, 400)
 
 @pytest.mark.parametrize("stage", STAGES, ids=["table1", "second"])
 def test_g21_vanishes_at_every_frequency(stage: StageParameters) -> None:
-    r = frequency_response(stage, [ExactDecoupling(), FixedHeight("cor")], FREQ)
+    r = drive_frequency_response(stage, [ExactDecoupling(), FixedHeight("cor")], FREQ)
     g21 = np.abs(r.entry("g21"))
     assert np.all(g21[0] < 1e-6 * g21[1])
     # and the other three transfer functions are those of any drive: only g21 is shaped
@@ -31,7 +31,7 @@ def test_g21_vanishes_at_every_frequency(stage: StageParameters) -> None:
 @pytest.mark.parametrize("stage", STAGES, ids=["table1", "second"])
 @pytest.mark.parametrize("rate", [None, 10e3], ids=["continuous", "sampled"])
 def test_step_peak_theta_error_below_0_1_urad(stage: StageParameters, rate: float | None) -> None:
-    m = step_response(closed_loop(stage, ExactDecoupling(),
+    m = loop_step_response(closed_loop(stage, ExactDecoupling(),
                                   loop=LoopSettings(sample_rate_hz=rate))).metrics
     assert m.stable
     assert m.peak_theta_error_urad is not None
@@ -55,20 +55,20 @@ def test_height_limits_and_split(stage: StageParameters) -> None:
 def test_on_a_wrong_model_the_coupling_returns() -> None:
     true = with_payload(StageParameters(), mass=1.0, height=0.03)
     nominal = ExactDecoupling().resolved(StageParameters())
-    r = frequency_response(true, [nominal, ExactDecoupling(), FixedHeight("cor")], FREQ)
+    r = drive_frequency_response(true, [nominal, ExactDecoupling(), FixedHeight("cor")], FREQ)
     g21 = np.abs(r.entry("g21"))
     assert np.all(g21[1] < 1e-6 * g21[2])  # on its own model: decoupled
     assert np.max(g21[0] / g21[2]) > 1e-2  # on the nominal model: not any more
-    m_true = step_response(closed_loop(true, ExactDecoupling(), loop=CONTINUOUS)).metrics
-    m_stale = step_response(closed_loop(true, nominal, loop=CONTINUOUS)).metrics
+    m_true = loop_step_response(closed_loop(true, ExactDecoupling(), loop=CONTINUOUS)).metrics
+    m_stale = loop_step_response(closed_loop(true, nominal, loop=CONTINUOUS)).metrics
     assert m_stale.peak_theta_error_urad is not None and m_true.peak_theta_error_urad is not None
     assert m_stale.peak_theta_error_urad > 100 * m_true.peak_theta_error_urad
 
 
 def test_its_force_peaks_are_those_of_a_hybrid() -> None:
     p = StageParameters()
-    exact = step_response(closed_loop(p, ExactDecoupling(), loop=CONTINUOUS)).metrics
-    hybrid = step_response(closed_loop(p, Hybrid(), loop=CONTINUOUS)).metrics
+    exact = loop_step_response(closed_loop(p, ExactDecoupling(), loop=CONTINUOUS)).metrics
+    hybrid = loop_step_response(closed_loop(p, Hybrid(), loop=CONTINUOUS)).metrics
     assert exact.peak_force_n is not None and hybrid.peak_force_n is not None
     for motor in ("f_x1", "f_x2"):
         assert exact.peak_force_n[motor] == pytest.approx(hybrid.peak_force_n[motor], rel=0.1)

@@ -96,7 +96,7 @@ def test_compute_with_a_payload_is_step_on_the_stage_carrying_it(
     capsys: pytest.CaptureFixture[str], tmp_path: Path
 ) -> None:
     loaded = with_payload(StageParameters(), 1.5, 0.02)
-    path = save_design(tmp_path / "loaded.toml", loaded)
+    path = save_design(loaded, tmp_path / "loaded.toml")
     want = step_json(capsys, "--stage", str(path), "--drive", "hybrid")
     got = explore(StageParameters(), Hybrid(), payload_mass_kg=1.5, payload_height_m=0.02)
     assert json.loads(json.dumps(got.to_dict())) == {
@@ -195,7 +195,7 @@ def test_the_document_takes_a_stage_file_with_its_design(
 ) -> None:
     stage = StageParameters().replace(M_x2=6.0, L_g2=-0.045)
     drive = Hybrid(high=-0.045, cutoff_hz=11.0, filter_order=2)
-    path = save_design(tmp_path / "tuned.toml", stage, drive=drive, loop=LoopSettings(pole_hz=25.0))
+    path = save_design(stage, tmp_path / "tuned.toml", drive=drive, loop=LoopSettings(pole_hz=25.0))
     e = Explorer(stage_dir=tmp_path)  # the box reads from that folder only
     e.widget("stage").value = "tuned.toml"
     assert e.widget("drive").value == "hybrid"
@@ -230,7 +230,7 @@ def test_the_plots_draw_as_the_figures_do(tmp_path: Path) -> None:
     assert "<td>CoR</td>" in e.widget("metrics").text  # not "L_fx = 0.0 mm"
     assert e._drive_lines[0].glyph.line_color == "#1f77b4"  # the CoR's blue of every figure
     fitted = StageParameters().replace(L_g2=-0.0509987375523)
-    path = save_design(tmp_path / "fitted.toml", fitted, drive=Hybrid(high=fitted.L_g2), loop=None)
+    path = save_design(fitted, tmp_path / "fitted.toml", drive=Hybrid(high=fitted.L_g2), loop=None)
     e.widget("stage").value = path.name
     assert e.widget("high").value == "-50.9987"
 

@@ -33,14 +33,14 @@ from stagedecouple.model.parameters import StageParameters
 def folder(tmp_path: Path) -> Path:
     stages = tmp_path / "stages"
     (stages / "sub").mkdir(parents=True)
-    save_design(stages / "tuned.toml", StageParameters().replace(M_x2=6.0),
+    save_design(StageParameters().replace(M_x2=6.0), stages / "tuned.toml",
                 drive=Hybrid(cutoff_hz=11.0))
-    save_design(stages / "sub" / "deep.toml", StageParameters(), drive=FixedHeight("cog"))
+    save_design(StageParameters(), stages / "sub" / "deep.toml", drive=FixedHeight("cog"))
     (stages / "inlink.toml").symlink_to("tuned.toml")
     (stages / "outlink.toml").symlink_to(tmp_path / "secret.toml")
     (stages / "outdir").symlink_to(tmp_path)
     (stages / "bad.toml").write_text("[stage\nM_x2 = 1\n", "utf-8")
-    save_design(tmp_path / "secret.toml", StageParameters().replace(M_x2=9.0),
+    save_design(StageParameters().replace(M_x2=9.0), tmp_path / "secret.toml",
                 drive=FixedHeight(0.01))
     return stage_folder(stages)
 

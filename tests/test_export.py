@@ -162,7 +162,7 @@ def test_compiled_controller_steps_like_the_simulation(
 ) -> None:
     p = StageParameters()
     design = tmp_path / "tuned.toml"
-    save_design(design, p, drive=DRIVES[name].resolved(p), loop=LoopSettings(delay_samples=delay))
+    save_design(p, design, drive=DRIVES[name].resolved(p), loop=LoopSettings(delay_samples=delay))
     code, _, err = run(capsys, "export", "--stage", str(design), "--out", str(tmp_path / "c"))
     assert code == 0, err
     code, out, err = run(capsys, "step", "--stage", str(design), "--json")

@@ -398,7 +398,7 @@ def test_limits_in_the_design_file_and_on_the_command_line(
 ) -> None:
     p = StageParameters()
     design = tmp_path / "tuned.toml"
-    save_design(design, p, drive=Hybrid().resolved(p), loop=LoopSettings(),
+    save_design(p, design, drive=Hybrid().resolved(p), loop=LoopSettings(),
                 limits=Limits(force_max_n=40.0))
     assert load_design(design).limits == Limits(force_max_n=40.0)
     assert "[limits]" in design.read_text()

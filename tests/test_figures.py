@@ -25,7 +25,7 @@ from stagedecouple.figures.frequency import (
     phase_column,
 )
 from stagedecouple.figures.style import legend_label
-from stagedecouple.loop.frequency import FrequencyResponse, frequency_response
+from stagedecouple.loop.frequency import FrequencyResponse, drive_frequency_response
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import break_frequency_hz
 
@@ -132,7 +132,7 @@ def test_figure8_default_cutoff_is_the_break_frequency(
 
 def test_bode_figure_generic(params: StageParameters, freqs: np.ndarray) -> None:
     drives = [FixedHeight("cor"), FixedHeight("cog"), Hybrid(cutoff_hz=16.0)]
-    response = frequency_response(params, drives, freqs)
+    response = drive_frequency_response(params, drives, freqs)
     fig, data = bode_figure(response, entries=["g22", "g11", "g21"], title="three")
     assert len(fig.axes) == 6
     assert fig.get_suptitle() == "three"
@@ -146,14 +146,14 @@ def test_bode_figure_generic(params: StageParameters, freqs: np.ndarray) -> None
 def test_bode_figure_rejects_bad_entries(
     params: StageParameters, freqs: np.ndarray, entries: list[str]
 ) -> None:
-    response = frequency_response(params, [FixedHeight("cor")], freqs)
+    response = drive_frequency_response(params, [FixedHeight("cor")], freqs)
     with pytest.raises(InputError):
         bode_figure(response, entries=entries)
 
 
 def test_plotted_lines_are_the_response_in_db(params: StageParameters, freqs: np.ndarray) -> None:
     fig, _ = figure6(params, frequency_hz=freqs)
-    response = frequency_response(params, [FixedHeight(h) for h in FIGURE6_HEIGHTS], freqs)
+    response = drive_frequency_response(params, [FixedHeight(h) for h in FIGURE6_HEIGHTS], freqs)
     g21 = response.entry("g21")
     lines = data_lines(fig.axes[0])
     for i, line in enumerate(lines):
@@ -179,7 +179,7 @@ def test_figure6_csv_matches_frequency_response(
     assert rows.shape == (freqs.size, len(expected))
     assert np.array_equal(rows[:, 0], freqs)  # written to round-trip exactly
 
-    response = frequency_response(params, [FixedHeight(h) for h in FIGURE6_HEIGHTS], freqs)
+    response = drive_frequency_response(params, [FixedHeight(h) for h in FIGURE6_HEIGHTS], freqs)
     g21 = response.entry("g21")
     for i, slug in enumerate(slugs):
         mag = rows[:, header.index(magnitude_column("g21", slug))]
@@ -245,7 +245,7 @@ def test_figure_data_validation() -> None:
 
 
 def test_duplicate_labels_get_unique_columns(params: StageParameters, freqs: np.ndarray) -> None:
-    response = frequency_response(params, [FixedHeight("cor"), FixedHeight("cor")], freqs)
+    response = drive_frequency_response(params, [FixedHeight("cor"), FixedHeight("cor")], freqs)
     _, data = bode_figure(response, entries=["g21"])
     assert data.columns[1:] == (
         "g21_CoR_mag_rad_per_N", "g21_CoR_phase_deg",
@@ -317,7 +317,7 @@ def test_every_bode_phase_is_one_unwrapped_curve_from_the_low_end(
 ) -> None:
     """The hybrid's g21 falls to about −706°: one curve, never cut into pieces at ±180°."""
     fig, data = figure8_model(params, cutoff_hz=16.0)
-    response = frequency_response(params, [*(FixedHeight(h) for h in (0.0, -0.015, -0.033,
+    response = drive_frequency_response(params, [*(FixedHeight(h) for h in (0.0, -0.015, -0.033,
                                                                      -0.051)),
                                            Hybrid(0.0, params.L_g2, 16.0)],
                                   data.column("frequency_hz"))
@@ -344,7 +344,7 @@ def test_every_bode_phase_is_one_unwrapped_curve_from_the_low_end(
 def test_a_measured_phase_stays_on_its_models_branch(params: StageParameters) -> None:
     """Noise about −180° no longer flips to +180°: one measurement is one trace."""
     f = np.logspace(0, 3, 300)
-    model = frequency_response(params, [FixedHeight("cor")], f)
+    model = drive_frequency_response(params, [FixedHeight("cor")], f)
     rng = np.random.default_rng(1)
     noisy = model.response * np.exp(1j * rng.normal(0.0, 0.4, model.response.shape))
     measured = FrequencyResponse(f, noisy, model.labels, model.kinds)
@@ -361,7 +361,7 @@ def test_a_measured_phase_stays_on_its_models_branch(params: StageParameters) ->
 def test_styles_follow_the_drive_kind_not_the_label(
     params: StageParameters, freqs: np.ndarray
 ) -> None:
-    response = frequency_response(params, [FixedHeight("cor"), Hybrid()], freqs)
+    response = drive_frequency_response(params, [FixedHeight("cor"), Hybrid()], freqs)
     # a fixed height whose label starts with "hybrid" is still a fixed height
     renamed = FrequencyResponse(response.frequency_hz, response.response,
                                 ("hybrid-looking name", "other"), response.kinds)
@@ -374,7 +374,7 @@ def test_styles_follow_the_drive_kind_not_the_label(
 
 def test_measured_and_model_differ_in_colour_and_marker(params: StageParameters) -> None:
     f = np.logspace(0, 2, 40)
-    r = frequency_response(params, [FixedHeight("cor"), Hybrid(cutoff_hz=16.0)], f)
+    r = drive_frequency_response(params, [FixedHeight("cor"), Hybrid(cutoff_hz=16.0)], f)
     coherence = np.full(r.response.shape, 0.9)
     fig, data = figure8_measured(r, r, coherence=coherence)
     assert len(fig.axes) == 12  # magnitude, phase and coherence of each entry

@@ -14,7 +14,7 @@ from stagedecouple.errors import InputError
 from stagedecouple.loop.frequency import (
     UNITS,
     as_frequencies,
-    frequency_response,
+    drive_frequency_response,
     response_for_heights,
 )
 from stagedecouple.model.parameters import StageParameters
@@ -51,7 +51,7 @@ def test_frequency_response_of_fixed_drives_equals_closed_forms(
 ) -> None:
     heights = _fixed_heights(stage)
     drives = [FixedHeight("cor"), FixedHeight("cog"), *(FixedHeight(h) for h in heights[2:])]
-    r = frequency_response(stage, drives, freqs)
+    r = drive_frequency_response(stage, drives, freqs)
     assert r.response.shape == (len(drives), 2, 2, freqs.size)
     np.testing.assert_array_equal(r.frequency_hz, freqs)
     assert r.labels == tuple(d.label for d in drives)
@@ -85,14 +85,14 @@ def test_compliance_is_the_state_space_per_generalized_force(
 def test_hybrid_equals_closed_form_at_the_virtual_height(
     stage: StageParameters, drive: Drive, freqs: np.ndarray
 ) -> None:
-    r = frequency_response(stage, [drive], freqs)
+    r = drive_frequency_response(stage, [drive], freqs)
     heights = drive.virtual_height(stage, 2j * np.pi * freqs)
     assert np.iscomplexobj(heights) and np.any(np.abs(heights.imag) > 1e-4)  # really dynamic
     want = _linear_in_height(stage, heights, freqs)
     assert max_rel_err(r.entry("g11")[0], want[0]) < 1e-9
     assert max_rel_err(r.entry("g21")[0], want[1]) < 1e-9
     # the same through the explicit [N, F] heights interface (the heights from the split's
-    # state space; frequency_response evaluates the filter polynomials, at least as accurate:
+    # state space; drive_frequency_response evaluates the filter polynomials, at least as accurate:
     # tests/test_speed_frequency.py)
     g = response_for_heights(stage, heights[None, :], freqs)
     np.testing.assert_allclose(g[0], r.response[0], rtol=1e-11)
@@ -106,7 +106,7 @@ def test_hybrid_equals_state_space_with_the_split(
     split = drive.split(stage).frequency_response(freqs)[:, 0]  # [2, F]
     g = plant_state_space(stage).frequency_response(freqs)
     want = g[:, 0] * split[0] + g[:, 1] * split[1]
-    r = frequency_response(stage, [drive], freqs)
+    r = drive_frequency_response(stage, [drive], freqs)
     assert max_rel_err(r.response[0, :, 0], want) < 1e-9
 
 
@@ -119,7 +119,7 @@ def test_g12_and_g22_do_not_depend_on_the_drive(stage: StageParameters, freqs: n
         Hybrid(),
         Hybrid(cutoff_hz=40.0, form="c", filter_order=4),
     ]
-    r = frequency_response(stage, drives, freqs)
+    r = drive_frequency_response(stage, drives, freqs)
     ref = closed_form(stage, 0.0).response(freqs)
     for name, (i, j) in (("g12", (0, 1)), ("g22", (1, 1))):
         for row in r.entry(name):
@@ -132,7 +132,7 @@ def test_g12_and_g22_do_not_depend_on_the_drive(stage: StageParameters, freqs: n
 def test_hybrid_beats_each_method_where_it_is_weak(stage: StageParameters) -> None:
     """Low end: hybrid ≪ CoG drive. High end: hybrid ≪ CoR drive (by ≈ M_x1/M_x2)."""
     f = np.array([1e-3, 1e-2, 1e5, 1e6])
-    r = frequency_response(stage, [FixedHeight("cor"), FixedHeight("cog"), Hybrid()], f)
+    r = drive_frequency_response(stage, [FixedHeight("cor"), FixedHeight("cog"), Hybrid()], f)
     cor, cog, hyb = np.abs(r.entry("g21"))
     assert np.all(hyb[:2] < 1e-2 * cog[:2])
     assert np.all(hyb[2:] < 0.1 * cor[2:])
@@ -143,7 +143,7 @@ def test_hybrid_beats_each_method_where_it_is_weak(stage: StageParameters) -> No
 def test_hybrid_never_worse_than_the_worse_of_cor_and_cog(stage: StageParameters) -> None:
     """Fig. 8(c): the hybrid reduces the coupling over the whole band."""
     f = np.logspace(-2, 5, 400)
-    r = frequency_response(stage, [FixedHeight("cor"), FixedHeight("cog"), Hybrid()], f)
+    r = drive_frequency_response(stage, [FixedHeight("cor"), FixedHeight("cog"), Hybrid()], f)
     cor, cog, hyb = np.abs(r.entry("g21"))
     assert np.all(hyb < np.maximum(cor, cog))
 
@@ -153,7 +153,7 @@ def test_first_order_hybrid_leaks_the_cog_share_at_low_frequency(
 ) -> None:
     """Below the cutoff L_fx ≈ L_g2 s/ω_c, so g21 ∝ s: +20 dB/dec, between CoR's +40 and 0."""
     f = np.logspace(-5, -3, 11)
-    r = frequency_response(stage, [FixedHeight("cor"), FixedHeight("cog"), Hybrid()], f)
+    r = drive_frequency_response(stage, [FixedHeight("cor"), FixedHeight("cog"), Hybrid()], f)
     cor, cog, hyb = r.entry("g21")
     np.testing.assert_allclose(loglog_slope(f, cor), 2.0, atol=1e-3)
     np.testing.assert_allclose(loglog_slope(f, cog), 0.0, atol=1e-3)
@@ -164,7 +164,7 @@ def test_first_order_hybrid_leaks_the_cog_share_at_low_frequency(
 
 
 def test_entry_names_and_layout(table1: StageParameters) -> None:
-    r = frequency_response(table1, [FixedHeight("cor"), Hybrid()], [1.0, 10.0, 100.0])
+    r = drive_frequency_response(table1, [FixedHeight("cor"), Hybrid()], [1.0, 10.0, 100.0])
     for name in ("g11", "g12", "g21", "g22"):
         i, j = int(name[1]) - 1, int(name[2]) - 1
         np.testing.assert_array_equal(r.entry(name), r.response[:, i, j, :])
@@ -175,7 +175,7 @@ def test_entry_names_and_layout(table1: StageParameters) -> None:
 def test_to_dict_json(stage: StageParameters) -> None:
     f = [0.5, 5.0, 50.0, 500.0]
     drives = [FixedHeight("cor"), Hybrid(cutoff_hz=16.0)]
-    r = frequency_response(stage, drives, f)
+    r = drive_frequency_response(stage, drives, f)
     for design, drive in enumerate(drives):
         d = json.loads(json.dumps(r.to_dict(design)))
         assert sorted(d) == ["frequency_hz", "g11", "g12", "g21", "g22", "label"]
@@ -217,7 +217,7 @@ def test_bad_frequencies_raise(table1: StageParameters, bad: object) -> None:
     with pytest.raises(InputError, match="must be positive and finite"):
         as_frequencies(bad)  # type: ignore[arg-type]
     with pytest.raises(InputError, match="frequency"):
-        frequency_response(table1, [FixedHeight("cor")], bad)  # type: ignore[arg-type]
+        drive_frequency_response(table1, [FixedHeight("cor")], bad)  # type: ignore[arg-type]
     with pytest.raises(InputError, match="frequency"):
         response_for_heights(table1, [0.0], bad)  # type: ignore[arg-type]
 
@@ -227,7 +227,7 @@ def test_empty_or_2d_frequencies_raise(table1: StageParameters, bad: object) -> 
     with pytest.raises(InputError, match="non-empty list of frequencies"):
         as_frequencies(bad)  # type: ignore[arg-type]
     with pytest.raises(InputError, match="non-empty list of frequencies"):
-        frequency_response(table1, [Hybrid()], bad)  # type: ignore[arg-type]
+        drive_frequency_response(table1, [Hybrid()], bad)  # type: ignore[arg-type]
 
 
 def test_name_of_the_frequency_argument_is_used() -> None:

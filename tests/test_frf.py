@@ -21,7 +21,7 @@ from stagedecouple.experiment.frf import (
     read_frf,
     write_frf,
 )
-from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.frequency import drive_frequency_response
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import plant_state_space
 
@@ -260,7 +260,7 @@ def test_from_control_of_a_state_space_model_matches_the_library(
     split = np.array([[a, 0.0], [1.0 - a, 0.0], [0.0, 1.0]])  # (f_x, τ_y) → (f_x1, f_x2, τ_y)
     sys = plant_state_space(stage).to_control() * control.ss([], [], [], split)
     frf = FRF.from_control(control.frd(sys, 2.0 * np.pi * f))
-    want = frequency_response(stage, [drive], f).response[0]
+    want = drive_frequency_response(stage, [drive], f).response[0]
     np.testing.assert_allclose(frf.frequency_hz, f, rtol=1e-15)
     np.testing.assert_allclose(frf.response, want, rtol=1e-9, atol=0.0)
 

@@ -35,8 +35,8 @@ from stagedecouple.experiment.measurement import (
     sampled_model_frf,
 )
 from stagedecouple.loop.closed import closed_loop
-from stagedecouple.loop.frequency import frequency_response
-from stagedecouple.loop.timeresp import step_response
+from stagedecouple.loop.frequency import drive_frequency_response
+from stagedecouple.loop.timeresp import loop_step_response
 from stagedecouple.model.parameters import StageParameters, with_payload
 from stagedecouple.model.plant import break_frequency_hz, mass_matrix
 
@@ -104,7 +104,7 @@ def test_noiseless_measurement_recovers_every_parameter(stage: StageParameters) 
 
 def test_continuous_frf_without_coherence_is_fitted_with_the_continuous_model() -> None:
     f = np.geomspace(0.5, 2000.0, 300)
-    g = frequency_response(STAGE_A, [FixedHeight(0.01)], f).response[0]
+    g = drive_frequency_response(STAGE_A, [FixedHeight(0.01)], f).response[0]
     ident = identify(FRF(f, g), known=table1_start(STAGE_A), L_fx=0.01)
     assert ident.converged, ident.message
     assert max(rel_errors(ident.parameters, STAGE_A).values()) < 1e-6
@@ -371,7 +371,7 @@ def test_tune_takes_an_identification() -> None:
 
 
 def _peak_urad(params: StageParameters, drive: Any) -> float:
-    metrics = step_response(closed_loop(params, drive)).metrics
+    metrics = loop_step_response(closed_loop(params, drive)).metrics
     assert metrics.peak_theta_error_urad is not None
     return metrics.peak_theta_error_urad
 

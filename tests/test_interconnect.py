@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from stagedecouple.drive.drives import FixedHeight, Hybrid
-from stagedecouple.drive.split import hybrid_split, ratio_for_height
+from stagedecouple.drive.split import hybrid_split, ratio_between
 from stagedecouple.errors import InputError
 from stagedecouple.loop.closed import (
     DISTURBED_INPUTS,
@@ -196,7 +196,7 @@ def test_batched_loops_share_the_parts_that_do_not_vary() -> None:
     """N hybrids on one stage: the wired batch is each design's own loop."""
     p = StageParameters()
     cutoffs = np.array([5.0, 13.0, 40.0])
-    a_r, a_g = (ratio_for_height(h, p.L_fx1, p.L_fx2) for h in (0.0, p.L_g2))
+    a_r, a_g = (ratio_between(h, p.L_fx1, p.L_fx2) for h in (0.0, p.L_g2))
     split = hybrid_split(np.full(3, a_r), np.full(3, a_g), cutoffs)
     c1, c2 = (realize(c.numerator, c.denominator) for c in design_axis_controllers(p))
     batch = wire_loop(TwoDofStage.of(p).plant(), c1, c2, split)
@@ -221,7 +221,7 @@ def test_two_dof_stage_is_a_stage_model_with_the_closed_forms() -> None:
         h = -0.02
         form = closed_form(stage, h).response(FREQS)     # [x_m, θ_y] × [f_x, τ_y]
         g = plant[i].frequency_response(FREQS)             # [x_m, θ_y] × [f_x1, f_x2, τ_y]
-        a = ratio_for_height(h, stage.L_fx1, stage.L_fx2)
+        a = ratio_between(h, stage.L_fx1, stage.L_fx2)
         np.testing.assert_allclose(g[:, 0] * a + g[:, 1] * (1 - a), form[:, 0], rtol=1e-10)
         np.testing.assert_allclose(g[:, 2], form[:, 1], rtol=1e-10)
 
@@ -240,7 +240,7 @@ def test_shared_parts_kept_between_calls_are_keyed_by_their_values() -> None:
     """A sweep's chunks reuse the joined shared parts; another stage must not get them."""
     cutoffs = np.array([6.0, 30.0])
     for stage in (StageParameters(), StageParameters().replace(L_g2=-0.06, J_y=0.13)):
-        a_r, a_g = (ratio_for_height(h, stage.L_fx1, stage.L_fx2) for h in (0.0, stage.L_g2))
+        a_r, a_g = (ratio_between(h, stage.L_fx1, stage.L_fx2) for h in (0.0, stage.L_g2))
         split = hybrid_split(np.full(2, a_r), np.full(2, a_g), cutoffs)
         c1, c2 = (realize(c.numerator, c.denominator) for c in design_axis_controllers(stage))
         for _ in range(2):   # the second call meets its own parts again

@@ -16,7 +16,7 @@ from stagedecouple.loop import closed
 from stagedecouple.loop.batch import designs_from, evaluate
 from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.settings import CONTINUOUS, LoopSettings, StepTest, sample_rate
-from stagedecouple.loop.timeresp import step_response
+from stagedecouple.loop.timeresp import loop_step_response
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.studies.adaptive_scenario import ScenarioSettings
 from stagedecouple.studies.robust import EvaluationSettings
@@ -28,11 +28,11 @@ README = Path(__file__).resolve().parents[1] / "README.md"
 def test_closed_loop_default_is_the_loop_of_evaluate_and_the_cli() -> None:
     """The object face and the batch face agree by default: the sampled 10 kHz loop."""
     p = StageParameters()
-    one = step_response(closed_loop(p, Hybrid())).metrics.peak_theta_error_urad
+    one = loop_step_response(closed_loop(p, Hybrid())).metrics.peak_theta_error_urad
     batch = evaluate(designs_from([p], [Hybrid()]))["peak_theta_error_urad"][0]
     assert one == pytest.approx(float(batch), rel=1e-12)
     assert round(one, 2) == 15.07  # the README's number, and `stagedecouple step`'s
-    cont = step_response(closed_loop(p, Hybrid(), loop=CONTINUOUS)).metrics
+    cont = loop_step_response(closed_loop(p, Hybrid(), loop=CONTINUOUS)).metrics
     assert round(cont.peak_theta_error_urad, 2) == 14.99  # the README's continuous number
     assert closed_loop(p, Hybrid()).system.dt == pytest.approx(1e-4, rel=1e-15)
 

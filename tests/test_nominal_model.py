@@ -19,7 +19,7 @@ from stagedecouple.loop.batch import designs_from, evaluate
 from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.design import design_axis_controllers, nominal_axis_models
 from stagedecouple.loop.settings import LoopSettings
-from stagedecouple.loop.timeresp import step_response, step_responses
+from stagedecouple.loop.timeresp import loop_step_response, loop_step_responses
 from stagedecouple.model.parameters import StageParameters, save_stage
 from stagedecouple.studies.paper import table2
 from stagedecouple.studies.robust import EvaluationSettings, StepTester
@@ -43,7 +43,7 @@ def test_table2_for_both_nominal_models(model: str, rate: float | None, want: li
     p = StageParameters()
     loops = [closed_loop(p, d, loop=LoopSettings(sample_rate_hz=rate, nominal_model=model))  # type: ignore[arg-type]
              for d in TABLE2_DRIVES]
-    got = [r.metrics.peak_theta_error_urad for r in step_responses(loops)]
+    got = [r.metrics.peak_theta_error_urad for r in loop_step_responses(loops)]
     assert got == pytest.approx(want, abs=0.05)
 
 
@@ -67,7 +67,7 @@ def test_one_design_gives_one_number_through_every_face(model: str, tmp_path, ca
     error to 1e-9 for one hybrid on a stage that is not Table I."""
     p = SECOND_STAGE
     drive = Hybrid(low=0.004, high=-0.03, cutoff_hz=9.5)
-    want = step_response(closed_loop(p, drive, loop=LoopSettings(nominal_model=model))
+    want = loop_step_response(closed_loop(p, drive, loop=LoopSettings(nominal_model=model))
                          ).metrics.peak_theta_error_urad
     designs = designs_from([p], [drive], pole_hz=20.0, loop=LoopSettings(nominal_model=model))  # type: ignore[arg-type]
     batch = float(evaluate(designs)["peak_theta_error_urad"][0])

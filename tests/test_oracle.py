@@ -44,9 +44,9 @@ from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybr
 from stagedecouple.loop.batch import designs_from, evaluate
 from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.design import design_axis_controllers
-from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.frequency import drive_frequency_response
 from stagedecouple.loop.settings import CONTINUOUS, LoopSettings
-from stagedecouple.loop.timeresp import step_response
+from stagedecouple.loop.timeresp import loop_step_response
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import plant_state_space
 
@@ -352,7 +352,7 @@ def assert_same_poles(got: np.ndarray, want: np.ndarray, rtol: float = 1e-6) -> 
 
 def library_response(p: StageParameters, drive: Drive) -> np.ndarray:
     """The library's 2×2 response ``[output, input, frequency]`` under one drive."""
-    return frequency_response(p, [drive], FREQS).response[0]
+    return drive_frequency_response(p, [drive], FREQS).response[0]
 
 
 S = 2j * np.pi * FREQS
@@ -407,8 +407,8 @@ def test_plant_state_space_matches_eqs_3_to_7(p: StageParameters, h: float) -> N
 def test_fixed_height_frequency_response_matches_eqs_3_to_7(
     p: StageParameters, fixed: list[FixedHeight]
 ) -> None:
-    """``frequency_response`` of fixed heights (CoR, CoG, metres) is the closed forms."""
-    got = frequency_response(p, fixed, FREQS).response
+    """``drive_frequency_response`` of fixed heights (CoR, CoG, metres) is the closed forms."""
+    got = drive_frequency_response(p, fixed, FREQS).response
     for k, drive in enumerate(fixed):
         h = height_of(p, drive.height)
         cf = closed_forms(p, h)
@@ -482,7 +482,7 @@ def test_static_and_high_frequency_limits(p: StageParameters, h: float) -> None:
     k_net = p.K_y - p.M_x2 * p.g * p.L_g2
     span = abs(p.L_fx1 - p.L_fx2)
     dc, low, high = 1e-7, 1e-4, 1e9  # Hz
-    r = frequency_response(p, [FixedHeight(h), FixedHeight("cor"), FixedHeight("cog")],
+    r = drive_frequency_response(p, [FixedHeight(h), FixedHeight("cor"), FixedHeight("cog")],
                            [dc, low, high]).response
     s_low, s_high = 2j * np.pi * low, 2j * np.pi * high
     g = r[0, :, :, 0]
@@ -592,8 +592,8 @@ def check_metrics(got: dict[str, float], want: OracleStep, rtol: float,
 
 def library_metrics(p: StageParameters, drive: Drive, pole_hz: float, rate: float | None
                     ) -> dict[str, float] | None:
-    """The library's step metrics (closed_loop + step_response), None for an unstable loop."""
-    m = step_response(closed_loop(p, drive,
+    """The library's step metrics (closed_loop + loop_step_response), None for an unstable loop."""
+    m = loop_step_response(closed_loop(p, drive,
                                   loop=LoopSettings(pole_hz=pole_hz, sample_rate_hz=rate))).metrics
     if not m.stable:
         assert m.peak_theta_error_urad is None

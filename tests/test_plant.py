@@ -10,7 +10,7 @@ from scipy import optimize
 from conftest import SECOND_STAGE, loglog_slope, max_rel_err
 from stagedecouple.drive.drives import FixedHeight, ratio_for_height
 from stagedecouple.errors import InputError
-from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.frequency import drive_frequency_response
 from stagedecouple.model.parameters import StageParameters, with_payload
 from stagedecouple.model.plant import (
     PLANT_INPUTS,
@@ -208,14 +208,14 @@ def test_cog_drive_g21_is_flat_at_low_frequency(stage: StageParameters) -> None:
 def test_cor_cog_trade_off(stage: StageParameters) -> None:
     """Fig. 6: CoR wins at low frequency, CoG at high frequency by the factor M_x1/M_x2."""
     f = np.array([1e-2, 1e6])
-    r = frequency_response(stage, [FixedHeight("cor"), FixedHeight("cog")], f)
+    r = drive_frequency_response(stage, [FixedHeight("cor"), FixedHeight("cog")], f)
     cor, cog = np.abs(r.entry("g21"))
     assert cor[0] < 1e-3 * cog[0]
     assert cog[1] < cor[1]
     assert cog[1] / cor[1] == pytest.approx(stage.M_x1 / stage.M_x2, rel=1e-3)
     # at high frequency both fall off as s⁻² (pure inertia)
     f_hi = np.logspace(6, 7, 5)
-    r_hi = frequency_response(stage, [FixedHeight("cor"), FixedHeight("cog")], f_hi)
+    r_hi = drive_frequency_response(stage, [FixedHeight("cor"), FixedHeight("cog")], f_hi)
     for g in np.abs(r_hi.entry("g21")):
         np.testing.assert_allclose(loglog_slope(f_hi, g), -2.0, atol=1e-3)
 
@@ -279,7 +279,7 @@ def test_g12_and_g22_do_not_depend_on_lfx(stage: StageParameters) -> None:
 
 
 def _log_ratio_cor_cog(params: StageParameters, f: float) -> float:
-    r = frequency_response(params, [FixedHeight("cor"), FixedHeight("cog")], [f])
+    r = drive_frequency_response(params, [FixedHeight("cor"), FixedHeight("cog")], [f])
     cor, cog = np.abs(r.entry("g21")[:, 0])
     return float(np.log(cor / cog))
 

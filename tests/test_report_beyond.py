@@ -10,7 +10,7 @@ import pytest
 
 from stagedecouple.drive.drives import ExactDecoupling, FixedHeight, Hybrid
 from stagedecouple.loop.closed import closed_loop
-from stagedecouple.loop.timeresp import step_response
+from stagedecouple.loop.timeresp import loop_step_response
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.report.beyond import (
     _describe,
@@ -49,7 +49,7 @@ def test_cost_table_numbers_are_the_step_test(table1: StageParameters) -> None:
     """Each row is the one-at-a-time step test of that drive (10 kHz sampled loop)."""
     rows = _rows(cost_table(decoupling_study(table1)).to_csv())
     for drive, name in ((Hybrid(filter_order=3), "hybrid, order 3"), (ExactDecoupling(), "exact")):
-        m = step_response(closed_loop(table1, drive)).metrics
+        m = loop_step_response(closed_loop(table1, drive)).metrics
         assert m.peak_force_n is not None
         assert float(rows[name]["peak_theta_error_urad"]) == pytest.approx(
             m.peak_theta_error_urad, rel=1e-9)

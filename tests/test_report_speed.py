@@ -27,7 +27,7 @@ import pytest
 from matplotlib.figure import Figure
 
 from stagedecouple.drive.drives import ExactDecoupling, FixedHeight, Hybrid
-from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.frequency import drive_frequency_response
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.report import reproduce as report
 from stagedecouple.report.sections import (
@@ -203,7 +203,7 @@ def test_batched_g21_peaks_are_the_frequency_responses(drive: object) -> None:
     impl = robust.implemented(drive, P)  # type: ignore[arg-type]
     stages = uncertainty.draw_stages(P, uncertainty.default_uncertainty(P), 40, seed=2).stages
     band = robust.EvaluationSettings().band()
-    plain = [float(np.max(np.abs(frequency_response(s, [impl], band).entry("g21"))))
+    plain = [float(np.max(np.abs(drive_frequency_response(s, [impl], band).entry("g21"))))
              for s in stages]
     np.testing.assert_allclose(robust._g21_peaks(impl, stages, band), plain, rtol=1e-12, atol=0)
 

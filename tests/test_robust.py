@@ -1,7 +1,7 @@
 """Tests of studies.robust and studies.robust_design (and figures.robust).
 
 The batched step test is checked against the one-at-a-time path
-(loop.closed_loop + timeresp.step_responses) on true stages that differ from
+(loop.closed_loop + timeresp.loop_step_responses) on true stages that differ from
 the nominal model; the uncertainty set, the Monte Carlo and the worst-case
 search against what they must be by their definitions; the robust design
 against the paper's rule on the same set, computed separately.
@@ -19,8 +19,8 @@ from stagedecouple.errors import InputError
 from stagedecouple.figures.robust import comparison_figure, robustness_figure
 from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.design import design_axis_controllers
-from stagedecouple.loop.frequency import frequency_response
-from stagedecouple.loop.timeresp import step_responses
+from stagedecouple.loop.frequency import drive_frequency_response
+from stagedecouple.loop.timeresp import loop_step_responses
 from stagedecouple.model.parameters import StageParameters, parameter_names
 from stagedecouple.studies.robust import (
     EvaluationSettings,
@@ -52,10 +52,10 @@ DRIVES: tuple[Drive, ...] = (FixedHeight("cor"), Hybrid(filter_order=2), ExactDe
 
 
 def reference_step(nominal: StageParameters, true: StageParameters, drive: Drive) -> tuple:
-    """Peak θ_y error (µrad) and motor forces (N) by closed_loop + step_responses."""
+    """Peak θ_y error (µrad) and motor forces (N) by closed_loop + loop_step_responses."""
     loop = closed_loop(true, implemented(drive, nominal),
                        controllers=design_axis_controllers(nominal))
-    m = step_responses([loop])[0].metrics
+    m = loop_step_responses([loop])[0].metrics
     assert m.stable and m.peak_theta_error_urad is not None and m.peak_force_n is not None
     return m.peak_theta_error_urad, (m.peak_force_n["f_x1"], m.peak_force_n["f_x2"])
 
@@ -92,7 +92,7 @@ def test_nominal_point_gives_the_nominal_result(stage: StageParameters) -> None:
     assert u.stage(stage, np.zeros(u.dimension)) == stage
     peaks = StepTester(stage).run(Hybrid(), [stage], forces=True)
     # the drive resolved on the stage itself, the default controllers: the plain step test
-    m = step_responses([closed_loop(stage, Hybrid())])[0].metrics
+    m = loop_step_responses([closed_loop(stage, Hybrid())])[0].metrics
     assert peaks.theta_urad[0] == pytest.approx(m.peak_theta_error_urad, rel=1e-9)
     assert peaks.force_n[0, 1] == pytest.approx(m.peak_force_n["f_x2"], rel=1e-9)
 
@@ -158,7 +158,7 @@ def test_g21_peak_of_the_exact_drive_vanishes_only_on_the_nominal(table1: StageP
     u = UncertaintySet({"M_x2": 0.1})
     r = evaluate_drive(ExactDecoupling(), table1, u, n_samples=6, worst=SMALL_WORST)
     band = EvaluationSettings().band()
-    cor = np.abs(frequency_response(table1, [FixedHeight("cor")], band).entry("g21")).max()
+    cor = np.abs(drive_frequency_response(table1, [FixedHeight("cor")], band).entry("g21")).max()
     assert r.nominal_g21_peak < 1e-6 * cor
     assert r.g21.max > 1e-3 * cor
 

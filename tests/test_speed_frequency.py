@@ -16,7 +16,7 @@ from stagedecouple.loop.frequency import (
     _compliance,
     _kernel,
     _response,
-    frequency_response,
+    drive_frequency_response,
     response_for_heights,
     virtual_heights,
 )
@@ -61,7 +61,7 @@ def test_mixed_drives_equal_the_drives_one_by_one() -> None:
     f = np.geomspace(0.5, 5e3, 300)
     drives: list[Drive] = [FixedHeight("cor"), *HYBRIDS, FixedHeight(-0.02), ExactDecoupling(),
                            FixedHeight("cog")]
-    got = frequency_response(stage, drives, f).response
+    got = drive_frequency_response(stage, drives, f).response
     for i, d in enumerate(drives):
         want = response_for_heights(stage, d.virtual_height(stage, 2j * np.pi * f)[None], f)[0]
         scale = np.max(np.abs(want), axis=-1, keepdims=True)  # each entry on its own scale

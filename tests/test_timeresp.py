@@ -21,9 +21,9 @@ from stagedecouple.loop.settings import CONTINUOUS, LoopSettings, StepTest
 from stagedecouple.loop.timeresp import (
     SETTLING_BAND,
     StepMetrics,
+    loop_step_response,
+    loop_step_responses,
     recursion_response,
-    step_response,
-    step_responses,
 )
 from stagedecouple.model.parameters import StageParameters
 
@@ -99,7 +99,7 @@ def test_recursion_steady_state_of_a_stable_system() -> None:
 
 def test_step_grid_and_final_value(stage: StageParameters) -> None:
     """0.4 s at 10 kHz: 4001 samples; x_m ends at the 100 µm step, θ_y and e_x back at 0."""
-    r = step_response(closed_loop(stage, Hybrid(), loop=CONTINUOUS))
+    r = loop_step_response(closed_loop(stage, Hybrid(), loop=CONTINUOUS))
     assert r.time_s.size == 4001
     assert r.time_s[0] == 0.0
     assert r.time_s[-1] == pytest.approx(0.4, rel=1e-12)
@@ -122,7 +122,7 @@ def test_continuous_step_equals_control_forced_response(
     stage: StageParameters, drive: Drive
 ) -> None:
     loop = closed_loop(stage, drive, loop=CONTINUOUS)
-    r = step_response(loop)
+    r = loop_step_response(loop)
     t = r.time_s
     u = np.vstack([np.full(t.size, STEP), np.zeros(t.size)])
     ref = control.forced_response(loop.to_control(), T=t, U=u)
@@ -134,7 +134,7 @@ def test_continuous_step_equals_control_forced_response(
 
 def test_sampled_step_equals_control_forced_response(stage: StageParameters) -> None:
     loop = closed_loop(stage, Hybrid(), loop=LoopSettings(sample_rate_hz=FS))
-    r = step_response(loop)
+    r = loop_step_response(loop)
     t = r.time_s
     u = np.vstack([np.full(t.size, STEP), np.zeros(t.size)])
     y = np.asarray(control.forced_response(loop.to_control(), T=t, U=u).outputs)
@@ -147,7 +147,7 @@ def test_continuous_and_sampled_agree_on_peak_theta_error(
     stage: StageParameters, drive: Drive
 ) -> None:
     """At 10 kHz (500 × the 20 Hz loop) sampling changes the Table II number by < 2 %."""
-    cont, samp = step_responses(
+    cont, samp = loop_step_responses(
         [closed_loop(stage, drive, loop=CONTINUOUS),
          closed_loop(stage, drive, loop=LoopSettings(sample_rate_hz=FS))]
     )
@@ -158,7 +158,7 @@ def test_continuous_and_sampled_agree_on_peak_theta_error(
 
 
 def test_sampled_loop_is_returned_at_its_own_rate(table1: StageParameters) -> None:
-    r = step_response(closed_loop(table1, FixedHeight("cor"),
+    r = loop_step_response(closed_loop(table1, FixedHeight("cor"),
                                   loop=LoopSettings(sample_rate_hz=5e3)))
     assert r.time_s[1] == pytest.approx(2e-4, rel=1e-12)
     assert r.time_s.size == 2001
@@ -172,7 +172,7 @@ def test_hybrid_beats_every_fixed_height(stage: StageParameters) -> None:
                     stage.L_g2]
     loops = [closed_loop(stage, FixedHeight(float(h)), loop=CONTINUOUS) for h in heights]
     loops.append(closed_loop(stage, Hybrid(low=0.0, high="cog"), loop=CONTINUOUS))
-    results = step_responses(loops)
+    results = loop_step_responses(loops)
     peaks = np.array([r.metrics.peak_theta_error_urad for r in results], dtype=float)
     hybrid, fixed = peaks[-1], peaks[:-1]
     assert np.all(np.isfinite(peaks))
@@ -182,8 +182,8 @@ def test_hybrid_beats_every_fixed_height(stage: StageParameters) -> None:
 def test_step_is_linear(table1: StageParameters) -> None:
     """Half the step: half the θ_y error and the forces, the same overshoot and settling."""
     loop = closed_loop(table1, Hybrid(), loop=CONTINUOUS)
-    full = step_responses([loop], test=StepTest(step_m=STEP))
-    half = step_responses([loop], test=StepTest(step_m=STEP / 2))
+    full = loop_step_responses([loop], test=StepTest(step_m=STEP))
+    half = loop_step_responses([loop], test=StepTest(step_m=STEP / 2))
     f, h = full[0].metrics, half[0].metrics
     assert f.peak_theta_error_urad is not None and f.peak_force_n is not None
     assert h.peak_force_n is not None
@@ -195,8 +195,8 @@ def test_step_is_linear(table1: StageParameters) -> None:
 
 def test_negative_step_overshoots_like_a_positive_one(table1: StageParameters) -> None:
     loop = closed_loop(table1, FixedHeight("cor"), loop=CONTINUOUS)
-    up = step_responses([loop], test=StepTest(step_m=STEP))[0]
-    down = step_responses([loop], test=StepTest(step_m=-STEP))[0]
+    up = loop_step_responses([loop], test=StepTest(step_m=STEP))[0]
+    down = loop_step_responses([loop], test=StepTest(step_m=-STEP))[0]
     np.testing.assert_allclose(down.signals["x_m"], -up.signals["x_m"], rtol=0, atol=1e-18)
     assert up.metrics.x_overshoot_percent is not None
     assert up.metrics.x_overshoot_percent > 10.0
@@ -218,14 +218,14 @@ def test_split_sums_to_the_x_controller_output(stage: StageParameters, drive: Dr
     """
     loop = closed_loop(stage, drive, loop=CONTINUOUS)
     for rate, duration, tol in ((10e3, 0.2, 1e-4), (100e3, 0.05, 1e-6)):
-        r = step_response(loop, test=StepTest(duration_s=duration, output_rate_hz=rate))
+        r = loop_step_response(loop, test=StepTest(duration_s=duration, output_rate_hz=rate))
         total = r.signals["f_x1"] + r.signals["f_x2"]
         _, c1_out, _ = signal.lsim((loop.c1.numerator, loop.c1.denominator),
                                    r.signals["e_x"], r.time_s)
         assert _rel_to_peak(total, c1_out) < tol
     # and the sampled loop against the Tustin c1 driven by its own samples: exact
     samp = closed_loop(stage, drive, loop=LoopSettings(sample_rate_hz=FS))
-    r = step_response(samp)
+    r = loop_step_response(samp)
     num, den, dt = signal.cont2discrete((samp.c1.numerator, samp.c1.denominator), 1.0 / FS,
                                         "bilinear")
     _, c1_out_d = signal.dlsim((num, den, dt), r.signals["e_x"])
@@ -240,7 +240,7 @@ def test_fixed_height_forces_keep_the_ratio(stage: StageParameters, height: str 
     drive = FixedHeight(height)  # type: ignore[arg-type]
     (a,) = drive.constant_ratios(stage)
     loop = closed_loop(stage, drive, loop=CONTINUOUS)
-    r = step_response(loop)
+    r = loop_step_response(loop)
     total = r.signals["f_x1"] + r.signals["f_x2"]
     np.testing.assert_allclose(r.signals["f_x1"], a * total, rtol=0, atol=1e-12 * _peak(total))
     assert total[0] == pytest.approx(loop.c1.numerator[0] * STEP, rel=1e-12)
@@ -250,7 +250,7 @@ def test_fixed_height_forces_keep_the_ratio(stage: StageParameters, height: str 
 
 
 def test_hybrid_forms_give_the_same_step_response(stage: StageParameters) -> None:
-    rc, rd = step_responses([closed_loop(stage, Hybrid(form="c"), loop=CONTINUOUS),
+    rc, rd = loop_step_responses([closed_loop(stage, Hybrid(form="c"), loop=CONTINUOUS),
                              closed_loop(stage, Hybrid(form="d"), loop=CONTINUOUS)])
     for name in LOOP_OUTPUTS:
         assert _rel_to_peak(rc.signals[name], rd.signals[name]) < 1e-9, name
@@ -267,10 +267,10 @@ def test_batch_of_mixed_loops_keeps_order_and_values(table1: StageParameters) ->
         _unstable_loop(table1),                              # 9 states, unstable
         closed_loop(table1, FixedHeight(-0.033), loop=CONTINUOUS),            # 8 states
     ]
-    batch = step_responses(loops)
+    batch = loop_step_responses(loops)
     assert [r.label for r in batch] == [design_label(lp.drive, lp.params) for lp in loops]
     for lp, r in zip(loops, batch, strict=True):
-        alone = step_response(lp)
+        alone = loop_step_response(lp)
         got, want = r.metrics.to_dict(), alone.metrics.to_dict()
         forces_got, forces_want = got.pop("peak_force_n"), want.pop("peak_force_n")
         assert {k for k, v in got.items() if v is None} == {k for k, v in want.items() if v is None}
@@ -290,7 +290,7 @@ def test_batch_of_mixed_loops_keeps_order_and_values(table1: StageParameters) ->
 
 
 def test_metrics_of_the_signals(stage: StageParameters) -> None:
-    r = step_response(closed_loop(stage, Hybrid(), loop=CONTINUOUS))
+    r = loop_step_response(closed_loop(stage, Hybrid(), loop=CONTINUOUS))
     m, s = r.metrics, r.signals
     assert m.peak_force_n == {"f_x1": _peak(s["f_x1"]), "f_x2": _peak(s["f_x2"])}
     assert m.peak_torque_nm == _peak(s["tau_y"])
@@ -361,7 +361,7 @@ def test_step_metrics_edge_cases() -> None:
 def test_unstable_loop_has_no_metrics(stage: StageParameters) -> None:
     loop = _unstable_loop(stage)
     assert not loop.stability().stable
-    r = step_response(loop)
+    r = loop_step_response(loop)
     assert r.metrics.stable is False
     for value in (r.metrics.peak_theta_error_urad, r.metrics.x_final_um,
                   r.metrics.x_overshoot_percent, r.metrics.settling_time_s,
@@ -391,4 +391,4 @@ def test_bad_input_is_refused(table1: StageParameters, kwargs: dict[str, float],
                               match: str) -> None:
     loop = closed_loop(table1, FixedHeight("cor"), loop=CONTINUOUS)
     with pytest.raises(InputError, match=match):
-        step_response(loop, test=StepTest(**kwargs))
+        loop_step_response(loop, test=StepTest(**kwargs))

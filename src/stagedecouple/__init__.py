@@ -12,10 +12,10 @@ and Ctrl-C while the command line starts can end in one line, not a traceback.
 
 >>> import stagedecouple as sd
 >>> loop = sd.closed_loop(sd.StageParameters(), sd.Hybrid())   # sampled at 10 kHz
->>> round(sd.step_response(loop).metrics.peak_theta_error_urad, 2)
+>>> round(sd.loop_step_response(loop).metrics.peak_theta_error_urad, 2)
 15.07
 >>> cont = sd.closed_loop(sd.StageParameters(), sd.Hybrid(), loop=sd.CONTINUOUS)
->>> round(sd.step_response(cont).metrics.peak_theta_error_urad, 2)
+>>> round(sd.loop_step_response(cont).metrics.peak_theta_error_urad, 2)
 14.99
 
 python-control both ways: every system-like object has ``to_control()`` (named
@@ -26,7 +26,7 @@ sampled at the loop's rate (:func:`as_state_space` converts them):
 >>> c1, c2 = sd.design_axis_controllers(sd.StageParameters())
 >>> pid = control.tf(c1.numerator, c1.denominator)
 >>> same = sd.closed_loop(sd.StageParameters(), sd.Hybrid(), controllers=(pid, c2))
->>> round(sd.step_response(same).metrics.peak_theta_error_urad, 1)
+>>> round(sd.loop_step_response(same).metrics.peak_theta_error_urad, 1)
 15.1
 >>> same.to_control().output_labels[:5]
 ['x_m', 'theta_y', 'f_x1', 'f_x2', 'tau_y']
@@ -53,9 +53,9 @@ if TYPE_CHECKING:
     from stagedecouple.loop.batch import Designs, designs_from, evaluate
     from stagedecouple.loop.closed import ClosedLoop, closed_loop
     from stagedecouple.loop.design import Controller, PIDController, design_axis_controllers
-    from stagedecouple.loop.frequency import FrequencyResponse, frequency_response
+    from stagedecouple.loop.frequency import FrequencyResponse, drive_frequency_response
     from stagedecouple.loop.settings import CONTINUOUS, LoopSettings, StepTest
-    from stagedecouple.loop.timeresp import StepResponse, step_response, step_responses
+    from stagedecouple.loop.timeresp import StepResponse, loop_step_response, loop_step_responses
     from stagedecouple.model.lti import StateSpace, as_state_space
     from stagedecouple.model.parameters import (
         StageParameters,
@@ -92,10 +92,10 @@ _HOME = {
     "LoopSettings": "stagedecouple.loop.settings",
     "StepTest": "stagedecouple.loop.settings",
     "StepResponse": "stagedecouple.loop.timeresp",
-    "step_response": "stagedecouple.loop.timeresp",
-    "step_responses": "stagedecouple.loop.timeresp",
+    "loop_step_response": "stagedecouple.loop.timeresp",
+    "loop_step_responses": "stagedecouple.loop.timeresp",
     "FrequencyResponse": "stagedecouple.loop.frequency",
-    "frequency_response": "stagedecouple.loop.frequency",
+    "drive_frequency_response": "stagedecouple.loop.frequency",
     "Designs": "stagedecouple.loop.batch",
     "designs_from": "stagedecouple.loop.batch",
     "evaluate": "stagedecouple.loop.batch",
@@ -130,16 +130,16 @@ __all__ = [  # noqa: RUF022 (plain sorted(), the order tests/test_docstrings.py 
     "closed_loop",
     "design_axis_controllers",
     "designs_from",
+    "drive_frequency_response",
     "drive_from_dict",
     "evaluate",
-    "frequency_response",
     "load_stage",
+    "loop_step_response",
+    "loop_step_responses",
     "parse_drive",
     "plant_state_space",
     "read_frf",
     "save_stage",
-    "step_response",
-    "step_responses",
     "with_payload",
     "write_frf",
 ]

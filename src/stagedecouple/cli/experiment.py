@@ -545,7 +545,7 @@ def identify_command(
     result, measured = _identify_frf(frf_file, design.stage, lfx, fit, force_lfx,
                                      delay_samples)
     if out is not None:
-        save_design(out, result.parameters)
+        save_design(result.parameters, out)
         typer.echo(f"wrote {out}", err=True)
     _plot_fit(plot, measured, result)
     p = result.parameters
@@ -655,7 +655,7 @@ def tune_command(
                             "fit": None if result.fit is None else result.fit.to_dict(),
                             "warnings": list(result.warnings)}
     if out is not None and result.converged:
-        save_design(out, result.parameters, drive=tuned, loop=settings)
+        save_design(result.parameters, out, drive=tuned, loop=settings)
         typer.echo(f"wrote {out}", err=True)
     if as_json:
         print_json(data)

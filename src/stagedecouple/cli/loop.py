@@ -65,7 +65,7 @@ def step(
     from stagedecouple.figures.step import step_figure
     from stagedecouple.loop.analysis import loop_margins
     from stagedecouple.loop.settings import StepTest
-    from stagedecouple.loop.timeresp import step_response
+    from stagedecouple.loop.timeresp import loop_step_response
 
     p, d, settings = design.stage, design.require_drive(), design.require_loop()
     given = design.options
@@ -75,7 +75,7 @@ def step(
     stability = loop.stability()
     if not stability.stable or stability.badly_damped:
         typer.echo(f"warning: the closed loop is {stability.describe()}", err=True)
-    r = step_response(loop, test=StepTest(step_m=step_um * 1e-6, duration_s=duration))
+    r = loop_step_response(loop, test=StepTest(step_m=step_um * 1e-6, duration_s=duration))
     numbers = [v for v in r.metrics.to_dict().values() if isinstance(v, float)]
     if stability.stable and not all(math.isfinite(v) for v in numbers):
         named = [o for o, v in (("--stage", given.stage), ("--plant", given.plant),

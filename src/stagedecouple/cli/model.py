@@ -41,10 +41,10 @@ if TYPE_CHECKING:  # imported lazily by the commands that use them
     from stagedecouple.loop.frequency import FrequencyResponse
 
 
-def frequency_response(*args: Any, **kwargs: Any) -> FrequencyResponse:
-    """:func:`stagedecouple.loop.frequency.frequency_response`, imported when ``frf`` or
+def drive_frequency_response(*args: Any, **kwargs: Any) -> FrequencyResponse:
+    """:func:`stagedecouple.loop.frequency.drive_frequency_response`, imported when ``frf`` or
     ``bode`` calls it (a name of this module, so that a test can replace it)."""
-    from stagedecouple.loop.frequency import frequency_response as response
+    from stagedecouple.loop.frequency import drive_frequency_response as response
 
     return response(*args, **kwargs)
 
@@ -83,7 +83,7 @@ def params(
     if out is not None:
         from stagedecouple.loop.design_file import save_design
 
-        save_design(out, p)
+        save_design(p, out)
         typer.echo(f"wrote {out}", err=True)
     data: dict[str, Any] = dict(p.to_dict())
     data["pitch_stiffness"] = p.pitch_stiffness
@@ -217,7 +217,7 @@ def frf(
         table_format(out, formats={".csv": "csv"})
         check_output_file(out, force)
     print_notes(p, d)
-    r = frequency_response(p, [d], f)
+    r = drive_frequency_response(p, [d], f)
     _refuse_non_finite(r.response, "the frequency response", (
         ("--stage", given.stage), ("--lfx", given.lfx), ("--cutoff", given.cutoff),
         ("--low", given.low), ("--high", given.high), ("--freq", freq), ("--f-min", f_min),
@@ -306,7 +306,7 @@ def bode(
             raise InputError(f"{hybrid_only[0]} needs --drive hybrid among the drives")
         for d in drives:
             print_notes(p, d)
-        response = frequency_response(p, drives, f)
+        response = drive_frequency_response(p, drives, f)
         _refuse_non_finite(response.response, "the frequency response", (
             ("--stage", design.options.stage), ("--lfx", lfx), ("--cutoff", cutoff),
             ("--low", low), ("--high", high), ("--f-min", f_min), ("--f-max", f_max)))

@@ -402,7 +402,7 @@ def optimize_command(
             return [write_text_atomic(folder / "comparison.csv", comparison.to_csv()),
                     write_text_atomic(folder / "comparison.md", comparison.to_markdown()),
                     *save_figure(fig, fig_data, folder, "robustness"),
-                    Path(save_design(folder / "robust.toml", p, drive=robust_drive, loop=loop))]
+                    Path(save_design(p, folder / "robust.toml", drive=robust_drive, loop=loop))]
 
         written = save_into(out, force, save)
         for path in written:

@@ -74,7 +74,7 @@ def ratio_for_height(params: StageParameters, height: float) -> float:
     >>> round(ratio_for_height(p, 0.0), 4), round(ratio_for_height(p, p.L_g2), 4)
     (0.7879, 0.2727)
     """
-    return float(kernel.ratio_for_height(height, params.L_fx1, params.L_fx2))
+    return float(kernel.ratio_between(height, params.L_fx1, params.L_fx2))
 
 
 def height_for_ratio(params: StageParameters, ratio: float) -> float:
@@ -92,7 +92,7 @@ def height_for_ratio(params: StageParameters, ratio: float) -> float:
     >>> height_for_ratio(StageParameters(), 1.0)
     0.021
     """
-    return float(kernel.height_for_ratio(ratio, params.L_fx1, params.L_fx2))
+    return float(kernel.height_between(ratio, params.L_fx1, params.L_fx2))
 
 
 def resolve_height(params: StageParameters, height: Height) -> float:
@@ -159,7 +159,7 @@ def ratios_of(stage: Mapping[str, FloatArray], height: ArrayLike) -> FloatArray:
     >>> ratios_of(stage, np.array([0.0, p.L_g2])).round(4)
     array([0.7879, 0.2727])
     """
-    return kernel.ratio_for_height(height, stage["L_fx1"], stage["L_fx2"])
+    return kernel.ratio_between(height, stage["L_fx1"], stage["L_fx2"])
 
 
 class RepeatedStage(Mapping[str, FloatArray]):

@@ -147,7 +147,7 @@ class HybridBatch(DriveBatch):
 
     def split(self, stage: Mapping[str, FloatArray]) -> StateSpace:
         return kernel.hybrid_split(ratios_of(stage, self.low), ratios_of(stage, self.high),
-                                   self.cutoff_hz, order=self.filter_order, form=self.form)
+                                   self.cutoff_hz, filter_order=self.filter_order, form=self.form)
 
     def ratio(self, stage: Mapping[str, FloatArray], s: ComplexArray) -> ComplexArray:
         """``a_r + (a_g − a_r) f_h(s)``, ``[N, F]``, from the filter polynomials.
@@ -275,7 +275,7 @@ class Hybrid(Drive):
 
     def split(self, params: StageParameters) -> StateSpace:
         a_r, a_g = self.constant_ratios(params)
-        return kernel.hybrid_split(a_r, a_g, self.cutoff(params), order=self.filter_order,
+        return kernel.hybrid_split(a_r, a_g, self.cutoff(params), filter_order=self.filter_order,
                                    form=self.form)
 
     def resolved(self, params: StageParameters) -> Hybrid:

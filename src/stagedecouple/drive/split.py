@@ -33,9 +33,9 @@ __all__ = [
     "SPLIT_OUTPUTS",
     "exact_height_polynomials",
     "exact_split",
-    "height_for_ratio",
+    "height_between",
     "hybrid_split",
-    "ratio_for_height",
+    "ratio_between",
     "static_split",
 ]
 
@@ -45,7 +45,7 @@ SPLIT_OUTPUTS = ("f_x1", "f_x2")
 Form = Literal["c", "d"]
 
 
-def ratio_for_height(height: ArrayLike, L_fx1: ArrayLike, L_fx2: ArrayLike) -> FloatArray:
+def ratio_between(height: ArrayLike, L_fx1: ArrayLike, L_fx2: ArrayLike) -> FloatArray:
     """The ratio ``a = (L_fx − L_fx2) / (L_fx1 − L_fx2)`` that puts the virtual point at a height.
 
     Parameters
@@ -59,14 +59,14 @@ def ratio_for_height(height: ArrayLike, L_fx1: ArrayLike, L_fx2: ArrayLike) -> F
 
     Examples
     --------
-    >>> round(float(ratio_for_height(0.0, 0.021, -0.078)), 4)
+    >>> round(float(ratio_between(0.0, 0.021, -0.078)), 4)
     0.7879
     """
     h, h1, h2 = (np.asarray(v, dtype=float) for v in (height, L_fx1, L_fx2))
     return np.asarray((h - h2) / (h1 - h2), dtype=float)
 
 
-def height_for_ratio(ratio: ArrayLike, L_fx1: ArrayLike, L_fx2: ArrayLike) -> FloatArray:
+def height_between(ratio: ArrayLike, L_fx1: ArrayLike, L_fx2: ArrayLike) -> FloatArray:
     """The virtual actuation height ``a L_fx1 + (1 − a) L_fx2`` in metres (eq. 2).
 
     Parameters
@@ -80,7 +80,7 @@ def height_for_ratio(ratio: ArrayLike, L_fx1: ArrayLike, L_fx2: ArrayLike) -> Fl
 
     Examples
     --------
-    >>> float(height_for_ratio(1.0, 0.021, -0.078))
+    >>> float(height_between(1.0, 0.021, -0.078))
     0.021
     """
     a, h1, h2 = (np.asarray(v, dtype=float) for v in (ratio, L_fx1, L_fx2))
@@ -115,7 +115,7 @@ def static_split(a: ArrayLike) -> StateSpace:
 
 
 def hybrid_split(
-    a_r: ArrayLike, a_g: ArrayLike, cutoff_hz: ArrayLike, *, order: int = 1, form: Form = "d"
+    a_r: ArrayLike, a_g: ArrayLike, cutoff_hz: ArrayLike, *, filter_order: int = 1, form: Form = "d"
 ) -> StateSpace:
     """The hybrid ``a(s) = a_r + (a_g − a_r) f_h(s)`` in either block diagram of Fig. 7.
 
@@ -125,8 +125,8 @@ def hybrid_split(
         The ratios of the low-frequency (CoR) and high-frequency (CoG) heights.
     cutoff_hz : array_like
         Cutoff of the complementary pair, Hz.
-    order : int
-        Order of the complementary pair (1 is the paper's).
+    filter_order : int
+        Order of the complementary pair (1 is the paper's; ``Hybrid.filter_order``).
     form : {"d", "c"}
         ``"d"``: Fig. 7(d), one high-pass filter,
         ``f_x1 = a_r f + (a_g − a_r) f_h f``, ``f_x2 = f − f_x1``;
@@ -143,6 +143,7 @@ def hybrid_split(
     True
     """
     ar, ag = np.asarray(a_r, dtype=float), np.asarray(a_g, dtype=float)
+    order = filter_order
     den = complementary_denominator(cutoff_hz, order)
     hp = realize(highpass_numerator(den, order), den)
     batch = np.broadcast_shapes(ar.shape, ag.shape, hp.batch_shape)

@@ -470,7 +470,7 @@ class FRF:
             If True, give the FRD the timebase ``dt = 1 / sample_rate_hz``
             (which must be set). By default the FRD is continuous time: the
             numbers are the same, and python-control 0.10 cannot evaluate a
-            discrete-time FRD with ``frequency_response`` (it asks the FRD for
+            discrete-time FRD with ``drive_frequency_response`` (it asks the FRD for
             its value at ``z = exp(jωT)``, which an FRD refuses); ``sys.eval``
             works either way.
 

@@ -4,10 +4,10 @@
 returns an :class:`Exploration`: the stage with the payload
 (:func:`~stagedecouple.model.parameters.with_payload`), the four g_ij of the
 drive beside the CoR and CoG drives
-(:func:`~stagedecouple.loop.frequency.frequency_response`), and the step test
+(:func:`~stagedecouple.loop.frequency.drive_frequency_response`), and the step test
 of Fig. 9/10 through the closed loop
 (:func:`~stagedecouple.loop.closed.closed_loop`,
-:func:`~stagedecouple.loop.timeresp.step_response`) run exactly as
+:func:`~stagedecouple.loop.timeresp.loop_step_response`) run exactly as
 ``stagedecouple step`` runs it by default: a 100 µm step, 0.4 s, the sampled
 loop at the design's rate (10 kHz unless the stage file's ``[loop]`` says
 otherwise). The browser only draws the arrays; no physics is written twice.
@@ -39,9 +39,9 @@ from stagedecouple.drive.drives import (
 )
 from stagedecouple.errors import InputError
 from stagedecouple.loop.closed import Stability, closed_loop
-from stagedecouple.loop.frequency import FrequencyResponse, frequency_response
+from stagedecouple.loop.frequency import FrequencyResponse, drive_frequency_response
 from stagedecouple.loop.settings import LoopSettings, StepTest
-from stagedecouple.loop.timeresp import StepResponse, step_response
+from stagedecouple.loop.timeresp import StepResponse, loop_step_response
 from stagedecouple.model.parameters import StageParameters, with_payload
 from stagedecouple.model.plant import break_frequency_hz
 
@@ -313,10 +313,10 @@ def explore(
         fb: float | None = break_frequency_hz(p)
     except InputError:
         fb = None
-    response = frequency_response(p, [drive, FixedHeight("cor"), FixedHeight("cog")],
+    response = drive_frequency_response(p, [drive, FixedHeight("cor"), FixedHeight("cog")],
                                   frequency_hz)
     closed = closed_loop(p, drive, loop=settings)
     rate = settings.sample_rate_hz or StepTest().output_rate_hz
-    step = step_response(closed, test=StepTest(STEP_M, STEP_DURATION_S, rate))
+    step = loop_step_response(closed, test=StepTest(STEP_M, STEP_DURATION_S, rate))
     return Exploration(p, drive, settings, fb, response, step, closed.stability(),
                        tuple(drive.split_notes(p)))

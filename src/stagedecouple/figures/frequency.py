@@ -54,7 +54,7 @@ from stagedecouple.loop.frequency import (
     UNITS,
     FrequencyResponse,
     as_frequencies,
-    frequency_response,
+    drive_frequency_response,
 )
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import break_frequency_hz
@@ -160,7 +160,7 @@ def bode_figure(
     Parameters
     ----------
     response : FrequencyResponse
-        The responses to draw (:func:`stagedecouple.loop.frequency.frequency_response`).
+        The responses to draw (:func:`stagedecouple.loop.frequency.drive_frequency_response`).
     entries : sequence of str
         Which transfer functions: any of ``"g11"``, ``"g12"``, ``"g21"``, ``"g22"``.
     title : str, optional
@@ -184,7 +184,7 @@ def bode_figure(
     Examples
     --------
     >>> from stagedecouple.drive.drives import FixedHeight
-    >>> r = frequency_response(StageParameters(), [FixedHeight("cor"), FixedHeight("cog")],
+    >>> r = drive_frequency_response(StageParameters(), [FixedHeight("cor"), FixedHeight("cog")],
     ...                        np.logspace(0, 3, 50))
     >>> fig, data = bode_figure(r, entries=["g21", "g22"], title="CoR vs CoG")
     >>> len(fig.axes), data.columns[:3]
@@ -317,7 +317,7 @@ def figure6(
     """
     f = _frequencies(frequency_hz)
     drives: list[Drive] = [FixedHeight(h) for h in FIGURE6_HEIGHTS]
-    response = frequency_response(params, drives, f)
+    response = drive_frequency_response(params, drives, f)
     fig, data = bode_figure(
         response, entries=["g21"],
         title=(f"Fig. 6 (model): $g_{{21}}$ for five actuation heights, "
@@ -388,7 +388,7 @@ def figure8_model(
     cutoff = break_frequency_hz(params) if cutoff_hz is None else float(cutoff_hz)
     drives: list[Drive] = [FixedHeight(h) for h in FIGURE8_HEIGHTS]
     drives.append(Hybrid(low=FIGURE8_HYBRID[0], high=params.L_g2, cutoff_hz=cutoff))
-    response = frequency_response(params, drives, f)
+    response = drive_frequency_response(params, drives, f)
     source = "break frequency of $g_{21}$" if cutoff_hz is None else "given"
     title = (f"Fig. 8 (model): hybrid cutoff $f_c$ = {cutoff:.4g} Hz ({source}), "
              f"$L_{{g2}}$ = {params.L_g2:g} m")
@@ -428,7 +428,7 @@ def figure8_measured(
     --------
     >>> from stagedecouple.drive.drives import FixedHeight
     >>> f = np.logspace(0, 2, 20)
-    >>> r = frequency_response(StageParameters(), [FixedHeight("cor")], f)
+    >>> r = drive_frequency_response(StageParameters(), [FixedHeight("cor")], f)
     >>> fig, data = figure8_measured(r, r, coherence=np.ones((1, 2, 2, 20)))
     >>> len(fig.axes), data.columns[-1]
     (12, 'model_g22_CoR_phase_deg')

@@ -93,8 +93,8 @@ def step_figure(response: StepResponse) -> tuple[Figure, FigureData]:
     >>> from stagedecouple.drive.drives import Hybrid
     >>> from stagedecouple.loop.closed import closed_loop
     >>> from stagedecouple.model.parameters import StageParameters
-    >>> from stagedecouple.loop.timeresp import step_response
-    >>> fig, data = step_figure(step_response(closed_loop(StageParameters(), Hybrid())))
+    >>> from stagedecouple.loop.timeresp import loop_step_response
+    >>> fig, data = step_figure(loop_step_response(closed_loop(StageParameters(), Hybrid())))
     >>> len(fig.axes)
     3
     """

@@ -64,7 +64,7 @@ from stagedecouple.loop.closed import (
     sampled_parts,
 )
 from stagedecouple.loop.design import design_axis_controllers
-from stagedecouple.loop.frequency import as_frequencies, frequency_response
+from stagedecouple.loop.frequency import as_frequencies, drive_frequency_response
 from stagedecouple.loop.settings import LoopSettings
 from stagedecouple.model.effects import PlantEffects
 from stagedecouple.model.lti import StateSpace, zoh
@@ -1141,7 +1141,7 @@ def loop_analysis(
     On the grid ``ω = 2π f``:
 
     * ``L_x = g11 c1``, ``L_θ = g22 c2`` (each loop with the other open), with ``G`` from
-      :func:`stagedecouple.loop.frequency.frequency_response` (``g11`` includes the drive's
+      :func:`stagedecouple.loop.frequency.drive_frequency_response` (``g11`` includes the drive's
       split, frequency dependent for a hybrid);
     * ``S = 1/(1 + L)``, ``T = L/(1 + L)`` (so ``S + T = 1``), and ``max |S|`` on the grid;
     * gain, phase and modulus margins from the loops' state spaces (the loops of
@@ -1193,7 +1193,7 @@ def loop_analysis(
     """
     f = as_frequencies(frequency_hz)
     c1, c2 = _controllers(params, controllers, loop)
-    g = frequency_response(params, [drive], f).response[0]
+    g = drive_frequency_response(params, [drive], f).response[0]
     c = np.stack([_controller_response(c1, f), _controller_response(c2, f)])
     lx_sys, lt_sys = _loop_gains(params, drive, (c1, c2), None, 0)  # loop_systems' loops
     x = _siso_loop("x", g[0, 0] * c[0], f, margins_from_state_space(lx_sys))
@@ -1298,7 +1298,7 @@ def interaction_table(
     if len(drives) == 0:
         raise InputError("give at least one drive")
     f = as_frequencies(frequency_hz)
-    g = frequency_response(params, drives, f).response  # [N, 2, 2, F]
+    g = drive_frequency_response(params, drives, f).response  # [N, 2, 2, F]
     col = column_dominance(g)
     deviation = np.abs(relative_gain_array(g)[:, 0, 0, :] - 1.0)
     rows = []

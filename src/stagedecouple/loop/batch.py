@@ -1,7 +1,7 @@
 """The batch face of the kernel: N closed-loop designs built, sampled and simulated at once.
 
 :func:`stagedecouple.loop.closed.closed_loop` and
-:func:`stagedecouple.loop.timeresp.step_response` are the batch of one; here
+:func:`stagedecouple.loop.timeresp.loop_step_response` are the batch of one; here
 the same kernel functions run on arrays with a leading design axis, so 10,000
 designs cost little more than one:
 

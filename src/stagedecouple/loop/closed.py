@@ -47,6 +47,7 @@ from stagedecouple.loop.settings import (  # the checks live there; re-exported 
 )
 from stagedecouple.loop.settings import SAMPLE_RATES_HZ as SAMPLE_RATES_HZ
 from stagedecouple.loop.settings import LoopSettings
+from stagedecouple.loop.settings import delay_samples as _checked_delay
 from stagedecouple.loop.settings import delay_samples as delay_samples
 from stagedecouple.loop.settings import sample_rate as sample_rate
 from stagedecouple.model.effects import PlantEffects
@@ -183,10 +184,10 @@ def controller_block(c1: StateSpace, c2: StateSpace, split: StateSpace) -> State
 
 
 def wire_controller(c1: StateSpace, c2: StateSpace, split: StateSpace,
-                    delay: int = 0) -> StateSpace:
+                    delay_samples: int = 0) -> StateSpace:
     """K wired by name: c1 → the split (plus d_fx), c2 (plus d_τ), then the delay if any.
 
-    :func:`controller_block` followed by ``delay`` samples on its three outputs (a shift
+    :func:`controller_block` followed by ``delay_samples`` samples on its three outputs (a shift
     register block, :func:`~stagedecouple.model.lti.output_delay`), the parts used as
     given (all continuous, or all sampled at one dt); inputs (e_x, e_θ, d_fx, d_τ),
     outputs (f_x1, f_x2, τ_y); states (c1, split, c2, registers).
@@ -197,7 +198,7 @@ def wire_controller(c1: StateSpace, c2: StateSpace, split: StateSpace,
         The x controller (e_x in m → f_x* in N) and the θ_y controller (rad → N·m).
     split : StateSpace
         The force split f_x* (N) → (f_x1*, f_x2*) (N).
-    delay : int, optional
+    delay_samples : int, optional
         The computation delay, samples (a sampled K only).
 
     Examples
@@ -205,27 +206,27 @@ def wire_controller(c1: StateSpace, c2: StateSpace, split: StateSpace,
     >>> from stagedecouple.drive.split import static_split
     >>> parts = [tustin(s, 1e-4) for s in (realize([2.0], [1.0, 1.0]), realize([3.0], [1.0]),
     ...                                    static_split(0.25))]
-    >>> k = wire_controller(*parts, delay=2)
+    >>> k = wire_controller(*parts, delay_samples=2)
     >>> k.n_states, k.outputs
     (7, ('f_x1', 'f_x2', 'tau_y'))
     """
-    blocks, sums = _controller_parts(c1, c2, split, delay)
+    blocks, sums = _controller_parts(c1, c2, split, delay_samples)
     return interconnect(blocks, sums, inputs=("e_x", "e_theta", "d_fx", "d_tau"),
                         outputs=PLANT_INPUTS)
 
 
-def _controller_parts(c1: StateSpace, c2: StateSpace, split: StateSpace, delay: int
+def _controller_parts(c1: StateSpace, c2: StateSpace, split: StateSpace, delay_samples: int
                       ) -> tuple[list[StateSpace], dict[str, tuple[str, str]]]:
     """K's blocks with the loop's names, and its sums (the excitations d_fx, d_τ)."""
     commands: tuple[str, ...] = PLANT_INPUTS
-    if delay_samples(delay, "delay samples"):
+    if _checked_delay(delay_samples, "delay samples"):
         commands = tuple(f"{name}_cmd" for name in PLANT_INPUTS)
     blocks = [_named(c1, ("e_x",), (F_X_STAR,)), _named(split, SPLIT_INPUTS, commands[:2]),
               _named(c2, ("e_theta",), (TAU_Y_STAR,))]
     if commands != PLANT_INPUTS:
         register = StateSpace(np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0)), np.eye(3),
                               c1.dt, commands, PLANT_INPUTS)
-        blocks.append(output_delay(register, delay, what="a computation delay"))
+        blocks.append(output_delay(register, delay_samples, what="a computation delay"))
     return blocks, {SPLIT_INPUTS[0]: (F_X_STAR, "d_fx"), commands[2]: (TAU_Y_STAR, "d_tau")}
 
 
@@ -279,12 +280,12 @@ def _named(part: StateSpace, inputs: tuple[str, ...], outputs: tuple[str, ...]) 
 
 
 def wire_loop(plant: StateSpace, c1: StateSpace, c2: StateSpace, split: StateSpace,
-              delay: int = 0) -> StateSpace:
+              delay_samples: int = 0) -> StateSpace:
     """Fig. 9 from its parts, wired by signal name: the one assembly of every loop.
 
     The plant (f_x1, f_x2, τ_y → x_m, θ_y), c1 (e_x → f_x*), the split
     (f_x = f_x* + d_fx → f_x1, f_x2), c2 (e_θ → τ_y*, plus d_τ) and, sampled, the
-    computation delay (``z^-delay`` on the three commands) joined by
+    computation delay (``z^-delay_samples`` on the three commands) joined by
     :func:`~stagedecouple.loop.interconnect.interconnect`, with
     ``e = r − (y + n)``: inputs :data:`DISTURBED_INPUTS`, outputs :data:`LOOP_OUTPUTS`.
     The parts are used as given (all continuous, or all sampled at one ``dt``: Tustin
@@ -299,7 +300,7 @@ def wire_loop(plant: StateSpace, c1: StateSpace, c2: StateSpace, split: StateSpa
         The x controller (e_x in m → f_x* in N) and the θ_y controller (rad → N·m).
     split : StateSpace
         The force split f_x* (N) → (f_x1*, f_x2*) (N).
-    delay : int, optional
+    delay_samples : int, optional
         The computation delay between the controller and the plant, samples (sampled only).
 
     Examples
@@ -315,10 +316,10 @@ def wire_loop(plant: StateSpace, c1: StateSpace, c2: StateSpace, split: StateSpa
             and math.prod(split.batch_shape) > 1:
         # one plant and one pair of controllers for N splits (a sweep of the drive): all
         # parts in one interconnect, so that the N-fold work is the splits' own size
-        blocks, sums = _controller_parts(c1, c2, split, delay)
+        blocks, sums = _controller_parts(c1, c2, split, delay_samples)
         return interconnect([_named(plant, PLANT_INPUTS, PLANT_OUTPUTS), *blocks],
                             {**_ERRORS, **sums}, inputs=DISTURBED_INPUTS, outputs=LOOP_OUTPUTS)
-    return close_loop(plant, wire_controller(c1, c2, split, delay))
+    return close_loop(plant, wire_controller(c1, c2, split, delay_samples))
 
 
 def delayed(k: StateSpace, samples: int) -> StateSpace:
@@ -347,7 +348,7 @@ def delayed(k: StateSpace, samples: int) -> StateSpace:
     >>> kd.n_states, kd.D, np.abs(kd.evaluate([1j])).round(6)[0, 0]   # |z^-2 · 2| at z = j
     (2, array([[0.]]), array([2.]))
     """
-    return output_delay(k, delay_samples(samples, "delay samples"), what="a computation delay")
+    return output_delay(k, _checked_delay(samples, "delay samples"), what="a computation delay")
 
 
 def sampled_part(part: StateSpace, name: str, dt: float) -> StateSpace:
@@ -374,7 +375,7 @@ def sampled_part(part: StateSpace, name: str, dt: float) -> StateSpace:
 
 def sampled_parts(
     c1: StateSpace, c2: StateSpace, split: StateSpace, sample_rate_hz: float | None,
-    delay: int = 0,
+    delay_samples: int = 0,
 ) -> StateSpace:
     """The block ``K`` of :func:`controller_block`, continuous or as the target runs it.
 
@@ -393,8 +394,8 @@ def sampled_parts(
         The continuous force split f_x* → (f_x1*, f_x2*).
     sample_rate_hz : float or None
         The sample rate, Hz; ``None`` for the continuous block.
-    delay : int
-        The computation delay, samples: ``z^-delay`` on every output (:func:`delayed`);
+    delay_samples : int
+        The computation delay, samples: ``z^-delay_samples`` on every output (:func:`delayed`);
         only for a sampled block.
 
     Examples
@@ -406,21 +407,21 @@ def sampled_parts(
     (0.0001, (3, 4))
     """
     if sample_rate_hz is None:
-        if delay_samples(delay, "delay samples"):
+        if _checked_delay(delay_samples, "delay samples"):
             raise InputError("a computation delay needs a sampled loop (give a sample rate)")
         return controller_block(c1, c2, split)
     dt = 1.0 / sample_rate(sample_rate_hz)
     return wire_controller(sampled_part(c1, "c1", dt), sampled_part(c2, "c2", dt),
-                           sampled_part(split, "split", dt), delay)
+                           sampled_part(split, "split", dt), delay_samples)
 
 
 def assemble_loop(
     plant: StateSpace, c1: StateSpace, c2: StateSpace, split: StateSpace,
-    sample_rate_hz: float | None, delay: int = 0,
+    sample_rate_hz: float | None, delay_samples: int = 0,
 ) -> StateSpace:
     """Fig. 9 from its parts, continuous or sampled (K by Tustin, the plant by ZOH).
 
-    A sampled loop may have a computation delay of ``delay`` samples between
+    A sampled loop may have a computation delay of ``delay_samples`` samples between
     ``K`` and the plant (:func:`delayed`).
 
     Parameters
@@ -434,7 +435,7 @@ def assemble_loop(
         The continuous force split f_x* → (f_x1*, f_x2*).
     sample_rate_hz : float or None
         The sample rate of the implementation, Hz; ``None`` for the continuous loop.
-    delay : int
+    delay_samples : int
         The computation delay of the sampled loop, samples.
 
     Examples
@@ -448,12 +449,12 @@ def assemble_loop(
     0.0001
     """
     if sample_rate_hz is None:
-        if delay_samples(delay, "delay samples"):
+        if _checked_delay(delay_samples, "delay samples"):
             raise InputError("a computation delay needs a sampled loop (give a sample rate)")
         return wire_loop(plant, c1, c2, split)
     dt = 1.0 / sample_rate(sample_rate_hz)
     return wire_loop(zoh(plant, dt) if plant.dt is None else plant, sampled_part(c1, "c1", dt),
-                     sampled_part(c2, "c2", dt), sampled_part(split, "split", dt), delay)
+                     sampled_part(c2, "c2", dt), sampled_part(split, "split", dt), delay_samples)
 
 
 @dataclass(frozen=True)
@@ -620,7 +621,7 @@ def closed_loop(
     is the one of :func:`~stagedecouple.loop.batch.evaluate` and of every command:
     sampled at 10 kHz, poles at 20 Hz (``LoopSettings()``); pass
     ``loop=CONTINUOUS`` (:data:`~stagedecouple.loop.settings.CONTINUOUS`) for the
-    continuous-time loop (the default before issue 22: ``step_response`` of the
+    continuous-time loop (the default before issue 22: ``loop_step_response`` of the
     hybrid then gives 14.99 µrad, the sampled loop 15.07).
 
     Parameters

@@ -173,7 +173,7 @@ def load_design(path: str | os.PathLike[str], *, force_units: bool = False) -> D
     >>> from stagedecouple.drive.drives import Hybrid
     >>> with tempfile.TemporaryDirectory() as d:
     ...     f = pathlib.Path(d) / "tuned.toml"
-    ...     _ = save_design(f, StageParameters(), drive=Hybrid(cutoff_hz=12.0), loop=LoopSettings())
+    ...     _ = save_design(StageParameters(), f, drive=Hybrid(cutoff_hz=12.0), loop=LoopSettings())
     ...     load_design(f).drive
     Hybrid(low='cor', high='cog', cutoff_hz=12.0, form='d', filter_order=1)
     """
@@ -191,8 +191,8 @@ def load_design(path: str | os.PathLike[str], *, force_units: bool = False) -> D
 
 
 def save_design(
+    params: StageParameters,
     path: str | os.PathLike[str],
-    stage: StageParameters,
     *,
     drive: Drive | None = None,
     loop: LoopSettings | None = None,
@@ -202,10 +202,10 @@ def save_design(
 
     Parameters
     ----------
+    params : StageParameters
+        The stage (first, as in :func:`~stagedecouple.model.parameters.save_stage`).
     path : str or os.PathLike
         The file to write.
-    stage : StageParameters
-        The stage.
     drive : Drive, optional
         The drive, written in its one form (resolve it first to write numbers).
     loop : LoopSettings, optional
@@ -217,11 +217,11 @@ def save_design(
     --------
     >>> import tempfile, pathlib
     >>> with tempfile.TemporaryDirectory() as d:
-    ...     f = save_design(pathlib.Path(d) / "s.toml", StageParameters())
+    ...     f = save_design(StageParameters(), pathlib.Path(d) / "s.toml")
     ...     f.read_text().splitlines()[0]
     '[stage]'
     """
-    data: dict[str, Any] = {"stage": stage.to_dict()}
+    data: dict[str, Any] = {"stage": params.to_dict()}
     if drive is not None:
         data["drive"] = {k: v for k, v in drive.to_dict().items() if v is not None}
     if loop is not None:

@@ -263,7 +263,7 @@ class FrequencyResponse:
         Examples
         --------
         >>> from stagedecouple.drive.drives import FixedHeight
-        >>> r = frequency_response(StageParameters(), [FixedHeight("cor")], [10.0])
+        >>> r = drive_frequency_response(StageParameters(), [FixedHeight("cor")], [10.0])
         >>> sorted(r.to_dict())
         ['frequency_hz', 'g11', 'g12', 'g21', 'g22', 'label']
         """
@@ -298,7 +298,7 @@ class FrequencyResponse:
         Examples
         --------
         >>> from stagedecouple.drive.drives import FixedHeight
-        >>> r = frequency_response(StageParameters(), [FixedHeight("cor")], [1.0, 10.0])
+        >>> r = drive_frequency_response(StageParameters(), [FixedHeight("cor")], [1.0, 10.0])
         >>> sys = r.to_control()
         >>> sys.name, sys.input_labels, sys.output_labels
         ('CoR', ['f_x', 'tau_y'], ['x_m', 'theta_y'])
@@ -312,7 +312,7 @@ class FrequencyResponse:
                            name=self.labels[design].replace(".", "_") if name is None else name)
 
 
-def frequency_response(
+def drive_frequency_response(
     params: StageParameters, drives: Sequence[Drive], frequency_hz: ArrayLike
 ) -> FrequencyResponse:
     """The 2×2 frequency response of the stage under each drive, in one batched call.
@@ -330,7 +330,7 @@ def frequency_response(
     --------
     >>> from stagedecouple.drive.drives import FixedHeight, Hybrid
     >>> p = StageParameters()
-    >>> r = frequency_response(p, [FixedHeight("cor"), Hybrid()], [1.0, 1000.0])
+    >>> r = drive_frequency_response(p, [FixedHeight("cor"), Hybrid()], [1.0, 1000.0])
     >>> r.response.shape
     (2, 2, 2, 2)
     >>> r.labels

@@ -812,7 +812,7 @@ def _metrics_of(metrics: Mapping[str, FloatArray], i: int) -> StepMetrics:
     )
 
 
-def step_responses(
+def loop_step_responses(
     loops: Sequence[ClosedLoop],
     *,
     test: StepTest = StepTest(),
@@ -835,7 +835,7 @@ def step_responses(
     >>> from stagedecouple.model.parameters import StageParameters
     >>> p = StageParameters()
     >>> loops = [closed_loop(p, d) for d in (FixedHeight("cor"), Hybrid())]
-    >>> [round(r.metrics.x_final_um, 3) for r in step_responses(loops)]
+    >>> [round(r.metrics.x_final_um, 3) for r in loop_step_responses(loops)]
     [100.0, 100.0]
     """
     step_m, duration_s, output_rate_hz = test.step_m, test.duration_s, test.output_rate_hz
@@ -860,8 +860,8 @@ def step_responses(
     return [r for r in results if r is not None]
 
 
-def step_response(loop: ClosedLoop, *, test: StepTest = StepTest()) -> StepResponse:
-    """The step test of one closed loop; see :func:`step_responses`.
+def loop_step_response(loop: ClosedLoop, *, test: StepTest = StepTest()) -> StepResponse:
+    """The step test of one closed loop; see :func:`loop_step_responses`.
 
     Parameters
     ----------
@@ -877,8 +877,8 @@ def step_response(loop: ClosedLoop, *, test: StepTest = StepTest()) -> StepRespo
     >>> from stagedecouple.drive.drives import FixedHeight
     >>> from stagedecouple.loop.closed import closed_loop
     >>> from stagedecouple.model.parameters import StageParameters
-    >>> r = step_response(closed_loop(StageParameters(), FixedHeight("cor")))
+    >>> r = loop_step_response(closed_loop(StageParameters(), FixedHeight("cor")))
     >>> r.metrics.stable, round(r.metrics.x_final_um, 2)
     (True, 100.0)
     """
-    return step_responses([loop], test=test)[0]
+    return loop_step_responses([loop], test=test)[0]

@@ -40,8 +40,8 @@ from stagedecouple.figures.scan import scan_figure, scan_metrics_figure
 from stagedecouple.figures.style import LEGEND_FONTSIZE, drive_styles, legend_label
 from stagedecouple.io.tables import Cell, Table, table_of
 from stagedecouple.loop.closed import closed_loop
-from stagedecouple.loop.frequency import frequency_response
-from stagedecouple.loop.timeresp import StepResponse, step_responses
+from stagedecouple.loop.frequency import drive_frequency_response
+from stagedecouple.loop.timeresp import StepResponse, loop_step_responses
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.report.sections import SectionOutput, figure_file, table_files
 from stagedecouple.studies.robust import EvaluationSettings
@@ -122,9 +122,9 @@ def decoupling_study(params: StageParameters) -> DecouplingStudy:
     """
     drives = cost_drives()
     f = np.geomspace(0.1, 10e3, 600)
-    g21 = frequency_response(params, list(drives), f).entry("g21").reshape(len(drives), -1)
-    responses = step_responses([closed_loop(params, d) for d in drives])
-    band = frequency_response(params, list(drives), G21_BAND.band()).entry("g21")
+    g21 = drive_frequency_response(params, list(drives), f).entry("g21").reshape(len(drives), -1)
+    responses = loop_step_responses([closed_loop(params, d) for d in drives])
+    band = drive_frequency_response(params, list(drives), G21_BAND.band()).entry("g21")
     peak = np.max(np.abs(band.reshape(len(drives), -1)), axis=1)
     return DecouplingStudy(drives, f, g21, tuple(responses), peak)
 

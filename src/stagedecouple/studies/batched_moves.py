@@ -167,7 +167,7 @@ def hybrid_splits(nominal: StageParameters, drives: Sequence[Hybrid]) -> StateSp
     """
     ratios = np.array([d.constant_ratios(nominal) for d in drives])
     cut = np.array([d.cutoff(nominal) for d in drives])
-    return kernel.hybrid_split(ratios[:, 0], ratios[:, 1], cut, order=drives[0].filter_order,
+    return kernel.hybrid_split(ratios[:, 0], ratios[:, 1], cut, filter_order=drives[0].filter_order,
                                form=drives[0].form)
 
 

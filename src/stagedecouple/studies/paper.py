@@ -31,7 +31,7 @@ from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.design import NominalModel
 from stagedecouple.loop.frequency import FrequencyResponse
 from stagedecouple.loop.settings import LoopSettings, StepTest
-from stagedecouple.loop.timeresp import StepResponse, step_responses
+from stagedecouple.loop.timeresp import StepResponse, loop_step_responses
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import break_frequency_hz
 
@@ -187,7 +187,7 @@ def table2(
     drives = [*paper_drives(cutoff_hz=None, params=params), paper_drives(cutoff_hz=PAPER_CUTOFF_HZ,
                                                                          params=params)[-1]]
     loops = [closed_loop(params, d, loop=loop) for d in drives]
-    responses = step_responses(loops, test=test)
+    responses = loop_step_responses(loops, test=test)
     measured: list[float | None] = [PAPER_TABLE2_URAD[h] for h in PAPER_HEIGHTS_M]
     measured += [None, PAPER_TABLE2_URAD["hybrid"]]
     labels = [design_label(d, params) for d in drives]

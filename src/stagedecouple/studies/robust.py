@@ -30,7 +30,7 @@ The step test is simulated here in batches (:class:`StepTester`): the true
 stages' sampled plants and the one nominal controller are closed as stacked
 arrays (:func:`stagedecouple.loop.closed.close_loop`), and their peaks come from
 :func:`stagedecouple.loop.timeresp.step_peaks` (the compiled step-test kernel, about
-20 µs a loop); the tests check it against ``closed_loop`` and ``step_responses``.
+20 µs a loop); the tests check it against ``closed_loop`` and ``loop_step_responses``.
 """
 
 from __future__ import annotations
@@ -56,7 +56,7 @@ from stagedecouple.loop.closed import (
     wire_controller,
 )
 from stagedecouple.loop.design import design_axis_controllers
-from stagedecouple.loop.frequency import as_frequencies, frequency_response
+from stagedecouple.loop.frequency import as_frequencies, drive_frequency_response
 from stagedecouple.loop.settings import LoopSettings, StepTest
 from stagedecouple.loop.timeresp import step_peaks
 from stagedecouple.model.lti import StateSpace, tustin, zoh
@@ -954,11 +954,11 @@ def _g21_peaks(
     An :class:`ImplementedDrive` has one ratio a(s) whatever the stage, so every stage
     is one batched compliance: g21 = L_fx(s) E A⁻¹[1, 1] + E A⁻¹[1, 0] with
     L_fx = L_fx2 + a (L_fx1 − L_fx2) of each stage, the products of
-    :func:`~stagedecouple.loop.frequency.frequency_response` in the same order;
+    :func:`~stagedecouple.loop.frequency.drive_frequency_response` in the same order;
     another drive is evaluated stage by stage.
     """
     if not isinstance(drive, ImplementedDrive):
-        return np.array([float(np.max(np.abs(frequency_response(p, [drive], band)
+        return np.array([float(np.max(np.abs(drive_frequency_response(p, [drive], band)
                                              .entry("g21")))) for p in stages])
     out = np.empty(len(stages))
     f = as_frequencies(band)
