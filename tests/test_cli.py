@@ -191,8 +191,8 @@ FRF_DRIVES: list[tuple[list[str], dict[str, object]]] = [
     (["--drive", "hybrid"], {"name": "hybrid"}),
     (["--drive", "HYBRID", "--cutoff", "16"], {"name": "hybrid", "cutoff_hz": 16.0}),
     (["--drive", "hybrid", "--form", "c"], {"name": "hybrid", "form": "c"}),
-    (["--lfx", "-0.033"], {"lfx": -0.033}),
-    (["--lfx", "0"], {"lfx": 0.0}),
+    (["--lfx", "-0.033"], {"height": -0.033}),
+    (["--lfx", "0"], {"height": 0.0}),
 ]
 
 
@@ -280,7 +280,7 @@ def test_frf_notes_a_height_outside_the_motors(
     assert lines[0].startswith("note: ")
     assert f"a = {a:.4g}" in lines[0]
     assert "outside [0, 1]" in lines[0]
-    assert data == frf_expected(p, [10.0], lfx=float(lfx))  # a note, not an error
+    assert data == frf_expected(p, [10.0], height=float(lfx))  # a note, not an error
 
 
 @pytest.mark.parametrize(

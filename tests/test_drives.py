@@ -319,7 +319,7 @@ def test_split_notes_follow_the_motor_heights(second_stage: StageParameters) -> 
 def test_parse_drive() -> None:
     assert parse_drive(name="cor") == FixedHeight("cor")
     assert parse_drive(name="COG") == FixedHeight("cog")
-    assert parse_drive(lfx=-0.033) == FixedHeight(-0.033)
+    assert parse_drive(height=-0.033) == FixedHeight(-0.033)
     hyb = parse_drive(name="hybrid", cutoff_hz=16.0, form="c", filter_order=2)
     assert hyb == Hybrid(cutoff_hz=16.0, form="c", filter_order=2)
     assert parse_drive(name="Hybrid") == Hybrid()
@@ -329,10 +329,10 @@ def test_parse_drive() -> None:
     ("kwargs", "fragment"),
     [
         ({}, "exactly one of"),
-        ({"name": "cor", "lfx": 0.0}, "exactly one of"),
+        ({"name": "cor", "height": 0.0}, "exactly one of"),
         ({"name": "cop"}, "unknown drive 'cop'"),
         ({"name": ""}, "unknown drive ''"),
-        ({"lfx": float("nan")}, "lfx must be a finite number"),
+        ({"height": float("nan")}, "height must be a finite number"),
         ({"name": "cor", "cutoff_hz": 16.0}, "cutoff_hz applies to a hybrid drive only"),
         ({"name": "exact", "low": 0.01}, "low applies to a hybrid drive only"),
         ({"name": "hybrid", "filter_order": 5}, "filter_order must be an integer from 1 to 4"),

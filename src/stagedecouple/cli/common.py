@@ -200,7 +200,7 @@ def frequency_doubts(params: StageParameters, **given: float | None) -> None:
                        f"{hz:.4g} or {value:g}rad/s); read as {value:g} Hz", err=True)
 
 
-CLI_DRIVE_OPTIONS = {"name": "--drive", "lfx": "--lfx", "low": "--low", "high": "--high",
+CLI_DRIVE_OPTIONS = {"name": "--drive", "height": "--lfx", "low": "--low", "high": "--high",
                      "cutoff_hz": "--cutoff", "filter_order": "--filter-order", "form": "--form"}
 """The option of each :func:`~stagedecouple.drive.drives.parse_drive` parameter, for messages."""
 
@@ -362,7 +362,8 @@ def parse_drive_options(
 ) -> Drive:
     from stagedecouple.drive.drives import parse_drive
 
-    return parse_drive(name=name, lfx=lfx, low=_height("--low", low), high=_height("--high", high),
+    return parse_drive(name=name, height=lfx, low=_height("--low", low),
+                       high=_height("--high", high),
                        cutoff_hz=cutoff, filter_order=filter_order, form=form,
                        options=CLI_DRIVE_OPTIONS)
 

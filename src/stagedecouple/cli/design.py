@@ -113,7 +113,7 @@ class DesignOptions:
                 if value is not None]
 
     def _drive_values(self) -> dict[str, Any]:
-        return {"name": self.drive, "lfx": self.lfx, "cutoff_hz": self.cutoff, "low": self.low,
+        return {"name": self.drive, "height": self.lfx, "cutoff_hz": self.cutoff, "low": self.low,
                 "high": self.high, "form": self.form, "filter_order": self.filter_order}
 
 

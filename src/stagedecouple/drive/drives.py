@@ -128,7 +128,7 @@ _KEYS = {DriveKind.FIXED: {"kind", "lfx_m"},
 def parse_drive(
     *,
     name: str | None = None,
-    lfx: float | None = None,
+    height: float | None = None,
     low: Height | None = None,
     high: Height | None = None,
     cutoff_hz: float | None = None,
@@ -136,7 +136,7 @@ def parse_drive(
     form: str | None = None,
     options: Mapping[str, str] | None = None,
 ) -> Drive:
-    """The drive a user names: ``"cor"``, ``"cog"``, ``"hybrid"``, ``"exact"``, or a height ``lfx``.
+    """The drive a user names: ``"cor"``, ``"cog"``, ``"hybrid"``, ``"exact"``, or a ``height``.
 
     The one parser of every command and of sweeps. A hybrid takes ``low``
     (default the CoR), ``high`` (default the CoG), ``cutoff_hz`` (default the
@@ -147,8 +147,9 @@ def parse_drive(
     ----------
     name : str, optional
         ``cor``, ``cog``, ``hybrid`` or ``exact`` (any case).
-    lfx : float, optional
-        A fixed virtual height in m, instead of ``name``.
+    height : float, optional
+        A fixed virtual height in m (``FixedHeight.height``; ``--lfx`` of the command line),
+        instead of ``name``.
     low, high : float or {"cor", "cog"}, optional
         The hybrid's low- and high-frequency heights, m.
     cutoff_hz : float, optional
@@ -158,30 +159,30 @@ def parse_drive(
     form : {"d", "c"}, optional
         The block diagram of Fig. 7.
     options : mapping, optional
-        The option names to use in messages, e.g. ``{"lfx": "--lfx"}``; by
+        The option names to use in messages, e.g. ``{"height": "--lfx"}``; by
         default the parameter names.
 
     Examples
     --------
     >>> parse_drive(name="hybrid", cutoff_hz=16.0).label
     'hybrid (CoR, CoG, 16.00 Hz)'
-    >>> parse_drive(lfx=-0.033).to_dict()
+    >>> parse_drive(height=-0.033).to_dict()
     {'kind': 'fixed', 'lfx_m': -0.033}
     >>> parse_drive(name="cor", cutoff_hz=16.0)
     Traceback (most recent call last):
     ...
     stagedecouple.errors.InputError: cutoff_hz applies to a hybrid drive only
     """
-    names = {"name": "drive", "lfx": "lfx", "low": "low", "high": "high",
+    names = {"name": "drive", "height": "height", "low": "low", "high": "high",
              "cutoff_hz": "cutoff_hz", "filter_order": "filter_order", "form": "form",
              **(options or {})}
-    if (name is None) == (lfx is None):
+    if (name is None) == (height is None):
         raise InputError(f"give exactly one of {names['name']} ({', '.join(DRIVE_NAMES)}) "
-                         f"and {names['lfx']}")
-    key = "fixed" if lfx is not None else str(name).lower()
+                         f"and {names['height']}")
+    key = "fixed" if height is not None else str(name).lower()
     if key not in (*DRIVE_NAMES, "fixed"):
         raise InputError(f"{names['name']}: unknown drive {name!r}; choose "
-                         f"{', '.join(DRIVE_NAMES)} (or give {names['lfx']})")
+                         f"{', '.join(DRIVE_NAMES)} (or give {names['height']})")
     hybrid_only = {"low": low, "high": high, "cutoff_hz": cutoff_hz,
                    "filter_order": filter_order, "form": form}
     if key != "hybrid":
@@ -189,7 +190,7 @@ def parse_drive(
             if value is not None:
                 raise InputError(f"{names[option]} applies to a hybrid drive only")
     if key == "fixed":
-        return FixedHeight(finite(names["lfx"], lfx))
+        return FixedHeight(finite(names["height"], height))
     if key in ("cor", "cog"):
         return FixedHeight("cor" if key == "cor" else "cog")
     if key == "exact":

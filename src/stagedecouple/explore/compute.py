@@ -72,7 +72,7 @@ converts it (``100.0 * 1e-6`` is one ulp below ``100e-6``: the same floats, not 
 STEP_DURATION_S = StepTest().duration_s
 """The step test's length, s: ``stagedecouple step``'s default ``--duration``."""
 
-CONTROL_NAMES = {"name": "drive", "lfx": "L_fx", "low": "low height", "high": "high height",
+CONTROL_NAMES = {"name": "drive", "height": "L_fx", "low": "low height", "high": "high height",
                  "cutoff_hz": "cutoff", "filter_order": "filter order", "form": "form"}
 """How :func:`drive_of`'s messages name the controls (as the page labels them)."""
 
@@ -159,9 +159,9 @@ def drive_of(
     if kind not in DRIVE_KINDS:
         raise InputError(f"drive must be one of {', '.join(DRIVE_KINDS)}, got {kind!r}")
     if kind == "fixed":
-        height = height_of(CONTROL_NAMES["lfx"], lfx)
+        height = height_of(CONTROL_NAMES["height"], lfx)
         return FixedHeight(height) if isinstance(height, str) else parse_drive(
-            lfx=height, options=CONTROL_NAMES)
+            height=height, options=CONTROL_NAMES)
     if kind != "hybrid":
         return parse_drive(name=kind, options=CONTROL_NAMES)
     return parse_drive(name="hybrid", low=height_of(CONTROL_NAMES["low"], low),
