@@ -44,7 +44,7 @@ _UNITS = {"x_m": {3: "mm", 6: "µm", 9: "nm"}, "theta_y": {3: "mrad", 6: "µrad"
 _SI = {"x_m": "m", "theta_y": "rad"}
 
 
-def check_height(frf: FRF, stage: StageParameters, height: float, where: str) -> None:
+def check_height(frf: FRF, params: StageParameters, height: float, where: str) -> None:
     """Refuse an FRF whose logged forces contradict the height it is said to be measured at.
 
     Parameters
@@ -52,7 +52,7 @@ def check_height(frf: FRF, stage: StageParameters, height: float, where: str) ->
     frf : FRF
         The measurement (its ``thrust_ratio`` and ``thrust_ratio_spread``; an FRF
         without them is not checked).
-    stage : StageParameters
+    params : StageParameters
         The stage, for its motor heights ``L_fx1``, ``L_fx2``.
     height : float
         The virtual height the fit is told, m.
@@ -84,12 +84,12 @@ def check_height(frf: FRF, stage: StageParameters, height: float, where: str) ->
     if frf.thrust_ratio is None:
         return
     a = frf.thrust_ratio
-    implied = a * stage.L_fx1 + (1.0 - a) * stage.L_fx2
+    implied = a * params.L_fx1 + (1.0 - a) * params.L_fx2
     if abs(implied - height) > HEIGHT_TOLERANCE_M:
         raise InputError(
             f"{where}: the logged forces put the virtual point at L_fx = {1e3 * implied:.1f} mm "
             f"(f_x1 share {a:.4g} with the stage's motor heights L_fx1 = "
-            f"{1e3 * stage.L_fx1:.1f} mm, L_fx2 = {1e3 * stage.L_fx2:.1f} mm), but the fit is "
+            f"{1e3 * params.L_fx1:.1f} mm, L_fx2 = {1e3 * params.L_fx2:.1f} mm), but the fit is "
             f"told L_fx = {1e3 * height:.1f} mm; is '# L_fx' right (--lfx ... --force-lfx), "
             f"or the stage file's L_fx1, L_fx2?")
 

@@ -271,7 +271,7 @@ class Exploration:
 
 
 def explore(
-    stage: StageParameters,
+    params: StageParameters,
     drive: Drive,
     *,
     payload_mass_kg: float = 0.0,
@@ -283,7 +283,7 @@ def explore(
 
     Parameters
     ----------
-    stage : StageParameters
+    params : StageParameters
         The stage without the payload.
     drive : Drive
         The drive (``"cog"`` and a default cutoff are those of the stage with the payload).
@@ -308,7 +308,7 @@ def explore(
     mass = non_negative("payload mass (kg)", payload_mass_kg)
     height = finite("payload height (m)", payload_height_m)
     # no payload: the stage itself (with_payload's arithmetic may move L_g2 by an ulp)
-    p = with_payload(stage, mass, height) if mass > 0.0 else stage
+    p = with_payload(params, mass, height) if mass > 0.0 else params
     try:
         fb: float | None = break_frequency_hz(p)
     except InputError:

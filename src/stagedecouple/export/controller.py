@@ -272,13 +272,13 @@ def _check_conditioning(sections: Sections, limit: str) -> None:
 
 
 def sampled_controller(
-    stage: StageParameters, drive: Drive, loop: LoopSettings, limits: Limits | None = None,
+    params: StageParameters, drive: Drive, loop: LoopSettings, limits: Limits | None = None,
 ) -> SampledController:
     """The sampled controller of a design: c1, c2 and the split, Tustin part by part.
 
     Parameters
     ----------
-    stage : StageParameters
+    params : StageParameters
         The stage model (the controllers and the split are designed on it).
     drive : Drive
         Fixed height, CoR, CoG, hybrid (either form; exported as Fig. 7(d)) or exact.
@@ -304,17 +304,17 @@ def sampled_controller(
     if loop.sample_rate_hz is None:
         raise InputError("export needs a sampled loop: give --sample-rate (the stage file's "
                          "[loop] says continuous = true)")
-    resolved = drive.resolved(stage)
+    resolved = drive.resolved(params)
     if isinstance(resolved, Hybrid) and resolved.form != "d":
         resolved = dataclasses.replace(resolved, form="d")
-    c1, c2 = design_axis_controllers(stage, pole_hz=loop.pole_hz, nominal_model=loop.nominal_model)
+    c1, c2 = design_axis_controllers(params, pole_hz=loop.pole_hz, nominal_model=loop.nominal_model)
     rate = loop.sample_rate_hz
     limits = limits or Limits()
     out = SampledController(
-        stage, resolved, loop,
+        params, resolved, loop,
         controller_sections(c1, rate, "c1", ("e_x", "f_x", "m", "N")),
         controller_sections(c2, rate, "c2", ("e_theta", "tau_y", "rad", "N m")),
-        split_sections(resolved.split(stage), rate),
+        split_sections(resolved.split(params), rate),
         limits,
     )
     if limits.force_max_n is not None:

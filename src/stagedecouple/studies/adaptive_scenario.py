@@ -415,7 +415,7 @@ def true_optimal(stages: Sequence[StageParameters],
     return t
 
 
-def true_tuned(stage: StageParameters) -> ImplementedDrive:
+def true_tuned(plant: StageParameters) -> ImplementedDrive:
     """The hybrid tuned on the true stage (paper rule, true motors, true break frequency).
 
     The reference of the goals: what a controller that knew the true stage
@@ -423,7 +423,7 @@ def true_tuned(stage: StageParameters) -> ImplementedDrive:
 
     Parameters
     ----------
-    stage : StageParameters
+    plant : StageParameters
         The true stage, SI units.
 
     Examples
@@ -431,7 +431,7 @@ def true_tuned(stage: StageParameters) -> ImplementedDrive:
     >>> true_tuned(StageParameters()).label
     'hybrid (0.0 mm, -51.0 mm, 13.44 Hz)'
     """
-    return ImplementedDrive(Hybrid().resolved(stage), stage)
+    return ImplementedDrive(Hybrid().resolved(plant), plant)
 
 
 @dataclass(frozen=True)
@@ -571,7 +571,7 @@ def _converged(adaptive: FloatArray, reference: FloatArray, start: int,
     return int(bad[-1] + 1) if bad.size else 0
 
 
-def retuned_drive(stage: StageParameters, nominal: StageParameters, known: StageParameters,
+def retuned_drive(plant: StageParameters, nominal: StageParameters, known: StageParameters,
                   controllers: tuple[RationalController, RationalController], seed: int,
                   noise_scale: float, *, loop: LoopSettings = LoopSettings(),
                   effects: PlantEffects | None = None) -> tuple[Drive, float]:
@@ -585,7 +585,7 @@ def retuned_drive(stage: StageParameters, nominal: StageParameters, known: Stage
 
     Parameters
     ----------
-    stage : StageParameters
+    plant : StageParameters
         The true stage, SI units.
     nominal : StageParameters
         The model the controller has (the measured loop's drive is implemented on it).
@@ -629,7 +629,7 @@ def retuned_drive(stage: StageParameters, nominal: StageParameters, known: Stage
                               noise_theta_rad=0.1e-6 * noise_scale,
                               sample_rate_hz=loop.sample_rate_hz)
     height = -0.033
-    frf = measure_frf(stage, ImplementedDrive(FixedHeight(height), nominal), settings=cfg,
+    frf = measure_frf(plant, ImplementedDrive(FixedHeight(height), nominal), settings=cfg,
                       controllers=controllers, loop=loop, effects=effects)
     fitted = identify(frf, known, L_fx=height)
     drive = tune(fitted).drive()
