@@ -23,7 +23,7 @@ def _stacked(*systems: StateSpace) -> list[StateSpace]:
 
     def grow(s: StateSpace) -> StateSpace:
         a, b, c, d = (np.broadcast_to(m, (*batch, *m.shape[-2:])) for m in (s.A, s.B, s.C, s.D))
-        return StateSpace(a, b, c, d, s.dt, s.inputs, s.outputs, s.states)
+        return StateSpace(a, b, c, d, dt=s.dt, inputs=s.inputs, outputs=s.outputs, states=s.states)
 
     return [grow(s) for s in systems]
 
@@ -55,7 +55,8 @@ def controller_block(c1: StateSpace, c2: StateSpace, split: StateSpace) -> State
     d[..., :2, 2] = split.D[..., 0]
     d[..., 2, 1] = c2.D[..., 0, 0]
     d[..., 2, 3] = 1.0
-    return StateSpace(a, b, c, d, c1.dt, ("e_x", "e_theta", "d_fx", "d_tau"), PLANT_INPUTS)
+    return StateSpace(a, b, c, d, dt=c1.dt, inputs=("e_x", "e_theta", "d_fx", "d_tau"),
+                      outputs=PLANT_INPUTS)
 
 
 def close_loop(plant: StateSpace, k: StateSpace) -> StateSpace:
@@ -86,7 +87,7 @@ def close_loop(plant: StateSpace, k: StateSpace) -> StateSpace:
     d[..., 2:5, 4:] = -dke
     d[..., 5:, :2] = np.eye(2)
     d[..., 5:, 4:] = -np.eye(2)
-    return StateSpace(a, b, c, d, plant.dt, DISTURBED_INPUTS, LOOP_OUTPUTS)
+    return StateSpace(a, b, c, d, dt=plant.dt, inputs=DISTURBED_INPUTS, outputs=LOOP_OUTPUTS)
 
 
 def main_closed_loops(designs: Designs, sample_rate_hz: float | None = 10e3,

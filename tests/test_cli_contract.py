@@ -261,7 +261,7 @@ def test_tune_writes_the_drive_and_loop_it_was_given(tmp_path: Path,
                          "--out", str(tuned), "--json")
     assert code == 0, err
     design = load_design(tuned)
-    assert design.loop == LoopSettings(25.0, None, "rigid")
+    assert design.loop == LoopSettings(pole_hz=25.0, sample_rate_hz=None, nominal_model="rigid")
     assert isinstance(design.drive, Hybrid)
     assert (design.drive.form, design.drive.filter_order) == ("c", 2)
     assert json.loads(out)["drive"] == design.drive.to_dict()

@@ -25,7 +25,8 @@ from test_cli import assert_one_line_error, run
 
 @pytest.mark.parametrize("drive", [FixedHeight("cog"), FixedHeight(-0.02), ExactDecoupling(),
                                    Hybrid(low=0.01, high=-0.06, cutoff_hz=9.0, filter_order=2)])
-@pytest.mark.parametrize("loop", [LoopSettings(), LoopSettings(25.0, None, "rigid")])
+@pytest.mark.parametrize("loop", [LoopSettings(), LoopSettings(pole_hz=25.0, sample_rate_hz=None,
+                                                               nominal_model="rigid")])
 def test_a_design_file_round_trips(drive, loop, tmp_path: Path) -> None:
     f = tmp_path / "d.toml"
     save_design(SECOND_STAGE, f, drive=drive, loop=loop)
@@ -82,8 +83,9 @@ def test_the_self_tuning_workflow_runs_with_no_hand_written_file(
 
 def test_flags_override_the_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     f = tmp_path / "d.toml"
-    save_design(StageParameters(), f, drive=Hybrid(cutoff_hz=16.0), loop=LoopSettings(25.0, None,
-                                                                                      "rigid"))
+    save_design(StageParameters(), f, drive=Hybrid(cutoff_hz=16.0), loop=LoopSettings(pole_hz=25.0,
+                                                                                      sample_rate_hz=None,
+                                                                                      nominal_model="rigid"))
     code, out, _ = run(capsys, "step", "--stage", str(f), "--json")
     data = json.loads(out)
     assert (data["pole_hz"], data["sampled"], data["nominal_model"]) == (25.0, False, "rigid")

@@ -73,7 +73,8 @@ def unsaturated(tmp_path_factory: pytest.TempPathFactory) -> dict[str, float]:
 
 def test_the_conditioned_loops_extra_poles_are_the_controllers_zeros() -> None:
     """The README's figures: c1's and c2's zeros (the realizable reference's poles)."""
-    c = sampled_controller(StageParameters(), Hybrid(), LoopSettings(), Limits(4.0, 0.1))
+    c = sampled_controller(StageParameters(), Hybrid(), LoopSettings(), Limits(force_max_n=4.0,
+                                                                               torque_max_nm=0.1))
     assert round(float(np.max(np.abs(c.c1.zeros()))), 3) == 0.994
     assert round(float(np.max(np.abs(c.c2.zeros()))), 4) == 0.9986
 
@@ -83,7 +84,8 @@ def test_the_conditioned_loops_extra_poles_are_the_controllers_zeros() -> None:
 def test_a_limit_never_hit_leaves_the_controller_bit_for_bit(tmp_path: Path, real: str) -> None:
     p = StageParameters()
     free = _build(tmp_path / "free", Hybrid(), Limits(), real)
-    limited = _build(tmp_path / "limited", Hybrid(), Limits(1e3, 1e3), real)
+    limited = _build(tmp_path / "limited", Hybrid(), Limits(force_max_n=1e3, torque_max_nm=1e3),
+                     real)
     a = closed_loop_run(free, p, RATE, 3000, reference=(STEP, 20e-6))
     b = closed_loop_run(limited, p, RATE, 3000, reference=(STEP, 20e-6))
     assert np.max(np.abs(a.u[:, :2])) > 20.0              # a real step, far below 1 kN
@@ -140,7 +142,8 @@ def test_torque_limit_with_anti_windup(tmp_path: Path) -> None:
 def test_limits_hold_in_every_sample(tmp_path: Path, real: str) -> None:
     """Steps, reversals, an excitation larger than the limit, glitches: never above it."""
     p, force, torque = StageParameters(), 3.0, 0.2
-    lib = _build(tmp_path / real, ExactDecoupling(), Limits(force, torque), real)
+    lib = _build(tmp_path / real, ExactDecoupling(), Limits(force_max_n=force,
+                                                            torque_max_nm=torque), real)
     n = 4000
     t = np.arange(n) / RATE
     reference = np.column_stack([STEP * np.sign(np.sin(2 * np.pi * 7 * t)), 0.0 * t])
@@ -355,7 +358,8 @@ def test_float_limits_are_floats_rounded_toward_zero(tmp_path: Path) -> None:
     sensor = np.zeros((3000, 2))
     sensor[1000::400] = (-1.0, 1.0)
     for real, as_real in (("double", float), ("float", np.float32)):
-        lib = _build(tmp_path / real, Hybrid(), Limits(force, torque), real)
+        lib = _build(tmp_path / real, Hybrid(), Limits(force_max_n=force, torque_max_nm=torque),
+                     real)
         r = closed_loop_run(lib, p, RATE, 3000, reference=(STEP, 20e-6), sensor=sensor)
         largest = [as_real(v) for v in (force, torque)]
         largest = [np.nextafter(x, as_real(0)) if float(x) > v else x
@@ -377,7 +381,8 @@ ARM_NM = shutil.which("arm-none-eabi-nm")
 def test_float_build_calls_no_double_helper_on_a_cortex_m4f(tmp_path: Path) -> None:
     assert ARM_GCC is not None and ARM_NM is not None
     write_controller(tmp_path, sampled_controller(StageParameters(), ExactDecoupling(),
-                                                  LoopSettings(), Limits(40.0, 2.0)))
+                                                  LoopSettings(), Limits(force_max_n=40.0,
+                                                                         torque_max_nm=2.0)))
     symbols = {}
     for real in ("float", "double"):
         obj = tmp_path / f"{real}.o"

@@ -319,7 +319,7 @@ def test_every_bode_phase_is_one_unwrapped_curve_from_the_low_end(
     fig, data = figure8_model(params, cutoff_hz=16.0)
     response = drive_frequency_response(params, [*(FixedHeight(h) for h in (0.0, -0.015, -0.033,
                                                                      -0.051)),
-                                           Hybrid(0.0, params.L_g2, 16.0)],
+                                           Hybrid(low=0.0, high=params.L_g2, cutoff_hz=16.0)],
                                   data.column("frequency_hz"))
     phases = [c for c in data.columns if c.endswith("_phase_deg")]
     assert len(phases) == 20

@@ -180,8 +180,9 @@ def test_unwrapped_phase_takes_its_branch_at_the_low_end() -> None:
 
 def test_the_one_label_of_the_paper_rule_hybrid(params: StageParameters, tmp_path: object) -> None:
     """Three names for one design before ('… at 13.44 Hz', '(…, 13.44 Hz)', '(CoR, CoG)')."""
-    names = {design_label(Hybrid(), params), design_label(Hybrid(0.0, params.L_g2), params),
-             design_label(Hybrid(0.0, -0.051, 13.44), params)}
+    names = {design_label(Hybrid(), params), design_label(Hybrid(low=0.0, high=params.L_g2),
+                                                          params),
+             design_label(Hybrid(low=0.0, high=-0.051, cutoff_hz=13.44), params)}
     assert names == {"hybrid (0.0 mm, -51.0 mm, 13.44 Hz)"}
     assert [r.drive for r in table2(params).rows][4] == "hybrid (0.0 mm, -51.0 mm, 13.44 Hz)"
     assert design_label(FixedHeight("cor"), params) == "CoR"

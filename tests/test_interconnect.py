@@ -47,7 +47,7 @@ def random_block(rng: np.random.Generator, n: int, ins: Sequence[str], outs: Seq
         a = 0.2 * rng.standard_normal((*batch, n, n))
     d = rng.standard_normal((*batch, p, m)) * 0.4 if feedthrough else np.zeros((*batch, p, m))
     return StateSpace(a, rng.standard_normal((*batch, n, m)), rng.standard_normal((*batch, p, n)),
-                      d, dt, tuple(ins), tuple(outs))
+                      d, dt=dt, inputs=tuple(ins), outputs=tuple(outs))
 
 
 def oracle(blocks: Sequence[StateSpace], connections: Mapping[str, Terms],
@@ -57,8 +57,8 @@ def oracle(blocks: Sequence[StateSpace], connections: Mapping[str, Terms],
     for k, blk in enumerate(blocks):
         one = blk if not blk.batch_shape else blk[tuple(min(i, s - 1) for i, s in
                                                         zip(index, blk.batch_shape, strict=True))]
-        systems.append(StateSpace(one.A, one.B, one.C, one.D, one.dt, one.inputs,
-                                  one.outputs).to_control(f"b{k}"))
+        systems.append(StateSpace(one.A, one.B, one.C, one.D, dt=one.dt, inputs=one.inputs,
+                                  outputs=one.outputs).to_control(f"b{k}"))
     dt = blocks[0].dt
     for name, terms in connections.items():
         items = [terms] if isinstance(terms, str) else list(terms)
@@ -130,15 +130,15 @@ def test_shared_blocks_joined_once_are_the_flat_interconnect(seed: int, reader: 
     assert ours.batch_shape == (4,)
     assert_same(ours, blocks, conns, ins, outs)
     flat = interconnect([b if b.batch_shape == (4,) else StateSpace(
-        *(np.broadcast_to(m, (4, *m.shape[-2:])) for m in (b.A, b.B, b.C, b.D)), b.dt,
-        b.inputs, b.outputs) for b in blocks], conns, inputs=ins, outputs=outs)
+        *(np.broadcast_to(m, (4, *m.shape[-2:])) for m in (b.A, b.B, b.C, b.D)), dt=b.dt,
+        inputs=b.inputs, outputs=b.outputs) for b in blocks], conns, inputs=ins, outputs=outs)
     np.testing.assert_allclose(ours.frequency_response(FREQS), flat.frequency_response(FREQS),
                                rtol=1e-10)
 
 
 def test_singular_algebraic_loop_is_an_input_error() -> None:
     one = StateSpace(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1)),
-                     None, ("u",), ("y",))
+                     dt=None, inputs=("u",), outputs=("y",))
     with pytest.raises(InputError, match=r"algebraic loop through y.*singular"):
         interconnect([one], {"u": ("y", "r")}, inputs=["r"], outputs=["y"])
 

@@ -107,8 +107,8 @@ def test_every_section_is_deferred_and_has_a_cost() -> None:
 
 
 def test_parts_merge_in_order_and_refuse_a_shared_key() -> None:
-    a = SectionOutput({"a": 1}, files=(OutputFile("a.csv", b"a"),))
-    b = SectionOutput({"b": 2}, files=(OutputFile("b.csv", b"b"),))
+    a = SectionOutput(context={"a": 1}, files=(OutputFile("a.csv", b"a"),))
+    b = SectionOutput(context={"b": 2}, files=(OutputFile("b.csv", b"b"),))
     both = merged([a, b])
     assert both.context == {"a": 1, "b": 2}
     assert [f.name for f in both.all_files()] == ["a.csv", "b.csv"]
@@ -182,7 +182,7 @@ def test_stage_arrays_are_the_stages_point_by_point() -> None:
 
 def test_stage_arrays_reject_a_stage_the_class_rejects_before_the_payload() -> None:
     # K_y down to where the bare perturbed stage is statically unstable
-    u = uncertainty.UncertaintySet({"K_y": 0.999}, uncertainty.PayloadRange.cog_shift(P,
+    u = uncertainty.UncertaintySet({"K_y": 0.999}, payload=uncertainty.PayloadRange.cog_shift(P,
                                                                                       fraction=0.2))
     z = np.array([[-1.0, -1.0], [-1.0, 1.0], [0.0, -1.0]])
     stages, _ = uncertainty.stages_at(P, u, z)
@@ -231,7 +231,7 @@ class _StagesOnly(robust.StepTester):
 
 def test_worst_case_on_arrays_is_the_search_on_stages() -> None:
     u = uncertainty.UncertaintySet({"L_g2": 0.1, "K_y": 0.1, "M_x2": 0.1},
-                              uncertainty.PayloadRange.cog_shift(P, fraction=0.2))
+                              payload=uncertainty.PayloadRange.cog_shift(P, fraction=0.2))
     settings = robust.WorstCaseSettings(corner_parameters=3, starts=1, maxiter=3)
     plain = robust.worst_case(Hybrid(), P, u, settings=settings, tester=robust.StepTester(P))
     staged = robust.worst_case(Hybrid(), P, u, settings=settings, tester=_StagesOnly(P))

@@ -212,7 +212,7 @@ def test_rejected_stages_are_skipped_and_counted(table1: StageParameters) -> Non
 def design_case() -> tuple:
     p = StageParameters()
     u = UncertaintySet({"L_g2": 0.1, "J_y": 0.1, "K_y": 0.1},
-                       PayloadRange.cog_shift(p, fraction=0.2))
+                       payload=PayloadRange.cog_shift(p, fraction=0.2))
     sample = draw_stages(p, u, 12, seed=0)
     design = robust_design(p, u, sample=sample, settings=SMALL_DESIGN, worst=SMALL_WORST)
     return p, u, sample, design

@@ -65,7 +65,7 @@ def test_a_row_equals_its_design_evaluated_alone(serial_table: dict[str, np.ndar
 
 def test_chunking_does_not_change_the_table(tmp_path: Path,
                                             serial_table: dict[str, np.ndarray]) -> None:
-    other = SweepSpec(SPEC.axes, SPEC.metrics, payload_height_m=0.03, chunk_size=7,
+    other = SweepSpec(SPEC.axes, metrics=SPEC.metrics, payload_height_m=0.03, chunk_size=7,
                       test=StepTest(duration_s=0.2))
     run_sweep(other, tmp_path / "c.parquet")
     assert tables_equal(read_table(tmp_path / "c.parquet"), serial_table)

@@ -337,8 +337,10 @@ def loop_settings(design: StageFile, options: DesignOptions) -> LoopSettings:
             raise InputError("--delay-samples needs the sampled loop; the stage file's [loop] "
                              "has continuous = true (give --sample-rate)")
         delay = 0
-    settings = LoopSettings(base.pole_hz if options.pole_hz is None else options.pole_hz, rate,
-                            options.nominal_model or base.nominal_model, delay)
+    settings = LoopSettings(pole_hz=base.pole_hz if options.pole_hz is None else options.pole_hz,
+                            sample_rate_hz=rate,
+                            nominal_model=options.nominal_model or base.nominal_model,
+                            delay_samples=delay)
     frequency_doubts(design.stage, pole_hz=options.pole_hz)
     if rate is not None and rate < SLOW_SAMPLE_RATE_HZ:
         given = (f"--sample-rate {rate:g}" if sample_rate is not None

@@ -189,7 +189,8 @@ def _sized(
         raise InputError("--max-force, --max-torque, --max-x and --max-theta size the "
                          "excitation on the loop the target runs: give --drive or --lfx (or "
                          "a stage file with a [drive] table)")
-    bounds = ExcitationLimits(*limits)
+    force_n, torque_nm, x_m, theta_rad = limits
+    bounds = ExcitationLimits(force_n=force_n, torque_nm=torque_nm, x_m=x_m, theta_rad=theta_rad)
     loop = replace(design.require_loop(), sample_rate_hz=settings.sample_rate_hz)
     exit_if_unstable(design.closed_loop(drive, loop, on_plant=False), "size the excitation")
     sizing = size_excitation(design.stage, drive, settings, bounds, loop=loop)

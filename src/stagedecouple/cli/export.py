@@ -75,8 +75,8 @@ def export_command(
 
     p, d, settings = design.stage, design.require_drive(), design.require_loop()
     base = design.file.limits or Limits()
-    limits = Limits(base.force_max_n if force_limit is None else force_limit,
-                    base.torque_max_nm if torque_limit is None else torque_limit)
+    limits = Limits(force_max_n=base.force_max_n if force_limit is None else force_limit,
+                    torque_max_nm=base.torque_max_nm if torque_limit is None else torque_limit)
     print_notes(p, d)
     check_out_folder(out, force)
     controller = sampled_controller(p, d, settings, limits)

@@ -125,7 +125,7 @@ def sweep(
     else:  # the sweep's default base drive: the hybrid
         base = design.drive or design.drive_with(name="hybrid")
     spec = SweepSpec(
-        axes, tuple(metric or ("peak_theta_error_urad",)), design.stage, base,
+        axes, metrics=tuple(metric or ("peak_theta_error_urad",)), stage=design.stage, drive=base,
         loop=design.require_loop(), payload_height_m=payload_height,
         test=StepTest(duration_s=duration), chunk_size=chunk,
     )
@@ -231,12 +231,12 @@ def _uncertainty(
         except ValueError:
             raise InputError(f"--tol {item!r}: the tolerance of {name} must be a number") from None
         if name not in relative:
-            UncertaintySet({name: rel})  # raises, naming the parameter (and a close match)
+            UncertaintySet(relative={name: rel})  # raises, naming the parameter (and a close match)
         relative[name] = rel
     if not (np.isfinite(payload_shift) and 0.0 <= payload_shift < 1.0):
         raise InputError(f"--payload-shift must be in [0, 1), got {payload_shift!r}")
     payload = PayloadRange.cog_shift(p, fraction=payload_shift) if payload_shift > 0.0 else None
-    return UncertaintySet({k: v for k, v in relative.items() if v != 0.0}, payload)
+    return UncertaintySet(relative={k: v for k, v in relative.items() if v != 0.0}, payload=payload)
 
 
 def _evaluation(design: CommandDesign) -> Any:

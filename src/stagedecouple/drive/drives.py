@@ -104,7 +104,7 @@ def design_label(drive: Drive, params: StageParameters) -> str:
     Examples
     --------
     >>> p = StageParameters()
-    >>> design_label(Hybrid(), p), design_label(Hybrid(0.0, -0.051), p)
+    >>> design_label(Hybrid(), p), design_label(Hybrid(low=0.0, high=-0.051), p)
     ('hybrid (0.0 mm, -51.0 mm, 13.44 Hz)', 'hybrid (0.0 mm, -51.0 mm, 13.44 Hz)')
     >>> design_label(FixedHeight("cor"), p), design_label(FixedHeight(-0.033), p)
     ('CoR', 'L_fx = -33.0 mm')

@@ -10,7 +10,7 @@ filter order and block diagram for the batch).
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 from typing import Any, ClassVar, Literal
 
 import numpy as np
@@ -74,6 +74,7 @@ class HybridBatch(DriveBatch):
     low: FloatArray
     high: FloatArray
     cutoff_hz: FloatArray
+    _: KW_ONLY
     filter_order: int = 1
     form: Form = "d"
     sweep_axes = frozenset({"cutoff", "low", "high"})
@@ -117,7 +118,7 @@ class HybridBatch(DriveBatch):
         pairs = list(zip(hybrids, stages, strict=True))  # the numbers of d.resolved(p)
         return HybridBatch(np.array([resolve_height(p, d.low) for d, p in pairs]),
                            np.array([resolve_height(p, d.high) for d, p in pairs]),
-                           np.array([d.cutoff(p) for d, p in pairs]), order, form)
+                           np.array([d.cutoff(p) for d, p in pairs]), filter_order=order, form=form)
 
     @classmethod
     def from_axes(cls, drive: Drive, stage: Mapping[str, FloatArray],
@@ -139,11 +140,12 @@ class HybridBatch(DriveBatch):
                           else np.full(stage["M_x1"].size, h.cutoff_hz))
         return HybridBatch(axes.get("low", heights_of(stage, h.low)),
                            axes.get("high", heights_of(stage, h.high)),
-                           axes.get("cutoff", default_cutoff), h.filter_order, h.form)
+                           axes.get("cutoff",
+                                    default_cutoff), filter_order=h.filter_order, form=h.form)
 
     def select(self, index: slice | NDArray[np.int64]) -> HybridBatch:
         return HybridBatch(self.low[index], self.high[index], self.cutoff_hz[index],
-                           self.filter_order, self.form)
+                           filter_order=self.filter_order, form=self.form)
 
     def split(self, stage: Mapping[str, FloatArray]) -> StateSpace:
         return kernel.hybrid_split(ratios_of(stage, self.low), ratios_of(stage, self.high),
@@ -218,6 +220,7 @@ class Hybrid(Drive):
     array([0.7879, 0.2727])
     """
 
+    _: KW_ONLY
     low: Height = "cor"
     high: Height = "cog"
     cutoff_hz: float | None = None

@@ -110,8 +110,8 @@ def static_split(a: ArrayLike) -> StateSpace:
     a_arr = np.asarray(a, dtype=float)
     batch = a_arr.shape
     c, d = _two_motors(np.zeros((*batch, 1, 0)), a_arr)
-    return StateSpace(np.zeros((*batch, 0, 0)), np.zeros((*batch, 0, 1)), c, d, None,
-                      SPLIT_INPUTS, SPLIT_OUTPUTS)
+    return StateSpace(np.zeros((*batch, 0, 0)), np.zeros((*batch, 0, 1)), c, d, dt=None,
+                      inputs=SPLIT_INPUTS, outputs=SPLIT_OUTPUTS)
 
 
 def hybrid_split(
@@ -155,7 +155,8 @@ def hybrid_split(
     if form == "d":
         c, d = _two_motors(gain[..., None, None] * hp_c, ar + gain * hp_d)
         states = tuple(f"f_h{i}" for i in range(order))
-        return StateSpace(hp_a.copy(), hp_b.copy(), c, d, None, SPLIT_INPUTS, SPLIT_OUTPUTS, states)
+        return StateSpace(hp_a.copy(), hp_b.copy(), c, d, dt=None, inputs=SPLIT_INPUTS,
+                          outputs=SPLIT_OUTPUTS, states=states)
     gains = (ar, ag, 1.0 - ar, 1.0 - ag)
     signs = ((-1.0, 1.0, 0.0, 0.0), (0.0, 0.0, -1.0, 1.0))
     n = order
@@ -172,7 +173,8 @@ def hybrid_split(
         top = top + signs[0][i] * g * hp_d
     d = np.stack([top, 1.0 - top], -1)[..., None]
     states = tuple(f"f_h{j}_{i}" for j in range(1, 5) for i in range(n))
-    return StateSpace(a, b, c, d, None, SPLIT_INPUTS, SPLIT_OUTPUTS, states)
+    return StateSpace(a, b, c, d, dt=None, inputs=SPLIT_INPUTS, outputs=SPLIT_OUTPUTS,
+                      states=states)
 
 
 def exact_height_polynomials(model: Mapping[str, ArrayLike]) -> tuple[FloatArray, FloatArray]:
@@ -230,5 +232,5 @@ def exact_split(model: Mapping[str, ArrayLike], L_fx1: ArrayLike, L_fx2: ArrayLi
     c, d = _two_motors(h.C / span[..., None, None], (h.D[..., 0, 0] - h2) / span)
     batch = d.shape[:-2]
     return StateSpace(np.broadcast_to(h.A, (*batch, 2, 2)).copy(),
-                      np.broadcast_to(h.B, (*batch, 2, 1)).copy(), c, d, None,
-                      SPLIT_INPUTS, SPLIT_OUTPUTS, ("L_fx0", "L_fx1"))
+                      np.broadcast_to(h.B, (*batch, 2, 1)).copy(), c, d, dt=None,
+                      inputs=SPLIT_INPUTS, outputs=SPLIT_OUTPUTS, states=("L_fx0", "L_fx1"))

@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 from typing import Any, ClassVar, Literal
 
 import numpy as np
@@ -426,6 +426,7 @@ class HybridPointDrive:
     [16.0, 16.0, 60.0]
     """
 
+    _: KW_ONLY
     low: PointLike = "cor"
     high: PointLike = "cog"
     cutoff_hz: float | tuple[float, float, float] | None = None
@@ -660,7 +661,7 @@ def distribution_system(stage: RigidStage, drive: PointDriveLike, *,
               and not np.allclose(t_low[:, j], t_high[:, j], rtol=0.0, atol=0.0)]
     if not active:
         return StateSpace(np.zeros((0, 0)), np.zeros((0, 6)), np.zeros((n_act, 0)), t_low,
-                          None, *names)
+                          inputs=names[0], outputs=names[1])
     filters = [realize(blend.num[j], blend.den[j]) for j in active]
     c_form = isinstance(drive, HybridPointDrive) and drive.form == "c"
     blocks: list[tuple[int, FloatArray, FloatArray]] = []  # (input j, output gains, sign)
@@ -683,7 +684,7 @@ def distribution_system(stage: RigidStage, drive: PointDriveLike, *,
         c[:, part] = sign[0] * gains[:, None] * hp.C[0][None, :]
         d[:, j] += sign[0] * gains * hp.D[0, 0]
     states = tuple(f"h{k}_{i}" for k in range(len(blocks)) for i in range(order))
-    return StateSpace(a, b, c, d, None, *names, states)
+    return StateSpace(a, b, c, d, inputs=names[0], outputs=names[1], states=states)
 
 
 @dataclass(frozen=True)

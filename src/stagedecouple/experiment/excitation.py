@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, replace
+from dataclasses import KW_ONLY, dataclass, replace
 from typing import Literal
 
 import numpy as np
@@ -104,6 +104,7 @@ class Multisine:
     array([ 1,  5,  9, 13, 17])
     """
 
+    _: KW_ONLY
     f_min_hz: float = 1.0
     f_max_hz: float = 1000.0
     resolution_hz: float = 1.0
@@ -316,11 +317,12 @@ class SweptSine:
 
     Examples
     --------
-    >>> s = SweptSine(1.0, 100.0, duration_s=1.0, sample_rate_hz=1000.0)
+    >>> s = SweptSine(f_start_hz=1.0, f_stop_hz=100.0, duration_s=1.0, sample_rate_hz=1000.0)
     >>> s.signal().shape
     (1000,)
     """
 
+    _: KW_ONLY
     f_start_hz: float = 1.0
     f_stop_hz: float = 1000.0
     duration_s: float = 10.0

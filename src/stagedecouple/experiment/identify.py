@@ -120,7 +120,7 @@ from __future__ import annotations
 import difflib
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 from typing import Any
 
 import numpy as np
@@ -438,6 +438,7 @@ class Identification:
     message: str
     evaluations: int
     L_fx: float
+    _: KW_ONLY
     held: tuple[str, ...] = ()
     note: str = ""
     delay_samples: float = 0.0

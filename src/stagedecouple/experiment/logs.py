@@ -49,7 +49,7 @@ import math
 import os
 import re
 from collections.abc import Callable, Collection, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import KW_ONLY, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -155,6 +155,7 @@ class ExperimentLog:
     sample_rate_hz: float
     period_samples: int
     records: tuple[FloatArray, FloatArray]
+    _: KW_ONLY
     L_fx: float | None = None
     comments: tuple[str, ...] = ()
     source: str = field(default="log")

@@ -25,7 +25,7 @@ estimate equals :func:`sampled_model_frf` at the excited lines.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import KW_ONLY, dataclass, replace
 from typing import Literal
 
 import numpy as np
@@ -84,6 +84,7 @@ class MeasurementSettings:
     1.0
     """
 
+    _: KW_ONLY
     f_min_hz: float = 1.0
     f_max_hz: float = 1000.0
     resolution_hz: float = 1.0

@@ -37,7 +37,7 @@ limit is the smallest ratio limit / peak, each experiment on its own.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import KW_ONLY, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -91,6 +91,7 @@ class ExcitationLimits:
     {'f_x1': 5.0, 'f_x2': 5.0}
     """
 
+    _: KW_ONLY
     force_n: float | None = None
     torque_nm: float | None = None
     x_m: float | None = None

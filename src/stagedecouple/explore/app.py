@@ -475,8 +475,9 @@ class Explorer:
     def loop_settings(self) -> LoopSettings:
         """The loop: the pole control, the stage file's sample rate and nominal model."""
         base = self.design.loop or LoopSettings()
-        return LoopSettings(float(self.widget("pole_hz").value), base.sample_rate_hz,
-                            base.nominal_model)
+        return LoopSettings(pole_hz=float(self.widget("pole_hz").value),
+                            sample_rate_hz=base.sample_rate_hz,
+                            nominal_model=base.nominal_model)
 
     def compute(self) -> Exploration:
         """The exploration of the controls as they are (raises InputError on bad input)."""

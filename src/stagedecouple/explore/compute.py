@@ -317,6 +317,7 @@ def explore(
                                   frequency_hz)
     closed = closed_loop(p, drive, loop=settings)
     rate = settings.sample_rate_hz or StepTest().output_rate_hz
-    step = loop_step_response(closed, test=StepTest(STEP_M, STEP_DURATION_S, rate))
+    step = loop_step_response(closed, test=StepTest(step_m=STEP_M, duration_s=STEP_DURATION_S,
+                                                    output_rate_hz=rate))
     return Exploration(p, drive, settings, fb, response, step, closed.stability(),
                        tuple(drive.split_notes(p)))

@@ -34,7 +34,7 @@ import os
 import re
 import stat
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import KW_ONLY, dataclass, field
 from pathlib import Path
 
 MANIFEST_NAME = ".stagedecouple-manifest.json"
@@ -96,6 +96,7 @@ class Manifest:
     (True, True, False)
     """
 
+    _: KW_ONLY
     files: tuple[str, ...] = ()
     folders: tuple[str, ...] = ()
     patterns: tuple[str, ...] = ()
@@ -201,7 +202,8 @@ def read_manifest(folder: str | os.PathLike[str]) -> Manifest | None:
     stamps = _stamps(data.get("stamps", {}))
     if files is None or folders is None or patterns is None or stamps is None:
         return None
-    return Manifest(files, folders, patterns, str(data.get("version", "unknown")), stamps)
+    return Manifest(files=files, folders=folders, patterns=patterns,
+                    version=str(data.get("version", "unknown")), stamps=stamps)
 
 
 def manifest_of(folder: str | os.PathLike[str], patterns: Iterable[str] = ()) -> Manifest:
@@ -235,7 +237,8 @@ def manifest_of(folder: str | os.PathLike[str], patterns: Iterable[str] = ()) ->
             if prefix + name != MANIFEST_NAME:
                 files.append(prefix + name)
                 stamps[prefix + name] = stamp(os.lstat(os.path.join(current, name)))
-    return Manifest(tuple(sorted(files)), tuple(sorted(folders)), tuple(patterns),
+    return Manifest(files=tuple(sorted(files)), folders=tuple(sorted(folders)),
+                    patterns=tuple(patterns),
                     stamps=stamps)
 
 

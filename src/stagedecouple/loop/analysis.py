@@ -602,7 +602,7 @@ def _series(plant: StateSpace, k: StateSpace) -> StateSpace:
     a[n_p:, n_p:] = k.A
     b = np.concatenate([plant.B @ k.D, k.B], axis=0)
     c = np.concatenate([plant.C, np.zeros((plant.C.shape[0], nk))], axis=1)
-    return StateSpace(a, b, c, np.zeros((plant.C.shape[0], k.B.shape[1])), plant.dt)
+    return StateSpace(a, b, c, np.zeros((plant.C.shape[0], k.B.shape[1])), dt=plant.dt)
 
 
 def sampled_loop_systems(
@@ -684,7 +684,7 @@ def _loop_gains(
 
 def _row_col(system: StateSpace, row: int, col: int) -> StateSpace:
     return StateSpace(system.A, system.B[:, col:col + 1], system.C[row:row + 1],
-                      system.D[row:row + 1, col:col + 1], system.dt)
+                      system.D[row:row + 1, col:col + 1], dt=system.dt)
 
 
 def sampled_margins(

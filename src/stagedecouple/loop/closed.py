@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 from typing import Any, Literal, Protocol, TypeAlias
 
 import numpy as np
@@ -225,7 +225,7 @@ def _controller_parts(c1: StateSpace, c2: StateSpace, split: StateSpace, delay_s
               _named(c2, ("e_theta",), (TAU_Y_STAR,))]
     if commands != PLANT_INPUTS:
         register = StateSpace(np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0)), np.eye(3),
-                              c1.dt, commands, PLANT_INPUTS)
+                              dt=c1.dt, inputs=commands, outputs=PLANT_INPUTS)
         blocks.append(output_delay(register, delay_samples, what="a computation delay"))
     return blocks, {SPLIT_INPUTS[0]: (F_X_STAR, "d_fx"), commands[2]: (TAU_Y_STAR, "d_tau")}
 
@@ -276,7 +276,8 @@ def _named(part: StateSpace, inputs: tuple[str, ...], outputs: tuple[str, ...]) 
     """``part`` with the loop's names for its signals (its states keep theirs)."""
     if part.inputs == inputs and part.outputs == outputs:
         return part
-    return StateSpace(part.A, part.B, part.C, part.D, part.dt, inputs, outputs, part.states)
+    return StateSpace(part.A, part.B, part.C, part.D, dt=part.dt, inputs=inputs, outputs=outputs,
+                      states=part.states)
 
 
 def wire_loop(plant: StateSpace, c1: StateSpace, c2: StateSpace, split: StateSpace,
@@ -530,6 +531,7 @@ class ClosedLoop:
     c2: ControllerLike
     disturbed: StateSpace
     """The loop with every input of :data:`DISTURBED_INPUTS`."""
+    _: KW_ONLY
     nominal_model: NominalModel = "suspended"
     """The axis models the default controllers were designed on."""
     delay_samples: int = 0
@@ -670,7 +672,8 @@ def closed_loop(
     system = assemble_loop(plant, k1, k2, drive.split(params), sample_rate_hz,
                            loop.delay_samples)
     return ClosedLoop(params, drive, controllers[0], controllers[1], system,
-                      loop.nominal_model, loop.delay_samples, effects)
+                      nominal_model=loop.nominal_model, delay_samples=loop.delay_samples,
+                      effects=effects)
 
 
 def _true_plant(params: StageParameters, effects: PlantEffects,

@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 import operator
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 from typing import Any, Literal
 
 import numpy as np
@@ -804,6 +804,7 @@ class SecondOrderAxis:
     inertia: float
     damping: float
     stiffness: float
+    _: KW_ONLY
     gain: float = 1.0
     name: str = ""
 

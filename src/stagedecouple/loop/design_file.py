@@ -29,7 +29,7 @@ Options on the command line override the file.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 from typing import Any
 
 import tomli_w
@@ -62,6 +62,7 @@ class Limits:
         The largest torque of the τ_y actuator, N·m; ``None`` for no limit.
     """
 
+    _: KW_ONLY
     force_max_n: float | None = None
     torque_max_nm: float | None = None
 
@@ -100,6 +101,7 @@ class Design:
     """
 
     stage: StageParameters
+    _: KW_ONLY
     drive: Drive | None = None
     loop: LoopSettings | None = None
     limits: Limits | None = None
@@ -187,7 +189,7 @@ def load_design(path: str | os.PathLike[str], *, force_units: bool = False) -> D
         drive = drive_from_dict(tables["drive"], f"{where}: [drive]")
     loop = _loop(tables["loop"], where) if "loop" in tables else None
     limits = _limits(tables["limits"], where) if "limits" in tables else None
-    return Design(stage, drive, loop, limits)
+    return Design(stage, drive=drive, loop=loop, limits=limits)
 
 
 def save_design(

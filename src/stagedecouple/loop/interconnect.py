@@ -248,7 +248,8 @@ def _connect(blocks: Sequence[StateSpace], connections: Mapping[str, Terms],
     a_cl, b_cl, c_cl, d_cl = (np.broadcast_to(x, (*batch, *x.shape[-2:]))
                               if x.ndim - 2 < len(batch) else x
                               for x in (a_cl, b_cl, c_cl, d_cl))
-    return StateSpace(a_cl, b_cl, c_cl, d_cl, dt, inputs, outputs, _state_names(blocks))
+    return StateSpace(a_cl, b_cl, c_cl, d_cl, dt=dt, inputs=inputs, outputs=outputs,
+                      states=_state_names(blocks))
 
 
 def _mm(x: FloatArray, y: FloatArray) -> FloatArray:
@@ -404,7 +405,7 @@ def _lft(rest: StateSpace, varying: StateSpace, v_in: int) -> StateSpace:
         c[..., :, :nr] = c1
         d = d11
     d = np.broadcast_to(d, (*batch, *d11.shape[-2:]))
-    return StateSpace(a, b, c, d, rest.dt, (), (), ())
+    return StateSpace(a, b, c, d, dt=rest.dt, inputs=(), outputs=(), states=())
 
 
 def interconnect(
@@ -511,12 +512,14 @@ def interconnect(
         inner = varying[0]
     else:
         a, b, c, d = _block_diagonal(varying, batch)
-        inner = StateSpace(a, b, c, d, varying[0].dt, v_ins, v_outs)
+        inner = StateSpace(a, b, c, d, dt=varying[0].dt, inputs=v_ins, outputs=v_outs)
     if linear is not None:
         a, b, c, d = _linear_lft(linear, inner)
-        return StateSpace(a, b, c, d, rest.dt, inputs, outputs, _state_names(blocks))
+        return StateSpace(a, b, c, d, dt=rest.dt, inputs=inputs, outputs=outputs,
+                          states=_state_names(blocks))
     closed = _lft(rest, inner, len(v_ins))
     a, b, c = closed.A, closed.B, closed.C
     if np.any(order != np.arange(order.size)):
         a, b, c = a[..., order, :][..., :, order], b[..., order, :], c[..., :, order]
-    return StateSpace(a, b, c, closed.D, rest.dt, inputs, outputs, _state_names(blocks))
+    return StateSpace(a, b, c, closed.D, dt=rest.dt, inputs=inputs, outputs=outputs,
+                      states=_state_names(blocks))

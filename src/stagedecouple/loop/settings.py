@@ -20,7 +20,7 @@ Examples
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import KW_ONLY, dataclass, replace
 from typing import Any
 
 from stagedecouple._checks import finite, integer, positive
@@ -113,6 +113,7 @@ class LoopSettings:
     stagedecouple.errors.InputError: delay_samples needs a sampled loop (a sample rate)
     """
 
+    _: KW_ONLY
     pole_hz: float = 20.0
     sample_rate_hz: float | None = DEFAULT_RATE_HZ
     nominal_model: NominalModel = "suspended"
@@ -214,6 +215,7 @@ class StepTest:
     stagedecouple.errors.InputError: step_m must be a non-zero distance in m, got 0.0
     """
 
+    _: KW_ONLY
     step_m: float = 100e-6
     duration_s: float = 0.4
     output_rate_hz: float = DEFAULT_RATE_HZ

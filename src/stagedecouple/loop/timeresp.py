@@ -849,7 +849,7 @@ def loop_step_responses(
                8.0 * len(members) * (len(LOOP_OUTPUTS) + 2) * (duration_s / dt + 65))
         stack = [loops[i].system for i in members]
         a, b, c, d = (np.stack([getattr(s, m) for s in stack]) for m in "ABCD")
-        system = StateSpace(a, b, c, d, loop_dt)
+        system = StateSpace(a, b, c, d, dt=loop_dt)
         time_s, signals, ok = step_signals(system, step_m, duration_s, output_rate_hz)
         metrics = step_metrics(time_s, signals, ok, step_m)
         for j, i in enumerate(members):

@@ -32,7 +32,7 @@ import difflib
 import math
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 from typing import Any
 
 import numpy as np
@@ -88,6 +88,7 @@ class PlantEffects:
     (True, False)
     """
 
+    _: KW_ONLY
     cable_stiffness_n_per_m: float = 0.0
     cable_damping_n_s_per_m: float = 0.0
     cable_height_m: float = 0.0
@@ -195,8 +196,9 @@ def effects_plant(stage: Mapping[str, ArrayLike], effects: PlantEffects) -> Stat
         states = (*PLANT_STATES, *(f"{u}_delivered" for u in PLANT_INPUTS))
     cc = np.zeros((*batch, 2, n))
     cc[..., :, :2] = mats.E
-    return StateSpace(a, bb, cc, np.zeros((*batch, 2, 3)), None, PLANT_INPUTS, PLANT_OUTPUTS,
-                      states)
+    return StateSpace(a, bb, cc, np.zeros((*batch, 2, 3)), dt=None, inputs=PLANT_INPUTS,
+                      outputs=PLANT_OUTPUTS,
+                      states=states)
 
 
 def output_delayed(system: StateSpace, samples: int) -> StateSpace:

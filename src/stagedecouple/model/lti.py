@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 from typing import Any, Literal
 
 import numpy as np
@@ -70,6 +70,7 @@ class StateSpace:
     B: FloatArray
     C: FloatArray
     D: FloatArray
+    _: KW_ONLY
     dt: float | None = None
     inputs: tuple[str, ...] = ()
     outputs: tuple[str, ...] = ()
@@ -87,8 +88,8 @@ class StateSpace:
 
     def __getitem__(self, index: Any) -> StateSpace:
         """Some systems of a stack (``index`` selects along the batch axes)."""
-        return StateSpace(self.A[index], self.B[index], self.C[index], self.D[index], self.dt,
-                          self.inputs, self.outputs, self.states)
+        return StateSpace(self.A[index], self.B[index], self.C[index], self.D[index], dt=self.dt,
+                          inputs=self.inputs, outputs=self.outputs, states=self.states)
 
     def with_signals(self, inputs: tuple[str, ...], outputs: tuple[str, ...],
                      states: tuple[str, ...] = ()) -> StateSpace:
@@ -103,7 +104,8 @@ class StateSpace:
         states : tuple of str, optional
             Names of the states (SI units in the names); empty leaves them unnamed.
         """
-        return StateSpace(self.A, self.B, self.C, self.D, self.dt, inputs, outputs, states)
+        return StateSpace(self.A, self.B, self.C, self.D, dt=self.dt, inputs=inputs,
+                          outputs=outputs, states=states)
 
     def columns(self, inputs: slice) -> StateSpace:
         """The system seen from some of its inputs (``B`` and ``D`` columns).
@@ -114,8 +116,8 @@ class StateSpace:
             Which inputs to keep (dimensionless indices); their names follow.
         """
         names = self.inputs[inputs] if self.inputs else ()
-        return StateSpace(self.A, self.B[..., inputs], self.C, self.D[..., inputs], self.dt,
-                          names, self.outputs, self.states)
+        return StateSpace(self.A, self.B[..., inputs], self.C, self.D[..., inputs], dt=self.dt,
+                          inputs=names, outputs=self.outputs, states=self.states)
 
     def poles(self) -> NDArray[np.complex128]:
         """Eigenvalues of ``A`` (s-plane in rad/s, or z-plane), shape ``(..., n)``."""
@@ -292,8 +294,8 @@ def zoh(system: StateSpace, dt: float) -> StateSpace:
     aug[..., :n, :n] = system.A * dt
     aug[..., :n, n:] = system.B * dt
     e = expm(aug) if n else aug  # the whole stack at once (scipy's loops over it)
-    return StateSpace(e[..., :n, :n], e[..., :n, n:], system.C, system.D, dt,
-                      system.inputs, system.outputs, system.states)
+    return StateSpace(e[..., :n, :n], e[..., :n, n:], system.C, system.D, dt=dt,
+                      inputs=system.inputs, outputs=system.outputs, states=system.states)
 
 
 def tustin(system: StateSpace, dt: float) -> StateSpace:
@@ -323,7 +325,8 @@ def tustin(system: StateSpace, dt: float) -> StateSpace:
     cd = np.swapaxes(np.linalg.solve(np.swapaxes(ima, -1, -2), np.swapaxes(system.C, -1, -2)),
                      -1, -2)
     dd = system.D + 0.5 * system.C @ bd
-    return StateSpace(ad, bd, cd, dd, dt, system.inputs, system.outputs, system.states)
+    return StateSpace(ad, bd, cd, dd, dt=dt, inputs=system.inputs, outputs=system.outputs,
+                      states=system.states)
 
 
 def output_delay(system: StateSpace, samples: int, *, what: str = "a delay",
@@ -376,8 +379,8 @@ def output_delay(system: StateSpace, samples: int, *, what: str = "a delay",
     names = system.outputs or tuple(str(i) for i in range(p))
     states = (system.states + tuple(f"{out}_{suffix}{j + 1}" for j in range(samples)
                                     for out in names) if system.states else ())
-    return StateSpace(a, b, c, np.zeros((*batch, p, m)), system.dt, system.inputs,
-                      system.outputs, states)
+    return StateSpace(a, b, c, np.zeros((*batch, p, m)), dt=system.dt, inputs=system.inputs,
+                      outputs=system.outputs, states=states)
 
 
 def is_stable(system: StateSpace) -> NDArray[np.bool_]:
@@ -565,8 +568,8 @@ def _converted(system: Any, name: str, dt: float | Literal["any"] | None) -> Sta
         sample = _timebase(0 if system.dt is None else system.dt, dt, name)
         if sample == system.dt:
             return system
-        return StateSpace(system.A, system.B, system.C, system.D, sample,
-                          system.inputs, system.outputs, system.states)
+        return StateSpace(system.A, system.B, system.C, system.D, dt=sample,
+                          inputs=system.inputs, outputs=system.outputs, states=system.states)
     module = type(system).__module__ or ""
     if module == "control" or module.startswith("control."):
         import control
@@ -575,17 +578,18 @@ def _converted(system: Any, name: str, dt: float | Literal["any"] | None) -> Sta
             sample = _timebase(system.dt, dt, name)
             a, b, c, d = (np.array(m, dtype=float) for m in (system.A, system.B, system.C,
                                                              system.D))
-            return StateSpace(a, b, c, d, sample, _labels(system.input_labels, "u"),
-                              _labels(system.output_labels, "y"),
-                              _labels(system.state_labels, "x"))
+            return StateSpace(a, b, c, d, dt=sample, inputs=_labels(system.input_labels, "u"),
+                              outputs=_labels(system.output_labels, "y"),
+                              states=_labels(system.state_labels, "x"))
         if isinstance(system, control.TransferFunction):
             sample = _timebase(system.dt, dt, name)
             if any(np.iscomplexobj(np.asarray(x))
                    for row in [*system.num, *system.den] for x in row):
                 raise InputError(f"{name} has complex coefficients; a real system is needed")
             r = _transfer_matrix(system.num, system.den, name)
-            return StateSpace(r.A, r.B, r.C, r.D, sample, _labels(system.input_labels, "u"),
-                              _labels(system.output_labels, "y"))
+            return StateSpace(r.A, r.B, r.C, r.D, dt=sample, inputs=_labels(system.input_labels,
+                                                                            "u"),
+                              outputs=_labels(system.output_labels, "y"))
         raise InputError(
             f"{name} is a {type(system).__name__}; give a control.StateSpace or "
             f"control.TransferFunction (a linear system with a realization)"

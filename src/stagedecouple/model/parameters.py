@@ -38,7 +38,7 @@ _POSITIVE = ("M_x1", "K_x1", "M_x2", "J_y", "K_y")
 _NON_NEGATIVE = ("C_x1", "C_y")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class StageParameters:
     """The x / θ_y model of the fine stage (Fig. 5, Table I), in SI units.
 

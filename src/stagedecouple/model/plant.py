@@ -207,8 +207,8 @@ def plant_system(stage: Mapping[str, ArrayLike]) -> StateSpace:
     b[..., 2:, :] = m_inv @ mats.B
     c = np.zeros((*batch, 2, 4))
     c[..., :, :2] = mats.E
-    return StateSpace(a, b, c, np.zeros((*batch, 2, 3)), None,
-                      PLANT_INPUTS, PLANT_OUTPUTS, PLANT_STATES)
+    return StateSpace(a, b, c, np.zeros((*batch, 2, 3)), dt=None,
+                      inputs=PLANT_INPUTS, outputs=PLANT_OUTPUTS, states=PLANT_STATES)
 
 
 def plant_state_space(params: StageParameters) -> StateSpace:

@@ -711,9 +711,9 @@ class RigidStage:
         c = np.zeros((len(self.sensors), 12))
         c[:, :6] = self.output_matrix()
         states = (*COORDINATES, *(f"d{q}" for q in COORDINATES))
-        return StateSpace(a, b, c, np.zeros((len(self.sensors), n)), None,
-                          tuple(x.name for x in self.actuators),
-                          tuple(x.name for x in self.sensors), states)
+        return StateSpace(a, b, c, np.zeros((len(self.sensors), n)), dt=None,
+                          inputs=tuple(x.name for x in self.actuators),
+                          outputs=tuple(x.name for x in self.sensors), states=states)
 
     def sensor_pose_map(self) -> FloatArray:
         """``C_s⁺``, ``[6, M]``: the generalized coordinates from the sensors."""

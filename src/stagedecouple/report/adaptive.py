@@ -68,7 +68,7 @@ def adaptive_scenario_part(params: StageParameters) -> SectionOutput:
     payloads = [f"{c.mass_kg:g} kg at {1e3 * c.height_m:g} mm above the CoR goes on before "
                 f"move {c.move}" for c in run.settings.payloads]
     return SectionOutput(
-        {"moves": moves, "plant": _differences(params, run.plant),
+        context={"moves": moves, "plant": _differences(params, run.plant),
          "payloads": "; ".join(payloads), "converged": converged,
          "final_label": run.final_drive.label, "estimate_mm": 1e3 * estimate,
          "truth_mm": 1e3 * truth, "estimate_error": abs(estimate - truth) / abs(truth)},
@@ -94,7 +94,7 @@ def adaptive_table_part(params: StageParameters) -> SectionOutput:
         n_samples=ADAPTIVE_SAMPLES,
         retune_samples=0, worst_search=False)
     return SectionOutput(
-        {"table": table, "n_samples": ADAPTIVE_SAMPLES, "table_moves": ADAPTIVE_TABLE_MOVES,
+        context={"table": table, "n_samples": ADAPTIVE_SAMPLES, "table_moves": ADAPTIVE_TABLE_MOVES,
          "finding": table_finding(rows, ADAPTIVE_TABLE_MOVES)},
         figures=(figure_file(name, (fig, data)),),
         files=table_files("adaptive_comparison", table),

@@ -448,7 +448,7 @@ def costs_section(params: StageParameters) -> SectionOutput:
     study = decoupling_study(params)
     table = cost_table(study)
     return SectionOutput(
-        {"table": table, "finding": costs_finding(study, table),
+        context={"table": table, "finding": costs_finding(study, table),
          "g21_points": G21_BAND.band_points, "g21_band_hz": G21_BAND.band_hz},
         figures=(figure_file("beyond_decoupling", decoupling_figure(study)),),
         files=table_files("beyond_costs", table),
@@ -471,7 +471,7 @@ def scan_section(params: StageParameters) -> SectionOutput:
     results = scan_results(params)
     table = scan_table(results)
     return SectionOutput(
-        {"table": table},
+        context={"table": table},
         figures=(figure_file("scan", scan_figure(results)),
                  figure_file("scan_metrics", scan_metrics_figure(results))),
         files=table_files("scan_table", table),
@@ -494,7 +494,7 @@ def robust_section(params: StageParameters) -> SectionOutput:
     c = robust_comparison(params)
     d = c.design.drive
     return SectionOutput(
-        {"table": comparison_table(c), "uncertainty": _describe(c.uncertainty),
+        context={"table": comparison_table(c), "uncertainty": _describe(c.uncertainty),
          "n_samples": c.n_samples, "seed": c.seed, "design": design_sentence(c),
          "finding": robust_finding(c), "robust_label": d.label,
          "robust_order": d.filter_order},

@@ -254,7 +254,8 @@ def loop_section(params: StageParameters) -> SectionOutput:
     rows = loop_rows(params, drives, analyses)
     table = loop_table(rows)
     return SectionOutput(
-        {"table": table, "findings": loop_findings(rows), "frequencies": LOOP_FREQUENCIES_HZ,
+        context={"table": table, "findings": loop_findings(rows),
+                 "frequencies": LOOP_FREQUENCIES_HZ,
          "sample_rate_hz": SAMPLE_RATE_HZ},
         figures=(
             figure_file("loop_sensitivity", sensitivity_figure(analyses, kinds),

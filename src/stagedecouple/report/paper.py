@@ -86,7 +86,7 @@ def stage_section(params: StageParameters) -> SectionOutput:
     >>> stage_section(StageParameters()).context["parameters"].rows[3]
     ('M_x2', 5.3, 'kg')
     """
-    return SectionOutput({"parameters": parameter_table(params)})
+    return SectionOutput(context={"parameters": parameter_table(params)})
 
 
 def fig6_section(params: StageParameters) -> SectionOutput:
@@ -122,7 +122,8 @@ def fig8_section(params: StageParameters) -> SectionOutput:
     <function fig8_section at ...>
     """
     return SectionOutput(
-        {"cutoff_hz": FIG8_CUTOFF_HZ, "break_hz": _break_or_nan(params), "L_g2": params.L_g2},
+        context={"cutoff_hz": FIG8_CUTOFF_HZ, "break_hz": _break_or_nan(params),
+                 "L_g2": params.L_g2},
         figures=(figure_file("fig8", figure8_model(params, cutoff_hz=FIG8_CUTOFF_HZ)),),
     )
 
@@ -143,7 +144,7 @@ def fig8_measured_section(params: StageParameters) -> SectionOutput:
     m = measure_figure8(params)
     cfg = MeasurementSettings()
     return SectionOutput(  # the settings as plain values: the parent need not import them
-        {"settings": dataclasses.asdict(cfg), "cutoff_hz": FIG8_CUTOFF_HZ,
+        context={"settings": dataclasses.asdict(cfg), "cutoff_hz": FIG8_CUTOFF_HZ,
          "min_coherence": float(m.coherence.min())},
         figures=(figure_file("fig8_measured",
                              figure8_measured(m.measured, m.model, coherence=m.coherence)),),
@@ -290,7 +291,7 @@ def table2_section(params: StageParameters) -> SectionOutput:
     t = table2(params)
     rigid = table2(params, loop=LoopSettings(nominal_model="rigid"))
     return SectionOutput(
-        {"table": table2_table(t, rigid), "findings": table2_findings(t),
+        context={"table": table2_table(t, rigid), "findings": table2_findings(t),
          "nominal_model": nominal_model_finding(t, rigid),
          "hybrid_floor_urad": PAPER_TABLE2_URAD["hybrid"],
          "break_cutoff": format_cutoff(t.break_frequency_hz),
@@ -316,7 +317,7 @@ def assumptions_section(params: StageParameters) -> SectionOutput:
     >>> assumptions_section(StageParameters()).context["L_fx1"]
     0.021
     """
-    return SectionOutput({"L_fx1": params.L_fx1, "L_fx2": params.L_fx2})
+    return SectionOutput(context={"L_fx1": params.L_fx1, "L_fx2": params.L_fx2})
 
 
 def _break_or_nan(params: StageParameters) -> float:

@@ -16,7 +16,7 @@ Adding a section is one template file plus one data function, and one entry in
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import KW_ONLY, dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
 
 from stagedecouple.model.parameters import StageParameters
@@ -84,6 +84,7 @@ class SectionOutput:
         Its other files (tables' CSV and Markdown, stage files…).
     """
 
+    _: KW_ONLY
     context: Mapping[str, Any] = field(default_factory=dict)
     figures: tuple[FigureFile, ...] = ()
     files: tuple[OutputFile, ...] = ()
@@ -149,7 +150,7 @@ def merged(outputs: Sequence[SectionOutput]) -> SectionOutput:
 
     Examples
     --------
-    >>> merged([SectionOutput({"a": 1}), SectionOutput({"b": 2})]).context
+    >>> merged([SectionOutput(context={"a": 1}), SectionOutput(context={"b": 2})]).context
     {'a': 1, 'b': 2}
     """
     context: dict[str, Any] = {}
@@ -158,8 +159,8 @@ def merged(outputs: Sequence[SectionOutput]) -> SectionOutput:
         if common:
             raise ValueError(f"two parts of a section set {sorted(common)}")
         context.update(out.context)
-    return SectionOutput(context, tuple(f for o in outputs for f in o.figures),
-                         tuple(f for o in outputs for f in o.files))
+    return SectionOutput(context=context, figures=tuple(f for o in outputs for f in o.figures),
+                         files=tuple(f for o in outputs for f in o.files))
 
 
 @dataclass(frozen=True)

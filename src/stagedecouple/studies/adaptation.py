@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import KW_ONLY, dataclass, replace
 from typing import Literal
 
 import numpy as np
@@ -133,6 +133,7 @@ class AdaptationSettings:
         worse than the fixed paper rule's (66 against 46 µrad).
     """
 
+    _: KW_ONLY
     gain: float = 0.7
     fit_threshold: float = 3.0
     supervise: bool = True
@@ -386,14 +387,14 @@ def optimal_targets(
         plants = StateSpace(np.concatenate([p.A for p in each]),
                             np.concatenate([p.B for p in each]),
                             np.concatenate([p.C for p in each]),
-                            np.concatenate([p.D for p in each]), dt)
+                            np.concatenate([p.D for p in each]), dt=dt)
 
     reference: FloatArray | None = None
 
     def run(points: FloatArray, repeat: int) -> FloatArray:
         a, b, c, d = (np.repeat(m, repeat, axis=0) for m in (plants.A, plants.B, plants.C,
                                                               plants.D))
-        pl = StateSpace(a, b, c, d, dt)
+        pl = StateSpace(a, b, c, d, dt=dt)
         ratios = np.column_stack([points[:, 0], points[:, 1], np.exp(points[:, 2])])
         if records is None:
             return _step_peaks_of(pl, ratios, controllers, loop)
@@ -578,6 +579,7 @@ class Supervisor:
     stale: Hybrid
     nominal: StageParameters
     kinds: tuple[str, ...]
+    _: KW_ONLY
     tolerance: float = SUPERVISOR_TOLERANCE
     reference: tuple[tuple[str, float], ...] = ()
     passed: tuple[tuple[Hybrid, frozenset[str]], ...] = ()

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import KW_ONLY, dataclass, field, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -168,6 +168,7 @@ class ScenarioSettings:
         Seed of the noise.
     """
 
+    _: KW_ONLY
     moves: int = 20
     pattern: tuple[MoveKind, ...] = ("step", "scan")
     test: StepTest = StepTest()
@@ -499,6 +500,7 @@ class AdaptiveRun:
     final_drive: Hybrid
     retune_seconds: float
     converged_after_moves: int | None
+    _: KW_ONLY
     model_valid: BoolArray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     fit_ratio: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
     fallback: BoolArray = field(default_factory=lambda: np.zeros(0, dtype=bool))
@@ -796,8 +798,9 @@ def run_scenario(
     reference = "true-optimal" if law.target == "optimal" else "true-tuned"
     conv = _converged(peaks["adaptive"], peaks[reference], _last_change(cfg))
     return AdaptiveRun(nominal, plant, cfg, times, truth, est_lg, est_std, peaks, forces,
-                       tuple(drives), frozen, adaptive, retune_s, conv, valid, fit, fell_back,
-                       tuple(notes), effects)
+                       tuple(drives), frozen, adaptive, retune_s, conv, model_valid=valid,
+                       fit_ratio=fit, fallback=fell_back,
+                       warnings=tuple(notes), effects=effects)
 
 
 def model_warning(fit_ratio: FloatArray, threshold: float) -> str:

@@ -81,7 +81,7 @@ def peak_responses(loops: StateSpace, record: FloatArray, output: int) -> FloatA
         return np.zeros(n_sys)
     row = slice(output, output + 1)
     cut = StateSpace(loops.A, loops.B[:, :, used], loops.C[:, row], loops.D[:, row, used],
-                     loops.dt)
+                     dt=loops.dt)
     driven = record[used]
     y = simulate_from_rest(cut, np.broadcast_to(driven, (n_sys, *driven.shape)))
     return np.asarray(np.max(np.abs(y[:, 0]), axis=-1), dtype=float)
@@ -204,7 +204,7 @@ def stack_blocks(blocks: Sequence[StateSpace]) -> StateSpace:
 
     parts = [grow(b) for b in blocks]
     a, b, c, d = (np.stack([p[i] for p in parts]) for i in range(4))
-    return StateSpace(a, b, c, d, blocks[0].dt)
+    return StateSpace(a, b, c, d, dt=blocks[0].dt)
 
 
 @dataclass(frozen=True)

@@ -69,7 +69,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import KW_ONLY, dataclass, field, replace
 from typing import Literal
 
 import numpy as np
@@ -216,6 +216,7 @@ class EstimatedEffects:
     (True, 'a cable, a delay of 1 sample')
     """
 
+    _: KW_ONLY
     cable: bool = False
     lag_hz: float | None = None
     delay_samples: int = 0
@@ -304,6 +305,7 @@ class EstimatorSettings:
         identifiable from the motion, and the model stays invalid.
     """
 
+    _: KW_ONLY
     filter_hz: float = 30.0
     filter_order: int = 4
     forgetting: float = 0.5
@@ -793,6 +795,7 @@ class CoGEstimator:
     nominal: StageParameters
     pitch: RLSState
     x: RLSState
+    _: KW_ONLY
     windows: FloatArray = field(default_factory=lambda: np.zeros(()))
     changes: FloatArray = field(default_factory=lambda: np.zeros(()))
     fit_ratio: FloatArray = field(default_factory=lambda: np.full((2,), np.nan))
@@ -833,7 +836,8 @@ class CoGEstimator:
                    rls_init(pitch0, cfg.torque_scale_nm, prior_weight=cfg.prior_weight,
                             batch=batch),
                    rls_init(x0, cfg.force_scale_n, prior_weight=cfg.prior_weight, batch=batch),
-                   np.zeros(batch), np.zeros(batch), np.full((*batch, 2), np.nan), fx)
+                   windows=np.zeros(batch), changes=np.zeros(batch),
+                   fit_ratio=np.full((*batch, 2), np.nan), effects=fx)
 
     def excitation(self, f_x: ArrayLike, dt: float) -> FloatArray:
         """The RMS of the filtered force command over the force scale, per estimator.
@@ -1043,14 +1047,14 @@ class CoGEstimator:
             corrected = sensors if model is None else sensors + intersample_correction(
                 model, data, _delayed(commands, n), dt, band)
             for cable in (False, True):
-                plain = EstimatedEffects(cable, None, n)
+                plain = EstimatedEffects(cable=cable, lag_hz=None, delay_samples=n)
                 found.append((int(cable) + int(n > 0), *fit(plain, corrected), plain))
                 def misfit(v: float, c: bool = cable, n: int = n,
                            s: FloatArray = corrected) -> float:
-                    return fit(EstimatedEffects(c, math.exp(v), n), s)[0]
+                    return fit(EstimatedEffects(cable=c, lag_hz=math.exp(v), delay_samples=n), s)[0]
 
                 lag = _golden(misfit, lo, hi)
-                lagged = EstimatedEffects(cable, float(math.exp(lag)), n)
+                lagged = EstimatedEffects(cable=cable, lag_hz=float(math.exp(lag)), delay_samples=n)
                 found.append((1 + int(cable) + int(n > 0), *fit(lagged, corrected), lagged))
         best = min(score for _, score, _, _ in found)
         simple = min((f for f in found if f[1] <= max(1.2 * best, SIMPLE_ENOUGH)),
@@ -1278,8 +1282,9 @@ def _model_change(before: StateSpace, after: StateSpace) -> float:
 def _plant_of(stages: list[tuple[StageParameters, PlantEffects]]) -> StateSpace:
     """The continuous plants of a list of stages with their cables (not their lags or
     delays), batch shape ``(len(stages),)``."""
-    cables = [PlantEffects(e.cable_stiffness_n_per_m, e.cable_damping_n_s_per_m,
-                           e.cable_height_m) for _, e in stages]
+    cables = [PlantEffects(cable_stiffness_n_per_m=e.cable_stiffness_n_per_m,
+                           cable_damping_n_s_per_m=e.cable_damping_n_s_per_m,
+                           cable_height_m=e.cable_height_m) for _, e in stages]
     if all(c.none for c in cables):
         return plant_system(stacked([st for st, _ in stages]))
     plants = [effects_plant(st.to_dict(), c) for (st, _), c in zip(stages, cables, strict=True)]

@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 from typing import Any, ClassVar
 
 import numpy as np
@@ -277,6 +277,7 @@ class EvaluationSettings:
     4001
     """
 
+    _: KW_ONLY
     loop: LoopSettings = LoopSettings()
     test: StepTest = StepTest()
     band_hz: tuple[float, float] = (1.0, 1000.0)
@@ -344,7 +345,7 @@ def _sampled_plants_of(arrays: Mapping[str, FloatArray], dt: float) -> StateSpac
     """Zero-order-hold plants of the stages given as arrays (every Table I name)."""
     plants = zoh(plant_system(arrays), dt)
     n = plants.A.shape[0]
-    return StateSpace(plants.A, plants.B, plants.C, np.zeros((n, 2, 3)), dt)
+    return StateSpace(plants.A, plants.B, plants.C, np.zeros((n, 2, 3)), dt=dt)
 
 
 _CONTROLLERS_KEPT = 256
@@ -403,10 +404,10 @@ class StepTester:
                 self._plant_cache[p] = (new.A[i], new.B[i], new.C[i])
         if not stages:
             return StateSpace(np.zeros((0, 4, 4)), np.zeros((0, 4, 3)), np.zeros((0, 2, 4)),
-                              np.zeros((0, 2, 3)), self.dt)
+                              np.zeros((0, 2, 3)), dt=self.dt)
         a, b, c = (np.stack(m) for m in zip(*(self._plant_cache[p] for p in stages),
                                              strict=True))
-        return StateSpace(a, b, c, np.zeros((len(stages), 2, 3)), self.dt)
+        return StateSpace(a, b, c, np.zeros((len(stages), 2, 3)), dt=self.dt)
 
     def controller(self, drive: Drive) -> StateSpace:
         """``K: (e_x, e_θ, …) → (f_x1, f_x2, τ_y)`` of the drive on the nominal model, by Tustin.
@@ -679,6 +680,7 @@ class WorstCaseSettings:
         Finite-difference step of the gradient, in box coordinates.
     """
 
+    _: KW_ONLY
     corner_parameters: int = 6
     starts: int = 3
     maxiter: int = 15

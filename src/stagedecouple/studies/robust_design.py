@@ -40,7 +40,7 @@ from __future__ import annotations
 import importlib
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 from typing import Any, TypeVar
 
 import numpy as np
@@ -137,6 +137,7 @@ class DesignSettings:
         m of the screening corners (2^m scenarios).
     """
 
+    _: KW_ONLY
     orders: tuple[int, ...] = (1, 2, 3, 4)
     cutoff_factors: tuple[float, ...] = DEFAULT_CUTOFF_FACTORS
     cutoff_range: tuple[float, float] = (0.1, 10.0)
@@ -205,7 +206,8 @@ class Candidate:
     @property
     def drive(self) -> Hybrid:
         """The hybrid drive of this design (Fig. 7(d))."""
-        return Hybrid(self.low_m, self.high_m, self.cutoff_hz, "d", self.filter_order)
+        return Hybrid(low=self.low_m, high=self.high_m, cutoff_hz=self.cutoff_hz, form="d",
+                      filter_order=self.filter_order)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form (None for inf)."""
@@ -310,7 +312,8 @@ class _Scorer:
         self.scored: list[Candidate] = []
 
     def score(self, order: int, cutoff: float, low: float, high: float, stage: str) -> Candidate:
-        drive = implemented(Hybrid(low, high, cutoff, "d", order), self.nominal)
+        drive = implemented(Hybrid(low=low, high=high, cutoff_hz=cutoff, form="d",
+                                   filter_order=order), self.nominal)
         force = float(np.max(self.tester.run(drive, [self.nominal], forces=True).force_n))
         feasible = math.isfinite(force) and force <= self.limit
         worst = math.inf

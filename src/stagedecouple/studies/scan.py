@@ -66,7 +66,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import KW_ONLY, asdict, dataclass
 from typing import Any, Literal
 
 import numpy as np
@@ -191,6 +191,7 @@ class ScanProfile:
     stagedecouple.errors.InputError: distance 0.2 mm is too short to scan at 20 mm/s: ...
     """
 
+    _: KW_ONLY
     distance_m: float = 2e-3
     velocity_m_s: float = 20e-3
     acceleration_m_s2: float = 2.0

@@ -50,7 +50,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import KW_ONLY, asdict, dataclass, field
 from functools import partial
 from pathlib import Path
 from typing import Any, Literal
@@ -263,6 +263,7 @@ class SweepSpec:
     """
 
     axes: tuple[Axis, ...]
+    _: KW_ONLY
     metrics: tuple[str, ...] = ("peak_theta_error_urad",)
     stage: StageParameters = field(default_factory=StageParameters)
     drive: Drive = field(default_factory=Hybrid)

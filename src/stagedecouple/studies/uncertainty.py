@@ -25,7 +25,7 @@ from __future__ import annotations
 import difflib
 import types
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import KW_ONLY, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -217,6 +217,7 @@ class UncertaintySet:
     """
 
     relative: Mapping[str, float] = field(default_factory=dict)
+    _: KW_ONLY
     payload: PayloadRange | None = None
 
     def __post_init__(self) -> None:
@@ -268,7 +269,7 @@ class UncertaintySet:
         0.1
         """
         chosen = tuple(n for n in parameter_names() if n != "g") if names is None else tuple(names)
-        return cls({n: tolerance for n in chosen}, payload)
+        return cls({n: tolerance for n in chosen}, payload=payload)
 
     @property
     def coordinates(self) -> tuple[str, ...]:
