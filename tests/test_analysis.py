@@ -14,7 +14,7 @@ from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid
 from stagedecouple.errors import InputError
 from stagedecouple.loop.analysis import LoopAnalysis, loop_analysis
 from stagedecouple.loop.design import design_axis_controllers
-from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.frequency import drive_frequency_response
 from stagedecouple.loop.gains import loop_systems
 from stagedecouple.loop.interaction import (
     column_dominance,
@@ -124,7 +124,7 @@ def test_theta_loop_does_not_depend_on_the_drive(stage: StageParameters) -> None
 
 
 def test_given_controllers_are_used(stage: StageParameters) -> None:
-    c = design_axis_controllers(stage, 30.0)
+    c = design_axis_controllers(stage, pole_hz=30.0)
     a = loop_analysis(stage, DRIVES["hybrid"], BAND, controllers=c)
     b = loop_analysis(stage, DRIVES["hybrid"], BAND, loop=LoopSettings(pole_hz=30.0))
     d = loop_analysis(stage, DRIVES["hybrid"], BAND)
@@ -343,7 +343,7 @@ def test_band_ratio_is_dominance_times_t(analysis: LoopAnalysis) -> None:
 def test_batched_interaction_measures() -> None:
     """The functions broadcast over leading design axes, [N, 2, 2, F]."""
     p = StageParameters()
-    g = frequency_response(p, [DRIVES[d] for d in THREE], BAND).response
+    g = drive_frequency_response(p, [DRIVES[d] for d in THREE], BAND).response
     lam = relative_gain_array(g)
     col = column_dominance(g)
     assert lam.shape == g.shape and col.shape == (3, 2, BAND.size)

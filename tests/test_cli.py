@@ -26,9 +26,9 @@ from stagedecouple.cli import model as cli_model
 from stagedecouple.drive.drives import parse_drive, ratio_for_height
 from stagedecouple.io.manifest import MANIFEST_NAME
 from stagedecouple.loop.closed import closed_loop
-from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.frequency import drive_frequency_response
 from stagedecouple.loop.settings import CONTINUOUS
-from stagedecouple.loop.timeresp import step_response
+from stagedecouple.loop.timeresp import loop_step_response
 from stagedecouple.model.parameters import StageParameters, parameter_names, save_stage
 from stagedecouple.model.plant import break_frequency_hz
 
@@ -102,7 +102,7 @@ def stage_toml(path: Path, **edits: object) -> Path:
 
 
 def frf_expected(params: StageParameters, freqs: list[float], **drive: object) -> dict:
-    data = frequency_response(params, [parse_drive(**drive)], freqs).to_dict()  # type: ignore[arg-type]
+    data = drive_frequency_response(params, [parse_drive(**drive)], freqs).to_dict()  # type: ignore[arg-type]
     data.pop("label")
     return data
 
@@ -191,8 +191,8 @@ FRF_DRIVES: list[tuple[list[str], dict[str, object]]] = [
     (["--drive", "hybrid"], {"name": "hybrid"}),
     (["--drive", "HYBRID", "--cutoff", "16"], {"name": "hybrid", "cutoff_hz": 16.0}),
     (["--drive", "hybrid", "--form", "c"], {"name": "hybrid", "form": "c"}),
-    (["--lfx", "-0.033"], {"lfx": -0.033}),
-    (["--lfx", "0"], {"lfx": 0.0}),
+    (["--lfx", "-0.033"], {"height": -0.033}),
+    (["--lfx", "0"], {"height": 0.0}),
 ]
 
 
@@ -280,7 +280,7 @@ def test_frf_notes_a_height_outside_the_motors(
     assert lines[0].startswith("note: ")
     assert f"a = {a:.4g}" in lines[0]
     assert "outside [0, 1]" in lines[0]
-    assert data == frf_expected(p, [10.0], lfx=float(lfx))  # a note, not an error
+    assert data == frf_expected(p, [10.0], height=float(lfx))  # a note, not an error
 
 
 @pytest.mark.parametrize(
@@ -324,8 +324,8 @@ def test_step_json_equals_the_library(capsys: pytest.CaptureFixture[str]) -> Non
     assert data["sampled"] is True
     assert data["sample_rate_hz"] == 10e3
     p = StageParameters()
-    loop = closed_loop(p, parse_drive("hybrid"))
-    want = step_response(loop)
+    loop = closed_loop(p, parse_drive(name="hybrid"))
+    want = loop_step_response(loop)
     for key, value in want.metrics.to_dict().items():
         assert data[key] == pytest.approx(value, rel=1e-9), key
     assert data["x_final_um"] == pytest.approx(100.0, rel=1e-3)
@@ -344,8 +344,8 @@ def test_step_continuous_and_sampled_differ_a_little(capsys: pytest.CaptureFixtu
         continuous["peak_theta_error_urad"], rel=0.05
     )
     p = StageParameters()
-    loop = closed_loop(p, parse_drive("cor"), loop=CONTINUOUS)
-    want = step_response(loop)
+    loop = closed_loop(p, parse_drive(name="cor"), loop=CONTINUOUS)
+    want = loop_step_response(loop)
     assert continuous["peak_theta_error_urad"] == pytest.approx(
         want.metrics.peak_theta_error_urad, rel=1e-9
     )
@@ -553,7 +553,7 @@ def test_numerical_failure_is_one_line(
     def fail(*args: object, **kwargs: object) -> None:
         raise np.linalg.LinAlgError("Singular matrix")
 
-    monkeypatch.setattr(cli_model, "frequency_response", fail)
+    monkeypatch.setattr(cli_model, "drive_frequency_response", fail)
     code, out, err = run(capsys, "frf", "--drive", "cor", "--freq", "1")
     assert code == 2  # exit 1 is only for an unstable loop or an unconverged fit
     assert out == ""
@@ -567,7 +567,7 @@ def test_ctrl_c_exits_130_without_traceback(
     def interrupt(*args: object, **kwargs: object) -> None:
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli_model, "frequency_response", interrupt)
+    monkeypatch.setattr(cli_model, "drive_frequency_response", interrupt)
     code, out, err = run(capsys, "frf", "--drive", "cor", "--freq", "1")
     assert code == 130
     assert out == ""

@@ -18,17 +18,18 @@ from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.design import design_axis_controllers
 from stagedecouple.loop.design_file import load_design, save_design
 from stagedecouple.loop.settings import LoopSettings
-from stagedecouple.loop.timeresp import step_response
+from stagedecouple.loop.timeresp import loop_step_response
 from stagedecouple.model.parameters import StageParameters, load_stage, save_stage, with_payload
 from test_cli import assert_one_line_error, run
 
 
 @pytest.mark.parametrize("drive", [FixedHeight("cog"), FixedHeight(-0.02), ExactDecoupling(),
                                    Hybrid(low=0.01, high=-0.06, cutoff_hz=9.0, filter_order=2)])
-@pytest.mark.parametrize("loop", [LoopSettings(), LoopSettings(25.0, None, "rigid")])
+@pytest.mark.parametrize("loop", [LoopSettings(), LoopSettings(pole_hz=25.0, sample_rate_hz=None,
+                                                               nominal_model="rigid")])
 def test_a_design_file_round_trips(drive, loop, tmp_path: Path) -> None:
     f = tmp_path / "d.toml"
-    save_design(f, SECOND_STAGE, drive, loop)
+    save_design(SECOND_STAGE, f, drive=drive, loop=loop)
     design = load_design(f)
     assert (design.stage, design.drive, design.loop) == (SECOND_STAGE, drive, loop)
     assert load_stage(f) == SECOND_STAGE  # a design file is a stage file too
@@ -72,7 +73,7 @@ def test_the_self_tuning_workflow_runs_with_no_hand_written_file(
     assert code == 0
     data = json.loads(out)
     assert data["drive"] == drive.to_dict() and data["nominal_model"] == "suspended"
-    want = step_response(closed_loop(fit, drive))
+    want = loop_step_response(closed_loop(fit, drive))
     assert data["peak_theta_error_urad"] == pytest.approx(
         want.metrics.peak_theta_error_urad, rel=1e-12)
     # the file is not overwritten without --force
@@ -82,7 +83,9 @@ def test_the_self_tuning_workflow_runs_with_no_hand_written_file(
 
 def test_flags_override_the_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     f = tmp_path / "d.toml"
-    save_design(f, StageParameters(), Hybrid(cutoff_hz=16.0), LoopSettings(25.0, None, "rigid"))
+    save_design(StageParameters(), f, drive=Hybrid(cutoff_hz=16.0), loop=LoopSettings(pole_hz=25.0,
+                                                                                      sample_rate_hz=None,
+                                                                                      nominal_model="rigid"))
     code, out, _ = run(capsys, "step", "--stage", str(f), "--json")
     data = json.loads(out)
     assert (data["pole_hz"], data["sampled"], data["nominal_model"]) == (25.0, False, "rigid")
@@ -106,9 +109,9 @@ def test_plant_runs_the_design_on_another_stage(tmp_path: Path,
     assert code == 0
     loop = closed_loop(true, implemented(Hybrid(), model),
                        controllers=design_axis_controllers(model))
-    want = step_response(loop).metrics.peak_theta_error_urad
+    want = loop_step_response(loop).metrics.peak_theta_error_urad
     assert json.loads(out)["peak_theta_error_urad"] == pytest.approx(want, rel=1e-12)
-    nominal = step_response(closed_loop(model, Hybrid()))
+    nominal = loop_step_response(closed_loop(model, Hybrid()))
     assert want > 1.5 * nominal.metrics.peak_theta_error_urad  # the payload spoils the tuning
 
 
@@ -144,7 +147,8 @@ def test_plant_on_scan_and_measure(tmp_path: Path, capsys: pytest.CaptureFixture
     controllers = design_axis_controllers(model)
     code, out, _ = run(capsys, "scan", "--drive", "hybrid", "--plant", str(plant), "--json")
     assert code == 0
-    want = scan_test(true, implemented(Hybrid(), model), ScanProfile(), controllers=controllers,
+    want = scan_test(true, implemented(Hybrid(), model), profile=ScanProfile(),
+                     controllers=controllers,
                      feedforward_params=model)
     assert json.loads(out)["ma_theta_urad"] == pytest.approx(want.to_dict()["ma_theta_urad"],
                                                              rel=1e-12)
@@ -153,5 +157,6 @@ def test_plant_on_scan_and_measure(tmp_path: Path, capsys: pytest.CaptureFixture
                      "--resolution", "5", "--periods", "2", "--out", str(frf))
     assert code == 0
     settings = MeasurementSettings(f_max_hz=100.0, resolution_hz=5.0, periods=2)
-    direct = measure_frf(true, implemented(FixedHeight("cog"), model), settings, controllers)
+    direct = measure_frf(true, implemented(FixedHeight("cog"), model), settings=settings,
+                         controllers=controllers)
     assert read_frf(frf).response == pytest.approx(direct.response, rel=1e-9)

@@ -35,8 +35,8 @@ from stagedecouple.experiment.measurement import (
     sampled_model_frf,
 )
 from stagedecouple.loop.closed import closed_loop
-from stagedecouple.loop.frequency import frequency_response
-from stagedecouple.loop.timeresp import step_response
+from stagedecouple.loop.frequency import drive_frequency_response
+from stagedecouple.loop.timeresp import loop_step_response
 from stagedecouple.model.parameters import StageParameters, with_payload
 from stagedecouple.model.plant import break_frequency_hz, mass_matrix
 
@@ -59,14 +59,15 @@ NOISY_CASES = [("stage_a", STAGE_A, 0.0), ("second_stage", SECOND_STAGE, -0.033)
 def measured(params: StageParameters, height: float, seed: int = 0, noise: bool = True) -> FRF:
     """One default measurement (1–1000 Hz at 1 Hz, 4 periods), cached across tests."""
     settings = MeasurementSettings(seed=seed)
-    return measure_frf(params, FixedHeight(height), settings if noise else noiseless(settings))
+    return measure_frf(params, FixedHeight(height),
+                       settings=settings if noise else noiseless(settings))
 
 
 @cache
 def coarse(params: StageParameters, height: float) -> FRF:
     """A quick noiseless measurement, 2–200 Hz every 2 Hz, for tests of the interface."""
     settings = MeasurementSettings(f_max_hz=200.0, resolution_hz=2.0, periods=1)
-    return measure_frf(params, FixedHeight(height), noiseless(settings))
+    return measure_frf(params, FixedHeight(height), settings=noiseless(settings))
 
 
 def table1_start(true: StageParameters) -> StageParameters:
@@ -103,7 +104,7 @@ def test_noiseless_measurement_recovers_every_parameter(stage: StageParameters) 
 
 def test_continuous_frf_without_coherence_is_fitted_with_the_continuous_model() -> None:
     f = np.geomspace(0.5, 2000.0, 300)
-    g = frequency_response(STAGE_A, [FixedHeight(0.01)], f).response[0]
+    g = drive_frequency_response(STAGE_A, [FixedHeight(0.01)], f).response[0]
     ident = identify(FRF(f, g), known=table1_start(STAGE_A), L_fx=0.01)
     assert ident.converged, ident.message
     assert max(rel_errors(ident.parameters, STAGE_A).values()) < 1e-6
@@ -370,7 +371,7 @@ def test_tune_takes_an_identification() -> None:
 
 
 def _peak_urad(params: StageParameters, drive: Any) -> float:
-    metrics = step_response(closed_loop(params, drive)).metrics
+    metrics = loop_step_response(closed_loop(params, drive)).metrics
     assert metrics.peak_theta_error_urad is not None
     return metrics.peak_theta_error_urad
 
@@ -405,7 +406,7 @@ def test_a_correct_but_very_noisy_measurement_is_consistent(seed: int) -> None:
     review: these seeds were 'NOT consistent' when the fit stopped at the log error)."""
     settings = MeasurementSettings(f_max_hz=500.0, resolution_hz=2.0, periods=4,
                                    noise_x_m=1e-6, noise_theta_rad=1e-4, seed=seed)
-    frf = measure_frf(TABLE1, FixedHeight(-0.033), settings)
+    frf = measure_frf(TABLE1, FixedHeight(-0.033), settings=settings)
     ident = identify(frf, known=TABLE1)
     assert ident.converged and ident.consistent is True, ident.fit
 

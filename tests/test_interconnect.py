@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from stagedecouple.drive.drives import FixedHeight, Hybrid
-from stagedecouple.drive.split import hybrid_split, ratio_for_height
+from stagedecouple.drive.split import hybrid_split, ratio_between
 from stagedecouple.errors import InputError
 from stagedecouple.loop.closed import (
     DISTURBED_INPUTS,
@@ -47,7 +47,7 @@ def random_block(rng: np.random.Generator, n: int, ins: Sequence[str], outs: Seq
         a = 0.2 * rng.standard_normal((*batch, n, n))
     d = rng.standard_normal((*batch, p, m)) * 0.4 if feedthrough else np.zeros((*batch, p, m))
     return StateSpace(a, rng.standard_normal((*batch, n, m)), rng.standard_normal((*batch, p, n)),
-                      d, dt, tuple(ins), tuple(outs))
+                      d, dt=dt, inputs=tuple(ins), outputs=tuple(outs))
 
 
 def oracle(blocks: Sequence[StateSpace], connections: Mapping[str, Terms],
@@ -57,8 +57,8 @@ def oracle(blocks: Sequence[StateSpace], connections: Mapping[str, Terms],
     for k, blk in enumerate(blocks):
         one = blk if not blk.batch_shape else blk[tuple(min(i, s - 1) for i, s in
                                                         zip(index, blk.batch_shape, strict=True))]
-        systems.append(StateSpace(one.A, one.B, one.C, one.D, one.dt, one.inputs,
-                                  one.outputs).to_control(f"b{k}"))
+        systems.append(StateSpace(one.A, one.B, one.C, one.D, dt=one.dt, inputs=one.inputs,
+                                  outputs=one.outputs).to_control(f"b{k}"))
     dt = blocks[0].dt
     for name, terms in connections.items():
         items = [terms] if isinstance(terms, str) else list(terms)
@@ -130,15 +130,15 @@ def test_shared_blocks_joined_once_are_the_flat_interconnect(seed: int, reader: 
     assert ours.batch_shape == (4,)
     assert_same(ours, blocks, conns, ins, outs)
     flat = interconnect([b if b.batch_shape == (4,) else StateSpace(
-        *(np.broadcast_to(m, (4, *m.shape[-2:])) for m in (b.A, b.B, b.C, b.D)), b.dt,
-        b.inputs, b.outputs) for b in blocks], conns, inputs=ins, outputs=outs)
+        *(np.broadcast_to(m, (4, *m.shape[-2:])) for m in (b.A, b.B, b.C, b.D)), dt=b.dt,
+        inputs=b.inputs, outputs=b.outputs) for b in blocks], conns, inputs=ins, outputs=outs)
     np.testing.assert_allclose(ours.frequency_response(FREQS), flat.frequency_response(FREQS),
                                rtol=1e-10)
 
 
 def test_singular_algebraic_loop_is_an_input_error() -> None:
     one = StateSpace(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1)),
-                     None, ("u",), ("y",))
+                     dt=None, inputs=("u",), outputs=("y",))
     with pytest.raises(InputError, match=r"algebraic loop through y.*singular"):
         interconnect([one], {"u": ("y", "r")}, inputs=["r"], outputs=["y"])
 
@@ -196,7 +196,7 @@ def test_batched_loops_share_the_parts_that_do_not_vary() -> None:
     """N hybrids on one stage: the wired batch is each design's own loop."""
     p = StageParameters()
     cutoffs = np.array([5.0, 13.0, 40.0])
-    a_r, a_g = (ratio_for_height(h, p.L_fx1, p.L_fx2) for h in (0.0, p.L_g2))
+    a_r, a_g = (ratio_between(h, p.L_fx1, p.L_fx2) for h in (0.0, p.L_g2))
     split = hybrid_split(np.full(3, a_r), np.full(3, a_g), cutoffs)
     c1, c2 = (realize(c.numerator, c.denominator) for c in design_axis_controllers(p))
     batch = wire_loop(TwoDofStage.of(p).plant(), c1, c2, split)
@@ -221,7 +221,7 @@ def test_two_dof_stage_is_a_stage_model_with_the_closed_forms() -> None:
         h = -0.02
         form = closed_form(stage, h).response(FREQS)     # [x_m, θ_y] × [f_x, τ_y]
         g = plant[i].frequency_response(FREQS)             # [x_m, θ_y] × [f_x1, f_x2, τ_y]
-        a = ratio_for_height(h, stage.L_fx1, stage.L_fx2)
+        a = ratio_between(h, stage.L_fx1, stage.L_fx2)
         np.testing.assert_allclose(g[:, 0] * a + g[:, 1] * (1 - a), form[:, 0], rtol=1e-10)
         np.testing.assert_allclose(g[:, 2], form[:, 1], rtol=1e-10)
 
@@ -230,7 +230,7 @@ def test_fixed_height_loop_batch_of_one_is_the_object_face() -> None:
     from stagedecouple.loop.batch import closed_loops, designs_from
 
     p = StageParameters()
-    loops = closed_loops(designs_from([p], [FixedHeight("cog")], 20.0))
+    loops = closed_loops(designs_from([p], [FixedHeight("cog")], pole_hz=20.0))
     one = closed_loop(p, FixedHeight("cog")).disturbed
     np.testing.assert_allclose(loops[0].frequency_response(FREQS),
                                one.frequency_response(FREQS), rtol=1e-11)
@@ -240,7 +240,7 @@ def test_shared_parts_kept_between_calls_are_keyed_by_their_values() -> None:
     """A sweep's chunks reuse the joined shared parts; another stage must not get them."""
     cutoffs = np.array([6.0, 30.0])
     for stage in (StageParameters(), StageParameters().replace(L_g2=-0.06, J_y=0.13)):
-        a_r, a_g = (ratio_for_height(h, stage.L_fx1, stage.L_fx2) for h in (0.0, stage.L_g2))
+        a_r, a_g = (ratio_between(h, stage.L_fx1, stage.L_fx2) for h in (0.0, stage.L_g2))
         split = hybrid_split(np.full(2, a_r), np.full(2, a_g), cutoffs)
         c1, c2 = (realize(c.numerator, c.denominator) for c in design_axis_controllers(stage))
         for _ in range(2):   # the second call meets its own parts again

@@ -1,7 +1,7 @@
 """Tests of studies.robust and studies.robust_design (and figures.robust).
 
 The batched step test is checked against the one-at-a-time path
-(loop.closed_loop + timeresp.step_responses) on true stages that differ from
+(loop.closed_loop + timeresp.loop_step_responses) on true stages that differ from
 the nominal model; the uncertainty set, the Monte Carlo and the worst-case
 search against what they must be by their definitions; the robust design
 against the paper's rule on the same set, computed separately.
@@ -20,9 +20,9 @@ from stagedecouple.errors import InputError
 from stagedecouple.figures.robust import comparison_figure, robustness_figure
 from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.design import design_axis_controllers
-from stagedecouple.loop.frequency import frequency_response
+from stagedecouple.loop.frequency import drive_frequency_response
 from stagedecouple.loop.step_tester import StepTester
-from stagedecouple.loop.timeresp import step_responses
+from stagedecouple.loop.timeresp import loop_step_responses
 from stagedecouple.model.parameters import StageParameters, parameter_names
 from stagedecouple.studies.robust import (
     EvaluationSettings,
@@ -52,10 +52,10 @@ DRIVES: tuple[Drive, ...] = (FixedHeight("cor"), Hybrid(filter_order=2), ExactDe
 
 
 def reference_step(nominal: StageParameters, true: StageParameters, drive: Drive) -> tuple:
-    """Peak θ_y error (µrad) and motor forces (N) by closed_loop + step_responses."""
+    """Peak θ_y error (µrad) and motor forces (N) by closed_loop + loop_step_responses."""
     loop = closed_loop(true, implemented(drive, nominal),
                        controllers=design_axis_controllers(nominal))
-    m = step_responses([loop])[0].metrics
+    m = loop_step_responses([loop])[0].metrics
     assert m.stable and m.peak_theta_error_urad is not None and m.peak_force_n is not None
     return m.peak_theta_error_urad, (m.peak_force_n["f_x1"], m.peak_force_n["f_x2"])
 
@@ -92,7 +92,7 @@ def test_nominal_point_gives_the_nominal_result(stage: StageParameters) -> None:
     assert u.stage(stage, np.zeros(u.dimension)) == stage
     peaks = StepTester(stage).run(Hybrid(), [stage], forces=True)
     # the drive resolved on the stage itself, the default controllers: the plain step test
-    m = step_responses([closed_loop(stage, Hybrid())])[0].metrics
+    m = loop_step_responses([closed_loop(stage, Hybrid())])[0].metrics
     assert peaks.theta_urad[0] == pytest.approx(m.peak_theta_error_urad, rel=1e-9)
     assert peaks.force_n[0, 1] == pytest.approx(m.peak_force_n["f_x2"], rel=1e-9)
 
@@ -106,7 +106,7 @@ def test_zero_tolerance_worst_case_is_the_nominal(table1: StageParameters) -> No
 
 
 def test_payload_moves_the_cog_by_the_requested_fraction(stage: StageParameters) -> None:
-    r = PayloadRange.cog_shift(stage, 0.2)
+    r = PayloadRange.cog_shift(stage, fraction=0.2)
     lifted, sunk = r.apply(stage, 1.0).L_g2, r.apply(stage, -1.0).L_g2
     assert lifted == pytest.approx(stage.L_g2 + 0.2 * abs(stage.L_g2), rel=1e-12)
     assert sunk == pytest.approx(stage.L_g2 - 0.2 * abs(stage.L_g2), rel=1e-12)
@@ -158,7 +158,7 @@ def test_g21_peak_of_the_exact_drive_vanishes_only_on_the_nominal(table1: StageP
     u = UncertaintySet({"M_x2": 0.1})
     r = evaluate_drive(ExactDecoupling(), table1, u, n_samples=6, worst=SMALL_WORST)
     band = EvaluationSettings().band()
-    cor = np.abs(frequency_response(table1, [FixedHeight("cor")], band).entry("g21")).max()
+    cor = np.abs(drive_frequency_response(table1, [FixedHeight("cor")], band).entry("g21")).max()
     assert r.nominal_g21_peak < 1e-6 * cor
     assert r.g21.max > 1e-3 * cor
 
@@ -192,9 +192,9 @@ def test_bad_tolerances_are_refused_naming_the_parameter(
 
 def test_bad_payload_shift_is_refused(table1: StageParameters) -> None:
     with pytest.raises(InputError, match="CoG shift"):
-        PayloadRange.cog_shift(table1, 1.0)
+        PayloadRange.cog_shift(table1, fraction=1.0)
     with pytest.raises(InputError, match="payload"):
-        PayloadRange.cog_shift(table1, 0.2).apply(table1, 1.5)
+        PayloadRange.cog_shift(table1, fraction=0.2).apply(table1, 1.5)
 
 
 def test_rejected_stages_are_skipped_and_counted(table1: StageParameters) -> None:
@@ -212,7 +212,7 @@ def test_rejected_stages_are_skipped_and_counted(table1: StageParameters) -> Non
 def design_case() -> tuple:
     p = StageParameters()
     u = UncertaintySet({"L_g2": 0.1, "J_y": 0.1, "K_y": 0.1},
-                       PayloadRange.cog_shift(p, 0.2))
+                       payload=PayloadRange.cog_shift(p, fraction=0.2))
     sample = draw_stages(p, u, 12, seed=0)
     design = robust_design(p, u, sample=sample, settings=SMALL_DESIGN, worst=SMALL_WORST)
     return p, u, sample, design

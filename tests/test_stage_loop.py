@@ -24,7 +24,7 @@ from stagedecouple.loop.stage_loop import (
     stage_loop,
     two_dof_distribution,
 )
-from stagedecouple.loop.timeresp import step_response, step_signals
+from stagedecouple.loop.timeresp import loop_step_response, step_signals
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.rigid_file import example_stage, symmetric_stage
 from stagedecouple.model.two_dof import TwoDofStage
@@ -112,7 +112,7 @@ def test_symmetric_six_dof_step_is_the_two_dof_step(name: str, loop_name: str) -
            "exact": ExactPointDrive()}[name]
     st = symmetric_stage(P)
     test = StepTest(duration_s=0.3)
-    two = step_response(closed_loop(P, DRIVES[name], loop=loop), test=test).metrics
+    two = loop_step_response(closed_loop(P, DRIVES[name], loop=loop), test=test).metrics
     r = axis_step(stage_loop(st, distribution_system(st, six), loop=loop), "x", 1e-4, test=test)
     assert r["stable"]
     assert r["peak_deviation"]["theta_y_urad"] == pytest.approx(two.peak_theta_error_urad,

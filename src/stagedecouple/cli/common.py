@@ -200,7 +200,7 @@ def frequency_doubts(params: StageParameters, **given: float | None) -> None:
                        f"{hz:.4g} or {value:g}rad/s); read as {value:g} Hz", err=True)
 
 
-CLI_DRIVE_OPTIONS = {"name": "--drive", "lfx": "--lfx", "low": "--low", "high": "--high",
+CLI_DRIVE_OPTIONS = {"name": "--drive", "height": "--lfx", "low": "--low", "high": "--high",
                      "cutoff_hz": "--cutoff", "filter_order": "--filter-order", "form": "--form"}
 """The option of each :func:`~stagedecouple.drive.drives.parse_drive` parameter, for messages."""
 
@@ -390,7 +390,8 @@ def parse_drive_options(
     from stagedecouple.drive.drives import parse_drive
 
     cutoff = one_cutoff(cutoff)
-    return parse_drive(name, lfx=lfx, low=_height("--low", low), high=_height("--high", high),
+    return parse_drive(name=name, height=lfx, low=_height("--low", low),
+                       high=_height("--high", high),
                        cutoff_hz=cutoff, filter_order=filter_order, form=form,
                        options=CLI_DRIVE_OPTIONS)
 
@@ -415,7 +416,7 @@ def save_into(out: Path, force: bool, save: Callable[[Path], list[Path]]) -> lis
     """Build the folder ``out`` whole through ``save(folder)``; the paths as they now are."""
     from stagedecouple.io.atomic import building_folder
 
-    with building_folder(out, force) as folder:
+    with building_folder(out, force=force) as folder:
         written = save(folder)
     return [out / path.relative_to(folder) for path in written]
 
@@ -530,7 +531,7 @@ def table_format(out: Path, option: str = "--out",
         if not stream:
             from stagedecouple.io.atomic import check_output_file
 
-            check_output_file(out, True, option, stream=False)
+            check_output_file(out, True, option=option, stream=False)
         return next(iter(allowed.values()))
     suffix = out.suffix.lower()
     if suffix not in allowed:

@@ -118,7 +118,7 @@ class DesignOptions:
                 if value is not None]
 
     def _drive_values(self) -> dict[str, Any]:
-        return {"name": self.drive, "lfx": self.lfx, "cutoff_hz": self.cutoff, "low": self.low,
+        return {"name": self.drive, "height": self.lfx, "cutoff_hz": self.cutoff, "low": self.low,
                 "high": self.high, "form": self.form, "filter_order": self.filter_order}
 
 
@@ -215,7 +215,7 @@ class CommandDesign:
         from stagedecouple.loop.design import design_axis_controllers
 
         settings = self.require_loop() if loop is None else loop
-        return design_axis_controllers(self.stage, settings.pole_hz,
+        return design_axis_controllers(self.stage, pole_hz=settings.pole_hz,
                                        nominal_model=settings.nominal_model)
 
     def on_plant(self, drive: Drive, loop: LoopSettings | None = None,
@@ -282,7 +282,7 @@ class _Reader:
 
         if path is None:
             return StageFile(StageParameters())
-        check_input_file(path, STAGE_FILE_LIMIT, "stage file", "--stage")
+        check_input_file(path, STAGE_FILE_LIMIT, what="stage file", option="--stage")
         if not whole:
             stage = common.load_stage(path, force_units=self.force_units)  # a test replaces it
             self.warn(stage, path)
@@ -303,7 +303,7 @@ class _Reader:
         from stagedecouple.io.inputs import check_input_file
         from stagedecouple.model.parameters import STAGE_FILE_LIMIT
 
-        check_input_file(path, STAGE_FILE_LIMIT, "stage file", "--stage")
+        check_input_file(path, STAGE_FILE_LIMIT, what="stage file", option="--stage")
         try:
             data = tomllib.loads(path.read_text(encoding="utf-8"))
         except (OSError, UnicodeDecodeError, ValueError, RecursionError):
@@ -318,7 +318,7 @@ class _Reader:
         from stagedecouple.model.effects import load_plant
         from stagedecouple.model.parameters import STAGE_FILE_LIMIT
 
-        check_input_file(path, STAGE_FILE_LIMIT, "stage file", "--plant")
+        check_input_file(path, STAGE_FILE_LIMIT, what="stage file", option="--plant")
         plant = load_plant(path, force_units=self.force_units)
         self.warn(plant[0], path)
         return plant
@@ -372,8 +372,10 @@ def loop_settings(design: StageFile, options: DesignOptions) -> LoopSettings:
             raise InputError("--delay-samples needs the sampled loop; the stage file's [loop] "
                              "has continuous = true (give --sample-rate)")
         delay = 0
-    settings = LoopSettings(base.pole_hz if options.pole_hz is None else options.pole_hz, rate,
-                            options.nominal_model or base.nominal_model, delay)
+    settings = LoopSettings(pole_hz=base.pole_hz if options.pole_hz is None else options.pole_hz,
+                            sample_rate_hz=rate,
+                            nominal_model=options.nominal_model or base.nominal_model,
+                            delay_samples=delay)
     frequency_doubts(design.stage, pole_hz=options.pole_hz)
     if rate is not None and rate < SLOW_SAMPLE_RATE_HZ:
         given = (f"--sample-rate {rate:g}" if sample_rate is not None

@@ -82,7 +82,7 @@ def step(
     from stagedecouple.figures.step import step_figure
     from stagedecouple.loop.margins import loop_margins
     from stagedecouple.loop.settings import StepTest
-    from stagedecouple.loop.timeresp import step_response
+    from stagedecouple.loop.timeresp import loop_step_response
 
     if design.rigid is not None:
         um_given = ctx.get_parameter_source("step_um")
@@ -101,7 +101,7 @@ def step(
     stability = loop.stability()
     if not stability.stable or stability.badly_damped:
         typer.echo(f"warning: the closed loop is {stability.describe()}", err=True)
-    r = step_response(loop, test=StepTest(step_m=step_um * 1e-6, duration_s=duration))
+    r = loop_step_response(loop, test=StepTest(step_m=step_um * 1e-6, duration_s=duration))
     numbers = [v for v in r.metrics.to_dict().values() if isinstance(v, float)]
     if stability.stable and not all(math.isfinite(v) for v in numbers):
         named = [o for o, v in (("--stage", given.stage), ("--plant", given.plant),
@@ -313,7 +313,7 @@ def scan(
     runs = [design.on_plant(d) for d in drives]
     try:  # the exposure window is checked against the scan before any simulation
         results = [
-            scan_tests(true, [drive_run], profile, loop=replace(loop, sample_rate_hz=rate),
+            scan_tests(true, [drive_run], profile=profile, loop=replace(loop, sample_rate_hz=rate),
                        feedforward=mode, exposure_window_s=window_ms * 1e-3,
                        controllers=controllers, feedforward_params=p,
                        effects=design.effects)[0]

@@ -33,9 +33,9 @@ __all__ = [
     "SPLIT_OUTPUTS",
     "exact_height_polynomials",
     "exact_split",
-    "height_for_ratio",
+    "height_between",
     "hybrid_split",
-    "ratio_for_height",
+    "ratio_between",
     "static_split",
 ]
 
@@ -45,7 +45,7 @@ SPLIT_OUTPUTS = ("f_x1", "f_x2")
 Form = Literal["c", "d"]
 
 
-def ratio_for_height(height: ArrayLike, L_fx1: ArrayLike, L_fx2: ArrayLike) -> FloatArray:
+def ratio_between(height: ArrayLike, L_fx1: ArrayLike, L_fx2: ArrayLike) -> FloatArray:
     """The ratio ``a = (L_fx − L_fx2) / (L_fx1 − L_fx2)`` that puts the virtual point at a height.
 
     Parameters
@@ -59,14 +59,14 @@ def ratio_for_height(height: ArrayLike, L_fx1: ArrayLike, L_fx2: ArrayLike) -> F
 
     Examples
     --------
-    >>> round(float(ratio_for_height(0.0, 0.021, -0.078)), 4)
+    >>> round(float(ratio_between(0.0, 0.021, -0.078)), 4)
     0.7879
     """
     h, h1, h2 = (np.asarray(v, dtype=float) for v in (height, L_fx1, L_fx2))
     return np.asarray((h - h2) / (h1 - h2), dtype=float)
 
 
-def height_for_ratio(ratio: ArrayLike, L_fx1: ArrayLike, L_fx2: ArrayLike) -> FloatArray:
+def height_between(ratio: ArrayLike, L_fx1: ArrayLike, L_fx2: ArrayLike) -> FloatArray:
     """The virtual actuation height ``a L_fx1 + (1 − a) L_fx2`` in metres (eq. 2).
 
     Parameters
@@ -80,7 +80,7 @@ def height_for_ratio(ratio: ArrayLike, L_fx1: ArrayLike, L_fx2: ArrayLike) -> Fl
 
     Examples
     --------
-    >>> float(height_for_ratio(1.0, 0.021, -0.078))
+    >>> float(height_between(1.0, 0.021, -0.078))
     0.021
     """
     a, h1, h2 = (np.asarray(v, dtype=float) for v in (ratio, L_fx1, L_fx2))
@@ -110,12 +110,12 @@ def static_split(a: ArrayLike) -> StateSpace:
     a_arr = np.asarray(a, dtype=float)
     batch = a_arr.shape
     c, d = _two_motors(np.zeros((*batch, 1, 0)), a_arr)
-    return StateSpace(np.zeros((*batch, 0, 0)), np.zeros((*batch, 0, 1)), c, d, None,
-                      SPLIT_INPUTS, SPLIT_OUTPUTS)
+    return StateSpace(np.zeros((*batch, 0, 0)), np.zeros((*batch, 0, 1)), c, d, dt=None,
+                      inputs=SPLIT_INPUTS, outputs=SPLIT_OUTPUTS)
 
 
 def hybrid_split(
-    a_r: ArrayLike, a_g: ArrayLike, cutoff_hz: ArrayLike, order: int = 1, form: Form = "d"
+    a_r: ArrayLike, a_g: ArrayLike, cutoff_hz: ArrayLike, *, filter_order: int = 1, form: Form = "d"
 ) -> StateSpace:
     """The hybrid ``a(s) = a_r + (a_g − a_r) f_h(s)`` in either block diagram of Fig. 7.
 
@@ -125,8 +125,8 @@ def hybrid_split(
         The ratios of the low-frequency (CoR) and high-frequency (CoG) heights.
     cutoff_hz : array_like
         Cutoff of the complementary pair, Hz.
-    order : int
-        Order of the complementary pair (1 is the paper's).
+    filter_order : int
+        Order of the complementary pair (1 is the paper's; ``Hybrid.filter_order``).
     form : {"d", "c"}
         ``"d"``: Fig. 7(d), one high-pass filter,
         ``f_x1 = a_r f + (a_g − a_r) f_h f``, ``f_x2 = f − f_x1``;
@@ -143,6 +143,7 @@ def hybrid_split(
     True
     """
     ar, ag = np.asarray(a_r, dtype=float), np.asarray(a_g, dtype=float)
+    order = filter_order
     den = complementary_denominator(cutoff_hz, order)
     hp = realize(highpass_numerator(den, order), den)
     batch = np.broadcast_shapes(ar.shape, ag.shape, hp.batch_shape)
@@ -154,7 +155,8 @@ def hybrid_split(
     if form == "d":
         c, d = _two_motors(gain[..., None, None] * hp_c, ar + gain * hp_d)
         states = tuple(f"f_h{i}" for i in range(order))
-        return StateSpace(hp_a.copy(), hp_b.copy(), c, d, None, SPLIT_INPUTS, SPLIT_OUTPUTS, states)
+        return StateSpace(hp_a.copy(), hp_b.copy(), c, d, dt=None, inputs=SPLIT_INPUTS,
+                          outputs=SPLIT_OUTPUTS, states=states)
     gains = (ar, ag, 1.0 - ar, 1.0 - ag)
     signs = ((-1.0, 1.0, 0.0, 0.0), (0.0, 0.0, -1.0, 1.0))
     n = order
@@ -171,7 +173,8 @@ def hybrid_split(
         top = top + signs[0][i] * g * hp_d
     d = np.stack([top, 1.0 - top], -1)[..., None]
     states = tuple(f"f_h{j}_{i}" for j in range(1, 5) for i in range(n))
-    return StateSpace(a, b, c, d, None, SPLIT_INPUTS, SPLIT_OUTPUTS, states)
+    return StateSpace(a, b, c, d, dt=None, inputs=SPLIT_INPUTS, outputs=SPLIT_OUTPUTS,
+                      states=states)
 
 
 def exact_height_polynomials(model: Mapping[str, ArrayLike]) -> tuple[FloatArray, FloatArray]:
@@ -229,5 +232,5 @@ def exact_split(model: Mapping[str, ArrayLike], L_fx1: ArrayLike, L_fx2: ArrayLi
     c, d = _two_motors(h.C / span[..., None, None], (h.D[..., 0, 0] - h2) / span)
     batch = d.shape[:-2]
     return StateSpace(np.broadcast_to(h.A, (*batch, 2, 2)).copy(),
-                      np.broadcast_to(h.B, (*batch, 2, 1)).copy(), c, d, None,
-                      SPLIT_INPUTS, SPLIT_OUTPUTS, ("L_fx0", "L_fx1"))
+                      np.broadcast_to(h.B, (*batch, 2, 1)).copy(), c, d, dt=None,
+                      inputs=SPLIT_INPUTS, outputs=SPLIT_OUTPUTS, states=("L_fx0", "L_fx1"))

@@ -41,7 +41,7 @@ LPM_ORDER = 2
 
 
 def local_polynomial(
-    reference: ComplexArray, signals: ComplexArray, bins: IntArray, order: int = LPM_ORDER,
+    reference: ComplexArray, signals: ComplexArray, bins: IntArray, *, order: int = LPM_ORDER,
     half_width: int | None = None,
 ) -> ComplexArray:
     """``g_0`` of the local polynomial model of each signal against the reference, per bin.
@@ -97,7 +97,7 @@ def local_polynomial(
 
 
 def lpm_frf(
-    log: ExperimentLog, f_min_hz: float, f_max_hz: float, order: int = LPM_ORDER,
+    log: ExperimentLog, f_min_hz: float, f_max_hz: float, *, order: int = LPM_ORDER,
     half_width: int | None = None,
 ) -> FRF:
     """The 2×2 plant FRF of two non-periodic experiments by the Local Polynomial Method.
@@ -159,7 +159,8 @@ def lpm_frf(
         record["f_x"] = record["f_x1"] + record["f_x2"]
         spectra = np.fft.rfft(np.vstack([record[EXCITED[j]], *(record[name] for name in OUTPUTS),
                                          *(record[name] for name in INPUTS)]), axis=-1)
-        g = local_polynomial(spectra[0], spectra[1:], bins, order, n)  # [outputs, inputs; B]
+        g = local_polynomial(spectra[0], spectra[1:], bins, order=order,
+                             half_width=n)  # [outputs, inputs; B]
         g_y.append(g[:len(OUTPUTS)])
         g_u.append(g[len(OUTPUTS):])
     y = np.moveaxis(np.stack(g_y, axis=1), -1, 0)  # [B, out, exp]

@@ -37,7 +37,7 @@ limit is the smallest ratio limit / peak, each experiment on its own.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import KW_ONLY, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -91,6 +91,7 @@ class ExcitationLimits:
     {'f_x1': 5.0, 'f_x2': 5.0}
     """
 
+    _: KW_ONLY
     force_n: float | None = None
     torque_nm: float | None = None
     x_m: float | None = None
@@ -186,8 +187,8 @@ def size_excitation(
     drive: Drive,
     settings: MeasurementSettings,
     limits: ExcitationLimits,
-    controllers: tuple[RationalController, RationalController] | None = None,
     *,
+    controllers: tuple[RationalController, RationalController] | None = None,
     loop: LoopSettings | None = None,
 ) -> ExcitationSizing:
     """The largest RMS of each experiment for which the model's loop keeps every limit.
@@ -226,7 +227,7 @@ def size_excitation(
     if not given:
         raise InputError("size_excitation needs at least one limit")
     unit = replace(noiseless(settings), force_rms=1.0, torque_rms=1.0)
-    log = run_experiment(params, drive, unit, controllers, loop=loop)
+    log = run_experiment(params, drive, settings=unit, controllers=controllers, loop=loop)
     rms: list[float] = []
     limited_by: list[str] = []
     peaks: list[dict[str, float]] = []

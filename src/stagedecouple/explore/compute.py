@@ -4,10 +4,10 @@
 returns an :class:`Exploration`: the stage with the payload
 (:func:`~stagedecouple.model.parameters.with_payload`), the four g_ij of the
 drive beside the CoR and CoG drives
-(:func:`~stagedecouple.loop.frequency.frequency_response`), and the step test
+(:func:`~stagedecouple.loop.frequency.drive_frequency_response`), and the step test
 of Fig. 9/10 through the closed loop
 (:func:`~stagedecouple.loop.closed.closed_loop`,
-:func:`~stagedecouple.loop.timeresp.step_response`) run exactly as
+:func:`~stagedecouple.loop.timeresp.loop_step_response`) run exactly as
 ``stagedecouple step`` runs it by default: a 100 µm step, 0.4 s, the sampled
 loop at the design's rate (10 kHz unless the stage file's ``[loop]`` says
 otherwise). The browser only draws the arrays; no physics is written twice.
@@ -39,9 +39,9 @@ from stagedecouple.drive.drives import (
 )
 from stagedecouple.errors import InputError
 from stagedecouple.loop.closed import Stability, closed_loop
-from stagedecouple.loop.frequency import FrequencyResponse, frequency_response
+from stagedecouple.loop.frequency import FrequencyResponse, drive_frequency_response
 from stagedecouple.loop.settings import LoopSettings, StepTest
-from stagedecouple.loop.timeresp import StepResponse, step_response
+from stagedecouple.loop.timeresp import StepResponse, loop_step_response
 from stagedecouple.model.parameters import StageParameters, with_payload
 from stagedecouple.model.plant import break_frequency_hz
 
@@ -72,7 +72,7 @@ converts it (``100.0 * 1e-6`` is one ulp below ``100e-6``: the same floats, not 
 STEP_DURATION_S = StepTest().duration_s
 """The step test's length, s: ``stagedecouple step``'s default ``--duration``."""
 
-CONTROL_NAMES = {"name": "drive", "lfx": "L_fx", "low": "low height", "high": "high height",
+CONTROL_NAMES = {"name": "drive", "height": "L_fx", "low": "low height", "high": "high height",
                  "cutoff_hz": "cutoff", "filter_order": "filter order", "form": "form"}
 """How :func:`drive_of`'s messages name the controls (as the page labels them)."""
 
@@ -159,12 +159,12 @@ def drive_of(
     if kind not in DRIVE_KINDS:
         raise InputError(f"drive must be one of {', '.join(DRIVE_KINDS)}, got {kind!r}")
     if kind == "fixed":
-        height = height_of(CONTROL_NAMES["lfx"], lfx)
+        height = height_of(CONTROL_NAMES["height"], lfx)
         return FixedHeight(height) if isinstance(height, str) else parse_drive(
-            lfx=height, options=CONTROL_NAMES)
+            height=height, options=CONTROL_NAMES)
     if kind != "hybrid":
-        return parse_drive(kind, options=CONTROL_NAMES)
-    return parse_drive("hybrid", low=height_of(CONTROL_NAMES["low"], low),
+        return parse_drive(name=kind, options=CONTROL_NAMES)
+    return parse_drive(name="hybrid", low=height_of(CONTROL_NAMES["low"], low),
                        high=height_of(CONTROL_NAMES["high"], high), cutoff_hz=cutoff_hz,
                        filter_order=filter_order, form=form, options=CONTROL_NAMES)
 
@@ -271,7 +271,7 @@ class Exploration:
 
 
 def explore(
-    stage: StageParameters,
+    params: StageParameters,
     drive: Drive,
     *,
     payload_mass_kg: float = 0.0,
@@ -283,7 +283,7 @@ def explore(
 
     Parameters
     ----------
-    stage : StageParameters
+    params : StageParameters
         The stage without the payload.
     drive : Drive
         The drive (``"cog"`` and a default cutoff are those of the stage with the payload).
@@ -308,15 +308,16 @@ def explore(
     mass = non_negative("payload mass (kg)", payload_mass_kg)
     height = finite("payload height (m)", payload_height_m)
     # no payload: the stage itself (with_payload's arithmetic may move L_g2 by an ulp)
-    p = with_payload(stage, mass, height) if mass > 0.0 else stage
+    p = with_payload(params, mass, height) if mass > 0.0 else params
     try:
         fb: float | None = break_frequency_hz(p)
     except InputError:
         fb = None
-    response = frequency_response(p, [drive, FixedHeight("cor"), FixedHeight("cog")],
+    response = drive_frequency_response(p, [drive, FixedHeight("cor"), FixedHeight("cog")],
                                   frequency_hz)
     closed = closed_loop(p, drive, loop=settings)
     rate = settings.sample_rate_hz or StepTest().output_rate_hz
-    step = step_response(closed, test=StepTest(STEP_M, STEP_DURATION_S, rate))
+    step = loop_step_response(closed, test=StepTest(step_m=STEP_M, duration_s=STEP_DURATION_S,
+                                                    output_rate_hz=rate))
     return Exploration(p, drive, settings, fb, response, step, closed.stability(),
                        tuple(drive.split_notes(p)))

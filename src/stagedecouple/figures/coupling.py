@@ -263,7 +263,7 @@ def coupling_figure(
         handles.append(Line2D([], [], **styles[d]))
         texts.append(f"{legend_label(labels[d])} (below {_bound(round_off)}: round-off, "
                      "not drawn)")
-    outside_legend(fig, handles, texts, where="lower center", ncols=len(drives))
+    outside_legend(fig, handles=handles, labels=texts, where="lower center", ncols=len(drives))
     if title:
         fig.suptitle(title, fontsize=11)
     return fig, FigureData.from_columns(columns)

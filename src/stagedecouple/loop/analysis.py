@@ -30,7 +30,7 @@ from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.drive.drives import Drive, design_label
 from stagedecouple.io.tables import json_float
 from stagedecouple.loop.closed import ControllerLike, controller_system
-from stagedecouple.loop.frequency import as_frequencies, frequency_response
+from stagedecouple.loop.frequency import as_frequencies, drive_frequency_response
 from stagedecouple.loop.gains import loop_controllers, loop_gains
 from stagedecouple.loop.interaction import column_dominance, relative_gain_array, row_dominance
 from stagedecouple.loop.margins import Margins, margins_from_state_space
@@ -51,7 +51,7 @@ def _controller_response(c: ControllerLike, frequency_hz: FloatArray) -> Complex
         num = np.polyval(np.asarray(numerator, dtype=float), s)
         den = np.polyval(np.asarray(denominator, dtype=float), s)
         return np.asarray(num / den, dtype=complex)
-    system = controller_system(c, "controller", dt=None)  # the analysis is continuous
+    system = controller_system(c, name="controller", dt=None)  # the analysis is continuous
     return np.asarray(system.frequency_response(frequency_hz)[0, 0], dtype=complex)
 
 
@@ -195,7 +195,7 @@ def loop_analysis(
     On the grid ``ω = 2π f``:
 
     * ``L_x = g11 c1``, ``L_θ = g22 c2`` (each loop with the other open), with ``G`` from
-      :func:`stagedecouple.loop.frequency.frequency_response` (``g11`` includes the drive's
+      :func:`stagedecouple.loop.frequency.drive_frequency_response` (``g11`` includes the drive's
       split, frequency dependent for a hybrid);
     * ``S = 1/(1 + L)``, ``T = L/(1 + L)`` (so ``S + T = 1``), and ``max |S|`` on the grid;
     * gain, phase and modulus margins from the loops' state spaces (the loops of
@@ -247,7 +247,7 @@ def loop_analysis(
     """
     f = as_frequencies(frequency_hz)
     c1, c2 = loop_controllers(params, controllers=controllers, loop=loop)
-    g = frequency_response(params, [drive], f).response[0]
+    g = drive_frequency_response(params, [drive], f).response[0]
     c = np.stack([_controller_response(c1, f), _controller_response(c2, f)])
     lx_sys, lt_sys = loop_gains(params, drive, (c1, c2), loop=CONTINUOUS)  # loop_systems'
     x = _siso_loop("x", g[0, 0] * c[0], f, margins_from_state_space(lx_sys))

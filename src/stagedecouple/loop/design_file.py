@@ -29,7 +29,7 @@ Options on the command line override the file.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 from typing import Any
 
 import tomli_w
@@ -62,6 +62,7 @@ class Limits:
         The largest torque of the τ_y actuator, N·m; ``None`` for no limit.
     """
 
+    _: KW_ONLY
     force_max_n: float | None = None
     torque_max_nm: float | None = None
 
@@ -100,6 +101,7 @@ class Design:
     """
 
     stage: StageParameters
+    _: KW_ONLY
     drive: Drive | None = None
     loop: LoopSettings | None = None
     limits: Limits | None = None
@@ -173,7 +175,7 @@ def load_design(path: str | os.PathLike[str], *, force_units: bool = False) -> D
     >>> from stagedecouple.drive.drives import Hybrid
     >>> with tempfile.TemporaryDirectory() as d:
     ...     f = pathlib.Path(d) / "tuned.toml"
-    ...     _ = save_design(f, StageParameters(), Hybrid(cutoff_hz=12.0), LoopSettings())
+    ...     _ = save_design(StageParameters(), f, drive=Hybrid(cutoff_hz=12.0), loop=LoopSettings())
     ...     load_design(f).drive
     Hybrid(low='cor', high='cog', cutoff_hz=12.0, form='d', filter_order=1)
     """
@@ -187,12 +189,13 @@ def load_design(path: str | os.PathLike[str], *, force_units: bool = False) -> D
         drive = drive_from_dict(tables["drive"], f"{where}: [drive]")
     loop = _loop(tables["loop"], where) if "loop" in tables else None
     limits = _limits(tables["limits"], where) if "limits" in tables else None
-    return Design(stage, drive, loop, limits)
+    return Design(stage, drive=drive, loop=loop, limits=limits)
 
 
 def save_design(
+    params: StageParameters,
     path: str | os.PathLike[str],
-    stage: StageParameters,
+    *,
     drive: Drive | None = None,
     loop: LoopSettings | None = None,
     limits: Limits | None = None,
@@ -201,10 +204,10 @@ def save_design(
 
     Parameters
     ----------
+    params : StageParameters
+        The stage (first, as in :func:`~stagedecouple.model.parameters.save_stage`).
     path : str or os.PathLike
         The file to write.
-    stage : StageParameters
-        The stage.
     drive : Drive, optional
         The drive, written in its one form (resolve it first to write numbers).
     loop : LoopSettings, optional
@@ -216,11 +219,11 @@ def save_design(
     --------
     >>> import tempfile, pathlib
     >>> with tempfile.TemporaryDirectory() as d:
-    ...     f = save_design(pathlib.Path(d) / "s.toml", StageParameters())
+    ...     f = save_design(StageParameters(), pathlib.Path(d) / "s.toml")
     ...     f.read_text().splitlines()[0]
     '[stage]'
     """
-    data: dict[str, Any] = {"stage": stage.to_dict()}
+    data: dict[str, Any] = {"stage": params.to_dict()}
     if drive is not None:
         data["drive"] = {k: v for k, v in drive.to_dict().items() if v is not None}
     if loop is not None:

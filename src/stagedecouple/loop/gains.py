@@ -41,7 +41,7 @@ __all__ = ["loop_controllers", "loop_gains", "loop_systems", "sampled_loop_syste
 
 
 def _controller_system(c: ControllerLike) -> Any:
-    return controller_system(c, "controller", dt=None).to_control()
+    return controller_system(c, name="controller", dt=None).to_control()
 
 
 def loop_controllers(
@@ -70,7 +70,8 @@ def loop_controllers(
     'PIDController'
     """
     if controllers is None:
-        return design_axis_controllers(params, loop.pole_hz, nominal_model=loop.nominal_model)
+        return design_axis_controllers(params, pole_hz=loop.pole_hz,
+                                       nominal_model=loop.nominal_model)
     if len(controllers) != 2:
         raise InputError(f"controllers must be a pair (c1, c2), got {len(controllers)}")
     return controllers
@@ -141,7 +142,7 @@ def _series(plant: StateSpace, k: StateSpace) -> StateSpace:
     a[n_p:, n_p:] = k.A
     b = np.concatenate([plant.B @ k.D, k.B], axis=0)
     c = np.concatenate([plant.C, np.zeros((plant.C.shape[0], nk))], axis=1)
-    return StateSpace(a, b, c, np.zeros((plant.C.shape[0], k.B.shape[1])), plant.dt)
+    return StateSpace(a, b, c, np.zeros((plant.C.shape[0], k.B.shape[1])), dt=plant.dt)
 
 
 def sampled_loop_systems(
@@ -191,7 +192,7 @@ def sampled_loop_systems(
     if loop.sample_rate_hz is None:
         raise InputError("the sampled loop gains need a sampled loop (a sample rate)")
     if controllers is None:
-        controllers = design_axis_controllers(params, loop.pole_hz,
+        controllers = design_axis_controllers(params, pole_hz=loop.pole_hz,
                                               nominal_model=loop.nominal_model)
     return loop_gains(params, drive, controllers, loop=loop, effects=effects)
 
@@ -251,4 +252,4 @@ def loop_gains(
 
 def _row_col(system: StateSpace, row: int, col: int) -> StateSpace:
     return StateSpace(system.A, system.B[:, col:col + 1], system.C[row:row + 1],
-                      system.D[row:row + 1, col:col + 1], system.dt)
+                      system.D[row:row + 1, col:col + 1], dt=system.dt)

@@ -27,7 +27,7 @@ from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.drive.drives import Drive, design_label
 from stagedecouple.errors import InputError
 from stagedecouple.io.tables import json_float
-from stagedecouple.loop.frequency import as_frequencies, frequency_response
+from stagedecouple.loop.frequency import as_frequencies, drive_frequency_response
 from stagedecouple.model.parameters import StageParameters
 
 __all__ = [
@@ -300,7 +300,7 @@ def interaction_table(
     if len(drives) == 0:
         raise InputError("give at least one drive")
     f = as_frequencies(frequency_hz)
-    g = frequency_response(params, drives, f).response  # [N, 2, 2, F]
+    g = drive_frequency_response(params, drives, f).response  # [N, 2, 2, F]
     col = column_dominance(g)
     deviation = np.abs(relative_gain_array(g)[:, 0, 0, :] - 1.0)
     rows = []

@@ -126,7 +126,8 @@ def axis_controllers(model: StageModel, loop: LoopSettings = LoopSettings()
     [82470, 82470, 48060]
     """
     coefficients = _nominal_coefficients(model, loop.nominal_model)
-    return tuple(design_pid(SecondOrderAxis(float(m), float(c), float(k), name=a), loop.pole_hz)
+    return tuple(design_pid(SecondOrderAxis(float(m), float(c), float(k), name=a),
+                            pole_hz=loop.pole_hz)
                  for (m, c, k), a in zip(coefficients, signal_names(model.axes), strict=True))
 
 
@@ -160,14 +161,16 @@ def two_dof_distribution(split: StateSpace) -> StateSpace:
     d = np.zeros((*batch, 3, 2))
     d[..., :2, 0:1] = split.D
     d[..., 2, 1] = 1.0
-    return StateSpace(np.broadcast_to(a, (*batch, n, n)), b, c, d, split.dt,
-                      signal_names(WRENCH), signal_names(ACTUATORS), split.states)
+    return StateSpace(np.broadcast_to(a, (*batch, n, n)), b, c, d, dt=split.dt,
+                      inputs=signal_names(WRENCH), outputs=signal_names(ACTUATORS),
+                      states=split.states)
 
 
 def _renamed(part: StateSpace, inputs: tuple[str, ...], outputs: tuple[str, ...]) -> StateSpace:
     if part.inputs == inputs and part.outputs == outputs:
         return part
-    return StateSpace(part.A, part.B, part.C, part.D, part.dt, inputs, outputs, part.states)
+    return StateSpace(part.A, part.B, part.C, part.D, dt=part.dt, inputs=inputs,
+                      outputs=outputs, states=part.states)
 
 
 def wire_stage_loop(model: StageModel, plant: StateSpace, distribution: StateSpace,
@@ -215,14 +218,14 @@ def wire_stage_loop(model: StageModel, plant: StateSpace, distribution: StateSpa
     if commands != actuators:
         n = len(actuators)
         register = StateSpace(np.zeros((0, 0)), np.zeros((0, n)), np.zeros((n, 0)), np.eye(n),
-                              dt, commands, actuators)
-        blocks.append(output_delay(register, delay, "a computation delay"))
+                              dt=dt, inputs=commands, outputs=actuators)
+        blocks.append(output_delay(register, delay, what="a computation delay"))
     blocks.append(_renamed(plant, actuators, sensors))
     pose = np.asarray(model.pose_map(), dtype=float)
     blocks.append(StateSpace(np.zeros((0, 0)), np.zeros((0, len(sensors))),
-                             np.zeros((len(axes), 0)), pose, dt,
-                             tuple(f"{s}_read" for s in sensors),
-                             tuple(f"{a}_pose" for a in axes)))
+                             np.zeros((len(axes), 0)), pose, dt=dt,
+                             inputs=tuple(f"{s}_read" for s in sensors),
+                             outputs=tuple(f"{a}_pose" for a in axes)))
     sums: dict[str, tuple[str, ...]] = {}
     sums.update({f"e_{a}": (f"{a}_ref", f"-{a}_pose") for a in axes})
     sums.update({f"{w}_virtual": (f"{w}_star", f"d_{w}") for w in wrench})
@@ -320,14 +323,14 @@ def stage_loop(model: StageModel, distribution: StateSpace, *,
     if rate is None:
         if loop.delay_samples:
             raise InputError("a computation delay needs a sampled loop (give a sample rate)")
-        parts = [controller_system(c, f"controllers[{k}] ({a})", None)
+        parts = [controller_system(c, name=f"controllers[{k}] ({a})", dt=None)
                  for k, (c, a) in enumerate(zip(controllers, axes, strict=True))]
         system = wire_stage_loop(model, plant, distribution, parts)
         return StageLoop(model, system, loop)
     dt = 1.0 / sample_rate(rate)
     parts = []
     for k, (c, a) in enumerate(zip(controllers, axes, strict=True)):
-        part = controller_system(c, f"controllers[{k}] ({a})", dt)
+        part = controller_system(c, name=f"controllers[{k}] ({a})", dt=dt)
         parts.append(tustin(part, dt) if part.dt is None else part)
     sampled = tustin(distribution, dt) if distribution.dt is None else distribution
     system = wire_stage_loop(model, zoh(plant, dt) if plant.dt is None else plant, sampled,

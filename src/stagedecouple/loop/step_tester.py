@@ -75,7 +75,7 @@ def _sampled_plants_of(arrays: Mapping[str, FloatArray], dt: float) -> StateSpac
     """Zero-order-hold plants of the stages given as arrays (every Table I name)."""
     plants = zoh(plant_system(arrays), dt)
     n = plants.A.shape[0]
-    return StateSpace(plants.A, plants.B, plants.C, np.zeros((n, 2, 3)), dt)
+    return StateSpace(plants.A, plants.B, plants.C, np.zeros((n, 2, 3)), dt=dt)
 
 
 _CONTROLLERS_KEPT = 256
@@ -123,14 +123,14 @@ class StepTester:
         self.loop = loop
         self.test = test
         self.controllers = controllers or design_axis_controllers(
-            nominal, loop.pole_hz, nominal_model=loop.nominal_model)
+            nominal, pole_hz=loop.pole_hz, nominal_model=loop.nominal_model)
         self.sample_rate_hz = loop.sample_rate_hz
         self.dt = 1.0 / self.sample_rate_hz
         # c1 and c2 mapped once (as sampled_parts does: Tustin, unless already sampled at
         # the loop's rate); sampled_parts would map them again for every drive
         self._sampled_controllers = (
-            sampled_part(controller_system(self.controllers[0], "c1"), "c1", self.dt),
-            sampled_part(controller_system(self.controllers[1], "c2"), "c2", self.dt))
+            sampled_part(controller_system(self.controllers[0], name="c1"), "c1", self.dt),
+            sampled_part(controller_system(self.controllers[1], name="c2"), "c2", self.dt))
         self._plant_cache: dict[StageParameters, tuple[FloatArray, FloatArray, FloatArray]] = {}
         self._controller_cache: dict[Drive, StateSpace] = {}
         self.n_loops = 0
@@ -150,10 +150,10 @@ class StepTester:
                 self._plant_cache[p] = (new.A[i], new.B[i], new.C[i])
         if not stages:
             return StateSpace(np.zeros((0, 4, 4)), np.zeros((0, 4, 3)), np.zeros((0, 2, 4)),
-                              np.zeros((0, 2, 3)), self.dt)
+                              np.zeros((0, 2, 3)), dt=self.dt)
         a, b, c = (np.stack(m) for m in zip(*(self._plant_cache[p] for p in stages),
                                              strict=True))
-        return StateSpace(a, b, c, np.zeros((len(stages), 2, 3)), self.dt)
+        return StateSpace(a, b, c, np.zeros((len(stages), 2, 3)), dt=self.dt)
 
     def plants_of(self, arrays: Mapping[str, FloatArray]) -> StateSpace:
         """The sampled plants of stages given as arrays (not cached).
@@ -248,7 +248,8 @@ def _step_peaks(
     n = plants.A.shape[0]
     loops = close_loop(plants, k)
     names = ("e_theta", "f_x1", "f_x2") if forces else ("e_theta",)
-    peaks, ok = step_peaks(loops, test.step_m, test.duration_s, sample_rate_hz, names)
+    peaks, ok = step_peaks(loops, test.step_m, test.duration_s,
+                           output_rate_hz=sample_rate_hz, outputs=names)
     theta = peaks["e_theta"] * 1e6
     force = (np.stack([peaks["f_x1"], peaks["f_x2"]], axis=1) if forces
              else np.full((n, 2), np.nan))

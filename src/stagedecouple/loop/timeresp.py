@@ -655,7 +655,7 @@ def _assemble_metrics(
 
 def fused_step_metrics(
     phi: FloatArray, gamma: FloatArray, c: FloatArray, delta: FloatArray, n_samples: int,
-    dt: float, stable: BoolArray, step_m: float, block: int = FUSED_BLOCK,
+    dt: float, stable: BoolArray, step_m: float, *, block: int = FUSED_BLOCK,
     designs_at_once: int | None = None, kernel: Kernel = "auto",
 ) -> dict[str, FloatArray]:
     """:func:`step_metrics` of the outputs of :func:`output_response`, without keeping them.
@@ -725,7 +725,7 @@ def fused_step_metrics(
 
 
 def step_test_metrics(
-    loops: StateSpace, step_m: float, duration_s: float, output_rate_hz: float = _RATE_HZ,
+    loops: StateSpace, step_m: float, duration_s: float, *, output_rate_hz: float = _RATE_HZ,
     kernel: Kernel = "auto",
 ) -> dict[str, FloatArray]:
     """``step_metrics(*step_signals(loops, …))`` without the signals: :func:`fused_step_metrics`.
@@ -776,7 +776,7 @@ def step_test_metrics(
 
 
 def step_peaks(
-    loops: StateSpace, step_m: float, duration_s: float, output_rate_hz: float = _RATE_HZ,
+    loops: StateSpace, step_m: float, duration_s: float, *, output_rate_hz: float = _RATE_HZ,
     outputs: Sequence[str] = ("e_theta",), kernel: Kernel = "auto",
 ) -> tuple[dict[str, FloatArray], BoolArray]:
     """``max |y|`` of the named outputs over the step test, ``{name: [N]}``, and stability.
@@ -844,7 +844,7 @@ def _metrics_of(metrics: Mapping[str, FloatArray], i: int) -> StepMetrics:
     )
 
 
-def step_responses(
+def loop_step_responses(
     loops: Sequence[ClosedLoop],
     *,
     test: StepTest = StepTest(),
@@ -867,7 +867,7 @@ def step_responses(
     >>> from stagedecouple.model.parameters import StageParameters
     >>> p = StageParameters()
     >>> loops = [closed_loop(p, d) for d in (FixedHeight("cor"), Hybrid())]
-    >>> [round(r.metrics.x_final_um, 3) for r in step_responses(loops)]
+    >>> [round(r.metrics.x_final_um, 3) for r in loop_step_responses(loops)]
     [100.0, 100.0]
     """
     step_m, duration_s, output_rate_hz = test.step_m, test.duration_s, test.output_rate_hz
@@ -881,7 +881,7 @@ def step_responses(
                8.0 * len(members) * (len(LOOP_OUTPUTS) + 2) * (duration_s / dt + 65))
         stack = [loops[i].system for i in members]
         a, b, c, d = (np.stack([getattr(s, m) for s in stack]) for m in "ABCD")
-        system = StateSpace(a, b, c, d, loop_dt)
+        system = StateSpace(a, b, c, d, dt=loop_dt)
         time_s, signals, ok = step_signals(system, step_m, duration_s, output_rate_hz)
         metrics = step_metrics(time_s, signals, ok, step_m)
         for j, i in enumerate(members):
@@ -892,8 +892,8 @@ def step_responses(
     return [r for r in results if r is not None]
 
 
-def step_response(loop: ClosedLoop, *, test: StepTest = StepTest()) -> StepResponse:
-    """The step test of one closed loop; see :func:`step_responses`.
+def loop_step_response(loop: ClosedLoop, *, test: StepTest = StepTest()) -> StepResponse:
+    """The step test of one closed loop; see :func:`loop_step_responses`.
 
     Parameters
     ----------
@@ -909,8 +909,8 @@ def step_response(loop: ClosedLoop, *, test: StepTest = StepTest()) -> StepRespo
     >>> from stagedecouple.drive.drives import FixedHeight
     >>> from stagedecouple.loop.closed import closed_loop
     >>> from stagedecouple.model.parameters import StageParameters
-    >>> r = step_response(closed_loop(StageParameters(), FixedHeight("cor")))
+    >>> r = loop_step_response(closed_loop(StageParameters(), FixedHeight("cor")))
     >>> r.metrics.stable, round(r.metrics.x_final_um, 2)
     (True, 100.0)
     """
-    return step_responses([loop], test=test)[0]
+    return loop_step_responses([loop], test=test)[0]

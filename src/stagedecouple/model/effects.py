@@ -32,7 +32,7 @@ import difflib
 import math
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 from typing import Any
 
 import numpy as np
@@ -88,6 +88,7 @@ class PlantEffects:
     (True, False)
     """
 
+    _: KW_ONLY
     cable_stiffness_n_per_m: float = 0.0
     cable_damping_n_s_per_m: float = 0.0
     cable_height_m: float = 0.0
@@ -195,8 +196,9 @@ def effects_plant(stage: Mapping[str, ArrayLike], effects: PlantEffects) -> Stat
         states = (*PLANT_STATES, *(f"{u}_delivered" for u in PLANT_INPUTS))
     cc = np.zeros((*batch, 2, n))
     cc[..., :, :2] = mats.E
-    return StateSpace(a, bb, cc, np.zeros((*batch, 2, 3)), None, PLANT_INPUTS, PLANT_OUTPUTS,
-                      states)
+    return StateSpace(a, bb, cc, np.zeros((*batch, 2, 3)), dt=None, inputs=PLANT_INPUTS,
+                      outputs=PLANT_OUTPUTS,
+                      states=states)
 
 
 def output_delayed(system: StateSpace, samples: int) -> StateSpace:
@@ -220,7 +222,7 @@ def output_delayed(system: StateSpace, samples: int) -> StateSpace:
     >>> simulate_from_rest(output_delayed(s, 2), np.ones((1, 5)))[0].tolist()
     [0.0, 0.0, 0.0, 1.0, 1.0]
     """
-    return output_delay(system, samples, "a sensor delay", "late")
+    return output_delay(system, samples, what="a sensor delay", suffix="late")
 
 
 def sampled_effects_plant(stage: Mapping[str, ArrayLike], effects: PlantEffects,
@@ -329,7 +331,8 @@ def load_plant(path: str | os.PathLike[str], *, force_units: bool = False
     ...     load_plant(f)[1].sensor_delay_samples
     2
     """
-    stage, tables = read_stage_tables(path, (*DESIGN_TABLES, "plant"), force_units=force_units)
+    stage, tables = read_stage_tables(path, extra=(*DESIGN_TABLES, "plant"),
+                                      force_units=force_units)
     if "plant" not in tables:
         return stage, NO_EFFECTS
     return stage, parse_plant_table(tables["plant"], os.fspath(path))

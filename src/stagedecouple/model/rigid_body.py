@@ -711,9 +711,9 @@ class RigidStage:
         c = np.zeros((len(self.sensors), 12))
         c[:, :6] = self.output_matrix()
         states = (*COORDINATES, *(f"d{q}" for q in COORDINATES))
-        return StateSpace(a, b, c, np.zeros((len(self.sensors), n)), None,
-                          tuple(x.name for x in self.actuators),
-                          tuple(x.name for x in self.sensors), states)
+        return StateSpace(a, b, c, np.zeros((len(self.sensors), n)), dt=None,
+                          inputs=tuple(x.name for x in self.actuators),
+                          outputs=tuple(x.name for x in self.sensors), states=states)
 
     def sensor_pose_map(self) -> FloatArray:
         """``C_s⁺``, ``[6, M]``: the generalized coordinates from the sensors."""
@@ -773,7 +773,7 @@ class RigidStage:
                           / (self.carrier_mass_kg + self.mass_kg)[:, None], dtype=float)
 
 
-def box_actuators(x_heights_m: tuple[float, float] = (0.021, -0.078),
+def box_actuators(*, x_heights_m: tuple[float, float] = (0.021, -0.078),
                   y_heights_m: tuple[float, float] = (0.021, -0.078),
                   arm_m: float = 0.06, z_corner_m: float = 0.08, z_height_m: float = 0.0,
                   ) -> tuple[Actuator, ...]:
@@ -813,7 +813,7 @@ def box_actuators(x_heights_m: tuple[float, float] = (0.021, -0.078),
     return tuple(acts)
 
 
-def box_sensors(height_m: float = -0.028, spread_m: float = 0.05) -> tuple[Sensor, ...]:
+def box_sensors(*, height_m: float = -0.028, spread_m: float = 0.05) -> tuple[Sensor, ...]:
     """The 6 sensors of the example stage: x at two y, y at one point, z at three corners.
 
     Parameters

@@ -173,8 +173,8 @@ def simulate_signals(system: StateSpace, inputs: Mapping[str, ArrayLike],
     k = arrays[0].shape[-1]
     u = np.stack([np.broadcast_to(x, (*batch, k)) for x in arrays], axis=-2)
     sub = StateSpace(system.A, system.B[..., cols], system.C[..., rows, :],
-                     system.D[..., rows, :][..., cols], system.dt,
-                     tuple(given), wanted)
+                     system.D[..., rows, :][..., cols], dt=system.dt,
+                     inputs=tuple(given), outputs=wanted)
     y = simulate_from_rest(sub, u)
     return {name: y[..., r, :] for r, name in enumerate(wanted)}
 

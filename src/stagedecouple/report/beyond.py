@@ -40,8 +40,8 @@ from stagedecouple.figures.scan import scan_figure, scan_metrics_figure
 from stagedecouple.figures.style import LEGEND_FONTSIZE, drive_styles, legend_label
 from stagedecouple.io.tables import Cell, Table, table_of
 from stagedecouple.loop.closed import closed_loop
-from stagedecouple.loop.frequency import frequency_response
-from stagedecouple.loop.timeresp import StepResponse, step_responses
+from stagedecouple.loop.frequency import drive_frequency_response
+from stagedecouple.loop.timeresp import StepResponse, loop_step_responses
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.report.sections import SectionOutput, figure_file, table_files
 from stagedecouple.studies.robust import EvaluationSettings
@@ -122,9 +122,9 @@ def decoupling_study(params: StageParameters) -> DecouplingStudy:
     """
     drives = cost_drives()
     f = np.geomspace(0.1, 10e3, 600)
-    g21 = frequency_response(params, list(drives), f).entry("g21").reshape(len(drives), -1)
-    responses = step_responses([closed_loop(params, d) for d in drives])
-    band = frequency_response(params, list(drives), G21_BAND.band()).entry("g21")
+    g21 = drive_frequency_response(params, list(drives), f).entry("g21").reshape(len(drives), -1)
+    responses = loop_step_responses([closed_loop(params, d) for d in drives])
+    band = drive_frequency_response(params, list(drives), G21_BAND.band()).entry("g21")
     peak = np.max(np.abs(band.reshape(len(drives), -1)), axis=1)
     return DecouplingStudy(drives, f, g21, tuple(responses), peak)
 
@@ -251,6 +251,7 @@ def scan_table(results: Sequence[ScanResult]) -> Table:
 
 def robust_comparison(
     params: StageParameters,
+    *,
     uncertainty: UncertaintySet | None = None,
     n_samples: int = REPORT_SAMPLES,
     progress: Callable[[str], None] | None = None,
@@ -274,7 +275,8 @@ def robust_comparison(
 
     Examples
     --------
-    >>> c = robust_comparison(StageParameters(), UncertaintySet({"L_g2": 0.05}), n_samples=4)
+    >>> c = robust_comparison(StageParameters(), uncertainty=UncertaintySet({"L_g2": 0.05}),
+    ...                       n_samples=4)
     >>> c.names[2], c.row("hybrid (robust)").worst.peak_theta_error_urad <= \\
     ...     c.row("hybrid (paper rule)").worst.peak_theta_error_urad
     ('hybrid (paper rule)', True)
@@ -347,7 +349,8 @@ def robust_finding(c: DriveComparison) -> str:
 
     Examples
     --------
-    >>> c = robust_comparison(StageParameters(), UncertaintySet({"J_y": 0.05}), n_samples=2)
+    >>> c = robust_comparison(StageParameters(), uncertainty=UncertaintySet({"J_y": 0.05}),
+    ...                       n_samples=2)
     >>> robust_finding(c)[:26]
     'Worst case found [µrad]: C'
     """
@@ -377,7 +380,8 @@ def design_sentence(c: DriveComparison) -> str:
 
     Examples
     --------
-    >>> c = robust_comparison(StageParameters(), UncertaintySet({"J_y": 0.05}), n_samples=2)
+    >>> c = robust_comparison(StageParameters(), uncertainty=UncertaintySet({"J_y": 0.05}),
+    ...                       n_samples=2)
     >>> design_sentence(c)[:17]
     'The robust hybrid'
     """
@@ -405,7 +409,8 @@ def comparison_table(c: DriveComparison) -> Table:
 
     Examples
     --------
-    >>> c = robust_comparison(StageParameters(), UncertaintySet({"J_y": 0.05}), n_samples=2)
+    >>> c = robust_comparison(StageParameters(), uncertainty=UncertaintySet({"J_y": 0.05}),
+    ...                       n_samples=2)
     >>> t = comparison_table(c)
     >>> t.headers[-1], t.rows[0][0]
     ('MC max peak |g21| [µrad/N]', 'CoR')
@@ -443,7 +448,7 @@ def costs_section(params: StageParameters) -> SectionOutput:
     study = decoupling_study(params)
     table = cost_table(study)
     return SectionOutput(
-        {"table": table, "finding": costs_finding(study, table),
+        context={"table": table, "finding": costs_finding(study, table),
          "g21_points": G21_BAND.band_points, "g21_band_hz": G21_BAND.band_hz},
         figures=(figure_file("beyond_decoupling", decoupling_figure(study)),),
         files=table_files("beyond_costs", table),
@@ -466,7 +471,7 @@ def scan_section(params: StageParameters) -> SectionOutput:
     results = scan_results(params)
     table = scan_table(results)
     return SectionOutput(
-        {"table": table},
+        context={"table": table},
         figures=(figure_file("scan", scan_figure(results)),
                  figure_file("scan_metrics", scan_metrics_figure(results))),
         files=table_files("scan_table", table),
@@ -489,7 +494,7 @@ def robust_section(params: StageParameters) -> SectionOutput:
     c = robust_comparison(params)
     d = c.design.drive
     return SectionOutput(
-        {"table": comparison_table(c), "uncertainty": _describe(c.uncertainty),
+        context={"table": comparison_table(c), "uncertainty": _describe(c.uncertainty),
          "n_samples": c.n_samples, "seed": c.seed, "design": design_sentence(c),
          "finding": robust_finding(c), "robust_label": d.label,
          "robust_order": d.filter_order},

@@ -56,7 +56,8 @@ def loop_drives(params: StageParameters) -> list[Drive]:
     >>> [d.label for d in loop_drives(StageParameters())][-1]
     'hybrid (0.0 mm, -51.0 mm, 16.00 Hz)'
     """
-    return [*paper_drives(None, params), paper_drives(PAPER_CUTOFF_HZ, params)[-1]]
+    return [*paper_drives(cutoff_hz=None, params=params), paper_drives(cutoff_hz=PAPER_CUTOFF_HZ,
+                                                                       params=params)[-1]]
 
 
 @dataclass(frozen=True)
@@ -254,7 +255,8 @@ def loop_section(params: StageParameters) -> SectionOutput:
     rows = loop_rows(params, drives, analyses)
     table = loop_table(rows)
     return SectionOutput(
-        {"table": table, "findings": loop_findings(rows), "frequencies": LOOP_FREQUENCIES_HZ,
+        context={"table": table, "findings": loop_findings(rows),
+                 "frequencies": LOOP_FREQUENCIES_HZ,
          "sample_rate_hz": SAMPLE_RATE_HZ},
         figures=(
             figure_file("loop_sensitivity", sensitivity_figure(analyses, kinds),

@@ -239,9 +239,9 @@ def six_dof_section(params: StageParameters) -> SectionOutput:
     table = crossover_table(stage, drives, couplings,
                             crossover_rotation_rad_per_n(stage, drives))
     return SectionOutput(
-        {"stage": stage_table(stage), "table": table,
-         "findings": six_dof_findings(drives, couplings),
-         "breaks_hz": [float(f) for f in break_frequencies_hz(stage)]},
+        context={"stage": stage_table(stage), "table": table,
+                 "findings": six_dof_findings(drives, couplings),
+                 "breaks_hz": [float(f) for f in break_frequencies_hz(stage)]},
         figures=(figure_file("six_dof_coupling", coupling_figure(stage, drives)),),
         files=(*table_files("six_dof_crossover", table),
                OutputFile("six_dof_stage.toml", example_stage_text().encode("utf-8"))),

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import KW_ONLY, dataclass, field, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -169,6 +169,7 @@ class ScenarioSettings:
         Seed of the noise.
     """
 
+    _: KW_ONLY
     moves: int = 20
     pattern: tuple[MoveKind, ...] = ("step", "scan")
     test: StepTest = StepTest()
@@ -256,7 +257,7 @@ class ScenarioSettings:
         nominal : StageParameters
             The model the controller has, SI units.
         """
-        return design_axis_controllers(nominal, self.loop.pole_hz,
+        return design_axis_controllers(nominal, pole_hz=self.loop.pole_hz,
                                        nominal_model=self.loop.nominal_model)
 
     def blocks(self, splits: StateSpace,
@@ -379,7 +380,7 @@ def target_search(n: int, nominal: StageParameters, law: AdaptationSettings,
 
 def true_optimal(stages: Sequence[StageParameters],
                  controllers: tuple[RationalController, RationalController],
-                 nominal: StageParameters, law: AdaptationSettings | None = None,
+                 nominal: StageParameters, *, law: AdaptationSettings | None = None,
                  settings: ScenarioSettings | None = None) -> FloatArray:
     """``(a_r, a_g, cutoff_hz)`` of the optimal hybrid on each true stage (the reference).
 
@@ -404,18 +405,19 @@ def true_optimal(stages: Sequence[StageParameters],
     --------
     >>> from stagedecouple.loop.design import design_axis_controllers
     >>> p = StageParameters()
-    >>> true_optimal([p], design_axis_controllers(p, 20.0), p).shape
+    >>> true_optimal([p], design_axis_controllers(p, pole_hz=20.0), p).shape
     (1, 3)
     """
     cfg = settings or ScenarioSettings()
     start = np.array([[*Hybrid().constant_ratios(s), break_frequency_hz(s)] for s in stages])
     rec = move_records(cfg, nominal) if (law or AdaptationSettings()).criterion == "moves" \
         else None
-    t, _ = optimal_targets(stages, start, controllers, nominal, law, cfg.step_test, records=rec)
+    t, _ = optimal_targets(stages, start, controllers, nominal, settings=law, test=cfg.step_test,
+                           records=rec)
     return t
 
 
-def true_tuned(stage: StageParameters) -> ImplementedDrive:
+def true_tuned(plant: StageParameters) -> ImplementedDrive:
     """The hybrid tuned on the true stage (paper rule, true motors, true break frequency).
 
     The reference of the goals: what a controller that knew the true stage
@@ -423,7 +425,7 @@ def true_tuned(stage: StageParameters) -> ImplementedDrive:
 
     Parameters
     ----------
-    stage : StageParameters
+    plant : StageParameters
         The true stage, SI units.
 
     Examples
@@ -431,7 +433,7 @@ def true_tuned(stage: StageParameters) -> ImplementedDrive:
     >>> true_tuned(StageParameters()).label
     'hybrid (0.0 mm, -51.0 mm, 13.44 Hz)'
     """
-    return ImplementedDrive(Hybrid().resolved(stage), stage)
+    return ImplementedDrive(Hybrid().resolved(plant), plant)
 
 
 @dataclass(frozen=True)
@@ -499,6 +501,7 @@ class AdaptiveRun:
     final_drive: Hybrid
     retune_seconds: float
     converged_after_moves: int | None
+    _: KW_ONLY
     model_valid: BoolArray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     fit_ratio: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
     fallback: BoolArray = field(default_factory=lambda: np.zeros(0, dtype=bool))
@@ -571,7 +574,7 @@ def _converged(adaptive: FloatArray, reference: FloatArray, start: int,
     return int(bad[-1] + 1) if bad.size else 0
 
 
-def retuned_drive(stage: StageParameters, nominal: StageParameters, known: StageParameters,
+def retuned_drive(plant: StageParameters, nominal: StageParameters, known: StageParameters,
                   controllers: tuple[RationalController, RationalController], seed: int,
                   noise_scale: float, *, loop: LoopSettings = LoopSettings(),
                   effects: PlantEffects | None = None) -> tuple[Drive, float]:
@@ -585,7 +588,7 @@ def retuned_drive(stage: StageParameters, nominal: StageParameters, known: Stage
 
     Parameters
     ----------
-    stage : StageParameters
+    plant : StageParameters
         The true stage, SI units.
     nominal : StageParameters
         The model the controller has (the measured loop's drive is implemented on it).
@@ -629,7 +632,7 @@ def retuned_drive(stage: StageParameters, nominal: StageParameters, known: Stage
                               noise_theta_rad=0.1e-6 * noise_scale,
                               sample_rate_hz=loop.sample_rate_hz)
     height = -0.033
-    frf = measure_frf(stage, ImplementedDrive(FixedHeight(height), nominal), cfg,
+    frf = measure_frf(plant, ImplementedDrive(FixedHeight(height), nominal), settings=cfg,
                       controllers=controllers, loop=loop, effects=effects)
     fitted = identify(frf, known, L_fx=height)
     drive = tune(fitted).drive()
@@ -640,6 +643,7 @@ def retuned_drive(stage: StageParameters, nominal: StageParameters, known: Stage
 def run_scenario(
     nominal: StageParameters,
     plant: StageParameters,
+    *,
     settings: ScenarioSettings | None = None,
     adaptation: AdaptationSettings | None = None,
     estimator: EstimatorSettings | None = None,
@@ -679,7 +683,8 @@ def run_scenario(
     Examples
     --------
     >>> p = StageParameters()
-    >>> run = run_scenario(p, p.replace(L_g2=-0.06), ScenarioSettings(moves=4), retune=False)
+    >>> run = run_scenario(p, p.replace(L_g2=-0.06), settings=ScenarioSettings(moves=4),
+    ...                    retune=False)
     >>> peaks = run.peak_theta_error_urad
     >>> bool(peaks["adaptive"][-2] < peaks["paper rule"][-2])   # a step move
     True
@@ -694,7 +699,7 @@ def run_scenario(
     fixed["exact"] = ExactDecoupling(nominal)
     fixed_k = {name: cfg.blocks(ImplementedDrive(d, nominal).split(nominal), ctrl)
                for name, d in fixed.items()}
-    est = CoGEstimator.start(nominal, replace(estimator or EstimatorSettings()))
+    est = CoGEstimator.start(nominal, settings=replace(estimator or EstimatorSettings()))
     adaptive = Hybrid().resolved(nominal)
     names = [*fixed, *(("re-tuned",) if retune else ()), "adaptive", "true-tuned",
              "true-optimal"]
@@ -733,7 +738,7 @@ def run_scenario(
                 retune_s += seconds
                 retuned_k = cfg.blocks(drive.split(nominal), ctrl)
             true_k = cfg.blocks(true_tuned(stage).split(nominal), ctrl)
-            best = true_optimal([stage], ctrl, nominal, law, cfg)[0]
+            best = true_optimal([stage], ctrl, nominal, law=law, settings=cfg)[0]
             optimal_k = cfg.blocks(kernel.hybrid_split(*best), ctrl)
             stage_before = stage
         times[m] = t
@@ -787,15 +792,16 @@ def run_scenario(
         elif invalid_since is None and (not law.supervise or (supervisor.ready
                                                               and not supervisor.blocked(target))):
             adaptive, moved = adapted_drive(adaptive, target, float(one.std_ratio_cog), nominal,
-                                            law, last_force)
+                                            settings=law, last_peak_force_n=last_force)
             if moved:
                 aimed = target
         frozen[m] = not moved
     reference = "true-optimal" if law.target == "optimal" else "true-tuned"
     conv = _converged(peaks["adaptive"], peaks[reference], _last_change(cfg))
     return AdaptiveRun(nominal, plant, cfg, times, truth, est_lg, est_std, peaks, forces,
-                       tuple(drives), frozen, adaptive, retune_s, conv, valid, fit, fell_back,
-                       tuple(notes), effects)
+                       tuple(drives), frozen, adaptive, retune_s, conv, model_valid=valid,
+                       fit_ratio=fit, fallback=fell_back,
+                       warnings=tuple(notes), effects=effects)
 
 
 def model_warning(fit_ratio: FloatArray, threshold: float) -> str:

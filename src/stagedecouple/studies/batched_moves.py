@@ -81,7 +81,7 @@ def peak_responses(loops: StateSpace, record: FloatArray, output: int) -> FloatA
         return np.zeros(n_sys)
     row = slice(output, output + 1)
     cut = StateSpace(loops.A, loops.B[:, :, used], loops.C[:, row], loops.D[:, row, used],
-                     loops.dt)
+                     dt=loops.dt)
     driven = record[used]
     y = simulate_from_rest(cut, np.broadcast_to(driven, (n_sys, *driven.shape)))
     return np.asarray(np.max(np.abs(y[:, 0]), axis=-1), dtype=float)
@@ -167,8 +167,8 @@ def hybrid_splits(nominal: StageParameters, drives: Sequence[Hybrid]) -> StateSp
     """
     ratios = np.array([d.constant_ratios(nominal) for d in drives])
     cut = np.array([d.cutoff(nominal) for d in drives])
-    return kernel.hybrid_split(ratios[:, 0], ratios[:, 1], cut, drives[0].filter_order,
-                               drives[0].form)
+    return kernel.hybrid_split(ratios[:, 0], ratios[:, 1], cut, filter_order=drives[0].filter_order,
+                               form=drives[0].form)
 
 
 def stack_blocks(blocks: Sequence[StateSpace]) -> StateSpace:
@@ -204,7 +204,7 @@ def stack_blocks(blocks: Sequence[StateSpace]) -> StateSpace:
 
     parts = [grow(b) for b in blocks]
     a, b, c, d = (np.stack([p[i] for p in parts]) for i in range(4))
-    return StateSpace(a, b, c, d, blocks[0].dt)
+    return StateSpace(a, b, c, d, dt=blocks[0].dt)
 
 
 @dataclass(frozen=True)

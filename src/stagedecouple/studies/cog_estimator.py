@@ -69,7 +69,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import KW_ONLY, dataclass, field, replace
 from typing import Literal
 
 import numpy as np
@@ -224,6 +224,7 @@ class EstimatedEffects:
     (True, 'a cable, a delay of 1 sample')
     """
 
+    _: KW_ONLY
     cable: bool = False
     lag_hz: float | None = None
     delay_samples: int = 0
@@ -312,6 +313,7 @@ class EstimatorSettings:
         identifiable from the motion, and the model stays invalid.
     """
 
+    _: KW_ONLY
     filter_hz: float = 30.0
     filter_order: int = 4
     forgetting: float = 0.5
@@ -408,6 +410,7 @@ class Regression:
 
 def regressors(x_m: ArrayLike, theta: ArrayLike, f_x1: ArrayLike, f_x2: ArrayLike,
                tau: ArrayLike, dt: float, settings: EstimatorSettings,
+               *,
                model: StateSpace | None = None, effects: EstimatedEffects | None = None,
                l_fx2: float = 0.0) -> Regression:
     """The filtered regressions of the module docstring from the signals a controller has.
@@ -589,7 +592,7 @@ def long_run_score(g: ArrayLike, lags: int) -> FloatArray:
     return np.asarray(0.5 * (out + np.swapaxes(out, -1, -2)), dtype=float)
 
 
-def rls_init(prior: ArrayLike, scale: float, prior_weight: float = 1.0,
+def rls_init(prior: ArrayLike, scale: float, *, prior_weight: float = 1.0,
              batch: tuple[int, ...] = ()) -> RLSState:
     """An estimator that knows only the prior θ₀, with weight ``prior_weight``.
 
@@ -620,6 +623,7 @@ def rls_init(prior: ArrayLike, scale: float, prior_weight: float = 1.0,
 
 
 def rls_update(state: RLSState, phi: ArrayLike, y: ArrayLike, forgetting: float,
+               *,
                use: ArrayLike | None = None, discount: ArrayLike = 1.0,
                lags: int = 0) -> RLSState:
     """A window of K samples added with per-sample forgetting ``λ``: the RLS recursion at once.
@@ -802,13 +806,14 @@ class CoGEstimator:
     nominal: StageParameters
     pitch: RLSState
     x: RLSState
+    _: KW_ONLY
     windows: FloatArray = field(default_factory=lambda: np.zeros(()))
     changes: FloatArray = field(default_factory=lambda: np.zeros(()))
     fit_ratio: FloatArray = field(default_factory=lambda: np.full((2,), np.nan))
     effects: EstimatedEffects = field(default_factory=EstimatedEffects)
 
     @classmethod
-    def start(cls, nominal: StageParameters, settings: EstimatorSettings | None = None,
+    def start(cls, nominal: StageParameters, *, settings: EstimatorSettings | None = None,
               batch: tuple[int, ...] = (), effects: EstimatedEffects | None = None
               ) -> CoGEstimator:
         """An estimator whose prior is the nominal model.
@@ -839,9 +844,11 @@ class CoGEstimator:
         if fx.cable:
             pitch0 = np.append(pitch0, [CABLE_PRIOR * nominal.C_x1, CABLE_PRIOR * nominal.K_x1])
         return cls(cfg, nominal,
-                   rls_init(pitch0, cfg.torque_scale_nm, cfg.prior_weight, batch),
-                   rls_init(x0, cfg.force_scale_n, cfg.prior_weight, batch),
-                   np.zeros(batch), np.zeros(batch), np.full((*batch, 2), np.nan), fx)
+                   rls_init(pitch0, cfg.torque_scale_nm, prior_weight=cfg.prior_weight,
+                            batch=batch),
+                   rls_init(x0, cfg.force_scale_n, prior_weight=cfg.prior_weight, batch=batch),
+                   windows=np.zeros(batch), changes=np.zeros(batch),
+                   fit_ratio=np.full((*batch, 2), np.nan), effects=fx)
 
     def excitation(self, f_x: ArrayLike, dt: float) -> FloatArray:
         """The RMS of the filtered force command over the force scale, per estimator.
@@ -981,7 +988,8 @@ class CoGEstimator:
         found = self.search_effects(measured, held, dt)
         if found is None or found == self.effects:
             return after
-        fresh = CoGEstimator.start(self.nominal, cfg, self.windows.shape, found)
+        fresh = CoGEstimator.start(self.nominal, settings=cfg, batch=self.windows.shape,
+                                   effects=found)
         retry = fresh._window(measured, held, dt)
         if not bool(np.all(retry.model_valid(cfg.effect_threshold))):
             return after
@@ -1050,14 +1058,14 @@ class CoGEstimator:
             corrected = sensors if model is None else sensors + intersample_correction(
                 model, data, _delayed(commands, n), dt, band)
             for cable in (False, True):
-                plain = EstimatedEffects(cable, None, n)
+                plain = EstimatedEffects(cable=cable, lag_hz=None, delay_samples=n)
                 found.append((int(cable) + int(n > 0), *fit(plain, corrected), plain))
                 def misfit(v: float, c: bool = cable, n: int = n,
                            s: FloatArray = corrected) -> float:
-                    return fit(EstimatedEffects(c, math.exp(v), n), s)[0]
+                    return fit(EstimatedEffects(cable=c, lag_hz=math.exp(v), delay_samples=n), s)[0]
 
                 lag = _golden(misfit, lo, hi)
-                lagged = EstimatedEffects(cable, float(math.exp(lag)), n)
+                lagged = EstimatedEffects(cable=cable, lag_hz=float(math.exp(lag)), delay_samples=n)
                 found.append((1 + int(cable) + int(n > 0), *fit(lagged, corrected), lagged))
         best = min(score for _, score, _, _ in found)
         simple = min((f for f in found if f[1] <= max(1.2 * best, SIMPLE_ENOUGH)),
@@ -1206,9 +1214,10 @@ class CoGEstimator:
         discount = np.where(change, cfg.change_discount, 1.0)
         lam = cfg.sample_forgetting
         return replace(self,
-                       pitch=rls_update(self.pitch, reg.pitch_phi, reg.pitch_y, lam, use,
-                                        discount, lags),
-                       x=rls_update(self.x, reg.x_phi, reg.x_y, lam, use, discount, lags),
+                       pitch=rls_update(self.pitch, reg.pitch_phi, reg.pitch_y, lam, use=use,
+                                        discount=discount, lags=lags),
+                       x=rls_update(self.x, reg.x_phi, reg.x_y, lam, use=use, discount=discount,
+                                    lags=lags),
                        windows=self.windows + use, changes=self.changes + (change & use))
 
     @staticmethod
@@ -1284,8 +1293,9 @@ def _model_change(before: StateSpace, after: StateSpace) -> float:
 def _plant_of(stages: list[tuple[StageParameters, PlantEffects]]) -> StateSpace:
     """The continuous plants of a list of stages with their cables (not their lags or
     delays), batch shape ``(len(stages),)``."""
-    cables = [PlantEffects(e.cable_stiffness_n_per_m, e.cable_damping_n_s_per_m,
-                           e.cable_height_m) for _, e in stages]
+    cables = [PlantEffects(cable_stiffness_n_per_m=e.cable_stiffness_n_per_m,
+                           cable_damping_n_s_per_m=e.cable_damping_n_s_per_m,
+                           cable_height_m=e.cable_height_m) for _, e in stages]
     if all(c.none for c in cables):
         return plant_system(stacked([st for st, _ in stages]))
     plants = [effects_plant(st.to_dict(), c) for (st, _), c in zip(stages, cables, strict=True)]

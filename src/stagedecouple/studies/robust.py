@@ -31,7 +31,7 @@ The step test is simulated in batches by
 :class:`~stagedecouple.loop.step_tester.StepTester`: the true stages' sampled plants and
 the one nominal controller are closed as stacked arrays, and their peaks come from the
 compiled step-test kernel; the tests check it against ``closed_loop`` and
-``step_responses``. :class:`EvaluationSettings` hands it its loop and step test
+``loop_step_responses``. :class:`EvaluationSettings` hands it its loop and step test
 (:meth:`EvaluationSettings.tester`).
 """
 
@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 from typing import Any
 
 import numpy as np
@@ -52,7 +52,7 @@ from stagedecouple.drive.implemented import ImplementedDrive, implemented
 from stagedecouple.errors import InputError
 from stagedecouple.io.tables import json_float
 from stagedecouple.loop.closed import RationalController
-from stagedecouple.loop.frequency import as_frequencies, frequency_response
+from stagedecouple.loop.frequency import as_frequencies, drive_frequency_response
 from stagedecouple.loop.settings import LoopSettings, StepTest
 from stagedecouple.loop.step_tester import StepTester
 from stagedecouple.model.parameters import (
@@ -97,6 +97,7 @@ class EvaluationSettings:
     4001
     """
 
+    _: KW_ONLY
     loop: LoopSettings = LoopSettings()
     test: StepTest = StepTest()
     band_hz: tuple[float, float] = (1.0, 1000.0)
@@ -344,6 +345,7 @@ class WorstCaseSettings:
         Finite-difference step of the gradient, in box coordinates.
     """
 
+    _: KW_ONLY
     corner_parameters: int = 6
     starts: int = 3
     maxiter: int = 15
@@ -472,6 +474,7 @@ def screening_points(
     drive: Drive,
     nominal: StageParameters,
     uncertainty: UncertaintySet,
+    *,
     corner_parameters: int = 6,
     tester: StepTester | None = None,
 ) -> FloatArray:
@@ -517,6 +520,7 @@ def worst_case(
     drive: Drive,
     nominal: StageParameters,
     uncertainty: UncertaintySet,
+    *,
     known: tuple[ArrayLike, ArrayLike] | None = None,
     settings: WorstCaseSettings | None = None,
     tester: StepTester | None = None,
@@ -617,11 +621,11 @@ def _g21_peaks(
     An implemented drive has one ratio a(s) whatever the stage, so every stage
     is one batched compliance: g21 = L_fx(s) E A⁻¹[1, 1] + E A⁻¹[1, 0] with
     L_fx = L_fx2 + a (L_fx1 − L_fx2) of each stage, the products of
-    :func:`~stagedecouple.loop.frequency.frequency_response` in the same order;
+    :func:`~stagedecouple.loop.frequency.drive_frequency_response` in the same order;
     another drive is evaluated stage by stage.
     """
     if not isinstance(drive, ImplementedDrive):
-        return np.array([float(np.max(np.abs(frequency_response(p, [drive], band)
+        return np.array([float(np.max(np.abs(drive_frequency_response(p, [drive], band)
                                              .entry("g21")))) for p in stages])
     out = np.empty(len(stages))
     f = as_frequencies(band)
@@ -645,6 +649,7 @@ def evaluate_drive(
     drive: Drive,
     nominal: StageParameters,
     uncertainty: UncertaintySet,
+    *,
     sample: StageSample | None = None,
     n_samples: int = 200,
     seed: int | None = 0,

@@ -40,7 +40,7 @@ from __future__ import annotations
 import importlib
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 from typing import Any, TypeVar
 
 import numpy as np
@@ -137,6 +137,7 @@ class DesignSettings:
         m of the screening corners (2^m scenarios).
     """
 
+    _: KW_ONLY
     orders: tuple[int, ...] = (1, 2, 3, 4)
     cutoff_factors: tuple[float, ...] = DEFAULT_CUTOFF_FACTORS
     cutoff_range: tuple[float, float] = (0.1, 10.0)
@@ -205,7 +206,8 @@ class Candidate:
     @property
     def drive(self) -> Hybrid:
         """The hybrid drive of this design (Fig. 7(d))."""
-        return Hybrid(self.low_m, self.high_m, self.cutoff_hz, "d", self.filter_order)
+        return Hybrid(low=self.low_m, high=self.high_m, cutoff_hz=self.cutoff_hz, form="d",
+                      filter_order=self.filter_order)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form (None for inf)."""
@@ -310,7 +312,8 @@ class _Scorer:
         self.scored: list[Candidate] = []
 
     def score(self, order: int, cutoff: float, low: float, high: float, stage: str) -> Candidate:
-        drive = implemented(Hybrid(low, high, cutoff, "d", order), self.nominal)
+        drive = implemented(Hybrid(low=low, high=high, cutoff_hz=cutoff, form="d",
+                                   filter_order=order), self.nominal)
         force = float(np.max(self.tester.run(drive, [self.nominal], forces=True).force_n))
         feasible = math.isfinite(force) and force <= self.limit
         worst = math.inf
@@ -405,6 +408,7 @@ def _full_worst(drive: Drive, nominal: StageParameters, uncertainty: Uncertainty
 def robust_design(
     nominal: StageParameters,
     uncertainty: UncertaintySet,
+    *,
     sample: StageSample | None = None,
     n_samples: int = 200,
     seed: int | None = 0,
@@ -484,8 +488,9 @@ def robust_design(
     span = (min(nominal.L_fx1, nominal.L_fx2, 0.0, nominal.L_g2) - cfg.height_margin_m,
             max(nominal.L_fx1, nominal.L_fx2, 0.0, nominal.L_g2) + cfg.height_margin_m)
 
-    points = np.vstack([screening_points(paper, nominal, uncertainty, cfg.corner_parameters,
-                                         tester), sample.points])
+    points = np.vstack([screening_points(paper, nominal, uncertainty,
+                                         corner_parameters=cfg.corner_parameters,
+                                         tester=tester), sample.points])
     stages_or_none, _ = stages_at(nominal, uncertainty, points)
     scenarios = [s for s in stages_or_none if s is not None]
     scorer = _Scorer(tester, nominal, scenarios, limit, 0)
@@ -716,6 +721,7 @@ def comparison_drives(nominal: StageParameters, robust: Hybrid) -> tuple[Drive, 
 def compare_drives(
     nominal: StageParameters,
     uncertainty: UncertaintySet,
+    *,
     n_samples: int = 200,
     seed: int | None = 0,
     force_limit_n: float = DEFAULT_FORCE_LIMIT_N,

@@ -66,7 +66,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import KW_ONLY, asdict, dataclass
 from typing import Any, Literal
 
 import numpy as np
@@ -191,6 +191,7 @@ class ScanProfile:
     stagedecouple.errors.InputError: distance 0.2 mm is too short to scan at 20 mm/s: ...
     """
 
+    _: KW_ONLY
     distance_m: float = 2e-3
     velocity_m_s: float = 20e-3
     acceleration_m_s2: float = 2.0
@@ -658,8 +659,8 @@ def _window_samples(exposure_window_s: float, setpoint: Setpoint) -> int:
 def scan_test(
     params: StageParameters,
     drive: Drive,
-    profile: ScanProfile | None = None,
     *,
+    profile: ScanProfile | None = None,
     loop: LoopSettings = LoopSettings(),
     feedforward: bool | Feedforward = True,
     exposure_window_s: float = DEFAULT_EXPOSURE_WINDOW_S,
@@ -768,8 +769,8 @@ def scan_test(
 def scan_tests(
     params: StageParameters,
     drives: Sequence[Drive],
-    profile: ScanProfile | None = None,
     *,
+    profile: ScanProfile | None = None,
     loop: LoopSettings = LoopSettings(),
     feedforward: bool | Feedforward = True,
     exposure_window_s: float = DEFAULT_EXPOSURE_WINDOW_S,
@@ -811,7 +812,7 @@ def scan_tests(
     if not drives:
         raise InputError("give at least one drive for the scan test")
     return [
-        scan_test(params, d, profile, loop=loop, feedforward=feedforward,
+        scan_test(params, d, profile=profile, loop=loop, feedforward=feedforward,
                   exposure_window_s=exposure_window_s, controllers=controllers,
                   feedforward_params=feedforward_params, effects=effects)
         for d in drives

@@ -50,7 +50,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import KW_ONLY, asdict, dataclass, field
 from functools import partial
 from pathlib import Path
 from typing import Any, Literal
@@ -263,6 +263,7 @@ class SweepSpec:
     """
 
     axes: tuple[Axis, ...]
+    _: KW_ONLY
     metrics: tuple[str, ...] = ("peak_theta_error_urad",)
     stage: StageParameters = field(default_factory=StageParameters)
     drive: Drive = field(default_factory=Hybrid)
@@ -544,7 +545,7 @@ def _rows(spec: SweepSpec, index: NDArray[np.int64]) -> Rows:
     pole = pick.get("pole_hz", np.full(n, spec.loop.pole_hz))
     drive = spec.drive.batch_type.from_axes(spec.drive, stage, pick)
     designs = engine.Designs(stage, drive, pole, nominal_model=spec.loop.nominal_model)
-    metrics = engine.evaluate(designs, spec.metrics, test=spec.test, loop=spec.loop,
+    metrics = engine.evaluate(designs, metrics=spec.metrics, test=spec.test, loop=spec.loop,
                               band_hz=spec.band_hz)
     for name, value in metrics.items():
         rows[name][good] = value
@@ -874,6 +875,7 @@ def _results(
 def run_sweep(
     spec: SweepSpec,
     out: str | os.PathLike[str],
+    *,
     fmt: Literal["parquet", "csv"] = "parquet",
     jobs: int = 1,
     scheduler: str | None = None,

@@ -25,7 +25,7 @@ from __future__ import annotations
 import difflib
 import types
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import KW_ONLY, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -84,7 +84,7 @@ class PayloadRange:
     Examples
     --------
     >>> p = StageParameters()
-    >>> r = PayloadRange.cog_shift(p, 0.2)            # ±20 % of L_g2
+    >>> r = PayloadRange.cog_shift(p, fraction=0.2)            # ±20 % of L_g2
     >>> round(r.mass_up_kg, 4), r.height_up_m, r.height_down_m
     (0.602, 0.049, -0.151)
     >>> [round(r.apply(p, u).L_g2, 4) for u in (-1.0, 0.0, 1.0)]
@@ -109,6 +109,7 @@ class PayloadRange:
     def cog_shift(
         cls,
         params: StageParameters,
+        *,
         fraction: float = 0.2,
         height_up_m: float | None = None,
         height_down_m: float | None = None,
@@ -216,6 +217,7 @@ class UncertaintySet:
     """
 
     relative: Mapping[str, float] = field(default_factory=dict)
+    _: KW_ONLY
     payload: PayloadRange | None = None
 
     def __post_init__(self) -> None:
@@ -239,6 +241,7 @@ class UncertaintySet:
     def uniform(
         cls,
         tolerance: float,
+        *,
         names: Iterable[str] | None = None,
         payload: PayloadRange | None = None,
     ) -> UncertaintySet:
@@ -266,7 +269,7 @@ class UncertaintySet:
         0.1
         """
         chosen = tuple(n for n in parameter_names() if n != "g") if names is None else tuple(names)
-        return cls({n: tolerance for n in chosen}, payload)
+        return cls({n: tolerance for n in chosen}, payload=payload)
 
     @property
     def coordinates(self) -> tuple[str, ...]:
@@ -395,7 +398,7 @@ class UncertaintySet:
 
 
 def default_uncertainty(
-    nominal: StageParameters, tolerance: float = 0.1, cog_shift: float = 0.2
+    nominal: StageParameters, *, tolerance: float = 0.1, cog_shift: float = 0.2
 ) -> UncertaintySet:
     """±``tolerance`` on every parameter and a payload moving the CoG by ±``cog_shift``.
 
@@ -418,7 +421,8 @@ def default_uncertainty(
     >>> u.dimension, u.coordinates[-1]
     (12, 'payload')
     """
-    return UncertaintySet.uniform(tolerance, payload=PayloadRange.cog_shift(nominal, cog_shift))
+    return UncertaintySet.uniform(tolerance, payload=PayloadRange.cog_shift(nominal,
+                                                                            fraction=cog_shift))
 
 
 
