@@ -1,9 +1,9 @@
 """The coupling map of a 6-DOF stage: the off-diagonal task plant relative to its diagonal.
 
-The task plant (virtual wrench → control-point pose, :func:`~stagedecouple.drive.
-virtual_point.task_response`) is 6 × 6; its coupling map is the dimensionless
-``|G_ij| / √(|G_ii| |G_jj|)`` (:meth:`~stagedecouple.drive.virtual_point.TaskResponse.
-coupling`). A drive only moves the point where each *force* acts, so the torque columns are
+The task plant (virtual wrench → control-point pose,
+:func:`~stagedecouple.drive.virtual_point.task_response`) is 6 × 6; its coupling map is the
+dimensionless ``|G_ij| / √(|G_ii| |G_jj|)``
+(:meth:`~stagedecouple.drive.virtual_point.TaskResponse.coupling`). A drive only moves the point where each *force* acts, so the torque columns are
 the same for every drive; the figure draws the force columns, one panel per force axis
 (columns f_x, f_y, f_z): the largest coupling of that force into a rotation (top row, the
 paper's g21 generalized) and into another translation (bottom row), a line a drive in the
@@ -138,8 +138,9 @@ def crossover_couplings(stage: RigidStage, drives: Sequence[PointDriveLike]) -> 
     """Each drive's force→rotation coupling at each force axis's break frequency, ``[D, 3]``.
 
     Entry ``[d, j]`` is ``max_k |θ_k/f_j| / √(|x_j/f_j| |θ_k/τ_k|)`` of drive d at the break
-    frequency of force axis j (:func:`~stagedecouple.drive.virtual_point.
-    break_frequencies_hz`), where the CoR and CoG drives' couplings cross.
+    frequency of force axis j
+    (:func:`~stagedecouple.drive.virtual_point.break_frequencies_hz`), where the CoR and CoG
+    drives' couplings cross.
 
     Parameters
     ----------
