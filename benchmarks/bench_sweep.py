@@ -265,9 +265,9 @@ def loop_building(params: StageParameters, n_designs: int, repeat: int) -> None:
     captured: list[engine.Designs] = []
     built = engine.closed_loops
 
-    def capture(designs: engine.Designs, *args: object) -> object:
+    def capture(designs: engine.Designs, **keywords: object) -> object:
         captured.append(designs)
-        return built(designs, *args)  # type: ignore[arg-type]
+        return built(designs, **keywords)  # type: ignore[arg-type]
 
     engine.closed_loops = capture  # type: ignore[assignment]
     try:
@@ -275,10 +275,16 @@ def loop_building(params: StageParameters, n_designs: int, repeat: int) -> None:
             run_chunk(spec, c)
     finally:
         engine.closed_loops = built
-    builders = {"main": main_closed_loops, "today": built}
+    loop = LoopSettings(sample_rate_hz=RATE_HZ)
+
+    def main_builder(designs: engine.Designs, *, loop: LoopSettings = loop) -> object:
+        return main_closed_loops(designs, loop.sample_rate_hz, loop.delay_samples)
+
+    builders = {"main": main_builder, "today": built}
+
     def relative(d: engine.Designs) -> float:
         ref = main_closed_loops(d, RATE_HZ).frequency_response([3.0, 300.0])
-        got = built(d, RATE_HZ).frequency_response([3.0, 300.0])
+        got = built(d, loop=loop).frequency_response([3.0, 300.0])
         scale = np.max(np.abs(ref), axis=(0, -1), keepdims=True)  # each output/input pair
         return float(np.max(np.abs(got - ref) / np.where(scale > 0, scale, 1.0)))
 
@@ -288,7 +294,7 @@ def loop_building(params: StageParameters, n_designs: int, repeat: int) -> None:
         fn = builders[name]
         t0 = time.perf_counter()
         for d in captured:
-            fn(d, RATE_HZ)
+            fn(d, loop=loop)
         return time.perf_counter() - t0
 
     def sweep(name: str) -> float:

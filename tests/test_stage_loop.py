@@ -36,9 +36,10 @@ INS = dict(zip(DISTURBED_INPUTS, ("x_ref", "theta_y_ref", "d_f_x", "d_tau_y", "n
                                   "n_theta_y"), strict=True))
 LOOPS = {"sampled": LoopSettings(), "continuous": CONTINUOUS,
          "delayed": LoopSettings(pole_hz=30.0, delay_samples=1, nominal_model="rigid")}
-DRIVES = {"cor": parse_drive("cor"), "cog": parse_drive("cog"), "hybrid": parse_drive("hybrid"),
-          "hybrid_c2": parse_drive("hybrid", form="c", filter_order=2, cutoff_hz=10.0),
-          "lfx": FixedHeight(-0.033), "exact": parse_drive("exact")}
+DRIVES = {"cor": parse_drive(name="cor"), "cog": parse_drive(name="cog"),
+          "hybrid": parse_drive(name="hybrid"),
+          "hybrid_c2": parse_drive(name="hybrid", form="c", filter_order=2, cutoff_hz=10.0),
+          "lfx": FixedHeight(-0.033), "exact": parse_drive(name="exact")}
 
 
 def _two_dof_pair(drive_name: str, loop: LoopSettings):
@@ -58,7 +59,7 @@ def test_two_dof_controllers_are_c1_c2() -> None:
     for nominal in ("suspended", "rigid"):
         loop = LoopSettings(pole_hz=25.0, nominal_model=nominal)
         assert axis_controllers(TwoDofStage.of(P), loop) == design_axis_controllers(
-            P, 25.0, nominal_model=nominal)
+            P, pole_hz=25.0, nominal_model=nominal)
 
 
 @pytest.mark.parametrize("loop_name", sorted(LOOPS))

@@ -3,8 +3,9 @@
 The task plant (virtual wrench → control-point pose,
 :func:`~stagedecouple.drive.virtual_point.task_response`) is 6 × 6; its coupling map is the
 dimensionless ``|G_ij| / √(|G_ii| |G_jj|)``
-(:meth:`~stagedecouple.drive.virtual_point.TaskResponse.coupling`). A drive only moves the point where each *force* acts, so the torque columns are
-the same for every drive; the figure draws the force columns, one panel per force axis
+(:meth:`~stagedecouple.drive.virtual_point.TaskResponse.coupling`). A drive only moves the
+point where each *force* acts, so the torque columns are the same for every drive; the
+figure draws the force columns, one panel per force axis
 (columns f_x, f_y, f_z): the largest coupling of that force into a rotation (top row, the
 paper's g21 generalized) and into another translation (bottom row), a line a drive in the
 style of every figure (:func:`~stagedecouple.figures.style.drive_styles`), each axis's
