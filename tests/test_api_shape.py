@@ -22,16 +22,7 @@ import stagedecouple
 P = inspect.Parameter
 
 # Owned by other branches of round 22b (they apply the same rule there); remove on merge.
-PENDING = {
-    "stagedecouple.experiment.frf.FRF.__init__",
-    "stagedecouple.experiment.frf.FRF.from_control",
-    "stagedecouple.loop.analysis.loop_analysis",
-    "stagedecouple.loop.analysis.loop_systems",
-    "stagedecouple.loop.analysis.sampled_loop_systems",
-    "stagedecouple.loop.analysis.sampled_margins",
-    "stagedecouple.loop.timeresp.step_signals",
-    "stagedecouple.studies.robust.StepTester.__init__",
-}
+PENDING: set[str] = set()
 
 # Constructors whose first option is the value itself, kept positional: UncertaintySet({...}).
 FIRST_OPTION_POSITIONAL = {"stagedecouple.studies.uncertainty.UncertaintySet.__init__"}

@@ -86,7 +86,7 @@ def _with_coherence(frf: FRF, low: float, path: Path) -> Path:
     noisy = frf.response * (1 + 0.01 * rng.standard_normal(frf.response.shape))
     coherence = np.full(frf.response.shape, 0.99)
     coherence[0, 0, 10] = coherence[1, 1, 40] = coherence[1, 0, 70] = low
-    write_frf(FRF(frf.frequency_hz, noisy, coherence, L_fx=0.0), path)
+    write_frf(FRF(frf.frequency_hz, noisy, coherence=coherence, L_fx=0.0), path)
     return path
 
 

@@ -228,7 +228,7 @@ def test_a_fit_that_does_not_converge_exits_1_with_results(tmp_path: Path) -> No
     """Data 100,000 times too compliant push the masses onto the bounds of the search."""
     settings = noiseless(MeasurementSettings(f_max_hz=200.0, resolution_hz=2.0, periods=1))
     frf = measure_frf(StageParameters(), FixedHeight(0.0), settings=settings)
-    path = write_frf(FRF(frf.frequency_hz, frf.response * 1e5, frf.coherence, L_fx=0.0,
+    path = write_frf(FRF(frf.frequency_hz, frf.response * 1e5, coherence=frf.coherence, L_fx=0.0,
                          sample_rate_hz=frf.sample_rate_hz), tmp_path / "scaled.csv")
     code, out, err = run("identify", "--frf", str(path), "--json")
     assert code == 1, err

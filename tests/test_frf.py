@@ -39,7 +39,7 @@ def random_frf(rng: np.random.Generator, n: int = 50, coherence: bool = True, **
     coh = rng.uniform(0.0, 1.0, (2, 2, n)) if coherence else None
     if coh is not None:
         coh[1, 1, :2] = (0.0, 1.0)
-    return FRF(f, g, coh, **fields)
+    return FRF(f, g, coherence=coh, **fields)
 
 
 def same_bits(a: FRF, b: FRF) -> bool:
@@ -125,7 +125,7 @@ def test_equality_compares_every_field() -> None:
     frf = FRF([1.0, 2.0], np.ones((2, 2, 2)), L_fx=0.01)
     assert frf == FRF([1.0, 2.0], np.ones((2, 2, 2)), L_fx=0.01)
     assert frf != FRF([1.0, 2.0], np.ones((2, 2, 2)), L_fx=0.02)
-    assert frf != FRF([1.0, 2.0], np.ones((2, 2, 2)), np.ones((2, 2, 2)), L_fx=0.01)
+    assert frf != FRF([1.0, 2.0], np.ones((2, 2, 2)), coherence=np.ones((2, 2, 2)), L_fx=0.01)
     assert frf != FRF([1.0, 3.0], np.ones((2, 2, 2)), L_fx=0.01)
 
 

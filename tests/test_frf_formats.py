@@ -26,7 +26,7 @@ F = np.array([1.0, 2.5, 10.0, 40.0, 100.0])
 def model_frf(**fields: object) -> FRF:
     g = response_for_heights(StageParameters(), [-0.033], F)[0]
     coherence = np.linspace(0.5, 1.0, 4 * F.size).reshape(2, 2, F.size)
-    return FRF(F, g, coherence, L_fx=-0.033, **fields)  # type: ignore[arg-type]
+    return FRF(F, g, coherence=coherence, L_fx=-0.033, **fields)  # type: ignore[arg-type]
 
 
 def analyzer_text(frf: FRF, entries: tuple[str, ...], form: str) -> str:
@@ -154,8 +154,8 @@ def test_identify_fits_what_a_subset_determines() -> None:
     cfg = noiseless(MeasurementSettings(f_max_hz=200.0, resolution_hz=2.0, periods=1,
                                         spacing="log"))
     full = measure_frf(p, FixedHeight("cor"), settings=cfg)
-    theta = FRF(full.frequency_hz, full.response, full.coherence, full.L_fx,
-                full.sample_rate_hz, entries=("g21", "g22"))
+    theta = FRF(full.frequency_hz, full.response, coherence=full.coherence, L_fx=full.L_fx,
+                sample_rate_hz=full.sample_rate_hz, entries=("g21", "g22"))
     start = p.replace(J_y=0.12, K_y=1000.0, L_g2=-0.045, C_x1=500.0, L_m=-0.02)
     ident = identify(theta, known=p, start=start)
     assert ident.converged and ident.held == ("L_m",)
@@ -170,8 +170,8 @@ def test_cli_identify_from_theta_only_and_mat_lfx(tmp_path: Path) -> None:
     cfg = noiseless(MeasurementSettings(f_max_hz=100.0, resolution_hz=2.0, periods=1,
                                         spacing="log"))
     full = measure_frf(p, FixedHeight(-0.033), settings=cfg)
-    theta = FRF(full.frequency_hz, full.response, full.coherence, full.L_fx,
-                full.sample_rate_hz, entries=("g21", "g22"))
+    theta = FRF(full.frequency_hz, full.response, coherence=full.coherence, L_fx=full.L_fx,
+                sample_rate_hz=full.sample_rate_hz, entries=("g21", "g22"))
     write_frf(theta, tmp_path / "theta.mat")
     save_stage(p, tmp_path / "stage.toml")
     code, out, err = run("identify", "--frf", str(tmp_path / "theta.mat"), "--stage",

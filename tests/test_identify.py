@@ -113,7 +113,7 @@ def test_continuous_frf_without_coherence_is_fitted_with_the_continuous_model() 
 def test_the_zero_order_hold_is_part_of_what_was_measured() -> None:
     """Fitting sampled data with the continuous plant leaves a misfit the ZOH explains."""
     frf = measured(TABLE1, 0.0, noise=False)
-    stripped = FRF(frf.frequency_hz, frf.response, frf.coherence, L_fx=frf.L_fx)
+    stripped = FRF(frf.frequency_hz, frf.response, coherence=frf.coherence, L_fx=frf.L_fx)
     right = identify(frf, known=TABLE1, start=off_start(TABLE1))
     wrong = identify(stripped, known=TABLE1, start=off_start(TABLE1))
     # the hold's half-sample delay is 18° at 1 kHz: no stage parameter absorbs it
@@ -172,7 +172,7 @@ def test_standard_errors_match_the_spread_over_seeds() -> None:
 
 def test_l_fx_argument_overrides_the_file_and_matters() -> None:
     frf = coarse(STAGE_A, -0.033)
-    mislabelled = FRF(frf.frequency_hz, frf.response, frf.coherence, L_fx=0.0,
+    mislabelled = FRF(frf.frequency_hz, frf.response, coherence=frf.coherence, L_fx=0.0,
                       sample_rate_hz=frf.sample_rate_hz)
     right = identify(mislabelled, known=table1_start(STAGE_A), L_fx=-0.033)
     assert max(rel_errors(right.parameters, STAGE_A).values()) < 1e-6
@@ -255,7 +255,7 @@ def test_unknown_name_gets_a_hint() -> None:
 
 def test_refuses_an_frf_without_virtual_height() -> None:
     frf = coarse(TABLE1, 0.0)
-    unlabelled = FRF(frf.frequency_hz, frf.response, frf.coherence,
+    unlabelled = FRF(frf.frequency_hz, frf.response, coherence=frf.coherence,
                      sample_rate_hz=frf.sample_rate_hz)
     with pytest.raises(InputError, match="virtual height L_fx"):
         identify(unlabelled, known=TABLE1)
@@ -298,7 +298,7 @@ def test_an_invalid_trial_point_is_charged_not_raised() -> None:
 def test_a_fit_that_cannot_converge_reports_it() -> None:
     """Data 100,000 times too compliant push the masses to the edge of the search."""
     frf = coarse(TABLE1, 0.0)
-    scaled = FRF(frf.frequency_hz, frf.response * 1e5, frf.coherence, L_fx=0.0,
+    scaled = FRF(frf.frequency_hz, frf.response * 1e5, coherence=frf.coherence, L_fx=0.0,
                  sample_rate_hz=frf.sample_rate_hz)
     ident = identify(scaled, known=TABLE1)
     assert not ident.converged
@@ -311,7 +311,7 @@ def test_an_output_logged_in_another_unit_is_named(scale: tuple[float, float],
                                                    unit: str) -> None:
     frf = coarse(TABLE1, 0.0)
     rows = np.array(scale)[:, None, None]
-    wrong = FRF(frf.frequency_hz, frf.response * rows, frf.coherence, L_fx=0.0,
+    wrong = FRF(frf.frequency_hz, frf.response * rows, coherence=frf.coherence, L_fx=0.0,
                 sample_rate_hz=frf.sample_rate_hz)
     with pytest.raises(InputError, match=f"logged in {unit} rather than"):
         identify(wrong, known=TABLE1, source="frf.csv")
@@ -414,7 +414,7 @@ def test_a_correct_but_very_noisy_measurement_is_consistent(seed: int) -> None:
 def test_standard_deviations_without_their_periods_are_weighted_but_not_judged() -> None:
     noisy = measured(TABLE1, 0.0)
     assert noisy.periods_averaged is not None and identify(noisy, TABLE1).consistent is True
-    unjudged = FRF(noisy.frequency_hz, noisy.response, noisy.coherence, L_fx=0.0,
+    unjudged = FRF(noisy.frequency_hz, noisy.response, coherence=noisy.coherence, L_fx=0.0,
                    sample_rate_hz=noisy.sample_rate_hz, std=noisy.std)
     ident = identify(unjudged, known=TABLE1)
     assert ident.consistent is None

@@ -172,6 +172,7 @@ def _bound(value: float) -> str:
 
 def coupling_figure(
     stage: RigidStage,
+    *,
     drives: Sequence[PointDriveLike] | None = None,
     frequency_hz: ArrayLike | None = None,
     title: str | None = None,

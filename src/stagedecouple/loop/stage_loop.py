@@ -384,8 +384,9 @@ def axis_step(sl: StageLoop, axis: str, step: float, *, test: StepTest = StepTes
     others = [a for a in sl.model.axes if a.name != axis]
     actuators = signal_names(sl.model.actuators)
     outputs = [f"e_{a.name}" for a in others] + list(actuators)
-    _, y, ok = step_signals(sl.system[None], step, test.duration_s, test.output_rate_hz,
-                            outputs, step_input=f"{axis}_ref")
+    _, y, ok = step_signals(sl.system[None], step, test.duration_s,
+                            output_rate_hz=test.output_rate_hz, outputs=outputs,
+                            step_input=f"{axis}_ref")
     stable = bool(ok[0])
 
     def peak(name: str, scale: float) -> float | None:

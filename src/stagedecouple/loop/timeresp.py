@@ -294,9 +294,9 @@ def step_signals(
     loops: StateSpace,
     step_m: float,
     duration_s: float,
+    *,
     output_rate_hz: float = _RATE_HZ,
     outputs: Sequence[str] = LOOP_OUTPUTS,
-    *,
     step_input: str = LOOP_INPUTS[0],
 ) -> tuple[FloatArray, dict[str, FloatArray], BoolArray]:
     """Time, the named outputs ``{name: [N, K]}`` of the step test, and which loops are stable.
@@ -812,7 +812,8 @@ def step_peaks(
     rows = [LOOP_OUTPUTS.index(name) for name in outputs]
     module = _use_compiled(kernel, loops.n_states, len(rows), COMPILED_BLOCK)
     if module is None:
-        _, y, ok = step_signals(loops, step_m, duration_s, output_rate_hz, outputs)
+        _, y, ok = step_signals(loops, step_m, duration_s, output_rate_hz=output_rate_hz,
+                            outputs=outputs)
         with np.errstate(invalid="ignore"):
             return {name: np.max(np.abs(y[name]), axis=1) for name in outputs}, ok
     phi, gamma, c, delta, n_samples, _, _ = _step_recursion(loops, step_m, duration_s,
@@ -882,7 +883,8 @@ def loop_step_responses(
         stack = [loops[i].system for i in members]
         a, b, c, d = (np.stack([getattr(s, m) for s in stack]) for m in "ABCD")
         system = StateSpace(a, b, c, d, dt=loop_dt)
-        time_s, signals, ok = step_signals(system, step_m, duration_s, output_rate_hz)
+        time_s, signals, ok = step_signals(system, step_m, duration_s,
+                                              output_rate_hz=output_rate_hz)
         metrics = step_metrics(time_s, signals, ok, step_m)
         for j, i in enumerate(members):
             one = {k: v[j] for k, v in signals.items()}

@@ -242,7 +242,7 @@ def six_dof_section(params: StageParameters) -> SectionOutput:
         context={"stage": stage_table(stage), "table": table,
                  "findings": six_dof_findings(drives, couplings),
                  "breaks_hz": [float(f) for f in break_frequencies_hz(stage)]},
-        figures=(figure_file("six_dof_coupling", coupling_figure(stage, drives)),),
+        figures=(figure_file("six_dof_coupling", coupling_figure(stage, drives=drives)),),
         files=(*table_files("six_dof_crossover", table),
                OutputFile("six_dof_stage.toml", example_stage_text().encode("utf-8"))),
     )

@@ -253,7 +253,8 @@ def _step_peaks_of(plants: StateSpace, ratios: FloatArray,
     rate = test.sample_rate_hz
     k = controller_blocks(split, controllers, loop=test.loop)
     loops = close_loop(plants, k)
-    _, y, ok = step_signals(loops, test.test.step_m, test.test.duration_s, rate, ["e_theta"])
+    _, y, ok = step_signals(loops, test.test.step_m, test.test.duration_s,
+                            output_rate_hz=rate, outputs=["e_theta"])
     with np.errstate(invalid="ignore"):
         peak = np.max(np.abs(y["e_theta"]), axis=1) * 1e6
     return np.asarray(np.where(ok, peak, np.inf), dtype=float)
