@@ -49,7 +49,8 @@ import shutil
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Generator, Sequence
+from contextlib import closing
 from dataclasses import KW_ONLY, asdict, dataclass, field
 from functools import partial
 from pathlib import Path
@@ -846,7 +847,7 @@ WORKER_DIED = ("a worker process died (killed by a signal, or by the system when
 
 def _results(
     spec: SweepSpec, pending: Sequence[int], jobs: int, client: Any
-) -> Iterator[tuple[int, Rows]]:
+) -> Generator[tuple[int, Rows], None, None]:
     """(chunk, rows) as they finish, from the chosen backend (``client``: a dask client)."""
     if client is not None:
         from distributed import as_completed
@@ -947,10 +948,14 @@ def run_sweep(
             pending = sorted(set(range(spec.n_chunks)) - set(done))
             progress(len(done), spec.n_chunks)
             finished = len(done)
-            for chunk, rows in _results(spec, pending, jobs, client):
-                _write_part(folder, chunk, rows)
-                finished += 1
-                progress(finished, spec.n_chunks)
+            # closed here whatever ends the loop (an interrupt while a part is written, too),
+            # so the pool's workers and threads end now, not when the traceback is freed
+            # (at exit, where concurrent.futures' wakeup of its thread can race its close)
+            with closing(_results(spec, pending, jobs, client)) as results:
+                for chunk, rows in results:
+                    _write_part(folder, chunk, rows)
+                    finished += 1
+                    progress(finished, spec.n_chunks)
             _assemble(spec, folder, target, fmt)
             # moved aside while still locked, so a sweep waiting for it finds no folder
             done_folder = Path(tempfile.mkdtemp(dir=folder.parent,
