@@ -47,8 +47,8 @@ from stagedecouple.loop.settings import LoopSettings, StepTest, delay_samples, s
 from stagedecouple.model.lti import StateSpace, output_delay, tustin, zoh
 from stagedecouple.model.protocol import StageModel, signal_names
 
-__all__ = ["StageLoop", "axis_controllers", "axis_step", "loop_inputs", "loop_outputs",
-           "stage_loop", "two_dof_distribution", "wire_stage_loop"]
+__all__ = ["StageLoop", "axis_controllers", "axis_step", "axis_steps", "loop_inputs",
+           "loop_outputs", "stage_loop", "two_dof_distribution", "wire_stage_loop"]
 
 
 def loop_inputs(model: StageModel) -> tuple[str, ...]:
@@ -399,3 +399,46 @@ def axis_step(sl: StageLoop, axis: str, step: float, *, test: StepTest = StepTes
     return {"peak_deviation": deviation,
             "peak_actuator_force_n": {name: peak(name, 1.0) for name in actuators},
             "stable": stable}
+
+
+def axis_steps(models: Sequence[StageModel], distributions: Sequence[StateSpace], *,
+               axis: str, step: float, loop: LoopSettings = LoopSettings(),
+               test: StepTest = StepTest()) -> list[dict[str, Any]]:
+    """:func:`axis_step` of many designs: design ``k`` is ``models[k]`` under
+    ``distributions[k]`` with the default controllers of ``loop``.
+
+    Parameters
+    ----------
+    models : sequence of StageModel
+        One stage a design (all with the same signals).
+    distributions : sequence of StateSpace
+        One continuous thrust distribution a design (the wrench → the actuators).
+    axis : str
+        The stepped axis (``x`` … ``theta_z``).
+    step : float
+        The step in the axis's unit (m or rad).
+    loop : LoopSettings
+        The loop of every design.
+    test : StepTest
+        The duration (s) and the output rate of a continuous loop (Hz).
+
+    Returns
+    -------
+    list of dict
+        One :func:`axis_step` result a design, in order.
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.virtual_point import PointDrive, distribution_system
+    >>> from stagedecouple.model.rigid_file import example_stage
+    >>> st = example_stage()
+    >>> ts = [distribution_system(st, PointDrive(p)) for p in ("cor", "cog")]
+    >>> r = axis_steps([st, st], ts, axis="x", step=1e-4, test=StepTest(duration_s=0.1))
+    >>> len(r), r[1]["stable"]
+    (2, True)
+    """
+    if len(models) != len(distributions):
+        raise InputError(f"give one distribution a model: {len(models)} models, "
+                         f"{len(distributions)} distributions")
+    return [axis_step(stage_loop(m, t, loop=loop), axis, step, test=test)
+            for m, t in zip(models, distributions, strict=True)]
