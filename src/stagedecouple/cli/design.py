@@ -254,7 +254,7 @@ NO_DRIVE = ("give --drive (cor, cog, hybrid, exact) or --lfx, or a stage file wi
 NO_SIX_DOF_DRIVE = "give --drive (cor, cog, combined, hybrid, exact) or --point X,Y,Z"
 """The message of a command that needs a drive for a 6-DOF stage and was given none."""
 NOT_YET = {"identify": "identified", "tune": "tuned", "measure": "measured",
-           "sweep": "swept", "optimize": "optimized", "export": "exported",
+           "optimize": "optimized", "export": "exported",
            "scan": "scanned"}
 """How a command that takes no 6-DOF stage yet says so (else: ``supported``)."""
 

@@ -29,6 +29,7 @@ from stagedecouple.cli.common import (
     exit_if_unstable,
     job_count,
     key_value_lines,
+    micrometre_step,
     print_json,
     print_notes,
     save_into,
@@ -38,7 +39,7 @@ from stagedecouple.cli.design import CommandDesign, takes_design
 
 
 @app.command(short_help="Evaluate a grid of designs, locally or on a dask cluster.")
-@takes_design(drive="optional", loop=True)
+@takes_design(drive="optional", loop=True, six_dof=True)
 def sweep(
     *,
     out: Annotated[Path, typer.Option("--out", metavar="FILE.parquet|FILE.csv",
@@ -56,8 +57,21 @@ def sweep(
                      help="Metrics: peak_theta_error_urad (default), x_final_um, "
                           "x_overshoot_percent, settling_time_s, peak_f_x1_n, peak_f_x2_n, "
                           "peak_motor_force_n (the larger of the two), peak_torque_nm, "
-                          "peak_g21_rad_per_n."),
+                          "peak_g21_rad_per_n. A 6-DOF stage: the other axes' peak deviations "
+                          "(theta_y_urad, y_um, ...), peak_force_NAME_n, "
+                          "peak_actuator_force_n (default all)."),
     ] = None,
+    axis: Annotated[str | None, typer.Option(
+        "--axis", metavar="x|y|z|theta_x|theta_y|theta_z",
+        help="A 6-DOF stage: the axis stepped (default x).")] = None,
+    step_um: Annotated[float | None, typer.Option(
+        "--step-um", metavar="MICROMETRES",
+        help="A 6-DOF stage: the step of a translation --axis, µm (default 100).",
+        callback=checked("--step-um", micrometre_step))] = None,
+    step_urad: Annotated[float | None, typer.Option(
+        "--step-urad", metavar="MICRORADIANS",
+        help="A 6-DOF stage: the step of a rotation --axis, µrad (default 100).",
+        callback=checked("--step-urad", micrometre_step))] = None,
     payload_height: Annotated[
         float, typer.Option("--payload-height", metavar="METRES", help="Payload CoG above CoR, m.",
                             callback=checked("--payload-height", _checks.finite))
@@ -96,6 +110,10 @@ def sweep(
     exit 130; kill -9) ends its worker processes, and a killed worker ends it (exit 1);
     --resume continues from the chunks done.
 
+    A 6-DOF stage (--stage FILE with a [body] table) varies mass_kg, cog_x, cog_y, cog_z
+    (m), actuator.NAME.x|y|z (m; NAME an actuator of the file), cutoff or cutoff_x,
+    cutoff_y, cutoff_z (Hz; the hybrid) and pole_hz; each row is a step on --axis.
+
     Example:
 
     \b
@@ -118,18 +136,31 @@ def sweep(
     from stagedecouple.studies.sweep import SweepSpec, parse_axis, read_table, run_sweep
 
     fmt: Any = table_format(out, stream=False)  # its parts folder goes beside it
-    axes = tuple(parse_axis(v) for v in vary)
+    spec: Any
+    if design.rigid is not None:
+        spec = _six_dof_spec(design, vary, metric, axis, step_um, step_urad, payload_height,
+                             duration, chunk)
+        axes, metrics = spec.axes, spec.columns
+    else:
+        given = [o for o, v in (("--axis", axis), ("--step-um", step_um),
+                                ("--step-urad", step_urad)) if v is not None]
+        if given:
+            raise InputError(f"{given[0]} needs a 6-DOF stage (--stage FILE with a [body] "
+                             f"table); the 2-DOF sweep steps x")
+        axes = tuple(parse_axis(v) for v in vary)
+        names = {a.name for a in axes}
+        if not design.options.names_drive and "lfx" in names:  # an lfx axis: fixed heights
+            base = design.drive_with(lfx=0.0)
+        else:  # the sweep's default base drive: the hybrid
+            base = design.drive or design.drive_with(name="hybrid")
+        spec = SweepSpec(
+            axes, metrics=tuple(metric or ("peak_theta_error_urad",)), stage=design.stage,
+            drive=base, loop=design.require_loop(), payload_height_m=payload_height,
+            test=StepTest(duration_s=duration), chunk_size=chunk,
+        )
+        metrics = spec.metrics
     names = {a.name for a in axes}
-    if not design.options.names_drive and "lfx" in names:  # an lfx axis sweeps fixed heights
-        base = design.drive_with(lfx=0.0)
-    else:  # the sweep's default base drive: the hybrid
-        base = design.drive or design.drive_with(name="hybrid")
-    spec = SweepSpec(
-        axes, metrics=tuple(metric or ("peak_theta_error_urad",)), stage=design.stage, drive=base,
-        loop=design.require_loop(), payload_height_m=payload_height,
-        test=StepTest(duration_s=duration), chunk_size=chunk,
-    )
-    if plot is not None and plot not in spec.metrics:
+    if plot is not None and plot not in metrics:
         raise InputError(f"--plot {plot}: not one of the metrics of this sweep")
     chosen = plot_axes.split(",") if plot_axes else None
     if chosen is not None and (plot is None or not 1 <= len(chosen) <= 2
@@ -170,6 +201,40 @@ def sweep(
         print_json(result.to_dict())
     else:
         echo_lines(key_value_lines(result.to_dict().items(), 16))
+
+
+def _six_dof_spec(design: CommandDesign, vary: list[str], metric: list[str] | None,
+                  axis: str | None, step_um: float | None, step_urad: float | None,
+                  payload_height: float, duration: float, chunk: int) -> Any:
+    """The sweep of a 6-DOF stage (:mod:`stagedecouple.studies.six_dof_sweep`): its axes,
+    the step on ``axis`` (µm or µrad as typed, default 100), the drive of the options (by
+    default the hybrid)."""
+    from stagedecouple.drive.virtual_point import HybridPointDrive
+    from stagedecouple.loop.settings import StepTest
+    from stagedecouple.model.protocol import signal_names
+    from stagedecouple.studies.six_dof_sweep import SixDofSweepSpec, parse_six_dof_axis
+
+    stage = design.rigid
+    assert stage is not None
+    if payload_height != 0.0:
+        raise InputError("--payload-height is a 2-DOF payload's height; a 6-DOF sweep varies "
+                         "mass_kg and cog_x, cog_y, cog_z")
+    axes = tuple(parse_six_dof_axis(v) for v in vary)
+    stepped = "x" if axis is None else axis
+    task = signal_names(stage.axes)
+    if stepped not in task:
+        raise InputError(f"--axis must be one of {', '.join(task)}, got {stepped!r}")
+    rotation = stepped.startswith("theta_")
+    if rotation and step_um is not None:
+        raise InputError(f"--step-um is a translation's step; --axis {stepped} takes "
+                         f"--step-urad")
+    if not rotation and step_urad is not None:
+        raise InputError(f"--step-urad is a rotation's step; --axis {stepped} takes --step-um")
+    typed = step_urad if rotation else step_um
+    return SixDofSweepSpec(
+        axes, stage=stage, drive=design.point_drive or HybridPointDrive(), axis=stepped,
+        step=(100.0 if typed is None else typed) * 1e-6, metrics=tuple(metric or ()),
+        loop=design.require_loop(), test=StepTest(duration_s=duration), chunk_size=chunk)
 
 
 # --- identify and tune commands (issue 4) ---------------------------------------

@@ -52,9 +52,8 @@ import time
 from collections.abc import Callable, Generator, Sequence
 from contextlib import closing
 from dataclasses import KW_ONLY, asdict, dataclass, field
-from functools import partial
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -122,11 +121,7 @@ class Axis:
     log: bool = False
 
     def __post_init__(self) -> None:
-        if self.name not in (*parameter_names(), *DESIGN_AXES):
-            raise InputError(
-                f"--vary {self.name}: unknown axis; choose a stage parameter "
-                f"({', '.join(parameter_names())}) or one of {', '.join(DESIGN_AXES)}"
-            )
+        self._check_name()
         if not (math.isfinite(self.start) and math.isfinite(self.stop)):
             raise InputError(f"--vary {self.name}: start and stop must be finite numbers")
         if max(abs(self.start), abs(self.stop)) > LARGEST_VALUE:
@@ -136,6 +131,14 @@ class Axis:
             raise InputError(f"--vary {self.name}: COUNT must be a whole number >= 1")
         if self.log and (self.start <= 0 or self.stop <= 0):
             raise InputError(f"--vary {self.name}: a log axis needs positive start and stop")
+
+    def _check_name(self) -> None:
+        """Refuse a name this kind of sweep does not vary (a 6-DOF axis has its own)."""
+        if self.name not in (*parameter_names(), *DESIGN_AXES):
+            raise InputError(
+                f"--vary {self.name}: unknown axis; choose a stage parameter "
+                f"({', '.join(parameter_names())}) or one of {', '.join(DESIGN_AXES)}"
+            )
 
     @property
     def values(self) -> FloatArray:
@@ -200,13 +203,16 @@ def _linspace_at(start: np.float64 | FloatArray, stop: np.float64 | FloatArray, 
     return y
 
 
-def parse_axis(text: str) -> Axis:
+def parse_axis(text: str, *, kind: type[Axis] = Axis) -> Axis:
     """``NAME=START:STOP:COUNT`` (append ``:log`` for log spacing) as an :class:`Axis`.
 
     Parameters
     ----------
     text : str
         The ``--vary`` option's value; START and STOP in the axis' unit (see :class:`Axis`).
+    kind : type
+        :class:`Axis` or a subclass with its own names (the 6-DOF sweep's
+        :class:`~stagedecouple.studies.six_dof_sweep.SixDofAxis`).
 
     Examples
     --------
@@ -225,7 +231,62 @@ def parse_axis(text: str) -> Axis:
     except ValueError:
         raise InputError(f"--vary {text!r}: START and STOP must be numbers, COUNT a whole "
                          f"number") from None
-    return Axis(name.strip(), start, stop, count, log=len(parts) == 4)
+    return kind(name.strip(), start, stop, count, log=len(parts) == 4)
+
+
+def check_axis_names(axes: Sequence[Axis]) -> None:
+    """Refuse a grid of no axis, or one with an axis given twice (one line naming it).
+
+    Parameters
+    ----------
+    axes : sequence of Axis
+        The grid's axes.
+
+    Examples
+    --------
+    >>> check_axis_names([parse_axis("cutoff=5:50:3"), parse_axis("cutoff=1:2:2")])
+    Traceback (most recent call last):
+    ...
+    stagedecouple.errors.InputError: --vary cutoff: an axis is given twice
+    """
+    if not axes:
+        raise InputError("a sweep needs at least one --vary axis")
+    names = [a.name for a in axes]
+    if len(set(names)) != len(names):
+        raise InputError(f"--vary {names[0]}: an axis is given twice")
+
+
+def check_grid_size(axes: Sequence[Axis], *, chunk_size: int) -> None:
+    """Refuse a chunk size below 1, more than :data:`MAX_DESIGNS` designs or more than
+    :data:`MAX_PARTS` chunks, before any work (one line naming the options).
+
+    Parameters
+    ----------
+    axes : sequence of Axis
+        The grid's axes.
+    chunk_size : int
+        Designs a chunk (dimensionless).
+
+    Examples
+    --------
+    >>> check_grid_size([parse_axis("cutoff=5:50:3")], chunk_size=500)
+    >>> check_grid_size([parse_axis("cutoff=5:50:3")], chunk_size=0)
+    Traceback (most recent call last):
+    ...
+    stagedecouple.errors.InputError: chunk size must be at least 1
+    """
+    size = math.prod(a.count for a in axes)
+    n_chunks = -(-size // chunk_size) if chunk_size >= 1 else 0
+    if chunk_size < 1:
+        raise InputError("chunk size must be at least 1")
+    if size > MAX_DESIGNS:
+        grid = " × ".join(f"--vary {a.name} ({a.count})" for a in axes)
+        raise InputError(f"{grid} = {size} designs; a sweep takes at most "
+                         f"{MAX_DESIGNS} (10⁸): lower a COUNT or split the sweep")
+    if n_chunks > MAX_PARTS:
+        raise InputError(f"--chunk {chunk_size}: {size} designs make "
+                         f"{n_chunks} chunks; a sweep takes at most {MAX_PARTS} "
+                         f"(10⁶): raise --chunk")
 
 
 @dataclass(frozen=True)
@@ -275,11 +336,8 @@ class SweepSpec:
     chunk_size: int = 500
 
     def __post_init__(self) -> None:
-        if not self.axes:
-            raise InputError("a sweep needs at least one --vary axis")
+        check_axis_names(self.axes)
         names = [a.name for a in self.axes]
-        if len(set(names)) != len(names):
-            raise InputError(f"--vary {names[0]}: an axis is given twice")
         unknown = sorted(set(self.metrics) - set(engine.METRICS))
         if unknown:
             raise InputError(f"unknown metric {unknown[0]!r}; choose from "
@@ -289,17 +347,8 @@ class SweepSpec:
             if name not in allowed:
                 raise InputError(f"--vary {name}: does not apply to the drive "
                                  f"{self.drive.label}")
-        if self.chunk_size < 1:
-            raise InputError("chunk size must be at least 1")
-        if self.size > MAX_DESIGNS:
-            grid = " × ".join(f"--vary {a.name} ({a.count})" for a in self.axes)
-            raise InputError(f"{grid} = {self.size} designs; a sweep takes at most "
-                             f"{MAX_DESIGNS} (10⁸): lower a COUNT or split the sweep")
-        if self.n_chunks > MAX_PARTS:
-            raise InputError(f"--chunk {self.chunk_size}: {self.size} designs make "
-                             f"{self.n_chunks} chunks; a sweep takes at most {MAX_PARTS} "
-                             f"(10⁶): raise --chunk")
-        _check_poles(self)
+        check_grid_size(self.axes, chunk_size=self.chunk_size)
+        check_poles(self.axes, self.loop)
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -335,6 +384,24 @@ class SweepSpec:
             data["delay_samples"] = loop.delay_samples
         return json.dumps(data, sort_keys=True)
 
+    def run_chunk(self, chunk: int) -> Rows:
+        """:func:`run_chunk` of this sweep (what :func:`run_sweep`'s backends call).
+
+        Parameters
+        ----------
+        chunk : int
+            The chunk's index (dimensionless), ``0 <= chunk < n_chunks``.
+        """
+        return run_chunk(self, chunk)
+
+    def probe(self) -> None:
+        """:func:`probe` of this sweep (the grid's corners, before any work)."""
+        probe(self)
+
+    def part_schema(self) -> list[tuple[str, str]]:
+        """:func:`part_schema` of this sweep (the columns of its parts and table)."""
+        return part_schema(self)
+
 
 def pole_range(sample_rate_hz: float | None) -> tuple[float, float]:
     """The closed-loop pole frequencies a sweep can place, Hz: ``(lowest, highest)``.
@@ -367,13 +434,30 @@ def pole_range(sample_rate_hz: float | None) -> tuple[float, float]:
     return lowest, 1e300 ** 0.25 / (2.0 * math.pi)
 
 
-def _check_poles(spec: SweepSpec) -> None:
+def check_poles(axes: Sequence[Axis], loop: LoopSettings) -> None:
     """Refuse pole frequencies outside :func:`pole_range` (positive ones: the others are
-    rows with ``valid`` false), naming the option."""
-    low, high = pole_range(spec.loop.sample_rate_hz)
-    axis = next((a for a in spec.axes if a.name == "pole_hz"), None)
+    rows with ``valid`` false), naming the option.
+
+    Parameters
+    ----------
+    axes : sequence of Axis
+        The grid's axes (a ``pole_hz`` axis, Hz, or none: the loop's).
+    loop : LoopSettings
+        The loop (its pole frequency, Hz, and sample rate, Hz).
+
+    Examples
+    --------
+    >>> check_poles([parse_axis("cutoff=5:50:3")], LoopSettings(pole_hz=20.0))
+    >>> try:
+    ...     check_poles([parse_axis("cutoff=5:50:3")], LoopSettings(pole_hz=0.01))
+    ... except InputError as err:
+    ...     print(str(err).split(" Hz is")[0])
+    --pole-hz 0.01: 0.01
+    """
+    low, high = pole_range(loop.sample_rate_hz)
+    axis = next((a for a in axes if a.name == "pole_hz"), None)
     if axis is None:
-        values, option = [spec.loop.pole_hz], f"--pole-hz {spec.loop.pole_hz!r}"
+        values, option = [loop.pole_hz], f"--pole-hz {loop.pole_hz!r}"
     else:
         values = [min(axis.start, axis.stop), max(axis.start, axis.stop)]
         option = f"--vary pole_hz={axis.start!r}:{axis.stop!r}"
@@ -382,8 +466,8 @@ def _check_poles(spec: SweepSpec) -> None:
             continue
         if value < low:
             why = ("a continuous loop can place ((2π·f)⁴ underflows)"
-                   if spec.loop.sample_rate_hz is None else
-                   f"a loop sampled at {spec.loop.sample_rate_hz:g} Hz can place (every design's "
+                   if loop.sample_rate_hz is None else
+                   f"a loop sampled at {loop.sample_rate_hz:g} Hz can place (every design's "
                    f"stability would be decided by rounding)")
             raise InputError(f"{option}: {value:g} Hz is below {low:.3g} Hz, the slowest pole "
                              f"{why}")
@@ -462,7 +546,7 @@ PROBE_AXES = 6
 two extreme corners and each axis alone at either end."""
 
 
-def _corners(spec: SweepSpec) -> NDArray[np.int64]:
+def _corners(spec: ChunkedSweep) -> NDArray[np.int64]:
     """The design indices of the grid's corners (see :data:`PROBE_AXES`), sorted, unique."""
     ends = [(0, a.count - 1) for a in spec.axes]
     k = len(ends)
@@ -609,7 +693,7 @@ def part_schema(spec: SweepSpec) -> list[tuple[str, str]]:
     return [(name, "int64" if name == "design" else "double") for name in names]
 
 
-def _chunk_designs(spec: SweepSpec, chunk: int) -> tuple[int, int]:
+def _chunk_designs(spec: ChunkedSweep, chunk: int) -> tuple[int, int]:
     """The first design of chunk ``chunk`` and its number of designs."""
     first = chunk * spec.chunk_size
     return first, min(first + spec.chunk_size, spec.size) - first
@@ -682,7 +766,7 @@ def _first_line(err: BaseException) -> str:
     return text[0] if text else type(err).__name__
 
 
-def _part_problem(spec: SweepSpec, folder: Path, chunk: int,
+def _part_problem(spec: ChunkedSweep, folder: Path, chunk: int,
                   record: dict[str, Any] | None, version: str) -> str | None:
     """Why the part of ``chunk`` cannot be merged, in words, or ``None`` if it can."""
     import pyarrow as pa
@@ -696,7 +780,7 @@ def _part_problem(spec: SweepSpec, folder: Path, chunk: int,
     try:
         parquet = pq.ParquetFile(pa.BufferReader(data))
         columns = [(f.name, str(f.type)) for f in parquet.schema_arrow]
-        if columns != part_schema(spec):
+        if columns != spec.part_schema():
             return (f"has the columns {', '.join(n for n, _ in columns) or 'none'} "
                     f"({', '.join(t for _, t in columns)}), not this sweep's")
         rows = parquet.metadata.num_rows
@@ -724,7 +808,7 @@ MAX_NOTICES = 20
 """Parts named one by one on ``--resume``; beyond, one line counts the rest."""
 
 
-def _verified_parts(spec: SweepSpec, folder: Path, notice: Notice) -> list[int]:
+def _verified_parts(spec: ChunkedSweep, folder: Path, notice: Notice) -> list[int]:
     """The chunks whose part can be merged; a part that cannot is deleted (one line said
     on ``notice`` why, at most :data:`MAX_NOTICES` of them), to be recomputed."""
     from stagedecouple.io.manifest import tool_version
@@ -753,7 +837,7 @@ def _verified_parts(spec: SweepSpec, folder: Path, notice: Notice) -> list[int]:
     return done
 
 
-def _assemble(spec: SweepSpec, folder: Path, out: Path, fmt: Literal["parquet", "csv"]) -> None:
+def _assemble(spec: ChunkedSweep, folder: Path, out: Path, fmt: Literal["parquet", "csv"]) -> None:
     """Stream the parts, in design order, into one file (atomically); memory: one chunk."""
     import pyarrow.csv as pcsv
     import pyarrow.parquet as pq
@@ -809,6 +893,64 @@ class SweepResult:
                 "seconds": self.seconds}
 
 
+class ChunkedSweep(Protocol):
+    """What :func:`run_sweep` (its chunks, backends, parts, ``--resume`` checks and table)
+    needs of a sweep: :class:`SweepSpec`, or the 6-DOF sweep's
+    :class:`~stagedecouple.studies.six_dof_sweep.SixDofSweepSpec`.
+
+    ``run_chunk`` must be pure (design ``i`` is the same row on any worker) and picklable
+    with its sweep (the local pool spawns its workers); ``to_json`` is what a resumed
+    sweep compares; ``part_schema`` the columns every part holds.
+    """
+
+    @property
+    def axes(self) -> tuple[Axis, ...]:
+        """The grid's axes (the last varies fastest)."""
+        ...
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """The grid's shape, one entry an axis."""
+        ...
+
+    @property
+    def chunk_size(self) -> int:
+        """Designs a chunk."""
+        ...
+
+    @property
+    def size(self) -> int:
+        """The number of designs."""
+        ...
+
+    @property
+    def n_chunks(self) -> int:
+        """The number of chunks."""
+        ...
+
+    def to_json(self) -> str:
+        """The sweep as JSON (stored beside the parts, compared on resume)."""
+        ...
+
+    def run_chunk(self, chunk: int) -> Rows:
+        """The rows of chunk ``chunk``.
+
+        Parameters
+        ----------
+        chunk : int
+            The chunk's index (dimensionless).
+        """
+        ...
+
+    def probe(self) -> None:
+        """Refuse, before any work, a grid whose designs cannot be computed."""
+        ...
+
+    def part_schema(self) -> list[tuple[str, str]]:
+        """The columns of every part and of the table: ``(name, arrow type)`` in order."""
+        ...
+
+
 Progress = Callable[[int, int], None]
 """``progress(chunks_done, chunks_total)``, called as chunks finish."""
 
@@ -846,26 +988,26 @@ WORKER_DIED = ("a worker process died (killed by a signal, or by the system when
 
 
 def _results(
-    spec: SweepSpec, pending: Sequence[int], jobs: int, client: Any
+    spec: ChunkedSweep, pending: Sequence[int], jobs: int, client: Any
 ) -> Generator[tuple[int, Rows], None, None]:
     """(chunk, rows) as they finish, from the chosen backend (``client``: a dask client)."""
     if client is not None:
         from distributed import as_completed
 
-        futures = {client.submit(run_chunk, spec, c, pure=False): c for c in pending}
+        futures = {client.submit(spec.run_chunk, c, pure=False): c for c in pending}
         for future in as_completed(futures):  # type: ignore[no-untyped-call]
             yield futures[future], future.result()
         return
     if jobs == 1 or len(pending) <= 1:
         for c in pending:
-            yield c, run_chunk(spec, c)
+            yield c, spec.run_chunk(c)
         return
     from stagedecouple._forked import pooled
 
     # the toolkit's pool (workers forked, or spawned where a thread runs: the progress bar's)
     # that die with this process; a killed one is WorkerDied, and the workers still
     # running end with the generator (Ctrl-C, an error)
-    results = pooled(partial(run_chunk, spec), pending, jobs, died=WORKER_DIED)
+    results = pooled(spec.run_chunk, pending, jobs, died=WORKER_DIED)
     try:
         for k, rows in results:
             yield pending[k], rows
@@ -874,7 +1016,7 @@ def _results(
 
 
 def run_sweep(
-    spec: SweepSpec,
+    spec: ChunkedSweep,
     out: str | os.PathLike[str],
     *,
     fmt: Literal["parquet", "csv"] = "parquet",
@@ -889,8 +1031,9 @@ def run_sweep(
 
     Parameters
     ----------
-    spec : SweepSpec
-        The sweep (units as there).
+    spec : SweepSpec or ChunkedSweep
+        The sweep (units as there; a 6-DOF sweep's
+        :class:`~stagedecouple.studies.six_dof_sweep.SixDofSweepSpec` too).
     out : path
         The table to write; finished chunks go to ``<out>.parts/`` meanwhile.
     fmt : {"parquet", "csv"}
@@ -938,7 +1081,7 @@ def run_sweep(
         raise InputError(f"format must be parquet or csv, got {fmt!r}")
     check_output_file(target, force)
     folder = parts_folder(target)
-    probe(spec)
+    spec.probe()
     client = None if scheduler is None else _connect(scheduler)  # refused before any file
     try:
         lock = _take_parts(folder, spec, target, resume, force, notice)
@@ -990,7 +1133,7 @@ VERSION_KEY = "stagedecouple_version"
 """The key of ``spec.json`` naming the version that wrote the parts (not part of the spec)."""
 
 
-def _spec_text(spec: SweepSpec) -> str:
+def _spec_text(spec: ChunkedSweep) -> str:
     """``spec.json``: the spec's JSON and this toolkit's version."""
     from stagedecouple.io.manifest import tool_version
 
@@ -1011,12 +1154,12 @@ def _stored_spec(path: Path) -> tuple[Any, str | None]:
     return data, version if isinstance(version, str) else None
 
 
-def _write_spec(folder: Path, spec: SweepSpec) -> None:
+def _write_spec(folder: Path, spec: ChunkedSweep) -> None:
     write_manifest(folder, PARTS_MANIFEST)
     write_atomic(folder / SPEC_NAME, lambda handle: handle.write(_spec_text(spec).encode("utf-8")))
 
 
-def _create_parts(folder: Path, spec: SweepSpec) -> int | None:
+def _create_parts(folder: Path, spec: ChunkedSweep) -> int | None:
     """Create the parts folder whole (lock, spec, manifest) in one rename; ``None`` if beaten."""
     staging = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}.partial-"))
     lock: int | None = None
@@ -1041,7 +1184,7 @@ def _create_parts(folder: Path, spec: SweepSpec) -> int | None:
     return lock
 
 
-def _take_parts(folder: Path, spec: SweepSpec, target: Path, resume: bool, force: bool,
+def _take_parts(folder: Path, spec: ChunkedSweep, target: Path, resume: bool, force: bool,
                 notice: Notice) -> int:
     """Lock the parts folder of ``target`` for this sweep (creating it); the lock's descriptor.
 
