@@ -124,7 +124,7 @@ REFUSING = {"bode": ("--out", "{tmp}/b"), "reproduce": ("--out", "{tmp}/r"),
 
 
 @pytest.mark.parametrize("command", [c for c in COMMANDS
-                                     if c not in ("params", "frf", "step", "estimate")])
+                                     if c not in ("params", "frf", "step", "sweep", "estimate")])
 def test_every_other_command_refuses_a_six_dof_stage_in_one_line(
         command: str, six: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     extra = [a.format(tmp=tmp_path) for a in REFUSING.get(command, ())]

@@ -25,7 +25,7 @@ def section() -> str:
 
 
 def prose() -> str:
-    text = re.sub(r"```python\n.*?```", "", section(), flags=re.S)
+    text = re.sub(r"```\w*\n.*?```", "", section(), flags=re.S)
     return " ".join(text.split())
 
 
