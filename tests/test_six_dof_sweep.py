@@ -51,8 +51,10 @@ def _direct(stage: RigidStage, drive: PointDriveLike, *, axis: str = "x", step: 
 
 
 def _assert_row(rows: dict[str, Any], k: int, expected: dict[str, float]) -> None:
+    """Row ``k`` is the design stepped on its own: to 1e-9, the agreement of the batched step
+    (``axis_steps``) with a design's own (``axis_step``); values in µm, µrad and N."""
     for name, value in expected.items():
-        np.testing.assert_allclose(rows[name][k], value, rtol=1e-12, atol=1e-18, err_msg=name)
+        np.testing.assert_allclose(rows[name][k], value, rtol=1e-9, atol=1e-12, err_msg=name)
 
 
 def test_a_swept_cog_row_is_the_step_of_that_stage() -> None:
