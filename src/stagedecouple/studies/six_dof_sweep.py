@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import json
 import re
-from collections.abc import Sequence
 from dataclasses import KW_ONLY, asdict, dataclass, field, replace
 from typing import Any
 
@@ -57,6 +56,7 @@ from stagedecouple.drive.virtual_point import (
 )
 from stagedecouple.errors import InputError
 from stagedecouple.loop.settings import LoopSettings, StepTest
+from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import parameter_names
 from stagedecouple.model.protocol import signal_names
 from stagedecouple.model.rigid_body import Actuator, RigidStage
@@ -333,19 +333,28 @@ class SixDofSweepSpec:
                                      f"({first})") from None
 
     def _rows(self, index: NDArray[np.int64]) -> Rows:
+        from stagedecouple.loop.stage_loop import axis_steps
+
         values, stages, drives, poles = six_dof_designs(self, index)
         rows: Rows = {"design": index.astype(np.int64)}
         rows.update(values)
-        rows["valid"] = np.array([s is not None for s in stages], dtype=float)
+        designs: dict[int, tuple[RigidStage, StateSpace]] = {}
+        for k, (stage, drive) in enumerate(zip(stages, drives, strict=True)):
+            if stage is None or drive is None:
+                continue
+            try:
+                designs[k] = stage, distribution_system(stage, drive)
+            except InputError:  # a drive the stage cannot realize: a row, like a bad stage
+                continue
+        rows["valid"] = np.array([k in designs for k in range(index.size)], dtype=float)
         columns = self.columns
         for name in ("stable", *columns):
             rows[name] = np.full(index.size, np.nan)
         for pole in np.unique(poles[rows["valid"] > 0]):
-            group = [k for k, s in enumerate(stages) if s is not None and poles[k] == pole]
-            models = [stages[k] for k in group]
-            results = _axis_steps(models, [drives[k] for k in group],
-                                  axis=self.axis, step=self.step,
-                                  loop=replace(self.loop, pole_hz=float(pole)), test=self.test)
+            group = [k for k in designs if poles[k] == pole]  # one loop setting a call
+            results = axis_steps([designs[k][0] for k in group], [designs[k][1] for k in group],
+                                 axis=self.axis, step=self.step,
+                                 loop=replace(self.loop, pole_hz=float(pole)), test=self.test)
             for k, r in zip(group, results, strict=True):
                 rows["stable"][k] = float(r["stable"])
                 if not r["stable"]:
@@ -357,18 +366,6 @@ class SixDofSweepSpec:
                 for name in columns:
                     rows[name][k] = found[name]
         return rows
-
-
-def _axis_steps(models: Sequence[RigidStage | None], drives: Sequence[PointDriveLike | None], *,
-                axis: str, step: float, loop: LoopSettings, test: StepTest
-                ) -> list[dict[str, Any]]:
-    """:func:`~stagedecouple.loop.stage_loop.axis_steps` of the designs (all valid here)."""
-    from stagedecouple.loop.stage_loop import axis_steps
-
-    stages = [m for m in models if m is not None]
-    distributions = [distribution_system(m, d) for m, d in zip(stages, drives, strict=True)
-                     if d is not None]
-    return axis_steps(stages, distributions, axis=axis, step=step, loop=loop, test=test)
 
 
 def six_dof_designs(spec: SixDofSweepSpec, index: NDArray[np.int64]) -> tuple[
