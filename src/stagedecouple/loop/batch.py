@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from stagedecouple._cache import BoundedCache
 from stagedecouple._checks import positive
 from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import Drive, DriveBatch, DriveKind
@@ -222,9 +223,7 @@ def closed_loops(designs: Designs, *, loop: LoopSettings = LoopSettings()) -> St
             plant, c1, c2 = zoh(plant, dt), tustin(c1, dt), tustin(c2, dt)
         parts = (plant, c1, c2)
         if max(plant_first.size, control_first.size) <= _SHARED_PARTS:
-            if len(_PARTS) >= _PARTS_KEPT:  # the oldest goes
-                del _PARTS[next(iter(_PARTS))]
-            _PARTS[key] = parts
+            _PARTS.put(key, parts)
     plant, c1, c2 = parts
     split = split_of(designs)
     if dt is not None:
@@ -234,11 +233,10 @@ def closed_loops(designs: Designs, *, loop: LoopSettings = LoopSettings()) -> St
                      split, delay_samples)
 
 
-_PARTS: dict[tuple[bytes, bytes, bytes, str, float | None],
-             tuple[StateSpace, StateSpace, StateSpace]] = {}
+_PARTS: BoundedCache[tuple[bytes, bytes, bytes, str, float | None],
+                     tuple[StateSpace, StateSpace, StateSpace]] = BoundedCache(8)
 """The sampled plants and controllers of the last few design sets with few distinct stages
 (every chunk of a cutoff or height sweep has the same one: built once, not once a chunk)."""
-_PARTS_KEPT = 8
 _SHARED_PARTS = 16
 
 

@@ -46,6 +46,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
+from stagedecouple._cache import BoundedCache
 from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.model.lti import StateSpace
@@ -352,10 +353,10 @@ def _linear_lft(linear: _Linear, varying: StateSpace) -> tuple[FloatArray, ...]:
     return tuple(result)
 
 
-_SHARED: dict[tuple[object, ...], tuple[StateSpace, _Linear | None]] = {}
+_SHARED: BoundedCache[tuple[object, ...], tuple[StateSpace, _Linear | None]] = (
+    BoundedCache(16))
 """The joined shared blocks (and their linear map) of the last few wirings whose shared
 blocks are one system: the chunks of a sweep meet the same ones again and again."""
-_SHARED_KEPT = 16
 
 
 def _lft(rest: StateSpace, varying: StateSpace, v_in: int) -> StateSpace:
@@ -503,9 +504,7 @@ def interconnect(
             linear = _linear_map(rest, nv, nq, len(v_ins), order)
         kept = (rest, linear)
         if key is not None:
-            if len(_SHARED) >= _SHARED_KEPT:  # the oldest goes
-                del _SHARED[next(iter(_SHARED))]
-            _SHARED[key] = kept
+            _SHARED.put(key, kept)
     rest, linear = kept
     # step 2: the varying blocks side by side, then the feedback between them and the rest
     if len(varying) == 1:

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from stagedecouple._cache import BoundedCache
 from stagedecouple._typing import BoolArray, FloatArray
 from stagedecouple.drive.base import Drive
 from stagedecouple.drive.implemented import implemented
@@ -132,7 +133,8 @@ class StepTester:
             sampled_part(controller_system(self.controllers[0], name="c1"), "c1", self.dt),
             sampled_part(controller_system(self.controllers[1], name="c2"), "c2", self.dt))
         self._plant_cache: dict[StageParameters, tuple[FloatArray, FloatArray, FloatArray]] = {}
-        self._controller_cache: dict[Drive, StateSpace] = {}
+        self._controller_cache: BoundedCache[Drive, StateSpace] = BoundedCache(
+            _CONTROLLERS_KEPT)
         self.n_loops = 0
 
     def plants(self, stages: Sequence[StageParameters]) -> StateSpace:
@@ -184,14 +186,11 @@ class StepTester:
             The drive, resolved on and implemented from the nominal model.
         """
         try:  # the worst-case search tests one drive many times: its K is built once
-            return self._controller_cache[drive]
-        except KeyError:
-            pass
+            k = self._controller_cache.get(drive)
         except TypeError:  # a drive that cannot be hashed is built every time
             return self._controller_of(drive)
-        if len(self._controller_cache) >= _CONTROLLERS_KEPT:  # the oldest goes
-            del self._controller_cache[next(iter(self._controller_cache))]
-        k = self._controller_cache[drive] = self._controller_of(drive)
+        if k is None:
+            k = self._controller_cache.put(drive, self._controller_of(drive))
         return k
 
     def _controller_of(self, drive: Drive) -> StateSpace:
