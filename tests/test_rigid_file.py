@@ -108,5 +108,9 @@ def test_file_level_errors(tmp_path: Path) -> None:
         load_rigid_stage(tmp_path / "none.toml")
     with pytest.raises(InputError, match="malformed TOML"):
         load_rigid_stage(_write(tmp_path, "[body\n"))
+    with pytest.raises(InputError, match=r"malformed TOML: nested too deeply$"):
+        load_rigid_stage(_write(tmp_path, "x = " + "[" * 5000 + "]" * 5000 + "\n"))
+    with pytest.raises(InputError, match="malformed TOML: a number is too long"):
+        load_rigid_stage(_write(tmp_path, "x = 1" + "0" * 5000 + "\n"))
     with pytest.raises(InputError, match=r"missing table \[carrier\]"):
         load_rigid_stage(_write(tmp_path, "[body]\nmass_kg = 1.0\n"))

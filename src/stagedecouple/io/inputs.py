@@ -17,7 +17,9 @@ from __future__ import annotations
 
 import os
 import stat
+import tomllib
 from collections.abc import Mapping
+from typing import Any
 
 from stagedecouple.errors import InputError
 
@@ -125,6 +127,56 @@ def read_regular_file(
     if len(data) > limit:
         raise InputError(f"{label}: too large for a {what} (at most {_limit_text(limit)})")
     return data
+
+
+def read_toml_file(path: str | os.PathLike[str], limit: int, *, what: str = "file"
+                   ) -> dict[str, Any]:
+    """The tables of a TOML file of at most ``limit`` bytes (:func:`read_regular_file`).
+
+    Every failure is an :class:`InputError` of one line that names the file: missing,
+    unreadable (not a regular file, too large, not UTF-8), malformed TOML (with its line),
+    nested too deeply or with an integer of more digits than Python converts.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to read.
+    limit : int
+        The largest size accepted, bytes.
+    what : str, optional
+        What the file is, for the message (default ``"file"``).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     f = pathlib.Path(d) / "s.toml"
+    ...     _ = f.write_text("[stage]\\nM_x1 = 0.077")
+    ...     read_toml_file(f, 100, what="stage file")
+    ...     _ = f.write_text("M_x1 = ")
+    ...     try:
+    ...         read_toml_file(f, 100, what="stage file")
+    ...     except InputError as err:
+    ...         print(str(err).replace(str(f), "s.toml"))
+    {'stage': {'M_x1': 0.077}}
+    s.toml: malformed TOML: Invalid value (at end of document)
+    """
+    where = os.fspath(path)
+    try:
+        text = read_regular_file(path, limit, what=what).decode("utf-8")
+    except FileNotFoundError:
+        raise InputError(f"{where}: {what} not found") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise InputError(f"{where}: cannot read {what} ({err})") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise InputError(f"{where}: malformed TOML: {err}") from None
+    except RecursionError:
+        raise InputError(f"{where}: malformed TOML: nested too deeply") from None
+    except ValueError as err:  # an integer of more digits than Python converts
+        raise InputError(f"{where}: malformed TOML: a number is too long "
+                         f"({str(err).split(':')[0]})") from None
 
 
 def check_comma_separated(where: str, header: str) -> None:

@@ -17,7 +17,6 @@ import dataclasses
 import difflib
 import math
 import os
-import tomllib
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, fields
 from typing import Any
@@ -26,7 +25,7 @@ import numpy as np
 
 from stagedecouple._typing import BoolArray, FloatArray
 from stagedecouple.errors import InputError
-from stagedecouple.io.inputs import MIB, read_regular_file
+from stagedecouple.io.inputs import MIB, read_toml_file
 
 STANDARD_GRAVITY = 9.80665
 """m/s², the default ``g``."""
@@ -482,21 +481,7 @@ def read_stage_tables(
     {}
     """
     where = os.fspath(path)
-    try:
-        text = read_regular_file(path, STAGE_FILE_LIMIT, what="stage file").decode("utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{where}: stage file not found") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise InputError(f"{where}: cannot read stage file ({err})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise InputError(f"{where}: malformed TOML: {err}") from None
-    except RecursionError:
-        raise InputError(f"{where}: malformed TOML: nested too deeply") from None
-    except ValueError as err:  # an integer of more digits than Python converts
-        raise InputError(f"{where}: malformed TOML: a number is too long "
-                         f"({str(err).split(':')[0]})") from None
+    data = read_toml_file(path, STAGE_FILE_LIMIT, what="stage file")
     stage = _parse_stage_table(data, where, extra, force_units)
     return stage, {k: v for k, v in data.items() if k != "stage"}
 

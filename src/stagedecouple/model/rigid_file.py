@@ -34,14 +34,13 @@ from __future__ import annotations
 
 import difflib
 import os
-import tomllib
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
 from stagedecouple.errors import InputError
-from stagedecouple.io.inputs import MIB, read_regular_file
+from stagedecouple.io.inputs import MIB, read_toml_file
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.rigid_body import (
     STANDARD_GRAVITY,
@@ -238,18 +237,8 @@ def load_rigid_stage(path: str | os.PathLike[str]) -> RigidStage:
     ...     load_rigid_stage(f).mass_kg
     5.3
     """
-    where = os.fspath(path)
-    try:
-        text = read_regular_file(path, RIGID_FILE_LIMIT, what="stage file").decode("utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{where}: stage file not found") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise InputError(f"{where}: cannot read stage file ({err})") from None
-    try:
-        data = tomllib.loads(text)
-    except (tomllib.TOMLDecodeError, RecursionError, ValueError) as err:
-        raise InputError(f"{where}: malformed TOML: {str(err).split(chr(10))[0]}") from None
-    return rigid_stage_from_tables(data, where)
+    data = read_toml_file(path, RIGID_FILE_LIMIT, what="stage file")
+    return rigid_stage_from_tables(data, os.fspath(path))
 
 
 def _toml(value: Any) -> str:
