@@ -359,3 +359,28 @@ def test_ctrl_c_ends_and_reaps_the_pool_workers(tmp_path: Path, start: str) -> N
             proc.wait()
     assert proc.returncode == 0, err
     assert json.loads(out) == {"interrupted": 2, "running": [], "children": 0}
+
+
+@pytest.mark.skipif(not hasattr(signal, "raise_signal"), reason="no signal.raise_signal")
+def test_a_second_ctrl_c_while_the_pool_shuts_down_waits_for_the_shutdown(monkeypatch) -> None:
+    # the interrupt lands inside pooled's own finally, between the two shutdowns: it must
+    # not leave the executor to concurrent.futures' exit hook (whose wakeup races its close)
+    from concurrent.futures import ProcessPoolExecutor
+
+    from stagedecouple._forked import pooled
+
+    real, waits = ProcessPoolExecutor.shutdown, []
+
+    def shutdown(self, wait=True, *, cancel_futures=False):  # type: ignore[no-untyped-def]
+        waits.append(wait)
+        if not wait:
+            signal.raise_signal(signal.SIGINT)  # delivered here, at once, in this thread
+        real(self, wait=wait, cancel_futures=cancel_futures)
+
+    monkeypatch.setattr(ProcessPoolExecutor, "shutdown", shutdown)
+    results = pooled(abs, [-1, -2, -3, -4], jobs=1)
+    assert next(results)[1] in (1, 2, 3, 4)
+    with pytest.raises(KeyboardInterrupt):
+        results.close()  # the caller leaves early: the workers are ended, then Ctrl-C
+    assert waits == [False, True]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

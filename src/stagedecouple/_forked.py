@@ -51,6 +51,8 @@ import time
 from collections.abc import Callable, Generator, Sequence
 from typing import TYPE_CHECKING, TypeVar
 
+from stagedecouple._signals import signals_deferred
+
 if TYPE_CHECKING:
     from concurrent.futures import Future
 
@@ -296,7 +298,8 @@ def pooled(
     workers, the results back; an error ``fn`` raises in a worker is raised here. However
     the caller leaves the generator (its last result, an error, Ctrl-C, ``close``), the
     workers still running are ended (SIGTERM) and reaped, and the items not started are
-    dropped.
+    dropped; a Ctrl-C, SIGTERM or SIGHUP that comes while the pool shuts down is held back
+    until it is shut down (:func:`~stagedecouple._signals.signals_deferred`).
 
     Parameters
     ----------
@@ -372,17 +375,21 @@ def pooled(
                 yield i, result
         ended = True
     finally:
-        if not ended:  # the workers are ended, not waited for
-            executor.shutdown(wait=False, cancel_futures=True)
-            # the pool's (started by the first submits: all forked at the first, or
-            # spawned one a submit until there are ``size``)
-            workers = [p for p in multiprocessing.active_children() if p not in others]
-            for process in workers:
-                if process.is_alive():
-                    process.terminate()
-            for process in workers:
-                process.join()
-        executor.shutdown(wait=True)
+        # a second Ctrl-C (or SIGTERM, SIGHUP) waits until the pool is shut down: cut short
+        # before shutdown(wait=True), the executor is left to concurrent.futures' exit hook,
+        # whose wakeup races its own close ('Exception ignored … Bad file descriptor')
+        with signals_deferred():
+            if not ended:  # the workers are ended, not waited for
+                executor.shutdown(wait=False, cancel_futures=True)
+                # the pool's (started by the first submits: all forked at the first, or
+                # spawned one a submit until there are ``size``)
+                workers = [p for p in multiprocessing.active_children() if p not in others]
+                for process in workers:
+                    if process.is_alive():
+                        process.terminate()
+                for process in workers:
+                    process.join()
+            executor.shutdown(wait=True)
 
 
 def _pool_worker(parent: int, kernel: bool, setup: Callable[[], None] | None) -> None:

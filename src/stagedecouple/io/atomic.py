@@ -42,16 +42,15 @@ import json
 import os
 import re
 import shutil
-import signal
 import stat
 import tempfile
-import threading
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from functools import lru_cache
 from pathlib import Path
 from typing import IO, Any
 
+from stagedecouple._signals import signals_deferred
 from stagedecouple.errors import InputError
 from stagedecouple.io.lock import lock_entry
 from stagedecouple.io.manifest import (
@@ -662,51 +661,16 @@ def _swap_contents(staging: Path, target: Path, holder: Path) -> None:
         _fsync_folder(target)
 
 
-_DEFERRED_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP")
-                          if hasattr(signal, name))
-"""The signals held back while a folder is being replaced (they arrive once it is done)."""
-
-
-@contextmanager
-def _signals_deferred() -> Iterator[None]:
-    """Hold Ctrl-C, SIGTERM and SIGHUP back until the block ends (then they are delivered).
-
-    A handler that raises (KeyboardInterrupt) between the steps of a folder replacement
-    would leave the previous results in the holder that the cleanup then removes: while
-    the steps run, each of these signals that has a handler gets one that only notes it
-    (Python runs handlers in the main thread, whichever thread the signal reached: a mask
-    would not do), and at the end the handlers come back and what was noted is raised again.
-    Outside the main thread (no handler can be set there) it does nothing.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    noted: list[int] = []
-    saved = {}
-    for number in _DEFERRED_SIGNALS:
-        handler = signal.getsignal(number)
-        if handler in (signal.SIG_IGN, None):
-            continue
-        saved[number] = handler
-        signal.signal(number, lambda received, frame: noted.append(received))
-    try:
-        yield
-    finally:
-        for number, handler in saved.items():
-            signal.signal(number, handler)
-        for number in dict.fromkeys(noted):
-            signal.raise_signal(number)
-
-
 def _replace_folder(staging: Path, target: Path) -> None:
     """Put the complete folder ``staging`` in the place of ``target`` (which may be missing).
 
-    The steps run with the interrupting signals deferred (:func:`_signals_deferred`), and
-    the holder of the previous results is removed only once ``target`` is in place again;
-    otherwise it stays, with its journal, for the next run to complete (:func:`clean_stale`).
+    The steps run with the interrupting signals deferred
+    (:func:`~stagedecouple._signals.signals_deferred`), and the holder of the previous
+    results is removed only once ``target`` is in place again; otherwise it stays, with its
+    journal, for the next run to complete (:func:`clean_stale`).
     """
     parent = target.parent
-    with _signals_deferred():
+    with signals_deferred():
         if not target.exists():
             os.replace(staging, target)
         elif not _is_current_folder(target) and _exchange(staging, target):
