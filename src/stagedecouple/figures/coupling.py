@@ -51,6 +51,7 @@ __all__ = [
     "coupling_drives",
     "coupling_figure",
     "crossover_couplings",
+    "crossover_responses",
     "drive_kind",
     "force_couplings",
 ]
@@ -157,12 +158,37 @@ def crossover_couplings(stage: RigidStage, drives: Sequence[PointDriveLike]) -> 
     >>> bool(np.all(c[3] < np.minimum(c[0], c[1]))), bool(c[4].max() < 1e-12)
     (True, True)
     """
-    breaks = break_frequencies_hz(stage)
     out = np.zeros((len(drives), 3))
-    for d, response in enumerate(task_responses(stage, drives, breaks)):
+    for d, response in enumerate(crossover_responses(stage, drives)):
         rotation, _ = force_couplings(response)
         out[d] = np.diag(rotation)  # axis j at its own break frequency
     return out
+
+
+def crossover_responses(stage: RigidStage, drives: Sequence[PointDriveLike]
+                        ) -> list[TaskResponse]:
+    """Each drive's task plant at the three force axes' break frequencies (``F = 3``).
+
+    Frequency j is force axis j's break frequency
+    (:func:`~stagedecouple.drive.virtual_point.break_frequencies_hz`), where the CoR and CoG
+    drives' couplings cross: ``response[:, j, j]`` is force j's column there. One
+    :func:`~stagedecouple.drive.virtual_point.task_responses` for all the drives, read by
+    :func:`crossover_couplings` and the report's table.
+
+    Parameters
+    ----------
+    stage : RigidStage
+        The stage.
+    drives : sequence of PointDrive, HybridPointDrive or ExactPointDrive
+        The drives.
+
+    Examples
+    --------
+    >>> from stagedecouple.model.rigid_file import example_stage
+    >>> [r.response.shape for r in crossover_responses(example_stage(), [PointDrive("cor")])]
+    [(6, 6, 3)]
+    """
+    return task_responses(stage, drives, break_frequencies_hz(stage))
 
 
 def _bound(value: float) -> str:

@@ -22,12 +22,12 @@ from stagedecouple.drive.virtual_point import (
     PointDrive,
     PointDriveLike,
     break_frequencies_hz,
-    task_response,
 )
 from stagedecouple.figures.coupling import (
     coupling_drives,
     coupling_figure,
     crossover_couplings,
+    crossover_responses,
     drive_kind,
 )
 from stagedecouple.io.tables import Cell, Table, format_number, table_of
@@ -117,11 +117,9 @@ def crossover_rotation_rad_per_n(stage: RigidStage,
     >>> bool(np.allclose(g[0], g[1], rtol=1e-9))
     True
     """
-    breaks = break_frequencies_hz(stage)
     out = np.zeros((len(drives), 3))
-    for d, drive in enumerate(drives):
-        g = task_response(stage, drive, breaks).response
-        out[d] = [np.linalg.norm(g[3:, j, j]) for j in range(3)]
+    for d, response in enumerate(crossover_responses(stage, drives)):
+        out[d] = [np.linalg.norm(response.response[3:, j, j]) for j in range(3)]
     return out
 
 
