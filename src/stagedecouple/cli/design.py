@@ -150,7 +150,8 @@ class CommandDesign:
     and ``loop`` what the options give over its ``[drive]`` and ``[loop]`` (None where the
     command takes no drive or no loop), ``plant`` the ``--plant`` file's stage and effects.
     For a 6-DOF stage file (a command of ``takes_design(six_dof=True)``), ``rigid`` is the
-    stage and ``point_drive`` the drive of the options (``file`` then stands for nothing).
+    stage and ``point_drive`` the drive of the options (``file`` then stands for nothing),
+    ``rigid_plant`` the 6-DOF ``--plant`` stage the loop runs on (None: ``rigid`` itself).
 
     Examples
     --------
@@ -166,6 +167,7 @@ class CommandDesign:
     plant: tuple[StageParameters, PlantEffects] | None = field(default=None, repr=False)
     rigid: RigidStage | None = field(default=None, repr=False)
     point_drive: PointDriveLike | None = None
+    rigid_plant: RigidStage | None = field(default=None, repr=False)
 
     @property
     def stage(self) -> StageParameters:
@@ -293,7 +295,7 @@ class _Reader:
         self.warn(design.stage, path)
         return StageFile(design.stage, design.drive, design.loop, design.limits)
 
-    def rigid(self, path: Path | None) -> RigidStage | None:
+    def rigid(self, path: Path | None, option: str = "--stage") -> RigidStage | None:
         """The 6-DOF stage of a stage file with a ``[body]`` table; None for another file
         (its own reader says what is wrong with it, if anything)."""
         if path is None:
@@ -303,7 +305,7 @@ class _Reader:
         from stagedecouple.io.inputs import check_input_file
         from stagedecouple.model.parameters import STAGE_FILE_LIMIT
 
-        check_input_file(path, STAGE_FILE_LIMIT, what="stage file", option="--stage")
+        check_input_file(path, STAGE_FILE_LIMIT, what="stage file", option=option)
         try:
             data = tomllib.loads(path.read_text(encoding="utf-8"))
         except (OSError, UnicodeDecodeError, ValueError, RecursionError):
@@ -445,19 +447,31 @@ def six_dof_drive(options: DesignOptions, mode: DriveMode) -> PointDriveLike | N
 
 
 def _six_dof_design(options: DesignOptions, rigid: RigidStage, drive: DriveMode | None,
-                    loop: LoopMode) -> CommandDesign:
-    """The design of a 6-DOF stage file: the stage, the drive and the loop of the options."""
+                    loop: LoopMode, reader: _Reader) -> CommandDesign:
+    """The design of a 6-DOF stage file: the stage, the drive and the loop of the options,
+    and the 6-DOF ``--plant`` stage (same actuators and sensors) the loop runs on."""
     from stagedecouple.model.parameters import StageParameters
+    from stagedecouple.model.protocol import signal_names
 
+    rigid_plant = None
     if options.plant is not None:
-        raise InputError("--plant: a 6-DOF stage runs on its own model (no --plant for "
-                         "6-DOF stages yet)")
+        rigid_plant = reader.rigid(options.plant, "--plant")
+        if rigid_plant is None:
+            raise InputError(f"--plant {options.plant}: a 6-DOF --stage runs on a 6-DOF "
+                             f"plant (a stage file with a [body] table)")
+        for what in ("actuators", "sensors"):
+            mine = signal_names(getattr(rigid, what))
+            theirs = signal_names(getattr(rigid_plant, what))
+            if mine != theirs:
+                raise InputError(f"--plant {options.plant}: its {what} ({', '.join(theirs)}) "
+                                 f"are not --stage's ({', '.join(mine)})")
     placeholder = StageFile(StageParameters())  # a 6-DOF file has no [loop]: the defaults
     return CommandDesign(
         options, placeholder,
         loop=None if not loop else loop_settings(placeholder, options),
         rigid=rigid,
-        point_drive=None if drive is None else six_dof_drive(options, drive))
+        point_drive=None if drive is None else six_dof_drive(options, drive),
+        rigid_plant=rigid_plant)
 
 
 def resolve(options: DesignOptions, *, drive: DriveMode | None = None, loop: LoopMode = False,
@@ -481,7 +495,7 @@ def resolve(options: DesignOptions, *, drive: DriveMode | None = None, loop: Loo
         if not six_dof:
             raise InputError(f"{command}: 6-DOF stages are not {NOT_YET.get(command, 'supported')}"
                              f" yet")
-        return _six_dof_design(options, rigid, drive, loop)
+        return _six_dof_design(options, rigid, drive, loop, reader)
     if options.point is not None:
         raise InputError("--point is a 6-DOF stage's virtual point (a stage file with a [body] "
                          "table); a 2-DOF stage takes --lfx")

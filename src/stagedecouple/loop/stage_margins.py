@@ -1,0 +1,479 @@
+r"""Margins per loop of a stage model's decentralized loop: one loop broken, the others closed.
+
+The loop of :mod:`stagedecouple.loop.stage_loop` closes one SISO controller ``c_k`` a task
+axis. Its loop gain on axis ``k`` is the standard MIMO "loop at a time" gain: the loop
+broken at ``c_k``'s output (the wrench entry ``w_k``), every other loop closed,
+
+    L_k = c_k · P_k,   P_k = the plant w_k → a_k with the other controllers in place,
+
+built from the loop itself (:func:`loop_gain`: the loop of
+:func:`~stagedecouple.loop.stage_loop.stage_loop` with ``c_k = 0``, whose transfer
+``d_{w_k} → e_{a_k}`` is ``−P_k``, in series with ``c_k``), so the thrust distribution, the
+sampling (Tustin controllers and distribution, ZOH plant) and the computation delay are
+those the step test runs. With ``others="open"`` every other controller is zero too:
+``L_k = c_k G_kk``, the convention of the 2-DOF margins of :mod:`stagedecouple.loop.margins`
+(``L_x = g11 c1``, each loop with the other open, as the controllers were designed); for the
+symmetric stage of Table I (:func:`~stagedecouple.model.rigid_file.symmetric_stage`) the x
+and theta_y loops then give the 2-DOF margins, and with the other loops closed they do too
+under the exact drive (``g21 = 0``, so ``g11 − g12 c2 g21/(1 + c2 g22) = g11``).
+
+The margins (gain, phase, modulus ``min |1 + L|``, crossovers in Hz) are
+:class:`~stagedecouple.loop.margins.Margins`: of a continuous ``L_k``
+:func:`~stagedecouple.loop.margins.margins_from_state_space`, of a sampled one
+:func:`~stagedecouple.loop.margins.margins_from_sampled` up to Nyquist.
+
+A loop designed on one stage and run on another (``--plant``): :func:`plant_stage_loop`,
+the controllers, the thrust distribution and the pose map of the design stage, the plant of
+the true one (:class:`OnPlant`).
+
+Examples
+--------
+>>> from stagedecouple.drive.virtual_point import HybridPointDrive, distribution_system
+>>> from stagedecouple.model.rigid_file import example_stage
+>>> st = example_stage()
+>>> m = stage_margins(st, distribution_system(st, HybridPointDrive()))
+>>> sorted(m) == sorted(a.name for a in st.axes), m["x"].method
+(True, 'sampled')
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from stagedecouple._typing import ComplexArray, FloatArray
+from stagedecouple.errors import InputError
+from stagedecouple.loop.closed import ControllerLike, controller_system
+from stagedecouple.loop.margins import Margins, margins_from_sampled, margins_from_state_space
+from stagedecouple.loop.settings import LoopSettings
+from stagedecouple.loop.stage_loop import StageLoop, axis_controllers, stage_loop
+from stagedecouple.model.lti import StateSpace
+from stagedecouple.model.protocol import Signal, StageModel, signal_names
+
+__all__ = ["OTHERS", "OnPlant", "axis_loop_gains", "loop_gain", "plant_stage_loop",
+           "stage_loop_margins", "stage_margins"]
+
+OTHERS = ("closed", "open")
+"""What the other loops do while one is broken: ``closed`` (loop at a time), ``open``."""
+
+Others = Literal["closed", "open"]
+
+_ZERO = StateSpace(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.zeros((1, 1)))
+"""The controller of a broken (or open) loop: no state, zero gain."""
+
+
+@dataclass(frozen=True)
+class OnPlant:
+    """A stage model designed on ``nominal`` and run on ``true``: the signals and the pose
+    map (the controller's software) of the design stage, the plant of the true one.
+
+    Parameters
+    ----------
+    nominal : StageModel
+        The design stage: its signals and its pose map.
+    true : StageModel
+        The true stage: its plant (actuators → sensors). Its actuators, sensors and axes
+        must be the design stage's, by name and in order.
+
+    Examples
+    --------
+    >>> from stagedecouple.model.rigid_file import example_stage
+    >>> st = example_stage()
+    >>> OnPlant(st, st).plant().n_states == st.plant().n_states
+    True
+    """
+
+    nominal: StageModel
+    true: StageModel
+
+    def __post_init__(self) -> None:
+        for what in ("actuators", "sensors", "axes"):
+            mine = signal_names(getattr(self.nominal, what))
+            theirs = signal_names(getattr(self.true, what))
+            if mine != theirs:
+                raise InputError(f"the true stage's {what} ({', '.join(theirs)}) are not the "
+                                 f"design stage's ({', '.join(mine)})")
+
+    @property
+    def actuators(self) -> tuple[Signal, ...]:
+        """The design stage's actuators."""
+        return tuple(self.nominal.actuators)
+
+    @property
+    def sensors(self) -> tuple[Signal, ...]:
+        """The design stage's sensors."""
+        return tuple(self.nominal.sensors)
+
+    @property
+    def axes(self) -> tuple[Signal, ...]:
+        """The design stage's task axes."""
+        return tuple(self.nominal.axes)
+
+    @property
+    def wrench(self) -> tuple[Signal, ...]:
+        """The design stage's virtual wrench."""
+        return tuple(self.nominal.wrench)
+
+    def plant(self) -> StateSpace:
+        """The true stage's plant (actuators → sensors), named as the design stage's."""
+        true = self.true.plant()
+        return true.with_signals(signal_names(self.actuators), signal_names(self.sensors),
+                                 true.states)
+
+    def pose_map(self) -> FloatArray:
+        """The design stage's pose map (sensors → task axes)."""
+        return np.asarray(self.nominal.pose_map(), dtype=float)
+
+
+def plant_stage_loop(nominal: StageModel, distribution: StateSpace, *,
+                     plant: StageModel | None = None,
+                     controllers: Sequence[ControllerLike] | None = None,
+                     loop: LoopSettings = LoopSettings()) -> StageLoop:
+    """The loop designed on ``nominal`` (controllers, thrust distribution, pose map), run on
+    ``plant``: :func:`~stagedecouple.loop.stage_loop.stage_loop` of :class:`OnPlant`.
+
+    Parameters
+    ----------
+    nominal : StageModel
+        The design stage (``nominal_axes`` for the default controllers).
+    distribution : StateSpace
+        The thrust distribution designed on ``nominal`` (the wrench → the actuators).
+    plant : StageModel, optional
+        The true stage (same actuator, sensor and axis names); default ``nominal``, which
+        gives :func:`~stagedecouple.loop.stage_loop.stage_loop` itself.
+    controllers : sequence of ControllerLike, optional
+        One controller a task axis; default
+        :func:`~stagedecouple.loop.stage_loop.axis_controllers` of ``nominal``.
+    loop : LoopSettings
+        Pole frequency (Hz) and nominal model, sample rate (Hz), delay (samples).
+
+    Examples
+    --------
+    >>> from dataclasses import replace
+    >>> from stagedecouple.drive.virtual_point import PointDrive, distribution_system
+    >>> from stagedecouple.model.rigid_file import example_stage
+    >>> st = example_stage()
+    >>> heavy = replace(st, mass_kg=1.3 * st.mass_kg)
+    >>> plant_stage_loop(st, distribution_system(st, PointDrive("cog")), plant=heavy)
+    StageLoop(OnPlant, sampled at 10000 Hz, 24 states)
+    """
+    if controllers is None:
+        controllers = axis_controllers(nominal, loop)
+    model: StageModel = nominal if plant is None or plant is nominal else OnPlant(nominal, plant)
+    return stage_loop(model, distribution, controllers=controllers, loop=loop)
+
+
+def _others(others: str) -> Others:
+    if others not in OTHERS:
+        raise InputError(f"others must be one of {', '.join(OTHERS)}, got {others!r}")
+    return "closed" if others == "closed" else "open"
+
+
+def _series(first: StateSpace, second: StateSpace) -> StateSpace:
+    """``second · first`` of two SISO systems at one ``dt``: ``u → first → second``."""
+    n1, n2 = first.n_states, second.n_states
+    a = np.zeros((n1 + n2, n1 + n2))
+    a[:n1, :n1] = first.A
+    a[n1:, :n1] = second.B @ first.C
+    a[n1:, n1:] = second.A
+    b = np.concatenate([first.B, second.B @ first.D], axis=0)
+    c = np.concatenate([second.D @ first.C, second.C], axis=1)
+    return StateSpace(a, b, c, second.D @ first.D, dt=first.dt)
+
+
+@dataclass(frozen=True)
+class _ComposedLoop(StateSpace):
+    """A loop gain ``L_k`` (its realization: poles, size) that :meth:`evaluate` computes from its
+    parts, ``L_k = c_k [(I + G C₀)⁻¹ G]_kk`` with ``G = P_map plant z^-N T`` (6×6) and
+    ``C₀ = diag(c)`` without ``c_k`` (and without the others when they are open): a few
+    small solves a point instead of one of the whole loop's ~30-40 states."""
+
+    parts: tuple[Any, ...] = ()
+
+    def evaluate(self, points: ArrayLike) -> ComplexArray:
+        """``L_k(λ)`` at complex points λ (s in rad/s, or z), ``[1, 1, K]``.
+
+        Parameters
+        ----------
+        points : array_like of complex, shape (K,)
+            The points λ.
+        """
+        lam = np.atleast_1d(np.asarray(points, dtype=complex))
+        plant, distribution, delay, controllers, pose, k, mode, cache = self.parts
+        if lam.size == 0:
+            return np.zeros((1, 1, 0), dtype=complex)
+        key = lam.tobytes()
+        if key not in cache:  # the grid is every axis's: G and c once
+            g = np.einsum("as,suk,uwk->kaw", pose, plant.evaluate(lam),
+                          distribution.evaluate(lam))
+            if delay:
+                g = g * lam[:, None, None] ** -delay
+            c = np.stack([ck.evaluate(lam)[0, 0] for ck in controllers], axis=-1)  # [K, axes]
+            if len(cache) > 4:
+                cache.clear()
+            cache[key] = (g, c)
+        g, c = cache[key]
+        c = c.copy()
+        ck = c[:, k].copy()
+        c[:, k] = 0.0
+        if mode == "open":
+            c[:] = 0.0
+        eye = np.eye(g.shape[-1])
+        p = np.linalg.solve(eye + g * c[:, None, :], g)                         # [K, a, w]
+        return np.asarray((ck * p[:, k, k])[None, None, :], dtype=complex)
+
+    def poles(self) -> NDArray[np.complex128]:
+        """The poles of the parts (every axis's: one grid for all of them)."""
+        plant, distribution, _, controllers, *_ = self.parts
+        return np.concatenate([s.poles() for s in (plant, distribution, *controllers)])
+
+
+def _sampled_parts(nominal: StageModel, distribution: StateSpace, plant: StageModel,
+                   controllers: Sequence[ControllerLike], loop: LoopSettings
+                   ) -> tuple[StateSpace, StateSpace, int, list[StateSpace]]:
+    """The parts as :func:`~stagedecouple.loop.stage_loop.stage_loop` runs them: the plant
+    (ZOH), the distribution and the controllers (Tustin) at the loop's rate, the delay."""
+    from stagedecouple.loop.settings import sample_rate
+    from stagedecouple.model.lti import tustin, zoh
+
+    axes = signal_names(nominal.axes)
+    true = plant.plant()
+    if loop.sample_rate_hz is None:
+        return true, distribution, 0, [
+            controller_system(c, name=f"controllers[{k}] ({a})", dt=None)
+            for k, (c, a) in enumerate(zip(controllers, axes, strict=True))]
+    dt = 1.0 / sample_rate(loop.sample_rate_hz)
+    parts = []
+    for k, (c, a) in enumerate(zip(controllers, axes, strict=True)):
+        part = controller_system(c, name=f"controllers[{k}] ({a})", dt=dt)
+        parts.append(tustin(part, dt) if part.dt is None else part)
+    return (zoh(true, dt) if true.dt is None else true,
+            tustin(distribution, dt) if distribution.dt is None else distribution,
+            loop.delay_samples, parts)
+
+
+def loop_gain(nominal: StageModel, distribution: StateSpace, axis: str, *,
+              plant: StageModel | None = None,
+              controllers: Sequence[ControllerLike] | None = None,
+              loop: LoopSettings = LoopSettings(), others: str = "closed") -> StateSpace:
+    """One task axis's loop gain ``L_k = c_k P_k``: the loop broken at ``c_k``'s output.
+
+    ``P_k`` is the transfer ``w_k → a_k`` of the loop with ``c_k = 0`` (the other
+    controllers in place for ``others="closed"``, zero for ``"open"``), read as
+    ``−(d_{w_k} → e_{a_k})`` from that loop; ``c_k`` as the loop runs it (sampled by Tustin
+    in a sampled loop). Not minimal: it carries the states of the whole loop.
+
+    Parameters
+    ----------
+    nominal : StageModel
+        The design stage.
+    distribution : StateSpace
+        The continuous thrust distribution (the wrench → the actuators).
+    axis : str
+        The task axis (``x`` … ``theta_z``).
+    plant : StageModel, optional
+        The true stage (:func:`plant_stage_loop`); default ``nominal``.
+    controllers : sequence of ControllerLike, optional
+        One controller a task axis; default the designed ones of ``nominal``.
+    loop : LoopSettings
+        The loop (continuous, or sampled with its delay).
+    others : {"closed", "open"}
+        The other loops closed (loop at a time, the default) or open.
+
+    Returns
+    -------
+    StateSpace
+        SISO, continuous or sampled as the loop: the wrench entry injected (N or N·m) →
+        the wrench entry that comes back, with the sign of negative feedback (``L``).
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.virtual_point import PointDrive, distribution_system
+    >>> from stagedecouple.loop.settings import CONTINUOUS
+    >>> from stagedecouple.model.rigid_file import example_stage
+    >>> st = example_stage()
+    >>> lx = loop_gain(st, distribution_system(st, PointDrive("cog")), "x", loop=CONTINUOUS)
+    >>> lx.D.shape, lx.dt
+    ((1, 1), None)
+    """
+    mode = _others(others)
+    model = nominal if plant is None else plant
+    axes = signal_names(nominal.axes)
+    if axis not in axes:
+        raise InputError(f"axis must be one of {', '.join(axes)}, got {axis!r}")
+    if controllers is None:
+        controllers = axis_controllers(nominal, loop)
+    if isinstance(controllers, str | bytes) or not isinstance(controllers, Sequence):
+        raise InputError(f"controllers must be a sequence, one a task axis, got "
+                         f"{type(controllers).__name__}")
+    if len(controllers) != len(axes):
+        raise InputError(f"give one controller a task axis ({len(axes)}: {', '.join(axes)}), "
+                         f"got {len(controllers)}")
+    k = axes.index(axis)
+    broken = [_ZERO if (j == k or mode == "open") else c for j, c in enumerate(controllers)]
+    sl = plant_stage_loop(nominal, distribution, plant=model, controllers=broken, loop=loop)
+    system = sl.disturbed
+    w = signal_names(nominal.wrench)[k]
+    row, col = system.outputs.index(f"e_{axis}"), system.inputs.index(f"d_{w}")
+    minus_p = StateSpace(system.A, system.B[:, col:col + 1], -system.C[row:row + 1],
+                         -system.D[row:row + 1, col:col + 1], dt=system.dt)
+    dt = system.dt
+    c = controller_system(controllers[k], name=f"controllers[{k}] ({axis})", dt=dt)
+    if dt is not None and c.dt is None:
+        from stagedecouple.model.lti import tustin
+
+        c = tustin(c, dt)
+    return _series(minus_p, c)
+
+
+def axis_loop_gains(nominal: StageModel, distribution: StateSpace, *,
+                    plant: StageModel | None = None,
+                    controllers: Sequence[ControllerLike] | None = None,
+                    loop: LoopSettings = LoopSettings(),
+                    others: str = "closed") -> dict[str, StateSpace]:
+    """:func:`loop_gain` of every task axis, by axis name.
+
+    Parameters
+    ----------
+    nominal : StageModel
+        The design stage.
+    distribution : StateSpace
+        The continuous thrust distribution (the wrench → the actuators).
+    plant : StageModel, optional
+        The true stage; default ``nominal``.
+    controllers : sequence of ControllerLike, optional
+        One controller a task axis; default the designed ones of ``nominal``.
+    loop : LoopSettings
+        The loop.
+    others : {"closed", "open"}
+        The other loops closed (the default) or open.
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.virtual_point import ExactPointDrive, distribution_system
+    >>> from stagedecouple.model.rigid_file import example_stage
+    >>> st = example_stage()
+    >>> list(axis_loop_gains(st, distribution_system(st, ExactPointDrive())))[:3]
+    ['x', 'y', 'z']
+    """
+    if controllers is None:
+        controllers = axis_controllers(nominal, loop)
+    return {a: loop_gain(nominal, distribution, a, plant=plant, controllers=controllers,
+                         loop=loop, others=others) for a in signal_names(nominal.axes)}
+
+
+def stage_margins(nominal: StageModel, distribution: StateSpace, *,
+                  plant: StageModel | None = None,
+                  controllers: Sequence[ControllerLike] | None = None,
+                  loop: LoopSettings = LoopSettings(),
+                  others: str = "closed") -> dict[str, Margins]:
+    """The margins of every task axis's loop gain (:func:`axis_loop_gains`), by axis name.
+
+    Continuous loop gains by :func:`~stagedecouple.loop.margins.margins_from_state_space`,
+    sampled ones by :func:`~stagedecouple.loop.margins.margins_from_sampled`.
+
+    Parameters
+    ----------
+    nominal : StageModel
+        The design stage.
+    distribution : StateSpace
+        The continuous thrust distribution (the wrench → the actuators).
+    plant : StageModel, optional
+        The true stage; default ``nominal``.
+    controllers : sequence of ControllerLike, optional
+        One controller a task axis; default the designed ones of ``nominal``.
+    loop : LoopSettings
+        The loop.
+    others : {"closed", "open"}
+        The other loops closed (loop at a time, the default) or open.
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.virtual_point import PointDrive, distribution_system
+    >>> from stagedecouple.loop.settings import CONTINUOUS
+    >>> from stagedecouple.model.rigid_file import example_stage
+    >>> st = example_stage()
+    >>> m = stage_margins(st, distribution_system(st, PointDrive("cog")), loop=CONTINUOUS)
+    >>> m["z"].method, m["z"].phase_margin_deg > 30.0
+    ('state_space', True)
+    """
+    mode = _others(others)
+    if controllers is None:
+        controllers = axis_controllers(nominal, loop)
+    gains = axis_loop_gains(nominal, distribution, plant=plant, controllers=controllers,
+                            loop=loop, others=mode)
+    true, sampled, delay, parts = _sampled_parts(nominal, distribution,
+                                                 nominal if plant is None else plant,
+                                                 controllers, loop)
+    pose = np.asarray(nominal.pose_map(), dtype=float)
+    out = {}
+    cache: dict[bytes, Any] = {}
+    for k, (a, g) in enumerate(gains.items()):
+        composed = _ComposedLoop(g.A, g.B, g.C, g.D, dt=g.dt,
+                                 parts=(true, sampled, delay, parts, pose, k, mode, cache))
+        out[a] = (margins_from_state_space(composed) if g.dt is None
+                  else margins_from_sampled(composed))
+    return out
+
+
+def stage_loop_margins(nominal: StageModel, distribution: StateSpace, *,
+                       plant: StageModel | None = None,
+                       controllers: Sequence[ControllerLike] | None = None,
+                       loop: LoopSettings = LoopSettings(),
+                       others: str = "closed") -> dict[str, Any]:
+    """The margins of a stage loop as ``step --json`` prints them, 2-DOF's keys.
+
+    ``"margins"``: of the continuous loop gains (``None`` when a controller given is
+    sampled); ``"margins_sampled"``: of the loop as the target runs it, with its
+    computation delay, or ``None`` for a continuous loop; each ``{axis: …}`` of
+    :meth:`~stagedecouple.loop.margins.Margins.to_dict`; ``"margins_others"``: what the
+    other loops did (``"closed"``: loop at a time).
+
+    Parameters
+    ----------
+    nominal : StageModel
+        The design stage.
+    distribution : StateSpace
+        The continuous thrust distribution (the wrench → the actuators).
+    plant : StageModel, optional
+        The true stage; default ``nominal``.
+    controllers : sequence of ControllerLike, optional
+        One controller a task axis; default the designed ones of ``nominal``.
+    loop : LoopSettings
+        The loop.
+    others : {"closed", "open"}
+        The other loops closed (the default) or open.
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.virtual_point import ExactPointDrive, distribution_system
+    >>> from stagedecouple.model.rigid_file import example_stage
+    >>> st = example_stage()
+    >>> m = stage_loop_margins(st, distribution_system(st, ExactPointDrive()))
+    >>> sorted(m["margins"]) == sorted(m["margins_sampled"]), m["margins_others"]
+    (True, 'closed')
+    """
+    mode = _others(others)
+    if controllers is None:
+        controllers = axis_controllers(nominal, loop)
+    continuous = replace(loop, sample_rate_hz=None, delay_samples=0)
+    try:
+        parts = [controller_system(c, name=f"controllers[{k}]", dt="any")
+                 for k, c in enumerate(controllers)]
+    except InputError:
+        parts = []
+    out: dict[str, Any] = {"margins": None, "margins_sampled": None,
+                           "margins_others": mode}
+    if parts and all(p.dt is None for p in parts):
+        out["margins"] = {a: m.to_dict() for a, m in stage_margins(
+            nominal, distribution, plant=plant, controllers=controllers, loop=continuous,
+            others=mode).items()}
+    if loop.sample_rate_hz is not None:
+        out["margins_sampled"] = {a: m.to_dict() for a, m in stage_margins(
+            nominal, distribution, plant=plant, controllers=controllers, loop=loop,
+            others=mode).items()}
+    return out
