@@ -457,6 +457,7 @@ def _six_dof_design(options: DesignOptions, rigid: RigidStage, drive: DriveMode 
     if options.plant is not None:
         rigid_plant = reader.rigid(options.plant, "--plant")
         if rigid_plant is None:
+            reader.plant(options.plant)  # its own reader says what is wrong, if anything
             raise InputError(f"--plant {options.plant}: a 6-DOF --stage runs on a 6-DOF "
                              f"plant (a stage file with a [body] table)")
         for what in ("actuators", "sensors"):
@@ -496,6 +497,9 @@ def resolve(options: DesignOptions, *, drive: DriveMode | None = None, loop: Loo
             raise InputError(f"{command}: 6-DOF stages are not {NOT_YET.get(command, 'supported')}"
                              f" yet")
         return _six_dof_design(options, rigid, drive, loop, reader)
+    if plant and options.plant is not None and reader.rigid(options.plant, "--plant"):
+        raise InputError(f"--plant {options.plant} is a 6-DOF stage (a [body] table); it "
+                         f"needs a 6-DOF --stage")
     if options.point is not None:
         raise InputError("--point is a 6-DOF stage's virtual point (a stage file with a [body] "
                          "table); a 2-DOF stage takes --lfx")

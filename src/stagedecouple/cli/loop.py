@@ -87,7 +87,7 @@ def step(
     if design.rigid is not None:
         um_given = ctx.get_parameter_source("step_um")
         _six_dof_step(design, axis, None if um_given is None or um_given.name != "COMMANDLINE"
-                      else step_um, step_urad, duration, as_json, out)
+                      else step_um, step_urad, duration, as_json, out, force)
         return
     if axis not in (None, "x") or step_urad is not None:
         raise InputError(f"{'--axis' if step_urad is None else '--step-urad'} needs a 6-DOF "
@@ -145,19 +145,19 @@ def step(
 
 def _six_dof_step(design: CommandDesign, axis: str | None, step_um: float | None,
                   step_urad: float | None, duration: float, as_json: bool,
-                  out: Path | None) -> None:
+                  out: Path | None, force: bool) -> None:
     """``step`` of a 6-DOF stage (``step_um`` None: not given), the loop of
-    :mod:`stagedecouple.loop.stage_loop`."""
+    :mod:`stagedecouple.loop.stage_loop` designed on ``--stage`` and run on ``--plant``'s
+    stage where given, its margins per loop (:mod:`stagedecouple.loop.stage_margins`)."""
     from stagedecouple.drive.virtual_point import HybridPointDrive, distribution_system
     from stagedecouple.loop.settings import StepTest
-    from stagedecouple.loop.stage_loop import axis_step, stage_loop
+    from stagedecouple.loop.stage_loop import axis_step
+    from stagedecouple.loop.stage_margins import plant_stage_loop, stage_loop_margins
 
     axis = "x" if axis is None else axis
     if axis not in SIX_DOF_AXES:
         raise InputError(f"--axis must be one of {', '.join(SIX_DOF_AXES)}, got {axis!r}")
-    if out is not None:
-        raise InputError("--out: the step figure of a 6-DOF stage is not written yet; leave "
-                         "out --out")
+    check_out_folder(out, force)
     rotation = axis.startswith("theta_")
     if rotation and step_um is not None:
         raise InputError(f"--step-um is a translation's step; --axis {axis} takes --step-urad")
@@ -168,11 +168,16 @@ def _six_dof_step(design: CommandDesign, axis: str | None, step_um: float | None
     step = typed * 1e-6
     stage, drive, settings = design.rigid, design.point_drive, design.require_loop()
     assert stage is not None and drive is not None
-    sl = stage_loop(stage, distribution_system(stage, drive), loop=settings)
+    distribution = distribution_system(stage, drive)
+    true = design.rigid_plant
+    sl = plant_stage_loop(stage, distribution, plant=true, loop=settings)
     stability = sl.stability()
     if not stability.stable or stability.badly_damped:
         typer.echo(f"warning: the closed loop is {stability.describe()}", err=True)
-    r = axis_step(sl, axis, step, test=StepTest(duration_s=duration))
+    test = StepTest(duration_s=duration)
+    r = axis_step(sl, axis, step, test=test)
+    if out is not None:
+        _six_dof_step_files(sl, axis, step, test, out, force)
     shown = drive.to_dict()
     if isinstance(drive, HybridPointDrive) and drive.cutoff_hz is None:  # the numbers run
         shown["cutoff_hz"] = drive.cutoffs(stage).tolist()
@@ -183,24 +188,48 @@ def _six_dof_step(design: CommandDesign, axis: str | None, step_um: float | None
         "drive_label": drive.label,
         "nominal_model": settings.nominal_model,
         "pole_hz": settings.pole_hz,
+        "plant": None if design.options.plant is None else str(design.options.plant),
         "sampled": settings.sample_rate_hz is not None,
         "sample_rate_hz": settings.sample_rate_hz,
         "delay_samples": settings.delay_samples,
         "loop": stability.describe(),
         **r,
+        **stage_loop_margins(stage, distribution, plant=true, loop=settings),
     }
     if as_json:
         print_json(data_out)
     else:
         rows: list[tuple[str, Any]] = []
         for key, value in data_out.items():
-            if isinstance(value, dict) and key != "drive":
+            if key in ("margins", "margins_sampled"):
+                rows += [(f"{key} {k}", _margins_text(m)) for k, m in (value or {}).items()]
+            elif isinstance(value, dict) and key != "drive":
                 rows += [(f"{key} {k}", v) for k, v in value.items()]
             else:
                 rows.append((key, value))
         echo_lines(key_value_lines(rows, 30))
     if not stability.stable:
         raise typer.Exit(1)
+
+
+def _six_dof_step_files(sl: Any, axis: str, step: float, test: Any, out: Path,
+                        force: bool) -> None:
+    """``--out`` of a 6-DOF step: step.png and step.csv (every named loop output, SI)."""
+    from stagedecouple.figures.base import save_figure
+    from stagedecouple.figures.stage_step import stage_step_figure
+    from stagedecouple.loop.timeresp import step_signals
+
+    names = sl.system.outputs
+    time_s, y, ok = step_signals(sl.system[None], step, test.duration_s,
+                                 output_rate_hz=test.output_rate_hz, outputs=names,
+                                 step_input=f"{axis}_ref")
+    if not ok[0]:
+        typer.echo("warning: the closed loop is unstable; step.csv holds no signals",
+                   err=True)
+    fig, data = stage_step_figure(time_s, {n: y[n][0] for n in names}, model=sl.model,
+                                  axis=axis, step=step)
+    for path in save_into(out, force, lambda folder: save_figure(fig, data, folder, "step")):
+        typer.echo(f"wrote {path}", err=True)
 
 
 def _margins_text(m: dict[str, Any]) -> str:

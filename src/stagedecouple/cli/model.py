@@ -268,7 +268,7 @@ def frf(
 
     if design.rigid is not None:
         _six_dof_frf(design, _frequency_grid(freq, f_min, f_max, points, require=True),
-                     as_json, out)
+                     as_json, out, force)
         return
     p, d, given = design.stage, design.require_drive(), design.options
     f = _frequency_grid(freq, f_min, f_max, points, require=True)
@@ -306,13 +306,16 @@ def frf(
         for k, fk in enumerate(r.frequency_hz))]))
 
 
-def _six_dof_frf(design: CommandDesign, f: Any, as_json: bool, out: Path | None) -> None:
-    """``frf`` of a 6-DOF stage: :func:`~stagedecouple.drive.virtual_point.task_response`."""
+def _six_dof_frf(design: CommandDesign, f: Any, as_json: bool, out: Path | None,
+                 force: bool) -> None:
+    """``frf`` of a 6-DOF stage: :func:`~stagedecouple.drive.virtual_point.task_response`;
+    ``--out`` an FRF file of named signals (every ``OUTPUT/INPUT`` entry, SI units)."""
     from stagedecouple.drive.virtual_point import task_response
+    from stagedecouple.io.atomic import check_output_file
 
     if out is not None:
-        raise InputError("--out writes a 2-DOF FRF file; a 6-DOF stage's is not written yet "
-                         "(use --json)")
+        table_format(out, formats={".csv": "csv"})
+        check_output_file(out, force)
     stage, drive = design.rigid, design.point_drive
     if drive is None:
         from stagedecouple.cli.design import NO_SIX_DOF_DRIVE
@@ -321,6 +324,15 @@ def _six_dof_frf(design: CommandDesign, f: Any, as_json: bool, out: Path | None)
     assert stage is not None
     r = task_response(stage, drive, f)
     _refuse_non_finite(r.response, "the frequency response", (("--stage", design.options.stage),))
+    if out is not None:
+        from stagedecouple.experiment.frf import FRF, write_frf
+
+        write_frf(FRF(r.frequency_hz, r.response, outputs=r.outputs, inputs=r.inputs,
+                      output_units=[a.unit for a in stage.axes],
+                      input_units=[w.unit for w in stage.wrench],
+                      comments=(f"model of stagedecouple frf, 6-DOF stage "
+                                f"{design.options.stage}, drive {drive.label}",)), out)
+        typer.echo(f"wrote {out}", err=True)
     if as_json:
         print_json(r.to_dict())
         return

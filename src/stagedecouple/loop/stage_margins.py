@@ -15,7 +15,9 @@ those the step test runs. With ``others="open"`` every other controller is zero 
 (``L_x = g11 c1``, each loop with the other open, as the controllers were designed); for the
 symmetric stage of Table I (:func:`~stagedecouple.model.rigid_file.symmetric_stage`) the x
 and theta_y loops then give the 2-DOF margins, and with the other loops closed they do too
-under the exact drive (``g21 = 0``, so ``g11 − g12 c2 g21/(1 + c2 g22) = g11``).
+under the exact drive in continuous time (``g21 = 0``, so
+``g11 − g12 c2 g21/(1 + c2 g22) = g11``; sampled, the ZOH plant under the Tustin
+distribution leaves a small coupling).
 
 The margins (gain, phase, modulus ``min |1 + L|``, crossovers in Hz) are
 :class:`~stagedecouple.loop.margins.Margins`: of a continuous ``L_k``
