@@ -21,7 +21,7 @@ from stagedecouple.errors import InputError
 from stagedecouple.loop.closed import closed_loop, controller_system
 from stagedecouple.loop.design import design_axis_controllers
 from stagedecouple.loop.frequency import drive_frequency_response
-from stagedecouple.loop.margins import loop_margins
+from stagedecouple.loop.margins import loop_margins, margins_from_sampled, margins_from_state_space
 from stagedecouple.loop.settings import CONTINUOUS, LoopSettings
 from stagedecouple.loop.stage_loop import axis_controllers, stage_loop
 from stagedecouple.loop.stage_margins import (
@@ -163,6 +163,24 @@ def test_symmetric_stage_loop_at_a_time_is_the_two_by_two_formula() -> None:
     cor_open = stage_margins(st, distribution_system(st, SIX["cor"]), loop=CONTINUOUS,
                              others="open")
     assert abs(cor["x"].phase_margin_deg - cor_open["x"].phase_margin_deg) > 0.1
+
+
+@pytest.mark.parametrize("loop", [CONTINUOUS, LoopSettings(delay_samples=2)],
+                         ids=["continuous", "delayed"])
+def test_margins_from_the_parts_are_the_wired_loop_gains(loop: LoopSettings) -> None:
+    """stage_margins evaluates L_k from the parts; the wired loop gain gives the same."""
+    t = distribution_system(ST, SIX["hybrid"])
+    ours = stage_margins(ST, t, loop=loop)
+    for axis in ("y", "theta_x"):
+        g = loop_gain(ST, t, axis, loop=loop)
+        ref = margins_from_state_space(g) if g.dt is None else margins_from_sampled(g)
+        for field in ("phase_margin_deg", "gain_crossover_hz", "modulus_margin",
+                      "gain_margin", "phase_crossover_hz"):
+            a, b = getattr(ref, field), getattr(ours[axis], field)
+            if math.isnan(a):
+                assert math.isnan(b), field
+            else:
+                assert b == a if math.isinf(a) else b == pytest.approx(a, rel=1e-9), field
 
 
 def test_a_delay_lowers_each_phase_margin_as_its_crossover_says() -> None:
