@@ -70,7 +70,9 @@ def step(
 
     A 6-DOF stage (--stage FILE with a [body] table; params --six-dof --out six.toml writes
     one): a step on --axis, the peak deviation of every other axis and every actuator's
-    peak force; drives --drive cor|cog|combined|hybrid|exact or --point X,Y,Z.
+    peak force, the margins of every loop (broken at its controller, the other loops
+    closed); drives --drive cor|cog|combined|hybrid|exact or --point X,Y,Z; --plant a 6-DOF
+    true stage with the same actuators and sensors; --out step.csv holds every named signal.
 
     Example:
 

@@ -257,7 +257,8 @@ def frf(
 
     A 6-DOF stage (--stage FILE with a [body] table): the 6×6 task plant, the virtual wrench
     (f_x … tau_z, N and N·m) to the control point's pose (x … theta_z, m and rad), one
-    "OUTPUT/INPUT" entry a pair; drives --drive cor|cog|combined|hybrid|exact or --point.
+    "OUTPUT/INPUT" entry a pair; drives --drive cor|cog|combined|hybrid|exact or --point;
+    --out an FRF file of every entry, its signals named with their units.
 
     Example:
 

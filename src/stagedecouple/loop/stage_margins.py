@@ -463,14 +463,11 @@ def stage_loop_margins(nominal: StageModel, distribution: StateSpace, *,
     if controllers is None:
         controllers = axis_controllers(nominal, loop)
     continuous = replace(loop, sample_rate_hz=None, delay_samples=0)
-    try:
-        parts = [controller_system(c, name=f"controllers[{k}]", dt="any")
-                 for k, c in enumerate(controllers)]
-    except InputError:
-        parts = []
+    parts = [controller_system(c, name=f"controllers[{k}]", dt="any")
+             for k, c in enumerate(controllers)]
     out: dict[str, Any] = {"margins": None, "margins_sampled": None,
                            "margins_others": mode}
-    if parts and all(p.dt is None for p in parts):
+    if all(p.dt is None for p in parts):
         out["margins"] = {a: m.to_dict() for a, m in stage_margins(
             nominal, distribution, plant=plant, controllers=controllers, loop=continuous,
             others=mode).items()}
