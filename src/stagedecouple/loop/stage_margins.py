@@ -210,11 +210,12 @@ class _ComposedLoop(StateSpace):
             return np.zeros((1, 1, 0), dtype=complex)
         key = lam.tobytes()
         if key not in cache:  # the grid is every axis's: G and c once
-            g = np.einsum("as,suk,uwk->kaw", pose, plant.evaluate(lam),
-                          distribution.evaluate(lam))
+            gp = np.moveaxis(plant.evaluate(lam), -1, 0)                 # [K, sensors, act]
+            gt = np.moveaxis(distribution.evaluate(lam), -1, 0)          # [K, act, wrench]
+            g = pose @ gp @ gt                                           # [K, axes, wrench]
             if delay:
                 g = g * lam[:, None, None] ** -delay
-            c = np.stack([ck.evaluate(lam)[0, 0] for ck in controllers], axis=-1)  # [K, axes]
+            c = np.diagonal(controllers.evaluate(lam), axis1=0, axis2=1)  # [K, axes]
             if len(cache) > 4:
                 cache.clear()
             cache[key] = (g, c)
@@ -231,7 +232,23 @@ class _ComposedLoop(StateSpace):
     def poles(self) -> NDArray[np.complex128]:
         """The poles of the parts (every axis's: one grid for all of them)."""
         plant, distribution, _, controllers, *_ = self.parts
-        return np.concatenate([s.poles() for s in (plant, distribution, *controllers)])
+        return np.concatenate([s.poles() for s in (plant, distribution, controllers)])
+
+
+def _block_diagonal(parts: Sequence[StateSpace]) -> StateSpace:
+    """SISO systems at one ``dt`` side by side: input ``k`` → output ``k`` through ``parts[k]``."""
+    n = [p.n_states for p in parts]
+    at = np.concatenate([[0], np.cumsum(n)]).astype(int)
+    a = np.zeros((at[-1], at[-1]))
+    b = np.zeros((at[-1], len(parts)))
+    c = np.zeros((len(parts), at[-1]))
+    d = np.zeros((len(parts), len(parts)))
+    for k, p in enumerate(parts):
+        a[at[k]:at[k + 1], at[k]:at[k + 1]] = p.A
+        b[at[k]:at[k + 1], k] = p.B[:, 0]
+        c[k, at[k]:at[k + 1]] = p.C[0]
+        d[k, k] = p.D[0, 0]
+    return StateSpace(a, b, c, d, dt=parts[0].dt if parts else None)
 
 
 def _sampled_parts(nominal: StageModel, distribution: StateSpace, plant: StageModel,
@@ -412,11 +429,12 @@ def stage_margins(nominal: StageModel, distribution: StateSpace, *,
                                                  nominal if plant is None else plant,
                                                  controllers, loop)
     pose = np.asarray(nominal.pose_map(), dtype=float)
+    block = _block_diagonal(parts)
     out = {}
     cache: dict[bytes, Any] = {}
     for k, (a, g) in enumerate(gains.items()):
         composed = _ComposedLoop(g.A, g.B, g.C, g.D, dt=g.dt,
-                                 parts=(true, sampled, delay, parts, pose, k, mode, cache))
+                                 parts=(true, sampled, delay, block, pose, k, mode, cache))
         out[a] = (margins_from_state_space(composed) if g.dt is None
                   else margins_from_sampled(composed))
     return out
