@@ -22,7 +22,11 @@ distribution leaves a small coupling).
 The margins (gain, phase, modulus ``min |1 + L|``, crossovers in Hz) are
 :class:`~stagedecouple.loop.margins.Margins`: of a continuous ``L_k``
 :func:`~stagedecouple.loop.margins.margins_from_state_space`, of a sampled one
-:func:`~stagedecouple.loop.margins.margins_from_sampled` up to Nyquist.
+:func:`~stagedecouple.loop.margins.margins_from_sampled` up to Nyquist. :func:`stage_margins`
+evaluates each ``L_k`` from the parts as the loop runs them, ``c_k [(I + G C₀)⁻¹ G]_kk`` with
+``G`` the task plant and ``C₀`` the other controllers (a few small solves a frequency, shared
+by the six axes, instead of one of the whole loop's 30–40 states); the tests hold it to the
+margins of :func:`loop_gain`'s realization.
 
 A loop designed on one stage and run on another (``--plant``): :func:`plant_stage_loop`,
 the controllers, the thrust distribution and the pose map of the design stage, the plant of
