@@ -15,7 +15,11 @@ from stagedecouple.drive.virtual_point import PointDrive, distribution_system
 from stagedecouple.experiment.frf import read_frf
 from stagedecouple.loop.settings import LoopSettings, StepTest
 from stagedecouple.loop.stage_loop import axis_step, loop_outputs
-from stagedecouple.loop.stage_margins import plant_stage_loop, stage_margins
+from stagedecouple.loop.stage_margins import (
+    plant_stage_loop,
+    stage_disk_margins,
+    stage_margins,
+)
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.rigid_file import (
     example_stage,
@@ -59,8 +63,11 @@ def test_step_prints_the_margins_per_loop(six: Path, capsys: pytest.CaptureFixtu
     st = example_stage()
     t = distribution_system(st, PointDrive("cog"))
     ref = stage_margins(st, t, loop=LoopSettings(delay_samples=1))
+    disk = stage_disk_margins(st, t, loop=LoopSettings(delay_samples=1))
     for axis in AXES:
         got = data["margins_sampled"][axis]
+        assert got["disk_margin"] == pytest.approx(disk[axis].disk_margin, rel=1e-12)
+        assert got["disk_phase_margin_deg"] <= got["phase_margin_deg"]
         assert got["phase_margin_deg"] == pytest.approx(ref[axis].phase_margin_deg, rel=1e-12)
         assert got["gain_crossover_hz"] == pytest.approx(ref[axis].gain_crossover_hz, rel=1e-12)
         # a delay of one sample costs 360 f_c / f_s degrees at the same crossover (±closing

@@ -28,6 +28,7 @@ from stagedecouple.loop.stage_margins import (
     OnPlant,
     loop_gain,
     plant_stage_loop,
+    stage_disk_margins,
     stage_loop_margins,
     stage_margins,
 )
@@ -181,6 +182,27 @@ def test_margins_from_the_parts_are_the_wired_loop_gains(loop: LoopSettings) -> 
                 assert math.isnan(b), field
             else:
                 assert b == a if math.isinf(a) else b == pytest.approx(a, rel=1e-9), field
+
+
+@pytest.mark.parametrize("loop", [CONTINUOUS, LoopSettings(delay_samples=1)],
+                         ids=["continuous", "delayed"])
+def test_disk_margins_are_python_controls(loop: LoopSettings) -> None:
+    drive = SIX["hybrid"]
+    ours = stage_disk_margins(ST, distribution_system(ST, drive), loop=loop)
+    for axis in ("x", "theta_z"):
+        ref = _control_loop_gain(ST, drive, axis, loop)
+        w = 2 * np.pi * np.geomspace(0.1, 4999.0 if loop.sample_rate_hz else 1e4, 6000)
+        dm, dgm_db, dpm = control.disk_margins(ref, w)
+        d = ours[axis]
+        # ours refines the peak of |S - T| between grid points: never above the grid's
+        assert d.disk_margin <= dm * (1 + 1e-12)
+        assert d.disk_margin == pytest.approx(dm, rel=1e-5), axis
+        assert 20 * np.log10(d.gain_margin) == pytest.approx(dgm_db, rel=1e-5), axis
+        assert d.phase_margin_deg == pytest.approx(dpm, rel=1e-5), axis
+        # a disk margin guarantees no more than the classical margins of the same loop
+        m = stage_margins(ST, distribution_system(ST, drive), loop=loop)[axis]
+        assert d.phase_margin_deg <= m.phase_margin_deg + 1e-9
+        assert d.gain_margin <= m.gain_margin
 
 
 def test_a_delay_lowers_each_phase_margin_as_its_crossover_says() -> None:

@@ -60,8 +60,8 @@ from stagedecouple.loop.stage_loop import StageLoop, axis_controllers, stage_loo
 from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.protocol import Signal, StageModel, signal_names
 
-__all__ = ["OTHERS", "OnPlant", "axis_loop_gains", "loop_gain", "plant_stage_loop",
-           "stage_loop_margins", "stage_margins"]
+__all__ = ["OTHERS", "DiskMargin", "OnPlant", "axis_loop_gains", "loop_gain",
+           "plant_stage_loop", "stage_disk_margins", "stage_loop_margins", "stage_margins"]
 
 OTHERS = ("closed", "open")
 """What the other loops do while one is broken: ``closed`` (loop at a time), ``open``."""
@@ -424,6 +424,105 @@ def stage_margins(nominal: StageModel, distribution: StateSpace, *,
     >>> m["z"].method, m["z"].phase_margin_deg > 30.0
     ('state_space', True)
     """
+    return {a: m for a, (m, _) in _margins(nominal, distribution, plant=plant,
+                                           controllers=controllers, loop=loop,
+                                           others=others).items()}
+
+
+@dataclass(frozen=True)
+class DiskMargin:
+    """The balanced disk margin of a SISO loop gain ``L`` (skew 0).
+
+    ``α = 1/max_ω |(S − T)/2| = 2/max_ω |(1 − L)/(1 + L)|``: the loop stays stable for any
+    gain and phase change ``(1 + α δ/2)/(1 − α δ/2)``, ``|δ| ≤ 1``, at every frequency at
+    once, so for a gain in ``[(2 − α)/(2 + α), (2 + α)/(2 − α)]`` with no phase change and a
+    phase change up to ``±2 atan(α/2)`` with no gain change (:func:`control.disk_margins`).
+
+    Attributes
+    ----------
+    disk_margin : float
+        ``α`` (dimensionless).
+    gain_margin : float
+        ``(2 + α)/(2 − α)``, a ratio (``inf`` for ``α ≥ 2``).
+    phase_margin_deg : float
+        ``2 atan(α/2)``, degrees.
+    frequency_hz : float
+        Where ``|(1 − L)/(1 + L)|`` peaks, Hz.
+    """
+
+    disk_margin: float
+    gain_margin: float
+    phase_margin_deg: float
+    frequency_hz: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON keys ``disk_margin``, ``disk_gain_margin``, ``disk_phase_margin_deg``,
+        ``disk_margin_hz`` (non-finite values ``None``).
+
+        Examples
+        --------
+        >>> DiskMargin(0.5, 5.0 / 3.0, 28.07, 12.0).to_dict()["disk_gain_margin"]
+        1.6666666666666667
+        """
+        from stagedecouple.io.tables import json_float
+
+        return {"disk_margin": json_float(self.disk_margin),
+                "disk_gain_margin": json_float(self.gain_margin),
+                "disk_phase_margin_deg": json_float(self.phase_margin_deg),
+                "disk_margin_hz": json_float(self.frequency_hz)}
+
+
+def _disk_margin(gain: StateSpace, f: FloatArray) -> DiskMargin:
+    """The disk margin of ``gain`` from a grid ``f`` (Hz), its peak refined by golden
+    section between the grid's neighbours."""
+
+    def balanced(x: FloatArray) -> FloatArray:
+        lam = 2j * np.pi * x if gain.dt is None else np.exp(2j * np.pi * x * gain.dt)
+        loop = gain.evaluate(lam)[0, 0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.asarray(np.abs((1.0 - loop) / (1.0 + loop)), dtype=float)
+
+    values = balanced(f)
+    k = int(np.argmax(np.where(np.isnan(values), np.inf, values)))
+    a, b = np.log(f[max(k - 1, 0)]), np.log(f[min(k + 1, f.size - 1)])
+    r = (np.sqrt(5.0) - 1.0) / 2.0
+    peak, at = float(values[k]), float(f[k])
+    for _ in range(40):  # maximize in log f
+        c, d = b - r * (b - a), a + r * (b - a)
+        vc, vd = balanced(np.exp(np.array([c, d])))
+        if vc > vd:
+            b = d
+        else:
+            a = c
+        for v, x in ((vc, c), (vd, d)):
+            if v > peak:
+                peak, at = float(v), float(np.exp(x))
+    alpha = 2.0 / peak if peak > 0.0 else np.inf
+    gm = (2.0 + alpha) / (2.0 - alpha) if alpha < 2.0 else np.inf
+    return DiskMargin(float(alpha), float(gm), float(np.degrees(2.0 * np.arctan(alpha / 2.0))),
+                      at)
+
+
+def _grid(gain: StateSpace) -> FloatArray:
+    """The grid of the margins (Hz): up to Nyquist (sampled), or three decades beyond the
+    poles (continuous), as :func:`~stagedecouple.loop.margins.margins_from_sampled` and
+    :func:`~stagedecouple.loop.margins.margins_from_state_space` take it."""
+    points = 4000
+    if gain.dt is not None:
+        nyquist = 0.5 / gain.dt
+        f = nyquist * np.logspace(-7, 0.0, points)
+        f[-1] = nyquist
+        return np.asarray(f, dtype=float)
+    mags = np.abs(gain.poles()) / (2.0 * np.pi)
+    mags = mags[mags > 1e-12 * max(1.0, float(mags.max(initial=0.0)))]
+    lo, hi = (float(mags.min()), float(mags.max())) if mags.size else (1.0, 1.0)
+    return np.asarray(np.geomspace(lo * 1e-3, hi * 1e3, points), dtype=float)
+
+
+def _margins(nominal: StageModel, distribution: StateSpace, *, plant: StageModel | None,
+             controllers: Sequence[ControllerLike] | None, loop: LoopSettings,
+             others: str) -> dict[str, tuple[Margins, DiskMargin]]:
+    """Each axis's margins and disk margin, from its loop gain evaluated from the parts."""
     mode = _others(others)
     if controllers is None:
         controllers = axis_controllers(nominal, loop)
@@ -439,9 +538,46 @@ def stage_margins(nominal: StageModel, distribution: StateSpace, *,
     for k, (a, g) in enumerate(gains.items()):
         composed = _ComposedLoop(g.A, g.B, g.C, g.D, dt=g.dt,
                                  parts=(true, sampled, delay, block, pose, k, mode, cache))
-        out[a] = (margins_from_state_space(composed) if g.dt is None
-                  else margins_from_sampled(composed))
+        margins = (margins_from_state_space(composed) if g.dt is None
+                   else margins_from_sampled(composed))
+        out[a] = (margins, _disk_margin(composed, _grid(composed)))
     return out
+
+
+def stage_disk_margins(nominal: StageModel, distribution: StateSpace, *,
+                       plant: StageModel | None = None,
+                       controllers: Sequence[ControllerLike] | None = None,
+                       loop: LoopSettings = LoopSettings(),
+                       others: str = "closed") -> dict[str, DiskMargin]:
+    """The balanced disk margin of every task axis's loop gain (:func:`axis_loop_gains`).
+
+    Parameters
+    ----------
+    nominal : StageModel
+        The design stage.
+    distribution : StateSpace
+        The continuous thrust distribution (the wrench → the actuators).
+    plant : StageModel, optional
+        The true stage; default ``nominal``.
+    controllers : sequence of ControllerLike, optional
+        One controller a task axis; default the designed ones of ``nominal``.
+    loop : LoopSettings
+        The loop.
+    others : {"closed", "open"}
+        The other loops closed (loop at a time, the default) or open.
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.virtual_point import PointDrive, distribution_system
+    >>> from stagedecouple.model.rigid_file import example_stage
+    >>> st = example_stage()
+    >>> d = stage_disk_margins(st, distribution_system(st, PointDrive("cog")))
+    >>> 0.0 < d["x"].disk_margin < 2.0, d["x"].phase_margin_deg < 90.0
+    (True, True)
+    """
+    return {a: d for a, (_, d) in _margins(nominal, distribution, plant=plant,
+                                           controllers=controllers, loop=loop,
+                                           others=others).items()}
 
 
 def stage_loop_margins(nominal: StageModel, distribution: StateSpace, *,
@@ -490,11 +626,11 @@ def stage_loop_margins(nominal: StageModel, distribution: StateSpace, *,
     out: dict[str, Any] = {"margins": None, "margins_sampled": None,
                            "margins_others": mode}
     if all(p.dt is None for p in parts):
-        out["margins"] = {a: m.to_dict() for a, m in stage_margins(
+        out["margins"] = {a: {**m.to_dict(), **d.to_dict()} for a, (m, d) in _margins(
             nominal, distribution, plant=plant, controllers=controllers, loop=continuous,
             others=mode).items()}
     if loop.sample_rate_hz is not None:
-        out["margins_sampled"] = {a: m.to_dict() for a, m in stage_margins(
+        out["margins_sampled"] = {a: {**m.to_dict(), **d.to_dict()} for a, (m, d) in _margins(
             nominal, distribution, plant=plant, controllers=controllers, loop=loop,
             others=mode).items()}
     return out
