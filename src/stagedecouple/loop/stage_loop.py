@@ -32,23 +32,27 @@ Examples
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from stagedecouple._typing import FloatArray
+from stagedecouple._typing import BoolArray, FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.loop.closed import ControllerLike, Stability, controller_system, stability_of
 from stagedecouple.loop.design import PIDController, SecondOrderAxis, design_pid
 from stagedecouple.loop.interconnect import interconnect
 from stagedecouple.loop.settings import LoopSettings, StepTest, delay_samples, sample_rate
-from stagedecouple.model.lti import StateSpace, output_delay, tustin, zoh
-from stagedecouple.model.protocol import StageModel, signal_names
+from stagedecouple.model.lti import StateSpace, is_stable, output_delay, tustin, zoh
+from stagedecouple.model.protocol import Signal, StageModel, signal_names
 
-__all__ = ["StageLoop", "axis_controllers", "axis_step", "axis_steps", "loop_inputs",
-           "loop_outputs", "stage_loop", "two_dof_distribution", "wire_stage_loop"]
+if TYPE_CHECKING:
+    from stagedecouple.loop.timeresp import Kernel
+
+__all__ = ["LoopBatch", "StageLoop", "axis_controllers", "axis_step", "axis_steps",
+           "loop_inputs", "loop_outputs", "stage_loop", "stage_loops", "step_peaks_by_name",
+           "two_dof_distribution", "wire_stage_loop"]
 
 
 def loop_inputs(model: StageModel) -> tuple[str, ...]:
@@ -222,8 +226,9 @@ def wire_stage_loop(model: StageModel, plant: StateSpace, distribution: StateSpa
         blocks.append(output_delay(register, delay, what="a computation delay"))
     blocks.append(_renamed(plant, actuators, sensors))
     pose = np.asarray(model.pose_map(), dtype=float)
-    blocks.append(StateSpace(np.zeros((0, 0)), np.zeros((0, len(sensors))),
-                             np.zeros((len(axes), 0)), pose, dt=dt,
+    batch = pose.shape[:-2]  # a batch of designs may have one a design (stage_loops)
+    blocks.append(StateSpace(np.zeros((*batch, 0, 0)), np.zeros((*batch, 0, len(sensors))),
+                             np.zeros((*batch, len(axes), 0)), pose, dt=dt,
                              inputs=tuple(f"{s}_read" for s in sensors),
                              outputs=tuple(f"{a}_pose" for a in axes)))
     sums: dict[str, tuple[str, ...]] = {}
@@ -338,15 +343,342 @@ def stage_loop(model: StageModel, distribution: StateSpace, *,
     return StageLoop(model, system, loop)
 
 
+@dataclass(frozen=True, repr=False)
+class LoopBatch:
+    """The loops of designs whose structure agrees, as one batched system (:func:`stage_loops`).
+
+    Parameters
+    ----------
+    indices : tuple of int
+        The designs it holds (their positions in what :func:`stage_loops` was given), in
+        batch order.
+    model : StageModel
+        The first of them (its signals name those of all).
+    disturbed : StateSpace
+        The loops with every input (:func:`loop_inputs`, :func:`loop_outputs`), batch shape
+        ``(len(indices),)``.
+    loop : LoopSettings
+        The loop of every design.
+    """
+
+    indices: tuple[int, ...]
+    model: StageModel
+    disturbed: StateSpace
+    loop: LoopSettings
+
+    def __repr__(self) -> str:
+        """One line: the model, the number of designs, the size."""
+        return (f"LoopBatch({type(self.model).__name__}, {len(self.indices)} designs, "
+                f"{self.disturbed.n_states} states)")
+
+    @property
+    def system(self) -> StateSpace:
+        """The loops from the references ``{axis}_ref`` alone."""
+        return self.disturbed.columns(slice(0, len(self.model.axes)))
+
+
+def _signals_of(model: StageModel) -> tuple[tuple[tuple[str, str], ...], ...]:
+    return tuple(tuple((s.name, s.unit) for s in group)
+                 for group in (model.axes, model.wrench, model.sensors, model.actuators))
+
+
+@dataclass(frozen=True)
+class _Parts:
+    """What the loop of one model takes from it (continuous unless given sampled)."""
+
+    plant: StateSpace
+    controllers: tuple[StateSpace, ...]
+    pose: FloatArray
+
+
+def _model_parts(model: StageModel, loop: LoopSettings, dt: float | None) -> _Parts:
+    controllers = axis_controllers(model, loop)
+    parts = tuple(controller_system(c, name=f"controllers[{k}] ({a})", dt=dt)
+                  for k, (c, a) in enumerate(zip(controllers, signal_names(model.axes),
+                                                 strict=True)))
+    return _Parts(model.plant(), parts, np.asarray(model.pose_map(), dtype=float))
+
+
+def _check_distribution(k: int, model: StageModel, distribution: StateSpace) -> None:
+    """Design ``k``'s distribution must map its model's wrench to its actuators."""
+    wrench, actuators = signal_names(model.wrench), signal_names(model.actuators)
+    if not isinstance(distribution, StateSpace) or distribution.batch_shape != ():
+        raise InputError(f"distributions[{k}] must be one StateSpace (one design), got "
+                         f"{type(distribution).__name__}"
+                         + ("" if not isinstance(distribution, StateSpace) else
+                            f" of batch shape {distribution.batch_shape}"))
+    if distribution.B.shape[-1] != len(wrench) or distribution.C.shape[-2] != len(actuators):
+        raise InputError(f"distributions[{k}] maps {distribution.B.shape[-1]} inputs to "
+                         f"{distribution.C.shape[-2]} outputs; models[{k}] has {len(wrench)} "
+                         f"wrench entries and {len(actuators)} actuators")
+    for what, have, want in (("inputs", distribution.inputs, wrench),
+                             ("outputs", distribution.outputs, actuators)):
+        if have and have != want:
+            raise InputError(f"distributions[{k}] {what} ({', '.join(have)}) are not those of "
+                             f"models[{k}] ({', '.join(want)})")
+
+
+def _stacked(systems: Sequence[StateSpace], pos: Sequence[int]) -> StateSpace:
+    """One system if all are equal, else the stack ``systems[pos]``."""
+    first = systems[0]
+    if all(s is first or all(np.array_equal(getattr(s, m), getattr(first, m)) for m in "ABCD")
+           for s in systems[1:]):
+        return first
+    take = np.asarray(pos)
+    return StateSpace(*(np.stack([getattr(s, m) for s in systems])[take] for m in "ABCD"),
+                      dt=first.dt, inputs=first.inputs, outputs=first.outputs,
+                      states=first.states)
+
+
+@dataclass(frozen=True)
+class _Posed:
+    """A model's signals with the pose map of a batch (one map, or a stack of them)."""
+
+    model: StageModel
+    pose: FloatArray
+
+    @property
+    def actuators(self) -> tuple[Signal, ...]:
+        return self.model.actuators
+
+    @property
+    def sensors(self) -> tuple[Signal, ...]:
+        return self.model.sensors
+
+    @property
+    def axes(self) -> tuple[Signal, ...]:
+        return self.model.axes
+
+    @property
+    def wrench(self) -> tuple[Signal, ...]:
+        return self.model.wrench
+
+    def plant(self) -> StateSpace:
+        return self.model.plant()
+
+    def pose_map(self) -> FloatArray:
+        return self.pose
+
+
+def _sampled(system: StateSpace, dt: float | None, how: str) -> StateSpace:
+    if dt is None or system.dt is not None:
+        return system
+    return zoh(system, dt) if how == "zoh" else tustin(system, dt)
+
+
+def _grouped(models: Sequence[StageModel], distributions: Sequence[StateSpace],
+             loop: LoopSettings) -> tuple[dict[int, _Parts], dict[Any, list[int]], float | None]:
+    """The parts of every distinct model (once), the designs by structure, the sample time."""
+    if len(models) != len(distributions):
+        raise InputError(f"give one distribution a model: {len(models)} models, "
+                         f"{len(distributions)} distributions")
+    rate = loop.sample_rate_hz
+    if rate is None and loop.delay_samples:
+        raise InputError("a computation delay needs a sampled loop (give a sample rate)")
+    dt = None if rate is None else 1.0 / sample_rate(rate)
+    parts: dict[int, _Parts] = {}
+    groups: dict[Any, list[int]] = {}
+    for k, (m, t) in enumerate(zip(models, distributions, strict=True)):
+        if id(m) not in parts:
+            parts[id(m)] = _model_parts(m, loop, dt)
+        _check_distribution(k, m, t)
+        p = parts[id(m)]
+        key = (_signals_of(m), p.plant.n_states, p.plant.dt, p.pose.shape,
+               tuple((c.n_states, c.dt) for c in p.controllers), t.n_states, t.dt)
+        groups.setdefault(key, []).append(k)
+    return parts, groups, dt
+
+
+def _batch(models: Sequence[StageModel], distributions: Sequence[StateSpace],
+           indices: Sequence[int], parts: Mapping[int, _Parts], loop: LoopSettings,
+           dt: float | None) -> LoopBatch:
+    """The loops of ``indices`` (one structure) as one batched system, wired once."""
+    owners = list(dict.fromkeys(id(models[k]) for k in indices))
+    where = {o: i for i, o in enumerate(owners)}
+    pos = [where[id(models[k])] for k in indices]
+    mine = [parts[o] for o in owners]
+    plant = _sampled(_stacked([p.plant for p in mine], pos), dt, "zoh")
+    controllers = [_sampled(_stacked([p.controllers[a] for p in mine], pos), dt, "tustin")
+                   for a in range(len(mine[0].controllers))]
+    poses = [p.pose for p in mine]
+    pose = (poses[0] if all(np.array_equal(q, poses[0]) for q in poses[1:])
+            else np.stack(poses)[np.asarray(pos)])
+    ts = [distributions[k] for k in indices]
+    first = ts[0]
+    stack = StateSpace(*(np.stack([getattr(t, m) for t in ts]) for m in "ABCD"), dt=first.dt,
+                       inputs=first.inputs, outputs=first.outputs, states=first.states)
+    model = models[indices[0]]
+    system = wire_stage_loop(_Posed(model, pose), plant, _sampled(stack, dt, "tustin"),
+                             controllers, loop.delay_samples if dt is not None else 0)
+    return LoopBatch(tuple(indices), model, system, loop)
+
+
+def stage_loops(models: Sequence[StageModel], distributions: Sequence[StateSpace], *,
+                loop: LoopSettings = LoopSettings()) -> tuple[LoopBatch, ...]:
+    """The loops of many designs, batched where their structure agrees.
+
+    Design ``k`` is ``models[k]`` under ``distributions[k]`` with the default controllers
+    of ``loop`` (:func:`stage_loop` of it, to rounding). Designs whose signals and state
+    counts (plant, controllers, distribution) agree are one :class:`LoopBatch`, wired once
+    by :func:`~stagedecouple.loop.interconnect.interconnect` over the batch axis; what they
+    share (a model given for many designs: its plant, controllers and pose map) is built and
+    sampled once.
+
+    Parameters
+    ----------
+    models : sequence of StageModel
+        One stage a design (the same object for designs on one stage: built once).
+    distributions : sequence of StateSpace
+        One continuous (or sampled at the loop's rate) thrust distribution a design, the
+        wrench → the actuators (by the model's names).
+    loop : LoopSettings
+        The loop of every design.
+
+    Returns
+    -------
+    tuple of LoopBatch
+        One a structure, in the order of each structure's first design.
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.virtual_point import HybridPointDrive, PointDrive
+    >>> from stagedecouple.drive.virtual_point import distribution_system
+    >>> from stagedecouple.model.rigid_file import example_stage
+    >>> st = example_stage()
+    >>> drives = [HybridPointDrive(cutoff_hz=5.0), PointDrive("cog"), HybridPointDrive()]
+    >>> batches = stage_loops([st] * 3, [distribution_system(st, d) for d in drives])
+    >>> batches
+    (LoopBatch(RigidStage, 2 designs, 27 states), LoopBatch(RigidStage, 1 designs, 24 states))
+    >>> batches[0].indices, batches[0].system.batch_shape
+    ((0, 2), (2,))
+    """
+    parts, groups, dt = _grouped(models, distributions, loop)
+    return tuple(_batch(models, distributions, idx, parts, loop, dt) for idx in groups.values())
+
+
+_KERNEL_OUTPUTS = 8
+"""The outputs the compiled step kernel forms at once (its MAX_P); more go in groups."""
+
+
+def step_peaks_by_name(
+    loops: StateSpace, step: float, *, step_input: str, outputs: Sequence[str],
+    test: StepTest = StepTest(), kernel: Kernel = "auto",
+) -> tuple[FloatArray, BoolArray]:
+    """``max |y|`` of named outputs over a step on a named input, ``[N, outputs]``, and stability.
+
+    The numbers of ``np.max(np.abs(y[name]), axis=1)`` of
+    :func:`~stagedecouple.loop.timeresp.step_signals` (NaN for unstable loops) without the
+    signals: the compiled step kernel on the batch, its outputs in groups of eight, the
+    test of a loop it proves stable ended where no later sample can raise a peak; the loops
+    it does not prove stable decided by their eigenvalues. Loops the kernel does not take
+    (more than 39 states) and ``kernel="numpy"`` go through ``step_signals``.
+
+    Parameters
+    ----------
+    loops : StateSpace
+        The loops, batch shape ``(N,)``, with named signals; sampled (``dt`` in s) or
+        continuous.
+    step : float
+        The step, in the unit of ``step_input`` (m or rad).
+    step_input : str
+        The input stepped (every other input zero).
+    outputs : sequence of str
+        The outputs whose peaks are wanted, in their SI units.
+    test : StepTest
+        The duration (s) and the output rate of continuous loops (Hz).
+    kernel : {"auto", "c", "numpy"}
+        The implementation (:data:`~stagedecouple.loop.timeresp.Kernel`).
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.virtual_point import PointDrive, distribution_system
+    >>> from stagedecouple.model.rigid_file import example_stage
+    >>> st = example_stage()
+    >>> sl = stage_loop(st, distribution_system(st, PointDrive("cog")))
+    >>> peaks, ok = step_peaks_by_name(sl.system[None], 1e-4, step_input="x_ref",
+    ...                                outputs=["e_theta_y", "x1"])
+    >>> peaks.shape, ok
+    ((1, 2), array([ True]))
+    """
+    from stagedecouple.loop.timeresp import (
+        COMPILED_BLOCK,
+        _extremes_compiled,
+        _step_recursion,
+        _use_compiled,
+        signal_indices,
+        step_signals,
+    )
+
+    outputs = list(outputs)
+    rows = signal_indices(loops.outputs, outputs, "output")
+    column = signal_indices(loops.inputs, [step_input], "input")[0]
+    width = min(len(rows), _KERNEL_OUTPUTS)
+    module = _use_compiled(kernel, loops.n_states, width, COMPILED_BLOCK)
+    if module is None or not rows:
+        _, y, ok = step_signals(loops, step, test.duration_s, output_rate_hz=test.output_rate_hz,
+                                outputs=outputs, step_input=step_input)
+        peaks = np.empty((ok.size, len(outputs)))
+        with np.errstate(invalid="ignore"):
+            for i, name in enumerate(outputs):
+                peaks[:, i] = np.max(np.abs(y[name]), axis=1)
+        return peaks, ok
+    phi, gamma, c, delta, n_samples, _, _ = _step_recursion(
+        loops, step, test.duration_s, test.output_rate_hz, rows, stability=False, column=column)
+    peaks = np.empty((gamma.shape[0], len(rows)))
+    ok = np.ones(gamma.shape[0], dtype=bool)
+    for g0 in range(0, len(rows), _KERNEL_OUTPUTS):
+        part = slice(g0, g0 + _KERNEL_OUTPUTS)
+        high, low, _, _, certain = _extremes_compiled(
+            module, phi, gamma, c[:, part], delta[:, part], n_samples, step, COMPILED_BLOCK,
+            "a" * c[:, part].shape[1])
+        peaks[:, part] = np.maximum(high, -low)
+        ok &= certain
+    if not ok.all():  # not proven stable: decided by the eigenvalues
+        ok[~ok] = is_stable(loops[~ok])
+    peaks[~ok] = np.nan
+    return peaks, ok
+
+
 def _peak_scale(unit: str) -> tuple[str, float]:
     """The suffix and factor of a peak in the JSON: m → µm, rad → µrad, N → N, N·m → N·m."""
     return {"m": ("um", 1e6), "rad": ("urad", 1e6)}.get(unit, ("", 1.0))
 
 
-def axis_step(sl: StageLoop, axis: str, step: float, *, test: StepTest = StepTest()
-              ) -> dict[str, Any]:
+def _axis_results(model: StageModel, system: StateSpace, axis: str, step: float,
+                  test: StepTest, kernel: Kernel) -> list[dict[str, Any]]:
+    """:func:`axis_step`'s dict for every loop of a batch of ``model``'s structure."""
+    axes = signal_names(model.axes)
+    if axis not in axes:
+        raise InputError(f"--axis must be one of {', '.join(axes)}, got {axis!r}")
+    others = [a for a in model.axes if a.name != axis]
+    actuators = signal_names(model.actuators)
+    outputs = [f"e_{a.name}" for a in others] + list(actuators)
+    peaks, ok = step_peaks_by_name(system, step, step_input=f"{axis}_ref", outputs=outputs,
+                                   test=test, kernel=kernel)
+    keys, scales = [], []
+    for a in others:
+        suffix, scale = _peak_scale(a.unit)
+        keys.append(f"{a.name}_{suffix}")
+        scales.append(scale)
+    values = (peaks * np.array(scales + [1.0] * len(actuators))).tolist()
+    n = len(others)
+    out = []
+    for row, stable in zip(values, ok.tolist(), strict=True):
+        out.append({"peak_deviation": dict(zip(keys, row[:n], strict=True)) if stable
+                    else dict.fromkeys(keys),
+                    "peak_actuator_force_n": dict(zip(actuators, row[n:], strict=True))
+                    if stable else dict.fromkeys(actuators),
+                    "stable": bool(stable)})
+    return out
+
+
+def axis_step(sl: StageLoop, axis: str, step: float, *, test: StepTest = StepTest(),
+              kernel: Kernel = "auto") -> dict[str, Any]:
     """The step test on one task axis: every other axis's peak deviation, every actuator's
     peak force.
+
+    The peaks by :func:`step_peaks_by_name` (the compiled step kernel where it takes the
+    loop), the numbers of the step's samples.
 
     Parameters
     ----------
@@ -359,6 +691,8 @@ def axis_step(sl: StageLoop, axis: str, step: float, *, test: StepTest = StepTes
     test : StepTest
         The duration (s) and the output rate of a continuous loop (Hz); its ``step_m``
         is not used.
+    kernel : {"auto", "c", "numpy"}
+        The implementation (:data:`~stagedecouple.loop.timeresp.Kernel`).
 
     Returns
     -------
@@ -376,41 +710,25 @@ def axis_step(sl: StageLoop, axis: str, step: float, *, test: StepTest = StepTes
     >>> sorted(r["peak_deviation"])[:2], r["stable"]
     (['theta_x_urad', 'theta_y_urad'], True)
     """
-    from stagedecouple.loop.timeresp import step_signals
-
-    axes = signal_names(sl.model.axes)
-    if axis not in axes:
-        raise InputError(f"--axis must be one of {', '.join(axes)}, got {axis!r}")
-    others = [a for a in sl.model.axes if a.name != axis]
-    actuators = signal_names(sl.model.actuators)
-    outputs = [f"e_{a.name}" for a in others] + list(actuators)
-    _, y, ok = step_signals(sl.system[None], step, test.duration_s,
-                            output_rate_hz=test.output_rate_hz, outputs=outputs,
-                            step_input=f"{axis}_ref")
-    stable = bool(ok[0])
-
-    def peak(name: str, scale: float) -> float | None:
-        return float(np.max(np.abs(y[name][0])) * scale) if stable else None
-
-    deviation = {}
-    for a in others:
-        suffix, scale = _peak_scale(a.unit)
-        deviation[f"{a.name}_{suffix}"] = peak(f"e_{a.name}", scale)
-    return {"peak_deviation": deviation,
-            "peak_actuator_force_n": {name: peak(name, 1.0) for name in actuators},
-            "stable": stable}
+    return _axis_results(sl.model, sl.system[None], axis, step, test, kernel)[0]
 
 
 def axis_steps(models: Sequence[StageModel], distributions: Sequence[StateSpace], *,
                axis: str, step: float, loop: LoopSettings = LoopSettings(),
-               test: StepTest = StepTest()) -> list[dict[str, Any]]:
+               test: StepTest = StepTest(), kernel: Kernel = "auto",
+               chunk: int = 500) -> list[dict[str, Any]]:
     """:func:`axis_step` of many designs: design ``k`` is ``models[k]`` under
     ``distributions[k]`` with the default controllers of ``loop``.
+
+    Batched: the designs whose structure agrees are wired as one batch
+    (:func:`stage_loops`, ``chunk`` designs at a time, so memory stays bounded) and their
+    step tests run together in the compiled kernel (:func:`step_peaks_by_name`); the
+    numbers of :func:`axis_step` of :func:`stage_loop` design by design (to rounding).
 
     Parameters
     ----------
     models : sequence of StageModel
-        One stage a design (all with the same signals).
+        One stage a design (the same object for designs on one stage: built once).
     distributions : sequence of StateSpace
         One continuous thrust distribution a design (the wrench → the actuators).
     axis : str
@@ -421,6 +739,10 @@ def axis_steps(models: Sequence[StageModel], distributions: Sequence[StateSpace]
         The loop of every design.
     test : StepTest
         The duration (s) and the output rate of a continuous loop (Hz).
+    kernel : {"auto", "c", "numpy"}
+        The implementation of the step test (:data:`~stagedecouple.loop.timeresp.Kernel`).
+    chunk : int
+        At most this many designs a batch (dimensionless, >= 1).
 
     Returns
     -------
@@ -437,8 +759,14 @@ def axis_steps(models: Sequence[StageModel], distributions: Sequence[StateSpace]
     >>> len(r), r[1]["stable"]
     (2, True)
     """
-    if len(models) != len(distributions):
-        raise InputError(f"give one distribution a model: {len(models)} models, "
-                         f"{len(distributions)} distributions")
-    return [axis_step(stage_loop(m, t, loop=loop), axis, step, test=test)
-            for m, t in zip(models, distributions, strict=True)]
+    if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
+        raise InputError(f"chunk must be a whole number >= 1, got {chunk!r}")
+    parts, groups, dt = _grouped(models, distributions, loop)
+    results: list[dict[str, Any]] = [{} for _ in range(len(models))]
+    for indices in groups.values():
+        for start in range(0, len(indices), chunk):
+            batch = _batch(models, distributions, indices[start:start + chunk], parts, loop, dt)
+            for k, r in zip(batch.indices, _axis_results(batch.model, batch.system, axis, step,
+                                                         test, kernel), strict=True):
+                results[k] = r
+    return results
