@@ -42,12 +42,13 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import statistics
 from collections.abc import Sequence
 from typing import Any
 
 import control
 import numpy as np
-from _timing import measure_interleaved
+from _timing import best_matmul_gflops, matmul_gflops, measure, measure_interleaved
 
 from stagedecouple._threads import limit_blas_threads
 from stagedecouple.drive.virtual_point import (
@@ -59,7 +60,10 @@ from stagedecouple.drive.virtual_point import (
     task_response,
     task_responses,
 )
-from stagedecouple.model.lti import StateSpace
+from stagedecouple.loop.settings import StepTest
+from stagedecouple.loop.stage_loop import axis_steps, stage_loops, step_peaks_by_name
+from stagedecouple.loop.timeresp import compiled_kernel
+from stagedecouple.model.lti import StateSpace, is_stable
 from stagedecouple.model.rigid_body import RigidStage
 from stagedecouple.model.rigid_file import example_stage
 
@@ -148,6 +152,189 @@ def worst_difference(got: np.ndarray, want: np.ndarray) -> float:
     return float(np.max(np.abs(got - want) / diag))
 
 
+
+# --- the step test of 6-DOF designs (issue 23's Speed: the step goals) ---------------------
+
+STEP_M = 100e-6
+STEP_TEST = StepTest()  # 0.4 s; the sampled loop's own 10 kHz
+
+
+def step_designs(stage: RigidStage, n: int) -> list[StateSpace]:
+    """n hybrid drives (CoR low, CoG high, order 1, form d) with cutoffs 2–100 Hz (log)."""
+    return [distribution_system(stage, HybridPointDrive(cutoff_hz=float(fc)))
+            for fc in np.geomspace(2.0, 100.0, n)]
+
+
+def step_outputs(stage: RigidStage, axis: str = "x") -> list[str]:
+    """What the step test takes the peak of: every other axis's error, every actuator."""
+    return ([f"e_{a.name}" for a in stage.axes if a.name != axis]
+            + [a.name for a in stage.actuators])
+
+
+def engine_steps(stage: RigidStage, ts: Sequence[StateSpace]) -> list[dict[str, Any]]:
+    """The library: :func:`~stagedecouple.loop.stage_loop.axis_steps` (built and run batched)."""
+    return axis_steps([stage] * len(ts), ts, axis="x", step=STEP_M, test=STEP_TEST)
+
+
+def numpy_recursion(loops: StateSpace, rows: Sequence[int], n_samples: int) -> np.ndarray:
+    """A competent numpy user's step test of a stack: one stacked matmul a sample.
+
+    ``z = [[Φ], [C]] x[k]`` for all loops at once gives ``x[k+1] = z[:n] + γ`` and the
+    outputs ``y[k] = z[n:] + δ``; every sample's outputs kept, then ``max |y|``. Unstable
+    loops (eigenvalues) are zeroed first (they would overflow) and reported NaN.
+    """
+    ok = is_stable(loops)
+    n = loops.n_states
+    stacked = np.concatenate([loops.A, loops.C[:, rows]], axis=1)  # [N, n + p, n]
+    stacked[~ok] = 0.0
+    gamma = loops.B[:, :, 0] * STEP_M
+    delta = loops.D[:, rows, 0] * STEP_M
+    x = np.zeros((loops.batch_shape[0], n, 1))
+    y = np.empty((n_samples, loops.batch_shape[0], len(rows)))
+    for k in range(n_samples):
+        z = stacked @ x
+        y[k] = z[:, n:, 0] + delta
+        x = z[:, :n] + gamma[:, :, None]
+    peaks = np.max(np.abs(y), axis=0)
+    peaks[~ok] = np.nan
+    return peaks
+
+
+def batched_numpy_steps(stage: RigidStage, ts: Sequence[StateSpace], chunk: int) -> np.ndarray:
+    """The loops built as the library builds them (:func:`stage_loops`, chunks of ``chunk``),
+    the step test by :func:`numpy_recursion`: ``[N, outputs]`` peaks in SI units."""
+    outputs = step_outputs(stage)
+    n_samples = round(STEP_TEST.duration_s * 10e3) + 1
+    out = np.empty((len(ts), len(outputs)))
+    for s0 in range(0, len(ts), chunk):
+        part = ts[s0:s0 + chunk]
+        for batch in stage_loops([stage] * len(part), part):
+            system = batch.system
+            rows = [system.outputs.index(o) for o in outputs]
+            out[s0 + np.asarray(batch.indices)] = numpy_recursion(system, rows, n_samples)
+    return out
+
+
+def engine_peaks(stage: RigidStage, results: Sequence[dict[str, Any]]) -> np.ndarray:
+    """axis_steps' dicts as ``[N, outputs]`` peaks in SI units (m, rad, N)."""
+    rows = []
+    for r in results:
+        dev = [v * 1e-6 for v in r["peak_deviation"].values()]
+        rows.append(dev + list(r["peak_actuator_force_n"].values()))
+    return np.array(rows, dtype=float)
+
+
+def step_main(args: argparse.Namespace) -> None:
+    """The step benchmark: the marginal step test against its floor, forced_response and
+    batched numpy, interleaved, medians."""
+    stage = example_stage()
+    n = args.designs
+    ts = step_designs(stage, n)
+    half = ts[: n // 2]
+    outputs = step_outputs(stage)
+    (probe,) = stage_loops([stage], ts[:1])
+    n_states = probe.system.n_states
+    n_samples = round(STEP_TEST.duration_s * 10e3) + 1
+    flop = n_samples * len(outputs) * (n_states + 1) * 2
+    own = matmul_gflops(args.repeat)
+    gflops, blas_kernel = best_matmul_gflops(args.repeat)
+    floor_us = flop / (gflops * 1e9) * 1e6
+    module = compiled_kernel()
+    print(f"\n=== step test: {n} hybrid designs (cutoff 2–100 Hz) on the example stage, sampled "
+          f"at 10 kHz, {n_states} states, {STEP_M * 1e6:g} um on x for {STEP_TEST.duration_s} s "
+          f"({n_samples} samples); peaks of {len(outputs)} outputs ({', '.join(outputs)}); "
+          f"kernel {module.target() if module is not None else 'NOT BUILT (numpy)'}")
+    print(f"machine: matmul {gflops:.1f} GFLOP/s on one thread, the best of OpenBLAS's kernels "
+          f"({blas_kernel}; this process's BLAS {own:.1f}, median); floor of a step test "
+          f"{n_samples} samples x {len(outputs)} outputs x {n_states + 1} terms x 2 = "
+          f"{flop / 1e3:.0f} kflop = {floor_us:.1f} us a design; load "
+          f"{os.getloadavg()[0]:.2f}")
+
+    got = engine_steps(stage, ts)
+    (loops_all,) = stage_loops([stage] * n, ts)
+    (loops_half,) = stage_loops([stage] * len(half), half)
+    step_only = {"all": loops_all.system, "half": loops_half.system}
+
+    def peaks_of(key: str) -> object:
+        return step_peaks_by_name(step_only[key], STEP_M, step_input="x_ref",
+                                  outputs=outputs, test=STEP_TEST)
+
+    times = measure_interleaved({
+        "all": lambda: engine_steps(stage, ts),
+        "half": lambda: engine_steps(stage, half),
+        "peaks_all": lambda: peaks_of("all"),
+        "peaks_half": lambda: peaks_of("half"),
+        "build_all": lambda: stage_loops([stage] * n, ts),
+        "build_half": lambda: stage_loops([stage] * len(half), half),
+    }, args.repeat)
+
+    def marginal(key: str) -> tuple[float, float]:
+        (wa, ca), (wh, ch) = times[f"{key}all"], times[f"{key}half"]
+        return (wa - wh) / (n - len(half)) * 1e6, (ca - ch) / (n - len(half)) * 1e6
+
+    m_w, m_c = marginal("")
+    p_w, p_c = marginal("peaks_")
+    b_w, b_c = marginal("build_")
+    w_all, c_all = times["all"]
+    print(f"axis_steps, {n} designs:      {w_all * 1e3:8.1f} ms [{c_all * 1e3:.1f} CPU] = "
+          f"{w_all / n * 1e6:.1f} us a design")
+    print(f"  marginal step test a design: {m_w:6.1f} us [{m_c:.1f} CPU] (N = {n} vs "
+          f"{len(half)}, interleaved) = {m_w / floor_us:.2f}x the floor "
+          f"[{m_c / floor_us:.2f}x in CPU time]")
+    print(f"    of it building the loops (stage_loops): {b_w:6.1f} us [{b_c:.1f}]; the step "
+          f"kernel (step_peaks_by_name, {-(-len(outputs) // 8)} calls of <= 8 outputs): "
+          f"{p_w:6.1f} us [{p_c:.1f}] = {p_w / floor_us:.2f}x the floor")
+
+    # --- batched numpy, interleaved with the engine on the same designs ---------------------
+    some = ts[: min(args.batched, n)]
+    mine = engine_peaks(stage, got[: len(some)])
+    theirs = batched_numpy_steps(stage, some, args.chunk)
+    agree = float(np.max(np.abs(theirs - mine) / np.maximum(mine, 1e-300)))
+    pair = measure_interleaved({"numpy": lambda: batched_numpy_steps(stage, some, args.chunk),
+                                "engine": lambda: engine_steps(stage, some)},
+                               max(1, args.repeat // 2))
+    w_b, c_b = pair["numpy"]
+    w_e, c_e = pair["engine"]
+    vs_numpy = w_b / w_e
+    print(f"batched numpy ({len(some)} designs, chunks of {args.chunk}, the same loops, one "
+          f"stacked matmul a sample): {w_b / len(some) * 1e6:.0f} us a design "
+          f"[{c_b / len(some) * 1e6:.0f}]; axis_steps on the same {w_e / len(some) * 1e6:.0f} "
+          f"us [{c_e / len(some) * 1e6:.0f}]: {vs_numpy:.1f}x (interleaved, medians of "
+          f"{max(1, args.repeat // 2)}); peaks agree to {agree:.1e}")
+
+    # --- control.forced_response, design by design ------------------------------------------
+    rows = [loops_all.system.outputs.index(o) for o in outputs]
+    pick = np.linspace(0, n - 1, min(args.sample, n)).round().astype(int)
+    systems = [StateSpace(loops_all.system.A[i], loops_all.system.B[i][:, :1],
+                          loops_all.system.C[i][rows], loops_all.system.D[i][rows][:, :1],
+                          dt=loops_all.system.dt).to_control() for i in pick]  # not charged
+    t = np.arange(n_samples) / 10e3
+    u = np.full(n_samples, STEP_M)
+
+    def forced(i: int) -> np.ndarray:
+        y = np.asarray(control.forced_response(systems[i], T=t, U=u).outputs)
+        return np.max(np.abs(y), axis=-1)
+
+    mine_all = engine_peaks(stage, got)
+    walls, cpus, diffs = [], [], []
+    for i in range(pick.size):
+        w, cpu, peaks = measure(lambda i=i: forced(i), max(1, args.repeat // 2))
+        walls.append(w)
+        cpus.append(cpu)
+        diffs.append(float(np.max(np.abs(peaks - mine_all[pick[i]]) / mine_all[pick[i]])))
+    w_f, c_f = statistics.median(walls), statistics.median(cpus)
+    vs_forced = w_f * 1e6 / m_w
+    print(f"control.forced_response ({pick.size} designs, the 13 outputs of the x step, "
+          f"to_control not charged): {w_f * 1e3:.1f} ms a design [{c_f * 1e3:.1f}]; "
+          f"{vs_forced:.0f}x the marginal step test; peaks agree to {max(diffs):.1e}")
+    floor_ratio = m_w / floor_us
+    print(f"\nissue 23's step goals: marginal {floor_ratio:.2f}x the floor (goal <= 3x: "
+          f"{'met' if floor_ratio <= 3 else 'NOT met'}; CPU time {m_c / floor_us:.2f}x), "
+          f"{vs_forced:.0f}x forced_response (goal >= 100x: "
+          f"{'met' if vs_forced >= 100 else 'NOT met'}), {vs_numpy:.1f}x batched numpy "
+          f"(goal >= 5x: {'met' if vs_numpy >= 5 else 'NOT met'}); load at end "
+          f"{', '.join(f'{x:.2f}' for x in os.getloadavg())}")
+
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--drives", type=int, default=60, help="number of drives")
@@ -156,18 +343,37 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--fmax", type=float, default=3000.0, help="highest frequency, Hz")
     parser.add_argument("--repeat", type=int, default=5, help="interleaved runs (median)")
     parser.add_argument("--block", type=int, default=20, help="drives a batched numpy solve")
-    parser.add_argument("--quick", action="store_true", help="20 drives, 300 frequencies")
+    parser.add_argument("--quick", action="store_true",
+                        help="20 drives, 300 frequencies; 200 step designs")
+    parser.add_argument("--only", choices=("frf", "step"), default=None,
+                        help="only the frequency responses or only the step test")
+    parser.add_argument("--designs", type=int, default=1000, help="step designs (N vs N/2)")
+    parser.add_argument("--batched", type=int, default=500,
+                        help="step designs of the batched numpy baseline")
+    parser.add_argument("--chunk", type=int, default=500,
+                        help="designs a chunk of the batched numpy baseline")
+    parser.add_argument("--sample", type=int, default=5,
+                        help="step designs run through control.forced_response")
     args = parser.parse_args(argv)
     threads = limit_blas_threads()  # the command line's one BLAS thread, for every path
     if args.quick:
         args.drives, args.frequencies, args.repeat = 20, 300, 3
+        args.designs, args.batched, args.sample = 200, 200, 3
 
-    stage = example_stage()
-    drives = make_drives(args.drives)
-    f = np.geomspace(args.fmin, args.fmax, args.frequencies)
     print(f"python {platform.python_version()}, numpy {np.__version__}, control "
           f"{control.__version__}, {os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f}, "
           f"BLAS threads {threads or 'default'}")
+    if args.only != "step":
+        frf_main(args)
+    if args.only != "frf":
+        step_main(args)
+
+
+def frf_main(args: argparse.Namespace) -> None:
+    """The frequency-response benchmark (task_responses against python-control)."""
+    stage = example_stage()
+    drives = make_drives(args.drives)
+    f = np.geomspace(args.fmin, args.fmax, args.frequencies)
     states = sorted({distribution_system(stage, d).n_states for d in drives})
     print(f"{len(drives)} drives (distribution states {states}) × {f.size} frequencies "
           f"{args.fmin:g}–{args.fmax:g} Hz on the example stage (12 plant states, "

@@ -399,9 +399,9 @@ def _model_parts(model: StageModel, loop: LoopSettings, dt: float | None) -> _Pa
     return _Parts(model.plant(), parts, np.asarray(model.pose_map(), dtype=float))
 
 
-def _check_distribution(k: int, model: StageModel, distribution: StateSpace) -> None:
+def _check_distribution(k: int, wrench: tuple[str, ...], actuators: tuple[str, ...],
+                        distribution: StateSpace) -> None:
     """Design ``k``'s distribution must map its model's wrench to its actuators."""
-    wrench, actuators = signal_names(model.wrench), signal_names(model.actuators)
     if not isinstance(distribution, StateSpace) or distribution.batch_shape != ():
         raise InputError(f"distributions[{k}] must be one StateSpace (one design), got "
                          f"{type(distribution).__name__}"
@@ -477,15 +477,19 @@ def _grouped(models: Sequence[StageModel], distributions: Sequence[StateSpace],
         raise InputError("a computation delay needs a sampled loop (give a sample rate)")
     dt = None if rate is None else 1.0 / sample_rate(rate)
     parts: dict[int, _Parts] = {}
+    shapes: dict[int, tuple[Any, ...]] = {}  # what of a model's loop decides its structure
+    names: dict[int, tuple[tuple[str, ...], tuple[str, ...]]] = {}
     groups: dict[Any, list[int]] = {}
     for k, (m, t) in enumerate(zip(models, distributions, strict=True)):
-        if id(m) not in parts:
-            parts[id(m)] = _model_parts(m, loop, dt)
-        _check_distribution(k, m, t)
-        p = parts[id(m)]
-        key = (_signals_of(m), p.plant.n_states, p.plant.dt, p.pose.shape,
-               tuple((c.n_states, c.dt) for c in p.controllers), t.n_states, t.dt)
-        groups.setdefault(key, []).append(k)
+        shape = shapes.get(id(m))
+        if shape is None:
+            p = parts[id(m)] = _model_parts(m, loop, dt)
+            shape = shapes[id(m)] = (_signals_of(m), p.plant.n_states, p.plant.dt,
+                                     p.pose.shape,
+                                     tuple((c.n_states, c.dt) for c in p.controllers))
+            names[id(m)] = (signal_names(m.wrench), signal_names(m.actuators))
+        _check_distribution(k, *names[id(m)], t)
+        groups.setdefault((shape, t.n_states, t.dt), []).append(k)
     return parts, groups, dt
 
 
