@@ -1,4 +1,4 @@
-"""Benchmark: frequency responses of a batch of drives on a 6-DOF stage, against python-control.
+"""Benchmark: frequency responses and step tests of batches of 6-DOF designs, against baselines.
 
 The task plant (virtual wrench f_x … tau_z → control-point pose x … theta_z, 6 × 6) of N
 drives on :func:`~stagedecouple.model.rigid_file.example_stage` (8 actuators, 6 sensors, 12
@@ -29,12 +29,33 @@ The drives: fixed points (the CoR, the CoG, the combined CoG and points along th
 −80 to +20 mm), hybrids CoR/CoG with cutoffs from 2 to 100 Hz and orders 1–4, and the exact
 drive. It checks that all three agree (the largest difference relative to each column's
 diagonal entry) and prints the medians and the ratios; issue 23's goal is ≥ 10× against
-python-control. Every path runs with the command line's one BLAS thread
-(:func:`stagedecouple._threads.limit_blas_threads`; ``STAGEDECOUPLE_THREADS`` changes it). Run
-by hand, not in CI (about a minute; ``--quick`` some seconds)::
+python-control.
 
-    python benchmarks/bench_six_dof.py               # 60 drives × 1000 frequencies
-    python benchmarks/bench_six_dof.py --quick       # 20 drives × 300 frequencies
+The step test (issue 23's Speed: ≤ 3× the floor, ≥ 100× ``control.forced_response``, ≥ 5×
+batched numpy): ``--designs`` (1,000) hybrid drives (CoR/CoG, cutoffs 2–100 Hz, log) on the
+example stage, the sampled 10 kHz loop (27 states), 100 µm on x for 0.4 s (4,001 samples),
+the peaks of the 5 other axes' errors and the 8 actuator forces:
+
+* **the library**: :func:`~stagedecouple.loop.stage_loop.axis_steps` (the loops built as one
+  batch, the step test in the compiled kernel, two calls of ≤ 8 outputs), its **marginal
+  cost** a design (N against N/2 designs, interleaved, so fixed costs drop out), beside its
+  parts (building the loops, :func:`~stagedecouple.loop.stage_loop.step_peaks_by_name`);
+* **the floor**: 4,001 samples × 13 outputs × (n + 1) terms × 2 flops (what the kernel
+  forms, counted as ``bench_step.py`` counts the 2-DOF kernel's) at the best one-thread
+  matmul rate of OpenBLAS's kernels in fresh processes (:func:`_timing.best_matmul_gflops`);
+* **batched numpy**: the same loops (built by ``stage_loops``), one stacked matmul
+  ``[[Φ], [C]] x`` a sample for all designs of a chunk, every sample's outputs kept, then
+  ``max |y|``; interleaved with the library on the same ``--batched`` designs;
+* **control.forced_response** of ``--sample`` designs one by one, the loop cut to the x step
+  and the 13 outputs (``to_control`` not charged).
+
+Every path runs with the command line's one BLAS thread
+(:func:`stagedecouple._threads.limit_blas_threads`; ``STAGEDECOUPLE_THREADS`` changes it). Run
+by hand, not in CI (about two minutes; ``--quick`` some seconds)::
+
+    python benchmarks/bench_six_dof.py               # 60 drives × 1000 frequencies, 1000 steps
+    python benchmarks/bench_six_dof.py --quick       # 20 drives × 300 frequencies, 200 steps
+    python benchmarks/bench_six_dof.py --only step   # the step test alone
 """
 
 from __future__ import annotations
@@ -42,13 +63,12 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import statistics
 from collections.abc import Sequence
 from typing import Any
 
 import control
 import numpy as np
-from _timing import best_matmul_gflops, matmul_gflops, measure, measure_interleaved
+from _timing import best_matmul_gflops, measure_interleaved
 
 from stagedecouple._threads import limit_blas_threads
 from stagedecouple.drive.virtual_point import (
@@ -226,7 +246,8 @@ def engine_peaks(stage: RigidStage, results: Sequence[dict[str, Any]]) -> np.nda
 
 def step_main(args: argparse.Namespace) -> None:
     """The step benchmark: the marginal step test against its floor, forced_response and
-    batched numpy, interleaved, medians."""
+    batched numpy, all timed in one interleaved loop (medians), so that the ratios are of
+    one moment of the machine's load."""
     stage = example_stage()
     n = args.designs
     ts = step_designs(stage, n)
@@ -236,7 +257,6 @@ def step_main(args: argparse.Namespace) -> None:
     n_states = probe.system.n_states
     n_samples = round(STEP_TEST.duration_s * 10e3) + 1
     flop = n_samples * len(outputs) * (n_states + 1) * 2
-    own = matmul_gflops(args.repeat)
     gflops, blas_kernel = best_matmul_gflops(args.repeat)
     floor_us = flop / (gflops * 1e9) * 1e6
     module = compiled_kernel()
@@ -244,13 +264,9 @@ def step_main(args: argparse.Namespace) -> None:
           f"at 10 kHz, {n_states} states, {STEP_M * 1e6:g} um on x for {STEP_TEST.duration_s} s "
           f"({n_samples} samples); peaks of {len(outputs)} outputs ({', '.join(outputs)}); "
           f"kernel {module.target() if module is not None else 'NOT BUILT (numpy)'}")
-    print(f"machine: matmul {gflops:.1f} GFLOP/s on one thread, the best of OpenBLAS's kernels "
-          f"({blas_kernel}; this process's BLAS {own:.1f}, median); floor of a step test "
-          f"{n_samples} samples x {len(outputs)} outputs x {n_states + 1} terms x 2 = "
-          f"{flop / 1e3:.0f} kflop = {floor_us:.1f} us a design; load "
-          f"{os.getloadavg()[0]:.2f}")
 
     got = engine_steps(stage, ts)
+    mine = engine_peaks(stage, got)
     (loops_all,) = stage_loops([stage] * n, ts)
     (loops_half,) = stage_loops([stage] * len(half), half)
     step_only = {"all": loops_all.system, "half": loops_half.system}
@@ -259,6 +275,23 @@ def step_main(args: argparse.Namespace) -> None:
         return step_peaks_by_name(step_only[key], STEP_M, step_input="x_ref",
                                   outputs=outputs, test=STEP_TEST)
 
+    some = ts[: min(args.batched, n)]
+    theirs = batched_numpy_steps(stage, some, args.chunk)
+    agree_numpy = float(np.max(np.abs(theirs - mine[: len(some)]) / mine[: len(some)]))
+    rows = [loops_all.system.outputs.index(o) for o in outputs]
+    pick = np.linspace(0, n - 1, min(args.sample, n)).round().astype(int)
+    systems = [StateSpace(loops_all.system.A[i], loops_all.system.B[i][:, :1],
+                          loops_all.system.C[i][rows], loops_all.system.D[i][rows][:, :1],
+                          dt=loops_all.system.dt).to_control() for i in pick]  # not charged
+    t = np.arange(n_samples) / 10e3
+    u = np.full(n_samples, STEP_M)
+
+    def forced_all() -> np.ndarray:
+        return np.stack([np.max(np.abs(np.asarray(
+            control.forced_response(s, T=t, U=u).outputs)), axis=-1) for s in systems])
+
+    agree_forced = float(np.max(np.abs(forced_all() - mine[pick]) / mine[pick]))
+    square = np.random.default_rng(0).standard_normal((1000, 1000))
     times = measure_interleaved({
         "all": lambda: engine_steps(stage, ts),
         "half": lambda: engine_steps(stage, half),
@@ -266,6 +299,10 @@ def step_main(args: argparse.Namespace) -> None:
         "peaks_half": lambda: peaks_of("half"),
         "build_all": lambda: stage_loops([stage] * n, ts),
         "build_half": lambda: stage_loops([stage] * len(half), half),
+        "numpy": lambda: batched_numpy_steps(stage, some, args.chunk),
+        "engine_some": lambda: engine_steps(stage, some),
+        "forced": forced_all,
+        "matmul": lambda: square @ square,
     }, args.repeat)
 
     def marginal(key: str) -> tuple[float, float]:
@@ -275,65 +312,46 @@ def step_main(args: argparse.Namespace) -> None:
     m_w, m_c = marginal("")
     p_w, p_c = marginal("peaks_")
     b_w, b_c = marginal("build_")
+    own = 2 * 1000**3 / times["matmul"][0] / 1e9
+    own_floor_us = flop / (own * 1e9) * 1e6
+    print(f"machine: matmul {gflops:.1f} GFLOP/s on one thread, the best of OpenBLAS's kernels "
+          f"in fresh processes ({blas_kernel}); floor of a step test {n_samples} samples x "
+          f"{len(outputs)} outputs x {n_states + 1} terms x 2 = {flop / 1e3:.0f} kflop = "
+          f"{floor_us:.1f} us a design. This process's one-thread 1000x1000 matmul, "
+          f"interleaved with the rest: {own:.1f} GFLOP/s (median), a floor of "
+          f"{own_floor_us:.1f} us")
     w_all, c_all = times["all"]
     print(f"axis_steps, {n} designs:      {w_all * 1e3:8.1f} ms [{c_all * 1e3:.1f} CPU] = "
           f"{w_all / n * 1e6:.1f} us a design")
     print(f"  marginal step test a design: {m_w:6.1f} us [{m_c:.1f} CPU] (N = {n} vs "
-          f"{len(half)}, interleaved) = {m_w / floor_us:.2f}x the floor "
-          f"[{m_c / floor_us:.2f}x in CPU time]")
+          f"{len(half)}) = {m_w / floor_us:.2f}x the floor [{m_c / floor_us:.2f}x in CPU "
+          f"time]; {m_w / own_floor_us:.2f}x the interleaved matmul's floor")
     print(f"    of it building the loops (stage_loops): {b_w:6.1f} us [{b_c:.1f}]; the step "
           f"kernel (step_peaks_by_name, {-(-len(outputs) // 8)} calls of <= 8 outputs): "
           f"{p_w:6.1f} us [{p_c:.1f}] = {p_w / floor_us:.2f}x the floor")
-
-    # --- batched numpy, interleaved with the engine on the same designs ---------------------
-    some = ts[: min(args.batched, n)]
-    mine = engine_peaks(stage, got[: len(some)])
-    theirs = batched_numpy_steps(stage, some, args.chunk)
-    agree = float(np.max(np.abs(theirs - mine) / np.maximum(mine, 1e-300)))
-    pair = measure_interleaved({"numpy": lambda: batched_numpy_steps(stage, some, args.chunk),
-                                "engine": lambda: engine_steps(stage, some)},
-                               max(1, args.repeat // 2))
-    w_b, c_b = pair["numpy"]
-    w_e, c_e = pair["engine"]
+    w_b, c_b = times["numpy"]
+    w_e, c_e = times["engine_some"]
     vs_numpy = w_b / w_e
     print(f"batched numpy ({len(some)} designs, chunks of {args.chunk}, the same loops, one "
           f"stacked matmul a sample): {w_b / len(some) * 1e6:.0f} us a design "
           f"[{c_b / len(some) * 1e6:.0f}]; axis_steps on the same {w_e / len(some) * 1e6:.0f} "
-          f"us [{c_e / len(some) * 1e6:.0f}]: {vs_numpy:.1f}x (interleaved, medians of "
-          f"{max(1, args.repeat // 2)}); peaks agree to {agree:.1e}")
-
-    # --- control.forced_response, design by design ------------------------------------------
-    rows = [loops_all.system.outputs.index(o) for o in outputs]
-    pick = np.linspace(0, n - 1, min(args.sample, n)).round().astype(int)
-    systems = [StateSpace(loops_all.system.A[i], loops_all.system.B[i][:, :1],
-                          loops_all.system.C[i][rows], loops_all.system.D[i][rows][:, :1],
-                          dt=loops_all.system.dt).to_control() for i in pick]  # not charged
-    t = np.arange(n_samples) / 10e3
-    u = np.full(n_samples, STEP_M)
-
-    def forced(i: int) -> np.ndarray:
-        y = np.asarray(control.forced_response(systems[i], T=t, U=u).outputs)
-        return np.max(np.abs(y), axis=-1)
-
-    mine_all = engine_peaks(stage, got)
-    walls, cpus, diffs = [], [], []
-    for i in range(pick.size):
-        w, cpu, peaks = measure(lambda i=i: forced(i), max(1, args.repeat // 2))
-        walls.append(w)
-        cpus.append(cpu)
-        diffs.append(float(np.max(np.abs(peaks - mine_all[pick[i]]) / mine_all[pick[i]])))
-    w_f, c_f = statistics.median(walls), statistics.median(cpus)
+          f"us [{c_e / len(some) * 1e6:.0f}]: {vs_numpy:.1f}x; peaks agree to "
+          f"{agree_numpy:.1e}")
+    w_f, c_f = (x / pick.size for x in times["forced"])
     vs_forced = w_f * 1e6 / m_w
-    print(f"control.forced_response ({pick.size} designs, the 13 outputs of the x step, "
-          f"to_control not charged): {w_f * 1e3:.1f} ms a design [{c_f * 1e3:.1f}]; "
-          f"{vs_forced:.0f}x the marginal step test; peaks agree to {max(diffs):.1e}")
+    print(f"control.forced_response ({pick.size} designs, the loop cut to the x step and the "
+          f"{len(outputs)} outputs, to_control not charged): {w_f * 1e3:.1f} ms a design "
+          f"[{c_f * 1e3:.1f}]; {vs_forced:.0f}x the marginal step test; peaks agree to "
+          f"{agree_forced:.1e}")
     floor_ratio = m_w / floor_us
-    print(f"\nissue 23's step goals: marginal {floor_ratio:.2f}x the floor (goal <= 3x: "
-          f"{'met' if floor_ratio <= 3 else 'NOT met'}; CPU time {m_c / floor_us:.2f}x), "
-          f"{vs_forced:.0f}x forced_response (goal >= 100x: "
+    print(f"\nissue 23's step goals (medians of {args.repeat} interleaved runs): marginal "
+          f"{floor_ratio:.2f}x the floor (goal <= 3x: {'met' if floor_ratio <= 3 else 'NOT met'}"
+          f"; CPU time {m_c / floor_us:.2f}x; {m_w / own_floor_us:.2f}x the interleaved "
+          f"matmul's), {vs_forced:.0f}x forced_response (goal >= 100x: "
           f"{'met' if vs_forced >= 100 else 'NOT met'}), {vs_numpy:.1f}x batched numpy "
           f"(goal >= 5x: {'met' if vs_numpy >= 5 else 'NOT met'}); load at end "
           f"{', '.join(f'{x:.2f}' for x in os.getloadavg())}")
+
 
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
