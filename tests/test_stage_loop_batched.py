@@ -52,10 +52,18 @@ def _close(got: dict, want: dict, step: float = 1e-4, rel: float = 1e-9) -> None
 
 
 def _other_stage():
-    """The example stage with its CoG moved and a heavier body: the same signals."""
+    """The example stage with its CoG and control point moved and a heavier body: the same
+    signals, another plant, other controllers and another pose map."""
     st = example_stage()
     return dataclasses.replace(st, mass_kg=st.mass_kg * 1.3,
-                               cog_m=np.asarray(st.cog_m) + np.array([0.004, -0.003, -0.01]))
+                               cog_m=np.asarray(st.cog_m) + np.array([0.004, -0.003, -0.01]),
+                               control_point_m=np.array([0.002, 0.0, -0.02]))
+
+
+def test_the_other_stage_differs_in_every_part() -> None:
+    st, other = example_stage(), _other_stage()
+    assert not np.allclose(st.pose_map(), other.pose_map())
+    assert not np.allclose(st.plant().A, other.plant().A)
 
 
 @pytest.mark.parametrize("loop_name", sorted(LOOPS))
