@@ -18,6 +18,7 @@ from stagedecouple.errors import InputError
 from stagedecouple.loop.closed import closed_loop
 from stagedecouple.loop.settings import CONTINUOUS, LoopSettings, StepTest
 from stagedecouple.loop.stage_loop import (
+    axis_controllers,
     axis_step,
     axis_steps,
     stage_loop,
@@ -183,3 +184,48 @@ def test_the_two_dof_model_runs_batched_too() -> None:
         two = loop_step_response(closed_loop(p, parse_drive(name=name)), test=TEST).metrics
         assert r["peak_deviation"]["theta_y_urad"] == pytest.approx(
             two.peak_theta_error_urad, rel=1e-9)
+
+
+@pytest.mark.parametrize("nominal", ["suspended", "rigid"])
+def test_batched_controllers_are_axis_controllers_bit_for_bit(nominal: str) -> None:
+    from stagedecouple.loop.closed import controller_system
+    from stagedecouple.loop.stage_loop import _controller_stacks, _nominal_coefficients
+
+    loop = LoopSettings(pole_hz=27.0, nominal_model=nominal)
+    models = [example_stage(), _other_stage(), symmetric_stage(StageParameters())]
+    stacks = _controller_stacks(np.stack([_nominal_coefficients(m, nominal) for m in models]),
+                                loop)
+    for i, m in enumerate(models):
+        for a, c in enumerate(axis_controllers(m, loop)):
+            one = controller_system(c, dt=None)
+            for name in "ABCD":
+                assert np.array_equal(getattr(stacks[a], name)[i], getattr(one, name)), name
+
+
+class _Unphysical:
+    """The example stage's signals and plant with a nominal axis of negative inertia."""
+
+    def __init__(self) -> None:
+        self.stage = example_stage()
+        self.actuators, self.sensors = self.stage.actuators, self.stage.sensors
+        self.axes, self.wrench = self.stage.axes, self.stage.wrench
+
+    def plant(self) -> StateSpace:
+        return self.stage.plant()
+
+    def pose_map(self) -> np.ndarray:
+        return self.stage.pose_map()
+
+    def nominal_axes(self, nominal_model: str) -> np.ndarray:
+        coefficients = np.array(self.stage.nominal_axes(nominal_model), dtype=float)
+        coefficients[2, 0] = -coefficients[2, 0]
+        return coefficients
+
+
+def test_a_model_without_positive_inertia_is_refused() -> None:
+    model = _Unphysical()
+    t = distribution_system(model.stage, PointDrive("cor"))
+    with pytest.raises(InputError, match="inertia must be positive"):
+        axis_steps([model], [t], axis="x", step=1e-4)
+    with pytest.raises(InputError, match="inertia must be positive"):
+        stage_loop(model, t)  # the one-design path says the same

@@ -44,7 +44,7 @@ from stagedecouple.loop.closed import ControllerLike, Stability, controller_syst
 from stagedecouple.loop.design import PIDController, SecondOrderAxis, design_pid
 from stagedecouple.loop.interconnect import interconnect
 from stagedecouple.loop.settings import LoopSettings, StepTest, delay_samples, sample_rate
-from stagedecouple.model.lti import StateSpace, is_stable, output_delay, tustin, zoh
+from stagedecouple.model.lti import StateSpace, is_stable, output_delay, realize, tustin, zoh
 from stagedecouple.model.protocol import Signal, StageModel, signal_names
 
 if TYPE_CHECKING:
@@ -387,16 +387,29 @@ class _Parts:
     """What the loop of one model takes from it (continuous unless given sampled)."""
 
     plant: StateSpace
-    controllers: tuple[StateSpace, ...]
+    coefficients: FloatArray  # [axes, 3]: the nominal axis models of axis_controllers
     pose: FloatArray
 
 
-def _model_parts(model: StageModel, loop: LoopSettings, dt: float | None) -> _Parts:
-    controllers = axis_controllers(model, loop)
-    parts = tuple(controller_system(c, name=f"controllers[{k}] ({a})", dt=dt)
-                  for k, (c, a) in enumerate(zip(controllers, signal_names(model.axes),
-                                                 strict=True)))
-    return _Parts(model.plant(), parts, np.asarray(model.pose_map(), dtype=float))
+def _model_parts(model: StageModel, loop: LoopSettings) -> _Parts:
+    coefficients = _nominal_coefficients(model, loop.nominal_model)
+    m, _, _ = coefficients.T
+    a1 = 4.0 * 2.0 * np.pi * loop.pole_hz - coefficients[:, 1] / m
+    if not (np.all(np.isfinite(coefficients)) and np.all(m > 0.0) and np.all(a1 != 0.0)):
+        axis_controllers(model, loop)  # refuses it, naming what is wrong
+    return _Parts(model.plant(), coefficients, np.asarray(model.pose_map(), dtype=float))
+
+
+def _controller_stacks(coefficients: FloatArray, loop: LoopSettings) -> list[StateSpace]:
+    """The controllers of :func:`axis_controllers` as :func:`controller_system` realizes them
+    (``realize`` of ``[b2, b1, b0] / [1, a1, 0]``), one stack a task axis, for the nominal
+    axis models ``coefficients`` ``[..., axes, 3]`` (:func:`~stagedecouple.loop.design.
+    pid_polynomials`, element-wise: the numbers of ``design_pid`` axis by axis)."""
+    from stagedecouple.loop.design import pid_polynomials
+
+    num, den = pid_polynomials(coefficients[..., 0], coefficients[..., 1],
+                               coefficients[..., 2], loop.pole_hz)
+    return [realize(num[..., a, :], den[..., a, :]) for a in range(num.shape[-2])]
 
 
 def _check_distribution(k: int, wrench: tuple[str, ...], actuators: tuple[str, ...],
@@ -418,16 +431,17 @@ def _check_distribution(k: int, wrench: tuple[str, ...], actuators: tuple[str, .
                              f"models[{k}] ({', '.join(want)})")
 
 
-def _stacked(systems: Sequence[StateSpace], pos: Sequence[int]) -> StateSpace:
-    """One system if all are equal, else the stack ``systems[pos]``."""
+def _stacked(systems: Sequence[StateSpace], pos: Sequence[int], dt: float | None,
+             how: str) -> StateSpace:
+    """One system (sampled) if all are equal, else the stack of them sampled, ``[pos]``."""
     first = systems[0]
     if all(s is first or all(np.array_equal(getattr(s, m), getattr(first, m)) for m in "ABCD")
            for s in systems[1:]):
-        return first
-    take = np.asarray(pos)
-    return StateSpace(*(np.stack([getattr(s, m) for s in systems])[take] for m in "ABCD"),
-                      dt=first.dt, inputs=first.inputs, outputs=first.outputs,
-                      states=first.states)
+        return _sampled(first, dt, how)
+    stack = _sampled(StateSpace(*(np.stack([getattr(s, m) for s in systems]) for m in "ABCD"),
+                                dt=first.dt, inputs=first.inputs, outputs=first.outputs,
+                                states=first.states), dt, how)
+    return stack[np.asarray(pos)]
 
 
 @dataclass(frozen=True)
@@ -483,10 +497,9 @@ def _grouped(models: Sequence[StageModel], distributions: Sequence[StateSpace],
     for k, (m, t) in enumerate(zip(models, distributions, strict=True)):
         shape = shapes.get(id(m))
         if shape is None:
-            p = parts[id(m)] = _model_parts(m, loop, dt)
+            p = parts[id(m)] = _model_parts(m, loop)
             shape = shapes[id(m)] = (_signals_of(m), p.plant.n_states, p.plant.dt,
-                                     p.pose.shape,
-                                     tuple((c.n_states, c.dt) for c in p.controllers))
+                                     p.pose.shape)
             names[id(m)] = (signal_names(m.wrench), signal_names(m.actuators))
         _check_distribution(k, *names[id(m)], t)
         groups.setdefault((shape, t.n_states, t.dt), []).append(k)
@@ -501,9 +514,14 @@ def _batch(models: Sequence[StageModel], distributions: Sequence[StateSpace],
     where = {o: i for i, o in enumerate(owners)}
     pos = [where[id(models[k])] for k in indices]
     mine = [parts[o] for o in owners]
-    plant = _sampled(_stacked([p.plant for p in mine], pos), dt, "zoh")
-    controllers = [_sampled(_stacked([p.controllers[a] for p in mine], pos), dt, "tustin")
-                   for a in range(len(mine[0].controllers))]
+    plant = _stacked([p.plant for p in mine], pos, dt, "zoh")
+    coefficients = [p.coefficients for p in mine]
+    if all(np.array_equal(c, coefficients[0]) for c in coefficients[1:]):
+        controllers = [_sampled(c, dt, "tustin")
+                       for c in _controller_stacks(coefficients[0], loop)]
+    else:
+        controllers = [_sampled(c, dt, "tustin")[np.asarray(pos)]
+                       for c in _controller_stacks(np.stack(coefficients), loop)]
     poses = [p.pose for p in mine]
     pose = (poses[0] if all(np.array_equal(q, poses[0]) for q in poses[1:])
             else np.stack(poses)[np.asarray(pos)])
