@@ -1,4 +1,4 @@
-"""Benchmark: frequency responses of a batch of drives on a 6-DOF stage, against python-control.
+"""Benchmark: frequency responses and step tests of batches of 6-DOF designs, against baselines.
 
 The task plant (virtual wrench f_x … tau_z → control-point pose x … theta_z, 6 × 6) of N
 drives on :func:`~stagedecouple.model.rigid_file.example_stage` (8 actuators, 6 sensors, 12
@@ -29,12 +29,33 @@ The drives: fixed points (the CoR, the CoG, the combined CoG and points along th
 −80 to +20 mm), hybrids CoR/CoG with cutoffs from 2 to 100 Hz and orders 1–4, and the exact
 drive. It checks that all three agree (the largest difference relative to each column's
 diagonal entry) and prints the medians and the ratios; issue 23's goal is ≥ 10× against
-python-control. Every path runs with the command line's one BLAS thread
-(:func:`stagedecouple._threads.limit_blas_threads`; ``STAGEDECOUPLE_THREADS`` changes it). Run
-by hand, not in CI (about a minute; ``--quick`` some seconds)::
+python-control.
 
-    python benchmarks/bench_six_dof.py               # 60 drives × 1000 frequencies
-    python benchmarks/bench_six_dof.py --quick       # 20 drives × 300 frequencies
+The step test (issue 23's Speed: ≤ 3× the floor, ≥ 100× ``control.forced_response``, ≥ 5×
+batched numpy): ``--designs`` (1,000) hybrid drives (CoR/CoG, cutoffs 2–100 Hz, log) on the
+example stage, the sampled 10 kHz loop (27 states), 100 µm on x for 0.4 s (4,001 samples),
+the peaks of the 5 other axes' errors and the 8 actuator forces:
+
+* **the library**: :func:`~stagedecouple.loop.stage_loop.axis_steps` (the loops built as one
+  batch, the step test in the compiled kernel, two calls of ≤ 8 outputs), its **marginal
+  cost** a design (N against N/2 designs, interleaved, so fixed costs drop out), beside its
+  parts (building the loops, :func:`~stagedecouple.loop.stage_loop.step_peaks_by_name`);
+* **the floor**: 4,001 samples × 13 outputs × (n + 1) terms × 2 flops (what the kernel
+  forms, counted as ``bench_step.py`` counts the 2-DOF kernel's) at the best one-thread
+  matmul rate of OpenBLAS's kernels in fresh processes (:func:`_timing.best_matmul_gflops`);
+* **batched numpy**: the same loops (built by ``stage_loops``), one stacked matmul
+  ``[[Φ], [C]] x`` a sample for all designs of a chunk, every sample's outputs kept, then
+  ``max |y|``; interleaved with the library on the same ``--batched`` designs;
+* **control.forced_response** of ``--sample`` designs one by one, the loop cut to the x step
+  and the 13 outputs (``to_control`` not charged).
+
+Every path runs with the command line's one BLAS thread
+(:func:`stagedecouple._threads.limit_blas_threads`; ``STAGEDECOUPLE_THREADS`` changes it). Run
+by hand, not in CI (about two minutes; ``--quick`` some seconds)::
+
+    python benchmarks/bench_six_dof.py               # 60 drives × 1000 frequencies, 1000 steps
+    python benchmarks/bench_six_dof.py --quick       # 20 drives × 300 frequencies, 200 steps
+    python benchmarks/bench_six_dof.py --only step   # the step test alone
 """
 
 from __future__ import annotations
@@ -47,7 +68,7 @@ from typing import Any
 
 import control
 import numpy as np
-from _timing import measure_interleaved
+from _timing import best_matmul_gflops, measure_interleaved
 
 from stagedecouple._threads import limit_blas_threads
 from stagedecouple.drive.virtual_point import (
@@ -59,7 +80,10 @@ from stagedecouple.drive.virtual_point import (
     task_response,
     task_responses,
 )
-from stagedecouple.model.lti import StateSpace
+from stagedecouple.loop.settings import StepTest
+from stagedecouple.loop.stage_loop import axis_steps, stage_loops, step_peaks_by_name
+from stagedecouple.loop.timeresp import compiled_kernel
+from stagedecouple.model.lti import StateSpace, is_stable
 from stagedecouple.model.rigid_body import RigidStage
 from stagedecouple.model.rigid_file import example_stage
 
@@ -148,6 +172,187 @@ def worst_difference(got: np.ndarray, want: np.ndarray) -> float:
     return float(np.max(np.abs(got - want) / diag))
 
 
+
+# --- the step test of 6-DOF designs (issue 23's Speed: the step goals) ---------------------
+
+STEP_M = 100e-6
+STEP_TEST = StepTest()  # 0.4 s; the sampled loop's own 10 kHz
+
+
+def step_designs(stage: RigidStage, n: int) -> list[StateSpace]:
+    """n hybrid drives (CoR low, CoG high, order 1, form d) with cutoffs 2–100 Hz (log)."""
+    return [distribution_system(stage, HybridPointDrive(cutoff_hz=float(fc)))
+            for fc in np.geomspace(2.0, 100.0, n)]
+
+
+def step_outputs(stage: RigidStage, axis: str = "x") -> list[str]:
+    """What the step test takes the peak of: every other axis's error, every actuator."""
+    return ([f"e_{a.name}" for a in stage.axes if a.name != axis]
+            + [a.name for a in stage.actuators])
+
+
+def engine_steps(stage: RigidStage, ts: Sequence[StateSpace]) -> list[dict[str, Any]]:
+    """The library: :func:`~stagedecouple.loop.stage_loop.axis_steps` (built and run batched)."""
+    return axis_steps([stage] * len(ts), ts, axis="x", step=STEP_M, test=STEP_TEST)
+
+
+def numpy_recursion(loops: StateSpace, rows: Sequence[int], n_samples: int) -> np.ndarray:
+    """A competent numpy user's step test of a stack: one stacked matmul a sample.
+
+    ``z = [[Φ], [C]] x[k]`` for all loops at once gives ``x[k+1] = z[:n] + γ`` and the
+    outputs ``y[k] = z[n:] + δ``; every sample's outputs kept, then ``max |y|``. Unstable
+    loops (eigenvalues) are zeroed first (they would overflow) and reported NaN.
+    """
+    ok = is_stable(loops)
+    n = loops.n_states
+    stacked = np.concatenate([loops.A, loops.C[:, rows]], axis=1)  # [N, n + p, n]
+    stacked[~ok] = 0.0
+    gamma = loops.B[:, :, 0] * STEP_M
+    delta = loops.D[:, rows, 0] * STEP_M
+    x = np.zeros((loops.batch_shape[0], n, 1))
+    y = np.empty((n_samples, loops.batch_shape[0], len(rows)))
+    for k in range(n_samples):
+        z = stacked @ x
+        y[k] = z[:, n:, 0] + delta
+        x = z[:, :n] + gamma[:, :, None]
+    peaks = np.max(np.abs(y), axis=0)
+    peaks[~ok] = np.nan
+    return peaks
+
+
+def batched_numpy_steps(stage: RigidStage, ts: Sequence[StateSpace], chunk: int) -> np.ndarray:
+    """The loops built as the library builds them (:func:`stage_loops`, chunks of ``chunk``),
+    the step test by :func:`numpy_recursion`: ``[N, outputs]`` peaks in SI units."""
+    outputs = step_outputs(stage)
+    n_samples = round(STEP_TEST.duration_s * 10e3) + 1
+    out = np.empty((len(ts), len(outputs)))
+    for s0 in range(0, len(ts), chunk):
+        part = ts[s0:s0 + chunk]
+        for batch in stage_loops([stage] * len(part), part):
+            system = batch.system
+            rows = [system.outputs.index(o) for o in outputs]
+            out[s0 + np.asarray(batch.indices)] = numpy_recursion(system, rows, n_samples)
+    return out
+
+
+def engine_peaks(stage: RigidStage, results: Sequence[dict[str, Any]]) -> np.ndarray:
+    """axis_steps' dicts as ``[N, outputs]`` peaks in SI units (m, rad, N)."""
+    rows = []
+    for r in results:
+        dev = [v * 1e-6 for v in r["peak_deviation"].values()]
+        rows.append(dev + list(r["peak_actuator_force_n"].values()))
+    return np.array(rows, dtype=float)
+
+
+def step_main(args: argparse.Namespace) -> None:
+    """The step benchmark: the marginal step test against its floor, forced_response and
+    batched numpy, all timed in one interleaved loop (medians), so that the ratios are of
+    one moment of the machine's load."""
+    stage = example_stage()
+    n = args.designs
+    ts = step_designs(stage, n)
+    half = ts[: n // 2]
+    outputs = step_outputs(stage)
+    (probe,) = stage_loops([stage], ts[:1])
+    n_states = probe.system.n_states
+    n_samples = round(STEP_TEST.duration_s * 10e3) + 1
+    flop = n_samples * len(outputs) * (n_states + 1) * 2
+    gflops, blas_kernel = best_matmul_gflops(args.repeat)
+    floor_us = flop / (gflops * 1e9) * 1e6
+    module = compiled_kernel()
+    print(f"\n=== step test: {n} hybrid designs (cutoff 2–100 Hz) on the example stage, sampled "
+          f"at 10 kHz, {n_states} states, {STEP_M * 1e6:g} um on x for {STEP_TEST.duration_s} s "
+          f"({n_samples} samples); peaks of {len(outputs)} outputs ({', '.join(outputs)}); "
+          f"kernel {module.target() if module is not None else 'NOT BUILT (numpy)'}")
+
+    got = engine_steps(stage, ts)
+    mine = engine_peaks(stage, got)
+    (loops_all,) = stage_loops([stage] * n, ts)
+    (loops_half,) = stage_loops([stage] * len(half), half)
+    step_only = {"all": loops_all.system, "half": loops_half.system}
+
+    def peaks_of(key: str) -> object:
+        return step_peaks_by_name(step_only[key], STEP_M, step_input="x_ref",
+                                  outputs=outputs, test=STEP_TEST)
+
+    some = ts[: min(args.batched, n)]
+    theirs = batched_numpy_steps(stage, some, args.chunk)
+    agree_numpy = float(np.max(np.abs(theirs - mine[: len(some)]) / mine[: len(some)]))
+    rows = [loops_all.system.outputs.index(o) for o in outputs]
+    pick = np.linspace(0, n - 1, min(args.sample, n)).round().astype(int)
+    systems = [StateSpace(loops_all.system.A[i], loops_all.system.B[i][:, :1],
+                          loops_all.system.C[i][rows], loops_all.system.D[i][rows][:, :1],
+                          dt=loops_all.system.dt).to_control() for i in pick]  # not charged
+    t = np.arange(n_samples) / 10e3
+    u = np.full(n_samples, STEP_M)
+
+    def forced_all() -> np.ndarray:
+        return np.stack([np.max(np.abs(np.asarray(
+            control.forced_response(s, T=t, U=u).outputs)), axis=-1) for s in systems])
+
+    agree_forced = float(np.max(np.abs(forced_all() - mine[pick]) / mine[pick]))
+    square = np.random.default_rng(0).standard_normal((1000, 1000))
+    times = measure_interleaved({
+        "all": lambda: engine_steps(stage, ts),
+        "half": lambda: engine_steps(stage, half),
+        "peaks_all": lambda: peaks_of("all"),
+        "peaks_half": lambda: peaks_of("half"),
+        "build_all": lambda: stage_loops([stage] * n, ts),
+        "build_half": lambda: stage_loops([stage] * len(half), half),
+        "numpy": lambda: batched_numpy_steps(stage, some, args.chunk),
+        "engine_some": lambda: engine_steps(stage, some),
+        "forced": forced_all,
+        "matmul": lambda: square @ square,
+    }, args.repeat)
+
+    def marginal(key: str) -> tuple[float, float]:
+        (wa, ca), (wh, ch) = times[f"{key}all"], times[f"{key}half"]
+        return (wa - wh) / (n - len(half)) * 1e6, (ca - ch) / (n - len(half)) * 1e6
+
+    m_w, m_c = marginal("")
+    p_w, p_c = marginal("peaks_")
+    b_w, b_c = marginal("build_")
+    own = 2 * 1000**3 / times["matmul"][0] / 1e9
+    own_floor_us = flop / (own * 1e9) * 1e6
+    print(f"machine: matmul {gflops:.1f} GFLOP/s on one thread, the best of OpenBLAS's kernels "
+          f"in fresh processes ({blas_kernel}); floor of a step test {n_samples} samples x "
+          f"{len(outputs)} outputs x {n_states + 1} terms x 2 = {flop / 1e3:.0f} kflop = "
+          f"{floor_us:.1f} us a design. This process's one-thread 1000x1000 matmul, "
+          f"interleaved with the rest: {own:.1f} GFLOP/s (median), a floor of "
+          f"{own_floor_us:.1f} us")
+    w_all, c_all = times["all"]
+    print(f"axis_steps, {n} designs:      {w_all * 1e3:8.1f} ms [{c_all * 1e3:.1f} CPU] = "
+          f"{w_all / n * 1e6:.1f} us a design")
+    print(f"  marginal step test a design: {m_w:6.1f} us [{m_c:.1f} CPU] (N = {n} vs "
+          f"{len(half)}) = {m_w / floor_us:.2f}x the floor [{m_c / floor_us:.2f}x in CPU "
+          f"time]; {m_w / own_floor_us:.2f}x the interleaved matmul's floor")
+    print(f"    of it building the loops (stage_loops): {b_w:6.1f} us [{b_c:.1f}]; the step "
+          f"kernel (step_peaks_by_name, {-(-len(outputs) // 8)} calls of <= 8 outputs): "
+          f"{p_w:6.1f} us [{p_c:.1f}] = {p_w / floor_us:.2f}x the floor")
+    w_b, c_b = times["numpy"]
+    w_e, c_e = times["engine_some"]
+    vs_numpy = w_b / w_e
+    print(f"batched numpy ({len(some)} designs, chunks of {args.chunk}, the same loops, one "
+          f"stacked matmul a sample): {w_b / len(some) * 1e6:.0f} us a design "
+          f"[{c_b / len(some) * 1e6:.0f}]; axis_steps on the same {w_e / len(some) * 1e6:.0f} "
+          f"us [{c_e / len(some) * 1e6:.0f}]: {vs_numpy:.1f}x; peaks agree to "
+          f"{agree_numpy:.1e}")
+    w_f, c_f = (x / pick.size for x in times["forced"])
+    vs_forced = w_f * 1e6 / m_w
+    print(f"control.forced_response ({pick.size} designs, the loop cut to the x step and the "
+          f"{len(outputs)} outputs, to_control not charged): {w_f * 1e3:.1f} ms a design "
+          f"[{c_f * 1e3:.1f}]; {vs_forced:.0f}x the marginal step test; peaks agree to "
+          f"{agree_forced:.1e}")
+    floor_ratio = m_w / floor_us
+    print(f"\nissue 23's step goals (medians of {args.repeat} interleaved runs): marginal "
+          f"{floor_ratio:.2f}x the floor (goal <= 3x: {'met' if floor_ratio <= 3 else 'NOT met'}"
+          f"; CPU time {m_c / floor_us:.2f}x; {m_w / own_floor_us:.2f}x the interleaved "
+          f"matmul's), {vs_forced:.0f}x forced_response (goal >= 100x: "
+          f"{'met' if vs_forced >= 100 else 'NOT met'}), {vs_numpy:.1f}x batched numpy "
+          f"(goal >= 5x: {'met' if vs_numpy >= 5 else 'NOT met'}); load at end "
+          f"{', '.join(f'{x:.2f}' for x in os.getloadavg())}")
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--drives", type=int, default=60, help="number of drives")
@@ -156,18 +361,37 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--fmax", type=float, default=3000.0, help="highest frequency, Hz")
     parser.add_argument("--repeat", type=int, default=5, help="interleaved runs (median)")
     parser.add_argument("--block", type=int, default=20, help="drives a batched numpy solve")
-    parser.add_argument("--quick", action="store_true", help="20 drives, 300 frequencies")
+    parser.add_argument("--quick", action="store_true",
+                        help="20 drives, 300 frequencies; 200 step designs")
+    parser.add_argument("--only", choices=("frf", "step"), default=None,
+                        help="only the frequency responses or only the step test")
+    parser.add_argument("--designs", type=int, default=1000, help="step designs (N vs N/2)")
+    parser.add_argument("--batched", type=int, default=500,
+                        help="step designs of the batched numpy baseline")
+    parser.add_argument("--chunk", type=int, default=500,
+                        help="designs a chunk of the batched numpy baseline")
+    parser.add_argument("--sample", type=int, default=5,
+                        help="step designs run through control.forced_response")
     args = parser.parse_args(argv)
     threads = limit_blas_threads()  # the command line's one BLAS thread, for every path
     if args.quick:
         args.drives, args.frequencies, args.repeat = 20, 300, 3
+        args.designs, args.batched, args.sample = 200, 200, 3
 
-    stage = example_stage()
-    drives = make_drives(args.drives)
-    f = np.geomspace(args.fmin, args.fmax, args.frequencies)
     print(f"python {platform.python_version()}, numpy {np.__version__}, control "
           f"{control.__version__}, {os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f}, "
           f"BLAS threads {threads or 'default'}")
+    if args.only != "step":
+        frf_main(args)
+    if args.only != "frf":
+        step_main(args)
+
+
+def frf_main(args: argparse.Namespace) -> None:
+    """The frequency-response benchmark (task_responses against python-control)."""
+    stage = example_stage()
+    drives = make_drives(args.drives)
+    f = np.geomspace(args.fmin, args.fmax, args.frequencies)
     states = sorted({distribution_system(stage, d).n_states for d in drives})
     print(f"{len(drives)} drives (distribution states {states}) × {f.size} frequencies "
           f"{args.fmin:g}–{args.fmax:g} Hz on the example stage (12 plant states, "
