@@ -282,16 +282,19 @@ def _named(part: StateSpace, inputs: tuple[str, ...], outputs: tuple[str, ...]) 
 
 def wire_loop(plant: StateSpace, c1: StateSpace, c2: StateSpace, split: StateSpace,
               delay_samples: int = 0) -> StateSpace:
-    """Fig. 9 from its parts, wired by signal name: the one assembly of every loop.
+    """Fig. 9 from its parts: the 2-DOF case of the one loop wiring, in Fig. 9's layout.
 
     The plant (f_x1, f_x2, τ_y → x_m, θ_y), c1 (e_x → f_x*), the split
     (f_x = f_x* + d_fx → f_x1, f_x2), c2 (e_θ → τ_y*, plus d_τ) and, sampled, the
-    computation delay (``z^-delay_samples`` on the three commands) joined by
-    :func:`~stagedecouple.loop.interconnect.interconnect`, with
-    ``e = r − (y + n)``: inputs :data:`DISTURBED_INPUTS`, outputs :data:`LOOP_OUTPUTS`.
-    The parts are used as given (all continuous, or all sampled at one ``dt``: Tustin
-    part by part is :func:`assemble_loop`'s); batch shapes broadcast, and the parts
-    shared by all designs (a batch shape of ones) are joined once.
+    computation delay (``z^-delay_samples`` on the three commands) are the loop of the
+    stage model :class:`~stagedecouple.model.two_dof.TwoDofStage` under the distribution
+    :func:`~stagedecouple.loop.stage_loop.two_dof_distribution` of the split, wired by
+    :func:`~stagedecouple.loop.stage_loop.wire_stage_loop` with ``e = r − (y + n)``; here
+    only renamed and reordered (exact): inputs :data:`DISTURBED_INPUTS`, outputs
+    :data:`LOOP_OUTPUTS`, states (plant, c1, split, c2, registers). The parts are used as
+    given (all continuous, or all sampled at one ``dt``: Tustin part by part is
+    :func:`assemble_loop`'s); batch shapes broadcast, and the parts shared by all designs
+    (a batch shape of ones) are joined once.
 
     Parameters
     ----------
@@ -313,14 +316,56 @@ def wire_loop(plant: StateSpace, c1: StateSpace, c2: StateSpace, split: StateSpa
     >>> loop.n_states, loop.inputs == DISTURBED_INPUTS, loop.outputs == LOOP_OUTPUTS
     (5, True, True)
     """
-    if all(math.prod(x.batch_shape) == 1 for x in (plant, c1, c2)) and split.batch_shape \
-            and math.prod(split.batch_shape) > 1:
-        # one plant and one pair of controllers for N splits (a sweep of the drive): all
-        # parts in one interconnect, so that the N-fold work is the splits' own size
-        blocks, sums = _controller_parts(c1, c2, split, delay_samples)
-        return interconnect([_named(plant, PLANT_INPUTS, PLANT_OUTPUTS), *blocks],
-                            {**_ERRORS, **sums}, inputs=DISTURBED_INPUTS, outputs=LOOP_OUTPUTS)
-    return close_loop(plant, wire_controller(c1, c2, split, delay_samples))
+    from stagedecouple.loop.stage_loop import two_dof_distribution, wire_stage_loop
+
+    # one plant and one pair of controllers for N splits (a sweep of the drive): all parts
+    # in one interconnect, so that the N-fold work is the splits' own size; otherwise K
+    # first, then the plant (the elimination order, and so the rounding, of Fig. 9's loop)
+    flat = all(math.prod(x.batch_shape) == 1 for x in (plant, c1, c2)) \
+        and bool(split.batch_shape) and math.prod(split.batch_shape) > 1
+    system = wire_stage_loop(_TWO_DOF if flat else _TWO_DOF_NESTED, plant,
+                             two_dof_distribution(split), (c1, c2), delay_samples)
+    return _fig9_layout(system, plant.n_states, (c1.n_states, c2.n_states, split.n_states),
+                        plant_first=not flat)
+
+
+@dataclass(frozen=True)
+class _ControllerFirst(TwoDofStage):
+    """The 2-DOF stage model whose loop :func:`~stagedecouple.loop.stage_loop.wire_stage_loop`
+    joins controller side first (K, then the plant): Fig. 9's elimination order."""
+
+    controller_first: bool = True
+
+
+_TWO_DOF = TwoDofStage()
+"""The 2-DOF stage model's signals and pose map (the identity), for :func:`wire_loop`."""
+_TWO_DOF_NESTED = _ControllerFirst()
+"""The same, its loop joined controller side first."""
+_STAGE_OUTPUTS = ("x_m", "theta_y", "f_x1", "f_x2", "tau_y", "e_x", "e_theta_y")
+""":data:`LOOP_OUTPUTS` by the stage loop's names (its inputs are :data:`DISTURBED_INPUTS`
+in order, by other names)."""
+
+
+def _fig9_layout(system: StateSpace, n_plant: int, sizes: tuple[int, int, int], *,
+                 plant_first: bool) -> StateSpace:
+    """The 2-DOF stage loop in Fig. 9's layout: :data:`LOOP_OUTPUTS` chosen from its outputs,
+    its states (c1, c2, split, registers and the plant, after or before them; ``sizes`` the
+    first three's) put in the order (plant, c1, split, c2, registers), the signals renamed.
+    A permutation and a selection: the same numbers."""
+    n = system.n_states
+    start = n_plant if plant_first else 0
+    c1_, c2_, split_, reg_ = np.split(np.arange(start, n - n_plant + start),
+                                      np.cumsum(sizes))
+    plant_ = np.arange(n_plant) if plant_first else np.arange(n - n_plant, n)
+    order = np.concatenate((plant_, c1_, split_, c2_, reg_))
+    rows = np.array([system.outputs.index(o) for o in _STAGE_OUTPUTS])
+    batch = system.batch_shape
+    a = np.reshape(system.A, (*batch, n * n))[..., (order[:, None] * n + order).ravel()]
+    c = np.reshape(system.C, (*batch, -1))[..., (rows[:, None] * n + order).ravel()]
+    states = tuple(system.states[i] for i in order) if system.states else ()
+    return StateSpace(a.reshape(*batch, n, n), system.B[..., order, :],
+                      c.reshape(*batch, rows.size, n), system.D[..., rows, :], dt=system.dt,
+                      inputs=DISTURBED_INPUTS, outputs=LOOP_OUTPUTS, states=states)
 
 
 def delayed(k: StateSpace, samples: int) -> StateSpace:

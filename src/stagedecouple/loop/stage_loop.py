@@ -177,7 +177,11 @@ def wire_stage_loop(model: StageModel, plant: StateSpace, distribution: StateSpa
                     controllers: Sequence[StateSpace], delay: int = 0) -> StateSpace:
     """The loop of a model from its parts, wired by name (the parts used as given).
 
-    All continuous, or all sampled at one ``dt`` (:func:`stage_loop` samples them).
+    All continuous, or all sampled at one ``dt`` (:func:`stage_loop` samples them). The states
+    are the controllers', the distribution's, the delay's and the plant's, in this order; a
+    model with a true ``controller_first`` attribute has its loop joined as the 2-DOF loop of
+    :func:`~stagedecouple.loop.closed.wire_loop` is: the controller side first (the same
+    system, eliminated in that order, with its rounding), the plant's states first.
 
     Parameters
     ----------
@@ -230,6 +234,15 @@ def wire_stage_loop(model: StageModel, plant: StateSpace, distribution: StateSpa
     sums.update({f"e_{a}": (f"{a}_ref", f"-{a}_pose") for a in axes})
     sums.update({f"{w}_virtual": (f"{w}_star", f"d_{w}") for w in wrench})
     sums.update({f"{s}_read": (s, f"n_{s}") for s in sensors})
+    if getattr(model, "controller_first", False):
+        # K first (the controllers, the distribution, the delay: errors and excitations →
+        # actuators), then the plant before it: the 2-DOF loop's elimination order
+        side = len(controllers) + 1 + (commands != actuators)
+        k = interconnect(blocks[:side], {f"{w}_virtual": sums.pop(f"{w}_virtual")
+                                         for w in wrench},
+                         inputs=(*(f"e_{a}" for a in axes), *(f"d_{w}" for w in wrench)),
+                         outputs=actuators)
+        blocks = [blocks[side], k, *blocks[side + 1:]]
     return interconnect(blocks, sums, inputs=loop_inputs(model), outputs=loop_outputs(model))
 
 
