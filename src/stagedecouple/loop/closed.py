@@ -320,52 +320,71 @@ def wire_loop(plant: StateSpace, c1: StateSpace, c2: StateSpace, split: StateSpa
 
     # one plant and one pair of controllers for N splits (a sweep of the drive): all parts
     # in one interconnect, so that the N-fold work is the splits' own size; otherwise K
-    # first, then the plant (the elimination order, and so the rounding, of Fig. 9's loop)
+    # first, then the plant
     flat = all(math.prod(x.batch_shape) == 1 for x in (plant, c1, c2)) \
         and bool(split.batch_shape) and math.prod(split.batch_shape) > 1
-    system = wire_stage_loop(_TWO_DOF if flat else _TWO_DOF_NESTED, plant,
-                             two_dof_distribution(split), (c1, c2), delay_samples)
-    return _fig9_layout(system, plant.n_states, (c1.n_states, c2.n_states, split.n_states),
-                        plant_first=not flat)
+    system = wire_stage_loop(_FLAT if flat else _NESTED, plant, two_dof_distribution(split),
+                             (c1, c2), delay_samples)
+    return StateSpace(system.A, system.B, system.C, system.D, dt=system.dt,
+                      inputs=DISTURBED_INPUTS, outputs=LOOP_OUTPUTS, states=system.states)
 
 
 @dataclass(frozen=True)
-class _ControllerFirst(TwoDofStage):
-    """The 2-DOF stage model whose loop :func:`~stagedecouple.loop.stage_loop.wire_stage_loop`
-    joins controller side first (K, then the plant): Fig. 9's elimination order."""
+class _Fig9Stage(TwoDofStage):
+    """The 2-DOF stage model whose stage loop is joined in Fig. 9's order: the blocks as
+    (plant, c1, split, c2, registers, pose map), all at once (``nested`` false) or the
+    controller block K first (c1, split, c2, registers), then the plant before it. The
+    states are then (plant, c1, split, c2, registers) either way, and the numbers those of
+    the 2-DOF loop before it was a stage loop (the elimination order sets the rounding).
+    The outputs are Fig. 9's, the stage loop's but the poses (x_m and θ_y again)."""
 
-    controller_first: bool = True
+    nested: bool = True
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        """One pose map for every design."""
+        return ()
+
+    def pose_map(self) -> FloatArray:
+        """The identity (the sensors read the task axes)."""
+        return _IDENTITY
+
+    def join_loop(self, blocks: Sequence[StateSpace], sums: dict[str, tuple[str, ...]], *,
+                  inputs: tuple[str, ...], outputs: tuple[str, ...]) -> StateSpace:
+        """:func:`~stagedecouple.loop.stage_loop.wire_stage_loop`'s blocks joined.
+
+        Parameters
+        ----------
+        blocks : sequence of StateSpace
+            c1, c2, the distribution, the registers (if any), the plant, the pose map.
+        sums : dict
+            The loop's sums by name.
+        inputs, outputs : tuple of str
+            The loop's external signals (of the outputs, the first seven).
+        """
+        c1, c2, distribution, *registers, plant, pose = blocks
+        outputs = outputs[:len(LOOP_OUTPUTS)]  # Fig. 9's, by the stage loop's names
+        if not self.nested:
+            return interconnect([plant, c1, distribution, c2, *registers, pose], sums,
+                                inputs=inputs, outputs=outputs)
+        virtual = ("f_x_virtual", "tau_y_virtual")
+        k = interconnect([c1, distribution, c2, *registers], {v: sums[v] for v in virtual},
+                         inputs=("e_x", "e_theta_y", "d_f_x", "d_tau_y"), outputs=PLANT_INPUTS)
+        batch = np.broadcast_shapes(plant.batch_shape, k.batch_shape)
+        if pose.batch_shape != batch:  # joined with them, not as a part they share
+            pose = StateSpace(*(np.broadcast_to(x, (*batch, *x.shape[-2:]))
+                                for x in (pose.A, pose.B, pose.C, pose.D)), dt=pose.dt,
+                              inputs=pose.inputs, outputs=pose.outputs)
+        return interconnect([plant, k, pose], {s: t for s, t in sums.items() if s not in virtual},
+                            inputs=inputs, outputs=outputs)
 
 
-_TWO_DOF = TwoDofStage()
+_IDENTITY = np.eye(2)
+_IDENTITY.setflags(write=False)
+_NESTED = _Fig9Stage()
 """The 2-DOF stage model's signals and pose map (the identity), for :func:`wire_loop`."""
-_TWO_DOF_NESTED = _ControllerFirst()
-"""The same, its loop joined controller side first."""
-_STAGE_OUTPUTS = ("x_m", "theta_y", "f_x1", "f_x2", "tau_y", "e_x", "e_theta_y")
-""":data:`LOOP_OUTPUTS` by the stage loop's names (its inputs are :data:`DISTURBED_INPUTS`
-in order, by other names)."""
-
-
-def _fig9_layout(system: StateSpace, n_plant: int, sizes: tuple[int, int, int], *,
-                 plant_first: bool) -> StateSpace:
-    """The 2-DOF stage loop in Fig. 9's layout: :data:`LOOP_OUTPUTS` chosen from its outputs,
-    its states (c1, c2, split, registers and the plant, after or before them; ``sizes`` the
-    first three's) put in the order (plant, c1, split, c2, registers), the signals renamed.
-    A permutation and a selection: the same numbers."""
-    n = system.n_states
-    start = n_plant if plant_first else 0
-    c1_, c2_, split_, reg_ = np.split(np.arange(start, n - n_plant + start),
-                                      np.cumsum(sizes))
-    plant_ = np.arange(n_plant) if plant_first else np.arange(n - n_plant, n)
-    order = np.concatenate((plant_, c1_, split_, c2_, reg_))
-    rows = np.array([system.outputs.index(o) for o in _STAGE_OUTPUTS])
-    batch = system.batch_shape
-    a = np.reshape(system.A, (*batch, n * n))[..., (order[:, None] * n + order).ravel()]
-    c = np.reshape(system.C, (*batch, -1))[..., (rows[:, None] * n + order).ravel()]
-    states = tuple(system.states[i] for i in order) if system.states else ()
-    return StateSpace(a.reshape(*batch, n, n), system.B[..., order, :],
-                      c.reshape(*batch, rows.size, n), system.D[..., rows, :], dt=system.dt,
-                      inputs=DISTURBED_INPUTS, outputs=LOOP_OUTPUTS, states=states)
+_FLAT = _Fig9Stage(nested=False)
+"""The same, its loop joined at once."""
 
 
 def delayed(k: StateSpace, samples: int) -> StateSpace:

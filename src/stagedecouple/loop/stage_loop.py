@@ -177,11 +177,12 @@ def wire_stage_loop(model: StageModel, plant: StateSpace, distribution: StateSpa
                     controllers: Sequence[StateSpace], delay: int = 0) -> StateSpace:
     """The loop of a model from its parts, wired by name (the parts used as given).
 
-    All continuous, or all sampled at one ``dt`` (:func:`stage_loop` samples them). The states
-    are the controllers', the distribution's, the delay's and the plant's, in this order; a
-    model with a true ``controller_first`` attribute has its loop joined as the 2-DOF loop of
-    :func:`~stagedecouple.loop.closed.wire_loop` is: the controller side first (the same
-    system, eliminated in that order, with its rounding), the plant's states first.
+    All continuous, or all sampled at one ``dt`` (:func:`stage_loop` samples them). The blocks
+    (the controllers, the distribution, the delay's registers, the plant, the pose map) are
+    joined in this order, so the states are theirs in this order; a model with a
+    ``join_loop(blocks, sums, *, inputs, outputs)`` method joins them itself (the same system,
+    its own elimination order: the 2-DOF loop of :func:`~stagedecouple.loop.closed.wire_loop`
+    keeps Fig. 9's, and so its numbers).
 
     Parameters
     ----------
@@ -234,15 +235,11 @@ def wire_stage_loop(model: StageModel, plant: StateSpace, distribution: StateSpa
     sums.update({f"e_{a}": (f"{a}_ref", f"-{a}_pose") for a in axes})
     sums.update({f"{w}_virtual": (f"{w}_star", f"d_{w}") for w in wrench})
     sums.update({f"{s}_read": (s, f"n_{s}") for s in sensors})
-    if getattr(model, "controller_first", False):
-        # K first (the controllers, the distribution, the delay: errors and excitations →
-        # actuators), then the plant before it: the 2-DOF loop's elimination order
-        side = len(controllers) + 1 + (commands != actuators)
-        k = interconnect(blocks[:side], {f"{w}_virtual": sums.pop(f"{w}_virtual")
-                                         for w in wrench},
-                         inputs=(*(f"e_{a}" for a in axes), *(f"d_{w}" for w in wrench)),
-                         outputs=actuators)
-        blocks = [blocks[side], k, *blocks[side + 1:]]
+    join = getattr(model, "join_loop", None)  # the model's own elimination order, if it has one
+    if join is not None:
+        joined: StateSpace = join(blocks, sums, inputs=loop_inputs(model),
+                                  outputs=loop_outputs(model))
+        return joined
     return interconnect(blocks, sums, inputs=loop_inputs(model), outputs=loop_outputs(model))
 
 
