@@ -9,10 +9,11 @@ which the drive splits between the two motors, and ``c2`` gives ``τ_y*``:
 
 Everything between the error and the plant input (the two controllers and
 the force split, with its complementary filter) is one state-space block
-``K: e → u``, and the parts are wired by signal name
-(:func:`~stagedecouple.loop.interconnect.interconnect`, in :func:`wire_controller` and
-:func:`wire_loop`, the one assembly of every loop); with the plant ``(A_p, B_p, C_p, 0)``
-the loop is
+``K: e → u``, and the parts are wired by signal name: :func:`wire_loop` is the loop of the
+2-DOF stage model by :func:`~stagedecouple.loop.stage_loop.wire_stage_loop` (the loop of
+any stage model), joined in Fig. 9's order (K, then the plant); :func:`wire_controller`
+and :func:`close_loop` give K alone and close one K over many plants. With the plant
+``(A_p, B_p, C_p, 0)`` the loop is
 
     ẋ_p = (A_p − B_p D_k C_p) x_p + B_p C_k x_k + B_p D_k r
     ẋ_k = −B_k C_p x_p + A_k x_k + B_k r
@@ -289,9 +290,11 @@ def wire_loop(plant: StateSpace, c1: StateSpace, c2: StateSpace, split: StateSpa
     computation delay (``z^-delay_samples`` on the three commands) are the loop of the
     stage model :class:`~stagedecouple.model.two_dof.TwoDofStage` under the distribution
     :func:`~stagedecouple.loop.stage_loop.two_dof_distribution` of the split, wired by
-    :func:`~stagedecouple.loop.stage_loop.wire_stage_loop` with ``e = r − (y + n)``; here
-    only renamed and reordered (exact): inputs :data:`DISTURBED_INPUTS`, outputs
-    :data:`LOOP_OUTPUTS`, states (plant, c1, split, c2, registers). The parts are used as
+    :func:`~stagedecouple.loop.stage_loop.wire_stage_loop` with ``e = r − (y + n)``, joined
+    in Fig. 9's order (the model's ``join_loop``: a sweep of the drive at once, every other
+    loop K first, then the plant: the numbers of the assembly this replaced) and renamed:
+    inputs :data:`DISTURBED_INPUTS`, outputs :data:`LOOP_OUTPUTS`, states (plant, c1,
+    split, c2, registers). The parts are used as
     given (all continuous, or all sampled at one ``dt``: Tustin part by part is
     :func:`assemble_loop`'s); batch shapes broadcast, and the parts shared by all designs
     (a batch shape of ones) are joined once.
