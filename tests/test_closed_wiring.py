@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 from stagedecouple.drive.drives import FixedHeight, Hybrid, parse_drive
-from stagedecouple.loop import closed
 from stagedecouple.loop.batch import closed_loops, controllers_of, designs_from, split_of
 from stagedecouple.loop.closed import (
     DISTURBED_INPUTS,
@@ -83,10 +82,15 @@ def test_a_sweep_of_the_drive_is_the_one_interconnect_of_all_parts_bit_for_bit(
                                ((5.0, -0.05), (13.0, -0.04), (30.0, -0.03), (60.0, -0.06))])
     plant, c1, c2, split = _parts(P, split_of(d), rate)
     plant, c1, c2 = plant[None], c1[None], c2[None]
-    blocks, sums = closed._controller_parts(c1, c2, split, 0)
-    ref = interconnect([plant.with_signals(PLANT_INPUTS, PLANT_OUTPUTS), *blocks],
-                       {**closed._ERRORS, **sums}, inputs=DISTURBED_INPUTS,
-                       outputs=LOOP_OUTPUTS)
+    # the former assembly, written out: e = r − (y + n), f_x = f_x* + d_fx, τ_y = τ_y* + d_τ
+    ref = interconnect([plant.with_signals(PLANT_INPUTS, PLANT_OUTPUTS),
+                        c1.with_signals(("e_x",), ("fs",)),
+                        split.with_signals(("f_x",), ("f_x1", "f_x2")),
+                        c2.with_signals(("e_theta",), ("ts",))],
+                       {"e_x": ("x_ref", "-x_m", "-n_x"),
+                        "e_theta": ("theta_ref", "-theta_y", "-n_theta"),
+                        "f_x": ("fs", "d_fx"), "tau_y": ("ts", "d_tau")},
+                       inputs=DISTURBED_INPUTS, outputs=LOOP_OUTPUTS)
     loop = wire_loop(plant, c1, c2, split)
     _same(loop, ref)
     one = closed_loops(d, loop=LoopSettings(sample_rate_hz=rate))

@@ -39,7 +39,6 @@ from numpy.typing import NDArray
 
 from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import Drive
-from stagedecouple.drive.split import SPLIT_INPUTS
 from stagedecouple.errors import InputError
 from stagedecouple.loop.design import NominalModel, design_axis_controllers
 from stagedecouple.loop.interconnect import interconnect
@@ -191,7 +190,10 @@ def wire_controller(c1: StateSpace, c2: StateSpace, split: StateSpace,
     :func:`controller_block` followed by ``delay_samples`` samples on its three outputs (a shift
     register block, :func:`~stagedecouple.model.lti.output_delay`), the parts used as
     given (all continuous, or all sampled at one dt); inputs (e_x, e_θ, d_fx, d_τ),
-    outputs (f_x1, f_x2, τ_y); states (c1, split, c2, registers).
+    outputs (f_x1, f_x2, τ_y); states (c1, split, c2, registers). It is the controller side
+    of the 2-DOF stage loop (:func:`~stagedecouple.loop.stage_loop.wire_stage_loop`, joined
+    by itself: the K that :func:`wire_loop` closes with the plant), for one K closed over
+    many plants by :func:`close_loop`.
 
     Parameters
     ----------
@@ -211,24 +213,15 @@ def wire_controller(c1: StateSpace, c2: StateSpace, split: StateSpace,
     >>> k.n_states, k.outputs
     (7, ('f_x1', 'f_x2', 'tau_y'))
     """
-    blocks, sums = _controller_parts(c1, c2, split, delay_samples)
-    return interconnect(blocks, sums, inputs=("e_x", "e_theta", "d_fx", "d_tau"),
-                        outputs=PLANT_INPUTS)
+    from stagedecouple.loop.stage_loop import two_dof_distribution, wire_stage_loop
 
-
-def _controller_parts(c1: StateSpace, c2: StateSpace, split: StateSpace, delay_samples: int
-                      ) -> tuple[list[StateSpace], dict[str, tuple[str, str]]]:
-    """K's blocks with the loop's names, and its sums (the excitations d_fx, d_τ)."""
-    commands: tuple[str, ...] = PLANT_INPUTS
-    if _checked_delay(delay_samples, "delay samples"):
-        commands = tuple(f"{name}_cmd" for name in PLANT_INPUTS)
-    blocks = [_named(c1, ("e_x",), (F_X_STAR,)), _named(split, SPLIT_INPUTS, commands[:2]),
-              _named(c2, ("e_theta",), (TAU_Y_STAR,))]
-    if commands != PLANT_INPUTS:
-        register = StateSpace(np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0)), np.eye(3),
-                              dt=c1.dt, inputs=commands, outputs=PLANT_INPUTS)
-        blocks.append(output_delay(register, delay_samples, what="a computation delay"))
-    return blocks, {SPLIT_INPUTS[0]: (F_X_STAR, "d_fx"), commands[2]: (TAU_Y_STAR, "d_tau")}
+    # the stage loop's controller side alone (the plant is not joined: an empty stand-in)
+    stand_in = StateSpace(np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((2, 0)),
+                          np.zeros((2, 3)), dt=c1.dt, inputs=PLANT_INPUTS, outputs=PLANT_OUTPUTS)
+    k = wire_stage_loop(_CONTROLLER, stand_in, two_dof_distribution(split), (c1, c2),
+                        delay_samples)
+    return StateSpace(k.A, k.B, k.C, k.D, dt=k.dt, inputs=("e_x", "e_theta", "d_fx", "d_tau"),
+                      outputs=PLANT_INPUTS, states=k.states)
 
 
 def close_loop(plant: StateSpace, k: StateSpace) -> StateSpace:
@@ -265,10 +258,6 @@ def close_loop(plant: StateSpace, k: StateSpace) -> StateSpace:
         _ERRORS, inputs=DISTURBED_INPUTS, outputs=LOOP_OUTPUTS)
 
 
-F_X_STAR = "f_x_star"
-"""Inside the loop: c1's output, the total force f_x* (N), before the excitation d_fx."""
-TAU_Y_STAR = "tau_y_star"
-"""Inside the loop: c2's output, the torque τ_y* (N·m), before the excitation d_tau."""
 _ERRORS = {"e_x": ("x_ref", "-x_m", "-n_x"), "e_theta": ("theta_ref", "-theta_y", "-n_theta")}
 """e = r − (y + n), by name."""
 
@@ -335,13 +324,14 @@ def wire_loop(plant: StateSpace, c1: StateSpace, c2: StateSpace, split: StateSpa
 @dataclass(frozen=True)
 class _Fig9Stage(TwoDofStage):
     """The 2-DOF stage model whose stage loop is joined in Fig. 9's order: the blocks as
-    (plant, c1, split, c2, registers, pose map), all at once (``nested`` false) or the
-    controller block K first (c1, split, c2, registers), then the plant before it. The
-    states are then (plant, c1, split, c2, registers) either way, and the numbers those of
-    the 2-DOF loop before it was a stage loop (the elimination order sets the rounding).
-    The outputs are Fig. 9's, the stage loop's but the poses (x_m and θ_y again)."""
+    (plant, c1, split, c2, registers, pose map), all at once (``join="flat"``) or the
+    controller block K first (c1, split, c2, registers), then the plant before it
+    (``"nested"``); ``"controller"`` gives K alone. The states are then (plant, c1, split,
+    c2, registers), and the numbers those of the 2-DOF loop before it was a stage loop (the
+    elimination order sets the rounding). The outputs are Fig. 9's, the stage loop's but the
+    poses (x_m and θ_y again)."""
 
-    nested: bool = True
+    join: Literal["flat", "nested", "controller"] = "nested"
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
@@ -367,12 +357,14 @@ class _Fig9Stage(TwoDofStage):
         """
         c1, c2, distribution, *registers, plant, pose = blocks
         outputs = outputs[:len(LOOP_OUTPUTS)]  # Fig. 9's, by the stage loop's names
-        if not self.nested:
+        if self.join == "flat":
             return interconnect([plant, c1, distribution, c2, *registers, pose], sums,
                                 inputs=inputs, outputs=outputs)
         virtual = ("f_x_virtual", "tau_y_virtual")
         k = interconnect([c1, distribution, c2, *registers], {v: sums[v] for v in virtual},
                          inputs=("e_x", "e_theta_y", "d_f_x", "d_tau_y"), outputs=PLANT_INPUTS)
+        if self.join == "controller":
+            return k
         batch = np.broadcast_shapes(plant.batch_shape, k.batch_shape)
         if pose.batch_shape != batch:  # joined with them, not as a part they share
             pose = StateSpace(*(np.broadcast_to(x, (*batch, *x.shape[-2:]))
@@ -386,8 +378,10 @@ _IDENTITY = np.eye(2)
 _IDENTITY.setflags(write=False)
 _NESTED = _Fig9Stage()
 """The 2-DOF stage model's signals and pose map (the identity), for :func:`wire_loop`."""
-_FLAT = _Fig9Stage(nested=False)
+_FLAT = _Fig9Stage(join="flat")
 """The same, its loop joined at once."""
+_CONTROLLER = _Fig9Stage(join="controller")
+"""The same, its controller side alone (:func:`wire_controller`)."""
 
 
 def delayed(k: StateSpace, samples: int) -> StateSpace:
