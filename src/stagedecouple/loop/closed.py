@@ -9,10 +9,11 @@ which the drive splits between the two motors, and ``c2`` gives ``τ_y*``:
 
 Everything between the error and the plant input (the two controllers and
 the force split, with its complementary filter) is one state-space block
-``K: e → u``, and the parts are wired by signal name
-(:func:`~stagedecouple.loop.interconnect.interconnect`, in :func:`wire_controller` and
-:func:`wire_loop`, the one assembly of every loop); with the plant ``(A_p, B_p, C_p, 0)``
-the loop is
+``K: e → u``, and the parts are wired by signal name: :func:`wire_loop` is the loop of the
+2-DOF stage model by :func:`~stagedecouple.loop.stage_loop.wire_stage_loop` (the loop of
+any stage model), joined in Fig. 9's order (K, then the plant); :func:`wire_controller`
+and :func:`close_loop` give K alone and close one K over many plants. With the plant
+``(A_p, B_p, C_p, 0)`` the loop is
 
     ẋ_p = (A_p − B_p D_k C_p) x_p + B_p C_k x_k + B_p D_k r
     ẋ_k = −B_k C_p x_p + A_k x_k + B_k r
@@ -38,7 +39,6 @@ from numpy.typing import NDArray
 
 from stagedecouple._typing import FloatArray
 from stagedecouple.drive.drives import Drive
-from stagedecouple.drive.split import SPLIT_INPUTS
 from stagedecouple.errors import InputError
 from stagedecouple.loop.design import NominalModel, design_axis_controllers
 from stagedecouple.loop.interconnect import interconnect
@@ -190,7 +190,10 @@ def wire_controller(c1: StateSpace, c2: StateSpace, split: StateSpace,
     :func:`controller_block` followed by ``delay_samples`` samples on its three outputs (a shift
     register block, :func:`~stagedecouple.model.lti.output_delay`), the parts used as
     given (all continuous, or all sampled at one dt); inputs (e_x, e_θ, d_fx, d_τ),
-    outputs (f_x1, f_x2, τ_y); states (c1, split, c2, registers).
+    outputs (f_x1, f_x2, τ_y); states (c1, split, c2, registers). It is the controller side
+    of the 2-DOF stage loop (:func:`~stagedecouple.loop.stage_loop.wire_stage_loop`, joined
+    by itself: the K that :func:`wire_loop` closes with the plant), for one K closed over
+    many plants by :func:`close_loop`.
 
     Parameters
     ----------
@@ -210,24 +213,15 @@ def wire_controller(c1: StateSpace, c2: StateSpace, split: StateSpace,
     >>> k.n_states, k.outputs
     (7, ('f_x1', 'f_x2', 'tau_y'))
     """
-    blocks, sums = _controller_parts(c1, c2, split, delay_samples)
-    return interconnect(blocks, sums, inputs=("e_x", "e_theta", "d_fx", "d_tau"),
-                        outputs=PLANT_INPUTS)
+    from stagedecouple.loop.stage_loop import two_dof_distribution, wire_stage_loop
 
-
-def _controller_parts(c1: StateSpace, c2: StateSpace, split: StateSpace, delay_samples: int
-                      ) -> tuple[list[StateSpace], dict[str, tuple[str, str]]]:
-    """K's blocks with the loop's names, and its sums (the excitations d_fx, d_τ)."""
-    commands: tuple[str, ...] = PLANT_INPUTS
-    if _checked_delay(delay_samples, "delay samples"):
-        commands = tuple(f"{name}_cmd" for name in PLANT_INPUTS)
-    blocks = [_named(c1, ("e_x",), (F_X_STAR,)), _named(split, SPLIT_INPUTS, commands[:2]),
-              _named(c2, ("e_theta",), (TAU_Y_STAR,))]
-    if commands != PLANT_INPUTS:
-        register = StateSpace(np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0)), np.eye(3),
-                              dt=c1.dt, inputs=commands, outputs=PLANT_INPUTS)
-        blocks.append(output_delay(register, delay_samples, what="a computation delay"))
-    return blocks, {SPLIT_INPUTS[0]: (F_X_STAR, "d_fx"), commands[2]: (TAU_Y_STAR, "d_tau")}
+    # the stage loop's controller side alone (the plant is not joined: an empty stand-in)
+    stand_in = StateSpace(np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((2, 0)),
+                          np.zeros((2, 3)), dt=c1.dt, inputs=PLANT_INPUTS, outputs=PLANT_OUTPUTS)
+    k = wire_stage_loop(_CONTROLLER, stand_in, two_dof_distribution(split), (c1, c2),
+                        delay_samples)
+    return StateSpace(k.A, k.B, k.C, k.D, dt=k.dt, inputs=("e_x", "e_theta", "d_fx", "d_tau"),
+                      outputs=PLANT_INPUTS, states=k.states)
 
 
 def close_loop(plant: StateSpace, k: StateSpace) -> StateSpace:
@@ -264,10 +258,6 @@ def close_loop(plant: StateSpace, k: StateSpace) -> StateSpace:
         _ERRORS, inputs=DISTURBED_INPUTS, outputs=LOOP_OUTPUTS)
 
 
-F_X_STAR = "f_x_star"
-"""Inside the loop: c1's output, the total force f_x* (N), before the excitation d_fx."""
-TAU_Y_STAR = "tau_y_star"
-"""Inside the loop: c2's output, the torque τ_y* (N·m), before the excitation d_tau."""
 _ERRORS = {"e_x": ("x_ref", "-x_m", "-n_x"), "e_theta": ("theta_ref", "-theta_y", "-n_theta")}
 """e = r − (y + n), by name."""
 
@@ -282,16 +272,21 @@ def _named(part: StateSpace, inputs: tuple[str, ...], outputs: tuple[str, ...]) 
 
 def wire_loop(plant: StateSpace, c1: StateSpace, c2: StateSpace, split: StateSpace,
               delay_samples: int = 0) -> StateSpace:
-    """Fig. 9 from its parts, wired by signal name: the one assembly of every loop.
+    """Fig. 9 from its parts: the 2-DOF case of the one loop wiring, in Fig. 9's layout.
 
     The plant (f_x1, f_x2, τ_y → x_m, θ_y), c1 (e_x → f_x*), the split
     (f_x = f_x* + d_fx → f_x1, f_x2), c2 (e_θ → τ_y*, plus d_τ) and, sampled, the
-    computation delay (``z^-delay_samples`` on the three commands) joined by
-    :func:`~stagedecouple.loop.interconnect.interconnect`, with
-    ``e = r − (y + n)``: inputs :data:`DISTURBED_INPUTS`, outputs :data:`LOOP_OUTPUTS`.
-    The parts are used as given (all continuous, or all sampled at one ``dt``: Tustin
-    part by part is :func:`assemble_loop`'s); batch shapes broadcast, and the parts
-    shared by all designs (a batch shape of ones) are joined once.
+    computation delay (``z^-delay_samples`` on the three commands) are the loop of the
+    stage model :class:`~stagedecouple.model.two_dof.TwoDofStage` under the distribution
+    :func:`~stagedecouple.loop.stage_loop.two_dof_distribution` of the split, wired by
+    :func:`~stagedecouple.loop.stage_loop.wire_stage_loop` with ``e = r − (y + n)``, joined
+    in Fig. 9's order (the model's ``join_loop``: a sweep of the drive at once, every other
+    loop K first, then the plant: the numbers of the assembly this replaced) and renamed:
+    inputs :data:`DISTURBED_INPUTS`, outputs :data:`LOOP_OUTPUTS`, states (plant, c1,
+    split, c2, registers). The parts are used as
+    given (all continuous, or all sampled at one ``dt``: Tustin part by part is
+    :func:`assemble_loop`'s); batch shapes broadcast, and the parts shared by all designs
+    (a batch shape of ones) are joined once.
 
     Parameters
     ----------
@@ -313,14 +308,80 @@ def wire_loop(plant: StateSpace, c1: StateSpace, c2: StateSpace, split: StateSpa
     >>> loop.n_states, loop.inputs == DISTURBED_INPUTS, loop.outputs == LOOP_OUTPUTS
     (5, True, True)
     """
-    if all(math.prod(x.batch_shape) == 1 for x in (plant, c1, c2)) and split.batch_shape \
-            and math.prod(split.batch_shape) > 1:
-        # one plant and one pair of controllers for N splits (a sweep of the drive): all
-        # parts in one interconnect, so that the N-fold work is the splits' own size
-        blocks, sums = _controller_parts(c1, c2, split, delay_samples)
-        return interconnect([_named(plant, PLANT_INPUTS, PLANT_OUTPUTS), *blocks],
-                            {**_ERRORS, **sums}, inputs=DISTURBED_INPUTS, outputs=LOOP_OUTPUTS)
-    return close_loop(plant, wire_controller(c1, c2, split, delay_samples))
+    from stagedecouple.loop.stage_loop import two_dof_distribution, wire_stage_loop
+
+    # one plant and one pair of controllers for N splits (a sweep of the drive): all parts
+    # in one interconnect, so that the N-fold work is the splits' own size; otherwise K
+    # first, then the plant
+    flat = all(math.prod(x.batch_shape) == 1 for x in (plant, c1, c2)) \
+        and bool(split.batch_shape) and math.prod(split.batch_shape) > 1
+    system = wire_stage_loop(_FLAT if flat else _NESTED, plant, two_dof_distribution(split),
+                             (c1, c2), delay_samples)
+    return StateSpace(system.A, system.B, system.C, system.D, dt=system.dt,
+                      inputs=DISTURBED_INPUTS, outputs=LOOP_OUTPUTS, states=system.states)
+
+
+@dataclass(frozen=True)
+class _Fig9Stage(TwoDofStage):
+    """The 2-DOF stage model whose stage loop is joined in Fig. 9's order: the blocks as
+    (plant, c1, split, c2, registers, pose map), all at once (``join="flat"``) or the
+    controller block K first (c1, split, c2, registers), then the plant before it
+    (``"nested"``); ``"controller"`` gives K alone. The states are then (plant, c1, split,
+    c2, registers), and the numbers those of the 2-DOF loop before it was a stage loop (the
+    elimination order sets the rounding). The outputs are Fig. 9's, the stage loop's but the
+    poses (x_m and θ_y again)."""
+
+    join: Literal["flat", "nested", "controller"] = "nested"
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        """One pose map for every design."""
+        return ()
+
+    def pose_map(self) -> FloatArray:
+        """The identity (the sensors read the task axes)."""
+        return _IDENTITY
+
+    def join_loop(self, blocks: Sequence[StateSpace], sums: dict[str, tuple[str, ...]], *,
+                  inputs: tuple[str, ...], outputs: tuple[str, ...]) -> StateSpace:
+        """:func:`~stagedecouple.loop.stage_loop.wire_stage_loop`'s blocks joined.
+
+        Parameters
+        ----------
+        blocks : sequence of StateSpace
+            c1, c2, the distribution, the registers (if any), the plant, the pose map.
+        sums : dict
+            The loop's sums by name.
+        inputs, outputs : tuple of str
+            The loop's external signals (of the outputs, the first seven).
+        """
+        c1, c2, distribution, *registers, plant, pose = blocks
+        outputs = outputs[:len(LOOP_OUTPUTS)]  # Fig. 9's, by the stage loop's names
+        if self.join == "flat":
+            return interconnect([plant, c1, distribution, c2, *registers, pose], sums,
+                                inputs=inputs, outputs=outputs)
+        virtual = ("f_x_virtual", "tau_y_virtual")
+        k = interconnect([c1, distribution, c2, *registers], {v: sums[v] for v in virtual},
+                         inputs=("e_x", "e_theta_y", "d_f_x", "d_tau_y"), outputs=PLANT_INPUTS)
+        if self.join == "controller":
+            return k
+        batch = np.broadcast_shapes(plant.batch_shape, k.batch_shape)
+        if pose.batch_shape != batch:  # joined with them, not as a part they share
+            pose = StateSpace(*(np.broadcast_to(x, (*batch, *x.shape[-2:]))
+                                for x in (pose.A, pose.B, pose.C, pose.D)), dt=pose.dt,
+                              inputs=pose.inputs, outputs=pose.outputs)
+        return interconnect([plant, k, pose], {s: t for s, t in sums.items() if s not in virtual},
+                            inputs=inputs, outputs=outputs)
+
+
+_IDENTITY = np.eye(2)
+_IDENTITY.setflags(write=False)
+_NESTED = _Fig9Stage()
+"""The 2-DOF stage model's signals and pose map (the identity), for :func:`wire_loop`."""
+_FLAT = _Fig9Stage(join="flat")
+"""The same, its loop joined at once."""
+_CONTROLLER = _Fig9Stage(join="controller")
+"""The same, its controller side alone (:func:`wire_controller`)."""
 
 
 def delayed(k: StateSpace, samples: int) -> StateSpace:

@@ -181,7 +181,12 @@ def wire_stage_loop(model: StageModel, plant: StateSpace, distribution: StateSpa
                     controllers: Sequence[StateSpace], delay: int = 0) -> StateSpace:
     """The loop of a model from its parts, wired by name (the parts used as given).
 
-    All continuous, or all sampled at one ``dt`` (:func:`stage_loop` samples them).
+    All continuous, or all sampled at one ``dt`` (:func:`stage_loop` samples them). The blocks
+    (the controllers, the distribution, the delay's registers, the plant, the pose map) are
+    joined in this order, so the states are theirs in this order; a model with a
+    ``join_loop(blocks, sums, *, inputs, outputs)`` method joins them itself (the same system,
+    its own elimination order: the 2-DOF loop of :func:`~stagedecouple.loop.closed.wire_loop`
+    keeps Fig. 9's, and so its numbers).
 
     Parameters
     ----------
@@ -235,6 +240,11 @@ def wire_stage_loop(model: StageModel, plant: StateSpace, distribution: StateSpa
     sums.update({f"e_{a}": (f"{a}_ref", f"-{a}_pose") for a in axes})
     sums.update({f"{w}_virtual": (f"{w}_star", f"d_{w}") for w in wrench})
     sums.update({f"{s}_read": (s, f"n_{s}") for s in sensors})
+    join = getattr(model, "join_loop", None)  # the model's own elimination order, if it has one
+    if join is not None:
+        joined: StateSpace = join(blocks, sums, inputs=loop_inputs(model),
+                                  outputs=loop_outputs(model))
+        return joined
     return interconnect(blocks, sums, inputs=loop_inputs(model), outputs=loop_outputs(model))
 
 
