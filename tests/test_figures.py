@@ -347,7 +347,7 @@ def test_a_measured_phase_stays_on_its_models_branch(params: StageParameters) ->
     model = drive_frequency_response(params, [FixedHeight("cor")], f)
     rng = np.random.default_rng(1)
     noisy = model.response * np.exp(1j * rng.normal(0.0, 0.4, model.response.shape))
-    measured = FrequencyResponse(f, noisy, model.labels, model.kinds)
+    measured = FrequencyResponse(f, noisy, model.labels, kinds=model.kinds)
     _, data = figure8_measured(measured, model)
     for name in ("g11", "g12", "g22"):
         drawn = data.column(phase_column(name, "CoR"))
@@ -364,7 +364,7 @@ def test_styles_follow_the_drive_kind_not_the_label(
     response = drive_frequency_response(params, [FixedHeight("cor"), Hybrid()], freqs)
     # a fixed height whose label starts with "hybrid" is still a fixed height
     renamed = FrequencyResponse(response.frequency_hz, response.response,
-                                ("hybrid-looking name", "other"), response.kinds)
+                                ("hybrid-looking name", "other"), kinds=response.kinds)
     assert response.kinds == (DriveKind.FIXED, DriveKind.HYBRID)
     fig, _ = bode_figure(renamed, entries=["g21"])
     fixed, hybrid = data_lines(fig.axes[0])

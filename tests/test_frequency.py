@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -19,6 +20,7 @@ from stagedecouple.loop.frequency import (
 )
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.plant import closed_form, compliance, plant_state_space
+from stagedecouple.model.two_dof import ENTRY_ALIASES
 
 
 def _fixed_heights(params: StageParameters) -> list[float]:
@@ -165,11 +167,67 @@ def test_first_order_hybrid_leaks_the_cog_share_at_low_frequency(
 
 def test_entry_names_and_layout(table1: StageParameters) -> None:
     r = drive_frequency_response(table1, [FixedHeight("cor"), Hybrid()], [1.0, 10.0, 100.0])
-    for name in ("g11", "g12", "g21", "g22"):
-        i, j = int(name[1]) - 1, int(name[2]) - 1
-        np.testing.assert_array_equal(r.entry(name), r.response[:, i, j, :])
-    with pytest.raises(InputError, match="unknown transfer function 'g33'"):
-        r.entry("g33")
+    assert r.outputs == ("x_m", "theta_y") and r.inputs == ("f_x", "tau_y")
+    assert [s.unit for s in r.output_signals] == ["m", "rad"]
+    assert [s.unit for s in r.input_signals] == ["N", "N·m"]
+    layout = {("x_m", "f_x"): (0, 0), ("x_m", "tau_y"): (0, 1), ("theta_y", "f_x"): (1, 0),
+              ("theta_y", "tau_y"): (1, 1)}
+    for (out, inp), (i, j) in layout.items():
+        want = r.response[:, i, j, :]
+        np.testing.assert_array_equal(r.entry(f"{out}/{inp}"), want)
+        np.testing.assert_array_equal(r.entry(out, inp), want)
+        assert r.position(out, inp) == (i, j)
+
+
+def test_aliases_are_the_models_entries(table1: StageParameters) -> None:
+    """g11 … g22 name output i over input j of the model's signals, not positions."""
+    r = drive_frequency_response(table1, [FixedHeight("cog"), Hybrid()], [2.0, 200.0])
+    assert ENTRY_ALIASES == {"g11": ("x_m", "f_x"), "g12": ("x_m", "tau_y"),
+                             "g21": ("theta_y", "f_x"), "g22": ("theta_y", "tau_y")}
+    for alias, (out, inp) in ENTRY_ALIASES.items():
+        np.testing.assert_array_equal(r.entry(alias), r.entry(out, inp))
+        assert r.unit(alias) == r.unit(out, inp) == UNITS[alias]
+    # read by name, the CoR drive's θ_y/f_x is eq. (4)'s (the closed form's row 1, column 0)
+    cor = drive_frequency_response(table1, [FixedHeight("cor")], [50.0])
+    want = closed_form(table1, 0.0).response(np.array([50.0]))[1, 0]
+    np.testing.assert_allclose(cor.entry("theta_y/f_x")[0], want, rtol=1e-12)
+
+
+def test_responses_of_other_signals_are_read_by_their_names() -> None:
+    """A response of other signals: its names resolve, the 2-DOF aliases do not."""
+    from stagedecouple.loop.frequency import FrequencyResponse
+    from stagedecouple.model.protocol import Signal
+
+    g = np.arange(6.0).reshape(1, 3, 2, 1) + 0j
+    r = FrequencyResponse(np.array([1.0]), g, ("a",),
+                          output_signals=(Signal("x", "m"), Signal("y", "m"), Signal("z", "m")),
+                          input_signals=(Signal("f_z", "N"), Signal("tau_x", "N·m")))
+    assert r.entry("z/f_z")[0, 0] == 4.0 and r.entry("y", "tau_x")[0, 0] == 3.0
+    assert r.unit("x/tau_x") == "m/(N·m)"
+    assert sorted(r.to_dict()) == sorted(["label", "frequency_hz", "x/f_z", "x/tau_x", "y/f_z",
+                                          "y/tau_x", "z/f_z", "z/tau_x"])
+    with pytest.raises(InputError, match="unknown output 'x_m'"):
+        r.entry("g11")
+
+
+@pytest.mark.parametrize(("name", "message"), [
+    ("g33", "unknown transfer function 'g33'; choose x_m/f_x, x_m/tau_y, theta_y/f_x, "
+            "theta_y/tau_y, g11, g12, g21, g22"),
+    ("theta_z/f_x", "unknown output 'theta_z'; the response's outputs are x_m, theta_y"),
+    ("theta_y/f_z", "unknown input 'f_z'; the response's inputs are f_x, tau_y"),
+    ("G21", "unknown transfer function 'G21'"),
+])
+def test_bad_entry_names_say_what_was_typed(table1: StageParameters, name: str,
+                                            message: str) -> None:
+    r = drive_frequency_response(table1, [FixedHeight("cor")], [1.0])
+    with pytest.raises(InputError, match=f"^{re.escape(message)}"):
+        r.entry(name)
+    with pytest.raises(InputError, match=f"^{re.escape(message)}"):
+        r.unit(name)
+    if "/" in name:
+        out, _, inp = name.partition("/")
+        with pytest.raises(InputError, match=f"^{re.escape(message)}"):
+            r.entry(out, inp)
 
 
 def test_to_dict_json(stage: StageParameters) -> None:

@@ -76,8 +76,8 @@ from stagedecouple.io.inputs import (
     lines_after_header,
     read_regular_file,
 )
-from stagedecouple.model.protocol import signal_names
-from stagedecouple.model.two_dof import SENSORS, WRENCH
+from stagedecouple.model.protocol import ratio_unit, signal_names
+from stagedecouple.model.two_dof import ENTRY_ALIASES, SENSORS, WRENCH
 
 # The model's names (stagedecouple.model.two_dof, which imports neither the drives nor scipy).
 OUTPUTS = signal_names(SENSORS)
@@ -88,22 +88,14 @@ OUTPUT_UNITS = tuple(signal.unit for signal in SENSORS)
 """The units of :data:`OUTPUTS`."""
 INPUT_UNITS = tuple(signal.unit for signal in WRENCH)
 """The units of :data:`INPUTS`."""
-ENTRIES = ("g11", "g12", "g21", "g22")
+ENTRIES = tuple(ENTRY_ALIASES)
 """The 2-DOF stage's entries by the paper's names: ``gij`` is output i over input j."""
-ENTRY_SIGNALS = {g: (OUTPUTS[int(g[1]) - 1], INPUTS[int(g[2]) - 1]) for g in ENTRIES}
-"""Each of :data:`ENTRIES` as its ``(output, input)`` names."""
+ENTRY_SIGNALS = ENTRY_ALIASES
+"""Each of :data:`ENTRIES` as its ``(output, input)`` names
+(:data:`stagedecouple.model.two_dof.ENTRY_ALIASES`)."""
 
 
-def _ratio_unit(top: str, bottom: str) -> str:
-    """``top/bottom``, the bottom in parentheses where it is a product (``m/(N·m)``)."""
-    if not top and not bottom:
-        return ""
-    if any(c in bottom for c in "·/*"):
-        bottom = f"({bottom})"
-    return f"{top or '1'}/{bottom or '1'}"
-
-
-UNITS = {g: _ratio_unit(OUTPUT_UNITS[OUTPUTS.index(out)], INPUT_UNITS[INPUTS.index(inp)])
+UNITS = {g: ratio_unit(OUTPUT_UNITS[OUTPUTS.index(out)], INPUT_UNITS[INPUTS.index(inp)])
          for g, (out, inp) in ENTRY_SIGNALS.items()}
 """The unit of each of :data:`ENTRIES` (``"rad/N"`` for ``g21``)."""
 
@@ -501,7 +493,7 @@ class FRF:
         'm/(N·m)'
         """
         i, j = self.position(output, input)
-        return _ratio_unit(self.output_units[i], self.input_units[j])
+        return ratio_unit(self.output_units[i], self.input_units[j])
 
     def select(self, mask: ArrayLike) -> FRF:
         """The FRF at the frequencies where ``mask`` (boolean, shape ``(F,)``) is true.

@@ -247,16 +247,18 @@ def loop_analysis(
     """
     f = as_frequencies(frequency_hz)
     c1, c2 = loop_controllers(params, controllers=controllers, loop=loop)
-    g = drive_frequency_response(params, [drive], f).response[0]
+    response = drive_frequency_response(params, [drive], f)
+    g = response.response[0]
     c = np.stack([_controller_response(c1, f), _controller_response(c2, f)])
     lx_sys, lt_sys = loop_gains(params, drive, (c1, c2), loop=CONTINUOUS)  # loop_systems'
-    x = _siso_loop("x", g[0, 0] * c[0], f, margins_from_state_space(lx_sys))
-    theta = _siso_loop("theta_y", g[1, 1] * c[1], f, margins_from_state_space(lt_sys))
+    lx = response.entry("x_m/f_x")[0] * c[0]  # q_ij = g_ij c_j, the entries by name
+    lt = response.entry("theta_y/tau_y")[0] * c[1]
+    x = _siso_loop("x", lx, f, margins_from_state_space(lx_sys))
+    theta = _siso_loop("theta_y", lt, f, margins_from_state_space(lt_sys))
     col = column_dominance(g, c)
-    q = g * c[None, :, :]
     with np.errstate(divide="ignore", invalid="ignore"):
-        band = np.stack([np.abs(q[1, 0]) / np.abs(1.0 + q[0, 0]),
-                         np.abs(q[0, 1]) / np.abs(1.0 + q[1, 1])])
+        band = np.stack([np.abs(response.entry("theta_y/f_x")[0] * c[0]) / np.abs(1.0 + lx),
+                         np.abs(response.entry("x_m/tau_y")[0] * c[1]) / np.abs(1.0 + lt)])
     return LoopAnalysis(
         design_label(drive, params), f, g, c, x, theta, relative_gain_array(g), col,
         row_dominance(g, c), band,

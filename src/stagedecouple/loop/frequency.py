@@ -5,13 +5,16 @@ dynamic stiffness ``A(s) = M s² + C s + K``; a drive then only chooses the
 input direction ``(1, L_fx(s))`` of the x-force, so N drives × F frequencies
 cost a few complex multiplications per point. Data are laid out
 ``[design, output, input, frequency]`` with outputs (x_m, θ_y) and inputs
-(f_x, τ_y), in SI units (m/N, rad/N, m/(N·m), rad/(N·m)); frequencies are in Hz.
+(f_x, τ_y), in SI units (m/N, rad/N, m/(N·m), rad/(N·m)); frequencies are in Hz. A
+:class:`FrequencyResponse` carries its signals (those of :mod:`stagedecouple.model.two_dof`)
+and is read by name, ``entry("theta_y/f_x")``; the paper's ``g11`` … ``g22`` are aliases of
+the model's (:data:`~stagedecouple.model.two_dof.ENTRY_ALIASES`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 from typing import Any
 
 import numpy as np
@@ -21,10 +24,16 @@ from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.drive.drives import Drive, DriveKind, RepeatedStage, design_label
 from stagedecouple.errors import InputError
 from stagedecouple.model.parameters import StageParameters
+from stagedecouple.model.protocol import Signal, ratio_unit, signal_names
+from stagedecouple.model.two_dof import ENTRY_ALIASES, SENSORS, WRENCH
 
-INPUTS = ("f_x", "tau_y")
-OUTPUTS = ("x_m", "theta_y")
-UNITS = {"g11": "m/N", "g21": "rad/N", "g12": "m/(N·m)", "g22": "rad/(N·m)"}
+INPUTS = signal_names(WRENCH)
+"""The input names of the stage's responses (its virtual wrench)."""
+OUTPUTS = signal_names(SENSORS)
+"""The output names of the stage's responses (its sensors)."""
+UNITS = {g: ratio_unit(SENSORS[OUTPUTS.index(out)].unit, WRENCH[INPUTS.index(inp)].unit)
+         for g, (out, inp) in ENTRY_ALIASES.items()}
+"""The unit of each alias of :data:`~stagedecouple.model.two_dof.ENTRY_ALIASES`."""
 
 
 def as_frequencies(frequency_hz: ArrayLike, name: str = "frequency") -> FloatArray:
@@ -221,39 +230,140 @@ def virtual_heights(
 
 @dataclass(frozen=True)
 class FrequencyResponse:
-    """The 2×2 response of the stage under several drives.
+    """The response of the stage's outputs to its inputs under several drives, by name.
 
     Attributes
     ----------
     frequency_hz : ndarray, shape (F,)
-    response : ndarray, shape (N, 2, 2, F)
-        ``[design, output, input, frequency]``; outputs (x_m, θ_y), inputs (f_x, τ_y).
+    response : ndarray, shape (N, P, M, F)
+        ``[design, output, input, frequency]``, in the units of the outputs over those of
+        the inputs; by default ``P = M = 2``: outputs (x_m, θ_y), inputs (f_x, τ_y).
     labels : tuple of str
         One label per design (drive).
     kinds : tuple of DriveKind, optional
         The kind of each design's drive (figures style by it); None if unknown.
+    output_signals, input_signals : tuple of Signal, optional
+        The outputs (first signal axis) and inputs (second), with their units; default
+        the 2-DOF stage's sensors and virtual wrench (:mod:`stagedecouple.model.two_dof`).
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.drives import FixedHeight
+    >>> r = drive_frequency_response(StageParameters(), [FixedHeight("cor")], [1.0, 10.0])
+    >>> r.outputs, r.inputs, r.unit("theta_y/f_x")
+    (('x_m', 'theta_y'), ('f_x', 'tau_y'), 'rad/N')
+    >>> bool(np.all(r.entry("theta_y/f_x") == r.entry("g21")))
+    True
     """
 
     frequency_hz: FloatArray
     response: ComplexArray
     labels: tuple[str, ...]
+    _: KW_ONLY
     kinds: tuple[DriveKind, ...] | None = None
+    output_signals: tuple[Signal, ...] = SENSORS
+    input_signals: tuple[Signal, ...] = WRENCH
 
-    def entry(self, name: str) -> ComplexArray:
-        """One transfer function, ``"g11"``, ``"g12"``, ``"g21"`` or ``"g22"``, as ``[N, F]``.
+    @property
+    def outputs(self) -> tuple[str, ...]:
+        """The output names, in the order of the response's output axis."""
+        return signal_names(self.output_signals)
+
+    @property
+    def inputs(self) -> tuple[str, ...]:
+        """The input names, in the order of the response's input axis."""
+        return signal_names(self.input_signals)
+
+    def position(self, output: str, input: str | None = None) -> tuple[int, int]:
+        """The ``(output, input)`` position of an entry in :attr:`response`, by name.
+
+        ``"OUTPUT/INPUT"`` (``"theta_y/f_x"``), the output and input apart, or one of the
+        2-DOF stage's aliases ``g11`` … ``g22``
+        (:data:`~stagedecouple.model.two_dof.ENTRY_ALIASES`).
 
         Parameters
         ----------
-        name : str
-            ``"g11"`` (x_m/f_x), ``"g12"`` (x_m/τ_y), ``"g21"`` (θ_y/f_x) or
-            ``"g22"`` (θ_y/τ_y).
+        output : str
+            The output's name, or the entry's when ``input`` is not given.
+        input : str, optional
+            The input's name.
+
+        Examples
+        --------
+        >>> from stagedecouple.drive.drives import FixedHeight
+        >>> r = drive_frequency_response(StageParameters(), [FixedHeight("cor")], [1.0])
+        >>> r.position("theta_y", "f_x"), r.position("x_m/tau_y"), r.position("g21")
+        ((1, 0), (0, 1), (1, 0))
         """
-        if name not in UNITS:
-            raise InputError(f"unknown transfer function {name!r}; choose g11, g12, g21 or g22")
-        return self.response[:, int(name[1]) - 1, int(name[2]) - 1, :]
+        if input is None:
+            alias = ENTRY_ALIASES.get(output)
+            if alias is not None:
+                output, input = alias
+            elif "/" in output:
+                output, _, input = output.partition("/")
+            else:
+                choices = ", ".join([*(f"{o}/{i}" for o in self.outputs for i in self.inputs),
+                                     *ENTRY_ALIASES])
+                raise InputError(f"unknown transfer function {output!r}; choose {choices}")
+        outputs, inputs = self.outputs, self.inputs
+        if output not in outputs:
+            raise InputError(f"unknown output {output!r}; the response's outputs are "
+                             f"{', '.join(outputs)}")
+        if input not in inputs:
+            raise InputError(f"unknown input {input!r}; the response's inputs are "
+                             f"{', '.join(inputs)}")
+        return outputs.index(output), inputs.index(input)
+
+    def entry(self, output: str, input: str | None = None) -> ComplexArray:
+        """One transfer function of every design by name, ``[N, F]``.
+
+        ``entry("theta_y", "f_x")``, ``entry("theta_y/f_x")`` and ``entry("g21")`` are the
+        same: output θ_y over input f_x.
+
+        Parameters
+        ----------
+        output : str
+            The output's name (``"theta_y"``), or the entry's (``"theta_y/f_x"``, or an
+            alias ``"g11"`` (x_m/f_x), ``"g12"`` (x_m/τ_y), ``"g21"`` (θ_y/f_x), ``"g22"``
+            (θ_y/τ_y)) when ``input`` is not given.
+        input : str, optional
+            The input's name (``"f_x"``).
+
+        Examples
+        --------
+        >>> from stagedecouple.drive.drives import FixedHeight
+        >>> r = drive_frequency_response(StageParameters(), [FixedHeight("cor")], [1.0])
+        >>> r.entry("x_m", "tau_y").shape
+        (1, 1)
+        """
+        i, j = self.position(output, input)
+        return self.response[:, i, j, :]
+
+    def unit(self, output: str, input: str | None = None) -> str:
+        """The unit of one entry, output unit over input unit (``"m/(N·m)"``).
+
+        Parameters
+        ----------
+        output : str
+            The output's name, or the entry's when ``input`` is not given.
+        input : str, optional
+            The input's name.
+
+        Examples
+        --------
+        >>> from stagedecouple.drive.drives import FixedHeight
+        >>> r = drive_frequency_response(StageParameters(), [FixedHeight("cor")], [1.0])
+        >>> r.unit("g12"), r.unit("theta_y", "tau_y")
+        ('m/(N·m)', 'rad/(N·m)')
+        """
+        i, j = self.position(output, input)
+        return ratio_unit(self.output_signals[i].unit, self.input_signals[j].unit)
 
     def to_dict(self, design: int = 0) -> dict[str, Any]:
-        """The JSON form of one design: magnitudes (SI) and phases (degrees) of g11…g22.
+        """The JSON form of one design: magnitudes (SI) and phases (degrees) of each entry.
+
+        The 2-DOF stage's entries under their aliases ``g11`` … ``g22``, any other
+        signals' as ``"OUTPUT/INPUT"``.
 
         Parameters
         ----------
@@ -271,7 +381,10 @@ class FrequencyResponse:
             "label": self.labels[design],
             "frequency_hz": self.frequency_hz.tolist(),
         }
-        for name in ("g11", "g12", "g21", "g22"):
+        two_dof = self.outputs == OUTPUTS and self.inputs == INPUTS
+        names = tuple(ENTRY_ALIASES) if two_dof else tuple(
+            f"{o}/{i}" for o in self.outputs for i in self.inputs)
+        for name in names:
             g = self.entry(name)[design]
             out[name] = {
                 "magnitude": np.abs(g).tolist(),
@@ -281,10 +394,11 @@ class FrequencyResponse:
 
 
     def to_control(self, *, design: int = 0, name: str | None = None) -> Any:
-        """One design as a :class:`control.FrequencyResponseData` (2 outputs, 2 inputs).
+        """One design as a :class:`control.FrequencyResponseData`, its signals by name.
 
-        ``omega = 2π f`` in rad/s, the response ``[output, input, frequency]``,
-        inputs ``f_x``, ``tau_y`` and outputs ``x_m``, ``theta_y``;
+        ``omega = 2π f`` in rad/s, the response ``[output, input, frequency]``, inputs
+        :attr:`inputs` and outputs :attr:`outputs` (by default ``f_x``, ``tau_y`` and
+        ``x_m``, ``theta_y``);
         :meth:`stagedecouple.experiment.frf.FRF.from_control` reads it back.
 
         Parameters
@@ -308,7 +422,7 @@ class FrequencyResponse:
         if not -len(self.labels) <= design < len(self.labels):
             raise InputError(f"design {design} is not one of the {len(self.labels)} designs")
         return control.frd(self.response[design], 2.0 * np.pi * self.frequency_hz,
-                           inputs=list(INPUTS), outputs=list(OUTPUTS),
+                           inputs=list(self.inputs), outputs=list(self.outputs),
                            name=self.labels[design].replace(".", "_") if name is None else name)
 
 
@@ -341,4 +455,4 @@ def drive_frequency_response(
     heights = virtual_heights(params, drives, s)
     return FrequencyResponse(f, _response(params, heights, s),
                              tuple(design_label(d, params) for d in drives),
-                             tuple(d.kind for d in drives))
+                             kinds=tuple(d.kind for d in drives))

@@ -27,7 +27,7 @@ from typing import Protocol, runtime_checkable
 from stagedecouple._typing import FloatArray
 from stagedecouple.model.lti import StateSpace
 
-__all__ = ["Signal", "StageModel", "signal_names"]
+__all__ = ["Signal", "StageModel", "ratio_unit", "signal_names"]
 
 
 @dataclass(frozen=True)
@@ -68,6 +68,28 @@ def signal_names(signals: Sequence[Signal]) -> tuple[str, ...]:
     ('f_x', 'tau_y')
     """
     return tuple(s.name for s in signals)
+
+
+def ratio_unit(top: str, bottom: str) -> str:
+    """The unit of a ratio of two signals, ``top/bottom``, a product below in parentheses.
+
+    Parameters
+    ----------
+    top : str
+        The numerator's unit (an output's, ``"rad"``); empty for dimensionless.
+    bottom : str
+        The denominator's unit (an input's, ``"N·m"``); empty for dimensionless.
+
+    Examples
+    --------
+    >>> ratio_unit("rad", "N"), ratio_unit("m", "N·m"), ratio_unit("", "")
+    ('rad/N', 'm/(N·m)', '')
+    """
+    if not top and not bottom:
+        return ""
+    if any(c in bottom for c in "·/*"):
+        bottom = f"({bottom})"
+    return f"{top or '1'}/{bottom or '1'}"
 
 
 @runtime_checkable

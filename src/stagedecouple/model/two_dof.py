@@ -22,7 +22,7 @@ from stagedecouple.model.parameters import StageParameters, parameter_names
 from stagedecouple.model.plant import PLANT_INPUTS, PLANT_OUTPUTS, plant_system
 from stagedecouple.model.protocol import Signal, signal_names
 
-__all__ = ["ACTUATORS", "AXES", "SENSORS", "WRENCH", "TwoDofStage"]
+__all__ = ["ACTUATORS", "AXES", "ENTRY_ALIASES", "SENSORS", "WRENCH", "TwoDofStage"]
 
 ACTUATORS = (Signal("f_x1", "N", "x motor 1 force"), Signal("f_x2", "N", "x motor 2 force"),
              Signal("tau_y", "N·m", "pitch torque"))
@@ -35,8 +35,15 @@ AXES = (Signal("x", "m", "x of the control point (the sensor height L_m)"),
 """The task axes the loop controls."""
 WRENCH = (Signal("f_x", "N", "total x force"), Signal("tau_y", "N·m", "pitch torque"))
 """The virtual generalized forces, one per task axis."""
+ENTRY_ALIASES = {"g11": ("x_m", "f_x"), "g12": ("x_m", "tau_y"),
+                 "g21": ("theta_y", "f_x"), "g22": ("theta_y", "tau_y")}
+"""The paper's names of the task plant's entries (wrench → sensors), each as its ``(output,
+input)``: ``g21`` is θ_y over f_x. The only place the names' digits mean signals; every
+response resolves them here, then indexes by signal name."""
 
 assert signal_names(ACTUATORS) == PLANT_INPUTS and signal_names(SENSORS) == PLANT_OUTPUTS
+assert {out for out, _ in ENTRY_ALIASES.values()} == set(signal_names(SENSORS))
+assert {inp for _, inp in ENTRY_ALIASES.values()} == set(signal_names(WRENCH))
 
 
 @dataclass(frozen=True)

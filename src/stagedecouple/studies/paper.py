@@ -252,8 +252,8 @@ def measure_figure8(
     f = frfs[0].frequency_hz
     labels = tuple(design_label(d, params) for d in drives)
     kinds = tuple(d.kind for d in drives)
-    measured = FrequencyResponse(f, np.stack([m.response for m in frfs]), labels, kinds)
+    measured = FrequencyResponse(f, np.stack([m.response for m in frfs]), labels, kinds=kinds)
     model = np.stack([sampled_model_frf(params, d, f, cfg.sample_rate_hz) for d in drives])
     coherence = np.stack([np.ones(m.response.shape) if m.coherence is None else m.coherence
                           for m in frfs])
-    return Figure8Measurement(measured, FrequencyResponse(f, model, labels, kinds), coherence)
+    return Figure8Measurement(measured, FrequencyResponse(f, model, labels, kinds=kinds), coherence)
