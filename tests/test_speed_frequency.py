@@ -4,18 +4,22 @@ of the batched compliance and the numpy path bit for bit (the single-stage and c
 from __future__ import annotations
 
 import dataclasses
+import math
+import re
 
 import mpmath
 import numpy as np
 import pytest
 
-from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybrid
+from stagedecouple.drive.drives import Drive, ExactDecoupling, FixedHeight, Hybrid, design_label
 from stagedecouple.drive.filters import split_power
 from stagedecouple.errors import InputError
 from stagedecouple.loop.frequency import (
     _compliance,
     _kernel,
+    _points,
     _response,
+    as_frequencies,
     drive_frequency_response,
     response_for_heights,
     virtual_heights,
@@ -110,3 +114,77 @@ def test_the_compiled_responses_are_numpys_bit_for_bit() -> None:
             h = virtual_heights(stage, drives, s)
             want = _response(stage, h, s, compiled=False)
             assert np.array_equal(_response(stage, h, s).view(float), want.view(float))
+
+
+def _frequency_sets(rng: np.random.Generator) -> list[np.ndarray]:
+    """Log-spaced grids, random ones, one point, the extremes of the doubles (subnormal, huge)."""
+    sets = [np.geomspace(rng.uniform(1e-4, 1.0), rng.uniform(10.0, 1e6), rng.integers(1, 700))
+            for _ in range(20)]
+    sets += [rng.uniform(1e-3, 1e4, 333), np.array([7.0]), np.array([5e-324, 2.2e-308, 1.0]),
+             np.array([1e300, 1.7976931348623157e308]), np.geomspace(1.0, 2.0, 1000)[::3]]
+    return sets
+
+
+def test_the_compiled_frequency_points_are_numpys_bit_for_bit() -> None:
+    """s = 2j·π·f and the checked f, from the compiled unit (where built) and numpy alike."""
+    for f in _frequency_sets(np.random.default_rng(9)):
+        with np.errstate(over="ignore"):  # 2π × 1.8e308 is inf, on either path
+            want = np.asarray(2j * np.pi * f, dtype=complex)  # what the package computed before
+        for compiled in (True, False):
+            with np.errstate(over="ignore"):
+                got_f, got_s = _points(f, compiled=compiled)
+            assert np.array_equal(got_f, as_frequencies(f))
+            assert np.array_equal(got_s.view(float), want.view(float))
+            assert not np.signbit(got_s.real).any()  # +0, as numpy's product gives it
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+@pytest.mark.parametrize("bad", [[1.0, 0.0], [2.0, -3.0, 1.0], [1.0, math.nan], [math.inf],
+                                 [1.0, -math.inf], [-0.0]])
+def test_bad_frequencies_are_named_on_either_path(bad: list[float], compiled: bool) -> None:
+    first = next(x for x in bad if not (math.isfinite(x) and x > 0.0))
+    with pytest.raises(InputError, match=f"^frequency must be positive and finite \\(Hz\\), "
+                                         f"got {re.escape(repr(first))}$"):
+        _points(np.array(bad), compiled=compiled)
+
+
+def test_one_drive_is_the_batch_of_many_bit_for_bit() -> None:
+    """One design a call (the single-drive path) gives the numbers of the same design among
+    others (the grouped path), for every kind and for f given as a list, scalar or view."""
+    stage = StageParameters(L_g2=-0.04)
+    f = np.geomspace(0.3, 3e3, 401)
+    drives: list[Drive] = [FixedHeight("cor"), FixedHeight(-0.02), *HYBRIDS, ExactDecoupling(),
+                           FixedHeight("cog")]
+    many = drive_frequency_response(stage, drives, f)
+    for i, d in enumerate(drives):
+        for given in (f, list(f), np.repeat(f, 2)[::2]):
+            one = drive_frequency_response(stage, [d], given)
+            assert np.array_equal(one.response[0].view(float), many.response[i].view(float))
+            assert one.labels == (many.labels[i],) and one.kinds == (d.kind,)
+            assert np.array_equal(one.frequency_hz, f)
+    scalar = drive_frequency_response(stage, [FixedHeight("cog")], 50.0)
+    among = drive_frequency_response(stage, drives, [50.0])
+    assert scalar.response.shape == (1, 2, 2, 1)
+    assert np.array_equal(scalar.response[0].view(float), among.response[-1].view(float))
+
+
+class _UnhashableHeight(FixedHeight):
+    """A fixed height that cannot be hashed (as a drive holding arrays could not)."""
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+def test_labels_are_the_designs_on_each_stage_by_value() -> None:
+    """The labels (cached by value) follow the stage: a hybrid's cutoff is its break frequency."""
+    f = [1.0, 10.0]
+    table1 = StageParameters()
+    stiffer = StageParameters(K_x1=4.0 * table1.K_x1, L_g2=-0.06)
+    for stage in (table1, stiffer, StageParameters(), dataclasses.replace(stiffer)):
+        r = drive_frequency_response(stage, [Hybrid(), FixedHeight("cog")], f)
+        assert r.labels == (design_label(Hybrid(), stage), "CoG")
+    assert design_label(Hybrid(), table1) != design_label(Hybrid(), stiffer)
+    odd = _UnhashableHeight(-0.02)
+    r = drive_frequency_response(table1, [odd], f)
+    assert r.labels == ("L_fx = -20.0 mm",) and r.kinds == (odd.kind,)
+    want = drive_frequency_response(table1, [FixedHeight(-0.02)], f).response
+    assert np.array_equal(r.response.view(float), want.view(float))

@@ -221,7 +221,41 @@ static PyObject *response(PyObject *self, PyObject *args)
     return result;
 }
 
+/* s = j 2 pi f of F frequencies as numpy's 2j * np.pi * f gives it (real part +0, imaginary
+ * part 2 pi f rounded once: numpy's complex product of (f, 0) by (0, 2 pi), fused or not), and
+ * whether every f is positive and finite: one pass where the numpy path takes three. */
+static PyObject *frequencies(PyObject *self, PyObject *args)
+{
+    (void)self;
+    Py_buffer f, s;
+    Py_ssize_t F;
+    if (!PyArg_ParseTuple(args, "y*w*n", &f, &s, &F))
+        return NULL;
+    PyObject *result = NULL;
+    if (F < 1) {
+        PyErr_SetString(PyExc_ValueError, "frequencies: sizes out of range");
+    } else if (sized(&f, F, "f") && sized(&s, 2 * F, "s")) {
+        const double *x = f.buf;
+        double *o = s.buf;
+        const double two_pi = 2.0 * 3.141592653589793; /* np.pi, doubled exactly */
+        int ok = 1;
+        for (Py_ssize_t i = 0; i < F; i++) {
+            const double v = x[i];
+            ok &= (v > 0.0) & (v < HUGE_VAL); /* NaN fails both */
+            o[2 * i] = 0.0;
+            o[2 * i + 1] = v * two_pi;
+        }
+        result = PyBool_FromLong(ok);
+    }
+    PyBuffer_Release(&f);
+    PyBuffer_Release(&s);
+    return result;
+}
+
 static PyMethodDef methods[] = {
+    {"frequencies", frequencies, METH_VARARGS,
+     "frequencies(f, s, F): s = 2j pi f written into s ([F] complex) from f ([F] float, Hz), "
+     "as numpy computes it; True if every f is positive and finite."},
     {"response", response, METH_VARARGS,
      "response((m00, m11, m01, c00, c11, k00, k11, L_m), s, heights, out, N, F, hf, "
      "complex_h, fused): the responses of one stage at s = j w ([F] complex) for N heights "

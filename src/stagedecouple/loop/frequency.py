@@ -13,6 +13,7 @@ the model's (:data:`~stagedecouple.model.two_dof.ENTRY_ALIASES`).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import KW_ONLY, dataclass
 from typing import Any
@@ -51,7 +52,9 @@ def as_frequencies(frequency_hz: ArrayLike, name: str = "frequency") -> FloatArr
     >>> as_frequencies([1, 10])
     array([ 1., 10.])
     """
-    f = np.atleast_1d(np.asarray(frequency_hz, dtype=float))
+    f = np.asarray(frequency_hz, dtype=float)
+    if f.ndim != 1:
+        f = np.atleast_1d(f)
     if f.ndim != 1 or f.size == 0:
         raise InputError(f"{name} must be a non-empty list of frequencies in Hz")
     if not (f.min() > 0.0 and f.max() < np.inf):  # NaN fails both (two passes, not four)
@@ -130,6 +133,9 @@ def _compliance(params: StageParameters, s: ComplexArray) -> ComplexArray:
     return comp
 
 
+_TWO_PI_J = 2j * np.pi
+"""``j 2π``: ``s = j 2π f`` rad/s."""
+
 _KERNEL: list[Any] = []
 """The compiled response unit (``loop._freqkernel``) or None, and whether numpy's complex
 product is fused, found at the first response."""
@@ -147,6 +153,24 @@ def _kernel() -> tuple[Any, bool]:
     return _KERNEL[0], _KERNEL[1]
 
 
+def _points(frequency_hz: ArrayLike, compiled: bool = True) -> tuple[FloatArray, ComplexArray]:
+    """:func:`as_frequencies` and ``s = 2j * np.pi * f``, bit for bit.
+
+    The compiled unit, where it is built (``compiled``), checks the frequencies and writes
+    ``s`` in one pass; it defers to :func:`as_frequencies` for what it does not take (not
+    1-D, empty) and for the error that names a bad frequency.
+    """
+    kernel = (_KERNEL or _kernel())[0] if compiled else None
+    if kernel is not None:
+        f = np.asarray(frequency_hz, dtype=float)
+        if f.ndim == 1 and f.size:
+            s = np.empty(f.size, dtype=complex)
+            if kernel.frequencies(np.ascontiguousarray(f), s, f.size):
+                return f, s
+    f = as_frequencies(frequency_hz)
+    return f, np.multiply(f, _TWO_PI_J)
+
+
 def _response(params: StageParameters, h: ArrayLike, s: ComplexArray,
               compiled: bool = True) -> ComplexArray:
     """:func:`response_for_heights` of checked heights ``[N, 1]`` or ``[N, F]`` at ``s = j2πf``.
@@ -154,13 +178,14 @@ def _response(params: StageParameters, h: ArrayLike, s: ComplexArray,
     The compiled unit where it is built (``compiled``), numpy's numbers bit for bit.
     """
     h = np.asarray(h)
-    real = np.isrealobj(h) and h.shape[1] == 1
-    kernel, fused = _kernel() if compiled else (None, False)
-    if kernel is not None and (real or h.shape[1] == s.size):  # not complex constants
-        out = np.empty((h.shape[0], 2, 2, s.size), dtype=complex)
+    n, width = h.shape
+    real = width == 1 and h.dtype.kind != "c"  # np.isrealobj, without its call
+    kernel, fused = (_KERNEL or _kernel()) if compiled else (None, False)
+    if kernel is not None and (real or width == s.size):  # not complex constants
+        out = np.empty((n, 2, 2, s.size), dtype=complex)
         kernel.response(_entries(params), np.ascontiguousarray(s, dtype=complex),
                         np.ascontiguousarray(h, dtype=float if real else complex), out,
-                        h.shape[0], s.size, h.shape[1], not real, fused)
+                        n, s.size, width, not real, fused)
         return out
     comp = _compliance(params, s)  # [2, 2, F]
     out = np.empty((h.shape[0], 2, 2, s.size), dtype=complex)
@@ -212,6 +237,13 @@ def virtual_heights(
     array([[  0.,   0.],
            [  0., -51.]])
     """
+    if len(drives) == 1:  # one design a call: its batch of one as it is, no grouping or copy
+        d = drives[0]
+        h = d.batch_type.stack([d], [params]).virtual_height(RepeatedStage(params, 1), s)
+        if h.dtype == np.float64 and h.shape == (1, 1):
+            return h
+        if h.dtype == np.complex128 and h.shape == (1, s.size):
+            return h
     groups: dict[tuple[Any, ...], list[int]] = {}
     for i, d in enumerate(drives):
         groups.setdefault((d.batch_type, *d.batch_type.group(d)), []).append(i)
@@ -450,9 +482,29 @@ def drive_frequency_response(
     >>> r.labels
     ('CoR', 'hybrid (0.0 mm, -51.0 mm, 13.44 Hz)')
     """
-    f = as_frequencies(frequency_hz)
-    s = np.asarray(2j * np.pi * f, dtype=complex)
+    f, s = _points(frequency_hz)
     heights = virtual_heights(params, drives, s)
+    designs = [_design(d, params) for d in drives]
     return FrequencyResponse(f, _response(params, heights, s),
-                             tuple(design_label(d, params) for d in drives),
-                             kinds=tuple(d.kind for d in drives))
+                             tuple([label for label, _ in designs]),
+                             kinds=tuple([kind for _, kind in designs]))
+
+
+@functools.lru_cache(maxsize=1024)
+def _labelled(drive: Drive, params: StageParameters) -> tuple[str, DriveKind]:
+    """:func:`_design` of hashable values, cached by value (``==`` and ``hash``)."""
+    return design_label(drive, params), drive.kind
+
+
+def _design(drive: Drive, params: StageParameters) -> tuple[str, DriveKind]:
+    """A design's label and kind: :func:`design_label` and ``drive.kind``.
+
+    Pure functions of two immutable values (frozen dataclasses of numbers and names), so
+    they are cached by value: a hybrid's label resolves its cutoff on the stage, most of a
+    single design's time on the call's Python path. A drive that cannot be hashed is
+    labelled afresh.
+    """
+    try:
+        return _labelled(drive, params)
+    except TypeError:  # unhashable fields
+        return design_label(drive, params), drive.kind
