@@ -188,3 +188,18 @@ def test_labels_are_the_designs_on_each_stage_by_value() -> None:
     assert r.labels == ("L_fx = -20.0 mm",) and r.kinds == (odd.kind,)
     want = drive_frequency_response(table1, [FixedHeight(-0.02)], f).response
     assert np.array_equal(r.response.view(float), want.view(float))
+
+
+def test_a_unit_built_before_its_frequency_points_still_serves(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """An editable install whose unit predates ``frequencies``: numpy forms s, same bits."""
+    import stagedecouple.loop.frequency as frequency
+
+    _kernel()
+    f = np.geomspace(0.2, 2e3, 99)
+    want = drive_frequency_response(StageParameters(), [FixedHeight(-0.01)], f).response
+    monkeypatch.setattr(frequency, "_KERNEL", [*frequency._KERNEL[:2], None])
+    got = drive_frequency_response(StageParameters(), [FixedHeight(-0.01)], f).response
+    assert np.array_equal(got.view(float), want.view(float))
+    with pytest.raises(InputError, match=r"got 0\.0$"):
+        drive_frequency_response(StageParameters(), [FixedHeight(-0.01)], [1.0, 0.0])

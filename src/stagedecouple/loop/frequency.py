@@ -137,8 +137,8 @@ _TWO_PI_J = 2j * np.pi
 """``j 2π``: ``s = j 2π f`` rad/s."""
 
 _KERNEL: list[Any] = []
-"""The compiled response unit (``loop._freqkernel``) or None, and whether numpy's complex
-product is fused, found at the first response."""
+"""The compiled response unit (``loop._freqkernel``) or None, whether numpy's complex
+product is fused, and the unit's ``frequencies`` (or None), found at the first response."""
 
 
 def _kernel() -> tuple[Any, bool]:
@@ -149,7 +149,10 @@ def _kernel() -> tuple[Any, bool]:
         x = np.exp(1j * np.arange(1.0, 17.0)) * np.pi  # products that fused FMAs round apart
         y = np.exp(-0.7j * np.arange(1.0, 17.0)) * np.e
         plain = x.real * y.real - x.imag * y.imag
-        _KERNEL.extend([extension("loop._freqkernel"), bool(np.any((x * y).real != plain))])
+        unit = extension("loop._freqkernel")
+        # a unit built before its frequencies() (an editable install not rebuilt): responses only
+        _KERNEL.extend([unit, bool(np.any((x * y).real != plain)),
+                        getattr(unit, "frequencies", None)])
     return _KERNEL[0], _KERNEL[1]
 
 
@@ -160,12 +163,14 @@ def _points(frequency_hz: ArrayLike, compiled: bool = True) -> tuple[FloatArray,
     ``s`` in one pass; it defers to :func:`as_frequencies` for what it does not take (not
     1-D, empty) and for the error that names a bad frequency.
     """
-    kernel = (_KERNEL or _kernel())[0] if compiled else None
-    if kernel is not None:
+    if not _KERNEL:
+        _kernel()
+    points = _KERNEL[2] if compiled else None
+    if points is not None:
         f = np.asarray(frequency_hz, dtype=float)
         if f.ndim == 1 and f.size:
             s = np.empty(f.size, dtype=complex)
-            if kernel.frequencies(np.ascontiguousarray(f), s, f.size):
+            if points(np.ascontiguousarray(f), s, f.size):
                 return f, s
     f = as_frequencies(frequency_hz)
     return f, np.multiply(f, _TWO_PI_J)
@@ -180,7 +185,7 @@ def _response(params: StageParameters, h: ArrayLike, s: ComplexArray,
     h = np.asarray(h)
     n, width = h.shape
     real = width == 1 and h.dtype.kind != "c"  # np.isrealobj, without its call
-    kernel, fused = (_KERNEL or _kernel()) if compiled else (None, False)
+    kernel, fused = _kernel() if compiled else (None, False)
     if kernel is not None and (real or width == s.size):  # not complex constants
         out = np.empty((n, 2, 2, s.size), dtype=complex)
         kernel.response(_entries(params), np.ascontiguousarray(s, dtype=complex),
