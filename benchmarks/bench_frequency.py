@@ -28,7 +28,9 @@ Then **one design a call** (``--single-repeat`` runs of each, interleaved call b
 in blocks of 20 calls a turn, as in a loop of calls, where the caches stay warm; medians): a
 fixed height and a hybrid, ``drive_frequency_response(params, [drive], f)`` beside the ss2tf path
 (build the system, ``control.ss2tf``, evaluate) and beside evaluating a transfer function
-built beforehand (``sys(s)`` alone), and, for how far it is from the machine, the compiled
+built beforehand (``sys(s)`` alone), the same design as a new drive each call (4,096 in turn,
+more than the labels' cache holds: what a design not seen before costs), and, for how far it
+is from the machine, the compiled
 unit alone against the floor of its arithmetic (:data:`FRF_FLOP` a frequency at the best
 one-thread matmul rate of :func:`_timing.best_matmul_gflops`) and the numpy path the
 package runs where the unit is not built.
@@ -56,6 +58,8 @@ kernel zeroing fresh pages for it): about 20 ns a frequency a design.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import itertools
 import os
 import platform
 import statistics
@@ -359,8 +363,14 @@ def single_design(params: StageParameters, f: np.ndarray, repeat: int, blas_repe
         if not isinstance(prebuilt, control.TransferFunction):
             prebuilt = control.ss2tf(prebuilt)
         heights = virtual_heights(params, [drive], s)
+        # the same design as a new drive each call, 4,096 in turn (its numbers moved by 1e-12
+        # relative): nothing the call may cache for a design it has seen serves it
+        fresh = itertools.cycle([dataclasses.replace(drive, **{
+            field: getattr(drive, field) * (1.0 + 1e-12 * k)}) for k in range(1, 4097)
+            for field in (("height",) if isinstance(drive, FixedHeight) else ("cutoff_hz",))])
         fns: dict[str, Callable[[], Any]] = {
             "ours": lambda d=drive: drive_frequency_response(params, [d], f),
+            "ours, a new drive": lambda it=fresh: drive_frequency_response(params, [next(it)], f),
             "ss2tf": lambda d=drive: baseline_tf(params, d, s),
             "prebuilt": lambda sys=prebuilt: sys(s),
         }
@@ -376,14 +386,19 @@ def single_design(params: StageParameters, f: np.ndarray, repeat: int, blas_repe
         timings = measure_interleaved(fns, repeat)
         t = {k: v[0] * 1e6 for k, v in timings.items()}
         cpu = {k: v[1] * 1e6 for k, v in timings.items()}
-        w = {k: v[0] * 1e6 for k, v in warm.items()}
         ours = t["ours"]
         agree = float(np.max(np.abs(fns["ours"]().response[0] - np.asarray(prebuilt(s)))
                              / np.abs(np.asarray(prebuilt(s)))))
+        w = {k: v[0] * 1e6 for k, v in warm.items()}
         print(f"{kind:6s} {drive.label}: drive_frequency_response {ours:7.1f} us; ss2tf path "
               f"{t['ss2tf']:7.1f} us (ratio {t['ss2tf'] / ours:.1f}x; goal 10x); prebuilt TF "
               f"{t['prebuilt']:6.1f} us (ratio {t['prebuilt'] / ours:.2f}x); agree to "
               f"{agree:.1e}")
+        new = t["ours, a new drive"]
+        new_cpu, new_warm = cpu["ours, a new drive"], w["ours, a new drive"]
+        print(f"       a new drive each call (the same numbers to 1e-12): {new:.1f} us, ss2tf "
+              f"path ratio {t['ss2tf'] / new:.1f}x (CPU {cpu['ss2tf'] / new_cpu:.1f}x); in "
+              f"blocks of 20 calls {new_warm:.1f} us ({w['ss2tf'] / new_warm:.1f}x)")
         print(f"       CPU time: drive_frequency_response {cpu['ours']:.1f} us, ss2tf path "
               f"{cpu['ss2tf']:.1f} us (ratio {cpu['ss2tf'] / cpu['ours']:.1f}x), prebuilt TF "
               f"{cpu['prebuilt']:.1f} us (ratio {cpu['prebuilt'] / cpu['ours']:.2f}x)")
