@@ -370,7 +370,6 @@ def single_design(params: StageParameters, f: np.ndarray, repeat: int, blas_repe
             for field in (("height",) if isinstance(drive, FixedHeight) else ("cutoff_hz",))])
         fns: dict[str, Callable[[], Any]] = {
             "ours": lambda d=drive: drive_frequency_response(params, [d], f),
-            "ours, a new drive": lambda it=fresh: drive_frequency_response(params, [next(it)], f),
             "ss2tf": lambda d=drive: baseline_tf(params, d, s),
             "prebuilt": lambda sys=prebuilt: sys(s),
         }
@@ -384,6 +383,12 @@ def single_design(params: StageParameters, f: np.ndarray, repeat: int, blas_repe
                 _entries(params), s, h, o, 1, f.size, h.shape[1], c, fused)
         warm = measure_interleaved(fns, max(1, repeat // 20), block=20)
         timings = measure_interleaved(fns, repeat)
+        # apart, each new-drive call after an ss2tf one (after "ours" it would find it warm)
+        pair: dict[str, Callable[[], Any]] = {
+            "ss2tf": fns["ss2tf"],
+            "new": lambda it=fresh: drive_frequency_response(params, [next(it)], f)}
+        new_pair, new_warm_pair = measure_interleaved(pair, repeat), measure_interleaved(
+            pair, max(1, repeat // 20), block=20)
         t = {k: v[0] * 1e6 for k, v in timings.items()}
         cpu = {k: v[1] * 1e6 for k, v in timings.items()}
         ours = t["ours"]
@@ -394,11 +399,12 @@ def single_design(params: StageParameters, f: np.ndarray, repeat: int, blas_repe
               f"{t['ss2tf']:7.1f} us (ratio {t['ss2tf'] / ours:.1f}x; goal 10x); prebuilt TF "
               f"{t['prebuilt']:6.1f} us (ratio {t['prebuilt'] / ours:.2f}x); agree to "
               f"{agree:.1e}")
-        new = t["ours, a new drive"]
-        new_cpu, new_warm = cpu["ours, a new drive"], w["ours, a new drive"]
-        print(f"       a new drive each call (the same numbers to 1e-12): {new:.1f} us, ss2tf "
-              f"path ratio {t['ss2tf'] / new:.1f}x (CPU {cpu['ss2tf'] / new_cpu:.1f}x); in "
-              f"blocks of 20 calls {new_warm:.1f} us ({w['ss2tf'] / new_warm:.1f}x)")
+        (new, new_cpu), (tf2, tf2_cpu) = new_pair["new"], new_pair["ss2tf"]
+        new_warm, tf2_warm = new_warm_pair["new"][0], new_warm_pair["ss2tf"][0]
+        print(f"       a new drive each call (the same numbers to 1e-12; with the ss2tf path "
+              f"alone): {new * 1e6:.1f} us, ss2tf path {tf2 * 1e6:.1f} us (ratio "
+              f"{tf2 / new:.1f}x, CPU {tf2_cpu / new_cpu:.1f}x); in blocks of 20 calls "
+              f"{new_warm * 1e6:.1f} us ({tf2_warm / new_warm:.1f}x)")
         print(f"       CPU time: drive_frequency_response {cpu['ours']:.1f} us, ss2tf path "
               f"{cpu['ss2tf']:.1f} us (ratio {cpu['ss2tf'] / cpu['ours']:.1f}x), prebuilt TF "
               f"{cpu['prebuilt']:.1f} us (ratio {cpu['prebuilt'] / cpu['ours']:.2f}x)")

@@ -487,12 +487,52 @@ def drive_frequency_response(
     >>> r.labels
     ('CoR', 'hybrid (0.0 mm, -51.0 mm, 13.44 Hz)')
     """
+    if len(drives) == 1:
+        one = _one_design(params, drives[0], frequency_hz)
+        if one is not None:
+            return one
     f, s = _points(frequency_hz)
     heights = virtual_heights(params, drives, s)
     designs = [_design(d, params) for d in drives]
     return FrequencyResponse(f, _response(params, heights, s),
                              tuple([label for label, _ in designs]),
                              kinds=tuple([kind for _, kind in designs]))
+
+
+_FLOAT, _COMPLEX = np.dtype(float), np.dtype(complex)
+
+
+def _one_design(params: StageParameters, drive: Drive,
+                frequency_hz: ArrayLike) -> FrequencyResponse | None:
+    """:func:`drive_frequency_response` of one drive through the compiled unit, or None.
+
+    The general path's steps (:func:`_points`, the drive's batch of one, :func:`_response`'s
+    kernel call) in one frame, bit for bit: a single design's call is mostly its Python.
+    None where the unit is not built, or the frequencies or the heights are not its own
+    (the general path then decides, and names what is wrong).
+    """
+    if not _KERNEL:
+        _kernel()
+    kernel, fused, points = _KERNEL
+    f = np.asarray(frequency_hz, dtype=float)
+    if points is None or f.ndim != 1 or not f.size:
+        return None
+    n_f = f.size
+    s = np.empty(n_f, dtype=complex)
+    if not points(np.ascontiguousarray(f), s, n_f):
+        return None
+    h = drive.batch_type.stack([drive], [params]).virtual_height(RepeatedStage(params, 1), s)
+    if h.shape == (1, 1) and h.dtype is _FLOAT:
+        complex_h = False
+    elif h.shape == (1, n_f) and h.dtype is _COMPLEX:
+        complex_h = True
+    else:
+        return None
+    out = np.empty((1, 2, 2, n_f), dtype=complex)
+    kernel.response(_entries(params), s, np.ascontiguousarray(h), out, 1, n_f, h.shape[1],
+                    complex_h, fused)
+    label, kind = _design(drive, params)
+    return FrequencyResponse(f, out, (label,), kinds=(kind,))
 
 
 @functools.lru_cache(maxsize=1024)
