@@ -5,13 +5,17 @@ dynamic stiffness ``A(s) = M s² + C s + K``; a drive then only chooses the
 input direction ``(1, L_fx(s))`` of the x-force, so N drives × F frequencies
 cost a few complex multiplications per point. Data are laid out
 ``[design, output, input, frequency]`` with outputs (x_m, θ_y) and inputs
-(f_x, τ_y), in SI units (m/N, rad/N, m/(N·m), rad/(N·m)); frequencies are in Hz.
+(f_x, τ_y), in SI units (m/N, rad/N, m/(N·m), rad/(N·m)); frequencies are in Hz. A
+:class:`FrequencyResponse` carries its signals (those of :mod:`stagedecouple.model.two_dof`)
+and is read by name, ``entry("theta_y/f_x")``; the paper's ``g11`` … ``g22`` are aliases of
+the model's (:data:`~stagedecouple.model.two_dof.ENTRY_ALIASES`).
 """
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 from typing import Any
 
 import numpy as np
@@ -21,10 +25,16 @@ from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.drive.drives import Drive, DriveKind, RepeatedStage, design_label
 from stagedecouple.errors import InputError
 from stagedecouple.model.parameters import StageParameters
+from stagedecouple.model.protocol import Signal, ratio_unit, signal_names
+from stagedecouple.model.two_dof import ENTRY_ALIASES, SENSORS, WRENCH
 
-INPUTS = ("f_x", "tau_y")
-OUTPUTS = ("x_m", "theta_y")
-UNITS = {"g11": "m/N", "g21": "rad/N", "g12": "m/(N·m)", "g22": "rad/(N·m)"}
+INPUTS = signal_names(WRENCH)
+"""The input names of the stage's responses (its virtual wrench)."""
+OUTPUTS = signal_names(SENSORS)
+"""The output names of the stage's responses (its sensors)."""
+UNITS = {g: ratio_unit(SENSORS[OUTPUTS.index(out)].unit, WRENCH[INPUTS.index(inp)].unit)
+         for g, (out, inp) in ENTRY_ALIASES.items()}
+"""The unit of each alias of :data:`~stagedecouple.model.two_dof.ENTRY_ALIASES`."""
 
 
 def as_frequencies(frequency_hz: ArrayLike, name: str = "frequency") -> FloatArray:
@@ -42,7 +52,9 @@ def as_frequencies(frequency_hz: ArrayLike, name: str = "frequency") -> FloatArr
     >>> as_frequencies([1, 10])
     array([ 1., 10.])
     """
-    f = np.atleast_1d(np.asarray(frequency_hz, dtype=float))
+    f = np.asarray(frequency_hz, dtype=float)
+    if f.ndim != 1:
+        f = np.atleast_1d(f)
     if f.ndim != 1 or f.size == 0:
         raise InputError(f"{name} must be a non-empty list of frequencies in Hz")
     if not (f.min() > 0.0 and f.max() < np.inf):  # NaN fails both (two passes, not four)
@@ -121,9 +133,12 @@ def _compliance(params: StageParameters, s: ComplexArray) -> ComplexArray:
     return comp
 
 
+_TWO_PI_J = 2j * np.pi
+"""``j 2π``: ``s = j 2π f`` rad/s."""
+
 _KERNEL: list[Any] = []
-"""The compiled response unit (``loop._freqkernel``) or None, and whether numpy's complex
-product is fused, found at the first response."""
+"""The compiled response unit (``loop._freqkernel``) or None, whether numpy's complex
+product is fused, and the unit's ``frequencies`` (or None), found at the first response."""
 
 
 def _kernel() -> tuple[Any, bool]:
@@ -134,8 +149,31 @@ def _kernel() -> tuple[Any, bool]:
         x = np.exp(1j * np.arange(1.0, 17.0)) * np.pi  # products that fused FMAs round apart
         y = np.exp(-0.7j * np.arange(1.0, 17.0)) * np.e
         plain = x.real * y.real - x.imag * y.imag
-        _KERNEL.extend([extension("loop._freqkernel"), bool(np.any((x * y).real != plain))])
+        unit = extension("loop._freqkernel")
+        # a unit built before its frequencies() (an editable install not rebuilt): responses only
+        _KERNEL.extend([unit, bool(np.any((x * y).real != plain)),
+                        getattr(unit, "frequencies", None)])
     return _KERNEL[0], _KERNEL[1]
+
+
+def _points(frequency_hz: ArrayLike, compiled: bool = True) -> tuple[FloatArray, ComplexArray]:
+    """:func:`as_frequencies` and ``s = 2j * np.pi * f``, bit for bit.
+
+    The compiled unit, where it is built (``compiled``), checks the frequencies and writes
+    ``s`` in one pass; it defers to :func:`as_frequencies` for what it does not take (not
+    1-D, empty) and for the error that names a bad frequency.
+    """
+    if not _KERNEL:
+        _kernel()
+    points = _KERNEL[2] if compiled else None
+    if points is not None:
+        f = np.asarray(frequency_hz, dtype=float)
+        if f.ndim == 1 and f.size:
+            s = np.empty(f.size, dtype=complex)
+            if points(np.ascontiguousarray(f), s, f.size):
+                return f, s
+    f = as_frequencies(frequency_hz)
+    return f, np.multiply(f, _TWO_PI_J)
 
 
 def _response(params: StageParameters, h: ArrayLike, s: ComplexArray,
@@ -145,13 +183,14 @@ def _response(params: StageParameters, h: ArrayLike, s: ComplexArray,
     The compiled unit where it is built (``compiled``), numpy's numbers bit for bit.
     """
     h = np.asarray(h)
-    real = np.isrealobj(h) and h.shape[1] == 1
+    n, width = h.shape
+    real = width == 1 and h.dtype.kind != "c"  # np.isrealobj, without its call
     kernel, fused = _kernel() if compiled else (None, False)
-    if kernel is not None and (real or h.shape[1] == s.size):  # not complex constants
-        out = np.empty((h.shape[0], 2, 2, s.size), dtype=complex)
+    if kernel is not None and (real or width == s.size):  # not complex constants
+        out = np.empty((n, 2, 2, s.size), dtype=complex)
         kernel.response(_entries(params), np.ascontiguousarray(s, dtype=complex),
                         np.ascontiguousarray(h, dtype=float if real else complex), out,
-                        h.shape[0], s.size, h.shape[1], not real, fused)
+                        n, s.size, width, not real, fused)
         return out
     comp = _compliance(params, s)  # [2, 2, F]
     out = np.empty((h.shape[0], 2, 2, s.size), dtype=complex)
@@ -203,6 +242,13 @@ def virtual_heights(
     array([[  0.,   0.],
            [  0., -51.]])
     """
+    if len(drives) == 1:  # one design a call: its batch of one as it is, no grouping or copy
+        d = drives[0]
+        h = d.batch_type.stack([d], [params]).virtual_height(RepeatedStage(params, 1), s)
+        if h.dtype == np.float64 and h.shape == (1, 1):
+            return h
+        if h.dtype == np.complex128 and h.shape == (1, s.size):
+            return h
     groups: dict[tuple[Any, ...], list[int]] = {}
     for i, d in enumerate(drives):
         groups.setdefault((d.batch_type, *d.batch_type.group(d)), []).append(i)
@@ -221,39 +267,140 @@ def virtual_heights(
 
 @dataclass(frozen=True)
 class FrequencyResponse:
-    """The 2×2 response of the stage under several drives.
+    """The response of the stage's outputs to its inputs under several drives, by name.
 
     Attributes
     ----------
     frequency_hz : ndarray, shape (F,)
-    response : ndarray, shape (N, 2, 2, F)
-        ``[design, output, input, frequency]``; outputs (x_m, θ_y), inputs (f_x, τ_y).
+    response : ndarray, shape (N, P, M, F)
+        ``[design, output, input, frequency]``, in the units of the outputs over those of
+        the inputs; by default ``P = M = 2``: outputs (x_m, θ_y), inputs (f_x, τ_y).
     labels : tuple of str
         One label per design (drive).
     kinds : tuple of DriveKind, optional
         The kind of each design's drive (figures style by it); None if unknown.
+    output_signals, input_signals : tuple of Signal, optional
+        The outputs (first signal axis) and inputs (second), with their units; default
+        the 2-DOF stage's sensors and virtual wrench (:mod:`stagedecouple.model.two_dof`).
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.drives import FixedHeight
+    >>> r = drive_frequency_response(StageParameters(), [FixedHeight("cor")], [1.0, 10.0])
+    >>> r.outputs, r.inputs, r.unit("theta_y/f_x")
+    (('x_m', 'theta_y'), ('f_x', 'tau_y'), 'rad/N')
+    >>> bool(np.all(r.entry("theta_y/f_x") == r.entry("g21")))
+    True
     """
 
     frequency_hz: FloatArray
     response: ComplexArray
     labels: tuple[str, ...]
+    _: KW_ONLY
     kinds: tuple[DriveKind, ...] | None = None
+    output_signals: tuple[Signal, ...] = SENSORS
+    input_signals: tuple[Signal, ...] = WRENCH
 
-    def entry(self, name: str) -> ComplexArray:
-        """One transfer function, ``"g11"``, ``"g12"``, ``"g21"`` or ``"g22"``, as ``[N, F]``.
+    @property
+    def outputs(self) -> tuple[str, ...]:
+        """The output names, in the order of the response's output axis."""
+        return signal_names(self.output_signals)
+
+    @property
+    def inputs(self) -> tuple[str, ...]:
+        """The input names, in the order of the response's input axis."""
+        return signal_names(self.input_signals)
+
+    def position(self, output: str, input: str | None = None) -> tuple[int, int]:
+        """The ``(output, input)`` position of an entry in :attr:`response`, by name.
+
+        ``"OUTPUT/INPUT"`` (``"theta_y/f_x"``), the output and input apart, or one of the
+        2-DOF stage's aliases ``g11`` … ``g22``
+        (:data:`~stagedecouple.model.two_dof.ENTRY_ALIASES`).
 
         Parameters
         ----------
-        name : str
-            ``"g11"`` (x_m/f_x), ``"g12"`` (x_m/τ_y), ``"g21"`` (θ_y/f_x) or
-            ``"g22"`` (θ_y/τ_y).
+        output : str
+            The output's name, or the entry's when ``input`` is not given.
+        input : str, optional
+            The input's name.
+
+        Examples
+        --------
+        >>> from stagedecouple.drive.drives import FixedHeight
+        >>> r = drive_frequency_response(StageParameters(), [FixedHeight("cor")], [1.0])
+        >>> r.position("theta_y", "f_x"), r.position("x_m/tau_y"), r.position("g21")
+        ((1, 0), (0, 1), (1, 0))
         """
-        if name not in UNITS:
-            raise InputError(f"unknown transfer function {name!r}; choose g11, g12, g21 or g22")
-        return self.response[:, int(name[1]) - 1, int(name[2]) - 1, :]
+        if input is None:
+            alias = ENTRY_ALIASES.get(output)
+            if alias is not None:
+                output, input = alias
+            elif "/" in output:
+                output, _, input = output.partition("/")
+            else:
+                choices = ", ".join([*(f"{o}/{i}" for o in self.outputs for i in self.inputs),
+                                     *ENTRY_ALIASES])
+                raise InputError(f"unknown transfer function {output!r}; choose {choices}")
+        outputs, inputs = self.outputs, self.inputs
+        if output not in outputs:
+            raise InputError(f"unknown output {output!r}; the response's outputs are "
+                             f"{', '.join(outputs)}")
+        if input not in inputs:
+            raise InputError(f"unknown input {input!r}; the response's inputs are "
+                             f"{', '.join(inputs)}")
+        return outputs.index(output), inputs.index(input)
+
+    def entry(self, output: str, input: str | None = None) -> ComplexArray:
+        """One transfer function of every design by name, ``[N, F]``.
+
+        ``entry("theta_y", "f_x")``, ``entry("theta_y/f_x")`` and ``entry("g21")`` are the
+        same: output θ_y over input f_x.
+
+        Parameters
+        ----------
+        output : str
+            The output's name (``"theta_y"``), or the entry's (``"theta_y/f_x"``, or an
+            alias ``"g11"`` (x_m/f_x), ``"g12"`` (x_m/τ_y), ``"g21"`` (θ_y/f_x), ``"g22"``
+            (θ_y/τ_y)) when ``input`` is not given.
+        input : str, optional
+            The input's name (``"f_x"``).
+
+        Examples
+        --------
+        >>> from stagedecouple.drive.drives import FixedHeight
+        >>> r = drive_frequency_response(StageParameters(), [FixedHeight("cor")], [1.0])
+        >>> r.entry("x_m", "tau_y").shape
+        (1, 1)
+        """
+        i, j = self.position(output, input)
+        return self.response[:, i, j, :]
+
+    def unit(self, output: str, input: str | None = None) -> str:
+        """The unit of one entry, output unit over input unit (``"m/(N·m)"``).
+
+        Parameters
+        ----------
+        output : str
+            The output's name, or the entry's when ``input`` is not given.
+        input : str, optional
+            The input's name.
+
+        Examples
+        --------
+        >>> from stagedecouple.drive.drives import FixedHeight
+        >>> r = drive_frequency_response(StageParameters(), [FixedHeight("cor")], [1.0])
+        >>> r.unit("g12"), r.unit("theta_y", "tau_y")
+        ('m/(N·m)', 'rad/(N·m)')
+        """
+        i, j = self.position(output, input)
+        return ratio_unit(self.output_signals[i].unit, self.input_signals[j].unit)
 
     def to_dict(self, design: int = 0) -> dict[str, Any]:
-        """The JSON form of one design: magnitudes (SI) and phases (degrees) of g11…g22.
+        """The JSON form of one design: magnitudes (SI) and phases (degrees) of each entry.
+
+        The 2-DOF stage's entries under their aliases ``g11`` … ``g22``, any other
+        signals' as ``"OUTPUT/INPUT"``.
 
         Parameters
         ----------
@@ -271,7 +418,10 @@ class FrequencyResponse:
             "label": self.labels[design],
             "frequency_hz": self.frequency_hz.tolist(),
         }
-        for name in ("g11", "g12", "g21", "g22"):
+        two_dof = self.outputs == OUTPUTS and self.inputs == INPUTS
+        names = tuple(ENTRY_ALIASES) if two_dof else tuple(
+            f"{o}/{i}" for o in self.outputs for i in self.inputs)
+        for name in names:
             g = self.entry(name)[design]
             out[name] = {
                 "magnitude": np.abs(g).tolist(),
@@ -281,10 +431,11 @@ class FrequencyResponse:
 
 
     def to_control(self, *, design: int = 0, name: str | None = None) -> Any:
-        """One design as a :class:`control.FrequencyResponseData` (2 outputs, 2 inputs).
+        """One design as a :class:`control.FrequencyResponseData`, its signals by name.
 
-        ``omega = 2π f`` in rad/s, the response ``[output, input, frequency]``,
-        inputs ``f_x``, ``tau_y`` and outputs ``x_m``, ``theta_y``;
+        ``omega = 2π f`` in rad/s, the response ``[output, input, frequency]``, inputs
+        :attr:`inputs` and outputs :attr:`outputs` (by default ``f_x``, ``tau_y`` and
+        ``x_m``, ``theta_y``);
         :meth:`stagedecouple.experiment.frf.FRF.from_control` reads it back.
 
         Parameters
@@ -308,7 +459,7 @@ class FrequencyResponse:
         if not -len(self.labels) <= design < len(self.labels):
             raise InputError(f"design {design} is not one of the {len(self.labels)} designs")
         return control.frd(self.response[design], 2.0 * np.pi * self.frequency_hz,
-                           inputs=list(INPUTS), outputs=list(OUTPUTS),
+                           inputs=list(self.inputs), outputs=list(self.outputs),
                            name=self.labels[design].replace(".", "_") if name is None else name)
 
 
@@ -336,9 +487,69 @@ def drive_frequency_response(
     >>> r.labels
     ('CoR', 'hybrid (0.0 mm, -51.0 mm, 13.44 Hz)')
     """
-    f = as_frequencies(frequency_hz)
-    s = np.asarray(2j * np.pi * f, dtype=complex)
+    if len(drives) == 1:
+        one = _one_design(params, drives[0], frequency_hz)
+        if one is not None:
+            return one
+    f, s = _points(frequency_hz)
     heights = virtual_heights(params, drives, s)
+    designs = [_design(d, params) for d in drives]
     return FrequencyResponse(f, _response(params, heights, s),
-                             tuple(design_label(d, params) for d in drives),
-                             tuple(d.kind for d in drives))
+                             tuple([label for label, _ in designs]),
+                             kinds=tuple([kind for _, kind in designs]))
+
+
+_FLOAT, _COMPLEX = np.dtype(float), np.dtype(complex)
+
+
+def _one_design(params: StageParameters, drive: Drive,
+                frequency_hz: ArrayLike) -> FrequencyResponse | None:
+    """:func:`drive_frequency_response` of one drive through the compiled unit, or None.
+
+    The general path's steps (:func:`_points`, the drive's batch of one, :func:`_response`'s
+    kernel call) in one frame, bit for bit: a single design's call is mostly its Python.
+    None where the unit is not built, or the frequencies or the heights are not its own
+    (the general path then decides, and names what is wrong).
+    """
+    if not _KERNEL:
+        _kernel()
+    kernel, fused, points = _KERNEL
+    f = np.asarray(frequency_hz, dtype=float)
+    if points is None or f.ndim != 1 or not f.size:
+        return None
+    n_f = f.size
+    s = np.empty(n_f, dtype=complex)
+    if not points(np.ascontiguousarray(f), s, n_f):
+        return None
+    h = drive.batch_type.stack([drive], [params]).virtual_height(RepeatedStage(params, 1), s)
+    if h.shape == (1, 1) and h.dtype is _FLOAT:
+        complex_h = False
+    elif h.shape == (1, n_f) and h.dtype is _COMPLEX:
+        complex_h = True
+    else:
+        return None
+    out = np.empty((1, 2, 2, n_f), dtype=complex)
+    kernel.response(_entries(params), s, np.ascontiguousarray(h), out, 1, n_f, h.shape[1],
+                    complex_h, fused)
+    label, kind = _design(drive, params)
+    return FrequencyResponse(f, out, (label,), kinds=(kind,))
+
+
+@functools.lru_cache(maxsize=1024)
+def _labelled(drive: Drive, params: StageParameters) -> tuple[str, DriveKind]:
+    """:func:`_design` of hashable values, cached by value (``==`` and ``hash``)."""
+    return design_label(drive, params), drive.kind
+
+
+def _design(drive: Drive, params: StageParameters) -> tuple[str, DriveKind]:
+    """A design's label and kind: :func:`design_label` and ``drive.kind``.
+
+    Pure functions of two immutable values (frozen dataclasses of numbers and names), so
+    they are cached by value: a hybrid's label resolves its cutoff on the stage, most of a
+    single design's time on the call's Python path. A drive that cannot be hashed is
+    labelled afresh.
+    """
+    try:
+        return _labelled(drive, params)
+    except TypeError:  # unhashable fields
+        return design_label(drive, params), drive.kind
