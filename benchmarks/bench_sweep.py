@@ -46,6 +46,16 @@ Three parts, in one run:
    step test, metrics) with either builder. Prints both ratios (goal: the sweep's marginal
    cost a design at most 0.6x main's).
 
+6. **The whole sweep against the base tree** (issue 22, item 7; ``--base DIR`` runs it,
+   ``--base-only`` only it): the code before issue 22 checked out in DIR (a worktree at
+   a88e1ef with its own ``.venv``), each tree in a worker process of its own interpreter,
+   both started and warmed up first, then timed in turn (ABBA, ``--repeat`` pairs, at least
+   5): :func:`~stagedecouple.studies.sweep.run_chunk` of every chunk of the grid of part 1
+   (``--designs``, chunks of 500) and of its half (half the cutoffs), wall and CPU time.
+   The marginal cost a design is (T(N) − T(N/2)) / (N/2), of the medians; the ratio
+   today / base is printed with the load (goal: at most 0.6). The two trees' metrics are
+   compared: the largest relative difference and whether the settling times are identical.
+
 Run by hand, not in CI (about 1 min with the million; ``--quick``: 2,000 designs,
 no million, about 15 s)::
 
@@ -53,6 +63,7 @@ no million, about 15 s)::
     python benchmarks/bench_sweep.py --quick
     python benchmarks/bench_sweep.py --axis-only
     python benchmarks/bench_sweep.py --loops-only
+    python benchmarks/bench_sweep.py --base-only --base /work/base
 """
 
 from __future__ import annotations
@@ -328,6 +339,114 @@ def loop_building(params: StageParameters, n_designs: int, repeat: int) -> None:
           f"{os.getloadavg()[0]:.2f}")
 
 
+_WORKER = """
+import os, sys, time
+import numpy as np
+from stagedecouple.model.parameters import StageParameters
+from stagedecouple.studies.sweep import SweepSpec, parse_axis, run_chunk
+
+def spec_of(n_cutoffs):
+    p = StageParameters()
+    axes = (parse_axis(f"cutoff=2:100:{n_cutoffs}:log"),
+            parse_axis(f"high={p.L_fx2}:{p.L_fx1}:100"))
+    return SweepSpec(axes, metrics=("peak_theta_error_urad", "settling_time_s",
+                                    "peak_motor_force_n"), stage=p, chunk_size=500)
+
+specs = [spec_of(int(sys.argv[1])), spec_of(int(sys.argv[1]) // 2)]
+
+def sweep(spec):
+    return [run_chunk(spec, c) for c in range(spec.n_chunks)]
+
+for spec in specs:
+    sweep(spec)  # warm up: imports, caches
+print("ready", flush=True)
+for line in sys.stdin:
+    word, _, arg = line.strip().partition(" ")
+    if word == "run":
+        times = []
+        for spec in specs:
+            w0, c0 = time.perf_counter(), time.process_time()
+            sweep(spec)
+            times += [time.perf_counter() - w0, time.process_time() - c0]
+        print(*times, flush=True)
+    elif word == "dump":
+        parts = sweep(specs[0])
+        np.savez(arg, **{k: np.concatenate([q[k] for q in parts]) for k in parts[0]})
+        print("dumped", flush=True)
+    else:
+        break
+"""
+"""The sweep in a worker of either tree: ``run`` times the N and N/2 grids (wall, CPU, wall,
+CPU), ``dump PATH`` saves the N grid's rows."""
+
+
+def base_sweep(base: Path, n_designs: int, repeat: int) -> None:
+    """Part 6: the whole sweep of today's tree against the base tree's, in workers, ABBA."""
+    python = base / ".venv" / "bin" / "python"
+    if not python.exists():
+        raise SystemExit(f"--base {base}: no {python} (a checkout with its own .venv)")
+    if n_designs < 200 or n_designs % 200:
+        raise SystemExit("--designs must be a multiple of 200 for part 6 (N and N/2)")
+    n = n_designs
+    with tempfile.TemporaryDirectory() as tmp:
+        workers = {}
+        for name, exe in (("base", str(python)), ("today", sys.executable)):
+            workers[name] = subprocess.Popen([exe, "-c", _WORKER, str(n // 100)], cwd=tmp,
+                                             stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                             text=True)
+        try:
+            for w in workers.values():  # both warm before any timing
+                if w.stdout is None or w.stdout.readline().strip() != "ready":
+                    raise SystemExit("part 6: a worker did not start")
+
+            def ask(name: str, line: str) -> str:
+                w = workers[name]
+                assert w.stdin is not None and w.stdout is not None
+                w.stdin.write(line + "\n")
+                w.stdin.flush()
+                return w.stdout.readline()
+
+            times: dict[str, list[list[float]]] = {"base": [], "today": []}
+            for r in range(max(repeat, 5)):
+                for name in (("base", "today") if r % 2 == 0 else ("today", "base")):
+                    times[name].append([float(v) for v in ask(name, "run").split()])
+            rows = {}
+            for name in workers:
+                ask(name, f"dump {tmp}/{name}.npz")
+                rows[name] = dict(np.load(f"{tmp}/{name}.npz"))
+        finally:
+            for w in workers.values():
+                if w.stdin is not None:
+                    w.stdin.close()
+                w.wait()
+    load = os.getloadavg()[0]
+    med = {k: [statistics.median(t[i] for t in v) for i in range(4)] for k, v in times.items()}
+    print(f"[6] the whole sweep (run_chunk of every chunk: build, step test, metrics), today's "
+          f"tree against the base tree ({base}), each in its own worker, {max(repeat, 5)} "
+          f"pairs in turn (ABBA), medians; {n} and {n // 2} hybrid designs, chunks of 500")
+    marginal = {}
+    for k in ("wall", "CPU"):
+        i = 0 if k == "wall" else 1
+        for name in ("base", "today"):
+            whole = med[name][i] / n * 1e6
+            marginal[name, k] = (med[name][i] - med[name][i + 2]) / (n / 2) * 1e6
+            print(f"    {name:>5} {k:>4}: {whole:6.2f} µs a design at N = {n}, marginal "
+                  f"{marginal[name, k]:6.2f} µs a design")
+        print(f"    today / base, marginal cost a design ({k}): "
+              f"{marginal['today', k] / marginal['base', k]:.2f} (goal <= 0.6)")
+    pairs = statistics.median((t[0] - t[2]) / (b[0] - b[2])
+                              for t, b in zip(times["today"], times["base"], strict=True))
+    worst = 0.0
+    for key in ("peak_theta_error_urad", "peak_motor_force_n"):
+        a, b = rows["today"][key], rows["base"][key]
+        worst = max(worst, float(np.nanmax(np.abs(a - b) / np.abs(b))))
+    settle = np.array_equal(rows["today"]["settling_time_s"], rows["base"]["settling_time_s"],
+                            equal_nan=True)
+    print(f"    median of the pairs' marginal ratios (wall) {pairs:.2f}; metrics today vs base: "
+          f"largest relative difference {worst:.1e}, settling times "
+          f"{'identical' if settle else 'DIFFERENT'}; load {load:.2f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--designs", type=int, default=10_000, help="designs of part 1 and 2")
@@ -345,7 +464,16 @@ def main() -> None:
                         help="run part 5 only (main's closed_loops vs today's)")
     parser.add_argument("--axis-sample", type=int, default=40,
                         help="chunks timed with the whole-axis code of part 4 (extrapolated)")
+    parser.add_argument("--base", type=Path, default=None,
+                        help="part 6: a checkout of the code before issue 22 with its .venv")
+    parser.add_argument("--base-only", action="store_true",
+                        help="run part 6 only (needs --base)")
     args = parser.parse_args()
+    if args.base_only:
+        if args.base is None:
+            parser.error("--base-only needs --base DIR")
+        base_sweep(args.base, 2000 if args.quick else args.designs, args.repeat)
+        return
     if args.axis_only:
         axis_building(args.repeat, args.axis_sample)
         return
@@ -419,6 +547,9 @@ def main() -> None:
         axis_building(args.repeat, args.axis_sample)
     print()
     loop_building(params, args.designs, args.repeat)
+    if args.base is not None:
+        print()
+        base_sweep(args.base, args.designs, args.repeat)
 
 
 if __name__ == "__main__":
