@@ -113,24 +113,30 @@ INLINE void rows_times(const double *a, const double *s, double *out, int rows, 
     }
 }
 
-/* the rows doubling in the transposed layout rt[j][q] (q = i p + r, leading dimension ld):
-   rt[c][have + t] = sum_j sq[j][c] rt[j][t] for t < step (sq: m x mp); four c at a time,
-   each sum in a register (one sum at a time waits on the adder's latency at every j), the
-   c left four vectors of t at a time */
-INLINE void rows_double(double *rt, int ld, int have, int step, const double *sq, int m, int mp)
+/* the doubling in the transposed layout rt[j][q] (leading dimension ld):
+   rt[c][have + t] = sum_j a(j, c) rt[j][t] for t < step, a(j, c) = mat[j sj + c sc] (m x m);
+   four c at a time, each sum in a register (one sum at a time waits on the adder's latency
+   at every j), the c left four vectors of t at a time. Whole vectors: the lanes past step
+   (t < step rounded up to VW) are formed too, from whatever rt holds there, and written
+   past have + step (ld must leave VW - 1 columns after the last formed); no lane reads
+   another, so the columns below have + step are those of the sums alone, and the columns
+   past it are formed again by the next doubling or never read. */
+INLINE void rows_double(double *rt, int ld, int have, int step, const double *mat, int sj,
+                        int sc, int m)
 {
-    const int vsteps = step - step % VW;
+    const int vsteps = ((step + VW - 1) / VW) * VW;
     int c = 0;
     for (; c + 4 <= m; c += 4) {
+        const double *col = mat + (size_t)c * sc;
         for (int t = 0; t < vsteps; t += VW) {
             vec a0 = splat(0.0), a1 = a0, a2 = a0, a3 = a0;
             for (int j = 0; j < m; j++) {
                 const vec r = load(rt + (size_t)j * ld + t);
-                const double *row = sq + (size_t)j * mp + c;
+                const double *row = col + (size_t)j * sj;
                 a0 += row[0] * r;
-                a1 += row[1] * r;
-                a2 += row[2] * r;
-                a3 += row[3] * r;
+                a1 += row[sc] * r;
+                a2 += row[2 * sc] * r;
+                a3 += row[3 * sc] * r;
             }
             store(rt + (size_t)c * ld + have + t, a0);
             store(rt + (size_t)(c + 1) * ld + have + t, a1);
@@ -144,7 +150,7 @@ INLINE void rows_double(double *rt, int ld, int have, int step, const double *sq
         for (; t + 4 * VW <= vsteps; t += 4 * VW) {
             vec a0 = splat(0.0), a1 = a0, a2 = a0, a3 = a0;
             for (int j = 0; j < m; j++) {
-                const double *rj = rt + (size_t)j * ld + t, v = sq[(size_t)j * mp + c];
+                const double *rj = rt + (size_t)j * ld + t, v = mat[(size_t)j * sj + (size_t)c * sc];
                 a0 += v * load(rj);
                 a1 += v * load(rj + VW);
                 a2 += v * load(rj + 2 * VW);
@@ -157,16 +163,11 @@ INLINE void rows_double(double *rt, int ld, int have, int step, const double *sq
         }
         for (; t < vsteps; t += VW) {
             vec acc = splat(0.0);
-            for (int j = 0; j < m; j++) acc += sq[(size_t)j * mp + c] * load(rt + (size_t)j * ld + t);
+            for (int j = 0; j < m; j++)
+                acc += mat[(size_t)j * sj + (size_t)c * sc] * load(rt + (size_t)j * ld + t);
             store(out + t, acc);
         }
     }
-    for (int t = vsteps; t < step; t++)
-        for (c = 0; c < m; c++) {
-            double acc = 0.0;
-            for (int j = 0; j < m; j++) acc += sq[(size_t)j * mp + c] * rt[(size_t)j * ld + t];
-            rt[(size_t)c * ld + have + t] = acc;
-        }
 }
 
 INLINE double inf_norm(const double *s, int n, int mp)
@@ -190,25 +191,38 @@ INLINE double inf_norm(const double *s, int n, int mp)
    of m terms is below m eps of the sum of their magnitudes). early holds the extremes of the
    last block's samples, S_r, and whether all of these and every D_rb are finite (else the
    test runs to its end); bound[r][t] holds U for b0 = t width, the start of tile t. */
+/* bp: the B - 1 full blocks rounded up to whole tiles of the widest kind (MAX_NV vectors) */
+INLINE int full_stride(long long B)
+{
+    return (int)(((B - 1 + MAX_NV * VW - 1) / (MAX_NV * VW)) * MAX_NV * VW);
+}
+
+/* zs: the columns of zt, the B starts and the VW - 1 lanes the doubling forms past them,
+   at least bp (the tiles read zt up to there), whole vectors */
+INLINE int zt_stride(long long B, int bp)
+{
+    const int z = (int)(((B + 2 * VW - 2) / VW) * VW);
+    return z > bp ? z : bp;
+}
+
 struct early {
     double top[MAX_P], bottom[MAX_P], scale[MAX_P];
     int finite;
 };
 
 struct work {
-    double aug[MAX_M * MAX_MP], square[MAX_M * MAX_MP], tmp[MAX_M * MAX_MP],
-        sqt[MAX_M * MAX_MP];
-    double *rows;   /* m x ld: the rows C~ Phi~^i, transposed (ld >= L p) */
-    double *starts; /* B x mp */
-    double *zt;     /* m x bp: the starts of the full blocks, transposed, padded */
+    double square[MAX_M * MAX_MP], tmp[MAX_M * MAX_MP];
+    double *rows;   /* m x ld: the rows C~ Phi~^i, transposed (ld >= L p + VW - 1) */
+    double *zt;     /* m x zs: the block starts, transposed, padded with block 0 (zs >= bp) */
     double *last_block; /* L p: the samples of the last block, extended to L samples */
     double *bound;  /* p x bp: how far the samples of blocks b.. can be from the last block's */
 };
 
 /* hi, lo (p x bp): the extremes of each block of each output; blocks in tiles of NT vectors,
    the P outputs of a sample at once (P and NT constants where it is inlined) */
-INLINE void tile_extremes(const double *rows, const double *zt, int m, int ld, const int P,
-                          const int NT, int L, int bp, int b0, double *hi, double *lo)
+INLINE void tile_extremes(const double *rows, const double *zt, int zs, int m, int ld,
+                          const int P, const int NT, int L, int bp, int b0, double *hi,
+                          double *lo)
 {
     vec h[MAX_P][MAX_NV], l[MAX_P][MAX_NV];
     for (int r = 0; r < P; r++)
@@ -223,7 +237,7 @@ INLINE void tile_extremes(const double *rows, const double *zt, int m, int ld, c
             for (int q = 0; q < NT; q++) a[r][q] = splat(0.0);
         for (int j = 0; j < m; j++) {
             vec z[MAX_NV];
-            for (int q = 0; q < NT; q++) z[q] = load(zt + (size_t)j * bp + b0 + q * VW);
+            for (int q = 0; q < NT; q++) z[q] = load(zt + (size_t)j * zs + b0 + q * VW);
             for (int r = 0; r < P; r++) {
                 const double v = row[(size_t)j * ld + r];
                 for (int q = 0; q < NT; q++) a[r][q] += v * z[q];
@@ -247,18 +261,19 @@ INLINE void tile_extremes(const double *rows, const double *zt, int m, int ld, c
 INLINE int tile_width(int p) { return (p == 1 ? NV1 : NV) * VW; }
 
 static __attribute__((noinline)) void product_extremes(const double *rows, const double *zt,
-                                                       int m, int ld, int p, int L, int bp,
-                                                       int b0, int b1, double *hi, double *lo)
+                                                       int zs, int m, int ld, int p, int L,
+                                                       int bp, int b0, int b1, double *hi,
+                                                       double *lo)
 {
     for (int b = b0; b < b1; b += tile_width(p)) {
         if (p == 1)  /* the pitch error alone (the worst-case search) */
-            tile_extremes(rows, zt, m, ld, 1, NV1, L, bp, b, hi, lo);
+            tile_extremes(rows, zt, zs, m, ld, 1, NV1, L, bp, b, hi, lo);
         else if (p == 5)  /* the step test's outputs */
-            tile_extremes(rows, zt, m, ld, 5, NV, L, bp, b, hi, lo);
+            tile_extremes(rows, zt, zs, m, ld, 5, NV, L, bp, b, hi, lo);
         else if (p == 3)  /* and the motor forces */
-            tile_extremes(rows, zt, m, ld, 3, NV, L, bp, b, hi, lo);
+            tile_extremes(rows, zt, zs, m, ld, 3, NV, L, bp, b, hi, lo);
         else
-            tile_extremes(rows, zt, m, ld, p, NV, L, bp, b, hi, lo);
+            tile_extremes(rows, zt, zs, m, ld, p, NV, L, bp, b, hi, lo);
     }
 }
 
@@ -275,12 +290,58 @@ INLINE int outside(double x, double step, double band)
     return fabs(x / step - 1.0) > band;
 }
 
-INLINE void square_in_place(struct work *w, int m, int mp)
+/* *sq = *sq @ *sq, formed in *spare and the two swapped (m x mp, mp % VW == 0): four rows
+   and two vectors of columns at a time, eight sums in registers (the sums of rows_times, in
+   the same order: the same numbers) */
+INLINE void square_swap(double **sq, double **spare, int m, int mp)
 {
-    rows_times(w->square, w->square, w->tmp, m, m, mp);
-    memcpy(w->square, w->tmp, sizeof(double) * m * mp);
+    const double *a = *sq;
+    double *out = *spare;
+    int r = 0;
+    for (; r + 4 <= m; r += 4) {
+        const double *a0 = a + (size_t)r * mp;
+        int q = 0;
+        for (; q + 2 * VW <= mp; q += 2 * VW) {
+            vec c0 = splat(0.0), c1 = c0, c2 = c0, c3 = c0, d0 = c0, d1 = c0, d2 = c0, d3 = c0;
+            for (int j = 0; j < m; j++) {
+                const vec sj = load(a + (size_t)j * mp + q), tj = load(a + (size_t)j * mp + q + VW);
+                c0 += a0[j] * sj;
+                c1 += a0[mp + j] * sj;
+                c2 += a0[2 * mp + j] * sj;
+                c3 += a0[3 * mp + j] * sj;
+                d0 += a0[j] * tj;
+                d1 += a0[mp + j] * tj;
+                d2 += a0[2 * mp + j] * tj;
+                d3 += a0[3 * mp + j] * tj;
+            }
+            store(out + (size_t)r * mp + q, c0);
+            store(out + (size_t)(r + 1) * mp + q, c1);
+            store(out + (size_t)(r + 2) * mp + q, c2);
+            store(out + (size_t)(r + 3) * mp + q, c3);
+            store(out + (size_t)r * mp + q + VW, d0);
+            store(out + (size_t)(r + 1) * mp + q + VW, d1);
+            store(out + (size_t)(r + 2) * mp + q + VW, d2);
+            store(out + (size_t)(r + 3) * mp + q + VW, d3);
+        }
+        for (; q < mp; q += VW) {
+            vec c0 = splat(0.0), c1 = c0, c2 = c0, c3 = c0;
+            for (int j = 0; j < m; j++) {
+                const vec sj = load(a + (size_t)j * mp + q);
+                c0 += a0[j] * sj;
+                c1 += a0[mp + j] * sj;
+                c2 += a0[2 * mp + j] * sj;
+                c3 += a0[3 * mp + j] * sj;
+            }
+            store(out + (size_t)r * mp + q, c0);
+            store(out + (size_t)(r + 1) * mp + q, c1);
+            store(out + (size_t)(r + 2) * mp + q, c2);
+            store(out + (size_t)(r + 3) * mp + q, c3);
+        }
+    }
+    if (r < m) rows_times(a + (size_t)r * mp, a, out + (size_t)r * mp, m - r, m, mp);
+    *spare = *sq;
+    *sq = out;
 }
-
 
 /* out[q] = sum_j rows[j][q] z[j] for q < count (rounded up to VW; rows has leading dimension
    ld >= that): the samples of the block that starts at z, time-ordered, in the order of dot */
@@ -297,8 +358,8 @@ INLINE void block_samples(const double *rows, int ld, int count, const double *z
 /* x inside the band around the step (NaN: no), the negation of outside but for NaN */
 INLINE int inside(double x, double step, double band) { return fabs(x / step - 1.0) <= band; }
 
-INLINE void early_end_setup(const double *rows, int ld, const double *zt, int m, int p, int L,
-                            int nfull, int bp, int width, const double *w,
+INLINE void early_end_setup(const double *rows, int ld, const double *zt, int zs, int m, int p,
+                            int L, int nfull, int bp, int width, const double *w,
                             const double *last_block, double *bound, struct early *e)
 {
     double g[MAX_P][MAX_M];
@@ -316,12 +377,12 @@ INLINE void early_end_setup(const double *rows, int ld, const double *zt, int m,
                 }
             double lanes[MAX_P * VW];
             for (int v = 0; v < p; v++) store(lanes + v * VW, big[v]);
-            for (int q = 0; q < p * VW; q++)
-                g[q % p][j] = lanes[q] > g[q % p][j] ? lanes[q] : g[q % p][j];
+            for (int q = 0, r = 0; q < p * VW; q++, r = r + 1 < p ? r + 1 : 0) /* r = q % p */
+                g[r][j] = lanes[q] > g[r][j] ? lanes[q] : g[r][j];
         } else {
-            for (int q = 0; q < L * p; q++) {
+            for (int q = 0, r = 0; q < L * p; q++, r = r + 1 < p ? r + 1 : 0) {
                 const double x = fabs(row[q]);
-                g[q % p][j] = x > g[q % p][j] ? x : g[q % p][j];
+                g[r][j] = x > g[r][j] ? x : g[r][j];
             }
         }
     }
@@ -346,7 +407,7 @@ INLINE void early_end_setup(const double *rows, int ld, const double *zt, int m,
     for (int b = 0; b < bp; b += VW) {
         vec d[MAX_M];
         for (int j = 0; j < m; j++) {
-            const vec v = load(zt + (size_t)j * bp + b) - w[j];
+            const vec v = load(zt + (size_t)j * zs + b) - w[j];
             d[j] = vmax(v, -v);
         }
         for (int r = 0; r < p; r++) {
@@ -420,8 +481,8 @@ static void one_loop(const double *phi, const double *gamma, const double *c,
     const long long B = (K + L - 1) / L;
     const int tail = (int)(K - (B - 1) * L);
     const int nfull = (int)(B - 1);
-    const int bp = nfull > 0 ? ((nfull + MAX_NV * VW - 1) / (MAX_NV * VW)) * MAX_NV * VW : 0;
-    double *sq = w->square, *sqt = w->sqt;
+    const int bp = full_stride(B);
+    double *sq = w->square, *spare = w->tmp;
     memset(sq, 0, sizeof(double) * m * mp);
     for (int r = 0; r < n; r++) {
         memcpy(sq + (size_t)r * mp, phi + (size_t)r * n, sizeof(double) * n);
@@ -430,7 +491,7 @@ static void one_loop(const double *phi, const double *gamma, const double *c,
     sq[(size_t)n * mp + n] = 1.0;
     /* rows q = i p + r: (C~ Phi~^i)[r], transposed, by doubling; sq ends as Phi~^L */
     double *rows = w->rows;
-    const int ld = ((L * p + VW - 1) / VW) * VW;
+    const int ld = ((L * p + 2 * VW - 2) / VW) * VW;
     for (int r = 0; r < p; r++) {
         for (int j = 0; j < n; j++) rows[(size_t)j * ld + r] = c[(size_t)r * n + j];
         rows[(size_t)n * ld + r] = delta[r];
@@ -438,39 +499,36 @@ static void one_loop(const double *phi, const double *gamma, const double *c,
     int have = p;
     while (have < L * p) {
         int stepn = have < L * p - have ? have : L * p - have;
-        rows_double(rows, ld, have, stepn, sq, m, mp);
+        rows_double(rows, ld, have, stepn, sq, mp, 1, m);
         have += stepn;
-        square_in_place(w, m, mp);
+        square_swap(&sq, &spare, m, mp);
     }
-    /* the block starts z_b = Phi~^(L b) e (rows), by doubling: z times sq^T */
-    double *starts = w->starts;
-    memset(starts, 0, sizeof(double) * mp);
-    starts[n] = 1.0;
-    memset(sqt, 0, sizeof(double) * m * mp);
-    long long hb = 1;
+    /* the block starts z_b = Phi~^(L b) e, transposed (column b of zt), by doubling: the
+       columns hb .. are sq = Phi~^(L hb) times the columns 0 .. */
+    double *zt = w->zt;
+    const int zs = zt_stride(B, bp);
+    for (int j = 0; j < m; j++) zt[(size_t)j * zs] = j == n ? 1.0 : 0.0;
+    int hb = 1;
     while (hb < B) {
-        long long stepn = hb < B - hb ? hb : B - hb;
-        for (int a = 0; a < m; a++)
-            for (int b = 0; b < m; b++) sqt[(size_t)a * mp + b] = sq[(size_t)b * mp + a];
-        rows_times(starts, sqt, starts + (size_t)hb * mp, (int)stepn, m, mp);
+        const int stepn = hb < B - hb ? hb : (int)B - hb;
+        rows_double(zt, zs, hb, stepn, sq, 1, mp, m);
         hb += stepn;
-        if (hb < B) square_in_place(w, m, mp);
+        if (hb < B) square_swap(&sq, &spare, m, mp);
     }
+    /* the padding: copies of block 0 */
+    for (int j = 0; j < m; j++)
+        for (int b = (int)B; b < zs; b++) zt[(size_t)j * zs + b] = zt[(size_t)j * zs];
     /* certify stability on the powers of Phi (the top-left block of the powers of Phi~) */
     double norm = inf_norm(sq, n, mp);
     for (int q = 0; q < 40 && norm >= 0.5 && norm < 1e150; q++) {
-        square_in_place(w, m, mp);
+        square_swap(&sq, &spare, m, mp);
         norm = inf_norm(sq, n, mp);
     }
     *certain = norm < 0.5;
-    /* the full blocks: transposed starts, padded with copies of block 0 */
-    double *zt = w->zt;
-    for (int j = 0; j < m; j++)
-        for (int b = 0; b < bp; b++)
-            zt[(size_t)j * bp + b] = starts[(size_t)(b < nfull ? b : 0) * mp + j];
     /* the last block, extended to L samples where the end may come early (its samples are
        the centre of the bounds), and its extremes */
-    const double *zl = starts + (size_t)(B - 1) * mp;
+    double zl[MAX_M];
+    for (int j = 0; j < m; j++) zl[j] = zt[(size_t)j * zs + B - 1];
     const int early = need && step != 0.0 && *certain && nfull > 0;
     double *lastb = w->last_block;
     block_samples(rows, ld, (early ? L : tail) * p, zl, m, lastb);
@@ -492,7 +550,7 @@ static void one_loop(const double *phi, const double *gamma, const double *c,
     double peak[MAX_P];
     struct early bounds = {.finite = 0}; /* set where the end may come early */
     if (early) {
-        early_end_setup(rows, ld, zt, m, p, L, nfull, bp, width, zl, lastb, w->bound, &bounds);
+        early_end_setup(rows, ld, zt, zs, m, p, L, nfull, bp, width, zl, lastb, w->bound, &bounds);
         for (int r = 0; r < p; r++) peak[r] = need[r] == 'x' ? fabs(step) : 0.0;
         peaks_over(thi, tlo, 1, 0, 1, p, need, step, peak);
     }
@@ -501,7 +559,7 @@ static void one_loop(const double *phi, const double *gamma, const double *c,
             done = b0;
             break;
         }
-        product_extremes(rows, zt, m, ld, p, L, bp, b0, b0 + width, bhi, blo);
+        product_extremes(rows, zt, zs, m, ld, p, L, bp, b0, b0 + width, bhi, blo);
         if (early)
             peaks_over(bhi, blo, bp, b0, b0 + width < nfull ? b0 + width : nfull, p, need, step,
                        peak);
@@ -528,7 +586,8 @@ static void one_loop(const double *phi, const double *gamma, const double *c,
         *last = -2; /* ended early with no eye on the band: not known */
     } else if (lb >= 0) {
         int count = lb == B - 1 ? tail : L;
-        const double *z = starts + (size_t)lb * mp;
+        double z[MAX_M];
+        for (int j = 0; j < m; j++) z[j] = zt[(size_t)j * zs + lb];
         for (int i = count - 1; i >= 0; i--) {
             if (outside(dot(rows + (size_t)i * p, ld, z, m), step, band)) {
                 *last = lb * L + i;
@@ -542,27 +601,26 @@ static void one_loop(const double *phi, const double *gamma, const double *c,
 int RUN_NAME(const struct step_args *a)
 {
     const int n = (int)a->n, p = (int)a->p, L = (int)a->L;
-    const int m = n + 1, mp = ((m + VW - 1) / VW) * VW;
+    const int m = n + 1;
     const long long B = (a->K + L - 1) / L;
-    const long long bp = ((B - 1 + MAX_NV * VW - 1) / (MAX_NV * VW)) * MAX_NV * VW;
+    const int bp = full_stride(B);
     struct work w;
-    const size_t ld = (size_t)(((L * p + VW - 1) / VW) * VW);
+    const size_t ld = (size_t)(((L * p + 2 * VW - 2) / VW) * VW);
+    const size_t zs = (size_t)zt_stride(B, bp);
     w.rows = calloc(ld * (size_t)m, sizeof(double)); /* the padding read, never used */
     w.last_block = malloc(sizeof(double) * ld);
-    w.bound = malloc(sizeof(double) * (size_t)(bp * p + 1));
-    w.starts = malloc(sizeof(double) * (size_t)(B * mp));
-    w.zt = malloc(sizeof(double) * (size_t)(bp * m + 1));
-    double *bhi = malloc(sizeof(double) * (size_t)(bp * p + 1));
-    double *blo = malloc(sizeof(double) * (size_t)(bp * p + 1));
+    w.bound = malloc(sizeof(double) * ((size_t)bp * p + 1));
+    w.zt = calloc(zs * m + 1, sizeof(double));
+    double *bhi = malloc(sizeof(double) * ((size_t)bp * p + 1));
+    double *blo = malloc(sizeof(double) * ((size_t)bp * p + 1));
     int status = -1;
-    if (w.rows && w.starts && w.zt && w.last_block && w.bound && bhi && blo) {
+    if (w.rows && w.zt && w.last_block && w.bound && bhi && blo) {
         for (Py_ssize_t d = 0; d < a->N; d++)
             one_loop(a->phi + d * n * n, a->gamma + d * n, a->c + d * p * n, a->delta + d * p,
                      n, p, a->K, L, a->step, a->band, a->need, &w, bhi, blo, a->hi + d * p,
                      a->lo + d * p, a->x_final + d, a->last + d, a->certain + d);
         status = 0;
     }
-    free(w.rows); free(w.starts); free(w.zt); free(w.last_block); free(w.bound); free(bhi);
-    free(blo);
+    free(w.rows); free(w.zt); free(w.last_block); free(w.bound); free(bhi); free(blo);
     return status;
 }
