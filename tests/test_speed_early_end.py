@@ -5,15 +5,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from stagedecouple.errors import InputError
 from stagedecouple.loop.batch import closed_loops, designs_from
 from stagedecouple.loop.closed import LOOP_OUTPUTS
 from stagedecouple.loop.timeresp import (
+    STEP_METRICS,
     STEP_NEEDS,
     STEP_SIGNALS,
     _assemble_metrics,
     _extremes_compiled,
     _step_recursion,
     compiled_kernel,
+    step_test_metrics,
 )
 from test_engine import random_drives, random_stages
 from test_speed_kernel import wild_designs
@@ -139,3 +142,26 @@ def test_a_need_that_is_not_one_code_an_output_is_refused(need: str) -> None:
     phi, gamma, c, delta = modal([0.5], [1.0], 0.0)
     with pytest.raises(ValueError, match="need"):
         _extremes_compiled(compiled_kernel(), phi, gamma, c, delta, 100, 1.0, 32, need)
+
+
+@pytest.mark.parametrize("metrics", [["peak_theta_error_urad"], ["settling_time_s"],
+                                     ["peak_motor_force_n"], ["x_final_um", "peak_torque_nm"],
+                                     ["peak_theta_error_urad", "settling_time_s",
+                                      "peak_motor_force_n"], ["peak_f_x2_n"], []])
+@pytest.mark.parametrize("step_m", [100e-6, -30e-6])
+def test_the_outputs_of_the_metrics_asked_for_give_the_same_metrics(loops, metrics,
+                                                                    step_m: float) -> None:
+    """Only the outputs the metrics are computed from are formed (and their test ends when
+    these are settled): the same numbers as of every output, the rest not returned."""
+    for batch in loops:
+        every = step_test_metrics(batch, step_m, 0.05)
+        got = step_test_metrics(batch, step_m, 0.05, metrics=metrics)
+        assert list(got) == [k for k in STEP_METRICS if k in ("stable", *metrics)]
+        for key, value in got.items():
+            assert np.array_equal(value, every[key], equal_nan=True), key
+
+
+def test_an_unknown_metric_is_refused() -> None:
+    with pytest.raises(InputError, match="peak_speed"):
+        step_test_metrics(closed_loops(wild_designs(2, seed=1)), 1e-4, 0.01,
+                          metrics=["peak_speed"])

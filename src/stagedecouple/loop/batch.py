@@ -329,7 +329,8 @@ def evaluate(
     loops = closed_loops(designs, loop=loop)
     if set(metrics) - {"peak_g21_rad_per_n", "stable"}:
         all_metrics = step_test_metrics(loops, test.step_m, test.duration_s,
-                                        output_rate_hz=test.output_rate_hz)
+                                        output_rate_hz=test.output_rate_hz,
+                                        metrics=[k for k in metrics if k in STEP_METRICS])
         out["stable"] = all_metrics["stable"]
         for key in metrics:
             if key in all_metrics:

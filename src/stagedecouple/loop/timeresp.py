@@ -289,6 +289,19 @@ STEP_METRICS = (
 STEP_SIGNALS = ("x_m", "f_x1", "f_x2", "tau_y", "e_theta")
 """The loop outputs the metrics are computed from."""
 
+METRIC_SIGNALS: dict[str, tuple[str, ...]] = {
+    "stable": (),
+    "peak_theta_error_urad": ("e_theta",),
+    "x_final_um": ("x_m",),
+    "x_overshoot_percent": ("x_m",),
+    "settling_time_s": ("x_m",),
+    "peak_f_x1_n": ("f_x1",),
+    "peak_f_x2_n": ("f_x2",),
+    "peak_motor_force_n": ("f_x1", "f_x2"),
+    "peak_torque_nm": ("tau_y",),
+}
+"""Which of :data:`STEP_SIGNALS` each of :data:`STEP_METRICS` is computed from."""
+
 
 def step_signals(
     loops: StateSpace,
@@ -726,13 +739,16 @@ def fused_step_metrics(
 
 def step_test_metrics(
     loops: StateSpace, step_m: float, duration_s: float, *, output_rate_hz: float = _RATE_HZ,
-    kernel: Kernel = "auto",
+    kernel: Kernel = "auto", metrics: Sequence[str] | None = None,
 ) -> dict[str, FloatArray]:
     """``step_metrics(*step_signals(loops, …))`` without the signals: :func:`fused_step_metrics`.
 
     With the compiled kernel, the loops it proves stable (``‖Φ^M‖ < 1/2`` for a
     power M it forms anyway) need no eigenvalues; the others are decided by
-    :func:`~stagedecouple.model.lti.is_stable`, as on the numpy path.
+    :func:`~stagedecouple.model.lti.is_stable`, as on the numpy path. With
+    ``metrics`` the compiled kernel forms only the outputs those metrics are
+    computed from (:data:`METRIC_SIGNALS`), whose test may then end sooner; each
+    output's samples are formed apart, so the metrics are the same numbers.
 
     Parameters
     ----------
@@ -747,6 +763,9 @@ def step_test_metrics(
         The sample rate of continuous loops, Hz (a sampled loop keeps its own).
     kernel : {"auto", "c", "numpy"}
         The implementation (:data:`Kernel`).
+    metrics : sequence of str, optional
+        Names from :data:`STEP_METRICS`: only these (and ``stable``) are returned;
+        ``None``: all of them.
 
     Examples
     --------
@@ -757,22 +776,44 @@ def step_test_metrics(
     >>> m = step_test_metrics(loop.system[None], 100e-6, 0.4)
     >>> round(float(m["x_final_um"][0]), 3)
     100.0
+    >>> sorted(step_test_metrics(loop.system[None], 100e-6, 0.4, metrics=["x_final_um"]))
+    ['stable', 'x_final_um']
     """
-    rows = [LOOP_OUTPUTS.index(name) for name in STEP_SIGNALS]
-    module = _use_compiled(kernel, loops.n_states, len(rows), COMPILED_BLOCK)
+    wanted = STEP_METRICS if metrics is None else ("stable", *metrics)
+    unknown = sorted(set(wanted) - set(STEP_METRICS))
+    if unknown:
+        raise InputError(f"unknown metric {unknown[0]!r}; choose from {', '.join(STEP_METRICS)}")
+    used = sorted({STEP_SIGNALS.index(s) for k in wanted for s in METRIC_SIGNALS[k]}) or [4]
+    every = [LOOP_OUTPUTS.index(name) for name in STEP_SIGNALS]
+    module = _use_compiled(kernel, loops.n_states, len(every), COMPILED_BLOCK)
     if module is None:
         phi, gamma, c, delta, n_samples, dt, ok = _step_recursion(loops, step_m, duration_s,
-                                                                   output_rate_hz, rows)
-        return fused_step_metrics(phi, gamma, c, delta, n_samples, dt, ok, step_m,
-                                  kernel="numpy")
+                                                                   output_rate_hz, every)
+        out = fused_step_metrics(phi, gamma, c, delta, n_samples, dt, ok, step_m,
+                                 kernel="numpy")
+        return {k: out[k] for k in STEP_METRICS if k in wanted}
     phi, gamma, c, delta, n_samples, dt, _ = _step_recursion(loops, step_m, duration_s,
-                                                              output_rate_hz, rows,
+                                                              output_rate_hz,
+                                                              [every[k] for k in used],
                                                               stability=False)
-    high, low, x_final, last, ok = _extremes_compiled(module, phi, gamma, c, delta, n_samples,
-                                                      step_m, COMPILED_BLOCK, STEP_NEEDS)
+    need = "".join(STEP_NEEDS[k] for k in used)
+    if need[0] != "x":
+        need = "a" * len(need)  # "x" is output 0's code only
+    formed = _extremes_compiled(module, phi, gamma, c, delta, n_samples, step_m,
+                                COMPILED_BLOCK, need)
+    ok = formed[4]
     if not ok.all():  # not proven stable: decided by the eigenvalues
         ok[~ok] = is_stable(loops[~ok])
-    return _assemble_metrics(high, low, x_final, last, ok, n_samples, dt, step_m)
+    if len(used) == len(STEP_SIGNALS):
+        high, low, x_final, last = formed[:4]
+    else:  # the outputs not formed are NaN, and so are the metrics of them, not returned
+        high, low = np.full((ok.size, len(STEP_SIGNALS)), np.nan), np.full(
+            (ok.size, len(STEP_SIGNALS)), np.nan)
+        high[:, used], low[:, used] = formed[0], formed[1]
+        x_final, last = (formed[2], formed[3]) if used[0] == 0 else (
+            np.full(ok.size, np.nan), np.full(ok.size, -1, dtype=np.int64))
+    out = _assemble_metrics(high, low, x_final, last, ok, n_samples, dt, step_m)
+    return out if metrics is None else {k: out[k] for k in STEP_METRICS if k in wanted}
 
 
 def step_peaks(
