@@ -9,11 +9,20 @@
  * AVX units contract multiply-adds into FMAs: they agree with the baseline to rounding
  * (2.6e-14 relative), not bit for bit.
  */
+/* A tile of the product: NV vectors of blocks (NV1 for one output), NI samples at a time
+   (NI1): independent sums enough to fill the FMA pipes, in few blocks, since the test may
+   end at every tile (AVX-512's 32 registers hold the sums of two samples of 5 outputs). */
 #ifndef NV
-#define NV 2         /* vectors of blocks a tile of the product, for 3 or more outputs */
+#define NV (VW == 8 ? 1 : 2)
 #endif
 #ifndef NV1
-#define NV1 4        /* for one output: independent sums enough to fill the FMA pipes */
+#define NV1 (VW == 8 ? 1 : 4)
+#endif
+#ifndef NI
+#define NI (VW == 8 ? 2 : 1)
+#endif
+#ifndef NI1
+#define NI1 (VW == 8 ? 8 : 1)
 #endif
 #define MAX_NV (NV > NV1 ? NV : NV1)
 #if MAX_NV % NV || MAX_NV % NV1
@@ -219,10 +228,11 @@ struct work {
 };
 
 /* hi, lo (p x bp): the extremes of each block of each output; blocks in tiles of NT vectors,
-   the P outputs of a sample at once (P and NT constants where it is inlined) */
+   the P outputs of I samples at once (P, NT and I constants where it is inlined; L % I == 0;
+   each sample's sum over j in order, the samples' extremes in the order of the samples) */
 INLINE void tile_extremes(const double *rows, const double *zt, int zs, int m, int ld,
-                          const int P, const int NT, int L, int bp, int b0, double *hi,
-                          double *lo)
+                          const int P, const int NT, const int I, int L, int bp, int b0,
+                          double *hi, double *lo)
 {
     vec h[MAX_P][MAX_NV], l[MAX_P][MAX_NV];
     for (int r = 0; r < P; r++)
@@ -230,24 +240,27 @@ INLINE void tile_extremes(const double *rows, const double *zt, int zs, int m, i
             h[r][q] = splat(-INFINITY);
             l[r][q] = splat(INFINITY);
         }
-    for (int i = 0; i < L; i++) {
+    for (int i = 0; i < L; i += I) {
         const double *row = rows + (size_t)i * P;
-        vec a[MAX_P][MAX_NV];
-        for (int r = 0; r < P; r++)
-            for (int q = 0; q < NT; q++) a[r][q] = splat(0.0);
+        vec a[NI1 > NI ? NI1 : NI][MAX_P][MAX_NV];
+        for (int s = 0; s < I; s++)
+            for (int r = 0; r < P; r++)
+                for (int q = 0; q < NT; q++) a[s][r][q] = splat(0.0);
         for (int j = 0; j < m; j++) {
             vec z[MAX_NV];
             for (int q = 0; q < NT; q++) z[q] = load(zt + (size_t)j * zs + b0 + q * VW);
-            for (int r = 0; r < P; r++) {
-                const double v = row[(size_t)j * ld + r];
-                for (int q = 0; q < NT; q++) a[r][q] += v * z[q];
-            }
+            for (int s = 0; s < I; s++)
+                for (int r = 0; r < P; r++) {
+                    const double v = row[(size_t)j * ld + s * P + r];
+                    for (int q = 0; q < NT; q++) a[s][r][q] += v * z[q];
+                }
         }
-        for (int r = 0; r < P; r++)
-            for (int q = 0; q < NT; q++) {
-                h[r][q] = vmax(a[r][q], h[r][q]);
-                l[r][q] = vmin(a[r][q], l[r][q]);
-            }
+        for (int s = 0; s < I; s++)
+            for (int r = 0; r < P; r++)
+                for (int q = 0; q < NT; q++) {
+                    h[r][q] = vmax(a[s][r][q], h[r][q]);
+                    l[r][q] = vmin(a[s][r][q], l[r][q]);
+                }
     }
     for (int r = 0; r < P; r++)
         for (int q = 0; q < NT; q++) {
@@ -260,22 +273,28 @@ INLINE void tile_extremes(const double *rows, const double *zt, int zs, int m, i
    the widest tiles, MAX_NV vectors) */
 INLINE int tile_width(int p) { return (p == 1 ? NV1 : NV) * VW; }
 
+#define TILE(P, NT, I) tile_extremes(rows, zt, zs, m, ld, P, NT, L % (I) ? 1 : (I), L, bp, b, hi, lo)
+
 static __attribute__((noinline)) void product_extremes(const double *rows, const double *zt,
                                                        int zs, int m, int ld, int p, int L,
                                                        int bp, int b0, int b1, double *hi,
                                                        double *lo)
 {
+    /* each count of outputs its own code: the sums in registers */
     for (int b = b0; b < b1; b += tile_width(p)) {
-        if (p == 1)  /* the pitch error alone (the worst-case search) */
-            tile_extremes(rows, zt, zs, m, ld, 1, NV1, L, bp, b, hi, lo);
-        else if (p == 5)  /* the step test's outputs */
-            tile_extremes(rows, zt, zs, m, ld, 5, NV, L, bp, b, hi, lo);
-        else if (p == 3)  /* and the motor forces */
-            tile_extremes(rows, zt, zs, m, ld, 3, NV, L, bp, b, hi, lo);
-        else
-            tile_extremes(rows, zt, zs, m, ld, p, NV, L, bp, b, hi, lo);
+        switch (p) {
+        case 1: if (L % NI1) TILE(1, NV1, 1); else TILE(1, NV1, NI1); break;
+        case 2: if (L % NI) TILE(2, NV, 1); else TILE(2, NV, NI); break;
+        case 3: if (L % NI) TILE(3, NV, 1); else TILE(3, NV, NI); break;
+        case 4: if (L % NI) TILE(4, NV, 1); else TILE(4, NV, NI); break;
+        case 5: if (L % NI) TILE(5, NV, 1); else TILE(5, NV, NI); break;
+        case 6: TILE(6, NV, 1); break;
+        case 7: TILE(7, NV, 1); break;
+        default: TILE(p, NV, 1); break;
+        }
     }
 }
+#undef TILE
 
 /* row q of the transposed rows (stride ld) times z */
 INLINE double dot(const double *a, int ld, const double *b, int m)
