@@ -396,8 +396,11 @@ INLINE void early_end_setup(const double *rows, int ld, const double *zt, int zs
                 }
             double lanes[MAX_P * VW];
             for (int v = 0; v < p; v++) store(lanes + v * VW, big[v]);
-            for (int q = 0, r = 0; q < p * VW; q++, r = r + 1 < p ? r + 1 : 0) /* r = q % p */
-                g[r][j] = lanes[q] > g[r][j] ? lanes[q] : g[r][j];
+            for (int r = 0; r < p; r++) { /* the lanes q = r mod p, p chains apart */
+                double top = 0.0;
+                for (int q = r; q < p * VW; q += p) top = lanes[q] > top ? lanes[q] : top;
+                g[r][j] = top;
+            }
         } else {
             for (int q = 0, r = 0; q < L * p; q++, r = r + 1 < p ? r + 1 : 0) {
                 const double x = fabs(row[q]);
@@ -422,8 +425,30 @@ INLINE void early_end_setup(const double *rows, int ld, const double *zt, int zs
     }
     /* D_rb, block by block (the padding's 0), then its largest over each tile and the tiles
        after it, in place (tile t reads blocks t width .. and writes element t) */
-    vec total = splat(0.0);
-    for (int b = 0; b < bp; b += VW) {
+    vec total = splat(0.0), total2 = total;
+    const int used = ((nfull + VW - 1) / VW) * VW; /* the blocks past it: 0 */
+    int b = 0;
+    for (; b + 2 * VW <= used; b += 2 * VW) { /* two vectors of blocks: twice the sums */
+        vec d[MAX_M], d2[MAX_M];
+        for (int j = 0; j < m; j++) {
+            const vec v = load(zt + (size_t)j * zs + b) - w[j];
+            const vec v2 = load(zt + (size_t)j * zs + b + VW) - w[j];
+            d[j] = vmax(v, -v);
+            d2[j] = vmax(v2, -v2);
+        }
+        for (int r = 0; r < p; r++) {
+            vec acc = splat(0.0), acc2 = acc;
+            for (int j = 0; j < m; j++) {
+                acc += g[r][j] * d[j];
+                acc2 += g[r][j] * d2[j];
+            }
+            store(bound + (size_t)r * bp + b, acc);
+            store(bound + (size_t)r * bp + b + VW, acc2);
+            total += acc;
+            total2 += acc2;
+        }
+    }
+    for (; b < used; b += VW) {
         vec d[MAX_M];
         for (int j = 0; j < m; j++) {
             const vec v = load(zt + (size_t)j * zs + b) - w[j];
@@ -436,14 +461,17 @@ INLINE void early_end_setup(const double *rows, int ld, const double *zt, int zs
             total += acc;
         }
     }
+    total += total2;
     for (int k = 0; k < VW; k++) sum += total[k];
     const int tiles = (nfull + width - 1) / width;
     for (int r = 0; r < p; r++) {
         double *u = bound + (size_t)r * bp;
-        for (int b = nfull; b < bp; b++) u[b] = 0.0;
-        for (int t = 0; t < tiles; t++) {
+        for (int q = nfull; q < bp; q++) u[q] = 0.0;
+        for (int t = 0; t < tiles; t++) { /* width is whole vectors; tile t is read first */
+            vec top = load(u + (size_t)t * width);
+            for (int q = VW; q < width; q += VW) top = vmax(load(u + (size_t)t * width + q), top);
             double big = 0.0;
-            for (int b = t * width; b < (t + 1) * width; b++) big = u[b] > big ? u[b] : big;
+            for (int k = 0; k < VW; k++) big = top[k] > big ? top[k] : big;
             u[t] = big;
         }
         for (int t = tiles - 2; t >= 0; t--) u[t] = u[t + 1] > u[t] ? u[t + 1] : u[t];
