@@ -64,66 +64,9 @@ INLINE vec vmin(vec a, vec b)
     return r;
 }
 
-/* out[r] = a[r][:m] @ s for r < rows: a rows x mp, s m x mp, out rows x mp (mp % VW == 0);
-   four rows at a time, each sum in a register (an array of sums indexed by a run-time
-   bound lives on the stack, and every step waits for the store before it), the rows left
-   four column vectors at a time (one sum alone waits on the adder's latency at every j) */
-INLINE void rows_times(const double *a, const double *s, double *out, int rows, int m, int mp)
-{
-    int r = 0;
-    for (; r + 4 <= rows; r += 4) {
-        const double *a0 = a + (size_t)r * mp;
-        for (int q = 0; q < mp; q += VW) {
-            vec c0 = splat(0.0), c1 = c0, c2 = c0, c3 = c0;
-            for (int j = 0; j < m; j++) {
-                const vec sj = load(s + (size_t)j * mp + q);
-                c0 += a0[j] * sj;
-                c1 += a0[mp + j] * sj;
-                c2 += a0[2 * mp + j] * sj;
-                c3 += a0[3 * mp + j] * sj;
-            }
-            store(out + (size_t)r * mp + q, c0);
-            store(out + (size_t)(r + 1) * mp + q, c1);
-            store(out + (size_t)(r + 2) * mp + q, c2);
-            store(out + (size_t)(r + 3) * mp + q, c3);
-        }
-    }
-    for (; r < rows; r++) {
-        const double *ar = a + (size_t)r * mp;
-        int q = 0;
-        for (; q + 4 * VW <= mp; q += 4 * VW) {
-            vec c0 = splat(0.0), c1 = c0, c2 = c0, c3 = c0;
-            for (int j = 0; j < m; j++) {
-                const double *sj = s + (size_t)j * mp + q;
-                c0 += ar[j] * load(sj);
-                c1 += ar[j] * load(sj + VW);
-                c2 += ar[j] * load(sj + 2 * VW);
-                c3 += ar[j] * load(sj + 3 * VW);
-            }
-            store(out + (size_t)r * mp + q, c0);
-            store(out + (size_t)r * mp + q + VW, c1);
-            store(out + (size_t)r * mp + q + 2 * VW, c2);
-            store(out + (size_t)r * mp + q + 3 * VW, c3);
-        }
-        for (; q + 2 * VW <= mp; q += 2 * VW) {
-            vec c0 = splat(0.0), c1 = c0;
-            for (int j = 0; j < m; j++) {
-                c0 += ar[j] * load(s + (size_t)j * mp + q);
-                c1 += ar[j] * load(s + (size_t)j * mp + q + VW);
-            }
-            store(out + (size_t)r * mp + q, c0);
-            store(out + (size_t)r * mp + q + VW, c1);
-        }
-        for (; q < mp; q += VW) {
-            vec c0 = splat(0.0);
-            for (int j = 0; j < m; j++) c0 += ar[j] * load(s + (size_t)j * mp + q);
-            store(out + (size_t)r * mp + q, c0);
-        }
-    }
-}
-
 /* the doubling in the transposed layout rt[j][q] (leading dimension ld):
-   rt[c][have + t] = sum_j a(j, c) rt[j][t] for t < step, a(j, c) = mat[j sj + c sc] (m x m);
+   rt[c][have + t] = sum_j a(j, c) rt[j][t] for t < step and c < mc, a(j, c) = mat[j sj + c sc]
+   (m x m);
    four c at a time, each sum in a register (one sum at a time waits on the adder's latency
    at every j), the c left four vectors of t at a time. Whole vectors: the lanes past step
    (t < step rounded up to VW) are formed too, from whatever rt holds there, and written
@@ -131,11 +74,11 @@ INLINE void rows_times(const double *a, const double *s, double *out, int rows, 
    another, so the columns below have + step are those of the sums alone, and the columns
    past it are formed again by the next doubling or never read. */
 INLINE void rows_double(double *rt, int ld, int have, int step, const double *mat, int sj,
-                        int sc, int m)
+                        int sc, int m, int mc)
 {
     const int vsteps = ((step + VW - 1) / VW) * VW;
     int c = 0;
-    for (; c + 4 <= m; c += 4) {
+    for (; c + 4 <= mc; c += 4) {
         const double *col = mat + (size_t)c * sc;
         for (int t = 0; t < vsteps; t += VW) {
             vec a0 = splat(0.0), a1 = a0, a2 = a0, a3 = a0;
@@ -153,7 +96,7 @@ INLINE void rows_double(double *rt, int ld, int have, int step, const double *ma
             store(rt + (size_t)(c + 3) * ld + have + t, a3);
         }
     }
-    for (; c < m; c++) {
+    for (; c < mc; c++) {
         double *out = rt + (size_t)c * ld + have;
         int t = 0;
         for (; t + 4 * VW <= vsteps; t += 4 * VW) {
@@ -309,18 +252,31 @@ INLINE int outside(double x, double step, double band)
     return fabs(x / step - 1.0) > band;
 }
 
-/* *sq = *sq @ *sq, formed in *spare and the two swapped (m x mp, mp % VW == 0): four rows
-   and two vectors of columns at a time, eight sums in registers (the sums of rows_times, in
-   the same order: the same numbers) */
+/* *sq = *sq @ *sq, formed in *spare and the two swapped (m x mp, mp % VW == 0), for the
+   powers of Phi~: their last row is e_n (kept, not formed: 0 x a finite number is 0), the
+   columns past m are not formed (the padding, never read). Four rows and two vectors of
+   columns at a time, eight sums in registers; the columns past the whole vectors in pairs.
+   The sums of rows_times, in the same order: the same numbers. */
+typedef double pair __attribute__((vector_size(2 * sizeof(double))));
+
+INLINE pair load2(const double *p)
+{
+    pair v;
+    memcpy(&v, p, sizeof v);
+    return v;
+}
+
 INLINE void square_swap(double **sq, double **spare, int m, int mp)
 {
     const double *a = *sq;
     double *out = *spare;
+    const int rows = m - 1, qv = (m / VW) * VW;
     int r = 0;
-    for (; r + 4 <= m; r += 4) {
+    for (; r + 4 <= rows; r += 4) {
         const double *a0 = a + (size_t)r * mp;
+        double *o0 = out + (size_t)r * mp;
         int q = 0;
-        for (; q + 2 * VW <= mp; q += 2 * VW) {
+        for (; q + 2 * VW <= qv; q += 2 * VW) {
             vec c0 = splat(0.0), c1 = c0, c2 = c0, c3 = c0, d0 = c0, d1 = c0, d2 = c0, d3 = c0;
             for (int j = 0; j < m; j++) {
                 const vec sj = load(a + (size_t)j * mp + q), tj = load(a + (size_t)j * mp + q + VW);
@@ -333,16 +289,16 @@ INLINE void square_swap(double **sq, double **spare, int m, int mp)
                 d2 += a0[2 * mp + j] * tj;
                 d3 += a0[3 * mp + j] * tj;
             }
-            store(out + (size_t)r * mp + q, c0);
-            store(out + (size_t)(r + 1) * mp + q, c1);
-            store(out + (size_t)(r + 2) * mp + q, c2);
-            store(out + (size_t)(r + 3) * mp + q, c3);
-            store(out + (size_t)r * mp + q + VW, d0);
-            store(out + (size_t)(r + 1) * mp + q + VW, d1);
-            store(out + (size_t)(r + 2) * mp + q + VW, d2);
-            store(out + (size_t)(r + 3) * mp + q + VW, d3);
+            store(o0 + q, c0);
+            store(o0 + mp + q, c1);
+            store(o0 + 2 * mp + q, c2);
+            store(o0 + 3 * mp + q, c3);
+            store(o0 + q + VW, d0);
+            store(o0 + mp + q + VW, d1);
+            store(o0 + 2 * mp + q + VW, d2);
+            store(o0 + 3 * mp + q + VW, d3);
         }
-        for (; q < mp; q += VW) {
+        for (; q < qv; q += VW) {
             vec c0 = splat(0.0), c1 = c0, c2 = c0, c3 = c0;
             for (int j = 0; j < m; j++) {
                 const vec sj = load(a + (size_t)j * mp + q);
@@ -351,13 +307,43 @@ INLINE void square_swap(double **sq, double **spare, int m, int mp)
                 c2 += a0[2 * mp + j] * sj;
                 c3 += a0[3 * mp + j] * sj;
             }
-            store(out + (size_t)r * mp + q, c0);
-            store(out + (size_t)(r + 1) * mp + q, c1);
-            store(out + (size_t)(r + 2) * mp + q, c2);
-            store(out + (size_t)(r + 3) * mp + q, c3);
+            store(o0 + q, c0);
+            store(o0 + mp + q, c1);
+            store(o0 + 2 * mp + q, c2);
+            store(o0 + 3 * mp + q, c3);
+        }
+        for (; q < m; q += 2) {
+            const pair zero = {0.0, 0.0};
+            pair c0 = zero, c1 = zero, c2 = zero, c3 = zero;
+            for (int j = 0; j < m; j++) {
+                const pair sj = load2(a + (size_t)j * mp + q);
+                c0 += a0[j] * sj;
+                c1 += a0[mp + j] * sj;
+                c2 += a0[2 * mp + j] * sj;
+                c3 += a0[3 * mp + j] * sj;
+            }
+            memcpy(o0 + q, &c0, sizeof c0);
+            memcpy(o0 + mp + q, &c1, sizeof c1);
+            memcpy(o0 + 2 * mp + q, &c2, sizeof c2);
+            memcpy(o0 + 3 * mp + q, &c3, sizeof c3);
         }
     }
-    if (r < m) rows_times(a + (size_t)r * mp, a, out + (size_t)r * mp, m - r, m, mp);
+    for (; r < rows; r++) {
+        const double *ar = a + (size_t)r * mp;
+        double *o = out + (size_t)r * mp;
+        int q = 0;
+        for (; q < qv; q += VW) {
+            vec c0 = splat(0.0);
+            for (int j = 0; j < m; j++) c0 += ar[j] * load(a + (size_t)j * mp + q);
+            store(o + q, c0);
+        }
+        for (; q < m; q += 2) {
+            pair c0 = {0.0, 0.0};
+            for (int j = 0; j < m; j++) c0 += ar[j] * load2(a + (size_t)j * mp + q);
+            memcpy(o + q, &c0, sizeof c0);
+        }
+    }
+    memcpy(out + (size_t)rows * mp, a + (size_t)rows * mp, sizeof(double) * m);
     *spare = *sq;
     *sq = out;
 }
@@ -531,6 +517,7 @@ static void one_loop(const double *phi, const double *gamma, const double *c,
     const int bp = full_stride(B);
     double *sq = w->square, *spare = w->tmp;
     memset(sq, 0, sizeof(double) * m * mp);
+    memset(spare, 0, sizeof(double) * m * mp);
     for (int r = 0; r < n; r++) {
         memcpy(sq + (size_t)r * mp, phi + (size_t)r * n, sizeof(double) * n);
         sq[(size_t)r * mp + n] = gamma[r];
@@ -546,7 +533,7 @@ static void one_loop(const double *phi, const double *gamma, const double *c,
     int have = p;
     while (have < L * p) {
         int stepn = have < L * p - have ? have : L * p - have;
-        rows_double(rows, ld, have, stepn, sq, mp, 1, m);
+        rows_double(rows, ld, have, stepn, sq, mp, 1, m, m);
         have += stepn;
         square_swap(&sq, &spare, m, mp);
     }
@@ -554,11 +541,12 @@ static void one_loop(const double *phi, const double *gamma, const double *c,
        columns hb .. are sq = Phi~^(L hb) times the columns 0 .. */
     double *zt = w->zt;
     const int zs = zt_stride(B, bp);
-    for (int j = 0; j < m; j++) zt[(size_t)j * zs] = j == n ? 1.0 : 0.0;
+    for (int j = 0; j < n; j++) zt[(size_t)j * zs] = 0.0;
+    for (int b = 0; b < zs; b++) zt[(size_t)n * zs + b] = 1.0; /* the step's constant, e_n */
     int hb = 1;
     while (hb < B) {
         const int stepn = hb < B - hb ? hb : (int)B - hb;
-        rows_double(zt, zs, hb, stepn, sq, 1, mp, m);
+        rows_double(zt, zs, hb, stepn, sq, 1, mp, m, n);
         hb += stepn;
         if (hb < B) square_swap(&sq, &spare, m, mp);
     }
