@@ -239,14 +239,6 @@ static __attribute__((noinline)) void product_extremes(const double *rows, const
 }
 #undef TILE
 
-/* row q of the transposed rows (stride ld) times z */
-INLINE double dot(const double *a, int ld, const double *b, int m)
-{
-    double s = 0.0;
-    for (int j = 0; j < m; j++) s += a[(size_t)j * ld] * b[j];
-    return s;
-}
-
 INLINE int outside(double x, double step, double band)
 {
     return fabs(x / step - 1.0) > band;
@@ -380,11 +372,16 @@ INLINE void early_end_setup(const double *rows, int ld, const double *zt, int zs
                     const vec x = load(row + q + v * VW);
                     big[v] = vmax(vmax(x, -x), big[v]);
                 }
+            int spread = p; /* vectors whose lanes differ in outputs */
+            if (VW % p == 0) { /* lane k of every vector is output k % p */
+                for (int v = 1; v < p; v++) big[0] = vmax(big[v], big[0]);
+                spread = 1;
+            }
             double lanes[MAX_P * VW];
-            for (int v = 0; v < p; v++) store(lanes + v * VW, big[v]);
+            for (int v = 0; v < spread; v++) store(lanes + v * VW, big[v]);
             for (int r = 0; r < p; r++) { /* the lanes q = r mod p, p chains apart */
                 double top = 0.0;
-                for (int q = r; q < p * VW; q += p) top = lanes[q] > top ? lanes[q] : top;
+                for (int q = r; q < spread * VW; q += p) top = lanes[q] > top ? lanes[q] : top;
                 g[r][j] = top;
             }
         } else {
@@ -620,11 +617,16 @@ static void one_loop(const double *phi, const double *gamma, const double *c,
     if (done < nfull && need[0] != 'x') {
         *last = -2; /* ended early with no eye on the band: not known */
     } else if (lb >= 0) {
-        int count = lb == B - 1 ? tail : L;
-        double z[MAX_M];
-        for (int j = 0; j < m; j++) z[j] = zt[(size_t)j * zs + lb];
+        /* the samples of block lb (the last block's are formed already), then the last of x
+           outside the band among them */
+        const int count = lb == B - 1 ? tail : L;
+        if (lb < B - 1) {
+            double z[MAX_M];
+            for (int j = 0; j < m; j++) z[j] = zt[(size_t)j * zs + lb];
+            block_samples(rows, ld, L * p, z, m, lastb);
+        }
         for (int i = count - 1; i >= 0; i--) {
-            if (outside(dot(rows + (size_t)i * p, ld, z, m), step, band)) {
+            if (outside(lastb[(size_t)i * p], step, band)) {
                 *last = lb * L + i;
                 break;
             }
