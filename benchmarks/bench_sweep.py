@@ -55,6 +55,7 @@ Three parts, in one run:
    The marginal cost a design is (T(N) − T(N/2)) / (N/2), of the medians; the ratio
    today / base is printed with the load (goal: at most 0.6). The two trees' metrics are
    compared: the largest relative difference and whether the settling times are identical.
+   Twice: with the metrics of part 1, and with the sweep's default (the peak θ_y error).
 
 Run by hand, not in CI (about 1 min with the million; ``--quick``: 2,000 designs,
 no million, about 15 s)::
@@ -345,14 +346,14 @@ import numpy as np
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.studies.sweep import SweepSpec, parse_axis, run_chunk
 
-def spec_of(n_cutoffs):
+def spec_of(n_cutoffs, metrics):
     p = StageParameters()
     axes = (parse_axis(f"cutoff=2:100:{n_cutoffs}:log"),
             parse_axis(f"high={p.L_fx2}:{p.L_fx1}:100"))
-    return SweepSpec(axes, metrics=("peak_theta_error_urad", "settling_time_s",
-                                    "peak_motor_force_n"), stage=p, chunk_size=500)
+    return SweepSpec(axes, metrics=metrics, stage=p, chunk_size=500)
 
-specs = [spec_of(int(sys.argv[1])), spec_of(int(sys.argv[1]) // 2)]
+metrics = tuple(sys.argv[2].split(","))
+specs = [spec_of(int(sys.argv[1]), metrics), spec_of(int(sys.argv[1]) // 2, metrics)]
 
 def sweep(spec):
     return [run_chunk(spec, c) for c in range(spec.n_chunks)]
@@ -380,8 +381,19 @@ for line in sys.stdin:
 CPU), ``dump PATH`` saves the N grid's rows."""
 
 
+BASE_METRICS = (("peak_theta_error_urad", "settling_time_s", "peak_motor_force_n"),
+                ("peak_theta_error_urad",))
+"""Part 6's metrics: those of part 1, and the sweep's default (the peak θ_y error alone)."""
+
+
 def base_sweep(base: Path, n_designs: int, repeat: int) -> None:
     """Part 6: the whole sweep of today's tree against the base tree's, in workers, ABBA."""
+    for metrics in BASE_METRICS:
+        base_sweep_of(base, n_designs, repeat, metrics)
+
+
+def base_sweep_of(base: Path, n_designs: int, repeat: int, metrics: tuple[str, ...]) -> None:
+    """Part 6 for one set of metrics."""
     python = base / ".venv" / "bin" / "python"
     if not python.exists():
         raise SystemExit(f"--base {base}: no {python} (a checkout with its own .venv)")
@@ -391,7 +403,8 @@ def base_sweep(base: Path, n_designs: int, repeat: int) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         workers = {}
         for name, exe in (("base", str(python)), ("today", sys.executable)):
-            workers[name] = subprocess.Popen([exe, "-c", _WORKER, str(n // 100)], cwd=tmp,
+            workers[name] = subprocess.Popen([exe, "-c", _WORKER, str(n // 100),
+                                              ",".join(metrics)], cwd=tmp,
                                              stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                              text=True)
         try:
@@ -423,7 +436,8 @@ def base_sweep(base: Path, n_designs: int, repeat: int) -> None:
     med = {k: [statistics.median(t[i] for t in v) for i in range(4)] for k, v in times.items()}
     print(f"[6] the whole sweep (run_chunk of every chunk: build, step test, metrics), today's "
           f"tree against the base tree ({base}), each in its own worker, {max(repeat, 5)} "
-          f"pairs in turn (ABBA), medians; {n} and {n // 2} hybrid designs, chunks of 500")
+          f"pairs in turn (ABBA), medians; {n} and {n // 2} hybrid designs, chunks of 500; "
+          f"metrics {', '.join(metrics)}")
     marginal = {}
     for k in ("wall", "CPU"):
         i = 0 if k == "wall" else 1
@@ -437,14 +451,18 @@ def base_sweep(base: Path, n_designs: int, repeat: int) -> None:
     pairs = statistics.median((t[0] - t[2]) / (b[0] - b[2])
                               for t, b in zip(times["today"], times["base"], strict=True))
     worst = 0.0
-    for key in ("peak_theta_error_urad", "peak_motor_force_n"):
+    for key in metrics:
+        if key == "settling_time_s":
+            continue
         a, b = rows["today"][key], rows["base"][key]
         worst = max(worst, float(np.nanmax(np.abs(a - b) / np.abs(b))))
-    settle = np.array_equal(rows["today"]["settling_time_s"], rows["base"]["settling_time_s"],
-                            equal_nan=True)
+    settle = ""
+    if "settling_time_s" in metrics:
+        same = np.array_equal(rows["today"]["settling_time_s"],
+                              rows["base"]["settling_time_s"], equal_nan=True)
+        settle = f", settling times {'identical' if same else 'DIFFERENT'}"
     print(f"    median of the pairs' marginal ratios (wall) {pairs:.2f}; metrics today vs base: "
-          f"largest relative difference {worst:.1e}, settling times "
-          f"{'identical' if settle else 'DIFFERENT'}; load {load:.2f}")
+          f"largest relative difference {worst:.1e}{settle}; load {load:.2f}")
 
 
 def main() -> None:
