@@ -24,6 +24,9 @@
 #ifndef NI1
 #define NI1 (VW == 8 ? 8 : 1)
 #endif
+#ifndef NI_1
+#define NI_1 (VW == 8 ? 8 : 2)   /* one output left of several (tiles of NV vectors) */
+#endif
 #define MAX_NV (NV > NV1 ? NV : NV1)
 #if MAX_NV % NV || MAX_NV % NV1
 #error "NV and NV1 must divide the larger of them: the blocks are padded to whole MAX_NV tiles"
@@ -212,6 +215,42 @@ INLINE void tile_extremes(const double *rows, const double *zt, int zs, int m, i
         }
 }
 
+/* tile_extremes of output c alone of the p the rows hold (NT vectors of blocks, I samples at
+   once, constants where it is inlined; L % I == 0): its sums and extremes in the same order */
+INLINE void tile_extremes_of(const double *rows, const double *zt, int zs, int m, int ld, int p,
+                             int c, const int NT, const int I, int L, int bp, int b0, double *hi,
+                             double *lo)
+{
+    vec h[MAX_NV], l[MAX_NV];
+    for (int q = 0; q < NT; q++) {
+        h[q] = splat(-INFINITY);
+        l[q] = splat(INFINITY);
+    }
+    for (int i = 0; i < L; i += I) {
+        const double *row = rows + (size_t)i * p + c;
+        vec a[NI_1][MAX_NV];
+        for (int s = 0; s < I; s++)
+            for (int q = 0; q < NT; q++) a[s][q] = splat(0.0);
+        for (int j = 0; j < m; j++) {
+            vec z[MAX_NV];
+            for (int q = 0; q < NT; q++) z[q] = load(zt + (size_t)j * zs + b0 + q * VW);
+            for (int s = 0; s < I; s++) {
+                const double v = row[(size_t)j * ld + (size_t)s * p];
+                for (int q = 0; q < NT; q++) a[s][q] += v * z[q];
+            }
+        }
+        for (int s = 0; s < I; s++)
+            for (int q = 0; q < NT; q++) {
+                h[q] = vmax(a[s][q], h[q]);
+                l[q] = vmin(a[s][q], l[q]);
+            }
+    }
+    for (int q = 0; q < NT; q++) {
+        store(hi + (size_t)c * bp + b0 + q * VW, h[q]);
+        store(lo + (size_t)c * bp + b0 + q * VW, l[q]);
+    }
+}
+
 /* the tiles of blocks b0 .. b1-1 (whole tiles of tile_width(p) blocks; bp a whole number of
    the widest tiles, MAX_NV vectors) */
 INLINE int tile_width(int p) { return (p == 1 ? NV1 : NV) * VW; }
@@ -221,10 +260,16 @@ INLINE int tile_width(int p) { return (p == 1 ? NV1 : NV) * VW; }
 static __attribute__((noinline)) void product_extremes(const double *rows, const double *zt,
                                                        int zs, int m, int ld, int p, int L,
                                                        int bp, int b0, int b1, double *hi,
-                                                       double *lo)
+                                                       double *lo, int only)
 {
-    /* each count of outputs its own code: the sums in registers */
+    /* each count of outputs its own code: the sums in registers; only >= 0: that output
+       alone (of several) */
     for (int b = b0; b < b1; b += tile_width(p)) {
+        if (only >= 0) {
+            if (L % NI_1) tile_extremes_of(rows, zt, zs, m, ld, p, only, NV, 1, L, bp, b, hi, lo);
+            else tile_extremes_of(rows, zt, zs, m, ld, p, only, NV, NI_1, L, bp, b, hi, lo);
+            continue;
+        }
         switch (p) {
         case 1: if (L % NI1) TILE(1, NV1, 1); else TILE(1, NV1, NI1); break;
         case 2: if (L % NI) TILE(2, NV, 1); else TILE(2, NV, NI); break;
@@ -462,31 +507,26 @@ INLINE void early_end_setup(const double *rows, int ld, const double *zt, int zs
     e->finite = sum - sum == 0.0;  /* not inf, not NaN */
 }
 
-/* whether no sample of tile t and the tiles after it can change what need asks for: the peak
-   of |y_r| ('a'), or how far x goes past the step in its direction and whether it leaves
-   the band ('x', output 0); peak[r]: that of the samples formed so far (|step| at least for
-   'x'). A sample equal to the peak does not raise it (an output that is zero throughout
-   ends its test too). */
-INLINE int can_end(const struct early *e, const double *bound, int bp, int t, int p,
-                   const char *need, const double *peak, double step, double band)
+/* whether no sample of output r in tile t and the tiles after it can change what need asks
+   for: the peak of |y_r| ('a'), or how far x goes past the step in its direction and whether
+   it leaves the band ('x', output 0); peak: that of the samples formed so far (|step| at least
+   for 'x'). A sample equal to the peak does not raise it (an output that is zero throughout
+   ends its test too). Once true, true at every later tile (the bound does not grow, the peak
+   does not fall): each output's test ends at its own tile (done[r]). */
+INLINE int output_can_end(const struct early *e, const double *bound, int bp, int t, int r,
+                          char need, double peak, double step, double band)
 {
     if (!e->finite) return 0;
-    for (int r = 0; r < p; r++) {
-        const double u = bound[(size_t)r * bp + t];
-        const double margin = 1e-12 * (e->scale[r] + u);
-        const double up = e->top[r] + u + margin, down = e->bottom[r] - u - margin;
-        if (need[r] == 'x') {
-            if (!((step > 0 ? up : -down) <= peak[r] && inside(up, step, band)
-                  && inside(down, step, band)))
-                return 0;
-        } else if (!(up <= peak[r] && -down <= peak[r])) {
-            return 0;
-        }
-    }
-    return 1;
+    const double u = bound[(size_t)r * bp + t];
+    const double margin = 1e-12 * (e->scale[r] + u);
+    const double up = e->top[r] + u + margin, down = e->bottom[r] - u - margin;
+    if (need == 'x')
+        return (step > 0 ? up : -down) <= peak && inside(up, step, band)
+               && inside(down, step, band);
+    return up <= peak && -down <= peak;
 }
 
-/* peak[r] (as in can_end) taken over blocks b0 .. b1-1 of the block extremes hi, lo (p x bp) */
+/* peak[r] (as in output_can_end) taken over blocks b0 .. b1-1 of the block extremes hi, lo (p x bp) */
 INLINE void peaks_over(const double *hi, const double *lo, int bp, int b0, int b1, int p,
                        const char *need, double step, double *peak)
 {
@@ -576,8 +616,14 @@ static void one_loop(const double *phi, const double *gamma, const double *c,
         }
     }
     *x_final = lastb[(size_t)(tail - 1) * p];
-    /* the full blocks, tile by tile; with need, only until no later sample can matter */
-    int done = nfull;
+    /* the full blocks, tile by tile; with need, each output only until no later sample of it
+       can matter (done[r]: its blocks formed; the outputs still formed all p of them, or one
+       alone, and whose peaks are kept: act) */
+    int done[MAX_P], act[MAX_P], na = p;
+    for (int r = 0; r < p; r++) {
+        done[r] = nfull;
+        act[r] = r;
+    }
     const int width = tile_width(p);
     double peak[MAX_P];
     struct early bounds = {.finite = 0}; /* set where the end may come early */
@@ -587,18 +633,31 @@ static void one_loop(const double *phi, const double *gamma, const double *c,
         peaks_over(thi, tlo, 1, 0, 1, p, need, step, peak);
     }
     for (int b0 = 0; b0 < nfull; b0 += width) {
-        if (early && can_end(&bounds, w->bound, bp, b0 / width, p, need, peak, step, band)) {
-            done = b0;
-            break;
+        if (early) {
+            int k = 0;
+            for (int a = 0; a < na; a++) {
+                const int r = act[a];
+                if (output_can_end(&bounds, w->bound, bp, b0 / width, r, need[r], peak[r], step,
+                                   band))
+                    done[r] = b0;
+                else
+                    act[k++] = r;
+            }
+            na = k;
+            if (!na) break;
         }
-        product_extremes(rows, zt, zs, m, ld, p, L, bp, b0, b0 + width, bhi, blo);
+        product_extremes(rows, zt, zs, m, ld, p, L, bp, b0, b0 + width, bhi, blo,
+                         na == 1 && p > 1 ? act[0] : -1);
         if (early)
-            peaks_over(bhi, blo, bp, b0, b0 + width < nfull ? b0 + width : nfull, p, need, step,
-                       peak);
+            for (int a = 0; a < na; a++) {
+                const int r = act[a];
+                peaks_over(bhi + (size_t)r * bp, blo + (size_t)r * bp, bp, b0,
+                           b0 + width < nfull ? b0 + width : nfull, 1, need + r, step, peak + r);
+            }
     }
     for (int r = 0; r < p; r++) {
         double h = thi[r], l = tlo[r];
-        for (int b = 0; b < done; b++) {
+        for (int b = 0; b < done[r]; b++) {
             double vh = bhi[(size_t)r * bp + b], vl = blo[(size_t)r * bp + b];
             h = vh > h ? vh : h;
             l = vl < l ? vl : l;
@@ -611,10 +670,10 @@ static void one_loop(const double *phi, const double *gamma, const double *c,
     /* the last sample of x outside the band: in the last block whose extremes are outside */
     long long lb = -1;
     if (outside(thi[0], step, band) || outside(tlo[0], step, band)) lb = B - 1;
-    for (long long b = done - 1; lb < 0 && b >= 0; b--)
+    for (long long b = done[0] - 1; lb < 0 && b >= 0; b--)
         if (outside(bhi[b], step, band) || outside(blo[b], step, band)) lb = b;
     *last = -1;
-    if (done < nfull && need[0] != 'x') {
+    if (done[0] < nfull && need[0] != 'x') {
         *last = -2; /* ended early with no eye on the band: not known */
     } else if (lb >= 0) {
         /* the samples of block lb (the last block's are formed already), then the last of x
