@@ -446,10 +446,11 @@ def base_sweep_of(base: Path, n_designs: int, repeat: int, metrics: tuple[str, .
             marginal[name, k] = (med[name][i] - med[name][i + 2]) / (n / 2) * 1e6
             print(f"    {name:>5} {k:>4}: {whole:6.2f} µs a design at N = {n}, marginal "
                   f"{marginal[name, k]:6.2f} µs a design")
-        print(f"    today / base, marginal cost a design ({k}): "
-              f"{marginal['today', k] / marginal['base', k]:.2f} (goal <= 0.6)")
-    pairs = statistics.median((t[0] - t[2]) / (b[0] - b[2])
-                              for t, b in zip(times["today"], times["base"], strict=True))
+        pairs = statistics.median((t[i] - t[i + 2]) / (b[i] - b[i + 2])
+                                  for t, b in zip(times["today"], times["base"], strict=True))
+        print(f"    today / base ({k}): marginal cost a design "
+              f"{marginal['today', k] / marginal['base', k]:.2f} (goal <= 0.6; the median of "
+              f"the pairs' own: {pairs:.2f}), a design at N {med['today'][i] / med['base'][i]:.2f}")
     worst = 0.0
     for key in metrics:
         if key == "settling_time_s":
@@ -461,8 +462,8 @@ def base_sweep_of(base: Path, n_designs: int, repeat: int, metrics: tuple[str, .
         same = np.array_equal(rows["today"]["settling_time_s"],
                               rows["base"]["settling_time_s"], equal_nan=True)
         settle = f", settling times {'identical' if same else 'DIFFERENT'}"
-    print(f"    median of the pairs' marginal ratios (wall) {pairs:.2f}; metrics today vs base: "
-          f"largest relative difference {worst:.1e}{settle}; load {load:.2f}")
+    print(f"    metrics today vs base: largest relative difference {worst:.1e}{settle}; load "
+          f"{load:.2f}")
 
 
 def main() -> None:
