@@ -75,23 +75,33 @@ INLINE vec vmin(vec a, vec b)
    (t < step rounded up to VW) are formed too, from whatever rt holds there, and written
    past have + step (ld must leave VW - 1 columns after the last formed); no lane reads
    another, so the columns below have + step are those of the sums alone, and the columns
-   past it are formed again by the next doubling or never read. */
+   past it are formed again by the next doubling or never read. With unit (a constant where
+   it is inlined), row m - 1 of rt is all 1 and its term an addition (a 1 + acc, rounded
+   once: the same number). */
 INLINE void rows_double(double *rt, int ld, int have, int step, const double *mat, int sj,
-                        int sc, int m, int mc)
+                        int sc, int m, int mc, const int unit)
 {
+    const int mf = unit ? m - 1 : m; /* the terms multiplied */
     const int vsteps = ((step + VW - 1) / VW) * VW;
     int c = 0;
     for (; c + 4 <= mc; c += 4) {
         const double *col = mat + (size_t)c * sc;
         for (int t = 0; t < vsteps; t += VW) {
             vec a0 = splat(0.0), a1 = a0, a2 = a0, a3 = a0;
-            for (int j = 0; j < m; j++) {
+            for (int j = 0; j < mf; j++) {
                 const vec r = load(rt + (size_t)j * ld + t);
                 const double *row = col + (size_t)j * sj;
                 a0 += row[0] * r;
                 a1 += row[sc] * r;
                 a2 += row[2 * sc] * r;
                 a3 += row[3 * sc] * r;
+            }
+            if (unit) {
+                const double *row = col + (size_t)(m - 1) * sj;
+                a0 += splat(row[0]);
+                a1 += splat(row[sc]);
+                a2 += splat(row[2 * sc]);
+                a3 += splat(row[3 * sc]);
             }
             store(rt + (size_t)c * ld + have + t, a0);
             store(rt + (size_t)(c + 1) * ld + have + t, a1);
@@ -104,12 +114,19 @@ INLINE void rows_double(double *rt, int ld, int have, int step, const double *ma
         int t = 0;
         for (; t + 4 * VW <= vsteps; t += 4 * VW) {
             vec a0 = splat(0.0), a1 = a0, a2 = a0, a3 = a0;
-            for (int j = 0; j < m; j++) {
+            for (int j = 0; j < mf; j++) {
                 const double *rj = rt + (size_t)j * ld + t, v = mat[(size_t)j * sj + (size_t)c * sc];
                 a0 += v * load(rj);
                 a1 += v * load(rj + VW);
                 a2 += v * load(rj + 2 * VW);
                 a3 += v * load(rj + 3 * VW);
+            }
+            if (unit) {
+                const vec v = splat(mat[(size_t)(m - 1) * sj + (size_t)c * sc]);
+                a0 += v;
+                a1 += v;
+                a2 += v;
+                a3 += v;
             }
             store(out + t, a0);
             store(out + t + VW, a1);
@@ -118,8 +135,9 @@ INLINE void rows_double(double *rt, int ld, int have, int step, const double *ma
         }
         for (; t < vsteps; t += VW) {
             vec acc = splat(0.0);
-            for (int j = 0; j < m; j++)
+            for (int j = 0; j < mf; j++)
                 acc += mat[(size_t)j * sj + (size_t)c * sc] * load(rt + (size_t)j * ld + t);
+            if (unit) acc += splat(mat[(size_t)(m - 1) * sj + (size_t)c * sc]);
             store(out + t, acc);
         }
     }
@@ -192,7 +210,7 @@ INLINE void tile_extremes(const double *rows, const double *zt, int zs, int m, i
         for (int s = 0; s < I; s++)
             for (int r = 0; r < P; r++)
                 for (int q = 0; q < NT; q++) a[s][r][q] = splat(0.0);
-        for (int j = 0; j < m; j++) {
+        for (int j = 0; j < m - 1; j++) {
             vec z[MAX_NV];
             for (int q = 0; q < NT; q++) z[q] = load(zt + (size_t)j * zs + b0 + q * VW);
             for (int s = 0; s < I; s++)
@@ -201,6 +219,13 @@ INLINE void tile_extremes(const double *rows, const double *zt, int zs, int m, i
                     for (int q = 0; q < NT; q++) a[s][r][q] += v * z[q];
                 }
         }
+        /* the last term, z_n = 1: an addition (v 1 + a, rounded once: the same number), on
+           the adders rather than the multipliers */
+        for (int s = 0; s < I; s++)
+            for (int r = 0; r < P; r++) {
+                const vec v = splat(row[(size_t)(m - 1) * ld + s * P + r]);
+                for (int q = 0; q < NT; q++) a[s][r][q] += v;
+            }
         for (int s = 0; s < I; s++)
             for (int r = 0; r < P; r++)
                 for (int q = 0; q < NT; q++) {
@@ -231,13 +256,17 @@ INLINE void tile_extremes_of(const double *rows, const double *zt, int zs, int m
         vec a[NI_1][MAX_NV];
         for (int s = 0; s < I; s++)
             for (int q = 0; q < NT; q++) a[s][q] = splat(0.0);
-        for (int j = 0; j < m; j++) {
+        for (int j = 0; j < m - 1; j++) {
             vec z[MAX_NV];
             for (int q = 0; q < NT; q++) z[q] = load(zt + (size_t)j * zs + b0 + q * VW);
             for (int s = 0; s < I; s++) {
                 const double v = row[(size_t)j * ld + (size_t)s * p];
                 for (int q = 0; q < NT; q++) a[s][q] += v * z[q];
             }
+        }
+        for (int s = 0; s < I; s++) { /* z_n = 1, as in tile_extremes */
+            const vec v = splat(row[(size_t)(m - 1) * ld + (size_t)s * p]);
+            for (int q = 0; q < NT; q++) a[s][q] += v;
         }
         for (int s = 0; s < I; s++)
             for (int q = 0; q < NT; q++) {
@@ -466,7 +495,7 @@ INLINE void early_end_setup(const double *rows, int ld, const double *zt, int zs
         }
         for (int r = 0; r < p; r++) {
             vec acc = splat(0.0), acc2 = acc;
-            for (int j = 0; j < m; j++) {
+            for (int j = 0; j < m - 1; j++) { /* d_n = |1 - 1| = 0: not added */
                 acc += g[r][j] * d[j];
                 acc2 += g[r][j] * d2[j];
             }
@@ -484,7 +513,7 @@ INLINE void early_end_setup(const double *rows, int ld, const double *zt, int zs
         }
         for (int r = 0; r < p; r++) {
             vec acc = splat(0.0);
-            for (int j = 0; j < m; j++) acc += g[r][j] * d[j];
+            for (int j = 0; j < m - 1; j++) acc += g[r][j] * d[j];
             store(bound + (size_t)r * bp + b, acc);
             total += acc;
         }
@@ -570,7 +599,7 @@ static void one_loop(const double *phi, const double *gamma, const double *c,
     int have = p;
     while (have < L * p) {
         int stepn = have < L * p - have ? have : L * p - have;
-        rows_double(rows, ld, have, stepn, sq, mp, 1, m, m);
+        rows_double(rows, ld, have, stepn, sq, mp, 1, m, m, 0);
         have += stepn;
         square_swap(&sq, &spare, m, mp);
     }
@@ -583,7 +612,7 @@ static void one_loop(const double *phi, const double *gamma, const double *c,
     int hb = 1;
     while (hb < B) {
         const int stepn = hb < B - hb ? hb : (int)B - hb;
-        rows_double(zt, zs, hb, stepn, sq, 1, mp, m, n);
+        rows_double(zt, zs, hb, stepn, sq, 1, mp, m, n, 1);
         hb += stepn;
         if (hb < B) square_swap(&sq, &spare, m, mp);
     }
