@@ -27,6 +27,9 @@
 #ifndef NI_1
 #define NI_1 (VW == 8 ? 8 : 2)   /* one output left of several (tiles of NV vectors) */
 #endif
+#ifndef NI_2
+#define NI_2 (VW == 8 ? 4 : 1)   /* two left */
+#endif
 #define MAX_NV (NV > NV1 ? NV : NV1)
 #if MAX_NV % NV || MAX_NV % NV1
 #error "NV and NV1 must divide the larger of them: the blocks are padded to whole MAX_NV tiles"
@@ -240,44 +243,54 @@ INLINE void tile_extremes(const double *rows, const double *zt, int zs, int m, i
         }
 }
 
-/* tile_extremes of output c alone of the p the rows hold (NT vectors of blocks, I samples at
-   once, constants where it is inlined; L % I == 0): its sums and extremes in the same order */
+/* tile_extremes of the K outputs c[] alone of the p the rows hold (K, NT vectors of blocks and
+   I samples at once constants where it is inlined; L % I == 0): their sums and extremes in
+   the same order */
 INLINE void tile_extremes_of(const double *rows, const double *zt, int zs, int m, int ld, int p,
-                             int c, const int NT, const int I, int L, int bp, int b0, double *hi,
-                             double *lo)
+                             const int *c, const int K, const int NT, const int I, int L,
+                             int bp, int b0, double *hi, double *lo)
 {
-    vec h[MAX_NV], l[MAX_NV];
-    for (int q = 0; q < NT; q++) {
-        h[q] = splat(-INFINITY);
-        l[q] = splat(INFINITY);
+    vec h[2][MAX_NV], l[2][MAX_NV];
+    int col[2];
+    for (int k = 0; k < K; k++) {
+        col[k] = c[k];
+        for (int q = 0; q < NT; q++) {
+            h[k][q] = splat(-INFINITY);
+            l[k][q] = splat(INFINITY);
+        }
     }
     for (int i = 0; i < L; i += I) {
-        const double *row = rows + (size_t)i * p + c;
-        vec a[NI_1][MAX_NV];
+        const double *row = rows + (size_t)i * p;
+        vec a[NI_1][2][MAX_NV];
         for (int s = 0; s < I; s++)
-            for (int q = 0; q < NT; q++) a[s][q] = splat(0.0);
+            for (int k = 0; k < K; k++)
+                for (int q = 0; q < NT; q++) a[s][k][q] = splat(0.0);
         for (int j = 0; j < m - 1; j++) {
             vec z[MAX_NV];
             for (int q = 0; q < NT; q++) z[q] = load(zt + (size_t)j * zs + b0 + q * VW);
-            for (int s = 0; s < I; s++) {
-                const double v = row[(size_t)j * ld + (size_t)s * p];
-                for (int q = 0; q < NT; q++) a[s][q] += v * z[q];
+            for (int s = 0; s < I; s++)
+                for (int k = 0; k < K; k++) {
+                    const double v = row[(size_t)j * ld + (size_t)s * p + col[k]];
+                    for (int q = 0; q < NT; q++) a[s][k][q] += v * z[q];
+                }
+        }
+        for (int s = 0; s < I; s++) /* z_n = 1, as in tile_extremes */
+            for (int k = 0; k < K; k++) {
+                const vec v = splat(row[(size_t)(m - 1) * ld + (size_t)s * p + col[k]]);
+                for (int q = 0; q < NT; q++) a[s][k][q] += v;
             }
-        }
-        for (int s = 0; s < I; s++) { /* z_n = 1, as in tile_extremes */
-            const vec v = splat(row[(size_t)(m - 1) * ld + (size_t)s * p]);
-            for (int q = 0; q < NT; q++) a[s][q] += v;
-        }
         for (int s = 0; s < I; s++)
-            for (int q = 0; q < NT; q++) {
-                h[q] = vmax(a[s][q], h[q]);
-                l[q] = vmin(a[s][q], l[q]);
-            }
+            for (int k = 0; k < K; k++)
+                for (int q = 0; q < NT; q++) {
+                    h[k][q] = vmax(a[s][k][q], h[k][q]);
+                    l[k][q] = vmin(a[s][k][q], l[k][q]);
+                }
     }
-    for (int q = 0; q < NT; q++) {
-        store(hi + (size_t)c * bp + b0 + q * VW, h[q]);
-        store(lo + (size_t)c * bp + b0 + q * VW, l[q]);
-    }
+    for (int k = 0; k < K; k++)
+        for (int q = 0; q < NT; q++) {
+            store(hi + (size_t)col[k] * bp + b0 + q * VW, h[k][q]);
+            store(lo + (size_t)col[k] * bp + b0 + q * VW, l[k][q]);
+        }
 }
 
 /* the tiles of blocks b0 .. b1-1 (whole tiles of tile_width(p) blocks; bp a whole number of
@@ -289,14 +302,19 @@ INLINE int tile_width(int p) { return (p == 1 ? NV1 : NV) * VW; }
 static __attribute__((noinline)) void product_extremes(const double *rows, const double *zt,
                                                        int zs, int m, int ld, int p, int L,
                                                        int bp, int b0, int b1, double *hi,
-                                                       double *lo, int only)
+                                                       double *lo, const int *act, int na)
 {
-    /* each count of outputs its own code: the sums in registers; only >= 0: that output
-       alone (of several) */
+    /* each count of outputs its own code: the sums in registers; one or two of several
+       outputs left (act[]): those alone */
     for (int b = b0; b < b1; b += tile_width(p)) {
-        if (only >= 0) {
-            if (L % NI_1) tile_extremes_of(rows, zt, zs, m, ld, p, only, NV, 1, L, bp, b, hi, lo);
-            else tile_extremes_of(rows, zt, zs, m, ld, p, only, NV, NI_1, L, bp, b, hi, lo);
+        if (na == 1 && p > 1) {
+            if (L % NI_1) tile_extremes_of(rows, zt, zs, m, ld, p, act, 1, NV, 1, L, bp, b, hi, lo);
+            else tile_extremes_of(rows, zt, zs, m, ld, p, act, 1, NV, NI_1, L, bp, b, hi, lo);
+            continue;
+        }
+        if (na == 2 && p > 2) {
+            if (L % NI_2) tile_extremes_of(rows, zt, zs, m, ld, p, act, 2, NV, 1, L, bp, b, hi, lo);
+            else tile_extremes_of(rows, zt, zs, m, ld, p, act, 2, NV, NI_2, L, bp, b, hi, lo);
             continue;
         }
         switch (p) {
@@ -675,8 +693,7 @@ static void one_loop(const double *phi, const double *gamma, const double *c,
             na = k;
             if (!na) break;
         }
-        product_extremes(rows, zt, zs, m, ld, p, L, bp, b0, b0 + width, bhi, blo,
-                         na == 1 && p > 1 ? act[0] : -1);
+        product_extremes(rows, zt, zs, m, ld, p, L, bp, b0, b0 + width, bhi, blo, act, na);
         if (early)
             for (int a = 0; a < na; a++) {
                 const int r = act[a];
