@@ -446,11 +446,13 @@ def base_sweep_of(base: Path, n_designs: int, repeat: int, metrics: tuple[str, .
             marginal[name, k] = (med[name][i] - med[name][i + 2]) / (n / 2) * 1e6
             print(f"    {name:>5} {k:>4}: {whole:6.2f} µs a design at N = {n}, marginal "
                   f"{marginal[name, k]:6.2f} µs a design")
-        pairs = statistics.median((t[i] - t[i + 2]) / (b[i] - b[i + 2])
-                                  for t, b in zip(times["today"], times["base"], strict=True))
+        own = [(t[i] - t[i + 2]) / (b[i] - b[i + 2])
+               for t, b in zip(times["today"], times["base"], strict=True)]
+        quart = statistics.quantiles(own, n=4)
         print(f"    today / base ({k}): marginal cost a design "
-              f"{marginal['today', k] / marginal['base', k]:.2f} (goal <= 0.6; the median of "
-              f"the pairs' own: {pairs:.2f}), a design at N {med['today'][i] / med['base'][i]:.2f}")
+              f"{marginal['today', k] / marginal['base', k]:.2f} (goal <= 0.6; the pairs' own: "
+              f"median {statistics.median(own):.2f}, quartiles {quart[0]:.2f}–{quart[2]:.2f}), "
+              f"a design at N {med['today'][i] / med['base'][i]:.2f}")
     worst = 0.0
     for key in metrics:
         if key == "settling_time_s":
