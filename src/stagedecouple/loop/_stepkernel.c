@@ -11,9 +11,10 @@
  *
  * The early end (need): the samples of every block from b on lie within a bound of the
  * samples of the last block (the distance of the block starts from the last one, through
- * the largest row entries); once that bound leaves every peak the metrics take where it
- * is and x inside the band, the blocks after it are not formed (one_loop's early_end_setup
- * and can_end). Only for a loop certified stable; its metrics are those of every sample.
+ * the largest row entries); once that bound leaves an output's peak where it is (and x
+ * inside the band), that output's blocks after it are not formed, each output at its own
+ * tile (one_loop's early_end_setup and output_can_end). Only for a loop certified stable;
+ * its metrics are those of every sample.
  *
  * Stability: rho(Phi)^M <= ||Phi^M||_inf for every M, so ||Phi^M||_inf < 1/2 for some
  * M = L 2^q (the powers the doubling forms anyway, squared further up to 2^40) proves

@@ -544,12 +544,14 @@ def _extremes_compiled(
     """Extremes of every output, x at the end, last sample outside the band, certified stable.
 
     ``need`` (one code an output) lets the test of a loop proven stable end early,
-    where no later sample can change what the metrics take of it: ``"a"`` the peak
+    each output where no later sample of it can change what the metrics take of it
+    (each at its own tile of blocks): ``"a"`` the peak
     ``max(hi, −lo)``; ``"x"`` (output 0 only) the farthest x goes past the step in
     its direction, and the last sample outside the band. The extremes a code does
     not need (``lo`` of x for an upward step, ``hi`` and ``lo`` themselves but for
-    the peak) are then those of the samples formed, and where output 0 is not ``"x"``
-    the last sample outside the band is not known (−2); None forms every sample.
+    the peak) are then those of the samples formed of that output, and where output 0
+    is not ``"x"`` and its test ended early the last sample outside the band is not
+    known (−2); None forms every sample.
     ``target`` runs a narrower unit than the widest this CPU has (``"baseline"``,
     ``"avx2"``; the tests compare them); None the widest, ``module.target()``.
     """
