@@ -51,8 +51,8 @@ if TYPE_CHECKING:
     from stagedecouple.loop.timeresp import Kernel
 
 __all__ = ["LoopBatch", "StageLoop", "axis_controllers", "axis_step", "axis_steps",
-           "loop_inputs", "loop_outputs", "stage_loop", "stage_loops", "step_peaks_by_name",
-           "two_dof_distribution", "wire_stage_loop"]
+           "loop_inputs", "loop_outputs", "sampled_loop_parts", "stage_loop", "stage_loops",
+           "step_peaks_by_name", "two_dof_distribution", "wire_stage_loop"]
 
 
 def loop_inputs(model: StageModel) -> tuple[str, ...]:
@@ -294,6 +294,65 @@ class StageLoop:
         return stability_of(self.system)
 
 
+def sampled_loop_parts(model: StageModel, distribution: StateSpace,
+                       controllers: Sequence[ControllerLike], loop: LoopSettings
+                       ) -> tuple[StateSpace, StateSpace, list[StateSpace]]:
+    """The parts of a stage loop as :func:`stage_loop` runs them: the plant, the thrust
+    distribution and one controller a task axis, continuous, or sampled at the loop's rate
+    (the plant by ZOH, the distribution and continuous controllers by Tustin; parts given
+    sampled used as given). The computation delay is the loop's (``loop.delay_samples``).
+
+    Parameters
+    ----------
+    model : StageModel
+        The stage the loop runs on (its plant; its task axes name the controllers).
+    distribution : StateSpace
+        The thrust distribution, the wrench → the actuators (continuous, or sampled).
+    controllers : sequence of ControllerLike
+        One controller a task axis (continuous, or sampled at the loop's rate).
+    loop : LoopSettings
+        The sample rate (Hz; ``None``: continuous; a delay needs a sampled loop).
+
+    Returns
+    -------
+    plant, distribution : StateSpace
+    controllers : list of StateSpace
+        One SISO system a task axis.
+
+    Examples
+    --------
+    >>> from stagedecouple.drive.virtual_point import PointDrive, distribution_system
+    >>> from stagedecouple.model.rigid_file import example_stage
+    >>> st = example_stage()
+    >>> plant, t, c = sampled_loop_parts(st, distribution_system(st, PointDrive("cog")),
+    ...                                  axis_controllers(st), LoopSettings())
+    >>> plant.dt == t.dt == c[0].dt == 1.0 / LoopSettings().sample_rate_hz, len(c)
+    (True, 6)
+    """
+    if isinstance(controllers, str | bytes) or not isinstance(controllers, Sequence):
+        raise InputError(f"controllers must be a sequence, one a task axis, got "
+                         f"{type(controllers).__name__}")
+    axes = signal_names(model.axes)
+    if len(controllers) != len(axes):
+        raise InputError(f"give one controller a task axis ({len(axes)}: {', '.join(axes)}), "
+                         f"got {len(controllers)}")
+    plant = model.plant()
+    rate = loop.sample_rate_hz
+    if rate is None:
+        if loop.delay_samples:
+            raise InputError("a computation delay needs a sampled loop (give a sample rate)")
+        return plant, distribution, [
+            controller_system(c, name=f"controllers[{k}] ({a})", dt=None)
+            for k, (c, a) in enumerate(zip(controllers, axes, strict=True))]
+    dt = 1.0 / sample_rate(rate)
+    parts = []
+    for k, (c, a) in enumerate(zip(controllers, axes, strict=True)):
+        part = controller_system(c, name=f"controllers[{k}] ({a})", dt=dt)
+        parts.append(tustin(part, dt) if part.dt is None else part)
+    return (zoh(plant, dt) if plant.dt is None else plant,
+            tustin(distribution, dt) if distribution.dt is None else distribution, parts)
+
+
 def stage_loop(model: StageModel, distribution: StateSpace, *,
                controllers: Sequence[ControllerLike] | None = None,
                loop: LoopSettings = LoopSettings()) -> StageLoop:
@@ -326,30 +385,8 @@ def stage_loop(model: StageModel, distribution: StateSpace, *,
     """
     if controllers is None:
         controllers = axis_controllers(model, loop)
-    if isinstance(controllers, str | bytes) or not isinstance(controllers, Sequence):
-        raise InputError(f"controllers must be a sequence, one a task axis, got "
-                         f"{type(controllers).__name__}")
-    axes = signal_names(model.axes)
-    if len(controllers) != len(axes):
-        raise InputError(f"give one controller a task axis ({len(axes)}: {', '.join(axes)}), "
-                         f"got {len(controllers)}")
-    plant = model.plant()
-    rate = loop.sample_rate_hz
-    if rate is None:
-        if loop.delay_samples:
-            raise InputError("a computation delay needs a sampled loop (give a sample rate)")
-        parts = [controller_system(c, name=f"controllers[{k}] ({a})", dt=None)
-                 for k, (c, a) in enumerate(zip(controllers, axes, strict=True))]
-        system = wire_stage_loop(model, plant, distribution, parts)
-        return StageLoop(model, system, loop)
-    dt = 1.0 / sample_rate(rate)
-    parts = []
-    for k, (c, a) in enumerate(zip(controllers, axes, strict=True)):
-        part = controller_system(c, name=f"controllers[{k}] ({a})", dt=dt)
-        parts.append(tustin(part, dt) if part.dt is None else part)
-    sampled = tustin(distribution, dt) if distribution.dt is None else distribution
-    system = wire_stage_loop(model, zoh(plant, dt) if plant.dt is None else plant, sampled,
-                             parts, loop.delay_samples)
+    plant, sampled, parts = sampled_loop_parts(model, distribution, controllers, loop)
+    system = wire_stage_loop(model, plant, sampled, parts, loop.delay_samples)
     return StageLoop(model, system, loop)
 
 

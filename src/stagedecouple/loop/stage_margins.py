@@ -56,7 +56,12 @@ from stagedecouple.errors import InputError
 from stagedecouple.loop.closed import ControllerLike, controller_system
 from stagedecouple.loop.margins import Margins, margins_from_sampled, margins_from_state_space
 from stagedecouple.loop.settings import LoopSettings
-from stagedecouple.loop.stage_loop import StageLoop, axis_controllers, stage_loop
+from stagedecouple.loop.stage_loop import (
+    StageLoop,
+    axis_controllers,
+    sampled_loop_parts,
+    stage_loop,
+)
 from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.protocol import Signal, StageModel, signal_names
 
@@ -253,30 +258,6 @@ def _block_diagonal(parts: Sequence[StateSpace]) -> StateSpace:
         c[k, at[k]:at[k + 1]] = p.C[0]
         d[k, k] = p.D[0, 0]
     return StateSpace(a, b, c, d, dt=parts[0].dt if parts else None)
-
-
-def _sampled_parts(nominal: StageModel, distribution: StateSpace, plant: StageModel,
-                   controllers: Sequence[ControllerLike], loop: LoopSettings
-                   ) -> tuple[StateSpace, StateSpace, int, list[StateSpace]]:
-    """The parts as :func:`~stagedecouple.loop.stage_loop.stage_loop` runs them: the plant
-    (ZOH), the distribution and the controllers (Tustin) at the loop's rate, the delay."""
-    from stagedecouple.loop.settings import sample_rate
-    from stagedecouple.model.lti import tustin, zoh
-
-    axes = signal_names(nominal.axes)
-    true = plant.plant()
-    if loop.sample_rate_hz is None:
-        return true, distribution, 0, [
-            controller_system(c, name=f"controllers[{k}] ({a})", dt=None)
-            for k, (c, a) in enumerate(zip(controllers, axes, strict=True))]
-    dt = 1.0 / sample_rate(loop.sample_rate_hz)
-    parts = []
-    for k, (c, a) in enumerate(zip(controllers, axes, strict=True)):
-        part = controller_system(c, name=f"controllers[{k}] ({a})", dt=dt)
-        parts.append(tustin(part, dt) if part.dt is None else part)
-    return (zoh(true, dt) if true.dt is None else true,
-            tustin(distribution, dt) if distribution.dt is None else distribution,
-            loop.delay_samples, parts)
 
 
 def loop_gain(nominal: StageModel, distribution: StateSpace, axis: str, *,
@@ -528,9 +509,9 @@ def _margins(nominal: StageModel, distribution: StateSpace, *, plant: StageModel
         controllers = axis_controllers(nominal, loop)
     gains = axis_loop_gains(nominal, distribution, plant=plant, controllers=controllers,
                             loop=loop, others=mode)
-    true, sampled, delay, parts = _sampled_parts(nominal, distribution,
-                                                 nominal if plant is None else plant,
-                                                 controllers, loop)
+    true, sampled, parts = sampled_loop_parts(nominal if plant is None else plant,
+                                              distribution, controllers, loop)
+    delay = 0 if loop.sample_rate_hz is None else loop.delay_samples
     pose = np.asarray(nominal.pose_map(), dtype=float)
     block = _block_diagonal(parts)
     out = {}
