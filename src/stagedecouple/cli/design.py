@@ -393,7 +393,7 @@ def six_dof_drive(options: DesignOptions, mode: DriveMode) -> PointDriveLike | N
     """The drive of a 6-DOF stage the options give: ``--drive cor|cog|combined|hybrid|exact``
     (a hybrid's ``--low``, ``--high`` as cor, cog, combined or X,Y,Z; ``--cutoff`` HZ or
     HZ,HZ,HZ; ``--filter-order``, ``--form``) or ``--point X,Y,Z``; None for an ``optional``
-    drive not given.
+    or ``options`` drive not given.
 
     Examples
     --------
@@ -424,8 +424,10 @@ def six_dof_drive(options: DesignOptions, mode: DriveMode) -> PointDriveLike | N
             raise InputError(f"{hybrid[0]} needs --drive hybrid")
         return PointDrive(parse_point(options.point, "--point"))
     if name is None:
-        if mode == "optional":
-            return None
+        if mode == "optional" or (mode == "options" and not hybrid):
+            return None  # "options" (frf): the command says what it needs
+        if mode == "options":
+            raise InputError(f"{hybrid[0]} needs --drive hybrid")
         raise InputError(NO_SIX_DOF_DRIVE)
     if name != "hybrid" and hybrid:
         raise InputError(f"{hybrid[0]} needs --drive hybrid")
@@ -559,6 +561,7 @@ def design_parameters(*, drive: DriveMode | None = None, loop: LoopMode = False,
 
 def takes_design(*, drive: DriveMode | None = None, loop: LoopMode = False, continuous: bool = True,
                  plant: bool = False, whole_file: bool = False, six_dof: bool = False,
+                 refuse: Callable[[DesignOptions, dict[str, Any]], None] | None = None,
                  ) -> Callable[[Callable[..., None]], Callable[..., None]]:
     """A command of the design group: its ``design`` parameter becomes the group's options
     (:func:`design_parameters`, in their place), and the command is called with the
@@ -571,7 +574,8 @@ def takes_design(*, drive: DriveMode | None = None, loop: LoopMode = False, cont
     checked too (a command that reads only its ``[stage]`` still refuses a bad ``[loop]``);
     ``six_dof``: it takes a 6-DOF stage file (``[body]``; with a drive, ``--point`` too),
     which every other command refuses in one line (``identify: 6-DOF stages are not
-    identified yet``).
+    identified yet``); ``refuse``: called with the options and the command's own values
+    before they are resolved, to refuse a combination in one line (it raises InputError).
 
     Examples
     --------
@@ -599,6 +603,8 @@ def takes_design(*, drive: DriveMode | None = None, loop: LoopMode = False, cont
         def run(**given: Any) -> None:
             values = {name: given.pop(name, p.default) for name, p in zip(names, group,
                                                                           strict=True)}
+            if refuse is not None:
+                refuse(DesignOptions(**values), given)
             design = resolve(DesignOptions(**values), drive=drive, loop=loop, plant=plant,
                              whole_file=whole_file, six_dof=six_dof, command=name)
             command(design=design, **given)

@@ -32,7 +32,7 @@ from stagedecouple.cli.common import (
     table_format,
     table_lines,
 )
-from stagedecouple.cli.design import CommandDesign, takes_design
+from stagedecouple.cli.design import CommandDesign, DesignOptions, takes_design
 from stagedecouple.errors import InputError
 
 if TYPE_CHECKING:  # imported lazily by the commands that use them
@@ -227,8 +227,31 @@ def _hz_list(option: str, values: list[Any]) -> list[float]:
     return [_checks.quantity(option, v, "Hz") for v in values]
 
 
+def _refuse_actuator_plant(options: DesignOptions, given: dict[str, Any]) -> None:
+    """``frf --actuator-plant``: a 6-DOF ``--stage`` and no drive option, else one line."""
+    if not given.get("actuator_plant"):
+        return
+    drive = options.given_drive + (["--point"] if options.point is not None else [])
+    if drive:
+        raise InputError(f"--actuator-plant is the plant of the actuators, under no drive; "
+                         f"drop {drive[0]}")
+    six = False
+    if options.stage is not None:
+        import tomllib
+
+        from stagedecouple.model.rigid_file import is_six_dof
+
+        try:
+            six = is_six_dof(tomllib.loads(options.stage.read_text(encoding="utf-8")))
+        except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+            return  # the stage file's reader says what is wrong with it
+    if not six:
+        raise InputError("--actuator-plant needs a 6-DOF stage (--stage FILE with a [body] "
+                         "table); a 2-DOF stage's frf is its 2×2 plant under a drive")
+
+
 @app.command(short_help="The 2×2 frequency response under one drive; or an FRF file.")
-@takes_design(drive="options", six_dof=True)
+@takes_design(drive="options", six_dof=True, refuse=_refuse_actuator_plant)
 def frf(
     *,
     freq: Annotated[
@@ -249,6 +272,12 @@ def frf(
                      help="Write an FRF file (the CSV that identify and tune read)."),
     ] = None,
     force: ForceOption = False,
+    actuator_plant: Annotated[
+        bool,
+        typer.Option("--actuator-plant",
+                     help="A 6-DOF stage: the actuator plant, every actuator's force (N) to "
+                          "every sensor's reading (m or rad), no drive."),
+    ] = False,
 ) -> None:
     """The 2×2 frequency response (x_m, θ_y) / (f_x, τ_y) of the model under one drive.
 
@@ -258,7 +287,9 @@ def frf(
     A 6-DOF stage (--stage FILE with a [body] table): the 6×6 task plant, the virtual wrench
     (f_x … tau_z, N and N·m) to the control point's pose (x … theta_z, m and rad), one
     "OUTPUT/INPUT" entry a pair; drives --drive cor|cog|combined|hybrid|exact or --point;
-    --out an FRF file of every entry, its signals named with their units.
+    --out an FRF file of every entry, its signals named with their units. With
+    --actuator-plant (no drive): the M×N actuator plant instead, each actuator's force (N) to
+    each sensor's reading (m or rad), one "SENSOR/ACTUATOR" entry a pair.
 
     Example:
 
@@ -268,8 +299,11 @@ def frf(
     from stagedecouple.io.atomic import check_output_file
 
     if design.rigid is not None:
-        _six_dof_frf(design, _frequency_grid(freq, f_min, f_max, points, require=True),
-                     as_json, out, force)
+        grid = _frequency_grid(freq, f_min, f_max, points, require=True)
+        if actuator_plant:
+            _actuator_frf(design, grid, as_json, out, force)
+        else:
+            _six_dof_frf(design, grid, as_json, out, force)
         return
     p, d, given = design.stage, design.require_drive(), design.options
     f = _frequency_grid(freq, f_min, f_max, points, require=True)
@@ -339,6 +373,51 @@ def _six_dof_frf(design: CommandDesign, f: Any, as_json: bool, out: Path | None,
         return
     typer.echo(f"# {drive.label}; magnitudes in m/N, rad/N, m/(N·m), rad/(N·m); phases in deg")
     data = r.to_dict()
+    columns = (Column(12, ">", ".6g"), Column(16, ">"), Column(12, ">", ".4e"),
+               Column(10, ">", ".2f"))
+    rows: list[tuple[Any, ...]] = [("frequency_hz", "entry", "mag", "deg")]
+    for k, fk in enumerate(r.frequency_hz):
+        rows += [(fk, f"{o}/{i}", data[f"{o}/{i}"]["magnitude"][k],
+                  data[f"{o}/{i}"]["phase_deg"][k]) for o in r.outputs for i in r.inputs]
+    echo_lines(table_lines(columns, rows))
+
+
+def _actuator_frf(design: CommandDesign, f: Any, as_json: bool, out: Path | None,
+                  force: bool) -> None:
+    """``frf --actuator-plant`` of a 6-DOF stage:
+    :func:`~stagedecouple.drive.virtual_point.actuator_response`, the forces of the actuators
+    (N) to the sensors' readings (m, rad), no drive; printed, ``--json`` and ``--out`` as the
+    task plant's (:func:`_six_dof_frf`), with the signals' units."""
+    from stagedecouple.drive.virtual_point import actuator_response
+    from stagedecouple.io.atomic import check_output_file
+    from stagedecouple.model.protocol import ratio_unit
+
+    given = design.options
+    if out is not None:
+        table_format(out, formats={".csv": "csv"})
+        check_output_file(out, force)
+    stage = design.rigid
+    assert stage is not None
+    r = actuator_response(stage, f)
+    _refuse_non_finite(r.response, "the frequency response", (("--stage", given.stage),))
+    output_units = [s.unit for s in stage.sensors]
+    input_units = [a.unit for a in stage.actuators]
+    if out is not None:
+        from stagedecouple.experiment.frf import FRF, write_frf
+
+        write_frf(FRF(r.frequency_hz, r.response, outputs=r.outputs, inputs=r.inputs,
+                      output_units=output_units, input_units=input_units,
+                      comments=(f"model of stagedecouple frf --actuator-plant, 6-DOF stage "
+                                f"{given.stage}",)), out)
+        typer.echo(f"wrote {out}", err=True)
+    data = {**r.to_dict(), "output_units": output_units, "input_units": input_units}
+    if as_json:
+        print_json(data)
+        return
+    units = ", ".join(dict.fromkeys(ratio_unit(o, i) for o in output_units
+                                    for i in input_units))
+    typer.echo(f"# actuator plant, {len(r.outputs)} sensors × {len(r.inputs)} actuators; "
+               f"magnitudes in {units}; phases in deg")
     columns = (Column(12, ">", ".6g"), Column(16, ">"), Column(12, ">", ".4e"),
                Column(10, ">", ".2f"))
     rows: list[tuple[Any, ...]] = [("frequency_hz", "entry", "mag", "deg")]
