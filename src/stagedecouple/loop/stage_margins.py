@@ -453,35 +453,54 @@ class DiskMargin:
                 "disk_margin_hz": json_float(self.frequency_hz)}
 
 
-def _disk_margin(gain: StateSpace, f: FloatArray) -> DiskMargin:
-    """The disk margin of ``gain`` from a grid ``f`` (Hz), its peak refined by golden
-    section between the grid's neighbours."""
+def _disk_margins(gains: Sequence[StateSpace], grids: Sequence[FloatArray]
+                  ) -> list[DiskMargin]:
+    """The disk margin of each of ``gains`` from its grid (Hz), its peak refined by golden
+    section between the grid's neighbours; the searches run side by side, each step's points
+    of every gain in one evaluation (the loop gains of one loop share their parts, so
+    :class:`_ComposedLoop` evaluates them once a step: the same numbers as one search a
+    gain, a sixth of the evaluations)."""
 
-    def balanced(x: FloatArray) -> FloatArray:
+    def one(gain: StateSpace, x: FloatArray) -> FloatArray:
+        """``|(1 − L)/(1 + L)|`` of a gain at the points ``x`` (Hz)."""
         lam = 2j * np.pi * x if gain.dt is None else np.exp(2j * np.pi * x * gain.dt)
         loop = gain.evaluate(lam)[0, 0]
         with np.errstate(divide="ignore", invalid="ignore"):
             return np.asarray(np.abs((1.0 - loop) / (1.0 + loop)), dtype=float)
 
-    values = balanced(f)
-    k = int(np.argmax(np.where(np.isnan(values), np.inf, values)))
-    a, b = np.log(f[max(k - 1, 0)]), np.log(f[min(k + 1, f.size - 1)])
+    def balanced(x: FloatArray) -> FloatArray:
+        """Every gain ``k`` at every point ``x`` (Hz), ``[k, x]``."""
+        return np.asarray([one(gain, x) for gain in gains], dtype=float)
+
+    n = len(gains)
+    if n == 0:
+        return []
+    peaks, ats, lo, hi = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    for j, (gain, f) in enumerate(zip(gains, grids, strict=True)):
+        values = one(gain, f)
+        k = int(np.argmax(np.where(np.isnan(values), np.inf, values)))
+        lo[j], hi[j] = np.log(f[max(k - 1, 0)]), np.log(f[min(k + 1, f.size - 1)])
+        peaks[j], ats[j] = float(values[k]), float(f[k])
     r = (np.sqrt(5.0) - 1.0) / 2.0
-    peak, at = float(values[k]), float(f[k])
     for _ in range(40):  # maximize in log f
-        c, d = b - r * (b - a), a + r * (b - a)
-        vc, vd = balanced(np.exp(np.array([c, d])))
-        if vc > vd:
-            b = d
-        else:
-            a = c
+        c, d = hi - r * (hi - lo), lo + r * (hi - lo)
+        both = balanced(np.exp(np.concatenate([c, d])))
+        idx = np.arange(n)
+        vc, vd = both[idx, idx], both[idx, n + idx]
+        right = vc > vd
+        hi = np.where(right, d, hi)
+        lo = np.where(right, lo, c)
         for v, x in ((vc, c), (vd, d)):
-            if v > peak:
-                peak, at = float(v), float(np.exp(x))
-    alpha = 2.0 / peak if peak > 0.0 else np.inf
-    gm = (2.0 + alpha) / (2.0 - alpha) if alpha < 2.0 else np.inf
-    return DiskMargin(float(alpha), float(gm), float(np.degrees(2.0 * np.arctan(alpha / 2.0))),
-                      at)
+            better = v > peaks
+            peaks = np.where(better, v, peaks)
+            ats = np.where(better, np.exp(x), ats)
+    out = []
+    for peak, at in zip(peaks, ats, strict=True):
+        alpha = 2.0 / peak if peak > 0.0 else np.inf
+        gm = (2.0 + alpha) / (2.0 - alpha) if alpha < 2.0 else np.inf
+        out.append(DiskMargin(float(alpha), float(gm),
+                              float(np.degrees(2.0 * np.arctan(alpha / 2.0))), float(at)))
+    return out
 
 
 def _grid(gain: StateSpace) -> FloatArray:
@@ -514,15 +533,15 @@ def _margins(nominal: StageModel, distribution: StateSpace, *, plant: StageModel
     delay = 0 if loop.sample_rate_hz is None else loop.delay_samples
     pose = np.asarray(nominal.pose_map(), dtype=float)
     block = _block_diagonal(parts)
-    out = {}
+    margins, composed = {}, []
     cache: dict[bytes, Any] = {}
     for k, (a, g) in enumerate(gains.items()):
-        composed = _ComposedLoop(g.A, g.B, g.C, g.D, dt=g.dt,
-                                 parts=(true, sampled, delay, block, pose, k, mode, cache))
-        margins = (margins_from_state_space(composed) if g.dt is None
-                   else margins_from_sampled(composed))
-        out[a] = (margins, _disk_margin(composed, _grid(composed)))
-    return out
+        composed.append(_ComposedLoop(g.A, g.B, g.C, g.D, dt=g.dt,
+                                      parts=(true, sampled, delay, block, pose, k, mode, cache)))
+        margins[a] = (margins_from_state_space(composed[-1]) if g.dt is None
+                      else margins_from_sampled(composed[-1]))
+    disks = _disk_margins(composed, [_grid(c) for c in composed])
+    return {a: (m, d) for (a, m), d in zip(margins.items(), disks, strict=True)}
 
 
 def stage_disk_margins(nominal: StageModel, distribution: StateSpace, *,
