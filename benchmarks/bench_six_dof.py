@@ -37,7 +37,7 @@ example stage, the sampled 10 kHz loop (27 states), 100 µm on x for 0.4 s (4,00
 the peaks of the 5 other axes' errors and the 8 actuator forces:
 
 * **the library**: :func:`~stagedecouple.loop.stage_loop.axis_steps` (the loops built as one
-  batch, the step test in the compiled kernel, two calls of ≤ 8 outputs), its **marginal
+  batch, the step test in the compiled kernel, one call of ≤ 16 outputs), its **marginal
   cost** a design (N against N/2 designs, interleaved, so fixed costs drop out), beside its
   parts (building the loops, :func:`~stagedecouple.loop.stage_loop.step_peaks_by_name`);
 * **the floor**: 4,001 samples × 13 outputs × (n + 1) terms × 2 flops (what the kernel
@@ -327,7 +327,7 @@ def step_main(args: argparse.Namespace) -> None:
           f"{len(half)}) = {m_w / floor_us:.2f}x the floor [{m_c / floor_us:.2f}x in CPU "
           f"time]; {m_w / own_floor_us:.2f}x the interleaved matmul's floor")
     print(f"    of it building the loops (stage_loops): {b_w:6.1f} us [{b_c:.1f}]; the step "
-          f"kernel (step_peaks_by_name, {-(-len(outputs) // 8)} calls of <= 8 outputs): "
+          f"kernel (step_peaks_by_name, {-(-len(outputs) // 16)} call(s) of <= 16 outputs): "
           f"{p_w:6.1f} us [{p_c:.1f}] = {p_w / floor_us:.2f}x the floor")
     w_b, c_b = times["numpy"]
     w_e, c_e = times["engine_some"]

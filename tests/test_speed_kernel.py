@@ -216,6 +216,48 @@ def test_every_unit_of_the_compiled_kernel_gives_the_same_numbers(
 
 
 @compiled
+@pytest.mark.parametrize("outputs", [9, 13, 16])
+@pytest.mark.parametrize("need", [None, "a", "x"])
+def test_more_outputs_than_the_tiles_hold_give_the_numbers_of_fewer_at_once(
+        outputs: int, need: str | None) -> None:
+    """9 to 16 outputs in one call (the tile code on groups of them, as the outputs left of an
+    early end) give, on every unit, the very numbers of the same outputs a few at a time:
+    a 6-DOF loop (27 states), distinct outputs, the test ended early or not."""
+    from stagedecouple.drive.virtual_point import HybridPointDrive, distribution_system
+    from stagedecouple.loop.stage_loop import stage_loops
+    from stagedecouple.model.rigid_file import example_stage
+
+    module = compiled_kernel()
+    st = example_stage()
+    ts = [distribution_system(st, HybridPointDrive(cutoff_hz=f)) for f in (2.0, 9.0, 60.0)]
+    (batch,) = stage_loops([st] * 3, ts)
+    rows = [i for i, o in enumerate(batch.system.outputs) if o != "x"][:outputs]
+    assert len(rows) == outputs
+    phi, gamma, c, delta, n_samples, _, _ = _step_recursion(batch.system, 1e-4, 0.2, 10e3, rows,
+                                                            stability=False)
+    codes = None if need is None else need + "a" * (outputs - 1)
+    built = list(module.targets())
+    for target in built[:built.index(module.target()) + 1]:
+        hi, lo, x_final, last, certain = _extremes_compiled(
+            module, phi, gamma, c, delta, n_samples, 1e-4, 32, codes, target=target)
+        assert certain.all()
+        for g0 in range(0, outputs, 3):  # three at a time: the tile of three outputs
+            part = slice(g0, g0 + 3)
+            sub = None if codes is None else codes[part]
+            hi3, lo3, x3, last3, _ = _extremes_compiled(
+                module, phi, gamma, c[:, part], delta[:, part], n_samples, 1e-4, 32, sub,
+                target=target)
+            assert np.array_equal(hi3, hi[:, part]) and np.array_equal(lo3, lo[:, part]), target
+            if g0 == 0:
+                assert np.array_equal(x3, x_final) and np.array_equal(last3, last), target
+    with pytest.raises(ValueError, match="sizes out of range"):
+        wide = [*rows] * 2
+        _, _, c2, d2, _, _, _ = _step_recursion(batch.system, 1e-4, 0.2, 10e3, wide[:17],
+                                                stability=False)
+        _extremes_compiled(module, phi, gamma, c2, d2, n_samples, 1e-4, 32)
+
+
+@compiled
 def test_step_peaks_are_the_peaks_of_the_signals() -> None:
     designs = designs_from(random_stages(20, seed=6), random_drives("hybrid2", 20, seed=6),
                            pole_hz=20.0)

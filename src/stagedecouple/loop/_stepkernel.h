@@ -18,7 +18,7 @@
 #include <string.h>
 
 #define MAX_M 40     /* states + 1 */
-#define MAX_P 8      /* outputs */
+#define MAX_P 16     /* outputs (more than 8: in groups of the tile code, MAX_K at a time) */
 #define MAX_MP 40    /* MAX_M rounded up to every VW (2, 4, 8) */
 
 #if defined(__GNUC__) && defined(__x86_64__) && defined(__linux__)  /* GCC and clang */

@@ -243,15 +243,16 @@ INLINE void tile_extremes(const double *rows, const double *zt, int zs, int m, i
         }
 }
 
-/* tile_extremes of the K outputs c[] alone of the p the rows hold (K, NT vectors of blocks and
-   I samples at once constants where it is inlined; L % I == 0): their sums and extremes in
-   the same order */
+/* tile_extremes of the K outputs c[] alone of the p the rows hold (K <= MAX_K, NT vectors of
+   blocks and I samples at once constants where it is inlined; L % I == 0): their sums and
+   extremes in the same order */
+#define MAX_K 5
 INLINE void tile_extremes_of(const double *rows, const double *zt, int zs, int m, int ld, int p,
                              const int *c, const int K, const int NT, const int I, int L,
                              int bp, int b0, double *hi, double *lo)
 {
-    vec h[2][MAX_NV], l[2][MAX_NV];
-    int col[2];
+    vec h[MAX_K][MAX_NV], l[MAX_K][MAX_NV];
+    int col[MAX_K];
     for (int k = 0; k < K; k++) {
         col[k] = c[k];
         for (int q = 0; q < NT; q++) {
@@ -261,7 +262,7 @@ INLINE void tile_extremes_of(const double *rows, const double *zt, int zs, int m
     }
     for (int i = 0; i < L; i += I) {
         const double *row = rows + (size_t)i * p;
-        vec a[NI_1][2][MAX_NV];
+        vec a[NI_1 > NI ? NI_1 : NI][MAX_K][MAX_NV];
         for (int s = 0; s < I; s++)
             for (int k = 0; k < K; k++)
                 for (int q = 0; q < NT; q++) a[s][k][q] = splat(0.0);
@@ -298,6 +299,7 @@ INLINE void tile_extremes_of(const double *rows, const double *zt, int zs, int m
 INLINE int tile_width(int p) { return (p == 1 ? NV1 : NV) * VW; }
 
 #define TILE(P, NT, I) tile_extremes(rows, zt, zs, m, ld, P, NT, L % (I) ? 1 : (I), L, bp, b, hi, lo)
+#define GROUP(K, I) tile_extremes_of(rows, zt, zs, m, ld, p, c, K, NV, L % (I) ? 1 : (I), L, bp, b, hi, lo)
 
 static __attribute__((noinline)) void product_extremes(const double *rows, const double *zt,
                                                        int zs, int m, int ld, int p, int L,
@@ -307,6 +309,21 @@ static __attribute__((noinline)) void product_extremes(const double *rows, const
     /* each count of outputs its own code: the sums in registers; one or two of several
        outputs left (act[]): those alone */
     for (int b = b0; b < b1; b += tile_width(p)) {
+        if (p > 8) { /* more sums than registers: the outputs left in groups of <= MAX_K */
+            for (int g = 0; g < na;) {
+                const int parts = (na - g + MAX_K - 1) / MAX_K, k = (na - g + parts - 1) / parts;
+                const int *c = act + g;
+                switch (k) {
+                case 1: GROUP(1, NI_1); break;
+                case 2: GROUP(2, NI_2); break;
+                case 3: GROUP(3, NI); break;
+                case 4: GROUP(4, NI); break;
+                default: GROUP(5, NI); break;
+                }
+                g += k;
+            }
+            continue;
+        }
         if (na == 1 && p > 1) {
             if (L % NI_1) tile_extremes_of(rows, zt, zs, m, ld, p, act, 1, NV, 1, L, bp, b, hi, lo);
             else tile_extremes_of(rows, zt, zs, m, ld, p, act, 1, NV, NI_1, L, bp, b, hi, lo);
@@ -330,6 +347,7 @@ static __attribute__((noinline)) void product_extremes(const double *rows, const
     }
 }
 #undef TILE
+#undef GROUP
 
 INLINE int outside(double x, double step, double band)
 {

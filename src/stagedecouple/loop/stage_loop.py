@@ -588,7 +588,7 @@ def stage_loops(models: Sequence[StageModel], distributions: Sequence[StateSpace
     return tuple(_batch(models, distributions, idx, parts, loop, dt) for idx in groups.values())
 
 
-_KERNEL_OUTPUTS = 8
+_KERNEL_OUTPUTS = 16
 """The outputs the compiled step kernel forms at once (its MAX_P); more go in groups."""
 
 
@@ -600,7 +600,7 @@ def step_peaks_by_name(
 
     The numbers of ``np.max(np.abs(y[name]), axis=1)`` of
     :func:`~stagedecouple.loop.timeresp.step_signals` (NaN for unstable loops) without the
-    signals: the compiled step kernel on the batch, its outputs in groups of eight, the
+    signals: the compiled step kernel on the batch, its outputs in groups of sixteen, the
     test of a loop it proves stable ended where no later sample can raise a peak; the loops
     it does not prove stable decided by their eigenvalues. Loops the kernel does not take
     (more than 39 states) and ``kernel="numpy"`` go through ``step_signals``.

@@ -504,7 +504,7 @@ Kernel = Literal["auto", "c", "numpy"]
 """Which implementation of the fused step test runs: ``"c"`` the compiled kernel
 (``stagedecouple.loop._stepkernel``, built at install), ``"numpy"`` the pure-numpy one,
 ``"auto"`` the compiled one where it is built and the loop fits it (at most 39 states,
-8 outputs, a power-of-two block), else numpy. Both give the same numbers (the same
+16 outputs, a power-of-two block), else numpy. Both give the same numbers (the same
 products in the same order; ``tests/test_speed_kernel.py`` checks them against each other
 and against :func:`step_metrics`)."""
 
@@ -527,11 +527,11 @@ def _use_compiled(kernel: Kernel, n: int, p: int, block: int) -> Any | None:
     if kernel == "numpy":
         return None
     module = compiled_kernel()
-    fits = n + 1 <= 40 and p <= 8 and block >= 1 and block & (block - 1) == 0 and block <= 4096
+    fits = n + 1 <= 40 and p <= 16 and block >= 1 and block & (block - 1) == 0 and block <= 4096
     if kernel == "c" and (module is None or not fits):
         raise InputError("kernel 'c': " + ("the compiled kernel is not built (pip install "
                                             "-e . builds it)" if module is None else
-                                            "the loop does not fit it (n <= 39, 8 outputs, "
+                                            "the loop does not fit it (n <= 39, 16 outputs, "
                                             "a power-of-two block)"))
     return module if fits else None
 
