@@ -39,7 +39,7 @@ the peaks of the 5 other axes' errors and the 8 actuator forces:
 * **the library**: :func:`~stagedecouple.loop.stage_loop.axis_steps` (the loops built as one
   batch, the step test in the compiled kernel, one call of ≤ 16 outputs), its **marginal
   cost** a design (N against N/2 designs, interleaved, so fixed costs drop out), beside its
-  parts (building the loops, :func:`~stagedecouple.loop.stage_loop.step_peaks_by_name`);
+  parts (building the loops, :func:`~stagedecouple.loop.timeresp.step_peaks`);
 * **the floor**: 4,001 samples × 13 outputs × (n + 1) terms × 2 flops (what the kernel
   forms, counted as ``bench_step.py`` counts the 2-DOF kernel's) at the best one-thread
   matmul rate of OpenBLAS's kernels in fresh processes (:func:`_timing.best_matmul_gflops`);
@@ -81,8 +81,8 @@ from stagedecouple.drive.virtual_point import (
     task_responses,
 )
 from stagedecouple.loop.settings import StepTest
-from stagedecouple.loop.stage_loop import axis_steps, stage_loops, step_peaks_by_name
-from stagedecouple.loop.timeresp import compiled_kernel
+from stagedecouple.loop.stage_loop import axis_steps, stage_loops
+from stagedecouple.loop.timeresp import MAX_KERNEL_OUTPUTS, compiled_kernel, step_peaks
 from stagedecouple.model.lti import StateSpace, is_stable
 from stagedecouple.model.rigid_body import RigidStage
 from stagedecouple.model.rigid_file import example_stage
@@ -272,8 +272,8 @@ def step_main(args: argparse.Namespace) -> None:
     step_only = {"all": loops_all.system, "half": loops_half.system}
 
     def peaks_of(key: str) -> object:
-        return step_peaks_by_name(step_only[key], STEP_M, step_input="x_ref",
-                                  outputs=outputs, test=STEP_TEST)
+        return step_peaks(step_only[key], STEP_M, STEP_TEST.duration_s, step_input="x_ref",
+                          outputs=outputs)
 
     some = ts[: min(args.batched, n)]
     theirs = batched_numpy_steps(stage, some, args.chunk)
@@ -327,7 +327,8 @@ def step_main(args: argparse.Namespace) -> None:
           f"{len(half)}) = {m_w / floor_us:.2f}x the floor [{m_c / floor_us:.2f}x in CPU "
           f"time]; {m_w / own_floor_us:.2f}x the interleaved matmul's floor")
     print(f"    of it building the loops (stage_loops): {b_w:6.1f} us [{b_c:.1f}]; the step "
-          f"kernel (step_peaks_by_name, {-(-len(outputs) // 16)} call(s) of <= 16 outputs): "
+          f"kernel (step_peaks, {-(-len(outputs) // MAX_KERNEL_OUTPUTS)} call(s) of "
+          f"<= {MAX_KERNEL_OUTPUTS} outputs): "
           f"{p_w:6.1f} us [{p_c:.1f}] = {p_w / floor_us:.2f}x the floor")
     w_b, c_b = times["numpy"]
     w_e, c_e = times["engine_some"]

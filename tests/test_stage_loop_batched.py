@@ -1,4 +1,4 @@
-"""The batched stage loops (stage_loops) and step tests (axis_steps, step_peaks_by_name)."""
+"""The batched stage loops (stage_loops) and step tests (axis_steps, timeresp.step_peaks)."""
 
 from __future__ import annotations
 
@@ -23,10 +23,14 @@ from stagedecouple.loop.stage_loop import (
     axis_steps,
     stage_loop,
     stage_loops,
-    step_peaks_by_name,
     two_dof_distribution,
 )
-from stagedecouple.loop.timeresp import compiled_kernel, loop_step_response, step_signals
+from stagedecouple.loop.timeresp import (
+    compiled_kernel,
+    loop_step_response,
+    step_peaks,
+    step_signals,
+)
 from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.rigid_file import example_stage, symmetric_stage
@@ -94,13 +98,13 @@ def test_the_kernel_and_numpy_give_the_same_peaks() -> None:
     (batch,) = stage_loops([st] * 3, ts)
     outputs = [o for o in batch.system.outputs if o.startswith("e_") or o[0] in "xyz"]
     assert len(outputs) > 8  # more outputs than the kernel forms at once: in groups
-    fast, ok_fast = step_peaks_by_name(batch.system, 1e-4, step_input="y_ref",
-                                       outputs=outputs, test=TEST, kernel="c")
+    fast, ok_fast = step_peaks(batch.system, 1e-4, TEST.duration_s, step_input="y_ref",
+                               outputs=outputs, kernel="c")
     _, y, ok = step_signals(batch.system, 1e-4, TEST.duration_s, outputs=outputs,
                             step_input="y_ref")
     assert ok_fast.all() and ok.all()
-    want = np.stack([np.abs(y[o]).max(axis=1) for o in outputs], axis=1)
-    np.testing.assert_allclose(fast, want, rtol=1e-9, atol=0.0)
+    for o in outputs:
+        np.testing.assert_allclose(fast[o], np.abs(y[o]).max(axis=1), rtol=1e-9, atol=0.0)
 
 
 def test_shared_parts_are_built_once_and_batches_split_by_structure() -> None:
@@ -152,8 +156,8 @@ def test_mismatched_signals_are_refused() -> None:
     with pytest.raises(InputError, match="--axis must be one of"):
         axis_steps([st], [t], axis="phi", step=1e-4)
     with pytest.raises(InputError, match="no output 'e_phi'"):
-        step_peaks_by_name(stage_loop(st, t).system[None], 1e-4, step_input="x_ref",
-                           outputs=["e_phi"])
+        step_peaks(stage_loop(st, t).system[None], 1e-4, 0.1, step_input="x_ref",
+                   outputs=["e_phi"])
     with pytest.raises(InputError, match="chunk must be"):
         axis_steps([st], [t], axis="x", step=1e-4, chunk=0)
 

@@ -38,13 +38,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from stagedecouple._typing import BoolArray, FloatArray
+from stagedecouple._typing import FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.loop.closed import ControllerLike, Stability, controller_system, stability_of
 from stagedecouple.loop.design import PIDController, SecondOrderAxis, design_pid
 from stagedecouple.loop.interconnect import interconnect
 from stagedecouple.loop.settings import LoopSettings, StepTest, delay_samples, sample_rate
-from stagedecouple.model.lti import StateSpace, is_stable, output_delay, realize, tustin, zoh
+from stagedecouple.model.lti import StateSpace, output_delay, realize, tustin, zoh
 from stagedecouple.model.protocol import Signal, StageModel, signal_names
 
 if TYPE_CHECKING:
@@ -52,7 +52,7 @@ if TYPE_CHECKING:
 
 __all__ = ["LoopBatch", "StageLoop", "axis_controllers", "axis_step", "axis_steps",
            "loop_inputs", "loop_outputs", "sampled_loop_parts", "stage_loop", "stage_loops",
-           "step_peaks_by_name", "two_dof_distribution", "wire_stage_loop"]
+           "two_dof_distribution", "wire_stage_loop"]
 
 
 def loop_inputs(model: StageModel) -> tuple[str, ...]:
@@ -625,89 +625,6 @@ def stage_loops(models: Sequence[StageModel], distributions: Sequence[StateSpace
     return tuple(_batch(models, distributions, idx, parts, loop, dt) for idx in groups.values())
 
 
-_KERNEL_OUTPUTS = 16
-"""The outputs the compiled step kernel forms at once (its MAX_P); more go in groups."""
-
-
-def step_peaks_by_name(
-    loops: StateSpace, step: float, *, step_input: str, outputs: Sequence[str],
-    test: StepTest = StepTest(), kernel: Kernel = "auto",
-) -> tuple[FloatArray, BoolArray]:
-    """``max |y|`` of named outputs over a step on a named input, ``[N, outputs]``, and stability.
-
-    The numbers of ``np.max(np.abs(y[name]), axis=1)`` of
-    :func:`~stagedecouple.loop.timeresp.step_signals` (NaN for unstable loops) without the
-    signals: the compiled step kernel on the batch, its outputs in groups of sixteen, the
-    test of a loop it proves stable ended where no later sample can raise a peak; the loops
-    it does not prove stable decided by their eigenvalues. Loops the kernel does not take
-    (more than 39 states) and ``kernel="numpy"`` go through ``step_signals``.
-
-    Parameters
-    ----------
-    loops : StateSpace
-        The loops, batch shape ``(N,)``, with named signals; sampled (``dt`` in s) or
-        continuous.
-    step : float
-        The step, in the unit of ``step_input`` (m or rad).
-    step_input : str
-        The input stepped (every other input zero).
-    outputs : sequence of str
-        The outputs whose peaks are wanted, in their SI units.
-    test : StepTest
-        The duration (s) and the output rate of continuous loops (Hz).
-    kernel : {"auto", "c", "numpy"}
-        The implementation (:data:`~stagedecouple.loop.timeresp.Kernel`).
-
-    Examples
-    --------
-    >>> from stagedecouple.drive.virtual_point import PointDrive, distribution_system
-    >>> from stagedecouple.model.rigid_file import example_stage
-    >>> st = example_stage()
-    >>> sl = stage_loop(st, distribution_system(st, PointDrive("cog")))
-    >>> peaks, ok = step_peaks_by_name(sl.system[None], 1e-4, step_input="x_ref",
-    ...                                outputs=["e_theta_y", "x1"])
-    >>> peaks.shape, ok
-    ((1, 2), array([ True]))
-    """
-    from stagedecouple.loop.timeresp import (
-        COMPILED_BLOCK,
-        _extremes_compiled,
-        _step_recursion,
-        _use_compiled,
-        signal_indices,
-        step_signals,
-    )
-
-    outputs = list(outputs)
-    rows = signal_indices(loops.outputs, outputs, "output")
-    column = signal_indices(loops.inputs, [step_input], "input")[0]
-    width = min(len(rows), _KERNEL_OUTPUTS)
-    module = _use_compiled(kernel, loops.n_states, width, COMPILED_BLOCK)
-    if module is None or not rows:
-        _, y, ok = step_signals(loops, step, test.duration_s, output_rate_hz=test.output_rate_hz,
-                                outputs=outputs, step_input=step_input)
-        peaks = np.empty((ok.size, len(outputs)))
-        with np.errstate(invalid="ignore"):
-            for i, name in enumerate(outputs):
-                peaks[:, i] = np.max(np.abs(y[name]), axis=1)
-        return peaks, ok
-    phi, gamma, c, delta, n_samples, _, _ = _step_recursion(
-        loops, step, test.duration_s, test.output_rate_hz, rows, stability=False, column=column)
-    peaks = np.empty((gamma.shape[0], len(rows)))
-    ok = np.ones(gamma.shape[0], dtype=bool)
-    for g0 in range(0, len(rows), _KERNEL_OUTPUTS):
-        part = slice(g0, g0 + _KERNEL_OUTPUTS)
-        high, low, _, _, certain = _extremes_compiled(
-            module, phi, gamma, c[:, part], delta[:, part], n_samples, step, COMPILED_BLOCK,
-            "a" * c[:, part].shape[1])
-        peaks[:, part] = np.maximum(high, -low)
-        ok &= certain
-    if not ok.all():  # not proven stable: decided by the eigenvalues
-        ok[~ok] = is_stable(loops[~ok])
-    peaks[~ok] = np.nan
-    return peaks, ok
-
-
 def _peak_scale(unit: str) -> tuple[str, float]:
     """The suffix and factor of a peak in the JSON: m → µm, rad → µrad, N → N, N·m → N·m."""
     return {"m": ("um", 1e6), "rad": ("urad", 1e6)}.get(unit, ("", 1.0))
@@ -722,8 +639,11 @@ def _axis_results(model: StageModel, system: StateSpace, axis: str, step: float,
     others = [a for a in model.axes if a.name != axis]
     actuators = signal_names(model.actuators)
     outputs = [f"e_{a.name}" for a in others] + list(actuators)
-    peaks, ok = step_peaks_by_name(system, step, step_input=f"{axis}_ref", outputs=outputs,
-                                   test=test, kernel=kernel)
+    from stagedecouple.loop.timeresp import step_peaks
+
+    by_name, ok = step_peaks(system, step, test.duration_s, output_rate_hz=test.output_rate_hz,
+                             outputs=outputs, step_input=f"{axis}_ref", kernel=kernel)
+    peaks = np.stack([by_name[name] for name in outputs], axis=1)
     keys, scales = [], []
     for a in others:
         suffix, scale = _peak_scale(a.unit)
@@ -746,8 +666,8 @@ def axis_step(sl: StageLoop, axis: str, step: float, *, test: StepTest = StepTes
     """The step test on one task axis: every other axis's peak deviation, every actuator's
     peak force.
 
-    The peaks by :func:`step_peaks_by_name` (the compiled step kernel where it takes the
-    loop), the numbers of the step's samples.
+    The peaks by :func:`~stagedecouple.loop.timeresp.step_peaks` (the compiled step kernel
+    where it takes the loop), the numbers of the step's samples.
 
     Parameters
     ----------
@@ -791,8 +711,9 @@ def axis_steps(models: Sequence[StageModel], distributions: Sequence[StateSpace]
 
     Batched: the designs whose structure agrees are wired as one batch
     (:func:`stage_loops`, ``chunk`` designs at a time, so memory stays bounded) and their
-    step tests run together in the compiled kernel (:func:`step_peaks_by_name`); the
-    numbers of :func:`axis_step` of :func:`stage_loop` design by design (to rounding).
+    step tests run together in the compiled kernel
+    (:func:`~stagedecouple.loop.timeresp.step_peaks`); the numbers of :func:`axis_step` of
+    :func:`stage_loop` design by design (to rounding).
 
     Parameters
     ----------

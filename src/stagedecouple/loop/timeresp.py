@@ -500,13 +500,16 @@ def _settle_test(x: FloatArray, step_m: float) -> BoolArray:
     return out
 
 
+MAX_KERNEL_OUTPUTS = 16
+"""The outputs the compiled step kernel forms in one call (its ``MAX_P``)."""
+
 Kernel = Literal["auto", "c", "numpy"]
 """Which implementation of the fused step test runs: ``"c"`` the compiled kernel
 (``stagedecouple.loop._stepkernel``, built at install), ``"numpy"`` the pure-numpy one,
 ``"auto"`` the compiled one where it is built and the loop fits it (at most 39 states,
-16 outputs, a power-of-two block), else numpy. Both give the same numbers (the same
-products in the same order; ``tests/test_speed_kernel.py`` checks them against each other
-and against :func:`step_metrics`)."""
+:data:`MAX_KERNEL_OUTPUTS` outputs, a power-of-two block), else numpy. Both give the same
+numbers (the same products in the same order; ``tests/test_speed_kernel.py`` checks them
+against each other and against :func:`step_metrics`)."""
 
 
 def compiled_kernel() -> Any | None:
@@ -527,11 +530,13 @@ def _use_compiled(kernel: Kernel, n: int, p: int, block: int) -> Any | None:
     if kernel == "numpy":
         return None
     module = compiled_kernel()
-    fits = n + 1 <= 40 and p <= 16 and block >= 1 and block & (block - 1) == 0 and block <= 4096
+    fits = (n + 1 <= 40 and p <= MAX_KERNEL_OUTPUTS
+            and block >= 1 and block & (block - 1) == 0 and block <= 4096)
     if kernel == "c" and (module is None or not fits):
         raise InputError("kernel 'c': " + ("the compiled kernel is not built (pip install "
                                             "-e . builds it)" if module is None else
-                                            "the loop does not fit it (n <= 39, 16 outputs, "
+                                            "the loop does not fit it (n <= 39, "
+                                            f"{MAX_KERNEL_OUTPUTS} outputs, "
                                             "a power-of-two block)"))
     return module if fits else None
 
@@ -820,25 +825,33 @@ def step_test_metrics(
 
 def step_peaks(
     loops: StateSpace, step_m: float, duration_s: float, *, output_rate_hz: float = _RATE_HZ,
-    outputs: Sequence[str] = ("e_theta",), kernel: Kernel = "auto",
+    outputs: Sequence[str] = ("e_theta",), step_input: str = LOOP_INPUTS[0],
+    kernel: Kernel = "auto",
 ) -> tuple[dict[str, FloatArray], BoolArray]:
     """``max |y|`` of the named outputs over the step test, ``{name: [N]}``, and stability.
 
     The numbers of ``np.max(np.abs(step_signals(loops, …)[1][name]), axis=1)``
-    without the signals (NaN for unstable loops).
+    without the signals (NaN for unstable loops): the compiled step kernel on the batch,
+    :data:`MAX_KERNEL_OUTPUTS` outputs a call (more go in groups), the test of a loop it
+    proves stable ended where no later sample can raise a peak, the loops it does not
+    prove stable decided by their eigenvalues. Loops the kernel does not take (more than
+    39 states) and ``kernel="numpy"`` go through :func:`step_signals`.
 
     Parameters
     ----------
     loops : StateSpace
-        The loops of Fig. 9, batch shape ``(N,)``, sampled (``dt`` in s) or continuous.
+        The loops, batch shape ``(N,)``, sampled (``dt`` in s) or continuous; the names of
+        their signals (Fig. 9's, :data:`LOOP_OUTPUTS`, where they have none).
     step_m : float
-        The step in x*, m (θ_y* = 0).
+        The step, in the unit of ``step_input`` (m for x*).
     duration_s : float
         Length of the step test, s.
     output_rate_hz : float
         The sample rate of continuous loops, Hz (a sampled loop keeps its own).
     outputs : sequence of str
-        Which of :data:`LOOP_OUTPUTS` (at most 8), in their SI units (m, rad, N, N·m).
+        The outputs whose peaks are wanted, in their SI units (m, rad, N, N·m).
+    step_input : str
+        The input stepped (every other input zero); default x*.
     kernel : {"auto", "c", "numpy"}
         The implementation (:data:`Kernel`).
 
@@ -852,21 +865,29 @@ def step_peaks(
     >>> round(float(peaks["e_theta"][0]) * 1e6, 1), ok
     (15.1, array([ True]))
     """
-    rows = [LOOP_OUTPUTS.index(name) for name in outputs]
-    module = _use_compiled(kernel, loops.n_states, len(rows), COMPILED_BLOCK)
-    if module is None:
+    outputs = list(outputs)
+    rows = signal_indices(loops.outputs or LOOP_OUTPUTS, outputs, "output")
+    column = signal_indices(loops.inputs or LOOP_INPUTS, [step_input], "input")[0]
+    module = _use_compiled(kernel, loops.n_states, min(len(rows), MAX_KERNEL_OUTPUTS),
+                           COMPILED_BLOCK)
+    if module is None or not rows:
         _, y, ok = step_signals(loops, step_m, duration_s, output_rate_hz=output_rate_hz,
-                            outputs=outputs)
+                                outputs=outputs, step_input=step_input)
         with np.errstate(invalid="ignore"):
             return {name: np.max(np.abs(y[name]), axis=1) for name in outputs}, ok
-    phi, gamma, c, delta, n_samples, _, _ = _step_recursion(loops, step_m, duration_s,
-                                                             output_rate_hz, rows,
-                                                             stability=False)
-    high, low, _, _, ok = _extremes_compiled(module, phi, gamma, c, delta, n_samples, step_m,
-                                             COMPILED_BLOCK, "a" * len(rows))
-    if not ok.all():
+    phi, gamma, c, delta, n_samples, _, _ = _step_recursion(
+        loops, step_m, duration_s, output_rate_hz, rows, stability=False, column=column)
+    peak = np.empty((gamma.shape[0], len(rows)))
+    ok = np.ones(gamma.shape[0], dtype=bool)
+    for first in range(0, len(rows), MAX_KERNEL_OUTPUTS):
+        part = slice(first, first + MAX_KERNEL_OUTPUTS)
+        high, low, _, _, certain = _extremes_compiled(
+            module, phi, gamma, c[:, part], delta[:, part], n_samples, step_m, COMPILED_BLOCK,
+            "a" * c[:, part].shape[1])
+        peak[:, part] = np.maximum(high, -low)
+        ok &= certain
+    if not ok.all():  # not proven stable: decided by the eigenvalues
         ok[~ok] = is_stable(loops[~ok])
-    peak = np.maximum(high, -low)
     peak[~ok] = np.nan
     return {name: peak[:, i] for i, name in enumerate(outputs)}, ok
 
