@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 from pathlib import Path
 
 import control
@@ -125,3 +126,15 @@ def test_a_two_dof_stage_is_refused(tmp_path: Path, capsys: pytest.CaptureFixtur
     capsys.readouterr()
     code, out, err = run(capsys, "frf", "--stage", str(two), "--actuator-plant", "--freq", "10")
     assert_one_line_error(code, out, err, "--actuator-plant", "6-DOF")
+
+
+def test_a_fifo_or_malformed_stage_file_is_named_not_read(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    fifo = tmp_path / "six.toml"
+    os.mkfifo(fifo)  # reading it would block until a writer comes
+    code, out, err = run(capsys, "frf", "--stage", str(fifo), "--actuator-plant", "--freq", "10")
+    assert_one_line_error(code, out, err, "--stage", "FIFO")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[body]\nmass_kg = \n")
+    code, out, err = run(capsys, "frf", "--stage", str(bad), "--actuator-plant", "--freq", "10")
+    assert_one_line_error(code, out, err, "bad.toml", "malformed TOML")

@@ -261,6 +261,40 @@ NOT_YET = {"identify": "identified", "tune": "tuned", "measure": "measured",
 """How a command that takes no 6-DOF stage yet says so (else: ``supported``)."""
 
 
+def is_six_dof_file(path: Path, option: str = "--stage") -> bool | None:
+    """Whether a stage file is a 6-DOF one (a ``[body]`` table); None for a file its own
+    reader will refuse (not UTF-8, malformed TOML), after the checks of a file the user names
+    (a FIFO, a directory, a file too large: one line naming ``option``).
+
+    Parameters
+    ----------
+    path : Path
+        The stage file.
+    option : str, optional
+        The option that named it, for the message (default ``--stage``).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     f = Path(d) / "s.toml"
+    ...     _ = f.write_text("[body]\\nmass_kg = 5.3\\n")
+    ...     is_six_dof_file(f)
+    True
+    """
+    import tomllib
+
+    from stagedecouple.io.inputs import check_input_file
+    from stagedecouple.model.parameters import STAGE_FILE_LIMIT
+    from stagedecouple.model.rigid_file import is_six_dof
+
+    check_input_file(path, STAGE_FILE_LIMIT, what="stage file", option=option)
+    try:
+        return is_six_dof(tomllib.loads(path.read_text(encoding="utf-8")))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        return None
+
+
 class _Reader:
     """Reads this run's stage files, each height warning printed once (a file read twice)."""
 
@@ -298,21 +332,11 @@ class _Reader:
     def rigid(self, path: Path | None, option: str = "--stage") -> RigidStage | None:
         """The 6-DOF stage of a stage file with a ``[body]`` table; None for another file
         (its own reader says what is wrong with it, if anything)."""
-        if path is None:
+        if path is None or not is_six_dof_file(path, option):
             return None
-        import tomllib
+        from stagedecouple.model.rigid_file import load_rigid_stage
 
-        from stagedecouple.io.inputs import check_input_file
-        from stagedecouple.model.parameters import STAGE_FILE_LIMIT
-
-        check_input_file(path, STAGE_FILE_LIMIT, what="stage file", option=option)
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, ValueError, RecursionError):
-            return None
-        from stagedecouple.model.rigid_file import is_six_dof, load_rigid_stage
-
-        return load_rigid_stage(path) if is_six_dof(data) else None
+        return load_rigid_stage(path)
 
     def plant(self, path: Path) -> tuple[StageParameters, PlantEffects]:
         """A ``--plant`` file: its stage and the effects of its ``[plant]`` table."""

@@ -32,7 +32,7 @@ from stagedecouple.cli.common import (
     table_format,
     table_lines,
 )
-from stagedecouple.cli.design import CommandDesign, DesignOptions, takes_design
+from stagedecouple.cli.design import CommandDesign, DesignOptions, is_six_dof_file, takes_design
 from stagedecouple.errors import InputError
 
 if TYPE_CHECKING:  # imported lazily by the commands that use them
@@ -235,17 +235,7 @@ def _refuse_actuator_plant(options: DesignOptions, given: dict[str, Any]) -> Non
     if drive:
         raise InputError(f"--actuator-plant is the plant of the actuators, under no drive; "
                          f"drop {drive[0]}")
-    six = False
-    if options.stage is not None:
-        import tomllib
-
-        from stagedecouple.model.rigid_file import is_six_dof
-
-        try:
-            six = is_six_dof(tomllib.loads(options.stage.read_text(encoding="utf-8")))
-        except (OSError, UnicodeDecodeError, ValueError, RecursionError):
-            return  # the stage file's reader says what is wrong with it
-    if not six:
+    if options.stage is None or is_six_dof_file(options.stage) is False:
         raise InputError("--actuator-plant needs a 6-DOF stage (--stage FILE with a [body] "
                          "table); a 2-DOF stage's frf is its 2×2 plant under a drive")
 
