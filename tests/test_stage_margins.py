@@ -258,3 +258,31 @@ def test_bad_arguments_are_refused() -> None:
         loop_gain(ST, t, "w")
     with pytest.raises(InputError, match="one controller a task axis"):
         loop_gain(ST, t, "x", controllers=axis_controllers(ST)[:5])
+
+
+class _PoleOnTheGrid:
+    """A loop gain 3/(j f) whose evaluation is infinite, or undefined, at 1 Hz."""
+
+    dt = None
+
+    def __init__(self, at_one_hz: complex) -> None:
+        self.at_one_hz = at_one_hz
+
+    def evaluate(self, lam: np.ndarray) -> np.ndarray:
+        f = np.abs(lam) / (2.0 * np.pi)
+        with np.errstate(divide="ignore"):
+            gain = 3.0 / (1j * f)
+        return np.where(np.isclose(f, 1.0), self.at_one_hz, gain)[None, None, :]
+
+
+def test_an_infinite_or_undefined_loop_gain_is_not_the_best_margin() -> None:
+    from stagedecouple.loop.stage_margins import _disk_margins
+
+    grid = np.array([0.1, 0.5, 1.0, 2.0, 10.0])
+    smooth = _PoleOnTheGrid(3.0 / 1j)  # the gain itself at 1 Hz
+    infinite = _PoleOnTheGrid(complex(np.inf, 0.0))
+    (want,), (got,) = _disk_margins([smooth], [grid]), _disk_margins([infinite], [grid])
+    # |L| → ∞ is |(1 − L)/(1 + L)| → 1: not the worst point, the margin as without it
+    assert np.isfinite(got.disk_margin) and got.disk_margin == pytest.approx(want.disk_margin)
+    (unknown,) = _disk_margins([_PoleOnTheGrid(complex(np.nan, np.nan))], [grid])
+    assert np.isnan(unknown.disk_margin) and np.isnan(unknown.gain_margin)

@@ -466,7 +466,8 @@ def _disk_margins(gains: Sequence[StateSpace], grids: Sequence[FloatArray]
         lam = 2j * np.pi * x if gain.dt is None else np.exp(2j * np.pi * x * gain.dt)
         loop = gain.evaluate(lam)[0, 0]
         with np.errstate(divide="ignore", invalid="ignore"):
-            return np.asarray(np.abs((1.0 - loop) / (1.0 + loop)), dtype=float)
+            ratio = np.asarray(np.abs((1.0 - loop) / (1.0 + loop)), dtype=float)
+        return np.where(np.isinf(loop), 1.0, ratio)  # |L| → ∞: the ratio's limit, 1
 
     def balanced(x: FloatArray) -> FloatArray:
         """Every gain ``k`` at every point ``x`` (Hz), ``[k, x]``."""
@@ -496,8 +497,10 @@ def _disk_margins(gains: Sequence[StateSpace], grids: Sequence[FloatArray]
             ats = np.where(better, np.exp(x), ats)
     out = []
     for peak, at in zip(peaks, ats, strict=True):
-        alpha = 2.0 / peak if peak > 0.0 else np.inf
-        gm = (2.0 + alpha) / (2.0 - alpha) if alpha < 2.0 else np.inf
+        # a NaN loop gain at the worst point leaves the margin unknown (NaN), never ∞
+        alpha = 2.0 / peak if peak > 0.0 else (np.inf if peak == 0.0 else np.nan)
+        gm = (2.0 + alpha) / (2.0 - alpha) if alpha < 2.0 else (
+            np.nan if np.isnan(alpha) else np.inf)
         out.append(DiskMargin(float(alpha), float(gm),
                               float(np.degrees(2.0 * np.arctan(alpha / 2.0))), float(at)))
     return out
