@@ -161,6 +161,8 @@ def test_killed_sweep_resumes_to_the_same_table(tmp_path: Path) -> None:
     (["--vary", "cutoff=5:20:2", "--metric", "nonsense"], "unknown metric"),
     (["--vary", "cutoff=5:20:2", "--jobs", "0"], "--jobs"),
     (["--vary", "cutoff=5:20:2", "--drive", "cor", "--filter-order", "2"], "--filter-order"),
+    (["--vary", "cutoff=5:20:2", "--vary", "pole_hz=10:20:2", "--vary", "pole_hz=10:30:2"],
+     "--vary pole_hz: an axis is given twice"),
 ])
 def test_bad_sweeps_are_one_line_and_exit_2(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], argv: list[str], message: str

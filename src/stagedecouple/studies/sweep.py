@@ -252,8 +252,9 @@ def check_axis_names(axes: Sequence[Axis]) -> None:
     if not axes:
         raise InputError("a sweep needs at least one --vary axis")
     names = [a.name for a in axes]
-    if len(set(names)) != len(names):
-        raise InputError(f"--vary {names[0]}: an axis is given twice")
+    twice = next((n for i, n in enumerate(names) if n in names[:i]), None)
+    if twice is not None:
+        raise InputError(f"--vary {twice}: an axis is given twice")
 
 
 def check_grid_size(axes: Sequence[Axis], *, chunk_size: int) -> None:
