@@ -165,3 +165,6 @@ def test_an_unknown_metric_is_refused() -> None:
     with pytest.raises(InputError, match="peak_speed"):
         step_test_metrics(closed_loops(wild_designs(2, seed=1)), 1e-4, 0.01,
                           metrics=["peak_speed"])
+    with pytest.raises(InputError, match="a list of names, got the string 'x_final_um'"):
+        step_test_metrics(closed_loops(wild_designs(2, seed=1)), 1e-4, 0.01,
+                          metrics="x_final_um")

@@ -786,6 +786,8 @@ def step_test_metrics(
     >>> sorted(step_test_metrics(loop.system[None], 100e-6, 0.4, metrics=["x_final_um"]))
     ['stable', 'x_final_um']
     """
+    if isinstance(metrics, str):
+        raise InputError(f"metrics must be a list of names, got the string {metrics!r}")
     wanted = STEP_METRICS if metrics is None else ("stable", *metrics)
     unknown = sorted(set(wanted) - set(STEP_METRICS))
     if unknown:
