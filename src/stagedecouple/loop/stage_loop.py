@@ -51,8 +51,8 @@ if TYPE_CHECKING:
     from stagedecouple.loop.timeresp import Kernel
 
 __all__ = ["LoopBatch", "StageLoop", "axis_controllers", "axis_step", "axis_steps",
-           "loop_inputs", "loop_outputs", "sampled_loop_parts", "stage_loop", "stage_loops",
-           "two_dof_distribution", "wire_stage_loop"]
+           "loop_controllers", "loop_inputs", "loop_outputs", "sampled_loop_parts", "stage_loop",
+           "stage_loops", "two_dof_distribution", "wire_stage_loop"]
 
 
 def loop_inputs(model: StageModel) -> tuple[str, ...]:
@@ -329,6 +329,39 @@ def sampled_loop_parts(model: StageModel, distribution: StateSpace,
     >>> plant.dt == t.dt == c[0].dt == 1.0 / LoopSettings().sample_rate_hz, len(c)
     (True, 6)
     """
+    plant = model.plant()
+    rate = loop.sample_rate_hz
+    if rate is None:
+        if loop.delay_samples:
+            raise InputError("a computation delay needs a sampled loop (give a sample rate)")
+        return plant, distribution, loop_controllers(model, controllers, None)
+    dt = 1.0 / sample_rate(rate)
+    return (zoh(plant, dt) if plant.dt is None else plant,
+            tustin(distribution, dt) if distribution.dt is None else distribution,
+            loop_controllers(model, controllers, dt))
+
+
+def loop_controllers(model: StageModel, controllers: Sequence[ControllerLike],
+                     dt: float | None) -> list[StateSpace]:
+    """One controller a task axis as the loop runs it: continuous, or sampled at ``dt``
+    (a continuous one by Tustin; a sampled one must be at ``dt``).
+
+    Parameters
+    ----------
+    model : StageModel
+        Names the task axes (one controller each, in its order).
+    controllers : sequence of ControllerLike
+        Our polynomial controllers, python-control objects or state spaces.
+    dt : float or None
+        The loop's sample time, s; None for a continuous loop.
+
+    Examples
+    --------
+    >>> from stagedecouple.model.rigid_file import example_stage
+    >>> st = example_stage()
+    >>> [c.dt for c in loop_controllers(st, axis_controllers(st), 1e-4)][:2]
+    [0.0001, 0.0001]
+    """
     if isinstance(controllers, str | bytes) or not isinstance(controllers, Sequence):
         raise InputError(f"controllers must be a sequence, one a task axis, got "
                          f"{type(controllers).__name__}")
@@ -336,21 +369,11 @@ def sampled_loop_parts(model: StageModel, distribution: StateSpace,
     if len(controllers) != len(axes):
         raise InputError(f"give one controller a task axis ({len(axes)}: {', '.join(axes)}), "
                          f"got {len(controllers)}")
-    plant = model.plant()
-    rate = loop.sample_rate_hz
-    if rate is None:
-        if loop.delay_samples:
-            raise InputError("a computation delay needs a sampled loop (give a sample rate)")
-        return plant, distribution, [
-            controller_system(c, name=f"controllers[{k}] ({a})", dt=None)
-            for k, (c, a) in enumerate(zip(controllers, axes, strict=True))]
-    dt = 1.0 / sample_rate(rate)
     parts = []
     for k, (c, a) in enumerate(zip(controllers, axes, strict=True)):
         part = controller_system(c, name=f"controllers[{k}] ({a})", dt=dt)
-        parts.append(tustin(part, dt) if part.dt is None else part)
-    return (zoh(plant, dt) if plant.dt is None else plant,
-            tustin(distribution, dt) if distribution.dt is None else distribution, parts)
+        parts.append(tustin(part, dt) if dt is not None and part.dt is None else part)
+    return parts
 
 
 def stage_loop(model: StageModel, distribution: StateSpace, *,

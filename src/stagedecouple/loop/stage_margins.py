@@ -51,6 +51,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from stagedecouple._cache import BoundedCache
 from stagedecouple._typing import ComplexArray, FloatArray
 from stagedecouple.errors import InputError
 from stagedecouple.loop.closed import ControllerLike, controller_system
@@ -59,6 +60,7 @@ from stagedecouple.loop.settings import LoopSettings
 from stagedecouple.loop.stage_loop import (
     StageLoop,
     axis_controllers,
+    loop_controllers,
     sampled_loop_parts,
     stage_loop,
 )
@@ -218,17 +220,16 @@ class _ComposedLoop(StateSpace):
         if lam.size == 0:
             return np.zeros((1, 1, 0), dtype=complex)
         key = lam.tobytes()
-        if key not in cache:  # the grid is every axis's: G and c once
+        kept = cache.get(key)
+        if kept is None:  # the grid is every axis's: G and c once
             gp = np.moveaxis(plant.evaluate(lam), -1, 0)                 # [K, sensors, act]
             gt = np.moveaxis(distribution.evaluate(lam), -1, 0)          # [K, act, wrench]
             g = pose @ gp @ gt                                           # [K, axes, wrench]
             if delay:
                 g = g * lam[:, None, None] ** -delay
             c = np.diagonal(controllers.evaluate(lam), axis1=0, axis2=1)  # [K, axes]
-            if len(cache) > 4:
-                cache.clear()
-            cache[key] = (g, c)
-        g, c = cache[key]
+            kept = cache.put(key, (g, c))
+        g, c = kept
         c = c.copy()
         ck = c[:, k].copy()
         c[:, k] = 0.0
@@ -311,13 +312,9 @@ def loop_gain(nominal: StageModel, distribution: StateSpace, axis: str, *,
         raise InputError(f"axis must be one of {', '.join(axes)}, got {axis!r}")
     if controllers is None:
         controllers = axis_controllers(nominal, loop)
-    if isinstance(controllers, str | bytes) or not isinstance(controllers, Sequence):
-        raise InputError(f"controllers must be a sequence, one a task axis, got "
-                         f"{type(controllers).__name__}")
-    if len(controllers) != len(axes):
-        raise InputError(f"give one controller a task axis ({len(axes)}: {', '.join(axes)}), "
-                         f"got {len(controllers)}")
     k = axes.index(axis)
+    rate = loop.sample_rate_hz
+    own = loop_controllers(nominal, controllers, None if rate is None else 1.0 / rate)[k]
     broken = [_ZERO if (j == k or mode == "open") else c for j, c in enumerate(controllers)]
     sl = plant_stage_loop(nominal, distribution, plant=model, controllers=broken, loop=loop)
     system = sl.disturbed
@@ -325,13 +322,7 @@ def loop_gain(nominal: StageModel, distribution: StateSpace, axis: str, *,
     row, col = system.outputs.index(f"e_{axis}"), system.inputs.index(f"d_{w}")
     minus_p = StateSpace(system.A, system.B[:, col:col + 1], -system.C[row:row + 1],
                          -system.D[row:row + 1, col:col + 1], dt=system.dt)
-    dt = system.dt
-    c = controller_system(controllers[k], name=f"controllers[{k}] ({axis})", dt=dt)
-    if dt is not None and c.dt is None:
-        from stagedecouple.model.lti import tustin
-
-        c = tustin(c, dt)
-    return _series(minus_p, c)
+    return _series(minus_p, own)
 
 
 def axis_loop_gains(nominal: StageModel, distribution: StateSpace, *,
@@ -537,7 +528,7 @@ def _margins(nominal: StageModel, distribution: StateSpace, *, plant: StageModel
     pose = np.asarray(nominal.pose_map(), dtype=float)
     block = _block_diagonal(parts)
     margins, composed = {}, []
-    cache: dict[bytes, Any] = {}
+    cache: BoundedCache[bytes, tuple[ComplexArray, ComplexArray]] = BoundedCache(5)
     for k, (a, g) in enumerate(gains.items()):
         composed.append(_ComposedLoop(g.A, g.B, g.C, g.D, dt=g.dt,
                                       parts=(true, sampled, delay, block, pose, k, mode, cache)))
