@@ -14,6 +14,7 @@ from stagedecouple.drive.drives import Drive, FixedHeight, Hybrid, design_label
 from stagedecouple.errors import InputError
 from stagedecouple.loop.frequency import (
     UNITS,
+    FrequencyResponse,
     as_frequencies,
     drive_frequency_response,
     response_for_heights,
@@ -298,3 +299,17 @@ def test_heights_of_wrong_shape_raise(table1: StageParameters) -> None:
         response_for_heights(table1, np.zeros((2, 3)), [1.0, 2.0])
     with pytest.raises(InputError, match="heights must be shaped"):
         response_for_heights(table1, np.zeros((1, 2, 2)), [1.0, 2.0])
+
+
+def test_a_response_not_shaped_as_its_signals_is_refused() -> None:
+    from stagedecouple.model.protocol import Signal
+
+    f = np.array([1.0, 10.0])
+    with pytest.raises(InputError, match=r"2 outputs and 2 inputs .* got \(1, 3, 3, 2\)"):
+        FrequencyResponse(f, np.zeros((1, 3, 3, 2), dtype=complex), ("a",))
+    three = tuple(Signal(n, "m") for n in ("x", "y", "z"))
+    r = FrequencyResponse(f, np.ones((1, 3, 2, 2), dtype=complex), ("a",),
+                          output_signals=three)
+    assert r.entry("z/tau_y").shape == (1, 2)
+    with pytest.raises(InputError, match="at 3 frequencies"):
+        FrequencyResponse(np.array([1.0, 2.0, 3.0]), np.ones((1, 2, 2, 2)), ("a",))

@@ -77,7 +77,7 @@ from stagedecouple.io.inputs import (
     read_regular_file,
 )
 from stagedecouple.model.protocol import ratio_unit, signal_names
-from stagedecouple.model.two_dof import ENTRY_ALIASES, SENSORS, WRENCH
+from stagedecouple.model.two_dof import ENTRY_ALIASES, ENTRY_UNITS, SENSORS, WRENCH
 
 # The model's names (stagedecouple.model.two_dof, which imports neither the drives nor scipy).
 OUTPUTS = signal_names(SENSORS)
@@ -95,8 +95,7 @@ ENTRY_SIGNALS = ENTRY_ALIASES
 (:data:`stagedecouple.model.two_dof.ENTRY_ALIASES`)."""
 
 
-UNITS = {g: ratio_unit(OUTPUT_UNITS[OUTPUTS.index(out)], INPUT_UNITS[INPUTS.index(inp)])
-         for g, (out, inp) in ENTRY_SIGNALS.items()}
+UNITS = ENTRY_UNITS
 """The unit of each of :data:`ENTRIES` (``"rad/N"`` for ``g21``)."""
 
 FREQUENCY_COLUMN = "frequency_hz"

@@ -26,14 +26,13 @@ from stagedecouple.drive.drives import Drive, DriveKind, RepeatedStage, design_l
 from stagedecouple.errors import InputError
 from stagedecouple.model.parameters import StageParameters
 from stagedecouple.model.protocol import Signal, ratio_unit, signal_names
-from stagedecouple.model.two_dof import ENTRY_ALIASES, SENSORS, WRENCH
+from stagedecouple.model.two_dof import ENTRY_ALIASES, ENTRY_UNITS, SENSORS, WRENCH
 
 INPUTS = signal_names(WRENCH)
 """The input names of the stage's responses (its virtual wrench)."""
 OUTPUTS = signal_names(SENSORS)
 """The output names of the stage's responses (its sensors)."""
-UNITS = {g: ratio_unit(SENSORS[OUTPUTS.index(out)].unit, WRENCH[INPUTS.index(inp)].unit)
-         for g, (out, inp) in ENTRY_ALIASES.items()}
+UNITS = ENTRY_UNITS
 """The unit of each alias of :data:`~stagedecouple.model.two_dof.ENTRY_ALIASES`."""
 
 
@@ -300,6 +299,16 @@ class FrequencyResponse:
     kinds: tuple[DriveKind, ...] | None = None
     output_signals: tuple[Signal, ...] = SENSORS
     input_signals: tuple[Signal, ...] = WRENCH
+
+    def __post_init__(self) -> None:
+        """Refuse a response whose signal axes are not those of its signals."""
+        shape = np.shape(self.response)
+        want = (len(self.output_signals), len(self.input_signals))
+        if len(shape) != 4 or shape[1:3] != want or shape[3] != np.size(self.frequency_hz):
+            raise InputError(f"a response of {want[0]} outputs and {want[1]} inputs at "
+                             f"{np.size(self.frequency_hz)} frequencies must be shaped "
+                             f"[design, {want[0]}, {want[1]}, {np.size(self.frequency_hz)}], "
+                             f"got {shape}")
 
     @property
     def outputs(self) -> tuple[str, ...]:

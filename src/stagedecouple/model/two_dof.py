@@ -20,9 +20,10 @@ from stagedecouple._typing import FloatArray
 from stagedecouple.model.lti import StateSpace
 from stagedecouple.model.parameters import StageParameters, parameter_names
 from stagedecouple.model.plant import PLANT_INPUTS, PLANT_OUTPUTS, plant_system
-from stagedecouple.model.protocol import Signal, signal_names
+from stagedecouple.model.protocol import Signal, ratio_unit, signal_names
 
-__all__ = ["ACTUATORS", "AXES", "ENTRY_ALIASES", "SENSORS", "WRENCH", "TwoDofStage"]
+__all__ = ["ACTUATORS", "AXES", "ENTRY_ALIASES", "ENTRY_UNITS", "SENSORS", "WRENCH",
+           "TwoDofStage"]
 
 ACTUATORS = (Signal("f_x1", "N", "x motor 1 force"), Signal("f_x2", "N", "x motor 2 force"),
              Signal("tau_y", "N·m", "pitch torque"))
@@ -40,6 +41,11 @@ ENTRY_ALIASES = {"g11": ("x_m", "f_x"), "g12": ("x_m", "tau_y"),
 """The paper's names of the task plant's entries (wrench → sensors), each as its ``(output,
 input)``: ``g21`` is θ_y over f_x. The only place the names' digits mean signals; every
 response resolves them here, then indexes by signal name."""
+
+ENTRY_UNITS = {g: ratio_unit(next(s.unit for s in SENSORS if s.name == out),
+                             next(w.unit for w in WRENCH if w.name == inp))
+               for g, (out, inp) in ENTRY_ALIASES.items()}
+"""The unit of each of :data:`ENTRY_ALIASES` (``"rad/N"`` for ``g21``)."""
 
 assert signal_names(ACTUATORS) == PLANT_INPUTS and signal_names(SENSORS) == PLANT_OUTPUTS
 assert {out for out, _ in ENTRY_ALIASES.values()} == set(signal_names(SENSORS))
