@@ -336,11 +336,8 @@ def _six_dof_frf(design: CommandDesign, f: Any, as_json: bool, out: Path | None,
     """``frf`` of a 6-DOF stage: :func:`~stagedecouple.drive.virtual_point.task_response`;
     ``--out`` an FRF file of named signals (every ``OUTPUT/INPUT`` entry, SI units)."""
     from stagedecouple.drive.virtual_point import task_response
-    from stagedecouple.io.atomic import check_output_file
 
-    if out is not None:
-        table_format(out, formats={".csv": "csv"})
-        check_output_file(out, force)
+    _check_frf_out(out, force)
     stage, drive = design.rigid, design.point_drive
     if drive is None:
         from stagedecouple.cli.design import NO_SIX_DOF_DRIVE
@@ -348,28 +345,10 @@ def _six_dof_frf(design: CommandDesign, f: Any, as_json: bool, out: Path | None,
         raise InputError(NO_SIX_DOF_DRIVE)
     assert stage is not None
     r = task_response(stage, drive, f)
-    _refuse_non_finite(r.response, "the frequency response", (("--stage", design.options.stage),))
-    if out is not None:
-        from stagedecouple.experiment.frf import FRF, write_frf
-
-        write_frf(FRF(r.frequency_hz, r.response, outputs=r.outputs, inputs=r.inputs,
-                      output_units=[a.unit for a in stage.axes],
-                      input_units=[w.unit for w in stage.wrench],
-                      comments=(f"model of stagedecouple frf, 6-DOF stage "
-                                f"{design.options.stage}, drive {drive.label}",)), out)
-        typer.echo(f"wrote {out}", err=True)
-    if as_json:
-        print_json(r.to_dict())
-        return
-    typer.echo(f"# {drive.label}; magnitudes in m/N, rad/N, m/(N·m), rad/(N·m); phases in deg")
-    data = r.to_dict()
-    columns = (Column(12, ">", ".6g"), Column(16, ">"), Column(12, ">", ".4e"),
-               Column(10, ">", ".2f"))
-    rows: list[tuple[Any, ...]] = [("frequency_hz", "entry", "mag", "deg")]
-    for k, fk in enumerate(r.frequency_hz):
-        rows += [(fk, f"{o}/{i}", data[f"{o}/{i}"]["magnitude"][k],
-                  data[f"{o}/{i}"]["phase_deg"][k]) for o in r.outputs for i in r.inputs]
-    echo_lines(table_lines(columns, rows))
+    _named_frf_out(design, r, [a.unit for a in stage.axes], [w.unit for w in stage.wrench],
+                   out=out, as_json=as_json, json_units=False,
+                   what=f"6-DOF stage {design.options.stage}, drive {drive.label}",
+                   header=f"{drive.label}; magnitudes in m/N, rad/N, m/(N·m), rad/(N·m)")
 
 
 def _actuator_frf(design: CommandDesign, f: Any, as_json: bool, out: Path | None,
@@ -379,35 +358,51 @@ def _actuator_frf(design: CommandDesign, f: Any, as_json: bool, out: Path | None
     (N) to the sensors' readings (m, rad), no drive; printed, ``--json`` and ``--out`` as the
     task plant's (:func:`_six_dof_frf`), with the signals' units."""
     from stagedecouple.drive.virtual_point import actuator_response
-    from stagedecouple.io.atomic import check_output_file
     from stagedecouple.model.protocol import ratio_unit
 
-    given = design.options
-    if out is not None:
-        table_format(out, formats={".csv": "csv"})
-        check_output_file(out, force)
+    _check_frf_out(out, force)
     stage = design.rigid
     assert stage is not None
     r = actuator_response(stage, f)
-    _refuse_non_finite(r.response, "the frequency response", (("--stage", given.stage),))
     output_units = [s.unit for s in stage.sensors]
     input_units = [a.unit for a in stage.actuators]
+    units = ", ".join(dict.fromkeys(ratio_unit(o, i) for o in output_units
+                                    for i in input_units))
+    _named_frf_out(design, r, output_units, input_units, out=out, as_json=as_json,
+                   json_units=True, what=f"--actuator-plant, 6-DOF stage {design.options.stage}",
+                   header=f"actuator plant, {len(r.outputs)} sensors × {len(r.inputs)} "
+                          f"actuators; magnitudes in {units}")
+
+
+def _check_frf_out(out: Path | None, force: bool) -> None:
+    """``--out`` of a 6-DOF frf: a ``.csv`` that may be written (before any work)."""
+    from stagedecouple.io.atomic import check_output_file
+
+    if out is not None:
+        table_format(out, formats={".csv": "csv"})
+        check_output_file(out, force)
+
+
+def _named_frf_out(design: CommandDesign, r: Any, output_units: list[str],
+                   input_units: list[str], *, out: Path | None, as_json: bool,
+                   json_units: bool, what: str, header: str) -> None:
+    """A 6-DOF response (a ``TaskResponse``) written (``--out``: an FRF file of its named
+    signals and units), then printed as JSON (its units too if ``json_units``) or as a
+    table of every ``OUTPUT/INPUT`` entry under the ``header`` line."""
+    _refuse_non_finite(r.response, "the frequency response", (("--stage", design.options.stage),))
     if out is not None:
         from stagedecouple.experiment.frf import FRF, write_frf
 
         write_frf(FRF(r.frequency_hz, r.response, outputs=r.outputs, inputs=r.inputs,
                       output_units=output_units, input_units=input_units,
-                      comments=(f"model of stagedecouple frf --actuator-plant, 6-DOF stage "
-                                f"{given.stage}",)), out)
+                      comments=(f"model of stagedecouple frf, {what}",)), out)
         typer.echo(f"wrote {out}", err=True)
-    data = {**r.to_dict(), "output_units": output_units, "input_units": input_units}
+    data = r.to_dict()
     if as_json:
-        print_json(data)
+        print_json({**data, "output_units": output_units, "input_units": input_units}
+                   if json_units else data)
         return
-    units = ", ".join(dict.fromkeys(ratio_unit(o, i) for o in output_units
-                                    for i in input_units))
-    typer.echo(f"# actuator plant, {len(r.outputs)} sensors × {len(r.inputs)} actuators; "
-               f"magnitudes in {units}; phases in deg")
+    typer.echo(f"# {header}; phases in deg")
     columns = (Column(12, ">", ".6g"), Column(16, ">"), Column(12, ">", ".4e"),
                Column(10, ">", ".2f"))
     rows: list[tuple[Any, ...]] = [("frequency_hz", "entry", "mag", "deg")]
