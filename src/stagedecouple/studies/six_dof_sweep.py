@@ -201,6 +201,16 @@ class SixDofSweepSpec:
         is not used (``step`` is).
     chunk_size : int
         Designs a chunk (dimensionless), at least 1.
+
+    Examples
+    --------
+    >>> spec = SixDofSweepSpec((parse_six_dof_axis("cog_z=-0.06:-0.03:3"),),
+    ...                        test=StepTest(duration_s=0.05))
+    >>> spec.size, spec.columns[:2]
+    (3, ('y_um', 'z_um'))
+    >>> rows = spec.run_chunk(0)
+    >>> [round(float(v), 1) for v in rows["theta_y_urad"]]  # the pitch of an x step, µrad
+    [14.8, 11.2, 7.5]
     """
 
     axes: tuple[Axis, ...]
