@@ -171,3 +171,47 @@ def test_bad_six_dof_options_are_one_line(argv: tuple[str, ...], words: tuple[st
     args = [a.format(six=six, tmp=tmp_path, two=two) for a in argv]
     code, out, err = run(capsys, *args)
     assert_one_line_error(code, out, err, *words)
+
+
+def test_a_file_in_mm_is_refused_naming_the_key_or_read_with_force_units(
+        six: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    text = six.read_text()
+    mm = six.with_name("mm.toml")
+    mm.write_text(text.replace("cog_m = [0.003, -0.002, -0.051]", "cog_m = [3.0, -2.0, -51.0]"))
+    assert mm.read_text() != text
+    code, out, err = run(capsys, "params", "--stage", str(mm))
+    assert_one_line_error(code, out, err, "mm.toml: [body] cog_m x = 3 m: is it in mm? 0.003 m",
+                          "--force-units")
+    code, out, err = run(capsys, "params", "--stage", str(mm), "--force-units", "--json")
+    assert code == 0
+    assert "warning: " in err and "cog_m z = -51 m: is it in mm? -0.051 m" in err
+
+
+def test_too_few_sensors_are_refused_where_the_file_is_read(
+        six: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    text = six.read_text()
+    head, *sensors = text.split("[[sensor]]")
+    for name, body in (("none.toml", head), ("five.toml", "[[sensor]]".join([head, *sensors[:5]]))):
+        path = six.with_name(name)
+        path.write_text(body)
+        for argv in (("params",), ("step", "--drive", "cog"), ("frf", "--actuator-plant",
+                                                              "--freq", "10")):
+            code, out, err = run(capsys, *argv, "--stage", str(path))
+            assert_one_line_error(code, out, err, name, "[[sensor]]", "6 degrees of freedom")
+
+
+@pytest.mark.parametrize("argv, words", [
+    (("step", "--point", "0,0,-51"), ("--point 0,0,-51", "-51 m", "is it in mm? -0.051 m")),
+    (("step", "--drive", "hybrid", "--low", "0,0,-40"), ("--low 0,0,-40", "is it in mm?")),
+    (("sweep", "--vary", "cog_z=-60:-30:3", "--out", "s.csv"),
+     ("--vary cog_z", "-60 m", "is it in mm? -0.06 m")),
+    (("sweep", "--vary", "actuator.x1.z=-21:0:3", "--out", "s.csv"),
+     ("--vary actuator.x1.z", "-21 m")),
+])
+def test_lengths_in_mm_on_the_command_line_are_refused(
+        argv: tuple[str, ...], words: tuple[str, ...], six: Path, tmp_path: Path,
+        capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, *argv, "--stage", str(six))
+    assert_one_line_error(code, out, err, *words)
+    assert not (tmp_path / "s.csv").exists()

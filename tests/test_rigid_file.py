@@ -67,11 +67,17 @@ def test_the_contract_example_reads(tmp_path: Path) -> None:
         f"direction = {a.direction.tolist()}\n" for a in example_stage().actuators)
     text += ('[[sensor]]\nname = "x_a"\nposition_m = [0.0, 0.05, -0.028]\n'
              'direction = [1.0, 0.0, 0.0]\nkind = "translation"\n')
-    stage = load_rigid_stage(_write(tmp_path, text))
+    more = "".join(
+        f'[[sensor]]\nname = "e_{x.name}"\nposition_m = {x.position_m.tolist()}\n'
+        f'direction = {x.direction.tolist()}\nkind = "{x.kind}"\n'
+        for x in example_stage().sensors)
+    stage = load_rigid_stage(_write(tmp_path, text + more))
     assert stage.inertia_kg_m2[1, 1] == 0.12 and stage.control_point_m[2] == -0.028
-    assert stage.sensors[0].name == "x_a"
-    with pytest.raises(InputError, match="see only 1 of the 6 degrees of freedom"):
-        stage.pose_map()
+    assert stage.sensors[0].name == "x_a" and len(stage.sensors) == 7
+    # one sensor sees one direction: the file is refused where it is read, naming it
+    with pytest.raises(InputError, match=r"stage.toml: \[\[sensor\]\] the sensors \(x_a\) see "
+                                         r"only 1 of the 6 degrees of freedom"):
+        load_rigid_stage(_write(tmp_path, text))
 
 
 def _write(tmp_path: Path, text: str) -> Path:

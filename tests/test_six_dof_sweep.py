@@ -116,14 +116,14 @@ def test_a_lateral_cog_offset_couples_x_into_yaw_only_when_present() -> None:
 
 
 def test_refused_designs_are_rows_and_pole_groups_share_a_loop() -> None:
-    spec = SixDofSweepSpec((parse_six_dof_axis("pole_hz=-10:30:3"),
-                            parse_six_dof_axis("cog_z=-0.05:40:2")), test=TEST)
-    rows = spec.run_chunk(0)
-    # pole -10 Hz: refused; CoG 40 m above the CoR: statically unstable rotation, refused
-    assert rows["valid"].tolist() == [0.0, 0.0, 1.0, 0.0, 1.0, 0.0]
-    assert np.isnan(rows["theta_y_urad"][[0, 1, 3, 5]]).all()
     base = example_stage()
     stage = replace(base, cog_m=(*base.cog_m[:2], -0.05))
+    spec = SixDofSweepSpec((parse_six_dof_axis("pole_hz=-10:30:3"),
+                            parse_six_dof_axis("mass_kg=5.3:-1:2")), stage=stage, test=TEST)
+    rows = spec.run_chunk(0)
+    # pole -10 Hz: refused; a body of -1 kg: refused by the model
+    assert rows["valid"].tolist() == [0.0, 0.0, 1.0, 0.0, 1.0, 0.0]
+    assert np.isnan(rows["theta_y_urad"][[0, 1, 3, 5]]).all()
     _assert_row(rows, 2, _direct(stage, HybridPointDrive(), loop=LoopSettings(pole_hz=10.0)))
     _assert_row(rows, 4, _direct(stage, HybridPointDrive(), loop=LoopSettings(pole_hz=30.0)))
 

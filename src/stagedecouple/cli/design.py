@@ -306,7 +306,11 @@ class _Reader:
         """With ``--force-units``, a ``warning:`` line for each height read as it is."""
         from stagedecouple.model.parameters import height_doubts
 
-        for line in height_doubts(stage.to_dict(), str(where)):
+        self.warn_lines(height_doubts(stage.to_dict(), str(where)))
+
+    def warn_lines(self, lines: list[str]) -> None:
+        """A ``warning:`` line for each of ``lines`` not printed yet (read as it is)."""
+        for line in lines:
             if line not in self.warned:
                 self.warned.add(line)
                 typer.echo(f"warning: {line} (read as it is: --force-units)", err=True)
@@ -334,9 +338,11 @@ class _Reader:
         (its own reader says what is wrong with it, if anything)."""
         if path is None or not is_six_dof_file(path, option):
             return None
-        from stagedecouple.model.rigid_file import load_rigid_stage
+        from stagedecouple.model.rigid_file import length_doubts, load_rigid_stage
 
-        return load_rigid_stage(path)
+        stage = load_rigid_stage(path, force_units=self.force_units)
+        self.warn_lines(length_doubts(stage, str(path)))
+        return stage
 
     def plant(self, path: Path) -> tuple[StageParameters, PlantEffects]:
         """A ``--plant`` file: its stage and the effects of its ``[plant]`` table."""

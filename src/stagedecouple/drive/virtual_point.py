@@ -250,6 +250,11 @@ def parse_point(text: str, what: str = "--point") -> PointLike:
     --------
     >>> parse_point("0,0,-0.051"), parse_point("cog")
     ((0.0, 0.0, -0.051), 'cog')
+    >>> parse_point("0,0,-51")
+    Traceback (most recent call last):
+    ...
+    stagedecouple.errors.InputError: --point 0,0,-51: -51 m is beyond ±1 m of the CoR (is it in \
+mm? -0.051 m); X,Y,Z are in m
     """
     name = text.strip().lower()
     if name in POINT_NAMES:
@@ -261,6 +266,13 @@ def parse_point(text: str, what: str = "--point") -> PointLike:
         values = ()
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
         raise InputError(f"{what} must be cor, cog, combined or X,Y,Z in m, got {text!r}")
+    from stagedecouple._checks import HEIGHT_LIMIT_M, height_doubt
+
+    far = next((v for v in values if abs(v) > HEIGHT_LIMIT_M), None)
+    if far is not None:
+        hint = height_doubt(far) or "a fine stage is centimetres across"
+        raise InputError(f"{what} {text}: {far:g} m is beyond ±{HEIGHT_LIMIT_M:g} m of the CoR "
+                         f"({hint}); X,Y,Z are in m")
     return (values[0], values[1], values[2])
 
 

@@ -55,6 +55,7 @@ __all__ = [
     "example_stage",
     "example_stage_text",
     "is_six_dof",
+    "length_doubts",
     "load_rigid_stage",
     "rigid_stage_from_tables",
     "rigid_stage_text",
@@ -148,7 +149,46 @@ def _items(data: Mapping[str, Any], kind: str, where: str) -> list[Any]:
     return out
 
 
-def rigid_stage_from_tables(data: Mapping[str, Any], where: str = "the stage") -> RigidStage:
+def length_doubts(stage: RigidStage, where: str = "the stage") -> list[str]:
+    """One line for each length of a 6-DOF stage beyond ±1 m of the CoR, naming the unit
+    that fits: the CoG, the control point, every actuator's and sensor's position.
+
+    A fine stage is centimetres across: such a value was written in another unit (mm for a
+    drawing's -51) or is a typo. Reading a stage file refuses the first (unless
+    ``force_units``); the command line prints them all as warnings when forced.
+
+    Parameters
+    ----------
+    stage : RigidStage
+        The stage, its lengths as read (taken as m).
+    where : str, optional
+        The file the values come from, for the message.
+
+    Examples
+    --------
+    >>> import dataclasses
+    >>> st = dataclasses.replace(example_stage(), cog_m=(0.003, -0.002, -51.0))
+    >>> length_doubts(st, "six.toml")
+    ['six.toml: [body] cog_m z = -51 m: is it in mm? -0.051 m']
+    """
+    from stagedecouple._checks import HEIGHT_LIMIT_M, height_doubt
+
+    places = [("[body] cog_m", stage.cog_m), ("[control] point_m", stage.control_point_m)]
+    places += [(f"[[actuator]] {i + 1} ({a.name}) position_m", a.position_m)
+               for i, a in enumerate(stage.actuators)]
+    places += [(f"[[sensor]] {i + 1} ({s.name}) position_m", s.position_m)
+               for i, s in enumerate(stage.sensors)]
+    lines = []
+    for label, vector in places:
+        for axis, value in zip("xyz", np.asarray(vector, dtype=float).tolist(), strict=True):
+            if abs(value) > HEIGHT_LIMIT_M:
+                hint = height_doubt(value) or f"beyond ±{HEIGHT_LIMIT_M:g} m of the CoR"
+                lines.append(f"{where}: {label} {axis} = {value:g} m: {hint}")
+    return lines
+
+
+def rigid_stage_from_tables(data: Mapping[str, Any], where: str = "the stage", *,
+                            force_units: bool = False) -> RigidStage:
     """A :class:`RigidStage` from the parsed tables of a 6-DOF stage file.
 
     Parameters
@@ -158,12 +198,15 @@ def rigid_stage_from_tables(data: Mapping[str, Any], where: str = "the stage") -
         ``[[actuator]]``, ``[[sensor]]``.
     where : str, optional
         The file name the error messages start with.
+    force_units : bool, optional
+        Read lengths beyond ±1 m of the CoR as they are (:func:`length_doubts` tells them).
 
     Raises
     ------
     InputError
-        A missing or unknown table or key, or a bad value; the message names the file and
-        the key.
+        A missing or unknown table or key, a bad value, a length beyond ±1 m (a file in
+        mm), or sensors that do not see all six degrees of freedom; the message names the
+        file and the key.
 
     Examples
     --------
@@ -204,7 +247,7 @@ def rigid_stage_from_tables(data: Mapping[str, Any], where: str = "the stage") -
     actuators = _items(data, "actuator", where)
     sensors = _items(data, "sensor", where)
     try:
-        return RigidStage(**kwargs, actuators=tuple(actuators), sensors=tuple(sensors), g=g)
+        stage = RigidStage(**kwargs, actuators=tuple(actuators), sensors=tuple(sensors), g=g)
     except InputError as err:
         text = str(err)
         for field, label in _FIELD_WHERE.items():
@@ -212,15 +255,30 @@ def rigid_stage_from_tables(data: Mapping[str, Any], where: str = "the stage") -
                 text = label + text[len(field):]
                 break
         raise InputError(f"{where}: {text}") from None
+    doubts = length_doubts(stage, where)
+    if doubts and not force_units:
+        more = f" (and {len(doubts) - 1} more)" if len(doubts) > 1 else ""
+        raise InputError(f"{doubts[0]}{more}; stage files are in SI units, lengths in m "
+                         f"(--force-units reads them as they are)")
+    if not sensors:
+        raise InputError(f"{where}: no [[sensor]] tables: the pose of the stage needs sensors "
+                         f"that see all 6 degrees of freedom")
+    try:
+        stage.sensor_pose_map()
+    except InputError as err:
+        raise InputError(f"{where}: [[sensor]] {err}") from None
+    return stage
 
 
-def load_rigid_stage(path: str | os.PathLike[str]) -> RigidStage:
+def load_rigid_stage(path: str | os.PathLike[str], *, force_units: bool = False) -> RigidStage:
     """Read a 6-DOF stage file (TOML with a ``[body]`` table; see the module docstring).
 
     Parameters
     ----------
     path : str or os.PathLike
         The file to read (at most :data:`RIGID_FILE_LIMIT` bytes).
+    force_units : bool, optional
+        Read lengths beyond ±1 m of the CoR as they are (:func:`length_doubts`).
 
     Raises
     ------
@@ -238,7 +296,7 @@ def load_rigid_stage(path: str | os.PathLike[str]) -> RigidStage:
     5.3
     """
     data = read_toml_file(path, RIGID_FILE_LIMIT, what="stage file")
-    return rigid_stage_from_tables(data, os.fspath(path))
+    return rigid_stage_from_tables(data, os.fspath(path), force_units=force_units)
 
 
 def _toml(value: Any) -> str:

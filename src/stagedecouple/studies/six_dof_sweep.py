@@ -111,6 +111,11 @@ class SixDofAxis(Axis):
     --------
     >>> SixDofAxis("actuator.x1.z", 0.0, 0.03, 4).values.tolist()
     [0.0, 0.01, 0.02, 0.03]
+    >>> SixDofAxis("cog_z", -60.0, -30.0, 3)
+    Traceback (most recent call last):
+    ...
+    stagedecouple.errors.InputError: --vary cog_z: -60 m is beyond ±1 m of the CoR (is it in \
+mm? -0.06 m); lengths are in m
     >>> SixDofAxis("lfx", -0.05, 0.0, 3)
     Traceback (most recent call last):
     ...
@@ -121,10 +126,23 @@ actuator.NAME.x|y|z (NAME an actuator of the stage)
 
     def _check_name(self) -> None:
         if self.name in SIX_DOF_AXES or ACTUATOR_AXIS.fullmatch(self.name):
+            if self.name.startswith(("cog_", "actuator.")):
+                self._check_length()
             return
         if self.name in (*parameter_names(), *DESIGN_AXES):
             raise InputError(f"--vary {self.name}: a 2-DOF axis; a 6-DOF stage varies {_VALID}")
         raise InputError(f"--vary {self.name}: unknown axis for a 6-DOF stage; choose {_VALID}")
+
+
+    def _check_length(self) -> None:
+        """A length axis (m) within ±1 m of the CoR: beyond it, a value in mm (or a typo)."""
+        from stagedecouple._checks import HEIGHT_LIMIT_M, height_doubt
+
+        far = next((v for v in (self.start, self.stop) if abs(v) > HEIGHT_LIMIT_M), None)
+        if far is not None:
+            hint = height_doubt(far) or "a fine stage is centimetres across"
+            raise InputError(f"--vary {self.name}: {far:g} m is beyond ±{HEIGHT_LIMIT_M:g} m "
+                             f"of the CoR ({hint}); lengths are in m")
 
 
 def parse_six_dof_axis(text: str) -> SixDofAxis:
