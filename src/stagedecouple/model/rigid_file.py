@@ -187,7 +187,7 @@ def length_doubts(stage: RigidStage, where: str = "the stage") -> list[str]:
     return lines
 
 
-def rigid_stage_from_tables(data: Mapping[str, Any], where: str = "the stage", *,
+def rigid_stage_from_tables(data: Mapping[str, Any], *, where: str = "the stage",
                             force_units: bool = False) -> RigidStage:
     """A :class:`RigidStage` from the parsed tables of a 6-DOF stage file.
 
@@ -211,10 +211,11 @@ def rigid_stage_from_tables(data: Mapping[str, Any], where: str = "the stage", *
     Examples
     --------
     >>> import tomllib
-    >>> st = rigid_stage_from_tables(tomllib.loads(example_stage_text()), "six.toml")
+    >>> st = rigid_stage_from_tables(tomllib.loads(example_stage_text()), where="six.toml")
     >>> len(st.actuators), len(st.sensors)
     (8, 6)
-    >>> rigid_stage_from_tables({**tomllib.loads(example_stage_text()), "body": {}}, "six.toml")
+    >>> rigid_stage_from_tables({**tomllib.loads(example_stage_text()), "body": {}},
+    ...                         where="six.toml")
     Traceback (most recent call last):
     ...
     stagedecouple.errors.InputError: six.toml: [body] missing key 'mass_kg'
@@ -296,7 +297,7 @@ def load_rigid_stage(path: str | os.PathLike[str], *, force_units: bool = False)
     5.3
     """
     data = read_toml_file(path, RIGID_FILE_LIMIT, what="stage file")
-    return rigid_stage_from_tables(data, os.fspath(path), force_units=force_units)
+    return rigid_stage_from_tables(data, where=os.fspath(path), force_units=force_units)
 
 
 def _toml(value: Any) -> str:
