@@ -413,6 +413,32 @@ def loop_settings(design: StageFile, options: DesignOptions) -> LoopSettings:
     return settings
 
 
+def check_cutoff_nyquist(options: DesignOptions, loop: LoopSettings | None) -> None:
+    """Refuse a ``--cutoff`` at or above the sampled loop's Nyquist frequency (half its rate):
+    the Tustin map puts the hybrid filter's pole at z ≈ −1 there, a badly damped or unstable
+    loop. The continuous loop (``loop.sample_rate_hz`` None) takes any cutoff.
+
+    Examples
+    --------
+    >>> from stagedecouple.loop.settings import LoopSettings
+    >>> check_cutoff_nyquist(DesignOptions(cutoff=16.0), LoopSettings())
+    >>> try:
+    ...     check_cutoff_nyquist(DesignOptions(cutoff=1e5), LoopSettings())
+    ... except InputError as err:
+    ...     print(str(err).split(";")[0])
+    --cutoff 100000 Hz: at or above the sampled loop's Nyquist frequency (5000 Hz)
+    """
+    if loop is None or loop.sample_rate_hz is None or options.cutoff is None:
+        return
+    nyquist = loop.sample_rate_hz / 2.0
+    cutoffs = options.cutoff if isinstance(options.cutoff, tuple) else (options.cutoff,)
+    if any(c >= nyquist for c in cutoffs):
+        typed = ",".join(f"{c:g}" for c in cutoffs)
+        raise InputError(f"--cutoff {typed} Hz: at or above the sampled loop's Nyquist "
+                         f"frequency ({nyquist:g} Hz); give a cutoff below it, a higher "
+                         f"--sample-rate, or --continuous")
+
+
 def six_dof_drive(options: DesignOptions, mode: DriveMode) -> PointDriveLike | None:
     """The drive of a 6-DOF stage the options give: ``--drive cor|cog|combined|hybrid|exact``
     (a hybrid's ``--low``, ``--high`` as cor, cog, combined or X,Y,Z; ``--cutoff`` HZ or
@@ -493,12 +519,11 @@ def _six_dof_design(options: DesignOptions, rigid: RigidStage, drive: DriveMode 
                 raise InputError(f"--plant {options.plant}: its {what} ({', '.join(theirs)}) "
                                  f"are not --stage's ({', '.join(mine)})")
     placeholder = StageFile(StageParameters())  # a 6-DOF file has no [loop]: the defaults
-    return CommandDesign(
-        options, placeholder,
-        loop=None if not loop else loop_settings(placeholder, options),
-        rigid=rigid,
-        point_drive=None if drive is None else six_dof_drive(options, drive),
-        rigid_plant=rigid_plant)
+    settings = None if not loop else loop_settings(placeholder, options)
+    point_drive = None if drive is None else six_dof_drive(options, drive)
+    check_cutoff_nyquist(options, settings)
+    return CommandDesign(options, placeholder, loop=settings, rigid=rigid,
+                         point_drive=point_drive, rigid_plant=rigid_plant)
 
 
 def resolve(options: DesignOptions, *, drive: DriveMode | None = None, loop: LoopMode = False,
@@ -533,10 +558,14 @@ def resolve(options: DesignOptions, *, drive: DriveMode | None = None, loop: Loo
                          or drive in ("required", "optional"))
     plant_file = reader.plant(options.plant) if plant and options.plant is not None else None
     fitted = StageFile(StageParameters())  # the loop of a stage fitted: Table I's doubts only
+    resolved = None if drive is None else resolve_drive(file, options, drive)
+    settings = (None if not loop
+                else loop_settings(fitted if loop == "fitted" else file, options))
+    check_cutoff_nyquist(options, settings)
     return CommandDesign(
         options, file,
-        drive=None if drive is None else resolve_drive(file, options, drive),
-        loop=None if not loop else loop_settings(fitted if loop == "fitted" else file, options),
+        drive=resolved,
+        loop=settings,
         plant=plant_file,
     )
 
