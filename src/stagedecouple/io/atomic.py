@@ -262,6 +262,7 @@ def write_atomic(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
     if mode is not None and not stat.S_ISREG(mode):
         raise InputError(f"{target}: is {_kind(mode)}; only a regular file is replaced")
     folder = target.parent
+    folder.mkdir(parents=True, exist_ok=True)  # a missing folder is made, as --out DIR's
     fd, tmp = _locked_temporary(folder, f".{target.name}.")
     try:
         with os.fdopen(fd, "wb", closefd=False) as handle:
@@ -500,6 +501,7 @@ def check_output_file(path: str | os.PathLike[str], force: bool, *, option: str 
         return target
     clean_stale(target)
     if mode is None:
+        _check_parent(target, option)
         _OUTPUTS.add(os.path.abspath(target))
         return target
     if stat.S_ISDIR(mode):
@@ -513,6 +515,21 @@ def check_output_file(path: str | os.PathLike[str], force: bool, *, option: str 
         raise InputError(f"{option} {target}: exists; use --force to replace it")
     _OUTPUTS.add(os.path.abspath(target))
     return target
+
+
+def _check_parent(target: Path, option: str) -> None:
+    """Refuse a new file whose folder cannot be made: the nearest existing one above it is
+    not a folder (a missing folder is made when the file is written, as ``--out DIR``'s)."""
+    for above in target.absolute().parents:
+        try:
+            mode = os.stat(above).st_mode
+        except FileNotFoundError:
+            continue
+        except OSError as err:
+            raise InputError(f"{option} {target}: {above}: {err.strerror or err}") from None
+        if not stat.S_ISDIR(mode):
+            raise InputError(f"{option} {target}: {above} is {_kind(mode)}, not a folder")
+        return
 
 
 def check_output_folder(path: str | os.PathLike[str], force: bool, option: str = "--out") -> Path:
