@@ -177,6 +177,10 @@ def rigid_stage_from_tables(data: Mapping[str, Any], where: str = "the stage") -
     stagedecouple.errors.InputError: six.toml: [body] missing key 'mass_kg'
     """
     for key in data:
+        if key not in _TOP and key in ("loop", "drive", "plant"):
+            raise InputError(f"{where}: [{key}] is a 2-DOF stage file's table; a 6-DOF file "
+                             f"([body]) takes the loop and drive from the options (--pole-hz, "
+                             f"--sample-rate, --drive, ...; --plant FILE for a true stage)")
         if key not in _TOP:
             raise _unknown(f"{where}:", key, _TOP)
     for table in ("body", "carrier", "rotation"):
