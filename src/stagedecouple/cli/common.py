@@ -36,8 +36,9 @@ app = typer.Typer(
          "in Hz; an option in another unit says it in its name (--step-um, --window-ms, "
          "--noise-x-nm), and every metavar names the unit (METRES, HZ, NEWTONS); a length "
          "or frequency may carry its own (-33mm, 13.4Hz, 10kHz, 84.4rad/s), a height "
-         "beyond ±1 m is refused (a stage file's too, unless --force-units). A stage "
-         "file may carry the design ([drive], [loop]); options override it. --json prints one "
+         "beyond ±1 m is refused (a stage file's too, unless --force-units). A 2-DOF stage "
+         "file may carry the design ([drive], [loop]); options override it (a 6-DOF one, "
+         "[body], takes them from the options). --json prints one "
          "strict JSON document (null for a non-finite number); --out is a file where a "
          "command writes one table (the format from its extension) and a folder where it "
          "writes several. Exit 2: bad input; exit 1: an unstable loop or a fit that did not "
@@ -105,7 +106,37 @@ def delay_samples_count(option: str, value: Any) -> int:
     return delay_samples(value, option)
 
 
+_ANGLES = {"rad": 1e6, "mrad": 1e3, "urad": 1.0, "µrad": 1.0, "μrad": 1.0, "nrad": 1e-3,
+           "deg": math.pi / 180.0 * 1e6}
+"""What one unit of an angle typed with its unit is in µrad (``--step-urad 20urad``)."""
+
+
 def micrometre_step(option: str, value: Any) -> float:
+    """A step option's value in µm (``--step-um``) or µrad (``--step-urad``): a number in that
+    unit, or one with its own (``5mm`` is 5000 µm, ``0.1mrad`` 100 µrad); zero refused.
+
+    Examples
+    --------
+    >>> micrometre_step("--step-um", "5mm"), micrometre_step("--step-urad", "20urad")
+    (5000.0, 20.0)
+    """
+    if isinstance(value, str) and not _plain(value):
+        if option.endswith("urad"):
+            text = value.strip()
+            unit = text.lstrip("+-.0123456789eE ")
+            number = text[:len(text) - len(unit)].strip()
+            if unit not in _ANGLES or not _plain(number):
+                raise InputError(f"{option} {value}: an angle, in µrad (e.g. 20 or 20urad; "
+                                 f"rad, mrad, deg are converted)")
+            value = float(number) * _ANGLES[unit]
+        else:
+            try:
+                value = _checks.quantity(option, value, "m") * 1e6
+            except InputError:
+                raise InputError(f"{option} {value}: a length, in µm (e.g. 5 or 5um; m, mm, "
+                                 f"nm are converted)") from None
+    elif isinstance(value, str):
+        value = float(value)
     x = _checks.finite(option, value, largest=1e6)
     if x == 0.0:
         raise InputError(f"{option} must not be zero")
@@ -215,13 +246,15 @@ DurationOption = Annotated[
 ]
 StageOption = Annotated[
     Path | None,
-    typer.Option("--stage", metavar="FILE", help="Stage file (TOML, [stage]); default Table I."),
+    typer.Option("--stage", metavar="FILE",
+                 help="Stage file (TOML, [stage], or [body] for a 6-DOF stage); default Table I."),
 ]
 JsonOption = Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")]
 DriveOption = Annotated[
     str | None,
     typer.Option(
-        "--drive", metavar="cor|cog|hybrid|exact", help="Thrust distribution; or give --lfx."
+        "--drive", metavar="cor|cog|combined|hybrid|exact",
+        help="Thrust distribution; or give --lfx (combined: a 6-DOF stage's point)."
     ),
 ]
 LfxOption = Annotated[

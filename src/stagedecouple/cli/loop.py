@@ -17,6 +17,7 @@ from stagedecouple.cli.common import (
     JsonOption,
     app,
     as_text,
+    as_typed,
     check_out_folder,
     checked,
     echo_lines,
@@ -47,15 +48,15 @@ def step(
     design: CommandDesign,
     step_um: Annotated[float, typer.Option("--step-um", metavar="MICROMETRES",
                                            help="Step in x* (a 6-DOF stage: in the translation "
-                                                "--axis), µm.",
+                                                "--axis), µm (or 5mm).", parser=as_typed,
                                            callback=checked("--step-um", micrometre_step))] = 100.0,
     axis: Annotated[str | None, typer.Option(
         "--axis", metavar="x|y|z|theta_x|theta_y|theta_z",
         help="A 6-DOF stage: the axis stepped (default x).")] = None,
     step_urad: Annotated[float | None, typer.Option(
         "--step-urad", metavar="MICRORADIANS",
-        help="A 6-DOF stage: the step of a rotation --axis, µrad (default 100).",
-        callback=checked("--step-urad", micrometre_step))] = None,
+        help="A 6-DOF stage: the step of a rotation --axis, µrad (or 0.1mrad; default 100).",
+        parser=as_typed, callback=checked("--step-urad", micrometre_step))] = None,
     duration: DurationOption = 0.4,
     as_json: JsonOption = False,
     out: Annotated[
@@ -71,8 +72,9 @@ def step(
     A 6-DOF stage (--stage FILE with a [body] table; params --six-dof --out six.toml writes
     one): a step on --axis, the peak deviation of every other axis and every actuator's
     peak force, the margins of every loop (broken at its controller, the other loops
-    closed); drives --drive cor|cog|combined|hybrid|exact or --point X,Y,Z; --plant a 6-DOF
-    true stage with the same actuators and sensors; --out step.csv holds every named signal.
+    closed; DM the balanced disk margin); drives --drive cor|cog|combined|hybrid|exact or
+    --point X,Y,Z; --plant a 6-DOF true stage with the same actuators and sensors; --out DIR
+    holds step.png and step.csv (every named signal).
 
     Example:
 
@@ -204,7 +206,8 @@ def _six_dof_step(design: CommandDesign, axis: str | None, step_um: float | None
         rows: list[tuple[str, Any]] = []
         for key, value in data_out.items():
             if key in ("margins", "margins_sampled"):
-                rows += [(f"{key} {k}", _margins_text(m)) for k, m in (value or {}).items()]
+                rows += [(f"{key} {k}", _margins_text(m) + _disk_text(m))
+                         for k, m in (value or {}).items()]
             elif isinstance(value, dict) and key != "drive":
                 rows += [(f"{key} {k}", v) for k, v in value.items()]
             else:
@@ -232,6 +235,14 @@ def _six_dof_step_files(sl: Any, axis: str, step: float, test: Any, out: Path,
                                   axis=axis, step=step)
     for path in save_into(out, force, lambda folder: save_figure(fig, data, folder, "step")):
         typer.echo(f"wrote {path}", err=True)
+
+
+def _disk_text(m: dict[str, Any]) -> str:
+    """The balanced disk margin of a 6-DOF loop's margins, ``, DM α at F Hz`` (none: ``""``)."""
+    if "disk_margin" not in m:
+        return ""
+    at = "" if m.get("disk_margin_hz") is None else f" at {as_text(m['disk_margin_hz'])} Hz"
+    return f", DM {as_text(m['disk_margin'])}{at}"
 
 
 def _margins_text(m: dict[str, Any]) -> str:

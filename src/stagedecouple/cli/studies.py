@@ -22,6 +22,7 @@ from stagedecouple.cli.common import (
     SeedOption,
     app,
     as_text,
+    as_typed,
     check_out_folder,
     checked,
     chunk_count,
@@ -66,12 +67,12 @@ def sweep(
         help="A 6-DOF stage: the axis stepped (default x).")] = None,
     step_um: Annotated[float | None, typer.Option(
         "--step-um", metavar="MICROMETRES",
-        help="A 6-DOF stage: the step of a translation --axis, µm (default 100).",
-        callback=checked("--step-um", micrometre_step))] = None,
+        help="A 6-DOF stage: the step of a translation --axis, µm (or 5mm; default 100).",
+        parser=as_typed, callback=checked("--step-um", micrometre_step))] = None,
     step_urad: Annotated[float | None, typer.Option(
         "--step-urad", metavar="MICRORADIANS",
-        help="A 6-DOF stage: the step of a rotation --axis, µrad (default 100).",
-        callback=checked("--step-urad", micrometre_step))] = None,
+        help="A 6-DOF stage: the step of a rotation --axis, µrad (or 0.1mrad; default 100).",
+        parser=as_typed, callback=checked("--step-urad", micrometre_step))] = None,
     payload_height: Annotated[
         float, typer.Option("--payload-height", metavar="METRES", help="Payload CoG above CoR, m.",
                             callback=checked("--payload-height", _checks.finite))
