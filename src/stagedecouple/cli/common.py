@@ -250,6 +250,13 @@ StageOption = Annotated[
                  help="Stage file (TOML, [stage], or [body] for a 6-DOF stage); default Table I."),
 ]
 JsonOption = Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")]
+StepAxisOption = Annotated[str | None, typer.Option(
+    "--axis", metavar="x|y|z|theta_x|theta_y|theta_z",
+    help="A 6-DOF stage: the axis stepped (default x).")]
+StepUradOption = Annotated[float | None, typer.Option(
+    "--step-urad", metavar="MICRORADIANS",
+    help="A 6-DOF stage: the step of a rotation --axis, µrad (or 0.1mrad; default 100).",
+    parser=as_typed, callback=checked("--step-urad", micrometre_step))]
 DriveOption = Annotated[
     str | None,
     typer.Option(

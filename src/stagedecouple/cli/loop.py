@@ -15,6 +15,8 @@ from stagedecouple.cli.common import (
     DurationOption,
     ForceOption,
     JsonOption,
+    StepAxisOption,
+    StepUradOption,
     app,
     as_text,
     as_typed,
@@ -50,13 +52,8 @@ def step(
                                            help="Step in x* (a 6-DOF stage: in the translation "
                                                 "--axis), µm (or 5mm).", parser=as_typed,
                                            callback=checked("--step-um", micrometre_step))] = 100.0,
-    axis: Annotated[str | None, typer.Option(
-        "--axis", metavar="x|y|z|theta_x|theta_y|theta_z",
-        help="A 6-DOF stage: the axis stepped (default x).")] = None,
-    step_urad: Annotated[float | None, typer.Option(
-        "--step-urad", metavar="MICRORADIANS",
-        help="A 6-DOF stage: the step of a rotation --axis, µrad (or 0.1mrad; default 100).",
-        parser=as_typed, callback=checked("--step-urad", micrometre_step))] = None,
+    axis: StepAxisOption = None,
+    step_urad: StepUradOption = None,
     duration: DurationOption = 0.4,
     as_json: JsonOption = False,
     out: Annotated[

@@ -20,6 +20,8 @@ from stagedecouple.cli.common import (
     ForceOption,
     JsonOption,
     SeedOption,
+    StepAxisOption,
+    StepUradOption,
     app,
     as_text,
     as_typed,
@@ -62,17 +64,12 @@ def sweep(
                           "(theta_y_urad, y_um, ...), peak_force_NAME_n, "
                           "peak_actuator_force_n (default all)."),
     ] = None,
-    axis: Annotated[str | None, typer.Option(
-        "--axis", metavar="x|y|z|theta_x|theta_y|theta_z",
-        help="A 6-DOF stage: the axis stepped (default x).")] = None,
+    axis: StepAxisOption = None,
     step_um: Annotated[float | None, typer.Option(
         "--step-um", metavar="MICROMETRES",
         help="A 6-DOF stage: the step of a translation --axis, µm (or 5mm; default 100).",
         parser=as_typed, callback=checked("--step-um", micrometre_step))] = None,
-    step_urad: Annotated[float | None, typer.Option(
-        "--step-urad", metavar="MICRORADIANS",
-        help="A 6-DOF stage: the step of a rotation --axis, µrad (or 0.1mrad; default 100).",
-        parser=as_typed, callback=checked("--step-urad", micrometre_step))] = None,
+    step_urad: StepUradOption = None,
     payload_height: Annotated[
         float, typer.Option("--payload-height", metavar="METRES", help="Payload CoG above CoR, m.",
                             callback=checked("--payload-height", _checks.finite))
