@@ -55,6 +55,7 @@ from stagedecouple._signals import signals_deferred
 
 if TYPE_CHECKING:
     from concurrent.futures import Future
+    from multiprocessing.process import BaseProcess
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -383,13 +384,22 @@ def pooled(
                 executor.shutdown(wait=False, cancel_futures=True)
                 # the pool's (started by the first submits: all forked at the first, or
                 # spawned one a submit until there are ``size``)
-                workers = [p for p in multiprocessing.active_children() if p not in others]
-                for process in workers:
-                    if process.is_alive():
-                        process.terminate()
-                for process in workers:
-                    process.join()
+                _end_children(others)
             executor.shutdown(wait=True)
+            if not ended:  # a worker the pool started while it was told to stop
+                _end_children(others)
+
+
+def _end_children(others: set[BaseProcess]) -> None:
+    """Terminate and reap every child process but ``others`` (those from before the pool)."""
+    import multiprocessing
+
+    workers = [p for p in multiprocessing.active_children() if p not in others]
+    for process in workers:
+        if process.is_alive():
+            process.terminate()
+    for process in workers:
+        process.join()
 
 
 def _pool_worker(parent: int, kernel: bool, setup: Callable[[], None] | None) -> None:
