@@ -306,8 +306,17 @@ if __name__ == "__main__":
                 return True
             except ProcessLookupError:
                 return False
+        # the pool's children are ended and reaped: none is left running (a grace of 10 s
+        # for one still exiting: a CI run once counted a child here; its pid and exit code
+        # go to stderr, for whoever meets it again)
+        deadline = time.monotonic() + 10.0
+        while multiprocessing.active_children() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        left = multiprocessing.active_children()
+        for child in left:
+            print(f"left: {child.name} pid {child.pid} exitcode {child.exitcode}", file=sys.stderr)
         print(json.dumps({"interrupted": len(pids), "running": [p for p in pids if running(p)],
-                          "children": len(multiprocessing.active_children())}))
+                          "children": len(left)}))
 """
 
 
@@ -358,7 +367,7 @@ def test_ctrl_c_ends_and_reaps_the_pool_workers(tmp_path: Path, start: str) -> N
             proc.kill()
             proc.wait()
     assert proc.returncode == 0, err
-    assert json.loads(out) == {"interrupted": 2, "running": [], "children": 0}
+    assert json.loads(out) == {"interrupted": 2, "running": [], "children": 0}, err
 
 
 @pytest.mark.skipif(not hasattr(signal, "raise_signal"), reason="no signal.raise_signal")

@@ -399,7 +399,10 @@ def _end_children(others: set[BaseProcess]) -> None:
         if process.is_alive():
             process.terminate()
     for process in workers:
-        process.join()
+        process.join(timeout=5.0)
+        if process.is_alive():  # SIGTERM not acted on (a worker still starting): SIGKILL
+            process.kill()
+            process.join()
 
 
 def _pool_worker(parent: int, kernel: bool, setup: Callable[[], None] | None) -> None:
