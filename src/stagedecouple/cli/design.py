@@ -282,15 +282,23 @@ def is_six_dof_file(path: Path, option: str = "--stage") -> bool | None:
     ...     is_six_dof_file(f)
     True
     """
+    from stagedecouple.model.rigid_file import is_six_dof
+
+    data = _stage_tables(path, option)
+    return None if data is None else is_six_dof(data)
+
+
+def _stage_tables(path: Path, option: str) -> dict[str, Any] | None:
+    """The tables of a stage file the user names, after the checks of a named file; None
+    where its own reader will say what is wrong with it."""
     import tomllib
 
     from stagedecouple.io.inputs import check_input_file
     from stagedecouple.model.parameters import STAGE_FILE_LIMIT
-    from stagedecouple.model.rigid_file import is_six_dof
 
     check_input_file(path, STAGE_FILE_LIMIT, what="stage file", option=option)
     try:
-        return is_six_dof(tomllib.loads(path.read_text(encoding="utf-8")))
+        return tomllib.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, ValueError, RecursionError):
         return None
 
@@ -336,11 +344,17 @@ class _Reader:
     def rigid(self, path: Path | None, option: str = "--stage") -> RigidStage | None:
         """The 6-DOF stage of a stage file with a ``[body]`` table; None for another file
         (its own reader says what is wrong with it, if anything)."""
-        if path is None or not is_six_dof_file(path, option):
-            return None
-        from stagedecouple.model.rigid_file import length_doubts, load_rigid_stage
+        from stagedecouple.model.rigid_file import (
+            is_six_dof,
+            length_doubts,
+            rigid_stage_from_tables,
+        )
 
-        stage = load_rigid_stage(path, force_units=self.force_units)
+        data = None if path is None else _stage_tables(path, option)
+        if path is None or data is None or not is_six_dof(data):
+            return None
+        # the tables read once: load_rigid_stage would read and parse the file again
+        stage = rigid_stage_from_tables(data, where=str(path), force_units=self.force_units)
         self.warn_lines(length_doubts(stage, str(path)))
         return stage
 
